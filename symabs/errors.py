@@ -1,0 +1,66 @@
+"""Exception hierarchy of symabs.
+
+Every error a user can trigger is a :class:`SymabsError`.  Errors caused by
+bad input are ``ValueError`` subclasses, so library callers can catch them
+either way; the CLI maps every :class:`SymabsError` to exit status 2.
+
+* :class:`SpecError` -- a spec file is malformed (a field has the wrong type,
+  an agent id is unknown, ...).  The message names the field and the value.
+* :class:`HypothesisViolation` -- the input is well formed but breaks a
+  hypothesis of the paper; the message cites the paper label, e.g.
+  ``"Theorem 5.1 requires 0 <= lambda_low <= lambda_high < 1
+  (zeta:and:lambdas); got lambda_high=1"``.
+* :class:`ExpressionError` -- a dynamics expression uses a name or construct
+  outside the whitelist of the restricted parser.
+* :class:`ResourceRefusal` -- a request would not fit in memory; the message
+  carries the size estimate.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "SymabsError",
+    "SpecError",
+    "HypothesisViolation",
+    "ExpressionError",
+    "ResourceRefusal",
+]
+
+
+class SymabsError(Exception):
+    """Base class of every error raised on purpose by symabs."""
+
+
+class SpecError(SymabsError, ValueError):
+    """A spec field is malformed; the message names the field and the value."""
+
+    def __init__(self, field: str, value: object, problem: str) -> None:
+        self.field = field
+        self.value = value
+        self.problem = problem
+        super().__init__(f"{field}: {problem}; got {value!r}")
+
+
+class HypothesisViolation(SymabsError, ValueError):
+    """The input breaks a hypothesis of the paper (the message cites its label)."""
+
+    def __init__(self, message: str, *, label: str = "", field: str = "") -> None:
+        self.label = label
+        self.field = field
+        super().__init__(message)
+
+
+class ExpressionError(SymabsError, ValueError):
+    """A dynamics expression is outside the restricted expression language."""
+
+
+class ResourceRefusal(SymabsError, MemoryError):
+    """A request was refused because it would not fit in memory."""
+
+    def __init__(self, what: str, needed_bytes: int, limit_bytes: int) -> None:
+        self.needed_bytes = needed_bytes
+        self.limit_bytes = limit_bytes
+        super().__init__(
+            f"refusing {what}: it needs about {needed_bytes / 2**30:.2f} GiB, "
+            f"above the limit of {limit_bytes / 2**30:.2f} GiB"
+        )

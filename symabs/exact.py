@@ -1,0 +1,245 @@
+"""Exact numbers: rationals from user input and the quadratic field Q(sqrt(N)).
+
+The bounds of the paper involve ``sqrt(N_max)`` (Nmax).  Every comparison that
+decides a proof is made here, in exact arithmetic on numbers ``a + b*sqrt(n)``
+with rational ``a, b``, never with floats.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from decimal import Decimal
+from fractions import Fraction
+
+__all__ = ["to_fraction", "fraction_str", "Surd", "isqrt_exact", "decimal_str"]
+
+
+def to_fraction(value: object, field: str = "value") -> Fraction:
+    """Convert user input to an exact :class:`~fractions.Fraction`.
+
+    Accepts ints, :class:`~decimal.Decimal` (how TOML decimals are read, so
+    ``0.4`` means 2/5), Fractions and strings ``"p/q"`` or ``"0.4"``.
+
+    Examples
+    --------
+    >>> to_fraction("2/5"), to_fraction(Decimal("0.4")), to_fraction(3)
+    (Fraction(2, 5), Fraction(2, 5), Fraction(3, 1))
+    """
+    from .errors import SpecError
+
+    if isinstance(value, bool):
+        raise SpecError(field, value, "expected a number (int, decimal or 'p/q' string)")
+    if isinstance(value, Fraction):
+        return value
+    if isinstance(value, int):
+        return Fraction(value)
+    if isinstance(value, Decimal):
+        if not value.is_finite():
+            raise SpecError(field, str(value), "expected a finite number")
+        return Fraction(value)
+    if isinstance(value, float):
+        # Only reached when a caller bypasses the exact TOML reader.
+        if not math.isfinite(value):
+            raise SpecError(field, value, "expected a finite number")
+        return Fraction(Decimal(repr(value)))
+    if isinstance(value, str):
+        text = value.strip()
+        try:
+            if "/" in text:
+                p, q = text.split("/", 1)
+                num, den = Fraction(Decimal(p.strip())), Fraction(Decimal(q.strip()))
+                if den == 0:
+                    raise SpecError(field, value, "division by zero")
+                return num / den
+            return Fraction(Decimal(text))
+        except SpecError:
+            raise
+        except Exception:
+            raise SpecError(field, value, "expected a number (int, decimal or 'p/q' string)") from None
+    raise SpecError(field, value, "expected a number (int, decimal or 'p/q' string)")
+
+
+def fraction_str(q: Fraction) -> str:
+    """``"p/q"`` (or ``"p"``) for an exact rational."""
+    return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
+
+
+def decimal_str(x: float | Fraction, digits: int = 17) -> str:
+    """A decimal string for reports (not used in decisions)."""
+    return f"{float(x):.{digits}g}"
+
+
+def isqrt_exact(n: int) -> int | None:
+    """The integer square root of ``n`` if ``n`` is a perfect square, else None."""
+    r = math.isqrt(n)
+    return r if r * r == n else None
+
+
+@dataclass(frozen=True)
+class Surd:
+    """The exact number ``a + b*sqrt(n)`` with rational ``a, b`` and integer ``n >= 0``.
+
+    Arithmetic is closed for numbers over the same ``n``; :meth:`sign` is exact.
+
+    Examples
+    --------
+    >>> s = Surd(0, 1, 2)            # sqrt(2)
+    >>> (s * s).rational()
+    Fraction(2, 1)
+    >>> (Surd(Fraction(7, 5), 0, 2) - s).sign()   # 7/5 < sqrt(2)
+    -1
+    """
+
+    a: Fraction
+    b: Fraction
+    n: int
+
+    def __post_init__(self) -> None:
+        a, b = Fraction(self.a), Fraction(self.b)
+        n = int(self.n)
+        r = isqrt_exact(n)
+        if r is not None:  # sqrt(n) rational: fold it into a
+            a, b = a + b * r, Fraction(0)
+        object.__setattr__(self, "a", a)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "n", n)
+
+    @staticmethod
+    def of(x: object, n: int) -> Surd:
+        if isinstance(x, Surd):
+            if x.b != 0 and x.n != n:
+                raise ValueError("mixing different square roots")
+            return Surd(x.a, x.b, n)
+        return Surd(Fraction(x), Fraction(0), n)  # type: ignore[arg-type]
+
+    def _n(self, other: object) -> int:
+        if isinstance(other, Surd) and other.b != 0:
+            if self.b != 0 and other.n != self.n:
+                raise ValueError("mixing different square roots")
+            return other.n
+        return self.n
+
+    def __add__(self, o: object) -> Surd:
+        n = self._n(o)
+        o = Surd.of(o, n)
+        return Surd(self.a + o.a, self.b + o.b, n)
+
+    __radd__ = __add__
+
+    def __neg__(self) -> Surd:
+        return Surd(-self.a, -self.b, self.n)
+
+    def __sub__(self, o: object) -> Surd:
+        return self + (-Surd.of(o, self._n(o)))
+
+    def __rsub__(self, o: object) -> Surd:
+        return Surd.of(o, self._n(o)) - self
+
+    def __mul__(self, o: object) -> Surd:
+        n = self._n(o)
+        o = Surd.of(o, n)
+        s = Surd(self.a, self.b, n)
+        return Surd(s.a * o.a + s.b * o.b * n, s.a * o.b + s.b * o.a, n)
+
+    __rmul__ = __mul__
+
+    def conj(self) -> Surd:
+        return Surd(self.a, -self.b, self.n)
+
+    def norm(self) -> Fraction:
+        return self.a * self.a - self.b * self.b * self.n
+
+    def __truediv__(self, o: object) -> Surd:
+        n = self._n(o)
+        o = Surd.of(o, n)
+        den = o.norm()
+        if den == 0:
+            raise ZeroDivisionError("division by zero in Q(sqrt(n))")
+        num = Surd(self.a, self.b, n) * o.conj()
+        return Surd(num.a / den, num.b / den, n)
+
+    def __rtruediv__(self, o: object) -> Surd:
+        return Surd.of(o, self._n(o)) / self
+
+    def sign(self) -> int:
+        """Exact sign of ``a + b*sqrt(n)``."""
+        sa = (self.a > 0) - (self.a < 0)
+        sb = (self.b > 0) - (self.b < 0)
+        if sb == 0 or self.n == 0:
+            return sa
+        if sa == 0:
+            return sb
+        if sa == sb:
+            return sa
+        # opposite signs: compare a^2 with b^2 n
+        d = self.a * self.a - self.b * self.b * self.n
+        return sa if d > 0 else (0 if d == 0 else sb)
+
+    def __lt__(self, o: object) -> bool:
+        return (self - o).sign() < 0
+
+    def __le__(self, o: object) -> bool:
+        return (self - o).sign() <= 0
+
+    def __gt__(self, o: object) -> bool:
+        return (self - o).sign() > 0
+
+    def __ge__(self, o: object) -> bool:
+        return (self - o).sign() >= 0
+
+    def __eq__(self, o: object) -> bool:  # type: ignore[override]
+        try:
+            return (self - o).sign() == 0
+        except (TypeError, ValueError):
+            return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash((self.a, self.b, self.n if self.b else 0))
+
+    def is_rational(self) -> bool:
+        return self.b == 0
+
+    def rational(self) -> Fraction:
+        if self.b != 0:
+            raise ValueError(f"{self} is irrational")
+        return self.a
+
+    def __float__(self) -> float:
+        return float(self.a) + float(self.b) * math.sqrt(self.n)
+
+    def interval(self, dps: int = 30):  # noqa: ANN201 - mpmath interval
+        """A rigorous mpmath interval enclosure."""
+        from mpmath import iv
+
+        from .roots import ivdps
+
+        with ivdps(dps):
+            x = iv.mpf(self.a.numerator) / self.a.denominator
+            if self.b:
+                x = x + iv.mpf(self.b.numerator) / self.b.denominator * iv.sqrt(iv.mpf(self.n))
+            return x
+
+    def sympy(self):  # noqa: ANN201
+        import sympy as sp
+
+        return sp.Rational(self.a.numerator, self.a.denominator) + sp.Rational(
+            self.b.numerator, self.b.denominator
+        ) * sp.sqrt(self.n)
+
+    def __str__(self) -> str:
+        if self.b == 0:
+            return fraction_str(self.a)
+        return f"{fraction_str(self.a)} + {fraction_str(self.b)}*sqrt({self.n})"
+
+    __repr__ = __str__
+
+    def floor_rational(self, max_den: int = 10**6) -> Fraction:
+        """A rational ``q <= self`` with denominator ``<= max_den`` (exactly checked)."""
+        if self.b == 0:
+            return self.a
+        q = Fraction(float(self)).limit_denominator(max_den)
+        step = Fraction(1, max_den)
+        while not (Surd.of(q, self.n) <= self):
+            q -= step
+        return q
