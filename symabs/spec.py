@@ -35,6 +35,7 @@ __all__ = [
     "load_spec",
     "parse_spec",
     "ZETA_RULES",
+    "Scenario",
 ]
 
 ZETA_RULES = ("theorem", "corollary", "corollary-paper")
@@ -101,6 +102,23 @@ class Design:
 
 
 @dataclass(frozen=True)
+class Scenario:
+    """``[scenario]`` (optional): what ``symabs run`` simulates.
+
+    initial : positions of the agents at t = 0
+    horizon : the time horizon; the run takes floor(horizon / dt) steps
+    exogenous : agents moving with a prescribed constant velocity (not abstracted)
+    plan_agent : the agent whose discrete trajectory is chosen and realised in
+        closed loop before the reachable cells of the agents depending on it
+    """
+
+    initial: dict[str, tuple[Fraction, ...]]
+    horizon: Fraction
+    exogenous: dict[str, tuple[Fraction, ...]] = field(default_factory=dict)
+    plan_agent: str | None = None
+
+
+@dataclass(frozen=True)
 class Spec:
     """A validated spec."""
 
@@ -110,6 +128,7 @@ class Spec:
     bounds: Bounds | None = None
     design: Design | None = None
     source: str = "<string>"
+    scenario: Scenario | None = None
 
     @property
     def ids(self) -> list[str]:
@@ -187,7 +206,7 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
         raw = tomllib.loads(text, parse_float=Decimal)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError("spec", source, f"not valid TOML ({exc})") from None
-    known = {"system", "parameters", "agents", "bounds", "design"}
+    known = {"system", "parameters", "agents", "bounds", "design", "scenario"}
     for key in raw:
         if key not in known:
             raise SpecError(key, raw[key] if not isinstance(raw[key], dict) else key,
@@ -198,8 +217,44 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
     agents = _agents(raw.get("agents"), dim, params, has_system=system is not None)
     bounds = _bounds(raw["bounds"]) if "bounds" in raw else None
     design = _design(raw["design"]) if "design" in raw else None
+    scenario = _scenario(raw["scenario"], agents, dim) if "scenario" in raw else None
     return Spec(agents=agents, system=system, parameters=params, bounds=bounds, design=design,
-                source=source)
+                source=source, scenario=scenario)
+
+
+def _vector(v: Any, dim: int, field_name: str) -> tuple[Fraction, ...]:
+    if not isinstance(v, list) or len(v) != dim:
+        raise SpecError(field_name, v, f"expected a list of {dim} numbers (dimension mismatch)")
+    return tuple(to_fraction(x, f"{field_name}[{k}]") for k, x in enumerate(v))
+
+
+def _scenario(raw: Any, agents: dict[str, Agent], dim: int) -> Scenario:
+    raw = _table(raw, "scenario")
+    for key in raw:
+        if key not in ("initial", "horizon", "exogenous", "plan_agent"):
+            raise SpecError(f"scenario.{key}", raw[key], "unknown field")
+    init = _table(raw.get("initial", {}), "scenario.initial")
+    initial = {}
+    for aid in agents:
+        if aid not in init:
+            raise SpecError(f"scenario.initial.{aid}", None, "every agent needs an initial state")
+        initial[aid] = _vector(init[aid], dim, f"scenario.initial.{aid}")
+    for aid in init:
+        if aid not in agents:
+            raise SpecError(f"scenario.initial.{aid}", init[aid], "unknown agent id")
+    horizon = to_fraction(raw.get("horizon", 1), "scenario.horizon")
+    if not horizon > 0:
+        raise SpecError("scenario.horizon", raw.get("horizon"), "expected a positive number")
+    exo_raw = _table(raw.get("exogenous", {}), "scenario.exogenous")
+    exo = {}
+    for aid, vel in exo_raw.items():
+        if aid not in agents:
+            raise SpecError(f"scenario.exogenous.{aid}", vel, "unknown agent id")
+        exo[aid] = _vector(vel, dim, f"scenario.exogenous.{aid}")
+    pa = raw.get("plan_agent")
+    if pa is not None and str(pa) not in agents:
+        raise SpecError("scenario.plan_agent", pa, "unknown agent id")
+    return Scenario(initial, horizon, exo, None if pa is None else str(pa))
 
 
 def _table(raw: Any, field_name: str) -> dict[str, Any]:
