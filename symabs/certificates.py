@@ -300,10 +300,17 @@ def corollary_D(D: Design, i: str, dps: int = 30):  # noqa: ANN201
                     + v * z.dxi_iv(T, dps))
 
     def exact_at(t: Fraction) -> int | None:
-        if t != 0:
-            return None
         dm, dt, v = D.dmax, D.dt, b.vmax
-        val = K * (dm / 2) + b.L2 * dm / 2 + dm / (2 * dt) + v * d.lambda_low + z.xi0() * v - v
+        if t == 0:
+            val = K * (dm / 2) + b.L2 * dm / 2 + dm / (2 * dt) + v * d.lambda_low + z.xi0() * v - v
+            return val.sign()
+        if z.kind not in ("zero", "const"):
+            return None  # Z_i(t) has a logarithm: no exact value
+        xc = z.xi0()
+        shrink = dm * (dt - t) / (2 * dt)
+        val = (K * (a.cM * t + shrink + d.lambda_high * v * t)
+               + b.L2 * (shrink + v * (xc + d.lambda_low) * t) + dm / (2 * dt)
+               + v * (d.lambda_low + xc) - v)
         return val.sign()
 
     return Dfun, dDfun, exact_at
@@ -387,7 +394,7 @@ def verify(spec: Spec, *, width: float = 1e-15, falsify: bool = True, seed: int 
         st = {-1: PROVED, 1: REFUTED, None: UNKNOWN}[sg]
         out.append(Obligation(
             "dt.below_tbar", "time:tbar", "dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
-            st, "interval", dec_floor(frac_of_mpf(-enc.b), 17) if sg == -1 else None,
+            st, "interval", dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
             f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
             None if sg != 1 else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
             seconds=time.perf_counter() - t0))

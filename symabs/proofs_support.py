@@ -44,15 +44,16 @@ def step1_solution_identity() -> tuple[bool, str]:
 
 @lru_cache(maxsize=1)
 def fact_one_identity() -> bool:
-    """Fact I: lambda(t) + int_a^t lambda mu e^{mu(t-s)} ds = int_a^t e^{mu(t-s)} lambda'(s) ds
-    for lambda(a) = 0, checked on the polynomial and exponential basis used by H_m."""
+    """Fact I's integration by parts for an arbitrary C^1 function lambda with lambda(a) = 0:
+    F(t) = lambda(t) + int_a^t lambda mu e^{mu(t-s)} ds - int_a^t e^{mu(t-s)} lambda'(s) ds
+    satisfies F(a) = 0 and F' = mu F (sympy, Leibniz rule), hence F = 0."""
     t, s, a, mu = sp.symbols("t s a mu", positive=True)
-    ok = True
-    for lam in (s - a, (s - a) ** 2, sp.exp(2 * s) - sp.exp(2 * a), (s - a) * sp.exp(s)):
-        lhs = lam.subs(s, t) + sp.integrate(lam * mu * sp.exp(mu * (t - s)), (s, a, t))
-        rhs = sp.integrate(sp.exp(mu * (t - s)) * sp.diff(lam, s), (s, a, t))
-        ok = ok and sp.simplify(lhs - rhs) == 0
-    return ok
+    lam = sp.Function("lam")
+    F = (lam(t) + sp.Integral(lam(s) * mu * sp.exp(mu * (t - s)), (s, a, t))
+         - sp.Integral(sp.exp(mu * (t - s)) * sp.diff(lam(s), s), (s, a, t)))
+    ode = sp.simplify(sp.diff(F, t) - mu * F)
+    start = sp.simplify(F.subs(t, a).doit()).subs(lam(a), 0)
+    return bool(ode == 0 and start == 0)
 
 
 def independent_corollary_value(D: Design, i: str, t: Fraction) -> str | None:

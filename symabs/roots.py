@@ -49,7 +49,14 @@ def iv_frac(q: Fraction):  # noqa: ANN201
 
 def frac_of_mpf(x: mpmath.mpf) -> Fraction:
     """The exact rational value of a binary mpf."""
-    man, exp = x.man_exp if hasattr(x, "man_exp") else mpmath.mpf(x).man_exp
+    if hasattr(x, "_mpi_"):  # a thin mpmath interval (an endpoint)
+        a, b = x._mpi_
+        if a != b:
+            raise ValueError("frac_of_mpf needs a point, got a proper interval")
+        x = mpmath.mp.make_mpf(a)
+    elif not isinstance(x, mpmath.mpf):
+        x = mpmath.mpf(x)
+    man, exp = x.man_exp
     return Fraction(int(man)) * (Fraction(2) ** int(exp))
 
 

@@ -1,0 +1,106 @@
+"""Helpers for the proofs: digraphs by definition, and specs built programmatically."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterator
+
+import numpy as np
+
+from symabs.spec import Spec, parse_spec
+
+Pred = dict[int, list[int]]  # i -> N_i
+
+
+def all_digraphs(n: int) -> Iterator[Pred]:
+    """Every digraph on agents 0..n-1 without self-loops (as neighbour lists)."""
+    pairs = [(a, b) for a in range(n) for b in range(n) if a != b]
+    for mask in range(1 << len(pairs)):
+        pred: Pred = {i: [] for i in range(n)}
+        for k, (a, b) in enumerate(pairs):
+            if mask >> k & 1:
+                pred[b].append(a)  # edge (a, b): a is a neighbour of b
+        yield pred
+
+
+def random_digraph(n: int, p: float, rng: np.random.Generator) -> Pred:
+    pred: Pred = {i: [] for i in range(n)}
+    for a, b in itertools.permutations(range(n), 2):
+        if rng.random() < p:
+            pred[b].append(a)
+    return pred
+
+
+def distances_to(pred: Pred, i: int) -> dict[int, int]:
+    """Shortest path lengths d(j -> i) by Bellman-Ford style relaxation (a definition-level
+    computation independent of symabs.neighbors)."""
+    INF = 10**9
+    d = {j: INF for j in pred}
+    d[i] = 0
+    for _ in range(len(pred)):
+        for b, nbs in pred.items():
+            for a in nbs:  # edge a -> b
+                if d[b] + 1 < d[a]:
+                    d[a] = d[b] + 1
+    return d
+
+
+def layer(pred: Pred, i: int, k: int) -> set[int]:
+    """N_i^k by definition: agents whose shortest path to i has length exactly k."""
+    if k == 0:
+        return {i}
+    return {j for j, dj in distances_to(pred, i).items() if dj == k and j != i}
+
+
+def closed(pred: Pred, i: int, m: int) -> set[int]:
+    return set().union(*(layer(pred, i, k) for k in range(m + 1)))
+
+
+def spec_from(pred: Pred, *, rho: int = 10, workspace: int = 10, m: int = 2,
+              lam: str = "2/5", lam_high: str = "9/10", cbar: str = "1/2",
+              dt: str | None = None, dmax: str | None = None, zeta: str = "theorem",
+              vmax: str = "5") -> Spec:
+    """A spec of averaging saturated agents f_i = sat(mean_j x_j - x_i, rho): M = rho,
+    L1 = L2 = 1 (the saturation is a projection, hence 1-Lipschitz; the mean is
+    (1/sqrt(N_i))-Lipschitz in the stacked norm)."""
+    lines = ["[system]", "dimension = 2", f"workspace = [[-{workspace}, {workspace}], "
+             f"[-{workspace}, {workspace}]]", "[parameters]", f"rho = {rho}", "[agents]"]
+    for i, nbs in pred.items():
+        if nbs:
+            mean = "(" + " + ".join(f"x{j + 1}" for j in nbs) + f") / {len(nbs)}"
+            dyn = f"sat({mean} - x{i + 1}, rho)"
+        else:
+            dyn = "0"
+        lines.append(f'{i + 1} = {{ neighbors = [{", ".join(str(j + 1) for j in nbs)}], '
+                     f'dynamics = "{dyn}" }}')
+    lines += ["[bounds]", f"M = {rho}", "L1 = 1", "L2 = 1", f'vmax = "{vmax}"', "[design]",
+              f"m = {m}", f'lambda_low = "{lam}"', f'lambda_high = "{lam_high}"',
+              f'cbar = "{cbar}"', f'zeta = "{zeta}"']
+    if dt:
+        lines.append(f'dt = "{dt}"')
+    if dmax:
+        lines.append(f'dmax = "{dmax}"')
+    return parse_spec("\n".join(lines))
+
+
+def reference(spec: Spec, i: str, m: int, xg: dict[str, np.ndarray], T: float, steps: int
+              ) -> tuple[dict[str, np.ndarray], np.ndarray, float]:
+    """chi^[i] of Definition 3.4 from reference points ``xg`` on [0, T] at half steps."""
+    from symabs.trajectories import ReferenceSystem
+
+    ref = ReferenceSystem.build(spec, i, m)
+    X0 = np.stack([xg[a] for a in ref.order])[None]
+    _, eps, traj = ref.integrate(X0, T, steps, dense=True)
+    t = np.linspace(0, T, 2 * steps + 1)
+    return {a: traj[:, 0, k, :] for k, a in enumerate(ref.order)}, t, eps
+
+
+def random_instance(rng: np.random.Generator, n_max_agents: int = 6):  # noqa: ANN201
+    """A random graph, its averaging-saturation spec, a degree m and reference points."""
+    n = int(rng.integers(2, n_max_agents + 1))
+    pred = random_digraph(n, float(rng.uniform(0.2, 0.6)), rng)
+    m = int(rng.integers(1, 4))
+    rho = int(rng.integers(1, 6))
+    spec = spec_from(pred, rho=rho, m=m)
+    xg = {str(k + 1): rng.uniform(-3 * rho, 3 * rho, size=2) for k in range(n)}
+    return pred, spec, m, xg

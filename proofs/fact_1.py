@@ -1,0 +1,15 @@
+"""Fact I (the Gronwall variant of the Appendix): the identity behind it,
+lambda(t) + int_a^t lambda(s) mu e^{mu(t-s)} ds = int_a^t e^{mu(t-s)} lambda'(s) ds for
+lambda(a) = 0, by sympy on a basis of test functions."""
+
+from __future__ import annotations
+
+from proofs import Claim
+from symabs.proofs_support import fact_one_identity
+
+
+def obligations(quick: bool = True) -> list[Claim]:
+    return [Claim("Fact I", "tildexi:difference:ineq",
+                  "the integration by parts of Fact I (lambda(a) = 0)", "sympy",
+                  "proved" if fact_one_identity() else "refuted",
+                  "on lambda = s-a, (s-a)^2, e^{2s}-e^{2a}, (s-a)e^s")]

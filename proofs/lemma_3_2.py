@@ -1,0 +1,75 @@
+"""Lemma 3.2 (lemma:mneighbor:contains:mmin1), parts (i)-(iii): exhaustively on every
+digraph with at most 4 agents, and on random digraphs; the layers are computed from the
+definition (shortest path lengths) and compared with symabs.neighbors."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from proofs import Claim
+from proofs._util import Pred, all_digraphs, closed, layer, random_digraph
+from symabs.neighbors import network, neighborhood
+
+
+def check(pred: Pred, m: int) -> list[str]:
+    """The violated parts of Lemma 3.2 for (pred, m), empty if none."""
+    bad = []
+    for i in pred:
+        ci = closed(pred, i, m)
+        ci1 = closed(pred, i, m + 1)
+        if any(not closed(pred, l, m - 1) <= ci for l in pred[i]):
+            bad.append(f"(i) i={i}")
+        if any(not set(pred[l]) <= ci1 for l in ci):
+            bad.append(f"(ii) i={i}")
+        if not layer(pred, i, m + 1) and any(not set(pred[l]) <= ci for l in ci):
+            bad.append(f"(iii) i={i}")
+    return bad
+
+
+def matches_symabs(pred: Pred, m: int) -> bool:
+    g = network({str(i + 1): [str(j + 1) for j in nbs] for i, nbs in pred.items()})
+    for i in pred:
+        nb = neighborhood(g, str(i + 1), m)
+        for k in range(m + 1):
+            if {int(a) - 1 for a in nb.layers[k]} != layer(pred, i, k):
+                return False
+    return True
+
+
+def obligations(quick: bool = True) -> list[Claim]:
+    bad = []
+    n_ex = 3 if quick else 4
+    count = 0
+    for n in range(1, n_ex + 1):
+        for pred in all_digraphs(n):
+            for m in range(1, n + 1):
+                count += 1
+                b = check(pred, m)
+                if b:
+                    bad.append((pred, m, b))
+    rng = np.random.default_rng(2)
+    rbad, mism = [], []
+    trials = 60 if quick else 400
+    for _ in range(trials):
+        n = int(rng.integers(2, 9))
+        pred = random_digraph(n, float(rng.uniform(0.1, 0.5)), rng)
+        m = int(rng.integers(1, 5))
+        b = check(pred, m)
+        if b:
+            rbad.append((pred, m, b))
+        if not matches_symabs(pred, m):
+            mism.append((pred, m))
+    return [
+        Claim("Lemma 3.2 (i)-(iii)", "lemma:mneighbor:contains:mmin1",
+              f"(i)-(iii) for every digraph with <= {n_ex} agents and every m <= n", "exhaustive",
+              "proved" if not bad else "refuted", f"{count} (graph, m) pairs",
+              counterexample=bad[:1] or None),
+        Claim("Lemma 3.2 (i)-(iii), random", "lemma:mneighbor:contains:mmin1",
+              "(i)-(iii) on random digraphs with up to 8 agents", "random",
+              "passed" if not rbad else "refuted", f"{trials} random graphs", expected="passed",
+              counterexample=rbad[:1] or None),
+        Claim("Section 2 layers", "mneighbor:set:ordering",
+              "symabs.neighbors computes N_i^k as defined (shortest paths) in the order of "
+              "Definition 2.1", "random", "passed" if not mism else "refuted",
+              f"{trials} random graphs", expected="passed", counterexample=mism[:1] or None),
+    ]
