@@ -37,7 +37,6 @@ from fractions import Fraction
 from functools import lru_cache
 
 import numpy as np
-import sympy as sp
 from mpmath import iv
 
 from .exact import Surd
@@ -57,8 +56,34 @@ __all__ = [
     "alpha_coefficient",
 ]
 
-_t, _L1, _L2, _N, _M = sp.symbols("t L1 L2 N_max M", positive=True)
-HSYMS = (_t, _L1, _L2, _N, _M)
+
+
+def _sympy():  # sympy is imported lazily: verify does not need it
+    import sympy
+
+    return sympy
+
+
+def _make_syms() -> tuple:
+    sp = _sympy()
+    return tuple(sp.symbols("t L1 L2 N_max M", positive=True))
+
+
+class _LazySyms:
+    """``HSYMS = (t, L1, L2, N_max, M)``, the positive sympy symbols of the H_m formulas."""
+
+    _v: tuple | None = None
+
+    def __iter__(self):  # noqa: ANN204
+        if _LazySyms._v is None:
+            _LazySyms._v = _make_syms()
+        return iter(_LazySyms._v)
+
+    def __getitem__(self, k):  # noqa: ANN001, ANN204
+        return tuple(self)[k]
+
+
+HSYMS = _LazySyms()
 
 
 @lru_cache(maxsize=None)
@@ -90,8 +115,10 @@ def H_coefficients(m: int) -> tuple[dict[int, Fraction], dict[int, Fraction]]:
     return E, P
 
 
-def H_closed_form(m: int) -> sp.Expr:
+def H_closed_form(m: int):  # noqa: ANN201 - a sympy expression
     """H_m(t) as a sympy expression in ``HSYMS`` (functions:Hkappa)."""
+    sp = _sympy()
+    _t, _L1, _L2, _N, _M = HSYMS
     E, P = H_coefficients(m)
     K = _L1 * sp.sqrt(_N)
     ex = sp.exp(_L2 * _t)
@@ -105,8 +132,9 @@ def H_closed_form(m: int) -> sp.Expr:
     return _M * K ** (m - 1) * s
 
 
-def H_appendix(m: int) -> sp.Expr:
+def H_appendix(m: int):  # noqa: ANN201 - a sympy expression
     """The formula printed in the Appendix for H_m (m = 1, 2, 3 and general m >= 4)."""
+    sp = _sympy()
     t, L1, L2, N, M = HSYMS
     R = L1 / L2 * sp.sqrt(N)
     e = sp.exp(L2 * t)
@@ -123,8 +151,9 @@ def H_appendix(m: int) -> sp.Expr:
     return R ** (m - 1) * M * (e * bracket + (-1) ** (m - 1) * (t + (m - 1) / L2))
 
 
-def H_recursion(m: int) -> sp.Expr:
+def H_recursion(m: int):  # noqa: ANN201 - a sympy expression
     """H_m by literal symbolic integration of (functions:Hkappa) (slow; for validation)."""
+    sp = _sympy()
     t, L1, L2, N, M = HSYMS
     s = sp.Symbol("s", positive=True)
     H = M * t
@@ -324,8 +353,9 @@ class TheoremBounds:
                 - self.L2 * self.lam_low * self.vmax * dt
                 - self.K * ((cM_i + self.lam_high * self.vmax) * dt))
 
-    def sympy_intervals(self) -> dict[str, sp.Expr]:
+    def sympy_intervals(self) -> dict[str, object]:
         """The intervals as exact sympy expressions of the spec's constants."""
+        sp = _sympy()
         dt = sp.Symbol("dt", positive=True)
         K = self.K.sympy()
         lam, lamh, v = (sp.nsimplify(x) for x in (self.lam_low, self.lam_high, self.vmax))

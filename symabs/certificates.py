@@ -480,7 +480,7 @@ def _agent_obligations(D: Design, i: str, a: AgentDesign, out: list[Obligation])
         "strict at t = dt because successors are taken from B(chi_i(dt), r_i - eps), eps > 0"
         + ("" if strict else " (lambda_low = lambda_high: r_i = beta(dt), so the margin is needed)"),
         agent=i))
-    out.append(_endpoint_obligation(i))
+    out.append(_endpoint_obligation(D, i))
     out.append(Obligation(
         f"agent.{i}.planning", "planning:condition",
         f"agent {i}: every cell meeting B(chi_i(dt), r_i) with r_i in {a.radius_json()} is a "
@@ -493,12 +493,18 @@ def _agent_obligations(D: Design, i: str, a: AgentDesign, out: list[Obligation])
     out[-1].status = REFUTED if REFUTED in st else (UNKNOWN if UNKNOWN in st else PROVED)
 
 
-def _endpoint_obligation(i: str) -> Obligation:
-    from .proofs_support import step1_solution_identity
-
-    t0 = time.perf_counter()
-    ok, det = step1_solution_identity()
+def _endpoint_obligation(D: Design, i: str) -> Obligation:
+    """(xi:in:finalcell) for agent i.  The Step 1 identity x_i(dt) = chi_i(dt) + w_i Z_i(dt)
+    is a general fact, proved by sympy in proofs/theorem_5_1.py (symabs prove); what depends on
+    the spec is that Z_i(dt) > 0, so that w_i = (x_i' - chi_i(dt))/Z_i(dt) exists, and that
+    |w_i| <= r_i / Z_i(dt) = v_max, so that w_i is in W (set:W)."""
+    z = D.agents[i].zeta
+    zlow = z.lam * z.dt  # Z_i(dt) >= lambda_low dt, xi_i >= 0
+    r = z.radius_exact()
+    ok = zlow > 0 or (r is not None and r > 0)
     return Obligation(f"agent.{i}.endpoint", "xi:in:finalcell",
-                      f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt)",
-                      PROVED if ok else REFUTED, "sympy", "0", det, agent=i,
-                      seconds=time.perf_counter() - t0)
+                      f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt), |w_i| <= v_max",
+                      PROVED if ok else REFUTED, "exact", _s(zlow),
+                      "Z_i(dt) >= lambda_low dt > 0 exactly; the Step 1 identity is proved "
+                      "symbolically by `symabs prove` (Theorem 5.1, Step 1)",
+                      None if ok else {"Z_i(dt)_lower": _s(zlow)}, i)

@@ -257,11 +257,13 @@ def all_layers(n: int, in_indptr: np.ndarray, in_indices: np.ndarray, m: int) ->
         start = np.repeat(indptr[node], reps)
         within = np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(reps) - reps, reps)
         nb = indices[start + within]
-        key = np.unique(s2 * n + nb)
+        key = np.sort(s2 * n + nb)  # sort-based dedup (np.unique's hash path is slow here)
+        if len(key):
+            key = key[np.concatenate([[True], key[1:] != key[:-1]])]
         pos = np.searchsorted(visited, key)
         pos = np.minimum(pos, len(visited) - 1)
         new = key[visited[pos] != key]
-        visited = np.union1d(visited, new)
+        visited = np.sort(np.concatenate([visited, new]))
         src, node = new // n, new % n
         counts = np.bincount(src, minlength=n)
         offsets.append(np.concatenate([[0], np.cumsum(counts)]).astype(np.int64))

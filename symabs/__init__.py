@@ -1,0 +1,64 @@
+"""symabs: executable, machine-checked abstractions of varying decentralization degree.
+
+Boskos & Dimarogonas, *Abstractions of Varying Decentralization Degree for Coupled
+Multi-Agent Systems*.  Public names grouped by paper section.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+# Public names grouped by paper section; modules load lazily (PEP 562) so that
+# `symabs verify` does not pay for sympy or matplotlib it does not use.
+_SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
+    "input: errors, exact numbers, spec files": (
+        ("errors", ("SymabsError", "SpecError", "HypothesisViolation", "ExpressionError",
+                    "ResourceRefusal")),
+        ("exact", ("Surd", "to_fraction")),
+        ("spec", ("Spec", "System", "Agent", "Bounds", "Design", "Scenario", "load_spec",
+                  "parse_spec")),
+    ),
+    "Section 2: m-neighbour sets (Definition 2.1, Lemmas 3.2, 3.9)": (
+        ("neighbors", ("Neighborhood", "network", "neighborhood", "neighbor_set", "ordering",
+                       "project", "consistent", "reference_case", "theorem_5_5_applies",
+                       "zero_deviation_applies", "n_max", "all_layers")),
+    ),
+    "Section 3: dynamics, cells, reference trajectories (Definitions 3.1, 3.4)": (
+        ("dynamics", ("Dynamics", "BoundsCheck", "check_bounds")),
+        ("cells", ("Grid",)),
+        ("trajectories", ("ReferenceSystem", "error_bound")),
+    ),
+    "Sections 3-5, Appendix: bounds (Proposition 3.10, Theorems 5.1/5.5, Corollaries 5.3/5.6)": (
+        ("roots", ("Enclosure", "t_star", "t_bar")),
+        ("bounds", ("H_closed_form", "H_appendix", "H_float", "H_interval", "TheoremBounds")),
+        ("formulas", ("formulas_report",)),
+        ("planning", ("Zeta", "make_zeta")),
+    ),
+    "certification (Definition 3.14, Theorems 5.1/5.5)": (
+        ("certificates", ("Obligation", "Certificate", "design", "verify")),
+        ("falsify", ("falsify",)),
+    ),
+    "abstraction and control (Definition 3.15, Section 4, Proposition 3.18, Section 6)": (
+        ("transys", ("AgentAbstraction", "PostResult", "TransitionTable")),
+        ("control", ("StepResult", "closed_loop_step", "execute_plan")),
+        ("reach", ("Reach", "ScenarioResult", "reachable", "run_scenario")),
+    ),
+}
+_WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
+
+__version__ = "0.1.0"
+__all__ = [name for group in _SECTIONS.values() for _, names in group for name in names]
+
+
+def __getattr__(name: str) -> Any:
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'symabs' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

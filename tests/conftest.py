@@ -1,0 +1,41 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from hypothesis import settings
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "examples"
+
+settings.register_profile("symabs", deadline=None, max_examples=25, derandomize=True)
+settings.load_profile("symabs")
+
+
+@pytest.fixture(scope="session")
+def section6():
+    from symabs.spec import load_spec
+
+    return load_spec(EXAMPLES / "paper_section6.toml")
+
+
+@pytest.fixture(scope="session")
+def section6_design(section6):
+    from symabs.certificates import design
+
+    return design(section6)
+
+
+@pytest.fixture(scope="session")
+def example22():
+    from symabs.spec import load_spec
+
+    return load_spec(EXAMPLES / "paper_example22.toml")
+
+
+def run_cli(*args: str, cwd: Path = ROOT):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "symabs.cli", *args], capture_output=True,
+                          text=True, cwd=cwd)

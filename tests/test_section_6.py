@@ -1,0 +1,68 @@
+"""Section 6: the paper's numbers, the example spec verified, Post and the main job."""
+
+from __future__ import annotations
+
+import json
+from fractions import Fraction
+
+from conftest import run_cli
+
+from proofs import run_module
+
+
+def test_claims():
+    for c in run_module("section_6"):
+        assert c.as_expected, c.to_json()
+
+
+def test_verify_proves_every_obligation():
+    r = run_cli("verify", "examples/paper_section6.toml", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["ok"] and d["theorem"] == "5.5" and d["dt"] == "3/14" and d["dmax"] == "9/14"
+    assert all(o["status"] in ("proved", "passed") for o in d["obligations"])
+    assert d["agents"]["1"]["r"] == ["3/7", "3/7"] and d["agents"]["1"]["zero_deviation"]
+    assert {"t_star", "t_bar", "dt_sup", "dmax_sup", "obligations"} <= d.keys()
+    assert Fraction(d["dt"]) < Fraction(d["dt_sup"][0])
+
+
+def test_lambda_high_one_is_reported():
+    text = (open("examples/paper_section6.toml").read()
+            .replace('lambda_high = "9/10"', "lambda_high = 1"))
+    import pathlib
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        p = pathlib.Path(d) / "s.toml"
+        p.write_text(text)
+        r = run_cli("verify", str(p), "--json")
+    assert r.returncode == 1
+    obl = {o["id"]: o for o in json.loads(r.stdout)["obligations"]}
+    assert obl["hyp.lambdas"]["status"] == "refuted" and obl["hyp.lambdas"]["label"] == "zeta:and:lambdas"
+
+
+def test_post_json_shape():
+    r = run_cli("post", "examples/paper_section6.toml", "--agent", "1", "--cells", "41,30", "30,30",
+                "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["successors"] and all(len(c) == 2 for c in d["successors"])
+    assert len(d["center"]) == 2 and float(d["radius"]) < 3 / 7
+
+
+def test_post_bad_cells_exit_2():
+    r = run_cli("post", "examples/paper_section6.toml", "--agent", "1", "--cells", "41,30", "--json")
+    assert r.returncode == 2 and "--cells" in r.stderr
+    r = run_cli("post", "examples/paper_section6.toml", "--agent", "1", "--cells", "99,30", "1,1")
+    assert r.returncode == 2 and "outside the grid" in r.stderr
+
+
+def test_main_job(tmp_path):
+    out = tmp_path / "out"
+    r = run_cli("run", "examples/paper_section6.toml", "--out", str(out), "--no-compare")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["verify"]["ok"]
+    assert rep["closed_loop"]["all_landed"] and rep["closed_loop"]["all_within_vmax"]
+    assert set(rep["reachable_cells"]) == {"1", "3", "4"}
+    assert (out / "figure.png").stat().st_size > 10_000

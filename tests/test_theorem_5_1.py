@@ -1,0 +1,56 @@
+"""Theorem 5.1 (discretizations:for:planning): interval membership in exact arithmetic, the
+Step 3 inequality for all parameters by z3, instances, and refutations with counterexamples
+that an independent exact evaluation confirms."""
+
+from __future__ import annotations
+
+import dataclasses
+from fractions import Fraction
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from proofs import run_module
+from proofs._util import spec_from
+from symabs.certificates import control_bound_exact, verify
+from symabs.exact import Surd
+
+
+def test_claims():
+    for c in run_module("theorem_5_1"):
+        assert c.as_expected, c.to_json()
+
+
+def _path_spec(**kw):
+    return spec_from({0: [1], 1: [2], 2: []}, m=1, rho=10, **kw)  # N_1^2 nonempty: Theorem 5.1
+
+
+def test_theorem_5_1_applies_and_verifies():
+    cert = verify(_path_spec())
+    js = cert.to_json()
+    assert js["theorem"] == "5.1" and cert.ok
+    ids = {o["id"] for o in js["obligations"]}
+    assert {"dt.below_tbar", "tbar.below_tstar", "Hm.bound"} <= ids
+
+
+def test_dt_too_large_is_refuted_with_exact_counterexample():
+    spec = _path_spec(dt="1/2", dmax="1/100")
+    cert = verify(spec, falsify=False)
+    assert cert.exit_code == 1
+    obl = {o.id: o for o in cert.obligations}
+    assert obl["dt.interval"].status == "refuted"
+    # the control bound must then exceed v_max at t = dt: confirm exactly, independently of z3
+    ctl = obl["agent.1.control"]
+    assert ctl.status == "refuted" and ctl.counterexample["confirmed_exactly"]
+    t = Fraction(ctl.counterexample["t"])
+    assert control_bound_exact(cert.design, "1", t) > Surd.of(spec.bounds.vmax, 1)
+
+
+@given(st.fractions(Fraction(1, 50), Fraction(1, 2)), st.fractions(Fraction(1, 1000), Fraction(1, 2)))
+def test_z3_and_exact_endpoint_checks_agree(dt, dmax):
+    spec = _path_spec()
+    spec = dataclasses.replace(spec, design=dataclasses.replace(spec.design, dt=dt, dmax=dmax))
+    cert = verify(spec, falsify=False)
+    obl = {o.id: o for o in cert.obligations}
+    for i in spec.agents:
+        assert obl[f"agent.{i}.control"].status == obl[f"agent.{i}.control.endpoints"].status
