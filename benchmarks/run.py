@@ -30,8 +30,14 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def emit(**kw) -> None:  # noqa: ANN003
-    base = {"case": None, "baseline_s": None, "engine_s": None, "ratio": None,
-            "transitions_per_s": None, "bytes_per_config": None}
+    base = {
+        "case": None,
+        "baseline_s": None,
+        "engine_s": None,
+        "ratio": None,
+        "transitions_per_s": None,
+        "bytes_per_config": None,
+    }
     base.update(kw)
     print(json.dumps(base), flush=True)
 
@@ -62,9 +68,14 @@ def bench_neighbors(quick: bool) -> None:
         d = nx.single_source_shortest_path_length(rev, a, cutoff=m)
         assert len(d) == sizes[a]
     base = (time.perf_counter() - t0) / sample * n
-    emit(case="neighbors_100k", baseline_s=round(base, 3), engine_s=round(eng, 3),
-         ratio=round(base / eng, 1), mean_set_size=float(sizes.mean()),
-         note=f"baseline: networkx BFS per agent, {sample} agents timed and extrapolated")
+    emit(
+        case="neighbors_100k",
+        baseline_s=round(base, 3),
+        engine_s=round(eng, 3),
+        ratio=round(base / eng, 1),
+        mean_set_size=float(sizes.mean()),
+        note=f"baseline: networkx BFS per agent, {sample} agents timed and extrapolated",
+    )
 
 
 def bench_table(quick: bool) -> None:
@@ -104,28 +115,51 @@ def bench_table(quick: bool) -> None:
         total += len(succ)
     per = (time.perf_counter() - t0) / sample
     base = per * tab.n_configurations
-    emit(case="ts_agent1_section6", baseline_s=round(base, 1), engine_s=round(eng, 3),
-         ratio=round(base / eng, 1), transitions_per_s=round(tab.transitions / eng),
-         bytes_per_config=tab.bytes_per_configuration, configurations=tab.n_configurations,
-         transitions=tab.transitions, dropped_outside_workspace=tab.dropped, eps=ab.eps,
-         rk4_steps=ab.steps,
-         note=f"baseline: solve_ivp + exact successor enumeration per configuration, "
-              f"{sample} configurations timed and extrapolated")
+    emit(
+        case="ts_agent1_section6",
+        baseline_s=round(base, 1),
+        engine_s=round(eng, 3),
+        ratio=round(base / eng, 1),
+        transitions_per_s=round(tab.transitions / eng),
+        bytes_per_config=tab.bytes_per_configuration,
+        configurations=tab.n_configurations,
+        transitions=tab.transitions,
+        dropped_outside_workspace=tab.dropped,
+        eps=ab.eps,
+        rk4_steps=ab.steps,
+        note=f"baseline: solve_ivp + exact successor enumeration per configuration, "
+        f"{sample} configurations timed and extrapolated",
+    )
 
 
 def bench_verify(quick: bool) -> None:
     runs = []
     for _ in range(3):
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-m", "symabs.cli", "verify",
-                            "examples/paper_section6.toml", "--json"], capture_output=True,
-                           text=True, cwd=ROOT)
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "symabs.cli",
+                "verify",
+                "examples/paper_section6.toml",
+                "--json",
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+        )
         runs.append(time.perf_counter() - t0)
         assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     z3ms = [o["ms"] for o in d["obligations"] if o["method"] == "z3"]
-    emit(case="verify_section6", engine_s=round(min(runs), 3), wall_s_runs=[round(x, 3) for x in runs],
-         z3_max_ms=max(z3ms), z3_checks=len(z3ms))
+    emit(
+        case="verify_section6",
+        engine_s=round(min(runs), 3),
+        wall_s_runs=[round(x, 3) for x in runs],
+        z3_max_ms=max(z3ms),
+        z3_checks=len(z3ms),
+    )
 
 
 def main() -> None:

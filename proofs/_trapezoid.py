@@ -15,15 +15,34 @@ def z3_step3(zero_dev: bool, timeout_ms: int = 30000) -> tuple[str, float]:
     lam, lh, v, M, L1, L2, s, c, dt, d, t = z3.Reals("lam lh v M L1 L2 s c dt d t")
     cc = c  # Theorem 5.5 is the instance c = 0 (alpha = 0)
     Q = L1 * s * (cc * M + lh * v) + lam * L2 * v
-    hyp = [0 <= lam, lam <= lh, lh < 1, 0 < v, v < M, L1 > 0, L2 > 0, s >= 1, c >= 0, c <= 1,
-           dt > 0, dt * Q < (1 - lam) * v, d > 0,
-           d * (1 + (L1 * s + L2) * dt) <= 2 * (1 - lam) * v * dt,
-           d <= 2 * (1 - lam) * v * dt - 2 * Q * dt * dt, 0 <= t, t <= dt]
+    hyp = [
+        0 <= lam,
+        lam <= lh,
+        lh < 1,
+        0 < v,
+        v < M,
+        L1 > 0,
+        L2 > 0,
+        s >= 1,
+        c >= 0,
+        c <= 1,
+        dt > 0,
+        dt * Q < (1 - lam) * v,
+        d > 0,
+        d * (1 + (L1 * s + L2) * dt) <= 2 * (1 - lam) * v * dt,
+        d <= 2 * (1 - lam) * v * dt - 2 * Q * dt * dt,
+        0 <= t,
+        t <= dt,
+    ]
     if zero_dev:
         hyp.append(c == 0)
     # 2 dt * [L1 s (alpha + beta) + L2 (d (dt - t)/(2 dt) + lam v t) + d/(2 dt) + lam v]
-    B2 = (L1 * s * (2 * dt * cc * M * t + d * (dt - t) + 2 * dt * lh * v * t)
-          + L2 * (d * (dt - t) + 2 * dt * lam * v * t) + d + 2 * dt * lam * v)
+    B2 = (
+        L1 * s * (2 * dt * cc * M * t + d * (dt - t) + 2 * dt * lh * v * t)
+        + L2 * (d * (dt - t) + 2 * dt * lam * v * t)
+        + d
+        + 2 * dt * lam * v
+    )
     sol = z3.Solver()
     sol.set("timeout", timeout_ms)
     sol.add(*hyp, B2 > 2 * dt * v)
@@ -41,8 +60,12 @@ def sympy_trapezoid(zero_dev: bool) -> bool:
     lam, lh, v, M, K, L2, c, dt, d, t = sp.symbols("lam lh v M K L2 c dt d t", positive=True)
     cc = 0 if zero_dev else c
     Q = K * (cc * M + lh * v) + lam * L2 * v
-    B = (K * (cc * M * t + d * (dt - t) / (2 * dt) + lh * v * t)
-         + L2 * (d * (dt - t) / (2 * dt) + lam * v * t) + d / (2 * dt) + lam * v)
+    B = (
+        K * (cc * M * t + d * (dt - t) / (2 * dt) + lh * v * t)
+        + L2 * (d * (dt - t) / (2 * dt) + lam * v * t)
+        + d / (2 * dt)
+        + lam * v
+    )
     left = 2 * (1 - lam) * v * dt / (1 + (K + L2) * dt)
     right = 2 * (1 - lam) * v * dt - 2 * Q * dt**2
     linear = sp.diff(B, t, 2) == 0

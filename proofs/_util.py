@@ -56,26 +56,54 @@ def closed(pred: Pred, i: int, m: int) -> set[int]:
     return set().union(*(layer(pred, i, k) for k in range(m + 1)))
 
 
-def spec_from(pred: Pred, *, rho: int = 10, workspace: int = 10, m: int = 2,
-              lam: str = "2/5", lam_high: str = "9/10", cbar: str = "1/2",
-              dt: str | None = None, dmax: str | None = None, zeta: str = "theorem",
-              vmax: str = "5") -> Spec:
+def spec_from(
+    pred: Pred,
+    *,
+    rho: int = 10,
+    workspace: int = 10,
+    m: int = 2,
+    lam: str = "2/5",
+    lam_high: str = "9/10",
+    cbar: str = "1/2",
+    dt: str | None = None,
+    dmax: str | None = None,
+    zeta: str = "theorem",
+    vmax: str = "5",
+) -> Spec:
     """A spec of averaging saturated agents f_i = sat(mean_j x_j - x_i, rho): M = rho,
     L1 = L2 = 1 (the saturation is a projection, hence 1-Lipschitz; the mean is
     (1/sqrt(N_i))-Lipschitz in the stacked norm)."""
-    lines = ["[system]", "dimension = 2", f"workspace = [[-{workspace}, {workspace}], "
-             f"[-{workspace}, {workspace}]]", "[parameters]", f"rho = {rho}", "[agents]"]
+    lines = [
+        "[system]",
+        "dimension = 2",
+        f"workspace = [[-{workspace}, {workspace}], [-{workspace}, {workspace}]]",
+        "[parameters]",
+        f"rho = {rho}",
+        "[agents]",
+    ]
     for i, nbs in pred.items():
         if nbs:
             mean = "(" + " + ".join(f"x{j + 1}" for j in nbs) + f") / {len(nbs)}"
             dyn = f"sat({mean} - x{i + 1}, rho)"
         else:
             dyn = "0"
-        lines.append(f'{i + 1} = {{ neighbors = [{", ".join(str(j + 1) for j in nbs)}], '
-                     f'dynamics = "{dyn}" }}')
-    lines += ["[bounds]", f"M = {rho}", "L1 = 1", "L2 = 1", f'vmax = "{vmax}"', "[design]",
-              f"m = {m}", f'lambda_low = "{lam}"', f'lambda_high = "{lam_high}"',
-              f'cbar = "{cbar}"', f'zeta = "{zeta}"']
+        lines.append(
+            f"{i + 1} = {{ neighbors = [{', '.join(str(j + 1) for j in nbs)}], "
+            f'dynamics = "{dyn}" }}'
+        )
+    lines += [
+        "[bounds]",
+        f"M = {rho}",
+        "L1 = 1",
+        "L2 = 1",
+        f'vmax = "{vmax}"',
+        "[design]",
+        f"m = {m}",
+        f'lambda_low = "{lam}"',
+        f'lambda_high = "{lam_high}"',
+        f'cbar = "{cbar}"',
+        f'zeta = "{zeta}"',
+    ]
     if dt:
         lines.append(f'dt = "{dt}"')
     if dmax:
@@ -83,8 +111,9 @@ def spec_from(pred: Pred, *, rho: int = 10, workspace: int = 10, m: int = 2,
     return parse_spec("\n".join(lines))
 
 
-def reference(spec: Spec, i: str, m: int, xg: dict[str, np.ndarray], T: float, steps: int
-              ) -> tuple[dict[str, np.ndarray], np.ndarray, float]:
+def reference(
+    spec: Spec, i: str, m: int, xg: dict[str, np.ndarray], T: float, steps: int
+) -> tuple[dict[str, np.ndarray], np.ndarray, float]:
     """chi^[i] of Definition 3.4 from reference points ``xg`` on [0, T] at half steps."""
     from symabs.trajectories import ReferenceSystem
 

@@ -58,19 +58,44 @@ def obligations(quick: bool = True) -> list[Claim]:
             elif H.a > rhs.b:
                 bad.append(("function:Hm:bound", L1, L2, N, cb, m, tt))
     return [
-        Claim("Appendix: explicit H_m", "functions:Hkappa",
-              f"the printed H_2, H_3 and general-m formulas equal the recursion (m <= "
-              f"{len(rep.rows)})", "sympy", "proved" if rep.ok else "refuted"),
-        Claim("(tbar:vs:tstar)", "tbar:vs:tstar", "0 < t_bar < t*: g_cbar(t*) = (1 - cbar) L2^2 "
-              "t*/(L1 sqrt(N_max)) > 0", "sympy", "proved" if tbar_identity() else "refuted"),
-        Claim("(function:Hm:bound), induction step", "function:Hm:bound",
-              "H_{k+1} - cbar^k M t <= cbar^(k-1) M L1 sqrt(N_max) / L2^2 * g(t) <= 0 on [0, t_bar]",
-              "sympy", "proved" if correct else "refuted"),
-        Claim("(function:Hm:bound), induction step as printed", "function:Hm:bound",
-              "the last line of the proof, cbar^(k-1) L1 sqrt(N_max) L2^2 g(t) (no M, L2^2 instead "
-              "of 1/L2^2)", "sympy", "proved" if printed else "refuted", expected="refuted"),
-        Claim("(tbar:vs:tstar), (function:Hm:bound) on random parameters", "function:Hm:bound",
-              "t_bar < t* and H_m(t) <= cbar^(m-1) M t at points of [0, t_bar]", "interval",
-              "proved" if not bad and decided == 3 * trials else ("refuted" if bad else "unknown"),
-              f"{trials} parameter sets, {decided} point checks decided", counterexample=bad[:1] or None),
+        Claim(
+            "Appendix: explicit H_m",
+            "functions:Hkappa",
+            f"the printed H_2, H_3 and general-m formulas equal the recursion (m <= "
+            f"{len(rep.rows)})",
+            "sympy",
+            "proved" if rep.ok else "refuted",
+        ),
+        Claim(
+            "(tbar:vs:tstar)",
+            "tbar:vs:tstar",
+            "0 < t_bar < t*: g_cbar(t*) = (1 - cbar) L2^2 t*/(L1 sqrt(N_max)) > 0",
+            "sympy",
+            "proved" if tbar_identity() else "refuted",
+        ),
+        Claim(
+            "(function:Hm:bound), induction step",
+            "function:Hm:bound",
+            "H_{k+1} - cbar^k M t <= cbar^(k-1) M L1 sqrt(N_max) / L2^2 * g(t) <= 0 on [0, t_bar]",
+            "sympy",
+            "proved" if correct else "refuted",
+        ),
+        Claim(
+            "(function:Hm:bound), induction step as printed",
+            "function:Hm:bound",
+            "the last line of the proof, cbar^(k-1) L1 sqrt(N_max) L2^2 g(t) (no M, L2^2 instead "
+            "of 1/L2^2)",
+            "sympy",
+            "proved" if printed else "refuted",
+            expected="refuted",
+        ),
+        Claim(
+            "(tbar:vs:tstar), (function:Hm:bound) on random parameters",
+            "function:Hm:bound",
+            "t_bar < t* and H_m(t) <= cbar^(m-1) M t at points of [0, t_bar]",
+            "interval",
+            "proved" if not bad and decided == 3 * trials else ("refuted" if bad else "unknown"),
+            f"{trials} parameter sets, {decided} point checks decided",
+            counterexample=bad[:1] or None,
+        ),
     ]

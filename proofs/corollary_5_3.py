@@ -29,8 +29,10 @@ def a_nonnegative() -> bool:
     AR = (1 - lam) * v - d / (2 * dt) - L2 * lam * v * dt - K * (c * M + lh * v) * dt
     left = 2 * (1 - lam) * v * dt / (1 + (K + L2) * dt)
     right = 2 * (1 - lam) * v * dt - 2 * Q * dt**2
-    return (sp.simplify(AL - (1 + (K + L2) * dt) / (2 * dt) * (left - d)) == 0
-            and sp.simplify(AR - (right - d) / (2 * dt)) == 0)
+    return (
+        sp.simplify(AL - (1 + (K + L2) * dt) / (2 * dt) * (left - d)) == 0
+        and sp.simplify(AR - (right - d) / (2 * dt)) == 0
+    )
 
 
 def unsaturated_identity() -> bool:
@@ -49,32 +51,57 @@ def unsaturated_identity() -> bool:
 
 def section6_m1(rule: str):  # noqa: ANN201
     spec = load_spec(SECTION6)
-    spec = dataclasses.replace(spec, design=dataclasses.replace(spec.design, m=1, dt=None,
-                                                                dmax=None, zeta=rule))
+    spec = dataclasses.replace(
+        spec, design=dataclasses.replace(spec.design, m=1, dt=None, dmax=None, zeta=rule)
+    )
     return verify(spec, samples=16, steps=16)
 
 
 def obligations(quick: bool = True) -> list[Claim]:
-    out = [Claim("Corollary 5.3: A^L, A^R_i >= 0", "ALeft",
-                 "(dmax:interval) gives A^L >= 0 and A^R_i >= 0", "sympy",
-                 "proved" if a_nonnegative() else "refuted")]
+    out = [
+        Claim(
+            "Corollary 5.3: A^L, A^R_i >= 0",
+            "ALeft",
+            "(dmax:interval) gives A^L >= 0 and A^R_i >= 0",
+            "sympy",
+            "proved" if a_nonnegative() else "refuted",
+        )
+    ]
     cert = section6_m1("corollary-paper")
     ctl = [o for o in cert.obligations if o.id.endswith(".control") and o.status == "refuted"]
     fal = [o for o in cert.obligations if o.id.endswith(".falsifier") and o.status == "refuted"]
     st = "refuted" if ctl else ("proved" if cert.ok else "unknown")
-    out.append(Claim("Corollary 5.3 as printed", "xi:dfn",
-                     "with xi_i of (xi:dfn) (denominator 1 + t) the control stays <= v_max "
-                     "(Section 6 system, m = 1, Theorem 5.1)", "interval", st,
-                     f"{len(ctl)} agents refuted by the bound, {len(fal)} by the falsifier",
-                     expected="refuted",
-                     counterexample=(ctl[0].counterexample if ctl else None)))
-    out.append(Claim("Corollary 5.3 corrected, unsaturated piece", "condition:dmax:vmax:plan:cor:a",
-                     "D(t) = L2 v (int_0^t xi - t xi(t)) and D' = -L2 v t xi'(t)", "sympy",
-                     "proved" if unsaturated_identity() else "refuted"))
+    out.append(
+        Claim(
+            "Corollary 5.3 as printed",
+            "xi:dfn",
+            "with xi_i of (xi:dfn) (denominator 1 + t) the control stays <= v_max "
+            "(Section 6 system, m = 1, Theorem 5.1)",
+            "interval",
+            st,
+            f"{len(ctl)} agents refuted by the bound, {len(fal)} by the falsifier",
+            expected="refuted",
+            counterexample=(ctl[0].counterexample if ctl else None),
+        )
+    )
+    out.append(
+        Claim(
+            "Corollary 5.3 corrected, unsaturated piece",
+            "condition:dmax:vmax:plan:cor:a",
+            "D(t) = L2 v (int_0^t xi - t xi(t)) and D' = -L2 v t xi'(t)",
+            "sympy",
+            "proved" if unsaturated_identity() else "refuted",
+        )
+    )
     cert2 = section6_m1("corollary")
-    out.append(Claim("Corollary 5.3 corrected, Section 6 m = 1", "corollary:planning",
-                     "with the corrected xi_i every obligation is proved and the falsifier passes",
-                     "interval", "proved" if cert2.ok else ("refuted" if cert2.exit_code == 1
-                                                            else "unknown"),
-                     f"r_i = {[a['r'] for a in cert2.to_json()['agents'].values()]}"))
+    out.append(
+        Claim(
+            "Corollary 5.3 corrected, Section 6 m = 1",
+            "corollary:planning",
+            "with the corrected xi_i every obligation is proved and the falsifier passes",
+            "interval",
+            "proved" if cert2.ok else ("refuted" if cert2.exit_code == 1 else "unknown"),
+            f"r_i = {[a['r'] for a in cert2.to_json()['agents'].values()]}",
+        )
+    )
     return out

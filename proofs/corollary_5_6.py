@@ -18,21 +18,39 @@ def obligations(quick: bool = True) -> list[Claim]:
     D = design(spec)
     tb = D.bounds
     b, d = spec.bounds, spec.design
-    printed = ((1 - d.lambda_low) * b.vmax - D.dmax / (2 * D.dt)
-               - b.L2 * d.lambda_low * b.vmax * D.dt - tb.K * (d.lambda_high * b.vmax * D.dt))
+    printed = (
+        (1 - d.lambda_low) * b.vmax
+        - D.dmax / (2 * D.dt)
+        - b.L2 * d.lambda_low * b.vmax * D.dt
+        - tb.K * (d.lambda_high * b.vmax * D.dt)
+    )
     same = tb.A_right(D.dt, D.dmax, Fraction(0)) == printed
-    out = [Claim("Corollary 5.6: A^R", "corollary:planning2",
-                 "A^R of Corollary 5.6 is A^R_i of Corollary 5.3 with alpha_i = 0", "exact",
-                 "proved" if same else "refuted", f"A^R = {printed}")]
+    out = [
+        Claim(
+            "Corollary 5.6: A^R",
+            "corollary:planning2",
+            "A^R of Corollary 5.6 is A^R_i of Corollary 5.3 with alpha_i = 0",
+            "exact",
+            "proved" if same else "refuted",
+            f"A^R = {printed}",
+        )
+    ]
     for rule, expected in (("corollary-paper", "refuted"), ("corollary", "proved")):
         s = dataclasses.replace(spec, design=dataclasses.replace(spec.design, zeta=rule))
         cert = verify(s)
         st = "proved" if cert.ok else ("refuted" if cert.exit_code == 1 else "unknown")
         fal = [o for o in cert.obligations if o.id.endswith("falsifier") and o.status == "refuted"]
         cex = next((o.counterexample for o in cert.obligations if o.status == "refuted"), None)
-        out.append(Claim(f"Corollary 5.6 ({'as printed' if rule == 'corollary-paper' else 'corrected'})",
-                         "xi:dfn", f"Section 6 (m = 2) with zeta = '{rule}': the control stays "
-                         "<= v_max", "interval", st,
-                         f"falsifier refutations on the actual dynamics: {len(fal)}",
-                         expected=expected, counterexample=cex))
+        out.append(
+            Claim(
+                f"Corollary 5.6 ({'as printed' if rule == 'corollary-paper' else 'corrected'})",
+                "xi:dfn",
+                f"Section 6 (m = 2) with zeta = '{rule}': the control stays <= v_max",
+                "interval",
+                st,
+                f"falsifier refutations on the actual dynamics: {len(fal)}",
+                expected=expected,
+                counterexample=cex,
+            )
+        )
     return out

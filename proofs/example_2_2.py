@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from proofs import Claim
-from symabs.neighbors import network, neighborhood
+from symabs.neighbors import neighborhood, network
 from symabs.spec import load_spec
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "paper_example22.toml"
@@ -26,22 +26,46 @@ def obligations(quick: bool = True) -> list[Claim]:
     bad = []
     for (i, m), (nbar, layer_m, order) in PAPER.items():
         nb = neighborhood(g, i, m)
-        if ({int(a) for a in nb.order} != nbar or {int(a) for a in nb.layers[m]} != layer_m
-                or " ".join(nb.order) != order):
+        if (
+            {int(a) for a in nb.order} != nbar
+            or {int(a) for a in nb.layers[m]} != layer_m
+            or " ".join(nb.order) != order
+        ):
             bad.append((i, m, nb.to_json()))
-    out = [Claim("Example 2.2", "example", "the m-neighbour sets, layers and orders of agents 1 "
-                 "and 5 (m = 1, 2, 3) of the graph of Figure fig:graph", "exact",
-                 "proved" if not bad else "refuted", "decoded from the TikZ arrows",
-                 counterexample=bad or None)]
+    out = [
+        Claim(
+            "Example 2.2",
+            "example",
+            "the m-neighbour sets, layers and orders of agents 1 "
+            "and 5 (m = 1, 2, 3) of the graph of Figure fig:graph",
+            "exact",
+            "proved" if not bad else "refuted",
+            "decoded from the TikZ arrows",
+            counterexample=bad or None,
+        )
+    ]
     case1 = neighborhood(g, "1", 3).case
-    out.append(Claim("Example 3.6 (agent 1, m = 3)", "reference:IVP2",
-                     "the IVP of agent 1 for m = 3 is Case (ii), with agents 4 and 8 frozen",
-                     "exact", "proved" if case1 == "ii" else "refuted",
-                     f"N_1^4 is empty (N_1^3 holds all 8 agents), so Definition 3.4 gives Case "
-                     f"({case1}); see docs/errata.md", expected="refuted",
-                     counterexample={"N_1^4": list(neighborhood(g, "1", 3).next_layer)}))
+    out.append(
+        Claim(
+            "Example 3.6 (agent 1, m = 3)",
+            "reference:IVP2",
+            "the IVP of agent 1 for m = 3 is Case (ii), with agents 4 and 8 frozen",
+            "exact",
+            "proved" if case1 == "ii" else "refuted",
+            f"N_1^4 is empty (N_1^3 holds all 8 agents), so Definition 3.4 gives Case "
+            f"({case1}); see docs/errata.md",
+            expected="refuted",
+            counterexample={"N_1^4": list(neighborhood(g, "1", 3).next_layer)},
+        )
+    )
     case5 = neighborhood(g, "5", 3).case
-    out.append(Claim("Example 3.6 (agent 5, m = 3)", "reference:IVP1",
-                     "the IVP of agent 5 for m = 3 is Case (i)", "exact",
-                     "proved" if case5 == "i" else "refuted"))
+    out.append(
+        Claim(
+            "Example 3.6 (agent 5, m = 3)",
+            "reference:IVP1",
+            "the IVP of agent 5 for m = 3 is Case (i)",
+            "exact",
+            "proved" if case5 == "i" else "refuted",
+        )
+    )
     return out

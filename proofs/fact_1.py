@@ -9,7 +9,13 @@ from symabs.proofs_support import fact_one_identity
 
 
 def obligations(quick: bool = True) -> list[Claim]:
-    return [Claim("Fact I", "tildexi:difference:ineq",
-                  "the integration by parts of Fact I (lambda(a) = 0)", "sympy",
-                  "proved" if fact_one_identity() else "refuted",
-                  "on lambda = s-a, (s-a)^2, e^{2s}-e^{2a}, (s-a)e^s")]
+    return [
+        Claim(
+            "Fact I",
+            "tildexi:difference:ineq",
+            "the integration by parts of Fact I (lambda(a) = 0)",
+            "sympy",
+            "proved" if fact_one_identity() else "refuted",
+            "on lambda = s-a, (s-a)^2, e^{2s}-e^{2a}, (s-a)e^s",
+        )
+    ]

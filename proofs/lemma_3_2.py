@@ -8,7 +8,7 @@ import numpy as np
 
 from proofs import Claim
 from proofs._util import Pred, all_digraphs, closed, layer, random_digraph
-from symabs.neighbors import network, neighborhood
+from symabs.neighbors import neighborhood, network
 
 
 def check(pred: Pred, m: int) -> list[str]:
@@ -60,16 +60,34 @@ def obligations(quick: bool = True) -> list[Claim]:
         if not matches_symabs(pred, m):
             mism.append((pred, m))
     return [
-        Claim("Lemma 3.2 (i)-(iii)", "lemma:mneighbor:contains:mmin1",
-              f"(i)-(iii) for every digraph with <= {n_ex} agents and every m <= n", "exhaustive",
-              "proved" if not bad else "refuted", f"{count} (graph, m) pairs",
-              counterexample=bad[:1] or None),
-        Claim("Lemma 3.2 (i)-(iii), random", "lemma:mneighbor:contains:mmin1",
-              "(i)-(iii) on random digraphs with up to 8 agents", "random",
-              "passed" if not rbad else "refuted", f"{trials} random graphs", expected="passed",
-              counterexample=rbad[:1] or None),
-        Claim("Section 2 layers", "mneighbor:set:ordering",
-              "symabs.neighbors computes N_i^k as defined (shortest paths) in the order of "
-              "Definition 2.1", "random", "passed" if not mism else "refuted",
-              f"{trials} random graphs", expected="passed", counterexample=mism[:1] or None),
+        Claim(
+            "Lemma 3.2 (i)-(iii)",
+            "lemma:mneighbor:contains:mmin1",
+            f"(i)-(iii) for every digraph with <= {n_ex} agents and every m <= n",
+            "exhaustive",
+            "proved" if not bad else "refuted",
+            f"{count} (graph, m) pairs",
+            counterexample=bad[:1] or None,
+        ),
+        Claim(
+            "Lemma 3.2 (i)-(iii), random",
+            "lemma:mneighbor:contains:mmin1",
+            "(i)-(iii) on random digraphs with up to 8 agents",
+            "random",
+            "passed" if not rbad else "refuted",
+            f"{trials} random graphs",
+            expected="passed",
+            counterexample=rbad[:1] or None,
+        ),
+        Claim(
+            "Section 2 layers",
+            "mneighbor:set:ordering",
+            "symabs.neighbors computes N_i^k as defined (shortest paths) in the order of "
+            "Definition 2.1",
+            "random",
+            "passed" if not mism else "refuted",
+            f"{trials} random graphs",
+            expected="passed",
+            counterexample=mism[:1] or None,
+        ),
     ]

@@ -9,7 +9,7 @@ import numpy as np
 
 from proofs import Claim
 from proofs._util import random_instance, reference
-from symabs.neighbors import network, neighborhood
+from symabs.neighbors import neighborhood, network
 
 
 def obligations(quick: bool = True) -> list[Claim]:
@@ -32,8 +32,15 @@ def obligations(quick: bool = True) -> list[Claim]:
                 checked += 1
                 if d > 1e-9:
                     bad.append({"pred": pred, "m": m, "i": i, "l": l, "deviation": d})
-    return [Claim("Lemma 3.7", "lemma:zero:deviation",
-                  "chi_l^[i] = chi_l^[l] when N_i^{m+1} = N_l^{m+1} = {} (consistent "
-                  "configurations)", "simulation", "passed" if not bad else "refuted",
-                  f"{checked} (i, l) pairs on {trials} random instances; largest deviation "
-                  f"{worst:.2e}", expected="passed", counterexample=bad[:1] or None)]
+    return [
+        Claim(
+            "Lemma 3.7",
+            "lemma:zero:deviation",
+            "chi_l^[i] = chi_l^[l] when N_i^{m+1} = N_l^{m+1} = {} (consistent configurations)",
+            "simulation",
+            "passed" if not bad else "refuted",
+            f"{checked} (i, l) pairs on {trials} random instances; largest deviation {worst:.2e}",
+            expected="passed",
+            counterexample=bad[:1] or None,
+        )
+    ]

@@ -37,20 +37,38 @@ def obligations(quick: bool = True) -> list[Claim]:
                     checked += 1
                     worst = max(worst, float(dev.max()))
                     if dev.max() > e1 + e2:
-                        bad.append({"pred": pred, "m": m, "i": i, "l": l, "k": k,
-                                    "excess": float(dev.max())})
+                        bad.append(
+                            {
+                                "pred": pred,
+                                "m": m,
+                                "i": i,
+                                "l": l,
+                                "k": k,
+                                "excess": float(dev.max()),
+                            }
+                        )
     # (exponential:inequality): g(t) = e^{L2 t} - a t - 1 < 0 on (0, t*) with a > L2
     t, L2, a = sp.symbols("t L2 a", positive=True)
     gfun = sp.exp(L2 * t) - a * t - 1
     convex = sp.simplify(sp.diff(gfun, t, 2)) == L2**2 * sp.exp(L2 * t)
     starts = gfun.subs(t, 0) == 0 and sp.simplify(sp.diff(gfun, t).subs(t, 0) - (L2 - a)) == 0
     return [
-        Claim("Lemma 3.8", "reftraj:deviation:all",
-              "|chi_k^[i] - chi_k^[l]| <= M t on [0, t*] for k in the (m-1)-neighbour set of l",
-              "simulation", "passed" if not bad else "refuted",
-              f"{checked} trajectory pairs; largest (deviation - M t) = {worst:.3g}",
-              expected="passed", counterexample=bad[:1] or None),
-        Claim("(exponential:inequality)", "exponential:inequality",
-              "e^{L2 t} - (L2 + L2^2/(L1 sqrt(N_max))) t - 1 < 0 on (0, t*): g convex, g(0) = 0,"
-              " g'(0) = L2 - a < 0", "sympy", "proved" if convex and starts else "refuted"),
+        Claim(
+            "Lemma 3.8",
+            "reftraj:deviation:all",
+            "|chi_k^[i] - chi_k^[l]| <= M t on [0, t*] for k in the (m-1)-neighbour set of l",
+            "simulation",
+            "passed" if not bad else "refuted",
+            f"{checked} trajectory pairs; largest (deviation - M t) = {worst:.3g}",
+            expected="passed",
+            counterexample=bad[:1] or None,
+        ),
+        Claim(
+            "(exponential:inequality)",
+            "exponential:inequality",
+            "e^{L2 t} - (L2 + L2^2/(L1 sqrt(N_max))) t - 1 < 0 on (0, t*): g convex, g(0) = 0,"
+            " g'(0) = L2 - a < 0",
+            "sympy",
+            "proved" if convex and starts else "refuted",
+        ),
     ]

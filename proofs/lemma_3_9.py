@@ -46,12 +46,23 @@ def obligations(quick: bool = True) -> list[Claim]:
         if b:
             rbad.append((pred, m, b))
     return [
-        Claim("Lemma 3.9", "lemma:mhatneighbors:empty",
-              f"(i) and (ii) for every digraph with <= {n_ex} agents, 2 <= m <= n + 1",
-              "exhaustive", "proved" if not bad else "refuted", f"{count} (graph, m) pairs",
-              counterexample=bad[:1] or None),
-        Claim("Lemma 3.9, random", "neighbor:mset:inclusion",
-              "(i) and (ii) on random digraphs with up to 8 agents", "random",
-              "passed" if not rbad else "refuted", f"{trials} graphs", expected="passed",
-              counterexample=rbad[:1] or None),
+        Claim(
+            "Lemma 3.9",
+            "lemma:mhatneighbors:empty",
+            f"(i) and (ii) for every digraph with <= {n_ex} agents, 2 <= m <= n + 1",
+            "exhaustive",
+            "proved" if not bad else "refuted",
+            f"{count} (graph, m) pairs",
+            counterexample=bad[:1] or None,
+        ),
+        Claim(
+            "Lemma 3.9, random",
+            "neighbor:mset:inclusion",
+            "(i) and (ii) on random digraphs with up to 8 agents",
+            "random",
+            "passed" if not rbad else "refuted",
+            f"{trials} graphs",
+            expected="passed",
+            counterexample=rbad[:1] or None,
+        ),
     ]

@@ -37,8 +37,15 @@ def obligations(quick: bool = True) -> list[Claim]:
                 worst = max(worst, float(dev.max()))
                 if dev.max() > e1 + e2:
                     bad.append({"pred": pred, "m": m, "i": i, "l": l, "excess": float(dev.max())})
-    return [Claim("Proposition 3.10", "neighbor:rt:deviation",
-                  "|chi_l^[i](t) - chi_l^[l](t)| <= H_m(t) on [0, t*]", "simulation",
-                  "passed" if not bad else "refuted",
-                  f"{checked} pairs; largest (deviation - H_m) = {worst:.3g}", expected="passed",
-                  counterexample=bad[:1] or None)]
+    return [
+        Claim(
+            "Proposition 3.10",
+            "neighbor:rt:deviation",
+            "|chi_l^[i](t) - chi_l^[l](t)| <= H_m(t) on [0, t*]",
+            "simulation",
+            "passed" if not bad else "refuted",
+            f"{checked} pairs; largest (deviation - H_m) = {worst:.3g}",
+            expected="passed",
+            counterexample=bad[:1] or None,
+        )
+    ]

@@ -40,9 +40,16 @@ def obligations(quick: bool = True) -> list[Claim]:
             if not r.ok or max(r.max_v.values()) > v * (1 + 1e-9):
                 bad.append(r.to_json())
             x = {i: np.array(p) for i, p in r.end.items()}
-    return [Claim("Proposition 3.18", "discrete:transitions:result",
-                  "closed loop of all agents: each lands in its chosen successor cell at dt and "
-                  "|v_i| <= v_max (feedback:consistency)", "simulation",
-                  "passed" if not bad else "refuted",
-                  f"{steps} closed-loop steps of 4 agents; largest |v_i| = {worst:.6g} (v_max = {v})",
-                  expected="passed", counterexample=bad[:1] or None)]
+    return [
+        Claim(
+            "Proposition 3.18",
+            "discrete:transitions:result",
+            "closed loop of all agents: each lands in its chosen successor cell at dt and "
+            "|v_i| <= v_max (feedback:consistency)",
+            "simulation",
+            "passed" if not bad else "refuted",
+            f"{steps} closed-loop steps of 4 agents; largest |v_i| = {worst:.6g} (v_max = {v})",
+            expected="passed",
+            counterexample=bad[:1] or None,
+        )
+    ]

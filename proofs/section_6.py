@@ -44,22 +44,45 @@ def obligations(quick: bool = True) -> list[Claim]:
     lam_obl = next(o for o in cp.obligations if o.id == "hyp.lambdas")
     cert = verify(spec)
     return [
-        Claim("Section 6: Theorem 5.5 applies for m = 2", "discretizations:for:planning:zero:dev",
-              "N_i^3 is empty for every agent of Section 6", "exact",
-              "proved" if applies else "refuted"),
-        Claim("Section 6: printed formulas", "deltat:interval2",
-              "dt < (1-l)/(1+l), d_max <= min{(1-l) dt rho/(1+2dt), ((1-l)dt-(1+l)dt^2) rho}, and "
-              "(1-l)^2 rho/(4(1+l)) at dt = (1-l)/(2(1+l))", "sympy",
-              "proved" if printed_formulas() else "refuted"),
-        Claim("Section 6: dt = 3/14, d_max = 9/14", "dmax:interval2",
-              "with lambda_low = 2/5, rho = 10 (and the paper's lambda_high = 1): sup dt = 3/7, "
-              "sup d_max(3/14) = 9/14", "exact", "proved" if nums else "refuted"),
-        Claim("Section 6: lambda_high = 1", "zeta:and:lambdas",
-              "the paper's choice lambda_high = 1 satisfies 0 <= lambda_low <= lambda_high < 1",
-              "exact", lam_obl.status, lam_obl.margin or "", expected="refuted",
-              counterexample=lam_obl.counterexample),
-        Claim("Section 6 with lambda_high = 9/10", "discretizations:for:planning:zero:dev",
-              "examples/paper_section6.toml: symabs verify proves every obligation",
-              "exact", "proved" if cert.ok else "refuted",
-              f"{cert.to_json()['summary']}"),
+        Claim(
+            "Section 6: Theorem 5.5 applies for m = 2",
+            "discretizations:for:planning:zero:dev",
+            "N_i^3 is empty for every agent of Section 6",
+            "exact",
+            "proved" if applies else "refuted",
+        ),
+        Claim(
+            "Section 6: printed formulas",
+            "deltat:interval2",
+            "dt < (1-l)/(1+l), d_max <= min{(1-l) dt rho/(1+2dt), ((1-l)dt-(1+l)dt^2) rho}, and "
+            "(1-l)^2 rho/(4(1+l)) at dt = (1-l)/(2(1+l))",
+            "sympy",
+            "proved" if printed_formulas() else "refuted",
+        ),
+        Claim(
+            "Section 6: dt = 3/14, d_max = 9/14",
+            "dmax:interval2",
+            "with lambda_low = 2/5, rho = 10 (and the paper's lambda_high = 1): sup dt = 3/7, "
+            "sup d_max(3/14) = 9/14",
+            "exact",
+            "proved" if nums else "refuted",
+        ),
+        Claim(
+            "Section 6: lambda_high = 1",
+            "zeta:and:lambdas",
+            "the paper's choice lambda_high = 1 satisfies 0 <= lambda_low <= lambda_high < 1",
+            "exact",
+            lam_obl.status,
+            lam_obl.margin or "",
+            expected="refuted",
+            counterexample=lam_obl.counterexample,
+        ),
+        Claim(
+            "Section 6 with lambda_high = 9/10",
+            "discretizations:for:planning:zero:dev",
+            "examples/paper_section6.toml: symabs verify proves every obligation",
+            "exact",
+            "proved" if cert.ok else "refuted",
+            f"{cert.to_json()['summary']}",
+        ),
     ]

@@ -24,18 +24,31 @@ def instances(rng: np.random.Generator, want_zero_dev: bool, trials: int) -> tup
         pred = random_digraph(n, float(rng.uniform(0.2, 0.6)), rng)
         m = int(rng.integers(1, 3))
         rho = int(rng.integers(2, 8))
-        spec = spec_from(pred, m=m, rho=rho, vmax=f"{rho}/2",
-                         lam=str(rng.choice(["1/5", "2/5", "1/2"])),
-                         lam_high=str(rng.choice(["3/5", "4/5", "9/10"])),
-                         cbar=str(rng.choice(["1/4", "1/2", "3/4"])))
+        spec = spec_from(
+            pred,
+            m=m,
+            rho=rho,
+            vmax=f"{rho}/2",
+            lam=str(rng.choice(["1/5", "2/5", "1/2"])),
+            lam_high=str(rng.choice(["3/5", "4/5", "9/10"])),
+            cbar=str(rng.choice(["1/4", "1/2", "3/4"])),
+        )
         if theorem_5_5_applies(network(spec), m) != want_zero_dev:
             continue
         cert = verify(spec, samples=4, steps=8)
         done += 1
         if not cert.ok:
-            bad.append({"pred": pred, "m": m,
-                        "failed": [o.id for o in cert.obligations if o.status != "proved"
-                                   and o.status != "passed"]})
+            bad.append(
+                {
+                    "pred": pred,
+                    "m": m,
+                    "failed": [
+                        o.id
+                        for o in cert.obligations
+                        if o.status != "proved" and o.status != "passed"
+                    ],
+                }
+            )
     return done, bad
 
 
@@ -44,20 +57,41 @@ def obligations(quick: bool = True) -> list[Claim]:
     ok1, det1 = step1_solution_identity()
     n, bad = instances(np.random.default_rng(51), False, 3 if quick else 20)
     return [
-        Claim("Theorem 5.1, Step 3 (trapezoid)", "condition:dmax:vmax:plan",
-              "the control bound is linear in t and <= v_max at t = 0 and t = dt iff d_max is "
-              "below the two bounds of (dmax:interval)", "sympy",
-              "proved" if sympy_trapezoid(False) else "refuted"),
-        Claim("Theorem 5.1, Step 3 (all parameters)", "deltat:interval",
-              "for all parameters with (zeta:and:lambdas), v < M, (deltat:interval), "
-              "(dmax:interval): sup_[0,dt] |k_1 + k_2 + k_3| bound <= v_max", "z3", st,
-              f"nonlinear real arithmetic, {dur * 1000:.0f} ms"),
-        Claim("Theorem 5.1, Step 1", "xi:in:finalcell", "the closed-form solution of "
-              "(system:disturbances) under (feedback:ki) starts at x_i0 and ends at x_i'",
-              "sympy", "proved" if ok1 else "refuted", det1),
-        Claim("Theorem 5.1, instances", "discretizations:for:planning",
-              "random graphs where Theorem 5.1 applies, tool-chosen dt and d_max: every "
-              "obligation of symabs verify proved, falsifier passed", "random",
-              "passed" if not bad else "refuted", f"{n} instances", expected="passed",
-              counterexample=bad[:1] or None),
+        Claim(
+            "Theorem 5.1, Step 3 (trapezoid)",
+            "condition:dmax:vmax:plan",
+            "the control bound is linear in t and <= v_max at t = 0 and t = dt iff d_max is "
+            "below the two bounds of (dmax:interval)",
+            "sympy",
+            "proved" if sympy_trapezoid(False) else "refuted",
+        ),
+        Claim(
+            "Theorem 5.1, Step 3 (all parameters)",
+            "deltat:interval",
+            "for all parameters with (zeta:and:lambdas), v < M, (deltat:interval), "
+            "(dmax:interval): sup_[0,dt] |k_1 + k_2 + k_3| bound <= v_max",
+            "z3",
+            st,
+            f"nonlinear real arithmetic, {dur * 1000:.0f} ms",
+        ),
+        Claim(
+            "Theorem 5.1, Step 1",
+            "xi:in:finalcell",
+            "the closed-form solution of "
+            "(system:disturbances) under (feedback:ki) starts at x_i0 and ends at x_i'",
+            "sympy",
+            "proved" if ok1 else "refuted",
+            det1,
+        ),
+        Claim(
+            "Theorem 5.1, instances",
+            "discretizations:for:planning",
+            "random graphs where Theorem 5.1 applies, tool-chosen dt and d_max: every "
+            "obligation of symabs verify proved, falsifier passed",
+            "random",
+            "passed" if not bad else "refuted",
+            f"{n} instances",
+            expected="passed",
+            counterexample=bad[:1] or None,
+        ),
     ]

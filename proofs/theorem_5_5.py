@@ -14,14 +14,30 @@ def obligations(quick: bool = True) -> list[Claim]:
     st, dur = z3_step3(zero_dev=True)
     n, bad = instances(np.random.default_rng(55), True, 3 if quick else 20)
     return [
-        Claim("Theorem 5.5, Step 3 (trapezoid)", "dmax:interval2",
-              "with alpha = 0 the bound is linear and <= v_max at both ends iff (dmax:interval2)",
-              "sympy", "proved" if sympy_trapezoid(True) else "refuted"),
-        Claim("Theorem 5.5, Step 3 (all parameters)", "deltat:interval2",
-              "for all parameters with (deltat:interval2), (dmax:interval2): the bound <= v_max",
-              "z3", st, f"{dur * 1000:.0f} ms"),
-        Claim("Theorem 5.5, instances", "discretizations:for:planning:zero:dev",
-              "random graphs with every N_i^{m+1} empty, tool-chosen dt and d_max: symabs verify "
-              "proves every obligation", "random", "passed" if not bad else "refuted",
-              f"{n} instances", expected="passed", counterexample=bad[:1] or None),
+        Claim(
+            "Theorem 5.5, Step 3 (trapezoid)",
+            "dmax:interval2",
+            "with alpha = 0 the bound is linear and <= v_max at both ends iff (dmax:interval2)",
+            "sympy",
+            "proved" if sympy_trapezoid(True) else "refuted",
+        ),
+        Claim(
+            "Theorem 5.5, Step 3 (all parameters)",
+            "deltat:interval2",
+            "for all parameters with (deltat:interval2), (dmax:interval2): the bound <= v_max",
+            "z3",
+            st,
+            f"{dur * 1000:.0f} ms",
+        ),
+        Claim(
+            "Theorem 5.5, instances",
+            "discretizations:for:planning:zero:dev",
+            "random graphs with every N_i^{m+1} empty, tool-chosen dt and d_max: symabs verify "
+            "proves every obligation",
+            "random",
+            "passed" if not bad else "refuted",
+            f"{n} instances",
+            expected="passed",
+            counterexample=bad[:1] or None,
+        ),
     ]

@@ -13,16 +13,40 @@ from typing import Any
 # `symabs verify` does not pay for sympy or matplotlib it does not use.
 _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
     "input: errors, exact numbers, spec files": (
-        ("errors", ("SymabsError", "SpecError", "HypothesisViolation", "ExpressionError",
-                    "ResourceRefusal")),
+        (
+            "errors",
+            (
+                "SymabsError",
+                "SpecError",
+                "HypothesisViolation",
+                "ExpressionError",
+                "ResourceRefusal",
+            ),
+        ),
         ("exact", ("Surd", "to_fraction")),
-        ("spec", ("Spec", "System", "Agent", "Bounds", "Design", "Scenario", "load_spec",
-                  "parse_spec")),
+        (
+            "spec",
+            ("Spec", "System", "Agent", "Bounds", "Design", "Scenario", "load_spec", "parse_spec"),
+        ),
     ),
     "Section 2: m-neighbour sets (Definition 2.1, Lemmas 3.2, 3.9)": (
-        ("neighbors", ("Neighborhood", "network", "neighborhood", "neighbor_set", "ordering",
-                       "project", "consistent", "reference_case", "theorem_5_5_applies",
-                       "zero_deviation_applies", "n_max", "all_layers")),
+        (
+            "neighbors",
+            (
+                "Neighborhood",
+                "network",
+                "neighborhood",
+                "neighbor_set",
+                "ordering",
+                "project",
+                "consistent",
+                "reference_case",
+                "theorem_5_5_applies",
+                "zero_deviation_applies",
+                "n_max",
+                "all_layers",
+            ),
+        ),
     ),
     "Section 3: dynamics, cells, reference trajectories (Definitions 3.1, 3.4)": (
         ("dynamics", ("Dynamics", "BoundsCheck", "check_bounds")),

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 from mpmath import iv
@@ -55,7 +55,6 @@ __all__ = [
     "beta",
     "alpha_coefficient",
 ]
-
 
 
 def _sympy():  # sympy is imported lazily: verify does not need it
@@ -86,7 +85,7 @@ class _LazySyms:
 HSYMS = _LazySyms()
 
 
-@lru_cache(maxsize=None)
+@cache
 def H_coefficients(m: int) -> tuple[dict[int, Fraction], dict[int, Fraction]]:
     """Coefficients of H_m / (M K^(m-1)) in the basis (functions:Hkappa).
 
@@ -123,7 +122,10 @@ def H_closed_form(m: int):  # noqa: ANN201 - a sympy expression
     K = _L1 * sp.sqrt(_N)
     ex = sp.exp(_L2 * _t)
     s = sum(
-        (sp.Rational(c.numerator, c.denominator) * _L2 ** (j - m) * _t**j * ex for j, c in E.items()),
+        (
+            sp.Rational(c.numerator, c.denominator) * _L2 ** (j - m) * _t**j * ex
+            for j, c in E.items()
+        ),
         sp.Integer(0),
     ) + sum(
         (sp.Rational(c.numerator, c.denominator) * _L2 ** (j - m) * _t**j for j, c in P.items()),
@@ -187,6 +189,7 @@ def H_interval(m: int, t, K, L2, M, dps: int = 30):  # noqa: ANN001, ANN201
     Arguments are mpmath intervals or Fractions; nonnegative t.
     """
     with ivdps(dps):
+
         def cv(x):  # noqa: ANN001, ANN202
             return iv_frac(x) if isinstance(x, Fraction | int) else x
 
@@ -271,8 +274,20 @@ class TheoremBounds:
     tbar: Enclosure | None
 
     @staticmethod
-    def build(M, L1, L2, vmax, nmax, m, lam_low, lam_high, cbar, *, zero_dev: bool,  # noqa: ANN001
-              width: float = 1e-15) -> TheoremBounds:
+    def build(
+        M,
+        L1,
+        L2,
+        vmax,
+        nmax,
+        m,
+        lam_low,
+        lam_high,
+        cbar,
+        *,
+        zero_dev: bool,  # noqa: ANN001
+        width: float = 1e-15,
+    ) -> TheoremBounds:
         n = max(nmax, 1)
         K = Surd(0, Fraction(L1), n) if nmax >= 1 else Surd(0, 0, 1)
         theorem = "5.5" if zero_dev else "5.1"
@@ -283,9 +298,24 @@ class TheoremBounds:
         tb = None
         if not zero_dev and nmax >= 1:
             tb = t_bar(L1, L2, nmax, cbar, width)
-        return TheoremBounds(theorem, Fraction(M), Fraction(L1), Fraction(L2), Fraction(vmax),
-                             nmax, m, Fraction(lam_low), Fraction(lam_high), cbar, K, cM, Q,
-                             dt_cap, ts, tb)
+        return TheoremBounds(
+            theorem,
+            Fraction(M),
+            Fraction(L1),
+            Fraction(L2),
+            Fraction(vmax),
+            nmax,
+            m,
+            Fraction(lam_low),
+            Fraction(lam_high),
+            cbar,
+            K,
+            cM,
+            Q,
+            dt_cap,
+            ts,
+            tb,
+        )
 
     # -- (dmax:interval) / (dmax:interval2) ------------------------------
     def dmax_bound_left(self, dt: Fraction) -> Surd:
@@ -343,15 +373,22 @@ class TheoremBounds:
     # -- Corollaries 5.3/5.6 ----------------------------------------------
     def A_left(self, dt: Fraction, dmax: Fraction) -> Surd:
         """A^L of (ALeft)."""
-        return ((1 - self.lam_low) * self.vmax - dmax / (2 * dt) - self.L2 * dmax / 2
-                - self.K * (dmax / 2))
+        return (
+            (1 - self.lam_low) * self.vmax
+            - dmax / (2 * dt)
+            - self.L2 * dmax / 2
+            - self.K * (dmax / 2)
+        )
 
     def A_right(self, dt: Fraction, dmax: Fraction, cM_i: Fraction) -> Surd:
         """A^R_i (ARight, whose body the paper omits; Corollary 5.6 gives the alpha = 0
         case): the control left at t = dt by the Theorem 5.1 bound of agent i."""
-        return ((1 - self.lam_low) * self.vmax - dmax / (2 * dt)
-                - self.L2 * self.lam_low * self.vmax * dt
-                - self.K * ((cM_i + self.lam_high * self.vmax) * dt))
+        return (
+            (1 - self.lam_low) * self.vmax
+            - dmax / (2 * dt)
+            - self.L2 * self.lam_low * self.vmax * dt
+            - self.K * ((cM_i + self.lam_high * self.vmax) * dt)
+        )
 
     def sympy_intervals(self) -> dict[str, object]:
         """The intervals as exact sympy expressions of the spec's constants."""

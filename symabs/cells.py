@@ -73,14 +73,20 @@ class Grid:
 
     def check_index(self, idx: Sequence[int]) -> None:
         if len(idx) != self.dimension:
-            raise ValueError(f"cell {list(idx)} needs {self.dimension} indices (dimension mismatch)")
+            raise ValueError(
+                f"cell {list(idx)} needs {self.dimension} indices (dimension mismatch)"
+            )
         for k, c in zip(idx, self.counts, strict=True):
             if not 0 <= k < c:
-                raise ValueError(f"cell {list(idx)} is outside the grid of {list(self.counts)} cells")
+                raise ValueError(
+                    f"cell {list(idx)} is outside the grid of {list(self.counts)} cells"
+                )
 
     def center(self, idx: Sequence[int]) -> tuple[Fraction, ...]:
         """The reference point x_{l,G} (the centre) of a cell, exactly."""
-        return tuple(a + (k + Fraction(1, 2)) * h for a, k, h in zip(self.lo, idx, self.h, strict=True))
+        return tuple(
+            a + (k + Fraction(1, 2)) * h for a, k, h in zip(self.lo, idx, self.h, strict=True)
+        )
 
     def box(self, idx: Sequence[int]) -> tuple[tuple[Fraction, ...], tuple[Fraction, ...]]:
         lo = tuple(a + k * h for a, k, h in zip(self.lo, idx, self.h, strict=True))
@@ -105,7 +111,9 @@ class Grid:
     def unravel(self, flat: np.ndarray) -> np.ndarray:
         return np.stack(np.unravel_index(np.asarray(flat), self.counts), axis=-1)
 
-    def ball_meets_box(self, center: Sequence[Fraction], radius: Fraction, idx: Sequence[int]) -> bool:
+    def ball_meets_box(
+        self, center: Sequence[Fraction], radius: Fraction, idx: Sequence[int]
+    ) -> bool:
         """Exact test: does the closed ball B(center, radius) meet the closed cell idx?"""
         lo, hi = self.box(idx)
         d2 = Fraction(0)

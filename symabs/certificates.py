@@ -26,68 +26,26 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
 
-import z3
-from mpmath import iv
-
-from .bounds import H_interval, TheoremBounds, alpha_coefficient
+from .bounds import TheoremBounds, alpha_coefficient
 from .cells import Grid
+from .consistency import control_bound_exact, corollary_control, hm_obligation, theorem_control
 from .errors import HypothesisViolation
 from .exact import Surd, fraction_str
-from .intervals import prove_nonpositive
 from .neighbors import n_max, network, theorem_5_5_applies, zero_deviation_applies
+from .obligations import PASSED, PROVED, REFUTED, UNKNOWN, Obligation, _enc, _exact_obl, _s
 from .planning import Zeta, make_zeta
-from .roots import dec_ceil, dec_floor, frac_of_mpf, g_sign, iv_frac, ivdps
+from .roots import dec_ceil, dec_floor, frac_of_mpf, g_sign
 from .spec import Spec
 
-__all__ = ["Obligation", "Certificate", "AgentDesign", "Design", "design", "verify",
-           "control_bound_exact"]
-
-PROVED, REFUTED, UNKNOWN, PASSED = "proved", "refuted", "unknown", "passed"
-
-
-@dataclass
-class Obligation:
-    """One checked claim."""
-
-    id: str
-    label: str
-    claim: str
-    status: str
-    method: str
-    margin: str | None = None
-    detail: str = ""
-    counterexample: dict[str, Any] | None = None
-    agent: str | None = None
-    seconds: float = 0.0
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "id": self.id, "label": self.label, "claim": self.claim, "status": self.status,
-            "method": self.method, "margin": self.margin, "detail": self.detail,
-            "counterexample": self.counterexample, "agent": self.agent,
-            "ms": round(self.seconds * 1000, 3),
-        }
-
-
-def _s(x: Surd | Fraction, digits: int = 17) -> str:
-    if isinstance(x, Fraction):
-        return fraction_str(x)
-    if x.is_rational():
-        return fraction_str(x.rational())
-    return dec_floor(Fraction(float(x)), digits)
-
-
-def _enc(x: Surd, digits: int = 20) -> list[str]:
-    e = x.interval(40)
-    return [dec_floor(frac_of_mpf(e.a), digits), dec_ceil(frac_of_mpf(e.b), digits)]
-
-
-def _exact_obl(oid: str, label: str, claim: str, ok: bool, margin: Surd | Fraction | None = None,
-               detail: str = "", cex: dict[str, Any] | None = None, agent: str | None = None
-               ) -> Obligation:
-    return Obligation(oid, label, claim, PROVED if ok else REFUTED, "exact",
-                      None if margin is None else _s(margin), detail,
-                      None if ok else (cex or {}), agent)
+__all__ = [
+    "Obligation",
+    "Certificate",
+    "AgentDesign",
+    "Design",
+    "design",
+    "verify",
+    "control_bound_exact",
+]
 
 
 @dataclass(frozen=True)
@@ -135,13 +93,29 @@ def design(spec: Spec, width: float = 1e-15) -> Design:
     if not zero_all and d.cbar is None:
         raise HypothesisViolation(
             "Theorem 5.1 applies (some N_i^{m+1} is nonempty) and needs cbar in (0, 1) "
-            "(time:tbar); design.cbar is missing", label="time:tbar", field="design.cbar")
+            "(time:tbar); design.cbar is missing",
+            label="time:tbar",
+            field="design.cbar",
+        )
     if d.cbar is not None and not 0 < d.cbar < 1:
         raise HypothesisViolation(
             f"(time:tbar) requires cbar in (0, 1); got cbar={fraction_str(d.cbar)}",
-            label="time:tbar", field="design.cbar")
-    tb = TheoremBounds.build(b.M, b.L1, b.L2, b.vmax, nmax, d.m, d.lambda_low, d.lambda_high,
-                             d.cbar, zero_dev=zero_all, width=width)
+            label="time:tbar",
+            field="design.cbar",
+        )
+    tb = TheoremBounds.build(
+        b.M,
+        b.L1,
+        b.L2,
+        b.vmax,
+        nmax,
+        d.m,
+        d.lambda_low,
+        d.lambda_high,
+        d.cbar,
+        zero_dev=zero_all,
+        width=width,
+    )
     dt, dmax, rule = tb.choose(d.dt, d.dmax)
     grid = None
     if spec.system is not None and spec.system.workspace is not None:
@@ -151,8 +125,9 @@ def design(spec: Spec, width: float = 1e-15) -> Design:
         zd = zero_deviation_applies(g, i, d.m)
         cM = alpha_coefficient(d.cbar, d.m, b.M, zd)
         AR = tb.A_right(dt, dmax, cM)
-        zeta = make_zeta(d.zeta, d.lambda_low, d.lambda_high, b.vmax, dt,
-                         tb.A_left(dt, dmax), AR, b.L2)
+        zeta = make_zeta(
+            d.zeta, d.lambda_low, d.lambda_high, b.vmax, dt, tb.A_left(dt, dmax), AR, b.L2
+        )
         agents[i] = AgentDesign(i, zd, cM, zeta, AR)
     return Design(spec, tb.theorem, tb, dt, dmax, rule, grid, agents, nmax)
 
@@ -196,153 +171,32 @@ class Certificate:
             "chosen": D.rule or None,
             "zeta": D.spec.design.zeta if D.spec.design else None,
             "grid": D.grid.to_json() if D.grid else None,
-            "agents": {i: {"r": a.radius_json(), "zero_deviation": a.zero_deviation,
-                           "alpha_slope": fraction_str(a.cM)} for i, a in D.agents.items()},
+            "agents": {
+                i: {
+                    "r": a.radius_json(),
+                    "zero_deviation": a.zero_deviation,
+                    "alpha_slope": fraction_str(a.cM),
+                }
+                for i, a in D.agents.items()
+            },
             "obligations": [o.to_json() for o in self.obligations],
-            "summary": {s: sum(o.status == s for o in self.obligations)
-                        for s in (PROVED, REFUTED, UNKNOWN, PASSED)},
+            "summary": {
+                s: sum(o.status == s for o in self.obligations)
+                for s in (PROVED, REFUTED, UNKNOWN, PASSED)
+            },
         }
 
 
 # ---------------------------------------------------------------------------
-def control_bound_exact(D: Design, i: str, t: Fraction) -> Surd:
-    """The worst-case magnitude bound of k_1 + k_2 + k_3 at time t for zeta = lambda_low
-    (rule "theorem"), exactly in Q(sqrt(N_max)); linear in t."""
-    b, d = D.spec.bounds, D.spec.design
-    a = D.agents[i]
-    tb = D.bounds
-    dt, dm = D.dt, D.dmax
-    beta = dm * (dt - t) / (2 * dt) + d.lambda_high * b.vmax * t
-    dev = dm * (dt - t) / (2 * dt) + d.lambda_low * b.vmax * t
-    return (tb.K * (a.cM * t + beta) + b.L2 * dev + dm / (2 * dt) + d.lambda_low * b.vmax)
-
-
-def _z3_q(x: Fraction) -> z3.ArithRef:
-    return z3.RealVal(f"{x.numerator}/{x.denominator}")
-
-
-def _z3_control(D: Design, i: str) -> tuple[str, dict[str, Any] | None, str]:
-    """z3: is there t in [0, dt] where the (linear) control bound exceeds v_max?"""
-    b, d = D.spec.bounds, D.spec.design
-    a = D.agents[i]
-    t, s = z3.Reals("t s")
-    dt, dm = D.dt, D.dmax
-    q = _z3_q
-    beta = q(dm) * (q(dt) - t) / q(2 * dt) + q(d.lambda_high * b.vmax) * t
-    dev = q(dm) * (q(dt) - t) / q(2 * dt) + q(d.lambda_low * b.vmax) * t
-    B = s * q(b.L1) * (q(a.cM) * t + beta) + q(b.L2) * dev + q(dm / (2 * dt)) + q(d.lambda_low * b.vmax)
-    sol = z3.Solver()
-    sol.set("timeout", 10000)
-    sol.add(s * s == max(D.nmax, 0), s >= 0, t >= 0, t <= q(dt), B > q(b.vmax))
-    r = sol.check()
-    if r == z3.unsat:
-        return PROVED, None, "z3: no t in [0, dt] with bound > v_max (UNSAT)"
-    if r == z3.sat:
-        mdl = sol.model()
-        tv = mdl.eval(t, model_completion=True)
-        txt = tv.as_decimal(20) if not z3.is_rational_value(tv) else tv.as_fraction()
-        return REFUTED, {"t": str(txt)}, "z3: SAT"
-    return UNKNOWN, None, f"z3: {r}"
-
-
-def _theorem_control(D: Design, i: str, out: list[Obligation]) -> None:
-    v = D.spec.bounds.vmax
-    t0 = time.perf_counter()
-    st, cex, det = _z3_control(D, i)
-    dur = time.perf_counter() - t0
-    B0, B1 = control_bound_exact(D, i, Fraction(0)), control_bound_exact(D, i, D.dt)
-    margin = v - (B0 if B0 >= B1 else B1)
-    if cex is not None:  # confirm independently, exactly, at the worse endpoint
-        tw = Fraction(0) if B0 >= B1 else D.dt
-        Bw = control_bound_exact(D, i, tw)
-        cex = {"t": fraction_str(tw), "bound": _s(Bw), "v_max": fraction_str(v),
-               "excess": _s(Bw - v), "z3_t": cex["t"], "confirmed_exactly": bool(Bw > v)}
-    out.append(Obligation(f"agent.{i}.control", "controler:consistency",
-                          f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| along "
-                          "the Step 1 solution <= v_max", st, "z3", _s(margin), det, cex, i, dur))
-    t0 = time.perf_counter()
-    ok = B0 <= v and B1 <= v
-    cx = None
-    if not ok:
-        tw = Fraction(0) if B0 > v else D.dt
-        Bw = control_bound_exact(D, i, tw)
-        cx = {"t": fraction_str(tw), "bound": _s(Bw), "v_max": fraction_str(v), "excess": _s(Bw - v)}
-    o = _exact_obl(f"agent.{i}.control.endpoints", "condition:dmax:vmax:plan",
-                   f"agent {i}: the linear bound is <= v_max at the trapezoid endpoints t = 0 "
-                   f"({_s(B0)}) and t = dt ({_s(B1)})", ok, margin, "exact arithmetic in "
-                   f"Q(sqrt({D.nmax}))", cx, i)
-    o.seconds = time.perf_counter() - t0
-    out.append(o)
-
-
-def corollary_D(D: Design, i: str, dps: int = 30):  # noqa: ANN201
-    """(D, D', exact sign at 0) of D(t) = bound(t) - v_max for a zeta rule of Corollary 5.3."""
-    b, d = D.spec.bounds, D.spec.design
-    a = D.agents[i]
-    z = a.zeta
-    K = D.bounds.K
-
-    def Dfun(T):  # noqa: ANN001, ANN202
-        with ivdps(dps):
-            Ki, dt, dm = K.interval(dps), iv_frac(D.dt), iv_frac(D.dmax)
-            v, L2 = iv_frac(b.vmax), iv_frac(b.L2)
-            shrink = dm * (dt - T) / (2 * dt)
-            beta = shrink + iv_frac(d.lambda_high) * v * T
-            return (Ki * (iv_frac(a.cM) * T + beta) + L2 * (shrink + v * z.Z_iv(T, dps))
-                    + dm / (2 * dt) + v * (iv_frac(d.lambda_low) + z.xi_iv(T, dps)) - v)
-
-    def dDfun(T):  # noqa: ANN001, ANN202
-        with ivdps(dps):
-            Ki, dt, dm = K.interval(dps), iv_frac(D.dt), iv_frac(D.dmax)
-            v, L2 = iv_frac(b.vmax), iv_frac(b.L2)
-            return (Ki * (iv_frac(a.cM) - dm / (2 * dt) + iv_frac(d.lambda_high) * v)
-                    + L2 * (-dm / (2 * dt) + v * (iv_frac(d.lambda_low) + z.xi_iv(T, dps)))
-                    + v * z.dxi_iv(T, dps))
-
-    def exact_at(t: Fraction) -> int | None:
-        dm, dt, v = D.dmax, D.dt, b.vmax
-        if t == 0:
-            val = K * (dm / 2) + b.L2 * dm / 2 + dm / (2 * dt) + v * d.lambda_low + z.xi0() * v - v
-            return val.sign()
-        if z.kind not in ("zero", "const"):
-            return None  # Z_i(t) has a logarithm: no exact value
-        xc = z.xi0()
-        shrink = dm * (dt - t) / (2 * dt)
-        val = (K * (a.cM * t + shrink + d.lambda_high * v * t)
-               + b.L2 * (shrink + v * (xc + d.lambda_low) * t) + dm / (2 * dt)
-               + v * (d.lambda_low + xc) - v)
-        return val.sign()
-
-    return Dfun, dDfun, exact_at
-
-
-def _corollary_control(D: Design, i: str, out: list[Obligation]) -> None:
-    t0 = time.perf_counter()
-    Dfun, dDfun, exact_at = corollary_D(D, i)
-    res = prove_nonpositive(Dfun, dDfun, Fraction(0), D.dt, exact_at=exact_at)
-    dur = time.perf_counter() - t0
-    z = D.agents[i].zeta
-    cex = None
-    if res.status == REFUTED:
-        from .proofs_support import independent_corollary_value
-
-        val = independent_corollary_value(D, i, res.witness)
-        cex = {"t": fraction_str(res.witness), "bound_minus_vmax": [
-            dec_floor(res.witness_value[0], 17), dec_ceil(res.witness_value[1], 17)],
-            "independent_sympy_value": val, "confirmed": val is not None and float(val) > 0}
-    shape = ("nondecreasing" if z.is_nondecreasing() else "decreasing somewhere")
-    out.append(Obligation(
-        f"agent.{i}.control", "controler:consistency",
-        f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| with zeta rule "
-        f"'{z.rule}' <= v_max (the L2 term uses int_0^t zeta, not t zeta(t))",
-        res.status, "interval",
-        None if res.upper is None else dec_ceil(-res.upper if res.upper < 0 else Fraction(0), 17),
-        f"branch-and-bound with monotonicity test, {res.boxes} boxes; xi_i is {shape}", cex, i,
-        dur))
-
-
-def verify(spec: Spec, *, width: float = 1e-15, falsify: bool = True, seed: int = 0,
-           samples: int = 16, steps: int = 16) -> Certificate:
+def verify(
+    spec: Spec,
+    *,
+    width: float = 1e-15,
+    falsify: bool = True,
+    seed: int = 0,
+    samples: int = 16,
+    steps: int = 16,
+) -> Certificate:
     """Prove or refute every obligation behind the spec's parameter set."""
     D = design(spec, width)
     cert = Certificate(D)
@@ -350,70 +204,153 @@ def verify(spec: Spec, *, width: float = 1e-15, falsify: bool = True, seed: int 
     b, d = spec.bounds, spec.design
     tb = D.bounds
     # -- hypotheses -----------------------------------------------------------
-    out.append(_exact_obl("hyp.vmax_lt_M", "input:bound", "v_max < M", b.vmax < b.M,
-                          b.M - b.vmax, cex={"vmax": fraction_str(b.vmax), "M": fraction_str(b.M)}))
+    out.append(
+        _exact_obl(
+            "hyp.vmax_lt_M",
+            "input:bound",
+            "v_max < M",
+            b.vmax < b.M,
+            b.M - b.vmax,
+            cex={"vmax": fraction_str(b.vmax), "M": fraction_str(b.M)},
+        )
+    )
     ok = 0 <= d.lambda_low <= d.lambda_high < 1
-    out.append(_exact_obl("hyp.lambdas", "zeta:and:lambdas", "0 <= lambda_low <= lambda_high < 1",
-                          ok, 1 - d.lambda_high, cex={"lambda_low": fraction_str(d.lambda_low),
-                                                      "lambda_high": fraction_str(d.lambda_high)}))
+    out.append(
+        _exact_obl(
+            "hyp.lambdas",
+            "zeta:and:lambdas",
+            "0 <= lambda_low <= lambda_high < 1",
+            ok,
+            1 - d.lambda_high,
+            cex={
+                "lambda_low": fraction_str(d.lambda_low),
+                "lambda_high": fraction_str(d.lambda_high),
+            },
+        )
+    )
     if d.cbar is not None:
-        out.append(_exact_obl("hyp.cbar", "time:tbar", "0 < cbar < 1", 0 < d.cbar < 1,
-                              min(d.cbar, 1 - d.cbar), cex={"cbar": fraction_str(d.cbar)}))
+        out.append(
+            _exact_obl(
+                "hyp.cbar",
+                "time:tbar",
+                "0 < cbar < 1",
+                0 < d.cbar < 1,
+                min(d.cbar, 1 - d.cbar),
+                cex={"cbar": fraction_str(d.cbar)},
+            )
+        )
     out.append(_exact_obl("hyp.m", "mneighbor:set:ordering", "m >= 1", d.m >= 1, Fraction(d.m)))
-    out.append(_exact_obl("hyp.dt", "deltat:interval", "dt > 0", D.dt > 0, D.dt,
-                          detail=D.rule if d.dt is None else "from the spec"))
+    out.append(
+        _exact_obl(
+            "hyp.dt",
+            "deltat:interval",
+            "dt > 0",
+            D.dt > 0,
+            D.dt,
+            detail=D.rule if d.dt is None else "from the spec",
+        )
+    )
     out.append(_exact_obl("hyp.dmax", "dmax:interval", "d_max > 0", D.dmax > 0, D.dmax))
-    out.append(_exact_obl("beta.property", "beta:property",
-                          "beta(0) = d_max/2 >= d_max/2 and beta(dt) = lambda_high v dt <= v dt",
-                          d.lambda_high * b.vmax * D.dt <= b.vmax * D.dt,
-                          (1 - d.lambda_high) * b.vmax * D.dt))
+    out.append(
+        _exact_obl(
+            "beta.property",
+            "beta:property",
+            "beta(0) = d_max/2 >= d_max/2 and beta(dt) = lambda_high v dt <= v dt",
+            d.lambda_high * b.vmax * D.dt <= b.vmax * D.dt,
+            (1 - d.lambda_high) * b.vmax * D.dt,
+        )
+    )
     if D.grid is not None:
         diam2 = D.grid.diameter_sq()
-        out.append(_exact_obl(
-            "cells.reference_points", "reference:points",
-            f"grid {list(D.grid.counts)}: |x_G - x| <= d_max/2 for the cell centres "
-            "(cell diameter <= d_max)", diam2 <= D.dmax**2, D.dmax**2 - diam2,
-            detail=f"squared cell diameter {fraction_str(diam2)} vs d_max^2 = "
-                   f"{fraction_str(D.dmax**2)}"))
+        out.append(
+            _exact_obl(
+                "cells.reference_points",
+                "reference:points",
+                f"grid {list(D.grid.counts)}: |x_G - x| <= d_max/2 for the cell centres "
+                "(cell diameter <= d_max)",
+                diam2 <= D.dmax**2,
+                D.dmax**2 - diam2,
+                detail=f"squared cell diameter {fraction_str(diam2)} vs d_max^2 = "
+                f"{fraction_str(D.dmax**2)}",
+            )
+        )
     else:
-        out.append(Obligation("cells.reference_points", "reference:points",
-                              "reference points within d_max/2 of their cells", UNKNOWN, "exact",
-                              detail="the spec has no [system] workspace, so there is no grid"))
+        out.append(
+            Obligation(
+                "cells.reference_points",
+                "reference:points",
+                "reference points within d_max/2 of their cells",
+                UNKNOWN,
+                "exact",
+                detail="the spec has no [system] workspace, so there is no grid",
+            )
+        )
     # -- Theorem 5.1 timing conditions ----------------------------------------------
     label_dt = "deltat:interval" if tb.theorem == "5.1" else "deltat:interval2"
     label_dm = "dmax:interval" if tb.theorem == "5.1" else "dmax:interval2"
     if tb.theorem == "5.1":
         ts, tbar = tb.tstar, tb.tbar
         ok = tbar.lo > 0 and tbar.hi < ts.lo
-        out.append(Obligation("tbar.below_tstar", "tbar:vs:tstar", "0 < t_bar < t*",
-                              PROVED if ok else UNKNOWN, "interval",
-                              dec_floor(ts.lo - tbar.hi, 17),
-                              f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}"))
+        out.append(
+            Obligation(
+                "tbar.below_tstar",
+                "tbar:vs:tstar",
+                "0 < t_bar < t*",
+                PROVED if ok else UNKNOWN,
+                "interval",
+                dec_floor(ts.lo - tbar.hi, 17),
+                f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}",
+            )
+        )
         t0 = time.perf_counter()
         sg, enc = g_sign(D.dt, b.L1, b.L2, D.nmax, d.cbar)
         st = {-1: PROVED, 1: REFUTED, None: UNKNOWN}[sg]
-        out.append(Obligation(
-            "dt.below_tbar", "time:tbar", "dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
-            st, "interval", dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
-            f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
-            None if sg != 1 else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
-            seconds=time.perf_counter() - t0))
-        out.append(_hm_obligation(D))
+        out.append(
+            Obligation(
+                "dt.below_tbar",
+                "time:tbar",
+                "dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
+                st,
+                "interval",
+                dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
+                f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
+                None if sg != 1 else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
+                seconds=time.perf_counter() - t0,
+            )
+        )
+        out.append(hm_obligation(D))
     # -- dt and dmax intervals (exact) -----------------------------------------------
     ok = D.dt < tb.dt_cap
-    out.append(_exact_obl("dt.interval", label_dt,
-                          f"dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + "
-                          f"lambda_low L2 v) = {_s(tb.dt_cap)}", ok, tb.dt_cap - D.dt,
-                          cex={"dt": fraction_str(D.dt), "bound": _s(tb.dt_cap)}))
+    out.append(
+        _exact_obl(
+            "dt.interval",
+            label_dt,
+            f"dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + "
+            f"lambda_low L2 v) = {_s(tb.dt_cap)}",
+            ok,
+            tb.dt_cap - D.dt,
+            cex={"dt": fraction_str(D.dt), "bound": _s(tb.dt_cap)},
+        )
+    )
     sup = tb.dmax_sup(D.dt)
-    out.append(_exact_obl("dmax.interval", label_dm, f"d_max <= {_s(sup)} (the min of the two "
-                          "bounds at this dt)", D.dmax <= sup, sup - D.dmax,
-                          cex={"dmax": fraction_str(D.dmax), "bound": _s(sup)}))
+    out.append(
+        _exact_obl(
+            "dmax.interval",
+            label_dm,
+            f"d_max <= {_s(sup)} (the min of the two bounds at this dt)",
+            D.dmax <= sup,
+            sup - D.dmax,
+            cex={"dmax": fraction_str(D.dmax), "bound": _s(sup)},
+        )
+    )
     # -- per agent ----------------------------------------------------------------------
     for i, a in D.agents.items():
         _agent_obligations(D, i, a, out)
-    if falsify and spec.system is not None and all(ag.dynamics is not None
-                                                   for ag in spec.agents.values()):
+    if (
+        falsify
+        and spec.system is not None
+        and all(ag.dynamics is not None for ag in spec.agents.values())
+    ):
         from .falsify import falsify as run_falsifier
 
         for i in D.agents:
@@ -421,72 +358,75 @@ def verify(spec: Spec, *, width: float = 1e-15, falsify: bool = True, seed: int 
     return cert
 
 
-def _hm_obligation(D: Design) -> Obligation:
-    b, d = D.spec.bounds, D.spec.design
-    m = d.m
-    t0 = time.perf_counter()
-    cm1 = d.cbar ** (m - 1)
-    if m == 1:
-        return Obligation("Hm.bound", "function:Hm:bound", "H_1(t) = M t <= M t", PROVED,
-                          "exact", "0", "H_1 is M t", seconds=0.0)
-    K = D.bounds.K
-
-    def Dfun(T):  # noqa: ANN001, ANN202
-        return H_interval(m, T, K.interval(30), iv_frac(b.L2), iv_frac(b.M)) - iv_frac(cm1 * b.M) * T
-
-    def dDfun(T):  # noqa: ANN001, ANN202
-        Ki = K.interval(30)
-        return (Ki * H_interval(m - 1, T, Ki, iv_frac(b.L2), iv_frac(b.M))
-                + iv_frac(b.L2) * H_interval(m, T, Ki, iv_frac(b.L2), iv_frac(b.M))
-                - iv_frac(cm1 * b.M))
-
-    res = prove_nonpositive(Dfun, dDfun, Fraction(0), D.dt,
-                            exact_at=lambda t: 0 if t == 0 else None)
-    return Obligation("Hm.bound", "function:Hm:bound",
-                      f"H_{m}(t) <= cbar^{m - 1} M t on [0, dt] (dt < t_bar), so alpha = cbar^(m-1) "
-                      "M t satisfies (alpha:property) via (neighbor:rt:deviation)", res.status,
-                      "interval", None if res.upper is None else dec_ceil(-res.upper, 17)
-                      if res.upper < 0 else "0",
-                      f"series enclosure of H_m, branch-and-bound, {res.boxes} boxes",
-                      None if res.witness is None else {"t": fraction_str(res.witness)},
-                      seconds=time.perf_counter() - t0)
-
-
 def _agent_obligations(D: Design, i: str, a: AgentDesign, out: list[Obligation]) -> None:
     d = D.spec.design
     if a.zero_deviation:
-        out.append(Obligation(f"agent.{i}.alpha", "lemma:zero:deviation",
-                              f"agent {i}: N_i^(m+1) and N_l^(m+1) empty for l in N_i, so "
-                              "alpha_i = 0 satisfies (alpha:property)", PROVED, "exact",
-                              "0", "graph check (Lemma 3.7)", agent=i))
+        out.append(
+            Obligation(
+                f"agent.{i}.alpha",
+                "lemma:zero:deviation",
+                f"agent {i}: N_i^(m+1) and N_l^(m+1) empty for l in N_i, so "
+                "alpha_i = 0 satisfies (alpha:property)",
+                PROVED,
+                "exact",
+                "0",
+                "graph check (Lemma 3.7)",
+                agent=i,
+            )
+        )
     else:
-        out.append(Obligation(f"agent.{i}.alpha", "alpha:property",
-                              f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate "
-                              "deviation", PROVED if D.bounds.theorem == "5.1" else UNKNOWN,
-                              "exact", None, "by Proposition 3.10 with obligations Hm.bound and "
-                              "dt.below_tbar", agent=i))
+        out.append(
+            Obligation(
+                f"agent.{i}.alpha",
+                "alpha:property",
+                f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate deviation",
+                PROVED if D.bounds.theorem == "5.1" else UNKNOWN,
+                "exact",
+                None,
+                "by Proposition 3.10 with obligations Hm.bound and dt.below_tbar",
+                agent=i,
+            )
+        )
     if a.zeta.kind == "zero":
-        _theorem_control(D, i, out)
+        theorem_control(D, i, out)
     else:
-        _corollary_control(D, i, out)
+        corollary_control(D, i, out)
     z = a.zeta
     # (xi:consistency:bounds): v Z(t) <= lambda_high v t holds since zeta <= lambda_high;
     ok = z.lam + z.cap <= d.lambda_high
     strict = z.lam < d.lambda_high
-    out.append(_exact_obl(
-        f"agent.{i}.tube", "xi:consistency:bounds",
-        f"agent {i}: |x_i(t) - chi_i(t)| < beta(t) on [0, dt]: zeta_i <= lambda_high",
-        ok, d.lambda_high - z.lam - z.cap,
-        "strict at t = dt because successors are taken from B(chi_i(dt), r_i - eps), eps > 0"
-        + ("" if strict else " (lambda_low = lambda_high: r_i = beta(dt), so the margin is needed)"),
-        agent=i))
+    out.append(
+        _exact_obl(
+            f"agent.{i}.tube",
+            "xi:consistency:bounds",
+            f"agent {i}: |x_i(t) - chi_i(t)| < beta(t) on [0, dt]: zeta_i <= lambda_high",
+            ok,
+            d.lambda_high - z.lam - z.cap,
+            "strict at t = dt because successors are taken from B(chi_i(dt), r_i - eps), eps > 0"
+            + (
+                ""
+                if strict
+                else " (lambda_low = lambda_high: r_i = beta(dt), so the margin is needed)"
+            ),
+            agent=i,
+        )
+    )
     out.append(_endpoint_obligation(D, i))
-    out.append(Obligation(
-        f"agent.{i}.planning", "planning:condition",
-        f"agent {i}: every cell meeting B(chi_i(dt), r_i) with r_i in {a.radius_json()} is a "
-        "successor (well posed transition)", PROVED, "exact", None,
-        "r_i = v_max Z_i(dt) (distance:r); |w_i| = |x - chi_i(dt)|/Z_i(dt) <= v_max, so w_i in W "
-        "(set:W); status is the conjunction of this agent's obligations", agent=i))
+    out.append(
+        Obligation(
+            f"agent.{i}.planning",
+            "planning:condition",
+            f"agent {i}: every cell meeting B(chi_i(dt), r_i) with r_i in {a.radius_json()} is a "
+            "successor (well posed transition)",
+            PROVED,
+            "exact",
+            None,
+            "r_i = v_max Z_i(dt) (distance:r); |w_i| = |x - chi_i(dt)|/Z_i(dt) <= v_max, "
+            "so w_i in W "
+            "(set:W); status is the conjunction of this agent's obligations",
+            agent=i,
+        )
+    )
     # the planning obligation stands or falls with the others of the agent
     mine = [o for o in out if o.agent == i and o.id != f"agent.{i}.planning"]
     st = {o.status for o in mine}
@@ -502,9 +442,15 @@ def _endpoint_obligation(D: Design, i: str) -> Obligation:
     zlow = z.lam * z.dt  # Z_i(dt) >= lambda_low dt, xi_i >= 0
     r = z.radius_exact()
     ok = zlow > 0 or (r is not None and r > 0)
-    return Obligation(f"agent.{i}.endpoint", "xi:in:finalcell",
-                      f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt), |w_i| <= v_max",
-                      PROVED if ok else REFUTED, "exact", _s(zlow),
-                      "Z_i(dt) >= lambda_low dt > 0 exactly; the Step 1 identity is proved "
-                      "symbolically by `symabs prove` (Theorem 5.1, Step 1)",
-                      None if ok else {"Z_i(dt)_lower": _s(zlow)}, i)
+    return Obligation(
+        f"agent.{i}.endpoint",
+        "xi:in:finalcell",
+        f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt), |w_i| <= v_max",
+        PROVED if ok else REFUTED,
+        "exact",
+        _s(zlow),
+        "Z_i(dt) >= lambda_low dt > 0 exactly; the Step 1 identity is proved "
+        "symbolically by `symabs prove` (Theorem 5.1, Step 1)",
+        None if ok else {"Z_i(dt)_lower": _s(zlow)},
+        i,
+    )

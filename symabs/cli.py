@@ -32,7 +32,7 @@ def _table(rows: list[list[str]], header: list[str]) -> str:
 
 
 def cmd_neighbors(args: argparse.Namespace) -> int:
-    from .neighbors import network, neighborhood
+    from .neighbors import neighborhood, network
     from .spec import load_spec
 
     spec = load_spec(args.spec)
@@ -46,11 +46,16 @@ def cmd_neighbors(args: argparse.Namespace) -> int:
         _print_json(nb.to_json())
         return 0
     print(f"agent {nb.agent}, m = {nb.m} (Section 2, Definition 2.1)")
-    rows = [[f"N_{nb.agent}^{k}", ", ".join(layer) or "(empty)"] for k, layer in enumerate(nb.layers)]
+    rows = [
+        [f"N_{nb.agent}^{k}", ", ".join(layer) or "(empty)"] for k, layer in enumerate(nb.layers)
+    ]
     rows.append([f"N_{nb.agent}^{nb.m + 1}", ", ".join(nb.next_layer) or "(empty)"])
     print(_table(rows, ["layer", "agents"]))
     print("order: " + " < ".join(nb.order))
-    print(f"Definition 3.4 case ({nb.case})" + (f"; frozen: {', '.join(nb.frozen)}" if nb.frozen else ""))
+    print(
+        f"Definition 3.4 case ({nb.case})"
+        + (f"; frozen: {', '.join(nb.frozen)}" if nb.frozen else "")
+    )
     return 0
 
 
@@ -66,13 +71,22 @@ def cmd_formulas(args: argparse.Namespace) -> int:
         _print_json(rep.to_json())
     elif args.latex:
         for r in rep.rows:
-            print(f"% H_{r.k}: recursion {'ok' if r.satisfies_recursion else 'FAILS'}, "
-                  f"Appendix {'agrees' if r.agrees_with_appendix else 'DISAGREES'}")
+            print(
+                f"% H_{r.k}: recursion {'ok' if r.satisfies_recursion else 'FAILS'}, "
+                f"Appendix {'agrees' if r.agrees_with_appendix else 'DISAGREES'}"
+            )
             print(f"H_{{{r.k}}}(t) = {sp.latex(r.closed_form)}")
     else:
-        rows = [[str(r.k), "yes" if r.satisfies_recursion else "NO",
-                 "agrees" if r.agrees_with_appendix else "DISAGREES", f"{r.derive_ms:.2f}",
-                 str(r.closed_form)] for r in rep.rows]
+        rows = [
+            [
+                str(r.k),
+                "yes" if r.satisfies_recursion else "NO",
+                "agrees" if r.agrees_with_appendix else "DISAGREES",
+                f"{r.derive_ms:.2f}",
+                str(r.closed_form),
+            ]
+            for r in rep.rows
+        ]
         print(_table(rows, ["k", "recursion", "Appendix", "ms", "H_k(t)  (functions:Hkappa)"]))
     return 0 if rep.ok else 1
 

@@ -27,8 +27,10 @@ def _print_json(obj: Any) -> None:
 def _obligation_table(obls: list[dict[str, Any]]) -> str:
     from .cli import _table
 
-    rows = [[o["status"], o["id"], o["label"], o["method"], str(o["margin"] or ""),
-             (o["claim"][:70])] for o in obls]
+    rows = [
+        [o["status"], o["id"], o["label"], o["method"], str(o["margin"] or ""), (o["claim"][:70])]
+        for o in obls
+    ]
     return _table(rows, ["status", "obligation", "label", "method", "margin", "claim"])
 
 
@@ -37,8 +39,14 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from .spec import load_spec
 
     spec = load_spec(args.spec)
-    cert = verify(spec, width=args.width, falsify=not args.no_falsify, seed=args.seed,
-                  samples=args.samples, steps=args.steps)
+    cert = verify(
+        spec,
+        width=args.width,
+        falsify=not args.no_falsify,
+        seed=args.seed,
+        samples=args.samples,
+        steps=args.steps,
+    )
     if args.plot:
         from .plot import control_bounds_figure
 
@@ -47,8 +55,10 @@ def cmd_verify(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(js)
     else:
-        print(f"Theorem {js['theorem']}: dt = {js['dt']} (sup in {js['dt_sup']}), "
-              f"d_max = {js['dmax']} (sup in {js['dmax_sup']})")
+        print(
+            f"Theorem {js['theorem']}: dt = {js['dt']} (sup in {js['dt_sup']}), "
+            f"d_max = {js['dmax']} (sup in {js['dmax_sup']})"
+        )
         if js["chosen"]:
             print(f"chosen by the tool: {js['chosen']}")
         if js["t_star"]:
@@ -58,8 +68,10 @@ def cmd_verify(args: argparse.Namespace) -> int:
             if o["counterexample"]:
                 print(f"counterexample for {o['id']}: {json.dumps(o['counterexample'])}")
         s = js["summary"]
-        print(f"{s['proved']} proved, {s['passed']} passed, {s['refuted']} refuted, "
-              f"{s['unknown']} unknown")
+        print(
+            f"{s['proved']} proved, {s['passed']} passed, {s['refuted']} refuted, "
+            f"{s['unknown']} unknown"
+        )
     return cert.exit_code
 
 
@@ -74,13 +86,26 @@ def cmd_prove(args: argparse.Namespace) -> int:
     else:
         from .cli import _table
 
-        rows = [[r["status"], r["claim"], r["label"], r["method"],
-                 "" if r["as_expected"] else "UNEXPECTED", r["statement"][:60]] for r in results]
+        rows = [
+            [
+                r["status"],
+                r["claim"],
+                r["label"],
+                r["method"],
+                "" if r["as_expected"] else "UNEXPECTED",
+                r["statement"][:60],
+            ]
+            for r in results
+        ]
         print(_table(rows, ["status", "claim", "label", "method", "", "statement"]))
-        n = {s: sum(r["status"] == s for r in results) for s in ("proved", "refuted", "unknown",
-                                                                 "passed")}
-        print(f"{n['proved']} proved, {n['passed']} passed, {n['refuted']} refuted (errata, "
-              f"see docs/errata.md), {n['unknown']} unknown")
+        n = {
+            s: sum(r["status"] == s for r in results)
+            for s in ("proved", "refuted", "unknown", "passed")
+        }
+        print(
+            f"{n['proved']} proved, {n['passed']} passed, {n['refuted']} refuted (errata, "
+            f"see docs/errata.md), {n['unknown']} unknown"
+        )
     return 0 if ok else 1
 
 
@@ -90,7 +115,7 @@ def _parse_cells(items: list[str]) -> list[list[int]]:
         try:
             out.append([int(x) for x in it.replace(" ", "").split(",") if x != ""])
         except ValueError:
-            raise SpecError("--cells", it, "expected comma-separated integers like \"3,4\"") from None
+            raise SpecError("--cells", it, 'expected comma-separated integers like "3,4"') from None
     return out
 
 
@@ -108,8 +133,10 @@ def cmd_post(args: argparse.Namespace) -> int:
         _print_json(res.to_json())
     else:
         print(f"Post_{res.agent}(l_{res.agent}; configuration in order {list(res.order)})")
-        print(f"centre chi_{res.agent}(dt) = {res.center}, radius r_i - eps = "
-              f"{float(res.radius):.9g} (r_i = {res.to_json()['r']}, eps = {res.eps:.3g})")
+        print(
+            f"centre chi_{res.agent}(dt) = {res.center}, radius r_i - eps = "
+            f"{float(res.radius):.9g} (r_i = {res.to_json()['r']}, eps = {res.eps:.3g})"
+        )
         print(f"{len(res.successors)} successors: {res.successors}")
         if res.dropped:
             print(f"{res.dropped} cells outside the workspace dropped")
@@ -137,8 +164,9 @@ def _default_scenario(spec):  # noqa: ANN001, ANN202
             p.append(c[1] + rad * Fraction(math.sin(ang)).limit_denominator(100))
         p += c[2:]
         init[i] = tuple(p)
-    return dataclasses.replace(spec, scenario=Scenario(init, 4 * spec.design.dt if spec.design.dt
-                                                       else Fraction(1)))
+    return dataclasses.replace(
+        spec, scenario=Scenario(init, 4 * spec.design.dt if spec.design.dt else Fraction(1))
+    )
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -162,7 +190,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         bc.raise_if_violated()
     _say("verifying the design (symabs verify)")
     cert = verify(spec)
-    report: dict[str, Any] = {"spec": args.spec, "verify": cert.to_json(), "bounds_check": bc.to_json()}
+    report: dict[str, Any] = {
+        "spec": args.spec,
+        "verify": cert.to_json(),
+        "bounds_check": bc.to_json(),
+    }
     out = Path(args.out)
     if cert.exit_code == 1 and not args.force:
         out.mkdir(parents=True, exist_ok=True)
@@ -174,16 +206,30 @@ def cmd_run(args: argparse.Namespace) -> int:
     _say(f"building the per-agent abstractions on a {D.grid.counts} grid")
     abstractions = {i: AgentAbstraction(D, i) for i in spec.agents}
     report["abstractions"] = {
-        i: {"order": list(ab.order), "configurations": ab.n_configurations(),
-            "r": str(ab.r_lower), "eps": ab.eps, "radius": ab.radius, "rk4_steps": ab.steps,
-            "translation_invariant": ab.ref.translation_invariant}
-        for i, ab in abstractions.items()}
+        i: {
+            "order": list(ab.order),
+            "configurations": ab.n_configurations(),
+            "r": str(ab.r_lower),
+            "eps": ab.eps,
+            "radius": ab.radius,
+            "rk4_steps": ab.steps,
+            "translation_invariant": ab.ref.translation_invariant,
+        }
+        for i, ab in abstractions.items()
+    }
     _say("reachability and closed loop (Section 6 scenario)")
     main = run_scenario(D, abstractions, progress=_say)
     panels = [(f"m = {spec.design.m} (spec)", main)]
-    comparison = [{"design": f"m = {spec.design.m} (spec)", "theorem": D.theorem,
-                   "dt": str(D.dt), "dmax": str(D.dmax), "grid": list(D.grid.counts),
-                   "reachable_cells": main.to_json()["reachable_cells"]}]
+    comparison = [
+        {
+            "design": f"m = {spec.design.m} (spec)",
+            "theorem": D.theorem,
+            "dt": str(D.dt),
+            "dmax": str(D.dmax),
+            "grid": list(D.grid.counts),
+            "reachable_cells": main.to_json()["reachable_cells"],
+        }
+    ]
     if not args.no_compare:
         for m in sorted({1, spec.design.m} - {spec.design.m} | {spec.design.m}):
             var = _variant(spec, m=m, dt=None, dmax=None)
@@ -196,37 +242,57 @@ def cmd_run(args: argparse.Namespace) -> int:
             abv = {i: AgentAbstraction(Dv, i) for i in var.agents}
             rv = run_scenario(Dv, abv)
             panels.append((f"m = {m} (tool-chosen dt, d_max)", rv))
-            comparison.append({"design": f"m = {m} (chosen)", "theorem": Dv.theorem,
-                               "dt": str(Dv.dt), "dmax": str(Dv.dmax), "grid": list(Dv.grid.counts),
-                               "reachable_cells": rv.to_json()["reachable_cells"],
-                               "cell_area": float(Dv.grid.h[0] * Dv.grid.h[-1])})
+            comparison.append(
+                {
+                    "design": f"m = {m} (chosen)",
+                    "theorem": Dv.theorem,
+                    "dt": str(Dv.dt),
+                    "dmax": str(Dv.dmax),
+                    "grid": list(Dv.grid.counts),
+                    "reachable_cells": rv.to_json()["reachable_cells"],
+                    "cell_area": float(Dv.grid.h[0] * Dv.grid.h[-1]),
+                }
+            )
     sj = main.to_json()
-    report.update({
-        "ok": cert.ok and bool(sj["closed_loop"]["all_landed"]),
-        "reachable_cells": sj["reachable_cells"],
-        "closed_loop": {"max_abs_v": sj["closed_loop"]["max_abs_v"],
-                        "landed": sj["closed_loop"]["landed"],
-                        "all_landed": sj["closed_loop"]["all_landed"],
-                        "v_max": str(spec.bounds.vmax),
-                        "all_within_vmax": all(v <= float(spec.bounds.vmax)
-                                               for v in sj["closed_loop"]["max_abs_v"].values())},
-        "scenario": sj,
-        "comparison": comparison,
-        "seconds": round(time.perf_counter() - t0, 2),
-    })
+    report.update(
+        {
+            "ok": cert.ok and bool(sj["closed_loop"]["all_landed"]),
+            "reachable_cells": sj["reachable_cells"],
+            "closed_loop": {
+                "max_abs_v": sj["closed_loop"]["max_abs_v"],
+                "landed": sj["closed_loop"]["landed"],
+                "all_landed": sj["closed_loop"]["all_landed"],
+                "v_max": str(spec.bounds.vmax),
+                "all_within_vmax": all(
+                    v <= float(spec.bounds.vmax) for v in sj["closed_loop"]["max_abs_v"].values()
+                ),
+            },
+            "scenario": sj,
+            "comparison": comparison,
+            "seconds": round(time.perf_counter() - t0, 2),
+        }
+    )
     out.mkdir(parents=True, exist_ok=True)
     section6_figure(panels, out / "figure.png")
     control_bounds_figure(cert, out / "control.png")
     (out / "report.json").write_text(json.dumps(report, indent=2, default=str))
     _say(f"wrote {out / 'report.json'}, {out / 'figure.png'} and {out / 'control.png'}")
     cl = report["closed_loop"]
-    print(f"verify: {'ok' if cert.ok else 'NOT ok'} (Theorem {D.theorem}, dt = {D.dt}, "
-          f"d_max = {D.dmax}); reachable cells {report['reachable_cells']}; closed loop: all "
-          f"landed = {cl['all_landed']}, max |v_i| = "
-          f"{ {i: round(v, 4) for i, v in cl['max_abs_v'].items()} } <= v_max = {cl['v_max']}")
+    print(
+        f"verify: {'ok' if cert.ok else 'NOT ok'} (Theorem {D.theorem}, dt = {D.dt}, "
+        f"d_max = {D.dmax}); reachable cells {report['reachable_cells']}; closed loop: all "
+        f"landed = {cl['all_landed']}, max |v_i| = "
+        f"{ {i: round(v, 4) for i, v in cl['max_abs_v'].items()} } <= v_max = {cl['v_max']}"
+    )
     for c in comparison:
-        print(f"  {c['design']}: " + (c.get("error") or
-              f"dt = {c['dt']}, d_max = {c['dmax']}, grid {c['grid']}, reachable {c['reachable_cells']}"))
+        print(
+            f"  {c['design']}: "
+            + (
+                c.get("error")
+                or f"dt = {c['dt']}, d_max = {c['dmax']}, grid {c['grid']}, "
+                f"reachable {c['reachable_cells']}"
+            )
+        )
     return 0 if report["ok"] else 1
 
 
@@ -250,8 +316,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("post", help="Post_i(l_i; configuration) of one agent (Definition 3.15)")
     q.add_argument("spec")
     q.add_argument("--agent", required=True)
-    q.add_argument("--cells", nargs="+", required=True,
-                   help="one multi-index per member of the m-neighbour set, e.g. 3,4 5,6")
+    q.add_argument(
+        "--cells",
+        nargs="+",
+        required=True,
+        help="one multi-index per member of the m-neighbour set, e.g. 3,4 5,6",
+    )
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_post)
 

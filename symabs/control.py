@@ -48,9 +48,16 @@ class StepResult:
         return all(self.landed.values())
 
     def to_json(self) -> dict[str, Any]:
-        return {"start": self.start, "end": self.end, "cells": self.cells, "targets": self.targets,
-                "target_points": self.target_points, "landed": self.landed,
-                "landing_error": self.landing_error, "max_abs_v": self.max_v}
+        return {
+            "start": self.start,
+            "end": self.end,
+            "cells": self.cells,
+            "targets": self.targets,
+            "target_points": self.target_points,
+            "landed": self.landed,
+            "landing_error": self.landing_error,
+            "max_abs_v": self.max_v,
+        }
 
 
 def target_point(ab: AgentAbstraction, center: np.ndarray, cell: Sequence[int]) -> np.ndarray:
@@ -64,16 +71,27 @@ def target_point(ab: AgentAbstraction, center: np.ndarray, cell: Sequence[int]) 
     q = p + 1e-7 * (mid - p) / max(np.linalg.norm(mid - p), 1e-300) * np.linalg.norm(hi_f - lo_f)
     q = np.where(np.linalg.norm(mid - p) > 0, q, p)
     if np.linalg.norm(q - center) > ab.radius:
-        raise SpecError("target", list(cell), f"cell is not in Post_{ab.agent} for this "
-                        f"configuration (distance {np.linalg.norm(p - center):.6g} > radius "
-                        f"{ab.radius:.6g})")
+        raise SpecError(
+            "target",
+            list(cell),
+            f"cell is not in Post_{ab.agent} for this "
+            f"configuration (distance {np.linalg.norm(p - center):.6g} > radius "
+            f"{ab.radius:.6g})",
+        )
     return q
 
 
-def closed_loop_step(design: Design, abstractions: Mapping[str, AgentAbstraction],
-                     x0: Mapping[str, Sequence[float]], targets: Mapping[str, Sequence[int]],
-                     *, exogenous: Exogenous | None = None, t0: float = 0.0,
-                     steps: int = 128, agents: Sequence[str] | None = None) -> StepResult:
+def closed_loop_step(
+    design: Design,
+    abstractions: Mapping[str, AgentAbstraction],
+    x0: Mapping[str, Sequence[float]],
+    targets: Mapping[str, Sequence[int]],
+    *,
+    exogenous: Exogenous | None = None,
+    t0: float = 0.0,
+    steps: int = 128,
+    agents: Sequence[str] | None = None,
+) -> StepResult:
     """Integrate the closed loop over one step [t0, t0 + dt].
 
     ``agents`` (default: all) must contain the neighbours of its controlled members.
@@ -101,10 +119,19 @@ def closed_loop_step(design: Design, abstractions: Mapping[str, AgentAbstraction
         chi = traj[:, 0]  # (2 steps + 1, A, n)
         xp = target_point(ab, chi[-1, 0], targets[i])
         z = design.agents[i].zeta
-        Z = float(z.radius_iv().mid) / float(spec.bounds.vmax) if z.kind != "zero" else float(
-            z.lam * design.dt)
-        plans[i] = {"chi": chi, "xp": xp, "w": (xp - chi[-1, 0]) / Z, "xG": centers[0, 0],
-                    "zeta": z, "pos": {a: k for k, a in enumerate(ab.order)}}
+        Z = (
+            float(z.radius_iv().mid) / float(spec.bounds.vmax)
+            if z.kind != "zero"
+            else float(z.lam * design.dt)
+        )
+        plans[i] = {
+            "chi": chi,
+            "xp": xp,
+            "w": (xp - chi[-1, 0]) / Z,
+            "xG": centers[0, 0],
+            "zeta": z,
+            "pos": {a: k for k, a in enumerate(ab.order)},
+        }
     dyn = abstractions[controlled[0]].ref.dyn if controlled else None
     x_start = {i: X[i].copy() for i in ids}
     max_v = {i: 0.0 for i in controlled}
@@ -124,8 +151,12 @@ def closed_loop_step(design: Design, abstractions: Mapping[str, AgentAbstraction
             act = {i: S[i], **{j: S[j] for j in nbrs}}
             ref = {i: chi[p["pos"][i]], **{j: chi[p["pos"][j]] for j in nbrs}}
             f_act = dyn.f(i, act)
-            k = (dyn.f(i, ref) - f_act + (p["xG"] - x_start[i]) / dt
-                 + float(p["zeta"].zeta_float(np.array([t]))[0]) * p["w"])
+            k = (
+                dyn.f(i, ref)
+                - f_act
+                + (p["xG"] - x_start[i]) / dt
+                + float(p["zeta"].zeta_float(np.array([t]))[0]) * p["w"]
+            )
             max_v[i] = max(max_v[i], float(np.linalg.norm(k)))
             out[i] = f_act + k
         return out
@@ -148,25 +179,44 @@ def closed_loop_step(design: Design, abstractions: Mapping[str, AgentAbstraction
         landed[i] = bool(np.array_equal(c, np.asarray(targets[i])))
         err[i] = float(np.linalg.norm(X[i] - plans[i]["xp"]))
     return StepResult(
-        start={i: x_start[i].tolist() for i in ids}, end={i: X[i].tolist() for i in ids},
+        start={i: x_start[i].tolist() for i in ids},
+        end={i: X[i].tolist() for i in ids},
         cells={i: cells[i].tolist() for i in ids},
         targets={i: list(map(int, targets[i])) for i in controlled},
         target_points={i: plans[i]["xp"].tolist() for i in controlled},
-        landed=landed, landing_error=err, max_v=max_v, times=np.array(times), path=np.stack(path))
+        landed=landed,
+        landing_error=err,
+        max_v=max_v,
+        times=np.array(times),
+        path=np.stack(path),
+    )
 
 
-def execute_plan(design: Design, abstractions: Mapping[str, AgentAbstraction],
-                 x0: Mapping[str, Sequence[float]], plan: Sequence[Mapping[str, Sequence[int]]],
-                 *, exogenous: Exogenous | None = None, steps: int = 128,
-                 agents: Sequence[str] | None = None) -> list[StepResult]:
+def execute_plan(
+    design: Design,
+    abstractions: Mapping[str, AgentAbstraction],
+    x0: Mapping[str, Sequence[float]],
+    plan: Sequence[Mapping[str, Sequence[int]]],
+    *,
+    exogenous: Exogenous | None = None,
+    steps: int = 128,
+    agents: Sequence[str] | None = None,
+) -> list[StepResult]:
     """Execute a multi-step discrete plan: the state at the end of a step is the
     initial state of the next (contoler:compatibility)."""
     out = []
     x = {i: list(map(float, v)) for i, v in x0.items()}
     for k, targets in enumerate(plan):
-        r = closed_loop_step(design, abstractions, x, targets, exogenous=exogenous,
-                             t0=k * float(design.dt), steps=steps, agents=agents)
+        r = closed_loop_step(
+            design,
+            abstractions,
+            x,
+            targets,
+            exogenous=exogenous,
+            t0=k * float(design.dt),
+            steps=steps,
+            agents=agents,
+        )
         out.append(r)
         x = r.end
     return out
-

@@ -64,9 +64,14 @@ class BoundsCheck:
         return not self.violations
 
     def to_json(self) -> dict[str, Any]:
-        return {"samples": self.samples, "max_norm": self.max_norm,
-                "max_L1_ratio": self.max_L1_ratio, "max_L2_ratio": self.max_L2_ratio,
-                "violations": self.violations[:10], "ok": self.ok}
+        return {
+            "samples": self.samples,
+            "max_norm": self.max_norm,
+            "max_L1_ratio": self.max_L1_ratio,
+            "max_L2_ratio": self.max_L2_ratio,
+            "violations": self.violations[:10],
+            "ok": self.ok,
+        }
 
     def raise_if_violated(self) -> None:
         if self.violations:
@@ -74,7 +79,10 @@ class BoundsCheck:
             raise HypothesisViolation(
                 f"the dynamics break the declared bound {v['bound']} ({v['label']}): agent "
                 f"{v['agent']} at {v['where']} gives {v['value']:.6g} > {v['declared']}; "
-                "fix [bounds] or pass --force", label=v["label"], field=f"bounds.{v['bound']}")
+                "fix [bounds] or pass --force",
+                label=v["label"],
+                field=f"bounds.{v['bound']}",
+            )
 
 
 def check_bounds(spec: Spec, samples: int = 4000, seed: int = 0, tol: float = 1e-9) -> BoundsCheck:
@@ -107,9 +115,16 @@ def check_bounds(spec: Spec, samples: int = 4000, seed: int = 0, tol: float = 1e
         bad = np.flatnonzero(nrm > M * (1 + tol))
         if bad.size:
             k = int(bad[0])
-            res.violations.append({"agent": i, "bound": "M", "label": "dynamics:bound",
-                                   "value": float(nrm[k]), "declared": str(b.M),
-                                   "where": {a: pos[a][k].tolist() for a in pos}})
+            res.violations.append(
+                {
+                    "agent": i,
+                    "bound": "M",
+                    "label": "dynamics:bound",
+                    "value": float(nrm[k]),
+                    "declared": str(b.M),
+                    "where": {a: pos[a][k].tolist() for a in pos},
+                }
+            )
         scale = rng.choice([1e-3, 1e-1, 1.0, 10.0], size=(samples, 1))
         # L2: move x_i only
         pos2 = dict(pos)
@@ -120,9 +135,16 @@ def check_bounds(spec: Spec, samples: int = 4000, seed: int = 0, tol: float = 1e
         bad = np.flatnonzero(r2 > L2 * (1 + 1e-6) + tol)
         if bad.size:
             k = int(bad[0])
-            res.violations.append({"agent": i, "bound": "L2", "label": "dynamics:bound2",
-                                   "value": float(r2[k]), "declared": str(b.L2),
-                                   "where": {a: pos[a][k].tolist() for a in pos}})
+            res.violations.append(
+                {
+                    "agent": i,
+                    "bound": "L2",
+                    "label": "dynamics:bound2",
+                    "value": float(r2[k]),
+                    "declared": str(b.L2),
+                    "where": {a: pos[a][k].tolist() for a in pos},
+                }
+            )
         if nbs:
             pos1 = dict(pos)
             steps = [rng.normal(size=(samples, n)) * scale for _ in nbs]
@@ -134,7 +156,14 @@ def check_bounds(spec: Spec, samples: int = 4000, seed: int = 0, tol: float = 1e
             bad = np.flatnonzero(r1 > L1 * (1 + 1e-6) + tol)
             if bad.size:
                 k = int(bad[0])
-                res.violations.append({"agent": i, "bound": "L1", "label": "dynamics:bound1",
-                                       "value": float(r1[k]), "declared": str(b.L1),
-                                       "where": {a: pos[a][k].tolist() for a in pos}})
+                res.violations.append(
+                    {
+                        "agent": i,
+                        "bound": "L1",
+                        "label": "dynamics:bound1",
+                        "value": float(r1[k]),
+                        "declared": str(b.L1),
+                        "where": {a: pos[a][k].tolist() for a in pos},
+                    }
+                )
     return res

@@ -56,7 +56,9 @@ def to_fraction(value: object, field: str = "value") -> Fraction:
         except SpecError:
             raise
         except Exception:
-            raise SpecError(field, value, "expected a number (int, decimal or 'p/q' string)") from None
+            raise SpecError(
+                field, value, "expected a number (int, decimal or 'p/q' string)"
+            ) from None
     raise SpecError(field, value, "expected a number (int, decimal or 'p/q' string)")
 
 

@@ -149,7 +149,7 @@ def parse_expression(
     >>> parse_expression("__import__('os').system('echo hi')", 2, {}, {"1"})
     Traceback (most recent call last):
     ...
-    symabs.errors.ExpressionError: dynamics "__import__('os').system('echo hi')": attribute access is not allowed
+    symabs.errors.ExpressionError: dynamics "__import__('os').system('echo hi')": attribute ...
     """
     if not isinstance(text, str):
         raise ExpressionError(f"dynamics must be a string; got {text!r}")
@@ -229,8 +229,10 @@ class _Ctx:
             a, b = self.walk(node.left, d), self.walk(node.right, d)
             const = a.const and b.const
             if isinstance(node.op, ast.Add | ast.Sub):
-                if a.shape != b.shape and not (a.const and a.shape == "s") and not (
-                    b.const and b.shape == "s"
+                if (
+                    a.shape != b.shape
+                    and not (a.const and a.shape == "s")
+                    and not (b.const and b.shape == "s")
                 ):
                     raise self.err("adding a scalar to a vector (dimension mismatch)")
                 shape = "v" if "v" in (a.shape, b.shape) else "s"

@@ -156,16 +156,28 @@ def falsify(D: Design, agent: str, seed: int = 0, samples: int = 16, steps: int 
     cex = None
     if bad_v or bad_land or bad_tube:
         s_i, p_i = np.unravel_index(int(np.argmax(vmax_seen)), vmax_seen.shape)
-        cex = {"configuration": cfg[s_i].tolist(), "x0": x0[s_i, p_i].tolist(),
-               "target": target[s_i, p_i].tolist(), "disturbance": patterns[pi[p_i]],
-               "max_abs_v": worst, "v_max": v, "landing_error": landing,
-               "tube_excess": tube_excess}
+        cex = {
+            "configuration": cfg[s_i].tolist(),
+            "x0": x0[s_i, p_i].tolist(),
+            "target": target[s_i, p_i].tolist(),
+            "disturbance": patterns[pi[p_i]],
+            "max_abs_v": worst,
+            "v_max": v,
+            "landing_error": landing,
+            "tube_excess": tube_excess,
+        }
     status = "refuted" if cex else "passed"
     return Obligation(
-        f"agent.{agent}.falsifier", "conditionCC",
+        f"agent.{agent}.falsifier",
+        "conditionCC",
         f"agent {agent}: adversarial simulation of (system:disturbances) under (feedback:ki)",
-        status, "simulation", f"{v - worst:.6g}",
+        status,
+        "simulation",
+        f"{v - worst:.6g}",
         f"{S} configurations x {P} scenarios (cell corners x boundary targets x disturbance "
         f"patterns), RK4 {steps} steps; largest |v_i| = {worst:.9g} (v_max = {v:g}); "
         f"max |x_i(dt) - x'| = {landing:.3g}; max(|x_i - chi_i| - beta) = {tube_excess:.3g}",
-        cex, agent, time.perf_counter() - t_start)
+        cex,
+        agent,
+        time.perf_counter() - t_start,
+    )

@@ -74,7 +74,9 @@ def prove_nonpositive(
             for p in (a, (a + b) / 2, b):
                 Ep = D(iv_frac(p))
                 if Ep.a > 0:
-                    return SignResult("refuted", None, p, (frac_of_mpf(Ep.a), frac_of_mpf(Ep.b)), boxes)
+                    return SignResult(
+                        "refuted", None, p, (frac_of_mpf(Ep.a), frac_of_mpf(Ep.b)), boxes
+                    )
             if dD is not None:
                 dE = dD(box)
                 end = a if dE.b <= 0 else (b if dE.a >= 0 else None)

@@ -123,7 +123,9 @@ def neighbor_set(g: nx.DiGraph, i: str, m: int) -> frozenset[str]:
     return frozenset().union(*_raw_layers(g, i, m))
 
 
-def ordering(g: nx.DiGraph, i: str, m: int, preference: Sequence[str] | None = None) -> tuple[str, ...]:
+def ordering(
+    g: nx.DiGraph, i: str, m: int, preference: Sequence[str] | None = None
+) -> tuple[str, ...]:
     """A strict total order of the m-neighbour set satisfying Definition 2.1
     (mneighbor:set:ordering): agents of a lower layer come first."""
     return tuple(a for layer in layers(g, i, m, preference) for a in layer)
@@ -158,7 +160,7 @@ class Neighborhood:
 
     @property
     def frozen(self) -> tuple[str, ...]:
-        """Agents held at their reference points (reference:IVP2:constant:terms): N_i^m in Case (ii)."""
+        """Agents frozen at their reference points (reference:IVP2:constant:terms)."""
         return self.layers[-1] if self.case == "ii" and self.m >= 1 else ()
 
     def to_json(self) -> dict[str, Any]:

@@ -180,9 +180,16 @@ class Zeta:
         return float(self.lam) + np.minimum(float(self.cap), phi)
 
 
-def make_zeta(rule: str, lam: Fraction, lam_high: Fraction, vmax: Fraction, dt: Fraction,
-              A_left: Surd | None = None, A_right: Surd | None = None,
-              L2: Fraction | None = None) -> Zeta:
+def make_zeta(
+    rule: str,
+    lam: Fraction,
+    lam_high: Fraction,
+    vmax: Fraction,
+    dt: Fraction,
+    A_left: Surd | None = None,
+    A_right: Surd | None = None,
+    L2: Fraction | None = None,
+) -> Zeta:
     """Build zeta_i for a rule of :data:`symabs.spec.ZETA_RULES`."""
     cap = Fraction(lam_high) - Fraction(lam)
     base = dict(rule=rule, lam=Fraction(lam), cap=cap, vmax=Fraction(vmax), dt=Fraction(dt))
@@ -213,5 +220,13 @@ def make_zeta(rule: str, lam: Fraction, lam_high: Fraction, vmax: Fraction, dt: 
             cap_from_start = True
         elif phi0 > capS:
             t_cross = (cap * v - a) / (b - cap * v * L)
-    return Zeta(kind="frac", a=a, b=b, L=L, increasing=increasing, t_cross=t_cross,
-                cap_from_start=cap_from_start, **base)
+    return Zeta(
+        kind="frac",
+        a=a,
+        b=b,
+        L=L,
+        increasing=increasing,
+        t_cross=t_cross,
+        cap_from_start=cap_from_start,
+        **base,
+    )

@@ -42,7 +42,8 @@ def control_terms(cert: Certificate, agent: str, t: np.ndarray) -> dict[str, np.
     zeta = a.zeta.zeta_float(t)
     Z = np.concatenate([[0.0], np.cumsum((zeta[1:] + zeta[:-1]) / 2 * np.diff(t))])
     return {
-        "k1: L1 sqrt(Nmax) (alpha_i + beta)": K * (float(a.cM) * t + shrink + float(d.lambda_high) * v * t),
+        "k1: L1 sqrt(Nmax) (alpha_i + beta)": K
+        * (float(a.cM) * t + shrink + float(d.lambda_high) * v * t),
         "k1: L2 |x_i - chi_i|": float(b.L2) * (shrink + v * Z),
         "k2: d_max / (2 dt)": np.full_like(t, dm / (2 * dt)),
         "k3: zeta_i v_max": zeta * v,
@@ -71,8 +72,11 @@ def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
         ax.set_ylim(0, max(v, total.max()) * 1.1)
     axes[0][0].set_ylabel("|k_i| bound")
     axes[0][-1].legend(fontsize=6, loc="lower right")
-    fig.suptitle(f"worst-case control over [0, dt], Theorem {D.bounds.theorem}, dt = {D.dt}, "
-                 f"d_max = {D.dmax}, zeta = {D.spec.design.zeta}", fontsize=10)
+    fig.suptitle(
+        f"worst-case control over [0, dt], Theorem {D.bounds.theorem}, dt = {D.dt}, "
+        f"d_max = {D.dmax}, zeta = {D.spec.design.zeta}",
+        fontsize=10,
+    )
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=120)
@@ -86,8 +90,9 @@ def _cells(ax, grid, cells, color, alpha, zorder):  # noqa: ANN001, ANN202
     h = [float(x) for x in grid.h]
     for c in cells:
         lo = [float(grid.lo[j]) + c[j] * h[j] for j in range(2)]
-        ax.add_patch(Rectangle(lo, h[0], h[1], facecolor=color, edgecolor="none", alpha=alpha,
-                               zorder=zorder))
+        ax.add_patch(
+            Rectangle(lo, h[0], h[1], facecolor=color, edgecolor="none", alpha=alpha, zorder=zorder)
+        )
 
 
 def section6_figure(results: Sequence[tuple[str, ScenarioResult]], path: str | Path) -> Path:
@@ -110,8 +115,17 @@ def section6_figure(results: Sequence[tuple[str, ScenarioResult]], path: str | P
         if r.plan_cells:
             _cells(ax, grid, r.plan_cells, "red", 0.9, 2)
         for a, pts in r.exo_positions.items():
-            ax.plot(pts[:, 0], pts[:, 1], "o", mfc="none", mec="green", ms=8, mew=2, zorder=4,
-                    label=f"agent {a} (sampled)")
+            ax.plot(
+                pts[:, 0],
+                pts[:, 1],
+                "o",
+                mfc="none",
+                mec="green",
+                ms=8,
+                mew=2,
+                zorder=4,
+                label=f"agent {a} (sampled)",
+            )
         for step in r.sample_plan:
             p = step.path
             for k in range(p.shape[1]):
@@ -122,8 +136,11 @@ def section6_figure(results: Sequence[tuple[str, ScenarioResult]], path: str | P
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
         counts = {i: len(rr.union) for i, rr in reach.items()}
-        ax.set_title(f"{title}\ndt = {r.design.dt}, d_max = {r.design.dmax}, grid "
-                     f"{grid.counts[0]}x{grid.counts[1]}\nreachable cells {counts}", fontsize=9)
+        ax.set_title(
+            f"{title}\ndt = {r.design.dt}, d_max = {r.design.dmax}, grid "
+            f"{grid.counts[0]}x{grid.counts[1]}\nreachable cells {counts}",
+            fontsize=9,
+        )
         ax.legend(fontsize=7, loc="lower left")
         ax.grid(False)
     fig.tight_layout()

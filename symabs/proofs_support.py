@@ -38,8 +38,10 @@ def step1_solution_identity() -> tuple[bool, str]:
     start = sp.expand(x.subs(t, 0).subs({chi(0): xG, Z(0): 0}) - x0)
     end = sp.cancel(sp.together(x.subs(t, dt) - xp))
     ok = sp.expand(ode) == 0 and start == 0 and end == 0
-    return ok, ("sympy: d/dt x_i - (f_i + k_1 + k_2 + k_3) = 0, x_i(0) = x_i0, "
-                "x_i(dt) = x_i' (Step 1 of the proof of Theorem 5.1)")
+    return ok, (
+        "sympy: d/dt x_i - (f_i + k_1 + k_2 + k_3) = 0, x_i(0) = x_i0, "
+        "x_i(dt) = x_i' (Step 1 of the proof of Theorem 5.1)"
+    )
 
 
 @lru_cache(maxsize=1)
@@ -49,8 +51,11 @@ def fact_one_identity() -> bool:
     satisfies F(a) = 0 and F' = mu F (sympy, Leibniz rule), hence F = 0."""
     t, s, a, mu = sp.symbols("t s a mu", positive=True)
     lam = sp.Function("lam")
-    F = (lam(t) + sp.Integral(lam(s) * mu * sp.exp(mu * (t - s)), (s, a, t))
-         - sp.Integral(sp.exp(mu * (t - s)) * sp.diff(lam(s), s), (s, a, t)))
+    F = (
+        lam(t)
+        + sp.Integral(lam(s) * mu * sp.exp(mu * (t - s)), (s, a, t))
+        - sp.Integral(sp.exp(mu * (t - s)) * sp.diff(lam(s), s), (s, a, t))
+    )
     ode = sp.simplify(sp.diff(F, t) - mu * F)
     start = sp.simplify(F.subs(t, a).doit()).subs(lam(a), 0)
     return bool(ode == 0 and start == 0)
@@ -70,7 +75,11 @@ def independent_corollary_value(D: Design, i: str, t: Fraction) -> str | None:
             if z.kind == "zero":
                 return mpmath.mpf(0)
             if z.kind == "const":
-                return mpmath.mpf(float(z.const)) if not z.const.is_rational() else q(z.const.rational())
+                return (
+                    mpmath.mpf(float(z.const))
+                    if not z.const.is_rational()
+                    else q(z.const.rational())
+                )
             a_ = q(z.a.a) + q(z.a.b) * mpmath.sqrt(z.a.n)
             b_ = q(z.b.a) + q(z.b.b) * mpmath.sqrt(z.b.n)
             return min(cap, (a_ + b_ * s) / (v * (1 + q(z.L) * s)))
@@ -85,6 +94,11 @@ def independent_corollary_value(D: Design, i: str, t: Fraction) -> str | None:
         shrink = dm * (dt - T) / (2 * dt)
         beta = shrink + q(d.lambda_high) * v * T
         Z = lam * T + integral
-        val = (K * (q(D.agents[i].cM) * T + beta) + L2 * (shrink + v * Z) + dm / (2 * dt)
-               + v * (lam + xi(T)) - v)
+        val = (
+            K * (q(D.agents[i].cM) * T + beta)
+            + L2 * (shrink + v * Z)
+            + dm / (2 * dt)
+            + v * (lam + xi(T))
+            - v
+        )
         return mpmath.nstr(val, 25)

@@ -40,11 +40,17 @@ class Reach:
         return set().union(*self.steps)
 
     def to_json(self) -> dict[str, Any]:
-        return {"agent": self.agent, "per_step": [len(s) for s in self.steps],
-                "union": len(self.union), "dropped_outside_workspace": self.dropped}
+        return {
+            "agent": self.agent,
+            "per_step": [len(s) for s in self.steps],
+            "union": len(self.union),
+            "dropped_outside_workspace": self.dropped,
+        }
 
 
-def _posts(ab: AgentAbstraction, configs: list[list[Sequence[int]]]) -> tuple[list[list[list[int]]], int]:
+def _posts(
+    ab: AgentAbstraction, configs: list[list[Sequence[int]]]
+) -> tuple[list[list[list[int]]], int]:
     from fractions import Fraction
 
     if not configs:
@@ -62,8 +68,12 @@ def _posts(ab: AgentAbstraction, configs: list[list[Sequence[int]]]) -> tuple[li
     return out, dropped
 
 
-def reachable(ab: AgentAbstraction, start: Sequence[int], others: Mapping[str, Sequence[Sequence[int]]],
-              steps: int) -> Reach:
+def reachable(
+    ab: AgentAbstraction,
+    start: Sequence[int],
+    others: Mapping[str, Sequence[Sequence[int]]],
+    steps: int,
+) -> Reach:
     """Reachable cells of ``ab.agent`` for ``steps`` steps; ``others[a][k]`` is the cell of
     member ``a`` of the m-neighbour set at step k."""
     cur: set[Cell] = {tuple(int(x) for x in start)}
@@ -71,7 +81,9 @@ def reachable(ab: AgentAbstraction, start: Sequence[int], others: Mapping[str, S
     dropped = 0
     for k in range(steps):
         cells = sorted(cur)
-        configs = [[list(c) if a == ab.agent else list(others[a][k]) for a in ab.order] for c in cells]
+        configs = [
+            [list(c) if a == ab.agent else list(others[a][k]) for a in ab.order] for c in cells
+        ]
         posts, d = _posts(ab, configs)
         dropped += d
         cur = {tuple(s) for p in posts for s in p}
@@ -79,14 +91,17 @@ def reachable(ab: AgentAbstraction, start: Sequence[int], others: Mapping[str, S
     return Reach(ab.agent, hist, dropped)
 
 
-def greedy_successor(ab: AgentAbstraction, config: list[Sequence[int]], goal: np.ndarray) -> list[int]:
+def greedy_successor(
+    ab: AgentAbstraction, config: list[Sequence[int]], goal: np.ndarray
+) -> list[int]:
     """The successor (planning:condition) whose closest point to chi_i(dt) lies nearest to
     ``goal``-ward: the cell containing chi_i(dt) + (radius) * unit(goal - chi_i(dt))."""
     center = ab.endpoints(np.array([config], dtype=np.int64))[0]
     from fractions import Fraction
 
-    succ, _ = ab.grid.cells_meeting_ball(tuple(Fraction(float(x)) for x in center),
-                                         Fraction(max(ab.radius, 0.0)))
+    succ, _ = ab.grid.cells_meeting_ball(
+        tuple(Fraction(float(x)) for x in center), Fraction(max(ab.radius, 0.0))
+    )
     if not succ:
         raise ValueError(f"Post_{ab.agent} is empty for {config}")
     d = goal - center
@@ -118,22 +133,32 @@ class ScenarioResult:
         plan_v = max((max(s.max_v.values()) for s in self.plan_steps if s.max_v), default=None)
         return {
             "steps": self.steps,
-            "dt": str(self.design.dt), "dmax": str(self.design.dmax),
+            "dt": str(self.design.dt),
+            "dmax": str(self.design.dmax),
             "grid": list(self.design.grid.counts),
-            "reachable_cells": {i: r.union.__len__() for i, r in {**self.reach, **self.dependent}.items()},
+            "reachable_cells": {
+                i: r.union.__len__() for i, r in {**self.reach, **self.dependent}.items()
+            },
             "reach": {i: r.to_json() for i, r in {**self.reach, **self.dependent}.items()},
             "plan_agent": self.plan_agent,
             "plan_cells": self.plan_cells,
             "plan_landed": all(s.ok for s in self.plan_steps),
             "plan_max_abs_v": plan_v,
-            "closed_loop": {"max_abs_v": allv, "landed": landed,
-                            "all_landed": all(landed.values()) if landed else None,
-                            "steps": [s.to_json() for s in self.sample_plan]},
+            "closed_loop": {
+                "max_abs_v": allv,
+                "landed": landed,
+                "all_landed": all(landed.values()) if landed else None,
+                "steps": [s.to_json() for s in self.sample_plan],
+            },
         }
 
 
-def run_scenario(design: Design, abstractions: Mapping[str, AgentAbstraction],
-                 progress: Callable[[str], None] | None = None, cl_steps: int = 64) -> ScenarioResult:
+def run_scenario(
+    design: Design,
+    abstractions: Mapping[str, AgentAbstraction],
+    progress: Callable[[str], None] | None = None,
+    cl_steps: int = 64,
+) -> ScenarioResult:
     """Reachability and closed loop for the spec's ``[scenario]`` (Section 6)."""
     spec = design.spec
     sc = spec.scenario
@@ -143,8 +168,10 @@ def run_scenario(design: Design, abstractions: Mapping[str, AgentAbstraction],
     dt = float(design.dt)
     K = max(1, math.floor(float(sc.horizon) / dt))
     say = progress or (lambda s: None)
-    exo = {a: (np.array([float(x) for x in sc.initial[a]]), np.array([float(x) for x in v]))
-           for a, v in sc.exogenous.items()}
+    exo = {
+        a: (np.array([float(x) for x in sc.initial[a]]), np.array([float(x) for x in v]))
+        for a, v in sc.exogenous.items()
+    }
     exo_fun = {a: (lambda t, p=p, v=v: p + v * t) for a, (p, v) in exo.items()}
     exo_pos = {a: np.stack([exo_fun[a](k * dt) for k in range(K + 1)]) for a in exo}
     exo_cells = {a: grid.cell_of(exo_pos[a]).tolist() for a in exo}
@@ -171,8 +198,16 @@ def run_scenario(design: Design, abstractions: Mapping[str, AgentAbstraction],
         for k in range(K):
             cfg = [cur if a == p else known[a][k] for a in ab.order]
             nxt = greedy_successor(ab, cfg, goal - np.array([0.0] * (grid.dimension - 1) + [5.0]))
-            r = closed_loop_step(design, abstractions, x, {p: nxt}, exogenous=exo_fun,
-                                 t0=k * dt, steps=cl_steps, agents=[p, *exo])
+            r = closed_loop_step(
+                design,
+                abstractions,
+                x,
+                {p: nxt},
+                exogenous=exo_fun,
+                t0=k * dt,
+                steps=cl_steps,
+                agents=[p, *exo],
+            )
             plan_steps.append(r)
             x = {a: np.array(v) for a, v in r.end.items()}
             cur = grid.cell_of(x[p]).tolist()
@@ -197,9 +232,11 @@ def run_scenario(design: Design, abstractions: Mapping[str, AgentAbstraction],
                 continue
             cfg = [cells[a] for a in ab.order]
             targets[i] = greedy_successor(ab, cfg, goal)
-        r = closed_loop_step(design, abstractions, x, targets, exogenous=exo_fun, t0=k * dt,
-                             steps=cl_steps)
+        r = closed_loop_step(
+            design, abstractions, x, targets, exogenous=exo_fun, t0=k * dt, steps=cl_steps
+        )
         sample.append(r)
         x = {a: np.array(v) for a, v in r.end.items()}
-    return ScenarioResult(design, K, exo_pos, exo_cells, reach, p, plan_cells, plan_steps,
-                          dependent, sample)
+    return ScenarioResult(
+        design, K, exo_pos, exo_cells, reach, p, plan_cells, plan_steps, dependent, sample
+    )

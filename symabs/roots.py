@@ -26,8 +26,18 @@ from fractions import Fraction
 import mpmath
 from mpmath import iv, mp
 
-__all__ = ["Enclosure", "t_star", "t_bar", "g_function", "g_sign", "dec_floor", "dec_ceil",
-           "iv_frac", "frac_of_mpf", "ivdps"]
+__all__ = [
+    "Enclosure",
+    "t_star",
+    "t_bar",
+    "g_function",
+    "g_sign",
+    "dec_floor",
+    "dec_ceil",
+    "iv_frac",
+    "frac_of_mpf",
+    "ivdps",
+]
 
 
 @contextmanager
@@ -75,7 +85,11 @@ def _dec(q: Fraction, digits: int, floor: bool) -> str:
         return "0"
     neg = q < 0
     a = -q if neg else q
-    e = len(str(a.numerator // a.denominator)) if a >= 1 else -len(str(a.denominator // max(a.numerator, 1))) + 1
+    e = (
+        len(str(a.numerator // a.denominator))
+        if a >= 1
+        else -len(str(a.denominator // max(a.numerator, 1))) + 1
+    )
     shift = digits - e
     scaled = a * Fraction(10) ** shift
     down = floor != neg  # round magnitude down?
@@ -129,8 +143,9 @@ def g_function(t: Fraction, L1: Fraction, L2: Fraction, nmax: int, c: Fraction, 
         return iv.exp(iv_frac(L2) * ti) - _a(L1, L2, nmax, c) * ti - 1
 
 
-def g_sign(t: Fraction, L1: Fraction, L2: Fraction, nmax: int, c: Fraction,
-           max_dps: int = 400) -> tuple[int | None, object]:
+def g_sign(
+    t: Fraction, L1: Fraction, L2: Fraction, nmax: int, c: Fraction, max_dps: int = 400
+) -> tuple[int | None, object]:
     """The sign of g(t), proved by interval arithmetic at increasing precision.
 
     Returns ``(sign, enclosure)`` with sign -1, +1, or None when undecided even
@@ -159,8 +174,9 @@ def _lambert(L1: Fraction, L2: Fraction, nmax: int, c: Fraction, dps: int) -> mp
         return (u - 1) / a
 
 
-def _root(name: str, label: str, L1: Fraction, L2: Fraction, nmax: int, c: Fraction,
-          width: float) -> Enclosure:
+def _root(
+    name: str, label: str, L1: Fraction, L2: Fraction, nmax: int, c: Fraction, width: float
+) -> Enclosure:
     L1, L2, c = Fraction(L1), Fraction(L2), Fraction(c)
     if nmax < 1:
         raise ValueError(f"{label} needs N_max >= 1 (Nmax); got N_max={nmax}")

@@ -158,7 +158,8 @@ class Spec:
         b, d = self.bounds, self.design
         if b is not None and not b.vmax < b.M:
             raise HypothesisViolation(
-                f"the paper requires v_max < M (below input:bound); got vmax={fraction_str(b.vmax)},"
+                f"the paper requires v_max < M (below input:bound); got "
+                f"vmax={fraction_str(b.vmax)},"
                 f" M={fraction_str(b.M)}",
                 label="input:bound",
                 field="bounds.vmax",
@@ -209,8 +210,11 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
     known = {"system", "parameters", "agents", "bounds", "design", "scenario"}
     for key in raw:
         if key not in known:
-            raise SpecError(key, raw[key] if not isinstance(raw[key], dict) else key,
-                            f"unknown section; expected one of {sorted(known)}")
+            raise SpecError(
+                key,
+                raw[key] if not isinstance(raw[key], dict) else key,
+                f"unknown section; expected one of {sorted(known)}",
+            )
     system = _system(raw.get("system"))
     dim = system.dimension if system else 1
     params = _parameters(raw.get("parameters", {}))
@@ -218,8 +222,15 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
     bounds = _bounds(raw["bounds"]) if "bounds" in raw else None
     design = _design(raw["design"]) if "design" in raw else None
     scenario = _scenario(raw["scenario"], agents, dim) if "scenario" in raw else None
-    return Spec(agents=agents, system=system, parameters=params, bounds=bounds, design=design,
-                source=source, scenario=scenario)
+    return Spec(
+        agents=agents,
+        system=system,
+        parameters=params,
+        bounds=bounds,
+        design=design,
+        source=source,
+        scenario=scenario,
+    )
 
 
 def _vector(v: Any, dim: int, field_name: str) -> tuple[Fraction, ...]:
@@ -277,8 +288,11 @@ def _system(raw: Any) -> System | None:
     if ws is None:
         return System(dim, None)
     if not isinstance(ws, list) or len(ws) != dim:
-        raise SpecError("system.workspace", ws,
-                        f"expected {dim} pairs [lo, hi], one per coordinate (dimension mismatch)")
+        raise SpecError(
+            "system.workspace",
+            ws,
+            f"expected {dim} pairs [lo, hi], one per coordinate (dimension mismatch)",
+        )
     box = []
     for j, pair in enumerate(ws):
         if not isinstance(pair, list) or len(pair) != 2:
@@ -298,8 +312,11 @@ def _parameters(raw: Any) -> dict[str, Fraction]:
         if not _NAME.match(name):
             raise SpecError(f"parameters.{name}", name, "a parameter name must be an identifier")
         if name.startswith("x") or name in ("pi", "e", "sat", "norm", "dot", "min", "max"):
-            raise SpecError(f"parameters.{name}", name,
-                            "clashes with a reserved name (x<id>, pi, e or a function)")
+            raise SpecError(
+                f"parameters.{name}",
+                name,
+                "clashes with a reserved name (x<id>, pi, e or a function)",
+            )
         out[name] = to_fraction(value, f"parameters.{name}")
     return out
 
@@ -319,7 +336,9 @@ def _agents(raw: Any, dim: int, params: dict[str, Fraction], has_system: bool) -
     for aid in ids:
         entry = raw[aid]
         if not isinstance(entry, dict):
-            raise SpecError(f"agents.{aid}", entry, "expected { neighbors = [...], dynamics = \"...\" }")
+            raise SpecError(
+                f"agents.{aid}", entry, 'expected { neighbors = [...], dynamics = "..." }'
+            )
         for key in entry:
             if key not in ("neighbors", "dynamics", "order"):
                 raise SpecError(f"agents.{aid}.{key}", entry[key], "unknown field")
@@ -329,11 +348,16 @@ def _agents(raw: Any, dim: int, params: dict[str, Fraction], has_system: bool) -
         nbs: list[str] = []
         for x in nb:
             if isinstance(x, bool) or not isinstance(x, int | str):
-                raise SpecError(f"agents.{aid}.neighbors", x, "expected agent ids (ints or strings)")
+                raise SpecError(
+                    f"agents.{aid}.neighbors", x, "expected agent ids (ints or strings)"
+                )
             s = str(x)
             if s == aid:
-                raise SpecError(f"agents.{aid}.neighbors", x,
-                                "self-loop: N_i is a subset of N minus {i} (Section 2)")
+                raise SpecError(
+                    f"agents.{aid}.neighbors",
+                    x,
+                    "self-loop: N_i is a subset of N minus {i} (Section 2)",
+                )
             if s not in idset:
                 raise SpecError(f"agents.{aid}.neighbors", x, "unknown neighbour id")
             if s in nbs:
@@ -386,7 +410,10 @@ def _design(raw: Any) -> Design:
     for key in ("lambda_low", "lambda_high"):
         if key not in raw:
             raise SpecError(f"design.{key}", None, "missing (zeta:and:lambdas)")
-    opt = {k: (to_fraction(raw[k], f"design.{k}") if k in raw else None) for k in ("cbar", "dt", "dmax")}
+    opt = {
+        k: (to_fraction(raw[k], f"design.{k}") if k in raw else None)
+        for k in ("cbar", "dt", "dmax")
+    }
     zeta = raw.get("zeta", "theorem")
     if zeta not in ZETA_RULES:
         raise SpecError("design.zeta", zeta, f"expected one of {list(ZETA_RULES)}")

@@ -34,8 +34,9 @@ from .spec import Spec
 __all__ = ["ReferenceSystem", "error_bound", "rk4_steps_for"]
 
 
-def error_bound(M: float, L1: float, L2: float, nmax: int, dt: float, steps: int,
-                scale: float = 100.0) -> float:
+def error_bound(
+    M: float, L1: float, L2: float, nmax: int, dt: float, steps: int, scale: float = 100.0
+) -> float:
     """Sound bound on |chi_numeric(dt) - chi(dt)| for ``steps`` RK4 steps (see module doc)."""
     h = dt / steps
     LF = L2 + L1 * math.sqrt(max(nmax, 0))
@@ -94,8 +95,9 @@ class ReferenceSystem:
 
     @property
     def translation_invariant(self) -> bool:
-        return self.dyn.translation_invariant([a for a, mv in zip(self.order, self.moving,
-                                                                  strict=True) if mv])
+        return self.dyn.translation_invariant(
+            [a for a, mv in zip(self.order, self.moving, strict=True) if mv]
+        )
 
     def rhs(self, X: np.ndarray) -> np.ndarray:
         """The vector field of the IVP on X of shape (C, A, n); frozen agents get 0."""
@@ -111,8 +113,9 @@ class ReferenceSystem:
             out[:, k, :] = self.dyn.f(a, pos)
         return out
 
-    def integrate(self, X0: np.ndarray, dt: Fraction | float, steps: int,
-                  dense: bool = False) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, np.ndarray]:
+    def integrate(
+        self, X0: np.ndarray, dt: Fraction | float, steps: int, dense: bool = False
+    ) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, np.ndarray]:
         """RK4 from X0 (C, A, n) over [0, dt]; returns (X(dt), eps) or with ``dense``
         also the states at every half step, shape (2 steps + 1, C, A, n)."""
         X = np.array(X0, dtype=float)
@@ -132,8 +135,15 @@ class ReferenceSystem:
         b = self.spec.bounds
         from .neighbors import n_max
 
-        eps = error_bound(float(b.M), float(b.L1), float(b.L2), n_max(network(self.spec)),
-                          float(dt), steps, scale=float(np.abs(X).max(initial=1.0)))
+        eps = error_bound(
+            float(b.M),
+            float(b.L1),
+            float(b.L2),
+            n_max(network(self.spec)),
+            float(dt),
+            steps,
+            scale=float(np.abs(X).max(initial=1.0)),
+        )
         if dense:
             return X, eps, np.stack(traj)
         return X, eps

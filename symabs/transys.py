@@ -25,14 +25,19 @@ from typing import Any
 
 import numpy as np
 
-from .certificates import Design
 from .cells import Grid
+from .certificates import Design
 from .errors import ResourceRefusal, SpecError
 from .exact import fraction_str
 from .trajectories import ReferenceSystem, error_bound, rk4_steps_for
 
-__all__ = ["AgentAbstraction", "PostResult", "TransitionTable", "count_cells_in_balls",
-           "MEMORY_LIMIT"]
+__all__ = [
+    "AgentAbstraction",
+    "PostResult",
+    "TransitionTable",
+    "count_cells_in_balls",
+    "MEMORY_LIMIT",
+]
 
 MEMORY_LIMIT = 8 * 2**30
 _FLOAT_ALLOW = 1e-9
@@ -56,14 +61,23 @@ class PostResult:
         return bool(self.successors)
 
     def to_json(self) -> dict[str, Any]:
-        return {"agent": self.agent, "order": list(self.order),
-                "cells": [list(c) for c in self.cells], "successors": self.successors,
-                "center": self.center, "radius": f"{float(self.radius):.17g}",
-                "r": fraction_str(self.r_lower), "eps": self.eps,
-                "dropped_outside_workspace": self.dropped, "well_posed": self.well_posed}
+        return {
+            "agent": self.agent,
+            "order": list(self.order),
+            "cells": [list(c) for c in self.cells],
+            "successors": self.successors,
+            "center": self.center,
+            "radius": f"{float(self.radius):.17g}",
+            "r": fraction_str(self.r_lower),
+            "eps": self.eps,
+            "dropped_outside_workspace": self.dropped,
+            "well_posed": self.well_posed,
+        }
 
 
-def count_cells_in_balls(grid: Grid, centers: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+def count_cells_in_balls(
+    grid: Grid, centers: np.ndarray, radius: float
+) -> tuple[np.ndarray, np.ndarray]:
     """For each centre (C, n), the number of grid cells meeting the closed ball of the
     given radius, and the number of such cells outside the workspace (dropped).
 
@@ -117,8 +131,13 @@ class AgentAbstraction:
     eps_target : integration error to aim for (default: 1e-3 r_i)
     """
 
-    def __init__(self, design: Design, agent: str, eps_target: float | None = None,
-                 max_steps: int | None = None) -> None:
+    def __init__(
+        self,
+        design: Design,
+        agent: str,
+        eps_target: float | None = None,
+        max_steps: int | None = None,
+    ) -> None:
         if design.grid is None:
             raise SpecError("system.workspace", None, "transition systems need a workspace grid")
         if agent not in design.agents:
@@ -137,8 +156,12 @@ class AgentAbstraction:
         if max_steps is None:
             max_steps = 4096 if self.ref.translation_invariant else 256
         self.steps = min(max(steps, 4), max_steps)
-        scale = float(max(max(abs(a), abs(c)) for a, c in zip(grid_lo(self.grid),
-                                                              grid_hi(self.grid), strict=True)))
+        scale = float(
+            max(
+                max(abs(a), abs(c))
+                for a, c in zip(grid_lo(self.grid), grid_hi(self.grid), strict=True)
+            )
+        )
         self.eps = error_bound(*self._consts, self.steps, scale=scale + float(b.M * design.dt))
         self.radius = float(self.r_lower) - self.eps - _FLOAT_ALLOW * (1 + scale)
         self._delta_cache: dict[bytes, np.ndarray] = {}
@@ -148,11 +171,12 @@ class AgentAbstraction:
         return len(self.order)
 
     def n_configurations(self) -> int:
-        return self.grid.n_cells ** self.n_members
+        return self.grid.n_cells**self.n_members
 
     # -- reference endpoints --------------------------------------------------------
-    def endpoints(self, configs: np.ndarray, progress: Callable[[float], None] | None = None
-                  ) -> np.ndarray:
+    def endpoints(
+        self, configs: np.ndarray, progress: Callable[[float], None] | None = None
+    ) -> np.ndarray:
         """chi_i(dt) (numerical) for configurations (C, A, n) of multi-indices."""
         configs = np.asarray(configs, dtype=np.int64)
         centers = self.grid.centers(configs)
@@ -177,9 +201,12 @@ class AgentAbstraction:
     def post(self, cells: Sequence[Sequence[int]]) -> PostResult:
         """Post_i(l_i; configuration) on the fly; ``cells`` follow ``self.order``."""
         if len(cells) != self.n_members:
-            raise SpecError("--cells", [list(c) for c in cells],
-                            f"agent {self.agent} needs {self.n_members} cells, one per member of "
-                            f"its m-neighbour set in the order {list(self.order)}")
+            raise SpecError(
+                "--cells",
+                [list(c) for c in cells],
+                f"agent {self.agent} needs {self.n_members} cells, one per member of "
+                f"its m-neighbour set in the order {list(self.order)}",
+            )
         for c in cells:
             try:
                 self.grid.check_index(c)
@@ -193,12 +220,21 @@ class AgentAbstraction:
             cf = tuple(Fraction(float(x)) for x in center)
             rf = Fraction(self.radius)
             succ, dropped = self.grid.cells_meeting_ball(cf, rf)
-        return PostResult(self.agent, self.order, tuple(tuple(int(k) for k in c) for c in cells),
-                          succ, center.tolist(), Fraction(max(self.radius, 0.0)), self.r_lower,
-                          self.eps, dropped)
+        return PostResult(
+            self.agent,
+            self.order,
+            tuple(tuple(int(k) for k in c) for c in cells),
+            succ,
+            center.tolist(),
+            Fraction(max(self.radius, 0.0)),
+            self.r_lower,
+            self.eps,
+            dropped,
+        )
 
-    def table(self, progress: Callable[[float], None] | None = None,
-              memory_limit: int = MEMORY_LIMIT) -> TransitionTable:
+    def table(
+        self, progress: Callable[[float], None] | None = None, memory_limit: int = MEMORY_LIMIT
+    ) -> TransitionTable:
         """The full table over all configurations, or a refusal with the size estimate."""
         C = self.n_configurations()
         n = self.grid.dimension
@@ -207,12 +243,22 @@ class AgentAbstraction:
         if need + work > memory_limit:
             raise ResourceRefusal(
                 f"the full table of agent {self.agent} ({C:,} configurations = "
-                f"{self.grid.n_cells:,}^{self.n_members})", need + work, memory_limit)
+                f"{self.grid.n_cells:,}^{self.n_members})",
+                need + work,
+                memory_limit,
+            )
         centers = np.empty((C, n), dtype=np.float32)
         transitions = 0
         dropped = 0
-        store_err = float(np.finfo(np.float32).eps) * 2 * (1 + max(
-            abs(float(x)) for x in (*self.grid.lo, *self.grid.hi)) + 2 * float(self.r_lower))
+        store_err = (
+            float(np.finfo(np.float32).eps)
+            * 2
+            * (
+                1
+                + max(abs(float(x)) for x in (*self.grid.lo, *self.grid.hi))
+                + 2 * float(self.r_lower)
+            )
+        )
         radius = self.radius - store_err
         chunk = 1_000_000
         ncell = self.grid.n_cells
@@ -254,8 +300,9 @@ class AgentAbstraction:
         shift = np.array([c - 1 for c in self.grid.counts] * (A - 1), dtype=np.int64)
         grids = np.stack(np.unravel_index(np.arange(math.prod(spans)), spans), axis=1) - shift
         h = np.array([float(x) for x in self.grid.h])
-        X0 = np.concatenate([np.zeros((len(grids), 1, n)),
-                             grids.reshape(len(grids), A - 1, n) * h], axis=1)
+        X0 = np.concatenate(
+            [np.zeros((len(grids), 1, n)), grids.reshape(len(grids), A - 1, n) * h], axis=1
+        )
         X, _ = self.ref.integrate(X0, self.design.dt, self.steps)
         return X[:, 0, :] - X0[:, 0, :], shift, tuple(spans)
 
@@ -316,17 +363,26 @@ class TransitionTable:
             cfg = self.configuration(k)
             lab = ";".join(",".join(map(str, c)) for c in cfg)
             for s in self.successors(k):
-                lines.append(f'  "{cfg[0][0]},{cfg[0][1] if len(cfg[0]) > 1 else ""}" -> '
-                             f'"{",".join(map(str, s))}" [label="{lab}"];')
+                lines.append(
+                    f'  "{cfg[0][0]},{cfg[0][1] if len(cfg[0]) > 1 else ""}" -> '
+                    f'"{",".join(map(str, s))}" [label="{lab}"];'
+                )
         lines.append("}")
         return "\n".join(lines)
 
     def to_json(self) -> dict[str, Any]:
         ab = self.abstraction
-        return {"agent": ab.agent, "order": list(ab.order), "configurations": self.n_configurations,
-                "transitions": self.transitions, "dropped_outside_workspace": self.dropped,
-                "radius": self.radius, "eps": ab.eps, "steps": ab.steps,
-                "bytes_per_configuration": self.bytes_per_configuration}
+        return {
+            "agent": ab.agent,
+            "order": list(ab.order),
+            "configurations": self.n_configurations,
+            "transitions": self.transitions,
+            "dropped_outside_workspace": self.dropped,
+            "radius": self.radius,
+            "eps": ab.eps,
+            "steps": ab.steps,
+            "bytes_per_configuration": self.bytes_per_configuration,
+        }
 
 
 def _progress_printer(label: str) -> Callable[[float], None]:

@@ -37,5 +37,6 @@ def run_cli(*args: str, cwd: Path = ROOT):
     import subprocess
     import sys
 
-    return subprocess.run([sys.executable, "-m", "symabs.cli", *args], capture_output=True,
-                          text=True, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "symabs.cli", *args], capture_output=True, text=True, cwd=cwd
+    )

@@ -11,5 +11,7 @@ def digraphs(draw, max_agents: int = 8):  # noqa: ANN001, ANN201
     pred = {}
     for i in range(n):
         others = [j for j in range(n) if j != i]
-        pred[i] = sorted(draw(st.sets(st.sampled_from(others), max_size=len(others))) if others else [])
+        pred[i] = sorted(
+            draw(st.sets(st.sampled_from(others), max_size=len(others))) if others else []
+        )
     return pred

@@ -54,7 +54,11 @@ def test_tstar_lambert_cross_check(L1, L2, N):
     r = t_star(L1, L2, N)
     assert float(r.lo) <= r.lambert_w * (1 + 1e-14) and r.lambert_w * (1 - 1e-14) <= float(r.hi)
     # independent: mpmath findroot on the defining equation
-    f = lambda t: mpmath.exp(float(L2) * t) - (float(L2) + float(L2) ** 2 / (float(L1) * mpmath.sqrt(N))) * t - 1  # noqa: E731
+    f = lambda t: (
+        mpmath.exp(float(L2) * t)
+        - (float(L2) + float(L2) ** 2 / (float(L1) * mpmath.sqrt(N))) * t
+        - 1
+    )  # noqa: E731
     root = mpmath.findroot(f, r.lambert_w)
     assert abs(float(root) - float(r.lo)) < 1e-9 * max(1, float(r.lo))
 
@@ -65,8 +69,14 @@ def test_tbar_below_tstar(L1, L2, N, cbar):
     assert 0 < tb.lo < tb.hi < ts.lo
 
 
-@given(pos, pos, st.integers(1, 9), st.fractions(Fraction(1, 10), Fraction(9, 10)),
-       st.integers(2, 6), st.fractions(Fraction(1, 100), Fraction(99, 100)))
+@given(
+    pos,
+    pos,
+    st.integers(1, 9),
+    st.fractions(Fraction(1, 10), Fraction(9, 10)),
+    st.integers(2, 6),
+    st.fractions(Fraction(1, 100), Fraction(99, 100)),
+)
 def test_Hm_bound_random(L1, L2, N, cbar, m, u):
     tb = t_bar(L1, L2, N, cbar)
     t = tb.lo * u

@@ -14,8 +14,9 @@ def test_claims():
 
 
 def test_falsifier_breaks_printed_rule_on_actual_dynamics(section6):
-    s = dataclasses.replace(section6, design=dataclasses.replace(section6.design,
-                                                                 zeta="corollary-paper"))
+    s = dataclasses.replace(
+        section6, design=dataclasses.replace(section6.design, zeta="corollary-paper")
+    )
     cert = verify(s, samples=16, steps=16)
     fal = [o for o in cert.obligations if o.id == "agent.1.falsifier"][0]
     assert fal.status == "refuted" and fal.counterexample["max_abs_v"] > 5

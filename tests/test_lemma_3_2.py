@@ -12,7 +12,7 @@ from strategies import digraphs
 from proofs import run_module
 from proofs._util import closed, layer
 from proofs.lemma_3_2 import check
-from symabs.neighbors import all_layers, network, neighborhood, ordering
+from symabs.neighbors import all_layers, neighborhood, network, ordering
 
 
 def _g(pred):

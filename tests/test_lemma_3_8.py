@@ -16,8 +16,12 @@ def test_claims():
         assert c.as_expected, c.to_json()
 
 
-@given(st.fractions(Fraction(1, 10), 10), st.fractions(Fraction(1, 10), 10), st.integers(1, 9),
-       st.fractions(Fraction(1, 100), Fraction(99, 100)))
+@given(
+    st.fractions(Fraction(1, 10), 10),
+    st.fractions(Fraction(1, 10), 10),
+    st.integers(1, 9),
+    st.fractions(Fraction(1, 100), Fraction(99, 100)),
+)
 def test_exponential_inequality_inside_and_outside(L1, L2, N, u):
     ts = t_star(L1, L2, N)
     inside, _ = g_sign(ts.lo * u, L1, L2, N, Fraction(1))

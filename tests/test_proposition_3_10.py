@@ -35,8 +35,15 @@ def test_closed_form_cancellation_avoided():
     exact = sp.N(H_closed_form(6).subs({t: sp.Rational(1, 10**4), L1: 1, L2: 1, N: 1, M: 1}), 60)
     v = H_float(6, np.array([1e-4]), 1.0, 1.0, 1.0)[0]
     assert abs(v - float(exact)) / float(exact) < 1e-12
-    naive = sum(float(c) * 1e-4**j * np.exp(1e-4) for j, c in __import__(
-        "symabs.bounds", fromlist=["H_coefficients"]).H_coefficients(6)[0].items()) + sum(
-        float(c) * 1e-4**j for j, c in __import__(
-            "symabs.bounds", fromlist=["H_coefficients"]).H_coefficients(6)[1].items())
+    naive = sum(
+        float(c) * 1e-4**j * np.exp(1e-4)
+        for j, c in __import__("symabs.bounds", fromlist=["H_coefficients"])
+        .H_coefficients(6)[0]
+        .items()
+    ) + sum(
+        float(c) * 1e-4**j
+        for j, c in __import__("symabs.bounds", fromlist=["H_coefficients"])
+        .H_coefficients(6)[1]
+        .items()
+    )
     assert abs(naive - float(exact)) / float(exact) > 1e-3  # the closed form does cancel

@@ -54,8 +54,10 @@ def test_random_post_transitions_satisfy_definition_3_14(section6, section6_desi
         ab = AgentAbstraction(D, agent)
         for _ in range(3):
             cfg = [rng.integers(4, 40, size=2).tolist()]
-            cfg += [(np.array(cfg[0]) + rng.integers(-12, 13, size=2)).clip(0, 43).tolist()
-                    for _ in ab.order[1:]]
+            cfg += [
+                (np.array(cfg[0]) + rng.integers(-12, 13, size=2)).clip(0, 43).tolist()
+                for _ in ab.order[1:]
+            ]
             post = ab.post(cfg)
             assert post.successors, "Remark 3.16: Post must be nonempty"
             target_cell = post.successors[int(rng.integers(len(post.successors)))]
@@ -76,10 +78,15 @@ def test_random_post_transitions_satisfy_definition_3_14(section6, section6_desi
 
             def field(k, t, x):
                 rho = dm * (dt - t) / (2 * dt) + lh * v * t  # alpha_i = 0 (Lemma 3.7) + beta
-                d = {j: chi[k, ab.order.index(j)] + rho * dirs[j] / np.linalg.norm(dirs[j])
-                     for j in nb}
+                d = {
+                    j: chi[k, ab.order.index(j)] + rho * dirs[j] / np.linalg.norm(dirs[j])
+                    for j in nb
+                }
                 f_act = dyn.f(agent, {agent: x, **d})
-                k1 = dyn.f(agent, {agent: chi[k, 0], **{j: chi[k, ab.order.index(j)] for j in nb}}) - f_act
+                k1 = (
+                    dyn.f(agent, {agent: chi[k, 0], **{j: chi[k, ab.order.index(j)] for j in nb}})
+                    - f_act
+                )
                 k2 = (xG - x0) / dt
                 k3 = lam * w
                 return f_act + k1 + k2 + k3, np.linalg.norm(k1 + k2 + k3)

@@ -27,8 +27,11 @@ def test_verify_proves_every_obligation():
 
 
 def test_lambda_high_one_is_reported():
-    text = (open("examples/paper_section6.toml").read()
-            .replace('lambda_high = "9/10"', "lambda_high = 1"))
+    text = (
+        open("examples/paper_section6.toml")
+        .read()
+        .replace('lambda_high = "9/10"', "lambda_high = 1")
+    )
     import pathlib
     import tempfile
 
@@ -38,12 +41,23 @@ def test_lambda_high_one_is_reported():
         r = run_cli("verify", str(p), "--json")
     assert r.returncode == 1
     obl = {o["id"]: o for o in json.loads(r.stdout)["obligations"]}
-    assert obl["hyp.lambdas"]["status"] == "refuted" and obl["hyp.lambdas"]["label"] == "zeta:and:lambdas"
+    assert (
+        obl["hyp.lambdas"]["status"] == "refuted"
+        and obl["hyp.lambdas"]["label"] == "zeta:and:lambdas"
+    )
 
 
 def test_post_json_shape():
-    r = run_cli("post", "examples/paper_section6.toml", "--agent", "1", "--cells", "41,30", "30,30",
-                "--json")
+    r = run_cli(
+        "post",
+        "examples/paper_section6.toml",
+        "--agent",
+        "1",
+        "--cells",
+        "41,30",
+        "30,30",
+        "--json",
+    )
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["successors"] and all(len(c) == 2 for c in d["successors"])
@@ -51,7 +65,9 @@ def test_post_json_shape():
 
 
 def test_post_bad_cells_exit_2():
-    r = run_cli("post", "examples/paper_section6.toml", "--agent", "1", "--cells", "41,30", "--json")
+    r = run_cli(
+        "post", "examples/paper_section6.toml", "--agent", "1", "--cells", "41,30", "--json"
+    )
     assert r.returncode == 2 and "--cells" in r.stderr
     r = run_cli("post", "examples/paper_section6.toml", "--agent", "1", "--cells", "99,30", "1,1")
     assert r.returncode == 2 and "outside the grid" in r.stderr

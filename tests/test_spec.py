@@ -33,33 +33,92 @@ cbar = "1/2"
 
 GOOD = [
     ("decimal read exactly", BASE, lambda s: s.design.lambda_low == Fraction(2, 5)),
-    ("graph only", "[agents]\n1 = { neighbors = [2] }\n2 = { neighbors = [] }",
-     lambda s: s.design is None and s.agents["1"].dynamics is None),
-    ("string ids", "[agents]\na = { neighbors = ['b'] }\nb = { neighbors = [] }",
-     lambda s: s.agents["a"].neighbors == ("b",)),
-    ("components and vectors", BASE.replace('"sat(x2 - x1, rho)"', '"[x2[0] - x1[0], 0]"'),
-     lambda s: s.agents["1"].dynamics.translation_invariant),
-    ("p/q strings", BASE.replace("vmax = 5", 'vmax = "9/2"'), lambda s: s.bounds.vmax == Fraction(9, 2)),
+    (
+        "graph only",
+        "[agents]\n1 = { neighbors = [2] }\n2 = { neighbors = [] }",
+        lambda s: s.design is None and s.agents["1"].dynamics is None,
+    ),
+    (
+        "string ids",
+        "[agents]\na = { neighbors = ['b'] }\nb = { neighbors = [] }",
+        lambda s: s.agents["a"].neighbors == ("b",),
+    ),
+    (
+        "components and vectors",
+        BASE.replace('"sat(x2 - x1, rho)"', '"[x2[0] - x1[0], 0]"'),
+        lambda s: s.agents["1"].dynamics.translation_invariant,
+    ),
+    (
+        "p/q strings",
+        BASE.replace("vmax = 5", 'vmax = "9/2"'),
+        lambda s: s.bounds.vmax == Fraction(9, 2),
+    ),
 ]
 
 BAD = [
-    ("unknown neighbour", BASE.replace("neighbors = [2]", "neighbors = [7]"), "agents.1.neighbors", "7"),
-    ("self-loop", BASE.replace("neighbors = [2]", "neighbors = [1]"), "agents.1.neighbors", "self-loop"),
-    ("duplicate id", BASE.replace('2 = { neighbors = [], dynamics = "0" }',
-                                  '2 = { neighbors = [] }\n2 = { neighbors = [] }'), "spec", "TOML"),
-    ("duplicate neighbour", BASE.replace("neighbors = [2]", "neighbors = [2, 2]"), "agents.1.neighbors", "duplicate"),
+    (
+        "unknown neighbour",
+        BASE.replace("neighbors = [2]", "neighbors = [7]"),
+        "agents.1.neighbors",
+        "7",
+    ),
+    (
+        "self-loop",
+        BASE.replace("neighbors = [2]", "neighbors = [1]"),
+        "agents.1.neighbors",
+        "self-loop",
+    ),
+    (
+        "duplicate id",
+        BASE.replace(
+            '2 = { neighbors = [], dynamics = "0" }',
+            "2 = { neighbors = [] }\n2 = { neighbors = [] }",
+        ),
+        "spec",
+        "TOML",
+    ),
+    (
+        "duplicate neighbour",
+        BASE.replace("neighbors = [2]", "neighbors = [2, 2]"),
+        "agents.1.neighbors",
+        "duplicate",
+    ),
     ("non-number", BASE.replace("M = 10", 'M = "ten"'), "bounds.M", "ten"),
     ("zero bound", BASE.replace("L1 = 1", "L1 = 0"), "bounds.L1", "positive"),
-    ("dimension mismatch workspace", BASE.replace("workspace = [[-10, 10], [-10, 10]]",
-                                                  "workspace = [[-10, 10]]"), "system.workspace", "dimension"),
-    ("dimension mismatch dynamics", BASE.replace('"sat(x2 - x1, rho)"', '"norm(x2 - x1)"'),
-     "agents.1.dynamics", "dimension mismatch"),
-    ("unknown name", BASE.replace('"sat(x2 - x1, rho)"', '"sat(x2 - x1, sigma)"'), "agents.1.dynamics", "sigma"),
-    ("code injection", BASE.replace('"sat(x2 - x1, rho)"', "\"__import__('os').system('touch /tmp/symabs_pwned')\""),
-     "agents.1.dynamics", "not allowed"),
-    ("non-neighbour read", BASE.replace('2 = { neighbors = [], dynamics = "0" }',
-                                        '2 = { neighbors = [], dynamics = "x1 - x2" }'),
-     "agents.2.dynamics", "not a neighbour"),
+    (
+        "dimension mismatch workspace",
+        BASE.replace("workspace = [[-10, 10], [-10, 10]]", "workspace = [[-10, 10]]"),
+        "system.workspace",
+        "dimension",
+    ),
+    (
+        "dimension mismatch dynamics",
+        BASE.replace('"sat(x2 - x1, rho)"', '"norm(x2 - x1)"'),
+        "agents.1.dynamics",
+        "dimension mismatch",
+    ),
+    (
+        "unknown name",
+        BASE.replace('"sat(x2 - x1, rho)"', '"sat(x2 - x1, sigma)"'),
+        "agents.1.dynamics",
+        "sigma",
+    ),
+    (
+        "code injection",
+        BASE.replace(
+            '"sat(x2 - x1, rho)"', "\"__import__('os').system('touch /tmp/symabs_pwned')\""
+        ),
+        "agents.1.dynamics",
+        "not allowed",
+    ),
+    (
+        "non-neighbour read",
+        BASE.replace(
+            '2 = { neighbors = [], dynamics = "0" }', '2 = { neighbors = [], dynamics = "x1 - x2" }'
+        ),
+        "agents.2.dynamics",
+        "not a neighbour",
+    ),
     ("bad m", BASE.replace("m = 1", "m = 0"), "design.m", "0"),
     ("bad zeta", BASE + 'zeta = "whatever"\n', "design.zeta", "whatever"),
     ("unknown section", BASE + "[extra]\nx = 1\n", "extra", "unknown section"),
@@ -89,8 +148,18 @@ def test_injection_never_runs(tmp_path):
     assert not marker.exists()
 
 
-@pytest.mark.parametrize("expr", ["x1.__class__", "lambda: 1", "[i for i in x1]", "open('f')",
-                                  "sat(v=x1, r=1)", "x1 if 1 else x2", "eval('1')"])
+@pytest.mark.parametrize(
+    "expr",
+    [
+        "x1.__class__",
+        "lambda: 1",
+        "[i for i in x1]",
+        "open('f')",
+        "sat(v=x1, r=1)",
+        "x1 if 1 else x2",
+        "eval('1')",
+    ],
+)
 def test_restricted_parser_rejects(expr):
     from symabs.expressions import parse_expression
 

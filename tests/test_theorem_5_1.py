@@ -46,7 +46,9 @@ def test_dt_too_large_is_refuted_with_exact_counterexample():
     assert control_bound_exact(cert.design, "1", t) > Surd.of(spec.bounds.vmax, 1)
 
 
-@given(st.fractions(Fraction(1, 50), Fraction(1, 2)), st.fractions(Fraction(1, 1000), Fraction(1, 2)))
+@given(
+    st.fractions(Fraction(1, 50), Fraction(1, 2)), st.fractions(Fraction(1, 1000), Fraction(1, 2))
+)
 def test_z3_and_exact_endpoint_checks_agree(dt, dmax):
     spec = _path_spec()
     spec = dataclasses.replace(spec, design=dataclasses.replace(spec.design, dt=dt, dmax=dmax))

@@ -37,8 +37,12 @@ def test_small_table_exports(section6):
 
     from symabs.certificates import design
 
-    small = dataclasses.replace(section6, system=dataclasses.replace(
-        section6.system, workspace=((Fraction(-2), Fraction(2)), (Fraction(-2), Fraction(2)))))
+    small = dataclasses.replace(
+        section6,
+        system=dataclasses.replace(
+            section6.system, workspace=((Fraction(-2), Fraction(2)), (Fraction(-2), Fraction(2)))
+        ),
+    )
     D = design(small)
     tab = AgentAbstraction(D, "1").table()
     assert tab.n_configurations == D.grid.n_cells**2 and tab.bytes_per_configuration == 8
