@@ -77,7 +77,7 @@ class BoundsCheck:
         if self.violations:
             v = self.violations[0]
             raise HypothesisViolation(
-                f"the dynamics break the declared bound {v['bound']} ({v['label']}): agent "
+                f"bounds.{v['bound']}: the dynamics break the declared bound ({v['label']}): agent "
                 f"{v['agent']} at {v['where']} gives {v['value']:.6g} > {v['declared']}; "
                 "fix [bounds] or pass --force",
                 label=v["label"],

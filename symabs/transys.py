@@ -90,13 +90,14 @@ def count_cells_in_balls(
     h = np.array([float(x) for x in grid.h])
     cnt = np.array(grid.counts)
     u = (c - lo) / h  # centre in cell units
-    R = [int(math.ceil(radius / h[j])) + 1 for j in range(n)]
-    base = np.floor(u[:, : n - 1]).astype(np.int64)
+    # the ball spans the columns floor((c - r - lo)/h) .. floor((c + r - lo)/h)
+    R = [int(math.ceil(2 * radius / h[j])) for j in range(n)]
+    base = np.floor(u[:, : n - 1] - radius / h[: n - 1]).astype(np.int64)
     inside = np.zeros(len(c), dtype=np.int64)
     total = np.zeros(len(c), dtype=np.int64)
     import itertools
 
-    offs = list(itertools.product(*[range(-R[j], R[j] + 1) for j in range(n - 1)]))
+    offs = list(itertools.product(*[range(0, R[j] + 1) for j in range(n - 1)]))
     r2 = radius * radius
     for off in offs:
         k = base + np.array(off, dtype=np.int64)  # (C, n-1) cell indices of the column

@@ -7,7 +7,7 @@ import numpy as np
 
 from proofs import run_module
 from proofs._util import reference, spec_from
-from symabs.neighbors import network, zero_deviation_applies
+from symabs.neighbors import neighborhood, network, zero_deviation_applies
 
 
 def test_claim():
@@ -30,3 +30,23 @@ def test_path_graph_deviation_is_zero_only_when_lemma_applies():
     d1, _, _ = reference(spec2, "1", 2, xg, 0.5, 50)
     d2, _, _ = reference(spec2, "2", 2, xg, 0.5, 50)
     assert np.abs(d1["2"] - d2["2"]).max() < 1e-12
+
+
+def test_projection_and_consistency_definition_3_3(example22):
+    from symabs.neighbors import consistent, project
+
+    g = network(example22)
+    rng = np.random.default_rng(3)
+    full = {a: tuple(rng.integers(0, 5, size=2)) for a in example22.agents}
+    for i in example22.agents:
+        oi = neighborhood(g, i, 2).order
+        li = dict(zip(oi, project(full, oi), strict=True))
+        for l in example22.agents[i].neighbors:
+            ol = neighborhood(g, l, 2).order
+            ll = dict(zip(ol, project(full, ol), strict=True))
+            assert consistent(li, ll)  # projections of one configuration are consistent
+            common = sorted(set(oi) & set(ol))
+            if common:
+                bad = dict(ll)
+                bad[common[0]] = (99, 99)
+                assert not consistent(li, bad)

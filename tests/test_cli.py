@@ -1,0 +1,74 @@
+"""The CLI: formulas, verify exit codes and --plot, prove."""
+
+from __future__ import annotations
+
+import json
+
+from conftest import run_cli
+
+from symabs.certificates import Certificate
+from symabs.obligations import Obligation
+
+
+def test_formulas_m6_reproduces_appendix():
+    r = run_cli("formulas", "--m", "6", "--json")
+    assert r.returncode == 0
+    d = json.loads(r.stdout)
+    assert d["ok"] and [f["agrees_with_appendix"] for f in d["formulas"]] == [True] * 6
+    assert run_cli("formulas", "--m", "3", "--latex").stdout.count("H_{") == 3
+
+
+def test_verify_plot(tmp_path):
+    p = tmp_path / "c.png"
+    r = run_cli("verify", "examples/paper_section6.toml", "--plot", str(p))
+    assert r.returncode == 0 and p.stat().st_size > 5000
+
+
+def test_verify_refuted_exit_1():
+    r = run_cli("verify", "examples/errata/section6_corollary_paper.toml")
+    assert r.returncode == 1 and "counterexample" in r.stdout
+
+
+def test_exit_code_mapping(section6_design):
+    c = Certificate(section6_design, [Obligation("a", "l", "c", "proved", "exact")])
+    assert c.exit_code == 0
+    c.obligations.append(Obligation("b", "l", "c", "unknown", "interval"))
+    assert c.exit_code == 3 and not c.ok
+    c.obligations.append(Obligation("c", "l", "c", "refuted", "exact"))
+    assert c.exit_code == 1
+    c2 = Certificate(section6_design, [Obligation("f", "l", "c", "passed", "simulation")])
+    assert c2.exit_code == 0 and c2.ok
+
+
+def test_bad_arguments_exit_2():
+    assert (
+        run_cli(
+            "neighbors", "examples/paper_example22.toml", "--agent", "99", "--m", "2"
+        ).returncode
+        == 2
+    )
+    assert run_cli("verify", "does/not/exist.toml").returncode == 2
+    assert run_cli("formulas", "--m", "0").returncode == 2
+
+
+def test_prove_json():
+    r = run_cli("prove", "--json")
+    assert r.returncode == 0, r.stdout[-2000:]
+    d = json.loads(r.stdout)
+    labels = {c["label"] for c in d["claims"]}
+    for lab in (
+        "lemma:mneighbor:contains:mmin1",
+        "lemma:zero:deviation",
+        "reftraj:deviation:all",
+        "lemma:mhatneighbors:empty",
+        "neighbor:rt:deviation",
+        "discrete:transitions:result",
+        "deltat:interval",
+        "deltat:interval2",
+        "corollary:planning",
+        "corollary:planning2",
+        "functions:Hkappa",
+        "tildexi:difference:ineq",
+    ):
+        assert lab in labels
+    assert all(c["as_expected"] for c in d["claims"])
