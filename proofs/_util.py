@@ -133,3 +133,60 @@ def random_instance(rng: np.random.Generator, n_max_agents: int = 6):  # noqa: A
     spec = spec_from(pred, rho=rho, m=m)
     xg = {str(k + 1): rng.uniform(-3 * rho, 3 * rho, size=2) for k in range(n)}
     return pred, spec, m, xg
+
+
+def deviation_trials(seed: int, trials: int, excess):  # noqa: ANN001, ANN201
+    """Random instances; for each agent i and neighbour l, ``excess(g, m, M, t, chi_i, chi_l)``
+    returns the (deviation - bound) arrays to check.  Returns (worst, bad, checked) where bad
+    lists the instances whose excess beats the two integration error bounds."""
+    from fractions import Fraction
+
+    from symabs.neighbors import n_max, network
+    from symabs.roots import t_star
+
+    rng = np.random.default_rng(seed)
+    worst, bad, checked = -np.inf, [], 0
+    for _ in range(trials):
+        pred, spec, m, xg = random_instance(rng)
+        g = network(spec)
+        N = n_max(g)
+        if N == 0:
+            continue
+        ts = float(t_star(Fraction(1), Fraction(1), N).lo)
+        M = float(spec.bounds.M)
+        refs = {a: reference(spec, a, m, xg, ts, 60) for a in spec.agents}
+        for i in spec.agents:
+            for l in spec.agents[i].neighbors:
+                ci, t, e1 = refs[i]
+                cl, _, e2 = refs[l]
+                for dev in excess(g, m, M, t, ci, cl, l, N):
+                    checked += 1
+                    worst = max(worst, float(dev.max()))
+                    if dev.max() > e1 + e2:
+                        bad.append(
+                            {"pred": pred, "m": m, "i": i, "l": l, "excess": float(dev.max())}
+                        )
+    return worst, bad, checked
+
+
+def exhaustive(check, n_ex: int, m_of):  # noqa: ANN001, ANN201
+    """Run ``check(pred, m)`` on every digraph with <= n_ex agents, m in ``m_of(n)``;
+    returns (failures, count)."""
+    bad, count = [], 0
+    for n in range(1, n_ex + 1):
+        for pred in all_digraphs(n):
+            for m in m_of(n):
+                count += 1
+                b = check(pred, m)
+                if b:
+                    bad.append((pred, m, b))
+    return bad, count
+
+
+def random_graphs(seed: int, trials: int, m_lo: int, m_hi: int):  # noqa: ANN201
+    """``trials`` random (digraph, m) pairs with 2..8 agents and m_lo <= m < m_hi."""
+    rng = np.random.default_rng(seed)
+    for _ in range(trials):
+        n = int(rng.integers(2, 9))
+        pred = random_digraph(n, float(rng.uniform(0.1, 0.5)), rng)
+        yield pred, int(rng.integers(m_lo, m_hi))

@@ -4,10 +4,8 @@ definition (shortest path lengths) and compared with symabs.neighbors."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from proofs import Claim
-from proofs._util import Pred, all_digraphs, closed, layer, random_digraph
+from proofs._util import Pred, closed, exhaustive, layer, random_graphs
 from symabs.neighbors import neighborhood, network
 
 
@@ -37,23 +35,11 @@ def matches_symabs(pred: Pred, m: int) -> bool:
 
 
 def obligations(quick: bool = True) -> list[Claim]:
-    bad = []
     n_ex = 3 if quick else 4
-    count = 0
-    for n in range(1, n_ex + 1):
-        for pred in all_digraphs(n):
-            for m in range(1, n + 1):
-                count += 1
-                b = check(pred, m)
-                if b:
-                    bad.append((pred, m, b))
-    rng = np.random.default_rng(2)
+    bad, count = exhaustive(check, n_ex, lambda n: range(1, n + 1))
     rbad, mism = [], []
     trials = 60 if quick else 400
-    for _ in range(trials):
-        n = int(rng.integers(2, 9))
-        pred = random_digraph(n, float(rng.uniform(0.1, 0.5)), rng)
-        m = int(rng.integers(1, 5))
+    for pred, m in random_graphs(2, trials, 1, 5):
         b = check(pred, m)
         if b:
             rbad.append((pred, m, b))

@@ -4,49 +4,19 @@ inequality (exponential:inequality) behind it, proved by convexity."""
 
 from __future__ import annotations
 
-from fractions import Fraction
-
 import numpy as np
 import sympy as sp
 
 from proofs import Claim
-from proofs._util import random_instance, reference
-from symabs.neighbors import n_max, neighbor_set, network
-from symabs.roots import t_star
+from proofs._util import deviation_trials
+from symabs.neighbors import neighbor_set
 
 
 def obligations(quick: bool = True) -> list[Claim]:
-    rng = np.random.default_rng(38)
-    trials = 15 if quick else 200
-    worst, bad, checked = -np.inf, [], 0
-    for _ in range(trials):
-        pred, spec, m, xg = random_instance(rng)
-        g = network(spec)
-        N = n_max(g)
-        if N == 0:
-            continue
-        ts = float(t_star(Fraction(1), Fraction(1), N).lo)
-        M = float(spec.bounds.M)
-        refs = {a: reference(spec, a, m, xg, ts, 60) for a in spec.agents}
-        for i in spec.agents:
-            for l in spec.agents[i].neighbors:
-                ci, t, e1 = refs[i]
-                cl, _, e2 = refs[l]
-                for k in neighbor_set(g, l, m - 1):
-                    dev = np.linalg.norm(ci[k] - cl[k], axis=1) - M * t
-                    checked += 1
-                    worst = max(worst, float(dev.max()))
-                    if dev.max() > e1 + e2:
-                        bad.append(
-                            {
-                                "pred": pred,
-                                "m": m,
-                                "i": i,
-                                "l": l,
-                                "k": k,
-                                "excess": float(dev.max()),
-                            }
-                        )
+    def excess(g, m, M, t, ci, cl, l, N):  # noqa: ANN001, ANN202
+        return [np.linalg.norm(ci[k] - cl[k], axis=1) - M * t for k in neighbor_set(g, l, m - 1)]
+
+    worst, bad, checked = deviation_trials(38, 15 if quick else 200, excess)
     # (exponential:inequality): g(t) = e^{L2 t} - a t - 1 < 0 on (0, t*) with a > L2
     t, L2, a = sp.symbols("t L2 a", positive=True)
     gfun = sp.exp(L2 * t) - a * t - 1

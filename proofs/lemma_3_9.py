@@ -4,10 +4,8 @@ neighbour of l, N_l^{m+1} is empty.  Exhaustive for <= 4 agents, random beyond."
 
 from __future__ import annotations
 
-import numpy as np
-
 from proofs import Claim
-from proofs._util import Pred, all_digraphs, closed, layer, random_digraph
+from proofs._util import Pred, closed, exhaustive, layer, random_graphs
 
 
 def check(pred: Pred, m: int) -> list[str]:
@@ -26,25 +24,10 @@ def check(pred: Pred, m: int) -> list[str]:
 
 
 def obligations(quick: bool = True) -> list[Claim]:
-    bad, count = [], 0
     n_ex = 3 if quick else 4
-    for n in range(1, n_ex + 1):
-        for pred in all_digraphs(n):
-            for m in range(2, n + 2):
-                count += 1
-                b = check(pred, m)
-                if b:
-                    bad.append((pred, m, b))
-    rng = np.random.default_rng(9)
-    rbad = []
+    bad, count = exhaustive(check, n_ex, lambda n: range(2, n + 2))
     trials = 60 if quick else 400
-    for _ in range(trials):
-        n = int(rng.integers(2, 9))
-        pred = random_digraph(n, float(rng.uniform(0.1, 0.5)), rng)
-        m = int(rng.integers(2, 5))
-        b = check(pred, m)
-        if b:
-            rbad.append((pred, m, b))
+    rbad = [(p, m, b) for p, m in random_graphs(9, trials, 2, 5) if (b := check(p, m))]
     return [
         Claim(
             "Lemma 3.9",

@@ -10,6 +10,7 @@ refuse such a spec unless forced.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -107,63 +108,48 @@ def check_bounds(spec: Spec, samples: int = 4000, seed: int = 0, tol: float = 1e
         x[far] *= 10
         return x
 
+    def record(
+        i: str,
+        bound: str,
+        label: str,
+        ratio: np.ndarray,
+        declared: Fraction,
+        limit: float,
+        pos: dict[str, np.ndarray],
+    ) -> None:
+        bad = np.flatnonzero(ratio > limit)
+        if bad.size:
+            k = int(bad[0])
+            res.violations.append(
+                {
+                    "agent": i,
+                    "bound": bound,
+                    "label": label,
+                    "value": float(ratio[k]),
+                    "declared": str(declared),
+                    "where": {a: pos[a][k].tolist() for a in pos},
+                }
+            )
+
     for i, nbs in dyn.neighbors.items():
         pos = {a: draw(samples) for a in (i, *nbs)}
         f0 = dyn.f(i, pos)
         nrm = np.linalg.norm(f0, axis=-1)
         res.max_norm = max(res.max_norm, float(nrm.max()))
-        bad = np.flatnonzero(nrm > M * (1 + tol))
-        if bad.size:
-            k = int(bad[0])
-            res.violations.append(
-                {
-                    "agent": i,
-                    "bound": "M",
-                    "label": "dynamics:bound",
-                    "value": float(nrm[k]),
-                    "declared": str(b.M),
-                    "where": {a: pos[a][k].tolist() for a in pos},
-                }
-            )
+        record(i, "M", "dynamics:bound", nrm, b.M, M * (1 + tol), pos)
         scale = rng.choice([1e-3, 1e-1, 1.0, 10.0], size=(samples, 1))
         # L2: move x_i only
-        pos2 = dict(pos)
         dx = rng.normal(size=(samples, n)) * scale
-        pos2[i] = pos[i] + dx
-        r2 = np.linalg.norm(dyn.f(i, pos2) - f0, axis=-1) / np.linalg.norm(dx, axis=-1)
+        r2 = np.linalg.norm(dyn.f(i, {**pos, i: pos[i] + dx}) - f0, axis=-1) / np.linalg.norm(
+            dx, axis=-1
+        )
         res.max_L2_ratio = max(res.max_L2_ratio, float(r2.max()))
-        bad = np.flatnonzero(r2 > L2 * (1 + 1e-6) + tol)
-        if bad.size:
-            k = int(bad[0])
-            res.violations.append(
-                {
-                    "agent": i,
-                    "bound": "L2",
-                    "label": "dynamics:bound2",
-                    "value": float(r2[k]),
-                    "declared": str(b.L2),
-                    "where": {a: pos[a][k].tolist() for a in pos},
-                }
-            )
-        if nbs:
-            pos1 = dict(pos)
-            steps = [rng.normal(size=(samples, n)) * scale for _ in nbs]
-            for a, s in zip(nbs, steps, strict=True):
-                pos1[a] = pos[a] + s
-            dn = np.sqrt(sum(np.sum(s * s, axis=-1) for s in steps))
-            r1 = np.linalg.norm(dyn.f(i, pos1) - f0, axis=-1) / dn
+        record(i, "L2", "dynamics:bound2", r2, b.L2, L2 * (1 + 1e-6) + tol, pos)
+        if nbs:  # L1: move the neighbours only
+            steps = {a: rng.normal(size=(samples, n)) * scale for a in nbs}
+            moved = {**pos, **{a: pos[a] + s for a, s in steps.items()}}
+            dn = np.sqrt(sum(np.sum(s * s, axis=-1) for s in steps.values()))
+            r1 = np.linalg.norm(dyn.f(i, moved) - f0, axis=-1) / dn
             res.max_L1_ratio = max(res.max_L1_ratio, float(r1.max()))
-            bad = np.flatnonzero(r1 > L1 * (1 + 1e-6) + tol)
-            if bad.size:
-                k = int(bad[0])
-                res.violations.append(
-                    {
-                        "agent": i,
-                        "bound": "L1",
-                        "label": "dynamics:bound1",
-                        "value": float(r1[k]),
-                        "declared": str(b.L1),
-                        "where": {a: pos[a][k].tolist() for a in pos},
-                    }
-                )
+            record(i, "L1", "dynamics:bound1", r1, b.L1, L1 * (1 + 1e-6) + tol, pos)
     return res
