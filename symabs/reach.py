@@ -237,6 +237,16 @@ def run_scenario(
         )
         sample.append(r)
         x = {a: np.array(v) for a, v in r.end.items()}
+    # agents still without a reachable set: given the others' cells along the sample plan
+    realised = {
+        a: [start[a]] + [grid.cell_of(np.array(r.end[a])).tolist() for r in sample]
+        for a in spec.agents
+    }
+    for i, ab in abstractions.items():
+        if i in exo or i in reach or i in dependent:
+            continue
+        say(f"reachable cells of agent {i} given the sample plan of the others")
+        dependent[i] = reachable(ab, start[i], {**realised, **known}, K)
     return ScenarioResult(
         design, K, exo_pos, exo_cells, reach, p, plan_cells, plan_steps, dependent, sample
     )
