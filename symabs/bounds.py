@@ -293,6 +293,16 @@ class TheoremBounds:
         theorem = "5.5" if zero_dev else "5.1"
         cM = Fraction(0) if zero_dev else alpha_coefficient(cbar, m, M, False)
         Q = K * (cM + lam_high * vmax) + lam_low * L2 * vmax
+        if Q.sign() == 0:
+            from .errors import HypothesisViolation
+
+            raise HypothesisViolation(
+                "(deltat:interval) gives no bound on dt when lambda_low = 0 and the coupling "
+                "term vanishes; then r_i = 0 (distance:r) and no transition is guaranteed; got "
+                f"lambda_low={lam_low}",
+                label="deltat:interval",
+                field="design.lambda_low",
+            )
         dt_cap = Surd.of((1 - lam_low) * vmax, K.n) / Q
         ts = t_star(L1, L2, nmax, width) if nmax >= 1 else None
         tb = None

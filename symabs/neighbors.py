@@ -252,7 +252,7 @@ def all_layers(n: int, in_indptr: np.ndarray, in_indices: np.ndarray, m: int) ->
     visited = np.sort(src * n + node)
     offsets = [np.arange(n + 1, dtype=np.int64)]
     members = [node.copy()]
-    for _ in range(m):
+    for k in range(m):
         reps = deg[node]
         total = int(reps.sum())
         s2 = np.repeat(src, reps)
@@ -265,7 +265,8 @@ def all_layers(n: int, in_indptr: np.ndarray, in_indices: np.ndarray, m: int) ->
         pos = np.searchsorted(visited, key)
         pos = np.minimum(pos, len(visited) - 1)
         new = key[visited[pos] != key]
-        visited = np.sort(np.concatenate([visited, new]))
+        if k + 1 < m:  # the last layer is never looked up again
+            visited = np.sort(np.concatenate([visited, new]))
         src, node = new // n, new % n
         counts = np.bincount(src, minlength=n)
         offsets.append(np.concatenate([[0], np.cumsum(counts)]).astype(np.int64))
