@@ -387,6 +387,20 @@ def _agent_obligations(D: Design, i: str, a: AgentDesign, out: list[Obligation])
                 agent=i,
             )
         )
+    if d.zeta != "theorem":
+        AL = D.bounds.A_left(D.dt, D.dmax)
+        AR = a.A_right
+        out.append(
+            _exact_obl(
+                f"agent.{i}.corollary",
+                "ALeft",
+                f"agent {i}: A^L = {_s(AL)} >= 0 and A^R_i = {_s(AR)} >= 0 (Corollary 5.3 applies)",
+                AL.sign() >= 0 and AR.sign() >= 0,
+                AL if AL <= AR else AR,
+                cex={"A_left": _s(AL), "A_right": _s(AR)},
+                agent=i,
+            )
+        )
     if a.zeta.kind == "zero":
         theorem_control(D, i, out)
     else:
@@ -431,6 +445,8 @@ def _agent_obligations(D: Design, i: str, a: AgentDesign, out: list[Obligation])
     mine = [o for o in out if o.agent == i and o.id != f"agent.{i}.planning"]
     st = {o.status for o in mine}
     out[-1].status = REFUTED if REFUTED in st else (UNKNOWN if UNKNOWN in st else PROVED)
+    if out[-1].status == REFUTED:
+        out[-1].counterexample = {"refuted_by": [o.id for o in mine if o.status == REFUTED]}
 
 
 def _endpoint_obligation(D: Design, i: str) -> Obligation:

@@ -38,7 +38,7 @@ def prove_nonpositive(
     hi: Fraction,
     *,
     exact_at: Callable[[Fraction], int | None] | None = None,
-    max_boxes: int = 20000,
+    max_boxes: int = 4000,
     dps: int = 30,
 ) -> SignResult:
     """Prove ``D(t) <= 0`` on ``[lo, hi]`` or find ``t`` with ``D(t) > 0``.

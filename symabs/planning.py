@@ -196,6 +196,10 @@ def make_zeta(
     if rule == "theorem" or cap == 0:
         return Zeta(kind="zero", **base)
     assert A_left is not None and A_right is not None and L2 is not None
+    if A_left.sign() < 0 or A_right.sign() < 0:
+        # outside (dmax:interval) Corollary 5.3 does not apply (A^L, A^R_i >= 0 fail):
+        # no enlargement, zeta_i = lambda_low; the obligation agent.i.corollary reports it
+        return Zeta(kind="zero", **{**base, "rule": rule + " (not applicable: A^L or A^R_i < 0)"})
     a = A_left
     b = (A_right - A_left) / Fraction(dt)
     L = Fraction(1) if rule == "corollary-paper" else Fraction(L2)
