@@ -169,6 +169,14 @@ def _default_scenario(spec):  # noqa: ANN001, ANN202
     )
 
 
+def _areas(D, result) -> dict[str, float]:  # noqa: ANN001
+    """Reachable volume per agent: cells x cell volume (comparable across grids)."""
+    import math
+
+    vol = float(math.prod(D.grid.h))
+    return {i: round(c * vol, 4) for i, c in result.to_json()["reachable_cells"].items()}
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .certificates import design, verify
     from .dynamics import check_bounds
@@ -228,6 +236,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             "dmax": str(D.dmax),
             "grid": list(D.grid.counts),
             "reachable_cells": main.to_json()["reachable_cells"],
+            "reachable_area": _areas(D, main),
         }
     ]
     if not args.no_compare:
@@ -250,7 +259,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                     "dmax": str(Dv.dmax),
                     "grid": list(Dv.grid.counts),
                     "reachable_cells": rv.to_json()["reachable_cells"],
-                    "cell_area": float(Dv.grid.h[0] * Dv.grid.h[-1]),
+                    "reachable_area": _areas(Dv, rv),
                 }
             )
     sj = main.to_json()
@@ -290,7 +299,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             + (
                 c.get("error")
                 or f"dt = {c['dt']}, d_max = {c['dmax']}, grid {c['grid']}, "
-                f"reachable {c['reachable_cells']}"
+                f"reachable cells {c['reachable_cells']}, area {c['reachable_area']}"
             )
         )
     return 0 if report["ok"] else 1
