@@ -135,15 +135,12 @@ class Grid:
         inside, dropped = [], 0
         for idx in _product(ranges):
             inside_grid = all(0 <= k < c for k, c in zip(idx, self.counts, strict=True))
-            if self._ball_meets_box_any(center, radius, idx):
+            if self.ball_meets_box(center, radius, idx):
                 if inside_grid:
                     inside.append(list(idx))
                 else:
                     dropped += 1
         return inside, dropped
-
-    def _ball_meets_box_any(self, center, radius, idx) -> bool:  # noqa: ANN001
-        return self.ball_meets_box(center, radius, idx)
 
     def to_json(self) -> dict[str, object]:
         from .exact import fraction_str

@@ -67,18 +67,17 @@ def target_point(ab: AgentAbstraction, center: np.ndarray, cell: Sequence[int]) 
     lo_f = np.array([float(x) for x in lo])
     hi_f = np.array([float(x) for x in hi])
     p = np.clip(center, lo_f, hi_f)
-    mid = (lo_f + hi_f) / 2
-    q = p + 1e-7 * (mid - p) / max(np.linalg.norm(mid - p), 1e-300) * np.linalg.norm(hi_f - lo_f)
-    q = np.where(np.linalg.norm(mid - p) > 0, q, p)
-    if np.linalg.norm(q - center) > ab.radius:
+    if np.linalg.norm(p - center) > ab.radius:
         raise SpecError(
             "target",
             list(cell),
-            f"cell is not in Post_{ab.agent} for this "
-            f"configuration (distance {np.linalg.norm(p - center):.6g} > radius "
-            f"{ab.radius:.6g})",
+            f"cell is not in Post_{ab.agent} for this configuration (distance "
+            f"{np.linalg.norm(p - center):.6g} > radius {ab.radius:.6g})",
         )
-    return q
+    # pull the point slightly into the cell so that it lands inside despite round-off, as long
+    # as it stays within r_i - eps of the numerical centre (hence within r_i of the exact one)
+    q = p + 1e-7 * ((lo_f + hi_f) / 2 - p)
+    return q if np.linalg.norm(q - center) <= float(ab.r_lower) - ab.eps else p
 
 
 def closed_loop_step(

@@ -17,7 +17,6 @@ set on demand.
 from __future__ import annotations
 
 import math
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -158,14 +157,10 @@ class AgentAbstraction:
             max_steps = 4096 if self.ref.translation_invariant else 256
         self.steps = min(max(steps, 4), max_steps)
         scale = float(
-            max(
-                max(abs(a), abs(c))
-                for a, c in zip(grid_lo(self.grid), grid_hi(self.grid), strict=True)
-            )
+            max(max(abs(a), abs(c)) for a, c in zip(self.grid.lo, self.grid.hi, strict=True))
         )
         self.eps = error_bound(*self._consts, self.steps, scale=scale + float(b.M * design.dt))
         self.radius = float(self.r_lower) - self.eps - _FLOAT_ALLOW * (1 + scale)
-        self._delta_cache: dict[bytes, np.ndarray] = {}
 
     @property
     def n_members(self) -> int:
@@ -239,7 +234,7 @@ class AgentAbstraction:
         """The full table over all configurations, or a refusal with the size estimate."""
         C = self.n_configurations()
         n = self.grid.dimension
-        need = C * n * 4 + C * 8 * 0  # float32 centres; counts are not kept
+        need = C * n * 4  # float32 centres; successor sets and counts are not kept
         work = min(C, 1_000_000) * (self.n_members * n * 8 * 4 + 64)
         if need + work > memory_limit:
             raise ResourceRefusal(
@@ -306,14 +301,6 @@ class AgentAbstraction:
         )
         X, _ = self.ref.integrate(X0, self.design.dt, self.steps)
         return X[:, 0, :] - X0[:, 0, :], shift, tuple(spans)
-
-
-def grid_lo(g: Grid) -> tuple[Fraction, ...]:
-    return g.lo
-
-
-def grid_hi(g: Grid) -> tuple[Fraction, ...]:
-    return g.hi
 
 
 @dataclass
@@ -384,18 +371,3 @@ class TransitionTable:
             "steps": ab.steps,
             "bytes_per_configuration": self.bytes_per_configuration,
         }
-
-
-def _progress_printer(label: str) -> Callable[[float], None]:
-    last = [-1]
-
-    def p(frac: float) -> None:
-        pct = int(frac * 100)
-        if pct // 10 != last[0] // 10:
-            sys.stderr.write(f"\r{label}: {pct}%")
-            if pct >= 100:
-                sys.stderr.write("\n")
-            sys.stderr.flush()
-            last[0] = pct
-
-    return p
