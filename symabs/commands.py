@@ -143,6 +143,48 @@ def cmd_post(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_table(args: argparse.Namespace) -> int:
+    from .certificates import design
+    from .spec import load_spec
+    from .transys import AgentAbstraction
+
+    spec = load_spec(args.spec)
+    spec.check_hypotheses()
+    D = design(spec)
+    ab = AgentAbstraction(D, args.agent)
+    last = [-1]
+
+    def progress(frac: float) -> None:
+        pct = int(frac * 100)
+        if pct // 10 != last[0] // 10:
+            sys.stderr.write(f"\r[symabs] table of agent {args.agent}: {pct}%")
+            if pct >= 100:
+                sys.stderr.write("\n")
+            last[0] = pct
+
+    t0 = time.perf_counter()
+    tab = ab.table(progress=progress)
+    info = {**tab.to_json(), "seconds": round(time.perf_counter() - t0, 3)}
+    if args.dot:
+        Path(args.dot).write_text(tab.to_dot(limit=args.limit) + "\n")
+    if args.export:
+        rows = [
+            {"configuration": tab.configuration(k), "successors": tab.successors(k)}
+            for k in range(min(args.limit, tab.n_configurations))
+        ]
+        Path(args.export).write_text(json.dumps({**info, "explicit": rows}) + "\n")
+    if args.json:
+        _print_json(info)
+    else:
+        print(
+            f"TS_{args.agent}: {info['configurations']:,} configurations, "
+            f"{info['transitions']:,} transitions ({info['dropped_outside_workspace']:,} "
+            f"successors outside the workspace dropped), {info['bytes_per_configuration']:g} "
+            f"bytes/configuration, {info['seconds']} s"
+        )
+    return 0
+
+
 def _variant(spec, **changes):  # noqa: ANN001, ANN003, ANN202
     return dataclasses.replace(spec, design=dataclasses.replace(spec.design, **changes))
 
@@ -333,6 +375,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_post)
+
+    q = sub.add_parser("table", help="the full transition table TS_i of one agent, with exports")
+    q.add_argument("spec")
+    q.add_argument("--agent", required=True)
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--dot", metavar="FILE", help="DOT of the first --limit configurations")
+    q.add_argument(
+        "--export",
+        metavar="FILE",
+        help="JSON with explicit successors of the first --limit configurations",
+    )
+    q.add_argument("--limit", type=int, default=200)
+    q.set_defaults(func=cmd_table)
 
     q = sub.add_parser("run", help="the main job: verify, build, reach, closed loop, report")
     q.add_argument("spec")

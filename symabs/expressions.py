@@ -366,6 +366,18 @@ class _Ctx:
         return float(_eval(n, {}).reshape(-1)[0])
 
 
+def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Sum over the last axis, keeping it (slices are much faster than np.sum for small n)."""
+    u, v = np.broadcast_arrays(u, v)
+    n = u.shape[-1]
+    if n <= 4:
+        out = u[..., 0:1] * v[..., 0:1]
+        for k in range(1, n):
+            out = out + u[..., k : k + 1] * v[..., k : k + 1]
+        return out
+    return np.einsum("...i,...i->...", u, v)[..., None]
+
+
 def _eval(node: Node, pos: dict[str, np.ndarray]) -> np.ndarray:  # noqa: C901
     op, a = node.op, node.args
     if op == "num":
@@ -394,13 +406,13 @@ def _eval(node: Node, pos: dict[str, np.ndarray]) -> np.ndarray:  # noqa: C901
         return np.concatenate(parts, axis=-1)
     if op == "norm":
         v = _eval(a[0], pos)
-        return np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
+        return np.sqrt(_dot(v, v))
     if op == "dot":
-        return np.sum(_eval(a[0], pos) * _eval(a[1], pos), axis=-1, keepdims=True)
+        return _dot(_eval(a[0], pos), _eval(a[1], pos))
     if op == "sat":
         v = _eval(a[0], pos)
         r = _eval(a[1], pos)
-        nv = np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
+        nv = np.sqrt(_dot(v, v))
         with np.errstate(divide="ignore", invalid="ignore"):
             scale = np.where(nv < r, 1.0, r / np.where(nv == 0, 1.0, nv))
         return v * scale

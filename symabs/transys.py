@@ -265,8 +265,11 @@ class AgentAbstraction:
             members = np.stack(np.unravel_index(flat, (ncell,) * A), axis=1)  # (c, A)
             multi = self.grid.unravel(members)  # (c, A, n)
             if delta_table is not None:
-                rel = (multi[:, 1:, :] - multi[:, :1, :]).reshape(len(flat), -1)
-                key = np.ravel_multi_index(tuple((rel + delta_table[1]).T), delta_table[2])
+                if A == 1:
+                    key = np.zeros(len(flat), dtype=np.int64)
+                else:
+                    rel = (multi[:, 1:, :] - multi[:, :1, :]).reshape(len(flat), -1)
+                    key = np.ravel_multi_index(tuple((rel + delta_table[1]).T), delta_table[2])
                 ctr = self.grid.centers(multi[:, 0, :]) + delta_table[0][key]
             else:
                 ctr = self.endpoints(multi)
@@ -345,16 +348,15 @@ class TransitionTable:
         return g
 
     def to_dot(self, limit: int = 200) -> str:
-        """Graphviz DOT text of the first ``limit`` configurations' transitions."""
+        """Graphviz DOT text of the first ``limit`` configurations' transitions; edges are
+        labelled by the configuration (the action of Definition 3.15)."""
         lines = [f'digraph "TS_{self.abstraction.agent}" {{']
         for k in range(min(limit, self.n_configurations)):
             cfg = self.configuration(k)
+            src = ",".join(map(str, cfg[0]))
             lab = ";".join(",".join(map(str, c)) for c in cfg)
             for s in self.successors(k):
-                lines.append(
-                    f'  "{cfg[0][0]},{cfg[0][1] if len(cfg[0]) > 1 else ""}" -> '
-                    f'"{",".join(map(str, s))}" [label="{lab}"];'
-                )
+                lines.append(f'  "{src}" -> "{",".join(map(str, s))}" [label="{lab}"];')
         lines.append("}")
         return "\n".join(lines)
 

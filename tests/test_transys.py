@@ -56,3 +56,32 @@ def test_small_table_exports(section6):
     g = tab.to_networkx(limit=20)
     assert g.number_of_edges() > 0
     assert tab.to_dot(limit=3).startswith('digraph "TS_1"')
+
+
+def test_cli_table_exports(tmp_path, section6):
+    import json
+
+    from conftest import run_cli
+
+    dot, exp = tmp_path / "ts.dot", tmp_path / "ts.json"
+    r = run_cli(
+        "table",
+        "examples/paper_section6.toml",
+        "--agent",
+        "2",
+        "--json",
+        "--dot",
+        str(dot),
+        "--export",
+        str(exp),
+        "--limit",
+        "5",
+    )
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["configurations"] == 44 * 44 and info["bytes_per_configuration"] == 8
+    rows = json.loads(exp.read_text())["explicit"]
+    assert len(rows) == 5 and all(row["successors"] for row in rows)
+    assert dot.read_text().startswith('digraph "TS_2"')
+    r = run_cli("table", "examples/paper_section6.toml", "--agent", "4")
+    assert r.returncode == 2 and "GiB" in r.stderr
