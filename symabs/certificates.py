@@ -157,7 +157,7 @@ class Certificate:
         tb = D.bounds
         dt_sup = tb.dt_cap
         dt_sup_enc = _enc(dt_sup)
-        if tb.tbar is not None and float(tb.tbar.hi) < float(dt_sup):
+        if tb.tbar is not None and Surd.of(tb.tbar.hi, dt_sup.n) < dt_sup:
             dt_sup_enc = tb.tbar.to_json()
         return {
             "ok": self.ok,
@@ -380,10 +380,12 @@ def _agent_obligations(D: Design, i: str, a: AgentDesign, out: list[Obligation])
                 f"agent.{i}.alpha",
                 "alpha:property",
                 f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate deviation",
-                PROVED if D.bounds.theorem == "5.1" else UNKNOWN,
+                _conjunction(out, ALPHA_PREMISES, weak=True),
                 "exact",
                 None,
-                "by Proposition 3.10 with obligations Hm.bound and dt.below_tbar",
+                "by Proposition 3.10 (neighbor:rt:deviation), given the obligations "
+                + ", ".join(ALPHA_PREMISES)
+                + "; unknown unless all of them are proved",
                 agent=i,
             )
         )
@@ -406,16 +408,19 @@ def _agent_obligations(D: Design, i: str, a: AgentDesign, out: list[Obligation])
     else:
         corollary_control(D, i, out)
     z = a.zeta
-    # (xi:consistency:bounds): v Z(t) <= lambda_high v t holds since zeta <= lambda_high;
-    ok = z.lam + z.cap <= d.lambda_high
+    # (xi:consistency:bounds): by Step 1, |x_i(t) - chi_i(t)| < d (dt - t)/(2 dt) + v Z_i(t), and
+    # v Z_i(t) <= lambda_high v t, i.e. <= the second term of beta, iff sup zeta_i <= lambda_high
+    zsup = z.sup_exact()
+    ok = zsup <= d.lambda_high
     strict = z.lam < d.lambda_high
     out.append(
         _exact_obl(
             f"agent.{i}.tube",
             "xi:consistency:bounds",
-            f"agent {i}: |x_i(t) - chi_i(t)| < beta(t) on [0, dt]: zeta_i <= lambda_high",
+            f"agent {i}: |x_i(t) - chi_i(t)| < beta(t) on [0, dt]: sup zeta_i = {_s(zsup)} "
+            "<= lambda_high",
             ok,
-            d.lambda_high - z.lam - z.cap,
+            d.lambda_high - zsup,
             "strict at t = dt because successors are taken from B(chi_i(dt), r_i - eps), eps > 0"
             + (
                 ""
@@ -436,17 +441,36 @@ def _agent_obligations(D: Design, i: str, a: AgentDesign, out: list[Obligation])
             "exact",
             None,
             "r_i = v_max Z_i(dt) (distance:r); |w_i| = |x - chi_i(dt)|/Z_i(dt) <= v_max, "
-            "so w_i in W "
-            "(set:W); status is the conjunction of this agent's obligations",
+            "so w_i in W (set:W); status is the conjunction of this agent's obligations and of "
+            "the hypotheses (hyp.*, beta.property, cells.reference_points)",
             agent=i,
         )
     )
-    # the planning obligation stands or falls with the others of the agent
-    mine = [o for o in out if o.agent == i and o.id != f"agent.{i}.planning"]
-    st = {o.status for o in mine}
-    out[-1].status = REFUTED if REFUTED in st else (UNKNOWN if UNKNOWN in st else PROVED)
+    # the planning obligation stands or falls with the agent's obligations and the hypotheses
+    mine = [o.id for o in out if o.agent == i and o.id != f"agent.{i}.planning"]
+    mine += [o.id for o in out if o.agent is None and o.id.startswith(PLANNING_PREMISES)]
+    out[-1].status = _conjunction(out[:-1], mine)
     if out[-1].status == REFUTED:
-        out[-1].counterexample = {"refuted_by": [o.id for o in mine if o.status == REFUTED]}
+        out[-1].counterexample = {
+            "refuted_by": [o.id for o in out[:-1] if o.id in mine and o.status == REFUTED]
+        }
+
+
+ALPHA_PREMISES = ("tbar.below_tstar", "dt.below_tbar", "Hm.bound")
+PLANNING_PREMISES = ("hyp.", "beta.property", "cells.reference_points")
+
+
+def _conjunction(out: list[Obligation], ids, weak: bool = False) -> str:  # noqa: ANN001
+    """Status of a claim that holds when the obligations ``ids`` all hold: refuted if one is
+    refuted (unknown when ``weak``: a failed premise does not refute the conclusion),
+    unknown if one is unknown or missing, proved otherwise."""
+    st = {o.id: o.status for o in out}
+    vals = [st.get(k, UNKNOWN) for k in ids]
+    if REFUTED in vals:
+        return UNKNOWN if weak else REFUTED
+    if UNKNOWN in vals:
+        return UNKNOWN
+    return PROVED
 
 
 def _endpoint_obligation(D: Design, i: str) -> Obligation:

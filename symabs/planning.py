@@ -68,6 +68,23 @@ class Zeta:
     def is_nondecreasing(self) -> bool:
         return self.kind in ("zero", "const") or self.increasing
 
+    def sup_exact(self) -> Surd:
+        """An exact upper bound of zeta_i on [0, dt] (attained: xi_i is monotone)."""
+        lam = Surd.of(self.lam, 1)
+        if self.kind == "zero":
+            return lam
+        if self.kind == "const":
+            return self.const + self.lam  # type: ignore[operator]
+        n = self.a.n  # type: ignore[union-attr]
+        capS = Surd.of(self.cap, n)
+        if self.cap_from_start:
+            return capS + self.lam
+        dt = self.dt
+        phi0 = self.a / self.vmax  # type: ignore[operator]
+        phi1 = (self.a + self.b * dt) / (self.vmax * (1 + self.L * dt))  # type: ignore[operator]
+        top = phi0 if phi0 >= phi1 else phi1
+        return (top if top <= capS else capS) + self.lam
+
     # -- intervals ----------------------------------------------------------
     def phi_iv(self, t, dps: int = 30):  # noqa: ANN001, ANN201
         with ivdps(dps):

@@ -56,3 +56,25 @@ def test_z3_and_exact_endpoint_checks_agree(dt, dmax):
     obl = {o.id: o for o in cert.obligations}
     for i in spec.agents:
         assert obl[f"agent.{i}.control"].status == obl[f"agent.{i}.control.endpoints"].status
+
+
+def test_alpha_not_proved_when_dt_beyond_tbar():
+    # t_bar(L1 = L2 = N = 1, cbar = 1/2) = 0.7627...: dt = 9/10 breaks dt < t_bar, so the
+    # alpha bound of Proposition 3.10 is not established (unknown, never proved)
+    cert = verify(_path_spec(dt="9/10", dmax="1/100"), falsify=False)
+    obl = {o.id: o for o in cert.obligations}
+    assert obl["dt.below_tbar"].status == "refuted"
+    alphas = [o for o in cert.obligations if o.id.endswith(".alpha") and o.label == "alpha:property"]
+    assert alphas and all(o.status == "unknown" for o in alphas)
+    assert all(obl[f"agent.{o.agent}.planning"].status != "proved" for o in alphas)
+
+
+def test_tube_refuted_when_lambda_low_exceeds_lambda_high():
+    spec = _path_spec()
+    spec = dataclasses.replace(spec, design=dataclasses.replace(
+        spec.design, lambda_low=Fraction(7, 10), lambda_high=Fraction(1, 2)))
+    cert = verify(spec, falsify=False)
+    obl = {o.id: o for o in cert.obligations}
+    assert obl["hyp.lambdas"].status == "refuted"
+    assert obl["agent.1.tube"].status == "refuted"
+    assert obl["agent.1.planning"].status == "refuted"
