@@ -228,6 +228,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .transys import AgentAbstraction
 
     t0 = time.perf_counter()
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise SpecError("--out", args.out, "exists and is not a directory")
     spec = load_spec(args.spec)
     spec.require("system", "bounds", "design", "dynamics")
     if spec.system.workspace is None:
@@ -245,7 +248,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         "verify": cert.to_json(),
         "bounds_check": bc.to_json(),
     }
-    out = Path(args.out)
     if cert.exit_code == 1 and not args.force:
         out.mkdir(parents=True, exist_ok=True)
         report["ok"] = False
@@ -347,14 +349,40 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0 if report["ok"] else 1
 
 
+def _count(lo: int):  # noqa: ANN202
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer; got {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}; got {v}")
+        return v
+
+    return parse
+
+
+def _width(text: str) -> float:
+    """Enclosure width of t*, t_bar: a number in (0, 1e-3]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
+    if not 0 < v <= 1e-3:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1e-3] (certified enclosures); got {text}")
+    return v
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("verify", help="prove or refute every condition behind a parameter set")
     q.add_argument("spec")
     q.add_argument("--json", action="store_true")
     q.add_argument("--plot", metavar="FILE", help="draw the worst-case control terms (PNG/SVG)")
-    q.add_argument("--width", type=float, default=1e-15, help="enclosure width of t*, t_bar")
-    q.add_argument("--samples", type=int, default=16, help="falsifier configurations per agent")
-    q.add_argument("--steps", type=int, default=16, help="falsifier RK4 steps")
+    q.add_argument("--width", type=_width, default=1e-15, help="enclosure width of t*, t_bar")
+    q.add_argument(
+        "--samples", type=_count(1), default=16, help="falsifier configurations per agent"
+    )
+    q.add_argument("--steps", type=_count(1), default=16, help="falsifier RK4 steps")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--no-falsify", action="store_true")
     q.set_defaults(func=cmd_verify)
@@ -386,7 +414,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="FILE",
         help="JSON with explicit successors of the first --limit configurations",
     )
-    q.add_argument("--limit", type=int, default=200)
+    q.add_argument("--limit", type=_count(0), default=200)
     q.set_defaults(func=cmd_table)
 
     q = sub.add_parser("run", help="the main job: verify, build, reach, closed loop, report")

@@ -20,6 +20,7 @@ import numpy as np
 
 from .certificates import Design
 from .control import StepResult, closed_loop_step
+from .errors import SpecError
 from .transys import AgentAbstraction
 
 __all__ = ["Reach", "reachable", "ScenarioResult", "run_scenario", "greedy_successor"]
@@ -172,6 +173,18 @@ def run_scenario(
         a: (np.array([float(x) for x in sc.initial[a]]), np.array([float(x) for x in v]))
         for a, v in sc.exogenous.items()
     }
+    for a, vel in sc.exogenous.items():  # exact: an exogenous agent must stay in the workspace
+        for k in range(K + 1):
+            pos = [x + w * k * design.dt for x, w in zip(sc.initial[a], vel, strict=True)]
+            if not all(
+                lo <= x <= hi for x, (lo, hi) in zip(pos, spec.system.workspace, strict=True)
+            ):
+                raise SpecError(
+                    f"scenario.exogenous.{a}",
+                    [str(w) for w in vel],
+                    f"agent {a} leaves the workspace at t = {k * design.dt} <= horizon "
+                    f"{sc.horizon}; cells are never clipped",
+                )
     exo_fun = {a: (lambda t, p=p, v=v: p + v * t) for a, (p, v) in exo.items()}
     exo_pos = {a: np.stack([exo_fun[a](k * dt) for k in range(K + 1)]) for a in exo}
     exo_cells = {a: grid.cell_of(exo_pos[a]).tolist() for a in exo}

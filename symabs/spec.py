@@ -221,7 +221,7 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
     agents = _agents(raw.get("agents"), dim, params, has_system=system is not None)
     bounds = _bounds(raw["bounds"]) if "bounds" in raw else None
     design = _design(raw["design"]) if "design" in raw else None
-    scenario = _scenario(raw["scenario"], agents, dim) if "scenario" in raw else None
+    scenario = _scenario(raw["scenario"], agents, dim, system) if "scenario" in raw else None
     return Spec(
         agents=agents,
         system=system,
@@ -239,7 +239,7 @@ def _vector(v: Any, dim: int, field_name: str) -> tuple[Fraction, ...]:
     return tuple(to_fraction(x, f"{field_name}[{k}]") for k, x in enumerate(v))
 
 
-def _scenario(raw: Any, agents: dict[str, Agent], dim: int) -> Scenario:
+def _scenario(raw: Any, agents: dict[str, Agent], dim: int, system: System | None) -> Scenario:
     raw = _table(raw, "scenario")
     for key in raw:
         if key not in ("initial", "horizon", "exogenous", "plan_agent"):
@@ -250,6 +250,18 @@ def _scenario(raw: Any, agents: dict[str, Agent], dim: int) -> Scenario:
         if aid not in init:
             raise SpecError(f"scenario.initial.{aid}", None, "every agent needs an initial state")
         initial[aid] = _vector(init[aid], dim, f"scenario.initial.{aid}")
+        if (
+            system is not None
+            and system.workspace is not None
+            and not all(
+                lo <= x <= hi for x, (lo, hi) in zip(initial[aid], system.workspace, strict=True)
+            )
+        ):
+            raise SpecError(
+                f"scenario.initial.{aid}",
+                init[aid],
+                "outside the workspace (system.workspace); cells are never clipped",
+            )
     for aid in init:
         if aid not in agents:
             raise SpecError(f"scenario.initial.{aid}", init[aid], "unknown agent id")

@@ -72,3 +72,26 @@ def test_prove_json():
     ):
         assert lab in labels
     assert all(c["as_expected"] for c in d["claims"])
+
+
+def test_numeric_flags_exit_2():
+    s = "examples/paper_section6.toml"
+    for args, flag in ((("verify", s, "--width", "0"), "--width"),
+                       (("verify", s, "--samples", "0"), "--samples"),
+                       (("verify", s, "--steps", "-3"), "--steps"),
+                       (("table", s, "--agent", "1", "--limit", "-1"), "--limit")):
+        r = run_cli(*args)
+        assert r.returncode == 2 and flag in r.stderr, (args, r.stderr)
+
+
+def test_run_refuses_bad_out_and_exogenous_leaving(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    r = run_cli("run", "examples/paper_section6.toml", "--out", str(f))
+    assert r.returncode == 2 and "--out" in r.stderr
+    spec = tmp_path / "exo.toml"
+    spec.write_text(open("examples/paper_section6.toml").read().replace(
+        "2 = [-1, -4]", "2 = [-1, -9]"))
+    out = tmp_path / "out"
+    r = run_cli("run", str(spec), "--out", str(out), "--no-compare")
+    assert r.returncode == 2 and "scenario.exogenous.2" in r.stderr and not out.exists()

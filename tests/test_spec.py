@@ -122,6 +122,8 @@ BAD = [
     ("bad m", BASE.replace("m = 1", "m = 0"), "design.m", "0"),
     ("bad zeta", BASE + 'zeta = "whatever"\n', "design.zeta", "whatever"),
     ("unknown section", BASE + "[extra]\nx = 1\n", "extra", "unknown section"),
+    ("initial state outside the workspace",
+     BASE + "[scenario]\ninitial = { 1 = [11, 0], 2 = [0, 0] }\n", "scenario.initial.1", "outside"),
     ("lambda missing", BASE.replace('lambda_high = "9/10"', ""), "design.lambda_high", "missing"),
 ]
 
