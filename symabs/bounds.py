@@ -328,13 +328,13 @@ class TheoremBounds:
         )
 
     # -- (dmax:interval) / (dmax:interval2) ------------------------------
-    def dmax_bound_left(self, dt: Fraction) -> Surd:
+    def dmax_bound_left(self, dt: Fraction | Surd) -> Surd:
         """2(1-lambda_low) v dt / (1 + (K + L2) dt): the t = 0 end of the trapezoid."""
         return Surd.of(2 * (1 - self.lam_low) * self.vmax * dt, self.K.n) / (
             1 + (self.K + self.L2) * dt
         )
 
-    def dmax_bound_right(self, dt: Fraction) -> Surd:
+    def dmax_bound_right(self, dt: Fraction | Surd) -> Surd:
         """2(1-lambda_low) v dt - 2 Q dt^2: the t = dt end of the trapezoid."""
         return 2 * (1 - self.lam_low) * self.vmax * dt - 2 * self.Q * dt * dt
 
@@ -347,22 +347,17 @@ class TheoremBounds:
         """The dt maximising dmax_sup: the vertex dt_cap/2 of the right bound if the left
         bound is larger there, else the crossing of the two bounds."""
         v = self.dt_cap / 2
-        left = self.dmax_bound_left_surd(v)
-        right = 2 * (1 - self.lam_low) * self.vmax * v - 2 * self.Q * v * v
-        if left >= right:
+        if self.dmax_bound_left(v) >= self.dmax_bound_right(v):
             return v
         P = self.K + self.L2
         return ((1 - self.lam_low) * self.vmax * P - self.Q) / (self.Q * P)
-
-    def dmax_bound_left_surd(self, dt: Surd) -> Surd:
-        return 2 * (1 - self.lam_low) * self.vmax * dt / (1 + (self.K + self.L2) * dt)
 
     def choose(self, dt: Fraction | None, dmax: Fraction | None) -> tuple[Fraction, Fraction, str]:
         """Fill in dt and/or dmax when the spec omits them; returns (dt, dmax, rule)."""
         rule = []
         if dt is None:
             target = self.optimal_dt()
-            if self.tbar is not None and float(target) >= float(self.tbar.lo):
+            if self.tbar is not None and target >= Surd.of(self.tbar.lo, self.K.n):
                 target = Surd.of(self.tbar.lo * Fraction(999, 1000), self.K.n)
             dt = target.floor_rational(1000)
             if dt <= 0:
@@ -405,10 +400,14 @@ class TheoremBounds:
         sp = _sympy()
         dt = sp.Symbol("dt", positive=True)
         K = self.K.sympy()
-        lam, lamh, v = (sp.nsimplify(x) for x in (self.lam_low, self.lam_high, self.vmax))
-        Q = K * (sp.nsimplify(self.cM) + lamh * v) + lam * sp.nsimplify(self.L2) * v
+
+        def q(x: Fraction):  # noqa: ANN202
+            return sp.Rational(x.numerator, x.denominator)
+
+        lam, lamh, v, L2 = (q(x) for x in (self.lam_low, self.lam_high, self.vmax, self.L2))
+        Q = K * (q(self.cM) + lamh * v) + lam * L2 * v
         return {
             "dt_sup": sp.simplify((1 - lam) * v / Q),
-            "dmax_left": 2 * (1 - lam) * v * dt / (1 + (K + sp.nsimplify(self.L2)) * dt),
+            "dmax_left": 2 * (1 - lam) * v * dt / (1 + (K + L2) * dt),
             "dmax_right": sp.expand(2 * (1 - lam) * v * dt - 2 * Q * dt**2),
         }

@@ -20,7 +20,7 @@ __all__ = ["main", "build_parser"]
 
 
 def _print_json(obj: Any) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2) + "\n")
+    sys.stdout.write(json.dumps(obj, indent=2, default=str) + "\n")
 
 
 def _table(rows: list[list[str]], header: list[str]) -> str:

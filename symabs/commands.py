@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .cli import _print_json
 from .errors import SpecError
 
 __all__ = ["register"]
@@ -18,10 +19,6 @@ __all__ = ["register"]
 def _say(msg: str) -> None:
     sys.stderr.write(f"[symabs] {msg}\n")
     sys.stderr.flush()
-
-
-def _print_json(obj: Any) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2, default=str) + "\n")
 
 
 def _obligation_table(obls: list[dict[str, Any]]) -> str:

@@ -52,18 +52,11 @@ class Reach:
 def _posts(
     ab: AgentAbstraction, configs: list[list[Sequence[int]]]
 ) -> tuple[list[list[list[int]]], int]:
-    from fractions import Fraction
-
     if not configs:
         return [], 0
-    centers = ab.endpoints(np.array(configs, dtype=np.int64))
     out, dropped = [], 0
-    rf = Fraction(max(ab.radius, 0.0))
-    for c in centers:
-        if ab.radius <= 0:
-            out.append([])
-            continue
-        s, d = ab.grid.cells_meeting_ball(tuple(Fraction(float(x)) for x in c), rf)
+    for c in ab.endpoints(np.array(configs, dtype=np.int64)):
+        s, d = ab.successors_at(c)
         out.append(s)
         dropped += d
     return out, dropped
@@ -98,11 +91,7 @@ def greedy_successor(
     """The successor (planning:condition) whose closest point to chi_i(dt) lies nearest to
     ``goal``-ward: the cell containing chi_i(dt) + (radius) * unit(goal - chi_i(dt))."""
     center = ab.endpoints(np.array([config], dtype=np.int64))[0]
-    from fractions import Fraction
-
-    succ, _ = ab.grid.cells_meeting_ball(
-        tuple(Fraction(float(x)) for x in center), Fraction(max(ab.radius, 0.0))
-    )
+    succ, _ = ab.successors_at(center)
     if not succ:
         raise ValueError(f"Post_{ab.agent} is empty for {config}")
     d = goal - center

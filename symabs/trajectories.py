@@ -28,7 +28,7 @@ from fractions import Fraction
 import numpy as np
 
 from .dynamics import Dynamics
-from .neighbors import Neighborhood, neighborhood, network
+from .neighbors import Neighborhood, n_max, neighborhood, network
 from .spec import Spec
 
 __all__ = ["ReferenceSystem", "error_bound", "rk4_steps_for"]
@@ -70,6 +70,7 @@ class ReferenceSystem:
     dyn: Dynamics
     moving: np.ndarray
     nbr_index: dict[int, list[int]]
+    nmax: int
 
     @staticmethod
     def build(spec: Spec, agent: str, m: int, dyn: Dynamics | None = None) -> ReferenceSystem:
@@ -87,7 +88,7 @@ class ReferenceSystem:
                 if missing:  # would contradict Lemma 3.2 (ii)/(iii)
                     raise AssertionError(f"neighbour {missing} of {a} outside the m-neighbour set")
                 nbr_index[k] = [pos[x] for x in dyn.neighbors[a]]
-        return ReferenceSystem(spec, agent, m, nb, dyn, moving, nbr_index)
+        return ReferenceSystem(spec, agent, m, nb, dyn, moving, nbr_index, n_max(g))
 
     @property
     def order(self) -> tuple[str, ...]:
@@ -133,13 +134,11 @@ class ReferenceSystem:
             if dense:
                 traj.append(X.copy())
         b = self.spec.bounds
-        from .neighbors import n_max
-
         eps = error_bound(
             float(b.M),
             float(b.L1),
             float(b.L2),
-            n_max(network(self.spec)),
+            self.nmax,
             float(dt),
             steps,
             scale=float(np.abs(X).max(initial=1.0)),

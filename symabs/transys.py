@@ -194,6 +194,19 @@ class AgentAbstraction:
                 progress(min(1.0, (s + chunk) / len(configs)))
         return out
 
+    def successors_at(
+        self, center: np.ndarray, radius: float | None = None
+    ) -> tuple[list[list[int]], int]:
+        """The cells meeting B(center, radius) by the exact rational ball-box test (the float
+        centre is an exact binary rational), default radius r_i - eps; returns
+        (cells in the workspace, number dropped outside it)."""
+        rad = self.radius if radius is None else radius
+        if rad <= 0:
+            return [], 0
+        return self.grid.cells_meeting_ball(
+            tuple(Fraction(float(x)) for x in center), Fraction(rad)
+        )
+
     def post(self, cells: Sequence[Sequence[int]]) -> PostResult:
         """Post_i(l_i; configuration) on the fly; ``cells`` follow ``self.order``."""
         if len(cells) != self.n_members:
@@ -210,12 +223,7 @@ class AgentAbstraction:
                 raise SpecError("--cells", list(c), str(exc)) from None
         cfg = np.array([cells], dtype=np.int64)
         center = self.endpoints(cfg)[0]
-        succ: list[list[int]] = []
-        dropped = 0
-        if self.radius > 0:
-            cf = tuple(Fraction(float(x)) for x in center)
-            rf = Fraction(self.radius)
-            succ, dropped = self.grid.cells_meeting_ball(cf, rf)
+        succ, dropped = self.successors_at(center)
         return PostResult(
             self.agent,
             self.order,
@@ -331,8 +339,7 @@ class TransitionTable:
 
     def successors(self, index: int) -> list[list[int]]:
         """Post_i for configuration number ``index`` (exact ball-box test)."""
-        c = tuple(Fraction(float(x)) for x in self.centers[index])
-        return self.abstraction.grid.cells_meeting_ball(c, Fraction(self.radius))[0]
+        return self.abstraction.successors_at(self.centers[index], self.radius)[0]
 
     def to_networkx(self, limit: int = 10_000):  # noqa: ANN201
         """A networkx MultiDiGraph of the first ``limit`` configurations' transitions:
