@@ -81,7 +81,7 @@ def bench_neighbors(quick: bool) -> None:
 def bench_table(quick: bool) -> None:
     from scipy.integrate import solve_ivp
 
-    from symabs.certificates import design
+    from symabs.design import design
     from symabs.spec import load_spec
     from symabs.transys import AgentAbstraction
 

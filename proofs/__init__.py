@@ -6,6 +6,11 @@ tests in ``tests/`` run the same obligations.
 A claim's ``expected`` status is ``"proved"`` or ``"passed"`` for the
 mathematics as verified, and ``"refuted"`` for a statement as printed in the
 paper that the tool disproves (each such claim is in docs/errata.md).
+
+Statuses are :class:`symabs.status.Status`.  A claim whose method is sampling (``random``,
+``simulation``, ``sampling``) is at most ``passed``: sampling can refute or pass, never prove.
+A bounded exhaustive check (``exhaustive``) is proved only for its bound, which its statement
+says ("for every digraph with <= 3 agents").
 """
 
 from __future__ import annotations
@@ -15,7 +20,9 @@ import time
 from dataclasses import asdict, dataclass
 from typing import Any
 
-__all__ = ["Claim", "MODULES", "run_all", "run_module"]
+from symabs.status import Status, weakest
+
+__all__ = ["Claim", "MODULES", "run_all", "run_module", "certificate_status"]
 
 MODULES = [
     "example_2_2",
@@ -41,10 +48,18 @@ class Claim:
     label: str
     statement: str
     method: str  # exact | sympy | z3 | interval | exhaustive | random | simulation
-    status: str  # proved | refuted | unknown | passed
+    status: Status
     detail: str = ""
-    expected: str = "proved"
+    expected: Status = Status.PROVED
     counterexample: Any = None
+
+    def __post_init__(self) -> None:
+        self.status = Status(self.status)
+        self.expected = Status(self.expected)
+        if self.method in SAMPLING and self.status is Status.PROVED:
+            self.status = Status.PASSED
+        if self.method == "exhaustive" and "<=" not in self.statement:
+            raise ValueError(f"claim {self.claim!r}: an exhaustive check must state its bound")
 
     @property
     def as_expected(self) -> bool:
@@ -52,8 +67,18 @@ class Claim:
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
+        d["status"], d["expected"] = self.status.value, self.expected.value
         d["as_expected"] = self.as_expected
         return d
+
+
+SAMPLING = ("random", "simulation", "sampling")
+
+
+def certificate_status(cert: Any) -> Status:
+    """The weakest status of a certificate's obligations: a claim that rests on a verify run
+    is no stronger than its weakest obligation (a falsifier that only passed makes it passed)."""
+    return weakest(o.status for o in cert.obligations)
 
 
 def run_module(name: str, quick: bool = True) -> list[Claim]:

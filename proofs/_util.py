@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Iterator
+from fractions import Fraction
 
 import numpy as np
 
@@ -119,9 +120,9 @@ def reference(
 
     ref = ReferenceSystem.build(spec, i, m)
     X0 = np.stack([xg[a] for a in ref.order])[None]
-    _, eps, traj = ref.integrate(X0, T, steps, dense=True)
-    t = np.linspace(0, T, 2 * steps + 1)
-    return {a: traj[:, 0, k, :] for k, a in enumerate(ref.order)}, t, eps
+    _, eps, traj = ref.integrate_validated(X0, Fraction(T), steps)  # nodes, proven error eps
+    t = np.linspace(0, T, steps + 1)
+    return {a: traj[:, 0, k, :] for k, a in enumerate(ref.order)}, t, float(eps[0])
 
 
 def random_instance(rng: np.random.Generator, n_max_agents: int = 6):  # noqa: ANN201

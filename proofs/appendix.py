@@ -10,8 +10,9 @@ from mpmath import iv
 
 from proofs import Claim
 from symabs.bounds import H_interval
+from symabs.exact import iv_frac
 from symabs.formulas import formulas_report
-from symabs.roots import iv_frac, t_bar, t_star
+from symabs.roots import t_bar, t_star
 
 
 def induction_step() -> tuple[bool, bool]:
@@ -92,10 +93,12 @@ def obligations(quick: bool = True) -> list[Claim]:
         Claim(
             "(tbar:vs:tstar), (function:Hm:bound) on random parameters",
             "function:Hm:bound",
-            "t_bar < t* and H_m(t) <= cbar^(m-1) M t at points of [0, t_bar]",
-            "interval",
-            "proved" if not bad and decided == 3 * trials else ("refuted" if bad else "unknown"),
+            "t_bar < t* and H_m(t) <= cbar^(m-1) M t at points of [0, t_bar] (each point by "
+            "interval arithmetic; the parameters are sampled, so at most passed)",
+            "random",
+            "passed" if not bad and decided == 3 * trials else ("refuted" if bad else "unknown"),
             f"{trials} parameter sets, {decided} point checks decided",
+            expected="passed",
             counterexample=bad[:1] or None,
         ),
     ]

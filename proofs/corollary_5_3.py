@@ -15,7 +15,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from proofs import Claim
+from proofs import Claim, certificate_status
 from symabs.certificates import verify
 from symabs.spec import load_spec
 
@@ -100,8 +100,10 @@ def obligations(quick: bool = True) -> list[Claim]:
             "corollary:planning",
             "with the corrected xi_i every obligation is proved and the falsifier passes",
             "interval",
-            "proved" if cert2.ok else ("refuted" if cert2.exit_code == 1 else "unknown"),
-            f"r_i = {[a['r'] for a in cert2.to_json()['agents'].values()]}",
+            certificate_status(cert2),
+            f"r_i = {[a['r'] for a in cert2.to_json()['agents'].values()]}; the status is the "
+            "weakest of the certificate's obligations (the falsifier can only pass)",
+            expected="passed",
         )
     )
     return out

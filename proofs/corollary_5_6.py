@@ -7,9 +7,10 @@ from __future__ import annotations
 import dataclasses
 from fractions import Fraction
 
-from proofs import Claim
+from proofs import Claim, certificate_status
 from proofs.corollary_5_3 import SECTION6
-from symabs.certificates import design, verify
+from symabs.certificates import verify
+from symabs.design import design
 from symabs.spec import load_spec
 
 
@@ -35,10 +36,10 @@ def obligations(quick: bool = True) -> list[Claim]:
             f"A^R = {printed}",
         )
     ]
-    for rule, expected in (("corollary-paper", "refuted"), ("corollary", "proved")):
+    for rule, expected in (("corollary-paper", "refuted"), ("corollary", "passed")):
         s = dataclasses.replace(spec, design=dataclasses.replace(spec.design, zeta=rule))
         cert = verify(s)
-        st = "proved" if cert.ok else ("refuted" if cert.exit_code == 1 else "unknown")
+        st = certificate_status(cert)
         fal = [o for o in cert.obligations if o.id.endswith("falsifier") and o.status == "refuted"]
         cex = next((o.counterexample for o in cert.obligations if o.status == "refuted"), None)
         out.append(

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from proofs import Claim
-from symabs.certificates import design
+from symabs.design import design
 from symabs.control import closed_loop_step
 from symabs.spec import load_spec
 from symabs.transys import AgentAbstraction

@@ -49,7 +49,7 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ),
     ),
     "Section 3: dynamics, cells, reference trajectories (Definitions 3.1, 3.4)": (
-        ("dynamics", ("Dynamics", "BoundsCheck", "check_bounds")),
+        ("dynamics", ("Dynamics",)),
         ("cells", ("Grid",)),
         ("trajectories", ("ReferenceSystem", "error_bound")),
     ),

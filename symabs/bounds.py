@@ -39,8 +39,8 @@ from functools import cache
 import numpy as np
 from mpmath import iv
 
-from .exact import Surd
-from .roots import Enclosure, iv_frac, ivdps, t_bar, t_star
+from .exact import Surd, iv_frac, ivdps
+from .roots import Enclosure, t_bar, t_star
 
 __all__ = [
     "HSYMS",
@@ -96,7 +96,13 @@ def H_coefficients(m: int) -> tuple[dict[int, Fraction], dict[int, Fraction]]:
     ``int_0^t e^(L2(t-s)) s^j ds = j!/L2^(j+1) (e^(L2 t) - sum_k (L2 t)^k/k!)``.
     """
     if m < 1:
-        raise ValueError(f"H_m is defined for m >= 1 (functions:Hkappa); got m={m}")
+        from .errors import HypothesisViolation
+
+        raise HypothesisViolation(
+            f"H_m is defined for m >= 1 (functions:Hkappa); got m={m}",
+            label="functions:Hkappa",
+            field="design.m",
+        )
     if m == 1:
         return {}, {1: Fraction(1)}
     E0, P0 = H_coefficients(m - 1)
@@ -233,7 +239,13 @@ def alpha_coefficient(cbar: Fraction | None, m: int, M: Fraction, zero_dev: bool
     if zero_dev:
         return Fraction(0)
     if cbar is None:
-        raise ValueError("alpha:dfn needs cbar (time:tbar) where Theorem 5.1 applies")
+        from .errors import HypothesisViolation
+
+        raise HypothesisViolation(
+            "(alpha:dfn) needs cbar (time:tbar) where Theorem 5.1 applies; design.cbar is missing",
+            label="alpha:dfn",
+            field="design.cbar",
+        )
     return Fraction(cbar) ** (m - 1) * M
 
 
@@ -252,7 +264,7 @@ class TheoremBounds:
     K : L1 sqrt(N_max) as an exact surd
     cM : the slope c M of alpha (alpha:dfn), 0 for Theorem 5.5
     Q : K (cM + lambda_high v) + lambda_low L2 v, the slope that limits dt
-    dt_cap : (1 - lambda_low) v / Q, the second bound of (deltat:interval)
+    dt_cap : (1 - lambda_low) v / Q, the second bound of (deltat:interval); None when Q = 0
     tstar, tbar : certified enclosures (tbar only for Theorem 5.1)
     """
 
@@ -269,7 +281,7 @@ class TheoremBounds:
     K: Surd
     cM: Fraction
     Q: Surd
-    dt_cap: Surd
+    dt_cap: Surd | None
     tstar: Enclosure | None
     tbar: Enclosure | None
 
@@ -293,17 +305,8 @@ class TheoremBounds:
         theorem = "5.5" if zero_dev else "5.1"
         cM = Fraction(0) if zero_dev else alpha_coefficient(cbar, m, M, False)
         Q = K * (cM + lam_high * vmax) + lam_low * L2 * vmax
-        if Q.sign() == 0:
-            from .errors import HypothesisViolation
-
-            raise HypothesisViolation(
-                "(deltat:interval) gives no bound on dt when lambda_low = 0 and the coupling "
-                "term vanishes; then r_i = 0 (distance:r) and no transition is guaranteed; got "
-                f"lambda_low={lam_low}",
-                label="deltat:interval",
-                field="design.lambda_low",
-            )
-        dt_cap = Surd.of((1 - lam_low) * vmax, K.n) / Q
+        # Q = 0 (lambda_low = 0 without coupling): (deltat:interval2) gives no bound on dt
+        dt_cap = None if Q.sign() == 0 else Surd.of((1 - lam_low) * vmax, K.n) / Q
         ts = t_star(L1, L2, nmax, width) if nmax >= 1 else None
         tb = None
         if not zero_dev and nmax >= 1:
@@ -346,6 +349,8 @@ class TheoremBounds:
     def optimal_dt(self) -> Surd:
         """The dt maximising dmax_sup: the vertex dt_cap/2 of the right bound if the left
         bound is larger there, else the crossing of the two bounds."""
+        if self.dt_cap is None:
+            return Surd.of(1, self.K.n)
         v = self.dt_cap / 2
         if self.dmax_bound_left(v) >= self.dmax_bound_right(v):
             return v
@@ -368,9 +373,21 @@ class TheoremBounds:
                 "or the crossing of its two bounds), kept below t_bar"
             )
         if dmax is None:
-            dmax = self.dmax_sup(dt).floor_rational(10**4)
+            sup = self.dmax_sup(dt)
+            den = 10**4
+            dmax = sup.floor_rational(den)
+            while dmax <= 0 and den < 10**40 and sup.sign() > 0:
+                den *= 10**4
+                dmax = sup.floor_rational(den)
+            if sup.sign() <= 0:
+                dmax = Fraction(1, 100)
+                rule.append(
+                    "dmax: (dmax:interval) admits no d_max > 0 at this dt; d_max = 1/100 is "
+                    "taken so that the obligations can say so"
+                )
+                return dt, dmax, "; ".join(rule)
             rule.append(
-                "dmax: the largest rational with denominator <= 10^4 not above the sup of "
+                f"dmax: the largest rational with denominator <= {den} not above the sup of "
                 "(dmax:interval) at that dt"
             )
         return dt, dmax, "; ".join(rule)

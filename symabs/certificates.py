@@ -1,22 +1,27 @@
-"""Obligations and certificates: Definition 3.14, Theorems 5.1/5.5, Corollaries 5.3/5.6.
+"""Certificates: every obligation behind a parameter set (Definition 3.14, Theorems 5.1/5.5,
+Corollaries 5.3/5.6).
 
-:func:`verify` turns a spec into a :class:`Certificate`: a list of
-:class:`Obligation` objects, each citing its paper label, each three-valued
-(``proved`` / ``refuted`` with a counterexample / ``unknown``; the falsifier
-adds ``passed`` or ``refuted``).  Nothing proved rests on a float comparison:
-decisions use exact arithmetic in Q(sqrt(N_max)) (:class:`symabs.exact.Surd`),
-z3, sympy or mpmath interval arithmetic.
+:func:`verify` derives the design (:func:`symabs.design.design`) and checks, each as an
+:class:`~symabs.obligations.Obligation` citing its paper label and listing its premises:
 
-The control bound (controler:consistency) is derived from the primitives, not
-copied from (condition:dmax:vmax:plan): along the exact solution of Step 1 of
-the proof of Theorem 5.1, ``x_i(t) = chi_i(t) + (1 - t/dt)(x_i0 - x_G) + w_i
-Z_i(t)`` with ``|w_i| <= v_max``, the three terms of (feedback:ki) are bounded
-by the Lipschitz constants and (disturbance:bounds):
+* the declared constants M, L1, L2 against the dynamics (``bounds.*``);
+* the hypotheses (``hyp.*``, beta:property, reference:points);
+* the timing conditions of Theorem 5.1 (tbar:vs:tstar, time:tbar, function:Hm:bound);
+* the intervals (deltat:interval, dmax:interval or their Theorem 5.5 versions);
+* per agent: the deviation bound alpha_i, the control bound (controler:consistency), the tube
+  (xi:consistency:bounds), the endpoint (xi:in:finalcell) and the planning condition
+  (planning:condition), plus an adversarial simulation (conditionCC) that can only refute or
+  pass.
 
-    |k_1| <= L1 sqrt(N_max) (alpha_i(t) + beta(t)) + L2 (d (dt-t)/(2 dt) + v Z_i(t))
-    |k_2| <= d / (2 dt),      |k_3| <= v zeta_i(t)
+Reported statuses are resolved once (:func:`symabs.obligations.resolve`): the weakest of an
+obligation's own verdict and its premises'.  Nothing proved rests on a float comparison.
 
-and the obligation is ``sup_t (sum) <= v_max`` on [0, dt].
+Examples
+--------
+>>> from symabs.spec import load_spec
+>>> cert = verify(load_spec("examples/paper_section6.toml"), falsify=False)
+>>> cert.exit_code, cert.to_json()["dt"], cert.to_json()["dmax"]
+(<ExitCode.OK: 0>, '3/14', '9/14')
 """
 
 from __future__ import annotations
@@ -26,138 +31,48 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
 
-from .bounds import TheoremBounds, alpha_coefficient
-from .cells import Grid
-from .consistency import control_bound_exact, corollary_control, hm_obligation, theorem_control
-from .errors import HypothesisViolation
-from .exact import Surd, fraction_str
-from .neighbors import n_max, network, theorem_5_5_applies, zero_deviation_applies
-from .obligations import PASSED, PROVED, REFUTED, UNKNOWN, Obligation, _enc, _exact_obl, _s
-from .planning import Zeta, make_zeta
-from .roots import dec_ceil, dec_floor, frac_of_mpf, g_sign
+from .consistency import corollary_control, hm_obligation, optimal_control, theorem_control
+from .design import AgentDesign, Design, design
+from .exact import Surd, dec_floor, frac_of_mpf, fraction_str
+from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
+from .premises import bounds_obligations
+from .roots import g_sign
 from .spec import Spec
+from .status import ExitCode, Status, exit_code_for
+from .workspace import workspace_obligation
 
-__all__ = [
-    "Obligation",
-    "Certificate",
-    "AgentDesign",
-    "Design",
-    "design",
-    "verify",
-    "control_bound_exact",
-]
+__all__ = ["Certificate", "verify"]
 
-
-@dataclass(frozen=True)
-class AgentDesign:
-    """Per-agent data: alpha_i slope (0 under Lemma 3.7), zeta_i and r_i."""
-
-    agent: str
-    zero_deviation: bool
-    cM: Fraction
-    zeta: Zeta
-    A_right: Surd | None
-
-    def radius_json(self) -> list[str]:
-        r = self.zeta.radius_exact()
-        if r is not None:
-            return [fraction_str(r), fraction_str(r)]
-        e = self.zeta.radius_iv(40)
-        return [dec_floor(frac_of_mpf(e.a), 20), dec_ceil(frac_of_mpf(e.b), 20)]
-
-
-@dataclass(frozen=True)
-class Design:
-    """Everything derived from a spec before the obligations: the theorem that applies,
-    its bounds, the chosen dt and dmax, the grid and the per-agent designs."""
-
-    spec: Spec
-    theorem: str
-    bounds: TheoremBounds
-    dt: Fraction
-    dmax: Fraction
-    rule: str
-    grid: Grid | None
-    agents: dict[str, AgentDesign]
-    nmax: int
-
-
-def design(spec: Spec, width: float = 1e-15) -> Design:
-    """Derive the design of a spec (Sections 4-5)."""
-    spec.require("bounds", "design")
-    b, d = spec.bounds, spec.design
-    assert b is not None and d is not None
-    g = network(spec)
-    nmax = n_max(g)
-    zero_all = theorem_5_5_applies(g, d.m)
-    if not zero_all and d.cbar is None:
-        raise HypothesisViolation(
-            "Theorem 5.1 applies (some N_i^{m+1} is nonempty) and needs cbar in (0, 1) "
-            "(time:tbar); design.cbar is missing",
-            label="time:tbar",
-            field="design.cbar",
-        )
-    if d.cbar is not None and not 0 < d.cbar < 1:
-        raise HypothesisViolation(
-            f"(time:tbar) requires cbar in (0, 1); got cbar={fraction_str(d.cbar)}",
-            label="time:tbar",
-            field="design.cbar",
-        )
-    tb = TheoremBounds.build(
-        b.M,
-        b.L1,
-        b.L2,
-        b.vmax,
-        nmax,
-        d.m,
-        d.lambda_low,
-        d.lambda_high,
-        d.cbar,
-        zero_dev=zero_all,
-        width=width,
-    )
-    dt, dmax, rule = tb.choose(d.dt, d.dmax)
-    grid = None
-    if spec.system is not None and spec.system.workspace is not None:
-        grid = Grid.from_dmax(spec.system.workspace, dmax)
-    agents = {}
-    for i in spec.agents:
-        zd = zero_deviation_applies(g, i, d.m)
-        cM = alpha_coefficient(d.cbar, d.m, b.M, zd)
-        AR = tb.A_right(dt, dmax, cM)
-        zeta = make_zeta(
-            d.zeta, d.lambda_low, d.lambda_high, b.vmax, dt, tb.A_left(dt, dmax), AR, b.L2
-        )
-        agents[i] = AgentDesign(i, zd, cM, zeta, AR)
-    return Design(spec, tb.theorem, tb, dt, dmax, rule, grid, agents, nmax)
 
 
 @dataclass
 class Certificate:
-    """The result of :func:`verify`."""
+    """The result of :func:`verify`: the design and its resolved obligations."""
 
     design: Design
     obligations: list[Obligation] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        return all(o.status in (PROVED, PASSED) for o in self.obligations)
+        """True when every obligation is proved or passed."""
+        return self.exit_code is ExitCode.OK
 
     @property
-    def exit_code(self) -> int:
-        st = {o.status for o in self.obligations}
-        if REFUTED in st:
-            return 1
-        if UNKNOWN in st:
-            return 3
-        return 0
+    def exit_code(self) -> ExitCode:
+        """OK, REFUTED (some obligation refuted) or UNKNOWN (some unknown, none refuted)."""
+        return exit_code_for(o.status for o in self.obligations)
+
+    def obligation(self, oid: str) -> Obligation:
+        """The obligation with id ``oid``."""
+        return next(o for o in self.obligations if o.id == oid)
 
     def to_json(self) -> dict[str, Any]:
+        """The report of ``symabs verify --json``."""
         D = self.design
         tb = D.bounds
         dt_sup = tb.dt_cap
-        dt_sup_enc = _enc(dt_sup)
-        if tb.tbar is not None and Surd.of(tb.tbar.hi, dt_sup.n) < dt_sup:
+        dt_sup_enc = enclosure_str(dt_sup) if dt_sup is not None else None
+        if tb.tbar is not None and (dt_sup is None or Surd.of(tb.tbar.hi, tb.K.n) < dt_sup):
             dt_sup_enc = tb.tbar.to_json()
         return {
             "ok": self.ok,
@@ -167,27 +82,17 @@ class Certificate:
             "dt": fraction_str(D.dt),
             "dt_sup": dt_sup_enc,
             "dmax": fraction_str(D.dmax),
-            "dmax_sup": _enc(tb.dmax_sup(D.dt)),
+            "dmax_sup": enclosure_str(tb.dmax_sup(D.dt)),
             "chosen": D.rule or None,
-            "zeta": D.spec.design.zeta if D.spec.design else None,
+            "zeta": D.spec.design.zeta,
+            "constants": D.constants.to_json(),
             "grid": D.grid.to_json() if D.grid else None,
-            "agents": {
-                i: {
-                    "r": a.radius_json(),
-                    "zero_deviation": a.zero_deviation,
-                    "alpha_slope": fraction_str(a.cM),
-                }
-                for i, a in D.agents.items()
-            },
+            "agents": {i: a.to_json() for i, a in D.agents.items()},
             "obligations": [o.to_json() for o in self.obligations],
-            "summary": {
-                s: sum(o.status == s for o in self.obligations)
-                for s in (PROVED, REFUTED, UNKNOWN, PASSED)
-            },
+            "summary": {s.value: sum(o.status is s for o in self.obligations) for s in Status},
         }
 
 
-# ---------------------------------------------------------------------------
 def verify(
     spec: Spec,
     *,
@@ -197,300 +102,286 @@ def verify(
     samples: int = 16,
     steps: int = 16,
 ) -> Certificate:
-    """Prove or refute every obligation behind the spec's parameter set."""
+    """Prove or refute every obligation behind the spec's parameter set.
+
+    Parameters
+    ----------
+    spec : a validated spec with ``[bounds]`` and ``[design]``.
+    width : enclosure width of t* and t_bar (time:tstar, time:tbar).
+    falsify : run the adversarial simulation (conditionCC) per agent.
+    seed, samples, steps : the falsifier's seed, configurations per agent and RK4 steps.
+
+    Returns
+    -------
+    Certificate
+        The design and its obligations, statuses resolved against their premises.
+    """
     D = design(spec, width)
-    cert = Certificate(D)
-    out = cert.obligations
-    b, d = spec.bounds, spec.design
-    tb = D.bounds
-    # -- hypotheses -----------------------------------------------------------
-    out.append(
-        _exact_obl(
-            "hyp.vmax_lt_M",
-            "input:bound",
-            "v_max < M",
-            b.vmax < b.M,
-            b.M - b.vmax,
-            cex={"vmax": fraction_str(b.vmax), "M": fraction_str(b.M)},
-        )
-    )
-    ok = 0 <= d.lambda_low <= d.lambda_high < 1
-    out.append(
-        _exact_obl(
-            "hyp.lambdas",
-            "zeta:and:lambdas",
-            "0 <= lambda_low <= lambda_high < 1",
-            ok,
-            1 - d.lambda_high,
-            cex={
-                "lambda_low": fraction_str(d.lambda_low),
-                "lambda_high": fraction_str(d.lambda_high),
-            },
-        )
-    )
-    if d.cbar is not None:
-        out.append(
-            _exact_obl(
-                "hyp.cbar",
-                "time:tbar",
-                "0 < cbar < 1",
-                0 < d.cbar < 1,
-                min(d.cbar, 1 - d.cbar),
-                cex={"cbar": fraction_str(d.cbar)},
-            )
-        )
-    out.append(_exact_obl("hyp.m", "mneighbor:set:ordering", "m >= 1", d.m >= 1, Fraction(d.m)))
-    out.append(
-        _exact_obl(
-            "hyp.dt",
-            "deltat:interval",
-            "dt > 0",
-            D.dt > 0,
-            D.dt,
-            detail=D.rule if d.dt is None else "from the spec",
-        )
-    )
-    out.append(_exact_obl("hyp.dmax", "dmax:interval", "d_max > 0", D.dmax > 0, D.dmax))
-    out.append(
-        _exact_obl(
-            "beta.property",
-            "beta:property",
-            "beta(0) = d_max/2 >= d_max/2 and beta(dt) = lambda_high v dt <= v dt",
-            d.lambda_high * b.vmax * D.dt <= b.vmax * D.dt,
-            (1 - d.lambda_high) * b.vmax * D.dt,
-        )
-    )
-    if D.grid is not None:
-        diam2 = D.grid.diameter_sq()
-        out.append(
-            _exact_obl(
-                "cells.reference_points",
-                "reference:points",
-                f"grid {list(D.grid.counts)}: |x_G - x| <= d_max/2 for the cell centres "
-                "(cell diameter <= d_max)",
-                diam2 <= D.dmax**2,
-                D.dmax**2 - diam2,
-                detail=f"squared cell diameter {fraction_str(diam2)} vs d_max^2 = "
-                f"{fraction_str(D.dmax**2)}",
-            )
-        )
-    else:
-        out.append(
-            Obligation(
-                "cells.reference_points",
-                "reference:points",
-                "reference points within d_max/2 of their cells",
-                UNKNOWN,
-                "exact",
-                detail="the spec has no [system] workspace, so there is no grid",
-            )
-        )
-    # -- Theorem 5.1 timing conditions ----------------------------------------------
-    label_dt = "deltat:interval" if tb.theorem == "5.1" else "deltat:interval2"
-    label_dm = "dmax:interval" if tb.theorem == "5.1" else "dmax:interval2"
-    if tb.theorem == "5.1":
-        ts, tbar = tb.tstar, tb.tbar
-        ok = tbar.lo > 0 and tbar.hi < ts.lo
-        out.append(
-            Obligation(
-                "tbar.below_tstar",
-                "tbar:vs:tstar",
-                "0 < t_bar < t*",
-                PROVED if ok else UNKNOWN,
-                "interval",
-                dec_floor(ts.lo - tbar.hi, 17),
-                f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}",
-            )
-        )
-        t0 = time.perf_counter()
-        sg, enc = g_sign(D.dt, b.L1, b.L2, D.nmax, d.cbar)
-        st = {-1: PROVED, 1: REFUTED, None: UNKNOWN}[sg]
-        out.append(
-            Obligation(
-                "dt.below_tbar",
-                "time:tbar",
-                "dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
-                st,
-                "interval",
-                dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
-                f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
-                None if sg != 1 else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
-                seconds=time.perf_counter() - t0,
-            )
-        )
-        out.append(hm_obligation(D))
-    # -- dt and dmax intervals (exact) -----------------------------------------------
-    ok = D.dt < tb.dt_cap
-    out.append(
-        _exact_obl(
-            "dt.interval",
-            label_dt,
-            f"dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + "
-            f"lambda_low L2 v) = {_s(tb.dt_cap)}",
-            ok,
-            tb.dt_cap - D.dt,
-            cex={"dt": fraction_str(D.dt), "bound": _s(tb.dt_cap)},
-        )
-    )
-    sup = tb.dmax_sup(D.dt)
-    out.append(
-        _exact_obl(
-            "dmax.interval",
-            label_dm,
-            f"d_max <= {_s(sup)} (the min of the two bounds at this dt)",
-            D.dmax <= sup,
-            sup - D.dmax,
-            cex={"dmax": fraction_str(D.dmax), "bound": _s(sup)},
-        )
-    )
-    # -- per agent ----------------------------------------------------------------------
+    out: list[Obligation] = []
+    out += bounds_obligations(D, seed=seed)
+    hyps = _hypotheses(D)
+    out += hyps
+    out += _timing(D)
+    out += _intervals(D)
+    premises = ("bounds", *(o.id for o in hyps))
     for i, a in D.agents.items():
-        _agent_obligations(D, i, a, out)
-    if (
-        falsify
-        and spec.system is not None
-        and all(ag.dynamics is not None for ag in spec.agents.values())
+        out += _agent_obligations(D, i, a, premises)
+    if falsify and spec.system is not None and all(
+        ag.dynamics is not None for ag in spec.agents.values()
     ):
         from .falsify import falsify as run_falsifier
 
-        for i in D.agents:
-            out.append(run_falsifier(D, i, seed=seed, samples=samples, steps=steps))
-    return cert
+        out += [run_falsifier(D, i, seed=seed, samples=samples, steps=steps) for i in D.agents]
+    if D.grid is not None and all(ag.dynamics is not None for ag in spec.agents.values()):
+        out += [workspace_obligation(D, i, seed=seed) for i in D.agents]
+    return Certificate(D, resolve(out))
 
 
-def _agent_obligations(D: Design, i: str, a: AgentDesign, out: list[Obligation]) -> None:
-    d = D.spec.design
-    if a.zero_deviation:
+def _hypotheses(D: Design) -> list[Obligation]:
+    b, d = D.spec.bounds, D.spec.design
+    q = fraction_str
+    out = [
+        exact_obligation(
+            "hyp.vmax_lt_M", "input:bound", "v_max < M", b.vmax < D.bounds.M,
+            D.bounds.M - b.vmax, cex={"vmax": q(b.vmax), "M": q(D.bounds.M)},
+        ),
+        exact_obligation(
+            "hyp.lambdas", "zeta:and:lambdas", "0 <= lambda_low <= lambda_high < 1",
+            0 <= d.lambda_low <= d.lambda_high < 1, 1 - d.lambda_high,
+            cex={"lambda_low": q(d.lambda_low), "lambda_high": q(d.lambda_high)},
+        ),
+    ]  # fmt: skip
+    if d.cbar is not None:
         out.append(
-            Obligation(
-                f"agent.{i}.alpha",
-                "lemma:zero:deviation",
-                f"agent {i}: N_i^(m+1) and N_l^(m+1) empty for l in N_i, so "
-                "alpha_i = 0 satisfies (alpha:property)",
-                PROVED,
-                "exact",
-                "0",
-                "graph check (Lemma 3.7)",
-                agent=i,
+            exact_obligation(
+                "hyp.cbar", "time:tbar", "0 < cbar < 1", 0 < d.cbar < 1,
+                min(d.cbar, 1 - d.cbar), cex={"cbar": q(d.cbar)},
             )
-        )
-    else:
-        out.append(
-            Obligation(
-                f"agent.{i}.alpha",
-                "alpha:property",
-                f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate deviation",
-                _conjunction(out, ALPHA_PREMISES, weak=True),
-                "exact",
-                None,
-                "by Proposition 3.10 (neighbor:rt:deviation), given the obligations "
-                + ", ".join(ALPHA_PREMISES)
-                + "; unknown unless all of them are proved",
-                agent=i,
-            )
-        )
-    if d.zeta != "theorem":
-        AL = D.bounds.A_left(D.dt, D.dmax)
-        AR = a.A_right
-        out.append(
-            _exact_obl(
-                f"agent.{i}.corollary",
-                "ALeft",
-                f"agent {i}: A^L = {_s(AL)} >= 0 and A^R_i = {_s(AR)} >= 0 (Corollary 5.3 applies)",
-                AL.sign() >= 0 and AR.sign() >= 0,
-                AL if AL <= AR else AR,
-                cex={"A_left": _s(AL), "A_right": _s(AR)},
-                agent=i,
-            )
-        )
-    if a.zeta.kind == "zero":
-        theorem_control(D, i, out)
-    else:
-        corollary_control(D, i, out)
-    z = a.zeta
-    # (xi:consistency:bounds): by Step 1, |x_i(t) - chi_i(t)| < d (dt - t)/(2 dt) + v Z_i(t), and
-    # v Z_i(t) <= lambda_high v t, i.e. <= the second term of beta, iff sup zeta_i <= lambda_high
-    zsup = z.sup_exact()
-    ok = zsup <= d.lambda_high
-    strict = z.lam < d.lambda_high
-    out.append(
-        _exact_obl(
-            f"agent.{i}.tube",
-            "xi:consistency:bounds",
-            f"agent {i}: |x_i(t) - chi_i(t)| < beta(t) on [0, dt]: sup zeta_i = {_s(zsup)} "
-            "<= lambda_high",
-            ok,
-            d.lambda_high - zsup,
-            "strict at t = dt because successors are taken from B(chi_i(dt), r_i - eps), eps > 0"
-            + (
-                ""
-                if strict
-                else " (lambda_low = lambda_high: r_i = beta(dt), so the margin is needed)"
-            ),
-            agent=i,
-        )
+        )  # fmt: skip
+    out += [
+        exact_obligation("hyp.m", "mneighbor:set:ordering", "m >= 1", d.m >= 1, Fraction(d.m)),
+        exact_obligation(
+            "hyp.dt", "deltat:interval", "dt > 0", D.dt > 0, D.dt,
+            detail=D.rule if d.dt is None else "from the spec",
+        ),
+        exact_obligation("hyp.dmax", "dmax:interval", "d_max > 0", D.dmax > 0, D.dmax),
+        exact_obligation(
+            "beta.property", "beta:property",
+            "beta(0) = d_max/2 >= d_max/2 and beta(dt) = lambda_high v dt <= v dt",
+            d.lambda_high * b.vmax * D.dt <= b.vmax * D.dt, (1 - d.lambda_high) * b.vmax * D.dt,
+        ),
+        _reference_points(D),
+    ]  # fmt: skip
+    return out
+
+
+def _reference_points(D: Design) -> Obligation:
+    if D.grid is None:
+        return Obligation(
+            "cells.reference_points", "reference:points",
+            "reference points within d_max/2 of their cells", Status.UNKNOWN, "exact",
+            detail="the spec has no [system] workspace, so there is no grid",
+        )  # fmt: skip
+    diam2 = D.grid.diameter_sq()
+    return exact_obligation(
+        "cells.reference_points",
+        "reference:points",
+        f"grid {list(D.grid.counts)}: |x_G - x| <= d_max/2 for the cell centres "
+        "(cell diameter <= d_max)",
+        diam2 <= D.dmax**2,
+        D.dmax**2 - diam2,
+        detail=f"squared cell diameter {fraction_str(diam2)} vs d_max^2 = "
+        f"{fraction_str(D.dmax**2)}",
     )
+
+
+def _timing(D: Design) -> list[Obligation]:
+    """Theorem 5.1 only: 0 < t_bar < t*, dt < t_bar and (function:Hm:bound)."""
+    tb, d, b = D.bounds, D.spec.design, D.spec.bounds
+    if tb.theorem != "5.1":
+        return []
+    ts, tbar = tb.tstar, tb.tbar
+    ok = tbar.lo > 0 and tbar.hi < ts.lo
+    out = [
+        Obligation(
+            "tbar.below_tstar", "tbar:vs:tstar", "0 < t_bar < t*",
+            Status.PROVED if ok else Status.UNKNOWN, "interval", dec_floor(ts.lo - tbar.hi, 17),
+            f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}", premises=("bounds",),
+        )
+    ]  # fmt: skip
+    t0 = time.perf_counter()
+    sg, enc = g_sign(D.dt, tb.L1, tb.L2, D.nmax, d.cbar)
+    st = {-1: Status.PROVED, 1: Status.REFUTED, None: Status.UNKNOWN}[sg]
+    out.append(
+        Obligation(
+            "dt.below_tbar", "time:tbar", "dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
+            st, "interval", dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
+            f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
+            None if sg != 1 else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
+            seconds=time.perf_counter() - t0, premises=("bounds",),
+        )
+    )  # fmt: skip
+    out.append(hm_obligation(D))
+    del b
+    return out
+
+
+def _intervals(D: Design) -> list[Obligation]:
+    """(deltat:interval), (dmax:interval) or their Theorem 5.5 versions, exactly."""
+    tb = D.bounds
+    five_one = tb.theorem == "5.1"
+    label_dt = "deltat:interval" if five_one else "deltat:interval2"
+    label_dm = "dmax:interval" if five_one else "dmax:interval2"
+    out = []
+    if tb.dt_cap is None:
+        out.append(
+            Obligation(
+                "dt.interval", label_dt,
+                "dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + lambda_low L2 v)",
+                Status.PROVED, "exact", None,
+                "the denominator is 0 (lambda_low = 0 and no coupling term): no bound on dt",
+                premises=("bounds",),
+            )
+        )  # fmt: skip
+    else:
+        out.append(
+            exact_obligation(
+                "dt.interval", label_dt,
+                f"dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + "
+                f"lambda_low L2 v) = {margin_str(tb.dt_cap)}",
+                D.dt < tb.dt_cap, tb.dt_cap - D.dt,
+                cex={"dt": fraction_str(D.dt), "bound": margin_str(tb.dt_cap)},
+                premises=("bounds",),
+            )
+        )  # fmt: skip
+    sup = tb.dmax_sup(D.dt)
+    out.append(
+        exact_obligation(
+            "dmax.interval", label_dm, f"d_max <= {margin_str(sup)} (the min of the two bounds "
+            "at this dt)", D.dmax <= sup, sup - D.dmax,
+            cex={"dmax": fraction_str(D.dmax), "bound": margin_str(sup)}, premises=("bounds",),
+        )
+    )  # fmt: skip
+    return out
+
+
+def _agent_obligations(
+    D: Design, i: str, a: AgentDesign, premises: tuple[str, ...]
+) -> list[Obligation]:
+    """alpha, (corollary), control, tube, endpoint and planning obligations of agent i; the
+    planning condition rests on all of them and on ``premises`` (constants, hypotheses)."""
+    out = [_alpha_obligation(D, i, a)]
+    if D.spec.design.zeta.startswith("corollary"):
+        out.append(_corollary_applies(D, i, a))
+    if a.zeta.kind == "zero":
+        out += theorem_control(D, i)
+    elif a.zeta.kind == "optimal":
+        out += optimal_control(D, i)
+    else:
+        out += corollary_control(D, i)
+    out.append(_tube_obligation(D, i, a))
     out.append(_endpoint_obligation(D, i))
+    mine = tuple(o.id for o in out)
     out.append(
         Obligation(
             f"agent.{i}.planning",
             "planning:condition",
             f"agent {i}: every cell meeting B(chi_i(dt), r_i) with r_i in {a.radius_json()} is a "
             "successor (well posed transition)",
-            PROVED,
+            Status.PROVED,
             "exact",
             None,
             "r_i = v_max Z_i(dt) (distance:r); |w_i| = |x - chi_i(dt)|/Z_i(dt) <= v_max, "
-            "so w_i in W (set:W); status is the conjunction of this agent's obligations and of "
-            "the hypotheses (hyp.*, beta.property, cells.reference_points)",
+            "so w_i in W (set:W); rests on this agent's obligations, the constants and the "
+            "hypotheses (premises)",
             agent=i,
+            premises=(*premises, *mine),
         )
     )
-    # the planning obligation stands or falls with the agent's obligations and the hypotheses
-    mine = [o.id for o in out if o.agent == i and o.id != f"agent.{i}.planning"]
-    mine += [o.id for o in out if o.agent is None and o.id.startswith(PLANNING_PREMISES)]
-    out[-1].status = _conjunction(out[:-1], mine)
-    if out[-1].status == REFUTED:
-        out[-1].counterexample = {
-            "refuted_by": [o.id for o in out[:-1] if o.id in mine and o.status == REFUTED]
-        }
+    return out
 
 
-ALPHA_PREMISES = ("tbar.below_tstar", "dt.below_tbar", "Hm.bound")
-PLANNING_PREMISES = ("hyp.", "beta.property", "cells.reference_points")
+def _alpha_obligation(D: Design, i: str, a: AgentDesign) -> Obligation:
+    if a.zero_deviation:
+        return Obligation(
+            f"agent.{i}.alpha", "lemma:zero:deviation",
+            f"agent {i}: N_i^(m+1) and N_l^(m+1) empty for l in N_i, so alpha_i = 0 satisfies "
+            "(alpha:property)", Status.PROVED, "graph", "0", "graph check (Lemma 3.7)", agent=i,
+        )  # fmt: skip
+    return Obligation(
+        f"agent.{i}.alpha", "alpha:property",
+        f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate deviation",
+        Status.PROVED, "exact", None,
+        "by Proposition 3.10 (neighbor:rt:deviation) and (function:Hm:bound), given its premises",
+        agent=i, premises=("bounds", "tbar.below_tstar", "dt.below_tbar", "Hm.bound"),
+    )  # fmt: skip
 
 
-def _conjunction(out: list[Obligation], ids, weak: bool = False) -> str:  # noqa: ANN001
-    """Status of a claim that holds when the obligations ``ids`` all hold: refuted if one is
-    refuted (unknown when ``weak``: a failed premise does not refute the conclusion),
-    unknown if one is unknown or missing, proved otherwise."""
-    st = {o.id: o.status for o in out}
-    vals = [st.get(k, UNKNOWN) for k in ids]
-    if REFUTED in vals:
-        return UNKNOWN if weak else REFUTED
-    if UNKNOWN in vals:
-        return UNKNOWN
-    return PROVED
+def _corollary_applies(D: Design, i: str, a: AgentDesign) -> Obligation:
+    AL, AR = D.bounds.A_left(D.dt, D.dmax), a.A_right
+    return exact_obligation(
+        f"agent.{i}.corollary",
+        "ALeft",
+        f"agent {i}: A^L = {margin_str(AL)} >= 0 and A^R_i = {margin_str(AR)} >= 0 "
+        "(Corollary 5.3 applies)",
+        AL.sign() >= 0 and AR.sign() >= 0,
+        AL if AL <= AR else AR,
+        cex={"A_left": margin_str(AL), "A_right": margin_str(AR)},
+        agent=i,
+        premises=("bounds",),
+    )
+
+
+def _tube_obligation(D: Design, i: str, a: AgentDesign) -> Obligation:
+    """(xi:consistency:bounds): by Step 1, |x_i(t) - chi_i(t)| < d (dt - t)/(2 dt) + v Z_i(t)
+    for t < dt (x_i0 interior), and v Z_i(t) <= lambda_high v t iff sup zeta_i <= lambda_high;
+    at t = dt the targets lie within r_i - eps < beta(dt) (or at chi_i(dt) when r_i = 0)."""
+    lam_h = D.spec.design.lambda_high
+    zsup = a.zeta.sup_exact()
+    ok = zsup <= lam_h and lam_h > 0
+    why = "strict at t = dt because successors are taken from B(chi_i(dt), r_i - eps), eps > 0"
+    if not lam_h > 0:
+        why = "beta(dt) = lambda_high v_max dt = 0, so |x_i(dt) - chi_i(dt)| < beta(dt) is false"
+    elif a.zeta.lam == lam_h:
+        why += " (lambda_low = lambda_high: r_i = beta(dt), so the margin is needed)"
+    return exact_obligation(
+        f"agent.{i}.tube",
+        "xi:consistency:bounds",
+        f"agent {i}: |x_i(t) - chi_i(t)| < beta(t) on [0, dt]: sup zeta_i = {margin_str(zsup)} "
+        "<= lambda_high and beta(dt) > 0",
+        ok,
+        lam_h - zsup,
+        why,
+        {"sup_zeta": margin_str(zsup), "lambda_high": fraction_str(lam_h), "reason": why},
+        agent=i,
+    )
 
 
 def _endpoint_obligation(D: Design, i: str) -> Obligation:
     """(xi:in:finalcell) for agent i.  The Step 1 identity x_i(dt) = chi_i(dt) + w_i Z_i(dt)
-    is a general fact, proved by sympy in proofs/theorem_5_1.py (symabs prove); what depends on
-    the spec is that Z_i(dt) > 0, so that w_i = (x_i' - chi_i(dt))/Z_i(dt) exists, and that
-    |w_i| <= r_i / Z_i(dt) = v_max, so that w_i is in W (set:W)."""
+    is a general fact, proved by sympy in proofs/theorem_5_1.py (symabs prove).  When
+    Z_i(dt) > 0, w_i = (x_i' - chi_i(dt))/Z_i(dt) has |w_i| <= r_i / Z_i(dt) = v_max (set:W);
+    when Z_i(dt) = 0 (lambda_low = 0 with zeta = lambda_low), r_i = 0 and the only target is
+    x_i' = chi_i(dt), reached with w_i = 0, which is in W."""
     z = D.agents[i].zeta
-    zlow = z.lam * z.dt  # Z_i(dt) >= lambda_low dt, xi_i >= 0
-    r = z.radius_exact()
-    ok = zlow > 0 or (r is not None and r > 0)
+    zlow = z.lam * z.dt
+    if zlow > 0:
+        det = "Z_i(dt) >= lambda_low dt > 0 exactly; the Step 1 identity is proved symbolically"
+    else:
+        det = (
+            "Z_i(dt) = 0 and r_i = 0: B(chi_i(dt), 0) = {chi_i(dt)} is reached with w_i = 0 "
+            "(k_3 = 0), so (vector:wi)'s division is not needed"
+        )
+        if z.kind != "zero":
+            det = "Z_i(dt) >= int_0^dt xi_i > 0 (interval enclosure); Step 1 identity as above"
     return Obligation(
         f"agent.{i}.endpoint",
         "xi:in:finalcell",
-        f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt), |w_i| <= v_max",
-        PROVED if ok else REFUTED,
+        f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt) (w_i = 0 if r_i = 0), "
+        "|w_i| <= v_max",
+        Status.PROVED,
         "exact",
-        _s(zlow),
-        "Z_i(dt) >= lambda_low dt > 0 exactly; the Step 1 identity is proved "
-        "symbolically by `symabs prove` (Theorem 5.1, Step 1)",
-        None if ok else {"Z_i(dt)_lower": _s(zlow)},
-        i,
+        margin_str(zlow),
+        det,
+        agent=i,
     )

@@ -9,26 +9,16 @@ is written).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
-from typing import Any
 
-from .errors import SymabsError
+from . import commands
+from ._output import print_json as _print_json
+from ._output import table as _table
+from .errors import BadArgument, SymabsError
+from .status import ExitCode
 
 __all__ = ["main", "build_parser"]
-
-
-def _print_json(obj: Any) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2, default=str) + "\n")
-
-
-def _table(rows: list[list[str]], header: list[str]) -> str:
-    widths = [max(len(str(r[k])) for r in [header, *rows]) for k in range(len(header))]
-    line = "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))
-    out = [line, "  ".join("-" * w for w in widths)]
-    out += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
-    return "\n".join(out)
 
 
 def cmd_neighbors(args: argparse.Namespace) -> int:
@@ -91,12 +81,8 @@ def cmd_formulas(args: argparse.Namespace) -> int:
     return 0 if rep.ok else 1
 
 
-class _BadArg(SymabsError, ValueError):
-    pass
-
-
-def _bad(flag: str, value: object, problem: str) -> _BadArg:
-    return _BadArg(f"{flag}: {problem}; got {value!r}")
+def _bad(flag: str, value: object, problem: str) -> BadArgument:
+    return BadArgument(flag, value, problem)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -117,12 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_formulas)
 
-    try:
-        from . import commands  # verify / prove / post / run
-
-        commands.register(sub)
-    except ImportError:  # pragma: no cover - during bootstrap only
-        pass
+    commands.register(sub)
     return p
 
 
@@ -136,7 +117,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except SymabsError as exc:
         sys.stderr.write(f"symabs {args.command}: error: {exc}\n")
-        return 2
+        return int(ExitCode.BAD_INPUT)
     except KeyboardInterrupt:  # pragma: no cover
         return 130
 

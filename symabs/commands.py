@@ -3,27 +3,22 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from .cli import _print_json
-from .errors import SpecError
+from ._output import json_text
+from ._output import print_json as _print_json
+from ._output import say as _say
+from ._output import table as _table
+from .errors import BadArgument, SpecError, UnknownAgent
 
 __all__ = ["register"]
 
 
-def _say(msg: str) -> None:
-    sys.stderr.write(f"[symabs] {msg}\n")
-    sys.stderr.flush()
-
-
 def _obligation_table(obls: list[dict[str, Any]]) -> str:
-    from .cli import _table
-
     rows = [
         [o["status"], o["id"], o["label"], o["method"], str(o["margin"] or ""), (o["claim"][:70])]
         for o in obls
@@ -81,8 +76,6 @@ def cmd_prove(args: argparse.Namespace) -> int:
     if args.json:
         _print_json({"ok": ok, "claims": results, "seconds": round(time.perf_counter() - t0, 2)})
     else:
-        from .cli import _table
-
         rows = [
             [
                 r["status"],
@@ -112,20 +105,38 @@ def _parse_cells(items: list[str]) -> list[list[int]]:
         try:
             out.append([int(x) for x in it.replace(" ", "").split(",") if x != ""])
         except ValueError:
-            raise SpecError("--cells", it, 'expected comma-separated integers like "3,4"') from None
+            raise BadArgument("--cells", it, 'expected comma-separated integers like "3,4"') from (
+                None
+            )
     return out
 
 
-def cmd_post(args: argparse.Namespace) -> int:
-    from .certificates import design
-    from .spec import load_spec
+def _abstraction(D, agent: str):  # noqa: ANN001, ANN202
+    """The agent's TS_i; an unknown agent is reported against the --agent flag."""
     from .transys import AgentAbstraction
+
+    try:
+        return AgentAbstraction(D, agent)
+    except UnknownAgent as exc:
+        raise BadArgument("--agent", agent, f"unknown agent; the spec has {list(D.agents)}") from (
+            exc
+        )
+
+
+def cmd_post(args: argparse.Namespace) -> int:
+    from .design import design
+    from .spec import load_spec
 
     spec = load_spec(args.spec)
     spec.check_hypotheses()
     D = design(spec)
-    ab = AgentAbstraction(D, args.agent)
-    res = ab.post(_parse_cells(args.cells))
+    ab = _abstraction(D, args.agent)
+    try:
+        res = ab.post(_parse_cells(args.cells))
+    except SpecError as exc:
+        if exc.field != "cells":
+            raise
+        raise BadArgument("--cells", args.cells, exc.problem) from exc
     if args.json:
         _print_json(res.to_json())
     else:
@@ -141,14 +152,13 @@ def cmd_post(args: argparse.Namespace) -> int:
 
 
 def cmd_table(args: argparse.Namespace) -> int:
-    from .certificates import design
+    from .design import design
     from .spec import load_spec
-    from .transys import AgentAbstraction
 
     spec = load_spec(args.spec)
     spec.check_hypotheses()
     D = design(spec)
-    ab = AgentAbstraction(D, args.agent)
+    ab = _abstraction(D, args.agent)
     last = [-1]
 
     def progress(frac: float) -> None:
@@ -169,181 +179,57 @@ def cmd_table(args: argparse.Namespace) -> int:
             {"configuration": tab.configuration(k), "successors": tab.successors(k)}
             for k in range(min(args.limit, tab.n_configurations))
         ]
-        Path(args.export).write_text(json.dumps({**info, "explicit": rows}) + "\n")
+        Path(args.export).write_text(json_text({**info, "explicit": rows}, indent=None) + "\n")
     if args.json:
         _print_json(info)
     else:
         print(
             f"TS_{args.agent}: {info['configurations']:,} configurations, "
             f"{info['transitions']:,} transitions ({info['dropped_outside_workspace']:,} "
-            f"successors outside the workspace dropped), {info['bytes_per_configuration']:g} "
+            f"successors outside the workspace dropped, {info['blocking_configurations']:,} "
+            "configurations without a successor inside it), "
+            f"{info['bytes_per_configuration']:g} "
             f"bytes/configuration, {info['seconds']} s"
         )
     return 0
 
 
-def _variant(spec, **changes):  # noqa: ANN001, ANN003, ANN202
-    return dataclasses.replace(spec, design=dataclasses.replace(spec.design, **changes))
-
-
-def _default_scenario(spec):  # noqa: ANN001, ANN202
-    import math
-    from fractions import Fraction
-
-    from .spec import Scenario
-
-    ws = spec.system.workspace
-    c = [(a + b) / 2 for a, b in ws]
-    rad = min(b - a for a, b in ws) / 3
-    init = {}
-    for k, i in enumerate(spec.agents):
-        ang = 2 * math.pi * k / len(spec.agents)
-        p = [c[0] + rad * Fraction(math.cos(ang)).limit_denominator(100)]
-        if len(ws) > 1:
-            p.append(c[1] + rad * Fraction(math.sin(ang)).limit_denominator(100))
-        p += c[2:]
-        init[i] = tuple(p)
-    return dataclasses.replace(
-        spec, scenario=Scenario(init, 4 * spec.design.dt if spec.design.dt else Fraction(1))
-    )
-
-
-def _areas(D, result) -> dict[str, float]:  # noqa: ANN001
-    """Reachable volume per agent: cells x cell volume (comparable across grids)."""
-    import math
-
-    vol = float(math.prod(D.grid.h))
-    return {i: round(c * vol, 4) for i, c in result.to_json()["reachable_cells"].items()}
+def _check_out_dir(text: str) -> Path:
+    """``--out`` must be a directory or creatable as one; checked before any work."""
+    if not text:
+        raise BadArgument("--out", text, "expected a directory path")
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise BadArgument("--out", text, "exists and is not a directory")
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise BadArgument("--out", text, f"{parent} is not a directory")
+    return out
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .certificates import design, verify
-    from .dynamics import check_bounds
     from .plot import control_bounds_figure, section6_figure
-    from .reach import run_scenario
+    from .report import run_job
     from .spec import load_spec
-    from .transys import AgentAbstraction
 
-    t0 = time.perf_counter()
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise SpecError("--out", args.out, "exists and is not a directory")
+    out = _check_out_dir(args.out)
     spec = load_spec(args.spec)
-    spec.require("system", "bounds", "design", "dynamics")
-    if spec.system.workspace is None:
+    if spec.system is not None and spec.system.workspace is None:
         raise SpecError("system.workspace", None, "symabs run needs a workspace")
-    if spec.scenario is None:
-        spec = _default_scenario(spec)
-    _say("checking the declared bounds M, L1, L2 against the dynamics (sampling)")
-    bc = check_bounds(spec)
-    if not args.force:
-        bc.raise_if_violated()
-    _say("verifying the design (symabs verify)")
-    cert = verify(spec)
-    report: dict[str, Any] = {
-        "spec": args.spec,
-        "verify": cert.to_json(),
-        "bounds_check": bc.to_json(),
-    }
-    if cert.exit_code == 1 and not args.force:
-        out.mkdir(parents=True, exist_ok=True)
-        report["ok"] = False
-        (out / "report.json").write_text(json.dumps(report, indent=2, default=str))
-        _say(f"verification refuted an obligation; wrote {out / 'report.json'} only")
-        return 1
-    D = cert.design
-    _say(f"building the per-agent abstractions on a {D.grid.counts} grid")
-    abstractions = {i: AgentAbstraction(D, i) for i in spec.agents}
-    report["abstractions"] = {
-        i: {
-            "order": list(ab.order),
-            "configurations": ab.n_configurations(),
-            "r": str(ab.r_lower),
-            "eps": ab.eps,
-            "radius": ab.radius,
-            "rk4_steps": ab.steps,
-            "translation_invariant": ab.ref.translation_invariant,
-        }
-        for i, ab in abstractions.items()
-    }
-    _say("reachability and closed loop (Section 6 scenario)")
-    main = run_scenario(D, abstractions, progress=_say)
-    panels = [(f"m = {spec.design.m} (spec)", main)]
-    comparison = [
-        {
-            "design": f"m = {spec.design.m} (spec)",
-            "theorem": D.theorem,
-            "dt": str(D.dt),
-            "dmax": str(D.dmax),
-            "grid": list(D.grid.counts),
-            "reachable_cells": main.to_json()["reachable_cells"],
-            "reachable_area": _areas(D, main),
-        }
-    ]
-    if not args.no_compare:
-        for m in sorted({1, spec.design.m} - {spec.design.m} | {spec.design.m}):
-            var = _variant(spec, m=m, dt=None, dmax=None)
-            try:
-                Dv = design(var)
-            except Exception as exc:  # a design the theorem cannot give
-                comparison.append({"design": f"m = {m} (chosen)", "error": str(exc)})
-                continue
-            _say(f"comparison: m = {m}, tool-chosen dt = {Dv.dt}, d_max = {Dv.dmax}")
-            abv = {i: AgentAbstraction(Dv, i) for i in var.agents}
-            rv = run_scenario(Dv, abv)
-            panels.append((f"m = {m} (tool-chosen dt, d_max)", rv))
-            comparison.append(
-                {
-                    "design": f"m = {m} (chosen)",
-                    "theorem": Dv.theorem,
-                    "dt": str(Dv.dt),
-                    "dmax": str(Dv.dmax),
-                    "grid": list(Dv.grid.counts),
-                    "reachable_cells": rv.to_json()["reachable_cells"],
-                    "reachable_area": _areas(Dv, rv),
-                }
-            )
-    sj = main.to_json()
-    report.update(
-        {
-            "ok": cert.ok and bool(sj["closed_loop"]["all_landed"]),
-            "reachable_cells": sj["reachable_cells"],
-            "closed_loop": {
-                "max_abs_v": sj["closed_loop"]["max_abs_v"],
-                "landed": sj["closed_loop"]["landed"],
-                "all_landed": sj["closed_loop"]["all_landed"],
-                "v_max": str(spec.bounds.vmax),
-                "all_within_vmax": all(
-                    v <= float(spec.bounds.vmax) for v in sj["closed_loop"]["max_abs_v"].values()
-                ),
-            },
-            "scenario": sj,
-            "comparison": comparison,
-            "seconds": round(time.perf_counter() - t0, 2),
-        }
-    )
+    job = run_job(spec, compare=not args.no_compare, force=args.force, progress=_say)
     out.mkdir(parents=True, exist_ok=True)
-    section6_figure(panels, out / "figure.png")
-    control_bounds_figure(cert, out / "control.png")
-    (out / "report.json").write_text(json.dumps(report, indent=2, default=str))
-    _say(f"wrote {out / 'report.json'}, {out / 'figure.png'} and {out / 'control.png'}")
-    cl = report["closed_loop"]
-    print(
-        f"verify: {'ok' if cert.ok else 'NOT ok'} (Theorem {D.theorem}, dt = {D.dt}, "
-        f"d_max = {D.dmax}); reachable cells {report['reachable_cells']}; closed loop: all "
-        f"landed = {cl['all_landed']}, max |v_i| = "
-        f"{ {i: round(v, 4) for i, v in cl['max_abs_v'].items()} } <= v_max = {cl['v_max']}"
-    )
-    for c in comparison:
-        print(
-            f"  {c['design']}: "
-            + (
-                c.get("error")
-                or f"dt = {c['dt']}, d_max = {c['dmax']}, grid {c['grid']}, "
-                f"reachable cells {c['reachable_cells']}, area {c['reachable_area']}"
-            )
-        )
-    return 0 if report["ok"] else 1
+    job.report["spec"] = args.spec
+    if job.panels:
+        section6_figure(job.panels, out / "figure.png")
+        control_bounds_figure(job.certificate, out / "control.png")
+    (out / "report.json").write_text(json_text(job.report))
+    _say(f"wrote {out / 'report.json'}" + (", figure.png and control.png" if job.panels else ""))
+    if not job.panels:
+        _say("verification refuted an obligation: the report holds verify only")
+    print("\n".join(job.summary()))
+    return int(job.exit_code)
 
 
 def _count(lo: int):  # noqa: ANN202

@@ -1,16 +1,14 @@
-"""The control bound of the Consistency Condition (controler:consistency), from the primitives.
+"""Decisions of the control bound (controler:consistency) and of (function:Hm:bound).
 
-Along the exact solution of Step 1 of the proof of Theorem 5.1,
-``x_i(t) = chi_i(t) + (1 - t/dt)(x_i0 - x_G) + w_i Z_i(t)`` with ``|w_i| <= v_max``, the terms
-of (feedback:ki) are bounded by the Lipschitz constants and (disturbance:bounds):
+The bound itself is :class:`symabs.control_bound.ControlBound`.  For zeta_i = lambda_low it is
+linear in t: decided by z3 (sqrt(N_max) as s with s*s = N_max; an encoding written
+independently of :class:`~symabs.control_bound.ControlBound` on purpose, as a cross-check)
+and, exactly, at the trapezoid endpoints (condition:dmax:vmax:plan).  For the corollary and
+optimal profiles it is decided by interval branch-and-bound with a time budget
+(:func:`symabs.intervals.prove_nonpositive`).
 
-    |k_1| <= L1 sqrt(N_max) (alpha_i(t) + beta(t)) + L2 (d (dt-t)/(2 dt) + v Z_i(t))
-    |k_2| <= d / (2 dt),      |k_3| <= v zeta_i(t)
-
-The obligation is ``sup_t (sum) <= v_max`` on [0, dt]: for zeta = lambda_low the sum is linear
-in t and is decided by z3 (sqrt(N_max) as s with s*s = N_max) and, independently, exactly at
-the trapezoid endpoints; for the corollary profiles by interval branch-and-bound.  The
-(function:Hm:bound) obligation behind alpha lives here too.
+Every obligation lists its premises: the declared constants (``bounds``), the deviation bound
+``agent.i.alpha`` it uses, and for (function:Hm:bound) the timing conditions.
 """
 
 from __future__ import annotations
@@ -22,188 +20,146 @@ from typing import TYPE_CHECKING, Any
 import z3
 
 from .bounds import H_interval
-from .exact import Surd, fraction_str
+from .exact import dec_ceil, dec_floor, frac_of_mpf, fraction_str, iv_frac, ivdps
 from .intervals import prove_nonpositive
-from .obligations import PROVED, REFUTED, UNKNOWN, Obligation, _exact_obl, _s
-from .roots import dec_ceil, dec_floor, iv_frac, ivdps
+from .obligations import Obligation, exact_obligation, margin_str
+from .status import Status
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .certificates import Design
+    from .design import Design
 
 __all__ = [
-    "control_bound_exact",
-    "corollary_D",
     "theorem_control",
     "corollary_control",
+    "optimal_control",
     "hm_obligation",
+    "control_premises",
 ]
 
+BUDGET_S = 2.0
 
-def control_bound_exact(D: Design, i: str, t: Fraction) -> Surd:
-    """The worst-case magnitude bound of k_1 + k_2 + k_3 at time t for zeta = lambda_low
-    (rule "theorem"), exactly in Q(sqrt(N_max)); linear in t."""
-    b, d = D.spec.bounds, D.spec.design
-    a = D.agents[i]
-    tb = D.bounds
-    dt, dm = D.dt, D.dmax
-    beta = dm * (dt - t) / (2 * dt) + d.lambda_high * b.vmax * t
-    dev = dm * (dt - t) / (2 * dt) + d.lambda_low * b.vmax * t
-    return tb.K * (a.cM * t + beta) + b.L2 * dev + dm / (2 * dt) + d.lambda_low * b.vmax
+
+def control_premises(i: str) -> tuple[str, ...]:
+    """The premises of agent i's control obligations: the constants and alpha_i."""
+    return ("bounds", f"agent.{i}.alpha")
 
 
 def _z3_q(x: Fraction) -> z3.ArithRef:
     return z3.RealVal(f"{x.numerator}/{x.denominator}")
 
 
-def _z3_control(D: Design, i: str) -> tuple[str, dict[str, Any] | None, str]:
-    """z3: is there t in [0, dt] where the (linear) control bound exceeds v_max?"""
+def _z3_control(D: Design, i: str) -> tuple[Status, dict[str, Any] | None, str]:
+    """z3: is there t in [0, dt] where the (linear) control bound exceeds v_max?
+
+    Written independently of :class:`~symabs.control_bound.ControlBound` on purpose."""
     b, d = D.spec.bounds, D.spec.design
     a = D.agents[i]
     t, s = z3.Reals("t s")
-    dt, dm = D.dt, D.dmax
-    q = _z3_q
+    dt, dm, q = D.dt, D.dmax, _z3_q
     beta = q(dm) * (q(dt) - t) / q(2 * dt) + q(d.lambda_high * b.vmax) * t
     dev = q(dm) * (q(dt) - t) / q(2 * dt) + q(d.lambda_low * b.vmax) * t
-    B = (
-        s * q(b.L1) * (q(a.cM) * t + beta)
-        + q(b.L2) * dev
-        + q(dm / (2 * dt))
-        + q(d.lambda_low * b.vmax)
-    )
+    L1, L2 = q(D.bounds.L1), q(D.bounds.L2)
+    B = s * L1 * (q(a.cM) * t + beta) + L2 * dev + q(dm / (2 * dt)) + q(d.lambda_low * b.vmax)
     sol = z3.Solver()
-    sol.set("timeout", 10000)
+    sol.set("timeout", int(BUDGET_S * 1000))
     sol.add(s * s == max(D.nmax, 0), s >= 0, t >= 0, t <= q(dt), B > q(b.vmax))
     r = sol.check()
     if r == z3.unsat:
-        return PROVED, None, "z3: no t in [0, dt] with bound > v_max (UNSAT)"
+        return Status.PROVED, None, "z3: no t in [0, dt] with bound > v_max (UNSAT)"
     if r == z3.sat:
-        mdl = sol.model()
-        tv = mdl.eval(t, model_completion=True)
+        tv = sol.model().eval(t, model_completion=True)
         txt = tv.as_decimal(20) if not z3.is_rational_value(tv) else tv.as_fraction()
-        return REFUTED, {"t": str(txt)}, "z3: SAT"
-    return UNKNOWN, None, f"z3: {r}"
+        return Status.REFUTED, {"t": str(txt)}, "z3: SAT"
+    return Status.UNKNOWN, None, f"z3: {r} (budget {BUDGET_S} s)"
 
 
-def theorem_control(D: Design, i: str, out: list[Obligation]) -> None:
-    v = D.spec.bounds.vmax
+def theorem_control(D: Design, i: str) -> list[Obligation]:
+    """agent.i.control (z3) and agent.i.control.endpoints (exact) for zeta_i = lambda_low."""
+    v, lam = D.spec.bounds.vmax, D.spec.design.lambda_low
+    cb = D.control_bound(i)
     t0 = time.perf_counter()
     st, cex, det = _z3_control(D, i)
     dur = time.perf_counter() - t0
-    B0, B1 = control_bound_exact(D, i, Fraction(0)), control_bound_exact(D, i, D.dt)
+    B0, B1 = cb.value(Fraction(0), lam, Fraction(0)), cb.value(D.dt, lam, lam * D.dt)
     margin = v - (B0 if B0 >= B1 else B1)
-    if cex is not None:  # confirm independently, exactly, at the worse endpoint
-        tw = Fraction(0) if B0 >= B1 else D.dt
-        Bw = control_bound_exact(D, i, tw)
-        cex = {
-            "t": fraction_str(tw),
-            "bound": _s(Bw),
-            "v_max": fraction_str(v),
-            "excess": _s(Bw - v),
-            "z3_t": cex["t"],
-            "confirmed_exactly": bool(Bw > v),
-        }
-    out.append(
-        Obligation(
-            f"agent.{i}.control",
-            "controler:consistency",
-            f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| along "
-            "the Step 1 solution <= v_max",
-            st,
-            "z3",
-            _s(margin),
-            det,
-            cex,
-            i,
-            dur,
-        )
+    tw, Bw = (Fraction(0), B0) if B0 >= B1 else (D.dt, B1)
+    wit = {
+        "t": fraction_str(tw),
+        "bound": margin_str(Bw),
+        "v_max": fraction_str(v),
+        "excess": margin_str(Bw - v),
+    }
+    if cex is not None:  # confirmed independently, exactly, at the worse endpoint
+        cex = {**wit, "z3_t": cex["t"], "confirmed_exactly": bool(Bw > v)}
+    z3_obl = Obligation(
+        f"agent.{i}.control",
+        "controler:consistency",
+        f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| along "
+        "the Step 1 solution <= v_max",
+        st,
+        "z3",
+        margin_str(margin),
+        det,
+        cex,
+        i,
+        dur,
+        premises=control_premises(i),
+        budget=f"{BUDGET_S} s",
     )
-    t0 = time.perf_counter()
-    ok = B0 <= v and B1 <= v
-    cx = None
-    if not ok:
-        tw = Fraction(0) if B0 > v else D.dt
-        Bw = control_bound_exact(D, i, tw)
-        cx = {
-            "t": fraction_str(tw),
-            "bound": _s(Bw),
-            "v_max": fraction_str(v),
-            "excess": _s(Bw - v),
-        }
-    o = _exact_obl(
+    ends = exact_obligation(
         f"agent.{i}.control.endpoints",
         "condition:dmax:vmax:plan",
         f"agent {i}: the linear bound is <= v_max at the trapezoid endpoints t = 0 "
-        f"({_s(B0)}) and t = dt ({_s(B1)})",
-        ok,
+        f"({margin_str(B0)}) and t = dt ({margin_str(B1)})",
+        B0 <= v and B1 <= v,
         margin,
         f"exact arithmetic in Q(sqrt({D.nmax}))",
-        cx,
+        wit,
         i,
+        premises=control_premises(i),
     )
-    o.seconds = time.perf_counter() - t0
-    out.append(o)
+    return [z3_obl, ends]
 
 
-def corollary_D(D: Design, i: str, dps: int = 30):  # noqa: ANN201
-    """(D, D', exact sign at 0) of D(t) = bound(t) - v_max for a zeta rule of Corollary 5.3."""
-    b, d = D.spec.bounds, D.spec.design
-    a = D.agents[i]
-    z = a.zeta
-    K = D.bounds.K
+def _corollary_functions(D: Design, i: str, dps: int = 30):  # noqa: ANN202
+    """Interval enclosures of D(t) = bound - v_max and D'(t), and the exact sign at points."""
+    z = D.agents[i].zeta
+    cb = D.control_bound(i)
+    lam = D.spec.design.lambda_low
+
+    def civ(x):  # noqa: ANN001, ANN202
+        return x.interval(dps) if hasattr(x, "interval") else iv_frac(x)
 
     def Dfun(T):  # noqa: ANN001, ANN202
         with ivdps(dps):
-            Ki, dt, dm = K.interval(dps), iv_frac(D.dt), iv_frac(D.dmax)
-            v, L2 = iv_frac(b.vmax), iv_frac(b.L2)
-            shrink = dm * (dt - T) / (2 * dt)
-            beta = shrink + iv_frac(d.lambda_high) * v * T
-            return (
-                Ki * (iv_frac(a.cM) * T + beta)
-                + L2 * (shrink + v * z.Z_iv(T, dps))
-                + dm / (2 * dt)
-                + v * (iv_frac(d.lambda_low) + z.xi_iv(T, dps))
-                - v
-            )
+            c = cb.convert(civ)
+            return c.excess(T, iv_frac(lam) + z.xi_iv(T, dps), z.Z_iv(T, dps))
 
     def dDfun(T):  # noqa: ANN001, ANN202
         with ivdps(dps):
-            Ki, dt, dm = K.interval(dps), iv_frac(D.dt), iv_frac(D.dmax)
-            v, L2 = iv_frac(b.vmax), iv_frac(b.L2)
-            return (
-                Ki * (iv_frac(a.cM) - dm / (2 * dt) + iv_frac(d.lambda_high) * v)
-                + L2 * (-dm / (2 * dt) + v * (iv_frac(d.lambda_low) + z.xi_iv(T, dps)))
-                + v * z.dxi_iv(T, dps)
-            )
+            c = cb.convert(civ)
+            return c.slope(iv_frac(lam) + z.xi_iv(T, dps), z.dxi_iv(T, dps))
 
     def exact_at(t: Fraction) -> int | None:
-        dm, dt, v = D.dmax, D.dt, b.vmax
         if t == 0:
-            val = K * (dm / 2) + b.L2 * dm / 2 + dm / (2 * dt) + v * d.lambda_low + z.xi0() * v - v
-            return val.sign()
+            return cb.excess(Fraction(0), z.xi0() + lam, Fraction(0)).sign()
         if z.kind not in ("zero", "const"):
-            return None  # Z_i(t) has a logarithm: no exact value
-        xc = z.xi0()
-        shrink = dm * (dt - t) / (2 * dt)
-        val = (
-            K * (a.cM * t + shrink + d.lambda_high * v * t)
-            + b.L2 * (shrink + v * (xc + d.lambda_low) * t)
-            + dm / (2 * dt)
-            + v * (d.lambda_low + xc)
-            - v
-        )
-        return val.sign()
+            return None  # Z_i(t) has a logarithm or an exponential: no exact value
+        zc = z.xi0() + lam
+        return cb.excess(t, zc, zc * t).sign()
 
     return Dfun, dDfun, exact_at
 
 
-def corollary_control(D: Design, i: str, out: list[Obligation]) -> None:
+def corollary_control(D: Design, i: str) -> list[Obligation]:
+    """agent.i.control for a non-constant profile (corollary, optimal), by branch-and-bound."""
     t0 = time.perf_counter()
-    Dfun, dDfun, exact_at = corollary_D(D, i)
-    res = prove_nonpositive(Dfun, dDfun, Fraction(0), D.dt, exact_at=exact_at)
+    Dfun, dDfun, exact_at = _corollary_functions(D, i)
+    res = prove_nonpositive(Dfun, dDfun, Fraction(0), D.dt, exact_at=exact_at, budget_s=BUDGET_S)
     dur = time.perf_counter() - t0
     z = D.agents[i].zeta
     cex = None
-    if res.status == REFUTED:
+    if res.status is Status.REFUTED:
         from .proofs_support import independent_corollary_value
 
         val = independent_corollary_value(D, i, res.witness)
@@ -217,7 +173,10 @@ def corollary_control(D: Design, i: str, out: list[Obligation]) -> None:
             "confirmed": val is not None and float(val) > 0,
         }
     shape = "nondecreasing" if z.is_nondecreasing() else "decreasing somewhere"
-    out.append(
+    margin = None
+    if res.upper is not None:
+        margin = dec_ceil(-res.upper if res.upper < 0 else Fraction(0), 17)
+    return [
         Obligation(
             f"agent.{i}.control",
             "controler:consistency",
@@ -225,51 +184,91 @@ def corollary_control(D: Design, i: str, out: list[Obligation]) -> None:
             f"'{z.rule}' <= v_max (the L2 term uses int_0^t zeta, not t zeta(t))",
             res.status,
             "interval",
-            None
-            if res.upper is None
-            else dec_ceil(-res.upper if res.upper < 0 else Fraction(0), 17),
-            f"branch-and-bound with monotonicity test, {res.boxes} boxes; xi_i is {shape}",
+            margin,
+            f"branch-and-bound with monotonicity test, {res.boxes} boxes"
+            + (f" (budget exhausted: {res.reason})" if res.reason else "")
+            + f"; xi_i is {shape}",
             cex,
             i,
             dur,
+            premises=control_premises(i),
+            budget=f"{BUDGET_S} s, {res.max_boxes} boxes",
         )
-    )
+    ]
+
+
+def optimal_control(D: Design, i: str) -> list[Obligation]:
+    """agent.i.control for zeta = "optimal" (:class:`symabs.planning.OptimalZeta`).
+
+    On an unsaturated piece zeta = Z' with Z' + L2 Z = (v - eta - a0 - a1 t)/v, so the bound
+    a0 + a1 t + L2 v Z + v Z' equals v - eta identically (exact algebra: the ODE is the
+    definition of the profile).  On the saturated piece zeta = lambda_high and Z is affine, so
+    the bound is affine in t and is checked at the piece's ends (interval arithmetic).  The
+    profile stays in [lambda_low, lambda_high] (zeta:and:lambdas) by construction (monotone,
+    checked at both ends when it is built)."""
+    t0 = time.perf_counter()
+    z = D.agents[i].zeta
+    cb = D.control_bound(i)
+    v = D.spec.bounds.vmax
+    with ivdps(30):
+        tc = z._tc_iv()
+        ends = [iv_frac(Fraction(0)), iv_frac(D.dt)]
+        if tc is not None and tc.a < iv_frac(D.dt).b:
+            ends.append(tc)
+        worst = None
+        for T in ends:
+            zeta_t, Z_t = z._zeta_Z(T)
+            c = cb.convert(lambda x: x.interval(30) if hasattr(x, "interval") else iv_frac(x))
+            e = c.excess(T, zeta_t, Z_t)
+            worst = e if worst is None or e.b > worst.b else worst
+    ok = worst.b < 0
+    st = Status.PROVED if ok else (Status.REFUTED if worst.a > 0 else Status.UNKNOWN)
+    return [
+        Obligation(
+            f"agent.{i}.control", "controler:consistency",
+            f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| with the optimal "
+            "profile <= v_max", st, "exact+interval",
+            dec_ceil(-frac_of_mpf(worst.b), 17) if ok else None,
+            "unsaturated pieces: bound = v_max - eta identically (the profile's ODE); saturated "
+            f"piece: affine, checked at its ends; largest excess in [{float(worst.a):.6g}, "
+            f"{float(worst.b):.6g}]", None if st is not Status.REFUTED else {"excess": str(worst)},
+            i, time.perf_counter() - t0, premises=control_premises(i),
+        )
+    ]  # fmt: skip
 
 
 def hm_obligation(D: Design) -> Obligation:
-    b, d = D.spec.bounds, D.spec.design
+    """(function:Hm:bound): H_m(t) <= cbar^(m-1) M t on [0, dt], by branch-and-bound."""
+    d = D.spec.design
     m = d.m
-    t0 = time.perf_counter()
-    cm1 = d.cbar ** (m - 1)
+    prem = ("bounds", "tbar.below_tstar", "dt.below_tbar")
     if m == 1:
         return Obligation(
-            "Hm.bound",
-            "function:Hm:bound",
-            "H_1(t) = M t <= M t",
-            PROVED,
-            "exact",
-            "0",
-            "H_1 is M t",
-            seconds=0.0,
-        )
-    K = D.bounds.K
+            "Hm.bound", "function:Hm:bound", "H_1(t) = M t <= M t", Status.PROVED, "exact",
+            "0", "H_1 is M t", premises=prem,
+        )  # fmt: skip
+    t0 = time.perf_counter()
+    cm1 = d.cbar ** (m - 1)
+    K, L2, M = D.bounds.K, D.bounds.L2, D.bounds.M
 
     def Dfun(T):  # noqa: ANN001, ANN202
-        return (
-            H_interval(m, T, K.interval(30), iv_frac(b.L2), iv_frac(b.M)) - iv_frac(cm1 * b.M) * T
-        )
+        return H_interval(m, T, K.interval(30), iv_frac(L2), iv_frac(M)) - iv_frac(cm1 * M) * T
 
     def dDfun(T):  # noqa: ANN001, ANN202
         Ki = K.interval(30)
         return (
-            Ki * H_interval(m - 1, T, Ki, iv_frac(b.L2), iv_frac(b.M))
-            + iv_frac(b.L2) * H_interval(m, T, Ki, iv_frac(b.L2), iv_frac(b.M))
-            - iv_frac(cm1 * b.M)
+            Ki * H_interval(m - 1, T, Ki, iv_frac(L2), iv_frac(M))
+            + iv_frac(L2) * H_interval(m, T, Ki, iv_frac(L2), iv_frac(M))
+            - iv_frac(cm1 * M)
         )
 
     res = prove_nonpositive(
-        Dfun, dDfun, Fraction(0), D.dt, exact_at=lambda t: 0 if t == 0 else None
-    )
+        Dfun, dDfun, Fraction(0), D.dt, exact_at=lambda t: 0 if t == 0 else None,
+        budget_s=BUDGET_S,
+    )  # fmt: skip
+    margin = None
+    if res.upper is not None:
+        margin = dec_ceil(-res.upper, 17) if res.upper < 0 else "0"
     return Obligation(
         "Hm.bound",
         "function:Hm:bound",
@@ -277,8 +276,11 @@ def hm_obligation(D: Design) -> Obligation:
         "M t satisfies (alpha:property) via (neighbor:rt:deviation)",
         res.status,
         "interval",
-        None if res.upper is None else dec_ceil(-res.upper, 17) if res.upper < 0 else "0",
-        f"series enclosure of H_m, branch-and-bound, {res.boxes} boxes",
+        margin,
+        f"series enclosure of H_m, branch-and-bound, {res.boxes} boxes"
+        + (f" (budget exhausted: {res.reason})" if res.reason else ""),
         None if res.witness is None else {"t": fraction_str(res.witness)},
         seconds=time.perf_counter() - t0,
+        premises=prem,
+        budget=f"{BUDGET_S} s, {res.max_boxes} boxes",
     )

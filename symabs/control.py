@@ -1,36 +1,53 @@
 """Hybrid feedback laws and closed-loop execution (Section 4, Proposition 3.18).
 
-For a cell configuration and a successor chosen for every agent, each agent i
-gets the law (feedback:ki) ``k = k_1 + k_2 + k_3`` with
-``k_1 = f_i(chi_i(t), chi_j(t)) - f_i(x_i, x_j)`` (feedback:ki1),
-``k_2 = (x_G - x_i0)/dt`` (feedback:ki2), ``k_3 = zeta_i(t) w_i``
-(feedback:ki3:plan) and ``w_i = (x_i' - chi_i(dt)) / Z_i(dt)`` (vector:wi).
-The coupled closed loop of all agents is integrated at once with RK4;
-exogenous agents (a prescribed motion, as agent 2 in Section 6) are not
-controlled.  Each step reports whether every agent landed in its chosen
-cell at dt and the largest |v_i(t)| seen (feedback:consistency).
+For a cell configuration and a successor chosen for every agent, each agent i gets the law
+(feedback:ki) ``k = k_1 + k_2 + k_3`` with ``k_1 = f_i(chi_i(t), chi_j(t)) - f_i(x_i, x_j)``
+(feedback:ki1), ``k_2 = (x_G - x_i0)/dt`` (feedback:ki2), ``k_3 = zeta_i(t) w_i``
+(feedback:ki3:plan) and ``w_i = (x_i' - chi_i(dt)) / Z_i(dt)`` (vector:wi), where the target
+x_i' lies in the chosen cell within r_i - eps of the numerical chi_i(dt) (hence within r_i of
+the exact one); when the engine's rule is containment (r_i <= eps, e.g. r_i = 0) the target
+is chi_i(dt) itself and w_i = 0.  The coupled closed loop of all agents is integrated at once
+with the package's RK4 (:func:`symabs.integrate.rk4`); exogenous agents (a prescribed constant
+velocity, as agent 2 in Section 6) are not controlled.  This is a *simulation*: each step
+reports whether every agent landed in its chosen cell at dt and the largest |v_i(t)| seen
+(feedback:consistency), which the reports mark as simulated.
+
+Examples
+--------
+>>> from symabs.design import design
+>>> from symabs.spec import load_spec
+>>> from symabs.transys import AgentAbstraction
+>>> D = design(load_spec("examples/paper_section6.toml"))
+>>> abs_ = {i: AgentAbstraction(D, i) for i in ("1", "2")}
+>>> x0 = {"1": [9.0, 4.0], "2": [4.0, 4.0]}
+>>> post = abs_["1"].post([[41, 30], [30, 30]]).successors
+>>> r = closed_loop_step(D, abs_, x0, {"1": post[0]}, exogenous={"2": [-1.0, -4.0]},
+...                      agents=["1", "2"])
+>>> r.landed["1"], r.max_v["1"] <= 5
+(True, True)
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .certificates import Design
+from .design import Design
 from .errors import SpecError
+from .integrate import rk4
 from .transys import AgentAbstraction
 
 __all__ = ["StepResult", "closed_loop_step", "execute_plan", "target_point"]
 
-Exogenous = Mapping[str, Callable[[float], np.ndarray]]
+Exogenous = Mapping[str, Sequence[float]]
 
 
 @dataclass
 class StepResult:
-    """One closed-loop step of Proposition 3.18."""
+    """One closed-loop step of Proposition 3.18 (a simulation)."""
 
     start: dict[str, list[float]]
     end: dict[str, list[float]]
@@ -57,27 +74,57 @@ class StepResult:
             "landed": self.landed,
             "landing_error": self.landing_error,
             "max_abs_v": self.max_v,
+            "method": "simulation",
         }
 
 
-def target_point(ab: AgentAbstraction, center: np.ndarray, cell: Sequence[int]) -> np.ndarray:
-    """The point x_i' of ``cell`` closest to chi_i(dt), pulled slightly into the cell's
-    interior, or an error if the cell is not a successor (planning:condition)."""
+def target_point(
+    ab: AgentAbstraction, center: np.ndarray, eps: float, cell: Sequence[int]
+) -> np.ndarray | None:
+    """The target x_i' in ``cell`` for the numerical chi_i(dt) ``center`` with margin eps:
+    the point of the cell closest to the centre, pulled slightly into the cell while it stays
+    within r_i - eps; None when the rule is containment (target chi_i(dt), w_i = 0).  An error
+    if the cell is not in Post_i (planning:condition)."""
+    succ, _ = ab.successors_at(center, eps)
+    if list(map(int, cell)) not in succ:
+        raise SpecError("targets", list(cell), f"the cell is not in Post_{ab.agent} here")
+    rho = float(ab.radius_for([eps])[0])
+    if rho <= 0:
+        return None
     lo, hi = ab.grid.box(cell)
-    lo_f = np.array([float(x) for x in lo])
-    hi_f = np.array([float(x) for x in hi])
+    lo_f, hi_f = np.array([float(x) for x in lo]), np.array([float(x) for x in hi])
     p = np.clip(center, lo_f, hi_f)
-    if np.linalg.norm(p - center) > ab.radius:
-        raise SpecError(
-            "target",
-            list(cell),
-            f"cell is not in Post_{ab.agent} for this configuration (distance "
-            f"{np.linalg.norm(p - center):.6g} > radius {ab.radius:.6g})",
-        )
-    # pull the point slightly into the cell so that it lands inside despite round-off, as long
-    # as it stays within r_i - eps of the numerical centre (hence within r_i of the exact one)
     q = p + 1e-7 * ((lo_f + hi_f) / 2 - p)
-    return q if np.linalg.norm(q - center) <= float(ab.r_lower) - ab.eps else p
+    return q if np.linalg.norm(q - center) <= rho else p
+
+
+def _plan(design: Design, ab: AgentAbstraction, cells, target, steps: int) -> dict[str, Any]:  # noqa: ANN001
+    """Agent i's law for one step: its reference trajectories, x_G, w_i and target."""
+    grid = design.grid
+    cfg = np.array([[cells[a] for a in ab.order]], dtype=np.int64)
+    centers = grid.centers(cfg)
+    _, traj = ab.ref.integrate(centers, design.dt, steps, dense=True)
+    ctr, eps = ab.endpoints(cfg)
+    xp = target_point(ab, ctr[0], float(eps[0]), target)
+    z = design.agents[ab.agent].zeta
+    Zdt = float(z.Z_float(np.array([float(design.dt)]))[0])
+    w = np.zeros(grid.dimension) if xp is None or Zdt == 0 else (xp - traj[-1, 0, 0]) / Zdt
+    return {
+        "chi": traj[:, 0],  # (2 steps + 1, A, n)
+        "xp": traj[-1, 0, 0] if xp is None else xp,
+        "w": w,
+        "xG": centers[0, 0],
+        "zeta": z,
+        "pos": {a: k for k, a in enumerate(ab.order)},
+    }
+
+
+def _check_agents(design: Design, ids: list[str], exo: Exogenous) -> None:
+    for i in ids:
+        if i not in exo:
+            missing = [j for j in design.spec.agents[i].neighbors if j not in ids]
+            if missing:
+                raise SpecError("agents", ids, f"agent {i} needs its neighbours {missing}")
 
 
 def closed_loop_step(
@@ -87,107 +134,69 @@ def closed_loop_step(
     targets: Mapping[str, Sequence[int]],
     *,
     exogenous: Exogenous | None = None,
-    t0: float = 0.0,
-    steps: int = 128,
+    steps: int = 64,
     agents: Sequence[str] | None = None,
+    t0: float = 0.0,
 ) -> StepResult:
-    """Integrate the closed loop over one step [t0, t0 + dt].
+    """Integrate the closed loop (general:feedback:law), (feedback:for:all) over one step.
 
-    ``agents`` (default: all) must contain the neighbours of its controlled members.
-    """
-    spec = design.spec
-    exo = dict(exogenous or {})
+    ``agents`` (default: all) must contain the neighbours of its controlled members;
+    ``exogenous`` maps agents to a constant velocity (not controlled)."""
+    spec, grid = design.spec, design.grid
+    exo = {a: np.asarray(v, dtype=float) for a, v in (exogenous or {}).items()}
     ids = list(agents) if agents is not None else list(spec.agents)
-    for i in ids:
-        if i not in exo:
-            missing = [j for j in spec.agents[i].neighbors if j not in ids]
-            if missing:
-                raise SpecError("agents", ids, f"agent {i} needs its neighbours {missing}")
-    grid = design.grid
+    _check_agents(design, ids, exo)
+    X0 = np.stack([np.asarray(x0[i], dtype=float) for i in ids])
+    cells = {i: grid.cell_of(X0[k]) for k, i in enumerate(ids)}
+    ctrl = [i for i in ids if i not in exo]
+    plans = {i: _plan(design, abstractions[i], cells, targets[i], steps) for i in ctrl}
+    dyn = abstractions[ctrl[0]].ref.dyn if ctrl else None
     dt = float(design.dt)
     h = dt / steps
-    X = {i: np.asarray(x0[i], dtype=float) for i in ids}
-    cells = {i: grid.cell_of(X[i]) for i in ids}
-    controlled = [i for i in ids if i not in exo]
-    plans: dict[str, dict[str, Any]] = {}
-    for i in controlled:
-        ab = abstractions[i]
-        cfg = np.array([[cells[a] for a in ab.order]], dtype=np.int64)
-        centers = grid.centers(cfg)
-        _, _, traj = ab.ref.integrate(centers, design.dt, steps, dense=True)
-        chi = traj[:, 0]  # (2 steps + 1, A, n)
-        xp = target_point(ab, chi[-1, 0], targets[i])
-        z = design.agents[i].zeta
-        Z = (
-            float(z.radius_iv().mid) / float(spec.bounds.vmax)
-            if z.kind != "zero"
-            else float(z.lam * design.dt)
-        )
-        plans[i] = {
-            "chi": chi,
-            "xp": xp,
-            "w": (xp - chi[-1, 0]) / Z,
-            "xG": centers[0, 0],
-            "zeta": z,
-            "pos": {a: k for k, a in enumerate(ab.order)},
-        }
-    dyn = abstractions[controlled[0]].ref.dyn if controlled else None
-    x_start = {i: X[i].copy() for i in ids}
-    max_v = {i: 0.0 for i in controlled}
-    path = [np.stack([X[i] for i in ids])]
-    times = [t0]
+    max_v = {i: 0.0 for i in ctrl}
+    row = {a: k for k, a in enumerate(ids)}
 
-    def velocity(k_half: int, t: float, S: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        out = {}
+    def rhs(t: float, X: np.ndarray) -> np.ndarray:
+        kh = int(round(t / (h / 2)))
+        out = np.empty_like(X)
         for i in ids:
             if i in exo:
-                e = 1e-7 * dt
-                out[i] = (exo[i](t0 + t + e) - exo[i](t0 + t - e)) / (2 * e)
+                out[row[i]] = exo[i]
                 continue
             p = plans[i]
-            chi = p["chi"][k_half]
+            chi = p["chi"][kh]
             nbrs = spec.agents[i].neighbors
-            act = {i: S[i], **{j: S[j] for j in nbrs}}
+            act = {i: X[row[i]], **{j: X[row[j]] for j in nbrs}}
             ref = {i: chi[p["pos"][i]], **{j: chi[p["pos"][j]] for j in nbrs}}
             f_act = dyn.f(i, act)
-            k = (
-                dyn.f(i, ref)
-                - f_act
-                + (p["xG"] - x_start[i]) / dt
-                + float(p["zeta"].zeta_float(np.array([t]))[0]) * p["w"]
-            )
+            zeta = float(p["zeta"].zeta_float(np.array([t]))[0])
+            k = dyn.f(i, ref) - f_act + (p["xG"] - X0[row[i]]) / dt + zeta * p["w"]
             max_v[i] = max(max_v[i], float(np.linalg.norm(k)))
-            out[i] = f_act + k
+            out[row[i]] = f_act + k
         return out
 
-    for s in range(steps):
-        t = s * h
-        kh = 2 * s
-        k1 = velocity(kh, t, X)
-        k2 = velocity(kh + 1, t + h / 2, {i: X[i] + h / 2 * k1[i] for i in ids})
-        k3 = velocity(kh + 1, t + h / 2, {i: X[i] + h / 2 * k2[i] for i in ids})
-        k4 = velocity(kh + 2, t + h, {i: X[i] + h * k3[i] for i in ids})
-        X = {i: X[i] + h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in ids}
-        for i in exo:
-            X[i] = np.asarray(exo[i](t0 + t + h), dtype=float)
-        path.append(np.stack([X[i] for i in ids]))
-        times.append(t0 + t + h)
+    X, path = rk4(rhs, X0, dt, steps, dense=True)
+    return _step_result(design, ids, ctrl, X0, X, path[::2], cells, targets, plans, max_v, t0, h)
+
+
+def _step_result(design, ids, ctrl, X0, X, path, cells, targets, plans, max_v, t0, h):  # noqa: ANN001, ANN202
+    grid = design.grid
     landed, err = {}, {}
-    for i in controlled:
-        c = grid.cell_of(X[i])
-        landed[i] = bool(np.array_equal(c, np.asarray(targets[i])))
-        err[i] = float(np.linalg.norm(X[i] - plans[i]["xp"]))
+    for k, i in enumerate(ids):
+        if i in ctrl:
+            landed[i] = bool(np.array_equal(grid.cell_of(X[k]), np.asarray(targets[i])))
+            err[i] = float(np.linalg.norm(X[k] - plans[i]["xp"]))
     return StepResult(
-        start={i: x_start[i].tolist() for i in ids},
-        end={i: X[i].tolist() for i in ids},
+        start={i: X0[k].tolist() for k, i in enumerate(ids)},
+        end={i: X[k].tolist() for k, i in enumerate(ids)},
         cells={i: cells[i].tolist() for i in ids},
-        targets={i: list(map(int, targets[i])) for i in controlled},
-        target_points={i: plans[i]["xp"].tolist() for i in controlled},
+        targets={i: list(map(int, targets[i])) for i in ctrl},
+        target_points={i: np.asarray(plans[i]["xp"]).tolist() for i in ctrl},
         landed=landed,
         landing_error=err,
         max_v=max_v,
-        times=np.array(times),
-        path=np.stack(path),
+        times=t0 + h * np.arange(len(path)),
+        path=path,
     )
 
 
@@ -198,24 +207,16 @@ def execute_plan(
     plan: Sequence[Mapping[str, Sequence[int]]],
     *,
     exogenous: Exogenous | None = None,
-    steps: int = 128,
+    steps: int = 64,
     agents: Sequence[str] | None = None,
 ) -> list[StepResult]:
-    """Execute a multi-step discrete plan: the state at the end of a step is the
-    initial state of the next (contoler:compatibility)."""
+    """Execute a multi-step discrete plan: the state at the end of a step is the initial
+    state of the next (contoler:compatibility)."""
     out = []
     x = {i: list(map(float, v)) for i, v in x0.items()}
     for k, targets in enumerate(plan):
-        r = closed_loop_step(
-            design,
-            abstractions,
-            x,
-            targets,
-            exogenous=exogenous,
-            t0=k * float(design.dt),
-            steps=steps,
-            agents=agents,
-        )
+        r = closed_loop_step(design, abstractions, x, targets, exogenous=exogenous,
+                             steps=steps, agents=agents, t0=k * float(design.dt))  # fmt: skip
         out.append(r)
         x = r.end
     return out

@@ -12,8 +12,12 @@ either way; the CLI maps every :class:`SymabsError` to exit status 2.
   (zeta:and:lambdas); got lambda_high=1"``.
 * :class:`ExpressionError` -- a dynamics expression uses a name or construct
   outside the whitelist of the restricted parser.
-* :class:`ResourceRefusal` -- a request would not fit in memory; the message
-  carries the size estimate.
+* :class:`ResourceRefusal` -- a request would not fit in memory or time; the message
+  carries the estimate and the limit.
+* :class:`UnknownAgent` -- an agent id that the spec does not have (networkx's
+  ``NodeNotFound`` style; also a ``KeyError``).
+* :class:`BadArgument` -- a command-line flag with a bad value (raised by the CLI only; the
+  library names spec fields, never flags).
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ __all__ = [
     "HypothesisViolation",
     "ExpressionError",
     "ResourceRefusal",
+    "UnknownAgent",
+    "BadArgument",
 ]
 
 
@@ -64,3 +70,26 @@ class ResourceRefusal(SymabsError, MemoryError):
             f"refusing {what}: it needs about {needed_bytes / 2**30:.2f} GiB, "
             f"above the limit of {limit_bytes / 2**30:.2f} GiB"
         )
+
+
+class UnknownAgent(SymabsError, KeyError):
+    """An agent id that the spec does not have."""
+
+    def __init__(self, field: str, agent: object, known: list[str] | None = None) -> None:
+        self.field = field
+        self.agent = agent
+        extra = "" if known is None else f"; the spec has {known[:20]}"
+        self.message = f"{field}: unknown agent {agent!r}{extra}"
+        super().__init__(self.message)
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class BadArgument(SymabsError, ValueError):
+    """A command-line flag with a bad value; the message names the flag and the value."""
+
+    def __init__(self, flag: str, value: object, problem: str) -> None:
+        self.flag = flag
+        self.value = value
+        super().__init__(f"{flag}: {problem}; got {value!r}")

@@ -8,11 +8,27 @@ with rational ``a, b``, never with floats.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from decimal import Decimal
 from fractions import Fraction
 
-__all__ = ["to_fraction", "fraction_str", "Surd", "isqrt_exact", "decimal_str"]
+import mpmath
+from mpmath import iv
+
+__all__ = [
+    "to_fraction",
+    "fraction_str",
+    "Surd",
+    "isqrt_exact",
+    "decimal_str",
+    "dec_floor",
+    "dec_ceil",
+    "iv_frac",
+    "frac_of_mpf",
+    "ivdps",
+]
 
 
 def to_fraction(value: object, field: str = "value") -> Fraction:
@@ -70,6 +86,72 @@ def fraction_str(q: Fraction) -> str:
 def decimal_str(x: float | Fraction, digits: int = 17) -> str:
     """A decimal string for reports (not used in decisions)."""
     return f"{float(x):.{digits}g}"
+
+
+@contextmanager
+def ivdps(dps: int) -> Iterator[None]:
+    """Temporarily set the precision (decimal digits) of mpmath's interval context."""
+    old = iv.prec
+    iv.dps = dps
+    try:
+        yield
+    finally:
+        iv.prec = old
+
+
+def iv_frac(q: Fraction):  # noqa: ANN201
+    """A rigorous interval enclosing the rational ``q`` (at the current iv precision)."""
+    q = Fraction(q)
+    return iv.mpf(q.numerator) / iv.mpf(q.denominator)
+
+
+def frac_of_mpf(x: mpmath.mpf) -> Fraction:
+    """The exact rational value of a binary mpf."""
+    if hasattr(x, "_mpi_"):  # a thin mpmath interval (an endpoint)
+        a, b = x._mpi_
+        if a != b:
+            raise ValueError("frac_of_mpf needs a point, got a proper interval")
+        x = mpmath.mp.make_mpf(a)
+    elif not isinstance(x, mpmath.mpf):
+        x = mpmath.mpf(x)
+    man, exp = x.man_exp
+    return Fraction(int(man)) * (Fraction(2) ** int(exp))
+
+
+def dec_floor(q: Fraction, digits: int) -> str:
+    """Decimal string ``<= q`` with ``digits`` significant digits."""
+    return _dec(q, digits, floor=True)
+
+
+def dec_ceil(q: Fraction, digits: int) -> str:
+    """Decimal string ``>= q`` with ``digits`` significant digits."""
+    return _dec(q, digits, floor=False)
+
+
+def _dec(q: Fraction, digits: int, floor: bool) -> str:
+    if q == 0:
+        return "0"
+    neg = q < 0
+    a = -q if neg else q
+    e = (
+        len(str(a.numerator // a.denominator))
+        if a >= 1
+        else -len(str(a.denominator // max(a.numerator, 1))) + 1
+    )
+    shift = digits - e
+    scaled = a * Fraction(10) ** shift
+    down = floor != neg  # round magnitude down?
+    n = scaled.numerator // scaled.denominator
+    if not down and n * scaled.denominator != scaled.numerator:
+        n += 1
+    s = str(n)
+    if shift > 0:
+        s = s.rjust(shift + 1, "0")
+        s = s[:-shift] + "." + s[-shift:]
+        s = s.rstrip("0").rstrip(".")
+    else:
+        s = s + "0" * (-shift)
+    return ("-" if neg else "") + s
 
 
 def isqrt_exact(n: int) -> int | None:
@@ -212,10 +294,6 @@ class Surd:
 
     def interval(self, dps: int = 30):  # noqa: ANN201 - mpmath interval
         """A rigorous mpmath interval enclosure."""
-        from mpmath import iv
-
-        from .roots import ivdps
-
         with ivdps(dps):
             x = iv.mpf(self.a.numerator) / self.a.denominator
             if self.b:
@@ -236,12 +314,43 @@ class Surd:
 
     __repr__ = __str__
 
+    def floor(self) -> int:
+        """The exact floor of ``a + b*sqrt(n)``."""
+        f = math.floor(float(self))
+        while Surd.of(f + 1, self.n) <= self:
+            f += 1
+        while Surd.of(f, self.n) > self:
+            f -= 1
+        return f
+
     def floor_rational(self, max_den: int = 10**6) -> Fraction:
-        """A rational ``q <= self`` with denominator ``<= max_den`` (exactly checked)."""
-        if self.b == 0:
-            return self.a
-        q = Fraction(float(self)).limit_denominator(max_den)
-        step = Fraction(1, max_den)
-        while not (Surd.of(q, self.n) <= self):
-            q -= step
-        return q
+        """The largest rational ``q <= self`` with denominator ``<= max_den`` (exact).
+
+        A Stern-Brocot walk between consecutive integers with accelerated steps, each
+        decided by exact floors in Q(sqrt(n)).
+
+        Examples
+        --------
+        >>> Surd(0, 1, 2).floor_rational(10), Surd(0, 1, 3).floor_rational(1000)
+        (Fraction(7, 5), Fraction(989, 571))
+        """
+        x, D = self, int(max_den)
+        if D < 1:
+            raise ValueError(f"max_den must be >= 1; got {max_den}")
+        a, b = x.floor(), 1
+        c, d = a + 1, 1  # a/b <= x < c/d, neighbours in the Stern-Brocot tree
+        while True:
+            if x * b == a:
+                return Fraction(a, b)
+            # lower bound moves towards c/d: largest k with (a + k c)/(b + k d) <= x
+            k = ((x * b - a) / (c - x * d)).floor()
+            k = min(k, (D - b) // d)
+            if k > 0:
+                a, b = a + k * c, b + k * d
+                continue
+            # upper bound moves towards a/b: largest k with (c + k a)/(d + k b) > x
+            k2 = -((-(c - x * d) / (x * b - a)).floor()) - 1  # ceil(...) - 1
+            k2 = min(k2, (D - d) // b)
+            if k2 <= 0:
+                return Fraction(a, b)
+            c, d = c + k2 * a, d + k2 * b

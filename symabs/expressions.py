@@ -19,6 +19,25 @@ The language
 
 Compiled expressions evaluate vectorised on numpy arrays of shape
 ``(..., dimension)`` per agent.
+
+Limits
+------
+Each violation raises :class:`~symabs.errors.ExpressionError` naming the
+expression and the rule it breaks:
+
+* at most 4000 characters and 60 levels of nesting ("nested too deeply",
+  also when Python's own parser runs out of recursion or memory);
+* constants (literals, parameters, constant subexpressions) are finite:
+  ``|c| <= 1e300``, ``c = 0`` or ``|c| >= 1e-300``, at most 100 significant
+  digits; literals are read exactly from the source text (``0.1`` is 1/10);
+* component indices are integer constants (not bools) in ``range(dimension)``;
+* no division by a constant equal to 0; constant exponents satisfy
+  ``|p| <= 64``.
+
+Every number node carries an exact rational enclosure ``Node.exact`` (``pi``
+and ``e`` by 35-digit rational bounds); see :mod:`symabs.calculus`, which
+certifies the constants of (dynamics:bound), (dynamics:bound1) and
+(dynamics:bound2) from the tree.
 """
 
 from __future__ import annotations
@@ -26,7 +45,7 @@ from __future__ import annotations
 import ast
 import math
 from dataclasses import dataclass, field
-from decimal import Decimal
+from decimal import Decimal, InvalidOperation
 from fractions import Fraction
 from typing import Any
 
@@ -34,7 +53,17 @@ import numpy as np
 
 from .errors import ExpressionError
 
-__all__ = ["Expression", "parse_expression", "FUNCTIONS", "CONSTANTS"]
+__all__ = [
+    "Expression",
+    "Node",
+    "parse_expression",
+    "FUNCTIONS",
+    "CONSTANTS",
+    "CONSTANT_ENCLOSURES",
+    "MAX_CONSTANT",
+    "MAX_DIGITS",
+    "MAX_EXPONENT",
+]
 
 _UNARY_FUNCS = {
     "sin": np.sin,
@@ -49,16 +78,41 @@ _UNARY_FUNCS = {
 }
 FUNCTIONS = frozenset(_UNARY_FUNCS) | {"sat", "norm", "dot", "min", "max"}
 CONSTANTS = {"pi": Fraction(math.pi), "e": Fraction(math.e)}
+#: Rational enclosures lo < c < hi of the named constants (35 digits).
+CONSTANT_ENCLOSURES = {
+    "pi": (
+        Fraction("3.14159265358979323846264338327950288"),
+        Fraction("3.14159265358979323846264338327950289"),
+    ),
+    "e": (
+        Fraction("2.71828182845904523536028747135266249"),
+        Fraction("2.71828182845904523536028747135266250"),
+    ),
+}
+MAX_CONSTANT = Fraction(10) ** 300  #: constants satisfy |c| <= MAX_CONSTANT
+MAX_DIGITS = 100  #: significant digits of a literal
+MAX_EXPONENT = 64  #: constant exponents satisfy |p| <= MAX_EXPONENT
+_MIN_CONSTANT = 1 / MAX_CONSTANT
+_MAX_BITS = 4096  # size guard of exact constant folding
 _MAX_LEN = 4000
 _MAX_DEPTH = 60
 
 
 @dataclass(frozen=True)
 class Node:
+    """A node of the expression tree.
+
+    ``exact`` is an exact rational enclosure ``(lo, hi)`` of the value of a
+    constant scalar node (``lo == hi`` for rationals), or None when unknown;
+    ``src`` is the source text of the node.  Neither takes part in equality.
+    """
+
     op: str
     args: tuple[Any, ...]
     shape: str  # "s" scalar, "v" vector
     const: bool = False
+    exact: tuple[Fraction, Fraction] | None = field(default=None, compare=False)
+    src: str = field(default="", compare=False)
 
 
 @dataclass
@@ -72,9 +126,12 @@ class Expression:
     agents : frozenset of str
         The agent ids whose positions the expression reads.
     translation_invariant : bool
-        True when positions enter only through differences (coefficients
-        summing to zero), so that ``f(x + c) = f(x)`` for every shift ``c``;
-        decided structurally, never by sampling.
+        True when ``f(x + c) = f(x)`` for every common shift ``c`` of all
+        positions, decided exactly from the tree (never by sampling): every
+        affine subexpression carries its exact rational shift matrix ``S``
+        (``f(x + c) = f(x) + S c``); a non-affine construct (sat, norm, sin,
+        products, ...) is invariant only when all its arguments are.  The
+        root is invariant iff its ``S`` is exactly zero.
     """
 
     text: str
@@ -112,6 +169,8 @@ class Expression:
 
 
 def _err(text: str, msg: str) -> ExpressionError:
+    if len(text) > 80:
+        text = text[:60] + "..."
     return ExpressionError(f"dynamics {text!r}: {msg}")
 
 
@@ -150,32 +209,47 @@ def parse_expression(
     Traceback (most recent call last):
     ...
     symabs.errors.ExpressionError: dynamics "__import__('os').system('echo hi')": attribute ...
+    >>> parse_expression("(x2 - x1)/0", 2, {}, {"1", "2"})
+    Traceback (most recent call last):
+    ...
+    symabs.errors.ExpressionError: dynamics '(x2 - x1)/0': division by the constant 0 ...
+    >>> parse_expression("sat([x1[1] - x1[0], 0], 10)", 2, {}, {"1"}).translation_invariant
+    False
     """
     if not isinstance(text, str):
         raise ExpressionError(f"dynamics must be a string; got {text!r}")
     if len(text) > _MAX_LEN:
         raise _err(text[:40] + "...", f"longer than {_MAX_LEN} characters")
+    deep = f"nested too deeply (at most {_MAX_DEPTH} levels)"
     try:
         tree = ast.parse(text.strip() or "", mode="eval")
     except SyntaxError as exc:
         raise _err(text, f"syntax error ({exc.msg})") from None
+    except (RecursionError, MemoryError):
+        raise _err(text, deep) from None
+    except ValueError as exc:  # e.g. null bytes
+        raise _err(text, f"syntax error ({exc})") from None
     ctx = _Ctx(text, dimension, parameters, frozenset(allowed_agents), all_agents)
-    root = ctx.walk(tree.body, 0)
+    try:
+        root = ctx.walk(tree.body, 0)
+        inv = ctx.invariance(root)
+    except (RecursionError, MemoryError):
+        raise _err(text, deep) from None
     if root.shape == "s" and not root.const and dimension > 1:
         raise _err(text, f"is a scalar but agents live in R^{dimension} (dimension mismatch)")
-    inv = ctx.invariance(tree.body)
     return Expression(
         text=text,
         root=root,
         dimension=dimension,
         agents=frozenset(ctx.used),
-        translation_invariant=inv == 0,
+        translation_invariant=inv,
     )
 
 
 class _Ctx:
     def __init__(self, text, dimension, parameters, allowed, all_agents):  # noqa: ANN001
         self.text = text
+        self.src_text = text.strip()
         self.n = dimension
         self.params = parameters
         self.allowed = allowed
@@ -185,17 +259,64 @@ class _Ctx:
     def err(self, msg: str) -> ExpressionError:
         return _err(self.text, msg)
 
+    def seg(self, node: ast.AST) -> str:
+        return ast.get_source_segment(self.src_text, node) or ast.unparse(node)
+
+    # -- constants ---------------------------------------------------------
+    def check_const(self, q: Fraction, what: str) -> Fraction:
+        """Enforce the documented magnitude of constants: 0 or 1e-300 <= |c| <= 1e300."""
+        if q.numerator.bit_length() > _MAX_BITS or q.denominator.bit_length() > _MAX_BITS:
+            raise self.err(f"constant {what} has too many digits (at most {MAX_DIGITS})")
+        if abs(q) > MAX_CONSTANT:
+            raise self.err(f"constant {what} is too large: constants must satisfy |c| <= 1e300")
+        if q != 0 and abs(q) < _MIN_CONSTANT:
+            raise self.err(f"constant {what} is too small: nonzero constants need |c| >= 1e-300")
+        return q
+
+    def number(self, q: Fraction, src: str) -> Node:
+        return Node("num", (float(q),), "s", True, exact=(q, q), src=src)
+
+    def literal(self, node: ast.Constant) -> Node:
+        v = node.value
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise self.err(f"constant {v!r} is not a number")
+        seg = self.seg(node)
+        text = seg if len(seg) <= 40 else seg[:37] + "..."
+        if isinstance(v, float) and not math.isfinite(v):
+            raise self.err(f"constant {text} is not finite: constants must satisfy |c| <= 1e300")
+        try:
+            d = Decimal(seg)
+        except (InvalidOperation, ValueError):  # hex, octal or binary integer literal
+            d = Decimal(v) if isinstance(v, int) else Decimal(repr(v))
+        if not d.is_finite():  # pragma: no cover - excluded by the float check
+            raise self.err(f"constant {text} is not finite")
+        digits = "".join(map(str, d.as_tuple().digits)).strip("0")
+        if len(digits) > MAX_DIGITS:
+            raise self.err(f"constant {text} has more than {MAX_DIGITS} significant digits")
+        if d != 0 and not -300 <= d.adjusted() <= 300:
+            raise self.err(f"constant {text} is outside 1e-300 <= |c| <= 1e300")
+        q = Fraction(d) if d != 0 else Fraction(0)
+        return self.number(self.check_const(q, text), seg)
+
     def name(self, node: ast.Name) -> Node:
         ident = node.id
         if ident in self.params:
-            return Node("num", (float(self.params[ident]),), "s", True)
+            p = self.params[ident]
+            if isinstance(p, bool) or not isinstance(p, int | float | Fraction | Decimal):
+                raise self.err(f"parameter {ident} = {p!r} is not a number")
+            if isinstance(p, float):
+                if not math.isfinite(p):
+                    raise self.err(f"parameter {ident} = {p!r} is not finite")
+                p = Decimal(repr(p))
+            return self.number(self.check_const(Fraction(p), f"{ident} = {p}"), ident)
         if ident in CONSTANTS:
-            return Node("num", (float(CONSTANTS[ident]),), "s", True)
+            lo, hi = CONSTANT_ENCLOSURES[ident]
+            return Node("num", (float(CONSTANTS[ident]),), "s", True, exact=(lo, hi), src=ident)
         if ident.startswith("x") and len(ident) > 1:
             aid = ident[1:]
             if aid in self.allowed:
                 self.used.add(aid)
-                return Node("pos", (aid,), "v")
+                return Node("pos", (aid,), "v", src=ident)
             if self.all is not None and aid in self.all:
                 raise self.err(
                     f"reads x{aid}, but agent {aid} is not a neighbour; f_i may depend only "
@@ -205,15 +326,23 @@ class _Ctx:
             raise self.err(f"function {ident!r} used as a value")
         raise self.err(f"unknown name {ident!r}")
 
-    def walk(self, node: ast.AST, depth: int) -> Node:  # noqa: C901
+    def mk(self, op: str, args: tuple[Any, ...], shape: str, const: bool, src: str) -> Node:
+        """Build a node; a constant one gets its exact enclosure and must be finite."""
+        exact = _fold(op, args) if const and shape == "s" else None
+        node = Node(op, args, shape, const, exact=exact, src=src)
+        if const:
+            with np.errstate(all="ignore"):
+                val = _eval(node, {})
+            if not np.all(np.isfinite(val)):
+                raise self.err(f"constant subexpression {src} is not finite ({val.tolist()})")
+        return node
+
+    def walk(self, node: ast.AST, depth: int) -> Node:
         if depth > _MAX_DEPTH:
-            raise self.err("nested too deeply")
+            raise self.err(f"nested too deeply (at most {_MAX_DEPTH} levels)")
         d = depth + 1
         if isinstance(node, ast.Constant):
-            v = node.value
-            if isinstance(v, bool) or not isinstance(v, int | float):
-                raise self.err(f"constant {v!r} is not a number")
-            return Node("num", (float(Fraction(Decimal(repr(v)))),), "s", True)
+            return self.literal(node)
         if isinstance(node, ast.Name):
             return self.name(node)
         if isinstance(node, ast.UnaryOp):
@@ -222,35 +351,14 @@ class _Ctx:
                 if isinstance(node.op, ast.UAdd):
                     return a
                 if a.op == "num":
-                    return Node("num", (-a.args[0],), "s", True)
-                return Node("neg", (a,), a.shape, a.const)
+                    lo, hi = a.exact  # type: ignore[misc]
+                    return Node(
+                        "num", (-a.args[0],), "s", True, exact=(-hi, -lo), src=self.seg(node)
+                    )
+                return self.mk("neg", (a,), a.shape, a.const, self.seg(node))
             raise self.err("only unary + and - are allowed")
         if isinstance(node, ast.BinOp):
-            a, b = self.walk(node.left, d), self.walk(node.right, d)
-            const = a.const and b.const
-            if isinstance(node.op, ast.Add | ast.Sub):
-                if (
-                    a.shape != b.shape
-                    and not (a.const and a.shape == "s")
-                    and not (b.const and b.shape == "s")
-                ):
-                    raise self.err("adding a scalar to a vector (dimension mismatch)")
-                shape = "v" if "v" in (a.shape, b.shape) else "s"
-                return Node("add" if isinstance(node.op, ast.Add) else "sub", (a, b), shape, const)
-            if isinstance(node.op, ast.Mult):
-                if a.shape == "v" and b.shape == "v":
-                    raise self.err("vector * vector is not defined; use dot(u, v)")
-                shape = "v" if "v" in (a.shape, b.shape) else "s"
-                return Node("mul", (a, b), shape, const)
-            if isinstance(node.op, ast.Div):
-                if b.shape == "v":
-                    raise self.err("division by a vector")
-                return Node("div", (a, b), a.shape, const)
-            if isinstance(node.op, ast.Pow):
-                if not (b.const and b.shape == "s"):
-                    raise self.err("exponent must be a constant scalar")
-                return Node("pow", (a, b), a.shape, const)
-            raise self.err(f"operator {type(node.op).__name__} is not allowed")
+            return self.binop(node, d)
         if isinstance(node, ast.Call):
             if not isinstance(node.func, ast.Name):
                 if isinstance(node.func, ast.Attribute):
@@ -263,107 +371,215 @@ class _Ctx:
                 raise self.err("keyword arguments are not allowed")
             args = [self.walk(a, d) for a in node.args]
             const = all(a.const for a in args)
-            return self.call(fname, args, const)
+            return self.call(fname, args, const, self.seg(node))
         if isinstance(node, ast.Subscript):
-            base = self.walk(node.value, d)
-            idx = node.slice
-            if not (isinstance(idx, ast.Constant) and isinstance(idx.value, int)):
-                raise self.err("component index must be an integer constant, e.g. x1[0]")
-            if base.shape != "v":
-                raise self.err("indexing a scalar")
-            if not 0 <= idx.value < self.n:
-                raise self.err(f"component {idx.value} out of range for dimension {self.n}")
-            return Node("comp", (base, idx.value), "s", base.const)
+            return self.subscript(node, d)
         if isinstance(node, ast.List):
             elts = [self.walk(e, d) for e in node.elts]
             if len(elts) != self.n:
                 raise self.err(f"vector literal has {len(elts)} entries, dimension is {self.n}")
             if any(e.shape != "s" for e in elts):
                 raise self.err("vector literal entries must be scalars")
-            return Node("vec", tuple(elts), "v", all(e.const for e in elts))
+            return self.mk("vec", tuple(elts), "v", all(e.const for e in elts), self.seg(node))
         if isinstance(node, ast.Attribute):
             raise self.err("attribute access is not allowed")
         raise self.err(f"construct {type(node).__name__} is not allowed")
 
-    def call(self, fname: str, args: list[Node], const: bool) -> Node:
+    def subscript(self, node: ast.Subscript, d: int) -> Node:
+        base = self.walk(node.value, d)
+        idx = node.slice
+        if not (isinstance(idx, ast.Constant) and isinstance(idx.value, int)):
+            raise self.err("component index must be an integer constant, e.g. x1[0]")
+        if isinstance(idx.value, bool):
+            raise self.err(f"component index {idx.value!r} is a bool, not an integer constant")
+        if base.shape != "v":
+            raise self.err("indexing a scalar")
+        if not 0 <= idx.value < self.n:
+            raise self.err(f"component {idx.value} out of range for dimension {self.n}")
+        return self.mk("comp", (base, idx.value), "s", base.const, self.seg(node))
+
+    def binop(self, node: ast.BinOp, d: int) -> Node:
+        a, b = self.walk(node.left, d), self.walk(node.right, d)
+        const, src = a.const and b.const, self.seg(node)
+        if isinstance(node.op, ast.Add | ast.Sub):
+            if (
+                a.shape != b.shape
+                and not (a.const and a.shape == "s")
+                and not (b.const and b.shape == "s")
+            ):
+                raise self.err("adding a scalar to a vector (dimension mismatch)")
+            shape = "v" if "v" in (a.shape, b.shape) else "s"
+            return self.mk(
+                "add" if isinstance(node.op, ast.Add) else "sub", (a, b), shape, const, src
+            )
+        if isinstance(node.op, ast.Mult):
+            if a.shape == "v" and b.shape == "v":
+                raise self.err("vector * vector is not defined; use dot(u, v)")
+            shape = "v" if "v" in (a.shape, b.shape) else "s"
+            return self.mk("mul", (a, b), shape, const, src)
+        if isinstance(node.op, ast.Div):
+            if b.shape == "v":
+                raise self.err("division by a vector")
+            if b.const:
+                with np.errstate(all="ignore"):
+                    zero = bool(np.any(_eval(b, {}) == 0))
+                if b.exact == (0, 0) or zero:
+                    raise self.err(f"division by the constant 0 (the divisor {b.src} equals 0)")
+            return self.mk("div", (a, b), a.shape, const, src)
+        if isinstance(node.op, ast.Pow):
+            if not (b.const and b.shape == "s"):
+                raise self.err("exponent must be a constant scalar")
+            p = b.exact if b.exact is not None else (Fraction(float(_eval(b, {})[0])),) * 2
+            if max(abs(p[0]), abs(p[1])) > MAX_EXPONENT:
+                raise self.err(
+                    f"exponent {b.src} is outside the allowed range |p| <= {MAX_EXPONENT}"
+                )
+            return self.mk("pow", (a, b), a.shape, const, src)
+        raise self.err(f"operator {type(node.op).__name__} is not allowed")
+
+    def call(self, fname: str, args: list[Node], const: bool, src: str) -> Node:
         def need(k: int) -> None:
             if len(args) != k:
                 raise self.err(f"{fname} takes {k} argument(s), got {len(args)}")
 
         if fname in _UNARY_FUNCS:
             need(1)
-            return Node("f1", (fname, args[0]), args[0].shape, const)
+            return self.mk("f1", (fname, args[0]), args[0].shape, const, src)
         if fname == "sat":
             need(2)
             if args[1].shape != "s":
                 raise self.err("sat(v, r) needs a scalar radius r")
-            return Node("sat", (args[0], args[1]), args[0].shape, const)
+            return self.mk("sat", (args[0], args[1]), args[0].shape, const, src)
         if fname == "norm":
             need(1)
-            return Node("norm", (args[0],), "s", const)
+            return self.mk("norm", (args[0],), "s", const, src)
         if fname == "dot":
             need(2)
             if args[0].shape != args[1].shape:
                 raise self.err("dot of a scalar and a vector")
-            return Node("dot", (args[0], args[1]), "s", const)
+            return self.mk("dot", (args[0], args[1]), "s", const, src)
         need(2)
         if "v" in (args[0].shape, args[1].shape):
             raise self.err(f"{fname} takes scalars")
-        return Node(fname, (args[0], args[1]), "s", const)
+        return self.mk(fname, (args[0], args[1]), "s", const, src)
 
-    # -- structural translation invariance -------------------------------
-    def invariance(self, node: ast.AST) -> float | None:
-        """Sum of the position coefficients of an affine expression, 0 when the
-        expression depends on positions only through differences, None when a
-        position enters non-affinely with a nonzero coefficient sum."""
-        r = self._inv(node)
-        return r
+    # -- translation invariance (exact shift matrices) ----------------------
+    def invariance(self, root: Node) -> bool:
+        """True iff ``f(x + c) = f(x)`` is proved for every common shift ``c``.
 
-    def _inv(self, node: ast.AST):  # noqa: ANN202, C901
-        if isinstance(node, ast.Constant):
-            return 0.0
-        if isinstance(node, ast.Name):
-            return 1.0 if (node.id.startswith("x") and node.id[1:] in self.used) else 0.0
-        if isinstance(node, ast.UnaryOp):
-            r = self._inv(node.operand)
-            return None if r is None else -r
-        if isinstance(node, ast.BinOp):
-            a, b = self._inv(node.left), self._inv(node.right)
-            if a is None or b is None:
-                return None
-            if isinstance(node.op, ast.Add):
-                return a + b
-            if isinstance(node.op, ast.Sub):
-                return a - b
-            ca = self._is_const(node.left)
-            cb = self._is_const(node.right)
-            if isinstance(node.op, ast.Mult) and (ca or cb):
-                k = self._const_value(node.left if ca else node.right)
-                return (b if ca else a) * k
-            if isinstance(node.op, ast.Div) and cb:
-                return a / self._const_value(node.right)
-            return 0.0 if (a == 0 and b == 0) else None
-        if isinstance(node, ast.Subscript):
-            return self._inv(node.value)
-        if isinstance(node, ast.List):
-            vals = [self._inv(e) for e in node.elts]
-            if any(v is None for v in vals):
-                return None
-            return 0.0 if all(v == 0 for v in vals) else None
-        if isinstance(node, ast.Call):
-            vals = [self._inv(a) for a in node.args]
-            return 0.0 if all(v == 0 for v in vals) else None
-        return None
+        :func:`_shift` returns the exact matrix ``S`` with ``f(x + c) = f(x) + S c``
+        (None when the dependence on ``c`` is not known); invariance is ``S == 0``.
+        """
+        S = _shift(root, self.n)
+        return S is not None and _is_zero(S)
 
-    def _is_const(self, node: ast.AST) -> bool:
-        return all(
-            not (isinstance(n, ast.Name) and n.id.startswith("x") and n.id[1:] in self.used)
-            for n in ast.walk(node)
+
+_Rows = tuple[tuple[Fraction, ...], ...]
+
+
+def _is_zero(S: _Rows) -> bool:
+    return all(x == 0 for row in S for x in row)
+
+
+def _points(node: Node) -> list[Fraction] | None:
+    """The exact rational value(s) of a constant node, when known exactly."""
+    if node.exact is not None and node.exact[0] == node.exact[1]:
+        return [node.exact[0]]
+    if node.op == "vec":
+        vals = [_points(e) for e in node.args]
+        return None if any(v is None for v in vals) else [v[0] for v in vals]  # type: ignore[index]
+    return None
+
+
+def _shift(node: Node, n: int) -> _Rows | None:  # noqa: C901
+    """Exact ``S`` with ``node(x + c) = node(x) + S c`` for every common shift c, or None."""
+    zero = tuple((Fraction(0),) * n for _ in range(1 if node.shape == "s" else n))
+    op, a = node.op, node.args
+    if node.const:
+        return zero
+    if op == "pos":
+        return tuple(tuple(Fraction(int(i == j)) for j in range(n)) for i in range(n))
+    if op == "neg":
+        S = _shift(a[0], n)
+        return None if S is None else tuple(tuple(-x for x in r) for r in S)
+    if op in ("add", "sub"):
+        Sa, Sb = _shift(a[0], n), _shift(a[1], n)
+        if Sa is None or Sb is None:
+            return None
+        if len(Sa) != len(Sb):  # a constant scalar broadcast to a vector
+            Sa, Sb = (Sa, zero) if len(Sa) > len(Sb) else (zero, Sb)
+        sg = 1 if op == "add" else -1
+        return tuple(
+            tuple(x + sg * y for x, y in zip(r, q, strict=True))
+            for r, q in zip(Sa, Sb, strict=True)
         )
+    if op in ("mul", "div") and (a[1].const or (op == "mul" and a[0].const)):
+        c, o = (a[0], a[1]) if op == "mul" and a[0].const else (a[1], a[0])
+        So = _shift(o, n)
+        if So is None:
+            return None
+        if _is_zero(So):
+            return zero
+        k = _points(c)
+        if k is None or (op == "div" and k[0] == 0):
+            return None
+        if op == "div":
+            return tuple(tuple(x / k[0] for x in r) for r in So)
+        if len(k) == 1:
+            return tuple(tuple(k[0] * x for x in r) for r in So)
+        return tuple(tuple(ki * x for x in So[0]) for ki in k)
+    if op == "comp":
+        S = _shift(a[0], n)
+        return None if S is None else (S[a[1]],)
+    if op == "vec":
+        parts = [_shift(e, n) for e in a]
+        return None if any(p is None for p in parts) else tuple(p[0] for p in parts)  # type: ignore[index]
+    # non-affine constructs: invariant iff every argument is
+    for child in a:
+        if isinstance(child, Node):
+            S = _shift(child, n)
+            if S is None or not _is_zero(S):
+                return None
+    return zero
 
-    def _const_value(self, node: ast.AST) -> float:
-        n = self.walk(node, 0)
-        return float(_eval(n, {}).reshape(-1)[0])
+
+_FOLDABLE = frozenset({"neg", "add", "sub", "mul", "div", "pow", "min", "max"})
+
+
+def _fold(op: str, args: tuple[Any, ...]) -> tuple[Fraction, Fraction] | None:  # noqa: C901
+    """Exact rational interval arithmetic on constant scalar nodes (None: not rational)."""
+    if op == "f1":
+        if args[0] != "abs" or args[1].exact is None:
+            return None
+        lo, hi = args[1].exact
+        return (Fraction(0) if lo <= 0 <= hi else min(abs(lo), abs(hi)), max(abs(lo), abs(hi)))
+    es = [x.exact for x in args if isinstance(x, Node)]
+    if any(e is None for e in es) or op not in _FOLDABLE:
+        return None
+    if op == "neg":
+        return (-es[0][1], -es[0][0])
+    (a, b), (c, d) = es[0], es[1]
+    if op == "add":
+        out = (a + c, b + d)
+    elif op == "sub":
+        out = (a - d, b - c)
+    elif op in ("min", "max"):
+        f = min if op == "min" else max
+        out = (f(a, c), f(b, d))
+    elif op == "mul" or (op == "div" and not c <= 0 <= d):
+        if op == "div":
+            c, d = 1 / d, 1 / c
+        ps = [a * c, a * d, b * c, b * d]
+        out = (min(ps), max(ps))
+    elif op == "pow" and a == b and c == d and c.denominator == 1 and (a != 0 or c >= 0):
+        if abs(c) * max(a.numerator.bit_length(), a.denominator.bit_length()) > _MAX_BITS:
+            return None
+        out = (a**c.numerator, a**c.numerator)  # type: ignore[assignment]
+    else:
+        return None
+    if any(max(q.numerator.bit_length(), q.denominator.bit_length()) > _MAX_BITS for q in out):
+        return None
+    return out  # type: ignore[return-value]
 
 
 def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:

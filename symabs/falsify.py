@@ -1,30 +1,59 @@
 """Adversarial falsification of the Consistency Condition (Definition 3.14, conditionCC).
 
-For the spec's actual f_i, search for the worst case the Consistency
-Condition allows and integrate the system with disturbances
-(system:disturbances) under the hybrid law (feedback:ki): initial states at
-the corners of the cell, disturbances d_l(t) on the boundary of
-B(chi_l^[i](t), alpha_i(t) + beta(t)) (disturbance:bounds) pushed in several
-adversarial directions, targets x' on the boundary of B(chi_i(dt), r_i).
-The result is a ``simulation`` obligation: it can only refute; when nothing
-breaks (controler:consistency), (xi:consistency:bounds) or (xi:in:finalcell)
-it is ``passed`` and reports the largest |v_i| found.
+For the spec's actual f_i, search the worst case the Consistency Condition allows: initial
+states at (just inside) the corners of the cell, targets on the boundary of
+B(chi_i(dt), r_i), disturbances d_l(t) on the boundary of B(chi_l^[i](t), alpha_i(t) + beta(t))
+(disturbance:bounds) pushed in several adversarial directions.
+
+Under the hybrid law (feedback:ki) the solution of (system:disturbances) is known in closed
+form (Step 1 of the proof of Theorem 5.1, proved by sympy in ``symabs prove``)::
+
+    x_i(t) = chi_i(t) + (1 - t/dt)(x_i0 - x_G) + w_i Z_i(t),    |w_i| = v_max,
+
+so no closed-loop integration is needed: the landing (xi:in:finalcell) and the tube are exact,
+and the falsifier attacks (controler:consistency) on the actual dynamics,
+``|k_i(t)| = |f_i(chi_i, chi_j) - f_i(x_i, d_j) + (x_G - x_i0)/dt + zeta_i(t) w_i|`` at the
+nodes of the reference trajectory.  The result is a ``simulation`` obligation: it is
+*refuted* only when a violation is confirmed by outward-rounded interval evaluation with the
+reference trajectory enclosed by its proven error bound (so float noise never refutes), it is
+*unknown* when a float excess is not confirmed or a value is NaN/inf, and otherwise *passed*
+(sampling never proves).
 """
 
 from __future__ import annotations
 
 import itertools
 import time
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .bounds import beta
+from .integrate import lattice_error
+from .interval_eval import enclose_expression, enclose_fraction, iadd, imul, isub
+from .status import Status
 from .trajectories import ReferenceSystem
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .certificates import Design, Obligation
+    from .design import Design
+    from .obligations import Obligation
 
 __all__ = ["falsify"]
+
+_SHRINK = 1 - 1e-9  # keeps float corners, directions and disturbances strictly admissible
+MAX_ELEMENTS = 4_000_000
+
+
+@dataclass
+class _Scenarios:
+    """Sampled configurations (S) x scenarios (P): corner, target direction, pattern."""
+
+    cfg: np.ndarray  # (S, A, n) cell indices
+    corners: np.ndarray  # (P, n) x_i0 - x_G
+    dirs: np.ndarray  # (P, n) unit target directions, |w_i| = v_max
+    pattern: np.ndarray  # (P,) disturbance pattern index
+    names: list[str]
 
 
 def _configs(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int) -> np.ndarray:
@@ -32,7 +61,8 @@ def _configs(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int) 
     counts = np.array(grid.counts)
     A = len(ref.order)
     h = np.array([float(x) for x in grid.h])
-    reach = np.maximum(1, np.ceil(float(D.spec.bounds.M) / 2 / h).astype(int))
+    reach = np.maximum(1, np.ceil(float(D.bounds.M) / 2 / h).astype(np.int64))
+    reach = np.minimum(reach, counts)
     base = rng.integers(0, counts, size=(S, 1, grid.dimension))
     offs = rng.integers(-reach, reach + 1, size=(S, A, grid.dimension))
     offs[:, 0, :] = 0
@@ -41,161 +71,194 @@ def _configs(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int) 
     return np.concatenate([cfg, uni])[:S]
 
 
+def _scenarios(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int, T: int):
+    n = D.grid.dimension
+    h = np.array([float(x) for x in D.grid.h])
+    corners = np.array(list(itertools.product(*[(-0.5, 0.5)] * n))) * h * _SHRINK
+    if n == 2:
+        ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+        dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    else:
+        dirs = np.concatenate([np.eye(n), -np.eye(n)])
+    names = ["toward", "away", "rotate"] + [f"axis{k}" for k in range(2 * n)]
+    combos = np.array(
+        list(itertools.product(range(len(corners)), range(len(dirs)), range(len(names))))
+    )
+    nb = max(1, len(D.spec.agents[ref.agent].neighbors))
+    keep = max(8, MAX_ELEMENTS // max(1, S * T * nb * n))
+    if len(combos) > keep:  # many neighbours: fewer scenarios per configuration
+        combos = combos[rng.choice(len(combos), size=keep, replace=False)]
+    cfg = _configs(D, ref, rng, S)
+    return _Scenarios(
+        cfg, corners[combos[:, 0]], dirs[combos[:, 1]] * _SHRINK, combos[:, 2], names
+    )
+
+
+def _directions(sc: _Scenarios, x: np.ndarray, chi_l: np.ndarray, t: np.ndarray, dt: float):
+    """Unit directions u (T, S, P, L, n) of the disturbances of the L neighbours."""
+    n = x.shape[-1]
+    L = chi_l.shape[3]
+    rel = x[:, :, :, None, :] - chi_l  # (T, S, P, L, n)
+    nr = np.linalg.norm(rel, axis=-1, keepdims=True)
+    axes = np.concatenate([np.eye(n), -np.eye(n)])
+    tow = np.where(nr > 0, rel / np.where(nr > 0, nr, 1.0), axes[0])
+    u = np.empty(np.broadcast_shapes(rel.shape, x.shape[:3] + (L, n)))
+    p = sc.pattern
+    u[:, :, p == 0] = tow[:, :, p == 0]
+    u[:, :, p == 1] = -tow[:, :, p == 1]
+    ang = 2 * np.pi * t[:, None] / dt + np.arange(L)[None, :]  # (T, L)
+    rot = np.zeros((len(t), L, n))
+    rot[..., 0] = np.cos(ang)
+    rot[..., -1] = np.sin(ang) if n > 1 else np.cos(ang)
+    rot /= np.linalg.norm(rot, axis=-1, keepdims=True)
+    u[:, :, p == 2] = rot[:, None, None, :, :]
+    for q in range(2 * n):
+        u[:, :, p == 3 + q] = axes[(q + np.arange(L)) % (2 * n)][None, None, None]
+    return u * _SHRINK
+
+
+def _controls(D: Design, agent: str, sc: _Scenarios, traj: np.ndarray, t: np.ndarray):
+    """|k_i(t)| (T, S, P) along the Step 1 solution, and the pieces to confirm a witness."""
+    a, spec = D.agents[agent], D.spec
+    dt, v = float(D.dt), float(spec.bounds.vmax)
+    nbrs = list(spec.agents[agent].neighbors)
+    order = list(_order(D, agent))
+    idx = [order.index(x) for x in nbrs]
+    chi_i = traj[:, :, 0, :]  # (T, S, n)
+    chi_l = traj[:, :, idx, :][:, :, None]  # (T, S, 1, L, n)
+    zeta = a.zeta.zeta_float(t)
+    Z = a.zeta.Z_float(t)
+    w = v * sc.dirs  # (P, n)
+    x = (
+        chi_i[:, :, None, :]
+        + (1 - t / dt)[:, None, None, None] * sc.corners[None, None]
+        + Z[:, None, None, None] * w[None, None]
+    )  # (T, S, P, n)
+    rho = float(a.cM) * t + beta(t, dt, float(D.dmax), float(spec.design.lambda_high), v)
+    u = _directions(sc, x, np.broadcast_to(chi_l, x.shape[:3] + chi_l.shape[3:]), t, dt)
+    d = chi_l + rho[:, None, None, None, None] * u  # (T, S, P, L, n)
+    f = spec.agents[agent].dynamics
+    with np.errstate(all="ignore"):
+        f_ref = f.evaluate({agent: chi_i, **{j: traj[:, :, k, :] for j, k in zip(nbrs, idx)}})
+        f_act = f.evaluate({agent: x, **{j: d[:, :, :, k, :] for k, j in enumerate(nbrs)}})
+        k = f_ref[:, :, None, :] - f_act - sc.corners[None, None] / dt
+        k = k + zeta[:, None, None, None] * w[None, None]
+        mag = np.linalg.norm(k, axis=-1)
+    return mag, {"x": x, "d": d, "u": u, "rho": rho, "w": w, "idx": idx, "nbrs": nbrs}
+
+
+def _order(D: Design, agent: str) -> tuple[str, ...]:
+    from .neighbors import neighborhood, network
+
+    return neighborhood(network(D.spec), agent, D.spec.design.m).order
+
+
+def _confirm(D, agent, sc, traj, eps, t, parts, cand) -> float | None:  # noqa: ANN001
+    """A rigorous lower bound of |k_i| at the witness ``cand = (T, S, P)``, or None."""
+    kt, s, p = cand
+    a, spec = D.agents[agent], D.spec
+    f = spec.agents[agent].dynamics
+    e = float(eps[s])
+    if not np.isfinite(e):
+        return None
+
+    def box(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.nextafter(c - e, -np.inf), np.nextafter(c + e, np.inf)
+
+    chi_i = box(traj[kt, s, 0])
+    tq = D.dt * kt / (len(t) - 1)
+    Zi = a.zeta.Z_iv_point(tq)
+    zi = a.zeta.zeta_iv_point(tq)
+    one = enclose_fraction(1 - tq / D.dt)
+    c0, w = sc.corners[p], parts["w"][p]
+    x = iadd(iadd(chi_i, imul(one, (c0, c0))), imul((Zi[0], Zi[1]), (w, w)))
+    rho = enclose_fraction(a.cM * tq + beta(tq, D.dt, D.dmax, spec.design.lambda_high,
+                                            spec.bounds.vmax))  # fmt: skip
+    ref = {agent: chi_i}
+    act = {agent: x}
+    for k, j in enumerate(parts["nbrs"]):
+        cl = box(traj[kt, s, parts["idx"][k]])
+        ref[j] = cl
+        uu = parts["u"][kt, s, p, k]
+        act[j] = iadd(cl, imul(rho, (uu, uu)))
+    fr, fa = enclose_expression(f, ref, jacobian=False), enclose_expression(f, act, jacobian=False)
+    k2 = (-c0 / float(D.dt),) * 2
+    k2 = (np.nextafter(k2[0], -np.inf) * 1.0, np.nextafter(k2[1], np.inf) * 1.0)
+    kk = iadd(iadd(isub((fr.lo, fr.hi), (fa.lo, fa.hi)), _widen(k2)), imul(zi, (w, w)))
+    mig = np.where((kk[0] <= 0) & (kk[1] >= 0), 0.0, np.minimum(np.abs(kk[0]), np.abs(kk[1])))
+    low = float(np.sqrt(np.sum(mig * mig)))
+    low = np.nextafter(low * (1 - 1e-15), -np.inf)
+    return float(low) if np.isfinite(low) else None
+
+
+def _widen(p: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Enclose (x_G - x_i0)/dt: the float division is within one ulp (and dt's rounding)."""
+    lo, hi = p
+    return np.nextafter(lo - np.abs(lo) * 4e-16, -np.inf), np.nextafter(hi + np.abs(hi) * 4e-16,
+                                                                        np.inf)  # fmt: skip
+
+
 def falsify(D: Design, agent: str, seed: int = 0, samples: int = 16, steps: int = 16) -> Obligation:
-    """Search for a violation of the Consistency Condition for agent ``agent``."""
-    from .certificates import Obligation
+    """Search for a violation of (controler:consistency) for ``agent`` (module doc)."""
+    from .obligations import Obligation
 
-    t_start = time.perf_counter()
-    spec = D.spec
-    b, d = spec.bounds, spec.design
-    a = D.agents[agent]
+    t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    ref = ReferenceSystem.build(spec, agent, d.m)
-    dyn = ref.dyn
-    grid = D.grid
-    n = grid.dimension
-    cfg = _configs(D, ref, rng, samples)
-
-    def run(cfg: np.ndarray, steps: int):  # noqa: ANN202
-        S = len(cfg)
-        X0 = grid.centers(cfg)
-        _, _, traj = ref.integrate(X0, D.dt, steps, dense=True)  # (2 steps + 1, S, A, n)
-        dt = float(D.dt)
-        hstep = dt / steps
-        v = float(b.vmax)
-        dm = float(D.dmax)
-        lam_h = float(d.lambda_high)
-        r_iv = a.zeta.radius_iv()
-        r = float(r_iv.a)
-        Zdt = r / v
-        K = float(b.L1) * np.sqrt(max(D.nmax, 0))  # noqa: F841 - documented for readers
-        nbrs = list(spec.agents[agent].neighbors)
-        pos = {x: k for k, x in enumerate(ref.order)}
-        # scenario axes: corners x targets x disturbance patterns
-        h = np.array([float(x) for x in grid.h])
-        corners = np.array(list(itertools.product(*[(-0.5, 0.5)] * n))) * h  # relative to centre
-        ndir = 8 if n == 2 else 2 * n
-        if n == 2:
-            ang = np.linspace(0, 2 * np.pi, ndir, endpoint=False)
-            dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-        else:
-            dirs = np.concatenate([np.eye(n), -np.eye(n)])
-        patterns = ["toward", "away", "rotate"] + [f"axis{k}" for k in range(2 * n)]
-        combos = list(
-            itertools.product(range(len(corners)), range(len(dirs)), range(len(patterns)))
-        )
-        P = len(combos)
-        ci = np.array([c[0] for c in combos])
-        di = np.array([c[1] for c in combos])
-        pi = np.array([c[2] for c in combos])
-        # state arrays (S, P, n)
-        xG = X0[:, 0, :][:, None, :]
-        x0 = xG + corners[ci][None, :, :]
-        chi_end = traj[-1][:, 0, :][:, None, :]
-        target = chi_end + r * dirs[di][None, :, :]
-        w = (target - chi_end) / Zdt
-        k2 = (xG - x0) / dt
-        axes = np.concatenate([np.eye(n), -np.eye(n)])
-
-        def chi_at(k: int) -> np.ndarray:
-            return traj[k]
-
-        def disturbances(k: int, t: float, x: np.ndarray) -> dict[str, np.ndarray]:
-            rho = float(a.cM) * t + dm * (dt - t) / (2 * dt) + lam_h * v * t
-            out = {}
-            for li, ell in enumerate(nbrs):
-                c = chi_at(k)[:, pos[ell], :][:, None, :]
-                u = np.zeros((S, P, n))
-                tow = x - c
-                nt = np.linalg.norm(tow, axis=-1, keepdims=True)
-                tow = np.where(nt > 0, tow / np.where(nt > 0, nt, 1), axes[0])
-                u[:, pi == 0] = tow[:, pi == 0]
-                u[:, pi == 1] = -tow[:, pi == 1]
-                ang_ = 2 * np.pi * t / dt + li
-                rot = np.zeros(n)
-                rot[0], rot[-1] = np.cos(ang_), np.sin(ang_) if n > 1 else 0.0
-                u[:, pi == 2] = rot
-                for q in range(2 * n):
-                    u[:, pi == 3 + q] = axes[(q + li) % (2 * n)]
-                out[ell] = c + rho * u
-            return out
-
-        def control(k: int, t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            chi = chi_at(k)
-            dist = disturbances(k, t, x)
-            p_ref = {agent: np.broadcast_to(chi[:, 0, :][:, None, :], x.shape)}
-            p_act = {agent: x}
-            for ell in nbrs:
-                p_ref[ell] = np.broadcast_to(chi[:, pos[ell], :][:, None, :], x.shape)
-                p_act[ell] = dist[ell]
-            f_act = dyn.f(agent, p_act)
-            k1 = dyn.f(agent, p_ref) - f_act
-            zeta = float(a.zeta.zeta_float(np.array([t]))[0])
-            kk = k1 + k2 + zeta * w
-            return f_act + kk, kk
-
-        x = x0.copy()
-        vmax_seen = np.zeros((S, P))
-        tube_excess = -np.inf
-        for s_ in range(steps):
-            t = s_ * hstep
-            k0 = 2 * s_
-            f1, c1 = control(k0, t, x)
-            f2, c2 = control(k0 + 1, t + hstep / 2, x + hstep / 2 * f1)
-            f3, c3 = control(k0 + 1, t + hstep / 2, x + hstep / 2 * f2)
-            f4, c4 = control(k0 + 2, t + hstep, x + hstep * f3)
-            for c in (c1, c2, c3, c4):
-                vmax_seen = np.maximum(vmax_seen, np.linalg.norm(c, axis=-1))
-            dev = np.linalg.norm(x - chi_at(k0)[:, 0, :][:, None, :], axis=-1)
-            beta = dm * (dt - t) / (2 * dt) + lam_h * v * t
-            tube_excess = max(tube_excess, float((dev - beta).max()))
-            x = x + hstep / 6 * (f1 + 2 * f2 + 2 * f3 + f4)
-        landing = float(np.linalg.norm(x - target, axis=-1).max())
-        worst = float(vmax_seen.max())
-        tol = 1e-9 * max(v, 1.0)
-        land_tol = 1e-6 * max(1.0, float(np.abs(x).max()))
-        bad_v = worst > v + tol
-        bad_land = landing > land_tol
-        bad_tube = tube_excess > 1e-9
-        cex = None
-        if bad_v or bad_land or bad_tube:
-            s_i, p_i = np.unravel_index(int(np.argmax(vmax_seen)), vmax_seen.shape)
-            cex = {
-                "configuration": cfg[s_i].tolist(),
-                "x0": x0[s_i, p_i].tolist(),
-                "target": target[s_i, p_i].tolist(),
-                "disturbance": patterns[pi[p_i]],
-                "max_abs_v": worst,
-                "v_max": v,
-                "landing_error": landing,
-                "tube_excess": tube_excess,
-            }
-        return worst, landing, tube_excess, cex, S, P
-
-    worst, landing, tube_excess, cex, S, P = run(cfg, steps)
-    v = float(b.vmax)
-    confirm = ""
-    if cex is not None:  # confirm on the worst configuration with 8x finer steps
-        w2, l2, t2, cex2, _, _ = run(np.array([cex["configuration"]]), 8 * steps)
-        if cex2 is None:
-            confirm = f"; a violation at {steps} steps vanished at {8 * steps} steps"
-            worst, landing, tube_excess, cex = w2, l2, t2, None
-        else:
-            cex = {**cex2, "confirmed_with_steps": 8 * steps}
-            confirm = f"; confirmed with {8 * steps} RK4 steps"
-    status = "refuted" if cex else "passed"
+    ref = ReferenceSystem.build(D.spec, agent, D.spec.design.m)
+    sc = _scenarios(D, ref, rng, samples, steps + 1)
+    X0 = D.grid.centers(sc.cfg)
+    x0_err = lattice_error(X0, [a + h / 2 for a, h in zip(D.grid.lo, D.grid.h, strict=True)],
+                           D.grid.h, sc.cfg)  # fmt: skip
+    _, eps, traj = ref.integrate_validated(X0, D.dt, steps, L_F=D.field_lipschitz(),
+                                           x0_err=x0_err)  # fmt: skip
+    t = np.linspace(0.0, float(D.dt), steps + 1)
+    mag, parts = _controls(D, agent, sc, traj, t)
+    v = float(D.spec.bounds.vmax)
+    finite = np.isfinite(mag)
+    worst = float(np.max(np.where(finite, mag, -np.inf))) if finite.any() else float("nan")
+    status, cex, note = _verdict(D, agent, sc, traj, eps, t, parts, mag, v)
+    S, P = sc.cfg.shape[0], len(sc.pattern)
     return Obligation(
         f"agent.{agent}.falsifier",
         "conditionCC",
-        f"agent {agent}: adversarial simulation of (system:disturbances) under (feedback:ki)",
+        f"agent {agent}: adversarial scenarios of (system:disturbances) under (feedback:ki)",
         status,
         "simulation",
-        f"{v - worst:.6g}",
+        f"{v - worst:.6g}" if np.isfinite(worst) else None,
         f"{S} configurations x {P} scenarios (cell corners x boundary targets x disturbance "
-        f"patterns), RK4 {steps} steps; largest |v_i| = {worst:.9g} (v_max = {v:g}); "
-        f"max |x_i(dt) - x'| = {landing:.3g}; max(|x_i - chi_i| - beta) = {tube_excess:.3g}"
-        + confirm,
+        f"patterns) x {steps + 1} times, closed-form Step 1 solution; largest |v_i| = "
+        f"{worst:.9g} (v_max = {v:g}); reference error <= {float(np.max(eps)):.3g}; " + note,
         cex,
         agent,
-        time.perf_counter() - t_start,
+        time.perf_counter() - t0,
     )
+
+
+def _verdict(D, agent, sc, traj, eps, t, parts, mag, v) -> tuple[Status, Any, str]:  # noqa: ANN001
+    if not np.all(np.isfinite(mag)) or not np.all(np.isfinite(eps)):
+        return Status.UNKNOWN, None, "NaN or inf in the control or the reference error: unknown"
+    over = np.argwhere(mag > v)
+    if not len(over):
+        return Status.PASSED, None, "no violation found (sampling can only pass)"
+    order = np.argsort(-mag[tuple(over.T)])[:8]
+    for kt, s, p in over[order]:
+        low = _confirm(D, agent, sc, traj, eps, t, parts, (kt, s, p))
+        if low is not None and low > v:
+            cex = {
+                "configuration": sc.cfg[s].tolist(),
+                "t": str(D.dt * int(kt) / (len(t) - 1)),
+                "x0_minus_xG": sc.corners[p].tolist(),
+                "w": parts["w"][p].tolist(),
+                "disturbance": sc.names[int(sc.pattern[p])],
+                "max_abs_v": float(mag[kt, s, p]),
+                "certified_lower_bound": low,
+                "v_max": v,
+            }
+            return Status.REFUTED, cex, "violation confirmed by interval evaluation"
+    return (
+        Status.UNKNOWN,
+        {"max_abs_v": float(mag.max()), "v_max": v},
+        "a float excess over v_max was not confirmed by interval evaluation (within the "
+        "simulation's own error): unknown",
+    )
+

@@ -69,7 +69,13 @@ def _is_zero(e: sp.Expr) -> bool:
 def formulas_report(m: int) -> FormulasReport:
     """H_1 .. H_m: closed forms, recursion check and Appendix agreement."""
     if m < 1:
-        raise ValueError(f"--m must be >= 1; got {m}")
+        from .errors import HypothesisViolation
+
+        raise HypothesisViolation(
+            f"H_m is defined for m >= 1 (functions:Hkappa); got m={m}",
+            label="functions:Hkappa",
+            field="m",
+        )
     t, L1, L2, N, M = HSYMS
     K = L1 * sp.sqrt(N)
     rows = []

@@ -27,6 +27,8 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
+from .errors import HypothesisViolation, SpecError, UnknownAgent
+
 __all__ = [
     "network",
     "natural_key",
@@ -72,7 +74,9 @@ def network(spec_or_map: Any) -> nx.DiGraph:
     for aid, nbs in spec_or_map.items():
         for nb in nbs:
             if str(nb) == str(aid):
-                raise ValueError(f"self-loop at agent {aid}: N_i excludes i (Section 2)")
+                raise SpecError(
+                    f"agents.{aid}.neighbors", nb, "self-loop: N_i excludes i (Section 2)"
+                )
             g.add_edge(str(nb), str(aid))
     return g
 
@@ -83,7 +87,7 @@ def _neighbors_of(g: nx.DiGraph, i: str) -> Iterable[str]:
 
 def _raw_layers(g: nx.DiGraph, i: str, m: int) -> list[set[str]]:
     if i not in g:
-        raise KeyError(f"unknown agent {i!r}")
+        raise UnknownAgent("agent", i, sorted(map(str, g.nodes))[:20])
     seen = {i}
     out = [{i}]
     frontier = [i]
@@ -113,7 +117,9 @@ def layers(
     attribute from the spec), then natural id order.
     """
     if m < 0:
-        raise ValueError(f"m must be >= 0; got m={m}")
+        raise HypothesisViolation(
+            f"layers need m >= 0; got m={m}", label="mneighbor:set:ordering", field="m"
+        )
     pref = preference if preference is not None else g.nodes[i].get("order", ()) if i in g else ()
     return tuple(_sort_layer(layer, pref) for layer in _raw_layers(g, i, m))
 
@@ -180,7 +186,11 @@ def neighborhood(
 ) -> Neighborhood:
     """Layers, order and Definition 3.4 case of agent ``i`` for degree ``m``."""
     if m < 1:
-        raise ValueError(f"the degree of decentralization must be m >= 1; got m={m}")
+        raise HypothesisViolation(
+            f"the degree of decentralization must be m >= 1 (Section 3); got m={m}",
+            label="mneighbor:set:ordering",
+            field="design.m",
+        )
     ls = layers(g, i, m + 1, preference)
     return Neighborhood(agent=i, m=m, layers=ls[: m + 1], next_layer=ls[m + 1])
 

@@ -24,10 +24,9 @@ from fractions import Fraction
 import numpy as np
 from mpmath import iv
 
-from .exact import Surd
-from .roots import iv_frac, ivdps
+from .exact import Surd, iv_frac, ivdps
 
-__all__ = ["Zeta", "make_zeta"]
+__all__ = ["Zeta", "make_zeta", "OptimalZeta", "optimal_zeta"]
 
 
 def _ivs(x: Surd | Fraction, dps: int):  # noqa: ANN202
@@ -182,9 +181,20 @@ class Zeta:
         r = self.radius_exact()
         if r is not None:
             return r
-        from .roots import frac_of_mpf
+        from .exact import frac_of_mpf
 
         return frac_of_mpf(self.radius_iv(dps).a)
+
+    def Z_iv_point(self, t: Fraction) -> tuple[float, float]:
+        """A float enclosure (lo, hi) of Z_i(t) at a rational t (outward)."""
+        e = self.Z_iv(iv_frac(Fraction(t)))
+        return _floats(e)
+
+    def zeta_iv_point(self, t: Fraction) -> tuple[float, float]:
+        """A float enclosure (lo, hi) of zeta_i(t) at a rational t (outward)."""
+        with ivdps(30):
+            e = iv_frac(self.lam) + self.xi_iv(iv_frac(Fraction(t)))
+        return _floats(e)
 
     # -- floats (simulation) -------------------------------------------------
     def zeta_float(self, t: np.ndarray) -> np.ndarray:
@@ -195,6 +205,31 @@ class Zeta:
             return np.full_like(t, float(self.lam) + float(self.const))  # type: ignore[arg-type]
         phi = (float(self.a) + float(self.b) * t) / (float(self.vmax) * (1 + float(self.L) * t))
         return float(self.lam) + np.minimum(float(self.cap), phi)
+
+    def Z_float(self, t: np.ndarray) -> np.ndarray:
+        """Z_i(t) = int_0^t zeta_i in floats (for simulation and figures; not a decision)."""
+        t = np.asarray(t, dtype=float)
+        if self.kind in ("zero", "const"):
+            return self.zeta_float(t) * t
+        out = np.empty_like(t)
+        for k, tk in enumerate(t.ravel()):
+            out.flat[k] = float(self.Z_iv(iv_frac(Fraction(tk))).mid)
+        return out
+
+
+def _floats(e) -> tuple[float, float]:  # noqa: ANN001
+    """Outward float endpoints of an mpmath interval."""
+    from .exact import frac_of_mpf
+
+    lo, hi = frac_of_mpf(iv.mpf(e.a)), frac_of_mpf(iv.mpf(e.b))
+    flo, fhi = float(lo), float(hi)
+    import math
+
+    if Fraction(flo) > lo:
+        flo = math.nextafter(flo, -math.inf)
+    if Fraction(fhi) < hi:
+        fhi = math.nextafter(fhi, math.inf)
+    return flo, fhi
 
 
 def make_zeta(
@@ -251,3 +286,164 @@ def make_zeta(
         cap_from_start=cap_from_start,
         **base,
     )
+
+
+@dataclass(frozen=True)
+class OptimalZeta:
+    """zeta = "optimal": the largest planning profile the control bound allows (beyond the
+    paper).
+
+    The worst-case control (controler:consistency) is ``a0 + a1 t + L2 v Z(t) + v zeta(t)``
+    with Z = int_0^t zeta (:meth:`symabs.control_bound.ControlBound.affine_part`).  The greedy
+    profile ``zeta(t) = min{lambda_high, (v - eta - a0 - a1 t)/v - L2 Z(t)}`` keeps it at most
+    ``v - eta``; by the comparison theorem for Z' <= phi(t, Z) (phi decreasing in Z) every
+    admissible profile has a smaller Z(t), so r_i = v Z(dt) (distance:r) is the largest
+    possible up to the safety margin eta = v/1000 that lets interval arithmetic prove the
+    bound.  On each piece zeta solves zeta' = -a1/v - L2 zeta (unsaturated) or is
+    lambda_high (saturated); zeta is monotone with at most one switch at ``t_c``.
+
+    ``start_sat`` says whether the profile starts saturated; ``p`` = (v - eta - a0)/v is the
+    unsaturated value at 0 and ``zinf`` = -a1/(L2 v) the fixed point of the unsaturated ODE.
+    """
+
+    rule: str
+    lam: Fraction
+    cap: Fraction
+    vmax: Fraction
+    dt: Fraction
+    L2: Fraction
+    p: Surd
+    zinf: Surd
+    start_sat: bool
+    kind: str = "optimal"
+
+    # -- structure -----------------------------------------------------------
+    @property
+    def lam_high(self) -> Fraction:
+        return self.lam + self.cap
+
+    def _tc_iv(self, dps: int = 30):  # noqa: ANN202
+        """Enclosure of the switching time t_c (may lie beyond dt), or None."""
+        with ivdps(dps):
+            lh, L2 = iv_frac(self.lam_high), iv_frac(self.L2)
+            p, zinf = self.p.interval(dps), self.zinf.interval(dps)
+            if self.start_sat:
+                if not self.zinf < self.lam_high:
+                    return None
+                return (p - lh) / (iv_frac(self.L2) * (lh - zinf))  # Z = lh t piece ends
+            if not self.zinf > self.lam_high or not self.p < self.lam_high:
+                return None
+            return -iv.log((lh - zinf) / (p - zinf)) / L2
+
+    def is_nondecreasing(self) -> bool:
+        return (not self.start_sat) and not (self.zinf < self.p)
+
+    def _zeta_Z(self, t, dps: int = 30):  # noqa: ANN001, ANN202
+        """Enclosures of zeta(t) and Z(t) at a point (thin interval) t."""
+        with ivdps(dps):
+            lh, L2 = iv_frac(self.lam_high), iv_frac(self.L2)
+            p, zinf = self.p.interval(dps), self.zinf.interval(dps)
+            tc = self._tc_iv(dps)
+            tc = iv.mpf(10) ** 9 if tc is None else tc
+
+            def unsat(t1, z1, Z1):  # noqa: ANN001, ANN202
+                e = iv.exp(-L2 * (t - t1))
+                return zinf + (z1 - zinf) * e, Z1 + zinf * (t - t1) + (z1 - zinf) * (1 - e) / L2
+
+            if self.start_sat:
+                first = (lh, lh * t)
+                second = unsat(tc, lh, lh * tc)
+            else:
+                first = unsat(iv.mpf(0), p, iv.mpf(0))
+                Zc = zinf * tc + (p - zinf) * (1 - iv.exp(-L2 * tc)) / L2
+                second = (lh, Zc + lh * (t - tc))
+            if t.b < tc.a:
+                return first
+            if t.a > tc.b:
+                return second
+            return (
+                iv.mpf([min(first[0].a, second[0].a), max(first[0].b, second[0].b)]),
+                iv.mpf([min(first[1].a, second[1].a), max(first[1].b, second[1].b)]),
+            )
+
+    # -- the interface of Zeta --------------------------------------------------
+    def xi0(self) -> Surd:
+        return Surd.of(self.cap, self.p.n) if self.start_sat else self.p - self.lam
+
+    def sup_exact(self) -> Surd:
+        """An exact upper bound of zeta on [0, dt]: p if it only decreases, else lambda_high."""
+        if not self.start_sat and self.zinf <= self.p:
+            return self.p
+        return Surd.of(self.lam_high, self.p.n)
+
+    def xi_iv(self, t, dps: int = 30):  # noqa: ANN001, ANN201
+        with ivdps(dps):
+            vals = [self._zeta_Z(iv.mpf(x), dps)[0] for x in (t.a, t.b)]
+            lo, hi = min(v.a for v in vals), max(v.b for v in vals)
+            return iv.mpf([lo, hi]) - iv_frac(self.lam)
+
+    def dxi_iv(self, t, dps: int = 30):  # noqa: ANN001, ANN201
+        with ivdps(dps):
+            z = self.xi_iv(t, dps) + iv_frac(self.lam)
+            d = -iv_frac(self.L2) * (z - self.zinf.interval(dps))
+            return iv.mpf([min(0, d.a), max(0, d.b)])
+
+    def Z_iv(self, t, dps: int = 30):  # noqa: ANN001, ANN201
+        with ivdps(dps):
+            lo = self._zeta_Z(iv.mpf(t.a), dps)[1]
+            hi = self._zeta_Z(iv.mpf(t.b), dps)[1]
+            return iv.mpf([lo.a, hi.b])
+
+    def radius_iv(self, dps: int = 30):  # noqa: ANN201
+        with ivdps(dps):
+            return iv_frac(self.vmax) * self.Z_iv(iv_frac(self.dt), dps)
+
+    def radius_exact(self) -> Fraction | None:
+        return None
+
+    def radius_lower(self, dps: int = 30) -> Fraction:
+        from .exact import frac_of_mpf
+
+        return frac_of_mpf(iv.mpf(self.radius_iv(dps).a))
+
+    def Z_iv_point(self, t: Fraction) -> tuple[float, float]:
+        return _floats(self.Z_iv(iv_frac(Fraction(t))))
+
+    def zeta_iv_point(self, t: Fraction) -> tuple[float, float]:
+        return _floats(self._zeta_Z(iv_frac(Fraction(t)))[0])
+
+    def zeta_float(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        out = np.empty_like(t)
+        for k, tk in enumerate(t.ravel()):
+            out.flat[k] = float(self._zeta_Z(iv_frac(Fraction(tk)))[0].mid)
+        return out
+
+    def Z_float(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        out = np.empty_like(t)
+        for k, tk in enumerate(t.ravel()):
+            out.flat[k] = float(self._zeta_Z(iv_frac(Fraction(tk)))[1].mid)
+        return out
+
+
+def optimal_zeta(cb, lam: Fraction, lam_high: Fraction, L2: Fraction):  # noqa: ANN001, ANN201
+    """The greedy profile of :class:`OptimalZeta` for the exact control bound ``cb``, or the
+    constant lambda_low (rule ``"optimal (infeasible ...)"``) when the greedy profile would
+    leave [lambda_low, lambda_high] (zeta:and:lambdas)."""
+    v, dt = Fraction(cb.vmax), Fraction(cb.dt)
+    a0, a1 = cb.affine_part()
+    n = a0.n if isinstance(a0, Surd) else 1
+    a0, a1 = Surd.of(a0, n), Surd.of(a1, n)
+    eta = v / 1000
+    p = (v - eta - a0) / v
+    zinf = -a1 / (Fraction(L2) * v)
+    base = dict(lam=Fraction(lam), cap=Fraction(lam_high) - Fraction(lam), vmax=v, dt=dt)
+    z = OptimalZeta(
+        rule="optimal", L2=Fraction(L2), p=p, zinf=zinf, start_sat=p >= lam_high, **base
+    )
+    with ivdps(30):
+        ends = [z._zeta_Z(iv_frac(x))[0] for x in (Fraction(0), dt)]
+    if any(e.a < iv_frac(Fraction(lam)).b for e in ends) or not Fraction(lam_high) > 0:
+        return Zeta(kind="zero", rule="optimal (infeasible: zeta_i = lambda_low)", **base)
+    return z

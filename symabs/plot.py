@@ -7,6 +7,8 @@
   trajectory as circles, reachable cells of agent 3 blue, of agent 1 magenta,
   the chosen cells of agent 3 red, the reachable cells of agent 4 yellow;
   one panel per design (e.g. m = 1 and m = 2 side by side).
+* :func:`plot_admissible_region` -- the admissible (dt, d_max) region of a design from the
+  derived constraints of :mod:`symabs.derivations` (deltat:interval, dmax:interval).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 from .certificates import Certificate
 from .reach import ScenarioResult
 
-__all__ = ["control_bounds_figure", "section6_figure"]
+__all__ = ["control_bounds_figure", "section6_figure", "plot_admissible_region"]
 
 
 def _plt():  # noqa: ANN202
@@ -31,23 +33,23 @@ def _plt():  # noqa: ANN202
     return plt
 
 
+_TERM_LABELS = {
+    "k1_neighbours": "k1: L1 sqrt(Nmax) (alpha_i + beta)",
+    "k1_self": "k1: L2 |x_i - chi_i|",
+    "k2": "k2: d_max / (2 dt)",
+    "k3": "k3: zeta_i v_max",
+}
+
+
 def control_terms(cert: Certificate, agent: str, t: np.ndarray) -> dict[str, np.ndarray]:
-    """The worst-case bounds of the terms of (feedback:ki) along [0, dt] (floats, for drawing)."""
+    """The worst-case bounds of the terms of (feedback:ki) along [0, dt], from the one
+    :class:`~symabs.control_bound.ControlBound` evaluated in floats (for drawing only)."""
     D = cert.design
-    b, d = D.spec.bounds, D.spec.design
-    a = D.agents[agent]
-    dt, dm, v = float(D.dt), float(D.dmax), float(b.vmax)
-    K = float(b.L1) * np.sqrt(max(D.nmax, 0))
-    shrink = dm * (dt - t) / (2 * dt)
-    zeta = a.zeta.zeta_float(t)
+    cb = D.control_bound(agent).convert(float)
+    zeta = D.agents[agent].zeta.zeta_float(t)
     Z = np.concatenate([[0.0], np.cumsum((zeta[1:] + zeta[:-1]) / 2 * np.diff(t))])
-    return {
-        "k1: L1 sqrt(Nmax) (alpha_i + beta)": K
-        * (float(a.cM) * t + shrink + float(d.lambda_high) * v * t),
-        "k1: L2 |x_i - chi_i|": float(b.L2) * (shrink + v * Z),
-        "k2: d_max / (2 dt)": np.full_like(t, dm / (2 * dt)),
-        "k3: zeta_i v_max": zeta * v,
-    }
+    terms = cb.terms(t, zeta, Z)
+    return {_TERM_LABELS[k]: np.broadcast_to(v, t.shape) for k, v in terms.items()}
 
 
 def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
@@ -95,8 +97,19 @@ def _cells(ax, grid, cells, color, alpha, zorder):  # noqa: ANN001, ANN202
         )
 
 
-def section6_figure(results: Sequence[tuple[str, ScenarioResult]], path: str | Path) -> Path:
-    """The Section 6 figure, one panel per (title, result)."""
+SECTION6_COLORS = {"3": "blue", "1": "magenta", "4": "gold"}
+
+
+def section6_figure(
+    results: Sequence[tuple[str, ScenarioResult]],
+    path: str | Path,
+    colors: dict[str, str] | None = None,
+) -> Path:
+    """The Section 6 figure, one panel per (title, result).
+
+    ``colors`` maps agent ids to the colour of their reachable cells (default: the spec's
+    ``[scenario] colors``, else :data:`SECTION6_COLORS`, the paper's blue / magenta / yellow
+    for agents 3 / 1 / 4); agents without a colour are grey."""
     plt = _plt()
     fig, axes = plt.subplots(1, len(results), figsize=(6 * len(results), 6), squeeze=False)
     for ax, (title, r) in zip(axes[0], results, strict=True):
@@ -105,12 +118,12 @@ def section6_figure(results: Sequence[tuple[str, ScenarioResult]], path: str | P
             ax.text(0.5, 0.5, "figure needs dimension 2", ha="center")
             continue
         reach = {**r.reach, **r.dependent}
-        colors = {"3": "blue", "1": "magenta", "4": "yellow"}
-        for i, col in (("3", "blue"), ("1", "magenta"), ("4", "gold")):
-            if i in reach:
-                _cells(ax, grid, reach[i].union, col, 0.45, 1)
+        sc = r.design.spec.scenario
+        cols = colors or (sc.colors if sc is not None and sc.colors else SECTION6_COLORS)
         for i, rr in reach.items():
-            if i not in colors:
+            if i in cols:
+                _cells(ax, grid, rr.union, cols[i], 0.45, 1)
+            else:
                 _cells(ax, grid, rr.union, "gray", 0.3, 1)
         if r.plan_cells:
             _cells(ax, grid, r.plan_cells, "red", 0.9, 2)
@@ -146,5 +159,72 @@ def section6_figure(results: Sequence[tuple[str, ScenarioResult]], path: str | P
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+_REGION_STYLE = {"5.5": "tab:green", "5.1": "tab:orange"}
+
+
+def plot_admissible_region(result, path: str | Path) -> Path:  # noqa: ANN001
+    """The admissible (dt, d_max) region of a design, one curve family per theorem.
+
+    ``result`` is a :class:`~symabs.derivations.ConstraintsReport` made with a design
+    (``constraints_report(spec=design(spec))``) or its ``.spec``.  Per theorem: the d_max
+    bounds at t = 0 and t = dt (dmax:interval), their min shaded where dt < dt_sup
+    (deltat:interval) and, for Theorem 5.1, dt < t_bar (time:tbar); the design's point.  For a
+    Theorem 5.5 design the Theorem 5.1 region (the spec's cbar, else 1/2) is drawn too, so
+    the gain of the zero-deviation case shows.  Floats only for drawing: membership of a
+    point is decided exactly by :meth:`~symabs.derivations.SpecRegion.contains`."""
+    import sympy as sp
+
+    from .derivations import SYMBOLS
+
+    sc = getattr(result, "spec", result)
+    if sc is None or not hasattr(sc, "regions"):
+        raise ValueError("plot_admissible_region needs constraints_report(spec=design(spec))")
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 5.2))
+    caps = [float(r.dt_sup) for r in sc.regions.values() if r.dt_sup is not None]
+    hi = 1.1 * max([*caps, 1.5 * float(sc.dt)])
+    dt = np.linspace(hi / 4000, hi, 1200)
+    top = float(sc.dmax)
+    lines = []
+    for name, r in sc.regions.items():
+        col = _REGION_STYLE.get(name, "tab:blue")
+        left, right = (
+            np.broadcast_to(sp.lambdify(SYMBOLS.dt, e, "numpy")(dt), dt.shape).astype(float)
+            for e in (r.dmax_left, r.dmax_right)
+        )
+        lim = np.inf if r.dt_sup is None else float(r.dt_sup)
+        if r.t_bar is not None:
+            lim = min(lim, float(r.t_bar.lo))
+            if float(r.t_bar.lo) <= hi:
+                ax.axvline(float(r.t_bar.lo), color=col, ls=(0, (1, 3)), label=f"{name}: t_bar")
+        low = np.minimum(left, right)
+        ok = (dt < lim) & (low > 0)
+        tag = f"Thm {name}" + (f" (cbar = {r.cbar}, {r.cbar_source})" if r.cbar else "")
+        ax.plot(dt, left, color=col, ls="--", lw=1, label=f"{tag}: d_max bound at t = 0")
+        ax.plot(dt, right, color=col, ls=":", lw=1.3, label=f"{tag}: d_max bound at t = dt")
+        ax.fill_between(dt, 0, low, where=ok, color=col, alpha=0.3, label=f"{tag}: admissible")
+        if r.dt_sup is not None:
+            ax.axvline(float(r.dt_sup), color=col, ls="-.", lw=1, label=f"{name}: dt < {r.dt_sup}")
+        if ok.any():
+            top = max(top, float(low[ok].max()))
+        sup = r.dmax_sup(sc.dt)
+        tb = "" if r.t_bar is None else f" and dt < t_bar = {float(r.t_bar):.6g}"
+        lines.append(f"Thm {name}: dt < {r.dt_sup}{tb}, d_max <= {sup} at dt = {sc.dt}")
+    inside = "inside" if sc.in_region else "outside"
+    ax.plot([float(sc.dt)], [float(sc.dmax)], "k*", ms=12, zorder=5,
+            label=f"design ({sc.dt}, {sc.dmax}), {inside}")
+    ax.set_xlim(0, hi)
+    ax.set_ylim(0, 1.25 * top)
+    ax.set_xlabel("dt")
+    ax.set_ylabel("d_max")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title("\n".join(lines), fontsize=9)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=120)
     plt.close(fig)
     return out

@@ -20,7 +20,7 @@ import mpmath
 import sympy as sp
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .certificates import Design
+    from .design import Design
 
 __all__ = ["step1_solution_identity", "independent_corollary_value", "fact_one_identity"]
 

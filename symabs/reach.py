@@ -1,12 +1,12 @@
 """Reachable cells over a horizon and the scenario of Section 6.
 
-:func:`reachable` propagates the set of cells of one agent through its
-transition system TS_i given the discrete trajectories of the other members
-of its m-neighbour set.  :func:`run_scenario` reproduces Section 6: agent 2
-moves with constant velocity (-1, -4); the reachable cells of agents 1 and 3
-given agent 2; a discrete trajectory of agent 3 chosen from its reachable
-cells and realised by the closed loop; the reachable cells of agent 4 given
-it; and a sample plan of every agent executed in closed loop.
+:func:`reachable` propagates the set of cells of one agent through its transition system
+TS_i (the engine's one rule, :mod:`symabs.transys`) given the discrete trajectories of the
+other members of its m-neighbour set.  :func:`run_scenario` reproduces Section 6 from the
+spec's ``[scenario]``: the exogenous agent 2 moves with constant velocity (-1, -4); the
+reachable cells of agents 1 and 3 given agent 2; a discrete trajectory of the plan agent
+(agent 3) chosen from its successors and realised by the closed loop; the reachable cells of
+agent 4 given it; and a sample plan of every agent executed in closed loop (a simulation).
 """
 
 from __future__ import annotations
@@ -18,9 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from .certificates import Design
+from .cells import ball_cells
 from .control import StepResult, closed_loop_step
-from .errors import SpecError
+from .design import Design
+from .errors import HypothesisViolation, SpecError
 from .transys import AgentAbstraction
 
 __all__ = ["Reach", "reachable", "ScenarioResult", "run_scenario", "greedy_successor"]
@@ -49,17 +50,14 @@ class Reach:
         }
 
 
-def _posts(
-    ab: AgentAbstraction, configs: list[list[Sequence[int]]]
-) -> tuple[list[list[list[int]]], int]:
-    if not configs:
+def posts(ab: AgentAbstraction, configs: np.ndarray) -> tuple[list[list[list[int]]], int]:
+    """Post_i of many configurations at once (the engine's one rule), and the dropped count."""
+    if not len(configs):
         return [], 0
-    out, dropped = [], 0
-    for c in ab.endpoints(np.array(configs, dtype=np.int64)):
-        s, d = ab.successors_at(c)
-        out.append(s)
-        dropped += d
-    return out, dropped
+    ctr, eps = ab.endpoints(np.asarray(configs, dtype=np.int64))
+    bc = ball_cells(ab.grid, ctr, ab.radius_for(eps))
+    _, dropped = bc.totals()
+    return [bc.cells(k) for k in range(len(ctr))], int(dropped.sum())
 
 
 def reachable(
@@ -71,16 +69,15 @@ def reachable(
     """Reachable cells of ``ab.agent`` for ``steps`` steps; ``others[a][k]`` is the cell of
     member ``a`` of the m-neighbour set at step k."""
     cur: set[Cell] = {tuple(int(x) for x in start)}
-    hist = [cur]
-    dropped = 0
+    hist, dropped = [cur], 0
     for k in range(steps):
         cells = sorted(cur)
-        configs = [
-            [list(c) if a == ab.agent else list(others[a][k]) for a in ab.order] for c in cells
-        ]
-        posts, d = _posts(ab, configs)
+        configs = np.array(
+            [[list(c) if a == ab.agent else list(others[a][k]) for a in ab.order] for c in cells]
+        )
+        ps, d = posts(ab, configs)
         dropped += d
-        cur = {tuple(s) for p in posts for s in p}
+        cur = {tuple(s) for p in ps for s in p}
         hist.append(cur)
     return Reach(ab.agent, hist, dropped)
 
@@ -88,16 +85,20 @@ def reachable(
 def greedy_successor(
     ab: AgentAbstraction, config: list[Sequence[int]], goal: np.ndarray
 ) -> list[int]:
-    """The successor (planning:condition) whose closest point to chi_i(dt) lies nearest to
-    ``goal``-ward: the cell containing chi_i(dt) + (radius) * unit(goal - chi_i(dt))."""
-    center = ab.endpoints(np.array([config], dtype=np.int64))[0]
-    succ, _ = ab.successors_at(center)
+    """The successor (planning:condition) nearest to the point 0.8 of the way from chi_i(dt)
+    towards ``goal`` along the planning radius."""
+    ctr, eps = ab.endpoints(np.array([config], dtype=np.int64))
+    succ, _ = ab.successors_at(ctr[0], float(eps[0]))
     if not succ:
-        raise ValueError(f"Post_{ab.agent} is empty for {config}")
-    d = goal - center
-    aim = center + (0.8 * ab.radius) * d / max(np.linalg.norm(d), 1e-12)
-    ctr = ab.grid.centers(np.array(succ))
-    return list(succ[int(np.argmin(np.linalg.norm(ctr - aim, axis=1)))])
+        raise HypothesisViolation(
+            f"Post_{ab.agent} is empty for the configuration {config} (remark:post:nonempty)",
+            label="remark:post:nonempty",
+        )
+    d = goal - ctr[0]
+    rho = max(float(ab.radius_for(eps)[0]), 0.0)
+    aim = ctr[0] + (0.8 * rho) * d / max(np.linalg.norm(d), 1e-12)
+    c = ab.grid.centers(np.array(succ))
+    return list(succ[int(np.argmin(np.linalg.norm(c - aim, axis=1)))])
 
 
 @dataclass
@@ -121,20 +122,20 @@ class ScenarioResult:
                 allv[i] = max(allv.get(i, 0.0), v)
                 landed[i] = landed.get(i, True) and s.landed[i]
         plan_v = max((max(s.max_v.values()) for s in self.plan_steps if s.max_v), default=None)
+        everyone = {**self.reach, **self.dependent}
         return {
             "steps": self.steps,
             "dt": str(self.design.dt),
             "dmax": str(self.design.dmax),
             "grid": list(self.design.grid.counts),
-            "reachable_cells": {
-                i: r.union.__len__() for i, r in {**self.reach, **self.dependent}.items()
-            },
-            "reach": {i: r.to_json() for i, r in {**self.reach, **self.dependent}.items()},
+            "reachable_cells": {i: len(r.union) for i, r in everyone.items()},
+            "reach": {i: r.to_json() for i, r in everyone.items()},
             "plan_agent": self.plan_agent,
             "plan_cells": self.plan_cells,
             "plan_landed": all(s.ok for s in self.plan_steps),
             "plan_max_abs_v": plan_v,
             "closed_loop": {
+                "method": "simulation",
                 "max_abs_v": allv,
                 "landed": landed,
                 "all_landed": all(landed.values()) if landed else None,
@@ -143,112 +144,153 @@ class ScenarioResult:
         }
 
 
+@dataclass
+class _Run:
+    """The state shared by the steps of :func:`run_scenario`."""
+
+    design: Design
+    abstractions: Mapping[str, AgentAbstraction]
+    K: int
+    exo: dict[str, np.ndarray]
+    exo_pos: dict[str, np.ndarray]
+    known: dict[str, list[list[int]]]
+    x0: dict[str, np.ndarray]
+    start: dict[str, list[int]]
+    say: Callable[[str], None]
+    cl_steps: int
+
+
+def _point(p, grid) -> np.ndarray:  # noqa: ANN001
+    """A scenario point as floats, default the workspace centre."""
+    if p is None:
+        return np.array([float((a + b) / 2) for a, b in zip(grid.lo, grid.hi, strict=True)])
+    return np.array([float(x) for x in p])
+
+
+def _check_exogenous(design: Design, K: int) -> None:
+    """Exact: an exogenous agent must stay in the workspace over the horizon."""
+    sc, ws = design.spec.scenario, design.spec.system.workspace
+    for a, vel in sc.exogenous.items():
+        for k in range(K + 1):
+            pos = [x + w * k * design.dt for x, w in zip(sc.initial[a], vel, strict=True)]
+            if not all(lo <= x <= hi for x, (lo, hi) in zip(pos, ws, strict=True)):
+                raise SpecError(
+                    f"scenario.exogenous.{a}", [str(w) for w in vel],
+                    f"agent {a} leaves the workspace at t = {k * design.dt} <= horizon "
+                    f"{sc.horizon}; cells are never clipped",
+                )  # fmt: skip
+
+
+def _setup(design, abstractions, progress, cl_steps) -> _Run:  # noqa: ANN001
+    sc, grid = design.spec.scenario, design.grid
+    if sc is None:
+        raise SpecError("[scenario]", None, "this needs a [scenario] section")
+    K = max(1, math.floor(sc.horizon / design.dt))
+    _check_exogenous(design, K)
+    dt = float(design.dt)
+    exo = {a: np.array([float(x) for x in v]) for a, v in sc.exogenous.items()}
+    x0 = {a: np.array([float(x) for x in sc.initial[a]]) for a in design.spec.agents}
+    exo_pos = {a: np.stack([x0[a] + exo[a] * k * dt for k in range(K + 1)]) for a in exo}
+    known = {a: grid.cell_of(exo_pos[a]).tolist() for a in exo}
+    start = {a: grid.cell_of(x0[a]).tolist() for a in design.spec.agents}
+    say = progress or (lambda s: None)
+    return _Run(design, abstractions, K, exo, exo_pos, known, x0, start, say, cl_steps)
+
+
+def _reach_given_exogenous(run: _Run) -> dict[str, Reach]:
+    out = {}
+    for i, ab in run.abstractions.items():
+        if i not in run.exo and all(a == i or a in run.exo for a in ab.order):
+            run.say(f"reachable cells of agent {i} over {run.K} steps")
+            out[i] = reachable(ab, run.start[i], run.known, run.K)
+    return out
+
+
+def _plan_agent(run: _Run, p: str | None, reach: dict[str, Reach]):  # noqa: ANN202
+    """The plan agent's greedy discrete trajectory towards ``plan_goal``, in closed loop."""
+    if p is None or p not in reach:
+        return [], []
+    run.say(f"discrete trajectory of agent {p} realised in closed loop")
+    ab, grid, dt = run.abstractions[p], run.design.grid, float(run.design.dt)
+    goal = _point(run.design.spec.scenario.plan_goal, grid)
+    x = {a: run.x0[a] for a in (p, *run.exo)}
+    cur, cells, steps = run.start[p], [run.start[p]], []
+    for k in range(run.K):
+        cfg = [cur if a == p else run.known[a][k] for a in ab.order]
+        nxt = greedy_successor(ab, cfg, goal)
+        r = closed_loop_step(run.design, run.abstractions, x, {p: nxt}, exogenous=run.exo,
+                             steps=run.cl_steps, agents=[p, *run.exo], t0=k * dt)  # fmt: skip
+        steps.append(r)
+        x = {a: np.array(v) for a, v in r.end.items()}
+        cur = grid.cell_of(x[p]).tolist()
+        cells.append(cur)
+    run.known[p] = cells
+    return cells, steps
+
+
+def _reach_given_known(run: _Run, done: set[str]) -> dict[str, Reach]:
+    out = {}
+    for i, ab in run.abstractions.items():
+        if i not in run.exo and i not in done and all(a == i or a in run.known for a in ab.order):
+            others = [a for a in ab.order if a != i]
+            run.say(f"reachable cells of agent {i} given agent(s) {others}")
+            out[i] = reachable(ab, run.start[i], run.known, run.K)
+    return out
+
+
+def _sample_plan(run: _Run) -> list[StepResult]:
+    """Every agent heads for the scenario's ``goal`` through greedy successors, in closed loop."""
+    run.say("sample plan of every agent in closed loop")
+    grid, dt = run.design.grid, float(run.design.dt)
+    goal = _point(run.design.spec.scenario.goal, grid)
+    x, out = dict(run.x0), []
+    for k in range(run.K):
+        cells = {a: grid.cell_of(x[a]).tolist() for a in run.design.spec.agents}
+        targets = {
+            i: greedy_successor(ab, [cells[a] for a in ab.order], goal)
+            for i, ab in run.abstractions.items()
+            if i not in run.exo
+        }
+        r = closed_loop_step(run.design, run.abstractions, x, targets, exogenous=run.exo,
+                             steps=run.cl_steps, t0=k * dt)  # fmt: skip
+        out.append(r)
+        x = {a: np.array(v) for a, v in r.end.items()}
+    return out
+
+
 def run_scenario(
     design: Design,
     abstractions: Mapping[str, AgentAbstraction],
     progress: Callable[[str], None] | None = None,
     cl_steps: int = 64,
 ) -> ScenarioResult:
-    """Reachability and closed loop for the spec's ``[scenario]`` (Section 6)."""
-    spec = design.spec
-    sc = spec.scenario
-    if sc is None:
-        raise ValueError("the spec has no [scenario]")
+    """Reachability and closed loop for the spec's ``[scenario]`` (Section 6).
+
+    Examples
+    --------
+    >>> from symabs.design import design
+    >>> from symabs.spec import load_spec
+    >>> D = design(load_spec("examples/paper_section6.toml"))
+    >>> abs_ = {i: AgentAbstraction(D, i) for i in D.spec.agents}
+    >>> res = run_scenario(D, abs_)
+    >>> res.to_json()["reachable_cells"]["1"], res.steps
+    (154, 9)
+    """
+    run = _setup(design, abstractions, progress, cl_steps)
+    reach = _reach_given_exogenous(run)
+    p = design.spec.scenario.plan_agent
+    plan_cells, plan_steps = _plan_agent(run, p, reach)
+    dependent = _reach_given_known(run, set(reach))
+    sample = _sample_plan(run)
     grid = design.grid
-    dt = float(design.dt)
-    K = max(1, math.floor(float(sc.horizon) / dt))
-    say = progress or (lambda s: None)
-    exo = {
-        a: (np.array([float(x) for x in sc.initial[a]]), np.array([float(x) for x in v]))
-        for a, v in sc.exogenous.items()
-    }
-    for a, vel in sc.exogenous.items():  # exact: an exogenous agent must stay in the workspace
-        for k in range(K + 1):
-            pos = [x + w * k * design.dt for x, w in zip(sc.initial[a], vel, strict=True)]
-            if not all(
-                lo <= x <= hi for x, (lo, hi) in zip(pos, spec.system.workspace, strict=True)
-            ):
-                raise SpecError(
-                    f"scenario.exogenous.{a}",
-                    [str(w) for w in vel],
-                    f"agent {a} leaves the workspace at t = {k * design.dt} <= horizon "
-                    f"{sc.horizon}; cells are never clipped",
-                )
-    exo_fun = {a: (lambda t, p=p, v=v: p + v * t) for a, (p, v) in exo.items()}
-    exo_pos = {a: np.stack([exo_fun[a](k * dt) for k in range(K + 1)]) for a in exo}
-    exo_cells = {a: grid.cell_of(exo_pos[a]).tolist() for a in exo}
-    known = {a: exo_cells[a] for a in exo}
-    x0 = {a: np.array([float(x) for x in sc.initial[a]]) for a in spec.agents}
-    start = {a: grid.cell_of(x0[a]).tolist() for a in spec.agents}
-    reach: dict[str, Reach] = {}
-    for i, ab in abstractions.items():
-        if i in exo:
-            continue
-        if all(a == i or a in exo for a in ab.order):
-            say(f"reachable cells of agent {i} over {K} steps")
-            reach[i] = reachable(ab, start[i], known, K)
-    plan_cells: list[list[int]] = []
-    plan_steps: list[StepResult] = []
-    p = sc.plan_agent
-    if p is not None and p in reach:
-        say(f"discrete trajectory of agent {p} realised in closed loop")
-        ab = abstractions[p]
-        x = {a: x0[a] for a in (p, *exo)}
-        cur = start[p]
-        plan_cells = [cur]
-        goal = np.array([float((a + b) / 2) for a, b in zip(grid.lo, grid.hi, strict=True)])
-        for k in range(K):
-            cfg = [cur if a == p else known[a][k] for a in ab.order]
-            nxt = greedy_successor(ab, cfg, goal - np.array([0.0] * (grid.dimension - 1) + [5.0]))
-            r = closed_loop_step(
-                design,
-                abstractions,
-                x,
-                {p: nxt},
-                exogenous=exo_fun,
-                t0=k * dt,
-                steps=cl_steps,
-                agents=[p, *exo],
-            )
-            plan_steps.append(r)
-            x = {a: np.array(v) for a, v in r.end.items()}
-            cur = grid.cell_of(x[p]).tolist()
-            plan_cells.append(cur)
-        known[p] = plan_cells
-    dependent: dict[str, Reach] = {}
-    for i, ab in abstractions.items():
-        if i in exo or i in reach:
-            continue
-        if all(a == i or a in known for a in ab.order):
-            say(f"reachable cells of agent {i} given agent(s) {[a for a in ab.order if a != i]}")
-            dependent[i] = reachable(ab, start[i], known, K)
-    say("sample plan of every agent in closed loop")
-    sample: list[StepResult] = []
-    x = dict(x0)
-    goal = np.array([float((a + b) / 2) for a, b in zip(grid.lo, grid.hi, strict=True)])
-    for k in range(K):
-        cells = {a: grid.cell_of(x[a]).tolist() for a in spec.agents}
-        targets = {}
-        for i, ab in abstractions.items():
-            if i in exo:
-                continue
-            cfg = [cells[a] for a in ab.order]
-            targets[i] = greedy_successor(ab, cfg, goal)
-        r = closed_loop_step(
-            design, abstractions, x, targets, exogenous=exo_fun, t0=k * dt, steps=cl_steps
-        )
-        sample.append(r)
-        x = {a: np.array(v) for a, v in r.end.items()}
-    # agents still without a reachable set: given the others' cells along the sample plan
     realised = {
-        a: [start[a]] + [grid.cell_of(np.array(r.end[a])).tolist() for r in sample]
-        for a in spec.agents
+        a: [run.start[a]] + [grid.cell_of(np.array(r.end[a])).tolist() for r in sample]
+        for a in design.spec.agents
     }
-    for i, ab in abstractions.items():
-        if i in exo or i in reach or i in dependent:
-            continue
-        say(f"reachable cells of agent {i} given the sample plan of the others")
-        dependent[i] = reachable(ab, start[i], {**realised, **known}, K)
-    return ScenarioResult(
-        design, K, exo_pos, exo_cells, reach, p, plan_cells, plan_steps, dependent, sample
-    )
+    run.known = {**realised, **run.known}
+    for i, ab in abstractions.items():  # the rest: given the sample plan of the others
+        if i not in run.exo and i not in reach and i not in dependent:
+            run.say(f"reachable cells of agent {i} given the sample plan of the others")
+            dependent[i] = reachable(ab, run.start[i], run.known, run.K)
+    return ScenarioResult(design, run.K, run.exo_pos, {a: run.known[a] for a in run.exo},
+                          reach, p, plan_cells, plan_steps, dependent, sample)  # fmt: skip

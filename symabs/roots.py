@@ -18,13 +18,14 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from fractions import Fraction
 
 import mpmath
 from mpmath import iv, mp
+
+from .errors import HypothesisViolation
+from .exact import dec_ceil, dec_floor, frac_of_mpf, iv_frac, ivdps
 
 __all__ = [
     "Enclosure",
@@ -32,78 +33,7 @@ __all__ = [
     "t_bar",
     "g_function",
     "g_sign",
-    "dec_floor",
-    "dec_ceil",
-    "iv_frac",
-    "frac_of_mpf",
-    "ivdps",
 ]
-
-
-@contextmanager
-def ivdps(dps: int) -> Iterator[None]:
-    """Temporarily set the precision (decimal digits) of mpmath's interval context."""
-    old = iv.prec
-    iv.dps = dps
-    try:
-        yield
-    finally:
-        iv.prec = old
-
-
-def iv_frac(q: Fraction):  # noqa: ANN201
-    """A rigorous interval enclosing the rational ``q`` (at the current iv precision)."""
-    q = Fraction(q)
-    return iv.mpf(q.numerator) / iv.mpf(q.denominator)
-
-
-def frac_of_mpf(x: mpmath.mpf) -> Fraction:
-    """The exact rational value of a binary mpf."""
-    if hasattr(x, "_mpi_"):  # a thin mpmath interval (an endpoint)
-        a, b = x._mpi_
-        if a != b:
-            raise ValueError("frac_of_mpf needs a point, got a proper interval")
-        x = mpmath.mp.make_mpf(a)
-    elif not isinstance(x, mpmath.mpf):
-        x = mpmath.mpf(x)
-    man, exp = x.man_exp
-    return Fraction(int(man)) * (Fraction(2) ** int(exp))
-
-
-def dec_floor(q: Fraction, digits: int) -> str:
-    """Decimal string ``<= q`` with ``digits`` significant digits."""
-    return _dec(q, digits, floor=True)
-
-
-def dec_ceil(q: Fraction, digits: int) -> str:
-    """Decimal string ``>= q`` with ``digits`` significant digits."""
-    return _dec(q, digits, floor=False)
-
-
-def _dec(q: Fraction, digits: int, floor: bool) -> str:
-    if q == 0:
-        return "0"
-    neg = q < 0
-    a = -q if neg else q
-    e = (
-        len(str(a.numerator // a.denominator))
-        if a >= 1
-        else -len(str(a.denominator // max(a.numerator, 1))) + 1
-    )
-    shift = digits - e
-    scaled = a * Fraction(10) ** shift
-    down = floor != neg  # round magnitude down?
-    n = scaled.numerator // scaled.denominator
-    if not down and n * scaled.denominator != scaled.numerator:
-        n += 1
-    s = str(n)
-    if shift > 0:
-        s = s.rjust(shift + 1, "0")
-        s = s[:-shift] + "." + s[-shift:]
-        s = s.rstrip("0").rstrip(".")
-    else:
-        s = s + "0" * (-shift)
-    return ("-" if neg else "") + s
 
 
 @dataclass(frozen=True)
@@ -179,9 +109,16 @@ def _root(
 ) -> Enclosure:
     L1, L2, c = Fraction(L1), Fraction(L2), Fraction(c)
     if nmax < 1:
-        raise ValueError(f"{label} needs N_max >= 1 (Nmax); got N_max={nmax}")
+        raise HypothesisViolation(
+            f"({label}) needs N_max >= 1 (Nmax); got N_max={nmax}", label=label
+        )
     if not (L1 > 0 and L2 > 0):
-        raise ValueError(f"{label} needs L1 > 0 and L2 > 0 (dynamics:bound1/2)")
+        raise HypothesisViolation(
+            f"({label}) needs L1 > 0 and L2 > 0 (dynamics:bound1, dynamics:bound2); got "
+            f"L1={L1}, L2={L2}",
+            label=label,
+            field="bounds.L1" if not L1 > 0 else "bounds.L2",
+        )
     digits = max(20, int(-mpmath.log10(width)) + 15)
     t0 = _lambert(L1, L2, nmax, c, digits)
     with mp.workdps(digits + 10):
@@ -213,5 +150,9 @@ def t_star(L1: Fraction, L2: Fraction, nmax: int, width: float = 1e-15) -> Enclo
 def t_bar(L1: Fraction, L2: Fraction, nmax: int, cbar: Fraction, width: float = 1e-15) -> Enclosure:
     """Certified enclosure of t_bar (time:tbar) for ``0 < cbar < 1``."""
     if not 0 < Fraction(cbar) < 1:
-        raise ValueError(f"(time:tbar) requires cbar in (0, 1); got cbar={cbar}")
+        raise HypothesisViolation(
+            f"(time:tbar) requires cbar in (0, 1); got cbar={cbar}",
+            label="time:tbar",
+            field="design.cbar",
+        )
     return _root("t_bar", "time:tbar", L1, L2, nmax, Fraction(cbar), width)

@@ -31,14 +31,14 @@ __all__ = [
     "System",
     "Agent",
     "Bounds",
-    "Design",
+    "DesignParameters",
     "load_spec",
     "parse_spec",
     "ZETA_RULES",
     "Scenario",
 ]
 
-ZETA_RULES = ("theorem", "corollary", "corollary-paper")
+ZETA_RULES = ("theorem", "corollary", "corollary-paper", "optimal")
 _ID = re.compile(r"^[A-Za-z0-9_]+$")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
@@ -63,19 +63,25 @@ class Agent:
 
 @dataclass(frozen=True)
 class Bounds:
-    """``[bounds]``: M (dynamics:bound), L1, L2 (dynamics:bound1/2), vmax (input:bound)."""
+    """``[bounds]``: M (dynamics:bound), L1, L2 (dynamics:bound1/2), vmax (input:bound).
 
-    M: Fraction
-    L1: Fraction
-    L2: Fraction
+    M, L1 and L2 may be omitted (None): ``verify`` then derives them from the dynamics with
+    the certified calculus of :mod:`symabs.calculus`."""
+
+    M: Fraction | None
+    L1: Fraction | None
+    L2: Fraction | None
     vmax: Fraction
 
-    def to_json(self) -> dict[str, str]:
-        return {k: fraction_str(getattr(self, k)) for k in ("M", "L1", "L2", "vmax")}
+    def to_json(self) -> dict[str, str | None]:
+        return {
+            k: None if getattr(self, k) is None else fraction_str(getattr(self, k))
+            for k in ("M", "L1", "L2", "vmax")
+        }
 
 
 @dataclass(frozen=True)
-class Design:
+class DesignParameters:
     """``[design]``: degree m, lambdas (zeta:and:lambdas), cbar (time:tbar), dt, dmax, zeta."""
 
     m: int
@@ -110,12 +116,19 @@ class Scenario:
     exogenous : agents moving with a prescribed constant velocity (not abstracted)
     plan_agent : the agent whose discrete trajectory is chosen and realised in
         closed loop before the reachable cells of the agents depending on it
+    plan_goal : the point the plan agent's greedy discrete trajectory heads for
+        (default: the workspace centre)
+    goal : the point the sample plan of every agent heads for (default: the centre)
+    colors : matplotlib colours of the agents' reachable cells in the figure
     """
 
     initial: dict[str, tuple[Fraction, ...]]
     horizon: Fraction
     exogenous: dict[str, tuple[Fraction, ...]] = field(default_factory=dict)
     plan_agent: str | None = None
+    plan_goal: tuple[Fraction, ...] | None = None
+    goal: tuple[Fraction, ...] | None = None
+    colors: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -126,7 +139,7 @@ class Spec:
     system: System | None = None
     parameters: dict[str, Fraction] = field(default_factory=dict)
     bounds: Bounds | None = None
-    design: Design | None = None
+    design: DesignParameters | None = None
     source: str = "<string>"
     scenario: Scenario | None = None
 
@@ -156,7 +169,7 @@ class Spec:
         (zeta:and:lambdas), cbar in (0, 1) (time:tbar), dt > 0, dmax > 0, m >= 1.
         """
         b, d = self.bounds, self.design
-        if b is not None and not b.vmax < b.M:
+        if b is not None and b.M is not None and not b.vmax < b.M:
             raise HypothesisViolation(
                 f"the paper requires v_max < M (below input:bound); got "
                 f"vmax={fraction_str(b.vmax)},"
@@ -239,10 +252,27 @@ def _vector(v: Any, dim: int, field_name: str) -> tuple[Fraction, ...]:
     return tuple(to_fraction(x, f"{field_name}[{k}]") for k, x in enumerate(v))
 
 
+_SCENARIO_FIELDS = ("initial", "horizon", "exogenous", "plan_agent", "plan_goal", "goal", "colors")
+_COLOR = re.compile(r"^(#[0-9A-Fa-f]{6}|[a-z]{3,20})$")
+
+
+def _colors(raw: Any, agents: dict[str, Agent]) -> dict[str, str]:
+    out = {}
+    for aid, col in _table(raw, "scenario.colors").items():
+        if aid not in agents:
+            raise SpecError(f"scenario.colors.{aid}", col, "unknown agent id")
+        if not isinstance(col, str) or not _COLOR.match(col):
+            raise SpecError(
+                f"scenario.colors.{aid}", col, "expected a colour name or '#rrggbb'"
+            )
+        out[aid] = col
+    return out
+
+
 def _scenario(raw: Any, agents: dict[str, Agent], dim: int, system: System | None) -> Scenario:
     raw = _table(raw, "scenario")
     for key in raw:
-        if key not in ("initial", "horizon", "exogenous", "plan_agent"):
+        if key not in _SCENARIO_FIELDS:
             raise SpecError(f"scenario.{key}", raw[key], "unknown field")
     init = _table(raw.get("initial", {}), "scenario.initial")
     initial = {}
@@ -277,7 +307,19 @@ def _scenario(raw: Any, agents: dict[str, Agent], dim: int, system: System | Non
     pa = raw.get("plan_agent")
     if pa is not None and str(pa) not in agents:
         raise SpecError("scenario.plan_agent", pa, "unknown agent id")
-    return Scenario(initial, horizon, exo, None if pa is None else str(pa))
+    goals = {
+        k: (_vector(raw[k], dim, f"scenario.{k}") if k in raw else None)
+        for k in ("plan_goal", "goal")
+    }
+    return Scenario(
+        initial,
+        horizon,
+        exo,
+        None if pa is None else str(pa),
+        goals["plan_goal"],
+        goals["goal"],
+        _colors(raw.get("colors", {}), agents),
+    )
 
 
 def _table(raw: Any, field_name: str) -> dict[str, Any]:
@@ -407,10 +449,11 @@ def _bounds(raw: Any) -> Bounds:
     for key in raw:
         if key not in ("M", "L1", "L2", "vmax"):
             raise SpecError(f"bounds.{key}", raw[key], "unknown field")
-    return Bounds(*(_positive(raw, k, "bounds") for k in ("M", "L1", "L2", "vmax")))
+    opt = {k: (_positive(raw, k, "bounds") if k in raw else None) for k in ("M", "L1", "L2")}
+    return Bounds(**opt, vmax=_positive(raw, "vmax", "bounds"))
 
 
-def _design(raw: Any) -> Design:
+def _design(raw: Any) -> DesignParameters:
     raw = _table(raw, "design")
     allowed = ("m", "lambda_low", "lambda_high", "cbar", "dt", "dmax", "zeta")
     for key in raw:
@@ -429,7 +472,7 @@ def _design(raw: Any) -> Design:
     zeta = raw.get("zeta", "theorem")
     if zeta not in ZETA_RULES:
         raise SpecError("design.zeta", zeta, f"expected one of {list(ZETA_RULES)}")
-    return Design(
+    return DesignParameters(
         m=m,
         lambda_low=to_fraction(raw["lambda_low"], "design.lambda_low"),
         lambda_high=to_fraction(raw["lambda_high"], "design.lambda_high"),

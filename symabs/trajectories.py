@@ -6,51 +6,27 @@ follow their dynamics (reference:IVP1); in Case (ii) the agents of N_i^m are
 frozen at their reference points (reference:IVP2:constant:terms) and the
 others follow (reference:IVP2).
 
-Integration is classical RK4 with a fixed step h over arrays of shape
-(configurations, agents, n).  Its error is bounded soundly from the declared
-constants alone (f need only be Lipschitz): in the max-over-agents norm the
-vector field has Lipschitz constant L_F = L2 + L1 sqrt(N_max) and speed <= M,
-each RK4 stage lies within M h of the step's start, so the local error is at
-most L_F M h^2 and the global error at t = dt is at most
-
-    eps = M h (exp(L_F dt) - 1)       (+ a floating-point allowance),
-
-which :class:`ReferenceSystem` reports with every result and the engine uses
-as a margin (successors from B(chi_i(dt), r_i - eps)).
+Integration is the package's one RK4 (:func:`symabs.integrate.rk4`) over arrays of shape
+(configurations, agents, n); :meth:`ReferenceSystem.integrate_validated` adds a proven bound
+on the distance to the exact solution, floating point included
+(:func:`symabs.integrate.reference_margin`: a defect bound with interval arithmetic, whose
+premise is the Lipschitz constant L_F = L2 + L1 sqrt(N_max) of the certified constants).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
 
 from .dynamics import Dynamics
+from .errors import HypothesisViolation
+from .integrate import lipschitz_bound, reference_field, reference_margin, rk4, validated_error
 from .neighbors import Neighborhood, n_max, neighborhood, network
 from .spec import Spec
 
-__all__ = ["ReferenceSystem", "error_bound", "rk4_steps_for"]
-
-
-def error_bound(
-    M: float, L1: float, L2: float, nmax: int, dt: float, steps: int, scale: float = 100.0
-) -> float:
-    """Sound bound on |chi_numeric(dt) - chi(dt)| for ``steps`` RK4 steps (see module doc)."""
-    h = dt / steps
-    LF = L2 + L1 * math.sqrt(max(nmax, 0))
-    trunc = M * h * math.expm1(LF * dt) if LF > 0 else M * h * 0
-    fp = steps * 64 * np.finfo(float).eps * (scale + M * dt)
-    return trunc + fp
-
-
-def rk4_steps_for(eps_target: float, M: float, L1: float, L2: float, nmax: int, dt: float) -> int:
-    """Fewest steps whose truncation bound is below ``eps_target``."""
-    LF = L2 + L1 * math.sqrt(max(nmax, 0))
-    if LF == 0 or M == 0:
-        return 1
-    return max(1, math.ceil(M * dt * math.expm1(LF * dt) / eps_target))
+__all__ = ["ReferenceSystem"]
 
 
 @dataclass
@@ -86,7 +62,11 @@ class ReferenceSystem:
             if moving[k]:
                 missing = [x for x in dyn.neighbors[a] if x not in pos]
                 if missing:  # would contradict Lemma 3.2 (ii)/(iii)
-                    raise AssertionError(f"neighbour {missing} of {a} outside the m-neighbour set")
+                    raise HypothesisViolation(
+                        f"neighbour {missing} of {a} outside the m-neighbour set of {agent} "
+                        "(lemma:mneighbor:contains:mmin1)",
+                        label="lemma:mneighbor:contains:mmin1",
+                    )
                 nbr_index[k] = [pos[x] for x in dyn.neighbors[a]]
         return ReferenceSystem(spec, agent, m, nb, dyn, moving, nbr_index, n_max(g))
 
@@ -116,33 +96,35 @@ class ReferenceSystem:
 
     def integrate(
         self, X0: np.ndarray, dt: Fraction | float, steps: int, dense: bool = False
-    ) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, np.ndarray]:
-        """RK4 from X0 (C, A, n) over [0, dt]; returns (X(dt), eps) or with ``dense``
-        also the states at every half step, shape (2 steps + 1, C, A, n)."""
-        X = np.array(X0, dtype=float)
-        h = float(dt) / steps
-        traj = [X.copy()] if dense else None
-        for _ in range(steps):
-            k1 = self.rhs(X)
-            k2 = self.rhs(X + 0.5 * h * k1)
-            k3 = self.rhs(X + 0.5 * h * k2)
-            k4 = self.rhs(X + h * k3)
-            if dense:
-                # the half step by the Hermite-free midpoint of the same stages
-                traj.append(X + h * (5 * k1 + 4 * k2 + 4 * k3 - k4) / 24)
-            X = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            if dense:
-                traj.append(X.copy())
-        b = self.spec.bounds
-        eps = error_bound(
-            float(b.M),
-            float(b.L1),
-            float(b.L2),
-            self.nmax,
-            float(dt),
-            steps,
-            scale=float(np.abs(X).max(initial=1.0)),
-        )
-        if dense:
-            return X, eps, np.stack(traj)
-        return X, eps
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """RK4 from X0 (C, A, n) over [0, dt]; returns X(dt), or with ``dense`` also the
+        states at every half step, shape (2 steps + 1, C, A, n).  No error bound: see
+        :meth:`integrate_validated`."""
+        return rk4(lambda t, X: self.rhs(X), X0, dt, steps, dense=dense)
+
+    def integrate_validated(
+        self,
+        X0: np.ndarray,
+        dt: Fraction,
+        steps: int,
+        *,
+        L_F: float | None = None,
+        x0_err: float | np.ndarray = 0.0,
+        nodes: bool = True,
+        tol: float | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(X(dt), eps, traj)`` from X0 (C, A, n) with a proven bound eps (C,) on
+        max_a |X_num - X_exact| at dt (:func:`symabs.integrate.reference_margin`, steps
+        refined where needed).  With ``nodes`` the plain ``steps``-step RK4 is bounded instead
+        (no refinement), and traj (steps + 1, C, A, n) holds its nodes, each within eps of
+        the exact trajectory (the step-by-step Gronwall bound is nondecreasing).  ``L_F`` is
+        the Lipschitz premise (default: from the spec's constants); ``x0_err`` bounds
+        |X0 - exact X0|."""
+        if not nodes:
+            kw = {} if tol is None else {"tol": tol}
+            X, eps = reference_margin(self, X0, dt, steps, L_F, x0_err=x0_err, **kw)
+            return X, np.asarray(eps, dtype=float), None
+        L = lipschitz_bound(self) if L_F is None else L_F
+        eps = validated_error(reference_field(self), X0, dt, steps, L, x0_err=x0_err)
+        X, dense = self.integrate(X0, dt, steps, dense=True)
+        return X, np.asarray(eps, dtype=float), dense[::2]

@@ -21,7 +21,7 @@ def section6():
 
 @pytest.fixture(scope="session")
 def section6_design(section6):
-    from symabs.certificates import design
+    from symabs.design import design
 
     return design(section6)
 

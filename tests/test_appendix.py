@@ -13,8 +13,9 @@ from mpmath import iv
 
 from proofs import run_module
 from symabs.bounds import HSYMS, H_appendix, H_closed_form, H_coefficients, H_interval, H_recursion
+from symabs.exact import iv_frac
 from symabs.formulas import formulas_report
-from symabs.roots import iv_frac, t_bar, t_star
+from symabs.roots import t_bar, t_star
 
 pos = st.fractions(Fraction(1, 10), 10)
 

@@ -43,7 +43,8 @@ def test_refutations_are_confirmed(pred, m, lam, lam_high, dt, dmax, zeta):
     K = _sym(b.L1) * sp.sqrt(N)
     cM = {i: _sym(a.cM) for i, a in D.agents.items()}
     for o in cert.obligations:
-        if o.status != "refuted":
+        if o.verdict != "refuted":
+            assert o.status != "refuted" or o.weakened_by, o  # refuted only through a premise
             continue
         assert o.counterexample is not None, o
         if o.id == "dt.interval":

@@ -1,32 +1,23 @@
-"""Declared bounds M (dynamics:bound), L1, L2 (dynamics:bound1/2) checked against the dynamics."""
+"""The dynamics f_i (general:feedback:law) evaluated vectorised; declared constants that the
+dynamics break make `symabs run` stop after verify (exit 1, report with the refutation)."""
 
 from __future__ import annotations
 
-import pytest
+import json
+
 from conftest import run_cli
 
-from symabs.dynamics import check_bounds
-from symabs.errors import HypothesisViolation
-from symabs.spec import parse_spec
 
-
-def test_section6_bounds_hold(section6):
-    res = check_bounds(section6)
-    assert res.ok and res.max_norm <= 10 + 1e-9 and res.max_L1_ratio <= 1 + 1e-6
-
-
-def test_violated_bound_is_an_error(tmp_path):
+def test_violated_bound_stops_the_main_job(tmp_path):
     text = open("examples/paper_section6.toml").read().replace("L2 = 1", 'L2 = "1/2"')
-    res = check_bounds(parse_spec(text))
-    assert not res.ok and res.violations[0]["bound"] == "L2"
-    with pytest.raises(HypothesisViolation) as exc:
-        res.raise_if_violated()
-    assert "dynamics:bound2" in str(exc.value)
     p = tmp_path / "s.toml"
     p.write_text(text)
     r = run_cli("run", str(p), "--out", str(tmp_path / "out"))
-    assert r.returncode == 2 and "bounds.L2" in r.stderr
-    assert not (tmp_path / "out").exists()
+    assert r.returncode == 1, r.stderr
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    obl = {o["id"]: o for o in rep["verify"]["obligations"]}
+    assert obl["bounds.1.L2"]["status"] == "refuted" and obl["bounds.1.L2"]["counterexample"]
+    assert "simulation" not in rep and not (tmp_path / "out" / "figure.png").exists()
 
 
 def test_vectorised_evaluation_shapes(section6):

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from proofs import run_module
 from proofs._util import spec_from
-from symabs.certificates import control_bound_exact, verify
+from symabs.certificates import verify
 from symabs.exact import Surd
 
 
@@ -43,7 +43,8 @@ def test_dt_too_large_is_refuted_with_exact_counterexample():
     ctl = obl["agent.1.control"]
     assert ctl.status == "refuted" and ctl.counterexample["confirmed_exactly"]
     t = Fraction(ctl.counterexample["t"])
-    assert control_bound_exact(cert.design, "1", t) > Surd.of(spec.bounds.vmax, 1)
+    lam = spec.design.lambda_low
+    assert cert.design.control_bound("1").value(t, lam, lam * t) > Surd.of(spec.bounds.vmax, 1)
 
 
 @given(
@@ -60,13 +61,13 @@ def test_z3_and_exact_endpoint_checks_agree(dt, dmax):
 
 def test_alpha_not_proved_when_dt_beyond_tbar():
     # t_bar(L1 = L2 = N = 1, cbar = 1/2) = 0.7627...: dt = 9/10 breaks dt < t_bar, so the
-    # alpha bound of Proposition 3.10 is not established (unknown, never proved)
+    # alpha bound of Proposition 3.10, which rests on it, is reported with the premise's status
     cert = verify(_path_spec(dt="9/10", dmax="1/100"), falsify=False)
     obl = {o.id: o for o in cert.obligations}
     assert obl["dt.below_tbar"].status == "refuted"
     alphas = [o for o in cert.obligations if o.id.endswith(".alpha") and o.label == "alpha:property"]
-    assert alphas and all(o.status == "unknown" for o in alphas)
-    assert all(obl[f"agent.{o.agent}.planning"].status != "proved" for o in alphas)
+    assert alphas and all(o.status == "refuted" and "dt.below_tbar" in o.weakened_by for o in alphas)
+    assert all(obl[f"agent.{o.agent}.planning"].status == "refuted" for o in alphas)
 
 
 def test_tube_refuted_when_lambda_low_exceeds_lambda_high():

@@ -1,87 +1,132 @@
-"""Transition systems (individual:ts): vectorised counting against exact enumeration,
-soundness margins, exports, refusal with an estimate."""
+"""Transition systems (individual:ts): the one Post rule against an exact oracle written here,
+the proven margin, pattern tables against the general engine, exports, refusals."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from symabs.cells import Grid
+from symabs.cells import Grid, ball_cells
+from symabs.design import design
 from symabs.errors import ResourceRefusal
-from symabs.transys import AgentAbstraction, count_cells_in_balls
+from symabs.transys import AgentAbstraction
 
 G = Grid.from_dmax(((Fraction(-10), Fraction(10)), (Fraction(-10), Fraction(10))), Fraction(9, 14))
 
 
-@given(st.floats(-11, 11), st.floats(-11, 11), st.floats(0.01, 1.5))
-def test_counting_matches_exact(x, y, r):
-    inside, dropped = count_cells_in_balls(G, np.array([[x, y]]), r)
-    exact, ex_dropped = G.cells_meeting_ball((Fraction(x), Fraction(y)), Fraction(r))
-    assert inside[0] == len(exact) and dropped[0] == ex_dropped
+def oracle(grid: Grid, c, rho) -> tuple[list[list[int]], int]:
+    """Independent exact rule: enumerate every cell of a bounding box in Fractions."""
+    cq = [Fraction(float(x)) for x in c]
+    r = Fraction(float(rho))
+    s = abs(r)
+    ranges = [
+        range(math.floor((x - s - a) / h) - 1, math.floor((x + s - a) / h) + 2)
+        for x, a, h in zip(cq, grid.lo, grid.h, strict=True)
+    ]
+    inside, out = [], 0
+    import itertools
+
+    for idx in itertools.product(*ranges):
+        lo = [a + k * h for a, k, h in zip(grid.lo, idx, grid.h, strict=True)]
+        hi = [x + h for x, h in zip(lo, grid.h, strict=True)]
+        if r > 0:
+            d2 = sum(max(a - x, x - b, 0) ** 2 for x, a, b in zip(cq, lo, hi, strict=True))
+            sel = d2 <= r * r
+        else:
+            sel = all(a <= x - s and x + s <= b for x, a, b in zip(cq, lo, hi, strict=True))
+        if sel:
+            if all(0 <= k < n for k, n in zip(idx, grid.counts, strict=True)):
+                inside.append(list(idx))
+            else:
+                out += 1
+    return sorted(inside), out
 
 
-def test_margin_and_table(section6_design):
+corner = float(G.lo[0] + 3 * G.h[0])  # a cell boundary, nearly exactly
+
+
+@settings(max_examples=300)
+@given(st.floats(-11, 11), st.floats(-11, 11), st.floats(-0.5, 1.5))
+@example(corner, corner, 0.5)
+@example(corner, corner, -0.0)
+@example(-10.0, -10.0, 0.3)
+@example(float(G.lo[0] + G.h[0] / 2), 0.0, float(G.h[0] / 2))
+def test_one_rule_matches_exact_oracle(x, y, r):
+    bc = ball_cells(G, np.array([[x, y]]), np.array([r]))
+    ins, dropped = bc.totals()
+    exact, ex_out = oracle(G, (x, y), r)
+    assert bc.cells(0) == exact and int(ins[0]) == len(exact) and int(dropped[0]) == ex_out
+
+
+def test_margin_is_proven_and_small(section6_design):
     ab = AgentAbstraction(section6_design, "1")
-    assert 0 < ab.eps < 0.01 * float(ab.r_lower) and ab.radius < float(ab.r_lower)
-    with pytest.raises(ResourceRefusal) as exc:
-        AgentAbstraction(section6_design, "4").table(memory_limit=2**30)
-    assert "GiB" in str(exc.value) and "1,936^3" in str(exc.value)
+    res = ab.post([[41, 30], [30, 30]])
+    assert 0 < res.eps < 1e-6  # issue target: eps <= 1e-6 on Section 6
+    assert res.radius < float(ab.r_lower) and res.well_posed
 
 
-def test_small_table_exports(section6):
-    import dataclasses
+def _small(section6):
+    ws = ((Fraction(-2), Fraction(2)), (Fraction(-2), Fraction(2)))
+    return dataclasses.replace(section6, system=dataclasses.replace(section6.system, workspace=ws))
 
-    from symabs.certificates import design
 
-    small = dataclasses.replace(
-        section6,
-        system=dataclasses.replace(
-            section6.system, workspace=((Fraction(-2), Fraction(2)), (Fraction(-2), Fraction(2)))
-        ),
-    )
-    D = design(small)
-    tab = AgentAbstraction(D, "1").table()
-    assert tab.n_configurations == D.grid.n_cells**2 and tab.bytes_per_configuration == 8
-    ab = tab.abstraction
+def test_pattern_table_equals_general_engine(section6):
+    """Pattern-table Post against the general engine (full integration from the cell centres)
+    on random configurations, cell by cell: equal up to cells within the margins of the rim."""
+    D = design(_small(section6))
+    ab = AgentAbstraction(D, "1")
+    general = AgentAbstraction(D, "1", patterns=False)
+    assert ab.use_patterns and not general.use_patterns
+    tab = ab.table()
+    rng = np.random.default_rng(1)
+    for k in rng.integers(0, tab.n_configurations, size=60):
+        cfg = tab.configuration(int(k))
+        p, g = ab.post(cfg), general.post(cfg)
+        assert np.allclose(p.center, g.center, atol=p.eps + g.eps)
+        for cell in {tuple(c) for c in p.successors} ^ {tuple(c) for c in g.successors}:
+            lo, hi = D.grid.box(cell)
+            c = np.array(p.center)
+            d = np.maximum(np.maximum(np.array([float(a) for a in lo]) - c,
+                                      c - np.array([float(b) for b in hi])), 0)  # fmt: skip
+            assert abs(np.linalg.norm(d) - p.radius) <= 2 * (p.eps + g.eps) + 1e-12
+
+
+def test_pattern_table_counts_are_exact(section6):
+    D = design(_small(section6))
+    ab = AgentAbstraction(D, "1")
+    tab = ab.table()
+    total = sum(len(tab.successors(k)) for k in range(tab.n_configurations))
+    assert total == tab.transitions
     for k in (0, 5, tab.n_configurations // 2, tab.n_configurations - 1):
-        stored = set(map(tuple, tab.successors(k)))
-        fresh = set(map(tuple, ab.post(tab.configuration(k)).successors))
-        assert stored and stored <= fresh  # float32 storage only ever removes borderline cells
-    ins, _ = count_cells_in_balls(ab.grid, tab.centers.astype(float), tab.radius)
-    assert int(ins.sum()) == tab.transitions
+        assert tab.successors(k) == ab.post(tab.configuration(k)).successors
     g = tab.to_networkx(limit=20)
-    assert g.number_of_edges() > 0
+    assert g.number_of_edges() == sum(len(tab.successors(k)) for k in range(20))
     assert tab.to_dot(limit=3).startswith('digraph "TS_1"')
 
 
-def test_cli_table_exports(tmp_path, section6):
+def test_refusal_with_estimate(section6_design):
+    with pytest.raises(ResourceRefusal) as exc:
+        AgentAbstraction(section6_design, "4").table(memory_limit=2**20)
+    assert "GiB" in str(exc.value)
+
+
+def test_cli_table_exports(tmp_path):
     import json
 
     from conftest import run_cli
 
     dot, exp = tmp_path / "ts.dot", tmp_path / "ts.json"
-    r = run_cli(
-        "table",
-        "examples/paper_section6.toml",
-        "--agent",
-        "2",
-        "--json",
-        "--dot",
-        str(dot),
-        "--export",
-        str(exp),
-        "--limit",
-        "5",
-    )
+    r = run_cli("table", "examples/paper_section6.toml", "--agent", "2", "--json", "--dot",
+                str(dot), "--export", str(exp), "--limit", "5")  # fmt: skip
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
-    assert info["configurations"] == 44 * 44 and info["bytes_per_configuration"] == 8
+    assert info["configurations"] == 44 * 44 and info["patterns"] == 1
     rows = json.loads(exp.read_text())["explicit"]
     assert len(rows) == 5 and all(row["successors"] for row in rows)
     assert dot.read_text().startswith('digraph "TS_2"')
-    r = run_cli("table", "examples/paper_section6.toml", "--agent", "4")
-    assert r.returncode == 2 and "GiB" in r.stderr

@@ -1,0 +1,180 @@
+"""The main job of ``symabs run``: verify, build the abstractions, reach, closed loop, report.
+
+:func:`run_job` verifies the spec (:func:`symabs.certificates.verify`), builds every agent's
+TS_i (:class:`symabs.transys.AgentAbstraction`), runs the ``[scenario]`` (Section 6 by
+default, :func:`symabs.reach.run_scenario`) and, unless told not to, the same scenario with
+tool-chosen designs for m = 1 and the spec's m.  The report separates what is *proved*
+(``verify``: ``ok``) from what is *simulated* (``simulation``: the closed loop's landings and
+largest |v_i|); a simulated violation of v_max is reported as violated and makes the job's
+exit status 1, and no sentence of the summary claims more than the numbers say.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any
+
+from .certificates import Certificate, verify
+from .design import Design, design
+from .errors import SymabsError
+from .reach import ScenarioResult, run_scenario
+from .spec import Scenario, Spec
+from .status import ExitCode
+from .transys import AgentAbstraction
+
+__all__ = ["JobReport", "run_job", "default_scenario"]
+
+
+@dataclass
+class JobReport:
+    """What ``symabs run`` writes: the report, the panels of the figure, the certificate."""
+
+    report: dict[str, Any]
+    certificate: Certificate
+    panels: list[tuple[str, ScenarioResult]] = field(default_factory=list)
+    exit_code: ExitCode = ExitCode.OK
+
+    def summary(self) -> list[str]:
+        """Plain sentences for people, each true of the numbers in the report."""
+        r, D = self.report, self.certificate.design
+        lines = [
+            f"verify: {'ok' if r['ok'] else 'NOT ok'} (Theorem {D.theorem}, dt = {D.dt}, "
+            f"d_max = {D.dmax}; proved and passed obligations only)"
+        ]
+        if "simulation" not in r:
+            return lines
+        sim, v = r["simulation"], r["simulation"]["v_max"]
+        over = {i: round(x, 4) for i, x in sim["max_abs_v"].items() if x > float(Fraction(v))}
+        within = {i: round(x, 4) for i, x in sim["max_abs_v"].items() if i not in over}
+        lines.append(f"reachable cells {r['reachable_cells']}")
+        land = "every agent landed in its chosen cell" if sim["all_landed"] else (
+            "NOT every agent landed in its chosen cell")  # fmt: skip
+        lines.append(f"closed loop (simulation): {land}")
+        if within:
+            lines.append(f"  max |v_i| = {within} <= v_max = {v}")
+        if over:
+            lines.append(f"  max |v_i| = {over} > v_max = {v}: VIOLATED (simulation)")
+        for c in r.get("comparison", []):
+            lines.append(f"  {c['design']}: " + (c.get("error") or (
+                f"dt = {c['dt']}, d_max = {c['dmax']}, grid {c['grid']}, reachable cells "
+                f"{c['reachable_cells']}, area {c['reachable_area']}")))  # fmt: skip
+        return lines
+
+
+def default_scenario(spec: Spec) -> Spec:
+    """A scenario when the spec has none: agents on a circle around the workspace centre."""
+    ws = spec.system.workspace
+    c = [(a + b) / 2 for a, b in ws]
+    rad = min(b - a for a, b in ws) / 3
+    init = {}
+    for k, i in enumerate(spec.agents):
+        ang = 2 * math.pi * k / len(spec.agents)
+        p = [c[0] + rad * Fraction(math.cos(ang)).limit_denominator(100)]
+        if len(ws) > 1:
+            p.append(c[1] + rad * Fraction(math.sin(ang)).limit_denominator(100))
+        init[i] = tuple(p + c[2:])
+    horizon = 4 * spec.design.dt if spec.design.dt else Fraction(1)
+    return dataclasses.replace(spec, scenario=Scenario(init, horizon))
+
+
+def _areas(D: Design, result: ScenarioResult) -> dict[str, float]:
+    """Reachable volume per agent: cells x cell volume (comparable across grids)."""
+    vol = float(math.prod(D.grid.h))
+    return {i: round(c * vol, 4) for i, c in result.to_json()["reachable_cells"].items()}
+
+
+def _row(name: str, D: Design, res: ScenarioResult) -> dict[str, Any]:
+    return {
+        "design": name, "theorem": D.theorem, "dt": str(D.dt), "dmax": str(D.dmax),
+        "grid": list(D.grid.counts), "reachable_cells": res.to_json()["reachable_cells"],
+        "reachable_area": _areas(D, res),
+    }  # fmt: skip
+
+
+def _abstractions(D: Design) -> dict[str, AgentAbstraction]:
+    return {i: AgentAbstraction(D, i) for i in D.spec.agents}
+
+
+def _comparison(spec: Spec, say: Callable[[str], None], job: JobReport) -> None:
+    """The scenario again with tool-chosen dt and d_max for m = 1 and the spec's m."""
+    m0 = spec.design.m
+    for m in sorted({1, m0}):
+        var = dataclasses.replace(spec, design=dataclasses.replace(spec.design, m=m, dt=None,
+                                                                   dmax=None))  # fmt: skip
+        try:
+            Dv = design(var)
+        except SymabsError as exc:  # a design the theorems cannot give
+            job.report["comparison"].append({"design": f"m = {m} (chosen)", "error": str(exc)})
+            continue
+        say(f"comparison: m = {m}, tool-chosen dt = {Dv.dt}, d_max = {Dv.dmax}")
+        rv = run_scenario(Dv, _abstractions(Dv))
+        job.panels.append((f"m = {m} (tool-chosen dt, d_max)", rv))
+        job.report["comparison"].append(_row(f"m = {m} (chosen)", Dv, rv))
+
+
+def _simulation(spec: Spec, sj: dict[str, Any]) -> dict[str, Any]:
+    cl, v = sj["closed_loop"], spec.bounds.vmax
+    return {
+        "method": "simulation (RK4 of the closed loop; not a proof)",
+        "max_abs_v": cl["max_abs_v"],
+        "landed": cl["landed"],
+        "all_landed": cl["all_landed"],
+        "v_max": str(v),
+        "all_within_vmax": all(x <= float(v) for x in cl["max_abs_v"].values()),
+    }
+
+
+def run_job(
+    spec: Spec,
+    *,
+    compare: bool = True,
+    force: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> JobReport:
+    """Verify, build, reach and simulate a spec (the main job of ``symabs run``).
+
+    Stops after ``verify`` when an obligation is refuted (unless ``force``).  The exit code
+    is REFUTED when verification refutes or the simulated closed loop violates v_max or
+    misses a cell, UNKNOWN when an obligation stays unknown, OK otherwise.
+    """
+    t0 = time.perf_counter()
+    say = progress or (lambda s: None)
+    spec.require("system", "bounds", "design", "dynamics")
+    if spec.scenario is None:
+        spec = default_scenario(spec)
+    say("verifying the design (symabs verify): constants, hypotheses, control bounds")
+    cert = verify(spec)
+    job = JobReport({"verify": cert.to_json(), "ok": cert.ok}, cert)
+    if cert.exit_code is ExitCode.REFUTED and not force:
+        job.exit_code = ExitCode.REFUTED
+        return job
+    D = cert.design
+    say(f"building the per-agent abstractions on a {D.grid.counts} grid")
+    abstractions = _abstractions(D)
+    say("reachability and closed loop (the [scenario], Section 6)")
+    main = run_scenario(D, abstractions, progress=say)
+    job.panels.append((f"m = {spec.design.m} (spec)", main))
+    job.report["abstractions"] = {
+        i: {"order": list(ab.order), "configurations": ab.n_configurations(),
+            "r": str(ab.r_lower), "eps_max": ab.eps, "rk4_steps": ab.steps,
+            "translation_invariant": ab.translation_invariant}
+        for i, ab in abstractions.items()
+    }  # fmt: skip
+    job.report["comparison"] = [_row(f"m = {spec.design.m} (spec)", D, main)]
+    if compare:
+        _comparison(spec, say, job)
+    sj = main.to_json()
+    sim = _simulation(spec, sj)
+    job.report.update({"reachable_cells": sj["reachable_cells"], "simulation": sim,
+                       "closed_loop": sim,
+                       "scenario": sj, "seconds": round(time.perf_counter() - t0, 2)})  # fmt: skip
+    if not (sim["all_within_vmax"] and sim["all_landed"]):
+        job.exit_code = ExitCode.REFUTED
+    elif cert.exit_code is not ExitCode.OK:
+        job.exit_code = cert.exit_code
+    return job

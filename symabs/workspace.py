@@ -1,0 +1,106 @@
+"""Well-posedness inside the workspace (remark:post:nonempty restricted to the grid).
+
+The paper's cell decomposition covers R^n; the engine's grid covers a box.  A configuration
+whose every successor cell lies outside the box (e.g. ``f_1 = [9, 0]`` drives agent 1 out
+of the right edge faster than its planning radius) is *blocking*: Post_i inside the workspace
+is empty.  ``agent.i.workspace`` checks the engine's one rule
+(:func:`symabs.cells.ball_cells` with radius r_i - eps, eps the proven margin of
+:meth:`symabs.trajectories.ReferenceSystem.integrate_validated`) on every configuration when
+there are at most :data:`EXHAUSTIVE` of them (*proved* or *refuted* with a count and an
+example), and otherwise on all cells of the workspace's boundary layer and random
+configurations (*refuted* with an example, or *passed*: sampling never proves).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .cells import ball_cells
+from .integrate import lattice_error
+from .obligations import Obligation
+from .status import Status
+from .trajectories import ReferenceSystem
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .design import Design
+
+__all__ = ["workspace_obligation", "EXHAUSTIVE", "SAMPLES"]
+
+EXHAUSTIVE = 20_000
+SAMPLES = 3_000
+
+
+def _configurations(D: Design, A: int, rng: np.random.Generator) -> tuple[np.ndarray, bool]:
+    grid = D.grid
+    N = grid.n_cells
+    if N**A <= EXHAUSTIVE:
+        flat = np.arange(N**A)
+        members = np.stack(np.unravel_index(flat, (N,) * A), axis=-1)
+        return grid.unravel(members), True
+    counts = np.array(grid.counts)
+    n = grid.dimension
+    first = rng.integers(0, counts, size=(SAMPLES, n))  # random cells, half on the boundary
+    axis = rng.integers(0, n, size=SAMPLES // 2)
+    side = rng.integers(0, 2, size=SAMPLES // 2)
+    first[np.arange(SAMPLES // 2), axis] = side * (counts[axis] - 1)
+    reach = np.maximum(1, np.ceil(float(D.bounds.M) * float(D.dt) / np.array(
+        [float(h) for h in grid.h]))).astype(np.int64)  # fmt: skip
+    offs = rng.integers(-reach, reach + 1, size=(len(first), A, grid.dimension))
+    offs[:, 0] = 0
+    cfg = np.clip(first[:, None, :] + offs, 0, counts - 1)
+    return cfg, False
+
+
+def workspace_obligation(D: Design, i: str, seed: int = 0) -> Obligation:
+    """``agent.i.workspace``: every configuration inside the workspace has a successor inside
+    it under the engine's rule (exhaustive when small, else boundary layer + samples)."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    ref = ReferenceSystem.build(D.spec, i, D.spec.design.m)
+    cfg, exhaustive = _configurations(D, len(ref.order), rng)
+    grid = D.grid
+    X0 = grid.centers(cfg)
+    off = [a + h / 2 for a, h in zip(grid.lo, grid.h, strict=True)]
+    r = D.agents[i].zeta.radius_lower()
+    X, eps, _ = ref.integrate_validated(X0, D.dt, 16, L_F=D.field_lipschitz(), nodes=False,
+                                        x0_err=lattice_error(X0, off, grid.h, cfg),
+                                        tol=max(1e-9, 1e-4 * float(r)))  # fmt: skip
+    rho = np.nextafter(float(r) * (1 - 1e-15) - eps, -np.inf)
+    ins, _ = ball_cells(grid, X[:, 0, :], rho).totals()
+    blocking = np.flatnonzero(ins == 0)
+    if not np.all(np.isfinite(eps)):
+        return Obligation(
+            f"agent.{i}.workspace", "remark:post:nonempty",
+            f"agent {i}: every configuration inside the workspace has a successor cell inside it",
+            Status.UNKNOWN, "exhaustive" if exhaustive else "sampling", None,
+            "no proven margin for the reference trajectories (NaN or inf): unknown", agent=i,
+            seconds=time.perf_counter() - t0, premises=("bounds",),
+        )  # fmt: skip
+    if exhaustive:
+        st = Status.REFUTED if len(blocking) else Status.PROVED
+        how = f"all {len(cfg):,} configurations"
+    else:
+        st = Status.REFUTED if len(blocking) else Status.PASSED
+        how = f"{len(cfg):,} configurations (every boundary cell of agent {i}, random others)"
+    cex = None
+    if len(blocking):
+        k = int(blocking[0])
+        cex = {"configuration": cfg[k].tolist(), "center": X[k, 0].tolist(),
+               "radius": float(rho[k]), "blocking": int(len(blocking)), "checked": len(cfg)}  # fmt: skip
+    return Obligation(
+        f"agent.{i}.workspace",
+        "remark:post:nonempty",
+        f"agent {i}: every configuration inside the workspace has a successor cell inside it",
+        st,
+        "exhaustive" if exhaustive else "sampling",
+        None,
+        f"{how}; {len(blocking):,} blocking (empty Post inside the workspace)",
+        cex,
+        i,
+        time.perf_counter() - t0,
+        premises=("bounds",),
+    )
+
