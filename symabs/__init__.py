@@ -7,12 +7,14 @@ Multi-Agent Systems*.  Public names grouped by paper section.
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 from typing import Any
 
 # Public names grouped by paper section; modules load lazily (PEP 562) so that
 # `symabs verify` does not pay for sympy or matplotlib it does not use.
 _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
-    "input: errors, exact numbers, spec files": (
+    "input: errors, verdicts, exact numbers, spec files, expressions": (
         (
             "errors",
             (
@@ -21,13 +23,26 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
                 "HypothesisViolation",
                 "ExpressionError",
                 "ResourceRefusal",
+                "UnknownAgent",
+                "BadArgument",
             ),
         ),
+        ("status", ("Status", "ExitCode", "weakest")),
         ("exact", ("Surd", "to_fraction")),
         (
             "spec",
-            ("Spec", "System", "Agent", "Bounds", "Design", "Scenario", "load_spec", "parse_spec"),
+            (
+                "Spec",
+                "System",
+                "Agent",
+                "Bounds",
+                "DesignParameters",
+                "Scenario",
+                "load_spec",
+                "parse_spec",
+            ),
         ),
+        ("calculus", ("CertifiedBounds", "certify_bounds", "search_violations")),
     ),
     "Section 2: m-neighbour sets (Definition 2.1, Lemmas 3.2, 3.9)": (
         (
@@ -50,29 +65,51 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
     ),
     "Section 3: dynamics, cells, reference trajectories (Definitions 3.1, 3.4)": (
         ("dynamics", ("Dynamics",)),
-        ("cells", ("Grid",)),
-        ("trajectories", ("ReferenceSystem", "error_bound")),
+        ("cells", ("Grid", "ball_cells")),
+        ("integrate", ("rk4", "validated_rk4", "reference_margin")),
+        ("trajectories", ("ReferenceSystem",)),
     ),
     "Sections 3-5, Appendix: bounds (Proposition 3.10, Theorems 5.1/5.5, Corollaries 5.3/5.6)": (
         ("roots", ("Enclosure", "t_star", "t_bar")),
         ("bounds", ("H_closed_form", "H_appendix", "H_float", "H_interval", "TheoremBounds")),
         ("formulas", ("formulas_report",)),
-        ("planning", ("Zeta", "make_zeta")),
+        ("derivations", ("derive", "constraints_report")),
+        ("planning", ("Zeta", "OptimalZeta", "make_zeta", "optimal_zeta")),
+        ("control_bound", ("ControlBound",)),
+        ("design", ("Design", "AgentDesign", "Constants", "design")),
     ),
     "certification (Definition 3.14, Theorems 5.1/5.5)": (
-        ("certificates", ("Obligation", "Certificate", "design", "verify")),
+        ("obligations", ("Obligation", "resolve")),
+        ("certificates", ("Certificate", "verify")),
         ("falsify", ("falsify",)),
     ),
     "abstraction and control (Definition 3.15, Section 4, Proposition 3.18, Section 6)": (
-        ("transys", ("AgentAbstraction", "PostResult", "TransitionTable")),
+        ("transys", ("AgentAbstraction", "PostResult", "TransitionTable", "PatternTable")),
         ("control", ("StepResult", "closed_loop_step", "execute_plan")),
         ("reach", ("Reach", "ScenarioResult", "reachable", "run_scenario")),
+        ("report", ("JobReport", "run_job")),
     ),
 }
 _WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
 
 __version__ = "0.1.0"
 __all__ = [name for group in _SECTIONS.values() for _, names in group for name in names]
+
+
+# Functions named like their module (``symabs.design()`` in ``symabs/design.py``,
+# ``symabs.falsify()`` in ``symabs/falsify.py``): the package attribute stays the function even
+# after the submodule is imported (``from symabs.design import design`` imports the module).
+_SHADOWED = {name for name, mod in _WHERE.items() if name == mod}
+
+
+class _Package(types.ModuleType):
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _SHADOWED and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 def __getattr__(name: str) -> Any:

@@ -484,10 +484,15 @@ def _jpow(x: _J, e: _J, order: int) -> _J:
     return _chain(x, val, order, d1, d2)
 
 
-def _jnorm(x: _J, order: int, floor: Any = None) -> _J:
-    """|v|; with ``floor``, on the part of the box where |v| >= floor > 0 (for sat)."""
+def _norm_value(x: _J) -> Pair:
     lo, hi = _isum(isqr(x.v))
-    nv = isqrt((np.maximum(lo, 0.0), hi))  # a sum of squares is >= 0
+    return isqrt((np.maximum(lo, 0.0), hi))  # a sum of squares is >= 0
+
+
+def _jnorm(x: _J, order: int, floor: Any = None, nv: Pair | None = None) -> _J:
+    """|v| (value ``nv`` if known); with ``floor``, on the part of the box where
+    |v| >= floor > 0 (for sat)."""
+    nv = _norm_value(x) if nv is None else nv
     if floor is not None:
         nv = (np.maximum(nv[0], floor), np.maximum(nv[1], floor))
     if order == 0 or x.t1 is None:
@@ -504,9 +509,9 @@ def _jnorm(x: _J, order: int, floor: Any = None) -> _J:
 
 def _jsat(x: _J, r: _J, order: int) -> _J:
     """sat(v, r) = v if |v| < r else r v/|v|; Clarke hull on |v| = r; needs r > 0."""
-    plain = _jnorm(x, 0).v
+    plain = _norm_value(x)
     inside, outside = plain[1] < r.v[0], plain[0] > r.v[1]
-    nv = _jnorm(x, order, floor=r.v[0])  # |v| >= r >= r.lo on the outside part
+    nv = _jnorm(x, order, floor=r.v[0], nv=plain)  # |v| >= r >= r.lo on the outside part
     u = _jdiv(x, nv, order)
     u.v = _clip(u.v, -1.0, 1.0)
     out = _jmul(r, u, order)

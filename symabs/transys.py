@@ -49,7 +49,14 @@ from .exact import fraction_str
 from .integrate import lattice_error
 from .trajectories import ReferenceSystem
 
-__all__ = ["AgentAbstraction", "PostResult", "TransitionTable", "MEMORY_LIMIT", "DEFAULT_STEPS"]
+__all__ = [
+    "AgentAbstraction",
+    "PostResult",
+    "TransitionTable",
+    "PatternTable",
+    "MEMORY_LIMIT",
+    "DEFAULT_STEPS",
+]
 
 MEMORY_LIMIT = 8 * 2**30
 DEFAULT_STEPS = 16

@@ -416,7 +416,11 @@ def test_enclosure_along_a_curve(text, seed, w):
     c, p, q = ({a: rng.normal(size=(B, 2)) * k for a in "12"} for k in (6, 3, 3))
     rad = {a: (np.abs(p[a]) * w + np.abs(q[a]) * w * w / 2, np.abs(q[a]) * w) for a in "12"}
     curve = {
-        a: ((c[a] - rad[a][0], c[a] + rad[a][0]), (p[a] - rad[a][1], p[a] + rad[a][1]), (q[a], q[a]))
+        a: (
+            (c[a] - rad[a][0], c[a] + rad[a][0]),
+            (p[a] - rad[a][1], p[a] + rad[a][1]),
+            (q[a], q[a]),
+        )
         for a in "12"
     }
     g, g1, g2, smooth = enclose_along(ex, curve, 2)
@@ -442,7 +446,9 @@ def test_saturation_on_its_kink_has_the_clarke_hull():
     u = v / 10
     for J in (np.eye(2), np.eye(2) - np.outer(u, u)):  # the two one-sided Jacobians
         assert np.all((lo <= J + 1e-12) & (J - 1e-12 <= hi))
-    _, _, _, smooth = enclose_along(ex, {"1": ((z, z), (z, z), (z, z)), "2": ((v, v), (z, z), (z, z))})
+    _, _, _, smooth = enclose_along(
+        ex, {"1": ((z, z), (z, z), (z, z)), "2": ((v, v), (z, z), (z, z))}
+    )
     assert not smooth.any()
 
 
