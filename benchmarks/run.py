@@ -12,6 +12,9 @@ ts_agent1_section6  the full transition table of agent 1 of Section 6 (44 x 44 g
                     per configuration plus an exact successor enumeration (sampled, extrapolated)
 verify_section6     wall time of `symabs verify examples/paper_section6.toml` (interpreter
                     start included) and the slowest z3 check
+verify_slow_corollary  wall time of `symabs verify tests/specs/slow_corollary.toml` (the
+                    branch-and-bound that used to run for minutes; now bounded by budgets)
+run_section6        wall time of the main job `symabs run examples/paper_section6.toml`
 """
 
 from __future__ import annotations
@@ -89,6 +92,8 @@ def bench_table(quick: bool) -> None:
     D = design(spec)
     ab = AgentAbstraction(D, "1")
     t0 = time.perf_counter()
+    pt = ab.patterns()
+    t_patterns = time.perf_counter() - t0
     tab = ab.table()
     eng = time.perf_counter() - t0
     # naive baseline: per configuration, solve_ivp on the 2-agent reference IVP + exact post
@@ -96,7 +101,7 @@ def bench_table(quick: bool) -> None:
     grid = D.grid
     rng = np.random.default_rng(1)
     sample = 100 if quick else 400
-    r = Fraction(ab.radius)
+    r = Fraction(float(ab.radius_for([float(pt.eps.max())])[0]))
 
     def f(_t, y):  # noqa: ANN001, ANN202
         d = y[2:] - y[:2]
@@ -125,10 +130,55 @@ def bench_table(quick: bool) -> None:
         configurations=tab.n_configurations,
         transitions=tab.transitions,
         dropped_outside_workspace=tab.dropped,
-        eps=ab.eps,
+        patterns=len(pt.delta),
+        patterns_s=round(t_patterns, 3),
+        count_s=round(eng - t_patterns, 3),
+        eps_max=float(pt.eps.max()),
+        blocking=tab.blocking,
         rk4_steps=ab.steps,
-        note=f"baseline: solve_ivp + exact successor enumeration per configuration, "
+        target="engine_s <= 0.05, bytes_per_config <= 0.1 (issue 9); eps_max <= 1e-6 (issue 8)",
+        note=f"engine: validated pattern table (proven margins) + exact counts per pattern; "
+        f"baseline: solve_ivp + exact successor enumeration per configuration, "
         f"{sample} configurations timed and extrapolated",
+    )
+
+
+def _wall(args: list[str], runs: int = 1) -> tuple[float, subprocess.CompletedProcess]:
+    best, r = float("inf"), None
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        r = subprocess.run(
+            [sys.executable, "-m", "symabs.cli", *args], capture_output=True, text=True, cwd=ROOT
+        )
+        best = min(best, time.perf_counter() - t0)
+    return best, r
+
+
+def bench_run(quick: bool) -> None:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as out:
+        wall, r = _wall(["run", "examples/paper_section6.toml", "--out", out])
+        rep = json.loads((Path(out) / "report.json").read_text())
+    emit(
+        case="run_section6",
+        engine_s=round(wall, 2),
+        exit_code=r.returncode,
+        reachable_cells=rep.get("reachable_cells"),
+        target="<= 3 s wall including the m comparison (issue 9); cells 154/208/187",
+        note="symabs run examples/paper_section6.toml --out DIR, interpreter start included",
+    )
+
+
+def bench_slow_corollary(quick: bool) -> None:
+    wall, r = _wall(["verify", "tests/specs/slow_corollary.toml", "--json"])
+    d = json.loads(r.stdout)
+    emit(
+        case="verify_slow_corollary",
+        engine_s=round(wall, 2),
+        exit_code=r.returncode,
+        summary=d["summary"],
+        target="a few seconds on any spec (issue 8): budgets instead of minutes",
     )
 
 
@@ -165,7 +215,7 @@ def bench_verify(quick: bool) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--case", choices=["neighbors", "table", "verify"])
+    ap.add_argument("--case", choices=["neighbors", "table", "verify", "run", "corollary"])
     a = ap.parse_args()
     if a.case in (None, "neighbors"):
         bench_neighbors(a.quick)
@@ -173,6 +223,10 @@ def main() -> None:
         bench_table(a.quick)
     if a.case in (None, "verify"):
         bench_verify(a.quick)
+    if a.case in (None, "corollary"):
+        bench_slow_corollary(a.quick)
+    if a.case in (None, "run"):
+        bench_run(a.quick)
 
 
 if __name__ == "__main__":

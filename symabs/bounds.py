@@ -403,8 +403,8 @@ class TheoremBounds:
         )
 
     def A_right(self, dt: Fraction, dmax: Fraction, cM_i: Fraction) -> Surd:
-        """A^R_i (ARight, whose body the paper omits; Corollary 5.6 gives the alpha = 0
-        case): the control left at t = dt by the Theorem 5.1 bound of agent i."""
+        """A^R_i of (ARight), both printed branches (c_i M = 0 under Lemma 3.7; Corollary 5.6
+        is that case): the control left at t = dt by the Theorem 5.1 bound of agent i."""
         return (
             (1 - self.lam_low) * self.vmax
             - dmax / (2 * dt)

@@ -44,7 +44,6 @@ from .workspace import workspace_obligation
 __all__ = ["Certificate", "verify"]
 
 
-
 @dataclass
 class Certificate:
     """The result of :func:`verify`: the design and its resolved obligations."""
@@ -126,8 +125,10 @@ def verify(
     premises = ("bounds", *(o.id for o in hyps))
     for i, a in D.agents.items():
         out += _agent_obligations(D, i, a, premises)
-    if falsify and spec.system is not None and all(
-        ag.dynamics is not None for ag in spec.agents.values()
+    if (
+        falsify
+        and spec.system is not None
+        and all(ag.dynamics is not None for ag in spec.agents.values())
     ):
         from .falsify import falsify as run_falsifier
 
@@ -142,46 +143,66 @@ def _hypotheses(D: Design) -> list[Obligation]:
     q = fraction_str
     out = [
         exact_obligation(
-            "hyp.vmax_lt_M", "input:bound", "v_max < M", b.vmax < D.bounds.M,
-            D.bounds.M - b.vmax, cex={"vmax": q(b.vmax), "M": q(D.bounds.M)},
+            "hyp.vmax_lt_M",
+            "input:bound",
+            "v_max < M",
+            b.vmax < D.bounds.M,
+            D.bounds.M - b.vmax,
+            cex={"vmax": q(b.vmax), "M": q(D.bounds.M)},
         ),
         exact_obligation(
-            "hyp.lambdas", "zeta:and:lambdas", "0 <= lambda_low <= lambda_high < 1",
-            0 <= d.lambda_low <= d.lambda_high < 1, 1 - d.lambda_high,
+            "hyp.lambdas",
+            "zeta:and:lambdas",
+            "0 <= lambda_low <= lambda_high < 1",
+            0 <= d.lambda_low <= d.lambda_high < 1,
+            1 - d.lambda_high,
             cex={"lambda_low": q(d.lambda_low), "lambda_high": q(d.lambda_high)},
         ),
-    ]  # fmt: skip
+    ]
     if d.cbar is not None:
         out.append(
             exact_obligation(
-                "hyp.cbar", "time:tbar", "0 < cbar < 1", 0 < d.cbar < 1,
-                min(d.cbar, 1 - d.cbar), cex={"cbar": q(d.cbar)},
+                "hyp.cbar",
+                "time:tbar",
+                "0 < cbar < 1",
+                0 < d.cbar < 1,
+                min(d.cbar, 1 - d.cbar),
+                cex={"cbar": q(d.cbar)},
             )
-        )  # fmt: skip
+        )
     out += [
         exact_obligation("hyp.m", "mneighbor:set:ordering", "m >= 1", d.m >= 1, Fraction(d.m)),
         exact_obligation(
-            "hyp.dt", "deltat:interval", "dt > 0", D.dt > 0, D.dt,
+            "hyp.dt",
+            "deltat:interval",
+            "dt > 0",
+            D.dt > 0,
+            D.dt,
             detail=D.rule if d.dt is None else "from the spec",
         ),
         exact_obligation("hyp.dmax", "dmax:interval", "d_max > 0", D.dmax > 0, D.dmax),
         exact_obligation(
-            "beta.property", "beta:property",
+            "beta.property",
+            "beta:property",
             "beta(0) = d_max/2 >= d_max/2 and beta(dt) = lambda_high v dt <= v dt",
-            d.lambda_high * b.vmax * D.dt <= b.vmax * D.dt, (1 - d.lambda_high) * b.vmax * D.dt,
+            d.lambda_high * b.vmax * D.dt <= b.vmax * D.dt,
+            (1 - d.lambda_high) * b.vmax * D.dt,
         ),
         _reference_points(D),
-    ]  # fmt: skip
+    ]
     return out
 
 
 def _reference_points(D: Design) -> Obligation:
     if D.grid is None:
         return Obligation(
-            "cells.reference_points", "reference:points",
-            "reference points within d_max/2 of their cells", Status.UNKNOWN, "exact",
+            "cells.reference_points",
+            "reference:points",
+            "reference points within d_max/2 of their cells",
+            Status.UNKNOWN,
+            "exact",
             detail="the spec has no [system] workspace, so there is no grid",
-        )  # fmt: skip
+        )
     diam2 = D.grid.diameter_sq()
     return exact_obligation(
         "cells.reference_points",
@@ -204,23 +225,33 @@ def _timing(D: Design) -> list[Obligation]:
     ok = tbar.lo > 0 and tbar.hi < ts.lo
     out = [
         Obligation(
-            "tbar.below_tstar", "tbar:vs:tstar", "0 < t_bar < t*",
-            Status.PROVED if ok else Status.UNKNOWN, "interval", dec_floor(ts.lo - tbar.hi, 17),
-            f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}", premises=("bounds",),
+            "tbar.below_tstar",
+            "tbar:vs:tstar",
+            "0 < t_bar < t*",
+            Status.PROVED if ok else Status.UNKNOWN,
+            "interval",
+            dec_floor(ts.lo - tbar.hi, 17),
+            f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}",
+            premises=("bounds",),
         )
-    ]  # fmt: skip
+    ]
     t0 = time.perf_counter()
     sg, enc = g_sign(D.dt, tb.L1, tb.L2, D.nmax, d.cbar)
     st = {-1: Status.PROVED, 1: Status.REFUTED, None: Status.UNKNOWN}[sg]
     out.append(
         Obligation(
-            "dt.below_tbar", "time:tbar", "dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
-            st, "interval", dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
+            "dt.below_tbar",
+            "time:tbar",
+            "dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
+            st,
+            "interval",
+            dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
             f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
             None if sg != 1 else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
-            seconds=time.perf_counter() - t0, premises=("bounds",),
+            seconds=time.perf_counter() - t0,
+            premises=("bounds",),
         )
-    )  # fmt: skip
+    )
     out.append(hm_obligation(D))
     del b
     return out
@@ -236,32 +267,41 @@ def _intervals(D: Design) -> list[Obligation]:
     if tb.dt_cap is None:
         out.append(
             Obligation(
-                "dt.interval", label_dt,
+                "dt.interval",
+                label_dt,
                 "dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + lambda_low L2 v)",
-                Status.PROVED, "exact", None,
+                Status.PROVED,
+                "exact",
+                None,
                 "the denominator is 0 (lambda_low = 0 and no coupling term): no bound on dt",
                 premises=("bounds",),
             )
-        )  # fmt: skip
+        )
     else:
         out.append(
             exact_obligation(
-                "dt.interval", label_dt,
+                "dt.interval",
+                label_dt,
                 f"dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + "
                 f"lambda_low L2 v) = {margin_str(tb.dt_cap)}",
-                D.dt < tb.dt_cap, tb.dt_cap - D.dt,
+                D.dt < tb.dt_cap,
+                tb.dt_cap - D.dt,
                 cex={"dt": fraction_str(D.dt), "bound": margin_str(tb.dt_cap)},
                 premises=("bounds",),
             )
-        )  # fmt: skip
+        )
     sup = tb.dmax_sup(D.dt)
     out.append(
         exact_obligation(
-            "dmax.interval", label_dm, f"d_max <= {margin_str(sup)} (the min of the two bounds "
-            "at this dt)", D.dmax <= sup, sup - D.dmax,
-            cex={"dmax": fraction_str(D.dmax), "bound": margin_str(sup)}, premises=("bounds",),
+            "dmax.interval",
+            label_dm,
+            f"d_max <= {margin_str(sup)} (the min of the two bounds at this dt)",
+            D.dmax <= sup,
+            sup - D.dmax,
+            cex={"dmax": fraction_str(D.dmax), "bound": margin_str(sup)},
+            premises=("bounds",),
         )
-    )  # fmt: skip
+    )
     return out
 
 
@@ -304,17 +344,27 @@ def _agent_obligations(
 def _alpha_obligation(D: Design, i: str, a: AgentDesign) -> Obligation:
     if a.zero_deviation:
         return Obligation(
-            f"agent.{i}.alpha", "lemma:zero:deviation",
+            f"agent.{i}.alpha",
+            "lemma:zero:deviation",
             f"agent {i}: N_i^(m+1) and N_l^(m+1) empty for l in N_i, so alpha_i = 0 satisfies "
-            "(alpha:property)", Status.PROVED, "graph", "0", "graph check (Lemma 3.7)", agent=i,
-        )  # fmt: skip
+            "(alpha:property)",
+            Status.PROVED,
+            "graph",
+            "0",
+            "graph check (Lemma 3.7)",
+            agent=i,
+        )
     return Obligation(
-        f"agent.{i}.alpha", "alpha:property",
+        f"agent.{i}.alpha",
+        "alpha:property",
         f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate deviation",
-        Status.PROVED, "exact", None,
+        Status.PROVED,
+        "exact",
+        None,
         "by Proposition 3.10 (neighbor:rt:deviation) and (function:Hm:bound), given its premises",
-        agent=i, premises=("bounds", "tbar.below_tstar", "dt.below_tbar", "Hm.bound"),
-    )  # fmt: skip
+        agent=i,
+        premises=("bounds", "tbar.below_tstar", "dt.below_tbar", "Hm.bound"),
+    )
 
 
 def _corollary_applies(D: Design, i: str, a: AgentDesign) -> Obligation:

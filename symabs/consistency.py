@@ -209,7 +209,6 @@ def optimal_control(D: Design, i: str) -> list[Obligation]:
     t0 = time.perf_counter()
     z = D.agents[i].zeta
     cb = D.control_bound(i)
-    v = D.spec.bounds.vmax
     with ivdps(30):
         tc = z._tc_iv()
         ends = [iv_frac(Fraction(0)), iv_frac(D.dt)]
@@ -225,16 +224,22 @@ def optimal_control(D: Design, i: str) -> list[Obligation]:
     st = Status.PROVED if ok else (Status.REFUTED if worst.a > 0 else Status.UNKNOWN)
     return [
         Obligation(
-            f"agent.{i}.control", "controler:consistency",
+            f"agent.{i}.control",
+            "controler:consistency",
             f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| with the optimal "
-            "profile <= v_max", st, "exact+interval",
+            "profile <= v_max",
+            st,
+            "exact+interval",
             dec_ceil(-frac_of_mpf(worst.b), 17) if ok else None,
             "unsaturated pieces: bound = v_max - eta identically (the profile's ODE); saturated "
             f"piece: affine, checked at its ends; largest excess in [{float(worst.a):.6g}, "
-            f"{float(worst.b):.6g}]", None if st is not Status.REFUTED else {"excess": str(worst)},
-            i, time.perf_counter() - t0, premises=control_premises(i),
+            f"{float(worst.b):.6g}]",
+            None if st is not Status.REFUTED else {"excess": str(worst)},
+            i,
+            time.perf_counter() - t0,
+            premises=control_premises(i),
         )
-    ]  # fmt: skip
+    ]
 
 
 def hm_obligation(D: Design) -> Obligation:
@@ -244,9 +249,15 @@ def hm_obligation(D: Design) -> Obligation:
     prem = ("bounds", "tbar.below_tstar", "dt.below_tbar")
     if m == 1:
         return Obligation(
-            "Hm.bound", "function:Hm:bound", "H_1(t) = M t <= M t", Status.PROVED, "exact",
-            "0", "H_1 is M t", premises=prem,
-        )  # fmt: skip
+            "Hm.bound",
+            "function:Hm:bound",
+            "H_1(t) = M t <= M t",
+            Status.PROVED,
+            "exact",
+            "0",
+            "H_1 is M t",
+            premises=prem,
+        )
     t0 = time.perf_counter()
     cm1 = d.cbar ** (m - 1)
     K, L2, M = D.bounds.K, D.bounds.L2, D.bounds.M
@@ -263,9 +274,13 @@ def hm_obligation(D: Design) -> Obligation:
         )
 
     res = prove_nonpositive(
-        Dfun, dDfun, Fraction(0), D.dt, exact_at=lambda t: 0 if t == 0 else None,
+        Dfun,
+        dDfun,
+        Fraction(0),
+        D.dt,
+        exact_at=lambda t: 0 if t == 0 else None,
         budget_s=BUDGET_S,
-    )  # fmt: skip
+    )
     margin = None
     if res.upper is not None:
         margin = dec_ceil(-res.upper, 17) if res.upper < 0 else "0"

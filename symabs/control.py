@@ -215,8 +215,16 @@ def execute_plan(
     out = []
     x = {i: list(map(float, v)) for i, v in x0.items()}
     for k, targets in enumerate(plan):
-        r = closed_loop_step(design, abstractions, x, targets, exogenous=exogenous,
-                             steps=steps, agents=agents, t0=k * float(design.dt))  # fmt: skip
+        r = closed_loop_step(
+            design,
+            abstractions,
+            x,
+            targets,
+            exogenous=exogenous,
+            steps=steps,
+            agents=agents,
+            t0=k * float(design.dt),
+        )
         out.append(r)
         x = r.end
     return out

@@ -347,10 +347,10 @@ class CorollaryDerivation:
                 "derived_from": "symabs.control_bound.ControlBound", **_fields_json(self)}
 
 
-_PAREN = ("the printed (condition:dmax:vmax:plan2) has an unbalanced parenthesis, not in "
-          "docs/errata.md; compared with the balanced reading")
+_PAREN = ("the printed (condition:dmax:vmax:plan2) has an unbalanced parenthesis "
+          "(docs/errata.md #10); compared with the balanced reading")
 _ARIGHT_NOTE = ("the LaTeX source prints both branches of (ARight) (c_i = 0 if N_i^{m+1} and "
-                "every N_l^{m+1} are empty, else c_i = c); docs/errata.md #5 says it is empty")
+                "every N_l^{m+1} are empty, else c_i = c); they agree (docs/errata.md #5)")
 _XI_NOTE = ("printed: dt v_max (1 + t), derived: 1 + L2 t (equal for L2 = 1, as in Section 6); "
             "the step Z_i(t) = zeta_i(t) t also needs zeta_i nondecreasing (docs/errata.md #4)")
 

@@ -89,9 +89,7 @@ def _scenarios(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int
     if len(combos) > keep:  # many neighbours: fewer scenarios per configuration
         combos = combos[rng.choice(len(combos), size=keep, replace=False)]
     cfg = _configs(D, ref, rng, S)
-    return _Scenarios(
-        cfg, corners[combos[:, 0]], dirs[combos[:, 1]] * _SHRINK, combos[:, 2], names
-    )
+    return _Scenarios(cfg, corners[combos[:, 0]], dirs[combos[:, 1]] * _SHRINK, combos[:, 2], names)
 
 
 def _directions(sc: _Scenarios, x: np.ndarray, chi_l: np.ndarray, t: np.ndarray, dt: float):
@@ -139,7 +137,9 @@ def _controls(D: Design, agent: str, sc: _Scenarios, traj: np.ndarray, t: np.nda
     d = chi_l + rho[:, None, None, None, None] * u  # (T, S, P, L, n)
     f = spec.agents[agent].dynamics
     with np.errstate(all="ignore"):
-        f_ref = f.evaluate({agent: chi_i, **{j: traj[:, :, k, :] for j, k in zip(nbrs, idx)}})
+        f_ref = f.evaluate(
+            {agent: chi_i, **{j: traj[:, :, k, :] for j, k in zip(nbrs, idx, strict=True)}}
+        )
         f_act = f.evaluate({agent: x, **{j: d[:, :, :, k, :] for k, j in enumerate(nbrs)}})
         k = f_ref[:, :, None, :] - f_act - sc.corners[None, None] / dt
         k = k + zeta[:, None, None, None] * w[None, None]
@@ -172,8 +172,9 @@ def _confirm(D, agent, sc, traj, eps, t, parts, cand) -> float | None:  # noqa: 
     one = enclose_fraction(1 - tq / D.dt)
     c0, w = sc.corners[p], parts["w"][p]
     x = iadd(iadd(chi_i, imul(one, (c0, c0))), imul((Zi[0], Zi[1]), (w, w)))
-    rho = enclose_fraction(a.cM * tq + beta(tq, D.dt, D.dmax, spec.design.lambda_high,
-                                            spec.bounds.vmax))  # fmt: skip
+    rho = enclose_fraction(
+        a.cM * tq + beta(tq, D.dt, D.dmax, spec.design.lambda_high, spec.bounds.vmax)
+    )
     ref = {agent: chi_i}
     act = {agent: x}
     for k, j in enumerate(parts["nbrs"]):
@@ -194,8 +195,9 @@ def _confirm(D, agent, sc, traj, eps, t, parts, cand) -> float | None:  # noqa: 
 def _widen(p: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Enclose (x_G - x_i0)/dt: the float division is within one ulp (and dt's rounding)."""
     lo, hi = p
-    return np.nextafter(lo - np.abs(lo) * 4e-16, -np.inf), np.nextafter(hi + np.abs(hi) * 4e-16,
-                                                                        np.inf)  # fmt: skip
+    return np.nextafter(lo - np.abs(lo) * 4e-16, -np.inf), np.nextafter(
+        hi + np.abs(hi) * 4e-16, np.inf
+    )
 
 
 def falsify(D: Design, agent: str, seed: int = 0, samples: int = 16, steps: int = 16) -> Obligation:
@@ -207,10 +209,10 @@ def falsify(D: Design, agent: str, seed: int = 0, samples: int = 16, steps: int 
     ref = ReferenceSystem.build(D.spec, agent, D.spec.design.m)
     sc = _scenarios(D, ref, rng, samples, steps + 1)
     X0 = D.grid.centers(sc.cfg)
-    x0_err = lattice_error(X0, [a + h / 2 for a, h in zip(D.grid.lo, D.grid.h, strict=True)],
-                           D.grid.h, sc.cfg)  # fmt: skip
-    _, eps, traj = ref.integrate_validated(X0, D.dt, steps, L_F=D.field_lipschitz(),
-                                           x0_err=x0_err)  # fmt: skip
+    x0_err = lattice_error(
+        X0, [a + h / 2 for a, h in zip(D.grid.lo, D.grid.h, strict=True)], D.grid.h, sc.cfg
+    )
+    _, eps, traj = ref.integrate_validated(X0, D.dt, steps, L_F=D.field_lipschitz(), x0_err=x0_err)
     t = np.linspace(0.0, float(D.dt), steps + 1)
     mag, parts = _controls(D, agent, sc, traj, t)
     v = float(D.spec.bounds.vmax)
@@ -261,4 +263,3 @@ def _verdict(D, agent, sc, traj, eps, t, parts, mag, v) -> tuple[Status, Any, st
         "a float excess over v_max was not confirmed by interval evaluation (within the "
         "simulation's own error): unknown",
     )
-

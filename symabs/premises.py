@@ -84,9 +84,13 @@ def _agent_bounds(D: Design, i: str, seed: int) -> list[Obligation]:
     found: dict[str, dict[str, Any]] = {}
     if need_search:
         for c in search_violations(
-            ag.dynamics, i, ag.neighbors, **{k: values[k] for k in LABELS},
-            seed=seed, budget_s=SEARCH_BUDGET_S,
-        ):  # fmt: skip
+            ag.dynamics,
+            i,
+            ag.neighbors,
+            **{k: values[k] for k in LABELS},
+            seed=seed,
+            budget_s=SEARCH_BUDGET_S,
+        ):
             found.setdefault(c["bound"], c)
     dur = time.perf_counter() - t0
     out = []
@@ -105,26 +109,44 @@ def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) ->
     oid, label = f"bounds.{i}.{key}", LABELS[key]
     if _at_most(cert, value):
         return Obligation(
-            oid, label, claim, Status.PROVED, "calculus", margin_str(value - cert),
+            oid,
+            label,
+            claim,
+            Status.PROVED,
+            "calculus",
+            margin_str(value - cert),
             f"certified {key}_i = {margin_str(cert)} by the bound-and-Lipschitz calculus "
-            "(docs/bounds-calculus.md)", agent=i,
-        )  # fmt: skip
+            "(docs/bounds-calculus.md)",
+            agent=i,
+        )
     if cex is not None:
         return Obligation(
-            oid, label, claim, Status.REFUTED, "search+interval", None,
+            oid,
+            label,
+            claim,
+            Status.REFUTED,
+            "search+interval",
+            None,
             "adversarial search; the violation is confirmed by interval evaluation"
             + ("" if cert is None else f"; certified {key}_i = {margin_str(cert)}"),
-            cex, i,
-        )  # fmt: skip
+            cex,
+            i,
+        )
     why = reason or (
         f"the calculus certifies only {key}_i <= {margin_str(cert)} > {fraction_str(value)}"
         if cert is not None
         else "the calculus cannot bound it"
     )
     return Obligation(
-        oid, label, claim, Status.UNKNOWN, "calculus", None,
-        f"{why}; no violation found by the adversarial search", agent=i,
-    )  # fmt: skip
+        oid,
+        label,
+        claim,
+        Status.UNKNOWN,
+        "calculus",
+        None,
+        f"{why}; no violation found by the adversarial search",
+        agent=i,
+    )
 
 
 _CLAIM = {

@@ -175,10 +175,11 @@ def _check_exogenous(design: Design, K: int) -> None:
             pos = [x + w * k * design.dt for x, w in zip(sc.initial[a], vel, strict=True)]
             if not all(lo <= x <= hi for x, (lo, hi) in zip(pos, ws, strict=True)):
                 raise SpecError(
-                    f"scenario.exogenous.{a}", [str(w) for w in vel],
+                    f"scenario.exogenous.{a}",
+                    [str(w) for w in vel],
                     f"agent {a} leaves the workspace at t = {k * design.dt} <= horizon "
                     f"{sc.horizon}; cells are never clipped",
-                )  # fmt: skip
+                )
 
 
 def _setup(design, abstractions, progress, cl_steps) -> _Run:  # noqa: ANN001
@@ -218,8 +219,16 @@ def _plan_agent(run: _Run, p: str | None, reach: dict[str, Reach]):  # noqa: ANN
     for k in range(run.K):
         cfg = [cur if a == p else run.known[a][k] for a in ab.order]
         nxt = greedy_successor(ab, cfg, goal)
-        r = closed_loop_step(run.design, run.abstractions, x, {p: nxt}, exogenous=run.exo,
-                             steps=run.cl_steps, agents=[p, *run.exo], t0=k * dt)  # fmt: skip
+        r = closed_loop_step(
+            run.design,
+            run.abstractions,
+            x,
+            {p: nxt},
+            exogenous=run.exo,
+            steps=run.cl_steps,
+            agents=[p, *run.exo],
+            t0=k * dt,
+        )
         steps.append(r)
         x = {a: np.array(v) for a, v in r.end.items()}
         cur = grid.cell_of(x[p]).tolist()
@@ -251,8 +260,15 @@ def _sample_plan(run: _Run) -> list[StepResult]:
             for i, ab in run.abstractions.items()
             if i not in run.exo
         }
-        r = closed_loop_step(run.design, run.abstractions, x, targets, exogenous=run.exo,
-                             steps=run.cl_steps, t0=k * dt)  # fmt: skip
+        r = closed_loop_step(
+            run.design,
+            run.abstractions,
+            x,
+            targets,
+            exogenous=run.exo,
+            steps=run.cl_steps,
+            t0=k * dt,
+        )
         out.append(r)
         x = {a: np.array(v) for a, v in r.end.items()}
     return out
@@ -292,5 +308,15 @@ def run_scenario(
         if i not in run.exo and i not in reach and i not in dependent:
             run.say(f"reachable cells of agent {i} given the sample plan of the others")
             dependent[i] = reachable(ab, run.start[i], run.known, run.K)
-    return ScenarioResult(design, run.K, run.exo_pos, {a: run.known[a] for a in run.exo},
-                          reach, p, plan_cells, plan_steps, dependent, sample)  # fmt: skip
+    return ScenarioResult(
+        design,
+        run.K,
+        run.exo_pos,
+        {a: run.known[a] for a in run.exo},
+        reach,
+        p,
+        plan_cells,
+        plan_steps,
+        dependent,
+        sample,
+    )

@@ -52,17 +52,27 @@ class JobReport:
         over = {i: round(x, 4) for i, x in sim["max_abs_v"].items() if x > float(Fraction(v))}
         within = {i: round(x, 4) for i, x in sim["max_abs_v"].items() if i not in over}
         lines.append(f"reachable cells {r['reachable_cells']}")
-        land = "every agent landed in its chosen cell" if sim["all_landed"] else (
-            "NOT every agent landed in its chosen cell")  # fmt: skip
+        land = (
+            "every agent landed in its chosen cell"
+            if sim["all_landed"]
+            else ("NOT every agent landed in its chosen cell")
+        )
         lines.append(f"closed loop (simulation): {land}")
         if within:
             lines.append(f"  max |v_i| = {within} <= v_max = {v}")
         if over:
             lines.append(f"  max |v_i| = {over} > v_max = {v}: VIOLATED (simulation)")
         for c in r.get("comparison", []):
-            lines.append(f"  {c['design']}: " + (c.get("error") or (
-                f"dt = {c['dt']}, d_max = {c['dmax']}, grid {c['grid']}, reachable cells "
-                f"{c['reachable_cells']}, area {c['reachable_area']}")))  # fmt: skip
+            lines.append(
+                f"  {c['design']}: "
+                + (
+                    c.get("error")
+                    or (
+                        f"dt = {c['dt']}, d_max = {c['dmax']}, grid {c['grid']}, reachable cells "
+                        f"{c['reachable_cells']}, area {c['reachable_area']}"
+                    )
+                )
+            )
         return lines
 
 
@@ -90,10 +100,14 @@ def _areas(D: Design, result: ScenarioResult) -> dict[str, float]:
 
 def _row(name: str, D: Design, res: ScenarioResult) -> dict[str, Any]:
     return {
-        "design": name, "theorem": D.theorem, "dt": str(D.dt), "dmax": str(D.dmax),
-        "grid": list(D.grid.counts), "reachable_cells": res.to_json()["reachable_cells"],
+        "design": name,
+        "theorem": D.theorem,
+        "dt": str(D.dt),
+        "dmax": str(D.dmax),
+        "grid": list(D.grid.counts),
+        "reachable_cells": res.to_json()["reachable_cells"],
         "reachable_area": _areas(D, res),
-    }  # fmt: skip
+    }
 
 
 def _abstractions(D: Design) -> dict[str, AgentAbstraction]:
@@ -104,8 +118,9 @@ def _comparison(spec: Spec, say: Callable[[str], None], job: JobReport) -> None:
     """The scenario again with tool-chosen dt and d_max for m = 1 and the spec's m."""
     m0 = spec.design.m
     for m in sorted({1, m0}):
-        var = dataclasses.replace(spec, design=dataclasses.replace(spec.design, m=m, dt=None,
-                                                                   dmax=None))  # fmt: skip
+        var = dataclasses.replace(
+            spec, design=dataclasses.replace(spec.design, m=m, dt=None, dmax=None)
+        )
         try:
             Dv = design(var)
         except SymabsError as exc:  # a design the theorems cannot give
@@ -160,19 +175,30 @@ def run_job(
     main = run_scenario(D, abstractions, progress=say)
     job.panels.append((f"m = {spec.design.m} (spec)", main))
     job.report["abstractions"] = {
-        i: {"order": list(ab.order), "configurations": ab.n_configurations(),
-            "r": str(ab.r_lower), "eps_max": ab.eps, "rk4_steps": ab.steps,
-            "translation_invariant": ab.translation_invariant}
+        i: {
+            "order": list(ab.order),
+            "configurations": ab.n_configurations(),
+            "r": str(ab.r_lower),
+            "eps_max": ab.eps,
+            "rk4_steps": ab.steps,
+            "translation_invariant": ab.translation_invariant,
+        }
         for i, ab in abstractions.items()
-    }  # fmt: skip
+    }
     job.report["comparison"] = [_row(f"m = {spec.design.m} (spec)", D, main)]
     if compare:
         _comparison(spec, say, job)
     sj = main.to_json()
     sim = _simulation(spec, sj)
-    job.report.update({"reachable_cells": sj["reachable_cells"], "simulation": sim,
-                       "closed_loop": sim,
-                       "scenario": sj, "seconds": round(time.perf_counter() - t0, 2)})  # fmt: skip
+    job.report.update(
+        {
+            "reachable_cells": sj["reachable_cells"],
+            "simulation": sim,
+            "closed_loop": sim,
+            "scenario": sj,
+            "seconds": round(time.perf_counter() - t0, 2),
+        }
+    )
     if not (sim["all_within_vmax"] and sim["all_landed"]):
         job.exit_code = ExitCode.REFUTED
     elif cert.exit_code is not ExitCode.OK:

@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from .cells import Grid, ball_cells
+from .cells import BallCells, Grid, ball_cells
 from .design import Design
 from .errors import ResourceRefusal, SpecError, UnknownAgent
 from .exact import fraction_str
@@ -132,8 +132,11 @@ class AgentAbstraction:
         self.eps = 0.0  # the largest margin met so far (reports)
         self.use_patterns = self.ref.translation_invariant if patterns is None else bool(patterns)
         if self.use_patterns and not self.ref.translation_invariant:
-            raise SpecError(f"agents.{agent}.dynamics", None,
-                            "offset patterns need translation-invariant dynamics")  # fmt: skip
+            raise SpecError(
+                f"agents.{agent}.dynamics",
+                None,
+                "offset patterns need translation-invariant dynamics",
+            )
 
     # -- sizes ---------------------------------------------------------------------
     @property
@@ -166,8 +169,9 @@ class AgentAbstraction:
         centers = self.grid.centers(configs)
         off = [a + h / 2 for a, h in zip(self.grid.lo, self.grid.h, strict=True)]
         x0_err = lattice_error(centers, off, self.grid.h, configs)
-        X, eps, _ = self.ref.integrate_validated(centers, self.design.dt, self.steps,
-                                                 L_F=self.L_F, x0_err=x0_err, nodes=False)  # fmt: skip
+        X, eps, _ = self.ref.integrate_validated(
+            centers, self.design.dt, self.steps, L_F=self.L_F, x0_err=x0_err, nodes=False
+        )
         self.eps = max(self.eps, float(np.max(eps, initial=0.0)))
         return X[:, 0, :], eps
 
@@ -188,8 +192,9 @@ class AgentAbstraction:
     def _integrate_offsets(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         X0 = rel * self._h
         x0_err = lattice_error(X0, [0] * self.grid.dimension, self.grid.h, rel)
-        X, eps, _ = self.ref.integrate_validated(X0, self.design.dt, self.steps, L_F=self.L_F,
-                                                 x0_err=x0_err, nodes=False)  # fmt: skip
+        X, eps, _ = self.ref.integrate_validated(
+            X0, self.design.dt, self.steps, L_F=self.L_F, x0_err=x0_err, nodes=False
+        )
         self.eps = max(self.eps, float(np.max(eps, initial=0.0)))
         return X[:, 0, :] - X0[:, 0, :], eps
 
@@ -201,6 +206,48 @@ class AgentAbstraction:
         ctr = xg + delta
         e_sum = np.nextafter(_U * np.linalg.norm(ctr, axis=-1) * 1.0000001, np.inf)
         return ctr, np.nextafter(eps + e_xg + e_sum, np.inf)
+
+    def relative_cells(self, delta: np.ndarray, eps: np.ndarray) -> BallCells:
+        """The one rule in the own cell's frame (translation-invariant agents): for endpoint
+        offsets ``delta`` (P, n) of chi_i(dt) from x_{l_i,G} (floats, exact binary values) and
+        margins eps, the selected cells as offsets from the own cell.  The centre x_G + delta
+        is exact (x_G = 0 in a local grid whose cell 0 is the own cell), so the rule is
+        exactly invariant under the lattice shifts of the own cell."""
+        h = self.grid.h
+        ext = np.abs(np.asarray(delta, dtype=float)).max(axis=0, initial=0.0)
+        K = [
+            int(math.ceil((float(e) + float(self.r_lower)) / float(hj))) + 2
+            for e, hj in zip(ext, h, strict=True)
+        ]
+        local = Grid(
+            tuple(-hj / 2 - k * hj for hj, k in zip(h, K, strict=True)),
+            tuple(hj / 2 + k * hj for hj, k in zip(h, K, strict=True)),
+            tuple(2 * k + 1 for k in K),
+        )
+        bc = ball_cells(local, delta, self.radius_for(eps))
+        shift = np.array(K, dtype=np.int64)
+        return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
+
+    def posts(self, configs: np.ndarray) -> tuple[list[list[list[int]]], np.ndarray]:
+        """Post_i of many configurations (C, A, n) under the one rule: the successor cells
+        inside the workspace per configuration, and the numbers dropped outside it."""
+        configs = np.asarray(configs, dtype=np.int64)
+        if not len(configs):
+            return [], np.zeros(0, dtype=np.int64)
+        if not self.use_patterns:
+            ctr, eps = self.endpoints(configs)
+            bc = ball_cells(self.grid, ctr, self.radius_for(eps))
+            _, dropped = bc.totals()
+            return [bc.cells(k) for k in range(len(ctr))], dropped
+        rel = configs - configs[:, :1, :]
+        delta, eps = self._offsets(rel)
+        own = configs[:, 0, :]
+        rc = self.relative_cells(delta, eps)
+        shifted = BallCells(
+            rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:], self.grid.counts
+        )
+        _, dropped = shifted.totals()
+        return [shifted.cells(k) for k in range(len(configs))], dropped
 
     def successors_at(self, center: np.ndarray, eps: float) -> tuple[list[list[int]], int]:
         """The engine's rule for one centre with margin eps: (cells, dropped outside)."""
@@ -219,21 +266,34 @@ class AgentAbstraction:
             )
         for c in cells:
             self.grid.check_index(c)
-        ctr, eps = self.endpoints(np.array([cells], dtype=np.int64))
-        succ, dropped = self.successors_at(ctr[0], float(eps[0]))
+        cfg = np.array([cells], dtype=np.int64)
+        ctr, eps = self.endpoints(cfg)
+        if self.use_patterns:  # the rule's margin is the pattern's (x_G is exact there)
+            eps = self._offsets(cfg - cfg[:, :1, :])[1]
+        succ, dropped = self.posts(cfg)
+        succ, dropped = succ[0], int(dropped[0])
         return PostResult(
-            self.agent, self.order, tuple(tuple(int(k) for k in c) for c in cells), succ,
-            ctr[0].tolist(), float(self.radius_for([eps[0]])[0]), self.r_lower, float(eps[0]),
+            self.agent,
+            self.order,
+            tuple(tuple(int(k) for k in c) for c in cells),
+            succ,
+            ctr[0].tolist(),
+            float(self.radius_for([eps[0]])[0]),
+            self.r_lower,
+            float(eps[0]),
             dropped,
-        )  # fmt: skip
+        )
 
     # -- full tables --------------------------------------------------------------------
     def patterns(self, progress: Callable[[float], None] | None = None) -> PatternTable:
         """The pattern table (translation-invariant agents): every offset pattern's endpoint
         offset and margin, or a refusal with its size."""
         if not self.use_patterns:
-            raise SpecError(f"agents.{self.agent}.dynamics", None,
-                            "a pattern table needs translation-invariant dynamics")  # fmt: skip
+            raise SpecError(
+                f"agents.{self.agent}.dynamics",
+                None,
+                "a pattern table needs translation-invariant dynamics",
+            )
         if self._patterns is None:
             self._patterns = PatternTable.build(self, progress)
         return self._patterns
@@ -250,8 +310,10 @@ class AgentAbstraction:
         if need > memory_limit:
             raise ResourceRefusal(
                 f"the full table of agent {self.agent} ({C:,} configurations = "
-                f"{self.grid.n_cells:,}^{self.n_members})", need, memory_limit,
-            )  # fmt: skip
+                f"{self.grid.n_cells:,}^{self.n_members})",
+                need,
+                memory_limit,
+            )
         centers = np.empty((C, self.grid.dimension))
         eps = np.empty(C)
         transitions = dropped = blocking = 0
@@ -287,15 +349,21 @@ class PatternTable:
     eps: np.ndarray  # (P,)
     spans: tuple[int, ...]
     shift: np.ndarray
+    _cells: BallCells | None = None
 
     @staticmethod
-    def build(ab: AgentAbstraction, progress: Callable[[float], None] | None = None) -> PatternTable:
+    def build(
+        ab: AgentAbstraction, progress: Callable[[float], None] | None = None
+    ) -> PatternTable:
         A, n = ab.n_members, ab.grid.dimension
         spans = tuple([2 * c - 1 for c in ab.grid.counts] * (A - 1))
         P = math.prod(spans) if spans else 1
         if P * (n + 1) * 8 * 4 > MEMORY_LIMIT:
-            raise ResourceRefusal(f"the pattern table of agent {ab.agent} ({P:,} patterns)",
-                                  P * (n + 1) * 32, MEMORY_LIMIT)  # fmt: skip
+            raise ResourceRefusal(
+                f"the pattern table of agent {ab.agent} ({P:,} patterns)",
+                P * (n + 1) * 32,
+                MEMORY_LIMIT,
+            )
         shift = np.array([c - 1 for c in ab.grid.counts] * (A - 1), dtype=np.int64)
         delta, eps = np.empty((P, n)), np.empty(P)
         chunk = 100_000
@@ -327,31 +395,106 @@ class PatternTable:
         k = self.key(configs)
         return self.abstraction._compose(configs[:, 0, :], self.delta[k], self.eps[k])
 
+    def cells(self) -> BallCells:
+        """The successor offsets of every pattern (the one rule in the own cell's frame)."""
+        if self._cells is None:
+            self._cells = self.abstraction.relative_cells(self.delta, self.eps)
+        return self._cells
+
+    def successors(self, configs: np.ndarray) -> tuple[list[list[list[int]]], np.ndarray]:
+        """Post_i of configurations (C, A, n) from the pattern table: cells and dropped."""
+        rc = self.cells()
+        k = self.key(configs)
+        own = configs[:, 0, :]
+        bc = BallCells(
+            rc.cols[k] + own[:, None, :-1],
+            rc.k0[k] + own[:, -1:],
+            rc.k1[k] + own[:, -1:],
+            self.abstraction.grid.counts,
+        )
+        return [bc.cells(j) for j in range(len(configs))], bc.totals()[1]
+
     def count_transitions(self, progress: Callable[[float], None] | None = None):  # noqa: ANN201
-        """Exact transition counts over all configurations: for every pattern, the agent's
-        own cell ranges over the grid (other members follow); counted in chunks."""
+        """Exact (transitions, dropped, blocking) over all configurations, per pattern and
+        successor offset, without a loop over configurations: for a pattern with member
+        offsets R and a successor offset o, the own cells c with every member and c + o
+        inside the grid form a box, counted axis by axis."""
+        ab = self.abstraction
+        N = np.array(ab.grid.counts, dtype=np.int64)
+        rel = _pattern_offsets(
+            np.arange(len(self.delta)), self.spans, self.shift, ab.n_members, ab.grid.dimension
+        )
+        lo_c = np.maximum(0, -rel.min(axis=1))  # (P, n): own cells with members inside
+        hi_c = np.minimum(N - 1, N - 1 - rel.max(axis=1))
+        valid = np.prod(np.maximum(hi_c - lo_c + 1, 0), axis=1)  # configurations per pattern
+        rc = self.cells()
+        K = int(np.max(rc.k1 - rc.k0 + 1, initial=0))
+        ks = rc.k0[..., None] + np.arange(max(K, 1))  # (P, Q, K) last-axis offsets
+        used = ks <= rc.k1[..., None]
+        off = np.concatenate(
+            [np.broadcast_to(rc.cols[:, :, None, :], ks.shape + (len(N) - 1,)), ks[..., None]],
+            axis=-1,
+        )  # (P, Q, K, n)
+        a = np.maximum(lo_c[:, None, None, :], -off)
+        b = np.minimum(hi_c[:, None, None, :], N - 1 - off)
+        inside = np.where(used, np.prod(np.maximum(b - a + 1, 0), axis=-1), 0)
+        total = np.where(used, valid[:, None, None], 0)
+        transitions = int(inside.sum())
+        dropped = int(total.sum()) - transitions
+        if progress:
+            progress(1.0)
+        return transitions, dropped, self._blocking(rel, lo_c, hi_c, off, used)
+
+    def _blocking(self, rel, lo_c, hi_c, off, used) -> int:  # noqa: ANN001, ARG002
+        """Configurations without a successor inside the grid.  For rho > 0 the cells of the
+        grid tile the workspace W, so Post meets W iff the ball B(x_G + delta, rho) meets W:
+        blocking iff dist(x_G + delta, W) > rho, tested on the own cells near the edges
+        (float with a rounding guard, exact where undecided).  rho <= 0: a pattern's Post
+        inside the grid is empty for a configuration iff no offset lands inside."""
         ab = self.abstraction
         grid = ab.grid
-        own = grid.unravel(np.arange(grid.n_cells))  # (N, n)
-        A, n = ab.n_members, grid.dimension
-        P = len(self.delta)
-        rel = _pattern_offsets(np.arange(P), self.spans, self.shift, A, n)
-        cnt = np.array(grid.counts)
-        transitions = dropped = blocking = 0
-        per = max(1, 2_000_000 // grid.n_cells)
-        for s in range(0, P, per):
-            r = rel[s : s + per]  # (p, A, n)
-            cfg = own[None, :, None, :] + r[:, None, :, :]  # (p, N, A, n)
-            valid = np.all((cfg >= 0) & (cfg < cnt), axis=(-1, -2))  # members inside the grid
-            pk, ok = np.nonzero(valid)
-            if len(pk):
-                ctr, e = ab._compose(own[ok], self.delta[s + pk], self.eps[s + pk])
-                ins, dr = ball_cells(grid, ctr, ab.radius_for(e)).totals()
-                transitions, dropped = transitions + int(ins.sum()), dropped + int(dr.sum())
-                blocking += int(np.count_nonzero(ins == 0))
-            if progress:
-                progress(0.5 + 0.5 * min(1.0, (s + len(r)) / P))
-        return transitions, dropped, blocking
+        N = np.array(grid.counts, dtype=np.int64)
+        h = np.array([float(x) for x in grid.h])
+        rho = ab.radius_for(self.eps)
+        count = 0
+        reach = np.ceil((np.abs(self.delta).max(axis=0) + np.abs(rho).max()) / h).astype(int) + 2
+        own = grid.unravel(np.arange(grid.n_cells))
+        layer = own[np.any((own < reach) | (own > N - 1 - reach), axis=1)]
+        for s in range(0, len(rel), 512):
+            p = np.arange(s, min(len(rel), s + 512))
+            ok = np.all((layer[None] >= lo_c[p, None]) & (layer[None] <= hi_c[p, None]), axis=-1)
+            y = (layer[None] + 0.5) * h + self.delta[p, None]  # x_G + delta - lo, per axis
+            e = np.maximum(np.maximum(-y, y - N * h), 0.0)
+            d2 = np.sum(e * e, axis=-1)
+            r2 = (rho[p] ** 2)[:, None]
+            tol = 1e-12 * (1.0 + r2 + (np.abs(y) + N * h).max(axis=-1) ** 2)
+            meet = rho[p, None] > 0
+            blk = ok & meet & (d2 > r2 + tol)
+            amb = ok & meet & (np.abs(d2 - r2) <= tol)
+            count += int(np.count_nonzero(blk))
+            for pi, li in zip(*np.nonzero(amb), strict=True):
+                count += int(self._blocking_exact(int(p[pi]), layer[li]))
+            for pi in np.flatnonzero(~meet[:, 0]):  # containment rule: offsets landing inside
+                q = int(p[pi])
+                tgt = layer[ok[pi]][:, None, None, :] + off[q][None]
+                hit = np.all((tgt >= 0) & (tgt < N), axis=-1) & used[q][None]
+                count += int(np.count_nonzero(~hit.any(axis=(1, 2))))
+        return count
+
+    def _blocking_exact(self, p: int, cell: np.ndarray) -> bool:
+        """Exact: does B(x_G + delta_p, rho_p) miss the workspace for own cell ``cell``?"""
+        grid = self.abstraction.grid
+        rho = Fraction(float(self.abstraction.radius_for(self.eps[p : p + 1])[0]))
+        d2 = Fraction(0)
+        for j in range(grid.dimension):
+            x = (
+                grid.lo[j]
+                + (int(cell[j]) + Fraction(1, 2)) * grid.h[j]
+                + Fraction(float(self.delta[p, j]))
+            )
+            e = max(grid.lo[j] - x, x - grid.hi[j], Fraction(0))
+            d2 += e * e
+        return d2 > rho * rho
 
 
 def _pattern_offsets(keys: np.ndarray, spans, shift, A: int, n: int) -> np.ndarray:  # noqa: ANN001
@@ -383,7 +526,10 @@ class TransitionTable:
     @property
     def bytes_per_configuration(self) -> float:
         if self.patterns is not None:
-            nbytes = self.patterns.delta.nbytes + self.patterns.eps.nbytes
+            c = self.patterns.cells()
+            nbytes = sum(
+                x.nbytes for x in (self.patterns.delta, self.patterns.eps, c.cols, c.k0, c.k1)
+            )
         else:
             nbytes = self.centers.nbytes + self.eps.nbytes
         return nbytes / max(1, self.n_configurations)
@@ -395,8 +541,7 @@ class TransitionTable:
         """Post_i for configuration number ``index`` (the one rule)."""
         ab = self.abstraction
         if self.patterns is not None:
-            ctr, e = self.patterns.endpoints(ab.configurations(np.array([index])))
-            return ab.successors_at(ctr[0], float(e[0]))[0]
+            return self.patterns.successors(ab.configurations(np.array([index])))[0][0]
         return ab.successors_at(self.centers[index], float(self.eps[index]))[0]
 
     def to_networkx(self, limit: int = 10_000):  # noqa: ANN201

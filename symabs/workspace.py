@@ -46,8 +46,9 @@ def _configurations(D: Design, A: int, rng: np.random.Generator) -> tuple[np.nda
     axis = rng.integers(0, n, size=SAMPLES // 2)
     side = rng.integers(0, 2, size=SAMPLES // 2)
     first[np.arange(SAMPLES // 2), axis] = side * (counts[axis] - 1)
-    reach = np.maximum(1, np.ceil(float(D.bounds.M) * float(D.dt) / np.array(
-        [float(h) for h in grid.h]))).astype(np.int64)  # fmt: skip
+    reach = np.maximum(
+        1, np.ceil(float(D.bounds.M) * float(D.dt) / np.array([float(h) for h in grid.h]))
+    ).astype(np.int64)
     offs = rng.integers(-reach, reach + 1, size=(len(first), A, grid.dimension))
     offs[:, 0] = 0
     cfg = np.clip(first[:, None, :] + offs, 0, counts - 1)
@@ -65,20 +66,31 @@ def workspace_obligation(D: Design, i: str, seed: int = 0) -> Obligation:
     X0 = grid.centers(cfg)
     off = [a + h / 2 for a, h in zip(grid.lo, grid.h, strict=True)]
     r = D.agents[i].zeta.radius_lower()
-    X, eps, _ = ref.integrate_validated(X0, D.dt, 16, L_F=D.field_lipschitz(), nodes=False,
-                                        x0_err=lattice_error(X0, off, grid.h, cfg),
-                                        tol=max(1e-9, 1e-4 * float(r)))  # fmt: skip
+    X, eps, _ = ref.integrate_validated(
+        X0,
+        D.dt,
+        16,
+        L_F=D.field_lipschitz(),
+        nodes=False,
+        x0_err=lattice_error(X0, off, grid.h, cfg),
+        tol=max(1e-9, 1e-4 * float(r)),
+    )
     rho = np.nextafter(float(r) * (1 - 1e-15) - eps, -np.inf)
     ins, _ = ball_cells(grid, X[:, 0, :], rho).totals()
     blocking = np.flatnonzero(ins == 0)
     if not np.all(np.isfinite(eps)):
         return Obligation(
-            f"agent.{i}.workspace", "remark:post:nonempty",
+            f"agent.{i}.workspace",
+            "remark:post:nonempty",
             f"agent {i}: every configuration inside the workspace has a successor cell inside it",
-            Status.UNKNOWN, "exhaustive" if exhaustive else "sampling", None,
-            "no proven margin for the reference trajectories (NaN or inf): unknown", agent=i,
-            seconds=time.perf_counter() - t0, premises=("bounds",),
-        )  # fmt: skip
+            Status.UNKNOWN,
+            "exhaustive" if exhaustive else "sampling",
+            None,
+            "no proven margin for the reference trajectories (NaN or inf): unknown",
+            agent=i,
+            seconds=time.perf_counter() - t0,
+            premises=("bounds",),
+        )
     if exhaustive:
         st = Status.REFUTED if len(blocking) else Status.PROVED
         how = f"all {len(cfg):,} configurations"
@@ -88,8 +100,13 @@ def workspace_obligation(D: Design, i: str, seed: int = 0) -> Obligation:
     cex = None
     if len(blocking):
         k = int(blocking[0])
-        cex = {"configuration": cfg[k].tolist(), "center": X[k, 0].tolist(),
-               "radius": float(rho[k]), "blocking": int(len(blocking)), "checked": len(cfg)}  # fmt: skip
+        cex = {
+            "configuration": cfg[k].tolist(),
+            "center": X[k, 0].tolist(),
+            "radius": float(rho[k]),
+            "blocking": int(len(blocking)),
+            "checked": len(cfg),
+        }
     return Obligation(
         f"agent.{i}.workspace",
         "remark:post:nonempty",
@@ -103,4 +120,3 @@ def workspace_obligation(D: Design, i: str, seed: int = 0) -> Obligation:
         time.perf_counter() - t0,
         premises=("bounds",),
     )
-

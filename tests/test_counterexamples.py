@@ -6,8 +6,8 @@ from __future__ import annotations
 import dataclasses
 from fractions import Fraction
 
-import sympy as sp
 import pytest
+import sympy as sp
 from hypothesis import Phase, example, given, settings
 from hypothesis import strategies as st
 
@@ -20,12 +20,21 @@ def _sym(q: Fraction) -> sp.Rational:
 
 
 @settings(max_examples=30, deadline=None, phases=[Phase.explicit, Phase.reuse, Phase.generate])
-@example({0: [1], 1: []}, 1, Fraction(1, 5), Fraction(4, 5), Fraction(1, 2), Fraction(1, 100),
-         "theorem")  # dt beyond (deltat:interval2): dt.interval refuted
-@example({0: [1], 1: [2], 2: []}, 1, Fraction(1, 5), Fraction(4, 5), Fraction(1, 2),
-         Fraction(1, 100), "theorem")  # Theorem 5.1, dt = 1/2 > t_bar: dt.below_tbar refuted
-@example({0: [1], 1: []}, 1, Fraction(1, 5), Fraction(4, 5), Fraction(1, 10), Fraction(1),
-         "theorem")  # d_max far beyond (dmax:interval2): dmax.interval, control refuted
+@example(
+    {0: [1], 1: []}, 1, Fraction(1, 5), Fraction(4, 5), Fraction(1, 2), Fraction(1, 100), "theorem"
+)  # dt beyond (deltat:interval2): dt.interval refuted
+@example(
+    {0: [1], 1: [2], 2: []},
+    1,
+    Fraction(1, 5),
+    Fraction(4, 5),
+    Fraction(1, 2),
+    Fraction(1, 100),
+    "theorem",
+)  # Theorem 5.1, dt = 1/2 > t_bar: dt.below_tbar refuted
+@example(
+    {0: [1], 1: []}, 1, Fraction(1, 5), Fraction(4, 5), Fraction(1, 10), Fraction(1), "theorem"
+)  # d_max far beyond (dmax:interval2): dmax.interval, control refuted
 @given(
     st.sampled_from([{0: [1], 1: []}, {0: [1, 2], 1: [], 2: [1]}, {0: [1], 1: [0]}]),
     st.integers(1, 2),
@@ -61,15 +70,15 @@ def _confirm(o, spec, D, K, cM, lam, lam_high, dt, dmax):  # noqa: ANN001
     """An independent sympy check of one refutation; an unchecked refuted id fails."""
     b = spec.bounds
     if o.id == "dt.interval":
-        Q = K * (max(cM.values()) + _sym(lam_high) * _sym(b.vmax)) + _sym(lam) * _sym(
-            b.L2
-        ) * _sym(b.vmax)
+        Q = K * (max(cM.values()) + _sym(lam_high) * _sym(b.vmax)) + _sym(lam) * _sym(b.L2) * _sym(
+            b.vmax
+        )
         assert sp.Rational(dt.numerator, dt.denominator) >= (1 - _sym(lam)) * _sym(b.vmax) / Q
     elif o.id == "dmax.interval":
         T, d = _sym(dt), _sym(dmax)
-        Q = K * (max(cM.values()) + _sym(lam_high) * _sym(b.vmax)) + _sym(lam) * _sym(
-            b.L2
-        ) * _sym(b.vmax)
+        Q = K * (max(cM.values()) + _sym(lam_high) * _sym(b.vmax)) + _sym(lam) * _sym(b.L2) * _sym(
+            b.vmax
+        )
         left = 2 * (1 - _sym(lam)) * _sym(b.vmax) * T / (1 + (K + _sym(b.L2)) * T)
         right = 2 * (1 - _sym(lam)) * _sym(b.vmax) * T - 2 * Q * T**2
         assert sp.simplify(d - sp.Min(left, right)) > 0

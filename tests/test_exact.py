@@ -63,7 +63,7 @@ def test_sqrt2_by_hand():
     assert (r2 * r2).rational() == 2 and Surd(0, 1, 4).is_rational()  # sqrt(4) folds to 2
 
 
-@given(st.fractions(Fraction(-10**6), Fraction(10**6)), st.integers(1, 25))
+@given(st.fractions(Fraction(-(10**6)), Fraction(10**6)), st.integers(1, 25))
 def test_decimal_strings_bracket(x, digits):
     lo, hi = Fraction(dec_floor(x, digits)), Fraction(dec_ceil(x, digits))
     assert lo <= x <= hi

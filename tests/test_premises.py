@@ -51,7 +51,10 @@ def test_milder_violation_is_caught():
     cert = verify(load_spec(SPECS / "bounds_not_checked_by_verify.toml"), falsify=False)
     o = _obl(cert)["bounds.1.M"]
     assert o.status is Status.REFUTED and cert.exit_code is ExitCode.REFUTED
-    assert Fraction(o.counterexample["lower_bound"]) > 10 or float(o.counterexample["lower_bound"]) > 10
+    assert (
+        Fraction(o.counterexample["lower_bound"]) > 10
+        or float(o.counterexample["lower_bound"]) > 10
+    )
 
 
 def test_constants_derived_when_omitted():
@@ -80,8 +83,13 @@ def test_looser_declared_constant_is_reported():
 def test_lambda_low_zero_is_proved_with_zero_radius():
     cert = verify(load_spec(SPECS / "lam0.toml"))
     obl = _obl(cert)
-    assert cert.exit_code is ExitCode.OK, [o.to_json() for o in cert.obligations if o.status != "proved"]
-    assert obl["agent.1.endpoint"].status is Status.PROVED and "w_i = 0" in obl["agent.1.endpoint"].detail
+    assert cert.exit_code is ExitCode.OK, [
+        o.to_json() for o in cert.obligations if o.status != "proved"
+    ]
+    assert (
+        obl["agent.1.endpoint"].status is Status.PROVED
+        and "w_i = 0" in obl["agent.1.endpoint"].detail
+    )
     assert cert.to_json()["agents"]["1"]["r"] == ["0", "0"]
 
 
@@ -150,7 +158,10 @@ def test_optimal_profile_beats_the_paper_and_is_proved():
     r = cert.to_json()["agents"]["1"]["r_by_profile"]
     assert Fraction(r["optimal"][0]) > Fraction(1, 2) > Fraction(r["corollary"][1])
     assert Fraction(r["theorem"][0]) == Fraction(3, 7)
-    assert obl["agent.1.control"].status is Status.PROVED and obl["agent.1.tube"].status is Status.PROVED
+    assert (
+        obl["agent.1.control"].status is Status.PROVED
+        and obl["agent.1.tube"].status is Status.PROVED
+    )
     assert cert.exit_code is ExitCode.OK
     # never more than the primitives allow: the control bound at the greedy profile is <= v_max
     z = cert.design.agents["1"].zeta
@@ -168,9 +179,12 @@ def test_slow_corollary_reports_its_budgets():
 
 @pytest.mark.slow
 def test_run_reports_violated_vmax(tmp_path):
-    r = run_cli("run", str(SPECS / "run_ok_despite_vmax.toml"), "--out", str(tmp_path / "o"),
-                "--no-compare")  # fmt: skip
+    r = run_cli(
+        "run", str(SPECS / "run_ok_despite_vmax.toml"), "--out", str(tmp_path / "o"), "--no-compare"
+    )
     assert r.returncode == 1, r.stderr
     rep = json.loads((tmp_path / "o" / "report.json").read_text())
     assert rep["simulation"]["all_within_vmax"] is False
-    assert "VIOLATED" in r.stdout and "<= v_max" not in r.stdout.split("VIOLATED")[0].split("\n")[-1]
+    assert (
+        "VIOLATED" in r.stdout and "<= v_max" not in r.stdout.split("VIOLATED")[0].split("\n")[-1]
+    )

@@ -92,8 +92,12 @@ def test_pattern_table_equals_general_engine(section6):
         for cell in {tuple(c) for c in p.successors} ^ {tuple(c) for c in g.successors}:
             lo, hi = D.grid.box(cell)
             c = np.array(p.center)
-            d = np.maximum(np.maximum(np.array([float(a) for a in lo]) - c,
-                                      c - np.array([float(b) for b in hi])), 0)  # fmt: skip
+            d = np.maximum(
+                np.maximum(
+                    np.array([float(a) for a in lo]) - c, c - np.array([float(b) for b in hi])
+                ),
+                0,
+            )
             assert abs(np.linalg.norm(d) - p.radius) <= 2 * (p.eps + g.eps) + 1e-12
 
 
@@ -122,8 +126,19 @@ def test_cli_table_exports(tmp_path):
     from conftest import run_cli
 
     dot, exp = tmp_path / "ts.dot", tmp_path / "ts.json"
-    r = run_cli("table", "examples/paper_section6.toml", "--agent", "2", "--json", "--dot",
-                str(dot), "--export", str(exp), "--limit", "5")  # fmt: skip
+    r = run_cli(
+        "table",
+        "examples/paper_section6.toml",
+        "--agent",
+        "2",
+        "--json",
+        "--dot",
+        str(dot),
+        "--export",
+        str(exp),
+        "--limit",
+        "5",
+    )
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     assert info["configurations"] == 44 * 44 and info["patterns"] == 1
