@@ -111,7 +111,7 @@ def scenario_claim(spec: Spec) -> Claim:
     bad = [k for k, ok in checks.items() if not ok]
     return Claim(
         "Section 6: the spec is the printed scenario",
-        "fig:graph",
+        "general:feedback:law",
         "examples/paper_section6.toml has the printed initial states, v_2 = (-1,-4), the "
         "horizon [0, 2], the workspace [-10,10]x[-10,10], rho = 10, v_max = rho/2, "
         "lambda_low = 0.4, m = 2 and N_1 = {2}, N_2 = {}, N_3 = {2}, N_4 = {3}",
@@ -139,7 +139,7 @@ def initial_distance_claims() -> list[Claim]:
         out.append(
             Claim(
                 f"Section 6: initial distance of agents {a}, {b}",
-                "example",
+                "general:feedback:law",
                 f"{Q_INITIAL}: |x_{a}(0) - x_{b}(0)| <= rho = 10 (the Euclidean norm |.| of the "
                 "Notation; rho is the bound of the sentence after the saturation)",
                 "exact",
@@ -147,9 +147,14 @@ def initial_distance_claims() -> list[Claim]:
                 f"|x_{a}(0) - x_{b}(0)|^2 = {d2} {'<=' if ok else '>'} rho^2 = {RHO * RHO}; "
                 f"sup norm {sup}",
                 expected="proved" if (a, b) == ("1", "2") else "refuted",
-                counterexample=None if ok else {
-                    "pair": [a, b], "difference": [str(x) for x in e], "distance_sq": str(d2),
-                    "rho_sq": str(RHO * RHO), "sup_norm": str(sup),
+                counterexample=None
+                if ok
+                else {
+                    "pair": [a, b],
+                    "difference": [str(x) for x in e],
+                    "distance_sq": str(d2),
+                    "rho_sq": str(RHO * RHO),
+                    "sup_norm": str(sup),
                 },
             )  # fmt: skip
         )
@@ -188,7 +193,7 @@ def saturation_regime(spec: Spec) -> Claim:
     ok = got == want and agree
     return Claim(
         "Section 6: saturation regime at t = 0",
-        "example",
+        "general:feedback:law",
         '"sat_rho(x) := x, if x<rho; rho x/|x|, if x>=rho" at the printed initial states: '
         "linear for agent 1 (|x_2 - x_1| = 5 < rho), saturated for agents 3 and 4",
         "exact",
@@ -384,7 +389,10 @@ def agent2_claims() -> list[Claim]:
     ends = [tuple(F(x) + t * F(v) for x, v in zip(PRINTED_INITIAL["2"], PRINTED_V2, strict=True))
             for t in (F(0), HORIZON)]  # fmt: skip
     inside = all(lo <= x <= hi for p in ends for x, (lo, hi) in zip(p, WORKSPACE, strict=True))
-    quote = '"agent 2, which is unaffected by the coupled constraints has constant velocity v_2=(-1,-4)"'
+    quote = (
+        '"agent 2, which is unaffected by the coupled constraints has constant velocity '
+        'v_2=(-1,-4)"'
+    )
     return [
         Claim(
             "Section 6: v_2 is an admissible input",
@@ -397,7 +405,7 @@ def agent2_claims() -> list[Claim]:
         ),
         Claim(
             "Section 6: agent 2 stays in the workspace on [0, 2]",
-            "example",
+            "cell:decomposition",
             f"{quote} over the time interval [0,2]: x_2(t) in [-10,10]x[-10,10] for t in [0, 2]",
             "exact",
             "proved" if inside else "refuted",
@@ -515,24 +523,24 @@ def _closed_loop_claim(spec: Spec) -> Claim:
         "Section 6 figure: agent 4 and the closed loop",
         "discrete:transitions:result",
         '"given the trajectory of 2 and selecting the discrete trajectory of 3 which is depicted '
-        'with the red cells in the figure, we obtain with yellow the corresponding reachable '
-        'cells of agent 4": agent 3\'s chosen cells are realised in closed loop, then TS_4 '
+        "with the red cells in the figure, we obtain with yellow the corresponding reachable "
+        "cells of agent 4\": agent 3's chosen cells are realised in closed loop, then TS_4 "
         "reaches cells at every step; every simulated agent lands in its cell with |v_i| <= v_max",
         "simulation",
         "passed" if ok else "refuted",
-        f"reachable cells {res['reachable_cells']}; agent 3's plan landed: {res['plan_landed']}; "
+        f"reachable cells {res['reachable_cells']}; agent 3's cells (the red cells) "
+        f"{res['plan_cells']}, landed: {res['plan_landed']}; "
         f"closed loop max |v_i| = { {i: round(v, 4) for i, v in cl['max_abs_v'].items()} }",
         expected="passed",
     )
 
 
-def _design_claims(spec: Spec) -> list[Claim]:
-    """The claims on the printed formulas and the parameter choice (Theorem 5.5)."""
-    applies = theorem_5_5_applies(network(spec), 2)
-    tb = TheoremBounds.build(F(10), F(1), F(1), F(5), 1, 2, F(2, 5), F(1), None, zero_dev=True)
-    nums = tb.dt_cap == F(3, 7) and tb.dmax_sup(F(3, 14)) == F(9, 14)
-    # the paper's lambda_high = 1; without the workspace verify skips the (here irrelevant)
-    # agent.i.workspace obligations, the hypotheses are the same
+def _lambda_high_one(spec: Spec):  # noqa: ANN202 - symabs.obligations.Obligation
+    """``hyp.lambdas`` of ``symabs verify`` for the paper's lambda_high = 1 (zeta:and:lambdas).
+
+    Without the workspace, verify skips the (here irrelevant, and slow) ``agent.i.workspace``
+    obligations; the hypotheses are the same.
+    """
     paper = dataclasses.replace(
         spec,
         design=dataclasses.replace(spec.design, lambda_high=F(1)),
@@ -540,7 +548,15 @@ def _design_claims(spec: Spec) -> list[Claim]:
         scenario=None,
     )
     cp = verify(paper, falsify=False)
-    lam_obl = next(o for o in cp.obligations if o.id == "hyp.lambdas")
+    return next(o for o in cp.obligations if o.id == "hyp.lambdas")
+
+
+def _design_claims(spec: Spec) -> list[Claim]:
+    """The claims on the printed formulas and the parameter choice (Theorem 5.5)."""
+    applies = theorem_5_5_applies(network(spec), 2)
+    tb = TheoremBounds.build(F(10), F(1), F(1), F(5), 1, 2, F(2, 5), F(1), None, zero_dev=True)
+    nums = tb.dt_cap == F(3, 7) and tb.dt_cap / 2 == F(3, 14) and tb.dmax_sup(F(3, 14)) == F(9, 14)
+    lam_obl = _lambda_high_one(spec)
     cert = verify(spec)
     return [
         Claim(
@@ -562,15 +578,17 @@ def _design_claims(spec: Spec) -> list[Claim]:
         Claim(
             "Section 6: dt = 3/14, d_max = 9/14",
             "dmax:interval2",
-            "with lambda_low = 2/5, rho = 10 (and the paper's lambda_high = 1): sup dt = 3/7, "
-            "sup d_max(3/14) = 9/14",
+            '"we pick lambda_low=0.4, rho=10 and evaluate the corresponding value of dt above and '
+            "the maximum acceptable value for the diameter d_max\": with the paper's lambda_high "
+            "= 1, sup dt = 3/7, dt = 3/14 and sup d_max(3/14) = 9/14",
             "exact",
             "proved" if nums else "refuted",
         ),
         Claim(
             "Section 6: lambda_high = 1",
             "zeta:and:lambdas",
-            "the paper's choice lambda_high = 1 satisfies 0 <= lambda_low <= lambda_high < 1",
+            '"By choosing the constant lambda_high=1 in (zeta:and:lambdas)": the paper\'s choice '
+            "satisfies 0 <= lambda_low <= lambda_high < 1",
             "exact",
             lam_obl.status,
             lam_obl.margin or "",
