@@ -34,6 +34,7 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -54,6 +55,7 @@ __all__ = [
     "PostResult",
     "TransitionTable",
     "PatternTable",
+    "shared_groups",
     "MEMORY_LIMIT",
     "DEFAULT_STEPS",
 ]
@@ -295,7 +297,11 @@ class AgentAbstraction:
                 "a pattern table needs translation-invariant dynamics",
             )
         if self._patterns is None:
-            self._patterns = PatternTable.build(self, progress)
+            owner = getattr(self, "_share", None)
+            if owner is not None:  # an agent with the same IVP up to renaming built it
+                self._patterns = dataclasses.replace(owner.patterns(progress), abstraction=self)
+            else:
+                self._patterns = PatternTable.build(self, progress)
         return self._patterns
 
     def table(
@@ -495,6 +501,46 @@ class PatternTable:
             e = max(grid.lo[j] - x, x - grid.hi[j], Fraction(0))
             d2 += e * e
         return d2 > rho * rho
+
+
+def _signature(ab: AgentAbstraction) -> tuple | None:
+    """The reference IVP of a translation-invariant agent up to renaming: each member's
+    dynamics with agent ids replaced by positions in the order, the frozen mask, the members'
+    neighbour positions, r_i and the integration settings.  Equal signatures give equal
+    endpoint offsets and margins for every offset pattern (the same IVP), hence one table."""
+    if not ab.use_patterns:
+        return None
+    import re
+
+    pos = {a: k for k, a in enumerate(ab.order)}
+    dyn = ab.ref.dyn
+
+    def canon(a: str) -> str:
+        text = dyn.exprs[a].text if dyn.exprs[a] is not None else ""
+        return re.sub(r"\bx([A-Za-z0-9_]+)\b", lambda m: f"x@{pos.get(m.group(1), '?')}", text)
+
+    members = tuple(
+        (canon(a) if mv else "frozen", tuple(pos.get(j, -1) for j in dyn.neighbors[a]) if mv else ())
+        for a, mv in zip(ab.order, ab.ref.moving, strict=True)
+    )
+    return (members, ab.r_lower, ab.steps, ab.L_F, ab.design.dt, ab.grid.counts)
+
+
+def shared_groups(abstractions: dict[str, AgentAbstraction]) -> list[list[str]]:
+    """Groups of agents with the same reference IVP up to renaming (Section 6: agents 1 and
+    3); the abstractions of each group are made to share one pattern table."""
+    by_sig: dict[Any, list[str]] = {}
+    for i, ab in abstractions.items():
+        sig = _signature(ab)
+        by_sig.setdefault(sig if sig is not None else ("single", i), []).append(i)
+    groups = list(by_sig.values())
+    for g in groups:
+        first = abstractions[g[0]]
+        for i in g[1:]:
+            other = abstractions[i]
+            other._cache = first._cache  # the same offsets for the same patterns
+            other._share = first
+    return groups
 
 
 def _pattern_offsets(keys: np.ndarray, spans, shift, A: int, n: int) -> np.ndarray:  # noqa: ANN001

@@ -1,0 +1,156 @@
+"""The degree-m trade-off of the paper, measured: ``symabs study SPEC --m 1..4``.
+
+For each degree of decentralization m, :func:`study` derives the design with tool-chosen dt
+and d_max (:func:`symabs.design.design`): which theorem applies (5.1 or 5.5), the certified
+sup of dt and d_max, the chosen dt and d_max, each agent's planning radius r_i, the grid, and
+per agent the size of its transition system: configurations (cells^|m-neighbour set|), offset
+patterns for translation-invariant agents, and, when the table fits the budget, the time and
+memory of building it (the pattern table with its proven margins and exact counts).
+
+Agents whose reference IVPs are the same up to renaming (same members' dynamics in the same
+order, same frozen agents, same radius) share one pattern table
+(:func:`symabs.transys.shared_groups`); the report lists the groups.
+
+Examples
+--------
+>>> from symabs.spec import load_spec
+>>> rows = study(load_spec("examples/paper_section6.toml"), [2], build=False).rows
+>>> rows[0]["theorem"], rows[0]["dt"], rows[0]["agents"]["4"]["patterns"]  # 81^4 on 41 x 41
+('5.5', '3/13', 43046721)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import resource
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from .design import design
+from .errors import ResourceRefusal, SymabsError
+from .exact import fraction_str
+from .obligations import enclosure_str
+from .spec import Spec
+from .transys import AgentAbstraction, shared_groups
+
+__all__ = ["Study", "study", "PATTERN_BUDGET"]
+
+PATTERN_BUDGET = 200_000
+
+
+@dataclass
+class Study:
+    """One row per degree m (see the module doc)."""
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"rows": self.rows}
+
+    def table_rows(self) -> list[list[str]]:
+        """Rows for a plain table: m, theorem, dt, d_max, grid, r_i, patterns, build s."""
+        out = []
+        for r in self.rows:
+            if "error" in r:
+                out.append([str(r["m"]), "-", "-", "-", "-", r["error"][:60], "", ""])
+                continue
+            ag = r["agents"]
+            out.append(
+                [
+                    str(r["m"]),
+                    r["theorem"],
+                    r["dt"],
+                    r["dmax"],
+                    "x".join(map(str, r["grid"])),
+                    ", ".join(f"{i}: {a['r'][0][:6]}" for i, a in ag.items()),
+                    ", ".join(f"{i}: {a['patterns'] or a['configurations']:,}" for i, a in ag.items()),
+                    ", ".join(
+                        f"{i}: {a['build_s']}" for i, a in ag.items() if a.get("build_s") is not None
+                    ),
+                ]
+            )
+        return out
+
+
+HEADER = ["m", "theorem", "dt", "d_max", "grid", "r_i", "patterns (or configurations)", "build s"]
+
+
+def _agent_row(ab: AgentAbstraction, build: bool) -> dict[str, Any]:
+    A = ab.n_members
+    P = math.prod([2 * c - 1 for c in ab.grid.counts]) ** (A - 1) if ab.use_patterns else None
+    row: dict[str, Any] = {
+        "members": list(ab.order),
+        "configurations": ab.n_configurations(),
+        "patterns": P,
+        "r": ab.design.agents[ab.agent].radius_json(),
+        "translation_invariant": ab.use_patterns,
+        "build_s": None,
+        "peak_MiB": None,  # the process's peak resident memory after the build
+        "transitions": None,
+    }
+    if not build:
+        return row
+    if P is None or P > PATTERN_BUDGET:
+        row["refused"] = f"{P or ab.n_configurations():,} > {PATTERN_BUDGET:,} (the study's budget)"
+        return row
+    t0 = time.perf_counter()
+    try:
+        tab = ab.table()
+    except ResourceRefusal as exc:
+        row["refused"] = str(exc)
+        return row
+    row.update(
+        build_s=round(time.perf_counter() - t0, 3),
+        peak_MiB=round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        transitions=tab.transitions,
+        eps_max=tab.to_json()["eps_max"],
+    )
+    return row
+
+
+def study(
+    spec: Spec,
+    ms: Sequence[int],
+    *,
+    build: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> Study:
+    """The design and abstraction sizes for each m in ``ms`` (dt and d_max tool-chosen)."""
+    say = progress or (lambda s: None)
+    out = Study()
+    for m in ms:
+        var = dataclasses.replace(
+            spec, design=dataclasses.replace(spec.design, m=int(m), dt=None, dmax=None)
+        )
+        try:
+            D = design(var)
+        except SymabsError as exc:
+            out.rows.append({"m": int(m), "error": str(exc)})
+            continue
+        say(f"m = {m}: Theorem {D.theorem}, dt = {D.dt}, d_max = {D.dmax}")
+        tb = D.bounds
+        abs_ = {i: AgentAbstraction(D, i) for i in D.spec.agents} if D.grid else {}
+        groups = shared_groups(abs_) if abs_ else []
+        done: dict[str, dict[str, Any]] = {}
+        for g in groups:  # agents that share a pattern table are built once
+            first = _agent_row(abs_[g[0]], build)
+            for i in g:
+                done[i] = {**first, "members": list(abs_[i].order), "shares_with": g}
+        out.rows.append(
+            {
+                "m": int(m),
+                "theorem": D.theorem,
+                "dt_sup": None if tb.dt_cap is None else enclosure_str(tb.dt_cap),
+                "t_bar": tb.tbar.to_json() if tb.tbar else None,
+                "dt": fraction_str(D.dt),
+                "dmax_sup": enclosure_str(tb.dmax_sup(D.dt)),
+                "dmax": fraction_str(D.dmax),
+                "grid": list(D.grid.counts) if D.grid else None,
+                "shared_pattern_tables": [g for g in groups if len(g) > 1],
+                "agents": {i: done[i] for i in D.spec.agents if i in done},
+            }
+        )
+    return out
