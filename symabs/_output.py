@@ -7,7 +7,7 @@ import math
 import sys
 from typing import Any
 
-__all__ = ["print_json", "json_text", "table", "say"]
+__all__ = ["print_json", "json_text", "table", "say", "Progress"]
 
 
 def _clean(obj: Any) -> Any:
@@ -44,3 +44,42 @@ def say(msg: str) -> None:
     """A progress line on stderr."""
     sys.stderr.write(f"[symabs] {msg}\n")
     sys.stderr.flush()
+
+
+class Progress:
+    """Progress of a long build on stderr: one updating bar on a terminal, a few plain lines
+    (every 25 %) in a log file, nothing when ``quiet``.  Call it with a fraction in [0, 1].
+
+    Examples
+    --------
+    >>> import io
+    >>> log = io.StringIO()
+    >>> p = Progress("table of agent 1", stream=log)
+    >>> for f in (0.1, 0.3, 0.6, 1.0):
+    ...     p(f)
+    >>> print(log.getvalue().strip())
+    [symabs] table of agent 1: 25%
+    [symabs] table of agent 1: 50%
+    [symabs] table of agent 1: 100%
+    """
+
+    def __init__(self, what: str, *, quiet: bool = False, stream: Any = None) -> None:
+        self.what, self.quiet = what, quiet
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.last = -1
+
+    def __call__(self, frac: float) -> None:
+        if self.quiet:
+            return
+        pct = max(0, min(100, int(frac * 100)))
+        if self.tty:
+            if pct != self.last:
+                bar = "#" * (pct // 4)
+                self.stream.write(f"\r[symabs] {self.what}: [{bar:<25}] {pct:3d}%")
+                if pct == 100:
+                    self.stream.write("\n")
+                self.stream.flush()
+        elif pct // 25 > self.last // 25 and pct >= 25:
+            self.stream.write(f"[symabs] {self.what}: {pct // 25 * 25}%\n")
+        self.last = pct
