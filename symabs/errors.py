@@ -61,14 +61,29 @@ class ExpressionError(SymabsError, ValueError):
 
 
 class ResourceRefusal(SymabsError, MemoryError):
-    """A request was refused because it would not fit in memory."""
+    """A request was refused because it would not fit in memory (or in its time budget);
+    the message carries the estimate and the limit."""
 
-    def __init__(self, what: str, needed_bytes: int, limit_bytes: int) -> None:
+    def __init__(
+        self, what: str, needed_bytes: int, limit_bytes: int, message: str | None = None
+    ) -> None:
         self.needed_bytes = needed_bytes
         self.limit_bytes = limit_bytes
         super().__init__(
-            f"refusing {what}: it needs about {needed_bytes / 2**30:.2f} GiB, "
+            message
+            or f"refusing {what}: it needs about {needed_bytes / 2**30:.2f} GiB, "
             f"above the limit of {limit_bytes / 2**30:.2f} GiB"
+        )
+
+    @classmethod
+    def time(cls, what: str, seconds: float, limit_s: float) -> ResourceRefusal:
+        """A refusal over a time budget, with the estimate."""
+        return cls(
+            what,
+            0,
+            0,
+            f"refusing {what}: it would take about {seconds / 60:,.1f} min, above the budget "
+            f"of {limit_s / 60:,.1f} min",
         )
 
 

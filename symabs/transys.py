@@ -61,6 +61,8 @@ __all__ = [
 ]
 
 MEMORY_LIMIT = 8 * 2**30
+TIME_LIMIT_S = 600.0
+PATTERN_SECONDS = 2.5e-4  # measured cost of one validated pattern on the 2-core machine
 DEFAULT_STEPS = 16
 _U = 2.0**-53
 
@@ -287,7 +289,12 @@ class AgentAbstraction:
         )
 
     # -- full tables --------------------------------------------------------------------
-    def patterns(self, progress: Callable[[float], None] | None = None) -> PatternTable:
+    def patterns(
+        self,
+        progress: Callable[[float], None] | None = None,
+        memory_limit: int = MEMORY_LIMIT,
+        time_limit_s: float = TIME_LIMIT_S,
+    ) -> PatternTable:
         """The pattern table (translation-invariant agents): every offset pattern's endpoint
         offset and margin, or a refusal with its size."""
         if not self.use_patterns:
@@ -301,7 +308,7 @@ class AgentAbstraction:
             if owner is not None:  # an agent with the same IVP up to renaming built it
                 self._patterns = dataclasses.replace(owner.patterns(progress), abstraction=self)
             else:
-                self._patterns = PatternTable.build(self, progress)
+                self._patterns = PatternTable.build(self, progress, memory_limit, time_limit_s)
         return self._patterns
 
     def table(
@@ -309,7 +316,7 @@ class AgentAbstraction:
     ) -> TransitionTable:
         """The full TS_i over all configurations (counts exact under the one rule)."""
         if self.use_patterns:
-            pt = self.patterns(progress)
+            pt = self.patterns(progress, memory_limit)
             return TransitionTable(self, pt, None, None, *pt.count_transitions(progress))
         C = self.n_configurations()
         need = C * (self.grid.dimension * 8 + 8)
@@ -359,17 +366,21 @@ class PatternTable:
 
     @staticmethod
     def build(
-        ab: AgentAbstraction, progress: Callable[[float], None] | None = None
+        ab: AgentAbstraction,
+        progress: Callable[[float], None] | None = None,
+        memory_limit: int = MEMORY_LIMIT,
+        time_limit_s: float = TIME_LIMIT_S,
     ) -> PatternTable:
+        """Validate every offset pattern, or refuse with the estimate (memory or time)."""
         A, n = ab.n_members, ab.grid.dimension
         spans = tuple([2 * c - 1 for c in ab.grid.counts] * (A - 1))
         P = math.prod(spans) if spans else 1
-        if P * (n + 1) * 8 * 4 > MEMORY_LIMIT:
-            raise ResourceRefusal(
-                f"the pattern table of agent {ab.agent} ({P:,} patterns)",
-                P * (n + 1) * 32,
-                MEMORY_LIMIT,
-            )
+        need = P * (n + 1) * 8 * 4
+        what = f"the pattern table of agent {ab.agent} ({P:,} offset patterns)"
+        if need > memory_limit:
+            raise ResourceRefusal(what, need, memory_limit)
+        if P * PATTERN_SECONDS > time_limit_s:
+            raise ResourceRefusal.time(what, P * PATTERN_SECONDS, time_limit_s)
         shift = np.array([c - 1 for c in ab.grid.counts] * (A - 1), dtype=np.int64)
         delta, eps = np.empty((P, n)), np.empty(P)
         chunk = 100_000

@@ -138,6 +138,10 @@ def test_to_json_and_proves():
 def test_reading_a_non_neighbour_is_refused():
     with pytest.raises(ValueError, match="neither agent"):
         certify_bounds(parse("sat(x3 - x1, 1)"), "1", ["2"])
+    with pytest.raises(ValueError, match="not a neighbour"):
+        search_violations(parse("sat(x3 - x1, 1)"), "1", ["2"], 1, 1, 1)
+    with pytest.raises(ValueError, match="dimension"):
+        search_violations(parse("sat(x2 - x1, 1)"), "1", ["2"], 1, 1, 1, dimension=3)
 
 
 # -- interval evaluation ---------------------------------------------------------------
