@@ -88,6 +88,7 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ("control", ("StepResult", "closed_loop_step", "execute_plan")),
         ("reach", ("Reach", "ScenarioResult", "reachable", "run_scenario")),
         ("report", ("JobReport", "run_job")),
+        ("study", ("Study", "study")),
     ),
 }
 _WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
