@@ -321,7 +321,18 @@ def _agent_obligations(
         out += corollary_control(D, i)
     out.append(_tube_obligation(D, i, a))
     out.append(_endpoint_obligation(D, i))
+    for o in out:  # every per-agent claim rests on the hypotheses and the constants
+        if o.id != f"agent.{i}.alpha" or o.premises:
+            o.premises = tuple(dict.fromkeys((*o.premises, *premises)))
     mine = tuple(o.id for o in out)
+    r0 = a.zeta.radius_exact() == 0
+    how = (
+        "r_i = 0 (lambda_low = 0 with zeta_i = lambda_low): the only target is chi_i(dt), "
+        "reached with w_i = 0; the engine keeps the cells containing B(chi_i(dt), eps)"
+        if r0
+        else "r_i = v_max Z_i(dt) (distance:r); |w_i| = |x - chi_i(dt)|/Z_i(dt) <= v_max, "
+        "so w_i in W (set:W)"
+    )
     out.append(
         Obligation(
             f"agent.{i}.planning",
@@ -331,9 +342,8 @@ def _agent_obligations(
             Status.PROVED,
             "exact",
             None,
-            "r_i = v_max Z_i(dt) (distance:r); |w_i| = |x - chi_i(dt)|/Z_i(dt) <= v_max, "
-            "so w_i in W (set:W); rests on this agent's obligations, the constants and the "
-            "hypotheses (premises)",
+            f"{how}; zeta rule '{a.zeta.rule}'; rests on this agent's obligations, the "
+            "constants and the hypotheses (premises)",
             agent=i,
             premises=(*premises, *mine),
         )

@@ -19,6 +19,9 @@ from mpmath import iv
 
 __all__ = [
     "to_fraction",
+    "MAX_MAGNITUDE",
+    "MIN_MAGNITUDE",
+    "MAX_SIGNIFICANT_DIGITS",
     "fraction_str",
     "Surd",
     "isqrt_exact",
@@ -31,51 +34,116 @@ __all__ = [
 ]
 
 
+#: Limits of the numbers :func:`to_fraction` accepts (documented in docs/spec.md "Numbers"):
+#: what the exact layer carries cheaply and the float layer of the engine without overflow.
+MAX_MAGNITUDE = 10**300  #: |x| <= 1e300
+MIN_MAGNITUDE = Fraction(1, 10**300)  #: x = 0 or |x| >= 1e-300
+MAX_SIGNIFICANT_DIGITS = 1000  #: of a decimal, or of each part of "p/q"
+MAX_NUMBER_TEXT = 2 * MAX_SIGNIFICANT_DIGITS + 100  #: characters of a number string
+_LIMITS = "numbers must satisfy x = 0 or 1e-300 <= |x| <= 1e300"
+_KINDS = "expected a number (int, decimal or 'p/q' string)"
+
+
+def _number_error(field: str, value: object, problem: str):  # noqa: ANN202
+    from .errors import SpecError
+
+    shown = value
+    if isinstance(value, str | Decimal) and len(str(value)) > 60:
+        shown = f"{str(value)[:40]}... ({len(str(value))} characters)"
+    elif isinstance(value, int) and value.bit_length() > 200:
+        shown = f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    elif isinstance(value, Fraction) and max(value.numerator.bit_length(),
+                                             value.denominator.bit_length()) > 200:
+        bits = max(abs(value.numerator).bit_length(), value.denominator.bit_length())
+        shown = f"a rational with about {int(bits * 0.30103) + 1} digits"
+    return SpecError(field, shown, problem)
+
+
+def _check_magnitude(q: Fraction, field: str, value: object) -> Fraction:
+    """``q`` if ``q = 0`` or ``1e-300 <= |q| <= 1e300``, else a SpecError naming ``field``."""
+    a = abs(q)
+    if a > MAX_MAGNITUDE:
+        raise _number_error(field, value, f"too large: {_LIMITS}")
+    if q != 0 and a < MIN_MAGNITUDE:
+        raise _number_error(field, value, f"too small: {_LIMITS}")
+    return q
+
+
+def _from_decimal(d: Decimal, field: str, value: object) -> Fraction:
+    """An exact Fraction of a finite Decimal within the limits, checked BEFORE converting
+    (``Fraction(Decimal("1e999999999"))`` would build a billion-digit integer)."""
+    if not d.is_finite():
+        raise _number_error(field, value, f"expected a finite number; {_LIMITS}")
+    if d.is_zero():
+        return Fraction(0)
+    digits = len(bytes(d.as_tuple().digits).rstrip(b"\x00"))  # significant: no trailing 0s
+    if digits > MAX_SIGNIFICANT_DIGITS:
+        raise _number_error(
+            field, value, f"more than {MAX_SIGNIFICANT_DIGITS} significant digits ({digits})"
+        )
+    if d.adjusted() > 300:
+        raise _number_error(field, value, f"too large: {_LIMITS}")
+    if d.adjusted() < -301:
+        raise _number_error(field, value, f"too small: {_LIMITS}")
+    return _check_magnitude(Fraction(d), field, value)
+
+
+def _decimal_text(text: str, field: str, value: object) -> Decimal:
+    from decimal import InvalidOperation
+
+    try:
+        return Decimal(text.strip())
+    except (InvalidOperation, ValueError):
+        raise _number_error(field, value, _KINDS) from None
+
+
 def to_fraction(value: object, field: str = "value") -> Fraction:
-    """Convert user input to an exact :class:`~fractions.Fraction`.
+    """Convert user input to an exact :class:`~fractions.Fraction`, within the limits.
 
     Accepts ints, :class:`~decimal.Decimal` (how TOML decimals are read, so
-    ``0.4`` means 2/5), Fractions and strings ``"p/q"`` or ``"0.4"``.
+    ``0.4`` means 2/5), Fractions and strings ``"p/q"`` or ``"0.4"``.  Refused with a
+    :class:`~symabs.errors.SpecError` naming ``field``: anything else, non-finite numbers,
+    ``|x| > 1e300``, ``0 < |x| < 1e-300`` (:data:`MAX_MAGNITUDE`, :data:`MIN_MAGNITUDE`), more
+    than :data:`MAX_SIGNIFICANT_DIGITS` significant digits, a zero denominator.  Every check
+    runs before the exact conversion, so huge exponents cost nothing.
 
     Examples
     --------
     >>> to_fraction("2/5"), to_fraction(Decimal("0.4")), to_fraction(3)
     (Fraction(2, 5), Fraction(2, 5), Fraction(3, 1))
+    >>> try:
+    ...     to_fraction("1e999999999", "bounds.M")
+    ... except ValueError as exc:
+    ...     print(exc.field, "|", exc.problem)
+    bounds.M | too large: numbers must satisfy x = 0 or 1e-300 <= |x| <= 1e300
     """
-    from .errors import SpecError
-
     if isinstance(value, bool):
-        raise SpecError(field, value, "expected a number (int, decimal or 'p/q' string)")
+        raise _number_error(field, value, _KINDS)
     if isinstance(value, Fraction):
-        return value
+        return _check_magnitude(value, field, value)
     if isinstance(value, int):
-        return Fraction(value)
+        if value.bit_length() > 1100:  # above 1e300 by far; no digit conversion needed
+            raise _number_error(field, value, f"too large: {_LIMITS}")
+        return _check_magnitude(Fraction(value), field, value)
     if isinstance(value, Decimal):
-        if not value.is_finite():
-            raise SpecError(field, str(value), "expected a finite number")
-        return Fraction(value)
+        return _from_decimal(value, field, str(value))
     if isinstance(value, float):
         # Only reached when a caller bypasses the exact TOML reader.
         if not math.isfinite(value):
-            raise SpecError(field, value, "expected a finite number")
-        return Fraction(Decimal(repr(value)))
+            raise _number_error(field, value, f"expected a finite number; {_LIMITS}")
+        return _from_decimal(Decimal(repr(value)), field, value)
     if isinstance(value, str):
-        text = value.strip()
-        try:
-            if "/" in text:
-                p, q = text.split("/", 1)
-                num, den = Fraction(Decimal(p.strip())), Fraction(Decimal(q.strip()))
-                if den == 0:
-                    raise SpecError(field, value, "division by zero")
-                return num / den
-            return Fraction(Decimal(text))
-        except SpecError:
-            raise
-        except Exception:
-            raise SpecError(
-                field, value, "expected a number (int, decimal or 'p/q' string)"
-            ) from None
-    raise SpecError(field, value, "expected a number (int, decimal or 'p/q' string)")
+        if len(value) > MAX_NUMBER_TEXT:
+            raise _number_error(field, value, f"longer than {MAX_NUMBER_TEXT} characters")
+        if "/" not in value:
+            return _from_decimal(_decimal_text(value, field, value), field, value)
+        p, q = value.split("/", 1)
+        num = _from_decimal(_decimal_text(p, field, value), field, value)
+        den = _from_decimal(_decimal_text(q, field, value), field, value)
+        if den == 0:
+            raise _number_error(field, value, "division by zero")
+        return _check_magnitude(num / den, field, value)
+    raise _number_error(field, value, _KINDS)
 
 
 def fraction_str(q: Fraction) -> str:
@@ -106,7 +174,14 @@ def iv_frac(q: Fraction):  # noqa: ANN201
 
 
 def frac_of_mpf(x: mpmath.mpf) -> Fraction:
-    """The exact rational value of a binary mpf."""
+    """The exact rational value of a finite binary mpf (or of a thin interval), sign included.
+
+    Examples
+    --------
+    >>> from mpmath import mpf
+    >>> frac_of_mpf(mpf(-3)), frac_of_mpf(mpf("0.5")), frac_of_mpf(mpf(0))
+    (Fraction(-3, 1), Fraction(1, 2), Fraction(0, 1))
+    """
     if hasattr(x, "_mpi_"):  # a thin mpmath interval (an endpoint)
         a, b = x._mpi_
         if a != b:
@@ -114,8 +189,11 @@ def frac_of_mpf(x: mpmath.mpf) -> Fraction:
         x = mpmath.mp.make_mpf(a)
     elif not isinstance(x, mpmath.mpf):
         x = mpmath.mpf(x)
-    man, exp = x.man_exp
-    return Fraction(int(man)) * (Fraction(2) ** int(exp))
+    if not mpmath.isfinite(x):
+        raise ValueError(f"frac_of_mpf needs a finite number; got {x}")
+    sign, man, exp, _ = x._mpf_  # man_exp drops the sign: use the raw tuple
+    q = Fraction(int(man)) * (Fraction(2) ** int(exp))
+    return -q if sign else q
 
 
 def dec_floor(q: Fraction, digits: int) -> str:

@@ -62,6 +62,8 @@ class JobReport:
             lines.append(f"  max |v_i| = {within} <= v_max = {v}")
         if over:
             lines.append(f"  max |v_i| = {over} > v_max = {v}: VIOLATED (simulation)")
+        for note in r.get("notes", []):
+            lines.append(f"  note: {note}")
         for c in r.get("comparison", []):
             lines.append(
                 f"  {c['design']}: "
@@ -144,6 +146,23 @@ def _simulation(spec: Spec, sj: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def _exogenous_notes(spec: Spec) -> list[str]:
+    """An exogenous agent faster than lambda_high v_max leaves the tube of its neighbours'
+    disturbances (disturbance:bounds, beta:dfn): Proposition 3.18 does not cover the run."""
+    lam_h, v = spec.design.lambda_high, spec.bounds.vmax
+    out = []
+    for a, vel in spec.scenario.exogenous.items():
+        speed2 = sum(x * x for x in vel)
+        if speed2 > (lam_h * v) ** 2:
+            out.append(
+                f"exogenous agent {a} moves at |v| = {math.sqrt(speed2):.4g} > lambda_high v_max "
+                f"= {float(lam_h * v):.4g}: its motion is not a run of its abstraction, so the "
+                "disturbance tube (disturbance:bounds) of its neighbours may be left and "
+                "Proposition 3.18 does not cover this run"
+            )
+    return out
+
+
 def run_job(
     spec: Spec,
     *,
@@ -199,6 +218,7 @@ def run_job(
             "seconds": round(time.perf_counter() - t0, 2),
         }
     )
+    job.report["notes"] = _exogenous_notes(spec)
     if not (sim["all_within_vmax"] and sim["all_landed"]):
         job.exit_code = ExitCode.REFUTED
     elif cert.exit_code is not ExitCode.OK:

@@ -5,6 +5,14 @@ TOML decimals through :class:`decimal.Decimal` (``0.4`` is 2/5), ints, and
 ``"p/q"`` strings.  Malformed input raises :class:`~symabs.errors.SpecError`
 naming the field and the value; the CLI exits 2 and writes nothing.
 
+Limits (docs/spec.md "Limits and budgets"): a spec is a regular file of at most 1 MiB of UTF-8
+text; numbers obey :func:`symabs.exact.to_fraction` (x = 0 or 1e-300 <= |x| <= 1e300, at most
+1000 significant digits); ``system.dimension <= 4``; parameter names are not names of the
+expression language (``x...``, ``pi``, ``e``, any of :data:`symabs.expressions.FUNCTIONS`);
+``design.dt`` and ``design.dmax`` are positive when given.  ``design.m`` above the number of
+agents N is read as N: a shortest path visits each agent at most once, so N_i^k is empty for
+k >= N and every m >= N gives the same layers, the same Definition 3.4 case and Theorem 5.5.
+
 Examples
 --------
 >>> spec = load_spec("examples/paper_section6.toml")
@@ -14,7 +22,9 @@ Examples
 
 from __future__ import annotations
 
+import math
 import re
+import stat
 import tomllib
 from dataclasses import dataclass, field
 from decimal import Decimal
@@ -22,9 +32,9 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-from .errors import HypothesisViolation, SpecError
+from .errors import HypothesisViolation, ResourceRefusal, SpecError
 from .exact import fraction_str, to_fraction
-from .expressions import Expression, parse_expression
+from .expressions import CONSTANTS, FUNCTIONS, Expression, parse_expression
 
 __all__ = [
     "Spec",
@@ -36,6 +46,10 @@ __all__ = [
     "parse_spec",
     "ZETA_RULES",
     "Scenario",
+    "budget_refusal",
+    "approx",
+    "MAX_SPEC_BYTES",
+    "MAX_DIMENSION",
 ]
 
 ZETA_RULES = ("theorem", "corollary", "corollary-paper", "optimal")
@@ -142,6 +156,7 @@ class Spec:
     design: DesignParameters | None = None
     source: str = "<string>"
     scenario: Scenario | None = None
+    tasks: Any = None  # symabs.tasks.Tasks: the optional [tasks] section (goals, obstacles)
 
     @property
     def ids(self) -> list[str]:
@@ -204,23 +219,92 @@ class Spec:
                 )
 
 
+#: Input limits of a spec (docs/spec.md "Limits and budgets").
+MAX_SPEC_BYTES = 2**20  #: a spec file or text is at most 1 MiB
+MAX_DIMENSION = 4  #: system.dimension (the engine's work grows steeply with n; see docs)
+
+
+def approx(x: float | int | Fraction) -> str:
+    """A short decimal of a possibly huge number (no float overflow, no 4300-digit limit)."""
+    if isinstance(x, Fraction):
+        x = x.numerator // x.denominator if abs(x) >= 10**7 else float(x)
+    if isinstance(x, int) and abs(x) >= 10**7:
+        a = abs(x)
+        e = len(str(a)) - 1 if a.bit_length() < 10_000 else int(math.log10(a))
+        mant = a / 10**e if e < 300 else 10 ** (math.log10(a) - e)
+        if round(mant, 2) >= 10:
+            mant, e = mant / 10, e + 1
+        return f"{'-' if x < 0 else ''}{mant:.2f}e+{e}"
+    return f"{x:.3g}" if isinstance(x, float) else f"{x:,}"
+
+
+def budget_refusal(
+    field: str, value: object, what: str, needed: float | int, limit: float | int, unit: str,
+    *, bytes_per_unit: int = 8, hint: str = "",
+) -> ResourceRefusal:
+    """A :class:`~symabs.errors.ResourceRefusal` whose message reads like every input error:
+    ``<field>: <what> needs about <needed> <unit>, above the limit of <limit> <unit>
+    [(hint)]; got <value>`` (``field`` is a spec field, or a flag when the CLI raises it)."""
+    exc = ResourceRefusal(what, int(needed) * bytes_per_unit, int(limit) * bytes_per_unit)
+    extra = f" ({hint})" if hint else ""
+    exc.args = (
+        f"{field}: {what} needs about {approx(needed)} {unit}, above the limit of "
+        f"{approx(limit)} {unit}{extra}; got {value!r}",
+    )
+    exc.field = field  # type: ignore[attr-defined]
+    return exc
+
+
 def load_spec(path: str | Path) -> Spec:
-    """Read and validate a spec file."""
+    """Read and validate a spec file: a regular file of at most 1 MiB of UTF-8 text."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        st = p.stat()
+    except (OSError, ValueError) as exc:
+        raise SpecError("spec", str(path), f"cannot read the file ({_reason(exc)})") from None
+    if not stat.S_ISREG(st.st_mode):
+        what = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise SpecError("spec", str(path), f"{what}; expected a TOML file")
+    if st.st_size > MAX_SPEC_BYTES:
+        raise SpecError(
+            "spec", str(path), f"the file has {st.st_size:,} bytes, above the limit of "
+            f"{MAX_SPEC_BYTES:,} (1 MiB)",
+        )  # fmt: skip
+    try:
+        with p.open("rb") as fh:
+            data = fh.read(MAX_SPEC_BYTES + 1)
     except OSError as exc:
-        raise SpecError("spec", str(path), f"cannot read the file ({exc.strerror})") from None
+        raise SpecError("spec", str(path), f"cannot read the file ({_reason(exc)})") from None
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecError("spec", str(path), f"more than {MAX_SPEC_BYTES:,} bytes (1 MiB)")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise SpecError(
+            "spec", str(path), f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset "
+            f"{exc.start} (line {line}); TOML files are UTF-8",
+        ) from None  # fmt: skip
     return parse_spec(text, source=str(path))
 
 
+def _reason(exc: BaseException) -> str:
+    return getattr(exc, "strerror", None) or type(exc).__name__
+
+
 def parse_spec(text: str, source: str = "<string>") -> Spec:
-    """Validate a spec given as TOML text."""
+    """Validate a spec given as TOML text (at most 1 MiB)."""
+    if len(text) > MAX_SPEC_BYTES:
+        raise SpecError("spec", source, f"more than {MAX_SPEC_BYTES:,} characters (1 MiB)")
     try:
         raw = tomllib.loads(text, parse_float=Decimal)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError("spec", source, f"not valid TOML ({exc})") from None
-    known = {"system", "parameters", "agents", "bounds", "design", "scenario"}
+    except RecursionError:
+        raise SpecError("spec", source, "not valid TOML (nested too deeply)") from None
+    except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
+        raise SpecError("spec", source, f"not valid TOML ({str(exc).split(';')[0]})") from None
+    known = {"system", "parameters", "agents", "bounds", "design", "scenario", "tasks"}
     for key in raw:
         if key not in known:
             raise SpecError(
@@ -233,8 +317,14 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
     params = _parameters(raw.get("parameters", {}))
     agents = _agents(raw.get("agents"), dim, params, has_system=system is not None)
     bounds = _bounds(raw["bounds"]) if "bounds" in raw else None
-    design = _design(raw["design"]) if "design" in raw else None
+    design = _design(raw["design"], len(agents)) if "design" in raw else None
     scenario = _scenario(raw["scenario"], agents, dim, system) if "scenario" in raw else None
+    tasks = None
+    if "tasks" in raw:
+        from .tasks import parse_tasks
+
+        ws = system.workspace if system is not None else None
+        tasks = parse_tasks(raw["tasks"], list(agents), dim, ws)
     return Spec(
         agents=agents,
         system=system,
@@ -243,6 +333,7 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
         design=design,
         source=source,
         scenario=scenario,
+        tasks=tasks,
     )
 
 
@@ -304,9 +395,19 @@ def _scenario(raw: Any, agents: dict[str, Agent], dim: int, system: System | Non
         if aid not in agents:
             raise SpecError(f"scenario.exogenous.{aid}", vel, "unknown agent id")
         exo[aid] = _vector(vel, dim, f"scenario.exogenous.{aid}")
+    if agents and set(exo) >= set(agents):
+        raise SpecError(
+            "scenario.exogenous", sorted(exo), "every agent is exogenous, so there is nothing "
+            "to abstract or plan; leave at least one agent out of scenario.exogenous",
+        )  # fmt: skip
     pa = raw.get("plan_agent")
     if pa is not None and str(pa) not in agents:
         raise SpecError("scenario.plan_agent", pa, "unknown agent id")
+    if pa is not None and str(pa) in exo:
+        raise SpecError(
+            "scenario.plan_agent", pa, "the plan agent is exogenous (it moves with a "
+            "prescribed velocity), so it has no discrete trajectory to choose",
+        )  # fmt: skip
     goals = {
         k: (_vector(raw[k], dim, f"scenario.{k}") if k in raw else None)
         for k in ("plan_goal", "goal")
@@ -336,8 +437,12 @@ def _system(raw: Any) -> System | None:
         if key not in ("dimension", "workspace"):
             raise SpecError(f"system.{key}", raw[key], "unknown field")
     dim = raw.get("dimension")
-    if isinstance(dim, bool) or not isinstance(dim, int) or dim < 1:
-        raise SpecError("system.dimension", dim, "expected an integer >= 1")
+    if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= MAX_DIMENSION:
+        raise SpecError(
+            "system.dimension", dim, f"expected an integer in [1, {MAX_DIMENSION}] (the "
+            "engine's work grows steeply with n: 2^n cell corners, (2 r/h)^(n-1) columns per "
+            "ball)",
+        )  # fmt: skip
     ws = raw.get("workspace")
     if ws is None:
         return System(dim, None)
@@ -365,11 +470,12 @@ def _parameters(raw: Any) -> dict[str, Fraction]:
     for name, value in raw.items():
         if not _NAME.match(name):
             raise SpecError(f"parameters.{name}", name, "a parameter name must be an identifier")
-        if name.startswith("x") or name in ("pi", "e", "sat", "norm", "dot", "min", "max"):
+        if name.startswith("x") or name in CONSTANTS or name in FUNCTIONS:
             raise SpecError(
                 f"parameters.{name}",
                 name,
-                "clashes with a reserved name (x<id>, pi, e or a function)",
+                "clashes with a reserved name (x<id>, pi, e or a function name of the "
+                f"expression language: {', '.join(sorted(FUNCTIONS))})",
             )
         out[name] = to_fraction(value, f"parameters.{name}")
     return out
@@ -453,7 +559,8 @@ def _bounds(raw: Any) -> Bounds:
     return Bounds(**opt, vmax=_positive(raw, "vmax", "bounds"))
 
 
-def _design(raw: Any) -> DesignParameters:
+def _design(raw: Any, n_agents: int) -> DesignParameters:
+    """``[design]``; ``m`` above the number of agents N is read as N (module note)."""
     raw = _table(raw, "design")
     allowed = ("m", "lambda_low", "lambda_high", "cbar", "dt", "dmax", "zeta")
     for key in raw:
@@ -469,11 +576,17 @@ def _design(raw: Any) -> DesignParameters:
         k: (to_fraction(raw[k], f"design.{k}") if k in raw else None)
         for k in ("cbar", "dt", "dmax")
     }
+    for k, label in (("dt", "deltat:interval"), ("dmax", "dmax:interval")):
+        if opt[k] is not None and not opt[k] > 0:
+            raise SpecError(
+                f"design.{k}", raw[k], f"expected a positive number ({label} needs {k} > 0; "
+                "omit it to let the tool choose)",
+            )  # fmt: skip
     zeta = raw.get("zeta", "theorem")
     if zeta not in ZETA_RULES:
         raise SpecError("design.zeta", zeta, f"expected one of {list(ZETA_RULES)}")
     return DesignParameters(
-        m=m,
+        m=min(m, max(n_agents, 1)),  # N_i^k is empty for k >= N: m > N is m = N
         lambda_low=to_fraction(raw["lambda_low"], "design.lambda_low"),
         lambda_high=to_fraction(raw["lambda_high"], "design.lambda_high"),
         cbar=opt["cbar"],

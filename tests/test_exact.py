@@ -78,3 +78,24 @@ def test_weakest_and_exit_codes():
     assert Status.from_fuzzy(None) is U and Status.from_fuzzy(False) is R
     assert Status.from_fuzzy(True, sampled=True) is S
     assert math.isclose(float(Surd(1, 1, 2)), 1 + math.sqrt(2))
+
+
+@given(st.floats(-1e300, 1e300, allow_nan=False, allow_infinity=False))
+def test_frac_of_mpf_keeps_the_sign(x):
+    """Regression: a review found frac_of_mpf(mpf(-3)) == 3 (man_exp has no sign), which made
+    the calculus certify L = 1 for sat(v, cos(2)), a discontinuous function."""
+    from mpmath import iv, mpf
+
+    from symabs.exact import frac_of_mpf
+
+    assert frac_of_mpf(mpf(x)) == Fraction(x)
+    assert frac_of_mpf(iv.mpf(x).a) == Fraction(x)
+
+
+def test_negative_saturation_radius_is_not_lipschitz():
+    from symabs.calculus import certify_bounds
+    from symabs.expressions import parse_expression
+
+    for text in ("sat(x2 - x1, cos(2))", "sat(x2 - x1, -sin(1))", "sat(x2 - x1, 1 - 2*cos(0))"):
+        c = certify_bounds(parse_expression(text, 2, {}, {"1", "2"}), "1", ["2"])
+        assert c.L1 is None and c.L2 is None, text
