@@ -125,11 +125,7 @@ def verify(
     premises = ("bounds", *(o.id for o in hyps))
     for i, a in D.agents.items():
         out += _agent_obligations(D, i, a, premises)
-    if (
-        falsify
-        and spec.system is not None
-        and all(ag.dynamics is not None for ag in spec.agents.values())
-    ):
+    if falsify and D.grid is not None and all(ag.dynamics is not None for ag in spec.agents.values()):
         from .falsify import falsify as run_falsifier
 
         out += [run_falsifier(D, i, seed=seed, samples=samples, steps=steps) for i in D.agents]
@@ -201,7 +197,7 @@ def _reference_points(D: Design) -> Obligation:
             "reference points within d_max/2 of their cells",
             Status.UNKNOWN,
             "exact",
-            detail="the spec has no [system] workspace, so there is no grid",
+            detail=D.grid_note or "the spec has no [system] workspace, so there is no grid",
         )
     diam2 = D.grid.diameter_sq()
     return exact_obligation(

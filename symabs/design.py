@@ -30,7 +30,7 @@ from .bounds import TheoremBounds, alpha_coefficient
 from .calculus import certify_bounds
 from .cells import Grid
 from .control_bound import ControlBound
-from .errors import HypothesisViolation
+from .errors import HypothesisViolation, ResourceRefusal
 from .exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
 from .neighbors import n_max, network, theorem_5_5_applies, zero_deviation_applies
 from .planning import Zeta, make_zeta, optimal_zeta
@@ -168,6 +168,7 @@ class Design:
     agents: dict[str, AgentDesign]
     nmax: int
     constants: Constants
+    grid_note: str = ""  # why there is no grid (e.g. it would not fit)
 
     @property
     def parameters(self):  # noqa: ANN201 - symabs.spec.DesignParameters
@@ -247,13 +248,16 @@ def design(spec: Spec, width: float = 1e-15) -> Design:
         width=width,
     )
     dt, dmax, rule = tb.choose(d.dt, d.dmax)
-    grid = None
+    grid, grid_note = None, ""
     if spec.system is not None and spec.system.workspace is not None:
-        grid = Grid.from_dmax(spec.system.workspace, dmax)
+        try:
+            grid = Grid.from_dmax(spec.system.workspace, dmax)
+        except ResourceRefusal as exc:  # verify still decides everything that needs no grid
+            grid_note = str(exc)
     agents = {}
     for i in spec.agents:
         zd = zero_deviation_applies(g, i, d.m)
         cM = alpha_coefficient(d.cbar, d.m, b.M, zd)
         profiles = _profiles(tb, b, d, dt, dmax, cM)
         agents[i] = AgentDesign(i, zd, cM, profiles[d.zeta], tb.A_right(dt, dmax, cM), profiles)
-    return Design(spec, tb.theorem, tb, dt, dmax, rule, grid, agents, nmax, b)
+    return Design(spec, tb.theorem, tb, dt, dmax, rule, grid, agents, nmax, b, grid_note)

@@ -228,3 +228,119 @@ def plot_admissible_region(result, path: str | Path) -> Path:  # noqa: ANN001
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+# -- planning (symabs.plan) -------------------------------------------------------------------
+__all__ += ["plan_figure", "plan_animation"]
+
+_PLAN_COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown",
+                "tab:pink", "tab:olive", "tab:cyan", "tab:gray")  # fmt: skip
+
+
+def _plan_axes(ax, result, colors) -> None:  # noqa: ANN001
+    """Grid frame, obstacles (cells meeting them grey, shapes outlined), goal and waypoint
+    cells per agent (light), for :func:`plan_figure` and :func:`plan_animation`."""
+    from matplotlib.patches import Circle, Rectangle
+
+    grid = result.design.grid
+    obst = np.zeros(grid.n_cells, dtype=bool)
+    for m in result.masks.values():
+        obst |= m["obstacles"]
+    _cells(ax, grid, grid.unravel(np.flatnonzero(obst)).tolist(), "0.55", 0.6, 1)
+    for o in (*result.tasks.obstacles, *(o for t in result.tasks.agents.values()
+                                        for o in t.obstacles)):  # fmt: skip
+        if o.kind == "box":
+            (a, b), (c, d) = ((float(x), float(y)) for x, y in o.box)
+            ax.add_patch(Rectangle((a, c), b - a, d - c, fill=False, ec="k", lw=1.2, zorder=5))
+        elif o.kind == "ball":
+            ax.add_patch(Circle(tuple(float(x) for x in o.center), float(o.radius), fill=False,
+                                ec="k", lw=1.2, zorder=5))  # fmt: skip
+    for i, m in result.masks.items():
+        for q, u in enumerate(m["regions"]):
+            last = q == len(m["regions"]) - 1
+            _cells(ax, grid, grid.unravel(np.flatnonzero(u)).tolist(), colors[i],
+                   0.35 if last else 0.18, 2)  # fmt: skip
+    lo, hi = [float(x) for x in grid.lo], [float(x) for x in grid.hi]
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+
+
+def _plan_colors(result) -> dict[str, str]:  # noqa: ANN001
+    return {a: _PLAN_COLORS[k % len(_PLAN_COLORS)] for k, a in enumerate(result.initial)}
+
+
+def plan_figure(result, path: str | Path) -> Path:  # noqa: ANN001
+    """Cells, obstacles, goals and the simulated closed-loop trajectories of a
+    :class:`symabs.plan.PlanResult` (dimension 2): obstacle cells grey with the shapes
+    outlined, goal cells (waypoints lighter) in each agent's colour, the chosen cells
+    outlined, the paths as lines from a circle (start) to a star (end)."""
+    from matplotlib.patches import Rectangle
+
+    plt = _plt()
+    grid = result.design.grid
+    fig, ax = plt.subplots(figsize=(8.5 if len(result.initial) > 6 else 7, 7))
+    if grid.dimension != 2:
+        ax.text(0.5, 0.5, "figure needs dimension 2", ha="center")
+    else:
+        colors = _plan_colors(result)
+        _plan_axes(ax, result, colors)
+        h = [float(x) for x in grid.h]
+        for s in result.steps:
+            for i, c in s.chosen.items():
+                lo = [float(grid.lo[j]) + c[j] * h[j] for j in range(2)]
+                ax.add_patch(Rectangle(lo, h[0], h[1], fill=False, ec=colors[i], lw=0.8, zorder=3))
+        for i, p in result.trajectories().items():
+            exo = result.agents[i].status == "exogenous"
+            ax.plot(p[:, 0], p[:, 1], "--" if exo else "-", color=colors[i], lw=1.4, zorder=4,
+                    label=f"agent {i} ({result.agents[i].status})")  # fmt: skip
+            ax.plot(p[0, 0], p[0, 1], "o", color=colors[i], ms=6, zorder=6)
+            ax.plot(p[-1, 0], p[-1, 1], "*", color=colors[i], ms=11, zorder=6)
+        if len(colors) > 6:  # many agents: the legend beside the grid
+            ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        else:
+            ax.legend(fontsize=7, loc="lower left")
+    ax.set_title(f"plan: {result.status}, {len(result.steps)} steps of dt = {result.design.dt}, "
+                 f"grid {'x'.join(map(str, grid.counts))}\nclosed loop simulated "
+                 "(Proposition 3.18)", fontsize=9)  # fmt: skip
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plan_animation(result, path: str | Path, fps: int = 12, frames_per_step: int = 6) -> Path:  # noqa: ANN001
+    """A GIF (matplotlib.animation, pillow writer) of the agents moving over the grid along
+    the simulated closed loop of a :class:`symabs.plan.PlanResult`, with trails."""
+    from matplotlib import animation
+
+    plt = _plt()
+    traj = result.trajectories()
+    ids = list(traj)
+    n = max(1, len(result.steps))
+    per = (len(next(iter(traj.values()))) - 1) // n
+    idx = sorted({0, *[int(round(k * per / frames_per_step)) + s * per
+                       for s in range(n) for k in range(1, frames_per_step + 1)]})  # fmt: skip
+    colors = _plan_colors(result)
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    _plan_axes(ax, result, colors)
+    dots = {i: ax.plot([], [], "o", color=colors[i], ms=7, zorder=7)[0] for i in ids}
+    trails = {i: ax.plot([], [], "-", color=colors[i], lw=1, zorder=6)[0] for i in ids}
+    title = ax.set_title("", fontsize=9)
+    dt = float(result.design.dt)
+
+    def draw(f: int):  # noqa: ANN202
+        k = idx[f]
+        for i in ids:
+            p = traj[i]
+            dots[i].set_data([p[k, 0]], [p[k, 1]])
+            trails[i].set_data(p[: k + 1, 0], p[: k + 1, 1])
+        title.set_text(f"t = {k / max(per, 1) * dt:.3f} (simulated closed loop)")
+        return [*dots.values(), *trails.values(), title]
+
+    anim = animation.FuncAnimation(fig, draw, frames=len(idx), blit=False)
+    out = Path(path)
+    anim.save(out, writer=animation.PillowWriter(fps=fps))
+    plt.close(fig)
+    return out

@@ -24,6 +24,7 @@ LAYERS: dict[str, int] = {
     # 1 input
     "expressions": 1,
     "calculus": 1,
+    "tasks": 1,
     "spec": 1,
     # 2 objects of Sections 2-3: graphs, cells, dynamics, the integrator, reference IVPs
     "neighbors": 2,

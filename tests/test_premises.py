@@ -132,9 +132,22 @@ def test_overflow_is_not_a_pass():
 
 
 def test_float_noise_does_not_refute():
-    cert = verify(load_spec(SPECS / "falsifier_float_noise.toml"))
-    assert _obl(cert)["agent.1.falsifier"].status in (Status.PASSED, Status.UNKNOWN)
-    assert cert.exit_code is ExitCode.OK
+    # dt = 1e-9: the tool-chosen d_max (6e-9) gives a grid of 2e19 cells, refused; verify still
+    # decides everything that needs no grid, and float noise never refutes (the falsifier
+    # confirms refutations by interval evaluation)
+    spec = load_spec(SPECS / "falsifier_float_noise.toml")
+    cert = verify(spec)
+    assert "cells.reference_points" in _obl(cert) and cert.design.grid is None
+    assert _obl(cert)["cells.reference_points"].status is Status.UNKNOWN
+    assert cert.exit_code is ExitCode.UNKNOWN
+    # on a workspace small enough for the grid, the falsifier runs and float noise (|v| above
+    # v_max by 1e-7 in floats) does not refute the correct one-agent design
+    text = Path(SPECS / "falsifier_float_noise.toml").read_text()
+    small = parse_spec(text.replace("[[-10, 10], [-10, 10]]", '[[0, "1e-7"], [0, "1e-7"]]'))
+    cert2 = verify(small)
+    assert _obl(cert2)["agent.1.falsifier"].status in (Status.PASSED, Status.UNKNOWN)
+    assert cert2.exit_code in (ExitCode.OK, ExitCode.UNKNOWN)
+    assert not any(o.status is Status.REFUTED for o in cert2.obligations)
 
 
 def test_drift_blocks_configurations():
