@@ -344,3 +344,35 @@ def plan_animation(result, path: str | Path, fps: int = 12, frames_per_step: int
     anim.save(out, writer=animation.PillowWriter(fps=fps))
     plt.close(fig)
     return out
+
+
+def study_figure(result, path: str | Path) -> Path:  # noqa: ANN001
+    """The degree-m trade-off (``symabs study --plot``): dt, d_max and the planning radius
+    against m, and the size of the largest transition system (log scale) on a second axis."""
+    from fractions import Fraction
+
+    plt = _plt()
+    rows = [r for r in result.rows if "error" not in r]
+    ms = [r["m"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for key, lab in (("dt", "dt"), ("dmax", "d_max")):
+        ax.plot(ms, [float(Fraction(r[key])) for r in rows], "o-", label=lab)
+    rmin = [min(float(Fraction(a["r"][0])) for a in r["agents"].values()) for r in rows]
+    ax.plot(ms, rmin, "s--", label="min r_i")
+    ax.set_xlabel("degree of decentralization m")
+    ax.set_xticks(ms)
+    ax2 = ax.twinx()
+    size = [max((a["patterns"] or a["configurations"]) for a in r["agents"].values()) for r in rows]
+    ax2.semilogy(ms, size, "k:", marker="^", label="largest table (patterns or configurations)")
+    ax2.set_ylabel("size")
+    for m, r in zip(ms, rows, strict=True):
+        ax.annotate(f"Thm {r['theorem']}", (m, float(Fraction(r["dt"]))), fontsize=7)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper left")
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+__all__ += ["study_figure"]

@@ -66,6 +66,7 @@ LAYERS: dict[str, int] = {
     "plot": 8,
     "_output": 8,
     "commands": 8,
+    "plan_commands": 8,
     "cli": 8,
     "__init__": 8,
     "__main__": 8,

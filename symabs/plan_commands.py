@@ -1,0 +1,112 @@
+"""CLI commands ``plan`` and ``study`` (registered by :mod:`symabs.cli`; thin over
+:mod:`symabs.plan` and :mod:`symabs.study`)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+from ._output import json_text, print_json, say, table
+from .errors import BadArgument
+
+__all__ = ["register", "cmd_plan", "cmd_study", "parse_ms"]
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """``symabs plan SPEC --out DIR``: plan.json, plan.png, plan.gif; exit 0/1/3 (2 bad input)."""
+    from .certificates import verify
+    from .commands import _check_out_dir
+    from .plan import load_plan_spec, plan
+    from .plot import plan_animation, plan_figure
+
+    out = _check_out_dir(args.out)
+    t0 = time.perf_counter()
+    spec, tasks = load_plan_spec(args.spec)
+    say("verifying the design (the plan rests on agent.i.planning)")
+    cert = verify(spec, falsify=not args.no_falsify)
+    kw: dict[str, Any] = {"cl_steps": args.cl_steps, "progress": say}
+    if args.horizon is not None:
+        kw["horizon"] = args.horizon
+    res = plan(cert, tasks, **kw)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "plan.json").write_text(json_text(res.to_json()))
+    plan_figure(res, out / "plan.png")
+    plan_animation(res, out / "plan.gif")
+    js = res.to_json()
+    summary = {
+        "status": js.get("status"),
+        "exit_code": int(res.exit_code),
+        "steps_taken": len(res.steps),
+        "agents": js.get("agents"),
+        "seconds": round(time.perf_counter() - t0, 2),
+        "out": str(out),
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"plan: {summary['status']} in {summary['steps_taken']} steps "
+              f"(closed loop simulated; wrote {out}/plan.json, plan.png, plan.gif)")  # fmt: skip
+    return int(res.exit_code)
+
+
+def parse_ms(text: str) -> list[int]:
+    """``--m 1..4`` or ``--m 1,2,4`` (1 <= m <= 16)."""
+    try:
+        if ".." in text:
+            a, b = (int(x) for x in text.split("..", 1))
+            ms = list(range(a, b + 1))
+        else:
+            ms = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a range like 1..4 or a list 1,2,4; got {text!r}"
+        ) from None
+    if not ms or any(not 1 <= m <= 16 for m in ms):
+        raise argparse.ArgumentTypeError(f"each m must be in 1..16; got {text!r}")
+    return ms
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    """``symabs study SPEC --m 1..4``: the degree-m trade-off as a table, JSON or a plot."""
+    from .spec import load_spec
+    from .study import HEADER, study
+
+    if args.plot and not str(args.plot).lower().endswith((".png", ".svg", ".pdf")):
+        raise BadArgument("--plot", args.plot, "expected a .png, .svg or .pdf file name")
+    spec = load_spec(args.spec)
+    spec.require("bounds", "design")
+    res = study(spec, args.m, build=not args.no_build, progress=None if args.quiet else say)
+    if args.plot:
+        from .plot import study_figure
+
+        study_figure(res, args.plot)
+    if args.json:
+        print_json(res.to_json())
+    else:
+        print(table(res.table_rows(), HEADER))
+        shared = [r["shared_pattern_tables"] for r in res.rows if r.get("shared_pattern_tables")]
+        if shared:
+            print(f"agents sharing one pattern table: {shared[0]}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``plan`` and ``study`` to the CLI."""
+    q = sub.add_parser("plan", help="goal-reaching plans on the abstractions, in closed loop")
+    q.add_argument("spec")
+    q.add_argument("--out", default="out")
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--horizon", type=int, default=None, help="most steps (default: the tasks')")
+    q.add_argument("--cl-steps", type=int, default=64, help="RK4 steps of the closed loop")
+    q.add_argument("--no-falsify", action="store_true")
+    q.set_defaults(func=cmd_plan)
+
+    q = sub.add_parser("study", help="the degree-m trade-off: designs and sizes for each m")
+    q.add_argument("spec")
+    q.add_argument("--m", type=parse_ms, default=[1, 2, 3, 4], help="e.g. 1..4 or 1,2")
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--plot", metavar="FILE")
+    q.add_argument("--no-build", action="store_true", help="sizes only, no tables")
+    q.add_argument("--quiet", action="store_true")
+    q.set_defaults(func=cmd_study)
