@@ -15,6 +15,8 @@ verify_section6     wall time of `symabs verify examples/paper_section6.toml` (i
 verify_slow_corollary  wall time of `symabs verify tests/specs/slow_corollary.toml` (the
                     branch-and-bound that used to run for minutes; now bounded by budgets)
 run_section6        wall time of the main job `symabs run examples/paper_section6.toml`
+plan_section6, plan_formation20   the decentralized planner on the two planning examples:
+                    success, steps, planning time per step, closed-loop time
 """
 
 from __future__ import annotations
@@ -170,6 +172,31 @@ def bench_run(quick: bool) -> None:
     )
 
 
+def bench_plan(quick: bool) -> None:
+    from symabs.certificates import verify
+    from symabs.plan import load_plan_spec, plan
+
+    for case, name in (("plan_section6", "section6_plan"), ("plan_formation20", "formation20")):
+        spec, tasks = load_plan_spec(ROOT / "examples" / f"{name}.toml")
+        t0 = time.perf_counter()
+        cert = verify(spec, falsify=False)
+        t1 = time.perf_counter()
+        res = plan(cert, tasks)
+        t2 = time.perf_counter()
+        js = res.to_json()
+        n = max(1, len(res.steps))
+        emit(
+            case=case,
+            engine_s=round(t2 - t0, 2),
+            verify_s=round(t1 - t0, 2),
+            success=js.get("status") == "reached",
+            steps=len(res.steps),
+            planning_s_per_step=round(sum(s.plan_seconds for s in res.steps) / n, 3),
+            closed_loop_s_per_step=round(sum(s.loop_seconds for s in res.steps) / n, 3),
+            note="verify without the falsifier, then the decentralized planner in closed loop",
+        )
+
+
 def bench_slow_corollary(quick: bool) -> None:
     wall, r = _wall(["verify", "tests/specs/slow_corollary.toml", "--json"])
     d = json.loads(r.stdout)
@@ -215,7 +242,9 @@ def bench_verify(quick: bool) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--case", choices=["neighbors", "table", "verify", "run", "corollary"])
+    ap.add_argument(
+        "--case", choices=["neighbors", "table", "verify", "run", "corollary", "plan"]
+    )
     a = ap.parse_args()
     if a.case in (None, "neighbors"):
         bench_neighbors(a.quick)
@@ -227,6 +256,8 @@ def main() -> None:
         bench_slow_corollary(a.quick)
     if a.case in (None, "run"):
         bench_run(a.quick)
+    if a.case in (None, "plan"):
+        bench_plan(a.quick)
 
 
 if __name__ == "__main__":
