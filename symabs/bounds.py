@@ -358,37 +358,71 @@ class TheoremBounds:
         return ((1 - self.lam_low) * self.vmax * P - self.Q) / (self.Q * P)
 
     def choose(self, dt: Fraction | None, dmax: Fraction | None) -> tuple[Fraction, Fraction, str]:
-        """Fill in dt and/or dmax when the spec omits them; returns (dt, dmax, rule)."""
+        """Fill in dt and/or dmax when the spec omits them; returns (dt, dmax, rule).
+
+        The rules of docs/spec.md "When dt or dmax are omitted":
+
+        * dt: the largest rational with denominator <= 1000 not above the target, the dt that
+          maximises the admissible d_max (:meth:`optimal_dt`), itself kept at or below
+          999/1000 of t_bar's lower end under Theorem 5.1.  A target below 1/1000 takes the
+          least denominator bound 10^6, 10^9, ... that gives a positive dt.  No admissible
+          dt > 0 (the target is <= 0): dt = 1/100, so that the obligations can say so.
+        * dmax: the largest rational with denominator <= 10^4 (then 10^8, ... while that is
+          0) not above 999/1000 of the sup of (dmax:interval) at that dt: the margin lets the
+          interval decision procedures (Corollaries 5.3/5.6) prove what the sup itself
+          would only touch.  No admissible d_max > 0: d_max = 1/100, as for dt.
+
+        Examples
+        --------
+        >>> from fractions import Fraction as F
+        >>> tb = TheoremBounds.build(F(10), F(1), F(1), F(5), 1, 2, F(2, 5), F(1), None,
+        ...                          zero_dev=True)
+        >>> tb.choose(None, None)[:2], tb.choose(F(3, 14), None)[1] < F(9, 14)
+        ((Fraction(3, 14), Fraction(5209, 8111)), True)
+        """
+
+        def floor_positive(x: Surd, den: int, step: int) -> tuple[Fraction, int]:
+            """floor_rational(x, den) for the least den = den * step^k giving q > 0 (x > 0)."""
+            q = x.floor_rational(den)
+            while q <= 0 and den < 10**1300:  # numbers are >= 1e-300: x is far above 1e-1300
+                den *= step
+                q = x.floor_rational(den)
+            return q, den
+
         rule = []
+        n = self.K.n
         if dt is None:
             target = self.optimal_dt()
-            if self.tbar is not None and target >= Surd.of(self.tbar.lo, self.K.n):
-                target = Surd.of(self.tbar.lo * Fraction(999, 1000), self.K.n)
-            dt = target.floor_rational(1000)
+            if self.tbar is not None:
+                cap = Surd.of(self.tbar.lo * Fraction(999, 1000), n)
+                target = cap if target >= cap else target
+            dt, den = floor_positive(target, 1000, 1000) if target.sign() > 0 else (0, 0)
             if dt <= 0:
-                dt = target.floor_rational(10**9)
-            rule.append(
-                "dt: the largest rational with denominator <= 1000 not above the dt that "
-                "maximises the admissible d_max (vertex of the right bound of (dmax:interval) "
-                "or the crossing of its two bounds), kept below t_bar"
-            )
+                dt = Fraction(1, 100)
+                rule.append(
+                    "dt: (deltat:interval) admits no dt > 0; dt = 1/100 is taken so that the "
+                    "obligations can say so"
+                )
+            else:
+                rule.append(
+                    f"dt: the largest rational with denominator <= {den} not above the dt "
+                    "that maximises the admissible d_max (vertex of the right bound of "
+                    "(dmax:interval) or the crossing of its two bounds), kept at or below "
+                    "999/1000 of t_bar"
+                )
         if dmax is None:
             sup = self.dmax_sup(dt)
-            den = 10**4
-            dmax = sup.floor_rational(den)
-            while dmax <= 0 and den < 10**40 and sup.sign() > 0:
-                den *= 10**4
-                dmax = sup.floor_rational(den)
             if sup.sign() <= 0:
-                dmax = Fraction(1, 100)
                 rule.append(
                     "dmax: (dmax:interval) admits no d_max > 0 at this dt; d_max = 1/100 is "
                     "taken so that the obligations can say so"
                 )
-                return dt, dmax, "; ".join(rule)
+                return dt, Fraction(1, 100), "; ".join(rule)
+            dmax, den = floor_positive(sup * Fraction(999, 1000), 10**4, 10**4)
+            dmax = dmax if dmax > 0 else Fraction(1, 100)  # beyond 1e-1300: cannot happen
             rule.append(
-                f"dmax: the largest rational with denominator <= {den} not above the sup of "
-                "(dmax:interval) at that dt"
+                f"dmax: the largest rational with denominator <= {den} not above 999/1000 of "
+                "the sup of (dmax:interval) at that dt (a margin for the interval proofs)"
             )
         return dt, dmax, "; ".join(rule)
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from .errors import HypothesisViolation, SpecError
 
-__all__ = ["Grid", "BallCells", "ball_cells"]
+__all__ = ["Grid", "BallCells", "ball_cells", "MAX_CELLS"]
 
 
 
@@ -42,6 +42,25 @@ def _min_count(width: Fraction, dmax: Fraction, n: int) -> int:
     return max(c, 1)
 
 
+#: The most cells a grid may have (docs/spec.md "Limits and budgets").
+MAX_CELLS = 10**12
+
+
+def _check_size(counts: Sequence[int], dmax: Fraction) -> None:
+    """Refuse a grid of more than MAX_CELLS cells before anything is allocated."""
+    total = math.prod(counts)
+    if total <= MAX_CELLS:
+        return
+    from .spec import approx, budget_refusal
+
+    shape = " x ".join(approx(c) for c in counts)
+    raise budget_refusal(
+        "design.dmax", approx(dmax) if dmax >= 1 else f"{float(dmax):.6g}",
+        f"the grid of (dmax:dfn) over system.workspace ({shape} cells)", total, MAX_CELLS,
+        "cells", hint="choose a larger d_max or a smaller workspace",
+    )
+
+
 @dataclass(frozen=True)
 class Grid:
     """A uniform grid over the workspace box."""
@@ -52,14 +71,20 @@ class Grid:
 
     @staticmethod
     def from_dmax(workspace: Sequence[tuple[Fraction, Fraction]], dmax: Fraction) -> Grid:
-        """The coarsest uniform grid whose cells have diameter <= dmax (dmax:dfn)."""
+        """The coarsest uniform grid whose cells have diameter <= dmax (dmax:dfn).
+
+        Refused with a :class:`~symabs.errors.ResourceRefusal` naming ``design.dmax`` (the
+        estimate and the limit in the message) when it would have more than
+        :data:`MAX_CELLS` cells: cell indices and their products must stay far inside int64.
+        """
         n = len(workspace)
         if not dmax > 0:
             raise HypothesisViolation(
-                f"(dmax:dfn) requires d_max > 0; got dmax={dmax}", label="dmax:dfn",
+                f"design.dmax: (dmax:dfn) requires d_max > 0; got dmax={dmax}", label="dmax:dfn",
                 field="design.dmax",
             )  # fmt: skip
         counts = tuple(_min_count(hi - lo, Fraction(dmax), n) for lo, hi in workspace)
+        _check_size(counts, Fraction(dmax))
         return Grid(tuple(lo for lo, _ in workspace), tuple(hi for _, hi in workspace), counts)
 
     @property

@@ -1,41 +1,117 @@
 """The ``symabs`` command line: a thin layer over the library.
 
-Commands: ``neighbors``, ``formulas``, ``verify``, ``prove``, ``post``, ``run``.
+Commands: ``neighbors``, ``formulas``, ``verify``, ``prove``, ``post``, ``table``, ``run``.
 Exit codes: 0 success (verify: every obligation proved or passed), 1 a
 refuted obligation, 3 some unknown and none refuted, 2 bad input (nothing
-is written).
+is written).  Every error is one line on stderr,
+``symabs <cmd>: error: <field or flag>: <problem>; got <value>``; requests whose cost grows
+with an input are estimated first and refused over a budget (docs/spec.md "Limits and
+budgets"; ``--budget F`` multiplies the default budgets).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
+import warnings
 from collections.abc import Sequence
+from typing import NoReturn
 
-from . import commands
+from . import commands, plan_commands
 from ._output import print_json as _print_json
 from ._output import table as _table
-from .errors import BadArgument, SymabsError
+from .errors import BadArgument, SpecError, SymabsError
 from .status import ExitCode
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "error_line"]
+
+_MAX_MESSAGE = 600  # characters of an error line
+_MAX_VALUE = 120  # characters of the offending value in it
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line, ``<flag>: <problem>; got <value>``."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {_usage_message(message)}\n")
+        raise SystemExit(int(ExitCode.BAD_INPUT))
+
+
+def _usage_message(message: str) -> str:
+    """argparse's wording rewritten to name the flag first."""
+    m = re.match(r"argument ([^:]+): (.*)$", message, re.S)
+    if m:
+        flag, rest = m.group(1).split("/")[-1], m.group(2)
+        v = re.match(r"(invalid \w+ value|invalid choice): '(.*?)'(.*)$", rest, re.S)
+        if v:
+            return f"{flag}: {v.group(1)}{v.group(3)}; got {v.group(2)!r}"
+        return f"{flag}: {rest}" + ("" if "; got" in rest else "; got nothing")
+    m = re.match(r"the following arguments are required: (.*)$", message)
+    if m:
+        return f"{m.group(1).split(',')[0].strip()}: this argument is required; got nothing"
+    m = re.match(r"unrecognized arguments: (.*)$", message)
+    if m:
+        return f"{m.group(1).split()[0]}: unrecognized argument; got {m.group(1)!r}"
+    return f"{message}; got {' '.join(sys.argv[1:])!r}"
+
+
+def _short(value: object) -> str:
+    r = repr(value)
+    return r if len(r) <= _MAX_VALUE else f"{r[: _MAX_VALUE - 30]}... ({len(r)} characters)"
+
+
+_LONG_NUMBER = re.compile(r"(?<![\w/.])\d{13,}(?:\.\d+)?(?![\w/])")
+
+
+def _compact_number(m: re.Match) -> str:
+    """A run of 13 or more digits (e.g. a GiB estimate) as a short decimal."""
+    from .spec import approx
+
+    text = m.group(0)
+    return approx(int(text.split(".")[0]))
+
+
+def error_line(command: str, exc: SymabsError) -> str:
+    """The one stderr line of a refused request: ``symabs <cmd>: error: <field or flag>:
+    <problem>; got <value>`` (long values shortened, line breaks removed)."""
+    if isinstance(exc, SpecError | BadArgument):
+        name = exc.field if isinstance(exc, SpecError) else exc.flag
+        problem = exc.problem if isinstance(exc, SpecError) else str(exc).split(": ", 1)[-1]
+        if isinstance(exc, BadArgument):
+            problem = problem.rsplit("; got ", 1)[0]
+        msg = f"{name}: {problem}; got {_short(exc.value)}"
+    else:
+        msg = str(exc)
+        field = getattr(exc, "field", "")
+        if field and not msg.startswith(f"{field}:"):
+            msg = f"{field}: {msg}"
+    msg = _LONG_NUMBER.sub(_compact_number, " ".join(msg.split()))
+    if len(msg) > _MAX_MESSAGE:
+        msg = f"{msg[: _MAX_MESSAGE - 40]}... ({len(msg)} characters)"
+    return f"symabs {command}: error: {msg}"
 
 
 def cmd_neighbors(args: argparse.Namespace) -> int:
-    from .neighbors import neighborhood, network
+    from .neighbors import effective_m, neighborhood, network
     from .spec import load_spec
 
+    if args.m < 1:
+        raise BadArgument("--m", args.m, "the degree of decentralization m must be >= 1")
     spec = load_spec(args.spec)
     g = network(spec)
     if args.agent not in g:
-        raise _bad("--agent", args.agent, f"unknown agent; the spec has {list(spec.agents)}")
-    if args.m < 1:
-        raise _bad("--m", args.m, "the degree of decentralization m must be >= 1")
-    nb = neighborhood(g, args.agent, args.m)
+        known = list(spec.agents)[:20]
+        raise BadArgument("--agent", args.agent, f"unknown agent; the spec has {known}")
+    m = effective_m(g, args.m)  # m above the number of agents N is read as N
+    nb = neighborhood(g, args.agent, m)
     if args.json:
-        _print_json(nb.to_json())
+        _print_json({**nb.to_json(), **({"requested_m": args.m} if m != args.m else {})})
         return 0
     print(f"agent {nb.agent}, m = {nb.m} (Section 2, Definition 2.1)")
+    if m != args.m:
+        print(f"(--m {args.m} is read as m = {m}, the number of agents: the layers beyond "
+              "are empty)")  # fmt: skip
     rows = [
         [f"N_{nb.agent}^{k}", ", ".join(layer) or "(empty)"] for k, layer in enumerate(nb.layers)
     ]
@@ -50,12 +126,22 @@ def cmd_neighbors(args: argparse.Namespace) -> int:
 
 
 def cmd_formulas(args: argparse.Namespace) -> int:
+    if args.constraints:
+        return commands.formulas_constraints(args)
+    for flag, given in (("--theorem", args.theorem), ("SPEC", args.spec), ("--plot", args.plot)):
+        if given is not None:
+            raise BadArgument(flag, given, "only with --constraints")
+    if args.m < 1:
+        raise BadArgument("--m", args.m, "must be >= 1")
+    commands.check_budget_m(args.m, args.budget)
+    return _formulas_m(args)
+
+
+def _formulas_m(args: argparse.Namespace) -> int:
     import sympy as sp
 
     from .formulas import formulas_report
 
-    if args.m < 1:
-        raise _bad("--m", args.m, "must be >= 1")
     rep = formulas_report(args.m)
     if args.json:
         _print_json(rep.to_json())
@@ -81,29 +167,44 @@ def cmd_formulas(args: argparse.Namespace) -> int:
     return 0 if rep.ok else 1
 
 
-def _bad(flag: str, value: object, problem: str) -> BadArgument:
-    return BadArgument(flag, value, problem)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="symabs", description=__doc__.split("\n")[0])
-    sub = p.add_subparsers(dest="command", required=True)
-
-    q = sub.add_parser("neighbors", help="m-neighbour layers and order of one agent (Section 2)")
-    q.add_argument("spec")
-    q.add_argument("--agent", required=True)
-    q.add_argument("--m", type=int, required=True)
-    q.add_argument("--json", action="store_true")
-    q.set_defaults(func=cmd_neighbors)
-
-    q = sub.add_parser("formulas", help="regenerate the Appendix formulas of H_m")
-    q.add_argument("--m", type=int, required=True)
+def _add_formulas(sub: argparse._SubParsersAction) -> None:
+    q = sub.add_parser(
+        "formulas",
+        help="the Appendix formulas of H_m (--m K), or the derived dt / d_max constraints "
+        "of Theorems 5.1, 5.5 and Corollaries 5.3, 5.6 (--constraints)",
+    )
+    mode = q.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--m", type=int, help="regenerate H_1 .. H_m (functions:Hkappa)")
+    mode.add_argument("--constraints", action="store_true",
+                      help="derive the constraints and compare them with the paper")  # fmt: skip
+    q.add_argument("--theorem", choices=("5.1", "5.5", "5.3", "5.6"),
+                   help="one family only (with --constraints)")  # fmt: skip
+    q.add_argument("spec", nargs="?", metavar="SPEC",
+                   help="substitute this spec's constants (with --constraints)")  # fmt: skip
+    q.add_argument("--plot", metavar="FILE",
+                   help="the spec's admissible (dt, d_max) region (PNG/SVG/PDF)")  # fmt: skip
+    q.add_argument("--budget", type=commands.budget_factor, default=1.0, metavar="F",
+                   help="multiply the default budget (formulas --m <= 60) by F")  # fmt: skip
     g = q.add_mutually_exclusive_group()
     g.add_argument("--latex", action="store_true")
     g.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_formulas)
 
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="symabs", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    q = sub.add_parser("neighbors", help="m-neighbour layers and order of one agent (Section 2)")
+    q.add_argument("spec")
+    q.add_argument("--agent", required=True)
+    q.add_argument("--m", type=int, required=True, help="m > N (agents) is read as N")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_neighbors)
+
+    _add_formulas(sub)
     commands.register(sub)
+    plan_commands.register(sub)
     return p
 
 
@@ -111,12 +212,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse exits 2 on bad usage already
+    except SystemExit as exc:  # usage errors (one line, exit 2) and --help (exit 0)
         return int(exc.code or 0)
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():  # numpy's float warnings: non-finite values are
+            warnings.simplefilter("ignore", RuntimeWarning)  # handled (unknown verdicts)
+            return int(args.func(args))
     except SymabsError as exc:
-        sys.stderr.write(f"symabs {args.command}: error: {exc}\n")
+        sys.stderr.write(error_line(args.command, exc) + "\n")
         return int(ExitCode.BAD_INPUT)
     except KeyboardInterrupt:  # pragma: no cover
         return 130

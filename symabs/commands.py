@@ -1,9 +1,18 @@
-"""CLI commands ``verify``, ``prove``, ``post`` and ``run`` (registered by :mod:`symabs.cli`)."""
+"""CLI commands ``verify``, ``prove``, ``post``, ``table``, ``run`` and ``formulas
+--constraints`` (registered by :mod:`symabs.cli`).
+
+Every path a command writes is checked before any work starts (:func:`check_out_file`,
+:func:`check_out_dir`), and every request whose cost grows with an input is estimated first
+and refused over a budget (:data:`BUDGETS`, docs/spec.md "Limits and budgets"; ``--budget F``
+multiplies them) with a :class:`~symabs.errors.ResourceRefusal` naming the field or flag.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -15,7 +24,71 @@ from ._output import say as _say
 from ._output import table as _table
 from .errors import BadArgument, SpecError, UnknownAgent
 
-__all__ = ["register"]
+__all__ = [
+    "register",
+    "BUDGETS",
+    "PLOT_SUFFIXES",
+    "budget_factor",
+    "check_out_file",
+    "check_out_dir",
+    "check_budget_m",
+    "formulas_constraints",
+]
+
+#: Default budgets of the CLI (docs/spec.md "Limits and budgets"); ``--budget F`` multiplies
+#: each.  ``agent_work``: sum over the agents of the size of their m-neighbour sets (the
+#: reference systems verify integrates and bounds; about 0.2 s each); ``falsifier``: array
+#: elements of the adversarial simulation, samples x (steps + 1) x n x sum_i (|N_i| + 1);
+#: ``run_steps``: floor(horizon / dt) of each simulated design; ``formulas_m``: formulas --m;
+#: ``lipschitz_dt``: L_F dt with L_F = L2 + L1 sqrt(N_max), the horizon of the validated
+#: integration of the reference IVPs over [0, dt] (its steps grow with it).
+BUDGETS = {
+    "agent_work": 500,
+    "falsifier": 4_000_000,
+    "run_steps": 400,
+    "formulas_m": 60,
+    "lipschitz_dt": 500,
+}
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
+MAX_SEED = 2**63 - 1
+
+
+def budget_factor(text: str) -> float:
+    """``--budget F``: a number in (0, 10^6] that multiplies every default budget."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
+    if not 0 < v <= 1e6:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1e6]; got {text}")
+    return v
+
+
+def _limit(key: str, factor: float) -> int:
+    return max(1, int(BUDGETS[key] * factor))
+
+
+def check_out_file(flag: str, text: str | None, suffixes: tuple[str, ...] = ()) -> Path | None:
+    """An output file given by ``flag``, checked before any work: not empty, not a directory,
+    the suffix among ``suffixes`` (if any), in an existing writable directory."""
+    if text is None:
+        return None
+    if not text.strip():
+        raise BadArgument(flag, text, "expected a file path")
+    p = Path(text)
+    if p.is_dir():
+        raise BadArgument(flag, text, "is a directory; expected a file path")
+    if p.exists() and not p.is_file():
+        raise BadArgument(flag, text, "exists and is not a regular file")
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise BadArgument(flag, text, f"expected a file name ending in {', '.join(suffixes)}")
+    parent = p.parent
+    if not parent.is_dir():
+        problem = "does not exist" if not parent.exists() else "is not a directory"
+        raise BadArgument(flag, text, f"the directory {str(parent)!r} {problem}")
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise BadArgument(flag, text, "not writable")
+    return p
 
 
 def _obligation_table(obls: list[dict[str, Any]]) -> str:
@@ -26,45 +99,128 @@ def _obligation_table(obls: list[dict[str, Any]]) -> str:
     return _table(rows, ["status", "obligation", "label", "method", "margin", "claim"])
 
 
+def check_budget_m(m: int, factor: float) -> None:
+    """``formulas --m``: H_1 .. H_m by sympy, whose cost grows about as m^2."""
+    from .spec import budget_refusal
+
+    limit = _limit("formulas_m", factor)
+    if m > limit:
+        raise budget_refusal(
+            "--m", m, "regenerating and checking H_1 .. H_m with sympy", m, limit, "formulas",
+            hint="the cost grows about as m^2, m = 60 takes about 20 s; raise it with --budget",
+        )  # fmt: skip
+
+
+def _check_agent_work(spec: Any, factor: float) -> None:
+    """verify integrates and bounds one reference system per agent, over its m-neighbour set:
+    refuse when the sizes add up to more than the budget (counted up to the limit only)."""
+    from .neighbors import neighbor_set, network
+    from .spec import budget_refusal
+
+    limit, m = _limit("agent_work", factor), spec.design.m
+    g, total = network(spec), 0
+    for i in spec.agents:
+        total += len(neighbor_set(g, i, m))
+        if total > limit:
+            raise budget_refusal(
+                "agents", f"{len(spec.agents):,} agents, m = {m}",
+                f"verifying {len(spec.agents):,} agents over their m-neighbour sets (sizes "
+                "summed up to the limit)", total, limit, "agent units",
+                hint="about 0.2 s each; raise it with --budget",
+            )  # fmt: skip
+
+
+def _check_falsifier(spec: Any, samples: int, steps: int, factor: float) -> None:
+    """The falsifier's arrays: samples x (steps + 1) x n x sum_i (|N_i| + 1) elements."""
+    from .spec import budget_refusal
+
+    n = spec.system.dimension
+    units = samples * (steps + 1) * n * sum(len(a.neighbors) + 1 for a in spec.agents.values())
+    limit = _limit("falsifier", factor)
+    if units > limit:
+        flag, value = ("--samples", samples) if samples >= steps else ("--steps", steps)
+        raise budget_refusal(
+            flag, value, "the falsifier (samples x (steps + 1) x n x sum_i (|N_i| + 1))",
+            units, limit, "array elements", hint="raise it with --budget, or --no-falsify",
+        )  # fmt: skip
+
+
+def _check_integration(D: Any, factor: float) -> None:
+    """The validated integration over [0, dt] (workspace obligation, Post sets) refines its
+    RK4 steps as L_F dt grows: refuse L_F dt above the budget (``D``: the design)."""
+    from .exact import fraction_str
+    from .spec import budget_refusal
+
+    limit = _limit("lipschitz_dt", factor)
+    work = D.field_lipschitz() * float(D.dt)
+    if not work <= limit:
+        raise budget_refusal(
+            "design.dt", fraction_str(D.dt) if D.dt.denominator < 10**12 else float(D.dt),
+            f"integrating the reference IVPs over [0, dt] with L_F = L2 + L1 sqrt(N_max) = "
+            f"{D.field_lipschitz():.4g}", work, limit, "units of L_F dt",
+            hint="raise it with --budget; a dt this large is far outside (deltat:interval)",
+        )  # fmt: skip
+
+
+def _has_grid(spec: Any) -> bool:
+    return spec.system is not None and spec.system.workspace is not None
+
+
 def cmd_verify(args: argparse.Namespace) -> int:
     from .certificates import verify
     from .spec import load_spec
 
+    plot = check_out_file("--plot", args.plot, PLOT_SUFFIXES)
     spec = load_spec(args.spec)
+    spec.require("bounds", "design")
+    _check_agent_work(spec, args.budget)
+    from .design import design
+
+    _check_integration(design(spec, args.width), args.budget)
+    falsify = not args.no_falsify and _has_grid(spec)
+    if falsify:
+        _check_falsifier(spec, args.samples, args.steps, args.budget)
+    elif not args.no_falsify and spec.system is not None:
+        _say(
+            "the spec has no [system] workspace: the falsifier (conditionCC) and the workspace "
+            "obligations (remark:post:nonempty) need a grid and are skipped"
+        )
     cert = verify(
-        spec,
-        width=args.width,
-        falsify=not args.no_falsify,
-        seed=args.seed,
-        samples=args.samples,
+        spec, width=args.width, falsify=falsify, seed=args.seed, samples=args.samples,
         steps=args.steps,
-    )
-    if args.plot:
+    )  # fmt: skip
+    if getattr(cert.design, "grid_note", ""):
+        _say(f"no grid ({cert.design.grid_note}): the obligations that need it stay unknown")
+    if plot is not None:
         from .plot import control_bounds_figure
 
-        control_bounds_figure(cert, args.plot)
+        control_bounds_figure(cert, plot)
     js = cert.to_json()
     if args.json:
         _print_json(js)
     else:
-        print(
-            f"Theorem {js['theorem']}: dt = {js['dt']} (sup in {js['dt_sup']}), "
-            f"d_max = {js['dmax']} (sup in {js['dmax_sup']})"
-        )
-        if js["chosen"]:
-            print(f"chosen by the tool: {js['chosen']}")
-        if js["t_star"]:
-            print(f"t* in {js['t_star']}" + (f", t_bar in {js['t_bar']}" if js["t_bar"] else ""))
-        print(_obligation_table(js["obligations"]))
-        for o in js["obligations"]:
-            if o["counterexample"]:
-                print(f"counterexample for {o['id']}: {json.dumps(o['counterexample'])}")
-        s = js["summary"]
-        print(
-            f"{s['proved']} proved, {s['passed']} passed, {s['refuted']} refuted, "
-            f"{s['unknown']} unknown"
-        )
+        _print_verify(js)
     return cert.exit_code
+
+
+def _print_verify(js: dict[str, Any]) -> None:
+    print(
+        f"Theorem {js['theorem']}: dt = {js['dt']} (sup in {js['dt_sup']}), "
+        f"d_max = {js['dmax']} (sup in {js['dmax_sup']})"
+    )
+    if js["chosen"]:
+        print(f"chosen by the tool: {js['chosen']}")
+    if js["t_star"]:
+        print(f"t* in {js['t_star']}" + (f", t_bar in {js['t_bar']}" if js["t_bar"] else ""))
+    print(_obligation_table(js["obligations"]))
+    for o in js["obligations"]:
+        if o["counterexample"]:
+            print(f"counterexample for {o['id']}: {json.dumps(o['counterexample'])}")
+    s = js["summary"]
+    print(
+        f"{s['proved']} proved, {s['passed']} passed, {s['refuted']} refuted, "
+        f"{s['unknown']} unknown"
+    )
 
 
 def cmd_prove(args: argparse.Namespace) -> int:
@@ -111,6 +267,16 @@ def _parse_cells(items: list[str]) -> list[list[int]]:
     return out
 
 
+def _grid_or_refusal(D) -> None:  # noqa: ANN001
+    """The abstractions need the grid: re-raise its refusal (naming ``design.dmax``, with
+    the estimate and the limit) when the design could not build it."""
+    ws = D.spec.system.workspace if D.spec.system is not None else None
+    if D.grid is None and ws is not None:
+        from .cells import Grid
+
+        Grid.from_dmax(ws, D.dmax)  # raises the ResourceRefusal the design recorded
+
+
 def _abstraction(D, agent: str):  # noqa: ANN001, ANN202
     """The agent's TS_i; an unknown agent is reported against the --agent flag."""
     from .transys import AgentAbstraction
@@ -130,6 +296,8 @@ def cmd_post(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     spec.check_hypotheses()
     D = design(spec)
+    _grid_or_refusal(D)
+    _check_integration(D, 1.0)
     ab = _abstraction(D, args.agent)
     try:
         res = ab.post(_parse_cells(args.cells))
@@ -155,9 +323,13 @@ def cmd_table(args: argparse.Namespace) -> int:
     from .design import design
     from .spec import load_spec
 
+    dot = check_out_file("--dot", args.dot)
+    export = check_out_file("--export", args.export)
     spec = load_spec(args.spec)
     spec.check_hypotheses()
     D = design(spec)
+    _grid_or_refusal(D)
+    _check_integration(D, 1.0)
     ab = _abstraction(D, args.agent)
     last = [-1]
 
@@ -172,14 +344,10 @@ def cmd_table(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     tab = ab.table(progress=progress)
     info = {**tab.to_json(), "seconds": round(time.perf_counter() - t0, 3)}
-    if args.dot:
-        Path(args.dot).write_text(tab.to_dot(limit=args.limit) + "\n")
-    if args.export:
-        rows = [
-            {"configuration": tab.configuration(k), "successors": tab.successors(k)}
-            for k in range(min(args.limit, tab.n_configurations))
-        ]
-        Path(args.export).write_text(json_text({**info, "explicit": rows}, indent=None) + "\n")
+    if dot is not None:
+        dot.write_text(tab.to_dot(limit=args.limit) + "\n")
+    if export is not None:
+        _export_table(args, ab, tab, info, export)
     if args.json:
         _print_json(info)
     else:
@@ -194,10 +362,33 @@ def cmd_table(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_out_dir(text: str) -> Path:
+def _export_table(args: argparse.Namespace, ab: Any, tab: Any, info: dict, path: Path) -> None:
+    """``--export FILE [--format json|networkx|scs]`` (default from the suffix, else json)."""
+    fmt = args.format or {".scs": "scs", ".gpickle": "networkx"}.get(path.suffix, "json")
+    if path.suffix == ".json" and args.format is None and args.neighbours:
+        fmt = "networkx"
+    if fmt == "json":
+        rows = [
+            {"configuration": tab.configuration(k), "successors": tab.successors(k)}
+            for k in range(min(args.limit, tab.n_configurations))
+        ]
+        path.write_text(json_text({**info, "explicit": rows}, indent=None) + "\n")
+        return
+    from .export import export
+
+    nb = json.loads(args.neighbours) if args.neighbours else None
+    try:
+        export(ab, path, fmt, neighbours=nb)
+    except SpecError as exc:
+        if exc.field in ("neighbours", "inputs", "format"):
+            raise BadArgument(f"--{exc.field}", exc.value, exc.problem) from exc
+        raise
+
+
+def check_out_dir(text: str) -> Path:
     """``--out`` must be a directory or creatable as one; checked before any work."""
-    if not text:
-        raise BadArgument("--out", text, "expected a directory path")
+    if not text.strip():
+        raise BadArgument("--out", text, "expected a directory path (use --out . for here)")
     out = Path(text)
     if out.exists() and not out.is_dir():
         raise BadArgument("--out", text, "exists and is not a directory")
@@ -205,8 +396,45 @@ def _check_out_dir(text: str) -> Path:
     while not parent.exists():
         parent = parent.parent
     if not parent.is_dir():
-        raise BadArgument("--out", text, f"{parent} is not a directory")
+        raise BadArgument("--out", text, f"{str(parent)!r} is not a directory")
+    if not os.access(parent, os.W_OK):
+        raise BadArgument("--out", text, f"{str(parent)!r} is not writable")
     return out
+
+
+def _check_run_steps(spec: Any, compare: bool, factor: float) -> None:
+    """floor(horizon / dt) steps for the spec's design and, with the comparison, for the
+    tool-chosen designs of m = 1 and the spec's m (as :func:`symabs.report.run_job`)."""
+    import dataclasses
+
+    from .design import design
+    from .errors import SymabsError
+    from .exact import fraction_str
+    from .spec import budget_refusal
+
+    if spec.scenario is None:  # the default scenario runs 4 steps
+        return
+    designs = [("the spec's design", spec)]
+    if compare:
+        for m in sorted({1, spec.design.m}):
+            var = dataclasses.replace(spec.design, m=m, dt=None, dmax=None)
+            designs.append((f"the tool-chosen design of m = {m}", dataclasses.replace(
+                spec, design=var)))  # fmt: skip
+    limit, h = _limit("run_steps", factor), spec.scenario.horizon
+    for name, s in designs:
+        try:
+            dt = design(s).dt
+        except SymabsError:
+            if s is spec:
+                raise
+            continue  # run reports a design the theorems cannot give
+        steps = math.floor(h / dt)
+        if steps > limit:
+            raise budget_refusal(
+                "scenario.horizon", fraction_str(h),
+                f"simulating floor(horizon / dt) steps of {name} (dt = {fraction_str(dt)})",
+                steps, limit, "steps", hint="raise it with --budget, or --no-compare",
+            )  # fmt: skip
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -214,10 +442,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .report import run_job
     from .spec import load_spec
 
-    out = _check_out_dir(args.out)
+    out = check_out_dir(args.out)
     spec = load_spec(args.spec)
     if spec.system is not None and spec.system.workspace is None:
         raise SpecError("system.workspace", None, "symabs run needs a workspace")
+    spec.require("system", "bounds", "design", "dynamics")
+    _check_agent_work(spec, args.budget)
+    _check_falsifier(spec, 16, 16, args.budget)
+    from .design import design
+
+    D = design(spec)
+    _grid_or_refusal(D)
+    _check_integration(D, args.budget)
+    _check_run_steps(spec, not args.no_compare, args.budget)
     job = run_job(spec, compare=not args.no_compare, force=args.force, progress=_say)
     out.mkdir(parents=True, exist_ok=True)
     job.report["spec"] = args.spec
@@ -230,6 +467,54 @@ def cmd_run(args: argparse.Namespace) -> int:
         _say("verification refuted an obligation: the report holds verify only")
     print("\n".join(job.summary()))
     return int(job.exit_code)
+
+
+def _clip(text: str, width: int = 110) -> str:
+    """A table cell of at most ``width`` characters, keeping both ends (the erratum pointer)."""
+    return text if len(text) <= width else f"{text[: width - 50]} ... {text[-45:]}"
+
+
+def _constraints_exit(rep: Any) -> int:
+    """0 when every comparison agrees or points to an erratum, 1 when one disagrees without
+    an erratum pointer, else 3 when one stays undecided without one."""
+    from .status import ExitCode
+
+    open_ = [c.verdict for f in rep.families for c in f.comparisons
+             if c.verdict != "agrees" and not c.erratum]  # fmt: skip
+    if "disagrees" in open_:
+        return int(ExitCode.REFUTED)
+    return int(ExitCode.UNKNOWN if open_ else ExitCode.OK)
+
+
+def formulas_constraints(args: argparse.Namespace) -> int:
+    """``symabs formulas --constraints [--theorem T] [--latex | --json] [SPEC] [--plot FILE]``:
+    :func:`symabs.derivations.constraints_report` (with ``design(load_spec(SPEC))``)."""
+    from .derivations import TABLE_HEADER, constraints_report
+
+    plot = check_out_file("--plot", args.plot, PLOT_SUFFIXES)
+    if plot is not None and args.spec is None:
+        raise BadArgument("--plot", args.plot, "needs a SPEC (the region of its design)")
+    D = None
+    if args.spec is not None:
+        from .design import design
+        from .spec import load_spec
+
+        D = design(load_spec(args.spec))
+    rep = constraints_report(args.theorem, spec=D)
+    if args.json:
+        _print_json(rep.to_json())
+    elif args.latex:
+        print(rep.latex())
+    else:
+        rows = [[*r[:4], _clip(r[4])] for r in rep.table_rows()]  # --json has every detail
+        print(_table(rows, list(TABLE_HEADER)))
+        for name, verdict in rep.verdicts().items():
+            print(f"{name}: {verdict}")
+    if plot is not None:
+        from .plot import plot_admissible_region
+
+        plot_admissible_region(rep, plot)
+    return _constraints_exit(rep)
 
 
 def _count(lo: int):  # noqa: ANN202
@@ -256,6 +541,21 @@ def _width(text: str) -> float:
     return v
 
 
+def _seed(text: str) -> int:
+    """``--seed``: an integer in [0, 2^63 - 1] (numpy's generators need a nonnegative seed)."""
+    v = _count(0)(text)
+    if v > MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_SEED}; got {v}")
+    return v
+
+
+def _budget_flag(q: argparse.ArgumentParser) -> None:
+    q.add_argument(
+        "--budget", type=budget_factor, default=1.0, metavar="F",
+        help="multiply the default budgets (docs/spec.md 'Limits and budgets') by F",
+    )  # fmt: skip
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("verify", help="prove or refute every condition behind a parameter set")
     q.add_argument("spec")
@@ -266,8 +566,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--samples", type=_count(1), default=16, help="falsifier configurations per agent"
     )
     q.add_argument("--steps", type=_count(1), default=16, help="falsifier RK4 steps")
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--seed", type=_seed, default=0, help=f"falsifier seed in [0, {MAX_SEED}]")
     q.add_argument("--no-falsify", action="store_true")
+    _budget_flag(q)
     q.set_defaults(func=cmd_verify)
 
     q = sub.add_parser("prove", help="machine-check the claims of the paper (proofs/)")
@@ -295,7 +596,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument(
         "--export",
         metavar="FILE",
-        help="JSON with explicit successors of the first --limit configurations",
+        help="JSON with explicit successors of the first --limit configurations, or a "
+        "networkx node-link graph / SCOTS v0.2 files (--format)",
+    )
+    q.add_argument(
+        "--format",
+        choices=["json", "networkx", "scs"],
+        default=None,
+        help="export format (default from the suffix: .scs -> scs, else json)",
+    )
+    q.add_argument(
+        "--neighbours",
+        metavar="JSON",
+        help='the fixed neighbour cells of a networkx export, e.g. \'{"2": [30, 30]}\'',
     )
     q.add_argument("--limit", type=_count(0), default=200)
     q.set_defaults(func=cmd_table)
@@ -305,4 +618,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--out", default="out")
     q.add_argument("--force", action="store_true", help="go on despite violated declared bounds")
     q.add_argument("--no-compare", action="store_true", help="skip the m = 1 / m comparison")
+    _budget_flag(q)
     q.set_defaults(func=cmd_run)

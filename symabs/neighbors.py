@@ -3,7 +3,10 @@
 The network is the digraph G = (N, E) with an edge (l, i) for every neighbour
 l of i (l in N_i).  N_i^k is the set of agents from which i is reachable by a
 path of length k and by no shorter one (i itself excluded), N_i^0 = {i}, and
-the m-neighbour set is the union of N_i^0, ..., N_i^m.
+the m-neighbour set is the union of N_i^0, ..., N_i^m.  Layers beyond the number of agents
+N are empty (:func:`effective_m`): the spec reads ``design.m > N`` as N, ``symabs neighbors``
+reads ``--m > N`` as N, and listing more than :data:`MAX_EMPTY_LAYERS` empty layers is refused
+rather than allocated.
 
 Examples
 --------
@@ -45,6 +48,8 @@ __all__ = [
     "n_max",
     "AllLayers",
     "all_layers",
+    "effective_m",
+    "MAX_EMPTY_LAYERS",
 ]
 
 
@@ -85,7 +90,19 @@ def _neighbors_of(g: nx.DiGraph, i: str) -> Iterable[str]:
     return g.predecessors(i)
 
 
-def _raw_layers(g: nx.DiGraph, i: str, m: int) -> list[set[str]]:
+#: At most this many trailing empty layers are listed (m far above the number of agents N).
+MAX_EMPTY_LAYERS = 10_000
+
+
+def effective_m(g: nx.DiGraph, m: int) -> int:
+    """``min(m, N)``: a shortest path visits each of the N agents at most once, so N_i^k is
+    empty for k >= N and every m >= N gives the same m-neighbour sets and Definition 3.4
+    case as m = N (``design.m`` and ``symabs neighbors --m`` are read this way)."""
+    return min(m, max(g.number_of_nodes(), 1))
+
+
+def _bfs(g: nx.DiGraph, i: str, m: int) -> list[set[str]]:
+    """N_i^0 .. N_i^k for k <= m, stopping after the first empty layer (the rest are empty)."""
     if i not in g:
         raise UnknownAgent("agent", i, sorted(map(str, g.nodes))[:20])
     seen = {i}
@@ -99,8 +116,32 @@ def _raw_layers(g: nx.DiGraph, i: str, m: int) -> list[set[str]]:
                     seen.add(u)
                     nxt.add(u)
         out.append(nxt)
+        if not nxt:
+            break
         frontier = list(nxt)
     return out
+
+
+def _raw_layers(g: nx.DiGraph, i: str, m: int) -> list[set[str]]:
+    """N_i^0 .. N_i^m; refused when more than MAX_EMPTY_LAYERS of them would be empty."""
+    out = _bfs(g, i, m)
+    missing = m + 1 - len(out)
+    if missing > MAX_EMPTY_LAYERS:
+        from .spec import budget_refusal
+
+        n = effective_m(g, m)
+        raise budget_refusal(
+            "design.m", m, f"listing the layers N_i^0 .. N_i^m of agent {i}", missing,
+            MAX_EMPTY_LAYERS, "empty layers", hint=f"every m >= N = {n} gives the same "
+            f"layers: use m = {n}",
+        )  # fmt: skip
+    return out + [set() for _ in range(missing)]
+
+
+def _layer(g: nx.DiGraph, i: str, k: int) -> set[str]:
+    """N_i^k, without listing empty layers (k may exceed the number of agents)."""
+    ls = _bfs(g, i, k)
+    return ls[k] if k < len(ls) else set()
 
 
 def _sort_layer(layer: Iterable[str], pref: Sequence[str]) -> tuple[str, ...]:
@@ -126,7 +167,7 @@ def layers(
 
 def neighbor_set(g: nx.DiGraph, i: str, m: int) -> frozenset[str]:
     """The m-neighbour set, the union of N_i^0 .. N_i^m (Section 2)."""
-    return frozenset().union(*_raw_layers(g, i, m))
+    return frozenset().union(*_bfs(g, i, m))
 
 
 def ordering(
@@ -191,6 +232,8 @@ def neighborhood(
             label="mneighbor:set:ordering",
             field="design.m",
         )
+    if m > MAX_EMPTY_LAYERS:
+        _raw_layers(g, i, m)  # refuses (naming this m) when too many layers would be empty
     ls = layers(g, i, m + 1, preference)
     return Neighborhood(agent=i, m=m, layers=ls[: m + 1], next_layer=ls[m + 1])
 
@@ -212,15 +255,15 @@ def reference_case(g: nx.DiGraph, i: str, m: int) -> str:
 
 def theorem_5_5_applies(g: nx.DiGraph, m: int) -> bool:
     """Theorem 5.5 (discretizations:for:planning:zero:dev) needs N_i^{m+1} empty for all i."""
-    return all(not _raw_layers(g, i, m + 1)[m + 1] for i in g)
+    return all(not _layer(g, i, m + 1) for i in g)
 
 
 def zero_deviation_applies(g: nx.DiGraph, i: str, m: int) -> bool:
     """Hypotheses of Lemma 3.7 (lemma:zero:deviation) for i and all its neighbours:
     N_i^{m+1} and N_l^{m+1} empty for every l in N_i; then alpha_i = 0 may be used."""
-    if _raw_layers(g, i, m + 1)[m + 1]:
+    if _layer(g, i, m + 1):
         return False
-    return all(not _raw_layers(g, l, m + 1)[m + 1] for l in g.predecessors(i))
+    return all(not _layer(g, l, m + 1) for l in g.predecessors(i))
 
 
 def n_max(g: nx.DiGraph) -> int:

@@ -16,11 +16,11 @@ __all__ = ["register", "cmd_plan", "cmd_study", "parse_ms"]
 def cmd_plan(args: argparse.Namespace) -> int:
     """``symabs plan SPEC --out DIR``: plan.json, plan.png, plan.gif; exit 0/1/3 (2 bad input)."""
     from .certificates import verify
-    from .commands import _check_out_dir
+    from .commands import check_out_dir
     from .plan import load_plan_spec, plan
     from .plot import plan_animation, plan_figure
 
-    out = _check_out_dir(args.out)
+    out = check_out_dir(args.out)
     t0 = time.perf_counter()
     spec, tasks = load_plan_spec(args.spec)
     say("verifying the design (the plan rests on agent.i.planning)")

@@ -119,7 +119,7 @@ def _root(
             label=label,
             field="bounds.L1" if not L1 > 0 else "bounds.L2",
         )
-    digits = max(20, int(-mpmath.log10(width)) + 15)
+    digits = max(20, int(-mpmath.log10(width)) + 15) + _cancellation_digits(L1, L2, nmax, c)
     t0 = _lambert(L1, L2, nmax, c, digits)
     with mp.workdps(digits + 10):
         lw = float(t0)
@@ -138,7 +138,25 @@ def _root(
             digits += 10
             mp.dps = digits + 10
             t0 = _lambert(L1, L2, nmax, c, digits)
-    raise ArithmeticError(f"could not certify {name}")  # pragma: no cover
+    from .spec import budget_refusal  # pragma: no cover - not reached for numbers in the limits
+
+    raise budget_refusal(  # pragma: no cover
+        "bounds.L2", f"L1 = {float(L1):.3g}, L2 = {float(L2):.3g}, N_max = {nmax}",
+        f"certifying {name} ({label}) by interval arithmetic", digits + 10, digits, "digits",
+        hint="the constants are too far apart",
+    )
+
+
+def _cancellation_digits(L1: Fraction, L2: Fraction, nmax: int, c: Fraction) -> int:
+    """Extra digits for the Lambert-W candidate near the branch point: with q = c L2 /
+    (L1 sqrt(N_max)), the argument -(L2/a) exp(-L2/a) is within about q^2 of -1/e, so about
+    2 log10(1/q) digits cancel (L2 = 1e-300 next to L1 = 1 needs some 600 more)."""
+    with mp.workdps(30):
+        q = (mp.mpf(c.numerator) / c.denominator) * (mp.mpf(L2.numerator) / L2.denominator) / (
+            (mp.mpf(L1.numerator) / L1.denominator) * mp.sqrt(nmax)
+        )
+        r = q / (1 + q)
+        return int(-2 * mp.log10(r)) + 10 if r < mp.mpf("1e-5") else 0
 
 
 def t_star(L1: Fraction, L2: Fraction, nmax: int, width: float = 1e-15) -> Enclosure:
