@@ -381,12 +381,33 @@ class TheoremBounds:
         ((Fraction(3, 14), Fraction(5209, 8111)), True)
         """
 
+        def ifloor(y: Surd) -> int:
+            """floor(a + b sqrt(n)) in integers (isqrt), never through a float."""
+            q, r = y.a.denominator * y.b.denominator, y.b.numerator * y.a.denominator
+            s = math.isqrt(r * r * y.n)  # r^2 n is no square unless r = 0 (Surd folds it)
+            return (y.a.numerator * y.b.denominator + (s if r >= 0 else -s - 1)) // q
+
+        def floor_rational(x: Surd, D: int) -> Fraction:
+            """The largest p/q <= x with q <= D: the Stern-Brocot walk of
+            :meth:`Surd.floor_rational` with integer floors (fast for any magnitude)."""
+            a, b, c, d = ifloor(x), 1, ifloor(x) + 1, 1
+            while x * b != a:
+                k = min(ifloor((x * b - a) / (c - x * d)), (D - b) // d)
+                if k > 0:
+                    a, b = a + k * c, b + k * d
+                    continue
+                k2 = min(-ifloor(-(c - x * d) / (x * b - a)) - 1, (D - d) // b)
+                if k2 <= 0:
+                    break
+                c, d = c + k2 * a, d + k2 * b
+            return Fraction(a, b)
+
         def floor_positive(x: Surd, den: int, step: int) -> tuple[Fraction, int]:
             """floor_rational(x, den) for the least den = den * step^k giving q > 0 (x > 0)."""
-            q = x.floor_rational(den)
+            q = floor_rational(x, den)
             while q <= 0 and den < 10**1300:  # numbers are >= 1e-300: x is far above 1e-1300
                 den *= step
-                q = x.floor_rational(den)
+                q = floor_rational(x, den)
             return q, den
 
         rule = []

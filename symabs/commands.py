@@ -40,15 +40,17 @@ __all__ = [
 #: reference systems verify integrates and bounds; about 0.2 s each); ``falsifier``: array
 #: elements of the adversarial simulation, samples x (steps + 1) x n x sum_i (|N_i| + 1);
 #: ``run_steps``: floor(horizon / dt) of each simulated design; ``formulas_m``: formulas --m;
-#: ``lipschitz_dt``: L_F dt with L_F = L2 + L1 sqrt(N_max), the horizon of the validated
-#: integration of the reference IVPs over [0, dt] (its steps grow with it).
+#: ``table_rows``: table --limit, the configurations written explicitly by --dot / --export.
 BUDGETS = {
     "agent_work": 500,
     "falsifier": 4_000_000,
     "run_steps": 400,
     "formulas_m": 60,
-    "lipschitz_dt": 500,
+    "table_rows": 100_000,
 }
+#: The validated integration over [0, dt] carries the Gronwall factor e^(L_F dt): beyond
+#: this L_F dt it overflows the float range and bounds nothing (docs/spec.md).
+MAX_LIPSCHITZ_DT = 700
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 MAX_SEED = 2**63 - 1
 
@@ -145,25 +147,66 @@ def _check_falsifier(spec: Any, samples: int, steps: int, factor: float) -> None
         )  # fmt: skip
 
 
-def _check_integration(D: Any, factor: float) -> None:
-    """The validated integration over [0, dt] (workspace obligation, Post sets) refines its
-    RK4 steps as L_F dt grows: refuse L_F dt above the budget (``D``: the design)."""
+def _lipschitz_dt(D: Any) -> float:
+    """L_F dt with L_F = L2 + L1 sqrt(N_max): the exponent of the Gronwall factor of the
+    validated integration of the reference IVPs over [0, dt]."""
+    return D.field_lipschitz() * float(D.dt)
+
+
+def _check_integration(D: Any) -> None:
+    """Post sets and tables need the validated integration over [0, dt]: refuse when its
+    Gronwall factor e^(L_F dt) overflows (it could bound nothing, after a long refinement)."""
     from .exact import fraction_str
     from .spec import budget_refusal
 
-    limit = _limit("lipschitz_dt", factor)
-    work = D.field_lipschitz() * float(D.dt)
-    if not work <= limit:
+    work = _lipschitz_dt(D)
+    if not work <= MAX_LIPSCHITZ_DT:
         raise budget_refusal(
             "design.dt", fraction_str(D.dt) if D.dt.denominator < 10**12 else float(D.dt),
-            f"integrating the reference IVPs over [0, dt] with L_F = L2 + L1 sqrt(N_max) = "
-            f"{D.field_lipschitz():.4g}", work, limit, "units of L_F dt",
-            hint="raise it with --budget; a dt this large is far outside (deltat:interval)",
+            f"the validated integration over [0, dt] with L_F = L2 + L1 sqrt(N_max) = "
+            f"{D.field_lipschitz():.4g}", work, MAX_LIPSCHITZ_DT, "units of L_F dt",
+            hint="its error factor e^(L_F dt) overflows; such a dt is far outside "
+            "(deltat:interval)",
         )  # fmt: skip
+
+
+def _without_grid(spec: Any, D: Any) -> Any:
+    """The spec for verify when L_F dt is beyond the integrator (no grid-based obligations)."""
+    import dataclasses
+
+    _say(
+        f"L_F dt = {_lipschitz_dt(D):.3g} > {MAX_LIPSCHITZ_DT}: the error factor e^(L_F dt) of "
+        "the validated integration overflows, so the falsifier and the workspace obligations "
+        "are skipped (the grid-based obligations stay unknown)"
+    )
+    return dataclasses.replace(spec, system=dataclasses.replace(spec.system, workspace=None))
 
 
 def _has_grid(spec: Any) -> bool:
     return spec.system is not None and spec.system.workspace is not None
+
+
+def _verify_spec(spec: Any, args: argparse.Namespace) -> tuple[Any, bool]:
+    """The spec verify runs on and whether the falsifier runs, after the budgets: without a
+    usable grid (no workspace, or L_F dt beyond the integrator) the grid-based obligations
+    are skipped, with a note on stderr."""
+    from .design import design
+
+    spec.require("bounds", "design")
+    _check_agent_work(spec, args.budget)
+    if _has_grid(spec):
+        D = design(spec, args.width)
+        if not _lipschitz_dt(D) <= MAX_LIPSCHITZ_DT:
+            return _without_grid(spec, D), False
+        if not args.no_falsify:
+            _check_falsifier(spec, args.samples, args.steps, args.budget)
+        return spec, not args.no_falsify
+    if not args.no_falsify and spec.system is not None:
+        _say(
+            "the spec has no [system] workspace: the falsifier (conditionCC) and the workspace "
+            "obligations (remark:post:nonempty) need a grid and are skipped"
+        )
+    return spec, False
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
@@ -171,20 +214,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from .spec import load_spec
 
     plot = check_out_file("--plot", args.plot, PLOT_SUFFIXES)
-    spec = load_spec(args.spec)
-    spec.require("bounds", "design")
-    _check_agent_work(spec, args.budget)
-    from .design import design
-
-    _check_integration(design(spec, args.width), args.budget)
-    falsify = not args.no_falsify and _has_grid(spec)
-    if falsify:
-        _check_falsifier(spec, args.samples, args.steps, args.budget)
-    elif not args.no_falsify and spec.system is not None:
-        _say(
-            "the spec has no [system] workspace: the falsifier (conditionCC) and the workspace "
-            "obligations (remark:post:nonempty) need a grid and are skipped"
-        )
+    spec, falsify = _verify_spec(load_spec(args.spec), args)
     cert = verify(
         spec, width=args.width, falsify=falsify, seed=args.seed, samples=args.samples,
         steps=args.steps,
@@ -297,7 +327,7 @@ def cmd_post(args: argparse.Namespace) -> int:
     spec.check_hypotheses()
     D = design(spec)
     _grid_or_refusal(D)
-    _check_integration(D, 1.0)
+    _check_integration(D)
     ab = _abstraction(D, args.agent)
     try:
         res = ab.post(_parse_cells(args.cells))
@@ -325,11 +355,20 @@ def cmd_table(args: argparse.Namespace) -> int:
 
     dot = check_out_file("--dot", args.dot)
     export = check_out_file("--export", args.export)
+    if args.limit > _limit("table_rows", args.budget):
+        from .spec import budget_refusal
+
+        raise budget_refusal(
+            "--limit", args.limit, "writing the successors of the first --limit configurations",
+            args.limit, _limit("table_rows", args.budget), "configurations",
+            hint="raise it with --budget",
+        )  # fmt: skip
+    neighbours = _json_flag("--neighbours", args.neighbours)
     spec = load_spec(args.spec)
     spec.check_hypotheses()
     D = design(spec)
     _grid_or_refusal(D)
-    _check_integration(D, 1.0)
+    _check_integration(D)
     ab = _abstraction(D, args.agent)
     last = [-1]
 
@@ -347,7 +386,7 @@ def cmd_table(args: argparse.Namespace) -> int:
     if dot is not None:
         dot.write_text(tab.to_dot(limit=args.limit) + "\n")
     if export is not None:
-        _export_table(args, ab, tab, info, export)
+        _export_table(args, ab, tab, info, export, neighbours)
     if args.json:
         _print_json(info)
     else:
@@ -362,7 +401,19 @@ def cmd_table(args: argparse.Namespace) -> int:
     return 0
 
 
-def _export_table(args: argparse.Namespace, ab: Any, tab: Any, info: dict, path: Path) -> None:
+def _json_flag(flag: str, text: str | None) -> Any:
+    """A flag whose value is JSON, parsed before any work."""
+    if text is None:
+        return None
+    try:
+        return json.loads(text)
+    except ValueError as exc:
+        raise BadArgument(flag, text, f"expected JSON ({exc})") from None
+
+
+def _export_table(
+    args: argparse.Namespace, ab: Any, tab: Any, info: dict, path: Path, nb: Any = None
+) -> None:
     """``--export FILE [--format json|networkx|scs]`` (default from the suffix, else json)."""
     fmt = args.format or {".scs": "scs", ".gpickle": "networkx"}.get(path.suffix, "json")
     if path.suffix == ".json" and args.format is None and args.neighbours:
@@ -376,7 +427,6 @@ def _export_table(args: argparse.Namespace, ab: Any, tab: Any, info: dict, path:
         return
     from .export import export
 
-    nb = json.loads(args.neighbours) if args.neighbours else None
     try:
         export(ab, path, fmt, neighbours=nb)
     except SpecError as exc:
@@ -399,6 +449,9 @@ def check_out_dir(text: str) -> Path:
         raise BadArgument("--out", text, f"{str(parent)!r} is not a directory")
     if not os.access(parent, os.W_OK):
         raise BadArgument("--out", text, f"{str(parent)!r} is not writable")
+    for name in ("report.json", "figure.png", "control.png"):
+        if (out / name).exists() and not (out / name).is_file():
+            raise BadArgument("--out", text, f"{str(out / name)!r} exists and is not a file")
     return out
 
 
@@ -453,7 +506,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     D = design(spec)
     _grid_or_refusal(D)
-    _check_integration(D, args.budget)
+    _check_integration(D)
     _check_run_steps(spec, not args.no_compare, args.budget)
     job = run_job(spec, compare=not args.no_compare, force=args.force, progress=_say)
     out.mkdir(parents=True, exist_ok=True)
@@ -611,6 +664,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help='the fixed neighbour cells of a networkx export, e.g. \'{"2": [30, 30]}\'',
     )
     q.add_argument("--limit", type=_count(0), default=200)
+    _budget_flag(q)
     q.set_defaults(func=cmd_table)
 
     q = sub.add_parser("run", help="the main job: verify, build, reach, closed loop, report")

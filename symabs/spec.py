@@ -125,15 +125,25 @@ class DesignParameters:
 class Scenario:
     """``[scenario]`` (optional): what ``symabs run`` simulates.
 
-    initial : positions of the agents at t = 0
-    horizon : the time horizon; the run takes floor(horizon / dt) steps
-    exogenous : agents moving with a prescribed constant velocity (not abstracted)
-    plan_agent : the agent whose discrete trajectory is chosen and realised in
-        closed loop before the reachable cells of the agents depending on it
-    plan_goal : the point the plan agent's greedy discrete trajectory heads for
-        (default: the workspace centre)
-    goal : the point the sample plan of every agent heads for (default: the centre)
-    colors : matplotlib colours of the agents' reachable cells in the figure
+    Attributes
+    ----------
+    initial : dict
+        Positions of the agents at t = 0.
+    horizon : Fraction
+        The time horizon; the run takes floor(horizon / dt) steps.
+    exogenous : dict
+        Agents moving with a prescribed constant velocity (not abstracted); not every
+        agent, and not the plan agent.
+    plan_agent : str or None
+        The agent whose discrete trajectory is chosen and realised in closed loop before
+        the reachable cells of the agents depending on it.
+    plan_goal : tuple or None
+        The point the plan agent's greedy discrete trajectory heads for (default: the
+        workspace centre).
+    goal : tuple or None
+        The point the sample plan of every agent heads for (default: the centre).
+    colors : dict
+        Matplotlib colours of the agents' reachable cells in the figure.
     """
 
     initial: dict[str, tuple[Fraction, ...]]
@@ -245,12 +255,14 @@ def budget_refusal(
     """A :class:`~symabs.errors.ResourceRefusal` whose message reads like every input error:
     ``<field>: <what> needs about <needed> <unit>, above the limit of <limit> <unit>
     [(hint)]; got <value>`` (``field`` is a spec field, or a flag when the CLI raises it)."""
-    exc = ResourceRefusal(what, int(needed) * bytes_per_unit, int(limit) * bytes_per_unit)
     extra = f" ({hint})" if hint else ""
-    exc.args = (
+    message = (
         f"{field}: {what} needs about {approx(needed)} {unit}, above the limit of "
-        f"{approx(limit)} {unit}{extra}; got {value!r}",
+        f"{approx(limit)} {unit}{extra}; got {value!r}"
     )
+    nbytes = [int(x) * bytes_per_unit if isinstance(x, int) or math.isfinite(x) else 0
+              for x in (needed, limit)]  # fmt: skip
+    exc = ResourceRefusal(what, nbytes[0], nbytes[1], message=message)
     exc.field = field  # type: ignore[attr-defined]
     return exc
 

@@ -105,13 +105,15 @@ def test_dt_above_sup_with_dmax_omitted_refutes_dt_interval():
     assert statuses(out)["dt.interval"] == "refuted"
 
 
-def test_huge_L2_refutes_honestly_with_the_falsifier():
+def test_huge_L2_refutes_honestly_without_the_integrator():
+    # L_F dt = (1e6 + 1) 3/14: the validated integration's factor e^(L_F dt) overflows, so the
+    # grid-based obligations are skipped (a note) and the exact ones refute dt
     code, out, err = cli("verify", "--json", "--samples", "4", "--steps", "4",
                          str(SPECS / "tb_L2_huge.toml"))  # fmt: skip
     assert code == 1 and "Traceback" not in err
     st = statuses(out)
-    assert st["dt.interval"] == "refuted"
-    assert st["agent.1.falsifier"] in ("unknown", "passed", "refuted")
+    assert st["dt.interval"] == "refuted" and st["cells.reference_points"] == "unknown"
+    assert len(err.splitlines()) == 1 and "L_F dt" in err and "skipped" in err
 
 
 def test_no_workspace_verifies_what_needs_no_grid():
@@ -259,6 +261,8 @@ def test_only_regular_files_of_at_most_1_mib_are_read(tmp_path):
         (["table", SECTION6, "--agent", "1", "--export", "adir"], "--export"),
         (["table", SECTION6, "--agent", "1", "--dot", "nodir/f"], "--dot"),
         (["table", SECTION6, "--agent", "1", "--dot", "afile/f"], "--dot"),
+        (["table", SECTION6, "--agent", "1", "--limit", "1000000"], "--limit"),
+        (["table", SECTION6, "--agent", "1", "--neighbours", "{bad"], "--neighbours"),
         (["run", SECTION6, "--out", "afile/sub"], "--out"),
         (["run", SECTION6, "--out", ""], "--out"),
         (["formulas", "--constraints", SECTION6, "--plot", "adir"], "--plot"),
@@ -377,10 +381,44 @@ def test_no_admissible_dt_or_dmax_takes_1_over_100():
     assert (dt, dmax) == (F(1, 100), F(1, 100)) and "admits no dt > 0" in rule
 
 
+def test_choose_is_exact_for_a_target_next_to_a_huge_rational():
+    """Regression (fuzz): a target within 1e-300 of 1/49950 made Surd.floor walk from a float
+    one unit at a time inside floor_rational; choose's own walk floors in integers."""
+    from symabs.exact import Surd
+
+    tb = _bounds(M=F(10**50), L1=F(1, 10**300), L2=F(5), lam_low=F(999, 1000))
+    dt, dmax, rule = tb.choose(None, None)
+    assert dt == F(100, 999001) and "denominator <= 1000000 " in rule
+    assert Surd.of(dt, 1) <= tb.optimal_dt() < Surd.of(F(101, 999001), 1)
+    assert dmax > 0
+
+
+def test_huge_dt_skips_the_integrator_in_verify_and_is_refused_by_post(tmp_path):
+    text = Path(SECTION6).read_text().replace('dt = "3/14"', "dt = 16471")
+    spec = tmp_path / "dt.toml"
+    spec.write_text(text)
+    code, out, err = cli("verify", "--json", "--no-falsify", str(spec))
+    assert code == 1 and statuses(out)["dt.interval"] == "refuted" and "L_F dt" in err
+    code, out, err = cli("post", str(spec), "--agent", "1", "--cells", "0,0", "0,0")
+    line = assert_one_line_error(code, out, err, "post", "design.dt")
+    assert "L_F dt" in line and "above the limit of 700" in line
+
+
+def _random_pred(seed: int, n: int):
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT))
+    from proofs._util import random_digraph
+
+    return random_digraph(n, 0.5, np.random.default_rng(seed))
+
+
 CORNERS = [  # (graph, spec_from keywords): the first was unknown (exit 3) at d_max = sup
     ({0: [1], 1: [0]}, dict(m=1, lam="3/10", lam_high="2/5", vmax="8", rho=11)),
     ({0: [], 1: [0, 3], 2: [0], 3: [0]}, dict(m=2)),
     ({0: [2], 1: [], 2: [0, 1]}, dict(m=2, lam="1/5", lam_high="2/5", vmax="6", rho=14)),
+    (_random_pred(7, 3), dict(m=1, lam="1/5", lam_high="1/2", vmax="8", rho=12)),
+    (_random_pred(11, 4), dict(m=2, lam="1/10", lam_high="4/5", vmax="6", rho=18)),
 ]
 
 
@@ -388,7 +426,6 @@ CORNERS = [  # (graph, spec_from keywords): the first was unknown (exit 3) at d_
 def test_tool_chosen_corollary_design_is_proved(pred, kw):
     sys.path.insert(0, str(ROOT))
     from proofs._util import spec_from
-
     from symabs.certificates import verify
 
     cert = verify(spec_from(pred, zeta="corollary", **kw), falsify=False)
