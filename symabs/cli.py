@@ -68,8 +68,8 @@ def _compact_number(m: re.Match) -> str:
     """A run of 13 or more digits (e.g. a GiB estimate) as a short decimal."""
     from .spec import approx
 
-    text = m.group(0)
-    return approx(int(text.split(".")[0]))
+    digits = m.group(0).split(".")[0]
+    return approx(int(digits)) if len(digits) < 4000 else f"a number of {len(digits)} digits"
 
 
 def error_line(command: str, exc: SymabsError) -> str:

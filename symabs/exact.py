@@ -393,8 +393,20 @@ class Surd:
     __repr__ = __str__
 
     def floor(self) -> int:
-        """The exact floor of ``a + b*sqrt(n)``."""
-        f = math.floor(float(self))
+        """The exact floor of ``a + b*sqrt(n)``, in integer arithmetic (any magnitude).
+
+        Examples
+        --------
+        >>> Surd(0, 1, 2).floor(), Surd(Fraction(-1, 2), 0, 1).floor(), Surd(0, -10**30, 2).floor()
+        (1, -1, -1414213562373095048801688724210)
+        """
+        if self.b == 0 or self.n == 0:
+            return math.floor(self.a)
+        # b sqrt(n) = sqrt(b^2 n) * sign(b); bracket it by integer square roots, then fix up
+        d = self.b.denominator * self.a.denominator
+        root = math.isqrt(int(self.b.numerator**2 * self.n * self.a.denominator**2))
+        bsq = root if self.b > 0 else -root - 1  # floor of b a_den b_den sqrt(n), up to 1
+        f = (self.a.numerator * self.b.denominator + bsq) // d
         while Surd.of(f + 1, self.n) <= self:
             f += 1
         while Surd.of(f, self.n) > self:

@@ -67,8 +67,8 @@ def independent_corollary_value(D: Design, i: str, t: Fraction) -> str | None:
     z = D.agents[i].zeta
     with mpmath.workdps(40):
         q = lambda x: mpmath.mpf(Fraction(x).numerator) / Fraction(x).denominator  # noqa: E731
-        K = q(b.L1) * mpmath.sqrt(max(D.nmax, 0))
-        v, dt, dm, L2 = q(b.vmax), q(D.dt), q(D.dmax), q(b.L2)
+        K = q(D.bounds.L1) * mpmath.sqrt(max(D.nmax, 0))  # the design's (certified) constants
+        v, dt, dm, L2 = q(b.vmax), q(D.dt), q(D.dmax), q(D.bounds.L2)
         lam, cap = q(z.lam), q(z.cap)
 
         def xi(s):  # noqa: ANN001, ANN202
