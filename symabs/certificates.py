@@ -35,13 +35,20 @@ from .consistency import corollary_control, hm_obligation, optimal_control, theo
 from .design import AgentDesign, Design, design
 from .exact import Surd, dec_floor, frac_of_mpf, fraction_str
 from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
-from .premises import bounds_obligations
+from .premises import bounds_obligations, class_bounds_obligations
 from .roots import g_sign
 from .spec import Spec
 from .status import ExitCode, Status, exit_code_for
 from .workspace import workspace_obligation
 
-__all__ = ["Certificate", "verify"]
+__all__ = ["Certificate", "verify", "CLASS_AGENTS"]
+
+#: above this many agents (and always for a ``[network]`` spec) verify checks once per class
+CLASS_AGENTS = 1000
+#: by class: how many class representatives (largest classes first) the falsifier and the
+#: workspace check simulate, and the workspace check's configurations per representative
+SAMPLE_REPRESENTATIVES = 4
+SAMPLE_CONFIGURATIONS = 200
 
 
 @dataclass
@@ -50,6 +57,8 @@ class Certificate:
 
     design: Design
     obligations: list[Obligation] = field(default_factory=list)
+    classes: Any = None  # symabs.agent_classes.AgentClasses
+    by_class: bool = False  # obligations checked once per class (representatives only)
 
     @property
     def ok(self) -> bool:
@@ -86,10 +95,20 @@ class Certificate:
             "zeta": D.spec.design.zeta,
             "constants": D.constants.to_json(),
             "grid": D.grid.to_json() if D.grid else None,
-            "agents": {i: a.to_json() for i, a in D.agents.items()},
+            "agents": self._agents_json(),
+            "mode": "classes" if self.by_class else "agents",
+            "classes": self.classes.to_json() if self.classes is not None else None,
             "obligations": [o.to_json() for o in self.obligations],
             "summary": {s.value: sum(o.status is s for o in self.obligations) for s in Status},
         }
+
+
+    def _agents_json(self) -> dict[str, Any]:
+        D = self.design
+        if not self.by_class:
+            return {i: a.to_json() for i, a in D.agents.items()}
+        reps = [self.classes.representative(c) for c in range(self.classes.n_classes)]
+        return {i: D.agents[i].to_json() for i in reps}
 
 
 def verify(
@@ -100,6 +119,8 @@ def verify(
     seed: int = 0,
     samples: int = 16,
     steps: int = 16,
+    by_class: bool | None = None,
+    derived: Design | None = None,
 ) -> Certificate:
     """Prove or refute every obligation behind the spec's parameter set.
 
@@ -109,13 +130,24 @@ def verify(
     width : enclosure width of t* and t_bar (time:tstar, time:tbar).
     falsify : run the adversarial simulation (conditionCC) per agent.
     seed, samples, steps : the falsifier's seed, configurations per agent and RK4 steps.
+    by_class : check the per-agent obligations once per equivalence class
+        (:mod:`symabs.agent_classes`) on its representative; the falsifier and the workspace
+        check run on the representatives only (a sample, reported as such).  Default: for
+        ``[network]`` specs and above :data:`CLASS_AGENTS` agents.
+    derived : the design of ``spec`` when the caller has it already (same width).
 
     Returns
     -------
     Certificate
         The design and its obligations, statuses resolved against their premises.
     """
-    D = design(spec, width)
+    D = derived if derived is not None and derived.spec is spec else design(spec, width)
+    classes = D.classes()
+    if by_class is None:
+        by_class = spec.network is not None or len(spec.agents) > CLASS_AGENTS
+    if by_class:
+        sim = dict(seed=seed, samples=samples, steps=steps)
+        return _verify_by_class(D, classes, falsify, sim)
     out: list[Obligation] = []
     out += bounds_obligations(D, seed=seed)
     hyps = _hypotheses(D)
@@ -131,7 +163,72 @@ def verify(
         out += [run_falsifier(D, i, seed=seed, samples=samples, steps=steps) for i in D.agents]
     if D.grid is not None and all(ag.dynamics is not None for ag in spec.agents.values()):
         out += [workspace_obligation(D, i, seed=seed) for i in D.agents]
-    return Certificate(D, resolve(out))
+    return Certificate(D, resolve(out), classes)
+
+
+def _verify_by_class(D: Design, classes: Any, falsify: bool, sim: dict) -> Certificate:
+    """verify once per class of :mod:`symabs.agent_classes` (network scale).
+
+    The exact obligations of a class's representative hold for every member: they read the
+    agent only through the class key.  The falsifier and the workspace check depend on the
+    whole m-neighbourhood, so they run on each representative's sub-network
+    (:func:`symabs.agent_classes.local_spec`, radius m + 1) as a sample; ``network.sample``
+    says so and is passed at best."""
+    out: list[Obligation] = class_bounds_obligations(D, classes, seed=sim["seed"])
+    hyps = _hypotheses(D)
+    out += hyps + _timing(D) + _intervals(D)
+    premises = ("bounds", *(o.id for o in hyps))
+    for c in range(classes.n_classes):
+        i = classes.representative(c)
+        got = _agent_obligations(D, i, D.agents[i], premises)
+        for o in got:
+            o.detail += f" [checked once for class {c}: {classes.size(c):,} agents]"
+        out += got
+    out += _sampled(D, classes, falsify, sim)
+    return Certificate(D, resolve(out), classes, by_class=True)
+
+
+def _sampled(D: Design, classes: Any, falsify: bool, sim: dict) -> list[Obligation]:
+    import dataclasses
+
+    from .agent_classes import local_spec
+
+    if D.grid is None:
+        return []
+    by_size = sorted(range(classes.n_classes), key=lambda c: -classes.size(c))
+    reps = [classes.representative(c) for c in by_size]
+    out, t0, done = [], time.perf_counter(), 0
+    for i in reps[:SAMPLE_REPRESENTATIVES]:
+        done += 1
+        sub = local_spec(D.spec, i, D.spec.design.m + 1)
+        if any(a.dynamics is None for a in sub.agents.values()):
+            continue
+        Dl = dataclasses.replace(D, spec=sub)
+        if falsify:
+            from .falsify import falsify as run_falsifier
+
+            out.append(run_falsifier(Dl, i, **sim))
+        out.append(workspace_obligation(Dl, i, seed=sim["seed"], samples=SAMPLE_CONFIGURATIONS))
+    n = len(D.agents)
+    covered = sum(classes.size(c) for c in by_size[:done])
+    out.append(
+        Obligation(
+            "network.sample",
+            "conditionCC",
+            f"the adversarial simulation and the workspace check ({SAMPLE_CONFIGURATIONS} "
+            f"configurations each), run on {done} of the {len(reps)} class representatives "
+            f"({done:,} of {n:,} agents; their classes hold {covered:,}), find no violation",
+            Status.PASSED,
+            "sample",
+            None,
+            "a sample: the other agents of each class share its exact obligations, not its "
+            "m-neighbourhood, and are not simulated",
+            premises=tuple(o.id for o in out),
+            budget=f"{SAMPLE_REPRESENTATIVES} representatives, largest classes first",
+        )
+    )
+    out[-1].seconds = time.perf_counter() - t0
+    return out
 
 
 def _hypotheses(D: Design) -> list[Obligation]:

@@ -186,27 +186,43 @@ def _has_grid(spec: Any) -> bool:
     return spec.system is not None and spec.system.workspace is not None
 
 
-def _verify_spec(spec: Any, args: argparse.Namespace) -> tuple[Any, bool]:
+def _by_class(spec: Any, args: argparse.Namespace) -> bool:
+    from .certificates import CLASS_AGENTS
+
+    if args.per_agent and spec.network is not None:
+        raise BadArgument(
+            "--per-agent", "", f"a [network] spec ({len(spec.agents):,} agents) is verified "
+            "once per class of agents; --per-agent would parse and check every agent",
+        )  # fmt: skip
+    if args.by_class or args.per_agent:
+        return bool(args.by_class)
+    return spec.network is not None or len(spec.agents) > CLASS_AGENTS
+
+
+def _verify_spec(spec: Any, args: argparse.Namespace) -> tuple[Any, bool, Any]:
     """The spec verify runs on and whether the falsifier runs, after the budgets: without a
     usable grid (no workspace, or L_F dt beyond the integrator) the grid-based obligations
-    are skipped, with a note on stderr."""
+    are skipped, with a note on stderr.  By class, the per-agent work is a time-bounded
+    sample of representatives (``network.sample``) and needs no budget of its own."""
     from .design import design
 
     spec.require("bounds", "design")
-    _check_agent_work(spec, args.budget)
+    by_class = _by_class(spec, args)
+    if not by_class:
+        _check_agent_work(spec, args.budget)
     if _has_grid(spec):
         D = design(spec, args.width)
         if not _lipschitz_dt(D) <= MAX_LIPSCHITZ_DT:
-            return _without_grid(spec, D), False
-        if not args.no_falsify:
+            return _without_grid(spec, D), False, None
+        if not args.no_falsify and not by_class:
             _check_falsifier(spec, args.samples, args.steps, args.budget)
-        return spec, not args.no_falsify
+        return spec, not args.no_falsify, D
     if not args.no_falsify and spec.system is not None:
         _say(
             "the spec has no [system] workspace: the falsifier (conditionCC) and the workspace "
             "obligations (remark:post:nonempty) need a grid and are skipped"
         )
-    return spec, False
+    return spec, False, None
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
@@ -214,10 +230,10 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from .spec import load_spec
 
     plot = check_out_file("--plot", args.plot, PLOT_SUFFIXES)
-    spec, falsify = _verify_spec(load_spec(args.spec), args)
+    spec, falsify, D = _verify_spec(load_spec(args.spec), args)
     cert = verify(
         spec, width=args.width, falsify=falsify, seed=args.seed, samples=args.samples,
-        steps=args.steps,
+        steps=args.steps, by_class=_by_class(spec, args), derived=D,
     )  # fmt: skip
     if getattr(cert.design, "grid_note", ""):
         _say(f"no grid ({cert.design.grid_note}): the obligations that need it stay unknown")
@@ -242,6 +258,16 @@ def _print_verify(js: dict[str, Any]) -> None:
         print(f"chosen by the tool: {js['chosen']}")
     if js["t_star"]:
         print(f"t* in {js['t_star']}" + (f", t_bar in {js['t_bar']}" if js["t_bar"] else ""))
+    if js["mode"] == "classes":
+        cl = js["classes"]
+        print(f"{sum(c['size'] for c in cl):,} agents in {len(cl)} classes, each checked once:")
+        rows = [
+            [str(c["class"]), f"{c['size']:,}", c["representative"],
+             "yes" if c["key"]["zero_deviation"] else "no", str(c["key"]["neighbours"]),
+             _clip(c["key"]["dynamics"], 60)]
+            for c in cl
+        ]  # fmt: skip
+        print(_table(rows, ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]))
     print(_obligation_table(js["obligations"]))
     for o in js["obligations"]:
         if o["counterexample"]:
@@ -621,6 +647,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--steps", type=_count(1), default=16, help="falsifier RK4 steps")
     q.add_argument("--seed", type=_seed, default=0, help=f"falsifier seed in [0, {MAX_SEED}]")
     q.add_argument("--no-falsify", action="store_true")
+    how = q.add_mutually_exclusive_group()
+    how.add_argument(
+        "--by-class", action="store_true", help="check once per class of agents with identical "
+        "obligations (default for [network] specs and above 1000 agents)",
+    )  # fmt: skip
+    how.add_argument("--per-agent", action="store_true", help="check every agent on its own")
     _budget_flag(q)
     q.set_defaults(func=cmd_verify)
 

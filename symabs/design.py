@@ -22,9 +22,12 @@ Section 6: Theorem 5.5 applies (m = 2), dt = 3/14, d_max = 9/14 and a 44 x 44 gr
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
+
+import numpy as np
 
 from .bounds import TheoremBounds, alpha_coefficient
 from .calculus import certify_bounds
@@ -32,11 +35,11 @@ from .cells import Grid
 from .control_bound import ControlBound
 from .errors import HypothesisViolation, ResourceRefusal
 from .exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
-from .neighbors import n_max, network, theorem_5_5_applies, zero_deviation_applies
+from .agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
 from .planning import Zeta, make_zeta, optimal_zeta
 from .spec import ZETA_RULES, Spec
 
-__all__ = ["AgentDesign", "Constants", "Design", "design", "constants"]
+__all__ = ["AgentDesign", "AgentDesigns", "Constants", "Design", "design", "constants"]
 
 
 @dataclass(frozen=True)
@@ -90,9 +93,18 @@ def constants(spec: Spec) -> Constants:
     derived by the calculus (an omitted constant the calculus cannot bound is bad input)."""
     b = spec.bounds
     certified: dict[str, Any] = {}
-    for i, ag in spec.agents.items():
-        if ag.dynamics is not None:
-            certified[i] = certify_bounds(ag.dynamics, i, ag.neighbors)
+    if spec.network is not None:  # one template: one certificate per number of neighbours
+        from .templates import PLACEHOLDER_SELF, placeholder_ids
+
+        for deg in np.unique(spec.network.degrees).tolist():
+            expr = spec.network.parse_canonical(int(deg))
+            key = f"degree {deg}"
+            certified[key] = certify_bounds(expr, PLACEHOLDER_SELF, placeholder_ids(int(deg)))
+    else:
+        for i, ag in spec.agents.items():
+            if ag.dynamics is not None:
+                certified[i] = certify_bounds(ag.dynamics, i, ag.neighbors)
+    complete = spec.network is not None or len(certified) == len(spec.agents)
     source, values = {}, {}
     for k in ("M", "L1", "L2"):
         v = getattr(b, k)
@@ -100,7 +112,7 @@ def constants(spec: Spec) -> Constants:
             source[k], values[k] = "declared", v
             continue
         c = Constants(Fraction(0), Fraction(0), Fraction(0), b.vmax, {}, certified)
-        c = c.certified_max(k) if len(certified) == len(spec.agents) else None
+        c = c.certified_max(k) if complete else None
         if c is None:
             reasons = [r.reasons.get(k, "") for r in certified.values()]
             raise HypothesisViolation(
@@ -169,6 +181,12 @@ class Design:
     nmax: int
     constants: Constants
     grid_note: str = ""  # why there is no grid (e.g. it would not fit)
+    zero_dev: Any = None  # per agent (spec order): Lemma 3.7's hypotheses hold
+
+    def classes(self) -> AgentClasses:
+        """The equivalence classes of agents with identical obligations
+        (:mod:`symabs.agent_classes`)."""
+        return agent_classes(self.spec, self.zero_dev)
 
     @property
     def parameters(self):  # noqa: ANN201 - symabs.spec.DesignParameters
@@ -218,9 +236,10 @@ def design(spec: Spec, width: float = 1e-15) -> Design:
     spec.require("bounds", "design")
     d = spec.design
     b = constants(spec)
-    g = network(spec)
-    nmax = n_max(g)
-    zero_all = theorem_5_5_applies(g, d.m)
+    indptr, indices = csr_of(spec)
+    nmax = int(np.diff(indptr).max(initial=0))  # (Nmax)
+    zero_dev = zero_deviation_vector(indptr, indices, d.m)  # Lemma 3.7, vectorised
+    zero_all = bool(zero_dev.all())  # Theorem 5.5: every N_i^{m+1} is empty
     if not zero_all and d.cbar is None:
         raise HypothesisViolation(
             "Theorem 5.1 applies (some N_i^{m+1} is nonempty) and needs cbar in (0, 1) "
@@ -254,10 +273,49 @@ def design(spec: Spec, width: float = 1e-15) -> Design:
             grid = Grid.from_dmax(spec.system.workspace, dmax)
         except ResourceRefusal as exc:  # verify still decides everything that needs no grid
             grid_note = str(exc)
-    agents = {}
-    for i in spec.agents:
-        zd = zero_deviation_applies(g, i, d.m)
-        cM = alpha_coefficient(d.cbar, d.m, b.M, zd)
-        profiles = _profiles(tb, b, d, dt, dmax, cM)
-        agents[i] = AgentDesign(i, zd, cM, profiles[d.zeta], tb.A_right(dt, dmax, cM), profiles)
-    return Design(spec, tb.theorem, tb, dt, dmax, rule, grid, agents, nmax, b, grid_note)
+    by_case: dict[bool, tuple] = {}
+    for zd in (False, True):
+        if np.any(zero_dev == zd):
+            cM = alpha_coefficient(d.cbar, d.m, b.M, zd)
+            profiles = _profiles(tb, b, d, dt, dmax, cM)
+            by_case[zd] = (cM, profiles[d.zeta], tb.A_right(dt, dmax, cM), profiles)
+    agents = AgentDesigns(list(spec.agents) if spec.network is None else None, spec, zero_dev,
+                          by_case)  # fmt: skip
+    return Design(
+        spec, tb.theorem, tb, dt, dmax, rule, grid, agents, nmax, b, grid_note, zero_dev
+    )
+
+
+class AgentDesigns(Mapping):
+    """``Design.agents``: the :class:`AgentDesign` of every agent, made when asked for (a
+    network of 10^5 agents has two distinct ones: the zero-deviation case or not)."""
+
+    def __init__(self, ids: list[str] | None, spec: Spec, zero_dev: np.ndarray, by_case) -> None:  # noqa: ANN001
+        self._ids, self._spec, self._zd, self._case = ids, spec, zero_dev, by_case
+        self._index = None if ids is None else {a: k for k, a in enumerate(ids)}
+        self._made: dict[str, AgentDesign] = {}
+
+    def _k(self, agent: object) -> int | None:
+        if self._index is not None:
+            return self._index.get(agent)  # type: ignore[arg-type]
+        return self._spec.agents.index(agent)
+
+    def __contains__(self, agent: object) -> bool:
+        return self._k(agent) is not None
+
+    def __getitem__(self, agent: str) -> AgentDesign:
+        got = self._made.get(agent)
+        if got is None:
+            k = self._k(agent)
+            if k is None:
+                raise KeyError(agent)
+            zd = bool(self._zd[k])
+            got = AgentDesign(agent, zd, *self._case[zd])
+            self._made[agent] = got
+        return got
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._ids) if self._ids is not None else iter(self._spec.agents)
+
+    def __len__(self) -> int:
+        return len(self._zd)

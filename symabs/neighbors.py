@@ -306,6 +306,10 @@ def all_layers(n: int, in_indptr: np.ndarray, in_indices: np.ndarray, m: int) ->
     offsets = [np.arange(n + 1, dtype=np.int64)]
     members = [node.copy()]
     for k in range(m):
+        if len(node) == 0:  # every later layer is empty too (m may be as large as N)
+            offsets += [np.zeros(n + 1, dtype=np.int64)] * (m - k)
+            members += [node] * (m - k)
+            break
         reps = deg[node]
         total = int(reps.sum())
         s2 = np.repeat(src, reps)

@@ -28,7 +28,7 @@ from .status import Status
 if TYPE_CHECKING:  # pragma: no cover
     from .design import Design
 
-__all__ = ["bounds_obligations", "LABELS"]
+__all__ = ["bounds_obligations", "class_bounds_obligations", "LABELS"]
 
 LABELS = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2"}
 SEARCH_BUDGET_S = 0.5
@@ -43,9 +43,36 @@ def bounds_obligations(D: Design, *, seed: int = 0) -> list[Obligation]:
             out += [_untrusted(i, k) for k in LABELS]
             continue
         out += _agent_bounds(D, i, seed)
-    ids = tuple(o.id for o in out)
+    return out + [_conjunction(D, tuple(o.id for o in out))]
+
+
+def class_bounds_obligations(D: Design, classes: Any, *, seed: int = 0) -> list[Obligation]:
+    """``bounds.<i>.{M,L1,L2}`` once per dynamics (up to renaming): for the representative
+    ``i`` of the first class with that dynamics; the claim names how many agents it covers
+    (:mod:`symabs.agent_classes`)."""
+    reps: dict[tuple, list[int]] = {}
+    for c, key in enumerate(classes.keys):
+        reps.setdefault((key["neighbours"], key["dynamics"]), []).append(c)
+    out: list[Obligation] = []
+    for cs in reps.values():
+        i = classes.representative(cs[0])
+        size = sum(classes.size(c) for c in cs)
+        if D.spec.agents[i].dynamics is None:
+            got = [_untrusted(i, k) for k in LABELS]
+        else:
+            got = _agent_bounds(D, i, seed)
+        for o in got:
+            o.claim += (
+                f" (and so for all {size:,} agents of class(es) {', '.join(map(str, cs))}: the "
+                "same f up to renaming)"
+            )
+        out += got
+    return out + [_conjunction(D, tuple(o.id for o in out))]
+
+
+def _conjunction(D: Design, ids: tuple[str, ...]) -> Obligation:
     src = D.constants.source
-    out.append(
+    return (
         Obligation(
             "bounds",
             "dynamics:bound",
@@ -59,7 +86,6 @@ def bounds_obligations(D: Design, *, seed: int = 0) -> list[Obligation]:
             premises=ids,
         )
     )
-    return out
 
 
 def _untrusted(i: str, key: str) -> Obligation:

@@ -167,6 +167,8 @@ class Spec:
     source: str = "<string>"
     scenario: Scenario | None = None
     tasks: Any = None  # symabs.tasks.Tasks: the optional [tasks] section (goals, obstacles)
+    network: Any = None  # symabs.network_section.Network: the optional [network] section
+    text: str = ""  # the TOML text the spec was read from (stores and remote builds keep it)
 
     @property
     def ids(self) -> list[str]:
@@ -297,15 +299,20 @@ def load_spec(path: str | Path) -> Spec:
             "spec", str(path), f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset "
             f"{exc.start} (line {line}); TOML files are UTF-8",
         ) from None  # fmt: skip
-    return parse_spec(text, source=str(path))
+    return parse_spec(text, source=str(path), base=p.resolve().parent)
 
 
 def _reason(exc: BaseException) -> str:
     return getattr(exc, "strerror", None) or type(exc).__name__
 
 
-def parse_spec(text: str, source: str = "<string>") -> Spec:
-    """Validate a spec given as TOML text (at most 1 MiB)."""
+def parse_spec(
+    text: str, source: str = "<string>", *, base: Path | None = None, network_arrays: Any = None
+) -> Spec:
+    """Validate a spec given as TOML text (at most 1 MiB).
+
+    ``base`` is the directory relative file names (``network.neighbors``) are read from;
+    ``network_arrays`` = (indptr, indices) replaces that file (remote builds)."""
     if len(text) > MAX_SPEC_BYTES:
         raise SpecError("spec", source, f"more than {MAX_SPEC_BYTES:,} characters (1 MiB)")
     try:
@@ -316,7 +323,7 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
         raise SpecError("spec", source, "not valid TOML (nested too deeply)") from None
     except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
         raise SpecError("spec", source, f"not valid TOML ({str(exc).split(';')[0]})") from None
-    known = {"system", "parameters", "agents", "bounds", "design", "scenario", "tasks"}
+    known = {"system", "parameters", "agents", "network", "bounds", "design", "scenario", "tasks"}
     for key in raw:
         if key not in known:
             raise SpecError(
@@ -327,7 +334,16 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
     system = _system(raw.get("system"))
     dim = system.dimension if system else 1
     params = _parameters(raw.get("parameters", {}))
-    agents = _agents(raw.get("agents"), dim, params, has_system=system is not None)
+    net = None
+    if "network" in raw:
+        from .network_section import LazyAgents, parse_network
+
+        if "agents" in raw:
+            raise SpecError("network", "[agents]", "give either [agents] or [network], not both")
+        net = parse_network(raw["network"], dim, params, base, network_arrays)
+        agents: Any = LazyAgents(net, Agent)
+    else:
+        agents = _agents(raw.get("agents"), dim, params, has_system=system is not None)
     bounds = _bounds(raw["bounds"]) if "bounds" in raw else None
     design = _design(raw["design"], len(agents)) if "design" in raw else None
     scenario = _scenario(raw["scenario"], agents, dim, system) if "scenario" in raw else None
@@ -346,6 +362,8 @@ def parse_spec(text: str, source: str = "<string>") -> Spec:
         source=source,
         scenario=scenario,
         tasks=tasks,
+        network=net,
+        text=text,
     )
 
 

@@ -33,7 +33,9 @@ EXHAUSTIVE = 20_000
 SAMPLES = 3_000
 
 
-def _configurations(D: Design, A: int, rng: np.random.Generator) -> tuple[np.ndarray, bool]:
+def _configurations(
+    D: Design, A: int, rng: np.random.Generator, SAMPLES: int = SAMPLES
+) -> tuple[np.ndarray, bool]:
     grid = D.grid
     N = grid.n_cells
     if N**A <= EXHAUSTIVE:
@@ -55,13 +57,13 @@ def _configurations(D: Design, A: int, rng: np.random.Generator) -> tuple[np.nda
     return cfg, False
 
 
-def workspace_obligation(D: Design, i: str, seed: int = 0) -> Obligation:
+def workspace_obligation(D: Design, i: str, seed: int = 0, samples: int = SAMPLES) -> Obligation:
     """``agent.i.workspace``: every configuration inside the workspace has a successor inside
     it under the engine's rule (exhaustive when small, else boundary layer + samples)."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     ref = ReferenceSystem.build(D.spec, i, D.spec.design.m)
-    cfg, exhaustive = _configurations(D, len(ref.order), rng)
+    cfg, exhaustive = _configurations(D, len(ref.order), rng, max(2, int(samples)))
     grid = D.grid
     X0 = grid.centers(cfg)
     off = [a + h / 2 for a, h in zip(grid.lo, grid.h, strict=True)]
