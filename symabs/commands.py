@@ -349,6 +349,12 @@ def cmd_post(args: argparse.Namespace) -> int:
     from .design import design
     from .spec import load_spec
 
+    if args.store is not None:
+        from .network_commands import post_from_store
+
+        return post_from_store(args, _parse_cells(args.cells), _print_post)
+    if args.spec is None:
+        raise BadArgument("spec", None, "a spec is required (or --store DIR)")
     spec = load_spec(args.spec)
     spec.check_hypotheses()
     D = design(spec)
@@ -361,6 +367,11 @@ def cmd_post(args: argparse.Namespace) -> int:
         if exc.field != "cells":
             raise
         raise BadArgument("--cells", args.cells, exc.problem) from exc
+    _print_post(args, res)
+    return 0
+
+
+def _print_post(args: argparse.Namespace, res: Any) -> None:
     if args.json:
         _print_json(res.to_json())
     else:
@@ -372,13 +383,21 @@ def cmd_post(args: argparse.Namespace) -> int:
         print(f"{len(res.successors)} successors: {res.successors}")
         if res.dropped:
             print(f"{res.dropped} cells outside the workspace dropped")
-    return 0
 
 
 def cmd_table(args: argparse.Namespace) -> int:
     from .design import design
     from .spec import load_spec
 
+    if args.store is not None:
+        from .network_commands import table_into_store
+
+        return table_into_store(args)
+    if args.agent is None:
+        raise BadArgument("--agent", None, "required (or --store DIR to build every agent)")
+    for flag in ("workers", "scheduler"):
+        if getattr(args, flag) is not None:
+            raise BadArgument(f"--{flag}", getattr(args, flag), "needs --store DIR")
     dot = check_out_file("--dot", args.dot)
     export = check_out_file("--export", args.export)
     if args.limit > _limit("table_rows", args.budget):
@@ -662,8 +681,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.set_defaults(func=cmd_prove)
 
     q = sub.add_parser("post", help="Post_i(l_i; configuration) of one agent (Definition 3.15)")
-    q.add_argument("spec")
+    q.add_argument("spec", nargs="?", help="the spec (optional with --store: the stored one)")
     q.add_argument("--agent", required=True)
+    q.add_argument("--store", metavar="DIR", help="answer from a store built by table --store")
     q.add_argument(
         "--cells",
         nargs="+",
@@ -675,7 +695,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     q = sub.add_parser("table", help="the full transition table TS_i of one agent, with exports")
     q.add_argument("spec")
-    q.add_argument("--agent", required=True)
+    q.add_argument("--agent", help="the agent (required unless --store: then default all)")
+    q.add_argument(
+        "--store", metavar="DIR", help="build the tables into this zarr store (docs/cluster.md)"
+    )
+    q.add_argument("--workers", type=_count(1), help="with --store: Dask's local process pool")
+    q.add_argument(
+        "--scheduler", metavar="ADDRESS", help="with --store: a running distributed cluster"
+    )
     q.add_argument("--json", action="store_true")
     q.add_argument("--dot", metavar="FILE", help="DOT of the first --limit configurations")
     q.add_argument(

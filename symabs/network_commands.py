@@ -65,3 +65,84 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--homogeneous", action="store_true", help="ring: one rho for all agents")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_generate)
+
+
+def _store_dir(text: str) -> Path:
+    """A store path: new, or an existing symabs store (rebuilt); never other data."""
+    p = Path(text)
+    if p.exists():
+        if not p.is_dir():
+            raise BadArgument("--store", text, "exists and is not a directory")
+        if any(p.iterdir()) and not (p / "zarr.json").is_file():
+            raise BadArgument("--store", text, "a non-empty directory that is not a zarr store")
+    elif not p.parent.is_dir():
+        raise BadArgument("--store", text, "its parent directory does not exist")
+    return p
+
+
+def table_into_store(args: argparse.Namespace) -> int:
+    """``symabs table SPEC --store DIR [--agent i] [--workers N | --scheduler ADDRESS]``."""
+    import sys
+
+    from .spec import load_spec
+    from .store import build_store
+
+    for flag in ("dot", "export"):
+        if getattr(args, flag) is not None:
+            raise BadArgument(f"--{flag}", getattr(args, flag), "not with --store")
+    if args.workers is not None and args.scheduler is not None:
+        raise BadArgument("--workers", args.workers, "give --workers or --scheduler, not both")
+    path = _store_dir(args.store)
+    spec = load_spec(args.spec)
+    spec.check_hypotheses()
+    agents = None
+    if args.agent is not None:
+        if args.agent not in spec.agents:
+            raise BadArgument("--agent", args.agent, "unknown agent")
+        agents = [args.agent]
+    last = [-1]
+
+    def progress(frac: float) -> None:
+        pct = int(frac * 100)
+        if pct // 10 != last[0] // 10:
+            sys.stderr.write(f"[symabs] store {path}: {pct}%\n")
+            last[0] = pct
+
+    res = build_store(
+        spec, path, agents=agents, workers=args.workers, scheduler=args.scheduler,
+        progress=None if getattr(args, "quiet", False) else progress,
+    )  # fmt: skip
+    js = res.to_json()
+    if args.json:
+        print_json(js)
+    else:
+        print(
+            f"store {js['store']}: {js['tables']} tables for {js['agents']} agents "
+            f"({len(js['shared'])} shared), {js['transitions']:,} transitions, "
+            f"{js['seconds']} s ({js['scheduler']})"
+        )
+        for a, why in js["refused"].items():
+            print(f"agent {a} left out (Post on the fly only): {why}")
+    return 0
+
+
+def post_from_store(args: argparse.Namespace, cells: list, printer) -> int:  # noqa: ANN001
+    """``symabs post [SPEC] --store DIR --agent i --cells ...``: Post_i read from the store."""
+    from .errors import SpecError
+    from .spec import load_spec
+    from .store import open_store
+
+    st = open_store(args.store)
+    if args.spec is not None:
+        st.check_spec(load_spec(args.spec))
+    if args.agent not in st.tables:
+        raise BadArgument("--agent", args.agent, f"not in the store ({len(st.tables)} agents)")
+    ab = st.abstraction(args.agent)
+    try:
+        res = ab.post(cells)
+    except SpecError as exc:
+        if exc.field != "cells":
+            raise
+        raise BadArgument("--cells", args.cells, exc.problem) from exc
+    printer(args, res)
+    return 0

@@ -28,6 +28,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
     kw: dict[str, Any] = {"cl_steps": args.cl_steps, "progress": say}
     if args.horizon is not None:
         kw["horizon"] = args.horizon
+    if getattr(args, "store", None) is not None:
+        from .store import open_store
+
+        st = open_store(args.store)
+        st.check_spec(spec)
+        kw["abstractions"] = st.abstractions()
     res = plan(cert, tasks, **kw)
     out.mkdir(parents=True, exist_ok=True)
     (out / "plan.json").write_text(json_text(res.to_json()))
@@ -100,6 +106,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--horizon", type=int, default=None, help="most steps (default: the tasks')")
     q.add_argument("--cl-steps", type=int, default=64, help="RK4 steps of the closed loop")
     q.add_argument("--no-falsify", action="store_true")
+    q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
     q.set_defaults(func=cmd_plan)
 
     q = sub.add_parser("study", help="the degree-m trade-off: designs and sizes for each m")

@@ -1,0 +1,428 @@
+"""A chunked on-disk store (zarr) of every agent's transition system TS_i, built in process
+or as Dask tasks (Definitions 3.4 and 3.16: per-agent abstractions over m-neighbour sets).
+
+Layout of a store ``DIR`` (a zarr v3 group; every array chunked, read a chunk at a time)::
+
+    DIR/                       attrs: format, symabs version, the spec text and its sha256,
+                               the design (theorem, dt, d_max, grid), per table its agents,
+                               members, spans, counts (transitions, dropped, blocking), eps_max
+      network/indptr, indices  the neighbour lists of a [network] spec (CSR, int64)
+      tables/<k>/delta, eps    translation-invariant agents: chi_i(dt) - x_{l_i,G} (P, n) and
+                               its proven margin (P,) per offset pattern (mixed-radix key)
+      tables/<k>/center, eps   other agents: chi_i(dt) (C, n) and margin (C,) per
+                               configuration (lexicographic in the members' flat cells)
+
+Agents with the same reference IVP up to renaming share one table
+(:func:`symabs.transys.shared_groups`).  Each table (or, for the general engine, each chunk
+of configurations) is one task; a task carries the spec *text* (and the CSR arrays of a
+``[network]`` spec), parses it on the worker with the restricted parser and writes its
+arrays into the store itself: no closure or parsed expression is pickled.  The scheduler is
+the caller's choice: in process (default), Dask's local process pool (``workers=N``), or a
+running ``distributed`` cluster (``scheduler=ADDRESS``; the store must be on a file system
+the workers share).  Every path computes the same floating-point operations, so the stored
+arrays are equal bit for bit (tested with a ``distributed.LocalCluster``).
+
+:class:`Store` answers Post_i of any configuration from the store
+(:meth:`Store.abstraction` is a :class:`~symabs.transys.AgentAbstraction` whose endpoints
+come from the stored rows), so ``post``, ``table``, reachability and the planner read it
+without loading it whole.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import shutil
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .agent_classes import local_spec
+from .design import Design, design
+from .errors import SpecError
+from .spec import Spec, parse_spec
+from .errors import ResourceRefusal
+from .transys import MEMORY_LIMIT, PATTERN_SECONDS, TIME_LIMIT_S, AgentAbstraction, PatternTable, shared_groups
+
+__all__ = ["build_store", "open_store", "Store", "StoreBuild", "FORMAT", "CHUNK"]
+
+FORMAT = "symabs-store/1"
+CHUNK = 65_536  #: rows per zarr chunk (and per task of the general engine)
+
+
+def _zarr():  # noqa: ANN202
+    try:
+        import zarr
+    except ImportError as exc:  # pragma: no cover - zarr is in the test and dist extras
+        raise SpecError("--store", None, "the store needs zarr: pip install symabs[dist]") from exc
+    return zarr
+
+
+def spec_digest(text: str, arrays: Any = None) -> str:
+    """sha256 of the spec text (and of the CSR arrays of a [network] spec)."""
+    h = hashlib.sha256(text.encode())
+    for a in arrays or ():
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def _arrays(spec: Spec) -> tuple[np.ndarray, np.ndarray] | None:
+    return None if spec.network is None else (spec.network.indptr, spec.network.indices)
+
+
+# -- the work of one task (runs in process or on any Dask worker) -------------------------
+_WORKER: dict[str, tuple[Spec, Design]] = {}
+
+
+def _load(text: str, arrays: Any) -> tuple[Spec, Design]:
+    """Parse and design once per process (a worker keeps it for its later tasks)."""
+    key = spec_digest(text, arrays)
+    if key not in _WORKER:
+        spec = parse_spec(text, source="<store>", network_arrays=arrays)
+        _WORKER.clear()
+        _WORKER[key] = (spec, design(spec))
+    return _WORKER[key]
+
+
+def local_abstraction(spec: Spec, D: Design, agent: str) -> AgentAbstraction:
+    """TS_i of ``agent`` built on its sub-network (radius m + 1,
+    :func:`symabs.agent_classes.local_spec`) with the whole network's design."""
+    sub = local_spec(spec, agent, spec.design.m + 1)
+    return AgentAbstraction(dataclasses.replace(D, spec=sub), agent)
+
+
+def build_task(job: dict[str, Any]) -> dict[str, Any]:
+    """Build one table (or one chunk of configurations) and write it into the store."""
+    t0 = time.perf_counter()
+    spec, D = _load(job["spec_text"], job["arrays"])
+    ab = local_abstraction(spec, D, job["agent"])
+    g = _zarr().open_group(job["store"], mode="r+")[f"tables/{job['table']}"]
+    if job["kind"] == "patterns":
+        pt = ab.patterns()
+        g["delta"][:] = pt.delta
+        g["eps"][:] = pt.eps
+        tr, dr, bl = pt.count_transitions()
+        eps_max = float(np.max(pt.eps, initial=0.0))
+    else:
+        from .cells import ball_cells
+
+        s, e = job["rows"]
+        ctr, eps = ab.endpoints(ab.configurations(np.arange(s, e)))
+        g["center"][s:e] = ctr
+        g["eps"][s:e] = eps
+        ins, out = ball_cells(ab.grid, ctr, ab.radius_for(eps)).totals()
+        tr, dr, bl = int(ins.sum()), int(out.sum()), int(np.count_nonzero(ins == 0))
+        eps_max = float(np.max(eps, initial=0.0))
+    return {
+        "table": job["table"], "transitions": int(tr), "dropped": int(dr), "blocking": int(bl),
+        "eps_max": eps_max, "seconds": time.perf_counter() - t0,
+    }  # fmt: skip
+
+
+# -- planning the build -------------------------------------------------------------------
+@dataclasses.dataclass
+class StoreBuild:
+    """What :func:`build_store` did: the tables, their agents and counts, and the time."""
+
+    path: str
+    tables: list[dict[str, Any]]
+    seconds: float
+    scheduler: str
+    refused: dict[str, str] = dataclasses.field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "store": self.path,
+            "scheduler": self.scheduler,
+            "seconds": round(self.seconds, 3),
+            "tables": len(self.tables),
+            "agents": sum(len(t["agents"]) for t in self.tables),
+            "transitions": sum(t["transitions"] for t in self.tables),
+            "shared": [t["agents"] for t in self.tables if len(t["agents"]) > 1],
+            "refused": self.refused,
+            "details": self.tables,
+        }
+
+
+def _plan(
+    spec: Spec, D: Design, agents: Sequence[str], skip_refused: bool
+) -> tuple[list[dict[str, Any]], dict[str, str]]:
+    """One entry per distinct table (its agents, members, kind and size), and the agents
+    whose table is refused (over the engine's limits) when ``skip_refused``."""
+    abs_ = {i: local_abstraction(spec, D, i) for i in agents}
+    out, refused = [], {}
+    for group in shared_groups(abs_):
+        ab = abs_[group[0]]
+        n = ab.grid.dimension
+        entry: dict[str, Any] = {
+            "table": str(len(out)), "agents": group, "members": list(ab.order), "dimension": n,
+            "kind": "patterns" if ab.use_patterns else "configurations",
+        }  # fmt: skip
+        if ab.use_patterns:
+            spans = [2 * c - 1 for c in ab.grid.counts] * (ab.n_members - 1)
+            entry["spans"], entry["rows"] = spans, math.prod(spans) if spans else 1
+            entry["shift"] = [c - 1 for c in ab.grid.counts] * (ab.n_members - 1)
+        else:
+            entry["rows"] = ab.n_configurations()
+        try:
+            _refuse_early(entry, group)
+        except ResourceRefusal as exc:
+            if not skip_refused:
+                raise
+            refused.update({a: str(exc) for a in group})
+            continue
+        out.append(entry)
+    return out, refused
+
+
+def _refuse_early(entry: dict[str, Any], group: list[str]) -> None:
+    """The engine's own limits (:data:`symabs.transys.MEMORY_LIMIT`, ``TIME_LIMIT_S`` at
+    ``PATTERN_SECONDS`` per pattern), checked before the store is created."""
+    rows, n = int(entry["rows"]), entry["dimension"]
+    what = f"the table of agent {group[0]} ({rows:,} {entry['kind']})"
+    if rows * (n + 1) * 8 * 4 > MEMORY_LIMIT:
+        raise ResourceRefusal(what, rows * (n + 1) * 8 * 4, MEMORY_LIMIT)
+    if entry["kind"] == "patterns" and rows * PATTERN_SECONDS > TIME_LIMIT_S:
+        raise ResourceRefusal.time(what, rows * PATTERN_SECONDS, TIME_LIMIT_S)
+
+
+def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any:
+    zarr = _zarr()
+    root = zarr.open_group(path, mode="w")
+    if spec.network is not None:
+        for name, a in zip(("indptr", "indices"), _arrays(spec), strict=True):
+            root.create_array(f"network/{name}", data=np.asarray(a, dtype=np.int64))
+    for t in plan:
+        rows, n = int(t["rows"]), t["dimension"]
+        vec = "delta" if t["kind"] == "patterns" else "center"
+        ch = min(CHUNK, max(rows, 1))
+        root.create_array(f"tables/{t['table']}/{vec}", shape=(rows, n), chunks=(ch, n), dtype="f8")
+        root.create_array(f"tables/{t['table']}/eps", shape=(rows,), chunks=(ch,), dtype="f8")
+    return root
+
+
+def _jobs(path: str, spec: Spec, plan: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    base = {"spec_text": spec.text, "arrays": _arrays(spec), "store": path}
+    jobs = []
+    for t in plan:
+        job = {**base, "agent": t["agents"][0], "table": t["table"], "kind": t["kind"]}
+        if t["kind"] == "patterns":
+            jobs.append(job)
+        else:
+            jobs += [{**job, "rows": (s, min(s + CHUNK, t["rows"]))} for s in range(0, t["rows"], CHUNK)]
+    return jobs
+
+
+class _Runner:
+    """Where the tasks run: connected (a cluster is reached) before the store is created."""
+
+    def __init__(self, workers: int | None, scheduler: str | None) -> None:
+        self.workers, self.scheduler, self.client = workers, scheduler, None
+        if scheduler is not None:
+            from distributed import Client
+
+            try:
+                self.client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise SpecError("--scheduler", scheduler, f"cannot connect ({exc})") from None
+
+    @property
+    def name(self) -> str:
+        if self.client is not None:
+            return f"distributed {self.scheduler}"
+        if self.workers is not None and self.workers > 1:
+            return f"dask processes x{self.workers}"
+        return "in process"
+
+    def run(self, jobs: list[dict], progress) -> list[dict]:  # noqa: ANN001
+        if self.client is not None:
+            from distributed import as_completed
+
+            futures = self.client.map(build_task, jobs, pure=False)
+            out = []
+            for k, fut in enumerate(as_completed(futures), 1):
+                out.append(fut.result())
+                if progress:
+                    progress(k / len(jobs))
+            return out
+        if self.workers is not None and self.workers > 1:
+            import dask
+
+            tasks = [dask.delayed(build_task, pure=False)(j) for j in jobs]
+            return list(dask.compute(*tasks, scheduler="processes", num_workers=self.workers))
+        out = []
+        for k, j in enumerate(jobs, 1):
+            out.append(build_task(j))
+            if progress:
+                progress(k / len(jobs))
+        return out
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+
+
+def build_store(
+    spec: Spec,
+    path: str | Path,
+    *,
+    agents: Sequence[str] | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> StoreBuild:
+    """Build TS_i of ``agents`` (default: every agent) into the zarr store at ``path``.
+
+    With ``agents`` omitted, an agent whose table is over the engine's limits is left out
+    and listed in ``refused`` with the estimate (Post_i stays available on the fly); a
+    requested agent over the limits is refused (:class:`~symabs.errors.ResourceRefusal`).
+
+    Examples
+    --------
+    Section 6 (m = 2): agents 1 and 3 share one pattern table of 87^2 = 7,569 offsets.
+
+    >>> import tempfile, os
+    >>> from symabs.spec import load_spec
+    >>> d = tempfile.mkdtemp()
+    >>> b = build_store(load_spec("examples/paper_section6.toml"), os.path.join(d, "s6.zarr"),
+    ...                 agents=["1", "3"])
+    >>> b.to_json()["shared"], b.tables[0]["rows"]
+    ([['1', '3']], 7569)
+    """
+    t0 = time.perf_counter()
+    spec.require("bounds", "design")
+    D = design(spec)
+    if D.grid is None:
+        raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
+    every = agents is None
+    agents = list(spec.agents) if every else list(agents)
+    path = str(path)
+    plan, refused = _plan(spec, D, agents, skip_refused=every)
+    runner = _Runner(workers, scheduler)
+    try:
+        root = _create(path, spec, D, plan)
+        results = runner.run(_jobs(path, spec, plan), progress)
+    except BaseException:
+        shutil.rmtree(path, ignore_errors=True)  # nothing partial stays behind
+        raise
+    finally:
+        runner.close()
+    for t in plan:
+        mine = [r for r in results if r["table"] == t["table"]]
+        for k in ("transitions", "dropped", "blocking"):
+            t[k] = sum(r[k] for r in mine)
+        t["eps_max"] = max(r["eps_max"] for r in mine)
+        t["seconds"] = round(sum(r["seconds"] for r in mine), 4)
+    root.attrs.update(
+        {
+            "format": FORMAT,
+            "spec_text": spec.text,
+            "spec_sha256": spec_digest(spec.text, _arrays(spec)),
+            "design": {
+                "theorem": D.theorem, "dt": str(D.dt), "dmax": str(D.dmax), "m": spec.design.m,
+                "grid": D.grid.to_json(),
+            },  # fmt: skip
+            "tables": plan,
+            "refused": refused,
+        }
+    )
+    return StoreBuild(path, plan, time.perf_counter() - t0, runner.name, refused)
+
+
+# -- reading ------------------------------------------------------------------------------
+class _Rows:
+    """Rows of a zarr array read on demand (sorted unique indices, one read per chunk)."""
+
+    def __init__(self, arr: Any) -> None:
+        self.arr = arr
+        self.shape = arr.shape
+
+    def __len__(self) -> int:
+        return int(self.shape[0])
+
+    def __getitem__(self, k: Any) -> np.ndarray:
+        k = np.asarray(k, dtype=np.int64)
+        uk, inv = np.unique(k.reshape(-1), return_inverse=True)
+        got = self.arr.get_orthogonal_selection((uk,) + (slice(None),) * (len(self.shape) - 1))
+        return np.asarray(got)[inv].reshape(k.shape + tuple(self.shape[1:]))
+
+
+class Store:
+    """A store opened for reading (:func:`open_store`)."""
+
+    def __init__(self, path: str) -> None:
+        zarr = _zarr()
+        self.path = path
+        self.root = zarr.open_group(path, mode="r")
+        attrs = dict(self.root.attrs)
+        if attrs.get("format") != FORMAT:
+            raise SpecError("--store", path, f"not a symabs store (format {FORMAT!r} expected)")
+        self.attrs = attrs
+        arrays = None
+        if "network" in self.root:
+            arrays = tuple(np.asarray(self.root[f"network/{k}"][:]) for k in ("indptr", "indices"))
+        self.spec = parse_spec(attrs["spec_text"], source=f"{path} (stored)", network_arrays=arrays)
+        self.design = design(self.spec)
+        self.tables = {a: t for t in attrs["tables"] for a in t["agents"]}
+
+    def check_spec(self, spec: Spec) -> None:
+        """Refuse a store built from another spec."""
+        if spec_digest(spec.text, _arrays(spec)) != self.attrs["spec_sha256"]:
+            raise SpecError("--store", self.path, "the store was built from another spec")
+
+    def table_info(self, agent: str) -> dict[str, Any]:
+        if agent not in self.tables:
+            why = self.attrs.get("refused", {}).get(agent, "not built")
+            raise SpecError("--agent", agent, f"not in the store ({why})")
+        return self.tables[agent]
+
+    def abstraction(self, agent: str) -> AgentAbstraction:
+        """TS_i of ``agent`` whose endpoints and margins are read from the store."""
+        t = self.table_info(agent)
+        if self.spec.network is None:  # the whole design: the closed loop reads every agent
+            ab = AgentAbstraction(self.design, agent)
+        else:
+            ab = local_abstraction(self.spec, self.design, agent)
+        g = self.root[f"tables/{t['table']}"]
+        if t["kind"] == "patterns":
+            spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
+            ab._patterns = PatternTable(ab, _Rows(g["delta"]), _Rows(g["eps"]), spans, shift)
+        else:
+            center, eps = _Rows(g["center"]), _Rows(g["eps"])
+            counts = (ab.grid.n_cells,) * ab.n_members
+
+            def endpoints(configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                flat = ab.grid.ravel(np.asarray(configs, dtype=np.int64))
+                idx = np.ravel_multi_index(tuple(flat.T), counts)
+                return center[idx], eps[idx]
+
+            ab.endpoints = endpoints  # type: ignore[method-assign]
+        return ab
+
+    def abstractions(self) -> dict[str, AgentAbstraction]:
+        return {a: self.abstraction(a) for a in self.tables}
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "store": self.path,
+            "format": FORMAT,
+            "spec_sha256": self.attrs["spec_sha256"],
+            "design": self.attrs["design"],
+            "tables": [
+                {k: v for k, v in t.items() if k not in ("spans", "shift")}
+                for t in self.attrs["tables"]
+            ],
+            "refused": self.attrs.get("refused", {}),
+        }
+
+
+def open_store(path: str | Path) -> Store:
+    """Open a store written by :func:`build_store`."""
+    p = Path(path)
+    if not (p / "zarr.json").is_file():
+        raise SpecError("--store", str(path), "no zarr store there (zarr.json missing)")
+    return Store(str(p))

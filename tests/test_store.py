@@ -1,0 +1,185 @@
+"""The chunked store of TS_i (Definitions 3.4, 3.16) and its builds on Dask (issue 11).
+
+Post_i read from the store is checked cell by cell against the engine run in process; the
+build on a ``distributed.LocalCluster`` (two worker processes on loopback) and on Dask's
+process pool against the in-process build, bit for bit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+
+from symabs.cli import main
+from symabs.design import design
+from symabs.errors import ResourceRefusal, SpecError
+from symabs.generate import ring
+from symabs.spec import load_spec, parse_spec
+from symabs.store import build_store, open_store
+from symabs.transys import AgentAbstraction
+
+zarr = pytest.importorskip("zarr")
+
+
+def cli(*argv: str) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(argv))
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def section6_store(tmp_path_factory):  # noqa: ANN001, ANN201
+    spec = load_spec("examples/paper_section6.toml")
+    path = tmp_path_factory.mktemp("store") / "s6.zarr"
+    build = build_store(spec, path)  # every agent: agent 4 is left out (over the limits)
+    return spec, path, build
+
+
+def test_section6_store_contents(section6_store) -> None:  # noqa: ANN001
+    spec, path, build = section6_store
+    js = build.to_json()
+    assert js["shared"] == [["1", "3"]]  # identical agents up to renaming share a table
+    assert set(js["refused"]) == {"4"} and "57,289,761" in js["refused"]["4"]
+    st = open_store(path)
+    assert st.tables["1"]["transitions"] == 27_879_200  # the count of the in-process table
+    assert st.tables["1"]["rows"] == 87 * 87
+    with pytest.raises(SpecError, match="left out|refusing"):
+        st.abstraction("4")
+
+
+@pytest.mark.parametrize("agent", ["1", "2", "3"])
+def test_store_post_equals_the_engine(section6_store, agent: str) -> None:  # noqa: ANN001
+    spec, path, _ = section6_store
+    ab_store = open_store(path).abstraction(agent)
+    ab = AgentAbstraction(design(spec), agent)
+    rng = np.random.default_rng(int(agent))
+    cfg = rng.integers(0, 44, size=(200, ab.n_members, 2))
+    got, dropped_s = ab_store.posts(cfg)
+    want, dropped = ab.posts(cfg)
+    assert got == want
+    assert np.array_equal(dropped_s, dropped)
+
+
+def test_store_reads_rows_not_the_whole_table(section6_store) -> None:  # noqa: ANN001
+    spec, path, _ = section6_store
+    ab = open_store(path).abstraction("1")
+    rows = ab._patterns.delta  # a view that reads rows from zarr on demand
+    assert not isinstance(rows, np.ndarray)
+    assert rows[np.array([5, 5, 7568])].shape == (3, 2)
+
+
+def test_stale_store_is_refused(section6_store) -> None:  # noqa: ANN001
+    _, path, _ = section6_store
+    with pytest.raises(SpecError, match="another spec"):
+        open_store(path).check_spec(load_spec("examples/paper_example22.toml"))
+
+
+def test_requested_agent_over_the_limits_writes_nothing(tmp_path) -> None:  # noqa: ANN001
+    spec = load_spec("examples/paper_section6.toml")
+    with pytest.raises(ResourceRefusal, match="57,289,761"):
+        build_store(spec, tmp_path / "x.zarr", agents=["4"])
+    assert not (tmp_path / "x.zarr").exists()
+
+
+def _bits(store_path, table: str, name: str) -> np.ndarray:  # noqa: ANN001
+    a = open_store(store_path).root[f"tables/{table}/{name}"][:]
+    return np.ascontiguousarray(a).view(np.uint64)
+
+
+def _same_bits(a, b) -> None:  # noqa: ANN001
+    A, B = open_store(a), open_store(b)
+    assert [t["agents"] for t in A.attrs["tables"]] == [t["agents"] for t in B.attrs["tables"]]
+    for ta, tb in zip(A.attrs["tables"], B.attrs["tables"], strict=True):
+        for k in ("transitions", "dropped", "blocking", "eps_max", "rows"):
+            assert ta[k] == tb[k], k
+        vec = "delta" if ta["kind"] == "patterns" else "center"
+        for name in (vec, "eps"):
+            assert np.array_equal(_bits(a, ta["table"], name), _bits(b, ta["table"], name))
+
+
+def test_local_cluster_build_is_bit_for_bit(tmp_path) -> None:  # noqa: ANN001
+    distributed = pytest.importorskip("distributed")
+    spec = parse_spec(ring(6, half_width=2))
+    build_store(spec, tmp_path / "in.zarr")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:  # fmt: skip
+        res = build_store(spec, tmp_path / "lc.zarr", scheduler=cluster.scheduler_address)
+    assert res.scheduler.startswith("distributed tcp://127.0.0.1:")
+    assert len(res.tables) == 6  # heterogeneous: no two agents share
+    _same_bits(tmp_path / "in.zarr", tmp_path / "lc.zarr")
+
+
+def test_dask_process_pool_is_bit_for_bit(tmp_path) -> None:  # noqa: ANN001
+    pytest.importorskip("dask")
+    spec = parse_spec(ring(3, half_width=2))
+    build_store(spec, tmp_path / "in.zarr")
+    res = build_store(spec, tmp_path / "pp.zarr", workers=2)
+    assert res.scheduler == "dask processes x2"
+    _same_bits(tmp_path / "in.zarr", tmp_path / "pp.zarr")
+
+
+NON_INVARIANT = """
+[system]
+dimension = 2
+workspace = [[-2, 2], [-2, 2]]
+[agents]
+1 = { neighbors = [], dynamics = "sat(-x1, 1)" }
+[bounds]
+M = 2
+L1 = 1
+L2 = 1
+vmax = 1
+[design]
+m = 1
+lambda_low = "2/5"
+lambda_high = "9/10"
+cbar = "1/2"
+"""
+
+
+def test_general_engine_store_in_chunks(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    """A non-translation-invariant agent: chunks of configurations are the tasks."""
+    import symabs.store as store
+
+    spec = parse_spec(NON_INVARIANT)
+    D = design(spec)
+    ab = AgentAbstraction(D, "1")
+    assert not ab.use_patterns
+    n = ab.n_configurations()
+    monkeypatch.setattr(store, "CHUNK", max(7, n // 5))
+    build_store(spec, tmp_path / "g.zarr")
+    st = open_store(tmp_path / "g.zarr")
+    t = st.tables["1"]
+    tab = ab.table()
+    assert (t["transitions"], t["dropped"], t["blocking"]) == (
+        tab.transitions, tab.dropped, tab.blocking
+    )  # fmt: skip
+    cfg = ab.configurations(np.arange(n))
+    assert st.abstraction("1").posts(cfg)[0] == ab.posts(cfg)[0]
+
+
+def test_cli_store_round_trip(tmp_path) -> None:  # noqa: ANN001
+    s6 = "examples/paper_section6.toml"
+    code, so, err = cli("table", s6, "--store", str(tmp_path / "c.zarr"), "--agent", "1", "--json")
+    assert code == 0, err
+    assert json.loads(so)["transitions"] == 27_879_200
+    cells = ["--cells", "41,30", "30,30"]
+    a = cli("post", "--store", str(tmp_path / "c.zarr"), "--agent", "1", *cells, "--json")
+    b = cli("post", s6, "--agent", "1", *cells, "--json")
+    assert a[0] == b[0] == 0 and a[1] == b[1]
+    code, so, err = cli("post", "--store", str(tmp_path / "c.zarr"), "--agent", "3", *cells)
+    assert code == 2 and "--agent" in err
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "keep.txt").write_text("mine")
+    code, so, err = cli("table", s6, "--store", str(tmp_path / "data"))
+    assert code == 2 and "not a zarr store" in err
+    assert (tmp_path / "data" / "keep.txt").read_text() == "mine"
+    code, so, err = cli("table", s6, "--agent", "1", "--workers", "2")
+    assert code == 2 and "--store" in err
