@@ -82,7 +82,15 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise BadArgument("--plot", args.plot, "expected a .png, .svg or .pdf file name")
     spec = load_spec(args.spec)
     spec.require("bounds", "design")
-    res = study(spec, args.m, build=not args.no_build, progress=None if args.quiet else say)
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise BadArgument("--workers", args.workers, "expected 1 <= N <= 256")
+    if args.workers is not None and args.scheduler is not None:
+        raise BadArgument("--workers", args.workers, "give --workers or --scheduler, not both")
+    res = study(
+        spec, args.m, build=not args.no_build, progress=None if args.quiet else say,
+        lambda_low=args.lambda_low, lambda_high=args.lambda_high, dmax=args.dmax,
+        workers=args.workers, scheduler=args.scheduler,
+    )  # fmt: skip
     if args.plot:
         from .plot import study_figure
 
@@ -116,4 +124,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--plot", metavar="FILE")
     q.add_argument("--no-build", action="store_true", help="sizes only, no tables")
     q.add_argument("--quiet", action="store_true")
+    for flag, what in (("--lambda-low", "lambda_low"), ("--lambda-high", "lambda_high"),
+                       ("--dmax", "d_max (default: tool-chosen)")):  # fmt: skip
+        q.add_argument(flag, type=_rationals(flag), help=f"sweep {what}, e.g. 2/5,1/2")
+    q.add_argument("--workers", type=int, help="each design point a task on Dask's process pool")
+    q.add_argument("--scheduler", metavar="ADDRESS", help="... or on a distributed cluster")
     q.set_defaults(func=cmd_study)
+
+
+def _rationals(flag: str):  # noqa: ANN202
+    """A comma-separated list of exact rationals (``2/5,0.5``), never evaluated."""
+
+    def parse(text: str) -> list:
+        from .errors import SpecError
+        from .exact import to_fraction
+
+        items = [x.strip() for x in text.split(",") if x.strip()]
+        if not items or len(items) > 64:
+            raise argparse.ArgumentTypeError(f"{flag}: expected 1 to 64 values; got {text!r}")
+        try:
+            return [to_fraction(x, flag) for x in items]
+        except SpecError as exc:
+            raise argparse.ArgumentTypeError(f"{exc.problem}; got {exc.value!r}") from None
+
+    return parse

@@ -46,6 +46,7 @@ from .design import Design, design
 from .errors import SpecError
 from .spec import Spec, parse_spec
 from .errors import ResourceRefusal
+from .scheduling import Runner
 from .transys import MEMORY_LIMIT, PATTERN_SECONDS, TIME_LIMIT_S, AgentAbstraction, PatternTable, shared_groups
 
 __all__ = ["build_store", "open_store", "Store", "StoreBuild", "FORMAT", "CHUNK"]
@@ -217,55 +218,6 @@ def _jobs(path: str, spec: Spec, plan: list[dict[str, Any]]) -> list[dict[str, A
     return jobs
 
 
-class _Runner:
-    """Where the tasks run: connected (a cluster is reached) before the store is created."""
-
-    def __init__(self, workers: int | None, scheduler: str | None) -> None:
-        self.workers, self.scheduler, self.client = workers, scheduler, None
-        if scheduler is not None:
-            from distributed import Client
-
-            try:
-                self.client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise SpecError("--scheduler", scheduler, f"cannot connect ({exc})") from None
-
-    @property
-    def name(self) -> str:
-        if self.client is not None:
-            return f"distributed {self.scheduler}"
-        if self.workers is not None and self.workers > 1:
-            return f"dask processes x{self.workers}"
-        return "in process"
-
-    def run(self, jobs: list[dict], progress) -> list[dict]:  # noqa: ANN001
-        if self.client is not None:
-            from distributed import as_completed
-
-            futures = self.client.map(build_task, jobs, pure=False)
-            out = []
-            for k, fut in enumerate(as_completed(futures), 1):
-                out.append(fut.result())
-                if progress:
-                    progress(k / len(jobs))
-            return out
-        if self.workers is not None and self.workers > 1:
-            import dask
-
-            tasks = [dask.delayed(build_task, pure=False)(j) for j in jobs]
-            return list(dask.compute(*tasks, scheduler="processes", num_workers=self.workers))
-        out = []
-        for k, j in enumerate(jobs, 1):
-            out.append(build_task(j))
-            if progress:
-                progress(k / len(jobs))
-        return out
-
-    def close(self) -> None:
-        if self.client is not None:
-            self.client.close()
-
-
 def build_store(
     spec: Spec,
     path: str | Path,
@@ -302,10 +254,10 @@ def build_store(
     agents = list(spec.agents) if every else list(agents)
     path = str(path)
     plan, refused = _plan(spec, D, agents, skip_refused=every)
-    runner = _Runner(workers, scheduler)
+    runner = Runner(workers, scheduler)
     try:
         root = _create(path, spec, D, plan)
-        results = runner.run(_jobs(path, spec, plan), progress)
+        results = runner.run(build_task, _jobs(path, spec, plan), progress)
     except BaseException:
         shutil.rmtree(path, ignore_errors=True)  # nothing partial stays behind
         raise

@@ -22,21 +22,24 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import resource
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import Any
 
 from .design import design
 from .errors import ResourceRefusal, SymabsError
-from .exact import fraction_str
+from .exact import Surd, fraction_str
 from .obligations import enclosure_str
+from .scheduling import Runner
 from .spec import Spec
 from .transys import AgentAbstraction, shared_groups
 
-__all__ = ["Study", "study", "PATTERN_BUDGET"]
+__all__ = ["Study", "study", "study_task", "sweep_points", "PATTERN_BUDGET"]
 
 PATTERN_BUDGET = 200_000
 
@@ -60,10 +63,10 @@ class Study:
             ag = r["agents"]
             out.append(
                 [
-                    str(r["m"]),
+                    str(r["m"]) + "".join(f" {k}={v}" for k, v in r.get("swept", {}).items()),
                     r["theorem"],
                     r["dt"],
-                    r["dmax"],
+                    r["dmax"] + ("" if r.get("dmax_admissible", True) else " (beyond sup)"),
                     "x".join(map(str, r["grid"])),
                     ", ".join(f"{i}: {a['r'][0][:6]}" for i, a in ag.items()),
                     ", ".join(f"{i}: {a['patterns'] or a['configurations']:,}" for i, a in ag.items()),
@@ -111,46 +114,100 @@ def _agent_row(ab: AgentAbstraction, build: bool) -> dict[str, Any]:
     return row
 
 
+def _point_row(spec: Spec, point: dict[str, Any], build: bool) -> dict[str, Any]:
+    """The row of one design point (m, and optionally lambda_low, lambda_high, d_max)."""
+    m = int(point["m"])
+    changes: dict[str, Any] = {"m": m, "dt": None, "dmax": point.get("dmax")}
+    for k in ("lambda_low", "lambda_high"):
+        if point.get(k) is not None:
+            changes[k] = point[k]
+    var = dataclasses.replace(spec, design=dataclasses.replace(spec.design, **changes))
+    swept = {k: fraction_str(v) for k, v in point.items() if k != "m" and v is not None}
+    head: dict[str, Any] = {"m": m, "swept": swept} if swept else {"m": m}
+    try:
+        var.check_hypotheses()
+        D = design(var)
+    except SymabsError as exc:
+        return {**head, "error": str(exc)}
+    tb = D.bounds
+    abs_ = {i: AgentAbstraction(D, i) for i in D.spec.agents} if D.grid else {}
+    groups = shared_groups(abs_) if abs_ else []
+    done: dict[str, dict[str, Any]] = {}
+    for g in groups:  # agents that share a pattern table are built once
+        first = _agent_row(abs_[g[0]], build)
+        for i in g:
+            done[i] = {**first, "members": list(abs_[i].order), "shares_with": g}
+    return {
+        **head,
+        "theorem": D.theorem,
+        "dt_sup": None if tb.dt_cap is None else enclosure_str(tb.dt_cap),
+        "t_bar": tb.tbar.to_json() if tb.tbar else None,
+        "dt": fraction_str(D.dt),
+        "dmax_sup": enclosure_str(tb.dmax_sup(D.dt)),
+        "dmax": fraction_str(D.dmax),
+        "dmax_admissible": bool(Surd.of(D.dmax, tb.K.n) < tb.dmax_sup(D.dt)),  # exact
+        "grid": list(D.grid.counts) if D.grid else None,
+        "shared_pattern_tables": [g for g in groups if len(g) > 1],
+        "agents": {i: done[i] for i in D.spec.agents if i in done},
+    }
+
+
+def study_task(job: dict[str, Any]) -> dict[str, Any]:
+    """One design point of a sweep, on any worker: the spec travels as text."""
+    from .spec import parse_spec
+
+    spec = parse_spec(job["spec_text"], source="<study>", network_arrays=job["arrays"])
+    return _point_row(spec, job["point"], job["build"])
+
+
+def sweep_points(
+    ms: Sequence[int],
+    lambda_low: Sequence[Fraction] | None = None,
+    lambda_high: Sequence[Fraction] | None = None,
+    dmax: Sequence[Fraction] | None = None,
+) -> list[dict[str, Any]]:
+    """The cartesian product of the swept values (None: the spec's, or tool-chosen d_max)."""
+    return [
+        {"m": int(m), "lambda_low": a, "lambda_high": b, "dmax": d}
+        for m, a, b, d in itertools.product(
+            ms, lambda_low or [None], lambda_high or [None], dmax or [None]
+        )
+    ]
+
+
 def study(
     spec: Spec,
     ms: Sequence[int],
     *,
     build: bool = True,
     progress: Callable[[str], None] | None = None,
+    lambda_low: Sequence[Fraction] | None = None,
+    lambda_high: Sequence[Fraction] | None = None,
+    dmax: Sequence[Fraction] | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
 ) -> Study:
-    """The design and abstraction sizes for each m in ``ms`` (dt and d_max tool-chosen)."""
+    """The design and abstraction sizes for each design point of the sweep: every m in
+    ``ms`` (dt tool-chosen; d_max tool-chosen unless swept), times the swept lambdas.
+
+    With ``workers`` (Dask's process pool) or ``scheduler`` (a ``distributed`` cluster)
+    each point is a task (:mod:`symabs.scheduling`); the rows are the same, in the same
+    order, except the measured times and memory."""
     say = progress or (lambda s: None)
-    out = Study()
-    for m in ms:
-        var = dataclasses.replace(
-            spec, design=dataclasses.replace(spec.design, m=int(m), dt=None, dmax=None)
-        )
-        try:
-            D = design(var)
-        except SymabsError as exc:
-            out.rows.append({"m": int(m), "error": str(exc)})
-            continue
-        say(f"m = {m}: Theorem {D.theorem}, dt = {D.dt}, d_max = {D.dmax}")
-        tb = D.bounds
-        abs_ = {i: AgentAbstraction(D, i) for i in D.spec.agents} if D.grid else {}
-        groups = shared_groups(abs_) if abs_ else []
-        done: dict[str, dict[str, Any]] = {}
-        for g in groups:  # agents that share a pattern table are built once
-            first = _agent_row(abs_[g[0]], build)
-            for i in g:
-                done[i] = {**first, "members": list(abs_[i].order), "shares_with": g}
-        out.rows.append(
-            {
-                "m": int(m),
-                "theorem": D.theorem,
-                "dt_sup": None if tb.dt_cap is None else enclosure_str(tb.dt_cap),
-                "t_bar": tb.tbar.to_json() if tb.tbar else None,
-                "dt": fraction_str(D.dt),
-                "dmax_sup": enclosure_str(tb.dmax_sup(D.dt)),
-                "dmax": fraction_str(D.dmax),
-                "grid": list(D.grid.counts) if D.grid else None,
-                "shared_pattern_tables": [g for g in groups if len(g) > 1],
-                "agents": {i: done[i] for i in D.spec.agents if i in done},
-            }
-        )
-    return out
+    points = sweep_points(ms, lambda_low, lambda_high, dmax)
+    arrays = None if spec.network is None else (spec.network.indptr, spec.network.indices)
+    if workers is None and scheduler is None:
+        rows = []
+        for p in points:
+            rows.append(_point_row(spec, p, build))
+            r = rows[-1]
+            say(f"m = {r['m']}: " + (r["error"] if "error" in r else
+                f"Theorem {r['theorem']}, dt = {r['dt']}, d_max = {r['dmax']}"))  # fmt: skip
+        return Study(rows)
+    runner = Runner(workers, scheduler)
+    try:
+        jobs = [{"spec_text": spec.text, "arrays": arrays, "point": p, "build": build} for p in points]
+        rows = runner.run(study_task, jobs, lambda f: say(f"{f:.0%} of {len(jobs)} points"))
+    finally:
+        runner.close()
+    return Study(rows)

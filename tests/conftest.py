@@ -40,3 +40,14 @@ def run_cli(*args: str, cwd: Path = ROOT):
     return subprocess.run(
         [sys.executable, "-m", "symabs.cli", *args], capture_output=True, text=True, cwd=cwd
     )
+
+
+@pytest.fixture(scope="session")
+def local_cluster():
+    """A distributed.LocalCluster on loopback with two worker processes (issue 11)."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:  # fmt: skip
+        yield cluster

@@ -21,6 +21,7 @@ LAYERS: dict[str, int] = {
     "errors": 0,
     "status": 0,
     "exact": 0,
+    "scheduling": 0,
     # 1 input
     "expressions": 1,
     "calculus": 1,

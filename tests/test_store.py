@@ -102,15 +102,10 @@ def _same_bits(a, b) -> None:  # noqa: ANN001
             assert np.array_equal(_bits(a, ta["table"], name), _bits(b, ta["table"], name))
 
 
-def test_local_cluster_build_is_bit_for_bit(tmp_path) -> None:  # noqa: ANN001
-    distributed = pytest.importorskip("distributed")
+def test_local_cluster_build_is_bit_for_bit(tmp_path, local_cluster) -> None:  # noqa: ANN001
     spec = parse_spec(ring(6, half_width=2))
     build_store(spec, tmp_path / "in.zarr")
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None,
-    ) as cluster:  # fmt: skip
-        res = build_store(spec, tmp_path / "lc.zarr", scheduler=cluster.scheduler_address)
+    res = build_store(spec, tmp_path / "lc.zarr", scheduler=local_cluster.scheduler_address)
     assert res.scheduler.startswith("distributed tcp://127.0.0.1:")
     assert len(res.tables) == 6  # heterogeneous: no two agents share
     _same_bits(tmp_path / "in.zarr", tmp_path / "lc.zarr")

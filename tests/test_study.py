@@ -39,3 +39,30 @@ def test_example22_study_without_building():
     assert [r["theorem"] for r in s.rows] == ["5.1", "5.1", "5.1"]
     for r in s.rows:
         assert r["agents"]["4"]["patterns"] == 1  # agent 4 has no neighbours
+
+
+def _untimed(rows):  # noqa: ANN001, ANN202
+    """Rows without the measured build time and memory."""
+    out = []
+    for r in rows:
+        r = {**r, "agents": {i: {k: v for k, v in a.items() if k not in ("build_s", "peak_MiB")}
+                             for i, a in r.get("agents", {}).items()}}  # fmt: skip
+        out.append(r)
+    return out
+
+
+def test_study_sweep_on_a_local_cluster(local_cluster) -> None:  # noqa: ANN001
+    """Each design point a task on two worker processes: the same rows, in the same order."""
+    from fractions import Fraction as F
+
+    from symabs.spec import load_spec
+    from symabs.study import study
+
+    spec = load_spec("examples/paper_section6.toml")
+    kw = dict(lambda_low=[F(2, 5), F(1, 2)], dmax=[None, F(1, 2)])
+    here = study(spec, [1, 2], build=True, **kw)
+    there = study(spec, [1, 2], build=True, scheduler=local_cluster.scheduler_address, **kw)
+    assert len(here.rows) == 8
+    assert _untimed(here.rows) == _untimed(there.rows)
+    beyond = [r for r in here.rows if r.get("swept", {}).get("dmax") == "1/2"]
+    assert beyond and all(not r["dmax_admissible"] for r in beyond if r["m"] == 1)

@@ -1,0 +1,76 @@
+"""Where independent tasks run: in process, on Dask's local process pool, or on a running
+``distributed`` cluster (the store builds of :mod:`symabs.store`, the sweeps of
+:mod:`symabs.study`).
+
+A task is a module-level function and a job of plain data (spec text, numbers, numpy arrays):
+workers import the function from an installed ``symabs`` and parse the spec themselves, so
+nothing but data crosses the wire.  Results come back in job order whatever the scheduler.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from .errors import SpecError
+
+__all__ = ["Runner"]
+
+
+def _need(module: str, value: object) -> None:
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        flag = "--scheduler" if module == "distributed" else "--workers"
+        raise SpecError(flag, value, f"needs {module}: pip install 'symabs[dist]'")
+
+
+class Runner:
+    """Where the tasks run; a cluster is connected to at construction (before any output
+    is created), so that an unreachable ``--scheduler`` fails first."""
+
+    def __init__(self, workers: int | None, scheduler: str | None) -> None:
+        self.workers, self.scheduler, self.client = workers, scheduler, None
+        if scheduler is not None or (workers is not None and workers > 1):
+            _need("distributed" if scheduler is not None else "dask", scheduler or workers)
+        if scheduler is not None:
+            from distributed import Client
+
+            try:
+                self.client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise SpecError("--scheduler", scheduler, f"cannot connect ({exc})") from None
+
+    @property
+    def name(self) -> str:
+        if self.client is not None:
+            return f"distributed {self.scheduler}"
+        if self.workers is not None and self.workers > 1:
+            return f"dask processes x{self.workers}"
+        return "in process"
+
+    def run(self, fn: Callable[[Any], Any], jobs: list, progress=None) -> list:  # noqa: ANN001
+        if self.client is not None:
+            from distributed import as_completed
+
+            futures = self.client.map(fn, jobs, pure=False)
+            for k, fut in enumerate(as_completed(futures), 1):
+                fut.result()  # raises the task's error here
+                if progress:
+                    progress(k / len(jobs))
+            return [f.result() for f in futures]
+        if self.workers is not None and self.workers > 1:
+            import dask
+
+            tasks = [dask.delayed(fn, pure=False)(j) for j in jobs]
+            return list(dask.compute(*tasks, scheduler="processes", num_workers=self.workers))
+        out = []
+        for k, j in enumerate(jobs, 1):
+            out.append(fn(j))
+            if progress:
+                progress(k / len(jobs))
+        return out
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
