@@ -14,6 +14,9 @@ verify_section6     wall time of `symabs verify examples/paper_section6.toml` (i
                     start included) and the slowest z3 check
 verify_slow_corollary  wall time of `symabs verify tests/specs/slow_corollary.toml` (the
                     branch-and-bound that used to run for minutes; now bounded by budgets)
+ts_agent4_section6  agent 4 of Section 6 (order 4, 3, 2; 7.26e9 configurations, 5.7e7 offset
+                    patterns): the engine on a random sample of patterns, extrapolated (the
+                    full table is over the engine's time budget)
 run_section6        wall time of the main job `symabs run examples/paper_section6.toml`
 plan_section6, plan_formation20   the decentralized planner on the two planning examples:
                     success, steps, planning time per step, closed-loop time
@@ -136,12 +139,102 @@ def bench_table(quick: bool) -> None:
         patterns_s=round(t_patterns, 3),
         count_s=round(eng - t_patterns, 3),
         eps_max=float(pt.eps.max()),
+        undecided_patterns=int(np.count_nonzero(~ab._decided(pt.delta, pt.eps))),
+        eps_max_undecided=float(np.max(pt.eps[~ab._decided(pt.delta, pt.eps)], initial=0.0)),
         blocking=tab.blocking,
         rk4_steps=ab.steps,
-        target="engine_s <= 0.05, bytes_per_config <= 0.1 (issue 9); eps_max <= 1e-6 (issue 8)",
-        note=f"engine: validated pattern table (proven margins) + exact counts per pattern; "
-        f"baseline: solve_ivp + exact successor enumeration per configuration, "
+        tiers=[list(t) for t in ab.tiers],
+        target="engine_s <= 0.05, bytes_per_config <= 0.1 (issue 9); eps <= 1e-6 where the "
+        "successor set is not decided (issue 8)",
+        note=f"engine: validated pattern table in tiers (proven margins; a pattern kept from a "
+        f"coarse tier has exactly the cells meeting B(chi_i(dt), r_i)) + exact counts per "
+        f"pattern; baseline: solve_ivp + exact successor enumeration per configuration, "
         f"{sample} configurations timed and extrapolated",
+    )
+
+
+def _naive_per_config(D, members: int, sample: int) -> float:  # noqa: ANN001
+    """Seconds per configuration of solve_ivp on the chain x_k' = sat(x_{k+1} - x_k, 10)
+    (the last member frozen) plus an exact successor enumeration: the naive baseline."""
+    from scipy.integrate import solve_ivp
+
+    rng, dt, grid = np.random.default_rng(1), float(D.dt), D.grid
+    r = Fraction(3, 7)
+
+    def f(_t, y):  # noqa: ANN001, ANN202
+        x = y.reshape(members, 2)
+        out = np.zeros_like(x)
+        for k in range(members - 1):
+            d = x[k + 1] - x[k]
+            nd = np.hypot(*d)
+            out[k] = d if nd < 10 else 10 * d / nd
+        return out.reshape(-1)
+
+    t0 = time.perf_counter()
+    for _ in range(sample):
+        c = rng.integers(0, grid.counts[0], size=(members, 2))
+        sol = solve_ivp(f, (0, dt), grid.centers(c).reshape(-1), rtol=1e-10, atol=1e-12)
+        grid.cells_meeting_ball(tuple(Fraction(float(x)) for x in sol.y[:2, -1]), r)
+    return (time.perf_counter() - t0) / sample
+
+
+def bench_table4(quick: bool) -> None:
+    """Agent 4 of Section 6 (order 4, 3, 2; 87^4 offset patterns): the engine on a random
+    sample of patterns (validated tiers + exact counts of every configuration sharing a
+    sampled pattern), extrapolated to the full table: the full build is over the engine's
+    time budget (its refusal states the same estimate)."""
+    from symabs.cells import box_counts, never_blocking
+    from symabs.design import design
+    from symabs.spec import load_spec
+    from symabs.transys import AgentAbstraction, _pattern_offsets
+
+    D = design(load_spec(ROOT / "examples" / "paper_section6.toml"))
+    ab = AgentAbstraction(D, "4")
+    N = np.array(D.grid.counts, dtype=np.int64)
+    spans = tuple([2 * c - 1 for c in D.grid.counts] * 2)
+    shift = np.array([c - 1 for c in D.grid.counts] * 2, dtype=np.int64)
+    P, C = int(np.prod(spans)), ab.n_configurations()
+    S = 20_000 if quick else 100_000
+    keys = np.sort(np.random.default_rng(0).choice(P, S, replace=False))
+    rel = _pattern_offsets(keys, spans, shift, 3, 2)
+    t0 = time.perf_counter()
+    delta, eps = ab._integrate_offsets(rel)
+    t1 = time.perf_counter()
+    lo_c, hi_c = np.maximum(0, -rel.min(axis=1)), np.minimum(N - 1, N - 1 - rel.max(axis=1))
+    rc = ab.relative_cells(delta, eps)
+    ins, tot = box_counts(lo_c, hi_c, rc, N)
+    h = np.array([float(x) for x in D.grid.h])
+    cleared = bool(never_blocking(lo_c, hi_c, h, N, delta, ab.radius_for(eps)).all())
+    t2 = time.perf_counter()
+    from symabs.cells import CompactCells
+
+    per_pattern = (delta.nbytes + eps.nbytes + CompactCells.of(rc).nbytes) / S
+    eng = (t2 - t0) / S * P
+    base = _naive_per_config(D, 3, 20 if quick else 100) * C
+    emit(
+        case="ts_agent4_section6",
+        baseline_s=round(base, 1),
+        engine_s=round(eng, 1),
+        ratio=round(base / eng, 1),
+        transitions_per_s=round(ins / (t2 - t0)),
+        bytes_per_config=per_pattern * P / C,
+        estimate=True,
+        configurations=C,
+        patterns=P,
+        sample_patterns=S,
+        sample_s=round(t2 - t0, 3),
+        sample_patterns_s=round(t1 - t0, 3),
+        sample_count_s=round(t2 - t1, 3),
+        transitions_estimate=round(ins / S * P),
+        dropped_estimate=round((tot - ins) / S * P),
+        sample_never_blocking=cleared,
+        eps_max=float(eps.max()),
+        resident_estimate_gib=round(per_pattern * P / 2**30, 2),
+        previous_engine_estimate_s=round(2.5e-4 * P),
+        target="<= 60 s, <= 4 GiB resident (issue 9): NOT met; engine_s is extrapolated",
+        note=f"engine on {S:,} random offset patterns of {P:,} (validated tiers, exact counts "
+        "of all configurations sharing them), extrapolated; baseline: solve_ivp + exact "
+        "successor enumeration per configuration, extrapolated to all configurations",
     )
 
 
@@ -243,13 +336,15 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument(
-        "--case", choices=["neighbors", "table", "verify", "run", "corollary", "plan"]
+        "--case", choices=["neighbors", "table", "table4", "verify", "run", "corollary", "plan"]
     )
     a = ap.parse_args()
     if a.case in (None, "neighbors"):
         bench_neighbors(a.quick)
     if a.case in (None, "table"):
         bench_table(a.quick)
+    if a.case in (None, "table4"):
+        bench_table4(a.quick)
     if a.case in (None, "verify"):
         bench_verify(a.quick)
     if a.case in (None, "corollary"):

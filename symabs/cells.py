@@ -29,7 +29,10 @@ import numpy as np
 
 from .errors import HypothesisViolation, SpecError
 
-__all__ = ["Grid", "BallCells", "ball_cells", "MAX_CELLS"]
+__all__ = [
+    "Grid", "BallCells", "CompactCells", "ball_cells", "blocking", "box_counts", "never_blocking",
+    "MAX_CELLS",
+]
 
 
 
@@ -216,11 +219,36 @@ class BallCells:
 
     def inside_ranges(self) -> tuple[np.ndarray, np.ndarray]:
         """k0, k1 clipped to the workspace, with empty ranges for columns outside it."""
+        got = self.__dict__.get("_inside")
+        if got is None:
+            got = self._inside_ranges()
+            self.__dict__["_inside"] = got  # a cache of a function of the frozen fields
+        return got
+
+    def _inside_ranges(self) -> tuple[np.ndarray, np.ndarray]:
         cnt = np.array(self.counts)
         ok = np.all((self.cols >= 0) & (self.cols < cnt[:-1]), axis=-1)
         a0 = np.maximum(self.k0, 0)
         a1 = np.where(ok, np.minimum(self.k1, cnt[-1] - 1), a0 - 1)
         return a0, a1
+
+    def selected(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every selected cell inside the workspace at once: ``(rows, cells)`` with the row
+        of each cell (M,) and the cells (M, n), lexicographic within a row."""
+        a0, a1 = self.inside_ranges()
+        C, Q = a0.shape
+        cnt = np.maximum(a1 - a0 + 1, 0).ravel()
+        rq = np.repeat(np.arange(C * Q), cnt)
+        first = np.repeat(np.cumsum(cnt) - cnt, cnt)
+        k = np.repeat(a0.ravel(), cnt) + (np.arange(len(rq)) - first)
+        cols = self.cols.reshape(C * Q, -1)[rq]
+        return rq // max(Q, 1), np.concatenate([cols, k[:, None]], axis=1)
+
+    def cells_per_row(self) -> list[list[list[int]]]:
+        """:meth:`cells` of every row (one pass)."""
+        rows, cells = self.selected()
+        cuts = np.searchsorted(rows, np.arange(1, self.k0.shape[0]))
+        return [c.tolist() for c in np.split(cells, cuts)]
 
     def totals(self) -> tuple[np.ndarray, np.ndarray]:
         """Per row: (number of selected cells inside the workspace, number outside)."""
@@ -259,8 +287,11 @@ def ball_cells(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> BallCells:
     if len(c) * R ** (n - 1) > 50_000_000:
         from .errors import ResourceRefusal
 
-        raise ResourceRefusal(f"{len(c):,} balls of radius up to {np.abs(r).max():.3g} on this grid",
-                              len(c) * R ** (n - 1) * 64, 50_000_000 * 64)  # fmt: skip
+        raise ResourceRefusal(
+            f"{len(c):,} balls of radius up to {np.abs(r).max():.3g} on this grid",
+            len(c) * R ** (n - 1) * 64,
+            50_000_000 * 64,
+        )
     offs = np.array(list(itertools.product(range(R), repeat=n - 1)), dtype=np.int64)
     offs = offs.reshape(len(offs), n - 1)
     cols = base[:, None, :] + offs[None, :, :]  # (C, Q, n - 1)
@@ -350,3 +381,150 @@ def _exact_range(grid, c, r, col, k0f, k1f):  # noqa: ANN001, ANN202
     k0 = math.ceil((cq[-1] + s - lo[-1]) / h[-1] - 1)
     k1 = math.floor((cq[-1] - s - lo[-1]) / h[-1])
     return (k0, k1) if k1 >= k0 else empty
+
+
+# -- compact successor offsets and counts over own-cell boxes (offset pattern tables) -------
+def _small_int(x: np.ndarray) -> np.ndarray:
+    """``x`` in the narrowest signed integer type that holds it exactly."""
+    for t in (np.int8, np.int16, np.int32):
+        info = np.iinfo(t)
+        if x.size == 0 or (x.min() >= info.min and x.max() <= info.max):
+            return x.astype(t)
+    return x.astype(np.int64)
+
+
+@dataclass(frozen=True)
+class CompactCells:
+    """A :class:`BallCells` whose columns are ``base + offs`` (as :func:`ball_cells` makes
+    them) stored as the base column per row and narrow integers: the same cells, a few
+    bytes per row and column.  :meth:`rows` gives the :class:`BallCells` back, exactly."""
+
+    base: np.ndarray  # (C, n - 1)
+    offs: np.ndarray  # (Q, n - 1)
+    k0: np.ndarray  # (C, Q)
+    k1: np.ndarray  # (C, Q)
+    counts: tuple[int, ...]
+
+    @staticmethod
+    def of(bc: BallCells) -> CompactCells | BallCells:
+        """The compact form of ``bc``, or ``bc`` itself when its columns are not a shifted
+        common pattern."""
+        if bc.cols.shape[0] == 0:
+            return bc
+        offs = bc.cols[0] - bc.cols[0, :1]
+        base = bc.cols[:, 0]
+        if not np.array_equal(bc.cols, base[:, None, :] + offs[None]):
+            return bc
+        return CompactCells(_small_int(base), offs, _small_int(bc.k0), _small_int(bc.k1),
+                            bc.counts)  # fmt: skip
+
+    @property
+    def nbytes(self) -> int:
+        return sum(x.nbytes for x in (self.base, self.offs, self.k0, self.k1))
+
+    def rows(self, k: np.ndarray | None = None) -> BallCells:
+        """The :class:`BallCells` of rows ``k`` (all rows when None), int64."""
+        sel = slice(None) if k is None else np.asarray(k)
+        base = self.base[sel].astype(np.int64)
+        cols = base[:, None, :] + self.offs[None]
+        return BallCells(cols, self.k0[sel].astype(np.int64), self.k1[sel].astype(np.int64),
+                         self.counts)  # fmt: skip
+
+
+def box_counts(lo_c, hi_c, cells: BallCells, N: np.ndarray) -> tuple[int, int]:  # noqa: ANN001
+    """Exact (inside, total) over rows p of all own cells c in the box lo_c[p] .. hi_c[p]
+    (P, n) and all selected offsets o of row p (relative to c): ``total`` counts the pairs
+    (c, o), ``inside`` those with c + o in the grid of N cells per axis.  Per (p, o) the
+    own cells with c + o inside form a box, counted axis by axis; no loop over c."""
+    valid = np.prod(np.maximum(hi_c - lo_c + 1, 0), axis=1)
+    width = np.maximum(cells.k1 - cells.k0 + 1, 0)  # (P, Q)
+    total = int(np.sum(width.sum(axis=1) * valid))
+    inside = np.zeros(len(lo_c), dtype=np.int64)
+    cols_f = np.ones(width.shape, dtype=np.int64)
+    for j in range(len(N) - 1):  # per column, the factor of axes 0 .. n - 2
+        a = np.maximum(lo_c[:, None, j], -cells.cols[..., j])
+        b = np.minimum(hi_c[:, None, j], N[j] - 1 - cells.cols[..., j])
+        cols_f = cols_f * np.maximum(b - a + 1, 0)
+    K = int(np.max(width, initial=0))
+    for dk in range(K):  # the last axis, offset by offset within each column's range
+        k = cells.k0 + dk
+        used = dk < width
+        a = np.maximum(lo_c[:, None, -1], -k)
+        b = np.minimum(hi_c[:, None, -1], N[-1] - 1 - k)
+        inside += np.sum(np.where(used, cols_f * np.maximum(b - a + 1, 0), 0), axis=1)
+    return int(inside.sum()), total
+
+
+def never_blocking(lo_c, hi_c, h, N, delta, rho) -> np.ndarray:  # noqa: ANN001
+    """Rows (rho > 0) for which the ball B(x_G + delta, rho) meets the workspace for every
+    own cell x_G of the box lo_c .. hi_c (P, n), by the float test of
+    :meth:`symabs.transys.PatternTable._blocking` at its worst cell: the squared distance
+    to the workspace is separable over the axes and, per axis, largest at an end of the
+    box (the float excess is monotone on either side of the workspace), so the largest
+    squared distance and the largest guard are those of the box ends, per axis."""
+    ends = np.stack([lo_c, hi_c])  # (2, P, n)
+    y = (ends + 0.5) * h + delta[None]
+    e = np.maximum(np.maximum(-y, y - N * h), 0.0)
+    d2 = np.sum(np.max(e * e, axis=0), axis=-1)
+    r2 = rho**2
+    top = np.max(np.abs(y) + N * h, axis=(0, 2))
+    tol = 1e-12 * (1.0 + r2 + top**2)
+    empty = np.any(hi_c < lo_c, axis=1)  # no configuration has this pattern
+    return empty | ((rho > 0) & np.isfinite(d2) & (d2 < r2 - tol))
+
+
+def blocking(grid: Grid, lo_c, hi_c, delta, rho, rc: BallCells) -> int:  # noqa: ANN001
+    """Configurations without a successor inside the grid, over rows p: own cells x_G in
+    the box lo_c[p] .. hi_c[p], centres x_G + delta[p], radii rho[p], successor offsets
+    rc[p].  For rho > 0 the cells of the grid tile the workspace W, so Post meets W iff the
+    ball B(x_G + delta, rho) meets W: blocking iff dist(x_G + delta, W) > rho, tested on the
+    own cells near the edges (float with a rounding guard, exact where undecided) of the
+    rows :func:`never_blocking` does not clear.  rho <= 0: a row's Post inside the grid is
+    empty for an own cell iff no offset lands inside."""
+    N = np.array(grid.counts, dtype=np.int64)
+    h = np.array([float(x) for x in grid.h])
+    todo = np.flatnonzero(~never_blocking(lo_c, hi_c, h, N, delta, rho))
+    if not len(todo):
+        return 0
+    reach = np.ceil((np.abs(delta[todo]).max(axis=0) + np.abs(rho[todo]).max()) / h)
+    own = grid.unravel(np.arange(grid.n_cells))
+    layer = own[np.any((own < reach + 2) | (own > N - 3 - reach), axis=1)]
+    count = 0
+    for s in range(0, len(todo), 512):
+        p = todo[s : s + 512]
+        ok = np.all((layer[None] >= lo_c[p, None]) & (layer[None] <= hi_c[p, None]), axis=-1)
+        y = (layer[None] + 0.5) * h + delta[p, None]  # x_G + delta - lo, per axis
+        e = np.maximum(np.maximum(-y, y - N * h), 0.0)
+        d2 = np.sum(e * e, axis=-1)
+        r2 = (rho[p] ** 2)[:, None]
+        tol = 1e-12 * (1.0 + r2 + (np.abs(y) + N * h).max(axis=-1) ** 2)
+        meet = rho[p, None] > 0
+        count += int(np.count_nonzero(ok & meet & (d2 > r2 + tol)))
+        for pi, li in zip(*np.nonzero(ok & meet & (np.abs(d2 - r2) <= tol)), strict=True):
+            count += int(_misses_workspace(grid, layer[li], delta[p[pi]], rho[p[pi]]))
+        for pi in np.flatnonzero(~meet[:, 0]):  # containment rule: offsets landing inside
+            q = p[pi]
+            lands = _lands_inside(layer[ok[pi]], rc.cols[q], rc.k0[q], rc.k1[q], N)
+            count += int(np.count_nonzero(~lands))
+    return count
+
+
+def _misses_workspace(grid: Grid, cell: np.ndarray, delta: np.ndarray, rho: float) -> bool:
+    """Exact: does B(x_G + delta, rho) miss the workspace, x_G the centre of ``cell``?"""
+    r = Fraction(float(rho))
+    d2 = Fraction(0)
+    for j in range(grid.dimension):
+        x = grid.lo[j] + (int(cell[j]) + Fraction(1, 2)) * grid.h[j] + Fraction(float(delta[j]))
+        e = max(grid.lo[j] - x, x - grid.hi[j], Fraction(0))
+        d2 += e * e
+    return d2 > r * r
+
+
+def _lands_inside(own: np.ndarray, cols, k0, k1, N) -> np.ndarray:  # noqa: ANN001
+    """For own cells (L, n) and one row's successor offsets (columns cols (Q, n - 1),
+    last-axis ranges k0 .. k1 (Q,)): does some successor land inside the grid?"""
+    tgt = own[:, None, :-1] + cols[None]  # (L, Q, n - 1)
+    col_ok = np.all((tgt >= 0) & (tgt < N[:-1]), axis=-1)
+    lo = np.maximum(own[:, -1:] + k0[None], 0)
+    hi = np.minimum(own[:, -1:] + k1[None], N[-1] - 1)
+    return np.any(col_ok & (lo <= hi), axis=1)

@@ -98,25 +98,89 @@ def target_point(
     return q if np.linalg.norm(q - center) <= rho else p
 
 
-def _plan(design: Design, ab: AgentAbstraction, cells, target, steps: int) -> dict[str, Any]:  # noqa: ANN001
-    """Agent i's law for one step: its reference trajectories, x_G, w_i and target."""
-    grid = design.grid
-    cfg = np.array([[cells[a] for a in ab.order]], dtype=np.int64)
-    centers = grid.centers(cfg)
-    _, traj = ab.ref.integrate(centers, design.dt, steps, dense=True)
-    ctr, eps = ab.endpoints(cfg)
-    xp = target_point(ab, ctr[0], float(eps[0]), target)
-    z = design.agents[ab.agent].zeta
-    Zdt = float(z.Z_float(np.array([float(design.dt)]))[0])
-    w = np.zeros(grid.dimension) if xp is None or Zdt == 0 else (xp - traj[-1, 0, 0]) / Zdt
-    return {
-        "chi": traj[:, 0],  # (2 steps + 1, A, n)
-        "xp": traj[-1, 0, 0] if xp is None else xp,
-        "w": w,
-        "xG": centers[0, 0],
-        "zeta": z,
-        "pos": {a: k for k, a in enumerate(ab.order)},
-    }
+def _canon(node: Any, reads: dict[str, int]) -> Any:
+    """The expression tree with every position leaf replaced by its place in ``reads``:
+    equal keys mean equal functions of the read positions (agents renamed)."""
+    if not hasattr(node, "op"):
+        return node
+    if node.op == "pos":
+        return ("pos", reads.get(node.args[0], node.args[0]))
+    return (node.op, tuple(_canon(a, reads) for a in node.args), node.shape)
+
+
+class _Fields:
+    """Many dynamics f_a on rows of one state array (..., R, n), evaluated group by group:
+    the items whose expressions are equal up to renaming (:func:`_canon`) are one call of
+    :meth:`~symabs.expressions.Expression.evaluate` on stacked rows.  Elementwise, so the
+    values are those of one call per item, bit for bit."""
+
+    def __init__(self, items: list[tuple[Any, list[str], int, list[int]]]) -> None:
+        groups: dict[Any, list] = {}
+        for ex, ids, out_row, rows in items:
+            if ex is None or ex.is_zero:
+                continue
+            key = _canon(ex.root, {a: k for k, a in enumerate(ids)})
+            try:
+                hash(key)
+            except TypeError:  # an unhashable constant: no grouping for this item
+                key = ("item", out_row)
+            groups.setdefault(key, [ex, ids, [], []])
+            groups[key][2].append(out_row)
+            groups[key][3].append(rows)
+        self.groups = [(ex, ids, np.array(o), np.array(r)) for ex, ids, o, r in groups.values()]
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        out = np.zeros_like(X)
+        for ex, ids, outs, rows in self.groups:
+            pos = {a: X[..., rows[:, k], :] for k, a in enumerate(ids)}
+            out[..., outs, :] = np.broadcast_to(ex.evaluate(pos), out[..., outs, :].shape)
+        return out
+
+
+def _reference_items(ab: AgentAbstraction, base: int) -> list:
+    """The moving members of agent i's reference IVP as :class:`_Fields` items (rows from
+    ``base``), as :meth:`symabs.trajectories.ReferenceSystem.rhs` evaluates them."""
+    ref, items = ab.ref, []
+    for k, idx in ref.nbr_index.items():
+        a = ref.order[k]
+        ids = [a, *ref.dyn.neighbors[a]]
+        items.append((ref.dyn.exprs[a], ids, base + k, [base + k] + [base + x for x in idx]))
+    return items
+
+
+def _plans(design: Design, abstractions, cells, targets, ctrl, steps: int) -> dict:  # noqa: ANN001
+    """Every controlled agent's law for one step: the reference trajectories of all of them
+    in one RK4 (the same values as one ``ReferenceSystem.integrate`` each), x_G, w_i and
+    the target."""
+    grid, items, cfgs, base = design.grid, [], {}, 0
+    for i in ctrl:
+        ab = abstractions[i]
+        cfgs[i] = (np.array([[cells[a] for a in ab.order]], dtype=np.int64), base)
+        items += _reference_items(ab, base)
+        base += ab.n_members
+    if not ctrl:
+        return {}
+    X0 = np.concatenate([grid.centers(cfgs[i][0]) for i in ctrl], axis=1)
+    field = _Fields(items)
+    _, traj = rk4(lambda t, X: field(X), X0, design.dt, steps, dense=True)
+    out = {}
+    for i in ctrl:
+        ab, (cfg, b) = abstractions[i], cfgs[i]
+        tr = traj[:, :, b : b + ab.n_members]
+        ctr, eps = ab.endpoints(cfg)
+        xp = target_point(ab, ctr[0], float(eps[0]), targets[i])
+        z = design.agents[i].zeta
+        Zdt = float(z.Z_float(np.array([float(design.dt)]))[0])
+        w = np.zeros(grid.dimension) if xp is None or Zdt == 0 else (xp - tr[-1, 0, 0]) / Zdt
+        out[i] = {
+            "chi": tr[:, 0],  # (2 steps + 1, A, n)
+            "xp": tr[-1, 0, 0] if xp is None else xp,
+            "w": w,
+            "xG": X0[0, b],
+            "zeta": z,
+            "pos": {a: k for k, a in enumerate(ab.order)},
+        }
+    return out
 
 
 def _check_agents(design: Design, ids: list[str], exo: Exogenous) -> None:
@@ -149,34 +213,60 @@ def closed_loop_step(
     X0 = np.stack([np.asarray(x0[i], dtype=float) for i in ids])
     cells = {i: grid.cell_of(X0[k]) for k, i in enumerate(ids)}
     ctrl = [i for i in ids if i not in exo]
-    plans = {i: _plan(design, abstractions[i], cells, targets[i], steps) for i in ctrl}
+    plans = _plans(design, abstractions, cells, targets, ctrl, steps)
     dyn = abstractions[ctrl[0]].ref.dyn if ctrl else None
     dt = float(design.dt)
     h = dt / steps
-    max_v = {i: 0.0 for i in ctrl}
+    rhs, peak = _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps)
+    X, path = rk4(rhs, X0, dt, steps, dense=True)
+    max_v = {i: float(peak[g]) for g, i in enumerate(ctrl)}
+    return _step_result(design, ids, ctrl, X0, X, path[::2], cells, targets, plans, max_v, t0, h)
+
+
+def _stage_times(steps: int, h: float) -> np.ndarray:
+    """The times at which :func:`symabs.integrate.rk4` calls its field (as it computes them)."""
+    t = np.arange(steps) * h
+    return np.unique(np.concatenate([t, t + 0.5 * h, t + h]))
+
+
+def _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps):  # noqa: ANN001, ANN202
+    """The closed loop's field (general:feedback:law) with the law (feedback:ki) of every
+    controlled agent, and the array of the largest |k_i| seen (updated by the field);
+    f_i(chi) and zeta_i are tabulated on the RK4 times, f_i(x) is evaluated per stage
+    (:class:`_Fields`), the values are those of one evaluation per agent and stage."""
+    spec, dt = design.spec, float(design.dt)
+    h = dt / steps
     row = {a: k for k, a in enumerate(ids)}
+    cr = np.array([row[i] for i in ctrl], dtype=np.int64)
+    act = _Fields([(dyn.exprs[i], [i, *spec.agents[i].neighbors], row[i],
+                    [row[a] for a in (i, *spec.agents[i].neighbors)]) for i in ctrl])  # fmt: skip
+    f_ref = np.zeros((2 * steps + 1, len(ctrl), X0.shape[1]))
+    for g, i in enumerate(ctrl):
+        p = plans[i]
+        ref = {a: p["chi"][:, p["pos"][a]] for a in (i, *spec.agents[i].neighbors)}
+        f_ref[:, g] = dyn.f(i, ref)
+    times = _stage_times(steps, h)
+    zeta = np.stack([plans[i]["zeta"].zeta_float(times) for i in ctrl], axis=1) if ctrl else None
+    at = {float(t): k for k, t in enumerate(times)}
+    c = np.stack([(plans[i]["xG"] - X0[row[i]]) / dt for i in ctrl]) if ctrl else None
+    w = np.stack([plans[i]["w"] for i in ctrl]) if ctrl else None
+    exo_rows = [(row[a], v) for a, v in exo.items() if a in row]
+    peak = np.zeros(len(ctrl))
 
     def rhs(t: float, X: np.ndarray) -> np.ndarray:
-        kh = int(round(t / (h / 2)))
-        out = np.empty_like(X)
-        for i in ids:
-            if i in exo:
-                out[row[i]] = exo[i]
-                continue
-            p = plans[i]
-            chi = p["chi"][kh]
-            nbrs = spec.agents[i].neighbors
-            act = {i: X[row[i]], **{j: X[row[j]] for j in nbrs}}
-            ref = {i: chi[p["pos"][i]], **{j: chi[p["pos"][j]] for j in nbrs}}
-            f_act = dyn.f(i, act)
-            zeta = float(p["zeta"].zeta_float(np.array([t]))[0])
-            k = dyn.f(i, ref) - f_act + (p["xG"] - X0[row[i]]) / dt + zeta * p["w"]
-            max_v[i] = max(max_v[i], float(np.linalg.norm(k)))
-            out[row[i]] = f_act + k
+        out = act(X)
+        for r, v in exo_rows:
+            out[r] = v
+        if len(cr):
+            z = zeta[at[t]] if t in at else np.array([plans[i]["zeta"].zeta_float(
+                np.array([t]))[0] for i in ctrl])  # fmt: skip
+            f_act = out[cr]
+            k = f_ref[int(round(t / (h / 2)))] - f_act + c + z[:, None] * w
+            np.maximum(peak, np.sqrt(np.sum(k * k, axis=1)), out=peak)
+            out[cr] = f_act + k
         return out
 
-    X, path = rk4(rhs, X0, dt, steps, dense=True)
-    return _step_result(design, ids, ctrl, X0, X, path[::2], cells, targets, plans, max_v, t0, h)
+    return rhs, peak
 
 
 def _step_result(design, ids, ctrl, X0, X, path, cells, targets, plans, max_v, t0, h):  # noqa: ANN001, ANN202

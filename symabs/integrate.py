@@ -375,9 +375,8 @@ def _defect_integral(
     yT = box(yb[0], yb[1], half * m_v, eighth * m_a, cube * m_3)
     vT = box(vb[0], vb[1], half * m_a, eighth * m_3)
     aT = box(ab[0], ab[1], half * m_3)
-    G, G1, _, _ = field.along((ys, vs, acs), 1)
+    G, G1, GT1, GT2, smooth = _along_both(field, (ys, vs, acs), (yT, vT, aT))
     d0, d1 = isub(vs, G), isub(acs, G1)
-    _, GT1, GT2, smooth = field.along((yT, vT, aT), 2)
     w2 = round_up(round_up(w * w) * 0.25)
     w3 = round_up(round_up(round_up(w * w) * w) / 24.0)
     first = round_up(w * _agent_norm(d0))
@@ -387,6 +386,32 @@ def _defect_integral(
     per = round_up(first + np.where(np.isnan(b1) | np.isnan(b2), np.nan, np.minimum(b1, b2)))
     rounding = _sum_up(round_up(w * _agent_norm((d0[1] - d0[0], d0[1] - d0[0]))))
     return _sum_up(per), rounding
+
+
+_FUSE = 4096  # batches up to this size enclose midpoints and boxes in one call
+
+
+def _along_both(field: VectorField, mid: tuple, box: tuple) -> tuple:
+    """``field.along`` at the sub-interval midpoints (order 1: G, G1) and on the boxes
+    (order 2: GT1, GT2, smooth); small batches stacked in one call (the enclosures are
+    elementwise, so the values are the same; it saves the per-call cost)."""
+    if mid[0][0].size > _FUSE * 4:
+        G, G1, _, _ = field.along(mid, 1)
+        return (G, G1, *field.along(box, 2)[1:])
+    m = mid[0][0].shape[0]
+    cat = tuple(
+        tuple(np.concatenate(x) for x in zip(a, b, strict=True))
+        for a, b in zip(mid, box, strict=True)
+    )
+    g, g1, g2, ok = field.along(cat, 2)  # type: ignore[arg-type]
+    lo, hi = slice(0, m), slice(m, None)
+    return (
+        (g[0][lo], g[1][lo]),
+        (g1[0][lo], g1[1][lo]),
+        (g1[0][hi], g1[1][hi]),
+        (g2[0][hi], g2[1][hi]),
+        ok[hi],
+    )
 
 
 @dataclass(frozen=True)

@@ -18,13 +18,19 @@ from typing import Any
 
 import numpy as np
 
-from .cells import ball_cells
 from .control import StepResult, closed_loop_step
 from .design import Design
 from .errors import HypothesisViolation, SpecError
 from .transys import AgentAbstraction
 
-__all__ = ["Reach", "reachable", "ScenarioResult", "run_scenario", "greedy_successor"]
+__all__ = [
+    "Reach",
+    "reachable",
+    "reachable_many",
+    "ScenarioResult",
+    "run_scenario",
+    "greedy_successor",
+]
 
 Cell = tuple[int, ...]
 
@@ -51,13 +57,13 @@ class Reach:
 
 
 def posts(ab: AgentAbstraction, configs: np.ndarray) -> tuple[list[list[list[int]]], int]:
-    """Post_i of many configurations at once (the engine's one rule), and the dropped count."""
+    """Post_i of many configurations at once (the engine's one rule,
+    :meth:`symabs.transys.AgentAbstraction.posts`: from the offset patterns of a
+    translation-invariant agent), and the dropped count."""
     if not len(configs):
         return [], 0
-    ctr, eps = ab.endpoints(np.asarray(configs, dtype=np.int64))
-    bc = ball_cells(ab.grid, ctr, ab.radius_for(eps))
-    _, dropped = bc.totals()
-    return [bc.cells(k) for k in range(len(ctr))], int(dropped.sum())
+    succ, dropped = ab.posts(np.asarray(configs, dtype=np.int64))
+    return succ, int(np.sum(dropped))
 
 
 def reachable(
@@ -68,18 +74,46 @@ def reachable(
 ) -> Reach:
     """Reachable cells of ``ab.agent`` for ``steps`` steps; ``others[a][k]`` is the cell of
     member ``a`` of the m-neighbour set at step k."""
-    cur: set[Cell] = {tuple(int(x) for x in start)}
-    hist, dropped = [cur], 0
+    return reachable_many([ab], [start], others, steps)[0]
+
+
+def _configs(ab: AgentAbstraction, cur: set[Cell], others, k: int) -> np.ndarray:  # noqa: ANN001
+    cells = sorted(cur)
+    return np.array(
+        [[list(c) if a == ab.agent else list(others[a][k]) for a in ab.order] for c in cells],
+        dtype=np.int64,
+    ).reshape(len(cells), ab.n_members, ab.grid.dimension)
+
+
+def reachable_many(
+    abs_: Sequence[AgentAbstraction],
+    starts: Sequence[Sequence[int]],
+    others: Mapping[str, Sequence[Sequence[int]]],
+    steps: int,
+) -> list[Reach]:
+    """:func:`reachable` of several agents in lockstep: at each step the offset patterns
+    of agents sharing one pattern cache (:func:`symabs.transys.shared_groups`) are
+    integrated in one batch, then every agent's Post comes from the cache (the same rule
+    and values as one agent at a time)."""
+    cur = [{tuple(int(x) for x in s)} for s in starts]
+    hist, dropped = [[c] for c in cur], [0] * len(abs_)
     for k in range(steps):
-        cells = sorted(cur)
-        configs = np.array(
-            [[list(c) if a == ab.agent else list(others[a][k]) for a in ab.order] for c in cells]
-        )
-        ps, d = posts(ab, configs)
-        dropped += d
-        cur = {tuple(s) for p in ps for s in p}
-        hist.append(cur)
-    return Reach(ab.agent, hist, dropped)
+        cfgs = [_configs(ab, c, others, k) for ab, c in zip(abs_, cur, strict=True)]
+        groups: dict[int, list[np.ndarray]] = {}
+        owner: dict[int, AgentAbstraction] = {}
+        for ab, cfg in zip(abs_, cfgs, strict=True):
+            if ab.use_patterns and len(cfg):
+                groups.setdefault(id(ab._cache), []).append(cfg - cfg[:, :1, :])
+                owner[id(ab._cache)] = ab
+        for key, rels in groups.items():
+            if len(rels) > 1:  # fill the shared cache at once
+                owner[key]._offsets(np.concatenate(rels))
+        for j, (ab, cfg) in enumerate(zip(abs_, cfgs, strict=True)):
+            ps, d = posts(ab, cfg)
+            dropped[j] += d
+            cur[j] = {tuple(s) for p in ps for s in p}
+            hist[j].append(cur[j])
+    return [Reach(ab.agent, h, d) for ab, h, d in zip(abs_, hist, dropped, strict=True)]
 
 
 def greedy_successor(
@@ -199,12 +233,13 @@ def _setup(design, abstractions, progress, cl_steps) -> _Run:  # noqa: ANN001
 
 
 def _reach_given_exogenous(run: _Run) -> dict[str, Reach]:
-    out = {}
-    for i, ab in run.abstractions.items():
-        if i not in run.exo and all(a == i or a in run.exo for a in ab.order):
-            run.say(f"reachable cells of agent {i} over {run.K} steps")
-            out[i] = reachable(ab, run.start[i], run.known, run.K)
-    return out
+    ids = [i for i, ab in run.abstractions.items()
+           if i not in run.exo and all(a == i or a in run.exo for a in ab.order)]  # fmt: skip
+    for i in ids:
+        run.say(f"reachable cells of agent {i} over {run.K} steps")
+    abs_ = [run.abstractions[i] for i in ids]
+    got = reachable_many(abs_, [run.start[i] for i in ids], run.known, run.K)
+    return dict(zip(ids, got, strict=True))
 
 
 def _plan_agent(run: _Run, p: str | None, reach: dict[str, Reach]):  # noqa: ANN202

@@ -25,7 +25,7 @@ from .errors import SymabsError
 from .reach import ScenarioResult, run_scenario
 from .spec import Scenario, Spec
 from .status import ExitCode
-from .transys import AgentAbstraction
+from .transys import AgentAbstraction, shared_groups
 
 __all__ = ["JobReport", "run_job", "default_scenario"]
 
@@ -113,7 +113,11 @@ def _row(name: str, D: Design, res: ScenarioResult) -> dict[str, Any]:
 
 
 def _abstractions(D: Design) -> dict[str, AgentAbstraction]:
-    return {i: AgentAbstraction(D, i) for i in D.spec.agents}
+    """Every agent's TS_i; agents with the same reference IVP up to renaming share their
+    offset patterns (:func:`symabs.transys.shared_groups`)."""
+    abs_ = {i: AgentAbstraction(D, i) for i in D.spec.agents}
+    shared_groups(abs_)
+    return abs_
 
 
 def _comparison(spec: Spec, say: Callable[[str], None], job: JobReport) -> None:

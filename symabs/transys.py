@@ -30,6 +30,16 @@ Examples
 >>> res = ab.post([[41, 30], [30, 30]])
 >>> len(res.successors), res.eps < 1e-6
 (9, True)
+
+Offset patterns are integrated in tiers (:meth:`AgentAbstraction._integrate_offsets`): a
+few plain validated RK4 steps first, kept where the successor set is *decided* (the same
+for every radius in [r_i - 3 eps - 2 tol, r_i + eps], hence exactly the cells meeting
+B(chi_i(dt), r_i), which no smaller margin could enlarge); the tight tier (refined to
+tol = 5e-7) for the rest.  Every stored margin is proven; a decided pattern's margin is the
+coarse one (about 1e-4 here), the tight tier's stays below 1e-6 on Section 6.
+:meth:`AgentAbstraction.post` (one configuration) integrates its pattern with the tight
+tier too, only for what it shows: its successors are those of the stored pair, and the
+centre and margin shown are the tight pair's when that selects the same cells.
 """
 
 from __future__ import annotations
@@ -43,11 +53,11 @@ from typing import Any
 
 import numpy as np
 
-from .cells import BallCells, Grid, ball_cells
+from .cells import BallCells, CompactCells, Grid, ball_cells, blocking, box_counts
 from .design import Design
 from .errors import ResourceRefusal, SpecError, UnknownAgent
 from .exact import fraction_str
-from .integrate import lattice_error
+from .integrate import lattice_error, reference_field, validated_rk4
 from .trajectories import ReferenceSystem
 
 __all__ = [
@@ -62,8 +72,13 @@ __all__ = [
 
 MEMORY_LIMIT = 8 * 2**30
 TIME_LIMIT_S = 600.0
-PATTERN_SECONDS = 2.5e-4  # measured cost of one validated pattern on the 2-core machine
+PATTERN_SECONDS = 8e-5  # measured cost of one validated pattern (tiers; agent 4 of Section 6)
 DEFAULT_STEPS = 16
+CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
+#: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings).
+COARSE = ((2, 1, 0), (8, 2, 0))
+#: The tolerance of the tight tier (the integration part of eps, validated_rk4's ``tol``).
+TIGHT_TOL = 5e-7
 _U = 2.0**-53
 
 
@@ -112,11 +127,14 @@ class AgentAbstraction:
     steps : RK4 steps of the reference trajectories (refined where the proven margin needs).
     patterns : use offset patterns (default: exactly when the agent is translation invariant;
         False forces the general engine, e.g. to cross-check).
+    tiers : the coarse tiers of the pattern integration (default :data:`COARSE`; ``()``
+        integrates every pattern with the tight tier, as the general engine does).
     """
 
     def __init__(
-        self, design: Design, agent: str, steps: int = DEFAULT_STEPS, patterns: bool | None = None
-    ) -> None:
+        self, design: Design, agent: str, steps: int = DEFAULT_STEPS,
+        patterns: bool | None = None, tiers: tuple | None = None,
+    ) -> None:  # fmt: skip
         if design.grid is None:
             raise SpecError("system.workspace", None, "transition systems need a workspace grid")
         if agent not in design.agents:
@@ -133,8 +151,11 @@ class AgentAbstraction:
         self._h = np.array([float(x) for x in self.grid.h])
         self._patterns: PatternTable | None = None
         self._cache: dict[bytes, tuple[np.ndarray, float]] = {}
+        self._tight: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}  # shown by post
         self.eps = 0.0  # the largest margin met so far (reports)
         self.use_patterns = self.ref.translation_invariant if patterns is None else bool(patterns)
+        self.tiers = COARSE if tiers is None else tuple(tuple(t) for t in tiers)
+        self._field = reference_field(self.ref)
         if self.use_patterns and not self.ref.translation_invariant:
             raise SpecError(
                 f"agents.{agent}.dynamics",
@@ -193,14 +214,53 @@ class AgentAbstraction:
         got = [self._cache[key] for key in keys]
         return np.array([g[0] for g in got]), np.array([g[1] for g in got])
 
-    def _integrate_offsets(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _integrate_offsets(
+        self, rel: np.ndarray, tiers: tuple | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Endpoint offsets and proven margins of offset patterns rel (P, A, n), in tiers.
+
+        Every tier is a validated integration (:func:`symabs.integrate.validated_rk4`), so
+        each stored pair (delta, eps) is proven.  The coarse tier (:data:`COARSE`: a few
+        plain RK4 steps, no refinement) keeps a pattern when its successor set is
+        *decided*: the cells meeting B(delta, r - 3 eps - 2 tol) and B(delta, r + eps) are
+        the same, so the rule's set is exactly the set of cells meeting B(chi_i(dt), r_i)
+        (planning:condition), which no tighter margin can enlarge.  The others go to the
+        tight tier (``self.steps`` coarse steps refined to ``tol``), whose pair is kept
+        whatever it gives; a non-finite margin is never decided.  ``tiers`` overrides
+        ``self.tiers`` (``()``: the tight tier only)."""
         X0 = rel * self._h
         x0_err = lattice_error(X0, [0] * self.grid.dimension, self.grid.h, rel)
-        X, eps, _ = self.ref.integrate_validated(
-            X0, self.design.dt, self.steps, L_F=self.L_F, x0_err=x0_err, nodes=False
-        )
+        delta, eps = np.empty(X0.shape[::2]), np.empty(len(X0))
+        todo = np.arange(len(X0))
+        tiers = (*(self.tiers if tiers is None else tiers), (self.steps, 1, 20))
+        for t, (steps, m, depth) in enumerate(tiers):
+            r = validated_rk4(
+                self._field, X0[todo], self.design.dt, steps, self.L_F,
+                x0_err=x0_err[todo], tol=TIGHT_TOL, max_depth=depth, subintervals=m,
+            )  # fmt: skip
+            delta[todo], eps[todo] = r.X[:, 0, :] - X0[todo, 0, :], r.eps
+            if t == len(tiers) - 1:
+                break
+            todo = todo[~self._decided(delta[todo], eps[todo])]
+            if not len(todo):
+                break
         self.eps = max(self.eps, float(np.max(eps, initial=0.0)))
-        return X[:, 0, :] - X0[:, 0, :], eps
+        return delta, eps
+
+    def _decided(self, delta: np.ndarray, eps: np.ndarray) -> np.ndarray:
+        """Patterns whose successor set is the same for every radius in
+        [r - 3 eps - 2 tol, r + eps] (see :meth:`_integrate_offsets`); the sets are nested
+        (the one rule is monotone in the radius for radii > 0), so equal counts mean equal
+        sets."""
+        r = float(self.r_lower)
+        ok = np.isfinite(eps) & np.isfinite(delta).all(axis=1)
+        e = np.where(ok, eps, 0.0)
+        lo = np.nextafter(r - 3 * e - 2 * TIGHT_TOL, -np.inf)
+        hi = np.nextafter(r + e, np.inf)
+        ok &= lo > 0
+        n_lo = self._local_cells(delta, lo).totals()
+        n_hi = self._local_cells(delta, hi).totals()
+        return ok & (n_lo[0] + n_lo[1] == n_hi[0] + n_hi[1])
 
     def _compose(self, cell: np.ndarray, delta: np.ndarray, eps: np.ndarray):  # noqa: ANN202
         """x_G + delta with the errors of x_G's float value and of the sum added."""
@@ -217,10 +277,17 @@ class AgentAbstraction:
         margins eps, the selected cells as offsets from the own cell.  The centre x_G + delta
         is exact (x_G = 0 in a local grid whose cell 0 is the own cell), so the rule is
         exactly invariant under the lattice shifts of the own cell."""
+        return self._local_cells(delta, self.radius_for(eps))
+
+    def _local_cells(self, delta: np.ndarray, rho: np.ndarray) -> BallCells:
+        """:func:`ball_cells` with radii rho around offsets delta, in the own cell's frame."""
         h = self.grid.h
-        ext = np.abs(np.asarray(delta, dtype=float)).max(axis=0, initial=0.0)
+        d = np.abs(np.asarray(delta, dtype=float))
+        ext = np.where(np.isfinite(d), d, 0.0).max(axis=0, initial=0.0)
+        rho_f = np.abs(np.asarray(rho, dtype=float))
+        rad = max(float(self.r_lower), float(np.max(rho_f[np.isfinite(rho_f)], initial=0.0)))
         K = [
-            int(math.ceil((float(e) + float(self.r_lower)) / float(hj))) + 2
+            int(math.ceil((float(e) + rad) / float(hj))) + 2
             for e, hj in zip(ext, h, strict=True)
         ]
         local = Grid(
@@ -228,7 +295,7 @@ class AgentAbstraction:
             tuple(hj / 2 + k * hj for hj, k in zip(h, K, strict=True)),
             tuple(2 * k + 1 for k in K),
         )
-        bc = ball_cells(local, delta, self.radius_for(eps))
+        bc = ball_cells(local, delta, rho)
         shift = np.array(K, dtype=np.int64)
         return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
 
@@ -241,8 +308,7 @@ class AgentAbstraction:
         if not self.use_patterns:
             ctr, eps = self.endpoints(configs)
             bc = ball_cells(self.grid, ctr, self.radius_for(eps))
-            _, dropped = bc.totals()
-            return [bc.cells(k) for k in range(len(ctr))], dropped
+            return bc.cells_per_row(), bc.totals()[1]
         rel = configs - configs[:, :1, :]
         delta, eps = self._offsets(rel)
         own = configs[:, 0, :]
@@ -250,8 +316,7 @@ class AgentAbstraction:
         shifted = BallCells(
             rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:], self.grid.counts
         )
-        _, dropped = shifted.totals()
-        return [shifted.cells(k) for k in range(len(configs))], dropped
+        return shifted.cells_per_row(), shifted.totals()[1]
 
     def successors_at(self, center: np.ndarray, eps: float) -> tuple[list[list[int]], int]:
         """The engine's rule for one centre with margin eps: (cells, dropped outside)."""
@@ -272,10 +337,10 @@ class AgentAbstraction:
             self.grid.check_index(c)
         cfg = np.array([cells], dtype=np.int64)
         ctr, eps = self.endpoints(cfg)
-        if self.use_patterns:  # the rule's margin is the pattern's (x_G is exact there)
-            eps = self._offsets(cfg - cfg[:, :1, :])[1]
         succ, dropped = self.posts(cfg)
         succ, dropped = succ[0], int(dropped[0])
+        if self.use_patterns:  # the rule's margin is the pattern's (x_G is exact there)
+            ctr, eps = self._shown_pair(cfg, succ, dropped)
         return PostResult(
             self.agent,
             self.order,
@@ -287,6 +352,25 @@ class AgentAbstraction:
             float(eps[0]),
             dropped,
         )
+
+    def _shown_pair(self, cfg: np.ndarray, succ: list, dropped: int):  # noqa: ANN202
+        """The centre and margin :meth:`post` shows for a configuration whose successors
+        ``succ`` come from the stored pair of its pattern: the tight tier's pair when its
+        rule selects exactly the same cells (then it is as true a description of Post and
+        its margin is the smallest), else the stored pair."""
+        rel = cfg - cfg[:, :1, :]
+        key = rel[0].tobytes()
+        if key not in self._tight:
+            self._tight[key] = self._integrate_offsets(rel, ())
+        d, e = self._tight[key]
+        own = cfg[:, 0, :]
+        rc = self.relative_cells(d, e)
+        bc = BallCells(rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:],
+                       self.grid.counts)  # fmt: skip
+        if bc.cells_per_row()[0] == succ and int(bc.totals()[1][0]) == dropped:
+            return self._compose(own, d, e)[0], e
+        d, e = self._offsets(rel)
+        return self._compose(own, d, e)[0], e
 
     # -- full tables --------------------------------------------------------------------
     def patterns(
@@ -390,7 +474,22 @@ class PatternTable:
             delta[keys], eps[keys] = ab._integrate_offsets(rel)
             if progress:
                 progress(0.5 * min(1.0, (s + len(keys)) / P))
-        return PatternTable(ab, delta, eps, spans, shift)
+        table = PatternTable(ab, delta, eps, spans, shift)
+        table._keep(ab._cache)
+        return table
+
+    def _keep(self, cache: dict[bytes, tuple[np.ndarray, float]]) -> None:
+        """Patterns already answered (``post``, reachability) keep their pair: each
+        pattern's (delta, eps) is computed once per abstraction."""
+        if not cache or not self.spans:
+            return
+        ab = self.abstraction
+        rel = np.stack([np.frombuffer(k, dtype=np.int64) for k in cache])
+        rel = rel.reshape(len(cache), ab.n_members, ab.grid.dimension)
+        got = list(cache.values())
+        k = self.key(rel)
+        self.delta[k] = np.array([g[0] for g in got])
+        self.eps[k] = np.array([g[1] for g in got])
 
     def lookup(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Endpoint offsets and margins of offset patterns rel (P, A, n)."""
@@ -412,106 +511,62 @@ class PatternTable:
         k = self.key(configs)
         return self.abstraction._compose(configs[:, 0, :], self.delta[k], self.eps[k])
 
-    def cells(self) -> BallCells:
-        """The successor offsets of every pattern (the one rule in the own cell's frame)."""
+    def cells(self, k: np.ndarray | None = None) -> BallCells:
+        """The successor offsets of every pattern (the one rule in the own cell's frame), or
+        of the patterns ``k``; stored compactly (:class:`symabs.cells.CompactCells`)."""
         if self._cells is None:
-            self._cells = self.abstraction.relative_cells(self.delta, self.eps)
-        return self._cells
+            self._cells = CompactCells.of(self.abstraction.relative_cells(self.delta, self.eps))
+        c = self._cells
+        if isinstance(c, BallCells):
+            return c if k is None else BallCells(c.cols[k], c.k0[k], c.k1[k], c.counts)
+        return c.rows(k)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the table: offsets, margins and the compact successor offsets."""
+        self.cells(np.zeros(0, dtype=np.int64))
+        c = self._cells
+        held = c.nbytes if isinstance(c, CompactCells) else c.cols.nbytes + 2 * c.k0.nbytes
+        return int(self.delta.nbytes + self.eps.nbytes + held)
 
     def successors(self, configs: np.ndarray) -> tuple[list[list[list[int]]], np.ndarray]:
         """Post_i of configurations (C, A, n) from the pattern table: cells and dropped."""
-        rc = self.cells()
-        k = self.key(configs)
+        rc = self.cells(self.key(configs))
         own = configs[:, 0, :]
         bc = BallCells(
-            rc.cols[k] + own[:, None, :-1],
-            rc.k0[k] + own[:, -1:],
-            rc.k1[k] + own[:, -1:],
+            rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:],
             self.abstraction.grid.counts,
-        )
-        return [bc.cells(j) for j in range(len(configs))], bc.totals()[1]
+        )  # fmt: skip
+        return bc.cells_per_row(), bc.totals()[1]
 
     def count_transitions(self, progress: Callable[[float], None] | None = None):  # noqa: ANN201
         """Exact (transitions, dropped, blocking) over all configurations, per pattern and
         successor offset, without a loop over configurations: for a pattern with member
         offsets R and a successor offset o, the own cells c with every member and c + o
-        inside the grid form a box, counted axis by axis."""
+        inside the grid form a box, counted axis by axis (:func:`symabs.cells.box_counts`),
+        in chunks of patterns."""
         ab = self.abstraction
         N = np.array(ab.grid.counts, dtype=np.int64)
-        rel = _pattern_offsets(
-            np.arange(len(self.delta)), self.spans, self.shift, ab.n_members, ab.grid.dimension
-        )
-        lo_c = np.maximum(0, -rel.min(axis=1))  # (P, n): own cells with members inside
-        hi_c = np.minimum(N - 1, N - 1 - rel.max(axis=1))
-        valid = np.prod(np.maximum(hi_c - lo_c + 1, 0), axis=1)  # configurations per pattern
-        rc = self.cells()
-        K = int(np.max(rc.k1 - rc.k0 + 1, initial=0))
-        ks = rc.k0[..., None] + np.arange(max(K, 1))  # (P, Q, K) last-axis offsets
-        used = ks <= rc.k1[..., None]
-        off = np.concatenate(
-            [np.broadcast_to(rc.cols[:, :, None, :], ks.shape + (len(N) - 1,)), ks[..., None]],
-            axis=-1,
-        )  # (P, Q, K, n)
-        a = np.maximum(lo_c[:, None, None, :], -off)
-        b = np.minimum(hi_c[:, None, None, :], N - 1 - off)
-        inside = np.where(used, np.prod(np.maximum(b - a + 1, 0), axis=-1), 0)
-        total = np.where(used, valid[:, None, None], 0)
-        transitions = int(inside.sum())
-        dropped = int(total.sum()) - transitions
-        if progress:
-            progress(1.0)
-        return transitions, dropped, self._blocking(rel, lo_c, hi_c, off, used)
+        transitions = total = blocking = 0
+        P = len(self.eps)
+        for s in range(0, P, CHUNK):
+            keys = np.arange(s, min(P, s + CHUNK))
+            rel = _pattern_offsets(keys, self.spans, self.shift, ab.n_members, ab.grid.dimension)
+            lo_c = np.maximum(0, -rel.min(axis=1))  # (P, n): own cells with members inside
+            hi_c = np.minimum(N - 1, N - 1 - rel.max(axis=1))
+            rc = self.cells(keys)
+            ins, tot = box_counts(lo_c, hi_c, rc, N)
+            transitions, total = transitions + ins, total + tot
+            blocking += self._blocking(keys, lo_c, hi_c, rc)
+            if progress:
+                progress(0.5 + 0.5 * min(1.0, (s + len(keys)) / P))
+        return transitions, total - transitions, blocking
 
-    def _blocking(self, rel, lo_c, hi_c, off, used) -> int:  # noqa: ANN001, ARG002
-        """Configurations without a successor inside the grid.  For rho > 0 the cells of the
-        grid tile the workspace W, so Post meets W iff the ball B(x_G + delta, rho) meets W:
-        blocking iff dist(x_G + delta, W) > rho, tested on the own cells near the edges
-        (float with a rounding guard, exact where undecided).  rho <= 0: a pattern's Post
-        inside the grid is empty for a configuration iff no offset lands inside."""
-        ab = self.abstraction
-        grid = ab.grid
-        N = np.array(grid.counts, dtype=np.int64)
-        h = np.array([float(x) for x in grid.h])
-        rho = ab.radius_for(self.eps)
-        count = 0
-        reach = np.ceil((np.abs(self.delta).max(axis=0) + np.abs(rho).max()) / h).astype(int) + 2
-        own = grid.unravel(np.arange(grid.n_cells))
-        layer = own[np.any((own < reach) | (own > N - 1 - reach), axis=1)]
-        for s in range(0, len(rel), 512):
-            p = np.arange(s, min(len(rel), s + 512))
-            ok = np.all((layer[None] >= lo_c[p, None]) & (layer[None] <= hi_c[p, None]), axis=-1)
-            y = (layer[None] + 0.5) * h + self.delta[p, None]  # x_G + delta - lo, per axis
-            e = np.maximum(np.maximum(-y, y - N * h), 0.0)
-            d2 = np.sum(e * e, axis=-1)
-            r2 = (rho[p] ** 2)[:, None]
-            tol = 1e-12 * (1.0 + r2 + (np.abs(y) + N * h).max(axis=-1) ** 2)
-            meet = rho[p, None] > 0
-            blk = ok & meet & (d2 > r2 + tol)
-            amb = ok & meet & (np.abs(d2 - r2) <= tol)
-            count += int(np.count_nonzero(blk))
-            for pi, li in zip(*np.nonzero(amb), strict=True):
-                count += int(self._blocking_exact(int(p[pi]), layer[li]))
-            for pi in np.flatnonzero(~meet[:, 0]):  # containment rule: offsets landing inside
-                q = int(p[pi])
-                tgt = layer[ok[pi]][:, None, None, :] + off[q][None]
-                hit = np.all((tgt >= 0) & (tgt < N), axis=-1) & used[q][None]
-                count += int(np.count_nonzero(~hit.any(axis=(1, 2))))
-        return count
-
-    def _blocking_exact(self, p: int, cell: np.ndarray) -> bool:
-        """Exact: does B(x_G + delta_p, rho_p) miss the workspace for own cell ``cell``?"""
-        grid = self.abstraction.grid
-        rho = Fraction(float(self.abstraction.radius_for(self.eps[p : p + 1])[0]))
-        d2 = Fraction(0)
-        for j in range(grid.dimension):
-            x = (
-                grid.lo[j]
-                + (int(cell[j]) + Fraction(1, 2)) * grid.h[j]
-                + Fraction(float(self.delta[p, j]))
-            )
-            e = max(grid.lo[j] - x, x - grid.hi[j], Fraction(0))
-            d2 += e * e
-        return d2 > rho * rho
+    def _blocking(self, keys, lo_c, hi_c, rc: BallCells) -> int:  # noqa: ANN001
+        """Configurations of the patterns ``keys`` (own-cell boxes lo_c .. hi_c, successor
+        offsets rc) without a successor inside the grid (:func:`symabs.cells.blocking`)."""
+        rho = self.abstraction.radius_for(self.eps[keys])
+        return blocking(self.abstraction.grid, lo_c, hi_c, self.delta[keys], rho, rc)
 
 
 def _signature(ab: AgentAbstraction) -> tuple | None:
@@ -531,10 +586,13 @@ def _signature(ab: AgentAbstraction) -> tuple | None:
         return re.sub(r"\bx([A-Za-z0-9_]+)\b", lambda m: f"x@{pos.get(m.group(1), '?')}", text)
 
     members = tuple(
-        (canon(a) if mv else "frozen", tuple(pos.get(j, -1) for j in dyn.neighbors[a]) if mv else ())
+        (
+            canon(a) if mv else "frozen",
+            tuple(pos.get(j, -1) for j in dyn.neighbors[a]) if mv else (),
+        )
         for a, mv in zip(ab.order, ab.ref.moving, strict=True)
     )
-    return (members, ab.r_lower, ab.steps, ab.L_F, ab.design.dt, ab.grid.counts)
+    return (members, ab.r_lower, ab.steps, ab.tiers, ab.L_F, ab.design.dt, ab.grid.counts)
 
 
 def shared_groups(abstractions: dict[str, AgentAbstraction]) -> list[list[str]]:
@@ -583,10 +641,7 @@ class TransitionTable:
     @property
     def bytes_per_configuration(self) -> float:
         if self.patterns is not None:
-            c = self.patterns.cells()
-            nbytes = sum(
-                x.nbytes for x in (self.patterns.delta, self.patterns.eps, c.cols, c.k0, c.k1)
-            )
+            nbytes = self.patterns.nbytes
         else:
             nbytes = self.centers.nbytes + self.eps.nbytes
         return nbytes / max(1, self.n_configurations)

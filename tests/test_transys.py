@@ -66,9 +66,35 @@ def test_one_rule_matches_exact_oracle(x, y, r):
 
 def test_margin_is_proven_and_small(section6_design):
     ab = AgentAbstraction(section6_design, "1")
-    res = ab.post([[41, 30], [30, 30]])
+    res = ab.post([[41, 30], [30, 30]])  # shown: the tight pair (it selects the same cells)
     assert 0 < res.eps < 1e-6  # issue target: eps <= 1e-6 on Section 6
     assert res.radius < float(ab.r_lower) and res.well_posed
+    bulk = AgentAbstraction(section6_design, "1")  # many: coarse tier first, decided here
+    cfg = np.array([[[41, 30], [30, 30]]])
+    assert bulk.posts(cfg)[0][0] == res.successors
+    assert res.eps < bulk._offsets(cfg - cfg[:, :1])[1][0] < 1e-3
+    assert bulk.patterns().lookup(cfg - cfg[:, :1])[1][0] == bulk._cache[(cfg[0] - cfg[0, :1]).tobytes()][1]
+
+
+def test_decided_patterns_give_the_ideal_set(section6):
+    """A pattern kept from the coarse tier has the cells meeting B(chi_i(dt), r_i) as its
+    successors: the tight tier (a smaller margin) never finds more, cell by cell."""
+    D = design(_small(section6))
+    tiered, tight = AgentAbstraction(D, "1"), AgentAbstraction(D, "1", tiers=())
+    pt, pq = tiered.patterns(), tight.patterns()
+    a, b = pt.cells(), pq.cells()
+    for k in range(len(pt.eps)):
+        got = {tuple(c) for c in BallCellsRow(a, k)}
+        ref = {tuple(c) for c in BallCellsRow(b, k)}
+        assert ref <= got or pt.eps[k] == pq.eps[k]
+    assert tiered.table().transitions >= tight.table().transitions
+
+
+def BallCellsRow(bc, k):  # noqa: N802
+    """Every selected offset of row k of a BallCells (inside or not)."""
+    for q in range(bc.cols.shape[1]):
+        for kk in range(int(bc.k0[k, q]), int(bc.k1[k, q]) + 1):
+            yield (*map(int, bc.cols[k, q]), kk)
 
 
 def _small(section6):
@@ -145,3 +171,40 @@ def test_cli_table_exports(tmp_path):
     rows = json.loads(exp.read_text())["explicit"]
     assert len(rows) == 5 and all(row["successors"] for row in rows)
     assert dot.read_text().startswith('digraph "TS_2"')
+
+
+BLOCKING_SPEC = """
+[system]
+dimension = 2
+workspace = [[-2, 2], [-2, 3]]
+[parameters]
+rho = 10
+[agents]
+1 = { neighbors = [2], dynamics = "sat(x1 - x2, rho) + [3, -1]" }
+2 = { neighbors = [], dynamics = "0" }
+[bounds]
+M = 10
+L1 = 1
+L2 = 1
+vmax = 5
+[design]
+m = 2
+lambda_low = "LAM"
+lambda_high = "9/10"
+cbar = "1/2"
+zeta = "theorem"
+"""
+
+
+@pytest.mark.parametrize("lam", ["2/5", "0"])
+def test_counts_with_blocking_configurations(lam):
+    """Outward dynamics leave the workspace: transitions and blocking configurations from
+    the pattern counts (boxes, the corner test, the layer test, the containment rule when
+    r_i = 0) against the successors of every configuration, one by one."""
+    from symabs.spec import parse_spec
+
+    ab = AgentAbstraction(design(parse_spec(BLOCKING_SPEC.replace("LAM", lam))), "1")
+    tab = ab.table()
+    sizes = [len(tab.successors(k)) for k in range(tab.n_configurations)]
+    assert tab.blocking > 0 and tab.transitions == sum(sizes)
+    assert tab.blocking == sum(1 for s in sizes if s == 0)
