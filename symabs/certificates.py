@@ -157,11 +157,12 @@ def verify(
     premises = ("bounds", *(o.id for o in hyps))
     for i, a in D.agents.items():
         out += _agent_obligations(D, i, a, premises)
-    if falsify and D.grid is not None and all(ag.dynamics is not None for ag in spec.agents.values()):
+    dynamics = all(ag.dynamics is not None for ag in spec.agents.values())
+    if falsify and D.grid is not None and dynamics:
         from .falsify import falsify as run_falsifier
 
         out += [run_falsifier(D, i, seed=seed, samples=samples, steps=steps) for i in D.agents]
-    if D.grid is not None and all(ag.dynamics is not None for ag in spec.agents.values()):
+    if D.grid is not None and dynamics:
         out += [workspace_obligation(D, i, seed=seed) for i in D.agents]
     return Certificate(D, resolve(out), classes)
 

@@ -2,9 +2,10 @@
 
 * :func:`random_geometric` -- a random geometric graph in R^2: N agents uniform in the unit
   square, N_i = the other agents within distance r, with r chosen for a mean degree k
-  (pi r^2 N = k, up to the square's edge).  The spec is a ``[network]`` spec (the
-  neighbour lists in an ``.npz`` beside it) with the saturated-consensus dynamics of
-  Section 6 averaged over the neighbours, ``sat(mean_j(x_j - x_i), rho)``: |f| <= rho,
+  (pi r^2 N = k; the square's edge makes the mean a little lower).  The spec is a
+  ``[network]`` spec (the neighbour lists in an ``.npz`` beside it) with the
+  saturated-consensus dynamics of Section 6 averaged over the neighbours,
+  ``sat(mean_j(x_j - x_i), rho)``: |f| <= rho,
   L1 = 1/sqrt|N_i| <= 1, L2 = 1 (the calculus certifies them), so Section 6's constants
   M = rho = 10, L1 = L2 = 1 and v_max = 5 hold.
 * :func:`ring` -- a directed ring (cyclic pursuit, like ``examples/formation20.toml``)
@@ -18,7 +19,7 @@ Examples
 --------
 >>> spec_text, arrays = random_geometric(1000, degree=6, m=2, seed=1)
 >>> arrays["indptr"].shape, round(float(arrays["degree_mean"]), 1)
-((1001,), 5.9)
+((1001,), 5.7)
 """
 
 from __future__ import annotations

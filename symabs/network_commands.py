@@ -31,9 +31,13 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from .generate import random_geometric, ring, write_network
 
     out = _out_file(args.out)
+    if args.m is None:
+        args.m = 2 if args.kind == "rgg" else 1
     limit = MAX_GENERATE_AGENTS if args.kind == "rgg" else MAX_RING_AGENTS
     if not 1 <= args.agents <= limit:
         raise BadArgument("--agents", args.agents, f"expected 1 <= N <= {limit:,} for {args.kind}")
+    if not 1 <= args.half_width <= 1000:
+        raise BadArgument("--half-width", args.half_width, "expected 1 <= w <= 1000")
     if not 1 <= args.m <= 20:
         raise BadArgument("--m", args.m, "expected 1 <= m <= 20")
     if args.kind == "rgg":
@@ -41,7 +45,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
             raise BadArgument("--degree", args.degree, "expected a mean degree in (0, 100]")
         text, arrays = random_geometric(args.agents, degree=args.degree, m=args.m, seed=args.seed)
     else:
-        text, arrays = ring(args.agents, m=args.m, heterogeneous=not args.homogeneous), None
+        text = ring(
+            args.agents, m=args.m, heterogeneous=not args.homogeneous, half_width=args.half_width
+        )
+        arrays = None
     files = write_network(out, text, arrays)
     js = {"kind": args.kind, "agents": args.agents, "m": args.m, "files": [str(f) for f in files]}
     if arrays is not None:
@@ -59,10 +66,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("kind", choices=["rgg", "ring"])
     q.add_argument("--agents", type=int, required=True, help="number of agents N")
     q.add_argument("--out", required=True, metavar="FILE.toml", help="the spec (and .npz)")
-    q.add_argument("--m", type=int, default=2, help="degree of decentralization m")
+    q.add_argument("--m", type=int, help="degree of decentralization m (rgg: 2, ring: 1)")
     q.add_argument("--degree", type=float, default=6.0, help="rgg: mean degree")
     q.add_argument("--seed", type=int, default=0, help="rgg: random seed")
     q.add_argument("--homogeneous", action="store_true", help="ring: one rho for all agents")
+    q.add_argument("--half-width", type=int, default=3, help="ring: workspace [-w, w]^2")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_generate)
 

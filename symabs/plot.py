@@ -87,14 +87,16 @@ def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
 
 
 def _cells(ax, grid, cells, color, alpha, zorder):  # noqa: ANN001, ANN202
+    """The cells as one collection (one artist: thousands of patches drew in seconds)."""
+    from matplotlib.collections import PatchCollection
     from matplotlib.patches import Rectangle
 
     h = [float(x) for x in grid.h]
-    for c in cells:
-        lo = [float(grid.lo[j]) + c[j] * h[j] for j in range(2)]
-        ax.add_patch(
-            Rectangle(lo, h[0], h[1], facecolor=color, edgecolor="none", alpha=alpha, zorder=zorder)
-        )
+    rects = [Rectangle([float(grid.lo[j]) + c[j] * h[j] for j in range(2)], h[0], h[1])
+             for c in cells]  # fmt: skip
+    ax.add_collection(
+        PatchCollection(rects, facecolor=color, edgecolor="none", alpha=alpha, zorder=zorder)
+    )
 
 
 SECTION6_COLORS = {"3": "blue", "1": "magenta", "4": "gold"}

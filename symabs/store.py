@@ -35,6 +35,7 @@ import hashlib
 import math
 import shutil
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -43,16 +44,23 @@ import numpy as np
 
 from .agent_classes import local_spec
 from .design import Design, design
-from .errors import SpecError
-from .spec import Spec, parse_spec
-from .errors import ResourceRefusal
+from .errors import ResourceRefusal, SpecError
 from .scheduling import Runner
-from .transys import MEMORY_LIMIT, PATTERN_SECONDS, TIME_LIMIT_S, AgentAbstraction, PatternTable, shared_groups
+from .spec import Spec, parse_spec
+from .transys import (
+    MEMORY_LIMIT,
+    PATTERN_SECONDS,
+    TIME_LIMIT_S,
+    AgentAbstraction,
+    PatternTable,
+    shared_groups,
+)
 
 __all__ = ["build_store", "open_store", "Store", "StoreBuild", "FORMAT", "CHUNK"]
 
 FORMAT = "symabs-store/1"
 CHUNK = 65_536  #: rows per zarr chunk (and per task of the general engine)
+CACHED_CHUNKS = 8  #: chunks kept per stored array when reading (<= 8 MiB for n = 2)
 
 
 def _zarr():  # noqa: ANN202
@@ -214,7 +222,8 @@ def _jobs(path: str, spec: Spec, plan: list[dict[str, Any]]) -> list[dict[str, A
         if t["kind"] == "patterns":
             jobs.append(job)
         else:
-            jobs += [{**job, "rows": (s, min(s + CHUNK, t["rows"]))} for s in range(0, t["rows"], CHUNK)]
+            rows = t["rows"]
+            jobs += [{**job, "rows": (s, min(s + CHUNK, rows))} for s in range(0, rows, CHUNK)]
     return jobs
 
 
@@ -252,7 +261,7 @@ def build_store(
         raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
     every = agents is None
     agents = list(spec.agents) if every else list(agents)
-    path = str(path)
+    path = str(Path(path).resolve())  # workers resolve it too: absolute
     plan, refused = _plan(spec, D, agents, skip_refused=every)
     runner = Runner(workers, scheduler)
     try:
@@ -287,20 +296,39 @@ def build_store(
 
 # -- reading ------------------------------------------------------------------------------
 class _Rows:
-    """Rows of a zarr array read on demand (sorted unique indices, one read per chunk)."""
+    """Rows of a zarr array read on demand, a chunk at a time, with the last
+    :data:`CACHED_CHUNKS` chunks kept (so that Post_i of one configuration after another is
+    a numpy lookup, not a read; memory stays bounded by the cache)."""
 
     def __init__(self, arr: Any) -> None:
         self.arr = arr
         self.shape = arr.shape
+        self.chunk = int(arr.chunks[0])
+        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
 
     def __len__(self) -> int:
         return int(self.shape[0])
 
+    def _chunk(self, c: int) -> np.ndarray:
+        got = self._cache.get(c)
+        if got is None:
+            got = np.asarray(self.arr[c * self.chunk : (c + 1) * self.chunk])
+            self._cache[c] = got
+            if len(self._cache) > CACHED_CHUNKS:
+                self._cache.popitem(last=False)
+        else:
+            self._cache.move_to_end(c)
+        return got
+
     def __getitem__(self, k: Any) -> np.ndarray:
         k = np.asarray(k, dtype=np.int64)
-        uk, inv = np.unique(k.reshape(-1), return_inverse=True)
-        got = self.arr.get_orthogonal_selection((uk,) + (slice(None),) * (len(self.shape) - 1))
-        return np.asarray(got)[inv].reshape(k.shape + tuple(self.shape[1:]))
+        flat = k.reshape(-1)
+        out = np.empty((len(flat),) + tuple(self.shape[1:]), dtype=self.arr.dtype)
+        cid = flat // self.chunk
+        for c in np.unique(cid).tolist():
+            sel = cid == c
+            out[sel] = self._chunk(c)[flat[sel] - c * self.chunk]
+        return out.reshape(k.shape + tuple(self.shape[1:]))
 
 
 class Store:

@@ -69,9 +69,13 @@ class Study:
                     r["dmax"] + ("" if r.get("dmax_admissible", True) else " (beyond sup)"),
                     "x".join(map(str, r["grid"])),
                     ", ".join(f"{i}: {a['r'][0][:6]}" for i, a in ag.items()),
-                    ", ".join(f"{i}: {a['patterns'] or a['configurations']:,}" for i, a in ag.items()),
                     ", ".join(
-                        f"{i}: {a['build_s']}" for i, a in ag.items() if a.get("build_s") is not None
+                        f"{i}: {a['patterns'] or a['configurations']:,}" for i, a in ag.items()
+                    ),
+                    ", ".join(
+                        f"{i}: {a['build_s']}"
+                        for i, a in ag.items()
+                        if a.get("build_s") is not None
                     ),
                 ]
             )
@@ -206,7 +210,9 @@ def study(
         return Study(rows)
     runner = Runner(workers, scheduler)
     try:
-        jobs = [{"spec_text": spec.text, "arrays": arrays, "point": p, "build": build} for p in points]
+        jobs = [
+            {"spec_text": spec.text, "arrays": arrays, "point": p, "build": build} for p in points
+        ]
         rows = runner.run(study_task, jobs, lambda f: say(f"{f:.0%} of {len(jobs)} points"))
     finally:
         runner.close()
