@@ -20,6 +20,8 @@ ts_agent4_section6  agent 4 of Section 6 (order 4, 3, 2; 7.26e9 configurations, 
 run_section6        wall time of the main job `symabs run examples/paper_section6.toml`
 plan_section6, plan_formation20   the decentralized planner on the two planning examples:
                     success, steps, planning time per step, closed-loop time
+verify_100k_m2, verify_100k_m3, store_build_1000, store_post   network scale and the store
+                    (benchmarks/network.py: its docstring describes them)
 """
 
 from __future__ import annotations
@@ -336,7 +338,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument(
-        "--case", choices=["neighbors", "table", "table4", "verify", "run", "corollary", "plan"]
+        "--case",
+        choices=["neighbors", "table", "table4", "verify", "run", "corollary", "plan", "network"],
     )
     a = ap.parse_args()
     if a.case in (None, "neighbors"):
@@ -353,6 +356,11 @@ def main() -> None:
         bench_run(a.quick)
     if a.case in (None, "plan"):
         bench_plan(a.quick)
+    if a.case in (None, "network"):
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import network
+
+        network.main(a.quick)
 
 
 if __name__ == "__main__":

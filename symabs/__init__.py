@@ -43,6 +43,8 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
             ),
         ),
         ("calculus", ("CertifiedBounds", "certify_bounds", "search_violations")),
+        ("templates", ("DynamicsTemplate",)),
+        ("network_section", ("Network",)),
     ),
     "Section 2: m-neighbour sets (Definition 2.1, Lemmas 3.2, 3.9)": (
         (
@@ -62,6 +64,11 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
                 "all_layers",
             ),
         ),
+        (
+            "agent_classes",
+            ("AgentClasses", "agent_classes", "zero_deviation_vector", "local_spec", "csr_of"),
+        ),
+        ("generate", ("random_geometric", "ring", "rgg_edges", "write_network")),
     ),
     "Section 3: dynamics, cells, reference trajectories (Definitions 3.1, 3.4)": (
         ("dynamics", ("Dynamics",)),
@@ -89,6 +96,8 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ("reach", ("Reach", "ScenarioResult", "reachable", "run_scenario")),
         ("report", ("JobReport", "run_job")),
         ("study", ("Study", "study")),
+        ("store", ("Store", "StoreBuild", "build_store", "open_store")),
+        ("scheduling", ("Runner",)),
     ),
 }
 _WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
