@@ -68,18 +68,30 @@ class Progress:
         self.stream = stream if stream is not None else sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.last = -1
+        self._bar: Any = None
 
     def __call__(self, frac: float) -> None:
         if self.quiet:
             return
         pct = max(0, min(100, int(frac * 100)))
         if self.tty:
-            if pct != self.last:
-                bar = "#" * (pct // 4)
-                self.stream.write(f"\r[symabs] {self.what}: [{bar:<25}] {pct:3d}%")
-                if pct == 100:
-                    self.stream.write("\n")
-                self.stream.flush()
+            self._tty(pct)
         elif pct // 25 > self.last // 25 and pct >= 25:
             self.stream.write(f"[symabs] {self.what}: {pct // 25 * 25}%\n")
         self.last = pct
+
+    def _tty(self, pct: int) -> None:
+        """One updating bar: tqdm's (a core dependency), with rate and time left."""
+        if pct == self.last:
+            return
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=100, desc=f"[symabs] {self.what}", file=self.stream, leave=True,
+                dynamic_ncols=True,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]",
+            )  # fmt: skip
+        self._bar.update(pct - max(self.last, 0))
+        if pct == 100:
+            self._bar.close()

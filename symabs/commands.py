@@ -13,12 +13,11 @@ import argparse
 import json
 import math
 import os
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from ._output import json_text
+from ._output import Progress, json_text
 from ._output import print_json as _print_json
 from ._output import say as _say
 from ._output import table as _table
@@ -415,16 +414,7 @@ def cmd_table(args: argparse.Namespace) -> int:
     _grid_or_refusal(D)
     _check_integration(D)
     ab = _abstraction(D, args.agent)
-    last = [-1]
-
-    def progress(frac: float) -> None:
-        pct = int(frac * 100)
-        if pct // 10 != last[0] // 10:
-            sys.stderr.write(f"\r[symabs] table of agent {args.agent}: {pct}%")
-            if pct >= 100:
-                sys.stderr.write("\n")
-            last[0] = pct
-
+    progress = Progress(f"table of agent {args.agent}", quiet=args.quiet)
     t0 = time.perf_counter()
     tab = ab.table(progress=progress)
     info = {**tab.to_json(), "seconds": round(time.perf_counter() - t0, 3)}
@@ -723,6 +713,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help='the fixed neighbour cells of a networkx export, e.g. \'{"2": [30, 30]}\'',
     )
     q.add_argument("--limit", type=_count(0), default=200)
+    q.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _budget_flag(q)
     q.set_defaults(func=cmd_table)
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ._output import print_json, say
+from ._output import Progress, print_json, say
 from .errors import BadArgument
 
 __all__ = ["register", "cmd_generate", "MAX_GENERATE_AGENTS"]
@@ -90,8 +90,6 @@ def _store_dir(text: str) -> Path:
 
 def table_into_store(args: argparse.Namespace) -> int:
     """``symabs table SPEC --store DIR [--agent i] [--workers N | --scheduler ADDRESS]``."""
-    import sys
-
     from .spec import load_spec
     from .store import build_store
 
@@ -108,17 +106,10 @@ def table_into_store(args: argparse.Namespace) -> int:
         if args.agent not in spec.agents:
             raise BadArgument("--agent", args.agent, "unknown agent")
         agents = [args.agent]
-    last = [-1]
-
-    def progress(frac: float) -> None:
-        pct = int(frac * 100)
-        if pct // 10 != last[0] // 10:
-            sys.stderr.write(f"[symabs] store {path}: {pct}%\n")
-            last[0] = pct
-
+    progress = Progress(f"store {path}", quiet=getattr(args, "quiet", False))
     res = build_store(
         spec, path, agents=agents, workers=args.workers, scheduler=args.scheduler,
-        progress=None if getattr(args, "quiet", False) else progress,
+        progress=progress,
     )  # fmt: skip
     js = res.to_json()
     if args.json:

@@ -95,3 +95,29 @@ def test_run_refuses_bad_out_and_exogenous_leaving(tmp_path):
     out = tmp_path / "out"
     r = run_cli("run", str(spec), "--out", str(out), "--no-compare")
     assert r.returncode == 2 and "scenario.exogenous.2" in r.stderr and not out.exists()
+
+
+def test_progress_is_one_bar_on_a_terminal_and_plain_lines_in_a_log() -> None:
+    import io
+
+    from symabs._output import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    tty, log = Terminal(), io.StringIO()
+    for stream in (tty, log):
+        p = Progress("table of agent 1", stream=stream)
+        for f in (0.1, 0.3, 0.6, 1.0):
+            p(f)
+    assert tty.getvalue().count("\n") == 1 and "\r" in tty.getvalue()  # one updating bar
+    assert "100%" in tty.getvalue()
+    assert log.getvalue().splitlines() == [
+        "[symabs] table of agent 1: 25%",
+        "[symabs] table of agent 1: 50%",
+        "[symabs] table of agent 1: 100%",
+    ]
+    quiet = io.StringIO()
+    Progress("x", quiet=True, stream=quiet)(1.0)
+    assert quiet.getvalue() == ""
