@@ -543,7 +543,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     _grid_or_refusal(D)
     _check_integration(D)
     _check_run_steps(spec, not args.no_compare, args.budget)
-    job = run_job(spec, compare=not args.no_compare, force=args.force, progress=_say)
+    store = None
+    if args.store is not None:
+        from .store import open_store
+
+        store = open_store(args.store)
+        store.check_spec(spec)
+    job = run_job(
+        spec, compare=not args.no_compare, force=args.force, progress=_say, store=store
+    )
     out.mkdir(parents=True, exist_ok=True)
     job.report["spec"] = args.spec
     if job.panels:
@@ -722,5 +730,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--out", default="out")
     q.add_argument("--force", action="store_true", help="go on despite violated declared bounds")
     q.add_argument("--no-compare", action="store_true", help="skip the m = 1 / m comparison")
+    q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
     _budget_flag(q)
     q.set_defaults(func=cmd_run)

@@ -173,12 +173,15 @@ def run_job(
     compare: bool = True,
     force: bool = False,
     progress: Callable[[str], None] | None = None,
+    store: Any = None,
 ) -> JobReport:
     """Verify, build, reach and simulate a spec (the main job of ``symabs run``).
 
     Stops after ``verify`` when an obligation is refuted (unless ``force``).  The exit code
     is REFUTED when verification refutes or the simulated closed loop violates v_max or
-    misses a cell, UNKNOWN when an obligation stays unknown, OK otherwise.
+    misses a cell, UNKNOWN when an obligation stays unknown, OK otherwise.  With ``store``
+    (a :class:`symabs.store.Store` built from this spec) the agents it holds read Post_i
+    from it (reachability and closed loop of the spec's design).
     """
     t0 = time.perf_counter()
     say = progress or (lambda s: None)
@@ -194,6 +197,10 @@ def run_job(
     D = cert.design
     say(f"building the per-agent abstractions on a {D.grid.counts} grid")
     abstractions = _abstractions(D)
+    if store is not None:
+        store.check_spec(spec)
+        abstractions.update(store.abstractions())
+        say(f"TS_i of agents {sorted(store.tables)} read from the store {store.path}")
     say("reachability and closed loop (the [scenario], Section 6)")
     main = run_scenario(D, abstractions, progress=say)
     job.panels.append((f"m = {spec.design.m} (spec)", main))

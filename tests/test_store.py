@@ -178,3 +178,20 @@ def test_cli_store_round_trip(tmp_path) -> None:  # noqa: ANN001
     assert (tmp_path / "data" / "keep.txt").read_text() == "mine"
     code, so, err = cli("table", s6, "--agent", "1", "--workers", "2")
     assert code == 2 and "--store" in err
+
+
+def test_run_and_plan_read_the_store(section6_store, tmp_path) -> None:  # noqa: ANN001
+    """Reachability and the closed loop from the store give the cells of the in-process job
+    (Section 6: 154 / 208 / 187 over 9 steps)."""
+    _, path, _ = section6_store
+    s6 = "examples/paper_section6.toml"
+    code, so, err = cli(
+        "run", s6, "--out", str(tmp_path / "a"), "--store", str(path), "--no-compare"
+    )  # fmt: skip
+    assert code == 0, err
+    assert "read from the store" in err
+    got = json.loads((tmp_path / "a" / "report.json").read_text())["reachable_cells"]
+    assert got == {"1": 154, "3": 208, "4": 187}
+    code, so, err = cli("run", "examples/section6_plan.toml", "--out", str(tmp_path / "b"),
+                        "--store", str(path))  # fmt: skip
+    assert code == 2 and "another spec" in err
