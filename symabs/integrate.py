@@ -437,6 +437,10 @@ class Validated:
 
 
 # --------------------------------------------------------------------------- validated RK4
+#: trial steps per coarse step after which :func:`validated_rk4` stops refining a configuration
+TRIALS_PER_STEP = 256
+
+
 def validated_rk4(
     field: VectorField,
     X0: np.ndarray,
@@ -467,7 +471,10 @@ def validated_rk4(
     dt : Fraction or float
         The time span (exact; a float is taken as the exact binary value).
     steps : int
-        Coarse steps.
+        Coarse steps.  The refinement has a budget: a configuration that has made
+        :data:`TRIALS_PER_STEP` ``* steps`` trial steps is not halved again and grows back
+        to the coarse step (its error bound stays proven, only larger), so an unreachable
+        ``tol`` costs at most about that many steps, never ``steps * 2^max_depth``.
     L_F : Fraction or float
         Premise: a Lipschitz constant of F in the norm ``max_a |x_a|`` (Euclidean per
         agent), valid on all of R^(A n).
@@ -515,7 +522,7 @@ def validated_rk4(
     if not L >= 0:
         raise ValueError(f"L_F must be >= 0; got {L_F}")
     eL = np.array([_exp_upper(math.nextafter(L * hq[1], math.inf) * 2.0**-d) for d in range(D + 1)])
-    cfg = (float(dt) / steps, hq, eL, tol / steps, D, m, steps << D)
+    cfg = (float(dt) / steps, hq, eL, tol / steps, D, m, TRIALS_PER_STEP * steps, steps << D)
     X, E, nacc, trials = np.empty_like(X0), np.empty(C), np.empty(C, np.int64), 0
     for s in range(0, C, chunk):
         st = _State(X0[s : s + chunk], field.f(X0[s : s + chunk]), e0[s : s + chunk])
@@ -546,12 +553,15 @@ class _State:
         self.pos = np.zeros(C, np.int64)
         self.lev = np.zeros(C, np.int64)
         self.nacc = np.zeros(C, np.int64)
+        self.tries = np.zeros(C, np.int64)
 
 
 def _advance(field: VectorField, st: _State, act: np.ndarray, cfg: tuple) -> None:
     """One trial step for the configurations ``act``; accept, refine or coarsen."""
-    hf, hq, eL, share, D, m, _ = cfg
+    hf, hq, eL, share, D, m, cap, _ = cfg
     d = st.lev[act]
+    st.tries[act] += 1
+    spent = st.tries[act] >= cap  # the refinement budget of these configurations is spent
     scale = np.ldexp(1.0, -d)
     h = (hf * scale)[:, None, None]
     Y, S = st.Y[act], st.S[act]
@@ -561,7 +571,7 @@ def _advance(field: VectorField, st: _State, act: np.ndarray, cfg: tuple) -> Non
     intg, rnd = _defect_integral(field, Y, S, Y1, S1, (hq[0] * scale, hq[1] * scale), m)
     budget = share * scale
     ok = np.isfinite(intg) & np.isfinite(Y1).reshape(len(act), -1).all(axis=1)
-    refine = ok & (intg > budget) & (rnd <= 0.5 * intg) & (d < D)
+    refine = ok & (intg > budget) & (rnd <= 0.5 * intg) & (d < D) & ~spent
     acc = ~refine
     a, da = act[acc], d[acc]
     st.E[a] = _up(eL[da] * _up(st.E[a] + intg[acc]))
@@ -571,7 +581,7 @@ def _advance(field: VectorField, st: _State, act: np.ndarray, cfg: tuple) -> Non
     dead = a[~ok[acc]]
     st.E[dead] = _INF
     st.pos[dead] = np.iinfo(np.int64).max  # no bound: stop integrating it
-    grow = acc & ok & (d > 0) & (8 * intg < budget)
+    grow = acc & ok & (d > 0) & ((8 * intg < budget) | spent)
     grow &= st.pos[act] % np.left_shift(np.int64(1), D - d + 1) == 0
     st.lev[act[grow]] -= 1
     st.lev[act[refine]] += 1

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .cells import ball_cells
+from .errors import ResourceRefusal
 from .integrate import lattice_error
 from .obligations import Obligation
 from .status import Status
@@ -78,9 +79,15 @@ def workspace_obligation(D: Design, i: str, seed: int = 0, samples: int = SAMPLE
         tol=max(1e-9, 1e-4 * float(r)),
     )
     rho = np.nextafter(float(r) * (1 - 1e-15) - eps, -np.inf)
-    ins, _ = ball_cells(grid, X[:, 0, :], rho).totals()
-    blocking = np.flatnonzero(ins == 0)
+    why = ""
     if not np.all(np.isfinite(eps)):
+        why = "no proven margin for the reference trajectories (NaN or inf): unknown"
+    else:
+        try:
+            ins, _ = ball_cells(grid, X[:, 0, :], rho).totals()
+        except ResourceRefusal as exc:  # balls far larger than the cells: r_i >> d_max
+            why = f"the successor balls are too large to enumerate ({exc}): unknown"
+    if why:
         return Obligation(
             f"agent.{i}.workspace",
             "remark:post:nonempty",
@@ -88,11 +95,12 @@ def workspace_obligation(D: Design, i: str, seed: int = 0, samples: int = SAMPLE
             Status.UNKNOWN,
             "exhaustive" if exhaustive else "sampling",
             None,
-            "no proven margin for the reference trajectories (NaN or inf): unknown",
+            why,
             agent=i,
             seconds=time.perf_counter() - t0,
             premises=("bounds",),
         )
+    blocking = np.flatnonzero(ins == 0)
     if exhaustive:
         st = Status.REFUTED if len(blocking) else Status.PROVED
         how = f"all {len(cfg):,} configurations"

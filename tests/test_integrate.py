@@ -488,3 +488,22 @@ def test_libm_functions_enclose_high_precision_values():
                 assert mp.mpf(enc.lo[k, 0]) <= v <= mp.mpf(enc.hi[k, 0])
     field = expression_field([None], [{}])
     assert np.all(field.f(np.ones((2, 1, 1))) == 0)
+
+
+def test_refinement_budget_bounds_the_work_and_keeps_the_bound() -> None:
+    """An unreachable tol (1e-300) used to halve every step 20 times (steps * 2^20 trial
+    steps); the budget stops refining after TRIALS_PER_STEP * steps trials per
+    configuration and the error bound stays a proven bound (x1' = sat(3 - x1, 1) = 1 on
+    [0, 1], so x1(1) = 1 exactly; x1' = 0.5 - x1 for the second: x1(1) = 0.5 (1 - e^-1))."""
+    import math
+
+    from symabs.integrate import TRIALS_PER_STEP
+
+    ex = parse_expression("sat(x2 - x1, 1)", 1, {}, {"1", "2"})
+    F = expression_field([ex, None], [{"1": 0, "2": 1}, {}])
+    X0 = np.array([[[0.0], [3.0]], [[0.0], [0.5]]])
+    r = validated_rk4(F, X0, 1, 8, 1, tol=1e-300)
+    assert r.trials <= 2 * (TRIALS_PER_STEP * 8 + 8 * 21)
+    exact = np.array([1.0, 0.5 * (1 - math.exp(-1))])
+    assert np.all(np.isfinite(r.eps))
+    assert np.all(np.abs(r.X[:, 0, 0] - exact) <= r.eps)
