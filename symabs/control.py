@@ -127,14 +127,27 @@ class _Fields:
             groups.setdefault(key, [ex, ids, [], []])
             groups[key][2].append(out_row)
             groups[key][3].append(rows)
-        self.groups = [(ex, ids, np.array(o), np.array(r)) for ex, ids, o, r in groups.values()]
+        self.groups = [
+            (ex, [(a, _index(np.array(r)[:, k])) for k, a in enumerate(ids)], _index(o), len(o))
+            for ex, ids, o, r in groups.values()
+        ]
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
-        out = np.zeros_like(X)
-        for ex, ids, outs, rows in self.groups:
-            pos = {a: X[..., rows[:, k], :] for k, a in enumerate(ids)}
-            out[..., outs, :] = np.broadcast_to(ex.evaluate(pos), out[..., outs, :].shape)
+        out = np.zeros(X.shape, dtype=X.dtype)
+        for ex, cols, outs, count in self.groups:
+            val = ex.evaluate({a: X[..., idx, :] for a, idx in cols})
+            shape = (*X.shape[:-2], count, X.shape[-1])
+            out[..., outs, :] = val if val.shape == shape else np.broadcast_to(val, shape)
         return out
+
+
+def _index(rows: Sequence[int] | np.ndarray) -> slice | np.ndarray:
+    """The rows as a slice when they are consecutive (a view instead of a copy: the same
+    values), else as an index array."""
+    rows = np.asarray(rows, dtype=np.int64)
+    if len(rows) and np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows))):
+        return slice(int(rows[0]), int(rows[0]) + len(rows))
+    return rows
 
 
 def _reference_items(ab: AgentAbstraction, base: int) -> list:
@@ -237,7 +250,7 @@ def _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps):  # noqa: ANN001,
     spec, dt = design.spec, float(design.dt)
     h = dt / steps
     row = {a: k for k, a in enumerate(ids)}
-    cr = np.array([row[i] for i in ctrl], dtype=np.int64)
+    cr = _index([row[i] for i in ctrl])  # a slice when consecutive: views, the same values
     act = _Fields([(dyn.exprs[i], [i, *spec.agents[i].neighbors], row[i],
                     [row[a] for a in (i, *spec.agents[i].neighbors)]) for i in ctrl])  # fmt: skip
     f_ref = np.zeros((2 * steps + 1, len(ctrl), X0.shape[1]))
@@ -257,12 +270,12 @@ def _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps):  # noqa: ANN001,
         out = act(X)
         for r, v in exo_rows:
             out[r] = v
-        if len(cr):
+        if ctrl:
             z = zeta[at[t]] if t in at else np.array([plans[i]["zeta"].zeta_float(
                 np.array([t]))[0] for i in ctrl])  # fmt: skip
             f_act = out[cr]
             k = f_ref[int(round(t / (h / 2)))] - f_act + c + z[:, None] * w
-            np.maximum(peak, np.sqrt(np.sum(k * k, axis=1)), out=peak)
+            np.maximum(peak, np.sqrt(np.add.reduce(k * k, axis=1)), out=peak)  # = np.sum
             out[cr] = f_act + k
         return out
 

@@ -44,6 +44,8 @@ from __future__ import annotations
 
 import ast
 import math
+import operator
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from decimal import Decimal, InvalidOperation
 from fractions import Fraction
@@ -143,7 +145,9 @@ class Expression:
     def evaluate(self, positions: dict[str, np.ndarray]) -> np.ndarray:
         """Evaluate on arrays ``positions[id]`` of shape ``(..., dimension)``.
 
-        Returns an array of shape ``(..., dimension)``.
+        Returns a read-only array of shape ``(..., dimension)``.  The tree is compiled on the
+        first call into closures (:func:`_compile`, kept with the expression, not pickled):
+        the numpy operations of the tree walk in its order, the same values bit for bit.
 
         Examples
         --------
@@ -155,13 +159,32 @@ class Expression:
         for arr in positions.values():
             shape = np.shape(arr)[:-1]
             break
-        out = _eval(self.root, positions)
+        cached = self.__dict__.get("_compiled")
+        if cached is None or cached[0] is not self.root:
+            cached = self.__dict__["_compiled"] = (self.root, _compile(self.root))
+        out = cached[1](positions)
+        full = (*(shape or ()), self.dimension)
+        if (
+            type(out) is np.ndarray
+            and out.shape == full
+            and out.dtype == np.float64
+            and (self.root.shape == "v" or self.dimension == 1)
+        ):  # what np.broadcast_to would return: a read-only view of ``out``
+            out = out.view()
+            out.flags.writeable = False
+            return out
         if self.root.shape == "s":
             out = np.broadcast_to(out, (*(shape or ()), 1))
             out = np.broadcast_to(out, (*(shape or ()), self.dimension))
         else:
             out = np.broadcast_to(out, (*(shape or ()), self.dimension))
         return np.asarray(out, dtype=float)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields only: the compiled evaluator (closures) is rebuilt on demand."""
+        state = dict(self.__dict__)
+        state.pop("_compiled", None)
+        return state
 
     @property
     def is_zero(self) -> bool:
@@ -584,7 +607,8 @@ def _fold(op: str, args: tuple[Any, ...]) -> tuple[Fraction, Fraction] | None:  
 
 def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Sum over the last axis, keeping it (slices are much faster than np.sum for small n)."""
-    u, v = np.broadcast_arrays(u, v)
+    if u.shape != v.shape:
+        u, v = np.broadcast_arrays(u, v)
     n = u.shape[-1]
     if n <= 4:
         out = u[..., 0:1] * v[..., 0:1]
@@ -594,46 +618,82 @@ def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.einsum("...i,...i->...", u, v)[..., None]
 
 
-def _eval(node: Node, pos: dict[str, np.ndarray]) -> np.ndarray:  # noqa: C901
+def _eval(node: Node, pos: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The value of ``node`` at the positions ``pos`` (every node computed, nothing cached)."""
+    return _compile(node, fold=False)(pos)
+
+
+# -- the compiled evaluator (Expression.evaluate) -------------------------------------------
+_Fn = Callable[[Mapping[str, np.ndarray]], np.ndarray]
+_BINARY: dict[str, Callable[..., Any]] = {
+    "add": operator.add, "sub": operator.sub, "mul": operator.mul, "div": operator.truediv,
+    "pow": operator.pow, "min": np.minimum, "max": np.maximum, "dot": _dot,
+}  # fmt: skip
+_UNARY: dict[str, Callable[..., Any]] = {"neg": operator.neg, "norm": lambda v: np.sqrt(_dot(v, v))}
+
+
+def _constant(node: Node) -> np.ndarray | None:
+    """The value of a constant node, computed once, when computing it raises no floating-point
+    flag at all (so folding it changes no value and no warning); else None."""
+    try:
+        with np.errstate(all="raise"):
+            val = np.asarray(_eval(node, {}))
+    except FloatingPointError:
+        return None
+    val.flags.writeable = False
+    return val
+
+
+def _compile(node: Node, fold: bool = True) -> _Fn:
+    """The tree as a chain of closures ``fn(positions)``: per node the numpy operation of the
+    language on its operands' values, operands left to right (the tree walk's values bit for
+    bit) with no per-node dispatch at run time; with ``fold`` the constant subtrees are
+    computed once (:func:`_constant`)."""
     op, a = node.op, node.args
+    val = _constant(node) if fold and node.const else None
+    if val is not None:
+        return lambda pos: val
     if op == "num":
-        return np.array([a[0]])
+        return lambda pos: np.array([a[0]])
     if op == "pos":
-        return np.asarray(pos[a[0]], dtype=float)
-    if op == "neg":
-        return -_eval(a[0], pos)
-    if op == "add":
-        return _eval(a[0], pos) + _eval(a[1], pos)
-    if op == "sub":
-        return _eval(a[0], pos) - _eval(a[1], pos)
-    if op == "mul":
-        return _eval(a[0], pos) * _eval(a[1], pos)
-    if op == "div":
-        return _eval(a[0], pos) / _eval(a[1], pos)
-    if op == "pow":
-        return _eval(a[0], pos) ** _eval(a[1], pos)
-    if op == "f1":
-        return _UNARY_FUNCS[a[0]](_eval(a[1], pos))
+        return lambda pos: np.asarray(pos[a[0]], dtype=float)
+    if op in _BINARY:
+        f, fa, fb = _BINARY[op], _compile(a[0], fold), _compile(a[1], fold)
+        return lambda pos: f(fa(pos), fb(pos))
+    if op in _UNARY or op == "f1":
+        f, fa = _UNARY[op] if op in _UNARY else _UNARY_FUNCS[a[0]], _compile(a[-1], fold)
+        return lambda pos: f(fa(pos))
     if op == "comp":
-        v = _eval(a[0], pos)
-        return v[..., a[1] : a[1] + 1]
+        fa, k = _compile(a[0], fold), a[1]
+        return lambda pos: fa(pos)[..., k : k + 1]
     if op == "vec":
-        parts = np.broadcast_arrays(*[_eval(e, pos) for e in a])
-        return np.concatenate(parts, axis=-1)
-    if op == "norm":
-        v = _eval(a[0], pos)
-        return np.sqrt(_dot(v, v))
-    if op == "dot":
-        return _dot(_eval(a[0], pos), _eval(a[1], pos))
+        fs = [_compile(e, fold) for e in a]
+        return lambda pos: np.concatenate(np.broadcast_arrays(*[f(pos) for f in fs]), axis=-1)
     if op == "sat":
-        v = _eval(a[0], pos)
-        r = _eval(a[1], pos)
-        nv = np.sqrt(_dot(v, v))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            scale = np.where(nv < r, 1.0, r / np.where(nv == 0, 1.0, nv))
-        return v * scale
-    if op == "min":
-        return np.minimum(_eval(a[0], pos), _eval(a[1], pos))
-    if op == "max":
-        return np.maximum(_eval(a[0], pos), _eval(a[1], pos))
+        return _compile_sat(a[0], a[1], fold)
     raise AssertionError(op)  # pragma: no cover
+
+
+def _compile_sat(v_node: Node, r_node: Node, fold: bool) -> _Fn:
+    """``sat(v, r) = v * where(nv < r, 1, r / where(nv == 0, 1, nv))``, ``nv = |v|``.  The
+    divisor is never 0, so ``r / divisor`` raises the invalid flag only for ``inf / inf``
+    and no divide flag: a constant (hence finite) radius needs no errstate.  A folded radius
+    of shape (1,) is used as a 0-d array (``nv`` has a last axis: the same shapes)."""
+    fv, fr = _compile(v_node, fold), _compile(r_node, fold)
+    r0 = _constant(r_node) if fold and r_node.const else None
+    if r0 is not None and r0.shape == (1,):
+        r0 = r0.reshape(())
+        fr = lambda pos: r0  # noqa: E731
+
+    def sat(pos: Mapping[str, np.ndarray]) -> np.ndarray:
+        v = fv(pos)
+        r = fr(pos)
+        nv = np.sqrt(_dot(v, v))
+        if r_node.const:
+            scale = np.where(nv < r, 1.0, r / np.where(nv == 0, 1.0, nv))
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                scale = np.where(nv < r, 1.0, r / np.where(nv == 0, 1.0, nv))
+        return v * scale
+
+    return sat

@@ -33,6 +33,17 @@ def _plt():  # noqa: ANN202
     return plt
 
 
+def _figure(**kw):  # noqa: ANN003, ANN202
+    """``(fig, axes)`` as ``plt.subplots(**kw)`` makes them, on an Agg canvas without
+    importing pyplot (a fifth of a second at startup); nothing to close afterwards."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=kw.pop("figsize", None))
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(**kw)
+
+
 _TERM_LABELS = {
     "k1_neighbours": "k1: L1 sqrt(Nmax) (alpha_i + beta)",
     "k1_self": "k1: L2 |x_i - chi_i|",
@@ -54,10 +65,9 @@ def control_terms(cert: Certificate, agent: str, t: np.ndarray) -> dict[str, np.
 
 def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
     """Stacked worst-case control terms per agent against v_max (fig:control:bounds)."""
-    plt = _plt()
     D = cert.design
     ids = list(D.agents)
-    fig, axes = plt.subplots(1, len(ids), figsize=(4 * len(ids), 3.6), squeeze=False)
+    fig, axes = _figure(nrows=1, ncols=len(ids), figsize=(4 * len(ids), 3.6), squeeze=False)
     t = np.linspace(0, float(D.dt), 401)
     v = float(D.spec.bounds.vmax)
     for ax, i in zip(axes[0], ids, strict=True):
@@ -82,20 +92,24 @@ def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=120)
-    plt.close(fig)
     return out
 
 
 def _cells(ax, grid, cells, color, alpha, zorder):  # noqa: ANN001, ANN202
-    """The cells as one collection (one artist: thousands of patches drew in seconds)."""
-    from matplotlib.collections import PatchCollection
-    from matplotlib.patches import Rectangle
+    """The cells as one :class:`~matplotlib.collections.PolyCollection` (one artist, its
+    vertices computed at once) with the corners a ``Rectangle(x0, w, h)`` gets from its
+    patch transform, ``x0`` and ``x0 + ((x0 + w) - x0)`` per axis: the same picture as a
+    PatchCollection of rectangles, without building a patch per cell."""
+    from matplotlib.collections import PolyCollection
 
-    h = [float(x) for x in grid.h]
-    rects = [Rectangle([float(grid.lo[j]) + c[j] * h[j] for j in range(2)], h[0], h[1])
-             for c in cells]  # fmt: skip
+    h = np.array([float(x) for x in grid.h[:2]])
+    lo = np.array([float(x) for x in grid.lo[:2]])
+    p0 = lo + np.array([list(c) for c in cells], dtype=np.int64).reshape(-1, 2) * h
+    p1 = p0 + ((p0 + h) - p0)
+    corners = [(p0, p0), (p1, p0), (p1, p1), (p0, p1)]  # unit_rectangle order
+    verts = np.stack([np.stack([a[:, 0], b[:, 1]], axis=-1) for a, b in corners], axis=1)
     ax.add_collection(
-        PatchCollection(rects, facecolor=color, edgecolor="none", alpha=alpha, zorder=zorder)
+        PolyCollection(verts, facecolor=color, edgecolor="none", alpha=alpha, zorder=zorder)
     )
 
 
@@ -112,8 +126,7 @@ def section6_figure(
     ``colors`` maps agent ids to the colour of their reachable cells (default: the spec's
     ``[scenario] colors``, else :data:`SECTION6_COLORS`, the paper's blue / magenta / yellow
     for agents 3 / 1 / 4); agents without a colour are grey."""
-    plt = _plt()
-    fig, axes = plt.subplots(1, len(results), figsize=(6 * len(results), 6), squeeze=False)
+    fig, axes = _figure(nrows=1, ncols=len(results), figsize=(6 * len(results), 6), squeeze=False)
     for ax, (title, r) in zip(axes[0], results, strict=True):
         grid = r.design.grid
         if grid.dimension != 2:
@@ -161,7 +174,6 @@ def section6_figure(
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=110)
-    plt.close(fig)
     return out
 
 

@@ -16,6 +16,7 @@ from symabs.expressions import (
     CONSTANT_ENCLOSURES,
     MAX_EXPONENT,
     Node,
+    _eval,
     parse_expression,
 )
 
@@ -253,3 +254,202 @@ def test_invariance_holds_on_shifted_evaluations(text, seed):
         f0 = ex.evaluate(X)
         f1 = ex.evaluate({k: v + c for k, v in X.items()})
     assert np.allclose(f0, f1, rtol=1e-6, atol=1e-6), text
+
+
+# -- the compiled evaluator equals the tree walk bit for bit --------------------------------
+# The tree-walking evaluator as it was before Expression.evaluate was compiled (verbatim):
+# the reference the compiled closures must reproduce, values, dtype, shape and flags.
+def _ref_dot(u, v):
+    u, v = np.broadcast_arrays(u, v)
+    n = u.shape[-1]
+    if n <= 4:
+        out = u[..., 0:1] * v[..., 0:1]
+        for k in range(1, n):
+            out = out + u[..., k : k + 1] * v[..., k : k + 1]
+        return out
+    return np.einsum("...i,...i->...", u, v)[..., None]
+
+
+def _ref_eval(node, pos):  # noqa: C901
+    op, a = node.op, node.args
+    if op == "num":
+        return np.array([a[0]])
+    if op == "pos":
+        return np.asarray(pos[a[0]], dtype=float)
+    if op == "neg":
+        return -_ref_eval(a[0], pos)
+    if op == "add":
+        return _ref_eval(a[0], pos) + _ref_eval(a[1], pos)
+    if op == "sub":
+        return _ref_eval(a[0], pos) - _ref_eval(a[1], pos)
+    if op == "mul":
+        return _ref_eval(a[0], pos) * _ref_eval(a[1], pos)
+    if op == "div":
+        return _ref_eval(a[0], pos) / _ref_eval(a[1], pos)
+    if op == "pow":
+        return _ref_eval(a[0], pos) ** _ref_eval(a[1], pos)
+    if op == "f1":
+        return _REF_UNARY[a[0]](_ref_eval(a[1], pos))
+    if op == "comp":
+        v = _ref_eval(a[0], pos)
+        return v[..., a[1] : a[1] + 1]
+    if op == "vec":
+        parts = np.broadcast_arrays(*[_ref_eval(e, pos) for e in a])
+        return np.concatenate(parts, axis=-1)
+    if op == "norm":
+        v = _ref_eval(a[0], pos)
+        return np.sqrt(_ref_dot(v, v))
+    if op == "dot":
+        return _ref_dot(_ref_eval(a[0], pos), _ref_eval(a[1], pos))
+    if op == "sat":
+        v = _ref_eval(a[0], pos)
+        r = _ref_eval(a[1], pos)
+        nv = np.sqrt(_ref_dot(v, v))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = np.where(nv < r, 1.0, r / np.where(nv == 0, 1.0, nv))
+        return v * scale
+    if op == "min":
+        return np.minimum(_ref_eval(a[0], pos), _ref_eval(a[1], pos))
+    if op == "max":
+        return np.maximum(_ref_eval(a[0], pos), _ref_eval(a[1], pos))
+    raise AssertionError(op)
+
+
+_REF_UNARY = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "log": np.log,
+              "sqrt": np.sqrt, "tanh": np.tanh, "atan": np.arctan, "abs": np.abs}  # fmt: skip
+
+
+def _ref_evaluate(ex, positions):
+    shape = None
+    for arr in positions.values():
+        shape = np.shape(arr)[:-1]
+        break
+    out = _ref_eval(ex.root, positions)
+    if ex.root.shape == "s":
+        out = np.broadcast_to(out, (*(shape or ()), 1))
+        out = np.broadcast_to(out, (*(shape or ()), ex.dimension))
+    else:
+        out = np.broadcast_to(out, (*(shape or ()), ex.dimension))
+    return np.asarray(out, dtype=float)
+
+
+_CONSTS = ["0", "2.5", "-3", "pi", "e", "rho", "1e-300", "1e300", "0.1", "7"]
+_EXPONENTS = ["2", "3", "0.5", "-1", "0", "-2"]
+_EDGE = [0.0, -0.0, 1.0, -1.0, np.nan, np.inf, -np.inf, 1e308, -1e308, 5e-324, 1e-300, 10.0]
+
+
+@st.composite
+def _typed(draw, kind, depth, dim):  # noqa: ANN001, ANN201, C901
+    """A random well-typed expression text of ``kind`` "s" (scalar) or "v" (vector)."""
+    s = lambda: draw(_typed("s", depth - 1, dim))  # noqa: E731
+    v = lambda: draw(_typed("v", depth - 1, dim))  # noqa: E731
+    agent = lambda: draw(st.sampled_from(["x1", "x2", "x3"]))  # noqa: E731
+    f = lambda: draw(st.sampled_from(sorted(_REF_UNARY)))  # noqa: E731
+    if kind == "s":
+        leaves = [lambda: f"{agent()}[{draw(st.integers(0, dim - 1))}]",
+                  lambda: draw(st.sampled_from(_CONSTS))]  # fmt: skip
+        ops = [lambda: f"-({s()})", lambda: f"({s()}) + ({s()})", lambda: f"({s()}) - ({s()})",
+               lambda: f"({s()}) * ({s()})", lambda: f"({s()}) / ({s()})",
+               lambda: f"({s()})**{draw(st.sampled_from(_EXPONENTS))}", lambda: f"{f()}({s()})",
+               lambda: f"norm({v()})", lambda: f"dot({v()}, {v()})", lambda: f"dot({s()}, {s()})",
+               lambda: f"min({s()}, {s()})", lambda: f"max({s()}, {s()})",
+               lambda: f"({v()})[{draw(st.integers(0, dim - 1))}]"]  # fmt: skip
+    else:
+        vec = lambda: "[" + ", ".join(s() for _ in range(dim)) + "]"  # noqa: E731
+        leaves = [agent, lambda: "[" + ", ".join(["1.5", "-2", "0", "4", "1e-300"][:dim]) + "]"]
+        ops = [lambda: f"-({v()})", lambda: f"({v()}) + ({v()})", lambda: f"({v()}) - ({v()})",
+               lambda: f"({s()}) * ({v()})", lambda: f"({v()}) * ({s()})",
+               lambda: f"({v()}) / ({s()})", lambda: f"({v()})**{draw(st.sampled_from(_EXPONENTS))}",
+               lambda: f"{f()}({v()})", lambda: f"sat({v()}, {s()})",
+               lambda: f"sat({v()}, {draw(st.sampled_from(_CONSTS))})",
+               lambda: f"({v()}) + {draw(st.sampled_from(_CONSTS))}", vec]  # fmt: skip
+    if depth <= 0 or draw(st.integers(0, 3)) == 0:
+        return draw(st.sampled_from(leaves))()
+    return draw(st.sampled_from(ops))()
+
+
+_SHAPES = [(), (1,), (3,), (4, 3), (4, 1)]  # leading shapes, mutually broadcastable
+
+
+@st.composite
+def _case(draw):  # noqa: ANN001, ANN201
+    dim = draw(st.sampled_from([1, 2, 3, 5]))
+    text = draw(_typed("v", 4, dim))
+    try:
+        ex = parse_expression(text, dim, {"rho": F(10)}, {"1", "2", "3"})
+    except ExpressionError:
+        ex = None
+    elements = st.one_of(st.sampled_from(_EDGE), st.floats(allow_nan=True, allow_infinity=True),
+                         st.floats(-20, 20))  # fmt: skip
+    pos = {}
+    for k in draw(st.permutations(["1", "2", "3"])):
+        shape = (*draw(st.sampled_from(_SHAPES)), dim)
+        flat = draw(st.lists(elements, min_size=int(np.prod(shape)), max_size=int(np.prod(shape))))
+        pos[k] = np.array(flat, dtype=float).reshape(shape)
+    return text, ex, pos
+
+
+def _outcome(fn, ex, pos, mode):  # noqa: ANN001, ANN202
+    """``fn(ex, pos)`` under ``np.errstate(all=mode)``: the array's bytes, shape, dtype and
+    writeability and the warnings' messages in order, or the exception raised."""
+    import warnings
+
+    try:
+        with np.errstate(all=mode), warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            out = fn(ex, pos)
+    except (FloatingPointError, ValueError) as exc:
+        return type(exc).__name__, str(exc)
+    said = [str(w.message) for w in caught]
+    return out.tobytes(), out.shape, out.dtype, out.flags.writeable, type(out), said
+
+
+@settings(max_examples=400)
+@given(_case())
+def test_compiled_evaluation_is_bit_for_bit_the_tree_walk(case):
+    """Random typed expressions (every operation and function, constant and variable sat radii,
+    dimensions 1-5 including einsum's n > 4) on positions with NaN, +-inf, +-0, subnormals and
+    huge values, of broadcastable shapes: the same bytes, shape, dtype and flags as the tree
+    walk, the same floating-point exception (or none) under ``errstate(all="raise")`` and the
+    same warnings under ``"warn"``."""
+    text, ex, pos = case
+    if ex is None:
+        return
+    for mode in ("ignore", "raise", "warn"):
+        new = _outcome(lambda e, p: e.evaluate(p), ex, pos, mode)
+        assert new == _outcome(_ref_evaluate, ex, pos, mode), (text, mode)
+        walk = _outcome(lambda e, p: _eval(e.root, p), ex, pos, mode)  # unfolded, as in parsing
+        assert walk == _outcome(lambda e, p: _ref_eval(e.root, p), ex, pos, mode), (text, mode)
+        # the second call uses the cached closures
+        assert _outcome(lambda e, p: e.evaluate(p), ex, pos, mode) == new
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["sat(x2 - x1, rho)", "sat(x2 - x1, norm(x3))", "x1", "0", "[1, 2]", "norm(x1)*x2",
+     "dot(x1, x2)*[1, 0] + min(x1[0], 1e300*1e-300)*[0, 1]", "sat(x1, 1e-300*1e-300 + 1)",
+     "max(x1[1], -1)*tanh(x2)"],
+)  # fmt: skip
+def test_compiled_evaluation_on_edge_positions(text):
+    ex = parse(text)
+    vals = np.array(_EDGE)
+    grid = np.stack(np.meshgrid(vals, vals), axis=-1).reshape(-1, 2)
+    pos = {"1": grid, "2": grid[::-1].copy(), "3": np.roll(grid, 3, axis=0)}
+    for mode in ("ignore", "raise", "warn"):
+        assert _outcome(lambda e, p: e.evaluate(p), ex, pos, mode) == _outcome(
+            _ref_evaluate, ex, pos, mode
+        ), (text, mode)
+    with pytest.raises(ValueError, match="read-only"):
+        ex.evaluate(pos)[...] = 0  # as np.broadcast_to's view: never writes into positions
+
+
+def test_compiled_expression_pickles_without_its_closures():
+    import copy
+    import pickle
+
+    ex = parse("sat(x2 - x1, rho)")
+    pos = {"1": np.zeros(2), "2": np.array([30.0, 40.0])}
+    before = ex.evaluate(pos).tolist()
+    back = pickle.loads(pickle.dumps(ex))
+    assert back == ex and "_compiled" not in back.__dict__
+    assert back.evaluate(pos).tolist() == before == copy.deepcopy(ex).evaluate(pos).tolist()
