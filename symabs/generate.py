@@ -137,5 +137,5 @@ def write_network(out: Path, text: str, arrays: dict[str, np.ndarray] | None) ->
         text = text.replace('neighbors = "network.npz"', f'neighbors = "{npz.name}"')
         np.savez_compressed(npz, **arrays)
         written.append(npz)
-    out.write_text(text)
+    out.write_text(text if text.endswith("\n") else text + "\n")
     return [out, *written]

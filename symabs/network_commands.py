@@ -22,7 +22,11 @@ def _out_file(text: str) -> Path:
     if p.exists() and not p.is_file():
         raise BadArgument("--out", text, "exists and is not a regular file")
     if not p.parent.is_dir():
-        raise BadArgument("--out", text, "its directory does not exist")
+        what = "is not a directory" if p.parent.exists() else "does not exist"
+        raise BadArgument("--out", text, f"its directory {what}")
+    npz = p.with_suffix(".npz")
+    if npz.exists() and not npz.is_file():
+        raise BadArgument("--out", text, f"{npz} exists and is not a regular file")
     return p
 
 
@@ -49,7 +53,12 @@ def cmd_generate(args: argparse.Namespace) -> int:
             args.agents, m=args.m, heterogeneous=not args.homogeneous, half_width=args.half_width
         )
         arrays = None
-    files = write_network(out, text, arrays)
+    if not 0 <= args.seed < 2**63:
+        raise BadArgument("--seed", args.seed, "expected 0 <= seed < 2^63")
+    try:
+        files = write_network(out, text, arrays)
+    except OSError as exc:
+        raise BadArgument("--out", args.out, f"cannot write ({exc.strerror or exc})") from None
     js = {"kind": args.kind, "agents": args.agents, "m": args.m, "files": [str(f) for f in files]}
     if arrays is not None:
         js["mean_degree"] = float(arrays["degree_mean"])
@@ -77,14 +86,22 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _store_dir(text: str) -> Path:
     """A store path: new, or an existing symabs store (rebuilt); never other data."""
+    from .store import is_store
+
+    if not text.strip():
+        raise BadArgument("--store", text, "expected a directory name")
     p = Path(text)
-    if p.exists():
+    if p.exists() or p.is_symlink():
         if not p.is_dir():
             raise BadArgument("--store", text, "exists and is not a directory")
-        if any(p.iterdir()) and not (p / "zarr.json").is_file():
-            raise BadArgument("--store", text, "a non-empty directory that is not a zarr store")
+        if any(p.iterdir()) and not is_store(p):  # never overwrite other data
+            raise BadArgument(
+                "--store", text, "a non-empty directory that is not a symabs store (it would "
+                "be overwritten)",
+            )  # fmt: skip
     elif not p.parent.is_dir():
-        raise BadArgument("--store", text, "its parent directory does not exist")
+        what = "is not a directory" if p.parent.exists() else "does not exist"
+        raise BadArgument("--store", text, f"its parent directory {what}")
     return p
 
 
@@ -98,6 +115,8 @@ def table_into_store(args: argparse.Namespace) -> int:
             raise BadArgument(f"--{flag}", getattr(args, flag), "not with --store")
     if args.workers is not None and args.scheduler is not None:
         raise BadArgument("--workers", args.workers, "give --workers or --scheduler, not both")
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise BadArgument("--workers", args.workers, "expected 1 <= N <= 256")
     path = _store_dir(args.store)
     spec = load_spec(args.spec)
     spec.check_hypotheses()

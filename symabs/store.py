@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import math
 import shutil
 import time
@@ -44,7 +45,7 @@ import numpy as np
 
 from .agent_classes import local_spec
 from .design import Design, design
-from .errors import ResourceRefusal, SpecError
+from .errors import ResourceRefusal, SpecError, SymabsError
 from .scheduling import Runner
 from .spec import Spec, parse_spec
 from .transys import (
@@ -56,7 +57,7 @@ from .transys import (
     shared_groups,
 )
 
-__all__ = ["build_store", "open_store", "Store", "StoreBuild", "FORMAT", "CHUNK"]
+__all__ = ["build_store", "open_store", "is_store", "Store", "StoreBuild", "FORMAT", "CHUNK"]
 
 FORMAT = "symabs-store/1"
 CHUNK = 65_536  #: rows per zarr chunk (and per task of the general engine)
@@ -209,8 +210,11 @@ def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any
         rows, n = int(t["rows"]), t["dimension"]
         vec = "delta" if t["kind"] == "patterns" else "center"
         ch = min(CHUNK, max(rows, 1))
-        root.create_array(f"tables/{t['table']}/{vec}", shape=(rows, n), chunks=(ch, n), dtype="f8")
-        root.create_array(f"tables/{t['table']}/eps", shape=(rows,), chunks=(ch,), dtype="f8")
+        name = f"tables/{t['table']}"  # NaN fill: a missing chunk never reads as data
+        root.create_array(f"{name}/{vec}", shape=(rows, n), chunks=(ch, n), dtype="f8",
+                          fill_value=np.nan)  # fmt: skip
+        root.create_array(f"{name}/eps", shape=(rows,), chunks=(ch,), dtype="f8",
+                          fill_value=np.nan)  # fmt: skip
     return root
 
 
@@ -272,26 +276,54 @@ def build_store(
         raise
     finally:
         runner.close()
+    try:
+        _check_complete(root, plan, path)
+    except SpecError:
+        shutil.rmtree(path, ignore_errors=True)
+        raise
     for t in plan:
         mine = [r for r in results if r["table"] == t["table"]]
         for k in ("transitions", "dropped", "blocking"):
             t[k] = sum(r[k] for r in mine)
         t["eps_max"] = max(r["eps_max"] for r in mine)
         t["seconds"] = round(sum(r["seconds"] for r in mine), 4)
-    root.attrs.update(
-        {
-            "format": FORMAT,
-            "spec_text": spec.text,
-            "spec_sha256": spec_digest(spec.text, _arrays(spec)),
-            "design": {
-                "theorem": D.theorem, "dt": str(D.dt), "dmax": str(D.dmax), "m": spec.design.m,
-                "grid": D.grid.to_json(),
-            },  # fmt: skip
-            "tables": plan,
-            "refused": refused,
-        }
-    )
+    attrs = {
+        "format": FORMAT,
+        "spec_text": spec.text,
+        "spec_sha256": spec_digest(spec.text, _arrays(spec)),
+        "design": _design_json(D),
+        "tables": plan,
+        "refused": refused,
+    }
+    root.attrs.update({**attrs, "digest": _digest(attrs)})
     return StoreBuild(path, plan, time.perf_counter() - t0, runner.name, refused)
+
+
+def _design_json(D: Design) -> dict[str, Any]:
+    return json.loads(json.dumps({
+        "theorem": D.theorem, "dt": str(D.dt), "dmax": str(D.dmax), "m": D.spec.design.m,
+        "grid": D.grid.to_json(),
+    }))  # fmt: skip
+
+
+def _digest(attrs: dict[str, Any]) -> str:
+    """sha256 of the attributes (a hand edit of any of them is detected on opening)."""
+    body = {k: attrs[k] for k in sorted(attrs) if k != "digest"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _check_complete(root: Any, plan: list[dict[str, Any]], path: str) -> None:
+    """Every chunk the tasks wrote is visible here (a store that is not on a file system
+    shared with the workers has none of theirs)."""
+    for t in plan:
+        for name, arr in root[f"tables/{t['table']}"].arrays():
+            if arr.nchunks_initialized < arr.nchunks:
+                raise SpecError(
+                    "--store", path,
+                    f"table {t['table']}/{name}: {arr.nchunks - arr.nchunks_initialized} of "
+                    f"{arr.nchunks} chunks missing after the build; is the store on a file "
+                    "system the workers share (docs/cluster.md)?",
+                )  # fmt: skip
 
 
 # -- reading ------------------------------------------------------------------------------
@@ -312,7 +344,14 @@ class _Rows:
     def _chunk(self, c: int) -> np.ndarray:
         got = self._cache.get(c)
         if got is None:
-            got = np.asarray(self.arr[c * self.chunk : (c + 1) * self.chunk])
+            try:
+                got = np.asarray(self.arr[c * self.chunk : (c + 1) * self.chunk])
+            except Exception as exc:  # noqa: BLE001 - a truncated or corrupt chunk file
+                raise SpecError("--store", str(self.arr.path), f"damaged chunk {c} ({exc})") from None
+            if np.isnan(got).any():  # never written (NaN fill) or damaged: never data
+                raise SpecError(
+                    "--store", str(self.arr.path), f"chunk {c} is missing or incomplete"
+                )
             self._cache[c] = got
             if len(self._cache) > CACHED_CHUNKS:
                 self._cache.popitem(last=False)
@@ -341,12 +380,18 @@ class Store:
         attrs = dict(self.root.attrs)
         if attrs.get("format") != FORMAT:
             raise SpecError("--store", path, f"not a symabs store (format {FORMAT!r} expected)")
+        if attrs.get("digest") != _digest(attrs):
+            raise SpecError("--store", path, "its attributes were changed after the build")
         self.attrs = attrs
         arrays = None
         if "network" in self.root:
             arrays = tuple(np.asarray(self.root[f"network/{k}"][:]) for k in ("indptr", "indices"))
+        if spec_digest(attrs["spec_text"], arrays) != attrs["spec_sha256"]:
+            raise SpecError("--store", path, "the stored spec does not match its sha256")
         self.spec = parse_spec(attrs["spec_text"], source=f"{path} (stored)", network_arrays=arrays)
         self.design = design(self.spec)
+        if _design_json(self.design) != attrs["design"]:
+            raise SpecError("--store", path, "the stored design differs from the spec's design")
         self.tables = {a: t for t in attrs["tables"] for a in t["agents"]}
 
     def check_spec(self, spec: Spec) -> None:
@@ -367,7 +412,15 @@ class Store:
             ab = AgentAbstraction(self.design, agent)
         else:
             ab = local_abstraction(self.spec, self.design, agent)
-        g = self.root[f"tables/{t['table']}"]
+        try:
+            g = self.root[f"tables/{t['table']}"]
+            vec = g["delta" if t["kind"] == "patterns" else "center"]
+            ok = vec.shape == (t["rows"], ab.grid.dimension) and g["eps"].shape == (t["rows"],)
+            ok = ok and vec.dtype == np.float64 and g["eps"].dtype == np.float64
+        except Exception as exc:  # noqa: BLE001 - a table edited or removed by hand
+            raise SpecError("--store", self.path, f"table {t['table']} is damaged ({exc})") from None
+        if not ok:
+            raise SpecError("--store", self.path, f"table {t['table']}: arrays of the wrong shape")
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
             ab._patterns = PatternTable(ab, _Rows(g["delta"]), _Rows(g["eps"]), spans, shift)
@@ -401,8 +454,23 @@ class Store:
 
 
 def open_store(path: str | Path) -> Store:
-    """Open a store written by :func:`build_store`."""
+    """Open a store written by :func:`build_store`; a damaged or hand-edited one is refused
+    (:class:`~symabs.errors.SpecError` naming ``--store``)."""
     p = Path(path)
     if not (p / "zarr.json").is_file():
         raise SpecError("--store", str(path), "no zarr store there (zarr.json missing)")
-    return Store(str(p))
+    try:
+        return Store(str(p))
+    except SymabsError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any damage: missing keys, bad JSON, bad arrays
+        raise SpecError("--store", str(path), f"damaged store ({type(exc).__name__}: {exc})") from None
+
+
+def is_store(path: str | Path) -> bool:
+    """True iff ``path`` holds a symabs store (its zarr.json names the format)."""
+    try:
+        meta = json.loads((Path(path) / "zarr.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(meta, dict) and (meta.get("attributes") or {}).get("format") == FORMAT

@@ -174,7 +174,7 @@ def test_cli_store_round_trip(tmp_path) -> None:  # noqa: ANN001
     (tmp_path / "data").mkdir()
     (tmp_path / "data" / "keep.txt").write_text("mine")
     code, so, err = cli("table", s6, "--store", str(tmp_path / "data"))
-    assert code == 2 and "not a zarr store" in err
+    assert code == 2 and "not a symabs store" in err
     assert (tmp_path / "data" / "keep.txt").read_text() == "mine"
     code, so, err = cli("table", s6, "--agent", "1", "--workers", "2")
     assert code == 2 and "--store" in err
@@ -195,3 +195,59 @@ def test_run_and_plan_read_the_store(section6_store, tmp_path) -> None:  # noqa:
     code, so, err = cli("run", "examples/section6_plan.toml", "--out", str(tmp_path / "b"),
                         "--store", str(path))  # fmt: skip
     assert code == 2 and "another spec" in err
+
+
+def _copy(src, dst):  # noqa: ANN001, ANN202
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+def test_damaged_stores_are_refused(section6_store, tmp_path) -> None:  # noqa: ANN001
+    """A missing chunk never reads as zeros (NaN fill), hand-edited attributes are caught
+    by the digest, and every damage is one line, exit 2 (review findings U1, U2, C9)."""
+    import shutil
+
+    _, path, _ = section6_store
+    cells = ["--agent", "1", "--cells", "3,3", "20,20"]
+    t = _copy(path, tmp_path / "chunk.zarr")
+    shutil.rmtree(t / "tables" / "0" / "delta" / "c")
+    code, so, err = cli("post", "--store", str(t), *cells)
+    assert code == 2 and "missing" in err and so == "", err
+    t = _copy(path, tmp_path / "attrs.zarr")
+    meta = json.loads((t / "zarr.json").read_text())
+    meta["attributes"]["spec_text"] = meta["attributes"]["spec_text"].replace("vmax = 5", "vmax = 4")
+    (t / "zarr.json").write_text(json.dumps(meta))
+    code, so, err = cli("post", "--store", str(t), *cells)
+    assert code == 2 and "changed after the build" in err, err
+    t = _copy(path, tmp_path / "json.zarr")
+    (t / "zarr.json").write_text("{not json")
+    code, so, err = cli("post", "--store", str(t), *cells)
+    assert code == 2 and "Traceback" not in err and len(err.splitlines()) == 1, err
+
+
+def test_a_foreign_zarr_group_is_not_overwritten(tmp_path) -> None:  # noqa: ANN001
+    d = tmp_path / "precious"
+    zarr.open_group(str(d), mode="w").attrs["mine"] = 1
+    (d / "thesis.txt").write_text("years of work")
+    code, so, err = cli("table", "examples/paper_section6.toml", "--store", str(d), "--agent", "2")
+    assert code == 2 and "not a symabs store" in err
+    assert (d / "thesis.txt").read_text() == "years of work"
+
+
+def test_chunks_missing_after_the_build_are_an_error(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    """Workers that write to a store the client does not see (no shared file system)."""
+    import symabs.store as store
+
+    monkeypatch.setattr(store, "build_task", _skip)
+    spec = load_spec("examples/paper_section6.toml")
+    with pytest.raises(SpecError, match="chunks missing"):
+        store.build_store(spec, tmp_path / "s.zarr", agents=["2"])
+    assert not (tmp_path / "s.zarr").exists()
+
+
+def _skip(job):  # noqa: ANN001, ANN202
+    """A task that writes nothing where the client looks."""
+    return {"table": job["table"], "transitions": 0, "dropped": 0, "blocking": 0,
+            "eps_max": 0.0, "seconds": 0.0}  # fmt: skip
