@@ -337,6 +337,10 @@ def _abstraction(D, agent: str):  # noqa: ANN001, ANN202
     from .transys import AgentAbstraction
 
     try:
+        if D.spec.network is not None and agent in D.spec.agents:  # its sub-network only
+            from .store import local_abstraction
+
+            return local_abstraction(D.spec, D, agent)
         return AgentAbstraction(D, agent)
     except UnknownAgent as exc:
         raise BadArgument("--agent", agent, f"unknown agent; the spec has {list(D.agents)}") from (

@@ -29,13 +29,13 @@ from typing import Any
 
 import numpy as np
 
+from .agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
 from .bounds import TheoremBounds, alpha_coefficient
 from .calculus import certify_bounds
 from .cells import Grid
 from .control_bound import ControlBound
 from .errors import HypothesisViolation, ResourceRefusal
 from .exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
-from .agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
 from .planning import Zeta, make_zeta, optimal_zeta
 from .spec import ZETA_RULES, Spec
 

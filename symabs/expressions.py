@@ -204,6 +204,7 @@ def parse_expression(
     allowed_agents: set[str] | frozenset[str],
     *,
     all_agents: set[str] | frozenset[str] | None = None,
+    max_length: int | None = None,
 ) -> Expression:
     """Parse ``text`` with the restricted parser.
 
@@ -220,6 +221,9 @@ def parse_expression(
         (general:feedback:law) makes f_i a function of x_i and x_j only.
     all_agents : set of str, optional
         Every agent of the spec, for a clearer message on a non-neighbour.
+    max_length : int, optional
+        Characters allowed (default 4000; the expansions of a ``[network]`` template, which
+        grow with the number of neighbours, get more: :mod:`symabs.network_section`).
 
     Raises
     ------
@@ -241,8 +245,9 @@ def parse_expression(
     """
     if not isinstance(text, str):
         raise ExpressionError(f"dynamics must be a string; got {text!r}")
-    if len(text) > _MAX_LEN:
-        raise _err(text[:40] + "...", f"longer than {_MAX_LEN} characters")
+    limit = _MAX_LEN if max_length is None else int(max_length)
+    if len(text) > limit:
+        raise _err(text[:40] + "...", f"longer than {limit} characters")
     deep = f"nested too deeply (at most {_MAX_DEPTH} levels)"
     try:
         tree = ast.parse(text.strip() or "", mode="eval")

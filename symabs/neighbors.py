@@ -25,10 +25,12 @@ from __future__ import annotations
 
 from collections.abc import Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import networkx as nx
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover - networkx loads when a graph is built (0.2 s)
+    import networkx as nx
 
 from .errors import HypothesisViolation, SpecError, UnknownAgent
 
@@ -66,6 +68,8 @@ def network(spec_or_map: Any) -> nx.DiGraph:
     Each node carries ``neighbors`` (N_i in spec order) and ``order`` (the
     spec's ordering preference, possibly empty).
     """
+    import networkx as nx
+
     g = nx.DiGraph()
     if hasattr(spec_or_map, "agents"):
         for aid, ag in spec_or_map.agents.items():
@@ -291,6 +295,10 @@ class AllLayers:
         return np.stack([np.diff(o) for o in self.offsets], axis=1)
 
 
+#: the breadth-first search of :func:`all_layers` refuses a layer needing more than this
+MAX_LAYER_BYTES = 2 * 2**30
+
+
 def all_layers(n: int, in_indptr: np.ndarray, in_indices: np.ndarray, m: int) -> AllLayers:
     """Layers N_a^0..N_a^m of all ``n`` agents, vectorised (no Python loop over agents).
 
@@ -312,6 +320,15 @@ def all_layers(n: int, in_indptr: np.ndarray, in_indices: np.ndarray, m: int) ->
             break
         reps = deg[node]
         total = int(reps.sum())
+        if (total + len(visited)) * 48 > MAX_LAYER_BYTES:  # pairs kept and sorted per layer
+            from .errors import ResourceRefusal
+
+            raise ResourceRefusal(
+                f"the layers N^{k + 1} of all {n:,} agents ({total + len(visited):,} (agent, "
+                f"neighbour) pairs; breadth-first search to depth {m})",
+                (total + len(visited)) * 48,
+                MAX_LAYER_BYTES,
+            )
         s2 = np.repeat(src, reps)
         start = np.repeat(indptr[node], reps)
         within = np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(reps) - reps, reps)

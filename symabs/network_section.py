@@ -33,12 +33,16 @@ import numpy as np
 
 from .errors import ExpressionError, SpecError
 from .expressions import parse_expression
-from .templates import DynamicsTemplate, PLACEHOLDER_SELF, placeholder_ids
+from .templates import PLACEHOLDER_SELF, DynamicsTemplate, placeholder_ids
 
-__all__ = ["Network", "LazyAgents", "parse_network", "MAX_NETWORK_AGENTS", "MAX_EDGES_BYTES"]
+__all__ = [
+    "Network", "LazyAgents", "parse_network", "expansion_limit", "MAX_NETWORK_AGENTS",
+    "MAX_EDGES_BYTES", "MAX_DEGREE",
+]
 
 MAX_NETWORK_AGENTS = 10_000_000  #: network.agents
-MAX_EDGES_BYTES = 2**30  #: the neighbour file is at most 1 GiB
+MAX_EDGES_BYTES = 2**30  #: the neighbour file, and each of its arrays decompressed, <= 1 GiB
+MAX_DEGREE = 1000  #: neighbours of one agent of a [network] spec
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,8 +77,15 @@ class Network:
         """The expression of a (placeholder) agent with ``degree`` neighbours."""
         nb = placeholder_ids(degree)
         return parse_expression(
-            self.canonical(degree), self.dimension, self.parameters, {PLACEHOLDER_SELF, *nb}
+            self.canonical(degree), self.dimension, self.parameters, {PLACEHOLDER_SELF, *nb},
+            max_length=expansion_limit(degree),
         )
+
+
+def expansion_limit(degree: int) -> int:
+    """Characters an expansion may have: the language's 4000 plus room for each neighbour
+    (the template itself is held to 4000)."""
+    return 4000 + 400 * int(degree)
 
 
 class LazyAgents(Mapping):
@@ -106,7 +117,10 @@ class LazyAgents(Mapping):
         nb = self.net.neighbours(k)
         text = self.net.template.expand(key, nb)
         try:
-            expr = parse_expression(text, self.net.dimension, self.net.parameters, {key, *nb})
+            expr = parse_expression(
+                text, self.net.dimension, self.net.parameters, {key, *nb},
+                max_length=expansion_limit(len(nb)),
+            )  # fmt: skip
         except ExpressionError as exc:
             raise SpecError("network.dynamics", self.net.template.text, str(exc)) from None
         agent = self._agent(key, nb, expr, ())
@@ -148,11 +162,21 @@ def parse_network(
     except ExpressionError as exc:
         raise SpecError("network.dynamics", raw["dynamics"], str(exc)) from None
     net = Network(n, indptr, indices, template, rel, dim, dict(params))
-    for d in np.unique(net.degrees)[:64].tolist():  # the language checks each expansion
+    degrees = np.unique(net.degrees)
+    if len(degrees) and degrees[-1] > MAX_DEGREE:
+        k = int(np.argmax(net.degrees))
+        raise SpecError(
+            "network.neighbors", f"agent {k + 1}", f"{int(degrees[-1]):,} neighbours; a "
+            f"[network] agent has at most {MAX_DEGREE:,} (its expanded dynamics are parsed)",
+        )  # fmt: skip
+    for d in degrees.tolist():  # the language checks every expansion (one per degree)
         try:
             net.parse_canonical(int(d))
-        except ExpressionError as exc:
-            raise SpecError("network.dynamics", template.text, str(exc)) from None
+        except (ExpressionError, RecursionError) as exc:
+            why = str(exc) if isinstance(exc, ExpressionError) else "nested too deeply"
+            raise SpecError(
+                "network.dynamics", template.text, f"expanded for {d} neighbours: {why}"
+            ) from None
     return net
 
 
@@ -170,9 +194,16 @@ def _read_npz(rel: str, base: Path | None) -> tuple[np.ndarray, np.ndarray]:
     if st.st_size > MAX_EDGES_BYTES:
         raise SpecError("network.neighbors", rel, f"{st.st_size:,} bytes > 1 GiB")
     try:
-        with np.load(p, allow_pickle=False) as z:
+        z = np.load(p, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise ValueError("a single array, not an .npz archive")
+        with z:
+            for name in ("indptr", "indices"):  # decompressed sizes, before reading them
+                size = z.zip.getinfo(f"{name}.npy").file_size
+                if size > MAX_EDGES_BYTES:
+                    raise ValueError(f"{name} decompresses to {size:,} bytes > 1 GiB")
             return z["indptr"], z["indices"]
-    except (OSError, ValueError, KeyError, EOFError) as exc:
+    except (OSError, ValueError, KeyError, EOFError, AttributeError, MemoryError) as exc:
         raise SpecError(
             "network.neighbors", rel, f"expected an .npz with arrays indptr, indices ({exc})"
         ) from None

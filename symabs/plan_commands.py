@@ -143,8 +143,14 @@ def _rationals(flag: str):  # noqa: ANN202
         if not items or len(items) > 64:
             raise argparse.ArgumentTypeError(f"{flag}: expected 1 to 64 values; got {text!r}")
         try:
-            return [to_fraction(x, flag) for x in items]
+            vals = [to_fraction(x, flag) for x in items]
         except SpecError as exc:
             raise argparse.ArgumentTypeError(f"{exc.problem}; got {exc.value!r}") from None
+        for v in vals:  # the hypotheses, before any work (zeta:and:lambdas, dmax > 0)
+            bad = not 0 < v if flag == "--dmax" else not 0 <= v < 1
+            if bad:
+                need = "d_max > 0" if flag == "--dmax" else "0 <= lambda < 1 (zeta:and:lambdas)"
+                raise argparse.ArgumentTypeError(f"expected {need}; got {text!r}")
+        return vals
 
     return parse

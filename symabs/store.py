@@ -347,7 +347,8 @@ class _Rows:
             try:
                 got = np.asarray(self.arr[c * self.chunk : (c + 1) * self.chunk])
             except Exception as exc:  # noqa: BLE001 - a truncated or corrupt chunk file
-                raise SpecError("--store", str(self.arr.path), f"damaged chunk {c} ({exc})") from None
+                where = str(self.arr.path)
+                raise SpecError("--store", where, f"damaged chunk {c} ({exc})") from None
             if np.isnan(got).any():  # never written (NaN fill) or damaged: never data
                 raise SpecError(
                     "--store", str(self.arr.path), f"chunk {c} is missing or incomplete"
@@ -418,7 +419,8 @@ class Store:
             ok = vec.shape == (t["rows"], ab.grid.dimension) and g["eps"].shape == (t["rows"],)
             ok = ok and vec.dtype == np.float64 and g["eps"].dtype == np.float64
         except Exception as exc:  # noqa: BLE001 - a table edited or removed by hand
-            raise SpecError("--store", self.path, f"table {t['table']} is damaged ({exc})") from None
+            why = f"table {t['table']} is damaged ({exc})"
+            raise SpecError("--store", self.path, why) from None
         if not ok:
             raise SpecError("--store", self.path, f"table {t['table']}: arrays of the wrong shape")
         if t["kind"] == "patterns":
@@ -464,7 +466,8 @@ def open_store(path: str | Path) -> Store:
     except SymabsError:
         raise
     except Exception as exc:  # noqa: BLE001 - any damage: missing keys, bad JSON, bad arrays
-        raise SpecError("--store", str(path), f"damaged store ({type(exc).__name__}: {exc})") from None
+        why = f"damaged store ({type(exc).__name__}: {exc})"
+        raise SpecError("--store", str(path), why) from None
 
 
 def is_store(path: str | Path) -> bool:

@@ -67,7 +67,7 @@ class Study:
                     r["theorem"],
                     r["dt"],
                     r["dmax"] + ("" if r.get("dmax_admissible", True) else " (beyond sup)"),
-                    "x".join(map(str, r["grid"])),
+                    "x".join(map(str, r["grid"])) if r["grid"] else "refused",
                     ", ".join(f"{i}: {a['r'][0][:6]}" for i, a in ag.items()),
                     ", ".join(
                         f"{i}: {a['patterns'] or a['configurations']:,}" for i, a in ag.items()
@@ -151,6 +151,7 @@ def _point_row(spec: Spec, point: dict[str, Any], build: bool) -> dict[str, Any]
         "dmax": fraction_str(D.dmax),
         "dmax_admissible": bool(Surd.of(D.dmax, tb.K.n) < tb.dmax_sup(D.dt)),  # exact
         "grid": list(D.grid.counts) if D.grid else None,
+        "grid_note": D.grid_note or None,
         "shared_pattern_tables": [g for g in groups if len(g) > 1],
         "agents": {i: done[i] for i in D.spec.agents if i in done},
     }

@@ -147,9 +147,16 @@ class _Expand(ast.NodeTransformer):
             self.j = j
             terms.append(self.visit(copy.deepcopy(node.args[0])))
         self.j = None
-        total = terms[0]
-        for t in terms[1:]:
-            total = ast.BinOp(total, ast.Add(), t)
+        total = _balanced_sum(terms)
         if node.func.id == "mean_j" and len(terms) > 1:
             total = ast.BinOp(total, ast.Div(), ast.Constant(len(terms)))
         return total
+
+
+def _balanced_sum(terms: list[ast.AST]) -> ast.AST:
+    """t_1 + ... + t_d as a balanced tree (depth log2 d, so that a node of many neighbours
+    stays within the language's nesting limit); the order of the terms is kept."""
+    if len(terms) == 1:
+        return terms[0]
+    mid = len(terms) // 2
+    return ast.BinOp(_balanced_sum(terms[:mid]), ast.Add(), _balanced_sum(terms[mid:]))

@@ -219,3 +219,34 @@ def test_ring_generator_is_heterogeneous() -> None:
     texts = {spec.agents[a].dynamics.text.split(",")[1] for a in spec.agents}
     assert len(texts) == 12  # no two agents share rho_k
     assert len(agent_classes(spec).keys) == 12
+
+
+def test_high_degree_and_bad_files(tmp_path) -> None:  # noqa: ANN001
+    """A star of degree 300 expands within the nesting limit (balanced sums); a plain .npy
+    and an agent above MAX_DEGREE are one-line errors naming network.neighbors."""
+    from symabs.network_section import MAX_DEGREE
+
+    def star(n: int, name: str) -> str:
+        indptr = np.concatenate([[0], [n - 1], np.ones(n - 1, dtype=int)]).cumsum()
+        indices = np.concatenate([np.arange(1, n), np.zeros(n - 1, dtype=int)])
+        np.savez(tmp_path / name, indptr=indptr, indices=indices)
+        return (
+            '[system]\ndimension = 2\n[parameters]\nrho = 10\n[network]\n'
+            f'agents = {n}\nneighbors = "{name}"\ndynamics = "sat(mean_j(x_j - x_i), rho)"\n'
+        )
+
+    spec = parse_spec(star(301, "s.npz"), base=tmp_path)
+    assert len(spec.agents["1"].neighbors) == 300
+    with pytest.raises(SpecError, match="at most") as exc:
+        parse_spec(star(MAX_DEGREE + 2, "big.npz"), base=tmp_path)
+    assert exc.value.field == "network.neighbors"
+    np.save(tmp_path / "plain.npy", np.arange(3))
+    text = star(3, "t.npz").replace('"t.npz"', '"plain.npy"')
+    with pytest.raises(SpecError, match="not an .npz"):
+        parse_spec(text, base=tmp_path)
+
+
+def test_study_flags_checked_before_work() -> None:
+    for argv in (["--lambda-low", "1,2"], ["--dmax", "0"], ["--lambda-high=-1/2"]):
+        code, so, err = cli("study", "examples/paper_section6.toml", "--m", "1", *argv)
+        assert code == 2 and so == "" and len(err.splitlines()) == 1, (argv, err)
