@@ -110,9 +110,11 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     spec, D = _load(job["spec_text"], job["arrays"])
     ab = local_abstraction(spec, D, job["agent"])
-    g = _zarr().open_group(job["store"], mode="r+")[f"tables/{job['table']}"]
+    root = _zarr().open_group(job["store"], mode="r+")
     if job["kind"] == "patterns":
         pt = ab.patterns()
+        _create_arrays(root, job["table"], "patterns", *job["shape"])
+        g = root[f"tables/{job['table']}"]
         g["delta"][:] = pt.delta
         g["eps"][:] = pt.eps
         tr, dr, bl = pt.count_transitions()
@@ -120,6 +122,7 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     else:
         from .cells import ball_cells
 
+        g = root[f"tables/{job['table']}"]
         s, e = job["rows"]
         ctr, eps = ab.endpoints(ab.configurations(np.arange(s, e)))
         g["center"][s:e] = ctr
@@ -206,23 +209,30 @@ def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any
     if spec.network is not None:
         for name, a in zip(("indptr", "indices"), _arrays(spec), strict=True):
             root.create_array(f"network/{name}", data=np.asarray(a, dtype=np.int64))
-    for t in plan:
-        rows, n = int(t["rows"]), t["dimension"]
-        vec = "delta" if t["kind"] == "patterns" else "center"
-        ch = min(CHUNK, max(rows, 1))
-        name = f"tables/{t['table']}"  # NaN fill: a missing chunk never reads as data
-        root.create_array(f"{name}/{vec}", shape=(rows, n), chunks=(ch, n), dtype="f8",
-                          fill_value=np.nan)  # fmt: skip
-        root.create_array(f"{name}/eps", shape=(rows,), chunks=(ch,), dtype="f8",
-                          fill_value=np.nan)  # fmt: skip
+    root.create_group("tables")
+    for t in plan:  # a pattern table's task creates its own arrays (in parallel)
+        if t["kind"] != "patterns":
+            _create_arrays(root, t["table"], t["kind"], int(t["rows"]), t["dimension"])
     return root
+
+
+def _create_arrays(root: Any, table: str, kind: str, rows: int, n: int) -> None:
+    """A table's arrays, NaN-filled: a chunk never written never reads as data."""
+    vec = "delta" if kind == "patterns" else "center"
+    ch = min(CHUNK, max(rows, 1))
+    name = f"tables/{table}"
+    root.create_array(f"{name}/{vec}", shape=(rows, n), chunks=(ch, n), dtype="f8",
+                      fill_value=np.nan)  # fmt: skip
+    root.create_array(f"{name}/eps", shape=(rows,), chunks=(ch,), dtype="f8",
+                      fill_value=np.nan)  # fmt: skip
 
 
 def _jobs(path: str, spec: Spec, plan: list[dict[str, Any]]) -> list[dict[str, Any]]:
     base = {"spec_text": spec.text, "arrays": _arrays(spec), "store": path}
     jobs = []
     for t in plan:
-        job = {**base, "agent": t["agents"][0], "table": t["table"], "kind": t["kind"]}
+        job = {**base, "agent": t["agents"][0], "table": t["table"], "kind": t["kind"],
+               "shape": (int(t["rows"]), t["dimension"])}  # fmt: skip
         if t["kind"] == "patterns":
             jobs.append(job)
         else:
@@ -316,7 +326,17 @@ def _check_complete(root: Any, plan: list[dict[str, Any]], path: str) -> None:
     """Every chunk the tasks wrote is visible here (a store that is not on a file system
     shared with the workers has none of theirs)."""
     for t in plan:
-        for name, arr in root[f"tables/{t['table']}"].arrays():
+        try:
+            group = root[f"tables/{t['table']}"]
+        except KeyError:
+            group = None
+        arrays = dict(group.arrays()) if group is not None else {}
+        if len(arrays) != 2:
+            raise SpecError(
+                "--store", path, f"table {t['table']} missing after the build; is the store on "
+                "a file system the workers share (docs/cluster.md)?",
+            )  # fmt: skip
+        for name, arr in arrays.items():
             if arr.nchunks_initialized < arr.nchunks:
                 raise SpecError(
                     "--store", path,

@@ -242,7 +242,7 @@ def test_chunks_missing_after_the_build_are_an_error(tmp_path, monkeypatch) -> N
 
     monkeypatch.setattr(store, "build_task", _skip)
     spec = load_spec("examples/paper_section6.toml")
-    with pytest.raises(SpecError, match="chunks missing"):
+    with pytest.raises(SpecError, match="missing after the build"):
         store.build_store(spec, tmp_path / "s.zarr", agents=["2"])
     assert not (tmp_path / "s.zarr").exists()
 
