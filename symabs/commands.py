@@ -353,17 +353,18 @@ def cmd_post(args: argparse.Namespace) -> int:
     from .spec import load_spec
 
     if args.store is not None:
-        from .network_commands import post_from_store
+        from .network_commands import store_abstraction
 
-        return post_from_store(args, _parse_cells(args.cells), _print_post)
-    if args.spec is None:
+        ab = store_abstraction(args)
+    elif args.spec is None:
         raise BadArgument("spec", None, "a spec is required (or --store DIR)")
-    spec = load_spec(args.spec)
-    spec.check_hypotheses()
-    D = design(spec)
-    _grid_or_refusal(D)
-    _check_integration(D)
-    ab = _abstraction(D, args.agent)
+    else:
+        spec = load_spec(args.spec)
+        spec.check_hypotheses()
+        D = design(spec)
+        _grid_or_refusal(D)
+        _check_integration(D)
+        ab = _abstraction(D, args.agent)
     try:
         res = ab.post(_parse_cells(args.cells))
     except SpecError as exc:

@@ -9,7 +9,9 @@ from pathlib import Path
 from ._output import Progress, print_json, say
 from .errors import BadArgument
 
-__all__ = ["register", "cmd_generate", "MAX_GENERATE_AGENTS"]
+__all__ = [
+    "register", "cmd_generate", "table_into_store", "store_abstraction", "MAX_GENERATE_AGENTS"
+]
 
 MAX_GENERATE_AGENTS = 2_000_000  #: ``generate rgg --agents`` (about 1 GiB of work at the top)
 MAX_RING_AGENTS = 10_000  #: ``generate ring`` writes an explicit [agents] table (< 1 MiB)
@@ -144,9 +146,9 @@ def table_into_store(args: argparse.Namespace) -> int:
     return 0
 
 
-def post_from_store(args: argparse.Namespace, cells: list, printer) -> int:  # noqa: ANN001
-    """``symabs post [SPEC] --store DIR --agent i --cells ...``: Post_i read from the store."""
-    from .errors import SpecError
+def store_abstraction(args: argparse.Namespace):  # noqa: ANN201 - AgentAbstraction
+    """``symabs post [SPEC] --store DIR --agent i``: TS_i whose Post is read from the store
+    (checked against SPEC when given)."""
     from .spec import load_spec
     from .store import open_store
 
@@ -155,12 +157,4 @@ def post_from_store(args: argparse.Namespace, cells: list, printer) -> int:  # n
         st.check_spec(load_spec(args.spec))
     if args.agent not in st.tables:
         raise BadArgument("--agent", args.agent, f"not in the store ({len(st.tables)} agents)")
-    ab = st.abstraction(args.agent)
-    try:
-        res = ab.post(cells)
-    except SpecError as exc:
-        if exc.field != "cells":
-            raise
-        raise BadArgument("--cells", args.cells, exc.problem) from exc
-    printer(args, res)
-    return 0
+    return st.abstraction(args.agent)

@@ -39,6 +39,7 @@ from .design import Design
 from .errors import HypothesisViolation, SpecError
 from .exact import fraction_str
 from .export import ball_reach, bfs_distances, csr_min, frozen_graph
+from .reach import exogenous_positions
 from .spec import Spec, load_spec, parse_spec
 from .status import Status
 from .tasks import AgentTask, Tasks, parse_tasks, split_tasks
@@ -549,26 +550,17 @@ def _exogenous_cells(D: Design, K: int) -> dict[str, list]:
     """Exact cells of the exogenous agents at t = k dt, k = 0..K (faces go up, as
     :meth:`symabs.cells.Grid.cell_of`); leaving the workspace within the horizon is bad
     input (cells are never clipped)."""
-    sc, ws, g = D.spec.scenario, D.spec.system.workspace, D.grid
-    out = {}
-    for a, vel in sc.exogenous.items():
-        out[a] = []
-        for k in range(K + 1):
-            pos = [x + w * k * D.dt for x, w in zip(sc.initial[a], vel, strict=True)]
-            if not all(lo <= p <= hi for p, (lo, hi) in zip(pos, ws, strict=True)):
-                raise SpecError(
-                    f"scenario.exogenous.{a}",
-                    [fraction_str(w) for w in vel],
-                    f"agent {a} leaves the workspace at t = {k * D.dt} within the "
-                    f"horizon of {K} steps; cells are never clipped",
-                )
-            out[a].append(
-                [
-                    min(max(math.floor((p - lo) / h), 0), c - 1)
-                    for p, lo, h, c in zip(pos, g.lo, g.h, g.counts, strict=True)
-                ]
-            )
-    return out
+    g = D.grid
+    return {
+        a: [
+            [
+                min(max(math.floor((p - lo) / h), 0), c - 1)
+                for p, lo, h, c in zip(pos, g.lo, g.h, g.counts, strict=True)
+            ]
+            for pos in track
+        ]
+        for a, track in exogenous_positions(D, K).items()
+    }
 
 
 def _initial_verdict(run: _Run, x: dict[str, np.ndarray]) -> str | None:

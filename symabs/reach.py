@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,7 @@ import numpy as np
 from .control import StepResult, closed_loop_step
 from .design import Design
 from .errors import HypothesisViolation, SpecError
+from .exact import fraction_str
 from .transys import AgentAbstraction
 
 __all__ = [
@@ -201,19 +203,24 @@ def _point(p, grid) -> np.ndarray:  # noqa: ANN001
     return np.array([float(x) for x in p])
 
 
-def _check_exogenous(design: Design, K: int) -> None:
-    """Exact: an exogenous agent must stay in the workspace over the horizon."""
+def exogenous_positions(design: Design, K: int) -> dict[str, list[list[Fraction]]]:
+    """Exact positions of the exogenous agents at t = k dt, k = 0..K; leaving the
+    workspace within the horizon is bad input (cells are never clipped)."""
     sc, ws = design.spec.scenario, design.spec.system.workspace
+    out: dict[str, list[list[Fraction]]] = {}
     for a, vel in sc.exogenous.items():
+        out[a] = []
         for k in range(K + 1):
             pos = [x + w * k * design.dt for x, w in zip(sc.initial[a], vel, strict=True)]
             if not all(lo <= x <= hi for x, (lo, hi) in zip(pos, ws, strict=True)):
                 raise SpecError(
                     f"scenario.exogenous.{a}",
-                    [str(w) for w in vel],
-                    f"agent {a} leaves the workspace at t = {k * design.dt} <= horizon "
-                    f"{sc.horizon}; cells are never clipped",
+                    [fraction_str(w) for w in vel],
+                    f"agent {a} leaves the workspace at t = {k * design.dt} within the "
+                    f"horizon of {K} steps; cells are never clipped",
                 )
+            out[a].append(pos)
+    return out
 
 
 def _setup(design, abstractions, progress, cl_steps) -> _Run:  # noqa: ANN001
@@ -221,7 +228,7 @@ def _setup(design, abstractions, progress, cl_steps) -> _Run:  # noqa: ANN001
     if sc is None:
         raise SpecError("[scenario]", None, "this needs a [scenario] section")
     K = max(1, math.floor(sc.horizon / design.dt))
-    _check_exogenous(design, K)
+    exogenous_positions(design, K)
     dt = float(design.dt)
     exo = {a: np.array([float(x) for x in v]) for a, v in sc.exogenous.items()}
     x0 = {a: np.array([float(x) for x in sc.initial[a]]) for a in design.spec.agents}

@@ -3,26 +3,18 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 from decimal import Decimal
 from fractions import Fraction as F
 from pathlib import Path
 
 import pytest
-
-from symabs.cli import main
+from inprocess import cli
 
 ROOT = Path(__file__).resolve().parent.parent
 SECTION6 = str(ROOT / "examples" / "paper_section6.toml")
 
 
-def cli(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(list(argv))
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,6 @@ few through a subprocess with a ``timeout=`` as a hang guard.  No wall-time asse
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import subprocess
 import sys
@@ -18,8 +16,8 @@ from fractions import Fraction as F
 from pathlib import Path
 
 import pytest
+from inprocess import cli
 
-from symabs.cli import main
 from symabs.errors import ResourceRefusal, SpecError
 from symabs.exact import to_fraction
 from symabs.spec import parse_spec
@@ -30,12 +28,6 @@ SECTION6 = str(ROOT / "examples" / "paper_section6.toml")
 BASE = (SPECS / "tb_dt_zero.toml").read_text().replace("dt = 0\n", 'dt = "3/14"\n')
 
 
-def cli(*argv: str) -> tuple[int, str, str]:
-    """``symabs ARGV`` in-process: (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(list(argv))
-    return code, out.getvalue(), err.getvalue()
 
 
 def assert_one_line_error(code: int, out: str, err: str, cmd: str, name: str) -> str:

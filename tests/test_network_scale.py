@@ -8,8 +8,6 @@ numpy means for the template expansion.
 
 from __future__ import annotations
 
-import contextlib
-import io
 from fractions import Fraction
 
 import networkx as nx
@@ -17,22 +15,15 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from inprocess import cli
 
 from symabs.agent_classes import agent_classes, local_spec, zero_deviation_vector
 from symabs.certificates import verify
-from symabs.cli import main
 from symabs.errors import SpecError
 from symabs.generate import random_geometric, rgg_edges, ring, write_network
 from symabs.neighbors import neighborhood, network, zero_deviation_applies
 from symabs.spec import load_spec, parse_spec
 from symabs.templates import DynamicsTemplate
-
-
-def cli(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(list(argv))
-    return code, out.getvalue(), err.getvalue()
 
 
 def _write(tmp_path, n, m=2, seed=3, degree=4.0, name="net.toml"):  # noqa: ANN001, ANN202

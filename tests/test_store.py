@@ -7,14 +7,12 @@ process pool against the in-process build, bit for bit.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 
 import numpy as np
 import pytest
+from inprocess import cli
 
-from symabs.cli import main
 from symabs.design import design
 from symabs.errors import ResourceRefusal, SpecError
 from symabs.generate import ring
@@ -25,11 +23,6 @@ from symabs.transys import AgentAbstraction
 zarr = pytest.importorskip("zarr")
 
 
-def cli(*argv: str) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(list(argv))
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")
