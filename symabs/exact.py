@@ -18,6 +18,7 @@ import mpmath
 from mpmath import iv
 
 __all__ = [
+    "exact_box",
     "to_fraction",
     "MAX_MAGNITUDE",
     "MIN_MAGNITUDE",
@@ -444,3 +445,23 @@ class Surd:
             if k2 <= 0:
                 return Fraction(a, b)
             c, d = c + k2 * a, d + k2 * b
+
+
+def exact_box(
+    pairs: list, field: str, *, strict: bool = True
+) -> tuple[tuple[Fraction, Fraction], ...]:
+    """A box of exact [lo, hi] pairs (lo < hi, or lo <= hi when not ``strict``); each bad
+    pair raises :class:`~symabs.errors.SpecError` naming ``field[j]``."""
+    from .errors import SpecError
+
+    box = []
+    for j, pair in enumerate(pairs):
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise SpecError(f"{field}[{j}]", pair, "expected a pair [lo, hi]")
+        lo = to_fraction(pair[0], f"{field}[{j}][0]")
+        hi = to_fraction(pair[1], f"{field}[{j}][1]")
+        if not (lo < hi if strict else lo <= hi):
+            need = "expected lo < hi" if strict else "expected lo <= hi"
+            raise SpecError(f"{field}[{j}]", pair, need)
+        box.append((lo, hi))
+    return tuple(box)

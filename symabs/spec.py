@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import HypothesisViolation, ResourceRefusal, SpecError
-from .exact import fraction_str, to_fraction
+from .exact import exact_box, fraction_str, to_fraction
 from .expressions import CONSTANTS, FUNCTIONS, Expression, parse_expression
 
 __all__ = [
@@ -482,16 +482,7 @@ def _system(raw: Any) -> System | None:
             ws,
             f"expected {dim} pairs [lo, hi], one per coordinate (dimension mismatch)",
         )
-    box = []
-    for j, pair in enumerate(ws):
-        if not isinstance(pair, list) or len(pair) != 2:
-            raise SpecError(f"system.workspace[{j}]", pair, "expected a pair [lo, hi]")
-        lo = to_fraction(pair[0], f"system.workspace[{j}][0]")
-        hi = to_fraction(pair[1], f"system.workspace[{j}][1]")
-        if not lo < hi:
-            raise SpecError(f"system.workspace[{j}]", pair, "expected lo < hi")
-        box.append((lo, hi))
-    return System(dim, tuple(box))
+    return System(dim, exact_box(ws, "system.workspace"))
 
 
 def _parameters(raw: Any) -> dict[str, Fraction]:

@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SpecError
-from .exact import fraction_str, to_fraction
+from .exact import exact_box, fraction_str, to_fraction
 
 __all__ = ["Region", "AgentTask", "Tasks", "parse_tasks", "load_tasks", "split_tasks", "TASK_KEYS"]
 
@@ -229,18 +229,7 @@ def _region(v: Any, dim: int, name: str, solid: bool) -> Region:
         b = v["box"]
         if not isinstance(b, list) or len(b) != dim:
             raise SpecError(f"{name}.box", b, f"expected {dim} pairs [lo, hi] (dimension mismatch)")
-        box = []
-        for j, pair in enumerate(b):
-            if not isinstance(pair, list) or len(pair) != 2:
-                raise SpecError(f"{name}.box[{j}]", pair, "expected a pair [lo, hi]")
-            lo = to_fraction(pair[0], f"{name}.box[{j}][0]")
-            hi = to_fraction(pair[1], f"{name}.box[{j}][1]")
-            if not (lo < hi if solid else lo <= hi):
-                raise SpecError(
-                    f"{name}.box[{j}]", pair, "expected lo < hi" if solid else "expected lo <= hi"
-                )
-            box.append((lo, hi))
-        return Region(name, "box", box=tuple(box))
+        return Region(name, "box", box=exact_box(b, f"{name}.box", strict=solid))
     if keys == {"center", "radius"}:
         c = _vector(v["center"], dim, f"{name}.center")
         r = to_fraction(v["radius"], f"{name}.radius")
