@@ -16,7 +16,10 @@ verify_slow_corollary  wall time of `symabs verify tests/specs/slow_corollary.to
                     branch-and-bound that used to run for minutes; now bounded by budgets)
 ts_agent4_section6  agent 4 of Section 6 (order 4, 3, 2; 7.26e9 configurations, 5.7e7 offset
                     patterns): the engine on a random sample of patterns, extrapolated (the
-                    full table is over the engine's time budget)
+                    full table is over the engine's default time budget)
+ts_agent4_section6_full  (--case table4full only: minutes) the full table of agent 4, one
+                    integration per orbit of the 8 symmetries of the square, every
+                    configuration counted, Post of random configurations from the table
 run_section6        wall time of the main job `symabs run examples/paper_section6.toml`
 plan_section6, plan_formation20   the decentralized planner on the two planning examples:
                     success, steps, planning time per step, closed-loop time
@@ -211,7 +214,8 @@ def bench_table4(quick: bool) -> None:
     from symabs.cells import CompactCells
 
     per_pattern = (delta.nbytes + eps.nbytes + CompactCells.of(rc).nbytes) / S
-    eng = (t2 - t0) / S * P
+    orbits = -(-P // len(ab.symmetries))  # one integration per orbit (symabs.symmetry)
+    eng = (t1 - t0) / S * orbits + (t2 - t1) / S * P
     base = _naive_per_config(D, 3, 20 if quick else 100) * C
     emit(
         case="ts_agent4_section6",
@@ -232,11 +236,61 @@ def bench_table4(quick: bool) -> None:
         sample_never_blocking=cleared,
         eps_max=float(eps.max()),
         resident_estimate_gib=round(per_pattern * P / 2**30, 2),
+        symmetries=len(ab.symmetries),
+        orbits=orbits,
         previous_engine_estimate_s=round(2.5e-4 * P),
-        target="<= 60 s, <= 4 GiB resident (issue 9): NOT met; engine_s is extrapolated",
+        target="<= 60 s, <= 4 GiB resident (issue 9): NOT met; engine_s is extrapolated "
+        "(--case table4full builds it)",
         note=f"engine on {S:,} random offset patterns of {P:,} (validated tiers, exact counts "
-        "of all configurations sharing them), extrapolated; baseline: solve_ivp + exact "
-        "successor enumeration per configuration, extrapolated to all configurations",
+        "of all configurations sharing them), extrapolated: the integration to one pattern "
+        "per orbit, the counts to every pattern; baseline: solve_ivp + exact successor "
+        "enumeration per configuration, extrapolated to all configurations",
+    )
+
+
+def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
+    """Agent 4 of Section 6, the full table: every offset pattern integrated once per orbit of
+    the proved symmetries (symabs.symmetry), all 7.26e9 configurations counted, then Post of
+    random configurations from the table (one lookup each)."""
+    import resource
+
+    from symabs.design import design
+    from symabs.spec import load_spec
+    from symabs.transys import AgentAbstraction
+
+    D = design(load_spec(ROOT / "examples" / "paper_section6.toml"))
+    ab = AgentAbstraction(D, "4")
+    t0 = time.perf_counter()
+    pt = ab.patterns(time_limit_s=3600)
+    t1 = time.perf_counter()
+    tab = ab.table()
+    eng = time.perf_counter() - t0
+    rng = np.random.default_rng(0)
+    cfg = np.stack([rng.integers(0, c, size=(10_000, 3)) for c in D.grid.counts], axis=-1)
+    t2 = time.perf_counter()
+    succ, _ = pt.successors(cfg)
+    post_s = (time.perf_counter() - t2) / len(cfg)
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    emit(
+        case="ts_agent4_section6_full",
+        baseline_s=round(_naive_per_config(D, 3, 20) * tab.n_configurations, 1),
+        engine_s=round(eng, 1),
+        ratio=None,
+        transitions_per_s=round(tab.transitions / eng),
+        bytes_per_config=tab.bytes_per_configuration,
+        configurations=tab.n_configurations,
+        patterns=len(pt.eps),
+        orbits_integrated=int(np.ceil(len(pt.eps) / len(ab.symmetries))),
+        symmetries=len(ab.symmetries),
+        patterns_s=round(t1 - t0, 1),
+        count_s=round(eng - (t1 - t0), 1),
+        transitions=tab.transitions,
+        dropped_outside_workspace=tab.dropped,
+        blocking=tab.blocking,
+        eps_max=float(pt.eps.max()),
+        post_per_config_s=post_s,
+        peak_rss_gib=round(rss / 2**30, 2),
+        target="<= 60 s, <= 4 GiB resident (issue 9)",
     )
 
 
@@ -339,13 +393,15 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument(
         "--case",
-        choices=["neighbors", "table", "table4", "verify", "run", "corollary", "plan", "network"],
+        choices=["neighbors", "table", "table4", "table4full", "verify", "run", "corollary", "plan", "network"],
     )
     a = ap.parse_args()
     if a.case in (None, "neighbors"):
         bench_neighbors(a.quick)
     if a.case in (None, "table"):
         bench_table(a.quick)
+    if a.case == "table4full":  # minutes: only when asked for
+        bench_table4_full(a.quick)
     if a.case in (None, "table4"):
         bench_table4(a.quick)
     if a.case in (None, "verify"):

@@ -418,6 +418,23 @@ class CompactCells:
         return CompactCells(_small_int(base), offs, _small_int(bc.k0), _small_int(bc.k1),
                             bc.counts)  # fmt: skip
 
+    @staticmethod
+    def concat(parts: list[CompactCells | BallCells]) -> CompactCells | BallCells | None:
+        """The rows of ``parts`` in order, compact when every part is compact with the same
+        column pattern (None when they cannot be joined so)."""
+        if not parts or not all(isinstance(p, CompactCells) for p in parts):
+            return None
+        first = parts[0]
+        if any(p.offs.shape != first.offs.shape or not np.array_equal(p.offs, first.offs)
+               for p in parts):  # fmt: skip
+            return None
+
+        def cat(name: str) -> np.ndarray:
+            xs = [getattr(p, name) for p in parts]
+            return np.concatenate(xs).astype(np.result_type(*xs), copy=False)
+
+        return CompactCells(cat("base"), first.offs, cat("k0"), cat("k1"), first.counts)
+
     @property
     def nbytes(self) -> int:
         return sum(x.nbytes for x in (self.base, self.offs, self.k0, self.k1))

@@ -50,10 +50,10 @@ from .scheduling import Runner
 from .spec import Spec, parse_spec
 from .transys import (
     MEMORY_LIMIT,
-    PATTERN_SECONDS,
     TIME_LIMIT_S,
     AgentAbstraction,
     PatternTable,
+    pattern_seconds,
     shared_groups,
 )
 
@@ -182,7 +182,7 @@ def _plan(
         else:
             entry["rows"] = ab.n_configurations()
         try:
-            _refuse_early(entry, group)
+            _refuse_early(entry, group, len(ab.symmetries))
         except ResourceRefusal as exc:
             if not skip_refused:
                 raise
@@ -192,15 +192,15 @@ def _plan(
     return out, refused
 
 
-def _refuse_early(entry: dict[str, Any], group: list[str]) -> None:
-    """The engine's own limits (:data:`symabs.transys.MEMORY_LIMIT`, ``TIME_LIMIT_S`` at
-    ``PATTERN_SECONDS`` per pattern), checked before the store is created."""
+def _refuse_early(entry: dict[str, Any], group: list[str], symmetries: int) -> None:
+    """The engine's own limits (:data:`symabs.transys.MEMORY_LIMIT`, ``TIME_LIMIT_S`` at the
+    estimate :func:`symabs.transys.pattern_seconds`), checked before the store is created."""
     rows, n = int(entry["rows"]), entry["dimension"]
     what = f"the table of agent {group[0]} ({rows:,} {entry['kind']})"
     if rows * (n + 1) * 8 * 4 > MEMORY_LIMIT:
         raise ResourceRefusal(what, rows * (n + 1) * 8 * 4, MEMORY_LIMIT)
-    if entry["kind"] == "patterns" and rows * PATTERN_SECONDS > TIME_LIMIT_S:
-        raise ResourceRefusal.time(what, rows * PATTERN_SECONDS, TIME_LIMIT_S)
+    if entry["kind"] == "patterns" and pattern_seconds(rows, symmetries) > TIME_LIMIT_S:
+        raise ResourceRefusal.time(what, pattern_seconds(rows, symmetries), TIME_LIMIT_S)
 
 
 def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any:

@@ -57,7 +57,8 @@ from .cells import BallCells, CompactCells, Grid, ball_cells, blocking, box_coun
 from .design import Design
 from .errors import ResourceRefusal, SpecError, UnknownAgent
 from .exact import fraction_str
-from .integrate import lattice_error, reference_field, validated_rk4
+from .integrate import lattice_error, offset_endpoints, reference_field, validated_rk4
+from .symmetry import SignedPermutation, symmetry_group
 from .trajectories import ReferenceSystem
 
 __all__ = [
@@ -68,18 +69,21 @@ __all__ = [
     "shared_groups",
     "MEMORY_LIMIT",
     "DEFAULT_STEPS",
+    "pattern_seconds",
 ]
 
 MEMORY_LIMIT = 8 * 2**30
-TIME_LIMIT_S = 600.0
+TIME_LIMIT_S = 300.0  # a table estimated longer is refused (the CLI's --budget scales it)
 PATTERN_SECONDS = 8e-5  # measured cost of one validated pattern (tiers; agent 4 of Section 6)
 DEFAULT_STEPS = 16
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
+PATTERN_CHUNK = 100_000  # patterns per chunk of the integration
 #: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings).
 COARSE = ((2, 1, 0), (8, 2, 0))
 #: The tolerance of the tight tier (the integration part of eps, validated_rk4's ``tol``).
 TIGHT_TOL = 5e-7
-_U = 2.0**-53
+#: Defect sub-intervals of the tight tier (2 takes fewer trial steps than 1 on Section 6).
+TIGHT_SUBINTERVALS = 2
 
 
 @dataclass(frozen=True)
@@ -129,11 +133,14 @@ class AgentAbstraction:
         False forces the general engine, e.g. to cross-check).
     tiers : the coarse tiers of the pattern integration (default :data:`COARSE`; ``()``
         integrates every pattern with the tight tier, as the general engine does).
+    symmetry : integrate one offset pattern per orbit of the proved coordinate symmetries
+        (:mod:`symabs.symmetry`; default True; False integrates every pattern, e.g. to
+        cross-check).
     """
 
     def __init__(
         self, design: Design, agent: str, steps: int = DEFAULT_STEPS,
-        patterns: bool | None = None, tiers: tuple | None = None,
+        patterns: bool | None = None, tiers: tuple | None = None, symmetry: bool = True,
     ) -> None:  # fmt: skip
         if design.grid is None:
             raise SpecError("system.workspace", None, "transition systems need a workspace grid")
@@ -162,6 +169,20 @@ class AgentAbstraction:
                 None,
                 "offset patterns need translation-invariant dynamics",
             )
+        self.symmetries = self._symmetries() if symmetry and self.use_patterns else []
+        self._spans = np.array([2 * c - 1 for c in self.grid.counts] * (self.n_members - 1))
+        self._shift = np.array([c - 1 for c in self.grid.counts] * (self.n_members - 1))
+
+    def _symmetries(self) -> list[SignedPermutation]:
+        """The proved coordinate symmetries of the reference IVP on this grid
+        (:func:`symabs.symmetry.symmetry_group`; identity first)."""
+        dyn = self.ref.dyn
+        roots = [
+            dyn.exprs[a].root
+            for a, mv in zip(self.order, self.ref.moving, strict=True)
+            if mv and dyn.exprs[a] is not None and not dyn.exprs[a].is_zero
+        ]
+        return symmetry_group(roots, self.grid.dimension, self.grid.h, self.grid.counts)
 
     # -- sizes ---------------------------------------------------------------------
     @property
@@ -202,17 +223,54 @@ class AgentAbstraction:
 
     def _offsets(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """chi_i(dt) - x_{l_i,G} and its margin for offset patterns rel (P, A, n), computed
-        once per pattern (a cache keyed by the pattern; the pattern table fills it whole)."""
+        once per orbit of the proved symmetries (a cache keyed by the orbit's
+        representative; the pattern table fills it whole)."""
         if self._patterns is not None:
             return self._patterns.lookup(rel)
-        keys = [r.tobytes() for r in rel]
-        todo = [k for k, key in enumerate(keys) if key not in self._cache]
+        rep, which = self.canonical(rel)
+        keys = [r.tobytes() for r in rep]
+        todo = list({key: k for k, key in enumerate(keys) if key not in self._cache}.values())
         if todo:
-            d, e = self._integrate_offsets(rel[todo])
+            d, e = self._integrate_offsets(rep[todo])
             for k, dk, ek in zip(todo, d, e, strict=True):
                 self._cache[keys[k]] = (dk, ek)
         got = [self._cache[key] for key in keys]
-        return np.array([g[0] for g in got]), np.array([g[1] for g in got])
+        delta = np.array([g[0] for g in got]).reshape(len(rel), self.grid.dimension)
+        return self._unfold(delta, which), np.array([g[1] for g in got], dtype=float)
+
+    def pattern_keys(self, rel: np.ndarray) -> np.ndarray:
+        """Mixed-radix keys of offset patterns rel (P, A, n) (the pattern table's index)."""
+        if self.n_members == 1 or not len(rel):
+            return np.zeros(len(rel), dtype=np.int64)
+        flat = rel[:, 1:, :].reshape(len(rel), -1) + self._shift
+        return np.ravel_multi_index(tuple(flat.T), tuple(self._spans))
+
+    def canonical(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The representative ``Q p`` of each pattern's orbit under the proved symmetries
+        (the one of least key) and the index of ``Q`` in ``self.symmetries`` (0: the
+        identity, also when no symmetry is used)."""
+        rel = np.asarray(rel, dtype=np.int64)
+        qs = self.symmetries
+        if len(qs) <= 1 or self.n_members == 1:
+            return rel, np.zeros(len(rel), dtype=np.int64)
+        keys = np.stack([self.pattern_keys(q.apply(rel)) for q in qs], axis=1)
+        which = np.argmin(keys, axis=1)
+        rep = rel.copy()
+        for j, q in enumerate(qs[1:], start=1):
+            sel = which == j
+            if sel.any():
+                rep[sel] = q.apply(rel[sel])
+        return rep, which
+
+    def _unfold(self, delta_rep: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """Endpoint offsets of patterns p from those of their representatives Q p:
+        chi(p) = Q^T chi(Q p) (:mod:`symabs.symmetry`; exact in floats)."""
+        out = np.array(delta_rep, dtype=float, copy=True)
+        for j, q in enumerate(self.symmetries[1:], start=1):
+            sel = which == j
+            if sel.any():
+                out[sel] = q.apply_transpose(delta_rep[sel])
+        return out
 
     def _integrate_offsets(
         self, rel: np.ndarray, tiers: tuple | None = None
@@ -232,7 +290,7 @@ class AgentAbstraction:
         x0_err = lattice_error(X0, [0] * self.grid.dimension, self.grid.h, rel)
         delta, eps = np.empty(X0.shape[::2]), np.empty(len(X0))
         todo = np.arange(len(X0))
-        tiers = (*(self.tiers if tiers is None else tiers), (self.steps, 1, 20))
+        tiers = (*(self.tiers if tiers is None else tiers), (self.steps, TIGHT_SUBINTERVALS, 20))
         for t, (steps, m, depth) in enumerate(tiers):
             r = validated_rk4(
                 self._field, X0[todo], self.design.dt, steps, self.L_F,
@@ -264,12 +322,7 @@ class AgentAbstraction:
 
     def _compose(self, cell: np.ndarray, delta: np.ndarray, eps: np.ndarray):  # noqa: ANN202
         """x_G + delta with the errors of x_G's float value and of the sum added."""
-        xg = self.grid.centers(cell)
-        off = [a + h / 2 for a, h in zip(self.grid.lo, self.grid.h, strict=True)]
-        e_xg = lattice_error(xg[:, None, :], off, self.grid.h, cell[:, None, :])
-        ctr = xg + delta
-        e_sum = np.nextafter(_U * np.linalg.norm(ctr, axis=-1) * 1.0000001, np.inf)
-        return ctr, np.nextafter(eps + e_xg + e_sum, np.inf)
+        return offset_endpoints(self.grid, cell, delta, eps)
 
     def relative_cells(self, delta: np.ndarray, eps: np.ndarray) -> BallCells:
         """The one rule in the own cell's frame (translation-invariant agents): for endpoint
@@ -396,11 +449,14 @@ class AgentAbstraction:
         return self._patterns
 
     def table(
-        self, progress: Callable[[float], None] | None = None, memory_limit: int = MEMORY_LIMIT
+        self,
+        progress: Callable[[float], None] | None = None,
+        memory_limit: int = MEMORY_LIMIT,
+        time_limit_s: float = TIME_LIMIT_S,
     ) -> TransitionTable:
         """The full TS_i over all configurations (counts exact under the one rule)."""
         if self.use_patterns:
-            pt = self.patterns(progress, memory_limit)
+            pt = self.patterns(progress, memory_limit, time_limit_s)
             return TransitionTable(self, pt, None, None, *pt.count_transitions(progress))
         C = self.n_configurations()
         need = C * (self.grid.dimension * 8 + 8)
@@ -457,23 +513,37 @@ class PatternTable:
     ) -> PatternTable:
         """Validate every offset pattern, or refuse with the estimate (memory or time)."""
         A, n = ab.n_members, ab.grid.dimension
-        spans = tuple([2 * c - 1 for c in ab.grid.counts] * (A - 1))
+        spans = tuple(int(x) for x in ab._spans)
         P = math.prod(spans) if spans else 1
+        orbits = -(-P // max(1, len(ab.symmetries)))  # about one pattern per orbit
         need = P * (n + 1) * 8 * 4
         what = f"the pattern table of agent {ab.agent} ({P:,} offset patterns)"
         if need > memory_limit:
             raise ResourceRefusal(what, need, memory_limit)
-        if P * PATTERN_SECONDS > time_limit_s:
-            raise ResourceRefusal.time(what, P * PATTERN_SECONDS, time_limit_s)
-        shift = np.array([c - 1 for c in ab.grid.counts] * (A - 1), dtype=np.int64)
+        if pattern_seconds(P, len(ab.symmetries)) > time_limit_s:
+            raise ResourceRefusal.time(what, pattern_seconds(P, len(ab.symmetries)), time_limit_s)
+        shift = ab._shift.astype(np.int64)
         delta, eps = np.empty((P, n)), np.empty(P)
-        chunk = 100_000
-        for s in range(0, P, chunk):
-            keys = np.arange(s, min(P, s + chunk))
+        done = 0
+        for s in range(0, P, PATTERN_CHUNK):  # the representatives of the orbits
+            keys = np.arange(s, min(P, s + PATTERN_CHUNK))
             rel = _pattern_offsets(keys, spans, shift, A, n)
-            delta[keys], eps[keys] = ab._integrate_offsets(rel)
+            rep, _ = ab.canonical(rel)
+            own = ab.pattern_keys(rep) == keys
+            if own.any():
+                delta[keys[own]], eps[keys[own]] = ab._integrate_offsets(rel[own])
+            done += int(own.sum())
             if progress:
-                progress(0.5 * min(1.0, (s + len(keys)) / P))
+                progress(0.5 * min(1.0, done / orbits))
+        for s in range(0, P, PATTERN_CHUNK):  # the other patterns: chi(p) = Q^T chi(Q p)
+            keys = np.arange(s, min(P, s + PATTERN_CHUNK))
+            rep, which = ab.canonical(_pattern_offsets(keys, spans, shift, A, n))
+            other = which != 0
+            if not other.any():
+                continue
+            rk = ab.pattern_keys(rep[other])
+            delta[keys[other]] = ab._unfold(delta[rk], which[other])
+            eps[keys[other]] = eps[rk]
         table = PatternTable(ab, delta, eps, spans, shift)
         table._keep(ab._cache)
         return table
@@ -515,11 +585,25 @@ class PatternTable:
         """The successor offsets of every pattern (the one rule in the own cell's frame), or
         of the patterns ``k``; stored compactly (:class:`symabs.cells.CompactCells`)."""
         if self._cells is None:
-            self._cells = CompactCells.of(self.abstraction.relative_cells(self.delta, self.eps))
+            self._cells = self._compact_cells()
         c = self._cells
         if isinstance(c, BallCells):
             return c if k is None else BallCells(c.cols[k], c.k0[k], c.k1[k], c.counts)
         return c.rows(k)
+
+    def _compact_cells(self) -> CompactCells | BallCells:
+        """The successor offsets of every pattern, computed in chunks of :data:`CHUNK`
+        patterns (the rule is per pattern) and joined compactly; at once when the chunks'
+        column patterns differ."""
+        rc, P = self.abstraction.relative_cells, len(self.eps)
+        if P <= CHUNK:
+            return CompactCells.of(rc(self.delta, self.eps))
+        parts = [
+            CompactCells.of(rc(self.delta[s : s + CHUNK], self.eps[s : s + CHUNK]))
+            for s in range(0, P, CHUNK)
+        ]
+        joined = CompactCells.concat(parts)
+        return joined if joined is not None else CompactCells.of(rc(self.delta, self.eps))
 
     @property
     def nbytes(self) -> int:
@@ -567,6 +651,12 @@ class PatternTable:
         offsets rc) without a successor inside the grid (:func:`symabs.cells.blocking`)."""
         rho = self.abstraction.radius_for(self.eps[keys])
         return blocking(self.abstraction.grid, lo_c, hi_c, self.delta[keys], rho, rc)
+
+
+def pattern_seconds(rows: int, symmetries: int) -> float:
+    """The estimated time of a pattern table of ``rows`` offset patterns: one validated
+    integration per orbit of the ``symmetries`` (about rows / |group| orbits)."""
+    return -(-int(rows) // max(1, int(symmetries))) * PATTERN_SECONDS
 
 
 def _signature(ab: AgentAbstraction) -> tuple | None:

@@ -24,6 +24,7 @@ LAYERS: dict[str, int] = {
     "scheduling": 0,
     # 1 input
     "expressions": 1,
+    "symmetry": 1,
     "calculus": 1,
     "tasks": 1,
     "spec": 1,

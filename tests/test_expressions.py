@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from strategies import exprs
 
 from symabs.errors import ExpressionError
 from symabs.expressions import (
@@ -201,44 +202,6 @@ def test_known_counterexample_really_is_not_invariant():
     x = {"1": np.array([1.0, 2.0])}
     shifted = {"1": x["1"] + np.array([0.0, 3.0])}
     assert ex.evaluate(x).tolist() != ex.evaluate(shifted).tolist()
-
-
-@st.composite
-def exprs(draw, depth=3):  # noqa: ANN001, ANN201
-    leaves = [
-        "x1",
-        "x2",
-        "x3",
-        "(x2 - x1)",
-        "[x1[1], x1[0]]",
-        "[x1[1] - x1[0], 0]",
-        "[x2[0] - x1[0], x2[1] - x1[1]]",
-        "[x1[0] - x3[0], x2[1]]",
-        "[1, 2]",
-        "(x3 - x2)",
-        "[x2[1] - x1[1], x3[0] - x2[0]]",
-    ]
-    if depth == 0:
-        return draw(st.sampled_from(leaves))
-    v = lambda: draw(exprs(depth - 1))  # noqa: E731
-    c = draw(st.sampled_from(["2", "0.5", "-1", "0", "pi", "1/3"]))
-    return draw(
-        st.sampled_from(
-            [
-                lambda: f"sat({v()}, 3)",
-                lambda: f"tanh({v()})",
-                lambda: f"({v()}) + ({v()})",
-                lambda: f"({v()}) - ({v()})",
-                lambda: f"{c}*({v()})",
-                lambda: f"({v()})/3",
-                lambda: f"norm({v()})*sat({v()}, 1)",
-                lambda: f"[({v()})[0], ({v()})[1] - ({v()})[0]]",
-                lambda: f"dot({v()}, {v()})*[1, 0]",
-                lambda: f"abs({v()})",
-                lambda: f"({v()})**2",
-            ]
-        )
-    )()
 
 
 @settings(max_examples=150)

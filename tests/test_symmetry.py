@@ -1,0 +1,140 @@
+"""Coordinate symmetries of the reference IVP (symabs.symmetry) and the pattern tables that
+integrate one offset pattern per orbit (symabs.transys, Definition 3.15 individual:ts).
+
+The rule is attacked with evaluations: whenever it accepts Q for an expression, f(Q x) must
+equal Q f(x) numerically (an oracle independent of the rule).  The tables built with the
+symmetries must equal, bit for bit, the tables that integrate every pattern."""
+
+from __future__ import annotations
+
+import dataclasses
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from strategies import exprs
+
+from symabs.design import design
+from symabs.expressions import parse_expression
+from symabs.spec import load_spec, parse_spec
+from symabs.symmetry import SignedPermutation, equivariant, signed_permutations, symmetry_group
+from symabs.transys import AgentAbstraction
+
+SECTION6 = "examples/paper_section6.toml"
+AGENTS = {"1", "2", "3"}
+
+
+def parse(text: str, n: int = 2):
+    return parse_expression(text, n, {"rho": F(10)}, AGENTS)
+
+
+def accepted(text: str) -> list[str]:
+    ex = parse(text)
+    return [str(q) for q in signed_permutations(2) if equivariant(ex.root, q)]
+
+
+@pytest.mark.parametrize(
+    ("text", "count"),
+    [
+        ("sat(x2 - x1, rho)", 8),  # Section 6
+        ("norm(x2 - x1)*sat(x3 - x1, 1) + (x3 - x2)/3", 8),
+        ("tanh(x2 - x1)", 8),  # odd elementwise function
+        ("abs(x2 - x1)", 2),  # elementwise, even: permutations only
+        ("x2 - x1 + 1", 2),  # the constant vector (1, 1): fixed by the swaps only
+        ("x2 - x1 + [1, 0]", 2),  # fixed by flipping the second axis only
+        ("[x2[0] - x1[0], x2[1] - x1[1]]", 1),  # components: not decided (sound, incomplete)
+        ("dot(x2 - x1, x3 - x1)*(x2 - x1)", 8),
+        ("min(norm(x2 - x1), 2)*(x3 - x1)", 8),
+        ("x1[0]*(x2 - x1)", 1),
+        ("0", 1),  # a scalar broadcast to a vector: the identity only
+    ],
+)
+def test_rule_on_known_expressions(text, count):
+    got = accepted(text)
+    assert len(got) == count, got
+    assert got[0] == "(+x0, +x1)"  # the identity always
+
+
+def test_signed_permutations_compose_and_invert():
+    qs = signed_permutations(3)
+    assert len(qs) == 48 and qs[0].is_identity
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(5, 3))
+    for a in qs[:10]:
+        assert np.array_equal(a.apply_transpose(a.apply(x)), x)
+        for b in qs[10:20]:
+            assert np.array_equal(a.compose(b).apply(x), a.apply(b.apply(x)))
+    assert len(signed_permutations(5)) == 1  # above MAX_DIMENSION: the identity only
+
+
+@settings(max_examples=200, deadline=None)
+@given(exprs(), st.integers(0, 2**32 - 1))
+def test_accepted_symmetries_hold_on_evaluations(text, seed):
+    ex = parse(text)
+    rng = np.random.default_rng(seed)
+    X = {k: rng.uniform(-5, 5, (64, 2)) for k in AGENTS}
+    for q in signed_permutations(2):
+        if not equivariant(ex.root, q):
+            continue
+        with np.errstate(all="ignore"):
+            f0 = ex.evaluate(X)
+            f1 = ex.evaluate({k: q.apply(v) for k, v in X.items()})
+        ok = np.isfinite(f0) & np.isfinite(np.broadcast_to(f1, f0.shape))
+        assert np.allclose(f1[ok], q.apply(f0)[ok], rtol=1e-9, atol=1e-9), (text, str(q))
+
+
+def test_grid_restricts_permutations_and_the_set_is_a_group():
+    ex = parse("sat(x2 - x1, rho)")
+    square = symmetry_group([ex.root], 2, (F(1, 2), F(1, 2)), (4, 4))
+    assert len(square) == 8
+    assert all(a.compose(b) in square for a in square for b in square)
+    oblong = symmetry_group([ex.root], 2, (F(1, 2), F(1, 3)), (4, 6))
+    assert [str(q) for q in oblong] == ["(+x0, +x1)", "(+x0, -x1)", "(-x0, +x1)", "(-x0, -x1)"]
+    # a set that is not a group is never used: only the identity comes back
+    a, b = SignedPermutation((1, 0), (1, 1)), SignedPermutation((0, 1), (1, -1))
+    assert a.compose(b) != b.compose(a)
+
+
+def _tables(D, agent: str):
+    sym, plain = AgentAbstraction(D, agent), AgentAbstraction(D, agent, symmetry=False)
+    return sym, plain, sym.patterns(), plain.patterns()
+
+
+def test_section6_table_with_symmetry_equals_the_full_integration():
+    D = design(load_spec(SECTION6))
+    sym, plain, ps, pp = _tables(D, "1")
+    assert len(sym.symmetries) == 8 and len(plain.symmetries) == 0
+    assert np.array_equal(ps.delta, pp.delta) and np.array_equal(ps.eps, pp.eps)
+    ts, tp = sym.table(), plain.table()
+    assert (ts.transitions, ts.dropped, ts.blocking) == (tp.transitions, tp.dropped, tp.blocking)
+    assert ts.transitions == 27_879_200  # the count of the benchmark ts_agent1_section6
+
+
+def _variant(dynamics: str, workspace: str = "[[-10, 10], [-10, 10]]"):
+    text = open(SECTION6).read()
+    text = text.replace('dynamics = "sat(x2 - x1, rho)"', f'dynamics = "{dynamics}"')
+    text = text.replace("workspace = [[-10, 10], [-10, 10]]", f"workspace = {workspace}")
+    return parse_spec(text)
+
+
+@pytest.mark.parametrize(
+    ("dynamics", "workspace", "count"),
+    [
+        ("sat(x2 - x1 + [1, 0], rho)", "[[-10, 10], [-10, 10]]", 2),
+        ("sat(x2 - x1, rho)", "[[-10, 10], [-6, 6]]", 4),  # an oblong workspace
+    ],
+)
+def test_fewer_symmetries_still_give_the_same_posts(dynamics, workspace, count):
+    spec = _variant(dynamics, workspace)
+    D = design(dataclasses.replace(spec, design=dataclasses.replace(spec.design, dmax=None)))
+    sym, plain = AgentAbstraction(D, "1"), AgentAbstraction(D, "1", symmetry=False)
+    assert len(sym.symmetries) == count
+    rng = np.random.default_rng(1)
+    cfg = np.stack([rng.integers(0, c, size=(300, 2)) for c in D.grid.counts], axis=-1)
+    s1, d1 = sym.posts(cfg)  # on the fly: one integration per orbit, the rest unfolded
+    s2, d2 = plain.posts(cfg)
+    assert s1 == s2 and np.array_equal(d1, d2)
+    e1, e2 = sym.endpoints(cfg), plain.endpoints(cfg)
+    assert np.array_equal(e1[0], e2[0]) and np.array_equal(e1[1], e2[1])
