@@ -421,7 +421,9 @@ def cmd_table(args: argparse.Namespace) -> int:
     ab = _abstraction(D, args.agent)
     progress = Progress(f"table of agent {args.agent}", quiet=args.quiet)
     t0 = time.perf_counter()
-    tab = ab.table(progress=progress)
+    from .transys import TIME_LIMIT_S
+
+    tab = ab.table(progress=progress, time_limit_s=TIME_LIMIT_S * args.budget)
     info = {**tab.to_json(), "seconds": round(time.perf_counter() - t0, 3)}
     if dot is not None:
         dot.write_text(tab.to_dot(limit=args.limit) + "\n")
@@ -530,9 +532,17 @@ def _check_run_steps(spec: Any, compare: bool, factor: float) -> None:
             )  # fmt: skip
 
 
+def _control_figure(job: tuple) -> Path:
+    """control.png of ``symabs run`` (a module-level function: it may run in a child)."""
+    from .plot import control_bounds_figure
+
+    return control_bounds_figure(*job)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    from .plot import control_bounds_figure, section6_figure
+    from .plot import section6_figure
     from .report import run_job
+    from .scheduling import Background
     from .spec import load_spec
 
     out = check_out_dir(args.out)
@@ -559,9 +569,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     out.mkdir(parents=True, exist_ok=True)
     job.report["spec"] = args.spec
-    if job.panels:
+    if job.panels:  # two figures, two cores (the second in a forked child when there is one)
+        second = Background(_control_figure, (job.certificate, out / "control.png"))
         section6_figure(job.panels, out / "figure.png")
-        control_bounds_figure(job.certificate, out / "control.png")
+        second.result()
     (out / "report.json").write_text(json_text(job.report))
     _say(f"wrote {out / 'report.json'}" + (", figure.png and control.png" if job.panels else ""))
     if not job.panels:

@@ -68,6 +68,7 @@ __all__ = [
     "reference_margin",
     "lipschitz_bound",
     "lattice_error",
+    "offset_endpoints",
     "fraction_points",
 ]
 
@@ -677,6 +678,18 @@ def reference_margin(
         subintervals=subintervals,
     )
     return r.X, r.eps
+
+
+def offset_endpoints(grid: Any, cell: np.ndarray, delta: np.ndarray, eps: np.ndarray):  # noqa: ANN201
+    """``(x_G + delta, eps')`` for own cells (C, n) of ``grid`` and endpoint offsets delta
+    (C, n) with proven margins eps (translation-invariant agents): eps' adds the errors of
+    x_G's float value (:func:`lattice_error`) and of the float sum, rounded up."""
+    xg = grid.centers(cell)
+    off = [a + h / 2 for a, h in zip(grid.lo, grid.h, strict=True)]
+    e_xg = lattice_error(xg[:, None, :], off, grid.h, cell[:, None, :])
+    ctr = xg + delta
+    e_sum = np.nextafter(2.0**-53 * np.linalg.norm(ctr, axis=-1) * 1.0000001, np.inf)
+    return ctr, np.nextafter(eps + e_xg + e_sum, np.inf)
 
 
 # --------------------------------------------------------------------------- initial points

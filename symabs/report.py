@@ -23,6 +23,7 @@ from .certificates import Certificate, verify
 from .design import Design, design
 from .errors import SymabsError
 from .reach import ScenarioResult, run_scenario
+from .scheduling import Background
 from .spec import Scenario, Spec
 from .status import ExitCode
 from .transys import AgentAbstraction, shared_groups
@@ -120,22 +121,33 @@ def _abstractions(D: Design) -> dict[str, AgentAbstraction]:
     return abs_
 
 
-def _comparison(spec: Spec, say: Callable[[str], None], job: JobReport) -> None:
-    """The scenario again with tool-chosen dt and d_max for m = 1 and the spec's m."""
-    m0 = spec.design.m
-    for m in sorted({1, m0}):
+def comparison_results(spec: Spec) -> list[tuple[str, ScenarioResult | None, dict[str, Any]]]:
+    """The scenario again with tool-chosen dt and d_max for m = 1 and the spec's m:
+    (panel title, result, report row) per design; a design the theorems cannot give has
+    no result and an ``error`` row.  Plain data in and out (it runs in a child process
+    beside the spec's own work, :class:`symabs.scheduling.Background`)."""
+    out: list[tuple[str, ScenarioResult | None, dict[str, Any]]] = []
+    for m in sorted({1, spec.design.m}):
         var = dataclasses.replace(
             spec, design=dataclasses.replace(spec.design, m=m, dt=None, dmax=None)
         )
         try:
             Dv = design(var)
         except SymabsError as exc:  # a design the theorems cannot give
-            job.report["comparison"].append({"design": f"m = {m} (chosen)", "error": str(exc)})
+            out.append(("", None, {"design": f"m = {m} (chosen)", "error": str(exc)}))
             continue
-        say(f"comparison: m = {m}, tool-chosen dt = {Dv.dt}, d_max = {Dv.dmax}")
         rv = run_scenario(Dv, _abstractions(Dv))
-        job.panels.append((f"m = {m} (tool-chosen dt, d_max)", rv))
-        job.report["comparison"].append(_row(f"m = {m} (chosen)", Dv, rv))
+        out.append((f"m = {m} (tool-chosen dt, d_max)", rv, _row(f"m = {m} (chosen)", Dv, rv)))
+    return out
+
+
+def _comparison(pending: Background, say: Callable[[str], None], job: JobReport) -> None:
+    for title, rv, row in pending.result():
+        if rv is not None:
+            say(f"comparison: {title.split(' (')[0]}, tool-chosen dt = {rv.design.dt}, "
+                f"d_max = {rv.design.dmax}")  # fmt: skip
+            job.panels.append((title, rv))
+        job.report["comparison"].append(row)
 
 
 def _simulation(spec: Spec, sj: dict[str, Any]) -> dict[str, Any]:
@@ -174,6 +186,7 @@ def run_job(
     force: bool = False,
     progress: Callable[[str], None] | None = None,
     store: Any = None,
+    parallel: bool = True,
 ) -> JobReport:
     """Verify, build, reach and simulate a spec (the main job of ``symabs run``).
 
@@ -181,17 +194,22 @@ def run_job(
     is REFUTED when verification refutes or the simulated closed loop violates v_max or
     misses a cell, UNKNOWN when an obligation stays unknown, OK otherwise.  With ``store``
     (a :class:`symabs.store.Store` built from this spec) the agents it holds read Post_i
-    from it (reachability and closed loop of the spec's design).
+    from it (reachability and closed loop of the spec's design).  With ``parallel`` (and a
+    second core) the comparison designs run in a forked child process meanwhile; the report
+    is the same either way.
     """
     t0 = time.perf_counter()
     say = progress or (lambda s: None)
     spec.require("system", "bounds", "design", "dynamics")
     if spec.scenario is None:
         spec = default_scenario(spec)
+    pending = Background(comparison_results, spec, parallel) if compare else None
     say("verifying the design (symabs verify): constants, hypotheses, control bounds")
     cert = verify(spec)
     job = JobReport({"verify": cert.to_json(), "ok": cert.ok}, cert)
     if cert.exit_code is ExitCode.REFUTED and not force:
+        if pending is not None:
+            pending.cancel()
         job.exit_code = ExitCode.REFUTED
         return job
     D = cert.design
@@ -216,8 +234,8 @@ def run_job(
         for i, ab in abstractions.items()
     }
     job.report["comparison"] = [_row(f"m = {spec.design.m} (spec)", D, main)]
-    if compare:
-        _comparison(spec, say, job)
+    if pending is not None:
+        _comparison(pending, say, job)
     sj = main.to_json()
     sim = _simulation(spec, sj)
     job.report.update(

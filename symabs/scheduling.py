@@ -14,7 +14,7 @@ from typing import Any
 
 from .errors import SpecError
 
-__all__ = ["Runner"]
+__all__ = ["Runner", "Background", "cores"]
 
 
 def _need(module: str, value: object) -> None:
@@ -74,3 +74,60 @@ class Runner:
     def close(self) -> None:
         if self.client is not None:
             self.client.close()
+
+
+def cores() -> int:
+    """CPUs this process may run on."""
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+class Background:
+    """``fn(arg)`` (a module-level function of plain data) computed in a forked child process
+    while the caller goes on, or in process when there is one core or no ``fork``.
+
+    The work must be deterministic: :meth:`result` gives what ``fn(arg)`` gives in process,
+    and re-runs it in process when the child failed (it died, or raised: the error is then
+    raised again here, unpickled nowhere).  :meth:`cancel` ends the child.
+    """
+
+    def __init__(self, fn: Callable[[Any], Any], arg: Any, parallel: bool = True) -> None:
+        import multiprocessing
+
+        self.fn, self.arg, self.pool, self.future = fn, arg, None, None
+        if not (parallel and cores() >= 2 and "fork" in multiprocessing.get_all_start_methods()):
+            return
+        from concurrent.futures import ProcessPoolExecutor
+
+        try:
+            self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
+            self.future = self.pool.submit(fn, arg)
+        except OSError:  # no process could be started: in process instead
+            self.pool, self.future = None, None
+
+    @property
+    def forked(self) -> bool:
+        return self.future is not None
+
+    def result(self) -> Any:
+        if self.future is None:
+            return self.fn(self.arg)
+        try:
+            return self.future.result()
+        except Exception:  # noqa: BLE001 - the child's failure is reproduced in process
+            return self.fn(self.arg)
+        finally:
+            self.cancel()
+
+    def cancel(self) -> None:
+        if self.pool is None:
+            return
+        for p in list(getattr(self.pool, "_processes", {}).values()):
+            if p.is_alive():
+                p.terminate()
+        self.pool.shutdown(wait=True, cancel_futures=True)
+        self.pool = None

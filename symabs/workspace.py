@@ -20,7 +20,7 @@ import numpy as np
 
 from .cells import ball_cells
 from .errors import ResourceRefusal
-from .integrate import lattice_error
+from .integrate import lattice_error, offset_endpoints
 from .obligations import Obligation
 from .status import Status
 from .trajectories import ReferenceSystem
@@ -58,6 +58,28 @@ def _configurations(
     return cfg, False
 
 
+def _endpoints(D: Design, ref: ReferenceSystem, cfg: np.ndarray, tol: float):  # noqa: ANN202
+    """chi_i(dt) (C, n) and proven margins for configurations cfg (C, A, n); for a
+    translation-invariant IVP once per distinct offset pattern, shifted to the own cells
+    (:func:`symabs.integrate.offset_endpoints`), as the engine does."""
+    grid = D.grid
+    kw = {"L_F": D.field_lipschitz(), "nodes": False, "tol": tol}
+    if not ref.translation_invariant:
+        X0 = grid.centers(cfg)
+        off = [a + h / 2 for a, h in zip(grid.lo, grid.h, strict=True)]
+        x0_err = lattice_error(X0, off, grid.h, cfg)
+        X, eps, _ = ref.integrate_validated(X0, D.dt, 16, x0_err=x0_err, **kw)
+        return X[:, 0, :], eps
+    rel = cfg - cfg[:, :1, :]
+    uniq, inv = np.unique(rel.reshape(len(rel), -1), axis=0, return_inverse=True)
+    uniq = uniq.reshape(len(uniq), *rel.shape[1:])
+    X0 = uniq * np.array([float(h) for h in grid.h])
+    x0_err = lattice_error(X0, [0] * grid.dimension, grid.h, uniq)
+    X, eps, _ = ref.integrate_validated(X0, D.dt, 16, x0_err=x0_err, **kw)
+    inv = inv.reshape(-1)
+    return offset_endpoints(grid, cfg[:, 0, :], X[inv, 0, :] - X0[inv, 0, :], eps[inv])
+
+
 def workspace_obligation(D: Design, i: str, seed: int = 0, samples: int = SAMPLES) -> Obligation:
     """``agent.i.workspace``: every configuration inside the workspace has a successor inside
     it under the engine's rule (exhaustive when small, else boundary layer + samples)."""
@@ -66,25 +88,15 @@ def workspace_obligation(D: Design, i: str, seed: int = 0, samples: int = SAMPLE
     ref = ReferenceSystem.build(D.spec, i, D.spec.design.m)
     cfg, exhaustive = _configurations(D, len(ref.order), rng, max(2, int(samples)))
     grid = D.grid
-    X0 = grid.centers(cfg)
-    off = [a + h / 2 for a, h in zip(grid.lo, grid.h, strict=True)]
     r = D.agents[i].zeta.radius_lower()
-    X, eps, _ = ref.integrate_validated(
-        X0,
-        D.dt,
-        16,
-        L_F=D.field_lipschitz(),
-        nodes=False,
-        x0_err=lattice_error(X0, off, grid.h, cfg),
-        tol=max(1e-9, 1e-4 * float(r)),
-    )
+    X, eps = _endpoints(D, ref, cfg, tol=max(1e-9, 1e-4 * float(r)))
     rho = np.nextafter(float(r) * (1 - 1e-15) - eps, -np.inf)
     why = ""
     if not np.all(np.isfinite(eps)):
         why = "no proven margin for the reference trajectories (NaN or inf): unknown"
     else:
         try:
-            ins, _ = ball_cells(grid, X[:, 0, :], rho).totals()
+            ins, _ = ball_cells(grid, X, rho).totals()
         except ResourceRefusal as exc:  # balls far larger than the cells: r_i >> d_max
             why = f"the successor balls are too large to enumerate ({exc}): unknown"
     if why:
@@ -112,7 +124,7 @@ def workspace_obligation(D: Design, i: str, seed: int = 0, samples: int = SAMPLE
         k = int(blocking[0])
         cex = {
             "configuration": cfg[k].tolist(),
-            "center": X[k, 0].tolist(),
+            "center": X[k].tolist(),
             "radius": float(rho[k]),
             "blocking": int(len(blocking)),
             "checked": len(cfg),
