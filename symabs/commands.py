@@ -571,8 +571,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     job.report["spec"] = args.spec
     if job.panels:  # two figures, two cores (the second in a forked child when there is one)
         second = Background(_control_figure, (job.certificate, out / "control.png"))
-        section6_figure(job.panels, out / "figure.png")
-        second.result()
+        try:
+            section6_figure(job.panels, out / "figure.png")
+            second.result()
+        finally:
+            second.cancel()
     (out / "report.json").write_text(json_text(job.report))
     _say(f"wrote {out / 'report.json'}" + (", figure.png and control.png" if job.panels else ""))
     if not job.panels:

@@ -204,12 +204,21 @@ def run_job(
     if spec.scenario is None:
         spec = default_scenario(spec)
     pending = Background(comparison_results, spec, parallel) if compare else None
+    try:
+        return _job(spec, force, say, store, pending, t0)
+    finally:  # every way out ends the child (a running one would keep the process alive)
+        if pending is not None:
+            pending.cancel()
+
+
+def _job(
+    spec: Spec, force: bool, say: Callable[[str], None], store: Any,
+    pending: Background | None, t0: float,
+) -> JobReport:  # fmt: skip
     say("verifying the design (symabs verify): constants, hypotheses, control bounds")
     cert = verify(spec)
     job = JobReport({"verify": cert.to_json(), "ok": cert.ok}, cert)
     if cert.exit_code is ExitCode.REFUTED and not force:
-        if pending is not None:
-            pending.cancel()
         job.exit_code = ExitCode.REFUTED
         return job
     D = cert.design

@@ -90,9 +90,12 @@ class Background:
     """``fn(arg)`` (a module-level function of plain data) computed in a forked child process
     while the caller goes on, or in process when there is one core or no ``fork``.
 
-    The work must be deterministic: :meth:`result` gives what ``fn(arg)`` gives in process,
-    and re-runs it in process when the child failed (it died, or raised: the error is then
-    raised again here, unpickled nowhere).  :meth:`cancel` ends the child.
+    The work must be deterministic: :meth:`result` gives what ``fn(arg)`` gives in process:
+    the child's result, or the error it raised, raised here; only when the child itself was
+    lost (it died, or its result or error could not be sent back) is the work redone in
+    process.  :meth:`cancel` ends the child (call it on every way out: a running child keeps
+    the interpreter from exiting).  Inside a daemonic process (a pool worker), which may not
+    have children, the work runs in process.
     """
 
     def __init__(self, fn: Callable[[Any], Any], arg: Any, parallel: bool = True) -> None:
@@ -101,12 +104,14 @@ class Background:
         self.fn, self.arg, self.pool, self.future = fn, arg, None, None
         if not (parallel and cores() >= 2 and "fork" in multiprocessing.get_all_start_methods()):
             return
+        if multiprocessing.current_process().daemon:
+            return
         from concurrent.futures import ProcessPoolExecutor
 
         try:
             self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
             self.future = self.pool.submit(fn, arg)
-        except OSError:  # no process could be started: in process instead
+        except (OSError, AssertionError, RuntimeError):  # no child could be started
             self.pool, self.future = None, None
 
     @property
@@ -116,9 +121,12 @@ class Background:
     def result(self) -> Any:
         if self.future is None:
             return self.fn(self.arg)
+        import pickle
+        from concurrent.futures.process import BrokenProcessPool
+
         try:
             return self.future.result()
-        except Exception:  # noqa: BLE001 - the child's failure is reproduced in process
+        except (BrokenProcessPool, pickle.PicklingError):  # the child was lost: redo here
             return self.fn(self.arg)
         finally:
             self.cancel()

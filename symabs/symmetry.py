@@ -60,9 +60,10 @@ __all__ = [
     "MAX_DIMENSION",
 ]
 
-#: Dimensions up to which every signed permutation is tried (2^n n! of them: 384 for n = 4);
-#: above it only the identity (no symmetry is used).
-MAX_DIMENSION = 4
+#: Dimensions up to which every signed permutation is tried (2^n n! of them: 48 for n = 3);
+#: above it only the identity (no symmetry is used: canonical patterns cost |group| keys each,
+#: and 384 for n = 4 would cost more than the integrations they save).
+MAX_DIMENSION = 3
 _ODD = frozenset({"sin", "tan", "tanh", "atan"})
 
 
@@ -140,8 +141,17 @@ def _const_vector(node: Node, n: int) -> list[Fraction] | None:
     return None
 
 
-def _kind(node: Node, q: SignedPermutation) -> str | None:  # noqa: C901
-    """"inv" (invariant scalar), "eq" (equivariant vector) or None (not decided)."""
+def _kind(node: Node, q: SignedPermutation, memo: dict[int, str | None] | None = None) -> str | None:
+    """"inv" (invariant scalar), "eq" (equivariant vector) or None (not decided); each node
+    once (``memo``: shared subtrees are not walked again)."""
+    memo = {} if memo is None else memo
+    key = id(node)
+    if key not in memo:
+        memo[key] = _kind_of(node, q, memo)
+    return memo[key]
+
+
+def _kind_of(node: Node, q: SignedPermutation, memo: dict[int, str | None]) -> str | None:  # noqa: C901
     op, a = node.op, node.args
     n = len(q.perm)
     if node.const:
@@ -152,8 +162,8 @@ def _kind(node: Node, q: SignedPermutation) -> str | None:  # noqa: C901
     if op == "pos":
         return "eq"
     if op == "neg":
-        return _kind(a[0], q)
-    kids = [_kind(x, q) if isinstance(x, Node) else None for x in a]
+        return _kind(a[0], q, memo)
+    kids = [_kind(x, q, memo) if isinstance(x, Node) else None for x in a]
     if op in ("add", "sub"):
         ka, kb = kids
         if a[0].shape != a[1].shape:  # a constant scalar broadcast to a vector
@@ -177,7 +187,7 @@ def _kind(node: Node, q: SignedPermutation) -> str | None:  # noqa: C901
     if op in ("norm", "dot"):
         return "inv" if all(k in ("inv", "eq") for k in kids) and kids[0] == kids[-1] else None
     if op == "f1":
-        kx = _kind(a[1], q)
+        kx = kids[1]
         if a[1].shape == "s":
             return "inv" if kx == "inv" else None
         return "eq" if kx == "eq" and (not q.flips or a[0] in _ODD) else None

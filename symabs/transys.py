@@ -73,8 +73,9 @@ __all__ = [
 ]
 
 MEMORY_LIMIT = 8 * 2**30
-TIME_LIMIT_S = 300.0  # a table estimated longer is refused (the CLI's --budget scales it)
+TIME_LIMIT_S = 600.0  # a table estimated longer is refused (``table --budget F`` scales it)
 PATTERN_SECONDS = 8e-5  # measured cost of one validated pattern (tiers; agent 4 of Section 6)
+KEY_SECONDS = 1.1e-7  # measured cost of one pattern key under one symmetry (canonical)
 DEFAULT_STEPS = 16
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
 PATTERN_CHUNK = 100_000  # patterns per chunk of the integration
@@ -443,7 +444,8 @@ class AgentAbstraction:
         if self._patterns is None:
             owner = getattr(self, "_share", None)
             if owner is not None:  # an agent with the same IVP up to renaming built it
-                self._patterns = dataclasses.replace(owner.patterns(progress), abstraction=self)
+                pt = owner.patterns(progress, memory_limit, time_limit_s)
+                self._patterns = dataclasses.replace(pt, abstraction=self)
             else:
                 self._patterns = PatternTable.build(self, progress, memory_limit, time_limit_s)
         return self._patterns
@@ -655,8 +657,11 @@ class PatternTable:
 
 def pattern_seconds(rows: int, symmetries: int) -> float:
     """The estimated time of a pattern table of ``rows`` offset patterns: one validated
-    integration per orbit of the ``symmetries`` (about rows / |group| orbits)."""
-    return -(-int(rows) // max(1, int(symmetries))) * PATTERN_SECONDS
+    integration per orbit of the ``symmetries`` (about rows / |group| orbits), plus the
+    representatives' keys (|group| keys per pattern, in both passes of the build)."""
+    g = max(1, int(symmetries))
+    keys = 2 * int(rows) * g * KEY_SECONDS if g > 1 else 0.0
+    return -(-int(rows) // g) * PATTERN_SECONDS + keys
 
 
 def _signature(ab: AgentAbstraction) -> tuple | None:

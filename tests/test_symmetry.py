@@ -138,3 +138,18 @@ def test_fewer_symmetries_still_give_the_same_posts(dynamics, workspace, count):
     assert s1 == s2 and np.array_equal(d1, d2)
     e1, e2 = sym.endpoints(cfg), plain.endpoints(cfg)
     assert np.array_equal(e1[0], e2[0]) and np.array_equal(e1[1], e2[1])
+
+
+def test_each_node_is_typed_once(monkeypatch):
+    """Nested elementwise functions: one visit per node (the rule was exponential in the
+    depth, 33 s for 21 levels of sin)."""
+    import symabs.symmetry as sm
+
+    text = "sin(" * 50 + "x2 - x1" + ")" * 50
+    ex = parse(text)
+    calls = []
+    real = sm._kind_of
+    monkeypatch.setattr(sm, "_kind_of", lambda node, q, memo: calls.append(1) or real(node, q, memo))
+    q = signed_permutations(2)[3]
+    assert equivariant(ex.root, q)  # sin is odd
+    assert len(calls) <= 53  # 50 sin nodes, the difference and its two positions
