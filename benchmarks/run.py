@@ -393,7 +393,10 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument(
         "--case",
-        choices=["neighbors", "table", "table4", "table4full", "verify", "run", "corollary", "plan", "network"],
+        choices=[
+            "neighbors", "table", "table4", "table4full", "verify", "run", "corollary", "plan",
+            "network",
+        ],  # fmt: skip
     )
     a = ap.parse_args()
     if a.case in (None, "neighbors"):

@@ -141,7 +141,10 @@ def _const_vector(node: Node, n: int) -> list[Fraction] | None:
     return None
 
 
-def _kind(node: Node, q: SignedPermutation, memo: dict[int, str | None] | None = None) -> str | None:
+_Memo = dict[int, str | None]
+
+
+def _kind(node: Node, q: SignedPermutation, memo: _Memo | None = None) -> str | None:
     """"inv" (invariant scalar), "eq" (equivariant vector) or None (not decided); each node
     once (``memo``: shared subtrees are not walked again)."""
     memo = {} if memo is None else memo
@@ -151,7 +154,7 @@ def _kind(node: Node, q: SignedPermutation, memo: dict[int, str | None] | None =
     return memo[key]
 
 
-def _kind_of(node: Node, q: SignedPermutation, memo: dict[int, str | None]) -> str | None:  # noqa: C901
+def _kind_of(node: Node, q: SignedPermutation, memo: _Memo) -> str | None:  # noqa: C901
     op, a = node.op, node.args
     n = len(q.perm)
     if node.const:
