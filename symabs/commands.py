@@ -532,6 +532,14 @@ def _check_run_steps(spec: Any, compare: bool, factor: float) -> None:
             )  # fmt: skip
 
 
+def _load_matplotlib() -> None:
+    """Import the figures' library (about 0.5 s) while ``run``'s child works: the child that
+    draws control.png is then forked with it loaded."""
+    from .plot import _figure
+
+    _figure()
+
+
 def _control_figure(job: tuple) -> Path:
     """control.png of ``symabs run`` (a module-level function: it may run in a child)."""
     from .plot import control_bounds_figure
@@ -565,8 +573,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         store = open_store(args.store)
         store.check_spec(spec)
     job = run_job(
-        spec, compare=not args.no_compare, force=args.force, progress=_say, store=store
-    )
+        spec, compare=not args.no_compare, force=args.force, progress=_say, store=store,
+        prepare=_load_matplotlib,
+    )  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     job.report["spec"] = args.spec
     if job.panels:  # two figures, two cores (the second in a forked child when there is one)

@@ -187,6 +187,7 @@ def run_job(
     progress: Callable[[str], None] | None = None,
     store: Any = None,
     parallel: bool = True,
+    prepare: Callable[[], Any] | None = None,
 ) -> JobReport:
     """Verify, build, reach and simulate a spec (the main job of ``symabs run``).
 
@@ -196,7 +197,8 @@ def run_job(
     (a :class:`symabs.store.Store` built from this spec) the agents it holds read Post_i
     from it (reachability and closed loop of the spec's design).  With ``parallel`` (and a
     second core) the comparison designs run in a forked child process meanwhile; the report
-    is the same either way.
+    is the same either way.  ``prepare`` is called once that child runs (the CLI imports its
+    plotting library then, while the child works).
     """
     t0 = time.perf_counter()
     say = progress or (lambda s: None)
@@ -204,6 +206,8 @@ def run_job(
     if spec.scenario is None:
         spec = default_scenario(spec)
     pending = Background(comparison_results, spec, parallel) if compare else None
+    if prepare is not None:
+        prepare()
     try:
         return _job(spec, force, say, store, pending, t0)
     finally:  # every way out ends the child (a running one would keep the process alive)
