@@ -294,30 +294,41 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
     )
 
 
-def _wall(args: list[str], runs: int = 1) -> tuple[float, subprocess.CompletedProcess]:
-    best, r = float("inf"), None
+def _walls(args: list[str], runs: int = 1) -> tuple[list[float], subprocess.CompletedProcess]:
+    """Wall times of ``runs`` runs of the CLI (the last run's process)."""
+    walls, r = [], None
     for _ in range(runs):
         t0 = time.perf_counter()
         r = subprocess.run(
             [sys.executable, "-m", "symabs.cli", *args], capture_output=True, text=True, cwd=ROOT
         )
-        best = min(best, time.perf_counter() - t0)
-    return best, r
+        walls.append(time.perf_counter() - t0)
+    return walls, r
+
+
+def _wall(args: list[str], runs: int = 1) -> tuple[float, subprocess.CompletedProcess]:
+    walls, r = _walls(args, runs)
+    return min(walls), r
 
 
 def bench_run(quick: bool) -> None:
     import tempfile
 
+    runs = 3 if quick else 7
     with tempfile.TemporaryDirectory() as out:
-        wall, r = _wall(["run", "examples/paper_section6.toml", "--out", out])
+        walls, r = _walls(["run", "examples/paper_section6.toml", "--out", out], runs)
         rep = json.loads((Path(out) / "report.json").read_text())
     emit(
         case="run_section6",
-        engine_s=round(wall, 2),
+        engine_s=round(min(walls), 2),
+        median_s=round(float(np.median(walls)), 2),
+        walls_s=[round(w, 2) for w in walls],
         exit_code=r.returncode,
         reachable_cells=rep.get("reachable_cells"),
         target="<= 3 s wall including the m comparison (issue 9); cells 154/208/187",
-        note="symabs run examples/paper_section6.toml --out DIR, interpreter start included",
+        note=f"symabs run examples/paper_section6.toml --out DIR, interpreter start included; "
+        f"best and median of {runs} runs (this machine's speed varies by up to 50% between "
+        "runs of the same work)",
     )
 
 
