@@ -80,7 +80,7 @@ DEFAULT_STEPS = 16
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
 PATTERN_CHUNK = 100_000  # patterns per chunk of the integration
 #: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings).
-COARSE = ((2, 1, 0), (8, 2, 0))
+COARSE = ((2, 1, 0), (4, 2, 0), (8, 2, 0))  # measured best of 12 on Section 6's agents 1, 4
 #: The tolerance of the tight tier (the integration part of eps, validated_rk4's ``tol``).
 TIGHT_TOL = 5e-7
 #: Defect sub-intervals of the tight tier (2 takes fewer trial steps than 1 on Section 6).
