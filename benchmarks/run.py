@@ -280,7 +280,7 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
         bytes_per_config=tab.bytes_per_configuration,
         configurations=tab.n_configurations,
         patterns=len(pt.eps),
-        orbits_integrated=int(np.ceil(len(pt.eps) / len(ab.symmetries))),
+        orbits_integrated=pt.integrated,
         symmetries=len(ab.symmetries),
         patterns_s=round(t1 - t0, 1),
         count_s=round(eng - (t1 - t0), 1),
@@ -294,20 +294,21 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
     )
 
 
-def _walls(args: list[str], runs: int = 1) -> tuple[list[float], subprocess.CompletedProcess]:
-    """Wall times of ``runs`` runs of the CLI (the last run's process)."""
-    walls, r = [], None
+def _walls(args: list[str], runs: int = 1) -> tuple[list[float], subprocess.CompletedProcess, list]:
+    """Wall times and exit codes of ``runs`` runs of the CLI (and the last run's process)."""
+    walls, codes, r = [], [], None
     for _ in range(runs):
         t0 = time.perf_counter()
         r = subprocess.run(
             [sys.executable, "-m", "symabs.cli", *args], capture_output=True, text=True, cwd=ROOT
         )
         walls.append(time.perf_counter() - t0)
-    return walls, r
+        codes.append(r.returncode)
+    return walls, r, codes
 
 
 def _wall(args: list[str], runs: int = 1) -> tuple[float, subprocess.CompletedProcess]:
-    walls, r = _walls(args, runs)
+    walls, r, _ = _walls(args, runs)
     return min(walls), r
 
 
@@ -316,14 +317,15 @@ def bench_run(quick: bool) -> None:
 
     runs = 3 if quick else 7
     with tempfile.TemporaryDirectory() as out:
-        walls, r = _walls(["run", "examples/paper_section6.toml", "--out", out], runs)
+        walls, r, codes = _walls(["run", "examples/paper_section6.toml", "--out", out], runs)
         rep = json.loads((Path(out) / "report.json").read_text())
     emit(
         case="run_section6",
         engine_s=round(min(walls), 2),
         median_s=round(float(np.median(walls)), 2),
         walls_s=[round(w, 2) for w in walls],
-        exit_code=r.returncode,
+        exit_code=max(codes),
+        exit_codes=codes,
         reachable_cells=rep.get("reachable_cells"),
         target="<= 3 s wall including the m comparison (issue 9); cells 154/208/187",
         note=f"symabs run examples/paper_section6.toml --out DIR, interpreter start included; "

@@ -547,13 +547,36 @@ def _control_figure(job: tuple) -> Path:
     return control_bounds_figure(*job)
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def _figures(job: Any, out: Path) -> None:
+    """figure.png and control.png of ``run``, two cores (control.png in a forked child when
+    there is one); drawn under temporary names and renamed once both are complete, so a
+    failure leaves neither."""
     from .plot import section6_figure
-    from .report import run_job
     from .scheduling import Background
+
+    tmp = {name: out / f".{name}.partial.png" for name in ("figure", "control")}
+    second = Background(_control_figure, (job.certificate, tmp["control"]))
+    try:
+        section6_figure(job.panels, tmp["figure"])
+        second.result()
+        for name, path in tmp.items():
+            os.replace(path, out / f"{name}.png")
+    finally:
+        second.cancel()
+        for path in tmp.values():
+            path.unlink(missing_ok=True)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    import importlib.util
+
+    from .report import run_job
     from .spec import load_spec
 
     out = check_out_dir(args.out)
+    if importlib.util.find_spec("matplotlib") is None:
+        raise BadArgument("--out", args.out, "symabs run draws figures: needs matplotlib "
+                          "(pip install 'symabs[plot]')")  # fmt: skip
     spec = load_spec(args.spec)
     if spec.system is not None and spec.system.workspace is None:
         raise SpecError("system.workspace", None, "symabs run needs a workspace")
@@ -578,13 +601,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     job.report["spec"] = args.spec
-    if job.panels:  # two figures, two cores (the second in a forked child when there is one)
-        second = Background(_control_figure, (job.certificate, out / "control.png"))
-        try:
-            section6_figure(job.panels, out / "figure.png")
-            second.result()
-        finally:
-            second.cancel()
+    if job.panels:
+        _figures(job, out)
     (out / "report.json").write_text(json_text(job.report))
     _say(f"wrote {out / 'report.json'}" + (", figure.png and control.png" if job.panels else ""))
     if not job.panels:

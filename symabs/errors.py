@@ -33,8 +33,21 @@ __all__ = [
 ]
 
 
+def _rebuild(cls: type, args: tuple, state: dict) -> SymabsError:
+    err = Exception.__new__(cls)
+    err.args = args
+    err.__dict__.update(state)
+    return err
+
+
 class SymabsError(Exception):
-    """Base class of every error raised on purpose by symabs."""
+    """Base class of every error raised on purpose by symabs.
+
+    Errors pickle whatever their constructor's signature (they cross process boundaries:
+    :class:`symabs.scheduling.Background`, Dask workers)."""
+
+    def __reduce__(self):  # noqa: ANN204
+        return _rebuild, (type(self), self.args, dict(self.__dict__))
 
 
 class SpecError(SymabsError, ValueError):

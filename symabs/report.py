@@ -206,9 +206,9 @@ def run_job(
     if spec.scenario is None:
         spec = default_scenario(spec)
     pending = Background(comparison_results, spec, parallel) if compare else None
-    if prepare is not None:
-        prepare()
     try:
+        if prepare is not None:
+            prepare()
         return _job(spec, force, say, store, pending, t0)
     finally:  # every way out ends the child (a running one would keep the process alive)
         if pending is not None:

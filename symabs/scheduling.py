@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from .errors import SpecError
+from .errors import ResourceRefusal, SpecError
 
 __all__ = ["Runner", "Background", "cores"]
 
@@ -91,51 +91,110 @@ class Background:
     while the caller goes on, or in process when there is one core or no ``fork``.
 
     The work must be deterministic: :meth:`result` gives what ``fn(arg)`` gives in process:
-    the child's result, or the error it raised, raised here; only when the child itself was
-    lost (it died, or its result or error could not be sent back) is the work redone in
-    process.  :meth:`cancel` ends the child (call it on every way out: a running child keeps
-    the interpreter from exiting).  Inside a daemonic process (a pool worker), which may not
-    have children, the work runs in process.
+    the child's result, or the error it raised, raised here.  The work is redone in process
+    only when the child was lost without a word (it died, or its result could not be
+    pickled); a child killed by SIGKILL (the kernel's out-of-memory killer, most likely) is
+    a :class:`~symabs.errors.ResourceRefusal` instead, since the caller, which holds its own
+    memory, would not fare better.  :meth:`cancel` ends the child (``result`` does too); call
+    it on every way out.  The child dies with its parent (Linux ``PR_SET_PDEATHSIG``) and
+    reads nothing from it, so it never outlives or blocks the caller.  Inside a daemonic
+    process (a pool worker), which may not have children, the work runs in process.
     """
 
     def __init__(self, fn: Callable[[Any], Any], arg: Any, parallel: bool = True) -> None:
         import multiprocessing
 
-        self.fn, self.arg, self.pool, self.future = fn, arg, None, None
+        self.fn, self.arg, self.proc, self.conn = fn, arg, None, None
         if not (parallel and cores() >= 2 and "fork" in multiprocessing.get_all_start_methods()):
             return
         if multiprocessing.current_process().daemon:
             return
-        from concurrent.futures import ProcessPoolExecutor
-
+        ctx = multiprocessing.get_context("fork")
+        recv, send = ctx.Pipe(duplex=False)
         try:
-            self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"))
-            self.future = self.pool.submit(fn, arg)
+            self.proc = ctx.Process(target=_child, args=(fn, arg, send, recv), daemon=True)
+            self.proc.start()
         except (OSError, AssertionError, RuntimeError):  # no child could be started
-            self.pool, self.future = None, None
+            self.proc = None
+            recv.close()
+        else:
+            self.conn = recv
+        send.close()  # the parent keeps the reading end only: a dead child means EOF
 
     @property
     def forked(self) -> bool:
-        return self.future is not None
+        return self.proc is not None
 
     def result(self) -> Any:
-        if self.future is None:
+        if self.proc is None:
             return self.fn(self.arg)
-        import pickle
-        from concurrent.futures.process import BrokenProcessPool
-
         try:
-            return self.future.result()
-        except (BrokenProcessPool, pickle.PicklingError):  # the child was lost: redo here
-            return self.fn(self.arg)
-        finally:
+            kind, value = self.conn.recv()  # type: ignore[union-attr]
+        except (EOFError, OSError):  # the child died without a word
+            self.proc.join(5)
+            code = self.proc.exitcode
             self.cancel()
+            if code == -9:
+                raise ResourceRefusal(
+                    "the background work (its process was killed: out of memory?)", 0, 0,
+                    "refusing to redo the background work: its process was killed by "
+                    "SIGKILL (the out-of-memory killer?)",
+                ) from None  # fmt: skip
+            return self.fn(self.arg)
+        except Exception:  # noqa: BLE001 - the message could not be unpickled: redo here
+            self.cancel()
+            return self.fn(self.arg)
+        self.cancel()
+        if kind == "ok":
+            return value
+        if kind == "error":
+            raise value
+        return self.fn(self.arg)  # "lost": the child's answer could not be pickled
 
     def cancel(self) -> None:
-        if self.pool is None:
+        if self.proc is None:
             return
-        for p in list(getattr(self.pool, "_processes", {}).values()):
-            if p.is_alive():
-                p.terminate()
-        self.pool.shutdown(wait=True, cancel_futures=True)
-        self.pool = None
+        if self.proc.is_alive():
+            self.proc.terminate()
+            self.proc.join(2)
+            if self.proc.is_alive():
+                self.proc.kill()
+        self.proc.join(2)
+        if self.conn is not None:
+            self.conn.close()
+        self.proc, self.conn = None, None
+
+
+def _child(fn: Callable[[Any], Any], arg: Any, send: Any, recv: Any) -> None:
+    """The body of :class:`Background`'s child: dies with the parent, sends one message."""
+    import os
+    import pickle
+
+    recv.close()
+    parent = os.getppid()
+    _die_with_parent()
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    try:
+        msg: tuple[str, Any] = ("ok", fn(arg))
+    except BaseException as exc:  # noqa: BLE001 - every failure goes back to the parent
+        msg = ("error", exc)
+    try:
+        send.send(msg)
+    except (pickle.PicklingError, TypeError, AttributeError, ValueError):
+        send.send(("lost", None))
+    finally:
+        send.close()
+        os._exit(0)  # no atexit handlers of the parent's copy
+
+
+def _die_with_parent() -> None:
+    """Linux: SIGKILL this process when its parent dies (prctl PR_SET_PDEATHSIG)."""
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):  # not glibc Linux: the parent's cancel() still ends it
+        pass

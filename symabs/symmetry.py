@@ -61,8 +61,10 @@ __all__ = [
 ]
 
 #: Dimensions up to which every signed permutation is tried (2^n n! of them: 48 for n = 3);
-#: above it only the identity (no symmetry is used: canonical patterns cost |group| keys each,
-#: and 384 for n = 4 would cost more than the integrations they save).
+#: above it only the identity: for n = 4 the 384 candidates and the closure check of the
+#: accepted set (up to 147,456 compositions) cost about half a second per agent.  The engine
+#: also drops a group whose representatives' keys would cost more than the integrations
+#: saved (:func:`symabs.transys.pattern_seconds`).
 MAX_DIMENSION = 3
 _ODD = frozenset({"sin", "tan", "tanh", "atan"})
 

@@ -74,7 +74,7 @@ __all__ = [
 
 MEMORY_LIMIT = 8 * 2**30
 TIME_LIMIT_S = 600.0  # a table estimated longer is refused (``table --budget F`` scales it)
-PATTERN_SECONDS = 8e-5  # measured cost of one validated pattern (tiers; agent 4 of Section 6)
+PATTERN_SECONDS = 8e-5  # one validated pattern (tiers; agent 4 of Section 6: 6.6e-5 to 9.6e-5)
 KEY_SECONDS = 1.1e-7  # measured cost of one pattern key under one symmetry (canonical)
 DEFAULT_STEPS = 16
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
@@ -170,8 +170,8 @@ class AgentAbstraction:
                 None,
                 "offset patterns need translation-invariant dynamics",
             )
+        self._spans = np.array(self._spans_of(), dtype=np.int64)
         self.symmetries = self._symmetries() if symmetry and self.use_patterns else []
-        self._spans = np.array([2 * c - 1 for c in self.grid.counts] * (self.n_members - 1))
         self._shift = np.array([c - 1 for c in self.grid.counts] * (self.n_members - 1))
 
     def _symmetries(self) -> list[SignedPermutation]:
@@ -183,7 +183,14 @@ class AgentAbstraction:
             for a, mv in zip(self.order, self.ref.moving, strict=True)
             if mv and dyn.exprs[a] is not None and not dyn.exprs[a].is_zero
         ]
-        return symmetry_group(roots, self.grid.dimension, self.grid.h, self.grid.counts)
+        group = symmetry_group(roots, self.grid.dimension, self.grid.h, self.grid.counts)
+        rows = math.prod(self._spans_of())
+        if len(group) > 1 and pattern_seconds(rows, len(group)) >= pattern_seconds(rows, 1):
+            return group[:1]  # the representatives' keys would cost more than they save
+        return group
+
+    def _spans_of(self) -> list[int]:
+        return [2 * c - 1 for c in self.grid.counts] * (self.n_members - 1)
 
     # -- sizes ---------------------------------------------------------------------
     @property
@@ -505,6 +512,7 @@ class PatternTable:
     spans: tuple[int, ...]
     shift: np.ndarray
     _cells: BallCells | None = None
+    integrated: int = 0  # patterns integrated (one per orbit of the symmetries)
 
     @staticmethod
     def build(
@@ -546,7 +554,7 @@ class PatternTable:
             rk = ab.pattern_keys(rep[other])
             delta[keys[other]] = ab._unfold(delta[rk], which[other])
             eps[keys[other]] = eps[rk]
-        table = PatternTable(ab, delta, eps, spans, shift)
+        table = PatternTable(ab, delta, eps, spans, shift, integrated=done)
         table._keep(ab._cache)
         return table
 

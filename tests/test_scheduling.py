@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from symabs.errors import SpecError
+from symabs.errors import ResourceRefusal, SpecError
 from symabs.scheduling import Background, cores
 
 TWO = pytest.mark.skipif(cores() < 2, reason="the child runs only with a second core")
@@ -26,8 +26,23 @@ def _fail_once(path: str) -> None:
     raise ValueError("the work itself fails")
 
 
-def _spec_error(_: object) -> None:
+def _spec_error(path: str) -> None:
+    with open(path, "a") as f:
+        f.write("ran\n")
     raise SpecError("design.dt", "1/0", "not a number")
+
+
+def _killed(_: object) -> None:
+    import os
+    import signal
+
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _unpicklable(path: str):  # noqa: ANN202
+    with open(path, "a") as f:
+        f.write("ran\n")
+    return lambda: 42
 
 
 def _sleep(seconds: float) -> float:
@@ -57,9 +72,24 @@ def test_the_childs_error_is_raised_once(tmp_path: Path):
 
 
 @TWO
-def test_a_library_error_reaches_the_caller():
-    with pytest.raises(SpecError, match="design.dt"):
-        Background(_spec_error, None).result()
+def test_a_library_error_reaches_the_caller_once(tmp_path: Path):
+    log = tmp_path / "calls"
+    with pytest.raises(SpecError, match="design.dt: not a number"):
+        Background(_spec_error, str(log)).result()
+    assert log.read_text() == "ran\n"  # SymabsError pickles: no redo in process
+
+
+@TWO
+def test_a_killed_child_is_a_refusal_not_a_redo():
+    with pytest.raises(ResourceRefusal, match="SIGKILL"):
+        Background(_killed, None).result()
+
+
+@TWO
+def test_an_answer_that_cannot_travel_is_computed_here(tmp_path: Path):
+    log = tmp_path / "calls"
+    f = Background(_unpicklable, str(log)).result()
+    assert f() == 42 and log.read_text() == "ran\nran\n"
 
 
 @TWO
@@ -75,3 +105,59 @@ def test_a_daemonic_process_runs_the_work_itself():
     with multiprocessing.get_context("fork").Pool(1) as pool:
         forked, value = pool.apply(_inside_a_pool, (None,))
     assert (forked, value) == (False, 9)
+
+
+@TWO
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="Linux: PR_SET_PDEATHSIG")
+def test_the_child_dies_with_its_parent():
+    import subprocess
+    import sys
+
+    code = (
+        "import os, sys, time\n"
+        "from symabs.scheduling import Background\n"
+        "from test_scheduling import _sleep\n"
+        "bg = Background(_sleep, 60.0)\n"
+        "print(bg.proc.pid, flush=True)\n"
+        "time.sleep(0.5)\n"
+        "os.kill(os.getpid(), 9)\n"  # no finally, no atexit: only the kernel can help
+    )
+    here = str(Path(__file__).parent)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
+                            cwd=here, env={**__import__("os").environ, "PYTHONPATH": here})  # fmt: skip
+    pid = int(proc.stdout.readline())  # the child holds the pipe too: read one line only
+    proc.wait()
+    proc.stdout.close()
+    for _ in range(100):
+        stat = Path(f"/proc/{pid}/stat")
+        if not stat.exists() or stat.read_text().split()[2] == "Z":
+            break
+        time.sleep(0.05)
+    else:
+        pytest.fail(f"the child {pid} outlived its parent")
+
+
+def test_run_without_matplotlib_is_bad_input_and_writes_nothing(tmp_path, monkeypatch):
+    import sys
+
+    from inprocess import cli
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    code, _, err = cli("run", "examples/paper_section6.toml", "--out", str(tmp_path / "o"))
+    assert code == 2 and "pip install 'symabs[plot]'" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_failed_figures_leave_no_partial_file(tmp_path, monkeypatch):
+    import symabs.plot
+    from symabs.commands import _figures
+
+    def broken(panels, path):  # noqa: ANN001, ANN202
+        Path(path).write_bytes(b"half a png")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(symabs.plot, "section6_figure", broken)
+    job = type("Job", (), {"certificate": None, "panels": [("p", None)]})()
+    with pytest.raises(OSError, match="disk full"):
+        _figures(job, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
