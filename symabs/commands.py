@@ -537,7 +537,12 @@ def _load_matplotlib() -> None:
     draws control.png is then forked with it loaded."""
     from .plot import _figure
 
-    _figure()
+    try:
+        _figure()
+    except ImportError as exc:  # installed but broken
+        raise BadArgument(
+            "--out", None, f"symabs run draws figures: matplotlib does not import ({exc})"
+        ) from None
 
 
 def _control_figure(job: tuple) -> Path:
@@ -555,6 +560,8 @@ def _figures(job: Any, out: Path) -> None:
     from .scheduling import Background
 
     tmp = {name: out / f".{name}.partial.png" for name in ("figure", "control")}
+    for path in tmp.values():  # left by a run killed while drawing
+        path.unlink(missing_ok=True)
     second = Background(_control_figure, (job.certificate, tmp["control"]))
     try:
         section6_figure(job.panels, tmp["figure"])
@@ -567,7 +574,26 @@ def _figures(job: Any, out: Path) -> None:
             path.unlink(missing_ok=True)
 
 
+def _terminate(signum: int, frame: Any) -> None:  # noqa: ARG001
+    raise SystemExit(128 + signum)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
+    """``symabs run``; a SIGTERM ends it as an exit (status 143), so that its children are
+    ended and its temporary figures removed (``finally`` blocks run)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return _run(args)
+    old = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _run(args)
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _run(args: argparse.Namespace) -> int:
     import importlib.util
 
     from .report import run_job
@@ -603,6 +629,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     job.report["spec"] = args.spec
     if job.panels:
         _figures(job, out)
+    else:  # a report of verify only: figures of an earlier run would not belong to it
+        for name in ("figure.png", "control.png"):
+            (out / name).unlink(missing_ok=True)
     (out / "report.json").write_text(json_text(job.report))
     _say(f"wrote {out / 'report.json'}" + (", figure.png and control.png" if job.panels else ""))
     if not job.panels:

@@ -91,20 +91,26 @@ class Background:
     while the caller goes on, or in process when there is one core or no ``fork``.
 
     The work must be deterministic: :meth:`result` gives what ``fn(arg)`` gives in process:
-    the child's result, or the error it raised, raised here.  The work is redone in process
-    only when the child was lost without a word (it died, or its result could not be
-    pickled); a child killed by SIGKILL (the kernel's out-of-memory killer, most likely) is
-    a :class:`~symabs.errors.ResourceRefusal` instead, since the caller, which holds its own
-    memory, would not fare better.  :meth:`cancel` ends the child (``result`` does too); call
-    it on every way out.  The child dies with its parent (Linux ``PR_SET_PDEATHSIG``) and
-    reads nothing from it, so it never outlives or blocks the caller.  Inside a daemonic
-    process (a pool worker), which may not have children, the work runs in process.
+    the child's result, or the error it raised, raised here once (with the child's traceback
+    as its cause; an error that cannot be pickled arrives as a RuntimeError with its type,
+    message and traceback).  The work is redone in process only when the child was lost
+    without a word (it died, or its result could not be pickled); a child killed by SIGKILL
+    (the kernel's out-of-memory killer, most likely) is a
+    :class:`~symabs.errors.ResourceRefusal` instead, since the caller, which holds its own
+    memory, would not fare better; a MemoryError while receiving is raised.  :meth:`cancel`
+    kills the child (``result`` does too, and so does garbage collection).  The child dies
+    with its parent (Linux ``PR_SET_PDEATHSIG``: create the Background from the thread that
+    waits for it), takes the default SIGTERM action whatever the parent installed, and reads
+    nothing from the parent.  Inside a daemonic process (a pool worker), which may not have
+    children, the work runs in process.
     """
 
     def __init__(self, fn: Callable[[Any], Any], arg: Any, parallel: bool = True) -> None:
         import multiprocessing
+        import os
+        import weakref
 
-        self.fn, self.arg, self.proc, self.conn = fn, arg, None, None
+        self.fn, self.arg, self.proc, self.conn, self._outcome = fn, arg, None, None, None
         if not (parallel and cores() >= 2 and "fork" in multiprocessing.get_all_start_methods()):
             return
         if multiprocessing.current_process().daemon:
@@ -112,13 +118,13 @@ class Background:
         ctx = multiprocessing.get_context("fork")
         recv, send = ctx.Pipe(duplex=False)
         try:
-            self.proc = ctx.Process(target=_child, args=(fn, arg, send, recv), daemon=True)
-            self.proc.start()
+            proc = ctx.Process(target=_child, args=(fn, arg, send, recv, os.getpid()), daemon=True)
+            proc.start()
         except (OSError, AssertionError, RuntimeError):  # no child could be started
-            self.proc = None
             recv.close()
         else:
-            self.conn = recv
+            self.proc, self.conn = proc, recv
+            weakref.finalize(self, _kill, proc, recv)
         send.close()  # the parent keeps the reading end only: a dead child means EOF
 
     @property
@@ -126,10 +132,21 @@ class Background:
         return self.proc is not None
 
     def result(self) -> Any:
+        if self._outcome is None:
+            self._outcome = self._receive()
+        kind, value = self._outcome
+        if kind == "error":
+            raise value
+        return value
+
+    def _receive(self) -> tuple[str, Any]:
         if self.proc is None:
-            return self.fn(self.arg)
+            return "ok", self.fn(self.arg)
         try:
             kind, value = self.conn.recv()  # type: ignore[union-attr]
+        except MemoryError:
+            self.cancel()
+            raise
         except (EOFError, OSError):  # the child died without a word
             self.proc.join(5)
             code = self.proc.exitcode
@@ -140,52 +157,83 @@ class Background:
                     "refusing to redo the background work: its process was killed by "
                     "SIGKILL (the out-of-memory killer?)",
                 ) from None  # fmt: skip
-            return self.fn(self.arg)
+            return "ok", self.fn(self.arg)
         except Exception:  # noqa: BLE001 - the message could not be unpickled: redo here
             self.cancel()
-            return self.fn(self.arg)
+            return "ok", self.fn(self.arg)
         self.cancel()
-        if kind == "ok":
-            return value
         if kind == "error":
-            raise value
-        return self.fn(self.arg)  # "lost": the child's answer could not be pickled
+            value, text = value
+            value.__cause__ = _RemoteTraceback(text)
+            return "error", value
+        if kind == "lost":  # the child's answer could not be pickled
+            return "ok", self.fn(self.arg)
+        return "ok", value
 
     def cancel(self) -> None:
-        if self.proc is None:
-            return
-        if self.proc.is_alive():
-            self.proc.terminate()
-            self.proc.join(2)
-            if self.proc.is_alive():
-                self.proc.kill()
-        self.proc.join(2)
-        if self.conn is not None:
-            self.conn.close()
+        if self.proc is not None:
+            _kill(self.proc, self.conn)
         self.proc, self.conn = None, None
 
 
-def _child(fn: Callable[[Any], Any], arg: Any, send: Any, recv: Any) -> None:
+class _RemoteTraceback(Exception):
+    """The traceback of an error raised in a :class:`Background` child (its ``__cause__``)."""
+
+    def __init__(self, text: str) -> None:
+        super().__init__(text)
+        self.text = text
+
+    def __str__(self) -> str:
+        return f"\n(in the background child)\n{self.text}"
+
+
+def _kill(proc: Any, conn: Any) -> None:
+    """End a child that has nothing to clean up (SIGKILL) and reap it."""
+    if proc.is_alive():
+        proc.kill()
+    proc.join(5)
+    if conn is not None:
+        conn.close()
+
+
+def _child(fn: Callable[[Any], Any], arg: Any, send: Any, recv: Any, parent: int) -> None:
     """The body of :class:`Background`'s child: dies with the parent, sends one message."""
     import os
-    import pickle
+    import signal
+    import sys
 
     recv.close()
-    parent = os.getppid()
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the parent's handler is not ours
     _die_with_parent()
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)
     try:
         msg: tuple[str, Any] = ("ok", fn(arg))
     except BaseException as exc:  # noqa: BLE001 - every failure goes back to the parent
-        msg = ("error", exc)
+        msg = ("error", _portable(exc))
     try:
         send.send(msg)
-    except (pickle.PicklingError, TypeError, AttributeError, ValueError):
+    except Exception:  # noqa: BLE001 - the result cannot be pickled: the parent redoes it
         send.send(("lost", None))
     finally:
         send.close()
+        sys.stdout.flush()
+        sys.stderr.flush()
         os._exit(0)  # no atexit handlers of the parent's copy
+
+
+def _portable(exc: BaseException) -> tuple[BaseException, str]:
+    """The error and its traceback text, the error replaced by a RuntimeError naming it when
+    it does not survive pickling."""
+    import pickle
+    import traceback
+
+    text = "".join(traceback.format_exception(exc))
+    try:
+        pickle.loads(pickle.dumps(exc))
+    except Exception:  # noqa: BLE001 - any failure to travel
+        exc = RuntimeError(f"{type(exc).__module__}.{type(exc).__qualname__}: {exc}")
+    return exc, text
 
 
 def _die_with_parent() -> None:

@@ -50,6 +50,32 @@ def _sleep(seconds: float) -> float:
     return seconds
 
 
+class _Locked(Exception):
+    def __init__(self) -> None:
+        import threading
+
+        super().__init__("holds a lock")
+        self.lock = threading.Lock()  # cannot be pickled
+
+
+def _raise_locked(path: str) -> None:
+    with open(path, "a") as f:
+        f.write("ran\n")
+    raise _Locked()
+
+
+def _counted(path: str) -> int:
+    with open(path, "a") as f:
+        f.write("ran\n")
+    return 7
+
+
+def _sigterm_is_default(_: object) -> bool:
+    import signal
+
+    return signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
 def _inside_a_pool(_: object) -> tuple[bool, int]:
     bg = Background(_square, 3)
     return bg.forked, bg.result()
@@ -161,3 +187,32 @@ def test_failed_figures_leave_no_partial_file(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="disk full"):
         _figures(job, tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+@TWO
+def test_an_error_that_cannot_travel_arrives_once_as_runtime_error(tmp_path: Path):
+    log = tmp_path / "calls"
+    with pytest.raises(RuntimeError, match="_Locked: holds a lock") as info:
+        Background(_raise_locked, str(log)).result()
+    assert log.read_text() == "ran\n"
+    assert "in the background child" in str(info.value.__cause__)
+    assert "_raise_locked" in str(info.value.__cause__)  # the child's traceback
+
+
+@TWO
+def test_result_twice_is_the_same_answer(tmp_path: Path):
+    log = tmp_path / "calls"
+    bg = Background(_counted, str(log))
+    assert bg.result() == 7 and bg.result() == 7
+    assert log.read_text() == "ran\n"
+
+
+@TWO
+def test_the_child_takes_the_default_sigterm():
+    import signal
+
+    old = signal.signal(signal.SIGTERM, lambda *a: None)
+    try:
+        assert Background(_sigterm_is_default, None).result() is True
+    finally:
+        signal.signal(signal.SIGTERM, old)
