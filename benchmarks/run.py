@@ -190,8 +190,9 @@ def bench_table4(quick: bool) -> None:
     time budget (its refusal states the same estimate)."""
     from symabs.cells import box_counts, never_blocking
     from symabs.design import design
+    from symabs.pattern_table import _pattern_offsets
     from symabs.spec import load_spec
-    from symabs.transys import AgentAbstraction, _pattern_offsets
+    from symabs.transys import AgentAbstraction
 
     D = design(load_spec(ROOT / "examples" / "paper_section6.toml"))
     ab = AgentAbstraction(D, "4")

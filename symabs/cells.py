@@ -475,7 +475,7 @@ def box_counts(lo_c, hi_c, cells: BallCells, N: np.ndarray) -> tuple[int, int]: 
 def never_blocking(lo_c, hi_c, h, N, delta, rho) -> np.ndarray:  # noqa: ANN001
     """Rows (rho > 0) for which the ball B(x_G + delta, rho) meets the workspace for every
     own cell x_G of the box lo_c .. hi_c (P, n), by the float test of
-    :meth:`symabs.transys.PatternTable._blocking` at its worst cell: the squared distance
+    :meth:`symabs.pattern_table.PatternTable._blocking` at its worst cell: the squared distance
     to the workspace is separable over the axes and, per axis, largest at an end of the
     box (the float excess is monotone on either side of the workspace), so the largest
     squared distance and the largest guard are those of the box ends, per axis."""

@@ -18,7 +18,7 @@ import warnings
 from collections.abc import Sequence
 from typing import NoReturn
 
-from . import commands, network_commands, plan_commands
+from . import commands, network_commands, plan_commands, run_commands
 from ._output import print_json as _print_json
 from ._output import table as _table
 from .errors import BadArgument, SpecError, SymabsError
@@ -204,6 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_formulas(sub)
     commands.register(sub)
+    run_commands.register(sub)
     plan_commands.register(sub)
     network_commands.register(sub)
     return p

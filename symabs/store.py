@@ -46,16 +46,10 @@ import numpy as np
 from .agent_classes import local_spec
 from .design import Design, design
 from .errors import ResourceRefusal, SpecError, SymabsError
+from .pattern_table import MEMORY_LIMIT, TIME_LIMIT_S, PatternTable, pattern_seconds
 from .scheduling import Runner
 from .spec import Spec, parse_spec
-from .transys import (
-    MEMORY_LIMIT,
-    TIME_LIMIT_S,
-    AgentAbstraction,
-    PatternTable,
-    pattern_seconds,
-    shared_groups,
-)
+from .transys import AgentAbstraction, shared_groups
 
 __all__ = ["build_store", "open_store", "is_store", "Store", "StoreBuild", "FORMAT", "CHUNK"]
 
@@ -193,8 +187,8 @@ def _plan(
 
 
 def _refuse_early(entry: dict[str, Any], group: list[str], symmetries: int) -> None:
-    """The engine's own limits (:data:`symabs.transys.MEMORY_LIMIT`, ``TIME_LIMIT_S`` at the
-    estimate :func:`symabs.transys.pattern_seconds`), checked before the store is created."""
+    """The engine's own limits (:data:`symabs.pattern_table.MEMORY_LIMIT`, ``TIME_LIMIT_S`` at the
+    estimate :func:`symabs.pattern_table.pattern_seconds`), checked before the store is created."""
     rows, n = int(entry["rows"]), entry["dimension"]
     what = f"the table of agent {group[0]} ({rows:,} {entry['kind']})"
     if rows * (n + 1) * 8 * 4 > MEMORY_LIMIT:

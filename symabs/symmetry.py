@@ -11,7 +11,7 @@ invariance this holds about any point.  On a grid whose cell sides agree on the 
 ``Q`` permutes, the offset pattern of a configuration maps to the pattern ``Q p``, so the
 endpoint offset of ``p`` is ``Q^T`` that of ``Q p`` exactly, with the same proven margin
 (``Q`` is an isometry and a float signed permutation is exact).  The engine integrates one
-pattern per orbit (:class:`symabs.transys.PatternTable`).
+pattern per orbit (:class:`symabs.pattern_table.PatternTable`).
 
 The rule (:func:`equivariant`) gives each node a type under ``Q``: an *invariant* scalar
 (``g(Q x) = g(x)``) or an *equivariant* vector (``g(Q x) = Q g(x)``), or fails:
@@ -64,7 +64,7 @@ __all__ = [
 #: above it only the identity: for n = 4 the 384 candidates and the closure check of the
 #: accepted set (up to 147,456 compositions) cost about half a second per agent.  The engine
 #: also drops a group whose representatives' keys would cost more than the integrations
-#: saved (:func:`symabs.transys.pattern_seconds`).
+#: saved (:func:`symabs.pattern_table.pattern_seconds`).
 MAX_DIMENSION = 3
 _ODD = frozenset({"sin", "tan", "tanh", "atan"})
 

@@ -57,6 +57,7 @@ LAYERS: dict[str, int] = {
     "workspace": 5,
     "certificates": 5,
     # 6 the engine
+    "pattern_table": 6,
     "transys": 6,
     "store": 6,
     # 7 use
@@ -71,6 +72,7 @@ LAYERS: dict[str, int] = {
     "plot": 8,
     "_output": 8,
     "commands": 8,
+    "run_commands": 8,
     "plan_commands": 8,
     "network_commands": 8,
     "cli": 8,

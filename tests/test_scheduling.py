@@ -176,7 +176,7 @@ def test_run_without_matplotlib_is_bad_input_and_writes_nothing(tmp_path, monkey
 
 def test_failed_figures_leave_no_partial_file(tmp_path, monkeypatch):
     import symabs.plot
-    from symabs.commands import _figures
+    from symabs.run_commands import _figures
 
     def broken(panels, path):  # noqa: ANN001, ANN202
         Path(path).write_bytes(b"half a png")

@@ -1,0 +1,220 @@
+"""Pattern tables of translation-invariant agents (Definition 3.15 individual:ts): the
+endpoint offset chi_i(dt) - x_{l_i,G} and its proven margin per offset pattern, one validated
+integration per orbit of the proved symmetries (:mod:`symabs.symmetry`), and the exact
+transition counts over all configurations, per pattern, without a loop over configurations.
+
+The table is built by and for a :class:`symabs.transys.AgentAbstraction` (its integration
+tiers, its one Post rule); this module holds the table and the engine's limits.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .cells import BallCells, CompactCells, blocking, box_counts
+from .errors import ResourceRefusal
+
+__all__ = [
+    "PatternTable",
+    "pattern_seconds",
+    "MEMORY_LIMIT",
+    "TIME_LIMIT_S",
+    "PATTERN_SECONDS",
+    "KEY_SECONDS",
+    "CHUNK",
+    "PATTERN_CHUNK",
+]
+
+MEMORY_LIMIT = 8 * 2**30
+TIME_LIMIT_S = 600.0  # a table estimated longer is refused (``table --budget F`` scales it)
+PATTERN_SECONDS = 8e-5  # one validated pattern (tiers; agent 4 of Section 6: 6.6e-5 to 9.6e-5)
+KEY_SECONDS = 1.1e-7  # measured cost of one pattern key under one symmetry (canonical)
+CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
+PATTERN_CHUNK = 100_000  # patterns per chunk of the integration
+
+
+@dataclass
+class PatternTable:
+    """Endpoint offsets chi_i(dt) - x_{l_i,G} and margins per offset pattern.
+
+    Patterns are the offsets of the other members' cells relative to agent i's cell, each
+    coordinate in ``-(c_j - 1) .. c_j - 1``; the key of a pattern is its mixed-radix index."""
+
+    abstraction: Any  # the symabs.transys.AgentAbstraction it belongs to (no import: layer)
+    delta: np.ndarray  # (P, n)
+    eps: np.ndarray  # (P,)
+    spans: tuple[int, ...]
+    shift: np.ndarray
+    _cells: BallCells | None = None
+    integrated: int = 0  # patterns integrated (one per orbit of the symmetries)
+
+    @staticmethod
+    def build(
+        ab: Any,
+        progress: Callable[[float], None] | None = None,
+        memory_limit: int = MEMORY_LIMIT,
+        time_limit_s: float = TIME_LIMIT_S,
+    ) -> PatternTable:
+        """Validate every offset pattern, or refuse with the estimate (memory or time)."""
+        A, n = ab.n_members, ab.grid.dimension
+        spans = tuple(int(x) for x in ab._spans)
+        P = math.prod(spans) if spans else 1
+        orbits = -(-P // max(1, len(ab.symmetries)))  # about one pattern per orbit
+        need = P * (n + 1) * 8 * 4
+        what = f"the pattern table of agent {ab.agent} ({P:,} offset patterns)"
+        if need > memory_limit:
+            raise ResourceRefusal(what, need, memory_limit)
+        if pattern_seconds(P, len(ab.symmetries)) > time_limit_s:
+            raise ResourceRefusal.time(what, pattern_seconds(P, len(ab.symmetries)), time_limit_s)
+        shift = ab._shift.astype(np.int64)
+        delta, eps = np.empty((P, n)), np.empty(P)
+        done = 0
+        for s in range(0, P, PATTERN_CHUNK):  # the representatives of the orbits
+            keys = np.arange(s, min(P, s + PATTERN_CHUNK))
+            rel = _pattern_offsets(keys, spans, shift, A, n)
+            rep, _ = ab.canonical(rel)
+            own = ab.pattern_keys(rep) == keys
+            if own.any():
+                delta[keys[own]], eps[keys[own]] = ab._integrate_offsets(rel[own])
+            done += int(own.sum())
+            if progress:
+                progress(0.5 * min(1.0, done / orbits))
+        for s in range(0, P, PATTERN_CHUNK):  # the other patterns: chi(p) = Q^T chi(Q p)
+            keys = np.arange(s, min(P, s + PATTERN_CHUNK))
+            rep, which = ab.canonical(_pattern_offsets(keys, spans, shift, A, n))
+            other = which != 0
+            if not other.any():
+                continue
+            rk = ab.pattern_keys(rep[other])
+            delta[keys[other]] = ab._unfold(delta[rk], which[other])
+            eps[keys[other]] = eps[rk]
+        table = PatternTable(ab, delta, eps, spans, shift, integrated=done)
+        table._keep(ab._cache)
+        return table
+
+    def _keep(self, cache: dict[bytes, tuple[np.ndarray, float]]) -> None:
+        """Patterns already answered (``post``, reachability) keep their pair: each
+        pattern's (delta, eps) is computed once per abstraction."""
+        if not cache or not self.spans:
+            return
+        ab = self.abstraction
+        rel = np.stack([np.frombuffer(k, dtype=np.int64) for k in cache])
+        rel = rel.reshape(len(cache), ab.n_members, ab.grid.dimension)
+        got = list(cache.values())
+        k = self.key(rel)
+        self.delta[k] = np.array([g[0] for g in got])
+        self.eps[k] = np.array([g[1] for g in got])
+
+    def lookup(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Endpoint offsets and margins of offset patterns rel (P, A, n)."""
+        if len(self.spans) == 0:
+            k = np.zeros(len(rel), dtype=np.int64)
+        else:
+            flat = rel[:, 1:, :].reshape(len(rel), -1) + self.shift
+            k = np.ravel_multi_index(tuple(flat.T), self.spans)
+        return self.delta[k], self.eps[k]
+
+    def key(self, configs: np.ndarray) -> np.ndarray:
+        """Pattern keys of configurations (C, A, n)."""
+        if len(self.spans) == 0:
+            return np.zeros(len(configs), dtype=np.int64)
+        rel = (configs[:, 1:, :] - configs[:, :1, :]).reshape(len(configs), -1)
+        return np.ravel_multi_index(tuple((rel + self.shift).T), self.spans)
+
+    def endpoints(self, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = self.key(configs)
+        return self.abstraction._compose(configs[:, 0, :], self.delta[k], self.eps[k])
+
+    def cells(self, k: np.ndarray | None = None) -> BallCells:
+        """The successor offsets of every pattern (the one rule in the own cell's frame), or
+        of the patterns ``k``; stored compactly (:class:`symabs.cells.CompactCells`)."""
+        if self._cells is None:
+            self._cells = self._compact_cells()
+        c = self._cells
+        if isinstance(c, BallCells):
+            return c if k is None else BallCells(c.cols[k], c.k0[k], c.k1[k], c.counts)
+        return c.rows(k)
+
+    def _compact_cells(self) -> CompactCells | BallCells:
+        """The successor offsets of every pattern, computed in chunks of :data:`CHUNK`
+        patterns (the rule is per pattern) and joined compactly; at once when the chunks'
+        column patterns differ."""
+        rc, P = self.abstraction.relative_cells, len(self.eps)
+        if P <= CHUNK:
+            return CompactCells.of(rc(self.delta, self.eps))
+        parts = [
+            CompactCells.of(rc(self.delta[s : s + CHUNK], self.eps[s : s + CHUNK]))
+            for s in range(0, P, CHUNK)
+        ]
+        joined = CompactCells.concat(parts)
+        return joined if joined is not None else CompactCells.of(rc(self.delta, self.eps))
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the table: offsets, margins and the compact successor offsets."""
+        self.cells(np.zeros(0, dtype=np.int64))
+        c = self._cells
+        held = c.nbytes if isinstance(c, CompactCells) else c.cols.nbytes + 2 * c.k0.nbytes
+        return int(self.delta.nbytes + self.eps.nbytes + held)
+
+    def successors(self, configs: np.ndarray) -> tuple[list[list[list[int]]], np.ndarray]:
+        """Post_i of configurations (C, A, n) from the pattern table: cells and dropped."""
+        rc = self.cells(self.key(configs))
+        own = configs[:, 0, :]
+        bc = BallCells(
+            rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:],
+            self.abstraction.grid.counts,
+        )  # fmt: skip
+        return bc.cells_per_row(), bc.totals()[1]
+
+    def count_transitions(self, progress: Callable[[float], None] | None = None):  # noqa: ANN201
+        """Exact (transitions, dropped, blocking) over all configurations, per pattern and
+        successor offset, without a loop over configurations: for a pattern with member
+        offsets R and a successor offset o, the own cells c with every member and c + o
+        inside the grid form a box, counted axis by axis (:func:`symabs.cells.box_counts`),
+        in chunks of patterns."""
+        ab = self.abstraction
+        N = np.array(ab.grid.counts, dtype=np.int64)
+        transitions = total = blocking = 0
+        P = len(self.eps)
+        for s in range(0, P, CHUNK):
+            keys = np.arange(s, min(P, s + CHUNK))
+            rel = _pattern_offsets(keys, self.spans, self.shift, ab.n_members, ab.grid.dimension)
+            lo_c = np.maximum(0, -rel.min(axis=1))  # (P, n): own cells with members inside
+            hi_c = np.minimum(N - 1, N - 1 - rel.max(axis=1))
+            rc = self.cells(keys)
+            ins, tot = box_counts(lo_c, hi_c, rc, N)
+            transitions, total = transitions + ins, total + tot
+            blocking += self._blocking(keys, lo_c, hi_c, rc)
+            if progress:
+                progress(0.5 + 0.5 * min(1.0, (s + len(keys)) / P))
+        return transitions, total - transitions, blocking
+
+    def _blocking(self, keys, lo_c, hi_c, rc: BallCells) -> int:  # noqa: ANN001
+        """Configurations of the patterns ``keys`` (own-cell boxes lo_c .. hi_c, successor
+        offsets rc) without a successor inside the grid (:func:`symabs.cells.blocking`)."""
+        rho = self.abstraction.radius_for(self.eps[keys])
+        return blocking(self.abstraction.grid, lo_c, hi_c, self.delta[keys], rho, rc)
+
+
+def pattern_seconds(rows: int, symmetries: int) -> float:
+    """The estimated time of a pattern table of ``rows`` offset patterns: one validated
+    integration per orbit of the ``symmetries`` (about rows / |group| orbits), plus the
+    representatives' keys (|group| keys per pattern, in both passes of the build)."""
+    g = max(1, int(symmetries))
+    keys = 2 * int(rows) * g * KEY_SECONDS if g > 1 else 0.0
+    return -(-int(rows) // g) * PATTERN_SECONDS + keys
+
+
+def _pattern_offsets(keys: np.ndarray, spans, shift, A: int, n: int) -> np.ndarray:  # noqa: ANN001
+    """Offset patterns (k, A, n) of pattern keys: agent i at 0, the others relative to it."""
+    zero = np.zeros((len(keys), 1, n), dtype=np.int64)
+    if A == 1:
+        return zero
+    rel = np.stack(np.unravel_index(keys, spans), axis=1) - shift
+    return np.concatenate([zero, rel.reshape(len(keys), A - 1, n)], axis=1)
