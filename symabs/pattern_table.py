@@ -83,8 +83,10 @@ class PatternTable:
                 delta[keys[own]], eps[keys[own]] = ab._integrate_offsets(rel[own])
             done += int(own.sum())
             if progress:
-                progress(0.5 * min(1.0, done / orbits))
+                progress(0.45 * min(1.0, done / orbits))
         for s in range(0, P, PATTERN_CHUNK):  # the other patterns: chi(p) = Q^T chi(Q p)
+            if progress:
+                progress(0.45 + 0.05 * s / P)
             keys = np.arange(s, min(P, s + PATTERN_CHUNK))
             rep, which = ab.canonical(_pattern_offsets(keys, spans, shift, A, n))
             other = which != 0

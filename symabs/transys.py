@@ -606,6 +606,8 @@ class TransitionTable:
             "order": list(ab.order),
             "configurations": self.n_configurations,
             "patterns": None if self.patterns is None else len(self.patterns.delta),
+            "patterns_integrated": None if self.patterns is None else self.patterns.integrated,
+            "symmetries": [str(q) for q in ab.symmetries],
             "transitions": self.transitions,
             "dropped_outside_workspace": self.dropped,
             "blocking_configurations": self.blocking,

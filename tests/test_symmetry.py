@@ -110,6 +110,9 @@ def test_section6_table_with_symmetry_equals_the_full_integration():
     ts, tp = sym.table(), plain.table()
     assert (ts.transitions, ts.dropped, ts.blocking) == (tp.transitions, tp.dropped, tp.blocking)
     assert ts.transitions == 27_879_200  # the count of the benchmark ts_agent1_section6
+    js = ts.to_json()
+    assert js["patterns"] == 7_569 and js["patterns_integrated"] == 990 == ps.integrated
+    assert len(js["symmetries"]) == 8 and tp.to_json()["patterns_integrated"] == 7_569
 
 
 def _variant(dynamics: str, workspace: str = "[[-10, 10], [-10, 10]]"):
