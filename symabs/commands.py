@@ -347,9 +347,21 @@ def _abstraction(D, agent: str):  # noqa: ANN001, ANN202
         )
 
 
-def cmd_post(args: argparse.Namespace) -> int:
+def _spec_abstraction(path: str, agent: str):  # noqa: ANN202
+    """The agent's TS_i for the spec file at ``path``, after the hypotheses, the grid and the
+    integration range are checked (``post`` and ``table``)."""
     from .design import design
     from .spec import load_spec
+
+    spec = load_spec(path)
+    spec.check_hypotheses()
+    D = design(spec)
+    _grid_or_refusal(D)
+    _check_integration(D)
+    return _abstraction(D, agent)
+
+
+def cmd_post(args: argparse.Namespace) -> int:
 
     if args.store is not None:
         from .network_commands import store_abstraction
@@ -358,12 +370,7 @@ def cmd_post(args: argparse.Namespace) -> int:
     elif args.spec is None:
         raise BadArgument("spec", None, "a spec is required (or --store DIR)")
     else:
-        spec = load_spec(args.spec)
-        spec.check_hypotheses()
-        D = design(spec)
-        _grid_or_refusal(D)
-        _check_integration(D)
-        ab = _abstraction(D, args.agent)
+        ab = _spec_abstraction(args.spec, args.agent)
     try:
         res = ab.post(_parse_cells(args.cells))
     except SpecError as exc:
@@ -389,8 +396,6 @@ def _print_post(args: argparse.Namespace, res: Any) -> None:
 
 
 def cmd_table(args: argparse.Namespace) -> int:
-    from .design import design
-    from .spec import load_spec
 
     if args.store is not None:
         from .network_commands import table_into_store
@@ -412,12 +417,7 @@ def cmd_table(args: argparse.Namespace) -> int:
             hint="raise it with --budget",
         )  # fmt: skip
     neighbours = _json_flag("--neighbours", args.neighbours)
-    spec = load_spec(args.spec)
-    spec.check_hypotheses()
-    D = design(spec)
-    _grid_or_refusal(D)
-    _check_integration(D)
-    ab = _abstraction(D, args.agent)
+    ab = _spec_abstraction(args.spec, args.agent)
     progress = Progress(f"table of agent {args.agent}", quiet=args.quiet)
     t0 = time.perf_counter()
     from .transys import TIME_LIMIT_S

@@ -22,6 +22,8 @@ from .errors import ResourceRefusal
 __all__ = [
     "PatternTable",
     "pattern_seconds",
+    "pattern_keys",
+    "offset_spans",
     "MEMORY_LIMIT",
     "TIME_LIMIT_S",
     "PATTERN_SECONDS",
@@ -62,8 +64,8 @@ class PatternTable:
     ) -> PatternTable:
         """Validate every offset pattern, or refuse with the estimate (memory or time)."""
         A, n = ab.n_members, ab.grid.dimension
-        spans = tuple(int(x) for x in ab._spans)
-        P = math.prod(spans) if spans else 1
+        spans = ab._spans
+        P = math.prod(spans)
         orbits = -(-P // max(1, len(ab.symmetries)))  # about one pattern per orbit
         need = P * (n + 1) * 8 * 4
         what = f"the pattern table of agent {ab.agent} ({P:,} offset patterns)"
@@ -71,7 +73,7 @@ class PatternTable:
             raise ResourceRefusal(what, need, memory_limit)
         if pattern_seconds(P, len(ab.symmetries)) > time_limit_s:
             raise ResourceRefusal.time(what, pattern_seconds(P, len(ab.symmetries)), time_limit_s)
-        shift = ab._shift.astype(np.int64)
+        shift = ab._shift
         delta, eps = np.empty((P, n)), np.empty(P)
         done = 0
         for s in range(0, P, PATTERN_CHUNK):  # the representatives of the orbits
@@ -114,19 +116,12 @@ class PatternTable:
 
     def lookup(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Endpoint offsets and margins of offset patterns rel (P, A, n)."""
-        if len(self.spans) == 0:
-            k = np.zeros(len(rel), dtype=np.int64)
-        else:
-            flat = rel[:, 1:, :].reshape(len(rel), -1) + self.shift
-            k = np.ravel_multi_index(tuple(flat.T), self.spans)
+        k = pattern_keys(rel, self.spans, self.shift)
         return self.delta[k], self.eps[k]
 
     def key(self, configs: np.ndarray) -> np.ndarray:
         """Pattern keys of configurations (C, A, n)."""
-        if len(self.spans) == 0:
-            return np.zeros(len(configs), dtype=np.int64)
-        rel = (configs[:, 1:, :] - configs[:, :1, :]).reshape(len(configs), -1)
-        return np.ravel_multi_index(tuple((rel + self.shift).T), self.spans)
+        return pattern_keys(configs - configs[:, :1, :], self.spans, self.shift)
 
     def endpoints(self, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         k = self.key(configs)
@@ -211,6 +206,21 @@ def pattern_seconds(rows: int, symmetries: int) -> float:
     g = max(1, int(symmetries))
     keys = 2 * int(rows) * g * KEY_SECONDS if g > 1 else 0.0
     return -(-int(rows) // g) * PATTERN_SECONDS + keys
+
+
+def pattern_keys(rel: np.ndarray, spans: tuple[int, ...], shift: np.ndarray) -> np.ndarray:
+    """Mixed-radix keys of offset patterns rel (P, A, n): the other members' offsets from
+    ``-shift`` in ``spans`` (the inverse of :func:`_pattern_offsets`)."""
+    if len(spans) == 0 or not len(rel):
+        return np.zeros(len(rel), dtype=np.int64)
+    flat = rel[:, 1:, :].reshape(len(rel), -1) + shift
+    return np.ravel_multi_index(tuple(flat.T), tuple(spans))
+
+
+def offset_spans(counts: tuple[int, ...], members: int) -> tuple[list[int], list[int]]:
+    """``(spans, shift)`` of the offset patterns of ``members`` agents on a grid of ``counts``
+    cells per axis: each other member's offset per axis in ``-(c - 1) .. c - 1``."""
+    return [2 * c - 1 for c in counts] * (members - 1), [c - 1 for c in counts] * (members - 1)
 
 
 def _pattern_offsets(keys: np.ndarray, spans, shift, A: int, n: int) -> np.ndarray:  # noqa: ANN001

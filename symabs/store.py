@@ -46,7 +46,13 @@ import numpy as np
 from .agent_classes import local_spec
 from .design import Design, design
 from .errors import ResourceRefusal, SpecError, SymabsError
-from .pattern_table import MEMORY_LIMIT, TIME_LIMIT_S, PatternTable, pattern_seconds
+from .pattern_table import (
+    MEMORY_LIMIT,
+    TIME_LIMIT_S,
+    PatternTable,
+    offset_spans,
+    pattern_seconds,
+)
 from .scheduling import Runner
 from .spec import Spec, parse_spec
 from .transys import AgentAbstraction, shared_groups
@@ -170,9 +176,8 @@ def _plan(
             "kind": "patterns" if ab.use_patterns else "configurations",
         }  # fmt: skip
         if ab.use_patterns:
-            spans = [2 * c - 1 for c in ab.grid.counts] * (ab.n_members - 1)
-            entry["spans"], entry["rows"] = spans, math.prod(spans) if spans else 1
-            entry["shift"] = [c - 1 for c in ab.grid.counts] * (ab.n_members - 1)
+            spans, shift = offset_spans(ab.grid.counts, ab.n_members)
+            entry["spans"], entry["rows"], entry["shift"] = spans, math.prod(spans), shift
         else:
             entry["rows"] = ab.n_configurations()
         try:

@@ -58,7 +58,14 @@ from .design import Design
 from .errors import ResourceRefusal, SpecError, UnknownAgent
 from .exact import fraction_str
 from .integrate import lattice_error, offset_endpoints, reference_field, validated_rk4
-from .pattern_table import MEMORY_LIMIT, TIME_LIMIT_S, PatternTable, pattern_seconds
+from .pattern_table import (
+    MEMORY_LIMIT,
+    TIME_LIMIT_S,
+    PatternTable,
+    offset_spans,
+    pattern_keys,
+    pattern_seconds,
+)
 from .symmetry import SignedPermutation, symmetry_group
 from .trajectories import ReferenceSystem
 
@@ -165,9 +172,9 @@ class AgentAbstraction:
                 None,
                 "offset patterns need translation-invariant dynamics",
             )
-        self._spans = np.array(self._spans_of(), dtype=np.int64)
+        spans, shift = offset_spans(self.grid.counts, self.n_members)
+        self._spans, self._shift = tuple(spans), np.array(shift, dtype=np.int64)
         self.symmetries = self._symmetries() if symmetry and self.use_patterns else []
-        self._shift = np.array([c - 1 for c in self.grid.counts] * (self.n_members - 1))
 
     def _symmetries(self) -> list[SignedPermutation]:
         """The proved coordinate symmetries of the reference IVP on this grid
@@ -179,13 +186,10 @@ class AgentAbstraction:
             if mv and dyn.exprs[a] is not None and not dyn.exprs[a].is_zero
         ]
         group = symmetry_group(roots, self.grid.dimension, self.grid.h, self.grid.counts)
-        rows = math.prod(self._spans_of())
+        rows = math.prod(self._spans)
         if len(group) > 1 and pattern_seconds(rows, len(group)) >= pattern_seconds(rows, 1):
             return group[:1]  # the representatives' keys would cost more than they save
         return group
-
-    def _spans_of(self) -> list[int]:
-        return [2 * c - 1 for c in self.grid.counts] * (self.n_members - 1)
 
     # -- sizes ---------------------------------------------------------------------
     @property
@@ -243,10 +247,7 @@ class AgentAbstraction:
 
     def pattern_keys(self, rel: np.ndarray) -> np.ndarray:
         """Mixed-radix keys of offset patterns rel (P, A, n) (the pattern table's index)."""
-        if self.n_members == 1 or not len(rel):
-            return np.zeros(len(rel), dtype=np.int64)
-        flat = rel[:, 1:, :].reshape(len(rel), -1) + self._shift
-        return np.ravel_multi_index(tuple(flat.T), tuple(self._spans))
+        return pattern_keys(rel, self._spans, self._shift)
 
     def canonical(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The representative ``Q p`` of each pattern's orbit under the proved symmetries
