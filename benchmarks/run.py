@@ -55,6 +55,16 @@ def emit(**kw) -> None:  # noqa: ANN003
     print(json.dumps(base), flush=True)
 
 
+def _kernel() -> dict:
+    """Load the compiled validated RK4 (symabs.compiled_rk4) before a timed table case: its
+    one-time load (numba import + cached machine code) is reported, not timed as engine."""
+    from symabs import compiled_rk4
+
+    load = compiled_rk4.warm_up()
+    return {"kernel": "numba" if compiled_rk4.available() else "numpy",
+            "kernel_load_s": round(load, 3)}  # fmt: skip
+
+
 def bench_neighbors(quick: bool) -> None:
     import networkx as nx
 
@@ -99,6 +109,7 @@ def bench_table(quick: bool) -> None:
     from symabs.transys import AgentAbstraction
 
     spec = load_spec(ROOT / "examples" / "paper_section6.toml")
+    kern = _kernel()
     D = design(spec)
     ab = AgentAbstraction(D, "1")
     t0 = time.perf_counter()
@@ -131,6 +142,7 @@ def bench_table(quick: bool) -> None:
     per = (time.perf_counter() - t0) / sample
     base = per * tab.n_configurations
     emit(
+        **kern,
         case="ts_agent1_section6",
         baseline_s=round(base, 1),
         engine_s=round(eng, 3),
@@ -194,6 +206,7 @@ def bench_table4(quick: bool) -> None:
     from symabs.spec import load_spec
     from symabs.transys import AgentAbstraction
 
+    kern = _kernel()
     D = design(load_spec(ROOT / "examples" / "paper_section6.toml"))
     ab = AgentAbstraction(D, "4")
     N = np.array(D.grid.counts, dtype=np.int64)
@@ -219,6 +232,7 @@ def bench_table4(quick: bool) -> None:
     eng = (t1 - t0) / S * orbits + (t2 - t1) / S * P
     base = _naive_per_config(D, 3, 20 if quick else 100) * C
     emit(
+        **kern,
         case="ts_agent4_section6",
         baseline_s=round(base, 1),
         engine_s=round(eng, 1),
@@ -259,6 +273,7 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
     from symabs.spec import load_spec
     from symabs.transys import AgentAbstraction
 
+    kern = _kernel()
     D = design(load_spec(ROOT / "examples" / "paper_section6.toml"))
     ab = AgentAbstraction(D, "4")
     t0 = time.perf_counter()
@@ -273,6 +288,7 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
     post_s = (time.perf_counter() - t2) / len(cfg)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     emit(
+        **kern,
         case="ts_agent4_section6_full",
         baseline_s=round(_naive_per_config(D, 3, 20) * tab.n_configurations, 1),
         engine_s=round(eng, 1),

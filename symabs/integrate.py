@@ -162,14 +162,22 @@ class VectorField:
         time interval, enclosures of ``g = F(y(t))``, ``g'`` (Clarke hull: ``g' in G1``
         almost everywhere) and, where ``smooth`` (...,), ``g''``; see
         :func:`symabs.interval_eval.enclose_along`.
+    program : Program or None
+        The same field as a tape for the compiled run of :func:`validated_rk4`
+        (:mod:`symabs.compiled_rk4`: the same values bit for bit), or None.
     """
 
     f: Callable[[np.ndarray], np.ndarray]
     along: Callable[[tuple[Pair, Pair, Pair], int], tuple[Pair, Any, Any, np.ndarray]]
+    program: Any = None
 
 
 def expression_field(
-    exprs: list[Any], reads: list[dict[str, int]], f: Callable | None = None
+    exprs: list[Any],
+    reads: list[dict[str, int]],
+    f: Callable | None = None,
+    *,
+    same_values: bool = False,
 ) -> VectorField:
     """The field ``F_a(X) = exprs[a](positions)`` of A agents.
 
@@ -182,6 +190,9 @@ def expression_field(
         ``reads[a][id] = b``: the expression of agent a reads ``x<id>`` from state row b.
     f : callable, optional
         A float evaluation to use instead of the expressions (e.g. ``ReferenceSystem.rhs``).
+    same_values : bool
+        ``f`` returns exactly the values of the expressions (so the compiled run of
+        :func:`validated_rk4` may be used; it is whenever ``f`` is None).
 
     Examples
     --------
@@ -222,7 +233,13 @@ def expression_field(
         outs += [None] * (2 - order)
         return outs[0], outs[1], outs[2], smooth
 
-    return VectorField(f if f is not None else f_float, along)
+    prog = None
+    if f is None or same_values:
+        from .compiled_rk4 import program
+
+        dims = {ex.dimension for ex in exprs if ex is not None}
+        prog = program(exprs, reads, dims.pop()) if len(dims) == 1 else None
+    return VectorField(f if f is not None else f_float, along, prog)
 
 
 def reference_field(ref: Any) -> VectorField:
@@ -249,7 +266,7 @@ def reference_field(ref: Any) -> VectorField:
             continue
         exprs.append(ex)
         reads.append({a: k, **dict(zip(ref.dyn.neighbors[a], ref.nbr_index[k], strict=True))})
-    return expression_field(exprs, reads, f=ref.rhs)
+    return expression_field(exprs, reads, f=ref.rhs, same_values=True)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -524,6 +541,12 @@ def validated_rk4(
         raise ValueError(f"L_F must be >= 0; got {L_F}")
     eL = np.array([_exp_upper(math.nextafter(L * hq[1], math.inf) * 2.0**-d) for d in range(D + 1)])
     cfg = (float(dt) / steps, hq, eL, tol / steps, D, m, TRIALS_PER_STEP * steps, steps << D)
+    if _compiled(field, X0, steps):
+        from .compiled_rk4 import run
+
+        X, E, nacc, trials = run(field.program, X0, e0, cfg, _theta_coefficients(m))
+        bad = ~(np.isfinite(E) & np.isfinite(X).reshape(C, -1).all(axis=1))
+        return Validated(X, np.where(bad, _INF, E), nacc, trials)
     X, E, nacc, trials = np.empty_like(X0), np.empty(C), np.empty(C, np.int64), 0
     for s in range(0, C, chunk):
         st = _State(X0[s : s + chunk], field.f(X0[s : s + chunk]), e0[s : s + chunk])
@@ -531,6 +554,15 @@ def validated_rk4(
         X[s : s + chunk], E[s : s + chunk], nacc[s : s + chunk] = st.Y, st.E, st.nacc
     bad = ~(np.isfinite(E) & np.isfinite(X).reshape(C, -1).all(axis=1))
     return Validated(X, np.where(bad, _INF, E), nacc, trials)
+
+
+def _compiled(field: VectorField, X0: np.ndarray, steps: int) -> bool:
+    """Use the compiled run (:mod:`symabs.compiled_rk4`, same values bit for bit)?"""
+    if field.program is None or X0.ndim != 3 or X0.shape[2] != field.program.n:
+        return False
+    from .compiled_rk4 import worthwhile
+
+    return worthwhile(X0.shape[0], steps)
 
 
 def _run(field: VectorField, st: _State, cfg: tuple) -> int:

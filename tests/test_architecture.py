@@ -37,6 +37,8 @@ LAYERS: dict[str, int] = {
     "dynamics": 2,
     "interval_eval": 2,
     "integrate": 2,
+    "compiled_rk4": 2,
+    "compiled_kernels": 2,
     "intervals": 2,
     "trajectories": 2,
     # 3 constants of Sections 4-5

@@ -1,0 +1,264 @@
+"""A compiled (numba) run of :func:`symabs.integrate.validated_rk4`, bit for bit.
+
+The validated integration of the reference trajectories chi^[i] (Definition 3.4,
+reference:trajectories) is the engine's inner loop: the offset-pattern tables of
+:mod:`symabs.pattern_table` make one validated RK4 run per orbit of patterns.  In numpy
+each interval operation is a pass over a batch, and a pattern costs about 70 us; here the
+same arithmetic runs per configuration in compiled loops, in parallel over the cores.
+
+What is compiled, and why the results are the same
+--------------------------------------------------
+This module is a second implementation of *exactly* the operations of
+:func:`symabs.integrate.validated_rk4` (RK4 stages, Hermite balls, the defect bound,
+refinement) and of the interval Taylor mode of :func:`symabs.interval_eval.enclose_along`,
+for a subset of the expression language: positions, constants, ``+ - * /``, unary minus,
+``dot``, ``norm``, ``sat``, components and vector literals, in dimension <= 4.  Every
+floating-point operation is the one numpy performs, on the same operands, in the same
+order (IEEE binary64, round to nearest; numba compiles without fast-math, so no
+contraction into fused multiply-adds), the NaN rules of ``np.minimum``/``np.maximum`` are
+kept, and constant subtrees are computed once by the numpy code itself.  Hence ``X``,
+``eps``, the accepted steps and the trial count equal those of the numpy path bit for bit
+(``tests/test_compiled_rk4.py`` checks it on random expressions and states), and every
+premise and proof of :mod:`symabs.integrate` (``docs/integration-margin.md``) applies
+unchanged: nothing here is a new bound.  Expressions outside the subset (libm functions,
+powers, min/max, abs), dimension > 4, a missing numba, or ``SYMABS_KERNEL=numpy`` in the
+environment use the numpy path.
+
+The first call compiles the kernel (cached on disk by numba, next to this module).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Program", "program", "available", "worthwhile", "warm_up", "run", "MIN_TRIAL_STEPS"]
+
+#: A call of validated_rk4 runs compiled when the kernel is loaded in this process or when
+#: it makes at least this many trial steps: loading the cached kernel (with numba's
+#: import) takes about 0.6 s, which the numpy path spends on about 20,000 trial steps.
+MIN_TRIAL_STEPS = 20_000
+_LOADED = False
+
+# opcodes of the tape
+CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
+_BINARY = {"add": ADD, "sub": SUB, "mul": MUL, "div": DIV, "dot": DOT, "sat": SAT}
+_UNARY = {"neg": NEG, "norm": NORM}
+MAX_WIDTH = 4
+_SCRATCH = 6  # scratch rows after the tape (sat uses them)
+
+
+@dataclass(frozen=True)
+class Program:
+    """The moving agents' expressions as one postorder tape (see :func:`program`).
+
+    ``op, a, b, k, width, has_t`` per node (``k``: the component of ``comp``, the start in
+    ``vargs`` of ``vec``, the state row of ``pos``); ``cf, cj, cok``: float value, interval
+    value and smoothness of constant nodes (computed by the numpy code);
+    ``roots[j], rows[j]``: the root node of the j-th moving agent and its state row."""
+
+    op: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    k: np.ndarray
+    width: np.ndarray
+    has_t: np.ndarray
+    vargs: np.ndarray
+    cf: np.ndarray
+    cj: np.ndarray
+    cok: np.ndarray
+    roots: np.ndarray
+    rows: np.ndarray
+    n: int
+
+
+def available() -> bool:
+    """True when numba imports and ``SYMABS_KERNEL`` is not ``numpy``."""
+    if os.environ.get("SYMABS_KERNEL", "").lower() == "numpy":
+        return False
+    try:
+        import numba  # noqa: F401
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return False
+    return True
+
+
+def worthwhile(configurations: int, steps: int) -> bool:
+    """Run compiled: :func:`available`, and the kernel is loaded already or the call makes
+    at least :data:`MIN_TRIAL_STEPS` trial steps (``configurations * steps``)."""
+    return available() and (_LOADED or configurations * steps >= MIN_TRIAL_STEPS)
+
+
+def warm_up() -> float:
+    """Load (on the first use on a machine: compile, about 40 s, then cached on disk) the
+    kernel in this process; returns the seconds it took (0 when numba is unavailable).
+
+    Examples
+    --------
+    >>> warm_up() >= 0.0
+    True
+    """
+    import time
+
+    from .expressions import parse_expression
+
+    if not available():
+        return 0.0
+    t0 = time.perf_counter()
+    ex = parse_expression("sat(x2 - x1, 1)", 2, {}, {"1", "2"})
+    prog = program([ex, None], [{"1": 0, "2": 1}, {}], 2)
+    assert prog is not None
+    X0 = np.zeros((1, 2, 2))
+    X0[0, 1] = 3.0
+    cfg = (0.5, (0.5, 0.5), np.ones(1), 1.0, 0, 1, 256, 1)  # one plain step, no refinement
+    run(prog, X0, np.zeros(1), cfg, np.full((9, 1), 0.5))
+    return time.perf_counter() - t0
+
+
+class _Unsupported(Exception):
+    pass
+
+
+def program(exprs: list[Any], reads: list[dict[str, int]], n: int) -> Program | None:
+    """The tape of the field ``F_a = exprs[a](positions)`` (see
+    :func:`symabs.integrate.expression_field`), or None when some expression uses an
+    operation outside the compiled subset or ``n > 4``."""
+    if n > MAX_WIDTH or n < 1:
+        return None
+    tape: dict[str, list] = {f: [] for f in ("op", "a", "b", "k", "width", "has_t")}
+    consts: list[tuple[int, Any, Any, bool]] = []
+    vargs: list[int] = []
+    roots, rows = [], []
+    try:
+        for row, (ex, rd) in enumerate(zip(exprs, reads, strict=True)):
+            if ex is None:
+                continue
+            root = _emit(ex.root, rd, tape, consts, vargs, n)
+            if tape["width"][root] not in (1, n):
+                raise _Unsupported
+            roots.append(root)
+            rows.append(row)
+    except _Unsupported:
+        return None
+    N = len(tape["op"])
+    cf = np.zeros((N + _SCRATCH, MAX_WIDTH))
+    cj = np.zeros((N + _SCRATCH, 2, MAX_WIDTH))
+    cok = np.ones(N + _SCRATCH, dtype=np.bool_)
+    for i, fv, jv, ok in consts:
+        w = tape["width"][i]
+        cf[i, :w] = np.broadcast_to(fv, (w,))
+        cj[i, 0, :w] = np.broadcast_to(jv[0], (w,))
+        cj[i, 1, :w] = np.broadcast_to(jv[1], (w,))
+        cok[i] = ok
+
+    def arr(name: str, dt: Any) -> np.ndarray:
+        return np.array(tape[name] + [0] * _SCRATCH, dtype=dt)
+
+    return Program(
+        arr("op", np.int64), arr("a", np.int64), arr("b", np.int64), arr("k", np.int64),
+        arr("width", np.int64), arr("has_t", np.bool_), np.array(vargs + [0], dtype=np.int64),
+        cf, cj, cok, np.array(roots, dtype=np.int64), np.array(rows, dtype=np.int64), n,
+    )  # fmt: skip
+
+
+def _push(tape: dict[str, list], op: int, a: int, b: int, k: int, w: int, t: bool) -> int:
+    for name, v in zip(("op", "a", "b", "k", "width", "has_t"), (op, a, b, k, w, t), strict=True):
+        tape[name].append(v)
+    return len(tape["op"]) - 1
+
+
+def _emit(node: Any, rd: dict[str, int], tape: dict, consts: list, vargs: list, n: int) -> int:
+    """Append the subtree of ``node`` to the tape (postorder); returns its index."""
+    from .expressions import _eval
+    from .interval_eval import _ev
+
+    op, args = node.op, node.args
+    if node.const:
+        fv = np.asarray(_eval(node, {}), dtype=float)
+        j = _ev(node, {}, 2)
+        w = int(np.shape(fv)[-1]) if np.ndim(fv) else 1
+        if w > MAX_WIDTH or np.shape(j.v[0])[-1:] != (w,):
+            raise _Unsupported
+        i = _push(tape, CONST, 0, 0, 0, w, False)
+        consts.append((i, fv.reshape(-1), j.v, bool(np.all(j.ok))))
+        return i
+    if op == "pos":
+        return _push(tape, POS, 0, 0, rd[args[0]], n, True)
+    if op in _BINARY:
+        x, y = (_emit(e, rd, tape, consts, vargs, n) for e in args)
+        wx, wy = tape["width"][x], tape["width"][y]
+        if wx != wy and 1 not in (wx, wy):
+            raise _Unsupported
+        w = 1 if op in ("dot",) else (wx if op == "sat" else max(wx, wy))
+        if op == "sat" and wy != 1:
+            raise _Unsupported
+        t = tape["has_t"][x] or tape["has_t"][y]
+        return _push(tape, _BINARY[op], x, y, 0, w, t)
+    if op in _UNARY:
+        x = _emit(args[0], rd, tape, consts, vargs, n)
+        w = 1 if op == "norm" else tape["width"][x]
+        return _push(tape, _UNARY[op], x, 0, 0, w, tape["has_t"][x])
+    if op == "comp":
+        x = _emit(args[0], rd, tape, consts, vargs, n)
+        return _push(tape, COMP, x, 0, int(args[1]), 1, tape["has_t"][x])
+    if op == "vec":
+        parts = [_emit(e, rd, tape, consts, vargs, n) for e in args]
+        if len(parts) > MAX_WIDTH or any(tape["width"][p] != 1 for p in parts):
+            raise _Unsupported
+        start = len(vargs)
+        vargs.extend(parts)
+        t = any(tape["has_t"][p] for p in parts)
+        return _push(tape, VEC, 0, 0, start, len(parts), t)
+    raise _Unsupported  # f1, pow, min, max
+
+
+def run(
+    prog: Program, X0: np.ndarray, e0: np.ndarray, cfg: tuple, theta: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """``(X, E, accepted steps, trials)`` of :func:`symabs.integrate.validated_rk4` for
+    the configurations X0 (C, A, n) with initial errors e0; ``cfg`` and ``theta`` as
+    built there (``theta``: the exact Hermite coefficients, shape (9, m)).  Ranges of
+    configurations run in threads (the kernel releases the GIL); each configuration's
+    values do not depend on the split."""
+    from . import compiled_kernels as K
+
+    global _LOADED
+    _LOADED = True
+    hf, hq, eL, share, D, m, cap, total = cfg
+    X0 = np.ascontiguousarray(X0, dtype=float)
+    C = X0.shape[0]
+    X, E = np.empty_like(X0), np.empty(C)
+    nacc, tries = np.zeros(C, np.int64), np.zeros(C, np.int64)
+    args = (
+        prog.op, prog.a, prog.b, prog.k, prog.width, prog.has_t, prog.vargs,
+        prog.cf, prog.cj, prog.cok, prog.roots, prog.rows,
+        X0, np.ascontiguousarray(e0, dtype=float), X, E, nacc, tries,
+    )  # fmt: skip
+    rest = (
+        float(hf), float(hq[1]), np.ascontiguousarray(eL, dtype=float), float(share), int(D),
+        int(m), int(cap), int(total), np.ascontiguousarray(theta.reshape(9, m), dtype=float),
+    )  # fmt: skip
+    workers = max(1, min(_cores(), C // 512))
+    bounds = np.linspace(0, C, workers + 1).astype(int)
+    if workers == 1:
+        K.validated_range(*args, 0, C, *rest)
+    else:
+        with ThreadPoolExecutor(workers) as pool:
+            jobs = [
+                pool.submit(K.validated_range, *args, int(lo), int(hi), *rest)
+                for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)
+            ]
+            for j in jobs:
+                j.result()
+    return X, E, nacc, int(tries.sum())
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1

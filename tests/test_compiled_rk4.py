@@ -1,0 +1,175 @@
+"""The compiled validated RK4 (symabs.compiled_rk4) gives the numpy path's values bit for bit.
+
+The numpy path of :func:`symabs.integrate.validated_rk4` (with
+:func:`symabs.interval_eval.enclose_along`) is the oracle: the kernel is a second
+implementation of the same operations, so X, eps, the accepted steps and the trial count
+must be *equal* (not close) -- on random expressions of the compiled subset, random states
+and every tier of Section 6's pattern tables (reference:trajectories, Definition 3.4).
+"""
+
+from __future__ import annotations
+
+import os
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from symabs import compiled_rk4
+from symabs.expressions import parse_expression
+from symabs.integrate import expression_field, lattice_error, validated_rk4
+from tests.strategies import exprs
+
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _kernel() -> None:
+    compiled_rk4.warm_up()  # compiles once per machine (cached), then every call is compiled
+
+
+def _both(field, X0, *args, **kw):  # noqa: ANN001, ANN202
+    """(numpy path, compiled path) of one validated_rk4 call."""
+    assert compiled_rk4.worthwhile(len(X0), 1)
+    old = os.environ.get("SYMABS_KERNEL")
+    os.environ["SYMABS_KERNEL"] = "numpy"
+    try:
+        ref = validated_rk4(field, X0, *args, **kw)
+    finally:
+        if old is None:
+            del os.environ["SYMABS_KERNEL"]
+        else:
+            os.environ["SYMABS_KERNEL"] = old
+    return ref, validated_rk4(field, X0, *args, **kw)
+
+
+def _assert_same(ref, got) -> None:  # noqa: ANN001
+    assert np.array_equal(ref.X, got.X, equal_nan=True)
+    assert np.array_equal(ref.eps, got.eps, equal_nan=True)
+    assert np.array_equal(ref.steps, got.steps)
+    assert ref.trials == got.trials
+
+
+@st.composite
+def compiled_exprs(draw, depth: int = 3):  # noqa: ANN001, ANN201
+    """Vector expressions (dimension 2) of the compiled subset only."""
+    leaves = ["x1", "x2", "x3", "(x2 - x1)", "[x1[1], x1[0]]", "[x2[0] - x1[0], 1]",
+              "[1, 2]", "(x3 - x2)", "-x3"]  # fmt: skip
+    if depth == 0:
+        return draw(st.sampled_from(leaves))
+    v = lambda: draw(compiled_exprs(depth - 1))  # noqa: E731
+    c = draw(st.sampled_from(["2", "0.5", "-1", "0", "pi", "1/3"]))
+    r = draw(st.sampled_from(["3", "0.5", "1 + norm(x1)", "rho"]))
+    return draw(
+        st.sampled_from(
+            [
+                lambda: f"sat({v()}, {r})",
+                lambda: f"({v()}) + ({v()})",
+                lambda: f"({v()}) - ({v()})",
+                lambda: f"{c}*({v()})",
+                lambda: f"({v()})/3",
+                lambda: f"({v()})/(1 + dot({v()}, {v()}))",
+                lambda: f"norm({v()})*sat({v()}, 1)",
+                lambda: f"[({v()})[0], ({v()})[1] - ({v()})[0]]",
+                lambda: f"dot({v()}, {v()})*[1, 0]",
+                lambda: f"-({v()})",
+            ]
+        )
+    )()
+
+
+def _field(texts: list[str | None], n: int = 2):  # noqa: ANN202
+    ids = {"1", "2", "3"}
+    exs = [None if t is None else parse_expression(t, n, {"rho": Fraction(10)}, ids)
+           for t in texts]  # fmt: skip
+    reads = [{"1": 0, "2": 1, "3": 2} if e is not None else {} for e in exs]
+    return expression_field(exs, reads)
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    e1=compiled_exprs(), e2=compiled_exprs(),
+    seed=st.integers(0, 2**32 - 1), steps=st.sampled_from([1, 2, 4]),
+    depth=st.sampled_from([0, 3]), m=st.sampled_from([1, 2, 4]),
+    scale=st.sampled_from([0.1, 1.0, 30.0]),
+)  # fmt: skip
+def test_random_fields_bit_for_bit(e1, e2, seed, steps, depth, m, scale):  # noqa: ANN001
+    F = _field([e1, e2, None])
+    assert F.program is not None, (e1, e2)
+    X0 = np.random.default_rng(seed).normal(size=(7, 3, 2)) * scale
+    ref, got = _both(F, X0, Fraction(1, 5), steps, 3, x0_err=1e-9, tol=1e-9,
+                     max_depth=depth, subintervals=m)  # fmt: skip
+    _assert_same(ref, got)
+
+
+@pytest.mark.parametrize("n", [1, 3, 4])
+def test_other_dimensions_bit_for_bit(n: int) -> None:
+    v = "x2 - x1" if n == 1 else "sat(x2 - x1, 2) + (x3 - x1)/(1 + norm(x3))"
+    F = _field([v, "0.5*(x1 - x2)", None], n)
+    X0 = np.random.default_rng(n).normal(size=(40, 3, n)) * 3
+    _assert_same(*_both(F, X0, Fraction(3, 14), 2, 4, max_depth=6, tol=1e-8))
+
+
+def test_non_finite_states_have_no_bound() -> None:
+    F = _field(["sat(x2 - x1, 3)", None, None])
+    X0 = np.ones((3, 3, 2))
+    X0[0, 1, 0] = np.nan
+    X0[1, 1, 1] = np.inf
+    ref, got = _both(F, X0, 1, 2, 2, max_depth=2)
+    _assert_same(ref, got)
+    assert np.isinf(got.eps[:2]).all() and np.isfinite(got.eps[2])
+
+
+@settings(max_examples=40, deadline=None)
+@given(e=exprs())
+def test_outside_the_subset_is_numpy(e: str) -> None:
+    """libm functions, powers and abs are left to the numpy path (program None)."""
+    F = _field([e, None, None])
+    uses = any(f in e for f in ("tanh", "abs", "**"))
+    assert (F.program is None) == uses
+
+
+def test_dimension_five_is_numpy() -> None:
+    assert _field(["x2 - x1", None, None], 5).program is None
+
+
+@pytest.mark.parametrize("agent", ["1", "4"])
+def test_section6_tiers_bit_for_bit(agent: str) -> None:
+    """Every tier of the pattern table of Section 6's agents (transys.COARSE and the tight
+    tier) on random offset patterns."""
+    from symabs.design import design
+    from symabs.pattern_table import _pattern_offsets
+    from symabs.spec import load_spec
+    from symabs.transys import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL, AgentAbstraction
+
+    D = design(load_spec("examples/paper_section6.toml"))
+    ab = AgentAbstraction(D, agent)
+    A = len(ab.ref.order)
+    spans = tuple([2 * c - 1 for c in D.grid.counts] * (A - 1))
+    shift = np.array([c - 1 for c in D.grid.counts] * (A - 1), dtype=np.int64)
+    P = int(np.prod(spans))
+    keys = np.sort(np.random.default_rng(0).choice(P, 300, replace=False))
+    rel = _pattern_offsets(keys, spans, shift, A, 2)
+    X0 = rel * ab._h
+    err = lattice_error(X0, [0, 0], ab.grid.h, rel)
+    for steps, m, depth in (*COARSE, (ab.steps, TIGHT_SUBINTERVALS, 20)):
+        ref, got = _both(ab._field, X0, D.dt, steps, ab.L_F, x0_err=err,
+                         tol=TIGHT_TOL, max_depth=depth, subintervals=m)  # fmt: skip
+        _assert_same(ref, got)
+
+
+def test_threads_do_not_change_values() -> None:
+    """More configurations than one thread's share: the split is invisible."""
+    F = _field(["sat(x2 - x1, 3)", "sat(x3 - x2, 3)", None])
+    X0 = np.random.default_rng(5).normal(size=(3000, 3, 2)) * 4
+    _assert_same(*_both(F, X0, Fraction(1, 3), 2, 3, max_depth=3, tol=1e-8))
+
+
+def test_small_calls_stay_in_numpy_until_loaded(monkeypatch) -> None:  # noqa: ANN001
+    monkeypatch.setattr(compiled_rk4, "_LOADED", False)
+    assert not compiled_rk4.worthwhile(10, 2)
+    assert compiled_rk4.worthwhile(compiled_rk4.MIN_TRIAL_STEPS, 1)
+    monkeypatch.setenv("SYMABS_KERNEL", "numpy")
+    assert not compiled_rk4.worthwhile(10**9, 8)
