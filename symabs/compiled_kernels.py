@@ -20,6 +20,7 @@ __all__ = ["validated_range"]
 
 _C = 2.0**-52
 _ETA = 2.0**-1022
+_FLOOR = 2.0**-400  # integrate.RADIUS_FLOOR
 _BALL_REL = 2.0**-46
 _GROW = 1.0 + 2.0**-48
 _NAN = np.nan
@@ -466,7 +467,7 @@ def _ball(c1, x1, c2, x2, c3, x3, c4, x4):  # noqa: ANN001, ANN202
     if c4 == c4:
         t = c4 * x4
         mid, mag = mid + t, mag + abs(t)
-    rad = mag * _BALL_REL + _ETA
+    rad = mag * _BALL_REL + _FLOOR
     return mid, rad
 
 
@@ -503,11 +504,11 @@ def _defect(prog, ws, Y0, S0, Y1, S1, hh, m, theta):  # noqa: ANN001, ANN202
                 cur[2, a, c], cur[3, a, c] = _lo(vm - vr), _hi(vm + vr)
                 cur[4, a, c], cur[5, a, c] = _lo(am - ar), _hi(am + ar)
                 m_v, m_a, m_3 = _hi(abs(vm) + vr), _hi(abs(am) + ar), y3[2, a, c]
-                r = (((yr + half * m_v) + eighth * m_a) + cube * m_3) * _GROW + _ETA
+                r = (((yr + half * m_v) + eighth * m_a) + cube * m_3) * _GROW + _FLOOR
                 box[0, a, c], box[1, a, c] = _lo(ym - r), _hi(ym + r)
-                r = ((vr + half * m_a) + eighth * m_3) * _GROW + _ETA
+                r = ((vr + half * m_a) + eighth * m_3) * _GROW + _FLOOR
                 box[2, a, c], box[3, a, c] = _lo(vm - r), _hi(vm + r)
-                r = (ar + half * m_3) * _GROW + _ETA
+                r = (ar + half * m_3) * _GROW + _FLOOR
                 box[4, a, c], box[5, a, c] = _lo(am - r), _hi(am + r)
         _along(prog, J, T, K, W, cur, g, 2)
         smooth = _along(prog, J, T, K, W, box, gb, 4)

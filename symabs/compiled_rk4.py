@@ -242,7 +242,7 @@ def run(
         float(hf), float(hq[1]), np.ascontiguousarray(eL, dtype=float), float(share), int(D),
         int(m), int(cap), int(total), np.ascontiguousarray(theta.reshape(9, m), dtype=float),
     )  # fmt: skip
-    workers = max(1, min(_cores(), C // 512))
+    workers = max(1, min(_cores(), C, C * max(1, total >> D) // 4096))  # >= 4096 steps each
     bounds = np.linspace(0, C, workers + 1).astype(int)
     if workers == 1:
         K.validated_range(*args, 0, C, *rest)

@@ -319,6 +319,11 @@ def _theta_coefficients(m: int) -> np.ndarray:
 
 
 _BALL_REL = 2.0**-46  # 128 u: covers <= 17 roundings/ulps of h per term (see _ball)
+#: The absolute floor of every ball and box radius of the Hermite enclosures.  Any floor
+#: >= 2^-1022 covers underflow; 2^-400 (about 4e-121, far below any margin) keeps the
+#: enclosures of frozen agents and of zero velocities, and their squares in the norms, on
+#: normal floats: subnormal operands cost about 40 times a normal operation.
+RADIUS_FLOOR = 2.0**-400
 
 
 def _ball(*terms: tuple[Any, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -331,7 +336,7 @@ def _ball(*terms: tuple[Any, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         t = c * x
         mid = t if mid is None else mid + t
         mag = np.abs(t) if mag is None else mag + np.abs(t)
-    return mid, mag * _BALL_REL + 2.0**-1022  # type: ignore[operator, return-value]
+    return mid, mag * _BALL_REL + RADIUS_FLOOR  # type: ignore[operator, return-value]
 
 
 def _hermite_balls(Y0, S0, Y1, S1, h_hi, m: int):  # noqa: ANN001, ANN202
@@ -386,7 +391,7 @@ def _defect_integral(
     grow = 1.0 + 2.0**-48  # covers the few roundings of each radius below
 
     def box(mid: np.ndarray, *parts: Any) -> Pair:
-        rad = sum(parts) * grow + 2.0**-1022
+        rad = sum(parts) * grow + RADIUS_FLOOR
         return outward(mid - rad, mid + rad)
 
     m_v, m_a, m_3 = _mag(vb), _mag(ab), _mag(y3b)
