@@ -629,3 +629,27 @@ def validated_range(op, a, b, k, width, has_t, vargs, cf, cj, cok, roots, rows, 
     pf = (op, a, b, k, vargs, cf, width, roots, rows, n)
     _chunk(pj, pf, X0, e0, X, E, nacc, tries, lo, hi, hf, hq1, eL, share, D, m, cap, total,
            theta)  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- orbits
+@_jit
+def canonical_range(keys, spans, shift, perms, signs, others, n, rep, which):  # noqa: ANN001, ANN201, PLR0913
+    """compiled_orbits.canonical_keys (transys.AgentAbstraction.canonical on keys)."""
+    G = perms.shape[0]
+    L = others * n
+    dig = np.empty(L, np.int64)
+    for i in range(len(keys)):
+        k = keys[i]
+        for d in range(L - 1, -1, -1):
+            dig[d] = k % spans[d] - shift[d]
+            k //= spans[d]
+        best, bw = -1, 0
+        for g in range(G):
+            key = 0
+            for j in range(others):
+                for c in range(n):
+                    d = j * n + c
+                    key = key * spans[d] + signs[g, c] * dig[j * n + perms[g, c]] + shift[d]
+            if best < 0 or key < best:
+                best, bw = key, g
+        rep[i], which[i] = best, bw

@@ -28,6 +28,9 @@ __all__ = [
     "TIME_LIMIT_S",
     "PATTERN_SECONDS",
     "KEY_SECONDS",
+    "COMPILED_PATTERN_SECONDS",
+    "COMPILED_KEY_SECONDS",
+    "MATERIALIZE",
     "CHUNK",
     "PATTERN_CHUNK",
 ]
@@ -36,8 +39,16 @@ MEMORY_LIMIT = 8 * 2**30
 TIME_LIMIT_S = 600.0  # a table estimated longer is refused (``table --budget F`` scales it)
 PATTERN_SECONDS = 8e-5  # one validated pattern (tiers; agent 4 of Section 6: 6.6e-5 to 9.6e-5)
 KEY_SECONDS = 1.1e-7  # measured cost of one pattern key under one symmetry (canonical)
+#: The same with the compiled kernels (symabs.compiled_rk4, compiled_orbits): one orbit,
+#: integrated and counted (agent 4 of Section 6: 2.3e-5), and one key under one symmetry.
+COMPILED_PATTERN_SECONDS = 2.5e-5
+COMPILED_KEY_SECONDS = 1.5e-8
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
 PATTERN_CHUNK = 100_000  # patterns per chunk of the integration
+ORBIT_CHUNK = 4_000_000  # patterns per chunk of the compiled orbit representatives
+#: Tables of at most this many patterns keep every pattern's successor offsets (compact);
+#: larger ones apply the one rule to the patterns asked for (the same cells, O(1) each).
+MATERIALIZE = 4_000_000
 
 
 @dataclass
@@ -54,6 +65,8 @@ class PatternTable:
     shift: np.ndarray
     _cells: BallCells | None = None
     integrated: int = 0  # patterns integrated (one per orbit of the symmetries)
+    #: (representative keys, orbit sizes) when the table was built one orbit at a time
+    orbits: tuple[np.ndarray, np.ndarray] | None = None
 
     @staticmethod
     def build(
@@ -73,6 +86,8 @@ class PatternTable:
             raise ResourceRefusal(what, need, memory_limit)
         if pattern_seconds(P, len(ab.symmetries)) > time_limit_s:
             raise ResourceRefusal.time(what, pattern_seconds(P, len(ab.symmetries)), time_limit_s)
+        if len(ab.symmetries) > 1 and A > 1 and _compiled():
+            return PatternTable._build_orbits(ab, progress)
         shift = ab._shift
         delta, eps = np.empty((P, n)), np.empty(P)
         done = 0
@@ -99,6 +114,43 @@ class PatternTable:
             eps[keys[other]] = eps[rk]
         table = PatternTable(ab, delta, eps, spans, shift, integrated=done)
         table._keep(ab._cache)
+        return table
+
+    @staticmethod
+    def _build_orbits(ab: Any, progress: Callable[[float], None] | None) -> PatternTable:
+        """:meth:`build` with the orbit representatives of every pattern computed once,
+        compiled (:func:`symabs.compiled_orbits.canonical_keys`, exact integers): the same
+        representatives, the same integrations and the same unfolded table, plus the
+        orbits and their sizes, which :meth:`count_transitions` uses."""
+        from .compiled_orbits import canonical_keys
+
+        A, n, spans, shift = ab.n_members, ab.grid.dimension, ab._spans, ab._shift
+        P = math.prod(spans)
+        rep, which = np.empty(P, dtype=np.int64), np.empty(P, dtype=np.int8)
+        reps = []
+        for s in range(0, P, ORBIT_CHUNK):
+            keys = np.arange(s, min(P, s + ORBIT_CHUNK))
+            rep[keys], which[keys] = canonical_keys(keys, spans, shift, ab.symmetries, A, n)
+            reps.append(keys[rep[keys] == keys])
+        own = np.concatenate(reps)
+        delta, eps = np.empty((P, n)), np.empty(P)
+        for s in range(0, len(own), PATTERN_CHUNK):
+            k = own[s : s + PATTERN_CHUNK]
+            delta[k], eps[k] = ab._integrate_offsets(_pattern_offsets(k, spans, shift, A, n))
+            if progress:
+                progress(0.45 * min(1.0, (s + len(k)) / len(own)))
+        for s in range(0, P, ORBIT_CHUNK):  # the other patterns: chi(p) = Q^T chi(Q p)
+            keys = np.arange(s, min(P, s + ORBIT_CHUNK))
+            other = keys[which[keys] != 0]
+            delta[other] = ab._unfold(delta[rep[other]], which[other])
+            eps[other] = eps[rep[other]]
+        sizes = np.bincount(rep, minlength=P)[own]
+        del rep, which
+        table = PatternTable(ab, delta, eps, spans, shift, integrated=len(own),
+                             orbits=(own, sizes))  # fmt: skip
+        table._keep(ab._cache)
+        if progress:
+            progress(0.5)
         return table
 
     def _keep(self, cache: dict[bytes, tuple[np.ndarray, float]]) -> None:
@@ -130,6 +182,9 @@ class PatternTable:
     def cells(self, k: np.ndarray | None = None) -> BallCells:
         """The successor offsets of every pattern (the one rule in the own cell's frame), or
         of the patterns ``k``; stored compactly (:class:`symabs.cells.CompactCells`)."""
+        if self._cells is None and len(self.eps) > MATERIALIZE:
+            kk = np.arange(len(self.eps)) if k is None else k
+            return self.abstraction.relative_cells(self.delta[kk], self.eps[kk])
         if self._cells is None:
             self._cells = self._compact_cells()
         c = self._cells
@@ -153,11 +208,15 @@ class PatternTable:
 
     @property
     def nbytes(self) -> int:
-        """Bytes held by the table: offsets, margins and the compact successor offsets."""
+        """Bytes held by the table: offsets, margins, the compact successor offsets (tables
+        of at most :data:`MATERIALIZE` patterns) and the orbits."""
         self.cells(np.zeros(0, dtype=np.int64))
         c = self._cells
-        held = c.nbytes if isinstance(c, CompactCells) else c.cols.nbytes + 2 * c.k0.nbytes
-        return int(self.delta.nbytes + self.eps.nbytes + held)
+        held = 0 if c is None else (
+            c.nbytes if isinstance(c, CompactCells) else c.cols.nbytes + 2 * c.k0.nbytes
+        )  # fmt: skip
+        orb = 0 if self.orbits is None else self.orbits[0].nbytes + self.orbits[1].nbytes
+        return int(self.delta.nbytes + self.eps.nbytes + held + orb)
 
     def successors(self, configs: np.ndarray) -> tuple[list[list[list[int]]], np.ndarray]:
         """Post_i of configurations (C, A, n) from the pattern table: cells and dropped."""
@@ -174,22 +233,41 @@ class PatternTable:
         successor offset, without a loop over configurations: for a pattern with member
         offsets R and a successor offset o, the own cells c with every member and c + o
         inside the grid form a box, counted axis by axis (:func:`symabs.cells.box_counts`),
-        in chunks of patterns."""
+        in chunks of patterns.
+
+        A table built one orbit at a time counts each orbit's representative times the
+        orbit's size.  That is exact: a proved symmetry Q permutes only coordinates with
+        equal cell sides and counts (:mod:`symabs.symmetry`), so it maps the grid's index
+        box and its cells to themselves (negating an axis reflects it about its centre);
+        the successor offsets of Q p are Q applied to those of p (delta(Q p) = Q delta(p)
+        exactly, the same eps, and the rule selects the exact set of cells meeting the
+        ball, a set that Q maps to the set of the image ball); and the counts of a pattern
+        depend on its offsets and successor offsets only through max - min per axis,
+        which Q permutes (blocking likewise: the workspace is Q-invariant up to the
+        translation that the rule ignores)."""
         ab = self.abstraction
         N = np.array(ab.grid.counts, dtype=np.int64)
         transitions = total = blocking = 0
-        P = len(self.eps)
-        for s in range(0, P, CHUNK):
-            keys = np.arange(s, min(P, s + CHUNK))
+        if self.orbits is not None:
+            rows, weights = self.orbits
+        else:
+            rows, weights = np.arange(len(self.eps)), None
+        for s in range(0, len(rows), CHUNK):
+            keys = rows[s : s + CHUNK]
             rel = _pattern_offsets(keys, self.spans, self.shift, ab.n_members, ab.grid.dimension)
             lo_c = np.maximum(0, -rel.min(axis=1))  # (P, n): own cells with members inside
             hi_c = np.minimum(N - 1, N - 1 - rel.max(axis=1))
             rc = self.cells(keys)
-            ins, tot = box_counts(lo_c, hi_c, rc, N)
-            transitions, total = transitions + ins, total + tot
-            blocking += self._blocking(keys, lo_c, hi_c, rc)
+            w = np.ones(len(keys), dtype=np.int64) if weights is None else weights[s : s + CHUNK]
+            for v in np.unique(w):
+                sel = np.flatnonzero(w == v)
+                part = BallCells(rc.cols[sel], rc.k0[sel], rc.k1[sel], rc.counts)
+                ins, tot = box_counts(lo_c[sel], hi_c[sel], part, N)
+                nb = self._blocking(keys[sel], lo_c[sel], hi_c[sel], part)
+                transitions, total = transitions + int(v) * ins, total + int(v) * tot
+                blocking += int(v) * nb
             if progress:
-                progress(0.5 + 0.5 * min(1.0, (s + len(keys)) / P))
+                progress(0.5 + 0.5 * min(1.0, (s + len(keys)) / len(rows)))
         return transitions, total - transitions, blocking
 
     def _blocking(self, keys, lo_c, hi_c, rc: BallCells) -> int:  # noqa: ANN001
@@ -199,13 +277,24 @@ class PatternTable:
         return blocking(self.abstraction.grid, lo_c, hi_c, self.delta[keys], rho, rc)
 
 
+def _compiled() -> bool:
+    from .compiled_rk4 import available
+
+    return available()
+
+
 def pattern_seconds(rows: int, symmetries: int) -> float:
     """The estimated time of a pattern table of ``rows`` offset patterns: one validated
     integration per orbit of the ``symmetries`` (about rows / |group| orbits), plus the
-    representatives' keys (|group| keys per pattern, in both passes of the build)."""
+    representatives' keys (|group| keys per pattern: compiled once, in numpy in both passes
+    of the build); the compiled constants when the kernels are available."""
     g = max(1, int(symmetries))
+    orbits = -(-int(rows) // g)
+    if _compiled():
+        return orbits * COMPILED_PATTERN_SECONDS + (int(rows) * g * COMPILED_KEY_SECONDS
+                                                     if g > 1 else 0.0)  # fmt: skip
     keys = 2 * int(rows) * g * KEY_SECONDS if g > 1 else 0.0
-    return -(-int(rows) // g) * PATTERN_SECONDS + keys
+    return orbits * PATTERN_SECONDS + keys
 
 
 def pattern_keys(rel: np.ndarray, spans: tuple[int, ...], shift: np.ndarray) -> np.ndarray:

@@ -39,6 +39,7 @@ LAYERS: dict[str, int] = {
     "integrate": 2,
     "compiled_rk4": 2,
     "compiled_kernels": 2,
+    "compiled_orbits": 2,
     "intervals": 2,
     "trajectories": 2,
     # 3 constants of Sections 4-5

@@ -29,7 +29,9 @@ zarr = pytest.importorskip("zarr")
 def section6_store(tmp_path_factory):  # noqa: ANN001, ANN201
     spec = load_spec("examples/paper_section6.toml")
     path = tmp_path_factory.mktemp("store") / "s6.zarr"
-    build = build_store(spec, path)  # every agent: agent 4 is left out (over the limits)
+    with pytest.MonkeyPatch.context() as mp:  # agent 4 (about 3 min) is left out at 60 s
+        mp.setattr("symabs.store.TIME_LIMIT_S", 60.0)
+        build = build_store(spec, path)  # every agent: agent 4 is left out (over the limit)
     return spec, path, build
 
 
@@ -72,8 +74,9 @@ def test_stale_store_is_refused(section6_store) -> None:  # noqa: ANN001
         open_store(path).check_spec(load_spec("examples/paper_example22.toml"))
 
 
-def test_requested_agent_over_the_limits_writes_nothing(tmp_path) -> None:  # noqa: ANN001
+def test_requested_agent_over_the_limits_writes_nothing(tmp_path, monkeypatch) -> None:  # noqa: ANN001
     spec = load_spec("examples/paper_section6.toml")
+    monkeypatch.setattr("symabs.store.TIME_LIMIT_S", 60.0)  # agent 4: estimated 186 s
     with pytest.raises(ResourceRefusal, match="57,289,761"):
         build_store(spec, tmp_path / "x.zarr", agents=["4"])
     assert not (tmp_path / "x.zarr").exists()

@@ -156,3 +156,95 @@ def test_each_node_is_typed_once(monkeypatch):
     q = signed_permutations(2)[3]
     assert equivariant(ex.root, q)  # sin is odd
     assert len(calls) <= 53  # 50 sin nodes, the difference and its two positions
+
+
+REPULSIVE = """
+[system]
+dimension = 2
+workspace = [[-2, 2], [-2, 2]]
+[parameters]
+rho = 10
+[agents]
+1 = { neighbors = [2], dynamics = "sat(x1 - x2, rho)" }
+2 = { neighbors = [3], dynamics = "sat(x2 - x3, rho)" }
+3 = { neighbors = [], dynamics = "0" }
+[bounds]
+M = 10
+L1 = 1
+L2 = 1
+vmax = 5
+[design]
+m = 2
+lambda_low = "LAM"
+lambda_high = "9/10"
+cbar = "1/2"
+zeta = "theorem"
+"""
+
+
+@pytest.mark.parametrize("lam", ["2/5", "0"])
+def test_orbit_counts_equal_every_configuration(lam):
+    """A table built one orbit at a time counts each representative times its orbit's size
+    (PatternTable.count_transitions).  Repulsive dynamics push agents out of a square
+    workspace, so there are blocking configurations, and orbits of every size; the counts
+    must equal the sums over every configuration, one by one, and the per-pattern counts of
+    the table built without symmetries."""
+    D = design(parse_spec(REPULSIVE.replace("LAM", lam)))
+    sym, plain = AgentAbstraction(D, "2"), AgentAbstraction(D, "2", symmetry=False)
+    assert len(sym.symmetries) == 8
+    pt = sym.patterns()
+    reps, sizes = pt.orbits
+    assert sizes.sum() == len(pt.eps) and set(np.unique(sizes)) == {1, 4, 8}
+    ts, tp = sym.table(), plain.table()
+    sizes_all = [len(ts.successors(k)) for k in range(ts.n_configurations)]
+    assert ts.blocking > 0 and ts.blocking == sum(1 for s in sizes_all if s == 0)
+    assert ts.transitions == sum(sizes_all) == tp.transitions
+    assert (ts.dropped, ts.blocking) == (tp.dropped, tp.blocking)
+
+
+def test_orbit_counts_of_three_members():
+    """Agent 1 of the repulsive spec reads 2 which reads 3 (order 1, 2, 3 for m = 2): 4-D
+    patterns, the orbit counts against the per-pattern counts."""
+    D = design(parse_spec(REPULSIVE.replace("LAM", "2/5")))
+    sym, plain = AgentAbstraction(D, "1"), AgentAbstraction(D, "1", symmetry=False)
+    assert sym.n_members == 3 and len(sym.symmetries) == 8
+    ts, tp = sym.table(), plain.table()
+    assert sym.patterns().integrated < len(sym.patterns().eps) // 7
+    assert (ts.transitions, ts.dropped, ts.blocking) == (tp.transitions, tp.dropped, tp.blocking)
+    assert np.array_equal(sym.patterns().delta, plain.patterns().delta)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), which=st.sampled_from(["1", "4"]),
+       dyn=st.sampled_from(["sat(x2 - x1, rho)", "sat(x2 - x1 + [1, 0], rho)",
+                            "sat(x2 - x1 + 1, rho)"]))  # fmt: skip
+def test_compiled_representatives_equal_numpy(seed, which, dyn):
+    """compiled_orbits.canonical_keys against AgentAbstraction.canonical (numpy)."""
+    from symabs.compiled_orbits import canonical_keys
+    from symabs.pattern_table import _pattern_offsets
+
+    spec = _variant(dyn)
+    D = design(dataclasses.replace(spec, design=dataclasses.replace(spec.design, dmax=None)))
+    ab = AgentAbstraction(D, which)
+    P = int(np.prod(ab._spans))
+    keys = np.random.default_rng(seed).integers(0, P, 2000)
+    rep, w = canonical_keys(keys, ab._spans, ab._shift, ab.symmetries, ab.n_members, 2)
+    rel = _pattern_offsets(keys, ab._spans, ab._shift, ab.n_members, 2)
+    rep2, w2 = ab.canonical(rel)
+    assert np.array_equal(rep, ab.pattern_keys(rep2)) and np.array_equal(w, w2)
+
+
+def test_cells_on_demand_equal_the_stored_ones(monkeypatch):
+    """Tables over MATERIALIZE patterns apply the rule to the patterns asked for."""
+    import symabs.pattern_table as pt_mod
+
+    D = design(parse_spec(REPULSIVE.replace("LAM", "2/5")))
+    stored = AgentAbstraction(D, "2").table()
+    monkeypatch.setattr(pt_mod, "MATERIALIZE", 0)
+    ab = AgentAbstraction(D, "2")
+    lazy = ab.table()
+    assert ab.patterns()._cells is None
+    assert (lazy.transitions, lazy.dropped, lazy.blocking) == (
+        stored.transitions, stored.dropped, stored.blocking)  # fmt: skip
+    for k in range(0, lazy.n_configurations, 7):
+        assert lazy.successors(k) == stored.successors(k)
