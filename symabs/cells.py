@@ -295,12 +295,31 @@ def ball_cells(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> BallCells:
     offs = np.array(list(itertools.product(range(R), repeat=n - 1)), dtype=np.int64)
     offs = offs.reshape(len(offs), n - 1)
     cols = base[:, None, :] + offs[None, :, :]  # (C, Q, n - 1)
-    k0, k1, amb = _float_ranges(c, r, cols, lo, h, scale)
+    k0, k1, amb = _ranges(c, r, cols, lo, h, scale)
     for row, q in zip(*np.nonzero(amb), strict=True):
         k0[row, q], k1[row, q] = _exact_range(grid, c[row], r[row], cols[row, q], k0[row, q],
                                               k1[row, q])  # fmt: skip
     k1[bad] = k0[bad] - 1
     return BallCells(cols, k0, k1, grid.counts)
+
+
+def _ranges(c, r, cols, lo, h, scale):  # noqa: ANN001, ANN202
+    """:func:`_float_ranges`, compiled (``symabs.compiled_kernels.float_ranges``: the same
+    operations element by element, so the same values) when the kernels are loaded or the
+    batch is large; else numpy."""
+    from .compiled_rk4 import worthwhile
+
+    if cols.size < 4096 or not worthwhile(cols.size, 1):
+        return _float_ranges(c, r, cols, lo, h, scale)
+    from .compiled_kernels import float_ranges
+
+    C, Q = cols.shape[:2]
+    k0, k1 = np.empty((C, Q), dtype=np.int64), np.empty((C, Q), dtype=np.int64)
+    amb = np.empty((C, Q), dtype=bool)
+    float_ranges(np.ascontiguousarray(c), np.ascontiguousarray(r), np.ascontiguousarray(cols),
+                 np.ascontiguousarray(lo), np.ascontiguousarray(h), np.ascontiguousarray(scale),
+                 k0, k1, amb)  # fmt: skip
+    return k0, k1, amb
 
 
 def _float_ranges(c, r, cols, lo, h, scale):  # noqa: ANN001, ANN202

@@ -173,3 +173,29 @@ def test_small_calls_stay_in_numpy_until_loaded(monkeypatch) -> None:  # noqa: A
     assert compiled_rk4.worthwhile(compiled_rk4.MIN_TRIAL_STEPS, 1)
     monkeypatch.setenv("SYMABS_KERNEL", "numpy")
     assert not compiled_rk4.worthwhile(10**9, 8)
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 4), seed=st.integers(0, 2**32 - 1),
+       h=st.sampled_from([0.45, 0.5, 1 / 3, 0.1, 9 / 14 / 2**0.5]))  # fmt: skip
+def test_float_ranges_of_the_one_rule_bit_for_bit(n, seed, h):
+    """compiled_kernels.float_ranges against cells._float_ranges (the float part of the one
+    Post rule, ball_cells): ranges and ambiguity flags equal, on centres snapped to cell
+    boundaries and radii a few ulps from cell widths."""
+    from symabs.cells import _float_ranges
+    from symabs.compiled_kernels import float_ranges
+
+    rng = np.random.default_rng(seed)
+    hs = np.full(n, h) * rng.choice([1.0, 2.0], n)
+    lo = -hs / 2 - 10 * hs
+    C, Q = 200, 7
+    c = rng.normal(size=(C, n)) * 3
+    c = np.where(rng.random((C, n)) < 0.4, lo + np.round((c - lo) / hs) * hs, c)
+    r = rng.choice([0.3, 0.5, -0.1, -0.2, 1.0, h / 2, h], C)
+    r = r * rng.choice([1.0, 1 + 2**-52, 1 - 2**-53], C)
+    cols = rng.integers(-3, 25, size=(C, Q, n - 1))
+    scale = np.abs(c).max(axis=1) + np.abs(lo).max() + np.abs(r) + hs.max() + 1.0
+    k0, k1, amb = _float_ranges(c, r, cols, lo, hs, scale)
+    g0, g1, gamb = np.empty((C, Q), np.int64), np.empty((C, Q), np.int64), np.empty((C, Q), bool)
+    float_ranges(c, r, cols, lo, hs, scale, g0, g1, gamb)
+    assert np.array_equal(k0, g0) and np.array_equal(k1, g1) and np.array_equal(amb, gamb)
