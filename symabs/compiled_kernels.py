@@ -709,3 +709,20 @@ def float_ranges(c, r, cols, lo, h, scale, k0, k1, amb):  # noqa: ANN001, ANN201
                 k0[i, q] = a0
                 k1[i, q] = np.int64(math.floor(v1)) if ok else a0 - 1
                 amb[i, q] = amb_c or _near(v0, err_v) or _near(v1, err_v)
+
+
+@_jit
+def lattice_error(X0, k, olo, ohi, slo, shi, out):  # noqa: ANN001, ANN201, PLR0913
+    """integrate.lattice_error per configuration (out receives it), in its order."""
+    C, A, n = X0.shape
+    dev = np.empty((A, n))
+    for i in range(C):
+        for a in range(A):
+            for q in range(n):
+                p1, p2 = k[i, a, q] * slo[q], k[i, a, q] * shi[q]
+                lo = _lo(_min(_min(p1, p2), _min(p1, p2)))
+                hi = _hi(_max(_max(p1, p2), _max(p1, p2)))
+                plo, phi = _lo(olo[q] + lo), _hi(ohi[q] + hi)
+                x = X0[i, a, q]
+                dev[a, q] = _max(_hi(abs(x - plo)), _hi(abs(phi - x)))
+        out[i] = _agent_norm(dev, dev, A, n, False)

@@ -753,8 +753,17 @@ def lattice_error(X0: np.ndarray, offset: Any, step: Any, idx: np.ndarray) -> np
     k = idx.astype(float)
     if np.any(np.abs(idx) >= 2**53):
         raise ValueError("lattice indices must be below 2**53 in magnitude")
-    plo, phi = iadd((olo, ohi), imul((k, k), (slo, shi)))
     X0 = np.asarray(X0, dtype=float)
+    if X0.ndim == 3 and X0.shape == k.shape and X0.size >= 4096:
+        from .compiled_rk4 import worthwhile
+
+        if worthwhile(X0.size, 1):  # compiled: the same operations, the same values
+            from .compiled_kernels import lattice_error as kernel
+
+            out = np.empty(len(X0))
+            kernel(np.ascontiguousarray(X0), np.ascontiguousarray(k), olo, ohi, slo, shi, out)
+            return out
+    plo, phi = iadd((olo, ohi), imul((k, k), (slo, shi)))
     dev = np.maximum(_up(np.abs(X0 - plo)), _up(np.abs(phi - X0)))
     return _agent_norm((dev, dev))
 

@@ -199,3 +199,26 @@ def test_float_ranges_of_the_one_rule_bit_for_bit(n, seed, h):
     g0, g1, gamb = np.empty((C, Q), np.int64), np.empty((C, Q), np.int64), np.empty((C, Q), bool)
     float_ranges(c, r, cols, lo, hs, scale, g0, g1, gamb)
     assert np.array_equal(k0, g0) and np.array_equal(k1, g1) and np.array_equal(amb, gamb)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_lattice_error_bit_for_bit(n: int) -> None:
+    """compiled_kernels.lattice_error against integrate.lattice_error's numpy operations
+    (the premise x0_err of the pattern integrations), NaN included."""
+    rng = np.random.default_rng(n)
+    idx = rng.integers(-40, 40, size=(5000, 3, n))
+    h = [Fraction(9, 14) / (k + 1) for k in range(n)]
+    off = [Fraction(-10) + hh / 2 for hh in h]
+    X0 = np.array([float(o) for o in off]) + idx * np.array([float(x) for x in h])
+    X0[0, 0, 0] = np.nan
+    X0[1, 2, -1] = np.nextafter(X0[1, 2, -1], np.inf)
+    got = lattice_error(X0, off, h, idx)
+    old = os.environ.get("SYMABS_KERNEL")
+    os.environ["SYMABS_KERNEL"] = "numpy"
+    try:
+        ref = lattice_error(X0, off, h, idx)
+    finally:
+        os.environ.pop("SYMABS_KERNEL")
+        if old is not None:
+            os.environ["SYMABS_KERNEL"] = old
+    assert np.array_equal(got, ref, equal_nan=True) and np.isnan(got[0])
