@@ -161,6 +161,7 @@ def _jdiv(J, T, K, W, a, b, i, top):  # noqa: ANN001, ANN202
     """interval_eval._jdiv (order 2)"""
     w = max(W[a], W[b])
     ha, hb = T[a], T[b]
+    il, ih = _idiv(1.0, 1.0, J[b, 0, 0], J[b, 1, 0])  # 1/b (one value when b is a scalar)
     for c in range(w):
         ca = c if W[a] > 1 else 0
         cb = c if W[b] > 1 else 0
@@ -169,7 +170,8 @@ def _jdiv(J, T, K, W, a, b, i, top):  # noqa: ANN001, ANN202
         J[i, 0, c], J[i, 1, c] = ql, qh
         if not (ha or hb):
             continue
-        il, ih = _idiv(1.0, 1.0, bl, bh)
+        if cb > 0:
+            il, ih = _idiv(1.0, 1.0, bl, bh)
         tl = th = 0.0
         if hb:
             tl, th = _imul(ql, qh, J[b, 2, cb], J[b, 3, cb])
