@@ -307,9 +307,9 @@ def _ranges(c, r, cols, lo, h, scale):  # noqa: ANN001, ANN202
     """:func:`_float_ranges`, compiled (``symabs.compiled_kernels.float_ranges``: the same
     operations element by element, so the same values) when the kernels are loaded or the
     batch is large; else numpy."""
-    from .compiled_rk4 import worthwhile
+    from .compiled_rk4 import pays_off
 
-    if cols.size < 4096 or not worthwhile(cols.size, 1):
+    if cols.size < 4096 or not pays_off(cols.size * 4e-7):  # numpy: about 0.4 us each
         return _float_ranges(c, r, cols, lo, h, scale)
     from .compiled_kernels import float_ranges
 

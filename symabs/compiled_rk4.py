@@ -36,7 +36,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Program", "program", "available", "worthwhile", "warm_up", "run", "MIN_TRIAL_STEPS"]
+__all__ = [
+    "Program", "program", "available", "worthwhile", "pays_off", "warm_up", "run",
+    "MIN_TRIAL_STEPS",
+]  # fmt: skip
 
 #: A call of validated_rk4 runs compiled when the kernel is loaded in this process or when
 #: it makes at least this many trial steps: loading the cached kernel (with numba's
@@ -91,6 +94,13 @@ def worthwhile(configurations: int, steps: int) -> bool:
     """Run compiled: :func:`available`, and the kernel is loaded already or the call makes
     at least :data:`MIN_TRIAL_STEPS` trial steps (``configurations * steps``)."""
     return available() and (_LOADED or configurations * steps >= MIN_TRIAL_STEPS)
+
+
+def pays_off(numpy_seconds: float) -> bool:
+    """Run another kernel (:mod:`symabs.compiled_kernels`) compiled: :func:`available`, and
+    the kernels are loaded already or the numpy path would take at least the 0.6 s that
+    loading them costs."""
+    return available() and (_LOADED or numpy_seconds >= 0.6)
 
 
 def warm_up() -> float:

@@ -755,9 +755,9 @@ def lattice_error(X0: np.ndarray, offset: Any, step: Any, idx: np.ndarray) -> np
         raise ValueError("lattice indices must be below 2**53 in magnitude")
     X0 = np.asarray(X0, dtype=float)
     if X0.ndim == 3 and X0.shape == k.shape and X0.size >= 4096:
-        from .compiled_rk4 import worthwhile
+        from .compiled_rk4 import pays_off
 
-        if worthwhile(X0.size, 1):  # compiled: the same operations, the same values
+        if pays_off(X0.size * 2e-7):  # compiled: the same operations, the same values
             from .compiled_kernels import lattice_error as kernel
 
             out = np.empty(len(X0))

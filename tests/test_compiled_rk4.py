@@ -171,8 +171,9 @@ def test_small_calls_stay_in_numpy_until_loaded(monkeypatch) -> None:  # noqa: A
     monkeypatch.setattr(compiled_rk4, "_LOADED", False)
     assert not compiled_rk4.worthwhile(10, 2)
     assert compiled_rk4.worthwhile(compiled_rk4.MIN_TRIAL_STEPS, 1)
+    assert not compiled_rk4.pays_off(0.1) and compiled_rk4.pays_off(0.6)
     monkeypatch.setenv("SYMABS_KERNEL", "numpy")
-    assert not compiled_rk4.worthwhile(10**9, 8)
+    assert not compiled_rk4.worthwhile(10**9, 8) and not compiled_rk4.pays_off(10.0)
 
 
 @settings(max_examples=60, deadline=None)
