@@ -82,7 +82,7 @@ __all__ = [
 
 DEFAULT_STEPS = 16
 #: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings).
-COARSE = ((2, 1, 0), (4, 2, 0), (8, 2, 0))  # measured best of 12 on Section 6's agents 1, 4
+COARSE = ((2, 1, 0), (4, 2, 0), (8, 2, 0), (16, 2, 3))  # measured: see docs/integration-margin.md
 #: The tolerance of the tight tier (the integration part of eps, validated_rk4's ``tol``).
 TIGHT_TOL = 5e-7
 #: Defect sub-intervals of the tight tier (2 takes fewer trial steps than 1 on Section 6).
