@@ -229,7 +229,7 @@ def bench_table4(quick: bool) -> None:
 
     per_pattern = (delta.nbytes + eps.nbytes + CompactCells.of(rc).nbytes) / S
     orbits = -(-P // len(ab.symmetries))  # one integration per orbit (symabs.symmetry)
-    eng = (t1 - t0) / S * orbits + (t2 - t1) / S * P
+    eng = (t1 - t0) / S * orbits + (t2 - t1) / S * orbits  # counts: one per orbit too
     base = _naive_per_config(D, 3, 20 if quick else 100) * C
     emit(
         **kern,
@@ -254,11 +254,12 @@ def bench_table4(quick: bool) -> None:
         symmetries=len(ab.symmetries),
         orbits=orbits,
         previous_engine_estimate_s=round(2.5e-4 * P),
-        target="<= 60 s, <= 4 GiB resident (issue 9): NOT met; engine_s is extrapolated "
+        target="<= 60 s, <= 4 GiB resident (issue 9): "
+        f"{'met' if eng <= 60 else 'NOT met'}; engine_s is extrapolated "
         "(--case table4full builds it)",
         note=f"engine on {S:,} random offset patterns of {P:,} (validated tiers, exact counts "
-        "of all configurations sharing them), extrapolated: the integration to one pattern "
-        "per orbit, the counts to every pattern; baseline: solve_ivp + exact successor "
+        "of all configurations sharing them), extrapolated to one pattern per orbit (the "
+        "counts take one representative per orbit times its size); baseline: solve_ivp + exact successor "
         "enumeration per configuration, extrapolated to all configurations",
     )
 
