@@ -259,8 +259,8 @@ def bench_table4(quick: bool) -> None:
         "(--case table4full builds it)",
         note=f"engine on {S:,} random offset patterns of {P:,} (validated tiers, exact counts "
         "of all configurations sharing them), extrapolated to one pattern per orbit (the "
-        "counts take one representative per orbit times its size); baseline: solve_ivp + exact successor "
-        "enumeration per configuration, extrapolated to all configurations",
+        "counts take one representative per orbit times its size); baseline: solve_ivp + "
+        "exact successor enumeration per configuration, extrapolated to all configurations",
     )
 
 

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "Program", "program", "available", "worthwhile", "pays_off", "warm_up", "run",
+    "Program", "program", "available", "ready", "worthwhile", "pays_off", "warm_up", "run",
     "MIN_TRIAL_STEPS",
 ]  # fmt: skip
 
@@ -46,6 +46,7 @@ __all__ = [
 #: import) takes about 0.6 s, which the numpy path spends on about 20,000 trial steps.
 MIN_TRIAL_STEPS = 20_000
 _LOADED = False
+_BROKEN = False
 
 # opcodes of the tape
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
@@ -77,30 +78,50 @@ class Program:
     roots: np.ndarray
     rows: np.ndarray
     n: int
+    max_row: int = 0  # the largest state row the tape reads or writes
 
 
 def available() -> bool:
-    """True when numba imports and ``SYMABS_KERNEL`` is not ``numpy``."""
-    if os.environ.get("SYMABS_KERNEL", "").lower() == "numpy":
+    """True when numba is installed, ``SYMABS_KERNEL`` is not ``numpy`` and the kernels have
+    not failed to load (checked without importing numba: see :func:`ready`)."""
+    if os.environ.get("SYMABS_KERNEL", "").lower() == "numpy" or _BROKEN:
+        return False
+    import importlib.util
+
+    return importlib.util.find_spec("numba") is not None
+
+
+def ready() -> bool:
+    """:func:`available`, and the kernels import (numba compiles or loads them; a package
+    directory numba cannot cache in, with no writable user cache either, is a failure):
+    then the compiled paths may run.  A failure is remembered, and numpy is used."""
+    global _BROKEN
+    if not available():
         return False
     try:
-        import numba  # noqa: F401
-    except ImportError:  # pragma: no cover - numba is a dependency
+        from . import compiled_kernels  # noqa: F401
+    except (ImportError, RuntimeError, OSError):
+        _BROKEN = True
         return False
     return True
 
 
 def worthwhile(configurations: int, steps: int) -> bool:
-    """Run compiled: :func:`available`, and the kernel is loaded already or the call makes
-    at least :data:`MIN_TRIAL_STEPS` trial steps (``configurations * steps``)."""
-    return available() and (_LOADED or configurations * steps >= MIN_TRIAL_STEPS)
+    """Run compiled: the kernel is loaded already, or the call makes at least
+    :data:`MIN_TRIAL_STEPS` trial steps at its coarse step (``configurations * steps``, a
+    lower bound of its trial steps), and :func:`ready`."""
+    if not available() or not (_LOADED or configurations * steps >= MIN_TRIAL_STEPS):
+        return False
+    return ready()
 
 
 def pays_off(numpy_seconds: float) -> bool:
-    """Run another kernel (:mod:`symabs.compiled_kernels`) compiled: :func:`available`, and
-    the kernels are loaded already or the numpy path would take at least the 0.6 s that
-    loading them costs."""
-    return available() and (_LOADED or numpy_seconds >= 0.6)
+    """Run another kernel (:mod:`symabs.compiled_kernels`) compiled: the kernels are loaded
+    already or the numpy path would take at least the 0.6 s that loading them costs, and
+    :func:`ready`."""
+    if not available() or not (_LOADED or numpy_seconds >= 0.6):
+        return False
+    return ready()
 
 
 def warm_up() -> float:
@@ -116,7 +137,7 @@ def warm_up() -> float:
 
     from .expressions import parse_expression
 
-    if not available():
+    if not ready():
         return 0.0
     t0 = time.perf_counter()
     ex = parse_expression("sat(x2 - x1, 1)", 2, {}, {"1", "2"})
@@ -172,6 +193,8 @@ def program(exprs: list[Any], reads: list[dict[str, int]], n: int) -> Program | 
         arr("op", np.int64), arr("a", np.int64), arr("b", np.int64), arr("k", np.int64),
         arr("width", np.int64), arr("has_t", np.bool_), np.array(vargs + [0], dtype=np.int64),
         cf, cj, cok, np.array(roots, dtype=np.int64), np.array(rows, dtype=np.int64), n,
+        max([*rows, *(k for o, k in zip(tape["op"], tape["k"], strict=True) if o == POS)],
+            default=0),
     )  # fmt: skip
 
 

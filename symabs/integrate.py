@@ -541,6 +541,10 @@ def validated_rk4(
     if np.any(e0 < 0):
         raise ValueError("x0_err must be >= 0")
     hq = enclose_fraction(Fraction(dt) / steps)
+    if not hq[0] > 0 or hq[1] - hq[0] > hq[0] * 2.0**-51:
+        raise ValueError(f"dt / steps must be positive and a normal float; got dt = {dt}")
+    if int(steps) << int(max_depth) >= 2**62:
+        raise ValueError(f"steps * 2**max_depth must be below 2**62; got {steps}, {max_depth}")
     L = _upper(L_F)
     if not L >= 0:
         raise ValueError(f"L_F must be >= 0; got {L_F}")
@@ -563,7 +567,8 @@ def validated_rk4(
 
 def _compiled(field: VectorField, X0: np.ndarray, steps: int) -> bool:
     """Use the compiled run (:mod:`symabs.compiled_rk4`, same values bit for bit)?"""
-    if field.program is None or X0.ndim != 3 or X0.shape[2] != field.program.n:
+    prog = field.program
+    if prog is None or X0.ndim != 3 or X0.shape[2] != prog.n or prog.max_row >= X0.shape[1]:
         return False
     from .compiled_rk4 import worthwhile
 

@@ -30,6 +30,7 @@ __all__ = [
     "KEY_SECONDS",
     "COMPILED_PATTERN_SECONDS",
     "COMPILED_KEY_SECONDS",
+    "COUNT_SECONDS",
     "MATERIALIZE",
     "CHUNK",
     "PATTERN_CHUNK",
@@ -43,6 +44,7 @@ KEY_SECONDS = 1.1e-7  # measured cost of one pattern key under one symmetry (can
 #: integrated and counted (agent 4 of Section 6: 2.3e-5), and one key under one symmetry.
 COMPILED_PATTERN_SECONDS = 2.5e-5
 COMPILED_KEY_SECONDS = 1.5e-8
+COUNT_SECONDS = 2.2e-6  # the numpy counts of one pattern (agent 4 of Section 6)
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
 PATTERN_CHUNK = 100_000  # patterns per chunk of the integration
 ORBIT_CHUNK = 4_000_000  # patterns per chunk of the compiled orbit representatives
@@ -84,9 +86,10 @@ class PatternTable:
         what = f"the pattern table of agent {ab.agent} ({P:,} offset patterns)"
         if need > memory_limit:
             raise ResourceRefusal(what, need, memory_limit)
-        if pattern_seconds(P, len(ab.symmetries)) > time_limit_s:
-            raise ResourceRefusal.time(what, pattern_seconds(P, len(ab.symmetries)), time_limit_s)
-        if len(ab.symmetries) > 1 and A > 1 and _compiled():
+        est = pattern_seconds(P, len(ab.symmetries), n)
+        if est > time_limit_s:
+            raise ResourceRefusal.time(what, est, time_limit_s)
+        if len(ab.symmetries) > 1 and A > 1 and _orbit_build(P):
             return PatternTable._build_orbits(ab, progress)
         shift = ab._shift
         delta, eps = np.empty((P, n)), np.empty(P)
@@ -241,10 +244,10 @@ class PatternTable:
         box and its cells to themselves (negating an axis reflects it about its centre);
         the successor offsets of Q p are Q applied to those of p (delta(Q p) = Q delta(p)
         exactly, the same eps, and the rule selects the exact set of cells meeting the
-        ball, a set that Q maps to the set of the image ball); and the counts of a pattern
-        depend on its offsets and successor offsets only through max - min per axis,
-        which Q permutes (blocking likewise: the workspace is Q-invariant up to the
-        translation that the rule ignores)."""
+        ball, a set that Q maps to the set of the image ball); and Q acts on the own cells
+        as a bijection of the index box (axes permuted, negated axes reflected, c -> N - 1
+        - c) that maps the workspace onto itself, so it maps the configurations of p, their
+        successors inside the grid, those outside and the blocking ones to those of Q p."""
         ab = self.abstraction
         N = np.array(ab.grid.counts, dtype=np.int64)
         transitions = total = blocking = 0
@@ -278,23 +281,38 @@ class PatternTable:
 
 
 def _compiled() -> bool:
+    """The compiled kernels are installed (the estimates; no import of numba)."""
     from .compiled_rk4 import available
 
     return available()
 
 
-def pattern_seconds(rows: int, symmetries: int) -> float:
+def _orbit_build(rows: int) -> bool:
+    """Build one orbit at a time (compiled representatives): a large table, or the kernels
+    loaded already, and they load."""
+    from . import compiled_rk4
+
+    if not compiled_rk4.available() or not (compiled_rk4._LOADED or rows >= 1_000_000):
+        return False
+    return compiled_rk4.ready()
+
+
+def pattern_seconds(rows: int, symmetries: int, dimension: int = 2) -> float:
     """The estimated time of a pattern table of ``rows`` offset patterns: one validated
     integration per orbit of the ``symmetries`` (about rows / |group| orbits), plus the
     representatives' keys (|group| keys per pattern: compiled once, in numpy in both passes
-    of the build); the compiled constants when the kernels are available."""
+    of the build) and, on the numpy path, the counts of every pattern; the compiled
+    constants when the kernels are installed.  The constants are measured in 2-D (agent 4
+    of Section 6) and scaled by (dimension / 2)^3 (a 3-D agent with 48 symmetries took 3.3
+    and 4.7 times the 2-D constants, compiled and numpy)."""
     g = max(1, int(symmetries))
     orbits = -(-int(rows) // g)
+    scale = (max(1, int(dimension)) / 2) ** 3
     if _compiled():
-        return orbits * COMPILED_PATTERN_SECONDS + (int(rows) * g * COMPILED_KEY_SECONDS
-                                                     if g > 1 else 0.0)  # fmt: skip
+        keys = int(rows) * g * COMPILED_KEY_SECONDS if g > 1 else 0.0
+        return orbits * COMPILED_PATTERN_SECONDS * scale + keys
     keys = 2 * int(rows) * g * KEY_SECONDS if g > 1 else 0.0
-    return orbits * PATTERN_SECONDS + keys
+    return (orbits * PATTERN_SECONDS + int(rows) * COUNT_SECONDS) * scale + keys
 
 
 def pattern_keys(rel: np.ndarray, spans: tuple[int, ...], shift: np.ndarray) -> np.ndarray:

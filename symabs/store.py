@@ -198,8 +198,9 @@ def _refuse_early(entry: dict[str, Any], group: list[str], symmetries: int) -> N
     what = f"the table of agent {group[0]} ({rows:,} {entry['kind']})"
     if rows * (n + 1) * 8 * 4 > MEMORY_LIMIT:
         raise ResourceRefusal(what, rows * (n + 1) * 8 * 4, MEMORY_LIMIT)
-    if entry["kind"] == "patterns" and pattern_seconds(rows, symmetries) > TIME_LIMIT_S:
-        raise ResourceRefusal.time(what, pattern_seconds(rows, symmetries), TIME_LIMIT_S)
+    est = pattern_seconds(rows, symmetries, n)
+    if entry["kind"] == "patterns" and est > TIME_LIMIT_S:
+        raise ResourceRefusal.time(what, est, TIME_LIMIT_S)
 
 
 def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any:

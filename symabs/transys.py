@@ -187,7 +187,8 @@ class AgentAbstraction:
         ]
         group = symmetry_group(roots, self.grid.dimension, self.grid.h, self.grid.counts)
         rows = math.prod(self._spans)
-        if len(group) > 1 and pattern_seconds(rows, len(group)) >= pattern_seconds(rows, 1):
+        n = self.grid.dimension
+        if len(group) > 1 and pattern_seconds(rows, len(group), n) >= pattern_seconds(rows, 1, n):
             return group[:1]  # the representatives' keys would cost more than they save
         return group
 

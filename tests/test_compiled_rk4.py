@@ -223,3 +223,33 @@ def test_lattice_error_bit_for_bit(n: int) -> None:
         if old is not None:
             os.environ["SYMABS_KERNEL"] = old
     assert np.array_equal(got, ref, equal_nan=True) and np.isnan(got[0])
+
+
+def test_argument_checks_come_before_the_paths_split() -> None:
+    """dt <= 0 or a subnormal step, and steps * 2^max_depth >= 2^62, are refused on both
+    paths (the compiled one once returned negative 'bounds' for dt < 0)."""
+    F = _field(["sat(x2 - x1, 3)", None, None])
+    X0 = np.random.default_rng(0).normal(size=(30000, 3, 2))
+    for dt, steps, depth in ((Fraction(-1, 5), 2, 0), (Fraction(1, 10**310), 2, 0),
+                             (Fraction(1), 4, 61)):  # fmt: skip
+        with pytest.raises(ValueError, match="dt / steps|2\\*\\*62"):
+            validated_rk4(F, X0, dt, steps, 3, max_depth=depth)
+
+
+def test_reads_outside_the_state_stay_on_numpy() -> None:
+    """A tape reading state row 2 of a 2-row state: numpy's IndexError, never a compiled
+    read out of bounds."""
+    F = _field(["sat(x3 - x1, 3)", None, None])
+    with pytest.raises(IndexError):
+        validated_rk4(F, np.zeros((30000, 2, 2)), 1, 2, 3)
+
+
+def test_the_kernels_constants_are_the_numpy_paths() -> None:
+    """compiled_kernels copies its floating-point constants (compile-time constants)."""
+    from symabs import compiled_kernels as K
+    from symabs import integrate, interval_eval
+
+    assert K._FLOOR == integrate.RADIUS_FLOOR and K._BALL_REL == integrate._BALL_REL
+    assert K._ETA == interval_eval._ETA and K._C == interval_eval._C
+    assert K._GROW == 1.0 + 2.0**-48  # integrate._defect_integral's grow
+    assert "grow = 1.0 + 2.0**-48" in open(integrate.__file__).read()
