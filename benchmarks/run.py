@@ -111,12 +111,15 @@ def bench_table(quick: bool) -> None:
     spec = load_spec(ROOT / "examples" / "paper_section6.toml")
     kern = _kernel()
     D = design(spec)
-    ab = AgentAbstraction(D, "1")
-    t0 = time.perf_counter()
-    pt = ab.patterns()
-    t_patterns = time.perf_counter() - t0
-    tab = ab.table()
-    eng = time.perf_counter() - t0
+    walls = []
+    for _ in range(3):  # a fresh abstraction each time; the machine's speed varies
+        ab = AgentAbstraction(D, "1")
+        t0 = time.perf_counter()
+        pt = ab.patterns()
+        t_patterns = time.perf_counter() - t0
+        tab = ab.table()
+        walls.append(time.perf_counter() - t0)
+    eng = min(walls)
     # naive baseline: per configuration, solve_ivp on the 2-agent reference IVP + exact post
     rho, dt = 10.0, float(D.dt)
     grid = D.grid
@@ -146,6 +149,7 @@ def bench_table(quick: bool) -> None:
         case="ts_agent1_section6",
         baseline_s=round(base, 1),
         engine_s=round(eng, 3),
+        engine_all_s=[round(w, 3) for w in walls],
         ratio=round(base / eng, 1),
         transitions_per_s=round(tab.transitions / eng),
         bytes_per_config=tab.bytes_per_configuration,
