@@ -44,7 +44,7 @@ KEY_SECONDS = 1.1e-7  # measured cost of one pattern key under one symmetry (can
 #: integrated and counted (agent 4 of Section 6: 2.3e-5), and one key under one symmetry.
 COMPILED_PATTERN_SECONDS = 2.5e-5
 COMPILED_KEY_SECONDS = 1.5e-8
-COUNT_SECONDS = 2.2e-6  # the numpy counts of one pattern (agent 4 of Section 6)
+COUNT_SECONDS = 2.2e-6  # the numpy counts of one orbit's representative (agent 4, Section 6)
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
 PATTERN_CHUNK = 100_000  # patterns per chunk of the integration
 ORBIT_CHUNK = 4_000_000  # patterns per chunk of the compiled orbit representatives
@@ -81,7 +81,6 @@ class PatternTable:
         A, n = ab.n_members, ab.grid.dimension
         spans = ab._spans
         P = math.prod(spans)
-        orbits = -(-P // max(1, len(ab.symmetries)))  # about one pattern per orbit
         need = P * (n + 1) * 8 * 4
         what = f"the pattern table of agent {ab.agent} ({P:,} offset patterns)"
         if need > memory_limit:
@@ -89,68 +88,43 @@ class PatternTable:
         est = pattern_seconds(P, len(ab.symmetries), n)
         if est > time_limit_s:
             raise ResourceRefusal.time(what, est, time_limit_s)
-        if len(ab.symmetries) > 1 and A > 1 and _orbit_build(P):
-            return PatternTable._build_orbits(ab, progress)
-        shift = ab._shift
-        delta, eps = np.empty((P, n)), np.empty(P)
-        done = 0
-        for s in range(0, P, PATTERN_CHUNK):  # the representatives of the orbits
-            keys = np.arange(s, min(P, s + PATTERN_CHUNK))
-            rel = _pattern_offsets(keys, spans, shift, A, n)
-            rep, _ = ab.canonical(rel)
-            own = ab.pattern_keys(rep) == keys
-            if own.any():
-                delta[keys[own]], eps[keys[own]] = ab._integrate_offsets(rel[own])
-            done += int(own.sum())
-            if progress:
-                progress(0.45 * min(1.0, done / orbits))
-        for s in range(0, P, PATTERN_CHUNK):  # the other patterns: chi(p) = Q^T chi(Q p)
-            if progress:
-                progress(0.45 + 0.05 * s / P)
-            keys = np.arange(s, min(P, s + PATTERN_CHUNK))
-            rep, which = ab.canonical(_pattern_offsets(keys, spans, shift, A, n))
-            other = which != 0
-            if not other.any():
-                continue
-            rk = ab.pattern_keys(rep[other])
-            delta[keys[other]] = ab._unfold(delta[rk], which[other])
-            eps[keys[other]] = eps[rk]
-        table = PatternTable(ab, delta, eps, spans, shift, integrated=done)
-        table._keep(ab._cache)
-        return table
+        return PatternTable._build_orbits(ab, progress)
 
     @staticmethod
     def _build_orbits(ab: Any, progress: Callable[[float], None] | None) -> PatternTable:
-        """:meth:`build` with the orbit representatives of every pattern computed once,
-        compiled (:func:`symabs.compiled_orbits.canonical_keys`, exact integers): the same
-        representatives, the same integrations and the same unfolded table, plus the
-        orbits and their sizes, which :meth:`count_transitions` uses."""
-        from .compiled_orbits import canonical_keys
-
+        """:meth:`build`: the orbit representative of every pattern, computed once
+        (:func:`_representatives`); one integration per representative; the others
+        unfolded, chi(p) = Q^T chi(Q p); the orbits and their sizes kept for
+        :meth:`count_transitions` (None without symmetries: every pattern its own orbit)."""
         A, n, spans, shift = ab.n_members, ab.grid.dimension, ab._spans, ab._shift
         P = math.prod(spans)
+        compiled = _orbit_build(P)
+        chunk = ORBIT_CHUNK if compiled else PATTERN_CHUNK
         rep, which = np.empty(P, dtype=np.int64), np.empty(P, dtype=np.int8)
         reps = []
-        for s in range(0, P, ORBIT_CHUNK):
-            keys = np.arange(s, min(P, s + ORBIT_CHUNK))
-            rep[keys], which[keys] = canonical_keys(keys, spans, shift, ab.symmetries, A, n)
+        for s in range(0, P, chunk):
+            keys = np.arange(s, min(P, s + chunk))
+            rep[keys], which[keys] = _representatives(ab, keys, compiled)
             reps.append(keys[rep[keys] == keys])
+            if progress:
+                progress(0.05 * min(1.0, (s + len(keys)) / P))
         own = np.concatenate(reps)
         delta, eps = np.empty((P, n)), np.empty(P)
         for s in range(0, len(own), PATTERN_CHUNK):
             k = own[s : s + PATTERN_CHUNK]
             delta[k], eps[k] = ab._integrate_offsets(_pattern_offsets(k, spans, shift, A, n))
             if progress:
-                progress(0.45 * min(1.0, (s + len(k)) / len(own)))
+                progress(0.05 + 0.4 * min(1.0, (s + len(k)) / len(own)))
         for s in range(0, P, ORBIT_CHUNK):  # the other patterns: chi(p) = Q^T chi(Q p)
             keys = np.arange(s, min(P, s + ORBIT_CHUNK))
             other = keys[which[keys] != 0]
             delta[other] = ab._unfold(delta[rep[other]], which[other])
             eps[other] = eps[rep[other]]
-        sizes = np.bincount(rep, minlength=P)[own]
+        orbits = None
+        if len(own) < P:
+            orbits = (own, np.bincount(rep, minlength=P)[own])
         del rep, which
-        table = PatternTable(ab, delta, eps, spans, shift, integrated=len(own),
-                             orbits=(own, sizes))  # fmt: skip
+        table = PatternTable(ab, delta, eps, spans, shift, integrated=len(own), orbits=orbits)
         table._keep(ab._cache)
         if progress:
             progress(0.5)
@@ -280,6 +254,23 @@ class PatternTable:
         return blocking(self.abstraction.grid, lo_c, hi_c, self.delta[keys], rho, rc)
 
 
+def _representatives(ab: Any, keys: np.ndarray, compiled: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(representative keys, which)`` of the patterns ``keys`` under ``ab.symmetries``:
+    :func:`symabs.compiled_orbits.canonical_keys` (exact integers) or, on the numpy path,
+    :meth:`symabs.transys.AgentAbstraction.canonical` (its oracle); the keys themselves
+    without symmetries."""
+    if len(ab.symmetries) <= 1 or ab.n_members == 1:
+        return keys.copy(), np.zeros(len(keys), dtype=np.int8)
+    if compiled:
+        from .compiled_orbits import canonical_keys
+
+        return canonical_keys(keys, ab._spans, ab._shift, ab.symmetries, ab.n_members,
+                              ab.grid.dimension)  # fmt: skip
+    rel = _pattern_offsets(keys, ab._spans, ab._shift, ab.n_members, ab.grid.dimension)
+    rep, which = ab.canonical(rel)
+    return ab.pattern_keys(rep), which.astype(np.int8)
+
+
 def _compiled() -> bool:
     """The compiled kernels are installed (the estimates; no import of numba)."""
     from .compiled_rk4 import available
@@ -300,9 +291,9 @@ def _orbit_build(rows: int) -> bool:
 def pattern_seconds(rows: int, symmetries: int, dimension: int = 2) -> float:
     """The estimated time of a pattern table of ``rows`` offset patterns: one validated
     integration per orbit of the ``symmetries`` (about rows / |group| orbits), plus the
-    representatives' keys (|group| keys per pattern: compiled once, in numpy in both passes
-    of the build) and, on the numpy path, the counts of every pattern; the compiled
-    constants when the kernels are installed.  The constants are measured in 2-D (agent 4
+    representatives' keys (|group| keys per pattern, computed once) and, on the numpy path,
+    the counts of one representative per orbit; the compiled constants when the kernels
+    are installed.  The constants are measured in 2-D (agent 4
     of Section 6) and scaled by (dimension / 2)^3 (a 3-D agent with 48 symmetries took 3.3
     and 4.7 times the 2-D constants, compiled and numpy)."""
     g = max(1, int(symmetries))
@@ -311,8 +302,8 @@ def pattern_seconds(rows: int, symmetries: int, dimension: int = 2) -> float:
     if _compiled():
         keys = int(rows) * g * COMPILED_KEY_SECONDS if g > 1 else 0.0
         return orbits * COMPILED_PATTERN_SECONDS * scale + keys
-    keys = 2 * int(rows) * g * KEY_SECONDS if g > 1 else 0.0
-    return (orbits * PATTERN_SECONDS + int(rows) * COUNT_SECONDS) * scale + keys
+    keys = int(rows) * g * KEY_SECONDS if g > 1 else 0.0
+    return orbits * (PATTERN_SECONDS + COUNT_SECONDS) * scale + keys
 
 
 def pattern_keys(rel: np.ndarray, spans: tuple[int, ...], shift: np.ndarray) -> np.ndarray:

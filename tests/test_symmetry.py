@@ -248,3 +248,21 @@ def test_cells_on_demand_equal_the_stored_ones(monkeypatch):
         stored.transitions, stored.dropped, stored.blocking)  # fmt: skip
     for k in range(0, lazy.n_configurations, 7):
         assert lazy.successors(k) == stored.successors(k)
+
+
+def test_compiled_and_numpy_representatives_build_the_same_table(monkeypatch):
+    """PatternTable.build takes its representatives from the compiled kernel or from
+    AgentAbstraction.canonical (numpy): the same table, orbits and counts."""
+    import symabs.pattern_table as pt_mod
+
+    D = design(parse_spec(REPULSIVE.replace("LAM", "2/5")))
+    out = []
+    for compiled in (False, True):
+        monkeypatch.setattr(pt_mod, "_orbit_build", lambda rows, c=compiled: c)
+        ab = AgentAbstraction(D, "1")
+        t = ab.table()
+        p = ab.patterns()
+        out.append((p.delta, p.eps, p.orbits, (t.transitions, t.dropped, t.blocking)))
+    (d0, e0, o0, c0), (d1, e1, o1, c1) = out
+    assert np.array_equal(d0, d1) and np.array_equal(e0, e1) and c0 == c1
+    assert np.array_equal(o0[0], o1[0]) and np.array_equal(o0[1], o1[1])
