@@ -78,7 +78,7 @@ class PatternTable:
         time_limit_s: float = TIME_LIMIT_S,
     ) -> PatternTable:
         """Validate every offset pattern, or refuse with the estimate (memory or time)."""
-        A, n = ab.n_members, ab.grid.dimension
+        n = ab.grid.dimension
         spans = ab._spans
         P = math.prod(spans)
         need = P * (n + 1) * 8 * 4
