@@ -24,7 +24,9 @@ unchanged: nothing here is a new bound.  Expressions outside the subset (libm fu
 powers, min/max, abs), dimension > 4, a missing numba, or ``SYMABS_KERNEL=numpy`` in the
 environment use the numpy path.
 
-The first call compiles the kernel (cached on disk by numba, next to this module).
+The first use on a machine compiles the kernels (30-45 s; numba caches them on disk, next to
+the module when that directory is writable, else in the user cache); when they cannot load,
+:func:`ready` records it and numpy is used.
 """
 
 from __future__ import annotations
