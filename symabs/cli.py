@@ -12,8 +12,11 @@ budgets"; ``--budget F`` multiplies the default budgets).
 from __future__ import annotations
 
 import argparse
+import atexit
+import os
 import re
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 from typing import NoReturn
@@ -24,10 +27,11 @@ from ._output import table as _table
 from .errors import BadArgument, SpecError, SymabsError
 from .status import ExitCode
 
-__all__ = ["main", "build_parser", "error_line"]
+__all__ = ["main", "entry", "build_parser", "error_line"]
 
 _MAX_MESSAGE = 600  # characters of an error line
 _MAX_VALUE = 120  # characters of the offending value in it
+_SIGPIPE_EXIT = 141  # 128 + SIGPIPE: the status a shell reports for a closed pipe
 
 
 class _Parser(argparse.ArgumentParser):
@@ -227,5 +231,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def entry(argv: Sequence[str] | None = None) -> NoReturn:
+    """The ``symabs`` console script: :func:`main`, then the exit.
+
+    Once the command is done, the exit handlers run and the output is flushed; then the
+    process ends without the interpreter's teardown, which only frees memory (sympy's
+    caches and every module: 0.2-0.8 s measured on this project's machine, a tenth of
+    ``symabs run``).  With other threads still running (none of the commands leave any)
+    it exits the ordinary way, which waits for them.  A reader that closes the pipe early
+    (``symabs verify ... | head``) ends it with status 141, as SIGPIPE would, and no
+    traceback."""
+    try:
+        code = main(argv)
+        sys.stdout.flush()
+    except BrokenPipeError:  # ``symabs ... | head``: the reader left; as if by SIGPIPE
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = _SIGPIPE_EXIT
+    if threading.active_count() > 1:
+        sys.exit(code)
+    atexit._run_exitfuncs()  # multiprocessing, concurrent.futures, weakref finalizers
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            code = code or _SIGPIPE_EXIT
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -121,3 +121,30 @@ def test_progress_is_one_bar_on_a_terminal_and_plain_lines_in_a_log() -> None:
     quiet = io.StringIO()
     Progress("x", quiet=True, stream=quiet)(1.0)
     assert quiet.getvalue() == ""
+
+
+def test_console_entry_exit_codes_and_complete_output():
+    """The console script (:func:`symabs.cli.entry`, skipping the interpreter's teardown)
+    keeps main's exit codes and flushes its whole output first."""
+    ok = run_cli("formulas", "--m", "4", "--json")
+    assert ok.returncode == 0 and json.loads(ok.stdout)["ok"]
+    bad = run_cli("verify", "no/such/spec.toml")
+    assert bad.returncode == 2 and bad.stdout == "" and "spec" in bad.stderr
+    assert run_cli("verify", "examples/errata/section6_corollary_paper.toml").returncode == 1
+
+
+def test_console_entry_closed_pipe_is_sigpipe_status():
+    """``symabs ... | head``: a reader that leaves early ends the command with 141 (as
+    SIGPIPE would), without a traceback."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    p = subprocess.Popen(
+        [sys.executable, "-m", "symabs.cli", "formulas", "--m", "12", "--latex"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
+    )  # fmt: skip
+    p.stdout.close()  # the reader is gone before the first line
+    err = p.stderr.read().decode()
+    assert p.wait() == 141 and "Traceback" not in err
