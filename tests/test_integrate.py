@@ -313,6 +313,17 @@ def test_nan_initial_state_gives_an_infinite_margin():
     assert eps[0] < 1e-12 and np.isinf(eps[1])
 
 
+@pytest.mark.parametrize("kernel", ["numpy", "default"])
+def test_no_configurations_give_empty_results(monkeypatch, kernel):
+    """An empty batch (C = 0) is answered with empty arrays on both paths (it used to
+    fail reshaping the empty state)."""
+    if kernel == "numpy":
+        monkeypatch.setenv("SYMABS_KERNEL", "numpy")
+    ref = two_agents("sat(x2 - x1, rho)")
+    X, eps = reference_margin(ref, np.zeros((0, 2, 2)), DT, 4, L_F=2)
+    assert X.shape == (0, 2, 2) and eps.shape == (0,)
+
+
 # --------------------------------------------------------------------------- initial points
 def test_initial_point_errors_are_bounds():
     grid = Grid.from_dmax(((Fraction(-10), Fraction(10)),) * 2, Fraction(9, 14))
