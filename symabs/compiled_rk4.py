@@ -83,10 +83,35 @@ class Program:
     max_row: int = 0  # the largest state row the tape reads or writes
 
 
+#: Values of ``SYMABS_KERNEL``: ``numpy`` turns the compiled paths off; empty or ``numba``
+#: is the default (compiled where :func:`available`).
+KERNEL_CHOICES = ("", "numba", "numpy")
+_WARNED: set[str] = set()
+
+
+def _kernel_setting() -> str:
+    """``SYMABS_KERNEL``, lower case; an unknown value is warned about once (it names the
+    variable, the value and the choices) and read as the default."""
+    value = os.environ.get("SYMABS_KERNEL", "").strip().lower()
+    if value in KERNEL_CHOICES:
+        return value
+    if value not in _WARNED:
+        import warnings
+
+        _WARNED.add(value)
+        warnings.warn(
+            f"SYMABS_KERNEL must be 'numpy' or 'numba' (or unset); got "
+            f"{os.environ.get('SYMABS_KERNEL')!r}: using the default (numba where available)",
+            UserWarning,
+            stacklevel=3,
+        )
+    return ""
+
+
 def available() -> bool:
     """True when numba is installed, ``SYMABS_KERNEL`` is not ``numpy`` and the kernels have
     not failed to load (checked without importing numba: see :func:`ready`)."""
-    if os.environ.get("SYMABS_KERNEL", "").lower() == "numpy" or _BROKEN:
+    if _kernel_setting() == "numpy" or _BROKEN:
         return False
     import importlib.util
 

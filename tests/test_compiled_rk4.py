@@ -253,3 +253,19 @@ def test_the_kernels_constants_are_the_numpy_paths() -> None:
     assert K._ETA == interval_eval._ETA and K._C == interval_eval._C
     assert K._GROW == 1.0 + 2.0**-48  # integrate._defect_integral's grow
     assert "grow = 1.0 + 2.0**-48" in open(integrate.__file__).read()
+
+
+def test_kernel_setting_typo_warns_once_and_keeps_the_default(monkeypatch) -> None:  # noqa: ANN001
+    """``SYMABS_KERNEL`` accepts ``numpy`` and ``numba``; a typo is named in one warning and
+    read as the default, never silently."""
+    monkeypatch.setattr(compiled_rk4, "_WARNED", set())
+    monkeypatch.setenv("SYMABS_KERNEL", "Numpy")
+    assert compiled_rk4._kernel_setting() == "numpy" and not compiled_rk4.available()
+    monkeypatch.setenv("SYMABS_KERNEL", "nunpy")
+    with pytest.warns(UserWarning, match=r"SYMABS_KERNEL must be .*got 'nunpy'"):
+        assert compiled_rk4._kernel_setting() == ""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the second read does not warn again
+        assert compiled_rk4._kernel_setting() == ""
