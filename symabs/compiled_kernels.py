@@ -633,28 +633,58 @@ def validated_range(op, a, b, k, width, has_t, vargs, cf, cj, cok, roots, rows, 
            theta)  # fmt: skip
 
 
-# ----------------------------------------------------------------------------- orbits
+# ----------------------------------------------------------------------------- closed loop
 @_jit
-def canonical_range(keys, spans, shift, perms, signs, others, n, rep, which):  # noqa: ANN001, ANN201, PLR0913
-    """compiled_orbits.canonical_keys (transys.AgentAbstraction.canonical on keys)."""
-    G = perms.shape[0]
-    L = others * n
-    dig = np.empty(L, np.int64)
-    for i in range(len(keys)):
-        k = keys[i]
-        for d in range(L - 1, -1, -1):
-            dig[d] = k % spans[d] - shift[d]
-            k //= spans[d]
-        best, bw = -1, 0
-        for g in range(G):
-            key = 0
-            for j in range(others):
-                for c in range(n):
-                    d = j * n + c
-                    key = key * spans[d] + signs[g, c] * dig[j * n + perms[g, c]] + shift[d]
-            if best < 0 or key < best:
-                best, bw = key, g
-        rep[i], which[i] = best, bw
+def _loop_rhs(pf, F, X, out, zi, fi, law):  # noqa: ANN001, ANN202
+    """control._loop_field's rhs at one stage (the plain field when ``law`` has no
+    controlled rows): the tape's field, the exogenous velocities, then per controlled row
+    k = f_ref - f + c + zeta w, the peak |k| updated (np.maximum: NaN wins), f + k."""
+    ctrl, f_ref, zeta, c, w, exo, exo_v, peak = law
+    _field(pf, F, X, out)
+    n = X.shape[1]
+    for e in range(len(exo)):
+        for q in range(n):
+            out[exo[e], q] = exo_v[e, q]
+    for g in range(len(ctrl)):
+        r = ctrl[g]
+        s = 0.0
+        for q in range(n):
+            f_act = out[r, q]
+            k = f_ref[fi, g, q] - f_act + c[g, q] + zeta[zi, g] * w[g, q]
+            s = k * k if q == 0 else s + k * k
+            out[r, q] = f_act + k
+        v = math.sqrt(s)
+        peak[g] = _NAN if (v != v or peak[g] != peak[g]) else max(peak[g], v)
+
+
+@_jit
+def dense_rk4(op, a, b, k, width, vargs, cf, roots, rows, n, X0, h, zi, fi, law, X, path):  # noqa: ANN001, ANN201, PLR0913
+    """integrate.rk4(..., dense=True) of the tape's field (with the closed-loop law
+    ``law``, see :func:`_loop_rhs`) from X0 (R, n), ``len(zi)`` steps of h; zi, fi (steps,
+    3): the zeta and f_ref rows of the stage times t, t + h/2, t + h.  X receives the end
+    state, path (2 steps + 1, R, n) the dense states, in rk4's order of operations."""
+    pf = (op, a, b, k, vargs, cf, width, roots, rows, n)
+    R = X0.shape[0]
+    F = np.zeros((len(op), 4))
+    k1, k2, k3, k4, Z = (np.empty((R, n)), np.empty((R, n)), np.empty((R, n)),
+                         np.empty((R, n)), np.empty((R, n)))  # fmt: skip
+    X[:] = X0
+    path[0] = X0
+    half, h6 = 0.5 * h, h / 6
+    for j in range(len(zi)):
+        _loop_rhs(pf, F, X, k1, zi[j, 0], fi[j, 0], law)
+        _rk4_stage(Z, X, half, k1)
+        _loop_rhs(pf, F, Z, k2, zi[j, 1], fi[j, 1], law)
+        _rk4_stage(Z, X, half, k2)
+        _loop_rhs(pf, F, Z, k3, zi[j, 1], fi[j, 1], law)
+        _rk4_stage(Z, X, h, k3)
+        _loop_rhs(pf, F, Z, k4, zi[j, 2], fi[j, 2], law)
+        for r in range(R):
+            for q in range(n):
+                s = 5 * k1[r, q] + 4 * k2[r, q] + 4 * k3[r, q] - k4[r, q]
+                path[2 * j + 1, r, q] = X[r, q] + h * s / 24
+                X[r, q] = X[r, q] + h6 * (k1[r, q] + 2 * k2[r, q] + 2 * k3[r, q] + k4[r, q])
+        path[2 * j + 2] = X
 
 
 # ----------------------------------------------------------------------------- cells

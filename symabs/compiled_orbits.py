@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 __all__ = ["canonical_keys"]
 
@@ -32,8 +33,6 @@ def canonical_keys(
     >>> rep.tolist(), which.tolist()                  # offsets -2..2: -o has key 4 - k
     ([0, 1, 2, 1, 0], [0, 0, 0, 1, 1])
     """
-    from .compiled_kernels import canonical_range
-
     keys = np.ascontiguousarray(keys, dtype=np.int64)
     perms = np.array([q.perm for q in qs], dtype=np.int64).reshape(len(qs), n)
     signs = np.array([q.signs for q in qs], dtype=np.int64).reshape(len(qs), n)
@@ -42,3 +41,26 @@ def canonical_keys(
     canonical_range(keys, np.array(spans, dtype=np.int64), np.asarray(shift, dtype=np.int64),
                     perms, signs, members - 1, n, rep, which)  # fmt: skip
     return rep, which
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def canonical_range(keys, spans, shift, perms, signs, others, n, rep, which):  # noqa: ANN001, ANN201, PLR0913
+    """The kernel of :func:`canonical_keys` (transys.AgentAbstraction.canonical on keys)."""
+    G = perms.shape[0]
+    L = others * n
+    dig = np.empty(L, np.int64)
+    for i in range(len(keys)):
+        k = keys[i]
+        for d in range(L - 1, -1, -1):
+            dig[d] = k % spans[d] - shift[d]
+            k //= spans[d]
+        best, bw = -1, 0
+        for g in range(G):
+            key = 0
+            for j in range(others):
+                for c in range(n):
+                    d = j * n + c
+                    key = key * spans[d] + signs[g, c] * dig[j * n + perms[g, c]] + shift[d]
+            if best < 0 or key < best:
+                best, bw = key, g
+        rep[i], which[i] = best, bw

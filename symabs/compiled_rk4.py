@@ -39,8 +39,8 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "Program", "program", "available", "ready", "worthwhile", "pays_off", "warm_up", "run",
-    "MIN_TRIAL_STEPS",
+    "Program", "program", "available", "ready", "worthwhile", "pays_off", "loaded", "warm_up",
+    "run", "dense_rk4", "MIN_TRIAL_STEPS",
 ]  # fmt: skip
 
 #: A call of validated_rk4 runs compiled when the kernel is loaded in this process or when
@@ -126,7 +126,7 @@ def ready() -> bool:
     if not available():
         return False
     try:
-        from . import compiled_kernels  # noqa: F401
+        from . import compiled_kernels, compiled_orbits  # noqa: F401
     except (ImportError, RuntimeError, OSError):
         _BROKEN = True
         return False
@@ -151,9 +151,17 @@ def pays_off(numpy_seconds: float) -> bool:
     return ready()
 
 
+def loaded() -> bool:
+    """A kernel has run in this process already (so another call costs no load) and
+    :func:`ready`: the small calls of the closed loop (:mod:`symabs.control`) run compiled
+    then, and only then."""
+    return _LOADED and available() and ready()
+
+
 def warm_up() -> float:
     """Load (on the first use on a machine: compile, about 40 s, then cached on disk) the
-    kernel in this process; returns the seconds it took (0 when numba is unavailable).
+    kernels of the validated RK4 and of the closed loop in this process; returns the
+    seconds it took (0 when numba is unavailable).
 
     Examples
     --------
@@ -174,6 +182,10 @@ def warm_up() -> float:
     X0[0, 1] = 3.0
     cfg = (0.5, (0.5, 0.5), np.ones(1), 1.0, 0, 1, 256, 1)  # one plain step, no refinement
     run(prog, X0, np.zeros(1), cfg, np.full((9, 1), 0.5))
+    z, one = np.zeros((0, 2)), np.zeros((1, 3), np.int64)  # the closed loop's kernel too
+    law = (np.zeros(1, np.int64), np.zeros((3, 1, 2)), np.zeros((3, 1)), np.zeros((1, 2)),
+           np.zeros((1, 2)), np.zeros(0, np.int64), z, np.zeros(1))  # fmt: skip
+    dense_rk4(prog, X0[0], 0.5, one, one, law)
     return time.perf_counter() - t0
 
 
@@ -322,3 +334,33 @@ def _cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
         return os.cpu_count() or 1
+
+
+def dense_rk4(
+    prog: Program, X0: np.ndarray, h: float, zi: np.ndarray, fi: np.ndarray, law: tuple
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(X, path, peak)`` of :func:`symabs.integrate.rk4` with ``dense=True`` (from t0 = 0, steps
+    of h) for the tape's field from X0 (R, n), with the closed-loop law of
+    :mod:`symabs.control` on the rows ``law[0]``; the same values bit for bit.
+
+    ``law = (ctrl, f_ref, zeta, c, w, exo, exo_v, peak)``: controlled rows (G,), f_i(chi)
+    on the half steps (2 steps + 1, G, n), a zeta table (T, G), c and w (G, n), exogenous
+    rows (E,) and their velocities (E, n), and the peak |k| per controlled row so far
+    (G,), returned updated; ``zi``, ``fi`` (steps, 3): the rows of the zeta table and of f_ref
+    at the stage times t, t + h/2 and t + h.  No controlled rows: the plain field."""
+    from . import compiled_kernels as K
+
+    global _LOADED
+    _LOADED = True
+    X0 = np.ascontiguousarray(X0, dtype=float)
+    steps, (R, n) = len(zi), X0.shape
+    X, path = np.empty_like(X0), np.empty((2 * steps + 1, R, n))
+    law = tuple(np.ascontiguousarray(x, dtype=np.int64 if j in (0, 5) else float)
+                for j, x in enumerate(law))  # fmt: skip
+    K.dense_rk4(
+        prog.op, prog.a, prog.b, prog.k, prog.width, prog.vargs, prog.cf, prog.roots,
+        prog.rows, prog.n, X0, float(h), np.ascontiguousarray(zi, dtype=np.int64),
+        np.ascontiguousarray(fi, dtype=np.int64), law, X, path,
+    )  # fmt: skip
+    return X, path, law[7]
+

@@ -174,8 +174,7 @@ def _plans(design: Design, abstractions, cells, targets, ctrl, steps: int) -> di
     if not ctrl:
         return {}
     X0 = np.concatenate([grid.centers(cfgs[i][0]) for i in ctrl], axis=1)
-    field = _Fields(items)
-    _, traj = rk4(lambda t, X: field(X), X0, design.dt, steps, dense=True)
+    traj = _reference_paths(items, X0, design.dt, steps)
     out = {}
     for i in ctrl:
         ab, (cfg, b) = abstractions[i], cfgs[i]
@@ -194,6 +193,56 @@ def _plans(design: Design, abstractions, cells, targets, ctrl, steps: int) -> di
             "pos": {a: k for k, a in enumerate(ab.order)},
         }
     return out
+
+
+def _program(items: list, rows: int, n: int) -> Any:
+    """The :class:`_Fields` items as one tape of :mod:`symabs.compiled_rk4` (the same
+    values, bit for bit), or None: outside the compiled subset, or no kernel has run in this
+    process (a first load costs more than a closed-loop step; see
+    :func:`symabs.reach.run_scenario`, which loads it for long scenarios)."""
+    from . import compiled_rk4
+
+    if not compiled_rk4.loaded():
+        return None
+    exprs: list[Any] = [None] * rows
+    reads: list[dict[str, int]] = [{} for _ in range(rows)]
+    for ex, ids, out_row, rws in items:
+        if ex is not None and not ex.is_zero:
+            exprs[out_row], reads[out_row] = ex, dict(zip(ids, rws, strict=True))
+    return compiled_rk4.program(exprs, reads, n)
+
+
+def _stage_rows(steps: int, h: float, at: dict[float, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of the zeta table (``at``: stage time -> row) and of f_ref (half steps) at
+    the stage times t, t + h/2, t + h of every step, computed as :func:`rk4` and the
+    numpy field compute them."""
+    zi, fi = np.empty((steps, 3), np.int64), np.empty((steps, 3), np.int64)
+    for j in range(steps):
+        t = 0.0 + j * h
+        for q, u in enumerate((t, t + 0.5 * h, t + h)):
+            zi[j, q], fi[j, q] = at[u], int(round(u / (h / 2)))
+    return zi, fi
+
+
+def _no_law(n: int) -> tuple:
+    z = np.zeros((0, n))
+    return (np.zeros(0, np.int64), np.zeros((1, 0, n)), np.zeros((1, 0)), z, z,
+            np.zeros(0, np.int64), z, np.zeros(0))  # fmt: skip
+
+
+def _reference_paths(items: list, X0: np.ndarray, dt: Any, steps: int) -> np.ndarray:
+    """The dense RK4 path (2 steps + 1, 1, R, n) of the reference trajectories of
+    :func:`_plans`, compiled when the kernel is loaded (the same values)."""
+    prog = _program(items, X0.shape[-2], X0.shape[-1])
+    if prog is None:
+        field = _Fields(items)
+        return rk4(lambda t, X: field(X), X0, dt, steps, dense=True)[1]
+    from .compiled_rk4 import dense_rk4
+
+    h = float(dt) / steps
+    idx = np.zeros((steps, 3), np.int64)
+    _, path, _ = dense_rk4(prog, X0[0], h, idx, idx, _no_law(X0.shape[-1]))
+    return path[:, None]
 
 
 def _check_agents(design: Design, ids: list[str], exo: Exogenous) -> None:
@@ -230,8 +279,7 @@ def closed_loop_step(
     dyn = abstractions[ctrl[0]].ref.dyn if ctrl else None
     dt = float(design.dt)
     h = dt / steps
-    rhs, peak = _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps)
-    X, path = rk4(rhs, X0, dt, steps, dense=True)
+    X, path, peak = _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps).integrate()
     max_v = {i: float(peak[g]) for g, i in enumerate(ctrl)}
     return _step_result(design, ids, ctrl, X0, X, path[::2], cells, targets, plans, max_v, t0, h)
 
@@ -244,15 +292,14 @@ def _stage_times(steps: int, h: float) -> np.ndarray:
 
 def _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps):  # noqa: ANN001, ANN202
     """The closed loop's field (general:feedback:law) with the law (feedback:ki) of every
-    controlled agent, and the array of the largest |k_i| seen (updated by the field);
-    f_i(chi) and zeta_i are tabulated on the RK4 times, f_i(x) is evaluated per stage
-    (:class:`_Fields`), the values are those of one evaluation per agent and stage."""
+    controlled agent, as a :class:`_Loop`; f_i(chi) and zeta_i are tabulated on the RK4
+    times, f_i(x) is evaluated per stage (:class:`_Fields`), the values are those of one
+    evaluation per agent and stage."""
     spec, dt = design.spec, float(design.dt)
     h = dt / steps
     row = {a: k for k, a in enumerate(ids)}
-    cr = _index([row[i] for i in ctrl])  # a slice when consecutive: views, the same values
-    act = _Fields([(dyn.exprs[i], [i, *spec.agents[i].neighbors], row[i],
-                    [row[a] for a in (i, *spec.agents[i].neighbors)]) for i in ctrl])  # fmt: skip
+    items = [(dyn.exprs[i], [i, *spec.agents[i].neighbors], row[i],
+              [row[a] for a in (i, *spec.agents[i].neighbors)]) for i in ctrl]  # fmt: skip
     f_ref = np.zeros((2 * steps + 1, len(ctrl), X0.shape[1]))
     for g, i in enumerate(ctrl):
         p = plans[i]
@@ -260,26 +307,55 @@ def _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps):  # noqa: ANN001,
         f_ref[:, g] = dyn.f(i, ref)
     times = _stage_times(steps, h)
     zeta = np.stack([plans[i]["zeta"].zeta_float(times) for i in ctrl], axis=1) if ctrl else None
-    at = {float(t): k for k, t in enumerate(times)}
-    c = np.stack([(plans[i]["xG"] - X0[row[i]]) / dt for i in ctrl]) if ctrl else None
-    w = np.stack([plans[i]["w"] for i in ctrl]) if ctrl else None
-    exo_rows = [(row[a], v) for a, v in exo.items() if a in row]
-    peak = np.zeros(len(ctrl))
+    n = X0.shape[1]
+    c = np.stack([(plans[i]["xG"] - X0[row[i]]) / dt for i in ctrl]) if ctrl else np.zeros((0, n))
+    w = np.stack([plans[i]["w"] for i in ctrl]) if ctrl else np.zeros((0, n))
+    exo_rows = [(row[a], np.asarray(v, dtype=float)) for a, v in exo.items() if a in row]
+    law = (np.array([row[i] for i in ctrl], dtype=np.int64), f_ref,
+           zeta if ctrl else np.zeros((len(times), 0)), c, w,
+           np.array([r for r, _ in exo_rows], dtype=np.int64),
+           np.array([v for _, v in exo_rows]).reshape(len(exo_rows), n), np.zeros(len(ctrl)))  # fmt: skip
+    return _Loop(items, law, X0, dt, steps, {float(t): k for k, t in enumerate(times)})
 
-    def rhs(t: float, X: np.ndarray) -> np.ndarray:
-        out = act(X)
-        for r, v in exo_rows:
+
+class _Loop:
+    """The closed loop of one step: :meth:`integrate` runs :func:`symabs.integrate.rk4`
+    (dense) with :meth:`rhs`, or the compiled run of the same field with the same values
+    (:func:`symabs.compiled_rk4.dense_rk4`) when a kernel is loaded."""
+
+    def __init__(self, items, law, X0, dt, steps, at) -> None:  # noqa: ANN001
+        self.items, self.law, self.X0, self.dt, self.steps, self.at = items, law, X0, dt, steps, at
+        self.h = dt / steps  # as rk4 computes it
+        self.act = _Fields(items)
+        self.cr = _index(law[0].tolist())  # a slice when consecutive: views, the same values
+        self.peak = law[7]
+
+    def rhs(self, t: float, X: np.ndarray) -> np.ndarray:
+        ctrl, f_ref, zeta, c, w, exo, exo_v, _ = self.law
+        out = self.act(X)
+        for r, v in zip(exo.tolist(), exo_v, strict=True):
             out[r] = v
-        if ctrl:
-            z = zeta[at[t]] if t in at else np.array([plans[i]["zeta"].zeta_float(
-                np.array([t]))[0] for i in ctrl])  # fmt: skip
-            f_act = out[cr]
-            k = f_ref[int(round(t / (h / 2)))] - f_act + c + z[:, None] * w
-            np.maximum(peak, np.sqrt(np.add.reduce(k * k, axis=1)), out=peak)  # = np.sum
-            out[cr] = f_act + k
+        if len(ctrl):
+            z = zeta[self.at[t]]
+            f_act = out[self.cr]
+            k = f_ref[int(round(t / (self.h / 2)))] - f_act + c + z[:, None] * w
+            sq = k[:, 0] * k[:, 0]  # |k|^2 summed in component order (as the kernel does)
+            for q in range(1, k.shape[1]):
+                sq = sq + k[:, q] * k[:, q]
+            np.maximum(self.peak, np.sqrt(sq), out=self.peak)
+            out[self.cr] = f_act + k
         return out
 
-    return rhs, peak
+    def integrate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(X(dt), dense path, peak |k| per controlled agent)``."""
+        prog = _program(self.items, *self.X0.shape)
+        if prog is None:
+            X, path = rk4(self.rhs, self.X0, self.dt, self.steps, dense=True)
+            return X, path, self.peak
+        from .compiled_rk4 import dense_rk4
+
+        zi, fi = _stage_rows(self.steps, self.h, self.at)
+        return dense_rk4(prog, self.X0, self.h, zi, fi, self.law)
 
 
 def _step_result(design, ids, ctrl, X0, X, path, cells, targets, plans, max_v, t0, h):  # noqa: ANN001, ANN202

@@ -316,6 +316,22 @@ def _sample_plan(run: _Run) -> list[StepResult]:
     return out
 
 
+#: numpy seconds of one field evaluation of a closed-loop step (Section 6, measured)
+_STAGE_S = 3.5e-5
+
+
+def _kernel_for_closed_loops(run: _Run) -> None:
+    """Load the compiled RK4 (:mod:`symabs.compiled_rk4`) when the scenario's closed loops
+    (the plan agent's and the sample plan's K steps, each a reference RK4 and a loop RK4 of
+    ``cl_steps`` steps, four evaluations per step) would take longer on numpy than the
+    load; :mod:`symabs.control` then runs them compiled, with the same values."""
+    from . import compiled_rk4
+
+    evaluations = 2 * run.K * 2 * run.cl_steps * 4
+    if not compiled_rk4.loaded() and compiled_rk4.pays_off(evaluations * _STAGE_S):
+        compiled_rk4.warm_up()
+
+
 def run_scenario(
     design: Design,
     abstractions: Mapping[str, AgentAbstraction],
@@ -335,6 +351,7 @@ def run_scenario(
     (154, 9)
     """
     run = _setup(design, abstractions, progress, cl_steps)
+    _kernel_for_closed_loops(run)
     reach = _reach_given_exogenous(run)
     p = design.spec.scenario.plan_agent
     plan_cells, plan_steps = _plan_agent(run, p, reach)

@@ -179,6 +179,17 @@ def _exogenous_notes(spec: Spec) -> list[str]:
     return out
 
 
+def _load_kernels_before_fork() -> None:
+    """Load the compiled kernels (:mod:`symabs.compiled_rk4`) before the comparison's child
+    is forked: the child inherits them, instead of loading them itself (numba's start-up,
+    about as long as the load), and both processes use them: verification's workspace
+    samples and every scenario's closed loops."""
+    from . import compiled_rk4
+
+    if compiled_rk4.available():
+        compiled_rk4.warm_up()
+
+
 def run_job(
     spec: Spec,
     *,
@@ -205,6 +216,8 @@ def run_job(
     spec.require("system", "bounds", "design", "dynamics")
     if spec.scenario is None:
         spec = default_scenario(spec)
+    if compare:
+        _load_kernels_before_fork()
     pending = Background(comparison_results, spec, parallel) if compare else None
     try:
         if prepare is not None:

@@ -269,3 +269,97 @@ def test_kernel_setting_typo_warns_once_and_keeps_the_default(monkeypatch) -> No
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the second read does not warn again
         assert compiled_rk4._kernel_setting() == ""
+
+
+# ------------------------------------------------------------------ closed loop (control.py)
+def _both_paths(monkeypatch, fn):  # noqa: ANN001, ANN202
+    """fn() on the numpy path (no kernel loaded), then on the compiled one."""
+    calls = []
+    real = compiled_rk4.dense_rk4
+    monkeypatch.setattr(compiled_rk4, "dense_rk4", lambda *a: calls.append(1) or real(*a))
+    monkeypatch.setattr(compiled_rk4, "_LOADED", False)
+    first = fn()
+    assert not calls  # numpy: nothing loaded
+    compiled_rk4.warm_up()
+    assert compiled_rk4.loaded()
+    second = fn()
+    assert calls  # the compiled closed loop ran
+    return first, second
+
+
+def _same_steps(a, b) -> None:  # noqa: ANN001
+    assert len(a) == len(b) > 0
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x.path, y.path, equal_nan=True)
+        assert (x.end, x.max_v, x.landed, x.target_points) == (y.end, y.max_v, y.landed, y.target_points)
+
+
+def test_section6_closed_loops_bit_for_bit(monkeypatch, section6_design) -> None:  # noqa: ANN001
+    """The scenario of Section 6 (the plan agent 3 and the sample plan of every agent, agent 2
+    exogenous): the compiled closed loop gives the numpy path's paths, ends and peaks."""
+    import symabs.reach as reach
+    from symabs.transys import AgentAbstraction
+
+    D = section6_design
+    monkeypatch.setattr(reach, "_kernel_for_closed_loops", lambda run: None)
+    a, b = _both_paths(monkeypatch, lambda: reach.run_scenario(
+        D, {i: AgentAbstraction(D, i) for i in D.spec.agents}))  # fmt: skip
+    assert a.to_json() == b.to_json()
+    _same_steps(a.plan_steps + a.sample_plan, b.plan_steps + b.sample_plan)
+
+
+_SPEC3 = """
+[system]
+dimension = 3
+workspace = [[-4, 4], [-4, 4], [-4, 4]]
+[parameters]
+rho = 3
+[agents]
+1 = { neighbors = [2, 3], dynamics = "sat(x2 - x1, rho) + (x3 - x1) / (2 + norm(x3 - x1)) * 0.5" }
+2 = { neighbors = [], dynamics = "0" }
+3 = { neighbors = [1], dynamics = "-sat([x1[2] - x3[0], x3[1] * 0.25, dot(x1, x3) * 0.01], 1)" }
+[bounds]
+M = 10
+L1 = 1
+L2 = 2
+vmax = 5
+[design]
+m = 2
+lambda_low = "2/5"
+lambda_high = "9/10"
+cbar = "1/2"
+"""
+
+
+def test_three_dimensional_closed_loop_bit_for_bit(monkeypatch, tmp_path) -> None:  # noqa: ANN001
+    """A 3-D spec with norm, dot, division, components and a vector literal, an exogenous
+    agent and two controlled ones: |k| is summed over three components in order on both
+    paths, so the peaks agree too."""
+    from symabs.control import execute_plan
+    from symabs.design import design
+    from symabs.spec import load_spec
+    from symabs.transys import AgentAbstraction
+
+    p = tmp_path / "s3.toml"
+    p.write_text(_SPEC3)
+    D = design(load_spec(p))
+    abs_ = {i: AgentAbstraction(D, i) for i in ("1", "3")}
+    x0 = {"1": [0.3, -1.2, 0.8], "2": [2.0, 1.0, -1.5], "3": [-1.0, 0.4, 2.2]}
+    cells = {i: D.grid.cell_of(np.array(v)).tolist() for i, v in x0.items()}
+    plan = [{i: abs_[i].post([cells[a] for a in abs_[i].order]).successors[-1] for i in abs_}]
+    a, b = _both_paths(monkeypatch, lambda: execute_plan(
+        D, abs_, x0, plan, exogenous={"2": [0.5, -0.25, 0.125]}, steps=16))  # fmt: skip
+    _same_steps(a, b)
+    assert all(np.isfinite(v) for v in a[0].max_v.values())
+
+
+def test_closed_loop_outside_the_subset_stays_numpy(section6_design) -> None:  # noqa: ANN001
+    """An expression outside the compiled subset (here ``abs``) has no tape: the closed loop
+    runs on numpy even with the kernel loaded."""
+    from symabs.control import _program
+
+    compiled_rk4.warm_up()
+    ex = parse_expression("abs(x2 - x1)", 2, {}, {"1", "2"})
+    assert _program([(ex, ["1", "2"], 0, [0, 1])], 2, 2) is None
+    ok = parse_expression("sat(x2 - x1, 3)", 2, {}, {"1", "2"})
+    assert _program([(ok, ["1", "2"], 0, [0, 1])], 2, 2) is not None
