@@ -19,6 +19,7 @@ Section 6: the workspace [-10, 10]^2 with d_max = 9/14 gives a 44 x 44 grid.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Sequence
@@ -94,8 +95,9 @@ class Grid:
     def dimension(self) -> int:
         return len(self.counts)
 
-    @property
+    @functools.cached_property
     def h(self) -> tuple[Fraction, ...]:
+        """The cell widths, exactly (computed once: the grid is immutable)."""
         return tuple((b - a) / c for a, b, c in zip(self.lo, self.hi, self.counts, strict=True))
 
     @property

@@ -204,12 +204,21 @@ def _program(items: list, rows: int, n: int) -> Any:
 
     if not compiled_rk4.loaded():
         return None
-    exprs: list[Any] = [None] * rows
-    reads: list[dict[str, int]] = [{} for _ in range(rows)]
-    for ex, ids, out_row, rws in items:
-        if ex is not None and not ex.is_zero:
-            exprs[out_row], reads[out_row] = ex, dict(zip(ids, rws, strict=True))
-    return compiled_rk4.program(exprs, reads, n)
+    key = (rows, n, tuple((id(ex), tuple(ids), o, tuple(r)) for ex, ids, o, r in items))
+    if key not in _PROGRAMS:  # the same agents step after step: built once
+        exprs: list[Any] = [None] * rows
+        reads: list[dict[str, int]] = [{} for _ in range(rows)]
+        for ex, ids, out_row, rws in items:
+            if ex is not None and not ex.is_zero:
+                exprs[out_row], reads[out_row] = ex, dict(zip(ids, rws, strict=True))
+        if len(_PROGRAMS) >= 256:
+            _PROGRAMS.clear()
+        # the expressions are kept with their tape, so that their ids in the key stay theirs
+        _PROGRAMS[key] = (compiled_rk4.program(exprs, reads, n), [it[0] for it in items])
+    return _PROGRAMS[key][0]
+
+
+_PROGRAMS: dict[tuple, tuple[Any, list]] = {}
 
 
 def _stage_rows(steps: int, h: float, at: dict[float, int]) -> tuple[np.ndarray, np.ndarray]:

@@ -34,6 +34,7 @@ the result contains the generalised Jacobian of the whole expression on the box.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from fractions import Fraction
@@ -102,6 +103,7 @@ def round_up(x: Any) -> Any:
     return _widen(x, 1.0)
 
 
+@functools.lru_cache(maxsize=4096)  # the same few constants (steps, cell widths) recur
 def enclose_fraction(q: Fraction | int | float) -> tuple[float, float]:
     """The tightest float interval containing the rational ``q``.
 
