@@ -27,10 +27,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def emit(**kw) -> None:  # noqa: ANN003
-    base = {"case": None, "baseline_s": None, "engine_s": None, "ratio": None,
-            "transitions_per_s": None, "bytes_per_config": None}  # fmt: skip
-    base.update(kw)
-    print(json.dumps(base), flush=True)
+    from run import emit as run_emit  # one line format (and the machine's speed) for both
+
+    run_emit(**kw)
 
 
 def _per_agent_baseline(m: int, n: int = 300) -> float:

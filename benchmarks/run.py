@@ -2,6 +2,10 @@
 
     python benchmarks/run.py            # all cases
     python benchmarks/run.py --quick    # smaller baselines samples
+    python benchmarks/run.py --case run --against ../old   # alternate with another checkout
+
+Every line states ``machine_py_loop_1e6_s`` (a fixed pure-Python loop, best of 3): this
+machine's speed varies by 2-4x between hours, so targets in seconds are read beside it.
 
 Cases
 -----
@@ -31,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 import time
@@ -42,7 +47,21 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 
 
+def machine_speed() -> float:
+    """Seconds of a fixed pure-Python loop (10^6 additions, best of 3): this machine's
+    speed varies by 2-4x between hours, so every line states it (smaller is faster)."""
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        s = 0
+        for i in range(1_000_000):
+            s += i
+        best = min(best, time.perf_counter() - t0)
+    return round(best, 4)
+
+
 def emit(**kw) -> None:  # noqa: ANN003
+    kw.setdefault("machine_py_loop_1e6_s", machine_speed())
     base = {
         "case": None,
         "baseline_s": None,
@@ -316,13 +335,17 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
     )
 
 
-def _walls(args: list[str], runs: int = 1) -> tuple[list[float], subprocess.CompletedProcess, list]:
-    """Wall times and exit codes of ``runs`` runs of the CLI (and the last run's process)."""
+def _walls(
+    args: list[str], runs: int = 1, cwd: Path = ROOT
+) -> tuple[list[float], subprocess.CompletedProcess, list]:
+    """Wall times and exit codes of ``runs`` runs of the CLI (and the last run's process);
+    ``python -m`` imports the package of the checkout ``cwd`` (the current directory comes
+    first on its path)."""
     walls, codes, r = [], [], None
     for _ in range(runs):
         t0 = time.perf_counter()
         r = subprocess.run(
-            [sys.executable, "-m", "symabs.cli", *args], capture_output=True, text=True, cwd=ROOT
+            [sys.executable, "-m", "symabs.cli", *args], capture_output=True, text=True, cwd=cwd
         )
         walls.append(time.perf_counter() - t0)
         codes.append(r.returncode)
@@ -334,14 +357,36 @@ def _wall(args: list[str], runs: int = 1) -> tuple[float, subprocess.CompletedPr
     return min(walls), r
 
 
-def bench_run(quick: bool) -> None:
+def _revision(path: Path) -> str | None:
+    r = subprocess.run(["git", "-C", str(path), "rev-parse", "--short", "HEAD"],
+                       capture_output=True, text=True)  # fmt: skip
+    return r.stdout.strip() or None
+
+
+def bench_run(quick: bool, against: Path | None = None) -> None:
+    """``symabs run`` on Section 6; with ``against`` (another checkout, e.g. the previous
+    head), its runs alternate with this checkout's, so both see the same machine speed."""
     import tempfile
 
     runs = 3 if quick else 7
+    cmd = ["run", "examples/paper_section6.toml", "--out"]
+    walls, codes, other = [], [], []
     with tempfile.TemporaryDirectory() as out:
-        walls, r, codes = _walls(["run", "examples/paper_section6.toml", "--out", out], runs)
+        for _ in range(runs):
+            if against is not None:
+                other += _walls([*cmd, out], 1, against)[0]
+            w, r, c = _walls([*cmd, out], 1)
+            walls += w
+            codes += c
         rep = json.loads((Path(out) / "report.json").read_text())
+    extra = {}
+    if against is not None:
+        extra = {"against": str(against), "against_revision": _revision(against),
+                 "against_best_s": round(min(other), 2),
+                 "against_median_s": round(float(np.median(other)), 2),
+                 "against_walls_s": [round(w, 2) for w in other]}  # fmt: skip
     emit(
+        **extra,
         case="run_section6",
         engine_s=round(min(walls), 2),
         median_s=round(float(np.median(walls)), 2),
@@ -352,7 +397,8 @@ def bench_run(quick: bool) -> None:
         target="<= 3 s wall including the m comparison (issue 9); cells 154/208/187",
         note=f"symabs run examples/paper_section6.toml --out DIR, interpreter start included; "
         f"best and median of {runs} runs (this machine's speed varies by up to 50% between "
-        "runs of the same work)",
+        "runs of the same work; --against DIR alternates with another checkout)",
+        revision=_revision(ROOT),
     )
 
 
@@ -433,6 +479,8 @@ def main() -> None:
             "network",
         ],  # fmt: skip
     )
+    ap.add_argument("--against", type=Path, metavar="DIR",
+                    help="run: alternate with the checkout DIR (same-hour comparison)")
     a = ap.parse_args()
     if a.case in (None, "neighbors"):
         bench_neighbors(a.quick)
@@ -447,7 +495,7 @@ def main() -> None:
     if a.case in (None, "corollary"):
         bench_slow_corollary(a.quick)
     if a.case in (None, "run"):
-        bench_run(a.quick)
+        bench_run(a.quick, a.against)
     if a.case in (None, "plan"):
         bench_plan(a.quick)
     if a.case in (None, "network"):
