@@ -32,6 +32,7 @@ __all__ = ["main", "entry", "build_parser", "error_line"]
 _MAX_MESSAGE = 600  # characters of an error line
 _MAX_VALUE = 120  # characters of the offending value in it
 _SIGPIPE_EXIT = 141  # 128 + SIGPIPE: the status a shell reports for a closed pipe
+_FLUSH_FAILED_EXIT = 120  # what Python exits with when flushing at shutdown fails
 
 
 class _Parser(argparse.ArgumentParser):
@@ -243,18 +244,22 @@ def entry(argv: Sequence[str] | None = None) -> NoReturn:
     traceback."""
     try:
         code = main(argv)
-        sys.stdout.flush()
+        if sys.stdout is not None:
+            sys.stdout.flush()
     except BrokenPipeError:  # ``symabs ... | head``: the reader left; as if by SIGPIPE
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = _SIGPIPE_EXIT
-    if threading.active_count() > 1:
+    if threading.active_count() > 1:  # e.g. a live thread pool: its join needs the usual exit
         sys.exit(code)
-    atexit._run_exitfuncs()  # multiprocessing, concurrent.futures, weakref finalizers
+    atexit._run_exitfuncs()  # multiprocessing's and weakref finalizers' handlers
     for stream in (sys.stdout, sys.stderr):
         try:
-            stream.flush()
-        except (OSError, ValueError):
+            if stream is not None:
+                stream.flush()
+        except BrokenPipeError:
             code = code or _SIGPIPE_EXIT
+        except (OSError, ValueError):  # e.g. a full disk: Python's own status for it
+            code = code or _FLUSH_FAILED_EXIT
     os._exit(code)
 
 

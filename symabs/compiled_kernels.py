@@ -638,7 +638,8 @@ def validated_range(op, a, b, k, width, has_t, vargs, cf, cj, cok, roots, rows, 
 def _loop_rhs(pf, F, X, out, zi, fi, law):  # noqa: ANN001, ANN202
     """control._loop_field's rhs at one stage (the plain field when ``law`` has no
     controlled rows): the tape's field, the exogenous velocities, then per controlled row
-    k = f_ref - f + c + zeta w, the peak |k| updated (np.maximum: NaN wins), f + k."""
+    k = f_ref - f + c + zeta w, the peak |k| updated as np.maximum does (a NaN operand is
+    returned as it is, its sign bit too), f + k."""
     ctrl, f_ref, zeta, c, w, exo, exo_v, peak = law
     _field(pf, F, X, out)
     n = X.shape[1]
@@ -653,8 +654,8 @@ def _loop_rhs(pf, F, X, out, zi, fi, law):  # noqa: ANN001, ANN202
             k = f_ref[fi, g, q] - f_act + c[g, q] + zeta[zi, g] * w[g, q]
             s = k * k if q == 0 else s + k * k
             out[r, q] = f_act + k
-        v = math.sqrt(s)
-        peak[g] = _NAN if (v != v or peak[g] != peak[g]) else max(peak[g], v)
+        v, p = math.sqrt(s), peak[g]
+        peak[g] = p if (p >= v or p != p) else v  # np.maximum: the first NaN, as is
 
 
 @_jit

@@ -103,7 +103,7 @@ def _kernel_setting() -> str:
             f"SYMABS_KERNEL must be 'numpy' or 'numba' (or unset); got "
             f"{os.environ.get('SYMABS_KERNEL')!r}: using the default (numba where available)",
             UserWarning,
-            stacklevel=3,
+            stacklevel=2,
         )
     return ""
 

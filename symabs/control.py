@@ -204,8 +204,10 @@ def _program(items: list, rows: int, n: int) -> Any:
 
     if not compiled_rk4.loaded():
         return None
-    key = (rows, n, tuple((id(ex), tuple(ids), o, tuple(r)) for ex, ids, o, r in items))
-    if key not in _PROGRAMS:  # the same agents step after step: built once
+    key = (rows, n, tuple((id(ex), id(getattr(ex, "root", None)), tuple(ids), o, tuple(r))
+                          for ex, ids, o, r in items))  # fmt: skip
+    got = _PROGRAMS.get(key)
+    if got is None:  # the same agents step after step: built once
         exprs: list[Any] = [None] * rows
         reads: list[dict[str, int]] = [{} for _ in range(rows)]
         for ex, ids, out_row, rws in items:
@@ -213,9 +215,11 @@ def _program(items: list, rows: int, n: int) -> Any:
                 exprs[out_row], reads[out_row] = ex, dict(zip(ids, rws, strict=True))
         if len(_PROGRAMS) >= 256:
             _PROGRAMS.clear()
-        # the expressions are kept with their tape, so that their ids in the key stay theirs
-        _PROGRAMS[key] = (compiled_rk4.program(exprs, reads, n), [it[0] for it in items])
-    return _PROGRAMS[key][0]
+        # the expressions and their roots are kept with the tape, so that the ids in the key
+        # stay theirs (a root replaced later has another id: another key)
+        alive = [(it[0], getattr(it[0], "root", None)) for it in items]
+        got = _PROGRAMS[key] = (compiled_rk4.program(exprs, reads, n), alive)
+    return got[0]
 
 
 _PROGRAMS: dict[tuple, tuple[Any, list]] = {}
@@ -319,7 +323,8 @@ def _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps):  # noqa: ANN001,
     n = X0.shape[1]
     c = np.stack([(plans[i]["xG"] - X0[row[i]]) / dt for i in ctrl]) if ctrl else np.zeros((0, n))
     w = np.stack([plans[i]["w"] for i in ctrl]) if ctrl else np.zeros((0, n))
-    exo_rows = [(row[a], np.asarray(v, dtype=float)) for a, v in exo.items() if a in row]
+    exo_rows = [(row[a], np.broadcast_to(np.asarray(v, dtype=float), (n,)))  # out[r] = v
+                for a, v in exo.items() if a in row]  # fmt: skip
     law = (np.array([row[i] for i in ctrl], dtype=np.int64), f_ref,
            zeta if ctrl else np.zeros((len(times), 0)), c, w,
            np.array([r for r, _ in exo_rows], dtype=np.int64),

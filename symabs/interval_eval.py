@@ -103,7 +103,6 @@ def round_up(x: Any) -> Any:
     return _widen(x, 1.0)
 
 
-@functools.lru_cache(maxsize=4096)  # the same few constants (steps, cell widths) recur
 def enclose_fraction(q: Fraction | int | float) -> tuple[float, float]:
     """The tightest float interval containing the rational ``q``.
 
@@ -113,7 +112,13 @@ def enclose_fraction(q: Fraction | int | float) -> tuple[float, float]:
     >>> Fraction(lo) < Fraction(1, 10) < Fraction(hi), enclose_fraction(Fraction(1, 2))
     (True, (0.5, 0.5))
     """
-    q = Fraction(q)
+    if type(q) is Fraction:  # the same few constants (steps, cell widths) recur: cached
+        return _enclose_exact(q)
+    return _enclose_exact.__wrapped__(Fraction(q))
+
+
+@functools.lru_cache(maxsize=4096)
+def _enclose_exact(q: Fraction) -> tuple[float, float]:
     f = float(q)  # correctly rounded
     lo = f if Fraction(f) <= q else math.nextafter(f, -math.inf)
     return lo, f if Fraction(f) >= q else math.nextafter(f, math.inf)

@@ -133,6 +133,26 @@ def test_console_entry_exit_codes_and_complete_output():
     assert run_cli("verify", "examples/errata/section6_corollary_paper.toml").returncode == 1
 
 
+def test_console_entry_with_stdout_closed():
+    """A closed stdout (``symabs ... >&-``) is not a crash of the exit path."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    r = subprocess.run(
+        [sys.executable, "-m", "symabs.cli", "formulas", "--m", "2"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT, text=True,
+    )  # fmt: skip
+    assert r.returncode == 0 and "Traceback" not in r.stderr
+    r = subprocess.run(
+        [sys.executable, "-c", "import sys, os; os.close(1); sys.stdout = None; "
+         "from symabs.cli import entry; entry(['formulas', '--m', '2'])"],
+        stderr=subprocess.PIPE, cwd=ROOT, text=True,
+    )  # fmt: skip
+    assert r.returncode in (0, 141) and "AttributeError" not in r.stderr
+
+
 def test_console_entry_closed_pipe_is_sigpipe_status():
     """``symabs ... | head``: a reader that leaves early ends the command with 141 (as
     SIGPIPE would), without a traceback."""

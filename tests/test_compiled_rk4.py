@@ -287,11 +287,18 @@ def _both_paths(monkeypatch, fn):  # noqa: ANN001, ANN202
     return first, second
 
 
+def _bits(d: dict) -> list:  # noqa: ANN001
+    """The float64 bit patterns of a result dict's values (NaN compares by its bits)."""
+    return [(k, np.asarray(v, dtype=float).view(np.uint64).tolist()) for k, v in sorted(d.items())]
+
+
 def _same_steps(a, b) -> None:  # noqa: ANN001
     assert len(a) == len(b) > 0
     for x, y in zip(a, b, strict=True):
-        assert np.array_equal(x.path, y.path, equal_nan=True)
-        assert (x.end, x.max_v, x.landed, x.target_points) == (y.end, y.max_v, y.landed, y.target_points)
+        assert np.array_equal(x.path.view(np.uint64), y.path.view(np.uint64))
+        for f in ("end", "max_v", "target_points"):
+            assert _bits(getattr(x, f)) == _bits(getattr(y, f)), f
+        assert x.landed == y.landed
 
 
 def test_section6_closed_loops_bit_for_bit(monkeypatch, section6_design) -> None:  # noqa: ANN001
@@ -363,3 +370,33 @@ def test_closed_loop_outside_the_subset_stays_numpy(section6_design) -> None:  #
     assert _program([(ex, ["1", "2"], 0, [0, 1])], 2, 2) is None
     ok = parse_expression("sat(x2 - x1, 3)", 2, {}, {"1", "2"})
     assert _program([(ok, ["1", "2"], 0, [0, 1])], 2, 2) is not None
+
+
+def test_closed_loop_edge_inputs_bit_for_bit(monkeypatch, section6_design) -> None:  # noqa: ANN001
+    """A scalar exogenous velocity (broadcast, as ``out[r] = v`` does), a NaN exogenous
+    velocity (NaN states and peaks; the peak's NaN bits are numpy's: np.maximum returns a NaN operand as it is) and an
+    expression whose root is replaced between calls (another tape, not a stale one)."""
+    from symabs.control import closed_loop_step
+    from symabs.transys import AgentAbstraction
+
+    D = section6_design
+    abs_ = {"1": AgentAbstraction(D, "1")}
+    post = abs_["1"].post([[41, 30], [30, 30]]).successors
+
+    def step(x1, exo):  # noqa: ANN001, ANN202
+        return [closed_loop_step(D, abs_, {"1": x1, "2": [4.0, 4.0]}, {"1": post[0]},
+                                 exogenous={"2": exo}, agents=["1", "2"])]  # fmt: skip
+
+    for x1, exo in (([9.0, 4.0], -1.0), ([9.0, 4.0], np.float64(2.5)), ([9.0, 4.0], [np.nan, -4.0])):
+        a, b = _both_paths(monkeypatch, lambda x1=x1, exo=exo: step(x1, exo))
+        _same_steps(a, b)
+        bits = [np.array(list(r[0].max_v.values())).view(np.uint64) for r in (a, b)]
+        assert np.array_equal(*bits)
+    ex = abs_["1"].ref.dyn.exprs["1"]
+    old = ex.root
+    try:
+        ex.root = parse_expression("sat(x1 - x2, rho)", 2, {"rho": Fraction(10)}, {"1", "2"}).root
+        a, b = _both_paths(monkeypatch, lambda: step([9.0, 4.0], [-1.0, -4.0]))
+        _same_steps(a, b)
+    finally:
+        ex.root = old
