@@ -306,14 +306,14 @@ def ball_cells(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> BallCells:
 
 
 def _ranges(c, r, cols, lo, h, scale):  # noqa: ANN001, ANN202
-    """:func:`_float_ranges`, compiled (``symabs.compiled_kernels.float_ranges``: the same
+    """:func:`_float_ranges`, compiled (``symabs.compiled_cells.float_ranges``: the same
     operations element by element, so the same values) when the kernels are loaded or the
     batch is large; else numpy."""
     from .compiled_rk4 import pays_off
 
     if cols.size < 4096 or not pays_off(cols.size * 4e-7):  # numpy: about 0.4 us each
         return _float_ranges(c, r, cols, lo, h, scale)
-    from .compiled_kernels import float_ranges
+    from .compiled_cells import float_ranges
 
     C, Q = cols.shape[:2]
     k0, k1 = np.empty((C, Q), dtype=np.int64), np.empty((C, Q), dtype=np.int64)

@@ -4,7 +4,8 @@ Commands: ``neighbors``, ``formulas``, ``verify``, ``prove``, ``post``, ``table`
 Exit codes: 0 success (verify: every obligation proved or passed), 1 a
 refuted obligation, 3 some unknown and none refuted, 2 bad input (nothing
 is written); the console script adds 141 when the reader of its output leaves early
-(``symabs ... | head``) and 120 when its output cannot be flushed (:func:`entry`).  Every error is one line on stderr,
+(``symabs ... | head``) and 120 when its output cannot be flushed (:func:`entry`).
+Every error is one line on stderr,
 ``symabs <cmd>: error: <field or flag>: <problem>; got <value>``; requests whose cost grows
 with an input are estimated first and refused over a budget (docs/spec.md "Limits and
 budgets"; ``--budget F`` multiplies the default budgets).

@@ -126,7 +126,7 @@ def ready() -> bool:
     if not available():
         return False
     try:
-        from . import compiled_kernels, compiled_orbits  # noqa: F401
+        from . import compiled_cells, compiled_kernels, compiled_orbits  # noqa: F401
     except (ImportError, RuntimeError, OSError):
         _BROKEN = True
         return False

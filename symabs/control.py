@@ -325,10 +325,11 @@ def _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps):  # noqa: ANN001,
     w = np.stack([plans[i]["w"] for i in ctrl]) if ctrl else np.zeros((0, n))
     exo_rows = [(row[a], np.broadcast_to(np.asarray(v, dtype=float), (n,)))  # out[r] = v
                 for a, v in exo.items() if a in row]  # fmt: skip
-    law = (np.array([row[i] for i in ctrl], dtype=np.int64), f_ref,
-           zeta if ctrl else np.zeros((len(times), 0)), c, w,
-           np.array([r for r, _ in exo_rows], dtype=np.int64),
-           np.array([v for _, v in exo_rows]).reshape(len(exo_rows), n), np.zeros(len(ctrl)))  # fmt: skip
+    exo_r = np.array([r for r, _ in exo_rows], dtype=np.int64)
+    exo_v = np.array([v for _, v in exo_rows]).reshape(len(exo_rows), n)
+    zeta = zeta if ctrl else np.zeros((len(times), 0))
+    ctrl_r = np.array([row[i] for i in ctrl], dtype=np.int64)
+    law = (ctrl_r, f_ref, zeta, c, w, exo_r, exo_v, np.zeros(len(ctrl)))
     return _Loop(items, law, X0, dt, steps, {float(t): k for k, t in enumerate(times)})
 
 

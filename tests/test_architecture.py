@@ -40,6 +40,8 @@ LAYERS: dict[str, int] = {
     "compiled_rk4": 2,
     "compiled_kernels": 2,
     "compiled_orbits": 2,
+    "compiled_cells": 2,
+    "lattice": 2,
     "intervals": 2,
     "trajectories": 2,
     # 3 constants of Sections 4-5

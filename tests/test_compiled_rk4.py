@@ -180,11 +180,11 @@ def test_small_calls_stay_in_numpy_until_loaded(monkeypatch) -> None:  # noqa: A
 @given(n=st.integers(1, 4), seed=st.integers(0, 2**32 - 1),
        h=st.sampled_from([0.45, 0.5, 1 / 3, 0.1, 9 / 14 / 2**0.5]))  # fmt: skip
 def test_float_ranges_of_the_one_rule_bit_for_bit(n, seed, h):
-    """compiled_kernels.float_ranges against cells._float_ranges (the float part of the one
+    """compiled_cells.float_ranges against cells._float_ranges (the float part of the one
     Post rule, ball_cells): ranges and ambiguity flags equal, on centres snapped to cell
     boundaries and radii a few ulps from cell widths."""
     from symabs.cells import _float_ranges
-    from symabs.compiled_kernels import float_ranges
+    from symabs.compiled_cells import float_ranges
 
     rng = np.random.default_rng(seed)
     hs = np.full(n, h) * rng.choice([1.0, 2.0], n)
