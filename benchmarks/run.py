@@ -482,6 +482,8 @@ def main() -> None:
     ap.add_argument("--against", type=Path, metavar="DIR",
                     help="run: alternate with the checkout DIR (same-hour comparison)")
     a = ap.parse_args()
+    if a.against is not None and not (a.against / "symabs" / "cli.py").is_file():
+        ap.error(f"--against: not a symabs checkout (no symabs/cli.py); got {str(a.against)!r}")
     if a.case in (None, "neighbors"):
         bench_neighbors(a.quick)
     if a.case in (None, "table"):

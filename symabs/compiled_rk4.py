@@ -40,7 +40,7 @@ import numpy as np
 
 __all__ = [
     "Program", "program", "available", "ready", "worthwhile", "pays_off", "loaded", "warm_up",
-    "run", "dense_rk4", "MIN_TRIAL_STEPS",
+    "run", "dense_rk4", "no_law", "MIN_TRIAL_STEPS",
 ]  # fmt: skip
 
 #: A call of validated_rk4 runs compiled when the kernel is loaded in this process or when
@@ -182,10 +182,8 @@ def warm_up() -> float:
     X0[0, 1] = 3.0
     cfg = (0.5, (0.5, 0.5), np.ones(1), 1.0, 0, 1, 256, 1)  # one plain step, no refinement
     run(prog, X0, np.zeros(1), cfg, np.full((9, 1), 0.5))
-    z, one = np.zeros((0, 2)), np.zeros((1, 3), np.int64)  # the closed loop's kernel too
-    law = (np.zeros(1, np.int64), np.zeros((3, 1, 2)), np.zeros((3, 1)), np.zeros((1, 2)),
-           np.zeros((1, 2)), np.zeros(0, np.int64), z, np.zeros(1))  # fmt: skip
-    dense_rk4(prog, X0[0], 0.5, one, one, law)
+    step = np.zeros((1, 3), np.int64)  # the closed loop's kernel too (one plain step)
+    dense_rk4(prog, X0[0], 0.5, step, step, no_law(2))
     return time.perf_counter() - t0
 
 
@@ -334,6 +332,14 @@ def _cores() -> int:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
         return os.cpu_count() or 1
+
+
+def no_law(n: int) -> tuple:
+    """The ``law`` of :func:`dense_rk4` without controlled or exogenous rows (the plain
+    field), in dimension n."""
+    z = np.zeros((0, n))
+    return (np.zeros(0, np.int64), np.zeros((1, 0, n)), np.zeros((1, 0)), z, z,
+            np.zeros(0, np.int64), z, np.zeros(0))  # fmt: skip
 
 
 def dense_rk4(

@@ -225,6 +225,11 @@ def _program(items: list, rows: int, n: int) -> Any:
 _PROGRAMS: dict[tuple, tuple[Any, list]] = {}
 
 
+def _half_step(t: float, h: float) -> int:
+    """The row of the half-step tables (f_i(chi) on t = k h/2) at the stage time t."""
+    return int(round(t / (h / 2)))
+
+
 def _stage_rows(steps: int, h: float, at: dict[float, int]) -> tuple[np.ndarray, np.ndarray]:
     """Rows of the zeta table (``at``: stage time -> row) and of f_ref (half steps) at
     the stage times t, t + h/2, t + h of every step, computed as :func:`rk4` and the
@@ -233,14 +238,8 @@ def _stage_rows(steps: int, h: float, at: dict[float, int]) -> tuple[np.ndarray,
     for j in range(steps):
         t = 0.0 + j * h
         for q, u in enumerate((t, t + 0.5 * h, t + h)):
-            zi[j, q], fi[j, q] = at[u], int(round(u / (h / 2)))
+            zi[j, q], fi[j, q] = at[u], _half_step(u, h)
     return zi, fi
-
-
-def _no_law(n: int) -> tuple:
-    z = np.zeros((0, n))
-    return (np.zeros(0, np.int64), np.zeros((1, 0, n)), np.zeros((1, 0)), z, z,
-            np.zeros(0, np.int64), z, np.zeros(0))  # fmt: skip
 
 
 def _reference_paths(items: list, X0: np.ndarray, dt: Any, steps: int) -> np.ndarray:
@@ -250,11 +249,11 @@ def _reference_paths(items: list, X0: np.ndarray, dt: Any, steps: int) -> np.nda
     if prog is None:
         field = _Fields(items)
         return rk4(lambda t, X: field(X), X0, dt, steps, dense=True)[1]
-    from .compiled_rk4 import dense_rk4
+    from .compiled_rk4 import dense_rk4, no_law
 
     h = float(dt) / steps
-    idx = np.zeros((steps, 3), np.int64)
-    _, path, _ = dense_rk4(prog, X0[0], h, idx, idx, _no_law(X0.shape[-1]))
+    idx = np.zeros((steps, 3), np.int64)  # no law: its tables are never read
+    _, path, _ = dense_rk4(prog, X0[0], h, idx, idx, no_law(X0.shape[-1]))
     return path[:, None]
 
 
@@ -318,16 +317,16 @@ def _loop_field(design, dyn, ids, ctrl, exo, plans, X0, steps):  # noqa: ANN001,
         p = plans[i]
         ref = {a: p["chi"][:, p["pos"][a]] for a in (i, *spec.agents[i].neighbors)}
         f_ref[:, g] = dyn.f(i, ref)
-    times = _stage_times(steps, h)
-    zeta = np.stack([plans[i]["zeta"].zeta_float(times) for i in ctrl], axis=1) if ctrl else None
-    n = X0.shape[1]
-    c = np.stack([(plans[i]["xG"] - X0[row[i]]) / dt for i in ctrl]) if ctrl else np.zeros((0, n))
-    w = np.stack([plans[i]["w"] for i in ctrl]) if ctrl else np.zeros((0, n))
+    times, n = _stage_times(steps, h), X0.shape[1]
+    zeta, c, w = np.zeros((len(times), 0)), np.zeros((0, n)), np.zeros((0, n))
+    if ctrl:
+        zeta = np.stack([plans[i]["zeta"].zeta_float(times) for i in ctrl], axis=1)
+        c = np.stack([(plans[i]["xG"] - X0[row[i]]) / dt for i in ctrl])
+        w = np.stack([plans[i]["w"] for i in ctrl])
     exo_rows = [(row[a], np.broadcast_to(np.asarray(v, dtype=float), (n,)))  # out[r] = v
                 for a, v in exo.items() if a in row]  # fmt: skip
     exo_r = np.array([r for r, _ in exo_rows], dtype=np.int64)
     exo_v = np.array([v for _, v in exo_rows]).reshape(len(exo_rows), n)
-    zeta = zeta if ctrl else np.zeros((len(times), 0))
     ctrl_r = np.array([row[i] for i in ctrl], dtype=np.int64)
     law = (ctrl_r, f_ref, zeta, c, w, exo_r, exo_v, np.zeros(len(ctrl)))
     return _Loop(items, law, X0, dt, steps, {float(t): k for k, t in enumerate(times)})
@@ -353,7 +352,7 @@ class _Loop:
         if len(ctrl):
             z = zeta[self.at[t]]
             f_act = out[self.cr]
-            k = f_ref[int(round(t / (self.h / 2)))] - f_act + c + z[:, None] * w
+            k = f_ref[_half_step(t, self.h)] - f_act + c + z[:, None] * w
             sq = k[:, 0] * k[:, 0]  # |k|^2 summed in component order (as the kernel does)
             for q in range(1, k.shape[1]):
                 sq = sq + k[:, q] * k[:, q]

@@ -547,14 +547,17 @@ def validated_rk4(
     if _compiled(field, X0, steps):
         from .compiled_rk4 import run
 
-        X, E, nacc, trials = run(field.program, X0, e0, cfg, _theta_coefficients(m))
-        bad = ~(np.isfinite(E) & np.isfinite(X).all(axis=(1, 2)))
-        return Validated(X, np.where(bad, _INF, E), nacc, trials)
+        return _validated(*run(field.program, X0, e0, cfg, _theta_coefficients(m)))
     X, E, nacc, trials = np.empty_like(X0), np.empty(C), np.empty(C, np.int64), 0
     for s in range(0, C, chunk):
         st = _State(X0[s : s + chunk], field.f(X0[s : s + chunk]), e0[s : s + chunk])
         trials += _run(field, st, cfg)
         X[s : s + chunk], E[s : s + chunk], nacc[s : s + chunk] = st.Y, st.E, st.nacc
+    return _validated(X, E, nacc, trials)
+
+
+def _validated(X: np.ndarray, E: np.ndarray, nacc: np.ndarray, trials: int) -> Validated:
+    """Both paths' result: no bound (inf) where the margin or the state is not finite."""
     bad = ~(np.isfinite(E) & np.isfinite(X).all(axis=(1, 2)))
     return Validated(X, np.where(bad, _INF, E), nacc, trials)
 

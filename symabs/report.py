@@ -186,8 +186,7 @@ def _load_kernels_before_fork() -> None:
     samples and every scenario's closed loops."""
     from . import compiled_rk4
 
-    if compiled_rk4.available():
-        compiled_rk4.warm_up()
+    compiled_rk4.warm_up()  # nothing when numba is unavailable or turned off
 
 
 def run_job(
