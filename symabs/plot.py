@@ -44,6 +44,19 @@ def _figure(**kw):  # noqa: ANN003, ANN202
     return fig, fig.subplots(**kw)
 
 
+def _place(fig, ncols: int, *, left: float, right: float, bottom: float, top: float,  # noqa: ANN001
+           gap: float) -> None:  # fmt: skip
+    """``subplots_adjust`` with the margins and the gap between panels in inches.
+
+    The figures of ``symabs run`` have fixed font sizes, so their text needs fixed room;
+    ``tight_layout`` measures it by drawing the figure once more, which took about half of
+    each figure's time (0.6-0.7 s of 1.2-1.6 s on the 2-core machine)."""
+    w, h = fig.get_size_inches()
+    panel = (w - left - right - gap * (ncols - 1)) / ncols
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h,
+                        top=1 - top / h, wspace=gap / panel)  # fmt: skip
+
+
 _TERM_LABELS = {
     "k1_neighbours": "k1: L1 sqrt(Nmax) (alpha_i + beta)",
     "k1_self": "k1: L2 |x_i - chi_i|",
@@ -89,7 +102,7 @@ def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
         f"d_max = {D.dmax}, zeta = {D.spec.design.zeta}",
         fontsize=10,
     )
-    fig.tight_layout()
+    _place(fig, len(ids), left=0.8, right=0.15, bottom=0.55, top=0.7, gap=0.55)
     out = Path(path)
     fig.savefig(out, dpi=120)
     return out
@@ -126,6 +139,8 @@ def section6_figure(
     ``colors`` maps agent ids to the colour of their reachable cells (default: the spec's
     ``[scenario] colors``, else :data:`SECTION6_COLORS`, the paper's blue / magenta / yellow
     for agents 3 / 1 / 4); agents without a colour are grey."""
+    from matplotlib.collections import LineCollection
+
     fig, axes = _figure(nrows=1, ncols=len(results), figsize=(6 * len(results), 6), squeeze=False)
     for ax, (title, r) in zip(axes[0], results, strict=True):
         grid = r.design.grid
@@ -154,10 +169,9 @@ def section6_figure(
                 zorder=4,
                 label=f"agent {a} (sampled)",
             )
-        for step in r.sample_plan:
-            p = step.path
-            for k in range(p.shape[1]):
-                ax.plot(p[:, k, 0], p[:, k, 1], "-", color="k", lw=0.6, zorder=3)
+        paths = [step.path[:, k, :2] for step in r.sample_plan for k in range(step.path.shape[1])]
+        if paths:  # one artist for all the closed-loop paths
+            ax.add_collection(LineCollection(paths, colors="k", linewidths=0.6, zorder=3))
         lo = [float(x) for x in grid.lo]
         hi = [float(x) for x in grid.hi]
         ax.set_xlim(lo[0], hi[0])
@@ -171,7 +185,7 @@ def section6_figure(
         )
         ax.legend(fontsize=7, loc="lower left")
         ax.grid(False)
-    fig.tight_layout()
+    _place(fig, len(results), left=0.7, right=0.25, bottom=0.45, top=0.75, gap=0.7)
     out = Path(path)
     fig.savefig(out, dpi=110)
     return out
