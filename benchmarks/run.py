@@ -225,7 +225,7 @@ def bench_table4(quick: bool) -> None:
     time budget (its refusal states the same estimate)."""
     from symabs.cells import box_counts, never_blocking
     from symabs.design import design
-    from symabs.pattern_table import _pattern_offsets
+    from symabs.pattern_table import _pattern_offsets, realizable, realizable_patterns
     from symabs.spec import load_spec
     from symabs.transys import AgentAbstraction
 
@@ -239,6 +239,8 @@ def bench_table4(quick: bool) -> None:
     S = 20_000 if quick else 100_000
     keys = np.sort(np.random.default_rng(0).choice(P, S, replace=False))
     rel = _pattern_offsets(keys, spans, shift, 3, 2)
+    rel = rel[realizable(rel, D.grid.counts)]  # the table integrates only these
+    S, live = len(rel), realizable_patterns(D.grid.counts, 3)
     t0 = time.perf_counter()
     delta, eps = ab._integrate_offsets(rel)
     t1 = time.perf_counter()
@@ -251,7 +253,7 @@ def bench_table4(quick: bool) -> None:
     from symabs.cells import CompactCells
 
     per_pattern = (delta.nbytes + eps.nbytes + CompactCells.of(rc).nbytes) / S
-    orbits = -(-P // len(ab.symmetries))  # one integration per orbit (symabs.symmetry)
+    orbits = -(-live // len(ab.symmetries))  # one integration per realizable orbit
     eng = (t1 - t0) / S * orbits + (t2 - t1) / S * orbits  # counts: one per orbit too
     base = _naive_per_config(D, 3, 20 if quick else 100) * C
     emit(
@@ -269,8 +271,9 @@ def bench_table4(quick: bool) -> None:
         sample_s=round(t2 - t0, 3),
         sample_patterns_s=round(t1 - t0, 3),
         sample_count_s=round(t2 - t1, 3),
-        transitions_estimate=round(ins / S * P),
-        dropped_estimate=round((tot - ins) / S * P),
+        transitions_estimate=round(ins / S * live),
+        dropped_estimate=round((tot - ins) / S * live),
+        patterns_realizable=live,
         sample_never_blocking=cleared,
         eps_max=float(eps.max()),
         resident_estimate_gib=round(per_pattern * P / 2**30, 2),
@@ -280,8 +283,9 @@ def bench_table4(quick: bool) -> None:
         target="<= 60 s, <= 4 GiB resident (issue 9): "
         f"{'met' if eng <= 60 else 'NOT met'}; engine_s is extrapolated "
         "(--case table4full builds it)",
-        note=f"engine on {S:,} random offset patterns of {P:,} (validated tiers, exact counts "
-        "of all configurations sharing them), extrapolated to one pattern per orbit (the "
+        note=f"engine on {S:,} random realizable offset patterns of {P:,} (validated tiers, "
+        "exact counts of all configurations sharing them), extrapolated to one realizable "
+        "pattern per orbit (the "
         "counts take one representative per orbit times its size); baseline: solve_ivp + "
         "exact successor enumeration per configuration, extrapolated to all configurations",
     )

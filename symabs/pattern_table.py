@@ -24,6 +24,8 @@ __all__ = [
     "pattern_seconds",
     "pattern_keys",
     "offset_spans",
+    "realizable",
+    "realizable_patterns",
     "MEMORY_LIMIT",
     "TIME_LIMIT_S",
     "PATTERN_SECONDS",
@@ -69,6 +71,9 @@ class PatternTable:
     integrated: int = 0  # patterns integrated (one per orbit of the symmetries)
     #: (representative keys, orbit sizes) when the table was built one orbit at a time
     orbits: tuple[np.ndarray, np.ndarray] | None = None
+    #: the largest margin of the integrated patterns (``inf`` when one has no bound); None
+    #: when unknown (a table read from a store, whose attributes hold it)
+    eps_max: float | None = None
 
     @staticmethod
     def build(
@@ -78,14 +83,14 @@ class PatternTable:
         time_limit_s: float = TIME_LIMIT_S,
     ) -> PatternTable:
         """Validate every offset pattern, or refuse with the estimate (memory or time)."""
-        n = ab.grid.dimension
+        n, A = ab.grid.dimension, ab.n_members
         spans = ab._spans
         P = math.prod(spans)
         need = P * (n + 1) * 8 * 4
         what = f"the pattern table of agent {ab.agent} ({P:,} offset patterns)"
         if need > memory_limit:
             raise ResourceRefusal(what, need, memory_limit)
-        est = pattern_seconds(P, len(ab.symmetries), n)
+        est = pattern_seconds(P, len(ab.symmetries), n, realizable_patterns(ab.grid.counts, A))
         if est > time_limit_s:
             raise ResourceRefusal.time(what, est, time_limit_s)
         return PatternTable._build_orbits(ab, progress)
@@ -93,9 +98,18 @@ class PatternTable:
     @staticmethod
     def _build_orbits(ab: Any, progress: Callable[[float], None] | None) -> PatternTable:
         """:meth:`build`: the orbit representative of every pattern, computed once
-        (:func:`_representatives`); one integration per representative; the others
-        unfolded, chi(p) = Q^T chi(Q p); the orbits and their sizes kept for
-        :meth:`count_transitions` (None without symmetries: every pattern its own orbit)."""
+        (:func:`_representatives`); one integration per representative that some
+        configuration has (:func:`realizable`); the others unfolded, chi(p) = Q^T chi(Q p);
+        the orbits and their sizes kept for :meth:`count_transitions` (None when every
+        pattern is integrated).
+
+        A pattern that no configuration of the grid has is not integrated: it holds
+        ``delta = 0`` and ``eps = inf`` ("no bound"; Post of a configuration never reads
+        it, its counts are 0, and its rule selects no cell).  Realizability is the same on
+        an orbit (a proved symmetry maps the grid's index box onto itself, see
+        :meth:`count_transitions`), so an orbit is integrated or skipped whole.  Agent 4 of
+        Section 6: 56 % of the 5.7e7 patterns are realizable (the members' offsets must fit
+        in 44 cells per axis)."""
         A, n, spans, shift = ab.n_members, ab.grid.dimension, ab._spans, ab._shift
         P = math.prod(spans)
         compiled = _orbit_build(P)
@@ -109,12 +123,18 @@ class PatternTable:
             if progress:
                 progress(0.05 * min(1.0, (s + len(keys)) / P))
         own = np.concatenate(reps)
-        delta, eps = np.empty((P, n)), np.empty(P)
+        delta, eps = np.zeros((P, n)), np.full(P, np.inf)
+        kept = []
         for s in range(0, len(own), PATTERN_CHUNK):
-            k = own[s : s + PATTERN_CHUNK]
-            delta[k], eps[k] = ab._integrate_offsets(_pattern_offsets(k, spans, shift, A, n))
+            rel = _pattern_offsets(own[s : s + PATTERN_CHUNK], spans, shift, A, n)
+            live = realizable(rel, ab.grid.counts)
+            k = own[s : s + PATTERN_CHUNK][live]
+            kept.append(k)
+            if len(k):
+                delta[k], eps[k] = ab._integrate_offsets(rel[live])
             if progress:
-                progress(0.05 + 0.4 * min(1.0, (s + len(k)) / len(own)))
+                progress(0.05 + 0.4 * min(1.0, (s + len(live)) / len(own)))
+        own = np.concatenate(kept)
         for s in range(0, P, ORBIT_CHUNK):  # the other patterns: chi(p) = Q^T chi(Q p)
             keys = np.arange(s, min(P, s + ORBIT_CHUNK))
             other = keys[which[keys] != 0]
@@ -124,8 +144,10 @@ class PatternTable:
         if len(own) < P:
             orbits = (own, np.bincount(rep, minlength=P)[own])
         del rep, which
+        top = float(np.max(eps[own], initial=0.0))  # of every orbit, before _keep
         table = PatternTable(ab, delta, eps, spans, shift, integrated=len(own), orbits=orbits)
         table._keep(ab._cache)
+        table.eps_max = max([top] + [float(v[1]) for v in ab._cache.values()])
         if progress:
             progress(0.5)
         return table
@@ -288,16 +310,19 @@ def _orbit_build(rows: int) -> bool:
     return compiled_rk4.ready()
 
 
-def pattern_seconds(rows: int, symmetries: int, dimension: int = 2) -> float:
-    """The estimated time of a pattern table of ``rows`` offset patterns: one validated
-    integration per orbit of the ``symmetries`` (about rows / |group| orbits), plus the
+def pattern_seconds(
+    rows: int, symmetries: int, dimension: int = 2, realizable: int | None = None
+) -> float:
+    """The estimated time of a pattern table of ``rows`` offset patterns, ``realizable`` of
+    them (:func:`realizable_patterns`; default all) had by some configuration: one validated
+    integration per orbit of the realizable ones (about realizable / |group| orbits), plus the
     representatives' keys (|group| keys per pattern, computed once) and, on the numpy path,
     the counts of one representative per orbit; the compiled constants when the kernels
     are installed.  The constants are measured in 2-D (agent 4
     of Section 6) and scaled by (dimension / 2)^3 (a 3-D agent with 48 symmetries took 3.3
     and 4.7 times the 2-D constants, compiled and numpy)."""
     g = max(1, int(symmetries))
-    orbits = -(-int(rows) // g)
+    orbits = -(-int(rows if realizable is None else realizable) // g)
     scale = (max(1, int(dimension)) / 2) ** 3
     if _compiled():
         keys = int(rows) * g * COMPILED_KEY_SECONDS if g > 1 else 0.0
@@ -313,6 +338,36 @@ def pattern_keys(rel: np.ndarray, spans: tuple[int, ...], shift: np.ndarray) -> 
         return np.zeros(len(rel), dtype=np.int64)
     flat = rel[:, 1:, :].reshape(len(rel), -1) + shift
     return np.ravel_multi_index(tuple(flat.T), tuple(spans))
+
+
+def realizable(rel: np.ndarray, counts: tuple[int, ...]) -> np.ndarray:
+    """The offset patterns rel (P, A, n) that some configuration of a grid of ``counts``
+    cells per axis has: per axis, the members' offsets (the own 0 included) span at most
+    ``count - 1`` cells (the own cells of :meth:`PatternTable.count_transitions`'s box,
+    ``max(0, -min) .. min(N - 1, N - 1 - max)``, are then not empty)."""
+    N = np.asarray(counts, dtype=np.int64)
+    return ((rel.max(axis=1) - rel.min(axis=1)) <= N - 1).all(axis=1)
+
+
+def realizable_patterns(counts: tuple[int, ...], members: int) -> int:
+    """How many offset patterns of ``members`` agents some configuration has (the count of
+    :func:`realizable`): per axis with L = count - 1, the k = members - 1 offsets together
+    with 0 span at most L.  Grouped by m = min(0, offsets): m = 0 gives (L + 1)^k tuples
+    (all in 0..L), each m in -L..-1 gives (L + 1)^k - L^k (all in m..m + L, one equal to m).
+
+    Examples
+    --------
+    >>> realizable_patterns((44, 44), 3)   # agent 4 of Section 6: 5677^2 of 87^4
+    32228329
+    >>> realizable_patterns((44, 44), 2) == 87**2   # two members: every pattern
+    True
+    """
+    k = members - 1
+    out = 1
+    for c in counts:
+        L = int(c) - 1
+        out *= (L + 1) ** k + L * ((L + 1) ** k - L**k)
+    return out
 
 
 def offset_spans(counts: tuple[int, ...], members: int) -> tuple[list[int], list[int]]:

@@ -52,6 +52,7 @@ from .pattern_table import (
     PatternTable,
     offset_spans,
     pattern_seconds,
+    realizable_patterns,
 )
 from .scheduling import Runner
 from .spec import Spec, parse_spec
@@ -118,7 +119,7 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
         g["delta"][:] = pt.delta
         g["eps"][:] = pt.eps
         tr, dr, bl = pt.count_transitions()
-        eps_max = float(np.max(pt.eps, initial=0.0))
+        eps_max = pt.eps_max
     else:
         from .cells import ball_cells
 
@@ -178,6 +179,7 @@ def _plan(
         if ab.use_patterns:
             spans, shift = offset_spans(ab.grid.counts, ab.n_members)
             entry["spans"], entry["rows"], entry["shift"] = spans, math.prod(spans), shift
+            entry["realizable"] = realizable_patterns(ab.grid.counts, ab.n_members)
         else:
             entry["rows"] = ab.n_configurations()
         try:
@@ -198,7 +200,7 @@ def _refuse_early(entry: dict[str, Any], group: list[str], symmetries: int) -> N
     what = f"the table of agent {group[0]} ({rows:,} {entry['kind']})"
     if rows * (n + 1) * 8 * 4 > MEMORY_LIMIT:
         raise ResourceRefusal(what, rows * (n + 1) * 8 * 4, MEMORY_LIMIT)
-    est = pattern_seconds(rows, symmetries, n)
+    est = pattern_seconds(rows, symmetries, n, entry.get("realizable"))
     if entry["kind"] == "patterns" and est > TIME_LIMIT_S:
         raise ResourceRefusal.time(what, est, TIME_LIMIT_S)
 

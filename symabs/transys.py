@@ -65,6 +65,7 @@ from .pattern_table import (
     offset_spans,
     pattern_keys,
     pattern_seconds,
+    realizable_patterns,
 )
 from .symmetry import SignedPermutation, symmetry_group
 from .trajectories import ReferenceSystem
@@ -188,7 +189,10 @@ class AgentAbstraction:
         group = symmetry_group(roots, self.grid.dimension, self.grid.h, self.grid.counts)
         rows = math.prod(self._spans)
         n = self.grid.dimension
-        if len(group) > 1 and pattern_seconds(rows, len(group), n) >= pattern_seconds(rows, 1, n):
+        live = realizable_patterns(self.grid.counts, self.n_members)
+        if len(group) > 1 and (
+            pattern_seconds(rows, len(group), n, live) >= pattern_seconds(rows, 1, n, live)
+        ):
             return group[:1]  # the representatives' keys would cost more than they save
         return group
 
@@ -602,19 +606,25 @@ class TransitionTable:
 
     def to_json(self) -> dict[str, Any]:
         ab = self.abstraction
-        eps = self.patterns.eps if self.patterns is not None else self.eps
+        pt = self.patterns
+        eps_max = pt.eps_max if pt is not None else None
+        if eps_max is None:
+            eps_max = float(np.max(self.eps if pt is None else pt.eps, initial=0.0))
         return {
             "agent": ab.agent,
             "order": list(ab.order),
             "configurations": self.n_configurations,
             "patterns": None if self.patterns is None else len(self.patterns.delta),
             "patterns_integrated": None if self.patterns is None else self.patterns.integrated,
+            "patterns_realizable": None if pt is None else realizable_patterns(
+                ab.grid.counts, ab.n_members
+            ),
             "symmetries": [str(q) for q in ab.symmetries],
             "transitions": self.transitions,
             "dropped_outside_workspace": self.dropped,
             "blocking_configurations": self.blocking,
             "r": fraction_str(ab.r_lower),
-            "eps_max": float(np.max(eps, initial=0.0)),
+            "eps_max": eps_max,
             "steps": ab.steps,
             "bytes_per_configuration": self.bytes_per_configuration,
         }

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from symabs.cells import Grid, ball_cells
+from symabs.cells import BallCells, Grid, ball_cells
 from symabs.design import design
 from symabs.errors import ResourceRefusal
 from symabs.transys import AgentAbstraction
@@ -208,3 +208,38 @@ def test_counts_with_blocking_configurations(lam):
     sizes = [len(tab.successors(k)) for k in range(tab.n_configurations)]
     assert tab.blocking > 0 and tab.transitions == sum(sizes)
     assert tab.blocking == sum(1 for s in sizes if s == 0)
+
+
+def test_only_realizable_patterns_are_integrated():
+    """A pattern no configuration has is not integrated (delta 0, eps inf: no bound, never
+    read).  Oracle: the keys of every configuration of a 9 x 9 grid with three members
+    (531,441 configurations), and the successor counts summed over all of them with the rule
+    applied per configuration, against the orbit counts."""
+    from test_symmetry import REPULSIVE
+
+    from symabs.pattern_table import _pattern_offsets, realizable, realizable_patterns
+    from symabs.spec import parse_spec
+
+    D = design(parse_spec(REPULSIVE.replace("LAM", "2/5")))
+    ab = AgentAbstraction(D, "1")
+    assert ab.n_members == 3 and len(ab.symmetries) == 8
+    tab, pt = ab.table(), ab.patterns()
+    configs = ab.configurations(np.arange(ab.n_configurations()))
+    seen = np.unique(pt.key(configs))
+    P = len(pt.eps)
+    rel = _pattern_offsets(np.arange(P), pt.spans, pt.shift, 3, 2)
+    live = realizable(rel, D.grid.counts)
+    assert np.array_equal(np.flatnonzero(live), seen)
+    assert len(seen) == realizable_patterns(D.grid.counts, 3) == 47_089 < P == 83_521
+    assert np.isfinite(pt.eps[live]).all() and (pt.eps[live] < 1e-3).all()
+    assert np.isinf(pt.eps[~live]).all() and not pt.delta[~live].any()
+    assert pt.eps_max == float(pt.eps[live].max()) == tab.to_json()["eps_max"]
+    reps, sizes = pt.orbits
+    assert live[reps].all() and sizes.sum() == len(seen) and pt.integrated == len(reps)
+    rc = pt.cells(pt.key(configs))
+    own = configs[:, 0, :]
+    inside, _ = BallCells(rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:],
+                          D.grid.counts).totals()  # fmt: skip
+    assert int(inside.sum()) == tab.transitions
+    assert int(np.count_nonzero(inside == 0)) == tab.blocking
+    assert tab.to_json()["patterns_realizable"] == 47_089
