@@ -178,7 +178,7 @@ def bench_table(quick: bool) -> None:
         patterns=len(pt.delta),
         patterns_s=round(t_patterns, 3),
         count_s=round(eng - t_patterns, 3),
-        eps_max=float(pt.eps.max()),
+        eps_max=pt.eps_max,
         undecided_patterns=int(np.count_nonzero(~ab._decided(pt.delta, pt.eps))),
         eps_max_undecided=float(np.max(pt.eps[~ab._decided(pt.delta, pt.eps)], initial=0.0)),
         blocking=tab.blocking,
@@ -332,7 +332,7 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
         transitions=tab.transitions,
         dropped_outside_workspace=tab.dropped,
         blocking=tab.blocking,
-        eps_max=float(pt.eps.max()),
+        eps_max=pt.eps_max,  # of the integrated (realizable) patterns
         post_per_config_s=post_s,
         peak_rss_gib=round(rss / 2**30, 2),
         target="<= 60 s, <= 4 GiB resident (issue 9)",
