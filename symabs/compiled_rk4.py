@@ -40,7 +40,8 @@ import numpy as np
 
 __all__ = [
     "Program", "program", "available", "ready", "worthwhile", "pays_off", "loaded", "warm_up",
-    "run", "dense_rk4", "no_law", "MIN_TRIAL_STEPS",
+    "run", "dense_rk4", "no_law", "specialize", "specialize_for", "MIN_TRIAL_STEPS",
+    "SPECIALIZE_SECONDS",
 ]  # fmt: skip
 
 #: A call of validated_rk4 runs compiled when the kernel is loaded in this process or when
@@ -298,6 +299,9 @@ def run(
 
     global _LOADED
     _LOADED = True
+    tape = _TAPES.get(id(prog))
+    if tape is not None and tape[0] is prog:  # the straight-line module (specialize)
+        K = tape[1]
     hf, hq, eL, share, D, m, cap, total = cfg
     X0 = np.ascontiguousarray(X0, dtype=float)
     C = X0.shape[0]
@@ -325,6 +329,54 @@ def run(
             for j in jobs:
                 j.result()
     return X, E, nacc, int(tries.sum())
+
+
+#: Programs with a straight-line module (:func:`specialize`): id -> (program, module); the
+#: program is kept so that its id is not reused while it is here.
+_TAPES: dict[int, tuple[Program, Any]] = {}
+
+
+def specialize(prog: Program) -> bool:
+    """Run :func:`run` for ``prog`` with its straight-line module (:mod:`symabs.compiled_tapes`:
+    the tape unrolled, the same values bit for bit; its first compilation on a machine takes
+    20-40 s, then numba's disk cache loads it).  False (nothing changes) when the tape is
+    outside the generator, no cache directory is writable, ``SYMABS_TAPES=0`` or
+    :func:`ready` fails."""
+    if id(prog) in _TAPES and _TAPES[id(prog)][0] is prog:
+        return True
+    if os.environ.get("SYMABS_TAPES", "").strip() == "0" or not ready():
+        return False
+    from . import compiled_tapes
+
+    try:
+        mod = compiled_tapes.load(prog)
+    except (ImportError, OSError, RuntimeError):
+        return False
+    if mod is None:
+        return False
+    if len(_TAPES) >= 64:
+        _TAPES.clear()
+    _TAPES[id(prog)] = (prog, mod)
+    return True
+
+
+#: Work (estimated seconds, compiled) from which :func:`specialize_for` builds a tape's
+#: straight-line module: its first compilation takes 40-60 s on the 2-core machine and then
+#: halves the time per pattern (agent 4 of Section 6: 59 -> 31 us per pattern, 2 threads).
+SPECIALIZE_SECONDS = 60.0
+
+
+def specialize_for(prog: Program | None, seconds: float) -> bool:
+    """:func:`specialize` ``prog`` for work estimated at ``seconds``: when it is at least
+    :data:`SPECIALIZE_SECONDS`, or when the module is compiled on this machine already
+    (:func:`symabs.compiled_tapes.cached`: then it costs nothing)."""
+    if prog is None or not available():
+        return False
+    from . import compiled_tapes
+
+    if seconds >= SPECIALIZE_SECONDS or compiled_tapes.cached(prog):
+        return specialize(prog)
+    return False
 
 
 def _cores() -> int:

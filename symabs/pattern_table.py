@@ -123,6 +123,12 @@ class PatternTable:
             if progress:
                 progress(0.05 * min(1.0, (s + len(keys)) / P))
         own = np.concatenate(reps)
+        if compiled:  # a long build runs with the tape's straight-line module
+            from .compiled_rk4 import specialize_for
+
+            live = realizable_patterns(ab.grid.counts, A)
+            specialize_for(getattr(ab._field, "program", None),
+                           pattern_seconds(P, len(ab.symmetries), n, live))  # fmt: skip
         delta, eps = np.zeros((P, n)), np.full(P, np.inf)
         kept = []
         for s in range(0, len(own), PATTERN_CHUNK):

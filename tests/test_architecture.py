@@ -39,6 +39,7 @@ LAYERS: dict[str, int] = {
     "integrate": 2,
     "compiled_rk4": 2,
     "compiled_kernels": 2,
+    "compiled_tapes": 2,
     "compiled_orbits": 2,
     "compiled_cells": 2,
     "lattice": 2,

@@ -1,0 +1,183 @@
+"""The straight-line kernels of symabs.compiled_tapes equal the interpreter of
+symabs.compiled_kernels bit for bit (reference:trajectories, Definition 3.4: the validated
+reference endpoints of the pattern tables).
+
+The interpreter (itself equal to the numpy path, tests/test_compiled_rk4.py) is the oracle:
+one evaluation along random boxes (values, first and second derivative intervals,
+smoothness) and of the float field, on fixed tapes covering every opcode, and whole
+validated runs of Section 6's agent 4 with every tier.  Each tape's module compiles once per
+machine (numba's cache), so the tapes are fixed and the inputs are drawn.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip("numba")
+
+from symabs import compiled_rk4, compiled_tapes  # noqa: E402
+from symabs.expressions import parse_expression  # noqa: E402
+from symabs.integrate import expression_field  # noqa: E402
+
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
+
+#: every opcode: sat with a constant and a state-dependent radius (tangents on r), norm,
+#: dot, division by a scalar and a vector, components, vector literals, unary minus, mul
+KITCHEN = [
+    "sat(x2 - x1, 1 + norm(x1))",
+    "dot(x1, x2)*[x2[0], -x1[1]]/(2 + norm(x3))",
+    None,
+]
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal bit for bit, NaN for NaN: which NaN (its sign bit) an operation on NaN operands
+    keeps depends on the order the compiler puts them in; a NaN is a NaN to every reader."""
+    na, nb = np.isnan(a), np.isnan(b)
+    return bool(np.array_equal(na, nb) and np.array_equal(a[~na].view(np.uint64),
+                                                          b[~nb].view(np.uint64)))
+
+
+def _program(texts: list[str | None]):  # noqa: ANN202
+    ids = {"1", "2", "3"}
+    exs = [None if t is None else parse_expression(t, 2, {"rho": Fraction(10)}, ids)
+           for t in texts]  # fmt: skip
+    reads = [{"1": 0, "2": 1, "3": 2} if e is not None else {} for e in exs]
+    return expression_field(exs, reads).program
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _kernel() -> None:
+    if not compiled_rk4.ready():
+        pytest.skip("the compiled kernels do not load here")
+    compiled_rk4.warm_up()  # every validated_rk4 call below runs compiled
+
+
+@pytest.fixture(scope="module")
+def tapes():  # noqa: ANN201
+    out = []
+    for texts in (KITCHEN, ["sat(x2 - x1, rho)", "sat(x3 - x2, rho)", None]):
+        prog = _program(texts)
+        mod = compiled_tapes.load(prog)
+        assert prog is not None and mod is not None
+        out.append((prog, mod))
+    return out
+
+
+_ends = st.one_of(
+    st.floats(-30, 30, allow_nan=False),
+    st.sampled_from([0.0, -0.0, 1e-300, 10.0, 9.999999999999998, np.inf, -np.inf, np.nan]),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(which=st.integers(0, 1), top=st.sampled_from([2, 4]),
+       ends=st.lists(_ends, min_size=18, max_size=18), widths=st.sampled_from([0.0, 1e-9, 0.5, 8]),
+       seed=st.integers(0, 2**32 - 1))  # fmt: skip
+def test_along_bit_for_bit(tapes, which, top, ends, widths, seed) -> None:  # noqa: ANN001
+    """``_along`` on boxes (6, 3, 2): value, first and second derivative (lo, hi)."""
+    from symabs import compiled_kernels as K
+
+    prog, mod = tapes[which]
+    rng = np.random.default_rng(seed)
+    base = np.array(ends, dtype=float).reshape(3, 3, 2)  # lower ends of x, x', x''
+    cur = np.empty((6, 3, 2))
+    cur[0::2] = base
+    cur[1::2] = base + rng.uniform(0, widths, size=base.shape)
+    if rng.random() < 0.2:  # some inverted or NaN boxes too
+        cur[1::2] = base - 1.0
+    n = prog.n
+    pj = (prog.op, prog.a, prog.b, prog.k, prog.vargs, prog.cj, prog.cok, prog.roots,
+          prog.rows, n)  # fmt: skip
+    rows = len(prog.op)
+    ws = (np.zeros((rows, 6, 4)), prog.has_t.copy(), np.ones(rows, dtype=np.bool_),
+          prog.width.copy())  # fmt: skip
+    g1, g2 = np.full((6, 3, 2), 7.0), np.full((6, 3, 2), 7.0)
+    ok1 = K._along(pj, *ws, cur, g1, top)
+    ok2 = mod._along(pj, *ws, cur, g2, top)
+    assert ok1 == ok2
+    assert _same(g1, g2)
+
+
+@settings(max_examples=200, deadline=None)
+@given(which=st.integers(0, 1), ends=st.lists(_ends, min_size=6, max_size=6))
+def test_field_bit_for_bit(tapes, which, ends) -> None:  # noqa: ANN001
+    """``_field`` (ReferenceSystem.rhs) at points (3, 2)."""
+    from symabs import compiled_kernels as K
+
+    prog, mod = tapes[which]
+    X = np.array(ends, dtype=float).reshape(3, 2)
+    pf = (prog.op, prog.a, prog.b, prog.k, prog.vargs, prog.cf, prog.width, prog.roots,
+          prog.rows, prog.n)  # fmt: skip
+    F = np.zeros((len(prog.op), 4))
+    o1, o2 = np.full((3, 2), 7.0), np.full((3, 2), 7.0)
+    K._field(pf, F, X, o1)
+    mod._field(pf, F, X, o2)
+    assert _same(o1, o2)
+
+
+def test_section6_agent4_tiers_bit_for_bit(monkeypatch) -> None:  # noqa: ANN001
+    """Whole validated runs (the driver compiled beside the unrolled tape) of realizable
+    offset patterns of Section 6's agent 4, every tier: X, eps, steps and trials equal."""
+    from symabs.design import design
+    from symabs.integrate import validated_rk4
+    from symabs.lattice import lattice_error
+    from symabs.pattern_table import _pattern_offsets, realizable
+    from symabs.spec import load_spec
+    from symabs.transys import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL, AgentAbstraction
+
+    D = design(load_spec("examples/paper_section6.toml"))
+    ab = AgentAbstraction(D, "4")
+    P = int(np.prod(ab._spans))
+    keys = np.sort(np.random.default_rng(3).choice(P, 3000, replace=False))
+    rel = _pattern_offsets(keys, ab._spans, ab._shift, 3, 2)
+    rel = rel[realizable(rel, D.grid.counts)][:600]
+    X0 = rel * ab._h
+    err = lattice_error(X0, [0, 0], ab.grid.h, rel)
+    prog = ab._field.program
+    mod = compiled_tapes.load(prog)
+    calls = []
+    real = mod.validated_range
+    monkeypatch.setattr(mod, "validated_range", lambda *a: calls.append(1) or real(*a))
+    for steps, m, depth in (*COARSE, (ab.steps, TIGHT_SUBINTERVALS, 20)):
+        args = (ab._field, X0, D.dt, steps, ab.L_F)
+        kw = dict(x0_err=err, tol=TIGHT_TOL, max_depth=depth, subintervals=m)
+        monkeypatch.setattr(compiled_rk4, "_TAPES", {})
+        ref = validated_rk4(*args, **kw)
+        assert not calls and compiled_rk4.specialize(prog)
+        got = validated_rk4(*args, **kw)
+        assert calls  # the unrolled module ran (once per thread)
+        calls.clear()
+        assert _same(ref.X, got.X) and _same(ref.eps, got.eps)
+        assert np.array_equal(ref.steps, got.steps) and ref.trials == got.trials
+    assert compiled_tapes.cached(prog)
+
+
+def test_switched_off_or_no_cache_dir(monkeypatch, tmp_path) -> None:  # noqa: ANN001
+    """SYMABS_TAPES=0, or no writable cache directory: nothing is specialized (the
+    interpreter runs, the same values)."""
+    prog = _program(["sat(x2 - x1, 3)", None, None])
+    monkeypatch.setattr(compiled_rk4, "_TAPES", {})
+    monkeypatch.setenv("SYMABS_TAPES", "0")
+    assert not compiled_rk4.specialize(prog)
+    monkeypatch.delenv("SYMABS_TAPES")
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("SYMABS_CACHE_DIR", str(blocker))
+    assert compiled_tapes.load(prog) is None and not compiled_rk4.specialize(prog)
+    assert not compiled_rk4.specialize_for(prog, 1e9) and not compiled_tapes.cached(prog)
+    assert compiled_rk4._TAPES == {}
+
+
+def test_small_work_is_not_specialized(monkeypatch) -> None:  # noqa: ANN001
+    """Below SPECIALIZE_SECONDS a tape not compiled before is left to the interpreter."""
+    prog = _program(["sat(x2 - x1, 2.5) + x3", None, None])
+    monkeypatch.setattr(compiled_rk4, "_TAPES", {})
+    monkeypatch.setattr(compiled_tapes, "cached", lambda p: False)
+    assert not compiled_rk4.specialize_for(prog, compiled_rk4.SPECIALIZE_SECONDS / 2)
+    assert compiled_rk4._TAPES == {}
