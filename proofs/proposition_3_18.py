@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from proofs import Claim
-from symabs.design import design
 from symabs.control import closed_loop_step
+from symabs.design import design
 from symabs.spec import load_spec
 from symabs.transys import AgentAbstraction
 
