@@ -241,6 +241,17 @@ def bench_table4(quick: bool) -> None:
     rel = _pattern_offsets(keys, spans, shift, 3, 2)
     rel = rel[realizable(rel, D.grid.counts)]  # the table integrates only these
     S, live = len(rel), realizable_patterns(D.grid.counts, 3)
+    # as the full build does (PatternTable._build_orbits): the tape unrolled for long work
+    from symabs import compiled_rk4
+    from symabs.pattern_table import pattern_seconds
+
+    tl = time.perf_counter()
+    unrolled = compiled_rk4.specialize_for(
+        ab._field.program, pattern_seconds(P, len(ab.symmetries), 2, live)
+    )
+    if unrolled:  # its load (or first compilation), outside the timed engine
+        ab._integrate_offsets(rel[:16])
+    tape_load_s = time.perf_counter() - tl
     t0 = time.perf_counter()
     delta, eps = ab._integrate_offsets(rel)
     t1 = time.perf_counter()
@@ -274,6 +285,8 @@ def bench_table4(quick: bool) -> None:
         transitions_estimate=round(ins / S * live),
         dropped_estimate=round((tot - ins) / S * live),
         patterns_realizable=live,
+        tape_unrolled=unrolled,
+        tape_load_s=round(tape_load_s, 2),
         sample_never_blocking=cleared,
         eps_max=float(eps.max()),
         resident_estimate_gib=round(per_pattern * P / 2**30, 2),
