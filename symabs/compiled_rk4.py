@@ -357,6 +357,13 @@ def specialize(prog: Program) -> bool:
     if len(_TAPES) >= 64:
         _TAPES.clear()
     _TAPES[id(prog)] = (prog, mod)
+    try:  # compile (or load) it now, with the argument types of every later call
+        X0 = np.zeros((1, prog.max_row + 1, prog.n))
+        cfg = (0.5, (0.5, 0.5), np.ones(1), 1.0, 0, 1, 256, 1)  # one plain step
+        run(prog, X0, np.zeros(1), cfg, np.full((9, 1), 0.5))
+    except Exception:  # noqa: BLE001 - numba cannot compile it here: the interpreter runs
+        del _TAPES[id(prog)]
+        return False
     return True
 
 

@@ -181,3 +181,18 @@ def test_small_work_is_not_specialized(monkeypatch) -> None:  # noqa: ANN001
     monkeypatch.setattr(compiled_tapes, "cached", lambda p: False)
     assert not compiled_rk4.specialize_for(prog, compiled_rk4.SPECIALIZE_SECONDS / 2)
     assert compiled_rk4._TAPES == {}
+
+
+def test_a_module_that_does_not_compile_leaves_the_interpreter(monkeypatch) -> None:  # noqa: ANN001
+    """specialize compiles the module at once; when numba fails there, the program is not
+    registered and every later call runs the interpreter."""
+    import types
+
+    def broken(*args):  # noqa: ANN002, ANN202
+        raise RuntimeError("LLVM said no")
+
+    prog = _program(["sat(x2 - x1, 3)", None, None])
+    monkeypatch.setattr(compiled_rk4, "_TAPES", {})
+    monkeypatch.setattr(compiled_tapes, "load", lambda p: types.SimpleNamespace(validated_range=broken))
+    assert not compiled_rk4.specialize(prog)
+    assert compiled_rk4._TAPES == {}
