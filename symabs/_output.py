@@ -80,6 +80,15 @@ class Progress:
             self.stream.write(f"[symabs] {self.what}: {pct // 25 * 25}%\n")
         self.last = pct
 
+    def note(self, msg: str) -> None:
+        """A line between the updates (above the bar on a terminal)."""
+        if self.quiet:
+            return
+        if self._bar is not None:
+            self._bar.write(f"[symabs] {msg}", file=self.stream)
+        else:
+            self.stream.write(f"[symabs] {msg}\n")
+
     def _tty(self, pct: int) -> None:
         """One updating bar: tqdm's (a core dependency), with rate and time left."""
         if pct == self.last:

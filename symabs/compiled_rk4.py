@@ -373,15 +373,21 @@ def specialize(prog: Program) -> bool:
 SPECIALIZE_SECONDS = 60.0
 
 
-def specialize_for(prog: Program | None, seconds: float) -> bool:
+def specialize_for(prog: Program | None, seconds: float, say: Any = None) -> bool:
     """:func:`specialize` ``prog`` for work estimated at ``seconds``: when it is at least
     :data:`SPECIALIZE_SECONDS`, or when the module is compiled on this machine already
-    (:func:`symabs.compiled_tapes.cached`: then it costs nothing)."""
+    (:func:`symabs.compiled_tapes.cached`: then it costs nothing).  ``say`` (a callable of
+    one string) is told before a first compilation."""
     if prog is None or not available():
         return False
     from . import compiled_tapes
 
-    if seconds >= SPECIALIZE_SECONDS or compiled_tapes.cached(prog):
+    if compiled_tapes.cached(prog):
+        return specialize(prog)
+    if seconds >= SPECIALIZE_SECONDS:
+        if say is not None and id(prog) not in _TAPES:
+            say("compiling the field's unrolled tape for this long build (once per machine, "
+                "about a minute)")  # fmt: skip
         return specialize(prog)
     return False
 

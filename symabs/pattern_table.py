@@ -128,7 +128,8 @@ class PatternTable:
 
             live = realizable_patterns(ab.grid.counts, A)
             specialize_for(getattr(ab._field, "program", None),
-                           pattern_seconds(P, len(ab.symmetries), n, live))  # fmt: skip
+                           pattern_seconds(P, len(ab.symmetries), n, live),
+                           getattr(progress, "note", None))  # fmt: skip
         delta, eps = np.zeros((P, n)), np.full(P, np.inf)
         kept = []
         for s in range(0, len(own), PATTERN_CHUNK):

@@ -196,3 +196,24 @@ def test_a_module_that_does_not_compile_leaves_the_interpreter(monkeypatch) -> N
     monkeypatch.setattr(compiled_tapes, "load", lambda p: types.SimpleNamespace(validated_range=broken))
     assert not compiled_rk4.specialize(prog)
     assert compiled_rk4._TAPES == {}
+
+
+def test_a_first_compilation_is_announced(monkeypatch) -> None:  # noqa: ANN001
+    """A long build that compiles the tape says so first (symabs table shows it above its
+    progress bar); one already compiled on this machine says nothing."""
+    from symabs._output import Progress
+
+    prog = _program(["sat(x2 - x1, 4)", None, None])
+    monkeypatch.setattr(compiled_rk4, "_TAPES", {})
+    monkeypatch.setattr(compiled_rk4, "specialize", lambda p: True)
+    said: list[str] = []
+    monkeypatch.setattr(compiled_tapes, "cached", lambda p: False)
+    assert compiled_rk4.specialize_for(prog, compiled_rk4.SPECIALIZE_SECONDS, said.append)
+    assert len(said) == 1 and "once per machine" in said[0]
+    monkeypatch.setattr(compiled_tapes, "cached", lambda p: True)
+    assert compiled_rk4.specialize_for(prog, 0.0, said.append) and len(said) == 1
+    import io
+
+    log = io.StringIO()
+    Progress("table of agent 4", stream=log).note(said[0])
+    assert log.getvalue() == f"[symabs] {said[0]}\n"
