@@ -89,7 +89,8 @@ def run_module(name: str, quick: bool = True) -> list[Claim]:
 def run_all(quick: bool = True) -> list[dict[str, Any]]:
     """Every module's claims as JSON rows (module, seconds per claim added).
 
-    The compiled kernels are loaded first (:func:`symabs.compiled_rk4.warm_up`, about 1-2 s):
+    The compiled kernels are loaded first (:func:`symabs.compiled_rk4.warm_up`, about 1-2 s;
+    about 40 s the first time on a machine, when numba compiles them):
     the simulations of Lemmas 3.7, 3.8 and Proposition 3.10 make many small integrations
     that run compiled only once a kernel is loaded (the same values bit for bit); measured
     on the 2-core machine they then take 13 s instead of 85 s."""

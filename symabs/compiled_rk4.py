@@ -336,21 +336,26 @@ def run(
 _TAPES: dict[int, tuple[Program, Any]] = {}
 
 
+def _tapes_off() -> bool:
+    return os.environ.get("SYMABS_TAPES", "").strip() == "0"
+
+
 def specialize(prog: Program) -> bool:
     """Run :func:`run` for ``prog`` with its straight-line module (:mod:`symabs.compiled_tapes`:
     the tape unrolled, the same values bit for bit; its first compilation on a machine takes
-    20-40 s, then numba's disk cache loads it).  False (nothing changes) when the tape is
+    30-60 s on the 2-core machine, more for a larger tape; then numba's disk cache loads it).
+    False (nothing changes) when the tape is
     outside the generator, no cache directory is writable, ``SYMABS_TAPES=0`` or
     :func:`ready` fails."""
     if id(prog) in _TAPES and _TAPES[id(prog)][0] is prog:
         return True
-    if os.environ.get("SYMABS_TAPES", "").strip() == "0" or not ready():
+    if _tapes_off() or not ready():
         return False
     from . import compiled_tapes
 
     try:
         mod = compiled_tapes.load(prog)
-    except (ImportError, OSError, RuntimeError):
+    except (ImportError, OSError, RuntimeError, ValueError, SyntaxError):  # a damaged cache
         return False
     if mod is None:
         return False
@@ -368,7 +373,7 @@ def specialize(prog: Program) -> bool:
 
 
 #: Work (estimated seconds, compiled) from which :func:`specialize_for` builds a tape's
-#: straight-line module: its first compilation takes 40-60 s on the 2-core machine and then
+#: straight-line module: its first compilation takes 30-60 s on the 2-core machine and then
 #: halves the time per pattern (agent 4 of Section 6: 59 -> 31 us per pattern, 2 threads).
 SPECIALIZE_SECONDS = 60.0
 
@@ -378,7 +383,7 @@ def specialize_for(prog: Program | None, seconds: float, say: Any = None) -> boo
     :data:`SPECIALIZE_SECONDS`, or when the module is compiled on this machine already
     (:func:`symabs.compiled_tapes.cached`: then it costs nothing).  ``say`` (a callable of
     one string) is told before a first compilation."""
-    if prog is None or not available():
+    if prog is None or _tapes_off() or not available():
         return False
     from . import compiled_tapes
 

@@ -27,8 +27,10 @@ source text of :mod:`symabs.compiled_kernels`, compiled again beside the generat
 ``_along`` and ``_field`` (:func:`module_source`).  ``tests/test_compiled_tapes.py`` checks
 both the evaluations and whole validated runs bit for bit against the interpreter.
 
-Cost: compiling one tape's module takes about 20-40 s (numba caches it on disk, keyed by
-the source's hash), so :func:`symabs.compiled_rk4.specialize` uses it only for large work.
+Cost: compiling one tape's module takes about 30-60 s on the 2-core machine, more for a larger
+tape (numba caches it on disk; the module's name is the hash of its source, of
+:mod:`symabs.compiled_kernels`' source and of numba's version), so
+:func:`symabs.compiled_rk4.specialize_for` uses it only for large work.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ import importlib.util
 import inspect
 import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -494,13 +497,13 @@ def _cache_dir() -> Path | None:
     """Where generated modules live: ``SYMABS_CACHE_DIR``, else the user cache
     (``$XDG_CACHE_HOME`` or ``~/.cache``) under ``symabs/tapes``; None when not writable."""
     root = os.environ.get("SYMABS_CACHE_DIR")
-    base = Path(root) if root else Path(
-        os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    ) / "symabs"  # fmt: skip
-    path = base / "tapes"
     try:
+        base = Path(root) if root else Path(
+            os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+        ) / "symabs"  # fmt: skip
+        path = base / "tapes"
         path.mkdir(parents=True, exist_ok=True)
-    except OSError:
+    except (OSError, RuntimeError):  # not writable, or no home directory
         return None
     return path if os.access(path, os.W_OK) else None
 
@@ -508,9 +511,14 @@ def _cache_dir() -> Path | None:
 def _name_and_source(prog: Any) -> tuple[str, str]:
     import numba
 
+    from . import compiled_kernels
+
     src = module_source(prog)
-    digest = hashlib.sha256((src + numba.__version__).encode()).hexdigest()[:20]
-    return f"symabs_tape_{digest}", src
+    # the helpers are imported, not copied: a change to them must give another module (numba's
+    # cache of a file is keyed on that file alone)
+    kernels = Path(compiled_kernels.__file__).read_bytes()
+    h = hashlib.sha256(src.encode() + kernels + numba.__version__.encode()).hexdigest()[:24]
+    return f"symabs_tape_{h}", src
 
 
 def cached(prog: Any) -> bool:
@@ -518,7 +526,7 @@ def cached(prog: Any) -> bool:
     ``validated_range`` is there), so :func:`load` and the first run cost no compilation."""
     try:
         name, _ = _name_and_source(prog)
-    except Unsupported:
+    except (Unsupported, OSError):
         return False
     where = _cache_dir()
     return where is not None and any((where / "__pycache__").glob(f"{name}.validated_range-*.nbi"))
@@ -538,13 +546,18 @@ def load(prog: Any) -> Any:
     if where is None:
         return None
     path = where / f"{name}.py"
-    if not path.exists() or path.read_text() != src:
-        tmp = where / f".{name}.{os.getpid()}.tmp"
-        tmp.write_text(src)
+    if not path.exists() or path.read_bytes() != src.encode():  # absent or damaged: rewrite
+        fd, tmp = tempfile.mkstemp(dir=where, prefix=f".{name}.", suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            f.write(src)
         os.replace(tmp, path)
     spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
-    spec.loader.exec_module(mod)
+    try:
+        spec.loader.exec_module(mod)
+    except BaseException:
+        del sys.modules[name]
+        raise
     return mod

@@ -217,3 +217,45 @@ def test_a_first_compilation_is_announced(monkeypatch) -> None:  # noqa: ANN001
     log = io.StringIO()
     Progress("table of agent 4", stream=log).note(said[0])
     assert log.getvalue() == f"[symabs] {said[0]}\n"
+
+
+def test_the_module_name_follows_the_kernels_source(monkeypatch, tmp_path) -> None:  # noqa: ANN001
+    """The unrolled module imports the interpreter's helpers; a change to them (an upgrade, a
+    second checkout sharing the cache) must give another module, never a stale compilation.
+    A damaged cache file is rewritten."""
+    import symabs.compiled_kernels as K
+
+    prog = _program(["sat(x2 - x1, 5)", None, None])
+    name, src = compiled_tapes._name_and_source(prog)
+    copy = tmp_path / "compiled_kernels.py"
+    copy.write_text(open(K.__file__).read().replace("_C = 2.0**-52", "_C = 2.0**-40"))
+    monkeypatch.setattr(K, "__file__", str(copy))
+    other, src2 = compiled_tapes._name_and_source(prog)
+    assert other != name and src2 == src
+    monkeypatch.undo()
+    monkeypatch.setenv("SYMABS_CACHE_DIR", str(tmp_path / "cache"))
+    where = compiled_tapes._cache_dir()
+    (where / f"{name}.py").write_bytes(b"\xff\xfe not python")
+    mod = compiled_tapes.load(prog)
+    assert mod is not None and (where / f"{name}.py").read_text() == src
+
+
+def test_no_home_directory_is_no_cache(monkeypatch) -> None:  # noqa: ANN001
+    """Without a home directory (an arbitrary uid in a container) there is no cache, and
+    nothing raises; SYMABS_TAPES=0 does not touch the file system."""
+    from pathlib import Path
+
+    def no_home() -> Path:
+        raise RuntimeError("Could not determine home directory.")
+
+    prog = _program(["-sat(x1 - x2, 6)", None, None])  # a tape no other test loads
+    monkeypatch.delenv("SYMABS_CACHE_DIR", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setattr(Path, "home", staticmethod(no_home))
+    assert compiled_tapes._cache_dir() is None and not compiled_tapes.cached(prog)
+    assert compiled_tapes.load(prog) is None
+    monkeypatch.setattr(compiled_rk4, "_TAPES", {})
+    assert not compiled_rk4.specialize_for(prog, 1e9)
+    monkeypatch.setenv("SYMABS_TAPES", "0")
+    monkeypatch.setattr(compiled_tapes, "cached", lambda p: pytest.fail("touched the cache"))
+    assert not compiled_rk4.specialize_for(prog, 1e9)
