@@ -382,8 +382,10 @@ def specialize_for(prog: Program | None, seconds: float, say: Any = None) -> boo
     """:func:`specialize` ``prog`` for work estimated at ``seconds``: when it is at least
     :data:`SPECIALIZE_SECONDS`, or when the module is compiled on this machine already
     (:func:`symabs.compiled_tapes.cached`: then it costs nothing).  ``say`` (a callable of
-    one string) is told before a first compilation."""
-    if prog is None or _tapes_off() or not available():
+    one string) is told before a first compilation.  Work under 1 s is left to the
+    interpreter: it would gain under 0.5 s, and finding the cached module (generating the
+    source to hash it) costs about 20 ms, more than agent 1's whole table."""
+    if prog is None or seconds < 1.0 or _tapes_off() or not available():
         return False
     from . import compiled_tapes
 

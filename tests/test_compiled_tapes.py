@@ -180,6 +180,8 @@ def test_small_work_is_not_specialized(monkeypatch) -> None:  # noqa: ANN001
     monkeypatch.setattr(compiled_rk4, "_TAPES", {})
     monkeypatch.setattr(compiled_tapes, "cached", lambda p: False)
     assert not compiled_rk4.specialize_for(prog, compiled_rk4.SPECIALIZE_SECONDS / 2)
+    monkeypatch.setattr(compiled_tapes, "cached", lambda p: pytest.fail("looked for a cache"))
+    assert not compiled_rk4.specialize_for(prog, 0.5)  # tiny work: not even looked up
     assert compiled_rk4._TAPES == {}
 
 
@@ -211,7 +213,7 @@ def test_a_first_compilation_is_announced(monkeypatch) -> None:  # noqa: ANN001
     assert compiled_rk4.specialize_for(prog, compiled_rk4.SPECIALIZE_SECONDS, said.append)
     assert len(said) == 1 and "once per machine" in said[0]
     monkeypatch.setattr(compiled_tapes, "cached", lambda p: True)
-    assert compiled_rk4.specialize_for(prog, 0.0, said.append) and len(said) == 1
+    assert compiled_rk4.specialize_for(prog, 1.0, said.append) and len(said) == 1
     import io
 
     log = io.StringIO()
