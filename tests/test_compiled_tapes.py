@@ -31,7 +31,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 KITCHEN = [
     "sat(x2 - x1, 1 + norm(x1))",
     "dot(x1, x2)*[x2[0], -x1[1]]/(2 + norm(x3))",
-    None,
+    "sat(x3 - x2, 2) - x1",
 ]
 
 
@@ -60,13 +60,10 @@ def _kernel() -> None:
 
 @pytest.fixture(scope="module")
 def tapes():  # noqa: ANN201
-    out = []
-    for texts in (KITCHEN, ["sat(x2 - x1, rho)", "sat(x3 - x2, rho)", None]):
-        prog = _program(texts)
-        mod = compiled_tapes.load(prog)
-        assert prog is not None and mod is not None
-        out.append((prog, mod))
-    return out
+    prog = _program(KITCHEN)  # one tape: each costs a numba compilation (about 25 s)
+    mod = compiled_tapes.load(prog)
+    assert prog is not None and mod is not None
+    return prog, mod
 
 
 _ends = st.one_of(
@@ -76,14 +73,14 @@ _ends = st.one_of(
 
 
 @settings(max_examples=300, deadline=None)
-@given(which=st.integers(0, 1), top=st.sampled_from([2, 4]),
+@given(top=st.sampled_from([2, 4]),
        ends=st.lists(_ends, min_size=18, max_size=18), widths=st.sampled_from([0.0, 1e-9, 0.5, 8]),
        seed=st.integers(0, 2**32 - 1))  # fmt: skip
-def test_along_bit_for_bit(tapes, which, top, ends, widths, seed) -> None:  # noqa: ANN001
+def test_along_bit_for_bit(tapes, top, ends, widths, seed) -> None:  # noqa: ANN001
     """``_along`` on boxes (6, 3, 2): value, first and second derivative (lo, hi)."""
     from symabs import compiled_kernels as K
 
-    prog, mod = tapes[which]
+    prog, mod = tapes
     rng = np.random.default_rng(seed)
     base = np.array(ends, dtype=float).reshape(3, 3, 2)  # lower ends of x, x', x''
     cur = np.empty((6, 3, 2))
@@ -105,12 +102,12 @@ def test_along_bit_for_bit(tapes, which, top, ends, widths, seed) -> None:  # no
 
 
 @settings(max_examples=200, deadline=None)
-@given(which=st.integers(0, 1), ends=st.lists(_ends, min_size=6, max_size=6))
-def test_field_bit_for_bit(tapes, which, ends) -> None:  # noqa: ANN001
+@given(ends=st.lists(_ends, min_size=6, max_size=6))
+def test_field_bit_for_bit(tapes, ends) -> None:  # noqa: ANN001
     """``_field`` (ReferenceSystem.rhs) at points (3, 2)."""
     from symabs import compiled_kernels as K
 
-    prog, mod = tapes[which]
+    prog, mod = tapes
     X = np.array(ends, dtype=float).reshape(3, 2)
     pf = (prog.op, prog.a, prog.b, prog.k, prog.vargs, prog.cf, prog.width, prog.roots,
           prog.rows, prog.n)  # fmt: skip
