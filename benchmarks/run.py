@@ -225,7 +225,7 @@ def bench_table4(quick: bool) -> None:
     time budget (its refusal states the same estimate)."""
     from symabs.cells import box_counts, never_blocking
     from symabs.design import design
-    from symabs.pattern_table import _pattern_offsets, realizable, realizable_patterns
+    from symabs.pattern_table import _pattern_offsets, own_cells, realizable, realizable_patterns
     from symabs.spec import load_spec
     from symabs.transys import AgentAbstraction
 
@@ -255,7 +255,7 @@ def bench_table4(quick: bool) -> None:
     t0 = time.perf_counter()
     delta, eps = ab._integrate_offsets(rel)
     t1 = time.perf_counter()
-    lo_c, hi_c = np.maximum(0, -rel.min(axis=1)), np.minimum(N - 1, N - 1 - rel.max(axis=1))
+    lo_c, hi_c = own_cells(rel, N)
     rc = ab.relative_cells(delta, eps)
     ins, tot = box_counts(lo_c, hi_c, rc, N)
     h = np.array([float(x) for x in D.grid.h])

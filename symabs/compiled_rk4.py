@@ -181,11 +181,17 @@ def warm_up() -> float:
     assert prog is not None
     X0 = np.zeros((1, 2, 2))
     X0[0, 1] = 3.0
-    cfg = (0.5, (0.5, 0.5), np.ones(1), 1.0, 0, 1, 256, 1)  # one plain step, no refinement
-    run(prog, X0, np.zeros(1), cfg, np.full((9, 1), 0.5))
+    _one_plain_step(prog, X0)
     step = np.zeros((1, 3), np.int64)  # the closed loop's kernel too (one plain step)
     dense_rk4(prog, X0[0], 0.5, step, step, no_law(2))
     return time.perf_counter() - t0
+
+
+def _one_plain_step(prog: Program, X0: np.ndarray) -> None:
+    """:func:`run` of one plain step (no refinement) from X0: loads or compiles the kernel
+    with the argument types of every later call."""
+    cfg = (0.5, (0.5, 0.5), np.ones(1), 1.0, 0, 1, 256, 1)
+    run(prog, X0, np.zeros(len(X0)), cfg, np.full((9, 1), 0.5))
 
 
 class _Unsupported(Exception):
@@ -299,9 +305,7 @@ def run(
 
     global _LOADED
     _LOADED = True
-    tape = _TAPES.get(id(prog))
-    if tape is not None and tape[0] is prog:  # the straight-line module (specialize)
-        K = tape[1]
+    K = _tape(prog) or K  # the straight-line module when specialized
     hf, hq, eL, share, D, m, cap, total = cfg
     X0 = np.ascontiguousarray(X0, dtype=float)
     C = X0.shape[0]
@@ -336,6 +340,12 @@ def run(
 _TAPES: dict[int, tuple[Program, Any]] = {}
 
 
+def _tape(prog: Program) -> Any:
+    """The straight-line module :func:`specialize` registered for ``prog``, or None."""
+    got = _TAPES.get(id(prog))
+    return got[1] if got is not None and got[0] is prog else None
+
+
 def _tapes_off() -> bool:
     return os.environ.get("SYMABS_TAPES", "").strip() == "0"
 
@@ -347,7 +357,7 @@ def specialize(prog: Program) -> bool:
     False (nothing changes) when the tape is
     outside the generator, no cache directory is writable, ``SYMABS_TAPES=0`` or
     :func:`ready` fails."""
-    if id(prog) in _TAPES and _TAPES[id(prog)][0] is prog:
+    if _tape(prog) is not None:
         return True
     if _tapes_off() or not ready():
         return False
@@ -362,10 +372,8 @@ def specialize(prog: Program) -> bool:
     if len(_TAPES) >= 64:
         _TAPES.clear()
     _TAPES[id(prog)] = (prog, mod)
-    try:  # compile (or load) it now, with the argument types of every later call
-        X0 = np.zeros((1, prog.max_row + 1, prog.n))
-        cfg = (0.5, (0.5, 0.5), np.ones(1), 1.0, 0, 1, 256, 1)  # one plain step
-        run(prog, X0, np.zeros(1), cfg, np.full((9, 1), 0.5))
+    try:  # compile (or load) it now
+        _one_plain_step(prog, np.zeros((1, prog.max_row + 1, prog.n)))
     except Exception:  # noqa: BLE001 - numba cannot compile it here: the interpreter runs
         del _TAPES[id(prog)]
         return False
@@ -392,7 +400,7 @@ def specialize_for(prog: Program | None, seconds: float, say: Any = None) -> boo
     if compiled_tapes.cached(prog):
         return specialize(prog)
     if seconds >= SPECIALIZE_SECONDS:
-        if say is not None and id(prog) not in _TAPES:
+        if say is not None and _tape(prog) is None:
             say("compiling the field's unrolled tape for this long build (once per machine, "
                 "about a minute)")  # fmt: skip
         return specialize(prog)

@@ -134,14 +134,10 @@ class _Gen:
                 hi = f"_hi({self.get(x, 1, cx)} - {self.get(y, 0, cy)})"
             self.put2(i, 0, c, f"{lo}, {hi}")
             for L in range(2, top + 1, 2):
-                self.comb(i, c, L, T[x], self._soft(x, L, cx), self._soft(x, L + 1, cx), T[y],
-                          self._soft(y, L, cy), self._soft(y, L + 1, cy), sign)  # fmt: skip
+                self.comb(i, c, L, T[x], self.get(x, L, cx), self.get(x, L + 1, cx), T[y],
+                          self.get(y, L, cy), self.get(y, L + 1, cy), sign)  # fmt: skip
         W[i], T[i] = w, T[x] or T[y]
         self.K[i] = self._and(self.K[x], self.K[y])
-
-    def _soft(self, i: int, L: int, c: int) -> str:
-        """An operand _comb ignores when its node has no tangents (then never read)."""
-        return self.J.get((i, L, c), "_NAN") if not self.T[i] else self.get(i, L, c)
 
     def _and(self, a: str, b: str) -> str:
         if a == "False" or b == "False":
@@ -198,7 +194,7 @@ class _Gen:
             tl = th = "0.0"
             if hb:
                 tl, th = self.pair(f"_imul({ql}, {qh}, {self.get(b, 2, cb)}, {self.get(b, 3, cb)})")
-            self.comb(i, c, 2, ha, self._soft(a, 2, ca), self._soft(a, 3, ca), hb, tl, th, -1)
+            self.comb(i, c, 2, ha, self.get(a, 2, ca), self.get(a, 3, ca), hb, tl, th, -1)
             self.put2(i, 2, c, f"_imul({il}, {ih}, {self.get(i, 2, c)}, {self.get(i, 3, c)})")
             if top < 4:
                 continue
@@ -206,7 +202,7 @@ class _Gen:
                 tl, th = self.pair(f"_imul({self.get(i, 2, c)}, {self.get(i, 3, c)}, "
                                    f"{self.get(b, 2, cb)}, {self.get(b, 3, cb)})")  # fmt: skip
                 tl, th = self.pair(f"_imul(2.0, 2.0, {tl}, {th})")
-            self.comb(i, c, 4, ha, self._soft(a, 4, ca), self._soft(a, 5, ca), hb, tl, th, -1)
+            self.comb(i, c, 4, ha, self.get(a, 4, ca), self.get(a, 5, ca), hb, tl, th, -1)
             if hb:
                 tl, th = self.pair(f"_imul({ql}, {qh}, {self.get(b, 4, cb)}, {self.get(b, 5, cb)})")
                 self.comb(i, c, 4, True, self.get(i, 4, c), self.get(i, 5, c), True, tl, th, -1)

@@ -26,6 +26,7 @@ __all__ = [
     "offset_spans",
     "realizable",
     "realizable_patterns",
+    "own_cells",
     "MEMORY_LIMIT",
     "TIME_LIMIT_S",
     "PATTERN_SECONDS",
@@ -93,10 +94,12 @@ class PatternTable:
         est = pattern_seconds(P, len(ab.symmetries), n, realizable_patterns(ab.grid.counts, A))
         if est > time_limit_s:
             raise ResourceRefusal.time(what, est, time_limit_s)
-        return PatternTable._build_orbits(ab, progress)
+        return PatternTable._build_orbits(ab, progress, est)
 
     @staticmethod
-    def _build_orbits(ab: Any, progress: Callable[[float], None] | None) -> PatternTable:
+    def _build_orbits(
+        ab: Any, progress: Callable[[float], None] | None, est: float
+    ) -> PatternTable:
         """:meth:`build`: the orbit representative of every pattern, computed once
         (:func:`_representatives`); one integration per representative that some
         configuration has (:func:`realizable`); the others unfolded, chi(p) = Q^T chi(Q p);
@@ -123,12 +126,10 @@ class PatternTable:
             if progress:
                 progress(0.05 * min(1.0, (s + len(keys)) / P))
         own = np.concatenate(reps)
-        if compiled:  # a long build runs with the tape's straight-line module
+        if compiled:  # a long build (estimate est) runs with the tape's straight-line module
             from .compiled_rk4 import specialize_for
 
-            live = realizable_patterns(ab.grid.counts, A)
-            specialize_for(getattr(ab._field, "program", None),
-                           pattern_seconds(P, len(ab.symmetries), n, live),
+            specialize_for(getattr(ab._field, "program", None), est,
                            getattr(progress, "note", None))  # fmt: skip
         delta, eps = np.zeros((P, n)), np.full(P, np.inf)
         kept = []
@@ -261,8 +262,7 @@ class PatternTable:
         for s in range(0, len(rows), CHUNK):
             keys = rows[s : s + CHUNK]
             rel = _pattern_offsets(keys, self.spans, self.shift, ab.n_members, ab.grid.dimension)
-            lo_c = np.maximum(0, -rel.min(axis=1))  # (P, n): own cells with members inside
-            hi_c = np.minimum(N - 1, N - 1 - rel.max(axis=1))
+            lo_c, hi_c = own_cells(rel, N)  # (P, n): own cells with members inside
             rc = self.cells(keys)
             w = np.ones(len(keys), dtype=np.int64) if weights is None else weights[s : s + CHUNK]
             for v in np.unique(w):
@@ -347,13 +347,19 @@ def pattern_keys(rel: np.ndarray, spans: tuple[int, ...], shift: np.ndarray) -> 
     return np.ravel_multi_index(tuple(flat.T), tuple(spans))
 
 
+def own_cells(rel: np.ndarray, counts: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Per offset pattern rel (P, A, n), the box ``lo .. hi`` (P, n) of own cells whose
+    members all lie inside a grid of ``counts`` cells per axis (empty where lo > hi)."""
+    N = np.asarray(counts, dtype=np.int64)
+    return np.maximum(0, -rel.min(axis=1)), np.minimum(N - 1, N - 1 - rel.max(axis=1))
+
+
 def realizable(rel: np.ndarray, counts: tuple[int, ...]) -> np.ndarray:
     """The offset patterns rel (P, A, n) that some configuration of a grid of ``counts``
-    cells per axis has: per axis, the members' offsets (the own 0 included) span at most
-    ``count - 1`` cells (the own cells of :meth:`PatternTable.count_transitions`'s box,
-    ``max(0, -min) .. min(N - 1, N - 1 - max)``, are then not empty)."""
-    N = np.asarray(counts, dtype=np.int64)
-    return ((rel.max(axis=1) - rel.min(axis=1)) <= N - 1).all(axis=1)
+    cells per axis has: their box of own cells (:func:`own_cells`) is not empty, i.e. per
+    axis the members' offsets, the own 0 included, span at most ``count - 1`` cells."""
+    lo, hi = own_cells(rel, counts)
+    return (lo <= hi).all(axis=1)
 
 
 def realizable_patterns(counts: tuple[int, ...], members: int) -> int:
