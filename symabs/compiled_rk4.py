@@ -87,7 +87,7 @@ class Program:
 #: Values of ``SYMABS_KERNEL``: ``numpy`` turns the compiled paths off; empty or ``numba``
 #: is the default (compiled where :func:`available`).
 KERNEL_CHOICES = ("", "numba", "numpy")
-_WARNED: set[str] = set()
+_WARNED: set = set()  # values already warned about
 
 
 def _kernel_setting() -> str:
@@ -347,7 +347,17 @@ def _tape(prog: Program) -> Any:
 
 
 def _tapes_off() -> bool:
-    return os.environ.get("SYMABS_TAPES", "").strip() == "0"
+    """``SYMABS_TAPES=0``; any value other than 0, 1 or empty is warned about once (as
+    ``SYMABS_KERNEL``) and read as the default (on)."""
+    value = os.environ.get("SYMABS_TAPES", "").strip()
+    if value not in ("", "0", "1") and ("SYMABS_TAPES", value) not in _WARNED:
+        import warnings
+
+        _WARNED.add(("SYMABS_TAPES", value))
+        msg = (f"SYMABS_TAPES must be 0 or 1 (or unset); got {value!r}: using the default "
+               "(unrolled tapes for long builds)")  # fmt: skip
+        warnings.warn(msg, UserWarning, stacklevel=3)
+    return value == "0"
 
 
 def specialize(prog: Program) -> bool:

@@ -53,6 +53,9 @@ _HELPERS = ("_lo", "_hi", "_min", "_max", "_imul", "_idiv", "_isqr", "_isqrt", "
             "_GROW", "_FLOOR")  # fmt: skip
 
 
+_WARNED: set[str] = set()
+
+
 class Unsupported(Exception):
     """The tape has a case the generator does not mirror; the interpreter is used."""
 
@@ -500,8 +503,17 @@ def _cache_dir() -> Path | None:
         path = base / "tapes"
         path.mkdir(parents=True, exist_ok=True)
     except (OSError, RuntimeError):  # not writable, or no home directory
+        path = None
+    if path is None or not os.access(path, os.W_OK):
+        if root and root not in _WARNED:  # the user's own choice: say why it is not used
+            import warnings
+
+            _WARNED.add(root)
+            msg = (f"SYMABS_CACHE_DIR={root!r} is not a writable directory: long builds run "
+                   "without unrolled tapes")  # fmt: skip
+            warnings.warn(msg, UserWarning, stacklevel=2)
         return None
-    return path if os.access(path, os.W_OK) else None
+    return path
 
 
 def _name_and_source(prog: Any) -> tuple[str, str]:

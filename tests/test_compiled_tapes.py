@@ -166,7 +166,10 @@ def test_switched_off_or_no_cache_dir(monkeypatch, tmp_path) -> None:  # noqa: A
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
     monkeypatch.setenv("SYMABS_CACHE_DIR", str(blocker))
-    assert compiled_tapes.load(prog) is None and not compiled_rk4.specialize(prog)
+    monkeypatch.setattr(compiled_tapes, "_WARNED", set())
+    with pytest.warns(UserWarning, match="SYMABS_CACHE_DIR=.*not a writable directory"):
+        assert compiled_tapes.load(prog) is None
+    assert not compiled_rk4.specialize(prog)
     assert not compiled_rk4.specialize_for(prog, 1e9) and not compiled_tapes.cached(prog)
     assert compiled_rk4._TAPES == {}
 
@@ -258,3 +261,16 @@ def test_no_home_directory_is_no_cache(monkeypatch) -> None:  # noqa: ANN001
     monkeypatch.setenv("SYMABS_TAPES", "0")
     monkeypatch.setattr(compiled_tapes, "cached", lambda p: pytest.fail("touched the cache"))
     assert not compiled_rk4.specialize_for(prog, 1e9)
+
+
+def test_a_mistyped_switch_is_warned_about_once(monkeypatch) -> None:  # noqa: ANN001
+    """SYMABS_TAPES=off (not 0 or 1) names the variable and the value, and keeps the default."""
+    monkeypatch.setattr(compiled_rk4, "_WARNED", set())
+    monkeypatch.setenv("SYMABS_TAPES", "off")
+    with pytest.warns(UserWarning, match="SYMABS_TAPES must be 0 or 1.*'off'"):
+        assert not compiled_rk4._tapes_off()
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert not compiled_rk4._tapes_off()  # once only
