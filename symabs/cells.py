@@ -31,10 +31,9 @@ import numpy as np
 from .errors import HypothesisViolation, SpecError
 
 __all__ = [
-    "Grid", "BallCells", "CompactCells", "ball_cells", "blocking", "box_counts", "never_blocking",
-    "MAX_CELLS",
+    "Grid", "BallCells", "CompactCells", "ball_cells", "ball_totals", "blocking", "box_counts",
+    "never_blocking", "MAX_CELLS",
 ]
-
 
 
 def _min_count(width: Fraction, dmax: Fraction, n: int) -> int:
@@ -275,6 +274,54 @@ def ball_cells(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> BallCells:
     cells containing B(center, -rho) otherwise.  Float decisions are used only where a proven
     rounding bound separates them from the threshold; every other (row, column) is decided in
     exact rational arithmetic, so the result is the exact rule."""
+    c, r, bad, lo, h, scale, R, base = _balls(grid, centers, rho)
+    n = grid.dimension
+    offs = np.array(list(itertools.product(range(R), repeat=n - 1)), dtype=np.int64)
+    offs = offs.reshape(len(offs), n - 1)
+    cols = base[:, None, :] + offs[None, :, :]  # (C, Q, n - 1)
+    k0, k1, amb = _ranges(c, r, cols, lo, h, scale)
+    for row, q in zip(*np.nonzero(amb), strict=True):
+        k0[row, q], k1[row, q] = _exact_range(grid, c[row], r[row], cols[row, q], k0[row, q],
+                                              k1[row, q])  # fmt: skip
+    k1[bad] = k0[bad] - 1
+    return BallCells(cols, k0, k1, grid.counts)
+
+
+def ball_totals(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """Per centre, the number of cells the one rule selects, inside the workspace and out:
+    ``sum(ball_cells(grid, centers, rho).totals())``, without listing the columns.
+
+    Compiled (``symabs.compiled_cells.ball_totals``: the float decisions of
+    :func:`ball_cells`, element by element) when the kernels pay off; a row with any
+    ambiguous float decision is recounted by :func:`ball_cells` (exact), so the count is the
+    exact rule's either way."""
+    from .compiled_rk4 import pays_off, rows_in_threads
+
+    c, r, bad, lo, h, scale, R, base = _balls(grid, centers, rho)
+    size = len(c) * R ** (grid.dimension - 1)
+    if size < 4096 or not pays_off(size * 4e-7):
+        ins, out = ball_cells(grid, centers, rho).totals()
+        return ins + out
+    from .compiled_cells import ball_totals as compiled_totals
+
+    tot, amb = np.empty(len(c), dtype=np.int64), np.empty(len(c), dtype=bool)
+    by_row = (c, r, np.ascontiguousarray(base), scale, tot, amb)
+    rows_in_threads(compiled_totals, len(c), by_row, (lo, h), 8192)
+    tot[bad], amb[bad] = 0, False
+    redo = np.nonzero(amb)[0]
+    if len(redo):
+        rho_b = np.broadcast_to(np.asarray(rho, dtype=float), (len(c),))
+        ins, out = ball_cells(grid, c[redo], rho_b[redo]).totals()
+        tot[redo] = ins + out
+    return tot
+
+
+def _balls(grid: Grid, centers: np.ndarray, rho: np.ndarray):  # noqa: ANN202
+    """:func:`ball_cells`'s inputs: centres c and radii r (a ball that is not proven, with a
+    non-finite value, selects nothing: row ``bad``), the grid's float corners and widths,
+    the per-row magnitude bound ``scale``, and the R^(n-1) columns from ``base`` per row
+    that can be selected.  Refuses (:class:`~symabs.errors.ResourceRefusal`) past 5e7
+    columns."""
     c = np.atleast_2d(np.asarray(centers, dtype=float)).copy()
     r = np.broadcast_to(np.asarray(rho, dtype=float), (len(c),)).copy()
     bad = ~(np.isfinite(c).all(axis=1) & np.isfinite(r))  # no proven ball: selects nothing
@@ -294,15 +341,7 @@ def ball_cells(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> BallCells:
             len(c) * R ** (n - 1) * 64,
             50_000_000 * 64,
         )
-    offs = np.array(list(itertools.product(range(R), repeat=n - 1)), dtype=np.int64)
-    offs = offs.reshape(len(offs), n - 1)
-    cols = base[:, None, :] + offs[None, :, :]  # (C, Q, n - 1)
-    k0, k1, amb = _ranges(c, r, cols, lo, h, scale)
-    for row, q in zip(*np.nonzero(amb), strict=True):
-        k0[row, q], k1[row, q] = _exact_range(grid, c[row], r[row], cols[row, q], k0[row, q],
-                                              k1[row, q])  # fmt: skip
-    k1[bad] = k0[bad] - 1
-    return BallCells(cols, k0, k1, grid.counts)
+    return c, r, bad, lo, h, scale, R, base
 
 
 def _ranges(c, r, cols, lo, h, scale):  # noqa: ANN001, ANN202

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["float_ranges"]
+__all__ = ["ball_totals", "float_ranges"]
 
 _jit = njit(cache=True, error_model="numpy", nogil=True)
 
@@ -26,46 +26,92 @@ def _near(u, err):  # noqa: ANN001, ANN202
 
 
 @_jit
-def float_ranges(c, r, cols, lo, h, scale, k0, k1, amb):  # noqa: ANN001, ANN201, PLR0913
-    """cells._float_ranges, element by element in its order (k0, k1, amb are outputs)."""
-    C, Q = cols.shape[0], cols.shape[1]
+def _column(c, r, cols_iq, lo, h, S, tau, tol, err_v, v0, v1, i):  # noqa: ANN001, ANN202, PLR0913
+    """The (k0, k1, amb) of one column of row i: cells._float_ranges's operations on one
+    element, in its order (float_ranges and ball_totals share it)."""
     n = c.shape[1]
     m = n - 1
     lo_n, h_n = lo[m], h[m]
+    s = abs(r[i])
+    cn = c[i, m]
+    d2 = 0.0
+    ok = True
+    amb_c = False
+    for j in range(m):
+        a = lo[j] + cols_iq[j] * h[j]
+        cc = c[i, j]
+        e = max(max(a - cc, cc - (a + h[j])), 0.0)
+        d2 = e * e if j == 0 else d2 + e * e
+        ok = ok and (a <= cc - s) and (cc + s <= a + h[j])
+        amb_c = amb_c or abs(a - (cc - s)) <= tol or abs(cc + s - a - h[j]) <= tol
+    if r[i] > 0:
+        rem = s * s - d2
+        w = math.sqrt(max(rem, 0.0))
+        err_w = tau / math.sqrt(max(rem, tau)) + 2 * _U * w
+        u1 = (cn + w - lo_n) / h_n
+        u0 = (cn - w - lo_n) / h_n
+        err_u = (err_w + 16 * _U * S) / h_n + 4 * _U * (abs(u0) + abs(u1) + 1)
+        a0 = np.int64(math.ceil(u0) - 1)
+        a1 = np.int64(math.floor(u1)) if rem >= 0 else a0 - 1
+        amb = abs(rem) <= tau or (rem > tau and (_near(u0, err_u) or _near(u1, err_u)))
+        return a0, a1, amb
+    a0 = np.int64(math.ceil(v0) - 1)
+    a1 = np.int64(math.floor(v1)) if ok else a0 - 1
+    return a0, a1, amb_c or _near(v0, err_v) or _near(v1, err_v)
+
+
+@_jit
+def _row_constants(c, r, lo, h, scale, i):  # noqa: ANN001, ANN202
+    """Row i's S, tau, tol, err_v, v0, v1 (cells._float_ranges's per-row values)."""
+    n = c.shape[1]
+    m = n - 1
+    s = abs(r[i])
+    S = scale[i]
+    cn = c[i, m]
+    tau = 64 * n * _U * S * S
+    tol = 16 * _U * S
+    v0 = (cn + s - lo[m]) / h[m]
+    v1 = (cn - s - lo[m]) / h[m]
+    err_v = 16 * _U * S / h[m] + 4 * _U * (abs(v0) + abs(v1) + 1)
+    return S, tau, tol, err_v, v0, v1
+
+
+@_jit
+def float_ranges(c, r, cols, lo, h, scale, k0, k1, amb):  # noqa: ANN001, ANN201, PLR0913
+    """cells._float_ranges, element by element in its order (k0, k1, amb are outputs)."""
+    C, Q = cols.shape[0], cols.shape[1]
     for i in range(C):
-        s = abs(r[i])
-        S = scale[i]
-        cn = c[i, m]
-        tau = 64 * n * _U * S * S
-        tol = 16 * _U * S
-        v0 = (cn + s - lo_n) / h_n
-        v1 = (cn - s - lo_n) / h_n
-        err_v = 16 * _U * S / h_n + 4 * _U * (abs(v0) + abs(v1) + 1)
+        S, tau, tol, err_v, v0, v1 = _row_constants(c, r, lo, h, scale, i)
         for q in range(Q):
-            d2 = 0.0
-            ok = True
-            amb_c = False
-            for j in range(m):
-                a = lo[j] + cols[i, q, j] * h[j]
-                cc = c[i, j]
-                e = max(max(a - cc, cc - (a + h[j])), 0.0)
-                d2 = e * e if j == 0 else d2 + e * e
-                ok = ok and (a <= cc - s) and (cc + s <= a + h[j])
-                amb_c = amb_c or abs(a - (cc - s)) <= tol or abs(cc + s - a - h[j]) <= tol
-            if r[i] > 0:
-                rem = s * s - d2
-                w = math.sqrt(max(rem, 0.0))
-                err_w = tau / math.sqrt(max(rem, tau)) + 2 * _U * w
-                u1 = (cn + w - lo_n) / h_n
-                u0 = (cn - w - lo_n) / h_n
-                err_u = (err_w + 16 * _U * S) / h_n + 4 * _U * (abs(u0) + abs(u1) + 1)
-                a0 = np.int64(math.ceil(u0) - 1)
-                k0[i, q] = a0
-                k1[i, q] = np.int64(math.floor(u1)) if rem >= 0 else a0 - 1
-                amb[i, q] = abs(rem) <= tau or (rem > tau and (_near(u0, err_u)
-                                                               or _near(u1, err_u)))  # fmt: skip
-            else:
-                a0 = np.int64(math.ceil(v0) - 1)
-                k0[i, q] = a0
-                k1[i, q] = np.int64(math.floor(v1)) if ok else a0 - 1
-                amb[i, q] = amb_c or _near(v0, err_v) or _near(v1, err_v)
+            k0[i, q], k1[i, q], amb[i, q] = _column(c, r, cols[i, q], lo, h, S, tau, tol,
+                                                    err_v, v0, v1, i)  # fmt: skip
+
+
+@_jit
+def ball_totals(c, r, base, scale, tot, amb, lo, h):  # noqa: ANN001, ANN201, PLR0913
+    """Per row i: the number of cells the float ranges select, and whether any column's
+    decision is ambiguous (tot and amb are outputs).  The columns are cells.ball_cells's
+    ``base[i] + offset``, offsets in ``range(R_i)^(n-1)`` with row i's own
+    ``R_i = ceil(2 max_j (|r_i| / h_j + 2)) + 1``: a column past them lies at least
+    |r_i| + 2 h_j away from the centre along an axis, so it selects no cell and its float
+    decision is not ambiguous (the containing rule's per-row flags are any column's)."""
+    C, m = base.shape[0], base.shape[1]
+    col = np.empty(m, dtype=np.int64)
+    for i in range(C):
+        S, tau, tol, err_v, v0, v1 = _row_constants(c, r, lo, h, scale, i)
+        span = 0.0
+        for j in range(m):
+            span = max(span, abs(r[i]) / h[j] + 2)
+        R = np.int64(math.ceil(2 * span)) + 1 if m > 0 else 1
+        t = 0
+        a = False
+        for q in range(R**m):
+            rest = q
+            for j in range(m - 1, -1, -1):
+                col[j] = base[i, j] + rest % R
+                rest //= R
+            k0, k1, amb_q = _column(c, r, col, lo, h, S, tau, tol, err_v, v0, v1, i)
+            t += max(k1 - k0 + 1, 0)
+            a = a or amb_q
+        tot[i] = t
+        amb[i] = a

@@ -40,7 +40,8 @@ import numpy as np
 
 __all__ = [
     "Program", "program", "available", "ready", "worthwhile", "pays_off", "loaded", "warm_up",
-    "run", "dense_rk4", "no_law", "specialize", "specialize_for", "MIN_TRIAL_STEPS",
+    "run", "rows_in_threads", "dense_rk4", "no_law", "specialize", "specialize_for",
+    "MIN_TRIAL_STEPS",
     "SPECIALIZE_SECONDS",
 ]  # fmt: skip
 
@@ -415,6 +416,24 @@ def specialize_for(prog: Program | None, seconds: float, say: Any = None) -> boo
                 "about a minute)")  # fmt: skip
         return specialize(prog)
     return False
+
+
+def rows_in_threads(kernel: Any, rows: int, by_row: tuple, shared: tuple, least: int) -> None:
+    """``kernel(*[a[lo:hi] for a in by_row], *shared)`` over ranges of ``rows`` rows, in
+    threads when every range has at least ``least`` rows (the kernel releases the GIL and
+    writes its outputs, among ``by_row``, row by row: no row depends on the split)."""
+    workers = max(1, min(_cores(), rows // max(least, 1)))
+    if workers == 1:
+        kernel(*by_row, *shared)
+        return
+    bounds = np.linspace(0, rows, workers + 1).astype(int)
+    with ThreadPoolExecutor(workers) as pool:
+        jobs = [
+            pool.submit(kernel, *(a[lo:hi] for a in by_row), *shared)
+            for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)
+        ]
+        for j in jobs:
+            j.result()
 
 
 def _cores() -> int:

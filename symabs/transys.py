@@ -53,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from .cells import BallCells, Grid, ball_cells
+from .cells import BallCells, Grid, ball_cells, ball_totals
 from .design import Design
 from .errors import ResourceRefusal, SpecError, UnknownAgent
 from .exact import fraction_str
@@ -325,9 +325,8 @@ class AgentAbstraction:
         lo = np.nextafter(r - 3 * e - 2 * TIGHT_TOL, -np.inf)
         hi = np.nextafter(r + e, np.inf)
         ok &= lo > 0
-        n_lo = self._local_cells(delta, lo).totals()
-        n_hi = self._local_cells(delta, hi).totals()
-        return ok & (n_lo[0] + n_lo[1] == n_hi[0] + n_hi[1])
+        grid = self._local_grid(delta, hi)  # covers both balls: lo <= hi
+        return ok & (ball_totals(grid, delta, lo) == ball_totals(grid, delta, hi))
 
     def _compose(self, cell: np.ndarray, delta: np.ndarray, eps: np.ndarray):  # noqa: ANN202
         """x_G + delta with the errors of x_G's float value and of the sum added."""
@@ -343,6 +342,14 @@ class AgentAbstraction:
 
     def _local_cells(self, delta: np.ndarray, rho: np.ndarray) -> BallCells:
         """:func:`ball_cells` with radii rho around offsets delta, in the own cell's frame."""
+        local = self._local_grid(delta, rho)
+        bc = ball_cells(local, delta, rho)
+        shift = np.array([(c - 1) // 2 for c in local.counts], dtype=np.int64)
+        return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
+
+    def _local_grid(self, delta: np.ndarray, rho: np.ndarray) -> Grid:
+        """A grid whose cell 0 along every axis is the own cell and which holds every ball
+        B(delta, |rho|) (and B(delta, r_lower)) with two cells to spare."""
         h = self.grid.h
         d = np.abs(np.asarray(delta, dtype=float))
         ext = np.where(np.isfinite(d), d, 0.0).max(axis=0, initial=0.0)
@@ -352,14 +359,11 @@ class AgentAbstraction:
             int(math.ceil((float(e) + rad) / float(hj))) + 2
             for e, hj in zip(ext, h, strict=True)
         ]
-        local = Grid(
+        return Grid(
             tuple(-hj / 2 - k * hj for hj, k in zip(h, K, strict=True)),
             tuple(hj / 2 + k * hj for hj, k in zip(h, K, strict=True)),
             tuple(2 * k + 1 for k in K),
         )
-        bc = ball_cells(local, delta, rho)
-        shift = np.array(K, dtype=np.int64)
-        return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
 
     def posts(self, configs: np.ndarray) -> tuple[list[list[list[int]]], np.ndarray]:
         """Post_i of many configurations (C, A, n) under the one rule: the successor cells

@@ -202,6 +202,88 @@ def test_float_ranges_of_the_one_rule_bit_for_bit(n, seed, h):
     assert np.array_equal(k0, g0) and np.array_equal(k1, g1) and np.array_equal(amb, gamb)
 
 
+def _cells_selected(lo, h, c, r) -> int:  # noqa: ANN001
+    """Test oracle (independent of symabs.cells): the number of cells of the infinite grid
+    lo + k h meeting the closed ball B(c, r) (r > 0) or containing B(c, -r) (r <= 0), cell
+    by cell in exact rationals; 0 for a non-finite ball."""
+    import itertools
+    import math
+
+    if not (np.isfinite(c).all() and np.isfinite(r)):
+        return 0
+    cq, rq = [Fraction(float(x)) for x in c], Fraction(float(r))
+    s = abs(rq)
+    win = [range(math.floor((cj - s - lj) / hj) - 1, math.ceil((cj + s - lj) / hj) + 2)
+           for cj, lj, hj in zip(cq, lo, h, strict=True)]  # fmt: skip
+    count = 0
+    for k in itertools.product(*win):
+        a = [lj + kj * hj for lj, kj, hj in zip(lo, k, h, strict=True)]
+        b = [aj + hj for aj, hj in zip(a, h, strict=True)]
+        if rq > 0:
+            d2 = sum(max(aj - cj, cj - bj, 0) ** 2 for aj, bj, cj in zip(a, b, cq, strict=True))
+            count += d2 <= rq * rq
+        else:
+            count += all(aj <= cj - s and cj + s <= bj for aj, bj, cj in zip(a, b, cq, strict=True))
+    return count
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(1, 3), seed=st.integers(0, 2**32 - 1),
+       h=st.sampled_from([Fraction(9, 14) / 2, Fraction(1, 3), Fraction(5, 11), Fraction(1, 4)]))  # fmt: skip
+def test_ball_totals_count_the_one_rule_exactly(n, seed, h):  # noqa: ANN001
+    """cells.ball_totals (compiled float decisions per row, exact recount of ambiguous rows)
+    against an exact count cell by cell, and against ball_cells' totals: centres on cell
+    boundaries and corners, radii a few ulps from cell widths and from the distances to
+    them, negative radii (the containing rule), NaN and inf rows."""
+    from symabs.cells import Grid, ball_cells, ball_totals
+
+    rng = np.random.default_rng(seed)
+    hs = [h * int(k) for k in rng.choice([1, 2], n)]
+    lo = [-hj / 2 - 6 * hj for hj in hs]
+    grid = Grid(tuple(lo), tuple(-lj for lj in lo), (13,) * n)
+    U = 40  # distinct balls, tiled past the compiled path's 4096 columns
+    hf, lf = np.array([float(x) for x in hs]), np.array([float(x) for x in lo])
+    c = rng.uniform(-3, 3, (U, n))
+    c = np.where(rng.random((U, n)) < 0.5, lf + np.round((c - lf) / hf * 2) / 2 * hf, c)
+    r = rng.choice([0.3, -0.1, -0.2, 1.0, float(h) / 2, float(h), 0.0], U)
+    r = r * rng.choice([1.0, 1 + 2**-52, 1 - 2**-53], U)
+    c[0, 0], r[1], c[2, -1] = np.nan, np.inf, -np.inf
+    want = np.array([_cells_selected(lo, hs, c[i], r[i]) for i in range(U)])
+    reps = -(-5000 // U)
+    got = ball_totals(grid, np.tile(c, (reps, 1)), np.tile(r, reps))
+    assert np.array_equal(got, np.tile(want, reps))
+    ins, out = ball_cells(grid, c, r).totals()
+    assert np.array_equal(ins + out, want)
+    assert np.array_equal(ball_totals(grid, c, r), want)  # the small batch: numpy
+
+
+def test_ball_totals_recounts_exactly_the_ambiguous_rows(monkeypatch) -> None:  # noqa: ANN001
+    """A ball touching cell boundaries exactly (centre 0, radius 1/8 on the grid of width
+    1/4 whose cells are centred on 0) is not separated by the float rounding bound: that row,
+    and only that row, is recounted by ball_cells (exact), and counts the 4 cells touching
+    it plus its own; the other rows stay compiled."""
+    import symabs.cells as cells
+
+    h = Fraction(1, 4)
+    lo = (-h / 2 - 6 * h,) * 2
+    grid = cells.Grid(lo, tuple(-x for x in lo), (13, 13))
+    c = np.full((5000, 2), 0.3)
+    r = np.full(5000, 0.2)
+    c[17], r[17] = 0.0, 0.125
+    seen = []
+    real = cells.ball_cells
+
+    def spy(g, cc, rr):  # noqa: ANN001, ANN202
+        seen.append(np.array(cc))
+        return real(g, cc, rr)
+
+    monkeypatch.setattr(cells, "ball_cells", spy)
+    got = cells.ball_totals(grid, c, r)
+    assert len(seen) == 1 and np.array_equal(seen[0], c[17:18])
+    assert got[17] == 5 == _cells_selected(lo, (h, h), c[17], r[17])
+    assert got[0] == _cells_selected(lo, (h, h), c[0], r[0])
+
+
 @pytest.mark.parametrize("n", [1, 2, 3])
 def test_lattice_error_bit_for_bit(n: int) -> None:
     """compiled_kernels.lattice_error against integrate.lattice_error's numpy operations
