@@ -295,7 +295,7 @@ def ball_totals(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
     :func:`ball_cells`, element by element) when the kernels pay off; a row with any
     ambiguous float decision is recounted by :func:`ball_cells` (exact), so the count is the
     exact rule's either way."""
-    from .compiled_rk4 import pays_off, rows_in_threads
+    from .compiled_rk4 import pays_off, ranges_in_threads
 
     c, r, bad, lo, h, scale, R, base = _balls(grid, centers, rho)
     size = len(c) * R ** (grid.dimension - 1)
@@ -305,8 +305,8 @@ def ball_totals(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
     from .compiled_cells import ball_totals as compiled_totals
 
     tot, amb = np.empty(len(c), dtype=np.int64), np.empty(len(c), dtype=bool)
-    by_row = (c, r, np.ascontiguousarray(base), scale, tot, amb)
-    rows_in_threads(compiled_totals, len(c), by_row, (lo, h), 8192)
+    args = (c, r, np.ascontiguousarray(base), scale, tot, amb, lo, h)
+    ranges_in_threads(compiled_totals, 0, len(c), args, 8192)
     tot[bad], amb[bad] = 0, False
     redo = np.nonzero(amb)[0]
     if len(redo):

@@ -88,16 +88,17 @@ def float_ranges(c, r, cols, lo, h, scale, k0, k1, amb):  # noqa: ANN001, ANN201
 
 
 @_jit
-def ball_totals(c, r, base, scale, tot, amb, lo, h):  # noqa: ANN001, ANN201, PLR0913
+def ball_totals(c, r, base, scale, tot, amb, lo, h, first, stop):  # noqa: ANN001, ANN201, PLR0913
     """Per row i: the number of cells the float ranges select, and whether any column's
     decision is ambiguous (tot and amb are outputs).  The columns are cells.ball_cells's
     ``base[i] + offset``, offsets in ``range(R_i)^(n-1)`` with row i's own
     ``R_i = ceil(2 max_j (|r_i| / h_j + 2)) + 1``: a column past them lies at least
     |r_i| + 2 h_j away from the centre along an axis, so it selects no cell and its float
-    decision is not ambiguous (the containing rule's per-row flags are any column's)."""
-    C, m = base.shape[0], base.shape[1]
+    decision is not ambiguous (the containing rule's per-row flags are any column's).
+    Rows first .. stop - 1."""
+    m = base.shape[1]
     col = np.empty(m, dtype=np.int64)
-    for i in range(C):
+    for i in range(first, stop):
         S, tau, tol, err_v, v0, v1 = _row_constants(c, r, lo, h, scale, i)
         span = 0.0
         for j in range(m):

@@ -5,7 +5,31 @@ mixed-radix digits (:func:`symabs.pattern_table.pattern_keys`).  A signed permut
 ``(Q x)_k = s_k x_{p_k}``, acts on every member's offset; the representative of a pattern's
 orbit under a group of them is the pattern of least key, and ``which`` the index of the
 first ``Q`` that reaches it (:meth:`symabs.transys.AgentAbstraction.canonical`, whose numpy
-code is the oracle of ``tests/test_compiled_rk4.py``).  Integer arithmetic only: exact.
+code is the oracle of ``tests/test_symmetry.py``).  Integer arithmetic only: exact.
+
+:func:`representative_range` marks the representatives that some configuration has, one
+key after another (digits stepped like an odometer, the least-key test stopped at the first
+smaller image); :func:`unfold_orbits` walks each representative's orbit and gives its other
+patterns their unfolded pairs, so no per-pattern representative array is needed.
+
+Examples
+--------
+One other member on a 3-cell axis (offsets -2 .. 2, keys 0 .. 4) under x -> -x: offset -o
+has key 4 - k, so the keys 0, 1, 2 are the representatives; offsets -2 and 2 span 2 cells
+with the own 0, which fits.
+
+>>> from symabs.symmetry import signed_permutations
+>>> perms, signs = group_arrays(signed_permutations(1), 1)
+>>> own = np.zeros(5, dtype=bool)
+>>> representative_range(np.array([5]), np.array([2]), perms, signs, 1, 1, np.array([3]),
+...                      own, 0, 5)
+>>> np.flatnonzero(own).tolist()
+[0, 1, 2]
+>>> delta, eps, sizes = np.array([[0.5], [0.25], [0.0], [0], [0]]), np.ones(5), np.zeros(3, int)
+>>> unfold_orbits(np.array([0, 1, 2]), np.array([5]), np.array([2]), perms, signs,
+...               signs.astype(float), 1, 1, delta, eps, sizes, 0, 3)
+>>> delta.ravel().tolist(), sizes.tolist()  # chi(-p) = -chi(p): {-2, 2}, {-1, 1}, {0}
+([0.5, 0.25, 0.0, -0.25, -0.5], [2, 2, 1])
 """
 
 from __future__ import annotations
@@ -15,52 +39,115 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-__all__ = ["canonical_keys"]
+__all__ = ["group_arrays", "representative_range", "unfold_orbits"]
 
 
-def canonical_keys(
-    keys: np.ndarray, spans: tuple[int, ...], shift: Any, qs: list[Any], members: int, n: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """``(representative keys, which)`` of the patterns ``keys`` under the signed
-    permutations ``qs`` (identity first): the least key over ``Q p`` and the index of the
-    first ``Q`` giving it.
+_jit = njit(cache=True, error_model="numpy", nogil=True)
 
-    Examples
-    --------
-    >>> from symabs.symmetry import signed_permutations
-    >>> qs = signed_permutations(1)                   # x -> x, x -> -x
-    >>> rep, which = canonical_keys(np.arange(5), (5,), np.array([2]), qs, 2, 1)
-    >>> rep.tolist(), which.tolist()                  # offsets -2..2: -o has key 4 - k
-    ([0, 1, 2, 1, 0], [0, 0, 0, 1, 1])
-    """
-    keys = np.ascontiguousarray(keys, dtype=np.int64)
+
+def group_arrays(qs: list[Any], n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(perms, signs)`` (G, n) int64 of the signed permutations ``qs``."""
     perms = np.array([q.perm for q in qs], dtype=np.int64).reshape(len(qs), n)
     signs = np.array([q.signs for q in qs], dtype=np.int64).reshape(len(qs), n)
-    rep = np.empty_like(keys)
-    which = np.empty(len(keys), dtype=np.int8)
-    canonical_range(keys, np.array(spans, dtype=np.int64), np.asarray(shift, dtype=np.int64),
-                    perms, signs, members - 1, n, rep, which)  # fmt: skip
-    return rep, which
+    return perms, signs
 
 
-@njit(cache=True, error_model="numpy", nogil=True)
-def canonical_range(keys, spans, shift, perms, signs, others, n, rep, which):  # noqa: ANN001, ANN201, PLR0913
-    """The kernel of :func:`canonical_keys` (transys.AgentAbstraction.canonical on keys)."""
-    G = perms.shape[0]
-    L = others * n
+@_jit
+def _digits(k, spans, shift, dig):  # noqa: ANN001, ANN202
+    """The offsets of the pattern of key k (pattern_table._pattern_offsets), into dig."""
+    for d in range(len(dig) - 1, -1, -1):
+        dig[d] = k % spans[d] - shift[d]
+        k //= spans[d]
+
+
+@_jit
+def _next(dig, spans, shift):  # noqa: ANN001, ANN202
+    """The digits of the next key: the last one up by 1, carried like an odometer."""
+    d = len(dig) - 1
+    while d >= 0 and dig[d] == spans[d] - 1 - shift[d]:
+        dig[d] = -shift[d]
+        d -= 1
+    if d >= 0:
+        dig[d] += 1
+
+
+@_jit
+def _live(dig, others, n, counts):  # noqa: ANN001, ANN202
+    """pattern_table.realizable: per axis, the offsets with the own 0 span at most
+    count - 1 cells (the same on an orbit)."""
+    for c in range(n):
+        low, high = 0, 0
+        for j in range(others):
+            low = min(low, dig[j * n + c])
+            high = max(high, dig[j * n + c])
+        if high - low > counts[c] - 1:
+            return False
+    return True
+
+
+@_jit
+def _below(dig, spans, shift, perms, signs, others, n, g):  # noqa: ANN001, ANN202, PLR0913
+    """Whether Q_g p has a smaller key than p (digits compared from the most significant,
+    the order of the mixed-radix keys)."""
+    for j in range(others):
+        for c in range(n):
+            d = j * n + c
+            v = signs[g, c] * dig[j * n + perms[g, c]]
+            if v != dig[d]:
+                return v < dig[d]
+    return False
+
+
+@_jit
+def representative_range(spans, shift, perms, signs, others, n, counts, own, lo, hi):  # noqa: ANN001, ANN201, PLR0913
+    """own[key] for the keys lo .. hi - 1: the pattern is realizable and has the least key
+    of its orbit (no Q_g p below it), i.e. it is the representative
+    AgentAbstraction.canonical gives its orbit."""
+    dig = np.empty(others * n, np.int64)
+    _digits(lo, spans, shift, dig)
+    for key in range(lo, hi):
+        if key > lo:
+            _next(dig, spans, shift)
+        ok = _live(dig, others, n, counts)
+        g = 1
+        while ok and g < perms.shape[0]:
+            ok = not _below(dig, spans, shift, perms, signs, others, n, g)
+            g += 1
+        own[key] = ok
+
+
+@_jit
+def unfold_orbits(own, spans, shift, perms, signs, fsigns, others, n, delta, eps, sizes, lo, hi):  # noqa: ANN001, ANN201, PLR0913
+    """For the representatives own[lo:hi]: every other pattern p of the orbit of r gets
+    delta[p] = Q_g^T delta[r] (``out[perm] = y * signs``, SignedPermutation.apply_transpose)
+    and eps[p] = eps[r], with g the first symmetry with Q_g p = r (the ``which`` of
+    AgentAbstraction.canonical: the first reaching the least key r); sizes[i] is the orbit's
+    size.  Orbits are disjoint and representatives are never written: no split changes a
+    value."""
+    G, L = perms.shape[0], others * n
     dig = np.empty(L, np.int64)
-    for i in range(len(keys)):
-        k = keys[i]
-        for d in range(L - 1, -1, -1):
-            dig[d] = k % spans[d] - shift[d]
-            k //= spans[d]
-        best, bw = -1, 0
-        for g in range(G):
-            key = 0
+    img = np.empty(L, np.int64)
+    seen = np.empty(G, np.int64)
+    m = delta.shape[1]
+    for i in range(lo, hi):
+        r = own[i]
+        _digits(r, spans, shift, dig)
+        seen[0] = r
+        count = 1
+        for g in range(1, G):
             for j in range(others):
                 for c in range(n):
-                    d = j * n + c
-                    key = key * spans[d] + signs[g, c] * dig[j * n + perms[g, c]] + shift[d]
-            if best < 0 or key < best:
-                best, bw = key, g
-        rep[i], which[i] = best, bw
+                    img[j * n + perms[g, c]] = signs[g, c] * dig[j * n + c]
+            p = 0
+            for d in range(L):
+                p = p * spans[d] + img[d] + shift[d]
+            new = True
+            for t in range(count):
+                new = new and seen[t] != p
+            if new:
+                seen[count] = p
+                count += 1
+                for k in range(m):
+                    delta[p, perms[g, k]] = delta[r, k] * fsigns[g, k]
+                eps[p] = eps[r]
+        sizes[i] = count

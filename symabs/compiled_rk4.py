@@ -40,7 +40,7 @@ import numpy as np
 
 __all__ = [
     "Program", "program", "available", "ready", "worthwhile", "pays_off", "loaded", "warm_up",
-    "run", "rows_in_threads", "dense_rk4", "no_law", "specialize", "specialize_for",
+    "run", "ranges_in_threads", "dense_rk4", "no_law", "specialize", "specialize_for",
     "MIN_TRIAL_STEPS",
     "SPECIALIZE_SECONDS",
 ]  # fmt: skip
@@ -418,18 +418,19 @@ def specialize_for(prog: Program | None, seconds: float, say: Any = None) -> boo
     return False
 
 
-def rows_in_threads(kernel: Any, rows: int, by_row: tuple, shared: tuple, least: int) -> None:
-    """``kernel(*[a[lo:hi] for a in by_row], *shared)`` over ranges of ``rows`` rows, in
-    threads when every range has at least ``least`` rows (the kernel releases the GIL and
-    writes its outputs, among ``by_row``, row by row: no row depends on the split)."""
+def ranges_in_threads(kernel: Any, start: int, stop: int, args: tuple, least: int) -> None:
+    """``kernel(*args, lo, hi)`` over ranges ``lo .. hi - 1`` splitting ``start .. stop - 1``,
+    in threads when every range has at least ``least`` rows (the kernel releases the GIL,
+    and each row's outputs depend on that row only, not on the split)."""
+    rows = stop - start
     workers = max(1, min(_cores(), rows // max(least, 1)))
     if workers == 1:
-        kernel(*by_row, *shared)
+        kernel(*args, start, stop)
         return
-    bounds = np.linspace(0, rows, workers + 1).astype(int)
+    bounds = start + np.linspace(0, rows, workers + 1).astype(np.int64)
     with ThreadPoolExecutor(workers) as pool:
         jobs = [
-            pool.submit(kernel, *(a[lo:hi] for a in by_row), *shared)
+            pool.submit(kernel, *args, int(lo), int(hi))
             for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)
         ]
         for j in jobs:

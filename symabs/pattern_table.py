@@ -113,47 +113,27 @@ class PatternTable:
         :meth:`count_transitions`), so an orbit is integrated or skipped whole.  Agent 4 of
         Section 6: 56 % of the 5.7e7 patterns are realizable (the members' offsets must fit
         in 44 cells per axis)."""
-        A, n, spans, shift = ab.n_members, ab.grid.dimension, ab._spans, ab._shift
-        P = math.prod(spans)
+        P = math.prod(ab._spans)
         compiled = _orbit_build(P)
-        chunk = ORBIT_CHUNK if compiled else PATTERN_CHUNK
-        rep, which = np.empty(P, dtype=np.int64), np.empty(P, dtype=np.int8)
-        reps = []
-        for s in range(0, P, chunk):
-            keys = np.arange(s, min(P, s + chunk))
-            rep[keys], which[keys] = _representatives(ab, keys, compiled)
-            reps.append(keys[rep[keys] == keys])
-            if progress:
-                progress(0.05 * min(1.0, (s + len(keys)) / P))
-        own = np.concatenate(reps)
+        own, rep, which = _representatives(ab, P, compiled, progress)
         if compiled:  # a long build (estimate est) runs with the tape's straight-line module
             from .compiled_rk4 import specialize_for
 
             specialize_for(getattr(ab._field, "program", None), est,
                            getattr(progress, "note", None))  # fmt: skip
-        delta, eps = np.zeros((P, n)), np.full(P, np.inf)
-        kept = []
+        delta, eps = np.zeros((P, ab.grid.dimension)), np.full(P, np.inf)
         for s in range(0, len(own), PATTERN_CHUNK):
-            rel = _pattern_offsets(own[s : s + PATTERN_CHUNK], spans, shift, A, n)
-            live = realizable(rel, ab.grid.counts)
-            k = own[s : s + PATTERN_CHUNK][live]
-            kept.append(k)
-            if len(k):
-                delta[k], eps[k] = ab._integrate_offsets(rel[live])
+            k = own[s : s + PATTERN_CHUNK]
+            rel = _pattern_offsets(k, ab._spans, ab._shift, ab.n_members, ab.grid.dimension)
+            delta[k], eps[k] = ab._integrate_offsets(rel)
             if progress:
-                progress(0.05 + 0.4 * min(1.0, (s + len(live)) / len(own)))
-        own = np.concatenate(kept)
-        for s in range(0, P, ORBIT_CHUNK):  # the other patterns: chi(p) = Q^T chi(Q p)
-            keys = np.arange(s, min(P, s + ORBIT_CHUNK))
-            other = keys[which[keys] != 0]
-            delta[other] = ab._unfold(delta[rep[other]], which[other])
-            eps[other] = eps[rep[other]]
-        orbits = None
-        if len(own) < P:
-            orbits = (own, np.bincount(rep, minlength=P)[own])
+                progress(0.05 + 0.4 * min(1.0, (s + len(k)) / len(own)))
+        sizes = _unfold(ab, own, rep, which, delta, eps)
         del rep, which
+        orbits = (own, sizes) if len(own) < P else None
         top = float(np.max(eps[own], initial=0.0))  # of every orbit, before _keep
-        table = PatternTable(ab, delta, eps, spans, shift, integrated=len(own), orbits=orbits)
+        table = PatternTable(ab, delta, eps, ab._spans, ab._shift, integrated=len(own),
+                             orbits=orbits)  # fmt: skip
         table._keep(ab._cache)
         table.eps_max = max([top] + [float(v[1]) for v in ab._cache.values()])
         if progress:
@@ -283,21 +263,86 @@ class PatternTable:
         return blocking(self.abstraction.grid, lo_c, hi_c, self.delta[keys], rho, rc)
 
 
-def _representatives(ab: Any, keys: np.ndarray, compiled: bool) -> tuple[np.ndarray, np.ndarray]:
-    """``(representative keys, which)`` of the patterns ``keys`` under ``ab.symmetries``:
-    :func:`symabs.compiled_orbits.canonical_keys` (exact integers) or, on the numpy path,
-    :meth:`symabs.transys.AgentAbstraction.canonical` (its oracle); the keys themselves
-    without symmetries."""
-    if len(ab.symmetries) <= 1 or ab.n_members == 1:
-        return keys.copy(), np.zeros(len(keys), dtype=np.int8)
-    if compiled:
-        from .compiled_orbits import canonical_keys
+def _group(ab: Any) -> list[Any]:
+    """The symmetries the orbits are taken under: ``ab.symmetries``, or the identity alone
+    (no symmetry, or a single member)."""
+    if len(ab.symmetries) > 1 and ab.n_members > 1:
+        return ab.symmetries
+    from .symmetry import SignedPermutation
 
-        return canonical_keys(keys, ab._spans, ab._shift, ab.symmetries, ab.n_members,
-                              ab.grid.dimension)  # fmt: skip
-    rel = _pattern_offsets(keys, ab._spans, ab._shift, ab.n_members, ab.grid.dimension)
-    rep, which = ab.canonical(rel)
-    return ab.pattern_keys(rep), which.astype(np.int8)
+    n = ab.grid.dimension
+    return [SignedPermutation(tuple(range(n)), (1,) * n)]
+
+
+def _digits_of(ab: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The mixed radix of the pattern keys (spans, shift), as the kernels take them."""
+    return np.array(ab._spans, dtype=np.int64), np.asarray(ab._shift, dtype=np.int64)
+
+
+def _representatives(
+    ab: Any, P: int, compiled: bool, progress: Callable[[float], None] | None
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """``(own, rep, which)``: the keys of the orbits' representatives (the least key of
+    each orbit under :func:`_group`) that some configuration has (:func:`realizable`, the
+    same on a whole orbit), in increasing order.  Compiled
+    (:func:`symabs.compiled_orbits.representative_range`: exact integers, in threads; rep
+    and which are None), or on the numpy path :meth:`AgentAbstraction.canonical` (the
+    oracle), with every pattern's representative key ``rep`` and symmetry index ``which``
+    (-1 for both where the pattern is not realizable)."""
+    A, n = ab.n_members, ab.grid.dimension
+    if compiled:
+        from .compiled_orbits import group_arrays, representative_range
+        from .compiled_rk4 import ranges_in_threads
+
+        perms, signs = group_arrays(_group(ab), n)
+        is_rep = np.empty(P, dtype=bool)
+        counts = np.array(ab.grid.counts, dtype=np.int64)
+        args = (*_digits_of(ab), perms, signs, A - 1, n, counts, is_rep)
+        for s in range(0, P, ORBIT_CHUNK):
+            ranges_in_threads(representative_range, s, min(P, s + ORBIT_CHUNK), args, 1 << 18)
+            if progress:
+                progress(0.05 * min(P, s + ORBIT_CHUNK) / P)
+        return np.flatnonzero(is_rep), None, None
+    rep, which = np.empty(P, dtype=np.int64), np.empty(P, dtype=np.int8)
+    symmetric = len(_group(ab)) > 1
+    for s in range(0, P, PATTERN_CHUNK):
+        keys = np.arange(s, min(P, s + PATTERN_CHUNK))
+        rel = _pattern_offsets(keys, ab._spans, ab._shift, A, n)
+        r, w = ab.canonical(rel)
+        live = realizable(rel, ab.grid.counts)
+        rep[keys] = np.where(live, ab.pattern_keys(r) if symmetric else keys, -1)
+        which[keys] = np.where(live, w, -1)
+        if progress:
+            progress(0.05 * (s + len(keys)) / P)
+    return np.flatnonzero(rep == np.arange(P)), rep, which
+
+
+def _unfold(
+    ab: Any, own: np.ndarray, rep: np.ndarray | None, which: np.ndarray | None,
+    delta: np.ndarray, eps: np.ndarray,
+) -> np.ndarray:  # fmt: skip
+    """Give every other pattern p of a representative's orbit its pair, unfolded:
+    delta(p) = Q^T delta(Q p), eps(p) = eps(Q p), Q the first symmetry taking p to the
+    representative; returns the orbits' sizes.  From the numpy path's ``rep`` and ``which``
+    (:meth:`AgentAbstraction._unfold`), or compiled from the representatives
+    (:func:`symabs.compiled_orbits.unfold_orbits`, rep None): the same float operations."""
+    if rep is None:
+        from .compiled_orbits import group_arrays, unfold_orbits
+        from .compiled_rk4 import ranges_in_threads
+
+        n = ab.grid.dimension
+        perms, signs = group_arrays(_group(ab), n)
+        sizes = np.empty(len(own), dtype=np.int64)
+        args = (own, *_digits_of(ab), perms, signs, signs.astype(float), ab.n_members - 1, n,
+                delta, eps, sizes)  # fmt: skip
+        ranges_in_threads(unfold_orbits, 0, len(own), args, 1 << 16)
+        return sizes
+    P = len(rep)
+    for s in range(0, P, ORBIT_CHUNK):
+        other = s + np.flatnonzero(which[s : s + ORBIT_CHUNK] > 0)
+        delta[other] = ab._unfold(delta[rep[other]], which[other])
+        eps[other] = eps[rep[other]]
+    return np.bincount(rep[rep >= 0], minlength=P)[own]
 
 
 def _compiled() -> bool:

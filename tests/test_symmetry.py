@@ -219,19 +219,27 @@ def test_orbit_counts_of_three_members():
        dyn=st.sampled_from(["sat(x2 - x1, rho)", "sat(x2 - x1 + [1, 0], rho)",
                             "sat(x2 - x1 + 1, rho)"]))  # fmt: skip
 def test_compiled_representatives_equal_numpy(seed, which, dyn):
-    """compiled_orbits.canonical_keys against AgentAbstraction.canonical (numpy)."""
-    from symabs.compiled_orbits import canonical_keys
-    from symabs.pattern_table import _pattern_offsets
+    """compiled_orbits.representative_range on a random key range of a 42 x 42 grid (agent
+    4: 4.7e7 patterns) against AgentAbstraction.canonical (numpy) and realizable: a pattern
+    is marked exactly when it is realizable and its own orbit's representative."""
+    from symabs.compiled_orbits import group_arrays, representative_range
+    from symabs.pattern_table import _digits_of, _pattern_offsets, realizable
 
     spec = _variant(dyn)
     D = design(dataclasses.replace(spec, design=dataclasses.replace(spec.design, dmax=None)))
     ab = AgentAbstraction(D, which)
     P = int(np.prod(ab._spans))
-    keys = np.random.default_rng(seed).integers(0, P, 2000)
-    rep, w = canonical_keys(keys, ab._spans, ab._shift, ab.symmetries, ab.n_members, 2)
+    lo = int(np.random.default_rng(seed).integers(0, P))
+    hi = min(P, lo + 3000)
+    own = np.zeros(P, dtype=bool)
+    counts = np.array(D.grid.counts, dtype=np.int64)
+    perms, signs = group_arrays(ab.symmetries, 2)
+    representative_range(*_digits_of(ab), perms, signs, ab.n_members - 1, 2, counts, own, lo, hi)
+    keys = np.arange(lo, hi)
     rel = _pattern_offsets(keys, ab._spans, ab._shift, ab.n_members, 2)
-    rep2, w2 = ab.canonical(rel)
-    assert np.array_equal(rep, ab.pattern_keys(rep2)) and np.array_equal(w, w2)
+    rep, _ = ab.canonical(rel)
+    want = (ab.pattern_keys(rep) == keys) & realizable(rel, D.grid.counts)
+    assert np.array_equal(own[lo:hi], want) and not own[:lo].any() and not own[hi:].any()
 
 
 def test_cells_on_demand_equal_the_stored_ones(monkeypatch):
@@ -266,3 +274,45 @@ def test_compiled_and_numpy_representatives_build_the_same_table(monkeypatch):
     (d0, e0, o0, c0), (d1, e1, o1, c1) = out
     assert np.array_equal(d0, d1) and np.array_equal(e0, e1) and c0 == c1
     assert np.array_equal(o0[0], o1[0]) and np.array_equal(o0[1], o1[1])
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), which=st.sampled_from(["1", "4"]),
+       dyn=st.sampled_from(["sat(x2 - x1, rho)", "sat(x2 - x1 + [1, 0], rho)", "x2 - x1"]),
+       ws=st.sampled_from(["[[-3, 3], [-3, 3]]", "[[-3, 3], [-2, 2]]"]))  # fmt: skip
+def test_compiled_orbits_and_unfolding_equal_numpy(seed, which, dyn, ws):
+    """pattern_table._representatives and _unfold compiled (compiled_orbits:
+    representative_range, unfold_orbits, in threads) against the numpy path
+    (AgentAbstraction.canonical, _unfold): the same representatives, exactly the orbits'
+    least keys among the patterns an oracle here finds realizable (per axis, the offsets
+    with the own 0 span at most count - 1 cells); the same orbit sizes; the same unfolded
+    pairs bit for bit, -0.0 included, on random representative pairs."""
+    from symabs.pattern_table import _pattern_offsets, _representatives, _unfold
+
+    text = open(SECTION6).read().split("[scenario]")[0]  # its initial states lie outside
+    text = text.replace('dynamics = "sat(x2 - x1, rho)"', f'dynamics = "{dyn}"')
+    D = design(parse_spec(text.replace("workspace = [[-10, 10], [-10, 10]]", f"workspace = {ws}")))
+    assert D.grid.counts[0] == 14  # agent 4 has at most 27^4 = 531,441 patterns
+    ab = AgentAbstraction(D, which)
+    P = int(np.prod(ab._spans))
+    own_c, _, _ = _representatives(ab, P, True, None)
+    own_n, rep, w = _representatives(ab, P, False, None)
+    assert np.array_equal(own_c, own_n)
+    rel = _pattern_offsets(np.arange(P), ab._spans, ab._shift, ab.n_members, 2)
+    span = np.concatenate([rel, np.zeros_like(rel[:, :1])], axis=1)
+    live = ((span.max(axis=1) - span.min(axis=1)) <= np.array(D.grid.counts) - 1).all(axis=1)
+    assert np.array_equal(rep >= 0, live)
+    assert ab.symmetries  # the identity at least
+    keys = np.stack([ab.pattern_keys(q.apply(rel)) for q in ab.symmetries], axis=1)
+    least = keys.min(axis=1) == np.arange(P)
+    assert np.array_equal(own_c, np.flatnonzero(least & live))
+    rng = np.random.default_rng(seed)
+    delta = np.zeros((P, 2))
+    delta[own_c] = rng.choice([-0.0, 0.0, 0.3, -1.5e-300, 7.0], size=(len(own_c), 2))
+    eps = np.full(P, np.inf)
+    eps[own_c] = rng.random(len(own_c))
+    out = [(delta.copy(), eps.copy()) for _ in range(2)]
+    sizes = [_unfold(ab, own_c, None, None, *out[0]), _unfold(ab, own_c, rep, w, *out[1])]
+    (d1, e1), (d2, e2) = out
+    assert np.array_equal(sizes[0], sizes[1]) and sizes[0].sum() == live.sum()
+    assert np.array_equal(d1.view(np.int64), d2.view(np.int64)) and np.array_equal(e1, e2)
