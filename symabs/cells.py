@@ -201,6 +201,9 @@ def _product(ranges: list[range]):  # noqa: ANN202
 
 # -- the one Post rule, vectorised (planning:condition) ------------------------------------
 _U = 2.0**-53
+#: Balls are decided only while |c_j| + |lo_j| + |rho| <= FAR_CELLS h_j: the float cell
+#: indices are then within 5/8 of a cell of the exact ones and fit in int64.
+FAR_CELLS = 2.0**50
 
 
 @dataclass(frozen=True)
@@ -330,7 +333,19 @@ def _balls(grid: Grid, centers: np.ndarray, rho: np.ndarray):  # noqa: ANN202
     lo = np.array([float(a) for a in grid.lo])
     h = np.array([float(x) for x in grid.h])
     scale = np.abs(c).max(axis=1) + np.abs(lo).max() + np.abs(r) + h.max() + 1.0
-    span = np.abs(r)[:, None] / h + 2  # columns that can be selected, per axis
+    cells = ((np.abs(c) + np.abs(lo) + np.abs(r)[:, None]) / h).max(axis=1, initial=0.0)
+    if len(c) and cells.max() >= FAR_CELLS:
+        from .errors import ResourceRefusal
+
+        i = int(np.argmax(cells))
+        raise ResourceRefusal("", 0, 0, (
+            f"refusing the one rule's cells for the ball B({c[i].tolist()}, {r[i]:.6g}): "
+            f"it reaches {cells[i]:.3g} cells from the grid's origin, and the rule decides "
+            f"its cells exactly only within {FAR_CELLS:.3g} cells (symabs.cells.ball_cells)"
+        ))  # fmt: skip
+    # columns that can be selected, per axis: within FAR_CELLS, the float base column is
+    # within 5/8 of a cell of the exact one, so the margin of 2 cells covers it
+    span = np.abs(r)[:, None] / h + 2
     R = int(np.ceil(2 * span[:, : n - 1].max())) + 1 if n > 1 and len(c) else 1
     base = np.floor((c[:, : n - 1] - lo[: n - 1]) / h[: n - 1] - span[:, : n - 1]).astype(np.int64)
     if len(c) * R ** (n - 1) > 50_000_000:
@@ -427,9 +442,16 @@ def _exact_range(grid, c, r, col, k0f, k1f):  # noqa: ANN001, ANN202
             e = a - cq[-1] if cq[-1] < a else (cq[-1] - a - h[-1] if cq[-1] > a + h[-1] else 0)
             return e * e <= rem
 
-        a0 = a1 = math.floor((cq[-1] - lo[-1]) / h[-1])  # meets: its last-axis distance is 0
+        mid = math.floor((cq[-1] - lo[-1]) / h[-1])  # meets: its last-axis distance is 0
+        w = _sqrt_near(rem, h[-1])  # within h / 4 of sqrt(rem): start next to the ends
+        a1 = max(mid, math.floor((cq[-1] + w - lo[-1]) / h[-1]))
+        a0 = min(mid, math.ceil((cq[-1] - w - lo[-1]) / h[-1]) - 1)
+        while not meets(a1):
+            a1 -= 1
         while meets(a1 + 1):
             a1 += 1
+        while not meets(a0):
+            a0 += 1
         while meets(a0 - 1):
             a0 -= 1
         return a0, a1
@@ -441,6 +463,13 @@ def _exact_range(grid, c, r, col, k0f, k1f):  # noqa: ANN001, ANN202
     k0 = math.ceil((cq[-1] + s - lo[-1]) / h[-1] - 1)
     k1 = math.floor((cq[-1] - s - lo[-1]) / h[-1])
     return (k0, k1) if k1 >= k0 else empty
+
+
+def _sqrt_near(q: Fraction, h: Fraction) -> Fraction:
+    """A rational within h / 4 of sqrt(q), q >= 0 (integer square root at 2^-B, 2^-B <=
+    h / 8): the exact range's ends are then found a step or two from where it starts."""
+    B = max(0, 3 - (h.numerator.bit_length() - h.denominator.bit_length() - 1))
+    return Fraction(math.isqrt((q.numerator << (2 * B)) // q.denominator), 1 << B)
 
 
 # -- compact successor offsets and counts over own-cell boxes (offset pattern tables) -------

@@ -92,10 +92,10 @@ def ball_totals(c, r, base, scale, tot, amb, lo, h, first, stop):  # noqa: ANN00
     """Per row i: the number of cells the float ranges select, and whether any column's
     decision is ambiguous (tot and amb are outputs).  The columns are cells.ball_cells's
     ``base[i] + offset``, offsets in ``range(R_i)^(n-1)`` with row i's own
-    ``R_i = ceil(2 max_j (|r_i| / h_j + 2)) + 1``: a column past them lies at least
-    |r_i| + 2 h_j away from the centre along an axis, so it selects no cell and its float
-    decision is not ambiguous (the containing rule's per-row flags are any column's).
-    Rows first .. stop - 1."""
+    ``R_i = ceil(2 max_j (|r_i| / h_j + 2)) + 1``: a column past them lies more than
+    |r_i| + h_j away from the centre along an axis (cells.ball_cells's base is within 5/8
+    of a cell of the exact one), so it selects no cell, exactly or in floats, and leaving it
+    out changes no count.  Rows first .. stop - 1."""
     m = base.shape[1]
     col = np.empty(m, dtype=np.int64)
     for i in range(first, stop):

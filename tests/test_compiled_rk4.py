@@ -9,6 +9,7 @@ and every tier of Section 6's pattern tables (reference:trajectories, Definition
 
 from __future__ import annotations
 
+import math
 import os
 from fractions import Fraction
 
@@ -248,13 +249,32 @@ def test_ball_totals_count_the_one_rule_exactly(n, seed, h):  # noqa: ANN001
     r = rng.choice([0.3, -0.1, -0.2, 1.0, float(h) / 2, float(h), 0.0], U)
     r = r * rng.choice([1.0, 1 + 2**-52, 1 - 2**-53], U)
     c[0, 0], r[1], c[2, -1] = np.nan, np.inf, -np.inf
+    r[3] = 2.5  # a wide ball: the batch's R is far above the other rows' own
     want = np.array([_cells_selected(lo, hs, c[i], r[i]) for i in range(U)])
-    reps = -(-5000 // U)
-    got = ball_totals(grid, np.tile(c, (reps, 1)), np.tile(r, reps))
-    assert np.array_equal(got, np.tile(want, reps))
-    ins, out = ball_cells(grid, c, r).totals()
-    assert np.array_equal(ins + out, want)
-    assert np.array_equal(ball_totals(grid, c, r), want)  # the small batch: numpy
+    fill = 20_000  # two threads of >= 8192 rows, past the 4096 compiled columns
+    c = np.concatenate([c[: U // 2], np.full((fill, n), 0.1), c[U // 2 :]])
+    r = np.concatenate([r[: U // 2], np.full(fill, 0.3), r[U // 2 :]])
+    f = _cells_selected(lo, hs, c[U // 2], r[U // 2])
+    want = np.concatenate([want[: U // 2], np.full(fill, f), want[U // 2 :]])
+    import symabs.compiled_cells as kernels
+
+    ran = []
+    real = kernels.ball_totals
+
+    def spy(*args):  # noqa: ANN002, ANN202
+        ran.append(args[-2:])
+        return real(*args)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(kernels, "ball_totals", spy)
+        mp.setattr(compiled_rk4, "_cores", lambda: 2)
+        got = ball_totals(grid, c, r)
+    assert sorted(ran) == [(0, len(c) // 2), (len(c) // 2, len(c))]  # compiled, split
+    assert np.array_equal(got, want)
+    small = np.r_[0 : U // 2, len(c) - U // 2 : len(c)]
+    ins, out = ball_cells(grid, c[small], r[small]).totals()
+    assert np.array_equal(ins + out, want[small])
+    assert np.array_equal(ball_totals(grid, c[small], r[small]), want[small])  # numpy
 
 
 def test_ball_totals_recounts_exactly_the_ambiguous_rows(monkeypatch) -> None:  # noqa: ANN001
@@ -282,6 +302,32 @@ def test_ball_totals_recounts_exactly_the_ambiguous_rows(monkeypatch) -> None:  
     assert len(seen) == 1 and np.array_equal(seen[0], c[17:18])
     assert got[17] == 5 == _cells_selected(lo, (h, h), c[17], r[17])
     assert got[0] == _cells_selected(lo, (h, h), c[0], r[0])
+
+
+def test_ball_totals_in_four_dimensions_and_far_balls() -> None:
+    """n = 4 against the exact oracle; a 1-D ball of 4e5 cells on a cell boundary (an exact
+    recount that starts next to the range's ends, not cell by cell); a centre 2^54 cells from
+    the grid's origin (the float base column would be cells off) is refused, not miscounted."""
+    from symabs.cells import Grid, ball_cells, ball_totals
+    from symabs.errors import ResourceRefusal
+
+    h = Fraction(1, 3)
+    lo = (-h / 2 - 4 * h,) * 4
+    grid = Grid(lo, tuple(-x for x in lo), (9,) * 4)
+    rng = np.random.default_rng(4)
+    c = np.round(rng.uniform(-1, 1, (12, 4)) * 6) / 6  # on cell boundaries and centres
+    r = rng.choice([0.3, 1 / 3, 0.5, -0.1, 0.0], 12)
+    want = [_cells_selected(lo, (h,) * 4, c[i], r[i]) for i in range(12)]
+    assert np.array_equal(ball_totals(grid, c, r), want)  # 12 x 9^3 columns: compiled
+    q = Fraction(1, 4)
+    line = Grid((-q / 2,), (q / 2 + 12 * q,), (13,))
+    big = 1e5  # B(1/8, 1e5) touches the boundaries 1/8 +- 1e5 exactly: ambiguous
+    lo1, hi1 = Fraction(1, 8) - Fraction(big), Fraction(1, 8) + Fraction(big)
+    exact = math.floor((hi1 + q / 2) / q) - (math.ceil((lo1 + q / 2) / q) - 1) + 1
+    ins, out = ball_cells(line, np.array([[0.125]]), np.array([big])).totals()
+    assert ins[0] + out[0] == exact == 800_002
+    with pytest.raises(ResourceRefusal, match="cells from the grid's origin"):
+        ball_totals(grid, np.array([[2.0**54 / 3, 0, 0, 0]]), np.array([0.1]))
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
