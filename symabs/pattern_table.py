@@ -44,8 +44,9 @@ TIME_LIMIT_S = 600.0  # a table estimated longer is refused (``table --budget F`
 PATTERN_SECONDS = 8e-5  # one validated pattern (tiers; agent 4 of Section 6: 6.6e-5 to 9.6e-5)
 KEY_SECONDS = 1.1e-7  # measured cost of one pattern key under one symmetry (canonical)
 #: The same with the compiled kernels (symabs.compiled_rk4, compiled_orbits): one orbit,
-#: integrated and counted (agent 4 of Section 6: 2.3e-5), and one key under one symmetry.
-COMPILED_PATTERN_SECONDS = 2.5e-5
+#: integrated and counted (agent 4 of Section 6, unrolled tape: 2.9e-5 to 3.4e-5), and one
+#: key under one symmetry (representatives and unfolding: 1.2e-8).
+COMPILED_PATTERN_SECONDS = 3e-5
 COMPILED_KEY_SECONDS = 1.5e-8
 COUNT_SECONDS = 2.2e-6  # the numpy counts of one orbit's representative (agent 4, Section 6)
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
