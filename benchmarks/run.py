@@ -342,6 +342,7 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
         symmetries=len(ab.symmetries),
         patterns_s=round(t1 - t0, 1),
         count_s=round(eng - (t1 - t0), 1),
+        phases_s={k: round(v, 1) for k, v in pt.seconds.items()},
         transitions=tab.transitions,
         dropped_outside_workspace=tab.dropped,
         blocking=tab.blocking,

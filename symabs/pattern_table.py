@@ -10,8 +10,9 @@ tiers, its one Post rule); this module holds the table and the engine's limits.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -76,6 +77,9 @@ class PatternTable:
     #: the largest margin of the integrated patterns (``inf`` when one has no bound); None
     #: when unknown (a table read from a store, whose attributes hold it)
     eps_max: float | None = None
+    #: seconds of the build's phases: "representatives", "integration", "unfolding" (empty
+    #: for a table that was not built here)
+    seconds: dict = field(default_factory=dict)
 
     @staticmethod
     def build(
@@ -116,7 +120,9 @@ class PatternTable:
         in 44 cells per axis)."""
         P = math.prod(ab._spans)
         compiled = _orbit_build(P)
+        t0 = time.perf_counter()
         own, rep, which = _representatives(ab, P, compiled, progress)
+        t1 = time.perf_counter()
         if compiled:  # a long build (estimate est) runs with the tape's straight-line module
             from .compiled_rk4 import specialize_for
 
@@ -129,14 +135,18 @@ class PatternTable:
             delta[k], eps[k] = ab._integrate_offsets(rel)
             if progress:
                 progress(0.05 + 0.4 * min(1.0, (s + len(k)) / len(own)))
+        t2 = time.perf_counter()
         sizes = _unfold(ab, own, rep, which, delta, eps)
         del rep, which
+        took = {"representatives": t1 - t0, "integration": t2 - t1,
+                "unfolding": time.perf_counter() - t2}  # fmt: skip
         orbits = (own, sizes) if len(own) < P else None
         top = float(np.max(eps[own], initial=0.0))  # of every orbit, before _keep
         table = PatternTable(ab, delta, eps, ab._spans, ab._shift, integrated=len(own),
                              orbits=orbits)  # fmt: skip
         table._keep(ab._cache)
         table.eps_max = max([top] + [float(v[1]) for v in ab._cache.values()])
+        table.seconds = took
         if progress:
             progress(0.5)
         return table
