@@ -31,8 +31,8 @@ import numpy as np
 from .errors import HypothesisViolation, SpecError
 
 __all__ = [
-    "Grid", "BallCells", "CompactCells", "ball_cells", "ball_totals", "blocking", "box_counts",
-    "never_blocking", "MAX_CELLS",
+    "Grid", "BallCells", "CompactCells", "ball_box_counts", "ball_cells", "ball_totals", "blocking",
+    "box_counts", "never_blocking", "MAX_CELLS", "FAR_CELLS",
 ]
 
 
@@ -317,6 +317,35 @@ def ball_totals(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
         ins, out = ball_cells(grid, c[redo], rho_b[redo]).totals()
         tot[redo] = ins + out
     return tot
+
+
+def ball_box_counts(
+    grid: Grid, centers: np.ndarray, rho: np.ndarray, own: Sequence[int],
+    lo_c: np.ndarray, hi_c: np.ndarray, N: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:  # fmt: skip
+    """Per ball, :func:`box_counts` of the cells the one rule selects, without listing
+    them: ``(inside, total, ambiguous)`` per row, for balls in the frame of ``grid`` whose
+    cell ``own`` (per axis) is the own cell, offsets counted over the own cells
+    ``lo_c .. hi_c`` of a grid of N cells per axis.  Compiled
+    (``symabs.compiled_cells.box_totals``, the float decisions of :func:`ball_cells`); the
+    counts of an ``ambiguous`` row are not the rule's (count it with :func:`ball_cells`).
+    None when the compiled kernels do not pay off."""
+    from .compiled_rk4 import pays_off, ranges_in_threads
+
+    c, r, bad, lo, h, scale, R, base = _balls(grid, centers, rho)
+    size = len(c) * R ** (grid.dimension - 1)
+    if size < 4096 or not pays_off(size * 4e-7):
+        return None
+    from .compiled_cells import box_totals
+
+    C = len(c)
+    ins, tot, amb = np.empty(C, np.int64), np.empty(C, np.int64), np.empty(C, dtype=bool)
+    args = (c, r, np.ascontiguousarray(base), scale, lo, h, np.asarray(own, dtype=np.int64),
+            np.ascontiguousarray(lo_c, dtype=np.int64), np.ascontiguousarray(hi_c, dtype=np.int64),
+            np.asarray(N, dtype=np.int64), ins, tot, amb)  # fmt: skip
+    ranges_in_threads(box_totals, 0, C, args, 8192)
+    ins[bad], tot[bad], amb[bad] = 0, 0, False
+    return ins, tot, amb
 
 
 def _balls(grid: Grid, centers: np.ndarray, rho: np.ndarray):  # noqa: ANN202

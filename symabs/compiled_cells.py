@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["ball_totals", "float_ranges"]
+__all__ = ["ball_totals", "box_totals", "float_ranges"]
 
 _jit = njit(cache=True, error_model="numpy", nogil=True)
 
@@ -114,5 +114,51 @@ def ball_totals(c, r, base, scale, tot, amb, lo, h, first, stop):  # noqa: ANN00
             k0, k1, amb_q = _column(c, r, col, lo, h, S, tau, tol, err_v, v0, v1, i)
             t += max(k1 - k0 + 1, 0)
             a = a or amb_q
+        tot[i] = t
+        amb[i] = a
+
+
+@_jit
+def box_totals(c, r, base, scale, lo, h, shift, lo_c, hi_c, N, ins, tot, amb, first, stop):  # noqa: ANN001, ANN201, PLR0913
+    """Per row i (a ball in the frame of a local grid whose cell ``shift`` is the own cell):
+    cells.box_counts of the cells the float ranges select, over the own cells
+    lo_c[i] .. hi_c[i] of a grid of N cells per axis -- ``tot[i]`` the pairs (own cell,
+    selected offset), ``ins[i]`` those landing inside the grid -- and whether any column's
+    float decision is ambiguous (then the counts are not the rule's: the caller recounts
+    the row).  Columns as :func:`ball_totals`.  Rows first .. stop - 1."""
+    m = base.shape[1]
+    col = np.empty(m, dtype=np.int64)
+    for i in range(first, stop):
+        S, tau, tol, err_v, v0, v1 = _row_constants(c, r, lo, h, scale, i)
+        span = 0.0
+        for j in range(m):
+            span = max(span, abs(r[i]) / h[j] + 2)
+        R = np.int64(math.ceil(2 * span)) + 1 if m > 0 else 1
+        valid = 1
+        for j in range(m + 1):
+            valid *= max(hi_c[i, j] - lo_c[i, j] + 1, 0)
+        t = 0
+        got = 0
+        a = False
+        for q in range(R**m):
+            rest = q
+            for j in range(m - 1, -1, -1):
+                col[j] = base[i, j] + rest % R
+                rest //= R
+            k0, k1, amb_q = _column(c, r, col, lo, h, S, tau, tol, err_v, v0, v1, i)
+            a = a or amb_q
+            if k1 < k0:
+                continue
+            t += (k1 - k0 + 1) * valid
+            f = 1
+            for j in range(m):
+                o = col[j] - shift[j]
+                f *= max(min(hi_c[i, j], N[j] - 1 - o) - max(lo_c[i, j], -o) + 1, 0)
+            if f == 0:
+                continue
+            for k in range(k0, k1 + 1):
+                o = k - shift[m]
+                got += f * max(min(hi_c[i, m], N[m] - 1 - o) - max(lo_c[i, m], -o) + 1, 0)
+        ins[i] = got
         tot[i] = t
         amb[i] = a

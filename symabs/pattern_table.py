@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .cells import BallCells, CompactCells, blocking, box_counts
+from .cells import BallCells, CompactCells, ball_box_counts, blocking, box_counts, never_blocking
 from .errors import ResourceRefusal
 
 __all__ = [
@@ -254,24 +254,58 @@ class PatternTable:
             keys = rows[s : s + CHUNK]
             rel = _pattern_offsets(keys, self.spans, self.shift, ab.n_members, ab.grid.dimension)
             lo_c, hi_c = own_cells(rel, N)  # (P, n): own cells with members inside
-            rc = self.cells(keys)
             w = np.ones(len(keys), dtype=np.int64) if weights is None else weights[s : s + CHUNK]
-            for v in np.unique(w):
-                sel = np.flatnonzero(w == v)
-                part = BallCells(rc.cols[sel], rc.k0[sel], rc.k1[sel], rc.counts)
-                ins, tot = box_counts(lo_c[sel], hi_c[sel], part, N)
-                nb = self._blocking(keys[sel], lo_c[sel], hi_c[sel], part)
-                transitions, total = transitions + int(v) * ins, total + int(v) * tot
-                blocking += int(v) * nb
+            ins, tot, nb = self._counts(keys, lo_c, hi_c, w)
+            transitions, total, blocking = transitions + ins, total + tot, blocking + nb
             if progress:
                 progress(0.5 + 0.5 * min(1.0, (s + len(keys)) / len(rows)))
         return transitions, total - transitions, blocking
 
-    def _blocking(self, keys, lo_c, hi_c, rc: BallCells) -> int:  # noqa: ANN001
-        """Configurations of the patterns ``keys`` (own-cell boxes lo_c .. hi_c, successor
-        offsets rc) without a successor inside the grid (:func:`symabs.cells.blocking`)."""
-        rho = self.abstraction.radius_for(self.eps[keys])
-        return blocking(self.abstraction.grid, lo_c, hi_c, self.delta[keys], rho, rc)
+    def _counts(self, keys, lo_c, hi_c, w) -> tuple[int, int, int]:  # noqa: ANN001
+        """(inside, total, blocking) of the patterns ``keys`` (own-cell boxes lo_c .. hi_c),
+        pattern p weighted by w[p].  Without stored cells and with the kernels loaded, the
+        counts are taken per pattern compiled (:func:`symabs.cells.ball_box_counts`), and
+        only the patterns with an ambiguous float decision get their cells listed; blocking
+        lists the cells only of the patterns :func:`symabs.cells.never_blocking` does not
+        clear (:func:`symabs.cells.blocking`)."""
+        ab = self.abstraction
+        N = np.array(ab.grid.counts, dtype=np.int64)
+        delta, rho = self.delta[keys], ab.radius_for(self.eps[keys])
+        got = None
+        if self._cells is None and len(keys):
+            local = ab._local_grid(delta, rho)  # its middle cell is the own cell
+            got = ball_box_counts(local, delta, rho, [c // 2 for c in local.counts],
+                                  lo_c, hi_c, N)  # fmt: skip
+        if got is None:
+            ins = tot = 0
+            listed = np.arange(len(keys))  # every pattern's cells are listed and counted
+        else:
+            ok = ~got[2]
+            ins, tot = int(got[0][ok] @ w[ok]), int(got[1][ok] @ w[ok])
+            listed = np.flatnonzero(got[2])
+        h = np.array([float(x) for x in ab.grid.h])
+        open_ = ~never_blocking(lo_c, hi_c, h, N, delta, rho)
+        nb = 0
+        for v in np.unique(w):
+            count = listed[w[listed] == v]
+            block = np.flatnonzero((w == v) & open_)
+            part = np.union1d(count, block)  # sorted
+            if not len(part):
+                continue
+            rc = self.cells(keys[part])
+
+            def rows(r: np.ndarray, rc: BallCells = rc, part: np.ndarray = part) -> BallCells:
+                ix = np.searchsorted(part, r)
+                return BallCells(rc.cols[ix], rc.k0[ix], rc.k1[ix], rc.counts)
+
+            if len(count):
+                a, b = box_counts(lo_c[count], hi_c[count], rows(count), N)
+                ins, tot = ins + int(v) * a, tot + int(v) * b
+            if len(block):
+                sub = rows(block)
+                nb += int(v) * blocking(ab.grid, lo_c[block], hi_c[block], delta[block],
+                                        rho[block], sub)  # fmt: skip
+        return ins, tot, nb
 
 
 def _group(ab: Any) -> list[Any]:

@@ -330,6 +330,49 @@ def test_ball_totals_in_four_dimensions_and_far_balls() -> None:
         ball_totals(grid, np.array([[2.0**54 / 3, 0, 0, 0]]), np.array([0.1]))
 
 
+@settings(max_examples=15, deadline=None)
+@given(n=st.integers(1, 3), seed=st.integers(0, 2**32 - 1),
+       h=st.sampled_from([Fraction(5, 11), Fraction(1, 4), Fraction(1, 3)]))  # fmt: skip
+def test_ball_box_counts_equal_box_counts_of_the_rule(n, seed, h):  # noqa: ANN001
+    """cells.ball_box_counts (compiled, per ball) against cells.box_counts of ball_cells'
+    offsets, ball by ball, on the rows it does not flag ambiguous, and an oracle here for
+    some rows: own cells of a box in a grid of N cells counted one by one, each selected
+    offset checked to land inside."""
+    import itertools
+
+    from symabs.cells import BallCells, Grid, ball_box_counts, ball_cells, box_counts
+
+    rng = np.random.default_rng(seed)
+    K = 6
+    lo = (-h / 2 - K * h,) * n
+    local = Grid(lo, tuple(-x for x in lo), (2 * K + 1,) * n)  # its cell K is the own cell
+    C = 6000
+    c = rng.uniform(-2, 2, (C, n))
+    c[: C // 3] = np.round(c[: C // 3] / float(h) * 2) / 2 * float(h)  # on boundaries
+    r = rng.choice([0.3, float(h), 1.0, -0.1, 0.0], C)
+    N = rng.integers(3, 9, n)
+    lo_c = rng.integers(-1, 5, (C, n))
+    hi_c = lo_c + rng.integers(-1, 4, (C, n))
+    got = ball_box_counts(local, c, r, [K] * n, lo_c, hi_c, N)
+    assert got is not None  # compiled
+    ins, tot, amb = got
+    bc = ball_cells(local, c, r)
+    off = BallCells(bc.cols - K, bc.k0 - K, bc.k1 - K, bc.counts)
+    for i in list(range(40)) + list(rng.integers(0, C, 60)):
+        row = BallCells(off.cols[i : i + 1], off.k0[i : i + 1], off.k1[i : i + 1], bc.counts)
+        want = box_counts(lo_c[i : i + 1], hi_c[i : i + 1], row, N)
+        if not amb[i]:
+            assert (ins[i], tot[i]) == want
+        cells = [(*map(int, row.cols[0, q]), k) for q in range(row.cols.shape[1])
+                 for k in range(int(row.k0[0, q]), int(row.k1[0, q]) + 1)]  # fmt: skip
+        box = itertools.product(*[range(a, b + 1) for a, b in zip(lo_c[i], hi_c[i], strict=True)])
+        pairs = [(o, x) for x in box for o in cells]
+        inside = sum(all(0 <= xj + oj < Nj for xj, oj, Nj in zip(x, o, N, strict=True))
+                     for o, x in pairs)  # fmt: skip
+        assert want == (inside, len(pairs))
+    assert amb[: C // 3].any() or n == 1  # the boundary balls reach the exact recount
+
+
 @pytest.mark.parametrize("n", [1, 2, 3])
 def test_lattice_error_bit_for_bit(n: int) -> None:
     """compiled_kernels.lattice_error against integrate.lattice_error's numpy operations
