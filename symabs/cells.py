@@ -294,24 +294,16 @@ def ball_totals(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
     """Per centre, the number of cells the one rule selects, inside the workspace and out:
     ``sum(ball_cells(grid, centers, rho).totals())``, without listing the columns.
 
-    Compiled (``symabs.compiled_cells.ball_totals``: the float decisions of
-    :func:`ball_cells`, element by element) when the kernels pay off; a row with any
-    ambiguous float decision is recounted by :func:`ball_cells` (exact), so the count is the
-    exact rule's either way."""
-    from .compiled_rk4 import pays_off, ranges_in_threads
-
-    c, r, bad, lo, h, scale, R, base = _balls(grid, centers, rho)
-    size = len(c) * R ** (grid.dimension - 1)
-    if size < 4096 or not pays_off(size * 4e-7):
+    Compiled (:func:`ball_box_counts` over a single own cell, whose total is the number of
+    selected cells) when the kernels pay off; a row with any ambiguous float decision is
+    recounted by :func:`ball_cells` (exact), so the count is the exact rule's either way."""
+    c = np.atleast_2d(np.asarray(centers, dtype=float))
+    one = np.zeros(c.shape, dtype=np.int64)
+    got = ball_box_counts(grid, c, rho, [0] * c.shape[1], one, one, np.ones(c.shape[1]))
+    if got is None:
         ins, out = ball_cells(grid, centers, rho).totals()
         return ins + out
-    from .compiled_cells import ball_totals as compiled_totals
-
-    tot, amb = np.empty(len(c), dtype=np.int64), np.empty(len(c), dtype=bool)
-    args = (c, r, np.ascontiguousarray(base), scale, tot, amb, lo, h)
-    ranges_in_threads(compiled_totals, 0, len(c), args, 8192)
-    tot[bad], amb[bad] = 0, False
-    redo = np.nonzero(amb)[0]
+    tot, redo = got[1], np.nonzero(got[2])[0]
     if len(redo):
         rho_b = np.broadcast_to(np.asarray(rho, dtype=float), (len(c),))
         ins, out = ball_cells(grid, c[redo], rho_b[redo]).totals()

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["ball_totals", "box_totals", "float_ranges"]
+__all__ = ["box_totals", "float_ranges"]
 
 _jit = njit(cache=True, error_model="numpy", nogil=True)
 
@@ -28,7 +28,7 @@ def _near(u, err):  # noqa: ANN001, ANN202
 @_jit
 def _column(c, r, cols_iq, lo, h, S, tau, tol, err_v, v0, v1, i):  # noqa: ANN001, ANN202, PLR0913
     """The (k0, k1, amb) of one column of row i: cells._float_ranges's operations on one
-    element, in its order (float_ranges and ball_totals share it)."""
+    element, in its order (float_ranges and box_totals share it)."""
     n = c.shape[1]
     m = n - 1
     lo_n, h_n = lo[m], h[m]
@@ -88,34 +88,21 @@ def float_ranges(c, r, cols, lo, h, scale, k0, k1, amb):  # noqa: ANN001, ANN201
 
 
 @_jit
-def ball_totals(c, r, base, scale, tot, amb, lo, h, first, stop):  # noqa: ANN001, ANN201, PLR0913
-    """Per row i: the number of cells the float ranges select, and whether any column's
-    decision is ambiguous (tot and amb are outputs).  The columns are cells.ball_cells's
-    ``base[i] + offset``, offsets in ``range(R_i)^(n-1)`` with row i's own
-    ``R_i = ceil(2 max_j (|r_i| / h_j + 2)) + 1``: a column past them lies more than
-    |r_i| + h_j away from the centre along an axis (cells.ball_cells's base is within 5/8
-    of a cell of the exact one), so it selects no cell, exactly or in floats, and leaving it
-    out changes no count.  Rows first .. stop - 1."""
-    m = base.shape[1]
-    col = np.empty(m, dtype=np.int64)
-    for i in range(first, stop):
-        S, tau, tol, err_v, v0, v1 = _row_constants(c, r, lo, h, scale, i)
-        span = 0.0
-        for j in range(m):
-            span = max(span, abs(r[i]) / h[j] + 2)
-        R = np.int64(math.ceil(2 * span)) + 1 if m > 0 else 1
-        t = 0
-        a = False
-        for q in range(R**m):
-            rest = q
-            for j in range(m - 1, -1, -1):
-                col[j] = base[i, j] + rest % R
-                rest //= R
-            k0, k1, amb_q = _column(c, r, col, lo, h, S, tau, tol, err_v, v0, v1, i)
-            t += max(k1 - k0 + 1, 0)
-            a = a or amb_q
-        tot[i] = t
-        amb[i] = a
+def _own_columns(r, h, i, m):  # noqa: ANN001, ANN202
+    """Row i's R_i = ceil(2 max_j (|r_i| / h_j + 2)) + 1 columns per axis (see box_totals)."""
+    span = 0.0
+    for j in range(m):
+        span = max(span, abs(r[i]) / h[j] + 2)
+    return np.int64(math.ceil(2 * span)) + 1 if m > 0 else 1
+
+
+@_jit
+def _column_of(base, i, q, R, col):  # noqa: ANN001, ANN202
+    """The q-th column base[i] + offset of row i, offsets in itertools.product order."""
+    rest = q
+    for j in range(len(col) - 1, -1, -1):
+        col[j] = base[i, j] + rest % R
+        rest //= R
 
 
 @_jit
@@ -125,15 +112,16 @@ def box_totals(c, r, base, scale, lo, h, shift, lo_c, hi_c, N, ins, tot, amb, fi
     lo_c[i] .. hi_c[i] of a grid of N cells per axis -- ``tot[i]`` the pairs (own cell,
     selected offset), ``ins[i]`` those landing inside the grid -- and whether any column's
     float decision is ambiguous (then the counts are not the rule's: the caller recounts
-    the row).  Columns as :func:`ball_totals`.  Rows first .. stop - 1."""
+    the row).  The columns are cells.ball_cells's ``base[i] + offset``, offsets in
+    ``range(R_i)^(n-1)`` with row i's own ``R_i = ceil(2 max_j (|r_i| / h_j + 2)) + 1``: a
+    column past them lies more than |r_i| + h_j away from the centre along an axis
+    (cells.ball_cells's base is within 5/8 of a cell of the exact one), so it selects no
+    cell, exactly or in floats, and leaving it out changes no count.  Rows first .. stop - 1."""
     m = base.shape[1]
     col = np.empty(m, dtype=np.int64)
     for i in range(first, stop):
         S, tau, tol, err_v, v0, v1 = _row_constants(c, r, lo, h, scale, i)
-        span = 0.0
-        for j in range(m):
-            span = max(span, abs(r[i]) / h[j] + 2)
-        R = np.int64(math.ceil(2 * span)) + 1 if m > 0 else 1
+        R = _own_columns(r, h, i, m)
         valid = 1
         for j in range(m + 1):
             valid *= max(hi_c[i, j] - lo_c[i, j] + 1, 0)
@@ -141,10 +129,7 @@ def box_totals(c, r, base, scale, lo, h, shift, lo_c, hi_c, N, ins, tot, amb, fi
         got = 0
         a = False
         for q in range(R**m):
-            rest = q
-            for j in range(m - 1, -1, -1):
-                col[j] = base[i, j] + rest % R
-                rest //= R
+            _column_of(base, i, q, R, col)
             k0, k1, amb_q = _column(c, r, col, lo, h, S, tau, tol, err_v, v0, v1, i)
             a = a or amb_q
             if k1 < k0:

@@ -259,14 +259,14 @@ def test_ball_totals_count_the_one_rule_exactly(n, seed, h):  # noqa: ANN001
     import symabs.compiled_cells as kernels
 
     ran = []
-    real = kernels.ball_totals
+    real = kernels.box_totals
 
     def spy(*args):  # noqa: ANN002, ANN202
         ran.append(args[-2:])
         return real(*args)
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(kernels, "ball_totals", spy)
+        mp.setattr(kernels, "box_totals", spy)
         mp.setattr(compiled_rk4, "_cores", lambda: 2)
         got = ball_totals(grid, c, r)
     assert sorted(ran) == [(0, len(c) // 2), (len(c) // 2, len(c))]  # compiled, split
