@@ -597,7 +597,8 @@ def never_blocking(lo_c, hi_c, h, N, delta, rho) -> np.ndarray:  # noqa: ANN001
     top = np.max(np.abs(y) + N * h, axis=(0, 2))
     tol = 1e-12 * (1.0 + r2 + top**2)
     empty = np.any(hi_c < lo_c, axis=1)  # no configuration has this pattern
-    return empty | ((rho > 0) & np.isfinite(d2) & (d2 < r2 - tol))
+    with np.errstate(invalid="ignore"):  # inf - inf: a ball without a bound is not cleared
+        return empty | ((rho > 0) & np.isfinite(d2) & (d2 < r2 - tol))
 
 
 def blocking(grid: Grid, lo_c, hi_c, delta, rho, rc: BallCells) -> int:  # noqa: ANN001
@@ -607,16 +608,21 @@ def blocking(grid: Grid, lo_c, hi_c, delta, rho, rc: BallCells) -> int:  # noqa:
     ball B(x_G + delta, rho) meets W: blocking iff dist(x_G + delta, W) > rho, tested on the
     own cells near the edges (float with a rounding guard, exact where undecided) of the
     rows :func:`never_blocking` does not clear.  rho <= 0: a row's Post inside the grid is
-    empty for an own cell iff no offset lands inside."""
+    empty for an own cell iff no offset lands inside.  A row with a non-finite centre or
+    radius selects no cell, so each of its own cells blocks."""
     N = np.array(grid.counts, dtype=np.int64)
     h = np.array([float(x) for x in grid.h])
     todo = np.flatnonzero(~never_blocking(lo_c, hi_c, h, N, delta, rho))
+    # a ball with a non-finite centre or radius selects nothing (ball_cells): every own cell
+    # of its box blocks; the edge layer below is taken over the finite balls only
+    bad = ~(np.isfinite(delta[todo]).all(axis=1) & np.isfinite(rho[todo]))
+    count = int(np.prod(np.maximum(hi_c[todo[bad]] - lo_c[todo[bad]] + 1, 0), axis=1).sum())
+    todo = todo[~bad]
     if not len(todo):
-        return 0
+        return count
     reach = np.ceil((np.abs(delta[todo]).max(axis=0) + np.abs(rho[todo]).max()) / h)
     own = grid.unravel(np.arange(grid.n_cells))
     layer = own[np.any((own < reach + 2) | (own > N - 3 - reach), axis=1)]
-    count = 0
     for s in range(0, len(todo), 512):
         p = todo[s : s + 512]
         ok = np.all((layer[None] >= lo_c[p, None]) & (layer[None] <= hi_c[p, None]), axis=-1)

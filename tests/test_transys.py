@@ -210,6 +210,34 @@ def test_counts_with_blocking_configurations(lam):
     assert tab.blocking == sum(1 for s in sizes if s == 0)
 
 
+@pytest.mark.parametrize("bad", ["eps_nan", "delta_nan", "eps_inf"])
+def test_a_pattern_without_a_proven_ball_blocks_every_configuration(bad):
+    """A pattern whose pair is not finite (NaN or inf margin, NaN offset) selects no cell
+    (the one rule, ball_cells), so each of its configurations is blocking; the blocking
+    counts of the other patterns in its weight group are not lost (a NaN once made the
+    edge layer of cells.blocking empty: found by a hostile review).  Oracle: the
+    successors of every configuration, one by one."""
+    from symabs.spec import parse_spec
+
+    ab = AgentAbstraction(design(parse_spec(BLOCKING_SPEC.replace("LAM", "2/5"))), "1",
+                          symmetry=False)  # fmt: skip
+    pt = ab.patterns()
+    k = int(pt.key(np.array([[[0, 0], [1, 0]]]))[0])
+    if bad == "eps_nan":
+        pt.eps[k] = np.nan
+    elif bad == "delta_nan":
+        pt.delta[k] = np.nan
+    else:
+        pt.eps[k] = np.inf
+    pt._cells = None
+    tab = ab.table()
+    sizes = [len(tab.successors(c)) for c in range(tab.n_configurations)]
+    assert tab.transitions == sum(sizes) and tab.blocking == sum(1 for s in sizes if s == 0)
+    mine = [c for c in range(tab.n_configurations)
+            if [b - a for a, b in zip(*tab.configuration(c), strict=True)] == [1, 0]]  # fmt: skip
+    assert mine and all(sizes[c] == 0 for c in mine)
+
+
 def test_only_realizable_patterns_are_integrated():
     """A pattern no configuration has is not integrated (delta 0, eps inf: no bound, never
     read).  Oracle: the keys of every configuration of a 9 x 9 grid with three members
