@@ -238,6 +238,35 @@ def test_a_pattern_without_a_proven_ball_blocks_every_configuration(bad):
     assert mine and all(sizes[c] == 0 for c in mine)
 
 
+@pytest.mark.parametrize("lam", ["2/5", "0"])
+def test_counts_compiled_and_listed_agree(monkeypatch, lam):
+    """PatternTable._counts per pattern compiled (cells.ball_box_counts; the ambiguous
+    patterns and those never_blocking does not clear listed) and from the stored cells
+    (materialized: every pattern listed), with orbit weights from the symmetries, against
+    the successors of every configuration, one by one."""
+    from test_symmetry import REPULSIVE
+
+    import symabs.compiled_rk4 as kernels
+    from symabs.spec import parse_spec
+
+    monkeypatch.setattr(kernels, "pays_off", lambda seconds: kernels.ready())
+    for text, oracle in ((BLOCKING_SPEC, True), (REPULSIVE, False)):
+        D = design(parse_spec(text.replace("LAM", lam)))
+        got = []
+        for stored in (False, True):
+            ab = AgentAbstraction(D, "1")
+            pt = ab.patterns()
+            if stored:
+                pt.cells(np.arange(len(pt.eps)))
+            assert (pt._cells is not None) == stored
+            got.append(pt.count_transitions())
+        assert got[0] == got[1]
+        if oracle:  # every configuration, one by one
+            tab = AgentAbstraction(D, "1").table()
+            sizes = [len(tab.successors(c)) for c in range(tab.n_configurations)]
+            assert got[0][0] == sum(sizes) and got[0][2] == sum(1 for z in sizes if z == 0)
+
+
 def test_only_realizable_patterns_are_integrated():
     """A pattern no configuration has is not integrated (delta 0, eps inf: no bound, never
     read).  Oracle: the keys of every configuration of a 9 x 9 grid with three members
