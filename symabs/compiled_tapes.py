@@ -82,6 +82,12 @@ class _Gen:
         self.count += 1
         return f"t{self.count}"
 
+    def columns(self, a: int, b: int) -> list[tuple[int, int, int]]:
+        """(c, column of a, column of b) over the width of a binary node: a width-1 operand
+        is broadcast (its column 0), as the interpreter's ``c if W[a] > 1 else 0``."""
+        W = self.W
+        return [(c, c if W[a] > 1 else 0, c if W[b] > 1 else 0) for c in range(max(W[a], W[b]))]
+
     def get(self, i: int, L: int, c: int) -> str:
         try:
             return self.J[(i, L, c)]
@@ -126,9 +132,7 @@ class _Gen:
     def jadd(self, x, y, i, sign):  # noqa: ANN001, ANN201
         W, T, top = self.W, self.T, self.top
         w = max(W[x], W[y])
-        for c in range(w):
-            cx = c if W[x] > 1 else 0
-            cy = c if W[y] > 1 else 0
+        for c, cx, cy in self.columns(x, y):
             if sign > 0:
                 lo = f"_lo({self.get(x, 0, cx)} + {self.get(y, 0, cy)})"
                 hi = f"_hi({self.get(x, 1, cx)} + {self.get(y, 1, cy)})"
@@ -155,9 +159,7 @@ class _Gen:
         W, T, top = self.W, self.T, self.top
         w = max(W[a], W[b])
         ha, hb = T[a], T[b]
-        for c in range(w):
-            ca = c if W[a] > 1 else 0
-            cb = c if W[b] > 1 else 0
+        for c, ca, cb in self.columns(a, b):
             al, ah, bl, bh = (self.get(a, 0, ca), self.get(a, 1, ca), self.get(b, 0, cb),
                               self.get(b, 1, cb))  # fmt: skip
             self.put2(i, 0, c, f"_imul({al}, {ah}, {bl}, {bh})")
@@ -184,9 +186,7 @@ class _Gen:
         w = max(W[a], W[b])
         ha, hb = T[a], T[b]
         il, ih = self.pair(f"_idiv(1.0, 1.0, {self.get(b, 0, 0)}, {self.get(b, 1, 0)})")
-        for c in range(w):
-            ca = c if W[a] > 1 else 0
-            cb = c if W[b] > 1 else 0
+        for c, ca, cb in self.columns(a, b):
             bl, bh = self.get(b, 0, cb), self.get(b, 1, cb)
             ql, qh = self.pair(f"_idiv({self.get(a, 0, ca)}, {self.get(a, 1, ca)}, {bl}, {bh})")
             self.J[(i, 0, c)], self.J[(i, 1, c)] = ql, qh
@@ -270,9 +270,7 @@ class _Gen:
         """_select(m_in=False, m_out=outside) written straight into node i's names."""
         W, T, top = self.W, self.T, self.top
         w = max(W[a], W[b])
-        for c in range(w):
-            ca = c if W[a] > 1 else 0
-            cb = c if W[b] > 1 else 0
+        for c, ca, cb in self.columns(a, b):
             for L in range(0, top + 1, 2):
                 if L > 0 and not (T[a] or T[b]):
                     break

@@ -273,9 +273,8 @@ class PatternTable:
         delta, rho = self.delta[keys], ab.radius_for(self.eps[keys])
         got = None
         if self._cells is None and len(keys):
-            local = ab._local_grid(delta, rho)  # its middle cell is the own cell
-            got = ball_box_counts(local, delta, rho, [c // 2 for c in local.counts],
-                                  lo_c, hi_c, N)  # fmt: skip
+            local = ab._local_grid(delta, rho)
+            got = ball_box_counts(local, delta, rho, ab._middle(local), lo_c, hi_c, N)
         if got is None:
             ins = tot = 0
             listed = np.arange(len(keys))  # every pattern's cells are listed and counted

@@ -344,12 +344,18 @@ class AgentAbstraction:
         """:func:`ball_cells` with radii rho around offsets delta, in the own cell's frame."""
         local = self._local_grid(delta, rho)
         bc = ball_cells(local, delta, rho)
-        shift = np.array([(c - 1) // 2 for c in local.counts], dtype=np.int64)
+        shift = self._middle(local)
         return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
 
+    @staticmethod
+    def _middle(local: Grid) -> np.ndarray:
+        """The own cell's index per axis in a grid of :meth:`_local_grid`: its middle cell."""
+        return np.array([(c - 1) // 2 for c in local.counts], dtype=np.int64)
+
     def _local_grid(self, delta: np.ndarray, rho: np.ndarray) -> Grid:
-        """A grid whose cell 0 along every axis is the own cell and which holds every ball
-        B(delta, |rho|) (and B(delta, r_lower)) with two cells to spare."""
+        """A grid of an odd number of cells per axis whose middle cell (:meth:`_middle`) is
+        the own cell, holding every ball B(delta, |rho|) (and B(delta, r_lower)) with two
+        cells to spare."""
         h = self.grid.h
         d = np.abs(np.asarray(delta, dtype=float))
         ext = np.where(np.isfinite(d), d, 0.0).max(axis=0, initial=0.0)
