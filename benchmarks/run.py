@@ -314,9 +314,19 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
     from symabs.spec import load_spec
     from symabs.transys import AgentAbstraction
 
+    from symabs import compiled_rk4
+    from symabs.pattern_table import pattern_seconds, realizable_patterns
+
     kern = _kernel()
     D = design(load_spec(ROOT / "examples" / "paper_section6.toml"))
     ab = AgentAbstraction(D, "4")
+    # the tape's straight-line module: its load, or its first compilation on this machine
+    # (once per machine, about 20-60 s), outside the timed engine and reported
+    tl = time.perf_counter()
+    P = int(np.prod(ab._spans))
+    est = pattern_seconds(P, len(ab.symmetries), 2, realizable_patterns(D.grid.counts, 3))
+    unrolled = compiled_rk4.specialize_for(ab._field.program, est)
+    tape_load_s = time.perf_counter() - tl
     t0 = time.perf_counter()
     pt = ab.patterns(time_limit_s=3600)
     t1 = time.perf_counter()
@@ -349,6 +359,8 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
         eps_max=pt.eps_max,  # of the integrated (realizable) patterns
         post_per_config_s=post_s,
         peak_rss_gib=round(rss / 2**30, 2),
+        tape_unrolled=unrolled,
+        tape_load_s=round(tape_load_s, 2),
         target="<= 60 s, <= 4 GiB resident (issue 9)",
     )
 
