@@ -37,6 +37,10 @@ A subexpression that may be undefined (NaN) anywhere voids all three bounds.
 :func:`search_violations` refutes declared constants; each witness is
 confirmed by :func:`evaluate_interval` (mpmath intervals at exact rational
 points), never by a float comparison.
+
+The exact upper-bound arithmetic lives in :mod:`symabs.upper_bounds` and the interval
+evaluation in :mod:`symabs.rational_intervals` (its :func:`evaluate_interval` and
+:class:`Undefined` are re-exported here, where users import them).
 """
 
 from __future__ import annotations
@@ -49,12 +53,29 @@ from decimal import Decimal
 from fractions import Fraction
 from typing import Any
 
-import mpmath
 import numpy as np
-from mpmath import iv
 
-from .exact import Surd, dec_ceil, dec_floor, frac_of_mpf, iv_frac, ivdps, to_fraction
+from .exact import Surd, dec_ceil, dec_floor, frac_of_mpf, ivdps, to_fraction
 from .expressions import CONSTANT_ENCLOSURES, Expression, Node
+from .rational_intervals import Undefined, _enclose, _ends, evaluate_interval
+from .upper_bounds import (
+    _K,
+    _Z,
+    Num,
+    _add,
+    _clean,
+    _cmp,
+    _exp_up,
+    _hyp,
+    _Mat,
+    _max,
+    _min,
+    _mul,
+    _opnorm,
+    _pow,
+    _sqrt,
+    _up,
+)  # fmt: skip
 
 __all__ = [
     "CertifiedBounds",
@@ -65,146 +86,9 @@ __all__ = [
     "LABELS",
 ]
 
-Num = Fraction | Surd
-_Mat = tuple[tuple[Fraction, ...], ...]
 LABELS = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2"}
-_Z, _K, _MAX_BITS = Fraction(0), 64, 4096
 _GUARD = "the bound exceeds 2**4096 (size guard of the exact calculus)"
-_PRIMES = [p for p in range(2, 200) if all(p % q for q in range(2, int(p**0.5) + 1))]
 _PI_HI = CONSTANT_ENCLOSURES["pi"][1]
-
-
-# -- exact upper bounds -------------------------------------------------------------
-def _bits(q: Fraction) -> int:
-    return max(q.numerator.bit_length(), q.denominator.bit_length())
-
-
-def _up(x: Num, lower: bool = False) -> Fraction:
-    """A rational upper (or lower) bound of ``x``; ``x`` itself when rational."""
-    if isinstance(x, Fraction) or x.b == 0:
-        return Fraction(x) if isinstance(x, Fraction) else x.a
-    r = math.isqrt(x.n << (2 * _K))  # r/2^K <= sqrt(n) < (r+1)/2^K
-    return x.a + x.b * Fraction(r + ((x.b > 0) != lower), 1 << _K)
-
-
-def _clean(x: Num | int | None) -> Num | None:
-    """Normalise; round huge upper bounds up (None beyond the size guard)."""
-    if isinstance(x, Surd):
-        if x.b != 0 and max(_bits(x.a), _bits(x.b), x.n.bit_length()) <= 2048:
-            return x
-        x = _up(x)
-    if x is None or abs(x) >= 2**_MAX_BITS:
-        return None
-    x = Fraction(x)
-    if _bits(x) > 2048:  # round up to 1024 significant bits
-        s = Fraction(2) ** (x.numerator.bit_length() - x.denominator.bit_length() - 1024)
-        x = -((-x) // s) * s
-    return x
-
-
-def _add(a: Num | None, b: Num | None) -> Num | None:
-    if a is None or b is None:
-        return None
-    try:
-        return _clean(a + b)
-    except (ValueError, TypeError):  # two different square roots
-        return _clean(_up(a) + _up(b))
-
-
-def _mul(a: Num | int | None, b: Num | None) -> Num | None:
-    """Product of upper bounds; an exact 0 absorbs an unknown (0 * None = 0)."""
-    if (a is not None and a == 0) or (b is not None and b == 0):
-        return _Z
-    if a is None or b is None:
-        return None
-    if isinstance(a, Surd) and isinstance(b, Surd) and a.a == 0 == b.a and a.n != b.n:
-        return _mul(a.b * b.b, _sqrt(a.n * b.n))  # sqrt(m) sqrt(n) = sqrt(mn)
-    try:
-        return _clean(a * b)
-    except (ValueError, TypeError):
-        return _clean(_up(Fraction(a) if isinstance(a, int) else a) * _up(b))
-
-
-def _cmp(a: Num, b: Num) -> int | None:
-    """The exact sign of ``a - b``; None for two different square roots."""
-    try:
-        d = a - b
-    except (ValueError, TypeError):
-        return None
-    return d.sign() if isinstance(d, Surd) else (d > 0) - (d < 0)
-
-
-def _max(a: Num | None, b: Num | None) -> Num | None:
-    if a is None or b is None:
-        return None
-    c = _cmp(a, b)
-    return max(_up(a), _up(b)) if c is None else (a if c >= 0 else b)
-
-
-def _min(a: Num | None, b: Num | None) -> Num | None:
-    """The smaller of two upper bounds (None means no bound)."""
-    if a is None or b is None:
-        return b if a is None else a
-    c = _cmp(a, b)
-    return b if (c if c is not None else 2 * (_up(a) > _up(b)) - 1) > 0 else a
-
-
-def _sqrt(q: Fraction | int) -> Num:
-    """``sqrt(q)`` exactly as ``b*sqrt(m)``, or a rational upper bound when ``m`` is large."""
-    q = Fraction(q)
-    p, d = q.numerator, q.denominator
-    m, k = p * d, 1
-    if math.isqrt(m) ** 2 == m:
-        return Fraction(math.isqrt(m), d)
-    for f in _PRIMES:
-        while m % (f * f) == 0:
-            m, k = m // (f * f), k * f
-    if m.bit_length() > 256:
-        return Fraction(math.isqrt(p * d << (2 * _K)) + 1, d << _K)
-    return Surd(0, Fraction(k, d), m)
-
-
-def _hyp(vals: Sequence[Num | None]) -> Num | None:
-    """An exact upper bound of ``sqrt(sum v^2)`` for upper bounds ``v >= 0``."""
-    if any(v is None for v in vals):
-        return None
-    sq = [v.b * v.b * v.n if isinstance(v, Surd) and v.a == 0 else _up(v) ** 2 for v in vals]
-    s = sum(sq, _Z)  # type: ignore[union-attr, arg-type]
-    return None if _bits(s) > 2 * _MAX_BITS else _clean(_sqrt(s))
-
-
-def _pow(x: Num | None, p: int) -> Num | None:
-    if x is None or _bits(_up(x)) * p > 2 * _MAX_BITS:
-        return None
-    out: Num | None = Fraction(1)
-    for _ in range(p):
-        out = _mul(out, x)
-    return out
-
-
-def _exp_up(b: Num | None) -> Fraction | None:
-    """A rational upper bound of ``e^b``."""
-    if b is None or _up(b) > 10000:
-        return None
-    with ivdps(30):
-        return frac_of_mpf(iv.exp(iv_frac(_up(b))).b)
-
-
-def _opnorm(A: _Mat) -> Num | None:
-    """Exact upper bound of the operator norm: ``sqrt(q)`` if ``A^T A = q I``, else Frobenius."""
-    n = len(A[0])
-    G = [[sum(r[i] * r[j] for r in A) for j in range(n)] for i in range(n)]
-    if len(A) > 1 and all(G[i][j] == G[0][0] * (i == j) for i in range(n) for j in range(n)):
-        return _clean(_sqrt(G[0][0]))
-    return _hyp([x for r in A for x in r])
-
-
-def _enclose(node: Node) -> list[tuple[Fraction, Fraction]]:
-    """Exact rational enclosure of a constant node, one pair per component."""
-    if node.exact is not None:
-        return [node.exact]
-    with ivdps(40):
-        return [(frac_of_mpf(v.a), frac_of_mpf(v.b)) for v in _ieval(node, {})]
 
 
 # -- the calculus -----------------------------------------------------------------------
@@ -534,151 +418,6 @@ def certify_bounds(expr: Expression, agent: str, neighbors: Sequence[str]) -> Ce
     vals = {"M": _clean(B), "L1": _clean(L1), "L2": _clean(L2)}
     reasons = {n: info.why.get(keys[n], _GUARD) for n, v in vals.items() if v is None}
     return CertifiedBounds(vals["M"], vals["L1"], vals["L2"], reasons, list(calc.rules))
-
-
-# -- interval evaluation --------------------------------------------------------------------
-class Undefined(ArithmeticError):
-    """f is (``certain``) or may be undefined or infinite at the point (NaN/inf in floats)."""
-
-    def __init__(self, message: str, certain: bool) -> None:
-        super().__init__(message)
-        self.certain = certain
-
-
-def _ends(x: Any) -> tuple[mpmath.mpf, mpmath.mpf]:
-    a, b = x._mpi_
-    return mpmath.mp.make_mpf(a), mpmath.mp.make_mpf(b)
-
-
-def _hull(*xs: Any) -> Any:
-    ends = [_ends(x) for x in xs]
-    return iv.mpf([min(e[0] for e in ends), max(e[1] for e in ends)])
-
-
-def _finite(x: Any, what: str) -> Any:
-    if not all(mpmath.isfinite(e) for e in _ends(x)):
-        raise Undefined(f"{what} is infinite or undefined", False)
-    return x
-
-
-def evaluate_interval(
-    expr: Expression, positions: dict[str, Sequence[Fraction]], dps: int = 40
-) -> list[Any]:
-    """Enclose ``f(positions)`` at exact rational points in mpmath interval arithmetic.
-
-    Parameters
-    ----------
-    expr : Expression
-        The dynamics.
-    positions : dict
-        Agent id -> exact coordinates (Fractions, ints or decimal strings).
-    dps : int
-        Working precision in decimal digits (directed rounding keeps it rigorous).
-
-    Returns
-    -------
-    list of mpmath intervals
-        One rigorous enclosure per component (a scalar is broadcast).
-
-    Raises
-    ------
-    Undefined
-        When f is or may be undefined or infinite there (sqrt of a negative,
-        division by 0, a pole of tan, ...); ``certain`` tells which.  NaN and
-        infinity are never values.
-
-    Examples
-    --------
-    >>> from symabs.expressions import parse_expression
-    >>> ex = parse_expression("sat(x2 - x1, 10)", 2, {}, {"1", "2"})
-    >>> [str(v) for v in evaluate_interval(ex, {"1": [0, 0], "2": [30, 40]})]
-    ['[6.0, 6.0]', '[8.0, 8.0]']
-    """
-    with ivdps(dps):
-        pos = {k: [iv_frac(Fraction(q)) for q in v] for k, v in positions.items()}
-        out = _ieval(expr.root, pos)
-        out = out * expr.dimension if len(out) < expr.dimension else out
-        return [_finite(x, repr(expr.text)) for x in out]
-
-
-def _bc(u: list, v: list) -> list[tuple[Any, Any]]:
-    return list(zip(u * (len(v) // len(u) or 1), v * (len(u) // len(v) or 1), strict=True))
-
-
-def _ieval(node: Node, pos: dict[str, list]) -> list:  # noqa: C901
-    op, a = node.op, node.args
-    if op == "num":
-        lo, hi = node.exact or (Fraction(a[0]), Fraction(a[0]))
-        return [_hull(iv_frac(lo), iv_frac(hi))]
-    if op == "pos":
-        return list(pos[a[0]])
-    if op == "neg":
-        return [-x for x in _ieval(a[0], pos)]
-    if op in ("add", "sub", "mul", "dot"):
-        pairs = _bc(_ieval(a[0], pos), _ieval(a[1], pos))
-        out = [x + y if op == "add" else x - y if op == "sub" else x * y for x, y in pairs]
-        return [sum(out[1:], out[0])] if op == "dot" else out
-    if op == "div":
-        (d,) = _ieval(a[1], pos)
-        lo, hi = _ends(d)
-        if lo <= 0 <= hi:
-            raise Undefined(f"{node.src}: division by {a[1].src}, which is (or may be) 0", lo == hi)
-        return [x / d for x in _ieval(a[0], pos)]
-    if op == "pow":
-        return [_ipow(node, x) for x in _ieval(a[0], pos)]
-    if op == "f1":
-        return [_if1(node, a[0], x) for x in _ieval(a[1], pos)]
-    if op in ("comp", "vec"):
-        return [_ieval(a[0], pos)[a[1]]] if op == "comp" else [_ieval(e, pos)[0] for e in a]
-    if op == "norm":
-        return [_inorm(_ieval(a[0], pos))]
-    if op == "sat":
-        return _isat(node, _ieval(a[0], pos), _ieval(a[1], pos)[0])
-    (xa, xb), (ya, yb) = (_ends(_ieval(e, pos)[0]) for e in a)
-    f = min if op == "min" else max
-    return [iv.mpf([f(xa, ya), f(xb, yb)])]
-
-
-def _inorm(v: list) -> Any:
-    return iv.sqrt(sum((x**2 for x in v[1:]), v[0] ** 2))
-
-
-def _ipow(node: Node, x: Any) -> Any:
-    lo, hi = _enclose(node.args[1])[0]
-    xa, xb = _ends(x)
-    if lo == hi and lo.denominator == 1:
-        if lo < 0 and xa <= 0 <= xb:
-            raise Undefined(f"{node.src}: 0 to a negative power", xa == xb)
-        return x ** int(lo)
-    if xa <= 0:
-        raise Undefined(f"{node.src}: a non-integer power of a non-positive base", xb < 0)
-    return _finite(iv.exp(_hull(iv_frac(lo), iv_frac(hi)) * iv.log(x)), node.src)
-
-
-def _if1(node: Node, fname: str, x: Any) -> Any:
-    xa, xb = _ends(x)
-    if fname in ("sqrt", "log") and (xa < 0 or (fname == "log" and xa <= 0)):
-        certain = xb < 0 or (fname == "log" and xb <= 0)
-        raise Undefined(f"{node.src}: {fname} of a negative number", certain)
-    if fname in ("atan", "abs"):
-        return iv.atan2(x, 1) if fname == "atan" else abs(x)
-    if fname == "tanh":  # increasing: tanh(t) = 1 - 2/(exp(2t) + 1) at both ends
-        lo, hi = (1 - 2 / (iv.exp(2 * iv.mpf(e)) + 1) for e in (xa, xb))
-        return iv.mpf([max(_ends(lo)[0], mpmath.mpf(-1)), min(_ends(hi)[1], mpmath.mpf(1))])
-    return _finite(getattr(iv, fname)(x), node.src)
-
-
-def _isat(node: Node, v: list, r: Any) -> list:
-    nv = _inorm(v)
-    (na, nb), (ra, rb) = _ends(nv), _ends(r)
-    if nb < ra:  # certainly |v| < r
-        return v
-    if na <= 0:
-        raise Undefined(f"{node.src}: sat near 0 with a radius that is not positive", False)
-    scaled = [r * x / nv for x in v]
-    if na >= rb:  # certainly |v| >= r
-        return scaled
-    return [_hull(x, y) for x, y in zip(v, scaled, strict=True)]  # one of the two branches
 
 
 # -- adversarial refutation (dynamics:bound, dynamics:bound1, dynamics:bound2) ----------------

@@ -21,10 +21,12 @@ LAYERS: dict[str, int] = {
     "errors": 0,
     "status": 0,
     "exact": 0,
+    "upper_bounds": 0,
     "scheduling": 0,
     # 1 input
     "expressions": 1,
     "symmetry": 1,
+    "rational_intervals": 1,
     "calculus": 1,
     "tasks": 1,
     "spec": 1,
