@@ -37,6 +37,7 @@ LAYERS: dict[str, int] = {
     "agent_classes": 2,
     "cells": 2,
     "dynamics": 2,
+    "interval_arithmetic": 2,
     "interval_eval": 2,
     "integrate": 2,
     "compiled_rk4": 2,

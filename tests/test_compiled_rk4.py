@@ -418,10 +418,10 @@ def test_reads_outside_the_state_stay_on_numpy() -> None:
 def test_the_kernels_constants_are_the_numpy_paths() -> None:
     """compiled_kernels copies its floating-point constants (compile-time constants)."""
     from symabs import compiled_kernels as K
-    from symabs import integrate, interval_eval
+    from symabs import integrate, interval_arithmetic
 
     assert K._FLOOR == integrate.RADIUS_FLOOR and K._BALL_REL == integrate._BALL_REL
-    assert K._ETA == interval_eval._ETA and K._C == interval_eval._C
+    assert K._ETA == interval_arithmetic._ETA and K._C == interval_arithmetic._C
     assert K._GROW == 1.0 + 2.0**-48  # integrate._defect_integral's grow
     assert "grow = 1.0 + 2.0**-48" in open(integrate.__file__).read()
 
