@@ -57,29 +57,38 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def parse_ms(text: str) -> list[int]:
-    """``--m 1..4`` or ``--m 1,2,4`` (1 <= m <= 16)."""
+    """``--m 1..4`` or ``--m 1,2,4``: distinct degrees 1 <= m <= 16, in the order given."""
+    shape = f"expected a range like 1..4 or a list 1,2,4; got {text!r}"
     try:
         if ".." in text:
             a, b = (int(x) for x in text.split("..", 1))
+            if a > b:
+                raise argparse.ArgumentTypeError(
+                    f"the range {a}..{b} is empty ({a} > {b}); got {text!r}"
+                )
             ms = list(range(a, b + 1))
         else:
-            ms = [int(x) for x in text.split(",") if x.strip()]
+            items = [x.strip() for x in text.split(",")]
+            if not text.strip() or any(x == "" for x in items):
+                raise argparse.ArgumentTypeError(shape)
+            ms = [int(x) for x in items]
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a range like 1..4 or a list 1,2,4; got {text!r}"
-        ) from None
-    if not ms or any(not 1 <= m <= 16 for m in ms):
+        raise argparse.ArgumentTypeError(shape) from None
+    if any(not 1 <= m <= 16 for m in ms):
         raise argparse.ArgumentTypeError(f"each m must be in 1..16; got {text!r}")
+    if len(set(ms)) < len(ms):
+        twice = next(m for m in ms if ms.count(m) > 1)
+        raise argparse.ArgumentTypeError(f"m = {twice} is given twice; got {text!r}")
     return ms
 
 
 def cmd_study(args: argparse.Namespace) -> int:
     """``symabs study SPEC --m 1..4``: the degree-m trade-off as a table, JSON or a plot."""
+    from .commands import check_out_file
     from .spec import load_spec
     from .study import HEADER, study
 
-    if args.plot and not str(args.plot).lower().endswith((".png", ".svg", ".pdf")):
-        raise BadArgument("--plot", args.plot, "expected a .png, .svg or .pdf file name")
+    check_out_file("--plot", args.plot, (".png", ".svg", ".pdf"))  # before any work
     spec = load_spec(args.spec)
     spec.require("bounds", "design")
     if args.workers is not None and not 1 <= args.workers <= 256:
@@ -89,7 +98,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     res = study(
         spec, args.m, build=not args.no_build, progress=None if args.quiet else say,
         lambda_low=args.lambda_low, lambda_high=args.lambda_high, dmax=args.dmax,
-        workers=args.workers, scheduler=args.scheduler,
+        workers=args.workers, scheduler=args.scheduler, budget=args.budget,
     )  # fmt: skip
     if args.plot:
         from .plot import study_figure
@@ -99,10 +108,25 @@ def cmd_study(args: argparse.Namespace) -> int:
         print_json(res.to_json())
     else:
         print(table(res.table_rows(), HEADER))
-        shared = [r["shared_pattern_tables"] for r in res.rows if r.get("shared_pattern_tables")]
-        if shared:
-            print(f"agents sharing one pattern table: {shared[0]}")
+        for r in res.rows:
+            if r.get("shared_pattern_tables"):
+                print(f"m = {r['m']}: agents sharing one pattern table: "
+                      f"{r['shared_pattern_tables']}")  # fmt: skip
+            if not args.no_build:
+                _print_refused(r)
     return 0
+
+
+def _print_refused(row: dict[str, Any]) -> None:
+    """The agents of one m whose table the study did not build, one line per reason kind
+    (the full reasons are in ``--json``, per agent, as ``refused``)."""
+    over = [i for i, a in row.get("agents", {}).items() if "study's budget" in a.get("refused", "")]
+    if over:
+        print(f"m = {row['m']}: not built, over the study's budget (--budget F): agents {over}")
+    for i, a in row.get("agents", {}).items():
+        why = a.get("refused", "")
+        if why and i not in over:
+            print(f"m = {row['m']}: agent {i} not built: {why}")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -124,6 +148,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--plot", metavar="FILE")
     q.add_argument("--no-build", action="store_true", help="sizes only, no tables")
     q.add_argument("--quiet", action="store_true")
+    from .commands import budget_factor
+
+    q.add_argument(
+        "--budget", type=budget_factor, default=1.0, metavar="F",
+        help="multiply the study's budget (200,000 offset patterns per table) and the "
+        "engine's time limit by F",
+    )  # fmt: skip
     for flag, what in (("--lambda-low", "lambda_low"), ("--lambda-high", "lambda_high"),
                        ("--dmax", "d_max (default: tool-chosen)")):  # fmt: skip
         q.add_argument(flag, type=_rationals(flag), help=f"sweep {what}, e.g. 2/5,1/2")

@@ -375,32 +375,47 @@ def plan_animation(result, path: str | Path, fps: int = 12, frames_per_step: int
 
 
 def study_figure(result, path: str | Path) -> Path:  # noqa: ANN001
-    """The degree-m trade-off (``symabs study --plot``): dt, d_max and the planning radius
-    against m, and the size of the largest transition system (log scale) on a second axis."""
+    """The degree-m trade-off (``symabs study --plot``), m on the x-axis of two panels: dt,
+    d_max and the least planning radius r_i (left); the build cost (right): the summed build
+    seconds of the tables the study built, and the size of the largest transition system
+    (offset patterns or configurations, log scale)."""
     from fractions import Fraction
 
     plt = _plt()
     rows = [r for r in result.rows if "error" not in r]
     ms = [r["m"] for r in rows]
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
     for key, lab in (("dt", "dt"), ("dmax", "d_max")):
         ax.plot(ms, [float(Fraction(r[key])) for r in rows], "o-", label=lab)
     rmin = [min(float(Fraction(a["r"][0])) for a in r["agents"].values()) for r in rows]
     ax.plot(ms, rmin, "s--", label="min r_i")
-    ax.set_xlabel("degree of decentralization m")
-    ax.set_xticks(ms)
-    ax2 = ax.twinx()
-    size = [max((a["patterns"] or a["configurations"]) for a in r["agents"].values()) for r in rows]
-    ax2.semilogy(ms, size, "k:", marker="^", label="largest table (patterns or configurations)")
-    ax2.set_ylabel("size")
     for m, r in zip(ms, rows, strict=True):
         ax.annotate(f"Thm {r['theorem']}", (m, float(Fraction(r["dt"]))), fontsize=7)
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper left")
+    ax.set_xlabel("degree of decentralization m")
+    ax.set_title("design", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    size = [max((a["patterns"] or a["configurations"]) for a in r["agents"].values()) for r in rows]
+    bx.semilogy(ms, size, "k:", marker="^", label="largest table (patterns or configurations)")
+    bx.set_ylabel("size")
+    bx.set_xlabel("degree of decentralization m")
+    bx.set_title("build cost", fontsize=9)
+    built = [sum(a["build_s"] for a in r["agents"].values() if a.get("build_s") is not None)
+             for r in rows]  # fmt: skip
+    handles, labels = bx.get_legend_handles_labels()
+    if any(built):
+        cx = bx.twinx()
+        cx.plot(ms, built, "o-", color="tab:red", label="build s (tables built)")
+        cx.set_ylabel("seconds")
+        h, lab = cx.get_legend_handles_labels()
+        handles, labels = handles + h, labels + lab
+    bx.legend(handles, labels, fontsize=7, loc="center right")
+    for a in (ax, bx):
+        a.set_xticks(ms)
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
 __all__ += ["study_figure"]

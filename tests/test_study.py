@@ -66,3 +66,35 @@ def test_study_sweep_on_a_local_cluster(local_cluster) -> None:  # noqa: ANN001
     assert _untimed(here.rows) == _untimed(there.rows)
     beyond = [r for r in here.rows if r.get("swept", {}).get("dmax") == "1/2"]
     assert beyond and all(not r["dmax_admissible"] for r in beyond if r["m"] == 1)
+
+
+def _layers_oracle(edges: dict[str, list[str]], i: str, m: int) -> list[set[str]]:
+    """The non-empty layers N_i^1..N_i^m by breadth-first search over in-neighbours
+    (Definition 2.1), written here independently of symabs.neighbors."""
+    seen, frontier, out = {i}, {i}, []
+    for _ in range(m):
+        nxt = {j for k in frontier for j in edges.get(k, []) if j not in seen}
+        if not nxt:
+            break
+        out.append(nxt)
+        seen |= nxt
+        frontier = nxt
+    return out
+
+
+def test_study_budget_memory_and_saturated_m():
+    """``budget`` scales the study's pattern budget; a built table states the bytes it
+    holds; an m whose neighbour sets are those of a smaller m says which (Section 6: the
+    sets stop growing at m = 2: 1 <- 2, 3 <- 2, 4 <- 3 <- 2)."""
+    spec = load_spec("examples/paper_section6.toml")
+    tight = study(spec, [2], budget=0.01).rows[0]  # 2,000 patterns < 6,561 of agent 1
+    assert "study's budget" in tight["agents"]["1"]["refused"]
+    assert tight["agents"]["1"]["build_s"] is None
+    row = study(spec, [2, 3]).rows
+    a1 = row[0]["agents"]["1"]
+    assert a1["build_s"] is not None and a1["patterns"] == 81**2  # 41 x 41 grid
+    assert a1["table_MiB"] >= a1["patterns"] * 3 * 8 / 2**20  # delta (2 floats) and eps
+    edges = {i: a.neighbors for i, a in spec.agents.items()}
+    sets = {m: [_layers_oracle(edges, i, m) for i in spec.agents] for m in (1, 2, 3)}
+    assert sets[2] == sets[3] != sets[1]
+    assert row[0]["same_neighbour_sets_as"] is None and row[1]["same_neighbour_sets_as"] == 2
