@@ -46,6 +46,18 @@ def say(msg: str) -> None:
     sys.stderr.flush()
 
 
+def _has_width(stream: Any) -> bool:
+    """False when the terminal behind ``stream`` reports fewer than 20 columns or 0 rows
+    (tqdm draws no bar there); True when it reports more, or no size at all."""
+    import os
+
+    try:
+        size = os.get_terminal_size(stream.fileno())
+    except (AttributeError, OSError, ValueError):
+        return True
+    return size.columns >= 20 and size.lines >= 1
+
+
 class Progress:
     """Progress of a long build on stderr: one updating bar on a terminal, a few plain lines
     (every 25 %) in a log file, nothing when ``quiet``.  Call it with a fraction in [0, 1].
@@ -66,7 +78,9 @@ class Progress:
     def __init__(self, what: str, *, quiet: bool = False, stream: Any = None) -> None:
         self.what, self.quiet = what, quiet
         self.stream = stream if stream is not None else sys.stderr
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)()) and _has_width(
+            self.stream
+        )  # a terminal that reports 0 columns gets the plain lines: a bar would not show
         self.last = -1
         self._bar: Any = None
 

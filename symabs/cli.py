@@ -53,6 +53,11 @@ def _usage_message(message: str) -> str:
         v = re.match(r"(invalid \w+ value|invalid choice): '(.*?)'(.*)$", rest, re.S)
         if v:
             return f"{flag}: {v.group(1)}{v.group(3)}; got {v.group(2)!r}"
+        if rest.startswith("expected one argument"):
+            nxt = _after(flag)
+            if nxt is not None and nxt.startswith("-"):  # argparse read it as an option
+                return (f"{flag}: {rest}: a value that starts with '-' is written "
+                        f"{flag}={nxt}; got {nxt!r}")  # fmt: skip
         return f"{flag}: {rest}" + ("" if "; got" in rest else "; got nothing")
     m = re.match(r"the following arguments are required: (.*)$", message)
     if m:
@@ -60,7 +65,16 @@ def _usage_message(message: str) -> str:
     m = re.match(r"unrecognized arguments: (.*)$", message)
     if m:
         return f"{m.group(1).split()[0]}: unrecognized argument; got {m.group(1)!r}"
-    return f"{message}; got {' '.join(sys.argv[1:])!r}"
+    return f"{message}; got {' '.join(_WORDS)!r}"
+
+
+#: The words of the command line being parsed (:func:`main`).
+_WORDS: list[str] = []
+
+
+def _after(flag: str) -> str | None:
+    """The command-line word after ``flag`` (None when it is last or absent)."""
+    return next((_WORDS[k + 1] for k, w in enumerate(_WORDS[:-1]) if w == flag), None)
 
 
 def _short(value: object) -> str:
@@ -219,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
+    _WORDS[:] = list(sys.argv[1:] if argv is None else argv)  # for the usage messages
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # usage errors (one line, exit 2) and --help (exit 0)

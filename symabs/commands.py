@@ -20,7 +20,7 @@ from ._output import Progress, json_text
 from ._output import print_json as _print_json
 from ._output import say as _say
 from ._output import table as _table
-from .errors import BadArgument, SpecError, UnknownAgent
+from .errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent
 
 __all__ = [
     "register",
@@ -408,7 +408,9 @@ def cmd_table(args: argparse.Namespace) -> int:
             raise BadArgument(f"--{flag}", getattr(args, flag), "needs --store DIR")
     dot = check_out_file("--dot", args.dot)
     export = check_out_file("--export", args.export)
-    if args.limit > _limit("table_rows", args.budget):
+    given = args.limit is not None  # the default 200 binds only the exports it serves
+    args.limit = 200 if args.limit is None else args.limit
+    if (given or (dot or export) is not None) and args.limit > _limit("table_rows", args.budget):
         from .spec import budget_refusal
 
         raise budget_refusal(
@@ -417,13 +419,22 @@ def cmd_table(args: argparse.Namespace) -> int:
             hint="raise it with --budget",
         )  # fmt: skip
     neighbours = _json_flag("--neighbours", args.neighbours)
+    configs = [_parse_cells(c) for c in args.cells or []]
     ab = _spec_abstraction(args.spec, args.agent)
+    for c in configs:  # before the build: nothing is computed for a bad configuration
+        _check_cells(ab, c)
     progress = Progress(f"table of agent {args.agent}", quiet=args.quiet)
     t0 = time.perf_counter()
     from .transys import TIME_LIMIT_S
 
-    tab = ab.table(progress=progress, time_limit_s=TIME_LIMIT_S * args.budget)
+    try:
+        tab = ab.table(progress=progress, time_limit_s=TIME_LIMIT_S * args.budget)
+    except ResourceRefusal as exc:
+        raise exc.for_budget("--budget", args.budget) from exc
     info = {**tab.to_json(), "seconds": round(time.perf_counter() - t0, 3)}
+    posts = [ab.post(c) for c in configs]  # from the table just built
+    if posts:
+        info["post"] = [p.to_json() for p in posts]
     if dot is not None:
         dot.write_text(tab.to_dot(limit=args.limit) + "\n")
     if export is not None:
@@ -439,7 +450,17 @@ def cmd_table(args: argparse.Namespace) -> int:
             f"{info['bytes_per_configuration']:g} "
             f"bytes/configuration, {info['seconds']} s"
         )
+        for p in posts:
+            _print_post(args, p)
     return 0
+
+
+def _check_cells(ab: Any, cells: list[list[int]]) -> None:
+    """``--cells``: one grid cell per member of the agent's m-neighbour set."""
+    try:
+        ab.check_configuration(cells)
+    except SpecError as exc:
+        raise BadArgument("--cells", cells, exc.problem) from exc
 
 
 def _json_flag(flag: str, text: str | None) -> Any:
@@ -651,7 +672,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="JSON",
         help='the fixed neighbour cells of a networkx export, e.g. \'{"2": [30, 30]}\'',
     )
-    q.add_argument("--limit", type=_count(0), default=200)
+    q.add_argument("--limit", type=_count(0), default=None, help="(default 200)")
+    q.add_argument(
+        "--cells", nargs="+", action="append", metavar="CELLS",
+        help="after the build, Post of this configuration from the table (as post --cells: "
+        "one multi-index per member, e.g. 3,4 5,6); repeat for more configurations",
+    )  # fmt: skip
     q.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _budget_flag(q)
     q.set_defaults(func=cmd_table)

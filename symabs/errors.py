@@ -22,6 +22,8 @@ either way; the CLI maps every :class:`SymabsError` to exit status 2.
 
 from __future__ import annotations
 
+import math
+
 __all__ = [
     "SymabsError",
     "SpecError",
@@ -91,13 +93,29 @@ class ResourceRefusal(SymabsError, MemoryError):
     @classmethod
     def time(cls, what: str, seconds: float, limit_s: float) -> ResourceRefusal:
         """A refusal over a time budget, with the estimate."""
-        return cls(
+        out = cls(
             what,
             0,
             0,
             f"refusing {what}: it would take about {seconds / 60:,.1f} min, above the budget "
             f"of {limit_s / 60:,.1f} min",
         )
+        out.seconds, out.limit_s = seconds, limit_s
+        return out
+
+    def for_budget(self, flag: str, factor: float) -> ResourceRefusal:
+        """This refusal as the CLI reports it: naming ``flag`` (which multiplied the
+        default time budget by ``factor``), the factor that would allow the work, and the
+        value given; a refusal over memory is returned unchanged."""
+        seconds, limit_s = getattr(self, "seconds", None), getattr(self, "limit_s", None)
+        if seconds is None or not limit_s:
+            return self
+        need = math.ceil(seconds / (limit_s / factor) * 10) / 10
+        out = ResourceRefusal(
+            "", 0, 0, f"{flag}: {self}; {flag} {need:g} would allow it; got {factor:g}"
+        )
+        out.seconds, out.limit_s = seconds, limit_s
+        return out
 
 
 class UnknownAgent(SymabsError, KeyError):

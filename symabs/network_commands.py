@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from ._output import Progress, print_json, say
-from .errors import BadArgument
+from .errors import BadArgument, ResourceRefusal
 
 __all__ = [
     "register", "cmd_generate", "table_into_store", "store_abstraction", "MAX_GENERATE_AGENTS"
@@ -112,9 +112,10 @@ def table_into_store(args: argparse.Namespace) -> int:
     from .spec import load_spec
     from .store import build_store
 
-    for flag in ("dot", "export"):
-        if getattr(args, flag) is not None:
-            raise BadArgument(f"--{flag}", getattr(args, flag), "not with --store")
+    for flag in ("dot", "export", "cells"):
+        if getattr(args, flag, None) is not None:
+            hint = "; post --store DIR --cells answers from the store" if flag == "cells" else ""
+            raise BadArgument(f"--{flag}", getattr(args, flag), f"not with --store{hint}")
     if args.workers is not None and args.scheduler is not None:
         raise BadArgument("--workers", args.workers, "give --workers or --scheduler, not both")
     if args.workers is not None and not 1 <= args.workers <= 256:
@@ -125,13 +126,19 @@ def table_into_store(args: argparse.Namespace) -> int:
     agents = None
     if args.agent is not None:
         if args.agent not in spec.agents:
-            raise BadArgument("--agent", args.agent, "unknown agent")
+            raise BadArgument(
+                "--agent", args.agent, f"unknown agent; the spec has {_agents_named(spec)}"
+            )
         agents = [args.agent]
     progress = Progress(f"store {path}", quiet=getattr(args, "quiet", False))
-    res = build_store(
-        spec, path, agents=agents, workers=args.workers, scheduler=args.scheduler,
-        progress=progress,
-    )  # fmt: skip
+    budget = getattr(args, "budget", 1.0)
+    try:
+        res = build_store(
+            spec, path, agents=agents, workers=args.workers, scheduler=args.scheduler,
+            progress=progress, budget=budget,
+        )  # fmt: skip
+    except ResourceRefusal as exc:
+        raise exc.for_budget("--budget", budget) from exc
     js = res.to_json()
     if args.json:
         print_json(js)
@@ -146,6 +153,12 @@ def table_into_store(args: argparse.Namespace) -> int:
     return 0
 
 
+def _agents_named(spec) -> str:  # noqa: ANN001
+    """The spec's agents for an error message (the first 20 of a large network)."""
+    ids = list(spec.agents)
+    return str(ids) if len(ids) <= 20 else f"{ids[:20]} and {len(ids) - 20:,} more"
+
+
 def store_abstraction(args: argparse.Namespace):  # noqa: ANN201 - AgentAbstraction
     """``symabs post [SPEC] --store DIR --agent i``: TS_i whose Post is read from the store
     (checked against SPEC when given)."""
@@ -156,5 +169,7 @@ def store_abstraction(args: argparse.Namespace):  # noqa: ANN201 - AgentAbstract
     if args.spec is not None:
         st.check_spec(load_spec(args.spec))
     if args.agent not in st.tables:
-        raise BadArgument("--agent", args.agent, f"not in the store ({len(st.tables)} agents)")
+        ids = list(st.tables)
+        named = str(ids) if len(ids) <= 20 else f"{ids[:20]} and {len(ids) - 20:,} more"
+        raise BadArgument("--agent", args.agent, f"not in the store; it has agents {named}")
     return st.abstraction(args.agent)

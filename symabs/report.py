@@ -53,6 +53,8 @@ class JobReport:
         over = {i: round(x, 4) for i, x in sim["max_abs_v"].items() if x > float(Fraction(v))}
         within = {i: round(x, 4) for i, x in sim["max_abs_v"].items() if i not in over}
         lines.append(f"reachable cells {r['reachable_cells']}")
+        if r.get("shared_pattern_tables"):
+            lines.append(f"agents sharing one pattern table: {r['shared_pattern_tables']}")
         land = (
             "every agent landed in its chosen cell"
             if sim["all_landed"]
@@ -113,12 +115,12 @@ def _row(name: str, D: Design, res: ScenarioResult) -> dict[str, Any]:
     }
 
 
-def _abstractions(D: Design) -> dict[str, AgentAbstraction]:
-    """Every agent's TS_i; agents with the same reference IVP up to renaming share their
-    offset patterns (:func:`symabs.transys.shared_groups`)."""
+def _abstractions(D: Design) -> tuple[dict[str, AgentAbstraction], list[list[str]]]:
+    """Every agent's TS_i, and the groups of agents with the same reference IVP up to
+    renaming, which share one table of offset patterns (:func:`symabs.transys.shared_groups`;
+    groups of one agent included)."""
     abs_ = {i: AgentAbstraction(D, i) for i in D.spec.agents}
-    shared_groups(abs_)
-    return abs_
+    return abs_, shared_groups(abs_)
 
 
 def comparison_results(spec: Spec) -> list[tuple[str, ScenarioResult | None, dict[str, Any]]]:
@@ -136,7 +138,7 @@ def comparison_results(spec: Spec) -> list[tuple[str, ScenarioResult | None, dic
         except SymabsError as exc:  # a design the theorems cannot give
             out.append(("", None, {"design": f"m = {m} (chosen)", "error": str(exc)}))
             continue
-        rv = run_scenario(Dv, _abstractions(Dv))
+        rv = run_scenario(Dv, _abstractions(Dv)[0])
         out.append((f"m = {m} (tool-chosen dt, d_max)", rv, _row(f"m = {m} (chosen)", Dv, rv)))
     return out
 
@@ -239,7 +241,10 @@ def _job(
         return job
     D = cert.design
     say(f"building the per-agent abstractions on a {D.grid.counts} grid")
-    abstractions = _abstractions(D)
+    abstractions, groups = _abstractions(D)
+    shared = [g for g in groups if len(g) > 1]
+    if shared:
+        say(f"agents sharing one pattern table: {shared}")
     if store is not None:
         store.check_spec(spec)
         abstractions.update(store.abstractions())
@@ -255,9 +260,11 @@ def _job(
             "eps_max": ab.eps,
             "rk4_steps": ab.steps,
             "translation_invariant": ab.translation_invariant,
+            "shares_pattern_table_with": next((g for g in shared if i in g), None),
         }
         for i, ab in abstractions.items()
     }
+    job.report["shared_pattern_tables"] = shared
     job.report["comparison"] = [_row(f"m = {spec.design.m} (spec)", D, main)]
     if pending is not None:
         _comparison(pending, say, job)

@@ -102,6 +102,10 @@ def _figures(job: Any, out: Path) -> None:
             path.unlink(missing_ok=True)
 
 
+def _quiet(text: str) -> None:  # noqa: ARG001
+    """``run --quiet``: no stage lines on stderr (errors and the summary stay)."""
+
+
 def _terminate(signum: int, frame: Any) -> None:  # noqa: ARG001
     raise SystemExit(128 + signum)
 
@@ -127,6 +131,7 @@ def _run(args: argparse.Namespace) -> int:
     from .report import run_job
     from .spec import load_spec
 
+    say = _quiet if args.quiet else _say
     out = check_out_dir(args.out)
     if importlib.util.find_spec("matplotlib") is None:
         raise BadArgument("--out", args.out, "symabs run draws figures: needs matplotlib "
@@ -150,7 +155,7 @@ def _run(args: argparse.Namespace) -> int:
         store = open_store(args.store)
         store.check_spec(spec)
     job = run_job(
-        spec, compare=not args.no_compare, force=args.force, progress=_say, store=store,
+        spec, compare=not args.no_compare, force=args.force, progress=say, store=store,
         prepare=_load_matplotlib,
     )  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
@@ -161,9 +166,9 @@ def _run(args: argparse.Namespace) -> int:
         for name in ("figure.png", "control.png"):
             (out / name).unlink(missing_ok=True)
     (out / "report.json").write_text(json_text(job.report))
-    _say(f"wrote {out / 'report.json'}" + (", figure.png and control.png" if job.panels else ""))
+    say(f"wrote {out / 'report.json'}" + (", figure.png and control.png" if job.panels else ""))
     if not job.panels:
-        _say("verification refuted an obligation: the report holds verify only")
+        say("verification refuted an obligation: the report holds verify only")
     print("\n".join(job.summary()))
     return int(job.exit_code)
 
@@ -176,5 +181,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--force", action="store_true", help="go on despite violated declared bounds")
     q.add_argument("--no-compare", action="store_true", help="skip the m = 1 / m comparison")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
+    q.add_argument("--quiet", action="store_true", help="no stage lines on stderr")
     _budget_flag(q)
     q.set_defaults(func=cmd_run)

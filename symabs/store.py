@@ -113,7 +113,7 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     ab = local_abstraction(spec, D, job["agent"])
     root = _zarr().open_group(job["store"], mode="r+")
     if job["kind"] == "patterns":
-        pt = ab.patterns()
+        pt = ab.patterns(time_limit_s=TIME_LIMIT_S * job.get("budget", 1.0))
         _create_arrays(root, job["table"], "patterns", *job["shape"])
         g = root[f"tables/{job['table']}"]
         g["delta"][:] = pt.delta
@@ -163,10 +163,11 @@ class StoreBuild:
 
 
 def _plan(
-    spec: Spec, D: Design, agents: Sequence[str], skip_refused: bool
+    spec: Spec, D: Design, agents: Sequence[str], skip_refused: bool, budget: float = 1.0
 ) -> tuple[list[dict[str, Any]], dict[str, str]]:
     """One entry per distinct table (its agents, members, kind and size), and the agents
-    whose table is refused (over the engine's limits) when ``skip_refused``."""
+    whose table is refused (over the engine's limits, the time limit times ``budget``) when
+    ``skip_refused``."""
     abs_ = {i: local_abstraction(spec, D, i) for i in agents}
     out, refused = [], {}
     for group in shared_groups(abs_):
@@ -183,7 +184,7 @@ def _plan(
         else:
             entry["rows"] = ab.n_configurations()
         try:
-            _refuse_early(entry, group, len(ab.symmetries))
+            _refuse_early(entry, group, len(ab.symmetries), budget)
         except ResourceRefusal as exc:
             if not skip_refused:
                 raise
@@ -193,16 +194,19 @@ def _plan(
     return out, refused
 
 
-def _refuse_early(entry: dict[str, Any], group: list[str], symmetries: int) -> None:
-    """The engine's own limits (:data:`symabs.pattern_table.MEMORY_LIMIT`, ``TIME_LIMIT_S`` at the
-    estimate :func:`symabs.pattern_table.pattern_seconds`), checked before the store is created."""
+def _refuse_early(
+    entry: dict[str, Any], group: list[str], symmetries: int, budget: float = 1.0
+) -> None:
+    """The engine's own limits (:data:`symabs.pattern_table.MEMORY_LIMIT`, ``TIME_LIMIT_S`` times
+    ``budget`` at the estimate :func:`symabs.pattern_table.pattern_seconds`), checked before
+    the store is created."""
     rows, n = int(entry["rows"]), entry["dimension"]
     what = f"the table of agent {group[0]} ({rows:,} {entry['kind']})"
     if rows * (n + 1) * 8 * 4 > MEMORY_LIMIT:
         raise ResourceRefusal(what, rows * (n + 1) * 8 * 4, MEMORY_LIMIT)
     est = pattern_seconds(rows, symmetries, n, entry.get("realizable"))
-    if entry["kind"] == "patterns" and est > TIME_LIMIT_S:
-        raise ResourceRefusal.time(what, est, TIME_LIMIT_S)
+    if entry["kind"] == "patterns" and est > TIME_LIMIT_S * budget:
+        raise ResourceRefusal.time(what, est, TIME_LIMIT_S * budget)
 
 
 def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any:
@@ -229,8 +233,10 @@ def _create_arrays(root: Any, table: str, kind: str, rows: int, n: int) -> None:
                       fill_value=np.nan)  # fmt: skip
 
 
-def _jobs(path: str, spec: Spec, plan: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    base = {"spec_text": spec.text, "arrays": _arrays(spec), "store": path}
+def _jobs(
+    path: str, spec: Spec, plan: list[dict[str, Any]], budget: float = 1.0
+) -> list[dict[str, Any]]:
+    base = {"spec_text": spec.text, "arrays": _arrays(spec), "store": path, "budget": budget}
     jobs = []
     for t in plan:
         job = {**base, "agent": t["agents"][0], "table": t["table"], "kind": t["kind"],
@@ -251,12 +257,14 @@ def build_store(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: Callable[[float], None] | None = None,
+    budget: float = 1.0,
 ) -> StoreBuild:
     """Build TS_i of ``agents`` (default: every agent) into the zarr store at ``path``.
 
-    With ``agents`` omitted, an agent whose table is over the engine's limits is left out
-    and listed in ``refused`` with the estimate (Post_i stays available on the fly); a
-    requested agent over the limits is refused (:class:`~symabs.errors.ResourceRefusal`).
+    With ``agents`` omitted, an agent whose table is over the engine's limits (the time
+    limit multiplied by ``budget``, as ``table --budget F``) is left out and listed in
+    ``refused`` with the estimate (Post_i stays available on the fly); a requested agent
+    over the limits is refused (:class:`~symabs.errors.ResourceRefusal`).
 
     Examples
     --------
@@ -278,11 +286,11 @@ def build_store(
     every = agents is None
     agents = list(spec.agents) if every else list(agents)
     path = str(Path(path).resolve())  # workers resolve it too: absolute
-    plan, refused = _plan(spec, D, agents, skip_refused=every)
+    plan, refused = _plan(spec, D, agents, skip_refused=every, budget=budget)
     runner = Runner(workers, scheduler)
     try:
         root = _create(path, spec, D, plan)
-        results = runner.run(build_task, _jobs(path, spec, plan), progress)
+        results = runner.run(build_task, _jobs(path, spec, plan, budget), progress)
     except BaseException:
         shutil.rmtree(path, ignore_errors=True)  # nothing partial stays behind
         raise

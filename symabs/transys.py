@@ -396,8 +396,9 @@ class AgentAbstraction:
         ins, dropped = bc.totals()
         return bc.cells(0), int(dropped[0])
 
-    def post(self, cells: Sequence[Sequence[int]]) -> PostResult:
-        """Post_i(l_i; configuration) on the fly; ``cells`` follow ``self.order``."""
+    def check_configuration(self, cells: Sequence[Sequence[int]]) -> None:
+        """A configuration: one cell multi-index of the grid per member, in ``self.order``
+        (a :class:`~symabs.errors.SpecError` on field ``cells`` otherwise)."""
         if len(cells) != self.n_members:
             raise SpecError(
                 "cells",
@@ -407,6 +408,12 @@ class AgentAbstraction:
             )
         for c in cells:
             self.grid.check_index(c)
+
+    def post(self, cells: Sequence[Sequence[int]]) -> PostResult:
+        """Post_i(l_i; configuration); ``cells`` follow ``self.order``.  Read from the
+        pattern table when it is built (:meth:`patterns`, :meth:`table`: one lookup),
+        else computed on the fly (the same rule, the same cells)."""
+        self.check_configuration(cells)
         cfg = np.array([cells], dtype=np.int64)
         ctr, eps = self.endpoints(cfg)
         succ, dropped = self.posts(cfg)

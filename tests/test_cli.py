@@ -123,6 +123,36 @@ def test_progress_is_one_bar_on_a_terminal_and_plain_lines_in_a_log() -> None:
     assert quiet.getvalue() == ""
 
 
+def test_progress_on_a_terminal_of_no_size_is_plain_lines(monkeypatch) -> None:  # noqa: ANN001
+    """A terminal that reports 0 columns or 0 rows (``script`` without ``stty``) shows no
+    tqdm bar at all, so it gets the plain lines of a log."""
+    import io
+    import os
+
+    from symabs._output import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+        def fileno(self) -> int:
+            return 2
+
+    for cols, rows, bar in ((0, 0, False), (80, 0, False), (0, 24, False), (80, 24, True)):
+        size = os.terminal_size((cols, rows))
+        monkeypatch.setattr(os, "get_terminal_size", lambda fd, size=size: size)
+        out = Terminal()
+        p = Progress("table of agent 1", stream=out)
+        for f in (0.3, 1.0):
+            p(f)
+        text = out.getvalue()
+        assert ("\r" in text) is bar, (cols, rows, text)
+        if not bar:
+            assert text.splitlines() == [
+                "[symabs] table of agent 1: 25%", "[symabs] table of agent 1: 100%"
+            ]
+
+
 def test_console_entry_exit_codes_and_complete_output():
     """The console script (:func:`symabs.cli.entry`, skipping the interpreter's teardown)
     keeps main's exit codes and flushes its whole output first."""
@@ -168,3 +198,22 @@ def test_console_entry_closed_pipe_is_sigpipe_status():
     p.stdout.close()  # the reader is gone before the first line
     err = p.stderr.read().decode()
     assert p.wait() == 141 and "Traceback" not in err
+
+
+def test_table_answers_post_of_chosen_configurations_from_the_table():
+    """``table --cells`` answers Post of configurations from the table just built, the same
+    cells as ``post`` (which integrates on the fly when no table is built)."""
+    from inprocess import cli
+
+    cfgs = (["3,4", "5,6"], ["40,2", "10,30"])
+    args = [a for c in cfgs for a in ("--cells", *c)]
+    code, out, _ = cli("table", "examples/paper_section6.toml", "--agent", "1", "--json",
+                       "--quiet", *args)  # fmt: skip
+    assert code == 0
+    posts = json.loads(out)["post"]
+    assert len(posts) == 2
+    for c, p in zip(cfgs, posts, strict=True):
+        code, one, _ = cli("post", "examples/paper_section6.toml", "--agent", "1", "--json",
+                           "--cells", *c)  # fmt: skip
+        assert code == 0 and json.loads(one)["successors"] == p["successors"]
+        assert p["successors"]  # the true endpoint's cell is among them (soundness)

@@ -423,3 +423,58 @@ def test_tool_chosen_corollary_design_is_proved(pred, kw):
     cert = verify(spec_from(pred, zeta="corollary", **kw), falsify=False)
     bad = {o.id: o.status.value for o in cert.obligations if o.status.value != "proved"}
     assert cert.exit_code == 0, bad
+
+
+def test_table_budget_refusal_names_the_flag_with_and_without_a_store(tmp_path):
+    """``--budget`` bounds ``table`` with ``--store`` too: agent 4 of Section 6 (57,289,761
+    offset patterns) under a hundredth of the default budget is refused before any work,
+    naming --budget, the factor that would allow it and the value; no store is left."""
+    store = tmp_path / "s.zarr"
+    for extra in ((), ("--store", str(store))):
+        code, out, err = cli("table", SECTION6, "--agent", "4", "--budget", "0.01", *extra)
+        line = assert_one_line_error(code, out, err, "table", "--budget")
+        assert "would allow it; got 0.01" in line and "57,289,761" in line, line
+        need = float(line.split("; --budget ")[1].split()[0])
+        assert 0.01 < need <= 1.0  # the default budget builds it (docs/spec.md)
+    assert not store.exists()
+
+
+def test_table_cells_and_limit_are_checked_before_the_build():
+    """``table --cells`` (Post from the built table) is checked before the build; --limit
+    is a budget of the exports only, so a tiny --budget without --dot/--export builds."""
+    code, out, err = cli("table", SECTION6, "--agent", "1", "--cells", "3,4")
+    assert_one_line_error(code, out, err, "table", "--cells")
+    code, out, err = cli("table", SECTION6, "--agent", "1", "--cells", "3,4", "99,0")
+    assert "outside the grid" in assert_one_line_error(code, out, err, "table", "--cells")
+    code, out, err = cli("table", SECTION6, "--agent", "1", "--cells", "3,4", "5,6", "--store", "x")
+    assert_one_line_error(code, out, err, "table", "--cells")
+    code, out, _ = cli("table", SECTION6, "--agent", "1", "--budget", "0.001", "--quiet")
+    assert code == 0 and "27,879,200 transitions" in out
+
+
+@pytest.mark.parametrize(
+    "args, name, fragment",
+    [
+        (("--m", "3..1"), "--m", "the range 3..1 is empty"),
+        (("--m", ""), "--m", "expected a range like 1..4"),
+        (("--m", "1,,2"), "--m", "expected a range like 1..4"),
+        (("--m", "2,2"), "--m", "m = 2 is given twice"),
+        (("--m", "0"), "--m", "each m must be in 1..16"),
+        (("--dmax", "-1/2"), "--dmax", "is written --dmax=-1/2"),
+        (("--budget", "-inf"), "--budget", "is written --budget=-inf"),
+        (("--budget=nan",), "--budget", "must be in (0, 1e6]"),
+        (("--plot", "/nonexistent-dir/x.png"), "--plot", "does not exist"),
+        (("--plot", "."), "--plot", "is a directory"),
+    ],
+)
+def test_study_bad_flags(args, name, fragment):
+    code, out, err = cli("study", SECTION6, "--no-build", *args)
+    assert fragment in assert_one_line_error(code, out, err, "study", name)
+
+
+def test_study_plot_into_a_directory_named_png_writes_nothing(tmp_path):
+    d = tmp_path / "d.png"
+    d.mkdir()
+    code, out, err = cli("study", SECTION6, "--no-build", "--json", "--plot", str(d))
+    assert_one_line_error(code, out, err, "study", "--plot")
+    assert list(d.iterdir()) == []
