@@ -18,12 +18,13 @@ verify_section6     wall time of `symabs verify examples/paper_section6.toml` (i
                     start included) and the slowest z3 check
 verify_slow_corollary  wall time of `symabs verify tests/specs/slow_corollary.toml` (the
                     branch-and-bound that used to run for minutes; now bounded by budgets)
-ts_agent4_section6  agent 4 of Section 6 (order 4, 3, 2; 7.26e9 configurations, 5.7e7 offset
-                    patterns): the engine on a random sample of patterns, extrapolated (the
-                    full table is over the engine's default time budget)
-ts_agent4_section6_full  (--case table4full only: minutes) the full table of agent 4, one
+ts_agent4_section6  (--case table4full, and by default) agent 4 of Section 6 (order 4, 3, 2;
+                    7.26e9 configurations, 5.7e7 offset patterns): the full table, one
                     integration per orbit of the 8 symmetries of the square, every
                     configuration counted, Post of random configurations from the table
+ts_agent4_section6_estimate  (--case table4, and with --quick instead of the full table) the
+                    engine on a random sample of 100,000 patterns (--quick: 20,000),
+                    extrapolated to the full table
 run_section6        wall time of the main job `symabs run examples/paper_section6.toml`
 plan_section6, plan_formation20   the decentralized planner on the two planning examples:
                     success, steps, planning time per step, closed-loop time
@@ -72,6 +73,18 @@ def emit(**kw) -> None:  # noqa: ANN003
     }
     base.update(kw)
     print(json.dumps(base), flush=True)
+
+
+#: How the table cases' transitions_per_s is to be read beside SCOTS's 15.5 M/s (issue 9).
+_COUNTED = (
+    "transitions are counted exactly per offset pattern and orbit (Post of any configuration "
+    "is answered from the table), not listed one by one as SCOTS lists its transitions"
+)
+
+
+def _met(ok: bool) -> str:
+    """The verdict a target line ends with."""
+    return "met" if ok else "NOT met"
 
 
 def _kernel() -> dict:
@@ -184,8 +197,11 @@ def bench_table(quick: bool) -> None:
         blocking=tab.blocking,
         rk4_steps=ab.steps,
         tiers=[list(t) for t in ab.tiers],
-        target="engine_s <= 0.05, bytes_per_config <= 0.1 (issue 9); eps <= 1e-6 where the "
-        "successor set is not decided (issue 8)",
+        target="engine_s <= 0.05, bytes_per_config <= 0.1 (issue 9): "
+        + _met(eng <= 0.05 and tab.bytes_per_configuration <= 0.1)
+        + "; eps <= 1e-6 where the successor set is not decided (issue 8): "
+        + _met(float(np.max(pt.eps[~ab._decided(pt.delta, pt.eps)], initial=0.0)) <= 1e-6),
+        transitions_note=_COUNTED,
         note=f"engine: validated pattern table in tiers (proven margins; a pattern kept from a "
         f"coarse tier has exactly the cells meeting B(chi_i(dt), r_i)) + exact counts per "
         f"pattern; baseline: solve_ivp + exact successor enumeration per configuration, "
@@ -269,7 +285,7 @@ def bench_table4(quick: bool) -> None:
     base = _naive_per_config(D, 3, 20 if quick else 100) * C
     emit(
         **kern,
-        case="ts_agent4_section6",
+        case="ts_agent4_section6_estimate",
         baseline_s=round(base, 1),
         engine_s=round(eng, 1),
         ratio=round(base / eng, 1),
@@ -294,8 +310,8 @@ def bench_table4(quick: bool) -> None:
         orbits=orbits,
         previous_engine_estimate_s=round(2.5e-4 * P),
         target="<= 60 s, <= 4 GiB resident (issue 9): "
-        f"{'met' if eng <= 60 else 'NOT met'}; engine_s is extrapolated "
-        "(--case table4full builds it)",
+        f"{'met' if eng <= 60 else 'NOT met'} by the extrapolation; engine_s is extrapolated "
+        "from a sample (the case ts_agent4_section6 builds the full table)",
         note=f"engine on {S:,} random realizable offset patterns of {P:,} (validated tiers, "
         "exact counts of all configurations sharing them), extrapolated to one realizable "
         "pattern per orbit (the "
@@ -310,12 +326,11 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
     random configurations from the table (one lookup each)."""
     import resource
 
+    from symabs import compiled_rk4
     from symabs.design import design
+    from symabs.pattern_table import pattern_seconds, realizable_patterns
     from symabs.spec import load_spec
     from symabs.transys import AgentAbstraction
-
-    from symabs import compiled_rk4
-    from symabs.pattern_table import pattern_seconds, realizable_patterns
 
     kern = _kernel()
     D = design(load_spec(ROOT / "examples" / "paper_section6.toml"))
@@ -340,7 +355,8 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     emit(
         **kern,
-        case="ts_agent4_section6_full",
+        case="ts_agent4_section6",
+        full_table=True,
         baseline_s=round(_naive_per_config(D, 3, 20) * tab.n_configurations, 1),
         engine_s=round(eng, 1),
         ratio=None,
@@ -361,7 +377,9 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
         peak_rss_gib=round(rss / 2**30, 2),
         tape_unrolled=unrolled,
         tape_load_s=round(tape_load_s, 2),
-        target="<= 60 s, <= 4 GiB resident (issue 9)",
+        target="<= 60 s, <= 4 GiB resident (issue 9): "
+        + _met(eng <= 60 and rss <= 4 * 2**30),
+        transitions_note=_COUNTED,
     )
 
 
@@ -424,7 +442,9 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
         exit_code=max(codes),
         exit_codes=codes,
         reachable_cells=rep.get("reachable_cells"),
-        target="<= 3 s wall including the m comparison (issue 9); cells 154/208/187",
+        target="<= 3 s wall including the m comparison (issue 9): "
+        + _met(min(walls) <= 3 and rep.get("reachable_cells") == {"1": 154, "3": 208, "4": 187})
+        + "; cells 154/208/187",
         note=f"symabs run examples/paper_section6.toml --out DIR, interpreter start included; "
         f"best and median of {runs} runs (this machine's speed varies by up to 50% between "
         "runs of the same work; --against DIR alternates with another checkout)",
@@ -518,9 +538,9 @@ def main() -> None:
         bench_neighbors(a.quick)
     if a.case in (None, "table"):
         bench_table(a.quick)
-    if a.case == "table4full":  # minutes: only when asked for
+    if a.case == "table4full" or (a.case is None and not a.quick):  # the full table (~1 min)
         bench_table4_full(a.quick)
-    if a.case in (None, "table4"):
+    if a.case == "table4" or (a.case is None and a.quick):  # a sampled estimate
         bench_table4(a.quick)
     if a.case in (None, "verify"):
         bench_verify(a.quick)
