@@ -110,7 +110,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         print(table(res.table_rows(), HEADER))
         for r in res.rows:
             if r.get("shared_pattern_tables"):
-                print(f"m = {r['m']}: agents sharing one pattern table: "
+                print(f"{_point(r)}: agents sharing one pattern table: "
                       f"{r['shared_pattern_tables']}")  # fmt: skip
             if not args.no_build:
                 _print_refused(r)
@@ -122,11 +122,16 @@ def _print_refused(row: dict[str, Any]) -> None:
     (the full reasons are in ``--json``, per agent, as ``refused``)."""
     over = [i for i, a in row.get("agents", {}).items() if "study's budget" in a.get("refused", "")]
     if over:
-        print(f"m = {row['m']}: not built, over the study's budget (--budget F): agents {over}")
+        print(f"{_point(row)}: not built, over the study's budget (--budget F): agents {over}")
     for i, a in row.get("agents", {}).items():
         why = a.get("refused", "")
         if why and i not in over:
-            print(f"m = {row['m']}: agent {i} not built: {why}")
+            print(f"{_point(row)}: agent {i} not built: {why}")
+
+
+def _point(row: dict[str, Any]) -> str:
+    """A design point's name in the lines under the table: m and the swept values."""
+    return f"m = {row['m']}" + "".join(f", {k} = {v}" for k, v in row.get("swept", {}).items())
 
 
 def register(sub: argparse._SubParsersAction) -> None:
