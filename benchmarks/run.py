@@ -309,9 +309,9 @@ def bench_table4(quick: bool) -> None:
         symmetries=len(ab.symmetries),
         orbits=orbits,
         previous_engine_estimate_s=round(2.5e-4 * P),
-        target="<= 60 s, <= 4 GiB resident (issue 9): "
-        f"{'met' if eng <= 60 else 'NOT met'} by the extrapolation; engine_s is extrapolated "
-        "from a sample (the case ts_agent4_section6 builds the full table)",
+        target="<= 60 s, <= 4 GiB resident (issue 9), extrapolated from a sample (the case "
+        "ts_agent4_section6 builds the full table): "
+        + _met(eng <= 60 and per_pattern * P <= 4 * 2**30),
         note=f"engine on {S:,} random realizable offset patterns of {P:,} (validated tiers, "
         "exact counts of all configurations sharing them), extrapolated to one realizable "
         "pattern per orbit (the "
@@ -442,9 +442,8 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
         exit_code=max(codes),
         exit_codes=codes,
         reachable_cells=rep.get("reachable_cells"),
-        target="<= 3 s wall including the m comparison (issue 9): "
-        + _met(min(walls) <= 3 and rep.get("reachable_cells") == {"1": 154, "3": 208, "4": 187})
-        + "; cells 154/208/187",
+        target="<= 3 s wall including the m comparison, cells 154/208/187 (issue 9): "
+        + _met(min(walls) <= 3 and rep.get("reachable_cells") == {"1": 154, "3": 208, "4": 187}),
         note=f"symabs run examples/paper_section6.toml --out DIR, interpreter start included; "
         f"best and median of {runs} runs (this machine's speed varies by up to 50% between "
         "runs of the same work; --against DIR alternates with another checkout)",

@@ -20,7 +20,7 @@ from ._output import Progress, json_text
 from ._output import print_json as _print_json
 from ._output import say as _say
 from ._output import table as _table
-from .errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent
+from .errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent, agents_named
 
 __all__ = [
     "register",
@@ -66,6 +66,17 @@ def budget_factor(text: str) -> float:
 
 def _limit(key: str, factor: float) -> int:
     return max(1, int(BUDGETS[key] * factor))
+
+
+def check_plot_file(flag: str, text: str | None) -> Path | None:
+    """A figure file (``--plot``), checked before any work: as :func:`check_out_file`, with
+    a figure suffix, and matplotlib installed (the ``plot`` extra)."""
+    import importlib.util
+
+    p = check_out_file(flag, text, PLOT_SUFFIXES)
+    if p is not None and importlib.util.find_spec("matplotlib") is None:
+        raise BadArgument(flag, text, "drawing needs matplotlib (pip install 'symabs[plot]')")
+    return p
 
 
 def check_out_file(flag: str, text: str | None, suffixes: tuple[str, ...] = ()) -> Path | None:
@@ -227,7 +238,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from .certificates import verify
     from .spec import load_spec
 
-    plot = check_out_file("--plot", args.plot, PLOT_SUFFIXES)
+    plot = check_plot_file("--plot", args.plot)
     spec, falsify, D = _verify_spec(load_spec(args.spec), args)
     cert = verify(
         spec, width=args.width, falsify=falsify, seed=args.seed, samples=args.samples,
@@ -342,9 +353,8 @@ def _abstraction(D, agent: str):  # noqa: ANN001, ANN202
             return local_abstraction(D.spec, D, agent)
         return AgentAbstraction(D, agent)
     except UnknownAgent as exc:
-        raise BadArgument("--agent", agent, f"unknown agent; the spec has {list(D.agents)}") from (
-            exc
-        )
+        known = agents_named(list(D.agents))
+        raise BadArgument("--agent", agent, f"unknown agent; the spec has {known}") from exc
 
 
 def _spec_abstraction(path: str, agent: str):  # noqa: ANN202
@@ -539,7 +549,7 @@ def formulas_constraints(args: argparse.Namespace) -> int:
     :func:`symabs.derivations.constraints_report` (with ``design(load_spec(SPEC))``)."""
     from .derivations import TABLE_HEADER, constraints_report
 
-    plot = check_out_file("--plot", args.plot, PLOT_SUFFIXES)
+    plot = check_plot_file("--plot", args.plot)
     if plot is not None and args.spec is None:
         raise BadArgument("--plot", args.plot, "needs a SPEC (the region of its design)")
     D = None

@@ -32,6 +32,7 @@ __all__ = [
     "ResourceRefusal",
     "UnknownAgent",
     "BadArgument",
+    "agents_named",
 ]
 
 
@@ -97,8 +98,8 @@ class ResourceRefusal(SymabsError, MemoryError):
             what,
             0,
             0,
-            f"refusing {what}: it would take about {seconds / 60:,.1f} min, above the budget "
-            f"of {limit_s / 60:,.1f} min",
+            f"refusing {what}: it would take about {_duration(seconds)}, above the budget "
+            f"of {_duration(limit_s)}",
         )
         out.seconds, out.limit_s = seconds, limit_s
         return out
@@ -110,12 +111,26 @@ class ResourceRefusal(SymabsError, MemoryError):
         seconds, limit_s = getattr(self, "seconds", None), getattr(self, "limit_s", None)
         if seconds is None or not limit_s:
             return self
-        need = math.ceil(seconds / (limit_s / factor) * 10) / 10
+        need = seconds / (limit_s / factor)  # the factor whose budget equals the estimate
+        step = 10.0 ** (math.floor(math.log10(need)) - 1)  # rounded up to 2 digits
+        need = math.ceil(need / step * (1 - 1e-12)) * step
         out = ResourceRefusal(
-            "", 0, 0, f"{flag}: {self}; {flag} {need:g} would allow it; got {factor:g}"
+            "", 0, 0, f"{flag}: {self}; {flag} {need:.2g} would allow it; got {factor:g}"
         )
         out.seconds, out.limit_s = seconds, limit_s
         return out
+
+
+def agents_named(ids: list[str], limit: int = 20) -> str:
+    """Agent ids for an error message: all of them, or the first ``limit`` and how many more
+    (a message stays one readable line on a network of 100,000 agents)."""
+    ids = list(ids)
+    return str(ids) if len(ids) <= limit else f"{ids[:limit]} and {len(ids) - limit:,} more"
+
+
+def _duration(seconds: float) -> str:
+    """Seconds for a person: ``4.2 s`` under 90 s, else minutes (``2.1 min``)."""
+    return f"{seconds:.2g} s" if seconds < 90 else f"{seconds / 60:,.1f} min"
 
 
 class UnknownAgent(SymabsError, KeyError):
@@ -124,7 +139,7 @@ class UnknownAgent(SymabsError, KeyError):
     def __init__(self, field: str, agent: object, known: list[str] | None = None) -> None:
         self.field = field
         self.agent = agent
-        extra = "" if known is None else f"; the spec has {known[:20]}"
+        extra = "" if known is None else f"; the spec has {agents_named(known)}"
         self.message = f"{field}: unknown agent {agent!r}{extra}"
         super().__init__(self.message)
 

@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from ._output import Progress, print_json, say
-from .errors import BadArgument, ResourceRefusal
+from .errors import BadArgument, ResourceRefusal, agents_named
 
 __all__ = [
     "register", "cmd_generate", "table_into_store", "store_abstraction", "MAX_GENERATE_AGENTS"
@@ -127,7 +127,7 @@ def table_into_store(args: argparse.Namespace) -> int:
     if args.agent is not None:
         if args.agent not in spec.agents:
             raise BadArgument(
-                "--agent", args.agent, f"unknown agent; the spec has {_agents_named(spec)}"
+                "--agent", args.agent, f"unknown agent; the spec has {agents_named(spec.agents)}"
             )
         agents = [args.agent]
     progress = Progress(f"store {path}", quiet=getattr(args, "quiet", False))
@@ -153,12 +153,6 @@ def table_into_store(args: argparse.Namespace) -> int:
     return 0
 
 
-def _agents_named(spec) -> str:  # noqa: ANN001
-    """The spec's agents for an error message (the first 20 of a large network)."""
-    ids = list(spec.agents)
-    return str(ids) if len(ids) <= 20 else f"{ids[:20]} and {len(ids) - 20:,} more"
-
-
 def store_abstraction(args: argparse.Namespace):  # noqa: ANN201 - AgentAbstraction
     """``symabs post [SPEC] --store DIR --agent i``: TS_i whose Post is read from the store
     (checked against SPEC when given)."""
@@ -169,7 +163,6 @@ def store_abstraction(args: argparse.Namespace):  # noqa: ANN201 - AgentAbstract
     if args.spec is not None:
         st.check_spec(load_spec(args.spec))
     if args.agent not in st.tables:
-        ids = list(st.tables)
-        named = str(ids) if len(ids) <= 20 else f"{ids[:20]} and {len(ids) - 20:,} more"
+        named = agents_named(list(st.tables))
         raise BadArgument("--agent", args.agent, f"not in the store; it has agents {named}")
     return st.abstraction(args.agent)

@@ -84,11 +84,11 @@ def parse_ms(text: str) -> list[int]:
 
 def cmd_study(args: argparse.Namespace) -> int:
     """``symabs study SPEC --m 1..4``: the degree-m trade-off as a table, JSON or a plot."""
-    from .commands import check_out_file
+    from .commands import check_plot_file
     from .spec import load_spec
     from .study import HEADER, study
 
-    check_out_file("--plot", args.plot, (".png", ".svg", ".pdf"))  # before any work
+    check_plot_file("--plot", args.plot)  # before any work
     spec = load_spec(args.spec)
     spec.require("bounds", "design")
     if args.workers is not None and not 1 <= args.workers <= 256:
@@ -103,7 +103,11 @@ def cmd_study(args: argparse.Namespace) -> int:
     if args.plot:
         from .plot import study_figure
 
-        study_figure(res, args.plot)
+        try:
+            study_figure(res, args.plot)
+        except OSError as exc:  # checked before the work; the file system may still refuse
+            why = f"cannot write ({exc.strerror or exc})"
+            raise BadArgument("--plot", args.plot, why) from None
     if args.json:
         print_json(res.to_json())
     else:
@@ -112,6 +116,8 @@ def cmd_study(args: argparse.Namespace) -> int:
             if r.get("shared_pattern_tables"):
                 print(f"{_point(r)}: agents sharing one pattern table: "
                       f"{r['shared_pattern_tables']}")  # fmt: skip
+            if "error" in r:
+                print(f"{_point(r)}: no design: {r['error']}")
             if not args.no_build:
                 _print_refused(r)
     return 0
@@ -175,9 +181,11 @@ def _rationals(flag: str):  # noqa: ANN202
         from .errors import SpecError
         from .exact import to_fraction
 
-        items = [x.strip() for x in text.split(",") if x.strip()]
-        if not items or len(items) > 64:
-            raise argparse.ArgumentTypeError(f"{flag}: expected 1 to 64 values; got {text!r}")
+        items = [x.strip() for x in text.split(",")]
+        if not text.strip() or any(x == "" for x in items) or len(items) > 64:
+            raise argparse.ArgumentTypeError(
+                f"expected 1 to 64 comma-separated values like 2/5,1/2; got {text!r}"
+            )
         try:
             vals = [to_fraction(x, flag) for x in items]
         except SpecError as exc:
@@ -187,6 +195,9 @@ def _rationals(flag: str):  # noqa: ANN202
             if bad:
                 need = "d_max > 0" if flag == "--dmax" else "0 <= lambda < 1 (zeta:and:lambdas)"
                 raise argparse.ArgumentTypeError(f"expected {need}; got {text!r}")
+        twice = [v for k, v in enumerate(vals) if v in vals[:k]]
+        if twice:
+            raise argparse.ArgumentTypeError(f"{twice[0]} is given twice; got {text!r}")
         return vals
 
     return parse

@@ -382,33 +382,35 @@ def study_figure(result, path: str | Path) -> Path:  # noqa: ANN001
     from fractions import Fraction
 
     plt = _plt()
-    rows = [r for r in result.rows if "error" not in r]
-    ms = [r["m"] for r in rows]
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
-    for key, lab in (("dt", "dt"), ("dmax", "d_max")):
-        ax.plot(ms, [float(Fraction(r[key])) for r in rows], "o-", label=lab)
-    rmin = [min(float(Fraction(a["r"][0])) for a in r["agents"].values()) for r in rows]
-    ax.plot(ms, rmin, "s--", label="min r_i")
-    for m, r in zip(ms, rows, strict=True):
-        ax.annotate(f"Thm {r['theorem']}", (m, float(Fraction(r["dt"]))), fontsize=7)
+    cx, ms = None, sorted({r["m"] for r in result.rows if "error" not in r})
+    for k, (name, rows) in enumerate(_study_series(result.rows)):  # one series per sweep
+        x, tag, c = [r["m"] for r in rows], f" {name}" if name else "", f"C{k % 10}"
+        for key, lab, style in (("dt", "dt", "o-"), ("dmax", "d_max", "o--")):
+            ax.plot(x, [float(Fraction(r[key])) for r in rows], style, color=c, label=lab + tag)
+        rmin = [min(float(Fraction(a["r"][0])) for a in r["agents"].values()) for r in rows]
+        ax.plot(x, rmin, "s:", color=c, label="min r_i" + tag)
+        for m, r in zip(x, rows, strict=True):
+            ax.annotate(f"Thm {r['theorem']}", (m, float(Fraction(r["dt"]))), fontsize=7)
+        size = [max((a["patterns"] or a["configurations"]) for a in r["agents"].values())
+                for r in rows]  # fmt: skip
+        bx.semilogy(x, size, ":", marker="^", color=c, label="largest table" + tag)
+        built = [_distinct_build_s(r) for r in rows]
+        if any(built):
+            cx = cx or bx.twinx()
+            cx.plot(x, built, "o-", color=c, alpha=0.6, label="build s" + tag)
     ax.set_xlabel("degree of decentralization m")
     ax.set_title("design", fontsize=9)
-    ax.legend(fontsize=7, loc="best")
-    size = [max((a["patterns"] or a["configurations"]) for a in r["agents"].values()) for r in rows]
-    bx.semilogy(ms, size, "k:", marker="^", label="largest table (patterns or configurations)")
-    bx.set_ylabel("size")
+    ax.legend(fontsize=6, loc="best")
+    bx.set_ylabel("size (patterns or configurations)")
     bx.set_xlabel("degree of decentralization m")
-    bx.set_title("build cost", fontsize=9)
-    built = [sum(a["build_s"] for a in r["agents"].values() if a.get("build_s") is not None)
-             for r in rows]  # fmt: skip
+    bx.set_title("build cost (o: seconds of the distinct tables built)", fontsize=9)
     handles, labels = bx.get_legend_handles_labels()
-    if any(built):
-        cx = bx.twinx()
-        cx.plot(ms, built, "o-", color="tab:red", label="build s (tables built)")
+    if cx is not None:
         cx.set_ylabel("seconds")
         h, lab = cx.get_legend_handles_labels()
         handles, labels = handles + h, labels + lab
-    bx.legend(handles, labels, fontsize=7, loc="center right")
+    bx.legend(handles, labels, fontsize=6, loc="center right")
     for a in (ax, bx):
         a.set_xticks(ms)
     fig.tight_layout()
@@ -416,6 +418,27 @@ def study_figure(result, path: str | Path) -> Path:  # noqa: ANN001
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def _study_series(rows: list) -> list[tuple[str, list]]:
+    """The study's rows with a design, grouped by their swept values (one line each)."""
+    out: dict[str, list] = {}
+    for r in rows:
+        if "error" not in r:
+            name = ", ".join(f"{k}={v}" for k, v in r.get("swept", {}).items())
+            out.setdefault(name, []).append(r)
+    return list(out.items())
+
+
+def _distinct_build_s(row: dict) -> float:
+    """Build seconds of one study row, each shared table counted once."""
+    seen, total = set(), 0.0
+    for i, a in row["agents"].items():
+        key = tuple(a.get("shares_with") or [i])
+        if a.get("build_s") is not None and key not in seen:
+            seen.add(key)
+            total += a["build_s"]
+    return total
 
 
 __all__ += ["study_figure"]

@@ -43,11 +43,16 @@ class JobReport:
     def summary(self) -> list[str]:
         """Plain sentences for people, each true of the numbers in the report."""
         r, D = self.report, self.certificate.design
-        lines = [
-            f"verify: {'ok' if r['ok'] else 'NOT ok'} (Theorem {D.theorem}, dt = {D.dt}, "
-            f"d_max = {D.dmax}; proved and passed obligations only)"
-        ]
+        if r["ok"]:
+            lines = [f"verify: ok (Theorem {D.theorem}, dt = {D.dt}, d_max = {D.dmax}; proved "
+                     "and passed obligations only)"]  # fmt: skip
+        else:
+            lines = [f"verify: NOT ok (Theorem {D.theorem}, dt = {D.dt}, d_max = {D.dmax}; an "
+                     "obligation is refuted or unknown: symabs verify lists it)"]  # fmt: skip
         if "simulation" not in r:
+            if not r["ok"]:
+                lines.append("the report holds verify only (no abstraction, reachability or "
+                             "closed loop rests on a refuted design)")  # fmt: skip
             return lines
         sim, v = r["simulation"], r["simulation"]["v_max"]
         over = {i: round(x, 4) for i, x in sim["max_abs_v"].items() if x > float(Fraction(v))}
@@ -242,13 +247,14 @@ def _job(
     D = cert.design
     say(f"building the per-agent abstractions on a {D.grid.counts} grid")
     abstractions, groups = _abstractions(D)
-    shared = [g for g in groups if len(g) > 1]
-    if shared:
-        say(f"agents sharing one pattern table: {shared}")
     if store is not None:
         store.check_spec(spec)
         abstractions.update(store.abstractions())
         say(f"TS_i of agents {sorted(store.tables)} read from the store {store.path}")
+        groups = [[i for i in g if i not in store.tables] for g in groups]  # computed here
+    shared = [g for g in groups if len(g) > 1]
+    if shared:
+        say(f"agents sharing one pattern table: {shared}")
     say("reachability and closed loop (the [scenario], Section 6)")
     main = run_scenario(D, abstractions, progress=say)
     job.panels.append((f"m = {spec.design.m} (spec)", main))

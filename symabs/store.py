@@ -188,7 +188,7 @@ def _plan(
         except ResourceRefusal as exc:
             if not skip_refused:
                 raise
-            refused.update({a: str(exc) for a in group})
+            refused.update({a: str(exc.for_budget("--budget", budget)) for a in group})
             continue
         out.append(entry)
     return out, refused

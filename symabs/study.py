@@ -61,22 +61,22 @@ class Study:
         chosen dt and d_max, grid, r_i, patterns, build s and MiB held per built table."""
         out = []
         for r in self.rows:
-            if "error" in r:
-                out.append([str(r["m"]), "-", "-", "-", "-", "-", "-", r["error"][:60], "", "", ""])
+            label = str(r["m"]) + "".join(f" {k}={v}" for k, v in r.get("swept", {}).items())
+            if "error" in r:  # the reason is printed in full under the table
+                out.append([label, "-", "-", "-", "-", "-", "-", "-", "no design", "", ""])
                 continue
             ag = r["agents"]
             same = r.get("same_neighbour_sets_as")
             out.append(
                 [
-                    str(r["m"]) + "".join(f" {k}={v}" for k, v in r.get("swept", {}).items())
-                    + ("" if same is None else f" (sets of m={same})"),
+                    label + ("" if same is None else f" (sets of m={same})"),
                     r["theorem"],
                     _short(r["dt_sup"]),
                     r["dt"],
                     _short(r["dmax_sup"]),
                     r["dmax"] + ("" if r.get("dmax_admissible", True) else " (beyond sup)"),
                     "x".join(map(str, r["grid"])) if r["grid"] else "refused",
-                    ", ".join(f"{i}: {a['r'][0][:6]}" for i, a in ag.items()),
+                    ", ".join(f"{i}: {a['r'][0]}" for i, a in ag.items()),
                     ", ".join(
                         f"{i}: {a['patterns'] or a['configurations']:,}" for i, a in ag.items()
                     ),

@@ -464,6 +464,9 @@ def test_table_cells_and_limit_are_checked_before_the_build():
         (("--budget", "-inf"), "--budget", "is written --budget=-inf"),
         (("--budget=nan",), "--budget", "must be in (0, 1e6]"),
         (("--plot", "/nonexistent-dir/x.png"), "--plot", "does not exist"),
+        (("--dmax", "2/5,,1/2"), "--dmax", "comma-separated values"),
+        (("--dmax", ","), "--dmax", "comma-separated values"),
+        (("--lambda-low", "2/5,2/5"), "--lambda-low", "2/5 is given twice"),
         (("--plot", "."), "--plot", "is a directory"),
     ],
 )
@@ -478,3 +481,18 @@ def test_study_plot_into_a_directory_named_png_writes_nothing(tmp_path):
     code, out, err = cli("study", SECTION6, "--no-build", "--json", "--plot", str(d))
     assert_one_line_error(code, out, err, "study", "--plot")
     assert list(d.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "seconds, limit_s, factor, need",
+    [(130.0, 600.0, 1.0, "0.22"), (130.0, 6.0, 0.01, "0.22"), (0.01, 6e-4, 1e-6, "1.7e-05"),
+     (600.0, 600.0, 1.0, "1")],
+)
+def test_time_refusal_names_the_least_sufficient_factor(seconds, limit_s, factor, need):
+    """The factor a time refusal suggests is the estimate over the unscaled budget, rounded
+    up to two digits: never below what the build needs."""
+    exc = ResourceRefusal.time("the table", seconds, limit_s).for_budget("--budget", factor)
+    msg = str(exc)
+    assert f"--budget {need} would allow it; got {factor:g}" in msg, msg
+    assert float(need) * limit_s / factor >= seconds * (1 - 1e-12)
+    assert " 0.0 min" not in msg  # short durations in seconds

@@ -69,3 +69,29 @@ def test_control_figure_layout(job, tmp_path, monkeypatch):
     assert len(fig.axes) == 4  # agents 1-4 of Section 6
     assert all("proved" in ax.get_title() for ax in fig.axes)
     _texts_inside(fig)
+
+
+def test_study_figure_one_series_per_sweep_and_shared_tables_timed_once(tmp_path, monkeypatch):
+    """``study --plot``: one line per swept value (not one line through every point), and the
+    build seconds of a row count a table shared by agents 1 and 3 once (Section 6: the
+    distinct tables are those of 1 (= 3), 2 and, at m = 1, 4)."""
+    from fractions import Fraction
+
+    from symabs.study import study
+
+    res = study(load_spec("examples/paper_section6.toml"), [1, 2],
+                lambda_low=[Fraction(2, 5), Fraction(1, 2)])  # fmt: skip
+    fig = _drawn(monkeypatch, plot.study_figure, res, tmp_path / "s.png")
+    design, cost, seconds = fig.axes
+    dt = {ln.get_label(): list(ln.get_xdata()) for ln in design.lines if ln.get_label()[:3] == "dt "}
+    assert dt == {"dt lambda_low=2/5": [1, 2], "dt lambda_low=1/2": [1, 2]}
+    for ln in seconds.lines:
+        lam = ln.get_label().split("=")[1]
+        rows = [r for r in res.rows if r["swept"]["lambda_low"] == lam]
+        want = []
+        for r in rows:
+            a = r["agents"]
+            distinct = ["1", "2"] + (["4"] if a["4"]["build_s"] is not None else [])
+            assert a["1"]["shares_with"] == ["1", "3"]
+            want.append(sum(a[i]["build_s"] for i in distinct))
+        assert list(ln.get_ydata()) == pytest.approx(want, rel=0, abs=1e-12)

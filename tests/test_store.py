@@ -186,8 +186,11 @@ def test_run_and_plan_read_the_store(section6_store, tmp_path) -> None:  # noqa:
     )  # fmt: skip
     assert code == 0, err
     assert "read from the store" in err
-    got = json.loads((tmp_path / "a" / "report.json").read_text())["reachable_cells"]
-    assert got == {"1": 154, "3": 208, "4": 187}
+    rep = json.loads((tmp_path / "a" / "report.json").read_text())
+    assert rep["reachable_cells"] == {"1": 154, "3": 208, "4": 187}
+    # agents 1 and 3 are read from the store: no table is shared in this run
+    assert rep["shared_pattern_tables"] == [] and "sharing" not in so
+    assert rep["abstractions"]["1"]["shares_pattern_table_with"] is None
     code, so, err = cli("run", "examples/section6_plan.toml", "--out", str(tmp_path / "b"),
                         "--store", str(path))  # fmt: skip
     assert code == 2 and "another spec" in err
