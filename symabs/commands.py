@@ -50,6 +50,7 @@ BUDGETS = {
 #: this L_F dt it overflows the float range and bounds nothing (docs/spec.md).
 MAX_LIPSCHITZ_DT = 700
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
+TABLE_LIMIT = 200  #: ``table --limit``: configurations written by --dot / --export
 MAX_SEED = 2**63 - 1
 
 
@@ -418,8 +419,8 @@ def cmd_table(args: argparse.Namespace) -> int:
             raise BadArgument(f"--{flag}", getattr(args, flag), "needs --store DIR")
     dot = check_out_file("--dot", args.dot)
     export = check_out_file("--export", args.export)
-    given = args.limit is not None  # the default 200 binds only the exports it serves
-    args.limit = 200 if args.limit is None else args.limit
+    given = args.limit is not None  # the default binds only the exports it serves
+    args.limit = TABLE_LIMIT if args.limit is None else args.limit
     if (given or (dot or export) is not None) and args.limit > _limit("table_rows", args.budget):
         from .spec import budget_refusal
 
@@ -682,7 +683,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="JSON",
         help='the fixed neighbour cells of a networkx export, e.g. \'{"2": [30, 30]}\'',
     )
-    q.add_argument("--limit", type=_count(0), default=None, help="(default 200)")
+    q.add_argument("--limit", type=_count(0), default=None, help=f"(default {TABLE_LIMIT})")
     q.add_argument(
         "--cells", nargs="+", action="append", metavar="CELLS",
         help="after the build, Post of this configuration from the table (as post --cells: "

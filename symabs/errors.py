@@ -81,10 +81,12 @@ class ResourceRefusal(SymabsError, MemoryError):
     the message carries the estimate and the limit."""
 
     def __init__(
-        self, what: str, needed_bytes: int, limit_bytes: int, message: str | None = None
-    ) -> None:
+        self, what: str, needed_bytes: int, limit_bytes: int, message: str | None = None,
+        *, seconds: float | None = None, limit_s: float | None = None,
+    ) -> None:  # fmt: skip
         self.needed_bytes = needed_bytes
         self.limit_bytes = limit_bytes
+        self.seconds, self.limit_s = seconds, limit_s  # a refusal over a time budget
         super().__init__(
             message
             or f"refusing {what}: it needs about {needed_bytes / 2**30:.2f} GiB, "
@@ -94,31 +96,27 @@ class ResourceRefusal(SymabsError, MemoryError):
     @classmethod
     def time(cls, what: str, seconds: float, limit_s: float) -> ResourceRefusal:
         """A refusal over a time budget, with the estimate."""
-        out = cls(
+        return cls(
             what,
             0,
             0,
             f"refusing {what}: it would take about {_duration(seconds)}, above the budget "
             f"of {_duration(limit_s)}",
+            seconds=seconds,
+            limit_s=limit_s,
         )
-        out.seconds, out.limit_s = seconds, limit_s
-        return out
 
     def for_budget(self, flag: str, factor: float) -> ResourceRefusal:
         """This refusal as the CLI reports it: naming ``flag`` (which multiplied the
         default time budget by ``factor``), the factor that would allow the work, and the
         value given; a refusal over memory is returned unchanged."""
-        seconds, limit_s = getattr(self, "seconds", None), getattr(self, "limit_s", None)
-        if seconds is None or not limit_s:
+        if self.seconds is None or not self.limit_s:
             return self
-        need = seconds / (limit_s / factor)  # the factor whose budget equals the estimate
+        need = self.seconds / (self.limit_s / factor)  # the factor whose budget = the estimate
         step = 10.0 ** (math.floor(math.log10(need)) - 1)  # rounded up to 2 digits
         need = math.ceil(need / step * (1 - 1e-12)) * step
-        out = ResourceRefusal(
-            "", 0, 0, f"{flag}: {self}; {flag} {need:.2g} would allow it; got {factor:g}"
-        )
-        out.seconds, out.limit_s = seconds, limit_s
-        return out
+        msg = f"{flag}: {self}; {flag} {need:.2g} would allow it; got {factor:g}"
+        return ResourceRefusal("", 0, 0, msg, seconds=self.seconds, limit_s=self.limit_s)
 
 
 def agents_named(ids: list[str], limit: int = 20) -> str:

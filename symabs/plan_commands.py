@@ -126,7 +126,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 def _print_refused(row: dict[str, Any]) -> None:
     """The agents of one m whose table the study did not build, one line per reason kind
     (the full reasons are in ``--json``, per agent, as ``refused``)."""
-    over = [i for i, a in row.get("agents", {}).items() if "study's budget" in a.get("refused", "")]
+    over = [i for i, a in row.get("agents", {}).items() if a.get("over_study_budget")]
     if over:
         print(f"{_point(row)}: not built, over the study's budget (--budget F): agents {over}")
     for i, a in row.get("agents", {}).items():

@@ -129,6 +129,7 @@ def _agent_row(ab: AgentAbstraction, build: bool, budget: float = 1.0) -> dict[s
         return row
     cap = PATTERN_BUDGET * budget
     if P is None or P > cap:
+        row["over_study_budget"] = P is not None
         row["refused"] = (
             "no pattern table (not translation invariant)" if P is None
             else f"{P:,} patterns > {cap:,.0f} (the study's budget; --budget F multiplies it)"
