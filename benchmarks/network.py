@@ -26,7 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def emit(**kw) -> None:  # noqa: ANN003
+def emit(**kw) -> None:
     from run import emit as run_emit  # one line format (and the machine's speed) for both
 
     run_emit(**kw)
@@ -34,9 +34,9 @@ def emit(**kw) -> None:  # noqa: ANN003
 
 def _per_agent_baseline(m: int, n: int = 300) -> float:
     """Seconds per agent of the per-agent verify (no falsifier; workspace check included)."""
-    from symabs.certificates import verify
-    from symabs.generate import random_geometric
-    from symabs.spec import parse_spec
+    from symabs.certify.verify import verify
+    from symabs.spec.generate import random_geometric
+    from symabs.spec.parse import parse_spec
 
     text, arrays = random_geometric(n, degree=6.0, m=m, seed=1)
     spec = parse_spec(text, network_arrays=(arrays["indptr"], arrays["indices"]))
@@ -46,7 +46,7 @@ def _per_agent_baseline(m: int, n: int = 300) -> float:
 
 
 def bench_verify_100k(quick: bool) -> None:
-    from symabs.generate import random_geometric, write_network
+    from symabs.spec.generate import random_geometric, write_network
 
     with tempfile.TemporaryDirectory() as d:
         for m in (2, 3):
@@ -56,9 +56,11 @@ def bench_verify_100k(quick: bool) -> None:
             before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
             t0 = time.perf_counter()
             p = subprocess.run(
-                [sys.executable, "-m", "symabs.cli", "verify", str(spec), "--json"],
-                capture_output=True, text=True, cwd=ROOT,
-            )  # fmt: skip
+                [sys.executable, "-m", "symabs.cli.main", "verify", str(spec), "--json"],
+                capture_output=True,
+                text=True,
+                cwd=ROOT,
+            )
             wall = time.perf_counter() - t0
             peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
             js = json.loads(p.stdout) if p.stdout else {}
@@ -82,9 +84,9 @@ def bench_verify_100k(quick: bool) -> None:
             )
 
 
-def _ring_spec(n: int):  # noqa: ANN202
-    from symabs.generate import ring
-    from symabs.spec import parse_spec
+def _ring_spec(n: int):
+    from symabs.spec.generate import ring
+    from symabs.spec.parse import parse_spec
 
     return parse_spec(ring(n, half_width=2))
 
@@ -92,7 +94,7 @@ def _ring_spec(n: int):  # noqa: ANN202
 def bench_store_build(quick: bool) -> None:
     from distributed import LocalCluster
 
-    from symabs.store import build_store
+    from symabs.engine.store import build_store
 
     n = 200 if quick else 1000
     spec = _ring_spec(n)
@@ -101,9 +103,12 @@ def bench_store_build(quick: bool) -> None:
         a = build_store(spec, Path(d) / "in.zarr")
         t_in = time.perf_counter() - t0
         with LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
             dashboard_address=None,
-        ) as cluster:  # fmt: skip
+        ) as cluster:
             t0 = time.perf_counter()
             build_store(spec, Path(d) / "lc.zarr", scheduler=cluster.scheduler_address)
             t_lc = time.perf_counter() - t0
@@ -125,7 +130,7 @@ def bench_store_build(quick: bool) -> None:
 
 
 def bench_store_post(quick: bool) -> None:
-    from symabs.store import build_store, open_store
+    from symabs.engine.store import build_store, open_store
 
     spec = _ring_spec(50)
     rng = np.random.default_rng(0)

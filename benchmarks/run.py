@@ -61,7 +61,7 @@ def machine_speed() -> float:
     return round(best, 4)
 
 
-def emit(**kw) -> None:  # noqa: ANN003
+def emit(**kw) -> None:
     kw.setdefault("machine_py_loop_1e6_s", machine_speed())
     base = {
         "case": None,
@@ -88,19 +88,21 @@ def _met(ok: bool) -> str:
 
 
 def _kernel() -> dict:
-    """Load the compiled validated RK4 (symabs.compiled_rk4) before a timed table case: its
+    """Load the compiled validated RK4 (symabs.rigorous.compiled.rk4) before a timed table case: its
     one-time load (numba import + cached machine code) is reported, not timed as engine."""
-    from symabs import compiled_rk4
+    from symabs.rigorous.compiled import rk4 as compiled_rk4
 
     load = compiled_rk4.warm_up()
-    return {"kernel": "numba" if compiled_rk4.available() else "numpy",
-            "kernel_load_s": round(load, 3)}  # fmt: skip
+    return {
+        "kernel": "numba" if compiled_rk4.available() else "numpy",
+        "kernel_load_s": round(load, 3),
+    }
 
 
 def bench_neighbors(quick: bool) -> None:
     import networkx as nx
 
-    from symabs.neighbors import all_layers
+    from symabs.model.neighbors import all_layers
 
     n, m = 100_000, 3
     rng = np.random.default_rng(0)
@@ -136,9 +138,9 @@ def bench_neighbors(quick: bool) -> None:
 def bench_table(quick: bool) -> None:
     from scipy.integrate import solve_ivp
 
-    from symabs.design import design
-    from symabs.spec import load_spec
-    from symabs.transys import AgentAbstraction
+    from symabs.engine.transys import AgentAbstraction
+    from symabs.spec.parse import load_spec
+    from symabs.theory.design import design
 
     spec = load_spec(ROOT / "examples" / "paper_section6.toml")
     kern = _kernel()
@@ -159,7 +161,7 @@ def bench_table(quick: bool) -> None:
     sample = 100 if quick else 400
     r = Fraction(float(ab.radius_for([float(pt.eps.max())])[0]))
 
-    def f(_t, y):  # noqa: ANN001, ANN202
+    def f(_t, y):
         d = y[2:] - y[:2]
         nd = np.hypot(*d)
         s = d if nd < rho else rho * d / nd
@@ -209,7 +211,7 @@ def bench_table(quick: bool) -> None:
     )
 
 
-def _naive_per_config(D, members: int, sample: int) -> float:  # noqa: ANN001
+def _naive_per_config(D, members: int, sample: int) -> float:
     """Seconds per configuration of solve_ivp on the chain x_k' = sat(x_{k+1} - x_k, 10)
     (the last member frozen) plus an exact successor enumeration: the naive baseline."""
     from scipy.integrate import solve_ivp
@@ -217,7 +219,7 @@ def _naive_per_config(D, members: int, sample: int) -> float:  # noqa: ANN001
     rng, dt, grid = np.random.default_rng(1), float(D.dt), D.grid
     r = Fraction(3, 7)
 
-    def f(_t, y):  # noqa: ANN001, ANN202
+    def f(_t, y):
         x = y.reshape(members, 2)
         out = np.zeros_like(x)
         for k in range(members - 1):
@@ -239,11 +241,16 @@ def bench_table4(quick: bool) -> None:
     sample of patterns (validated tiers + exact counts of every configuration sharing a
     sampled pattern), extrapolated to the full table: the full build is over the engine's
     time budget (its refusal states the same estimate)."""
-    from symabs.cells import box_counts, never_blocking
-    from symabs.design import design
-    from symabs.pattern_table import _pattern_offsets, own_cells, realizable, realizable_patterns
-    from symabs.spec import load_spec
-    from symabs.transys import AgentAbstraction
+    from symabs.engine.pattern_table import (
+        _pattern_offsets,
+        own_cells,
+        realizable,
+        realizable_patterns,
+    )
+    from symabs.engine.transys import AgentAbstraction
+    from symabs.model.cells import box_counts, never_blocking
+    from symabs.spec.parse import load_spec
+    from symabs.theory.design import design
 
     kern = _kernel()
     D = design(load_spec(ROOT / "examples" / "paper_section6.toml"))
@@ -258,8 +265,8 @@ def bench_table4(quick: bool) -> None:
     rel = rel[realizable(rel, D.grid.counts)]  # the table integrates only these
     S, live = len(rel), realizable_patterns(D.grid.counts, 3)
     # as the full build does (PatternTable._build_orbits): the tape unrolled for long work
-    from symabs import compiled_rk4
-    from symabs.pattern_table import pattern_seconds
+    from symabs.engine.pattern_table import pattern_seconds
+    from symabs.rigorous.compiled import rk4 as compiled_rk4
 
     tl = time.perf_counter()
     unrolled = compiled_rk4.specialize_for(
@@ -277,7 +284,7 @@ def bench_table4(quick: bool) -> None:
     h = np.array([float(x) for x in D.grid.h])
     cleared = bool(never_blocking(lo_c, hi_c, h, N, delta, ab.radius_for(eps)).all())
     t2 = time.perf_counter()
-    from symabs.cells import CompactCells
+    from symabs.model.cells import CompactCells
 
     per_pattern = (delta.nbytes + eps.nbytes + CompactCells.of(rc).nbytes) / S
     orbits = -(-live // len(ab.symmetries))  # one integration per realizable orbit
@@ -320,17 +327,17 @@ def bench_table4(quick: bool) -> None:
     )
 
 
-def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
+def bench_table4_full(quick: bool) -> None:
     """Agent 4 of Section 6, the full table: every offset pattern integrated once per orbit of
-    the proved symmetries (symabs.symmetry), all 7.26e9 configurations counted, then Post of
+    the proved symmetries (symabs.model.symmetry), all 7.26e9 configurations counted, then Post of
     random configurations from the table (one lookup each)."""
     import resource
 
-    from symabs import compiled_rk4
-    from symabs.design import design
-    from symabs.pattern_table import pattern_seconds, realizable_patterns
-    from symabs.spec import load_spec
-    from symabs.transys import AgentAbstraction
+    from symabs.engine.pattern_table import pattern_seconds, realizable_patterns
+    from symabs.engine.transys import AgentAbstraction
+    from symabs.rigorous.compiled import rk4 as compiled_rk4
+    from symabs.spec.parse import load_spec
+    from symabs.theory.design import design
 
     kern = _kernel()
     D = design(load_spec(ROOT / "examples" / "paper_section6.toml"))
@@ -377,8 +384,7 @@ def bench_table4_full(quick: bool) -> None:  # noqa: ARG001
         peak_rss_gib=round(rss / 2**30, 2),
         tape_unrolled=unrolled,
         tape_load_s=round(tape_load_s, 2),
-        target="<= 60 s, <= 4 GiB resident (issue 9): "
-        + _met(eng <= 60 and rss <= 4 * 2**30),
+        target="<= 60 s, <= 4 GiB resident (issue 9): " + _met(eng <= 60 and rss <= 4 * 2**30),
         transitions_note=_COUNTED,
     )
 
@@ -393,7 +399,10 @@ def _walls(
     for _ in range(runs):
         t0 = time.perf_counter()
         r = subprocess.run(
-            [sys.executable, "-m", "symabs.cli", *args], capture_output=True, text=True, cwd=cwd
+            [sys.executable, "-m", "symabs.cli.main", *args],
+            capture_output=True,
+            text=True,
+            cwd=cwd,
         )
         walls.append(time.perf_counter() - t0)
         codes.append(r.returncode)
@@ -406,8 +415,9 @@ def _wall(args: list[str], runs: int = 1) -> tuple[float, subprocess.CompletedPr
 
 
 def _revision(path: Path) -> str | None:
-    r = subprocess.run(["git", "-C", str(path), "rev-parse", "--short", "HEAD"],
-                       capture_output=True, text=True)  # fmt: skip
+    r = subprocess.run(
+        ["git", "-C", str(path), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    )
     return r.stdout.strip() or None
 
 
@@ -429,10 +439,13 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
         rep = json.loads((Path(out) / "report.json").read_text())
     extra = {}
     if against is not None:
-        extra = {"against": str(against), "against_revision": _revision(against),
-                 "against_best_s": round(min(other), 2),
-                 "against_median_s": round(float(np.median(other)), 2),
-                 "against_walls_s": [round(w, 2) for w in other]}  # fmt: skip
+        extra = {
+            "against": str(against),
+            "against_revision": _revision(against),
+            "against_best_s": round(min(other), 2),
+            "against_median_s": round(float(np.median(other)), 2),
+            "against_walls_s": [round(w, 2) for w in other],
+        }
     emit(
         **extra,
         case="run_section6",
@@ -452,8 +465,8 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
 
 
 def bench_plan(quick: bool) -> None:
-    from symabs.certificates import verify
-    from symabs.plan import load_plan_spec, plan
+    from symabs.apps.planner import load_plan_spec, plan
+    from symabs.certify.verify import verify
 
     for case, name in (("plan_section6", "section6_plan"), ("plan_formation20", "formation20")):
         spec, tasks = load_plan_spec(ROOT / "examples" / f"{name}.toml")
@@ -496,7 +509,7 @@ def bench_verify(quick: bool) -> None:
             [
                 sys.executable,
                 "-m",
-                "symabs.cli",
+                "symabs.cli.main",
                 "verify",
                 "examples/paper_section6.toml",
                 "--json",
@@ -524,15 +537,28 @@ def main() -> None:
     ap.add_argument(
         "--case",
         choices=[
-            "neighbors", "table", "table4", "table4full", "verify", "run", "corollary", "plan",
+            "neighbors",
+            "table",
+            "table4",
+            "table4full",
+            "verify",
+            "run",
+            "corollary",
+            "plan",
             "network",
-        ],  # fmt: skip
+        ],
     )
-    ap.add_argument("--against", type=Path, metavar="DIR",
-                    help="run: alternate with the checkout DIR (same-hour comparison)")
+    ap.add_argument(
+        "--against",
+        type=Path,
+        metavar="DIR",
+        help="run: alternate with the checkout DIR (same-hour comparison)",
+    )
     a = ap.parse_args()
     if a.against is not None and not (a.against / "symabs" / "cli.py").is_file():
-        ap.error(f"--against: not a symabs checkout (no symabs/cli.py); got {str(a.against)!r}")
+        ap.error(
+            f"--against: not a symabs checkout (no symabs/cli/main.py); got {str(a.against)!r}"
+        )
     if a.case in (None, "neighbors"):
         bench_neighbors(a.quick)
     if a.case in (None, "table"):

@@ -8,7 +8,7 @@ then ``symabs verify rgg_100k_m2.toml``.
 
 from pathlib import Path
 
-from symabs.generate import random_geometric, write_network
+from symabs.spec.generate import random_geometric, write_network
 
 HERE = Path(__file__).resolve().parent
 

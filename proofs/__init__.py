@@ -7,7 +7,7 @@ A claim's ``expected`` status is ``"proved"`` or ``"passed"`` for the
 mathematics as verified, and ``"refuted"`` for a statement as printed in the
 paper that the tool disproves (each such claim is in docs/errata.md).
 
-Statuses are :class:`symabs.status.Status`.  A claim whose method is sampling (``random``,
+Statuses are :class:`symabs.core.status.Status`.  A claim whose method is sampling (``random``,
 ``simulation``, ``sampling``) is at most ``passed``: sampling can refute or pass, never prove.
 A bounded exhaustive check (``exhaustive``) is proved only for its bound, which its statement
 says ("for every digraph with <= 3 agents").
@@ -20,7 +20,7 @@ import time
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from symabs.status import Status, weakest
+from symabs.core.status import Status, weakest
 
 __all__ = ["Claim", "MODULES", "run_all", "run_module", "certificate_status"]
 
@@ -89,12 +89,12 @@ def run_module(name: str, quick: bool = True) -> list[Claim]:
 def run_all(quick: bool = True) -> list[dict[str, Any]]:
     """Every module's claims as JSON rows (module, seconds per claim added).
 
-    The compiled kernels are loaded first (:func:`symabs.compiled_rk4.warm_up`, about 1-2 s;
+    The compiled kernels are loaded first (:func:`symabs.rigorous.compiled.rk4.warm_up`, about 1-2 s;
     about 40 s the first time on a machine, when numba compiles them):
     the simulations of Lemmas 3.7, 3.8 and Proposition 3.10 make many small integrations
     that run compiled only once a kernel is loaded (the same values bit for bit); measured
     on the 2-core machine they then take 13 s instead of 85 s."""
-    from symabs import compiled_rk4
+    from symabs.rigorous.compiled import rk4 as compiled_rk4
 
     compiled_rk4.warm_up()
     out = []

@@ -8,7 +8,8 @@ from fractions import Fraction
 
 import numpy as np
 
-from symabs.spec import Spec, parse_spec
+from symabs.spec.model import Spec
+from symabs.spec.parse import parse_spec
 
 Pred = dict[int, list[int]]  # i -> N_i
 
@@ -34,7 +35,7 @@ def random_digraph(n: int, p: float, rng: np.random.Generator) -> Pred:
 
 def distances_to(pred: Pred, i: int) -> dict[int, int]:
     """Shortest path lengths d(j -> i) by Bellman-Ford style relaxation (a definition-level
-    computation independent of symabs.neighbors)."""
+    computation independent of symabs.model.neighbors)."""
     INF = 10**9
     d = {j: INF for j in pred}
     d[i] = 0
@@ -116,7 +117,7 @@ def reference(
     spec: Spec, i: str, m: int, xg: dict[str, np.ndarray], T: float, steps: int
 ) -> tuple[dict[str, np.ndarray], np.ndarray, float]:
     """chi^[i] of Definition 3.4 from reference points ``xg`` on [0, T] at half steps."""
-    from symabs.trajectories import ReferenceSystem
+    from symabs.model.trajectories import ReferenceSystem
 
     ref = ReferenceSystem.build(spec, i, m)
     X0 = np.stack([xg[a] for a in ref.order])[None]
@@ -125,7 +126,7 @@ def reference(
     return {a: traj[:, 0, k, :] for k, a in enumerate(ref.order)}, t, float(eps[0])
 
 
-def random_instance(rng: np.random.Generator, n_max_agents: int = 6):  # noqa: ANN201
+def random_instance(rng: np.random.Generator, n_max_agents: int = 6):
     """A random graph, its averaging-saturation spec, a degree m and reference points."""
     n = int(rng.integers(2, n_max_agents + 1))
     pred = random_digraph(n, float(rng.uniform(0.2, 0.6)), rng)
@@ -136,14 +137,14 @@ def random_instance(rng: np.random.Generator, n_max_agents: int = 6):  # noqa: A
     return pred, spec, m, xg
 
 
-def deviation_trials(seed: int, trials: int, excess):  # noqa: ANN001, ANN201
+def deviation_trials(seed: int, trials: int, excess):
     """Random instances; for each agent i and neighbour l, ``excess(g, m, M, t, chi_i, chi_l)``
     returns the (deviation - bound) arrays to check.  Returns (worst, bad, checked) where bad
     lists the instances whose excess beats the two integration error bounds."""
     from fractions import Fraction
 
-    from symabs.neighbors import n_max, network
-    from symabs.roots import t_star
+    from symabs.model.neighbors import n_max, network
+    from symabs.theory.times import t_star
 
     rng = np.random.default_rng(seed)
     worst, bad, checked = -np.inf, [], 0
@@ -170,7 +171,7 @@ def deviation_trials(seed: int, trials: int, excess):  # noqa: ANN001, ANN201
     return worst, bad, checked
 
 
-def exhaustive(check, n_ex: int, m_of):  # noqa: ANN001, ANN201
+def exhaustive(check, n_ex: int, m_of):
     """Run ``check(pred, m)`` on every digraph with <= n_ex agents, m in ``m_of(n)``;
     returns (failures, count)."""
     bad, count = [], 0
@@ -184,7 +185,7 @@ def exhaustive(check, n_ex: int, m_of):  # noqa: ANN001, ANN201
     return bad, count
 
 
-def random_graphs(seed: int, trials: int, m_lo: int, m_hi: int):  # noqa: ANN201
+def random_graphs(seed: int, trials: int, m_lo: int, m_hi: int):
     """``trials`` random (digraph, m) pairs with 2..8 agents and m_lo <= m < m_hi."""
     rng = np.random.default_rng(seed)
     for _ in range(trials):

@@ -9,10 +9,10 @@ import sympy as sp
 from mpmath import iv
 
 from proofs import Claim
-from symabs.bounds import H_interval
-from symabs.exact import iv_frac
-from symabs.formulas import formulas_report
-from symabs.roots import t_bar, t_star
+from symabs.core.exact import iv_frac
+from symabs.theory.bounds import H_interval
+from symabs.theory.formulas import formulas_report
+from symabs.theory.times import t_bar, t_star
 
 
 def induction_step() -> tuple[bool, bool]:

@@ -16,8 +16,8 @@ from pathlib import Path
 import sympy as sp
 
 from proofs import Claim, certificate_status
-from symabs.certificates import verify
-from symabs.spec import load_spec
+from symabs.certify.verify import verify
+from symabs.spec.parse import load_spec
 
 SECTION6 = Path(__file__).resolve().parent.parent / "examples" / "paper_section6.toml"
 
@@ -49,7 +49,7 @@ def unsaturated_identity() -> bool:
     return bool(ok1 and ok2)
 
 
-def section6_m1(rule: str):  # noqa: ANN201
+def section6_m1(rule: str):
     spec = load_spec(SECTION6)
     spec = dataclasses.replace(
         spec, design=dataclasses.replace(spec.design, m=1, dt=None, dmax=None, zeta=rule)

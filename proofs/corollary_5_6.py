@@ -9,9 +9,9 @@ from fractions import Fraction
 
 from proofs import Claim, certificate_status
 from proofs.corollary_5_3 import SECTION6
-from symabs.certificates import verify
-from symabs.design import design
-from symabs.spec import load_spec
+from symabs.certify.verify import verify
+from symabs.spec.parse import load_spec
+from symabs.theory.design import design
 
 
 def obligations(quick: bool = True) -> list[Claim]:

@@ -6,8 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from proofs import Claim
-from symabs.neighbors import neighborhood, network
-from symabs.spec import load_spec
+from symabs.model.neighbors import neighborhood, network
+from symabs.spec.parse import load_spec
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "paper_example22.toml"
 

@@ -5,7 +5,7 @@ lambda(a) = 0, by sympy on a basis of test functions."""
 from __future__ import annotations
 
 from proofs import Claim
-from symabs.proofs_support import fact_one_identity
+from symabs.certify.proofs_support import fact_one_identity
 
 
 def obligations(quick: bool = True) -> list[Claim]:

@@ -1,12 +1,12 @@
 """Lemma 3.2 (lemma:mneighbor:contains:mmin1), parts (i)-(iii): exhaustively on every
 digraph with at most 4 agents, and on random digraphs; the layers are computed from the
-definition (shortest path lengths) and compared with symabs.neighbors."""
+definition (shortest path lengths) and compared with symabs.model.neighbors."""
 
 from __future__ import annotations
 
 from proofs import Claim
 from proofs._util import Pred, closed, exhaustive, layer, random_graphs
-from symabs.neighbors import neighborhood, network
+from symabs.model.neighbors import neighborhood, network
 
 
 def check(pred: Pred, m: int) -> list[str]:
@@ -68,7 +68,7 @@ def obligations(quick: bool = True) -> list[Claim]:
         Claim(
             "Section 2 layers",
             "mneighbor:set:ordering",
-            "symabs.neighbors computes N_i^k as defined (shortest paths) in the order of "
+            "symabs.model.neighbors computes N_i^k as defined (shortest paths) in the order of "
             "Definition 2.1",
             "random",
             "passed" if not mism else "refuted",

@@ -9,7 +9,7 @@ import numpy as np
 
 from proofs import Claim
 from proofs._util import random_instance, reference
-from symabs.neighbors import neighborhood, network
+from symabs.model.neighbors import neighborhood, network
 
 
 def obligations(quick: bool = True) -> list[Claim]:

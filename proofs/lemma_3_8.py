@@ -9,11 +9,11 @@ import sympy as sp
 
 from proofs import Claim
 from proofs._util import deviation_trials
-from symabs.neighbors import neighbor_set
+from symabs.model.neighbors import neighbor_set
 
 
 def obligations(quick: bool = True) -> list[Claim]:
-    def excess(g, m, M, t, ci, cl, l, N):  # noqa: ANN001, ANN202
+    def excess(g, m, M, t, ci, cl, l, N):
         return [np.linalg.norm(ci[k] - cl[k], axis=1) - M * t for k in neighbor_set(g, l, m - 1)]
 
     worst, bad, checked = deviation_trials(38, 15 if quick else 200, excess)

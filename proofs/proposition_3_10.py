@@ -7,11 +7,11 @@ import numpy as np
 
 from proofs import Claim
 from proofs._util import deviation_trials
-from symabs.bounds import H_float
+from symabs.theory.bounds import H_float
 
 
 def obligations(quick: bool = True) -> list[Claim]:
-    def excess(g, m, M, t, ci, cl, l, N):  # noqa: ANN001, ANN202
+    def excess(g, m, M, t, ci, cl, l, N):
         return [np.linalg.norm(ci[l] - cl[l], axis=1) - H_float(m, t, np.sqrt(N), 1.0, M)]
 
     worst, bad, checked = deviation_trials(310, 15 if quick else 200, excess)

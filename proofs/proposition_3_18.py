@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 
 from proofs import Claim
-from symabs.control import closed_loop_step
-from symabs.design import design
-from symabs.spec import load_spec
-from symabs.transys import AgentAbstraction
+from symabs.apps.closed_loop import closed_loop_step
+from symabs.engine.transys import AgentAbstraction
+from symabs.spec.parse import load_spec
+from symabs.theory.design import design
 
 SECTION6 = Path(__file__).resolve().parent.parent / "examples" / "paper_section6.toml"
 

@@ -22,13 +22,14 @@ import numpy as np
 import sympy as sp
 
 from proofs import Claim, certificate_status
-from symabs.bounds import TheoremBounds
-from symabs.calculus import certify_bounds
-from symabs.certificates import verify
-from symabs.design import design
-from symabs.integrate import rk4
-from symabs.neighbors import n_max, network, theorem_5_5_applies
-from symabs.spec import Spec, load_spec
+from symabs.certify.verify import verify
+from symabs.model.neighbors import n_max, network, theorem_5_5_applies
+from symabs.rigorous.calculus import certify_bounds
+from symabs.rigorous.integrate import rk4
+from symabs.spec.model import Spec
+from symabs.spec.parse import load_spec
+from symabs.theory.bounds import TheoremBounds
+from symabs.theory.design import design
 
 SECTION6 = Path(__file__).resolve().parent.parent / "examples" / "paper_section6.toml"
 
@@ -53,16 +54,16 @@ Q_VMAX = (
 )
 
 
-def _sq(u) -> F:  # noqa: ANN001
+def _sq(u) -> F:
     """The squared Euclidean norm of a rational vector, exactly."""
     return sum((F(x) * F(x) for x in u), F(0))
 
 
-def _pt(p) -> str:  # noqa: ANN001
+def _pt(p) -> str:
     return "(" + ", ".join(str(x) for x in p) + ")"
 
 
-def _diff(a, b) -> tuple[F, ...]:  # noqa: ANN001
+def _diff(a, b) -> tuple[F, ...]:
     return tuple(F(x) - F(y) for x, y in zip(a, b, strict=True))
 
 
@@ -156,7 +157,7 @@ def initial_distance_claims() -> list[Claim]:
                     "rho_sq": str(RHO * RHO),
                     "sup_norm": str(sup),
                 },
-            )  # fmt: skip
+            )
         )
     return out
 
@@ -251,8 +252,9 @@ def simulate_distances(runs: int = 24, steps: int = 400, seed: int = 0) -> dict[
     th[0] = 0.0
     sc = np.sqrt(rng.uniform(0, 1, (runs, 2)))
     sc[0] = 1.0
-    R = np.stack([np.stack([np.cos(th), -np.sin(th)], -1), np.stack([np.sin(th), np.cos(th)], -1)],
-                 -2)  # (runs, 2, 2, 2)  # fmt: skip
+    R = np.stack(
+        [np.stack([np.cos(th), -np.sin(th)], -1), np.stack([np.sin(th), np.cos(th)], -1)], -2
+    )  # (runs, 2, 2, 2)
     const = rng.uniform(-1, 1, (runs, 2, 2))
     const *= (float(VMAX) * np.sqrt(rng.uniform(0, 1, (runs, 2))))[..., None] / np.linalg.norm(
         const, axis=-1, keepdims=True
@@ -278,8 +280,12 @@ def simulate_distances(runs: int = 24, steps: int = 400, seed: int = 0) -> dict[
     t = np.linspace(0.0, float(HORIZON), len(traj))
     outside = d23[:-1] > rho
     rise = np.where(outside, np.diff(d23, axis=0), -np.inf)
-    return {"max_d12": float(d12.max()), "max_d23_after": float(d23[t >= T].max()),
-            "worst_rise": float(rise.max()), "T": T}  # fmt: skip
+    return {
+        "max_d12": float(d12.max()),
+        "max_d23_after": float(d23[t >= T].max()),
+        "worst_rise": float(rise.max()),
+        "T": T,
+    }
 
 
 def invariance_claims(quick: bool) -> list[Claim]:
@@ -353,7 +359,7 @@ def bounds_claim(spec: Spec) -> Claim:
         "hold globally for every f_i of examples/paper_section6.toml",
         "calculus",
         "proved" if ok else "refuted",
-        "; ".join(parts) + " (symabs.calculus.certify_bounds, exact)",
+        "; ".join(parts) + " (symabs.rigorous.calculus.certify_bounds, exact)",
     )
 
 
@@ -371,7 +377,7 @@ def network_claim(spec: Spec) -> Claim:
         '"(notice also that N_max=1)" for "N_1={2}, N_2=empty, N_3={2}, N_4={3}"',
         "exact",
         "proved" if nm == printed == 1 and same else "refuted",
-        f"N_max = {nm} (symabs.neighbors.n_max); the largest printed |N_i| = {printed}",
+        f"N_max = {nm} (symabs.model.neighbors.n_max); the largest printed |N_i| = {printed}",
     )
 
 
@@ -386,8 +392,10 @@ def agent2_claims() -> list[Claim]:
     list of Claim
     """
     v2sq = _sq(PRINTED_V2)
-    ends = [tuple(F(x) + t * F(v) for x, v in zip(PRINTED_INITIAL["2"], PRINTED_V2, strict=True))
-            for t in (F(0), HORIZON)]  # fmt: skip
+    ends = [
+        tuple(F(x) + t * F(v) for x, v in zip(PRINTED_INITIAL["2"], PRINTED_V2, strict=True))
+        for t in (F(0), HORIZON)
+    ]
     inside = all(lo <= x <= hi for p in ends for x, (lo, hi) in zip(p, WORKSPACE, strict=True))
     quote = (
         '"agent 2, which is unaffected by the coupled constraints has constant velocity '
@@ -453,22 +461,28 @@ def figure_reach(spec: Spec, agents: tuple[str, ...] = ("1", "3")) -> dict[str, 
     dict
         ``K``, and per agent ``per_step`` (cells at each step), ``union`` and ``dropped``.
     """
-    from symabs.reach import reachable
-    from symabs.transys import AgentAbstraction
+    from symabs.apps.reach import reachable
+    from symabs.engine.transys import AgentAbstraction
 
     D = design(spec)
     K = max(1, math.floor(spec.scenario.horizon / D.dt))
-    x2 = [np.array([float(x + k * D.dt * v) for x, v in zip(PRINTED_INITIAL["2"], PRINTED_V2,
-                                                              strict=True)])
-          for k in range(K + 1)]  # fmt: skip
+    x2 = [
+        np.array(
+            [float(x + k * D.dt * v) for x, v in zip(PRINTED_INITIAL["2"], PRINTED_V2, strict=True)]
+        )
+        for k in range(K + 1)
+    ]
     known = {"2": D.grid.cell_of(np.stack(x2)).tolist()}
     out: dict[str, object] = {"K": K, "dt": D.dt}
     for i in agents:
         ab = AgentAbstraction(D, i)
         start = D.grid.cell_of(np.array([float(x) for x in PRINTED_INITIAL[i]])).tolist()
         r = reachable(ab, start, known, K)
-        out[i] = {"per_step": [len(s) for s in r.steps], "union": len(r.union),
-                  "dropped": r.dropped}  # fmt: skip
+        out[i] = {
+            "per_step": [len(s) for s in r.steps],
+            "union": len(r.union),
+            "dropped": r.dropped,
+        }
     return out
 
 
@@ -511,14 +525,15 @@ def figure_claims(spec: Spec, quick: bool) -> list[Claim]:
 
 def _closed_loop_claim(spec: Spec) -> Claim:
     """The rest of ``symabs run``: agent 4 given agent 3's realised plan, and the closed loop."""
-    from symabs.reach import run_scenario
-    from symabs.transys import AgentAbstraction
+    from symabs.apps.reach import run_scenario
+    from symabs.engine.transys import AgentAbstraction
 
     D = design(spec)
     res = run_scenario(D, {i: AgentAbstraction(D, i) for i in D.spec.agents}).to_json()
     cl, vmax = res["closed_loop"], float(spec.bounds.vmax)
-    ok = (res["plan_landed"] and cl["all_landed"]
-          and all(v <= vmax for v in cl["max_abs_v"].values()))  # fmt: skip
+    ok = (
+        res["plan_landed"] and cl["all_landed"] and all(v <= vmax for v in cl["max_abs_v"].values())
+    )
     return Claim(
         "Section 6 figure: agent 4 and the closed loop",
         "discrete:transitions:result",
@@ -535,7 +550,7 @@ def _closed_loop_claim(spec: Spec) -> Claim:
     )
 
 
-def _lambda_high_one(spec: Spec):  # noqa: ANN202 - symabs.obligations.Obligation
+def _lambda_high_one(spec: Spec):
     """``hyp.lambdas`` of ``symabs verify`` for the paper's lambda_high = 1 (zeta:and:lambdas).
 
     Without the workspace, verify skips the (here irrelevant, and slow) ``agent.i.workspace``

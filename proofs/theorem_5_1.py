@@ -12,9 +12,9 @@ import numpy as np
 from proofs import Claim
 from proofs._trapezoid import sympy_trapezoid, z3_step3
 from proofs._util import random_digraph, spec_from
-from symabs.certificates import verify
-from symabs.neighbors import network, theorem_5_5_applies
-from symabs.proofs_support import step1_solution_identity
+from symabs.certify.proofs_support import step1_solution_identity
+from symabs.certify.verify import verify
+from symabs.model.neighbors import network, theorem_5_5_applies
 
 
 def instances(rng: np.random.Generator, want_zero_dev: bool, trials: int) -> tuple[int, list]:

@@ -16,7 +16,7 @@ from typing import Any
 _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
     "input: errors, verdicts, exact numbers, spec files, expressions": (
         (
-            "errors",
+            "core.errors",
             (
                 "SymabsError",
                 "SpecError",
@@ -27,10 +27,10 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
                 "BadArgument",
             ),
         ),
-        ("status", ("Status", "ExitCode", "weakest")),
-        ("exact", ("Surd", "to_fraction")),
+        ("core.status", ("Status", "ExitCode", "weakest")),
+        ("core.exact", ("Surd", "to_fraction")),
         (
-            "spec",
+            "spec.model",
             (
                 "Spec",
                 "System",
@@ -38,17 +38,16 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
                 "Bounds",
                 "DesignParameters",
                 "Scenario",
-                "load_spec",
-                "parse_spec",
             ),
         ),
-        ("calculus", ("CertifiedBounds", "certify_bounds", "search_violations")),
-        ("templates", ("DynamicsTemplate",)),
-        ("network_section", ("Network",)),
+        ("spec.parse", ("load_spec", "parse_spec")),
+        ("rigorous.calculus", ("CertifiedBounds", "certify_bounds", "search_violations")),
+        ("spec.templates", ("DynamicsTemplate",)),
+        ("spec.network", ("Network",)),
     ),
     "Section 2: m-neighbour sets (Definition 2.1, Lemmas 3.2, 3.9)": (
         (
-            "neighbors",
+            "model.neighbors",
             (
                 "Neighborhood",
                 "network",
@@ -65,39 +64,42 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
             ),
         ),
         (
-            "agent_classes",
+            "model.agent_classes",
             ("AgentClasses", "agent_classes", "zero_deviation_vector", "local_spec", "csr_of"),
         ),
-        ("generate", ("random_geometric", "ring", "rgg_edges", "write_network")),
+        ("spec.generate", ("random_geometric", "ring", "rgg_edges", "write_network")),
     ),
     "Section 3: dynamics, cells, reference trajectories (Definitions 3.1, 3.4)": (
-        ("dynamics", ("Dynamics",)),
-        ("cells", ("Grid", "ball_cells")),
-        ("integrate", ("rk4", "validated_rk4", "reference_margin")),
-        ("trajectories", ("ReferenceSystem",)),
+        ("model.dynamics", ("Dynamics",)),
+        ("model.cells", ("Grid", "ball_cells")),
+        ("rigorous.integrate", ("rk4", "validated_rk4", "reference_margin")),
+        ("model.trajectories", ("ReferenceSystem",)),
     ),
     "Sections 3-5, Appendix: bounds (Proposition 3.10, Theorems 5.1/5.5, Corollaries 5.3/5.6)": (
-        ("roots", ("Enclosure", "t_star", "t_bar")),
-        ("bounds", ("H_closed_form", "H_appendix", "H_float", "H_interval", "TheoremBounds")),
-        ("formulas", ("formulas_report",)),
-        ("derivations", ("derive", "constraints_report")),
-        ("planning", ("Zeta", "OptimalZeta", "make_zeta", "optimal_zeta")),
-        ("control_bound", ("ControlBound",)),
-        ("design", ("Design", "AgentDesign", "Constants", "design")),
+        ("theory.times", ("Enclosure", "t_star", "t_bar")),
+        (
+            "theory.bounds",
+            ("H_closed_form", "H_appendix", "H_float", "H_interval", "TheoremBounds"),
+        ),
+        ("theory.formulas", ("formulas_report",)),
+        ("theory.derivations", ("derive", "constraints_report")),
+        ("theory.profiles", ("Zeta", "OptimalZeta", "make_zeta", "optimal_zeta")),
+        ("theory.control_bound", ("ControlBound",)),
+        ("theory.design", ("Design", "AgentDesign", "Constants", "design")),
     ),
     "certification (Definition 3.14, Theorems 5.1/5.5)": (
-        ("obligations", ("Obligation", "resolve")),
-        ("certificates", ("Certificate", "verify")),
-        ("falsify", ("falsify",)),
+        ("certify.obligations", ("Obligation", "resolve")),
+        ("certify.verify", ("Certificate", "verify")),
+        ("certify.falsifier", ("falsify",)),
     ),
     "abstraction and control (Definition 3.15, Section 4, Proposition 3.18, Section 6)": (
-        ("transys", ("AgentAbstraction", "PostResult", "TransitionTable", "PatternTable")),
-        ("control", ("StepResult", "closed_loop_step", "execute_plan")),
-        ("reach", ("Reach", "ScenarioResult", "reachable", "run_scenario")),
-        ("report", ("JobReport", "run_job")),
-        ("study", ("Study", "study")),
-        ("store", ("Store", "StoreBuild", "build_store", "open_store")),
-        ("scheduling", ("Runner",)),
+        ("engine.transys", ("AgentAbstraction", "PostResult", "TransitionTable", "PatternTable")),
+        ("apps.closed_loop", ("StepResult", "closed_loop_step", "execute_plan")),
+        ("apps.reach", ("Reach", "ScenarioResult", "reachable", "run_scenario")),
+        ("apps.main_job", ("JobReport", "run_job")),
+        ("apps.study", ("Study", "study")),
+        ("engine.store", ("Store", "StoreBuild", "build_store", "open_store")),
+        ("core.scheduling", ("Runner",)),
     ),
 }
 _WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
@@ -106,9 +108,9 @@ __version__ = "0.1.0"
 __all__ = [name for group in _SECTIONS.values() for _, names in group for name in names]
 
 
-# Functions named like their module (``symabs.design()`` in ``symabs/design.py``,
-# ``symabs.falsify()`` in ``symabs/falsify.py``): the package attribute stays the function even
-# after the submodule is imported (``from symabs.design import design`` imports the module).
+# Functions named like their module (``symabs.design()`` in ``symabs/theory/design.py``,
+# ``symabs.falsify()`` in ``symabs/certify/falsifier.py``): the package attribute stays the function even
+# after the submodule is imported (``from symabs.theory.design import design`` imports the module).
 _SHADOWED = {name for name, mod in _WHERE.items() if name == mod}
 
 

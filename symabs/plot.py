@@ -8,7 +8,7 @@
   the chosen cells of agent 3 red, the reachable cells of agent 4 yellow;
   one panel per design (e.g. m = 1 and m = 2 side by side).
 * :func:`plot_admissible_region` -- the admissible (dt, d_max) region of a design from the
-  derived constraints of :mod:`symabs.derivations` (deltat:interval, dmax:interval).
+  derived constraints of :mod:`symabs.theory.derivations` (deltat:interval, dmax:interval).
 """
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .certificates import Certificate
-from .reach import ScenarioResult
+from .apps.reach import ScenarioResult
+from .certify.verify import Certificate
 
-__all__ = ["control_bounds_figure", "section6_figure", "plot_admissible_region"]
+__all__ = ["new_figure", "control_bounds_figure", "section6_figure", "plot_admissible_region"]
 
 
-def _plt():  # noqa: ANN202
+def _plt():
     import matplotlib
 
     matplotlib.use("Agg")
@@ -33,7 +33,7 @@ def _plt():  # noqa: ANN202
     return plt
 
 
-def _figure(**kw):  # noqa: ANN003, ANN202
+def new_figure(**kw):
     """``(fig, axes)`` as ``plt.subplots(**kw)`` makes them, on an Agg canvas without
     importing pyplot (a fifth of a second at startup); nothing to close afterwards."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -44,8 +44,9 @@ def _figure(**kw):  # noqa: ANN003, ANN202
     return fig, fig.subplots(**kw)
 
 
-def _place(fig, ncols: int, *, left: float, right: float, bottom: float, top: float,  # noqa: ANN001
-           gap: float) -> None:  # fmt: skip
+def _place(
+    fig, ncols: int, *, left: float, right: float, bottom: float, top: float, gap: float
+) -> None:
     """``subplots_adjust`` with the margins and the gap between panels in inches.
 
     The figures of ``symabs run`` have fixed font sizes, so their text needs fixed room;
@@ -53,8 +54,9 @@ def _place(fig, ncols: int, *, left: float, right: float, bottom: float, top: fl
     each figure's time (0.6-0.7 s of 1.2-1.6 s on the 2-core machine)."""
     w, h = fig.get_size_inches()
     panel = (w - left - right - gap * (ncols - 1)) / ncols
-    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h,
-                        top=1 - top / h, wspace=gap / panel)  # fmt: skip
+    fig.subplots_adjust(
+        left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h, wspace=gap / panel
+    )
 
 
 _TERM_LABELS = {
@@ -67,7 +69,7 @@ _TERM_LABELS = {
 
 def control_terms(cert: Certificate, agent: str, t: np.ndarray) -> dict[str, np.ndarray]:
     """The worst-case bounds of the terms of (feedback:ki) along [0, dt], from the one
-    :class:`~symabs.control_bound.ControlBound` evaluated in floats (for drawing only)."""
+    :class:`~symabs.theory.control_bound.ControlBound` evaluated in floats (for drawing only)."""
     D = cert.design
     cb = D.control_bound(agent).convert(float)
     zeta = D.agents[agent].zeta.zeta_float(t)
@@ -80,7 +82,7 @@ def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
     """Stacked worst-case control terms per agent against v_max (fig:control:bounds)."""
     D = cert.design
     ids = list(D.agents)
-    fig, axes = _figure(nrows=1, ncols=len(ids), figsize=(4 * len(ids), 3.6), squeeze=False)
+    fig, axes = new_figure(nrows=1, ncols=len(ids), figsize=(4 * len(ids), 3.6), squeeze=False)
     t = np.linspace(0, float(D.dt), 401)
     v = float(D.spec.bounds.vmax)
     for ax, i in zip(axes[0], ids, strict=True):
@@ -108,7 +110,7 @@ def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
     return out
 
 
-def _cells(ax, grid, cells, color, alpha, zorder):  # noqa: ANN001, ANN202
+def _cells(ax, grid, cells, color, alpha, zorder):
     """The cells as one :class:`~matplotlib.collections.PolyCollection` (one artist, its
     vertices computed at once) with the corners a ``Rectangle(x0, w, h)`` gets from its
     patch transform, ``x0`` and ``x0 + ((x0 + w) - x0)`` per axis: the same picture as a
@@ -141,7 +143,9 @@ def section6_figure(
     for agents 3 / 1 / 4); agents without a colour are grey."""
     from matplotlib.collections import LineCollection
 
-    fig, axes = _figure(nrows=1, ncols=len(results), figsize=(6 * len(results), 6), squeeze=False)
+    fig, axes = new_figure(
+        nrows=1, ncols=len(results), figsize=(6 * len(results), 6), squeeze=False
+    )
     for ax, (title, r) in zip(axes[0], results, strict=True):
         grid = r.design.grid
         if grid.dimension != 2:
@@ -194,19 +198,19 @@ def section6_figure(
 _REGION_STYLE = {"5.5": "tab:green", "5.1": "tab:orange"}
 
 
-def plot_admissible_region(result, path: str | Path) -> Path:  # noqa: ANN001
+def plot_admissible_region(result, path: str | Path) -> Path:
     """The admissible (dt, d_max) region of a design, one curve family per theorem.
 
-    ``result`` is a :class:`~symabs.derivations.ConstraintsReport` made with a design
+    ``result`` is a :class:`~symabs.theory.derivations.ConstraintsReport` made with a design
     (``constraints_report(spec=design(spec))``) or its ``.spec``.  Per theorem: the d_max
     bounds at t = 0 and t = dt (dmax:interval), their min shaded where dt < dt_sup
     (deltat:interval) and, for Theorem 5.1, dt < t_bar (time:tbar); the design's point.  For a
     Theorem 5.5 design the Theorem 5.1 region (the spec's cbar, else 1/2) is drawn too, so
     the gain of the zero-deviation case shows.  Floats only for drawing: membership of a
-    point is decided exactly by :meth:`~symabs.derivations.SpecRegion.contains`."""
+    point is decided exactly by :meth:`~symabs.theory.derivations.SpecRegion.contains`."""
     import sympy as sp
 
-    from .derivations import SYMBOLS
+    from .theory.derivations import SYMBOLS
 
     sc = getattr(result, "spec", result)
     if sc is None or not hasattr(sc, "regions"):
@@ -243,8 +247,14 @@ def plot_admissible_region(result, path: str | Path) -> Path:  # noqa: ANN001
         tb = "" if r.t_bar is None else f" and dt < t_bar = {float(r.t_bar):.6g}"
         lines.append(f"Thm {name}: dt < {r.dt_sup}{tb}, d_max <= {sup} at dt = {sc.dt}")
     inside = "inside" if sc.in_region else "outside"
-    ax.plot([float(sc.dt)], [float(sc.dmax)], "k*", ms=12, zorder=5,
-            label=f"design ({sc.dt}, {sc.dmax}), {inside}")
+    ax.plot(
+        [float(sc.dt)],
+        [float(sc.dmax)],
+        "k*",
+        ms=12,
+        zorder=5,
+        label=f"design ({sc.dt}, {sc.dmax}), {inside}",
+    )
     ax.set_xlim(0, hi)
     ax.set_ylim(0, 1.25 * top)
     ax.set_xlabel("dt")
@@ -258,14 +268,24 @@ def plot_admissible_region(result, path: str | Path) -> Path:  # noqa: ANN001
     return out
 
 
-# -- planning (symabs.plan) -------------------------------------------------------------------
+# -- planning (symabs.apps.planner) -------------------------------------------------------------------
 __all__ += ["plan_figure", "plan_animation"]
 
-_PLAN_COLORS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown",
-                "tab:pink", "tab:olive", "tab:cyan", "tab:gray")  # fmt: skip
+_PLAN_COLORS = (
+    "tab:blue",
+    "tab:red",
+    "tab:green",
+    "tab:purple",
+    "tab:orange",
+    "tab:brown",
+    "tab:pink",
+    "tab:olive",
+    "tab:cyan",
+    "tab:gray",
+)
 
 
-def _plan_axes(ax, result, colors) -> None:  # noqa: ANN001
+def _plan_axes(ax, result, colors) -> None:
     """Grid frame, obstacles (cells meeting them grey, shapes outlined), goal and waypoint
     cells per agent (light), for :func:`plan_figure` and :func:`plan_animation`."""
     from matplotlib.patches import Circle, Rectangle
@@ -275,32 +295,48 @@ def _plan_axes(ax, result, colors) -> None:  # noqa: ANN001
     for m in result.masks.values():
         obst |= m["obstacles"]
     _cells(ax, grid, grid.unravel(np.flatnonzero(obst)).tolist(), "0.55", 0.6, 1)
-    for o in (*result.tasks.obstacles, *(o for t in result.tasks.agents.values()
-                                        for o in t.obstacles)):  # fmt: skip
+    for o in (
+        *result.tasks.obstacles,
+        *(o for t in result.tasks.agents.values() for o in t.obstacles),
+    ):
         if o.kind == "box":
             (a, b), (c, d) = ((float(x), float(y)) for x, y in o.box)
             ax.add_patch(Rectangle((a, c), b - a, d - c, fill=False, ec="k", lw=1.2, zorder=5))
         elif o.kind == "ball":
-            ax.add_patch(Circle(tuple(float(x) for x in o.center), float(o.radius), fill=False,
-                                ec="k", lw=1.2, zorder=5))  # fmt: skip
+            ax.add_patch(
+                Circle(
+                    tuple(float(x) for x in o.center),
+                    float(o.radius),
+                    fill=False,
+                    ec="k",
+                    lw=1.2,
+                    zorder=5,
+                )
+            )
     for i, m in result.masks.items():
         for q, u in enumerate(m["regions"]):
             last = q == len(m["regions"]) - 1
-            _cells(ax, grid, grid.unravel(np.flatnonzero(u)).tolist(), colors[i],
-                   0.35 if last else 0.18, 2)  # fmt: skip
+            _cells(
+                ax,
+                grid,
+                grid.unravel(np.flatnonzero(u)).tolist(),
+                colors[i],
+                0.35 if last else 0.18,
+                2,
+            )
     lo, hi = [float(x) for x in grid.lo], [float(x) for x in grid.hi]
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
 
 
-def _plan_colors(result) -> dict[str, str]:  # noqa: ANN001
+def _plan_colors(result) -> dict[str, str]:
     return {a: _PLAN_COLORS[k % len(_PLAN_COLORS)] for k, a in enumerate(result.initial)}
 
 
-def plan_figure(result, path: str | Path) -> Path:  # noqa: ANN001
+def plan_figure(result, path: str | Path) -> Path:
     """Cells, obstacles, goals and the simulated closed-loop trajectories of a
-    :class:`symabs.plan.PlanResult` (dimension 2): obstacle cells grey with the shapes
+    :class:`symabs.apps.planner.PlanResult` (dimension 2): obstacle cells grey with the shapes
     outlined, goal cells (waypoints lighter) in each agent's colour, the chosen cells
     outlined, the paths as lines from a circle (start) to a star (end)."""
     from matplotlib.patches import Rectangle
@@ -320,17 +356,27 @@ def plan_figure(result, path: str | Path) -> Path:  # noqa: ANN001
                 ax.add_patch(Rectangle(lo, h[0], h[1], fill=False, ec=colors[i], lw=0.8, zorder=3))
         for i, p in result.trajectories().items():
             exo = result.agents[i].status == "exogenous"
-            ax.plot(p[:, 0], p[:, 1], "--" if exo else "-", color=colors[i], lw=1.4, zorder=4,
-                    label=f"agent {i} ({result.agents[i].status})")  # fmt: skip
+            ax.plot(
+                p[:, 0],
+                p[:, 1],
+                "--" if exo else "-",
+                color=colors[i],
+                lw=1.4,
+                zorder=4,
+                label=f"agent {i} ({result.agents[i].status})",
+            )
             ax.plot(p[0, 0], p[0, 1], "o", color=colors[i], ms=6, zorder=6)
             ax.plot(p[-1, 0], p[-1, 1], "*", color=colors[i], ms=11, zorder=6)
         if len(colors) > 6:  # many agents: the legend beside the grid
             ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         else:
             ax.legend(fontsize=7, loc="lower left")
-    ax.set_title(f"plan: {result.status}, {len(result.steps)} steps of dt = {result.design.dt}, "
-                 f"grid {'x'.join(map(str, grid.counts))}\nclosed loop simulated "
-                 "(Proposition 3.18)", fontsize=9)  # fmt: skip
+    ax.set_title(
+        f"plan: {result.status}, {len(result.steps)} steps of dt = {result.design.dt}, "
+        f"grid {'x'.join(map(str, grid.counts))}\nclosed loop simulated "
+        "(Proposition 3.18)",
+        fontsize=9,
+    )
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out, dpi=110)
@@ -338,9 +384,9 @@ def plan_figure(result, path: str | Path) -> Path:  # noqa: ANN001
     return out
 
 
-def plan_animation(result, path: str | Path, fps: int = 12, frames_per_step: int = 6) -> Path:  # noqa: ANN001
+def plan_animation(result, path: str | Path, fps: int = 12, frames_per_step: int = 6) -> Path:
     """A GIF (matplotlib.animation, pillow writer) of the agents moving over the grid along
-    the simulated closed loop of a :class:`symabs.plan.PlanResult`, with trails."""
+    the simulated closed loop of a :class:`symabs.apps.planner.PlanResult`, with trails."""
     from matplotlib import animation
 
     plt = _plt()
@@ -348,8 +394,16 @@ def plan_animation(result, path: str | Path, fps: int = 12, frames_per_step: int
     ids = list(traj)
     n = max(1, len(result.steps))
     per = (len(next(iter(traj.values()))) - 1) // n
-    idx = sorted({0, *[int(round(k * per / frames_per_step)) + s * per
-                       for s in range(n) for k in range(1, frames_per_step + 1)]})  # fmt: skip
+    idx = sorted(
+        {
+            0,
+            *[
+                int(round(k * per / frames_per_step)) + s * per
+                for s in range(n)
+                for k in range(1, frames_per_step + 1)
+            ],
+        }
+    )
     colors = _plan_colors(result)
     fig, ax = plt.subplots(figsize=(5.5, 5.5))
     _plan_axes(ax, result, colors)
@@ -358,7 +412,7 @@ def plan_animation(result, path: str | Path, fps: int = 12, frames_per_step: int
     title = ax.set_title("", fontsize=9)
     dt = float(result.design.dt)
 
-    def draw(f: int):  # noqa: ANN202
+    def draw(f: int):
         k = idx[f]
         for i in ids:
             p = traj[i]
@@ -374,7 +428,7 @@ def plan_animation(result, path: str | Path, fps: int = 12, frames_per_step: int
     return out
 
 
-def study_figure(result, path: str | Path) -> Path:  # noqa: ANN001
+def study_figure(result, path: str | Path) -> Path:
     """The degree-m trade-off (``symabs study --plot``), m on the x-axis of two panels: dt,
     d_max and the least planning radius r_i (left); the build cost (right): the summed build
     seconds of the tables the study built, and the size of the largest transition system
@@ -392,8 +446,9 @@ def study_figure(result, path: str | Path) -> Path:  # noqa: ANN001
         ax.plot(x, rmin, "s:", color=c, label="min r_i" + tag)
         for m, r in zip(x, rows, strict=True):
             ax.annotate(f"Thm {r['theorem']}", (m, float(Fraction(r["dt"]))), fontsize=7)
-        size = [max((a["patterns"] or a["configurations"]) for a in r["agents"].values())
-                for r in rows]  # fmt: skip
+        size = [
+            max((a["patterns"] or a["configurations"]) for a in r["agents"].values()) for r in rows
+        ]
         bx.semilogy(x, size, ":", marker="^", color=c, label="largest table" + tag)
         built = [_distinct_build_s(r) for r in rows]
         if any(built):

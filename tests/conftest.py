@@ -14,21 +14,21 @@ settings.load_profile("symabs")
 
 @pytest.fixture(scope="session")
 def section6():
-    from symabs.spec import load_spec
+    from symabs.spec.parse import load_spec
 
     return load_spec(EXAMPLES / "paper_section6.toml")
 
 
 @pytest.fixture(scope="session")
 def section6_design(section6):
-    from symabs.design import design
+    from symabs.theory.design import design
 
     return design(section6)
 
 
 @pytest.fixture(scope="session")
 def example22():
-    from symabs.spec import load_spec
+    from symabs.spec.parse import load_spec
 
     return load_spec(EXAMPLES / "paper_example22.toml")
 
@@ -38,7 +38,7 @@ def run_cli(*args: str, cwd: Path = ROOT):
     import sys
 
     return subprocess.run(
-        [sys.executable, "-m", "symabs.cli", *args], capture_output=True, text=True, cwd=cwd
+        [sys.executable, "-m", "symabs.cli.main", *args], capture_output=True, text=True, cwd=cwd
     )
 
 
@@ -47,7 +47,10 @@ def local_cluster():
     """A distributed.LocalCluster on loopback with two worker processes (issue 11)."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
         dashboard_address=None,
-    ) as cluster:  # fmt: skip
+    ) as cluster:
         yield cluster

@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 
-from symabs.cli import main
+from symabs.cli.main import main
 
 
 def cli(*argv: str) -> tuple[int, str, str]:

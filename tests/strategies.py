@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 
 
 @st.composite
-def digraphs(draw, max_agents: int = 8):  # noqa: ANN001, ANN201
+def digraphs(draw, max_agents: int = 8):
     n = draw(st.integers(1, max_agents))
     pred = {}
     for i in range(n):
@@ -18,7 +18,7 @@ def digraphs(draw, max_agents: int = 8):  # noqa: ANN001, ANN201
 
 
 @st.composite
-def exprs(draw, depth=3):  # noqa: ANN001, ANN201
+def exprs(draw, depth=3):
     leaves = [
         "x1",
         "x2",
@@ -34,7 +34,7 @@ def exprs(draw, depth=3):  # noqa: ANN001, ANN201
     ]
     if depth == 0:
         return draw(st.sampled_from(leaves))
-    v = lambda: draw(exprs(depth - 1))  # noqa: E731
+    v = lambda: draw(exprs(depth - 1))
     c = draw(st.sampled_from(["2", "0.5", "-1", "0", "pi", "1/3"]))
     return draw(
         st.sampled_from(

@@ -12,10 +12,17 @@ from hypothesis import strategies as st
 from mpmath import iv
 
 from proofs import run_module
-from symabs.bounds import HSYMS, H_appendix, H_closed_form, H_coefficients, H_interval, H_recursion
-from symabs.exact import iv_frac
-from symabs.formulas import formulas_report
-from symabs.roots import t_bar, t_star
+from symabs.core.exact import iv_frac
+from symabs.theory.bounds import (
+    HSYMS,
+    H_appendix,
+    H_closed_form,
+    H_coefficients,
+    H_interval,
+    H_recursion,
+)
+from symabs.theory.formulas import formulas_report
+from symabs.theory.times import t_bar, t_star
 
 pos = st.fractions(Fraction(1, 10), 10)
 
@@ -59,7 +66,7 @@ def test_tstar_lambert_cross_check(L1, L2, N):
         mpmath.exp(float(L2) * t)
         - (float(L2) + float(L2) ** 2 / (float(L1) * mpmath.sqrt(N))) * t
         - 1
-    )  # noqa: E731
+    )
     root = mpmath.findroot(f, r.lambert_w)
     assert abs(float(root) - float(r.lo)) < 1e-9 * max(1, float(r.lo))
 

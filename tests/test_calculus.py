@@ -12,16 +12,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from symabs.calculus import (
-    LABELS,
-    CertifiedBounds,
-    Undefined,
-    certify_bounds,
-    evaluate_interval,
-    search_violations,
-)
-from symabs.exact import Surd, frac_of_mpf
-from symabs.expressions import CONSTANT_ENCLOSURES, parse_expression
+from symabs.core.exact import Surd, frac_of_mpf
+from symabs.rigorous.calculus import LABELS, CertifiedBounds, certify_bounds, search_violations
+from symabs.rigorous.rational_intervals import Undefined, evaluate_interval
+from symabs.spec.expressions import CONSTANT_ENCLOSURES, parse_expression
 
 PARAMS = {"rho": F(10)}
 AGENTS = {"1", "2", "3", "4"}
@@ -254,7 +248,7 @@ CONST = st.sampled_from(["2", "0.5", "3", "1.5", "pi", "0.25", "e"])
 
 
 @st.composite
-def vec_exprs(draw, depth=3):  # noqa: ANN001, ANN201
+def vec_exprs(draw, depth=3):
     leaves = [
         "(x2 - x1)",
         "(x3 - x1)",
@@ -266,7 +260,7 @@ def vec_exprs(draw, depth=3):  # noqa: ANN001, ANN201
     ]
     if depth == 0:
         return draw(st.sampled_from(leaves))
-    v = lambda: draw(vec_exprs(depth - 1))  # noqa: E731
+    v = lambda: draw(vec_exprs(depth - 1))
     c = draw(CONST)
     kind = draw(st.integers(0, 11))
     return [
@@ -286,10 +280,10 @@ def vec_exprs(draw, depth=3):  # noqa: ANN001, ANN201
 
 
 @st.composite
-def scal_exprs(draw, depth=2):  # noqa: ANN001, ANN201
+def scal_exprs(draw, depth=2):
     if depth <= 0:
         return draw(st.sampled_from(["x1[0]", "x2[1] - x1[1]", "1"]))
-    v = lambda: draw(vec_exprs(depth - 1))  # noqa: E731
+    v = lambda: draw(vec_exprs(depth - 1))
     kind = draw(st.integers(0, 5))
     return [
         lambda: f"norm(sat({v()}, 2))",
@@ -304,7 +298,7 @@ def scal_exprs(draw, depth=2):  # noqa: ANN001, ANN201
 def _sampled_sup(ex, rng, S=300):
     blocks = ["1", "2", "3"]
     Z = rng.standard_normal((S, 6)) * 10.0 ** rng.uniform(-1, 2, (S, 1))
-    f = lambda Z: ex.evaluate({k: Z[:, 2 * j : 2 * j + 2] for j, k in enumerate(blocks)})  # noqa: E731
+    f = lambda Z: ex.evaluate({k: Z[:, 2 * j : 2 * j + 2] for j, k in enumerate(blocks)})
     f0 = f(Z)
     out = {"M": np.linalg.norm(f0, axis=1).max()}
     for name, cols in (("L2", slice(0, 2)), ("L1", slice(2, 6))):

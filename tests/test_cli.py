@@ -6,8 +6,8 @@ import json
 
 from conftest import run_cli
 
-from symabs.certificates import Certificate
-from symabs.obligations import Obligation
+from symabs.certify.obligations import Obligation
+from symabs.certify.verify import Certificate
 
 
 def test_formulas_m6_reproduces_appendix():
@@ -76,10 +76,12 @@ def test_prove_json():
 
 def test_numeric_flags_exit_2():
     s = "examples/paper_section6.toml"
-    for args, flag in ((("verify", s, "--width", "0"), "--width"),
-                       (("verify", s, "--samples", "0"), "--samples"),
-                       (("verify", s, "--steps", "-3"), "--steps"),
-                       (("table", s, "--agent", "1", "--limit", "-1"), "--limit")):
+    for args, flag in (
+        (("verify", s, "--width", "0"), "--width"),
+        (("verify", s, "--samples", "0"), "--samples"),
+        (("verify", s, "--steps", "-3"), "--steps"),
+        (("table", s, "--agent", "1", "--limit", "-1"), "--limit"),
+    ):
         r = run_cli(*args)
         assert r.returncode == 2 and flag in r.stderr, (args, r.stderr)
 
@@ -90,8 +92,9 @@ def test_run_refuses_bad_out_and_exogenous_leaving(tmp_path):
     r = run_cli("run", "examples/paper_section6.toml", "--out", str(f))
     assert r.returncode == 2 and "--out" in r.stderr
     spec = tmp_path / "exo.toml"
-    spec.write_text(open("examples/paper_section6.toml").read().replace(
-        "2 = [-1, -4]", "2 = [-1, -9]"))
+    spec.write_text(
+        open("examples/paper_section6.toml").read().replace("2 = [-1, -4]", "2 = [-1, -9]")
+    )
     out = tmp_path / "out"
     r = run_cli("run", str(spec), "--out", str(out), "--no-compare")
     assert r.returncode == 2 and "scenario.exogenous.2" in r.stderr and not out.exists()
@@ -100,7 +103,7 @@ def test_run_refuses_bad_out_and_exogenous_leaving(tmp_path):
 def test_progress_is_one_bar_on_a_terminal_and_plain_lines_in_a_log() -> None:
     import io
 
-    from symabs._output import Progress
+    from symabs.cli.output import Progress
 
     class Terminal(io.StringIO):
         def isatty(self) -> bool:
@@ -123,13 +126,13 @@ def test_progress_is_one_bar_on_a_terminal_and_plain_lines_in_a_log() -> None:
     assert quiet.getvalue() == ""
 
 
-def test_progress_on_a_terminal_of_no_size_is_plain_lines(monkeypatch) -> None:  # noqa: ANN001
+def test_progress_on_a_terminal_of_no_size_is_plain_lines(monkeypatch) -> None:
     """A terminal that reports 0 columns or 0 rows (``script`` without ``stty``) shows no
     tqdm bar at all, so it gets the plain lines of a log."""
     import io
     import os
 
-    from symabs._output import Progress
+    from symabs.cli.output import Progress
 
     class Terminal(io.StringIO):
         def isatty(self) -> bool:
@@ -149,12 +152,13 @@ def test_progress_on_a_terminal_of_no_size_is_plain_lines(monkeypatch) -> None: 
         assert ("\r" in text) is bar, (cols, rows, text)
         if not bar:
             assert text.splitlines() == [
-                "[symabs] table of agent 1: 25%", "[symabs] table of agent 1: 100%"
+                "[symabs] table of agent 1: 25%",
+                "[symabs] table of agent 1: 100%",
             ]
 
 
 def test_console_entry_exit_codes_and_complete_output():
-    """The console script (:func:`symabs.cli.entry`, skipping the interpreter's teardown)
+    """The console script (:func:`symabs.cli.main.entry`, skipping the interpreter's teardown)
     keeps main's exit codes and flushes its whole output first."""
     ok = run_cli("formulas", "--m", "4", "--json")
     assert ok.returncode == 0 and json.loads(ok.stdout)["ok"]
@@ -171,15 +175,24 @@ def test_console_entry_with_stdout_closed():
     from conftest import ROOT
 
     r = subprocess.run(
-        [sys.executable, "-m", "symabs.cli", "formulas", "--m", "2"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT, text=True,
-    )  # fmt: skip
+        [sys.executable, "-m", "symabs.cli.main", "formulas", "--m", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+        text=True,
+    )
     assert r.returncode == 0 and "Traceback" not in r.stderr
     r = subprocess.run(
-        [sys.executable, "-c", "import sys, os; os.close(1); sys.stdout = None; "
-         "from symabs.cli import entry; entry(['formulas', '--m', '2'])"],
-        stderr=subprocess.PIPE, cwd=ROOT, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-c",
+            "import sys, os; os.close(1); sys.stdout = None; "
+            "from symabs.cli.main import entry; entry(['formulas', '--m', '2'])",
+        ],
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+        text=True,
+    )
     assert r.returncode in (0, 141) and "AttributeError" not in r.stderr
 
 
@@ -192,9 +205,11 @@ def test_console_entry_closed_pipe_is_sigpipe_status():
     from conftest import ROOT
 
     p = subprocess.Popen(
-        [sys.executable, "-m", "symabs.cli", "formulas", "--m", "12", "--latex"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
-    )  # fmt: skip
+        [sys.executable, "-m", "symabs.cli.main", "formulas", "--m", "12", "--latex"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=ROOT,
+    )
     p.stdout.close()  # the reader is gone before the first line
     err = p.stderr.read().decode()
     assert p.wait() == 141 and "Traceback" not in err
@@ -207,13 +222,15 @@ def test_table_answers_post_of_chosen_configurations_from_the_table():
 
     cfgs = (["3,4", "5,6"], ["40,2", "10,30"])
     args = [a for c in cfgs for a in ("--cells", *c)]
-    code, out, _ = cli("table", "examples/paper_section6.toml", "--agent", "1", "--json",
-                       "--quiet", *args)  # fmt: skip
+    code, out, _ = cli(
+        "table", "examples/paper_section6.toml", "--agent", "1", "--json", "--quiet", *args
+    )
     assert code == 0
     posts = json.loads(out)["post"]
     assert len(posts) == 2
     for c, p in zip(cfgs, posts, strict=True):
-        code, one, _ = cli("post", "examples/paper_section6.toml", "--agent", "1", "--json",
-                           "--cells", *c)  # fmt: skip
+        code, one, _ = cli(
+            "post", "examples/paper_section6.toml", "--agent", "1", "--json", "--cells", *c
+        )
         assert code == 0 and json.loads(one)["successors"] == p["successors"]
         assert p["successors"]  # the true endpoint's cell is among them (soundness)

@@ -15,8 +15,6 @@ ROOT = Path(__file__).resolve().parent.parent
 SECTION6 = str(ROOT / "examples" / "paper_section6.toml")
 
 
-
-
 @pytest.fixture(scope="module")
 def section6_json():
     code, out, err = cli("formulas", "--constraints", "--json", SECTION6)
@@ -49,12 +47,14 @@ def test_verdicts_and_exit_code(section6_json):
 
 
 def test_table_and_latex_and_one_theorem():
-    from symabs.derivations import TABLE_HEADER
+    from symabs.theory.derivations import TABLE_HEADER
 
     code, out, _ = cli("formulas", "--constraints", SECTION6)
     assert code == 0
     assert out.splitlines()[0].split() == list(TABLE_HEADER)
-    assert "135/196" in out and "6/13" in out and "5.6: disagrees (xi:dfn, docs/errata.md #4)" in out
+    assert (
+        "135/196" in out and "6/13" in out and "5.6: disagrees (xi:dfn, docs/errata.md #4)" in out
+    )
     code, out, _ = cli("formulas", "--constraints", "--theorem", "5.5", "--latex")
     assert code == 0 and r"\subsection*{Theorem 5.5" in out and "Corollary" not in out
     code, out, _ = cli("formulas", "--constraints", "--theorem", "5.1", "--json")
@@ -65,7 +65,7 @@ def test_table_and_latex_and_one_theorem():
 def test_exit_code_follows_the_comparisons():
     from types import SimpleNamespace as NS
 
-    from symabs.commands import _constraints_exit
+    from symabs.cli.commands import _constraints_exit
 
     def rep(*cs):
         return NS(families=[NS(comparisons=[NS(verdict=v, erratum=e) for v, e in cs])])
@@ -79,7 +79,9 @@ def test_exit_code_follows_the_comparisons():
 
 def test_plot_region(tmp_path):
     p = tmp_path / "region.png"
-    code, out, err = cli("formulas", "--constraints", "--theorem", "5.5", SECTION6, "--plot", str(p))
+    code, out, err = cli(
+        "formulas", "--constraints", "--theorem", "5.5", SECTION6, "--plot", str(p)
+    )
     assert code == 0, err
     assert p.stat().st_size > 5000
 

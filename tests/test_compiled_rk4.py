@@ -1,7 +1,7 @@
-"""The compiled validated RK4 (symabs.compiled_rk4) gives the numpy path's values bit for bit.
+"""The compiled validated RK4 (symabs.rigorous.compiled.rk4) gives the numpy path's values bit for bit.
 
-The numpy path of :func:`symabs.integrate.validated_rk4` (with
-:func:`symabs.interval_eval.enclose_along`) is the oracle: the kernel is a second
+The numpy path of :func:`symabs.rigorous.integrate.validated_rk4` (with
+:func:`symabs.rigorous.enclosures.enclose_along`) is the oracle: the kernel is a second
 implementation of the same operations, so X, eps, the accepted steps and the trial count
 must be *equal* (not close) -- on random expressions of the compiled subset, random states
 and every tier of Section 6's pattern tables (reference:trajectories, Definition 3.4).
@@ -18,9 +18,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from symabs import compiled_rk4
-from symabs.expressions import parse_expression
-from symabs.integrate import expression_field, lattice_error, validated_rk4
+from symabs.rigorous.compiled import rk4 as compiled_rk4
+from symabs.rigorous.integrate import expression_field, validated_rk4
+from symabs.rigorous.lattice import lattice_error
+from symabs.spec.expressions import parse_expression
 from tests.strategies import exprs
 
 pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
@@ -31,7 +32,7 @@ def _kernel() -> None:
     compiled_rk4.warm_up()  # compiles once per machine (cached), then every call is compiled
 
 
-def _both(field, X0, *args, **kw):  # noqa: ANN001, ANN202
+def _both(field, X0, *args, **kw):
     """(numpy path, compiled path) of one validated_rk4 call."""
     assert compiled_rk4.worthwhile(len(X0), 1)
     old = os.environ.get("SYMABS_KERNEL")
@@ -46,7 +47,7 @@ def _both(field, X0, *args, **kw):  # noqa: ANN001, ANN202
     return ref, validated_rk4(field, X0, *args, **kw)
 
 
-def _assert_same(ref, got) -> None:  # noqa: ANN001
+def _assert_same(ref, got) -> None:
     assert np.array_equal(ref.X, got.X, equal_nan=True)
     assert np.array_equal(ref.eps, got.eps, equal_nan=True)
     assert np.array_equal(ref.steps, got.steps)
@@ -54,13 +55,22 @@ def _assert_same(ref, got) -> None:  # noqa: ANN001
 
 
 @st.composite
-def compiled_exprs(draw, depth: int = 3):  # noqa: ANN001, ANN201
+def compiled_exprs(draw, depth: int = 3):
     """Vector expressions (dimension 2) of the compiled subset only."""
-    leaves = ["x1", "x2", "x3", "(x2 - x1)", "[x1[1], x1[0]]", "[x2[0] - x1[0], 1]",
-              "[1, 2]", "(x3 - x2)", "-x3"]  # fmt: skip
+    leaves = [
+        "x1",
+        "x2",
+        "x3",
+        "(x2 - x1)",
+        "[x1[1], x1[0]]",
+        "[x2[0] - x1[0], 1]",
+        "[1, 2]",
+        "(x3 - x2)",
+        "-x3",
+    ]
     if depth == 0:
         return draw(st.sampled_from(leaves))
-    v = lambda: draw(compiled_exprs(depth - 1))  # noqa: E731
+    v = lambda: draw(compiled_exprs(depth - 1))
     c = draw(st.sampled_from(["2", "0.5", "-1", "0", "pi", "1/3"]))
     r = draw(st.sampled_from(["3", "0.5", "1 + norm(x1)", "rho"]))
     return draw(
@@ -81,27 +91,30 @@ def compiled_exprs(draw, depth: int = 3):  # noqa: ANN001, ANN201
     )()
 
 
-def _field(texts: list[str | None], n: int = 2):  # noqa: ANN202
+def _field(texts: list[str | None], n: int = 2):
     ids = {"1", "2", "3"}
-    exs = [None if t is None else parse_expression(t, n, {"rho": Fraction(10)}, ids)
-           for t in texts]  # fmt: skip
+    exs = [None if t is None else parse_expression(t, n, {"rho": Fraction(10)}, ids) for t in texts]
     reads = [{"1": 0, "2": 1, "3": 2} if e is not None else {} for e in exs]
     return expression_field(exs, reads)
 
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    e1=compiled_exprs(), e2=compiled_exprs(),
-    seed=st.integers(0, 2**32 - 1), steps=st.sampled_from([1, 2, 4]),
-    depth=st.sampled_from([0, 3]), m=st.sampled_from([1, 2, 4]),
+    e1=compiled_exprs(),
+    e2=compiled_exprs(),
+    seed=st.integers(0, 2**32 - 1),
+    steps=st.sampled_from([1, 2, 4]),
+    depth=st.sampled_from([0, 3]),
+    m=st.sampled_from([1, 2, 4]),
     scale=st.sampled_from([0.1, 1.0, 30.0]),
-)  # fmt: skip
-def test_random_fields_bit_for_bit(e1, e2, seed, steps, depth, m, scale):  # noqa: ANN001
+)
+def test_random_fields_bit_for_bit(e1, e2, seed, steps, depth, m, scale):
     F = _field([e1, e2, None])
     assert F.program is not None, (e1, e2)
     X0 = np.random.default_rng(seed).normal(size=(7, 3, 2)) * scale
-    ref, got = _both(F, X0, Fraction(1, 5), steps, 3, x0_err=1e-9, tol=1e-9,
-                     max_depth=depth, subintervals=m)  # fmt: skip
+    ref, got = _both(
+        F, X0, Fraction(1, 5), steps, 3, x0_err=1e-9, tol=1e-9, max_depth=depth, subintervals=m
+    )
     _assert_same(ref, got)
 
 
@@ -140,10 +153,10 @@ def test_dimension_five_is_numpy() -> None:
 def test_section6_tiers_bit_for_bit(agent: str) -> None:
     """Every tier of the pattern table of Section 6's agents (transys.COARSE and the tight
     tier) on random offset patterns."""
-    from symabs.design import design
-    from symabs.pattern_table import _pattern_offsets
-    from symabs.spec import load_spec
-    from symabs.transys import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL, AgentAbstraction
+    from symabs.engine.pattern_table import _pattern_offsets
+    from symabs.engine.transys import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL, AgentAbstraction
+    from symabs.spec.parse import load_spec
+    from symabs.theory.design import design
 
     D = design(load_spec("examples/paper_section6.toml"))
     ab = AgentAbstraction(D, agent)
@@ -156,8 +169,17 @@ def test_section6_tiers_bit_for_bit(agent: str) -> None:
     X0 = rel * ab._h
     err = lattice_error(X0, [0, 0], ab.grid.h, rel)
     for steps, m, depth in (*COARSE, (ab.steps, TIGHT_SUBINTERVALS, 20)):
-        ref, got = _both(ab._field, X0, D.dt, steps, ab.L_F, x0_err=err,
-                         tol=TIGHT_TOL, max_depth=depth, subintervals=m)  # fmt: skip
+        ref, got = _both(
+            ab._field,
+            X0,
+            D.dt,
+            steps,
+            ab.L_F,
+            x0_err=err,
+            tol=TIGHT_TOL,
+            max_depth=depth,
+            subintervals=m,
+        )
         _assert_same(ref, got)
 
 
@@ -168,7 +190,7 @@ def test_threads_do_not_change_values() -> None:
     _assert_same(*_both(F, X0, Fraction(1, 3), 2, 3, max_depth=3, tol=1e-8))
 
 
-def test_small_calls_stay_in_numpy_until_loaded(monkeypatch) -> None:  # noqa: ANN001
+def test_small_calls_stay_in_numpy_until_loaded(monkeypatch) -> None:
     monkeypatch.setattr(compiled_rk4, "_LOADED", False)
     assert not compiled_rk4.worthwhile(10, 2)
     assert compiled_rk4.worthwhile(compiled_rk4.MIN_TRIAL_STEPS, 1)
@@ -178,14 +200,17 @@ def test_small_calls_stay_in_numpy_until_loaded(monkeypatch) -> None:  # noqa: A
 
 
 @settings(max_examples=60, deadline=None)
-@given(n=st.integers(1, 4), seed=st.integers(0, 2**32 - 1),
-       h=st.sampled_from([0.45, 0.5, 1 / 3, 0.1, 9 / 14 / 2**0.5]))  # fmt: skip
+@given(
+    n=st.integers(1, 4),
+    seed=st.integers(0, 2**32 - 1),
+    h=st.sampled_from([0.45, 0.5, 1 / 3, 0.1, 9 / 14 / 2**0.5]),
+)
 def test_float_ranges_of_the_one_rule_bit_for_bit(n, seed, h):
     """compiled_cells.float_ranges against cells._float_ranges (the float part of the one
     Post rule, ball_cells): ranges and ambiguity flags equal, on centres snapped to cell
     boundaries and radii a few ulps from cell widths."""
-    from symabs.cells import _float_ranges
-    from symabs.compiled_cells import float_ranges
+    from symabs.model.cells import _float_ranges
+    from symabs.rigorous.compiled.cells import float_ranges
 
     rng = np.random.default_rng(seed)
     hs = np.full(n, h) * rng.choice([1.0, 2.0], n)
@@ -203,8 +228,8 @@ def test_float_ranges_of_the_one_rule_bit_for_bit(n, seed, h):
     assert np.array_equal(k0, g0) and np.array_equal(k1, g1) and np.array_equal(amb, gamb)
 
 
-def _cells_selected(lo, h, c, r) -> int:  # noqa: ANN001
-    """Test oracle (independent of symabs.cells): the number of cells of the infinite grid
+def _cells_selected(lo, h, c, r) -> int:
+    """Test oracle (independent of symabs.model.cells): the number of cells of the infinite grid
     lo + k h meeting the closed ball B(c, r) (r > 0) or containing B(c, -r) (r <= 0), cell
     by cell in exact rationals; 0 for a non-finite ball."""
     import itertools
@@ -214,8 +239,10 @@ def _cells_selected(lo, h, c, r) -> int:  # noqa: ANN001
         return 0
     cq, rq = [Fraction(float(x)) for x in c], Fraction(float(r))
     s = abs(rq)
-    win = [range(math.floor((cj - s - lj) / hj) - 1, math.ceil((cj + s - lj) / hj) + 2)
-           for cj, lj, hj in zip(cq, lo, h, strict=True)]  # fmt: skip
+    win = [
+        range(math.floor((cj - s - lj) / hj) - 1, math.ceil((cj + s - lj) / hj) + 2)
+        for cj, lj, hj in zip(cq, lo, h, strict=True)
+    ]
     count = 0
     for k in itertools.product(*win):
         a = [lj + kj * hj for lj, kj, hj in zip(lo, k, h, strict=True)]
@@ -229,14 +256,17 @@ def _cells_selected(lo, h, c, r) -> int:  # noqa: ANN001
 
 
 @settings(max_examples=25, deadline=None)
-@given(n=st.integers(1, 3), seed=st.integers(0, 2**32 - 1),
-       h=st.sampled_from([Fraction(9, 14) / 2, Fraction(1, 3), Fraction(5, 11), Fraction(1, 4)]))  # fmt: skip
-def test_ball_totals_count_the_one_rule_exactly(n, seed, h):  # noqa: ANN001
+@given(
+    n=st.integers(1, 3),
+    seed=st.integers(0, 2**32 - 1),
+    h=st.sampled_from([Fraction(9, 14) / 2, Fraction(1, 3), Fraction(5, 11), Fraction(1, 4)]),
+)
+def test_ball_totals_count_the_one_rule_exactly(n, seed, h):
     """cells.ball_totals (compiled float decisions per row, exact recount of ambiguous rows)
     against an exact count cell by cell, and against ball_cells' totals: centres on cell
     boundaries and corners, radii a few ulps from cell widths and from the distances to
     them, negative radii (the containing rule), NaN and inf rows."""
-    from symabs.cells import Grid, ball_cells, ball_totals
+    from symabs.model.cells import Grid, ball_cells, ball_totals
 
     rng = np.random.default_rng(seed)
     hs = [h * int(k) for k in rng.choice([1, 2], n)]
@@ -256,12 +286,12 @@ def test_ball_totals_count_the_one_rule_exactly(n, seed, h):  # noqa: ANN001
     r = np.concatenate([r[: U // 2], np.full(fill, 0.3), r[U // 2 :]])
     f = _cells_selected(lo, hs, c[U // 2], r[U // 2])
     want = np.concatenate([want[: U // 2], np.full(fill, f), want[U // 2 :]])
-    import symabs.compiled_cells as kernels
+    import symabs.rigorous.compiled.cells as kernels
 
     ran = []
     real = kernels.box_totals
 
-    def spy(*args):  # noqa: ANN002, ANN202
+    def spy(*args):
         ran.append(args[-2:])
         return real(*args)
 
@@ -277,12 +307,12 @@ def test_ball_totals_count_the_one_rule_exactly(n, seed, h):  # noqa: ANN001
     assert np.array_equal(ball_totals(grid, c[small], r[small]), want[small])  # numpy
 
 
-def test_ball_totals_recounts_exactly_the_ambiguous_rows(monkeypatch) -> None:  # noqa: ANN001
+def test_ball_totals_recounts_exactly_the_ambiguous_rows(monkeypatch) -> None:
     """A ball touching cell boundaries exactly (centre 0, radius 1/8 on the grid of width
     1/4 whose cells are centred on 0) is not separated by the float rounding bound: that row,
     and only that row, is recounted by ball_cells (exact), and counts the 4 cells touching
     it plus its own; the other rows stay compiled."""
-    import symabs.cells as cells
+    import symabs.model.cells as cells
 
     h = Fraction(1, 4)
     lo = (-h / 2 - 6 * h,) * 2
@@ -293,7 +323,7 @@ def test_ball_totals_recounts_exactly_the_ambiguous_rows(monkeypatch) -> None:  
     seen = []
     real = cells.ball_cells
 
-    def spy(g, cc, rr):  # noqa: ANN001, ANN202
+    def spy(g, cc, rr):
         seen.append(np.array(cc))
         return real(g, cc, rr)
 
@@ -308,8 +338,8 @@ def test_ball_totals_in_four_dimensions_and_far_balls() -> None:
     """n = 4 against the exact oracle; a 1-D ball of 4e5 cells on a cell boundary (an exact
     recount that starts next to the range's ends, not cell by cell); a centre 2^54 cells from
     the grid's origin (the float base column would be cells off) is refused, not miscounted."""
-    from symabs.cells import Grid, ball_cells, ball_totals
-    from symabs.errors import ResourceRefusal
+    from symabs.core.errors import ResourceRefusal
+    from symabs.model.cells import Grid, ball_cells, ball_totals
 
     h = Fraction(1, 3)
     lo = (-h / 2 - 4 * h,) * 4
@@ -331,16 +361,19 @@ def test_ball_totals_in_four_dimensions_and_far_balls() -> None:
 
 
 @settings(max_examples=15, deadline=None)
-@given(n=st.integers(1, 3), seed=st.integers(0, 2**32 - 1),
-       h=st.sampled_from([Fraction(5, 11), Fraction(1, 4), Fraction(1, 3)]))  # fmt: skip
-def test_ball_box_counts_equal_box_counts_of_the_rule(n, seed, h):  # noqa: ANN001
+@given(
+    n=st.integers(1, 3),
+    seed=st.integers(0, 2**32 - 1),
+    h=st.sampled_from([Fraction(5, 11), Fraction(1, 4), Fraction(1, 3)]),
+)
+def test_ball_box_counts_equal_box_counts_of_the_rule(n, seed, h):
     """cells.ball_box_counts (compiled, per ball) against cells.box_counts of ball_cells'
     offsets, ball by ball, on the rows it does not flag ambiguous, and an oracle here for
     some rows: own cells of a box in a grid of N cells counted one by one, each selected
     offset checked to land inside."""
     import itertools
 
-    from symabs.cells import BallCells, Grid, ball_box_counts, ball_cells, box_counts
+    from symabs.model.cells import BallCells, Grid, ball_box_counts, ball_cells, box_counts
 
     rng = np.random.default_rng(seed)
     K = 6
@@ -363,12 +396,16 @@ def test_ball_box_counts_equal_box_counts_of_the_rule(n, seed, h):  # noqa: ANN0
         want = box_counts(lo_c[i : i + 1], hi_c[i : i + 1], row, N)
         if not amb[i]:
             assert (ins[i], tot[i]) == want
-        cells = [(*map(int, row.cols[0, q]), k) for q in range(row.cols.shape[1])
-                 for k in range(int(row.k0[0, q]), int(row.k1[0, q]) + 1)]  # fmt: skip
+        cells = [
+            (*map(int, row.cols[0, q]), k)
+            for q in range(row.cols.shape[1])
+            for k in range(int(row.k0[0, q]), int(row.k1[0, q]) + 1)
+        ]
         box = itertools.product(*[range(a, b + 1) for a, b in zip(lo_c[i], hi_c[i], strict=True)])
         pairs = [(o, x) for x in box for o in cells]
-        inside = sum(all(0 <= xj + oj < Nj for xj, oj, Nj in zip(x, o, N, strict=True))
-                     for o, x in pairs)  # fmt: skip
+        inside = sum(
+            all(0 <= xj + oj < Nj for xj, oj, Nj in zip(x, o, N, strict=True)) for o, x in pairs
+        )
         assert want == (inside, len(pairs))
     assert amb[: C // 3].any() or n == 1  # the boundary balls reach the exact recount
 
@@ -401,8 +438,11 @@ def test_argument_checks_come_before_the_paths_split() -> None:
     paths (the compiled one once returned negative 'bounds' for dt < 0)."""
     F = _field(["sat(x2 - x1, 3)", None, None])
     X0 = np.random.default_rng(0).normal(size=(30000, 3, 2))
-    for dt, steps, depth in ((Fraction(-1, 5), 2, 0), (Fraction(1, 10**310), 2, 0),
-                             (Fraction(1), 4, 61)):  # fmt: skip
+    for dt, steps, depth in (
+        (Fraction(-1, 5), 2, 0),
+        (Fraction(1, 10**310), 2, 0),
+        (Fraction(1), 4, 61),
+    ):
         with pytest.raises(ValueError, match="dt / steps|2\\*\\*62"):
             validated_rk4(F, X0, dt, steps, 3, max_depth=depth)
 
@@ -417,8 +457,8 @@ def test_reads_outside_the_state_stay_on_numpy() -> None:
 
 def test_the_kernels_constants_are_the_numpy_paths() -> None:
     """compiled_kernels copies its floating-point constants (compile-time constants)."""
-    from symabs import compiled_kernels as K
-    from symabs import integrate, interval_arithmetic
+    from symabs.rigorous import integrate, interval_arithmetic
+    from symabs.rigorous.compiled import kernels as K
 
     assert K._FLOOR == integrate.RADIUS_FLOOR and K._BALL_REL == integrate._BALL_REL
     assert K._ETA == interval_arithmetic._ETA and K._C == interval_arithmetic._C
@@ -426,7 +466,7 @@ def test_the_kernels_constants_are_the_numpy_paths() -> None:
     assert "grow = 1.0 + 2.0**-48" in open(integrate.__file__).read()
 
 
-def test_kernel_setting_typo_warns_once_and_keeps_the_default(monkeypatch) -> None:  # noqa: ANN001
+def test_kernel_setting_typo_warns_once_and_keeps_the_default(monkeypatch) -> None:
     """``SYMABS_KERNEL`` accepts ``numpy`` and ``numba``; a typo is named in one warning and
     read as the default, never silently."""
     monkeypatch.setattr(compiled_rk4, "_WARNED", set())
@@ -443,7 +483,7 @@ def test_kernel_setting_typo_warns_once_and_keeps_the_default(monkeypatch) -> No
 
 
 # ------------------------------------------------------------------ closed loop (control.py)
-def _both_paths(monkeypatch, fn):  # noqa: ANN001, ANN202
+def _both_paths(monkeypatch, fn):
     """fn() on the numpy path (no kernel loaded), then on the compiled one."""
     calls = []
     real = compiled_rk4.dense_rk4
@@ -458,12 +498,12 @@ def _both_paths(monkeypatch, fn):  # noqa: ANN001, ANN202
     return first, second
 
 
-def _bits(d: dict) -> list:  # noqa: ANN001
+def _bits(d: dict) -> list:
     """The float64 bit patterns of a result dict's values (NaN compares by its bits)."""
     return [(k, np.asarray(v, dtype=float).view(np.uint64).tolist()) for k, v in sorted(d.items())]
 
 
-def _same_steps(a, b) -> None:  # noqa: ANN001
+def _same_steps(a, b) -> None:
     assert len(a) == len(b) > 0
     for x, y in zip(a, b, strict=True):
         assert np.array_equal(x.path.view(np.uint64), y.path.view(np.uint64))
@@ -472,16 +512,18 @@ def _same_steps(a, b) -> None:  # noqa: ANN001
         assert x.landed == y.landed
 
 
-def test_section6_closed_loops_bit_for_bit(monkeypatch, section6_design) -> None:  # noqa: ANN001
+def test_section6_closed_loops_bit_for_bit(monkeypatch, section6_design) -> None:
     """The scenario of Section 6 (the plan agent 3 and the sample plan of every agent, agent 2
     exogenous): the compiled closed loop gives the numpy path's paths, ends and peaks."""
-    import symabs.reach as reach
-    from symabs.transys import AgentAbstraction
+    import symabs.apps.reach as reach
+    from symabs.engine.transys import AgentAbstraction
 
     D = section6_design
     monkeypatch.setattr(reach, "_kernel_for_closed_loops", lambda run: None)
-    a, b = _both_paths(monkeypatch, lambda: reach.run_scenario(
-        D, {i: AgentAbstraction(D, i) for i in D.spec.agents}))  # fmt: skip
+    a, b = _both_paths(
+        monkeypatch,
+        lambda: reach.run_scenario(D, {i: AgentAbstraction(D, i) for i in D.spec.agents}),
+    )
     assert a.to_json() == b.to_json()
     _same_steps(a.plan_steps + a.sample_plan, b.plan_steps + b.sample_plan)
 
@@ -509,14 +551,14 @@ cbar = "1/2"
 """
 
 
-def test_three_dimensional_closed_loop_bit_for_bit(monkeypatch, tmp_path) -> None:  # noqa: ANN001
+def test_three_dimensional_closed_loop_bit_for_bit(monkeypatch, tmp_path) -> None:
     """A 3-D spec with norm, dot, division, components and a vector literal, an exogenous
     agent and two controlled ones: |k| is summed over three components in order on both
     paths, so the peaks agree too."""
-    from symabs.control import execute_plan
-    from symabs.design import design
-    from symabs.spec import load_spec
-    from symabs.transys import AgentAbstraction
+    from symabs.apps.closed_loop import execute_plan
+    from symabs.engine.transys import AgentAbstraction
+    from symabs.spec.parse import load_spec
+    from symabs.theory.design import design
 
     p = tmp_path / "s3.toml"
     p.write_text(_SPEC3)
@@ -525,16 +567,18 @@ def test_three_dimensional_closed_loop_bit_for_bit(monkeypatch, tmp_path) -> Non
     x0 = {"1": [0.3, -1.2, 0.8], "2": [2.0, 1.0, -1.5], "3": [-1.0, 0.4, 2.2]}
     cells = {i: D.grid.cell_of(np.array(v)).tolist() for i, v in x0.items()}
     plan = [{i: abs_[i].post([cells[a] for a in abs_[i].order]).successors[-1] for i in abs_}]
-    a, b = _both_paths(monkeypatch, lambda: execute_plan(
-        D, abs_, x0, plan, exogenous={"2": [0.5, -0.25, 0.125]}, steps=16))  # fmt: skip
+    a, b = _both_paths(
+        monkeypatch,
+        lambda: execute_plan(D, abs_, x0, plan, exogenous={"2": [0.5, -0.25, 0.125]}, steps=16),
+    )
     _same_steps(a, b)
     assert all(np.isfinite(v) for v in a[0].max_v.values())
 
 
-def test_closed_loop_outside_the_subset_stays_numpy(section6_design) -> None:  # noqa: ANN001
+def test_closed_loop_outside_the_subset_stays_numpy(section6_design) -> None:
     """An expression outside the compiled subset (here ``abs``) has no tape: the closed loop
     runs on numpy even with the kernel loaded."""
-    from symabs.control import _program
+    from symabs.apps.closed_loop import _program
 
     compiled_rk4.warm_up()
     ex = parse_expression("abs(x2 - x1)", 2, {}, {"1", "2"})
@@ -543,22 +587,34 @@ def test_closed_loop_outside_the_subset_stays_numpy(section6_design) -> None:  #
     assert _program([(ok, ["1", "2"], 0, [0, 1])], 2, 2) is not None
 
 
-def test_closed_loop_edge_inputs_bit_for_bit(monkeypatch, section6_design) -> None:  # noqa: ANN001
+def test_closed_loop_edge_inputs_bit_for_bit(monkeypatch, section6_design) -> None:
     """A scalar exogenous velocity (broadcast, as ``out[r] = v`` does), a NaN exogenous
     velocity (NaN states and peaks; the peak's NaN bits are numpy's: np.maximum returns a NaN operand as it is) and an
     expression whose root is replaced between calls (another tape, not a stale one)."""
-    from symabs.control import closed_loop_step
-    from symabs.transys import AgentAbstraction
+    from symabs.apps.closed_loop import closed_loop_step
+    from symabs.engine.transys import AgentAbstraction
 
     D = section6_design
     abs_ = {"1": AgentAbstraction(D, "1")}
     post = abs_["1"].post([[41, 30], [30, 30]]).successors
 
-    def step(x1, exo):  # noqa: ANN001, ANN202
-        return [closed_loop_step(D, abs_, {"1": x1, "2": [4.0, 4.0]}, {"1": post[0]},
-                                 exogenous={"2": exo}, agents=["1", "2"])]  # fmt: skip
+    def step(x1, exo):
+        return [
+            closed_loop_step(
+                D,
+                abs_,
+                {"1": x1, "2": [4.0, 4.0]},
+                {"1": post[0]},
+                exogenous={"2": exo},
+                agents=["1", "2"],
+            )
+        ]
 
-    for x1, exo in (([9.0, 4.0], -1.0), ([9.0, 4.0], np.float64(2.5)), ([9.0, 4.0], [np.nan, -4.0])):
+    for x1, exo in (
+        ([9.0, 4.0], -1.0),
+        ([9.0, 4.0], np.float64(2.5)),
+        ([9.0, 4.0], [np.nan, -4.0]),
+    ):
         a, b = _both_paths(monkeypatch, lambda x1=x1, exo=exo: step(x1, exo))
         _same_steps(a, b)
         bits = [np.array(list(r[0].max_v.values())).view(np.uint64) for r in (a, b)]

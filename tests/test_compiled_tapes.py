@@ -1,5 +1,5 @@
-"""The straight-line kernels of symabs.compiled_tapes equal the interpreter of
-symabs.compiled_kernels bit for bit (reference:trajectories, Definition 3.4: the validated
+"""The straight-line kernels of symabs.rigorous.compiled.tapes equal the interpreter of
+symabs.rigorous.compiled.kernels bit for bit (reference:trajectories, Definition 3.4: the validated
 reference endpoints of the pattern tables).
 
 The interpreter (itself equal to the numpy path, tests/test_compiled_rk4.py) is the oracle:
@@ -20,9 +20,10 @@ from hypothesis import strategies as st
 
 pytest.importorskip("numba")
 
-from symabs import compiled_rk4, compiled_tapes  # noqa: E402
-from symabs.expressions import parse_expression  # noqa: E402
-from symabs.integrate import expression_field  # noqa: E402
+from symabs.rigorous.compiled import rk4 as compiled_rk4
+from symabs.rigorous.compiled import tapes as compiled_tapes
+from symabs.rigorous.integrate import expression_field
+from symabs.spec.expressions import parse_expression
 
 pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 
@@ -39,14 +40,14 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
     """Equal bit for bit, NaN for NaN: which NaN (its sign bit) an operation on NaN operands
     keeps depends on the order the compiler puts them in; a NaN is a NaN to every reader."""
     na, nb = np.isnan(a), np.isnan(b)
-    return bool(np.array_equal(na, nb) and np.array_equal(a[~na].view(np.uint64),
-                                                          b[~nb].view(np.uint64)))
+    return bool(
+        np.array_equal(na, nb) and np.array_equal(a[~na].view(np.uint64), b[~nb].view(np.uint64))
+    )
 
 
-def _program(texts: list[str | None]):  # noqa: ANN202
+def _program(texts: list[str | None]):
     ids = {"1", "2", "3"}
-    exs = [None if t is None else parse_expression(t, 2, {"rho": Fraction(10)}, ids)
-           for t in texts]  # fmt: skip
+    exs = [None if t is None else parse_expression(t, 2, {"rho": Fraction(10)}, ids) for t in texts]
     reads = [{"1": 0, "2": 1, "3": 2} if e is not None else {} for e in exs]
     return expression_field(exs, reads).program
 
@@ -59,7 +60,7 @@ def _kernel() -> None:
 
 
 @pytest.fixture(scope="module")
-def tapes():  # noqa: ANN201
+def tapes():
     prog = _program(KITCHEN)  # one tape: each costs a numba compilation (about 25 s)
     mod = compiled_tapes.load(prog)
     assert prog is not None and mod is not None
@@ -73,12 +74,15 @@ _ends = st.one_of(
 
 
 @settings(max_examples=300, deadline=None)
-@given(top=st.sampled_from([2, 4]),
-       ends=st.lists(_ends, min_size=18, max_size=18), widths=st.sampled_from([0.0, 1e-9, 0.5, 8]),
-       seed=st.integers(0, 2**32 - 1))  # fmt: skip
-def test_along_bit_for_bit(tapes, top, ends, widths, seed) -> None:  # noqa: ANN001
+@given(
+    top=st.sampled_from([2, 4]),
+    ends=st.lists(_ends, min_size=18, max_size=18),
+    widths=st.sampled_from([0.0, 1e-9, 0.5, 8]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_along_bit_for_bit(tapes, top, ends, widths, seed) -> None:
     """``_along`` on boxes (6, 3, 2): value, first and second derivative (lo, hi)."""
-    from symabs import compiled_kernels as K
+    from symabs.rigorous.compiled import kernels as K
 
     prog, mod = tapes
     rng = np.random.default_rng(seed)
@@ -89,11 +93,14 @@ def test_along_bit_for_bit(tapes, top, ends, widths, seed) -> None:  # noqa: ANN
     if rng.random() < 0.2:  # some inverted or NaN boxes too
         cur[1::2] = base - 1.0
     n = prog.n
-    pj = (prog.op, prog.a, prog.b, prog.k, prog.vargs, prog.cj, prog.cok, prog.roots,
-          prog.rows, n)  # fmt: skip
+    pj = (prog.op, prog.a, prog.b, prog.k, prog.vargs, prog.cj, prog.cok, prog.roots, prog.rows, n)
     rows = len(prog.op)
-    ws = (np.zeros((rows, 6, 4)), prog.has_t.copy(), np.ones(rows, dtype=np.bool_),
-          prog.width.copy())  # fmt: skip
+    ws = (
+        np.zeros((rows, 6, 4)),
+        prog.has_t.copy(),
+        np.ones(rows, dtype=np.bool_),
+        prog.width.copy(),
+    )
     g1, g2 = np.full((6, 3, 2), 7.0), np.full((6, 3, 2), 7.0)
     ok1 = K._along(pj, *ws, cur, g1, top)
     ok2 = mod._along(pj, *ws, cur, g2, top)
@@ -103,14 +110,24 @@ def test_along_bit_for_bit(tapes, top, ends, widths, seed) -> None:  # noqa: ANN
 
 @settings(max_examples=200, deadline=None)
 @given(ends=st.lists(_ends, min_size=6, max_size=6))
-def test_field_bit_for_bit(tapes, ends) -> None:  # noqa: ANN001
+def test_field_bit_for_bit(tapes, ends) -> None:
     """``_field`` (ReferenceSystem.rhs) at points (3, 2)."""
-    from symabs import compiled_kernels as K
+    from symabs.rigorous.compiled import kernels as K
 
     prog, mod = tapes
     X = np.array(ends, dtype=float).reshape(3, 2)
-    pf = (prog.op, prog.a, prog.b, prog.k, prog.vargs, prog.cf, prog.width, prog.roots,
-          prog.rows, prog.n)  # fmt: skip
+    pf = (
+        prog.op,
+        prog.a,
+        prog.b,
+        prog.k,
+        prog.vargs,
+        prog.cf,
+        prog.width,
+        prog.roots,
+        prog.rows,
+        prog.n,
+    )
     F = np.zeros((len(prog.op), 4))
     o1, o2 = np.full((3, 2), 7.0), np.full((3, 2), 7.0)
     K._field(pf, F, X, o1)
@@ -118,15 +135,15 @@ def test_field_bit_for_bit(tapes, ends) -> None:  # noqa: ANN001
     assert _same(o1, o2)
 
 
-def test_section6_agent4_tiers_bit_for_bit(monkeypatch) -> None:  # noqa: ANN001
+def test_section6_agent4_tiers_bit_for_bit(monkeypatch) -> None:
     """Whole validated runs (the driver compiled beside the unrolled tape) of realizable
     offset patterns of Section 6's agent 4, every tier: X, eps, steps and trials equal."""
-    from symabs.design import design
-    from symabs.integrate import validated_rk4
-    from symabs.lattice import lattice_error
-    from symabs.pattern_table import _pattern_offsets, realizable
-    from symabs.spec import load_spec
-    from symabs.transys import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL, AgentAbstraction
+    from symabs.engine.pattern_table import _pattern_offsets, realizable
+    from symabs.engine.transys import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL, AgentAbstraction
+    from symabs.rigorous.integrate import validated_rk4
+    from symabs.rigorous.lattice import lattice_error
+    from symabs.spec.parse import load_spec
+    from symabs.theory.design import design
 
     D = design(load_spec("examples/paper_section6.toml"))
     ab = AgentAbstraction(D, "4")
@@ -155,7 +172,7 @@ def test_section6_agent4_tiers_bit_for_bit(monkeypatch) -> None:  # noqa: ANN001
     assert compiled_tapes.cached(prog)
 
 
-def test_switched_off_or_no_cache_dir(monkeypatch, tmp_path) -> None:  # noqa: ANN001
+def test_switched_off_or_no_cache_dir(monkeypatch, tmp_path) -> None:
     """SYMABS_TAPES=0, or no writable cache directory: nothing is specialized (the
     interpreter runs, the same values)."""
     prog = _program(["sat(x2 - x1, 3)", None, None])
@@ -174,7 +191,7 @@ def test_switched_off_or_no_cache_dir(monkeypatch, tmp_path) -> None:  # noqa: A
     assert compiled_rk4._TAPES == {}
 
 
-def test_small_work_is_not_specialized(monkeypatch) -> None:  # noqa: ANN001
+def test_small_work_is_not_specialized(monkeypatch) -> None:
     """Below SPECIALIZE_SECONDS a tape not compiled before is left to the interpreter."""
     prog = _program(["sat(x2 - x1, 2.5) + x3", None, None])
     monkeypatch.setattr(compiled_rk4, "_TAPES", {})
@@ -185,25 +202,27 @@ def test_small_work_is_not_specialized(monkeypatch) -> None:  # noqa: ANN001
     assert compiled_rk4._TAPES == {}
 
 
-def test_a_module_that_does_not_compile_leaves_the_interpreter(monkeypatch) -> None:  # noqa: ANN001
+def test_a_module_that_does_not_compile_leaves_the_interpreter(monkeypatch) -> None:
     """specialize compiles the module at once; when numba fails there, the program is not
     registered and every later call runs the interpreter."""
     import types
 
-    def broken(*args):  # noqa: ANN002, ANN202
+    def broken(*args):
         raise RuntimeError("LLVM said no")
 
     prog = _program(["sat(x2 - x1, 3)", None, None])
     monkeypatch.setattr(compiled_rk4, "_TAPES", {})
-    monkeypatch.setattr(compiled_tapes, "load", lambda p: types.SimpleNamespace(validated_range=broken))
+    monkeypatch.setattr(
+        compiled_tapes, "load", lambda p: types.SimpleNamespace(validated_range=broken)
+    )
     assert not compiled_rk4.specialize(prog)
     assert compiled_rk4._TAPES == {}
 
 
-def test_a_first_compilation_is_announced(monkeypatch) -> None:  # noqa: ANN001
+def test_a_first_compilation_is_announced(monkeypatch) -> None:
     """A long build that compiles the tape says so first (symabs table shows it above its
     progress bar); one already compiled on this machine says nothing."""
-    from symabs._output import Progress
+    from symabs.cli.output import Progress
 
     prog = _program(["sat(x2 - x1, 4)", None, None])
     monkeypatch.setattr(compiled_rk4, "_TAPES", {})
@@ -221,11 +240,11 @@ def test_a_first_compilation_is_announced(monkeypatch) -> None:  # noqa: ANN001
     assert log.getvalue() == f"[symabs] {said[0]}\n"
 
 
-def test_the_module_name_follows_the_kernels_source(monkeypatch, tmp_path) -> None:  # noqa: ANN001
+def test_the_module_name_follows_the_kernels_source(monkeypatch, tmp_path) -> None:
     """The unrolled module imports the interpreter's helpers; a change to them (an upgrade, a
     second checkout sharing the cache) must give another module, never a stale compilation.
     A damaged cache file is rewritten."""
-    import symabs.compiled_kernels as K
+    import symabs.rigorous.compiled.kernels as K
 
     prog = _program(["sat(x2 - x1, 5)", None, None])
     name, src = compiled_tapes._name_and_source(prog)
@@ -242,7 +261,7 @@ def test_the_module_name_follows_the_kernels_source(monkeypatch, tmp_path) -> No
     assert mod is not None and (where / f"{name}.py").read_text() == src
 
 
-def test_no_home_directory_is_no_cache(monkeypatch) -> None:  # noqa: ANN001
+def test_no_home_directory_is_no_cache(monkeypatch) -> None:
     """Without a home directory (an arbitrary uid in a container) there is no cache, and
     nothing raises; SYMABS_TAPES=0 does not touch the file system."""
     from pathlib import Path
@@ -263,7 +282,7 @@ def test_no_home_directory_is_no_cache(monkeypatch) -> None:  # noqa: ANN001
     assert not compiled_rk4.specialize_for(prog, 1e9)
 
 
-def test_a_mistyped_switch_is_warned_about_once(monkeypatch) -> None:  # noqa: ANN001
+def test_a_mistyped_switch_is_warned_about_once(monkeypatch) -> None:
     """SYMABS_TAPES=off (not 0 or 1) names the variable and the value, and keeps the default."""
     monkeypatch.setattr(compiled_rk4, "_WARNED", set())
     monkeypatch.setenv("SYMABS_TAPES", "off")

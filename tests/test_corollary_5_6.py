@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 from proofs import run_module
-from symabs.certificates import verify
+from symabs.certify.verify import verify
 
 
 def test_claims():

@@ -12,7 +12,7 @@ from hypothesis import Phase, example, given, settings
 from hypothesis import strategies as st
 
 from proofs._util import spec_from
-from symabs.certificates import verify
+from symabs.certify.verify import verify
 
 
 def _sym(q: Fraction) -> sp.Rational:
@@ -66,7 +66,7 @@ def test_refutations_are_confirmed(pred, m, lam, lam_high, dt, dmax, zeta):
         _confirm(o, spec, D, K, cM, lam, lam_high, dt, dmax)
 
 
-def _confirm(o, spec, D, K, cM, lam, lam_high, dt, dmax):  # noqa: ANN001
+def _confirm(o, spec, D, K, cM, lam, lam_high, dt, dmax):
     """An independent sympy check of one refutation; an unchecked refuted id fails."""
     b = spec.bounds
     if o.id == "dt.interval":

@@ -13,8 +13,9 @@ import sympy as sp
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from symabs.bounds import TheoremBounds
-from symabs.derivations import (
+from symabs.spec.parse import load_spec, parse_spec
+from symabs.theory.bounds import TheoremBounds
+from symabs.theory.derivations import (
     SYMBOLS,
     TABLE_HEADER,
     THEOREMS,
@@ -29,8 +30,7 @@ from symabs.derivations import (
     spec_constraints,
     spec_region,
 )
-from symabs.design import design
-from symabs.spec import load_spec, parse_spec
+from symabs.theory.design import design
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -181,8 +181,12 @@ def test_section6_region_contains_the_papers_point_exactly(tmp_path):
     rep = constraints_report(spec=DESIGNS["paper_section6.toml"])
     r55, r51 = rep.spec.regions["5.5"], rep.spec.regions["5.1"]
     assert r55.contains(F(3, 14), F(9, 14))
-    assert r55.contains(F(3, 14), F(135, 196)) and not r55.contains(F(3, 14), F(135, 196) + F(1, 10**12))
-    assert not r55.contains(F(6, 13), F(1, 10**9)) and r55.contains(F(6, 13) - F(1, 10**6), F(1, 10**9))
+    assert r55.contains(F(3, 14), F(135, 196)) and not r55.contains(
+        F(3, 14), F(135, 196) + F(1, 10**12)
+    )
+    assert not r55.contains(F(6, 13), F(1, 10**9)) and r55.contains(
+        F(6, 13) - F(1, 10**6), F(1, 10**9)
+    )
     # Theorem 5.1 with the spec's cbar = 1/2 does not admit the point: the gain of Theorem 5.5
     assert r51.cbar == F(1, 2) and r51.cbar_source == "spec"
     assert r51.dt_sup.sympy() == sp.Rational(6, 23) and not r51.contains(F(3, 14), F(9, 14))
@@ -205,16 +209,32 @@ unit = st.fractions(min_value=F(0), max_value=F(39, 40), max_denominator=40)
 
 
 @given(
-    L1=fracs, L2=fracs, vmax=fracs, nmax=st.integers(1, 6), m=st.integers(1, 4),
-    lam=st.tuples(unit, unit).map(sorted), cbar=unit.filter(lambda x: x > 0),
+    L1=fracs,
+    L2=fracs,
+    vmax=fracs,
+    nmax=st.integers(1, 6),
+    m=st.integers(1, 4),
+    lam=st.tuples(unit, unit).map(sorted),
+    cbar=unit.filter(lambda x: x > 0),
     dt=st.fractions(min_value=F(1, 100), max_value=F(2), max_denominator=100),
     dmax=st.fractions(min_value=F(1, 100), max_value=F(1), max_denominator=100),
     zero_dev=st.booleans(),
 )
-@example(L1=F(1), L2=F(1), vmax=F(5), nmax=1, m=2, lam=[F(0), F(0)], cbar=F(1, 2), dt=F(1, 2),
-         dmax=F(1, 2), zero_dev=True)  # Q = 0: no bound on dt (deltat:interval2)
-def test_property_derived_equals_theorem_bounds(L1, L2, vmax, nmax, m, lam, cbar, dt, dmax,
-                                                zero_dev):
+@example(
+    L1=F(1),
+    L2=F(1),
+    vmax=F(5),
+    nmax=1,
+    m=2,
+    lam=[F(0), F(0)],
+    cbar=F(1, 2),
+    dt=F(1, 2),
+    dmax=F(1, 2),
+    zero_dev=True,
+)  # Q = 0: no bound on dt (deltat:interval2)
+def test_property_derived_equals_theorem_bounds(
+    L1, L2, vmax, nmax, m, lam, cbar, dt, dmax, zero_dev
+):
     M = vmax + 1
     tb = TheoremBounds.build(M, L1, L2, vmax, nmax, m, lam[0], lam[1], cbar, zero_dev=zero_dev)
     r = spec_region(tb)
@@ -225,11 +245,15 @@ def test_property_derived_equals_theorem_bounds(L1, L2, vmax, nmax, m, lam, cbar
     assert r.dmax_sup(dt) == tb.dmax_sup(dt)
     th = derive_theorem(tb.theorem)
     q = sp.Rational(dt.numerator, dt.denominator)
-    assert sp.radsimp(th.dmax_left.subs({**r.values, S.dt: q}) - tb.dmax_bound_left(dt).sympy()) == 0
+    assert (
+        sp.radsimp(th.dmax_left.subs({**r.values, S.dt: q}) - tb.dmax_bound_left(dt).sympy()) == 0
+    )
     cor = derive_corollary("5.3" if tb.theorem == "5.1" else "5.6")
     vals = {**r.values, S.dt: q, S.d_max: sp.Rational(dmax.numerator, dmax.denominator)}
     cM = tb.cM
-    AR = cor.A_right_general.subs({**vals, S.c_i: sp.Rational(cM.numerator, cM.denominator) / vals[S.M]})
+    AR = cor.A_right_general.subs(
+        {**vals, S.c_i: sp.Rational(cM.numerator, cM.denominator) / vals[S.M]}
+    )
     assert sp.radsimp(AR - tb.A_right(dt, dmax, cM).sympy()) == 0
     assert sp.radsimp(cor.A_left.subs(vals) - tb.A_left(dt, dmax).sympy()) == 0
 
@@ -244,7 +268,8 @@ def test_report_forms():
     assert expr["srepr"] == sp.srepr(derive_theorem("5.1").dt_cap)
     assert j["spec"]["dt_sup"] == "6/13" and j["spec"]["dmax_sup"] == "135/196"
     assert rep.verdicts() == {
-        "5.1": "agrees", "5.5": "agrees",
+        "5.1": "agrees",
+        "5.5": "agrees",
         "5.3": "disagrees (xi:dfn, docs/errata.md #4)",
         "5.6": "disagrees (xi:dfn, docs/errata.md #4)",
     }
@@ -260,5 +285,7 @@ def test_report_forms():
 
 def test_formulas_doc_is_up_to_date():
     committed = (ROOT / "docs" / "formulas.md").read_text(encoding="utf-8")
-    assert formulas_markdown() == committed, "run: python -m symabs.derivations --write docs/formulas.md"
+    assert formulas_markdown() == committed, (
+        "run: python -m symabs.theory.derivations --write docs/formulas.md"
+    )
     assert main(["--check", str(ROOT / "docs" / "formulas.md")]) == 0

@@ -23,7 +23,7 @@ def test_violated_bound_stops_the_main_job(tmp_path):
 def test_vectorised_evaluation_shapes(section6):
     import numpy as np
 
-    from symabs.dynamics import Dynamics
+    from symabs.model.dynamics import Dynamics
 
     dyn = Dynamics(section6)
     x = np.random.default_rng(0).normal(size=(5, 7, 2)) * 20

@@ -107,8 +107,13 @@ def test_entries_are_numbered_and_references_resolve():
     nums = [int(re.match(r"(\d+)\. ", h).group(1)) for h in heads]
     assert nums == list(range(1, len(nums) + 1))
     bad = []
-    for path in [ROOT / "README.md", *ROOT.glob("docs/*.md"), *ROOT.glob("symabs/*.py"),
-                 *ROOT.glob("proofs/*.py"), *ROOT.glob("examples/**/*.toml")]:  # fmt: skip
+    for path in [
+        ROOT / "README.md",
+        *ROOT.glob("docs/*.md"),
+        *ROOT.glob("symabs/*.py"),
+        *ROOT.glob("proofs/*.py"),
+        *ROOT.glob("examples/**/*.toml"),
+    ]:
         for m in REF.finditer(path.read_text(encoding="utf-8")):
             if not 1 <= int(m.group(1)) <= len(nums):
                 bad.append(f"{path.relative_to(ROOT)}: {m.group(0)}")
@@ -120,8 +125,8 @@ def test_aright_branches_agree():
     = 1, cM = 10; the first branch is 3 - 3/2 - 2/11 - 9/22 = 10/11, the second 10/11 - 10/11."""
     import dataclasses as dc
 
-    from symabs.design import design
-    from symabs.spec import load_spec
+    from symabs.spec.parse import load_spec
+    from symabs.theory.design import design
 
     s = load_spec(ROOT / "examples" / "paper_section6.toml")
     D = design(dc.replace(s, design=dc.replace(s.design, m=1, dt=F(1, 11), dmax=F(3, 11))))

@@ -10,8 +10,8 @@ import sympy as sp
 from hypothesis import given
 from hypothesis import strategies as st
 
-from symabs.exact import Surd, dec_ceil, dec_floor
-from symabs.status import ExitCode, Status, exit_code_for, weakest
+from symabs.core.exact import Surd, dec_ceil, dec_floor
+from symabs.core.status import ExitCode, Status, exit_code_for, weakest
 
 q = st.fractions(Fraction(-50), Fraction(50), max_denominator=60)
 radicand = st.integers(0, 30)
@@ -86,15 +86,15 @@ def test_frac_of_mpf_keeps_the_sign(x):
     the calculus certify L = 1 for sat(v, cos(2)), a discontinuous function."""
     from mpmath import iv, mpf
 
-    from symabs.exact import frac_of_mpf
+    from symabs.core.exact import frac_of_mpf
 
     assert frac_of_mpf(mpf(x)) == Fraction(x)
     assert frac_of_mpf(iv.mpf(x).a) == Fraction(x)
 
 
 def test_negative_saturation_radius_is_not_lipschitz():
-    from symabs.calculus import certify_bounds
-    from symabs.expressions import parse_expression
+    from symabs.rigorous.calculus import certify_bounds
+    from symabs.spec.expressions import parse_expression
 
     for text in ("sat(x2 - x1, cos(2))", "sat(x2 - x1, -sin(1))", "sat(x2 - x1, 1 - 2*cos(0))"):
         c = certify_bounds(parse_expression(text, 2, {}, {"1", "2"}), "1", ["2"])

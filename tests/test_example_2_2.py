@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from proofs import run_module
-from symabs.neighbors import neighborhood, network
+from symabs.model.neighbors import neighborhood, network
 
 
 def test_layers_of_example(example22):

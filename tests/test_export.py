@@ -1,4 +1,4 @@
-"""Exports of TS_i (symabs.export): networkx node-link JSON for a fixed neighbour
+"""Exports of TS_i (symabs.apps.export): networkx node-link JSON for a fixed neighbour
 configuration and SCOTS v0.2 .scs files round-trip, cell by cell, against the engine's
 AgentAbstraction.posts / post; sizes that do not fit are refused with the estimate."""
 
@@ -10,9 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from symabs.design import design
-from symabs.errors import ResourceRefusal, SpecError
-from symabs.export import (
+from symabs.apps.export import (
     export,
     frozen_graph,
     read_networkx,
@@ -22,8 +20,10 @@ from symabs.export import (
     write_networkx,
     write_scots,
 )
-from symabs.spec import load_spec, parse_spec
-from symabs.transys import AgentAbstraction
+from symabs.core.errors import ResourceRefusal, SpecError
+from symabs.engine.transys import AgentAbstraction
+from symabs.spec.parse import load_spec, parse_spec
+from symabs.theory.design import design
 
 EX = Path(__file__).resolve().parent.parent / "examples"
 

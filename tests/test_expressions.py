@@ -12,12 +12,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import exprs
 
-from symabs.errors import ExpressionError
-from symabs.expressions import (
+from symabs.core.errors import ExpressionError
+from symabs.spec.expressions import (
     CONSTANT_ENCLOSURES,
     MAX_EXPONENT,
     Node,
-    _eval,
+    evaluate_node,
     parse_expression,
 )
 
@@ -233,7 +233,7 @@ def _ref_dot(u, v):
     return np.einsum("...i,...i->...", u, v)[..., None]
 
 
-def _ref_eval(node, pos):  # noqa: C901
+def _ref_eval(node, pos):
     op, a = node.op, node.args
     if op == "num":
         return np.array([a[0]])
@@ -278,8 +278,17 @@ def _ref_eval(node, pos):  # noqa: C901
     raise AssertionError(op)
 
 
-_REF_UNARY = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp, "log": np.log,
-              "sqrt": np.sqrt, "tanh": np.tanh, "atan": np.arctan, "abs": np.abs}  # fmt: skip
+_REF_UNARY = {
+    "sin": np.sin,
+    "cos": np.cos,
+    "tan": np.tan,
+    "exp": np.exp,
+    "log": np.log,
+    "sqrt": np.sqrt,
+    "tanh": np.tanh,
+    "atan": np.arctan,
+    "abs": np.abs,
+}
 
 
 def _ref_evaluate(ex, positions):
@@ -302,30 +311,49 @@ _EDGE = [0.0, -0.0, 1.0, -1.0, np.nan, np.inf, -np.inf, 1e308, -1e308, 5e-324, 1
 
 
 @st.composite
-def _typed(draw, kind, depth, dim):  # noqa: ANN001, ANN201, C901
+def _typed(draw, kind, depth, dim):
     """A random well-typed expression text of ``kind`` "s" (scalar) or "v" (vector)."""
-    s = lambda: draw(_typed("s", depth - 1, dim))  # noqa: E731
-    v = lambda: draw(_typed("v", depth - 1, dim))  # noqa: E731
-    agent = lambda: draw(st.sampled_from(["x1", "x2", "x3"]))  # noqa: E731
-    f = lambda: draw(st.sampled_from(sorted(_REF_UNARY)))  # noqa: E731
+    s = lambda: draw(_typed("s", depth - 1, dim))
+    v = lambda: draw(_typed("v", depth - 1, dim))
+    agent = lambda: draw(st.sampled_from(["x1", "x2", "x3"]))
+    f = lambda: draw(st.sampled_from(sorted(_REF_UNARY)))
     if kind == "s":
-        leaves = [lambda: f"{agent()}[{draw(st.integers(0, dim - 1))}]",
-                  lambda: draw(st.sampled_from(_CONSTS))]  # fmt: skip
-        ops = [lambda: f"-({s()})", lambda: f"({s()}) + ({s()})", lambda: f"({s()}) - ({s()})",
-               lambda: f"({s()}) * ({s()})", lambda: f"({s()}) / ({s()})",
-               lambda: f"({s()})**{draw(st.sampled_from(_EXPONENTS))}", lambda: f"{f()}({s()})",
-               lambda: f"norm({v()})", lambda: f"dot({v()}, {v()})", lambda: f"dot({s()}, {s()})",
-               lambda: f"min({s()}, {s()})", lambda: f"max({s()}, {s()})",
-               lambda: f"({v()})[{draw(st.integers(0, dim - 1))}]"]  # fmt: skip
+        leaves = [
+            lambda: f"{agent()}[{draw(st.integers(0, dim - 1))}]",
+            lambda: draw(st.sampled_from(_CONSTS)),
+        ]
+        ops = [
+            lambda: f"-({s()})",
+            lambda: f"({s()}) + ({s()})",
+            lambda: f"({s()}) - ({s()})",
+            lambda: f"({s()}) * ({s()})",
+            lambda: f"({s()}) / ({s()})",
+            lambda: f"({s()})**{draw(st.sampled_from(_EXPONENTS))}",
+            lambda: f"{f()}({s()})",
+            lambda: f"norm({v()})",
+            lambda: f"dot({v()}, {v()})",
+            lambda: f"dot({s()}, {s()})",
+            lambda: f"min({s()}, {s()})",
+            lambda: f"max({s()}, {s()})",
+            lambda: f"({v()})[{draw(st.integers(0, dim - 1))}]",
+        ]
     else:
-        vec = lambda: "[" + ", ".join(s() for _ in range(dim)) + "]"  # noqa: E731
+        vec = lambda: "[" + ", ".join(s() for _ in range(dim)) + "]"
         leaves = [agent, lambda: "[" + ", ".join(["1.5", "-2", "0", "4", "1e-300"][:dim]) + "]"]
-        ops = [lambda: f"-({v()})", lambda: f"({v()}) + ({v()})", lambda: f"({v()}) - ({v()})",
-               lambda: f"({s()}) * ({v()})", lambda: f"({v()}) * ({s()})",
-               lambda: f"({v()}) / ({s()})", lambda: f"({v()})**{draw(st.sampled_from(_EXPONENTS))}",
-               lambda: f"{f()}({v()})", lambda: f"sat({v()}, {s()})",
-               lambda: f"sat({v()}, {draw(st.sampled_from(_CONSTS))})",
-               lambda: f"({v()}) + {draw(st.sampled_from(_CONSTS))}", vec]  # fmt: skip
+        ops = [
+            lambda: f"-({v()})",
+            lambda: f"({v()}) + ({v()})",
+            lambda: f"({v()}) - ({v()})",
+            lambda: f"({s()}) * ({v()})",
+            lambda: f"({v()}) * ({s()})",
+            lambda: f"({v()}) / ({s()})",
+            lambda: f"({v()})**{draw(st.sampled_from(_EXPONENTS))}",
+            lambda: f"{f()}({v()})",
+            lambda: f"sat({v()}, {s()})",
+            lambda: f"sat({v()}, {draw(st.sampled_from(_CONSTS))})",
+            lambda: f"({v()}) + {draw(st.sampled_from(_CONSTS))}",
+            vec,
+        ]
     if depth <= 0 or draw(st.integers(0, 3)) == 0:
         return draw(st.sampled_from(leaves))()
     return draw(st.sampled_from(ops))()
@@ -335,15 +363,16 @@ _SHAPES = [(), (1,), (3,), (4, 3), (4, 1)]  # leading shapes, mutually broadcast
 
 
 @st.composite
-def _case(draw):  # noqa: ANN001, ANN201
+def _case(draw):
     dim = draw(st.sampled_from([1, 2, 3, 5]))
     text = draw(_typed("v", 4, dim))
     try:
         ex = parse_expression(text, dim, {"rho": F(10)}, {"1", "2", "3"})
     except ExpressionError:
         ex = None
-    elements = st.one_of(st.sampled_from(_EDGE), st.floats(allow_nan=True, allow_infinity=True),
-                         st.floats(-20, 20))  # fmt: skip
+    elements = st.one_of(
+        st.sampled_from(_EDGE), st.floats(allow_nan=True, allow_infinity=True), st.floats(-20, 20)
+    )
     pos = {}
     for k in draw(st.permutations(["1", "2", "3"])):
         shape = (*draw(st.sampled_from(_SHAPES)), dim)
@@ -352,7 +381,7 @@ def _case(draw):  # noqa: ANN001, ANN201
     return text, ex, pos
 
 
-def _outcome(fn, ex, pos, mode):  # noqa: ANN001, ANN202
+def _outcome(fn, ex, pos, mode):
     """``fn(ex, pos)`` under ``np.errstate(all=mode)``: the array's bytes, shape, dtype and
     writeability and the warnings' messages in order, or the exception raised."""
     import warnings
@@ -381,7 +410,9 @@ def test_compiled_evaluation_is_bit_for_bit_the_tree_walk(case):
     for mode in ("ignore", "raise", "warn"):
         new = _outcome(lambda e, p: e.evaluate(p), ex, pos, mode)
         assert new == _outcome(_ref_evaluate, ex, pos, mode), (text, mode)
-        walk = _outcome(lambda e, p: _eval(e.root, p), ex, pos, mode)  # unfolded, as in parsing
+        walk = _outcome(
+            lambda e, p: evaluate_node(e.root, p), ex, pos, mode
+        )  # unfolded, as in parsing
         assert walk == _outcome(lambda e, p: _ref_eval(e.root, p), ex, pos, mode), (text, mode)
         # the second call uses the cached closures
         assert _outcome(lambda e, p: e.evaluate(p), ex, pos, mode) == new
@@ -389,10 +420,18 @@ def test_compiled_evaluation_is_bit_for_bit_the_tree_walk(case):
 
 @pytest.mark.parametrize(
     "text",
-    ["sat(x2 - x1, rho)", "sat(x2 - x1, norm(x3))", "x1", "0", "[1, 2]", "norm(x1)*x2",
-     "dot(x1, x2)*[1, 0] + min(x1[0], 1e300*1e-300)*[0, 1]", "sat(x1, 1e-300*1e-300 + 1)",
-     "max(x1[1], -1)*tanh(x2)"],
-)  # fmt: skip
+    [
+        "sat(x2 - x1, rho)",
+        "sat(x2 - x1, norm(x3))",
+        "x1",
+        "0",
+        "[1, 2]",
+        "norm(x1)*x2",
+        "dot(x1, x2)*[1, 0] + min(x1[0], 1e300*1e-300)*[0, 1]",
+        "sat(x1, 1e-300*1e-300 + 1)",
+        "max(x1[1], -1)*tanh(x2)",
+    ],
+)
 def test_compiled_evaluation_on_edge_positions(text):
     ex = parse(text)
     vals = np.array(_EDGE)

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from proofs._util import spec_from
-from symabs.certificates import verify
+from symabs.certify.verify import verify
 
 
 @settings(max_examples=8)

@@ -2,7 +2,7 @@
 value and the rule broken; every request whose cost grows with an input is bounded.
 
 Every reproducer of ``tests/specs`` (``tb_*.toml``, ``oom_m_1e9.toml``,
-``hang_M_huge_exponent.toml``) is run through the CLI in-process (:func:`symabs.cli.main`), a
+``hang_M_huge_exponent.toml``) is run through the CLI in-process (:func:`symabs.cli.main.main`), a
 few through a subprocess with a ``timeout=`` as a hang guard.  No wall-time assertions.
 """
 
@@ -18,16 +18,14 @@ from pathlib import Path
 import pytest
 from inprocess import cli
 
-from symabs.errors import ResourceRefusal, SpecError
-from symabs.exact import to_fraction
-from symabs.spec import parse_spec
+from symabs.core.errors import ResourceRefusal, SpecError
+from symabs.core.exact import to_fraction
+from symabs.spec.parse import parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "tests" / "specs"
 SECTION6 = str(ROOT / "examples" / "paper_section6.toml")
 BASE = (SPECS / "tb_dt_zero.toml").read_text().replace("dt = 0\n", 'dt = "3/14"\n')
-
-
 
 
 def assert_one_line_error(code: int, out: str, err: str, cmd: str, name: str) -> str:
@@ -69,9 +67,9 @@ def test_reproducer_is_bad_input(name, field, fragment):
 
 
 def test_grid_refusal_is_a_resource_refusal_with_estimate_and_limit(tmp_path):
-    from symabs.cells import Grid
-    from symabs.design import design
-    from symabs.spec import load_spec
+    from symabs.model.cells import Grid
+    from symabs.spec.parse import load_spec
+    from symabs.theory.design import design
 
     spec = load_spec(SPECS / "tb_dmax_tiny.toml")
     with pytest.raises(ResourceRefusal) as exc:
@@ -82,15 +80,20 @@ def test_grid_refusal_is_a_resource_refusal_with_estimate_and_limit(tmp_path):
     code, out, err = cli("verify", "--json", "--no-falsify", str(SPECS / "tb_dmax_tiny.toml"))
     assert code == 3 and statuses(out)["cells.reference_points"] == "unknown"
     assert len(err.splitlines()) == 1 and "1.00e+12 cells" in err
-    for argv in (["post", "--agent", "1", "--cells", "0,0", "0,0"], ["table", "--agent", "1"],
-                 ["run", "--out", str(tmp_path / "out")]):  # fmt: skip
+    for argv in (
+        ["post", "--agent", "1", "--cells", "0,0", "0,0"],
+        ["table", "--agent", "1"],
+        ["run", "--out", str(tmp_path / "out")],
+    ):
         code, out, err = cli(argv[0], str(SPECS / "tb_dmax_tiny.toml"), *argv[1:])
         assert "1.00e+12 cells" in assert_one_line_error(code, out, err, argv[0], "design.dmax")
     assert not (tmp_path / "out").exists()
 
 
 def test_dt_above_sup_with_dmax_omitted_refutes_dt_interval():
-    code, out, err = cli("verify", "--json", "--no-falsify", str(SPECS / "tb_dt_above_sup_auto_dmax.toml"))
+    code, out, err = cli(
+        "verify", "--json", "--no-falsify", str(SPECS / "tb_dt_above_sup_auto_dmax.toml")
+    )
     assert code == 1 and err == ""
     js = json.loads(out)
     assert js["dmax"] == "1/100" and "admits no d_max > 0" in js["chosen"]
@@ -100,8 +103,9 @@ def test_dt_above_sup_with_dmax_omitted_refutes_dt_interval():
 def test_huge_L2_refutes_honestly_without_the_integrator():
     # L_F dt = (1e6 + 1) 3/14: the validated integration's factor e^(L_F dt) overflows, so the
     # grid-based obligations are skipped (a note) and the exact ones refute dt
-    code, out, err = cli("verify", "--json", "--samples", "4", "--steps", "4",
-                         str(SPECS / "tb_L2_huge.toml"))  # fmt: skip
+    code, out, err = cli(
+        "verify", "--json", "--samples", "4", "--steps", "4", str(SPECS / "tb_L2_huge.toml")
+    )
     assert code == 1 and "Traceback" not in err
     st = statuses(out)
     assert st["dt.interval"] == "refuted" and st["cells.reference_points"] == "unknown"
@@ -109,8 +113,9 @@ def test_huge_L2_refutes_honestly_without_the_integrator():
 
 
 def test_no_workspace_verifies_what_needs_no_grid():
-    code, out, err = cli("verify", "--json", "--samples", "4", "--steps", "4",
-                         str(SPECS / "tb_no_workspace.toml"))  # fmt: skip
+    code, out, err = cli(
+        "verify", "--json", "--samples", "4", "--steps", "4", str(SPECS / "tb_no_workspace.toml")
+    )
     assert code == 3, err
     st = statuses(out)
     assert st["cells.reference_points"] == "unknown" and "refuted" not in st.values()
@@ -124,8 +129,9 @@ def test_m_1e9_is_read_as_the_number_of_agents():
     assert code == 0, err
     js = json.loads(out)
     assert js["theorem"] == "5.5" and statuses(out)["hyp.m"] == "proved"
-    code, out, err = cli("neighbors", str(SPECS / "oom_m_1e9.toml"), "--agent", "1", "--m",
-                         "1000000000", "--json")  # fmt: skip
+    code, out, err = cli(
+        "neighbors", str(SPECS / "oom_m_1e9.toml"), "--agent", "1", "--m", "1000000000", "--json"
+    )
     assert code == 0 and err == ""
     nb = json.loads(out)
     assert nb["m"] == 2 and nb["requested_m"] == 10**9 and nb["layers"] == [["1"], ["2"], []]
@@ -134,7 +140,7 @@ def test_m_1e9_is_read_as_the_number_of_agents():
 
 
 def test_library_refuses_to_list_a_billion_empty_layers():
-    from symabs.neighbors import layers, network, theorem_5_5_applies
+    from symabs.model.neighbors import layers, network, theorem_5_5_applies
 
     g = network({"1": ["2"], "2": []})
     assert theorem_5_5_applies(g, 10**9)  # no layer is listed
@@ -146,9 +152,20 @@ def test_library_refuses_to_list_a_billion_empty_layers():
 @pytest.mark.parametrize("name", ["hang_M_huge_exponent.toml", "tb_latin1.toml", "oom_m_1e9.toml"])
 def test_reproducer_subprocess(name):
     r = subprocess.run(
-        [sys.executable, "-m", "symabs.cli", "verify", "--json", "--no-falsify", str(SPECS / name)],
-        capture_output=True, text=True, cwd=ROOT, timeout=120,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "symabs.cli.main",
+            "verify",
+            "--json",
+            "--no-falsify",
+            str(SPECS / name),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert "Traceback" not in r.stderr
     assert r.returncode in (0, 2), r.stderr
     assert len(r.stderr.splitlines()) == (0 if r.returncode == 0 else 1)
@@ -184,9 +201,15 @@ def test_to_fraction_refuses_outside_the_limits(value, fragment):
 
 @pytest.mark.parametrize(
     "value,expected",
-    [("1e300", F(10**300)), ("1e-300", F(1, 10**300)), (Decimal("0E+999999"), F(0)),
-     ("-3/7", F(-3, 7)), (10**300, F(10**300)), ("0." + "1" * 999, None)],
-)  # fmt: skip
+    [
+        ("1e300", F(10**300)),
+        ("1e-300", F(1, 10**300)),
+        (Decimal("0E+999999"), F(0)),
+        ("-3/7", F(-3, 7)),
+        (10**300, F(10**300)),
+        ("0." + "1" * 999, None),
+    ],
+)
 def test_to_fraction_accepts_the_limits(value, expected):
     q = to_fraction(value, "x")
     assert expected is None or q == expected
@@ -236,8 +259,12 @@ def test_exogenous_plan_agent_is_bad_input():
 def test_only_regular_files_of_at_most_1_mib_are_read(tmp_path):
     big = tmp_path / "big.toml"
     big.write_text("# " + "x" * (2**20) + "\n")
-    for path, fragment in (("/dev/zero", "not a regular file"), (str(tmp_path), "a directory"),
-                           (str(big), "above the limit"), (str(tmp_path / "no.toml"), "cannot read")):  # fmt: skip
+    for path, fragment in (
+        ("/dev/zero", "not a regular file"),
+        (str(tmp_path), "a directory"),
+        (str(big), "above the limit"),
+        (str(tmp_path / "no.toml"), "cannot read"),
+    ):
         code, out, err = cli("verify", path)
         assert fragment in assert_one_line_error(code, out, err, "verify", "spec")
 
@@ -294,8 +321,8 @@ def test_unbounded_flags_are_refused_with_estimate_and_limit(argv, name):
 
 
 def test_budget_flag_raises_the_limits():
-    from symabs.commands import _check_falsifier, check_budget_m
-    from symabs.spec import load_spec
+    from symabs.cli.commands import _check_falsifier, check_budget_m
+    from symabs.spec.parse import load_spec
 
     with pytest.raises(ResourceRefusal):
         check_budget_m(61, 1.0)
@@ -318,12 +345,28 @@ def test_run_horizon_1e6_is_refused_before_any_work(tmp_path):
 
 
 def test_many_agents_are_refused_for_verify(tmp_path):
-    lines = ["[system]", "dimension = 1", "workspace = [[-10, 10]]", "[agents]",
-             '1 = { neighbors = [], dynamics = "0" }']  # fmt: skip
-    lines += [f'{i} = {{ neighbors = [{i - 1}], dynamics = "x{i - 1} - x{i}" }}'
-              for i in range(2, 601)]  # fmt: skip
-    lines += ["[bounds]", "vmax = 1", "M = 10", "L1 = 1", "L2 = 1", "[design]", "m = 1",
-              'lambda_low = "2/5"', 'lambda_high = "9/10"', 'cbar = "1/2"']  # fmt: skip
+    lines = [
+        "[system]",
+        "dimension = 1",
+        "workspace = [[-10, 10]]",
+        "[agents]",
+        '1 = { neighbors = [], dynamics = "0" }',
+    ]
+    lines += [
+        f'{i} = {{ neighbors = [{i - 1}], dynamics = "x{i - 1} - x{i}" }}' for i in range(2, 601)
+    ]
+    lines += [
+        "[bounds]",
+        "vmax = 1",
+        "M = 10",
+        "L1 = 1",
+        "L2 = 1",
+        "[design]",
+        "m = 1",
+        'lambda_low = "2/5"',
+        'lambda_high = "9/10"',
+        'cbar = "1/2"',
+    ]
     spec = tmp_path / "chain.toml"
     spec.write_text("\n".join(lines) + "\n")
     code, out, err = cli("verify", str(spec), "--no-falsify")
@@ -333,16 +376,25 @@ def test_many_agents_are_refused_for_verify(tmp_path):
 
 # -- the tool's choice of dt and d_max (docs/spec.md "When dt or dmax are omitted") ---------
 def _bounds(**kw):
-    from symabs.bounds import TheoremBounds
+    from symabs.theory.bounds import TheoremBounds
 
-    args = dict(M=F(10), L1=F(1), L2=F(1), vmax=F(5), nmax=1, m=2, lam_low=F(2, 5),
-                lam_high=F(9, 10), cbar=None)  # fmt: skip
+    args = dict(
+        M=F(10),
+        L1=F(1),
+        L2=F(1),
+        vmax=F(5),
+        nmax=1,
+        m=2,
+        lam_low=F(2, 5),
+        lam_high=F(9, 10),
+        cbar=None,
+    )
     args.update(kw)
     return TheoremBounds.build(*args.values(), zero_dev=True)
 
 
 def test_chosen_dt_and_dmax_follow_the_documented_rule():
-    from symabs.exact import Surd
+    from symabs.core.exact import Surd
 
     tb = _bounds(lam_high=F(1))
     dt, dmax, rule = tb.choose(None, None)
@@ -376,7 +428,7 @@ def test_no_admissible_dt_or_dmax_takes_1_over_100():
 def test_choose_is_exact_for_a_target_next_to_a_huge_rational():
     """Regression (fuzz): a target within 1e-300 of 1/49950 made Surd.floor walk from a float
     one unit at a time inside floor_rational; choose's own walk floors in integers."""
-    from symabs.exact import Surd
+    from symabs.core.exact import Surd
 
     tb = _bounds(M=F(10**50), L1=F(1, 10**300), L2=F(5), lam_low=F(999, 1000))
     dt, dmax, rule = tb.choose(None, None)
@@ -418,7 +470,7 @@ CORNERS = [  # (graph, spec_from keywords): the first was unknown (exit 3) at d_
 def test_tool_chosen_corollary_design_is_proved(pred, kw):
     sys.path.insert(0, str(ROOT))
     from proofs._util import spec_from
-    from symabs.certificates import verify
+    from symabs.certify.verify import verify
 
     cert = verify(spec_from(pred, zeta="corollary", **kw), falsify=False)
     bad = {o.id: o.status.value for o in cert.obligations if o.status.value != "proved"}
@@ -485,8 +537,12 @@ def test_study_plot_into_a_directory_named_png_writes_nothing(tmp_path):
 
 @pytest.mark.parametrize(
     "seconds, limit_s, factor, need",
-    [(130.0, 600.0, 1.0, "0.22"), (130.0, 6.0, 0.01, "0.22"), (0.01, 6e-4, 1e-6, "1.7e-05"),
-     (600.0, 600.0, 1.0, "1")],
+    [
+        (130.0, 600.0, 1.0, "0.22"),
+        (130.0, 6.0, 0.01, "0.22"),
+        (0.01, 6e-4, 1e-6, "1.7e-05"),
+        (600.0, 600.0, 1.0, "1"),
+    ],
 )
 def test_time_refusal_names_the_least_sufficient_factor(seconds, limit_s, factor, need):
     """The factor a time refusal suggests is the estimate over the unscaled budget, rounded

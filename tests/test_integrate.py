@@ -18,12 +18,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from symabs.cells import Grid
-from symabs.expressions import parse_expression
-from symabs.integrate import (
+from symabs.model.cells import Grid
+from symabs.model.trajectories import ReferenceSystem
+from symabs.rigorous.enclosures import enclose_along, enclose_expression
+from symabs.rigorous.integrate import (
     expression_field,
-    fraction_points,
-    lattice_error,
     lipschitz_bound,
     reference_field,
     reference_margin,
@@ -31,17 +30,10 @@ from symabs.integrate import (
     validated_error,
     validated_rk4,
 )
-from symabs.interval_eval import (
-    enclose_along,
-    enclose_expression,
-    enclose_fraction,
-    iadd,
-    idiv,
-    imul,
-    isub,
-)
-from symabs.spec import parse_spec
-from symabs.trajectories import ReferenceSystem
+from symabs.rigorous.interval_arithmetic import enclose_fraction, iadd, idiv, imul, isub
+from symabs.rigorous.lattice import fraction_points, lattice_error
+from symabs.spec.expressions import parse_expression
+from symabs.spec.parse import parse_spec
 
 DT = Fraction(3, 14)
 R = 10
@@ -247,7 +239,7 @@ def test_ill_conditioned_saturation_is_bounded_soundly():
 @given(st.integers(0, 2**32 - 1))
 def test_saturated_chain_margin_bounds_the_exact_error(seed):
     """Section 6, agent 4 (x4 <- x3 <- x2): exact solution by piecewise Taylor series."""
-    from symabs.spec import load_spec
+    from symabs.spec.parse import load_spec
 
     ref = ReferenceSystem.build(load_spec("examples/paper_section6.toml"), "4", 2)
     rng = np.random.default_rng(seed)
@@ -444,7 +436,7 @@ def test_enclosure_along_a_curve(text, seed, w):
     }
     g, g1, g2, smooth = enclose_along(ex, curve, 2)
     for t in rng.uniform(-w, w, 3):
-        x = lambda s: {a: c[a] + s * p[a] + s * s / 2 * q[a] for a in "12"}  # noqa: E731
+        x = lambda s: {a: c[a] + s * p[a] + s * s / 2 * q[a] for a in "12"}
         h = 1e-4
         f0, fp, fm = ex.evaluate(x(t)), ex.evaluate(x(t + h)), ex.evaluate(x(t - h))
         d1, d2 = (fp - fm) / (2 * h), (fp - 2 * f0 + fm) / (h * h)
@@ -508,7 +500,7 @@ def test_refinement_budget_bounds_the_work_and_keeps_the_bound() -> None:
     [0, 1], so x1(1) = 1 exactly; x1' = 0.5 - x1 for the second: x1(1) = 0.5 (1 - e^-1))."""
     import math
 
-    from symabs.integrate import TRIALS_PER_STEP
+    from symabs.rigorous.integrate import TRIALS_PER_STEP
 
     ex = parse_expression("sat(x2 - x1, 1)", 1, {}, {"1", "2"})
     F = expression_field([ex, None], [{"1": 0, "2": 1}, {}])

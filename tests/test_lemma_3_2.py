@@ -1,5 +1,5 @@
 """Lemma 3.2 (lemma:mneighbor:contains:mmin1) (i)-(iii) as hypothesis properties over random
-digraphs, with the layers of symabs.neighbors checked against the definition, and the
+digraphs, with the layers of symabs.model.neighbors checked against the definition, and the
 vectorised all-agents layers against the per-agent ones."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from strategies import digraphs
 from proofs import run_module
 from proofs._util import closed, layer
 from proofs.lemma_3_2 import check
-from symabs.neighbors import all_layers, neighborhood, network, ordering
+from symabs.model.neighbors import all_layers, neighborhood, network, ordering
 
 
 def _g(pred):

@@ -7,7 +7,7 @@ import numpy as np
 
 from proofs import run_module
 from proofs._util import reference, spec_from
-from symabs.neighbors import neighborhood, network, zero_deviation_applies
+from symabs.model.neighbors import neighborhood, network, zero_deviation_applies
 
 
 def test_claim():
@@ -33,7 +33,7 @@ def test_path_graph_deviation_is_zero_only_when_lemma_applies():
 
 
 def test_projection_and_consistency_definition_3_3(example22):
-    from symabs.neighbors import consistent, project
+    from symabs.model.neighbors import consistent, project
 
     g = network(example22)
     rng = np.random.default_rng(3)

@@ -8,7 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from proofs import run_module
-from symabs.roots import g_sign, t_star
+from symabs.theory.times import g_sign, t_star
 
 
 def test_claims():

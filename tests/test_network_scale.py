@@ -17,16 +17,16 @@ from hypothesis import given
 from hypothesis import strategies as st
 from inprocess import cli
 
-from symabs.agent_classes import agent_classes, local_spec, zero_deviation_vector
-from symabs.certificates import verify
-from symabs.errors import SpecError
-from symabs.generate import random_geometric, rgg_edges, ring, write_network
-from symabs.neighbors import neighborhood, network, zero_deviation_applies
-from symabs.spec import load_spec, parse_spec
-from symabs.templates import DynamicsTemplate
+from symabs.certify.verify import verify
+from symabs.core.errors import SpecError
+from symabs.model.agent_classes import agent_classes, local_spec, zero_deviation_vector
+from symabs.model.neighbors import neighborhood, network, zero_deviation_applies
+from symabs.spec.generate import random_geometric, rgg_edges, ring, write_network
+from symabs.spec.parse import load_spec, parse_spec
+from symabs.spec.templates import DynamicsTemplate
 
 
-def _write(tmp_path, n, m=2, seed=3, degree=4.0, name="net.toml"):  # noqa: ANN001, ANN202
+def _write(tmp_path, n, m=2, seed=3, degree=4.0, name="net.toml"):
     text, arrays = random_geometric(n, degree=degree, m=m, seed=seed)
     write_network(tmp_path / name, text, arrays)
     return tmp_path / name
@@ -36,7 +36,7 @@ def _write(tmp_path, n, m=2, seed=3, degree=4.0, name="net.toml"):  # noqa: ANN0
 @given(st.integers(0, 7), st.integers(0, 2**31 - 1))
 def test_template_expansion_is_the_mean(degree: int, seed: int) -> None:
     """sat(mean_j(x_j - x_i), rho) expands to an expression whose value is the numpy mean."""
-    from symabs.expressions import parse_expression
+    from symabs.spec.expressions import parse_expression
 
     t = DynamicsTemplate.parse("sat(mean_j(x_j - x_i), rho)")
     nb = tuple(str(k) for k in range(2, degree + 2))
@@ -61,7 +61,7 @@ def test_template_expansion_is_the_mean(degree: int, seed: int) -> None:
         ("mean_j(x_j - x_i) + nope", "unknown name"),
     ],
 )
-def test_bad_templates_name_the_field(tmp_path, text: str, why: str) -> None:  # noqa: ANN001
+def test_bad_templates_name_the_field(tmp_path, text: str, why: str) -> None:
     p = _write(tmp_path, 30)
     src = p.read_text().replace('"sat(mean_j(x_j - x_i), rho)"', "'''" + text + "'''")
     with pytest.raises(SpecError) as exc:
@@ -80,7 +80,7 @@ def test_bad_templates_name_the_field(tmp_path, text: str, why: str) -> None:  #
         ([0, 2, 1, 3], [1, 2, 0], "non-decreasing"),
     ],
 )
-def test_bad_neighbour_files(tmp_path, indptr, indices, why) -> None:  # noqa: ANN001
+def test_bad_neighbour_files(tmp_path, indptr, indices, why) -> None:
     np.savez(tmp_path / "e.npz", indptr=np.array(indptr), indices=np.array(indices))
     text = (
         '[system]\ndimension = 2\n[network]\nagents = 3\nneighbors = "e.npz"\n'
@@ -92,13 +92,13 @@ def test_bad_neighbour_files(tmp_path, indptr, indices, why) -> None:  # noqa: A
     assert why in str(exc.value)
 
 
-def test_network_and_agents_are_exclusive(tmp_path) -> None:  # noqa: ANN001
+def test_network_and_agents_are_exclusive(tmp_path) -> None:
     p = _write(tmp_path, 20)
     with pytest.raises(SpecError, match="either"):
         parse_spec(p.read_text() + '\n[agents]\n1 = { dynamics = "0" }\n', base=tmp_path)
 
 
-def test_lazy_agents_match_an_explicit_spec(tmp_path) -> None:  # noqa: ANN001
+def test_lazy_agents_match_an_explicit_spec(tmp_path) -> None:
     spec = load_spec(_write(tmp_path, 60))
     assert len(spec.agents) == 60 and "60" in spec.agents and "61" not in spec.agents
     assert "007" not in spec.agents and 7 not in spec.agents
@@ -140,7 +140,7 @@ def test_zero_deviation_vector_against_networkx(n: int, seed: int, m: int) -> No
 
 
 @pytest.mark.parametrize("agent", ["1", "9", "33"])
-def test_local_spec_keeps_the_neighbourhood(tmp_path, agent: str) -> None:  # noqa: ANN001
+def test_local_spec_keeps_the_neighbourhood(tmp_path, agent: str) -> None:
     spec = load_spec(_write(tmp_path, 80, m=2, degree=5.0))
     m = spec.design.m
     sub = local_spec(spec, agent, m + 1)
@@ -155,7 +155,7 @@ def test_section6_classes() -> None:
     assert [c.members(k) for k in range(c.n_classes)] == [["1", "3", "4"], ["2"]]
 
 
-def test_verify_by_class_agrees_with_per_agent(tmp_path) -> None:  # noqa: ANN001
+def test_verify_by_class_agrees_with_per_agent(tmp_path) -> None:
     """Every agent's per-agent status equals its class representative's (the oracle is the
     per-agent verify of the same spec)."""
     spec = load_spec(_write(tmp_path, 40, m=2, degree=3.0, seed=11))
@@ -178,7 +178,7 @@ def test_verify_by_class_agrees_with_per_agent(tmp_path) -> None:  # noqa: ANN00
     assert sorted(a for c in js["classes"] for a in c["members"]) == sorted(spec.agents)
 
 
-def test_wrong_constant_is_refuted_by_class(tmp_path) -> None:  # noqa: ANN001
+def test_wrong_constant_is_refuted_by_class(tmp_path) -> None:
     p = _write(tmp_path, 50, m=1, degree=4.0)
     text = p.read_text().replace('"sat(mean_j(x_j - x_i), rho)"', '"sat(sum_j(x_j - x_i), rho)"')
     spec = parse_spec(text, base=tmp_path)
@@ -189,7 +189,7 @@ def test_wrong_constant_is_refuted_by_class(tmp_path) -> None:  # noqa: ANN001
     assert int(cert.exit_code) == 1
 
 
-def test_cli_generate_and_verify(tmp_path) -> None:  # noqa: ANN001
+def test_cli_generate_and_verify(tmp_path) -> None:
     out = tmp_path / "g.toml"
     code, so, err = cli("generate", "rgg", "--agents", "1500", "--m", "2", "--out", str(out))
     assert code == 0, err
@@ -212,17 +212,17 @@ def test_ring_generator_is_heterogeneous() -> None:
     assert len(agent_classes(spec).keys) == 12
 
 
-def test_high_degree_and_bad_files(tmp_path) -> None:  # noqa: ANN001
+def test_high_degree_and_bad_files(tmp_path) -> None:
     """A star of degree 300 expands within the nesting limit (balanced sums); a plain .npy
     and an agent above MAX_DEGREE are one-line errors naming network.neighbors."""
-    from symabs.network_section import MAX_DEGREE
+    from symabs.spec.network import MAX_DEGREE
 
     def star(n: int, name: str) -> str:
         indptr = np.concatenate([[0], [n - 1], np.ones(n - 1, dtype=int)]).cumsum()
         indices = np.concatenate([np.arange(1, n), np.zeros(n - 1, dtype=int)])
         np.savez(tmp_path / name, indptr=indptr, indices=indices)
         return (
-            '[system]\ndimension = 2\n[parameters]\nrho = 10\n[network]\n'
+            "[system]\ndimension = 2\n[parameters]\nrho = 10\n[network]\n"
             f'agents = {n}\nneighbors = "{name}"\ndynamics = "sat(mean_j(x_j - x_i), rho)"\n'
         )
 

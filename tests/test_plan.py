@@ -1,8 +1,8 @@
-"""Planning on TS_i (symabs.plan, symabs.tasks): both examples reach every goal, and every
+"""Planning on TS_i (symabs.apps.planner, symabs.spec.tasks): both examples reach every goal, and every
 executed step is checked against Definition 3.14 (conditionCC) by a simulation written HERE
 from the paper's formulas -- the reference IVP of Definition 3.4 (Cases (i)/(ii)), the law
 (feedback:ki) = (feedback:ki1) + (feedback:ki2) + (feedback:ki3:plan) with w_i of
-(vector:wi), our own RK4 of the coupled closed loop -- not symabs.control: each agent lands
+(vector:wi), our own RK4 of the coupled closed loop -- not symabs.apps.closed_loop: each agent lands
 in its chosen cell at dt with |k_i(t)| <= v_max (controler:consistency).  Also: choices lie
 in the engine's Post_i, avoid obstacles (exact), visit waypoints in order; tasks validation
 names the field; infeasible and gave-up outcomes."""
@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from symabs.certificates import verify
-from symabs.errors import SpecError
-from symabs.plan import load_plan_spec, plan
-from symabs.tasks import parse_tasks, split_tasks
-from symabs.transys import AgentAbstraction
+from symabs.apps.planner import load_plan_spec, plan
+from symabs.certify.verify import verify
+from symabs.core.errors import SpecError
+from symabs.engine.transys import AgentAbstraction
+from symabs.spec.tasks import parse_tasks, split_tasks
 
 EX = Path(__file__).resolve().parent.parent / "examples"
 WS = ((Fraction(-10), Fraction(10)), (Fraction(-10), Fraction(10)))

@@ -7,12 +7,12 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.collections import LineCollection, PolyCollection
+from matplotlib.figure import Figure
 
-from symabs import plot  # noqa: E402
-from symabs.report import run_job  # noqa: E402
-from symabs.spec import load_spec  # noqa: E402
+from symabs import plot
+from symabs.apps.main_job import run_job
+from symabs.spec.parse import load_spec
 
 
 @pytest.fixture(scope="module")
@@ -20,12 +20,12 @@ def job():
     return run_job(load_spec("examples/paper_section6.toml"), compare=False, parallel=False)
 
 
-def _drawn(monkeypatch, draw, *args) -> Figure:  # noqa: ANN001
+def _drawn(monkeypatch, draw, *args) -> Figure:
     """The Figure a plot function saves (its savefig still runs)."""
     seen = []
     original = Figure.savefig
 
-    def spy(self, *a, **k):  # noqa: ANN001, ANN002, ANN003, ANN202
+    def spy(self, *a, **k):
         seen.append(self)
         return original(self, *a, **k)
 
@@ -77,13 +77,18 @@ def test_study_figure_one_series_per_sweep_and_shared_tables_timed_once(tmp_path
     distinct tables are those of 1 (= 3), 2 and, at m = 1, 4)."""
     from fractions import Fraction
 
-    from symabs.study import study
+    from symabs.apps.study import study
 
-    res = study(load_spec("examples/paper_section6.toml"), [1, 2],
-                lambda_low=[Fraction(2, 5), Fraction(1, 2)])  # fmt: skip
+    res = study(
+        load_spec("examples/paper_section6.toml"),
+        [1, 2],
+        lambda_low=[Fraction(2, 5), Fraction(1, 2)],
+    )
     fig = _drawn(monkeypatch, plot.study_figure, res, tmp_path / "s.png")
     design, cost, seconds = fig.axes
-    dt = {ln.get_label(): list(ln.get_xdata()) for ln in design.lines if ln.get_label()[:3] == "dt "}
+    dt = {
+        ln.get_label(): list(ln.get_xdata()) for ln in design.lines if ln.get_label()[:3] == "dt "
+    }
     assert dt == {"dt lambda_low=2/5": [1, 2], "dt lambda_low=1/2": [1, 2]}
     for ln in seconds.lines:
         lam = ln.get_label().split("=")[1]

@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 from conftest import run_cli
 
-from symabs.certificates import verify
-from symabs.spec import load_spec, parse_spec
-from symabs.status import ExitCode, Status
+from symabs.certify.verify import verify
+from symabs.core.status import ExitCode, Status
+from symabs.spec.parse import load_spec, parse_spec
 
 SPECS = Path(__file__).parent / "specs"
 
@@ -74,7 +74,7 @@ def test_looser_declared_constant_is_reported():
     js = cert.to_json()
     assert js["constants"]["M"]["certified"] == "10" and js["constants"]["M"]["value"] == "1000000"
     assert cert.exit_code is ExitCode.OK  # a loose but true M proves, and the engine agrees:
-    from symabs.transys import AgentAbstraction
+    from symabs.engine.transys import AgentAbstraction
 
     res = AgentAbstraction(cert.design, "1").post([[41, 30], [30, 30]])
     assert res.successors and res.eps < 1e-6  # the margin no longer grows with the declared M

@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from proofs import run_module
-from symabs.bounds import H_float, H_interval, H_series
+from symabs.theory.bounds import H_float, H_interval, H_series
 
 
 def test_claim():
@@ -29,7 +29,7 @@ def test_closed_form_cancellation_avoided():
     # for small L2 t the closed form cancels catastrophically; the evaluator must not
     import sympy as sp
 
-    from symabs.bounds import HSYMS, H_closed_form
+    from symabs.theory.bounds import HSYMS, H_closed_form
 
     t, L1, L2, N, M = HSYMS
     exact = sp.N(H_closed_form(6).subs({t: sp.Rational(1, 10**4), L1: 1, L2: 1, N: 1, M: 1}), 60)
@@ -37,12 +37,12 @@ def test_closed_form_cancellation_avoided():
     assert abs(v - float(exact)) / float(exact) < 1e-12
     naive = sum(
         float(c) * 1e-4**j * np.exp(1e-4)
-        for j, c in __import__("symabs.bounds", fromlist=["H_coefficients"])
+        for j, c in __import__("symabs.theory.bounds", fromlist=["H_coefficients"])
         .H_coefficients(6)[0]
         .items()
     ) + sum(
         float(c) * 1e-4**j
-        for j, c in __import__("symabs.bounds", fromlist=["H_coefficients"])
+        for j, c in __import__("symabs.theory.bounds", fromlist=["H_coefficients"])
         .H_coefficients(6)[1]
         .items()
     )

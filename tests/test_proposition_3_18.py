@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from proofs import run_module
-from symabs.dynamics import Dynamics
-from symabs.transys import AgentAbstraction
+from symabs.engine.transys import AgentAbstraction
+from symabs.model.dynamics import Dynamics
 
 
 def _rk4_ref(dyn, order, nbrs, X0, T, n):
@@ -117,7 +117,7 @@ def test_closed_loop_claim():
 
 
 def test_engine_closed_loop_and_plan(section6, section6_design):
-    from symabs.control import execute_plan
+    from symabs.apps.closed_loop import execute_plan
 
     D = section6_design
     abs_ = {i: AgentAbstraction(D, i) for i in section6.agents}

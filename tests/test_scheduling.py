@@ -1,4 +1,4 @@
-"""Where work runs (symabs.scheduling): the forked Background of ``symabs run`` gives what the
+"""Where work runs (symabs.core.scheduling): the forked Background of ``symabs run`` gives what the
 work gives in process, raises the child's error once, never outlives its caller and stays
 in process where a child is not allowed."""
 
@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from symabs.errors import ResourceRefusal, SpecError
-from symabs.scheduling import Background, cores
+from symabs.core.errors import ResourceRefusal, SpecError
+from symabs.core.scheduling import Background, cores
 
 TWO = pytest.mark.skipif(cores() < 2, reason="the child runs only with a second core")
 
@@ -39,7 +39,7 @@ def _killed(_: object) -> None:
     os.kill(os.getpid(), signal.SIGKILL)
 
 
-def _unpicklable(path: str):  # noqa: ANN202
+def _unpicklable(path: str):
     with open(path, "a") as f:
         f.write("ran\n")
     return lambda: 42
@@ -141,7 +141,7 @@ def test_the_child_dies_with_its_parent():
 
     code = (
         "import os, sys, time\n"
-        "from symabs.scheduling import Background\n"
+        "from symabs.core.scheduling import Background\n"
         "from test_scheduling import _sleep\n"
         "bg = Background(_sleep, 60.0)\n"
         "print(bg.proc.pid, flush=True)\n"
@@ -149,8 +149,13 @@ def test_the_child_dies_with_its_parent():
         "os.kill(os.getpid(), 9)\n"  # no finally, no atexit: only the kernel can help
     )
     here = str(Path(__file__).parent)
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True,
-                            cwd=here, env={**__import__("os").environ, "PYTHONPATH": here})  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code],
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=here,
+        env={**__import__("os").environ, "PYTHONPATH": here},
+    )
     pid = int(proc.stdout.readline())  # the child holds the pipe too: read one line only
     proc.wait()
     proc.stdout.close()
@@ -176,9 +181,9 @@ def test_run_without_matplotlib_is_bad_input_and_writes_nothing(tmp_path, monkey
 
 def test_failed_figures_leave_no_partial_file(tmp_path, monkeypatch):
     import symabs.plot
-    from symabs.run_commands import _figures
+    from symabs.cli.run import _figures
 
-    def broken(panels, path):  # noqa: ANN001, ANN202
+    def broken(panels, path):
         Path(path).write_bytes(b"half a png")
         raise OSError("disk full")
 

@@ -65,8 +65,10 @@ def test_refuted_claims_have_an_errata_entry(claims):
 
 def test_initial_distances_by_hand(claims):
     # (9,4)-(4,4) = (5,0); (4,4)-(-6,6) = (10,-2)
-    assert "|x_1(0) - x_2(0)|^2 = 25 <= rho^2 = 100" in claims[
-        "Section 6: initial distance of agents 1, 2"].detail  # fmt: skip
+    assert (
+        "|x_1(0) - x_2(0)|^2 = 25 <= rho^2 = 100"
+        in claims["Section 6: initial distance of agents 1, 2"].detail
+    )
     c = claims["Section 6: initial distance of agents 2, 3"]
     assert 10**2 + 2**2 == 104 > 100 and c.counterexample["distance_sq"] == "104"
     assert c.counterexample["sup_norm"] == "10" and "sup norm 10" in c.detail
@@ -123,11 +125,11 @@ def test_grid_by_hand(claims):
 
 
 # -- the figure: an independent oracle --------------------------------------------------------
-def _cell(x) -> tuple[int, int]:  # noqa: ANN001
+def _cell(x) -> tuple[int, int]:
     return tuple(min(max(math.floor((c - LO) / SIDE), 0), N - 1) for c in x)
 
 
-def _center(k) -> np.ndarray:  # noqa: ANN001
+def _center(k) -> np.ndarray:
     return np.array([LO + (a + 0.5) * SIDE for a in k])
 
 
@@ -145,8 +147,10 @@ def _towards(x: np.ndarray, c: np.ndarray, t: float) -> np.ndarray:
 def _ball(c: np.ndarray, r: float) -> set[tuple[int, int]]:
     """Cells (closed squares) meeting the closed ball B(c, r)."""
     out = set()
-    rng = [range(max(int((c[j] - LO - r) / SIDE) - 1, 0), min(int((c[j] - LO + r) / SIDE) + 2, N))
-           for j in range(2)]  # fmt: skip
+    rng = [
+        range(max(int((c[j] - LO - r) / SIDE) - 1, 0), min(int((c[j] - LO + r) / SIDE) + 2, N))
+        for j in range(2)
+    ]
     for a in rng[0]:
         for b in rng[1]:
             lo = np.array([LO + a * SIDE, LO + b * SIDE])
@@ -160,7 +164,7 @@ def _x2_cells(K: int = 9) -> list[tuple[int, int]]:
     return [_cell((4 - k * DT, 4 - 4 * k * DT)) for k in range(K + 1)]
 
 
-def _reach(x0, post, K: int = 9) -> tuple[list[int], int]:  # noqa: ANN001
+def _reach(x0, post, K: int = 9) -> tuple[list[int], int]:
     cur, hist, union = {_cell(x0)}, [1], {_cell(x0)}
     for k in range(K):
         cur = set().union(*(post(c, k) for c in sorted(cur)))
@@ -212,7 +216,7 @@ def test_thorough_agent_4_and_closed_loop_by_oracle():
     plan = [tuple(p) for p in json.loads(re.search(r"red cells\) (\[\[.*?\]\])", cl.detail)[1])]
     x2 = _x2_cells()
 
-    def post(cell, k):  # noqa: ANN001, ANN202
+    def post(cell, k):
         X = np.array([[_center(cell), _center(plan[k]), _center(x2[k])]])
         return _ball(_chi4(X)[0], R)
 

@@ -7,8 +7,8 @@ from fractions import Fraction
 
 import pytest
 
-from symabs.errors import ExpressionError, HypothesisViolation, SpecError
-from symabs.spec import parse_spec
+from symabs.core.errors import ExpressionError, HypothesisViolation, SpecError
+from symabs.spec.parse import parse_spec
 
 BASE = """
 [system]
@@ -122,8 +122,12 @@ BAD = [
     ("bad m", BASE.replace("m = 1", "m = 0"), "design.m", "0"),
     ("bad zeta", BASE + 'zeta = "whatever"\n', "design.zeta", "whatever"),
     ("unknown section", BASE + "[extra]\nx = 1\n", "extra", "unknown section"),
-    ("initial state outside the workspace",
-     BASE + "[scenario]\ninitial = { 1 = [11, 0], 2 = [0, 0] }\n", "scenario.initial.1", "outside"),
+    (
+        "initial state outside the workspace",
+        BASE + "[scenario]\ninitial = { 1 = [11, 0], 2 = [0, 0] }\n",
+        "scenario.initial.1",
+        "outside",
+    ),
     ("lambda missing", BASE.replace('lambda_high = "9/10"', ""), "design.lambda_high", "missing"),
 ]
 
@@ -163,7 +167,7 @@ def test_injection_never_runs(tmp_path):
     ],
 )
 def test_restricted_parser_rejects(expr):
-    from symabs.expressions import parse_expression
+    from symabs.spec.expressions import parse_expression
 
     with pytest.raises(ExpressionError):
         parse_expression(expr, 2, {}, {"1", "2"})

@@ -13,29 +13,27 @@ import numpy as np
 import pytest
 from inprocess import cli
 
-from symabs.design import design
-from symabs.errors import ResourceRefusal, SpecError
-from symabs.generate import ring
-from symabs.spec import load_spec, parse_spec
-from symabs.store import build_store, open_store
-from symabs.transys import AgentAbstraction
+from symabs.core.errors import ResourceRefusal, SpecError
+from symabs.engine.store import build_store, open_store
+from symabs.engine.transys import AgentAbstraction
+from symabs.spec.generate import ring
+from symabs.spec.parse import load_spec, parse_spec
+from symabs.theory.design import design
 
 zarr = pytest.importorskip("zarr")
 
 
-
-
 @pytest.fixture(scope="module")
-def section6_store(tmp_path_factory):  # noqa: ANN001, ANN201
+def section6_store(tmp_path_factory):
     spec = load_spec("examples/paper_section6.toml")
     path = tmp_path_factory.mktemp("store") / "s6.zarr"
     with pytest.MonkeyPatch.context() as mp:  # agent 4 (about 3 min) is left out at 60 s
-        mp.setattr("symabs.store.TIME_LIMIT_S", 60.0)
+        mp.setattr("symabs.engine.store.TIME_LIMIT_S", 60.0)
         build = build_store(spec, path)  # every agent: agent 4 is left out (over the limit)
     return spec, path, build
 
 
-def test_section6_store_contents(section6_store) -> None:  # noqa: ANN001
+def test_section6_store_contents(section6_store) -> None:
     spec, path, build = section6_store
     js = build.to_json()
     assert js["shared"] == [["1", "3"]]  # identical agents up to renaming share a table
@@ -48,7 +46,7 @@ def test_section6_store_contents(section6_store) -> None:  # noqa: ANN001
 
 
 @pytest.mark.parametrize("agent", ["1", "2", "3"])
-def test_store_post_equals_the_engine(section6_store, agent: str) -> None:  # noqa: ANN001
+def test_store_post_equals_the_engine(section6_store, agent: str) -> None:
     spec, path, _ = section6_store
     ab_store = open_store(path).abstraction(agent)
     ab = AgentAbstraction(design(spec), agent)
@@ -60,7 +58,7 @@ def test_store_post_equals_the_engine(section6_store, agent: str) -> None:  # no
     assert np.array_equal(dropped_s, dropped)
 
 
-def test_store_reads_rows_not_the_whole_table(section6_store) -> None:  # noqa: ANN001
+def test_store_reads_rows_not_the_whole_table(section6_store) -> None:
     spec, path, _ = section6_store
     ab = open_store(path).abstraction("1")
     rows = ab._patterns.delta  # a view that reads rows from zarr on demand
@@ -68,26 +66,26 @@ def test_store_reads_rows_not_the_whole_table(section6_store) -> None:  # noqa: 
     assert rows[np.array([5, 5, 7568])].shape == (3, 2)
 
 
-def test_stale_store_is_refused(section6_store) -> None:  # noqa: ANN001
+def test_stale_store_is_refused(section6_store) -> None:
     _, path, _ = section6_store
     with pytest.raises(SpecError, match="another spec"):
         open_store(path).check_spec(load_spec("examples/paper_example22.toml"))
 
 
-def test_requested_agent_over_the_limits_writes_nothing(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+def test_requested_agent_over_the_limits_writes_nothing(tmp_path, monkeypatch) -> None:
     spec = load_spec("examples/paper_section6.toml")
-    monkeypatch.setattr("symabs.store.TIME_LIMIT_S", 60.0)  # agent 4: estimated 186 s
+    monkeypatch.setattr("symabs.engine.store.TIME_LIMIT_S", 60.0)  # agent 4: estimated 186 s
     with pytest.raises(ResourceRefusal, match="57,289,761"):
         build_store(spec, tmp_path / "x.zarr", agents=["4"])
     assert not (tmp_path / "x.zarr").exists()
 
 
-def _bits(store_path, table: str, name: str) -> np.ndarray:  # noqa: ANN001
+def _bits(store_path, table: str, name: str) -> np.ndarray:
     a = open_store(store_path).root[f"tables/{table}/{name}"][:]
     return np.ascontiguousarray(a).view(np.uint64)
 
 
-def _same_bits(a, b) -> None:  # noqa: ANN001
+def _same_bits(a, b) -> None:
     A, B = open_store(a), open_store(b)
     assert [t["agents"] for t in A.attrs["tables"]] == [t["agents"] for t in B.attrs["tables"]]
     for ta, tb in zip(A.attrs["tables"], B.attrs["tables"], strict=True):
@@ -98,7 +96,7 @@ def _same_bits(a, b) -> None:  # noqa: ANN001
             assert np.array_equal(_bits(a, ta["table"], name), _bits(b, ta["table"], name))
 
 
-def test_local_cluster_build_is_bit_for_bit(tmp_path, local_cluster) -> None:  # noqa: ANN001
+def test_local_cluster_build_is_bit_for_bit(tmp_path, local_cluster) -> None:
     spec = parse_spec(ring(6, half_width=2))
     build_store(spec, tmp_path / "in.zarr")
     res = build_store(spec, tmp_path / "lc.zarr", scheduler=local_cluster.scheduler_address)
@@ -107,7 +105,7 @@ def test_local_cluster_build_is_bit_for_bit(tmp_path, local_cluster) -> None:  #
     _same_bits(tmp_path / "in.zarr", tmp_path / "lc.zarr")
 
 
-def test_dask_process_pool_is_bit_for_bit(tmp_path) -> None:  # noqa: ANN001
+def test_dask_process_pool_is_bit_for_bit(tmp_path) -> None:
     pytest.importorskip("dask")
     spec = parse_spec(ring(3, half_width=2))
     build_store(spec, tmp_path / "in.zarr")
@@ -135,9 +133,9 @@ cbar = "1/2"
 """
 
 
-def test_general_engine_store_in_chunks(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+def test_general_engine_store_in_chunks(tmp_path, monkeypatch) -> None:
     """A non-translation-invariant agent: chunks of configurations are the tasks."""
-    import symabs.store as store
+    import symabs.engine.store as store
 
     spec = parse_spec(NON_INVARIANT)
     D = design(spec)
@@ -150,13 +148,15 @@ def test_general_engine_store_in_chunks(tmp_path, monkeypatch) -> None:  # noqa:
     t = st.tables["1"]
     tab = ab.table()
     assert (t["transitions"], t["dropped"], t["blocking"]) == (
-        tab.transitions, tab.dropped, tab.blocking
-    )  # fmt: skip
+        tab.transitions,
+        tab.dropped,
+        tab.blocking,
+    )
     cfg = ab.configurations(np.arange(n))
     assert st.abstraction("1").posts(cfg)[0] == ab.posts(cfg)[0]
 
 
-def test_cli_store_round_trip(tmp_path) -> None:  # noqa: ANN001
+def test_cli_store_round_trip(tmp_path) -> None:
     s6 = "examples/paper_section6.toml"
     code, so, err = cli("table", s6, "--store", str(tmp_path / "c.zarr"), "--agent", "1", "--json")
     assert code == 0, err
@@ -176,14 +176,14 @@ def test_cli_store_round_trip(tmp_path) -> None:  # noqa: ANN001
     assert code == 2 and "--store" in err
 
 
-def test_run_and_plan_read_the_store(section6_store, tmp_path) -> None:  # noqa: ANN001
+def test_run_and_plan_read_the_store(section6_store, tmp_path) -> None:
     """Reachability and the closed loop from the store give the cells of the in-process job
     (Section 6: 154 / 208 / 187 over 9 steps)."""
     _, path, _ = section6_store
     s6 = "examples/paper_section6.toml"
     code, so, err = cli(
         "run", s6, "--out", str(tmp_path / "a"), "--store", str(path), "--no-compare"
-    )  # fmt: skip
+    )
     assert code == 0, err
     assert "read from the store" in err
     rep = json.loads((tmp_path / "a" / "report.json").read_text())
@@ -191,19 +191,20 @@ def test_run_and_plan_read_the_store(section6_store, tmp_path) -> None:  # noqa:
     # agents 1 and 3 are read from the store: no table is shared in this run
     assert rep["shared_pattern_tables"] == [] and "sharing" not in so
     assert rep["abstractions"]["1"]["shares_pattern_table_with"] is None
-    code, so, err = cli("run", "examples/section6_plan.toml", "--out", str(tmp_path / "b"),
-                        "--store", str(path))  # fmt: skip
+    code, so, err = cli(
+        "run", "examples/section6_plan.toml", "--out", str(tmp_path / "b"), "--store", str(path)
+    )
     assert code == 2 and "another spec" in err
 
 
-def _copy(src, dst):  # noqa: ANN001, ANN202
+def _copy(src, dst):
     import shutil
 
     shutil.copytree(src, dst)
     return dst
 
 
-def test_damaged_stores_are_refused(section6_store, tmp_path) -> None:  # noqa: ANN001
+def test_damaged_stores_are_refused(section6_store, tmp_path) -> None:
     """A missing chunk never reads as zeros (NaN fill), hand-edited attributes are caught
     by the digest, and every damage is one line, exit 2 (review findings U1, U2, C9)."""
     import shutil
@@ -216,7 +217,9 @@ def test_damaged_stores_are_refused(section6_store, tmp_path) -> None:  # noqa: 
     assert code == 2 and "missing" in err and so == "", err
     t = _copy(path, tmp_path / "attrs.zarr")
     meta = json.loads((t / "zarr.json").read_text())
-    meta["attributes"]["spec_text"] = meta["attributes"]["spec_text"].replace("vmax = 5", "vmax = 4")
+    meta["attributes"]["spec_text"] = meta["attributes"]["spec_text"].replace(
+        "vmax = 5", "vmax = 4"
+    )
     (t / "zarr.json").write_text(json.dumps(meta))
     code, so, err = cli("post", "--store", str(t), *cells)
     assert code == 2 and "changed after the build" in err, err
@@ -226,7 +229,7 @@ def test_damaged_stores_are_refused(section6_store, tmp_path) -> None:  # noqa: 
     assert code == 2 and "Traceback" not in err and len(err.splitlines()) == 1, err
 
 
-def test_a_foreign_zarr_group_is_not_overwritten(tmp_path) -> None:  # noqa: ANN001
+def test_a_foreign_zarr_group_is_not_overwritten(tmp_path) -> None:
     d = tmp_path / "precious"
     zarr.open_group(str(d), mode="w").attrs["mine"] = 1
     (d / "thesis.txt").write_text("years of work")
@@ -235,9 +238,9 @@ def test_a_foreign_zarr_group_is_not_overwritten(tmp_path) -> None:  # noqa: ANN
     assert (d / "thesis.txt").read_text() == "years of work"
 
 
-def test_chunks_missing_after_the_build_are_an_error(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+def test_chunks_missing_after_the_build_are_an_error(tmp_path, monkeypatch) -> None:
     """Workers that write to a store the client does not see (no shared file system)."""
-    import symabs.store as store
+    import symabs.engine.store as store
 
     monkeypatch.setattr(store, "build_task", _skip)
     spec = load_spec("examples/paper_section6.toml")
@@ -246,7 +249,13 @@ def test_chunks_missing_after_the_build_are_an_error(tmp_path, monkeypatch) -> N
     assert not (tmp_path / "s.zarr").exists()
 
 
-def _skip(job):  # noqa: ANN001, ANN202
+def _skip(job):
     """A task that writes nothing where the client looks."""
-    return {"table": job["table"], "transitions": 0, "dropped": 0, "blocking": 0,
-            "eps_max": 0.0, "seconds": 0.0}  # fmt: skip
+    return {
+        "table": job["table"],
+        "transitions": 0,
+        "dropped": 0,
+        "blocking": 0,
+        "eps_max": 0.0,
+        "seconds": 0.0,
+    }

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from fractions import Fraction
 
-from symabs.design import design
-from symabs.spec import load_spec
-from symabs.study import study
-from symabs.transys import AgentAbstraction, shared_groups
+from symabs.apps.study import study
+from symabs.engine.transys import AgentAbstraction, shared_groups
+from symabs.spec.parse import load_spec
+from symabs.theory.design import design
 
 
 def test_section6_study_rows():
@@ -29,9 +29,10 @@ def test_shared_table_is_the_same_table():
     p1, p3 = abs_["1"].patterns(), abs_["3"].patterns()
     assert p1.delta is p3.delta and p3.abstraction is abs_["3"]
     # the same rule for the same relative configuration, agent 2 being the neighbour of both
-    assert abs_["1"].post([[20, 20], [25, 22]]).successors == abs_["3"].post(
-        [[20, 20], [25, 22]]
-    ).successors
+    assert (
+        abs_["1"].post([[20, 20], [25, 22]]).successors
+        == abs_["3"].post([[20, 20], [25, 22]]).successors
+    )
 
 
 def test_example22_study_without_building():
@@ -41,22 +42,27 @@ def test_example22_study_without_building():
         assert r["agents"]["4"]["patterns"] == 1  # agent 4 has no neighbours
 
 
-def _untimed(rows):  # noqa: ANN001, ANN202
+def _untimed(rows):
     """Rows without the measured build time and memory."""
     out = []
     for r in rows:
-        r = {**r, "agents": {i: {k: v for k, v in a.items() if k not in ("build_s", "peak_MiB")}
-                             for i, a in r.get("agents", {}).items()}}  # fmt: skip
+        r = {
+            **r,
+            "agents": {
+                i: {k: v for k, v in a.items() if k not in ("build_s", "peak_MiB")}
+                for i, a in r.get("agents", {}).items()
+            },
+        }
         out.append(r)
     return out
 
 
-def test_study_sweep_on_a_local_cluster(local_cluster) -> None:  # noqa: ANN001
+def test_study_sweep_on_a_local_cluster(local_cluster) -> None:
     """Each design point a task on two worker processes: the same rows, in the same order."""
     from fractions import Fraction as F
 
-    from symabs.spec import load_spec
-    from symabs.study import study
+    from symabs.apps.study import study
+    from symabs.spec.parse import load_spec
 
     spec = load_spec("examples/paper_section6.toml")
     kw = dict(lambda_low=[F(2, 5), F(1, 2)], dmax=[None, F(1, 2)])
@@ -70,7 +76,7 @@ def test_study_sweep_on_a_local_cluster(local_cluster) -> None:  # noqa: ANN001
 
 def _layers_oracle(edges: dict[str, list[str]], i: str, m: int) -> list[set[str]]:
     """The non-empty layers N_i^1..N_i^m by breadth-first search over in-neighbours
-    (Definition 2.1), written here independently of symabs.neighbors."""
+    (Definition 2.1), written here independently of symabs.model.neighbors."""
     seen, frontier, out = {i}, {i}, []
     for _ in range(m):
         nxt = {j for k in frontier for j in edges.get(k, []) if j not in seen}

@@ -1,5 +1,5 @@
-"""Coordinate symmetries of the reference IVP (symabs.symmetry) and the pattern tables that
-integrate one offset pattern per orbit (symabs.transys, Definition 3.15 individual:ts).
+"""Coordinate symmetries of the reference IVP (symabs.model.symmetry) and the pattern tables that
+integrate one offset pattern per orbit (symabs.engine.transys, Definition 3.15 individual:ts).
 
 The rule is attacked with evaluations: whenever it accepts Q for an expression, f(Q x) must
 equal Q f(x) numerically (an oracle independent of the rule).  The tables built with the
@@ -16,11 +16,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import exprs
 
-from symabs.design import design
-from symabs.expressions import parse_expression
-from symabs.spec import load_spec, parse_spec
-from symabs.symmetry import SignedPermutation, equivariant, signed_permutations, symmetry_group
-from symabs.transys import AgentAbstraction
+from symabs.engine.transys import AgentAbstraction
+from symabs.model.symmetry import (
+    SignedPermutation,
+    equivariant,
+    signed_permutations,
+    symmetry_group,
+)
+from symabs.spec.expressions import parse_expression
+from symabs.spec.parse import load_spec, parse_spec
+from symabs.theory.design import design
 
 SECTION6 = "examples/paper_section6.toml"
 AGENTS = {"1", "2", "3"}
@@ -146,13 +151,15 @@ def test_fewer_symmetries_still_give_the_same_posts(dynamics, workspace, count):
 def test_each_node_is_typed_once(monkeypatch):
     """Nested elementwise functions: one visit per node (the rule was exponential in the
     depth, 33 s for 21 levels of sin)."""
-    import symabs.symmetry as sm
+    import symabs.model.symmetry as sm
 
     text = "sin(" * 50 + "x2 - x1" + ")" * 50
     ex = parse(text)
     calls = []
     real = sm._kind_of
-    monkeypatch.setattr(sm, "_kind_of", lambda node, q, memo: calls.append(1) or real(node, q, memo))
+    monkeypatch.setattr(
+        sm, "_kind_of", lambda node, q, memo: calls.append(1) or real(node, q, memo)
+    )
     q = signed_permutations(2)[3]
     assert equivariant(ex.root, q)  # sin is odd
     assert len(calls) <= 53  # 50 sin nodes, the difference and its two positions
@@ -215,15 +222,19 @@ def test_orbit_counts_of_three_members():
 
 
 @settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), which=st.sampled_from(["1", "4"]),
-       dyn=st.sampled_from(["sat(x2 - x1, rho)", "sat(x2 - x1 + [1, 0], rho)",
-                            "sat(x2 - x1 + 1, rho)"]))  # fmt: skip
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    which=st.sampled_from(["1", "4"]),
+    dyn=st.sampled_from(
+        ["sat(x2 - x1, rho)", "sat(x2 - x1 + [1, 0], rho)", "sat(x2 - x1 + 1, rho)"]
+    ),
+)
 def test_compiled_representatives_equal_numpy(seed, which, dyn):
     """compiled_orbits.representative_range on a random key range of a 42 x 42 grid (agent
     4: 4.7e7 patterns) against AgentAbstraction.canonical (numpy) and realizable: a pattern
     is marked exactly when it is realizable and its own orbit's representative."""
-    from symabs.compiled_orbits import group_arrays, representative_range
-    from symabs.pattern_table import _digits_of, _pattern_offsets, realizable
+    from symabs.engine.pattern_table import _digits_of, _pattern_offsets, realizable
+    from symabs.rigorous.compiled.orbits import group_arrays, representative_range
 
     spec = _variant(dyn)
     D = design(dataclasses.replace(spec, design=dataclasses.replace(spec.design, dmax=None)))
@@ -244,7 +255,7 @@ def test_compiled_representatives_equal_numpy(seed, which, dyn):
 
 def test_cells_on_demand_equal_the_stored_ones(monkeypatch):
     """Tables over MATERIALIZE patterns apply the rule to the patterns asked for."""
-    import symabs.pattern_table as pt_mod
+    import symabs.engine.pattern_table as pt_mod
 
     D = design(parse_spec(REPULSIVE.replace("LAM", "2/5")))
     stored = AgentAbstraction(D, "2").table()
@@ -253,7 +264,10 @@ def test_cells_on_demand_equal_the_stored_ones(monkeypatch):
     lazy = ab.table()
     assert ab.patterns()._cells is None
     assert (lazy.transitions, lazy.dropped, lazy.blocking) == (
-        stored.transitions, stored.dropped, stored.blocking)  # fmt: skip
+        stored.transitions,
+        stored.dropped,
+        stored.blocking,
+    )
     for k in range(0, lazy.n_configurations, 7):
         assert lazy.successors(k) == stored.successors(k)
 
@@ -261,7 +275,7 @@ def test_cells_on_demand_equal_the_stored_ones(monkeypatch):
 def test_compiled_and_numpy_representatives_build_the_same_table(monkeypatch):
     """PatternTable.build takes its representatives from the compiled kernel or from
     AgentAbstraction.canonical (numpy): the same table, orbits and counts."""
-    import symabs.pattern_table as pt_mod
+    import symabs.engine.pattern_table as pt_mod
 
     D = design(parse_spec(REPULSIVE.replace("LAM", "2/5")))
     out = []
@@ -277,9 +291,12 @@ def test_compiled_and_numpy_representatives_build_the_same_table(monkeypatch):
 
 
 @settings(max_examples=12, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), which=st.sampled_from(["1", "4"]),
-       dyn=st.sampled_from(["sat(x2 - x1, rho)", "sat(x2 - x1 + [1, 0], rho)", "x2 - x1"]),
-       ws=st.sampled_from(["[[-3, 3], [-3, 3]]", "[[-3, 3], [-2, 2]]"]))  # fmt: skip
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    which=st.sampled_from(["1", "4"]),
+    dyn=st.sampled_from(["sat(x2 - x1, rho)", "sat(x2 - x1 + [1, 0], rho)", "x2 - x1"]),
+    ws=st.sampled_from(["[[-3, 3], [-3, 3]]", "[[-3, 3], [-2, 2]]"]),
+)
 def test_compiled_orbits_and_unfolding_equal_numpy(seed, which, dyn, ws):
     """pattern_table._representatives and _unfold compiled (compiled_orbits:
     representative_range, unfold_orbits, in threads) against the numpy path
@@ -287,7 +304,7 @@ def test_compiled_orbits_and_unfolding_equal_numpy(seed, which, dyn, ws):
     least keys among the patterns an oracle here finds realizable (per axis, the offsets
     with the own 0 span at most count - 1 cells); the same orbit sizes; the same unfolded
     pairs bit for bit, -0.0 included, on random representative pairs."""
-    from symabs.pattern_table import _pattern_offsets, _representatives, _unfold
+    from symabs.engine.pattern_table import _pattern_offsets, _representatives, _unfold
 
     text = open(SECTION6).read().split("[scenario]")[0]  # its initial states lie outside
     text = text.replace('dynamics = "sat(x2 - x1, rho)"', f'dynamics = "{dyn}"')

@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 
 from proofs import run_module
 from proofs._util import spec_from
-from symabs.certificates import verify
-from symabs.exact import Surd
+from symabs.certify.verify import verify
+from symabs.core.exact import Surd
 
 
 def test_claims():
@@ -65,15 +65,23 @@ def test_alpha_not_proved_when_dt_beyond_tbar():
     cert = verify(_path_spec(dt="9/10", dmax="1/100"), falsify=False)
     obl = {o.id: o for o in cert.obligations}
     assert obl["dt.below_tbar"].status == "refuted"
-    alphas = [o for o in cert.obligations if o.id.endswith(".alpha") and o.label == "alpha:property"]
-    assert alphas and all(o.status == "refuted" and "dt.below_tbar" in o.weakened_by for o in alphas)
+    alphas = [
+        o for o in cert.obligations if o.id.endswith(".alpha") and o.label == "alpha:property"
+    ]
+    assert alphas and all(
+        o.status == "refuted" and "dt.below_tbar" in o.weakened_by for o in alphas
+    )
     assert all(obl[f"agent.{o.agent}.planning"].status == "refuted" for o in alphas)
 
 
 def test_tube_refuted_when_lambda_low_exceeds_lambda_high():
     spec = _path_spec()
-    spec = dataclasses.replace(spec, design=dataclasses.replace(
-        spec.design, lambda_low=Fraction(7, 10), lambda_high=Fraction(1, 2)))
+    spec = dataclasses.replace(
+        spec,
+        design=dataclasses.replace(
+            spec.design, lambda_low=Fraction(7, 10), lambda_high=Fraction(1, 2)
+        ),
+    )
     cert = verify(spec, falsify=False)
     obl = {o.id: o for o in cert.obligations}
     assert obl["hyp.lambdas"].status == "refuted"

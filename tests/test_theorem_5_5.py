@@ -5,7 +5,7 @@ from __future__ import annotations
 from fractions import Fraction
 
 from proofs import run_module
-from symabs.neighbors import network, theorem_5_5_applies
+from symabs.model.neighbors import network, theorem_5_5_applies
 
 
 def test_claims():

@@ -12,10 +12,10 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from symabs.cells import BallCells, Grid, ball_cells
-from symabs.design import design
-from symabs.errors import ResourceRefusal
-from symabs.transys import AgentAbstraction
+from symabs.core.errors import ResourceRefusal
+from symabs.engine.transys import AgentAbstraction
+from symabs.model.cells import BallCells, Grid, ball_cells
+from symabs.theory.design import design
 
 G = Grid.from_dmax(((Fraction(-10), Fraction(10)), (Fraction(-10), Fraction(10))), Fraction(9, 14))
 
@@ -73,7 +73,10 @@ def test_margin_is_proven_and_small(section6_design):
     cfg = np.array([[[41, 30], [30, 30]]])
     assert bulk.posts(cfg)[0][0] == res.successors
     assert res.eps < bulk._offsets(cfg - cfg[:, :1])[1][0] < 1e-3
-    assert bulk.patterns().lookup(cfg - cfg[:, :1])[1][0] == bulk._cache[(cfg[0] - cfg[0, :1]).tobytes()][1]
+    assert (
+        bulk.patterns().lookup(cfg - cfg[:, :1])[1][0]
+        == bulk._cache[(cfg[0] - cfg[0, :1]).tobytes()][1]
+    )
 
 
 def test_decided_patterns_give_the_ideal_set(section6):
@@ -90,7 +93,7 @@ def test_decided_patterns_give_the_ideal_set(section6):
     assert tiered.table().transitions >= tight.table().transitions
 
 
-def BallCellsRow(bc, k):  # noqa: N802
+def BallCellsRow(bc, k):
     """Every selected offset of row k of a BallCells (inside or not)."""
     for q in range(bc.cols.shape[1]):
         for kk in range(int(bc.k0[k, q]), int(bc.k1[k, q]) + 1):
@@ -201,7 +204,7 @@ def test_counts_with_blocking_configurations(lam):
     """Outward dynamics leave the workspace: transitions and blocking configurations from
     the pattern counts (boxes, the corner test, the layer test, the containment rule when
     r_i = 0) against the successors of every configuration, one by one."""
-    from symabs.spec import parse_spec
+    from symabs.spec.parse import parse_spec
 
     ab = AgentAbstraction(design(parse_spec(BLOCKING_SPEC.replace("LAM", lam))), "1")
     tab = ab.table()
@@ -217,10 +220,11 @@ def test_a_pattern_without_a_proven_ball_blocks_every_configuration(bad):
     counts of the other patterns in its weight group are not lost (a NaN once made the
     edge layer of cells.blocking empty: found by a hostile review).  Oracle: the
     successors of every configuration, one by one."""
-    from symabs.spec import parse_spec
+    from symabs.spec.parse import parse_spec
 
-    ab = AgentAbstraction(design(parse_spec(BLOCKING_SPEC.replace("LAM", "2/5"))), "1",
-                          symmetry=False)  # fmt: skip
+    ab = AgentAbstraction(
+        design(parse_spec(BLOCKING_SPEC.replace("LAM", "2/5"))), "1", symmetry=False
+    )
     pt = ab.patterns()
     k = int(pt.key(np.array([[[0, 0], [1, 0]]]))[0])
     if bad == "eps_nan":
@@ -233,8 +237,11 @@ def test_a_pattern_without_a_proven_ball_blocks_every_configuration(bad):
     tab = ab.table()
     sizes = [len(tab.successors(c)) for c in range(tab.n_configurations)]
     assert tab.transitions == sum(sizes) and tab.blocking == sum(1 for s in sizes if s == 0)
-    mine = [c for c in range(tab.n_configurations)
-            if [b - a for a, b in zip(*tab.configuration(c), strict=True)] == [1, 0]]  # fmt: skip
+    mine = [
+        c
+        for c in range(tab.n_configurations)
+        if [b - a for a, b in zip(*tab.configuration(c), strict=True)] == [1, 0]
+    ]
     assert mine and all(sizes[c] == 0 for c in mine)
 
 
@@ -246,8 +253,8 @@ def test_counts_compiled_and_listed_agree(monkeypatch, lam):
     the successors of every configuration, one by one."""
     from test_symmetry import REPULSIVE
 
-    import symabs.compiled_rk4 as kernels
-    from symabs.spec import parse_spec
+    import symabs.rigorous.compiled.rk4 as kernels
+    from symabs.spec.parse import parse_spec
 
     monkeypatch.setattr(kernels, "pays_off", lambda seconds: kernels.ready())
     for text, oracle in ((BLOCKING_SPEC, True), (REPULSIVE, False)):
@@ -274,8 +281,8 @@ def test_only_realizable_patterns_are_integrated():
     applied per configuration, against the orbit counts."""
     from test_symmetry import REPULSIVE
 
-    from symabs.pattern_table import _pattern_offsets, realizable, realizable_patterns
-    from symabs.spec import parse_spec
+    from symabs.engine.pattern_table import _pattern_offsets, realizable, realizable_patterns
+    from symabs.spec.parse import parse_spec
 
     D = design(parse_spec(REPULSIVE.replace("LAM", "2/5")))
     ab = AgentAbstraction(D, "1")
@@ -295,8 +302,9 @@ def test_only_realizable_patterns_are_integrated():
     assert live[reps].all() and sizes.sum() == len(seen) and pt.integrated == len(reps)
     rc = pt.cells(pt.key(configs))
     own = configs[:, 0, :]
-    inside, _ = BallCells(rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:],
-                          D.grid.counts).totals()  # fmt: skip
+    inside, _ = BallCells(
+        rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:], D.grid.counts
+    ).totals()
     assert int(inside.sum()) == tab.transitions
     assert int(np.count_nonzero(inside == 0)) == tab.blocking
     assert tab.to_json()["patterns_realizable"] == 47_089

@@ -1,0 +1,305 @@
+"""The main job of ``symabs run``: verify, build the abstractions, reach, closed loop, report.
+
+:func:`run_job` verifies the spec (:func:`symabs.certify.verify.verify`), builds every agent's
+TS_i (:class:`symabs.engine.transys.AgentAbstraction`), runs the ``[scenario]`` (Section 6 by
+default, :func:`symabs.apps.reach.run_scenario`) and, unless told not to, the same scenario with
+tool-chosen designs for m = 1 and the spec's m.  The report separates what is *proved*
+(``verify``: ``ok``) from what is *simulated* (``simulation``: the closed loop's landings and
+largest |v_i|); a simulated violation of v_max is reported as violated and makes the job's
+exit status 1, and no sentence of the summary claims more than the numbers say.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any
+
+from ..certify.verify import Certificate, verify
+from ..core.errors import SymabsError
+from ..core.scheduling import Background
+from ..core.status import ExitCode
+from ..engine.transys import AgentAbstraction, shared_groups
+from ..spec.model import Scenario, Spec
+from ..theory.design import Design, design
+from .reach import ScenarioResult, run_scenario
+
+__all__ = ["JobReport", "run_job", "default_scenario"]
+
+
+@dataclass
+class JobReport:
+    """What ``symabs run`` writes: the report, the panels of the figure, the certificate."""
+
+    report: dict[str, Any]
+    certificate: Certificate
+    panels: list[tuple[str, ScenarioResult]] = field(default_factory=list)
+    exit_code: ExitCode = ExitCode.OK
+
+    def summary(self) -> list[str]:
+        """Plain sentences for people, each true of the numbers in the report."""
+        r, D = self.report, self.certificate.design
+        if r["ok"]:
+            lines = [
+                f"verify: ok (Theorem {D.theorem}, dt = {D.dt}, d_max = {D.dmax}; proved "
+                "and passed obligations only)"
+            ]
+        else:
+            lines = [
+                f"verify: NOT ok (Theorem {D.theorem}, dt = {D.dt}, d_max = {D.dmax}; an "
+                "obligation is refuted or unknown: symabs verify lists it)"
+            ]
+        if "simulation" not in r:
+            if not r["ok"]:
+                lines.append(
+                    "the report holds verify only (no abstraction, reachability or "
+                    "closed loop rests on a refuted design)"
+                )
+            return lines
+        sim, v = r["simulation"], r["simulation"]["v_max"]
+        over = {i: round(x, 4) for i, x in sim["max_abs_v"].items() if x > float(Fraction(v))}
+        within = {i: round(x, 4) for i, x in sim["max_abs_v"].items() if i not in over}
+        lines.append(f"reachable cells {r['reachable_cells']}")
+        if r.get("shared_pattern_tables"):
+            lines.append(f"agents sharing one pattern table: {r['shared_pattern_tables']}")
+        land = (
+            "every agent landed in its chosen cell"
+            if sim["all_landed"]
+            else ("NOT every agent landed in its chosen cell")
+        )
+        lines.append(f"closed loop (simulation): {land}")
+        if within:
+            lines.append(f"  max |v_i| = {within} <= v_max = {v}")
+        if over:
+            lines.append(f"  max |v_i| = {over} > v_max = {v}: VIOLATED (simulation)")
+        for note in r.get("notes", []):
+            lines.append(f"  note: {note}")
+        for c in r.get("comparison", []):
+            lines.append(
+                f"  {c['design']}: "
+                + (
+                    c.get("error")
+                    or (
+                        f"dt = {c['dt']}, d_max = {c['dmax']}, grid {c['grid']}, reachable cells "
+                        f"{c['reachable_cells']}, area {c['reachable_area']}"
+                    )
+                )
+            )
+        return lines
+
+
+def default_scenario(spec: Spec) -> Spec:
+    """A scenario when the spec has none: agents on a circle around the workspace centre."""
+    ws = spec.system.workspace
+    c = [(a + b) / 2 for a, b in ws]
+    rad = min(b - a for a, b in ws) / 3
+    init = {}
+    for k, i in enumerate(spec.agents):
+        ang = 2 * math.pi * k / len(spec.agents)
+        p = [c[0] + rad * Fraction(math.cos(ang)).limit_denominator(100)]
+        if len(ws) > 1:
+            p.append(c[1] + rad * Fraction(math.sin(ang)).limit_denominator(100))
+        init[i] = tuple(p + c[2:])
+    horizon = 4 * spec.design.dt if spec.design.dt else Fraction(1)
+    return dataclasses.replace(spec, scenario=Scenario(init, horizon))
+
+
+def _areas(D: Design, result: ScenarioResult) -> dict[str, float]:
+    """Reachable volume per agent: cells x cell volume (comparable across grids)."""
+    vol = float(math.prod(D.grid.h))
+    return {i: round(c * vol, 4) for i, c in result.to_json()["reachable_cells"].items()}
+
+
+def _row(name: str, D: Design, res: ScenarioResult) -> dict[str, Any]:
+    return {
+        "design": name,
+        "theorem": D.theorem,
+        "dt": str(D.dt),
+        "dmax": str(D.dmax),
+        "grid": list(D.grid.counts),
+        "reachable_cells": res.to_json()["reachable_cells"],
+        "reachable_area": _areas(D, res),
+    }
+
+
+def _abstractions(D: Design) -> tuple[dict[str, AgentAbstraction], list[list[str]]]:
+    """Every agent's TS_i, and the groups of agents with the same reference IVP up to
+    renaming, which share one table of offset patterns (:func:`symabs.engine.transys.shared_groups`;
+    groups of one agent included)."""
+    abs_ = {i: AgentAbstraction(D, i) for i in D.spec.agents}
+    return abs_, shared_groups(abs_)
+
+
+def comparison_results(spec: Spec) -> list[tuple[str, ScenarioResult | None, dict[str, Any]]]:
+    """The scenario again with tool-chosen dt and d_max for m = 1 and the spec's m:
+    (panel title, result, report row) per design; a design the theorems cannot give has
+    no result and an ``error`` row.  Plain data in and out (it runs in a child process
+    beside the spec's own work, :class:`symabs.core.scheduling.Background`)."""
+    out: list[tuple[str, ScenarioResult | None, dict[str, Any]]] = []
+    for m in sorted({1, spec.design.m}):
+        var = dataclasses.replace(
+            spec, design=dataclasses.replace(spec.design, m=m, dt=None, dmax=None)
+        )
+        try:
+            Dv = design(var)
+        except SymabsError as exc:  # a design the theorems cannot give
+            out.append(("", None, {"design": f"m = {m} (chosen)", "error": str(exc)}))
+            continue
+        rv = run_scenario(Dv, _abstractions(Dv)[0])
+        out.append((f"m = {m} (tool-chosen dt, d_max)", rv, _row(f"m = {m} (chosen)", Dv, rv)))
+    return out
+
+
+def _comparison(pending: Background, say: Callable[[str], None], job: JobReport) -> None:
+    for title, rv, row in pending.result():
+        if rv is not None:
+            say(
+                f"comparison: {title.split(' (')[0]}, tool-chosen dt = {rv.design.dt}, "
+                f"d_max = {rv.design.dmax}"
+            )
+            job.panels.append((title, rv))
+        job.report["comparison"].append(row)
+
+
+def _simulation(spec: Spec, sj: dict[str, Any]) -> dict[str, Any]:
+    cl, v = sj["closed_loop"], spec.bounds.vmax
+    return {
+        "method": "simulation (RK4 of the closed loop; not a proof)",
+        "max_abs_v": cl["max_abs_v"],
+        "landed": cl["landed"],
+        "all_landed": cl["all_landed"],
+        "v_max": str(v),
+        "all_within_vmax": all(x <= float(v) for x in cl["max_abs_v"].values()),
+    }
+
+
+def _exogenous_notes(spec: Spec) -> list[str]:
+    """An exogenous agent faster than lambda_high v_max leaves the tube of its neighbours'
+    disturbances (disturbance:bounds, beta:dfn): Proposition 3.18 does not cover the run."""
+    lam_h, v = spec.design.lambda_high, spec.bounds.vmax
+    out = []
+    for a, vel in spec.scenario.exogenous.items():
+        speed2 = sum(x * x for x in vel)
+        if speed2 > (lam_h * v) ** 2:
+            out.append(
+                f"exogenous agent {a} moves at |v| = {math.sqrt(speed2):.4g} > lambda_high v_max "
+                f"= {float(lam_h * v):.4g}: its motion is not a run of its abstraction, so the "
+                "disturbance tube (disturbance:bounds) of its neighbours may be left and "
+                "Proposition 3.18 does not cover this run"
+            )
+    return out
+
+
+def _load_kernels_before_fork() -> None:
+    """Load the compiled kernels (:mod:`symabs.rigorous.compiled.rk4`) before the comparison's child
+    is forked: the child inherits them, instead of loading them itself (numba's start-up,
+    about as long as the load), and both processes use them: verification's workspace
+    samples and every scenario's closed loops."""
+    from ..rigorous.compiled import rk4 as compiled_rk4
+
+    compiled_rk4.warm_up()  # nothing when numba is unavailable or turned off
+
+
+def run_job(
+    spec: Spec,
+    *,
+    compare: bool = True,
+    force: bool = False,
+    progress: Callable[[str], None] | None = None,
+    store: Any = None,
+    parallel: bool = True,
+    prepare: Callable[[], Any] | None = None,
+) -> JobReport:
+    """Verify, build, reach and simulate a spec (the main job of ``symabs run``).
+
+    Stops after ``verify`` when an obligation is refuted (unless ``force``).  The exit code
+    is REFUTED when verification refutes or the simulated closed loop violates v_max or
+    misses a cell, UNKNOWN when an obligation stays unknown, OK otherwise.  With ``store``
+    (a :class:`symabs.engine.store.Store` built from this spec) the agents it holds read Post_i
+    from it (reachability and closed loop of the spec's design).  With ``parallel`` (and a
+    second core) the comparison designs run in a forked child process meanwhile; the report
+    is the same either way.  ``prepare`` is called once that child runs (the CLI imports its
+    plotting library then, while the child works).
+    """
+    t0 = time.perf_counter()
+    say = progress or (lambda s: None)
+    spec.require("system", "bounds", "design", "dynamics")
+    if spec.scenario is None:
+        spec = default_scenario(spec)
+    if compare:
+        _load_kernels_before_fork()
+    pending = Background(comparison_results, spec, parallel) if compare else None
+    try:
+        if prepare is not None:
+            prepare()
+        return _job(spec, force, say, store, pending, t0)
+    finally:  # every way out ends the child (a running one would keep the process alive)
+        if pending is not None:
+            pending.cancel()
+
+
+def _job(
+    spec: Spec,
+    force: bool,
+    say: Callable[[str], None],
+    store: Any,
+    pending: Background | None,
+    t0: float,
+) -> JobReport:
+    say("verifying the design (symabs verify): constants, hypotheses, control bounds")
+    cert = verify(spec)
+    job = JobReport({"verify": cert.to_json(), "ok": cert.ok}, cert)
+    if cert.exit_code is ExitCode.REFUTED and not force:
+        job.exit_code = ExitCode.REFUTED
+        return job
+    D = cert.design
+    say(f"building the per-agent abstractions on a {D.grid.counts} grid")
+    abstractions, groups = _abstractions(D)
+    if store is not None:
+        store.check_spec(spec)
+        abstractions.update(store.abstractions())
+        say(f"TS_i of agents {sorted(store.tables)} read from the store {store.path}")
+        groups = [[i for i in g if i not in store.tables] for g in groups]  # computed here
+    shared = [g for g in groups if len(g) > 1]
+    if shared:
+        say(f"agents sharing one pattern table: {shared}")
+    say("reachability and closed loop (the [scenario], Section 6)")
+    main = run_scenario(D, abstractions, progress=say)
+    job.panels.append((f"m = {spec.design.m} (spec)", main))
+    job.report["abstractions"] = {
+        i: {
+            "order": list(ab.order),
+            "configurations": ab.n_configurations(),
+            "r": str(ab.r_lower),
+            "eps_max": ab.eps,
+            "rk4_steps": ab.steps,
+            "translation_invariant": ab.translation_invariant,
+            "shares_pattern_table_with": next((g for g in shared if i in g), None),
+        }
+        for i, ab in abstractions.items()
+    }
+    job.report["shared_pattern_tables"] = shared
+    job.report["comparison"] = [_row(f"m = {spec.design.m} (spec)", D, main)]
+    if pending is not None:
+        _comparison(pending, say, job)
+    sj = main.to_json()
+    sim = _simulation(spec, sj)
+    job.report.update(
+        {
+            "reachable_cells": sj["reachable_cells"],
+            "simulation": sim,
+            "closed_loop": sim,
+            "scenario": sj,
+            "seconds": round(time.perf_counter() - t0, 2),
+        }
+    )
+    job.report["notes"] = _exogenous_notes(spec)
+    if not (sim["all_within_vmax"] and sim["all_landed"]):
+        job.exit_code = ExitCode.REFUTED
+    elif cert.exit_code is not ExitCode.OK:
+        job.exit_code = cert.exit_code
+    return job

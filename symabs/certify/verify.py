@@ -1,0 +1,540 @@
+"""Certificates: every obligation behind a parameter set (Definition 3.14, Theorems 5.1/5.5,
+Corollaries 5.3/5.6).
+
+:func:`verify` derives the design (:func:`symabs.theory.design.design`) and checks, each as an
+:class:`~symabs.certify.obligations.Obligation` citing its paper label and listing its premises:
+
+* the declared constants M, L1, L2 against the dynamics (``bounds.*``);
+* the hypotheses (``hyp.*``, beta:property, reference:points);
+* the timing conditions of Theorem 5.1 (tbar:vs:tstar, time:tbar, function:Hm:bound);
+* the intervals (deltat:interval, dmax:interval or their Theorem 5.5 versions);
+* per agent: the deviation bound alpha_i, the control bound (controler:consistency), the tube
+  (xi:consistency:bounds), the endpoint (xi:in:finalcell) and the planning condition
+  (planning:condition), plus an adversarial simulation (conditionCC) that can only refute or
+  pass.
+
+Reported statuses are resolved once (:func:`symabs.certify.obligations.resolve`): the weakest of an
+obligation's own verdict and its premises'.  Nothing proved rests on a float comparison.
+
+Examples
+--------
+>>> from symabs.spec.parse import load_spec
+>>> cert = verify(load_spec("examples/paper_section6.toml"), falsify=False)
+>>> cert.exit_code, cert.to_json()["dt"], cert.to_json()["dmax"]
+(<ExitCode.OK: 0>, '3/14', '9/14')
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any
+
+from ..core.exact import Surd, dec_floor, frac_of_mpf, fraction_str
+from ..core.status import ExitCode, Status, exit_code_for
+from ..spec.model import Spec
+from ..theory.design import AgentDesign, Design, design
+from ..theory.times import g_sign
+from .consistency import corollary_control, hm_obligation, optimal_control, theorem_control
+from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
+from .premises import bounds_obligations, class_bounds_obligations
+from .workspace import workspace_obligation
+
+__all__ = ["Certificate", "verify", "CLASS_AGENTS"]
+
+#: above this many agents (and always for a ``[network]`` spec) verify checks once per class
+CLASS_AGENTS = 1000
+#: by class: how many class representatives (largest classes first) the falsifier and the
+#: workspace check simulate, and the workspace check's configurations per representative
+SAMPLE_REPRESENTATIVES = 4
+SAMPLE_CONFIGURATIONS = 200
+
+
+@dataclass
+class Certificate:
+    """The result of :func:`verify`: the design and its resolved obligations."""
+
+    design: Design
+    obligations: list[Obligation] = field(default_factory=list)
+    classes: Any = None  # symabs.model.agent_classes.AgentClasses
+    by_class: bool = False  # obligations checked once per class (representatives only)
+
+    @property
+    def ok(self) -> bool:
+        """True when every obligation is proved or passed."""
+        return self.exit_code is ExitCode.OK
+
+    @property
+    def exit_code(self) -> ExitCode:
+        """OK, REFUTED (some obligation refuted) or UNKNOWN (some unknown, none refuted)."""
+        return exit_code_for(o.status for o in self.obligations)
+
+    def obligation(self, oid: str) -> Obligation:
+        """The obligation with id ``oid``."""
+        return next(o for o in self.obligations if o.id == oid)
+
+    def to_json(self) -> dict[str, Any]:
+        """The report of ``symabs verify --json``."""
+        D = self.design
+        tb = D.bounds
+        dt_sup = tb.dt_cap
+        dt_sup_enc = enclosure_str(dt_sup) if dt_sup is not None else None
+        if tb.tbar is not None and (dt_sup is None or Surd.of(tb.tbar.hi, tb.K.n) < dt_sup):
+            dt_sup_enc = tb.tbar.to_json()
+        return {
+            "ok": self.ok,
+            "theorem": tb.theorem,
+            "t_star": tb.tstar.to_json() if tb.tstar else None,
+            "t_bar": tb.tbar.to_json() if tb.tbar else None,
+            "dt": fraction_str(D.dt),
+            "dt_sup": dt_sup_enc,
+            "dmax": fraction_str(D.dmax),
+            "dmax_sup": enclosure_str(tb.dmax_sup(D.dt)),
+            "chosen": D.rule or None,
+            "zeta": D.spec.design.zeta,
+            "constants": D.constants.to_json(),
+            "grid": D.grid.to_json() if D.grid else None,
+            "agents": self._agents_json(),
+            "mode": "classes" if self.by_class else "agents",
+            "classes": self.classes.to_json() if self.classes is not None else None,
+            "obligations": [o.to_json() for o in self.obligations],
+            "summary": {s.value: sum(o.status is s for o in self.obligations) for s in Status},
+        }
+
+    def _agents_json(self) -> dict[str, Any]:
+        D = self.design
+        if not self.by_class:
+            return {i: a.to_json() for i, a in D.agents.items()}
+        reps = [self.classes.representative(c) for c in range(self.classes.n_classes)]
+        return {i: D.agents[i].to_json() for i in reps}
+
+
+def verify(
+    spec: Spec,
+    *,
+    width: float = 1e-15,
+    falsify: bool = True,
+    seed: int = 0,
+    samples: int = 16,
+    steps: int = 16,
+    by_class: bool | None = None,
+    derived: Design | None = None,
+) -> Certificate:
+    """Prove or refute every obligation behind the spec's parameter set.
+
+    Parameters
+    ----------
+    spec : a validated spec with ``[bounds]`` and ``[design]``.
+    width : enclosure width of t* and t_bar (time:tstar, time:tbar).
+    falsify : run the adversarial simulation (conditionCC) per agent.
+    seed, samples, steps : the falsifier's seed, configurations per agent and RK4 steps.
+    by_class : check the per-agent obligations once per equivalence class
+        (:mod:`symabs.model.agent_classes`) on its representative; the falsifier and the workspace
+        check run on the representatives only (a sample, reported as such).  Default: for
+        ``[network]`` specs and above :data:`CLASS_AGENTS` agents.
+    derived : the design of ``spec`` when the caller has it already (same width).
+
+    Returns
+    -------
+    Certificate
+        The design and its obligations, statuses resolved against their premises.
+    """
+    D = derived if derived is not None and derived.spec is spec else design(spec, width)
+    classes = D.classes()
+    if by_class is None:
+        by_class = spec.network is not None or len(spec.agents) > CLASS_AGENTS
+    if by_class:
+        sim = dict(seed=seed, samples=samples, steps=steps)
+        return _verify_by_class(D, classes, falsify, sim)
+    out: list[Obligation] = []
+    out += bounds_obligations(D, seed=seed)
+    hyps = _hypotheses(D)
+    out += hyps
+    out += _timing(D)
+    out += _intervals(D)
+    premises = ("bounds", *(o.id for o in hyps))
+    for i, a in D.agents.items():
+        out += _agent_obligations(D, i, a, premises)
+    dynamics = all(ag.dynamics is not None for ag in spec.agents.values())
+    if falsify and D.grid is not None and dynamics:
+        from .falsifier import falsify as run_falsifier
+
+        out += [run_falsifier(D, i, seed=seed, samples=samples, steps=steps) for i in D.agents]
+    if D.grid is not None and dynamics:
+        out += [workspace_obligation(D, i, seed=seed) for i in D.agents]
+    return Certificate(D, resolve(out), classes)
+
+
+def _verify_by_class(D: Design, classes: Any, falsify: bool, sim: dict) -> Certificate:
+    """verify once per class of :mod:`symabs.model.agent_classes` (network scale).
+
+    The exact obligations of a class's representative hold for every member: they read the
+    agent only through the class key.  The falsifier and the workspace check depend on the
+    whole m-neighbourhood, so they run on each representative's sub-network
+    (:func:`symabs.model.agent_classes.local_spec`, radius m + 1) as a sample; ``network.sample``
+    says so and is passed at best."""
+    out: list[Obligation] = class_bounds_obligations(D, classes, seed=sim["seed"])
+    hyps = _hypotheses(D)
+    out += hyps + _timing(D) + _intervals(D)
+    premises = ("bounds", *(o.id for o in hyps))
+    for c in range(classes.n_classes):
+        i = classes.representative(c)
+        got = _agent_obligations(D, i, D.agents[i], premises)
+        for o in got:
+            o.detail += f" [checked once for class {c}: {classes.size(c):,} agents]"
+        out += got
+    out += _sampled(D, classes, falsify, sim)
+    return Certificate(D, resolve(out), classes, by_class=True)
+
+
+def _sampled(D: Design, classes: Any, falsify: bool, sim: dict) -> list[Obligation]:
+    import dataclasses
+
+    from ..model.agent_classes import local_spec
+
+    if D.grid is None:
+        return []
+    by_size = sorted(range(classes.n_classes), key=lambda c: -classes.size(c))
+    reps = [classes.representative(c) for c in by_size]
+    out, t0, done = [], time.perf_counter(), 0
+    for i in reps[:SAMPLE_REPRESENTATIVES]:
+        done += 1
+        sub = local_spec(D.spec, i, D.spec.design.m + 1)
+        if any(a.dynamics is None for a in sub.agents.values()):
+            continue
+        Dl = dataclasses.replace(D, spec=sub)
+        if falsify:
+            from .falsifier import falsify as run_falsifier
+
+            out.append(run_falsifier(Dl, i, **sim))
+        out.append(workspace_obligation(Dl, i, seed=sim["seed"], samples=SAMPLE_CONFIGURATIONS))
+    n = len(D.agents)
+    covered = sum(classes.size(c) for c in by_size[:done])
+    out.append(
+        Obligation(
+            "network.sample",
+            "conditionCC",
+            f"the adversarial simulation and the workspace check ({SAMPLE_CONFIGURATIONS} "
+            f"configurations each), run on {done} of the {len(reps)} class representatives "
+            f"({done:,} of {n:,} agents; their classes hold {covered:,}), find no violation",
+            Status.PASSED,
+            "sample",
+            None,
+            "a sample: the other agents of each class share its exact obligations, not its "
+            "m-neighbourhood, and are not simulated",
+            premises=tuple(o.id for o in out),
+            budget=f"{SAMPLE_REPRESENTATIVES} representatives, largest classes first",
+        )
+    )
+    out[-1].seconds = time.perf_counter() - t0
+    return out
+
+
+def _hypotheses(D: Design) -> list[Obligation]:
+    b, d = D.spec.bounds, D.spec.design
+    q = fraction_str
+    out = [
+        exact_obligation(
+            "hyp.vmax_lt_M",
+            "input:bound",
+            "v_max < M",
+            b.vmax < D.bounds.M,
+            D.bounds.M - b.vmax,
+            cex={"vmax": q(b.vmax), "M": q(D.bounds.M)},
+        ),
+        exact_obligation(
+            "hyp.lambdas",
+            "zeta:and:lambdas",
+            "0 <= lambda_low <= lambda_high < 1",
+            0 <= d.lambda_low <= d.lambda_high < 1,
+            1 - d.lambda_high,
+            cex={"lambda_low": q(d.lambda_low), "lambda_high": q(d.lambda_high)},
+        ),
+    ]
+    if d.cbar is not None:
+        out.append(
+            exact_obligation(
+                "hyp.cbar",
+                "time:tbar",
+                "0 < cbar < 1",
+                0 < d.cbar < 1,
+                min(d.cbar, 1 - d.cbar),
+                cex={"cbar": q(d.cbar)},
+            )
+        )
+    out += [
+        exact_obligation("hyp.m", "mneighbor:set:ordering", "m >= 1", d.m >= 1, Fraction(d.m)),
+        exact_obligation(
+            "hyp.dt",
+            "deltat:interval",
+            "dt > 0",
+            D.dt > 0,
+            D.dt,
+            detail=D.rule if d.dt is None else "from the spec",
+        ),
+        exact_obligation("hyp.dmax", "dmax:interval", "d_max > 0", D.dmax > 0, D.dmax),
+        exact_obligation(
+            "beta.property",
+            "beta:property",
+            "beta(0) = d_max/2 >= d_max/2 and beta(dt) = lambda_high v dt <= v dt",
+            d.lambda_high * b.vmax * D.dt <= b.vmax * D.dt,
+            (1 - d.lambda_high) * b.vmax * D.dt,
+        ),
+        _reference_points(D),
+    ]
+    return out
+
+
+def _reference_points(D: Design) -> Obligation:
+    if D.grid is None:
+        return Obligation(
+            "cells.reference_points",
+            "reference:points",
+            "reference points within d_max/2 of their cells",
+            Status.UNKNOWN,
+            "exact",
+            detail=D.grid_note or "the spec has no [system] workspace, so there is no grid",
+        )
+    diam2 = D.grid.diameter_sq()
+    return exact_obligation(
+        "cells.reference_points",
+        "reference:points",
+        f"grid {list(D.grid.counts)}: |x_G - x| <= d_max/2 for the cell centres "
+        "(cell diameter <= d_max)",
+        diam2 <= D.dmax**2,
+        D.dmax**2 - diam2,
+        detail=f"squared cell diameter {fraction_str(diam2)} vs d_max^2 = "
+        f"{fraction_str(D.dmax**2)}",
+    )
+
+
+def _timing(D: Design) -> list[Obligation]:
+    """Theorem 5.1 only: 0 < t_bar < t*, dt < t_bar and (function:Hm:bound)."""
+    tb, d, b = D.bounds, D.spec.design, D.spec.bounds
+    if tb.theorem != "5.1":
+        return []
+    ts, tbar = tb.tstar, tb.tbar
+    ok = tbar.lo > 0 and tbar.hi < ts.lo
+    out = [
+        Obligation(
+            "tbar.below_tstar",
+            "tbar:vs:tstar",
+            "0 < t_bar < t*",
+            Status.PROVED if ok else Status.UNKNOWN,
+            "interval",
+            dec_floor(ts.lo - tbar.hi, 17),
+            f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}",
+            premises=("bounds",),
+        )
+    ]
+    t0 = time.perf_counter()
+    sg, enc = g_sign(D.dt, tb.L1, tb.L2, D.nmax, d.cbar)
+    st = {-1: Status.PROVED, 1: Status.REFUTED, None: Status.UNKNOWN}[sg]
+    out.append(
+        Obligation(
+            "dt.below_tbar",
+            "time:tbar",
+            "dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
+            st,
+            "interval",
+            dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
+            f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
+            None if sg != 1 else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
+            seconds=time.perf_counter() - t0,
+            premises=("bounds",),
+        )
+    )
+    out.append(hm_obligation(D))
+    del b
+    return out
+
+
+def _intervals(D: Design) -> list[Obligation]:
+    """(deltat:interval), (dmax:interval) or their Theorem 5.5 versions, exactly."""
+    tb = D.bounds
+    five_one = tb.theorem == "5.1"
+    label_dt = "deltat:interval" if five_one else "deltat:interval2"
+    label_dm = "dmax:interval" if five_one else "dmax:interval2"
+    out = []
+    if tb.dt_cap is None:
+        out.append(
+            Obligation(
+                "dt.interval",
+                label_dt,
+                "dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + lambda_low L2 v)",
+                Status.PROVED,
+                "exact",
+                None,
+                "the denominator is 0 (lambda_low = 0 and no coupling term): no bound on dt",
+                premises=("bounds",),
+            )
+        )
+    else:
+        out.append(
+            exact_obligation(
+                "dt.interval",
+                label_dt,
+                f"dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + "
+                f"lambda_low L2 v) = {margin_str(tb.dt_cap)}",
+                D.dt < tb.dt_cap,
+                tb.dt_cap - D.dt,
+                cex={"dt": fraction_str(D.dt), "bound": margin_str(tb.dt_cap)},
+                premises=("bounds",),
+            )
+        )
+    sup = tb.dmax_sup(D.dt)
+    out.append(
+        exact_obligation(
+            "dmax.interval",
+            label_dm,
+            f"d_max <= {margin_str(sup)} (the min of the two bounds at this dt)",
+            D.dmax <= sup,
+            sup - D.dmax,
+            cex={"dmax": fraction_str(D.dmax), "bound": margin_str(sup)},
+            premises=("bounds",),
+        )
+    )
+    return out
+
+
+def _agent_obligations(
+    D: Design, i: str, a: AgentDesign, premises: tuple[str, ...]
+) -> list[Obligation]:
+    """alpha, (corollary), control, tube, endpoint and planning obligations of agent i; the
+    planning condition rests on all of them and on ``premises`` (constants, hypotheses)."""
+    out = [_alpha_obligation(D, i, a)]
+    if D.spec.design.zeta.startswith("corollary"):
+        out.append(_corollary_applies(D, i, a))
+    if a.zeta.kind == "zero":
+        out += theorem_control(D, i)
+    elif a.zeta.kind == "optimal":
+        out += optimal_control(D, i)
+    else:
+        out += corollary_control(D, i)
+    out.append(_tube_obligation(D, i, a))
+    out.append(_endpoint_obligation(D, i))
+    for o in out:  # every per-agent claim rests on the hypotheses and the constants
+        if o.id != f"agent.{i}.alpha" or o.premises:
+            o.premises = tuple(dict.fromkeys((*o.premises, *premises)))
+    mine = tuple(o.id for o in out)
+    r0 = a.zeta.radius_exact() == 0
+    how = (
+        "r_i = 0 (lambda_low = 0 with zeta_i = lambda_low): the only target is chi_i(dt), "
+        "reached with w_i = 0; the engine keeps the cells containing B(chi_i(dt), eps)"
+        if r0
+        else "r_i = v_max Z_i(dt) (distance:r); |w_i| = |x - chi_i(dt)|/Z_i(dt) <= v_max, "
+        "so w_i in W (set:W)"
+    )
+    out.append(
+        Obligation(
+            f"agent.{i}.planning",
+            "planning:condition",
+            f"agent {i}: every cell meeting B(chi_i(dt), r_i) with r_i in {a.radius_json()} is a "
+            "successor (well posed transition)",
+            Status.PROVED,
+            "exact",
+            None,
+            f"{how}; zeta rule '{a.zeta.rule}'; rests on this agent's obligations, the "
+            "constants and the hypotheses (premises)",
+            agent=i,
+            premises=(*premises, *mine),
+        )
+    )
+    return out
+
+
+def _alpha_obligation(D: Design, i: str, a: AgentDesign) -> Obligation:
+    if a.zero_deviation:
+        return Obligation(
+            f"agent.{i}.alpha",
+            "lemma:zero:deviation",
+            f"agent {i}: N_i^(m+1) and N_l^(m+1) empty for l in N_i, so alpha_i = 0 satisfies "
+            "(alpha:property)",
+            Status.PROVED,
+            "graph",
+            "0",
+            "graph check (Lemma 3.7)",
+            agent=i,
+        )
+    return Obligation(
+        f"agent.{i}.alpha",
+        "alpha:property",
+        f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate deviation",
+        Status.PROVED,
+        "exact",
+        None,
+        "by Proposition 3.10 (neighbor:rt:deviation) and (function:Hm:bound), given its premises",
+        agent=i,
+        premises=("bounds", "tbar.below_tstar", "dt.below_tbar", "Hm.bound"),
+    )
+
+
+def _corollary_applies(D: Design, i: str, a: AgentDesign) -> Obligation:
+    AL, AR = D.bounds.A_left(D.dt, D.dmax), a.A_right
+    return exact_obligation(
+        f"agent.{i}.corollary",
+        "ALeft",
+        f"agent {i}: A^L = {margin_str(AL)} >= 0 and A^R_i = {margin_str(AR)} >= 0 "
+        "(Corollary 5.3 applies)",
+        AL.sign() >= 0 and AR.sign() >= 0,
+        AL if AL <= AR else AR,
+        cex={"A_left": margin_str(AL), "A_right": margin_str(AR)},
+        agent=i,
+        premises=("bounds",),
+    )
+
+
+def _tube_obligation(D: Design, i: str, a: AgentDesign) -> Obligation:
+    """(xi:consistency:bounds): by Step 1, |x_i(t) - chi_i(t)| < d (dt - t)/(2 dt) + v Z_i(t)
+    for t < dt (x_i0 interior), and v Z_i(t) <= lambda_high v t iff sup zeta_i <= lambda_high;
+    at t = dt the targets lie within r_i - eps < beta(dt) (or at chi_i(dt) when r_i = 0)."""
+    lam_h = D.spec.design.lambda_high
+    zsup = a.zeta.sup_exact()
+    ok = zsup <= lam_h and lam_h > 0
+    why = "strict at t = dt because successors are taken from B(chi_i(dt), r_i - eps), eps > 0"
+    if not lam_h > 0:
+        why = "beta(dt) = lambda_high v_max dt = 0, so |x_i(dt) - chi_i(dt)| < beta(dt) is false"
+    elif a.zeta.lam == lam_h:
+        why += " (lambda_low = lambda_high: r_i = beta(dt), so the margin is needed)"
+    return exact_obligation(
+        f"agent.{i}.tube",
+        "xi:consistency:bounds",
+        f"agent {i}: |x_i(t) - chi_i(t)| < beta(t) on [0, dt]: sup zeta_i = {margin_str(zsup)} "
+        "<= lambda_high and beta(dt) > 0",
+        ok,
+        lam_h - zsup,
+        why,
+        {"sup_zeta": margin_str(zsup), "lambda_high": fraction_str(lam_h), "reason": why},
+        agent=i,
+    )
+
+
+def _endpoint_obligation(D: Design, i: str) -> Obligation:
+    """(xi:in:finalcell) for agent i.  The Step 1 identity x_i(dt) = chi_i(dt) + w_i Z_i(dt)
+    is a general fact, proved by sympy in proofs/theorem_5_1.py (symabs prove).  When
+    Z_i(dt) > 0, w_i = (x_i' - chi_i(dt))/Z_i(dt) has |w_i| <= r_i / Z_i(dt) = v_max (set:W);
+    when Z_i(dt) = 0 (lambda_low = 0 with zeta = lambda_low), r_i = 0 and the only target is
+    x_i' = chi_i(dt), reached with w_i = 0, which is in W."""
+    z = D.agents[i].zeta
+    zlow = z.lam * z.dt
+    if zlow > 0:
+        det = "Z_i(dt) >= lambda_low dt > 0 exactly; the Step 1 identity is proved symbolically"
+    else:
+        det = (
+            "Z_i(dt) = 0 and r_i = 0: B(chi_i(dt), 0) = {chi_i(dt)} is reached with w_i = 0 "
+            "(k_3 = 0), so (vector:wi)'s division is not needed"
+        )
+        if z.kind != "zero":
+            det = "Z_i(dt) >= int_0^dt xi_i > 0 (interval enclosure); Step 1 identity as above"
+    return Obligation(
+        f"agent.{i}.endpoint",
+        "xi:in:finalcell",
+        f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt) (w_i = 0 if r_i = 0), "
+        "|w_i| <= v_max",
+        Status.PROVED,
+        "exact",
+        margin_str(zlow),
+        det,
+        agent=i,
+    )

@@ -1,0 +1,1 @@
+"""Layer 9: the command line; it only calls the library."""

@@ -1,0 +1,741 @@
+"""CLI commands ``verify``, ``prove``, ``post``, ``table``, ``run`` and ``formulas
+--constraints`` (registered by :mod:`symabs.cli.main`).
+
+Every path a command writes is checked before any work starts (:func:`check_out_file`,
+:func:`check_out_dir`), and every request whose cost grows with an input is estimated first
+and refused over a budget (:data:`BUDGETS`, docs/spec.md "Limits and budgets"; ``--budget F``
+multiplies them) with a :class:`~symabs.core.errors.ResourceRefusal` naming the field or flag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from ..core.errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent, agents_named
+from .output import Progress, json_text
+from .output import print_json as _print_json
+from .output import say as _say
+from .output import table as _table
+
+__all__ = [
+    "register",
+    "BUDGETS",
+    "PLOT_SUFFIXES",
+    "budget_factor",
+    "check_out_file",
+    "check_out_dir",
+    "check_budget_m",
+    "formulas_constraints",
+]
+
+#: Default budgets of the CLI (docs/spec.md "Limits and budgets"); ``--budget F`` multiplies
+#: each.  ``agent_work``: sum over the agents of the size of their m-neighbour sets (the
+#: reference systems verify integrates and bounds; about 0.2 s each); ``falsifier``: array
+#: elements of the adversarial simulation, samples x (steps + 1) x n x sum_i (|N_i| + 1);
+#: ``run_steps``: floor(horizon / dt) of each simulated design; ``formulas_m``: formulas --m;
+#: ``table_rows``: table --limit, the configurations written explicitly by --dot / --export.
+BUDGETS = {
+    "agent_work": 500,
+    "falsifier": 4_000_000,
+    "run_steps": 400,
+    "formulas_m": 60,
+    "table_rows": 100_000,
+}
+#: The validated integration over [0, dt] carries the Gronwall factor e^(L_F dt): beyond
+#: this L_F dt it overflows the float range and bounds nothing (docs/spec.md).
+MAX_LIPSCHITZ_DT = 700
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
+TABLE_LIMIT = 200  #: ``table --limit``: configurations written by --dot / --export
+MAX_SEED = 2**63 - 1
+
+
+def budget_factor(text: str) -> float:
+    """``--budget F``: a number in (0, 10^6] that multiplies every default budget."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
+    if not 0 < v <= 1e6:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1e6]; got {text}")
+    return v
+
+
+def _limit(key: str, factor: float) -> int:
+    return max(1, int(BUDGETS[key] * factor))
+
+
+def check_plot_file(flag: str, text: str | None) -> Path | None:
+    """A figure file (``--plot``), checked before any work: as :func:`check_out_file`, with
+    a figure suffix, and matplotlib installed (the ``plot`` extra)."""
+    import importlib.util
+
+    p = check_out_file(flag, text, PLOT_SUFFIXES)
+    if p is not None and importlib.util.find_spec("matplotlib") is None:
+        raise BadArgument(flag, text, "drawing needs matplotlib (pip install 'symabs[plot]')")
+    return p
+
+
+def check_out_file(flag: str, text: str | None, suffixes: tuple[str, ...] = ()) -> Path | None:
+    """An output file given by ``flag``, checked before any work: not empty, not a directory,
+    the suffix among ``suffixes`` (if any), in an existing writable directory."""
+    if text is None:
+        return None
+    if not text.strip():
+        raise BadArgument(flag, text, "expected a file path")
+    p = Path(text)
+    if p.is_dir():
+        raise BadArgument(flag, text, "is a directory; expected a file path")
+    if p.exists() and not p.is_file():
+        raise BadArgument(flag, text, "exists and is not a regular file")
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise BadArgument(flag, text, f"expected a file name ending in {', '.join(suffixes)}")
+    parent = p.parent
+    if not parent.is_dir():
+        problem = "does not exist" if not parent.exists() else "is not a directory"
+        raise BadArgument(flag, text, f"the directory {str(parent)!r} {problem}")
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise BadArgument(flag, text, "not writable")
+    return p
+
+
+def _obligation_table(obls: list[dict[str, Any]]) -> str:
+    rows = [
+        [o["status"], o["id"], o["label"], o["method"], str(o["margin"] or ""), (o["claim"][:70])]
+        for o in obls
+    ]
+    return _table(rows, ["status", "obligation", "label", "method", "margin", "claim"])
+
+
+def check_budget_m(m: int, factor: float) -> None:
+    """``formulas --m``: H_1 .. H_m by sympy, whose cost grows about as m^2."""
+    from ..spec.model import budget_refusal
+
+    limit = _limit("formulas_m", factor)
+    if m > limit:
+        raise budget_refusal(
+            "--m",
+            m,
+            "regenerating and checking H_1 .. H_m with sympy",
+            m,
+            limit,
+            "formulas",
+            hint="the cost grows about as m^2, m = 60 takes about 20 s; raise it with --budget",
+        )
+
+
+def _check_agent_work(spec: Any, factor: float) -> None:
+    """verify integrates and bounds one reference system per agent, over its m-neighbour set:
+    refuse when the sizes add up to more than the budget (counted up to the limit only)."""
+    from ..model.neighbors import neighbor_set, network
+    from ..spec.model import budget_refusal
+
+    limit, m = _limit("agent_work", factor), spec.design.m
+    g, total = network(spec), 0
+    for i in spec.agents:
+        total += len(neighbor_set(g, i, m))
+        if total > limit:
+            raise budget_refusal(
+                "agents",
+                f"{len(spec.agents):,} agents, m = {m}",
+                f"verifying {len(spec.agents):,} agents over their m-neighbour sets (sizes "
+                "summed up to the limit)",
+                total,
+                limit,
+                "agent units",
+                hint="about 0.2 s each; raise it with --budget",
+            )
+
+
+def _check_falsifier(spec: Any, samples: int, steps: int, factor: float) -> None:
+    """The falsifier's arrays: samples x (steps + 1) x n x sum_i (|N_i| + 1) elements."""
+    from ..spec.model import budget_refusal
+
+    n = spec.system.dimension
+    units = samples * (steps + 1) * n * sum(len(a.neighbors) + 1 for a in spec.agents.values())
+    limit = _limit("falsifier", factor)
+    if units > limit:
+        flag, value = ("--samples", samples) if samples >= steps else ("--steps", steps)
+        raise budget_refusal(
+            flag,
+            value,
+            "the falsifier (samples x (steps + 1) x n x sum_i (|N_i| + 1))",
+            units,
+            limit,
+            "array elements",
+            hint="raise it with --budget, or --no-falsify",
+        )
+
+
+def _lipschitz_dt(D: Any) -> float:
+    """L_F dt with L_F = L2 + L1 sqrt(N_max): the exponent of the Gronwall factor of the
+    validated integration of the reference IVPs over [0, dt]."""
+    return D.field_lipschitz() * float(D.dt)
+
+
+def _check_integration(D: Any) -> None:
+    """Post sets and tables need the validated integration over [0, dt]: refuse when its
+    Gronwall factor e^(L_F dt) overflows (it could bound nothing, after a long refinement)."""
+    from ..core.exact import fraction_str
+    from ..spec.model import budget_refusal
+
+    work = _lipschitz_dt(D)
+    if not work <= MAX_LIPSCHITZ_DT:
+        raise budget_refusal(
+            "design.dt",
+            fraction_str(D.dt) if D.dt.denominator < 10**12 else float(D.dt),
+            f"the validated integration over [0, dt] with L_F = L2 + L1 sqrt(N_max) = "
+            f"{D.field_lipschitz():.4g}",
+            work,
+            MAX_LIPSCHITZ_DT,
+            "units of L_F dt",
+            hint="its error factor e^(L_F dt) overflows; such a dt is far outside "
+            "(deltat:interval)",
+        )
+
+
+def _without_grid(spec: Any, D: Any) -> Any:
+    """The spec for verify when L_F dt is beyond the integrator (no grid-based obligations)."""
+    import dataclasses
+
+    _say(
+        f"L_F dt = {_lipschitz_dt(D):.3g} > {MAX_LIPSCHITZ_DT}: the error factor e^(L_F dt) of "
+        "the validated integration overflows, so the falsifier and the workspace obligations "
+        "are skipped (the grid-based obligations stay unknown)"
+    )
+    return dataclasses.replace(spec, system=dataclasses.replace(spec.system, workspace=None))
+
+
+def _has_grid(spec: Any) -> bool:
+    return spec.system is not None and spec.system.workspace is not None
+
+
+def _by_class(spec: Any, args: argparse.Namespace) -> bool:
+    from ..certify.verify import CLASS_AGENTS
+
+    if args.per_agent and spec.network is not None:
+        raise BadArgument(
+            "--per-agent",
+            "",
+            f"a [network] spec ({len(spec.agents):,} agents) is verified "
+            "once per class of agents; --per-agent would parse and check every agent",
+        )
+    if args.by_class or args.per_agent:
+        return bool(args.by_class)
+    return spec.network is not None or len(spec.agents) > CLASS_AGENTS
+
+
+def _verify_spec(spec: Any, args: argparse.Namespace) -> tuple[Any, bool, Any]:
+    """The spec verify runs on and whether the falsifier runs, after the budgets: without a
+    usable grid (no workspace, or L_F dt beyond the integrator) the grid-based obligations
+    are skipped, with a note on stderr.  By class, the per-agent work is a time-bounded
+    sample of representatives (``network.sample``) and needs no budget of its own."""
+    from ..theory.design import design
+
+    spec.require("bounds", "design")
+    by_class = _by_class(spec, args)
+    if not by_class:
+        _check_agent_work(spec, args.budget)
+    if _has_grid(spec):
+        D = design(spec, args.width)
+        if not _lipschitz_dt(D) <= MAX_LIPSCHITZ_DT:
+            return _without_grid(spec, D), False, None
+        if not args.no_falsify and not by_class:
+            _check_falsifier(spec, args.samples, args.steps, args.budget)
+        return spec, not args.no_falsify, D
+    if not args.no_falsify and spec.system is not None:
+        _say(
+            "the spec has no [system] workspace: the falsifier (conditionCC) and the workspace "
+            "obligations (remark:post:nonempty) need a grid and are skipped"
+        )
+    return spec, False, None
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    from ..certify.verify import verify
+    from ..spec.parse import load_spec
+
+    plot = check_plot_file("--plot", args.plot)
+    spec, falsify, D = _verify_spec(load_spec(args.spec), args)
+    cert = verify(
+        spec,
+        width=args.width,
+        falsify=falsify,
+        seed=args.seed,
+        samples=args.samples,
+        steps=args.steps,
+        by_class=_by_class(spec, args),
+        derived=D,
+    )
+    if getattr(cert.design, "grid_note", ""):
+        _say(f"no grid ({cert.design.grid_note}): the obligations that need it stay unknown")
+    if plot is not None:
+        from ..plot import control_bounds_figure
+
+        control_bounds_figure(cert, plot)
+    js = cert.to_json()
+    if args.json:
+        _print_json(js)
+    else:
+        _print_verify(js)
+    return cert.exit_code
+
+
+def _print_verify(js: dict[str, Any]) -> None:
+    print(
+        f"Theorem {js['theorem']}: dt = {js['dt']} (sup in {js['dt_sup']}), "
+        f"d_max = {js['dmax']} (sup in {js['dmax_sup']})"
+    )
+    if js["chosen"]:
+        print(f"chosen by the tool: {js['chosen']}")
+    if js["t_star"]:
+        print(f"t* in {js['t_star']}" + (f", t_bar in {js['t_bar']}" if js["t_bar"] else ""))
+    if js["mode"] == "classes":
+        cl = js["classes"]
+        print(f"{sum(c['size'] for c in cl):,} agents in {len(cl)} classes, each checked once:")
+        rows = [
+            [
+                str(c["class"]),
+                f"{c['size']:,}",
+                c["representative"],
+                "yes" if c["key"]["zero_deviation"] else "no",
+                str(c["key"]["neighbours"]),
+                _clip(c["key"]["dynamics"], 60),
+            ]
+            for c in cl
+        ]
+        print(_table(rows, ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]))
+    print(_obligation_table(js["obligations"]))
+    for o in js["obligations"]:
+        if o["counterexample"]:
+            print(f"counterexample for {o['id']}: {json.dumps(o['counterexample'])}")
+    s = js["summary"]
+    print(
+        f"{s['proved']} proved, {s['passed']} passed, {s['refuted']} refuted, "
+        f"{s['unknown']} unknown"
+    )
+
+
+def cmd_prove(args: argparse.Namespace) -> int:
+    from proofs import run_all
+
+    t0 = time.perf_counter()
+    results = run_all(quick=not args.thorough)
+    ok = all(r["as_expected"] for r in results)
+    if args.json:
+        _print_json({"ok": ok, "claims": results, "seconds": round(time.perf_counter() - t0, 2)})
+    else:
+        rows = [
+            [
+                r["status"],
+                r["claim"],
+                r["label"],
+                r["method"],
+                "" if r["as_expected"] else "UNEXPECTED",
+                r["statement"][:60],
+            ]
+            for r in results
+        ]
+        print(_table(rows, ["status", "claim", "label", "method", "", "statement"]))
+        n = {
+            s: sum(r["status"] == s for r in results)
+            for s in ("proved", "refuted", "unknown", "passed")
+        }
+        print(
+            f"{n['proved']} proved, {n['passed']} passed, {n['refuted']} refuted (errata, "
+            f"see docs/errata.md), {n['unknown']} unknown"
+        )
+    return 0 if ok else 1
+
+
+def _parse_cells(items: list[str]) -> list[list[int]]:
+    out = []
+    for it in items:
+        try:
+            out.append([int(x) for x in it.replace(" ", "").split(",") if x != ""])
+        except ValueError:
+            raise BadArgument("--cells", it, 'expected comma-separated integers like "3,4"') from (
+                None
+            )
+    return out
+
+
+def _grid_or_refusal(D) -> None:
+    """The abstractions need the grid: re-raise its refusal (naming ``design.dmax``, with
+    the estimate and the limit) when the design could not build it."""
+    ws = D.spec.system.workspace if D.spec.system is not None else None
+    if D.grid is None and ws is not None:
+        from ..model.cells import Grid
+
+        Grid.from_dmax(ws, D.dmax)  # raises the ResourceRefusal the design recorded
+
+
+def _abstraction(D, agent: str):
+    """The agent's TS_i; an unknown agent is reported against the --agent flag."""
+    from ..engine.transys import AgentAbstraction
+
+    try:
+        if D.spec.network is not None and agent in D.spec.agents:  # its sub-network only
+            from ..engine.store import local_abstraction
+
+            return local_abstraction(D.spec, D, agent)
+        return AgentAbstraction(D, agent)
+    except UnknownAgent as exc:
+        known = agents_named(list(D.agents))
+        raise BadArgument("--agent", agent, f"unknown agent; the spec has {known}") from exc
+
+
+def _spec_abstraction(path: str, agent: str):
+    """The agent's TS_i for the spec file at ``path``, after the hypotheses, the grid and the
+    integration range are checked (``post`` and ``table``)."""
+    from ..spec.parse import load_spec
+    from ..theory.design import design
+
+    spec = load_spec(path)
+    spec.check_hypotheses()
+    D = design(spec)
+    _grid_or_refusal(D)
+    _check_integration(D)
+    return _abstraction(D, agent)
+
+
+def cmd_post(args: argparse.Namespace) -> int:
+
+    if args.store is not None:
+        from .network import store_abstraction
+
+        ab = store_abstraction(args)
+    elif args.spec is None:
+        raise BadArgument("spec", None, "a spec is required (or --store DIR)")
+    else:
+        ab = _spec_abstraction(args.spec, args.agent)
+    try:
+        res = ab.post(_parse_cells(args.cells))
+    except SpecError as exc:
+        if exc.field != "cells":
+            raise
+        raise BadArgument("--cells", args.cells, exc.problem) from exc
+    _print_post(args, res)
+    return 0
+
+
+def _print_post(args: argparse.Namespace, res: Any) -> None:
+    if args.json:
+        _print_json(res.to_json())
+    else:
+        print(f"Post_{res.agent}(l_{res.agent}; configuration in order {list(res.order)})")
+        print(
+            f"centre chi_{res.agent}(dt) = {res.center}, radius r_i - eps = "
+            f"{float(res.radius):.9g} (r_i = {res.to_json()['r']}, eps = {res.eps:.3g})"
+        )
+        print(f"{len(res.successors)} successors: {res.successors}")
+        if res.dropped:
+            print(f"{res.dropped} cells outside the workspace dropped")
+
+
+def cmd_table(args: argparse.Namespace) -> int:
+
+    if args.store is not None:
+        from .network import table_into_store
+
+        return table_into_store(args)
+    if args.agent is None:
+        raise BadArgument("--agent", None, "required (or --store DIR to build every agent)")
+    for flag in ("workers", "scheduler"):
+        if getattr(args, flag) is not None:
+            raise BadArgument(f"--{flag}", getattr(args, flag), "needs --store DIR")
+    dot = check_out_file("--dot", args.dot)
+    export = check_out_file("--export", args.export)
+    given = args.limit is not None  # the default binds only the exports it serves
+    args.limit = TABLE_LIMIT if args.limit is None else args.limit
+    if (given or (dot or export) is not None) and args.limit > _limit("table_rows", args.budget):
+        from ..spec.model import budget_refusal
+
+        raise budget_refusal(
+            "--limit",
+            args.limit,
+            "writing the successors of the first --limit configurations",
+            args.limit,
+            _limit("table_rows", args.budget),
+            "configurations",
+            hint="raise it with --budget",
+        )
+    neighbours = _json_flag("--neighbours", args.neighbours)
+    configs = [_parse_cells(c) for c in args.cells or []]
+    ab = _spec_abstraction(args.spec, args.agent)
+    for c in configs:  # before the build: nothing is computed for a bad configuration
+        _check_cells(ab, c)
+    progress = Progress(f"table of agent {args.agent}", quiet=args.quiet)
+    t0 = time.perf_counter()
+    from ..engine.pattern_table import TIME_LIMIT_S
+
+    try:
+        tab = ab.table(progress=progress, time_limit_s=TIME_LIMIT_S * args.budget)
+    except ResourceRefusal as exc:
+        raise exc.for_budget("--budget", args.budget) from exc
+    info = {**tab.to_json(), "seconds": round(time.perf_counter() - t0, 3)}
+    posts = [ab.post(c) for c in configs]  # from the table just built
+    if posts:
+        info["post"] = [p.to_json() for p in posts]
+    if dot is not None:
+        dot.write_text(tab.to_dot(limit=args.limit) + "\n")
+    if export is not None:
+        _export_table(args, ab, tab, info, export, neighbours)
+    if args.json:
+        _print_json(info)
+    else:
+        print(
+            f"TS_{args.agent}: {info['configurations']:,} configurations, "
+            f"{info['transitions']:,} transitions ({info['dropped_outside_workspace']:,} "
+            f"successors outside the workspace dropped, {info['blocking_configurations']:,} "
+            "configurations without a successor inside it), "
+            f"{info['bytes_per_configuration']:g} "
+            f"bytes/configuration, {info['seconds']} s"
+        )
+        for p in posts:
+            _print_post(args, p)
+    return 0
+
+
+def _check_cells(ab: Any, cells: list[list[int]]) -> None:
+    """``--cells``: one grid cell per member of the agent's m-neighbour set."""
+    try:
+        ab.check_configuration(cells)
+    except SpecError as exc:
+        raise BadArgument("--cells", cells, exc.problem) from exc
+
+
+def _json_flag(flag: str, text: str | None) -> Any:
+    """A flag whose value is JSON, parsed before any work."""
+    if text is None:
+        return None
+    try:
+        return json.loads(text)
+    except ValueError as exc:
+        raise BadArgument(flag, text, f"expected JSON ({exc})") from None
+
+
+def _export_table(
+    args: argparse.Namespace, ab: Any, tab: Any, info: dict, path: Path, nb: Any = None
+) -> None:
+    """``--export FILE [--format json|networkx|scs]`` (default from the suffix, else json)."""
+    fmt = args.format or {".scs": "scs", ".gpickle": "networkx"}.get(path.suffix, "json")
+    if path.suffix == ".json" and args.format is None and args.neighbours:
+        fmt = "networkx"
+    if fmt == "json":
+        rows = [
+            {"configuration": tab.configuration(k), "successors": tab.successors(k)}
+            for k in range(min(args.limit, tab.n_configurations))
+        ]
+        path.write_text(json_text({**info, "explicit": rows}, indent=None) + "\n")
+        return
+    from ..apps.export import export
+
+    try:
+        export(ab, path, fmt, neighbours=nb)
+    except SpecError as exc:
+        if exc.field in ("neighbours", "inputs", "format"):
+            raise BadArgument(f"--{exc.field}", exc.value, exc.problem) from exc
+        raise
+
+
+def check_out_dir(text: str) -> Path:
+    """``--out`` must be a directory or creatable as one; checked before any work."""
+    if not text.strip():
+        raise BadArgument("--out", text, "expected a directory path (use --out . for here)")
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise BadArgument("--out", text, "exists and is not a directory")
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise BadArgument("--out", text, f"{str(parent)!r} is not a directory")
+    if not os.access(parent, os.W_OK):
+        raise BadArgument("--out", text, f"{str(parent)!r} is not writable")
+    for name in ("report.json", "figure.png", "control.png"):
+        if (out / name).exists() and not (out / name).is_file():
+            raise BadArgument("--out", text, f"{str(out / name)!r} exists and is not a file")
+    return out
+
+
+def _clip(text: str, width: int = 110) -> str:
+    """A table cell of at most ``width`` characters, keeping both ends (the erratum pointer)."""
+    return text if len(text) <= width else f"{text[: width - 50]} ... {text[-45:]}"
+
+
+def _constraints_exit(rep: Any) -> int:
+    """0 when every comparison agrees or points to an erratum, 1 when one disagrees without
+    an erratum pointer, else 3 when one stays undecided without one."""
+    from ..core.status import ExitCode
+
+    open_ = [
+        c.verdict
+        for f in rep.families
+        for c in f.comparisons
+        if c.verdict != "agrees" and not c.erratum
+    ]
+    if "disagrees" in open_:
+        return int(ExitCode.REFUTED)
+    return int(ExitCode.UNKNOWN if open_ else ExitCode.OK)
+
+
+def formulas_constraints(args: argparse.Namespace) -> int:
+    """``symabs formulas --constraints [--theorem T] [--latex | --json] [SPEC] [--plot FILE]``:
+    :func:`symabs.theory.derivations.constraints_report` (with ``design(load_spec(SPEC))``)."""
+    from ..theory.derivations import TABLE_HEADER, constraints_report
+
+    plot = check_plot_file("--plot", args.plot)
+    if plot is not None and args.spec is None:
+        raise BadArgument("--plot", args.plot, "needs a SPEC (the region of its design)")
+    D = None
+    if args.spec is not None:
+        from ..spec.parse import load_spec
+        from ..theory.design import design
+
+        D = design(load_spec(args.spec))
+    rep = constraints_report(args.theorem, spec=D)
+    if args.json:
+        _print_json(rep.to_json())
+    elif args.latex:
+        print(rep.latex())
+    else:
+        rows = [[*r[:4], _clip(r[4])] for r in rep.table_rows()]  # --json has every detail
+        print(_table(rows, list(TABLE_HEADER)))
+        for name, verdict in rep.verdicts().items():
+            print(f"{name}: {verdict}")
+    if plot is not None:
+        from ..plot import plot_admissible_region
+
+        plot_admissible_region(rep, plot)
+    return _constraints_exit(rep)
+
+
+def _count(lo: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer; got {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}; got {v}")
+        return v
+
+    return parse
+
+
+def _width(text: str) -> float:
+    """Enclosure width of t*, t_bar: a number in (0, 1e-3]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
+    if not 0 < v <= 1e-3:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1e-3] (certified enclosures); got {text}")
+    return v
+
+
+def _seed(text: str) -> int:
+    """``--seed``: an integer in [0, 2^63 - 1] (numpy's generators need a nonnegative seed)."""
+    v = _count(0)(text)
+    if v > MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_SEED}; got {v}")
+    return v
+
+
+def _budget_flag(q: argparse.ArgumentParser) -> None:
+    q.add_argument(
+        "--budget",
+        type=budget_factor,
+        default=1.0,
+        metavar="F",
+        help="multiply the default budgets (docs/spec.md 'Limits and budgets') by F",
+    )
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    q = sub.add_parser("verify", help="prove or refute every condition behind a parameter set")
+    q.add_argument("spec")
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--plot", metavar="FILE", help="draw the worst-case control terms (PNG/SVG)")
+    q.add_argument("--width", type=_width, default=1e-15, help="enclosure width of t*, t_bar")
+    q.add_argument(
+        "--samples", type=_count(1), default=16, help="falsifier configurations per agent"
+    )
+    q.add_argument("--steps", type=_count(1), default=16, help="falsifier RK4 steps")
+    q.add_argument("--seed", type=_seed, default=0, help=f"falsifier seed in [0, {MAX_SEED}]")
+    q.add_argument("--no-falsify", action="store_true")
+    how = q.add_mutually_exclusive_group()
+    how.add_argument(
+        "--by-class",
+        action="store_true",
+        help="check once per class of agents with identical "
+        "obligations (default for [network] specs and above 1000 agents)",
+    )
+    how.add_argument("--per-agent", action="store_true", help="check every agent on its own")
+    _budget_flag(q)
+    q.set_defaults(func=cmd_verify)
+
+    q = sub.add_parser("prove", help="machine-check the claims of the paper (proofs/)")
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--thorough", action="store_true", help="more random instances")
+    q.set_defaults(func=cmd_prove)
+
+    q = sub.add_parser("post", help="Post_i(l_i; configuration) of one agent (Definition 3.15)")
+    q.add_argument("spec", nargs="?", help="the spec (optional with --store: the stored one)")
+    q.add_argument("--agent", required=True)
+    q.add_argument("--store", metavar="DIR", help="answer from a store built by table --store")
+    q.add_argument(
+        "--cells",
+        nargs="+",
+        required=True,
+        help="one multi-index per member of the m-neighbour set, e.g. 3,4 5,6",
+    )
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_post)
+
+    q = sub.add_parser("table", help="the full transition table TS_i of one agent, with exports")
+    q.add_argument("spec")
+    q.add_argument("--agent", help="the agent (required unless --store: then default all)")
+    q.add_argument(
+        "--store", metavar="DIR", help="build the tables into this zarr store (docs/cluster.md)"
+    )
+    q.add_argument("--workers", type=_count(1), help="with --store: Dask's local process pool")
+    q.add_argument(
+        "--scheduler", metavar="ADDRESS", help="with --store: a running distributed cluster"
+    )
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--dot", metavar="FILE", help="DOT of the first --limit configurations")
+    q.add_argument(
+        "--export",
+        metavar="FILE",
+        help="JSON with explicit successors of the first --limit configurations, or a "
+        "networkx node-link graph / SCOTS v0.2 files (--format)",
+    )
+    q.add_argument(
+        "--format",
+        choices=["json", "networkx", "scs"],
+        default=None,
+        help="export format (default from the suffix: .scs -> scs, else json)",
+    )
+    q.add_argument(
+        "--neighbours",
+        metavar="JSON",
+        help="the fixed neighbour cells of a networkx export, e.g. '{\"2\": [30, 30]}'",
+    )
+    q.add_argument("--limit", type=_count(0), default=None, help=f"(default {TABLE_LIMIT})")
+    q.add_argument(
+        "--cells",
+        nargs="+",
+        action="append",
+        metavar="CELLS",
+        help="after the build, Post of this configuration from the table (as post --cells: "
+        "one multi-index per member, e.g. 3,4 5,6); repeat for more configurations",
+    )
+    q.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _budget_flag(q)
+    q.set_defaults(func=cmd_table)

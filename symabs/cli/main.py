@@ -1,0 +1,306 @@
+"""The ``symabs`` command line: a thin layer over the library.
+
+Commands: ``neighbors``, ``formulas``, ``verify``, ``prove``, ``post``, ``table``, ``run``.
+Exit codes: 0 success (verify: every obligation proved or passed), 1 a
+refuted obligation, 3 some unknown and none refuted, 2 bad input (nothing
+is written); the console script adds 141 when the reader of its output leaves early
+(``symabs ... | head``) and 120 when its output cannot be flushed (:func:`entry`).
+Every error is one line on stderr,
+``symabs <cmd>: error: <field or flag>: <problem>; got <value>``; requests whose cost grows
+with an input are estimated first and refused over a budget (docs/spec.md "Limits and
+budgets"; ``--budget F`` multiplies the default budgets).
+"""
+
+from __future__ import annotations
+
+import argparse
+import atexit
+import os
+import re
+import sys
+import threading
+import warnings
+from collections.abc import Sequence
+from typing import NoReturn
+
+from ..core.errors import BadArgument, SpecError, SymabsError
+from ..core.status import ExitCode
+from . import commands
+from . import network as network_commands
+from . import plan as plan_commands
+from . import run as run_commands
+from .output import print_json as _print_json
+from .output import table as _table
+
+__all__ = ["main", "entry", "build_parser", "error_line"]
+
+_MAX_MESSAGE = 600  # characters of an error line
+_MAX_VALUE = 120  # characters of the offending value in it
+_SIGPIPE_EXIT = 141  # 128 + SIGPIPE: the status a shell reports for a closed pipe
+_FLUSH_FAILED_EXIT = 120  # what Python exits with when flushing at shutdown fails
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line, ``<flag>: <problem>; got <value>``."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {_usage_message(message)}\n")
+        raise SystemExit(int(ExitCode.BAD_INPUT))
+
+
+def _usage_message(message: str) -> str:
+    """argparse's wording rewritten to name the flag first."""
+    m = re.match(r"argument ([^:]+): (.*)$", message, re.S)
+    if m:
+        flag, rest = m.group(1).split("/")[-1], m.group(2)
+        v = re.match(r"(invalid \w+ value|invalid choice): '(.*?)'(.*)$", rest, re.S)
+        if v:
+            return f"{flag}: {v.group(1)}{v.group(3)}; got {v.group(2)!r}"
+        if rest.startswith("expected one argument"):
+            nxt = _after(flag)
+            if nxt is not None and nxt.startswith("-"):  # argparse read it as an option
+                return (
+                    f"{flag}: {rest}: a value that starts with '-' is written "
+                    f"{flag}={nxt}; got {nxt!r}"
+                )
+        return f"{flag}: {rest}" + ("" if "; got" in rest else "; got nothing")
+    m = re.match(r"the following arguments are required: (.*)$", message)
+    if m:
+        return f"{m.group(1).split(',')[0].strip()}: this argument is required; got nothing"
+    m = re.match(r"unrecognized arguments: (.*)$", message)
+    if m:
+        return f"{m.group(1).split()[0]}: unrecognized argument; got {m.group(1)!r}"
+    return f"{message}; got {' '.join(_WORDS)!r}"
+
+
+#: The words of the command line being parsed (:func:`main`).
+_WORDS: list[str] = []
+
+
+def _after(flag: str) -> str | None:
+    """The command-line word after ``flag`` (None when it is last or absent)."""
+    return next((_WORDS[k + 1] for k, w in enumerate(_WORDS[:-1]) if w == flag), None)
+
+
+def _short(value: object) -> str:
+    r = repr(value)
+    return r if len(r) <= _MAX_VALUE else f"{r[: _MAX_VALUE - 30]}... ({len(r)} characters)"
+
+
+_LONG_NUMBER = re.compile(r"(?<![\w/.])\d{13,}(?:\.\d+)?(?![\w/])")
+
+
+def _compact_number(m: re.Match) -> str:
+    """A run of 13 or more digits (e.g. a GiB estimate) as a short decimal."""
+    from ..spec.model import approx
+
+    digits = m.group(0).split(".")[0]
+    return approx(int(digits)) if len(digits) < 4000 else f"a number of {len(digits)} digits"
+
+
+def error_line(command: str, exc: SymabsError) -> str:
+    """The one stderr line of a refused request: ``symabs <cmd>: error: <field or flag>:
+    <problem>; got <value>`` (long values shortened, line breaks removed)."""
+    if isinstance(exc, SpecError | BadArgument):
+        name = exc.field if isinstance(exc, SpecError) else exc.flag
+        problem = exc.problem if isinstance(exc, SpecError) else str(exc).split(": ", 1)[-1]
+        if isinstance(exc, BadArgument):
+            problem = problem.rsplit("; got ", 1)[0]
+        msg = f"{name}: {problem}; got {_short(exc.value)}"
+    else:
+        msg = str(exc)
+        field = getattr(exc, "field", "")
+        if field and not msg.startswith(f"{field}:"):
+            msg = f"{field}: {msg}"
+    msg = _LONG_NUMBER.sub(_compact_number, " ".join(msg.split()))
+    if len(msg) > _MAX_MESSAGE:
+        msg = f"{msg[: _MAX_MESSAGE - 40]}... ({len(msg)} characters)"
+    return f"symabs {command}: error: {msg}"
+
+
+def cmd_neighbors(args: argparse.Namespace) -> int:
+    from ..model.neighbors import effective_m, neighborhood, network
+    from ..spec.parse import load_spec
+
+    if args.m < 1:
+        raise BadArgument("--m", args.m, "the degree of decentralization m must be >= 1")
+    spec = load_spec(args.spec)
+    g = network(spec)
+    if args.agent not in g:
+        known = list(spec.agents)[:20]
+        raise BadArgument("--agent", args.agent, f"unknown agent; the spec has {known}")
+    m = effective_m(g, args.m)  # m above the number of agents N is read as N
+    nb = neighborhood(g, args.agent, m)
+    if args.json:
+        _print_json({**nb.to_json(), **({"requested_m": args.m} if m != args.m else {})})
+        return 0
+    print(f"agent {nb.agent}, m = {nb.m} (Section 2, Definition 2.1)")
+    if m != args.m:
+        print(
+            f"(--m {args.m} is read as m = {m}, the number of agents: the layers beyond are empty)"
+        )
+    rows = [
+        [f"N_{nb.agent}^{k}", ", ".join(layer) or "(empty)"] for k, layer in enumerate(nb.layers)
+    ]
+    rows.append([f"N_{nb.agent}^{nb.m + 1}", ", ".join(nb.next_layer) or "(empty)"])
+    print(_table(rows, ["layer", "agents"]))
+    print("order: " + " < ".join(nb.order))
+    print(
+        f"Definition 3.4 case ({nb.case})"
+        + (f"; frozen: {', '.join(nb.frozen)}" if nb.frozen else "")
+    )
+    return 0
+
+
+def cmd_formulas(args: argparse.Namespace) -> int:
+    if args.constraints:
+        return commands.formulas_constraints(args)
+    for flag, given in (("--theorem", args.theorem), ("SPEC", args.spec), ("--plot", args.plot)):
+        if given is not None:
+            raise BadArgument(flag, given, "only with --constraints")
+    if args.m < 1:
+        raise BadArgument("--m", args.m, "must be >= 1")
+    commands.check_budget_m(args.m, args.budget)
+    return _formulas_m(args)
+
+
+def _formulas_m(args: argparse.Namespace) -> int:
+    import sympy as sp
+
+    from ..theory.formulas import formulas_report
+
+    rep = formulas_report(args.m)
+    if args.json:
+        _print_json(rep.to_json())
+    elif args.latex:
+        for r in rep.rows:
+            print(
+                f"% H_{r.k}: recursion {'ok' if r.satisfies_recursion else 'FAILS'}, "
+                f"Appendix {'agrees' if r.agrees_with_appendix else 'DISAGREES'}"
+            )
+            print(f"H_{{{r.k}}}(t) = {sp.latex(r.closed_form)}")
+    else:
+        rows = [
+            [
+                str(r.k),
+                "yes" if r.satisfies_recursion else "NO",
+                "agrees" if r.agrees_with_appendix else "DISAGREES",
+                f"{r.derive_ms:.2f}",
+                str(r.closed_form),
+            ]
+            for r in rep.rows
+        ]
+        print(_table(rows, ["k", "recursion", "Appendix", "ms", "H_k(t)  (functions:Hkappa)"]))
+    return 0 if rep.ok else 1
+
+
+def _add_formulas(sub: argparse._SubParsersAction) -> None:
+    q = sub.add_parser(
+        "formulas",
+        help="the Appendix formulas of H_m (--m K), or the derived dt / d_max constraints "
+        "of Theorems 5.1, 5.5 and Corollaries 5.3, 5.6 (--constraints)",
+    )
+    mode = q.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--m", type=int, help="regenerate H_1 .. H_m (functions:Hkappa)")
+    mode.add_argument(
+        "--constraints",
+        action="store_true",
+        help="derive the constraints and compare them with the paper",
+    )
+    q.add_argument(
+        "--theorem",
+        choices=("5.1", "5.5", "5.3", "5.6"),
+        help="one family only (with --constraints)",
+    )
+    q.add_argument(
+        "spec",
+        nargs="?",
+        metavar="SPEC",
+        help="substitute this spec's constants (with --constraints)",
+    )
+    q.add_argument(
+        "--plot", metavar="FILE", help="the spec's admissible (dt, d_max) region (PNG/SVG/PDF)"
+    )
+    q.add_argument(
+        "--budget",
+        type=commands.budget_factor,
+        default=1.0,
+        metavar="F",
+        help="multiply the default budget (formulas --m <= 60) by F",
+    )
+    g = q.add_mutually_exclusive_group()
+    g.add_argument("--latex", action="store_true")
+    g.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_formulas)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="symabs", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    q = sub.add_parser("neighbors", help="m-neighbour layers and order of one agent (Section 2)")
+    q.add_argument("spec")
+    q.add_argument("--agent", required=True)
+    q.add_argument("--m", type=int, required=True, help="m > N (agents) is read as N")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_neighbors)
+
+    _add_formulas(sub)
+    commands.register(sub)
+    run_commands.register(sub)
+    plan_commands.register(sub)
+    network_commands.register(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    _WORDS[:] = list(sys.argv[1:] if argv is None else argv)  # for the usage messages
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage errors (one line, exit 2) and --help (exit 0)
+        return int(exc.code or 0)
+    try:
+        with warnings.catch_warnings():  # numpy's float warnings: non-finite values are
+            warnings.simplefilter("ignore", RuntimeWarning)  # handled (unknown verdicts)
+            return int(args.func(args))
+    except SymabsError as exc:
+        sys.stderr.write(error_line(args.command, exc) + "\n")
+        return int(ExitCode.BAD_INPUT)
+    except KeyboardInterrupt:  # pragma: no cover
+        return 130
+
+
+def entry(argv: Sequence[str] | None = None) -> NoReturn:
+    """The ``symabs`` console script: :func:`main`, then the exit.
+
+    Once the command is done, the exit handlers run and the output is flushed; then the
+    process ends without the interpreter's teardown, which only frees memory (sympy's
+    caches and every module: 0.2-0.8 s measured on this project's machine, a tenth of
+    ``symabs run``).  With other threads still running (none of the commands leave any)
+    it exits the ordinary way, which waits for them.  A reader that closes the pipe early
+    (``symabs verify ... | head``) ends it with status 141, as SIGPIPE would, and no
+    traceback."""
+    try:
+        code = main(argv)
+        if sys.stdout is not None:
+            sys.stdout.flush()
+    except BrokenPipeError:  # ``symabs ... | head``: the reader left; as if by SIGPIPE
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = _SIGPIPE_EXIT
+    if threading.active_count() > 1:  # e.g. a live thread pool: its join needs the usual exit
+        sys.exit(code)
+    atexit._run_exitfuncs()  # multiprocessing's and weakref finalizers' handlers
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except BrokenPipeError:
+            code = code or _SIGPIPE_EXIT
+        except (OSError, ValueError):  # e.g. a full disk: Python's own status for it
+            code = code or _FLUSH_FAILED_EXIT
+    os._exit(code)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    entry()

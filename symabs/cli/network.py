@@ -1,0 +1,178 @@
+"""CLI commands for networks at scale: ``generate`` (registered by :mod:`symabs.cli.main`; thin
+over :mod:`symabs.spec.generate`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..core.errors import BadArgument, ResourceRefusal, agents_named
+from .output import Progress, print_json, say
+
+__all__ = [
+    "register",
+    "cmd_generate",
+    "table_into_store",
+    "store_abstraction",
+    "MAX_GENERATE_AGENTS",
+]
+
+MAX_GENERATE_AGENTS = 2_000_000  #: ``generate rgg --agents`` (about 1 GiB of work at the top)
+MAX_RING_AGENTS = 10_000  #: ``generate ring`` writes an explicit [agents] table (< 1 MiB)
+
+
+def _out_file(text: str) -> Path:
+    p = Path(text)
+    if p.suffix != ".toml":
+        raise BadArgument("--out", text, "expected a .toml file name")
+    if p.exists() and not p.is_file():
+        raise BadArgument("--out", text, "exists and is not a regular file")
+    if not p.parent.is_dir():
+        what = "is not a directory" if p.parent.exists() else "does not exist"
+        raise BadArgument("--out", text, f"its directory {what}")
+    npz = p.with_suffix(".npz")
+    if npz.exists() and not npz.is_file():
+        raise BadArgument("--out", text, f"{npz} exists and is not a regular file")
+    return p
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    """``symabs generate rgg|ring --agents N --out FILE.toml``: write a network spec."""
+    from ..spec.generate import random_geometric, ring, write_network
+
+    out = _out_file(args.out)
+    if args.m is None:
+        args.m = 2 if args.kind == "rgg" else 1
+    limit = MAX_GENERATE_AGENTS if args.kind == "rgg" else MAX_RING_AGENTS
+    if not 1 <= args.agents <= limit:
+        raise BadArgument("--agents", args.agents, f"expected 1 <= N <= {limit:,} for {args.kind}")
+    if not 1 <= args.half_width <= 1000:
+        raise BadArgument("--half-width", args.half_width, "expected 1 <= w <= 1000")
+    if not 1 <= args.m <= 20:
+        raise BadArgument("--m", args.m, "expected 1 <= m <= 20")
+    if args.kind == "rgg":
+        if not 0 < args.degree <= 100:
+            raise BadArgument("--degree", args.degree, "expected a mean degree in (0, 100]")
+        text, arrays = random_geometric(args.agents, degree=args.degree, m=args.m, seed=args.seed)
+    else:
+        text = ring(
+            args.agents, m=args.m, heterogeneous=not args.homogeneous, half_width=args.half_width
+        )
+        arrays = None
+    if not 0 <= args.seed < 2**63:
+        raise BadArgument("--seed", args.seed, "expected 0 <= seed < 2^63")
+    try:
+        files = write_network(out, text, arrays)
+    except OSError as exc:
+        raise BadArgument("--out", args.out, f"cannot write ({exc.strerror or exc})") from None
+    js = {"kind": args.kind, "agents": args.agents, "m": args.m, "files": [str(f) for f in files]}
+    if arrays is not None:
+        js["mean_degree"] = float(arrays["degree_mean"])
+        js["max_degree"] = int(max(0, (arrays["indptr"][1:] - arrays["indptr"][:-1]).max()))
+    if args.json:
+        print_json(js)
+    else:
+        say(f"wrote {', '.join(js['files'])}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    q = sub.add_parser("generate", help="write a network spec (random geometric graph, ring)")
+    q.add_argument("kind", choices=["rgg", "ring"])
+    q.add_argument("--agents", type=int, required=True, help="number of agents N")
+    q.add_argument("--out", required=True, metavar="FILE.toml", help="the spec (and .npz)")
+    q.add_argument("--m", type=int, help="degree of decentralization m (rgg: 2, ring: 1)")
+    q.add_argument("--degree", type=float, default=6.0, help="rgg: mean degree")
+    q.add_argument("--seed", type=int, default=0, help="rgg: random seed")
+    q.add_argument("--homogeneous", action="store_true", help="ring: one rho for all agents")
+    q.add_argument("--half-width", type=int, default=3, help="ring: workspace [-w, w]^2")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_generate)
+
+
+def _store_dir(text: str) -> Path:
+    """A store path: new, or an existing symabs store (rebuilt); never other data."""
+    from ..engine.store import is_store
+
+    if not text.strip():
+        raise BadArgument("--store", text, "expected a directory name")
+    p = Path(text)
+    if p.exists() or p.is_symlink():
+        if not p.is_dir():
+            raise BadArgument("--store", text, "exists and is not a directory")
+        if any(p.iterdir()) and not is_store(p):  # never overwrite other data
+            raise BadArgument(
+                "--store",
+                text,
+                "a non-empty directory that is not a symabs store (it would be overwritten)",
+            )
+    elif not p.parent.is_dir():
+        what = "is not a directory" if p.parent.exists() else "does not exist"
+        raise BadArgument("--store", text, f"its parent directory {what}")
+    return p
+
+
+def table_into_store(args: argparse.Namespace) -> int:
+    """``symabs table SPEC --store DIR [--agent i] [--workers N | --scheduler ADDRESS]``."""
+    from ..engine.store import build_store
+    from ..spec.parse import load_spec
+
+    for flag in ("dot", "export", "cells"):
+        if getattr(args, flag, None) is not None:
+            hint = "; post --store DIR --cells answers from the store" if flag == "cells" else ""
+            raise BadArgument(f"--{flag}", getattr(args, flag), f"not with --store{hint}")
+    if args.workers is not None and args.scheduler is not None:
+        raise BadArgument("--workers", args.workers, "give --workers or --scheduler, not both")
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise BadArgument("--workers", args.workers, "expected 1 <= N <= 256")
+    path = _store_dir(args.store)
+    spec = load_spec(args.spec)
+    spec.check_hypotheses()
+    agents = None
+    if args.agent is not None:
+        if args.agent not in spec.agents:
+            raise BadArgument(
+                "--agent", args.agent, f"unknown agent; the spec has {agents_named(spec.agents)}"
+            )
+        agents = [args.agent]
+    progress = Progress(f"store {path}", quiet=getattr(args, "quiet", False))
+    budget = getattr(args, "budget", 1.0)
+    try:
+        res = build_store(
+            spec,
+            path,
+            agents=agents,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=progress,
+            budget=budget,
+        )
+    except ResourceRefusal as exc:
+        raise exc.for_budget("--budget", budget) from exc
+    js = res.to_json()
+    if args.json:
+        print_json(js)
+    else:
+        print(
+            f"store {js['store']}: {js['tables']} tables for {js['agents']} agents "
+            f"({len(js['shared'])} shared), {js['transitions']:,} transitions, "
+            f"{js['seconds']} s ({js['scheduler']})"
+        )
+        for a, why in js["refused"].items():
+            print(f"agent {a} left out (Post on the fly only): {why}")
+    return 0
+
+
+def store_abstraction(args: argparse.Namespace):
+    """``symabs post [SPEC] --store DIR --agent i``: TS_i whose Post is read from the store
+    (checked against SPEC when given)."""
+    from ..engine.store import open_store
+    from ..spec.parse import load_spec
+
+    st = open_store(args.store)
+    if args.spec is not None:
+        st.check_spec(load_spec(args.spec))
+    if args.agent not in st.tables:
+        named = agents_named(list(st.tables))
+        raise BadArgument("--agent", args.agent, f"not in the store; it has agents {named}")
+    return st.abstraction(args.agent)

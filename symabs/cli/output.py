@@ -1,0 +1,123 @@
+"""Output helpers of the CLI: JSON for machines, aligned tables for people."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from typing import Any
+
+__all__ = ["print_json", "json_text", "table", "say", "Progress"]
+
+
+def _clean(obj: Any) -> Any:
+    """Replace non-finite floats by None so that the JSON is valid and never shows nan/inf."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def json_text(obj: Any, indent: int | None = 2) -> str:
+    """``obj`` as valid JSON text (non-finite floats become null, never NaN or Infinity)."""
+    return json.dumps(_clean(obj), indent=indent, default=str, allow_nan=False)
+
+
+def print_json(obj: Any) -> None:
+    """Write ``obj`` as indented JSON on stdout (non-finite floats become null)."""
+    sys.stdout.write(json_text(obj) + "\n")
+
+
+def table(rows: list[list[str]], header: list[str]) -> str:
+    """An aligned plain-text table."""
+    widths = [max(len(str(r[k])) for r in [header, *rows]) for k in range(len(header))]
+    line = "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))
+    out = [line, "  ".join("-" * w for w in widths)]
+    out += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    return "\n".join(out)
+
+
+def say(msg: str) -> None:
+    """A progress line on stderr."""
+    sys.stderr.write(f"[symabs] {msg}\n")
+    sys.stderr.flush()
+
+
+def _has_width(stream: Any) -> bool:
+    """False when the terminal behind ``stream`` reports fewer than 20 columns or 0 rows
+    (tqdm draws no bar there); True when it reports more, or no size at all."""
+    import os
+
+    try:
+        size = os.get_terminal_size(stream.fileno())
+    except (AttributeError, OSError, ValueError):
+        return True
+    return size.columns >= 20 and size.lines >= 1
+
+
+class Progress:
+    """Progress of a long build on stderr: one updating bar on a terminal, a few plain lines
+    (every 25 %) in a log file, nothing when ``quiet``.  Call it with a fraction in [0, 1].
+
+    Examples
+    --------
+    >>> import io
+    >>> log = io.StringIO()
+    >>> p = Progress("table of agent 1", stream=log)
+    >>> for f in (0.1, 0.3, 0.6, 1.0):
+    ...     p(f)
+    >>> print(log.getvalue().strip())
+    [symabs] table of agent 1: 25%
+    [symabs] table of agent 1: 50%
+    [symabs] table of agent 1: 100%
+    """
+
+    def __init__(self, what: str, *, quiet: bool = False, stream: Any = None) -> None:
+        self.what, self.quiet = what, quiet
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)()) and _has_width(
+            self.stream
+        )  # a terminal that reports 0 columns gets the plain lines: a bar would not show
+        self.last = -1
+        self._bar: Any = None
+
+    def __call__(self, frac: float) -> None:
+        if self.quiet:
+            return
+        pct = max(0, min(100, int(frac * 100)))
+        if self.tty:
+            self._tty(pct)
+        elif pct // 25 > self.last // 25 and pct >= 25:
+            self.stream.write(f"[symabs] {self.what}: {pct // 25 * 25}%\n")
+        self.last = pct
+
+    def note(self, msg: str) -> None:
+        """A line between the updates (above the bar on a terminal)."""
+        if self.quiet:
+            return
+        if self._bar is not None:
+            self._bar.write(f"[symabs] {msg}", file=self.stream)
+        else:
+            self.stream.write(f"[symabs] {msg}\n")
+
+    def _tty(self, pct: int) -> None:
+        """One updating bar: tqdm's (a core dependency), with rate and time left."""
+        if pct == self.last:
+            return
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(
+                total=100,
+                desc=f"[symabs] {self.what}",
+                file=self.stream,
+                leave=True,
+                dynamic_ncols=True,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]",
+            )
+        self._bar.update(pct - max(self.last, 0))
+        if pct == 100:
+            self._bar.close()

@@ -1,0 +1,219 @@
+"""CLI commands ``plan`` and ``study`` (registered by :mod:`symabs.cli.main`; thin over
+:mod:`symabs.apps.planner` and :mod:`symabs.apps.study`)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+from ..core.errors import BadArgument
+from .output import json_text, print_json, say, table
+
+__all__ = ["register", "cmd_plan", "cmd_study", "parse_ms"]
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """``symabs plan SPEC --out DIR``: plan.json, plan.png, plan.gif; exit 0/1/3 (2 bad input)."""
+    from ..apps.planner import load_plan_spec, plan
+    from ..certify.verify import verify
+    from ..plot import plan_animation, plan_figure
+    from .commands import check_out_dir
+
+    out = check_out_dir(args.out)
+    t0 = time.perf_counter()
+    spec, tasks = load_plan_spec(args.spec)
+    say("verifying the design (the plan rests on agent.i.planning)")
+    cert = verify(spec, falsify=not args.no_falsify)
+    kw: dict[str, Any] = {"cl_steps": args.cl_steps, "progress": say}
+    if args.horizon is not None:
+        kw["horizon"] = args.horizon
+    if getattr(args, "store", None) is not None:
+        from ..engine.store import open_store
+
+        st = open_store(args.store)
+        st.check_spec(spec)
+        kw["abstractions"] = st.abstractions()
+    res = plan(cert, tasks, **kw)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "plan.json").write_text(json_text(res.to_json()))
+    plan_figure(res, out / "plan.png")
+    plan_animation(res, out / "plan.gif")
+    js = res.to_json()
+    summary = {
+        "status": js.get("status"),
+        "exit_code": int(res.exit_code),
+        "steps_taken": len(res.steps),
+        "agents": js.get("agents"),
+        "seconds": round(time.perf_counter() - t0, 2),
+        "out": str(out),
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        print(
+            f"plan: {summary['status']} in {summary['steps_taken']} steps "
+            f"(closed loop simulated; wrote {out}/plan.json, plan.png, plan.gif)"
+        )
+    return int(res.exit_code)
+
+
+def parse_ms(text: str) -> list[int]:
+    """``--m 1..4`` or ``--m 1,2,4``: distinct degrees 1 <= m <= 16, in the order given."""
+    shape = f"expected a range like 1..4 or a list 1,2,4; got {text!r}"
+    try:
+        if ".." in text:
+            a, b = (int(x) for x in text.split("..", 1))
+            if a > b:
+                raise argparse.ArgumentTypeError(
+                    f"the range {a}..{b} is empty ({a} > {b}); got {text!r}"
+                )
+            ms = list(range(a, b + 1))
+        else:
+            items = [x.strip() for x in text.split(",")]
+            if not text.strip() or any(x == "" for x in items):
+                raise argparse.ArgumentTypeError(shape)
+            ms = [int(x) for x in items]
+    except ValueError:
+        raise argparse.ArgumentTypeError(shape) from None
+    if any(not 1 <= m <= 16 for m in ms):
+        raise argparse.ArgumentTypeError(f"each m must be in 1..16; got {text!r}")
+    if len(set(ms)) < len(ms):
+        twice = next(m for m in ms if ms.count(m) > 1)
+        raise argparse.ArgumentTypeError(f"m = {twice} is given twice; got {text!r}")
+    return ms
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    """``symabs study SPEC --m 1..4``: the degree-m trade-off as a table, JSON or a plot."""
+    from ..apps.study import HEADER, study
+    from ..spec.parse import load_spec
+    from .commands import check_plot_file
+
+    check_plot_file("--plot", args.plot)  # before any work
+    spec = load_spec(args.spec)
+    spec.require("bounds", "design")
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise BadArgument("--workers", args.workers, "expected 1 <= N <= 256")
+    if args.workers is not None and args.scheduler is not None:
+        raise BadArgument("--workers", args.workers, "give --workers or --scheduler, not both")
+    res = study(
+        spec,
+        args.m,
+        build=not args.no_build,
+        progress=None if args.quiet else say,
+        lambda_low=args.lambda_low,
+        lambda_high=args.lambda_high,
+        dmax=args.dmax,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        budget=args.budget,
+    )
+    if args.plot:
+        from ..plot import study_figure
+
+        try:
+            study_figure(res, args.plot)
+        except OSError as exc:  # checked before the work; the file system may still refuse
+            why = f"cannot write ({exc.strerror or exc})"
+            raise BadArgument("--plot", args.plot, why) from None
+    if args.json:
+        print_json(res.to_json())
+    else:
+        print(table(res.table_rows(), HEADER))
+        for r in res.rows:
+            if r.get("shared_pattern_tables"):
+                print(
+                    f"{_point(r)}: agents sharing one pattern table: {r['shared_pattern_tables']}"
+                )
+            if "error" in r:
+                print(f"{_point(r)}: no design: {r['error']}")
+            if not args.no_build:
+                _print_refused(r)
+    return 0
+
+
+def _print_refused(row: dict[str, Any]) -> None:
+    """The agents of one m whose table the study did not build, one line per reason kind
+    (the full reasons are in ``--json``, per agent, as ``refused``)."""
+    over = [i for i, a in row.get("agents", {}).items() if a.get("over_study_budget")]
+    if over:
+        print(f"{_point(row)}: not built, over the study's budget (--budget F): agents {over}")
+    for i, a in row.get("agents", {}).items():
+        why = a.get("refused", "")
+        if why and i not in over:
+            print(f"{_point(row)}: agent {i} not built: {why}")
+
+
+def _point(row: dict[str, Any]) -> str:
+    """A design point's name in the lines under the table: m and the swept values."""
+    return f"m = {row['m']}" + "".join(f", {k} = {v}" for k, v in row.get("swept", {}).items())
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``plan`` and ``study`` to the CLI."""
+    q = sub.add_parser("plan", help="goal-reaching plans on the abstractions, in closed loop")
+    q.add_argument("spec")
+    q.add_argument("--out", default="out")
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--horizon", type=int, default=None, help="most steps (default: the tasks')")
+    q.add_argument("--cl-steps", type=int, default=64, help="RK4 steps of the closed loop")
+    q.add_argument("--no-falsify", action="store_true")
+    q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
+    q.set_defaults(func=cmd_plan)
+
+    q = sub.add_parser("study", help="the degree-m trade-off: designs and sizes for each m")
+    q.add_argument("spec")
+    q.add_argument("--m", type=parse_ms, default=[1, 2, 3, 4], help="e.g. 1..4 or 1,2")
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--plot", metavar="FILE")
+    q.add_argument("--no-build", action="store_true", help="sizes only, no tables")
+    q.add_argument("--quiet", action="store_true")
+    from .commands import budget_factor
+
+    q.add_argument(
+        "--budget",
+        type=budget_factor,
+        default=1.0,
+        metavar="F",
+        help="multiply the study's budget (200,000 offset patterns per table) and the "
+        "engine's time limit by F",
+    )
+    for flag, what in (
+        ("--lambda-low", "lambda_low"),
+        ("--lambda-high", "lambda_high"),
+        ("--dmax", "d_max (default: tool-chosen)"),
+    ):
+        q.add_argument(flag, type=_rationals(flag), help=f"sweep {what}, e.g. 2/5,1/2")
+    q.add_argument("--workers", type=int, help="each design point a task on Dask's process pool")
+    q.add_argument("--scheduler", metavar="ADDRESS", help="... or on a distributed cluster")
+    q.set_defaults(func=cmd_study)
+
+
+def _rationals(flag: str):
+    """A comma-separated list of exact rationals (``2/5,0.5``), never evaluated."""
+
+    def parse(text: str) -> list:
+        from ..core.errors import SpecError
+        from ..core.exact import to_fraction
+
+        items = [x.strip() for x in text.split(",")]
+        if not text.strip() or any(x == "" for x in items) or len(items) > 64:
+            raise argparse.ArgumentTypeError(
+                f"expected 1 to 64 comma-separated values like 2/5,1/2; got {text!r}"
+            )
+        try:
+            vals = [to_fraction(x, flag) for x in items]
+        except SpecError as exc:
+            raise argparse.ArgumentTypeError(f"{exc.problem}; got {exc.value!r}") from None
+        for v in vals:  # the hypotheses, before any work (zeta:and:lambdas, dmax > 0)
+            bad = not 0 < v if flag == "--dmax" else not 0 <= v < 1
+            if bad:
+                need = "d_max > 0" if flag == "--dmax" else "0 <= lambda < 1 (zeta:and:lambdas)"
+                raise argparse.ArgumentTypeError(f"expected {need}; got {text!r}")
+        twice = [v for k, v in enumerate(vals) if v in vals[:k]]
+        if twice:
+            raise argparse.ArgumentTypeError(f"{twice[0]} is given twice; got {text!r}")
+        return vals
+
+    return parse

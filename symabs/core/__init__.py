@@ -1,0 +1,1 @@
+"""Layer 0: errors, verdicts (three-valued), exact numbers, scheduling."""

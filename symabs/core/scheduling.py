@@ -1,0 +1,250 @@
+"""Where independent tasks run: in process, on Dask's local process pool, or on a running
+``distributed`` cluster (the store builds of :mod:`symabs.engine.store`, the sweeps of
+:mod:`symabs.apps.study`).
+
+A task is a module-level function and a job of plain data (spec text, numbers, numpy arrays):
+workers import the function from an installed ``symabs`` and parse the spec themselves, so
+nothing but data crosses the wire.  Results come back in job order whatever the scheduler.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from .errors import ResourceRefusal, SpecError
+
+__all__ = ["Runner", "Background", "cores"]
+
+
+def _need(module: str, value: object) -> None:
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        flag = "--scheduler" if module == "distributed" else "--workers"
+        raise SpecError(flag, value, f"needs {module}: pip install 'symabs[dist]'")
+
+
+class Runner:
+    """Where the tasks run; a cluster is connected to at construction (before any output
+    is created), so that an unreachable ``--scheduler`` fails first."""
+
+    def __init__(self, workers: int | None, scheduler: str | None) -> None:
+        self.workers, self.scheduler, self.client = workers, scheduler, None
+        if scheduler is not None or (workers is not None and workers > 1):
+            _need("distributed" if scheduler is not None else "dask", scheduler or workers)
+        if scheduler is not None:
+            from distributed import Client
+
+            try:
+                self.client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise SpecError("--scheduler", scheduler, f"cannot connect ({exc})") from None
+
+    @property
+    def name(self) -> str:
+        if self.client is not None:
+            return f"distributed {self.scheduler}"
+        if self.workers is not None and self.workers > 1:
+            return f"dask processes x{self.workers}"
+        return "in process"
+
+    def run(self, fn: Callable[[Any], Any], jobs: list, progress=None) -> list:
+        if self.client is not None:
+            from distributed import as_completed
+
+            futures = self.client.map(fn, jobs, pure=False)
+            for k, fut in enumerate(as_completed(futures), 1):
+                fut.result()  # raises the task's error here
+                if progress:
+                    progress(k / len(jobs))
+            return [f.result() for f in futures]
+        if self.workers is not None and self.workers > 1:
+            import dask
+
+            tasks = [dask.delayed(fn, pure=False)(j) for j in jobs]
+            return list(dask.compute(*tasks, scheduler="processes", num_workers=self.workers))
+        out = []
+        for k, j in enumerate(jobs, 1):
+            out.append(fn(j))
+            if progress:
+                progress(k / len(jobs))
+        return out
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+
+
+def cores() -> int:
+    """CPUs this process may run on."""
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+class Background:
+    """``fn(arg)`` (a module-level function of plain data) computed in a forked child process
+    while the caller goes on, or in process when there is one core or no ``fork``.
+
+    The work must be deterministic: :meth:`result` gives what ``fn(arg)`` gives in process:
+    the child's result, or the error it raised, raised here once (with the child's traceback
+    as its cause; an error that cannot be pickled arrives as a RuntimeError with its type,
+    message and traceback).  The work is redone in process only when the child was lost
+    without a word (it died, or its result could not be pickled); a child killed by SIGKILL
+    (the kernel's out-of-memory killer, most likely) is a
+    :class:`~symabs.core.errors.ResourceRefusal` instead, since the caller, which holds its own
+    memory, would not fare better; a MemoryError while receiving is raised.  :meth:`cancel`
+    kills the child (``result`` does too, and so does garbage collection).  The child dies
+    with its parent (Linux ``PR_SET_PDEATHSIG``: create the Background from the thread that
+    waits for it), takes the default SIGTERM action whatever the parent installed, and reads
+    nothing from the parent.  Inside a daemonic process (a pool worker), which may not have
+    children, the work runs in process.
+    """
+
+    def __init__(self, fn: Callable[[Any], Any], arg: Any, parallel: bool = True) -> None:
+        import multiprocessing
+        import os
+        import weakref
+
+        self.fn, self.arg, self.proc, self.conn, self._outcome = fn, arg, None, None, None
+        if not (parallel and cores() >= 2 and "fork" in multiprocessing.get_all_start_methods()):
+            return
+        if multiprocessing.current_process().daemon:
+            return
+        ctx = multiprocessing.get_context("fork")
+        recv, send = ctx.Pipe(duplex=False)
+        try:
+            proc = ctx.Process(target=_child, args=(fn, arg, send, recv, os.getpid()), daemon=True)
+            proc.start()
+        except (OSError, AssertionError, RuntimeError):  # no child could be started
+            recv.close()
+        else:
+            self.proc, self.conn = proc, recv
+            weakref.finalize(self, _kill, proc, recv)
+        send.close()  # the parent keeps the reading end only: a dead child means EOF
+
+    @property
+    def forked(self) -> bool:
+        return self.proc is not None
+
+    def result(self) -> Any:
+        if self._outcome is None:
+            self._outcome = self._receive()
+        kind, value = self._outcome
+        if kind == "error":
+            raise value
+        return value
+
+    def _receive(self) -> tuple[str, Any]:
+        if self.proc is None:
+            return "ok", self.fn(self.arg)
+        try:
+            kind, value = self.conn.recv()  # type: ignore[union-attr]
+        except MemoryError:
+            self.cancel()
+            raise
+        except (EOFError, OSError):  # the child died without a word
+            self.proc.join(5)
+            code = self.proc.exitcode
+            self.cancel()
+            if code == -9:
+                raise ResourceRefusal(
+                    "the background work (its process was killed: out of memory?)",
+                    0,
+                    0,
+                    "refusing to redo the background work: its process was killed by "
+                    "SIGKILL (the out-of-memory killer?)",
+                ) from None
+            return "ok", self.fn(self.arg)
+        except Exception:
+            self.cancel()
+            return "ok", self.fn(self.arg)
+        self.cancel()
+        if kind == "error":
+            value, text = value
+            value.__cause__ = _RemoteTraceback(text)
+            return "error", value
+        if kind == "lost":  # the child's answer could not be pickled
+            return "ok", self.fn(self.arg)
+        return "ok", value
+
+    def cancel(self) -> None:
+        if self.proc is not None:
+            _kill(self.proc, self.conn)
+        self.proc, self.conn = None, None
+
+
+class _RemoteTraceback(Exception):
+    """The traceback of an error raised in a :class:`Background` child (its ``__cause__``)."""
+
+    def __init__(self, text: str) -> None:
+        super().__init__(text)
+        self.text = text
+
+    def __str__(self) -> str:
+        return f"\n(in the background child)\n{self.text}"
+
+
+def _kill(proc: Any, conn: Any) -> None:
+    """End a child that has nothing to clean up (SIGKILL) and reap it."""
+    if proc.is_alive():
+        proc.kill()
+    proc.join(5)
+    if conn is not None:
+        conn.close()
+
+
+def _child(fn: Callable[[Any], Any], arg: Any, send: Any, recv: Any, parent: int) -> None:
+    """The body of :class:`Background`'s child: dies with the parent, sends one message."""
+    import os
+    import signal
+    import sys
+
+    recv.close()
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the parent's handler is not ours
+    _die_with_parent()
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+    try:
+        msg: tuple[str, Any] = ("ok", fn(arg))
+    except BaseException as exc:
+        msg = ("error", _portable(exc))
+    try:
+        send.send(msg)
+    except Exception:
+        send.send(("lost", None))
+    finally:
+        send.close()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)  # no atexit handlers of the parent's copy
+
+
+def _portable(exc: BaseException) -> tuple[BaseException, str]:
+    """The error and its traceback text, the error replaced by a RuntimeError naming it when
+    it does not survive pickling."""
+    import pickle
+    import traceback
+
+    text = "".join(traceback.format_exception(exc))
+    try:
+        pickle.loads(pickle.dumps(exc))
+    except Exception:
+        exc = RuntimeError(f"{type(exc).__module__}.{type(exc).__qualname__}: {exc}")
+    return exc, text
+
+
+def _die_with_parent() -> None:
+    """Linux: SIGKILL this process when its parent dies (prctl PR_SET_PDEATHSIG)."""
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):  # not glibc Linux: the parent's cancel() still ends it
+        pass

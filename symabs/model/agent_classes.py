@@ -1,0 +1,225 @@
+"""Equivalence classes of agents whose per-agent obligations are identical (Section 5).
+
+The per-agent obligations of ``verify`` -- alpha_i (alpha:dfn), the control bound
+(controler:consistency), the tube and endpoint claims and the planning claim of
+Theorem 5.1 / 5.5 -- depend on the agent only through
+
+* the zero-deviation case of Lemma 3.7 (lemma:zero:deviation): N_i^{m+1} and N_l^{m+1}
+  empty for l in N_i, which sets the slope of alpha_i to 0 and so c_i, zeta_i and r_i;
+* the dynamics f_i up to renaming of the agents, through the premises ``bounds.<i>.*``
+  (dynamics:bound, dynamics:bound1, dynamics:bound2);
+
+the other terms (N_max of (Nmax), dt, d_max, the lambdas, v_max, the zeta rule) are the same
+for every agent.  Agents with equal keys are checked once per class
+(:func:`symabs.network_verify.verify_network`).  The key compares the dynamics by their text
+with the agent renamed ``s`` and its neighbours ``n1 .. nd`` in the order of N_i (a
+syntactic test: two texts that differ only in spacing make two classes, which costs time,
+never soundness).
+
+Examples
+--------
+Section 6: agents 1, 3 and 4 read ``sat(x_j - x_i, rho)`` of one neighbour, agent 2 is
+static; Theorem 5.5 applies (every agent is in the zero-deviation case).
+
+>>> from symabs.spec.parse import load_spec
+>>> c = agent_classes(load_spec("examples/paper_section6.toml"))
+>>> [c.members(k) for k in range(c.n_classes)]
+[['1', '3', '4'], ['2']]
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..spec.model import Spec
+from .neighbors import all_layers
+
+__all__ = ["AgentClasses", "agent_classes", "csr_of", "zero_deviation_vector"]
+
+_POS = re.compile(r"\bx([A-Za-z0-9_]+)\b")
+
+
+def csr_of(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
+    """The neighbour lists (CSR, 0-based in the order of ``spec.agents``) of any spec."""
+    if spec.network is not None:
+        return spec.network.indptr, spec.network.indices
+    index = {a: k for k, a in enumerate(spec.agents)}
+    rows = [[index[j] for j in ag.neighbors] for ag in spec.agents.values()]
+    indptr = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
+    flat = [j for r in rows for j in r]
+    return indptr, np.array(flat, dtype=np.int64)
+
+
+def zero_deviation_vector(indptr: np.ndarray, indices: np.ndarray, m: int) -> np.ndarray:
+    """Per agent, the hypotheses of Lemma 3.7 (lemma:zero:deviation): N_i^{m+1} empty and
+    N_l^{m+1} empty for every l in N_i.  Vectorised over all agents (one breadth-first
+    search from every source at once, :func:`symabs.model.neighbors.all_layers`)."""
+    n = len(indptr) - 1
+    layers = all_layers(n, indptr, indices, m + 1)
+    far = layers.sizes()[:, m + 1] > 0
+    row = np.repeat(np.arange(n), np.diff(indptr))
+    bad_nb = np.zeros(n, dtype=bool)
+    np.logical_or.at(bad_nb, row, far[indices])
+    return ~(far | bad_nb)
+
+
+def _canonical_text(spec: Spec, agent: str) -> str:
+    ag = spec.agents[agent]
+    if ag.dynamics is None:
+        return "<no dynamics>"
+    pos = {agent: "s", **{j: f"n{k + 1}" for k, j in enumerate(ag.neighbors)}}
+    return _POS.sub(lambda mt: "x" + pos.get(mt.group(1), "?" + mt.group(1)), ag.dynamics.text)
+
+
+@dataclass(frozen=True)
+class AgentClasses:
+    """``labels[k]`` is the class of the k-th agent (spec order); class c has the key
+    ``keys[c]`` and its first member as representative."""
+
+    ids: Any  # a sequence of agent ids in spec order (a list, or range-like for networks)
+    labels: np.ndarray
+    keys: list[dict[str, Any]]
+    first: np.ndarray  # index of each class's first member
+
+    @property
+    def n_classes(self) -> int:
+        return len(self.keys)
+
+    def representative(self, c: int) -> str:
+        return self.ids[int(self.first[c])]
+
+    def size(self, c: int) -> int:
+        return int(np.count_nonzero(self.labels == c))
+
+    def members(self, c: int) -> list[str]:
+        return [self.ids[int(k)] for k in np.nonzero(self.labels == c)[0]]
+
+    def class_of(self, agent: str) -> int:
+        return int(self.labels[self.ids.index(agent)])
+
+    def to_json(self, member_limit: int | None = None) -> list[dict[str, Any]]:
+        """One entry per class: key, size, representative and members (all, or the first
+        ``member_limit`` with ``members_truncated``)."""
+        out = []
+        for c in range(self.n_classes):
+            idx = np.nonzero(self.labels == c)[0]
+            shown = idx if member_limit is None else idx[:member_limit]
+            entry = {
+                "class": c,
+                "size": int(len(idx)),
+                "representative": self.representative(c),
+                "key": self.keys[c],
+                "members": [self.ids[int(k)] for k in shown],
+            }
+            if len(shown) < len(idx):
+                entry["members_truncated"] = True
+            out.append(entry)
+        return out
+
+
+class _NetworkIds:
+    """The ids "1" .. "N" of a network spec without a list of N strings."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def __getitem__(self, k: int) -> str:
+        return str(int(k) + 1)
+
+    def __len__(self) -> int:
+        return self.n
+
+    def index(self, agent: str) -> int:
+        if not agent.isdigit() or not 1 <= int(agent) <= self.n:
+            raise ValueError(agent)
+        return int(agent) - 1
+
+
+def agent_classes(spec: Spec, zero_dev: np.ndarray | None = None) -> AgentClasses:
+    """The classes of the spec's agents under the design's m (see the module docstring)."""
+    m = spec.design.m if spec.design is not None else 1
+    indptr, indices = csr_of(spec)
+    if zero_dev is None:
+        zero_dev = zero_deviation_vector(indptr, indices, m)
+    if spec.network is not None:
+        deg = np.diff(indptr)
+        code = deg * 2 + zero_dev.astype(np.int64)
+        uniq, first, labels = np.unique(code, return_index=True, return_inverse=True)
+        order = np.argsort(first, kind="stable")  # classes numbered by first member
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        keys = [
+            {
+                "zero_deviation": bool(uniq[c] % 2),
+                "neighbours": int(uniq[c] // 2),
+                "dynamics": spec.network.canonical(int(uniq[c] // 2)),
+            }
+            for c in order
+        ]
+        return AgentClasses(_NetworkIds(spec.network.n), rank[labels], keys, first[order])
+    ids = list(spec.agents)
+    seen: dict[tuple, int] = {}
+    labels = np.empty(len(ids), dtype=np.int64)
+    keys, first = [], []
+    for k, a in enumerate(ids):
+        key = (bool(zero_dev[k]), len(spec.agents[a].neighbors), _canonical_text(spec, a))
+        if key not in seen:
+            seen[key] = len(keys)
+            keys.append({"zero_deviation": key[0], "neighbours": key[1], "dynamics": key[2]})
+            first.append(k)
+        labels[k] = seen[key]
+    return AgentClasses(ids, labels, keys, np.array(first, dtype=np.int64))
+
+
+def local_spec(spec: Spec, agent: str, radius: int) -> Spec:
+    """The sub-network that agent ``agent``'s abstraction reads: the agents within
+    ``radius`` hops along N (breadth-first over neighbours), as an explicit spec.
+
+    Agents closer than ``radius`` keep their neighbours and dynamics; those at distance
+    exactly ``radius`` keep the neighbours inside the ball and the dynamics ``0``.  With
+    ``radius = m + 1`` the layers N_i^0 .. N_i^{m+1} of ``agent`` are those of the whole
+    network (Definition 3.3 only follows neighbour lists of agents at distance <= m), hence
+    the same m-neighbour set, ordering and case of Definition 3.4; every f_l read by the
+    reference IVP of ``agent`` (l within distance m - 1 or m) is the network's own.  The
+    design (N_max, dt, d_max, zeta_i) must come from the whole network, never from this
+    sub-spec."""
+    import dataclasses
+
+    from ..spec.expressions import parse_expression
+    from ..spec.model import Agent
+
+    indptr, indices = csr_of(spec)
+    ids = _NetworkIds(spec.network.n) if spec.network is not None else list(spec.agents)
+    start = ids.index(agent)
+    depth = {start: 0}
+    frontier = [start]
+    for k in range(radius):
+        nxt = []
+        for a in frontier:
+            for b in indices[indptr[a] : indptr[a + 1]].tolist():
+                if b not in depth:
+                    depth[b] = k + 1
+                    nxt.append(b)
+        frontier = nxt
+    dim = spec.system.dimension if spec.system is not None else 1
+    agents: dict[str, Any] = {}
+    inside = {ids[b] for b in depth}
+    for b, dd in depth.items():
+        aid = ids[b]
+        if dd < radius:
+            agents[aid] = spec.agents[aid]
+        else:
+            nb = (
+                tuple(j for j in spec.agents[aid].neighbors if j in inside)
+                if (spec.network is None)
+                else tuple(
+                    ids[j] for j in indices[indptr[b] : indptr[b + 1]].tolist() if j in depth
+                )
+            )
+            zero = parse_expression("0*x" + aid, dim, {}, {aid})
+            agents[aid] = Agent(aid, nb, zero, ())
+    return dataclasses.replace(spec, agents=agents, network=None)

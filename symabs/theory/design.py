@@ -1,0 +1,320 @@
+"""The derived design of a spec (Sections 4-5): which theorem applies, dt, d_max, the grid and
+the per-agent data (alpha_i slope, zeta_i, r_i).
+
+:func:`design` is the one place where the spec's ``[design]`` parameters
+(:class:`symabs.spec.model.DesignParameters`) become the design every later layer uses:
+Theorem 5.5 (discretizations:for:planning:zero:dev) when every N_i^{m+1} is empty, else
+Theorem 5.1 (discretizations:for:planning); dt and d_max from the spec or chosen by
+:meth:`symabs.theory.bounds.TheoremBounds.choose`; the grid of (dmax:dfn); per agent the slope of
+alpha (alpha:dfn, 0 under Lemma 3.7 lemma:zero:deviation) and the planning profile zeta_i.
+
+Examples
+--------
+Section 6: Theorem 5.5 applies (m = 2), dt = 3/14, d_max = 9/14 and a 44 x 44 grid.
+
+>>> from symabs.spec.parse import load_spec
+>>> D = design(load_spec("examples/paper_section6.toml"))
+>>> D.theorem, D.dt, D.dmax, D.grid.counts
+('5.5', Fraction(3, 14), Fraction(9, 14), (44, 44))
+>>> D.agents["1"].radius_json()
+['3/7', '3/7']
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+
+from ..core.errors import HypothesisViolation, ResourceRefusal
+from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
+from ..model.agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
+from ..model.cells import Grid
+from ..rigorous.calculus import certify_bounds
+from ..spec.model import ZETA_RULES, Spec
+from .bounds import TheoremBounds, alpha_coefficient
+from .control_bound import ControlBound
+from .profiles import Zeta, make_zeta, optimal_zeta
+
+__all__ = ["AgentDesign", "AgentDesigns", "Constants", "Design", "design", "constants"]
+
+
+@dataclass(frozen=True)
+class Constants:
+    """The constants M, L1, L2, v_max the design uses, with where each comes from.
+
+    ``source[k]`` is ``"declared"`` (from ``[bounds]``, checked by the ``bounds.*``
+    obligations) or ``"certified"`` (omitted in the spec and derived by the calculus of
+    :mod:`symabs.rigorous.calculus`); ``certified`` holds the calculus's per-agent results."""
+
+    M: Fraction
+    L1: Fraction
+    L2: Fraction
+    vmax: Fraction
+    source: dict[str, str]
+    certified: dict[str, Any]
+
+    def certified_max(self, key: str) -> Fraction | None:
+        """The largest certified value of ``key`` over the agents (None if one is unknown)."""
+        vals = [getattr(c, key) for c in self.certified.values()]
+        if not vals or any(v is None for v in vals):
+            return None
+        return max(_upper_rational(v) for v in vals)
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k in ("M", "L1", "L2"):
+            c = self.certified_max(k)
+            out[k] = {
+                "value": fraction_str(getattr(self, k)),
+                "source": self.source[k],
+                "certified": None if c is None else fraction_str(c),
+            }
+        out["vmax"] = {"value": fraction_str(self.vmax), "source": "declared"}
+        return out
+
+
+def _upper_rational(v: Any) -> Fraction:
+    """A rational upper bound of a certified constant (Fraction or Surd), exactly checked."""
+    if isinstance(v, Fraction):
+        return v
+    if isinstance(v, Surd):
+        if v.is_rational():
+            return v.rational()
+        return -((-v).floor_rational(10**12))
+    return Fraction(v)
+
+
+def constants(spec: Spec) -> Constants:
+    """The constants of (dynamics:bound*) for a spec: declared ones as given, omitted ones
+    derived by the calculus (an omitted constant the calculus cannot bound is bad input)."""
+    b = spec.bounds
+    certified: dict[str, Any] = {}
+    if spec.network is not None:  # one template: one certificate per number of neighbours
+        from ..spec.templates import PLACEHOLDER_SELF, placeholder_ids
+
+        for deg in np.unique(spec.network.degrees).tolist():
+            expr = spec.network.parse_canonical(int(deg))
+            key = f"degree {deg}"
+            certified[key] = certify_bounds(expr, PLACEHOLDER_SELF, placeholder_ids(int(deg)))
+    else:
+        for i, ag in spec.agents.items():
+            if ag.dynamics is not None:
+                certified[i] = certify_bounds(ag.dynamics, i, ag.neighbors)
+    complete = spec.network is not None or len(certified) == len(spec.agents)
+    source, values = {}, {}
+    for k in ("M", "L1", "L2"):
+        v = getattr(b, k)
+        if v is not None:
+            source[k], values[k] = "declared", v
+            continue
+        c = Constants(Fraction(0), Fraction(0), Fraction(0), b.vmax, {}, certified)
+        c = c.certified_max(k) if complete else None
+        if c is None:
+            reasons = [r.reasons.get(k, "") for r in certified.values()]
+            raise HypothesisViolation(
+                f"bounds.{k} is omitted and the calculus cannot certify it "
+                f"({LABEL[k]}): {'; '.join(x for x in reasons if x) or 'no dynamics given'}",
+                label=LABEL[k],
+                field=f"bounds.{k}",
+            )
+        if k != "M" and c == 0:
+            c = Fraction(1, 10**6)  # the theorems need L1, L2 > 0; a larger constant is sound
+        if k == "M" and not c > b.vmax:
+            c = b.vmax + Fraction(1, 10**6)  # v_max < M (input:bound); a larger M is sound
+        source[k], values[k] = "certified", c
+    return Constants(values["M"], values["L1"], values["L2"], b.vmax, source, certified)
+
+
+LABEL = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2"}
+
+
+@dataclass(frozen=True)
+class AgentDesign:
+    """Per-agent data: alpha_i slope (0 under Lemma 3.7), zeta_i and r_i."""
+
+    agent: str
+    zero_deviation: bool
+    cM: Fraction
+    zeta: Zeta
+    A_right: Surd | None
+    profiles: dict[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "r": self.radius_json(),
+            "zero_deviation": self.zero_deviation,
+            "alpha_slope": fraction_str(self.cM),
+            "zeta": self.zeta.rule,
+            "r_by_profile": {k: _radius(z) for k, z in self.profiles.items()},
+        }
+
+    def radius_json(self) -> list[str]:
+        return _radius(self.zeta)
+
+
+def _radius(z: Any) -> list[str]:
+    """A rigorous decimal enclosure of r_i = v_max Z_i(dt) (distance:r), exact when rational."""
+    r = z.radius_exact()
+    if r is not None:
+        return [fraction_str(r), fraction_str(r)]
+    e = z.radius_iv(40)
+    return [dec_floor(frac_of_mpf(e.a), 20), dec_ceil(frac_of_mpf(e.b), 20)]
+
+
+@dataclass(frozen=True)
+class Design:
+    """Everything derived from a spec before the obligations: the theorem that applies,
+    its bounds, the chosen dt and dmax, the grid and the per-agent designs."""
+
+    spec: Spec
+    theorem: str
+    bounds: TheoremBounds
+    dt: Fraction
+    dmax: Fraction
+    rule: str
+    grid: Grid | None
+    agents: dict[str, AgentDesign]
+    nmax: int
+    constants: Constants
+    grid_note: str = ""  # why there is no grid (e.g. it would not fit)
+    zero_dev: Any = None  # per agent (spec order): Lemma 3.7's hypotheses hold
+
+    def classes(self) -> AgentClasses:
+        """The equivalence classes of agents with identical obligations
+        (:mod:`symabs.model.agent_classes`)."""
+        return agent_classes(self.spec, self.zero_dev)
+
+    @property
+    def parameters(self):
+        """The spec's ``[design]`` section."""
+        return self.spec.design
+
+    def field_lipschitz(self) -> float:
+        """A float upper bound of L_F = L2 + L1 sqrt(N_max), the Lipschitz constant of the
+        reference IVP's field (max over agents of Euclidean norms), from the constants the
+        design uses (a premise checked by the ``bounds.*`` obligations)."""
+        import math
+
+        e = (self.bounds.K + self.bounds.L2).interval(30)
+        hi = frac_of_mpf(e.b)
+        f = float(hi)
+        return f if Fraction(f) >= hi else math.nextafter(f, math.inf)
+
+    def control_bound(self, agent: str) -> ControlBound:
+        """The exact worst-case control bound of (controler:consistency) for ``agent``."""
+        b = self.spec.bounds
+        return ControlBound(
+            K=self.bounds.K,
+            L2=self.bounds.L2,
+            cM=self.agents[agent].cM,
+            dt=self.dt,
+            dmax=self.dmax,
+            vmax=b.vmax,
+            lam_high=self.spec.design.lambda_high,
+        )
+
+
+def _profiles(tb, b, d, dt, dmax, cM) -> dict[str, Any]:
+    """zeta_i for every rule of :data:`symabs.spec.model.ZETA_RULES` (reported side by side)."""
+    AR, AL = tb.A_right(dt, dmax, cM), tb.A_left(dt, dmax)
+    cb = ControlBound(K=tb.K, L2=b.L2, cM=cM, dt=dt, dmax=dmax, vmax=b.vmax, lam_high=d.lambda_high)
+    out: dict[str, Any] = {}
+    for rule in ZETA_RULES:
+        if rule == "optimal":
+            out[rule] = optimal_zeta(cb, d.lambda_low, d.lambda_high, b.L2)
+        else:
+            out[rule] = make_zeta(rule, d.lambda_low, d.lambda_high, b.vmax, dt, AL, AR, b.L2)
+    return out
+
+
+def design(spec: Spec, width: float = 1e-15) -> Design:
+    """Derive the design of a spec (Sections 4-5)."""
+    spec.require("bounds", "design")
+    d = spec.design
+    b = constants(spec)
+    indptr, indices = csr_of(spec)
+    nmax = int(np.diff(indptr).max(initial=0))  # (Nmax)
+    zero_dev = zero_deviation_vector(indptr, indices, d.m)  # Lemma 3.7, vectorised
+    zero_all = bool(zero_dev.all())  # Theorem 5.5: every N_i^{m+1} is empty
+    if not zero_all and d.cbar is None:
+        raise HypothesisViolation(
+            "Theorem 5.1 applies (some N_i^{m+1} is nonempty) and needs cbar in (0, 1) "
+            "(time:tbar); design.cbar is missing",
+            label="time:tbar",
+            field="design.cbar",
+        )
+    if d.cbar is not None and not 0 < d.cbar < 1:
+        raise HypothesisViolation(
+            f"(time:tbar) requires cbar in (0, 1); got cbar={fraction_str(d.cbar)}",
+            label="time:tbar",
+            field="design.cbar",
+        )
+    tb = TheoremBounds.build(
+        b.M,
+        b.L1,
+        b.L2,
+        b.vmax,
+        nmax,
+        d.m,
+        d.lambda_low,
+        d.lambda_high,
+        d.cbar,
+        zero_dev=zero_all,
+        width=width,
+    )
+    dt, dmax, rule = tb.choose(d.dt, d.dmax)
+    grid, grid_note = None, ""
+    if spec.system is not None and spec.system.workspace is not None:
+        try:
+            grid = Grid.from_dmax(spec.system.workspace, dmax)
+        except ResourceRefusal as exc:  # verify still decides everything that needs no grid
+            grid_note = str(exc)
+    by_case: dict[bool, tuple] = {}
+    for zd in (False, True):
+        if np.any(zero_dev == zd):
+            cM = alpha_coefficient(d.cbar, d.m, b.M, zd)
+            profiles = _profiles(tb, b, d, dt, dmax, cM)
+            by_case[zd] = (cM, profiles[d.zeta], tb.A_right(dt, dmax, cM), profiles)
+    agents = AgentDesigns(
+        list(spec.agents) if spec.network is None else None, spec, zero_dev, by_case
+    )
+    return Design(spec, tb.theorem, tb, dt, dmax, rule, grid, agents, nmax, b, grid_note, zero_dev)
+
+
+class AgentDesigns(Mapping):
+    """``Design.agents``: the :class:`AgentDesign` of every agent, made when asked for (a
+    network of 10^5 agents has two distinct ones: the zero-deviation case or not)."""
+
+    def __init__(self, ids: list[str] | None, spec: Spec, zero_dev: np.ndarray, by_case) -> None:
+        self._ids, self._spec, self._zd, self._case = ids, spec, zero_dev, by_case
+        self._index = None if ids is None else {a: k for k, a in enumerate(ids)}
+        self._made: dict[str, AgentDesign] = {}
+
+    def _k(self, agent: object) -> int | None:
+        if self._index is not None:
+            return self._index.get(agent)  # type: ignore[arg-type]
+        return self._spec.agents.index(agent)
+
+    def __contains__(self, agent: object) -> bool:
+        return self._k(agent) is not None
+
+    def __getitem__(self, agent: str) -> AgentDesign:
+        got = self._made.get(agent)
+        if got is None:
+            k = self._k(agent)
+            if k is None:
+                raise KeyError(agent)
+            zd = bool(self._zd[k])
+            got = AgentDesign(agent, zd, *self._case[zd])
+            self._made[agent] = got
+        return got
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._ids) if self._ids is not None else iter(self._spec.agents)
+
+    def __len__(self) -> int:
+        return len(self._zd)
