@@ -37,7 +37,7 @@ __all__ = [
 
 
 def _rebuild(cls: type, args: tuple, state: dict) -> SymabsError:
-    err = Exception.__new__(cls)
+    err: SymabsError = Exception.__new__(cls)
     err.args = args
     err.__dict__.update(state)
     return err

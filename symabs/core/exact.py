@@ -276,7 +276,7 @@ class Surd:
             if x.b != 0 and x.n != n:
                 raise ValueError("mixing different square roots")
             return Surd(x.a, x.b, n)
-        return Surd(Fraction(x), Fraction(0), n)  # type: ignore[arg-type]
+        return Surd(Fraction(x), Fraction(0), n)  # type: ignore[call-overload]
 
     def _n(self, other: object) -> int:
         if isinstance(other, Surd) and other.b != 0:
@@ -353,7 +353,7 @@ class Surd:
     def __ge__(self, o: object) -> bool:
         return (self - o).sign() >= 0
 
-    def __eq__(self, o: object) -> bool:  # type: ignore[override]
+    def __eq__(self, o: object) -> bool:
         try:
             return (self - o).sign() == 0
         except (TypeError, ValueError):

@@ -110,7 +110,8 @@ class Background:
         import os
         import weakref
 
-        self.fn, self.arg, self.proc, self.conn, self._outcome = fn, arg, None, None, None
+        self.fn, self.arg, self.proc, self.conn = fn, arg, None, None
+        self._outcome: tuple[str, Any] | None = None
         if not (parallel and cores() >= 2 and "fork" in multiprocessing.get_all_start_methods()):
             return
         if multiprocessing.current_process().daemon:
