@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from ..spec.expressions import Node
+from ..spec.expressions import Node, Op
 
 __all__ = [
     "SignedPermutation",
@@ -58,7 +58,12 @@ __all__ = [
     "equivariant",
     "symmetry_group",
     "MAX_DIMENSION",
+    "UNDECIDED_OPS",
 ]
+
+#: The operations whose equivariance is not decided (a tree using one on a non-constant
+#: operand is never proved equivariant: the sound fallback, fewer symmetries, no wrong one).
+UNDECIDED_OPS = frozenset({Op.COMP, Op.VEC})
 
 #: Dimensions up to which every signed permutation is tried (2^n n! of them: 48 for n = 3);
 #: above it only the identity: for n = 4 the 384 candidates and the closure check of the
@@ -139,7 +144,7 @@ def _const_vector(node: Node, n: int) -> list[Fraction] | None:
         if node.exact is not None and node.exact[0] == node.exact[1]:
             return [node.exact[0]] * n
         return None
-    if node.op == "vec":
+    if node.op == Op.VEC:
         vals = []
         for e in node.args:
             if e.exact is None or e.exact[0] != e.exact[1]:
@@ -170,12 +175,12 @@ def _kind_of(node: Node, q: SignedPermutation, memo: _Memo) -> str | None:
             return "inv"
         v = _const_vector(node, n)
         return "eq" if v is not None and q.fixes(v) else None
-    if op == "pos":
+    if op == Op.POS:
         return "eq"
-    if op == "neg":
+    if op == Op.NEG:
         return _kind(a[0], q, memo)
     kids = [_kind(x, q, memo) if isinstance(x, Node) else None for x in a]
-    if op in ("add", "sub"):
+    if op in (Op.ADD, Op.SUB):
         ka, kb = kids
         if a[0].shape != a[1].shape:  # a constant scalar broadcast to a vector
             c = a[0] if a[0].shape == "s" else a[1]
@@ -184,29 +189,30 @@ def _kind_of(node: Node, q: SignedPermutation, memo: _Memo) -> str | None:
             other = kb if c is a[0] else ka
             return "eq" if ok and other == "eq" else None
         return ka if ka == kb and ka is not None else None
-    if op in ("mul", "div"):
+    if op in (Op.MUL, Op.DIV):
         ka, kb = kids
         if node.shape == "s":
             return "inv" if ka == kb == "inv" else None
         scalar, vector = (ka, kb) if a[0].shape == "s" else (kb, ka)
         return "eq" if scalar == "inv" and vector == "eq" else None
-    if op == "sat":
+    if op == Op.SAT:
         kv, kr = kids
         if kr != "inv":
             return None
         return kv if kv is not None else None
-    if op in ("norm", "dot"):
+    if op in (Op.NORM, Op.DOT):
         return "inv" if all(k in ("inv", "eq") for k in kids) and kids[0] == kids[-1] else None
-    if op == "f1":
+    if op == Op.F1:
         kx = kids[1]
         if a[1].shape == "s":
             return "inv" if kx == "inv" else None
         return "eq" if kx == "eq" and (not q.flips or a[0] in _ODD) else None
-    if op == "pow":
+    if op == Op.POW:
         return "inv" if node.shape == "s" and kids[0] == "inv" else None
-    if op in ("min", "max"):
+    if op in (Op.MIN, Op.MAX):
         return "inv" if kids == ["inv", "inv"] else None
-    return None  # comp, vec of non-constants, anything new
+    assert op in UNDECIDED_OPS, op
+    return None
 
 
 def equivariant(root: Node, q: SignedPermutation) -> bool:

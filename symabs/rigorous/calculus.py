@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, ivdps, to_fraction
-from ..spec.expressions import CONSTANT_ENCLOSURES, Expression, Node
+from ..spec.expressions import CONSTANT_ENCLOSURES, Expression, Node, Op
 from .rational_intervals import Undefined, _enclose, _ends, evaluate_interval
 from .upper_bounds import (
     _K,
@@ -204,16 +204,16 @@ class _Calc:
         x, y = node.args
         a, b = self.walk(x), self.walk(y)
         self.use(
-            node.op if node.op == "dot" else "constant-scaling" if x.const or y.const else "product"
+            "dot" if node.op == Op.DOT else "constant-scaling" if x.const or y.const else "product"
         )
         why = (
             f"{node.src}: a product with an unbounded factor is not known to be globally Lipschitz"
         )
         Lk = lambda La, Lb: _add(_mul(a.B, Lb), _mul(b.B, La))  # noqa: E731
-        out = self.combine(1 if node.op == "dot" else max(a.dim, b.dim), [a, b], _mul, Lk, why)
+        out = self.combine(1 if node.op == Op.DOT else max(a.dim, b.dim), [a, b], _mul, Lk, why)
         c, o = (a, b) if x.const else (b, a)
         if (
-            node.op == "dot"
+            node.op == Op.DOT
             or c.enc is None
             or len(c.enc) > 1
             or c.enc[0][0] != c.enc[0][1]
@@ -293,9 +293,9 @@ class _Calc:
 
     def r_norm(self, node: Node) -> _Info:
         a = self.walk(node.args[0])
-        self.use("norm" if node.op == "norm" else "component")
+        self.use("norm" if node.op == Op.NORM else "component")
         out = self.combine(1, [a], lambda B: B, lambda L: L)
-        if node.op == "norm" or a.lin is None:
+        if node.op == Op.NORM or a.lin is None:
             return out
         return self.affine(node, out, {k: (A[node.args[1]],) for k, A in a.lin.items()})
 

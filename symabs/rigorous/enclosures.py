@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..spec.expressions import Op
 from .interval_arithmetic import (
     _HALF_PI_HI,
     LIBM_ABS,
@@ -272,8 +273,8 @@ def _jsat(x: _J, r: _J, order: int) -> _J:
     return res
 
 
-def _jminmax(op: str, x: _J, y: _J) -> _J:
-    if op == "min":
+def _jminmax(op: Op, x: _J, y: _J) -> _J:
+    if op == Op.MIN:
         first, second = x.v[1] < y.v[0], y.v[1] < x.v[0]
         val = np.minimum(x.v[0], y.v[0]), np.minimum(x.v[1], y.v[1])
     else:
@@ -319,39 +320,39 @@ def _jadd(x: _J, y: _J, order: int, s: int = 1) -> _J:
     return _J(v, _ta(x.t1, y.t1, s), _ta(x.t2, y.t2, s), _and(x.ok, y.ok))
 
 
-_BINARY = {
-    "add": _jadd,
-    "sub": lambda x, y, o: _jadd(x, y, o, -1),
-    "mul": _jmul,
-    "div": _jdiv,
-    "dot": lambda x, y, o: _jsum(_jmul(x, y, o)),
-    "sat": _jsat,
-    "min": lambda x, y, o: _jminmax("min", x, y),
-    "max": lambda x, y, o: _jminmax("max", x, y),
+_BINARY: dict[Op, Any] = {
+    Op.ADD: _jadd,
+    Op.SUB: lambda x, y, o: _jadd(x, y, o, -1),
+    Op.MUL: _jmul,
+    Op.DIV: _jdiv,
+    Op.DOT: lambda x, y, o: _jsum(_jmul(x, y, o)),
+    Op.SAT: _jsat,
+    Op.MIN: lambda x, y, o: _jminmax(Op.MIN, x, y),
+    Op.MAX: lambda x, y, o: _jminmax(Op.MAX, x, y),
 }
 
 
 def _ev(node: Any, env: dict[str, _J], order: int) -> _J:
     """Evaluate a node of :mod:`symabs.spec.expressions` (ops as in its ``evaluate_node``) on jets."""
     op, a = node.op, node.args
-    if op == "num":
+    if op == Op.NUM:
         return _num(node)
-    if op == "pos":
+    if op == Op.POS:
         return env[a[0]]
     if op in _BINARY:
         return _BINARY[op](_ev(a[0], env, order), _ev(a[1], env, order), order)
-    if op == "pow":
+    if op == Op.POW:
         return _jpow(_ev(a[0], env, order), _ev(a[1], env, 0), order)
-    if op == "vec":
+    if op == Op.VEC:
         return _jvec([_ev(e, env, order) for e in a])
-    x = _ev(a[-1] if op == "f1" else a[0], env, order)
-    if op == "neg":
+    x = _ev(a[-1] if op == Op.F1 else a[0], env, order)
+    if op == Op.NEG:
         return _J(ineg(x.v), _ta(None, x.t1, -1), _ta(None, x.t2, -1), x.ok)
-    if op == "f1":
+    if op == Op.F1:
         return _f1_jet(a[0], x, order)
-    if op == "norm":
+    if op == Op.NORM:
         return _jnorm(x, order)
-    if op == "comp":
+    if op == Op.COMP:
         i = slice(a[1], a[1] + 1)
         t1, t2 = ((None if t is None else (t[0][..., i, :], t[1][..., i, :])) for t in (x.t1, x.t2))
         return _J((x.v[0][..., i], x.v[1][..., i]), t1, t2, x.ok)

@@ -15,7 +15,7 @@ import mpmath
 from mpmath import iv
 
 from ..core.exact import frac_of_mpf, iv_frac, ivdps
-from ..spec.expressions import Expression, Node
+from ..spec.expressions import Expression, Node, Op
 
 __all__ = ["evaluate_interval", "Undefined"]
 
@@ -90,35 +90,35 @@ def _bc(u: list, v: list) -> list[tuple[Any, Any]]:
 
 def _ieval(node: Node, pos: dict[str, list]) -> list:
     op, a = node.op, node.args
-    if op == "num":
+    if op == Op.NUM:
         lo, hi = node.exact or (Fraction(a[0]), Fraction(a[0]))
         return [_hull(iv_frac(lo), iv_frac(hi))]
-    if op == "pos":
+    if op == Op.POS:
         return list(pos[a[0]])
-    if op == "neg":
+    if op == Op.NEG:
         return [-x for x in _ieval(a[0], pos)]
-    if op in ("add", "sub", "mul", "dot"):
+    if op in (Op.ADD, Op.SUB, Op.MUL, Op.DOT):
         pairs = _bc(_ieval(a[0], pos), _ieval(a[1], pos))
-        out = [x + y if op == "add" else x - y if op == "sub" else x * y for x, y in pairs]
-        return [sum(out[1:], out[0])] if op == "dot" else out
-    if op == "div":
+        out = [x + y if op == Op.ADD else x - y if op == Op.SUB else x * y for x, y in pairs]
+        return [sum(out[1:], out[0])] if op == Op.DOT else out
+    if op == Op.DIV:
         (d,) = _ieval(a[1], pos)
         lo, hi = _ends(d)
         if lo <= 0 <= hi:
             raise Undefined(f"{node.src}: division by {a[1].src}, which is (or may be) 0", lo == hi)
         return [x / d for x in _ieval(a[0], pos)]
-    if op == "pow":
+    if op == Op.POW:
         return [_ipow(node, x) for x in _ieval(a[0], pos)]
-    if op == "f1":
+    if op == Op.F1:
         return [_if1(node, a[0], x) for x in _ieval(a[1], pos)]
-    if op in ("comp", "vec"):
-        return [_ieval(a[0], pos)[a[1]]] if op == "comp" else [_ieval(e, pos)[0] for e in a]
-    if op == "norm":
+    if op in (Op.COMP, Op.VEC):
+        return [_ieval(a[0], pos)[a[1]]] if op == Op.COMP else [_ieval(e, pos)[0] for e in a]
+    if op == Op.NORM:
         return [_inorm(_ieval(a[0], pos))]
-    if op == "sat":
+    if op == Op.SAT:
         return _isat(node, _ieval(a[0], pos), _ieval(a[1], pos)[0])
     (xa, xb), (ya, yb) = (_ends(_ieval(e, pos)[0]) for e in a)
-    f = min if op == "min" else max
+    f = min if op == Op.MIN else max
     return [iv.mpf([f(xa, ya), f(xb, yb)])]
 
 

@@ -48,6 +48,7 @@ import operator
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from decimal import Decimal, InvalidOperation
+from enum import StrEnum
 from fractions import Fraction
 from typing import Any
 
@@ -59,6 +60,7 @@ __all__ = [
     "evaluate_node",
     "Expression",
     "Node",
+    "Op",
     "parse_expression",
     "FUNCTIONS",
     "CONSTANTS",
@@ -101,6 +103,43 @@ _MAX_LEN = 4000
 _MAX_DEPTH = 60
 
 
+class Op(StrEnum):
+    """The operation of a :class:`Node`: one member per construct of the language.
+
+    A string enum (``Op.ADD == "add"``), so that a tree's canonical form and its hashes do not
+    change with the enum; every analysis of a tree (evaluation :func:`evaluate_node`, the
+    interval enclosures of :mod:`symabs.rigorous.enclosures`, the exact rational intervals of
+    :mod:`symabs.rigorous.rational_intervals`, the bounds calculus of
+    :mod:`symabs.rigorous.calculus`, the symmetry of :mod:`symabs.model.symmetry` and the
+    compiled tape of :mod:`symabs.rigorous.compiled.rk4`) covers every member or declares its
+    fallback (``tests/test_ops.py``).
+
+    Examples
+    --------
+    >>> parse_expression("sat(x2 - x1, 3)", 2, {}, {"1", "2"}).root.op
+    <Op.SAT: 'sat'>
+    >>> Op("add") is Op.ADD
+    True
+    """
+
+    NUM = "num"  #: a constant: ``args = (float value,)``
+    POS = "pos"  #: the position of an agent: ``args = (agent id,)``
+    NEG = "neg"
+    ADD = "add"
+    SUB = "sub"
+    MUL = "mul"
+    DIV = "div"
+    POW = "pow"  #: ``a ** b`` with a constant scalar ``b``
+    MIN = "min"
+    MAX = "max"
+    F1 = "f1"  #: an elementwise function: ``args = (name in FUNCTIONS, operand)``
+    SAT = "sat"  #: ``sat(v, r)`` of Section 6
+    NORM = "norm"
+    DOT = "dot"
+    COMP = "comp"  #: a component: ``args = (vector, index)``
+    VEC = "vec"  #: a vector of scalars
+
+
 @dataclass(frozen=True)
 class Node:
     """A node of the expression tree.
@@ -110,7 +149,7 @@ class Node:
     ``src`` is the source text of the node.  Neither takes part in equality.
     """
 
-    op: str
+    op: Op
     args: tuple[Any, ...]
     shape: str  # "s" scalar, "v" vector
     const: bool = False
@@ -189,7 +228,7 @@ class Expression:
 
     @property
     def is_zero(self) -> bool:
-        return self.root.op == "num" and self.root.args[0] == 0
+        return self.root.op == Op.NUM and self.root.args[0] == 0
 
 
 def _err(text: str, msg: str) -> ExpressionError:
@@ -276,7 +315,14 @@ def parse_expression(
 
 
 class _Ctx:
-    def __init__(self, text, dimension, parameters, allowed, all_agents):
+    def __init__(
+        self,
+        text: str,
+        dimension: int,
+        parameters: dict[str, Fraction],
+        allowed: frozenset[str],
+        all_agents: set[str] | frozenset[str] | None,
+    ) -> None:
         self.text = text
         self.src_text = text.strip()
         self.n = dimension
@@ -303,7 +349,7 @@ class _Ctx:
         return q
 
     def number(self, q: Fraction, src: str) -> Node:
-        return Node("num", (float(q),), "s", True, exact=(q, q), src=src)
+        return Node(Op.NUM, (float(q),), "s", True, exact=(q, q), src=src)
 
     def literal(self, node: ast.Constant) -> Node:
         v = node.value
@@ -340,12 +386,12 @@ class _Ctx:
             return self.number(self.check_const(Fraction(p), f"{ident} = {p}"), ident)
         if ident in CONSTANTS:
             lo, hi = CONSTANT_ENCLOSURES[ident]
-            return Node("num", (float(CONSTANTS[ident]),), "s", True, exact=(lo, hi), src=ident)
+            return Node(Op.NUM, (float(CONSTANTS[ident]),), "s", True, exact=(lo, hi), src=ident)
         if ident.startswith("x") and len(ident) > 1:
             aid = ident[1:]
             if aid in self.allowed:
                 self.used.add(aid)
-                return Node("pos", (aid,), "v", src=ident)
+                return Node(Op.POS, (aid,), "v", src=ident)
             if self.all is not None and aid in self.all:
                 raise self.err(
                     f"reads x{aid}, but agent {aid} is not a neighbour; f_i may depend only "
@@ -355,7 +401,7 @@ class _Ctx:
             raise self.err(f"function {ident!r} used as a value")
         raise self.err(f"unknown name {ident!r}")
 
-    def mk(self, op: str, args: tuple[Any, ...], shape: str, const: bool, src: str) -> Node:
+    def mk(self, op: Op, args: tuple[Any, ...], shape: str, const: bool, src: str) -> Node:
         """Build a node; a constant one gets its exact enclosure and must be finite."""
         exact = _fold(op, args) if const and shape == "s" else None
         node = Node(op, args, shape, const, exact=exact, src=src)
@@ -379,12 +425,12 @@ class _Ctx:
                 a = self.walk(node.operand, d)
                 if isinstance(node.op, ast.UAdd):
                     return a
-                if a.op == "num":
+                if a.op == Op.NUM:
                     lo, hi = a.exact  # type: ignore[misc]
                     return Node(
-                        "num", (-a.args[0],), "s", True, exact=(-hi, -lo), src=self.seg(node)
+                        Op.NUM, (-a.args[0],), "s", True, exact=(-hi, -lo), src=self.seg(node)
                     )
-                return self.mk("neg", (a,), a.shape, a.const, self.seg(node))
+                return self.mk(Op.NEG, (a,), a.shape, a.const, self.seg(node))
             raise self.err("only unary + and - are allowed")
         if isinstance(node, ast.BinOp):
             return self.binop(node, d)
@@ -409,7 +455,7 @@ class _Ctx:
                 raise self.err(f"vector literal has {len(elts)} entries, dimension is {self.n}")
             if any(e.shape != "s" for e in elts):
                 raise self.err("vector literal entries must be scalars")
-            return self.mk("vec", tuple(elts), "v", all(e.const for e in elts), self.seg(node))
+            return self.mk(Op.VEC, tuple(elts), "v", all(e.const for e in elts), self.seg(node))
         if isinstance(node, ast.Attribute):
             raise self.err("attribute access is not allowed")
         raise self.err(f"construct {type(node).__name__} is not allowed")
@@ -425,7 +471,7 @@ class _Ctx:
             raise self.err("indexing a scalar")
         if not 0 <= idx.value < self.n:
             raise self.err(f"component {idx.value} out of range for dimension {self.n}")
-        return self.mk("comp", (base, idx.value), "s", base.const, self.seg(node))
+        return self.mk(Op.COMP, (base, idx.value), "s", base.const, self.seg(node))
 
     def binop(self, node: ast.BinOp, d: int) -> Node:
         a, b = self.walk(node.left, d), self.walk(node.right, d)
@@ -439,13 +485,13 @@ class _Ctx:
                 raise self.err("adding a scalar to a vector (dimension mismatch)")
             shape = "v" if "v" in (a.shape, b.shape) else "s"
             return self.mk(
-                "add" if isinstance(node.op, ast.Add) else "sub", (a, b), shape, const, src
+                Op.ADD if isinstance(node.op, ast.Add) else Op.SUB, (a, b), shape, const, src
             )
         if isinstance(node.op, ast.Mult):
             if a.shape == "v" and b.shape == "v":
                 raise self.err("vector * vector is not defined; use dot(u, v)")
             shape = "v" if "v" in (a.shape, b.shape) else "s"
-            return self.mk("mul", (a, b), shape, const, src)
+            return self.mk(Op.MUL, (a, b), shape, const, src)
         if isinstance(node.op, ast.Div):
             if b.shape == "v":
                 raise self.err("division by a vector")
@@ -454,7 +500,7 @@ class _Ctx:
                     zero = bool(np.any(evaluate_node(b, {}) == 0))
                 if b.exact == (0, 0) or zero:
                     raise self.err(f"division by the constant 0 (the divisor {b.src} equals 0)")
-            return self.mk("div", (a, b), a.shape, const, src)
+            return self.mk(Op.DIV, (a, b), a.shape, const, src)
         if isinstance(node.op, ast.Pow):
             if not (b.const and b.shape == "s"):
                 raise self.err("exponent must be a constant scalar")
@@ -463,7 +509,7 @@ class _Ctx:
                 raise self.err(
                     f"exponent {b.src} is outside the allowed range |p| <= {MAX_EXPONENT}"
                 )
-            return self.mk("pow", (a, b), a.shape, const, src)
+            return self.mk(Op.POW, (a, b), a.shape, const, src)
         raise self.err(f"operator {type(node.op).__name__} is not allowed")
 
     def call(self, fname: str, args: list[Node], const: bool, src: str) -> Node:
@@ -473,24 +519,24 @@ class _Ctx:
 
         if fname in _UNARY_FUNCS:
             need(1)
-            return self.mk("f1", (fname, args[0]), args[0].shape, const, src)
+            return self.mk(Op.F1, (fname, args[0]), args[0].shape, const, src)
         if fname == "sat":
             need(2)
             if args[1].shape != "s":
                 raise self.err("sat(v, r) needs a scalar radius r")
-            return self.mk("sat", (args[0], args[1]), args[0].shape, const, src)
+            return self.mk(Op.SAT, (args[0], args[1]), args[0].shape, const, src)
         if fname == "norm":
             need(1)
-            return self.mk("norm", (args[0],), "s", const, src)
+            return self.mk(Op.NORM, (args[0],), "s", const, src)
         if fname == "dot":
             need(2)
             if args[0].shape != args[1].shape:
                 raise self.err("dot of a scalar and a vector")
-            return self.mk("dot", (args[0], args[1]), "s", const, src)
+            return self.mk(Op.DOT, (args[0], args[1]), "s", const, src)
         need(2)
         if "v" in (args[0].shape, args[1].shape):
             raise self.err(f"{fname} takes scalars")
-        return self.mk(fname, (args[0], args[1]), "s", const, src)
+        return self.mk(Op(fname), (args[0], args[1]), "s", const, src)
 
     # -- translation invariance (exact shift matrices) ----------------------
     def invariance(self, root: Node) -> bool:
@@ -514,7 +560,7 @@ def _points(node: Node) -> list[Fraction] | None:
     """The exact rational value(s) of a constant node, when known exactly."""
     if node.exact is not None and node.exact[0] == node.exact[1]:
         return [node.exact[0]]
-    if node.op == "vec":
+    if node.op == Op.VEC:
         vals = [_points(e) for e in node.args]
         return None if any(v is None for v in vals) else [v[0] for v in vals]  # type: ignore[index]
     return None
@@ -526,41 +572,41 @@ def _shift(node: Node, n: int) -> _Rows | None:
     op, a = node.op, node.args
     if node.const:
         return zero
-    if op == "pos":
+    if op == Op.POS:
         return tuple(tuple(Fraction(int(i == j)) for j in range(n)) for i in range(n))
-    if op == "neg":
+    if op == Op.NEG:
         S = _shift(a[0], n)
         return None if S is None else tuple(tuple(-x for x in r) for r in S)
-    if op in ("add", "sub"):
+    if op in (Op.ADD, Op.SUB):
         Sa, Sb = _shift(a[0], n), _shift(a[1], n)
         if Sa is None or Sb is None:
             return None
         if len(Sa) != len(Sb):  # a constant scalar broadcast to a vector
             Sa, Sb = (Sa, zero) if len(Sa) > len(Sb) else (zero, Sb)
-        sg = 1 if op == "add" else -1
+        sg = 1 if op == Op.ADD else -1
         return tuple(
             tuple(x + sg * y for x, y in zip(r, q, strict=True))
             for r, q in zip(Sa, Sb, strict=True)
         )
-    if op in ("mul", "div") and (a[1].const or (op == "mul" and a[0].const)):
-        c, o = (a[0], a[1]) if op == "mul" and a[0].const else (a[1], a[0])
+    if op in (Op.MUL, Op.DIV) and (a[1].const or (op == Op.MUL and a[0].const)):
+        c, o = (a[0], a[1]) if op == Op.MUL and a[0].const else (a[1], a[0])
         So = _shift(o, n)
         if So is None:
             return None
         if _is_zero(So):
             return zero
         k = _points(c)
-        if k is None or (op == "div" and k[0] == 0):
+        if k is None or (op == Op.DIV and k[0] == 0):
             return None
-        if op == "div":
+        if op == Op.DIV:
             return tuple(tuple(x / k[0] for x in r) for r in So)
         if len(k) == 1:
             return tuple(tuple(k[0] * x for x in r) for r in So)
         return tuple(tuple(ki * x for x in So[0]) for ki in k)
-    if op == "comp":
+    if op == Op.COMP:
         S = _shift(a[0], n)
         return None if S is None else (S[a[1]],)
-    if op == "vec":
+    if op == Op.VEC:
         parts = [_shift(e, n) for e in a]
         return None if any(p is None for p in parts) else tuple(p[0] for p in parts)  # type: ignore[index]
     # non-affine constructs: invariant iff every argument is
@@ -572,43 +618,44 @@ def _shift(node: Node, n: int) -> _Rows | None:
     return zero
 
 
-_FOLDABLE = frozenset({"neg", "add", "sub", "mul", "div", "pow", "min", "max"})
+_FOLDABLE = frozenset({Op.NEG, Op.ADD, Op.SUB, Op.MUL, Op.DIV, Op.POW, Op.MIN, Op.MAX})
 
 
-def _fold(op: str, args: tuple[Any, ...]) -> tuple[Fraction, Fraction] | None:
+def _fold(op: Op, args: tuple[Any, ...]) -> tuple[Fraction, Fraction] | None:
     """Exact rational interval arithmetic on constant scalar nodes (None: not rational)."""
-    if op == "f1":
+    if op == Op.F1:
         if args[0] != "abs" or args[1].exact is None:
             return None
         lo, hi = args[1].exact
         return (Fraction(0) if lo <= 0 <= hi else min(abs(lo), abs(hi)), max(abs(lo), abs(hi)))
-    es = [x.exact for x in args if isinstance(x, Node)]
-    if any(e is None for e in es) or op not in _FOLDABLE:
+    es = [x.exact for x in args if isinstance(x, Node) and x.exact is not None]
+    if len(es) != sum(isinstance(x, Node) for x in args) or op not in _FOLDABLE:
         return None
-    if op == "neg":
+    if op == Op.NEG:
         return (-es[0][1], -es[0][0])
     (a, b), (c, d) = es[0], es[1]
-    if op == "add":
+    if op == Op.ADD:
         out = (a + c, b + d)
-    elif op == "sub":
+    elif op == Op.SUB:
         out = (a - d, b - c)
-    elif op in ("min", "max"):
-        f = min if op == "min" else max
+    elif op in (Op.MIN, Op.MAX):
+        f = min if op == Op.MIN else max
         out = (f(a, c), f(b, d))
-    elif op == "mul" or (op == "div" and not c <= 0 <= d):
-        if op == "div":
+    elif op == Op.MUL or (op == Op.DIV and not c <= 0 <= d):
+        if op == Op.DIV:
             c, d = 1 / d, 1 / c
         ps = [a * c, a * d, b * c, b * d]
         out = (min(ps), max(ps))
-    elif op == "pow" and a == b and c == d and c.denominator == 1 and (a != 0 or c >= 0):
+    elif op == Op.POW and a == b and c == d and c.denominator == 1 and (a != 0 or c >= 0):
         if abs(c) * max(a.numerator.bit_length(), a.denominator.bit_length()) > _MAX_BITS:
             return None
-        out = (a**c.numerator, a**c.numerator)  # type: ignore[assignment]
+        p = Fraction(a**c.numerator)
+        out = (p, p)
     else:
         return None
     if any(max(q.numerator.bit_length(), q.denominator.bit_length()) > _MAX_BITS for q in out):
         return None
-    return out  # type: ignore[return-value]
+    return out
 
 
 def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -631,17 +678,26 @@ def evaluate_node(node: Node, pos: Mapping[str, np.ndarray]) -> np.ndarray:
 
 # -- the compiled evaluator (Expression.evaluate) -------------------------------------------
 _Fn = Callable[[Mapping[str, np.ndarray]], np.ndarray]
-_BINARY: dict[str, Callable[..., Any]] = {
-    "add": operator.add,
-    "sub": operator.sub,
-    "mul": operator.mul,
-    "div": operator.truediv,
-    "pow": operator.pow,
-    "min": np.minimum,
-    "max": np.maximum,
-    "dot": _dot,
+_BINARY: dict[Op, Callable[..., Any]] = {
+    Op.ADD: operator.add,
+    Op.SUB: operator.sub,
+    Op.MUL: operator.mul,
+    Op.DIV: operator.truediv,
+    Op.POW: operator.pow,
+    Op.MIN: np.minimum,
+    Op.MAX: np.maximum,
+    Op.DOT: _dot,
 }
-_UNARY: dict[str, Callable[..., Any]] = {"neg": operator.neg, "norm": lambda v: np.sqrt(_dot(v, v))}
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    return np.sqrt(_dot(v, v))
+
+
+_UNARY: dict[Op, Callable[..., Any]] = {
+    Op.NEG: np.negative,
+    Op.NORM: _norm,
+}
 
 
 def _constant(node: Node) -> np.ndarray | None:
@@ -665,23 +721,23 @@ def _compile(node: Node, fold: bool = True) -> _Fn:
     val = _constant(node) if fold and node.const else None
     if val is not None:
         return lambda pos: val
-    if op == "num":
+    if op == Op.NUM:
         return lambda pos: np.array([a[0]])
-    if op == "pos":
+    if op == Op.POS:
         return lambda pos: np.asarray(pos[a[0]], dtype=float)
     if op in _BINARY:
         f, fa, fb = _BINARY[op], _compile(a[0], fold), _compile(a[1], fold)
         return lambda pos: f(fa(pos), fb(pos))
-    if op in _UNARY or op == "f1":
+    if op in _UNARY or op == Op.F1:
         f, fa = _UNARY[op] if op in _UNARY else _UNARY_FUNCS[a[0]], _compile(a[-1], fold)
         return lambda pos: f(fa(pos))
-    if op == "comp":
+    if op == Op.COMP:
         fa, k = _compile(a[0], fold), a[1]
         return lambda pos: fa(pos)[..., k : k + 1]
-    if op == "vec":
+    if op == Op.VEC:
         fs = [_compile(e, fold) for e in a]
         return lambda pos: np.concatenate(np.broadcast_arrays(*[f(pos) for f in fs]), axis=-1)
-    if op == "sat":
+    if op == Op.SAT:
         return _compile_sat(a[0], a[1], fold)
     raise AssertionError(op)  # pragma: no cover
 

@@ -140,7 +140,7 @@ def write_network(out: Path, text: str, arrays: dict[str, np.ndarray] | None) ->
     if arrays is not None:
         npz = out.with_suffix(".npz")
         text = text.replace('neighbors = "network.npz"', f'neighbors = "{npz.name}"')
-        np.savez_compressed(npz, **arrays)
+        np.savez_compressed(npz, allow_pickle=False, **arrays)
         written.append(npz)
     out.write_text(text if text.endswith("\n") else text + "\n")
     return [out, *written]

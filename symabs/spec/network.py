@@ -212,6 +212,7 @@ def _read_npz(rel: str, base: Path | None) -> tuple[np.ndarray, np.ndarray]:
             raise ValueError("a single array, not an .npz archive")
         with z:
             for name in ("indptr", "indices"):  # decompressed sizes, before reading them
+                assert z.zip is not None  # an open archive
                 size = z.zip.getinfo(f"{name}.npy").file_size
                 if size > MAX_EDGES_BYTES:
                     raise ValueError(f"{name} decompresses to {size:,} bytes > 1 GiB")

@@ -133,7 +133,8 @@ def _under_aggregate(root: ast.AST, target: ast.AST) -> bool:
 
 class _Expand(ast.NodeTransformer):
     def __init__(self, agent: str, neighbours: tuple[str, ...]) -> None:
-        self.agent, self.neighbours, self.j = agent, neighbours, None
+        self.agent, self.neighbours = agent, neighbours
+        self.j: str | None = None
 
     def visit_Name(self, node: ast.Name) -> ast.AST:
         if node.id == "x_i":
@@ -142,15 +143,19 @@ class _Expand(ast.NodeTransformer):
             return ast.Name(f"x{self.j}", ast.Load())
         return node
 
-    def visit_Call(self, node: ast.Call) -> ast.AST:
+    def visit_Call(self, node: ast.Call) -> ast.expr:
         if not (isinstance(node.func, ast.Name) and node.func.id in _AGGREGATES):
-            return self.generic_visit(node)
+            out = self.generic_visit(node)
+            assert isinstance(out, ast.expr)
+            return out
         if not self.neighbours:  # the zero vector, of the agent's shape
             return ast.BinOp(ast.Constant(0), ast.Mult(), ast.Name(f"x{self.agent}", ast.Load()))
-        terms = []
+        terms: list[ast.expr] = []
         for j in self.neighbours:
             self.j = j
-            terms.append(self.visit(copy.deepcopy(node.args[0])))
+            term = self.visit(copy.deepcopy(node.args[0]))
+            assert isinstance(term, ast.expr)
+            terms.append(term)
         self.j = None
         total = _balanced_sum(terms)
         if node.func.id == "mean_j" and len(terms) > 1:
@@ -158,7 +163,7 @@ class _Expand(ast.NodeTransformer):
         return total
 
 
-def _balanced_sum(terms: list[ast.AST]) -> ast.AST:
+def _balanced_sum(terms: list[ast.expr]) -> ast.expr:
     """t_1 + ... + t_d as a balanced tree (depth log2 d, so that a node of many neighbours
     stays within the language's nesting limit); the order of the terms is kept."""
     if len(terms) == 1:

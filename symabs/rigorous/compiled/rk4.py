@@ -38,7 +38,10 @@ from typing import Any
 
 import numpy as np
 
+from ...spec.expressions import Op
+
 __all__ = [
+    "FALLBACK_OPS",
     "Program",
     "program",
     "available",
@@ -66,8 +69,11 @@ _BROKEN = False
 
 # opcodes of the tape
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
-_BINARY = {"add": ADD, "sub": SUB, "mul": MUL, "div": DIV, "dot": DOT, "sat": SAT}
-_UNARY = {"neg": NEG, "norm": NORM}
+_BINARY = {Op.ADD: ADD, Op.SUB: SUB, Op.MUL: MUL, Op.DIV: DIV, Op.DOT: DOT, Op.SAT: SAT}
+_UNARY = {Op.NEG: NEG, Op.NORM: NORM}
+#: The operations outside the compiled subset: a field using one runs on the numpy path
+#: (:func:`program` returns None).
+FALLBACK_OPS = frozenset({Op.F1, Op.POW, Op.MIN, Op.MAX})
 MAX_WIDTH = 4
 _SCRATCH = 6  # scratch rows after the tape (sat uses them)
 
@@ -287,26 +293,26 @@ def _emit(node: Any, rd: dict[str, int], tape: dict, consts: list, vargs: list, 
         i = _push(tape, CONST, 0, 0, 0, w, False)
         consts.append((i, fv.reshape(-1), j.v, bool(np.all(j.ok))))
         return i
-    if op == "pos":
+    if op == Op.POS:
         return _push(tape, POS, 0, 0, rd[args[0]], n, True)
     if op in _BINARY:
         x, y = (_emit(e, rd, tape, consts, vargs, n) for e in args)
         wx, wy = tape["width"][x], tape["width"][y]
         if wx != wy and 1 not in (wx, wy):
             raise _Unsupported
-        w = 1 if op in ("dot",) else (wx if op == "sat" else max(wx, wy))
-        if op == "sat" and wy != 1:
+        w = 1 if op == Op.DOT else (wx if op == Op.SAT else max(wx, wy))
+        if op == Op.SAT and wy != 1:
             raise _Unsupported
         t = tape["has_t"][x] or tape["has_t"][y]
         return _push(tape, _BINARY[op], x, y, 0, w, t)
     if op in _UNARY:
         x = _emit(args[0], rd, tape, consts, vargs, n)
-        w = 1 if op == "norm" else tape["width"][x]
+        w = 1 if op == Op.NORM else tape["width"][x]
         return _push(tape, _UNARY[op], x, 0, 0, w, tape["has_t"][x])
-    if op == "comp":
+    if op == Op.COMP:
         x = _emit(args[0], rd, tape, consts, vargs, n)
         return _push(tape, COMP, x, 0, int(args[1]), 1, tape["has_t"][x])
-    if op == "vec":
+    if op == Op.VEC:
         parts = [_emit(e, rd, tape, consts, vargs, n) for e in args]
         if len(parts) > MAX_WIDTH or any(tape["width"][p] != 1 for p in parts):
             raise _Unsupported
@@ -314,7 +320,8 @@ def _emit(node: Any, rd: dict[str, int], tape: dict, consts: list, vargs: list, 
         vargs.extend(parts)
         t = any(tape["has_t"][p] for p in parts)
         return _push(tape, VEC, 0, 0, start, len(parts), t)
-    raise _Unsupported  # f1, pow, min, max
+    assert op in FALLBACK_OPS, op
+    raise _Unsupported
 
 
 def run(
