@@ -23,6 +23,7 @@ from ..core.exact import dec_ceil, dec_floor, frac_of_mpf, fraction_str, iv_frac
 from ..core.status import Status
 from ..rigorous.intervals import prove_nonpositive
 from ..theory.bounds import H_interval
+from ..theory.profiles import OptimalZeta
 from .obligations import Obligation, exact_obligation, margin_str
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -143,7 +144,7 @@ def _corollary_functions(D: Design, i: str, dps: int = 30):
     def exact_at(t: Fraction) -> int | None:
         if t == 0:
             return cb.excess(Fraction(0), z.xi0() + lam, Fraction(0)).sign()
-        if z.kind not in ("zero", "const"):
+        if not z.constant_xi:
             return None  # Z_i(t) has a logarithm or an exponential: no exact value
         zc = z.xi0() + lam
         return cb.excess(t, zc, zc * t).sign()
@@ -208,15 +209,16 @@ def optimal_control(D: Design, i: str) -> list[Obligation]:
     checked at both ends when it is built)."""
     t0 = time.perf_counter()
     z = D.agents[i].zeta
+    assert isinstance(z, OptimalZeta)
     cb = D.control_bound(i)
     with ivdps(30):
-        tc = z._tc_iv()
+        tc = z.switch_time_iv()
         ends = [iv_frac(Fraction(0)), iv_frac(D.dt)]
         if tc is not None and tc.a < iv_frac(D.dt).b:
             ends.append(tc)
         worst = None
         for T in ends:
-            zeta_t, Z_t = z._zeta_Z(T)
+            zeta_t, Z_t = z.zeta_and_Z_iv(T)
             c = cb.convert(lambda x: x.interval(30) if hasattr(x, "interval") else iv_frac(x))
             e = c.excess(T, zeta_t, Z_t)
             worst = e if worst is None or e.b > worst.b else worst

@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING
 import mpmath
 import sympy as sp
 
+from ..theory.profiles import ConstantZeta, FractionZeta
+
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
 
@@ -72,21 +74,16 @@ def independent_corollary_value(D: Design, i: str, t: Fraction) -> str | None:
         lam, cap = q(z.lam), q(z.cap)
 
         def xi(s):
-            if z.kind == "zero":
-                return mpmath.mpf(0)
-            if z.kind == "const":
-                return (
-                    mpmath.mpf(float(z.const))
-                    if not z.const.is_rational()
-                    else q(z.const.rational())
-                )
+            if isinstance(z, ConstantZeta):  # also ZeroZeta: xi = 0
+                return mpmath.mpf(float(z.xi)) if not z.xi.is_rational() else q(z.xi.rational())
+            assert isinstance(z, FractionZeta)
             a_ = q(z.a.a) + q(z.a.b) * mpmath.sqrt(z.a.n)
             b_ = q(z.b.a) + q(z.b.b) * mpmath.sqrt(z.b.n)
             return min(cap, (a_ + b_ * s) / (v * (1 + q(z.L) * s)))
 
         T = q(t)
         pts = [0, T]
-        if z.t_cross is not None:
+        if isinstance(z, FractionZeta) and z.t_cross is not None:
             tc = q(z.t_cross.a) + q(z.t_cross.b) * mpmath.sqrt(z.t_cross.n)
             if 0 < tc < T:
                 pts = [0, tc, T]

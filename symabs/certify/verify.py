@@ -35,6 +35,7 @@ from ..core.exact import Surd, dec_floor, frac_of_mpf, fraction_str
 from ..core.status import ExitCode, Status, exit_code_for
 from ..spec.model import Spec
 from ..theory.design import AgentDesign, Design, design
+from ..theory.profiles import OptimalZeta, ZeroZeta
 from ..theory.times import g_sign
 from .consistency import corollary_control, hm_obligation, optimal_control, theorem_control
 from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
@@ -406,9 +407,9 @@ def _agent_obligations(
     out = [_alpha_obligation(D, i, a)]
     if D.spec.design.zeta.startswith("corollary"):
         out.append(_corollary_applies(D, i, a))
-    if a.zeta.kind == "zero":
+    if isinstance(a.zeta, ZeroZeta):
         out += theorem_control(D, i)
-    elif a.zeta.kind == "optimal":
+    elif isinstance(a.zeta, OptimalZeta):
         out += optimal_control(D, i)
     else:
         out += corollary_control(D, i)
@@ -525,7 +526,7 @@ def _endpoint_obligation(D: Design, i: str) -> Obligation:
             "Z_i(dt) = 0 and r_i = 0: B(chi_i(dt), 0) = {chi_i(dt)} is reached with w_i = 0 "
             "(k_3 = 0), so (vector:wi)'s division is not needed"
         )
-        if z.kind != "zero":
+        if not isinstance(z, ZeroZeta):
             det = "Z_i(dt) >= int_0^dt xi_i > 0 (interval enclosure); Step 1 identity as above"
     return Obligation(
         f"agent.{i}.endpoint",

@@ -18,98 +18,244 @@ All constants are exact surds; interval enclosures use mpmath.iv.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 from mpmath import iv
 
-from ..core.exact import Surd, iv_frac, ivdps
+from ..core.exact import Surd, frac_of_mpf, iv_frac, ivdps
 
-__all__ = ["Zeta", "make_zeta", "OptimalZeta", "optimal_zeta"]
+if TYPE_CHECKING:
+    from .control_bound import ControlBound
+
+__all__ = [
+    "Zeta",
+    "ConstantZeta",
+    "ZeroZeta",
+    "FractionZeta",
+    "OptimalZeta",
+    "make_zeta",
+    "optimal_zeta",
+]
+
+#: an mpmath interval (``mpmath.iv.mpf``; mpmath has no type information)
+Interval = Any
 
 
-def _ivs(x: Surd | Fraction, dps: int):
+def _ivs(x: Surd | Fraction, dps: int) -> Interval:
     return x.interval(dps) if isinstance(x, Surd) else iv_frac(x)
 
 
-@dataclass(frozen=True)
-class Zeta:
-    """zeta_i = lambda_low + xi_i with xi_i = min{cap, phi} (kind "frac") or a constant.
+@runtime_checkable
+class Zeta(Protocol):
+    """A planning profile zeta_i = lambda_low + xi_i on [0, dt] (zeta:selection,
+    zeta:selection:2): what the design, the obligations, the Post rule and the figures use.
 
-    phi(t) = (a + b t) / (v (1 + L t)).
+    The implementations: :class:`ZeroZeta` (xi_i = 0, Theorem 5.1), :class:`ConstantZeta`
+    (a constant xi_i, the corrected corollary when the fraction decreases),
+    :class:`FractionZeta` (xi_i = min{cap, phi}, Corollary 5.3) and :class:`OptimalZeta`
+    (beyond the paper).  ``constant_xi`` says whether Z_i(t) = (lambda_low + xi_i) t has an
+    exact value at every rational t.
+
+    Examples
+    --------
+    >>> z = make_zeta("theorem", Fraction(1, 2), Fraction(1), Fraction(5), Fraction(1, 10))
+    >>> isinstance(z, Zeta), type(z).__name__, z.radius_exact()
+    (True, 'ZeroZeta', Fraction(1, 4))
     """
+
+    @property
+    def rule(self) -> str: ...
+    @property
+    def lam(self) -> Fraction: ...
+    @property
+    def cap(self) -> Fraction: ...
+    @property
+    def vmax(self) -> Fraction: ...
+    @property
+    def dt(self) -> Fraction: ...
+    @property
+    def constant_xi(self) -> bool: ...
+    def xi0(self) -> Surd: ...
+    def is_nondecreasing(self) -> bool: ...
+    def sup_exact(self) -> Surd: ...
+    def xi_iv(self, t: Interval, dps: int = 30) -> Interval: ...
+    def dxi_iv(self, t: Interval, dps: int = 30) -> Interval: ...
+    def Z_iv(self, t: Interval, dps: int = 30) -> Interval: ...
+    def radius_iv(self, dps: int = 30) -> Interval: ...
+    def radius_exact(self) -> Fraction | None: ...
+    def radius_lower(self, dps: int = 30) -> Fraction: ...
+    def Z_iv_point(self, t: Fraction) -> tuple[float, float]: ...
+    def zeta_iv_point(self, t: Fraction) -> tuple[float, float]: ...
+    def zeta_float(self, t: np.ndarray) -> np.ndarray: ...
+    def Z_float(self, t: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class _Profile:
+    """What every profile shares: its parameters and the radius r_i = v_max Z_i(dt)
+    (distance:r) from the enclosure of Z_i."""
 
     rule: str
     lam: Fraction
     cap: Fraction
     vmax: Fraction
     dt: Fraction
-    kind: str  # "zero", "const", "frac"
-    const: Surd | None = None
-    a: Surd | None = None
-    b: Surd | None = None
+
+    def Z_iv(self, t: Interval, dps: int = 30) -> Interval:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def xi_iv(self, t: Interval, dps: int = 30) -> Interval:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def radius_exact(self) -> Fraction | None:
+        return None
+
+    def radius_iv(self, dps: int = 30) -> Interval:
+        """Enclosure of r_i = v_max Z_i(dt) (distance:r)."""
+        with ivdps(dps):
+            return iv_frac(self.vmax) * self.Z_iv(iv_frac(self.dt), dps)
+
+    def radius_lower(self, dps: int = 30) -> Fraction:
+        """A rational lower bound of r_i (exact when r_i is rational)."""
+        r = self.radius_exact()
+        if r is not None:
+            return r
+        return frac_of_mpf(iv.mpf(self.radius_iv(dps).a))
+
+    def Z_iv_point(self, t: Fraction) -> tuple[float, float]:
+        """A float enclosure (lo, hi) of Z_i(t) at a rational t (outward)."""
+        return _floats(self.Z_iv(iv_frac(Fraction(t))))
+
+    def zeta_iv_point(self, t: Fraction) -> tuple[float, float]:
+        """A float enclosure (lo, hi) of zeta_i(t) at a rational t (outward)."""
+        with ivdps(30):
+            e = iv_frac(self.lam) + self.xi_iv(iv_frac(Fraction(t)))
+        return _floats(e)
+
+
+@dataclass(frozen=True)
+class ConstantZeta(_Profile):
+    """zeta_i = lambda_low + xi with a constant xi >= 0 (an exact surd): Z_i(t) =
+    (lambda_low + xi) t exactly."""
+
+    xi: Surd = Surd(Fraction(0), Fraction(0), 1)
+
+    @property
+    def constant_xi(self) -> bool:
+        return True
+
+    def xi0(self) -> Surd:
+        """xi_i(0), exactly."""
+        return self.xi
+
+    def is_nondecreasing(self) -> bool:
+        return True
+
+    def sup_exact(self) -> Surd:
+        """An exact upper bound of zeta_i on [0, dt] (attained: zeta_i is constant)."""
+        return self.xi + self.lam
+
+    def xi_iv(self, t: Interval, dps: int = 30) -> Interval:
+        with ivdps(dps):
+            return _ivs(self.xi, dps)
+
+    def dxi_iv(self, t: Interval, dps: int = 30) -> Interval:
+        return iv.mpf(0)
+
+    def Z_iv(self, t: Interval, dps: int = 30) -> Interval:
+        """Enclosure of Z_i(s) = (lambda_low + xi) s for s in t."""
+        with ivdps(dps):
+            return iv_frac(self.lam) * t + _ivs(self.xi, dps) * t
+
+    def radius_exact(self) -> Fraction | None:
+        """r_i = v_max (lambda_low + xi) dt exactly when xi is rational."""
+        if not self.xi.is_rational():
+            return None
+        return self.vmax * (self.lam + self.xi.rational()) * self.dt
+
+    def zeta_float(self, t: np.ndarray) -> np.ndarray:
+        return np.full_like(np.asarray(t, dtype=float), float(self.lam) + float(self.xi))
+
+    def Z_float(self, t: np.ndarray) -> np.ndarray:
+        """Z_i(t) in floats (for simulation and figures; not a decision)."""
+        t = np.asarray(t, dtype=float)
+        return self.zeta_float(t) * t
+
+
+@dataclass(frozen=True)
+class ZeroZeta(ConstantZeta):
+    """zeta_i = lambda_low (zeta:selection): xi_i = 0, the profile of Theorem 5.1 (and of a
+    rule that does not apply or is infeasible: ``rule`` says which)."""
+
+    def __post_init__(self) -> None:
+        if self.xi != 0:
+            raise ValueError(f"ZeroZeta has xi = 0, not {self.xi}")
+
+
+@dataclass(frozen=True)
+class FractionZeta(_Profile):
+    """zeta_i = lambda_low + xi_i, xi_i = min{cap, phi}, phi(t) = (a + b t)/(v (1 + L t))
+    (zeta:selection:2, xi:dfn; L = L2 in the corrected rule, docs/errata.md).
+
+    ``t_cross`` is where phi meets cap inside (0, dt) (else None); ``cap_from_start``: xi_i
+    is the cap on all of [0, dt].
+    """
+
+    a: Surd = Surd(Fraction(0), Fraction(0), 1)
+    b: Surd = Surd(Fraction(0), Fraction(0), 1)
     L: Fraction = Fraction(1)
     increasing: bool = True
-    t_cross: Surd | None = None  # where phi meets cap (inside (0, dt)), else None
+    t_cross: Surd | None = None
     cap_from_start: bool = False
+
+    @property
+    def constant_xi(self) -> bool:
+        return False
 
     # -- exact ------------------------------------------------------------
     def xi0(self) -> Surd:
         """xi_i(0), exactly."""
-        if self.kind == "zero":
-            return Surd.of(0, 1)
-        if self.kind == "const":
-            return self.const  # type: ignore[return-value]
-        phi0 = self.a / self.vmax  # type: ignore[operator]
+        phi0 = self.a / self.vmax
         return phi0 if phi0 <= self.cap else Surd.of(self.cap, phi0.n)
 
     def is_nondecreasing(self) -> bool:
-        return self.kind in ("zero", "const") or self.increasing
+        return self.increasing
 
     def sup_exact(self) -> Surd:
         """An exact upper bound of zeta_i on [0, dt] (attained: xi_i is monotone)."""
-        lam = Surd.of(self.lam, 1)
-        if self.kind == "zero":
-            return lam
-        if self.kind == "const":
-            return self.const + self.lam  # type: ignore[operator]
-        n = self.a.n  # type: ignore[union-attr]
-        capS = Surd.of(self.cap, n)
+        capS = Surd.of(self.cap, self.a.n)
         if self.cap_from_start:
             return capS + self.lam
         dt = self.dt
-        phi0 = self.a / self.vmax  # type: ignore[operator]
-        phi1 = (self.a + self.b * dt) / (self.vmax * (1 + self.L * dt))  # type: ignore[operator]
+        phi0 = self.a / self.vmax
+        phi1 = (self.a + self.b * dt) / (self.vmax * (1 + self.L * dt))
         top = phi0 if phi0 >= phi1 else phi1
         return (top if top <= capS else capS) + self.lam
 
     # -- intervals ----------------------------------------------------------
-    def phi_iv(self, t, dps: int = 30):
+    def phi_iv(self, t: Interval, dps: int = 30) -> Interval:
         with ivdps(dps):
             a, b = _ivs(self.a, dps), _ivs(self.b, dps)
             return (a + b * t) / (iv_frac(self.vmax) * (1 + iv_frac(self.L) * t))
 
-    def xi_iv(self, t, dps: int = 30):
+    def xi_iv(self, t: Interval, dps: int = 30) -> Interval:
         """Enclosure of xi_i over the interval t (xi_i is monotone)."""
         with ivdps(dps):
-            if self.kind == "zero":
-                return iv.mpf(0)
-            if self.kind == "const":
-                return _ivs(self.const, dps)
             lo, hi = iv.mpf(t.a), iv.mpf(t.b)
-            vals = [self._min_cap(self.phi_iv(x, dps), dps) for x in (lo, hi)]
+            vals = [self._min_cap(self.phi_iv(x, dps)) for x in (lo, hi)]
             return iv.mpf([min(v.a for v in vals), max(v.b for v in vals)])
 
-    def _min_cap(self, p, dps):
+    def _min_cap(self, p: Interval) -> Interval:
         c = iv_frac(self.cap)
         return iv.mpf([min(p.a, c.a), min(p.b, c.b)])
 
-    def dxi_iv(self, t, dps: int = 30):
+    def dxi_iv(self, t: Interval, dps: int = 30) -> Interval:
         """Enclosure of the (one-sided) derivatives of xi_i over t."""
         with ivdps(dps):
-            if self.kind in ("zero", "const"):
-                return iv.mpf(0)
             a, b, L, v = _ivs(self.a, dps), _ivs(self.b, dps), iv_frac(self.L), iv_frac(self.vmax)
             d = (b - a * L) / (v * (1 + L * t) ** 2)
             p = self.phi_iv(t, dps)
@@ -120,18 +266,14 @@ class Zeta:
                 return d
             return iv.mpf([min(0, d.a), max(0, d.b)])
 
-    def _Phi(self, t, dps):
+    def _Phi(self, t: Interval, dps: int) -> Interval:
         a, b, L, v = _ivs(self.a, dps), _ivs(self.b, dps), iv_frac(self.L), iv_frac(self.vmax)
         return ((b / L) * t + (a - b / L) / L * iv.log(1 + L * t)) / v
 
-    def int_xi_point(self, t, dps: int = 30):
+    def int_xi_point(self, t: Interval | Fraction | int, dps: int = 30) -> Interval:
         """Enclosure of int_0^t xi_i at a point (t a thin interval or Fraction)."""
         with ivdps(dps):
-            t = iv_frac(t) if isinstance(t, Fraction | int) else t
-            if self.kind == "zero":
-                return iv.mpf(0)
-            if self.kind == "const":
-                return _ivs(self.const, dps) * t
+            t = iv_frac(Fraction(t)) if isinstance(t, Fraction | int) else t
             c = iv_frac(self.cap)
             if self.cap_from_start:
                 return c * t
@@ -151,80 +293,37 @@ class Zeta:
                     cand.append(c * tc + self._Phi(t, dps) - self._Phi(tc, dps))
             return iv.mpf([min(x.a for x in cand), max(x.b for x in cand)])
 
-    def int_xi_iv(self, t, dps: int = 30):
+    def int_xi_iv(self, t: Interval, dps: int = 30) -> Interval:
         """Enclosure of int_0^s xi_i for s in the interval t (nondecreasing in s)."""
         with ivdps(dps):
             lo = self.int_xi_point(iv.mpf(t.a), dps)
             hi = self.int_xi_point(iv.mpf(t.b), dps)
             return iv.mpf([lo.a, hi.b])
 
-    def Z_iv(self, t, dps: int = 30):
+    def Z_iv(self, t: Interval, dps: int = 30) -> Interval:
         """Enclosure of Z_i(s) = int_0^s zeta_i for s in t."""
         with ivdps(dps):
             return iv_frac(self.lam) * t + self.int_xi_iv(t, dps)
 
-    def radius_iv(self, dps: int = 30):
-        """Enclosure of r_i = v_max Z_i(dt) (distance:r)."""
-        with ivdps(dps):
-            return iv_frac(self.vmax) * self.Z_iv(iv_frac(self.dt), dps)
-
-    def radius_exact(self) -> Fraction | None:
-        """r_i exactly when it is rational (rules "theorem" and constant xi)."""
-        if self.kind == "zero":
-            return self.vmax * self.lam * self.dt
-        if self.kind == "const" and self.const is not None and self.const.is_rational():
-            return self.vmax * (self.lam + self.const.rational()) * self.dt
-        return None
-
-    def radius_lower(self, dps: int = 30) -> Fraction:
-        """A rational lower bound of r_i (exact when r_i is rational)."""
-        r = self.radius_exact()
-        if r is not None:
-            return r
-        from ..core.exact import frac_of_mpf
-
-        return frac_of_mpf(self.radius_iv(dps).a)
-
-    def Z_iv_point(self, t: Fraction) -> tuple[float, float]:
-        """A float enclosure (lo, hi) of Z_i(t) at a rational t (outward)."""
-        e = self.Z_iv(iv_frac(Fraction(t)))
-        return _floats(e)
-
-    def zeta_iv_point(self, t: Fraction) -> tuple[float, float]:
-        """A float enclosure (lo, hi) of zeta_i(t) at a rational t (outward)."""
-        with ivdps(30):
-            e = iv_frac(self.lam) + self.xi_iv(iv_frac(Fraction(t)))
-        return _floats(e)
-
     # -- floats (simulation) -------------------------------------------------
     def zeta_float(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)
-        if self.kind == "zero":
-            return np.full_like(t, float(self.lam))
-        if self.kind == "const":
-            return np.full_like(t, float(self.lam) + float(self.const))  # type: ignore[arg-type]
         phi = (float(self.a) + float(self.b) * t) / (float(self.vmax) * (1 + float(self.L) * t))
         return float(self.lam) + np.minimum(float(self.cap), phi)
 
     def Z_float(self, t: np.ndarray) -> np.ndarray:
         """Z_i(t) = int_0^t zeta_i in floats (for simulation and figures; not a decision)."""
         t = np.asarray(t, dtype=float)
-        if self.kind in ("zero", "const"):
-            return self.zeta_float(t) * t
         out = np.empty_like(t)
         for k, tk in enumerate(t.ravel()):
             out.flat[k] = float(self.Z_iv(iv_frac(Fraction(tk))).mid)
         return out
 
 
-def _floats(e) -> tuple[float, float]:
+def _floats(e: Interval) -> tuple[float, float]:
     """Outward float endpoints of an mpmath interval."""
-    from ..core.exact import frac_of_mpf
-
     lo, hi = frac_of_mpf(iv.mpf(e.a)), frac_of_mpf(iv.mpf(e.b))
     flo, fhi = float(lo), float(hi)
-    import math
-
     if Fraction(flo) > lo:
         flo = math.nextafter(flo, -math.inf)
     if Fraction(fhi) < hi:
@@ -244,25 +343,24 @@ def make_zeta(
 ) -> Zeta:
     """Build zeta_i for a rule of :data:`symabs.spec.model.ZETA_RULES`."""
     cap = Fraction(lam_high) - Fraction(lam)
-    base = dict(rule=rule, lam=Fraction(lam), cap=cap, vmax=Fraction(vmax), dt=Fraction(dt))
+    lam, vmax, dt = Fraction(lam), Fraction(vmax), Fraction(dt)
     if rule == "theorem" or cap == 0:
-        return Zeta(kind="zero", **base)
+        return ZeroZeta(rule, lam, cap, vmax, dt)
     assert A_left is not None and A_right is not None and L2 is not None
     if A_left.sign() < 0 or A_right.sign() < 0:
         # outside (dmax:interval) Corollary 5.3 does not apply (A^L, A^R_i >= 0 fail):
         # no enlargement, zeta_i = lambda_low; the obligation agent.i.corollary reports it
-        return Zeta(kind="zero", **{**base, "rule": rule + " (not applicable: A^L or A^R_i < 0)"})
+        return ZeroZeta(rule + " (not applicable: A^L or A^R_i < 0)", lam, cap, vmax, dt)
     a = A_left
-    b = (A_right - A_left) / Fraction(dt)
+    b = (A_right - A_left) / dt
     L = Fraction(1) if rule == "corollary-paper" else Fraction(L2)
     increasing = (b - a * L).sign() >= 0
     if rule == "corollary" and not increasing:
-        c = A_right / (Fraction(vmax) * (1 + Fraction(L2) * Fraction(dt)))
+        c = A_right / (vmax * (1 + Fraction(L2) * dt))
         capS = Surd.of(cap, c.n)
-        return Zeta(kind="const", const=c if c <= capS else capS, **base)
-    v = Fraction(vmax)
-    phi0 = a / v
-    phi1 = (a + b * Fraction(dt)) / (v * (1 + L * Fraction(dt)))
+        return ConstantZeta(rule, lam, cap, vmax, dt, xi=c if c <= capS else capS)
+    phi0 = a / vmax
+    phi1 = (a + b * dt) / (vmax * (1 + L * dt))
     capS = Surd.of(cap, a.n)
     t_cross = None
     cap_from_start = False
@@ -270,26 +368,29 @@ def make_zeta(
         if phi0 >= capS:
             cap_from_start = True
         elif phi1 > capS:
-            t_cross = (cap * v - a) / (b - cap * v * L)
+            t_cross = (cap * vmax - a) / (b - cap * vmax * L)
     else:
         if phi1 >= capS:
             cap_from_start = True
         elif phi0 > capS:
-            t_cross = (cap * v - a) / (b - cap * v * L)
-    return Zeta(
-        kind="frac",
+            t_cross = (cap * vmax - a) / (b - cap * vmax * L)
+    return FractionZeta(
+        rule,
+        lam,
+        cap,
+        vmax,
+        dt,
         a=a,
         b=b,
         L=L,
         increasing=increasing,
         t_cross=t_cross,
         cap_from_start=cap_from_start,
-        **base,
     )
 
 
 @dataclass(frozen=True)
-class OptimalZeta:
+class OptimalZeta(_Profile):
     """zeta = "optimal": the largest planning profile the control bound allows (beyond the
     paper).
 
@@ -306,23 +407,21 @@ class OptimalZeta:
     unsaturated value at 0 and ``zinf`` = -a1/(L2 v) the fixed point of the unsaturated ODE.
     """
 
-    rule: str
-    lam: Fraction
-    cap: Fraction
-    vmax: Fraction
-    dt: Fraction
     L2: Fraction
     p: Surd
     zinf: Surd
     start_sat: bool
-    kind: str = "optimal"
+
+    @property
+    def constant_xi(self) -> bool:
+        return False
 
     # -- structure -----------------------------------------------------------
     @property
     def lam_high(self) -> Fraction:
         return self.lam + self.cap
 
-    def _tc_iv(self, dps: int = 30):
+    def switch_time_iv(self, dps: int = 30) -> Interval | None:
         """Enclosure of the switching time t_c (may lie beyond dt), or None."""
         with ivdps(dps):
             lh, L2 = iv_frac(self.lam_high), iv_frac(self.L2)
@@ -338,15 +437,15 @@ class OptimalZeta:
     def is_nondecreasing(self) -> bool:
         return (not self.start_sat) and not (self.zinf < self.p)
 
-    def _zeta_Z(self, t, dps: int = 30):
+    def zeta_and_Z_iv(self, t: Interval, dps: int = 30) -> tuple[Interval, Interval]:
         """Enclosures of zeta(t) and Z(t) at a point (thin interval) t."""
         with ivdps(dps):
             lh, L2 = iv_frac(self.lam_high), iv_frac(self.L2)
             p, zinf = self.p.interval(dps), self.zinf.interval(dps)
-            tc = self._tc_iv(dps)
+            tc = self.switch_time_iv(dps)
             tc = iv.mpf(10) ** 9 if tc is None else tc
 
-            def unsat(t1, z1, Z1):
+            def unsat(t1: Interval, z1: Interval, Z1: Interval) -> tuple[Interval, Interval]:
                 e = iv.exp(-L2 * (t - t1))
                 return zinf + (z1 - zinf) * e, Z1 + zinf * (t - t1) + (z1 - zinf) * (1 - e) / L2
 
@@ -376,58 +475,43 @@ class OptimalZeta:
             return self.p
         return Surd.of(self.lam_high, self.p.n)
 
-    def xi_iv(self, t, dps: int = 30):
+    def xi_iv(self, t: Interval, dps: int = 30) -> Interval:
         with ivdps(dps):
-            vals = [self._zeta_Z(iv.mpf(x), dps)[0] for x in (t.a, t.b)]
+            vals = [self.zeta_and_Z_iv(iv.mpf(x), dps)[0] for x in (t.a, t.b)]
             lo, hi = min(v.a for v in vals), max(v.b for v in vals)
             return iv.mpf([lo, hi]) - iv_frac(self.lam)
 
-    def dxi_iv(self, t, dps: int = 30):
+    def dxi_iv(self, t: Interval, dps: int = 30) -> Interval:
         with ivdps(dps):
             z = self.xi_iv(t, dps) + iv_frac(self.lam)
             d = -iv_frac(self.L2) * (z - self.zinf.interval(dps))
             return iv.mpf([min(0, d.a), max(0, d.b)])
 
-    def Z_iv(self, t, dps: int = 30):
+    def Z_iv(self, t: Interval, dps: int = 30) -> Interval:
         with ivdps(dps):
-            lo = self._zeta_Z(iv.mpf(t.a), dps)[1]
-            hi = self._zeta_Z(iv.mpf(t.b), dps)[1]
+            lo = self.zeta_and_Z_iv(iv.mpf(t.a), dps)[1]
+            hi = self.zeta_and_Z_iv(iv.mpf(t.b), dps)[1]
             return iv.mpf([lo.a, hi.b])
 
-    def radius_iv(self, dps: int = 30):
-        with ivdps(dps):
-            return iv_frac(self.vmax) * self.Z_iv(iv_frac(self.dt), dps)
-
-    def radius_exact(self) -> Fraction | None:
-        return None
-
-    def radius_lower(self, dps: int = 30) -> Fraction:
-        from ..core.exact import frac_of_mpf
-
-        return frac_of_mpf(iv.mpf(self.radius_iv(dps).a))
-
-    def Z_iv_point(self, t: Fraction) -> tuple[float, float]:
-        return _floats(self.Z_iv(iv_frac(Fraction(t))))
-
     def zeta_iv_point(self, t: Fraction) -> tuple[float, float]:
-        return _floats(self._zeta_Z(iv_frac(Fraction(t)))[0])
+        return _floats(self.zeta_and_Z_iv(iv_frac(Fraction(t)))[0])
 
     def zeta_float(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         out = np.empty_like(t)
         for k, tk in enumerate(t.ravel()):
-            out.flat[k] = float(self._zeta_Z(iv_frac(Fraction(tk)))[0].mid)
+            out.flat[k] = float(self.zeta_and_Z_iv(iv_frac(Fraction(tk)))[0].mid)
         return out
 
     def Z_float(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         out = np.empty_like(t)
         for k, tk in enumerate(t.ravel()):
-            out.flat[k] = float(self._zeta_Z(iv_frac(Fraction(tk)))[1].mid)
+            out.flat[k] = float(self.zeta_and_Z_iv(iv_frac(Fraction(tk)))[1].mid)
         return out
 
 
-def optimal_zeta(cb, lam: Fraction, lam_high: Fraction, L2: Fraction):
+def optimal_zeta(cb: ControlBound, lam: Fraction, lam_high: Fraction, L2: Fraction) -> Zeta:
     """The greedy profile of :class:`OptimalZeta` for the exact control bound ``cb``, or the
     constant lambda_low (rule ``"optimal (infeasible ...)"``) when the greedy profile would
     leave [lambda_low, lambda_high] (zeta:and:lambdas)."""
@@ -438,12 +522,10 @@ def optimal_zeta(cb, lam: Fraction, lam_high: Fraction, L2: Fraction):
     eta = v / 1000
     p = (v - eta - a0) / v
     zinf = -a1 / (Fraction(L2) * v)
-    base = dict(lam=Fraction(lam), cap=Fraction(lam_high) - Fraction(lam), vmax=v, dt=dt)
-    z = OptimalZeta(
-        rule="optimal", L2=Fraction(L2), p=p, zinf=zinf, start_sat=p >= lam_high, **base
-    )
+    lam, cap = Fraction(lam), Fraction(lam_high) - Fraction(lam)
+    z = OptimalZeta("optimal", lam, cap, v, dt, Fraction(L2), p, zinf, p >= lam_high)
     with ivdps(30):
-        ends = [z._zeta_Z(iv_frac(x))[0] for x in (Fraction(0), dt)]
+        ends = [z.zeta_and_Z_iv(iv_frac(x))[0] for x in (Fraction(0), dt)]
     if any(e.a < iv_frac(Fraction(lam)).b for e in ends) or not Fraction(lam_high) > 0:
-        return Zeta(kind="zero", rule="optimal (infeasible: zeta_i = lambda_low)", **base)
+        return ZeroZeta("optimal (infeasible: zeta_i = lambda_low)", lam, cap, v, dt)
     return z
