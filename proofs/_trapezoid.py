@@ -5,8 +5,11 @@ from __future__ import annotations
 import sympy as sp
 import z3
 
+from proofs._util import fuzzy_all, vanishes
+from symabs.core.status import Status
 
-def z3_step3(zero_dev: bool, timeout_ms: int = 30000) -> tuple[str, float]:
+
+def z3_step3(zero_dev: bool, timeout_ms: int = 30000) -> tuple[Status, float]:
     """For all parameters satisfying (zeta:and:lambdas), v < M, (deltat:interval) and
     (dmax:interval) (c = 0 and the intervals of Theorem 5.5 when ``zero_dev``), the
     worst-case control bound is <= v_max on [0, dt].  UNSAT of the negation proves it."""
@@ -49,11 +52,11 @@ def z3_step3(zero_dev: bool, timeout_ms: int = 30000) -> tuple[str, float]:
     t0 = time.perf_counter()
     r = sol.check()
     dur = time.perf_counter() - t0
-    status = "proved" if r == z3.unsat else ("refuted" if r == z3.sat else "unknown")
+    status = Status.from_fuzzy(True if r == z3.unsat else (False if r == z3.sat else None))
     return status, dur
 
 
-def sympy_trapezoid(zero_dev: bool) -> bool:
+def sympy_trapezoid(zero_dev: bool) -> bool | None:
     """The bound is linear in t, and its values at t = 0 and t = dt are <= v_max exactly when
     d_max is below the two bounds of (dmax:interval): B(0) - v = (1 + (K + L2) dt)/(2 dt) *
     (d - left) and B(dt) - v = (d - right)/(2 dt)."""
@@ -68,7 +71,10 @@ def sympy_trapezoid(zero_dev: bool) -> bool:
     )
     left = 2 * (1 - lam) * v * dt / (1 + (K + L2) * dt)
     right = 2 * (1 - lam) * v * dt - 2 * Q * dt**2
-    linear = sp.diff(B, t, 2) == 0
-    e0 = sp.simplify(B.subs(t, 0) - v - (1 + (K + L2) * dt) / (2 * dt) * (d - left)) == 0
-    e1 = sp.simplify(B.subs(t, dt) - v - (d - right) / (2 * dt)) == 0
-    return bool(linear and e0 and e1)
+    return fuzzy_all(
+        [
+            vanishes(sp.diff(B, t, 2)),  # linear in t
+            vanishes(B.subs(t, 0) - v - (1 + (K + L2) * dt) / (2 * dt) * (d - left)),
+            vanishes(B.subs(t, dt) - v - (d - right) / (2 * dt)),
+        ]
+    )

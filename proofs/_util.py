@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from fractions import Fraction
+from typing import Any
 
 import numpy as np
 
@@ -192,3 +193,43 @@ def random_graphs(seed: int, trials: int, m_lo: int, m_hi: int):
         n = int(rng.integers(2, 9))
         pred = random_digraph(n, float(rng.uniform(0.1, 0.5)), rng)
         yield pred, int(rng.integers(m_lo, m_hi))
+
+
+def vanishes(expr: Any) -> bool | None:
+    """Whether the sympy expression ``expr`` is identically 0, as a fuzzy boolean: True when
+    ``sympy.simplify`` reduces it to 0 or sympy's assumptions prove it zero; False when it is
+    proved nonzero (sympy decides ``is_zero`` False, or it is nonzero at an exact rational point
+    in (0, 1), a counterexample for symbols that are positive reals); None when neither is
+    decided, which a claim reports as *unknown*, never as refuted (``Status.from_fuzzy``).
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> x = sp.symbols("x", positive=True)
+    >>> vanishes(sp.sin(x) ** 2 + sp.cos(x) ** 2 - 1), vanishes(x**2 - x)
+    (True, False)
+    """
+    import sympy as sp
+
+    e = sp.simplify(expr)
+    if e == 0:
+        return True
+    z = e.is_zero
+    if z is not None:
+        return bool(z)
+    syms = sorted(e.free_symbols, key=str)
+    if any(s.is_integer or s.is_positive is not True for s in syms):
+        return None  # a rational point in (0, 1) might lie outside the symbols' domain
+    point = {s: sp.Rational(2 * k + 1, 2 * k + 5) for k, s in enumerate(syms)}
+    return False if e.subs(point).is_zero is False else None
+
+
+def fuzzy_all(values: Iterable[bool | None]) -> bool | None:
+    """Three-valued conjunction: False if one is False, else None if one is None, else True."""
+    out: bool | None = True
+    for v in values:
+        if v is False:
+            return False
+        if v is None:
+            out = None
+    return out

@@ -9,30 +9,32 @@ import sympy as sp
 from mpmath import iv
 
 from proofs import Claim
+from proofs._util import vanishes
 from symabs.core.exact import iv_frac
+from symabs.core.status import Status
 from symabs.theory.bounds import H_interval
 from symabs.theory.formulas import formulas_report
 from symabs.theory.times import t_bar, t_star
 
 
-def induction_step() -> tuple[bool, bool]:
+def induction_step() -> tuple[bool | None, bool | None]:
     """(correct, printed): the step of the proof of (function:Hm:bound),
     int_0^t e^{L2(t-s)} K c^{k-1} M s ds - c^k M t = c^{k-1} M K / L2^2 * g(t), versus the
     printed right-hand side c^{k-1} K L2^2 g(t)."""
     t, s, L2, K, M, c, k = sp.symbols("t s L2 K M c k", positive=True)
     g = sp.exp(L2 * t) - (L2 + c * L2**2 / K) * t - 1
     lhs = sp.integrate(sp.exp(L2 * (t - s)) * K * c ** (k - 1) * M * s, (s, 0, t)) - c**k * M * t
-    correct = sp.simplify(lhs - c ** (k - 1) * M * K / L2**2 * g) == 0
-    printed = sp.simplify(lhs - c ** (k - 1) * K * L2**2 * g) == 0
-    return bool(correct), bool(printed)
+    correct = vanishes(lhs - c ** (k - 1) * M * K / L2**2 * g)
+    printed = vanishes(lhs - c ** (k - 1) * K * L2**2 * g)
+    return correct, printed
 
 
-def tbar_identity() -> bool:
+def tbar_identity() -> bool | None:
     """g_cbar(t*) = (1 - cbar) L2^2 t* / K once g_1(t*) = 0, so g_cbar(t*) > 0."""
     t, L2, K, c = sp.symbols("t L2 K c", positive=True)
     g1 = sp.exp(L2 * t) - (L2 + L2**2 / K) * t - 1
     gc = sp.exp(L2 * t) - (L2 + c * L2**2 / K) * t - 1
-    return sp.simplify(gc - g1 - (1 - c) * L2**2 * t / K) == 0
+    return vanishes(gc - g1 - (1 - c) * L2**2 * t / K)
 
 
 def obligations(quick: bool = True) -> list[Claim]:
@@ -65,21 +67,21 @@ def obligations(quick: bool = True) -> list[Claim]:
             f"the printed H_2, H_3 and general-m formulas equal the recursion (m <= "
             f"{len(rep.rows)})",
             "sympy",
-            "proved" if rep.ok else "refuted",
+            Status.from_fuzzy(rep.ok),
         ),
         Claim(
             "(tbar:vs:tstar)",
             "tbar:vs:tstar",
             "0 < t_bar < t*: g_cbar(t*) = (1 - cbar) L2^2 t*/(L1 sqrt(N_max)) > 0",
             "sympy",
-            "proved" if tbar_identity() else "refuted",
+            Status.from_fuzzy(tbar_identity()),
         ),
         Claim(
             "(function:Hm:bound), induction step",
             "function:Hm:bound",
             "H_{k+1} - cbar^k M t <= cbar^(k-1) M L1 sqrt(N_max) / L2^2 * g(t) <= 0 on [0, t_bar]",
             "sympy",
-            "proved" if correct else "refuted",
+            Status.from_fuzzy(correct),
         ),
         Claim(
             "(function:Hm:bound), induction step as printed",
@@ -87,8 +89,8 @@ def obligations(quick: bool = True) -> list[Claim]:
             "the last line of the proof, cbar^(k-1) L1 sqrt(N_max) L2^2 g(t) (no M, L2^2 instead "
             "of 1/L2^2)",
             "sympy",
-            "proved" if printed else "refuted",
-            expected="refuted",
+            Status.from_fuzzy(printed),
+            expected=Status.REFUTED,
         ),
         Claim(
             "(tbar:vs:tstar), (function:Hm:bound) on random parameters",
@@ -96,9 +98,11 @@ def obligations(quick: bool = True) -> list[Claim]:
             "t_bar < t* and H_m(t) <= cbar^(m-1) M t at points of [0, t_bar] (each point by "
             "interval arithmetic; the parameters are sampled, so at most passed)",
             "random",
-            "passed" if not bad and decided == 3 * trials else ("refuted" if bad else "unknown"),
+            Status.from_fuzzy(
+                False if bad else (True if decided == 3 * trials else None), sampled=True
+            ),
             f"{trials} parameter sets, {decided} point checks decided",
-            expected="passed",
+            expected=Status.PASSED,
             counterexample=bad[:1] or None,
         ),
     ]

@@ -16,26 +16,30 @@ from pathlib import Path
 import sympy as sp
 
 from proofs import Claim, certificate_status
+from proofs._util import fuzzy_all, vanishes
 from symabs.certify.verify import verify
+from symabs.core.status import Status
 from symabs.spec.parse import load_spec
 
 SECTION6 = Path(__file__).resolve().parent.parent / "examples" / "paper_section6.toml"
 
 
-def a_nonnegative() -> bool:
+def a_nonnegative() -> bool | None:
     lam, lh, v, M, K, L2, c, dt, d = sp.symbols("lam lh v M K L2 c dt d", positive=True)
     Q = K * (c * M + lh * v) + lam * L2 * v
     AL = (1 - lam) * v - K * d / 2 - d / (2 * dt) - L2 * d / 2
     AR = (1 - lam) * v - d / (2 * dt) - L2 * lam * v * dt - K * (c * M + lh * v) * dt
     left = 2 * (1 - lam) * v * dt / (1 + (K + L2) * dt)
     right = 2 * (1 - lam) * v * dt - 2 * Q * dt**2
-    return (
-        sp.simplify(AL - (1 + (K + L2) * dt) / (2 * dt) * (left - d)) == 0
-        and sp.simplify(AR - (right - d) / (2 * dt)) == 0
+    return fuzzy_all(
+        [
+            vanishes(AL - (1 + (K + L2) * dt) / (2 * dt) * (left - d)),
+            vanishes(AR - (right - d) / (2 * dt)),
+        ]
     )
 
 
-def unsaturated_identity() -> bool:
+def unsaturated_identity() -> bool | None:
     """With xi = A(t)/(v (1 + L2 t)), A linear with A(0) = a, the control bound minus v_max is
     L2 v (int_0^t xi - t xi(t)), and its derivative is -L2 v t xi'(t)."""
     t, s, a, b, v, L2 = sp.symbols("t s a b v L2", positive=True)
@@ -44,9 +48,9 @@ def unsaturated_identity() -> bool:
     I = sp.integrate(xi.subs(t, s), (s, 0, t))
     # B0(t) + v xi + L2 v int xi - v, with v - B0(t) = A(t)
     D = -A + v * xi + L2 * v * I
-    ok1 = sp.simplify(D - L2 * v * (I - t * xi)) == 0
-    ok2 = sp.simplify(sp.diff(I - t * xi, t) + t * sp.diff(xi, t)) == 0
-    return bool(ok1 and ok2)
+    return fuzzy_all(
+        [vanishes(D - L2 * v * (I - t * xi)), vanishes(sp.diff(I - t * xi, t) + t * sp.diff(xi, t))]
+    )
 
 
 def section6_m1(rule: str):
@@ -64,13 +68,15 @@ def obligations(quick: bool = True) -> list[Claim]:
             "ALeft",
             "(dmax:interval) gives A^L >= 0 and A^R_i >= 0",
             "sympy",
-            "proved" if a_nonnegative() else "refuted",
+            Status.from_fuzzy(a_nonnegative()),
         )
     ]
     cert = section6_m1("corollary-paper")
-    ctl = [o for o in cert.obligations if o.id.endswith(".control") and o.status == "refuted"]
-    fal = [o for o in cert.obligations if o.id.endswith(".falsifier") and o.status == "refuted"]
-    st = "refuted" if ctl else ("proved" if cert.ok else "unknown")
+    ctl = [o for o in cert.obligations if o.id.endswith(".control") and o.status is Status.REFUTED]
+    fal = [
+        o for o in cert.obligations if o.id.endswith(".falsifier") and o.status is Status.REFUTED
+    ]
+    st = Status.REFUTED if ctl else (Status.PROVED if cert.ok else Status.UNKNOWN)
     out.append(
         Claim(
             "Corollary 5.3 as printed",
@@ -80,7 +86,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             "interval",
             st,
             f"{len(ctl)} agents refuted by the bound, {len(fal)} by the falsifier",
-            expected="refuted",
+            expected=Status.REFUTED,
             counterexample=(ctl[0].counterexample if ctl else None),
         )
     )
@@ -90,7 +96,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             "condition:dmax:vmax:plan:cor:a",
             "D(t) = L2 v (int_0^t xi - t xi(t)) and D' = -L2 v t xi'(t)",
             "sympy",
-            "proved" if unsaturated_identity() else "refuted",
+            Status.from_fuzzy(unsaturated_identity()),
         )
     )
     cert2 = section6_m1("corollary")
@@ -103,7 +109,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             certificate_status(cert2),
             f"r_i = {[a['r'] for a in cert2.to_json()['agents'].values()]}; the status is the "
             "weakest of the certificate's obligations (the falsifier can only pass)",
-            expected="passed",
+            expected=Status.PASSED,
         )
     )
     return out

@@ -10,6 +10,7 @@ from fractions import Fraction
 from proofs import Claim, certificate_status
 from proofs.corollary_5_3 import SECTION6
 from symabs.certify.verify import verify
+from symabs.core.status import Status
 from symabs.spec.parse import load_spec
 from symabs.theory.design import design
 
@@ -32,16 +33,18 @@ def obligations(quick: bool = True) -> list[Claim]:
             "corollary:planning2",
             "A^R of Corollary 5.6 is A^R_i of Corollary 5.3 with alpha_i = 0",
             "exact",
-            "proved" if same else "refuted",
+            Status.from_fuzzy(same),
             f"A^R = {printed}",
         )
     ]
-    for rule, expected in (("corollary-paper", "refuted"), ("corollary", "passed")):
+    for rule, expected in (("corollary-paper", Status.REFUTED), ("corollary", Status.PASSED)):
         s = dataclasses.replace(spec, design=dataclasses.replace(spec.design, zeta=rule))
         cert = verify(s)
         st = certificate_status(cert)
-        fal = [o for o in cert.obligations if o.id.endswith("falsifier") and o.status == "refuted"]
-        cex = next((o.counterexample for o in cert.obligations if o.status == "refuted"), None)
+        fal = [
+            o for o in cert.obligations if o.id.endswith("falsifier") and o.status is Status.REFUTED
+        ]
+        cex = next((o.counterexample for o in cert.obligations if o.status is Status.REFUTED), None)
         out.append(
             Claim(
                 f"Corollary 5.6 ({'as printed' if rule == 'corollary-paper' else 'corrected'})",

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from proofs import Claim
+from symabs.core.status import Status
 from symabs.model.neighbors import neighborhood, network
 from symabs.spec.parse import load_spec
 
@@ -39,7 +40,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             "the m-neighbour sets, layers and orders of agents 1 "
             "and 5 (m = 1, 2, 3) of the graph of Figure fig:graph",
             "exact",
-            "proved" if not bad else "refuted",
+            Status.from_fuzzy(not bad),
             "decoded from the TikZ arrows",
             counterexample=bad or None,
         )
@@ -51,10 +52,10 @@ def obligations(quick: bool = True) -> list[Claim]:
             "reference:IVP2",
             "the IVP of agent 1 for m = 3 is Case (ii), with agents 4 and 8 frozen",
             "exact",
-            "proved" if case1 == "ii" else "refuted",
+            Status.from_fuzzy(case1 == "ii"),
             f"N_1^4 is empty (N_1^3 holds all 8 agents), so Definition 3.4 gives Case "
             f"({case1}); see docs/errata.md",
-            expected="refuted",
+            expected=Status.REFUTED,
             counterexample={"N_1^4": list(neighborhood(g, "1", 3).next_layer)},
         )
     )
@@ -65,7 +66,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             "reference:IVP1",
             "the IVP of agent 5 for m = 3 is Case (i)",
             "exact",
-            "proved" if case5 == "i" else "refuted",
+            Status.from_fuzzy(case5 == "i"),
         )
     )
     return out

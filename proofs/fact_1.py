@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from proofs import Claim
 from symabs.certify.proofs_support import fact_one_identity
+from symabs.core.status import Status
 
 
 def obligations(quick: bool = True) -> list[Claim]:
@@ -15,7 +16,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             "tildexi:difference:ineq",
             "the integration by parts of Fact I (lambda(a) = 0)",
             "sympy",
-            "proved" if fact_one_identity() else "refuted",
+            Status.from_fuzzy(fact_one_identity()),
             "on lambda = s-a, (s-a)^2, e^{2s}-e^{2a}, (s-a)e^s",
         )
     ]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from proofs import Claim
 from proofs._util import Pred, closed, exhaustive, layer, random_graphs
+from symabs.core.status import Status
 from symabs.model.neighbors import neighborhood, network
 
 
@@ -51,7 +52,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             "lemma:mneighbor:contains:mmin1",
             f"(i)-(iii) for every digraph with <= {n_ex} agents and every m <= n",
             "exhaustive",
-            "proved" if not bad else "refuted",
+            Status.from_fuzzy(not bad),
             f"{count} (graph, m) pairs",
             counterexample=bad[:1] or None,
         ),
@@ -60,9 +61,9 @@ def obligations(quick: bool = True) -> list[Claim]:
             "lemma:mneighbor:contains:mmin1",
             "(i)-(iii) on random digraphs with up to 8 agents",
             "random",
-            "passed" if not rbad else "refuted",
+            Status.from_fuzzy(not rbad, sampled=True),
             f"{trials} random graphs",
-            expected="passed",
+            expected=Status.PASSED,
             counterexample=rbad[:1] or None,
         ),
         Claim(
@@ -71,9 +72,9 @@ def obligations(quick: bool = True) -> list[Claim]:
             "symabs.model.neighbors computes N_i^k as defined (shortest paths) in the order of "
             "Definition 2.1",
             "random",
-            "passed" if not mism else "refuted",
+            Status.from_fuzzy(not mism, sampled=True),
             f"{trials} random graphs",
-            expected="passed",
+            expected=Status.PASSED,
             counterexample=mism[:1] or None,
         ),
     ]

@@ -9,6 +9,7 @@ import numpy as np
 
 from proofs import Claim
 from proofs._util import random_instance, reference
+from symabs.core.status import Status
 from symabs.model.neighbors import neighborhood, network
 
 
@@ -38,9 +39,9 @@ def obligations(quick: bool = True) -> list[Claim]:
             "lemma:zero:deviation",
             "chi_l^[i] = chi_l^[l] when N_i^{m+1} = N_l^{m+1} = {} (consistent configurations)",
             "simulation",
-            "passed" if not bad else "refuted",
+            Status.from_fuzzy(not bad, sampled=True),
             f"{checked} (i, l) pairs on {trials} random instances; largest deviation {worst:.2e}",
-            expected="passed",
+            expected=Status.PASSED,
             counterexample=bad[:1] or None,
         )
     ]

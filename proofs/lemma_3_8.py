@@ -8,7 +8,8 @@ import numpy as np
 import sympy as sp
 
 from proofs import Claim
-from proofs._util import deviation_trials
+from proofs._util import deviation_trials, fuzzy_all, vanishes
+from symabs.core.status import Status
 from symabs.model.neighbors import neighbor_set
 
 
@@ -20,17 +21,19 @@ def obligations(quick: bool = True) -> list[Claim]:
     # (exponential:inequality): g(t) = e^{L2 t} - a t - 1 < 0 on (0, t*) with a > L2
     t, L2, a = sp.symbols("t L2 a", positive=True)
     gfun = sp.exp(L2 * t) - a * t - 1
-    convex = sp.simplify(sp.diff(gfun, t, 2)) == L2**2 * sp.exp(L2 * t)
-    starts = gfun.subs(t, 0) == 0 and sp.simplify(sp.diff(gfun, t).subs(t, 0) - (L2 - a)) == 0
+    convex = vanishes(sp.diff(gfun, t, 2) - L2**2 * sp.exp(L2 * t))
+    starts = fuzzy_all(
+        [vanishes(gfun.subs(t, 0)), vanishes(sp.diff(gfun, t).subs(t, 0) - (L2 - a))]
+    )
     return [
         Claim(
             "Lemma 3.8",
             "reftraj:deviation:all",
             "|chi_k^[i] - chi_k^[l]| <= M t on [0, t*] for k in the (m-1)-neighbour set of l",
             "simulation",
-            "passed" if not bad else "refuted",
+            Status.from_fuzzy(not bad, sampled=True),
             f"{checked} trajectory pairs; largest (deviation - M t) = {worst:.3g}",
-            expected="passed",
+            expected=Status.PASSED,
             counterexample=bad[:1] or None,
         ),
         Claim(
@@ -39,6 +42,6 @@ def obligations(quick: bool = True) -> list[Claim]:
             "e^{L2 t} - (L2 + L2^2/(L1 sqrt(N_max))) t - 1 < 0 on (0, t*): g convex, g(0) = 0,"
             " g'(0) = L2 - a < 0",
             "sympy",
-            "proved" if convex and starts else "refuted",
+            Status.from_fuzzy(fuzzy_all([convex, starts])),
         ),
     ]

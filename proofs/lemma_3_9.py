@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from proofs import Claim
 from proofs._util import Pred, closed, exhaustive, layer, random_graphs
+from symabs.core.status import Status
 
 
 def check(pred: Pred, m: int) -> list[str]:
@@ -34,7 +35,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             "lemma:mhatneighbors:empty",
             f"(i) and (ii) for every digraph with <= {n_ex} agents, 2 <= m <= n + 1",
             "exhaustive",
-            "proved" if not bad else "refuted",
+            Status.from_fuzzy(not bad),
             f"{count} (graph, m) pairs",
             counterexample=bad[:1] or None,
         ),
@@ -43,9 +44,9 @@ def obligations(quick: bool = True) -> list[Claim]:
             "neighbor:mset:inclusion",
             "(i) and (ii) on random digraphs with up to 8 agents",
             "random",
-            "passed" if not rbad else "refuted",
+            Status.from_fuzzy(not rbad, sampled=True),
             f"{trials} graphs",
-            expected="passed",
+            expected=Status.PASSED,
             counterexample=rbad[:1] or None,
         ),
     ]

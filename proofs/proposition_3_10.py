@@ -7,6 +7,7 @@ import numpy as np
 
 from proofs import Claim
 from proofs._util import deviation_trials
+from symabs.core.status import Status
 from symabs.theory.bounds import H_float
 
 
@@ -21,9 +22,9 @@ def obligations(quick: bool = True) -> list[Claim]:
             "neighbor:rt:deviation",
             "|chi_l^[i](t) - chi_l^[l](t)| <= H_m(t) on [0, t*]",
             "simulation",
-            "passed" if not bad else "refuted",
+            Status.from_fuzzy(not bad, sampled=True),
             f"{checked} pairs; largest (deviation - H_m) = {worst:.3g}",
-            expected="passed",
+            expected=Status.PASSED,
             counterexample=bad[:1] or None,
         )
     ]

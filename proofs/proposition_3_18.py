@@ -11,6 +11,7 @@ import numpy as np
 
 from proofs import Claim
 from symabs.apps.closed_loop import closed_loop_step
+from symabs.core.status import Status
 from symabs.engine.transys import AgentAbstraction
 from symabs.spec.parse import load_spec
 from symabs.theory.design import design
@@ -47,9 +48,9 @@ def obligations(quick: bool = True) -> list[Claim]:
             "closed loop of all agents: each lands in its chosen successor cell at dt and "
             "|v_i| <= v_max (feedback:consistency)",
             "simulation",
-            "passed" if not bad else "refuted",
+            Status.from_fuzzy(not bad, sampled=True),
             f"{steps} closed-loop steps of 4 agents; largest |v_i| = {worst:.6g} (v_max = {v})",
-            expected="passed",
+            expected=Status.PASSED,
             counterexample=bad[:1] or None,
         )
     ]

@@ -4,7 +4,7 @@ parameter choice and its own statements about the scenario, each a :class:`Claim
 The printed numbers of Section 6 are transcribed below (``PRINTED_*``) from the sentences
 the claims quote; :func:`scenario_claim` checks that ``examples/paper_section6.toml`` encodes
 them, so the claims computed from the spec speak about the paper's scenario.  Statements that
-the mathematics disproves as printed are ``expected="refuted"`` and have an entry in
+the mathematics disproves as printed are ``expected=Status.REFUTED`` and have an entry in
 docs/errata.md (the initial distance of agents 2, 3: errata §11; the missing figure: §12).
 
 ``quick=False`` (``symabs prove --thorough``) adds the whole scenario of ``symabs run``:
@@ -22,7 +22,9 @@ import numpy as np
 import sympy as sp
 
 from proofs import Claim, certificate_status
+from proofs._util import fuzzy_all, vanishes
 from symabs.certify.verify import verify
+from symabs.core.status import Status
 from symabs.model.neighbors import n_max, network, theorem_5_5_applies
 from symabs.rigorous.calculus import certify_bounds
 from symabs.rigorous.integrate import rk4
@@ -67,21 +69,25 @@ def _diff(a, b) -> tuple[F, ...]:
     return tuple(F(x) - F(y) for x, y in zip(a, b, strict=True))
 
 
-def printed_formulas() -> bool:
+def printed_formulas() -> bool | None:
     """With N_max = 1, L1 = L2 = 1, v = rho/2, lambda_high = 1: dt < (1-l)/(1+l), the two d_max
     bounds, and at dt = (1-l)/(2(1+l)) the bound (1-l)^2 rho / (4(1+l))."""
     lam, rho, dt = sp.symbols("lam rho dt", positive=True)
     v, K, L2, lh = rho / 2, 1, 1, 1
     Q = K * lh * v + lam * L2 * v
-    ok = sp.simplify((1 - lam) * v / Q - (1 - lam) / (1 + lam)) == 0
     left = 2 * (1 - lam) * v * dt / (1 + (K + L2) * dt)
     right = 2 * (1 - lam) * v * dt - 2 * Q * dt**2
-    ok &= sp.simplify(left - (1 - lam) * dt * rho / (1 + 2 * dt)) == 0
-    ok &= sp.simplify(right - ((1 - lam) * dt - (1 + lam) * dt**2) * rho) == 0
     d0 = (1 - lam) / (2 * (1 + lam))
-    ok &= sp.simplify(right.subs(dt, d0) - (1 - lam) ** 2 * rho / (4 * (1 + lam))) == 0
-    ok &= sp.simplify(left.subs(dt, d0) - (1 - lam) ** 2 * rho / 4) == 0
-    return bool(ok)
+    return fuzzy_all(
+        vanishes(e)
+        for e in (
+            (1 - lam) * v / Q - (1 - lam) / (1 + lam),
+            left - (1 - lam) * dt * rho / (1 + 2 * dt),
+            right - ((1 - lam) * dt - (1 + lam) * dt**2) * rho,
+            right.subs(dt, d0) - (1 - lam) ** 2 * rho / (4 * (1 + lam)),
+            left.subs(dt, d0) - (1 - lam) ** 2 * rho / 4,
+        )
+    )
 
 
 def scenario_claim(spec: Spec) -> Claim:
@@ -117,7 +123,7 @@ def scenario_claim(spec: Spec) -> Claim:
         "horizon [0, 2], the workspace [-10,10]x[-10,10], rho = 10, v_max = rho/2, "
         "lambda_low = 0.4, m = 2 and N_1 = {2}, N_2 = {}, N_3 = {2}, N_4 = {3}",
         "exact",
-        "refuted" if bad else "proved",
+        Status.from_fuzzy(not bad),
         "differs: " + ", ".join(bad) if bad else "every field equals the printed value",
         counterexample=bad or None,
     )
@@ -144,10 +150,10 @@ def initial_distance_claims() -> list[Claim]:
                 f"{Q_INITIAL}: |x_{a}(0) - x_{b}(0)| <= rho = 10 (the Euclidean norm |.| of the "
                 "Notation; rho is the bound of the sentence after the saturation)",
                 "exact",
-                "proved" if ok else "refuted",
+                Status.from_fuzzy(ok),
                 f"|x_{a}(0) - x_{b}(0)|^2 = {d2} {'<=' if ok else '>'} rho^2 = {RHO * RHO}; "
                 f"sup norm {sup}",
-                expected="proved" if (a, b) == ("1", "2") else "refuted",
+                expected=Status.PROVED if (a, b) == ("1", "2") else Status.REFUTED,
                 counterexample=None
                 if ok
                 else {
@@ -198,12 +204,12 @@ def saturation_regime(spec: Spec) -> Claim:
         '"sat_rho(x) := x, if x<rho; rho x/|x|, if x>=rho" at the printed initial states: '
         "linear for agent 1 (|x_2 - x_1| = 5 < rho), saturated for agents 3 and 4",
         "exact",
-        "proved" if ok else "refuted",
+        Status.from_fuzzy(ok),
         "; ".join(parts) + f"; symabs's evaluation {'agrees' if agree else 'DISAGREES'}",
     )
 
 
-def distance_invariance() -> tuple[bool, sp.Expr]:
+def distance_invariance() -> tuple[bool | None, sp.Expr]:
     """The computation behind "this is possible if we select v_max := rho/2".
 
     For e = x_j - x_i with x_j' = v_j (agent 2: f_2 = 0) and x_i' = sat_rho(e) + v_i:
@@ -223,15 +229,20 @@ def distance_invariance() -> tuple[bool, sp.Expr]:
     s = sp.sqrt(a**2 + b**2)
     e, w = sp.Matrix([a, b]), sp.Matrix([w1, w2])
     rate = e.dot(w - rho * e / s) / s  # d|e|/dt = e.e'/|e| with e' = w - rho e/|e|
-    ok = sp.simplify(rate - (e.dot(w) / s - rho)) == 0
-    ok &= sp.expand((a**2 + b**2) * w.dot(w) - e.dot(w) ** 2 - (a * w2 - b * w1) ** 2) == 0
-    ok &= sp.simplify((2 * v - rho).subs(v, rho / 2)) == 0
+    identities = fuzzy_all(
+        vanishes(x)
+        for x in (
+            rate - (e.dot(w) / s - rho),
+            (a**2 + b**2) * w.dot(w) - e.dot(w) ** 2 - (a * w2 - b * w1) ** 2,  # Lagrange
+            (2 * v - rho).subs(v, rho / 2),
+        )
+    )
     v2sq = sum(x * x for x in PRINTED_V2)
     T = (sp.sqrt(_sq(_diff(PRINTED_INITIAL["2"], PRINTED_INITIAL["3"]))) - RHO) / (
         sp.Rational(VMAX) - sp.sqrt(v2sq)
     )
-    ok &= bool(v2sq < VMAX**2) and bool(T > 0) and bool(T < sp.Rational(HORIZON))
-    return bool(ok), T
+    exact = bool(v2sq < VMAX**2) and bool(T > 0) and bool(T < sp.Rational(HORIZON))
+    return fuzzy_all([identities, exact]), T
 
 
 def simulate_distances(runs: int = 24, steps: int = 400, seed: int = 0) -> dict[str, float]:
@@ -313,7 +324,7 @@ def invariance_claims(quick: bool) -> list[Claim]:
             "d|x_j - x_i|/dt <= 2 v_max - rho = 0 (pairs (1, 2), (2, 3); x_2' = v_2), so "
             "|x_j - x_i| <= rho stays true once true",
             "sympy",
-            "proved" if ok else "refuted",
+            Status.from_fuzzy(ok),
             f"pair (2, 3) starts outside (errata §11) and is inside from T = {T} "
             f"~ {float(T):.4f} on",
         ),
@@ -324,10 +335,10 @@ def invariance_claims(quick: bool) -> list[Claim]:
             "agents 1, 3 (fleeing, random feedbacks, random constants), |x_2 - x_1| <= rho on "
             "[0, 2], |x_2 - x_3| does not increase while > rho and is <= rho from T on",
             "simulation",
-            "passed" if sim_ok else "refuted",
+            Status.from_fuzzy(sim_ok, sampled=True),
             f"max |x_2 - x_1| = {sim['max_d12']:.4f}, max |x_2 - x_3| on [T, 2] = "
             f"{sim['max_d23_after']:.4f}, largest rise outside B(rho) = {sim['worst_rise']:.2e}",
-            expected="passed",
+            expected=Status.PASSED,
         ),
     ]
 
@@ -358,7 +369,7 @@ def bounds_claim(spec: Spec) -> Claim:
         'L_2 := 1 for all agents": (dynamics:bound), (dynamics:bound1), (dynamics:bound2) '
         "hold globally for every f_i of examples/paper_section6.toml",
         "calculus",
-        "proved" if ok else "refuted",
+        Status.from_fuzzy(ok),
         "; ".join(parts) + " (symabs.rigorous.calculus.certify_bounds, exact)",
     )
 
@@ -376,7 +387,7 @@ def network_claim(spec: Spec) -> Claim:
         "deltat:interval2",
         '"(notice also that N_max=1)" for "N_1={2}, N_2=empty, N_3={2}, N_4={3}"',
         "exact",
-        "proved" if nm == printed == 1 and same else "refuted",
+        Status.from_fuzzy(nm == printed == 1 and same),
         f"N_max = {nm} (symabs.model.neighbors.n_max); the largest printed |N_i| = {printed}",
     )
 
@@ -407,7 +418,7 @@ def agent2_claims() -> list[Claim]:
             "input:bound",
             f"{quote}: |v_2| <= v_max = rho/2 = 5",
             "exact",
-            "proved" if v2sq <= VMAX * VMAX else "refuted",
+            Status.from_fuzzy(v2sq <= VMAX * VMAX),
             f"|v_2|^2 = {v2sq} <= v_max^2 = {VMAX * VMAX} (|v_2| = sqrt(17) > lambda_low v_max "
             "= 2: its motion is not a run of TS_2, see the errata's Note)",
         ),
@@ -416,7 +427,7 @@ def agent2_claims() -> list[Claim]:
             "cell:decomposition",
             f"{quote} over the time interval [0,2]: x_2(t) in [-10,10]x[-10,10] for t in [0, 2]",
             "exact",
-            "proved" if inside else "refuted",
+            Status.from_fuzzy(inside),
             f"x_2(0) = {_pt(ends[0])}, x_2(2) = {_pt(ends[1])} (affine path in a convex box)",
         ),
     ]
@@ -436,7 +447,7 @@ def grid_claim(spec: Spec) -> Claim:
         '"We partition the workspace [-10,10]x[-10,10] into squares" of diameter <= d_max = '
         "9/14 (the maximum acceptable value): the coarsest such grid",
         "exact",
-        "proved" if ok else "refuted",
+        Status.from_fuzzy(ok),
         f"grid {c[0]} x {c[1]}, side {side[0]}, diameter^2 = {2 * side[0] ** 2} <= "
         f"d_max^2 = {D.dmax**2}; {c[0] - 1} per axis would give {2 * (20 / F(c[0] - 1)) ** 2}",
     )
@@ -511,7 +522,7 @@ def figure_claims(spec: Spec, quick: bool) -> list[Claim]:
             f"{Q_FIGURE}: TS_1 and TS_3 given agent 2's sampled cells have successors at every "
             f"step of [0, K dt], K = floor(2/dt) = {K}, and none outside the workspace",
             "exact",
-            "proved" if ok else "refuted",
+            Status.from_fuzzy(ok),
             f"union of reachable cells: agent 1 {r['1']['union']}, agent 3 {r['3']['union']}; "
             f"per step agent 1 {r['1']['per_step']}, agent 3 {r['3']['per_step']}; "
             f"{K} steps of dt = {dt} cover [0, {K * dt}] of [0, 2]; agent 2's path is not a run "
@@ -542,11 +553,11 @@ def _closed_loop_claim(spec: Spec) -> Claim:
         "cells of agent 4\": agent 3's chosen cells are realised in closed loop, then TS_4 "
         "reaches cells at every step; every simulated agent lands in its cell with |v_i| <= v_max",
         "simulation",
-        "passed" if ok else "refuted",
+        Status.from_fuzzy(ok, sampled=True),
         f"reachable cells {res['reachable_cells']}; agent 3's cells (the red cells) "
         f"{res['plan_cells']}, landed: {res['plan_landed']}; "
         f"closed loop max |v_i| = { {i: round(v, 4) for i, v in cl['max_abs_v'].items()} }",
-        expected="passed",
+        expected=Status.PASSED,
     )
 
 
@@ -580,7 +591,7 @@ def _design_claims(spec: Spec) -> list[Claim]:
             '"By selecting the degree of decentralization m=2, it follows that the conditions of '
             'Theorem 5.5 are satisfied": N_i^3 is empty for every agent of Section 6',
             "exact",
-            "proved" if applies else "refuted",
+            Status.from_fuzzy(applies),
         ),
         Claim(
             "Section 6: printed formulas",
@@ -588,7 +599,7 @@ def _design_claims(spec: Spec) -> list[Claim]:
             "dt < (1-l)/(1+l), d_max <= min{(1-l) dt rho/(1+2dt), ((1-l)dt-(1+l)dt^2) rho}, and "
             "(1-l)^2 rho/(4(1+l)) at dt = (1-l)/(2(1+l))",
             "sympy",
-            "proved" if printed_formulas() else "refuted",
+            Status.from_fuzzy(printed_formulas()),
         ),
         Claim(
             "Section 6: dt = 3/14, d_max = 9/14",
@@ -597,7 +608,7 @@ def _design_claims(spec: Spec) -> list[Claim]:
             "the maximum acceptable value for the diameter d_max\": with the paper's lambda_high "
             "= 1, sup dt = 3/7, dt = 3/14 and sup d_max(3/14) = 9/14",
             "exact",
-            "proved" if nums else "refuted",
+            Status.from_fuzzy(nums),
         ),
         Claim(
             "Section 6: lambda_high = 1",
@@ -607,7 +618,7 @@ def _design_claims(spec: Spec) -> list[Claim]:
             "exact",
             lam_obl.status,
             lam_obl.margin or "",
-            expected="refuted",
+            expected=Status.REFUTED,
             counterexample=lam_obl.counterexample,
         ),
         Claim(
@@ -619,7 +630,7 @@ def _design_claims(spec: Spec) -> list[Claim]:
             certificate_status(cert),
             f"{cert.to_json()['summary']}; the weakest obligation status (the falsifier can "
             "only pass)",
-            expected="passed",
+            expected=Status.PASSED,
         ),
     ]
 

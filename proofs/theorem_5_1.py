@@ -14,6 +14,7 @@ from proofs._trapezoid import sympy_trapezoid, z3_step3
 from proofs._util import random_digraph, spec_from
 from symabs.certify.proofs_support import step1_solution_identity
 from symabs.certify.verify import verify
+from symabs.core.status import Status
 from symabs.model.neighbors import network, theorem_5_5_applies
 
 
@@ -45,7 +46,7 @@ def instances(rng: np.random.Generator, want_zero_dev: bool, trials: int) -> tup
                     "failed": [
                         o.id
                         for o in cert.obligations
-                        if o.status != "proved" and o.status != "passed"
+                        if o.status not in (Status.PROVED, Status.PASSED)
                     ],
                 }
             )
@@ -63,7 +64,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             "the control bound is linear in t and <= v_max at t = 0 and t = dt iff d_max is "
             "below the two bounds of (dmax:interval)",
             "sympy",
-            "proved" if sympy_trapezoid(False) else "refuted",
+            Status.from_fuzzy(sympy_trapezoid(False)),
         ),
         Claim(
             "Theorem 5.1, Step 3 (all parameters)",
@@ -80,7 +81,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             "the closed-form solution of "
             "(system:disturbances) under (feedback:ki) starts at x_i0 and ends at x_i'",
             "sympy",
-            "proved" if ok1 else "refuted",
+            Status.from_fuzzy(ok1),
             det1,
         ),
         Claim(
@@ -89,9 +90,9 @@ def obligations(quick: bool = True) -> list[Claim]:
             "random graphs where Theorem 5.1 applies, tool-chosen dt and d_max: every "
             "obligation of symabs verify proved, falsifier passed",
             "random",
-            "passed" if not bad else "refuted",
+            Status.from_fuzzy(not bad, sampled=True),
             f"{n} instances",
-            expected="passed",
+            expected=Status.PASSED,
             counterexample=bad[:1] or None,
         ),
     ]

@@ -8,6 +8,7 @@ import numpy as np
 from proofs import Claim
 from proofs._trapezoid import sympy_trapezoid, z3_step3
 from proofs.theorem_5_1 import instances
+from symabs.core.status import Status
 
 
 def obligations(quick: bool = True) -> list[Claim]:
@@ -19,7 +20,7 @@ def obligations(quick: bool = True) -> list[Claim]:
             "dmax:interval2",
             "with alpha = 0 the bound is linear and <= v_max at both ends iff (dmax:interval2)",
             "sympy",
-            "proved" if sympy_trapezoid(True) else "refuted",
+            Status.from_fuzzy(sympy_trapezoid(True)),
         ),
         Claim(
             "Theorem 5.5, Step 3 (all parameters)",
@@ -35,9 +36,9 @@ def obligations(quick: bool = True) -> list[Claim]:
             "random graphs with every N_i^{m+1} empty, tool-chosen dt and d_max: symabs verify "
             "proves every obligation",
             "random",
-            "passed" if not bad else "refuted",
+            Status.from_fuzzy(not bad, sampled=True),
             f"{n} instances",
-            expected="passed",
+            expected=Status.PASSED,
             counterexample=bad[:1] or None,
         ),
     ]

@@ -28,7 +28,7 @@ __all__ = ["step1_solution_identity", "independent_corollary_value", "fact_one_i
 
 
 @lru_cache(maxsize=1)
-def step1_solution_identity() -> tuple[bool, str]:
+def step1_solution_identity() -> tuple[bool | None, str]:
     t, dt = sp.symbols("t dt", positive=True)
     x0, xG, xp, fx = sp.symbols("x0 x_G x_prime f_x")  # one component; f_x = f_i(x_i, d_j)
     chi, Z, zeta = sp.Function("chi"), sp.Function("Z"), sp.Function("zeta")
@@ -39,7 +39,8 @@ def step1_solution_identity() -> tuple[bool, str]:
     ode = (sp.diff(x, t) - rhs).subs(sp.Derivative(Z(t), t), zeta(t))
     start = sp.expand(x.subs(t, 0).subs({chi(0): xG, Z(0): 0}) - x0)
     end = sp.cancel(sp.together(x.subs(t, dt) - xp))
-    ok = sp.expand(ode) == 0 and start == 0 and end == 0
+    # None (undecided, a claim's *unknown*) when sympy does not reduce a side to 0
+    ok = True if sp.expand(ode) == 0 and start == 0 and end == 0 else None
     return ok, (
         "sympy: d/dt x_i - (f_i + k_1 + k_2 + k_3) = 0, x_i(0) = x_i0, "
         "x_i(dt) = x_i' (Step 1 of the proof of Theorem 5.1)"
@@ -47,10 +48,11 @@ def step1_solution_identity() -> tuple[bool, str]:
 
 
 @lru_cache(maxsize=1)
-def fact_one_identity() -> bool:
+def fact_one_identity() -> bool | None:
     """Fact I's integration by parts for an arbitrary C^1 function lambda with lambda(a) = 0:
     F(t) = lambda(t) + int_a^t lambda mu e^{mu(t-s)} ds - int_a^t e^{mu(t-s)} lambda'(s) ds
-    satisfies F(a) = 0 and F' = mu F (sympy, Leibniz rule), hence F = 0."""
+    satisfies F(a) = 0 and F' = mu F (sympy, Leibniz rule), hence F = 0.  None (undecided)
+    when sympy does not reduce both to 0: the functions are arbitrary, so nothing refutes."""
     t, s, a, mu = sp.symbols("t s a mu", positive=True)
     lam = sp.Function("lam")
     F = (
@@ -60,7 +62,7 @@ def fact_one_identity() -> bool:
     )
     ode = sp.simplify(sp.diff(F, t) - mu * F)
     start = sp.simplify(F.subs(t, a).doit()).subs(lam(a), 0)
-    return bool(ode == 0 and start == 0)
+    return True if ode == 0 and start == 0 else None
 
 
 def independent_corollary_value(D: Design, i: str, t: Fraction) -> str | None:
