@@ -164,15 +164,16 @@ def agent_classes(spec: Spec, zero_dev: np.ndarray | None = None) -> AgentClasse
     ids = list(spec.agents)
     seen: dict[tuple, int] = {}
     labels = np.empty(len(ids), dtype=np.int64)
-    keys, first = [], []
+    found: list[dict[str, Any]] = []
+    firsts: list[int] = []
     for k, a in enumerate(ids):
         key = (bool(zero_dev[k]), len(spec.agents[a].neighbors), _canonical_text(spec, a))
         if key not in seen:
-            seen[key] = len(keys)
-            keys.append({"zero_deviation": key[0], "neighbours": key[1], "dynamics": key[2]})
-            first.append(k)
+            seen[key] = len(found)
+            found.append({"zero_deviation": key[0], "neighbours": key[1], "dynamics": key[2]})
+            firsts.append(k)
         labels[k] = seen[key]
-    return AgentClasses(ids, labels, keys, np.array(first, dtype=np.int64))
+    return AgentClasses(ids, labels, found, np.array(firsts, dtype=np.int64))
 
 
 def local_spec(spec: Spec, agent: str, radius: int) -> Spec:

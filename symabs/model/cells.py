@@ -576,12 +576,13 @@ class CompactCells:
     def concat(parts: list[CompactCells | BallCells]) -> CompactCells | BallCells | None:
         """The rows of ``parts`` in order, compact when every part is compact with the same
         column pattern (None when they cannot be joined so)."""
-        if not parts or not all(isinstance(p, CompactCells) for p in parts):
+        compact = [p for p in parts if isinstance(p, CompactCells)]
+        if not parts or len(compact) != len(parts):
             return None
-        first = parts[0]
+        first = compact[0]
         if any(
             p.offs.shape != first.offs.shape or not np.array_equal(p.offs, first.offs)
-            for p in parts
+            for p in compact
         ):
             return None
 

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..spec.expressions import Expression
 from ..spec.model import Spec
 
 __all__ = ["Dynamics"]
@@ -33,12 +34,15 @@ class Dynamics:
     def __init__(self, spec: Spec) -> None:
         spec.require("dynamics")
         self.spec = spec
-        self.exprs = {i: a.dynamics for i, a in spec.agents.items()}
+        self.exprs: dict[str, Expression] = {}
+        for i, a in spec.agents.items():
+            assert a.dynamics is not None  # spec.require("dynamics")
+            self.exprs[i] = a.dynamics
         self.neighbors = {i: a.neighbors for i, a in spec.agents.items()}
         self.dimension = spec.system.dimension if spec.system else 1
 
     def f(self, i: str, positions: dict[str, np.ndarray]) -> np.ndarray:
-        return self.exprs[i].evaluate(positions)  # type: ignore[union-attr]
+        return self.exprs[i].evaluate(positions)
 
     def translation_invariant(self, agents: Any) -> bool:
         """True when every f_l (l in agents) depends on positions only through differences."""

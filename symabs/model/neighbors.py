@@ -55,7 +55,7 @@ __all__ = [
 ]
 
 
-def natural_key(x: Hashable) -> tuple[int, Any]:
+def natural_key(x: Hashable) -> tuple[int, int, str]:
     """Sort agent ids numerically when they are digits, else as strings."""
     s = str(x)
     return (0, int(s), "") if s.isdigit() else (1, 0, s)

@@ -92,7 +92,7 @@ class ReferenceSystem:
         order = self.order
         for k, idx in self.nbr_index.items():
             a = order[k]
-            if self.dyn.exprs[a].is_zero:  # type: ignore[union-attr]
+            if self.dyn.exprs[a].is_zero:
                 continue
             pos = {a: X[:, k, :]}
             for j, x in zip(self.dyn.neighbors[a], idx, strict=True):
@@ -118,7 +118,7 @@ class ReferenceSystem:
         x0_err: float | np.ndarray = 0.0,
         nodes: bool = True,
         tol: float | None = None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """``(X(dt), eps, traj)`` from X0 (C, A, n) with a proven bound eps (C,) on
         max_a |X_num - X_exact| at dt (:func:`symabs.rigorous.integrate.reference_margin`, steps
         refined where needed).  With ``nodes`` the plain ``steps``-step RK4 is bounded instead
@@ -127,8 +127,10 @@ class ReferenceSystem:
         the Lipschitz premise (default: from the spec's constants); ``x0_err`` bounds
         |X0 - exact X0|."""
         if not nodes:
-            kw = {} if tol is None else {"tol": tol}
-            X, eps = reference_margin(self, X0, dt, steps, L_F, x0_err=x0_err, **kw)
+            if tol is None:
+                X, eps = reference_margin(self, X0, dt, steps, L_F, x0_err=x0_err)
+            else:
+                X, eps = reference_margin(self, X0, dt, steps, L_F, x0_err=x0_err, tol=tol)
             return X, np.asarray(eps, dtype=float), None
         L = lipschitz_bound(self) if L_F is None else L_F
         eps = validated_error(reference_field(self), X0, dt, steps, L, x0_err=x0_err)

@@ -236,10 +236,10 @@ class _Calc:
         self.use("division-by-constant")
         inv = 1 / min(abs(lo), abs(hi))
         out = self.combine(a.dim, [a], lambda B: _mul(inv, B), lambda L: _mul(inv, L))
-        exact = a.lin is not None and lo == hi
+        lin = a.lin if lo == hi else None
         return self.affine(
-            node, out, {k: _scale(A, 1 / lo) for k, A in a.lin.items()} if exact else None
-        )  # type: ignore[union-attr]
+            node, out, None if lin is None else {k: _scale(A, 1 / lo) for k, A in lin.items()}
+        )
 
     def r_pow(self, node: Node) -> _Info:
         x, y = node.args
@@ -308,10 +308,9 @@ class _Calc:
         if any(p.lin is None for p in parts):
             return out
         zero = (tuple([_Z] * self.n),)
-        keys = dict.fromkeys(k for p in parts for k in p.lin)  # type: ignore[union-attr]
-        return self.affine(
-            node, out, {k: tuple(p.lin.get(k, zero)[0] for p in parts) for k in keys}
-        )  # type: ignore[union-attr]
+        lins = [p.lin for p in parts if p.lin is not None]
+        keys = dict.fromkeys(k for lin in lins for k in lin)
+        return self.affine(node, out, {k: tuple(lin.get(k, zero)[0] for lin in lins) for k in keys})
 
     def r_min(self, node: Node) -> _Info:
         a, b = (self.walk(x) for x in node.args)
@@ -477,7 +476,8 @@ class _Problem:
         """Candidate witnesses, best first (a point where f is NaN first of all)."""
         t_mid = time.perf_counter() + 0.5 * (t_end - time.perf_counter())
         val = lambda X: np.nan_to_num(self.value(kind, X), nan=-np.inf)  # noqa: E731
-        pool, vals, bad = self.sample(kind, rng, 0, scale), np.empty(0), []
+        pool, vals = self.sample(kind, rng, 0, scale), np.empty(0)
+        bad: list[np.ndarray] = []
         while not vals.size or (time.perf_counter() < t_mid and not vals[0] > target * (1 + 1e-6)):
             X = self.sample(kind, rng, 256, scale)
             v = self.value(kind, X)
@@ -501,7 +501,7 @@ class _Problem:
         pts, qts = [_rat(z) for z in X[: self.nz]], [_rat(y) for y in Y]
         n, blocks = self.n, self.blocks
 
-        def named(P: list, i: int) -> dict[str, list]:
+        def named(P: list, i: int) -> dict[str, list[Any]]:
             return {k: [p[i] for p in P[j * n : (j + 1) * n]] for j, k in enumerate(blocks)}
 
         cx: dict[str, Any] = {"bound": kind, "label": LABELS[kind], "declared": str(declared)}

@@ -219,14 +219,15 @@ def expression_field(
         for a, ex in enumerate(exprs):
             if ex is None:
                 continue
-            sub = {
+            sub: dict[str, Any] = {
                 i: tuple((c[0][..., b, :], c[1][..., b, :]) for c in curve)
                 for i, b in reads[a].items()
             }
             res = enclose_along(ex, sub, order)
             for k in range(order + 1):
-                if res[k] is not None:
-                    outs[k][0][..., a, :], outs[k][1][..., a, :] = res[k]
+                rk = res[k]
+                if rk is not None:
+                    outs[k][0][..., a, :], outs[k][1][..., a, :] = rk
             smooth &= res[3]
         outs += [None] * (2 - order)
         return outs[0], outs[1], outs[2], smooth

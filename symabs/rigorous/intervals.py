@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Any
 
 from mpmath import iv
 
@@ -42,8 +43,8 @@ class SignResult:
 
 
 def prove_nonpositive(
-    D: Callable[[object], object],
-    dD: Callable[[object], object] | None,
+    D: Callable[[Any], Any],
+    dD: Callable[[Any], Any] | None,
     lo: Fraction,
     hi: Fraction,
     *,
@@ -107,9 +108,9 @@ def prove_nonpositive(
                 dE = dD(box)
                 end = None if _nan(dE) else a if dE.b <= 0 else (b if dE.a >= 0 else None)
                 if end is not None:
-                    u = point_ub(end)
-                    if u is not None:
-                        upper = u if upper is None else max(upper, u)
+                    ub = point_ub(end)
+                    if ub is not None:
+                        upper = ub if upper is None else max(upper, ub)
                         continue
             m = (a + b) / 2
             stack.append((m, b))

@@ -7,7 +7,7 @@ infinite, :class:`Undefined` is raised, saying whether that is certain.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from fractions import Fraction
 from typing import Any
 
@@ -45,7 +45,7 @@ def _finite(x: Any, what: str) -> Any:
 
 
 def evaluate_interval(
-    expr: Expression, positions: dict[str, Sequence[Fraction]], dps: int = 40
+    expr: Expression, positions: Mapping[str, Sequence[Fraction | int | str]], dps: int = 40
 ) -> list[Any]:
     """Enclose ``f(positions)`` at exact rational points in mpmath interval arithmetic.
 

@@ -124,15 +124,16 @@ def _sqrt(q: Fraction | int) -> Num:
             m, k = m // (f * f), k * f
     if m.bit_length() > 256:
         return Fraction(math.isqrt(p * d << (2 * _K)) + 1, d << _K)
-    return Surd(0, Fraction(k, d), m)
+    return Surd(Fraction(0), Fraction(k, d), m)
 
 
 def _hyp(vals: Sequence[Num | None]) -> Num | None:
     """An exact upper bound of ``sqrt(sum v^2)`` for upper bounds ``v >= 0``."""
-    if any(v is None for v in vals):
+    known = [v for v in vals if v is not None]
+    if len(known) != len(vals):
         return None
-    sq = [v.b * v.b * v.n if isinstance(v, Surd) and v.a == 0 else _up(v) ** 2 for v in vals]
-    s = sum(sq, _Z)  # type: ignore[union-attr, arg-type]
+    sq = [v.b * v.b * v.n if isinstance(v, Surd) and v.a == 0 else _up(v) ** 2 for v in known]
+    s = sum(sq, _Z)
     return None if _bits(s) > 2 * _MAX_BITS else _clean(_sqrt(s))
 
 
