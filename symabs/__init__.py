@@ -7,6 +7,7 @@ Multi-Agent Systems*.  Public names grouped by paper section.
 from __future__ import annotations
 
 import importlib
+import importlib.metadata as _metadata
 import sys
 import types
 from typing import Any
@@ -115,7 +116,10 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
 }
 _WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
 
-__version__ = "0.1.0"
+try:  # the one home of the version is pyproject.toml; the installed metadata carries it
+    __version__ = _metadata.version("symabs")
+except _metadata.PackageNotFoundError:  # pragma: no cover - run from a tree not installed
+    __version__ = "0+unknown"
 __all__ = [name for group in _SECTIONS.values() for _, names in group for name in names]
 
 

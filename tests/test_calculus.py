@@ -13,9 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from symabs.core.exact import Surd, frac_of_mpf
-from symabs.rigorous.calculus import LABELS, CertifiedBounds, certify_bounds, search_violations
+from symabs.rigorous.calculus import CertifiedBounds, certify_bounds, search_violations
 from symabs.rigorous.rational_intervals import Undefined, evaluate_interval
 from symabs.spec.expressions import CONSTANT_ENCLOSURES, parse_expression
+from symabs.spec.model import CONSTANT_LABELS as LABELS
 
 PARAMS = {"rho": F(10)}
 AGENTS = {"1", "2", "3", "4"}

@@ -23,14 +23,14 @@ from typing import TYPE_CHECKING, Any
 from ..core.exact import fraction_str
 from ..core.status import Status
 from ..rigorous.calculus import certify_bounds, search_violations
+from ..spec.model import CONSTANT_LABELS
 from .obligations import Obligation, margin_str
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
 
-__all__ = ["bounds_obligations", "class_bounds_obligations", "LABELS"]
+__all__ = ["bounds_obligations", "class_bounds_obligations"]
 
-LABELS = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2"}
 SEARCH_BUDGET_S = 0.5
 
 
@@ -40,7 +40,7 @@ def bounds_obligations(D: Design, *, seed: int = 0) -> list[Obligation]:
     out: list[Obligation] = []
     for i, ag in spec.agents.items():
         if ag.dynamics is None:
-            out += [_untrusted(i, k) for k in LABELS]
+            out += [_untrusted(i, k) for k in CONSTANT_LABELS]
             continue
         out += _agent_bounds(D, i, seed)
     return out + [_conjunction(D, tuple(o.id for o in out))]
@@ -58,7 +58,7 @@ def class_bounds_obligations(D: Design, classes: Any, *, seed: int = 0) -> list[
         i = classes.representative(cs[0])
         size = sum(classes.size(c) for c in cs)
         if D.spec.agents[i].dynamics is None:
-            got = [_untrusted(i, k) for k in LABELS]
+            got = [_untrusted(i, k) for k in CONSTANT_LABELS]
         else:
             got = _agent_bounds(D, i, seed)
         for o in got:
@@ -89,7 +89,7 @@ def _conjunction(D: Design, ids: tuple[str, ...]) -> Obligation:
 def _untrusted(i: str, key: str) -> Obligation:
     return Obligation(
         f"bounds.{i}.{key}",
-        LABELS[key],
+        CONSTANT_LABELS[key],
         f"agent {i}: the constant {key} bounds f_i",
         Status.UNKNOWN,
         "none",
@@ -104,21 +104,21 @@ def _agent_bounds(D: Design, i: str, seed: int) -> list[Obligation]:
     cert = certify_bounds(ag.dynamics, i, ag.neighbors)
     values = {"M": D.bounds.M, "L1": D.bounds.L1, "L2": D.bounds.L2}
     certified = {"M": cert.M, "L1": cert.L1, "L2": cert.L2}
-    need_search = [k for k in LABELS if not _at_most(certified[k], values[k])]
+    need_search = [k for k in CONSTANT_LABELS if not _at_most(certified[k], values[k])]
     found: dict[str, dict[str, Any]] = {}
     if need_search:
         for c in search_violations(
             ag.dynamics,
             i,
             ag.neighbors,
-            **{k: values[k] for k in LABELS},
+            **{k: values[k] for k in CONSTANT_LABELS},
             seed=seed,
             budget_s=SEARCH_BUDGET_S,
         ):
             found.setdefault(c["bound"], c)
     dur = time.perf_counter() - t0
     out = []
-    for k in LABELS:
+    for k in CONSTANT_LABELS:
         out.append(_one(i, k, values[k], certified[k], cert.reasons.get(k, ""), found.get(k)))
         out[-1].seconds = dur / 3
     return out
@@ -130,7 +130,7 @@ def _at_most(c: Any, declared: Fraction) -> bool:
 
 def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) -> Obligation:
     claim = f"agent {i}: {_CLAIM[key]} with {key} = {fraction_str(value)}"
-    oid, label = f"bounds.{i}.{key}", LABELS[key]
+    oid, label = f"bounds.{i}.{key}", CONSTANT_LABELS[key]
     if _at_most(cert, value):
         return Obligation(
             oid,

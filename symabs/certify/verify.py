@@ -28,12 +28,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from fractions import Fraction
 from typing import Any
 
 from ..core.exact import Surd, dec_floor, frac_of_mpf, fraction_str
 from ..core.status import ExitCode, Status, exit_code_for
-from ..spec.model import Spec
+from ..spec.model import HYPOTHESES, Spec
 from ..theory.design import AgentDesign, Design, design
 from ..theory.profiles import OptimalZeta, ZeroZeta
 from ..theory.times import g_sign
@@ -233,48 +232,20 @@ def _sampled(D: Design, classes: Any, falsify: bool, sim: dict) -> list[Obligati
 
 
 def _hypotheses(D: Design) -> list[Obligation]:
-    b, d = D.spec.bounds, D.spec.design
-    q = fraction_str
-    out = [
-        exact_obligation(
-            "hyp.vmax_lt_M",
-            "input:bound",
-            "v_max < M",
-            b.vmax < D.bounds.M,
-            D.bounds.M - b.vmax,
-            cex={"vmax": q(b.vmax), "M": q(D.bounds.M)},
-        ),
-        exact_obligation(
-            "hyp.lambdas",
-            "zeta:and:lambdas",
-            "0 <= lambda_low <= lambda_high < 1",
-            0 <= d.lambda_low <= d.lambda_high < 1,
-            1 - d.lambda_high,
-            cex={"lambda_low": q(d.lambda_low), "lambda_high": q(d.lambda_high)},
-        ),
-    ]
-    if d.cbar is not None:
-        out.append(
-            exact_obligation(
-                "hyp.cbar",
-                "time:tbar",
-                "0 < cbar < 1",
-                0 < d.cbar < 1,
-                min(d.cbar, 1 - d.cbar),
-                cex={"cbar": q(d.cbar)},
-            )
-        )
+    b, d = D.constants, D.parameters
+    # the design's numbers: M as used (declared or certified), dt and dmax as chosen
+    values = D.spec.hypothesis_values() | {"M": D.bounds.M, "dt": D.dt, "dmax": D.dmax}
+    out = []
+    for h in HYPOTHESES:  # the one list (symabs.spec.model), also checked on the spec
+        decided = h.decide(values)
+        if decided is None:  # e.g. no cbar under Theorem 5.5
+            continue
+        cex = {k: fraction_str(values[k]) for k in h.reads}
+        detail = ""
+        if h.id == "hyp.dt":
+            detail = D.rule if d.dt is None else "from the spec"
+        out.append(exact_obligation(h.id, h.label, h.statement, *decided, cex=cex, detail=detail))
     out += [
-        exact_obligation("hyp.m", "mneighbor:set:ordering", "m >= 1", d.m >= 1, Fraction(d.m)),
-        exact_obligation(
-            "hyp.dt",
-            "deltat:interval",
-            "dt > 0",
-            D.dt > 0,
-            D.dt,
-            detail=D.rule if d.dt is None else "from the spec",
-        ),
-        exact_obligation("hyp.dmax", "dmax:interval", "d_max > 0", D.dmax > 0, D.dmax),
         exact_obligation(
             "beta.property",
             "beta:property",

@@ -405,16 +405,14 @@ class Surd:
         """
         if self.b == 0 or self.n == 0:
             return math.floor(self.a)
-        # b sqrt(n) = sqrt(b^2 n) * sign(b); bracket it by integer square roots, then fix up
-        d = self.b.denominator * self.a.denominator
-        root = math.isqrt(int(self.b.numerator**2 * self.n * self.a.denominator**2))
-        bsq = root if self.b > 0 else -root - 1  # floor of b a_den b_den sqrt(n), up to 1
-        f = (self.a.numerator * self.b.denominator + bsq) // d
-        while Surd.of(f + 1, self.n) <= self:
-            f += 1
-        while Surd.of(f, self.n) > self:
-            f -= 1
-        return f
+        # a + b sqrt(n) = (N + y)/q with N = a_num b_den, y = r sqrt(n), r = b_num a_den and
+        # q = a_den b_den.  sqrt(n) is irrational (a rational root is folded into a), so
+        # floor(y) = isqrt(r^2 n) for r > 0 and -isqrt(r^2 n) - 1 for r < 0, and no integer
+        # lies in (N + floor(y), N + y]: floor((N + y)/q) = (N + floor(y)) // q exactly.
+        q = self.a.denominator * self.b.denominator
+        r = self.b.numerator * self.a.denominator
+        s = math.isqrt(r * r * self.n)
+        return (self.a.numerator * self.b.denominator + (s if r > 0 else -s - 1)) // q
 
     def floor_rational(self, max_den: int = 10**6) -> Fraction:
         """The largest rational ``q <= self`` with denominator ``<= max_den`` (exact).

@@ -57,6 +57,7 @@ import numpy as np
 
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, ivdps, to_fraction
 from ..spec.expressions import CONSTANT_ENCLOSURES, Expression, Node, Op
+from ..spec.model import CONSTANT_LABELS
 from .rational_intervals import Undefined, _enclose, _ends, evaluate_interval
 from .upper_bounds import (
     _K,
@@ -83,10 +84,8 @@ __all__ = [
     "evaluate_interval",
     "search_violations",
     "Undefined",
-    "LABELS",
 ]
 
-LABELS = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2"}
 _GUARD = "the bound exceeds 2**4096 (size guard of the exact calculus)"
 _PI_HI = CONSTANT_ENCLOSURES["pi"][1]
 
@@ -353,7 +352,7 @@ class CertifiedBounds:
         for name, v in (("M", self.M), ("L1", self.L1), ("L2", self.L2)):
             out[name] = None if v is None else str(v)
             out[f"{name}_decimal_upper"] = None if v is None else dec_ceil(_up(v), 17)
-            out[f"{name}_label"] = LABELS[name]
+            out[f"{name}_label"] = CONSTANT_LABELS[name]
         return out
 
 
@@ -404,7 +403,9 @@ def certify_bounds(expr: Expression, agent: str, neighbors: Sequence[str]) -> Ce
         raise ValueError(f"{expr.text!r} reads x{extra}, neither agent {agent} nor a neighbour")
     if info.partial:
         why = f"f may be undefined (NaN) for some arguments: {info.partial}"
-        return CertifiedBounds(None, None, None, dict.fromkeys(LABELS, why), list(calc.rules))
+        return CertifiedBounds(
+            None, None, None, dict.fromkeys(CONSTANT_LABELS, why), list(calc.rules)
+        )
     B = info.B
     if info.dim < expr.dimension:
         calc.use("broadcast")
@@ -504,7 +505,11 @@ class _Problem:
         def named(P: list, i: int) -> dict[str, list[Any]]:
             return {k: [p[i] for p in P[j * n : (j + 1) * n]] for j, k in enumerate(blocks)}
 
-        cx: dict[str, Any] = {"bound": kind, "label": LABELS[kind], "declared": str(declared)}
+        cx: dict[str, Any] = {
+            "bound": kind,
+            "label": CONSTANT_LABELS[kind],
+            "declared": str(declared),
+        }
         cx["points"] = {"x": named(pts, 1)} | ({"y": named(qts, 1)} if kind != "M" else {})
         try:
             f0 = evaluate_interval(self.expr, named(pts, 0))

@@ -287,21 +287,21 @@ class TheoremBounds:
 
     @staticmethod
     def build(
-        M,
-        L1,
-        L2,
-        vmax,
-        nmax,
-        m,
-        lam_low,
-        lam_high,
-        cbar,
+        M: Fraction,
+        L1: Fraction,
+        L2: Fraction,
+        vmax: Fraction,
+        nmax: int,
+        m: int,
+        lam_low: Fraction,
+        lam_high: Fraction,
+        cbar: Fraction | None,
         *,
         zero_dev: bool,
         width: float = 1e-15,
     ) -> TheoremBounds:
         n = max(nmax, 1)
-        K = Surd(0, Fraction(L1), n) if nmax >= 1 else Surd(0, 0, 1)
+        K = Surd(Fraction(0), Fraction(L1), n) if nmax >= 1 else Surd.of(0, 1)
         theorem = "5.5" if zero_dev else "5.1"
         cM = Fraction(0) if zero_dev else alpha_coefficient(cbar, m, M, False)
         Q = K * (cM + lam_high * vmax) + lam_low * L2 * vmax
@@ -310,6 +310,8 @@ class TheoremBounds:
         ts = t_star(L1, L2, nmax, width) if nmax >= 1 else None
         tb = None
         if not zero_dev and nmax >= 1:
+            if cbar is None:  # design() refuses this case with the hypothesis named
+                raise ValueError("Theorem 5.1 needs cbar (time:tbar)")
             tb = t_bar(L1, L2, nmax, cbar, width)
         return TheoremBounds(
             theorem,
@@ -381,33 +383,12 @@ class TheoremBounds:
         ((Fraction(3, 14), Fraction(5209, 8111)), True)
         """
 
-        def ifloor(y: Surd) -> int:
-            """floor(a + b sqrt(n)) in integers (isqrt), never through a float."""
-            q, r = y.a.denominator * y.b.denominator, y.b.numerator * y.a.denominator
-            s = math.isqrt(r * r * y.n)  # r^2 n is no square unless r = 0 (Surd folds it)
-            return (y.a.numerator * y.b.denominator + (s if r >= 0 else -s - 1)) // q
-
-        def floor_rational(x: Surd, D: int) -> Fraction:
-            """The largest p/q <= x with q <= D: the Stern-Brocot walk of
-            :meth:`Surd.floor_rational` with integer floors (fast for any magnitude)."""
-            a, b, c, d = ifloor(x), 1, ifloor(x) + 1, 1
-            while x * b != a:
-                k = min(ifloor((x * b - a) / (c - x * d)), (D - b) // d)
-                if k > 0:
-                    a, b = a + k * c, b + k * d
-                    continue
-                k2 = min(-ifloor(-(c - x * d) / (x * b - a)) - 1, (D - d) // b)
-                if k2 <= 0:
-                    break
-                c, d = c + k2 * a, d + k2 * b
-            return Fraction(a, b)
-
         def floor_positive(x: Surd, den: int, step: int) -> tuple[Fraction, int]:
-            """floor_rational(x, den) for the least den = den * step^k giving q > 0 (x > 0)."""
-            q = floor_rational(x, den)
+            """:meth:`Surd.floor_rational` for the least den = den * step^k giving q > 0."""
+            q = x.floor_rational(den)
             while q <= 0 and den < 10**1300:  # numbers are >= 1e-300: x is far above 1e-1300
                 den *= step
-                q = floor_rational(x, den)
+                q = x.floor_rational(den)
             return q, den
 
         rule = []
@@ -417,9 +398,11 @@ class TheoremBounds:
             if self.tbar is not None:
                 cap = Surd.of(self.tbar.lo * Fraction(999, 1000), n)
                 target = cap if target >= cap else target
-            dt, den = floor_positive(target, 1000, 1000) if target.sign() > 0 else (0, 0)
-            if dt <= 0:
-                dt = Fraction(1, 100)
+            chosen, den = (
+                floor_positive(target, 1000, 1000) if target.sign() > 0 else (Fraction(0), 0)
+            )
+            if chosen <= 0:
+                chosen = Fraction(1, 100)
                 rule.append(
                     "dt: (deltat:interval) admits no dt > 0; dt = 1/100 is taken so that the "
                     "obligations can say so"
@@ -431,6 +414,7 @@ class TheoremBounds:
                     "(dmax:interval) or the crossing of its two bounds), kept at or below "
                     "999/1000 of t_bar"
                 )
+            dt = chosen
         if dmax is None:
             sup = self.dmax_sup(dt)
             if sup.sign() <= 0:

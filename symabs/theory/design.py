@@ -34,7 +34,7 @@ from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
 from ..model.agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
 from ..model.cells import Grid
 from ..rigorous.calculus import certify_bounds
-from ..spec.model import ZETA_RULES, Spec
+from ..spec.model import CONSTANT_LABELS, ZETA_RULES, DesignParameters, Spec, hypothesis
 from .bounds import TheoremBounds, alpha_coefficient
 from .control_bound import ControlBound
 from .profiles import Zeta, make_zeta, optimal_zeta
@@ -91,7 +91,9 @@ def _upper_rational(v: Any) -> Fraction:
 def constants(spec: Spec) -> Constants:
     """The constants of (dynamics:bound*) for a spec: declared ones as given, omitted ones
     derived by the calculus (an omitted constant the calculus cannot bound is bad input)."""
+    spec.require("bounds")
     b = spec.bounds
+    assert b is not None  # spec.require
     certified: dict[str, Any] = {}
     if spec.network is not None:  # one template: one certificate per number of neighbours
         from ..spec.templates import PLACEHOLDER_SELF, placeholder_ids
@@ -105,20 +107,21 @@ def constants(spec: Spec) -> Constants:
             if ag.dynamics is not None:
                 certified[i] = certify_bounds(ag.dynamics, i, ag.neighbors)
     complete = spec.network is not None or len(certified) == len(spec.agents)
-    source, values = {}, {}
+    source: dict[str, str] = {}
+    values: dict[str, Fraction] = {}
     for k in ("M", "L1", "L2"):
         v = getattr(b, k)
         if v is not None:
             source[k], values[k] = "declared", v
             continue
-        c = Constants(Fraction(0), Fraction(0), Fraction(0), b.vmax, {}, certified)
-        c = c.certified_max(k) if complete else None
+        certifier = Constants(Fraction(0), Fraction(0), Fraction(0), b.vmax, {}, certified)
+        c = certifier.certified_max(k) if complete else None
         if c is None:
             reasons = [r.reasons.get(k, "") for r in certified.values()]
             raise HypothesisViolation(
                 f"bounds.{k} is omitted and the calculus cannot certify it "
-                f"({LABEL[k]}): {'; '.join(x for x in reasons if x) or 'no dynamics given'}",
-                label=LABEL[k],
+                f"({CONSTANT_LABELS[k]}): {'; '.join(x for x in reasons if x) or 'no dynamics given'}",
+                label=CONSTANT_LABELS[k],
                 field=f"bounds.{k}",
             )
         if k != "M" and c == 0:
@@ -127,9 +130,6 @@ def constants(spec: Spec) -> Constants:
             c = b.vmax + Fraction(1, 10**6)  # v_max < M (input:bound); a larger M is sound
         source[k], values[k] = "certified", c
     return Constants(values["M"], values["L1"], values["L2"], b.vmax, source, certified)
-
-
-LABEL = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2"}
 
 
 @dataclass(frozen=True)
@@ -177,7 +177,7 @@ class Design:
     dmax: Fraction
     rule: str
     grid: Grid | None
-    agents: dict[str, AgentDesign]
+    agents: Mapping[str, AgentDesign]
     nmax: int
     constants: Constants
     grid_note: str = ""  # why there is no grid (e.g. it would not fit)
@@ -189,9 +189,11 @@ class Design:
         return agent_classes(self.spec, self.zero_dev)
 
     @property
-    def parameters(self):
-        """The spec's ``[design]`` section."""
-        return self.spec.design
+    def parameters(self) -> DesignParameters:
+        """The spec's ``[design]`` section (present: :func:`design` requires it)."""
+        d = self.spec.design
+        assert d is not None
+        return d
 
     def field_lipschitz(self) -> float:
         """A float upper bound of L_F = L2 + L1 sqrt(N_max), the Lipschitz constant of the
@@ -206,23 +208,29 @@ class Design:
 
     def control_bound(self, agent: str) -> ControlBound:
         """The exact worst-case control bound of (controler:consistency) for ``agent``."""
-        b = self.spec.bounds
         return ControlBound(
             K=self.bounds.K,
             L2=self.bounds.L2,
             cM=self.agents[agent].cM,
             dt=self.dt,
             dmax=self.dmax,
-            vmax=b.vmax,
-            lam_high=self.spec.design.lambda_high,
+            vmax=self.constants.vmax,
+            lam_high=self.parameters.lambda_high,
         )
 
 
-def _profiles(tb, b, d, dt, dmax, cM) -> dict[str, Any]:
+def _profiles(
+    tb: TheoremBounds,
+    b: Constants,
+    d: DesignParameters,
+    dt: Fraction,
+    dmax: Fraction,
+    cM: Fraction,
+) -> dict[str, Zeta]:
     """zeta_i for every rule of :data:`symabs.spec.model.ZETA_RULES` (reported side by side)."""
     AR, AL = tb.A_right(dt, dmax, cM), tb.A_left(dt, dmax)
     cb = ControlBound(K=tb.K, L2=b.L2, cM=cM, dt=dt, dmax=dmax, vmax=b.vmax, lam_high=d.lambda_high)
-    out: dict[str, Any] = {}
+    out: dict[str, Zeta] = {}
     for rule in ZETA_RULES:
         if rule == "optimal":
             out[rule] = optimal_zeta(cb, d.lambda_low, d.lambda_high, b.L2)
@@ -235,6 +243,7 @@ def design(spec: Spec, width: float = 1e-15) -> Design:
     """Derive the design of a spec (Sections 4-5)."""
     spec.require("bounds", "design")
     d = spec.design
+    assert d is not None  # spec.require
     b = constants(spec)
     indptr, indices = csr_of(spec)
     nmax = int(np.diff(indptr).max(initial=0))  # (Nmax)
@@ -247,12 +256,9 @@ def design(spec: Spec, width: float = 1e-15) -> Design:
             label="time:tbar",
             field="design.cbar",
         )
-    if d.cbar is not None and not 0 < d.cbar < 1:
-        raise HypothesisViolation(
-            f"(time:tbar) requires cbar in (0, 1); got cbar={fraction_str(d.cbar)}",
-            label="time:tbar",
-            field="design.cbar",
-        )
+    bad_cbar = hypothesis("hyp.cbar").violation({"cbar": d.cbar})
+    if bad_cbar is not None:  # t_bar and the alpha slope need it; verify reports the others
+        raise bad_cbar
     tb = TheoremBounds.build(
         b.M,
         b.L1,
@@ -285,19 +291,26 @@ def design(spec: Spec, width: float = 1e-15) -> Design:
     return Design(spec, tb.theorem, tb, dt, dmax, rule, grid, agents, nmax, b, grid_note, zero_dev)
 
 
-class AgentDesigns(Mapping):
+class AgentDesigns(Mapping[str, AgentDesign]):
     """``Design.agents``: the :class:`AgentDesign` of every agent, made when asked for (a
     network of 10^5 agents has two distinct ones: the zero-deviation case or not)."""
 
-    def __init__(self, ids: list[str] | None, spec: Spec, zero_dev: np.ndarray, by_case) -> None:
+    def __init__(
+        self,
+        ids: list[str] | None,
+        spec: Spec,
+        zero_dev: np.ndarray,
+        by_case: dict[bool, tuple[Fraction, Zeta, Surd, dict[str, Zeta]]],
+    ) -> None:
         self._ids, self._spec, self._zd, self._case = ids, spec, zero_dev, by_case
         self._index = None if ids is None else {a: k for k, a in enumerate(ids)}
         self._made: dict[str, AgentDesign] = {}
 
     def _k(self, agent: object) -> int | None:
         if self._index is not None:
-            return self._index.get(agent)  # type: ignore[arg-type]
-        return self._spec.agents.index(agent)
+            return self._index.get(agent) if isinstance(agent, str) else None
+        # a [network] spec's agents: the lazy map of symabs.spec.network (ids to positions)
+        return self._spec.agents.index(agent)  # type: ignore[attr-defined]
 
     def __contains__(self, agent: object) -> bool:
         return self._k(agent) is not None
