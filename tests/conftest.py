@@ -1,12 +1,8 @@
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 from hypothesis import settings
-
-ROOT = Path(__file__).resolve().parent.parent
-EXAMPLES = ROOT / "examples"
+from support import EXAMPLES
 
 settings.register_profile("symabs", deadline=None, max_examples=25, derandomize=True)
 settings.load_profile("symabs")
@@ -31,15 +27,6 @@ def example22():
     from symabs.spec.parse import load_spec
 
     return load_spec(EXAMPLES / "paper_example22.toml")
-
-
-def run_cli(*args: str, cwd: Path = ROOT):
-    import subprocess
-    import sys
-
-    return subprocess.run(
-        [sys.executable, "-m", "symabs.cli.main", *args], capture_output=True, text=True, cwd=cwd
-    )
 
 
 @pytest.fixture(scope="session")

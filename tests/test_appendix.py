@@ -3,6 +3,7 @@ tbar:vs:tstar) and (function:Hm:bound), on fixed and random parameters."""
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
 import mpmath
@@ -44,8 +45,30 @@ def test_closed_form_equals_literal_integration():
 
 def test_closed_form_m9_vs_appendix():
     assert sp.simplify(H_closed_form(9) - H_appendix(9)) == 0
-    E, P = H_coefficients(9)
-    assert E and P
+
+
+def test_H_coefficients_known_values():
+    """(functions:Hkappa) by hand: H_1 = M t; H_2 = M K (e^{L2 t} - 1 - L2 t)/L2^2;
+    H_3 = M K^2 (t e^{L2 t}/L2^2 - 2 e^{L2 t}/L2^3 + 2/L2^3 + t/L2^2), in the basis
+    L2^(j-m) t^j e^{L2 t} (E) and L2^(j-m) t^j (P)."""
+    assert H_coefficients(1) == ({}, {1: Fraction(1)})
+    assert H_coefficients(2) == ({0: Fraction(1)}, {0: Fraction(-1), 1: Fraction(-1)})
+    assert H_coefficients(3) == (
+        {0: Fraction(-2), 1: Fraction(1)},
+        {0: Fraction(2), 1: Fraction(1)},
+    )
+
+
+def test_H_coefficients_m9_taylor_oracle():
+    """H_m(t) = M K^(m-1) t^m/m! + O(t^(m+1)) (m - 1 nested integrals of M t with kernel
+    e^{L2(t-s)} = 1 + O(t)): with L2 = 1 the Taylor coefficients of the basis sum vanish
+    below t^m and equal 1/m! at t^m (t^j e^t contributes 1/(k-j)! to t^k)."""
+    m = 9
+    E, P = H_coefficients(m)
+    assert E[m - 2] == Fraction(1, math.factorial(m - 2))  # the leading t^(m-2) e^{L2 t} term
+    for k in range(m + 1):
+        c = sum(e / math.factorial(k - j) for j, e in E.items() if j <= k) + P.get(k, 0)
+        assert c == (Fraction(1, math.factorial(m)) if k == m else 0), k
 
 
 def test_tstar_paper_value_width():

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import json
 
-from conftest import run_cli
+import pytest
+from support import run_cli
 
 from symabs.certify.obligations import Obligation
 from symabs.certify.verify import Certificate
@@ -51,6 +52,7 @@ def test_bad_arguments_exit_2():
     assert run_cli("formulas", "--m", "0").returncode == 2
 
 
+@pytest.mark.slow
 def test_prove_json():
     r = run_cli("prove", "--json")
     assert r.returncode == 0, r.stdout[-2000:]
@@ -172,7 +174,7 @@ def test_console_entry_with_stdout_closed():
     import subprocess
     import sys
 
-    from conftest import ROOT
+    from support import ROOT
 
     r = subprocess.run(
         [sys.executable, "-m", "symabs.cli.main", "formulas", "--m", "2"],
@@ -202,7 +204,7 @@ def test_console_entry_closed_pipe_is_sigpipe_status():
     import subprocess
     import sys
 
-    from conftest import ROOT
+    from support import ROOT
 
     p = subprocess.Popen(
         [sys.executable, "-m", "symabs.cli.main", "formulas", "--m", "12", "--latex"],

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from conftest import run_cli
+from support import run_cli
 
 
 def test_violated_bound_stops_the_main_job(tmp_path):

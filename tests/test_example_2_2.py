@@ -18,7 +18,7 @@ def test_layers_of_example(example22):
 
 
 def test_cli_json(tmp_path):
-    from conftest import run_cli
+    from support import run_cli
 
     r = run_cli("neighbors", "examples/paper_example22.toml", "--agent", "1", "--m", "3", "--json")
     assert r.returncode == 0, r.stderr

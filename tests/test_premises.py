@@ -10,7 +10,7 @@ from fractions import Fraction
 from pathlib import Path
 
 import pytest
-from conftest import run_cli
+from support import run_cli
 
 from symabs.certify.verify import verify
 from symabs.core.status import ExitCode, Status

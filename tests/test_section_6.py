@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import json
+import math
 from fractions import Fraction
 
-from conftest import run_cli
+from support import run_cli
 
 from proofs import run_module
 
@@ -24,6 +25,35 @@ def test_verify_proves_every_obligation():
     assert d["agents"]["1"]["r"] == ["3/7", "3/7"] and d["agents"]["1"]["zero_deviation"]
     assert {"t_star", "t_bar", "dt_sup", "dmax_sup", "obligations"} <= d.keys()
     assert Fraction(d["dt"]) < Fraction(d["dt_sup"][0])
+
+
+def _floor_rational(x: Fraction, max_den: int) -> Fraction:
+    """The largest p/q <= x with q <= max_den, by trying every q (the oracle)."""
+    return max(Fraction(math.floor(x * q), q) for q in range(1, max_den + 1))
+
+
+def test_verify_chooses_dt_and_dmax_when_omitted(section6):
+    """A copy of the Section 6 spec without dt and dmax: the tool chooses them by the rule of
+    docs/spec.md (Theorem 5.5, deltat:interval2, dmax:interval2), and verify proves the design.
+
+    The oracle, by hand: v = 5, lambda_low = 2/5, lambda_high = 9/10, K = L2 = 1, c M = 0, so
+    Q = K lambda_high v + lambda_low L2 v = 13/2 and sup dt = (1 - lambda_low) v / Q = 6/13; the
+    right bound 2(1 - lambda_low) v dt - 2 Q dt^2 peaks at dt = 3/13 with 9/13, below the left
+    bound 2(1 - lambda_low) v dt/(1 + 2 dt) = 18/19 there; d_max is the largest rational with
+    denominator <= 10^4 not above 999/1000 of 9/13."""
+    import dataclasses
+
+    from symabs.certify.verify import verify
+
+    omitted = dataclasses.replace(
+        section6, design=dataclasses.replace(section6.design, dt=None, dmax=None)
+    )
+    cert = verify(omitted, samples=16, steps=16)
+    d = cert.to_json()
+    assert d["dt"] == "3/13"
+    dmax = _floor_rational(Fraction(999, 1000) * Fraction(9, 13), 10**4)
+    assert d["dmax"] == str(dmax) == "1460/2111"
+    assert cert.ok and all(o["status"] in ("proved", "passed") for o in d["obligations"])
 
 
 def test_lambda_high_one_is_reported():

@@ -152,7 +152,7 @@ def test_refusal_with_estimate(section6_design):
 def test_cli_table_exports(tmp_path):
     import json
 
-    from conftest import run_cli
+    from support import run_cli
 
     dot, exp = tmp_path / "ts.dot", tmp_path / "ts.json"
     r = run_cli(
