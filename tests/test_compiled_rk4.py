@@ -360,6 +360,7 @@ def test_ball_totals_in_four_dimensions_and_far_balls() -> None:
         ball_totals(grid, np.array([[2.0**54 / 3, 0, 0, 0]]), np.array([0.1]))
 
 
+@pytest.mark.slow
 @settings(max_examples=15, deadline=None)
 @given(
     n=st.integers(1, 3),

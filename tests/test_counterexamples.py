@@ -19,6 +19,7 @@ def _sym(q: Fraction) -> sp.Rational:
     return sp.Rational(q.numerator, q.denominator)
 
 
+@pytest.mark.slow
 @settings(max_examples=30, deadline=None, phases=[Phase.explicit, Phase.reuse, Phase.generate])
 @example(
     {0: [1], 1: []}, 1, Fraction(1, 5), Fraction(4, 5), Fraction(1, 2), Fraction(1, 100), "theorem"

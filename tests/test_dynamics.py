@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from support import run_cli
 
 
+@pytest.mark.slow
 def test_violated_bound_stops_the_main_job(tmp_path):
     text = open("examples/paper_section6.toml").read().replace("L2 = 1", 'L2 = "1/2"')
     p = tmp_path / "s.toml"

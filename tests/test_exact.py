@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 
+import pytest
 import sympy as sp
 from hypothesis import given
 from hypothesis import strategies as st
@@ -48,6 +49,7 @@ def test_floor_rational_is_below_and_close(a, b, n):
     assert float(s) - float(f) <= 2e-3 + 1e-12
 
 
+@pytest.mark.slow
 @given(q, q, q, q, radicand)
 def test_arithmetic_matches_sympy(a, b, c, d, n):
     x, y = Surd(a, b, n), Surd(c, d, n)

@@ -396,6 +396,7 @@ def _outcome(fn, ex, pos, mode):
     return out.tobytes(), out.shape, out.dtype, out.flags.writeable, type(out), said
 
 
+@pytest.mark.slow
 @settings(max_examples=400)
 @given(_case())
 def test_compiled_evaluation_is_bit_for_bit_the_tree_walk(case):

@@ -229,6 +229,7 @@ def check(argv: list[str], code: int, out: str, err: str) -> None:
         assert "refuted" in out or "DISAGREES" in out or "disagrees" in out, where
 
 
+@pytest.mark.slow
 @settings(FUZZ, max_examples=30)
 @given(text=mutated_specs())
 def test_fuzz_spec_text(text):

@@ -155,6 +155,7 @@ def test_section6_classes() -> None:
     assert [c.members(k) for k in range(c.n_classes)] == [["1", "3", "4"], ["2"]]
 
 
+@pytest.mark.slow
 def test_verify_by_class_agrees_with_per_agent(tmp_path) -> None:
     """Every agent's per-agent status equals its class representative's (the oracle is the
     per-agent verify of the same spec)."""

@@ -6,6 +6,7 @@ import json
 import math
 from fractions import Fraction
 
+import pytest
 from support import run_cli
 
 from proofs import run_module
@@ -103,6 +104,7 @@ def test_post_bad_cells_exit_2():
     assert r.returncode == 2 and "outside the grid" in r.stderr
 
 
+@pytest.mark.slow
 def test_main_job(tmp_path):
     out = tmp_path / "out"
     r = run_cli("run", "examples/paper_section6.toml", "--out", str(out), "--no-compare")

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+import pytest
+
 from symabs.apps.study import study
 from symabs.engine.transys import AgentAbstraction, shared_groups
 from symabs.spec.parse import load_spec
@@ -57,6 +59,7 @@ def _untimed(rows):
     return out
 
 
+@pytest.mark.slow
 def test_study_sweep_on_a_local_cluster(local_cluster) -> None:
     """Each design point a task on two worker processes: the same rows, in the same order."""
     from fractions import Fraction as F

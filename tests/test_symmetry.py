@@ -209,6 +209,7 @@ def test_orbit_counts_equal_every_configuration(lam):
     assert (ts.dropped, ts.blocking) == (tp.dropped, tp.blocking)
 
 
+@pytest.mark.slow
 def test_orbit_counts_of_three_members():
     """Agent 1 of the repulsive spec reads 2 which reads 3 (order 1, 2, 3 for m = 2): 4-D
     patterns, the orbit counts against the per-pattern counts."""
@@ -290,6 +291,7 @@ def test_compiled_and_numpy_representatives_build_the_same_table(monkeypatch):
     assert np.array_equal(o0[0], o1[0]) and np.array_equal(o0[1], o1[1])
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),

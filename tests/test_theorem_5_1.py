@@ -52,7 +52,14 @@ def test_dt_too_large_is_refuted_with_exact_counterexample():
 )
 def test_z3_and_exact_endpoint_checks_agree(dt, dmax):
     spec = _path_spec()
-    spec = dataclasses.replace(spec, design=dataclasses.replace(spec.design, dt=dt, dmax=dmax))
+    # without the workspace: the agent.i.workspace obligations (validated integrations, most
+    # of verify's time here) are skipped; the control obligations compared do not read it
+    spec = dataclasses.replace(
+        spec,
+        design=dataclasses.replace(spec.design, dt=dt, dmax=dmax),
+        system=dataclasses.replace(spec.system, workspace=None),
+        scenario=None,
+    )
     cert = verify(spec, falsify=False)
     obl = {o.id: o for o in cert.obligations}
     for i in spec.agents:

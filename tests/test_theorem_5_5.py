@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+import pytest
+
 from proofs import run_module
 from symabs.model.neighbors import network, theorem_5_5_applies
 
 
+@pytest.mark.slow
 def test_claims():
     for c in run_module("theorem_5_5"):
         assert c.as_expected, c.to_json()

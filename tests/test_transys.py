@@ -213,6 +213,7 @@ def test_counts_with_blocking_configurations(lam):
     assert tab.blocking == sum(1 for s in sizes if s == 0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bad", ["eps_nan", "delta_nan", "eps_inf"])
 def test_a_pattern_without_a_proven_ball_blocks_every_configuration(bad):
     """A pattern whose pair is not finite (NaN or inf margin, NaN offset) selects no cell
@@ -245,6 +246,7 @@ def test_a_pattern_without_a_proven_ball_blocks_every_configuration(bad):
     assert mine and all(sizes[c] == 0 for c in mine)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("lam", ["2/5", "0"])
 def test_counts_compiled_and_listed_agree(monkeypatch, lam):
     """PatternTable._counts per pattern compiled (cells.ball_box_counts; the ambiguous
@@ -274,6 +276,7 @@ def test_counts_compiled_and_listed_agree(monkeypatch, lam):
             assert got[0][0] == sum(sizes) and got[0][2] == sum(1 for z in sizes if z == 0)
 
 
+@pytest.mark.slow
 def test_only_realizable_patterns_are_integrated():
     """A pattern no configuration has is not integrated (delta 0, eps inf: no bound, never
     read).  Oracle: the keys of every configuration of a 9 x 9 grid with three members
