@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 from mpmath import iv
 
+from ..core.exact import Surd, frac_of_mpf
 from .enclosures import enclose_along
 from .interval_arithmetic import Pair, enclose_fraction, isub, outward, round_up
 from .lattice import (  # the initial points' errors: importable from here too
@@ -68,6 +69,7 @@ __all__ = [
     "validated_error",
     "reference_margin",
     "lipschitz_bound",
+    "lipschitz_upper",
 ]
 
 _INF = np.inf
@@ -663,10 +665,27 @@ def validated_error(
     return r.eps
 
 
-def lipschitz_bound(ref: Any) -> float:
+def lipschitz_upper(L1: Fraction, L2: Fraction, nmax: int) -> float:
     """A float upper bound of ``L_F = L2 + L1 sqrt(N_max)``, the Lipschitz constant of the
-    reference IVP's field in the max-over-agents norm implied by the declared bounds
-    (dynamics:bound1), (dynamics:bound2) -- a premise as good as those constants.
+    reference IVP's field in the max-over-agents norm (dynamics:bound1), (dynamics:bound2):
+    the one place of the formula (:meth:`symabs.theory.design.Design.field_lipschitz` calls
+    it with the design's constants).  Exact in Q(sqrt(N_max)), then rounded up.
+
+    Examples
+    --------
+    >>> lipschitz_upper(Fraction(1), Fraction(1), 1), lipschitz_upper(Fraction(1), Fraction(0), 2)
+    (2.0, 1.4142135623730951)
+    """
+    K = Surd(Fraction(0), Fraction(L1), nmax) if nmax >= 1 else Surd.of(0, 1)
+    hi = frac_of_mpf((K + Fraction(L2)).interval(30).b)
+    f = float(hi)
+    return f if Fraction(f) >= hi else math.nextafter(f, math.inf)
+
+
+def lipschitz_bound(ref: Any) -> float:
+    """:func:`lipschitz_upper` of the spec's declared L1, L2 (dynamics:bound1),
+    (dynamics:bound2) and the reference system's N_max -- a premise as good as those
+    constants (the design's, possibly certified, constants: ``Design.field_lipschitz``).
 
     Examples
     --------
@@ -677,8 +696,7 @@ def lipschitz_bound(ref: Any) -> float:
     True
     """
     b = ref.spec.bounds
-    root = math.nextafter(math.sqrt(max(int(ref.nmax), 0)), math.inf)
-    return math.nextafter(_upper(b.L2) + math.nextafter(_upper(b.L1) * root, math.inf), math.inf)
+    return lipschitz_upper(b.L1, b.L2, int(ref.nmax))
 
 
 def reference_margin(

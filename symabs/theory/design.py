@@ -34,6 +34,7 @@ from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
 from ..model.agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
 from ..model.cells import Grid
 from ..rigorous.calculus import certify_bounds
+from ..rigorous.integrate import lipschitz_upper
 from ..spec.model import CONSTANT_LABELS, ZETA_RULES, DesignParameters, Spec, hypothesis
 from .bounds import TheoremBounds, alpha_coefficient
 from .control_bound import ControlBound
@@ -199,12 +200,8 @@ class Design:
         """A float upper bound of L_F = L2 + L1 sqrt(N_max), the Lipschitz constant of the
         reference IVP's field (max over agents of Euclidean norms), from the constants the
         design uses (a premise checked by the ``bounds.*`` obligations)."""
-        import math
-
-        e = (self.bounds.K + self.bounds.L2).interval(30)
-        hi = frac_of_mpf(e.b)
-        f = float(hi)
-        return f if Fraction(f) >= hi else math.nextafter(f, math.inf)
+        c = self.constants
+        return lipschitz_upper(c.L1, c.L2, self.nmax)
 
     def control_bound(self, agent: str) -> ControlBound:
         """The exact worst-case control bound of (controler:consistency) for ``agent``."""
