@@ -84,7 +84,7 @@ def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
     ids = list(D.agents)
     fig, axes = new_figure(nrows=1, ncols=len(ids), figsize=(4 * len(ids), 3.6), squeeze=False)
     t = np.linspace(0, float(D.dt), 401)
-    v = float(D.spec.bounds.vmax)
+    v = float(D.constants.vmax)
     for ax, i in zip(axes[0], ids, strict=True):
         terms = control_terms(cert, i, t)
         ax.stackplot(t, *terms.values(), labels=list(terms), alpha=0.8)
@@ -101,7 +101,7 @@ def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
     axes[0][-1].legend(fontsize=6, loc="lower right")
     fig.suptitle(
         f"worst-case control over [0, dt], Theorem {D.bounds.theorem}, dt = {D.dt}, "
-        f"d_max = {D.dmax}, zeta = {D.spec.design.zeta}",
+        f"d_max = {D.dmax}, zeta = {D.parameters.zeta}",
         fontsize=10,
     )
     _place(fig, len(ids), left=0.8, right=0.15, bottom=0.55, top=0.7, gap=0.55)

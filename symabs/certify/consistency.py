@@ -53,7 +53,7 @@ def _z3_control(D: Design, i: str) -> tuple[Status, dict[str, Any] | None, str]:
     """z3: is there t in [0, dt] where the (linear) control bound exceeds v_max?
 
     Written independently of :class:`~symabs.theory.control_bound.ControlBound` on purpose."""
-    b, d = D.spec.bounds, D.spec.design
+    b, d = D.constants, D.parameters
     a = D.agents[i]
     t, s = z3.Reals("t s")
     dt, dm, q = D.dt, D.dmax, _z3_q
@@ -76,7 +76,7 @@ def _z3_control(D: Design, i: str) -> tuple[Status, dict[str, Any] | None, str]:
 
 def theorem_control(D: Design, i: str) -> list[Obligation]:
     """agent.i.control (z3) and agent.i.control.endpoints (exact) for zeta_i = lambda_low."""
-    v, lam = D.spec.bounds.vmax, D.spec.design.lambda_low
+    v, lam = D.constants.vmax, D.parameters.lambda_low
     cb = D.control_bound(i)
     t0 = time.perf_counter()
     st, cex, det = _z3_control(D, i)
@@ -126,7 +126,7 @@ def _corollary_functions(D: Design, i: str, dps: int = 30):
     """Interval enclosures of D(t) = bound - v_max and D'(t), and the exact sign at points."""
     z = D.agents[i].zeta
     cb = D.control_bound(i)
-    lam = D.spec.design.lambda_low
+    lam = D.parameters.lambda_low
 
     def civ(x):
         return x.interval(dps) if hasattr(x, "interval") else iv_frac(x)
@@ -163,6 +163,7 @@ def corollary_control(D: Design, i: str) -> list[Obligation]:
     if res.status is Status.REFUTED:
         from .proofs_support import independent_corollary_value
 
+        assert res.witness is not None and res.witness_value is not None  # refuted: a point
         val = independent_corollary_value(D, i, res.witness)
         cex = {
             "t": fraction_str(res.witness),
@@ -222,6 +223,7 @@ def optimal_control(D: Design, i: str) -> list[Obligation]:
             c = cb.convert(lambda x: x.interval(30) if hasattr(x, "interval") else iv_frac(x))
             e = c.excess(T, zeta_t, Z_t)
             worst = e if worst is None or e.b > worst.b else worst
+    assert worst is not None  # ends holds t = 0 and t = dt
     ok = worst.b < 0
     st = Status.PROVED if ok else (Status.REFUTED if worst.a > 0 else Status.UNKNOWN)
     return [
@@ -246,7 +248,7 @@ def optimal_control(D: Design, i: str) -> list[Obligation]:
 
 def hm_obligation(D: Design) -> Obligation:
     """(function:Hm:bound): H_m(t) <= cbar^(m-1) M t on [0, dt], by branch-and-bound."""
-    d = D.spec.design
+    d = D.parameters
     m = d.m
     prem = ("bounds", "tbar.below_tstar", "dt.below_tbar")
     if m == 1:
@@ -261,6 +263,7 @@ def hm_obligation(D: Design) -> Obligation:
             premises=prem,
         )
     t0 = time.perf_counter()
+    assert d.cbar is not None  # m > 1 under Theorem 5.1 needs cbar (design checks it)
     cm1 = d.cbar ** (m - 1)
     K, L2, M = D.bounds.K, D.bounds.L2, D.bounds.M
 

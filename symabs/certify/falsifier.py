@@ -58,7 +58,7 @@ class _Scenarios:
 
 
 def _configs(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int) -> np.ndarray:
-    grid = D.grid
+    grid = D.required_grid()
     counts = np.array(grid.counts)
     A = len(ref.order)
     h = np.array([float(x) for x in grid.h])
@@ -73,8 +73,9 @@ def _configs(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int) 
 
 
 def _scenarios(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int, T: int):
-    n = D.grid.dimension
-    h = np.array([float(x) for x in D.grid.h])
+    grid = D.required_grid()
+    n = grid.dimension
+    h = np.array([float(x) for x in grid.h])
     corners = np.array(list(itertools.product(*[(-0.5, 0.5)] * n))) * h * _SHRINK
     if n == 2:
         ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
@@ -119,7 +120,7 @@ def _directions(sc: _Scenarios, x: np.ndarray, chi_l: np.ndarray, t: np.ndarray,
 def _controls(D: Design, agent: str, sc: _Scenarios, traj: np.ndarray, t: np.ndarray):
     """|k_i(t)| (T, S, P) along the Step 1 solution, and the pieces to confirm a witness."""
     a, spec = D.agents[agent], D.spec
-    dt, v = float(D.dt), float(spec.bounds.vmax)
+    dt, v = float(D.dt), float(D.constants.vmax)
     nbrs = list(spec.agents[agent].neighbors)
     order = list(_order(D, agent))
     idx = [order.index(x) for x in nbrs]
@@ -133,10 +134,11 @@ def _controls(D: Design, agent: str, sc: _Scenarios, traj: np.ndarray, t: np.nda
         + (1 - t / dt)[:, None, None, None] * sc.corners[None, None]
         + Z[:, None, None, None] * w[None, None]
     )  # (T, S, P, n)
-    rho = float(a.cM) * t + beta(t, dt, float(D.dmax), float(spec.design.lambda_high), v)
+    rho = float(a.cM) * t + beta(t, dt, float(D.dmax), float(D.parameters.lambda_high), v)
     u = _directions(sc, x, np.broadcast_to(chi_l, x.shape[:3] + chi_l.shape[3:]), t, dt)
     d = chi_l + rho[:, None, None, None, None] * u  # (T, S, P, L, n)
     f = spec.agents[agent].dynamics
+    assert f is not None  # verify needs the dynamics
     with np.errstate(all="ignore"):
         f_ref = f.evaluate(
             {agent: chi_i, **{j: traj[:, :, k, :] for j, k in zip(nbrs, idx, strict=True)}}
@@ -151,7 +153,7 @@ def _controls(D: Design, agent: str, sc: _Scenarios, traj: np.ndarray, t: np.nda
 def _order(D: Design, agent: str) -> tuple[str, ...]:
     from ..model.neighbors import neighborhood, network
 
-    return neighborhood(network(D.spec), agent, D.spec.design.m).order
+    return neighborhood(network(D.spec), agent, D.parameters.m).order
 
 
 def _confirm(D, agent, sc, traj, eps, t, parts, cand) -> float | None:
@@ -174,7 +176,7 @@ def _confirm(D, agent, sc, traj, eps, t, parts, cand) -> float | None:
     c0, w = sc.corners[p], parts["w"][p]
     x = iadd(iadd(chi_i, imul(one, (c0, c0))), imul((Zi[0], Zi[1]), (w, w)))
     rho = enclose_fraction(
-        a.cM * tq + beta(tq, D.dt, D.dmax, spec.design.lambda_high, spec.bounds.vmax)
+        a.cM * tq + beta(tq, D.dt, D.dmax, D.parameters.lambda_high, D.constants.vmax)
     )
     ref = {agent: chi_i}
     act = {agent: x}
@@ -207,16 +209,18 @@ def falsify(D: Design, agent: str, seed: int = 0, samples: int = 16, steps: int 
 
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    ref = ReferenceSystem.build(D.spec, agent, D.spec.design.m)
+    ref = ReferenceSystem.build(D.spec, agent, D.parameters.m)
     sc = _scenarios(D, ref, rng, samples, steps + 1)
-    X0 = D.grid.centers(sc.cfg)
+    grid = D.required_grid()
+    X0 = grid.centers(sc.cfg)
     x0_err = lattice_error(
-        X0, [a + h / 2 for a, h in zip(D.grid.lo, D.grid.h, strict=True)], D.grid.h, sc.cfg
+        X0, [a + h / 2 for a, h in zip(grid.lo, grid.h, strict=True)], grid.h, sc.cfg
     )
     _, eps, traj = ref.integrate_validated(X0, D.dt, steps, L_F=D.field_lipschitz(), x0_err=x0_err)
+    assert traj is not None  # nodes=True (the default) keeps the trajectory
     t = np.linspace(0.0, float(D.dt), steps + 1)
     mag, parts = _controls(D, agent, sc, traj, t)
-    v = float(D.spec.bounds.vmax)
+    v = float(D.constants.vmax)
     finite = np.isfinite(mag)
     worst = float(np.max(np.where(finite, mag, -np.inf))) if finite.any() else float("nan")
     status, cex, note = _verdict(D, agent, sc, traj, eps, t, parts, mag, v)

@@ -100,6 +100,7 @@ def _untrusted(i: str, key: str) -> Obligation:
 
 def _agent_bounds(D: Design, i: str, seed: int) -> list[Obligation]:
     ag = D.spec.agents[i]
+    assert ag.dynamics is not None  # an agent without dynamics takes its constants on trust
     t0 = time.perf_counter()
     cert = certify_bounds(ag.dynamics, i, ag.neighbors)
     values = {"M": D.bounds.M, "L1": D.bounds.L1, "L2": D.bounds.L2}
@@ -111,7 +112,9 @@ def _agent_bounds(D: Design, i: str, seed: int) -> list[Obligation]:
             ag.dynamics,
             i,
             ag.neighbors,
-            **{k: values[k] for k in CONSTANT_LABELS},
+            M=values["M"],
+            L1=values["L1"],
+            L2=values["L2"],
             seed=seed,
             budget_s=SEARCH_BUDGET_S,
         ):

@@ -67,7 +67,7 @@ def fact_one_identity() -> bool | None:
 
 def independent_corollary_value(D: Design, i: str, t: Fraction) -> str | None:
     """Bound(t) - v_max for agent i at a rational t, by 40-digit quadrature."""
-    b, d = D.spec.bounds, D.spec.design
+    b, d = D.constants, D.parameters
     z = D.agents[i].zeta
     with mpmath.workdps(40):
         q = lambda x: mpmath.mpf(Fraction(x).numerator) / Fraction(x).denominator  # noqa: E731

@@ -92,7 +92,7 @@ class Certificate:
             "dmax": fraction_str(D.dmax),
             "dmax_sup": enclosure_str(tb.dmax_sup(D.dt)),
             "chosen": D.rule or None,
-            "zeta": D.spec.design.zeta,
+            "zeta": D.parameters.zeta,
             "constants": D.constants.to_json(),
             "grid": D.grid.to_json() if D.grid else None,
             "agents": self._agents_json(),
@@ -200,7 +200,7 @@ def _sampled(D: Design, classes: Any, falsify: bool, sim: dict) -> list[Obligati
     out, t0, done = [], time.perf_counter(), 0
     for i in reps[:SAMPLE_REPRESENTATIVES]:
         done += 1
-        sub = local_spec(D.spec, i, D.spec.design.m + 1)
+        sub = local_spec(D.spec, i, D.parameters.m + 1)
         if any(a.dynamics is None for a in sub.agents.values()):
             continue
         Dl = dataclasses.replace(D, spec=sub)
@@ -283,10 +283,11 @@ def _reference_points(D: Design) -> Obligation:
 
 def _timing(D: Design) -> list[Obligation]:
     """Theorem 5.1 only: 0 < t_bar < t*, dt < t_bar and (function:Hm:bound)."""
-    tb, d, b = D.bounds, D.spec.design, D.spec.bounds
+    tb, d, b = D.bounds, D.parameters, D.constants
     if tb.theorem != "5.1":
         return []
     ts, tbar = tb.tstar, tb.tbar
+    assert ts is not None and tbar is not None and d.cbar is not None  # Theorem 5.1
     ok = tbar.lo > 0 and tbar.hi < ts.lo
     out = [
         Obligation(
@@ -376,7 +377,7 @@ def _agent_obligations(
     """alpha, (corollary), control, tube, endpoint and planning obligations of agent i; the
     planning condition rests on all of them and on ``premises`` (constants, hypotheses)."""
     out = [_alpha_obligation(D, i, a)]
-    if D.spec.design.zeta.startswith("corollary"):
+    if D.parameters.zeta.startswith("corollary"):
         out.append(_corollary_applies(D, i, a))
     if isinstance(a.zeta, ZeroZeta):
         out += theorem_control(D, i)
@@ -461,7 +462,7 @@ def _tube_obligation(D: Design, i: str, a: AgentDesign) -> Obligation:
     """(xi:consistency:bounds): by Step 1, |x_i(t) - chi_i(t)| < d (dt - t)/(2 dt) + v Z_i(t)
     for t < dt (x_i0 interior), and v Z_i(t) <= lambda_high v t iff sup zeta_i <= lambda_high;
     at t = dt the targets lie within r_i - eps < beta(dt) (or at chi_i(dt) when r_i = 0)."""
-    lam_h = D.spec.design.lambda_high
+    lam_h = D.parameters.lambda_high
     zsup = a.zeta.sup_exact()
     ok = zsup <= lam_h and lam_h > 0
     why = "strict at t = dt because successors are taken from B(chi_i(dt), r_i - eps), eps > 0"

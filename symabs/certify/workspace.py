@@ -14,7 +14,7 @@ configurations (*refuted* with an example, or *passed*: sampling never proves).
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,7 +37,7 @@ SAMPLES = 3_000
 def _configurations(
     D: Design, A: int, rng: np.random.Generator, SAMPLES: int = SAMPLES
 ) -> tuple[np.ndarray, bool]:
-    grid = D.grid
+    grid = D.required_grid()
     N = grid.n_cells
     if N**A <= EXHAUSTIVE:
         flat = np.arange(N**A)
@@ -62,8 +62,8 @@ def _endpoints(D: Design, ref: ReferenceSystem, cfg: np.ndarray, tol: float):
     """chi_i(dt) (C, n) and proven margins for configurations cfg (C, A, n); for a
     translation-invariant IVP once per distinct offset pattern, shifted to the own cells
     (:func:`symabs.rigorous.integrate.offset_endpoints`), as the engine does."""
-    grid = D.grid
-    kw = {"L_F": D.field_lipschitz(), "nodes": False, "tol": tol}
+    grid = D.required_grid()
+    kw: dict[str, Any] = {"L_F": D.field_lipschitz(), "nodes": False, "tol": tol}
     if not ref.translation_invariant:
         X0 = grid.centers(cfg)
         off = [a + h / 2 for a, h in zip(grid.lo, grid.h, strict=True)]
@@ -85,9 +85,9 @@ def workspace_obligation(D: Design, i: str, seed: int = 0, samples: int = SAMPLE
     it under the engine's rule (exhaustive when small, else boundary layer + samples)."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    ref = ReferenceSystem.build(D.spec, i, D.spec.design.m)
+    ref = ReferenceSystem.build(D.spec, i, D.parameters.m)
     cfg, exhaustive = _configurations(D, len(ref.order), rng, max(2, int(samples)))
-    grid = D.grid
+    grid = D.required_grid()
     r = D.agents[i].zeta.radius_lower()
     X, eps = _endpoints(D, ref, cfg, tol=max(1e-9, 1e-4 * float(r)))
     rho = np.nextafter(float(r) * (1 - 1e-15) - eps, -np.inf)

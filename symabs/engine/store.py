@@ -339,7 +339,7 @@ def _design_json(D: Design) -> dict[str, Any]:
                 "theorem": D.theorem,
                 "dt": str(D.dt),
                 "dmax": str(D.dmax),
-                "m": D.spec.design.m,
+                "m": D.parameters.m,
                 "grid": D.grid.to_json(),
             }
         )

@@ -312,6 +312,34 @@ class Spec:
             elif getattr(self, p) is None:
                 raise SpecError(f"[{p}]", None, "this command needs this section")
 
+    @property
+    def required_bounds(self) -> Bounds:
+        """The ``[bounds]`` section (SpecError naming it when the spec has none)."""
+        self.require("bounds")
+        assert self.bounds is not None
+        return self.bounds
+
+    @property
+    def required_design(self) -> DesignParameters:
+        """The ``[design]`` section (SpecError naming it when the spec has none)."""
+        self.require("design")
+        assert self.design is not None
+        return self.design
+
+    @property
+    def required_system(self) -> System:
+        """The ``[system]`` section (SpecError naming it when the spec has none)."""
+        self.require("system")
+        assert self.system is not None
+        return self.system
+
+    @property
+    def required_scenario(self) -> Scenario:
+        """The ``[scenario]`` section (SpecError naming it when the spec has none)."""
+        self.require("scenario")
+        assert self.scenario is not None
+        return self.scenario
+
     def hypothesis_values(self) -> dict[str, Any]:
         """The numbers the :data:`HYPOTHESES` read, as declared (None when omitted)."""
         b, d = self.bounds, self.design

@@ -35,6 +35,7 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cache
+from typing import Any, overload
 
 import numpy as np
 from mpmath import iv
@@ -249,8 +250,15 @@ def alpha_coefficient(cbar: Fraction | None, m: int, M: Fraction, zero_dev: bool
     return Fraction(cbar) ** (m - 1) * M
 
 
-def beta(t: Fraction, dt: Fraction, dmax: Fraction, lam_high: Fraction, vmax: Fraction) -> Fraction:
-    """beta(t) = dmax (dt - t)/(2 dt) + lambda_high v_max t (beta:dfn), exact."""
+@overload
+def beta(
+    t: Fraction, dt: Fraction, dmax: Fraction, lam_high: Fraction, vmax: Fraction
+) -> Fraction: ...
+@overload
+def beta(t: np.ndarray, dt: float, dmax: float, lam_high: float, vmax: float) -> np.ndarray: ...
+def beta(t: Any, dt: Any, dmax: Any, lam_high: Any, vmax: Any) -> Any:
+    """beta(t) = dmax (dt - t)/(2 dt) + lambda_high v_max t (beta:dfn): exact on Fractions,
+    elementwise on floats and arrays (the falsifier's sampled times)."""
     return dmax * (dt - t) / (2 * dt) + lam_high * vmax * t
 
 

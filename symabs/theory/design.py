@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.errors import HypothesisViolation, ResourceRefusal
+from ..core.errors import HypothesisViolation, ResourceRefusal, SpecError
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
 from ..model.agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
 from ..model.cells import Grid
@@ -141,7 +141,7 @@ class AgentDesign:
     zero_deviation: bool
     cM: Fraction
     zeta: Zeta
-    A_right: Surd | None
+    A_right: Surd
     profiles: dict[str, Any]
 
     def to_json(self) -> dict[str, Any]:
@@ -183,6 +183,15 @@ class Design:
     constants: Constants
     grid_note: str = ""  # why there is no grid (e.g. it would not fit)
     zero_dev: Any = None  # per agent (spec order): Lemma 3.7's hypotheses hold
+
+    def required_grid(self) -> Grid:
+        """The grid of (dmax:dfn); a ResourceRefusal saying why when there is none (it would
+        not fit: ``grid_note``) or a SpecError when the spec has no workspace."""
+        if self.grid is not None:
+            return self.grid
+        if self.grid_note:
+            raise ResourceRefusal("the grid", 0, 0, self.grid_note)
+        raise SpecError("system.workspace", None, "this command needs the workspace (a grid)")
 
     def classes(self) -> AgentClasses:
         """The equivalence classes of agents with identical obligations

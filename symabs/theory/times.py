@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Any
 
 import mpmath
 from mpmath import iv, mp
@@ -75,7 +76,7 @@ def g_function(t: Fraction, L1: Fraction, L2: Fraction, nmax: int, c: Fraction, 
 
 def g_sign(
     t: Fraction, L1: Fraction, L2: Fraction, nmax: int, c: Fraction, max_dps: int = 400
-) -> tuple[int | None, object]:
+) -> tuple[int | None, Any]:
     """The sign of g(t), proved by interval arithmetic at increasing precision.
 
     Returns ``(sign, enclosure)`` with sign -1, +1, or None when undecided even
