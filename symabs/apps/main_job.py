@@ -28,7 +28,7 @@ from ..spec.model import Scenario, Spec
 from ..theory.design import Design, design
 from .reach import ScenarioResult, run_scenario
 
-__all__ = ["JobReport", "run_job", "default_scenario"]
+__all__ = ["JobReport", "run_job", "default_scenario", "comparison_specs", "comparison_results"]
 
 
 @dataclass
@@ -134,16 +134,24 @@ def _abstractions(D: Design) -> tuple[dict[str, AgentAbstraction], list[list[str
     return abs_, shared_groups(abs_)
 
 
+def comparison_specs(spec: Spec) -> list[tuple[int, Spec]]:
+    """The comparison designs of ``run``: the spec with tool-chosen dt and d_max (both
+    omitted) for m = 1 and for the spec's m, as ``(m, spec)`` (the one home of the list;
+    the CLI's step budget checks the same designs)."""
+    d = spec.required_design
+    return [
+        (m, dataclasses.replace(spec, design=dataclasses.replace(d, m=m, dt=None, dmax=None)))
+        for m in sorted({1, d.m})
+    ]
+
+
 def comparison_results(spec: Spec) -> list[tuple[str, ScenarioResult | None, dict[str, Any]]]:
     """The scenario again with tool-chosen dt and d_max for m = 1 and the spec's m:
     (panel title, result, report row) per design; a design the theorems cannot give has
     no result and an ``error`` row.  Plain data in and out (it runs in a child process
     beside the spec's own work, :class:`symabs.core.scheduling.Background`)."""
     out: list[tuple[str, ScenarioResult | None, dict[str, Any]]] = []
-    for m in sorted({1, spec.design.m}):
-        var = dataclasses.replace(
-            spec, design=dataclasses.replace(spec.design, m=m, dt=None, dmax=None)
-        )
+    for m, var in comparison_specs(spec):
         try:
             Dv = design(var)
         except SymabsError as exc:  # a design the theorems cannot give

@@ -61,7 +61,7 @@ def _configs(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int) 
     grid = D.required_grid()
     counts = np.array(grid.counts)
     A = len(ref.order)
-    h = np.array([float(x) for x in grid.h])
+    h = grid.h_float
     reach = np.maximum(1, np.ceil(float(D.bounds.M) / 2 / h).astype(np.int64))
     reach = np.minimum(reach, counts)
     base = rng.integers(0, counts, size=(S, 1, grid.dimension))
@@ -75,7 +75,7 @@ def _configs(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int) 
 def _scenarios(D: Design, ref: ReferenceSystem, rng: np.random.Generator, S: int, T: int):
     grid = D.required_grid()
     n = grid.dimension
-    h = np.array([float(x) for x in grid.h])
+    h = grid.h_float
     corners = np.array(list(itertools.product(*[(-0.5, 0.5)] * n))) * h * _SHRINK
     if n == 2:
         ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)

@@ -41,7 +41,7 @@ from .obligations import Obligation, enclosure_str, exact_obligation, margin_str
 from .premises import bounds_obligations, class_bounds_obligations
 from .workspace import workspace_obligation
 
-__all__ = ["Certificate", "verify", "CLASS_AGENTS"]
+__all__ = ["Certificate", "verify", "CLASS_AGENTS", "default_by_class"]
 
 #: above this many agents (and always for a ``[network]`` spec) verify checks once per class
 CLASS_AGENTS = 1000
@@ -49,6 +49,12 @@ CLASS_AGENTS = 1000
 #: workspace check simulate, and the workspace check's configurations per representative
 SAMPLE_REPRESENTATIVES = 4
 SAMPLE_CONFIGURATIONS = 200
+
+
+def default_by_class(spec: Spec) -> bool:
+    """Whether :func:`verify` checks once per class when not told: for a ``[network]`` spec
+    and above :data:`CLASS_AGENTS` agents (the one home of the default; the CLI uses it)."""
+    return spec.network is not None or len(spec.agents) > CLASS_AGENTS
 
 
 @dataclass
@@ -143,7 +149,7 @@ def verify(
     D = derived if derived is not None and derived.spec is spec else design(spec, width)
     classes = D.classes()
     if by_class is None:
-        by_class = spec.network is not None or len(spec.agents) > CLASS_AGENTS
+        by_class = default_by_class(spec)
     if by_class:
         sim = dict(seed=seed, samples=samples, steps=steps)
         return _verify_by_class(D, classes, falsify, sim)

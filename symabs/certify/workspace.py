@@ -49,9 +49,7 @@ def _configurations(
     axis = rng.integers(0, n, size=SAMPLES // 2)
     side = rng.integers(0, 2, size=SAMPLES // 2)
     first[np.arange(SAMPLES // 2), axis] = side * (counts[axis] - 1)
-    reach = np.maximum(
-        1, np.ceil(float(D.bounds.M) * float(D.dt) / np.array([float(h) for h in grid.h]))
-    ).astype(np.int64)
+    reach = np.maximum(1, np.ceil(float(D.bounds.M) * float(D.dt) / grid.h_float)).astype(np.int64)
     offs = rng.integers(-reach, reach + 1, size=(len(first), A, grid.dimension))
     offs[:, 0] = 0
     cfg = np.clip(first[:, None, :] + offs, 0, counts - 1)
@@ -73,7 +71,7 @@ def _endpoints(D: Design, ref: ReferenceSystem, cfg: np.ndarray, tol: float):
     rel = cfg - cfg[:, :1, :]
     uniq, inv = np.unique(rel.reshape(len(rel), -1), axis=0, return_inverse=True)
     uniq = uniq.reshape(len(uniq), *rel.shape[1:])
-    X0 = uniq * np.array([float(h) for h in grid.h])
+    X0 = uniq * grid.h_float
     x0_err = lattice_error(X0, [0] * grid.dimension, grid.h, uniq)
     X, eps, _ = ref.integrate_validated(X0, D.dt, 16, x0_err=x0_err, **kw)
     inv = inv.reshape(-1)

@@ -215,7 +215,7 @@ def _has_grid(spec: Any) -> bool:
 
 
 def _by_class(spec: Any, args: argparse.Namespace) -> bool:
-    from ..certify.verify import CLASS_AGENTS
+    from ..certify.verify import default_by_class
 
     if args.per_agent and spec.network is not None:
         raise BadArgument(
@@ -226,7 +226,7 @@ def _by_class(spec: Any, args: argparse.Namespace) -> bool:
         )
     if args.by_class or args.per_agent:
         return bool(args.by_class)
-    return spec.network is not None or len(spec.agents) > CLASS_AGENTS
+    return default_by_class(spec)
 
 
 def _verify_spec(spec: Any, args: argparse.Namespace) -> tuple[Any, bool, Any]:

@@ -28,7 +28,6 @@ __all__ = ["cmd_run", "register"]
 def _check_run_steps(spec: Any, compare: bool, factor: float) -> None:
     """floor(horizon / dt) steps for the spec's design and, with the comparison, for the
     tool-chosen designs of m = 1 and the spec's m (as :func:`symabs.apps.main_job.run_job`)."""
-    import dataclasses
 
     from ..core.errors import SymabsError
     from ..core.exact import fraction_str
@@ -37,13 +36,11 @@ def _check_run_steps(spec: Any, compare: bool, factor: float) -> None:
 
     if spec.scenario is None:  # the default scenario runs 4 steps
         return
+    from ..apps.main_job import comparison_specs
+
     designs = [("the spec's design", spec)]
     if compare:
-        for m in sorted({1, spec.design.m}):
-            var = dataclasses.replace(spec.design, m=m, dt=None, dmax=None)
-            designs.append(
-                (f"the tool-chosen design of m = {m}", dataclasses.replace(spec, design=var))
-            )
+        designs += [(f"the tool-chosen design of m = {m}", s) for m, s in comparison_specs(spec)]
     limit, h = _limit("run_steps", factor), spec.scenario.horizon
     for name, s in designs:
         try:

@@ -165,7 +165,7 @@ class AgentAbstraction:
         self.r_lower = design.agents[agent].zeta.radius_lower()
         self.steps = int(steps)
         self.L_F = design.field_lipschitz()
-        self._h = np.array([float(x) for x in self.grid.h])
+        self._h = self.grid.h_float
         self._patterns: PatternTable | None = None
         self._cache: dict[bytes, tuple[np.ndarray, float]] = {}
         self._tight: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}  # shown by post

@@ -77,6 +77,12 @@ def _check_size(counts: Sequence[int], dmax: Fraction) -> None:
     )
 
 
+def _frozen(values: list[float]) -> np.ndarray:
+    out = np.array(values, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
 @dataclass(frozen=True)
 class Grid:
     """A uniform grid over the workspace box."""
@@ -113,6 +119,16 @@ class Grid:
         """The cell widths, exactly (computed once: the grid is immutable)."""
         return tuple((b - a) / c for a, b, c in zip(self.lo, self.hi, self.counts, strict=True))
 
+    @functools.cached_property
+    def lo_float(self) -> np.ndarray:
+        """The lower corner in floats (read-only, computed once)."""
+        return _frozen([float(a) for a in self.lo])
+
+    @functools.cached_property
+    def h_float(self) -> np.ndarray:
+        """The cell widths in floats (read-only, computed once)."""
+        return _frozen([float(x) for x in self.h])
+
     @property
     def n_cells(self) -> int:
         return math.prod(self.counts)
@@ -148,15 +164,11 @@ class Grid:
 
     def centers(self, idx: np.ndarray) -> np.ndarray:
         """Float centres of an array of multi-indices (..., n)."""
-        lo = np.array([float(a) for a in self.lo])
-        h = np.array([float(x) for x in self.h])
-        return lo + (np.asarray(idx, dtype=float) + 0.5) * h
+        return self.lo_float + (np.asarray(idx, dtype=float) + 0.5) * self.h_float
 
     def cell_of(self, x: np.ndarray) -> np.ndarray:
         """Multi-index of the cell containing each point (points on a face go up)."""
-        lo = np.array([float(a) for a in self.lo])
-        h = np.array([float(v) for v in self.h])
-        k = np.floor((np.asarray(x, dtype=float) - lo) / h).astype(np.int64)
+        k = np.floor((np.asarray(x, dtype=float) - self.lo_float) / self.h_float).astype(np.int64)
         return np.minimum(np.maximum(k, 0), np.array(self.counts) - 1)
 
     def ravel(self, idx: np.ndarray) -> np.ndarray:
@@ -383,8 +395,7 @@ def _balls(grid: Grid, centers: np.ndarray, rho: np.ndarray):
     bad = ~(np.isfinite(c).all(axis=1) & np.isfinite(r))  # no proven ball: selects nothing
     c[bad], r[bad] = 0.0, -1.0
     n = grid.dimension
-    lo = np.array([float(a) for a in grid.lo])
-    h = np.array([float(x) for x in grid.h])
+    lo, h = grid.lo_float, grid.h_float
     scale = np.abs(c).max(axis=1) + np.abs(lo).max() + np.abs(r) + h.max() + 1.0
     cells = ((np.abs(c) + np.abs(lo) + np.abs(r)[:, None]) / h).max(axis=1, initial=0.0)
     if len(c) and cells.max() >= FAR_CELLS:
@@ -659,7 +670,7 @@ def blocking(grid: Grid, lo_c, hi_c, delta, rho, rc: BallCells) -> int:
     empty for an own cell iff no offset lands inside.  A row with a non-finite centre or
     radius selects no cell, so each of its own cells blocks."""
     N = np.array(grid.counts, dtype=np.int64)
-    h = np.array([float(x) for x in grid.h])
+    h = grid.h_float
     todo = np.flatnonzero(~never_blocking(lo_c, hi_c, h, N, delta, rho))
     # a ball with a non-finite centre or radius selects nothing (ball_cells): every own cell
     # of its box blocks; the edge layer below is taken over the finite balls only
