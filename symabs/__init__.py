@@ -80,7 +80,7 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ("theory.times", ("Enclosure", "t_star", "t_bar")),
         (
             "theory.bounds",
-            ("H_closed_form", "H_appendix", "H_float", "H_interval", "TheoremBounds"),
+            ("H_closed_form", "H_appendix", "H_float", "H_interval", "TheoremBounds", "Constants"),
         ),
         ("theory.formulas", ("formulas_report",)),
         ("theory.derivations", ("derive", "constraints_report")),
@@ -97,7 +97,7 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
             ),
         ),
         ("theory.control_bound", ("ControlBound",)),
-        ("theory.design", ("Design", "AgentDesign", "Constants", "design")),
+        ("theory.design", ("Design", "AgentDesign", "design")),
     ),
     "certification (Definition 3.14, Theorems 5.1/5.5)": (
         ("certify.obligations", ("Obligation", "resolve")),

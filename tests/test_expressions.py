@@ -13,13 +13,9 @@ from hypothesis import strategies as st
 from strategies import exprs
 
 from symabs.core.errors import ExpressionError
-from symabs.spec.expressions import (
-    CONSTANT_ENCLOSURES,
-    MAX_EXPONENT,
-    Node,
-    evaluate_node,
-    parse_expression,
-)
+from symabs.spec.evaluation import evaluate_node
+from symabs.spec.expressions import CONSTANT_ENCLOSURES, MAX_EXPONENT, parse_expression
+from symabs.spec.tree import Node
 
 AGENTS = {"1", "2", "3", "4"}
 

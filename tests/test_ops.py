@@ -1,7 +1,7 @@
-"""Every analysis of an expression tree covers every :class:`symabs.spec.expressions.Op` or
+"""Every analysis of an expression tree covers every :class:`symabs.spec.tree.Op` or
 declares its fallback (issue 23 item 4).
 
-The analyses: evaluation (:func:`symabs.spec.expressions.evaluate_node`, the compiled closures
+The analyses: evaluation (:func:`symabs.spec.evaluation.evaluate_node`, the compiled closures
 of ``Expression.evaluate``), the float interval enclosures with jets
 (:func:`symabs.rigorous.enclosures.enclose_expression`), the exact rational intervals
 (:func:`symabs.rigorous.rational_intervals.evaluate_interval`), the bounds calculus of
@@ -32,7 +32,8 @@ from symabs.rigorous.calculus import certify_bounds
 from symabs.rigorous.compiled import kernels, rk4, tapes
 from symabs.rigorous.enclosures import enclose_expression
 from symabs.rigorous.rational_intervals import evaluate_interval
-from symabs.spec.expressions import Node, Op, parse_expression
+from symabs.spec.expressions import parse_expression
+from symabs.spec.tree import Node, Op
 
 D = "(x2 - x1)"
 CORPUS = {

@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from ..spec.expressions import Node, Op
+from ..spec.tree import Node, Op
 
 __all__ = [
     "SignedPermutation",

@@ -56,8 +56,9 @@ from typing import Any
 import numpy as np
 
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, ivdps, to_fraction
-from ..spec.expressions import CONSTANT_ENCLOSURES, Expression, Node, Op
+from ..spec.expressions import CONSTANT_ENCLOSURES, Expression
 from ..spec.model import CONSTANT_LABELS
+from ..spec.tree import Node, Op
 from .rational_intervals import Undefined, _enclose, _ends, evaluate_interval
 from .upper_bounds import (
     _K,

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..spec.expressions import Op
+from ..spec.tree import Op
 from .interval_arithmetic import (
     _HALF_PI_HI,
     LIBM_ABS,
@@ -333,7 +333,7 @@ _BINARY: dict[Op, Any] = {
 
 
 def _ev(node: Any, env: dict[str, _J], order: int) -> _J:
-    """Evaluate a node of :mod:`symabs.spec.expressions` (ops as in its ``evaluate_node``) on jets."""
+    """Evaluate a node of :mod:`symabs.spec.tree` (ops as in ``evaluation.evaluate_node``) on jets."""
     op, a = node.op, node.args
     if op == Op.NUM:
         return _num(node)

@@ -15,7 +15,8 @@ import mpmath
 from mpmath import iv
 
 from ..core.exact import frac_of_mpf, iv_frac, ivdps
-from ..spec.expressions import Expression, Node, Op
+from ..spec.expressions import Expression
+from ..spec.tree import Node, Op
 
 __all__ = ["evaluate_interval", "Undefined"]
 

@@ -40,7 +40,7 @@ from typing import Any, overload
 import numpy as np
 from mpmath import iv
 
-from ..core.exact import Surd, iv_frac, ivdps
+from ..core.exact import Surd, fraction_str, iv_frac, ivdps
 from .times import Enclosure, t_bar, t_star
 
 __all__ = [
@@ -53,6 +53,7 @@ __all__ = [
     "H_interval",
     "H_float",
     "TheoremBounds",
+    "Constants",
     "beta",
     "alpha_coefficient",
 ]
@@ -263,6 +264,58 @@ def beta(t: Any, dt: Any, dmax: Any, lam_high: Any, vmax: Any) -> Any:
 
 
 @dataclass(frozen=True)
+class Constants:
+    """The constants M, L1, L2, v_max the design uses, with where each comes from.
+
+    ``source[k]`` is ``"declared"`` (from ``[bounds]``, checked by the ``bounds.*``
+    obligations) or ``"certified"`` (omitted in the spec and derived by the calculus of
+    :mod:`symabs.rigorous.calculus`); ``certified`` holds the calculus's per-agent results."""
+
+    M: Fraction
+    L1: Fraction
+    L2: Fraction
+    vmax: Fraction
+    source: dict[str, str]
+    certified: dict[str, Any]
+
+    @staticmethod
+    def given(M: Fraction, L1: Fraction, L2: Fraction, vmax: Fraction) -> Constants:
+        """Constants given as numbers (all declared, nothing certified)."""
+        src = {"M": "declared", "L1": "declared", "L2": "declared"}
+        return Constants(M, L1, L2, vmax, src, {})
+
+    def certified_max(self, key: str) -> Fraction | None:
+        """The largest certified value of ``key`` over the agents (None if one is unknown)."""
+        vals = [getattr(c, key) for c in self.certified.values()]
+        if not vals or any(v is None for v in vals):
+            return None
+        return max(_upper_rational(v) for v in vals)
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k in ("M", "L1", "L2"):
+            c = self.certified_max(k)
+            out[k] = {
+                "value": fraction_str(getattr(self, k)),
+                "source": self.source[k],
+                "certified": None if c is None else fraction_str(c),
+            }
+        out["vmax"] = {"value": fraction_str(self.vmax), "source": "declared"}
+        return out
+
+
+def _upper_rational(v: Any) -> Fraction:
+    """A rational upper bound of a certified constant (Fraction or Surd), exactly checked."""
+    if isinstance(v, Fraction):
+        return v
+    if isinstance(v, Surd):
+        if v.is_rational():
+            return v.rational()
+        return -((-v).floor_rational(10**12))
+    return Fraction(v)
+
+
+@dataclass(frozen=True)
 class TheoremBounds:
     """Exact admissible intervals of Theorem 5.1 or 5.5.
 
@@ -274,13 +327,12 @@ class TheoremBounds:
     Q : K (cM + lambda_high v) + lambda_low L2 v, the slope that limits dt
     dt_cap : (1 - lambda_low) v / Q, the second bound of (deltat:interval); None when Q = 0
     tstar, tbar : certified enclosures (tbar only for Theorem 5.1)
+    constants : the M, L1, L2, v_max the intervals are built from (:class:`Constants`, their
+        one holder; ``M``, ``L1``, ``L2``, ``vmax`` read them)
     """
 
     theorem: str
-    M: Fraction
-    L1: Fraction
-    L2: Fraction
-    vmax: Fraction
+    constants: Constants
     nmax: int
     m: int
     lam_low: Fraction
@@ -292,6 +344,22 @@ class TheoremBounds:
     dt_cap: Surd | None
     tstar: Enclosure | None
     tbar: Enclosure | None
+
+    @property
+    def M(self) -> Fraction:
+        return self.constants.M
+
+    @property
+    def L1(self) -> Fraction:
+        return self.constants.L1
+
+    @property
+    def L2(self) -> Fraction:
+        return self.constants.L2
+
+    @property
+    def vmax(self) -> Fraction:
+        return self.constants.vmax
 
     @staticmethod
     def build(
@@ -308,6 +376,24 @@ class TheoremBounds:
         zero_dev: bool,
         width: float = 1e-15,
     ) -> TheoremBounds:
+        """:meth:`of` for constants given as numbers (taken as declared)."""
+        c = Constants.given(Fraction(M), Fraction(L1), Fraction(L2), Fraction(vmax))
+        return TheoremBounds.of(c, nmax, m, lam_low, lam_high, cbar, zero_dev=zero_dev, width=width)
+
+    @staticmethod
+    def of(
+        constants: Constants,
+        nmax: int,
+        m: int,
+        lam_low: Fraction,
+        lam_high: Fraction,
+        cbar: Fraction | None,
+        *,
+        zero_dev: bool,
+        width: float = 1e-15,
+    ) -> TheoremBounds:
+        """The intervals of Theorem 5.5 (``zero_dev``) or 5.1 for the design's constants."""
+        M, L1, L2, vmax = constants.M, constants.L1, constants.L2, constants.vmax
         n = max(nmax, 1)
         K = Surd(Fraction(0), Fraction(L1), n) if nmax >= 1 else Surd.of(0, 1)
         theorem = "5.5" if zero_dev else "5.1"
@@ -323,10 +409,7 @@ class TheoremBounds:
             tb = t_bar(L1, L2, nmax, cbar, width)
         return TheoremBounds(
             theorem,
-            Fraction(M),
-            Fraction(L1),
-            Fraction(L2),
-            Fraction(vmax),
+            constants,
             nmax,
             m,
             Fraction(lam_low),

@@ -36,57 +36,11 @@ from ..model.cells import Grid
 from ..rigorous.calculus import certify_bounds
 from ..rigorous.integrate import lipschitz_upper
 from ..spec.model import CONSTANT_LABELS, ZETA_RULES, DesignParameters, Spec, hypothesis
-from .bounds import TheoremBounds, alpha_coefficient
+from .bounds import Constants, TheoremBounds, alpha_coefficient
 from .control_bound import ControlBound
 from .profiles import Zeta, make_zeta, optimal_zeta
 
-__all__ = ["AgentDesign", "AgentDesigns", "Constants", "Design", "design", "constants"]
-
-
-@dataclass(frozen=True)
-class Constants:
-    """The constants M, L1, L2, v_max the design uses, with where each comes from.
-
-    ``source[k]`` is ``"declared"`` (from ``[bounds]``, checked by the ``bounds.*``
-    obligations) or ``"certified"`` (omitted in the spec and derived by the calculus of
-    :mod:`symabs.rigorous.calculus`); ``certified`` holds the calculus's per-agent results."""
-
-    M: Fraction
-    L1: Fraction
-    L2: Fraction
-    vmax: Fraction
-    source: dict[str, str]
-    certified: dict[str, Any]
-
-    def certified_max(self, key: str) -> Fraction | None:
-        """The largest certified value of ``key`` over the agents (None if one is unknown)."""
-        vals = [getattr(c, key) for c in self.certified.values()]
-        if not vals or any(v is None for v in vals):
-            return None
-        return max(_upper_rational(v) for v in vals)
-
-    def to_json(self) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for k in ("M", "L1", "L2"):
-            c = self.certified_max(k)
-            out[k] = {
-                "value": fraction_str(getattr(self, k)),
-                "source": self.source[k],
-                "certified": None if c is None else fraction_str(c),
-            }
-        out["vmax"] = {"value": fraction_str(self.vmax), "source": "declared"}
-        return out
-
-
-def _upper_rational(v: Any) -> Fraction:
-    """A rational upper bound of a certified constant (Fraction or Surd), exactly checked."""
-    if isinstance(v, Fraction):
-        return v
-    if isinstance(v, Surd):
-        if v.is_rational():
-            return v.rational()
-        return -((-v).floor_rational(10**12))
-    return Fraction(v)
+__all__ = ["AgentDesign", "AgentDesigns", "Design", "design", "constants"]
 
 
 def constants(spec: Spec) -> Constants:
@@ -265,11 +219,8 @@ def design(spec: Spec, width: float = 1e-15) -> Design:
     bad_cbar = hypothesis("hyp.cbar").violation({"cbar": d.cbar})
     if bad_cbar is not None:  # t_bar and the alpha slope need it; verify reports the others
         raise bad_cbar
-    tb = TheoremBounds.build(
-        b.M,
-        b.L1,
-        b.L2,
-        b.vmax,
+    tb = TheoremBounds.of(
+        b,
         nmax,
         d.m,
         d.lambda_low,

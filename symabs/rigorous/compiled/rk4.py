@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ...spec.expressions import Op
+from ...spec.tree import Op
 
 __all__ = [
     "FALLBACK_OPS",
@@ -280,7 +280,7 @@ def _push(tape: dict[str, list], op: int, a: int, b: int, k: int, w: int, t: boo
 
 def _emit(node: Any, rd: dict[str, int], tape: dict, consts: list, vargs: list, n: int) -> int:
     """Append the subtree of ``node`` to the tape (postorder); returns its index."""
-    from ...spec.expressions import evaluate_node
+    from ...spec.evaluation import evaluate_node
     from ..enclosures import _ev
 
     op, args = node.op, node.args
