@@ -44,6 +44,7 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ("rigorous.calculus", ("CertifiedBounds", "certify_bounds", "search_violations")),
         ("spec.templates", ("DynamicsTemplate",)),
         ("spec.network", ("Network",)),
+        ("spec.temporal_logic", ("Formula", "DFA", "parse_ltl", "to_dfa")),
     ),
     "Section 2: m-neighbour sets (Definition 2.1, Lemmas 3.2, 3.9)": (
         (
