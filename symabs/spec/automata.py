@@ -145,8 +145,12 @@ def _implies(b: Cube, a: Cube) -> bool:
 
 
 def _reduce(cubes: set[Cube]) -> DNF:
-    """A DNF without the cubes absorbed by a weaker one."""
-    ordered = sorted(cubes, key=len)
+    """A DNF without the cubes absorbed by a weaker one.
+
+    A cube implies only cubes with at most as many leaves, and among those of its size only
+    ones with fewer ``X`` leaves (or itself), so visiting cubes by (size, number of ``X``
+    leaves) meets every weaker cube before the cubes it absorbs."""
+    ordered = sorted(cubes, key=lambda c: (len(c), sum(leaf & 1 for leaf in c)))
     kept: list[Cube] = []
     for c in ordered:
         if not any(_implies(c, k) for k in kept):
@@ -277,7 +281,8 @@ def minimize(
     delta = np.asarray(delta)
     reach = _reachable(delta, initial)
     delta, initial = _restrict(delta, reach, initial)
-    accepting = frozenset(int(np.searchsorted(reach, q)) for q in accepting if q in set(reach))
+    kept = set(reach.tolist())
+    accepting = frozenset(int(np.searchsorted(reach, q)) for q in accepting if q in kept)
     n = delta.shape[0]
     blocks = np.zeros(n, dtype=np.int64)
     blocks[list(accepting)] = 1
