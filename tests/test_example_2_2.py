@@ -18,9 +18,9 @@ def test_layers_of_example(example22):
 
 
 def test_cli_json(tmp_path):
-    from support import run_cli
+    from support import run_main
 
-    r = run_cli("neighbors", "examples/paper_example22.toml", "--agent", "1", "--m", "3", "--json")
+    r = run_main("neighbors", "examples/paper_example22.toml", "--agent", "1", "--m", "3", "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["agent"] == "1" and d["m"] == 3

@@ -7,7 +7,7 @@ import math
 from fractions import Fraction
 
 import pytest
-from support import run_cli
+from support import run_main
 
 from proofs import run_module
 
@@ -18,7 +18,7 @@ def test_claims():
 
 
 def test_verify_proves_every_obligation():
-    r = run_cli("verify", "examples/paper_section6.toml", "--json")
+    r = run_main("verify", "examples/paper_section6.toml", "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["ok"] and d["theorem"] == "5.5" and d["dt"] == "3/14" and d["dmax"] == "9/14"
@@ -69,7 +69,7 @@ def test_lambda_high_one_is_reported():
     with tempfile.TemporaryDirectory() as d:
         p = pathlib.Path(d) / "s.toml"
         p.write_text(text)
-        r = run_cli("verify", str(p), "--json")
+        r = run_main("verify", str(p), "--json")
     assert r.returncode == 1
     obl = {o["id"]: o for o in json.loads(r.stdout)["obligations"]}
     assert (
@@ -79,7 +79,7 @@ def test_lambda_high_one_is_reported():
 
 
 def test_post_json_shape():
-    r = run_cli(
+    r = run_main(
         "post",
         "examples/paper_section6.toml",
         "--agent",
@@ -96,18 +96,18 @@ def test_post_json_shape():
 
 
 def test_post_bad_cells_exit_2():
-    r = run_cli(
+    r = run_main(
         "post", "examples/paper_section6.toml", "--agent", "1", "--cells", "41,30", "--json"
     )
     assert r.returncode == 2 and "--cells" in r.stderr
-    r = run_cli("post", "examples/paper_section6.toml", "--agent", "1", "--cells", "99,30", "1,1")
+    r = run_main("post", "examples/paper_section6.toml", "--agent", "1", "--cells", "99,30", "1,1")
     assert r.returncode == 2 and "outside the grid" in r.stderr
 
 
 @pytest.mark.slow
 def test_main_job(tmp_path):
     out = tmp_path / "out"
-    r = run_cli("run", "examples/paper_section6.toml", "--out", str(out), "--no-compare")
+    r = run_main("run", "examples/paper_section6.toml", "--out", str(out), "--no-compare")
     assert r.returncode == 0, r.stderr
     rep = json.loads((out / "report.json").read_text())
     assert rep["verify"]["ok"]

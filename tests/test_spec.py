@@ -186,9 +186,9 @@ def test_cli_exits_2_and_writes_nothing(tmp_path, name, text, field, fragment):
     spec = tmp_path / "bad.toml"
     spec.write_text(text)
     out = tmp_path / "out"
-    from support import run_cli
+    from support import run_main
 
-    r = run_cli("run", str(spec), "--out", str(out))
+    r = run_main("run", str(spec), "--out", str(out))
     assert r.returncode == 2
     assert field in r.stderr
     assert not out.exists()

@@ -152,10 +152,10 @@ def test_refusal_with_estimate(section6_design):
 def test_cli_table_exports(tmp_path):
     import json
 
-    from support import run_cli
+    from support import run_main
 
     dot, exp = tmp_path / "ts.dot", tmp_path / "ts.json"
-    r = run_cli(
+    r = run_main(
         "table",
         "examples/paper_section6.toml",
         "--agent",

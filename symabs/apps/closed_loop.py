@@ -42,7 +42,7 @@ from ..theory.design import Design
 
 __all__ = ["StepResult", "closed_loop_step", "execute_plan", "target_point"]
 
-Exogenous = Mapping[str, Sequence[float]]
+Exogenous = Mapping[str, Sequence[float] | np.ndarray]
 
 
 @dataclass
@@ -88,7 +88,7 @@ def target_point(
     succ, _ = ab.successors_at(center, eps)
     if list(map(int, cell)) not in succ:
         raise SpecError("targets", list(cell), f"the cell is not in Post_{ab.agent} here")
-    rho = float(ab.radius_for([eps])[0])
+    rho = float(ab.radius_for(np.array([eps]))[0])
     if rho <= 0:
         return None
     lo, hi = ab.grid.box(cell)
@@ -165,7 +165,7 @@ def _plans(design: Design, abstractions, cells, targets, ctrl, steps: int) -> di
     """Every controlled agent's law for one step: the reference trajectories of all of them
     in one RK4 (the same values as one ``ReferenceSystem.integrate`` each), x_G, w_i and
     the target."""
-    grid, items, cfgs, base = design.grid, [], {}, 0
+    grid, items, cfgs, base = design.required_grid(), [], {}, 0
     for i in ctrl:
         ab = abstractions[i]
         cfgs[i] = (np.array([[cells[a] for a in ab.order]], dtype=np.int64), base)
@@ -274,7 +274,7 @@ def _check_agents(design: Design, ids: list[str], exo: Exogenous) -> None:
 def closed_loop_step(
     design: Design,
     abstractions: Mapping[str, AgentAbstraction],
-    x0: Mapping[str, Sequence[float]],
+    x0: Mapping[str, Sequence[float] | np.ndarray],
     targets: Mapping[str, Sequence[int]],
     *,
     exogenous: Exogenous | None = None,
@@ -286,7 +286,7 @@ def closed_loop_step(
 
     ``agents`` (default: all) must contain the neighbours of its controlled members;
     ``exogenous`` maps agents to a constant velocity (not controlled)."""
-    spec, grid = design.spec, design.grid
+    spec, grid = design.spec, design.required_grid()
     exo = {a: np.asarray(v, dtype=float) for a, v in (exogenous or {}).items()}
     ids = list(agents) if agents is not None else list(spec.agents)
     _check_agents(design, ids, exo)
@@ -389,7 +389,7 @@ class _Loop:
 
 
 def _step_result(design, ids, ctrl, X0, X, path, cells, targets, plans, max_v, t0, h):
-    grid = design.grid
+    grid = design.required_grid()
     landed, err = {}, {}
     for k, i in enumerate(ids):
         if i in ctrl:
@@ -412,7 +412,7 @@ def _step_result(design, ids, ctrl, X0, X, path, cells, targets, plans, max_v, t
 def execute_plan(
     design: Design,
     abstractions: Mapping[str, AgentAbstraction],
-    x0: Mapping[str, Sequence[float]],
+    x0: Mapping[str, Sequence[float] | np.ndarray],
     plan: Sequence[Mapping[str, Sequence[int]]],
     *,
     exogenous: Exogenous | None = None,

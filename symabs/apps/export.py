@@ -373,12 +373,14 @@ def write_scots(
         limit_bytes,
     )
     sid = scots_ids(grid.counts, grid.unravel(np.arange(N)))  # row-major flat -> SCOTS id
-    pre, inp, post = [], [], []
+    pres: list[np.ndarray] = []
+    inps: list[np.ndarray] = []
+    posts: list[np.ndarray] = []
     for j, (lens, flat) in enumerate(frozen_posts_many(source, confs)):
-        pre.append(np.repeat(sid, lens))
-        inp.append(np.full(int(lens.sum()), j, dtype=np.int64))
-        post.append(sid[flat])
-    pre, inp, post = (np.concatenate(x) for x in (pre, inp, post))
+        pres.append(np.repeat(sid, lens))
+        inps.append(np.full(int(lens.sum()), j, dtype=np.int64))
+        posts.append(sid[flat])
+    pre, inp, post = (np.concatenate(x) for x in (pres, inps, posts))
     T = len(pre)
     order = np.lexsort((pre, post * M + inp))
     no_pre = np.bincount(post * M + inp, minlength=N * M)

@@ -20,7 +20,7 @@ from fractions import Fraction
 from typing import Any
 
 from ..certify.verify import Certificate, verify
-from ..core.errors import SymabsError
+from ..core.errors import SpecError, SymabsError
 from ..core.scheduling import Background
 from ..core.status import ExitCode
 from ..engine.transys import AgentAbstraction, shared_groups
@@ -94,7 +94,9 @@ class JobReport:
 
 def default_scenario(spec: Spec) -> Spec:
     """A scenario when the spec has none: agents on a circle around the workspace centre."""
-    ws = spec.system.workspace
+    ws = spec.required_system.workspace
+    if ws is None:
+        raise SpecError("system.workspace", None, "a default scenario needs the workspace")
     c = [(a + b) / 2 for a, b in ws]
     rad = min(b - a for a, b in ws) / 3
     init = {}
@@ -104,13 +106,14 @@ def default_scenario(spec: Spec) -> Spec:
         if len(ws) > 1:
             p.append(c[1] + rad * Fraction(math.sin(ang)).limit_denominator(100))
         init[i] = tuple(p + c[2:])
-    horizon = 4 * spec.design.dt if spec.design.dt else Fraction(1)
+    dt = spec.required_design.dt
+    horizon = 4 * dt if dt else Fraction(1)
     return dataclasses.replace(spec, scenario=Scenario(init, horizon))
 
 
 def _areas(D: Design, result: ScenarioResult) -> dict[str, float]:
     """Reachable volume per agent: cells x cell volume (comparable across grids)."""
-    vol = float(math.prod(D.grid.h))
+    vol = float(math.prod(D.required_grid().h))
     return {i: round(c * vol, 4) for i, c in result.to_json()["reachable_cells"].items()}
 
 
@@ -120,7 +123,7 @@ def _row(name: str, D: Design, res: ScenarioResult) -> dict[str, Any]:
         "theorem": D.theorem,
         "dt": str(D.dt),
         "dmax": str(D.dmax),
-        "grid": list(D.grid.counts),
+        "grid": list(D.required_grid().counts),
         "reachable_cells": res.to_json()["reachable_cells"],
         "reachable_area": _areas(D, res),
     }
@@ -174,7 +177,7 @@ def _comparison(pending: Background, say: Callable[[str], None], job: JobReport)
 
 
 def _simulation(spec: Spec, sj: dict[str, Any]) -> dict[str, Any]:
-    cl, v = sj["closed_loop"], spec.bounds.vmax
+    cl, v = sj["closed_loop"], spec.required_bounds.vmax
     return {
         "method": "simulation (RK4 of the closed loop; not a proof)",
         "max_abs_v": cl["max_abs_v"],
@@ -188,9 +191,9 @@ def _simulation(spec: Spec, sj: dict[str, Any]) -> dict[str, Any]:
 def _exogenous_notes(spec: Spec) -> list[str]:
     """An exogenous agent faster than lambda_high v_max leaves the tube of its neighbours'
     disturbances (disturbance:bounds, beta:dfn): Proposition 3.18 does not cover the run."""
-    lam_h, v = spec.design.lambda_high, spec.bounds.vmax
+    lam_h, v = spec.required_design.lambda_high, spec.required_bounds.vmax
     out = []
-    for a, vel in spec.scenario.exogenous.items():
+    for a, vel in spec.required_scenario.exogenous.items():
         speed2 = sum(x * x for x in vel)
         if speed2 > (lam_h * v) ** 2:
             out.append(
@@ -265,7 +268,7 @@ def _job(
         job.exit_code = ExitCode.REFUTED
         return job
     D = cert.design
-    say(f"building the per-agent abstractions on a {D.grid.counts} grid")
+    say(f"building the per-agent abstractions on a {D.required_grid().counts} grid")
     abstractions, groups = _abstractions(D)
     if store is not None:
         store.check_spec(spec)
@@ -277,7 +280,7 @@ def _job(
         say(f"agents sharing one pattern table: {shared}")
     say("reachability and closed loop (the [scenario], Section 6)")
     main = run_scenario(D, abstractions, progress=say)
-    job.panels.append((f"m = {spec.design.m} (spec)", main))
+    job.panels.append((f"m = {D.parameters.m} (spec)", main))
     job.report["abstractions"] = {
         i: {
             "order": list(ab.order),
@@ -291,7 +294,7 @@ def _job(
         for i, ab in abstractions.items()
     }
     job.report["shared_pattern_tables"] = shared
-    job.report["comparison"] = [_row(f"m = {spec.design.m} (spec)", D, main)]
+    job.report["comparison"] = [_row(f"m = {D.parameters.m} (spec)", D, main)]
     if pending is not None:
         _comparison(pending, say, job)
     sj = main.to_json()

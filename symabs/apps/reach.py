@@ -119,7 +119,7 @@ def reachable_many(
 
 
 def greedy_successor(
-    ab: AgentAbstraction, config: list[Sequence[int]], goal: np.ndarray
+    ab: AgentAbstraction, config: Sequence[Sequence[int]], goal: np.ndarray
 ) -> list[int]:
     """The successor (planning:condition) nearest to the point 0.8 of the way from chi_i(dt)
     towards ``goal`` along the planning radius."""
@@ -163,7 +163,7 @@ class ScenarioResult:
             "steps": self.steps,
             "dt": str(self.design.dt),
             "dmax": str(self.design.dmax),
-            "grid": list(self.design.grid.counts),
+            "grid": list(self.design.required_grid().counts),
             "reachable_cells": {i: len(r.union) for i, r in everyone.items()},
             "reach": {i: r.to_json() for i, r in everyone.items()},
             "plan_agent": self.plan_agent,
@@ -206,7 +206,8 @@ def _point(p, grid) -> np.ndarray:
 def exogenous_positions(design: Design, K: int) -> dict[str, list[list[Fraction]]]:
     """Exact positions of the exogenous agents at t = k dt, k = 0..K; leaving the
     workspace within the horizon is bad input (cells are never clipped)."""
-    sc, ws = design.spec.scenario, design.spec.system.workspace
+    sc, ws = design.spec.required_scenario, design.spec.required_system.workspace
+    assert ws is not None  # the design has a grid, hence a workspace
     out: dict[str, list[list[Fraction]]] = {}
     for a, vel in sc.exogenous.items():
         out[a] = []
@@ -257,8 +258,8 @@ def _plan_agent(run: _Run, p: str | None, reach: dict[str, Reach]):
     if p is None or p not in reach:
         return [], []
     run.say(f"discrete trajectory of agent {p} realised in closed loop")
-    ab, grid, dt = run.abstractions[p], run.design.grid, float(run.design.dt)
-    goal = _point(run.design.spec.scenario.plan_goal, grid)
+    ab, grid, dt = run.abstractions[p], run.design.required_grid(), float(run.design.dt)
+    goal = _point(run.design.spec.required_scenario.plan_goal, grid)
     x = {a: run.x0[a] for a in (p, *run.exo)}
     cur, cells, steps = run.start[p], [run.start[p]], []
     for k in range(run.K):
@@ -295,8 +296,8 @@ def _reach_given_known(run: _Run, done: set[str]) -> dict[str, Reach]:
 def _sample_plan(run: _Run) -> list[StepResult]:
     """Every agent heads for the scenario's ``goal`` through greedy successors, in closed loop."""
     run.say("sample plan of every agent in closed loop")
-    grid, dt = run.design.grid, float(run.design.dt)
-    goal = _point(run.design.spec.scenario.goal, grid)
+    grid, dt = run.design.required_grid(), float(run.design.dt)
+    goal = _point(run.design.spec.required_scenario.goal, grid)
     x, out = dict(run.x0), []
     for k in range(run.K):
         cells = {a: grid.cell_of(x[a]).tolist() for a in run.design.spec.agents}
@@ -356,11 +357,11 @@ def run_scenario(
     run = _setup(design, abstractions, progress, cl_steps)
     _kernel_for_closed_loops(run)
     reach = _reach_given_exogenous(run)
-    p = design.spec.scenario.plan_agent
+    p = design.spec.required_scenario.plan_agent
     plan_cells, plan_steps = _plan_agent(run, p, reach)
     dependent = _reach_given_known(run, set(reach))
     sample = _sample_plan(run)
-    grid = design.grid
+    grid = design.required_grid()
     realised = {
         a: [run.start[a]] + [grid.cell_of(np.array(r.end[a])).tolist() for r in sample]
         for a in design.spec.agents

@@ -194,7 +194,7 @@ def _point_row(
     for k in ("lambda_low", "lambda_high"):
         if point.get(k) is not None:
             changes[k] = point[k]
-    var = dataclasses.replace(spec, design=dataclasses.replace(spec.design, **changes))
+    var = dataclasses.replace(spec, design=dataclasses.replace(spec.required_design, **changes))
     swept = {k: fraction_str(v) for k, v in point.items() if k != "m" and v is not None}
     head: dict[str, Any] = {"m": m, "swept": swept} if swept else {"m": m}
     try:
@@ -235,6 +235,11 @@ def study_task(job: dict[str, Any]) -> dict[str, Any]:
     return _point_row(spec, job["point"], job["build"], job.get("budget", 1.0))
 
 
+def _or_none(values: Sequence[Fraction] | None) -> Sequence[Fraction | None]:
+    """The swept values, or [None] (the spec's value, or a tool-chosen d_max)."""
+    return list(values) if values else [None]
+
+
 def sweep_points(
     ms: Sequence[int],
     lambda_low: Sequence[Fraction] | None = None,
@@ -245,7 +250,7 @@ def sweep_points(
     return [
         {"m": int(m), "lambda_low": a, "lambda_high": b, "dmax": d}
         for m, a, b, d in itertools.product(
-            ms, lambda_low or [None], lambda_high or [None], dmax or [None]
+            ms, _or_none(lambda_low), _or_none(lambda_high), _or_none(dmax)
         )
     ]
 

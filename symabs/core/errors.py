@@ -23,6 +23,7 @@ either way; the CLI maps every :class:`SymabsError` to exit status 2.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 __all__ = [
     "SymabsError",
@@ -125,7 +126,7 @@ class ResourceRefusal(SymabsError, MemoryError):
         return ResourceRefusal("", 0, 0, msg, seconds=self.seconds, limit_s=self.limit_s)
 
 
-def agents_named(ids: list[str], limit: int = 20) -> str:
+def agents_named(ids: Iterable[str], limit: int = 20) -> str:
     """Agent ids for an error message: all of them, or the first ``limit`` and how many more
     (a message stays one readable line on a network of 100,000 agents)."""
     ids = list(ids)

@@ -171,7 +171,7 @@ class Grid:
         k = np.floor((np.asarray(x, dtype=float) - self.lo_float) / self.h_float).astype(np.int64)
         return np.minimum(np.maximum(k, 0), np.array(self.counts) - 1)
 
-    def ravel(self, idx: np.ndarray) -> np.ndarray:
+    def ravel(self, idx: np.ndarray | Sequence[int]) -> np.ndarray:
         return np.ravel_multi_index(tuple(np.moveaxis(np.asarray(idx), -1, 0)), self.counts)
 
     def unravel(self, flat: np.ndarray) -> np.ndarray:
