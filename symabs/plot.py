@@ -88,7 +88,7 @@ def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
     for ax, i in zip(axes[0], ids, strict=True):
         terms = control_terms(cert, i, t)
         ax.stackplot(t, *terms.values(), labels=list(terms), alpha=0.8)
-        total = sum(terms.values())
+        total = np.sum(list(terms.values()), axis=0)
         ax.plot(t, np.full_like(t, v), "k--", label="v_max")
         over = total > v
         if over.any():
@@ -147,7 +147,7 @@ def section6_figure(
         nrows=1, ncols=len(results), figsize=(6 * len(results), 6), squeeze=False
     )
     for ax, (title, r) in zip(axes[0], results, strict=True):
-        grid = r.design.grid
+        grid = r.design.required_grid()
         if grid.dimension != 2:
             ax.text(0.5, 0.5, "figure needs dimension 2", ha="center")
             continue
@@ -305,7 +305,7 @@ def _plan_axes(ax, result, colors) -> None:
         elif o.kind == "ball":
             ax.add_patch(
                 Circle(
-                    tuple(float(x) for x in o.center),
+                    (float(o.center[0]), float(o.center[1])),
                     float(o.radius),
                     fill=False,
                     ec="k",
@@ -352,7 +352,7 @@ def plan_figure(result, path: str | Path) -> Path:
         h = [float(x) for x in grid.h]
         for s in result.steps:
             for i, c in s.chosen.items():
-                lo = [float(grid.lo[j]) + c[j] * h[j] for j in range(2)]
+                lo = (float(grid.lo[0]) + c[0] * h[0], float(grid.lo[1]) + c[1] * h[1])
                 ax.add_patch(Rectangle(lo, h[0], h[1], fill=False, ec=colors[i], lw=0.8, zorder=3))
         for i, p in result.trajectories().items():
             exo = result.agents[i].status == "exogenous"
