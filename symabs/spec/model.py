@@ -27,11 +27,15 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..core.errors import HypothesisViolation, ResourceRefusal, SpecError
 from ..core.exact import fraction_str
 from .expressions import Expression
+
+if TYPE_CHECKING:  # the optional sections, parsed by their own modules
+    from .network import Network
+    from .tasks import Tasks
 
 __all__ = [
     "CONSTANT_LABELS",
@@ -289,8 +293,8 @@ class Spec:
     design: DesignParameters | None = None
     source: str = "<string>"
     scenario: Scenario | None = None
-    tasks: Any = None  # symabs.spec.tasks.Tasks: the optional [tasks] section (goals, obstacles)
-    network: Any = None  # symabs.spec.network.Network: the optional [network] section
+    tasks: Tasks | None = None  #: the optional [tasks] section (goals, obstacles)
+    network: Network | None = None  #: the optional [network] section
     text: str = ""  # the TOML text the spec was read from (stores and remote builds keep it)
 
     @property
