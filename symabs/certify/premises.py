@@ -20,7 +20,7 @@ import time
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
-from ..core.exact import fraction_str
+from ..core.exact import Surd, fraction_str
 from ..core.status import Status
 from ..rigorous.calculus import certify_bounds, search_violations
 from ..spec.model import CONSTANT_LABELS
@@ -131,10 +131,12 @@ def _at_most(c: Any, declared: Fraction) -> bool:
     return c is not None and c <= declared
 
 
-def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) -> Obligation:
+def _one(
+    i: str, key: str, value: Fraction, cert: Fraction | Surd | None, reason: str, cex: Any
+) -> Obligation:
     claim = f"agent {i}: {_CLAIM[key]} with {key} = {fraction_str(value)}"
     oid, label = f"bounds.{i}.{key}", CONSTANT_LABELS[key]
-    if _at_most(cert, value):
+    if cert is not None and _at_most(cert, value):
         return Obligation(
             oid,
             label,

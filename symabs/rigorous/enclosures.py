@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ..spec.tree import Op
+from ..spec.expressions import Expression
+from ..spec.tree import Node, Op
 from .interval_arithmetic import (
     _HALF_PI_HI,
     LIBM_ABS,
@@ -306,7 +307,7 @@ def _jvec(parts: list[_J]) -> _J:
     return _J(v, cat([p.t1 for p in parts], -2), cat([p.t2 for p in parts], -2), ok)  # type: ignore[arg-type]
 
 
-def _num(node: Any) -> _J:
+def _num(node: Node) -> _J:
     exact = getattr(node, "exact", None)
     if exact is not None:
         lo, hi = enclose_fraction(Fraction(exact[0]))[0], enclose_fraction(Fraction(exact[1]))[1]
@@ -332,7 +333,7 @@ _BINARY: dict[Op, Any] = {
 }
 
 
-def _ev(node: Any, env: dict[str, _J], order: int) -> _J:
+def _ev(node: Node, env: dict[str, _J], order: int) -> _J:
     """Evaluate a node of :mod:`symabs.spec.tree` (ops as in ``evaluation.evaluate_node``) on jets."""
     op, a = node.op, node.args
     if op == Op.NUM:
@@ -385,7 +386,9 @@ def _batch(pairs: Any) -> tuple[int, ...]:
     return shape
 
 
-def _root(expr: Any, j: _J, shape: tuple[int, ...]) -> tuple[Pair, Pair | None, Pair | None, Any]:
+def _root(
+    expr: Expression, j: _J, shape: tuple[int, ...]
+) -> tuple[Pair, Pair | None, Pair | None, Any]:
     """Broadcast a root jet to (..., n) (a scalar root fills every component)."""
     n = expr.dimension
 
@@ -400,7 +403,9 @@ def _root(expr: Any, j: _J, shape: tuple[int, ...]) -> tuple[Pair, Pair | None, 
     return v, bt(j.t1), bt(j.t2), ok  # type: ignore[return-value]
 
 
-def enclose_expression(expr: Any, boxes: dict[str, Pair], *, jacobian: bool = True) -> Enclosure:
+def enclose_expression(
+    expr: Expression, boxes: dict[str, Pair], *, jacobian: bool = True
+) -> Enclosure:
     """Enclose an :class:`~symabs.spec.expressions.Expression` and its Jacobian on a box.
 
     Parameters
@@ -451,7 +456,7 @@ def enclose_expression(expr: Any, boxes: dict[str, Pair], *, jacobian: bool = Tr
 
 
 def enclose_along(
-    expr: Any, curve: dict[str, tuple[Pair, Pair, Pair]], order: int = 2
+    expr: Expression, curve: dict[str, tuple[Pair, Pair, Pair]], order: int = 2
 ) -> tuple[Pair, Pair | None, Pair | None, np.ndarray]:
     """Enclose ``g(t) = f(x(t))`` and its first ``order`` time derivatives for a curve
     known by enclosures of ``x, x', x''`` (interval Taylor mode along the curve).

@@ -50,7 +50,7 @@ from dataclasses import dataclass, fields
 from fractions import Fraction
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import sympy as sp
 
@@ -58,6 +58,9 @@ from ..core.exact import Surd, fraction_str
 from .bounds import H_closed_form, TheoremBounds
 from .control_bound import ControlBound
 from .times import Enclosure, t_bar
+
+if TYPE_CHECKING:
+    from .design import Design
 
 __all__ = [
     "SYMBOLS",
@@ -706,7 +709,7 @@ class SpecConstraints:
         return {**out, "admissible": self.admissible}
 
 
-def spec_constraints(D: Any) -> SpecConstraints:
+def spec_constraints(D: Design) -> SpecConstraints:
     """The derived constraints with a design's constants (``D = symabs.theory.design.design(spec)``:
     uses ``D.bounds``, ``D.theorem``, ``D.dt``, ``D.dmax``, ``D.rule``, ``D.agents[i].cM``).
 

@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ...spec.tree import Op
+from ...spec.tree import Node, Op
 
 __all__ = [
     "FALLBACK_OPS",
@@ -278,7 +278,7 @@ def _push(tape: dict[str, list], op: int, a: int, b: int, k: int, w: int, t: boo
     return len(tape["op"]) - 1
 
 
-def _emit(node: Any, rd: dict[str, int], tape: dict, consts: list, vargs: list, n: int) -> int:
+def _emit(node: Node, rd: dict[str, int], tape: dict, consts: list, vargs: list, n: int) -> int:
     """Append the subtree of ``node`` to the tape (postorder); returns its index."""
     from ...spec.evaluation import evaluate_node
     from ..enclosures import _ev
