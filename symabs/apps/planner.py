@@ -190,7 +190,7 @@ class PlanResult:
                 "closed_loop": "simulation",
             },
             "dt": fraction_str(D.dt),
-            "grid": list(D.grid.counts),
+            "grid": list(D.required_grid().counts),
             "horizon_steps": self.horizon,
             "steps_taken": len(self.steps),
             "certificate": {"rests_on": list(self.certificate), "status": self.certificate},
@@ -202,7 +202,7 @@ class PlanResult:
             "max_abs_v": max(
                 (v for s in self.steps for v in s.result.max_v.values()), default=None
             ),
-            "vmax": fraction_str(D.spec.bounds.vmax),
+            "vmax": fraction_str(D.constants.vmax),
             "seconds": sec,
             "steps": [s.to_json(D.dt) for s in self.steps],
         }
@@ -313,12 +313,14 @@ def _keys(ag: _Agent, k: int, cells: Mapping, cand: np.ndarray) -> tuple[list, l
     grid = ag.ab.grid
     cur = int(grid.ravel(np.asarray(cells[ag.ab.agent])))
     if ag.done:  # hold: goal cells first
-        goal, h = ag.usable[-1], ag.distance(ag.P - 1, cand)
+        goal, dist = ag.usable[-1], ag.distance(ag.P - 1, cand)
         cost = [float(not goal[s]) for s in cand]
-        return [(0, c, x) for c, x in zip(cost, h, strict=True)], cost, float(not goal[cur])
+        return [(0, c, x) for c, x in zip(cost, dist, strict=True)], cost, float(not goal[cur])
     ph = ag.adv[ag.phase][cand]
+    costs: np.ndarray
     if ag.mode == "time-expanded":
-        cost, now = ag.V[k + 1][ph, cand], float(ag.V[k, ag.phase, cur])
+        assert ag.V is not None  # computed at set-up for this mode
+        costs, now = ag.V[k + 1][ph, cand], float(ag.V[k, ag.phase, cur])
     elif ag.mode == "neighbours frozen":
         indptr, idx = frozen_graph(ag.ab, ag.cells_of(cells), _window(ag, cur, cand), ag.obs)
         d = {
@@ -326,12 +328,12 @@ def _keys(ag: _Agent, k: int, cells: Mapping, cand: np.ndarray) -> tuple[list, l
             for q in {*map(int, ph), ag.phase}
             if q < ag.P
         }
-        cost = np.array([d[q][s] if q < ag.P else 0.0 for s, q in zip(cand, ph, strict=True)])
+        costs = np.array([d[q][s] if q < ag.P else 0.0 for s, q in zip(cand, ph, strict=True)])
         now = float(d[ag.phase][cur])
     else:
-        cost, now = np.full(len(cand), INF), INF
+        costs, now = np.full(len(cand), INF), INF
     h = [float(ag.distance(int(q), np.array([s]))[0]) for s, q in zip(cand, ph, strict=True)]
-    cost, left = [float(c) for c in cost], [ag.P - int(q) for q in ph]
+    cost, left = [float(c) for c in costs], [ag.P - int(q) for q in ph]
     if ag.mode == "time-expanded":
         return list(zip(cost, left, h, strict=True)), cost, now
     return list(zip(left, cost, h, strict=True)), cost, now
@@ -370,7 +372,8 @@ def _joint(grid, order, cands, fixed, dmin2, budget: int):
     keeping min_distance to the agents chosen before and to the fixed (exogenous) cells.
     Returns (choice or None, search exhausted within the budget, agents failing most)."""
     cache: dict = {}
-    fails, chosen, count = dict.fromkeys(order, 0), {}, [0]
+    fails, count = dict.fromkeys(order, 0), [0]
+    chosen: dict[str, tuple[int, ...]] = {}
 
     def go(k: int) -> bool:
         if k == len(order):
@@ -442,7 +445,7 @@ def plan(
     """
     t_setup, say = time.perf_counter(), progress or (lambda s: None)
     run = _setup(certificate, tasks, abstractions, horizon, cl_steps, max_cells, budget)
-    sc, grid = run.D.spec.scenario, run.D.grid
+    sc, grid = run.D.spec.required_scenario, run.D.required_grid()
     x = {a: np.array([float(v) for v in sc.initial[a]]) for a in run.D.spec.agents}
     initial, steps = {a: v.tolist() for a, v in x.items()}, []
     status = _initial_verdict(run, x)
@@ -551,7 +554,7 @@ def _exogenous_cells(D: Design, K: int) -> dict[str, list]:
     """Exact cells of the exogenous agents at t = k dt, k = 0..K (faces go up, as
     :meth:`symabs.model.cells.Grid.cell_of`); leaving the workspace within the horizon is bad
     input (cells are never clipped)."""
-    g = D.grid
+    g = D.required_grid()
     return {
         a: [
             [
@@ -567,7 +570,7 @@ def _exogenous_cells(D: Design, K: int) -> dict[str, list]:
 def _initial_verdict(run: _Run, x: dict[str, np.ndarray]) -> str | None:
     """Before any step: proved infeasibility (any neighbours, any horizon), or a horizon
     proved too short on the time-expanded TS_i (gave up); None: go on."""
-    grid, verdict = run.D.grid, None
+    grid, verdict = run.D.required_grid(), None
     for i, a in run.ag.items():
         if a.task is None:
             continue
@@ -610,14 +613,17 @@ def _over_reach(run: _Run, a: _Agent, cell: int) -> str | None:
     over-approximation of TS_i whose successors of a cell are the cells meeting
     B(x_G, M dt + r_i) (:func:`symabs.apps.export.ball_reach`), avoiding obstacles; None: all are."""
     R = run.D.constants.M * run.D.dt + max(a.ab.r_lower, Fraction(0))
-    miss = ball_reach(run.D.grid, R, ~a.obs, cell, a.usable[a.phase :])
-    return None if miss is None else a.task.regions[a.phase + miss].field
+    miss = ball_reach(run.D.required_grid(), R, ~a.obs, cell, a.usable[a.phase :])
+    if miss is None:
+        return None
+    assert a.task is not None  # only agents with a task are checked
+    return a.task.regions[a.phase + miss].field
 
 
 def _choose(run: _Run, k: int, cells: dict[str, list[int]]):
     """Every controlled agent's ranked candidates, then the joint choice: (choice, cost,
     None) or (None, cost, (reason, agents, exhaustive))."""
-    grid = run.D.grid
+    grid = run.D.required_grid()
     cands, now, after, empty = {}, {}, {}, []
     for i, a in run.ag.items():
         cfg = np.array([[cells[m] for m in a.ab.order]], dtype=np.int64)
@@ -641,8 +647,8 @@ def _choose(run: _Run, k: int, cells: dict[str, list[int]]):
     choice, exhausted, blocked = _joint(grid, pri, cands, fixed, run.dmin2, run.budget)
     if choice is None:
         return None, {}, ("a neighbour blocks", blocked, exhausted)
-    cost = {i: (now[i], after[i][c]) for i, c in choice.items()}
-    return {i: list(c) for i, c in choice.items()}, cost, None
+    costs = {i: (now[i], after[i][c]) for i, c in choice.items()}
+    return {i: list(c) for i, c in choice.items()}, costs, None
 
 
 def _stuck(run: _Run, k: int, why) -> str:
@@ -676,9 +682,10 @@ def _execute(run, k, x, cells, choice, cost, plan_s) -> PlanStep:
     loop_s = time.perf_counter() - t0
     ok = None
     if run.dmin2 is not None:  # at t = (k + 1) dt, on the simulated end states
-        end, cache = [run.D.grid.cell_of(np.array(v)) for v in r.end.values()], {}
+        end = [run.D.required_grid().cell_of(np.array(v)) for v in r.end.values()]
+        cache: dict[Any, bool] = {}
         ok = all(
-            _far(run.D.grid, run.dmin2, end[p], end[q], cache)
+            _far(run.D.required_grid(), run.dmin2, end[p], end[q], cache)
             for p in range(len(end))
             for q in range(p + 1, len(end))
         )
@@ -689,10 +696,10 @@ def _after_step(run: _Run, k: int, x: dict[str, np.ndarray]) -> None:
     """Phases and reached flags at t = k dt; an exogenous cell that differs from the exact
     prediction (a point on a face) replaces it, and time-expanded costs that are stale or
     infinite at the agent's cell are recomputed (once while they stay infinite)."""
-    grid, moved = run.D.grid, False
-    for a in run.exo:
-        if (c := grid.cell_of(x[a]).tolist()) != run.known[a][k]:
-            run.known[a][k], moved = c, True
+    grid, moved = run.D.required_grid(), False
+    for e in run.exo:
+        if (c := grid.cell_of(x[e]).tolist()) != run.known[e][k]:
+            run.known[e][k], moved = c, True
     for a in run.ag.values():
         if a.task is None or a.done:
             continue
@@ -701,6 +708,7 @@ def _after_step(run: _Run, k: int, x: dict[str, np.ndarray]) -> None:
         a.reached = k if a.done else None
         if a.mode != "time-expanded" or a.done or k >= run.K:
             continue
+        assert a.V is not None  # the time-expanded costs exist in this mode
         stale = not math.isfinite(a.V[k, a.phase, cell])
         if moved or (stale and not a.hopeless):
             a.V = _time_costs(a, run.known, run.K, k, cell)

@@ -77,7 +77,7 @@ class PatternTable:
     eps: np.ndarray  # (P,)
     spans: tuple[int, ...]
     shift: np.ndarray
-    _cells: BallCells | None = None
+    _cells: CompactCells | BallCells | None = None
     integrated: int = 0  # patterns integrated (one per orbit of the symmetries)
     #: (representative keys, orbit sizes) when the table was built one orbit at a time
     orbits: tuple[np.ndarray, np.ndarray] | None = None
@@ -412,6 +412,7 @@ def _unfold(
         )
         ranges_in_threads(unfold_orbits, 0, len(own), args, 1 << 16)
         return sizes
+    assert rep is not None and which is not None  # the numpy path's orbits
     P = len(rep)
     for s in range(0, P, ORBIT_CHUNK):
         other = s + np.flatnonzero(which[s : s + ORBIT_CHUNK] > 0)
@@ -479,7 +480,7 @@ def realizable(rel: np.ndarray, counts: tuple[int, ...]) -> np.ndarray:
     cells per axis has: their box of own cells (:func:`own_cells`) is not empty, i.e. per
     axis the members' offsets, the own 0 included, span at most ``count - 1`` cells."""
     lo, hi = own_cells(rel, counts)
-    return (lo <= hi).all(axis=1)
+    return np.asarray((lo <= hi).all(axis=1))
 
 
 def realizable_patterns(counts: tuple[int, ...], members: int) -> int:
