@@ -82,3 +82,29 @@ def test_no_test_imports_conftest():
                 assert node.module != "conftest", path.name
             elif isinstance(node, ast.Import):
                 assert all(a.name != "conftest" for a in node.names), path.name
+
+
+def test_required_sections_name_the_missing_one(section6):
+    """The typed accessors of optional sections raise the input error naming the section
+    (the CLI's exit 2), never an AttributeError on None."""
+    import dataclasses
+
+    import pytest
+
+    from symabs.core.errors import SpecError
+    from symabs.theory.design import design
+
+    assert section6.required_design is section6.design
+    assert section6.required_bounds.vmax == Fraction(5)
+    bare = dataclasses.replace(section6, design=None, scenario=None)
+    with pytest.raises(SpecError, match=r"\[design\]"):
+        bare.required_design  # noqa: B018
+    with pytest.raises(SpecError, match=r"\[scenario\]"):
+        bare.required_scenario  # noqa: B018
+    D = design(section6)
+    assert D.required_grid() is D.grid and D.grid.counts == (44, 44)
+    no_ws = design(
+        dataclasses.replace(section6, system=dataclasses.replace(section6.system, workspace=None))
+    )
+    with pytest.raises(SpecError, match="system.workspace"):
+        no_ws.required_grid()
