@@ -117,8 +117,8 @@ def _cells(ax, grid, cells, color, alpha, zorder):
     PatchCollection of rectangles, without building a patch per cell."""
     from matplotlib.collections import PolyCollection
 
-    h = np.array([float(x) for x in grid.h[:2]])
-    lo = np.array([float(x) for x in grid.lo[:2]])
+    h = grid.h_float[:2]
+    lo = grid.lo_float[:2]
     p0 = lo + np.array([list(c) for c in cells], dtype=np.int64).reshape(-1, 2) * h
     p1 = p0 + ((p0 + h) - p0)
     corners = [(p0, p0), (p1, p0), (p1, p1), (p0, p1)]  # unit_rectangle order
