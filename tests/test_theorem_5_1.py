@@ -25,6 +25,14 @@ def _path_spec(**kw):
     return spec_from({0: [1], 1: [2], 2: []}, m=1, rho=10, **kw)  # N_1^2 nonempty: Theorem 5.1
 
 
+def _without_workspace(spec):
+    """The spec without its workspace: verify skips the agent.i.workspace obligations (the
+    validated integrations that are most of its time here), which no test below reads."""
+    return dataclasses.replace(
+        spec, system=dataclasses.replace(spec.system, workspace=None), scenario=None
+    )
+
+
 def test_theorem_5_1_applies_and_verifies():
     cert = verify(_path_spec())
     js = cert.to_json()
@@ -51,15 +59,8 @@ def test_dt_too_large_is_refuted_with_exact_counterexample():
     st.fractions(Fraction(1, 50), Fraction(1, 2)), st.fractions(Fraction(1, 1000), Fraction(1, 2))
 )
 def test_z3_and_exact_endpoint_checks_agree(dt, dmax):
-    spec = _path_spec()
-    # without the workspace: the agent.i.workspace obligations (validated integrations, most
-    # of verify's time here) are skipped; the control obligations compared do not read it
-    spec = dataclasses.replace(
-        spec,
-        design=dataclasses.replace(spec.design, dt=dt, dmax=dmax),
-        system=dataclasses.replace(spec.system, workspace=None),
-        scenario=None,
-    )
+    spec = _without_workspace(_path_spec())
+    spec = dataclasses.replace(spec, design=dataclasses.replace(spec.design, dt=dt, dmax=dmax))
     cert = verify(spec, falsify=False)
     obl = {o.id: o for o in cert.obligations}
     for i in spec.agents:
@@ -69,7 +70,7 @@ def test_z3_and_exact_endpoint_checks_agree(dt, dmax):
 def test_alpha_not_proved_when_dt_beyond_tbar():
     # t_bar(L1 = L2 = N = 1, cbar = 1/2) = 0.7627...: dt = 9/10 breaks dt < t_bar, so the
     # alpha bound of Proposition 3.10, which rests on it, is reported with the premise's status
-    cert = verify(_path_spec(dt="9/10", dmax="1/100"), falsify=False)
+    cert = verify(_without_workspace(_path_spec(dt="9/10", dmax="1/100")), falsify=False)
     obl = {o.id: o for o in cert.obligations}
     assert obl["dt.below_tbar"].status == "refuted"
     alphas = [
@@ -82,7 +83,7 @@ def test_alpha_not_proved_when_dt_beyond_tbar():
 
 
 def test_tube_refuted_when_lambda_low_exceeds_lambda_high():
-    spec = _path_spec()
+    spec = _without_workspace(_path_spec())
     spec = dataclasses.replace(
         spec,
         design=dataclasses.replace(
