@@ -13,7 +13,8 @@ from support import ROOT
 
 import symabs
 from symabs.core.exact import Surd
-from symabs.spec.model import CONSTANT_LABELS, HYPOTHESES
+from symabs.spec.hypotheses import HYPOTHESES
+from symabs.spec.model import CONSTANT_LABELS
 
 
 def test_version_comes_from_the_project_metadata():

@@ -32,7 +32,8 @@ from typing import Any
 
 from ..core.exact import Surd, dec_floor, frac_of_mpf, fraction_str
 from ..core.status import ExitCode, Status, exit_code_for
-from ..spec.model import HYPOTHESES, Spec
+from ..spec.hypotheses import HYPOTHESES
+from ..spec.model import Spec
 from ..theory.design import AgentDesign, Design, design
 from ..theory.profiles import OptimalZeta, ZeroZeta
 from ..theory.times import g_sign

@@ -24,14 +24,14 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
-from ..core.errors import HypothesisViolation, ResourceRefusal, SpecError
+from ..core.errors import ResourceRefusal, SpecError
 from ..core.exact import fraction_str
 from .expressions import Expression
+from .hypotheses import HYPOTHESES
 
 if TYPE_CHECKING:  # the optional sections, parsed by their own modules
     from .network import Network
@@ -39,9 +39,6 @@ if TYPE_CHECKING:  # the optional sections, parsed by their own modules
 
 __all__ = [
     "CONSTANT_LABELS",
-    "HYPOTHESES",
-    "Hypothesis",
-    "hypothesis",
     "Spec",
     "System",
     "Agent",
@@ -78,128 +75,6 @@ class Agent:
 
 #: The paper's label of each constant of ``[bounds]`` (the one home of the mapping).
 CONSTANT_LABELS = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2"}
-
-
-@dataclass(frozen=True)
-class Hypothesis:
-    """A hypothesis of the paper on the spec's numbers: the one list :data:`HYPOTHESES` is what
-    the spec check (:meth:`Spec.check_hypotheses`), the design (:func:`symabs.theory.design.design`)
-    and verify's ``hyp.*`` obligations (:mod:`symabs.certify.verify`) decide.
-
-    ``reads`` names the values it needs (``vmax, M, lambda_low, lambda_high, cbar, m, dt,
-    dmax``); when one is None (omitted, to be chosen or certified) the hypothesis is not
-    decided there.  ``holds`` and ``margin`` take those values, exactly (Fractions); ``field``
-    is the spec field an input error names.
-
-    Examples
-    --------
-    >>> h = next(h for h in HYPOTHESES if h.id == "hyp.lambdas")
-    >>> h.decide({"lambda_low": Fraction(2, 5), "lambda_high": Fraction(1)})
-    (False, Fraction(0, 1))
-    """
-
-    id: str
-    label: str
-    statement: str
-    reads: tuple[str, ...]
-    holds: Callable[..., bool]
-    margin: Callable[..., Fraction]
-    blame: Callable[..., str]  #: the field to name when it fails (``design.lambda_high``)
-    requirement: str  #: the sentence of the message, "Theorem 5.1 requires ..."
-
-    def values(self, values: Mapping[str, Any]) -> tuple[Any, ...] | None:
-        """The values the hypothesis reads, or None when one of them is missing."""
-        got = tuple(values.get(k) for k in self.reads)
-        return None if any(v is None for v in got) else got
-
-    def decide(self, values: Mapping[str, Any]) -> tuple[bool, Fraction] | None:
-        """``(holds, margin)`` exactly, or None when a value it reads is missing."""
-        got = self.values(values)
-        if got is None:
-            return None
-        return bool(self.holds(*got)), Fraction(self.margin(*got))
-
-    def violation(self, values: Mapping[str, Any]) -> HypothesisViolation | None:
-        """The input error naming field, value and label when it fails, else None."""
-        got = self.values(values)
-        if got is None or self.holds(*got):
-            return None
-        shown = ", ".join(f"{k}={fraction_str(v)}" for k, v in zip(self.reads, got, strict=True))
-        return HypothesisViolation(
-            f"{self.requirement} ({self.label}); got {shown}",
-            label=self.label,
-            field=self.blame(*got),
-        )
-
-
-#: The hypotheses of Theorems 5.1/5.5 on the spec's numbers, in the order they are checked.
-HYPOTHESES: tuple[Hypothesis, ...] = (
-    Hypothesis(
-        "hyp.vmax_lt_M",
-        "input:bound",
-        "v_max < M",
-        ("vmax", "M"),
-        lambda v, M: v < M,
-        lambda v, M: M - v,
-        lambda v, M: "bounds.vmax",
-        "the paper requires v_max < M",
-    ),
-    Hypothesis(
-        "hyp.lambdas",
-        "zeta:and:lambdas",
-        "0 <= lambda_low <= lambda_high < 1",
-        ("lambda_low", "lambda_high"),
-        lambda lo, hi: 0 <= lo <= hi < 1,
-        lambda lo, hi: 1 - hi,
-        lambda lo, hi: "design.lambda_high" if not hi < 1 else "design.lambda_low",
-        "Theorem 5.1 requires 0 <= lambda_low <= lambda_high < 1",
-    ),
-    Hypothesis(
-        "hyp.cbar",
-        "time:tbar",
-        "0 < cbar < 1",
-        ("cbar",),
-        lambda c: 0 < c < 1,
-        lambda c: min(c, 1 - c),
-        lambda c: "design.cbar",
-        "Theorem 5.1 requires cbar in (0, 1)",
-    ),
-    Hypothesis(
-        "hyp.m",
-        "mneighbor:set:ordering",
-        "m >= 1",
-        ("m",),
-        lambda m: m >= 1,
-        lambda m: Fraction(m),
-        lambda m: "design.m",
-        "the degree of decentralization requires m >= 1",
-    ),
-    Hypothesis(
-        "hyp.dt",
-        "deltat:interval",
-        "dt > 0",
-        ("dt",),
-        lambda dt: dt > 0,
-        lambda dt: dt,
-        lambda dt: "design.dt",
-        "Theorem 5.1 requires dt > 0",
-    ),
-    Hypothesis(
-        "hyp.dmax",
-        "dmax:interval",
-        "d_max > 0",
-        ("dmax",),
-        lambda d: d > 0,
-        lambda d: d,
-        lambda d: "design.dmax",
-        "Theorem 5.1 requires dmax > 0",
-    ),
-)
-
-
-def hypothesis(hid: str) -> Hypothesis:
-    """The hypothesis of :data:`HYPOTHESES` with id ``hid`` (e.g. ``"hyp.cbar"``)."""
-    return next(h for h in HYPOTHESES if h.id == hid)
 
 
 @dataclass(frozen=True)
@@ -345,7 +220,8 @@ class Spec:
         return self.scenario
 
     def hypothesis_values(self) -> dict[str, Any]:
-        """The numbers the :data:`HYPOTHESES` read, as declared (None when omitted)."""
+        """The numbers the :data:`~symabs.spec.hypotheses.HYPOTHESES` read, as declared (None
+        when omitted)."""
         b, d = self.bounds, self.design
         out: dict[str, Any] = {}
         if b is not None:
@@ -357,9 +233,10 @@ class Spec:
         return out
 
     def check_hypotheses(self) -> None:
-        """Raise :class:`HypothesisViolation` if the declared numbers break one of the
-        :data:`HYPOTHESES`: v_max < M (below input:bound), 0 <= lambda_low <= lambda_high < 1
-        (zeta:and:lambdas), cbar in (0, 1) (time:tbar), m >= 1, dt > 0, dmax > 0.
+        """Raise :class:`~symabs.core.errors.HypothesisViolation` if the declared numbers break
+        one of the :data:`~symabs.spec.hypotheses.HYPOTHESES`: v_max < M (below input:bound),
+        0 <= lambda_low <= lambda_high < 1 (zeta:and:lambdas), cbar in (0, 1) (time:tbar),
+        m >= 1, dt > 0, dmax > 0.
         """
         values = self.hypothesis_values()
         for h in HYPOTHESES:

@@ -35,7 +35,8 @@ from ..model.agent_classes import AgentClasses, agent_classes, csr_of, zero_devi
 from ..model.cells import Grid
 from ..rigorous.calculus import certify_bounds
 from ..rigorous.integrate import lipschitz_upper
-from ..spec.model import CONSTANT_LABELS, ZETA_RULES, DesignParameters, Spec, hypothesis
+from ..spec.hypotheses import hypothesis
+from ..spec.model import CONSTANT_LABELS, ZETA_RULES, DesignParameters, Spec
 from .bounds import Constants, TheoremBounds, alpha_coefficient
 from .control_bound import ControlBound
 from .profiles import Zeta, make_zeta, optimal_zeta
