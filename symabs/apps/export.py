@@ -44,7 +44,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -54,6 +54,8 @@ import numpy as np
 
 from ..core.errors import ResourceRefusal, SpecError
 from ..engine.transys import AgentAbstraction, TransitionTable
+from ..model.cells import BallCells, ball_cells
+from .bulk_io import BLOCK, complete_files, decimal_lines
 
 __all__ = [
     "EXPORT_LIMIT",
@@ -78,6 +80,7 @@ __all__ = [
 
 EXPORT_LIMIT = 2**30
 Source = AgentAbstraction | TransitionTable
+Progress = Callable[[float], None]
 
 
 def posts_many(ab: AgentAbstraction, cfg: np.ndarray, chunk: int = 256):
@@ -227,14 +230,7 @@ def frozen_posts_many(source: Source, configurations: Sequence[Any]) -> list[tup
     others = [_others(ab, c) for c in configurations]
     own = grid.unravel(np.arange(N))
     if tab is not None:
-        out = []
-        for o in others:
-            member = [np.arange(N)] + [np.full(N, int(grid.ravel(c))) for c in o]
-            succ = [tab.successors(int(k)) for k in np.ravel_multi_index(tuple(member), (N,) * A)]
-            lens = np.array([len(x) for x in succ], dtype=np.int64)
-            cells = np.concatenate([np.asarray(x, dtype=np.int64).reshape(-1, n) for x in succ])
-            out.append((lens, grid.ravel(cells) if len(cells) else np.zeros(0, np.int64)))
-        return out
+        return [_table_posts(tab, o) for o in others]
     cfg = np.empty((len(others), N, A, n), dtype=np.int64)
     cfg[:, :, 0] = own
     for j, o in enumerate(others):
@@ -247,6 +243,29 @@ def frozen_posts_many(source: Source, configurations: Sequence[Any]) -> list[tup
         (lens[j * N : (j + 1) * N], flat[starts[j * N] : ends[(j + 1) * N - 1]])
         for j in range(len(others))
     ]
+
+
+def _table_posts(tab: TransitionTable, others: list[list[int]]):
+    """:func:`frozen_posts` from a built table, all own cells at once: the pattern table's
+    successor offsets shifted to each own cell, or the one rule on the stored centres."""
+    ab = tab.abstraction
+    grid = ab.grid
+    N = grid.n_cells
+    own = np.arange(N)
+    if tab.patterns is not None:
+        cfg = np.empty((N, ab.n_members, grid.dimension), dtype=np.int64)
+        cfg[:, 0] = grid.unravel(own)
+        for k, c in enumerate(others, 1):
+            cfg[:, k] = c
+        rc = tab.patterns.cells(tab.patterns.key(cfg))
+        o = cfg[:, 0, :]
+        bc = BallCells(rc.cols + o[:, None, :-1], rc.k0 + o[:, -1:], rc.k1 + o[:, -1:], grid.counts)
+    else:
+        member = [own] + [np.full(N, int(grid.ravel(c))) for c in others]
+        idx = np.ravel_multi_index(tuple(member), (N,) * ab.n_members)
+        bc = ball_cells(grid, tab.centers[idx], ab.radius_for(tab.eps[idx]))
+    rows, cells = bc.selected()
+    return np.bincount(rows, minlength=N), grid.ravel(cells) if len(cells) else rows[:0]
 
 
 def _label(ab: AgentAbstraction, others: list[list[int]]) -> str:
@@ -316,7 +335,8 @@ def write_networkx(
 
     g = to_networkx(source, neighbours, limit_bytes)
     out = Path(path)
-    out.write_text(json.dumps(nx.node_link_data(g, edges="edges")) + "\n")
+    with complete_files(out) as (tmp,):
+        tmp.write_text(json.dumps(nx.node_link_data(g, edges="edges")) + "\n")
     return out
 
 
@@ -325,6 +345,111 @@ def read_networkx(path: str | Path):
     import networkx as nx
 
     return nx.node_link_graph(json.loads(Path(path).read_text()), directed=True, edges="edges")
+
+
+def _reverse_patterns(ab: AgentAbstraction, pt: Any):
+    """The reverse patterns of :func:`_scots_transposed` as CSR over pattern keys:
+    ``(tptr, u)``, the offsets u of T(q) in rows ``tptr[q] .. tptr[q + 1]``, each row in
+    decreasing SCOTS weight ``u @ NN``."""
+    grid = ab.grid
+    n, A = grid.dimension, ab.n_members
+    spans = np.array(pt.spans, dtype=np.int64).reshape(A - 1, n)
+    P = int(np.prod(spans))
+    keys = np.arange(P)
+    digits = np.stack(np.unravel_index(keys, spans.ravel()), axis=1).reshape(P, A - 1, n)
+    rc = pt.cells(keys)  # S(p): offsets from the own cell, columns x last-axis ranges
+    cnt = np.maximum(rc.k1 - rc.k0 + 1, 0).ravel()
+    pq = np.repeat(np.arange(rc.k0.size), cnt)
+    first = np.repeat(np.cumsum(cnt) - cnt, cnt)
+    last = np.repeat(rc.k0.ravel(), cnt) + np.arange(len(pq)) - first
+    u = np.concatenate([rc.cols.reshape(rc.k0.size, n - 1)[pq], last[:, None]], axis=1)
+    qd = digits[pq // max(rc.k0.shape[1], 1)] - u[:, None, :]  # q = p - u, as key digits
+    ok = ((qd >= 0) & (qd < spans)).all(axis=(1, 2))
+    qkey, u = (qd[ok] * _weights(spans)).sum(axis=(1, 2)), u[ok]
+    lin = u @ np.cumprod([1, *grid.counts[:-1]]).astype(np.int64)
+    order = np.lexsort((-lin, qkey))
+    return np.searchsorted(qkey[order], np.arange(P + 1)), u[order]
+
+
+def _weights(spans: np.ndarray) -> np.ndarray:
+    """The mixed-radix weights of pattern-key digits (last digit fastest), shaped as spans."""
+    flat = spans.ravel()
+    return np.cumprod([1, *flat[::-1][:-1]])[::-1].reshape(spans.shape).astype(np.int64)
+
+
+def _scots_transposed(ab: AgentAbstraction, pt: Any, progress: Progress | None):
+    """The arrays of SCOTS's ``TransitionFunction`` over every neighbour configuration of
+    a translation-invariant agent, built in SCOTS's order without a sort.
+
+    Post_i(l; g) = l + S(g - l) for the successor offsets S(p) of offset pattern p (the
+    pattern table, Definition 3.15 with the one rule), so l is a pre state of post state k
+    under input g iff u = k - l lies in S(q + u) with q = g - k: the pre states of (k, g)
+    are k - u over the "reverse pattern" T(q) = {u : u in S(q + u)}, inside the grid
+    (:func:`_reverse_patterns`; listing T(g - k) in decreasing SCOTS weight of u gives the
+    pre states ascending).  Inside-ness is one lookup: in a grid padded by R >= |u| per
+    axis, the padded id of k - u maps to its SCOTS id or -1."""
+    grid = ab.grid
+    counts, A, N = np.array(grid.counts, dtype=np.int64), ab.n_members, grid.n_cells
+    M = N ** (A - 1)
+    tptr, u = _reverse_patterns(ab, pt)
+    spans = np.array(pt.spans, dtype=np.int64).reshape(A - 1, grid.dimension)
+    shift = np.array(pt.shift, dtype=np.int64).reshape(spans.shape)
+    weight = _weights(spans)
+    cells = grid.unravel(np.arange(N))
+    gkey = np.zeros(M, dtype=np.int64)  # key(g - k) = gkey[j] - kkey[k] (q is in span)
+    for i in range(A - 1):  # input j: the others' flat cells, row-major (itertools.product)
+        gi = np.unravel_index(np.arange(M), (N,) * (A - 1))[i]
+        gkey += (cells[gi] + shift[i]) @ weight[i]
+    post = np.stack(np.unravel_index(np.arange(N), grid.counts, order="F"), axis=1)
+    kkey = post @ weight.sum(axis=0)
+    R = np.abs(u).max(axis=0, initial=0)
+    wide = counts + 2 * R
+    pw = np.cumprod([1, *wide[:-1]]).astype(np.int64)
+    sid_of = np.full(int(np.prod(wide)), -1, dtype=np.int64)
+    kpad = (post + R) @ pw
+    sid_of[kpad] = np.arange(N)
+    plin = u @ pw
+    no_pre, no_post, parts = np.empty(N * M, dtype=np.int64), np.zeros(N * M, np.int64), []
+    step = max(1, (1 << 18) // M)
+    for k0 in range(0, N, step):
+        ks = np.arange(k0, min(N, k0 + step))
+        q = (gkey[None, :] - kkey[ks, None]).ravel()
+        a, ln = tptr[q], tptr[q + 1] - tptr[q]
+        ends = np.cumsum(ln)
+        e = np.repeat(a - ends + ln, ln) + np.arange(int(ends[-1]))
+        sid = sid_of[np.repeat(kpad[ks], ln.reshape(len(ks), M).sum(axis=1)) - plin[e]]
+        bad = np.flatnonzero(sid < 0)  # outside the grid: few, near its faces
+        no_pre[k0 * M : k0 * M + len(q)] = ln - np.bincount(
+            np.searchsorted(ends, bad, side="right"), minlength=len(q)
+        )
+        j = np.repeat(np.tile(np.arange(M), len(ks)), ln)
+        if len(bad):
+            sid, j = np.delete(sid, bad), np.delete(j, bad)
+        lo, hi = (int(sid.min()), int(sid.max()) + 1) if len(sid) else (0, 0)
+        no_post[lo * M : hi * M] += np.bincount((sid - lo) * M + j, minlength=(hi - lo) * M)
+        parts.append(sid.astype(np.int32 if N < 2**31 else np.int64))
+        if progress:
+            progress(0.8 * min(N, k0 + step) / N)
+    return no_pre, no_post, parts
+
+
+def _scots_sorted(source: Source, confs: list[list[list[int]]]):
+    """SCOTS's arrays for the given neighbour configurations (any agent): the transitions
+    listed per input and sorted into SCOTS's order (post state, input, pre state)."""
+    ab, _ = _split(source)
+    grid = ab.grid
+    N, M = grid.n_cells, len(confs)
+    sid = scots_ids(grid.counts, grid.unravel(np.arange(N)))  # row-major flat -> SCOTS id
+    pre, inp, post = [], [], []
+    for j, (lens, flat) in enumerate(frozen_posts_many(source, confs)):
+        pre.append(np.repeat(sid, lens))
+        inp.append(np.full(int(lens.sum()), j, dtype=np.int64))
+        post.append(sid[flat])
+    pre, inp, post = (np.concatenate(x) for x in (pre, inp, post))
+    order = np.lexsort((pre, post * M + inp))
+    no_pre = np.bincount(post * M + inp, minlength=N * M)
+    no_post = np.bincount(pre * M + inp, minlength=N * M)
+    return no_pre, no_post, [pre[order]]
 
 
 # -- SCOTS v0.2 -------------------------------------------------------------------------------
@@ -356,12 +481,17 @@ def write_scots(
     source: Source,
     inputs: Sequence[Mapping[str, Any] | Sequence[Any]] | None = None,
     limit_bytes: int = EXPORT_LIMIT,
+    progress: Progress | None = None,
 ) -> dict[str, Path]:
     """Write ``grid.scs``, ``tf.scs`` and ``inputs.json`` into ``directory``.
 
     ``inputs`` are the neighbour configurations to export (SCOTS's input dimension; default:
-    all configurations of the other members, refused with the estimate when too big)."""
-    ab, _ = _split(source)
+    all configurations of the other members, refused with the estimate when too big).  All
+    inputs of a translation-invariant agent take :func:`_scots_transposed` (no sort), others
+    the sorted listing; the text is written in bulk (:func:`decimal_lines`), each file under
+    a temporary name renamed when all three are complete (:func:`complete_files`).
+    ``progress`` is called with the fraction done."""
+    ab, tab = _split(source)
     grid = ab.grid
     confs = _all_inputs(ab, limit_bytes) if inputs is None else [_others(ab, c) for c in inputs]
     if not confs:
@@ -372,39 +502,40 @@ def write_scots(
         _estimate(ab, M, 8, 24),
         limit_bytes,
     )
-    sid = scots_ids(grid.counts, grid.unravel(np.arange(N)))  # row-major flat -> SCOTS id
-    pre, inp, post = [], [], []
-    for j, (lens, flat) in enumerate(frozen_posts_many(source, confs)):
-        pre.append(np.repeat(sid, lens))
-        inp.append(np.full(int(lens.sum()), j, dtype=np.int64))
-        post.append(sid[flat])
-    pre, inp, post = (np.concatenate(x) for x in (pre, inp, post))
-    T = len(pre)
-    order = np.lexsort((pre, post * M + inp))
-    no_pre = np.bincount(post * M + inp, minlength=N * M)
-    no_post = np.bincount(pre * M + inp, minlength=N * M)
+    if inputs is None and ab.use_patterns and ab.n_members > 1:
+        pt = tab.patterns if tab is not None and tab.patterns is not None else ab.patterns()
+        no_pre, no_post, pre = _scots_transposed(ab, pt, progress)
+    else:
+        no_pre, no_post, pre = _scots_sorted(source, confs)
+    T = sum(len(x) for x in pre)
     ptr = np.concatenate([[0], np.cumsum(no_pre)[:-1]])
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
-    _write_grid(out / "grid.scs", grid)
-    head = ["#SCOTS:v0.2", "#TYPE:TRANSITIONFUNCTION"]
-    for name, v in (("NO_STATES", N), ("NO_INPUTS", M), ("NO_TRANS", T)):
-        head += [f"#MEMBER:{name}", str(v)]
-    with open(out / "tf.scs", "w") as fh:
-        fh.write("\n".join(head) + "\n")
-        for name, arr in (
-            ("NO_PRE", no_pre),
-            ("NO_POST", no_post),
-            ("PRE_PTR", ptr),
-            ("PRE", pre[order]),
-        ):
-            fh.write(f"#ARRAY:{name}\n#BEGIN:{len(arr)}\n")
-            if len(arr):
-                np.savetxt(fh, arr.reshape(-1, 1), fmt="%d")
-            fh.write("#END\n")
-    meta = _inputs_json(ab, confs, T)
-    (out / "inputs.json").write_text(json.dumps(meta, indent=1) + "\n")
-    return {"grid": out / "grid.scs", "transitions": out / "tf.scs", "inputs": out / "inputs.json"}
+    names = {"grid": out / "grid.scs", "transitions": out / "tf.scs", "inputs": out / "inputs.json"}
+    with complete_files(*names.values()) as (g, tf, js):
+        _write_grid(g, grid)
+        head = ["#SCOTS:v0.2", "#TYPE:TRANSITIONFUNCTION"]
+        for name, v in (("NO_STATES", N), ("NO_INPUTS", M), ("NO_TRANS", T)):
+            head += [f"#MEMBER:{name}", str(v)]
+        done, total = 0, 3 * N * M + T
+        with open(tf, "wb") as fh:
+            fh.write(("\n".join(head) + "\n").encode())
+            for name, parts in (
+                ("NO_PRE", [no_pre]),
+                ("NO_POST", [no_post]),
+                ("PRE_PTR", [ptr]),
+                ("PRE", pre),
+            ):
+                fh.write(f"#ARRAY:{name}\n#BEGIN:{sum(len(x) for x in parts)}\n".encode())
+                for part in parts:
+                    for s, text in enumerate(decimal_lines(part)):
+                        fh.write(text)
+                        if progress:
+                            done += min(BLOCK, len(part) - s * BLOCK)
+                            progress(0.8 + 0.2 * done / total)
+                fh.write(b"#END\n")
+        js.write_text(json.dumps(_inputs_json(ab, confs, T), indent=1) + "\n")
+    return names
 
 
 def _write_grid(path: Path, grid: Any) -> None:
@@ -543,6 +674,7 @@ def export(
     neighbours: Mapping[str, Any] | Sequence[Any] | None = None,
     inputs: Sequence[Any] | None = None,
     limit_bytes: int = EXPORT_LIMIT,
+    progress: Progress | None = None,
 ) -> list[Path]:
     """One entry point for ``symabs table --export PATH --format networkx|scs``: networkx
     needs ``neighbours``; scs writes into the directory ``path`` (``inputs`` default all)."""
@@ -553,5 +685,5 @@ def export(
             )
         return [write_networkx(path, source, neighbours, limit_bytes)]
     if fmt == "scs":
-        return list(write_scots(path, source, inputs, limit_bytes).values())
+        return list(write_scots(path, source, inputs, limit_bytes, progress).values())
     raise SpecError("format", fmt, "expected 'networkx' or 'scs'")

@@ -498,6 +498,11 @@ def cmd_table(args: argparse.Namespace) -> int:
         )
         for p in posts:
             _print_post(args, p)
+        ex = info.get("export")
+        if ex is not None and "seconds" in ex:
+            print(
+                f"exported TS_{args.agent} as {ex['format']} to {ex['path']} in {ex['seconds']} s"
+            )
     return 0
 
 
@@ -522,25 +527,49 @@ def _json_flag(flag: str, text: str | None) -> Any:
 def _export_table(
     args: argparse.Namespace, ab: Any, tab: Any, info: dict, path: Path, nb: Any = None
 ) -> None:
-    """``--export FILE [--format json|networkx|scs]`` (default from the suffix, else json)."""
+    """``--export FILE [--format json|networkx|scs]`` (default from the suffix, else json).
+
+    The JSON export lists the first ``--limit`` configurations; when that is not all of
+    them it says so (``"truncated": true``, ``written``, ``of``) and so does the terminal.
+    Every file is written under a temporary name and renamed when complete."""
+    from ..apps.bulk_io import complete_files
+
     fmt = args.format or {".scs": "scs", ".gpickle": "networkx"}.get(path.suffix, "json")
     if path.suffix == ".json" and args.format is None and args.neighbours:
         fmt = "networkx"
     if fmt == "json":
+        written = min(args.limit, tab.n_configurations)
         rows = [
             {"configuration": tab.configuration(k), "successors": tab.successors(k)}
-            for k in range(min(args.limit, tab.n_configurations))
+            for k in range(written)
         ]
-        path.write_text(json_text({**info, "explicit": rows}, indent=None) + "\n")
+        cut = {"truncated": written < tab.n_configurations, "written": written}
+        cut["of"] = tab.n_configurations
+        with complete_files(path) as (tmp,):
+            tmp.write_text(json_text({**info, **cut, "explicit": rows}, indent=None) + "\n")
+        info["export"] = {"path": str(path), "format": fmt, **cut}
+        if cut["truncated"]:
+            _say(
+                f"{path}: the first {written:,} of {tab.n_configurations:,} configurations "
+                "(truncated: raise --limit for more)"
+            )
         return
     from ..apps.export import export
 
+    t0 = time.perf_counter()
+    progress = Progress(f"{fmt} export of agent {args.agent}", quiet=args.quiet)
     try:
-        export(ab, path, fmt, neighbours=nb)
+        files = export(tab, path, fmt, neighbours=nb, progress=progress)
     except SpecError as exc:
         if exc.field in ("neighbours", "inputs", "format"):
             raise BadArgument(f"--{exc.field}", exc.value, exc.problem) from exc
         raise
+    info["export"] = {
+        "path": str(path),
+        "format": fmt,
+        "files": [str(f) for f in files],
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
 
 
 def check_out_dir(text: str) -> Path:
