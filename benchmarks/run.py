@@ -30,6 +30,8 @@ plan_section6, plan_formation20   the decentralized planner on the two planning 
                     success, steps, planning time per step, closed-loop time
 verify_100k_m2, verify_100k_m3, store_build_1000, store_post   network scale and the store
                     (benchmarks/network.py: its docstring describes them)
+export_scs_agent1   the SCOTS export of agent 1 of Section 6 beside SCOTS's own writer
+                    (benchmarks/export.py)
 """
 
 from __future__ import annotations
@@ -546,6 +548,7 @@ def main() -> None:
             "corollary",
             "plan",
             "network",
+            "export",
         ],
     )
     ap.add_argument(
@@ -580,6 +583,11 @@ def main() -> None:
         import network
 
         network.main(a.quick)
+    if a.case in (None, "export"):
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import export
+
+        export.main(a.quick)
 
 
 if __name__ == "__main__":

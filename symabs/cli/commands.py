@@ -556,7 +556,7 @@ def _export_table(
         return
     from ..apps.export import export
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     progress = Progress(f"{fmt} export of agent {args.agent}", quiet=args.quiet)
     try:
         files = export(tab, path, fmt, neighbours=nb, progress=progress)
@@ -569,6 +569,7 @@ def _export_table(
         "format": fmt,
         "files": [str(f) for f in files],
         "seconds": round(time.perf_counter() - t0, 3),
+        "cpu_seconds": round(time.process_time() - c0, 3),
     }
 
 
