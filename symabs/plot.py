@@ -1,36 +1,56 @@
-"""All drawing (matplotlib, optional extra ``plot``).
+"""All drawing (matplotlib, optional extra ``plot``); every function returns the
+:class:`~matplotlib.figure.Figure` it drew (and saves it when given a path).
 
-* :func:`control_bounds_figure` -- per agent, the worst-case control
-  magnitude over [0, dt] split into its terms against v_max: Figures
-  fig:control:bounds and fig:remaining:control with the spec's numbers.
-* :func:`section6_figure` -- the figure Section 6 describes: agent 2's sampled
-  trajectory as circles, reachable cells of agent 3 blue, of agent 1 magenta,
-  the chosen cells of agent 3 red, the reachable cells of agent 4 yellow;
-  one panel per design (e.g. m = 1 and m = 2 side by side).
-* :func:`plot_admissible_region` -- the admissible (dt, d_max) region of a design from the
-  derived constraints of :mod:`symabs.theory.derivations` (deltat:interval, dmax:interval).
+* :func:`section6_figure` -- the figure Section 6 describes (sec:example): agent 2's
+  sampled positions, the reachable cells of agents 3 (blue), 1 (magenta) and 4 (yellow), the
+  chosen cells of agent 3 red; one panel per design.  In every dimension: n = 2 as the
+  paper's plane, n = 1 as a space-time plot (x against t, the cells reachable at t = k dt as
+  bands around k dt), n >= 3 as 2-D projections (one panel per pair of axes).
+* :func:`control_bounds_figure` -- the worst-case control over [0, dt] split into the
+  terms of (feedback:ki) against v_max (fig:control:bounds, fig:remaining:control), one
+  panel per class of agents with identical bounds, on a grid.
+* :func:`study_figure`, :func:`plot_admissible_region`, :func:`plan_figure`,
+  :func:`plan_animation` -- ``study --plot``, the admissible (dt, d_max) region
+  (deltat:interval, dmax:interval), ``plan``'s plan.png and plan.gif.
+
+Every agent has one colour and one glyph (:func:`agent_styles`) and one legend entry; a
+cell that several agents share is drawn as outlines (one per agent, inset), never as a
+blend of colours; axes are labelled with their units (the spec's units: the paper's
+systems carry none).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import itertools
+import math
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .apps.reach import ScenarioResult
 from .certify.verify import Certificate
 
-__all__ = ["new_figure", "control_bounds_figure", "section6_figure", "plot_admissible_region"]
+__all__ = [
+    "AgentStyle",
+    "agent_styles",
+    "new_figure",
+    "control_bounds_figure",
+    "section6_figure",
+    "scenario_styles",
+    "plot_admissible_region",
+]
+
+TIME_LABEL = "t (time units of the spec)"
+SPEED_UNIT = "spec units per time unit"
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+def space_label(axis: int) -> str:
+    """The label of state axis ``axis`` (0-based): ``x_1 (spec units)`` ..."""
+    return f"x_{axis + 1} (spec units)"
 
 
 def new_figure(**kw):
@@ -42,6 +62,11 @@ def new_figure(**kw):
     fig = Figure(figsize=kw.pop("figsize", None))
     FigureCanvasAgg(fig)
     return fig, fig.subplots(**kw)
+
+
+def _save(fig, path: str | Path | None, dpi: int) -> None:
+    if path is not None:
+        fig.savefig(Path(path), dpi=dpi)
 
 
 def _place(
@@ -59,6 +84,135 @@ def _place(
     )
 
 
+# -- agents: one colour and one glyph each ----------------------------------------------------
+GLYPHS = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">", "h", "p")
+TAB10 = tuple(f"tab:{c}" for c in "blue orange green red purple brown pink gray olive cyan".split())
+
+
+@dataclass(frozen=True)
+class AgentStyle:
+    """How one agent is drawn: its colour (a matplotlib colour) and its marker glyph."""
+
+    color: Any
+    glyph: str
+
+
+def agent_styles(
+    ids: Sequence[str], colors: Mapping[str, Any] | None = None
+) -> dict[str, AgentStyle]:
+    """One colour and one glyph per agent, in the order of ``ids``: the colours given in
+    ``colors`` (e.g. the spec's ``[scenario] colors``), the others from tab10 (colours not
+    given already) for at most 10 agents, else from the ``turbo`` colormap; the glyphs
+    cycle through :data:`GLYPHS`.
+
+    Examples
+    --------
+    >>> s = agent_styles(["1", "2", "3"], {"3": "blue"})
+    >>> [(s[i].color, s[i].glyph) for i in "123"]
+    [('tab:blue', 'o'), ('tab:orange', 's'), ('blue', '^')]
+    >>> len({agent_styles([str(k) for k in range(20)])[str(k)].color for k in range(20)})
+    20
+    """
+    given = dict(colors or {})
+    free = [i for i in ids if i not in given]
+    if len(ids) <= len(TAB10):
+        taken = {str(c).removeprefix("tab:") for c in given.values()}
+        palette = [c for c in TAB10 if c.removeprefix("tab:") not in taken] or list(TAB10)
+    else:
+        from matplotlib import colormaps
+
+        cmap = colormaps["turbo"]
+        palette = [cmap(float(x)) for x in np.linspace(0.05, 0.95, max(1, len(free)))]
+    pick = dict(zip(free, itertools.cycle(palette), strict=False))
+    return {
+        i: AgentStyle(given.get(i, pick.get(i)), GLYPHS[k % len(GLYPHS)]) for k, i in enumerate(ids)
+    }
+
+
+def _names(ids: Sequence[str], most: int = 6) -> str:
+    """``agents 1, 3 and 4`` (at most ``most`` named, then how many more)."""
+    ids = list(ids)
+    if len(ids) == 1:
+        return f"agent {ids[0]}"
+    shown = ", ".join(ids[:most]) if len(ids) > most else ", ".join(ids[:-1]) + f" and {ids[-1]}"
+    return f"agents {shown}" + (f" and {len(ids) - most} more" if len(ids) > most else "")
+
+
+def _proxy(style: AgentStyle, label: str, ls: str = "-"):
+    """A legend entry for an agent: its colour, line and glyph."""
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], color=style.color, marker=style.glyph, ls=ls, ms=6, label=label)
+
+
+def _legend(ax, handles: list, n_agents: int) -> None:
+    if n_agents > 6:  # many agents: beside the panel, in columns
+        ax.legend(
+            handles=handles,
+            fontsize=6,
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            ncol=1 + len(handles) // 22,
+        )
+    else:
+        ax.legend(handles=handles, fontsize=7, loc="lower left", framealpha=0.85)
+
+
+# -- cells as rectangles ------------------------------------------------------------------------
+def _boxes(ax, lo, hi, *, face="none", edge="none", alpha=1.0, lw=0.0, zorder=1):
+    """Axis-aligned rectangles ``lo .. hi`` ((k, 2) corners) as one PolyCollection."""
+    from matplotlib.collections import PolyCollection
+
+    lo, hi = np.asarray(lo, dtype=float).reshape(-1, 2), np.asarray(hi, dtype=float).reshape(-1, 2)
+    corners = [
+        (lo[:, 0], lo[:, 1]),
+        (hi[:, 0], lo[:, 1]),
+        (hi[:, 0], hi[:, 1]),
+        (lo[:, 0], hi[:, 1]),
+    ]
+    verts = np.stack([np.stack(c, axis=-1) for c in corners], axis=1)
+    pc = PolyCollection(
+        verts, facecolors=face, edgecolors=edge, alpha=alpha, linewidths=lw, zorder=zorder
+    )
+    ax.add_collection(pc)
+    return pc
+
+
+def _plane(grid, axes: tuple[int, int]) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """Corners of projected cells (k, 2) of ``grid`` in the plane of ``axes``."""
+    h = np.array([float(grid.h[a]) for a in axes])
+    lo = np.array([float(grid.lo[a]) for a in axes])
+
+    def box(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p0 = lo + np.asarray(keys, dtype=float).reshape(-1, 2) * h
+        return p0, p0 + h
+
+    return box
+
+
+def _project(cells, axes: Sequence[int]) -> set[tuple[int, ...]]:
+    """Cells (multi-indices) projected on ``axes``: each projected cell once."""
+    return {tuple(int(c[a]) for a in axes) for c in cells}
+
+
+def _regions(ax, keys: Mapping[str, set], box, styles, *, alpha=0.45, zorder=1) -> None:
+    """The cells of several agents: a cell of one agent filled in its colour, a cell that
+    several agents share drawn as outlines, one per agent, inset by its rank (no blend of
+    colours hides an agent).  ``box`` maps keys to rectangle corners."""
+    owners = Counter(k for ks in keys.values() for k in ks)
+    for rank, (i, ks) in enumerate(keys.items()):
+        own = np.array([k for k in ks if owners[k] == 1]).reshape(-1, 2)
+        both = np.array([k for k in ks if owners[k] > 1]).reshape(-1, 2)
+        color = styles[i].color
+        if len(own):
+            _boxes(ax, *box(own), face=color, alpha=alpha, zorder=zorder)
+        if len(both):
+            lo, hi = box(both)
+            inset = (hi - lo) * 0.09 * (rank % 4 + 0.5)
+            _boxes(ax, lo + inset, hi - inset, edge=color, lw=1.1, zorder=zorder + 1)
+
+
+# -- control bounds (fig:control:bounds) ------------------------------------------------------
 _TERM_LABELS = {
     "k1_neighbours": "k1: L1 sqrt(Nmax) (alpha_i + beta)",
     "k1_self": "k1: L2 |x_i - chi_i|",
@@ -78,127 +232,230 @@ def control_terms(cert: Certificate, agent: str, t: np.ndarray) -> dict[str, np.
     return {_TERM_LABELS[k]: np.broadcast_to(v, t.shape) for k, v in terms.items()}
 
 
-def control_bounds_figure(cert: Certificate, path: str | Path) -> Path:
-    """Stacked worst-case control terms per agent against v_max (fig:control:bounds)."""
+def control_bounds_figure(cert: Certificate, path: str | Path | None = None):
+    """Stacked worst-case control terms against v_max (fig:control:bounds): one panel per
+    class of agents whose drawn bounds and obligation status are identical (the formation
+    of 20 agents: a few panels, not 20), the panels on a grid of at most four columns."""
     D = cert.design
-    ids = list(D.agents)
-    fig, axes = new_figure(nrows=1, ncols=len(ids), figsize=(4 * len(ids), 3.6), squeeze=False)
     t = np.linspace(0, float(D.dt), 401)
     v = float(D.spec.bounds.vmax)
-    for ax, i in zip(axes[0], ids, strict=True):
+    status = {o.id: o.status for o in cert.obligations}
+    classes: dict[Any, tuple[list[str], dict[str, np.ndarray]]] = {}
+    for i in D.agents:
         terms = control_terms(cert, i, t)
+        key = (tuple(np.asarray(x).tobytes() for x in terms.values()), status[f"agent.{i}.control"])
+        classes.setdefault(key, ([], terms))[0].append(i)
+    ncols = min(4, math.ceil(math.sqrt(len(classes))))
+    nrows = math.ceil(len(classes) / ncols)
+    fig, axes = new_figure(
+        nrows=nrows, ncols=ncols, figsize=(max(6.5, 4.2 * ncols), 3.3 * nrows + 1.1), squeeze=False
+    )
+    flat = list(axes.ravel())
+    for ax, ((_, st), (ids, terms)) in zip(flat, classes.items(), strict=False):
         ax.stackplot(t, *terms.values(), labels=list(terms), alpha=0.8)
         total = sum(terms.values())
         ax.plot(t, np.full_like(t, v), "k--", label="v_max")
         over = total > v
         if over.any():
             ax.fill_between(t, v, total, where=over, color="red", alpha=0.5, label="excess")
-        status = next(o.status for o in cert.obligations if o.id == f"agent.{i}.control")
-        ax.set_title(f"agent {i}: {status} (margin {v - total.max():.3g})", fontsize=9)
-        ax.set_xlabel("t")
+        ax.set_title(f"{_names(ids, 4)}: {st} (margin {v - total.max():.3g})", fontsize=9)
+        ax.set_xlabel(TIME_LABEL, fontsize=8)
+        ax.set_ylabel(f"|k_i| bound ({SPEED_UNIT})", fontsize=7)
         ax.set_ylim(0, max(v, total.max()) * 1.1)
-    axes[0][0].set_ylabel("|k_i| bound")
-    axes[0][-1].legend(fontsize=6, loc="lower right")
+    for ax in flat[len(classes) :]:
+        ax.set_axis_off()
+    flat[0].legend(fontsize=6, loc="lower right")
     fig.suptitle(
         f"worst-case control over [0, dt], Theorem {D.bounds.theorem}, dt = {D.dt}, "
-        f"d_max = {D.dmax}, zeta = {D.spec.design.zeta}",
+        f"d_max = {D.dmax}, zeta = {D.spec.design.zeta}\n{len(D.agents)} agents in "
+        f"{len(classes)} classes of identical bounds",
         fontsize=10,
     )
-    _place(fig, len(ids), left=0.8, right=0.15, bottom=0.55, top=0.7, gap=0.55)
-    out = Path(path)
-    fig.savefig(out, dpi=120)
-    return out
+    _place(fig, ncols, left=0.8, right=0.15, bottom=0.55, top=0.95, gap=0.75)
+    if nrows > 1:
+        fig.subplots_adjust(hspace=0.6)
+    _save(fig, path, 120)
+    return fig
 
 
-def _cells(ax, grid, cells, color, alpha, zorder):
-    """The cells as one :class:`~matplotlib.collections.PolyCollection` (one artist, its
-    vertices computed at once) with the corners a ``Rectangle(x0, w, h)`` gets from its
-    patch transform, ``x0`` and ``x0 + ((x0 + w) - x0)`` per axis: the same picture as a
-    PatchCollection of rectangles, without building a patch per cell."""
-    from matplotlib.collections import PolyCollection
-
-    h = np.array([float(x) for x in grid.h[:2]])
-    lo = np.array([float(x) for x in grid.lo[:2]])
-    p0 = lo + np.array([list(c) for c in cells], dtype=np.int64).reshape(-1, 2) * h
-    p1 = p0 + ((p0 + h) - p0)
-    corners = [(p0, p0), (p1, p0), (p1, p1), (p0, p1)]  # unit_rectangle order
-    verts = np.stack([np.stack([a[:, 0], b[:, 1]], axis=-1) for a, b in corners], axis=1)
-    ax.add_collection(
-        PolyCollection(verts, facecolor=color, edgecolor="none", alpha=alpha, zorder=zorder)
-    )
-
-
-SECTION6_COLORS = {"3": "blue", "1": "magenta", "4": "gold"}
+# -- the Section 6 figure -----------------------------------------------------------------------
+SECTION6_COLORS = {"3": "blue", "1": "magenta", "4": "gold", "2": "green"}
 
 
 def section6_figure(
     results: Sequence[tuple[str, ScenarioResult]],
-    path: str | Path,
+    path: str | Path | None = None,
     colors: dict[str, str] | None = None,
-) -> Path:
-    """The Section 6 figure, one panel per (title, result).
+):
+    """The Section 6 figure, one panel per (title, result) (n >= 3: one row of projections
+    per result).
 
-    ``colors`` maps agent ids to the colour of their reachable cells (default: the spec's
-    ``[scenario] colors``, else :data:`SECTION6_COLORS`, the paper's blue / magenta / yellow
-    for agents 3 / 1 / 4); agents without a colour are grey."""
-    from matplotlib.collections import LineCollection
-
+    ``colors`` maps agent ids to their colour (default: the spec's ``[scenario] colors``,
+    else :data:`SECTION6_COLORS`, the paper's blue / magenta / yellow for agents 3 / 1 / 4
+    and green for agent 2); the other agents get colours of :func:`agent_styles`."""
+    n = results[0][1].design.grid.dimension
+    pairs = list(itertools.combinations(range(n), 2))[:6] if n >= 3 else [None]
+    rows, cols = (len(results), len(pairs)) if n >= 3 else (1, len(results))
+    wide = 6.2 if n == 2 else 7.5 if n == 1 else 5.0
+    tall = 6.0 if n == 2 else 4.8
     fig, axes = new_figure(
-        nrows=1, ncols=len(results), figsize=(6 * len(results), 6), squeeze=False
+        nrows=rows, ncols=cols, figsize=(wide * cols, tall * rows), squeeze=False
     )
-    for ax, (title, r) in zip(axes[0], results, strict=True):
-        grid = r.design.grid
-        if grid.dimension != 2:
-            ax.text(0.5, 0.5, "figure needs dimension 2", ha="center")
-            continue
-        reach = {**r.reach, **r.dependent}
-        sc = r.design.spec.scenario
-        cols = colors or (sc.colors if sc is not None and sc.colors else SECTION6_COLORS)
-        for i, rr in reach.items():
-            if i in cols:
-                _cells(ax, grid, rr.union, cols[i], 0.45, 1)
+    many = 0
+    for k, (title, r) in enumerate(results):
+        styles = scenario_styles(r, colors)
+        many = max(many, len(styles))
+        for q, pair in enumerate(pairs):
+            ax = axes[k][q] if n >= 3 else axes[0][k]
+            if n == 1:
+                handles = _panel_1d(ax, r, styles)
             else:
-                _cells(ax, grid, rr.union, "gray", 0.3, 1)
-        if r.plan_cells:
-            _cells(ax, grid, r.plan_cells, "red", 0.9, 2)
-        for a, pts in r.exo_positions.items():
-            ax.plot(
-                pts[:, 0],
-                pts[:, 1],
-                "o",
-                mfc="none",
-                mec="green",
-                ms=8,
-                mew=2,
-                zorder=4,
-                label=f"agent {a} (sampled)",
+                handles = _panel_2d(ax, r, styles, pair or (0, 1))
+            _legend(ax, handles, len(styles))
+            ax.set_title(_s6_title(title, r, pair), fontsize=9)
+    right = 2.4 if many > 6 else 0.25
+    if rows > 1:
+        fig.subplots_adjust(hspace=0.45)
+    _place(fig, cols, left=0.8, right=right, bottom=0.55, top=0.8, gap=0.8 + (right - 0.25))
+    _save(fig, path, 110)
+    return fig
+
+
+def scenario_styles(r: ScenarioResult, colors: Mapping[str, Any] | None = None):
+    """The agents' styles in :func:`section6_figure`: ``colors``, else the spec's
+    ``[scenario] colors``, else :data:`SECTION6_COLORS`, the rest by :func:`agent_styles`."""
+    sc = r.design.spec.scenario
+    given = colors or (sc.colors if sc is not None and sc.colors else SECTION6_COLORS)
+    return agent_styles(list(r.design.spec.agents), given)
+
+
+def _s6_title(title: str, r: ScenarioResult, pair) -> str:
+    grid = r.design.grid
+    reach = {**r.reach, **r.dependent}
+    counts = ", ".join(f"{i}: {len(rr.union)}" for i, rr in list(reach.items())[:6])
+    more = f" and {len(reach) - 6} more" if len(reach) > 6 else ""
+    view = "" if pair is None else f", projection on (x_{pair[0] + 1}, x_{pair[1] + 1})"
+    return (
+        f"{title}{view}\ndt = {r.design.dt}, d_max = {r.design.dmax}, grid "
+        f"{' x '.join(map(str, grid.counts))}\nreachable cells of agents {counts}{more}"
+    )
+
+
+def _agent_roles(r: ScenarioResult, styles) -> list:
+    """One legend entry per agent, naming what is drawn for it."""
+    reach = {**r.reach, **r.dependent}
+    out = []
+    for i, s in styles.items():
+        if i in r.exo_positions:
+            out.append(_proxy(s, f"agent {i}: exogenous, sampled positions", ls="none"))
+        elif i in reach:
+            out.append(
+                _proxy(s, f"agent {i}: reachable cells ({len(reach[i].union)}), closed loop")
             )
-        paths = [step.path[:, k, :2] for step in r.sample_plan for k in range(step.path.shape[1])]
-        if paths:  # one artist for all the closed-loop paths
-            ax.add_collection(LineCollection(paths, colors="k", linewidths=0.6, zorder=3))
-        lo = [float(x) for x in grid.lo]
-        hi = [float(x) for x in grid.hi]
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_aspect("equal")
-        counts = {i: len(rr.union) for i, rr in reach.items()}
-        ax.set_title(
-            f"{title}\ndt = {r.design.dt}, d_max = {r.design.dmax}, grid "
-            f"{grid.counts[0]}x{grid.counts[1]}\nreachable cells {counts}",
-            fontsize=9,
-        )
-        ax.legend(fontsize=7, loc="lower left")
-        ax.grid(False)
-    _place(fig, len(results), left=0.7, right=0.25, bottom=0.45, top=0.75, gap=0.7)
-    out = Path(path)
-    fig.savefig(out, dpi=110)
+        else:
+            out.append(_proxy(s, f"agent {i}: closed loop"))
+    if r.plan_cells:
+        from matplotlib.patches import Patch
+
+        out.append(Patch(color="red", alpha=0.9, label=f"agent {r.plan_agent}: chosen cells"))
     return out
+
+
+def _paths(r: ScenarioResult) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per agent, the sampled closed loop: (times, positions (samples, n))."""
+    order = list(r.design.spec.agents)
+    out: dict[str, tuple[list, list]] = {a: ([], []) for a in order}
+    for step in r.sample_plan:
+        for k, a in enumerate(order[: step.path.shape[1]]):
+            out[a][0].append(step.times)
+            out[a][1].append(step.path[:, k, :])
+    return {a: (np.concatenate(t), np.concatenate(p)) for a, (t, p) in out.items() if t}
+
+
+def _panel_2d(ax, r: ScenarioResult, styles, pair: tuple[int, int]) -> list:
+    """One plane (n = 2) or projection (n >= 3) of the Section 6 figure."""
+    grid = r.design.grid
+    box = _plane(grid, pair)
+    reach = {**r.reach, **r.dependent}
+    _regions(ax, {i: _project(rr.union, pair) for i, rr in reach.items()}, box, styles)
+    if r.plan_cells:
+        _boxes(
+            ax,
+            *box(np.array(sorted(_project(r.plan_cells, pair)))),
+            face="red",
+            alpha=0.9,
+            zorder=3,
+        )
+    for a, pts in r.exo_positions.items():
+        s = styles[a]
+        ax.plot(
+            pts[:, pair[0]],
+            pts[:, pair[1]],
+            s.glyph,
+            mfc="none",
+            mec=s.color,
+            ms=8,
+            mew=2,
+            zorder=5,
+        )
+    for a, (_, p) in _paths(r).items():
+        ax.plot(p[:, pair[0]], p[:, pair[1]], "-", color=styles[a].color, lw=0.8, zorder=4)
+        ax.plot(
+            p[-1, pair[0]], p[-1, pair[1]], styles[a].glyph, color=styles[a].color, ms=5, zorder=6
+        )
+    ax.set_xlim(float(grid.lo[pair[0]]), float(grid.hi[pair[0]]))
+    ax.set_ylim(float(grid.lo[pair[1]]), float(grid.hi[pair[1]]))
+    ax.set_aspect("equal")
+    ax.set_xlabel(space_label(pair[0]))
+    ax.set_ylabel(space_label(pair[1]))
+    return _agent_roles(r, styles)
+
+
+def _panel_1d(ax, r: ScenarioResult, styles) -> list:
+    """The space-time plot of a 1-D scenario: x against t; the cells reachable at t = k dt
+    as bands of width 0.6 dt around k dt; the sampled closed loop as lines."""
+    grid, dt = r.design.grid, float(r.design.dt)
+    h, lo = float(grid.h[0]), float(grid.lo[0])
+
+    def box(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        keys = np.asarray(keys, dtype=float).reshape(-1, 2)
+        p0 = np.stack([keys[:, 0] * dt - 0.3 * dt, lo + keys[:, 1] * h], axis=1)
+        return p0, p0 + [0.6 * dt, h]
+
+    reach = {**r.reach, **r.dependent}
+    bands = {
+        i: {(k, c[0]) for k, cells in enumerate(rr.steps) for c in cells} for i, rr in reach.items()
+    }
+    _regions(ax, bands, box, styles)
+    if r.plan_steps:
+        chosen = [(k + 1, s.targets[r.plan_agent][0]) for k, s in enumerate(r.plan_steps)]
+        _boxes(ax, *box(np.array(chosen)), face="red", alpha=0.9, zorder=3)
+    for a, pts in r.exo_positions.items():
+        s = styles[a]
+        ax.plot(
+            np.arange(len(pts)) * dt,
+            pts[:, 0],
+            s.glyph,
+            mfc="none",
+            mec=s.color,
+            ms=8,
+            mew=2,
+            zorder=5,
+        )
+    for a, (t, p) in _paths(r).items():
+        ax.plot(t, p[:, 0], "-", color=styles[a].color, lw=0.9, zorder=4)
+        ax.plot(t[-1], p[-1, 0], styles[a].glyph, color=styles[a].color, ms=5, zorder=6)
+    ax.set_xlim(-0.5 * dt, (r.steps + 0.5) * dt)
+    ax.set_ylim(float(grid.lo[0]), float(grid.hi[0]))
+    ax.set_xlabel(TIME_LABEL)
+    ax.set_ylabel(space_label(0))
+    return _agent_roles(r, styles)
 
 
 _REGION_STYLE = {"5.5": "tab:green", "5.1": "tab:orange"}
 
 
-def plot_admissible_region(result, path: str | Path) -> Path:
+def plot_admissible_region(result, path: str | Path | None = None):
     """The admissible (dt, d_max) region of a design, one curve family per theorem.
 
     ``result`` is a :class:`~symabs.theory.derivations.ConstraintsReport` made with a design
@@ -215,8 +472,7 @@ def plot_admissible_region(result, path: str | Path) -> Path:
     sc = getattr(result, "spec", result)
     if sc is None or not hasattr(sc, "regions"):
         raise ValueError("plot_admissible_region needs constraints_report(spec=design(spec))")
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(10, 5.2))
+    fig, ax = new_figure(figsize=(10, 5.2))
     caps = [float(r.dt_sup) for r in sc.regions.values() if r.dt_sup is not None]
     hi = 1.1 * max([*caps, 1.5 * float(sc.dt)])
     dt = np.linspace(hi / 4000, hi, 1200)
@@ -257,222 +513,90 @@ def plot_admissible_region(result, path: str | Path) -> Path:
     )
     ax.set_xlim(0, hi)
     ax.set_ylim(0, 1.25 * top)
-    ax.set_xlabel("dt")
-    ax.set_ylabel("d_max")
+    ax.set_xlabel("dt (time units of the spec)")
+    ax.set_ylabel("d_max (spec units)")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title("\n".join(lines), fontsize=9)
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    _save(fig, path, 120)
+    return fig
 
 
-# -- planning (symabs.apps.planner) -------------------------------------------------------------------
-__all__ += ["plan_figure", "plan_animation"]
-
-_PLAN_COLORS = (
-    "tab:blue",
-    "tab:red",
-    "tab:green",
-    "tab:purple",
-    "tab:orange",
-    "tab:brown",
-    "tab:pink",
-    "tab:olive",
-    "tab:cyan",
-    "tab:gray",
-)
+# -- study --plot -------------------------------------------------------------------------------
+__all__ += ["study_figure"]
 
 
-def _plan_axes(ax, result, colors) -> None:
-    """Grid frame, obstacles (cells meeting them grey, shapes outlined), goal and waypoint
-    cells per agent (light), for :func:`plan_figure` and :func:`plan_animation`."""
-    from matplotlib.patches import Circle, Rectangle
-
-    grid = result.design.grid
-    obst = np.zeros(grid.n_cells, dtype=bool)
-    for m in result.masks.values():
-        obst |= m["obstacles"]
-    _cells(ax, grid, grid.unravel(np.flatnonzero(obst)).tolist(), "0.55", 0.6, 1)
-    for o in (
-        *result.tasks.obstacles,
-        *(o for t in result.tasks.agents.values() for o in t.obstacles),
-    ):
-        if o.kind == "box":
-            (a, b), (c, d) = ((float(x), float(y)) for x, y in o.box)
-            ax.add_patch(Rectangle((a, c), b - a, d - c, fill=False, ec="k", lw=1.2, zorder=5))
-        elif o.kind == "ball":
-            ax.add_patch(
-                Circle(
-                    tuple(float(x) for x in o.center),
-                    float(o.radius),
-                    fill=False,
-                    ec="k",
-                    lw=1.2,
-                    zorder=5,
-                )
-            )
-    for i, m in result.masks.items():
-        for q, u in enumerate(m["regions"]):
-            last = q == len(m["regions"]) - 1
-            _cells(
-                ax,
-                grid,
-                grid.unravel(np.flatnonzero(u)).tolist(),
-                colors[i],
-                0.35 if last else 0.18,
-                2,
-            )
-    lo, hi = [float(x) for x in grid.lo], [float(x) for x in grid.hi]
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal")
-
-
-def _plan_colors(result) -> dict[str, str]:
-    return {a: _PLAN_COLORS[k % len(_PLAN_COLORS)] for k, a in enumerate(result.initial)}
-
-
-def plan_figure(result, path: str | Path) -> Path:
-    """Cells, obstacles, goals and the simulated closed-loop trajectories of a
-    :class:`symabs.apps.planner.PlanResult` (dimension 2): obstacle cells grey with the shapes
-    outlined, goal cells (waypoints lighter) in each agent's colour, the chosen cells
-    outlined, the paths as lines from a circle (start) to a star (end)."""
-    from matplotlib.patches import Rectangle
-
-    plt = _plt()
-    grid = result.design.grid
-    fig, ax = plt.subplots(figsize=(8.5 if len(result.initial) > 6 else 7, 7))
-    if grid.dimension != 2:
-        ax.text(0.5, 0.5, "figure needs dimension 2", ha="center")
-    else:
-        colors = _plan_colors(result)
-        _plan_axes(ax, result, colors)
-        h = [float(x) for x in grid.h]
-        for s in result.steps:
-            for i, c in s.chosen.items():
-                lo = [float(grid.lo[j]) + c[j] * h[j] for j in range(2)]
-                ax.add_patch(Rectangle(lo, h[0], h[1], fill=False, ec=colors[i], lw=0.8, zorder=3))
-        for i, p in result.trajectories().items():
-            exo = result.agents[i].status == "exogenous"
-            ax.plot(
-                p[:, 0],
-                p[:, 1],
-                "--" if exo else "-",
-                color=colors[i],
-                lw=1.4,
-                zorder=4,
-                label=f"agent {i} ({result.agents[i].status})",
-            )
-            ax.plot(p[0, 0], p[0, 1], "o", color=colors[i], ms=6, zorder=6)
-            ax.plot(p[-1, 0], p[-1, 1], "*", color=colors[i], ms=11, zorder=6)
-        if len(colors) > 6:  # many agents: the legend beside the grid
-            ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-        else:
-            ax.legend(fontsize=7, loc="lower left")
-    ax.set_title(
-        f"plan: {result.status}, {len(result.steps)} steps of dt = {result.design.dt}, "
-        f"grid {'x'.join(map(str, grid.counts))}\nclosed loop simulated "
-        "(Proposition 3.18)",
-        fontsize=9,
-    )
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
-
-
-def plan_animation(result, path: str | Path, fps: int = 12, frames_per_step: int = 6) -> Path:
-    """A GIF (matplotlib.animation, pillow writer) of the agents moving over the grid along
-    the simulated closed loop of a :class:`symabs.apps.planner.PlanResult`, with trails."""
-    from matplotlib import animation
-
-    plt = _plt()
-    traj = result.trajectories()
-    ids = list(traj)
-    n = max(1, len(result.steps))
-    per = (len(next(iter(traj.values()))) - 1) // n
-    idx = sorted(
-        {
-            0,
-            *[
-                int(round(k * per / frames_per_step)) + s * per
-                for s in range(n)
-                for k in range(1, frames_per_step + 1)
-            ],
-        }
-    )
-    colors = _plan_colors(result)
-    fig, ax = plt.subplots(figsize=(5.5, 5.5))
-    _plan_axes(ax, result, colors)
-    dots = {i: ax.plot([], [], "o", color=colors[i], ms=7, zorder=7)[0] for i in ids}
-    trails = {i: ax.plot([], [], "-", color=colors[i], lw=1, zorder=6)[0] for i in ids}
-    title = ax.set_title("", fontsize=9)
-    dt = float(result.design.dt)
-
-    def draw(f: int):
-        k = idx[f]
-        for i in ids:
-            p = traj[i]
-            dots[i].set_data([p[k, 0]], [p[k, 1]])
-            trails[i].set_data(p[: k + 1, 0], p[: k + 1, 1])
-        title.set_text(f"t = {k / max(per, 1) * dt:.3f} (simulated closed loop)")
-        return [*dots.values(), *trails.values(), title]
-
-    anim = animation.FuncAnimation(fig, draw, frames=len(idx), blit=False)
-    out = Path(path)
-    anim.save(out, writer=animation.PillowWriter(fps=fps))
-    plt.close(fig)
-    return out
-
-
-def study_figure(result, path: str | Path) -> Path:
-    """The degree-m trade-off (``symabs study --plot``), m on the x-axis of two panels: dt,
-    d_max and the least planning radius r_i (left); the build cost (right): the summed build
-    seconds of the tables the study built, and the size of the largest transition system
-    (offset patterns or configurations, log scale)."""
+def study_figure(result, path: str | Path | None = None):
+    """The degree-m trade-off (``symabs study --plot``), m on the x-axis of three panels:
+    dt (time units); d_max and the least planning radius r_i (spec units); the build cost:
+    the size of the largest transition system (offset patterns or configurations, log
+    scale) and the summed seconds of the distinct tables built (right axis).  Every
+    (quantity, swept value) is its own series (colour per swept value, marker and line
+    style per quantity); a design point whose tables were not built is marked "not built"
+    (a cross on the axis), never drawn as 0 seconds."""
     from fractions import Fraction
 
-    plt = _plt()
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
-    cx, ms = None, sorted({r["m"] for r in result.rows if "error" not in r})
-    for k, (name, rows) in enumerate(_study_series(result.rows)):  # one series per sweep
-        x, tag, c = [r["m"] for r in rows], f" {name}" if name else "", f"C{k % 10}"
-        for key, lab, style in (("dt", "dt", "o-"), ("dmax", "d_max", "o--")):
-            ax.plot(x, [float(Fraction(r[key])) for r in rows], style, color=c, label=lab + tag)
-        rmin = [min(float(Fraction(a["r"][0])) for a in r["agents"].values()) for r in rows]
-        ax.plot(x, rmin, "s:", color=c, label="min r_i" + tag)
+    fig, (ax, lx, bx) = new_figure(nrows=1, ncols=3, figsize=(14, 4.4))
+    cx = bx.twinx()
+    ms = sorted({r["m"] for r in result.rows if "error" not in r})
+    for k, (name, rows) in enumerate(_study_series(result.rows)):
+        x, tag, c = [r["m"] for r in rows], f", {name}" if name else "", f"C{k % 10}"
+        ax.plot(x, [float(Fraction(r["dt"])) for r in rows], "o-", color=c, label="dt" + tag)
         for m, r in zip(x, rows, strict=True):
             ax.annotate(f"Thm {r['theorem']}", (m, float(Fraction(r["dt"]))), fontsize=7)
+        lx.plot(x, [float(Fraction(r["dmax"])) for r in rows], "D--", color=c, label="d_max" + tag)
+        rmin = [min(float(Fraction(a["r"][0])) for a in r["agents"].values()) for r in rows]
+        lx.plot(x, rmin, "s:", color=c, label="min r_i" + tag)
         size = [
             max((a["patterns"] or a["configurations"]) for a in r["agents"].values()) for r in rows
         ]
         bx.semilogy(x, size, ":", marker="^", color=c, label="largest table" + tag)
         built = [_distinct_build_s(r) for r in rows]
-        if any(built):
-            cx = cx or bx.twinx()
-            cx.plot(x, built, "o-", color=c, alpha=0.6, label="build s" + tag)
-    ax.set_xlabel("degree of decentralization m")
-    ax.set_title("design", fontsize=9)
-    ax.legend(fontsize=6, loc="best")
-    bx.set_ylabel("size (patterns or configurations)")
-    bx.set_xlabel("degree of decentralization m")
-    bx.set_title("build cost (o: seconds of the distinct tables built)", fontsize=9)
-    handles, labels = bx.get_legend_handles_labels()
-    if cx is not None:
-        cx.set_ylabel("seconds")
-        h, lab = cx.get_legend_handles_labels()
-        handles, labels = handles + h, labels + lab
-    bx.legend(handles, labels, fontsize=6, loc="center right")
-    for a in (ax, bx):
+        xs = [m for m, b in zip(x, built, strict=True) if b is not None]
+        if xs:
+            ys = [b for b in built if b is not None]
+            cx.plot(xs, ys, "h-", color=c, alpha=0.7, label="build s" + tag)
+        for m, r, b in zip(x, rows, built, strict=True):
+            if b is not None and (left := _unbuilt(r)):
+                cx.annotate(f"not built: {_names(left, 3)}", (m, b), fontsize=6, color=c)
+        missing = [m for m, b in zip(x, built, strict=True) if b is None]
+        if missing:
+            cx.plot(
+                missing,
+                [0] * len(missing),
+                "x",
+                color=c,
+                ms=9,
+                mew=2,
+                clip_on=False,
+                label="not built" + tag,
+            )
+            for m in missing:
+                cx.annotate(
+                    "not built",
+                    (m, 0),
+                    textcoords="offset points",
+                    xytext=(4, 6),
+                    fontsize=7,
+                    color=c,
+                )
+    ax.set_ylabel("dt (time units of the spec)")
+    lx.set_ylabel("d_max, min r_i (spec units)")
+    bx.set_ylabel("largest table (patterns or configurations)")
+    cx.set_ylabel("build time of the distinct tables (s)")
+    cx.set_ylim(bottom=0)
+    for a, title in ((ax, "time step"), (lx, "lengths"), (bx, "build cost")):
+        a.set_xlabel("degree of decentralization m")
+        a.set_title(title, fontsize=9)
         a.set_xticks(ms)
+    ax.legend(fontsize=6, loc="best")
+    lx.legend(fontsize=6, loc="best")
+    h1, l1 = bx.get_legend_handles_labels()
+    h2, l2 = cx.get_legend_handles_labels()
+    bx.legend(h1 + h2, l1 + l2, fontsize=6, loc="upper left")
     fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    _save(fig, path, 110)
+    return fig
 
 
 def _study_series(rows: list) -> list[tuple[str, list]]:
@@ -485,15 +609,346 @@ def _study_series(rows: list) -> list[tuple[str, list]]:
     return list(out.items())
 
 
-def _distinct_build_s(row: dict) -> float:
-    """Build seconds of one study row, each shared table counted once."""
+def _unbuilt(row: dict) -> list[str]:
+    """The agents of a study row whose table was not built (nor shared with a built one)."""
+    done = set()
+    for i, a in row["agents"].items():
+        if a.get("build_s") is not None:
+            done |= {i, *(a.get("shares_with") or [])}
+    return [i for i in row["agents"] if i not in done]
+
+
+def _distinct_build_s(row: dict) -> float | None:
+    """Build seconds of one study row, each shared table counted once; None when no table
+    of the row was built (``--no-build``, or every agent over the study's budget)."""
     seen, total = set(), 0.0
     for i, a in row["agents"].items():
         key = tuple(a.get("shares_with") or [i])
         if a.get("build_s") is not None and key not in seen:
             seen.add(key)
             total += a["build_s"]
-    return total
+    return total if seen else None
 
 
-__all__ += ["study_figure"]
+# -- planning (symabs.apps.planner) -------------------------------------------------------------
+__all__ += ["plan_figure", "plan_animation"]
+
+
+def _plan_styles(result) -> dict[str, AgentStyle]:
+    sc = result.design.spec.scenario
+    return agent_styles(list(result.initial), sc.colors if sc is not None else None)
+
+
+def _plan_times(result) -> np.ndarray:
+    """The times of :meth:`PlanResult.trajectories` samples."""
+    t = [np.zeros(1)] + [s.result.times[1:] for s in result.steps]
+    return np.concatenate(t)
+
+
+def _masks(result, grid) -> tuple[np.ndarray, dict[str, list[np.ndarray]]]:
+    """Obstacle cells (multi-indices) and per agent its regions' cells (goal last)."""
+    obst = np.zeros(grid.n_cells, dtype=bool)
+    for m in result.masks.values():
+        obst |= m["obstacles"]
+    regions = {
+        i: [grid.unravel(np.flatnonzero(u)) for u in m["regions"]] for i, m in result.masks.items()
+    }
+    return grid.unravel(np.flatnonzero(obst)), regions
+
+
+def _plan_axes(ax, result, styles, pair: tuple[int, int] = (0, 1), traj=None) -> None:
+    """Obstacles (cells meeting them grey, shapes outlined), goal and waypoint cells per
+    agent (light), the goals labelled; zoomed to the agents and their goals (n >= 2; a
+    projection on ``pair`` for n >= 3)."""
+    from matplotlib.patches import Circle, Rectangle
+
+    grid = result.design.grid
+    box = _plane(grid, pair)
+    obst, regions = _masks(result, grid)
+    if len(obst):
+        _boxes(ax, *box(np.array(sorted(_project(obst, pair)))), face="0.55", alpha=0.6)
+    for o in (
+        *result.tasks.obstacles,
+        *(o for t in result.tasks.agents.values() for o in t.obstacles),
+    ):
+        if o.kind == "box":
+            (a, b), (c, d) = ((float(o.box[j][0]), float(o.box[j][1])) for j in pair)
+            ax.add_patch(Rectangle((a, c), b - a, d - c, fill=False, ec="k", lw=1.2, zorder=5))
+        elif o.kind == "ball":
+            xy = (float(o.center[pair[0]]), float(o.center[pair[1]]))
+            ax.add_patch(Circle(xy, float(o.radius), fill=False, ec="k", lw=1.2, zorder=5))
+    seen = [np.zeros((0, 2))]
+    for i, regs in regions.items():
+        for q, cells in enumerate(regs):
+            if not len(cells):
+                continue
+            goal = q == len(regs) - 1
+            lo, hi = box(np.array(sorted(_project(cells, pair))))
+            _boxes(ax, lo, hi, face=styles[i].color, alpha=0.35 if goal else 0.18, zorder=2)
+            seen += [lo, hi]
+            mid = (lo.min(axis=0) + hi.max(axis=0)) / 2
+            ax.annotate(
+                f"goal {i}" if goal else f"waypoint {q + 1} of {i}",
+                mid,
+                fontsize=7,
+                ha="center",
+                color="k",
+                zorder=8,
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "alpha": 0.7, "lw": 0},
+            )
+    for p in (traj or {}).values():
+        seen.append(p[:, list(pair)])
+    _zoom(ax, grid, pair, np.concatenate(seen))
+    ax.set_aspect("equal")
+    ax.set_xlabel(space_label(pair[0]))
+    ax.set_ylabel(space_label(pair[1]))
+
+
+def _zoom(ax, grid, pair, pts: np.ndarray) -> None:
+    """Limits around ``pts`` with a margin of two cells, inside the grid."""
+    for j, (lim, a) in enumerate(((ax.set_xlim, pair[0]), (ax.set_ylim, pair[1]))):
+        lo, hi, h = float(grid.lo[a]), float(grid.hi[a]), float(grid.h[a])
+        if len(pts):
+            lim(max(lo, pts[:, j].min() - 2 * h), min(hi, pts[:, j].max() + 2 * h))
+        else:
+            lim(lo, hi)
+
+
+def plan_figure(result, path: str | Path | None = None):
+    """Cells, obstacles, goals and the simulated closed-loop trajectories of a
+    :class:`symabs.apps.planner.PlanResult`: n = 2 in the plane, n = 1 as a space-time plot
+    (x against t; goals and obstacles as bands over all t, the chosen cells as outlined
+    bands at t = k dt), n >= 3 as projections.  Obstacle cells grey with the shapes
+    outlined, goal cells (waypoints lighter) in each agent's colour and labelled, the
+    chosen cells outlined, the paths from a circle (start) to the agent's glyph (end); a
+    colormap beyond 10 agents; zoomed to the agents and goals."""
+    grid = result.design.grid
+    n, styles = grid.dimension, _plan_styles(result)
+    pairs = list(itertools.combinations(range(n), 2))[:3] if n >= 3 else [(0, 1)]
+    many = len(styles) > 6
+    fig, axes = new_figure(
+        nrows=1,
+        ncols=len(pairs),
+        figsize=(6.5 * len(pairs) + (2.2 if many else 0), 6.3 if n > 1 else 5),
+        squeeze=False,
+    )
+    traj = result.trajectories()
+    for ax, pair in zip(axes[0], pairs, strict=True):
+        if n == 1:
+            _plan_space_time(ax, result, styles, traj)
+        else:
+            _plan_plane(ax, result, styles, traj, pair)
+        _legend(ax, _plan_handles(result, styles), len(styles) if many else 0)
+    fig.suptitle(
+        f"plan: {result.status}, {len(result.steps)} steps of dt = {result.design.dt}, grid "
+        f"{' x '.join(map(str, grid.counts))}; closed loop simulated (Proposition 3.18)",
+        fontsize=9,
+    )
+    _place(fig, len(pairs), left=0.8, right=2.6 if many else 0.3, bottom=0.6, top=0.55, gap=0.9)
+    _save(fig, path, 110)
+    return fig
+
+
+def _plan_handles(result, styles) -> list:
+    return [
+        _proxy(
+            s,
+            f"agent {i} ({result.agents[i].status})",
+            ls="--" if result.agents[i].status == "exogenous" else "-",
+        )
+        for i, s in styles.items()
+    ]
+
+
+def _plan_plane(ax, result, styles, traj, pair) -> None:
+    grid = result.design.grid
+    _plan_axes(ax, result, styles, pair, traj)
+    box = _plane(grid, pair)
+    for i in styles:
+        chosen = {
+            tuple(c[a] for a in pair) for c in (s.chosen[i] for s in result.steps if i in s.chosen)
+        }
+        if chosen:
+            _boxes(ax, *box(np.array(sorted(chosen))), edge=styles[i].color, lw=0.8, zorder=3)
+    for i, p in traj.items():
+        s, exo = styles[i], result.agents[i].status == "exogenous"
+        ax.plot(p[:, pair[0]], p[:, pair[1]], "--" if exo else "-", color=s.color, lw=1.4, zorder=4)
+        ax.plot(p[0, pair[0]], p[0, pair[1]], "o", color=s.color, ms=5, mfc="white", zorder=6)
+        ax.plot(p[-1, pair[0]], p[-1, pair[1]], s.glyph, color=s.color, ms=9, zorder=6)
+    if grid.dimension >= 3:
+        ax.set_title(f"projection on (x_{pair[0] + 1}, x_{pair[1] + 1})", fontsize=9)
+
+
+def _plan_space_time(ax, result, styles, traj) -> None:
+    """The 1-D plan: x against t."""
+    grid, dt = result.design.grid, float(result.design.dt)
+    h, lo = float(grid.h[0]), float(grid.lo[0])
+    t = _plan_times(result)
+    T = max(float(t[-1]), dt)
+    obst, regions = _masks(result, grid)
+    if len(obst):
+        x0 = lo + obst[:, 0] * h
+        _boxes(
+            ax,
+            np.stack([np.zeros_like(x0), x0], 1),
+            np.stack([np.full_like(x0, T), x0 + h], 1),
+            face="0.55",
+            alpha=0.6,
+        )
+    for i, regs in regions.items():
+        for q, cells in enumerate(regs):
+            if not len(cells):
+                continue
+            goal = q == len(regs) - 1
+            x0 = lo + cells[:, 0] * h
+            _boxes(
+                ax,
+                np.stack([np.zeros_like(x0), x0], 1),
+                np.stack([np.full_like(x0, T), x0 + h], 1),
+                face=styles[i].color,
+                alpha=0.3 if goal else 0.15,
+                zorder=2,
+            )
+            ax.annotate(
+                f"goal {i}" if goal else f"waypoint {q + 1} of {i}",
+                (T, float(x0.mean() + h / 2)),
+                fontsize=7,
+                ha="right",
+                va="center",
+                zorder=8,
+            )
+    for i in styles:
+        marks = [(s.k + 1, s.chosen[i][0]) for s in result.steps if i in s.chosen]
+        if marks:
+            k, c = np.array(marks, dtype=float).T
+            _boxes(
+                ax,
+                np.stack([k * dt - 0.3 * dt, lo + c * h], 1),
+                np.stack([k * dt + 0.3 * dt, lo + (c + 1) * h], 1),
+                edge=styles[i].color,
+                lw=0.9,
+                zorder=3,
+            )
+    for i, p in traj.items():
+        s = styles[i]
+        ax.plot(
+            t,
+            p[:, 0],
+            "--" if result.agents[i].status == "exogenous" else "-",
+            color=s.color,
+            lw=1.4,
+            zorder=4,
+        )
+        ax.plot(t[0], p[0, 0], "o", color=s.color, ms=5, mfc="white", zorder=6)
+        ax.plot(t[-1], p[-1, 0], s.glyph, color=s.color, ms=9, zorder=6)
+    pts = np.concatenate(
+        [p[:, 0] for p in traj.values()] + [lo + c[:, 0] * h for r in regions.values() for c in r]
+    )
+    ax.set_xlim(-0.3 * dt, T + 0.3 * dt)
+    ax.set_ylim(max(lo, pts.min() - 2 * h), min(float(grid.hi[0]), pts.max() + 3 * h))
+    ax.set_xlabel(TIME_LABEL)
+    ax.set_ylabel(space_label(0))
+
+
+def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames_per_step: int = 6):
+    """A GIF (matplotlib.animation, pillow writer) of the agents moving along the simulated
+    closed loop of a :class:`symabs.apps.planner.PlanResult`, with trails, each agent's id
+    beside it and the cell it targets in the current step outlined; the title gives the step
+    and t.  n = 2 in the plane, n >= 3 projected on (x_1, x_2), n = 1 on a line (each agent
+    on its own row).  Returns the Figure (its last frame)."""
+    from matplotlib import animation
+    from matplotlib.patches import Rectangle
+
+    traj = result.trajectories()
+    ids, grid = list(traj), result.design.grid
+    styles = _plan_styles(result)
+    n = max(1, len(result.steps))
+    per = max(1, (len(next(iter(traj.values()))) - 1) // n)
+    idx = sorted(
+        {
+            0,
+            *[
+                int(round(k * per / frames_per_step)) + s * per
+                for s in range(n)
+                for k in range(1, frames_per_step + 1)
+            ],
+        }
+    )
+    fig, ax = new_figure(figsize=(6, 6) if grid.dimension > 1 else (7, 1.2 + 0.45 * len(ids)))
+    h = [float(x) for x in grid.h]
+    if grid.dimension > 1:
+        _plan_axes(ax, result, styles, (0, 1), traj)
+        pos = {i: traj[i][:, :2] for i in ids}
+    else:
+        pos = {i: np.stack([traj[i][:, 0], np.full(len(traj[i]), k)], 1) for k, i in enumerate(ids)}
+        _line_axes(ax, result, styles, ids, pos)
+    dots = {
+        i: ax.plot([], [], styles[i].glyph, color=styles[i].color, ms=7, zorder=7)[0] for i in ids
+    }
+    trails = {i: ax.plot([], [], "-", color=styles[i].color, lw=1, zorder=6)[0] for i in ids}
+    names = {
+        i: ax.annotate(i, (0, 0), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=9)
+        for i in ids
+    }
+    hh = (h[0], h[1] if grid.dimension > 1 else 0.6)
+    boxes = {
+        i: ax.add_patch(
+            Rectangle((0, 0), *hh, fill=False, ec=styles[i].color, lw=1.3, zorder=6, visible=False)
+        )
+        for i in ids
+    }
+    title = ax.set_title("", fontsize=9)
+    dt = float(result.design.dt)
+
+    def draw(f: int):
+        k = idx[f]
+        s = min(k // per, len(result.steps) - 1)
+        for r, i in enumerate(ids):
+            p = pos[i]
+            dots[i].set_data([p[k, 0]], [p[k, 1]])
+            trails[i].set_data(p[: k + 1, 0], p[: k + 1, 1])
+            names[i].xy = (p[k, 0], p[k, 1])
+            c = result.steps[s].chosen.get(i) if result.steps else None
+            boxes[i].set_visible(c is not None)
+            if c is not None:
+                y = float(grid.lo[1]) + c[1] * h[1] if grid.dimension > 1 else r - 0.3
+                boxes[i].set_xy((float(grid.lo[0]) + c[0] * h[0], y))
+        title.set_text(
+            f"step {s + 1} of {len(result.steps)}, t = {k / per * dt:.3f}; "
+            "target cells outlined (simulated closed loop)"
+        )
+        return [*dots.values(), *trails.values(), *names.values(), *boxes.values(), title]
+
+    fig.tight_layout()
+    anim = animation.FuncAnimation(fig, draw, frames=len(idx), blit=False)
+    if path is not None:
+        anim.save(Path(path), writer=animation.PillowWriter(fps=fps))
+    else:
+        draw(len(idx) - 1)
+    return fig
+
+
+def _line_axes(ax, result, styles, ids, pos) -> None:
+    """The frame of a 1-D animation: x horizontal, one row per agent; obstacle cells grey,
+    each agent's goal cells on its row."""
+    grid = result.design.grid
+    h, lo = float(grid.h[0]), float(grid.lo[0])
+    obst, regions = _masks(result, grid)
+    for c in obst[:, 0]:
+        ax.axvspan(lo + c * h, lo + (c + 1) * h, color="0.55", alpha=0.6, lw=0)
+    for r, i in enumerate(ids):
+        for cells in regions.get(i, [])[-1:]:
+            x0 = lo + cells[:, 0] * h
+            _boxes(
+                ax,
+                np.stack([x0, np.full_like(x0, r - 0.35)], 1),
+                np.stack([x0 + h, np.full_like(x0, r + 0.35)], 1),
+                face=styles[i].color,
+                alpha=0.35,
+                zorder=2,
+            )
+    xs = np.concatenate([p[:, 0] for p in pos.values()])
+    ax.set_xlim(max(lo, xs.min() - 2 * h), min(float(grid.hi[0]), xs.max() + 2 * h))
+    ax.set_ylim(-0.7, len(ids) - 0.3)
+    ax.set_yticks(range(len(ids)), [f"agent {i}" for i in ids], fontsize=7)
+    ax.set_xlabel(space_label(0))

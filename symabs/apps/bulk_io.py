@@ -73,10 +73,11 @@ def _small_lines(a: np.ndarray, top: int, block: int) -> Iterator[bytes]:
 
 @contextlib.contextmanager
 def complete_files(*paths: Path) -> Iterator[list[Path]]:
-    """Temporary names (``.NAME.partial`` beside each path) to write to; all renamed onto
-    their paths when the block ends normally, all removed when it raises: an interrupted
-    export never leaves a half-written file under its name."""
-    tmp = [p.with_name(f".{p.name}.partial") for p in paths]
+    """Temporary names (``.STEM.partial.SUFFIX`` beside each path, the suffix kept for
+    writers that read it) to write to; all renamed onto their paths when the block ends
+    normally, all removed when it raises: an interrupted export never leaves a
+    half-written file under its name."""
+    tmp = [p.with_name(f".{p.stem}.partial{p.suffix}") for p in paths]
     try:
         yield tmp
         for t, p in zip(tmp, paths, strict=True):

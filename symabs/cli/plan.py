@@ -14,13 +14,15 @@ __all__ = ["register", "cmd_plan", "cmd_study", "parse_ms"]
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    """``symabs plan SPEC --out DIR``: plan.json, plan.png, plan.gif; exit 0/1/3 (2 bad input)."""
+    """``symabs plan SPEC --out DIR``: plan.json and the figures of ``--figures`` (png:
+    plan.png, all: plan.png and plan.gif); exit 0/1/3 (2 bad input)."""
     from ..apps.planner import load_plan_spec, plan
     from ..certify.verify import verify
-    from ..plot import plan_animation, plan_figure
     from .commands import check_out_dir
 
     out = check_out_dir(args.out)
+    if args.figures != "none":
+        _need_matplotlib()
     t0 = time.perf_counter()
     spec, tasks = load_plan_spec(args.spec)
     say("verifying the design (the plan rests on agent.i.planning)")
@@ -37,8 +39,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     res = plan(cert, tasks, **kw)
     out.mkdir(parents=True, exist_ok=True)
     (out / "plan.json").write_text(json_text(res.to_json()))
-    plan_figure(res, out / "plan.png")
-    plan_animation(res, out / "plan.gif")
+    written = ["plan.json", *_plan_figures(res, out, args.figures)]
     js = res.to_json()
     summary = {
         "status": js.get("status"),
@@ -47,15 +48,50 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "agents": js.get("agents"),
         "seconds": round(time.perf_counter() - t0, 2),
         "out": str(out),
+        "written": written,
     }
     if args.json:
         print_json(summary)
     else:
         print(
             f"plan: {summary['status']} in {summary['steps_taken']} steps "
-            f"(closed loop simulated; wrote {out}/plan.json, plan.png, plan.gif)"
+            f"(closed loop simulated; wrote {out}/{', '.join(written)})"
         )
     return int(res.exit_code)
+
+
+FIGURES = ("none", "png", "all")  #: ``--figures`` of run and plan (default png)
+
+
+def _need_matplotlib() -> None:
+    """``--figures png|all`` needs matplotlib: checked before any work."""
+    import importlib.util
+
+    if importlib.util.find_spec("matplotlib") is None:
+        raise BadArgument(
+            "--figures", "png", "needs matplotlib (pip install 'symabs[plot]'), or --figures none"
+        )
+
+
+def _plan_figures(res: Any, out: Any, which: str) -> list[str]:
+    """plan.png (``png``, ``all``) and plan.gif (``all``), each drawn under a temporary
+    name and renamed when complete; the names written.  Figures of an earlier plan that
+    this one does not draw are removed (they would not belong to it)."""
+    from ..apps.bulk_io import complete_files
+
+    wanted = {"none": [], "png": ["plan.png"], "all": ["plan.png", "plan.gif"]}[which]
+    for name in ("plan.png", "plan.gif"):
+        if name not in wanted:
+            (out / name).unlink(missing_ok=True)
+    if not wanted:
+        return []
+    from ..plot import plan_animation, plan_figure
+
+    draw = {"plan.png": plan_figure, "plan.gif": plan_animation}
+    for name in wanted:
+        with complete_files(out / name) as (tmp,):
+            draw[name](res, tmp)
+    return wanted
 
 
 def parse_ms(text: str) -> list[int]:
@@ -160,6 +196,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--cl-steps", type=int, default=64, help="RK4 steps of the closed loop")
     q.add_argument("--no-falsify", action="store_true")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
+    q.add_argument(
+        "--figures",
+        choices=FIGURES,
+        default="png",
+        help="png: plan.png (default); all: also the animation plan.gif; none: no figures",
+    )
     q.set_defaults(func=cmd_plan)
 
     q = sub.add_parser("study", help="the degree-m trade-off: designs and sizes for each m")

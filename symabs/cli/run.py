@@ -138,11 +138,13 @@ def _run(args: argparse.Namespace) -> int:
 
     say = _quiet if args.quiet else _say
     out = check_out_dir(args.out)
-    if importlib.util.find_spec("matplotlib") is None:
+    draw = getattr(args, "figures", "png") != "none"
+    if draw and importlib.util.find_spec("matplotlib") is None:
         raise BadArgument(
-            "--out",
-            args.out,
-            "symabs run draws figures: needs matplotlib (pip install 'symabs[plot]')",
+            "--figures",
+            args.figures,
+            "symabs run draws figures: needs matplotlib (pip install 'symabs[plot]'), "
+            "or --figures none",
         )
     spec = load_spec(args.spec)
     if spec.system is not None and spec.system.workspace is None:
@@ -168,17 +170,18 @@ def _run(args: argparse.Namespace) -> int:
         force=args.force,
         progress=say,
         store=store,
-        prepare=_load_matplotlib,
+        prepare=_load_matplotlib if draw else None,
     )
     out.mkdir(parents=True, exist_ok=True)
     job.report["spec"] = args.spec
-    if job.panels:
+    if job.panels and draw:
         _figures(job, out)
-    else:  # a report of verify only: figures of an earlier run would not belong to it
+    else:  # no figures, or a report of verify only: earlier figures would not belong to it
         for name in ("figure.png", "control.png"):
             (out / name).unlink(missing_ok=True)
     (out / "report.json").write_text(json_text(job.report))
-    say(f"wrote {out / 'report.json'}" + (", figure.png and control.png" if job.panels else ""))
+    drawn = ", figure.png and control.png" if job.panels and draw else ""
+    say(f"wrote {out / 'report.json'}{drawn}")
     if not job.panels:
         say("verification refuted an obligation: the report holds verify only")
     print("\n".join(job.summary()))
@@ -194,5 +197,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--no-compare", action="store_true", help="skip the m = 1 / m comparison")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
     q.add_argument("--quiet", action="store_true", help="no stage lines on stderr")
+    q.add_argument(
+        "--figures",
+        choices=("none", "png", "all"),
+        default="png",
+        help="png (default) and all: figure.png and control.png; none: the report only",
+    )
     _budget_flag(q)
     q.set_defaults(func=cmd_run)
