@@ -21,7 +21,7 @@ def test_formulas_m6_reproduces_appendix():
 def test_verify_plot(tmp_path):
     p = tmp_path / "c.png"
     r = run_cli("verify", "examples/paper_section6.toml", "--plot", str(p))
-    assert r.returncode == 0 and p.stat().st_size > 5000
+    assert r.returncode == 0 and p.read_bytes()[:4] == b"\x89PNG"  # artists: test_figures.py
 
 
 def test_verify_refuted_exit_1():

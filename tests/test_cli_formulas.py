@@ -77,13 +77,25 @@ def test_exit_code_follows_the_comparisons():
     assert _constraints_exit(rep(("undecided", "docs/errata.md #4"))) == 0
 
 
-def test_plot_region(tmp_path):
+def test_plot_region(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    seen, original = [], Figure.savefig
+
+    def spy(self, *a, **k):
+        seen.append(self)
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
     p = tmp_path / "region.png"
     code, out, err = cli(
         "formulas", "--constraints", "--theorem", "5.5", SECTION6, "--plot", str(p)
     )
     assert code == 0, err
-    assert p.stat().st_size > 5000
+    assert p.read_bytes()[:4] == b"\x89PNG"
+    ((ax,),) = [f.axes for f in seen]  # the drawn artists, not the file size
+    assert any(ln.get_label().startswith("design (3/14, 9/14)") for ln in ax.lines)
+    assert ax.get_xlabel().startswith("dt") and ax.get_ylabel().startswith("d_max")
 
 
 def test_m_mode_unchanged_and_exclusive():

@@ -190,10 +190,14 @@ def test_section6_region_contains_the_papers_point_exactly(tmp_path):
     # Theorem 5.1 with the spec's cbar = 1/2 does not admit the point: the gain of Theorem 5.5
     assert r51.cbar == F(1, 2) and r51.cbar_source == "spec"
     assert r51.dt_sup.sympy() == sp.Rational(6, 23) and not r51.contains(F(3, 14), F(9, 14))
-    out = plot_admissible_region(rep, tmp_path / "region.png")
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    out2 = plot_admissible_region(spec_constraints(DESIGNS["m1_tool_choice"]), tmp_path / "r.png")
-    assert out2.stat().st_size > 0
+    fig = plot_admissible_region(rep, tmp_path / "region.png")
+    assert (tmp_path / "region.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (ax,) = fig.axes
+    assert ax.get_xlabel().startswith("dt (") and ax.get_ylabel().startswith("d_max (")
+    labels = [ln.get_label() for ln in ax.lines]
+    assert "design (3/14, 9/14), inside" in labels and any("Thm 5.5" in x for x in labels)
+    fig2 = plot_admissible_region(spec_constraints(DESIGNS["m1_tool_choice"]), tmp_path / "r.png")
+    assert any("Thm 5.1" in ln.get_label() for ln in fig2.axes[0].lines)
 
 
 def test_cbar_default_when_absent():

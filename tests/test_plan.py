@@ -247,9 +247,13 @@ def test_report_json(s6, s6_plan, tmp_path):
     assert "time-expanded" in js["assumption"] and js["max_abs_v"] <= 5
     from symabs.plot import plan_animation, plan_figure
 
-    png = plan_figure(s6_plan, tmp_path / "plan.png")
-    gif = plan_animation(s6_plan, tmp_path / "plan.gif", frames_per_step=1)
-    assert png.read_bytes()[:4] == b"\x89PNG" and gif.read_bytes()[:4] == b"GIF8"
+    fig = plan_figure(s6_plan, tmp_path / "plan.png")
+    anim = plan_animation(s6_plan, tmp_path / "plan.gif", frames_per_step=1)
+    assert (tmp_path / "plan.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "plan.gif").read_bytes()[:4] == b"GIF8"
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]  # tests/test_figures.py
+    assert [x.split(" (")[0] for x in legend] == [f"agent {i}" for i in s6_plan.initial]
+    assert {t.get_text() for t in anim.axes[0].texts} >= set(s6_plan.initial)
 
 
 # -- tasks: validation names the field --------------------------------------------------------

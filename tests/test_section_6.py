@@ -81,7 +81,8 @@ def test_main_job(tmp_path):
     assert rep["verify"]["ok"]
     assert rep["closed_loop"]["all_landed"] and rep["closed_loop"]["all_within_vmax"]
     assert set(rep["reachable_cells"]) == {"1", "3", "4"}
-    assert (out / "figure.png").stat().st_size > 10_000
+    # the drawn artists of figure.png are checked in tests/test_figures.py
+    assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG"
     # agents 1 and 3 follow the leader 2 with the same dynamics (Section 6): one table
     assert rep["shared_pattern_tables"] == [["1", "3"]]
     assert rep["abstractions"]["3"]["shares_pattern_table_with"] == ["1", "3"]
