@@ -82,7 +82,8 @@ def _control_figure(job: tuple) -> Path:
     """control.png of ``symabs run`` (a module-level function: it may run in a child)."""
     from ..plot import control_bounds_figure
 
-    return control_bounds_figure(*job)
+    control_bounds_figure(*job)  # the Figure stays in the child: only the path comes back
+    return Path(job[1])
 
 
 def _figures(job: Any, out: Path) -> None:
