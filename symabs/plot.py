@@ -107,9 +107,9 @@ def agent_styles(
 
     Examples
     --------
-    >>> s = agent_styles(["1", "2", "3"], {"3": "blue"})
+    >>> s = agent_styles(["1", "2", "3"], {"3": "blue"})  # no second blue
     >>> [(s[i].color, s[i].glyph) for i in "123"]
-    [('tab:blue', 'o'), ('tab:orange', 's'), ('blue', '^')]
+    [('tab:orange', 'o'), ('tab:green', 's'), ('blue', '^')]
     >>> len({agent_styles([str(k) for k in range(20)])[str(k)].color for k in range(20)})
     20
     """
