@@ -551,35 +551,7 @@ def study_figure(result, path: str | Path | None = None):
             max((a["patterns"] or a["configurations"]) for a in r["agents"].values()) for r in rows
         ]
         bx.semilogy(x, size, ":", marker="^", color=c, label="largest table" + tag)
-        built = [_distinct_build_s(r) for r in rows]
-        xs = [m for m, b in zip(x, built, strict=True) if b is not None]
-        if xs:
-            ys = [b for b in built if b is not None]
-            cx.plot(xs, ys, "h-", color=c, alpha=0.7, label="build s" + tag)
-        for m, r, b in zip(x, rows, built, strict=True):
-            if b is not None and (left := _unbuilt(r)):
-                cx.annotate(f"not built: {_names(left, 3)}", (m, b), fontsize=6, color=c)
-        missing = [m for m, b in zip(x, built, strict=True) if b is None]
-        if missing:
-            cx.plot(
-                missing,
-                [0] * len(missing),
-                "x",
-                color=c,
-                ms=9,
-                mew=2,
-                clip_on=False,
-                label="not built" + tag,
-            )
-            for m in missing:
-                cx.annotate(
-                    "not built",
-                    (m, 0),
-                    textcoords="offset points",
-                    xytext=(4, 6),
-                    fontsize=7,
-                    color=c,
-                )
+        _study_seconds(cx, x, rows, c, tag)
     ax.set_ylabel("dt (time units of the spec)")
     lx.set_ylabel("d_max, min r_i (spec units)")
     bx.set_ylabel("largest table (patterns or configurations)")
@@ -597,6 +569,40 @@ def study_figure(result, path: str | Path | None = None):
     fig.tight_layout()
     _save(fig, path, 110)
     return fig
+
+
+def _study_seconds(cx, x: list, rows: list, c: str, tag: str) -> None:
+    """The build seconds of one series of :func:`study_figure`: a line through the points
+    built, a cross and "not built" where nothing was, the agents left out where some were."""
+    built = [_distinct_build_s(r) for r in rows]
+    xs = [m for m, b in zip(x, built, strict=True) if b is not None]
+    if xs:
+        ys = [b for b in built if b is not None]
+        cx.plot(xs, ys, "h-", color=c, alpha=0.7, label="build s" + tag)
+    for m, r, b in zip(x, rows, built, strict=True):
+        if b is not None and (left := _unbuilt(r)):
+            cx.annotate(f"not built: {_names(left, 3)}", (m, b), fontsize=6, color=c)
+    missing = [m for m, b in zip(x, built, strict=True) if b is None]
+    if missing:
+        cx.plot(
+            missing,
+            [0] * len(missing),
+            "x",
+            color=c,
+            ms=9,
+            mew=2,
+            clip_on=False,
+            label="not built" + tag,
+        )
+        for m in missing:
+            cx.annotate(
+                "not built",
+                (m, 0),
+                textcoords="offset points",
+                xytext=(4, 6),
+                fontsize=7,
+                color=c,
+            )
 
 
 def _study_series(rows: list) -> list[tuple[str, list]]:
@@ -780,65 +786,37 @@ def _plan_plane(ax, result, styles, traj, pair) -> None:
 
 
 def _plan_space_time(ax, result, styles, traj) -> None:
-    """The 1-D plan: x against t."""
+    """The 1-D plan: x against t; obstacles and goals as bands over all t (goals labelled),
+    the chosen cells as outlined bands of 0.6 dt at t = k dt, the trajectories x(t)."""
     grid, dt = result.design.grid, float(result.design.dt)
     h, lo = float(grid.h[0]), float(grid.lo[0])
     t = _plan_times(result)
     T = max(float(t[-1]), dt)
+
+    def bands(cells: np.ndarray, t0, t1, **kw) -> None:
+        x0 = lo + np.asarray(cells, dtype=float) * h
+        t0, t1 = np.broadcast_to(t0, x0.shape), np.broadcast_to(t1, x0.shape)
+        _boxes(ax, np.stack([t0, x0], 1), np.stack([t1, x0 + h], 1), **kw)
+
     obst, regions = _masks(result, grid)
     if len(obst):
-        x0 = lo + obst[:, 0] * h
-        _boxes(
-            ax,
-            np.stack([np.zeros_like(x0), x0], 1),
-            np.stack([np.full_like(x0, T), x0 + h], 1),
-            face="0.55",
-            alpha=0.6,
-        )
+        bands(obst[:, 0], 0.0, T, face="0.55", alpha=0.6)
     for i, regs in regions.items():
         for q, cells in enumerate(regs):
-            if not len(cells):
-                continue
-            goal = q == len(regs) - 1
-            x0 = lo + cells[:, 0] * h
-            _boxes(
-                ax,
-                np.stack([np.zeros_like(x0), x0], 1),
-                np.stack([np.full_like(x0, T), x0 + h], 1),
-                face=styles[i].color,
-                alpha=0.3 if goal else 0.15,
-                zorder=2,
-            )
-            ax.annotate(
-                f"goal {i}" if goal else f"waypoint {q + 1} of {i}",
-                (T, float(x0.mean() + h / 2)),
-                fontsize=7,
-                ha="right",
-                va="center",
-                zorder=8,
-            )
+            if len(cells):
+                goal = q == len(regs) - 1
+                bands(cells[:, 0], 0.0, T, face=styles[i].color, alpha=0.3 if goal else 0.15)
+                name = f"goal {i}" if goal else f"waypoint {q + 1} of {i}"
+                y = lo + (cells[:, 0].mean() + 0.5) * h
+                ax.annotate(name, (T, y), fontsize=7, ha="right", va="center", zorder=8)
     for i in styles:
-        marks = [(s.k + 1, s.chosen[i][0]) for s in result.steps if i in s.chosen]
-        if marks:
-            k, c = np.array(marks, dtype=float).T
-            _boxes(
-                ax,
-                np.stack([k * dt - 0.3 * dt, lo + c * h], 1),
-                np.stack([k * dt + 0.3 * dt, lo + (c + 1) * h], 1),
-                edge=styles[i].color,
-                lw=0.9,
-                zorder=3,
-            )
+        marks = np.array([(s.k + 1, s.chosen[i][0]) for s in result.steps if i in s.chosen])
+        if len(marks):
+            k = marks[:, 0] * dt
+            bands(marks[:, 1], k - 0.3 * dt, k + 0.3 * dt, edge=styles[i].color, lw=0.9, zorder=3)
     for i, p in traj.items():
-        s = styles[i]
-        ax.plot(
-            t,
-            p[:, 0],
-            "--" if result.agents[i].status == "exogenous" else "-",
-            color=s.color,
-            lw=1.4,
-            zorder=4,
-        )
+        s, exo = styles[i], result.agents[i].status == "exogenous"
+        ax.plot(t, p[:, 0], "--" if exo else "-", color=s.color, lw=1.4, zorder=4)
         ax.plot(t[0], p[0, 0], "o", color=s.color, ms=5, mfc="white", zorder=6)
         ax.plot(t[-1], p[-1, 0], s.glyph, color=s.color, ms=9, zorder=6)
     pts = np.concatenate(
@@ -857,7 +835,6 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
     and t.  n = 2 in the plane, n >= 3 projected on (x_1, x_2), n = 1 on a line (each agent
     on its own row).  Returns the Figure (its last frame)."""
     from matplotlib import animation
-    from matplotlib.patches import Rectangle
 
     traj = result.trajectories()
     ids, grid = list(traj), result.design.grid
@@ -865,13 +842,11 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
     n = max(1, len(result.steps))
     per = max(1, (len(next(iter(traj.values()))) - 1) // n)
     idx = sorted(
-        {
-            0,
-            *[
-                int(round(k * per / frames_per_step)) + s * per
-                for s in range(n)
-                for k in range(1, frames_per_step + 1)
-            ],
+        {0}
+        | {
+            round(k * per / frames_per_step) + s * per
+            for s in range(n)
+            for k in range(1, frames_per_step + 1)
         }
     )
     fig, ax = new_figure(figsize=(6, 6) if grid.dimension > 1 else (7, 1.2 + 0.45 * len(ids)))
@@ -882,21 +857,8 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
     else:
         pos = {i: np.stack([traj[i][:, 0], np.full(len(traj[i]), k)], 1) for k, i in enumerate(ids)}
         _line_axes(ax, result, styles, ids, pos)
-    dots = {
-        i: ax.plot([], [], styles[i].glyph, color=styles[i].color, ms=7, zorder=7)[0] for i in ids
-    }
-    trails = {i: ax.plot([], [], "-", color=styles[i].color, lw=1, zorder=6)[0] for i in ids}
-    names = {
-        i: ax.annotate(i, (0, 0), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=9)
-        for i in ids
-    }
     hh = (h[0], h[1] if grid.dimension > 1 else 0.6)
-    boxes = {
-        i: ax.add_patch(
-            Rectangle((0, 0), *hh, fill=False, ec=styles[i].color, lw=1.3, zorder=6, visible=False)
-        )
-        for i in ids
-    }
+    dots, trails, names, boxes = _movers(ax, ids, styles, hh)
     title = ax.set_title("", fontsize=9)
     dt = float(result.design.dt)
 
@@ -926,6 +888,24 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
     else:
         draw(len(idx) - 1)
     return fig
+
+
+def _movers(ax, ids, styles, cell) -> tuple[dict, dict, dict, dict]:
+    """The artists :func:`plan_animation` moves per agent: its dot (glyph), trail, id and
+    the outline of its target cell (``cell``: the outline's width and height)."""
+    from matplotlib.patches import Rectangle
+
+    dots, trails, names, boxes = {}, {}, {}, {}
+    for i in ids:
+        c = styles[i].color
+        dots[i] = ax.plot([], [], styles[i].glyph, color=c, ms=7, zorder=7)[0]
+        trails[i] = ax.plot([], [], "-", color=c, lw=1, zorder=6)[0]
+        names[i] = ax.annotate(
+            i, (0, 0), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=9
+        )
+        box = Rectangle((0, 0), *cell, fill=False, ec=c, lw=1.3, zorder=6, visible=False)
+        boxes[i] = ax.add_patch(box)
+    return dots, trails, names, boxes
 
 
 def _line_axes(ax, result, styles, ids, pos) -> None:

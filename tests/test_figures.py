@@ -202,6 +202,36 @@ def test_study_series_units_and_not_built(tmp_path):
     assert sum(t.get_text() == "not built" for t in seconds.texts) == 4
 
 
+def test_study_one_series_per_sweep_and_shared_tables_timed_once():
+    """``study --plot`` with builds: one line per swept value, and the build seconds of a row
+    count a table shared by agents 1 and 3 once (Section 6: the distinct tables are those of
+    1 (= 3), 2 and, at m = 1, 4; agent 4's table at m = 2 is over the study's budget and
+    named as not built)."""
+    from fractions import Fraction
+
+    from symabs.apps.study import study
+
+    res = study(
+        load_spec(EX / "paper_section6.toml"), [1, 2], lambda_low=[Fraction(2, 5), Fraction(1, 2)]
+    )
+    fig = plot.study_figure(res)
+    dt_ax, _, _, seconds = fig.axes
+    dt = {ln.get_label(): list(ln.get_xdata()) for ln in dt_ax.lines}
+    assert dt == {"dt, lambda_low=2/5": [1, 2], "dt, lambda_low=1/2": [1, 2]}
+    for ln in (x for x in seconds.lines if x.get_label().startswith("build s")):
+        lam = ln.get_label().split("=")[1]
+        want = []
+        for r in (r for r in res.rows if r["swept"]["lambda_low"] == lam):
+            a = r["agents"]
+            distinct = ["1", "2"] + (["4"] if a["4"]["build_s"] is not None else [])
+            assert a["1"]["shares_with"] == ["1", "3"]
+            want.append(sum(a[i]["build_s"] for i in distinct))
+        assert list(ln.get_ydata()) == pytest.approx(want, rel=0, abs=1e-12)
+    unbuilt = [r for r in res.rows if r["agents"]["4"]["build_s"] is None]
+    notes = [t.get_text() for t in seconds.texts]
+    assert notes.count("not built: agent 4") == len(unbuilt)
+
+
 @pytest.fixture(scope="module")
 def plan1():
     from symabs.apps.planner import load_plan_spec, plan
