@@ -684,24 +684,26 @@ def _plan_axes(ax, result, styles, pair: tuple[int, int] = (0, 1), traj=None) ->
             xy = (float(o.center[pair[0]]), float(o.center[pair[1]]))
             ax.add_patch(Circle(xy, float(o.radius), fill=False, ec="k", lw=1.2, zorder=5))
     seen = [np.zeros((0, 2))]
+    goals, ways = {}, {}  # shared cells outlined (_regions), each region labelled
     for i, regs in regions.items():
         for q, cells in enumerate(regs):
             if not len(cells):
                 continue
             goal = q == len(regs) - 1
-            lo, hi = box(np.array(sorted(_project(cells, pair))))
-            _boxes(ax, lo, hi, face=styles[i].color, alpha=0.35 if goal else 0.18, zorder=2)
+            keys = _project(cells, pair)
+            (goals if goal else ways).setdefault(i, set()).update(keys)
+            lo, hi = box(np.array(sorted(keys)))
             seen += [lo, hi]
-            mid = (lo.min(axis=0) + hi.max(axis=0)) / 2
             ax.annotate(
                 f"goal {i}" if goal else f"waypoint {q + 1} of {i}",
-                mid,
+                (lo.min(axis=0) + hi.max(axis=0)) / 2,
                 fontsize=7,
                 ha="center",
-                color="k",
                 zorder=8,
                 bbox={"boxstyle": "round,pad=0.15", "fc": "white", "alpha": 0.7, "lw": 0},
             )
+    _regions(ax, goals, box, styles, alpha=0.35, zorder=2)
+    _regions(ax, ways, box, styles, alpha=0.18, zorder=2)
     for p in (traj or {}).values():
         seen.append(p[:, list(pair)])
     _zoom(ax, grid, pair, np.concatenate(seen))
