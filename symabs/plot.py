@@ -117,7 +117,8 @@ def agent_styles(
     free = [i for i in ids if i not in given]
     if len(ids) <= len(TAB10):
         taken = {str(c).removeprefix("tab:") for c in given.values()}
-        palette = [c for c in TAB10 if c.removeprefix("tab:") not in taken] or list(TAB10)
+        palette: list[Any] = [c for c in TAB10 if c.removeprefix("tab:") not in taken]
+        palette = palette or list(TAB10)
     else:
         from matplotlib import colormaps
 
@@ -427,8 +428,9 @@ def _panel_1d(ax, r: ScenarioResult, styles) -> list:
         i: {(k, c[0]) for k, cells in enumerate(rr.steps) for c in cells} for i, rr in reach.items()
     }
     _regions(ax, bands, box, styles)
-    if r.plan_steps:
-        chosen = [(k + 1, s.targets[r.plan_agent][0]) for k, s in enumerate(r.plan_steps)]
+    if r.plan_steps and r.plan_agent is not None:
+        p = r.plan_agent
+        chosen = [(k + 1, s.targets[p][0]) for k, s in enumerate(r.plan_steps)]
         _boxes(ax, *box(np.array(chosen)), face="red", alpha=0.9, zorder=3)
     for a, pts in r.exo_positions.items():
         s = styles[a]
@@ -684,7 +686,8 @@ def _plan_axes(ax, result, styles, pair: tuple[int, int] = (0, 1), traj=None) ->
             xy = (float(o.center[pair[0]]), float(o.center[pair[1]]))
             ax.add_patch(Circle(xy, float(o.radius), fill=False, ec="k", lw=1.2, zorder=5))
     seen = [np.zeros((0, 2))]
-    goals, ways = {}, {}  # shared cells outlined (_regions), each region labelled
+    goals: dict[str, set] = {}  # shared cells outlined (_regions), each region labelled
+    ways: dict[str, set] = {}
     for i, regs in regions.items():
         for q, cells in enumerate(regs):
             if not len(cells):

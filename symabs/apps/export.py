@@ -440,12 +440,12 @@ def _scots_sorted(source: Source, confs: list[list[list[int]]]):
     grid = ab.grid
     N, M = grid.n_cells, len(confs)
     sid = scots_ids(grid.counts, grid.unravel(np.arange(N)))  # row-major flat -> SCOTS id
-    pre, inp, post = [], [], []
+    parts: tuple[list, list, list] = ([], [], [])
     for j, (lens, flat) in enumerate(frozen_posts_many(source, confs)):
-        pre.append(np.repeat(sid, lens))
-        inp.append(np.full(int(lens.sum()), j, dtype=np.int64))
-        post.append(sid[flat])
-    pre, inp, post = (np.concatenate(x) for x in (pre, inp, post))
+        parts[0].append(np.repeat(sid, lens))
+        parts[1].append(np.full(int(lens.sum()), j, dtype=np.int64))
+        parts[2].append(sid[flat])
+    pre, inp, post = (np.concatenate(x) for x in parts)
     order = np.lexsort((pre, post * M + inp))
     no_pre = np.bincount(post * M + inp, minlength=N * M)
     no_post = np.bincount(pre * M + inp, minlength=N * M)
