@@ -217,3 +217,25 @@ def test_cli_scs_export_reads_back(tmp_path):
     t = read_scots_transitions(out / "tf.scs")
     assert t.no_trans == info["transitions"] and t.no_inputs == 25
     assert "scs export of agent 1: 100%" in err
+
+
+@settings(max_examples=6, deadline=None)
+@given(
+    st.integers(min_value=-3, max_value=-1),
+    st.integers(min_value=1, max_value=3),
+    st.integers(min_value=-2, max_value=-1),
+    st.integers(min_value=1, max_value=2),
+    st.sampled_from(["1", "3", "4"]),
+)
+def test_reverse_patterns_equal_the_sorted_listing(x0, x1, y0, y1, agent):
+    """Property: on random workspaces, every input through the reverse patterns (no sort)
+    gives the bytes of the same inputs listed one by one and sorted (the general path)."""
+    import tempfile
+
+    ab = AgentAbstraction(_on(f"[[{x0}, {x1}], [{y0}, {y1}]]"), agent)
+    if ab.grid.n_cells ** (ab.n_members - 1) > 400:  # three members: keep the listing small
+        ab = AgentAbstraction(_on("[[-1, 1], [-1, 1]]"), agent)
+    with tempfile.TemporaryDirectory() as tmp:
+        fast = write_scots(Path(tmp) / "a", ab)["transitions"].read_bytes()
+        listed = write_scots(Path(tmp) / "b", ab, _all(ab))["transitions"].read_bytes()
+    assert fast == listed
