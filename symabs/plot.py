@@ -886,12 +886,11 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
         )
         return [*dots.values(), *trails.values(), *names.values(), *boxes.values(), title]
 
+    draw(len(idx) - 1)  # the longest title, before the layout makes room for it
     fig.tight_layout()
     anim = animation.FuncAnimation(fig, draw, frames=len(idx), blit=False)
     if path is not None:
         anim.save(Path(path), writer=animation.PillowWriter(fps=fps))
-    else:
-        draw(len(idx) - 1)
     return fig
 
 
