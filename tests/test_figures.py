@@ -331,6 +331,29 @@ def test_cli_run_draws_one_and_three_dimensions(tmp_path, monkeypatch):
         assert all(len(_legend(a)) >= 4 for a in figure.axes)
 
 
+@pytest.mark.slow
+def test_cli_plan_three_dimensions_shows_the_agents(tmp_path, monkeypatch):
+    """``plan`` on the 3-D example: reached (exit 0), plan.png with one projection per pair
+    of axes, each with a legend entry per agent and each goal labelled."""
+    seen: list[Figure] = []
+    original = Figure.savefig
+
+    def spy(self, *a, **k):
+        seen.append(self)
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
+    out = tmp_path / "p3"
+    code, stdout, err = cli("plan", str(EX / "leader3d.toml"), "--out", str(out), "--no-falsify")
+    assert code == 0 and "plan: reached" in stdout, err
+    assert sorted(p.name for p in out.iterdir()) == ["plan.json", "plan.png"]
+    (fig,) = seen
+    assert len(fig.axes) == 3
+    for ax in fig.axes:
+        assert [t.split(" (")[0] for t in _legend(ax)] == [f"agent {i}" for i in "1234"]
+        assert {"goal 1", "goal 4"} <= {t.get_text() for t in ax.texts}
+
+
 class _Inline:
     """:class:`symabs.core.scheduling.Background` run in this process (so the spy sees it)."""
 
