@@ -299,13 +299,13 @@ def section6_figure(
     rows, cols = (len(results), len(pairs)) if n >= 3 else (1, len(results))
     wide = 6.2 if n == 2 else 7.5 if n == 1 else 5.0
     tall = 6.0 if n == 2 else 4.8
+    many = max(len(r.design.spec.agents) for _, r in results) > 6
+    extra = 3.0 if many else 0.0  # room for a legend beside each panel
     fig, axes = new_figure(
-        nrows=rows, ncols=cols, figsize=(wide * cols, tall * rows), squeeze=False
+        nrows=rows, ncols=cols, figsize=((wide + extra) * cols, tall * rows), squeeze=False
     )
-    many = 0
     for k, (title, r) in enumerate(results):
         styles = scenario_styles(r, colors)
-        many = max(many, len(styles))
         for q, pair in enumerate(pairs):
             ax = axes[k][q] if n >= 3 else axes[0][k]
             if n == 1:
@@ -314,20 +314,22 @@ def section6_figure(
                 handles = _panel_2d(ax, r, styles, pair or (0, 1))
             _legend(ax, handles, len(styles))
             ax.set_title(_s6_title(title, r, pair), fontsize=9)
-    right = 2.4 if many > 6 else 0.25
     if rows > 1:
         fig.subplots_adjust(hspace=0.45)
-    _place(fig, cols, left=0.8, right=right, bottom=0.55, top=0.8, gap=0.8 + (right - 0.25))
+    _place(fig, cols, left=0.8, right=0.25 + extra, bottom=0.55, top=0.8, gap=0.8 + extra)
     _save(fig, path, 110)
     return fig
 
 
 def scenario_styles(r: ScenarioResult, colors: Mapping[str, Any] | None = None):
     """The agents' styles in :func:`section6_figure`: ``colors``, else the spec's
-    ``[scenario] colors``, else :data:`SECTION6_COLORS`, the rest by :func:`agent_styles`."""
+    ``[scenario] colors``, else (agents among 1-4) :data:`SECTION6_COLORS`, the rest by
+    :func:`agent_styles`."""
     sc = r.design.spec.scenario
-    given = colors or (sc.colors if sc is not None and sc.colors else SECTION6_COLORS)
-    return agent_styles(list(r.design.spec.agents), given)
+    ids = list(r.design.spec.agents)
+    paper = SECTION6_COLORS if set(ids) <= set(SECTION6_COLORS) else None  # its four agents
+    given = colors or (sc.colors if sc is not None and sc.colors else paper)
+    return agent_styles(ids, given)
 
 
 def _s6_title(title: str, r: ScenarioResult, pair) -> str:
