@@ -112,6 +112,22 @@ def test_section6_plane_every_agent_drawn_and_labelled(job2, tmp_path):
     _texts_inside(fig)
 
 
+@pytest.mark.slow
+def test_twenty_agents_a_colormap_and_a_legend_entry_each():
+    """The formation of 20 agents: 20 distinct colours (turbo), 20 legend entries beside
+    the panel, every reachable cell drawn once in its agent's colour."""
+    job = run_job(load_spec(EX / "formation20.toml"), compare=False, parallel=False)
+    fig = plot.section6_figure(job.panels)
+    ((_, r),) = job.panels
+    (ax,) = fig.axes
+    styles = plot.scenario_styles(r)
+    assert len({s.color for s in styles.values()}) == 20
+    assert [t.split(":")[0] for t in _legend(ax)] == [f"agent {i}" for i in styles]
+    for i, rr in {**r.reach, **r.dependent}.items():
+        assert _cells_of(ax, styles[i].color) == len(rr.union)
+    _texts_inside(fig)
+
+
 def test_section6_one_dimension_is_a_space_time_plot(job1):
     """n = 1: x against t, the cells reachable at t = k dt as bands around k dt, one band
     per (step, cell) and agent; the closed loop as x(t) lines."""
