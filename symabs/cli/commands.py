@@ -450,20 +450,7 @@ def cmd_table(args: argparse.Namespace) -> int:
             raise BadArgument(f"--{flag}", getattr(args, flag), "needs --store DIR")
     dot = check_out_file("--dot", args.dot)
     export = check_out_file("--export", args.export)
-    given = args.limit is not None  # the default binds only the exports it serves
-    args.limit = TABLE_LIMIT if args.limit is None else args.limit
-    if (given or (dot or export) is not None) and args.limit > _limit("table_rows", args.budget):
-        from ..spec.model import budget_refusal
-
-        raise budget_refusal(
-            "--limit",
-            args.limit,
-            "writing the successors of the first --limit configurations",
-            args.limit,
-            _limit("table_rows", args.budget),
-            "configurations",
-            hint="raise it with --budget",
-        )
+    _check_table_limit(args, (dot or export) is not None)
     neighbours = _json_flag("--neighbours", args.neighbours)
     configs = [_parse_cells(c) for c in args.cells or []]
     ab = _spec_abstraction(args.spec, args.agent)
@@ -482,7 +469,10 @@ def cmd_table(args: argparse.Namespace) -> int:
     if posts:
         info["post"] = [p.to_json() for p in posts]
     if dot is not None:
-        dot.write_text(tab.to_dot(limit=args.limit) + "\n")
+        from ..apps.bulk_io import complete_files
+
+        with complete_files(dot) as (tmp,):
+            tmp.write_text(tab.to_dot(limit=args.limit) + "\n")
     if export is not None:
         _export_table(args, ab, tab, info, export, neighbours)
     if args.json:
@@ -504,6 +494,25 @@ def cmd_table(args: argparse.Namespace) -> int:
                 f"exported TS_{args.agent} as {ex['format']} to {ex['path']} in {ex['seconds']} s"
             )
     return 0
+
+
+def _check_table_limit(args: argparse.Namespace, writes: bool) -> None:
+    """``table --limit``: its default binds only the exports it serves (``writes``); a
+    value over the budget is refused before any work."""
+    given = args.limit is not None
+    args.limit = TABLE_LIMIT if args.limit is None else args.limit
+    if (given or writes) and args.limit > _limit("table_rows", args.budget):
+        from ..spec.model import budget_refusal
+
+        raise budget_refusal(
+            "--limit",
+            args.limit,
+            "writing the successors of the first --limit configurations",
+            args.limit,
+            _limit("table_rows", args.budget),
+            "configurations",
+            hint="raise it with --budget",
+        )
 
 
 def _check_cells(ab: Any, cells: list[list[int]]) -> None:
