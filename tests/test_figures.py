@@ -323,6 +323,24 @@ def test_cli_figures_flag(tmp_path):
     assert sorted(p.name for p in run.iterdir()) == ["report.json"] and "figure.png" not in err
 
 
+def test_figures_none_needs_no_matplotlib(tmp_path, monkeypatch):
+    """``--figures none``: the report without matplotlib; png without it is bad input."""
+    import sys
+
+    for name in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    out = tmp_path / "r"
+    code, _, err = cli(
+        "run", str(EX / "line1d.toml"), "--out", str(out), "--no-compare", "--figures", "none"
+    )
+    assert code == 0, err
+    assert sorted(p.name for p in out.iterdir()) == ["report.json"]
+    code, _, err = cli("plan", str(PLAN_1D), "--out", str(tmp_path / "p"), "--figures", "png")
+    assert code == 2 and "--figures" in err and "matplotlib" in err
+    assert not (tmp_path / "p").exists()
+
+
 @pytest.mark.slow
 def test_cli_run_draws_one_and_three_dimensions(tmp_path, monkeypatch):
     """``run`` on the 1-D and 3-D examples writes both figures, and they show the agents
