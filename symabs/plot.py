@@ -836,13 +836,11 @@ def _plan_space_time(ax, result, styles, traj) -> None:
 
 
 def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames_per_step: int = 6):
-    """A GIF (matplotlib.animation, pillow writer) of the agents moving along the simulated
+    """A GIF (pillow, blitted frames: :func:`_write_gif`) of the agents moving along the simulated
     closed loop of a :class:`symabs.apps.planner.PlanResult`, with trails, each agent's id
     beside it and the cell it targets in the current step outlined; the title gives the step
     and t.  n = 2 in the plane, n >= 3 projected on (x_1, x_2), n = 1 on a line (each agent
     on its own row).  Returns the Figure (its last frame)."""
-    from matplotlib import animation
-
     traj = result.trajectories()
     ids, grid = list(traj), result.design.grid
     styles = _plan_styles(result)
@@ -890,10 +888,37 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
 
     draw(len(idx) - 1)  # the longest title, before the layout makes room for it
     fig.tight_layout()
-    anim = animation.FuncAnimation(fig, draw, frames=len(idx), blit=False)
     if path is not None:
-        anim.save(Path(path), writer=animation.PillowWriter(fps=fps))
+        moving = [*dots.values(), *trails.values(), *names.values(), *boxes.values(), title]
+        _write_gif(fig, moving, draw, len(idx), Path(path), fps)
     return fig
+
+
+def _write_gif(fig, moving: list, draw: Callable[[int], Any], frames: int, path: Path, fps: int):
+    """The frames of an animation as a GIF (pillow), blitted: the still artists are drawn
+    once and each frame redraws only the ``moving`` ones on a copy of that background (a
+    full redraw per frame took 9 of 9.5 s of plan.gif for the 9 steps of
+    examples/section6_plan.toml)."""
+    from PIL import Image
+
+    for a in moving:
+        a.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    still = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for f in range(frames):
+        canvas.restore_region(still)
+        draw(f)
+        for a in moving:
+            a.axes.draw_artist(a) if a.axes is not None else fig.draw_artist(a)
+        rgb = np.asarray(canvas.buffer_rgba())[..., :3]
+        images.append(Image.fromarray(rgb.copy()).quantize(colors=255))
+    images[0].save(
+        path, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0
+    )
+    for a in moving:
+        a.set_animated(False)
 
 
 def _movers(ax, ids, styles, cell) -> tuple[dict, dict, dict, dict]:
