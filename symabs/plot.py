@@ -738,11 +738,11 @@ def plan_figure(result, path: str | Path | None = None):
     grid = result.design.grid
     n, styles = grid.dimension, _plan_styles(result)
     pairs = list(itertools.combinations(range(n), 2))[:3] if n >= 3 else [(0, 1)]
-    many = len(styles) > 6
+    extra = 2.8 if len(styles) > 6 else 0.0  # room for a legend beside each panel
     fig, axes = new_figure(
         nrows=1,
         ncols=len(pairs),
-        figsize=(6.5 * len(pairs) + (2.2 if many else 0), 6.3 if n > 1 else 5),
+        figsize=((6.5 + extra) * len(pairs), 6.3 if n > 1 else 5),
         squeeze=False,
     )
     traj = result.trajectories()
@@ -751,13 +751,13 @@ def plan_figure(result, path: str | Path | None = None):
             _plan_space_time(ax, result, styles, traj)
         else:
             _plan_plane(ax, result, styles, traj, pair)
-        _legend(ax, _plan_handles(result, styles), len(styles) if many else 0)
+        _legend(ax, _plan_handles(result, styles), len(styles))
     fig.suptitle(
         f"plan: {result.status}, {len(result.steps)} steps of dt = {result.design.dt}, grid "
         f"{' x '.join(map(str, grid.counts))}; closed loop simulated (Proposition 3.18)",
         fontsize=9,
     )
-    _place(fig, len(pairs), left=0.8, right=2.6 if many else 0.3, bottom=0.6, top=0.55, gap=0.9)
+    _place(fig, len(pairs), left=0.8, right=0.3 + extra, bottom=0.6, top=0.55, gap=0.9 + extra)
     _save(fig, path, 110)
     return fig
 
