@@ -181,6 +181,7 @@ def test_optimal_profile_beats_the_paper_and_is_proved():
     assert z.rule == "optimal"
 
 
+@pytest.mark.slow
 def test_slow_corollary_reports_its_budgets():
     # the branch-and-bound used to run for minutes here; every decision procedure now has a
     # budget, reported in its obligation (the time itself is measured in benchmarks/run.py)
