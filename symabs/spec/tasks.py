@@ -1,4 +1,6 @@
-"""Planning tasks (the ``[tasks]`` table of a spec): goals, waypoints, obstacles, separation.
+"""Planning and synthesis tasks (the ``[tasks]`` table of a spec): goals, waypoints, obstacles,
+separation, and the synthesis objectives (``reach``, ``safe``, ``reach_avoid``,
+``reach_and_stay``, ``patrol``, ``ltl``) over named regions and relative predicates.
 
 A task gives, per agent, a goal region, optional ordered waypoints (visit A, then B, then the
 goal) and optional obstacles; shared obstacles and a ``min_distance`` between agents apply to
@@ -23,6 +25,26 @@ cell and closed region intersect).  Malformed input raises
     goal = { center = [5, -2], radius = 1 }
     waypoints = [{ box = [[6, 8], [0, 2]] }]      # optional, in order
     obstacles = [{ center = [0, 0], radius = 1 }] # optional, this agent only
+
+Synthesis objectives (docs/synthesis.md) name regions of ``[tasks.regions]`` (or give them
+inline) and relative predicates of ``[tasks.predicates]`` (``"distance(i, j) >= d"`` or
+``<= d``, the exact box-to-box distance of the two agents' cells, parsed by a regular
+expression, never evaluated).  Exactly one objective per agent; a legacy ``goal`` means
+*reach and stay* (waypoints first, in order) unless ``reach_only = true``:
+
+.. code-block:: toml
+
+    [tasks.regions]
+    home = { box = [[-7, -5], [-2, 0]] }
+    far = [[0, 0], [0, 1]]                        # a list of cells
+    [tasks.predicates]
+    apart = "distance(1, 2) >= 1/10"
+    [tasks.1]
+    reach_avoid = { reach = "home", avoid = ["far"] }
+    keep = ["apart"]                              # holds at every step t = k dt
+    mode = "robust"                               # auto | robust | cooperative
+    [tasks.3]
+    ltl = "F home & G !far"
 
 Examples
 --------
@@ -49,6 +71,7 @@ import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from decimal import Decimal
+from enum import StrEnum
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -58,10 +81,50 @@ import numpy as np
 from ..core.errors import SpecError
 from ..core.exact import exact_box, fraction_str, to_fraction
 
-__all__ = ["Region", "AgentTask", "Tasks", "parse_tasks", "load_tasks", "split_tasks", "TASK_KEYS"]
+__all__ = [
+    "Region",
+    "AgentTask",
+    "Tasks",
+    "Objective",
+    "ObjectiveKind",
+    "SynthesisMode",
+    "Distance",
+    "parse_tasks",
+    "load_tasks",
+    "split_tasks",
+    "parse_distance",
+    "TASK_KEYS",
+]
 
-TASK_KEYS = ("min_distance", "obstacles")
-_AGENT_KEYS = ("goal", "waypoints", "obstacles")
+TASK_KEYS = ("min_distance", "obstacles", "regions", "predicates")
+_OBJECTIVE_KEYS = ("goal", "reach", "safe", "reach_avoid", "reach_and_stay", "patrol", "ltl")
+_AGENT_KEYS = (*_OBJECTIVE_KEYS, "waypoints", "obstacles", "reach_only", "keep", "mode")
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_DISTANCE = re.compile(
+    r"^\s*distance\(\s*([A-Za-z0-9_\-]+)\s*,\s*([A-Za-z0-9_\-]+)\s*\)\s*(>=|<=)\s*"
+    r"([0-9][0-9./eE+\-]*)\s*$"
+)
+
+
+class ObjectiveKind(StrEnum):
+    """What a synthesised controller guarantees for one agent (docs/synthesis.md)."""
+
+    REACH = "reach"  # eventually inside the region
+    SAFE = "safe"  # always inside the region
+    REACH_AVOID = "reach_avoid"  # inside the target before meeting an avoided region
+    REACH_AND_STAY = "reach_and_stay"  # eventually always inside (waypoints first)
+    PATROL = "patrol"  # every region visited infinitely often (Buchi)
+    LTL = "ltl"  # a formula of LTL over finite traces (a co-safe task)
+
+
+class SynthesisMode(StrEnum):
+    """How an agent's controller is synthesised (docs/synthesis.md "Modes")."""
+
+    AUTO = "auto"
+    ROBUST = "robust"
+    COOPERATIVE = "cooperative"
+
+
 Box = tuple[tuple[Fraction, Fraction], ...]
 
 
@@ -149,26 +212,126 @@ def _box_range(a: Fraction, b: Fraction, g: Fraction, h: Fraction, n: int, mode:
 
 
 @dataclass(frozen=True)
+class Distance:
+    """A relative predicate ``distance(a, b) >= bound`` (or ``<=``) on two agents' cells, at
+    t = k dt: ``>=`` holds when the closed cells are at least ``bound`` apart (so are the
+    agents), ``<=`` when every two points of them are at most ``bound`` apart (exact)."""
+
+    field: str
+    a: str
+    b: str
+    at_least: bool
+    bound: Fraction
+
+    def holds(self, offset: Sequence[int], h: Sequence[Fraction]) -> bool:
+        """The predicate for cells at multi-index offset ``offset`` (b's cell minus a's)."""
+        d2 = Fraction(0)
+        for k, hk in zip(offset, h, strict=True):
+            gap = abs(int(k)) * hk - hk if self.at_least else abs(int(k)) * hk + hk
+            d2 += max(gap, Fraction(0)) ** 2
+        return d2 >= self.bound**2 if self.at_least else d2 <= self.bound**2
+
+    def text(self) -> str:
+        op = ">=" if self.at_least else "<="
+        return f"distance({self.a}, {self.b}) {op} {fraction_str(self.bound)}"
+
+
+def parse_distance(text: Any, name: str, agent_ids: Sequence[str]) -> Distance:
+    """``"distance(i, j) >= d"`` or ``<= d`` (d >= 0 exact; i, j agents of the spec)."""
+    m = _DISTANCE.match(text) if isinstance(text, str) else None
+    if m is None:
+        raise SpecError(name, text, 'expected "distance(i, j) >= d" or "distance(i, j) <= d"')
+    a, b, op, d = m.groups()
+    for who in (a, b):
+        if who not in agent_ids:
+            raise SpecError(
+                name, text, f"unknown agent {who!r}; the spec has {list(agent_ids)[:20]}"
+            )
+    if a == b:
+        raise SpecError(name, text, "a distance needs two different agents")
+    bound = to_fraction(d, name)
+    if bound < 0:
+        raise SpecError(name, text, "expected a distance d >= 0")
+    return Distance(name, a, b, op == ">=", bound)
+
+
+@dataclass(frozen=True)
+class Objective:
+    """One agent's synthesis objective: ``kind`` over ``targets`` (reach, safe, stay: one
+    region; patrol: the regions visited infinitely often), ``avoid`` (reach_avoid), the
+    ``waypoints`` visited first (a legacy goal) and the ``ltl`` text (its propositions are
+    the names of ``[tasks.regions]`` and ``[tasks.predicates]``)."""
+
+    kind: ObjectiveKind
+    field: str
+    targets: tuple[Region, ...] = ()
+    avoid: tuple[Region, ...] = ()
+    waypoints: tuple[Region, ...] = ()
+    ltl: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"kind": self.kind.value}
+        if self.targets:
+            out["targets"] = [r.to_json() for r in self.targets]
+        if self.avoid:
+            out["avoid"] = [r.to_json() for r in self.avoid]
+        if self.waypoints:
+            out["waypoints"] = [r.to_json() for r in self.waypoints]
+        if self.ltl is not None:
+            out["ltl"] = self.ltl
+        return out
+
+
+@dataclass(frozen=True)
 class AgentTask:
     """One agent's task: visit ``waypoints`` in order, then the ``goal``; never enter a cell
-    meeting one of ``obstacles`` (besides the shared ones)."""
+    meeting one of ``obstacles`` (besides the shared ones).  ``objective`` is what synthesis
+    guarantees (a goal: reach and stay, or reach with ``reach_only``); ``keep`` the relative
+    predicates that hold at every step; ``mode`` the task's synthesis mode (None: the
+    command's).  Tasks given by a synthesis objective have no ``goal``."""
 
     agent: str
-    goal: Region
+    goal: Region | None
     waypoints: tuple[Region, ...] = ()
     obstacles: tuple[Region, ...] = ()
+    objective: Objective | None = None
+    keep: tuple[Distance, ...] = ()
+    mode: SynthesisMode | None = None
 
     @property
     def regions(self) -> tuple[Region, ...]:
-        """The regions to visit, in order (waypoints, then the goal)."""
+        """The regions to visit, in order (waypoints, then the goal; for an objective
+        without a goal its target regions)."""
+        if self.goal is None:
+            obj = self.objective
+            return () if obj is None else (*obj.waypoints, *obj.targets)
         return (*self.waypoints, self.goal)
 
     def to_json(self) -> dict[str, Any]:
-        return {
-            "goal": self.goal.to_json(),
-            "waypoints": [w.to_json() for w in self.waypoints],
-            "obstacles": [o.to_json() for o in self.obstacles],
-        }
+        """The task as a ``[tasks.ID]`` table would give it (regions inline): parsing it
+        again gives the same task."""
+        obj = self.objective
+        out: dict[str, Any] = {}
+        if self.goal is not None:
+            out = {"goal": self.goal.to_json(), "waypoints": [w.to_json() for w in self.waypoints]}
+            if obj is not None and obj.kind is ObjectiveKind.REACH:
+                out["reach_only"] = True
+        elif obj is not None:
+            tg = [r.to_json() for r in obj.targets]
+            if obj.kind is ObjectiveKind.PATROL:
+                out["patrol"] = tg
+            elif obj.kind is ObjectiveKind.REACH_AVOID:
+                out["reach_avoid"] = {"reach": tg[0], "avoid": [r.to_json() for r in obj.avoid]}
+            elif obj.kind is ObjectiveKind.LTL:
+                out["ltl"] = obj.ltl
+            else:
+                out[obj.kind.value] = tg[0]
+        out["obstacles"] = [o.to_json() for o in self.obstacles]
+        if self.keep:
+            out["keep"] = [k.text() for k in self.keep]
+        if self.mode is not None:
+            out["mode"] = self.mode.value
+        return out
 
 
 @dataclass(frozen=True)
@@ -178,6 +341,8 @@ class Tasks:
     agents: dict[str, AgentTask] = field(default_factory=dict)
     obstacles: tuple[Region, ...] = ()
     min_distance: Fraction | None = None
+    regions: dict[str, Region] = field(default_factory=dict)
+    predicates: dict[str, Distance] = field(default_factory=dict)
 
     def obstacles_for(self, agent: str) -> tuple[Region, ...]:
         """The shared obstacles and the agent's own."""
@@ -189,6 +354,8 @@ class Tasks:
             "min_distance": None if self.min_distance is None else fraction_str(self.min_distance),
             "obstacles": [o.to_json() for o in self.obstacles],
             "agents": {i: t.to_json() for i, t in self.agents.items()},
+            "regions": {k: r.to_json() for k, r in self.regions.items()},
+            "predicates": {k: p.text() for k, p in self.predicates.items()},
         }
 
 
@@ -261,7 +428,75 @@ def _region_list(v: Any, dim: int, name: str, solid: bool) -> tuple[Region, ...]
     return tuple(_region(x, dim, f"{name}[{k}]", solid) for k, x in enumerate(v))
 
 
-def _agent_task(aid: str, v: Any, dim: int, ws: Box | None) -> AgentTask:
+class _Context:
+    """What an agent's task refers to: the named regions and predicates, the spec's agents,
+    the dimension and the workspace."""
+
+    def __init__(self, regions, predicates, ids, dim, ws) -> None:
+        self.regions, self.predicates, self.ids, self.dim, self.ws = (
+            regions,
+            predicates,
+            ids,
+            dim,
+            ws,
+        )
+
+    def region(self, v: Any, name: str) -> Region:
+        """A region by name (``[tasks.regions]``) or inline; it must meet the workspace."""
+        if isinstance(v, str):
+            if v not in self.regions:
+                raise SpecError(
+                    name, v, f"unknown region; [tasks.regions] has {sorted(self.regions)[:20]}"
+                )
+            return self.regions[v]
+        r = _region(v, self.dim, name, True)
+        if not _meets_workspace(r, self.ws):
+            raise SpecError(r.field, r.to_json(), "does not meet the workspace (system.workspace)")
+        return r
+
+    def regions_of(self, v: Any, name: str, nonempty: bool = True) -> tuple[Region, ...]:
+        if not isinstance(v, list) or (nonempty and not v):
+            raise SpecError(name, v, "expected a nonempty list of regions (names or inline)")
+        return tuple(self.region(x, f"{name}[{k}]") for k, x in enumerate(v))
+
+
+def _objective(name: str, v: dict, ctx: _Context, way: tuple[Region, ...]) -> Objective:
+    """The one objective of an agent's table (a goal: reach and stay unless reach_only)."""
+    given = [k for k in _OBJECTIVE_KEYS if k in v]
+    if len(given) != 1:
+        raise SpecError(
+            name,
+            given or None,
+            f"expected exactly one objective of {list(_OBJECTIVE_KEYS)}",
+        )
+    key = given[0]
+    f, val = f"{name}.{key}", v[key]
+    if key != "goal" and "waypoints" in v:
+        raise SpecError(f"{name}.waypoints", v["waypoints"], "waypoints go with a goal only")
+    if "reach_only" in v and (key != "goal" or not isinstance(v["reach_only"], bool)):
+        raise SpecError(f"{name}.reach_only", v["reach_only"], "a boolean, with a goal only")
+    if key == "goal":
+        kind = ObjectiveKind.REACH if v.get("reach_only") else ObjectiveKind.REACH_AND_STAY
+        return Objective(kind, f, (ctx.region(val, f),), waypoints=way)
+    if key in ("reach", "safe", "reach_and_stay"):
+        return Objective(ObjectiveKind(key), f, (ctx.region(val, f),))
+    if key == "patrol":
+        return Objective(ObjectiveKind.PATROL, f, ctx.regions_of(val, f))
+    if key == "reach_avoid":
+        if not isinstance(val, dict) or set(val) != {"reach", "avoid"}:
+            raise SpecError(f, val, "expected { reach = REGION, avoid = [REGION, ...] }")
+        return Objective(
+            ObjectiveKind.REACH_AVOID,
+            f,
+            (ctx.region(val["reach"], f"{f}.reach"),),
+            ctx.regions_of(val["avoid"], f"{f}.avoid"),
+        )
+    if not isinstance(val, str) or not val.strip() or len(val) > 2000:
+        raise SpecError(f, val, "expected a formula (a nonempty string of at most 2000 characters)")
+    return Objective(ObjectiveKind.LTL, f, ltl=val)
+
+
+def _agent_task(aid: str, v: Any, ctx: _Context) -> AgentTask:
     name = f"tasks.{aid}"
     if not isinstance(v, dict):
         raise SpecError(
@@ -270,23 +505,73 @@ def _agent_task(aid: str, v: Any, dim: int, ws: Box | None) -> AgentTask:
     for key in v:
         if key not in _AGENT_KEYS:
             raise SpecError(f"{name}.{key}", v[key], f"unknown field; expected {list(_AGENT_KEYS)}")
-    if "goal" not in v:
-        raise SpecError(f"{name}.goal", None, "missing: every listed agent needs a goal")
-    goal = _region(v["goal"], dim, f"{name}.goal", True)
-    way = _region_list(v.get("waypoints", []), dim, f"{name}.waypoints", True)
-    obs = _region_list(v.get("obstacles", []), dim, f"{name}.obstacles", False)
-    for r in (goal, *way):
-        if not _meets_workspace(r, ws):
-            raise SpecError(r.field, r.to_json(), "does not meet the workspace (system.workspace)")
-    return AgentTask(aid, goal, way, obs)
+    if not any(k in v for k in _OBJECTIVE_KEYS):
+        raise SpecError(
+            f"{name}.goal",
+            None,
+            f"missing: every listed agent needs a goal or one of {_OBJECTIVE_KEYS[1:]}",
+        )
+    way = tuple(
+        ctx.region(x, f"{name}.waypoints[{k}]")
+        for k, x in enumerate(_list(v.get("waypoints", []), f"{name}.waypoints"))
+    )
+    obs = _region_list(v.get("obstacles", []), ctx.dim, f"{name}.obstacles", False)
+    objective = _objective(name, v, ctx, way)
+    goal = objective.targets[0] if "goal" in v else None
+    keep = tuple(
+        _keep(x, f"{name}.keep[{k}]", ctx, aid)
+        for k, x in enumerate(_list(v.get("keep", []), f"{name}.keep"))
+    )
+    mode = None
+    if "mode" in v:
+        try:
+            mode = SynthesisMode(v["mode"])
+        except ValueError:
+            raise SpecError(
+                f"{name}.mode", v["mode"], f"expected one of {[m.value for m in SynthesisMode]}"
+            ) from None
+    return AgentTask(aid, goal, way, obs, objective, keep, mode)
+
+
+def _list(v: Any, name: str) -> list:
+    if not isinstance(v, list):
+        raise SpecError(name, v, "expected a list")
+    return v
+
+
+def _keep(x: Any, name: str, ctx: _Context, aid: str) -> Distance:
+    """A predicate of ``keep``: a name of ``[tasks.predicates]`` or its text; it must be
+    about the agent itself."""
+    p = ctx.predicates.get(x) if isinstance(x, str) else None
+    p = p if p is not None else parse_distance(x, name, ctx.ids)
+    if aid not in (p.a, p.b):
+        raise SpecError(name, x, f"a kept predicate of agent {aid} must involve agent {aid}")
+    return p
+
+
+def _named(raw: Any, name: str, ctx: _Context, parse) -> dict:
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise SpecError(name, raw, "expected a table of NAME = ...")
+    out = {}
+    for k, v in raw.items():
+        if not _NAME.match(k) or k in ctx.ids:
+            raise SpecError(
+                f"{name}.{k}",
+                v,
+                "expected an identifier (letters, digits, _) that is not an agent id",
+            )
+        out[k] = parse(v, f"{name}.{k}")
+    return out
 
 
 def parse_tasks(raw: Any, agent_ids: Sequence[str], dimension: int, workspace: Box | None) -> Tasks:
     """Validate a ``[tasks]`` table (as read by ``tomllib`` with ``parse_float=Decimal``).
 
     ``agent_ids`` are the spec's agents, ``dimension`` n and ``workspace`` the box of
-    ``[system]`` (None: goals are not checked against it).  The keys ``min_distance`` and
-    ``obstacles`` are reserved; every other key is an agent id with a table."""
+    ``[system]`` (None: goals are not checked against it).  The keys of :data:`TASK_KEYS`
+    are reserved; every other key is an agent id with a table."""
     if not isinstance(raw, dict):
         raise SpecError("tasks", raw, "expected a table")
     ids = [str(a) for a in agent_ids]
@@ -296,6 +581,14 @@ def parse_tasks(raw: Any, agent_ids: Sequence[str], dimension: int, workspace: B
         if not md > 0:
             raise SpecError("tasks.min_distance", raw["min_distance"], "expected a positive number")
     shared = _region_list(raw.get("obstacles", []), dimension, "tasks.obstacles", False)
+    ctx = _Context({}, {}, ids, dimension, workspace)
+    ctx.regions = _named(raw.get("regions"), "tasks.regions", ctx, ctx.region)
+    ctx.predicates = _named(
+        raw.get("predicates"), "tasks.predicates", ctx, lambda v, f: parse_distance(v, f, ids)
+    )
+    clash = sorted(set(ctx.regions) & set(ctx.predicates))
+    if clash:
+        raise SpecError("tasks.predicates", clash, "a name is both a region and a predicate")
     agents = {}
     for key, v in raw.items():
         if key in TASK_KEYS:
@@ -306,10 +599,10 @@ def parse_tasks(raw: Any, agent_ids: Sequence[str], dimension: int, workspace: B
                 v,
                 f"unknown agent id; the spec has {ids[:20]} (reserved keys: {list(TASK_KEYS)})",
             )
-        agents[key] = _agent_task(key, v, dimension, workspace)
+        agents[key] = _agent_task(key, v, ctx)
     if not agents:
         raise SpecError("tasks", sorted(raw), "no agent has a goal ([tasks.ID] goal = ...)")
-    return Tasks(agents, shared, md)
+    return Tasks(agents, shared, md, ctx.regions, ctx.predicates)
 
 
 _HEADER = re.compile(r"^\s*\[\[?\s*([A-Za-z0-9_\-\"'. ]+?)\s*\]\]?\s*(#.*)?$")
