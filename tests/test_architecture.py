@@ -31,11 +31,12 @@ PACKAGES: dict[str, int] = {
     "theory": 4,  # Sections 4-5, Appendix: t*, t_bar, H_m, dt/d_max, zeta, the design
     "certify": 5,  # obligations, premises, z3, falsifier, workspace, verify
     "engine": 6,  # pattern tables, transition systems, stores
-    "apps": 7,  # closed loop, reach, main job, planner, study, export
-    "plot": 8,  # drawing only here
-    "cli": 9,  # the command line
-    "__init__": 10,  # the lazy re-export table
-    "__main__": 10,
+    "synthesis": 7,  # objectives, robust games, fixed points, cooperative plans, controllers
+    "apps": 8,  # closed loop, reach, main job, planner, study, export
+    "plot": 9,  # drawing only here
+    "cli": 10,  # the command line
+    "__init__": 11,  # the lazy re-export table
+    "__main__": 11,
 }
 
 

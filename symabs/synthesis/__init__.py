@@ -1,0 +1,1 @@
+"""Synthesis on the abstractions: robust per-agent games, cooperative plans, controllers."""

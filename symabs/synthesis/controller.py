@@ -1,0 +1,143 @@
+"""Controllers out of synthesis: the maximal permissive controller of a robust game, or the
+plan of a cooperative one, and their files.
+
+A robust controller maps a product state ``(q, l)`` (automaton state, configuration) to the
+successors it allows (:func:`allowed_successors`, the rule of
+:mod:`symabs.synthesis.fixed_points`) with their worst rank over the members' envelope moves;
+every allowed successor keeps the run winning and the rank makes progress (reach, patrol) or
+never increases (reach and stay).  A cooperative controller is the planned cell sequence.
+
+Files: ``controller.npz`` holds a JSON header (array ``header``: the spec's sha256, the
+design, per agent the mode, the automaton, the envelopes, the winning domain's size and the
+plan) and per robust agent ``rank_<agent>`` (n_q, S) int32 (-1: losing) and
+``labels_<agent>`` (S,); ``controller.json`` is the same header.  Both are written to a
+temporary name and renamed.
+
+Examples
+--------
+>>> import numpy as np
+>>> from symabs.synthesis.objectives import Acceptance
+>>> rank = np.array([[2, 1, 0, -1]])
+>>> allowed_successors(Acceptance.REACH, rank, 0, 0, [(1, [1]), (3, [3])], False)
+[(1, 1)]
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core.errors import SpecError
+from .objectives import Acceptance
+
+__all__ = ["AgentController", "allowed_successors", "save_controllers", "load_controllers"]
+
+_LOST = np.iinfo(np.int32).max
+
+
+def allowed_successors(
+    acceptance: Acceptance,
+    rank: np.ndarray,
+    p: int,
+    r_now: int,
+    moves: Sequence[tuple[int, Sequence[int]]],
+    in_g: bool,
+) -> list[tuple[int, int]]:
+    """The successors a controller allows at a winning state of rank ``r_now``: ``moves``
+    are (own successor's state, the states of every envelope move, -1 losing); ``p`` the
+    post automaton state; ``in_g`` the state is accepting (co-Buchi).  Returns
+    (successor, worst rank) sorted by worst rank."""
+    out = []
+    for t, lands in moves:
+        worst = max(
+            (_LOST if s < 0 or rank[p, s] < 0 else int(rank[p, s]) for s in lands), default=_LOST
+        )
+        if worst == _LOST:
+            continue
+        if acceptance is Acceptance.SAFE:
+            ok = True
+        elif acceptance is Acceptance.CO_BUCHI:
+            ok = worst < r_now or (in_g and worst <= r_now)
+        else:  # reach (rank 0: done) and Buchi (rank 0: stay winning)
+            ok = r_now == 0 or worst < r_now
+        if ok:
+            out.append((t, worst))
+    return sorted(out, key=lambda x: (x[1], x[0]))
+
+
+@dataclass
+class AgentController:
+    """One agent's controller (robust: ranks over the product; cooperative: a plan)."""
+
+    agent: str
+    mode: str
+    header: dict[str, Any]
+    rank: np.ndarray | None = None
+    labels: np.ndarray | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def winning_states(self) -> int | None:
+        return None if self.rank is None else int(np.count_nonzero(self.rank >= 0))
+
+
+def _atomic(path: Path, write) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def save_controllers(
+    out: Path, header: dict[str, Any], ctrls: dict[str, AgentController]
+) -> list[Path]:
+    """Write controller.npz and controller.json into ``out`` (temporary names, renamed)."""
+    head = {**header, "agents": {a: c.header for a, c in ctrls.items()}}
+    text = json.dumps(head, indent=1, sort_keys=True)
+    arrays: dict[str, np.ndarray] = {"header": np.frombuffer(text.encode(), dtype=np.uint8)}
+    for a, c in ctrls.items():
+        if c.rank is not None:
+            arrays[f"rank_{a}"] = c.rank
+            arrays[f"labels_{a}"] = c.labels
+
+    def npz(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+
+    _atomic(out / "controller.npz", npz)
+    _atomic(out / "controller.json", lambda tmp: tmp.write_text(text + "\n"))
+    return [out / "controller.npz", out / "controller.json"]
+
+
+def load_controllers(directory: str | Path, spec_sha256: str | None = None):
+    """``(header, {agent: AgentController})`` of a controller directory; the spec's sha256
+    must match when given (a controller is for one spec)."""
+    path = Path(directory) / "controller.npz"
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            head = json.loads(bytes(z["header"]).decode())
+            arrays = {k: z[k] for k in z.files if k != "header"}
+    except (OSError, ValueError, KeyError) as exc:
+        raise SpecError(
+            "--controller", str(directory), f"cannot read {path.name} ({exc})"
+        ) from None
+    if spec_sha256 is not None and head.get("spec_sha256") != spec_sha256:
+        raise SpecError(
+            "--controller",
+            str(directory),
+            "the controller was synthesised for another spec (sha256 differs)",
+        )
+    ctrls = {
+        a: AgentController(a, h["mode"], h, arrays.get(f"rank_{a}"), arrays.get(f"labels_{a}"))
+        for a, h in head.get("agents", {}).items()
+    }
+    return head, ctrls

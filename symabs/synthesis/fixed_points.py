@@ -1,0 +1,188 @@
+"""Fixed points of a robust game on its product with a task automaton (vectorised numpy).
+
+A product state is ``(q, s)``: configuration s, automaton state q before reading s's label
+(:mod:`symabs.synthesis.objectives`); its post-state is ``p = delta[q, label(s)]`` and every
+successor is ``(p, s')``.  Hence the product's robust predecessor is
+``Pre(W)[q, s] = CPre(W[p])[s]`` with the game's :meth:`~symabs.synthesis.game.RobustGame.cpre`
+(an erosion over the members' cell axes, a union over i's successors), computed once per
+automaton state p whose row changed.  With ``G[q, s] = allowed[s] and p accepting``:
+
+* reach: the least fixed point X = G | (allowed & Pre(X)), the attractor; ``rank`` is the
+  round a state joined it (0: accepting now);
+* safe: the greatest fixed point X = G & Pre(X) (rank 0 on it);
+* co-Buchi (reach and stay): mu X. nu Y. (G & Pre(Y)) | (allowed & Pre(X)); ``rank`` is the
+  outer round (the level: it never increases along the controller's runs and stays
+  constant only inside G);
+* Buchi (patrol): nu Z. mu X. (G & Pre(Z)) | (allowed & Pre(X)); ``rank`` is the attractor
+  rank of the last inner fixed point (0: G & Pre(Z)).
+
+Losing states have rank -1.  The controller (:mod:`symabs.synthesis.controller`) allows, at a
+winning state of rank r, the successors whose worst envelope move has rank < r (reach, Buchi
+r > 0, co-Buchi), <= r inside G (co-Buchi), or is winning (safe, Buchi r = 0, reach r = 0).
+
+Examples
+--------
+A 1-D chain 0 - 1 - 2 - 3 where agent i moves one cell left or right (no members), target
+cell 3:
+
+>>> import numpy as np
+>>> class Chain:
+...     n_states = 4
+...     successors = np.array([[1, 4], [0, 2], [1, 3], [2, 4]])
+...     def cpre(self, W):
+...         return np.concatenate([W, [False]])[self.successors].any(axis=1)
+>>> from symabs.synthesis.objectives import Acceptance
+>>> delta = np.array([[0, 1], [1, 1]])
+>>> sol = solve(Chain(), np.array([0, 0, 0, 1]), np.ones(4, bool), delta, np.array([False, True]),
+...             Acceptance.REACH)
+>>> sol.rank[0].tolist(), sol.iterations
+([3, 2, 1, 0], 3)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from .objectives import Acceptance
+
+__all__ = ["Solution", "solve", "ProductPre", "MAX_ROUNDS"]
+
+#: Rounds of any one fixed-point loop before it stops as unknown (budget).
+MAX_ROUNDS = 100_000
+
+
+class _Game(Protocol):
+    n_states: int
+
+    def cpre(self, W: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class Solution:
+    """Winning product states, their ranks (-1 losing), rounds of CPre and seconds;
+    ``complete`` False when :data:`MAX_ROUNDS` stopped a loop (then nothing is winning)."""
+
+    win: np.ndarray  # (n_q, S) bool
+    rank: np.ndarray  # (n_q, S) int32
+    iterations: int
+    cpre_calls: int
+    seconds: float
+    complete: bool = True
+
+
+class ProductPre:
+    """Pre on the product, caching CPre per automaton row (a row is recomputed only when it
+    changed since its last CPre)."""
+
+    def __init__(self, game: _Game, labels: np.ndarray, delta: np.ndarray) -> None:
+        self.game = game
+        self.post = delta[:, labels.astype(np.int64)]  # (n_q, S): p = delta[q, label(s)]
+        self.constant = [np.unique(row) for row in self.post]
+        self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.calls = 0
+        self._cols = np.arange(self.post.shape[1])
+
+    def _row(self, W: np.ndarray, p: int) -> np.ndarray:
+        got = self._last.get(p)
+        if got is not None and np.array_equal(got[0], W[p]):
+            return got[1]
+        self.calls += 1
+        c = self.game.cpre(W[p])
+        self._last[p] = (W[p].copy(), c)
+        return c
+
+    def __call__(self, W: np.ndarray) -> np.ndarray:
+        out = np.empty_like(W)
+        for q in range(W.shape[0]):
+            ps = self.constant[q]
+            if len(ps) == 1:
+                out[q] = self._row(W, int(ps[0]))
+                continue
+            out[q] = False
+            for p in ps:
+                sel = self.post[q] == p
+                out[q, sel] = self._row(W, int(p))[sel]
+        return out
+
+
+def solve(
+    game: _Game,
+    labels: np.ndarray,
+    allowed: np.ndarray,
+    delta: np.ndarray,
+    accepting: np.ndarray,
+    acceptance: Acceptance,
+    max_rounds: int = MAX_ROUNDS,
+) -> Solution:
+    """The winning product states of ``acceptance`` (module docstring) and their ranks."""
+    t0 = time.perf_counter()
+    pre = ProductPre(game, labels, delta)
+    allowed = np.broadcast_to(allowed, pre.post.shape)
+    G = allowed & accepting[pre.post]
+    rounds = [0]
+
+    def attractor(base: np.ndarray, rank: np.ndarray) -> np.ndarray:
+        X = base.copy()
+        rank[:] = np.where(X, 0, -1)
+        r = 0
+        while rounds[0] < max_rounds:
+            new = allowed & pre(X) & ~X
+            rounds[0] += 1
+            if not new.any():
+                return X
+            r += 1
+            rank[new] = r
+            X |= new
+        raise _Budget
+
+    def greatest(step, start: np.ndarray) -> np.ndarray:
+        Y = start
+        while rounds[0] < max_rounds:
+            rounds[0] += 1
+            Y2 = step(Y)
+            if np.array_equal(Y2, Y):
+                return Y
+            Y = Y2
+        raise _Budget
+
+    rank = np.full(G.shape, -1, dtype=np.int32)
+    try:
+        if acceptance is Acceptance.REACH:
+            win = attractor(G, rank)
+        elif acceptance is Acceptance.SAFE:
+            win = greatest(lambda Y: G & pre(Y), G.copy())
+            rank[win] = 0
+        elif acceptance is Acceptance.BUCHI:
+            Z = allowed.copy()
+            while True:
+                win = attractor(G & pre(Z), rank)
+                if np.array_equal(win, Z):
+                    break
+                Z = win
+        else:  # co-Buchi: levels
+            X = np.zeros(G.shape, dtype=bool)
+            level = 0
+            while True:
+                PX = allowed & pre(X)
+                Y = greatest(lambda Y, PX=PX: (G & pre(Y)) | PX, G | PX)
+                if np.array_equal(Y, X):
+                    break
+                rank[Y & ~X] = level
+                level += 1
+                X = Y
+            win = X
+    except _Budget:
+        z = np.zeros(G.shape, dtype=bool)
+        return Solution(
+            z, np.full(G.shape, -1, np.int32), rounds[0], pre.calls, time.perf_counter() - t0, False
+        )
+    rank[~win] = -1
+    return Solution(win, rank, rounds[0], pre.calls, time.perf_counter() - t0)
+
+
+class _Budget(Exception):
+    """A fixed-point loop reached :data:`MAX_ROUNDS`."""

@@ -1,0 +1,511 @@
+"""Agent i's robust game on its abstraction TS_i (Definition 3.15 individual:ts).
+
+The state is the m-cell configuration ``l = (l_i, l_j, ...)`` of i's m-neighbour set (in the
+order of :func:`symabs.model.neighbors.neighborhood`).  Agent i chooses its successor
+``l_i'`` in Post_i(l_i; pr_i(l)) (the engine's one rule,
+:meth:`symabs.engine.transys.AgentAbstraction.posts`); every other member j moves to any cell
+of its *envelope* E_j(l_j), a fixed stencil of cell offsets that contains every cell j can
+reach in one step (:class:`Envelope`):
+
+* a controlled agent follows its own abstraction, so its successor meets
+  B(chi_j(dt), r_j) with |chi_j(dt) - x_{l_j,G}| <= M dt (dynamics:bound): E_j holds the cells
+  meeting B(x_{l_j,G}, M dt + r_j), an obligation resting on ``bounds.j.M`` and
+  ``agent.j.planning`` (:func:`abstraction_envelope`);
+* an exogenous agent with the constant velocity v of ``[scenario] exogenous`` lands in a
+  cell meeting S_{l_j} + v dt (prescribed), or, adversarial, a cell meeting
+  S_{l_j} + B(0, |v| dt) (:func:`exogenous_envelope`); its leaving the workspace loses
+  the game (outside the workspace there is no abstraction).
+
+Moves of a controlled member outside the workspace do not exist (its Post lies inside it).
+Arrays are flat over the configurations in the lexicographic order of the members' flat
+cells (as :meth:`symabs.engine.transys.AgentAbstraction.configurations`).
+
+Examples
+--------
+>>> from fractions import Fraction as F
+>>> ball_stencil((F(1),), F(3, 2)).ravel().tolist()      # cells [k - 1/2, k + 1/2] meeting B(0, 3/2)
+[-2, -1, 0, 1, 2]
+>>> prescribed_stencil((F(1),), (F(1, 4),)).ravel().tolist()
+[0, 1]
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+
+from ..certify.obligations import Obligation, exact_obligation
+from ..core.errors import SpecError
+from ..core.exact import fraction_str
+from ..engine.transys import AgentAbstraction
+from ..model.cells import BallCells, Grid
+from ..spec.model import budget_refusal
+from ..spec.tasks import Distance, Region
+from ..theory.design import Design
+from .objectives import TaskAutomaton
+
+__all__ = [
+    "EnvelopeKind",
+    "Envelope",
+    "RobustGame",
+    "ball_stencil",
+    "prescribed_stencil",
+    "speed_stencil",
+    "abstraction_envelope",
+    "exogenous_envelope",
+    "own_successor_offsets",
+    "label_arrays",
+    "erode",
+    "GAME_MEMORY",
+]
+
+#: Bytes a game may hold (successor table, labels, fixed-point arrays); above it, refused.
+GAME_MEMORY = 4 * 2**30
+
+
+class EnvelopeKind(StrEnum):
+    """Where the envelope of a member comes from."""
+
+    ABSTRACTION = "abstraction"  # a controlled agent: the cells meeting B(x_G, M dt + r_j)
+    PRESCRIBED = "exogenous prescribed"  # constant velocity v: cells meeting S_l + v dt
+    ADVERSARIAL = "exogenous adversarial"  # any velocity of norm <= |v|
+
+
+def _axis_gap(o: int, h: Fraction, width: Fraction) -> Fraction:
+    """Distance from 0 to the interval [o h - width, o h + width] (exact)."""
+    return max(abs(o) * h - width, Fraction(0))
+
+
+def _stencil(h: Sequence[Fraction], reach: Sequence[int], keep) -> np.ndarray:
+    rows = [
+        o
+        for o in itertools.product(*(range(-r, r + 1) for r in reach))
+        if keep(o)  # every candidate tested exactly
+    ]
+    return np.array(rows, dtype=np.int64).reshape(len(rows), len(h))
+
+
+def ball_stencil(h: Sequence[Fraction], R: Fraction) -> np.ndarray:
+    """Offsets o of the cells [o h - h/2, o h + h/2] meeting the closed ball B(0, R)."""
+    reach = [math.floor(R / hk + Fraction(1, 2)) + 1 for hk in h]
+    R2 = R * R
+    return _stencil(
+        h,
+        reach,
+        lambda o: sum(_axis_gap(k, hk, hk / 2) ** 2 for k, hk in zip(o, h, strict=True)) <= R2,
+    )
+
+
+def prescribed_stencil(h: Sequence[Fraction], shift: Sequence[Fraction]) -> np.ndarray:
+    """Offsets o of the cells meeting the cell [-h/2, h/2] shifted by ``shift`` (v dt)."""
+    reach = [math.floor(abs(s) / hk) + 2 for s, hk in zip(shift, h, strict=True)]
+    return _stencil(
+        h, reach, lambda o: all(abs(k * hk - s) <= hk for k, hk, s in zip(o, h, shift, strict=True))
+    )
+
+
+def speed_stencil(h: Sequence[Fraction], reach2: Fraction) -> np.ndarray:
+    """Offsets o of the cells meeting [-h/2, h/2] + B(0, rho), rho^2 = ``reach2``."""
+    reach = [math.isqrt(math.ceil(reach2 / (hk * hk))) + 2 for hk in h]
+    return _stencil(
+        h,
+        reach,
+        lambda o: sum(_axis_gap(k, hk, hk) ** 2 for k, hk in zip(o, h, strict=True)) <= reach2,
+    )
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """E_j: the cells member ``agent`` may move to in one step, as offsets from its cell.
+    ``leaves_loses``: a move outside the workspace loses the game (exogenous agents); else
+    such moves do not exist (controlled agents)."""
+
+    agent: str
+    kind: EnvelopeKind
+    offsets: np.ndarray
+    leaves_loses: bool
+    obligation: Obligation
+
+    def __post_init__(self) -> None:
+        if not self.leaves_loses and not (self.offsets == 0).all(axis=1).any():
+            # the erosion reads a member without any move as a win: a controlled member
+            # always has one (its Post is nonempty and inside E_j, which holds its own cell)
+            raise ValueError("the envelope of a controlled member must contain its own cell")
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "agent": self.agent,
+            "kind": self.kind.value,
+            "cells": int(len(self.offsets)),
+            "extent": np.abs(self.offsets).max(axis=0, initial=0).tolist(),
+            "leaving_the_workspace": "loses" if self.leaves_loses else "impossible",
+            "obligation": self.obligation.id,
+        }
+
+
+def abstraction_envelope(design: Design, agent: str, owner: str) -> Envelope:
+    """The envelope of a controlled member: the cells meeting B(x_{l_j,G}, M dt + r_j).
+
+    Post_j(l_j; .) holds the cells meeting B(c, rho), |c - chi_j(dt)| <= eps and
+    rho = r_j - eps, or those containing B(c, -rho) (:mod:`symabs.engine.transys`): each meets
+    B(chi_j(dt), max(r_j, 0)), and |chi_j(dt) - x_{l_j,G}| <= M dt by (dynamics:bound)."""
+    r = max(design.agents[agent].zeta.radius_lower(), Fraction(0))
+    R = design.constants.M * design.dt + r
+    off = ball_stencil(design.grid.h, R)
+    ob = exact_obligation(
+        f"synthesis.envelope.{owner}.{agent}",
+        "individual:ts",
+        f"every cell of Post_{agent}(l_{agent}; .) meets B(x_(l_{agent},G), M dt + r_{agent}) = "
+        f"B(., {fraction_str(R)}): {len(off)} cell offsets (exact stencil)",
+        True,
+        R,
+        detail="|chi_j(dt) - x_G| <= M dt (dynamics:bound); the engine's rule selects cells "
+        "meeting B(chi_j(dt), r_j) (planning:condition)",
+        agent=owner,
+        premises=(f"bounds.{agent}.M", f"agent.{agent}.planning"),
+    )
+    return Envelope(agent, EnvelopeKind.ABSTRACTION, off, False, ob)
+
+
+def exogenous_envelope(
+    design: Design, agent: str, owner: str, velocity: Sequence[Fraction], adversarial: bool
+) -> Envelope:
+    """The envelope of an exogenous member (constant velocity v): cells meeting S_l + v dt
+    (prescribed) or S_l + B(0, |v| dt) (adversarial)."""
+    h, dt = design.grid.h, design.dt
+    v = [Fraction(x) for x in velocity]
+    if adversarial:
+        reach2 = sum(x * x for x in v) * dt * dt
+        off, kind = speed_stencil(h, reach2), EnvelopeKind.ADVERSARIAL
+        claim = f"agent {agent} moves at speed <= |v| = sqrt({fraction_str(reach2 / dt / dt)})"
+    else:
+        off, kind = prescribed_stencil(h, [x * dt for x in v]), EnvelopeKind.PRESCRIBED
+        claim = f"agent {agent} moves by v dt = {[fraction_str(x * dt) for x in v]}"
+    ob = exact_obligation(
+        f"synthesis.envelope.{owner}.{agent}",
+        "individual:ts",
+        f"{claim}: its next cell meets its cell moved so ({len(off)} cell offsets, exact)",
+        True,
+        agent=owner,
+    )
+    return Envelope(agent, kind, off, True, ob)
+
+
+# -- the own successors -------------------------------------------------------------------
+def _offset_rows(rc: BallCells, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of relative ball cells: ``(offsets (R, Q, n) padded, counts (R,))``."""
+    big = 1 + int(
+        max(
+            np.abs(rc.cols).max(initial=0),
+            np.abs(rc.k0).max(initial=0),
+            np.abs(rc.k1).max(initial=0),
+        )
+    )
+    shifted = BallCells(rc.cols + big, rc.k0 + big, rc.k1 + big, (2 * big + 1,) * n)
+    rows, cells = shifted.selected()
+    R = rc.k0.shape[0]
+    cnt = np.bincount(rows, minlength=R)
+    Q = int(cnt.max(initial=0))
+    out = np.zeros((R, max(Q, 1), n), dtype=np.int64)
+    slot = np.arange(len(rows)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    out[rows, slot] = cells - big
+    return out, cnt
+
+
+def own_successor_offsets(ab: AgentAbstraction) -> tuple[np.ndarray, np.ndarray]:
+    """Post_i's successor offsets (from the own cell) of every offset pattern of a
+    translation-invariant agent: ``(offsets (P, Q, n), counts (P,))`` from the pattern table
+    (the engine's one rule; cells outside the workspace are dropped per configuration)."""
+    pt = ab.patterns()
+    return _offset_rows(pt.cells(), ab.grid.dimension)
+
+
+# -- labels ---------------------------------------------------------------------------------
+def _member_axes(shape_counts: Sequence[int], A: int) -> list[list[np.ndarray]]:
+    """Broadcastable index arrays of each member's axes over the state array."""
+    n = len(shape_counts)
+    full = tuple(shape_counts) * A
+    out = []
+    for m in range(A):
+        axes = []
+        for k in range(n):
+            s = [1] * (A * n)
+            s[m * n + k] = full[m * n + k]
+            axes.append(np.arange(full[m * n + k]).reshape(s))
+        out.append(axes)
+    return out
+
+
+def _pair_table(p: Distance, grid: Grid) -> np.ndarray:
+    """The predicate on every cell offset (b - a), indexed by offset + (count - 1)."""
+    spans = [2 * c - 1 for c in grid.counts]
+    tab = np.zeros(spans, dtype=bool)
+    for idx in itertools.product(*(range(s) for s in spans)):
+        off = [k - (c - 1) for k, c in zip(idx, grid.counts, strict=True)]
+        tab[idx] = p.holds(off, grid.h)
+    return tab
+
+
+def _prop_mask(src, meets: bool, grid: Grid, order: Sequence[str], owner: str, axes) -> np.ndarray:
+    """A proposition over the states (broadcast shape)."""
+    if isinstance(src, Region):
+        m = src.mask(grid, "meets" if meets else "inside").reshape(grid.counts)
+        return m[tuple(axes[0])]
+    for who in (src.a, src.b):
+        if who not in order:
+            raise SpecError(
+                src.field,
+                src.text(),
+                f"agent {who} is not in the m-neighbour set {list(order)} of agent {owner}: "
+                "the predicate is not a function of its configuration",
+            )
+    a, b = order.index(src.a), order.index(src.b)
+    tab = _pair_table(src, grid)
+    idx = tuple(axes[b][k] - axes[a][k] + (c - 1) for k, c in enumerate(grid.counts))
+    return tab[idx]
+
+
+def label_arrays(
+    grid: Grid,
+    order: Sequence[str],
+    automaton: TaskAutomaton,
+    forbidden: Sequence[Region],
+    keep: Sequence[Distance],
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(labels, allowed)`` over the states (flat): the bitmask of the automaton's
+    propositions, and the states whose own cell meets no ``forbidden`` region and whose
+    members satisfy every ``keep`` predicate (exact)."""
+    A = len(order)
+    axes = _member_axes(grid.counts, A)
+    shape = tuple(grid.counts) * A
+    dtype = np.uint8 if len(automaton.propositions) <= 8 else np.int64
+    lab = np.zeros(shape, dtype=dtype)
+    for k, p in enumerate(automaton.sources):
+        lab |= (_prop_mask(p.source, p.meets, grid, order, order[0], axes) * (1 << k)).astype(dtype)
+    ok = np.ones(shape, dtype=bool)
+    for r in forbidden:
+        ok &= ~_prop_mask(r, True, grid, order, order[0], axes)
+    for p in keep:
+        ok &= _prop_mask(p, False, grid, order, order[0], axes)
+    return lab.reshape(-1), ok.reshape(-1)
+
+
+# -- erosion --------------------------------------------------------------------------------
+def _runs(offsets: np.ndarray) -> list[tuple[tuple[int, ...], int, int]]:
+    """The stencil as runs along its last axis: (prefix, first, last)."""
+    out = []
+    rows = sorted(map(tuple, offsets.tolist()))
+    for prefix, grp in itertools.groupby(rows, key=lambda o: o[:-1]):
+        last = [o[-1] for o in grp]
+        start = prev = last[0]
+        for v in last[1:]:
+            if v != prev + 1:
+                out.append((prefix, start, prev))
+                start = v
+            prev = v
+        out.append((prefix, start, prev))
+    return out
+
+
+def erode(W: np.ndarray, axis0: int, offsets: np.ndarray, outside: bool) -> np.ndarray:
+    """AND over the stencil: ``out[.., l, ..] = all(W[.., l + e, ..] for e in offsets)`` on
+    the n axes ``axis0 ..`` of the member; cells outside the grid read ``outside``."""
+    n = offsets.shape[1]
+    ext = np.abs(offsets).max(axis=0)
+    pad = [(0, 0)] * W.ndim
+    for k in range(n):
+        pad[axis0 + k] = (int(ext[k]), int(ext[k]))
+    P = np.pad(W, pad, constant_values=outside)
+    sizes = W.shape
+
+    def window(prefix: Sequence[int], a: int, b: int, source: np.ndarray, last_base: int) -> tuple:
+        sl = [slice(None)] * W.ndim
+        for k in range(n - 1):
+            s = int(ext[k]) + prefix[k]
+            sl[axis0 + k] = slice(s, s + sizes[axis0 + k])
+        s = last_base + a
+        sl[axis0 + n - 1] = slice(s, s + sizes[axis0 + n - 1])
+        return tuple(sl)
+
+    out = np.ones(sizes, dtype=bool)
+    runs = _runs(offsets)
+    if len(offsets) <= 2 * len(runs) + 4:  # small stencil: one AND per offset
+        for prefix, a, b in runs:
+            for v in range(a, b + 1):
+                out &= P[window(prefix, v, v, P, int(ext[n - 1]))]
+        return out
+    last = axis0 + n - 1
+    zeros = np.cumsum(~P, axis=last, dtype=np.int32)
+    zeros = np.concatenate([np.zeros_like(np.take(zeros, [0], axis=last)), zeros], axis=last)
+    cache: dict[int, np.ndarray] = {}
+    L = P.shape[last]
+    for prefix, a, b in runs:
+        w = b - a + 1
+        if w not in cache:  # all(P[k .. k + w - 1]) for every start k
+            hi = np.take(zeros, np.arange(w, L + 1), axis=last)
+            lo = np.take(zeros, np.arange(0, L + 1 - w), axis=last)
+            cache[w] = hi == lo
+        out &= cache[w][window(prefix, a, b, cache[w], int(ext[n - 1]))]
+    return out
+
+
+# -- the game -------------------------------------------------------------------------------
+@dataclass
+class RobustGame:
+    """Agent i's robust game: ``successors[s, q]`` is the state index of (own successor q of
+    state s, the other members where they are) or ``n_states`` (no successor);
+    ``envelopes`` the members' stencils (order[1:])."""
+
+    agent: str
+    order: tuple[str, ...]
+    grid: Grid
+    successors: np.ndarray
+    envelopes: tuple[Envelope, ...]
+    automaton: TaskAutomaton
+    labels: np.ndarray
+    allowed: np.ndarray
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(self.grid.counts) * len(self.order)
+
+    @property
+    def n_states(self) -> int:
+        return int(self.successors.shape[0])
+
+    @property
+    def n_edges(self) -> int:
+        """Edges of the game graph: (state, own successor, members' envelope moves)."""
+        moves = math.prod(len(e.offsets) for e in self.envelopes)
+        return int(np.count_nonzero(self.successors < self.n_states)) * moves
+
+    def cpre(self, W: np.ndarray) -> np.ndarray:
+        """The robust predecessor of W (flat bool over the states): the states with a
+        successor l_i' in Post_i such that every envelope move of the members lands in W
+        (an erosion over the members' cell axes, then a union over i's successors)."""
+        E = W.reshape(self.shape)
+        n = self.grid.dimension
+        for m, env in enumerate(self.envelopes, start=1):
+            E = erode(E, m * n, env.offsets, not env.leaves_loses)
+        ext = np.concatenate([E.reshape(-1), [False]])
+        return ext[self.successors].any(axis=1)
+
+    def moves(self, state: int) -> list[tuple[int, list[int]]]:
+        """The own successors of one state and, per successor, every state the members'
+        envelope moves lead to (-1: leaves the workspace and loses)."""
+        cfg = np.array(np.unravel_index(state, self.shape)).reshape(len(self.order), -1)
+        out = []
+        for t in self.successors[state]:
+            if t >= self.n_states:
+                continue
+            own = np.array(np.unravel_index(int(t), self.shape)).reshape(len(self.order), -1)[0]
+            out.append((int(t), self._landings(own, cfg)))
+        return out
+
+    def _landings(self, own: np.ndarray, cfg: np.ndarray) -> list[int]:
+        counts = np.array(self.grid.counts)
+        per = []
+        for m, env in enumerate(self.envelopes, start=1):
+            cells = cfg[m] + env.offsets
+            ins = np.all((cells >= 0) & (cells < counts), axis=1)
+            opts = [tuple(c) for c in cells[ins]]
+            if env.leaves_loses and not ins.all():
+                opts.append(None)
+            per.append(opts)
+        out = []
+        for combo in itertools.product(*per):
+            if any(c is None for c in combo):
+                out.append(-1)
+            else:
+                full = np.concatenate([own, *[np.array(c) for c in combo]])
+                out.append(int(np.ravel_multi_index(tuple(full), self.shape)))
+        return out
+
+    @staticmethod
+    def build(
+        ab: AgentAbstraction,
+        envelopes: Sequence[Envelope],
+        automaton: TaskAutomaton,
+        forbidden: Sequence[Region],
+        keep: Sequence[Distance],
+        memory_limit: int = GAME_MEMORY,
+    ) -> RobustGame:
+        """The game of ``ab``'s agent (translation-invariant agents: the successor offsets of
+        the pattern table), or a refusal with its estimate."""
+        import time
+
+        grid, A = ab.grid, ab.n_members
+        S = grid.n_cells**A
+        est = estimate_bytes(ab, automaton)
+        if est > memory_limit:
+            raise budget_refusal(
+                f"tasks.{ab.agent}",
+                f"{S:,} configurations",
+                f"the robust game of agent {ab.agent} ({grid.n_cells:,}^{A} configurations)",
+                est,
+                memory_limit,
+                "bytes",
+                bytes_per_unit=1,
+                hint="mode = 'cooperative' plans it on TS_i with its neighbours' plans",
+            )
+        if not ab.use_patterns:
+            raise SpecError(
+                f"agents.{ab.agent}.dynamics",
+                None,
+                "robust synthesis needs translation-invariant dynamics (offset patterns); "
+                "use mode = 'cooperative'",
+            )
+        t0 = time.perf_counter()
+        off, cnt = own_successor_offsets(ab)
+        t1 = time.perf_counter()
+        succ = _successor_table(ab, off, cnt)
+        t2 = time.perf_counter()
+        lab, ok = label_arrays(grid, ab.order, automaton, forbidden, keep)
+        secs = {"patterns": t1 - t0, "successors": t2 - t1, "labels": time.perf_counter() - t2}
+        return RobustGame(
+            ab.agent, ab.order, grid, succ, tuple(envelopes), automaton, lab, ok, secs
+        )
+
+
+def estimate_bytes(ab: AgentAbstraction, automaton: TaskAutomaton) -> int:
+    """Bytes of the game and its fixed points: the successor table (about 4 bytes per
+    state and successor slot, up to 24 slots assumed), labels, and a few arrays per
+    automaton state."""
+    S = ab.grid.n_cells**ab.n_members
+    slots = 24
+    return int(S * (4 * slots + 2 + 8 * automaton.n_states + 8))
+
+
+def _successor_table(ab: AgentAbstraction, off: np.ndarray, cnt: np.ndarray) -> np.ndarray:
+    """successors[s, q] (int32 where it fits): the state of own successor q of state s."""
+    grid, A, n = ab.grid, ab.n_members, ab.grid.dimension
+    N = grid.n_cells
+    S, R = N**A, N ** (A - 1)
+    Q = off.shape[1]
+    dtype = np.int32 if S < 2**31 - 1 else np.int64
+    out = np.empty((S, Q), dtype=dtype)
+    counts = np.array(grid.counts, dtype=np.int64)
+    chunk = max(1, 2**22 // max(1, Q * n))
+    for s0 in range(0, S, chunk):
+        s = np.arange(s0, min(S, s0 + chunk), dtype=np.int64)
+        cfg = ab.configurations(s)  # (C, A, n)
+        key = ab.pattern_keys(cfg - cfg[:, :1, :])
+        own = cfg[:, 0, :]
+        u = own[:, None, :] + off[key]  # (C, Q, n)
+        valid = np.all((u >= 0) & (u < counts), axis=2) & (
+            np.arange(Q)[None, :] < cnt[key][:, None]
+        )
+        uflat = np.ravel_multi_index(
+            tuple(np.moveaxis(np.where(valid[..., None], u, 0), -1, 0)), grid.counts
+        )
+        t = uflat * R + (s % R)[:, None]
+        out[s0 : s0 + len(s)] = np.where(valid, t, S)
+    return out
