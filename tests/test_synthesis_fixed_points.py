@@ -17,10 +17,10 @@ from hypothesis import strategies as st
 
 from symabs.certify.obligations import exact_obligation
 from symabs.model.cells import Grid
+from symabs.spec.tasks import Region
 from symabs.synthesis.fixed_points import solve
 from symabs.synthesis.game import Envelope, EnvelopeKind, RobustGame, erode
 from symabs.synthesis.objectives import Acceptance, Proposition, TaskAutomaton
-from symabs.spec.tasks import Region
 
 LOSE = "lose"
 
