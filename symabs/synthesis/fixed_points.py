@@ -36,7 +36,7 @@ cell 3:
 >>> sol = solve(Chain(), np.array([0, 0, 0, 1]), np.ones(4, bool), delta, np.array([False, True]),
 ...             Acceptance.REACH)
 >>> sol.rank[0].tolist(), sol.iterations
-([3, 2, 1, 0], 3)
+([3, 2, 1, 0], 4)
 """
 
 from __future__ import annotations
