@@ -497,3 +497,62 @@ def _distinct_build_s(row: dict) -> float:
 
 
 __all__ += ["study_figure"]
+
+
+# == Synthesis (issue 25; symabs.synthesis): winning domains and simulated runs ==============
+# This block is owned by the synthesis work; the figures above are not touched by it.
+
+
+def winning_figure(result, grid, path: str | Path) -> Path:
+    """``winning.png`` of :func:`symabs.synthesis.synthesize.synthesize`: one panel per
+    agent.  Robust agents, n = 2: the own cells coloured by the fraction of the other
+    members' configurations from which they win (initial automaton state); n = 1: the win
+    over (own cell, first member's cell); n = 3: the fraction projected on the first two
+    axes.  Cooperative agents: the planned cells over the grid.  Written to a temporary
+    name, then renamed."""
+    import os
+
+    agents = list(result.agents)
+    fig, axes = new_figure(ncols=max(1, len(agents)), figsize=(4.2 * max(1, len(agents)), 4.0))
+    axes = np.atleast_1d(axes)
+    counts, n = tuple(grid.counts), grid.dimension
+    N = int(np.prod(counts))
+    for ax, a in zip(axes, agents, strict=False):
+        s, c = result.agents[a], result.controllers.get(a)
+        ax.set_title(f"agent {a}: {s.objective}, {s.mode}, {s.status.value}", fontsize=9)
+        if c is not None and c.rank is not None:
+            q0 = int(c.header["automaton"]["initial"])
+            win = c.rank[q0] >= 0
+            rest = max(1, win.size // N)
+            if n == 1 and rest > 1:
+                members = np.prod([counts[0]] * (len(c.header["order"]) - 2), dtype=np.int64)
+                img = win.reshape(N, counts[0], members).mean(axis=2)
+                ax.imshow(img.T, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
+                ax.set_xlabel(f"cell of agent {a}")
+                ax.set_ylabel(f"cell of agent {c.header['order'][1]}")
+                continue
+            frac = win.reshape(N, rest).mean(axis=1).reshape(counts)
+            if n == 1:
+                frac = frac[:, None]
+            elif n == 3:
+                frac = frac.mean(axis=2)
+            im = ax.imshow(frac.T, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
+            fig.colorbar(im, ax=ax, fraction=0.046, label="fraction winning")
+        elif s.plan and s.plan.get("cells"):
+            cells = np.array(s.plan["cells"])
+            x = cells[:, 0]
+            y = cells[:, 1] if n >= 2 else np.arange(len(cells))
+            ax.plot(x, y, "o-", ms=3)
+            ax.set_xlim(-0.5, counts[0] - 0.5)
+            ax.set_ylim(-0.5, (counts[1] if n >= 2 else len(cells)) - 0.5)
+            ax.set_ylabel("cell axis 2" if n >= 2 else "step")
+        ax.set_xlabel(ax.get_xlabel() or "cell axis 1")
+    fig.tight_layout()
+    out = Path(path)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    os.replace(tmp, out)
+    return out
+
+
+__all__ += ["winning_figure"]

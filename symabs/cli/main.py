@@ -29,6 +29,7 @@ from . import commands
 from . import network as network_commands
 from . import plan as plan_commands
 from . import run as run_commands
+from . import synthesis as synthesis_commands
 from .output import print_json as _print_json
 from .output import table as _table
 
@@ -250,6 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     run_commands.register(sub)
     plan_commands.register(sub)
     network_commands.register(sub)
+    synthesis_commands.register(sub)
     return p
 
 

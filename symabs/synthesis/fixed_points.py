@@ -29,8 +29,8 @@ cell 3:
 >>> class Chain:
 ...     n_states = 4
 ...     successors = np.array([[1, 4], [0, 2], [1, 3], [2, 4]])
-...     def cpre(self, W):
-...         return np.concatenate([W, [False]])[self.successors].any(axis=1)
+...     def eroded(self, W):                       # no members: nothing to erode
+...         return np.concatenate([W, [False]])
 >>> from symabs.synthesis.objectives import Acceptance
 >>> delta = np.array([[0, 1], [1, 1]])
 >>> sol = solve(Chain(), np.array([0, 0, 0, 1]), np.ones(4, bool), delta, np.array([False, True]),
@@ -57,13 +57,14 @@ MAX_ROUNDS = 100_000
 
 class _Game(Protocol):
     n_states: int
+    successors: np.ndarray
 
-    def cpre(self, W: np.ndarray) -> np.ndarray: ...
+    def eroded(self, W: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass
 class Solution:
-    """Winning product states, their ranks (-1 losing), rounds of CPre and seconds;
+    """Winning product states, their ranks (-1 losing), rounds of Pre and seconds;
     ``complete`` False when :data:`MAX_ROUNDS` stopped a loop (then nothing is winning)."""
 
     win: np.ndarray  # (n_q, S) bool
@@ -75,37 +76,40 @@ class Solution:
 
 
 class ProductPre:
-    """Pre on the product, caching CPre per automaton row (a row is recomputed only when it
-    changed since its last CPre)."""
+    """Pre on the product: per automaton state q and post-state p, the states s with
+    ``delta[q, label(s)] = p`` (indices computed once) get CPre(W[p]) there; the erosion of a
+    row is computed once per change of the row; ``only`` restricts the states computed
+    (the others are False)."""
 
     def __init__(self, game: _Game, labels: np.ndarray, delta: np.ndarray) -> None:
-        self.game = game
-        self.post = delta[:, labels.astype(np.int64)]  # (n_q, S): p = delta[q, label(s)]
-        self.constant = [np.unique(row) for row in self.post]
-        self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self.calls = 0
-        self._cols = np.arange(self.post.shape[1])
+        from .kernels import any_successor
 
-    def _row(self, W: np.ndarray, p: int) -> np.ndarray:
-        got = self._last.get(p)
+        self.game, self._any = game, any_successor
+        self.post = delta[:, labels.astype(np.int64)]  # (n_q, S): p = delta[q, label(s)]
+        self.groups = [
+            [(int(p), np.flatnonzero(row == p)) for p in np.unique(row)] for row in self.post
+        ]
+        self._eroded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.calls = 0
+
+    def _ext(self, W: np.ndarray, p: int) -> np.ndarray:
+        got = self._eroded.get(p)
         if got is not None and np.array_equal(got[0], W[p]):
             return got[1]
         self.calls += 1
-        c = self.game.cpre(W[p])
-        self._last[p] = (W[p].copy(), c)
-        return c
+        ext = self.game.eroded(W[p])
+        self._eroded[p] = (W[p].copy(), ext)
+        return ext
 
-    def __call__(self, W: np.ndarray) -> np.ndarray:
-        out = np.empty_like(W)
-        for q in range(W.shape[0]):
-            ps = self.constant[q]
-            if len(ps) == 1:
-                out[q] = self._row(W, int(ps[0]))
-                continue
-            out[q] = False
-            for p in ps:
-                sel = self.post[q] == p
-                out[q, sel] = self._row(W, int(p))[sel]
+    def __call__(self, W: np.ndarray, only: np.ndarray | None = None) -> np.ndarray:
+        out = np.zeros_like(W)
+        for q, groups in enumerate(self.groups):
+            for p, idx in groups:
+                if not W[p].any():
+                    continue
+                sel = idx if only is None else idx[only[q][idx]]
+                if len(sel):
+                    out[q, sel] = self._any(self._ext(W, p), self.game.successors, sel)
         return out
 
 
@@ -130,7 +134,7 @@ def solve(
         rank[:] = np.where(X, 0, -1)
         r = 0
         while rounds[0] < max_rounds:
-            new = allowed & pre(X) & ~X
+            new = pre(X, allowed & ~X)
             rounds[0] += 1
             if not new.any():
                 return X
@@ -154,12 +158,12 @@ def solve(
         if acceptance is Acceptance.REACH:
             win = attractor(G, rank)
         elif acceptance is Acceptance.SAFE:
-            win = greatest(lambda Y: G & pre(Y), G.copy())
+            win = greatest(lambda Y: pre(Y, Y), G.copy())
             rank[win] = 0
         elif acceptance is Acceptance.BUCHI:
             Z = allowed.copy()
             while True:
-                win = attractor(G & pre(Z), rank)
+                win = attractor(pre(Z, G & Z), rank)
                 if np.array_equal(win, Z):
                     break
                 Z = win
@@ -167,8 +171,8 @@ def solve(
             X = np.zeros(G.shape, dtype=bool)
             level = 0
             while True:
-                PX = allowed & pre(X)
-                Y = greatest(lambda Y, PX=PX: (G & pre(Y)) | PX, G | PX)
+                PX = pre(X, allowed)
+                Y = greatest(lambda Y, PX=PX: pre(Y, G & Y) | PX, G | PX)
                 if np.array_equal(Y, X):
                     break
                 rank[Y & ~X] = level

@@ -49,6 +49,7 @@ from ..model.cells import BallCells, Grid
 from ..spec.model import budget_refusal
 from ..spec.tasks import Distance, Region
 from ..theory.design import Design
+from .kernels import any_successor, successor_table
 from .objectives import TaskAutomaton
 
 __all__ = [
@@ -387,16 +388,24 @@ class RobustGame:
         moves = math.prod(len(e.offsets) for e in self.envelopes)
         return int(np.count_nonzero(self.successors < self.n_states)) * moves
 
-    def cpre(self, W: np.ndarray) -> np.ndarray:
-        """The robust predecessor of W (flat bool over the states): the states with a
-        successor l_i' in Post_i such that every envelope move of the members lands in W
-        (an erosion over the members' cell axes, then a union over i's successors)."""
+    def eroded(self, W: np.ndarray) -> np.ndarray:
+        """The configurations every envelope move of the members takes into W (the
+        erosion over the members' cell axes), flat, with the sentinel ``False`` appended."""
         E = W.reshape(self.shape)
         n = self.grid.dimension
         for m, env in enumerate(self.envelopes, start=1):
             E = erode(E, m * n, env.offsets, not env.leaves_loses)
-        ext = np.concatenate([E.reshape(-1), [False]])
-        return ext[self.successors].any(axis=1)
+        return np.concatenate([E.reshape(-1), [False]])
+
+    def cpre(self, W: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """The robust predecessor of W (flat bool over the states): the states with a
+        successor l_i' in Post_i such that every envelope move of the members lands in W
+        (an erosion, then a union over i's successors); at the states ``idx`` only when
+        given (the values there)."""
+        ext = self.eroded(W)
+        if idx is None:
+            return ext[self.successors].any(axis=1)
+        return any_successor(ext, self.successors, idx)
 
     def moves(self, state: int) -> list[tuple[int, list[int]]]:
         """The own successors of one state and, per successor, every state the members'
@@ -491,6 +500,9 @@ def _successor_table(ab: AgentAbstraction, off: np.ndarray, cnt: np.ndarray) -> 
     S, R = N**A, N ** (A - 1)
     Q = off.shape[1]
     dtype = np.int32 if S < 2**31 - 1 else np.int64
+    fast = successor_table(grid.counts, A, off, cnt, ab._spans, ab._shift, dtype)
+    if fast is not None:
+        return fast
     out = np.empty((S, Q), dtype=dtype)
     counts = np.array(grid.counts, dtype=np.int64)
     chunk = max(1, 2**22 // max(1, Q * n))

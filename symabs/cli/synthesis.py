@@ -1,0 +1,179 @@
+"""CLI commands ``synthesize`` and ``simulate`` (registered by :mod:`symabs.cli.main`; thin
+over :mod:`symabs.synthesis.synthesize` and :mod:`symabs.apps.synthesis_loop`).
+
+Exit codes: 0 every task won from the initial configuration (simulate: no violation and
+every task met in the run), 1 proved lost (simulate: a violation or a task not met), 3
+unknown (a budget stopped it), 2 bad input (nothing written)."""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import time
+from pathlib import Path
+
+from ..core.errors import BadArgument, SpecError
+from .output import json_text, print_json, say
+
+__all__ = ["register", "cmd_synthesize", "cmd_simulate", "spec_digest"]
+
+
+def spec_digest(path: str) -> str:
+    """The sha256 of the spec file's bytes (a controller is for one spec)."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as exc:
+        raise SpecError("spec", path, f"cannot read the file ({exc.strerror})") from None
+
+
+def _write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _load(args):
+    from ..apps.planner import load_plan_spec
+    from ..certify.verify import verify
+
+    spec, tasks = load_plan_spec(args.spec)
+    say("verifying the design (synthesis rests on agent.i.planning and agent.i.control)")
+    return spec, tasks, verify(spec, falsify=not args.no_falsify)
+
+
+def cmd_synthesize(args: argparse.Namespace) -> int:
+    """``symabs synthesize SPEC --out DIR``: controller.npz/.json, synthesis.json, winning.png."""
+    from ..spec.tasks import SynthesisMode
+    from ..synthesis.controller import save_controllers
+    from ..synthesis.synthesize import synthesize
+    from .commands import check_out_dir
+
+    out = check_out_dir(args.out)
+    if args.horizon is not None and args.horizon < 1:
+        raise BadArgument("--horizon", args.horizon, "expected a number of steps >= 1")
+    t0 = time.perf_counter()
+    sha = spec_digest(args.spec)
+    spec, tasks, cert = _load(args)
+    res = synthesize(
+        cert,
+        tasks,
+        SynthesisMode(args.mode),
+        agents=args.agent or None,
+        horizon=args.horizon,
+        adversarial=args.exogenous == "adversarial",
+        spec_sha256=sha,
+        progress=say,
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    js = res.to_json()
+    save_controllers(out, res.header, res.controllers)
+    _write(out / "synthesis.json", json_text(js) + "\n")
+    wrote = ["controller.npz", "controller.json", "synthesis.json"]
+    if not args.no_plot:
+        from ..plot import winning_figure
+
+        winning_figure(res, cert.design.grid, out / "winning.png")
+        wrote.append("winning.png")
+    summary = {
+        "status": js["status"],
+        "exit_code": res.exit_code,
+        "agents": {
+            a: {k: s[k] for k in ("mode", "status", "winning_from_initial", "reason")}
+            for a, s in js["agents"].items()
+        },
+        "seconds": round(time.perf_counter() - t0, 2),
+        "out": str(out),
+        "wrote": wrote,
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        for a, s in js["agents"].items():
+            win = {True: "wins", False: "loses", None: "unknown"}[s["winning_from_initial"]]
+            print(
+                f"agent {a}: {s['objective']} ({s['mode']}): {win} from the initial configuration"
+                f" -> {s['status']}"
+                + (f"; {s['reason']}" if s["reason"] and not s["winning_from_initial"] else "")
+            )
+        print(
+            f"synthesize: {js['status']} (rests on synthesis.composition); wrote {out}/{', '.join(wrote)}"
+        )
+    return int(res.exit_code)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """``symabs simulate SPEC --controller DIR``: the closed loop with the controllers."""
+    from ..apps.synthesis_loop import simulate
+    from ..synthesis.controller import load_controllers
+
+    if args.steps is not None and not 1 <= args.steps <= 10_000:
+        raise BadArgument("--steps", args.steps, "expected 1 <= steps <= 10000")
+    if args.seed < 0:
+        raise BadArgument("--seed", args.seed, "expected a seed >= 0")
+    sha = spec_digest(args.spec)
+    head, ctrls = load_controllers(args.controller, sha)
+    spec, tasks, cert = _load(args)
+    res = simulate(
+        cert,
+        tasks,
+        head,
+        ctrls,
+        neighbours=args.neighbours,
+        steps=args.steps,
+        seed=args.seed,
+        progress=say,
+    )
+    js = res.to_json()
+    if args.out is not None:
+        from .commands import check_out_dir
+
+        out = check_out_dir(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        _write(out / "simulation.json", json_text(js) + "\n")
+    if args.json:
+        print_json({k: v for k, v in js.items() if k != "steps"})
+    else:
+        for a, s in js["agents"].items():
+            print(
+                f"agent {a}: {s['objective']}: {'met' if s['met'] else 'NOT met'} in the run "
+                f"({s['violations']} violations)"
+            )
+        print(
+            f"simulate: {js['status']} over {js['steps_taken']} steps (a simulation; "
+            f"{js['violations']} violations)"
+        )
+    return int(res.exit_code)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``synthesize`` and ``simulate`` to the CLI."""
+    q = sub.add_parser("synthesize", help="per-agent controllers for the [tasks] objectives")
+    q.add_argument("spec")
+    q.add_argument("--out", default="out")
+    q.add_argument("--agent", action="append", metavar="ID", help="only these agents (repeatable)")
+    q.add_argument("--mode", choices=("auto", "robust", "cooperative"), default="auto")
+    q.add_argument(
+        "--exogenous",
+        choices=("prescribed", "adversarial"),
+        default="prescribed",
+        help="how exogenous members move in robust games",
+    )
+    q.add_argument(
+        "--horizon", type=int, help="steps of cooperative plans (default: the scenario's)"
+    )
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--no-plot", action="store_true")
+    q.add_argument("--no-falsify", action="store_true")
+    q.set_defaults(func=cmd_synthesize)
+
+    q = sub.add_parser("simulate", help="replay synthesised controllers in closed loop")
+    q.add_argument("spec")
+    q.add_argument("--controller", required=True, metavar="DIR")
+    q.add_argument("--neighbours", choices=("random", "adversarial", "planned"), default="planned")
+    q.add_argument("--steps", type=int)
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--out", metavar="DIR", help="write simulation.json there")
+    q.add_argument("--json", action="store_true")
+    q.add_argument("--no-falsify", action="store_true")
+    q.set_defaults(func=cmd_simulate)
