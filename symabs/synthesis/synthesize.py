@@ -43,7 +43,7 @@ from .game import GAME_MEMORY, RobustGame, abstraction_envelope, exogenous_envel
 from .objectives import TaskAutomaton, compile_objective
 from .result import COMPOSITION, AgentSynthesis, SynthesisResult
 
-__all__ = ["synthesize", "SynthesisMode", "initial_cells"]
+__all__ = ["synthesize", "SynthesisMode", "initial_cells", "keep_predicates"]
 
 
 def initial_cells(design) -> dict[str, list[int]]:
@@ -52,7 +52,7 @@ def initial_cells(design) -> dict[str, list[int]]:
     return {a: exact_cell(list(p), g.lo, g.h, g.counts) for a, p in sc.initial.items()}
 
 
-def _keep(task: AgentTask, tasks: Tasks, order: Sequence[str]) -> tuple[Distance, ...]:
+def keep_predicates(task: AgentTask, tasks: Tasks, order: Sequence[str]) -> tuple[Distance, ...]:
     """The task's kept predicates and ``min_distance`` to every other member."""
     md = tasks.min_distance
     extra = (
@@ -195,7 +195,7 @@ class _Run:
     def agent(self, i: str, task: AgentTask, want: SynthesisMode, deps: list[str], cyclic: bool):
         ab = self.abs_[i]
         aut = compile_objective(task.objective, self.names)
-        keep = _keep(task, self.tasks, ab.order)
+        keep = keep_predicates(task, self.tasks, ab.order)
         known: dict[str, list] | None = None
         why = ""
         if want is not SynthesisMode.ROBUST:
