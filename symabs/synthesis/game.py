@@ -12,9 +12,9 @@ reach in one step (:class:`Envelope`):
   meeting B(x_{l_j,G}, M dt + r_j), an obligation resting on ``bounds.j.M`` and
   ``agent.j.planning`` (:func:`abstraction_envelope`);
 * an exogenous agent with the constant velocity v of ``[scenario] exogenous`` lands in a
-  cell meeting S_{l_j} + v dt (prescribed), or, adversarial, a cell meeting
-  S_{l_j} + B(0, |v| dt) (:func:`exogenous_envelope`); its leaving the workspace loses
-  the game (outside the workspace there is no abstraction).
+  cell its moved point can lie in (prescribed, :func:`prescribed_stencil`), or,
+  adversarial, a cell meeting S_{l_j} + B(0, |v| dt) (:func:`exogenous_envelope`); its
+  leaving the workspace loses the game (outside the workspace there is no abstraction).
 
 Moves of a controlled member outside the workspace do not exist (its Post lies inside it).
 Arrays are flat over the configurations in the lexicographic order of the members' flat
@@ -25,8 +25,10 @@ Examples
 >>> from fractions import Fraction as F
 >>> ball_stencil((F(1),), F(3, 2)).ravel().tolist()      # cells [k - 1/2, k + 1/2] meeting B(0, 3/2)
 [-2, -1, 0, 1, 2]
->>> prescribed_stencil((F(1),), (F(1, 4),)).ravel().tolist()
+>>> prescribed_stencil((F(1),), (F(1, 4),)).ravel().tolist()   # cells are [k, k + 1)
 [0, 1]
+>>> prescribed_stencil((F(1),), (F(0),)).ravel().tolist()        # at rest: its own cell
+[0]
 """
 
 from __future__ import annotations
@@ -75,7 +77,7 @@ class EnvelopeKind(StrEnum):
     """Where the envelope of a member comes from."""
 
     ABSTRACTION = "abstraction"  # a controlled agent: the cells meeting B(x_G, M dt + r_j)
-    PRESCRIBED = "exogenous prescribed"  # constant velocity v: cells meeting S_l + v dt
+    PRESCRIBED = "exogenous prescribed"  # constant velocity v: the cells of x + v dt, x in S_l
     ADVERSARIAL = "exogenous adversarial"  # any velocity of norm <= |v|
 
 
@@ -105,11 +107,25 @@ def ball_stencil(h: Sequence[Fraction], R: Fraction) -> np.ndarray:
 
 
 def prescribed_stencil(h: Sequence[Fraction], shift: Sequence[Fraction]) -> np.ndarray:
-    """Offsets o of the cells meeting the cell [-h/2, h/2] shifted by ``shift`` (v dt)."""
-    reach = [math.floor(abs(s) / hk) + 2 for s, hk in zip(shift, h, strict=True)]
-    return _stencil(
-        h, reach, lambda o: all(abs(k * hk - s) <= hk for k, hk, s in zip(o, h, shift, strict=True))
-    )
+    """Offsets o of the cells a point of a cell can be in after moving by ``shift`` (v dt).
+
+    Cells are read as :meth:`symabs.model.cells.Grid.cell_of` reads them: per axis
+    [a, b) (faces go up), the workspace's upper face in its last cell.  From [a, b) the
+    point lands in [a + s, b + s), which meets the cells of offsets s/h - 1 < o < s/h + 1;
+    from the upper face b of the last cell (s < 0, s/h an integer) also o = s/h + 1."""
+    axes = []
+    for s, hk in zip(shift, h, strict=True):
+        ratio = s / hk
+        opts = [
+            o
+            for o in range(math.floor(ratio) - 1, math.ceil(ratio) + 2)
+            if ratio - 1 < o < ratio + 1
+        ]
+        if ratio.denominator == 1 and s < 0:
+            opts.append(int(ratio) + 1)
+        axes.append(sorted(set(opts)))
+    rows = list(itertools.product(*axes))
+    return np.array(rows, dtype=np.int64).reshape(len(rows), len(h))
 
 
 def speed_stencil(h: Sequence[Fraction], reach2: Fraction) -> np.ndarray:
@@ -178,8 +194,9 @@ def abstraction_envelope(design: Design, agent: str, owner: str) -> Envelope:
 def exogenous_envelope(
     design: Design, agent: str, owner: str, velocity: Sequence[Fraction], adversarial: bool
 ) -> Envelope:
-    """The envelope of an exogenous member (constant velocity v): cells meeting S_l + v dt
-    (prescribed) or S_l + B(0, |v| dt) (adversarial)."""
+    """The envelope of an exogenous member (constant velocity v): the cells of x + v dt for
+    x in its cell (prescribed, :func:`prescribed_stencil`) or the cells meeting
+    S_l + B(0, |v| dt) (adversarial)."""
     h, dt = design.grid.h, design.dt
     v = [Fraction(x) for x in velocity]
     if adversarial:
@@ -192,7 +209,7 @@ def exogenous_envelope(
     ob = exact_obligation(
         f"synthesis.envelope.{owner}.{agent}",
         "individual:ts",
-        f"{claim}: its next cell meets its cell moved so ({len(off)} cell offsets, exact)",
+        f"{claim}: its next cell is one of {len(off)} cell offsets (exact)",
         True,
         agent=owner,
     )

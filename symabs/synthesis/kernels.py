@@ -17,7 +17,18 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["any_successor", "successor_table", "compiled"]
+__all__ = [
+    "any_successor",
+    "successor_table",
+    "compiled",
+    "COMPILED_MIN_STATES",
+    "COMPILED_MIN_ROWS",
+]
+
+#: Games of fewer states build their successor table with numpy (no compilation).
+COMPILED_MIN_STATES = 100_000
+#: Fewer selected states than this take the numpy union.
+COMPILED_MIN_ROWS = 10_000
 
 _JIT: dict[str, object] = {}
 
@@ -102,7 +113,7 @@ def _kernels() -> dict[str, object]:
 
 def any_successor(ext: np.ndarray, succ: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """For the states ``idx``: some successor t of ``succ[s]`` has ``ext[t]``."""
-    if compiled() and len(idx) > 10_000:
+    if compiled() and len(idx) > COMPILED_MIN_ROWS:
         out = np.empty(len(idx), dtype=bool)
         _kernels()["any"](ext, succ, np.ascontiguousarray(idx, dtype=np.int64), out)
         return out
@@ -114,7 +125,7 @@ def successor_table(
 ) -> np.ndarray | None:
     """The compiled successor table (None without numba: the caller's numpy path)."""
     S = int(np.prod(counts)) ** A
-    if not compiled() or S < 100_000:
+    if not compiled() or S < COMPILED_MIN_STATES:
         return None
     out = np.empty((S, off.shape[1]), dtype=dtype)
     _kernels()["table"](

@@ -1,0 +1,180 @@
+"""The synthesis examples (examples/*synthesis*.toml) end to end: ``symabs synthesize`` and
+``symabs simulate`` exit codes, and the winning domains against expectations derived by hand
+or checked here independently (closure of the winning domain under the game's moves, with
+the landings computed in the test)."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+from inprocess import cli
+
+from symabs.apps.planner import load_plan_spec
+from symabs.certify.verify import verify
+from symabs.engine.transys import AgentAbstraction
+from symabs.synthesis import kernels
+from symabs.synthesis.game import RobustGame, exogenous_envelope, own_successor_offsets
+from symabs.synthesis.objectives import compile_objective
+
+ROOT = Path(__file__).resolve().parent.parent
+EX = ROOT / "examples"
+
+
+def _synth(tmp_path, name, *extra):
+    out = tmp_path / name
+    code, stdout, err = cli("synthesize", str(EX / f"{name}.toml"), "--out", str(out), *extra)
+    return code, out, stdout, err
+
+
+def test_1d_unreachable_goal_is_proved_lost(tmp_path):
+    code, out, stdout, err = _synth(tmp_path, "synthesis_1d_unreachable", "--no-falsify")
+    assert code == 1, err
+    js = json.loads((out / "synthesis.json").read_text())
+    a = js["agents"]["1"]
+    assert a["status"] == "refuted" and a["winning_from_initial"] is False
+    assert "synthesis.composition" in a["rests_on"]
+    assert {p.name for p in out.iterdir()} >= {
+        "controller.npz",
+        "controller.json",
+        "synthesis.json",
+        "winning.png",
+    }
+    # by hand: f_1 = 1 drifts right faster than r_1 lets it steer (every successor offset
+    # of every pattern is >= 0), so exactly the configurations whose own cell lies inside
+    # [0, 2] win (they are in the target already)
+    spec, tasks = load_plan_spec(EX / "synthesis_1d_unreachable.toml")
+    D = verify(spec, falsify=False).design
+    ab = AgentAbstraction(D, "1")
+    off, cnt = own_successor_offsets(ab)
+    live = np.arange(off.shape[1])[None, :] < cnt[:, None]
+    assert off[..., 0][live].min() >= 0
+    with np.load(out / "controller.npz") as z:
+        rank = z["rank_1"]
+    N = D.grid.n_cells
+    h = D.grid.h[0]
+    inside = np.array([D.grid.lo[0] + (k + 1) * h <= 2 for k in range(N)])
+    win0 = (rank[0] >= 0).reshape(N, N)
+    assert np.array_equal(win0, np.repeat(inside[:, None], N, axis=1))
+
+
+def test_1d_safe_holds_forever_and_in_simulation(tmp_path):
+    code, out, stdout, err = _synth(tmp_path, "synthesis_1d_safe", "--no-falsify")
+    assert code == 0, err
+    js = json.loads((out / "synthesis.json").read_text())
+    assert js["agents"]["1"]["status"] == "proved"
+    spec, tasks = load_plan_spec(EX / "synthesis_1d_safe.toml")
+    D = verify(spec, falsify=False).design
+    ab = AgentAbstraction(D, "1")
+    with np.load(out / "controller.npz") as z:
+        win = z["rank_1"][0] >= 0
+    N = D.grid.n_cells
+    lo, h = D.grid.lo[0], D.grid.h[0]
+    band = np.array([6 <= lo + k * h and lo + (k + 1) * h <= 14 for k in range(N)])
+    W = win.reshape(N, N)
+    assert not W[~band].any()  # only cells inside the band win
+    # closure, independently: every winning configuration has a successor in Post_1 whose
+    # every landing of agent 2 (the prescribed stencil: at rest, its own cell) wins
+    stencil = exogenous_envelope(D, "2", "1", [0], False).offsets[:, 0]
+    assert stencil.tolist() == [0]
+    for i, j in itertools.product(range(N), range(N)):
+        if not W[i, j]:
+            continue
+        succ = ab.post([[i], [j]]).successors
+        assert any(all(W[s[0], j + o] for o in stencil) for s in succ), (i, j)
+    code, stdout, err = cli(
+        "simulate",
+        str(EX / "synthesis_1d_safe.toml"),
+        "--controller",
+        str(out),
+        "--steps",
+        "12",
+        "--no-falsify",
+        "--json",
+    )
+    assert code == 0, err
+    sim = json.loads(stdout)
+    assert sim["violations"] == 0 and sim["agents"]["1"]["met"]
+
+
+def test_compiled_successor_table_equals_numpy(monkeypatch):
+    """The numba successor table against the numpy path, on the 1-D game."""
+    if not kernels.compiled():
+        pytest.skip("numba is not installed")
+    spec, tasks = load_plan_spec(EX / "synthesis_1d_safe.toml")
+    D = verify(spec, falsify=False).design
+    ab = AgentAbstraction(D, "1")
+    aut = compile_objective(tasks.agents["1"].objective, tasks.regions)
+    env = [exogenous_envelope(D, "2", "1", [0], False)]
+    monkeypatch.setattr(kernels, "COMPILED_MIN_STATES", 10**12)
+    slow = RobustGame.build(ab, env, aut, (), ()).successors
+    monkeypatch.setattr(kernels, "COMPILED_MIN_STATES", 0)
+    fast = RobustGame.build(ab, env, aut, (), ()).successors
+    assert np.array_equal(slow, fast)
+
+
+def _ltl_fallback(monkeypatch):
+    """A tiny stand-in for symabs.spec.temporal_logic (the ltl branch) until it lands: the
+    formulas ``F p`` only, with the interface the synthesis codes against."""
+    try:
+        import symabs.spec.temporal_logic  # noqa: F401
+
+        return
+    except ImportError:
+        pass
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class DFA:
+        propositions: tuple
+        n_states: int
+        initial: int
+        accepting: frozenset
+        delta: np.ndarray
+
+    mod = types.ModuleType("symabs.spec.temporal_logic")
+
+    def parse_ltl(text, propositions):
+        words = text.split()
+        assert len(words) == 2 and words[0] == "F" and words[1] in propositions, text
+        return words[1]
+
+    mod.parse_ltl = parse_ltl
+    mod.to_dfa = lambda p: DFA((p,), 2, 0, frozenset({1}), np.array([[0, 1], [1, 1]]))
+    monkeypatch.setitem(sys.modules, "symabs.spec.temporal_logic", mod)
+    import symabs.spec
+
+    monkeypatch.setattr(symabs.spec, "temporal_logic", mod, raising=False)
+
+
+@pytest.mark.slow
+def test_section6_synthesis_and_simulation(tmp_path, monkeypatch):
+    """Agent 1 robust reach-avoid against agent 2's envelope, agent 3 an LTL task and agent
+    4 a patrol, cooperative after agent 3: every task won; the closed loop replays them."""
+    _ltl_fallback(monkeypatch)
+    code, out, stdout, err = _synth(tmp_path, "section6_synthesis", "--no-falsify")
+    assert code == 0, err
+    js = json.loads((out / "synthesis.json").read_text())
+    modes = {a: (s["mode"], s["status"]) for a, s in js["agents"].items()}
+    assert modes == {
+        "1": ("robust", "proved"),
+        "3": ("cooperative", "proved"),
+        "4": ("cooperative", "proved"),
+    }
+    assert js["agents"]["1"]["game_states"] == 3 * 1936**2
+    code, stdout, err = cli(
+        "simulate",
+        str(EX / "section6_synthesis.toml"),
+        "--controller",
+        str(out),
+        "--no-falsify",
+        "--json",
+    )
+    assert code == 0, err
+    sim = json.loads(stdout)
+    assert sim["violations"] == 0 and all(a["met"] for a in sim["agents"].values())
