@@ -439,6 +439,10 @@ def _print_post(args: argparse.Namespace, res: Any) -> None:
 
 def cmd_table(args: argparse.Namespace) -> int:
 
+    if args.format == "scs-game":  # the robust game of agent i's task (docs/synthesis.md)
+        from .synthesis import table_scs_game
+
+        return table_scs_game(args)
     if args.store is not None:
         from .network import table_into_store
 
@@ -718,9 +722,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument(
         "--format",
-        choices=["json", "networkx", "scs"],
+        choices=["json", "networkx", "scs", "scs-game"],
         default=None,
-        help="export format (default from the suffix: .scs -> scs, else json)",
+        help="export format (default from the suffix: .scs -> scs, else json); scs-game: "
+        "the robust game of the agent's [tasks] objective, into the directory --export",
     )
     q.add_argument(
         "--neighbours",

@@ -43,7 +43,7 @@ from .game import GAME_MEMORY, RobustGame, abstraction_envelope, exogenous_envel
 from .objectives import TaskAutomaton, compile_objective
 from .result import COMPOSITION, AgentSynthesis, SynthesisResult
 
-__all__ = ["synthesize", "SynthesisMode", "initial_cells", "keep_predicates"]
+__all__ = ["synthesize", "SynthesisMode", "initial_cells", "keep_predicates", "robust_game"]
 
 
 def initial_cells(design) -> dict[str, list[int]]:
@@ -61,6 +61,39 @@ def keep_predicates(task: AgentTask, tasks: Tasks, order: Sequence[str]) -> tupl
         else tuple(Distance("tasks.min_distance", order[0], j, True, md) for j in order[1:])
     )
     return (*task.keep, *extra)
+
+
+def envelopes_of(design, ab: AgentAbstraction, adversarial: bool):
+    """The envelopes of agent i's members (order[1:]): exogenous ones from their velocity,
+    controlled ones from their abstraction (:mod:`symabs.synthesis.game`)."""
+    exo = design.spec.scenario.exogenous if design.spec.scenario is not None else {}
+    return [
+        exogenous_envelope(design, j, ab.agent, exo[j], adversarial)
+        if j in exo
+        else abstraction_envelope(design, j, ab.agent)
+        for j in ab.order[1:]
+    ]
+
+
+def robust_game(
+    design,
+    tasks: Tasks,
+    agent: str,
+    *,
+    adversarial: bool = False,
+    abstraction: AgentAbstraction | None = None,
+    memory_limit: int = GAME_MEMORY,
+) -> RobustGame:
+    """Agent ``agent``'s robust game for its task (what ``synthesize`` solves and
+    ``table --format scs-game`` writes)."""
+    if agent not in tasks.agents:
+        raise UnknownAgent("--agent", agent, list(tasks.agents))
+    ab = abstraction or AgentAbstraction(design, agent)
+    task = tasks.agents[agent]
+    aut = compile_objective(task.objective, {**tasks.regions, **tasks.predicates})
+    keep = keep_predicates(task, tasks, ab.order)
+    envs = envelopes_of(design, ab, adversarial)
+    return RobustGame.build(ab, envs, aut, tasks.obstacles_for(agent), keep, memory_limit)
 
 
 def _dependency_order(ctrl: Sequence[str], deps: Mapping[str, list[str]]):
@@ -248,16 +281,16 @@ class _Run:
     def robust(self, i, task, aut: TaskAutomaton, keep, why: str) -> None:
         D, ab = self.D, self.abs_[i]
         t0 = time.perf_counter()
-        envs = [
-            exogenous_envelope(D, j, i, self.exo[j], self.adversarial)
-            if j in self.exo
-            else abstraction_envelope(D, j, i)
-            for j in ab.order[1:]
-        ]
+        envs = envelopes_of(D, ab, self.adversarial)
         self.say(f"agent {i}: robust game over {D.grid.n_cells:,}^{ab.n_members} configurations")
         try:
-            game = RobustGame.build(
-                ab, envs, aut, self.tasks.obstacles_for(i), keep, self.memory_limit
+            game = robust_game(
+                D,
+                self.tasks,
+                i,
+                adversarial=self.adversarial,
+                abstraction=ab,
+                memory_limit=self.memory_limit,
             )
         except ResourceRefusal as exc:
             self.out[i] = self.unknown(

@@ -1,0 +1,129 @@
+"""``symabs table --format scs-game``: the robust game in SCOTS v0.2's files.  The files are
+re-read with the project's SCOTS reader (symabs.apps.export), their arrays' invariants
+checked, and the winning domain of SCOTS's games -- reachability and invariance, written
+here from the arrays as SCOTS's solve_reachability_game / solve_invariance_game compute
+them -- compared with symabs synthesize's fixed points."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from inprocess import cli
+
+from symabs.apps.export import read_scots_transitions
+from symabs.apps.planner import load_plan_spec
+from symabs.synthesis.fixed_points import solve
+from symabs.synthesis.synthesize import robust_game
+from symabs.theory.design import design
+
+EX = Path(__file__).resolve().parent.parent / "examples"
+
+
+def _posts(tf):
+    """posts[(state, input)] from the PRE arrays (SCOTS stores pre lists per post)."""
+    out: dict[tuple[int, int], list[int]] = {}
+    M = tf.no_inputs
+    for k in range(tf.no_states):
+        for j in range(M):
+            for i in tf.pre(k, j):
+                out.setdefault((i, j), []).append(k)
+    return out
+
+
+def _check_arrays(tf):
+    M = tf.no_inputs
+    assert tf.no_pre.sum() == tf.no_trans == tf.no_post.sum() == len(tf.pre_list)
+    assert np.array_equal(tf.pre_ptr, np.concatenate([[0], np.cumsum(tf.no_pre)[:-1]]))
+    assert tf.pre_list.min(initial=0) >= 0 and tf.pre_list.max(initial=0) < tf.no_states
+    posts = _posts(tf)
+    for (i, j), ks in posts.items():
+        assert len(ks) == tf.no_post[i * M + j]
+    return posts
+
+
+def _scots_reach(N, posts, target):
+    """Least fixed point: a state wins when some input has posts, all winning."""
+    win = np.zeros(N, dtype=bool)
+    win[list(target)] = True
+    changed = True
+    while changed:
+        changed = False
+        for (i, _j), ks in posts.items():
+            if not win[i] and all(win[k] for k in ks):
+                win[i] = changed = True
+    return win
+
+
+def _scots_invariance(N, posts, safe):
+    win = np.zeros(N, dtype=bool)
+    win[list(safe)] = True
+    changed = True
+    while changed:
+        changed = False
+        good = np.zeros(N, dtype=bool)
+        for (i, _j), ks in posts.items():
+            if win[i] and all(win[k] for k in ks):
+                good[i] = True
+        if not np.array_equal(good, win):
+            win, changed = good, True
+    return win
+
+
+def _library(name):
+    spec, tasks = load_plan_spec(EX / f"{name}.toml")
+    game = robust_game(design(spec), tasks, "1")
+    aut = game.automaton
+    sol = solve(game, game.labels, game.allowed, aut.delta, aut.accepting_mask(), aut.acceptance)
+    return sol.win.reshape(-1)
+
+
+def _export(tmp_path, name):
+    out = tmp_path / name
+    code, stdout, err = cli(
+        "table",
+        str(EX / f"{name}.toml"),
+        "--agent",
+        "1",
+        "--export",
+        str(out),
+        "--format",
+        "scs-game",
+    )
+    assert code == 0, err
+    tf = read_scots_transitions(out / "tf.scs")
+    meta = json.loads((out / "game.json").read_text())
+    return tf, meta
+
+
+def test_scs_game_invariance_matches_synthesize(tmp_path):
+    tf, meta = _export(tmp_path, "synthesis_1d_safe")
+    posts = _check_arrays(tf)
+    assert meta["solver"] == "solve_invariance_game" and meta["sink"] == tf.no_states - 1
+    win = _scots_invariance(tf.no_states, posts, meta["safe"])
+    assert not win[meta["sink"]]
+    assert np.array_equal(win[:-1], _library("synthesis_1d_safe"))
+
+
+def test_scs_game_reachability_matches_synthesize(tmp_path):
+    tf, meta = _export(tmp_path, "synthesis_1d_unreachable")
+    posts = _check_arrays(tf)
+    assert meta["solver"] == "solve_reachability_game"
+    win = _scots_reach(tf.no_states, posts, meta["target"])
+    assert np.array_equal(win[:-1], _library("synthesis_1d_unreachable"))
+
+
+def test_scs_game_refuses_buchi(tmp_path):
+    spec = (
+        (EX / "synthesis_1d_safe.toml")
+        .read_text()
+        .replace('safe = "band"', 'patrol = ["band", "band"]')
+    )
+    path = tmp_path / "patrol.toml"
+    path.write_text(spec)
+    code, stdout, err = cli(
+        "table", str(path), "--agent", "1", "--export", str(tmp_path / "g"), "--format", "scs-game"
+    )
+    assert code == 2 and "SCOTS solves reachability and invariance games only" in err
+    assert not (tmp_path / "g").exists()
