@@ -101,6 +101,11 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ("engine.store", ("Store", "StoreBuild", "build_store", "open_store")),
         ("core.scheduling", ("Runner",)),
     ),
+    "synthesis on the abstractions (Definition 3.15, Proposition 3.18; docs/synthesis.md)": (
+        ("synthesis.synthesize", ("synthesize",)),
+        ("synthesis.result", ("SynthesisResult", "AgentSynthesis")),
+        ("spec.tasks", ("ObjectiveKind", "SynthesisMode")),
+    ),
 }
 _WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
 

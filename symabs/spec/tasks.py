@@ -392,6 +392,8 @@ def _region(v: Any, dim: int, name: str, solid: bool) -> Region:
             "expected a list of cells, { box = [[lo, hi], ...] } or { center = [...], radius = r }",
         )
     keys = set(v)
+    if keys == {"cells"} and solid:  # the form Region.to_json writes
+        return _cells(v["cells"], dim, name)
     if keys == {"box"}:
         b = v["box"]
         if not isinstance(b, list) or len(b) != dim:

@@ -91,7 +91,9 @@ class SynthesisResult:
 
     @property
     def status(self) -> Status:
-        return weakest([a.status for a in self.agents.values()])
+        """The weakest of the agents' statuses and of ``synthesis.composition``."""
+        comp = [o.status for o in self.obligations if o.id == "synthesis.composition"]
+        return weakest([a.status for a in self.agents.values()], comp)
 
     @property
     def exit_code(self) -> int:

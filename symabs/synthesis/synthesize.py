@@ -429,13 +429,32 @@ class _Run:
             },
         )
 
+    def uncovered_pairs(self, chosen) -> list[tuple[str, str]]:
+        """Pairs of agents ``tasks.min_distance`` speaks of (any two) that no synthesised
+        agent keeps apart: neither is synthesised with the other in its m-neighbour set."""
+        if self.tasks.min_distance is None:
+            return []
+        ids = list(self.D.spec.agents)
+        kept = {frozenset((i, j)) for i in chosen if i in self.out for j in self.abs_[i].order[1:]}
+        return [
+            (a, b) for k, a in enumerate(ids) for b in ids[k + 1 :] if frozenset((a, b)) not in kept
+        ]
+
     def finish(self, certificate, chosen, sha) -> SynthesisResult:
         ctrl = [a for a in self.D.spec.agents if a not in self.exo]
+        loose = self.uncovered_pairs(chosen)
         comp = exact_obligation(
             "synthesis.composition",
             "discrete:transitions:result",
             COMPOSITION,
-            True,
+            None if loose else True,
+            detail=(
+                f"tasks.min_distance between {len(loose)} pairs of agents is kept by no "
+                f"synthesised agent (neither has the other in its m-neighbour set), e.g. "
+                f"{loose[:20]}: not guaranteed"
+                if loose
+                else ""
+            ),
             premises=(
                 *(f"synthesis.{i}" for i in chosen),
                 *(f"agent.{k}.{w}" for k in ctrl for w in ("planning", "control")),
@@ -449,10 +468,6 @@ class _Run:
             a.status = mine.status
             a.rests_on = ("synthesis.composition", mine.id, *mine.premises)
         res_agents = {i: self.out[i] for i in chosen if i in self.out}
-        if by["synthesis.composition"].status.rank < min(
-            (a.status.rank for a in res_agents.values()), default=3
-        ):
-            pass  # the composition is weaker only through an agent's premise: shown there
         header = {
             "spec_sha256": sha,
             "design": {
