@@ -1,0 +1,144 @@
+"""Cooperative synthesis (symabs.synthesis.cooperative) against an independent breadth-first
+search over (step, cell) written here, on the 1-D example; the AUTO mode's choices, the
+refusal with an estimate, the min_distance coverage and the CLI's bad input (exit 2,
+nothing written)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from inprocess import cli
+
+from symabs.apps.planner import load_plan_spec
+from symabs.certify.verify import verify
+from symabs.core.status import Status
+from symabs.engine.transys import AgentAbstraction
+from symabs.spec.tasks import SynthesisMode, parse_tasks
+from symabs.synthesis.synthesize import synthesize
+
+EX = Path(__file__).resolve().parent.parent / "examples"
+
+
+@pytest.fixture(scope="module")
+def safe1d():
+    spec, tasks = load_plan_spec(EX / "synthesis_1d_safe.toml")
+    return spec, tasks, verify(spec, falsify=False)
+
+
+def _tasks(spec, raw):
+    return parse_tasks(raw, list(spec.agents), 1, spec.system.workspace)
+
+
+def _bfs(ab, start, beacon, target, K):
+    """Least steps to a target cell on TS_1 with the beacon's cell fixed (it is at rest)."""
+    frontier, seen = {start}, {start}
+    for t in range(K + 1):
+        if frontier & target:
+            return t
+        nxt = set()
+        for c in frontier:
+            nxt |= {s[0] for s in ab.post([[c], [beacon]]).successors}
+        frontier = nxt
+        seen |= nxt
+    return None
+
+
+@pytest.mark.parametrize("box, K", [([[11, 12]], 30), ([[3, 4]], 30), ([[3, 4]], 4)])
+def test_cooperative_reach_is_the_shortest_path(safe1d, box, K):
+    spec, _, cert = safe1d
+    tasks = _tasks(spec, {"regions": {"goal": {"box": box}}, "1": {"reach": "goal"}})
+    res = synthesize(cert, tasks, SynthesisMode.COOPERATIVE, horizon=K)
+    a = res.agents["1"]
+    ab = AgentAbstraction(cert.design, "1")
+    g = cert.design.grid
+    lo, h = g.lo[0], g.h[0]
+    target = {
+        k for k in range(g.n_cells) if box[0][0] <= lo + k * h and lo + (k + 1) * h <= box[0][1]
+    }
+    start, beacon = g.cell_of(np.array([8.0]))[0], g.cell_of(np.array([10.0]))[0]
+    want = _bfs(ab, int(start), int(beacon), target, K)
+    if want is None:
+        assert a.status is Status.REFUTED and a.winning_initial is False
+        assert res.exit_code == 1
+        return
+    assert a.status is Status.PROVED and a.plan["value"] == want
+    cells = [c[0] for c in a.plan["cells"]]
+    assert len(cells) == K + 1 and cells[want] in target
+    for c, d in zip(cells, cells[1:], strict=False):  # every step a transition of TS_1
+        assert [d] in ab.post([[c], [int(beacon)]]).successors
+
+
+def test_auto_picks_cooperative_when_dependencies_are_known(safe1d):
+    spec, tasks, cert = safe1d
+    res = synthesize(cert, tasks)  # agent 2 is exogenous: known cells
+    assert res.agents["1"].mode == "robust"  # the task says mode = "robust"
+    free = _tasks(spec, {"regions": {"band": {"box": [[6, 14]]}}, "1": {"safe": "band"}})
+    res = synthesize(cert, free)
+    assert res.agents["1"].mode == "cooperative" and res.agents["1"].status is Status.PROVED
+
+
+def test_refusal_over_the_memory_budget_is_unknown(safe1d):
+    spec, tasks, cert = safe1d
+    res = synthesize(cert, tasks, memory_limit=1000)
+    a = res.agents["1"]
+    assert a.status is Status.UNKNOWN and res.exit_code == 3
+    assert "refused" in a.reason and "about" in a.reason
+
+
+def test_min_distance_between_unwatched_agents_is_not_guaranteed(safe1d):
+    spec, _, cert = safe1d
+    tasks = _tasks(
+        spec,
+        {
+            "min_distance": "1/10",
+            "regions": {"band": {"box": [[6, 14]]}},
+            "1": {"safe": "band", "mode": "robust"},
+        },
+    )
+    res = synthesize(cert, tasks)
+    assert res.obligation("synthesis.composition").status is Status.PROVED  # 1 watches 2
+    assert res.exit_code == 0
+
+
+def test_cli_bad_input_writes_nothing(tmp_path):
+    bad = (EX / "synthesis_1d_safe.toml").read_text().replace('safe = "band"', 'safe = "nowhere"')
+    path = tmp_path / "bad.toml"
+    path.write_text(bad)
+    out = tmp_path / "out"
+    code, stdout, err = cli("synthesize", str(path), "--out", str(out), "--no-falsify")
+    assert code == 2 and "tasks.1.safe" in err and not out.exists()
+    code, stdout, err = cli(
+        "synthesize", str(EX / "synthesis_1d_safe.toml"), "--out", str(out), "--agent", "7"
+    )
+    assert code == 2 and not out.exists()
+    code, stdout, err = cli(
+        "simulate", str(EX / "synthesis_1d_safe.toml"), "--controller", str(tmp_path)
+    )
+    assert code == 2 and "controller" in err
+
+
+@pytest.mark.slow
+def test_formation20_robust_games(tmp_path):
+    """The ring is a dependency cycle: every agent gets a robust game (21 x 21 cells, its
+    predecessor's envelope); the result is decided for each (proved or refuted)."""
+    code, stdout, err = cli(
+        "synthesize",
+        str(EX / "formation20_synthesis.toml"),
+        "--out",
+        str(tmp_path),
+        "--no-falsify",
+        "--no-plot",
+        "--json",
+    )
+    assert code in (0, 1), err
+    import json
+
+    js = json.loads((tmp_path / "synthesis.json").read_text())
+    assert len(js["agents"]) == 20
+    assert all(
+        a["mode"] == "robust" and a["status"] in ("proved", "refuted")
+        for a in js["agents"].values()
+    )
+    assert all(a["game_states"] == 2 * 441**2 for a in js["agents"].values())
