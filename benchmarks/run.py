@@ -30,6 +30,8 @@ plan_section6, plan_formation20   the decentralized planner on the two planning 
                     success, steps, planning time per step, closed-loop time
 verify_100k_m2, verify_100k_m3, store_build_1000, store_post   network scale and the store
                     (benchmarks/network.py: its docstring describes them)
+synth_agent1_section6, synth_section6_cooperative, synth_formation20   synthesis
+                    (benchmarks/synthesis.py: its docstring describes them)
 """
 
 from __future__ import annotations
@@ -546,6 +548,7 @@ def main() -> None:
             "corollary",
             "plan",
             "network",
+            "synthesis",
         ],
     )
     ap.add_argument(
@@ -580,6 +583,11 @@ def main() -> None:
         import network
 
         network.main(a.quick)
+    if a.case in (None, "synthesis"):
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import synthesis
+
+        synthesis.main(a.quick)
 
 
 if __name__ == "__main__":

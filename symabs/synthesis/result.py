@@ -55,7 +55,7 @@ class AgentSynthesis:
     plan: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
-        total = sum(self.seconds.values())
+        solve = self.seconds.get("solve", self.seconds.get("plan", 0.0))
         return {
             "agent": self.agent,
             "mode": self.mode,
@@ -69,9 +69,8 @@ class AgentSynthesis:
             "edges": self.edges,
             "winning_states": self.winning_states,
             "iterations": self.iterations,
-            "edges_per_second": round(self.edges * max(1, self.iterations) / total)
-            if total > 0 and self.edges
-            else None,
+            # the game's edges over the seconds of solving it (SCOTS's transitions / s)
+            "edges_per_second": round(self.edges / solve) if solve > 0 and self.edges else None,
             "seconds": {k: round(v, 4) for k, v in self.seconds.items()},
             "rests_on": list(self.rests_on),
             "envelopes": self.envelopes,
