@@ -45,26 +45,6 @@ def _load(name: str):
     return spec, tasks, verify(spec, falsify=False)
 
 
-def _ltl_note(tasks) -> tuple:
-    """Without symabs.spec.temporal_logic (the ltl branch) agent 3's ``ltl = "F goal3"`` is
-    read as ``reach = "goal3"`` (the same task)."""
-    try:
-        import symabs.spec.temporal_logic  # noqa: F401
-
-        return tasks, ""
-    except ImportError:
-        import dataclasses
-
-        from symabs.spec.tasks import Objective, ObjectiveKind
-
-        a3 = tasks.agents["3"]
-        obj = Objective(ObjectiveKind.REACH, a3.objective.field, (tasks.regions["goal3"],))
-        agents = {**tasks.agents, "3": dataclasses.replace(a3, objective=obj)}
-        return dataclasses.replace(
-            tasks, agents=agents
-        ), "ltl read as reach goal3 (no temporal_logic)"
-
-
 def bench_agent1() -> None:
     from symabs.synthesis.synthesize import synthesize
 
@@ -96,7 +76,6 @@ def bench_cooperative() -> None:
     from symabs.synthesis.synthesize import synthesize
 
     spec, tasks, cert = _load("section6_synthesis.toml")
-    tasks, note = _ltl_note(tasks)
     t0 = time.perf_counter()
     res = synthesize(cert, tasks, SynthesisMode.COOPERATIVE)
     took = time.perf_counter() - t0
@@ -111,7 +90,6 @@ def bench_cooperative() -> None:
         edges=edges,
         iterations=res.horizon,
         edges_per_s=round(edges / took) if took else None,
-        note=note,
         target=f"<= 2 s: {_met(took <= 2)}",
     )
 

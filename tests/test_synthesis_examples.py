@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import sys
-import types
 from pathlib import Path
 
 import numpy as np
@@ -118,45 +116,10 @@ def test_compiled_successor_table_equals_numpy(monkeypatch):
     assert np.array_equal(slow, fast)
 
 
-def _ltl_fallback(monkeypatch):
-    """A tiny stand-in for symabs.spec.temporal_logic (the ltl branch) until it lands: the
-    formulas ``F p`` only, with the interface the synthesis codes against."""
-    try:
-        import symabs.spec.temporal_logic  # noqa: F401
-
-        return
-    except ImportError:
-        pass
-    from dataclasses import dataclass
-
-    @dataclass(frozen=True)
-    class DFA:
-        propositions: tuple
-        n_states: int
-        initial: int
-        accepting: frozenset
-        delta: np.ndarray
-
-    mod = types.ModuleType("symabs.spec.temporal_logic")
-
-    def parse_ltl(text, propositions):
-        words = text.split()
-        assert len(words) == 2 and words[0] == "F" and words[1] in propositions, text
-        return words[1]
-
-    mod.parse_ltl = parse_ltl
-    mod.to_dfa = lambda p: DFA((p,), 2, 0, frozenset({1}), np.array([[0, 1], [1, 1]]))
-    monkeypatch.setitem(sys.modules, "symabs.spec.temporal_logic", mod)
-    import symabs.spec
-
-    monkeypatch.setattr(symabs.spec, "temporal_logic", mod, raising=False)
-
-
 @pytest.mark.slow
-def test_section6_synthesis_and_simulation(tmp_path, monkeypatch):
+def test_section6_synthesis_and_simulation(tmp_path):
     """Agent 1 robust reach-avoid against agent 2's envelope, agent 3 an LTL task and agent
     4 a patrol, cooperative after agent 3: every task won; the closed loop replays them."""
-    _ltl_fallback(monkeypatch)
     code, out, stdout, err = _synth(tmp_path, "section6_synthesis", "--no-falsify")
     assert code == 0, err
     js = json.loads((out / "synthesis.json").read_text())

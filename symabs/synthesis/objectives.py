@@ -175,8 +175,16 @@ def _ltl(obj: Objective, names: Mapping[str, Region | Distance]) -> TaskAutomato
         raise SpecError(
             obj.field, obj.ltl, "ltl needs symabs.spec.temporal_logic, which this build lacks"
         ) from None
-    formula = temporal_logic.parse_ltl(obj.ltl, list(names))
-    dfa = temporal_logic.to_dfa(formula)
+    import re
+
+    words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", obj.ltl))
+    used = [n for n in names if n in words]  # the DFA's letters: only the names it mentions
+    try:
+        dfa = temporal_logic.to_dfa(temporal_logic.parse_ltl(obj.ltl, used))
+    except SpecError as exc:
+        if exc.field == obj.field:
+            raise
+        raise SpecError(obj.field, obj.ltl, f"{exc.problem} (names: {sorted(names)[:20]})") from exc
     props = tuple(Proposition(p, names[p]) for p in dfa.propositions)
     delta = np.asarray(dfa.delta, dtype=np.int64)
     return TaskAutomaton(
