@@ -40,15 +40,13 @@ from enum import StrEnum
 import numpy as np
 
 from ..core.errors import SpecError
-from ..spec.tasks import Distance, Objective, ObjectiveKind, Region, SynthesisMode
+from ..spec.tasks import Distance, Objective, ObjectiveKind, Region
 
 __all__ = [
     "Acceptance",
     "Proposition",
     "TaskAutomaton",
     "compile_objective",
-    "ObjectiveKind",
-    "SynthesisMode",
 ]
 
 

@@ -43,7 +43,7 @@ from .game import GAME_MEMORY, RobustGame, abstraction_envelope, exogenous_envel
 from .objectives import TaskAutomaton, compile_objective
 from .result import COMPOSITION, AgentSynthesis, SynthesisResult
 
-__all__ = ["synthesize", "SynthesisMode", "initial_cells", "keep_predicates", "robust_game"]
+__all__ = ["synthesize", "initial_cells", "keep_predicates", "robust_game", "envelopes_of"]
 
 
 def initial_cells(design) -> dict[str, list[int]]:
