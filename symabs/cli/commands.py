@@ -440,7 +440,7 @@ def _print_post(args: argparse.Namespace, res: Any) -> None:
 def cmd_table(args: argparse.Namespace) -> int:
 
     if args.format == "scs-game":  # the robust game of agent i's task (docs/synthesis.md)
-        from .synthesis import table_scs_game
+        from .scs_game import table_scs_game
 
         return table_scs_game(args)
     if args.store is not None:

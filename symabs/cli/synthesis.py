@@ -16,7 +16,7 @@ from pathlib import Path
 from ..core.errors import BadArgument, SpecError
 from .output import json_text, print_json, say
 
-__all__ = ["register", "cmd_synthesize", "cmd_simulate", "spec_digest", "table_scs_game"]
+__all__ = ["register", "cmd_synthesize", "cmd_simulate", "spec_digest"]
 
 
 def spec_digest(path: str) -> str:
@@ -144,41 +144,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"{js['violations']} violations)"
         )
     return int(res.exit_code)
-
-
-def table_scs_game(args: argparse.Namespace) -> int:
-    """``symabs table SPEC --agent i --export DIR --format scs-game``: the robust game of
-    agent i's task in SCOTS v0.2's files (tf.scs, game.json); the design is not verified
-    here (the game's premises are listed in game.json)."""
-    from ..apps.planner import load_plan_spec
-    from ..synthesis.scs_game import write_scs_game
-    from ..synthesis.synthesize import robust_game
-    from ..theory.design import design
-
-    if args.agent is None:
-        raise BadArgument("--agent", None, "required with --format scs-game")
-    if args.export is None:
-        raise BadArgument("--export", None, "required with --format scs-game (a directory)")
-    out = Path(args.export)
-    if out.exists() and not out.is_dir():
-        raise BadArgument("--export", args.export, "with --format scs-game: a directory")
-    spec, tasks = load_plan_spec(args.spec)
-    game = robust_game(design(spec), tasks, args.agent)
-    files = write_scs_game(out, game)
-    info = {
-        "agent": args.agent,
-        "configurations": game.n_states,
-        "automaton_states": game.automaton.n_states,
-        "files": {k: str(v) for k, v in files.items()},
-    }
-    if args.json:
-        print_json(info)
-    else:
-        print(
-            f"scs-game of agent {args.agent}: {game.n_states:,} configurations x "
-            f"{game.automaton.n_states} automaton states; wrote {files['transitions']}, {files['game']}"
-        )
-    return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
