@@ -251,3 +251,43 @@ def test_erode_large_stencil_uses_runs():
             for a, b in off
         )
         assert got[idx] == want
+
+
+@settings(max_examples=120, deadline=None)
+@given(games())
+def test_the_permissive_controller_never_gets_stuck(case):
+    """At every winning product state the controller (symabs.synthesis.controller) allows a
+    successor, every landing of an allowed successor wins (the task not yet accomplished),
+    and the rank drops where the rule says (reach, Buchi r > 0); landings computed here."""
+    from symabs.synthesis.controller import allowed_successors
+
+    game, delta, accepting, acceptance = case
+    sol = solve(game, game.labels, game.allowed, delta, accepting, acceptance)
+    counts = np.array(game.grid.counts)
+    edges = _explicit(
+        counts,
+        game.successors,
+        [e.offsets for e in game.envelopes],
+        [e.leaves_loses for e in game.envelopes],
+        game.labels,
+        game.allowed,
+        delta,
+    )
+    for q, s in zip(*np.nonzero(sol.win), strict=True):
+        p = int(delta[q, game.labels[s]])
+        moves = []
+        for e in edges[("p", int(q), int(s))]:
+            if e == LOSE:
+                continue
+            lands = [-1 if v == LOSE else v[2] for v in edges[e]]
+            moves.append((e[3], lands))
+        r = int(sol.rank[q, s])
+        ok = allowed_successors(acceptance, sol.rank, p, r, moves, bool(accepting[p]))
+        done = acceptance is Acceptance.REACH and r == 0
+        assert ok or done, (q, s, acceptance)
+        for t, worst in ok:
+            lands = dict(moves)[t]
+            if not done:
+                assert all(x >= 0 and sol.rank[p, x] >= 0 for x in lands)
+            if acceptance is Acceptance.REACH and r > 0 or acceptance is Acceptance.BUCHI and r > 0:
+                assert worst < r

@@ -46,8 +46,9 @@ class _Track:
     agent: str
     ctrl: AgentController
     aut: Any
-    labels_at: Callable
+    labels_at: Callable | None
     q: int
+    next_q: int = 0
     accepted: list[bool] = field(default_factory=list)
     violations: list[str] = field(default_factory=list)
 
@@ -131,7 +132,7 @@ def simulate(
         if a not in tasks.agents:
             raise SpecError("--controller", a, f"agent {a} has no task in this spec")
         aut = compile_objective(tasks.agents[a].objective, names)
-        tracks[a] = _Track(a, c, aut, None, aut.initial)
+        tracks[a] = _Track(a, c, aut, None, aut.initial, aut.initial)
     rng = np.random.default_rng(seed)
     x = {a: np.array([float(v) for v in sc.initial[a]]) for a in D.spec.agents}
     cells = initial_cells(D)
@@ -142,8 +143,9 @@ def simulate(
         for a, tr in tracks.items():  # the automaton reads the configuration at step k
             lab, ok = _label(tr, tasks, D, abs_[a], cells)
             p = int(tr.aut.delta[tr.q, lab])
+            over = tr.aut.acceptance is Acceptance.REACH and any(tr.accepted)
             tr.accepted.append(bool(ok and p in tr.aut.accepting))
-            if not ok:
+            if not ok and not over:  # a reach task ends when it is accomplished
                 tr.violations.append(f"step {k}: a forbidden cell or a kept predicate fails")
             tr.next_q = p
         if k == K:

@@ -52,13 +52,15 @@ def allowed_successors(
     """The successors a controller allows at a winning state of rank ``r_now``: ``moves``
     are (own successor's state, the states of every envelope move, -1 losing); ``p`` the
     post automaton state; ``in_g`` the state is accepting (co-Buchi).  Returns
-    (successor, worst rank) sorted by worst rank."""
+    (successor, worst rank) sorted by worst rank (a reach task at rank 0 is accomplished:
+    every successor, the winning ones first)."""
     out = []
+    done = acceptance is Acceptance.REACH and r_now == 0  # accepted: the task is over
     for t, lands in moves:
         worst = max(
             (_LOST if s < 0 or rank[p, s] < 0 else int(rank[p, s]) for s in lands), default=_LOST
         )
-        if worst == _LOST:
+        if worst == _LOST and not done:
             continue
         if acceptance is Acceptance.SAFE:
             ok = True

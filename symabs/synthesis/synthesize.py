@@ -298,6 +298,11 @@ class _Run:
             )
             self.out[i].states = D.grid.n_cells**ab.n_members
             return
+        except SpecError as exc:
+            if exc.field != f"agents.{i}.dynamics":
+                raise  # bad input in the task (exit 2)
+            self.out[i] = self.unknown(i, "robust", why or "requested", task, aut, exc.problem)
+            return
         t1 = time.perf_counter()
         sol = solve(
             game, game.labels, game.allowed, aut.delta, aut.accepting_mask(), aut.acceptance
