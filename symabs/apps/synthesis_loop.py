@@ -33,7 +33,7 @@ from ..spec.tasks import Tasks
 from ..synthesis.controller import AgentController, allowed_successors
 from ..synthesis.cooperative import cell_labels
 from ..synthesis.objectives import Acceptance, compile_objective
-from ..synthesis.synthesize import initial_cells, keep_predicates
+from ..synthesis.synthesize import initial_cells, keep_predicates, objective_of
 from .closed_loop import closed_loop_step
 
 __all__ = ["simulate", "SimulationResult", "NEIGHBOURS"]
@@ -131,7 +131,7 @@ def simulate(
     for a, c in controllers.items():
         if a not in tasks.agents:
             raise SpecError("--controller", a, f"agent {a} has no task in this spec")
-        aut = compile_objective(tasks.agents[a].objective, names)
+        aut = compile_objective(objective_of(tasks.agents[a]), names)
         tracks[a] = _Track(a, c, aut, None, aut.initial, aut.initial)
     rng = np.random.default_rng(seed)
     x = {a: np.array([float(v) for v in sc.initial[a]]) for a in D.spec.agents}
@@ -204,7 +204,7 @@ def simulate(
             break
     agents = {
         a: {
-            "objective": tasks.agents[a].objective.kind.value,
+            "objective": objective_of(tasks.agents[a]).kind.value,
             "mode": tr.ctrl.mode,
             "met": _met(tr.aut.acceptance, tr.accepted),
             "accepting_steps": [k for k, v in enumerate(tr.accepted) if v],

@@ -18,7 +18,7 @@ Examples
 >>> import numpy as np
 >>> from symabs.synthesis.objectives import Acceptance
 >>> rank = np.array([[2, 1, 0, -1]])
->>> allowed_successors(Acceptance.REACH, rank, 0, 0, [(1, [1]), (3, [3])], False)
+>>> allowed_successors(Acceptance.REACH, rank, 0, 2, [(1, [1]), (3, [3])], False)
 [(1, 1)]
 """
 

@@ -56,7 +56,9 @@ MAX_ROUNDS = 100_000
 
 
 class _Game(Protocol):
-    n_states: int
+    @property
+    def n_states(self) -> int: ...
+
     successors: np.ndarray
 
     def eroded(self, W: np.ndarray) -> np.ndarray: ...

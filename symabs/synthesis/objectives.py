@@ -175,10 +175,11 @@ def _ltl(obj: Objective, names: Mapping[str, Region | Distance]) -> TaskAutomato
         ) from None
     import re
 
-    words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", obj.ltl))
+    text = obj.ltl or ""
+    words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text))
     used = [n for n in names if n in words]  # the DFA's letters: only the names it mentions
     try:
-        dfa = temporal_logic.to_dfa(temporal_logic.parse_ltl(obj.ltl, used))
+        dfa = temporal_logic.to_dfa(temporal_logic.parse_ltl(text, used))
     except SpecError as exc:
         if exc.field == obj.field:
             raise

@@ -35,7 +35,7 @@ from ..core.errors import ResourceRefusal, SpecError, UnknownAgent
 from ..core.exact import fraction_str
 from ..core.status import Status
 from ..engine.transys import AgentAbstraction, shared_groups
-from ..spec.tasks import AgentTask, Distance, SynthesisMode, Tasks
+from ..spec.tasks import AgentTask, Distance, Objective, SynthesisMode, Tasks
 from .controller import AgentController
 from .cooperative import cell_labels, exact_cell, exogenous_cells, free_plan, plan_cooperative
 from .fixed_points import solve
@@ -43,13 +43,27 @@ from .game import GAME_MEMORY, RobustGame, abstraction_envelope, exogenous_envel
 from .objectives import TaskAutomaton, compile_objective
 from .result import COMPOSITION, AgentSynthesis, SynthesisResult
 
-__all__ = ["synthesize", "initial_cells", "keep_predicates", "robust_game", "envelopes_of"]
+__all__ = [
+    "synthesize",
+    "initial_cells",
+    "keep_predicates",
+    "robust_game",
+    "envelopes_of",
+    "objective_of",
+]
 
 
 def initial_cells(design) -> dict[str, list[int]]:
     """The exact cell of every agent's initial point (faces go up)."""
     g, sc = design.grid, design.spec.scenario
     return {a: exact_cell(list(p), g.lo, g.h, g.counts) for a, p in sc.initial.items()}
+
+
+def objective_of(task: AgentTask) -> Objective:
+    """The task's objective (every parsed task has one)."""
+    if task.objective is None:
+        raise SpecError(f"tasks.{task.agent}", None, "the task has no synthesis objective")
+    return task.objective
 
 
 def keep_predicates(task: AgentTask, tasks: Tasks, order: Sequence[str]) -> tuple[Distance, ...]:
@@ -90,7 +104,7 @@ def robust_game(
         raise UnknownAgent("--agent", agent, list(tasks.agents))
     ab = abstraction or AgentAbstraction(design, agent)
     task = tasks.agents[agent]
-    aut = compile_objective(task.objective, {**tasks.regions, **tasks.predicates})
+    aut = compile_objective(objective_of(task), {**tasks.regions, **tasks.predicates})
     keep = keep_predicates(task, tasks, ab.order)
     envs = envelopes_of(design, ab, adversarial)
     return RobustGame.build(ab, envs, aut, tasks.obstacles_for(agent), keep, memory_limit)
@@ -174,11 +188,12 @@ def synthesize(
     names = {**tasks.regions, **tasks.predicates}
     run = _Run(D, tasks, abs_, exo, init, K, adversarial, memory_limit, names, say)
     for i in order:
-        want = mode if mode is not SynthesisMode.AUTO else None
         if i not in chosen:
             continue
         task = tasks.agents[i]
-        want = want or task.mode or SynthesisMode.AUTO
+        want: SynthesisMode = (
+            mode if mode is not SynthesisMode.AUTO else (task.mode or SynthesisMode.AUTO)
+        )
         run.agent(i, task, want, deps[i], i in cyc)
     return run.finish(certificate, chosen, spec_sha256)
 
@@ -227,7 +242,7 @@ class _Run:
 
     def agent(self, i: str, task: AgentTask, want: SynthesisMode, deps: list[str], cyclic: bool):
         ab = self.abs_[i]
-        aut = compile_objective(task.objective, self.names)
+        aut = compile_objective(objective_of(task), self.names)
         keep = keep_predicates(task, self.tasks, ab.order)
         known: dict[str, list] | None = None
         why = ""
