@@ -70,6 +70,14 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
     save_controllers(out, res.header, res.controllers)
     _write(out / "synthesis.json", json_text(js) + "\n")
     wrote = ["controller.npz", "controller.json", "synthesis.json"]
+    loop = None
+    if res.controllers and not args.no_simulate:  # one run of the closed loop (a simulation)
+        from ..apps.synthesis_loop import simulate
+
+        say("simulating one run of the closed loop (the hybrid laws, neighbours planned)")
+        loop = simulate(cert, tasks, res.header, res.controllers, progress=say)
+        _write(out / "closed_loop.json", json_text(loop.to_json()) + "\n")
+        wrote.append("closed_loop.json")
     if not args.no_plot:
         from ..plot import winning_figure
 
@@ -82,6 +90,9 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
             a: {k: s[k] for k in ("mode", "status", "winning_from_initial", "reason")}
             for a, s in js["agents"].items()
         },
+        "closed_loop": None
+        if loop is None
+        else {"status": loop.status.value, "violations": loop.violations, "method": "simulation"},
         "seconds": round(time.perf_counter() - t0, 2),
         "out": str(out),
         "wrote": wrote,
@@ -95,6 +106,11 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
                 f"agent {a}: {s['objective']} ({s['mode']}): {win} from the initial configuration"
                 f" -> {s['status']}"
                 + (f"; {s['reason']}" if s["reason"] and not s["winning_from_initial"] else "")
+            )
+        if loop is not None:
+            print(
+                f"closed loop (one simulated run): {loop.status.value}, "
+                f"{loop.violations} violations"
             )
         print(
             f"synthesize: {js['status']} (rests on synthesis.composition); wrote {out}/{', '.join(wrote)}"
@@ -164,6 +180,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument("--json", action="store_true")
     q.add_argument("--no-plot", action="store_true")
+    q.add_argument("--no-simulate", action="store_true", help="no closed_loop.json")
     q.add_argument("--no-falsify", action="store_true")
     q.set_defaults(func=cmd_synthesize)
 
