@@ -85,3 +85,25 @@ def test_a_larger_envelope_wins_less():
         wins.append(sol.win)
     assert not (wins[1] & ~wins[0]).any()
     assert wins[0].any() and wins[1].sum() < wins[0].sum()
+
+
+@pytest.mark.parametrize("target, avoid", [([[30]], [[20]]), ([[60], [61]], [[45], [46], [47]])])
+def test_ltl_reach_avoid_equals_the_hand_automaton(target, avoid):
+    """``ltl = "F t & G !a"`` (the LTLf translator of symabs.spec.temporal_logic) and
+    ``reach_avoid`` (the hand-built automaton) give the same winning configurations from the
+    initial automaton state (cell lists: inside and meeting are the same cells)."""
+    from symabs.spec.tasks import parse_tasks
+
+    spec, _ = load_plan_spec(EX / "synthesis_1d_safe.toml")
+    D = design(spec)
+    wins = []
+    for obj in ({"ltl": "F t & G !a"}, {"reach_avoid": {"reach": "t", "avoid": ["a"]}}):
+        raw = {"regions": {"t": target, "a": avoid}, "1": obj}
+        tasks = parse_tasks(raw, list(spec.agents), 1, spec.system.workspace)
+        game = robust_game(D, tasks, "1")
+        aut = game.automaton
+        sol = solve(
+            game, game.labels, game.allowed, aut.delta, aut.accepting_mask(), aut.acceptance
+        )
+        wins.append(sol.win[aut.initial])
+    assert wins[0].any() and np.array_equal(wins[0], wins[1])
