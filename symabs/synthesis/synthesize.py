@@ -11,8 +11,9 @@ Modes (:class:`symabs.spec.tasks.SynthesisMode`; the command's ``--mode`` overri
 * COOPERATIVE: agents in the dependency order of the neighbour graph, each planned on TS_i
   with the plans of those it depends on (:mod:`symabs.synthesis.cooperative`), within the
   horizon;
-* AUTO: cooperative where every controlled agent i depends on is planned (acyclic), else
-  robust where the game fits the budget, else refused with the estimate (unknown).
+* AUTO: cooperative where every controlled agent i depends on is planned (acyclic, or its
+  dependency cycle planned jointly, :mod:`symabs.synthesis.joint`), else robust where the
+  game fits the budget, else refused with the estimate (unknown).
 
 Every agent's verdict rests on ``synthesis.<i>``, its envelopes and the certificate's
 ``agent.<i>.planning``; the whole on ``synthesis.composition``
@@ -40,6 +41,7 @@ from .controller import AgentController
 from .cooperative import cell_labels, exact_cell, exogenous_cells, free_plan, plan_cooperative
 from .fixed_points import solve
 from .game import GAME_MEMORY, RobustGame, abstraction_envelope, exogenous_envelope
+from .joint import Current, plan_joint
 from .objectives import TaskAutomaton, compile_objective
 from .result import COMPOSITION, AgentSynthesis, SynthesisResult
 
@@ -117,7 +119,9 @@ def _dependency_order(ctrl: Sequence[str], deps: Mapping[str, list[str]]):
     g = nx.DiGraph()
     g.add_nodes_from(ctrl)
     g.add_edges_from((i, j) for i in ctrl for j in deps[i])
-    cyc = {a for c in nx.strongly_connected_components(g) if len(c) > 1 for a in c}
+    cyc = {
+        a: tuple(sorted(c)) for c in nx.strongly_connected_components(g) if len(c) > 1 for a in c
+    }
     cond = nx.condensation(g)
     order = [
         a
@@ -194,7 +198,7 @@ def synthesize(
         want: SynthesisMode = (
             mode if mode is not SynthesisMode.AUTO else (task.mode or SynthesisMode.AUTO)
         )
-        run.agent(i, task, want, deps[i], i in cyc)
+        run.agent(i, task, want, deps[i], cyc.get(i))
     return run.finish(certificate, chosen, spec_sha256)
 
 
@@ -215,6 +219,8 @@ class _Run:
     ctrls: dict[str, AgentController] = dataclasses.field(default_factory=dict)
     obligations: list[Obligation] = dataclasses.field(default_factory=list)
     _exo_cells: dict | None = None
+    _joint: dict = dataclasses.field(default_factory=dict)
+    _visiting: set = dataclasses.field(default_factory=set)
 
     def exo_cells(self) -> dict:
         if self._exo_cells is None:
@@ -228,27 +234,34 @@ class _Run:
             return self.exo_cells()[j]
         if j in self.plans:
             return self.plans[j]
-        if j in self.tasks.agents:
-            return None  # a task of its own, not planned cooperatively
+        if j in self.tasks.agents or j in self._visiting:
+            return None  # a task of its own, not planned cooperatively (or a free cycle)
         ab = self.abs_[j]
         known = {}
-        for k in ab.order[1:]:
-            c = self.known_cells(k)
-            if c is None:
-                return None
-            known[k] = c
+        self._visiting.add(j)
+        try:
+            for k in ab.order[1:]:
+                c = self.known_cells(k)
+                if c is None:
+                    return None
+                known[k] = c
+        finally:
+            self._visiting.discard(j)
         self.plans[j] = free_plan(ab, self.init[j], known, self.K)
         return self.plans[j]
 
-    def agent(self, i: str, task: AgentTask, want: SynthesisMode, deps: list[str], cyclic: bool):
+    def agent(self, i: str, task: AgentTask, want: SynthesisMode, deps: list[str], cycle):
         ab = self.abs_[i]
         aut = compile_objective(objective_of(task), self.names)
         keep = keep_predicates(task, self.tasks, ab.order)
         known: dict[str, list] | None = None
         why = ""
         if want is not SynthesisMode.ROBUST:
-            if cyclic:
-                why = "on a dependency cycle (joint planning of a cycle is not implemented)"
+            if cycle is not None:
+                done = self.joint(cycle)
+                if done is None:
+                    return  # planned jointly with its dependency cycle
+                why = done
             else:
                 known = {}
                 for j in ab.order[1:]:
@@ -269,6 +282,104 @@ class _Run:
             self.out[i] = self.unknown(i, "cooperative", why, task, aut)
         else:
             self.robust(i, task, aut, keep, "requested" if want is SynthesisMode.ROBUST else why)
+
+    def joint(self, cycle: tuple[str, ...]) -> str | None:
+        """Plan a dependency cycle jointly (:mod:`symabs.synthesis.joint`), once; None when
+        its agents were planned (found or proved infeasible), else why not."""
+        key = ("joint", cycle)
+        if key in self._joint:
+            return self._joint[key]
+        D, t0 = self.D, time.perf_counter()
+        outside = sorted({j for a in cycle for j in self.abs_[a].order[1:] if j not in cycle})
+        known = {}
+        for j in outside:
+            c = self.known_cells(j)
+            if c is None:
+                self._joint[key] = f"the cycle {list(cycle)} depends on agent {j}, not planned"
+                return self._joint[key]
+            known[j] = c
+        tasks = [a for a in cycle if a in self.tasks.agents]
+        automata = {
+            a: compile_objective(objective_of(self.tasks.agents[a]), self.names) for a in tasks
+        }
+        current: dict[str, list[int]] = {}
+        labelers = {}
+        for a in tasks:
+            ab = self.abs_[a]
+            view = {m: Current(m, current, known) for m in ab.order[1:]}
+            keep = keep_predicates(self.tasks.agents[a], self.tasks, ab.order)
+            labelers[a] = cell_labels(
+                automata[a], D.grid, ab.order, self.tasks.obstacles_for(a), keep, view
+            )
+        self.say(f"agents {list(cycle)}: a joint cooperative plan over {self.K} steps")
+        jp = plan_joint(
+            self.abs_, list(cycle), automata, labelers, current, self.init, known, self.K
+        )
+        if jp.status in ("unsupported", "budget"):
+            self._joint[key] = (
+                f"on the dependency cycle {list(cycle)}; joint plan refused: {jp.reason}"
+            )
+            return self._joint[key]
+        self._joint[key] = None
+        win0 = jp.status == "found"
+        for a in cycle:
+            if win0:
+                self.plans[a] = jp.cells[a]
+        for a in tasks:
+            verdict = Status.from_fuzzy(win0)
+            self.obligations.append(
+                Obligation(
+                    f"synthesis.{a}",
+                    "individual:ts",
+                    f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
+                    f"{a}'s task within {self.K} steps",
+                    verdict,
+                    "graph",
+                    detail=jp.reason or "found",
+                    agent=a,
+                    premises=tuple(f"agent.{b}.planning" for b in cycle),
+                )
+            )
+            aut = automata[a]
+            plan = {
+                "status": jp.status,
+                "cells": jp.cells.get(a, []),
+                "layer_sizes": jp.layers,
+                "automaton_states": jp.automaton_states.get(a, []),
+                "joint_with": list(cycle),
+                "value": None,
+                "reason": jp.reason,
+            }
+            self.out[a] = AgentSynthesis(
+                a,
+                "cooperative",
+                f"planned jointly with its dependency cycle {list(cycle)}",
+                objective_of(self.tasks.agents[a]).kind.value,
+                aut.acceptance.value,
+                verdict,
+                win0,
+                jp.reason,
+                sum(jp.layers),
+                0,
+                None,
+                self.K,
+                {"plan": time.perf_counter() - t0},
+                plan=plan,
+            )
+            self.ctrls[a] = AgentController(
+                a,
+                "cooperative",
+                {
+                    "mode": "cooperative",
+                    "order": list(self.abs_[a].order),
+                    "automaton": _automaton_json(aut),
+                    "plan": jp.cells.get(a, []),
+                    "automaton_states": jp.automaton_states.get(a, []),
+                    "horizon": self.K,
+                    "joint_with": list(cycle),
+                },
+            )
+        return None
 
     def unknown(self, i, mode, why, task, aut, reason="") -> AgentSynthesis:
         self.obligations.append(

@@ -1,0 +1,176 @@
+"""Cooperative synthesis of a dependency cycle: the agents of a strongly connected component
+of the dependency graph planned jointly on the product of their TS_i (Definition 3.15
+individual:ts), within the horizon.
+
+The joint state is the cells of the component's agents, the automaton states of their tasks
+and, per reach task, whether it is accomplished.  From a joint state at step t every agent a
+of the component moves to a cell of Post_a(l_a; its members' cells: the component's from
+the joint state, the others known at t), so the joint successors are the products of the
+Post sets.  A breadth-first search over the layers t = 0..K keeps the states whose
+configurations are allowed (obstacles, kept predicates) and whose safe tasks accept; a plan is
+found when a state at K has every reach task accomplished.  Exhausting the layers proves
+that no joint plan exists (on the abstraction, with the known cells); a layer over the budget
+is refused (unknown).  Reach and safe tasks only (reach, reach_avoid, safe, ltl); the
+others are refused (the component then falls back to robust games under AUTO).
+
+Examples
+--------
+>>> JOINT_ACCEPTANCE
+(<Acceptance.REACH: 'reach'>, <Acceptance.SAFE: 'safe'>)
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..engine.transys import AgentAbstraction
+from .objectives import Acceptance, TaskAutomaton
+
+__all__ = ["JointPlan", "plan_joint", "JOINT_ACCEPTANCE", "JOINT_BUDGET"]
+
+JOINT_ACCEPTANCE = (Acceptance.REACH, Acceptance.SAFE)
+#: Joint states of one layer above which the search is refused.
+JOINT_BUDGET = 200_000
+
+
+@dataclass
+class JointPlan:
+    """``status`` "found" | "infeasible" | "budget" | "unsupported"; per agent its cells and
+    (task agents) automaton states at t = 0..K when found."""
+
+    status: str
+    cells: dict[str, list[list[int]]]
+    automaton_states: dict[str, list[int]]
+    layers: list[int]
+    reason: str = ""
+
+
+class Current:
+    """``known[m][t]`` for the labels of a joint state: the component's agents read the
+    joint state's cells, the others their known cells at t."""
+
+    def __init__(self, member: str, inside: dict[str, list[int]], known: Mapping[str, list]):
+        self.member, self.inside, self.known = member, inside, known
+
+    def __getitem__(self, t: int) -> list[int]:
+        if self.member in self.inside:
+            return self.inside[self.member]
+        return self.known[self.member][t]
+
+
+def plan_joint(
+    abs_: Mapping[str, AgentAbstraction],
+    members: Sequence[str],
+    automata: Mapping[str, TaskAutomaton],
+    labelers: Mapping[str, Callable],
+    current: dict[str, list[int]],
+    start: Mapping[str, Sequence[int]],
+    known: Mapping[str, list],
+    K: int,
+    budget: int = JOINT_BUDGET,
+) -> JointPlan:
+    """The joint plan of the component ``members`` (module docstring).  ``labelers[a](t,
+    flat own cell)`` gives (labels, allowed) of task agent a with its members' cells read
+    from ``current`` (which this function fills for each joint state)."""
+    bad = [a for a, aut in automata.items() if aut.acceptance not in JOINT_ACCEPTANCE]
+    if bad:
+        return JointPlan(
+            "unsupported", {}, {}, [], f"joint plans take reach and safe tasks only: {bad}"
+        )
+    grid = abs_[members[0]].grid
+    tasks = list(automata)
+    s0 = (
+        tuple(int(grid.ravel(np.asarray(start[a]))) for a in members),
+        tuple(automata[a].initial for a in tasks),
+        tuple(False for _ in tasks),
+    )
+    layers = [{s0: None}]
+    for t in range(K + 1):
+        alive = {}
+        for state, parent in layers[-1].items():
+            nxt = _check(state, t, members, tasks, automata, labelers, current, grid)
+            if nxt is not None:
+                alive[state] = (parent, nxt)
+        layers[-1] = alive
+        if t == K:
+            break
+        succ = _successors(abs_, members, alive, known, t, grid)
+        new: dict = {}
+        for state, (_parent, (qs, done)) in alive.items():
+            for cells in succ[state]:
+                new.setdefault((cells, qs, done), state)
+            if len(new) > budget:
+                return JointPlan(
+                    "budget",
+                    {},
+                    {},
+                    [len(x) for x in layers],
+                    f"a layer of more than {budget:,} joint states at step {t + 1}",
+                )
+        layers.append(new)
+    sizes = [len(x) for x in layers]
+    final = [
+        s
+        for s, (_, (_, done)) in layers[K].items()
+        if all(
+            d or automata[a].acceptance is Acceptance.SAFE for a, d in zip(tasks, done, strict=True)
+        )
+    ]
+    if len(layers) < K + 1 or not final:
+        return JointPlan(
+            "infeasible", {}, {}, sizes, "no joint path within the horizon (exhaustive)"
+        )
+    path = [min(final)]
+    for t in range(K, 0, -1):
+        path.append(layers[t][path[-1]][0])
+    path.reverse()
+    cells = {
+        a: [grid.unravel(np.array(s[0][k])).tolist() for s in path] for k, a in enumerate(members)
+    }
+    qs = {a: [s[1][k] for s in path] for k, a in enumerate(tasks)}
+    return JointPlan("found", cells, qs, sizes)
+
+
+def _check(state, t, members, tasks, automata, labelers, current, grid):
+    """(post automaton states, accomplished flags) of a joint state, or None when a
+    configuration is not allowed or a safe task fails."""
+    cells, qs, done = state
+    for k, a in enumerate(members):
+        current[a] = grid.unravel(np.array(cells[k])).tolist()
+    out_q, out_d = [], []
+    for k, a in enumerate(tasks):
+        own = cells[members.index(a)]
+        lab, ok = labelers[a](t, np.array([own]))
+        if not ok[0]:
+            return None
+        aut = automata[a]
+        p = int(aut.delta[qs[k], int(lab[0])])
+        acc = p in aut.accepting
+        if aut.acceptance is Acceptance.SAFE and not acc:
+            return None
+        out_q.append(p)
+        out_d.append(done[k] or acc)
+    return tuple(out_q), tuple(out_d)
+
+
+def _successors(abs_, members, alive, known, t, grid):
+    """Per joint state, the tuples of next cells (products of the Post sets)."""
+    states = list(alive)
+    per_agent = []
+    for a in members:
+        ab = abs_[a]
+        cfg = np.empty((len(states), ab.n_members, grid.dimension), dtype=np.int64)
+        for r, (cells, _, _) in enumerate(states):
+            for m, b in enumerate(ab.order):
+                flat = cells[members.index(b)] if b in members else None
+                cfg[r, m] = grid.unravel(np.array(flat)) if flat is not None else known[b][t]
+        posts = ab.posts(cfg)[0] if len(states) else []
+        per_agent.append([[int(grid.ravel(np.asarray(c))) for c in p] for p in posts])
+    return {
+        s: list(itertools.product(*(per_agent[k][r] for k in range(len(members)))))
+        for r, s in enumerate(states)
+    }
