@@ -325,7 +325,13 @@ class _Run:
         for a in cycle:
             if win0:
                 self.plans[a] = jp.cells[a]
-        for a in tasks:
+        self._record_joint(cycle, automata, jp, time.perf_counter() - t0)
+        return None
+
+    def _record_joint(self, cycle, automata, jp, seconds: float) -> None:
+        """The outcome, obligation and controller of every task agent of a joint plan."""
+        win0 = jp.status == "found"
+        for a, aut in automata.items():
             verdict = Status.from_fuzzy(win0)
             self.obligations.append(
                 Obligation(
@@ -340,7 +346,6 @@ class _Run:
                     premises=tuple(f"agent.{b}.planning" for b in cycle),
                 )
             )
-            aut = automata[a]
             plan = {
                 "status": jp.status,
                 "cells": jp.cells.get(a, []),
@@ -363,7 +368,7 @@ class _Run:
                 0,
                 None,
                 self.K,
-                {"plan": time.perf_counter() - t0},
+                {"plan": seconds},
                 plan=plan,
             )
             self.ctrls[a] = AgentController(
@@ -379,7 +384,6 @@ class _Run:
                     "joint_with": list(cycle),
                 },
             )
-        return None
 
     def unknown(self, i, mode, why, task, aut, reason="") -> AgentSynthesis:
         self.obligations.append(
