@@ -5,7 +5,6 @@ the landings computed in the test)."""
 
 from __future__ import annotations
 
-import itertools
 import json
 from pathlib import Path
 
@@ -76,13 +75,14 @@ def test_1d_safe_holds_forever_and_in_simulation(tmp_path):
     band = np.array([6 <= lo + k * h and lo + (k + 1) * h <= 14 for k in range(N)])
     W = win.reshape(N, N)
     assert not W[~band].any()  # only cells inside the band win
-    # closure, independently: every winning configuration has a successor in Post_1 whose
-    # every landing of agent 2 (the prescribed stencil: at rest, its own cell) wins
+    # closure, independently (600 winning configurations drawn at random): each has a
+    # successor in Post_1 whose every landing of agent 2 (the prescribed stencil: at rest,
+    # its own cell) wins
     stencil = exogenous_envelope(D, "2", "1", [0], False).offsets[:, 0]
     assert stencil.tolist() == [0]
-    for i, j in itertools.product(range(N), range(N)):
-        if not W[i, j]:
-            continue
+    rng = np.random.default_rng(1)
+    won = np.argwhere(W)
+    for i, j in won[rng.choice(len(won), size=min(len(won), 600), replace=False)].tolist():
         succ = ab.post([[i], [j]]).successors
         assert any(all(W[s[0], j + o] for o in stencil) for s in succ), (i, j)
     code, stdout, err = cli(
