@@ -102,3 +102,18 @@ def test_a_cycle_with_a_patrol_falls_back_to_robust(pair):
     assert a.mode == "robust" and "joint plan refused" in a.why
     res = synthesize(cert, tasks, SynthesisMode.COOPERATIVE, horizon=4)
     assert res.agents["1"].status is Status.UNKNOWN
+
+
+def test_joint_plans_replay_in_closed_loop(pair):
+    """The joint plan replayed by symabs simulate (agent 2 follows its planned cells): no
+    violation, the reach task met in the run."""
+    from symabs.apps.synthesis_loop import simulate
+
+    spec, cert = pair
+    tasks = _tasks(spec, {"regions": {"g": {"box": [[9, 10]]}}, "1": {"reach": "g"}})
+    res = synthesize(cert, tasks, horizon=8)
+    assert "2" in res.header["free_plans"]
+    sim = simulate(cert, tasks, res.header, res.controllers)
+    assert sim.violations == 0 and sim.agents["1"]["met"], sim.agents
+    rnd = simulate(cert, tasks, res.header, res.controllers, neighbours="random", seed=2)
+    assert len(rnd.steps) == 8  # agent 2 moves at random: reported, whatever it does

@@ -155,6 +155,10 @@ def simulate(
         }
         choice = {}
         for a in ctrl_agents:
+            free = header.get("free_plans", {}).get(a) if neighbours == "planned" else None
+            if free is not None and k + 1 < len(free) and a not in tracks:
+                choice[a] = list(free[k + 1])  # the cells cooperative plans rely on
+                continue
             choice[a] = _choose(a, tracks.get(a), posts[a], cells, abs_, k, neighbours, rng, tracks)
         for a in ctrl_agents:
             if tuple(choice[a]) not in posts[a]:

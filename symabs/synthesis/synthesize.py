@@ -614,6 +614,9 @@ class _Run:
                 ],
             },
             "horizon_steps": self.K,
+            # the cells planned for controlled agents without a task that cooperative plans
+            # rely on (simulate replays them with --neighbours planned)
+            "free_plans": {a: c for a, c in self.plans.items() if a not in self.tasks.agents and c},
         }
         return SynthesisResult(
             res_agents,
