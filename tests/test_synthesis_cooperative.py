@@ -142,3 +142,84 @@ def test_formation20_robust_games(tmp_path):
         for a in js["agents"].values()
     )
     assert all(a["game_states"] == 2 * 441**2 for a in js["agents"].values())
+
+
+# -- the bounded dynamic programme against enumerating every path --------------------------------
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from symabs.synthesis.cooperative import solve_layers  # noqa: E402
+from symabs.synthesis.objectives import Acceptance  # noqa: E402
+
+
+@st.composite
+def layered(draw):
+    K = draw(st.integers(1, 5))
+    nq = draw(st.integers(1, 3))
+    sizes = [1] + [draw(st.integers(1, 4)) for _ in range(K)]
+    csr = []
+    for t in range(K):
+        succ = st.sets(st.integers(0, sizes[t + 1] - 1), min_size=1, max_size=3)
+        rows = [sorted(draw(succ)) for _ in range(sizes[t])]
+        indptr = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
+        idx = np.array([x for r in rows for x in r], dtype=np.int64)
+        csr.append((indptr, idx))
+    post = [
+        np.array([[draw(st.integers(0, nq - 1)) for _ in range(n)] for _ in range(nq)])
+        for n in sizes
+    ]
+    ok = [np.array([draw(st.integers(0, 11)) > 0 for _ in range(n)]) for n in sizes]
+    acc = np.array([draw(st.booleans()) for _ in range(nq)])
+    acc[draw(st.integers(0, nq - 1))] = True
+    return K, csr, post, ok, acc, draw(st.sampled_from(list(Acceptance)))
+
+
+def _paths(K, csr):
+    def go(t, node):
+        if t == K:
+            yield [node]
+            return
+        ip, ix = csr[t]
+        for nxt in ix[ip[node] : ip[node + 1]]:
+            for rest in go(t + 1, int(nxt)):
+                yield [node, *rest]
+
+    yield from go(0, 0)
+
+
+def _score(acceptance, path, post, ok, acc, q0):
+    """The bounded value of one path (None: it fails), and its automaton states."""
+    q, flags, qs = q0, [], [q0]
+    for t, node in enumerate(path):
+        if not ok[t][node]:
+            return None, qs
+        p = int(post[t][q, node])
+        flags.append(bool(acc[p]))
+        q = p
+        qs.append(q)
+    if acceptance is Acceptance.REACH:
+        return (flags.index(True) if any(flags) else None), qs
+    if acceptance is Acceptance.SAFE:
+        return (0 if all(flags) else None), qs
+    if acceptance is Acceptance.CO_BUCHI:
+        entry = [t for t in range(len(flags)) if all(flags[t:])]
+        return (entry[0] if entry else None), qs
+    return (sum(flags) if any(flags) else None), qs
+
+
+@settings(max_examples=600, deadline=None)
+@given(layered())
+def test_bounded_objectives_against_every_path(case):
+    K, csr, post, ok, acc, acceptance = case
+    v0, path, qs, _ = solve_layers(acceptance, csr, post, ok, acc, 0)
+    scores = [
+        s for p in _paths(K, csr) if (s := _score(acceptance, p, post, ok, acc, 0)[0]) is not None
+    ]
+    if not scores:
+        assert path is None
+        return
+    best = max(scores) if acceptance is Acceptance.BUCHI else min(scores)
+    assert v0 == best
+    got, states = _score(acceptance, path, post, ok, acc, 0)
+    assert len(path) == K + 1 and got == best  # the extracted path attains the optimum
+    assert states[:-1] == qs

@@ -40,7 +40,15 @@ from ..engine.transys import AgentAbstraction
 from ..spec.tasks import Distance, Region
 from .objectives import Acceptance, TaskAutomaton
 
-__all__ = ["Plan", "plan_cooperative", "exact_cell", "exogenous_cells", "free_plan"]
+__all__ = [
+    "Plan",
+    "plan_cooperative",
+    "solve_layers",
+    "exact_cell",
+    "exogenous_cells",
+    "free_plan",
+    "cell_labels",
+]
 
 INF = np.iinfo(np.int64).max // 4
 
@@ -157,30 +165,43 @@ def plan_cooperative(
     if cells is None:
         return Plan(ab.agent, "budget", [], [], None, [], edges, f"over {budget:,} edges")
     delta, acc = automaton.delta, automaton.accepting_mask()
-    nq = automaton.n_states
     lab, ok, post = [], [], []
     for t in range(K + 1):
         lb, al = labels_at(t, cells[t])
         lab.append(lb)
         ok.append(al)
         post.append(delta[:, lb.astype(np.int64)])  # (nq, n_t)
-    surv = [None] * (K + 1)
+    sizes = [len(c) for c in cells]
+    v0, path, qs, survives = solve_layers(
+        automaton.acceptance, csr, post, ok, acc, automaton.initial
+    )
+    if path is None:
+        return Plan(ab.agent, "infeasible", [], [], None, sizes, edges, _why(automaton, survives))
+    out = [grid.unravel(cells[t][c]).tolist() for t, c in enumerate(path)]
+    return Plan(ab.agent, "found", out, qs, v0, sizes, edges)
+
+
+def solve_layers(acceptance: Acceptance, csr, post, ok, acc: np.ndarray, q0: int):
+    """The bounded objective on layered successors (module docstring): ``csr[t]`` =
+    (indptr, idx) from layer t to t + 1 (layer 0: the start alone), ``post[t]`` the
+    automaton's state after each (q, node) of layer t, ``ok[t]`` the allowed nodes.
+    Returns ``(value, path of node indices, automaton states, the start survives)``; the
+    path is None when no path satisfies it."""
+    K = len(post) - 1
+    nq = post[0].shape[0]
+    surv: list = [None] * (K + 1)
     surv[K] = ok[K].copy()
     for t in range(K - 1, -1, -1):
         ip, ix = csr[t]
-        surv[t] = ok[t] & _csr_reduce(surv[t + 1][ix].astype(np.int8), ip, np.maximum, 0).astype(
-            bool
-        )
-    value, stay = _values(automaton.acceptance, K, csr, post, surv, acc, nq)
-    q0 = automaton.initial
+        reach = _csr_reduce(surv[t + 1][ix].astype(np.int8), ip, np.maximum, 0)
+        surv[t] = ok[t] & reach.astype(bool)
+    value, stay = _values(acceptance, K, csr, post, surv, acc, nq)
     v0 = int(value[0][q0, 0])
-    sizes = [len(c) for c in cells]
-    found = v0 < INF if automaton.acceptance is not Acceptance.BUCHI else v0 >= 1
+    found = v0 < INF if acceptance is not Acceptance.BUCHI else v0 >= 1
     if not found:
-        return Plan(ab.agent, "infeasible", [], [], None, sizes, edges, _why(automaton, surv[0][0]))
-    path, qs = _extract(automaton.acceptance, K, csr, post, surv, value, stay, q0)
-    out = [grid.unravel(cells[t][c]).tolist() for t, c in enumerate(path)]
-    return Plan(ab.agent, "found", out, qs, v0, sizes, edges)
+        return None, None, None, bool(surv[0][0])
+    path, qs = _extract(acceptance, K, csr, post, surv, value, stay, q0)
+    return v0, path, qs, True
 
 
 def _why(aut: TaskAutomaton, survives: bool) -> str:
