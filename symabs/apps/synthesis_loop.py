@@ -263,7 +263,7 @@ def _choose(a, tr, post, cells, abs_, k, neighbours, rng, tracks):
         plan = tr.ctrl.header["plan"]
         return plan[k + 1] if k + 1 < len(plan) else list(post[0])
     if tr is not None:
-        return _robust_choice(tr, ab, cells, post)
+        return _robust_choice(tr, ab, cells, post, k)
     if neighbours == "random":
         return list(post[int(rng.integers(len(post)))])
     if neighbours == "adversarial":
@@ -290,7 +290,7 @@ def _state(tr: _Track, cells) -> int:
     return int(np.ravel_multi_index(tuple(full), tuple(counts) * len(order)))
 
 
-def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post) -> list[int]:
+def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post, k: int) -> list[int]:
     """The least-worst-rank successor the permissive controller allows (else the first
     Post cell: the run has left the winning domain, a violation)."""
     h = tr.ctrl.header
@@ -300,7 +300,7 @@ def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post) -> list[int]:
     r_now = int(tr.ctrl.rank[tr.q, s])
     p = int(tr.aut.delta[tr.q, int(tr.ctrl.labels[s])])
     if r_now < 0:
-        tr.violations.append("left the winning domain")
+        tr.violations.append(f"step {k}: outside the winning domain")
         return list(post[0])
     moves = []
     for c in post:
@@ -336,7 +336,7 @@ def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post) -> list[int]:
     in_g = p in acc
     ok = allowed_successors(tr.aut.acceptance, tr.ctrl.rank, p, r_now, moves, in_g)
     if not ok:
-        tr.violations.append("the controller allows no successor at a winning state")
+        tr.violations.append(f"step {k}: the controller allows no successor")
         return list(post[0])
     t = ok[0][0]
     return list(np.unravel_index(t, shape)[: len(counts)])
