@@ -99,9 +99,18 @@ def plan_joint(
         if t == K:
             break
         succ = _successors(abs_, members, alive, known, t, grid)
+        count = sum(int(np.prod([len(p) for p in per], dtype=np.float64)) for per in succ.values())
+        if count > budget:  # estimated before the products are listed
+            return JointPlan(
+                "budget",
+                {},
+                {},
+                [len(x) for x in layers],
+                f"about {count:,} joint successors at step {t + 1}, above {budget:,}",
+            )
         new: dict = {}
         for state, (_parent, (qs, done)) in alive.items():
-            for cells in succ[state]:
+            for cells in itertools.product(*succ[state]):
                 new.setdefault((cells, qs, done), state)
             if len(new) > budget:
                 return JointPlan(
@@ -158,7 +167,7 @@ def _check(state, t, members, tasks, automata, labelers, current, grid):
 
 
 def _successors(abs_, members, alive, known, t, grid):
-    """Per joint state, the tuples of next cells (products of the Post sets)."""
+    """Per joint state, each agent's next cells (the joint successors are their product)."""
     states = list(alive)
     per_agent = []
     for a in members:
@@ -170,7 +179,4 @@ def _successors(abs_, members, alive, known, t, grid):
                 cfg[r, m] = grid.unravel(np.array(flat)) if flat is not None else known[b][t]
         posts = ab.posts(cfg)[0] if len(states) else []
         per_agent.append([[int(grid.ravel(np.asarray(c))) for c in p] for p in posts])
-    return {
-        s: list(itertools.product(*(per_agent[k][r] for k in range(len(members)))))
-        for r, s in enumerate(states)
-    }
+    return {s: [per_agent[k][r] for k in range(len(members))] for r, s in enumerate(states)}
