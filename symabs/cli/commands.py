@@ -454,20 +454,7 @@ def cmd_table(args: argparse.Namespace) -> int:
             raise BadArgument(f"--{flag}", getattr(args, flag), "needs --store DIR")
     dot = check_out_file("--dot", args.dot)
     export = check_out_file("--export", args.export)
-    given = args.limit is not None  # the default binds only the exports it serves
-    args.limit = TABLE_LIMIT if args.limit is None else args.limit
-    if (given or (dot or export) is not None) and args.limit > _limit("table_rows", args.budget):
-        from ..spec.model import budget_refusal
-
-        raise budget_refusal(
-            "--limit",
-            args.limit,
-            "writing the successors of the first --limit configurations",
-            args.limit,
-            _limit("table_rows", args.budget),
-            "configurations",
-            hint="raise it with --budget",
-        )
+    _check_table_limit(args, (dot or export) is not None)
     neighbours = _json_flag("--neighbours", args.neighbours)
     configs = [_parse_cells(c) for c in args.cells or []]
     ab = _spec_abstraction(args.spec, args.agent)
@@ -486,7 +473,10 @@ def cmd_table(args: argparse.Namespace) -> int:
     if posts:
         info["post"] = [p.to_json() for p in posts]
     if dot is not None:
-        dot.write_text(tab.to_dot(limit=args.limit) + "\n")
+        from ..apps.bulk_io import complete_files
+
+        with complete_files(dot) as (tmp,):
+            tmp.write_text(tab.to_dot(limit=args.limit) + "\n")
     if export is not None:
         _export_table(args, ab, tab, info, export, neighbours)
     if args.json:
@@ -502,7 +492,31 @@ def cmd_table(args: argparse.Namespace) -> int:
         )
         for p in posts:
             _print_post(args, p)
+        ex = info.get("export")
+        if ex is not None and "seconds" in ex:
+            print(
+                f"exported TS_{args.agent} as {ex['format']} to {ex['path']} in {ex['seconds']} s"
+            )
     return 0
+
+
+def _check_table_limit(args: argparse.Namespace, writes: bool) -> None:
+    """``table --limit``: its default binds only the exports it serves (``writes``); a
+    value over the budget is refused before any work."""
+    given = args.limit is not None
+    args.limit = TABLE_LIMIT if args.limit is None else args.limit
+    if (given or writes) and args.limit > _limit("table_rows", args.budget):
+        from ..spec.model import budget_refusal
+
+        raise budget_refusal(
+            "--limit",
+            args.limit,
+            "writing the successors of the first --limit configurations",
+            args.limit,
+            _limit("table_rows", args.budget),
+            "configurations",
+            hint="raise it with --budget",
+        )
 
 
 def _check_cells(ab: Any, cells: list[list[int]]) -> None:
@@ -526,25 +540,50 @@ def _json_flag(flag: str, text: str | None) -> Any:
 def _export_table(
     args: argparse.Namespace, ab: Any, tab: Any, info: dict, path: Path, nb: Any = None
 ) -> None:
-    """``--export FILE [--format json|networkx|scs]`` (default from the suffix, else json)."""
+    """``--export FILE [--format json|networkx|scs]`` (default from the suffix, else json).
+
+    The JSON export lists the first ``--limit`` configurations; when that is not all of
+    them it says so (``"truncated": true``, ``written``, ``of``) and so does the terminal.
+    Every file is written under a temporary name and renamed when complete."""
+    from ..apps.bulk_io import complete_files
+
     fmt = args.format or {".scs": "scs", ".gpickle": "networkx"}.get(path.suffix, "json")
     if path.suffix == ".json" and args.format is None and args.neighbours:
         fmt = "networkx"
     if fmt == "json":
+        written = min(args.limit, tab.n_configurations)
         rows = [
             {"configuration": tab.configuration(k), "successors": tab.successors(k)}
-            for k in range(min(args.limit, tab.n_configurations))
+            for k in range(written)
         ]
-        path.write_text(json_text({**info, "explicit": rows}, indent=None) + "\n")
+        cut = {"truncated": written < tab.n_configurations, "written": written}
+        cut["of"] = tab.n_configurations
+        with complete_files(path) as (tmp,):
+            tmp.write_text(json_text({**info, **cut, "explicit": rows}, indent=None) + "\n")
+        info["export"] = {"path": str(path), "format": fmt, **cut}
+        if cut["truncated"]:
+            _say(
+                f"{path}: the first {written:,} of {tab.n_configurations:,} configurations "
+                "(truncated: raise --limit for more)"
+            )
         return
     from ..apps.export import export
 
+    t0, c0 = time.perf_counter(), time.process_time()
+    progress = Progress(f"{fmt} export of agent {args.agent}", quiet=args.quiet)
     try:
-        export(ab, path, fmt, neighbours=nb)
+        files = export(tab, path, fmt, neighbours=nb, progress=progress)
     except SpecError as exc:
         if exc.field in ("neighbours", "inputs", "format"):
             raise BadArgument(f"--{exc.field}", exc.value, exc.problem) from exc
         raise
+    info["export"] = {
+        "path": str(path),
+        "format": fmt,
+        "files": [str(f) for f in files],
+        "seconds": round(time.perf_counter() - t0, 3),
+        "cpu_seconds": round(time.process_time() - c0, 3),
+    }
 
 
 def check_out_dir(text: str) -> Path:
