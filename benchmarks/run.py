@@ -138,6 +138,7 @@ def bench_neighbors(quick: bool) -> None:
 def bench_table(quick: bool) -> None:
     from scipy.integrate import solve_ivp
 
+    from symabs.engine.offset_integrator import TIGHT_TOL
     from symabs.engine.transys import AgentAbstraction
     from symabs.spec.parse import load_spec
     from symabs.theory.design import design
@@ -178,6 +179,7 @@ def bench_table(quick: bool) -> None:
         total += len(succ)
     per = (time.perf_counter() - t0) / sample
     base = per * tab.n_configurations
+    decided = ab.rule.decided(pt.delta, pt.eps, TIGHT_TOL)
     emit(
         **kern,
         case="ts_agent1_section6",
@@ -194,15 +196,15 @@ def bench_table(quick: bool) -> None:
         patterns_s=round(t_patterns, 3),
         count_s=round(eng - t_patterns, 3),
         eps_max=pt.eps_max,
-        undecided_patterns=int(np.count_nonzero(~ab._decided(pt.delta, pt.eps))),
-        eps_max_undecided=float(np.max(pt.eps[~ab._decided(pt.delta, pt.eps)], initial=0.0)),
+        undecided_patterns=int(np.count_nonzero(~decided)),
+        eps_max_undecided=float(np.max(pt.eps[~decided], initial=0.0)),
         blocking=tab.blocking,
         rk4_steps=ab.steps,
         tiers=[list(t) for t in ab.tiers],
         target="engine_s <= 0.05, bytes_per_config <= 0.1 (issue 9): "
         + _met(eng <= 0.05 and tab.bytes_per_configuration <= 0.1)
         + "; eps <= 1e-6 where the successor set is not decided (issue 8): "
-        + _met(float(np.max(pt.eps[~ab._decided(pt.delta, pt.eps)], initial=0.0)) <= 1e-6),
+        + _met(float(np.max(pt.eps[~decided], initial=0.0)) <= 1e-6),
         transitions_note=_COUNTED,
         note=f"engine: validated pattern table in tiers (proven margins; a pattern kept from a "
         f"coarse tier has exactly the cells meeting B(chi_i(dt), r_i)) + exact counts per "
@@ -241,9 +243,9 @@ def bench_table4(quick: bool) -> None:
     sample of patterns (validated tiers + exact counts of every configuration sharing a
     sampled pattern), extrapolated to the full table: the full build is over the engine's
     time budget (its refusal states the same estimate)."""
-    from symabs.engine.pattern_table import (
-        _pattern_offsets,
+    from symabs.engine.offset_patterns import (
         own_cells,
+        pattern_offsets,
         realizable,
         realizable_patterns,
     )
@@ -261,22 +263,22 @@ def bench_table4(quick: bool) -> None:
     P, C = int(np.prod(spans)), ab.n_configurations()
     S = 20_000 if quick else 100_000
     keys = np.sort(np.random.default_rng(0).choice(P, S, replace=False))
-    rel = _pattern_offsets(keys, spans, shift, 3, 2)
+    rel = pattern_offsets(keys, spans, shift, 3, 2)
     rel = rel[realizable(rel, D.grid.counts)]  # the table integrates only these
     S, live = len(rel), realizable_patterns(D.grid.counts, 3)
     # as the full build does (PatternTable._build_orbits): the tape unrolled for long work
-    from symabs.engine.pattern_table import pattern_seconds
+    from symabs.engine.offset_patterns import pattern_seconds
     from symabs.rigorous.compiled import rk4 as compiled_rk4
 
     tl = time.perf_counter()
     unrolled = compiled_rk4.specialize_for(
-        ab._field.program, pattern_seconds(P, len(ab.symmetries), 2, live)
+        ab.integrator.program, pattern_seconds(P, len(ab.symmetries), 2, live)
     )
     if unrolled:  # its load (or first compilation), outside the timed engine
-        ab._integrate_offsets(rel[:16])
+        ab.integrator.integrate(rel[:16])
     tape_load_s = time.perf_counter() - tl
     t0 = time.perf_counter()
-    delta, eps = ab._integrate_offsets(rel)
+    delta, eps = ab.integrator.integrate(rel)
     t1 = time.perf_counter()
     lo_c, hi_c = own_cells(rel, N)
     rc = ab.relative_cells(delta, eps)
@@ -333,7 +335,7 @@ def bench_table4_full(quick: bool) -> None:
     random configurations from the table (one lookup each)."""
     import resource
 
-    from symabs.engine.pattern_table import pattern_seconds, realizable_patterns
+    from symabs.engine.offset_patterns import pattern_seconds, realizable_patterns
     from symabs.engine.transys import AgentAbstraction
     from symabs.rigorous.compiled import rk4 as compiled_rk4
     from symabs.spec.parse import load_spec
@@ -345,9 +347,9 @@ def bench_table4_full(quick: bool) -> None:
     # the tape's straight-line module: its load, or its first compilation on this machine
     # (once per machine, about 20-60 s), outside the timed engine and reported
     tl = time.perf_counter()
-    P = int(np.prod(ab._spans))
+    P = int(np.prod(ab.integrator.spans))
     est = pattern_seconds(P, len(ab.symmetries), 2, realizable_patterns(D.grid.counts, 3))
-    unrolled = compiled_rk4.specialize_for(ab._field.program, est)
+    unrolled = compiled_rk4.specialize_for(ab.integrator.program, est)
     tape_load_s = time.perf_counter() - tl
     t0 = time.perf_counter()
     pt = ab.patterns(time_limit_s=3600)

@@ -153,8 +153,9 @@ def test_dimension_five_is_numpy() -> None:
 def test_section6_tiers_bit_for_bit(agent: str) -> None:
     """Every tier of the pattern table of Section 6's agents (transys.COARSE and the tight
     tier) on random offset patterns."""
-    from symabs.engine.pattern_table import _pattern_offsets
-    from symabs.engine.transys import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL, AgentAbstraction
+    from symabs.engine.offset_integrator import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL
+    from symabs.engine.offset_patterns import pattern_offsets
+    from symabs.engine.transys import AgentAbstraction
     from symabs.spec.parse import load_spec
     from symabs.theory.design import design
 
@@ -165,12 +166,12 @@ def test_section6_tiers_bit_for_bit(agent: str) -> None:
     shift = np.array([c - 1 for c in D.grid.counts] * (A - 1), dtype=np.int64)
     P = int(np.prod(spans))
     keys = np.sort(np.random.default_rng(0).choice(P, 300, replace=False))
-    rel = _pattern_offsets(keys, spans, shift, A, 2)
-    X0 = rel * ab._h
+    rel = pattern_offsets(keys, spans, shift, A, 2)
+    X0 = rel * np.array([float(h) for h in ab.grid.h])  # independent of OffsetIntegrator.start
     err = lattice_error(X0, [0, 0], ab.grid.h, rel)
     for steps, m, depth in (*COARSE, (ab.steps, TIGHT_SUBINTERVALS, 20)):
         ref, got = _both(
-            ab._field,
+            ab.integrator.field,
             X0,
             D.dt,
             steps,

@@ -138,28 +138,28 @@ def test_field_bit_for_bit(tapes, ends) -> None:
 def test_section6_agent4_tiers_bit_for_bit(monkeypatch) -> None:
     """Whole validated runs (the driver compiled beside the unrolled tape) of realizable
     offset patterns of Section 6's agent 4, every tier: X, eps, steps and trials equal."""
-    from symabs.engine.pattern_table import _pattern_offsets, realizable
-    from symabs.engine.transys import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL, AgentAbstraction
+    from symabs.engine.offset_integrator import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL
+    from symabs.engine.offset_patterns import realizable
+    from symabs.engine.transys import AgentAbstraction
     from symabs.rigorous.integrate import validated_rk4
-    from symabs.rigorous.lattice import lattice_error
     from symabs.spec.parse import load_spec
     from symabs.theory.design import design
 
     D = design(load_spec("examples/paper_section6.toml"))
     ab = AgentAbstraction(D, "4")
-    P = int(np.prod(ab._spans))
+    oi = ab.integrator
+    P = int(np.prod(oi.spans))
     keys = np.sort(np.random.default_rng(3).choice(P, 3000, replace=False))
-    rel = _pattern_offsets(keys, ab._spans, ab._shift, 3, 2)
+    rel = oi.patterns_of(keys)
     rel = rel[realizable(rel, D.grid.counts)][:600]
-    X0 = rel * ab._h
-    err = lattice_error(X0, [0, 0], ab.grid.h, rel)
-    prog = ab._field.program
+    X0, err = oi.start(rel)
+    prog = oi.program
     mod = compiled_tapes.load(prog)
     calls = []
     real = mod.validated_range
     monkeypatch.setattr(mod, "validated_range", lambda *a: calls.append(1) or real(*a))
     for steps, m, depth in (*COARSE, (ab.steps, TIGHT_SUBINTERVALS, 20)):
-        args = (ab._field, X0, D.dt, steps, ab.L_F)
+        args = (oi.field, X0, D.dt, steps, ab.L_F)
         kw = dict(x0_err=err, tol=TIGHT_TOL, max_depth=depth, subintervals=m)
         monkeypatch.setattr(compiled_rk4, "_TAPES", {})
         ref = validated_rk4(*args, **kw)

@@ -61,7 +61,7 @@ def test_store_post_equals_the_engine(section6_store, agent: str) -> None:
 def test_store_reads_rows_not_the_whole_table(section6_store) -> None:
     spec, path, _ = section6_store
     ab = open_store(path).abstraction("1")
-    rows = ab._patterns.delta  # a view that reads rows from zarr on demand
+    rows = ab.patterns().delta  # a view that reads rows from zarr on demand
     assert not isinstance(rows, np.ndarray)
     assert rows[np.array([5, 5, 7568])].shape == (3, 2)
 

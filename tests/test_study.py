@@ -27,7 +27,7 @@ def test_shared_table_is_the_same_table():
     abs_ = {i: AgentAbstraction(D, i) for i in ("1", "3")}
     assert shared_groups(abs_) == [["1", "3"]]
     p1, p3 = abs_["1"].patterns(), abs_["3"].patterns()
-    assert p1.delta is p3.delta and p3.abstraction is abs_["3"]
+    assert p1 is p3 and abs_["3"].integrator is abs_["1"].integrator
     # the same rule for the same relative configuration, agent 2 being the neighbour of both
     assert (
         abs_["1"].post([[20, 20], [25, 22]]).successors

@@ -233,21 +233,22 @@ def test_compiled_representatives_equal_numpy(seed, which, dyn):
     """compiled_orbits.representative_range on a random key range of a 42 x 42 grid (agent
     4: 4.7e7 patterns) against AgentAbstraction.canonical (numpy) and realizable: a pattern
     is marked exactly when it is realizable and its own orbit's representative."""
-    from symabs.engine.pattern_table import _digits_of, _pattern_offsets, realizable
+    from symabs.engine.offset_patterns import realizable
     from symabs.rigorous.compiled.orbits import group_arrays, representative_range
 
     spec = _variant(dyn)
     D = design(dataclasses.replace(spec, design=dataclasses.replace(spec.design, dmax=None)))
     ab = AgentAbstraction(D, which)
-    P = int(np.prod(ab._spans))
+    oi = ab.integrator
+    P = int(np.prod(oi.spans))
     lo = int(np.random.default_rng(seed).integers(0, P))
     hi = min(P, lo + 3000)
     own = np.zeros(P, dtype=bool)
     counts = np.array(D.grid.counts, dtype=np.int64)
     perms, signs = group_arrays(ab.symmetries, 2)
-    representative_range(*_digits_of(ab), perms, signs, ab.n_members - 1, 2, counts, own, lo, hi)
+    representative_range(*oi.digits(), perms, signs, ab.n_members - 1, 2, counts, own, lo, hi)
     keys = np.arange(lo, hi)
-    rel = _pattern_offsets(keys, ab._spans, ab._shift, ab.n_members, 2)
+    rel = oi.patterns_of(keys)
     rep, _ = ab.canonical(rel)
     want = (ab.pattern_keys(rep) == keys) & realizable(rel, D.grid.counts)
     assert np.array_equal(own[lo:hi], want) and not own[:lo].any() and not own[hi:].any()
@@ -262,7 +263,7 @@ def test_cells_on_demand_equal_the_stored_ones(monkeypatch):
     monkeypatch.setattr(pt_mod, "MATERIALIZE", 0)
     ab = AgentAbstraction(D, "2")
     lazy = ab.table()
-    assert ab.patterns()._cells is None
+    assert not ab.patterns().materialized
     assert (lazy.transitions, lazy.dropped, lazy.blocking) == (
         stored.transitions,
         stored.dropped,
@@ -304,18 +305,19 @@ def test_compiled_orbits_and_unfolding_equal_numpy(seed, which, dyn, ws):
     least keys among the patterns an oracle here finds realizable (per axis, the offsets
     with the own 0 span at most count - 1 cells); the same orbit sizes; the same unfolded
     pairs bit for bit, -0.0 included, on random representative pairs."""
-    from symabs.engine.pattern_table import _pattern_offsets, _representatives, _unfold
+    from symabs.engine.pattern_table import _representatives, _unfold
 
     text = open(SECTION6).read().split("[scenario]")[0]  # its initial states lie outside
     text = text.replace('dynamics = "sat(x2 - x1, rho)"', f'dynamics = "{dyn}"')
     D = design(parse_spec(text.replace("workspace = [[-10, 10], [-10, 10]]", f"workspace = {ws}")))
     assert D.grid.counts[0] == 14  # agent 4 has at most 27^4 = 531,441 patterns
     ab = AgentAbstraction(D, which)
-    P = int(np.prod(ab._spans))
-    own_c, _, _ = _representatives(ab, P, True, None)
-    own_n, rep, w = _representatives(ab, P, False, None)
+    oi = ab.integrator
+    P = int(np.prod(oi.spans))
+    own_c, _, _ = _representatives(oi, P, True, None)
+    own_n, rep, w = _representatives(oi, P, False, None)
     assert np.array_equal(own_c, own_n)
-    rel = _pattern_offsets(np.arange(P), ab._spans, ab._shift, ab.n_members, 2)
+    rel = oi.patterns_of(np.arange(P))
     span = np.concatenate([rel, np.zeros_like(rel[:, :1])], axis=1)
     live = ((span.max(axis=1) - span.min(axis=1)) <= np.array(D.grid.counts) - 1).all(axis=1)
     assert np.array_equal(rep >= 0, live)
@@ -329,7 +331,7 @@ def test_compiled_orbits_and_unfolding_equal_numpy(seed, which, dyn, ws):
     eps = np.full(P, np.inf)
     eps[own_c] = rng.random(len(own_c))
     out = [(delta.copy(), eps.copy()) for _ in range(2)]
-    sizes = [_unfold(ab, own_c, None, None, *out[0]), _unfold(ab, own_c, rep, w, *out[1])]
+    sizes = [_unfold(oi, own_c, None, None, *out[0]), _unfold(oi, own_c, rep, w, *out[1])]
     (d1, e1), (d2, e2) = out
     assert np.array_equal(sizes[0], sizes[1]) and sizes[0].sum() == live.sum()
     assert np.array_equal(d1.view(np.int64), d2.view(np.int64)) and np.array_equal(e1, e2)

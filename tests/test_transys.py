@@ -72,11 +72,9 @@ def test_margin_is_proven_and_small(section6_design):
     bulk = AgentAbstraction(section6_design, "1")  # many: coarse tier first, decided here
     cfg = np.array([[[41, 30], [30, 30]]])
     assert bulk.posts(cfg)[0][0] == res.successors
-    assert res.eps < bulk._offsets(cfg - cfg[:, :1])[1][0] < 1e-3
-    assert (
-        bulk.patterns().lookup(cfg - cfg[:, :1])[1][0]
-        == bulk._cache[(cfg[0] - cfg[0, :1]).tobytes()][1]
-    )
+    cached = bulk.offsets(cfg - cfg[:, :1])[1][0]
+    assert res.eps < cached < 1e-3
+    assert bulk.patterns().lookup(cfg - cfg[:, :1])[1][0] == cached  # the table kept it
 
 
 def test_decided_patterns_give_the_ideal_set(section6):
@@ -233,7 +231,7 @@ def test_a_pattern_without_a_proven_ball_blocks_every_configuration(bad):
         pt.delta[k] = np.nan
     else:
         pt.eps[k] = np.inf
-    pt._cells = None
+    assert not pt.materialized  # the counts apply the rule to the edited pairs
     tab = ab.table()
     sizes = [len(tab.successors(c)) for c in range(tab.n_configurations)]
     assert tab.transitions == sum(sizes) and tab.blocking == sum(1 for s in sizes if s == 0)
@@ -265,7 +263,7 @@ def test_counts_compiled_and_listed_agree(monkeypatch, lam):
             pt = ab.patterns()
             if stored:
                 pt.cells(np.arange(len(pt.eps)))
-            assert (pt._cells is not None) == stored
+            assert pt.materialized == stored
             got.append(pt.count_transitions())
         assert got[0] == got[1]
         if oracle:  # every configuration, one by one
@@ -281,7 +279,7 @@ def test_only_realizable_patterns_are_integrated():
     applied per configuration, against the orbit counts."""
     from test_symmetry import REPULSIVE
 
-    from symabs.engine.pattern_table import _pattern_offsets, realizable, realizable_patterns
+    from symabs.engine.offset_patterns import pattern_offsets, realizable, realizable_patterns
     from symabs.spec.parse import parse_spec
 
     D = design(parse_spec(REPULSIVE.replace("LAM", "2/5")))
@@ -291,7 +289,7 @@ def test_only_realizable_patterns_are_integrated():
     configs = ab.configurations(np.arange(ab.n_configurations()))
     seen = np.unique(pt.key(configs))
     P = len(pt.eps)
-    rel = _pattern_offsets(np.arange(P), pt.spans, pt.shift, 3, 2)
+    rel = pattern_offsets(np.arange(P), pt.spans, pt.shift, 3, 2)
     live = realizable(rel, D.grid.counts)
     assert np.array_equal(np.flatnonzero(live), seen)
     assert len(seen) == realizable_patterns(D.grid.counts, 3) == 47_089 < P == 83_521

@@ -94,7 +94,7 @@ def reachable_many(
     steps: int,
 ) -> list[Reach]:
     """:func:`reachable` of several agents in lockstep: at each step the offset patterns
-    of agents sharing one pattern cache (:func:`symabs.engine.transys.shared_groups`) are
+    of agents sharing one offset integrator (:func:`symabs.engine.transys.shared_groups`) are
     integrated in one batch, then every agent's Post comes from the cache (the same rule
     and values as one agent at a time)."""
     cur = [{tuple(int(x) for x in s)} for s in starts]
@@ -104,12 +104,12 @@ def reachable_many(
         groups: dict[int, list[np.ndarray]] = {}
         owner: dict[int, AgentAbstraction] = {}
         for ab, cfg in zip(abs_, cfgs, strict=True):
-            if ab.use_patterns and len(cfg):
-                groups.setdefault(id(ab._cache), []).append(cfg - cfg[:, :1, :])
-                owner[id(ab._cache)] = ab
+            if ab.integrator is not None and len(cfg):
+                groups.setdefault(id(ab.integrator), []).append(cfg - cfg[:, :1, :])
+                owner[id(ab.integrator)] = ab
         for key, rels in groups.items():
-            if len(rels) > 1:  # fill the shared cache at once
-                owner[key]._offsets(np.concatenate(rels))
+            if len(rels) > 1:  # fill the shared integrator's cache at once
+                owner[key].offsets(np.concatenate(rels))
         for j, (ab, cfg) in enumerate(zip(abs_, cfgs, strict=True)):
             ps, d = posts(ab, cfg)
             dropped[j] += d

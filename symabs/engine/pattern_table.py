@@ -3,8 +3,9 @@ endpoint offset chi_i(dt) - x_{l_i,G} and its proven margin per offset pattern, 
 integration per orbit of the proved symmetries (:mod:`symabs.model.symmetry`), and the exact
 transition counts over all configurations, per pattern, without a loop over configurations.
 
-The table is built by and for a :class:`symabs.engine.transys.AgentAbstraction` (its integration
-tiers, its one Post rule); this module holds the table and the engine's limits.
+The table is built from an offset integrator (:class:`symabs.engine.offset_integrator.OffsetIntegrator`:
+its tiers, symmetries and cache) and the one Post rule (:class:`symabs.engine.post_rule.PostRule`);
+this module holds the table and the engine's limits.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,27 +22,27 @@ from ..core.errors import ResourceRefusal
 from ..model.cells import (
     BallCells,
     CompactCells,
-    ball_box_counts,
     blocking,
     box_counts,
     never_blocking,
 )
+from .offset_patterns import (
+    own_cells,
+    pattern_keys,
+    pattern_offsets,
+    pattern_seconds,
+    realizable,
+    realizable_patterns,
+)
+
+if TYPE_CHECKING:
+    from .offset_integrator import OffsetIntegrator
+    from .post_rule import PostRule
 
 __all__ = [
     "PatternTable",
-    "pattern_seconds",
-    "pattern_keys",
-    "offset_spans",
-    "realizable",
-    "realizable_patterns",
-    "own_cells",
     "MEMORY_LIMIT",
     "TIME_LIMIT_S",
-    "PATTERN_SECONDS",
-    "KEY_SECONDS",
-    "COMPILED_PATTERN_SECONDS",
-    "COMPILED_KEY_SECONDS",
-    "COUNT_SECONDS",
     "MATERIALIZE",
     "CHUNK",
     "PATTERN_CHUNK",
@@ -49,14 +50,6 @@ __all__ = [
 
 MEMORY_LIMIT = 8 * 2**30
 TIME_LIMIT_S = 600.0  # a table estimated longer is refused (``table --budget F`` scales it)
-PATTERN_SECONDS = 8e-5  # one validated pattern (tiers; agent 4 of Section 6: 6.6e-5 to 9.6e-5)
-KEY_SECONDS = 1.1e-7  # measured cost of one pattern key under one symmetry (canonical)
-#: The same with the compiled kernels (symabs.rigorous.compiled.rk4, compiled_orbits): one orbit,
-#: integrated and counted (agent 4 of Section 6, unrolled tape: 2.9e-5 to 3.4e-5), and one
-#: key under one symmetry (representatives and unfolding: 1.2e-8).
-COMPILED_PATTERN_SECONDS = 3e-5
-COMPILED_KEY_SECONDS = 1.5e-8
-COUNT_SECONDS = 2.2e-6  # the numpy counts of one orbit's representative (agent 4, Section 6)
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
 PATTERN_CHUNK = 100_000  # patterns per chunk of the integration
 ORBIT_CHUNK = 4_000_000  # patterns per chunk of the compiled orbit representatives
@@ -72,7 +65,8 @@ class PatternTable:
     Patterns are the offsets of the other members' cells relative to agent i's cell, each
     coordinate in ``-(c_j - 1) .. c_j - 1``; the key of a pattern is its mixed-radix index."""
 
-    abstraction: Any  # the symabs.engine.transys.AgentAbstraction it belongs to (no import: layer)
+    integrator: OffsetIntegrator  # the radix, symmetries and tiers it was built with
+    rule: PostRule  # the one Post rule its successors follow
     delta: np.ndarray  # (P, n)
     eps: np.ndarray  # (P,)
     spans: tuple[int, ...]
@@ -90,27 +84,33 @@ class PatternTable:
 
     @staticmethod
     def build(
-        ab: Any,
+        integrator: OffsetIntegrator,
+        rule: PostRule,
         progress: Callable[[float], None] | None = None,
         memory_limit: int = MEMORY_LIMIT,
         time_limit_s: float = TIME_LIMIT_S,
+        name: str = "",
     ) -> PatternTable:
-        """Validate every offset pattern, or refuse with the estimate (memory or time)."""
-        n, A = ab.grid.dimension, ab.n_members
-        spans = ab._spans
-        P = math.prod(spans)
+        """Validate every offset pattern, or refuse with the estimate (memory or time);
+        ``name`` (the agent) names the table in a refusal."""
+        oi = integrator
+        n, A = oi.grid.dimension, oi.n_members
+        P = math.prod(oi.spans)
         need = P * (n + 1) * 8 * 4
-        what = f"the pattern table of agent {ab.agent} ({P:,} offset patterns)"
+        what = f"the pattern table of agent {name} ({P:,} offset patterns)"
         if need > memory_limit:
             raise ResourceRefusal(what, need, memory_limit)
-        est = pattern_seconds(P, len(ab.symmetries), n, realizable_patterns(ab.grid.counts, A))
+        est = pattern_seconds(P, len(oi.symmetries), n, realizable_patterns(oi.grid.counts, A))
         if est > time_limit_s:
             raise ResourceRefusal.time(what, est, time_limit_s)
-        return PatternTable._build_orbits(ab, progress, est)
+        return PatternTable._build_orbits(oi, rule, progress, est)
 
     @staticmethod
     def _build_orbits(
-        ab: Any, progress: Callable[[float], None] | None, est: float
+        oi: OffsetIntegrator,
+        rule: PostRule,
+        progress: Callable[[float], None] | None,
+        est: float,
     ) -> PatternTable:
         """:meth:`build`: the orbit representative of every pattern, computed once
         (:func:`_representatives`); one integration per representative that some
@@ -125,26 +125,23 @@ class PatternTable:
         :meth:`count_transitions`), so an orbit is integrated or skipped whole.  Agent 4 of
         Section 6: 56 % of the 5.7e7 patterns are realizable (the members' offsets must fit
         in 44 cells per axis)."""
-        P = math.prod(ab._spans)
+        P = math.prod(oi.spans)
         compiled = _orbit_build(P)
         t0 = time.perf_counter()
-        own, rep, which = _representatives(ab, P, compiled, progress)
+        own, rep, which = _representatives(oi, P, compiled, progress)
         t1 = time.perf_counter()
         if compiled:  # a long build (estimate est) runs with the tape's straight-line module
             from ..rigorous.compiled.rk4 import specialize_for
 
-            specialize_for(
-                getattr(ab._field, "program", None), est, getattr(progress, "note", None)
-            )
-        delta, eps = np.zeros((P, ab.grid.dimension)), np.full(P, np.inf)
+            specialize_for(oi.program, est, getattr(progress, "note", None))
+        delta, eps = np.zeros((P, oi.grid.dimension)), np.full(P, np.inf)
         for s in range(0, len(own), PATTERN_CHUNK):
             k = own[s : s + PATTERN_CHUNK]
-            rel = _pattern_offsets(k, ab._spans, ab._shift, ab.n_members, ab.grid.dimension)
-            delta[k], eps[k] = ab._integrate_offsets(rel)
+            delta[k], eps[k] = oi.integrate(oi.patterns_of(k))
             if progress:
                 progress(0.05 + 0.4 * min(1.0, (s + len(k)) / len(own)))
         t2 = time.perf_counter()
-        sizes = _unfold(ab, own, rep, which, delta, eps)
+        sizes = _unfold(oi, own, rep, which, delta, eps)
         del rep, which
         took = {
             "representatives": t1 - t0,
@@ -154,27 +151,24 @@ class PatternTable:
         orbits = (own, sizes) if len(own) < P else None
         top = float(np.max(eps[own], initial=0.0))  # of every orbit, before _keep
         table = PatternTable(
-            ab, delta, eps, ab._spans, ab._shift, integrated=len(own), orbits=orbits
+            oi, rule, delta, eps, oi.spans, oi.shift, integrated=len(own), orbits=orbits
         )
-        table._keep(ab._cache)
-        table.eps_max = max([top] + [float(v[1]) for v in ab._cache.values()])
+        rel, d_c, e_c = oi.cached()
+        table._keep(rel, d_c, e_c)
+        table.eps_max = max(top, float(np.max(e_c, initial=0.0)))
         table.seconds = took
         if progress:
             progress(0.5)
         return table
 
-    def _keep(self, cache: dict[bytes, tuple[np.ndarray, float]]) -> None:
-        """Patterns already answered (``post``, reachability) keep their pair: each
-        pattern's (delta, eps) is computed once per abstraction."""
-        if not cache or not self.spans:
+    def _keep(self, rel: np.ndarray, delta: np.ndarray, eps: np.ndarray) -> None:
+        """Patterns already answered (``post``, reachability: the integrator's cache) keep
+        their pair: each pattern's (delta, eps) is computed once per integrator."""
+        if not len(rel) or not self.spans:
             return
-        ab = self.abstraction
-        rel = np.stack([np.frombuffer(k, dtype=np.int64) for k in cache])
-        rel = rel.reshape(len(cache), ab.n_members, ab.grid.dimension)
-        got = list(cache.values())
         k = self.key(rel)
-        self.delta[k] = np.array([g[0] for g in got])
-        self.eps[k] = np.array([g[1] for g in got])
+        self.delta[k] = delta
+        self.eps[k] = eps
 
     def lookup(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Endpoint offsets and margins of offset patterns rel (P, A, n)."""
@@ -187,14 +181,14 @@ class PatternTable:
 
     def endpoints(self, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         k = self.key(configs)
-        return self.abstraction._compose(configs[:, 0, :], self.delta[k], self.eps[k])
+        return self.integrator.compose(configs[:, 0, :], self.delta[k], self.eps[k])
 
     def cells(self, k: np.ndarray | None = None) -> BallCells:
         """The successor offsets of every pattern (the one rule in the own cell's frame), or
         of the patterns ``k``; stored compactly (:class:`symabs.model.cells.CompactCells`)."""
         if self._cells is None and len(self.eps) > MATERIALIZE:
             kk = np.arange(len(self.eps)) if k is None else k
-            return self.abstraction.relative_cells(self.delta[kk], self.eps[kk])
+            return self.rule.relative_cells(self.delta[kk], self.eps[kk])
         if self._cells is None:
             self._cells = self._compact_cells()
         c = self._cells
@@ -206,7 +200,7 @@ class PatternTable:
         """The successor offsets of every pattern, computed in chunks of :data:`CHUNK`
         patterns (the rule is per pattern) and joined compactly; at once when the chunks'
         column patterns differ."""
-        rc, P = self.abstraction.relative_cells, len(self.eps)
+        rc, P = self.rule.relative_cells, len(self.eps)
         if P <= CHUNK:
             return CompactCells.of(rc(self.delta, self.eps))
         parts = [
@@ -215,6 +209,11 @@ class PatternTable:
         ]
         joined = CompactCells.concat(parts)
         return joined if joined is not None else CompactCells.of(rc(self.delta, self.eps))
+
+    @property
+    def materialized(self) -> bool:
+        """Every pattern's successor offsets are held (:meth:`cells` computed them once)."""
+        return self._cells is not None
 
     @property
     def nbytes(self) -> int:
@@ -232,14 +231,7 @@ class PatternTable:
 
     def successors(self, configs: np.ndarray) -> tuple[list[list[list[int]]], np.ndarray]:
         """Post_i of configurations (C, A, n) from the pattern table: cells and dropped."""
-        rc = self.cells(self.key(configs))
-        own = configs[:, 0, :]
-        bc = BallCells(
-            rc.cols + own[:, None, :-1],
-            rc.k0 + own[:, -1:],
-            rc.k1 + own[:, -1:],
-            self.abstraction.grid.counts,
-        )
+        bc = self.rule.at_cells(self.cells(self.key(configs)), configs[:, 0, :])
         return bc.cells_per_row(), bc.totals()[1]
 
     def count_transitions(self, progress: Callable[[float], None] | None = None):
@@ -259,8 +251,8 @@ class PatternTable:
         as a bijection of the index box (axes permuted, negated axes reflected, c -> N - 1
         - c) that maps the workspace onto itself, so it maps the configurations of p, their
         successors inside the grid, those outside and the blocking ones to those of Q p."""
-        ab = self.abstraction
-        N = np.array(ab.grid.counts, dtype=np.int64)
+        oi = self.integrator
+        N = np.array(oi.grid.counts, dtype=np.int64)
         transitions = total = blocking = 0
         if self.orbits is not None:
             rows, weights = self.orbits
@@ -268,7 +260,7 @@ class PatternTable:
             rows, weights = np.arange(len(self.eps)), None
         for s in range(0, len(rows), CHUNK):
             keys = rows[s : s + CHUNK]
-            rel = _pattern_offsets(keys, self.spans, self.shift, ab.n_members, ab.grid.dimension)
+            rel = pattern_offsets(keys, self.spans, self.shift, oi.n_members, oi.grid.dimension)
             lo_c, hi_c = own_cells(rel, N)  # (P, n): own cells with members inside
             w = np.ones(len(keys), dtype=np.int64) if weights is None else weights[s : s + CHUNK]
             ins, tot, nb = self._counts(keys, lo_c, hi_c, w)
@@ -284,13 +276,12 @@ class PatternTable:
         only the patterns with an ambiguous float decision get their cells listed; blocking
         lists the cells only of the patterns :func:`symabs.model.cells.never_blocking` does not
         clear (:func:`symabs.model.cells.blocking`)."""
-        ab = self.abstraction
-        N = np.array(ab.grid.counts, dtype=np.int64)
-        delta, rho = self.delta[keys], ab.radius_for(self.eps[keys])
+        rule = self.rule
+        N = np.array(rule.grid.counts, dtype=np.int64)
+        delta, rho = self.delta[keys], rule.radius(self.eps[keys])
         got = None
         if self._cells is None and len(keys):
-            local = ab._local_grid(delta, rho)
-            got = ball_box_counts(local, delta, rho, ab._middle(local), lo_c, hi_c, N)
+            got = rule.box_counts(delta, rho, lo_c, hi_c)
         if got is None:
             ins = tot = 0
             listed = np.arange(len(keys))  # every pattern's cells are listed and counted
@@ -298,7 +289,7 @@ class PatternTable:
             ok = ~got[2]
             ins, tot = int(got[0][ok] @ w[ok]), int(got[1][ok] @ w[ok])
             listed = np.flatnonzero(got[2])
-        h = np.array([float(x) for x in ab.grid.h])
+        h = np.array([float(x) for x in rule.grid.h])
         open_ = ~never_blocking(lo_c, hi_c, h, N, delta, rho)
         nb = 0
         for v in np.unique(w):
@@ -319,59 +310,54 @@ class PatternTable:
             if len(block):
                 sub = rows(block)
                 nb += int(v) * blocking(
-                    ab.grid, lo_c[block], hi_c[block], delta[block], rho[block], sub
+                    rule.grid, lo_c[block], hi_c[block], delta[block], rho[block], sub
                 )
         return ins, tot, nb
 
 
-def _group(ab: Any) -> list[Any]:
-    """The symmetries the orbits are taken under: ``ab.symmetries``, or the identity alone
+def _group(oi: OffsetIntegrator) -> list[Any]:
+    """The symmetries the orbits are taken under: ``oi.symmetries``, or the identity alone
     (no symmetry, or a single member)."""
-    if len(ab.symmetries) > 1 and ab.n_members > 1:
-        return ab.symmetries
+    if len(oi.symmetries) > 1 and oi.n_members > 1:
+        return oi.symmetries
     from ..model.symmetry import SignedPermutation
 
-    n = ab.grid.dimension
+    n = oi.grid.dimension
     return [SignedPermutation(tuple(range(n)), (1,) * n)]
 
 
-def _digits_of(ab: Any) -> tuple[np.ndarray, np.ndarray]:
-    """The mixed radix of the pattern keys (spans, shift), as the kernels take them."""
-    return np.array(ab._spans, dtype=np.int64), np.asarray(ab._shift, dtype=np.int64)
-
-
 def _representatives(
-    ab: Any, P: int, compiled: bool, progress: Callable[[float], None] | None
+    oi: OffsetIntegrator, P: int, compiled: bool, progress: Callable[[float], None] | None
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
     """``(own, rep, which)``: the keys of the orbits' representatives (the least key of
     each orbit under :func:`_group`) that some configuration has (:func:`realizable`, the
     same on a whole orbit), in increasing order.  Compiled
     (:func:`symabs.rigorous.compiled.orbits.representative_range`: exact integers, in threads; rep
-    and which are None), or on the numpy path :meth:`AgentAbstraction.canonical` (the
+    and which are None), or on the numpy path :meth:`OffsetIntegrator.canonical` (the
     oracle), with every pattern's representative key ``rep`` and symmetry index ``which``
     (-1 for both where the pattern is not realizable)."""
-    A, n = ab.n_members, ab.grid.dimension
+    A, n = oi.n_members, oi.grid.dimension
     if compiled:
         from ..rigorous.compiled.orbits import group_arrays, representative_range
         from ..rigorous.compiled.rk4 import ranges_in_threads
 
-        perms, signs = group_arrays(_group(ab), n)
+        perms, signs = group_arrays(_group(oi), n)
         is_rep = np.empty(P, dtype=bool)
-        counts = np.array(ab.grid.counts, dtype=np.int64)
-        args = (*_digits_of(ab), perms, signs, A - 1, n, counts, is_rep)
+        counts = np.array(oi.grid.counts, dtype=np.int64)
+        args = (*oi.digits(), perms, signs, A - 1, n, counts, is_rep)
         for s in range(0, P, ORBIT_CHUNK):
             ranges_in_threads(representative_range, s, min(P, s + ORBIT_CHUNK), args, 1 << 18)
             if progress:
                 progress(0.05 * min(P, s + ORBIT_CHUNK) / P)
         return np.flatnonzero(is_rep), None, None
     rep, which = np.empty(P, dtype=np.int64), np.empty(P, dtype=np.int8)
-    symmetric = len(_group(ab)) > 1
+    symmetric = len(_group(oi)) > 1
     for s in range(0, P, PATTERN_CHUNK):
         keys = np.arange(s, min(P, s + PATTERN_CHUNK))
-        rel = _pattern_offsets(keys, ab._spans, ab._shift, A, n)
-        r, w = ab.canonical(rel)
-        live = realizable(rel, ab.grid.counts)
-        rep[keys] = np.where(live, ab.pattern_keys(r) if symmetric else keys, -1)
+        rel = oi.patterns_of(keys)
+        r, w = oi.canonical(rel)
+        live = realizable(rel, oi.grid.counts)
+        rep[keys] = np.where(live, oi.keys(r) if symmetric else keys, -1)
         which[keys] = np.where(live, w, -1)
         if progress:
             progress(0.05 * (s + len(keys)) / P)
@@ -379,7 +365,7 @@ def _representatives(
 
 
 def _unfold(
-    ab: Any,
+    oi: OffsetIntegrator,
     own: np.ndarray,
     rep: np.ndarray | None,
     which: np.ndarray | None,
@@ -389,22 +375,22 @@ def _unfold(
     """Give every other pattern p of a representative's orbit its pair, unfolded:
     delta(p) = Q^T delta(Q p), eps(p) = eps(Q p), Q the first symmetry taking p to the
     representative; returns the orbits' sizes.  From the numpy path's ``rep`` and ``which``
-    (:meth:`AgentAbstraction._unfold`), or compiled from the representatives
+    (:meth:`OffsetIntegrator.unfold`), or compiled from the representatives
     (:func:`symabs.rigorous.compiled.orbits.unfold_orbits`, rep None): the same float operations."""
     if rep is None:
         from ..rigorous.compiled.orbits import group_arrays, unfold_orbits
         from ..rigorous.compiled.rk4 import ranges_in_threads
 
-        n = ab.grid.dimension
-        perms, signs = group_arrays(_group(ab), n)
+        n = oi.grid.dimension
+        perms, signs = group_arrays(_group(oi), n)
         sizes = np.empty(len(own), dtype=np.int64)
         args = (
             own,
-            *_digits_of(ab),
+            *oi.digits(),
             perms,
             signs,
             signs.astype(float),
-            ab.n_members - 1,
+            oi.n_members - 1,
             n,
             delta,
             eps,
@@ -415,16 +401,9 @@ def _unfold(
     P = len(rep)
     for s in range(0, P, ORBIT_CHUNK):
         other = s + np.flatnonzero(which[s : s + ORBIT_CHUNK] > 0)
-        delta[other] = ab._unfold(delta[rep[other]], which[other])
+        delta[other] = oi.unfold(delta[rep[other]], which[other])
         eps[other] = eps[rep[other]]
     return np.bincount(rep[rep >= 0], minlength=P)[own]
-
-
-def _compiled() -> bool:
-    """The compiled kernels are installed (the estimates; no import of numba)."""
-    from ..rigorous.compiled.rk4 import available
-
-    return available()
 
 
 def _orbit_build(rows: int) -> bool:
@@ -432,87 +411,6 @@ def _orbit_build(rows: int) -> bool:
     loaded already, and they load."""
     from ..rigorous.compiled import rk4 as compiled_rk4
 
-    if not compiled_rk4.available() or not (compiled_rk4._LOADED or rows >= 1_000_000):
+    if not compiled_rk4.available() or not (compiled_rk4.loaded() or rows >= 1_000_000):
         return False
     return compiled_rk4.ready()
-
-
-def pattern_seconds(
-    rows: int, symmetries: int, dimension: int = 2, realizable: int | None = None
-) -> float:
-    """The estimated time of a pattern table of ``rows`` offset patterns, ``realizable`` of
-    them (:func:`realizable_patterns`; default all) had by some configuration: one validated
-    integration per orbit of the realizable ones (about realizable / |group| orbits), plus the
-    representatives' keys (|group| keys per pattern, computed once) and, on the numpy path,
-    the counts of one representative per orbit; the compiled constants when the kernels
-    are installed.  The constants are measured in 2-D (agent 4
-    of Section 6) and scaled by (dimension / 2)^3 (a 3-D agent with 48 symmetries took 3.3
-    and 4.7 times the 2-D constants, compiled and numpy)."""
-    g = max(1, int(symmetries))
-    orbits = -(-int(rows if realizable is None else realizable) // g)
-    scale = (max(1, int(dimension)) / 2) ** 3
-    if _compiled():
-        keys = int(rows) * g * COMPILED_KEY_SECONDS if g > 1 else 0.0
-        return orbits * COMPILED_PATTERN_SECONDS * scale + keys
-    keys = int(rows) * g * KEY_SECONDS if g > 1 else 0.0
-    return orbits * (PATTERN_SECONDS + COUNT_SECONDS) * scale + keys
-
-
-def pattern_keys(rel: np.ndarray, spans: tuple[int, ...], shift: np.ndarray) -> np.ndarray:
-    """Mixed-radix keys of offset patterns rel (P, A, n): the other members' offsets from
-    ``-shift`` in ``spans`` (the inverse of :func:`_pattern_offsets`)."""
-    if len(spans) == 0 or not len(rel):
-        return np.zeros(len(rel), dtype=np.int64)
-    flat = rel[:, 1:, :].reshape(len(rel), -1) + shift
-    return np.ravel_multi_index(tuple(flat.T), tuple(spans))
-
-
-def own_cells(rel: np.ndarray, counts: Any) -> tuple[np.ndarray, np.ndarray]:
-    """Per offset pattern rel (P, A, n), the box ``lo .. hi`` (P, n) of own cells whose
-    members all lie inside a grid of ``counts`` cells per axis (empty where lo > hi)."""
-    N = np.asarray(counts, dtype=np.int64)
-    return np.maximum(0, -rel.min(axis=1)), np.minimum(N - 1, N - 1 - rel.max(axis=1))
-
-
-def realizable(rel: np.ndarray, counts: tuple[int, ...]) -> np.ndarray:
-    """The offset patterns rel (P, A, n) that some configuration of a grid of ``counts``
-    cells per axis has: their box of own cells (:func:`own_cells`) is not empty, i.e. per
-    axis the members' offsets, the own 0 included, span at most ``count - 1`` cells."""
-    lo, hi = own_cells(rel, counts)
-    return (lo <= hi).all(axis=1)
-
-
-def realizable_patterns(counts: tuple[int, ...], members: int) -> int:
-    """How many offset patterns of ``members`` agents some configuration has (the count of
-    :func:`realizable`): per axis with L = count - 1, the k = members - 1 offsets together
-    with 0 span at most L.  Grouped by m = min(0, offsets): m = 0 gives (L + 1)^k tuples
-    (all in 0..L), each m in -L..-1 gives (L + 1)^k - L^k (all in m..m + L, one equal to m).
-
-    Examples
-    --------
-    >>> realizable_patterns((44, 44), 3)   # agent 4 of Section 6: 5677^2 of 87^4
-    32228329
-    >>> realizable_patterns((44, 44), 2) == 87**2   # two members: every pattern
-    True
-    """
-    k = members - 1
-    out = 1
-    for c in counts:
-        L = int(c) - 1
-        out *= (L + 1) ** k + L * ((L + 1) ** k - L**k)
-    return out
-
-
-def offset_spans(counts: tuple[int, ...], members: int) -> tuple[list[int], list[int]]:
-    """``(spans, shift)`` of the offset patterns of ``members`` agents on a grid of ``counts``
-    cells per axis: each other member's offset per axis in ``-(c - 1) .. c - 1``."""
-    return [2 * c - 1 for c in counts] * (members - 1), [c - 1 for c in counts] * (members - 1)
-
-
-def _pattern_offsets(keys: np.ndarray, spans, shift, A: int, n: int) -> np.ndarray:
-    """Offset patterns (k, A, n) of pattern keys: agent i at 0, the others relative to it."""
-    zero = np.zeros((len(keys), 1, n), dtype=np.int64)
-    if A == 1:
-        return zero
-    rel = np.stack(np.unravel_index(keys, spans), axis=1) - shift
-    return np.concatenate([zero, rel.reshape(len(keys), A - 1, n)], axis=1)

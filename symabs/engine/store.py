@@ -49,13 +49,11 @@ from ..model.agent_classes import local_spec
 from ..spec.model import Spec
 from ..spec.parse import parse_spec
 from ..theory.design import Design, design
+from .offset_patterns import offset_spans, pattern_seconds, realizable_patterns
 from .pattern_table import (
     MEMORY_LIMIT,
     TIME_LIMIT_S,
     PatternTable,
-    offset_spans,
-    pattern_seconds,
-    realizable_patterns,
 )
 from .transys import AgentAbstraction, shared_groups
 
@@ -206,7 +204,7 @@ def _refuse_early(
     entry: dict[str, Any], group: list[str], symmetries: int, budget: float = 1.0
 ) -> None:
     """The engine's own limits (:data:`symabs.engine.pattern_table.MEMORY_LIMIT`, ``TIME_LIMIT_S`` times
-    ``budget`` at the estimate :func:`symabs.engine.pattern_table.pattern_seconds`), checked before
+    ``budget`` at the estimate :func:`symabs.engine.offset_patterns.pattern_seconds`), checked before
     the store is created."""
     rows, n = int(entry["rows"]), entry["dimension"]
     what = f"the table of agent {group[0]} ({rows:,} {entry['kind']})"
@@ -478,7 +476,9 @@ class Store:
             raise SpecError("--store", self.path, f"table {t['table']}: arrays of the wrong shape")
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
-            ab._patterns = PatternTable(ab, _Rows(g["delta"]), _Rows(g["eps"]), spans, shift)
+            oi = ab.integrator
+            rows = PatternTable(oi, ab.rule, _Rows(g["delta"]), _Rows(g["eps"]), spans, shift)
+            ab.use_table(rows)
         else:
             center, eps = _Rows(g["center"]), _Rows(g["eps"])
             counts = (ab.grid.n_cells,) * ab.n_members
@@ -488,7 +488,7 @@ class Store:
                 idx = np.ravel_multi_index(tuple(flat.T), counts)
                 return center[idx], eps[idx]
 
-            ab.endpoints = endpoints  # type: ignore[method-assign]
+            ab.use_endpoints(endpoints)
         return ab
 
     def abstractions(self) -> dict[str, AgentAbstraction]:

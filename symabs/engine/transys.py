@@ -31,12 +31,13 @@ Examples
 >>> len(res.successors), res.eps < 1e-6
 (9, True)
 
-Offset patterns are integrated in tiers (:meth:`AgentAbstraction._integrate_offsets`): a
-few plain validated RK4 steps first, kept where the successor set is *decided* (the same
-for every radius in [r_i - 3 eps - 2 tol, r_i + eps], hence exactly the cells meeting
-B(chi_i(dt), r_i), which no smaller margin could enlarge); the tight tier (refined to
-tol = 5e-7) for the rest.  Every stored margin is proven; a decided pattern's margin is the
-coarse one (about 1e-4 here), the tight tier's stays below 1e-6 on Section 6.
+Offset patterns are integrated in tiers
+(:meth:`symabs.engine.offset_integrator.OffsetIntegrator.integrate`): a few plain validated
+RK4 steps first, kept where the successor set is *decided* (the same for every radius in
+[r_i - 3 eps - 2 tol, r_i + eps], hence exactly the cells meeting B(chi_i(dt), r_i), which
+no smaller margin could enlarge); the tight tier (refined to tol = 5e-7) for the rest.
+Every stored margin is proven; a decided pattern's margin is the coarse one (about 1e-4
+here), the tight tier's stays below 1e-6 on Section 6.
 :meth:`AgentAbstraction.post` (one configuration) integrates its pattern with the tight
 tier too, only for what it shows: its successors are those of the stored pair, and the
 centre and margin shown are the tight pair's when that selects the same cells.
@@ -44,8 +45,7 @@ centre and margin shown are the tight pair's when that selects the same cells.
 
 from __future__ import annotations
 
-import dataclasses
-import math
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -55,21 +55,19 @@ import numpy as np
 
 from ..core.errors import ResourceRefusal, SpecError, UnknownAgent
 from ..core.exact import fraction_str
-from ..model.cells import BallCells, Grid, ball_cells, ball_totals
-from ..model.symmetry import SignedPermutation, symmetry_group
+from ..model.cells import BallCells, Grid
+from ..model.symmetry import SignedPermutation
 from ..model.trajectories import ReferenceSystem
-from ..rigorous.integrate import reference_field, validated_rk4
-from ..rigorous.lattice import lattice_error, offset_endpoints
+from ..rigorous.lattice import lattice_error
 from ..theory.design import Design
+from .offset_integrator import COARSE, DEFAULT_STEPS, OffsetIntegrator
+from .offset_patterns import pattern_seconds, realizable_patterns
 from .pattern_table import (
     MEMORY_LIMIT,
     TIME_LIMIT_S,
     PatternTable,
-    offset_spans,
-    pattern_keys,
-    pattern_seconds,
-    realizable_patterns,
 )
+from .post_rule import PostRule
 
 __all__ = [
     "AgentAbstraction",
@@ -81,14 +79,6 @@ __all__ = [
     "DEFAULT_STEPS",
     "pattern_seconds",
 ]
-
-DEFAULT_STEPS = 16
-#: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings).
-COARSE = ((2, 1, 0), (4, 2, 0), (8, 2, 0), (16, 2, 3))  # measured: see docs/integration-margin.md
-#: The tolerance of the tight tier (the integration part of eps, validated_rk4's ``tol``).
-TIGHT_TOL = 5e-7
-#: Defect sub-intervals of the tight tier (2 takes fewer trial steps than 1 on Section 6).
-TIGHT_SUBINTERVALS = 2
 
 
 @dataclass(frozen=True)
@@ -127,7 +117,9 @@ class PostResult:
 
 
 class AgentAbstraction:
-    """TS_i of one agent over the design's grid.
+    """TS_i of one agent over the design's grid: an offset integrator
+    (:class:`~symabs.engine.offset_integrator.OffsetIntegrator`, translation-invariant agents)
+    composed with the one Post rule (:class:`~symabs.engine.post_rule.PostRule`).
 
     Parameters
     ----------
@@ -141,6 +133,9 @@ class AgentAbstraction:
     symmetry : integrate one offset pattern per orbit of the proved coordinate symmetries
         (:mod:`symabs.model.symmetry`; default True; False integrates every pattern, e.g. to
         cross-check).
+    integrator : an offset integrator to use (an agent with the same reference IVP up to
+        renaming built it: :func:`shared_groups`); its steps, tiers and symmetries are then
+        the agent's.
     """
 
     def __init__(
@@ -151,6 +146,7 @@ class AgentAbstraction:
         patterns: bool | None = None,
         tiers: tuple | None = None,
         symmetry: bool = True,
+        integrator: OffsetIntegrator | None = None,
     ) -> None:
         if design.grid is None:
             raise SpecError("system.workspace", None, "transition systems need a workspace grid")
@@ -163,44 +159,36 @@ class AgentAbstraction:
         self.ref = ReferenceSystem.build(spec, agent, spec.design.m)
         self.order = self.ref.order
         self.r_lower = design.agents[agent].zeta.radius_lower()
-        self.steps = int(steps)
-        self.L_F = design.field_lipschitz()
-        self._h = np.array([float(x) for x in self.grid.h])
-        self._patterns: PatternTable | None = None
-        self._cache: dict[bytes, tuple[np.ndarray, float]] = {}
-        self._tight: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}  # shown by post
-        self.eps = 0.0  # the largest margin met so far (reports)
+        self.rule = PostRule(self.grid, self.r_lower)
+        self.eps = 0.0  # the largest margin this abstraction met so far (reports)
         self.use_patterns = self.ref.translation_invariant if patterns is None else bool(patterns)
-        self.tiers = COARSE if tiers is None else tuple(tuple(t) for t in tiers)
-        self._field = reference_field(self.ref)
         if self.use_patterns and not self.ref.translation_invariant:
             raise SpecError(
                 f"agents.{agent}.dynamics",
                 None,
                 "offset patterns need translation-invariant dynamics",
             )
-        spans, shift = offset_spans(self.grid.counts, self.n_members)
-        self._spans, self._shift = tuple(spans), np.array(shift, dtype=np.int64)
-        self.symmetries = self._symmetries() if symmetry and self.use_patterns else []
+        self.integrator: OffsetIntegrator | None = None
+        if self.use_patterns:
+            self.integrator = integrator or OffsetIntegrator(
+                design, self.ref, self.rule.decided, steps, tiers, symmetry and self.use_patterns
+            )
+        self.steps = self.integrator.steps if self.integrator else int(steps)
+        self.tiers = (
+            self.integrator.tiers
+            if self.integrator
+            else (COARSE if tiers is None else tuple(tuple(t) for t in tiers))
+        )
+        self.L_F = self.integrator.L_F if self.integrator else design.field_lipschitz()
+        self._tight: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}  # shown by post
+        self._stored: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
 
-    def _symmetries(self) -> list[SignedPermutation]:
-        """The proved coordinate symmetries of the reference IVP on this grid
-        (:func:`symabs.model.symmetry.symmetry_group`; identity first)."""
-        dyn = self.ref.dyn
-        roots = [
-            dyn.exprs[a].root
-            for a, mv in zip(self.order, self.ref.moving, strict=True)
-            if mv and dyn.exprs[a] is not None and not dyn.exprs[a].is_zero
-        ]
-        group = symmetry_group(roots, self.grid.dimension, self.grid.h, self.grid.counts)
-        rows = math.prod(self._spans)
-        n = self.grid.dimension
-        live = realizable_patterns(self.grid.counts, self.n_members)
-        if len(group) > 1 and (
-            pattern_seconds(rows, len(group), n, live) >= pattern_seconds(rows, 1, n, live)
-        ):
-            return group[:1]  # the representatives' keys would cost more than they save
-        return group
+    def sharing(self, integrator: OffsetIntegrator) -> AgentAbstraction:
+        """This agent's TS_i over ``integrator`` (one with the same reference IVP up to
+        renaming: :func:`shared_groups`), so the two share their integrations and table."""
+        return AgentAbstraction(
+            self.design, self.agent, patterns=self.use_patterns, integrator=integrator
+        )
 
     # -- sizes ---------------------------------------------------------------------
     @property
@@ -214,22 +202,37 @@ class AgentAbstraction:
     def translation_invariant(self) -> bool:
         return self.ref.translation_invariant
 
+    @property
+    def symmetries(self) -> list[SignedPermutation]:
+        """The proved coordinate symmetries the offset patterns are integrated under."""
+        return self.integrator.symmetries if self.integrator else []
+
     def radius_for(self, eps: np.ndarray) -> np.ndarray:
-        """rho = r_i - eps rounded down (the exact binary value is the rule's radius)."""
-        r = float(self.r_lower)
-        r = r if Fraction(r) <= self.r_lower else math.nextafter(r, -math.inf)
-        return np.nextafter(r - np.asarray(eps, dtype=float), -np.inf)
+        """rho = r_i - eps rounded down (:meth:`PostRule.radius`)."""
+        return self.rule.radius(eps)
+
+    def _patterned(self) -> OffsetIntegrator:
+        if self.integrator is None:
+            raise SpecError(
+                f"agents.{self.agent}.dynamics",
+                None,
+                "a pattern table needs translation-invariant dynamics",
+            )
+        return self.integrator
 
     # -- reference endpoints --------------------------------------------------------
     def endpoints(self, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(centers, eps)``: chi_i(dt) as floats (C, n) for configurations (C, A, n) of
         multi-indices, and proven bounds eps (C,) of their distance to the exact values."""
         configs = np.asarray(configs, dtype=np.int64)
-        if self.use_patterns:
+        if self._stored is not None:
+            return self._stored(configs)
+        if self.integrator is not None:
             rel = configs - configs[:, :1, :]
             uniq, inv = np.unique(rel.reshape(len(rel), -1), axis=0, return_inverse=True)
-            delta, eps_p = self._offsets(uniq.reshape(len(uniq), self.n_members, -1))
-            return self._compose(configs[:, 0, :], delta[inv.reshape(-1)], eps_p[inv.reshape(-1)])
+            delta, eps_p = self.offsets(uniq.reshape(len(uniq), self.n_members, -1))
+            inv = inv.reshape(-1)
+            return self.integrator.compose(configs[:, 0, :], delta[inv], eps_p[inv])
         centers = self.grid.centers(configs)
         off = [a + h / 2 for a, h in zip(self.grid.lo, self.grid.h, strict=True)]
         x0_err = lattice_error(centers, off, self.grid.h, configs)
@@ -239,147 +242,24 @@ class AgentAbstraction:
         self.eps = max(self.eps, float(np.max(eps, initial=0.0)))
         return X[:, 0, :], eps
 
-    def _offsets(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """chi_i(dt) - x_{l_i,G} and its margin for offset patterns rel (P, A, n), computed
-        once per orbit of the proved symmetries (a cache keyed by the orbit's
-        representative; the pattern table fills it whole)."""
-        if self._patterns is not None:
-            return self._patterns.lookup(rel)
-        rep, which = self.canonical(rel)
-        keys = [r.tobytes() for r in rep]
-        todo = list({key: k for k, key in enumerate(keys) if key not in self._cache}.values())
-        if todo:
-            d, e = self._integrate_offsets(rep[todo])
-            for k, dk, ek in zip(todo, d, e, strict=True):
-                self._cache[keys[k]] = (dk, ek)
-        got = [self._cache[key] for key in keys]
-        delta = np.array([g[0] for g in got]).reshape(len(rel), self.grid.dimension)
-        return self._unfold(delta, which), np.array([g[1] for g in got], dtype=float)
+    def offsets(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """chi_i(dt) - x_{l_i,G} and its margin for offset patterns rel (P, A, n)
+        (:meth:`OffsetIntegrator.offsets`: the table's, or integrated once per orbit)."""
+        delta, eps, fresh = self._patterned().offsets(rel)
+        self.eps = max(self.eps, fresh)
+        return delta, eps
 
     def pattern_keys(self, rel: np.ndarray) -> np.ndarray:
         """Mixed-radix keys of offset patterns rel (P, A, n) (the pattern table's index)."""
-        return pattern_keys(rel, self._spans, self._shift)
+        return self._patterned().keys(rel)
 
     def canonical(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The representative ``Q p`` of each pattern's orbit under the proved symmetries
-        (the one of least key) and the index of ``Q`` in ``self.symmetries`` (0: the
-        identity, also when no symmetry is used)."""
-        rel = np.asarray(rel, dtype=np.int64)
-        qs = self.symmetries
-        if len(qs) <= 1 or self.n_members == 1:
-            return rel, np.zeros(len(rel), dtype=np.int64)
-        keys = np.stack([self.pattern_keys(q.apply(rel)) for q in qs], axis=1)
-        which = np.argmin(keys, axis=1)
-        rep = rel.copy()
-        for j, q in enumerate(qs[1:], start=1):
-            sel = which == j
-            if sel.any():
-                rep[sel] = q.apply(rel[sel])
-        return rep, which
-
-    def _unfold(self, delta_rep: np.ndarray, which: np.ndarray) -> np.ndarray:
-        """Endpoint offsets of patterns p from those of their representatives Q p:
-        chi(p) = Q^T chi(Q p) (:mod:`symabs.model.symmetry`; exact in floats)."""
-        out = np.array(delta_rep, dtype=float, copy=True)
-        for j, q in enumerate(self.symmetries[1:], start=1):
-            sel = which == j
-            if sel.any():
-                out[sel] = q.apply_transpose(delta_rep[sel])
-        return out
-
-    def _integrate_offsets(
-        self, rel: np.ndarray, tiers: tuple | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Endpoint offsets and proven margins of offset patterns rel (P, A, n), in tiers.
-
-        Every tier is a validated integration (:func:`symabs.rigorous.integrate.validated_rk4`), so
-        each stored pair (delta, eps) is proven.  The coarse tier (:data:`COARSE`: a few
-        plain RK4 steps, no refinement) keeps a pattern when its successor set is
-        *decided*: the cells meeting B(delta, r - 3 eps - 2 tol) and B(delta, r + eps) are
-        the same, so the rule's set is exactly the set of cells meeting B(chi_i(dt), r_i)
-        (planning:condition), which no tighter margin can enlarge.  The others go to the
-        tight tier (``self.steps`` coarse steps refined to ``tol``), whose pair is kept
-        whatever it gives; a non-finite margin is never decided.  ``tiers`` overrides
-        ``self.tiers`` (``()``: the tight tier only)."""
-        X0 = rel * self._h
-        x0_err = lattice_error(X0, [0] * self.grid.dimension, self.grid.h, rel)
-        delta, eps = np.empty(X0.shape[::2]), np.empty(len(X0))
-        todo = np.arange(len(X0))
-        tiers = (*(self.tiers if tiers is None else tiers), (self.steps, TIGHT_SUBINTERVALS, 20))
-        for t, (steps, m, depth) in enumerate(tiers):
-            r = validated_rk4(
-                self._field,
-                X0[todo],
-                self.design.dt,
-                steps,
-                self.L_F,
-                x0_err=x0_err[todo],
-                tol=TIGHT_TOL,
-                max_depth=depth,
-                subintervals=m,
-            )
-            delta[todo], eps[todo] = r.X[:, 0, :] - X0[todo, 0, :], r.eps
-            if t == len(tiers) - 1:
-                break
-            todo = todo[~self._decided(delta[todo], eps[todo])]
-            if not len(todo):
-                break
-        self.eps = max(self.eps, float(np.max(eps, initial=0.0)))
-        return delta, eps
-
-    def _decided(self, delta: np.ndarray, eps: np.ndarray) -> np.ndarray:
-        """Patterns whose successor set is the same for every radius in
-        [r - 3 eps - 2 tol, r + eps] (see :meth:`_integrate_offsets`); the sets are nested
-        (the one rule is monotone in the radius for radii > 0), so equal counts mean equal
-        sets."""
-        r = float(self.r_lower)
-        ok = np.isfinite(eps) & np.isfinite(delta).all(axis=1)
-        e = np.where(ok, eps, 0.0)
-        lo = np.nextafter(r - 3 * e - 2 * TIGHT_TOL, -np.inf)
-        hi = np.nextafter(r + e, np.inf)
-        ok &= lo > 0
-        grid = self._local_grid(delta, hi)  # covers both balls: lo <= hi
-        return ok & (ball_totals(grid, delta, lo) == ball_totals(grid, delta, hi))
-
-    def _compose(self, cell: np.ndarray, delta: np.ndarray, eps: np.ndarray):
-        """x_G + delta with the errors of x_G's float value and of the sum added."""
-        return offset_endpoints(self.grid, cell, delta, eps)
+        """The orbit representatives of patterns rel (:meth:`OffsetIntegrator.canonical`)."""
+        return self._patterned().canonical(rel)
 
     def relative_cells(self, delta: np.ndarray, eps: np.ndarray) -> BallCells:
-        """The one rule in the own cell's frame (translation-invariant agents): for endpoint
-        offsets ``delta`` (P, n) of chi_i(dt) from x_{l_i,G} (floats, exact binary values) and
-        margins eps, the selected cells as offsets from the own cell.  The centre x_G + delta
-        is exact (x_G = 0 in a local grid whose cell 0 is the own cell), so the rule is
-        exactly invariant under the lattice shifts of the own cell."""
-        return self._local_cells(delta, self.radius_for(eps))
-
-    def _local_cells(self, delta: np.ndarray, rho: np.ndarray) -> BallCells:
-        """:func:`ball_cells` with radii rho around offsets delta, in the own cell's frame."""
-        local = self._local_grid(delta, rho)
-        bc = ball_cells(local, delta, rho)
-        shift = self._middle(local)
-        return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
-
-    @staticmethod
-    def _middle(local: Grid) -> np.ndarray:
-        """The own cell's index per axis in a grid of :meth:`_local_grid`: its middle cell."""
-        return np.array([(c - 1) // 2 for c in local.counts], dtype=np.int64)
-
-    def _local_grid(self, delta: np.ndarray, rho: np.ndarray) -> Grid:
-        """A grid of an odd number of cells per axis whose middle cell (:meth:`_middle`) is
-        the own cell, holding every ball B(delta, |rho|) (and B(delta, r_lower)) with two
-        cells to spare."""
-        h = self.grid.h
-        d = np.abs(np.asarray(delta, dtype=float))
-        ext = np.where(np.isfinite(d), d, 0.0).max(axis=0, initial=0.0)
-        rho_f = np.abs(np.asarray(rho, dtype=float))
-        rad = max(float(self.r_lower), float(np.max(rho_f[np.isfinite(rho_f)], initial=0.0)))
-        K = [int(math.ceil((float(e) + rad) / float(hj))) + 2 for e, hj in zip(ext, h, strict=True)]
-        return Grid(
-            tuple(-hj / 2 - k * hj for hj, k in zip(h, K, strict=True)),
-            tuple(hj / 2 + k * hj for hj, k in zip(h, K, strict=True)),
-            tuple(2 * k + 1 for k in K),
-        )
+        """The one rule in the own cell's frame (:meth:`PostRule.relative_cells`)."""
+        return self.rule.relative_cells(delta, eps)
 
     def posts(self, configs: np.ndarray) -> tuple[list[list[list[int]]], np.ndarray]:
         """Post_i of many configurations (C, A, n) under the one rule: the successor cells
@@ -389,20 +269,15 @@ class AgentAbstraction:
             return [], np.zeros(0, dtype=np.int64)
         if not self.use_patterns:
             ctr, eps = self.endpoints(configs)
-            bc = ball_cells(self.grid, ctr, self.radius_for(eps))
+            bc = self.rule.cells(ctr, eps)
             return bc.cells_per_row(), bc.totals()[1]
-        rel = configs - configs[:, :1, :]
-        delta, eps = self._offsets(rel)
-        own = configs[:, 0, :]
-        rc = self.relative_cells(delta, eps)
-        shifted = BallCells(
-            rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:], self.grid.counts
-        )
-        return shifted.cells_per_row(), shifted.totals()[1]
+        delta, eps = self.offsets(configs - configs[:, :1, :])
+        bc = self.rule.at_cells(self.rule.relative_cells(delta, eps), configs[:, 0, :])
+        return bc.cells_per_row(), bc.totals()[1]
 
     def successors_at(self, center: np.ndarray, eps: float) -> tuple[list[list[int]], int]:
         """The engine's rule for one centre with margin eps: (cells, dropped outside)."""
-        bc = ball_cells(self.grid, np.asarray(center)[None, :], self.radius_for([eps]))
+        bc = self.rule.cells(np.asarray(center)[None, :], np.array([eps]))
         ins, dropped = bc.totals()
         return bc.cells(0), int(dropped[0])
 
@@ -447,22 +322,31 @@ class AgentAbstraction:
         ``succ`` come from the stored pair of its pattern: the tight tier's pair when its
         rule selects exactly the same cells (then it is as true a description of Post and
         its margin is the smallest), else the stored pair."""
+        oi = self._patterned()
         rel = cfg - cfg[:, :1, :]
         key = rel[0].tobytes()
         if key not in self._tight:
-            self._tight[key] = self._integrate_offsets(rel, ())
+            self._tight[key] = oi.integrate(rel, ())
+            self.eps = max(self.eps, float(np.max(self._tight[key][1], initial=0.0)))
         d, e = self._tight[key]
         own = cfg[:, 0, :]
-        rc = self.relative_cells(d, e)
-        bc = BallCells(
-            rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:], self.grid.counts
-        )
+        bc = self.rule.at_cells(self.rule.relative_cells(d, e), own)
         if bc.cells_per_row()[0] == succ and int(bc.totals()[1][0]) == dropped:
-            return self._compose(own, d, e)[0], e
-        d, e = self._offsets(rel)
-        return self._compose(own, d, e)[0], e
+            return oi.compose(own, d, e)[0], e
+        d, e = self.offsets(rel)
+        return oi.compose(own, d, e)[0], e
 
     # -- full tables --------------------------------------------------------------------
+    def use_table(self, table: PatternTable) -> None:
+        """Read the endpoint offsets and margins from ``table`` (e.g. one read from a store,
+        :mod:`symabs.engine.store`); the agents sharing this integrator read it too."""
+        self._patterned().use_table(table)
+
+    def use_endpoints(self, endpoints: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]):
+        """Read ``(centers, eps)`` of configurations from ``endpoints`` (the general engine's
+        stored table, :mod:`symabs.engine.store`) instead of integrating them."""
+        self._stored = endpoints
+
     def patterns(
         self,
         progress: Callable[[float], None] | None = None,
@@ -470,21 +354,16 @@ class AgentAbstraction:
         time_limit_s: float = TIME_LIMIT_S,
     ) -> PatternTable:
         """The pattern table (translation-invariant agents): every offset pattern's endpoint
-        offset and margin, or a refusal with its size."""
-        if not self.use_patterns:
-            raise SpecError(
-                f"agents.{self.agent}.dynamics",
-                None,
-                "a pattern table needs translation-invariant dynamics",
+        offset and margin, or a refusal with its size (built once per integrator:
+        :meth:`PatternTable.build`)."""
+        oi = self._patterned()
+        if oi.table is None:
+            pt = PatternTable.build(
+                oi, self.rule, progress, memory_limit, time_limit_s, name=self.agent
             )
-        if self._patterns is None:
-            owner = getattr(self, "_share", None)
-            if owner is not None:  # an agent with the same IVP up to renaming built it
-                pt = owner.patterns(progress, memory_limit, time_limit_s)
-                self._patterns = dataclasses.replace(pt, abstraction=self)
-            else:
-                self._patterns = PatternTable.build(self, progress, memory_limit, time_limit_s)
-        return self._patterns
+            oi.use_table(pt)
+            self.eps = max(self.eps, float(pt.eps_max or 0.0))
+        return oi.table  # type: ignore[return-value]
 
     def table(
         self,
@@ -513,7 +392,7 @@ class AgentAbstraction:
             multi = self.configurations(np.arange(s, min(C, s + chunk)))
             ctr, e = self.endpoints(multi)
             centers[s : s + len(ctr)], eps[s : s + len(ctr)] = ctr, e
-            ins, dr = ball_cells(self.grid, ctr, self.radius_for(e)).totals()
+            ins, dr = self.rule.cells(ctr, e).totals()
             transitions, dropped = transitions + int(ins.sum()), dropped + int(dr.sum())
             blocking += int(np.count_nonzero(ins == 0))
             if progress:
@@ -535,8 +414,6 @@ def _signature(ab: AgentAbstraction) -> tuple | None:
     endpoint offsets and margins for every offset pattern (the same IVP), hence one table."""
     if not ab.use_patterns:
         return None
-    import re
-
     pos = {a: k for k, a in enumerate(ab.order)}
     dyn = ab.ref.dyn
 
@@ -556,18 +433,31 @@ def _signature(ab: AgentAbstraction) -> tuple | None:
 
 def shared_groups(abstractions: dict[str, AgentAbstraction]) -> list[list[str]]:
     """Groups of agents with the same reference IVP up to renaming (Section 6: agents 1 and
-    3); the abstractions of each group are made to share one pattern table."""
+    3).  In each group the later agents' entries of ``abstractions`` are replaced by
+    abstractions over the first one's offset integrator (:meth:`AgentAbstraction.sharing`),
+    so the group integrates each pattern once and shares one pattern table.
+
+    Examples
+    --------
+    >>> from symabs.theory.design import design
+    >>> from symabs.spec.parse import load_spec
+    >>> D = design(load_spec("examples/paper_section6.toml"))
+    >>> abs_ = {i: AgentAbstraction(D, i) for i in ("1", "2", "3")}
+    >>> shared_groups(abs_)
+    [['1', '3'], ['2']]
+    >>> abs_["3"].integrator is abs_["1"].integrator
+    True
+    """
     by_sig: dict[Any, list[str]] = {}
     for i, ab in abstractions.items():
         sig = _signature(ab)
         by_sig.setdefault(sig if sig is not None else ("single", i), []).append(i)
     groups = list(by_sig.values())
     for g in groups:
-        first = abstractions[g[0]]
+        shared = abstractions[g[0]].integrator
         for i in g[1:]:
-            other = abstractions[i]
-            other._cache = first._cache  # the same offsets for the same patterns
-            other._share = first
+            if shared is not None and abstractions[i].integrator is not shared:
+                abstractions[i] = abstractions[i].sharing(shared)
     return groups
 
 

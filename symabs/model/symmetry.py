@@ -64,7 +64,7 @@ __all__ = [
 #: above it only the identity: for n = 4 the 384 candidates and the closure check of the
 #: accepted set (up to 147,456 compositions) cost about half a second per agent.  The engine
 #: also drops a group whose representatives' keys would cost more than the integrations
-#: saved (:func:`symabs.engine.pattern_table.pattern_seconds`).
+#: saved (:func:`symabs.engine.offset_patterns.pattern_seconds`).
 MAX_DIMENSION = 3
 _ODD = frozenset({"sin", "tan", "tanh", "atan"})
 

@@ -1,7 +1,7 @@
 """Orbit representatives of offset patterns under signed permutations, compiled (numba).
 
 An offset pattern (the other members' cell offsets from agent i's cell) has the key of its
-mixed-radix digits (:func:`symabs.engine.pattern_table.pattern_keys`).  A signed permutation ``Q``,
+mixed-radix digits (:func:`symabs.engine.offset_patterns.pattern_keys`).  A signed permutation ``Q``,
 ``(Q x)_k = s_k x_{p_k}``, acts on every member's offset; the representative of a pattern's
 orbit under a group of them is the pattern of least key, and ``which`` the index of the
 first ``Q`` that reaches it (:meth:`symabs.engine.transys.AgentAbstraction.canonical`, whose numpy
@@ -54,7 +54,7 @@ def group_arrays(qs: list[Any], n: int) -> tuple[np.ndarray, np.ndarray]:
 
 @_jit
 def _digits(k, spans, shift, dig):
-    """The offsets of the pattern of key k (pattern_table._pattern_offsets), into dig."""
+    """The offsets of the pattern of key k (offset_patterns.pattern_offsets), into dig."""
     for d in range(len(dig) - 1, -1, -1):
         dig[d] = k % spans[d] - shift[d]
         k //= spans[d]
@@ -73,7 +73,7 @@ def _next(dig, spans, shift):
 
 @_jit
 def _live(dig, others, n, counts):
-    """pattern_table.realizable: per axis, the offsets with the own 0 span at most
+    """offset_patterns.realizable: per axis, the offsets with the own 0 span at most
     count - 1 cells (the same on an orbit)."""
     for c in range(n):
         low, high = 0, 0

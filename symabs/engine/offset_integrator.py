@@ -1,0 +1,280 @@
+"""The offset integrator of translation-invariant agents (Definition 3.4 reference:system,
+Definition 3.15 individual:ts).
+
+For translation-invariant dynamics (f_l(x + c) = f_l(x) for every member, decided soundly by
+:mod:`symabs.spec.expressions`) chi_i(dt) - x_{l_i,G} depends only on the *offset pattern*: the
+cell offsets of the members relative to agent i's cell.  :class:`OffsetIntegrator` owns what
+that integration needs and nothing of the Post rule's: the pattern key radix (spans, shift),
+the integration tiers, the proved coordinate symmetries (:mod:`symabs.model.symmetry`), the
+reference field and its Lipschitz bound L_F, and the cache of integrated orbit
+representatives (or the pattern table once one is used).  Agents with the same reference
+IVP up to renaming share one integrator (:func:`symabs.engine.transys.shared_groups`).
+
+Offset patterns are integrated in tiers (:meth:`OffsetIntegrator.integrate`): a few plain
+validated RK4 steps first, kept where the successor set is *decided* (the rule's
+:meth:`symabs.engine.post_rule.PostRule.decided`: the same for every radius in
+[r_i - 3 eps - 2 tol, r_i + eps], hence exactly the cells meeting B(chi_i(dt), r_i), which no
+smaller margin could enlarge); the tight tier (refined to tol = 5e-7) for the rest.  Every
+stored margin is proven.
+
+Examples
+--------
+>>> from symabs.theory.design import design
+>>> from symabs.spec.parse import load_spec
+>>> from symabs.engine.transys import AgentAbstraction
+>>> oi = AgentAbstraction(design(load_spec("examples/paper_section6.toml")), "1").integrator
+>>> rel = np.array([[[0, 0], [3, -2]]])
+>>> delta, eps = oi.integrate(rel)
+>>> bool(np.all(np.isfinite(delta))) and 0 < float(eps[0]) < 1e-3
+True
+>>> bool(oi.keys(oi.patterns_of(oi.keys(rel)))[0] == oi.keys(rel)[0])
+True
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from ..model.symmetry import SignedPermutation, symmetry_group
+from ..rigorous.integrate import reference_field, validated_rk4
+from ..rigorous.lattice import lattice_error, offset_endpoints
+from .offset_patterns import (
+    offset_spans,
+    pattern_keys,
+    pattern_offsets,
+    pattern_seconds,
+    realizable_patterns,
+)
+
+if TYPE_CHECKING:
+    from ..model.cells import Grid
+    from ..model.trajectories import ReferenceSystem
+    from ..theory.design import Design
+
+__all__ = [
+    "OffsetIntegrator",
+    "Lookup",
+    "COARSE",
+    "TIGHT_TOL",
+    "TIGHT_SUBINTERVALS",
+    "DEFAULT_STEPS",
+]
+
+DEFAULT_STEPS = 16
+#: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings).
+COARSE = ((2, 1, 0), (4, 2, 0), (8, 2, 0), (16, 2, 3))  # measured: see docs/integration-margin.md
+#: The tolerance of the tight tier (the integration part of eps, validated_rk4's ``tol``).
+TIGHT_TOL = 5e-7
+#: Defect sub-intervals of the tight tier (2 takes fewer trial steps than 1 on Section 6).
+TIGHT_SUBINTERVALS = 2
+
+#: decided(delta, eps, tol) -> bool per pattern (:meth:`symabs.engine.post_rule.PostRule.decided`)
+Decided = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+
+
+class Lookup(Protocol):
+    """What :meth:`OffsetIntegrator.use_table` takes: a pattern table
+    (:class:`symabs.engine.pattern_table.PatternTable`, built here or read from a store)."""
+
+    def lookup(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+class OffsetIntegrator:
+    """Endpoint offsets chi_i(dt) - x_{l_i,G} and proven margins of offset patterns.
+
+    Parameters
+    ----------
+    design : the :class:`symabs.theory.design.Design` (dt, L_F, the grid).
+    ref : the agent's :class:`symabs.model.trajectories.ReferenceSystem` (translation
+        invariant).
+    decided : the Post rule's decided test, which lets a pattern stop at a coarse tier.
+    steps : RK4 steps of the tight tier (refined where the proven margin needs).
+    tiers : the coarse tiers (default :data:`COARSE`; ``()``: the tight tier only).
+    symmetry : integrate one pattern per orbit of the proved coordinate symmetries.
+    """
+
+    def __init__(
+        self,
+        design: Design,
+        ref: ReferenceSystem,
+        decided: Decided,
+        steps: int = DEFAULT_STEPS,
+        tiers: tuple | None = None,
+        symmetry: bool = True,
+    ) -> None:
+        self.grid: Grid = design.grid  # type: ignore[assignment]
+        self.dt = design.dt
+        self.ref = ref
+        self.steps = int(steps)
+        self.tiers = COARSE if tiers is None else tuple(tuple(t) for t in tiers)
+        self.L_F = design.field_lipschitz()
+        self.field = reference_field(ref)
+        self._decided = decided
+        self._h = np.array([float(x) for x in self.grid.h])
+        spans, shift = offset_spans(self.grid.counts, self.n_members)
+        self.spans: tuple[int, ...] = tuple(spans)
+        self.shift = np.array(shift, dtype=np.int64)
+        self.symmetries: list[SignedPermutation] = self._symmetries() if symmetry else []
+        self._cache: dict[bytes, tuple[np.ndarray, float]] = {}
+        self.table: Lookup | None = None
+
+    def _symmetries(self) -> list[SignedPermutation]:
+        """The proved coordinate symmetries of the reference IVP on this grid
+        (:func:`symabs.model.symmetry.symmetry_group`; identity first), or the identity
+        alone when the representatives' keys would cost more than they save."""
+        dyn = self.ref.dyn
+        roots = [
+            dyn.exprs[a].root
+            for a, mv in zip(self.ref.order, self.ref.moving, strict=True)
+            if mv and dyn.exprs[a] is not None and not dyn.exprs[a].is_zero
+        ]
+        group = symmetry_group(roots, self.grid.dimension, self.grid.h, self.grid.counts)
+        rows = math.prod(self.spans)
+        n = self.grid.dimension
+        live = realizable_patterns(self.grid.counts, self.n_members)
+        if len(group) > 1 and (
+            pattern_seconds(rows, len(group), n, live) >= pattern_seconds(rows, 1, n, live)
+        ):
+            return group[:1]
+        return group
+
+    @property
+    def n_members(self) -> int:
+        return len(self.ref.order)
+
+    @property
+    def program(self) -> Any:
+        """The field's tape program (None for a field without one)."""
+        return getattr(self.field, "program", None)
+
+    def digits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The mixed radix of the pattern keys (spans, shift), as the kernels take them."""
+        return np.array(self.spans, dtype=np.int64), self.shift.copy()
+
+    # -- keys, orbits ---------------------------------------------------------------
+    def keys(self, rel: np.ndarray) -> np.ndarray:
+        """Mixed-radix keys of offset patterns rel (P, A, n) (the pattern table's index)."""
+        return pattern_keys(rel, self.spans, self.shift)
+
+    def patterns_of(self, keys: np.ndarray) -> np.ndarray:
+        """The offset patterns (P, A, n) of pattern keys (the inverse of :meth:`keys`)."""
+        return pattern_offsets(keys, self.spans, self.shift, self.n_members, self.grid.dimension)
+
+    def canonical(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The representative ``Q p`` of each pattern's orbit under the proved symmetries
+        (the one of least key) and the index of ``Q`` in ``self.symmetries`` (0: the
+        identity, also when no symmetry is used)."""
+        rel = np.asarray(rel, dtype=np.int64)
+        qs = self.symmetries
+        if len(qs) <= 1 or self.n_members == 1:
+            return rel, np.zeros(len(rel), dtype=np.int64)
+        keys = np.stack([self.keys(q.apply(rel)) for q in qs], axis=1)
+        which = np.argmin(keys, axis=1)
+        rep = rel.copy()
+        for j, q in enumerate(qs[1:], start=1):
+            sel = which == j
+            if sel.any():
+                rep[sel] = q.apply(rel[sel])
+        return rep, which
+
+    def unfold(self, delta_rep: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """Endpoint offsets of patterns p from those of their representatives Q p:
+        chi(p) = Q^T chi(Q p) (:mod:`symabs.model.symmetry`; exact in floats)."""
+        out = np.array(delta_rep, dtype=float, copy=True)
+        for j, q in enumerate(self.symmetries[1:], start=1):
+            sel = which == j
+            if sel.any():
+                out[sel] = q.apply_transpose(delta_rep[sel])
+        return out
+
+    def compose(self, cell: np.ndarray, delta: np.ndarray, eps: np.ndarray):
+        """``(x_G + delta, eps')``: absolute endpoints of own cells (C, n), with the errors
+        of x_G's float value and of the sum added (:func:`symabs.rigorous.lattice.offset_endpoints`)."""
+        return offset_endpoints(self.grid, cell, delta, eps)
+
+    # -- integration ----------------------------------------------------------------
+    def start(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(X0, x0_err)``: the float initial states rel * h (P, A, n) of offset patterns
+        (agent i's cell centre at 0) and a proven bound of their distance to the exact ones
+        (:func:`symabs.rigorous.lattice.lattice_error`)."""
+        X0 = rel * self._h
+        return X0, lattice_error(X0, [0] * self.grid.dimension, self.grid.h, rel)
+
+    def integrate(
+        self, rel: np.ndarray, tiers: tuple | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Endpoint offsets and proven margins of offset patterns rel (P, A, n), in tiers.
+
+        Every tier is a validated integration (:func:`symabs.rigorous.integrate.validated_rk4`),
+        so each pair (delta, eps) is proven.  A coarse tier (:data:`COARSE`: a few plain RK4
+        steps) keeps a pattern when its successor set is *decided* (the rule's test), so the
+        rule's set is exactly the set of cells meeting B(chi_i(dt), r_i) (planning:condition),
+        which no tighter margin can enlarge.  The others go to the tight tier (``steps``
+        coarse steps refined to ``tol``), whose pair is kept whatever it gives.  ``tiers``
+        overrides ``self.tiers`` (``()``: the tight tier only)."""
+        X0, x0_err = self.start(rel)
+        delta, eps = np.empty(X0.shape[::2]), np.empty(len(X0))
+        todo = np.arange(len(X0))
+        tiers = (*(self.tiers if tiers is None else tiers), (self.steps, TIGHT_SUBINTERVALS, 20))
+        for t, (steps, m, depth) in enumerate(tiers):
+            r = validated_rk4(
+                self.field,
+                X0[todo],
+                self.dt,
+                steps,
+                self.L_F,
+                x0_err=x0_err[todo],
+                tol=TIGHT_TOL,
+                max_depth=depth,
+                subintervals=m,
+            )
+            delta[todo], eps[todo] = r.X[:, 0, :] - X0[todo, 0, :], r.eps
+            if t == len(tiers) - 1:
+                break
+            todo = todo[~self._decided(delta[todo], eps[todo], TIGHT_TOL)]
+            if not len(todo):
+                break
+        return delta, eps
+
+    def offsets(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(delta, eps, fresh)`` of offset patterns rel (P, A, n): read from the pattern
+        table when one is used, else integrated once per orbit representative (cached);
+        ``fresh`` is the largest margin integrated by this call (0.0 when none was)."""
+        if self.table is not None:
+            d, e = self.table.lookup(rel)
+            return d, e, 0.0
+        rep, which = self.canonical(rel)
+        keys = [r.tobytes() for r in rep]
+        todo = list({key: k for k, key in enumerate(keys) if key not in self._cache}.values())
+        fresh = 0.0
+        if todo:
+            d, e = self.integrate(rep[todo])
+            fresh = float(np.max(e, initial=0.0))
+            for k, dk, ek in zip(todo, d, e, strict=True):
+                self._cache[keys[k]] = (dk, ek)
+        got = [self._cache[key] for key in keys]
+        delta = np.array([g[0] for g in got]).reshape(len(rel), self.grid.dimension)
+        return self.unfold(delta, which), np.array([g[1] for g in got], dtype=float), fresh
+
+    def cached(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The patterns integrated so far outside a table, ``(rel (K, A, n), delta (K, n),
+        eps (K,))`` (a table built later keeps their pairs)."""
+        A, n = self.n_members, self.grid.dimension
+        if not self._cache:
+            return np.zeros((0, A, n), dtype=np.int64), np.zeros((0, n)), np.zeros(0)
+        rel = np.stack([np.frombuffer(k, dtype=np.int64) for k in self._cache])
+        got = list(self._cache.values())
+        return (
+            rel.reshape(len(got), A, n),
+            np.array([g[0] for g in got]),
+            np.array([g[1] for g in got], dtype=float),
+        )
+
+    def use_table(self, table: Lookup) -> None:
+        """Answer :meth:`offsets` from ``table`` from now on (built here, or read from a
+        store): every agent sharing this integrator reads the same table."""
+        self.table = table

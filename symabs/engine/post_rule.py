@@ -1,0 +1,126 @@
+"""The engine's one Post rule (Definition 3.15 individual:ts, (planning:condition)).
+
+The engine knows chi_i(dt) only as a float centre ``c`` with a *proven* error bound ``eps``;
+the rule reports the cells of :func:`symabs.model.cells.ball_cells` with radius
+``rho = r_i - eps`` rounded down (Remark 3.16 remark:post:nonempty for rho <= 0: the cells
+containing B(c, -rho), each of which contains chi_i(dt)).  :class:`PostRule` is that rule,
+in the workspace grid and in the own cell's frame (the *relative cells* of a
+translation-invariant agent), with the *decided* test of the tiered integration
+(:class:`symabs.engine.offset_integrator.OffsetIntegrator`): a pattern whose successor set is the
+same for every radius in [r_i - 3 eps - 2 tol, r_i + eps].
+
+Examples
+--------
+>>> from fractions import Fraction
+>>> from symabs.model.cells import Grid
+>>> g = Grid.from_dmax(((Fraction(-10), Fraction(10)),) * 2, Fraction(9, 14))
+>>> rule = PostRule(g, Fraction(1, 2))
+>>> float(rule.radius([0.0])[0]) < 0.5
+True
+>>> rc = rule.relative_cells(np.zeros((1, 2)), np.zeros(1))
+>>> rule.at_cells(rc, np.array([[20, 20]])).cells_per_row()[0][:2]
+[[19, 19], [19, 20]]
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from ..model.cells import BallCells, Grid, ball_box_counts, ball_cells, ball_totals
+
+__all__ = ["PostRule"]
+
+
+@dataclass(frozen=True)
+class PostRule:
+    """The one rule with radius ``r_i - eps`` (rounded down) on ``grid``.
+
+    Parameters
+    ----------
+    grid : the workspace grid (Definition 3.1, dmax:dfn).
+    r_lower : the exact lower bound of r_i (Definition 3.15 individual:ts).
+    """
+
+    grid: Grid
+    r_lower: Fraction
+
+    def radius(self, eps: np.ndarray) -> np.ndarray:
+        """rho = r_i - eps rounded down (the exact binary value is the rule's radius)."""
+        r = float(self.r_lower)
+        r = r if Fraction(r) <= self.r_lower else math.nextafter(r, -math.inf)
+        return np.nextafter(r - np.asarray(eps, dtype=float), -np.inf)
+
+    def cells(self, centers: np.ndarray, eps: np.ndarray) -> BallCells:
+        """The rule in the workspace grid: centres (C, n) with margins eps (C,)."""
+        return ball_cells(self.grid, np.asarray(centers, dtype=float), self.radius(eps))
+
+    def relative_cells(self, delta: np.ndarray, eps: np.ndarray) -> BallCells:
+        """The one rule in the own cell's frame (translation-invariant agents): for endpoint
+        offsets ``delta`` (P, n) of chi_i(dt) from x_{l_i,G} (floats, exact binary values) and
+        margins eps, the selected cells as offsets from the own cell.  The centre x_G + delta
+        is exact (x_G = 0 in a local grid whose cell 0 is the own cell), so the rule is
+        exactly invariant under the lattice shifts of the own cell."""
+        return self.local_cells(delta, self.radius(eps))
+
+    def local_cells(self, delta: np.ndarray, rho: np.ndarray) -> BallCells:
+        """:func:`ball_cells` with radii rho around offsets delta, in the own cell's frame."""
+        local = self.local_grid(delta, rho)
+        bc = ball_cells(local, delta, rho)
+        shift = self.middle(local)
+        return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
+
+    def at_cells(self, rc: BallCells, own: np.ndarray) -> BallCells:
+        """Relative cells ``rc`` (one row per own cell) moved to the own cells (C, n) of the
+        workspace grid (cells outside it are then dropped by :meth:`BallCells.totals`)."""
+        return BallCells(
+            rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:], self.grid.counts
+        )
+
+    @staticmethod
+    def middle(local: Grid) -> np.ndarray:
+        """The own cell's index per axis in a grid of :meth:`local_grid`: its middle cell."""
+        return np.array([(c - 1) // 2 for c in local.counts], dtype=np.int64)
+
+    def local_grid(self, delta: np.ndarray, rho: np.ndarray) -> Grid:
+        """A grid of an odd number of cells per axis whose middle cell (:meth:`middle`) is
+        the own cell, holding every ball B(delta, |rho|) (and B(delta, r_lower)) with two
+        cells to spare."""
+        h = self.grid.h
+        d = np.abs(np.asarray(delta, dtype=float))
+        ext = np.where(np.isfinite(d), d, 0.0).max(axis=0, initial=0.0)
+        rho_f = np.abs(np.asarray(rho, dtype=float))
+        rad = max(float(self.r_lower), float(np.max(rho_f[np.isfinite(rho_f)], initial=0.0)))
+        K = [int(math.ceil((float(e) + rad) / float(hj))) + 2 for e, hj in zip(ext, h, strict=True)]
+        return Grid(
+            tuple(-hj / 2 - k * hj for hj, k in zip(h, K, strict=True)),
+            tuple(hj / 2 + k * hj for hj, k in zip(h, K, strict=True)),
+            tuple(2 * k + 1 for k in K),
+        )
+
+    def box_counts(
+        self, delta: np.ndarray, rho: np.ndarray, lo_c: np.ndarray, hi_c: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """:func:`symabs.model.cells.ball_box_counts` of balls B(delta, rho) in the own
+        cell's frame over the own-cell boxes ``lo_c .. hi_c`` (None without the kernels)."""
+        local = self.local_grid(delta, rho)
+        N = np.array(self.grid.counts, dtype=np.int64)
+        return ball_box_counts(local, delta, rho, self.middle(local), lo_c, hi_c, N)
+
+    def decided(self, delta: np.ndarray, eps: np.ndarray, tol: float) -> np.ndarray:
+        """Patterns whose successor set is the same for every radius in
+        [r - 3 eps - 2 tol, r + eps] (the tiers of
+        :meth:`symabs.engine.offset_integrator.OffsetIntegrator.integrate`); the sets are
+        nested (the one rule is monotone in the radius for radii > 0), so equal counts mean
+        equal sets.  A non-finite margin or offset is never decided."""
+        r = float(self.r_lower)
+        ok = np.isfinite(eps) & np.isfinite(delta).all(axis=1)
+        e = np.where(ok, eps, 0.0)
+        lo = np.nextafter(r - 3 * e - 2 * tol, -np.inf)
+        hi = np.nextafter(r + e, np.inf)
+        ok &= lo > 0
+        grid = self.local_grid(delta, hi)  # covers both balls: lo <= hi
+        return ok & (ball_totals(grid, delta, lo) == ball_totals(grid, delta, hi))
