@@ -366,18 +366,14 @@ def run(
         int(total),
         np.ascontiguousarray(theta.reshape(9, m), dtype=float),
     )
-    workers = max(1, min(_cores(), C, C * max(1, total >> D) // 4096))  # >= 4096 steps each
-    bounds = np.linspace(0, C, workers + 1).astype(int)
+    steps = C * max(1, total >> D)  # a lower bound of the trial steps
+    workers = max(1, min(_cores(), C, steps // 4096))  # >= 4096 steps each
     if workers == 1:
         K.validated_range(*args, 0, C, *rest)
     else:
-        with ThreadPoolExecutor(workers) as pool:
-            jobs = [
-                pool.submit(K.validated_range, *args, int(lo), int(hi), *rest)
-                for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)
-            ]
-            for j in jobs:
-                j.result()
+        pieces = max(workers, min(workers * PIECES_PER_WORKER, C, steps // 4096))
+        bounds = np.linspace(0, C, pieces + 1).astype(np.int64)
+        _in_pool(workers, lambda lo, hi: K.validated_range(*args, lo, hi, *rest), bounds)
     return X, E, nacc, int(tries.sum())
 
 
@@ -476,14 +472,39 @@ def ranges_in_threads(kernel: Any, start: int, stop: int, args: tuple, least: in
     if workers == 1:
         kernel(*args, start, stop)
         return
-    bounds = start + np.linspace(0, rows, workers + 1).astype(np.int64)
-    with ThreadPoolExecutor(workers) as pool:
-        jobs = [
-            pool.submit(kernel, *args, int(lo), int(hi))
-            for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)
-        ]
-        for j in jobs:
-            j.result()
+    pieces = max(workers, min(workers * PIECES_PER_WORKER, rows // max(least, 1)))
+    bounds = start + np.linspace(0, rows, pieces + 1).astype(np.int64)
+    _in_pool(workers, lambda lo, hi: kernel(*args, lo, hi), bounds)
+
+
+#: Ranges per worker thread (the threads take them in turn, so a core another process
+#: slows does not hold the others up; no effect on values: each row depends on itself only).
+PIECES_PER_WORKER = 4
+_POOL: list[ThreadPoolExecutor] = []  # one per process, of _cores() threads
+
+
+def _in_pool(workers: int, run: Any, bounds: np.ndarray) -> None:
+    """``run(lo, hi)`` for the consecutive ranges of ``bounds`` on the process's thread pool
+    (created once, with one thread per core: starting threads per call cost seconds on a
+    loaded machine; ``workers``, at most the cores, only sized the ranges); the first error
+    is raised."""
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(_cores(), thread_name_prefix="symabs-kernel"))
+    pool = _POOL[0]
+    jobs = [
+        pool.submit(run, int(lo), int(hi)) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)
+    ]
+    for j in jobs:
+        j.result()
+
+
+def _forget_pool() -> None:
+    """A forked child has none of its parent's threads: it makes its own pool."""
+    _POOL.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
 
 
 def _cores() -> int:
