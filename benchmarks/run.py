@@ -386,7 +386,10 @@ def bench_table4_full(quick: bool) -> None:
         peak_rss_gib=round(rss / 2**30, 2),
         tape_unrolled=unrolled,
         tape_load_s=round(tape_load_s, 2),
-        target="<= 60 s, <= 4 GiB resident (issue 9): " + _met(eng <= 60 and rss <= 4 * 2**30),
+        target="<= 60 s, <= 4 GiB resident (issue 9): "
+        + _met(eng <= 60 and rss <= 4 * 2**30)
+        + "; <= 10 s, <= 2 GiB resident (issue 27): "
+        + _met(eng <= 10 and rss <= 2 * 2**30),
         transitions_note=_COUNTED,
     )
 
