@@ -169,6 +169,8 @@ class AgentAbstraction:
                 "offset patterns need translation-invariant dynamics",
             )
         self.integrator: OffsetIntegrator | None = None
+        if integrator is not None and (integrator.grid != self.grid or integrator.dt != design.dt):
+            raise ValueError("a shared offset integrator needs the same grid and dt")
         if self.use_patterns:
             self.integrator = integrator or OffsetIntegrator(
                 design, self.ref, self.rule.decided, steps, tiers, symmetry and self.use_patterns
@@ -428,7 +430,7 @@ def _signature(ab: AgentAbstraction) -> tuple | None:
         )
         for a, mv in zip(ab.order, ab.ref.moving, strict=True)
     )
-    return (members, ab.r_lower, ab.steps, ab.tiers, ab.L_F, ab.design.dt, ab.grid.counts)
+    return (members, ab.r_lower, ab.steps, ab.tiers, ab.L_F, ab.design.dt, ab.grid)
 
 
 def shared_groups(abstractions: dict[str, AgentAbstraction]) -> list[list[str]]:
