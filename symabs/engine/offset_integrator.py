@@ -126,11 +126,11 @@ class OffsetIntegrator:
         """The proved coordinate symmetries of the reference IVP on this grid
         (:func:`symabs.model.symmetry.symmetry_group`; identity first), or the identity
         alone when the representatives' keys would cost more than they save."""
-        dyn = self.ref.dyn
+        exprs = [self.ref.dyn.exprs[a] for a in self.ref.order]
         roots = [
-            dyn.exprs[a].root
-            for a, mv in zip(self.ref.order, self.ref.moving, strict=True)
-            if mv and dyn.exprs[a] is not None and not dyn.exprs[a].is_zero
+            ex.root
+            for ex, mv in zip(exprs, self.ref.moving, strict=True)
+            if mv and ex is not None and not ex.is_zero
         ]
         group = symmetry_group(roots, self.grid.dimension, self.grid.h, self.grid.counts)
         rows = math.prod(self.spans)

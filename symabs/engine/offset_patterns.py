@@ -95,7 +95,7 @@ def realizable(rel: np.ndarray, counts: tuple[int, ...]) -> np.ndarray:
     cells per axis has: their box of own cells (:func:`own_cells`) is not empty, i.e. per
     axis the members' offsets, the own 0 included, span at most ``count - 1`` cells."""
     lo, hi = own_cells(rel, counts)
-    return (lo <= hi).all(axis=1)
+    return np.asarray((lo <= hi).all(axis=1))
 
 
 def realizable_patterns(counts: tuple[int, ...], members: int) -> int:

@@ -25,8 +25,10 @@ True
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import cast
 
 import numpy as np
 
@@ -108,7 +110,8 @@ class PostRule:
         cell's frame over the own-cell boxes ``lo_c .. hi_c`` (None without the kernels)."""
         local = self.local_grid(delta, rho)
         N = np.array(self.grid.counts, dtype=np.int64)
-        return ball_box_counts(local, delta, rho, self.middle(local), lo_c, hi_c, N)
+        own = cast("Sequence[int]", self.middle(local))
+        return ball_box_counts(local, delta, rho, own, lo_c, hi_c, N)
 
     def decided(self, delta: np.ndarray, eps: np.ndarray, tol: float) -> np.ndarray:
         """Patterns whose successor set is the same for every radius in
