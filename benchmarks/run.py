@@ -362,11 +362,15 @@ def bench_table4_full(quick: bool) -> None:
     succ, _ = pt.successors(cfg)
     post_s = (time.perf_counter() - t2) / len(cfg)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    try:  # the baseline needs the bench extra (scipy); the engine's numbers do not
+        naive: float | None = _naive_per_config(D, 3, 20)
+    except ImportError:
+        naive = None
     emit(
         **kern,
         case="ts_agent4_section6",
         full_table=True,
-        baseline_s=round(_naive_per_config(D, 3, 20) * tab.n_configurations, 1),
+        baseline_s=None if naive is None else round(naive * tab.n_configurations, 1),
         engine_s=round(eng, 1),
         ratio=None,
         transitions_per_s=round(tab.transitions / eng),
