@@ -517,7 +517,8 @@ def _successor_table(ab: AgentAbstraction, off: np.ndarray, cnt: np.ndarray) -> 
     S, R = N**A, N ** (A - 1)
     Q = off.shape[1]
     dtype = np.int32 if S < 2**31 - 1 else np.int64
-    fast = successor_table(grid.counts, A, off, cnt, ab._spans, ab._shift, dtype)
+    spans, shift = ab.integrator.digits() if ab.integrator is not None else ([], [])
+    fast = successor_table(grid.counts, A, off, cnt, spans, shift, dtype)
     if fast is not None:
         return fast
     out = np.empty((S, Q), dtype=dtype)

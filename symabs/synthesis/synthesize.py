@@ -185,7 +185,9 @@ def synthesize(
     abs_: dict[str, AgentAbstraction] = dict(abstractions or {})
     for a in ctrl:
         abs_.setdefault(a, AgentAbstraction(D, a))
-    shared_groups({a: abs_[a] for a in ctrl})
+    group = {a: abs_[a] for a in ctrl}
+    shared_groups(group)  # agents with one reference IVP share their integrations
+    abs_.update(group)
     deps = {a: [j for j in abs_[a].order[1:] if j not in exo] for a in ctrl}
     order, cyc = _dependency_order(ctrl, deps)
     init = initial_cells(D)
