@@ -39,7 +39,7 @@ import time
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -49,13 +49,11 @@ from ..model.agent_classes import local_spec
 from ..spec.model import Spec
 from ..spec.parse import parse_spec
 from ..theory.design import Design, design
+from .offset_patterns import offset_spans, pattern_seconds, realizable_patterns
 from .pattern_table import (
     MEMORY_LIMIT,
     TIME_LIMIT_S,
     PatternTable,
-    offset_spans,
-    pattern_seconds,
-    realizable_patterns,
 )
 from .transys import AgentAbstraction, shared_groups
 
@@ -103,7 +101,7 @@ def _load(text: str, arrays: Any) -> tuple[Spec, Design]:
 def local_abstraction(spec: Spec, D: Design, agent: str) -> AgentAbstraction:
     """TS_i of ``agent`` built on its sub-network (radius m + 1,
     :func:`symabs.model.agent_classes.local_spec`) with the whole network's design."""
-    sub = local_spec(spec, agent, D.parameters.m + 1)
+    sub = local_spec(spec, agent, spec.design.m + 1)
     return AgentAbstraction(dataclasses.replace(D, spec=sub), agent)
 
 
@@ -174,8 +172,7 @@ def _plan(
     whose table is refused (over the engine's limits, the time limit times ``budget``) when
     ``skip_refused``."""
     abs_ = {i: local_abstraction(spec, D, i) for i in agents}
-    out: list[dict[str, Any]] = []
-    refused: dict[str, str] = {}
+    out, refused = [], {}
     for group in shared_groups(abs_):
         ab = abs_[group[0]]
         n = ab.grid.dimension
@@ -207,7 +204,7 @@ def _refuse_early(
     entry: dict[str, Any], group: list[str], symmetries: int, budget: float = 1.0
 ) -> None:
     """The engine's own limits (:data:`symabs.engine.pattern_table.MEMORY_LIMIT`, ``TIME_LIMIT_S`` times
-    ``budget`` at the estimate :func:`symabs.engine.pattern_table.pattern_seconds`), checked before
+    ``budget`` at the estimate :func:`symabs.engine.offset_patterns.pattern_seconds`), checked before
     the store is created."""
     rows, n = int(entry["rows"]), entry["dimension"]
     what = f"the table of agent {group[0]} ({rows:,} {entry['kind']})"
@@ -221,9 +218,8 @@ def _refuse_early(
 def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any:
     zarr = _zarr()
     root = zarr.open_group(path, mode="w")
-    arrays = _arrays(spec)
-    if arrays is not None:
-        for name, a in zip(("indptr", "indices"), arrays, strict=True):
+    if spec.network is not None:
+        for name, a in zip(("indptr", "indices"), _arrays(spec), strict=True):
             root.create_array(f"network/{name}", data=np.asarray(a, dtype=np.int64))
     root.create_group("tables")
     for t in plan:  # a pattern table's task creates its own arrays (in parallel)
@@ -299,7 +295,7 @@ def build_store(
     if D.grid is None:
         raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
     every = agents is None
-    agents = list(spec.agents) if agents is None else list(agents)
+    agents = list(spec.agents) if every else list(agents)
     path = str(Path(path).resolve())  # workers resolve it too: absolute
     plan, refused = _plan(spec, D, agents, skip_refused=every, budget=budget)
     runner = Runner(workers, scheduler)
@@ -341,8 +337,8 @@ def _design_json(D: Design) -> dict[str, Any]:
                 "theorem": D.theorem,
                 "dt": str(D.dt),
                 "dmax": str(D.dmax),
-                "m": D.parameters.m,
-                "grid": D.required_grid().to_json(),
+                "m": D.spec.design.m,
+                "grid": D.grid.to_json(),
             }
         )
     )
@@ -480,9 +476,9 @@ class Store:
             raise SpecError("--store", self.path, f"table {t['table']}: arrays of the wrong shape")
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
-            # rows read on demand: indexed like the in-memory arrays the table holds
-            delta, eps_ = cast(np.ndarray, _Rows(g["delta"])), cast(np.ndarray, _Rows(g["eps"]))
-            ab._patterns = PatternTable(ab, delta, eps_, spans, shift)
+            oi = ab.integrator
+            rows = PatternTable(oi, ab.rule, _Rows(g["delta"]), _Rows(g["eps"]), spans, shift)
+            ab.use_table(rows)
         else:
             center, eps = _Rows(g["center"]), _Rows(g["eps"])
             counts = (ab.grid.n_cells,) * ab.n_members
@@ -492,7 +488,7 @@ class Store:
                 idx = np.ravel_multi_index(tuple(flat.T), counts)
                 return center[idx], eps[idx]
 
-            ab.endpoints = endpoints  # type: ignore[method-assign]
+            ab.use_endpoints(endpoints)
         return ab
 
     def abstractions(self) -> dict[str, AgentAbstraction]:
