@@ -71,7 +71,7 @@ class PatternTable:
     eps: np.ndarray  # (P,)
     spans: tuple[int, ...]
     shift: np.ndarray
-    _cells: BallCells | None = None
+    _cells: CompactCells | BallCells | None = None
     integrated: int = 0  # patterns integrated (one per orbit of the symmetries)
     #: (representative keys, orbit sizes) when the table was built one orbit at a time
     orbits: tuple[np.ndarray, np.ndarray] | None = None
@@ -398,6 +398,7 @@ def _unfold(
         )
         ranges_in_threads(unfold_orbits, 0, len(own), args, 1 << 16)
         return sizes
+    assert rep is not None and which is not None  # the numpy path's orbits
     P = len(rep)
     for s in range(0, P, ORBIT_CHUNK):
         other = s + np.flatnonzero(which[s : s + ORBIT_CHUNK] > 0)

@@ -39,7 +39,7 @@ import time
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -101,7 +101,7 @@ def _load(text: str, arrays: Any) -> tuple[Spec, Design]:
 def local_abstraction(spec: Spec, D: Design, agent: str) -> AgentAbstraction:
     """TS_i of ``agent`` built on its sub-network (radius m + 1,
     :func:`symabs.model.agent_classes.local_spec`) with the whole network's design."""
-    sub = local_spec(spec, agent, spec.design.m + 1)
+    sub = local_spec(spec, agent, D.parameters.m + 1)
     return AgentAbstraction(dataclasses.replace(D, spec=sub), agent)
 
 
@@ -172,7 +172,8 @@ def _plan(
     whose table is refused (over the engine's limits, the time limit times ``budget``) when
     ``skip_refused``."""
     abs_ = {i: local_abstraction(spec, D, i) for i in agents}
-    out, refused = [], {}
+    out: list[dict[str, Any]] = []
+    refused: dict[str, str] = {}
     for group in shared_groups(abs_):
         ab = abs_[group[0]]
         n = ab.grid.dimension
@@ -218,8 +219,9 @@ def _refuse_early(
 def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any:
     zarr = _zarr()
     root = zarr.open_group(path, mode="w")
-    if spec.network is not None:
-        for name, a in zip(("indptr", "indices"), _arrays(spec), strict=True):
+    arrays = _arrays(spec)
+    if arrays is not None:
+        for name, a in zip(("indptr", "indices"), arrays, strict=True):
             root.create_array(f"network/{name}", data=np.asarray(a, dtype=np.int64))
     root.create_group("tables")
     for t in plan:  # a pattern table's task creates its own arrays (in parallel)
@@ -295,7 +297,7 @@ def build_store(
     if D.grid is None:
         raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
     every = agents is None
-    agents = list(spec.agents) if every else list(agents)
+    agents = list(spec.agents) if agents is None else list(agents)
     path = str(Path(path).resolve())  # workers resolve it too: absolute
     plan, refused = _plan(spec, D, agents, skip_refused=every, budget=budget)
     runner = Runner(workers, scheduler)
@@ -337,8 +339,8 @@ def _design_json(D: Design) -> dict[str, Any]:
                 "theorem": D.theorem,
                 "dt": str(D.dt),
                 "dmax": str(D.dmax),
-                "m": D.spec.design.m,
-                "grid": D.grid.to_json(),
+                "m": D.parameters.m,
+                "grid": D.required_grid().to_json(),
             }
         )
     )
@@ -477,7 +479,10 @@ class Store:
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
             oi = ab.integrator
-            rows = PatternTable(oi, ab.rule, _Rows(g["delta"]), _Rows(g["eps"]), spans, shift)
+            assert oi is not None  # a pattern table: translation-invariant dynamics
+            # rows read on demand: indexed like the in-memory arrays the table holds
+            delta, eps_ = cast(np.ndarray, _Rows(g["delta"])), cast(np.ndarray, _Rows(g["eps"]))
+            rows = PatternTable(oi, ab.rule, delta, eps_, spans, shift)
             ab.use_table(rows)
         else:
             center, eps = _Rows(g["center"]), _Rows(g["eps"])

@@ -156,7 +156,7 @@ class AgentAbstraction:
         self.agent = agent
         self.grid: Grid = design.grid
         spec = design.spec
-        self.ref = ReferenceSystem.build(spec, agent, spec.design.m)
+        self.ref = ReferenceSystem.build(spec, agent, design.parameters.m)
         self.order = self.ref.order
         self.r_lower = design.agents[agent].zeta.radius_lower()
         self.rule = PostRule(self.grid, self.r_lower)
@@ -303,8 +303,8 @@ class AgentAbstraction:
         self.check_configuration(cells)
         cfg = np.array([cells], dtype=np.int64)
         ctr, eps = self.endpoints(cfg)
-        succ, dropped = self.posts(cfg)
-        succ, dropped = succ[0], int(dropped[0])
+        succs, drops = self.posts(cfg)
+        succ, dropped = succs[0], int(drops[0])
         if self.use_patterns:  # the rule's margin is the pattern's (x_G is exact there)
             ctr, eps = self._shown_pair(cfg, succ, dropped)
         return PostResult(
@@ -313,7 +313,7 @@ class AgentAbstraction:
             tuple(tuple(int(k) for k in c) for c in cells),
             succ,
             ctr[0].tolist(),
-            float(self.radius_for([eps[0]])[0]),
+            float(self.radius_for(np.array([eps[0]]))[0]),
             self.r_lower,
             float(eps[0]),
             dropped,
@@ -485,6 +485,7 @@ class TransitionTable:
         if self.patterns is not None:
             nbytes = self.patterns.nbytes
         else:
+            assert self.centers is not None and self.eps is not None  # stored pairs
             nbytes = self.centers.nbytes + self.eps.nbytes
         return nbytes / max(1, self.n_configurations)
 
@@ -496,6 +497,7 @@ class TransitionTable:
         ab = self.abstraction
         if self.patterns is not None:
             return self.patterns.successors(ab.configurations(np.array([index])))[0][0]
+        assert self.centers is not None and self.eps is not None  # stored pairs
         return ab.successors_at(self.centers[index], float(self.eps[index]))[0]
 
     def to_networkx(self, limit: int = 10_000):
@@ -529,7 +531,9 @@ class TransitionTable:
         pt = self.patterns
         eps_max = pt.eps_max if pt is not None else None
         if eps_max is None:
-            eps_max = float(np.max(self.eps if pt is None else pt.eps, initial=0.0))
+            eps = self.eps if pt is None else pt.eps
+            assert eps is not None
+            eps_max = float(np.max(eps, initial=0.0))
         return {
             "agent": ab.agent,
             "order": list(ab.order),
