@@ -29,7 +29,7 @@ from ..certify.verify import Certificate
 from ..core.errors import SpecError
 from ..core.status import Status
 from ..engine.transys import AgentAbstraction
-from ..spec.tasks import Tasks
+from ..spec.tasks import Distance, Region, Tasks
 from ..synthesis.controller import AgentController, allowed_successors
 from ..synthesis.cooperative import cell_labels
 from ..synthesis.objectives import Acceptance, compile_objective
@@ -126,7 +126,7 @@ def simulate(
     for a in ctrl_agents:
         abs_.setdefault(a, AgentAbstraction(D, a))
     K = int(steps if steps is not None else header.get("horizon_steps", 1))
-    names = {**tasks.regions, **tasks.predicates}
+    names: dict[str, Region | Distance] = {**tasks.regions, **tasks.predicates}
     tracks = {}
     for a, c in controllers.items():
         if a not in tasks.agents:
@@ -136,7 +136,7 @@ def simulate(
     rng = np.random.default_rng(seed)
     x = {a: np.array([float(v) for v in sc.initial[a]]) for a in D.spec.agents}
     cells = initial_cells(D)
-    vmax = float(D.spec.bounds.vmax)
+    vmax = float(D.constants.vmax)
     out_steps, total = [], 0
     stopped = ""
     for k in range(K + 1):
@@ -186,7 +186,8 @@ def simulate(
                 tr.violations.append(f"step {k}: |v| = {fast[a]:.4g} > v_max")
             tr.q = tr.next_q
         x = {a: np.array(v) for a, v in r.end.items()}
-        ws = D.spec.system.workspace
+        ws = D.spec.required_system.workspace
+        assert ws is not None  # the design has a grid, hence a workspace
         gone = [
             a for a in exo if not all(lo <= v <= hi for v, (lo, hi) in zip(x[a], ws, strict=True))
         ]
@@ -297,6 +298,7 @@ def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post, k: int) -> lis
     order, counts = h["order"], tuple(h["counts"])
     shape = counts * len(order)
     s = _state(tr, cells)
+    assert tr.ctrl.rank is not None and tr.ctrl.labels is not None  # a synthesized controller
     r_now = int(tr.ctrl.rank[tr.q, s])
     p = int(tr.aut.delta[tr.q, int(tr.ctrl.labels[s])])
     if r_now < 0:
@@ -339,4 +341,4 @@ def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post, k: int) -> lis
         tr.violations.append(f"step {k}: the controller allows no successor")
         return list(post[0])
     t = ok[0][0]
-    return list(np.unravel_index(t, shape)[: len(counts)])
+    return [int(c) for c in np.unravel_index(t, shape)[: len(counts)]]

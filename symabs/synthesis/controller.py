@@ -109,11 +109,12 @@ def save_controllers(
     for a, c in ctrls.items():
         if c.rank is not None:
             arrays[f"rank_{a}"] = c.rank
-            arrays[f"labels_{a}"] = c.labels
+            if c.labels is not None:
+                arrays[f"labels_{a}"] = c.labels
 
     def npz(tmp: Path) -> None:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+            np.savez_compressed(fh, allow_pickle=False, **arrays)
 
     _atomic(out / "controller.npz", npz)
     _atomic(out / "controller.json", lambda tmp: tmp.write_text(text + "\n"))

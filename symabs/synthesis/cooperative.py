@@ -32,6 +32,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Any
 
 import numpy as np
 
@@ -152,7 +153,7 @@ def plan_cooperative(
     ab: AgentAbstraction,
     automaton: TaskAutomaton,
     start: Sequence[int],
-    known: Mapping[str, list],
+    known: Mapping[str, Any],  # per member: its cells at t = k dt, indexed by k
     K: int,
     labels_at: Callable[[int, np.ndarray], tuple[np.ndarray, np.ndarray]],
     budget: int = 50_000_000,
@@ -303,7 +304,7 @@ def cell_labels(
     order: Sequence[str],
     forbidden: Sequence[Region],
     keep: Sequence[Distance],
-    known: Mapping[str, list],
+    known: Mapping[str, Any],  # per member: its cells at t = k dt, indexed by k
 ):
     """``labels_at(t, flat cells)`` for :func:`plan_cooperative`: region propositions on the
     own cell (exact masks, computed once), predicates with the members' cells at t."""
@@ -331,11 +332,15 @@ def cell_labels(
         own = grid.unravel(flat).reshape(len(flat), grid.dimension)
         lab = np.zeros(len(flat), dtype=np.int64)
         for k, p in enumerate(automaton.sources):
-            m = region_masks[k][flat] if k in region_masks else pred(p.source, t, own)
+            if k in region_masks:
+                m = region_masks[k][flat]
+            else:
+                assert isinstance(p.source, Distance)  # not a Region: a distance predicate
+                m = pred(p.source, t, own)
             lab |= m.astype(np.int64) << k
         ok = ~forbid[flat]
-        for p in keep:
-            ok &= pred(p, t, own)
+        for d in keep:
+            ok &= pred(d, t, own)
         return lab, ok
 
     return labels_at

@@ -175,7 +175,7 @@ def abstraction_envelope(design: Design, agent: str, owner: str) -> Envelope:
     B(chi_j(dt), max(r_j, 0)), and |chi_j(dt) - x_{l_j,G}| <= M dt by (dynamics:bound)."""
     r = max(design.agents[agent].zeta.radius_lower(), Fraction(0))
     R = design.constants.M * design.dt + r
-    off = ball_stencil(design.grid.h, R)
+    off = ball_stencil(design.required_grid().h, R)
     ob = exact_obligation(
         f"synthesis.envelope.{owner}.{agent}",
         "individual:ts",
@@ -197,7 +197,7 @@ def exogenous_envelope(
     """The envelope of an exogenous member (constant velocity v): the cells of x + v dt for
     x in its cell (prescribed, :func:`prescribed_stencil`) or the cells meeting
     S_l + B(0, |v| dt) (adversarial)."""
-    h, dt = design.grid.h, design.dt
+    h, dt = design.required_grid().h, design.dt
     v = [Fraction(x) for x in velocity]
     if adversarial:
         reach2 = sum(x * x for x in v) * dt * dt
@@ -310,8 +310,8 @@ def label_arrays(
     ok = np.ones(shape, dtype=bool)
     for r in forbidden:
         ok &= ~_prop_mask(r, True, grid, order, order[0], axes)
-    for p in keep:
-        ok &= _prop_mask(p, False, grid, order, order[0], axes)
+    for d in keep:
+        ok &= _prop_mask(d, False, grid, order, order[0], axes)
     return lab.reshape(-1), ok.reshape(-1)
 
 
@@ -442,7 +442,7 @@ class RobustGame:
         for m, env in enumerate(self.envelopes, start=1):
             cells = cfg[m] + env.offsets
             ins = np.all((cells >= 0) & (cells < counts), axis=1)
-            opts = [tuple(c) for c in cells[ins]]
+            opts: list[tuple[int, ...] | None] = [tuple(c) for c in cells[ins]]
             if env.leaves_loses and not ins.all():
                 opts.append(None)
             per.append(opts)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -88,9 +89,9 @@ def plan_joint(
         tuple(automata[a].initial for a in tasks),
         tuple(False for _ in tasks),
     )
-    layers = [{s0: None}]
+    layers: list[dict[Any, Any]] = [{s0: None}]
     for t in range(K + 1):
-        alive = {}
+        alive: dict[Any, Any] = {}
         for state, parent in layers[-1].items():
             nxt = _check(state, t, members, tasks, automata, labelers, current, grid)
             if nxt is not None:
@@ -137,11 +138,11 @@ def plan_joint(
     for t in range(K, 0, -1):
         path.append(layers[t][path[-1]][0])
     path.reverse()
-    cells = {
+    plan = {
         a: [grid.unravel(np.array(s[0][k])).tolist() for s in path] for k, a in enumerate(members)
     }
     qs = {a: [s[1][k] for s in path] for k, a in enumerate(tasks)}
-    return JointPlan("found", cells, qs, sizes)
+    return JointPlan("found", plan, qs, sizes)
 
 
 def _check(state, t, members, tasks, automata, labelers, current, grid):

@@ -76,7 +76,9 @@ def game_edges(game: RobustGame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     inp = ids[s_idx, slot]
     cfg = np.stack(np.unravel_index(t, shape), axis=-1).reshape(len(t), A, n)
     combos = list(itertools.product(*(range(len(e.offsets)) for e in game.envelopes)))
-    pre, inputs, post = [], [], []
+    pres: list[np.ndarray] = []
+    inps: list[np.ndarray] = []
+    posts: list[np.ndarray] = []
     post_q = aut.delta[:, game.labels.astype(np.int64)]  # (nq, S)
     for combo in combos:
         land = cfg.copy()
@@ -94,11 +96,11 @@ def game_edges(game: RobustGame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
         for q in range(nq):
             p = post_q[q, s_idx]
             dest = np.where(lost, sink, p * S + flat)
-            pre.append(q * S + s_idx[keep])
-            inputs.append(inp[keep])
-            post.append(dest[keep])
+            pres.append(q * S + s_idx[keep])
+            inps.append(inp[keep])
+            posts.append(dest[keep])
     pre, inputs, post = (
-        np.concatenate(x) if x else np.zeros(0, np.int64) for x in (pre, inputs, post)
+        np.concatenate(x) if x else np.zeros(0, np.int64) for x in (pres, inps, posts)
     )
     # SCOTS lists each post of (state, input) once
     key = np.unique(np.stack([pre, inputs, post], axis=1), axis=0)
