@@ -1,144 +1,381 @@
 """Well-posedness inside the workspace (remark:post:nonempty restricted to the grid).
 
-The paper's cell decomposition covers R^n; the engine's grid covers a box.  A configuration
-whose every successor cell lies outside the box (e.g. ``f_1 = [9, 0]`` drives agent 1 out
-of the right edge faster than its planning radius) is *blocking*: Post_i inside the workspace
-is empty.  ``agent.i.workspace`` checks the engine's one rule
-(:func:`symabs.model.cells.ball_cells` with radius r_i - eps, eps the proven margin of
-:meth:`symabs.model.trajectories.ReferenceSystem.integrate_validated`) on every configuration when
-there are at most :data:`EXHAUSTIVE` of them (*proved* or *refuted* with a count and an
-example), and otherwise on all cells of the workspace's boundary layer and random
-configurations (*refuted* with an example, or *passed*: sampling never proves).
+The paper's cell decomposition covers R^n; the engine's grid covers a box W.  A configuration
+is *blocking* when Post_i inside W is empty (e.g. ``f_1 = [9, 0]`` drives agent 1 out of the
+right edge faster than its planning radius).  chi_i(dt) is known as a float centre ``c`` with
+a proven margin eps (:meth:`symabs.model.trajectories.ReferenceSystem.integrate_validated`),
+and every configuration is decided three ways (issue 24 items 2 and 4):
+
+* *has a successor*: the engine's one rule (:func:`symabs.model.cells.ball_cells`, radius
+  rho = r_i - eps) selects a cell of W: for rho > 0 when dist(c, W) <= rho, for rho <= 0
+  when a cell of W contains B(c, -rho); each such cell meets B(chi_i(dt), r_i) for every
+  chi_i within eps of c, so it is a successor by (planning:condition);
+* *blocking*: dist(c, W) > r_i + eps in exact rational arithmetic, so no cell of W meets
+  B(chi_i(dt), r_i) for any chi_i within eps of c -- a proof, never a float comparison;
+* *open* otherwise (the margin alone could empty Post): integrated again with a tighter
+  tolerance, and still open after that, the obligation is *unknown*, never refuted.
+
+Rows are the offset patterns of a translation-invariant agent (all own cells of a pattern
+share the endpoint offset; the worst own cell of each pattern is an end of its own-cell box
+per axis, the squared distance to W being separable and convex per axis), or the
+configurations of another agent.  When the rows fit :data:`EXACT_ROWS` and the time budget,
+all are decided: *proved* when every one has a successor, *refuted* with a blocking
+configuration.  Beyond that, :data:`SAMPLES` configurations (own cells on the boundary
+layer and anywhere, the other members near the agent and anywhere) can only refute or pass.
+
+Examples
+--------
+>>> from symabs.spec.parse import load_spec
+>>> from symabs.theory.design import design
+>>> o = workspace_obligation(design(load_spec("examples/paper_section6.toml")), "1")
+>>> o.verdict.value, o.method
+('proved', 'exhaustive')
 """
 
 from __future__ import annotations
 
+import itertools
+import math
 import time
+from dataclasses import dataclass
+from fractions import Fraction
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.errors import ResourceRefusal
+from ..core.exact import frac_of_mpf
 from ..core.status import Status
-from ..model.cells import ball_cells
 from ..model.trajectories import ReferenceSystem
-from ..rigorous.lattice import lattice_error, offset_endpoints
+from ..rigorous.lattice import lattice_error
+from .budget import Clock
 from .obligations import Obligation
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
 
-__all__ = ["workspace_obligation", "EXHAUSTIVE", "SAMPLES"]
+__all__ = ["workspace_obligation", "EXACT_ROWS", "SAMPLES", "TIGHT_TOL"]
 
-EXHAUSTIVE = 20_000
+#: rows (offset patterns, or configurations) decided exhaustively when the time allows
+EXACT_ROWS = 200_000
+#: configurations of the sampled check beyond :data:`EXACT_ROWS`
 SAMPLES = 3_000
+#: the integration tolerance of the second pass over the open rows
+TIGHT_TOL = 1e-11
+#: the first pass's tolerance, relative to the smallest cell side (margins matter near W only)
+COARSE_TOL = 1e-3
+CONFIRM = 64  # candidate rows per pass tested exactly, farthest from W first
+_GUARD = 1e-9  # relative guard of the float tests that clear a row (the exact test decides)
+_CLAIM = "agent {i}: every configuration inside the workspace has a successor cell inside it"
 
 
-def _configurations(
-    D: Design, A: int, rng: np.random.Generator, SAMPLES: int = SAMPLES
-) -> tuple[np.ndarray, bool]:
-    grid = D.grid
-    N = grid.n_cells
-    if N**A <= EXHAUSTIVE:
-        flat = np.arange(N**A)
-        members = np.stack(np.unravel_index(flat, (N,) * A), axis=-1)
-        return grid.unravel(members), True
-    counts = np.array(grid.counts)
-    n = grid.dimension
-    first = rng.integers(0, counts, size=(SAMPLES, n))  # random cells, half on the boundary
-    axis = rng.integers(0, n, size=SAMPLES // 2)
-    side = rng.integers(0, 2, size=SAMPLES // 2)
-    first[np.arange(SAMPLES // 2), axis] = side * (counts[axis] - 1)
-    reach = np.maximum(
-        1, np.ceil(float(D.bounds.M) * float(D.dt) / np.array([float(h) for h in grid.h]))
-    ).astype(np.int64)
-    offs = rng.integers(-reach, reach + 1, size=(len(first), A, grid.dimension))
-    offs[:, 0] = 0
-    cfg = np.clip(first[:, None, :] + offs, 0, counts - 1)
-    return cfg, False
+@dataclass
+class _Rows:
+    """Own-cell boxes lo..hi (R, n) and centres: ``c = x_G + delta`` for the exact centre
+    x_G of each own cell (translation invariant), or ``c = delta`` absolute (then lo = hi)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    delta: np.ndarray
+    eps: np.ndarray
+    relative: bool
 
 
-def _endpoints(D: Design, ref: ReferenceSystem, cfg: np.ndarray, tol: float):
-    """chi_i(dt) (C, n) and proven margins for configurations cfg (C, A, n); for a
-    translation-invariant IVP once per distinct offset pattern, shifted to the own cells
-    (:func:`symabs.rigorous.integrate.offset_endpoints`), as the engine does."""
-    grid = D.grid
-    kw = {"L_F": D.field_lipschitz(), "nodes": False, "tol": tol}
-    if not ref.translation_invariant:
-        X0 = grid.centers(cfg)
-        off = [a + h / 2 for a, h in zip(grid.lo, grid.h, strict=True)]
-        x0_err = lattice_error(X0, off, grid.h, cfg)
-        X, eps, _ = ref.integrate_validated(X0, D.dt, 16, x0_err=x0_err, **kw)
-        return X[:, 0, :], eps
-    rel = cfg - cfg[:, :1, :]
-    uniq, inv = np.unique(rel.reshape(len(rel), -1), axis=0, return_inverse=True)
-    uniq = uniq.reshape(len(uniq), *rel.shape[1:])
-    X0 = uniq * np.array([float(h) for h in grid.h])
-    x0_err = lattice_error(X0, [0] * grid.dimension, grid.h, uniq)
-    X, eps, _ = ref.integrate_validated(X0, D.dt, 16, x0_err=x0_err, **kw)
-    inv = inv.reshape(-1)
-    return offset_endpoints(grid, cfg[:, 0, :], X[inv, 0, :] - X0[inv, 0, :], eps[inv])
+class _Check:
+    """One agent's rows and the three-way decision of the module docstring."""
 
+    def __init__(self, D: Design, i: str, clock: Clock) -> None:
+        self.D, self.i, self.clock = D, i, clock
+        self.grid = D.grid
+        self.ref = ReferenceSystem.build(D.spec, i, D.spec.design.m)
+        self.A, self.n = len(self.ref.order), self.grid.dimension
+        self.N = np.array(self.grid.counts, dtype=np.int64)
+        self.h = np.array([float(x) for x in self.grid.h])
+        self.L_F = D.field_lipschitz()
+        z = D.agents[i].zeta
+        self.r_lo = z.radius_lower()
+        exact = z.radius_exact()
+        self.r_hi = exact if exact is not None else frac_of_mpf(z.radius_iv(40).b)
+        r = float(self.r_lo)
+        self.r = r if Fraction(r) <= self.r_lo else math.nextafter(r, -math.inf)
 
-def workspace_obligation(D: Design, i: str, seed: int = 0, samples: int = SAMPLES) -> Obligation:
-    """``agent.i.workspace``: every configuration inside the workspace has a successor inside
-    it under the engine's rule (exhaustive when small, else boundary layer + samples)."""
-    t0 = time.perf_counter()
-    rng = np.random.default_rng(seed)
-    ref = ReferenceSystem.build(D.spec, i, D.spec.design.m)
-    cfg, exhaustive = _configurations(D, len(ref.order), rng, max(2, int(samples)))
-    grid = D.grid
-    r = D.agents[i].zeta.radius_lower()
-    X, eps = _endpoints(D, ref, cfg, tol=max(1e-9, 1e-4 * float(r)))
-    rho = np.nextafter(float(r) * (1 - 1e-15) - eps, -np.inf)
-    why = ""
-    if not np.all(np.isfinite(eps)):
-        why = "no proven margin for the reference trajectories (NaN or inf): unknown"
-    else:
-        try:
-            ins, _ = ball_cells(grid, X, rho).totals()
-        except ResourceRefusal as exc:  # balls far larger than the cells: r_i >> d_max
-            why = f"the successor balls are too large to enumerate ({exc}): unknown"
-    if why:
-        return Obligation(
-            f"agent.{i}.workspace",
-            "remark:post:nonempty",
-            f"agent {i}: every configuration inside the workspace has a successor cell inside it",
-            Status.UNKNOWN,
-            "exhaustive" if exhaustive else "sampling",
-            None,
-            why,
-            agent=i,
-            seconds=time.perf_counter() - t0,
-            premises=("bounds",),
+    # -- integration ------------------------------------------------------------------
+    def integrate(self, cfg_or_rel: np.ndarray, relative: bool, tol: float | None):
+        X0 = (
+            cfg_or_rel * self.h
+            if relative
+            else self.grid.centers(cfg_or_rel)  # absolute configurations
         )
-    blocking = np.flatnonzero(ins == 0)
-    if exhaustive:
-        st = Status.REFUTED if len(blocking) else Status.PROVED
-        how = f"all {len(cfg):,} configurations"
-    else:
-        st = Status.REFUTED if len(blocking) else Status.PASSED
-        how = f"{len(cfg):,} configurations (every boundary cell of agent {i}, random others)"
-    cex = None
-    if len(blocking):
-        k = int(blocking[0])
-        cex = {
-            "configuration": cfg[k].tolist(),
-            "center": X[k].tolist(),
-            "radius": float(rho[k]),
-            "blocking": int(len(blocking)),
-            "checked": len(cfg),
-        }
-    return Obligation(
-        f"agent.{i}.workspace",
-        "remark:post:nonempty",
-        f"agent {i}: every configuration inside the workspace has a successor cell inside it",
-        st,
-        "exhaustive" if exhaustive else "sampling",
-        None,
-        f"{how}; {len(blocking):,} blocking (empty Post inside the workspace)",
-        cex,
-        i,
-        time.perf_counter() - t0,
-        premises=("bounds",),
+        off = (
+            [0] * self.n
+            if relative
+            else [a + h / 2 for a, h in zip(self.grid.lo, self.grid.h, strict=True)]
+        )
+        err = lattice_error(X0, off, self.grid.h, cfg_or_rel)
+        steps = 16 if tol is None else 64
+        tol = COARSE_TOL * float(min(self.h)) if tol is None else tol
+        with np.errstate(all="ignore"):
+            X, eps, _ = self.ref.integrate_validated(
+                X0, self.D.dt, steps, L_F=self.L_F, x0_err=err, nodes=False, tol=tol
+            )
+        delta = X[:, 0, :] - X0[:, 0, :] if relative else X[:, 0, :]
+        return delta, np.asarray(eps, dtype=float)
+
+    # -- the three-way decision -----------------------------------------------------------
+    def corners(self, rows: _Rows) -> np.ndarray:
+        """Centres relative to W's lower corner at the 2^n corners of each own-cell box
+        (R, V, n); the signed distance to W is convex, so its largest value over the box
+        is at a corner."""
+        if not rows.relative:
+            lo = np.array([float(x) for x in self.grid.lo])
+            return (rows.delta - lo)[:, None, :]
+        ends = np.stack([rows.lo, rows.hi], axis=1)  # (R, 2, n)
+        pick = np.array(list(itertools.product(range(2), repeat=self.n)))  # (V, n)
+        cells = ends[:, pick, np.arange(self.n)]  # (R, V, n)
+        return (cells + 0.5) * self.h + rows.delta[:, None, :]
+
+    def signed_distance(self, y: np.ndarray) -> np.ndarray:
+        """dist(y, W) outside W, minus the depth inside (..., n) -> (...)."""
+        L = self.N * self.h
+        with np.errstate(invalid="ignore"):
+            e = np.maximum(np.maximum(-y, y - L), 0.0)
+            out = np.sqrt(np.sum(e * e, axis=-1))
+            depth = np.min(np.minimum(y, L - y), axis=-1)
+        return np.where(out > 0, out, -depth)
+
+    def has_successor(self, rows: _Rows) -> np.ndarray:
+        """sd(c, W) <= r_i - eps at every own cell of the row: then for every chi_i within
+        eps of c, B(chi_i, r_i) meets W (sd is 1-Lipschitz; inside W at depth delta, the
+        point c + delta u lies in W), so a cell of W is a successor (planning:condition).
+        Floats with a relative guard against rounding: a row in the band is not cleared."""
+        y = self.corners(rows)
+        sd = np.max(self.signed_distance(y), axis=1)
+        rho = np.nextafter(self.r - rows.eps, -np.inf)
+        g = _GUARD * (1.0 + np.max(np.abs(y), axis=(1, 2)) + float(np.max(self.N * self.h)))
+        ok = np.isfinite(rows.eps) & np.all(np.isfinite(rows.delta), axis=1)
+        with np.errstate(invalid="ignore"):
+            return ok & (sd < rho - g)
+
+    def worst_cell(self, rows: _Rows, k: int) -> np.ndarray:
+        """The own cell of row k farthest from W (the corner of largest signed distance)."""
+        if not rows.relative:
+            return rows.lo[k]
+        sd = self.signed_distance(
+            self.corners(
+                _Rows(*(a[k : k + 1] for a in (rows.lo, rows.hi, rows.delta, rows.eps)), True)
+            )
+        )[0]
+        pick = np.array(list(itertools.product(range(2), repeat=self.n)))[int(np.argmax(sd))]
+        return np.where(pick == 0, rows.lo[k], rows.hi[k])
+
+    def candidates(self, rows: _Rows, todo: np.ndarray) -> np.ndarray:
+        """Rows of ``todo`` whose float signed distance exceeds r_i + eps, farthest first
+        (the exact test :meth:`blocks` decides)."""
+        if not len(todo):
+            return todo
+        sub = _Rows(rows.lo[todo], rows.hi[todo], rows.delta[todo], rows.eps[todo], rows.relative)
+        sd = np.max(self.signed_distance(self.corners(sub)), axis=1)
+        with np.errstate(invalid="ignore"):
+            far = np.isfinite(sd) & (sd > float(self.r_hi) + sub.eps)
+        idx = np.flatnonzero(far)
+        return todo[idx[np.argsort(-sd[idx])]]
+
+    def blocks(self, rows: _Rows, k: int) -> bool:
+        """dist(c, W) > r_i + eps at the worst own cell of row k, in exact arithmetic."""
+        if not (np.isfinite(rows.eps[k]) and np.all(np.isfinite(rows.delta[k]))):
+            return False
+        cell = self.worst_cell(rows, k)
+        g = self.grid
+        d2 = Fraction(0)
+        for a in range(self.n):
+            lo, h = Fraction(g.lo[a]), Fraction(g.h[a])
+            if rows.relative:
+                y = (int(cell[a]) + Fraction(1, 2)) * h + Fraction(float(rows.delta[k, a]))
+            else:
+                y = Fraction(float(rows.delta[k, a])) - lo
+            top = int(self.N[a]) * h
+            e = max(-y, y - top, Fraction(0))
+            d2 += e * e
+        bound = self.r_hi + Fraction(float(rows.eps[k]))
+        return d2 > bound * bound
+
+    def configuration(self, rows: _Rows, k: int, rel: np.ndarray | None) -> list:
+        if not rows.relative:
+            return rel[k].tolist() if rel is not None else []
+        own = self.worst_cell(rows, k)
+        return (own[None, :] + rel[k]).tolist()
+
+
+def _patterns(N: np.ndarray, A: int, start: int, stop: int) -> np.ndarray:
+    """Offset patterns number start..stop (mixed radix, each other member's offset per axis
+    in -(N_k - 1) .. N_k - 1), member 0 at offset 0: (P, A, n)."""
+    n = len(N)
+    spans = np.tile(2 * N - 1, A - 1)
+    flat = np.arange(start, stop, dtype=np.int64)
+    if A == 1:
+        return np.zeros((len(flat), 1, n), dtype=np.int64)
+    digits = np.stack(np.unravel_index(flat, tuple(spans)), axis=-1).reshape(len(flat), A - 1, n)
+    rel = digits - (N - 1)
+    return np.concatenate([np.zeros((len(flat), 1, n), dtype=np.int64), rel], axis=1)
+
+
+def _own_boxes(rel: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The own cells whose members all lie in the grid, per pattern: a box lo..hi."""
+    return np.maximum(0, -rel.min(axis=1)), N - 1 - np.maximum(0, rel.max(axis=1))
+
+
+def workspace_obligation(
+    D: Design, i: str, seed: int = 0, samples: int = SAMPLES, clock: Clock | None = None
+) -> Obligation:
+    """``agent.i.workspace``: every configuration inside the workspace has a successor inside
+    it (module docstring: exhaustive when the rows fit, else sampled; three-way)."""
+    t0 = time.perf_counter()
+    clock = clock if clock is not None else Clock(None)
+    ck = _Check(D, i, clock)
+    ti = ck.ref.translation_invariant
+    total = (
+        int(np.prod((2 * ck.N - 1).astype(object) ** (ck.A - 1)))
+        if ti
+        else int(ck.grid.n_cells) ** ck.A
     )
+    res = _exhaustive(ck, ti, total) if total <= EXACT_ROWS else None
+    if res is None:
+        res = _sampled(ck, np.random.default_rng(seed), max(2, int(samples)), total)
+    status, how, cex = res
+    return Obligation(
+        id=f"agent.{i}.workspace",
+        label="remark:post:nonempty",
+        claim=_CLAIM.format(i=i),
+        verdict=status,
+        method="exhaustive" if how.startswith("all") else "sampling",
+        detail=how,
+        counterexample=cex,
+        agent=i,
+        seconds=time.perf_counter() - t0,
+        premises=("bounds",),
+        budget=None if how.startswith("all") else f"{EXACT_ROWS:,} rows exhaustively",
+    )
+
+
+def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, int | None, int]:
+    """(open rows, a blocking row or None, rows cleared) after a tight second pass over the
+    rows the first does not clear (``redo(idx)`` integrates them again)."""
+    ok = ck.has_successor(rows)
+    todo = np.flatnonzero(~ok)
+    for k in ck.candidates(rows, todo)[:CONFIRM]:
+        if ck.blocks(rows, int(k)):
+            return todo, int(k), int(np.count_nonzero(ok))
+    if len(todo):
+        d, e = redo(todo)
+        rows.delta[todo], rows.eps[todo] = d, e
+        ok = ck.has_successor(rows)
+        todo = todo[~ok[todo]]
+        for k in ck.candidates(rows, todo)[:CONFIRM]:
+            if ck.blocks(rows, int(k)):
+                return todo, int(k), int(np.count_nonzero(ok))
+    return todo, None, int(np.count_nonzero(ok))
+
+
+def _exhaustive(ck: _Check, ti: bool, total: int):
+    """Every row, in growing chunks; None when the budget would not cover them all (then
+    the sampled check runs in what is left)."""
+    done = cleared = opened = 0
+    chunk, t0 = 64, time.perf_counter()
+    first_open = None
+    while done < total:
+        if ck.clock.expired():
+            return None
+        ck.clock.note(f"workspace check of agent {ck.i}: {done:,} of {total:,} rows")
+        stop = min(total, done + chunk)
+        if ti:
+            rel = _patterns(ck.N, ck.A, done, stop)
+            lo, hi = _own_boxes(rel, ck.N)
+            keep = np.all(lo <= hi, axis=1)  # patterns some configuration has
+            rel, lo, hi = rel[keep], lo[keep], hi[keep]
+        else:
+            flat = np.arange(done, stop)
+            members = np.stack(np.unravel_index(flat, (ck.grid.n_cells,) * ck.A), axis=-1)
+            rel = ck.grid.unravel(members)
+            lo = hi = rel[:, 0, :]
+        if len(rel):
+            d, e = ck.integrate(rel, ti, None)
+            rows = _Rows(lo, hi, d, e, ti)
+            todo, block, ok = _decide(ck, rows, lambda k, r=rel: ck.integrate(r[k], ti, TIGHT_TOL))
+            cleared += ok
+            if block is not None:
+                cex = _cex(ck, rows, block, rel)
+                how = f"a blocking configuration after {done + len(rel):,} of {total:,} rows"
+                return Status.REFUTED, how, cex
+            if len(todo) and first_open is None:
+                first_open = ck.configuration(rows, int(todo[0]), rel)
+            opened += len(todo)
+        done = stop
+        rate = (time.perf_counter() - t0) / done
+        if rate * (total - done) > ck.clock.remaining():
+            return None
+        chunk = min(chunk * 2, 20_000)
+    what = "offset patterns" if ti else "configurations"
+    if opened:
+        return (
+            Status.UNKNOWN,
+            f"all {total:,} {what}: {opened:,} undecided (Post empty under the proven "
+            f"margin even at tol = {TIGHT_TOL:g}, yet not provably outside the workspace)",
+            {"configuration": first_open, "undecided": opened},
+        )
+    return Status.PROVED, f"all {total:,} {what}: every one has a successor inside W", None
+
+
+def _cex(ck: _Check, rows: _Rows, k: int, rel: np.ndarray) -> dict:
+    return {
+        "configuration": ck.configuration(rows, k, rel),
+        "center_offset" if rows.relative else "center": rows.delta[k].tolist(),
+        "eps": float(rows.eps[k]),
+        "r": str(ck.r_hi),
+        "reason": "dist(center, W) > r_i + eps (exact): no cell of W meets B(chi_i(dt), r_i)",
+    }
+
+
+def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
+    """Boundary-layer and random own cells, members near and anywhere: refuted or passed."""
+    cfg = _sample_configurations(ck, rng, S)
+    done, opened = 0, 0
+    chunk = 64
+    while done < len(cfg):
+        if ck.clock.expired():
+            break
+        ck.clock.note(f"sampled workspace check of agent {ck.i}: {done:,} of {len(cfg):,}")
+        part = cfg[done : done + chunk]
+        d, e = ck.integrate(part, False, None)
+        rows = _Rows(part[:, 0, :], part[:, 0, :], d, e, False)
+        todo, block, _ = _decide(ck, rows, lambda k, p=part: ck.integrate(p[k], False, TIGHT_TOL))
+        if block is not None:
+            return (
+                Status.REFUTED,
+                "a blocking configuration found by sampling",
+                _cex(ck, rows, block, part),
+            )
+        opened += len(todo)
+        done += len(part)
+        chunk = min(chunk * 2, 2_000)
+    bound = f"{total:,} rows > {EXACT_ROWS:,}" if total > EXACT_ROWS else "the time budget"
+    how = (
+        f"sampled {done:,} of {len(cfg):,} configurations (own cells on the boundary layer "
+        f"and anywhere; exhaustive check beyond its bound: {bound}); no blocking found"
+    )
+    if opened or done == 0:
+        return Status.UNKNOWN, how + f"; {opened:,} undecided" if opened else how, None
+    return Status.PASSED, how, None
+
+
+def _sample_configurations(ck: _Check, rng: np.random.Generator, S: int) -> np.ndarray:
+    N, n, A = ck.N, ck.n, ck.A
+    own = rng.integers(0, N, size=(S, n))
+    half = S // 2
+    axis = rng.integers(0, n, size=half)
+    own[np.arange(half), axis] = rng.integers(0, 2, size=half) * (N[axis] - 1)
+    reach = np.maximum(1, np.ceil(float(ck.D.bounds.M) * float(ck.D.dt) / ck.h)).astype(np.int64)
+    near = np.clip(own[:, None, :] + rng.integers(-reach, reach + 1, size=(S, A, n)), 0, N - 1)
+    anywhere = rng.integers(0, N, size=(S, A, n))
+    pick = rng.random((S, A, 1)) < 0.5
+    cfg = np.where(pick, near, anywhere)
+    cfg[:, 0, :] = own
+    return cfg
