@@ -27,6 +27,7 @@ Examples
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -36,6 +37,8 @@ from ..core.status import ExitCode, Status, exit_code_for
 from ..spec.model import Spec
 from ..theory.design import AgentDesign, Design, design
 from ..theory.times import g_sign
+from .budget import Clock, not_checked
+from .by_class import lookup, reference_checks
 from .consistency import corollary_control, hm_obligation, optimal_control, theorem_control
 from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
 from .premises import bounds_obligations, class_bounds_obligations
@@ -45,10 +48,6 @@ __all__ = ["Certificate", "verify", "CLASS_AGENTS"]
 
 #: above this many agents (and always for a ``[network]`` spec) verify checks once per class
 CLASS_AGENTS = 1000
-#: by class: how many class representatives (largest classes first) the falsifier and the
-#: workspace check simulate, and the workspace check's configurations per representative
-SAMPLE_REPRESENTATIVES = 4
-SAMPLE_CONFIGURATIONS = 200
 
 
 @dataclass
@@ -58,7 +57,9 @@ class Certificate:
     design: Design
     obligations: list[Obligation] = field(default_factory=list)
     classes: Any = None  # symabs.model.agent_classes.AgentClasses
-    by_class: bool = False  # obligations checked once per class (representatives only)
+    by_class: bool = False  # obligations checked once per class (symabs.certify.by_class)
+    reference: Any = None  # symabs.certify.by_class.ReferenceClasses (by class)
+    time_budget: float | None = None  # the total budget in seconds (None: unbounded)
 
     @property
     def ok(self) -> bool:
@@ -71,8 +72,9 @@ class Certificate:
         return exit_code_for(o.status for o in self.obligations)
 
     def obligation(self, oid: str) -> Obligation:
-        """The obligation with id ``oid``."""
-        return next(o for o in self.obligations if o.id == oid)
+        """The obligation with id ``oid``; by class, the one that decides a per-agent id
+        such as ``agent.7.workspace`` (:func:`symabs.certify.by_class.lookup`)."""
+        return lookup(self, oid)
 
     def to_json(self) -> dict[str, Any]:
         """The report of ``symabs verify --json``."""
@@ -98,6 +100,8 @@ class Certificate:
             "agents": self._agents_json(),
             "mode": "classes" if self.by_class else "agents",
             "classes": self.classes.to_json() if self.classes is not None else None,
+            "reference_classes": self.reference.to_json() if self.reference is not None else None,
+            "time_budget_s": self.time_budget,
             "obligations": [o.to_json() for o in self.obligations],
             "summary": {s.value: sum(o.status is s for o in self.obligations) for s in Status},
         }
@@ -120,6 +124,8 @@ def verify(
     steps: int = 16,
     by_class: bool | None = None,
     derived: Design | None = None,
+    time_budget: float | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> Certificate:
     """Prove or refute every obligation behind the spec's parameter set.
 
@@ -129,106 +135,91 @@ def verify(
     width : enclosure width of t* and t_bar (time:tstar, time:tbar).
     falsify : run the adversarial simulation (conditionCC) per agent.
     seed, samples, steps : the falsifier's seed, configurations per agent and RK4 steps.
-    by_class : check the per-agent obligations once per equivalence class
-        (:mod:`symabs.model.agent_classes`) on its representative; the falsifier and the workspace
-        check run on the representatives only (a sample, reported as such).  Default: for
+    by_class : check the exact per-agent obligations once per class and the falsifier and
+        the workspace check once per reference IVP up to renaming
+        (:mod:`symabs.certify.by_class`; the same verdicts as per agent).  Default: for
         ``[network]`` specs and above :data:`CLASS_AGENTS` agents.
     derived : the design of ``spec`` when the caller has it already (same width).
+    time_budget : seconds for the whole run (None: unbounded); what is left when it is
+        spent is reported unknown with the budget (:mod:`symabs.certify.budget`).
+    progress : called with a line of progress after the first few seconds.
 
     Returns
     -------
     Certificate
         The design and its obligations, statuses resolved against their premises.
     """
+    clock = Clock(time_budget, progress)
     D = derived if derived is not None and derived.spec is spec else design(spec, width)
     classes = D.classes()
     if by_class is None:
         by_class = spec.network is not None or len(spec.agents) > CLASS_AGENTS
+    sim = dict(seed=seed, samples=samples, steps=steps)
     if by_class:
-        sim = dict(seed=seed, samples=samples, steps=steps)
-        return _verify_by_class(D, classes, falsify, sim)
+        cert = _verify_by_class(D, classes, falsify, sim, clock)
+    else:
+        cert = _verify_per_agent(D, classes, falsify, sim, clock)
+    cert.time_budget = time_budget
+    return cert
+
+
+def _verify_per_agent(D: Design, classes: Any, falsify: bool, sim: dict, clock: Clock):
+    from .falsifier import falsify as run_falsifier
+
+    spec = D.spec
     out: list[Obligation] = []
-    out += bounds_obligations(D, seed=seed)
+    out += bounds_obligations(D, seed=sim["seed"])
     hyps = _hypotheses(D)
     out += hyps
     out += _timing(D)
     out += _intervals(D)
     premises = ("bounds", *(o.id for o in hyps))
     for i, a in D.agents.items():
+        if clock.expired():
+            out.append(not_checked(clock, f"agent.{i}.planning", "planning:condition", "", agent=i))
+            continue
+        clock.note(f"agent {i}")
         out += _agent_obligations(D, i, a, premises)
     dynamics = all(ag.dynamics is not None for ag in spec.agents.values())
-    if falsify and D.grid is not None and dynamics:
-        from .falsifier import falsify as run_falsifier
-
-        out += [run_falsifier(D, i, seed=seed, samples=samples, steps=steps) for i in D.agents]
     if D.grid is not None and dynamics:
-        out += [workspace_obligation(D, i, seed=seed) for i in D.agents]
+        for i in D.agents if falsify else ():
+            if clock.expired():
+                out.append(not_checked(clock, f"agent.{i}.falsifier", "conditionCC", "", agent=i))
+            else:
+                clock.note(f"falsifier of agent {i}")
+                out.append(run_falsifier(D, i, **sim))
+        for i in D.agents:
+            out.append(workspace_obligation(D, i, seed=sim["seed"], clock=clock))
     return Certificate(D, resolve(out), classes)
 
 
-def _verify_by_class(D: Design, classes: Any, falsify: bool, sim: dict) -> Certificate:
+def _verify_by_class(D: Design, classes: Any, falsify: bool, sim: dict, clock: Clock):
     """verify once per class of :mod:`symabs.model.agent_classes` (network scale).
 
     The exact obligations of a class's representative hold for every member: they read the
-    agent only through the class key.  The falsifier and the workspace check depend on the
-    whole m-neighbourhood, so they run on each representative's sub-network
-    (:func:`symabs.model.agent_classes.local_spec`, radius m + 1) as a sample; ``network.sample``
-    says so and is passed at best."""
+    agent only through the class key.  The falsifier and the workspace check read the whole
+    reference IVP: they run on every reference class (:mod:`symabs.certify.by_class`)."""
     out: list[Obligation] = class_bounds_obligations(D, classes, seed=sim["seed"])
     hyps = _hypotheses(D)
     out += hyps + _timing(D) + _intervals(D)
     premises = ("bounds", *(o.id for o in hyps))
     for c in range(classes.n_classes):
         i = classes.representative(c)
+        if clock.expired():
+            out.append(not_checked(clock, f"agent.{i}.planning", "planning:condition", "", agent=i))
+            continue
         got = _agent_obligations(D, i, D.agents[i], premises)
         for o in got:
             o.detail += f" [checked once for class {c}: {classes.size(c):,} agents]"
         out += got
-    out += _sampled(D, classes, falsify, sim)
-    return Certificate(D, resolve(out), classes, by_class=True)
-
-
-def _sampled(D: Design, classes: Any, falsify: bool, sim: dict) -> list[Obligation]:
-    import dataclasses
-
-    from ..model.agent_classes import local_spec
-
-    if D.grid is None:
-        return []
-    by_size = sorted(range(classes.n_classes), key=lambda c: -classes.size(c))
-    reps = [classes.representative(c) for c in by_size]
-    out, t0, done = [], time.perf_counter(), 0
-    for i in reps[:SAMPLE_REPRESENTATIVES]:
-        done += 1
-        sub = local_spec(D.spec, i, D.spec.design.m + 1)
-        if any(a.dynamics is None for a in sub.agents.values()):
-            continue
-        Dl = dataclasses.replace(D, spec=sub)
-        if falsify:
-            from .falsifier import falsify as run_falsifier
-
-            out.append(run_falsifier(Dl, i, **sim))
-        out.append(workspace_obligation(Dl, i, seed=sim["seed"], samples=SAMPLE_CONFIGURATIONS))
-    n = len(D.agents)
-    covered = sum(classes.size(c) for c in by_size[:done])
-    out.append(
-        Obligation(
-            "network.sample",
-            "conditionCC",
-            f"the adversarial simulation and the workspace check ({SAMPLE_CONFIGURATIONS} "
-            f"configurations each), run on {done} of the {len(reps)} class representatives "
-            f"({done:,} of {n:,} agents; their classes hold {covered:,}), find no violation",
-            Status.PASSED,
-            "sample",
-            None,
-            "a sample: the other agents of each class share its exact obligations, not its "
-            "m-neighbourhood, and are not simulated",
-            premises=tuple(o.id for o in out),
-            budget=f"{SAMPLE_REPRESENTATIVES} representatives, largest classes first",
-        )
-    )
-    out[-1].seconds = time.perf_counter() - t0
-    return out
+    ref = None
+    spec = D.spec
+    if D.grid is not None and (
+        spec.network is not None or all(a.dynamics is not None for a in spec.agents.values())
+    ):
+        more, ref = reference_checks(D, classes, falsify=falsify, sim=sim, clock=clock)
+        out += more
+    return Certificate(D, resolve(out), classes, by_class=True, reference=ref)
 
 
 def _hypotheses(D: Design) -> list[Obligation]:

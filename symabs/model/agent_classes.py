@@ -38,7 +38,14 @@ import numpy as np
 from ..spec.model import Spec
 from .neighbors import all_layers
 
-__all__ = ["AgentClasses", "agent_classes", "csr_of", "zero_deviation_vector"]
+__all__ = [
+    "AgentClasses",
+    "agent_classes",
+    "csr_of",
+    "zero_deviation_vector",
+    "local_spec",
+    "reference_signature",
+]
 
 _POS = re.compile(r"\bx([A-Za-z0-9_]+)\b")
 
@@ -223,3 +230,42 @@ def local_spec(spec: Spec, agent: str, radius: int) -> Spec:
             zero = parse_expression("0*x" + aid, dim, {}, {aid})
             agents[aid] = Agent(aid, nb, zero, ())
     return dataclasses.replace(spec, agents=agents, network=None)
+
+
+def reference_signature(spec: Spec, agent: str, m: int) -> tuple[tuple, Spec]:
+    """The reference IVP of ``agent`` (Definition 3.4) up to renaming, and the sub-network
+    :func:`local_spec` (radius m + 1) it was read from.
+
+    The signature lists, per member in the order of the m-neighbour set
+    (mneighbor:set:ordering), whether it moves (its f_l enters the IVP) and, for a moving
+    member, its dynamics text with every agent replaced by its position in the order and
+    its neighbours' positions.  Two agents with equal signatures (and equal
+    :func:`agent_classes` keys) integrate the same IVP from the same offsets, hence the
+    same chi_i(dt) and margins on every configuration: the falsifier and the workspace
+    check (``agent.i.falsifier``, ``agent.i.workspace``) give them the same verdict.
+
+    Examples
+    --------
+    >>> from symabs.spec.parse import load_spec
+    >>> spec = load_spec("examples/paper_section6.toml")
+    >>> reference_signature(spec, "1", 2)[0] == reference_signature(spec, "3", 2)[0]
+    True
+    >>> reference_signature(spec, "1", 2)[0] == reference_signature(spec, "4", 2)[0]
+    False
+    """
+    from .trajectories import ReferenceSystem
+
+    sub = local_spec(spec, agent, m + 1)
+    ref = ReferenceSystem.build(sub, agent, m)
+    pos = {a: k for k, a in enumerate(ref.order)}
+
+    def canon(a: str) -> str:
+        e = ref.dyn.exprs[a]
+        text = e.text if e is not None else "<no dynamics>"
+        return _POS.sub(lambda mt: f"x@{pos.get(mt.group(1), '?' + mt.group(1))}", text)
+
+    members = tuple(
+        (canon(a), tuple(pos.get(j, -1) for j in ref.dyn.neighbors[a])) if mv else ("frozen",)
+        for a, mv in zip(ref.order, ref.moving, strict=True)
+    )
+    return members, sub
