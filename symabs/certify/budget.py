@@ -29,7 +29,7 @@ from .obligations import Obligation
 __all__ = ["Clock", "not_checked", "TIME_BUDGET_S", "PROGRESS_AFTER_S"]
 
 #: The default total budget of ``symabs verify`` in seconds (``--time-budget``).
-TIME_BUDGET_S = 8.0
+TIME_BUDGET_S = 6.0
 #: Progress lines start after this many seconds, then follow at most once per this period.
 PROGRESS_AFTER_S = 3.0
 

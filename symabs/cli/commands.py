@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ..certify.budget import TIME_BUDGET_S
 from ..core.errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent, agents_named
 from .output import Progress, json_text
 from .output import print_json as _print_json
@@ -232,8 +233,8 @@ def _by_class(spec: Any, args: argparse.Namespace) -> bool:
 def _verify_spec(spec: Any, args: argparse.Namespace) -> tuple[Any, bool, Any]:
     """The spec verify runs on and whether the falsifier runs, after the budgets: without a
     usable grid (no workspace, or L_F dt beyond the integrator) the grid-based obligations
-    are skipped, with a note on stderr.  By class, the per-agent work is a time-bounded
-    sample of representatives (``network.sample``) and needs no budget of its own."""
+    are skipped, with a note on stderr.  By class, the per-agent work is bounded by the
+    total time budget (``--time-budget``; ``network.unchecked`` names what it left)."""
     from ..theory.design import design
 
     spec.require("bounds", "design")
@@ -270,6 +271,8 @@ def cmd_verify(args: argparse.Namespace) -> int:
         steps=args.steps,
         by_class=_by_class(spec, args),
         derived=D,
+        time_budget=args.time_budget,
+        progress=None if args.quiet else _say,
     )
     if getattr(cert.design, "grid_note", ""):
         _say(f"no grid ({cert.design.grid_note}): the obligations that need it stay unknown")
@@ -647,6 +650,17 @@ def _seed(text: str) -> int:
     return v
 
 
+def _time_budget(text: str) -> float | None:
+    """``verify --time-budget``: seconds in [0, 10^6] (0: no limit)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, e.g. 30; got {text!r}") from None
+    if not 0 <= v <= 1e6:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1e6] seconds (0: no limit); got {text}")
+    return None if v == 0 else v
+
+
 def _budget_flag(q: argparse.ArgumentParser) -> None:
     q.add_argument(
         "--budget",
@@ -677,6 +691,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "obligations (default for [network] specs and above 1000 agents)",
     )
     how.add_argument("--per-agent", action="store_true", help="check every agent on its own")
+    q.add_argument(
+        "--time-budget",
+        type=_time_budget,
+        default=TIME_BUDGET_S,
+        metavar="SECONDS",
+        help=f"total seconds for the checks (default {TIME_BUDGET_S:g}; 0: no limit); what "
+        "is left when they are spent is reported unknown (exit 3) with the budget",
+    )
+    q.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _budget_flag(q)
     q.set_defaults(func=cmd_verify)
 
