@@ -126,6 +126,7 @@ def verify(
     derived: Design | None = None,
     time_budget: float | None = None,
     progress: Callable[[str], None] | None = None,
+    clock: Clock | None = None,
 ) -> Certificate:
     """Prove or refute every obligation behind the spec's parameter set.
 
@@ -143,13 +144,15 @@ def verify(
     time_budget : seconds for the whole run (None: unbounded); what is left when it is
         spent is reported unknown with the budget (:mod:`symabs.certify.budget`).
     progress : called with a line of progress after the first few seconds.
+    clock : a running :class:`~symabs.certify.budget.Clock` to use instead of
+        ``time_budget`` and ``progress`` (the CLI starts it before parsing the spec).
 
     Returns
     -------
     Certificate
         The design and its obligations, statuses resolved against their premises.
     """
-    clock = Clock(time_budget, progress)
+    clock = clock if clock is not None else Clock(time_budget, progress)
     D = derived if derived is not None and derived.spec is spec else design(spec, width)
     classes = D.classes()
     if by_class is None:
@@ -159,7 +162,7 @@ def verify(
         cert = _verify_by_class(D, classes, falsify, sim, clock)
     else:
         cert = _verify_per_agent(D, classes, falsify, sim, clock)
-    cert.time_budget = time_budget
+    cert.time_budget = clock.seconds
     return cert
 
 

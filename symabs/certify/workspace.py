@@ -63,6 +63,8 @@ SAMPLES = 3_000
 TIGHT_TOL = 1e-11
 #: the first pass's tolerance, relative to the smallest cell side (margins matter near W only)
 COARSE_TOL = 1e-3
+FIRST_CHUNK = 8  # rows of the first chunk; later chunks aim at CHUNK_S seconds
+CHUNK_S = 0.2
 CONFIRM = 64  # candidate rows per pass tested exactly, farthest from W first
 _GUARD = 1e-9  # relative guard of the float tests that clear a row (the exact test decides)
 _CLAIM = "agent {i}: every configuration inside the workspace has a successor cell inside it"
@@ -279,7 +281,7 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
     """Every row, in growing chunks; None when the budget would not cover them all (then
     the sampled check runs in what is left)."""
     done = cleared = opened = 0
-    chunk, t0 = 64, time.perf_counter()
+    chunk, t0 = FIRST_CHUNK, time.perf_counter()
     first_open = None
     while done < total:
         if ck.clock.expired():
@@ -312,7 +314,7 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
         rate = (time.perf_counter() - t0) / done
         if rate * (total - done) > ck.clock.remaining():
             return None
-        chunk = min(chunk * 2, 20_000)
+        chunk = _next_chunk(chunk, rate, 20_000)
     what = "offset patterns" if ti else "configurations"
     if opened:
         return (
@@ -322,6 +324,12 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
             {"configuration": first_open, "undecided": opened},
         )
     return Status.PROVED, f"all {total:,} {what}: every one has a successor inside W", None
+
+
+def _next_chunk(chunk: int, rate: float, cap: int) -> int:
+    """The next chunk: doubled while a chunk takes less than :data:`CHUNK_S` seconds at
+    ``rate`` seconds per row, so a chunk ends close to the deadline."""
+    return max(1, min(cap, chunk * 2, int(CHUNK_S / max(rate, 1e-9))))
 
 
 def _cex(ck: _Check, rows: _Rows, k: int, rel: np.ndarray) -> dict:
@@ -338,7 +346,7 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
     """Boundary-layer and random own cells, members near and anywhere: refuted or passed."""
     cfg = _sample_configurations(ck, rng, S)
     done, opened = 0, 0
-    chunk = 64
+    chunk, t0 = FIRST_CHUNK, time.perf_counter()
     while done < len(cfg):
         if ck.clock.expired():
             break
@@ -355,7 +363,7 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
             )
         opened += len(todo)
         done += len(part)
-        chunk = min(chunk * 2, 2_000)
+        chunk = _next_chunk(chunk, (time.perf_counter() - t0) / done, 2_000)
     bound = f"{total:,} rows > {EXACT_ROWS:,}" if total > EXACT_ROWS else "the time budget"
     how = (
         f"sampled {done:,} of {len(cfg):,} configurations (own cells on the boundary layer "

@@ -257,9 +257,11 @@ def _verify_spec(spec: Any, args: argparse.Namespace) -> tuple[Any, bool, Any]:
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
+    from ..certify.budget import Clock
     from ..certify.verify import verify
     from ..spec.parse import load_spec
 
+    clock = Clock(args.time_budget, None if args.quiet else _say)  # the whole command
     plot = check_plot_file("--plot", args.plot)
     spec, falsify, D = _verify_spec(load_spec(args.spec), args)
     cert = verify(
@@ -271,8 +273,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
         steps=args.steps,
         by_class=_by_class(spec, args),
         derived=D,
-        time_budget=args.time_budget,
-        progress=None if args.quiet else _say,
+        clock=clock,
     )
     if getattr(cert.design, "grid_note", ""):
         _say(f"no grid ({cert.design.grid_note}): the obligations that need it stay unknown")
