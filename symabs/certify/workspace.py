@@ -258,23 +258,22 @@ def workspace_obligation(
     )
 
 
-def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, int | None, int]:
-    """(open rows, a blocking row or None, rows cleared) after a tight second pass over the
-    rows the first does not clear (``redo(idx)`` integrates them again)."""
+def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
+    """(open rows, blocking rows, rows cleared) after a tight second pass over the rows the
+    first does not clear (``redo(idx)`` integrates them again); the blocking rows are those
+    of the first pass that finds any, proved exactly (at most :data:`CONFIRM`)."""
     ok = ck.has_successor(rows)
     todo = np.flatnonzero(~ok)
-    for k in ck.candidates(rows, todo)[:CONFIRM]:
-        if ck.blocks(rows, int(k)):
-            return todo, int(k), int(np.count_nonzero(ok))
-    if len(todo):
-        d, e = redo(todo)
-        rows.delta[todo], rows.eps[todo] = d, e
-        ok = ck.has_successor(rows)
-        todo = todo[~ok[todo]]
-        for k in ck.candidates(rows, todo)[:CONFIRM]:
-            if ck.blocks(rows, int(k)):
-                return todo, int(k), int(np.count_nonzero(ok))
-    return todo, None, int(np.count_nonzero(ok))
+    for second in (False, True):
+        if second and len(todo):
+            d, e = redo(todo)
+            rows.delta[todo], rows.eps[todo] = d, e
+            ok = ck.has_successor(rows)
+            todo = todo[~ok[todo]]
+        block = [int(k) for k in ck.candidates(rows, todo)[:CONFIRM] if ck.blocks(rows, int(k))]
+        if block or not len(todo):
+            break
+    return todo, block, int(np.count_nonzero(ok))
 
 
 def _exhaustive(ck: _Check, ti: bool, total: int):
@@ -303,7 +302,7 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
             rows = _Rows(lo, hi, d, e, ti)
             todo, block, ok = _decide(ck, rows, lambda k, r=rel: ck.integrate(r[k], ti, TIGHT_TOL))
             cleared += ok
-            if block is not None:
+            if block:
                 cex = _cex(ck, rows, block, rel)
                 how = f"a blocking configuration after {done + len(rel):,} of {total:,} rows"
                 return Status.REFUTED, how, cex
@@ -311,9 +310,10 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
                 first_open = ck.configuration(rows, int(todo[0]), rel)
             opened += len(todo)
         done = stop
-        rate = (time.perf_counter() - t0) / done
-        if rate * (total - done) > ck.clock.remaining():
-            return None
+        spent = time.perf_counter() - t0
+        rate = spent / done
+        if spent > 0.5 and rate * (total - done) > ck.clock.remaining():
+            return None  # the rest would outlast the budget: sample in what is left
         chunk = _next_chunk(chunk, rate, 20_000)
     what = "offset patterns" if ti else "configurations"
     if opened:
@@ -332,8 +332,11 @@ def _next_chunk(chunk: int, rate: float, cap: int) -> int:
     return max(1, min(cap, chunk * 2, int(CHUNK_S / max(rate, 1e-9))))
 
 
-def _cex(ck: _Check, rows: _Rows, k: int, rel: np.ndarray) -> dict:
+def _cex(ck: _Check, rows: _Rows, block: list[int], rel: np.ndarray) -> dict:
+    k = block[0]
     return {
+        "blocking": len(block),
+        "blocking_note": f"rows proved blocking in the chunk of the first (at most {CONFIRM})",
         "configuration": ck.configuration(rows, k, rel),
         "center_offset" if rows.relative else "center": rows.delta[k].tolist(),
         "eps": float(rows.eps[k]),
@@ -355,7 +358,7 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
         d, e = ck.integrate(part, False, None)
         rows = _Rows(part[:, 0, :], part[:, 0, :], d, e, False)
         todo, block, _ = _decide(ck, rows, lambda k, p=part: ck.integrate(p[k], False, TIGHT_TOL))
-        if block is not None:
+        if block:
             return (
                 Status.REFUTED,
                 "a blocking configuration found by sampling",
