@@ -155,6 +155,7 @@ def test_section6_classes() -> None:
     assert [c.members(k) for k in range(c.n_classes)] == [["1", "3", "4"], ["2"]]
 
 
+@pytest.mark.slow  # every agent's workspace check, twice (issue 24: none sampled away)
 def test_verify_by_class_agrees_with_per_agent(tmp_path) -> None:
     """Every agent's per-agent status equals its class representative's (the oracle is the
     per-agent verify of the same spec)."""
@@ -194,13 +195,14 @@ def test_cli_generate_and_verify(tmp_path) -> None:
     code, so, err = cli("generate", "rgg", "--agents", "1500", "--m", "2", "--out", str(out))
     assert code == 0, err
     assert out.exists() and out.with_suffix(".npz").exists()
-    code, so, err = cli("verify", str(out), "--json")
-    assert code == 0, err
+    code, so, err = cli("verify", str(out), "--json", "--time-budget", "3")
+    assert code == 3, err  # 1,500 reference IVPs: what 3 s leave is network.unchecked
     import json
 
     js = json.loads(so)
-    assert js["mode"] == "classes" and js["ok"]
-    assert any(o["id"] == "network.sample" and o["status"] == "passed" for o in js["obligations"])
+    assert js["mode"] == "classes" and not js["ok"]
+    assert [o["status"] for o in js["obligations"] if o["id"] == "network.unchecked"] == ["unknown"]
+    assert js["reference_classes"]["agents_unchecked"] > 0
     code, so, err = cli("verify", str(out), "--per-agent")
     assert code == 2 and "--per-agent" in err
 

@@ -50,7 +50,7 @@ __all__ = ["ReferenceClasses", "reference_checks", "lookup", "REFERENCE_KINDS"]
 
 #: the per-agent obligations keyed on the reference IVP (the others: on the class key)
 REFERENCE_KINDS = ("falsifier", "workspace")
-_AGENT_ID = re.compile(r"(agent|bounds)\.(.+)\.([A-Za-z0-9_]+)")
+_AGENT_ID = re.compile(r"(agent|bounds)\.([A-Za-z0-9_]+)\.(.+)")
 
 
 @dataclass
@@ -156,7 +156,7 @@ def lookup(cert: Any, oid: str) -> Obligation:
     what, i, kind = mt.groups()
     classes = cert.classes
     k = classes.ids.index(i)
-    if what == "agent" and kind in REFERENCE_KINDS and cert.reference is not None:
+    if what == "agent" and kind in REFERENCE_KINDS:
         rep = cert.reference.representative_of(k)
         return by_id[f"agent.{rep}.{kind}" if rep is not None else "network.unchecked"]
     c = int(classes.labels[k])
