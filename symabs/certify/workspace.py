@@ -240,6 +240,7 @@ def workspace_obligation(
         else int(ck.grid.n_cells) ** ck.A
     )
     res = _exhaustive(ck, ti, total) if total <= EXACT_ROWS else None
+    exhaustive = res is not None
     if res is None:
         res = _sampled(ck, np.random.default_rng(seed), max(2, int(samples)), total)
     status, how, cex = res
@@ -248,13 +249,13 @@ def workspace_obligation(
         label="remark:post:nonempty",
         claim=_CLAIM.format(i=i),
         verdict=status,
-        method="exhaustive" if how.startswith("all") else "sampling",
+        method="exhaustive" if exhaustive else "sampling",
         detail=how,
         counterexample=cex,
         agent=i,
         seconds=time.perf_counter() - t0,
         premises=("bounds",),
-        budget=None if how.startswith("all") else f"{EXACT_ROWS:,} rows exhaustively",
+        budget=None if exhaustive else f"{EXACT_ROWS:,} rows exhaustively, or the time budget",
     )
 
 
