@@ -102,8 +102,9 @@ class PostResult:
     center: list[float]
     radius: float
     r_lower: Fraction
-    eps: float
+    eps: float  # bounds |center - chi_i(dt)| (composed)
     dropped: int
+    rule_eps: float | None = None  # the margin the rule used (the pattern's, x_G exact)
 
     @property
     def well_posed(self) -> bool:
@@ -121,6 +122,7 @@ class PostResult:
             "rule": "meets B(center, radius)" if self.radius > 0 else "contains B(center, -radius)",
             "r": fraction_str(self.r_lower),
             "eps": self.eps,
+            "rule_eps": self.eps if self.rule_eps is None else self.rule_eps,
             "dropped_outside_workspace": self.dropped,
             "well_posed": self.well_posed,
         }
@@ -428,25 +430,31 @@ class AgentAbstraction:
         ctr, eps = self.endpoints(cfg)
         succ, dropped = self.posts(cfg)
         succ, dropped = succ[0], int(dropped[0])
+        rule_eps = eps
         if self.use_patterns:  # the rule's margin is the pattern's (x_G is exact there)
-            ctr, eps = self._shown_pair(cfg, succ, dropped)
+            ctr, eps, rule_eps = self._shown_pair(cfg, succ, dropped)
         return PostResult(
             self.agent,
             self.order,
             tuple(tuple(int(k) for k in c) for c in cells),
             succ,
             ctr[0].tolist(),
-            float(self.radius_for([eps[0]])[0]),
+            float(self.radius_for([rule_eps[0]])[0]),
             self.r_lower,
             float(eps[0]),
             dropped,
+            float(rule_eps[0]),
         )
 
     def _shown_pair(self, cfg: np.ndarray, succ: list, dropped: int):
         """The centre and margin :meth:`post` shows for a configuration whose successors
         ``succ`` come from the stored pair of its pattern: the tight tier's pair when its
         rule selects exactly the same cells (then it is as true a description of Post and
-        its margin is the smallest), else the stored pair."""
+        its margin is the smallest), else the stored pair.  Returns (centre, eps, rule eps):
+        eps is the composed bound of |centre - chi_i(dt)| (the pattern's margin plus the
+        rounding of x_G and of the sum, :func:`symabs.rigorous.lattice.offset_endpoints`);
+        the rule eps is the pattern's margin, relative to the exact x_G, that selected the
+        cells (issue 24 item 4)."""
         rel = cfg - cfg[:, :1, :]
         key = rel[0].tobytes()
         if key not in self._tight:
@@ -458,9 +466,11 @@ class AgentAbstraction:
             rc.cols + own[:, None, :-1], rc.k0 + own[:, -1:], rc.k1 + own[:, -1:], self.grid.counts
         )
         if bc.cells_per_row()[0] == succ and int(bc.totals()[1][0]) == dropped:
-            return self._compose(own, d, e)[0], e
+            ctr, composed = self._compose(own, d, e)
+            return ctr, composed, e
         d, e = self._offsets(rel)
-        return self._compose(own, d, e)[0], e
+        ctr, composed = self._compose(own, d, e)
+        return ctr, composed, e
 
     # -- full tables --------------------------------------------------------------------
     def patterns(
