@@ -63,8 +63,8 @@ SAMPLES = 3_000
 TIGHT_TOL = 1e-11
 #: the first pass's tolerance, relative to the smallest cell side (margins matter near W only)
 COARSE_TOL = 1e-3
-FIRST_CHUNK = 8  # rows of the first chunk; later chunks aim at CHUNK_S seconds
-CHUNK_S = 0.2
+FIRST_CHUNK = 32  # rows of the first chunk; later chunks grow while one takes < CHUNK_S
+CHUNK_S = 1.0
 CONFIRM = 64  # candidate rows per pass tested exactly, farthest from W first
 _GUARD = 1e-9  # relative guard of the float tests that clear a row (the exact test decides)
 _CLAIM = "agent {i}: every configuration inside the workspace has a successor cell inside it"
@@ -287,7 +287,7 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
         if ck.clock.expired():
             return None
         ck.clock.note(f"workspace check of agent {ck.i}: {done:,} of {total:,} rows")
-        stop = min(total, done + chunk)
+        stop, t_chunk = min(total, done + chunk), time.perf_counter()
         if ti:
             rel = _patterns(ck.N, ck.A, done, stop)
             lo, hi = _own_boxes(rel, ck.N)
@@ -315,7 +315,7 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
         rate = spent / done
         if spent > 0.5 and rate * (total - done) > ck.clock.remaining():
             return None  # the rest would outlast the budget: sample in what is left
-        chunk = _next_chunk(chunk, rate, 20_000)
+        chunk = _next_chunk(chunk, time.perf_counter() - t_chunk, 20_000)
     what = "offset patterns" if ti else "configurations"
     if opened:
         return (
@@ -327,10 +327,11 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
     return Status.PROVED, f"all {total:,} {what}: every one has a successor inside W", None
 
 
-def _next_chunk(chunk: int, rate: float, cap: int) -> int:
-    """The next chunk: doubled while a chunk takes less than :data:`CHUNK_S` seconds at
-    ``rate`` seconds per row, so a chunk ends close to the deadline."""
-    return max(1, min(cap, chunk * 2, int(CHUNK_S / max(rate, 1e-9))))
+def _next_chunk(chunk: int, seconds: float, cap: int) -> int:
+    """The next chunk: doubled while the last one took less than :data:`CHUNK_S` seconds
+    (the validated integration is vectorised: its cost grows slowly with the rows), so a
+    chunk ends close to the deadline; never smaller than the last."""
+    return min(cap, chunk * 2) if seconds < CHUNK_S else chunk
 
 
 def _cex(ck: _Check, rows: _Rows, block: list[int], rel: np.ndarray) -> dict:
@@ -350,12 +351,12 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
     """Boundary-layer and random own cells, members near and anywhere: refuted or passed."""
     cfg = _sample_configurations(ck, rng, S)
     done, opened = 0, 0
-    chunk, t0 = FIRST_CHUNK, time.perf_counter()
+    chunk = FIRST_CHUNK
     while done < len(cfg):
         if ck.clock.expired():
             break
         ck.clock.note(f"sampled workspace check of agent {ck.i}: {done:,} of {len(cfg):,}")
-        part = cfg[done : done + chunk]
+        part, t_chunk = cfg[done : done + chunk], time.perf_counter()
         d, e = ck.integrate(part, False, None)
         rows = _Rows(part[:, 0, :], part[:, 0, :], d, e, False)
         todo, block, _ = _decide(ck, rows, lambda k, p=part: ck.integrate(p[k], False, TIGHT_TOL))
@@ -367,7 +368,7 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
             )
         opened += len(todo)
         done += len(part)
-        chunk = _next_chunk(chunk, (time.perf_counter() - t0) / done, 2_000)
+        chunk = _next_chunk(chunk, time.perf_counter() - t_chunk, 2_000)
     bound = f"{total:,} rows > {EXACT_ROWS:,}" if total > EXACT_ROWS else "the time budget"
     how = (
         f"sampled {done:,} of {len(cfg):,} configurations (own cells on the boundary layer "
