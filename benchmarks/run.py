@@ -569,6 +569,10 @@ def main() -> None:
         bench_table4(a.quick)
     if a.case in (None, "verify"):
         bench_verify(a.quick)
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import verify_budget  # issue 24 item 5: the reproducers under the default budget
+
+        verify_budget.main(a.quick)
     if a.case in (None, "corollary"):
         bench_slow_corollary(a.quick)
     if a.case in (None, "run"):

@@ -23,7 +23,7 @@ Examples
 >>> D = design(load_spec("examples/paper_section6.toml"))
 >>> obls, ref = reference_checks(D, D.classes(), falsify=False, sim={"seed": 0})
 >>> ref.n_classes, [o.id for o in obls]
-(3, ['agent.1.workspace', 'agent.2.workspace', 'agent.4.workspace'])
+(3, ['agent.2.workspace', 'agent.1.workspace', 'agent.4.workspace'])
 >>> ref.representative_of(2)  # agent 3 has agent 1's reference IVP up to renaming
 '1'
 """
@@ -41,7 +41,7 @@ from ..core.status import Status
 from ..model.agent_classes import reference_signature
 from .budget import Clock, not_checked
 from .obligations import Obligation
-from .workspace import workspace_obligation
+from .workspace import workspace_obligation, workspace_rows
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
@@ -93,9 +93,9 @@ def reference_checks(
     clock = clock if clock is not None else Clock(None)
     ids, n, m = classes.ids, len(classes.ids), D.spec.design.m
     ref = ReferenceClasses(np.full(n, -1, dtype=np.int64))
-    out: list[Obligation] = []
     seen: dict[tuple, int] = {}
-    for k in range(n):
+    subs: list[Design] = []
+    for k in range(n):  # the reference classes, as far as the budget reaches
         if clock.expired():
             break
         i = ids[k]
@@ -107,16 +107,19 @@ def reference_checks(
             c = seen[key] = ref.n_classes
             ref.reps.append(i)
             ref.sizes.append(0)
-            Dl = dataclasses.replace(D, spec=sub)
-            if falsify:
-                out.append(
-                    run_falsifier(Dl, i, **_falsifier_args(sim))
-                    if not clock.expired()
-                    else not_checked(clock, f"agent.{i}.falsifier", "conditionCC", "", agent=i)
-                )
-            out.append(workspace_obligation(Dl, i, seed=sim["seed"], clock=clock))
+            subs.append(dataclasses.replace(D, spec=sub))
         ref.labels[k] = c
         ref.sizes[c] += 1
+    out: list[Obligation] = []
+    order = sorted(range(ref.n_classes), key=lambda c: workspace_rows(subs[c], ref.reps[c]))
+    for c in order:  # the exact workspace checks first, the smallest first
+        out.append(workspace_obligation(subs[c], ref.reps[c], seed=sim["seed"], clock=clock))
+    for c in range(ref.n_classes) if falsify else ():
+        i = ref.reps[c]
+        if clock.expired():
+            out.append(not_checked(clock, f"agent.{i}.falsifier", "conditionCC", "", agent=i))
+        else:
+            out.append(run_falsifier(subs[c], i, **_falsifier_args(sim)))
     for o in out:
         size = ref.sizes[ref.reps.index(o.agent)]
         o.detail += f" [checked once for the {size:,} agents with this reference IVP]"

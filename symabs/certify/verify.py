@@ -42,7 +42,7 @@ from .by_class import lookup, reference_checks
 from .consistency import corollary_control, hm_obligation, optimal_control, theorem_control
 from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
 from .premises import bounds_obligations, class_bounds_obligations
-from .workspace import workspace_obligation
+from .workspace import workspace_obligation, workspace_rows
 
 __all__ = ["Certificate", "verify", "CLASS_AGENTS"]
 
@@ -184,15 +184,15 @@ def _verify_per_agent(D: Design, classes: Any, falsify: bool, sim: dict, clock: 
         clock.note(f"agent {i}")
         out += _agent_obligations(D, i, a, premises)
     dynamics = all(ag.dynamics is not None for ag in spec.agents.values())
-    if D.grid is not None and dynamics:
+    if D.grid is not None and dynamics:  # the exact workspace checks first, the smallest first
+        for i in sorted(D.agents, key=lambda i: workspace_rows(D, i)):
+            out.append(workspace_obligation(D, i, seed=sim["seed"], clock=clock))
         for i in D.agents if falsify else ():
             if clock.expired():
                 out.append(not_checked(clock, f"agent.{i}.falsifier", "conditionCC", "", agent=i))
             else:
                 clock.note(f"falsifier of agent {i}")
                 out.append(run_falsifier(D, i, **sim))
-        for i in D.agents:
-            out.append(workspace_obligation(D, i, seed=sim["seed"], clock=clock))
     return Certificate(D, resolve(out), classes)
 
 

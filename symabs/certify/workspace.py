@@ -53,7 +53,7 @@ from .obligations import Obligation
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
 
-__all__ = ["workspace_obligation", "EXACT_ROWS", "SAMPLES", "TIGHT_TOL"]
+__all__ = ["workspace_obligation", "workspace_rows", "EXACT_ROWS", "SAMPLES", "TIGHT_TOL"]
 
 #: rows (offset patterns, or configurations) decided exhaustively when the time allows
 EXACT_ROWS = 200_000
@@ -234,11 +234,7 @@ def workspace_obligation(
     clock = clock if clock is not None else Clock(None)
     ck = _Check(D, i, clock)
     ti = ck.ref.translation_invariant
-    total = (
-        int(np.prod((2 * ck.N - 1).astype(object) ** (ck.A - 1)))
-        if ti
-        else int(ck.grid.n_cells) ** ck.A
-    )
+    total = _rows(ck.N, ck.A, ti)
     res = _exhaustive(ck, ti, total) if total <= EXACT_ROWS else None
     exhaustive = res is not None
     if res is None:
@@ -257,6 +253,21 @@ def workspace_obligation(
         premises=("bounds",),
         budget=None if exhaustive else f"{EXACT_ROWS:,} rows exhaustively, or the time budget",
     )
+
+
+def _rows(N: np.ndarray, A: int, ti: bool) -> int:
+    """Offset patterns (translation invariant) or configurations of A members on the grid."""
+    if ti:
+        return int(np.prod((2 * N - 1).astype(object) ** (A - 1)))
+    return int(np.prod(N.astype(object))) ** A
+
+
+def workspace_rows(D: Design, i: str) -> int:
+    """The rows :func:`workspace_obligation` decides for agent i when they fit
+    :data:`EXACT_ROWS` (verify runs the small checks first)."""
+    ref = ReferenceSystem.build(D.spec, i, D.spec.design.m)
+    N = np.array(D.grid.counts, dtype=np.int64)
+    return _rows(N, len(ref.order), ref.translation_invariant)
 
 
 def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
