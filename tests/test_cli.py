@@ -30,13 +30,23 @@ def test_verify_refuted_exit_1():
 
 
 def test_exit_code_mapping(section6_design):
-    c = Certificate(section6_design, [Obligation("a", "l", "c", "proved", "exact")])
+    c = Certificate(
+        section6_design,
+        [Obligation(id="a", label="l", claim="c", verdict="proved", method="exact")],
+    )
     assert c.exit_code == 0
-    c.obligations.append(Obligation("b", "l", "c", "unknown", "interval"))
+    c.obligations.append(
+        Obligation(id="b", label="l", claim="c", verdict="unknown", method="interval")
+    )
     assert c.exit_code == 3 and not c.ok
-    c.obligations.append(Obligation("c", "l", "c", "refuted", "exact"))
+    c.obligations.append(
+        Obligation(id="c", label="l", claim="c", verdict="refuted", method="exact")
+    )
     assert c.exit_code == 1
-    c2 = Certificate(section6_design, [Obligation("f", "l", "c", "passed", "simulation")])
+    c2 = Certificate(
+        section6_design,
+        [Obligation(id="f", label="l", claim="c", verdict="passed", method="simulation")],
+    )
     assert c2.exit_code == 0 and c2.ok
 
 

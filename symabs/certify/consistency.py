@@ -92,17 +92,17 @@ def theorem_control(D: Design, i: str) -> list[Obligation]:
     if cex is not None:  # confirmed independently, exactly, at the worse endpoint
         cex = {**wit, "z3_t": cex["t"], "confirmed_exactly": bool(Bw > v)}
     z3_obl = Obligation(
-        f"agent.{i}.control",
-        "controler:consistency",
-        f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| along "
+        id=f"agent.{i}.control",
+        label="controler:consistency",
+        claim=f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| along "
         "the Step 1 solution <= v_max",
-        st,
-        "z3",
-        margin_str(margin),
-        det,
-        cex,
-        i,
-        dur,
+        verdict=st,
+        method="z3",
+        margin=margin_str(margin),
+        detail=det,
+        counterexample=cex,
+        agent=i,
+        seconds=dur,
         premises=control_premises(i),
         budget=f"{BUDGET_S} s",
     )
@@ -178,19 +178,19 @@ def corollary_control(D: Design, i: str) -> list[Obligation]:
         margin = dec_ceil(-res.upper if res.upper < 0 else Fraction(0), 17)
     return [
         Obligation(
-            f"agent.{i}.control",
-            "controler:consistency",
-            f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| with zeta rule "
+            id=f"agent.{i}.control",
+            label="controler:consistency",
+            claim=f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| with zeta rule "
             f"'{z.rule}' <= v_max (the L2 term uses int_0^t zeta, not t zeta(t))",
-            res.status,
-            "interval",
-            margin,
-            f"branch-and-bound with monotonicity test, {res.boxes} boxes"
+            verdict=res.status,
+            method="interval",
+            margin=margin,
+            detail=f"branch-and-bound with monotonicity test, {res.boxes} boxes"
             + (f" (budget exhausted: {res.reason})" if res.reason else "")
             + f"; xi_i is {shape}",
-            cex,
-            i,
-            dur,
+            counterexample=cex,
+            agent=i,
+            seconds=dur,
             premises=control_premises(i),
             budget=f"{BUDGET_S} s, {res.max_boxes} boxes",
         )
@@ -224,19 +224,19 @@ def optimal_control(D: Design, i: str) -> list[Obligation]:
     st = Status.PROVED if ok else (Status.REFUTED if worst.a > 0 else Status.UNKNOWN)
     return [
         Obligation(
-            f"agent.{i}.control",
-            "controler:consistency",
-            f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| with the optimal "
+            id=f"agent.{i}.control",
+            label="controler:consistency",
+            claim=f"agent {i}: sup over [0, dt] of the worst-case |k_1 + k_2 + k_3| with the optimal "
             "profile <= v_max",
-            st,
-            "exact+interval",
-            dec_ceil(-frac_of_mpf(worst.b), 17) if ok else None,
-            "unsaturated pieces: bound = v_max - eta identically (the profile's ODE); saturated "
+            verdict=st,
+            method="exact+interval",
+            margin=dec_ceil(-frac_of_mpf(worst.b), 17) if ok else None,
+            detail="unsaturated pieces: bound = v_max - eta identically (the profile's ODE); saturated "
             f"piece: affine, checked at its ends; largest excess in [{float(worst.a):.6g}, "
             f"{float(worst.b):.6g}]",
-            None if st is not Status.REFUTED else {"excess": str(worst)},
-            i,
-            time.perf_counter() - t0,
+            counterexample=None if st is not Status.REFUTED else {"excess": str(worst)},
+            agent=i,
+            seconds=time.perf_counter() - t0,
             premises=control_premises(i),
         )
     ]
@@ -249,13 +249,13 @@ def hm_obligation(D: Design) -> Obligation:
     prem = ("bounds", "tbar.below_tstar", "dt.below_tbar")
     if m == 1:
         return Obligation(
-            "Hm.bound",
-            "function:Hm:bound",
-            "H_1(t) = M t <= M t",
-            Status.PROVED,
-            "exact",
-            "0",
-            "H_1 is M t",
+            id="Hm.bound",
+            label="function:Hm:bound",
+            claim="H_1(t) = M t <= M t",
+            verdict=Status.PROVED,
+            method="exact",
+            margin="0",
+            detail="H_1 is M t",
             premises=prem,
         )
     t0 = time.perf_counter()
@@ -285,16 +285,16 @@ def hm_obligation(D: Design) -> Obligation:
     if res.upper is not None:
         margin = dec_ceil(-res.upper, 17) if res.upper < 0 else "0"
     return Obligation(
-        "Hm.bound",
-        "function:Hm:bound",
-        f"H_{m}(t) <= cbar^{m - 1} M t on [0, dt] (dt < t_bar), so alpha = cbar^(m-1) "
+        id="Hm.bound",
+        label="function:Hm:bound",
+        claim=f"H_{m}(t) <= cbar^{m - 1} M t on [0, dt] (dt < t_bar), so alpha = cbar^(m-1) "
         "M t satisfies (alpha:property) via (neighbor:rt:deviation)",
-        res.status,
-        "interval",
-        margin,
-        f"series enclosure of H_m, branch-and-bound, {res.boxes} boxes"
+        verdict=res.status,
+        method="interval",
+        margin=margin,
+        detail=f"series enclosure of H_m, branch-and-bound, {res.boxes} boxes"
         + (f" (budget exhausted: {res.reason})" if res.reason else ""),
-        None if res.witness is None else {"t": fraction_str(res.witness)},
+        counterexample=None if res.witness is None else {"t": fraction_str(res.witness)},
         seconds=time.perf_counter() - t0,
         premises=prem,
         budget=f"{BUDGET_S} s, {res.max_boxes} boxes",

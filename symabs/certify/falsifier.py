@@ -222,18 +222,18 @@ def falsify(D: Design, agent: str, seed: int = 0, samples: int = 16, steps: int 
     status, cex, note = _verdict(D, agent, sc, traj, eps, t, parts, mag, v)
     S, P = sc.cfg.shape[0], len(sc.pattern)
     return Obligation(
-        f"agent.{agent}.falsifier",
-        "conditionCC",
-        f"agent {agent}: adversarial scenarios of (system:disturbances) under (feedback:ki)",
-        status,
-        "simulation",
-        f"{v - worst:.6g}" if np.isfinite(worst) else None,
-        f"{S} configurations x {P} scenarios (cell corners x boundary targets x disturbance "
+        id=f"agent.{agent}.falsifier",
+        label="conditionCC",
+        claim=f"agent {agent}: adversarial scenarios of (system:disturbances) under (feedback:ki)",
+        verdict=status,
+        method="simulation",
+        margin=f"{v - worst:.6g}" if np.isfinite(worst) else None,
+        detail=f"{S} configurations x {P} scenarios (cell corners x boundary targets x disturbance "
         f"patterns) x {steps + 1} times, closed-form Step 1 solution; largest |v_i| = "
         f"{worst:.9g} (v_max = {v:g}); reference error <= {float(np.max(eps)):.3g}; " + note,
-        cex,
-        agent,
-        time.perf_counter() - t0,
+        counterexample=cex,
+        agent=agent,
+        seconds=time.perf_counter() - t0,
     )
 
 

@@ -9,9 +9,10 @@ passed < proved).  A premise that is missing counts as unknown.
 
 Examples
 --------
->>> a = Obligation("bounds.M", "dynamics:bound", "|f| <= M", Status.PASSED, "sampling")
->>> b = Obligation("agent.1.control", "controler:consistency", "...", Status.PROVED, "z3",
-...                premises=("bounds.M",))
+>>> a = Obligation(id="bounds.M", label="dynamics:bound", claim="|f| <= M",
+...                verdict=Status.PASSED, method="sampling")
+>>> b = Obligation(id="agent.1.control", label="controler:consistency", claim="...",
+...                verdict=Status.PROVED, method="z3", premises=("bounds.M",))
 >>> [o.status.value for o in resolve([a, b])]
 ['passed', 'passed']
 >>> b.to_json()["own_status"]
@@ -32,9 +33,9 @@ from ..core.status import Status, weakest
 __all__ = ["Obligation", "resolve", "exact_obligation", "margin_str", "enclosure_str", "Status"]
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Obligation:
-    """One checked claim.
+    """One checked claim (keyword arguments only: twelve fields, most optional).
 
     Attributes
     ----------
@@ -147,14 +148,14 @@ def exact_obligation(
     ``ok=None``, unknown."""
     st = Status.from_fuzzy(ok)
     return Obligation(
-        oid,
-        label,
-        claim,
-        st,
-        "exact",
-        margin_str(margin),
-        detail,
-        (cex or {}) if st is Status.REFUTED else None,
-        agent,
+        id=oid,
+        label=label,
+        claim=claim,
+        verdict=st,
+        method="exact",
+        margin=margin_str(margin),
+        detail=detail,
+        counterexample=(cex or {}) if st is Status.REFUTED else None,
+        agent=agent,
         premises=tuple(premises),
     )

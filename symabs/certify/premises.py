@@ -73,26 +73,26 @@ def class_bounds_obligations(D: Design, classes: Any, *, seed: int = 0) -> list[
 def _conjunction(D: Design, ids: tuple[str, ...]) -> Obligation:
     src = D.constants.source
     return Obligation(
-        "bounds",
-        "dynamics:bound",
-        "every f_i satisfies (dynamics:bound), (dynamics:bound1), (dynamics:bound2) with "
+        id="bounds",
+        label="dynamics:bound",
+        claim="every f_i satisfies (dynamics:bound), (dynamics:bound1), (dynamics:bound2) with "
         f"M = {fraction_str(D.bounds.M)}, L1 = {fraction_str(D.bounds.L1)}, "
         f"L2 = {fraction_str(D.bounds.L2)}",
-        Status.PROVED,
-        "conjunction",
-        None,
-        "constants: " + ", ".join(f"{k} {v}" for k, v in src.items()),
+        verdict=Status.PROVED,
+        method="conjunction",
+        margin=None,
+        detail="constants: " + ", ".join(f"{k} {v}" for k, v in src.items()),
         premises=ids,
     )
 
 
 def _untrusted(i: str, key: str) -> Obligation:
     return Obligation(
-        f"bounds.{i}.{key}",
-        LABELS[key],
-        f"agent {i}: the constant {key} bounds f_i",
-        Status.UNKNOWN,
-        "none",
+        id=f"bounds.{i}.{key}",
+        label=LABELS[key],
+        claim=f"agent {i}: the constant {key} bounds f_i",
+        verdict=Status.UNKNOWN,
+        method="none",
         detail="the spec gives no dynamics for this agent: the constant is taken on trust",
         agent=i,
     )
@@ -133,28 +133,28 @@ def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) ->
     oid, label = f"bounds.{i}.{key}", LABELS[key]
     if _at_most(cert, value):
         return Obligation(
-            oid,
-            label,
-            claim,
-            Status.PROVED,
-            "calculus",
-            margin_str(value - cert),
-            f"certified {key}_i = {margin_str(cert)} by the bound-and-Lipschitz calculus "
+            id=oid,
+            label=label,
+            claim=claim,
+            verdict=Status.PROVED,
+            method="calculus",
+            margin=margin_str(value - cert),
+            detail=f"certified {key}_i = {margin_str(cert)} by the bound-and-Lipschitz calculus "
             "(docs/bounds-calculus.md)",
             agent=i,
         )
     if cex is not None:
         return Obligation(
-            oid,
-            label,
-            claim,
-            Status.REFUTED,
-            "search+interval",
-            None,
-            "adversarial search; the violation is confirmed by interval evaluation"
+            id=oid,
+            label=label,
+            claim=claim,
+            verdict=Status.REFUTED,
+            method="search+interval",
+            margin=None,
+            detail="adversarial search; the violation is confirmed by interval evaluation"
             + ("" if cert is None else f"; certified {key}_i = {margin_str(cert)}"),
-            cex,
-            i,
+            counterexample=cex,
+            agent=i,
         )
     why = reason or (
         f"the calculus certifies only {key}_i <= {margin_str(cert)} > {fraction_str(value)}"
@@ -162,13 +162,13 @@ def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) ->
         else "the calculus cannot bound it"
     )
     return Obligation(
-        oid,
-        label,
-        claim,
-        Status.UNKNOWN,
-        "calculus",
-        None,
-        f"{why}; no violation found by the adversarial search",
+        id=oid,
+        label=label,
+        claim=claim,
+        verdict=Status.UNKNOWN,
+        method="calculus",
+        margin=None,
+        detail=f"{why}; no violation found by the adversarial search",
         agent=i,
     )
 

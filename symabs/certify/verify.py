@@ -283,11 +283,11 @@ def _hypotheses(D: Design) -> list[Obligation]:
 def _reference_points(D: Design) -> Obligation:
     if D.grid is None:
         return Obligation(
-            "cells.reference_points",
-            "reference:points",
-            "reference points within d_max/2 of their cells",
-            Status.UNKNOWN,
-            "exact",
+            id="cells.reference_points",
+            label="reference:points",
+            claim="reference points within d_max/2 of their cells",
+            verdict=Status.UNKNOWN,
+            method="exact",
             detail=D.grid_note or "the spec has no [system] workspace, so there is no grid",
         )
     diam2 = D.grid.diameter_sq()
@@ -312,13 +312,13 @@ def _timing(D: Design) -> list[Obligation]:
     ok = tbar.lo > 0 and tbar.hi < ts.lo
     out = [
         Obligation(
-            "tbar.below_tstar",
-            "tbar:vs:tstar",
-            "0 < t_bar < t*",
-            Status.PROVED if ok else Status.UNKNOWN,
-            "interval",
-            dec_floor(ts.lo - tbar.hi, 17),
-            f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}",
+            id="tbar.below_tstar",
+            label="tbar:vs:tstar",
+            claim="0 < t_bar < t*",
+            verdict=Status.PROVED if ok else Status.UNKNOWN,
+            method="interval",
+            margin=dec_floor(ts.lo - tbar.hi, 17),
+            detail=f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}",
             premises=("bounds",),
         )
     ]
@@ -327,14 +327,16 @@ def _timing(D: Design) -> list[Obligation]:
     st = {-1: Status.PROVED, 1: Status.REFUTED, None: Status.UNKNOWN}[sg]
     out.append(
         Obligation(
-            "dt.below_tbar",
-            "time:tbar",
-            "dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
-            st,
-            "interval",
-            dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
-            f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
-            None if sg != 1 else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
+            id="dt.below_tbar",
+            label="time:tbar",
+            claim="dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
+            verdict=st,
+            method="interval",
+            margin=dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
+            detail=f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
+            counterexample=None
+            if sg != 1
+            else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
             seconds=time.perf_counter() - t0,
             premises=("bounds",),
         )
@@ -354,13 +356,13 @@ def _intervals(D: Design) -> list[Obligation]:
     if tb.dt_cap is None:
         out.append(
             Obligation(
-                "dt.interval",
-                label_dt,
-                "dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + lambda_low L2 v)",
-                Status.PROVED,
-                "exact",
-                None,
-                "the denominator is 0 (lambda_low = 0 and no coupling term): no bound on dt",
+                id="dt.interval",
+                label=label_dt,
+                claim="dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + lambda_low L2 v)",
+                verdict=Status.PROVED,
+                method="exact",
+                margin=None,
+                detail="the denominator is 0 (lambda_low = 0 and no coupling term): no bound on dt",
                 premises=("bounds",),
             )
         )
@@ -422,14 +424,14 @@ def _agent_obligations(
     )
     out.append(
         Obligation(
-            f"agent.{i}.planning",
-            "planning:condition",
-            f"agent {i}: every cell meeting B(chi_i(dt), r_i) with r_i in {a.radius_json()} is a "
+            id=f"agent.{i}.planning",
+            label="planning:condition",
+            claim=f"agent {i}: every cell meeting B(chi_i(dt), r_i) with r_i in {a.radius_json()} is a "
             "successor (well posed transition)",
-            Status.PROVED,
-            "exact",
-            None,
-            f"{how}; zeta rule '{a.zeta.rule}'; rests on this agent's obligations, the "
+            verdict=Status.PROVED,
+            method="exact",
+            margin=None,
+            detail=f"{how}; zeta rule '{a.zeta.rule}'; rests on this agent's obligations, the "
             "constants and the hypotheses (premises)",
             agent=i,
             premises=(*premises, *mine),
@@ -441,24 +443,24 @@ def _agent_obligations(
 def _alpha_obligation(D: Design, i: str, a: AgentDesign) -> Obligation:
     if a.zero_deviation:
         return Obligation(
-            f"agent.{i}.alpha",
-            "lemma:zero:deviation",
-            f"agent {i}: N_i^(m+1) and N_l^(m+1) empty for l in N_i, so alpha_i = 0 satisfies "
+            id=f"agent.{i}.alpha",
+            label="lemma:zero:deviation",
+            claim=f"agent {i}: N_i^(m+1) and N_l^(m+1) empty for l in N_i, so alpha_i = 0 satisfies "
             "(alpha:property)",
-            Status.PROVED,
-            "graph",
-            "0",
-            "graph check (Lemma 3.7)",
+            verdict=Status.PROVED,
+            method="graph",
+            margin="0",
+            detail="graph check (Lemma 3.7)",
             agent=i,
         )
     return Obligation(
-        f"agent.{i}.alpha",
-        "alpha:property",
-        f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate deviation",
-        Status.PROVED,
-        "exact",
-        None,
-        "by Proposition 3.10 (neighbor:rt:deviation) and (function:Hm:bound), given its premises",
+        id=f"agent.{i}.alpha",
+        label="alpha:property",
+        claim=f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate deviation",
+        verdict=Status.PROVED,
+        method="exact",
+        margin=None,
+        detail="by Proposition 3.10 (neighbor:rt:deviation) and (function:Hm:bound), given its premises",
         agent=i,
         premises=("bounds", "tbar.below_tstar", "dt.below_tbar", "Hm.bound"),
     )
@@ -522,13 +524,13 @@ def _endpoint_obligation(D: Design, i: str) -> Obligation:
         if z.kind != "zero":
             det = "Z_i(dt) >= int_0^dt xi_i > 0 (interval enclosure); Step 1 identity as above"
     return Obligation(
-        f"agent.{i}.endpoint",
-        "xi:in:finalcell",
-        f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt) (w_i = 0 if r_i = 0), "
+        id=f"agent.{i}.endpoint",
+        label="xi:in:finalcell",
+        claim=f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt) (w_i = 0 if r_i = 0), "
         "|w_i| <= v_max",
-        Status.PROVED,
-        "exact",
-        margin_str(zlow),
-        det,
+        verdict=Status.PROVED,
+        method="exact",
+        margin=margin_str(zlow),
+        detail=det,
         agent=i,
     )

@@ -161,11 +161,9 @@ class _Check:
         """The own cell of row k farthest from W (the corner of largest signed distance)."""
         if not rows.relative:
             return rows.lo[k]
-        sd = self.signed_distance(
-            self.corners(
-                _Rows(*(a[k : k + 1] for a in (rows.lo, rows.hi, rows.delta, rows.eps)), True)
-            )
-        )[0]
+        sl = slice(k, k + 1)
+        one = _Rows(rows.lo[sl], rows.hi[sl], rows.delta[sl], rows.eps[sl], True)
+        sd = self.signed_distance(self.corners(one))[0]
         pick = np.array(list(itertools.product(range(2), repeat=self.n)))[int(np.argmax(sd))]
         return np.where(pick == 0, rows.lo[k], rows.hi[k])
 
