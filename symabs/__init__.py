@@ -65,7 +65,14 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ),
         (
             "model.agent_classes",
-            ("AgentClasses", "agent_classes", "zero_deviation_vector", "local_spec", "csr_of"),
+            (
+                "AgentClasses",
+                "agent_classes",
+                "zero_deviation_vector",
+                "local_spec",
+                "csr_of",
+                "reference_signature",
+            ),
         ),
         ("spec.generate", ("random_geometric", "ring", "rgg_edges", "write_network")),
     ),
@@ -91,6 +98,9 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ("certify.obligations", ("Obligation", "resolve")),
         ("certify.verify", ("Certificate", "verify")),
         ("certify.falsifier", ("falsify",)),
+        ("certify.workspace", ("workspace_obligation",)),
+        ("certify.by_class", ("ReferenceClasses", "reference_checks")),
+        ("certify.budget", ("Clock",)),
     ),
     "abstraction and control (Definition 3.15, Section 4, Proposition 3.18, Section 6)": (
         ("engine.transys", ("AgentAbstraction", "PostResult", "TransitionTable", "PatternTable")),

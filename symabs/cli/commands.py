@@ -313,6 +313,17 @@ def _print_verify(js: dict[str, Any]) -> None:
             for c in cl
         ]
         print(_table(rows, ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]))
+        ref = js.get("reference_classes")
+        if ref:
+            print(
+                f"falsifier and workspace check once per reference IVP up to renaming: "
+                f"{ref['count']:,} classes over the {ref['agents_compared']:,} agents compared"
+                + (
+                    f"; {ref['agents_unchecked']:,} not reached within the time budget"
+                    if ref["agents_unchecked"]
+                    else ""
+                )
+            )
     print(_obligation_table(js["obligations"]))
     for o in js["obligations"]:
         if o["counterexample"]:
