@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 from ..core.exact import fraction_str
 from ..core.status import Status
 from ..rigorous.calculus import certify_bounds, search_violations
+from .budget import Clock, not_checked
 from .obligations import Obligation, margin_str
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -34,19 +35,22 @@ LABELS = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2
 SEARCH_BUDGET_S = 0.5
 
 
-def bounds_obligations(D: Design, *, seed: int = 0) -> list[Obligation]:
-    """``bounds.<i>.{M,L1,L2}`` for every agent and their conjunction ``bounds``."""
+def bounds_obligations(D: Design, *, seed: int = 0, clock: Clock | None = None) -> list[Obligation]:
+    """``bounds.<i>.{M,L1,L2}`` for every agent and their conjunction ``bounds``; those the
+    ``clock``'s budget does not reach are unknown (:func:`symabs.certify.budget.not_checked`)."""
     spec = D.spec
     out: list[Obligation] = []
     for i, ag in spec.agents.items():
         if ag.dynamics is None:
             out += [_untrusted(i, k) for k in LABELS]
             continue
-        out += _agent_bounds(D, i, seed)
+        out += _agent_bounds(D, i, seed, clock)
     return out + [_conjunction(D, tuple(o.id for o in out))]
 
 
-def class_bounds_obligations(D: Design, classes: Any, *, seed: int = 0) -> list[Obligation]:
+def class_bounds_obligations(
+    D: Design, classes: Any, *, seed: int = 0, clock: Clock | None = None
+) -> list[Obligation]:
     """``bounds.<i>.{M,L1,L2}`` once per dynamics (up to renaming): for the representative
     ``i`` of the first class with that dynamics; the claim names how many agents it covers
     (:mod:`symabs.model.agent_classes`)."""
@@ -60,7 +64,7 @@ def class_bounds_obligations(D: Design, classes: Any, *, seed: int = 0) -> list[
         if D.spec.agents[i].dynamics is None:
             got = [_untrusted(i, k) for k in LABELS]
         else:
-            got = _agent_bounds(D, i, seed)
+            got = _agent_bounds(D, i, seed, clock)
         for o in got:
             o.claim += (
                 f" (and so for all {size:,} agents of class(es) {', '.join(map(str, cs))}: the "
@@ -98,7 +102,12 @@ def _untrusted(i: str, key: str) -> Obligation:
     )
 
 
-def _agent_bounds(D: Design, i: str, seed: int) -> list[Obligation]:
+def _agent_bounds(D: Design, i: str, seed: int, clock: Clock | None = None) -> list[Obligation]:
+    if clock is not None and clock.expired():
+        return [
+            not_checked(clock, f"bounds.{i}.{k}", LABELS[k], f"agent {i}: {_CLAIM[k]}", agent=i)
+            for k in LABELS
+        ]
     ag = D.spec.agents[i]
     t0 = time.perf_counter()
     cert = certify_bounds(ag.dynamics, i, ag.neighbors)

@@ -171,7 +171,7 @@ def _verify_per_agent(D: Design, classes: Any, falsify: bool, sim: dict, clock: 
 
     spec = D.spec
     out: list[Obligation] = []
-    out += bounds_obligations(D, seed=sim["seed"])
+    out += bounds_obligations(D, seed=sim["seed"], clock=clock)
     hyps = _hypotheses(D)
     out += hyps
     out += _timing(D)
@@ -202,7 +202,7 @@ def _verify_by_class(D: Design, classes: Any, falsify: bool, sim: dict, clock: C
     The exact obligations of a class's representative hold for every member: they read the
     agent only through the class key.  The falsifier and the workspace check read the whole
     reference IVP: they run on every reference class (:mod:`symabs.certify.by_class`)."""
-    out: list[Obligation] = class_bounds_obligations(D, classes, seed=sim["seed"])
+    out: list[Obligation] = class_bounds_obligations(D, classes, seed=sim["seed"], clock=clock)
     hyps = _hypotheses(D)
     out += hyps + _timing(D) + _intervals(D)
     premises = ("bounds", *(o.id for o in hyps))
