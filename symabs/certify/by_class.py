@@ -50,6 +50,8 @@ __all__ = ["ReferenceClasses", "reference_checks", "lookup", "REFERENCE_KINDS"]
 
 #: the per-agent obligations keyed on the reference IVP (the others: on the class key)
 REFERENCE_KINDS = ("falsifier", "workspace")
+#: agents compared per batch before their new reference classes are checked
+BATCH = 64
 _AGENT_ID = re.compile(r"(agent|bounds)\.([A-Za-z0-9_]+)\.(.+)")
 
 
@@ -87,45 +89,57 @@ class ReferenceClasses:
 def reference_checks(
     D: Design, classes: Any, *, falsify: bool, sim: dict, clock: Clock | None = None
 ) -> tuple[list[Obligation], ReferenceClasses]:
-    """The falsifier and the workspace check once per reference class (module doc)."""
-    from .falsifier import falsify as run_falsifier
-
+    """The falsifier and the workspace check once per reference class (module doc), the
+    agents compared in batches of :data:`BATCH` as far as the budget reaches."""
     clock = clock if clock is not None else Clock(None)
     ids, n, m = classes.ids, len(classes.ids), D.spec.design.m
     ref = ReferenceClasses(np.full(n, -1, dtype=np.int64))
     seen: dict[tuple, int] = {}
     subs: list[Design] = []
-    for k in range(n):  # the reference classes, as far as the budget reaches
+    out: list[Obligation] = []
+    for start in range(0, n, BATCH):  # agents in batches: compare, then check the new classes
         if clock.expired():
             break
-        i = ids[k]
-        clock.note(f"reference IVPs: agent {k + 1:,} of {n:,}, {ref.n_classes:,} classes")
-        sig, sub = reference_signature(D.spec, i, m)
-        key = (int(classes.labels[k]), sig)
-        c = seen.get(key)
-        if c is None:
-            c = seen[key] = ref.n_classes
-            ref.reps.append(i)
-            ref.sizes.append(0)
-            subs.append(dataclasses.replace(D, spec=sub))
-        ref.labels[k] = c
-        ref.sizes[c] += 1
-    out: list[Obligation] = []
-    order = sorted(range(ref.n_classes), key=lambda c: workspace_rows(subs[c], ref.reps[c]))
-    for c in order:  # the exact workspace checks first, the smallest first
-        out.append(workspace_obligation(subs[c], ref.reps[c], seed=sim["seed"], clock=clock))
-    for c in range(ref.n_classes) if falsify else ():
-        i = ref.reps[c]
-        if clock.expired():
-            out.append(not_checked(clock, f"agent.{i}.falsifier", "conditionCC", "", agent=i))
-        else:
-            out.append(run_falsifier(subs[c], i, **_falsifier_args(sim)))
+        first = ref.n_classes
+        for k in range(start, min(n, start + BATCH)):
+            if clock.expired():
+                break
+            i = ids[k]
+            clock.note(f"reference IVPs: agent {k + 1:,} of {n:,}, {ref.n_classes:,} classes")
+            sig, sub = reference_signature(D.spec, i, m)
+            key = (int(classes.labels[k]), sig)
+            c = seen.get(key)
+            if c is None:
+                c = seen[key] = ref.n_classes
+                ref.reps.append(i)
+                ref.sizes.append(0)
+                subs.append(dataclasses.replace(D, spec=sub))
+            ref.labels[k] = c
+            ref.sizes[c] += 1
+        out += _check(subs, ref, range(first, ref.n_classes), falsify, sim, clock)
     for o in out:
         size = ref.sizes[ref.reps.index(o.agent)]
         o.detail += f" [checked once for the {size:,} agents with this reference IVP]"
     if ref.unchecked:
         out.append(_unchecked(clock, ref, n))
     return out, ref
+
+
+def _check(subs, ref: ReferenceClasses, new: range, falsify: bool, sim: dict, clock: Clock):
+    """The workspace checks of the classes ``new`` (the exact ones first, the smallest
+    first), then their falsifiers; what the budget leaves is unknown."""
+    from .falsifier import falsify as run_falsifier
+
+    out: list[Obligation] = []
+    for c in sorted(new, key=lambda c: workspace_rows(subs[c], ref.reps[c])):
+        out.append(workspace_obligation(subs[c], ref.reps[c], seed=sim["seed"], clock=clock))
+    for c in new if falsify else ():
+        i = ref.reps[c]
+        if clock.expired():
+            out.append(not_checked(clock, f"agent.{i}.falsifier", "conditionCC", "", agent=i))
+        else:
+            out.append(run_falsifier(subs[c], i, **_falsifier_args(sim)))
+    return out
 
 
 def _falsifier_args(sim: dict) -> dict:
