@@ -105,6 +105,10 @@ def test_sampler_miss_is_refuted_and_table_counts_112() -> None:
     [
         ("../../examples/paper_section6.toml", "1"),
         ("../../examples/paper_section6.toml", "2"),
+        ("../../examples/formation20.toml", "1"),
+        ("../../examples/line1d.toml", "1"),
+        ("../../examples/example22_sat.toml", "4"),
+        ("../../examples/leader3d.toml", "2"),
         ("drift.toml", "1"),
         ("by_class/same_class_neighbour_dyn.toml", "B"),
         ("by_class/same_class_neighbour_dyn.toml", "A"),
