@@ -722,7 +722,7 @@ def _budget_flag(q: argparse.ArgumentParser) -> None:
     )
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def _register_verify(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("verify", help="prove or refute every condition behind a parameter set")
     q.add_argument("spec")
     q.add_argument("--json", action="store_true")
@@ -753,6 +753,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _budget_flag(q)
     q.set_defaults(func=cmd_verify)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    _register_verify(sub)
 
     q = sub.add_parser("prove", help="machine-check the claims of the paper (proofs/)")
     q.add_argument("--json", action="store_true")
