@@ -20,7 +20,7 @@ def test_formulas_m6_reproduces_appendix():
 
 def test_verify_plot(tmp_path):
     p = tmp_path / "c.png"
-    r = run_cli("verify", "examples/paper_section6.toml", "--plot", str(p))
+    r = run_cli("verify", "examples/paper_section6.toml", "--plot", str(p), "--time-budget", "0")
     assert r.returncode == 0 and p.read_bytes()[:4] == b"\x89PNG"  # artists: test_figures.py
 
 

@@ -31,7 +31,7 @@ def test_section6_numbers_exact_and_equal_to_verify(section6_json):
     sc = section6_json["spec"]
     assert sc["theorem"] == "5.5" and sc["dt"] == "3/14" and sc["dmax"] == "9/14"
     assert sc["dt_sup"] == "6/13" and sc["dmax_sup"] == "135/196" and sc["admissible"]
-    code, out, _ = cli("verify", "--json", "--no-falsify", SECTION6)
+    code, out, _ = cli("verify", "--json", "--no-falsify", "--time-budget", "0", SECTION6)
     js = json.loads(out)
     assert code == 0 and js["theorem"] == sc["theorem"]
     assert _inside(js["dt_sup"], F(6, 13)) and _inside(js["dmax_sup"], F(135, 196))
