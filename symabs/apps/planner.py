@@ -17,8 +17,12 @@ Examples
 >>> sorted(tasks.agents), tasks.agents["4"].goal.kind, len(tasks.agents["4"].waypoints)
 (['1', '3', '4'], 'ball', 1)
 >>> res = plan(verify(spec, falsify=False), tasks, horizon=1)
->>> res.status, res.exit_code, res.agents["3"].reason, res.agents["3"].status
+>>> res.status.value, int(res.exit_code), res.agents["3"].reason, res.agents["3"].status.value
 ('gave_up', 3, 'horizon too short', 'gave_up')
+
+A plan's exit code counts every violation (as ``symabs run``): a simulated step that breaks
+v_max (input:bound) or misses its chosen cell makes it 1 whatever the outcome on TS_i
+(:attr:`PlanResult.exit_code`, :attr:`PlanStep.ok`).
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from enum import StrEnum
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -36,7 +41,7 @@ import numpy as np
 from ..certify.verify import Certificate
 from ..core.errors import HypothesisViolation, SpecError
 from ..core.exact import fraction_str
-from ..core.status import Status
+from ..core.status import ExitCode, Status
 from ..engine.transys import AgentAbstraction
 from ..spec.model import Spec
 from ..spec.parse import load_spec, parse_spec
@@ -49,6 +54,8 @@ from .reach import exogenous_positions
 __all__ = [
     "PLANNER_ASSUMPTION",
     "EXIT_CODES",
+    "PlanOutcome",
+    "AgentStatus",
     "AgentOutcome",
     "PlanStep",
     "PlanResult",
@@ -87,7 +94,42 @@ PLANNER_ASSUMPTION = (
     "successor outside obstacles or no joint successor keeping min_distance (exhaustive). "
     "'gave_up': the horizon (also when (a) proves it too short) or a later dead end."
 )
-EXIT_CODES = {"reached": 0, "infeasible": 1, "gave_up": 3}
+
+
+class PlanOutcome(StrEnum):
+    """The outcome of a plan on the abstractions TS_i (a ``str``: JSON shows the word)."""
+
+    REACHED = "reached"
+    INFEASIBLE = "infeasible"  # proved on TS_i as the engine builds it
+    GAVE_UP = "gave_up"  # the horizon, or a later dead end
+
+    @property
+    def exit_code(self) -> ExitCode:
+        """0 reached, 1 infeasible (proved), 3 gave up (undecided)."""
+        return _OUTCOME_EXIT[self]
+
+
+_OUTCOME_EXIT = {
+    PlanOutcome.REACHED: ExitCode.OK,
+    PlanOutcome.INFEASIBLE: ExitCode.REFUTED,
+    PlanOutcome.GAVE_UP: ExitCode.UNKNOWN,
+}
+#: The exit code of each outcome, by its word (kept for callers of the earlier string tags).
+EXIT_CODES = {o.value: int(c) for o, c in _OUTCOME_EXIT.items()}
+
+
+class AgentStatus(StrEnum):
+    """One agent's outcome in a plan."""
+
+    REACHED = "reached"
+    INFEASIBLE = "infeasible"
+    GAVE_UP = "gave_up"
+    NOT_STARTED = "not_started"
+    PLANNING = "planning"  # while the plan runs
+    EXOGENOUS = "exogenous"  # prescribed velocity, not controlled
+    FREE = "free"  # controlled, no task
+
+
 WINDOW = 4
 INF = math.inf
 
@@ -103,7 +145,7 @@ class AgentOutcome:
     too-short horizon) rests on."""
 
     agent: str
-    status: str
+    status: AgentStatus
     mode: str
     reason: str | None = None
     proof: str | None = None
@@ -134,10 +176,24 @@ class PlanStep:
     plan_seconds: float
     loop_seconds: float
     min_distance_ok: bool | None = None
+    vmax: float = INF
+
+    @property
+    def within_vmax(self) -> bool:
+        """Every simulated |v_i(t)| <= v_max (input:bound); NaN is never within."""
+        return all(v <= self.vmax for v in self.result.max_v.values())
+
+    @property
+    def ok(self) -> bool:
+        """The simulated step landed every agent in its chosen cell and kept |v_i| <= v_max
+        (a simulation: it can show a violation, never prove the step)."""
+        return self.result.ok and self.within_vmax
 
     def to_json(self, dt: Fraction) -> dict[str, Any]:
         r = self.result
         return {
+            "ok": self.ok,
+            "within_vmax": self.within_vmax,
             "step": self.k,
             "t": fraction_str(self.k * dt),
             "cells": self.cells,
@@ -157,11 +213,12 @@ class PlanStep:
 
 @dataclass
 class PlanResult:
-    """The outcome of :func:`plan`: ``status`` reached | infeasible | gave_up."""
+    """The outcome of :func:`plan`: ``status`` the outcome on TS_i (:class:`PlanOutcome`);
+    ``simulation_ok`` whether every simulated step landed and kept v_max."""
 
     design: Design
     tasks: Tasks
-    status: str
+    status: PlanOutcome
     agents: dict[str, AgentOutcome]
     steps: list[PlanStep]
     certificate: dict[str, str]
@@ -172,9 +229,27 @@ class PlanResult:
     seconds: dict[str, float] = field(default_factory=dict)
 
     @property
-    def exit_code(self) -> int:
-        """0 reached, 1 infeasible, 3 gave up."""
-        return EXIT_CODES[self.status]
+    def simulation_ok(self) -> bool:
+        """Every simulated step landed every agent in its cell and kept |v_i| <= v_max."""
+        return all(s.ok for s in self.steps)
+
+    @property
+    def exit_code(self) -> ExitCode:
+        """1 when a simulated step breaks v_max or misses its cell (as ``symabs run``),
+        else the outcome's: 0 reached, 1 infeasible, 3 gave up."""
+        return ExitCode.REFUTED if not self.simulation_ok else self.status.exit_code
+
+    def violations(self) -> dict[str, Any]:
+        """What the simulation broke: the agents over v_max (their largest |v_i|) and the
+        steps whose agents missed their cells."""
+        vmax = float(self.design.spec.bounds.vmax)
+        over: dict[str, float] = {}
+        for s in self.steps:
+            for i, v in s.result.max_v.items():
+                if not v <= vmax:
+                    over[i] = v if not over.get(i, 0.0) >= v else over[i]
+        missed = {s.k: [i for i, ok in s.result.landed.items() if not ok] for s in self.steps}
+        return {"over_vmax": over, "missed": {k: v for k, v in missed.items() if v}}
 
     def to_json(self) -> dict[str, Any]:
         D, n = self.design, max(1, len(self.steps))
@@ -183,7 +258,9 @@ class PlanResult:
         sec["closed_loop_per_step"] = round(self.seconds.get("closed_loop", 0.0) / n, 6)
         return {
             "status": self.status,
-            "exit_code": self.exit_code,
+            "exit_code": int(self.exit_code),
+            "ok": self.exit_code is ExitCode.OK,
+            "simulation_ok": self.simulation_ok,
             "assumption": PLANNER_ASSUMPTION,
             "method": {
                 "choice": "graph search on TS_i (the engine's Post rule)",
@@ -199,6 +276,7 @@ class PlanResult:
             "exogenous": self.exogenous,
             "agents": {i: a.to_json() for i, a in self.agents.items()},
             "all_landed": all(s.result.ok for s in self.steps),
+            "all_within_vmax": all(s.within_vmax for s in self.steps),
             "max_abs_v": max(
                 (v for s in self.steps for v in s.result.max_v.values()), default=None
             ),
@@ -451,11 +529,11 @@ def plan(
         if status is not None:
             break
         if all(a.done for a in run.ag.values()):
-            status = "reached"
+            status = PlanOutcome.REACHED
         elif k == run.K:
             for i, a in run.ag.items():
                 run.out[i].reason = None if a.done else "horizon exhausted"
-            status = "gave_up"
+            status = PlanOutcome.GAVE_UP
         else:
             say(f"step {k + 1}/{run.K}")
             t0 = time.perf_counter()
@@ -477,8 +555,12 @@ def _finish(run: _Run, certificate, tasks, status, steps, initial, seconds) -> P
     for i, a in run.ag.items():
         o = run.out[i]
         o.phase, o.reached_step = a.phase, a.reached
-        if a.task is not None and o.status != "infeasible":
-            o.status = "reached" if a.done else ("gave_up" if steps or o.reason else "not_started")
+        if a.task is not None and o.status is not AgentStatus.INFEASIBLE:
+            o.status = (
+                AgentStatus.REACHED
+                if a.done
+                else (AgentStatus.GAVE_UP if steps or o.reason else AgentStatus.NOT_STARTED)
+            )
     masks = {i: {"obstacles": a.obs, "regions": a.usable} for i, a in run.ag.items()}
     cert = {i: certificate_status(certificate, i).value for i in run.rests_on}
     exo = {a: v.tolist() for a, v in run.exo.items()}
@@ -521,7 +603,7 @@ def _setup(cert, tasks, abstractions, horizon, cl_steps, max_cells, budget) -> _
                 label="planning:condition",
             )
     abs_ = dict(abstractions or {})
-    ag, out = {}, {a: AgentOutcome(a, "exogenous", "exogenous") for a in exo}
+    ag, out = {}, {a: AgentOutcome(a, AgentStatus.EXOGENOUS, "exogenous") for a in exo}
     for i in ctrl:
         ab, task = abs_.setdefault(i, AgentAbstraction(D, i)), tasks.agents.get(i)
         obs = np.zeros(D.grid.n_cells, dtype=bool)
@@ -530,7 +612,9 @@ def _setup(cert, tasks, abstractions, horizon, cl_steps, max_cells, budget) -> _
         usable = [] if task is None else [r.mask(D.grid, "inside") & ~obs for r in task.regions]
         mode = _mode(ab, exo, D.grid.n_cells, K, task, max_cells)
         ag[i] = _Agent(ab, task, obs, usable, mode)
-        out[i] = AgentOutcome(i, "planning" if task else "free", mode, regions=len(usable))
+        out[i] = AgentOutcome(
+            i, AgentStatus.PLANNING if task else AgentStatus.FREE, mode, regions=len(usable)
+        )
     out = {a: out[a] for a in D.spec.agents}
     dmin2 = None if tasks.min_distance is None else tasks.min_distance**2
     return _Run(D, abs_, ag, exo, known, K, out, rests_on, cl_steps, budget, dmin2)
@@ -564,7 +648,7 @@ def _exogenous_cells(D: Design, K: int) -> dict[str, list]:
     }
 
 
-def _initial_verdict(run: _Run, x: dict[str, np.ndarray]) -> str | None:
+def _initial_verdict(run: _Run, x: dict[str, np.ndarray]) -> PlanOutcome | None:
     """Before any step: proved infeasibility (any neighbours, any horizon), or a horizon
     proved too short on the time-expanded TS_i (gave up); None: go on."""
     grid, verdict = run.D.grid, None
@@ -591,7 +675,7 @@ def _initial_verdict(run: _Run, x: dict[str, np.ndarray]) -> str | None:
                 "exact, for any neighbours and any horizon; rests on bounds.M"
             )
         if o.proof is not None:
-            o.status, verdict = "infeasible", "infeasible"
+            o.status, verdict = AgentStatus.INFEASIBLE, PlanOutcome.INFEASIBLE
         elif a.mode == "time-expanded" and not a.done:
             a.V = _time_costs(a, run.known, run.K, 0, cell)
             if not math.isfinite(a.V[0, a.phase, cell]):
@@ -601,7 +685,7 @@ def _initial_verdict(run: _Run, x: dict[str, np.ndarray]) -> str | None:
                     "exogenous members' known cells: no path avoiding obstacles visits "
                     "the regions in order within the horizon (exhaustive)"
                 )
-                verdict = verdict or "gave_up"
+                verdict = verdict or PlanOutcome.GAVE_UP
     return verdict
 
 
@@ -645,7 +729,7 @@ def _choose(run: _Run, k: int, cells: dict[str, list[int]]):
     return {i: list(c) for i, c in choice.items()}, cost, None
 
 
-def _stuck(run: _Run, k: int, why) -> str:
+def _stuck(run: _Run, k: int, why) -> PlanOutcome:
     """No joint step: infeasible when proved at step 0 (exhaustive), else gave up."""
     reason, agents, exhaustive = why
     proved = k == 0 and exhaustive
@@ -658,8 +742,8 @@ def _stuck(run: _Run, k: int, why) -> str:
         o = run.out[i]
         o.reason = reason
         if proved:
-            o.status, o.proof = "infeasible", "step 0: " + what.format(i=i)
-    return "infeasible" if proved else "gave_up"
+            o.status, o.proof = AgentStatus.INFEASIBLE, "step 0: " + what.format(i=i)
+    return PlanOutcome.INFEASIBLE if proved else PlanOutcome.GAVE_UP
 
 
 def _execute(run, k, x, cells, choice, cost, plan_s) -> PlanStep:
@@ -682,7 +766,8 @@ def _execute(run, k, x, cells, choice, cost, plan_s) -> PlanStep:
             for p in range(len(end))
             for q in range(p + 1, len(end))
         )
-    return PlanStep(k, cells, choice, cost, r, run.rests_on, plan_s, loop_s, ok)
+    vmax = float(run.D.spec.bounds.vmax)
+    return PlanStep(k, cells, choice, cost, r, run.rests_on, plan_s, loop_s, ok, vmax)
 
 
 def _after_step(run: _Run, k: int, x: dict[str, np.ndarray]) -> None:

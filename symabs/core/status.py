@@ -72,13 +72,16 @@ def weakest(*statuses: Status | str | Iterable[Status | str]) -> Status:
 
 
 class ExitCode(IntEnum):
-    """Exit statuses of the CLI: 0 every claim holds (proved or passed), 1 one is refuted,
-    2 bad input (nothing is written), 3 some stay unknown and none is refuted."""
+    """Exit statuses of the CLI: 0 every claim holds (proved or passed), 1 one is refuted
+    (or a simulation violates v_max or misses a cell), 2 bad input (nothing is written),
+    3 some stay unknown and none is refuted, 4 an internal error (a defect of symabs: the
+    traceback goes to a log file; never a verdict)."""
 
     OK = 0
     REFUTED = 1
     BAD_INPUT = 2
     UNKNOWN = 3
+    INTERNAL = 4
 
 
 def exit_code_for(statuses: Iterable[Status | str]) -> ExitCode:
