@@ -44,7 +44,15 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Unsupported", "along_source", "field_source", "module_source", "load", "cached"]
+__all__ = [
+    "Unsupported",
+    "along_source",
+    "field_source",
+    "module_source",
+    "load",
+    "cached",
+    "unsafe_reason",
+]
 
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
 _DRIVER = ("_defect", "_one", "_chunk", "validated_range")
@@ -554,30 +562,81 @@ def module_source(prog: Any) -> str:
 
 def _cache_dir() -> Path | None:
     """Where generated modules live: ``SYMABS_CACHE_DIR``, else the user cache
-    (``$XDG_CACHE_HOME`` or ``~/.cache``) under ``symabs/tapes``; None when not writable."""
+    (``$XDG_CACHE_HOME`` or ``~/.cache``) under ``symabs/tapes``; None when not usable.
+
+    numba loads its cache index (a pickle) from ``tapes/__pycache__``: whoever can write
+    there runs code in the next build.  So a directory is used only when it and its
+    ``__pycache__`` are real directories (no symlink) owned by this user and writable by
+    nobody else, and every file in them is this user's; the directories are created 0700.
+    Otherwise the build runs without unrolled tapes (same results, slower) and says why."""
     root = os.environ.get("SYMABS_CACHE_DIR")
+    base = (
+        Path(root)
+        if root
+        else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "symabs"
+    )
+    path = base / "tapes"
     try:
-        base = (
-            Path(root)
-            if root
-            else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "symabs"
-        )
-        path = base / "tapes"
-        path.mkdir(parents=True, exist_ok=True)
-    except (OSError, RuntimeError):  # not writable, or no home directory
-        path = None
-    if path is None or not os.access(path, os.W_OK):
-        if root and root not in _WARNED:  # the user's own choice: say why it is not used
+        for d in (base, path):
+            if not d.exists():
+                d.mkdir(mode=0o700, parents=True)
+        why = unsafe_reason(base) or unsafe_reason(path)
+        pyc = path / "__pycache__"
+        if why is None and os.path.lexists(pyc):
+            why = unsafe_reason(pyc)
+        for d in (path, pyc) if why is None and os.path.isdir(pyc) else (path,):
+            why = why or next((f"{f} is not this user's" for f in d.iterdir() if _foreign(f)), None)
+        if why is None and not os.access(path, os.W_OK):
+            why = "is not a writable directory"
+    except (OSError, RuntimeError) as exc:  # not writable, or no home directory
+        why = f"is not a writable directory ({exc})"
+    if why is not None:
+        key = root or str(base)
+        if key not in _WARNED:  # say why it is not used
             import warnings
 
-            _WARNED.add(root)
+            _WARNED.add(key)
             msg = (
-                f"SYMABS_CACHE_DIR={root!r} is not a writable directory: long builds run "
-                "without unrolled tapes"
+                f"SYMABS_CACHE_DIR={key!r} {why}: long builds run without unrolled tapes"
+                if root
+                else f"the tape cache {key!r} {why}: long builds run without unrolled tapes"
             )
             warnings.warn(msg, UserWarning, stacklevel=2)
         return None
     return path
+
+
+def _foreign(path: Path) -> bool:
+    """``path`` (not followed) is not owned by this user, or is writable by others."""
+    st = os.lstat(path)
+    return st.st_uid != os.getuid() or bool(st.st_mode & 0o022)
+
+
+def unsafe_reason(path: Path) -> str | None:
+    """Why the directory ``path`` may not hold code this user runs, or None when it may:
+    a symlink, not a directory, not owned by this user, or writable by group or others.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> d = tempfile.mkdtemp(); unsafe_reason(Path(d)) is None
+    True
+    >>> os.chmod(d, 0o777); unsafe_reason(Path(d))
+    'is writable by group or others (mode 0o777)'
+    >>> os.rmdir(d)
+    """
+    import stat
+
+    st = os.lstat(path)
+    if stat.S_ISLNK(st.st_mode):
+        return "is a symbolic link"
+    if not stat.S_ISDIR(st.st_mode):
+        return "is not a directory"
+    if st.st_uid != os.getuid():
+        return f"is owned by uid {st.st_uid}, not this user ({os.getuid()})"
+    if st.st_mode & 0o022:
+        return f"is writable by group or others (mode {oct(stat.S_IMODE(st.st_mode))})"
+    return None
 
 
 def _name_and_source(prog: Any) -> tuple[str, str]:
