@@ -4,9 +4,11 @@
 TS_i (:class:`symabs.engine.transys.AgentAbstraction`), runs the ``[scenario]`` (Section 6 by
 default, :func:`symabs.apps.reach.run_scenario`) and, unless told not to, the same scenario with
 tool-chosen designs for m = 1 and the spec's m.  The report separates what is *proved*
-(``verify``: ``ok``) from what is *simulated* (``simulation``: the closed loop's landings and
-largest |v_i|); a simulated violation of v_max is reported as violated and makes the job's
-exit status 1, and no sentence of the summary claims more than the numbers say.
+(``verify``, ``verify_ok``) from what is *simulated* (``simulation``, ``simulation_ok``: the
+closed loop's landings and largest |v_i|); ``ok`` is the run's verdict, true only when both
+hold and the exit status is 0.  A simulated violation of v_max (``input:bound``) or a missed
+cell is reported as violated and makes the job's exit status 1, and no sentence of the
+summary claims more than the numbers say.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ class JobReport:
     def summary(self) -> list[str]:
         """Plain sentences for people, each true of the numbers in the report."""
         r, D = self.report, self.certificate.design
-        if r["ok"]:
+        if r["verify_ok"]:
             lines = [
                 f"verify: ok (Theorem {D.theorem}, dt = {D.dt}, d_max = {D.dmax}; proved "
                 "and passed obligations only)"
@@ -54,7 +56,7 @@ class JobReport:
                 "obligation is refuted or unknown: symabs verify lists it)"
             ]
         if "simulation" not in r:
-            if not r["ok"]:
+            if not r["verify_ok"]:
                 lines.append(
                     "the report holds verify only (no abstraction, reachability or "
                     "closed loop rests on a refuted design)"
@@ -252,7 +254,8 @@ def _job(
 ) -> JobReport:
     say("verifying the design (symabs verify): constants, hypotheses, control bounds")
     cert = verify(spec)
-    job = JobReport({"verify": cert.to_json(), "ok": cert.ok}, cert)
+    job = JobReport({"verify": cert.to_json()}, cert)
+    job.report.update({"ok": False, "verify_ok": cert.ok, "simulation_ok": None})
     if cert.exit_code is ExitCode.REFUTED and not force:
         job.exit_code = ExitCode.REFUTED
         return job
@@ -298,8 +301,10 @@ def _job(
         }
     )
     job.report["notes"] = _exogenous_notes(spec)
-    if not (sim["all_within_vmax"] and sim["all_landed"]):
+    job.report["simulation_ok"] = bool(sim["all_within_vmax"] and sim["all_landed"])
+    if not job.report["simulation_ok"]:
         job.exit_code = ExitCode.REFUTED
     elif cert.exit_code is not ExitCode.OK:
         job.exit_code = cert.exit_code
+    job.report["ok"] = job.exit_code is ExitCode.OK  # the run's verdict: verify and simulation
     return job

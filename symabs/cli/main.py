@@ -2,9 +2,11 @@
 
 Commands: ``neighbors``, ``formulas``, ``verify``, ``prove``, ``post``, ``table``, ``run``.
 Exit codes: 0 success (verify: every obligation proved or passed), 1 a
-refuted obligation, 3 some unknown and none refuted, 2 bad input (nothing
-is written); the console script adds 141 when the reader of its output leaves early
-(``symabs ... | head``) and 120 when its output cannot be flushed (:func:`entry`).
+refuted obligation (or a simulated violation), 3 some unknown and none refuted, 2 bad input
+(nothing is written), 4 an internal error (any other exception: "internal error: please
+report", the traceback in a log file; :func:`internal_error`); the console script adds
+141 when the reader of its output leaves early (``symabs ... | head``) and 120 when its
+output cannot be flushed (:func:`entry`).
 Every error is one line on stderr,
 ``symabs <cmd>: error: <field or flag>: <problem>; got <value>``; requests whose cost grows
 with an input are estimated first and refused over a budget (docs/spec.md "Limits and
@@ -32,7 +34,7 @@ from . import run as run_commands
 from .output import print_json as _print_json
 from .output import table as _table
 
-__all__ = ["main", "entry", "build_parser", "error_line"]
+__all__ = ["main", "entry", "build_parser", "error_line", "internal_error"]
 
 _MAX_MESSAGE = 600  # characters of an error line
 _MAX_VALUE = 120  # characters of the offending value in it
@@ -269,6 +271,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(ExitCode.BAD_INPUT)
     except KeyboardInterrupt:  # pragma: no cover
         return 130
+    except Exception as exc:  # a defect of symabs: never a verdict (0-3)
+        sys.stderr.write(internal_error(args.command, exc) + "\n")
+        return int(ExitCode.INTERNAL)
+
+
+def internal_error(command: str, exc: BaseException) -> str:
+    """The stderr lines of an unexpected exception (exit 4, ``ExitCode.INTERNAL``): what it
+    was, its notes (e.g. what was written before it), and the log file holding the traceback
+    (a new file in the temporary directory, ``symabs-internal-*.log``)."""
+    import tempfile
+    import traceback
+
+    text = "".join(traceback.format_exception(exc))
+    try:
+        fd, log = tempfile.mkstemp(prefix="symabs-internal-", suffix=".log")
+        with os.fdopen(fd, "w") as f:
+            f.write(f"symabs {command}: {' '.join(_WORDS)!r}\n{text}")
+        where = f"the traceback is in {log}"
+    except OSError as err:  # no temporary directory: the traceback goes to stderr
+        where = f"the traceback could not be logged ({err}):\n{text}"
+    what = " ".join(f"{type(exc).__name__}: {exc}".split())[:_MAX_MESSAGE]
+    notes = "".join(f"\nsymabs {command}: note: {n}" for n in getattr(exc, "__notes__", ()))
+    return f"symabs {command}: internal error: please report ({what}); {where}{notes}"
 
 
 def entry(argv: Sequence[str] | None = None) -> NoReturn:

@@ -4,10 +4,47 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
-__all__ = ["print_json", "json_text", "table", "say", "Progress"]
+__all__ = ["print_json", "json_text", "table", "say", "Progress", "replace_file", "write_file"]
+
+
+def replace_file(path: Path, write: Callable[[Path], Any]) -> None:
+    """Make ``path`` the file ``write`` produces: it writes a new private file beside it
+    (created exclusively), which then replaces ``path`` in one rename.  A symlink planted at
+    ``path`` is replaced, never followed, and a failure leaves ``path`` as it was.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> d = Path(tempfile.mkdtemp()); (d / "victim").write_text("ORIGINAL")
+    8
+    >>> os.symlink(d / "victim", d / "out.json")
+    >>> write_file(d / "out.json", "{}")
+    >>> (d / "victim").read_text(), (d / "out.json").is_symlink()
+    ('ORIGINAL', False)
+    """
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        mask = os.umask(0o022)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # as an ordinary new file (mkstemp's is 0600)
+        os.replace(tmp, path)
+    finally:
+        if os.path.lexists(tmp):
+            os.unlink(tmp)
+
+
+def write_file(path: Path, text: str) -> None:
+    """``path`` holds ``text`` (:func:`replace_file`: never through a planted symlink)."""
+    replace_file(path, lambda p: p.write_text(text))
 
 
 def _clean(obj: Any) -> Any:

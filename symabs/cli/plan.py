@@ -4,30 +4,49 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import time
+from pathlib import Path
 from typing import Any
 
-from ..core.errors import BadArgument
-from .output import json_text, print_json, say, table
+from ..core.errors import BadArgument, SpecError
+from .output import json_text, print_json, replace_file, say, table, write_file
 
 __all__ = ["register", "cmd_plan", "cmd_study", "parse_ms"]
 
 
+#: ``plan``'s budgets (``--budget F`` multiplies each): steps of the plan (as ``run``'s
+#: ``run_steps``), regions per agent (waypoints and the goal: one cost-to-go each per step),
+#: and RK4 steps of the whole simulated closed loop (steps x --cl-steps x agents).
+PLAN_BUDGETS = {"regions": 200, "closed_loop_rk4": 2_000_000}
+MAX_CL_STEPS = 100_000  #: --cl-steps: RK4 steps of one simulated step
+PLAN_FILES = ("plan.json", "plan.png", "plan.gif")
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
-    """``symabs plan SPEC --out DIR``: plan.json, plan.png, plan.gif; exit 0/1/3 (2 bad input)."""
+    """``symabs plan SPEC --out DIR``: plan.json, plan.png, plan.gif; exit 0 reached, 1 proved
+    infeasible or a simulated step that breaks v_max or misses its cell, 3 gave up, 2 bad
+    input (nothing written); a failure while drawing after plan.json is written is an
+    internal error (exit 4, :func:`symabs.cli.main.internal_error`), never a verdict."""
     from ..apps.planner import load_plan_spec, plan
     from ..certify.verify import verify
-    from ..plot import plan_animation, plan_figure
     from .commands import check_out_dir
 
     out = check_out_dir(args.out)
+    for name in PLAN_FILES:
+        if os.path.lexists(out / name) and not (out / name).is_file():
+            raise BadArgument("--out", args.out, f"{str(out / name)!r} exists and is not a file")
+    if not 1 <= args.cl_steps <= MAX_CL_STEPS:
+        raise BadArgument("--cl-steps", args.cl_steps, f"expected 1 <= N <= {MAX_CL_STEPS:,}")
+    if args.horizon is not None and args.horizon < 1:
+        raise BadArgument("--horizon", args.horizon, "expected a number of steps >= 1")
     t0 = time.perf_counter()
     spec, tasks = load_plan_spec(args.spec)
+    steps = _check_plan_budget(spec, tasks, args)
     say("verifying the design (the plan rests on agent.i.planning)")
     cert = verify(spec, falsify=not args.no_falsify)
-    kw: dict[str, Any] = {"cl_steps": args.cl_steps, "progress": say}
-    if args.horizon is not None:
-        kw["horizon"] = args.horizon
+    kw: dict[str, Any] = {"cl_steps": args.cl_steps, "progress": say, "horizon": steps}
     if getattr(args, "store", None) is not None:
         from ..engine.store import open_store
 
@@ -36,13 +55,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
         kw["abstractions"] = st.abstractions()
     res = plan(cert, tasks, **kw)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "plan.json").write_text(json_text(res.to_json()))
-    plan_figure(res, out / "plan.png")
-    plan_animation(res, out / "plan.gif")
     js = res.to_json()
+    write_file(out / "plan.json", json_text(js))
+    _draw(res, out)
     summary = {
         "status": js.get("status"),
         "exit_code": int(res.exit_code),
+        "ok": js["ok"],
+        "simulation_ok": js["simulation_ok"],
         "steps_taken": len(res.steps),
         "agents": js.get("agents"),
         "seconds": round(time.perf_counter() - t0, 2),
@@ -55,7 +75,73 @@ def cmd_plan(args: argparse.Namespace) -> int:
             f"plan: {summary['status']} in {summary['steps_taken']} steps "
             f"(closed loop simulated; wrote {out}/plan.json, plan.png, plan.gif)"
         )
+        if not res.simulation_ok:
+            v = res.violations()
+            print(
+                f"plan: VIOLATED (simulation): over v_max = {res.design.spec.bounds.vmax}: "
+                f"{ {i: round(x, 4) for i, x in v['over_vmax'].items()} }; "
+                f"steps with agents outside their chosen cells: {v['missed']}"
+            )
     return int(res.exit_code)
+
+
+def _draw(res: Any, out: Path) -> None:
+    """plan.png and plan.gif (each replaces its file in one rename); an exception here comes
+    after the work and says so (main turns it into exit 4)."""
+    from ..plot import plan_animation, plan_figure
+
+    try:
+        replace_file(out / "plan.png", lambda p: plan_figure(res, p))
+        replace_file(out / "plan.gif", lambda p: plan_animation(res, p))
+    except Exception as exc:
+        exc.add_note(
+            f"after the work: {out / 'plan.json'} is written (status {res.status.value}, "
+            f"exit code {int(res.exit_code)}); drawing the figures failed"
+        )
+        raise
+
+
+def _check_plan_budget(spec: Any, tasks: Any, args: argparse.Namespace) -> int:
+    """The plan's number of steps (``--horizon``, else floor(scenario.horizon / dt)),
+    refused over the budgets before any work (docs/spec.md "Limits and budgets")."""
+    from ..core.exact import fraction_str
+    from ..spec.model import budget_refusal
+    from ..theory.design import design
+    from .commands import _limit
+
+    factor = args.budget
+    if spec.scenario is None:
+        raise SpecError("[scenario]", None, "planning needs [scenario] initial and a horizon")
+    dt = design(spec).dt
+    if args.horizon is None:
+        field, value = "scenario.horizon", fraction_str(spec.scenario.horizon)
+        steps = max(1, math.floor(spec.scenario.horizon / dt))
+    else:
+        field, value, steps = "--horizon", args.horizon, args.horizon
+    limit = _limit("run_steps", factor)
+    hint = "raise it with --budget F"
+    if steps > limit:
+        what = f"planning {'floor(horizon / dt) ' if args.horizon is None else ''}steps"
+        raise budget_refusal(field, value, what, steps, limit, "steps", hint=hint)
+    cap = max(1, int(PLAN_BUDGETS["regions"] * factor))
+    for i, task in tasks.agents.items():
+        if len(task.regions) > cap:
+            what = f"agent {i}'s waypoints and goal (one cost-to-go each, every step)"
+            raise budget_refusal(
+                f"tasks.{i}.waypoints",
+                len(task.waypoints),
+                what,
+                len(task.regions),
+                cap,
+                "regions",
+                hint=hint,
+            )
+    rk4 = steps * args.cl_steps * len(spec.agents)
+    cap = max(1, int(PLAN_BUDGETS["closed_loop_rk4"] * factor))
+    if rk4 > cap:
+        what = f"the closed loop ({steps:,} steps x --cl-steps x {len(spec.agents)} agents)"
+        raise budget_refusal("--cl-steps", args.cl_steps, what, rk4, cap, "RK4 steps", hint=hint)
+    return steps
 
 
 def parse_ms(text: str) -> list[int]:
@@ -160,6 +246,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--cl-steps", type=int, default=64, help="RK4 steps of the closed loop")
     q.add_argument("--no-falsify", action="store_true")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
+    from .commands import budget_factor
+
+    q.add_argument(
+        "--budget",
+        type=budget_factor,
+        default=1.0,
+        metavar="F",
+        help="multiply the plan's budgets (400 steps, 200 regions per agent, 2e6 RK4 steps "
+        "of the closed loop) by F",
+    )
     q.set_defaults(func=cmd_plan)
 
     q = sub.add_parser("study", help="the degree-m trade-off: designs and sizes for each m")

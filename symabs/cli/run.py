@@ -19,7 +19,7 @@ from .commands import (
     _limit,
     check_out_dir,
 )
-from .output import json_text
+from .output import json_text, write_file
 from .output import say as _say
 
 __all__ = ["cmd_run", "register"]
@@ -177,7 +177,7 @@ def _run(args: argparse.Namespace) -> int:
     else:  # a report of verify only: figures of an earlier run would not belong to it
         for name in ("figure.png", "control.png"):
             (out / name).unlink(missing_ok=True)
-    (out / "report.json").write_text(json_text(job.report))
+    write_file(out / "report.json", json_text(job.report))  # never through a planted symlink
     say(f"wrote {out / 'report.json'}" + (", figure.png and control.png" if job.panels else ""))
     if not job.panels:
         say("verification refuted an obligation: the report holds verify only")
