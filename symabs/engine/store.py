@@ -26,6 +26,11 @@ arrays are equal bit for bit (tested with a ``distributed.LocalCluster``).
 (:meth:`Store.abstraction` is a :class:`~symabs.engine.transys.AgentAbstraction` whose endpoints
 come from the stored rows), so ``post``, ``table``, reachability and the planner read it
 without loading it whole.
+
+Integrity (:mod:`symabs.engine.store_files`): each table records a sha256 per chunk and
+array, bound to the spec, the table and its agents, verified on every read; a reader opens
+no symlink, FIFO or device; a build writes into a new directory beside ``DIR`` under a lock
+and swaps it in, and refuses a ``DIR`` holding files it did not write.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ import hashlib
 import json
 import math
 import shutil
+import tempfile
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
@@ -57,11 +63,28 @@ from .pattern_table import (
     pattern_seconds,
     realizable_patterns,
 )
+from .store_files import (
+    FORMAT,
+    build_lock,
+    check_target,
+    check_tree,
+    chunk_sha256,
+    is_store,
+    swap_in,
+    table_key,
+)
 from .transys import AgentAbstraction, shared_groups
 
-__all__ = ["build_store", "open_store", "is_store", "Store", "StoreBuild", "FORMAT", "CHUNK"]
+__all__ = [
+    "build_store",
+    "open_store",
+    "is_store",
+    "Store",
+    "StoreBuild",
+    "FORMAT",
+    "CHUNK",
+]
 
-FORMAT = "symabs-store/1"
 CHUNK = 65_536  #: rows per zarr chunk (and per task of the general engine)
 CACHED_CHUNKS = 8  #: chunks kept per stored array when reading (<= 8 MiB for n = 2)
 
@@ -113,6 +136,7 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     spec, D = _load(job["spec_text"], job["arrays"])
     ab = local_abstraction(spec, D, job["agent"])
     root = _zarr().open_group(job["store"], mode="r+")
+    key = job["key"]
     if job["kind"] == "patterns":
         pt = ab.patterns(time_limit_s=TIME_LIMIT_S * job.get("budget", 1.0))
         _create_arrays(root, job["table"], "patterns", *job["shape"])
@@ -121,6 +145,14 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
         g["eps"][:] = pt.eps
         tr, dr, bl = pt.count_transitions()
         eps_max = pt.eps_max
+        ch = _chunk_rows(job["shape"][0])
+        sums = {
+            name: {
+                str(c): chunk_sha256(key, name, c, a[c * ch : (c + 1) * ch])
+                for c in range(-(-len(a) // ch))
+            }
+            for name, a in (("delta", pt.delta), ("eps", pt.eps))
+        }
     else:
         from ..model.cells import ball_cells
 
@@ -132,7 +164,10 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
         ins, out = ball_cells(ab.grid, ctr, ab.radius_for(eps)).totals()
         tr, dr, bl = int(ins.sum()), int(out.sum()), int(np.count_nonzero(ins == 0))
         eps_max = float(np.max(eps, initial=0.0))
+        c = s // CHUNK  # a job is one chunk (_jobs)
+        sums = {n: {str(c): chunk_sha256(key, n, c, a)} for n, a in (("center", ctr), ("eps", eps))}
     return {
+        "sha256": sums,
         "table": job["table"],
         "transitions": int(tr),
         "dropped": int(dr),
@@ -233,7 +268,7 @@ def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any
 def _create_arrays(root: Any, table: str, kind: str, rows: int, n: int) -> None:
     """A table's arrays, NaN-filled: a chunk never written never reads as data."""
     vec = "delta" if kind == "patterns" else "center"
-    ch = min(CHUNK, max(rows, 1))
+    ch = _chunk_rows(rows)
     name = f"tables/{table}"
     root.create_array(
         f"{name}/{vec}", shape=(rows, n), chunks=(ch, n), dtype="f8", fill_value=np.nan
@@ -241,14 +276,21 @@ def _create_arrays(root: Any, table: str, kind: str, rows: int, n: int) -> None:
     root.create_array(f"{name}/eps", shape=(rows,), chunks=(ch,), dtype="f8", fill_value=np.nan)
 
 
+def _chunk_rows(rows: int) -> int:
+    """Rows per chunk of a table of ``rows`` rows."""
+    return min(CHUNK, max(int(rows), 1))
+
+
 def _jobs(
     path: str, spec: Spec, plan: list[dict[str, Any]], budget: float = 1.0
 ) -> list[dict[str, Any]]:
+    sha = spec_digest(spec.text, _arrays(spec))
     base = {"spec_text": spec.text, "arrays": _arrays(spec), "store": path, "budget": budget}
     jobs = []
     for t in plan:
         job = {
             **base,
+            "key": table_key(sha, t),
             "agent": t["agents"][0],
             "table": t["table"],
             "kind": t["kind"],
@@ -298,28 +340,40 @@ def build_store(
         raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
     every = agents is None
     agents = list(spec.agents) if every else list(agents)
-    path = str(Path(path).resolve())  # workers resolve it too: absolute
+    final = Path(path).resolve()  # workers resolve it too: absolute
     plan, refused = _plan(spec, D, agents, skip_refused=every, budget=budget)
-    runner = Runner(workers, scheduler)
-    try:
-        root = _create(path, spec, D, plan)
-        results = runner.run(build_task, _jobs(path, spec, plan, budget), progress)
-    except BaseException:
-        shutil.rmtree(path, ignore_errors=True)  # nothing partial stays behind
-        raise
-    finally:
-        runner.close()
-    try:
-        _check_complete(root, plan, path)
-    except SpecError:
-        shutil.rmtree(path, ignore_errors=True)
-        raise
+    with build_lock(final):
+        check_target(final)
+        runner = Runner(workers, scheduler)  # an unreachable scheduler fails before any output
+        tmp = None
+        try:  # built into a new directory beside it, then swapped in whole
+            tmp = tempfile.mkdtemp(prefix=f".{final.name}.building-", dir=final.parent)
+            root = _create(tmp, spec, D, plan)
+            results = runner.run(build_task, _jobs(tmp, spec, plan, budget), progress)
+            _check_complete(root, plan, str(final))
+            _finish_attrs(root, spec, D, plan, refused, results)
+            swap_in(Path(tmp), final)
+        finally:  # only what this build wrote is removed
+            runner.close()
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
+    return StoreBuild(str(final), plan, time.perf_counter() - t0, runner.name, refused)
+
+
+def _finish_attrs(root, spec, D, plan, refused, results) -> None:
+    """The tables' counts and chunk checksums, then the attributes and their digest."""
     for t in plan:
         mine = [r for r in results if r["table"] == t["table"]]
         for k in ("transitions", "dropped", "blocking"):
             t[k] = sum(r[k] for r in mine)
         t["eps_max"] = max(r["eps_max"] for r in mine)
         t["seconds"] = round(sum(r["seconds"] for r in mine), 4)
+        t["chunk"] = _chunk_rows(t["rows"])
+        sums: dict[str, dict[str, str]] = {}
+        for r in mine:
+            for name, by in r["sha256"].items():
+                sums.setdefault(name, {}).update(by)
+        t["sha256"] = {n: [by[str(c)] for c in range(len(by))] for n, by in sums.items()}
     attrs = {
         "format": FORMAT,
         "spec_text": spec.text,
@@ -329,7 +383,6 @@ def build_store(
         "refused": refused,
     }
     root.attrs.update({**attrs, "digest": _digest(attrs)})
-    return StoreBuild(path, plan, time.perf_counter() - t0, runner.name, refused)
 
 
 def _design_json(D: Design) -> dict[str, Any]:
@@ -385,11 +438,14 @@ class _Rows:
     :data:`CACHED_CHUNKS` chunks kept (so that Post_i of one configuration after another is
     a numpy lookup, not a read; memory stays bounded by the cache)."""
 
-    def __init__(self, arr: Any) -> None:
-        self.arr = arr
+    def __init__(self, arr: Any, key: str, name: str, sums: Sequence[str]) -> None:
+        self.arr, self.key, self.name, self.sums = arr, key, name, list(sums)
         self.shape = arr.shape
         self.chunk = int(arr.chunks[0])
         self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
+        if len(self.sums) != -(-int(self.shape[0]) // self.chunk):
+            why = f"{len(self.sums)} checksums for {arr.nchunks} chunks"
+            raise SpecError("--store", str(arr.path), f"damaged table ({why})")
 
     def __len__(self) -> int:
         return int(self.shape[0])
@@ -406,6 +462,16 @@ class _Rows:
                 raise SpecError(
                     "--store", str(self.arr.path), f"chunk {c} is missing or incomplete"
                 )
+            if chunk_sha256(self.key, self.name, c, got) != self.sums[c]:
+                raise SpecError(
+                    "--store",
+                    str(self.arr.path),
+                    f"chunk {c} does not match its checksum (changed after the build, or "
+                    "damaged): its values are not used",
+                )
+            if not np.isfinite(got).all() or (self.name == "eps" and (got < 0).any()):
+                why = f"chunk {c} holds values no build writes (infinite, or a negative eps)"
+                raise SpecError("--store", str(self.arr.path), why)
             self._cache[c] = got
             if len(self._cache) > CACHED_CHUNKS:
                 self._cache.popitem(last=False)
@@ -430,6 +496,7 @@ class Store:
     def __init__(self, path: str) -> None:
         zarr = _zarr()
         self.path = path
+        check_tree(Path(path))  # no symlink, FIFO or device is ever opened
         self.root = zarr.open_group(path, mode="r")
         attrs = dict(self.root.attrs)
         if attrs.get("format") != FORMAT:
@@ -476,11 +543,20 @@ class Store:
             raise SpecError("--store", self.path, why) from None
         if not ok:
             raise SpecError("--store", self.path, f"table {t['table']}: arrays of the wrong shape")
+        key, sums = table_key(self.attrs["spec_sha256"], t), t.get("sha256") or {}
+        vname = "delta" if t["kind"] == "patterns" else "center"
+        if set(sums) != {vname, "eps"} or vec.chunks[0] != t.get("chunk"):
+            raise SpecError(
+                "--store",
+                self.path,
+                f"table {t['table']}: no chunk checksums (an older or edited store: rebuild it)",
+            )
+        rows = {n: _Rows(g[n], key, n, sums[n]) for n in (vname, "eps")}
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
-            ab._patterns = PatternTable(ab, _Rows(g["delta"]), _Rows(g["eps"]), spans, shift)
+            ab._patterns = PatternTable(ab, rows["delta"], rows["eps"], spans, shift)
         else:
-            center, eps = _Rows(g["center"]), _Rows(g["eps"])
+            center, eps = rows["center"], rows["eps"]
             counts = (ab.grid.n_cells,) * ab.n_members
 
             def endpoints(configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -521,12 +597,3 @@ def open_store(path: str | Path) -> Store:
     except Exception as exc:
         why = f"damaged store ({type(exc).__name__}: {exc})"
         raise SpecError("--store", str(path), why) from None
-
-
-def is_store(path: str | Path) -> bool:
-    """True iff ``path`` holds a symabs store (its zarr.json names the format)."""
-    try:
-        meta = json.loads((Path(path) / "zarr.json").read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(meta, dict) and (meta.get("attributes") or {}).get("format") == FORMAT
