@@ -14,7 +14,43 @@ from typing import Any
 
 from .errors import ResourceRefusal, SpecError
 
-__all__ = ["Runner", "Background", "cores"]
+__all__ = ["Runner", "Background", "cores", "connect", "CONNECT_TIMEOUT_S"]
+
+
+CONNECT_TIMEOUT_S = 10.0  #: seconds a --scheduler has to answer as a Dask scheduler
+
+
+def connect(address: str, timeout: float = CONNECT_TIMEOUT_S) -> Any:
+    """A ``distributed.Client`` of the scheduler at ``address``, made in a daemon thread with
+    a hard deadline: a peer that accepts and stays silent, or answers with anything but
+    Dask's protocol, is a :class:`~symabs.core.errors.SpecError` naming ``--scheduler``
+    (exit 2), never a hang or a traceback."""
+    import threading
+
+    from distributed import Client
+
+    box: dict[str, Any] = {}
+
+    def make() -> None:
+        try:
+            box["client"] = Client(address, timeout=f"{timeout}s")
+        except BaseException as exc:  # any answer that is not Dask's
+            box["error"] = exc
+
+    th = threading.Thread(target=make, daemon=True, name="symabs-connect")
+    th.start()
+    th.join(timeout + 2.0)
+    if th.is_alive():
+        raise SpecError(
+            "--scheduler",
+            address,
+            f"no answer as a Dask scheduler within {timeout:g} s (is it one, and reachable?)",
+        )
+    if "error" in box:
+        exc = box["error"]
+        why = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        raise SpecError("--scheduler", address, f"cannot connect ({why})") from None
+    return box["client"]
 
 
 def _need(module: str, value: object) -> None:
@@ -34,12 +70,7 @@ class Runner:
         if scheduler is not None or (workers is not None and workers > 1):
             _need("distributed" if scheduler is not None else "dask", scheduler or workers)
         if scheduler is not None:
-            from distributed import Client
-
-            try:
-                self.client = Client(scheduler, timeout="10s")
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise SpecError("--scheduler", scheduler, f"cannot connect ({exc})") from None
+            self.client = connect(scheduler)
 
     @property
     def name(self) -> str:
