@@ -165,7 +165,10 @@ def parse_network(
         indptr, indices = _read_npz(rel, base)
     else:
         indptr, indices = (np.asarray(a) for a in arrays)
-    indptr, indices = _check_csr(n, indptr, indices)
+    try:
+        indptr, indices = _check_csr(n, indptr, indices)
+    except SpecError as exc:  # name the file, and where in it
+        raise SpecError("network.neighbors", rel, f"{exc.value}: {exc.problem}") from None
     if "dynamics" not in raw:
         raise SpecError("network.dynamics", None, "the template of f_i is required")
     try:
@@ -207,19 +210,38 @@ def _read_npz(rel: str, base: Path | None) -> tuple[np.ndarray, np.ndarray]:
     if st.st_size > MAX_EDGES_BYTES:
         raise SpecError("network.neighbors", rel, f"{st.st_size:,} bytes > 1 GiB")
     try:
-        z = np.load(p, allow_pickle=False)
-        if not isinstance(z, np.lib.npyio.NpzFile):
-            raise ValueError("a single array, not an .npz archive")
-        with z:
-            for name in ("indptr", "indices"):  # decompressed sizes, before reading them
-                size = z.zip.getinfo(f"{name}.npy").file_size
-                if size > MAX_EDGES_BYTES:
-                    raise ValueError(f"{name} decompresses to {size:,} bytes > 1 GiB")
-            return z["indptr"], z["indices"]
-    except (OSError, ValueError, KeyError, EOFError, AttributeError, MemoryError) as exc:
+        return _load_csr(p)
+    except Exception as exc:  # an untrusted archive: any failure to read it is bad input
+        why = " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
         raise SpecError(
-            "network.neighbors", rel, f"expected an .npz with arrays indptr, indices ({exc})"
+            "network.neighbors", rel, f"expected an .npz with arrays indptr, indices ({why})"
         ) from None
+
+
+def _load_csr(p: Path) -> tuple[np.ndarray, np.ndarray]:
+    """indptr and indices of the .npz at ``p``, its zip directory checked first: the two
+    members only, stored or deflated (no other compression, no encryption), each at most
+    :data:`MAX_EDGES_BYTES` decompressed; zip's CRC is checked as they are read."""
+    import zipfile
+
+    methods = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflated"}
+    with zipfile.ZipFile(p) as zf:
+        infos = zf.infolist()
+        names = sorted(i.filename for i in infos)
+        if names != ["indices.npy", "indptr.npy"]:
+            raise ValueError(f"members {names[:5]}; expected indices.npy and indptr.npy only")
+        for i in infos:
+            if i.flag_bits & 0x1:
+                raise ValueError(f"{i.filename} is encrypted")
+            if i.compress_type not in methods:
+                raise ValueError(f"{i.filename}: compression method {i.compress_type} unknown")
+            if i.file_size > MAX_EDGES_BYTES:
+                raise ValueError(f"{i.filename} decompresses to {i.file_size:,} bytes > 1 GiB")
+    z = np.load(p, allow_pickle=False)
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise ValueError("a single array, not an .npz archive")
+    with z:
+        return z["indptr"], z["indices"]
 
 
 def _check_csr(n: int, indptr: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -230,6 +252,13 @@ def _check_csr(n: int, indptr: np.ndarray, indices: np.ndarray) -> tuple[np.ndar
     if len(indptr) != n + 1 or indptr[0] != 0 or indptr[-1] != len(indices):
         raise SpecError(
             f, "indptr", f"indptr must have N+1 = {n + 1} entries from 0 to len(indices)"
+        )
+    if len(indices) * 8 > MAX_EDGES_BYTES:  # before the int64 copies (an int8 file is 1/8)
+        raise SpecError(
+            f,
+            "indices",
+            f"{len(indices):,} neighbour entries need {len(indices) * 8:,} bytes as int64, "
+            f"above the limit of {MAX_EDGES_BYTES:,}",
         )
     indptr = indptr.astype(np.int64)
     if np.any(np.diff(indptr) < 0):
