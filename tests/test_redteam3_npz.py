@@ -61,11 +61,13 @@ def test_object_arrays_are_refused_without_unpickling(tmp_path) -> None:
         load_spec(spec)
 
 
-def test_extra_members_are_refused(tmp_path) -> None:
-    spec = _spec_with(
-        tmp_path, indptr=np.arange(11), indices=np.roll(np.arange(10), 1), extra=np.zeros(1)
-    )
-    with pytest.raises(SpecError, match="expected indices.npy and indptr.npy only"):
+def test_missing_or_too_many_members_are_refused(tmp_path) -> None:
+    spec = _spec_with(tmp_path, indptr=np.arange(11))
+    with pytest.raises(SpecError, match="expected indices.npy and indptr.npy"):
+        load_spec(spec)
+    extra = {f"a{k}": np.zeros(1) for k in range(15)}
+    spec = _spec_with(tmp_path, indptr=np.arange(11), indices=np.roll(np.arange(10), 1), **extra)
+    with pytest.raises(SpecError, match="expected indices.npy and indptr.npy"):
         load_spec(spec)
 
 

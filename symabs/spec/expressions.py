@@ -279,6 +279,10 @@ class _Ctx:
     def __init__(self, text, dimension, parameters, allowed, all_agents):
         self.text = text
         self.src_text = text.strip()
+        plain = self.src_text.isascii() and not any(c in self.src_text for c in "\r\f\v")
+        self._starts: list[int] | None = None
+        if plain:  # offsets of the lines (ASCII: byte offsets are character offsets)
+            self._starts = [0] + [k + 1 for k, c in enumerate(self.src_text) if c == "\n"]
         self.n = dimension
         self.params = parameters
         self.allowed = allowed
@@ -289,7 +293,22 @@ class _Ctx:
         return _err(self.text, msg)
 
     def seg(self, node: ast.AST) -> str:
-        return ast.get_source_segment(self.src_text, node) or ast.unparse(node)
+        return self._segment(node) or ast.unparse(node)
+
+    def _segment(self, node: ast.AST) -> str | None:
+        """``ast.get_source_segment(self.src_text, node)`` in time linear in the segment: for
+        ASCII text whose only line break is ``\n`` the line offsets are computed once
+        (get_source_segment splits the whole text on every call: quadratic in an expansion
+        of many neighbours, issue 24); any other text takes the library's way."""
+        if self._starts is None:
+            return ast.get_source_segment(self.src_text, node)
+        end_line, end_col = getattr(node, "end_lineno", None), getattr(node, "end_col_offset", None)
+        if end_line is None or end_col is None:
+            return None
+        starts = self._starts
+        return self.src_text[
+            starts[node.lineno - 1] + node.col_offset : starts[end_line - 1] + end_col
+        ]
 
     # -- constants ---------------------------------------------------------
     def check_const(self, q: Fraction, what: str) -> Fraction:

@@ -219,17 +219,21 @@ def _read_npz(rel: str, base: Path | None) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _load_csr(p: Path) -> tuple[np.ndarray, np.ndarray]:
-    """indptr and indices of the .npz at ``p``, its zip directory checked first: the two
-    members only, stored or deflated (no other compression, no encryption), each at most
-    :data:`MAX_EDGES_BYTES` decompressed; zip's CRC is checked as they are read."""
+    """indptr and indices of the .npz at ``p``, its zip directory checked first: both
+    present, at most 16 members (``generate`` adds positions and degree_mean), each stored or
+    deflated (no other compression, no encryption) and at most :data:`MAX_EDGES_BYTES`
+    decompressed; zip's CRC is checked as the two are read."""
     import zipfile
 
     methods = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflated"}
+    with open(p, "rb") as f:
+        if f.read(6) == b"\x93NUMPY":
+            raise ValueError("a single array (.npy), not an .npz archive")
     with zipfile.ZipFile(p) as zf:
         infos = zf.infolist()
         names = sorted(i.filename for i in infos)
-        if names != ["indices.npy", "indptr.npy"]:
-            raise ValueError(f"members {names[:5]}; expected indices.npy and indptr.npy only")
+        if not {"indices.npy", "indptr.npy"} <= set(names) or len(names) > 16:
+            raise ValueError(f"members {names[:5]}; expected indices.npy and indptr.npy")
         for i in infos:
             if i.flag_bits & 0x1:
                 raise ValueError(f"{i.filename} is encrypted")
