@@ -15,10 +15,13 @@ __all__ = [
     "table_into_store",
     "store_abstraction",
     "MAX_GENERATE_AGENTS",
+    "MAX_GENERATE_EDGES",
 ]
 
 MAX_GENERATE_AGENTS = 2_000_000  #: ``generate rgg --agents`` (about 1 GiB of work at the top)
 MAX_RING_AGENTS = 10_000  #: ``generate ring`` writes an explicit [agents] table (< 1 MiB)
+#: ``generate rgg``: N x mean degree (about 64 bytes of work each: 2e7 is about 1.3 GiB, 20 s)
+MAX_GENERATE_EDGES = 20_000_000
 
 
 def _out_file(text: str) -> Path:
@@ -41,28 +44,18 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from ..spec.generate import random_geometric, ring, write_network
 
     out = _out_file(args.out)
-    if args.m is None:
-        args.m = 2 if args.kind == "rgg" else 1
-    limit = MAX_GENERATE_AGENTS if args.kind == "rgg" else MAX_RING_AGENTS
-    if not 1 <= args.agents <= limit:
-        raise BadArgument("--agents", args.agents, f"expected 1 <= N <= {limit:,} for {args.kind}")
-    if not 1 <= args.half_width <= 1000:
-        raise BadArgument("--half-width", args.half_width, "expected 1 <= w <= 1000")
-    if not 1 <= args.m <= 20:
-        raise BadArgument("--m", args.m, "expected 1 <= m <= 20")
+    _check_generate(args)
     if args.kind == "rgg":
-        if not 0 < args.degree <= 100:
-            raise BadArgument("--degree", args.degree, "expected a mean degree in (0, 100]")
         text, arrays = random_geometric(args.agents, degree=args.degree, m=args.m, seed=args.seed)
     else:
         text = ring(
             args.agents, m=args.m, heterogeneous=not args.homogeneous, half_width=args.half_width
         )
         arrays = None
-    if not 0 <= args.seed < 2**63:
-        raise BadArgument("--seed", args.seed, "expected 0 <= seed < 2^63")
     try:
         files = write_network(out, text, arrays)
+    except ValueError as exc:  # a name a TOML string cannot hold
+        raise BadArgument("--out", args.out, str(exc)) from None
     except OSError as exc:
         raise BadArgument("--out", args.out, f"cannot write ({exc.strerror or exc})") from None
     js = {"kind": args.kind, "agents": args.agents, "m": args.m, "files": [str(f) for f in files]}
@@ -76,6 +69,46 @@ def cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_generate(args: argparse.Namespace) -> None:
+    """Every flag of ``generate`` in its range, and the work (N x mean degree neighbour
+    entries) within :data:`MAX_GENERATE_EDGES` times ``--budget``, before any work."""
+    import math
+
+    from ..spec.model import budget_refusal
+
+    if args.m is None:
+        args.m = 2 if args.kind == "rgg" else 1
+    limit = MAX_GENERATE_AGENTS if args.kind == "rgg" else MAX_RING_AGENTS
+    least = 2 if args.kind == "ring" else 1  # a ring of one agent would follow itself
+    if not least <= args.agents <= limit:
+        why = f"expected {least} <= N <= {limit:,} for {args.kind}"
+        if args.kind == "ring" and args.agents == 1:
+            why += " (a ring of one agent is a self-loop: N_i excludes i, Section 2)"
+        raise BadArgument("--agents", args.agents, why)
+    if not 1 <= args.half_width <= 1000:
+        raise BadArgument("--half-width", args.half_width, "expected 1 <= w <= 1000")
+    if not 1 <= args.m <= 20:
+        raise BadArgument("--m", args.m, "expected 1 <= m <= 20")
+    if not 0 <= args.seed < 2**63:
+        raise BadArgument("--seed", args.seed, "expected 0 <= seed < 2^63")
+    if args.kind == "rgg":
+        if not (math.isfinite(args.degree) and 1e-6 <= args.degree <= 100):
+            raise BadArgument("--degree", args.degree, "expected a mean degree in [1e-6, 100]")
+        work = args.agents * max(1.0, args.degree)
+        cap = MAX_GENERATE_EDGES * args.budget
+        if work > cap:
+            raise budget_refusal(
+                "--agents",
+                args.agents,
+                f"a random geometric graph of mean degree {args.degree:g} (N x degree)",
+                int(work),
+                int(cap),
+                "neighbour entries",
+                bytes_per_unit=64,
+                hint="raise it with --budget F",
+            )
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("generate", help="write a network spec (random geometric graph, ring)")
     q.add_argument("kind", choices=["rgg", "ring"])
@@ -87,6 +120,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--homogeneous", action="store_true", help="ring: one rho for all agents")
     q.add_argument("--half-width", type=int, default=3, help="ring: workspace [-w, w]^2")
     q.add_argument("--json", action="store_true")
+    from .commands import budget_factor
+
+    q.add_argument(
+        "--budget",
+        type=budget_factor,
+        default=1.0,
+        metavar="F",
+        help="multiply the budget (N x mean degree <= 2e7 neighbour entries) by F",
+    )
     q.set_defaults(func=cmd_generate)
 
 

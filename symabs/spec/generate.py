@@ -29,7 +29,24 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["random_geometric", "ring", "write_network", "rgg_edges"]
+__all__ = ["random_geometric", "ring", "write_network", "rgg_edges", "toml_string"]
+
+
+def toml_string(text: str) -> str:
+    """``text`` as a TOML basic string, quotes and escapes included (JSON's escapes are
+    TOML's; every non-ASCII character as \\uXXXX), so that a file name never ends the string
+    or starts a comment.
+
+    Examples
+    --------
+    >>> print(toml_string('q" # x.npz'))
+    "q\\" # x.npz"
+    """
+    import json
+
+    if any("\ud800" <= c <= "\udfff" for c in text):
+        raise ValueError(f"{text!r} is not valid Unicode (a TOML string cannot hold it)")
+    return json.dumps(text, ensure_ascii=True)
 
 
 def rgg_edges(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -37,7 +54,9 @@ def rgg_edges(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray
     j in N_i iff 0 < |p_i - p_j| <= radius.  Vectorised: points are bucketed in cells of
     side ``radius`` and each point is compared with the 9 surrounding buckets only."""
     n = len(points)
-    g = max(1, int(1.0 / radius))
+    # buckets of side >= radius (so 9 buckets hold every neighbour), at most ~n of them (a
+    # tiny radius would otherwise ask for 1/radius^2 buckets)
+    g = max(1, min(int(min(1.0 / radius, 2.0**31)), math.isqrt(n) + 1))
     cell = np.minimum((points * g).astype(np.int64), g - 1)
     cid = cell[:, 0] * g + cell[:, 1]
     order = np.argsort(cid, kind="stable")
@@ -99,7 +118,7 @@ def random_geometric(
         "(symabs.spec.generate.random_geometric).\n"
         "[system]\ndimension = 2\nworkspace = [[-10, 10], [-10, 10]]\n\n"
         f"[parameters]\nrho = {rho}\n\n"
-        f'[network]\nagents = {n}\nneighbors = "{neighbors_file}"\n'
+        f"[network]\nagents = {n}\nneighbors = {toml_string(neighbors_file)}\n"
         'dynamics = "sat(mean_j(x_j - x_i), rho)"   # Section 6 averaged over N_i\n\n'
         + _DESIGN.format(rho=rho, m=m)
     )
@@ -134,13 +153,35 @@ def ring(
 
 
 def write_network(out: Path, text: str, arrays: dict[str, np.ndarray] | None) -> list[Path]:
-    """Write the spec (and its ``.npz`` beside it); returns the files written."""
+    """Write the spec (and its ``.npz`` beside it); returns the files written.  Each file is
+    written under a new name and renamed onto its own, so a symlink planted at either name
+    is replaced, never written through; the neighbour file's name enters the TOML escaped
+    (:func:`toml_string`)."""
     out = Path(out)
     written = []
     if arrays is not None:
         npz = out.with_suffix(".npz")
-        text = text.replace('neighbors = "network.npz"', f'neighbors = "{npz.name}"')
-        np.savez_compressed(npz, **arrays)
+        text = text.replace('neighbors = "network.npz"', f"neighbors = {toml_string(npz.name)}")
+        _replace(npz, lambda f: np.savez_compressed(f, **arrays))
         written.append(npz)
-    out.write_text(text if text.endswith("\n") else text + "\n")
+    body = text if text.endswith("\n") else text + "\n"
+    _replace(out, lambda f: f.write(body.encode()))
     return [out, *written]
+
+
+def _replace(path: Path, write) -> None:
+    """``write`` a new file beside ``path`` (an open binary file), then rename it onto it."""
+    import os
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+        mask = os.umask(0o022)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, path)
+    finally:
+        if os.path.lexists(tmp):
+            os.unlink(tmp)
