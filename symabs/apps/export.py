@@ -47,6 +47,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from numbers import Integral
 from pathlib import Path
 from typing import Any
 
@@ -200,14 +201,25 @@ def _others(ab: AgentAbstraction, neighbours: Mapping[str, Any] | Sequence[Any])
                 dict(neighbours),
                 f"agent {ab.agent} needs one cell for each of {rest}",
             )
-        cells = [list(neighbours[a]) for a in rest]
+        cells = [neighbours[a] for a in rest]
     else:
-        cells = [list(c) for c in neighbours]
+        cells = list(neighbours)
         if len(cells) != len(rest):
-            raise SpecError("neighbours", cells, f"expected {len(rest)} cells, for {rest}")
-    for c in cells:
+            raise SpecError(
+                "neighbours",
+                cells,
+                f"expected a list of {len(rest)} cells (one list of {ab.grid.dimension} "
+                f"indices for each of {rest}), or a mapping {{agent: cell}}",
+            )
+    n = ab.grid.dimension
+    for c in cells:  # exact integers only: a float or a bool is never rounded into a cell
+        ok = isinstance(c, list | tuple | np.ndarray) and len(c) == n
+        if not ok or any(isinstance(x, bool) or not isinstance(x, Integral) for x in c):
+            raise SpecError(
+                "neighbours", c, f"a cell is a list of {n} integer indices (no floats or bools)"
+            )
         try:
-            ab.grid.check_index([int(x) for x in c])
+            ab.grid.check_index(list(c))
         except SpecError as exc:
             raise SpecError("neighbours", c, exc.problem) from None
     return [[int(x) for x in c] for c in cells]

@@ -65,13 +65,20 @@ def _usage_message(message: str) -> str:
                     f"{flag}: {rest}: a value that starts with '-' is written "
                     f"{flag}={nxt}; got {nxt!r}"
                 )
+        if rest.startswith("expected at least one argument"):
+            nxt = _after(flag)
+            if nxt is not None and re.match(r"-\d", nxt):  # a negative value, read as a flag
+                return f"{flag}: values are non-negative (a word starting with '-' is a flag); got {nxt!r}"
         return f"{flag}: {rest}" + ("" if "; got" in rest else "; got nothing")
     m = re.match(r"the following arguments are required: (.*)$", message)
     if m:
         return f"{m.group(1).split(',')[0].strip()}: this argument is required; got nothing"
     m = re.match(r"unrecognized arguments: (.*)$", message)
     if m:
-        return f"{m.group(1).split()[0]}: unrecognized argument; got {m.group(1)!r}"
+        word = m.group(1).split()[0]
+        if re.match(r"-\d", word):  # e.g. --cells 30,30 -1,0: a negative value
+            return f"{word}: a negative value where values are non-negative; got {m.group(1)!r}"
+        return f"{word}: unrecognized argument; got {m.group(1)!r}"
     return f"{message}; got {' '.join(_WORDS)!r}"
 
 
@@ -271,6 +278,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(ExitCode.BAD_INPUT)
     except KeyboardInterrupt:  # pragma: no cover
         return 130
+    except BrokenPipeError:  # the reader left (``symabs ... | head``): entry's status 141
+        raise
     except Exception as exc:  # a defect of symabs: never a verdict (0-3)
         sys.stderr.write(internal_error(args.command, exc) + "\n")
         return int(ExitCode.INTERNAL)

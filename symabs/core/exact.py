@@ -141,8 +141,14 @@ def to_fraction(value: object, field: str = "value") -> Fraction:
         if "/" not in value:
             return _from_decimal(_decimal_text(value, field, value), field, value)
         p, q = value.split("/", 1)
-        num = _from_decimal(_decimal_text(p, field, value), field, value)
-        den = _from_decimal(_decimal_text(q, field, value), field, value)
+        parts = []
+        for part, name in ((p, "numerator"), (q, "denominator")):
+            try:
+                parts.append(_from_decimal(_decimal_text(part, field, value), field, value))
+            except ValueError as exc:  # (a SpecError) say which part: the quotient may be fine
+                why = f"in p/q, the {name}: {getattr(exc, 'problem', exc)}"
+                raise _number_error(field, value, why) from None
+        num, den = parts
         if den == 0:
             raise _number_error(field, value, "division by zero")
         return _check_magnitude(num / den, field, value)

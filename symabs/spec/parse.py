@@ -93,6 +93,9 @@ def parse_spec(
     ``network_arrays`` = (indptr, indices) replaces that file (remote builds)."""
     if len(text) > MAX_SPEC_BYTES:
         raise SpecError("spec", source, f"more than {MAX_SPEC_BYTES:,} characters (1 MiB)")
+    if text.startswith("\ufeff"):  # tomllib's word for it is "Invalid statement"
+        why = "starts with a byte-order mark (U+FEFF): save it as UTF-8 without a BOM"
+        raise SpecError("spec", source, why)
     try:
         raw = tomllib.loads(text, parse_float=Decimal)
     except tomllib.TOMLDecodeError as exc:
