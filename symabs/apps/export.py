@@ -58,6 +58,8 @@ from ..engine.transys import AgentAbstraction, TransitionTable
 
 __all__ = [
     "EXPORT_LIMIT",
+    "EXPORT_TIME_LIMIT_S",
+    "SCS_SECONDS_PER_TRANSITION",
     "posts_many",
     "frozen_graph",
     "csr_min",
@@ -363,11 +365,19 @@ def _scs_lines(kind: str, name: str, values: Sequence[Any]) -> list[str]:
     return [f"#{kind}:{name}", f"#BEGIN:{len(values)}", *map(str, values), "#END"]
 
 
+#: Seconds per transition of a SCOTS export (measured: agent 1 of Section 6, all 1,936 inputs,
+#: 27.9 M transitions in 238 s on the 2-core machine); with the time limit it refuses exports
+#: that would run for minutes.
+SCS_SECONDS_PER_TRANSITION = 8.5e-6
+EXPORT_TIME_LIMIT_S = 60.0  #: ``table --export --format scs``: the default time budget
+
+
 def write_scots(
     directory: str | Path,
     source: Source,
     inputs: Sequence[Mapping[str, Any] | Sequence[Any]] | None = None,
     limit_bytes: int = EXPORT_LIMIT,
+    time_limit_s: float = math.inf,
 ) -> dict[str, Path]:
     """Write ``grid.scs``, ``tf.scs`` and ``inputs.json`` into ``directory``.
 
@@ -379,11 +389,11 @@ def write_scots(
     if not confs:
         raise SpecError("inputs", [], "expected at least one neighbour configuration")
     N, M = grid.n_cells, len(confs)
-    _check_size(
-        f"SCOTS export of agent {ab.agent} ({N:,} states x {M:,} inputs)",
-        _estimate(ab, M, 8, 24),
-        limit_bytes,
-    )
+    what = f"SCOTS export of agent {ab.agent} ({N:,} states x {M:,} inputs)"
+    _check_size(what, _estimate(ab, M, 8, 24), limit_bytes)
+    seconds = _estimate(ab, M, 1, 0) * SCS_SECONDS_PER_TRANSITION  # transitions x rate
+    if seconds > time_limit_s:
+        raise ResourceRefusal.time(what, seconds, time_limit_s)
     sid = scots_ids(grid.counts, grid.unravel(np.arange(N)))  # row-major flat -> SCOTS id
     pre, inp, post = [], [], []
     for j, (lens, flat) in enumerate(frozen_posts_many(source, confs)):
@@ -555,6 +565,7 @@ def export(
     neighbours: Mapping[str, Any] | Sequence[Any] | None = None,
     inputs: Sequence[Any] | None = None,
     limit_bytes: int = EXPORT_LIMIT,
+    time_limit_s: float = math.inf,
 ) -> list[Path]:
     """One entry point for ``symabs table --export PATH --format networkx|scs``: networkx
     needs ``neighbours``; scs writes into the directory ``path`` (``inputs`` default all)."""
@@ -565,5 +576,5 @@ def export(
             )
         return [write_networkx(path, source, neighbours, limit_bytes)]
     if fmt == "scs":
-        return list(write_scots(path, source, inputs, limit_bytes).values())
+        return list(write_scots(path, source, inputs, limit_bytes, time_limit_s).values())
     raise SpecError("format", fmt, "expected 'networkx' or 'scs'")

@@ -533,10 +533,13 @@ def _export_table(
         ]
         path.write_text(json_text({**info, "explicit": rows}, indent=None) + "\n")
         return
-    from ..apps.export import export
+    from ..apps.export import EXPORT_TIME_LIMIT_S, export
 
+    limit_s = EXPORT_TIME_LIMIT_S * args.budget  # the SCOTS export's estimate (issue 24)
     try:
-        export(ab, path, fmt, neighbours=nb)
+        export(ab, path, fmt, neighbours=nb, time_limit_s=limit_s)
+    except ResourceRefusal as exc:
+        raise exc.for_budget("--budget", args.budget) from exc
     except SpecError as exc:
         if exc.field in ("neighbours", "inputs", "format"):
             raise BadArgument(f"--{exc.field}", exc.value, exc.problem) from exc

@@ -183,6 +183,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise BadArgument("--workers", args.workers, "expected 1 <= N <= 256")
     if args.workers is not None and args.scheduler is not None:
         raise BadArgument("--workers", args.workers, "give --workers or --scheduler, not both")
+    _check_study_points(args)
     res = study(
         spec,
         args.m,
@@ -217,6 +218,35 @@ def cmd_study(args: argparse.Namespace) -> int:
             if not args.no_build:
                 _print_refused(r)
     return 0
+
+
+MAX_STUDY_POINTS = 64  #: design points of one study (m x swept values), times --budget F
+
+
+def _check_study_points(args: argparse.Namespace) -> None:
+    """The sweep's design points (the product of the swept lists) within the budget, before
+    any work: each point designs, and builds its tables unless --no-build."""
+    from ..spec.model import budget_refusal
+
+    sizes = {"--m": len(args.m)}
+    for flag in ("lambda_low", "lambda_high", "dmax"):
+        vals = getattr(args, flag)
+        if vals:
+            sizes[f"--{flag.replace('_', '-')}"] = len(vals)
+    points = math.prod(sizes.values())
+    cap = max(1, int(MAX_STUDY_POINTS * args.budget))
+    if points > cap:
+        largest = max(sizes, key=lambda k: sizes[k])
+        what = "the sweep (" + " x ".join(f"{n} {f}" for f, n in sizes.items()) + ")"
+        raise budget_refusal(
+            largest,
+            sizes[largest],
+            what,
+            points,
+            cap,
+            "design points",
+            hint="raise it with --budget F",
+        )
 
 
 def _print_refused(row: dict[str, Any]) -> None:
