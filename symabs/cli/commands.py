@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent, agents_named
-from .output import Progress, json_text
+from .output import Progress, budget_factor, json_text
 from .output import print_json as _print_json
 from .output import say as _say
 from .output import table as _table
@@ -52,17 +52,6 @@ MAX_LIPSCHITZ_DT = 700
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 TABLE_LIMIT = 200  #: ``table --limit``: configurations written by --dot / --export
 MAX_SEED = 2**63 - 1
-
-
-def budget_factor(text: str) -> float:
-    """``--budget F``: a number in (0, 10^6] that multiplies every default budget."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
-    if not 0 < v <= 1e6:
-        raise argparse.ArgumentTypeError(f"must be in (0, 1e6]; got {text}")
-    return v
 
 
 def _limit(key: str, factor: float) -> int:

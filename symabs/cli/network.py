@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from ..core.errors import BadArgument, ResourceRefusal, agents_named
-from .output import Progress, print_json, say
+from .output import Progress, budget_factor, print_json, say
 
 __all__ = [
     "register",
@@ -120,7 +120,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--homogeneous", action="store_true", help="ring: one rho for all agents")
     q.add_argument("--half-width", type=int, default=3, help="ring: workspace [-w, w]^2")
     q.add_argument("--json", action="store_true")
-    from .commands import budget_factor
 
     q.add_argument(
         "--budget",

@@ -11,7 +11,30 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["print_json", "json_text", "table", "say", "Progress", "replace_file", "write_file"]
+__all__ = [
+    "print_json",
+    "json_text",
+    "table",
+    "say",
+    "Progress",
+    "replace_file",
+    "write_file",
+    "budget_factor",
+]
+
+
+def budget_factor(text: str) -> float:
+    """``--budget F``: a number in (0, 10^6] that multiplies every default budget (here, a
+    leaf of the CLI, so that every command module can use it)."""
+    import argparse
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
+    if not 0 < v <= 1e6:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1e6]; got {text}")
+    return v
 
 
 def replace_file(path: Path, write: Callable[[Path], Any]) -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import BadArgument, SpecError
-from .output import json_text, print_json, replace_file, say, table, write_file
+from .output import budget_factor, json_text, print_json, replace_file, say, table, write_file
 
 __all__ = ["register", "cmd_plan", "cmd_study", "parse_ms"]
 
@@ -276,7 +276,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--cl-steps", type=int, default=64, help="RK4 steps of the closed loop")
     q.add_argument("--no-falsify", action="store_true")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
-    from .commands import budget_factor
 
     q.add_argument(
         "--budget",
@@ -295,7 +294,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--plot", metavar="FILE")
     q.add_argument("--no-build", action="store_true", help="sizes only, no tables")
     q.add_argument("--quiet", action="store_true")
-    from .commands import budget_factor
 
     q.add_argument(
         "--budget",
