@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import pickle
 import stat
+import sys
 from fractions import Fraction
 from pathlib import Path
 
@@ -60,7 +61,8 @@ def test_world_writable_cache_dir_is_refused(fresh, tmp_path) -> None:
     shared.mkdir()
     os.chmod(shared, 0o1777)
     prog = _program()
-    name, _ = tapes._name_and_source(prog)
+    name, _ = tapes._name_and_source(prog)  # the generator covers it (else load is None anyway)
+    fresh.delitem(sys.modules, name, raising=False)  # loaded by another test: load it again
     _plant(shared, name, marker)
     fresh.setenv("SYMABS_CACHE_DIR", str(shared))
     with pytest.warns(UserWarning, match=r"SYMABS_CACHE_DIR=.*writable by group or others"):

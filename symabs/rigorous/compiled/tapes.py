@@ -570,13 +570,11 @@ def _cache_dir() -> Path | None:
     nobody else, and every file in them is this user's; the directories are created 0700.
     Otherwise the build runs without unrolled tapes (same results, slower) and says why."""
     root = os.environ.get("SYMABS_CACHE_DIR")
-    base = (
-        Path(root)
-        if root
-        else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "symabs"
-    )
-    path = base / "tapes"
+    base = Path(root) if root else None
     try:
+        if base is None:  # Path.home() raises without a home directory
+            base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "symabs"
+        path = base / "tapes"
         for d in (base, path):
             if not d.exists():
                 d.mkdir(mode=0o700, parents=True)
@@ -591,7 +589,7 @@ def _cache_dir() -> Path | None:
     except (OSError, RuntimeError) as exc:  # not writable, or no home directory
         why = f"is not a writable directory ({exc})"
     if why is not None:
-        key = root or str(base)
+        key = root or str(base or "~/.cache/symabs")
         if key not in _WARNED:  # say why it is not used
             import warnings
 
