@@ -305,10 +305,8 @@ class _Ctx:
         end_line, end_col = getattr(node, "end_lineno", None), getattr(node, "end_col_offset", None)
         if end_line is None or end_col is None:
             return None
-        starts = self._starts
-        return self.src_text[
-            starts[node.lineno - 1] + node.col_offset : starts[end_line - 1] + end_col
-        ]
+        start = self._starts[getattr(node, "lineno") - 1] + getattr(node, "col_offset")  # noqa: B009
+        return self.src_text[start : self._starts[end_line - 1] + end_col]
 
     # -- constants ---------------------------------------------------------
     def check_const(self, q: Fraction, what: str) -> Fraction:
