@@ -249,3 +249,48 @@ def test_two_builds_into_one_directory_cannot_interleave(tmp_path) -> None:
     )
     assert code == 0, err
     assert open_store(d).tables.keys() == {"1"}
+
+
+def _forge_spec(d: Path, spec_text: str) -> None:
+    """A forger who knows the format: the stored spec swapped, its sha256, every chunk's
+    checksum (bound to the new sha256) and the attributes' digest recomputed."""
+    import hashlib
+
+    from symabs.engine.store_files import chunk_sha256, table_key
+
+    meta = json.loads((d / "zarr.json").read_text())
+    a = meta["attributes"]
+    a["spec_text"] = spec_text
+    a["spec_sha256"] = hashlib.sha256(spec_text.encode()).hexdigest()
+    g = zarr.open_group(str(d), mode="r")
+    for t in a["tables"]:
+        key, ch = table_key(a["spec_sha256"], t), t["chunk"]
+        for name in t["sha256"]:
+            arr = g[f"tables/{t['table']}/{name}"][:]
+            t["sha256"][name] = [
+                chunk_sha256(key, name, c, arr[c * ch : (c + 1) * ch])
+                for c in range(len(t["sha256"][name]))
+            ]
+    body = {k: a[k] for k in sorted(a) if k != "digest"}
+    a["digest"] = hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
+    (d / "zarr.json").write_text(json.dumps(meta))
+
+
+def test_a_fully_forged_store_is_refused_by_the_spot_check(built, tmp_path) -> None:
+    """Checksums without a key do not stop a forger; recomputing 8 random rows from the
+    stored spec does (rho = 5 instead of 10 moves every centre at distance > 5)."""
+    d, _ = built
+    t = _copy(d, tmp_path / "forged.zarr")
+    _forge_spec(t, (SPECS / "section6_rho5.toml").read_text())
+    code, out, err = cli("post", str(SPECS / "section6_rho5.toml"), "--store", str(t), *CELLS)
+    assert code == 2 and out == "", err
+    assert "recomputed from the stored spec" in err
+
+
+def test_an_honest_forgery_passes_the_spot_check(built, tmp_path) -> None:
+    """The oracle of the check itself: the same spec text re-signed is the same store."""
+    d, successors = built
+    t = _copy(d, tmp_path / "resigned.zarr")
+    _forge_spec(t, (SPECS / "section6.toml").read_text())
+    code, out, err = cli("post", str(SPECS / "section6.toml"), "--store", str(t), *CELLS)
+    assert code == 0 and json.loads(out)["successors"] == successors, err

@@ -39,6 +39,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 import shutil
 import tempfile
 import time
@@ -552,6 +553,7 @@ class Store:
                 f"table {t['table']}: no chunk checksums (an older or edited store: rebuild it)",
             )
         rows = {n: _Rows(g[n], key, n, sums[n]) for n in (vname, "eps")}
+        spot_check(ab, t, rows[vname], rows["eps"], self.path)  # before the rows replace it
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
             ab._patterns = PatternTable(ab, rows["delta"], rows["eps"], spans, shift)
@@ -582,6 +584,48 @@ class Store:
             ],
             "refused": self.attrs.get("refused", {}),
         }
+
+
+SPOT_CHECKS = 8  #: rows of each table recomputed from the stored spec when it is opened
+
+
+def spot_check(
+    ab: AgentAbstraction, t: dict[str, Any], vec: Any, eps: Any, path: str, k: int = SPOT_CHECKS
+) -> None:
+    """Recompute ``k`` rows of a stored table, drawn at random (unpredictable to whoever
+    wrote the store), from the stored spec with ``ab`` (not yet reading the store), and
+    refuse the store when a stored row is farther from the fresh one than the sum of their
+    proven margins: both bound their distance to the exact chi_i(dt), so an honest pair is
+    within eps_stored + eps_fresh.  (A sample can refute a store, never prove it.)"""
+    from .pattern_table import _pattern_offsets, realizable
+
+    rng = np.random.default_rng(int.from_bytes(os.urandom(8), "little"))
+    rows = int(t["rows"])
+    if t["kind"] == "patterns":
+        keys = rng.integers(0, rows, size=16 * k)
+        spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
+        rel = _pattern_offsets(keys, spans, shift, ab.n_members, ab.grid.dimension)
+        keep = np.flatnonzero(realizable(rel, ab.grid.counts))[:k]
+        if not len(keep):
+            return
+        keys = keys[keep]
+        fresh, fresh_eps = ab._offsets(rel[keep])
+    else:
+        keys = rng.integers(0, rows, size=k)
+        fresh, fresh_eps = ab.endpoints(ab.configurations(keys))
+    stored, stored_eps = vec[keys], eps[keys]
+    dist = np.linalg.norm(np.asarray(stored) - np.asarray(fresh), axis=-1)
+    allowed = (np.asarray(stored_eps) + np.asarray(fresh_eps)) * (1 + 1e-9) + 1e-300
+    bad = ~(dist <= allowed)  # NaN is never within
+    if bad.any():
+        j = int(np.flatnonzero(bad)[0])
+        raise SpecError(
+            "--store",
+            path,
+            f"table {t['table']} (agent {ab.agent}): row {int(keys[j])} is {dist[j]:.3g} from "
+            f"chi_i(dt) recomputed from the stored spec, beyond the margins "
+            f"{float(stored_eps[j]):.3g} + {float(fresh_eps[j]):.3g}: not this spec's table",
+        )
 
 
 def open_store(path: str | Path) -> Store:

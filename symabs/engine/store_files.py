@@ -7,8 +7,9 @@ A store is trusted only as far as it is checked (issue 24, red team 3):
   its agents, the array and the chunk's index (:func:`table_key`), recorded in the store's
   attributes (themselves covered by their digest) and verified on every read: a changed
   value, byte order, fill value, chunk shape, or a chunk moved to another table is an
-  error, never data.  (Without a secret key a forger who recomputes every checksum and the
-  digest is not detected: the checksums guard against damage and naive edits.)
+  error, never data.  (Without a secret key a forger can recompute every checksum and the
+  digest; :func:`symabs.engine.store.spot_check` recomputes a few random rows from the
+  stored spec on opening, which refutes a forged spec but cannot prove a store honest.)
 * a reader opens only real directories and regular files of bounded size
   (:func:`check_tree`): a symlink, FIFO or device is refused before zarr opens anything.
 * a build never deletes what it did not write: it builds into a new directory beside the
