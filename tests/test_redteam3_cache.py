@@ -117,3 +117,14 @@ def test_unsafe_reason_of_a_file(tmp_path) -> None:
     f = tmp_path / "f"
     f.write_text("x")
     assert tapes.unsafe_reason(f) == "is not a directory"
+
+
+def test_an_unsafe_numba_cache_dir_is_refused(fresh, tmp_path) -> None:
+    """With NUMBA_CACHE_DIR set numba keeps its index there: the same rule applies."""
+    shared = tmp_path / "numba"
+    shared.mkdir()
+    os.chmod(shared, 0o777)
+    fresh.setenv("SYMABS_CACHE_DIR", str(tmp_path / "mine"))
+    fresh.setenv("NUMBA_CACHE_DIR", str(shared))
+    with pytest.warns(UserWarning, match="NUMBA_CACHE_DIR=.*writable by group or others"):
+        assert tapes._cache_dir() is None

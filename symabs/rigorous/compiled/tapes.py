@@ -586,6 +586,10 @@ def _cache_dir() -> Path | None:
             why = why or next((f"{f} is not this user's" for f in d.iterdir() if _foreign(f)), None)
         if why is None and not os.access(path, os.W_OK):
             why = "is not a writable directory"
+        numba_dir = os.environ.get("NUMBA_CACHE_DIR")  # numba then keeps its index there
+        if why is None and numba_dir and os.path.lexists(numba_dir):
+            bad = unsafe_reason(Path(numba_dir))
+            why = None if bad is None else f"is not used: NUMBA_CACHE_DIR={numba_dir!r} {bad}"
     except (OSError, RuntimeError) as exc:  # not writable, or no home directory
         why = f"is not a writable directory ({exc})"
     if why is not None:
