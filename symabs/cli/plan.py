@@ -7,7 +7,6 @@ import argparse
 import math
 import os
 import time
-from pathlib import Path
 from typing import Any
 
 from ..core.errors import BadArgument, SpecError
@@ -25,10 +24,11 @@ PLAN_FILES = ("plan.json", "plan.png", "plan.gif")
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    """``symabs plan SPEC --out DIR``: plan.json, plan.png, plan.gif; exit 0 reached, 1 proved
-    infeasible or a simulated step that breaks v_max or misses its cell, 3 gave up, 2 bad
-    input (nothing written); a failure while drawing after plan.json is written is an
-    internal error (exit 4, :func:`symabs.cli.main.internal_error`), never a verdict."""
+    """``symabs plan SPEC --out DIR``: plan.json and the figures of ``--figures`` (png:
+    plan.png, all: plan.png and plan.gif); exit 0 reached, 1 proved infeasible or a
+    simulated step that breaks v_max or misses its cell, 3 gave up, 2 bad input (nothing
+    written); a failure while drawing after plan.json is written is an internal error
+    (exit 4, :func:`symabs.cli.main.internal_error`), never a verdict."""
     from ..apps.planner import load_plan_spec, plan
     from ..certify.verify import verify
     from .commands import check_out_dir
@@ -41,6 +41,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise BadArgument("--cl-steps", args.cl_steps, f"expected 1 <= N <= {MAX_CL_STEPS:,}")
     if args.horizon is not None and args.horizon < 1:
         raise BadArgument("--horizon", args.horizon, "expected a number of steps >= 1")
+    if args.figures != "none":
+        _need_matplotlib()
     t0 = time.perf_counter()
     spec, tasks = load_plan_spec(args.spec)
     steps = _check_plan_budget(spec, tasks, args)
@@ -57,7 +59,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     js = res.to_json()
     write_file(out / "plan.json", json_text(js))
-    _draw(res, out)
+    written = ["plan.json", *_plan_figures(res, out, args.figures)]
     summary = {
         "status": js.get("status"),
         "exit_code": int(res.exit_code),
@@ -67,13 +69,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "agents": js.get("agents"),
         "seconds": round(time.perf_counter() - t0, 2),
         "out": str(out),
+        "written": written,
     }
     if args.json:
         print_json(summary)
     else:
         print(
             f"plan: {summary['status']} in {summary['steps_taken']} steps "
-            f"(closed loop simulated; wrote {out}/plan.json, plan.png, plan.gif)"
+            f"(closed loop simulated; wrote {out}/{', '.join(written)})"
         )
         if not res.simulation_ok:
             v = res.violations()
@@ -83,22 +86,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
                 f"steps with agents outside their chosen cells: {v['missed']}"
             )
     return int(res.exit_code)
-
-
-def _draw(res: Any, out: Path) -> None:
-    """plan.png and plan.gif (each replaces its file in one rename); an exception here comes
-    after the work and says so (main turns it into exit 4)."""
-    from ..plot import plan_animation, plan_figure
-
-    try:
-        replace_file(out / "plan.png", lambda p: plan_figure(res, p))
-        replace_file(out / "plan.gif", lambda p: plan_animation(res, p))
-    except Exception as exc:
-        exc.add_note(
-            f"after the work: {out / 'plan.json'} is written (status {res.status.value}, "
-            f"exit code {int(res.exit_code)}); drawing the figures failed"
-        )
-        raise
 
 
 def _check_plan_budget(spec: Any, tasks: Any, args: argparse.Namespace) -> int:
@@ -142,6 +129,46 @@ def _check_plan_budget(spec: Any, tasks: Any, args: argparse.Namespace) -> int:
         what = f"the closed loop ({steps:,} steps x --cl-steps x {len(spec.agents)} agents)"
         raise budget_refusal("--cl-steps", args.cl_steps, what, rk4, cap, "RK4 steps", hint=hint)
     return steps
+
+
+FIGURES = ("none", "png", "all")  #: ``--figures`` of run and plan (default png)
+
+
+def _need_matplotlib() -> None:
+    """``--figures png|all`` needs matplotlib: checked before any work."""
+    import importlib.util
+
+    if importlib.util.find_spec("matplotlib") is None:
+        raise BadArgument(
+            "--figures", "png", "needs matplotlib (pip install 'symabs[plot]'), or --figures none"
+        )
+
+
+def _plan_figures(res: Any, out: Any, which: str) -> list[str]:
+    """plan.png (``png``, ``all``) and plan.gif (``all``), each drawn under a new private
+    name and renamed when complete (:func:`symabs.cli.output.replace_file`: never through a
+    planted symlink); the names written.  Figures of an earlier plan that this one does not
+    draw are removed (they would not belong to it).  A failure here comes after the work
+    and says so (main turns it into exit 4, never a verdict)."""
+    wanted = {"none": [], "png": ["plan.png"], "all": ["plan.png", "plan.gif"]}[which]
+    for name in ("plan.png", "plan.gif"):
+        if name not in wanted:
+            (out / name).unlink(missing_ok=True)
+    if not wanted:
+        return []
+    from ..plot import plan_animation, plan_figure
+
+    draw = {"plan.png": plan_figure, "plan.gif": plan_animation}
+    try:
+        for name in wanted:
+            replace_file(out / name, lambda p, f=draw[name]: f(res, p))
+    except Exception as exc:
+        exc.add_note(
+            f"after the work: {out / 'plan.json'} is written (status {res.status.value}, "
+            f"exit code {int(res.exit_code)}); drawing the figures failed"
+        )
+        raise
+    return wanted
 
 
 def parse_ms(text: str) -> list[int]:
@@ -276,7 +303,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--cl-steps", type=int, default=64, help="RK4 steps of the closed loop")
     q.add_argument("--no-falsify", action="store_true")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
-
     q.add_argument(
         "--budget",
         type=budget_factor,
@@ -284,6 +310,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="F",
         help="multiply the plan's budgets (400 steps, 200 regions per agent, 2e6 RK4 steps "
         "of the closed loop) by F",
+    )
+    q.add_argument(
+        "--figures",
+        choices=FIGURES,
+        default="png",
+        help="png: plan.png (default); all: also the animation plan.gif; none: no figures",
     )
     q.set_defaults(func=cmd_plan)
 
