@@ -139,7 +139,7 @@ def test_drawing_failure_after_the_work_is_an_internal_error(tmp_path, monkeypat
     def broken(*a, **k):
         raise ValueError("cannot reshape array of size 1 into shape (2)")
 
-    monkeypatch.setattr(symabs.plot, "plan_animation", broken)
+    monkeypatch.setattr(symabs.plot, "plan_figure", broken)
     spec = str(SPECS / "plan_section6.toml")
     code, _, err = cli("plan", spec, "--out", str(tmp_path), "--no-falsify", "--horizon", "2")
     assert code == ExitCode.INTERNAL == 4
