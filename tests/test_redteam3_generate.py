@@ -10,6 +10,8 @@ import tomllib
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from inprocess import cli
 
 from symabs.spec.generate import rgg_edges, toml_string
@@ -93,3 +95,15 @@ def test_generate_never_writes_through_a_planted_symlink(tmp_path) -> None:
     assert not (tmp_path / "sym.npz").is_symlink() and not (tmp_path / "sym2.toml").is_symlink()
     assert len(load_spec(tmp_path / "sym.toml").agents) == 20
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(alphabet=st.characters(blacklist_categories=("Cs",)), max_size=40))
+def test_toml_string_round_trips_any_text(name) -> None:
+    """Any valid Unicode text reads back through tomllib (the independent oracle)."""
+    assert tomllib.loads(f"k = {toml_string(name)}\n")["k"] == name
+
+
+def test_toml_string_refuses_lone_surrogates() -> None:
+    with pytest.raises(ValueError, match="not valid Unicode"):
+        toml_string("a\udcffb")

@@ -33,20 +33,27 @@ __all__ = ["random_geometric", "ring", "write_network", "rgg_edges", "toml_strin
 
 
 def toml_string(text: str) -> str:
-    """``text`` as a TOML basic string, quotes and escapes included (JSON's escapes are
-    TOML's; every non-ASCII character as \\uXXXX), so that a file name never ends the string
-    or starts a comment.
+    """``text`` as a TOML basic string, quotes included, in ASCII: ``"`` and ``\\`` escaped,
+    control characters and every non-ASCII character as ``\\uXXXX`` (``\\UXXXXXXXX`` beyond
+    the BMP), so that a file name never ends the string or starts a comment.
 
     Examples
     --------
     >>> print(toml_string('q" # x.npz'))
     "q\\" # x.npz"
     """
-    import json
-
-    if any("\ud800" <= c <= "\udfff" for c in text):
-        raise ValueError(f"{text!r} is not valid Unicode (a TOML string cannot hold it)")
-    return json.dumps(text, ensure_ascii=True)
+    out = ['"']
+    for c in text:
+        o = ord(c)
+        if 0xD800 <= o <= 0xDFFF:
+            raise ValueError(f"{text!r} is not valid Unicode (a TOML string cannot hold it)")
+        if c in '"\\':
+            out.append("\\" + c)
+        elif 0x20 <= o < 0x7F:
+            out.append(c)
+        else:
+            out.append(f"\\u{o:04X}" if o <= 0xFFFF else f"\\U{o:08X}")
+    return "".join(out) + '"'
 
 
 def rgg_edges(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
