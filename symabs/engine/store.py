@@ -56,13 +56,11 @@ from ..model.agent_classes import local_spec
 from ..spec.model import Spec
 from ..spec.parse import parse_spec
 from ..theory.design import Design, design
+from .offset_patterns import offset_spans, pattern_seconds, realizable_patterns
 from .pattern_table import (
     MEMORY_LIMIT,
     TIME_LIMIT_S,
     PatternTable,
-    offset_spans,
-    pattern_seconds,
-    realizable_patterns,
 )
 from .store_files import (
     FORMAT,
@@ -242,7 +240,7 @@ def _refuse_early(
     entry: dict[str, Any], group: list[str], symmetries: int, budget: float = 1.0
 ) -> None:
     """The engine's own limits (:data:`symabs.engine.pattern_table.MEMORY_LIMIT`, ``TIME_LIMIT_S`` times
-    ``budget`` at the estimate :func:`symabs.engine.pattern_table.pattern_seconds`), checked before
+    ``budget`` at the estimate :func:`symabs.engine.offset_patterns.pattern_seconds`), checked before
     the store is created."""
     rows, n = int(entry["rows"]), entry["dimension"]
     what = f"the table of agent {group[0]} ({rows:,} {entry['kind']})"
@@ -556,7 +554,8 @@ class Store:
         spot_check(ab, t, rows[vname], rows["eps"], self.path)  # before the rows replace it
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
-            ab._patterns = PatternTable(ab, rows["delta"], rows["eps"], spans, shift)
+            table = PatternTable(ab.integrator, ab.rule, rows["delta"], rows["eps"], spans, shift)
+            ab.use_table(table)
         else:
             center, eps = rows["center"], rows["eps"]
             counts = (ab.grid.n_cells,) * ab.n_members
@@ -566,7 +565,7 @@ class Store:
                 idx = np.ravel_multi_index(tuple(flat.T), counts)
                 return center[idx], eps[idx]
 
-            ab.endpoints = endpoints  # type: ignore[method-assign]
+            ab.use_endpoints(endpoints)
         return ab
 
     def abstractions(self) -> dict[str, AgentAbstraction]:
@@ -597,19 +596,19 @@ def spot_check(
     refuse the store when a stored row is farther from the fresh one than the sum of their
     proven margins: both bound their distance to the exact chi_i(dt), so an honest pair is
     within eps_stored + eps_fresh.  (A sample can refute a store, never prove it.)"""
-    from .pattern_table import _pattern_offsets, realizable
+    from .offset_patterns import pattern_offsets, realizable
 
     rng = np.random.default_rng(int.from_bytes(os.urandom(8), "little"))
     rows = int(t["rows"])
     if t["kind"] == "patterns":
         keys = rng.integers(0, rows, size=16 * k)
         spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
-        rel = _pattern_offsets(keys, spans, shift, ab.n_members, ab.grid.dimension)
+        rel = pattern_offsets(keys, spans, shift, ab.n_members, ab.grid.dimension)
         keep = np.flatnonzero(realizable(rel, ab.grid.counts))[:k]
         if not len(keep):
             return
         keys = keys[keep]
-        fresh, fresh_eps = ab._offsets(rel[keep])
+        fresh, fresh_eps = ab.offsets(rel[keep])
     else:
         keys = rng.integers(0, rows, size=k)
         fresh, fresh_eps = ab.endpoints(ab.configurations(keys))
