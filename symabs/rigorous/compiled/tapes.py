@@ -594,7 +594,8 @@ def _cache_dir() -> Path | None:
         why = f"is not a writable directory ({exc})"
     if why is not None:
         key = root or str(base or "~/.cache/symabs")
-        if key not in _WARNED:  # say why it is not used
+        quiet = not root and why.startswith("is not a writable directory")  # e.g. no home
+        if key not in _WARNED and not quiet:  # say why it is not used
             import warnings
 
             _WARNED.add(key)
