@@ -437,14 +437,15 @@ class _Rows:
     :data:`CACHED_CHUNKS` chunks kept (so that Post_i of one configuration after another is
     a numpy lookup, not a read; memory stays bounded by the cache)."""
 
-    def __init__(self, arr: Any, key: str, name: str, sums: Sequence[str]) -> None:
+    def __init__(self, arr: Any, key: str, name: str, sums: Sequence[str], store: str = "") -> None:
         self.arr, self.key, self.name, self.sums = arr, key, name, list(sums)
+        self.where = f"{store}/{arr.path}" if store else str(arr.path)  # named in errors
         self.shape = arr.shape
         self.chunk = int(arr.chunks[0])
         self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
         if len(self.sums) != -(-int(self.shape[0]) // self.chunk):
             why = f"{len(self.sums)} checksums for {arr.nchunks} chunks"
-            raise SpecError("--store", str(arr.path), f"damaged table ({why})")
+            raise SpecError("--store", self.where, f"damaged table ({why})")
 
     def __len__(self) -> int:
         return int(self.shape[0])
@@ -455,22 +456,20 @@ class _Rows:
             try:
                 got = np.asarray(self.arr[c * self.chunk : (c + 1) * self.chunk])
             except Exception as exc:
-                where = str(self.arr.path)
+                where = self.where
                 raise SpecError("--store", where, f"damaged chunk {c} ({exc})") from None
             if np.isnan(got).any():  # never written (NaN fill) or damaged: never data
-                raise SpecError(
-                    "--store", str(self.arr.path), f"chunk {c} is missing or incomplete"
-                )
+                raise SpecError("--store", self.where, f"chunk {c} is missing or incomplete")
             if chunk_sha256(self.key, self.name, c, got) != self.sums[c]:
                 raise SpecError(
                     "--store",
-                    str(self.arr.path),
+                    self.where,
                     f"chunk {c} does not match its checksum (changed after the build, or "
                     "damaged): its values are not used",
                 )
             if not np.isfinite(got).all() or (self.name == "eps" and (got < 0).any()):
                 why = f"chunk {c} holds values no build writes (infinite, or a negative eps)"
-                raise SpecError("--store", str(self.arr.path), why)
+                raise SpecError("--store", self.where, why)
             self._cache[c] = got
             if len(self._cache) > CACHED_CHUNKS:
                 self._cache.popitem(last=False)
@@ -550,7 +549,7 @@ class Store:
                 self.path,
                 f"table {t['table']}: no chunk checksums (an older or edited store: rebuild it)",
             )
-        rows = {n: _Rows(g[n], key, n, sums[n]) for n in (vname, "eps")}
+        rows = {n: _Rows(g[n], key, n, sums[n], self.path) for n in (vname, "eps")}
         spot_check(ab, t, rows[vname], rows["eps"], self.path)  # before the rows replace it
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
