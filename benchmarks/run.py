@@ -32,6 +32,8 @@ verify_100k_m2, verify_100k_m3, store_build_1000, store_post   network scale and
                     (benchmarks/network.py: its docstring describes them)
 export_scs_agent1   the SCOTS export of agent 1 of Section 6 beside SCOTS's own writer
                     (benchmarks/export.py)
+synth_agent1_section6, synth_section6_cooperative, synth_formation20   synthesis
+                    (benchmarks/synthesis.py: its docstring describes them)
 """
 
 from __future__ import annotations
@@ -558,6 +560,7 @@ def main() -> None:
             "plan",
             "network",
             "export",
+            "synthesis",
         ],
     )
     ap.add_argument(
@@ -597,6 +600,11 @@ def main() -> None:
         import export
 
         export.main(a.quick)
+    if a.case in (None, "synthesis"):
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import synthesis
+
+        synthesis.main(a.quick)
 
 
 if __name__ == "__main__":
