@@ -14,8 +14,11 @@ import re
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from inprocess import cli
 
+from symabs.apps.planner import PlanOutcome
 from symabs.core.status import ExitCode
 
 SPECS = Path(__file__).parent / "specs" / "redteam3"
@@ -185,3 +188,39 @@ def _with_func(parser, command, func):
     sub = next(a for a in parser._actions if a.dest == "command")
     sub.choices[command].set_defaults(func=func)
     return parser
+
+
+_V = st.one_of(st.floats(0, 10), st.just(float("nan")), st.just(float("inf")))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.sampled_from(list(PlanOutcome)),
+    st.lists(
+        st.tuples(st.dictionaries(st.sampled_from("123"), st.tuples(_V, st.booleans()))),
+        max_size=5,
+    ),
+)
+def test_the_exit_code_rule(outcome, steps) -> None:
+    """PlanResult.exit_code against an oracle written here: 1 when any simulated step has
+    an agent with |v| > v_max = 5 (NaN and inf included) or not landed, else the outcome's
+    0 / 1 / 3; ``ok`` iff the exit code is 0; a step's ``ok`` is both checks."""
+    from types import SimpleNamespace
+
+    from symabs.apps.planner import PlanResult, PlanStep
+
+    made = []
+    for k, (agents,) in enumerate(steps):
+        r = SimpleNamespace(
+            max_v={a: v for a, (v, _) in agents.items()},
+            landed={a: ok for a, (_, ok) in agents.items()},
+        )
+        r.ok = all(r.landed.values())
+        made.append(PlanStep(k, {}, {}, {}, r, (), 0.0, 0.0, None, 5.0))
+    res = PlanResult(None, None, outcome, {}, made, {}, len(made), {}, {})
+    broken = any(not (v <= 5.0 and ok) for (agents,) in steps for v, ok in agents.values())
+    want = 1 if broken else {"reached": 0, "infeasible": 1, "gave_up": 3}[outcome.value]
+    assert int(res.exit_code) == want
+    assert res.simulation_ok is (not broken)
+    for s, (agents,) in zip(made, steps, strict=True):
+        assert s.ok is all(v <= 5.0 and ok for v, ok in agents.values())
