@@ -18,7 +18,7 @@ from typing import Any
 
 from ..certify.budget import TIME_BUDGET_S
 from ..core.errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent, agents_named
-from .output import Progress, json_text
+from .output import Progress, budget_factor, json_text
 from .output import print_json as _print_json
 from .output import say as _say
 from .output import table as _table
@@ -53,17 +53,6 @@ MAX_LIPSCHITZ_DT = 700
 PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 TABLE_LIMIT = 200  #: ``table --limit``: configurations written by --dot / --export
 MAX_SEED = 2**63 - 1
-
-
-def budget_factor(text: str) -> float:
-    """``--budget F``: a number in (0, 10^6] that multiplies every default budget."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number; got {text!r}") from None
-    if not 0 < v <= 1e6:
-        raise argparse.ArgumentTypeError(f"must be in (0, 1e6]; got {text}")
-    return v
 
 
 def _limit(key: str, factor: float) -> int:
@@ -454,6 +443,10 @@ def _print_post(args: argparse.Namespace, res: Any) -> None:
 
 def cmd_table(args: argparse.Namespace) -> int:
 
+    if args.format == "scs-game":  # the robust game of agent i's task (docs/synthesis.md)
+        from .scs_game import table_scs_game
+
+        return table_scs_game(args)
     if args.store is not None:
         from .network import table_into_store
 
@@ -796,9 +789,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument(
         "--format",
-        choices=["json", "networkx", "scs"],
+        choices=["json", "networkx", "scs", "scs-game"],
         default=None,
-        help="export format (default from the suffix: .scs -> scs, else json)",
+        help="export format (default from the suffix: .scs -> scs, else json); scs-game: "
+        "the robust game of the agent's [tasks] objective, into the directory --export",
     )
     q.add_argument(
         "--neighbours",

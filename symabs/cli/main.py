@@ -2,9 +2,11 @@
 
 Commands: ``neighbors``, ``formulas``, ``verify``, ``prove``, ``post``, ``table``, ``run``.
 Exit codes: 0 success (verify: every obligation proved or passed), 1 a
-refuted obligation, 3 some unknown and none refuted, 2 bad input (nothing
-is written); the console script adds 141 when the reader of its output leaves early
-(``symabs ... | head``) and 120 when its output cannot be flushed (:func:`entry`).
+refuted obligation (or a simulated violation), 3 some unknown and none refuted, 2 bad input
+(nothing is written), 4 an internal error (any other exception: "internal error: please
+report", the traceback in a log file; :func:`internal_error`); the console script adds
+141 when the reader of its output leaves early (``symabs ... | head``) and 120 when its
+output cannot be flushed (:func:`entry`).
 Every error is one line on stderr,
 ``symabs <cmd>: error: <field or flag>: <problem>; got <value>``; requests whose cost grows
 with an input are estimated first and refused over a budget (docs/spec.md "Limits and
@@ -29,10 +31,11 @@ from . import commands
 from . import network as network_commands
 from . import plan as plan_commands
 from . import run as run_commands
+from . import synthesis as synthesis_commands
 from .output import print_json as _print_json
 from .output import table as _table
 
-__all__ = ["main", "entry", "build_parser", "error_line"]
+__all__ = ["main", "entry", "build_parser", "error_line", "internal_error"]
 
 _MAX_MESSAGE = 600  # characters of an error line
 _MAX_VALUE = 120  # characters of the offending value in it
@@ -63,13 +66,20 @@ def _usage_message(message: str) -> str:
                     f"{flag}: {rest}: a value that starts with '-' is written "
                     f"{flag}={nxt}; got {nxt!r}"
                 )
+        if rest.startswith("expected at least one argument"):
+            nxt = _after(flag)
+            if nxt is not None and re.match(r"-\d", nxt):  # a negative value, read as a flag
+                return f"{flag}: values are non-negative (a word starting with '-' is a flag); got {nxt!r}"
         return f"{flag}: {rest}" + ("" if "; got" in rest else "; got nothing")
     m = re.match(r"the following arguments are required: (.*)$", message)
     if m:
         return f"{m.group(1).split(',')[0].strip()}: this argument is required; got nothing"
     m = re.match(r"unrecognized arguments: (.*)$", message)
     if m:
-        return f"{m.group(1).split()[0]}: unrecognized argument; got {m.group(1)!r}"
+        word = m.group(1).split()[0]
+        if re.match(r"-\d", word):  # e.g. --cells 30,30 -1,0: a negative value
+            return f"{word}: a negative value where values are non-negative; got {m.group(1)!r}"
+        return f"{word}: unrecognized argument; got {m.group(1)!r}"
     return f"{message}; got {' '.join(_WORDS)!r}"
 
 
@@ -250,6 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
     run_commands.register(sub)
     plan_commands.register(sub)
     network_commands.register(sub)
+    synthesis_commands.register(sub)
     return p
 
 
@@ -269,6 +280,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(ExitCode.BAD_INPUT)
     except KeyboardInterrupt:  # pragma: no cover
         return 130
+    except BrokenPipeError:  # the reader left (``symabs ... | head``): entry's status 141
+        raise
+    except Exception as exc:  # a defect of symabs: never a verdict (0-3)
+        sys.stderr.write(internal_error(args.command, exc) + "\n")
+        return int(ExitCode.INTERNAL)
+
+
+def internal_error(command: str, exc: BaseException) -> str:
+    """The stderr lines of an unexpected exception (exit 4, ``ExitCode.INTERNAL``): what it
+    was, its notes (e.g. what was written before it), and the log file holding the traceback
+    (a new file in the temporary directory, ``symabs-internal-*.log``)."""
+    import tempfile
+    import traceback
+
+    text = "".join(traceback.format_exception(exc))
+    try:
+        fd, log = tempfile.mkstemp(prefix="symabs-internal-", suffix=".log")
+        with os.fdopen(fd, "w") as f:
+            f.write(f"symabs {command}: {' '.join(_WORDS)!r}\n{text}")
+        where = f"the traceback is in {log}"
+    except OSError as err:  # no temporary directory: the traceback goes to stderr
+        where = f"the traceback could not be logged ({err}):\n{text}"
+    what = " ".join(f"{type(exc).__name__}: {exc}".split())[:_MAX_MESSAGE]
+    notes = "".join(f"\nsymabs {command}: note: {n}" for n in getattr(exc, "__notes__", ()))
+    return f"symabs {command}: internal error: please report ({what}); {where}{notes}"
 
 
 def entry(argv: Sequence[str] | None = None) -> NoReturn:
