@@ -337,12 +337,12 @@ class _Run:
             verdict = Status.from_fuzzy(win0)
             self.obligations.append(
                 Obligation(
-                    f"synthesis.{a}",
-                    "individual:ts",
-                    f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
+                    id=f"synthesis.{a}",
+                    label="individual:ts",
+                    claim=f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
                     f"{a}'s task within {self.K} steps",
-                    verdict,
-                    "graph",
+                    verdict=verdict,
+                    method="graph",
                     detail=jp.reason or "found",
                     agent=a,
                     premises=tuple(f"agent.{b}.planning" for b in cycle),
@@ -390,11 +390,11 @@ class _Run:
     def unknown(self, i, mode, why, task, aut, reason="") -> AgentSynthesis:
         self.obligations.append(
             Obligation(
-                f"synthesis.{i}",
-                "individual:ts",
-                f"agent {i} wins its task",
-                Status.UNKNOWN,
-                "graph",
+                id=f"synthesis.{i}",
+                label="individual:ts",
+                claim=f"agent {i} wins its task",
+                verdict=Status.UNKNOWN,
+                method="graph",
                 detail=reason or why,
                 agent=i,
             )
@@ -457,11 +457,14 @@ class _Run:
         self.obligations += [e.obligation for e in envs]
         self.obligations.append(
             Obligation(
-                f"synthesis.{i}",
-                "individual:ts",
-                f"agent {i} wins its {aut.acceptance.value} game on TS_{i} against its members' envelopes",
-                verdict,
-                "graph",
+                id=f"synthesis.{i}",
+                label="individual:ts",
+                claim=(
+                    f"agent {i} wins its {aut.acceptance.value} game on TS_{i} against its "
+                    "members' envelopes"
+                ),
+                verdict=verdict,
+                method="graph",
                 detail=detail,
                 agent=i,
                 premises=(*(e.obligation.id for e in envs), f"agent.{i}.planning"),
@@ -520,12 +523,12 @@ class _Run:
         planned = [j for j in ab.order[1:] if j not in self.exo]
         self.obligations.append(
             Obligation(
-                f"synthesis.{i}",
-                "individual:ts",
-                f"agent {i}'s plan on TS_{i} satisfies its task within {self.K} steps, with the "
+                id=f"synthesis.{i}",
+                label="individual:ts",
+                claim=f"agent {i}'s plan on TS_{i} satisfies its task within {self.K} steps, with the "
                 f"planned cells of {planned or 'no controlled agent'}",
-                verdict,
-                "graph",
+                verdict=verdict,
+                method="graph",
                 detail=plan.reason or f"found (value {plan.value})",
                 agent=i,
                 premises=(
