@@ -459,8 +459,10 @@ class _Run:
             Obligation(
                 id=f"synthesis.{i}",
                 label="individual:ts",
-                claim=f"agent {i} wins its {aut.acceptance.value} game on TS_{i} against its "
-                "members' envelopes",
+                claim=(
+                    f"agent {i} wins its {aut.acceptance.value} game on TS_{i} against its "
+                    "members' envelopes"
+                ),
                 verdict=verdict,
                 method="graph",
                 detail=detail,
