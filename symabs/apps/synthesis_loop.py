@@ -29,10 +29,10 @@ from ..certify.verify import Certificate
 from ..core.errors import SpecError
 from ..core.status import Status
 from ..engine.transys import AgentAbstraction
-from ..spec.tasks import Tasks
+from ..spec.tasks import Distance, Region, Tasks
 from ..synthesis.controller import AgentController, allowed_successors
-from ..synthesis.cooperative import cell_labels
-from ..synthesis.objectives import Acceptance, compile_objective
+from ..synthesis.cooperative import Labeler, cell_labels
+from ..synthesis.objectives import Acceptance, TaskAutomaton, compile_objective
 from ..synthesis.synthesize import initial_cells, keep_predicates, objective_of
 from .closed_loop import closed_loop_step
 
@@ -45,8 +45,8 @@ NEIGHBOURS = ("planned", "random", "adversarial")
 class _Track:
     agent: str
     ctrl: AgentController
-    aut: Any
-    labels_at: Callable | None
+    aut: TaskAutomaton
+    labels_at: Labeler | None
     q: int
     next_q: int = 0
     accepted: list[bool] = field(default_factory=list)
@@ -120,13 +120,13 @@ def simulate(
         raise SpecError("[scenario]", None, "simulation needs [scenario] initial and a workspace")
     if list(header.get("design", {}).get("grid", [])) != list(grid.counts):
         raise SpecError("--controller", header.get("design"), "the controller is for another grid")
-    exo = {a: np.array([float(v) for v in vel]) for a, vel in sc.exogenous.items()}
+    exo = {a: [float(v) for v in vel] for a, vel in sc.exogenous.items()}
     ctrl_agents = [a for a in D.spec.agents if a not in exo]
     abs_ = dict(abstractions or {})
     for a in ctrl_agents:
         abs_.setdefault(a, AgentAbstraction(D, a))
     K = int(steps if steps is not None else header.get("horizon_steps", 1))
-    names = {**tasks.regions, **tasks.predicates}
+    names: dict[str, Region | Distance] = {**tasks.regions, **tasks.predicates}
     tracks = {}
     for a, c in controllers.items():
         if a not in tasks.agents:
@@ -136,7 +136,7 @@ def simulate(
     rng = np.random.default_rng(seed)
     x = {a: np.array([float(v) for v in sc.initial[a]]) for a in D.spec.agents}
     cells = initial_cells(D)
-    vmax = float(D.spec.bounds.vmax)
+    vmax = float(D.constants.vmax)
     out_steps, total = [], 0
     stopped = ""
     for k in range(K + 1):
@@ -186,9 +186,10 @@ def simulate(
                 tr.violations.append(f"step {k}: |v| = {fast[a]:.4g} > v_max")
             tr.q = tr.next_q
         x = {a: np.array(v) for a, v in r.end.items()}
-        ws = D.spec.system.workspace
         gone = [
-            a for a in exo if not all(lo <= v <= hi for v, (lo, hi) in zip(x[a], ws, strict=True))
+            a
+            for a in exo
+            if not all(lo <= v <= hi for v, lo, hi in zip(x[a], grid.lo, grid.hi, strict=True))
         ]
         cells = {a: grid.cell_of(v).tolist() for a, v in x.items()}
         for a in choice:
@@ -296,9 +297,12 @@ def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post, k: int) -> lis
     h = tr.ctrl.header
     order, counts = h["order"], tuple(h["counts"])
     shape = counts * len(order)
+    rank, labels = tr.ctrl.rank, tr.ctrl.labels
+    if rank is None or labels is None:
+        raise SpecError("--controller", tr.agent, "a robust controller needs its rank and labels")
     s = _state(tr, cells)
-    r_now = int(tr.ctrl.rank[tr.q, s])
-    p = int(tr.aut.delta[tr.q, int(tr.ctrl.labels[s])])
+    r_now = int(rank[tr.q, s])
+    p = int(tr.aut.delta[tr.q, int(labels[s])])
     if r_now < 0:
         tr.violations.append(f"step {k}: outside the winning domain")
         return list(post[0])
@@ -334,9 +338,9 @@ def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post, k: int) -> lis
         )
     acc = tr.aut.accepting
     in_g = p in acc
-    ok = allowed_successors(tr.aut.acceptance, tr.ctrl.rank, p, r_now, moves, in_g)
+    ok = allowed_successors(tr.aut.acceptance, rank, p, r_now, moves, in_g)
     if not ok:
         tr.violations.append(f"step {k}: the controller allows no successor")
         return list(post[0])
     t = ok[0][0]
-    return list(np.unravel_index(t, shape)[: len(counts)])
+    return [int(v) for v in np.unravel_index(t, shape)[: len(counts)]]

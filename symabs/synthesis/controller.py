@@ -107,13 +107,13 @@ def save_controllers(
     text = json.dumps(head, indent=1, sort_keys=True)
     arrays: dict[str, np.ndarray] = {"header": np.frombuffer(text.encode(), dtype=np.uint8)}
     for a, c in ctrls.items():
-        if c.rank is not None:
+        if c.rank is not None and c.labels is not None:  # a robust controller has both
             arrays[f"rank_{a}"] = c.rank
             arrays[f"labels_{a}"] = c.labels
 
     def npz(tmp: Path) -> None:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+            np.savez_compressed(fh, allow_pickle=False, **arrays)
 
     _atomic(out / "controller.npz", npz)
     _atomic(out / "controller.json", lambda tmp: tmp.write_text(text + "\n"))

@@ -32,11 +32,13 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Protocol
 
 import numpy as np
 
 from ..core.errors import SpecError
 from ..engine.transys import AgentAbstraction
+from ..model.cells import Grid
 from ..spec.tasks import Distance, Region
 from .objectives import Acceptance, TaskAutomaton
 
@@ -48,9 +50,25 @@ __all__ = [
     "exogenous_cells",
     "free_plan",
     "cell_labels",
+    "CellTrack",
+    "Known",
+    "Labeler",
 ]
 
 INF = np.iinfo(np.int64).max // 4
+
+
+class CellTrack(Protocol):
+    """A member's cells over time: ``track[t]`` is its cell (a multi-index) at step t (a
+    planned list of cells, or a view such as :class:`symabs.synthesis.joint.Current`)."""
+
+    def __getitem__(self, t: int, /) -> Sequence[int]: ...
+
+
+#: The known cells of the other members of an m-neighbour set, by agent.
+Known = Mapping[str, CellTrack]
+#: ``labels_at(t, flat own cells) -> (proposition bitmasks, allowed flags)``.
+Labeler = Callable[[int, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 def exact_cell(p: Sequence[Fraction], lo, h, counts) -> list[int]:
@@ -108,7 +126,7 @@ class Plan:
         }
 
 
-def _layers(ab: AgentAbstraction, start: int, known: Mapping[str, list], K: int, budget: int):
+def _layers(ab: AgentAbstraction, start: int, known: Known, K: int, budget: int):
     """Forward layers: cells[t] (flat, sorted) and CSR successors t -> t + 1."""
     grid = ab.grid
     cells = [np.array([start], dtype=np.int64)]
@@ -152,9 +170,9 @@ def plan_cooperative(
     ab: AgentAbstraction,
     automaton: TaskAutomaton,
     start: Sequence[int],
-    known: Mapping[str, list],
+    known: Known,
     K: int,
-    labels_at: Callable[[int, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    labels_at: Labeler,
     budget: int = 50_000_000,
 ) -> Plan:
     """The exact plan of one agent (module docstring).  ``known[a][t]`` are the cells of
@@ -274,7 +292,7 @@ def _extract(acceptance, K, csr, post, surv, value, stay, q0):
     return path, qs
 
 
-def free_plan(ab: AgentAbstraction, start: Sequence[int], known: Mapping[str, list], K: int):
+def free_plan(ab: AgentAbstraction, start: Sequence[int], known: Known, K: int):
     """The cells of a controlled agent without a task that others depend on: at each step
     the successor nearest to chi_i(dt) (as ``plan`` does), a deterministic choice."""
     grid = ab.grid
@@ -299,15 +317,15 @@ def free_plan(ab: AgentAbstraction, start: Sequence[int], known: Mapping[str, li
 
 def cell_labels(
     automaton: TaskAutomaton,
-    grid,
+    grid: Grid,
     order: Sequence[str],
     forbidden: Sequence[Region],
     keep: Sequence[Distance],
-    known: Mapping[str, list],
-):
+    known: Known,
+) -> Labeler:
     """``labels_at(t, flat cells)`` for :func:`plan_cooperative`: region propositions on the
     own cell (exact masks, computed once), predicates with the members' cells at t."""
-    region_masks = {}
+    region_masks: dict[int, np.ndarray] = {}
     for k, p in enumerate(automaton.sources):
         if isinstance(p.source, Region):
             region_masks[k] = p.source.mask(grid, "meets" if p.meets else "inside")
@@ -327,15 +345,16 @@ def cell_labels(
         ca, cb = cells_of(p.a, t, own), cells_of(p.b, t, own)
         return np.array([p.holds(list(b - a), grid.h) for a, b in zip(ca, cb, strict=True)], bool)
 
-    def labels_at(t: int, flat: np.ndarray):
+    def labels_at(t: int, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         own = grid.unravel(flat).reshape(len(flat), grid.dimension)
         lab = np.zeros(len(flat), dtype=np.int64)
-        for k, p in enumerate(automaton.sources):
-            m = region_masks[k][flat] if k in region_masks else pred(p.source, t, own)
+        for k, prop in enumerate(automaton.sources):
+            src = prop.source
+            m = region_masks[k][flat] if isinstance(src, Region) else pred(src, t, own)
             lab |= m.astype(np.int64) << k
         ok = ~forbid[flat]
-        for p in keep:
-            ok &= pred(p, t, own)
+        for d in keep:
+            ok &= pred(d, t, own)
         return lab, ok
 
     return labels_at

@@ -63,6 +63,7 @@ __all__ = [
     "speed_stencil",
     "abstraction_envelope",
     "exogenous_envelope",
+    "design_grid",
     "own_successor_offsets",
     "label_arrays",
     "erode",
@@ -167,6 +168,15 @@ class Envelope:
         }
 
 
+def design_grid(design: Design) -> Grid:
+    """The design's grid of (dmax:dfn); SpecError naming the workspace (and why there is no
+    grid, e.g. it would not fit) when there is none: every game is played on it."""
+    if design.grid is None:
+        why = design.grid_note or "the spec has no workspace"
+        raise SpecError("system.workspace", None, f"synthesis needs the grid: {why}")
+    return design.grid
+
+
 def abstraction_envelope(design: Design, agent: str, owner: str) -> Envelope:
     """The envelope of a controlled member: the cells meeting B(x_{l_j,G}, M dt + r_j).
 
@@ -175,7 +185,7 @@ def abstraction_envelope(design: Design, agent: str, owner: str) -> Envelope:
     B(chi_j(dt), max(r_j, 0)), and |chi_j(dt) - x_{l_j,G}| <= M dt by (dynamics:bound)."""
     r = max(design.agents[agent].zeta.radius_lower(), Fraction(0))
     R = design.constants.M * design.dt + r
-    off = ball_stencil(design.grid.h, R)
+    off = ball_stencil(design_grid(design).h, R)
     ob = exact_obligation(
         f"synthesis.envelope.{owner}.{agent}",
         "individual:ts",
@@ -197,7 +207,7 @@ def exogenous_envelope(
     """The envelope of an exogenous member (constant velocity v): the cells of x + v dt for
     x in its cell (prescribed, :func:`prescribed_stencil`) or the cells meeting
     S_l + B(0, |v| dt) (adversarial)."""
-    h, dt = design.grid.h, design.dt
+    h, dt = design_grid(design).h, design.dt
     v = [Fraction(x) for x in velocity]
     if adversarial:
         reach2 = sum(x * x for x in v) * dt * dt
@@ -310,8 +320,8 @@ def label_arrays(
     ok = np.ones(shape, dtype=bool)
     for r in forbidden:
         ok &= ~_prop_mask(r, True, grid, order, order[0], axes)
-    for p in keep:
-        ok &= _prop_mask(p, False, grid, order, order[0], axes)
+    for d in keep:
+        ok &= _prop_mask(d, False, grid, order, order[0], axes)
     return lab.reshape(-1), ok.reshape(-1)
 
 
@@ -442,7 +452,7 @@ class RobustGame:
         for m, env in enumerate(self.envelopes, start=1):
             cells = cfg[m] + env.offsets
             ins = np.all((cells >= 0) & (cells < counts), axis=1)
-            opts = [tuple(c) for c in cells[ins]]
+            opts: list[tuple[int, ...] | None] = [tuple(c) for c in cells[ins].tolist()]
             if env.leaves_loses and not ins.all():
                 opts.append(None)
             per.append(opts)

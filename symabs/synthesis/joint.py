@@ -22,12 +22,13 @@ Examples
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..engine.transys import AgentAbstraction
+from .cooperative import Known, Labeler
 from .objectives import Acceptance, TaskAutomaton
 
 __all__ = ["JointPlan", "plan_joint", "JOINT_ACCEPTANCE", "JOINT_BUDGET"]
@@ -35,6 +36,12 @@ __all__ = ["JointPlan", "plan_joint", "JOINT_ACCEPTANCE", "JOINT_BUDGET"]
 JOINT_ACCEPTANCE = (Acceptance.REACH, Acceptance.SAFE)
 #: Joint states of one layer above which the search is refused.
 JOINT_BUDGET = 200_000
+
+#: A joint state: the members' flat cells, the task agents' automaton states and whether
+#: each task is accomplished.
+JointState = tuple[tuple[int, ...], tuple[int, ...], tuple[bool, ...]]
+#: A checked joint state's (post automaton states, accomplished flags).
+_Post = tuple[tuple[int, ...], tuple[bool, ...]]
 
 
 @dataclass
@@ -53,10 +60,10 @@ class Current:
     """``known[m][t]`` for the labels of a joint state: the component's agents read the
     joint state's cells, the others their known cells at t."""
 
-    def __init__(self, member: str, inside: dict[str, list[int]], known: Mapping[str, list]):
+    def __init__(self, member: str, inside: dict[str, list[int]], known: Known) -> None:
         self.member, self.inside, self.known = member, inside, known
 
-    def __getitem__(self, t: int) -> list[int]:
+    def __getitem__(self, t: int) -> Sequence[int]:
         if self.member in self.inside:
             return self.inside[self.member]
         return self.known[self.member][t]
@@ -66,10 +73,10 @@ def plan_joint(
     abs_: Mapping[str, AgentAbstraction],
     members: Sequence[str],
     automata: Mapping[str, TaskAutomaton],
-    labelers: Mapping[str, Callable],
+    labelers: Mapping[str, Labeler],
     current: dict[str, list[int]],
     start: Mapping[str, Sequence[int]],
-    known: Mapping[str, list],
+    known: Known,
     K: int,
     budget: int = JOINT_BUDGET,
 ) -> JointPlan:
@@ -88,14 +95,15 @@ def plan_joint(
         tuple(automata[a].initial for a in tasks),
         tuple(False for _ in tasks),
     )
-    layers = [{s0: None}]
+    frontier: dict[JointState, JointState | None] = {s0: None}  # state -> its parent
+    layers: list[dict[JointState, tuple[JointState | None, _Post]]] = []
     for t in range(K + 1):
-        alive = {}
-        for state, parent in layers[-1].items():
+        alive: dict[JointState, tuple[JointState | None, _Post]] = {}
+        for state, parent in frontier.items():
             nxt = _check(state, t, members, tasks, automata, labelers, current, grid)
             if nxt is not None:
                 alive[state] = (parent, nxt)
-        layers[-1] = alive
+        layers.append(alive)
         if t == K:
             break
         succ = _successors(abs_, members, alive, known, t, grid)
@@ -108,7 +116,7 @@ def plan_joint(
                 [len(x) for x in layers],
                 f"about {count:,} joint successors at step {t + 1}, above {budget:,}",
             )
-        new: dict = {}
+        new: dict[JointState, JointState | None] = {}
         for state, (_parent, (qs, done)) in alive.items():
             for cells in itertools.product(*succ[state]):
                 new.setdefault((cells, qs, done), state)
@@ -120,7 +128,7 @@ def plan_joint(
                     [len(x) for x in layers],
                     f"a layer of more than {budget:,} joint states at step {t + 1}",
                 )
-        layers.append(new)
+        frontier = new
     sizes = [len(x) for x in layers]
     final = [
         s
@@ -135,13 +143,15 @@ def plan_joint(
         )
     path = [min(final)]
     for t in range(K, 0, -1):
-        path.append(layers[t][path[-1]][0])
+        parent = layers[t][path[-1]][0]
+        assert parent is not None  # only the initial state (t = 0) has none
+        path.append(parent)
     path.reverse()
-    cells = {
+    planned = {
         a: [grid.unravel(np.array(s[0][k])).tolist() for s in path] for k, a in enumerate(members)
     }
-    qs = {a: [s[1][k] for s in path] for k, a in enumerate(tasks)}
-    return JointPlan("found", cells, qs, sizes)
+    states = {a: [s[1][k] for s in path] for k, a in enumerate(tasks)}
+    return JointPlan("found", planned, states, sizes)
 
 
 def _check(state, t, members, tasks, automata, labelers, current, grid):

@@ -15,6 +15,8 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 __all__ = [
@@ -30,7 +32,7 @@ COMPILED_MIN_STATES = 100_000
 #: Fewer selected states than this take the numpy union.
 COMPILED_MIN_ROWS = 10_000
 
-_JIT: dict[str, object] = {}
+_JIT: dict[str, Callable[..., None]] = {}
 
 
 def compiled() -> bool:
@@ -40,7 +42,7 @@ def compiled() -> bool:
     return available()
 
 
-def _kernels() -> dict[str, object]:
+def _kernels() -> dict[str, Callable[..., None]]:
     if _JIT:
         return _JIT
     import numba

@@ -76,7 +76,7 @@ def game_edges(game: RobustGame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     inp = ids[s_idx, slot]
     cfg = np.stack(np.unravel_index(t, shape), axis=-1).reshape(len(t), A, n)
     combos = list(itertools.product(*(range(len(e.offsets)) for e in game.envelopes)))
-    pre, inputs, post = [], [], []
+    parts: tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]] = ([], [], [])
     post_q = aut.delta[:, game.labels.astype(np.int64)]  # (nq, S)
     for combo in combos:
         land = cfg.copy()
@@ -94,12 +94,10 @@ def game_edges(game: RobustGame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
         for q in range(nq):
             p = post_q[q, s_idx]
             dest = np.where(lost, sink, p * S + flat)
-            pre.append(q * S + s_idx[keep])
-            inputs.append(inp[keep])
-            post.append(dest[keep])
-    pre, inputs, post = (
-        np.concatenate(x) if x else np.zeros(0, np.int64) for x in (pre, inputs, post)
-    )
+            parts[0].append(q * S + s_idx[keep])
+            parts[1].append(inp[keep])
+            parts[2].append(dest[keep])
+    pre, inputs, post = (np.concatenate(x) if x else np.zeros(0, np.int64) for x in parts)
     # SCOTS lists each post of (state, input) once
     key = np.unique(np.stack([pre, inputs, post], axis=1), axis=0)
     return key[:, 0], key[:, 1], key[:, 2], offsets, nq * S + 1
