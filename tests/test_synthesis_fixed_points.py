@@ -115,10 +115,10 @@ def _buchi(edges, F, player):
         arena -= _attractor(edges, arena, rest, other)
 
 
-def oracle(game: RobustGame, delta, accepting, acceptance):
-    counts = np.array(game.grid.counts)
-    edges = _explicit(
-        counts,
+def _game_edges(game: RobustGame, delta):
+    """The explicit product edges of a game (:func:`_explicit` on its arrays)."""
+    return _explicit(
+        np.array(game.grid.counts),
         game.successors,
         [e.offsets for e in game.envelopes],
         [e.leaves_loses for e in game.envelopes],
@@ -126,6 +126,10 @@ def oracle(game: RobustGame, delta, accepting, acceptance):
         game.allowed,
         delta,
     )
+
+
+def oracle(game: RobustGame, delta, accepting, acceptance):
+    edges = _game_edges(game, delta)
     good = {
         v
         for v in edges
@@ -263,16 +267,7 @@ def test_the_permissive_controller_never_gets_stuck(case):
 
     game, delta, accepting, acceptance = case
     sol = solve(game, game.labels, game.allowed, delta, accepting, acceptance)
-    counts = np.array(game.grid.counts)
-    edges = _explicit(
-        counts,
-        game.successors,
-        [e.offsets for e in game.envelopes],
-        [e.leaves_loses for e in game.envelopes],
-        game.labels,
-        game.allowed,
-        delta,
-    )
+    edges = _game_edges(game, delta)
     for q, s in zip(*np.nonzero(sol.win), strict=True):
         p = int(delta[q, game.labels[s]])
         moves = []

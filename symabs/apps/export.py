@@ -44,7 +44,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -55,6 +55,14 @@ import numpy as np
 from ..core.errors import ResourceRefusal, SpecError
 from ..engine.transys import AgentAbstraction, TransitionTable
 from ..model.cells import BallCells, ball_cells
+from ..synthesis.scots_layout import (
+    SCOTS_VERSION,
+    TRANSITION_ARRAYS,
+    pre_pointers,
+    scots_arrays,
+    scs_lines,
+    write_transition_function,
+)
 from .bulk_io import BLOCK, complete_files, decimal_lines
 
 __all__ = [
@@ -446,10 +454,8 @@ def _scots_sorted(source: Source, confs: list[list[list[int]]]):
         parts[1].append(np.full(int(lens.sum()), j, dtype=np.int64))
         parts[2].append(sid[flat])
     pre, inp, post = (np.concatenate(x) for x in parts)
-    order = np.lexsort((pre, post * M + inp))
-    no_pre = np.bincount(post * M + inp, minlength=N * M)
-    no_post = np.bincount(pre * M + inp, minlength=N * M)
-    return no_pre, no_post, [pre[order]]
+    arrays = scots_arrays(pre, inp, post, N, M)
+    return arrays["NO_PRE"], arrays["NO_POST"], [arrays["PRE"]]
 
 
 # -- SCOTS v0.2 -------------------------------------------------------------------------------
@@ -470,10 +476,6 @@ def _all_inputs(ab: AgentAbstraction, limit_bytes: int) -> list[list[list[int]]]
     )
     cells = grid.unravel(np.arange(grid.n_cells)).tolist()
     return [list(c) for c in itertools.product(cells, repeat=ab.n_members - 1)]
-
-
-def _scs_lines(kind: str, name: str, values: Sequence[Any]) -> list[str]:
-    return [f"#{kind}:{name}", f"#BEGIN:{len(values)}", *map(str, values), "#END"]
 
 
 def write_scots(
@@ -508,32 +510,29 @@ def write_scots(
     else:
         no_pre, no_post, pre = _scots_sorted(source, confs)
     T = sum(len(x) for x in pre)
-    ptr = np.concatenate([[0], np.cumsum(no_pre)[:-1]])
+    arrays = {
+        "NO_PRE": [no_pre],
+        "NO_POST": [no_post],
+        "PRE_PTR": [pre_pointers(no_pre)],
+        "PRE": pre,
+    }
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     names = {"grid": out / "grid.scs", "transitions": out / "tf.scs", "inputs": out / "inputs.json"}
     with complete_files(*names.values()) as (g, tf, js):
         _write_grid(g, grid)
-        head = ["#SCOTS:v0.2", "#TYPE:TRANSITIONFUNCTION"]
-        for name, v in (("NO_STATES", N), ("NO_INPUTS", M), ("NO_TRANS", T)):
-            head += [f"#MEMBER:{name}", str(v)]
         done, total = 0, 3 * N * M + T
+
+        def encode(part: np.ndarray) -> Iterator[bytes]:  # decimal_lines, with progress
+            nonlocal done
+            for s, text in enumerate(decimal_lines(part)):
+                yield text
+                if progress:
+                    done += min(BLOCK, len(part) - s * BLOCK)
+                    progress(0.8 + 0.2 * done / total)
+
         with open(tf, "wb") as fh:
-            fh.write(("\n".join(head) + "\n").encode())
-            for name, parts in (
-                ("NO_PRE", [no_pre]),
-                ("NO_POST", [no_post]),
-                ("PRE_PTR", [ptr]),
-                ("PRE", pre),
-            ):
-                fh.write(f"#ARRAY:{name}\n#BEGIN:{sum(len(x) for x in parts)}\n".encode())
-                for part in parts:
-                    for s, text in enumerate(decimal_lines(part)):
-                        fh.write(text)
-                        if progress:
-                            done += min(BLOCK, len(part) - s * BLOCK)
-                            progress(0.8 + 0.2 * done / total)
-                fh.write(b"#END\n")
+            write_transition_function(fh, N, M, arrays, encode)
         js.write_text(json.dumps(_inputs_json(ab, confs, T), indent=1) + "\n")
     return names
 
@@ -542,10 +541,10 @@ def _write_grid(path: Path, grid: Any) -> None:
     h = [float(x) for x in grid.h]
     first = grid.centers(np.zeros(grid.dimension, dtype=np.int64))
     last = grid.centers(np.array(grid.counts) - 1)
-    lines = ["#SCOTS:v0.2", "#TYPE:UNIFORMGRID", "#MEMBER:DIM", str(grid.dimension)]
-    lines += _scs_lines("VECTOR", "ETA", [repr(x) for x in h])
-    lines += _scs_lines("VECTOR", "LOWER_LEFT", [repr(float(x)) for x in first])
-    lines += _scs_lines("VECTOR", "UPPER_RIGHT", [repr(float(x)) for x in last])
+    lines = [SCOTS_VERSION, "#TYPE:UNIFORMGRID", "#MEMBER:DIM", str(grid.dimension)]
+    lines += scs_lines("VECTOR", "ETA", [repr(x) for x in h])
+    lines += scs_lines("VECTOR", "LOWER_LEFT", [repr(float(x)) for x in first])
+    lines += scs_lines("VECTOR", "UPPER_RIGHT", [repr(float(x)) for x in last])
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -655,9 +654,7 @@ def read_scots_transitions(path: str | Path) -> ScotsTransitions:
     if d.get("TYPE") != "TRANSITIONFUNCTION":
         raise SpecError("scots", str(path), "expected #TYPE:TRANSITIONFUNCTION")
     N, M, T = (int(d[k]) for k in ("NO_STATES", "NO_INPUTS", "NO_TRANS"))
-    arr = {
-        k: np.array(d.get(k, []), dtype=np.int64) for k in ("NO_PRE", "NO_POST", "PRE_PTR", "PRE")
-    }
+    arr = {k: np.array(d.get(k, []), dtype=np.int64) for k in TRANSITION_ARRAYS}
     for k in ("NO_PRE", "NO_POST", "PRE_PTR"):
         if len(arr[k]) != N * M:
             raise SpecError("scots", str(path), f"{k}: expected {N * M} values")

@@ -41,10 +41,10 @@ from ..engine.transys import AgentAbstraction
 from ..spec.model import Spec
 from ..spec.parse import load_spec, parse_spec
 from ..spec.tasks import AgentTask, Tasks, parse_tasks, split_tasks
+from ..synthesis.cooperative import exogenous_cells
 from ..theory.design import Design
 from .closed_loop import StepResult, closed_loop_step
 from .export import ball_reach, bfs_distances, csr_min, frozen_graph
-from .reach import exogenous_positions
 
 __all__ = [
     "PLANNER_ASSUMPTION",
@@ -511,7 +511,7 @@ def _setup(cert, tasks, abstractions, horizon, cl_steps, max_cells, budget) -> _
     K = max(1, math.floor(sc.horizon / D.dt)) if horizon is None else int(horizon)
     if K < 1:
         raise SpecError("horizon", horizon, "expected a number of steps >= 1")
-    known = _exogenous_cells(D, K)
+    known = exogenous_cells(D, K)
     ctrl = [i for i in D.spec.agents if i not in exo]
     rests_on = tuple(f"agent.{i}.planning" for i in ctrl)
     for oid in rests_on:
@@ -545,23 +545,6 @@ def _mode(ab, exo, n_cells, K, task, max_cells) -> str:
     if informed and (K + 1) * (len(task.regions) + 1) * n_cells <= 20_000_000:
         return "time-expanded"
     return "neighbours frozen"
-
-
-def _exogenous_cells(D: Design, K: int) -> dict[str, list]:
-    """Exact cells of the exogenous agents at t = k dt, k = 0..K (faces go up, as
-    :meth:`symabs.model.cells.Grid.cell_of`); leaving the workspace within the horizon is bad
-    input (cells are never clipped)."""
-    g = D.grid
-    return {
-        a: [
-            [
-                min(max(math.floor((p - lo) / h), 0), c - 1)
-                for p, lo, h, c in zip(pos, g.lo, g.h, g.counts, strict=True)
-            ]
-            for pos in track
-        ]
-        for a, track in exogenous_positions(D, K).items()
-    }
 
 
 def _initial_verdict(run: _Run, x: dict[str, np.ndarray]) -> str | None:

@@ -14,14 +14,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from fractions import Fraction
 from typing import Any
 
 import numpy as np
 
 from ..core.errors import HypothesisViolation, SpecError
-from ..core.exact import fraction_str
 from ..engine.transys import AgentAbstraction
+from ..synthesis.cooperative import exogenous_positions
 from ..theory.design import Design
 from .closed_loop import StepResult, closed_loop_step
 
@@ -201,26 +200,6 @@ def _point(p, grid) -> np.ndarray:
     if p is None:
         return np.array([float((a + b) / 2) for a, b in zip(grid.lo, grid.hi, strict=True)])
     return np.array([float(x) for x in p])
-
-
-def exogenous_positions(design: Design, K: int) -> dict[str, list[list[Fraction]]]:
-    """Exact positions of the exogenous agents at t = k dt, k = 0..K; leaving the
-    workspace within the horizon is bad input (cells are never clipped)."""
-    sc, ws = design.spec.scenario, design.spec.system.workspace
-    out: dict[str, list[list[Fraction]]] = {}
-    for a, vel in sc.exogenous.items():
-        out[a] = []
-        for k in range(K + 1):
-            pos = [x + w * k * design.dt for x, w in zip(sc.initial[a], vel, strict=True)]
-            if not all(lo <= x <= hi for x, (lo, hi) in zip(pos, ws, strict=True)):
-                raise SpecError(
-                    f"scenario.exogenous.{a}",
-                    [fraction_str(w) for w in vel],
-                    f"agent {a} leaves the workspace at t = {k * design.dt} within the "
-                    f"horizon of {K} steps; cells are never clipped",
-                )
-            out[a].append(pos)
-    return out
 
 
 def _setup(design, abstractions, progress, cl_steps) -> _Run:

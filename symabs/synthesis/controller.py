@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,7 +36,13 @@ import numpy as np
 from ..core.errors import SpecError
 from .objectives import Acceptance
 
-__all__ = ["AgentController", "allowed_successors", "save_controllers", "load_controllers"]
+__all__ = [
+    "AgentController",
+    "allowed_successors",
+    "save_controllers",
+    "load_controllers",
+    "atomic_write",
+]
 
 _LOST = np.iinfo(np.int32).max
 
@@ -89,7 +95,9 @@ class AgentController:
         return None if self.rank is None else int(np.count_nonzero(self.rank >= 0))
 
 
-def _atomic(path: Path, write) -> None:
+def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
+    """``write(tmp)`` to a temporary name beside ``path``, then renamed onto it (removed
+    when ``write`` raises: no half-written file under the name)."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         write(tmp)
@@ -115,8 +123,8 @@ def save_controllers(
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, allow_pickle=False, **arrays)
 
-    _atomic(out / "controller.npz", npz)
-    _atomic(out / "controller.json", lambda tmp: tmp.write_text(text + "\n"))
+    atomic_write(out / "controller.npz", npz)
+    atomic_write(out / "controller.json", lambda tmp: tmp.write_text(text + "\n"))
     return [out / "controller.npz", out / "controller.json"]
 
 

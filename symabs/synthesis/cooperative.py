@@ -37,9 +37,12 @@ from typing import Protocol
 import numpy as np
 
 from ..core.errors import SpecError
+from ..core.exact import fraction_str
 from ..engine.transys import AgentAbstraction
 from ..model.cells import Grid
 from ..spec.tasks import Distance, Region
+from ..theory.design import Design
+from .game import design_grid
 from .objectives import Acceptance, TaskAutomaton
 
 __all__ = [
@@ -47,6 +50,7 @@ __all__ = [
     "plan_cooperative",
     "solve_layers",
     "exact_cell",
+    "exogenous_positions",
     "exogenous_cells",
     "free_plan",
     "cell_labels",
@@ -79,24 +83,36 @@ def exact_cell(p: Sequence[Fraction], lo, h, counts) -> list[int]:
     ]
 
 
-def exogenous_cells(design, K: int) -> dict[str, list[list[int]]]:
-    """Exact cells of the exogenous agents at t = k dt, k = 0..K (leaving the workspace
-    within the horizon is bad input, as for ``plan``)."""
-    sc, g, ws = design.spec.scenario, design.grid, design.spec.system.workspace
-    out: dict[str, list[list[int]]] = {}
+def exogenous_positions(design: Design, K: int) -> dict[str, list[list[Fraction]]]:
+    """Exact positions of the exogenous agents at t = k dt, k = 0..K; leaving the
+    workspace within the horizon is bad input (cells are never clipped)."""
+    sc, grid = design.spec.scenario, design_grid(design)
+    out: dict[str, list[list[Fraction]]] = {}
+    if sc is None:
+        return out
     for a, vel in sc.exogenous.items():
         out[a] = []
         for k in range(K + 1):
             pos = [x + w * k * design.dt for x, w in zip(sc.initial[a], vel, strict=True)]
-            if not all(lo <= x <= hi for x, (lo, hi) in zip(pos, ws, strict=True)):
+            if not all(lo <= x <= hi for x, lo, hi in zip(pos, grid.lo, grid.hi, strict=True)):
                 raise SpecError(
                     f"scenario.exogenous.{a}",
-                    [str(w) for w in vel],
+                    [fraction_str(w) for w in vel],
                     f"agent {a} leaves the workspace at t = {k * design.dt} within the "
-                    f"horizon of {K} steps (cooperative synthesis needs its cells)",
+                    f"horizon of {K} steps; cells are never clipped",
                 )
-            out[a].append(exact_cell(pos, g.lo, g.h, g.counts))
+            out[a].append(pos)
     return out
+
+
+def exogenous_cells(design: Design, K: int) -> dict[str, list[list[int]]]:
+    """Exact cells of the exogenous agents at t = k dt, k = 0..K (of
+    :func:`exogenous_positions`)."""
+    g = design_grid(design)
+    return {
+        a: [exact_cell(pos, g.lo, g.h, g.counts) for pos in track]
+        for a, track in exogenous_positions(design, K).items()
+    }
 
 
 @dataclass

@@ -12,22 +12,13 @@ input.  ``game.json`` holds the target set (reach: the accepting product states)
 safe set (safe: ``solve_invariance_game``), the ids' meaning and the premises the game
 rests on.  So ``solve_reachability_game`` / ``solve_invariance_game`` on these files answer
 the question ``symabs synthesize`` answers for a reach / safe task.  Co-Buchi and Buchi
-tasks have no SCOTS solver: refused.
-
-Examples
---------
->>> import numpy as np
->>> pre, inp, post = np.array([0, 0, 1]), np.array([0, 1, 0]), np.array([1, 2, 2])
->>> arrays = scots_arrays(pre, inp, post, 3, 2)
->>> arrays["NO_PRE"].tolist(), arrays["NO_POST"].tolist(), arrays["PRE"].tolist()
-([0, 0, 1, 0, 1, 1], [1, 1, 1, 0, 0, 0], [0, 1, 0])
+tasks have no SCOTS solver: refused.  The files' layout is :mod:`symabs.synthesis.scots_layout`.
 """
 
 from __future__ import annotations
 
 import itertools
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -35,10 +26,12 @@ import numpy as np
 
 from ..core.errors import SpecError
 from ..spec.model import budget_refusal
+from .controller import atomic_write
 from .game import RobustGame
 from .objectives import Acceptance
+from .scots_layout import plain_lines, scots_arrays, transition_parts, write_transition_function
 
-__all__ = ["write_scs_game", "scots_arrays", "game_edges", "SCS_GAME_LIMIT"]
+__all__ = ["write_scs_game", "game_edges", "SCS_GAME_LIMIT"]
 
 #: Transitions an scs-game export may write (about 10 bytes each as text).
 SCS_GAME_LIMIT = 20_000_000
@@ -103,15 +96,6 @@ def game_edges(game: RobustGame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     return key[:, 0], key[:, 1], key[:, 2], offsets, nq * S + 1
 
 
-def scots_arrays(pre: np.ndarray, inp: np.ndarray, post: np.ndarray, N: int, M: int) -> dict:
-    """NO_PRE, NO_POST, PRE_PTR, PRE of SCOTS's TransitionFunction (index k * M + j)."""
-    order = np.lexsort((pre, post * M + inp))
-    no_pre = np.bincount(post * M + inp, minlength=N * M)
-    no_post = np.bincount(pre * M + inp, minlength=N * M)
-    ptr = np.concatenate([[0], np.cumsum(no_pre)[:-1]]).astype(np.int64)
-    return {"NO_PRE": no_pre, "NO_POST": no_post, "PRE_PTR": ptr, "PRE": pre[order]}
-
-
 def write_scs_game(directory: str | Path, game: RobustGame, limit: int = SCS_GAME_LIMIT) -> dict:
     """Write ``tf.scs`` and ``game.json`` of the product game into ``directory`` (temporary
     names, renamed); refused over ``limit`` transitions (estimated first)."""
@@ -165,22 +149,12 @@ def write_scs_game(directory: str | Path, game: RobustGame, limit: int = SCS_GAM
         "rests_on": [e.obligation.id for e in game.envelopes] + [f"agent.{game.agent}.planning"],
         "envelopes": [e.to_json() for e in game.envelopes],
     }
-    _atomic_text(out / "tf.scs", _tf_text(N, M, len(pre), arrays))
-    _atomic_text(out / "game.json", json.dumps(meta) + "\n")
+    parts = transition_parts(arrays)
+
+    def tf(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            write_transition_function(fh, N, M, parts, plain_lines)
+
+    atomic_write(out / "tf.scs", tf)
+    atomic_write(out / "game.json", lambda tmp: tmp.write_text(json.dumps(meta) + "\n"))
     return {"transitions": out / "tf.scs", "game": out / "game.json"}
-
-
-def _tf_text(N: int, M: int, T: int, arrays: dict) -> str:
-    lines = ["#SCOTS:v0.2", "#TYPE:TRANSITIONFUNCTION"]
-    for name, v in (("NO_STATES", N), ("NO_INPUTS", M), ("NO_TRANS", T)):
-        lines += [f"#MEMBER:{name}", str(v)]
-    for name in ("NO_PRE", "NO_POST", "PRE_PTR", "PRE"):
-        arr = arrays[name]
-        lines += [f"#ARRAY:{name}", f"#BEGIN:{len(arr)}", *map(str, arr.tolist()), "#END"]
-    return "\n".join(lines) + "\n"
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
