@@ -24,7 +24,7 @@ from symabs.synthesis.game import (
     prescribed_stencil,
     speed_stencil,
 )
-from symabs.synthesis.synthesize import robust_game
+from symabs.synthesis.problem import robust_game
 from symabs.theory.design import design
 
 EX = Path(__file__).resolve().parent.parent / "examples"

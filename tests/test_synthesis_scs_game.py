@@ -15,7 +15,7 @@ from inprocess import cli
 from symabs.apps.export import read_scots_transitions
 from symabs.apps.planner import load_plan_spec
 from symabs.synthesis.fixed_points import solve
-from symabs.synthesis.synthesize import robust_game
+from symabs.synthesis.problem import robust_game
 from symabs.theory.design import design
 
 EX = Path(__file__).resolve().parent.parent / "examples"

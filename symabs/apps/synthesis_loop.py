@@ -29,11 +29,11 @@ from ..certify.verify import Certificate
 from ..core.errors import SpecError
 from ..core.status import Status
 from ..engine.transys import AgentAbstraction
-from ..spec.tasks import Distance, Region, Tasks
+from ..spec.tasks import Tasks
 from ..synthesis.controller import AgentController, allowed_successors
 from ..synthesis.cooperative import Labeler, cell_labels
 from ..synthesis.objectives import Acceptance, TaskAutomaton, compile_objective
-from ..synthesis.synthesize import initial_cells, keep_predicates, objective_of
+from ..synthesis.problem import initial_cells, keep_predicates, objective_of, proposition_names
 from .closed_loop import closed_loop_step
 
 __all__ = ["simulate", "SimulationResult", "NEIGHBOURS"]
@@ -126,7 +126,7 @@ def simulate(
     for a in ctrl_agents:
         abs_.setdefault(a, AgentAbstraction(D, a))
     K = int(steps if steps is not None else header.get("horizon_steps", 1))
-    names: dict[str, Region | Distance] = {**tasks.regions, **tasks.predicates}
+    names = proposition_names(tasks)
     tracks = {}
     for a, c in controllers.items():
         if a not in tasks.agents:

@@ -17,8 +17,8 @@ def table_scs_game(args: argparse.Namespace) -> int:
     agent i's task in SCOTS v0.2's files (tf.scs, game.json); the design is not verified
     here (the game's premises are listed in game.json)."""
     from ..apps.planner import load_plan_spec
+    from ..synthesis.problem import robust_game
     from ..synthesis.scs_game import write_scs_game
-    from ..synthesis.synthesize import robust_game
     from ..theory.design import design
 
     if args.agent is None:

@@ -1,0 +1,248 @@
+"""What one agent's synthesis records: its obligation ``synthesis.<i>``
+(:mod:`symabs.certify.obligations`), its :class:`~symabs.synthesis.result.AgentSynthesis`
+and its controller (:mod:`symabs.synthesis.controller`), for a robust game, a cooperative
+plan, a joint plan of a dependency cycle (:mod:`symabs.synthesis.joint`) or an undecided
+agent.
+
+A robust verdict rests on the members' envelope obligations and ``agent.<i>.planning``; a
+cooperative one on ``agent.<i>.planning`` and, per controlled member, its own synthesis
+(a task agent) or its planning obligation (a free plan); a joint one on every cycle
+agent's planning obligation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..certify.obligations import Obligation
+from ..core.status import Status
+from ..engine.transys import AgentAbstraction
+from ..spec.tasks import AgentTask
+from .controller import AgentController
+from .cooperative import Plan
+from .fixed_points import Solution
+from .game import Envelope, RobustGame
+from .joint import JointPlan
+from .objectives import TaskAutomaton
+from .problem import automaton_json, objective_of
+from .result import AgentSynthesis
+
+__all__ = [
+    "Outcome",
+    "unknown_outcome",
+    "robust_outcome",
+    "cooperative_outcome",
+    "joint_outcomes",
+]
+
+
+@dataclass
+class Outcome:
+    """One agent's record: its obligations (``synthesis.<i>`` last), result, controller."""
+
+    obligations: list[Obligation]
+    synthesis: AgentSynthesis
+    controller: AgentController | None = None
+
+
+def _obligation(
+    i: str, claim: str, status: Status, detail: str, premises: Sequence[str] = ()
+) -> Obligation:
+    return Obligation(
+        f"synthesis.{i}",
+        "individual:ts",
+        claim,
+        status,
+        "graph",
+        detail=detail,
+        agent=i,
+        premises=tuple(premises),
+    )
+
+
+def unknown_outcome(
+    i: str, mode: str, why: str, task: AgentTask, aut: TaskAutomaton, reason: str = ""
+) -> Outcome:
+    """An agent left undecided (refused, or its mode impossible): status unknown."""
+    ob = _obligation(i, f"agent {i} wins its task", Status.UNKNOWN, reason or why)
+    kind = objective_of(task).kind.value
+    syn = AgentSynthesis(
+        i, mode, why, kind, aut.acceptance.value, Status.UNKNOWN, None, reason or why
+    )
+    return Outcome([ob], syn)
+
+
+def robust_outcome(
+    i: str,
+    why: str,
+    task: AgentTask,
+    aut: TaskAutomaton,
+    ab: AgentAbstraction,
+    game: RobustGame,
+    envs: Sequence[Envelope],
+    sol: Solution,
+    start: Mapping[str, Sequence[int]],
+    seconds: dict[str, float],
+) -> Outcome:
+    """Agent i's robust game solved: winning from the initial configuration or not (proved
+    on the game), or undecided when the solver stopped on its budget."""
+    cfg = np.concatenate([np.asarray(start[a]) for a in ab.order])
+    s0 = int(np.ravel_multi_index(tuple(cfg), game.shape))
+    win0 = bool(sol.win[aut.initial, s0]) if sol.complete else None
+    verdict = Status.from_fuzzy(win0)
+    detail = (
+        "the initial configuration is in the winning domain"
+        if win0
+        else "the initial configuration is outside the winning domain (proved on the game)"
+        if win0 is False
+        else f"stopped after {sol.iterations} rounds (budget)"
+    )
+    claim = (
+        f"agent {i} wins its {aut.acceptance.value} game on TS_{i} against its members' envelopes"
+    )
+    premises = (*(e.obligation.id for e in envs), f"agent.{i}.planning")
+    obligations = [e.obligation for e in envs] + [_obligation(i, claim, verdict, detail, premises)]
+    winning = int(np.count_nonzero(sol.win))
+    syn = AgentSynthesis(
+        i,
+        "robust",
+        why,
+        objective_of(task).kind.value,
+        aut.acceptance.value,
+        verdict,
+        win0,
+        detail,
+        game.n_states * aut.n_states,
+        game.n_edges * aut.n_states,
+        winning,
+        sol.iterations,
+        {**game.seconds, **seconds, "solve": sol.seconds},
+        envelopes=[e.to_json() for e in envs],
+    )
+    header = {
+        "mode": "robust",
+        "order": list(ab.order),
+        "counts": list(game.grid.counts),
+        "automaton": automaton_json(aut),
+        "envelopes": [
+            {"agent": e.agent, "offsets": e.offsets.tolist(), "leaves_loses": e.leaves_loses}
+            for e in envs
+        ],
+        "winning_states": winning,
+        "winning_from_initial": win0,
+    }
+    ctrl = AgentController(i, "robust", header, sol.rank, game.labels)
+    return Outcome(obligations, syn, ctrl)
+
+
+def cooperative_outcome(
+    i: str,
+    why: str,
+    task: AgentTask,
+    aut: TaskAutomaton,
+    ab: AgentAbstraction,
+    plan: Plan,
+    planned: Sequence[str],
+    task_agents: Sequence[str],
+    K: int,
+    seconds: float,
+) -> Outcome:
+    """Agent i's cooperative plan within the horizon of K steps (found, proved infeasible on
+    the layers, or refused on the budget); ``planned`` its controlled members."""
+    win0 = {"found": True, "infeasible": False}.get(plan.status)
+    verdict = Status.from_fuzzy(win0)
+    claim = (
+        f"agent {i}'s plan on TS_{i} satisfies its task within {K} steps, with the "
+        f"planned cells of {list(planned) or 'no controlled agent'}"
+    )
+    premises = (
+        f"agent.{i}.planning",
+        *(f"synthesis.{j}" if j in task_agents else f"agent.{j}.planning" for j in planned),
+    )
+    ob = _obligation(i, claim, verdict, plan.reason or f"found (value {plan.value})", premises)
+    syn = AgentSynthesis(
+        i,
+        "cooperative",
+        why,
+        objective_of(task).kind.value,
+        aut.acceptance.value,
+        verdict,
+        win0,
+        plan.reason,
+        sum(plan.layers) * aut.n_states,
+        plan.edges * aut.n_states,
+        None,
+        K,
+        {"plan": seconds},
+        plan=plan.to_json(),
+    )
+    header = {
+        "mode": "cooperative",
+        "order": list(ab.order),
+        "automaton": automaton_json(aut),
+        "plan": plan.cells,
+        "automaton_states": plan.automaton_states,
+        "horizon": K,
+    }
+    return Outcome([ob], syn, AgentController(i, "cooperative", header))
+
+
+def joint_outcomes(
+    cycle: Sequence[str],
+    automata: Mapping[str, TaskAutomaton],
+    tasks: Mapping[str, AgentTask],
+    abs_: Mapping[str, AgentAbstraction],
+    jp: JointPlan,
+    K: int,
+    seconds: float,
+) -> dict[str, Outcome]:
+    """The outcome of every task agent of a joint plan of the dependency cycle ``cycle``."""
+    win0 = jp.status == "found"
+    verdict = Status.from_fuzzy(win0)
+    out = {}
+    for a, aut in automata.items():
+        claim = (
+            f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
+            f"{a}'s task within {K} steps"
+        )
+        premises = tuple(f"agent.{b}.planning" for b in cycle)
+        ob = _obligation(a, claim, verdict, jp.reason or "found", premises)
+        plan = {
+            "status": jp.status,
+            "cells": jp.cells.get(a, []),
+            "layer_sizes": jp.layers,
+            "automaton_states": jp.automaton_states.get(a, []),
+            "joint_with": list(cycle),
+            "value": None,
+            "reason": jp.reason,
+        }
+        syn = AgentSynthesis(
+            a,
+            "cooperative",
+            f"planned jointly with its dependency cycle {list(cycle)}",
+            objective_of(tasks[a]).kind.value,
+            aut.acceptance.value,
+            verdict,
+            win0,
+            jp.reason,
+            sum(jp.layers),
+            0,
+            None,
+            K,
+            {"plan": seconds},
+            plan=plan,
+        )
+        header = {
+            "mode": "cooperative",
+            "order": list(abs_[a].order),
+            "automaton": automaton_json(aut),
+            "plan": jp.cells.get(a, []),
+            "automaton_states": jp.automaton_states.get(a, []),
+            "horizon": K,
+            "joint_with": list(cycle),
+        }
+        out[a] = Outcome([ob], syn, AgentController(a, "cooperative", header))
+    return out

@@ -1,0 +1,305 @@
+"""One synthesis run (:func:`symabs.synthesis.synthesize.synthesize`): the agents taken in
+dependency order, each synthesised in its mode, and the result composed.
+
+An agent asking for COOPERATIVE or AUTO is planned cooperatively when the cells of every
+member of its m-neighbour set are known (exogenous, planned before it, or a controlled
+agent without a task given its free plan, :func:`symabs.synthesis.cooperative.free_plan`);
+an agent on a dependency cycle is planned jointly with its cycle
+(:mod:`symabs.synthesis.joint`).  Otherwise AUTO falls back to its robust game and
+COOPERATIVE is left unknown.  :meth:`SynthesisRun.finish` adds ``synthesis.composition``
+(:data:`symabs.synthesis.result.COMPOSITION`) and resolves every obligation with the
+certificate's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+from fractions import Fraction
+
+from ..certify.obligations import Obligation, exact_obligation, resolve
+from ..certify.verify import Certificate
+from ..core.errors import ResourceRefusal, SpecError
+from ..core.exact import fraction_str
+from ..engine.transys import AgentAbstraction
+from ..spec.tasks import AgentTask, Distance, Region, SynthesisMode, Tasks
+from ..theory.design import Design
+from .controller import AgentController
+from .cooperative import CellTrack, cell_labels, exogenous_cells, free_plan, plan_cooperative
+from .fixed_points import solve
+from .game import design_grid
+from .joint import Current, plan_joint
+from .objectives import TaskAutomaton, compile_objective
+from .outcomes import (
+    Outcome,
+    cooperative_outcome,
+    joint_outcomes,
+    robust_outcome,
+    unknown_outcome,
+)
+from .problem import envelopes_of, keep_predicates, objective_of, robust_game
+from .result import COMPOSITION, AgentSynthesis, SynthesisResult
+
+__all__ = ["SynthesisRun"]
+
+
+@dataclasses.dataclass
+class SynthesisRun:
+    """The state of one run: the design, tasks and abstractions, the exogenous agents'
+    velocities, the initial cells, the horizon K, and what is decided so far (plans,
+    outcomes, controllers, obligations)."""
+
+    D: Design
+    tasks: Tasks
+    abs_: dict[str, AgentAbstraction]
+    exo: dict[str, tuple[Fraction, ...]]
+    init: dict[str, list[int]]
+    K: int
+    adversarial: bool
+    memory_limit: int
+    names: dict[str, Region | Distance]
+    say: Callable[[str], None]
+    plans: dict[str, list[list[int]]] = dataclasses.field(default_factory=dict)
+    out: dict[str, AgentSynthesis] = dataclasses.field(default_factory=dict)
+    ctrls: dict[str, AgentController] = dataclasses.field(default_factory=dict)
+    obligations: list[Obligation] = dataclasses.field(default_factory=list)
+    _exo_cells: dict[str, list[list[int]]] | None = None
+    _joint: dict[tuple[str, ...], str | None] = dataclasses.field(default_factory=dict)
+    _visiting: set[str] = dataclasses.field(default_factory=set)
+
+    def record(self, i: str, outcome: Outcome) -> None:
+        """Keep an agent's outcome (its obligations, result and controller)."""
+        self.obligations += outcome.obligations
+        self.out[i] = outcome.synthesis
+        if outcome.controller is not None:
+            self.ctrls[i] = outcome.controller
+
+    def known_cells(self, j: str) -> list[list[int]] | None:
+        """Cells of agent j at t = 0..K when they are known (exogenous or planned), after
+        planning a controlled agent without a task (free plan) if it has none."""
+        if j in self.exo:
+            if self._exo_cells is None:
+                self._exo_cells = exogenous_cells(self.D, self.K)
+            return self._exo_cells[j]
+        if j in self.plans:
+            return self.plans[j]
+        if j in self.tasks.agents or j in self._visiting:
+            return None  # a task of its own, not planned cooperatively (or a free cycle)
+        ab = self.abs_[j]
+        self._visiting.add(j)
+        try:
+            known = self.members_known(ab.order[1:])
+        finally:
+            self._visiting.discard(j)
+        if isinstance(known, str):
+            return None
+        self.plans[j] = free_plan(ab, self.init[j], known, self.K)
+        return self.plans[j]
+
+    def members_known(self, members: Sequence[str]) -> dict[str, CellTrack] | str:
+        """The known cells of every agent of ``members``, or why not (the first unknown)."""
+        known: dict[str, CellTrack] = {}
+        for j in members:
+            c = self.known_cells(j)
+            if c is None:
+                return f"depends on agent {j}, which is not planned cooperatively"
+            known[j] = c
+        return known
+
+    def agent(
+        self,
+        i: str,
+        task: AgentTask,
+        want: SynthesisMode,
+        cycle: tuple[str, ...] | None,
+    ) -> None:
+        """Synthesise agent i in the mode it wants (module docstring)."""
+        ab = self.abs_[i]
+        aut = compile_objective(objective_of(task), self.names)
+        keep = keep_predicates(task, self.tasks, ab.order)
+        known: dict[str, CellTrack] | str = "requested"
+        if want is not SynthesisMode.ROBUST:
+            if cycle is not None:
+                why = self.joint(cycle)
+                if why is None:
+                    return  # planned jointly with its dependency cycle
+                known = why
+            else:
+                known = self.members_known(ab.order[1:])
+        if not isinstance(known, str):
+            reason = (
+                "requested"
+                if want is SynthesisMode.COOPERATIVE
+                else "every agent it depends on is planned"
+            )
+            self.cooperative(i, task, aut, keep, known, reason)
+        elif want is SynthesisMode.COOPERATIVE:
+            self.record(i, unknown_outcome(i, "cooperative", known, task, aut))
+        else:
+            self.robust(i, task, aut, known)
+
+    def joint(self, cycle: tuple[str, ...]) -> str | None:
+        """Plan a dependency cycle jointly (:mod:`symabs.synthesis.joint`), once; None when
+        its agents were planned (found or proved infeasible), else why not."""
+        if cycle in self._joint:
+            return self._joint[cycle]
+        t0 = time.perf_counter()
+        outside = sorted({j for a in cycle for j in self.abs_[a].order[1:] if j not in cycle})
+        known = self.members_known(outside)
+        if isinstance(known, str):
+            self._joint[cycle] = f"the cycle {list(cycle)} {known}"
+            return self._joint[cycle]
+        tasks = {a: self.tasks.agents[a] for a in cycle if a in self.tasks.agents}
+        automata = {a: compile_objective(objective_of(t), self.names) for a, t in tasks.items()}
+        current: dict[str, list[int]] = {}
+        labelers = {}
+        for a in tasks:
+            ab = self.abs_[a]
+            view = {m: Current(m, current, known) for m in ab.order[1:]}
+            keep = keep_predicates(tasks[a], self.tasks, ab.order)
+            obstacles = self.tasks.obstacles_for(a)
+            labelers[a] = cell_labels(automata[a], ab.grid, ab.order, obstacles, keep, view)
+        self.say(f"agents {list(cycle)}: a joint cooperative plan over {self.K} steps")
+        jp = plan_joint(
+            self.abs_, list(cycle), automata, labelers, current, self.init, known, self.K
+        )
+        if jp.status in ("unsupported", "budget"):
+            self._joint[cycle] = (
+                f"on the dependency cycle {list(cycle)}; joint plan refused: {jp.reason}"
+            )
+            return self._joint[cycle]
+        self._joint[cycle] = None
+        if jp.status == "found":
+            self.plans.update({a: jp.cells[a] for a in cycle})
+        seconds = time.perf_counter() - t0
+        for a, o in joint_outcomes(cycle, automata, tasks, self.abs_, jp, self.K, seconds).items():
+            self.record(a, o)
+        return None
+
+    def robust(self, i: str, task: AgentTask, aut: TaskAutomaton, why: str = "requested") -> None:
+        """Agent i's robust game, solved (refused with the estimate over the budget)."""
+        ab = self.abs_[i]
+        t0 = time.perf_counter()
+        envs = envelopes_of(self.D, ab, self.adversarial)
+        self.say(f"agent {i}: robust game over {ab.grid.n_cells:,}^{ab.n_members} configurations")
+        try:
+            game = robust_game(
+                self.D,
+                self.tasks,
+                i,
+                adversarial=self.adversarial,
+                abstraction=ab,
+                memory_limit=self.memory_limit,
+            )
+        except ResourceRefusal as exc:
+            self.record(i, unknown_outcome(i, "robust", why, task, aut, f"refused: {exc}"))
+            self.out[i].states = ab.grid.n_cells**ab.n_members
+            return
+        except SpecError as exc:
+            if exc.field != f"agents.{i}.dynamics":
+                raise  # bad input in the task (exit 2)
+            self.record(i, unknown_outcome(i, "robust", why, task, aut, exc.problem))
+            return
+        build = time.perf_counter() - t0
+        sol = solve(
+            game, game.labels, game.allowed, aut.delta, aut.accepting_mask(), aut.acceptance
+        )
+        outcome = robust_outcome(
+            i, why, task, aut, ab, game, envs, sol, self.init, {"build": build}
+        )
+        self.record(i, outcome)
+
+    def cooperative(
+        self,
+        i: str,
+        task: AgentTask,
+        aut: TaskAutomaton,
+        keep: Sequence[Distance],
+        known: dict[str, CellTrack],
+        why: str,
+    ) -> None:
+        """Agent i's cooperative plan on TS_i with its members' known cells."""
+        ab = self.abs_[i]
+        t0 = time.perf_counter()
+        self.say(f"agent {i}: cooperative plan over {self.K} steps")
+        obstacles = self.tasks.obstacles_for(i)
+        labels_at = cell_labels(aut, ab.grid, ab.order, obstacles, keep, known)
+        plan = plan_cooperative(ab, aut, self.init[i], known, self.K, labels_at)
+        if plan.status == "found":
+            self.plans[i] = plan.cells
+        planned = [j for j in ab.order[1:] if j not in self.exo]
+        seconds = time.perf_counter() - t0
+        task_agents = list(self.tasks.agents)
+        outcome = cooperative_outcome(
+            i, why, task, aut, ab, plan, planned, task_agents, self.K, seconds
+        )
+        self.record(i, outcome)
+
+    def uncovered_pairs(self, chosen: Sequence[str]) -> list[tuple[str, str]]:
+        """Pairs of agents ``tasks.min_distance`` speaks of (any two) that no synthesised
+        agent keeps apart: neither is synthesised with the other in its m-neighbour set."""
+        if self.tasks.min_distance is None:
+            return []
+        ids = list(self.D.spec.agents)
+        kept = {frozenset((i, j)) for i in chosen if i in self.out for j in self.abs_[i].order[1:]}
+        return [
+            (a, b) for k, a in enumerate(ids) for b in ids[k + 1 :] if frozenset((a, b)) not in kept
+        ]
+
+    def composition(self, chosen: Sequence[str]) -> Obligation:
+        """``synthesis.composition``: every synthesised agent's verdict and every controlled
+        agent's planning and control obligations (Proposition 3.18); undecided when
+        ``tasks.min_distance`` binds a pair no synthesised agent keeps apart."""
+        ctrl = [a for a in self.D.spec.agents if a not in self.exo]
+        loose = self.uncovered_pairs(chosen)
+        return exact_obligation(
+            "synthesis.composition",
+            "discrete:transitions:result",
+            COMPOSITION,
+            None if loose else True,
+            detail=(
+                f"tasks.min_distance between {len(loose)} pairs of agents is kept by no "
+                f"synthesised agent (neither has the other in its m-neighbour set), e.g. "
+                f"{loose[:20]}: not guaranteed"
+                if loose
+                else ""
+            ),
+            premises=(
+                *(f"synthesis.{i}" for i in chosen),
+                *(f"agent.{k}.{w}" for k in ctrl for w in ("planning", "control")),
+            ),
+        )
+
+    def finish(
+        self, certificate: Certificate, chosen: Sequence[str], sha: str | None
+    ) -> SynthesisResult:
+        """The result: the obligations resolved with the certificate's, per agent its
+        status and what it rests on, the controllers and their header."""
+        obs = [dataclasses.replace(o) for o in certificate.obligations]
+        obs += [*self.obligations, self.composition(chosen)]
+        resolve(obs)
+        by = {o.id: o for o in obs}
+        for i, a in self.out.items():
+            mine = by[f"synthesis.{i}"]
+            a.status = mine.status
+            a.rests_on = ("synthesis.composition", mine.id, *mine.premises)
+        res_agents = {i: self.out[i] for i in chosen if i in self.out}
+        grid = design_grid(self.D)
+        header = {
+            "spec_sha256": sha,
+            "design": {
+                "dt": fraction_str(self.D.dt),
+                "grid": list(grid.counts),
+                "workspace": [
+                    [fraction_str(a), fraction_str(b)]
+                    for a, b in zip(grid.lo, grid.hi, strict=True)
+                ],
+            },
+            "horizon_steps": self.K,
+            # the cells planned for controlled agents without a task that cooperative plans
+            # rely on (simulate replays them with --neighbours planned)
+            "free_plans": {a: c for a, c in self.plans.items() if a not in self.tasks.agents and c},
+        }
+        ctrls = {i: c for i, c in self.ctrls.items() if i in res_agents}
+        return SynthesisResult(res_agents, obs, ctrls, self.K, header)
