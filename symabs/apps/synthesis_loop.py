@@ -34,7 +34,8 @@ from ..synthesis.controller import AgentController, allowed_successors
 from ..synthesis.cooperative import Labeler, cell_labels
 from ..synthesis.objectives import Acceptance, TaskAutomaton, compile_objective
 from ..synthesis.problem import initial_cells, keep_predicates, objective_of, proposition_names
-from .closed_loop import closed_loop_step
+from ..theory.design import Design
+from .closed_loop import StepResult, closed_loop_step
 
 __all__ = ["simulate", "SimulationResult", "NEIGHBOURS"]
 
@@ -62,6 +63,9 @@ class SimulationResult:
     steps: list[dict[str, Any]]
     violations: int
     stopped: str = ""
+    #: violations of the controlled agents without a synthesised controller (their
+    #: envelopes, which the robust games assume, then do not hold); counted in ``violations``
+    neighbour_violations: list[str] = field(default_factory=list)
 
     @property
     def status(self) -> Status:
@@ -80,6 +84,7 @@ class SimulationResult:
             "steps_taken": len(self.steps),
             "violations": self.violations,
             "stopped": self.stopped,
+            "neighbour_violations": self.neighbour_violations[:20],
             "agents": self.agents,
             "steps": self.steps,
         }
@@ -126,6 +131,41 @@ def simulate(
     for a in ctrl_agents:
         abs_.setdefault(a, AgentAbstraction(D, a))
     K = int(steps if steps is not None else header.get("horizon_steps", 1))
+    loop = _Loop(D, tasks, header, abs_, _tracks(tasks, controllers), ctrl_agents, neighbours)
+    loop.rng = np.random.default_rng(seed)
+    x = {a: np.array([float(v) for v in sc.initial[a]]) for a in D.spec.agents}
+    cells = initial_cells(D)
+    out_steps: list[dict[str, Any]] = []
+    stopped = ""
+    for k in range(K + 1):
+        loop.read_automata(k, cells)
+        if k == K:
+            break
+        choice = loop.choices(k, cells)
+        say(f"step {k + 1}/{K}")
+        x0 = {a: v.tolist() for a, v in x.items()}
+        targets = {a: list(c) for a, c in choice.items()}
+        t0 = k * float(D.dt)
+        r = closed_loop_step(D, abs_, x0, targets, exogenous=exo, steps=cl_steps, t0=t0)
+        loop.check(k, r)
+        x = {a: np.array(v) for a, v in r.end.items()}
+        cells = {a: grid.cell_of(v).tolist() for a, v in x.items()}
+        for a in choice:
+            cells[a] = list(choice[a]) if r.landed.get(a, False) else cells[a]
+        out_steps.append(loop.step_record(k, choice, r))
+        gone = [
+            a
+            for a in exo
+            if not all(lo <= v <= hi for v, lo, hi in zip(x[a], grid.lo, grid.hi, strict=True))
+        ]
+        if gone:
+            stopped = f"exogenous agent(s) {gone} left the workspace after step {k}"
+            break
+    return loop.result(out_steps, stopped)
+
+
+def _tracks(tasks: Tasks, controllers: Mapping[str, AgentController]) -> dict[str, _Track]:
+    """A track per synthesised agent: its controller and task automaton, from q_0."""
     names = proposition_names(tasks)
     tracks = {}
     for a, c in controllers.items():
@@ -133,94 +173,102 @@ def simulate(
             raise SpecError("--controller", a, f"agent {a} has no task in this spec")
         aut = compile_objective(objective_of(tasks.agents[a]), names)
         tracks[a] = _Track(a, c, aut, None, aut.initial, aut.initial)
-    rng = np.random.default_rng(seed)
-    x = {a: np.array([float(v) for v in sc.initial[a]]) for a in D.spec.agents}
-    cells = initial_cells(D)
-    vmax = float(D.constants.vmax)
-    out_steps, total = [], 0
-    stopped = ""
-    for k in range(K + 1):
-        for a, tr in tracks.items():  # the automaton reads the configuration at step k
-            lab, ok = _label(tr, tasks, D, abs_[a], cells)
+    return tracks
+
+
+@dataclass
+class _Loop:
+    """The replay's state: the synthesised agents' tracks and the violations of the other
+    controlled agents (a cell outside Post_i, not landed, too fast: their envelopes then
+    do not hold)."""
+
+    D: Design
+    tasks: Tasks
+    header: Mapping[str, Any]
+    abs_: dict[str, AgentAbstraction]
+    tracks: dict[str, _Track]
+    ctrl_agents: list[str]
+    neighbours: str
+    rng: np.random.Generator = field(default_factory=np.random.default_rng)
+    others: list[str] = field(default_factory=list)
+
+    def read_automata(self, k: int, cells: Mapping[str, list[int]]) -> None:
+        """Every task automaton reads the configuration at step k."""
+        for a, tr in self.tracks.items():
+            lab, ok = _label(tr, self.tasks, self.D, self.abs_[a], cells)
             p = int(tr.aut.delta[tr.q, lab])
             over = tr.aut.acceptance is Acceptance.REACH and any(tr.accepted)
             tr.accepted.append(bool(ok and p in tr.aut.accepting))
             if not ok and not over:  # a reach task ends when it is accomplished
                 tr.violations.append(f"step {k}: a forbidden cell or a kept predicate fails")
             tr.next_q = p
-        if k == K:
-            break
+
+    def choices(self, k: int, cells: Mapping[str, list[int]]) -> dict[str, list[int]]:
+        """Every controlled agent's cell for step k + 1 (module docstring), checked in
+        Post_i of the current configuration."""
+        abs_, tracks = self.abs_, self.tracks
         posts = {
-            a: [tuple(c) for c in abs_[a].posts(_config(abs_[a], cells))[0][0]] for a in ctrl_agents
+            a: [tuple(c) for c in abs_[a].posts(_config(abs_[a], cells))[0][0]]
+            for a in self.ctrl_agents
         }
         choice = {}
-        for a in ctrl_agents:
-            free = header.get("free_plans", {}).get(a) if neighbours == "planned" else None
+        for a in self.ctrl_agents:
+            free = (
+                self.header.get("free_plans", {}).get(a) if self.neighbours == "planned" else None
+            )
             if free is not None and k + 1 < len(free) and a not in tracks:
                 choice[a] = list(free[k + 1])  # the cells cooperative plans rely on
                 continue
-            choice[a] = _choose(a, tracks.get(a), posts[a], cells, abs_, k, neighbours, rng, tracks)
-        for a in ctrl_agents:
+            tr = tracks.get(a)
+            choice[a] = _choose(a, tr, posts[a], cells, abs_, k, self.neighbours, self.rng, tracks)
+        for a in self.ctrl_agents:
             if tuple(choice[a]) not in posts[a]:
-                if a in tracks:
-                    tracks[a].violations.append(f"step {k}: the chosen cell is not in Post_{a}")
-                else:
-                    total += 1
-        say(f"step {k + 1}/{K}")
-        r = closed_loop_step(
-            D,
-            abs_,
-            {a: v.tolist() for a, v in x.items()},
-            {a: list(c) for a, c in choice.items()},
-            exogenous=exo,
-            steps=cl_steps,
-            t0=k * float(D.dt),
-        )
-        fast = {a: v for a, v in r.max_v.items() if not (math.isfinite(v) and v <= vmax)}
-        total += sum(1 for a in r.landed if a not in tracks and not r.landed[a])
-        total += sum(1 for a in fast if a not in tracks)
-        for a, tr in tracks.items():
+                self._violation(a, f"step {k}: the chosen cell is not in Post_{a}")
+        return choice
+
+    def _violation(self, a: str, what: str) -> None:
+        if a in self.tracks:
+            self.tracks[a].violations.append(what)
+        else:
+            self.others.append(f"agent {a}, {what}")
+
+    def check(self, k: int, r: StepResult) -> None:
+        """The step's checks: every controlled agent landed, |v_i| <= v_max; the
+        automata move on."""
+        vmax = float(self.D.constants.vmax)
+        for a in self.ctrl_agents:  # exogenous agents move as prescribed
             if not r.landed.get(a, True):
-                tr.violations.append(f"step {k}: did not land in its chosen cell")
-            if a in fast:
-                tr.violations.append(f"step {k}: |v| = {fast[a]:.4g} > v_max")
+                self._violation(a, f"step {k}: did not land in its chosen cell")
+            v = r.max_v.get(a, 0.0)
+            if not (math.isfinite(v) and v <= vmax):
+                self._violation(a, f"step {k}: |v| = {v:.4g} > v_max")
+        for tr in self.tracks.values():
             tr.q = tr.next_q
-        x = {a: np.array(v) for a, v in r.end.items()}
-        gone = [
-            a
-            for a in exo
-            if not all(lo <= v <= hi for v, lo, hi in zip(x[a], grid.lo, grid.hi, strict=True))
-        ]
-        cells = {a: grid.cell_of(v).tolist() for a, v in x.items()}
-        for a in choice:
-            cells[a] = list(choice[a]) if r.landed.get(a, False) else cells[a]
-        out_steps.append(
-            {
-                "step": k,
-                "chosen": {a: list(c) for a, c in choice.items()},
-                "landed": r.landed,
-                "max_abs_v": r.max_v,
-                "automaton": {a: tr.q for a, tr in tracks.items()},
-                "method": "simulation",
-            }
-        )
-        if gone:
-            stopped = f"exogenous agent(s) {gone} left the workspace after step {k}"
-            break
-    agents = {
-        a: {
-            "objective": objective_of(tasks.agents[a]).kind.value,
-            "mode": tr.ctrl.mode,
-            "met": _met(tr.aut.acceptance, tr.accepted),
-            "accepting_steps": [k for k, v in enumerate(tr.accepted) if v],
-            "violations": len(tr.violations),
-            "violation_list": tr.violations[:20],
+
+    def step_record(self, k: int, choice: Mapping[str, list[int]], r: StepResult) -> dict[str, Any]:
+        return {
+            "step": k,
+            "chosen": {a: list(c) for a, c in choice.items()},
+            "landed": r.landed,
+            "max_abs_v": r.max_v,
+            "automaton": {a: tr.q for a, tr in self.tracks.items()},
+            "method": "simulation",
         }
-        for a, tr in tracks.items()
-    }
-    return SimulationResult(
-        agents, out_steps, sum(len(t.violations) for t in tracks.values()), stopped
-    )
+
+    def result(self, out_steps: list[dict[str, Any]], stopped: str) -> SimulationResult:
+        agents = {
+            a: {
+                "objective": objective_of(self.tasks.agents[a]).kind.value,
+                "mode": tr.ctrl.mode,
+                "met": _met(tr.aut.acceptance, tr.accepted),
+                "accepting_steps": [k for k, v in enumerate(tr.accepted) if v],
+                "violations": len(tr.violations),
+                "violation_list": tr.violations[:20],
+            }
+            for a, tr in self.tracks.items()
+        }
+        own = sum(len(t.violations) for t in self.tracks.values())
+        return SimulationResult(agents, out_steps, own + len(self.others), stopped, self.others)
 
 
 def _config(ab: AgentAbstraction, cells: Mapping[str, list]) -> np.ndarray:

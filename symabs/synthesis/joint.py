@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..engine.transys import AgentAbstraction
+from ..model.cells import Grid
 from .cooperative import Known, Labeler
 from .objectives import Acceptance, TaskAutomaton
 
@@ -107,28 +108,46 @@ def plan_joint(
         if t == K:
             break
         succ = _successors(abs_, members, alive, known, t, grid)
-        count = sum(int(np.prod([len(p) for p in per], dtype=np.float64)) for per in succ.values())
-        if count > budget:  # estimated before the products are listed
-            return JointPlan(
-                "budget",
-                {},
-                {},
-                [len(x) for x in layers],
-                f"about {count:,} joint successors at step {t + 1}, above {budget:,}",
-            )
-        new: dict[JointState, JointState | None] = {}
-        for state, (_parent, (qs, done)) in alive.items():
-            for cells in itertools.product(*succ[state]):
-                new.setdefault((cells, qs, done), state)
-            if len(new) > budget:
-                return JointPlan(
-                    "budget",
-                    {},
-                    {},
-                    [len(x) for x in layers],
-                    f"a layer of more than {budget:,} joint states at step {t + 1}",
-                )
-        frontier = new
+        layer = _next_layer(alive, succ, t, budget, [len(x) for x in layers])
+        if isinstance(layer, JointPlan):
+            return layer  # refused on the budget
+        frontier = layer
+    return _extract(layers, K, members, automata, grid)
+
+
+def _next_layer(
+    alive: Mapping[JointState, tuple[JointState | None, _Post]],
+    succ: Mapping[JointState, Sequence[Sequence[int]]],
+    t: int,
+    budget: int,
+    sizes: list[int],
+) -> dict[JointState, JointState | None] | JointPlan:
+    """The joint states of step t + 1 (each with its first parent), or the refusal when
+    the layer would exceed ``budget`` (its size estimated before the products are listed)."""
+    count = sum(int(np.prod([len(p) for p in per], dtype=np.float64)) for per in succ.values())
+    if count > budget:
+        why = f"about {count:,} joint successors at step {t + 1}, above {budget:,}"
+        return JointPlan("budget", {}, {}, sizes, why)
+    new: dict[JointState, JointState | None] = {}
+    for state, (_parent, (qs, done)) in alive.items():
+        for cells in itertools.product(*succ[state]):
+            new.setdefault((cells, qs, done), state)
+        if len(new) > budget:
+            why = f"a layer of more than {budget:,} joint states at step {t + 1}"
+            return JointPlan("budget", {}, {}, sizes, why)
+    return new
+
+
+def _extract(
+    layers: Sequence[Mapping[JointState, tuple[JointState | None, _Post]]],
+    K: int,
+    members: Sequence[str],
+    automata: Mapping[str, TaskAutomaton],
+    grid: Grid,
+) -> JointPlan:
+    """The least accepting joint state of step K and its path back (found), or infeasible
+    when no joint state of step K accomplishes every reach task (exhaustive)."""
+    tasks = list(automata)
     sizes = [len(x) for x in layers]
     final = [
         s
