@@ -12,9 +12,13 @@ import hashlib
 import os
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from ..core.errors import BadArgument, SpecError
 from .output import json_text, print_json, say
+
+if TYPE_CHECKING:  # the library loads when a command runs
+    from ..apps.synthesis_loop import SimulationResult
 
 __all__ = ["register", "cmd_synthesize", "cmd_simulate", "spec_digest"]
 
@@ -100,22 +104,26 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
     else:
-        for a, s in js["agents"].items():
-            win = {True: "wins", False: "loses", None: "unknown"}[s["winning_from_initial"]]
-            print(
-                f"agent {a}: {s['objective']} ({s['mode']}): {win} from the initial configuration"
-                f" -> {s['status']}"
-                + (f"; {s['reason']}" if s["reason"] and not s["winning_from_initial"] else "")
-            )
-        if loop is not None:
-            print(
-                f"closed loop (one simulated run): {loop.status.value}, "
-                f"{loop.violations} violations"
-            )
-        print(
-            f"synthesize: {js['status']} (rests on synthesis.composition); wrote {out}/{', '.join(wrote)}"
-        )
+        _print_synthesis(js, loop, out, wrote)
     return int(res.exit_code)
+
+
+def _print_synthesis(
+    js: dict[str, Any], loop: SimulationResult | None, out: Path, wrote: list[str]
+) -> None:
+    """The text summary of ``synthesize``: per agent its verdict, the closed loop's."""
+    for a, s in js["agents"].items():
+        win = {True: "wins", False: "loses", None: "unknown"}[s["winning_from_initial"]]
+        print(
+            f"agent {a}: {s['objective']} ({s['mode']}): {win} from the initial configuration"
+            f" -> {s['status']}"
+            + (f"; {s['reason']}" if s["reason"] and not s["winning_from_initial"] else "")
+        )
+    if loop is not None:
+        print(f"closed loop (one simulated run): {loop.status.value}, {loop.violations} violations")
+    print(
+        f"synthesize: {js['status']} (rests on synthesis.composition); wrote {out}/{', '.join(wrote)}"
+    )
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:

@@ -42,6 +42,7 @@ cell 3:
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -126,68 +127,89 @@ def solve(
 ) -> Solution:
     """The winning product states of ``acceptance`` (module docstring) and their ranks."""
     t0 = time.perf_counter()
-    pre = ProductPre(game, labels, delta)
-    allowed = np.broadcast_to(allowed, pre.post.shape)
-    G = allowed & accepting[pre.post]
-    rounds = [0]
+    fp = _FixedPoints(ProductPre(game, labels, delta), allowed, accepting, max_rounds)
+    try:
+        win = fp.winning(acceptance)
+    except _Budget:
+        z = np.zeros(fp.G.shape, dtype=bool)
+        no_rank = np.full(fp.G.shape, -1, np.int32)
+        return Solution(z, no_rank, fp.rounds, fp.pre.calls, time.perf_counter() - t0, False)
+    fp.rank[~win] = -1
+    return Solution(win, fp.rank, fp.rounds, fp.pre.calls, time.perf_counter() - t0)
 
-    def attractor(base: np.ndarray, rank: np.ndarray) -> np.ndarray:
+
+class _FixedPoints:
+    """The fixed points of one product game; ``rank`` filled as they go, every round of
+    every loop counted against ``max_rounds``."""
+
+    def __init__(
+        self, pre: ProductPre, allowed: np.ndarray, accepting: np.ndarray, max_rounds: int
+    ) -> None:
+        self.pre, self.max_rounds, self.rounds = pre, max_rounds, 0
+        self.allowed = np.broadcast_to(allowed, pre.post.shape)
+        self.G = self.allowed & accepting[pre.post]
+        self.rank = np.full(self.G.shape, -1, dtype=np.int32)
+
+    def winning(self, acceptance: Acceptance) -> np.ndarray:
+        pre, allowed, G = self.pre, self.allowed, self.G
+        if acceptance is Acceptance.REACH:
+            return self.attractor(G)
+        if acceptance is Acceptance.SAFE:
+            win = self.greatest(lambda Y: pre(Y, Y), G.copy())
+            self.rank[win] = 0
+            return win
+        if acceptance is Acceptance.BUCHI:
+            Z = allowed.copy()
+            while True:
+                win = self.attractor(pre(Z, G & Z))
+                if np.array_equal(win, Z):
+                    return win
+                Z = win
+        return self.co_buchi()
+
+    def attractor(self, base: np.ndarray) -> np.ndarray:
+        """Least fixed point of X = base | CPre(X) (allowed states), ``rank`` the round."""
         X = base.copy()
-        rank[:] = np.where(X, 0, -1)
+        self.rank[:] = np.where(X, 0, -1)
         r = 0
-        while rounds[0] < max_rounds:
-            new = pre(X, allowed & ~X)
-            rounds[0] += 1
+        while self.rounds < self.max_rounds:
+            new = self.pre(X, self.allowed & ~X)
+            self.rounds += 1
             if not new.any():
                 return X
             r += 1
-            rank[new] = r
+            self.rank[new] = r
             X |= new
         raise _Budget
 
-    def greatest(step, start: np.ndarray) -> np.ndarray:
+    def greatest(self, step: Callable[[np.ndarray], np.ndarray], start: np.ndarray) -> np.ndarray:
+        """Greatest fixed point of ``step`` from ``start`` (decreasing)."""
         Y = start
-        while rounds[0] < max_rounds:
-            rounds[0] += 1
+        while self.rounds < self.max_rounds:
+            self.rounds += 1
             Y2 = step(Y)
             if np.array_equal(Y2, Y):
                 return Y
             Y = Y2
         raise _Budget
 
-    rank = np.full(G.shape, -1, dtype=np.int32)
-    try:
-        if acceptance is Acceptance.REACH:
-            win = attractor(G, rank)
-        elif acceptance is Acceptance.SAFE:
-            win = greatest(lambda Y: pre(Y, Y), G.copy())
-            rank[win] = 0
-        elif acceptance is Acceptance.BUCHI:
-            Z = allowed.copy()
-            while True:
-                win = attractor(pre(Z, G & Z), rank)
-                if np.array_equal(win, Z):
-                    break
-                Z = win
-        else:  # co-Buchi: levels
-            X = np.zeros(G.shape, dtype=bool)
-            level = 0
-            while True:
-                PX = pre(X, allowed)
-                Y = greatest(lambda Y, PX=PX: pre(Y, G & Y) | PX, G | PX)
-                if np.array_equal(Y, X):
-                    break
-                rank[Y & ~X] = level
-                level += 1
-                X = Y
-            win = X
-    except _Budget:
-        z = np.zeros(G.shape, dtype=bool)
-        return Solution(
-            z, np.full(G.shape, -1, np.int32), rounds[0], pre.calls, time.perf_counter() - t0, False
-        )
-    rank[~win] = -1
-    return Solution(win, rank, rounds[0], pre.calls, time.perf_counter() - t0)
+    def co_buchi(self) -> np.ndarray:
+        """Reach and stay by levels: X_{k+1} = nu Y. (CPre(Y) & G) | CPre(X_k); ``rank`` the level."""
+        pre, G = self.pre, self.G
+        X = np.zeros(G.shape, dtype=bool)
+        level = 0
+        while True:
+            PX = pre(X, self.allowed)
+
+            def step(Y: np.ndarray, PX: np.ndarray = PX) -> np.ndarray:
+                return pre(Y, G & Y) | PX
+
+            Y = self.greatest(step, G | PX)
+            if np.array_equal(Y, X):
+                return X
+            self.rank[Y & ~X] = level
+            level += 1
+            X = Y
 
 
 class _Budget(Exception):

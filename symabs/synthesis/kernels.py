@@ -43,8 +43,13 @@ def compiled() -> bool:
 
 
 def _kernels() -> dict[str, Callable[..., None]]:
-    if _JIT:
-        return _JIT
+    if not _JIT:
+        _JIT["any"] = _any_successor_kernel()
+        _JIT["table"] = _table_kernel()
+    return _JIT
+
+
+def _any_successor_kernel() -> Callable[..., None]:
     import numba
 
     @numba.njit(nogil=True, cache=False)
@@ -58,6 +63,12 @@ def _kernels() -> dict[str, Callable[..., None]]:
                     hit = True
                     break
             out[k] = hit
+
+    return any_succ
+
+
+def _table_kernel() -> Callable[..., None]:
+    import numba
 
     @numba.njit(nogil=True, cache=False)
     def table(counts, A, off, cnt, spans, shift, out):  # pragma: no cover - compiled
@@ -108,9 +119,7 @@ def _kernels() -> dict[str, Callable[..., None]]:
                         t = flat * R + rest
                 out[s, q] = t
 
-    _JIT["any"] = any_succ
-    _JIT["table"] = table
-    return _JIT
+    return table
 
 
 def any_successor(ext: np.ndarray, succ: np.ndarray, idx: np.ndarray) -> np.ndarray:
