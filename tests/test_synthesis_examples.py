@@ -16,7 +16,8 @@ from symabs.apps.planner import load_plan_spec
 from symabs.certify.verify import verify
 from symabs.engine.transys import AgentAbstraction
 from symabs.synthesis import kernels
-from symabs.synthesis.game import RobustGame, exogenous_envelope, own_successor_offsets
+from symabs.synthesis.envelopes import exogenous_envelope
+from symabs.synthesis.game import RobustGame, own_successor_offsets
 from symabs.synthesis.objectives import compile_objective
 
 ROOT = Path(__file__).resolve().parent.parent

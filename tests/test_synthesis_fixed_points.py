@@ -18,8 +18,9 @@ from hypothesis import strategies as st
 from symabs.certify.obligations import exact_obligation
 from symabs.model.cells import Grid
 from symabs.spec.tasks import Region
+from symabs.synthesis.envelopes import Envelope, EnvelopeKind
 from symabs.synthesis.fixed_points import solve
-from symabs.synthesis.game import Envelope, EnvelopeKind, RobustGame, erode
+from symabs.synthesis.game import RobustGame, erode
 from symabs.synthesis.objectives import Acceptance, Proposition, TaskAutomaton
 
 LOSE = "lose"
@@ -180,7 +181,7 @@ def games(draw):
     offs = draw(st.lists(st.sampled_from(grid_off), min_size=1, max_size=4, unique=True))
     leaves = draw(st.booleans())
     if not leaves and (0,) * n not in offs:
-        offs.append((0,) * n)  # a controlled member can always stay (game.Envelope)
+        offs.append((0,) * n)  # a controlled member can always stay (envelopes.Envelope)
     nprops = draw(st.integers(1, 2))
     labels = np.array([draw(st.integers(0, 2**nprops - 1)) for _ in range(S)], dtype=np.uint8)
     allowed = np.array([draw(st.booleans()) or draw(st.booleans()) for _ in range(S)])

@@ -16,14 +16,14 @@ from hypothesis import strategies as st
 
 from symabs.apps.planner import load_plan_spec
 from symabs.engine.transys import AgentAbstraction
-from symabs.synthesis.fixed_points import solve
-from symabs.synthesis.game import (
+from symabs.synthesis.envelopes import (
     abstraction_envelope,
     ball_stencil,
-    own_successor_offsets,
     prescribed_stencil,
     speed_stencil,
 )
+from symabs.synthesis.fixed_points import solve
+from symabs.synthesis.game import own_successor_offsets
 from symabs.synthesis.problem import robust_game
 from symabs.theory.design import design
 

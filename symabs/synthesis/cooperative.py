@@ -42,7 +42,7 @@ from ..engine.transys import AgentAbstraction
 from ..model.cells import Grid
 from ..spec.tasks import Distance, Region
 from ..theory.design import Design
-from .game import design_grid
+from .envelopes import design_grid
 from .objectives import Acceptance, TaskAutomaton
 
 __all__ = [

@@ -23,8 +23,9 @@ from ..engine.transys import AgentAbstraction
 from ..spec.tasks import AgentTask
 from .controller import AgentController
 from .cooperative import Plan
+from .envelopes import Envelope
 from .fixed_points import Solution
-from .game import Envelope, RobustGame
+from .game import RobustGame
 from .joint import JointPlan
 from .objectives import TaskAutomaton
 from .problem import automaton_json, objective_of

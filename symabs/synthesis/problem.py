@@ -23,14 +23,8 @@ from ..engine.transys import AgentAbstraction
 from ..spec.tasks import AgentTask, Distance, Objective, Region, Tasks
 from ..theory.design import Design
 from .cooperative import exact_cell
-from .game import (
-    GAME_MEMORY,
-    Envelope,
-    RobustGame,
-    abstraction_envelope,
-    design_grid,
-    exogenous_envelope,
-)
+from .envelopes import Envelope, abstraction_envelope, design_grid, exogenous_envelope
+from .game import GAME_MEMORY, RobustGame
 from .objectives import TaskAutomaton, compile_objective
 
 __all__ = [

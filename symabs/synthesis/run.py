@@ -27,8 +27,8 @@ from ..spec.tasks import AgentTask, Distance, Region, SynthesisMode, Tasks
 from ..theory.design import Design
 from .controller import AgentController
 from .cooperative import CellTrack, cell_labels, exogenous_cells, free_plan, plan_cooperative
+from .envelopes import design_grid
 from .fixed_points import solve
-from .game import design_grid
 from .joint import Current, plan_joint
 from .objectives import TaskAutomaton, compile_objective
 from .outcomes import (
