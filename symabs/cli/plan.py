@@ -4,32 +4,51 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import time
 from typing import Any
 
-from ..core.errors import BadArgument
-from .output import json_text, print_json, say, table
+from ..core.errors import BadArgument, SpecError
+from .output import budget_factor, json_text, print_json, replace_file, say, table, write_file
 
 __all__ = ["register", "cmd_plan", "cmd_study", "parse_ms"]
 
 
+#: ``plan``'s budgets (``--budget F`` multiplies each): steps of the plan (as ``run``'s
+#: ``run_steps``), regions per agent (waypoints and the goal: one cost-to-go each per step),
+#: and RK4 steps of the whole simulated closed loop (steps x --cl-steps x agents).
+PLAN_BUDGETS = {"regions": 200, "closed_loop_rk4": 2_000_000}
+MAX_CL_STEPS = 100_000  #: --cl-steps: RK4 steps of one simulated step
+PLAN_FILES = ("plan.json", "plan.png", "plan.gif")
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     """``symabs plan SPEC --out DIR``: plan.json and the figures of ``--figures`` (png:
-    plan.png, all: plan.png and plan.gif); exit 0/1/3 (2 bad input)."""
+    plan.png, all: plan.png and plan.gif); exit 0 reached, 1 proved infeasible or a
+    simulated step that breaks v_max or misses its cell, 3 gave up, 2 bad input (nothing
+    written); a failure while drawing after plan.json is written is an internal error
+    (exit 4, :func:`symabs.cli.main.internal_error`), never a verdict."""
     from ..apps.planner import load_plan_spec, plan
     from ..certify.verify import verify
     from .commands import check_out_dir
 
     out = check_out_dir(args.out)
+    for name in PLAN_FILES:
+        if os.path.lexists(out / name) and not (out / name).is_file():
+            raise BadArgument("--out", args.out, f"{str(out / name)!r} exists and is not a file")
+    if not 1 <= args.cl_steps <= MAX_CL_STEPS:
+        raise BadArgument("--cl-steps", args.cl_steps, f"expected 1 <= N <= {MAX_CL_STEPS:,}")
+    if args.horizon is not None and args.horizon < 1:
+        raise BadArgument("--horizon", args.horizon, "expected a number of steps >= 1")
     if args.figures != "none":
         _need_matplotlib()
     t0 = time.perf_counter()
     spec, tasks = load_plan_spec(args.spec)
+    steps = _check_plan_budget(spec, tasks, args)
     say("verifying the design (the plan rests on agent.i.planning)")
     cert = verify(spec, falsify=not args.no_falsify)
-    kw: dict[str, Any] = {"cl_steps": args.cl_steps, "progress": say}
-    if args.horizon is not None:
-        kw["horizon"] = args.horizon
+    kw: dict[str, Any] = {"cl_steps": args.cl_steps, "progress": say, "horizon": steps}
     if getattr(args, "store", None) is not None:
         from ..engine.store import open_store
 
@@ -38,12 +57,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
         kw["abstractions"] = st.abstractions()
     res = plan(cert, tasks, **kw)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "plan.json").write_text(json_text(res.to_json()))
-    written = ["plan.json", *_plan_figures(res, out, args.figures)]
     js = res.to_json()
+    write_file(out / "plan.json", json_text(js))
+    written = ["plan.json", *_plan_figures(res, out, args.figures)]
     summary = {
         "status": js.get("status"),
         "exit_code": int(res.exit_code),
+        "ok": js["ok"],
+        "simulation_ok": js["simulation_ok"],
         "steps_taken": len(res.steps),
         "agents": js.get("agents"),
         "seconds": round(time.perf_counter() - t0, 2),
@@ -57,7 +78,57 @@ def cmd_plan(args: argparse.Namespace) -> int:
             f"plan: {summary['status']} in {summary['steps_taken']} steps "
             f"(closed loop simulated; wrote {out}/{', '.join(written)})"
         )
+        if not res.simulation_ok:
+            v = res.violations()
+            print(
+                f"plan: VIOLATED (simulation): over v_max = {res.design.spec.bounds.vmax}: "
+                f"{ {i: round(x, 4) for i, x in v['over_vmax'].items()} }; "
+                f"steps with agents outside their chosen cells: {v['missed']}"
+            )
     return int(res.exit_code)
+
+
+def _check_plan_budget(spec: Any, tasks: Any, args: argparse.Namespace) -> int:
+    """The plan's number of steps (``--horizon``, else floor(scenario.horizon / dt)),
+    refused over the budgets before any work (docs/spec.md "Limits and budgets")."""
+    from ..core.exact import fraction_str
+    from ..spec.model import budget_refusal
+    from ..theory.design import design
+    from .commands import _limit
+
+    factor = args.budget
+    if spec.scenario is None:
+        raise SpecError("[scenario]", None, "planning needs [scenario] initial and a horizon")
+    dt = design(spec).dt
+    if args.horizon is None:
+        field, value = "scenario.horizon", fraction_str(spec.scenario.horizon)
+        steps = max(1, math.floor(spec.scenario.horizon / dt))
+    else:
+        field, value, steps = "--horizon", args.horizon, args.horizon
+    limit = _limit("run_steps", factor)
+    hint = "raise it with --budget F"
+    if steps > limit:
+        what = f"planning {'floor(horizon / dt) ' if args.horizon is None else ''}steps"
+        raise budget_refusal(field, value, what, steps, limit, "steps", hint=hint)
+    cap = max(1, int(PLAN_BUDGETS["regions"] * factor))
+    for i, task in tasks.agents.items():
+        if len(task.regions) > cap:
+            what = f"agent {i}'s waypoints and goal (one cost-to-go each, every step)"
+            raise budget_refusal(
+                f"tasks.{i}.waypoints",
+                len(task.waypoints),
+                what,
+                len(task.regions),
+                cap,
+                "regions",
+                hint=hint,
+            )
+    rk4 = steps * args.cl_steps * len(spec.agents)
+    cap = max(1, int(PLAN_BUDGETS["closed_loop_rk4"] * factor))
+    if rk4 > cap:
+        what = f"the closed loop ({steps:,} steps x --cl-steps x {len(spec.agents)} agents)"
+        raise budget_refusal("--cl-steps", args.cl_steps, what, rk4, cap, "RK4 steps", hint=hint)
+    return steps
 
 
 FIGURES = ("none", "png", "all")  #: ``--figures`` of run and plan (default png)
@@ -74,11 +145,11 @@ def _need_matplotlib() -> None:
 
 
 def _plan_figures(res: Any, out: Any, which: str) -> list[str]:
-    """plan.png (``png``, ``all``) and plan.gif (``all``), each drawn under a temporary
-    name and renamed when complete; the names written.  Figures of an earlier plan that
-    this one does not draw are removed (they would not belong to it)."""
-    from ..apps.bulk_io import complete_files
-
+    """plan.png (``png``, ``all``) and plan.gif (``all``), each drawn under a new private
+    name and renamed when complete (:func:`symabs.cli.output.replace_file`: never through a
+    planted symlink); the names written.  Figures of an earlier plan that this one does not
+    draw are removed (they would not belong to it).  A failure here comes after the work
+    and says so (main turns it into exit 4, never a verdict)."""
     wanted = {"none": [], "png": ["plan.png"], "all": ["plan.png", "plan.gif"]}[which]
     for name in ("plan.png", "plan.gif"):
         if name not in wanted:
@@ -88,9 +159,15 @@ def _plan_figures(res: Any, out: Any, which: str) -> list[str]:
     from ..plot import plan_animation, plan_figure
 
     draw = {"plan.png": plan_figure, "plan.gif": plan_animation}
-    for name in wanted:
-        with complete_files(out / name) as (tmp,):
-            draw[name](res, tmp)
+    try:
+        for name in wanted:
+            replace_file(out / name, lambda p, f=draw[name]: f(res, p))
+    except Exception as exc:
+        exc.add_note(
+            f"after the work: {out / 'plan.json'} is written (status {res.status.value}, "
+            f"exit code {int(res.exit_code)}); drawing the figures failed"
+        )
+        raise
     return wanted
 
 
@@ -133,6 +210,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         raise BadArgument("--workers", args.workers, "expected 1 <= N <= 256")
     if args.workers is not None and args.scheduler is not None:
         raise BadArgument("--workers", args.workers, "give --workers or --scheduler, not both")
+    _check_study_points(args)
     res = study(
         spec,
         args.m,
@@ -169,6 +247,35 @@ def cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
+MAX_STUDY_POINTS = 64  #: design points of one study (m x swept values), times --budget F
+
+
+def _check_study_points(args: argparse.Namespace) -> None:
+    """The sweep's design points (the product of the swept lists) within the budget, before
+    any work: each point designs, and builds its tables unless --no-build."""
+    from ..spec.model import budget_refusal
+
+    sizes = {"--m": len(args.m)}
+    for flag in ("lambda_low", "lambda_high", "dmax"):
+        vals = getattr(args, flag)
+        if vals:
+            sizes[f"--{flag.replace('_', '-')}"] = len(vals)
+    points = math.prod(sizes.values())
+    cap = max(1, int(MAX_STUDY_POINTS * args.budget))
+    if points > cap:
+        largest = max(sizes, key=lambda k: sizes[k])
+        what = "the sweep (" + " x ".join(f"{n} {f}" for f, n in sizes.items()) + ")"
+        raise budget_refusal(
+            largest,
+            sizes[largest],
+            what,
+            points,
+            cap,
+            "design points",
+            hint="raise it with --budget F",
+        )
+
+
 def _print_refused(row: dict[str, Any]) -> None:
     """The agents of one m whose table the study did not build, one line per reason kind
     (the full reasons are in ``--json``, per agent, as ``refused``)."""
@@ -197,6 +304,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--no-falsify", action="store_true")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
     q.add_argument(
+        "--budget",
+        type=budget_factor,
+        default=1.0,
+        metavar="F",
+        help="multiply the plan's budgets (400 steps, 200 regions per agent, 2e6 RK4 steps "
+        "of the closed loop) by F",
+    )
+    q.add_argument(
         "--figures",
         choices=FIGURES,
         default="png",
@@ -211,7 +326,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--plot", metavar="FILE")
     q.add_argument("--no-build", action="store_true", help="sizes only, no tables")
     q.add_argument("--quiet", action="store_true")
-    from .commands import budget_factor
 
     q.add_argument(
         "--budget",

@@ -53,11 +53,11 @@ def _obligation(
     i: str, claim: str, status: Status, detail: str, premises: Sequence[str] = ()
 ) -> Obligation:
     return Obligation(
-        f"synthesis.{i}",
-        "individual:ts",
-        claim,
-        status,
-        "graph",
+        id=f"synthesis.{i}",
+        label="individual:ts",
+        claim=claim,
+        verdict=status,
+        method="graph",
         detail=detail,
         agent=i,
         premises=tuple(premises),
