@@ -9,8 +9,9 @@ Examples
 >>> order, cycles = dependency_order(["1", "2", "3"], {"1": ["2"], "2": [], "3": ["1"]})
 >>> order, cycles
 (['2', '1', '3'], {})
->>> dependency_order(["1", "2"], {"1": ["2"], "2": ["1"]})
-(['1', '2'], {'1': ('1', '2'), '2': ('1', '2')})
+>>> order, cycles = dependency_order(["1", "2"], {"1": ["2"], "2": ["1"]})
+>>> order, sorted(cycles.items())
+(['1', '2'], [('1', ('1', '2')), ('2', ('1', '2'))])
 """
 
 from __future__ import annotations
