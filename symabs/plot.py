@@ -766,11 +766,24 @@ def _plan_handles(result, styles) -> list:
     return [
         _proxy(
             s,
-            f"agent {i} ({result.agents[i].status})",
+            _plan_label(result, i),
             ls="--" if result.agents[i].status == "exogenous" else "-",
         )
         for i, s in styles.items()
     ]
+
+
+def _plan_label(result, i: str) -> str:
+    """An agent's legend entry, saying what its status means: a kept goal held from its
+    step on, a reach-only goal visited, a goal left."""
+    o = result.agents[i]
+    if o.status == "reached":
+        if o.keeps_goal:
+            return f"agent {i} (reached: in its goal from step {o.reached_step} to the end)"
+        return f"agent {i} (reached: goal visited at step {o.reached_step}, reach only)"
+    if o.left_goal:
+        return f"agent {i} ({o.status}: left its goal at step {', '.join(map(str, o.left_goal))})"
+    return f"agent {i} ({o.status})"
 
 
 def _plan_plane(ax, result, styles, traj, pair) -> None:

@@ -1,4 +1,5 @@
-"""Planning on TS_i (symabs.apps.planner, symabs.spec.tasks): both examples reach every goal, and every
+"""Planning on TS_i (symabs.apps.planner, symabs.spec.tasks): both examples, with their goals made
+``reach_only`` (visited; kept goals are tests/test_review_plan.py's), reach every goal, and every
 executed step is checked against Definition 3.14 (conditionCC) by a simulation written HERE
 from the paper's formulas -- the reference IVP of Definition 3.4 (Cases (i)/(ii)), the law
 (feedback:ki) = (feedback:ki1) + (feedback:ki2) + (feedback:ki3:plan) with w_i of
@@ -21,18 +22,27 @@ from symabs.apps.planner import load_plan_spec, plan
 from symabs.certify.verify import verify
 from symabs.core.errors import SpecError
 from symabs.engine.transys import AgentAbstraction
-from symabs.spec.tasks import parse_tasks, split_tasks
+from symabs.spec.tasks import ObjectiveKind, Tasks, parse_tasks, split_tasks
 
 EX = Path(__file__).resolve().parent.parent / "examples"
 WS = ((Fraction(-10), Fraction(10)), (Fraction(-10), Fraction(10)))
 
 
 # -- fixtures: the two examples, verified once, planned once ----------------------------------
+def reach_only(tasks: Tasks, agents) -> Tasks:
+    """The tasks with every goal ``reach_only = true`` (parsed again, as a user writes it)."""
+    raw = {k: v for k, v in tasks.to_json().items() if k != "agents" and v is not None}
+    raw |= {i: {**t.to_json(), "reach_only": True} for i, t in tasks.agents.items()}
+    out = parse_tasks(raw, list(agents), 2, WS)
+    assert all(t.objective.kind is ObjectiveKind.REACH for t in out.agents.values())
+    return out
+
+
 @pytest.fixture(scope="module")
 def s6():
     spec, tasks = load_plan_spec(EX / "section6_plan.toml")
     cert = verify(spec, falsify=False)
-    return spec, tasks, cert
+    return spec, reach_only(tasks, spec.agents), cert
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +54,7 @@ def s6_plan(s6):
 def f20():
     spec, tasks = load_plan_spec(EX / "formation20.toml")
     cert = verify(spec, falsify=False)
-    return spec, tasks, cert
+    return spec, reach_only(tasks, spec.agents), cert
 
 
 @pytest.fixture(scope="module")

@@ -45,7 +45,7 @@ from ..core.status import ExitCode, Status
 from ..engine.transys import AgentAbstraction
 from ..spec.model import Spec
 from ..spec.parse import load_spec, parse_spec
-from ..spec.tasks import AgentTask, Tasks, parse_tasks, split_tasks
+from ..spec.tasks import AgentTask, ObjectiveKind, Region, Tasks, parse_tasks, split_tasks
 from ..theory.design import Design
 from .closed_loop import StepResult, closed_loop_step
 from .export import ball_reach, bfs_distances, csr_min, frozen_graph
@@ -81,8 +81,13 @@ PLANNER_ASSUMPTION = (
     "Euclidean distance between cell centres. Candidates are ranked by (regions left, cost, "
     "distance); a finite cost (a) or (b) strictly decreases along the chosen successor "
     "unless min_distance forces another one. "
-    "After its goal an agent keeps preferring goal cells; the run stops when every agent "
-    "with a task has reached its goal (after its waypoints). min_distance: a priority "
+    "A goal is reached and kept unless the task says reach_only: an agent in its goal "
+    "(after its waypoints) takes a successor inside the goal while Post_i has one (the "
+    "joint choice first tries every such agent in its goal cells); an agent that leaves "
+    "its goal is no longer reached and plans for it again. The run stops, 'reached', at "
+    "the first step k at which every agent with a task is in its goal (reach_only: has "
+    "visited it); the simulated end states are checked inside the goal regions (exact). "
+    "min_distance: a priority "
     "search (agents still planning first, backtracking) keeps the exact box-to-box distance "
     "between the chosen cells, and to the exogenous agents' next cells, >= min_distance. "
     "Obstacles and min_distance hold at t = k dt (cells), not along the continuous path "
@@ -152,9 +157,13 @@ class AgentOutcome:
     reached_step: int | None = None
     phase: int = 0
     regions: int = 0
+    keeps_goal: bool = False
+    left_goal: list[int] = field(default_factory=list)
+    end_in_goal: bool | None = None
 
     def to_json(self) -> dict[str, Any]:
-        keys = ("status", "reason", "proof", "reached_step", "regions")
+        keys = ("status", "reason", "proof", "reached_step", "regions", "keeps_goal")
+        keys += ("left_goal", "end_in_goal")
         return {
             **{k: getattr(self, k) for k in keys},
             "cost_to_go": self.mode,
@@ -340,6 +349,8 @@ class _Agent:
     V: np.ndarray | None = None  # time-expanded costs (K + 1, P + 1, N)
     hopeless: bool = False
     reached: int | None = None
+    stay: bool = True  # a goal is kept (reach and stay) unless the task is reach_only
+    left: list[int] = field(default_factory=list)  # steps at which it left its goal
 
     def __post_init__(self) -> None:
         grid = self.ab.grid
@@ -360,6 +371,14 @@ class _Agent:
         if not len(t):
             return np.full(len(flat), INF)
         return np.sqrt(((c[:, None, :] - t[None]) ** 2).sum(-1)).min(axis=1)
+
+    def depth(self, flat: np.ndarray) -> np.ndarray:
+        """Euclidean distance of cell centres to the centroid of the goal's usable cells
+        (holding in the goal: the smaller, the deeper inside)."""
+        c, t = self.ab.grid.centers(self.ab.grid.unravel(flat)), self.centers[self.P - 1]
+        if not len(t):
+            return np.full(len(flat), INF)
+        return np.sqrt(((c - t.mean(axis=0)) ** 2).sum(-1))
 
     def cells_of(self, cells: Mapping[str, Any]) -> list:
         return [cells[a] for a in self.ab.order[1:]]
@@ -390,8 +409,8 @@ def _keys(ag: _Agent, k: int, cells: Mapping, cand: np.ndarray) -> tuple[list, l
     cost-to-go of the agent's own cell."""
     grid = ag.ab.grid
     cur = int(grid.ravel(np.asarray(cells[ag.ab.agent])))
-    if ag.done:  # hold: goal cells first
-        goal, h = ag.usable[-1], ag.distance(ag.P - 1, cand)
+    if ag.done:  # hold: goal cells first, the deepest (nearest the goal cells' centroid)
+        goal, h = ag.usable[-1], ag.depth(cand)
         cost = [float(not goal[s]) for s in cand]
         return [(0, c, x) for c, x in zip(cost, h, strict=True)], cost, float(not goal[cur])
     ph = ag.adv[ag.phase][cand]
@@ -532,7 +551,7 @@ def plan(
             status = PlanOutcome.REACHED
         elif k == run.K:
             for i, a in run.ag.items():
-                run.out[i].reason = None if a.done else "horizon exhausted"
+                run.out[i].reason = None if a.done else _horizon_reason(a)
             status = PlanOutcome.GAVE_UP
         else:
             say(f"step {k + 1}/{run.K}")
@@ -550,23 +569,60 @@ def plan(
     return _finish(run, certificate, tasks, status, steps, initial, seconds)
 
 
+def _horizon_reason(a: _Agent) -> str:
+    """Why an agent is not in its goal when the horizon ends."""
+    if not a.left:
+        return "horizon exhausted"
+    steps = ", ".join(map(str, a.left))
+    return (
+        f"horizon exhausted; left its goal at step {steps} (no successor in Post_i inside "
+        "it, or min_distance forced another)"
+    )
+
+
 def _finish(run: _Run, certificate, tasks, status, steps, initial, seconds) -> PlanResult:
-    """Per-agent outcomes and the result."""
+    """Per-agent outcomes and the result.  ``reached`` needs every agent with a task in its
+    goal at the last step (reach_only: visited) and, for a kept goal, the simulated end
+    state inside the goal region (exact, :func:`_in_region`); otherwise it gave up."""
+    x_end = steps[-1].result.end if steps else initial
     for i, a in run.ag.items():
         o = run.out[i]
         o.phase, o.reached_step = a.phase, a.reached
+        o.keeps_goal, o.left_goal = a.stay and a.task is not None, list(a.left)
+        if a.task is not None:
+            o.end_in_goal = _in_region(run.D.grid, a.task.regions[-1], x_end[i])
+        bad_end = a.stay and a.task is not None and not o.end_in_goal
+        if status is PlanOutcome.REACHED and bad_end:
+            o.reason, status = "the simulated end state is outside the goal region", None
         if a.task is not None and o.status is not AgentStatus.INFEASIBLE:
             o.status = (
                 AgentStatus.REACHED
-                if a.done
+                if a.done and not bad_end
                 else (AgentStatus.GAVE_UP if steps or o.reason else AgentStatus.NOT_STARTED)
             )
     masks = {i: {"obstacles": a.obs, "regions": a.usable} for i, a in run.ag.items()}
     cert = {i: certificate_status(certificate, i).value for i in run.rests_on}
     exo = {a: v.tolist() for a, v in run.exo.items()}
+    status = PlanOutcome.GAVE_UP if status is None else status
     return PlanResult(
         run.D, tasks, status, run.out, steps, cert, run.K, initial, exo, masks, seconds
     )
+
+
+def _in_region(grid, region: Region, x: Any) -> bool:
+    """Exact: the point x (floats, each read as the rational it is) lies in the closed
+    region (a box, a ball, or the union of the listed closed cells)."""
+    p = [Fraction(float(v)) for v in x]
+    if region.kind == "box":
+        return all(a <= v <= b for v, (a, b) in zip(p, region.box, strict=True))
+    if region.kind == "ball":
+        d2 = sum(((v - c) ** 2 for v, c in zip(p, region.center, strict=True)), Fraction(0))
+        return d2 <= region.radius**2
+    for c in region.cells:
+        lo, hi = grid.box(list(c))
+        if all(a <= v <= b for v, a, b in zip(p, lo, hi, strict=True)):
+            return True
+    return False
 
 
 def certificate_status(cert: Certificate, oid: str) -> Status:
@@ -611,7 +667,9 @@ def _setup(cert, tasks, abstractions, horizon, cl_steps, max_cells, budget) -> _
             obs |= o.mask(D.grid, "meets")
         usable = [] if task is None else [r.mask(D.grid, "inside") & ~obs for r in task.regions]
         mode = _mode(ab, exo, D.grid.n_cells, K, task, max_cells)
-        ag[i] = _Agent(ab, task, obs, usable, mode)
+        reach_only = task is not None and task.objective is not None
+        reach_only = reach_only and task.objective.kind is ObjectiveKind.REACH
+        ag[i] = _Agent(ab, task, obs, usable, mode, stay=not reach_only)
         out[i] = AgentOutcome(
             i, AgentStatus.PLANNING if task else AgentStatus.FREE, mode, regions=len(usable)
         )
@@ -722,11 +780,26 @@ def _choose(run: _Run, k: int, cells: dict[str, list[int]]):
         return None, {}, ("no successor outside obstacles", empty, True)
     fixed = {a: tuple(run.known[a][k + 1]) for a in run.exo}
     pri = sorted(run.ag, key=lambda i: run.ag[i].done)  # still planning first (stable)
-    choice, exhausted, blocked = _joint(grid, pri, cands, fixed, run.dmin2, run.budget)
+    keep = _keep_goal(run, cands)  # agents in their goal: successors inside it first
+    choice, exhausted, blocked = _joint(grid, pri, keep, fixed, run.dmin2, run.budget)
+    if choice is None and keep != cands:
+        choice, exhausted, blocked = _joint(grid, pri, cands, fixed, run.dmin2, run.budget)
     if choice is None:
         return None, {}, ("a neighbour blocks", blocked, exhausted)
     cost = {i: (now[i], after[i][c]) for i, c in choice.items()}
     return {i: list(c) for i, c in choice.items()}, cost, None
+
+
+def _keep_goal(run: _Run, cands: dict[str, list]) -> dict[str, list]:
+    """The candidates with every agent that keeps a goal it is in restricted to the
+    successors inside the goal, when it has any (an agent without one keeps them all)."""
+    grid, out = run.D.grid, dict(cands)
+    for i, a in run.ag.items():
+        if a.task is not None and a.done and a.stay:
+            goal = a.usable[-1]
+            inside = [c for c in cands[i] if goal[int(grid.ravel(np.array(c)))]]
+            out[i] = inside or cands[i]
+    return out
 
 
 def _stuck(run: _Run, k: int, why) -> PlanOutcome:
@@ -779,9 +852,14 @@ def _after_step(run: _Run, k: int, x: dict[str, np.ndarray]) -> None:
         if (c := grid.cell_of(x[a]).tolist()) != run.known[a][k]:
             run.known[a][k], moved = c, True
     for a in run.ag.values():
-        if a.task is None or a.done:
+        if a.task is None:
             continue
         cell = int(grid.ravel(grid.cell_of(x[a.ab.agent])))
+        if a.done:
+            if not a.stay or a.usable[-1][cell]:
+                continue  # kept (or reach_only: visited)
+            a.phase, a.reached, a.hopeless = a.P - 1, None, False  # left: plan for it again
+            a.left.append(k)
         a.phase = int(a.adv[a.phase][cell])
         a.reached = k if a.done else None
         if a.mode != "time-expanded" or a.done or k >= run.K:
