@@ -154,12 +154,14 @@ def test_drawing_failure_after_the_work_is_an_internal_error(tmp_path, monkeypat
 
 
 def test_1d_plan_is_never_a_verdict_of_infeasibility(tmp_path) -> None:
-    """``plan_1d_crash.toml``: the plan reaches its goal in 1-D; whether the figures draw
-    1-D or not, the exit is the plan's verdict (0) or an internal error (4), never 1."""
+    """``plan_1d_crash.toml``: a 1-D plan that is not infeasible (its goals are visited; kept
+    goals give up, issue 25 item 1: agent 4's drift moves it out of its goal); whether the
+    figures draw 1-D or not, the exit is the plan's verdict (3) or an internal error (4),
+    never 1."""
     code, _, err = cli("plan", str(SPECS / "plan_1d_crash.toml"), "--out", str(tmp_path))
     js = json.loads((tmp_path / "plan.json").read_text())
-    assert js["status"] == "reached" and js["exit_code"] == 0
-    assert code in (ExitCode.OK, ExitCode.INTERNAL), err
+    assert js["status"] == "gave_up" and js["exit_code"] == 3
+    assert code in (ExitCode.UNKNOWN, ExitCode.INTERNAL), err
     if code == ExitCode.INTERNAL:
         assert "internal error: please report" in err and "plan.json is written" in err
         Path(re.search(r"the traceback is in (\S+\.log)", err).group(1)).unlink()
