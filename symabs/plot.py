@@ -656,14 +656,41 @@ def _plan_times(result) -> np.ndarray:
 
 
 def _masks(result, grid) -> tuple[np.ndarray, dict[str, list[np.ndarray]]]:
-    """Obstacle cells (multi-indices) and per agent its regions' cells (goal last)."""
+    """Obstacle cells (multi-indices) and per agent its regions' cells (goal last): the
+    usable ones (inside, outside obstacles), or, for a region without any (an infeasible
+    goal under an obstacle), the cells inside it, so that the figure still shows it."""
     obst = np.zeros(grid.n_cells, dtype=bool)
     for m in result.masks.values():
         obst |= m["obstacles"]
-    regions = {
-        i: [grid.unravel(np.flatnonzero(u)) for u in m["regions"]] for i, m in result.masks.items()
-    }
+    regions = {}
+    for i, m in result.masks.items():
+        task = result.tasks.agents.get(i)
+        regions[i] = [
+            grid.unravel(np.flatnonzero(u if u.any() else r.mask(grid, "inside")))
+            for u, r in zip(m["regions"], task.regions if task else (), strict=True)
+        ]
     return grid.unravel(np.flatnonzero(obst)), regions
+
+
+def _region_name(result, i: str, q: int, goal: bool) -> str:
+    """A region's label; an infeasible agent's goal says so."""
+    name = f"goal {i}" if goal else f"waypoint {q + 1} of {i}"
+    return f"{name} (infeasible)" if goal and result.agents[i].status == "infeasible" else name
+
+
+def _plan_title(result, grid) -> str:
+    """The figure's title: the outcome, and a closed loop only when one was simulated."""
+    cells = " x ".join(map(str, grid.counts))
+    if not result.steps:
+        what = "proved on TS_i" if result.status == "infeasible" else "undecided"
+        return (
+            f"plan: {result.status} before any step ({what}), grid {cells}; "
+            "no closed loop simulated"
+        )
+    return (
+        f"plan: {result.status}, {len(result.steps)} steps of dt = {result.design.dt}, grid "
+        f"{cells}; closed loop simulated (Proposition 3.18)"
+    )
 
 
 def _plan_axes(ax, result, styles, pair: tuple[int, int] = (0, 1), traj=None) -> None:
@@ -700,7 +727,7 @@ def _plan_axes(ax, result, styles, pair: tuple[int, int] = (0, 1), traj=None) ->
             lo, hi = box(np.array(sorted(keys)))
             seen += [lo, hi]
             ax.annotate(
-                f"goal {i}" if goal else f"waypoint {q + 1} of {i}",
+                _region_name(result, i, q, goal),
                 (lo.min(axis=0) + hi.max(axis=0)) / 2,
                 fontsize=7,
                 ha="center",
@@ -752,11 +779,7 @@ def plan_figure(result, path: str | Path | None = None):
         else:
             _plan_plane(ax, result, styles, traj, pair)
         _legend(ax, _plan_handles(result, styles), len(styles))
-    fig.suptitle(
-        f"plan: {result.status}, {len(result.steps)} steps of dt = {result.design.dt}, grid "
-        f"{' x '.join(map(str, grid.counts))}; closed loop simulated (Proposition 3.18)",
-        fontsize=9,
-    )
+    fig.suptitle(_plan_title(result, grid), fontsize=9)
     _place(fig, len(pairs), left=0.8, right=0.3 + extra, bottom=0.6, top=0.55, gap=0.9 + extra)
     _save(fig, path, 110)
     return fig
@@ -826,7 +849,7 @@ def _plan_space_time(ax, result, styles, traj) -> None:
             if len(cells):
                 goal = q == len(regs) - 1
                 bands(cells[:, 0], 0.0, T, face=styles[i].color, alpha=0.3 if goal else 0.15)
-                name = f"goal {i}" if goal else f"waypoint {q + 1} of {i}"
+                name = _region_name(result, i, q, goal)
                 y = lo + (cells[:, 0].mean() + 0.5) * h
                 ax.annotate(name, (T, y), fontsize=7, ha="right", va="center", zorder=8)
     for i in styles:
@@ -859,11 +882,11 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
     styles = _plan_styles(result)
     n = max(1, len(result.steps))
     per = max(1, (len(next(iter(traj.values()))) - 1) // n)
-    idx = sorted(
+    idx = sorted(  # no step (infeasible or gave up before one): the start only
         {0}
         | {
             round(k * per / frames_per_step) + s * per
-            for s in range(n)
+            for s in range(len(result.steps))
             for k in range(1, frames_per_step + 1)
         }
     )
@@ -896,6 +919,8 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
         title.set_text(
             f"step {s + 1} of {len(result.steps)}, t = {k / per * dt:.3f}; "
             "target cells outlined (simulated closed loop)"
+            if result.steps
+            else f"plan: {result.status} before any step; no closed loop simulated"
         )
         return [*dots.values(), *trails.values(), *names.values(), *boxes.values(), title]
 

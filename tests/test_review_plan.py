@@ -160,3 +160,55 @@ def test_cli_line1d_exit_3_and_plan_json_says_why(tmp_path, capsys):
     assert js["status"] == "gave_up" and a4["status"] == "gave_up" and a4["left_goal"]
     assert a4["keeps_goal"] is True and a4["end_in_goal"] is False
     assert js["agents"]["1"]["end_in_goal"] is True
+
+
+# -- item 2: plans with zero steps draw (plan.png and plan.gif), never exit 4 ------------------
+def _with_obstacle(tmp_path: Path, name: str, obstacle: str) -> Path:
+    text = (EX / name).read_text()
+    head, sep, tail = text.partition("\n[tasks]")
+    assert sep, name
+    first, _, rest = tail.partition("\n")
+    out = tmp_path / name
+    if rest.startswith("obstacles = ["):  # add to the shared obstacles
+        rest = rest.replace("obstacles = [", f"obstacles = [{obstacle}, ", 1)
+    else:
+        rest = f"obstacles = [{obstacle}]\n{rest}"
+    out.write_text(f"{head}{sep}{first}\n{rest}")
+    return out
+
+
+@pytest.mark.parametrize(
+    "name, obstacle",
+    [
+        ("line1d.toml", "{ box = [[-3.5, -2]] }"),  # the reviewer's repro
+        ("section6_plan.toml", '{ center = ["4.5", "-2.5"], radius = "1.5" }'),  # over goal 1
+    ],
+)
+def test_infeasible_plan_draws_every_figure(tmp_path, capsys, name, obstacle):
+    """An obstacle over agent 1's goal: proved infeasible (exit 1) before any step; ``--figures
+    all`` draws plan.png and plan.gif (it was IndexError, exit 4) and neither says a closed
+    loop was simulated; the goal is drawn and labelled infeasible."""
+    from matplotlib.figure import Figure
+
+    from symabs import plot
+
+    spec_path = _with_obstacle(tmp_path, name, obstacle)
+    out = tmp_path / "o"
+    code = main(["plan", str(spec_path), "--out", str(out), "--figures", "all", "--no-falsify"])
+    stdout = capsys.readouterr().out
+    assert code == 1, stdout
+    assert sorted(p.name for p in out.iterdir()) == ["plan.gif", "plan.json", "plan.png"]
+    assert "closed loop simulated" not in stdout and "before any step" in stdout
+    js = json.loads((out / "plan.json").read_text())
+    assert js["status"] == "infeasible" and js["steps_taken"] == 0
+    assert js["agents"]["1"]["status"] == "infeasible"
+    spec, tasks = load_plan_spec(spec_path)
+    res = plan(verify(spec, falsify=False), tasks)
+    fig = plot.plan_figure(res)
+    title = fig._suptitle.get_text()
+    assert "infeasible before any step" in title and "no closed loop simulated" in title
+    texts = {t.get_text() for a in fig.axes for t in a.texts}
+    assert "goal 1 (infeasible)" in texts
+    anim = plot.plan_animation(res, tmp_path / "a.gif")
+    assert isinstance(anim, Figure) and (tmp_path / "a.gif").stat().st_size > 0
+    assert "no closed loop simulated" in anim.axes[0].get_title()

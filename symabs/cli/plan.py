@@ -74,9 +74,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
     else:
+        loop = "closed loop simulated" if res.steps else "before any step: no closed loop"
         print(
             f"plan: {summary['status']} in {summary['steps_taken']} steps "
-            f"(closed loop simulated; wrote {out}/{', '.join(written)})"
+            f"({loop}; wrote {out}/{', '.join(written)})"
         )
         if not res.simulation_ok:
             v = res.violations()
