@@ -210,12 +210,27 @@ def test_study_series_units_and_not_built(tmp_path):
         (ln.get_color(), ln.get_marker(), ln.get_linestyle()) for a in fig.axes for ln in a.lines
     }
     assert len(styles) == len(labels)
-    crosses = [ln for ln in seconds.lines if ln.get_label().startswith("not built")]
-    assert len(crosses) == 2 and all(list(ln.get_xdata()) == [1, 2] for ln in crosses)
+    colours = [ln.get_color() for a in fig.axes for ln in a.lines]
+    assert len(set(colours)) == len(colours)  # review: every series was the same blue
+    marks = [ln for ln in seconds.lines if ln.get_label().startswith("tables not built")]
+    assert len(marks) == 2 and all(list(ln.get_xdata()) == [1, 2] for ln in marks)
+    for ln in marks:  # on the top edge in axes coordinates: no value, never 0 s
+        assert list(ln.get_ydata()) == [1.0, 1.0] and ln.get_transform() != seconds.transData
     assert not [
         ln for ln in seconds.lines if ln.get_label().startswith("build s") and len(ln.get_xdata())
     ]
-    assert sum(t.get_text() == "not built" for t in seconds.texts) == 4
+    assert not seconds.texts  # one note below the axes, no labels that overlap
+    (note,) = fig.texts
+    assert note.get_text().count("not built (lambda_low=") == 2
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    for a in (dt_ax, len_ax, cost):  # the legends below the axes, inside the figure
+        box, leg = a.get_window_extent(r), a.get_legend().get_window_extent(r)
+        assert leg.y1 < box.y0 and leg.y0 >= 0
+    nb = note.get_window_extent(r)
+    assert nb.x1 <= fig.bbox.x1 and all(
+        nb.y1 <= a.get_legend().get_window_extent(r).y0 + 1 for a in (dt_ax, len_ax, cost)
+    )
 
 
 def test_study_one_series_per_sweep_and_shared_tables_timed_once():
@@ -239,13 +254,13 @@ def test_study_one_series_per_sweep_and_shared_tables_timed_once():
         want = []
         for r in (r for r in res.rows if r["swept"]["lambda_low"] == lam):
             a = r["agents"]
-            distinct = ["1", "2"] + (["4"] if a["4"]["build_s"] is not None else [])
             assert a["1"]["shares_with"] == ["1", "3"]
-            want.append(sum(a[i]["build_s"] for i in distinct))
+            if a["4"]["build_s"] is not None:  # only rows whose every table was built
+                want.append(sum(a[i]["build_s"] for i in ("1", "2", "4")))
         assert list(ln.get_ydata()) == pytest.approx(want, rel=0, abs=1e-12)
     unbuilt = [r for r in res.rows if r["agents"]["4"]["build_s"] is None]
-    notes = [t.get_text() for t in seconds.texts]
-    assert notes.count("not built: agent 4") == len(unbuilt)
+    note = " ".join(t.get_text() for t in fig.texts)
+    assert note.count(": agent 4") == len(unbuilt) and not seconds.texts
 
 
 @pytest.fixture(scope="module")
