@@ -147,16 +147,19 @@ def _proxy(style: AgentStyle, label: str, ls: str = "-"):
 
 
 def _legend(ax, handles: list, n_agents: int) -> None:
-    if n_agents > 6:  # many agents: beside the panel, in columns
-        ax.legend(
-            handles=handles,
-            fontsize=6,
-            loc="upper left",
-            bbox_to_anchor=(1.01, 1.0),
-            ncol=1 + len(handles) // 22,
-        )
-    else:
-        ax.legend(handles=handles, fontsize=7, loc="lower left", framealpha=0.85)
+    """The legend beside the panel (outside the axes: it never covers data), in columns
+    when there are many entries; the callers leave room for it (:data:`LEGEND_ROOM`)."""
+    ax.legend(
+        handles=handles,
+        fontsize=6 if n_agents > 6 else 7,
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+        borderaxespad=0.0,
+        ncol=1 + len(handles) // 22,
+    )
+
+
+LEGEND_ROOM = 3.0  #: inches beside each panel for its legend (:func:`_legend`)
 
 
 # -- cells as rectangles ------------------------------------------------------------------------
@@ -266,13 +269,14 @@ def control_bounds_figure(cert: Certificate, path: str | Path | None = None):
     for ax in flat[len(classes) :]:
         ax.set_axis_off()
     flat[0].legend(fontsize=6, loc="lower right")
+    k = len(classes)
     fig.suptitle(
-        f"worst-case control over [0, dt], Theorem {D.bounds.theorem}, dt = {D.dt}, "
+        f"worst-case control over [0, dt], Theorem {D.bounds.theorem}\ndt = {D.dt}, "
         f"d_max = {D.dmax}, zeta = {D.spec.design.zeta}\n{len(D.agents)} agents in "
-        f"{len(classes)} classes of identical bounds",
+        f"{k} {'class' if k == 1 else 'classes'} of identical bounds",
         fontsize=10,
     )
-    _place(fig, ncols, left=0.8, right=0.15, bottom=0.55, top=0.95, gap=0.75)
+    _place(fig, ncols, left=0.8, right=0.15, bottom=0.55, top=1.1, gap=0.75)
     if nrows > 1:
         fig.subplots_adjust(hspace=0.6)
     _save(fig, path, 120)
@@ -299,8 +303,7 @@ def section6_figure(
     rows, cols = (len(results), len(pairs)) if n >= 3 else (1, len(results))
     wide = 6.2 if n == 2 else 7.5 if n == 1 else 5.0
     tall = 6.0 if n == 2 else 4.8
-    many = max(len(r.design.spec.agents) for _, r in results) > 6
-    extra = 3.0 if many else 0.0  # room for a legend beside each panel
+    extra = LEGEND_ROOM  # room for a legend beside each panel
     fig, axes = new_figure(
         nrows=rows, ncols=cols, figsize=((wide + extra) * cols, tall * rows), squeeze=False
     )
@@ -360,7 +363,12 @@ def _agent_roles(r: ScenarioResult, styles) -> list:
     if r.plan_cells:
         from matplotlib.patches import Patch
 
-        out.append(Patch(color="red", alpha=0.9, label=f"agent {r.plan_agent}: chosen cells"))
+        s = styles[r.plan_agent]
+        out.append(
+            Patch(
+                fc=s.color, ec="k", lw=1.0, alpha=0.9, label=f"agent {r.plan_agent}: chosen cells"
+            )
+        )
     return out
 
 
@@ -385,7 +393,9 @@ def _panel_2d(ax, r: ScenarioResult, styles, pair: tuple[int, int]) -> list:
         _boxes(
             ax,
             *box(np.array(sorted(_project(r.plan_cells, pair)))),
-            face="red",
+            face=styles[r.plan_agent].color,
+            edge="k",
+            lw=1.0,
             alpha=0.9,
             zorder=3,
         )
@@ -433,7 +443,9 @@ def _panel_1d(ax, r: ScenarioResult, styles) -> list:
     if r.plan_steps and r.plan_agent is not None:
         p = r.plan_agent
         chosen = [(k + 1, s.targets[p][0]) for k, s in enumerate(r.plan_steps)]
-        _boxes(ax, *box(np.array(chosen)), face="red", alpha=0.9, zorder=3)
+        _boxes(
+            ax, *box(np.array(chosen)), face=styles[p].color, edge="k", lw=1.0, alpha=0.9, zorder=3
+        )
     for a, pts in r.exo_positions.items():
         s = styles[a]
         ax.plot(
@@ -686,9 +698,13 @@ def _masks(result, grid) -> tuple[np.ndarray, dict[str, list[np.ndarray]]]:
     return grid.unravel(np.flatnonzero(obst)), regions
 
 
-def _region_name(result, i: str, q: int, goal: bool) -> str:
-    """A region's label; an infeasible agent's goal says so."""
-    name = f"goal {i}" if goal else f"waypoint {q + 1} of {i}"
+def _region_name(result, i: str, q: int, goal: bool, short: bool = False) -> str:
+    """A region's label (``short``: the agent's id, waypoints ``w1:id``); an infeasible
+    agent's goal says so."""
+    if short:
+        name = i if goal else f"w{q + 1}:{i}"
+    else:
+        name = f"goal {i}" if goal else f"waypoint {q + 1} of {i}"
     return f"{name} (infeasible)" if goal and result.agents[i].status == "infeasible" else name
 
 
@@ -740,11 +756,15 @@ def _plan_axes(ax, result, styles, pair: tuple[int, int] = (0, 1), traj=None) ->
             (goals if goal else ways).setdefault(i, set()).update(keys)
             lo, hi = box(np.array(sorted(keys)))
             seen += [lo, hi]
-            ax.annotate(
-                _region_name(result, i, q, goal),
-                (lo.min(axis=0) + hi.max(axis=0)) / 2,
-                fontsize=7,
+            short = len(regions) > 6  # many agents: the id only, so that labels do not collide
+            ax.annotate(  # above the region: an agent holding in its goal does not hide it
+                _region_name(result, i, q, goal, short),
+                ((lo.min(axis=0)[0] + hi.max(axis=0)[0]) / 2, hi.max(axis=0)[1]),
+                xytext=(0, 1),
+                textcoords="offset points",
+                fontsize=6 if short else 7,
                 ha="center",
+                va="bottom",
                 zorder=8,
                 bbox={"boxstyle": "round,pad=0.15", "fc": "white", "alpha": 0.7, "lw": 0},
             )
@@ -778,29 +798,38 @@ def plan_figure(result, path: str | Path | None = None):
     colormap beyond 10 agents; zoomed to the agents and goals."""
     grid = result.design.grid
     n, styles = grid.dimension, _plan_styles(result)
-    pairs = list(itertools.combinations(range(n), 2))[:3] if n >= 3 else [(0, 1)]
-    extra = 2.8 if len(styles) > 6 else 0.0  # room for a legend beside each panel
+    pairs = list(itertools.combinations(range(n), 2)) if n >= 3 else [(0, 1)]
+    extra = LEGEND_ROOM + (1.6 if len(styles) > 6 else 0.6)  # beside each panel: its legend
+    ncols = min(3, len(pairs))
+    nrows = math.ceil(len(pairs) / ncols)
     fig, axes = new_figure(
-        nrows=1,
-        ncols=len(pairs),
-        figsize=((6.5 + extra) * len(pairs), 6.3 if n > 1 else 5),
+        nrows=nrows,
+        ncols=ncols,
+        figsize=((6.5 + extra) * ncols, (6.3 if n > 1 else 5) * nrows),
         squeeze=False,
     )
     traj = result.trajectories()
-    for ax, pair in zip(axes[0], pairs, strict=True):
+    for ax in list(axes.ravel())[len(pairs) :]:
+        ax.set_axis_off()
+    for ax, pair in zip(axes.ravel(), pairs, strict=False):
         if n == 1:
             _plan_space_time(ax, result, styles, traj)
         else:
             _plan_plane(ax, result, styles, traj, pair)
         _legend(ax, _plan_handles(result, styles), len(styles))
-    fig.suptitle(_plan_title(result, grid), fontsize=9)
-    _place(fig, len(pairs), left=0.8, right=0.3 + extra, bottom=0.6, top=0.55, gap=0.9 + extra)
+    ids = "; goals labelled by agent id" if len(result.masks) > 6 else ""
+    fig.suptitle(_plan_title(result, grid) + ids, fontsize=9)
+    _place(fig, ncols, left=0.8, right=0.3 + extra, bottom=0.6, top=0.55, gap=0.9 + extra)
+    if nrows > 1:
+        fig.subplots_adjust(hspace=0.3)
     _save(fig, path, 110)
     return fig
 
 
 def _plan_handles(result, styles) -> list:
-    return [
+    from matplotlib.patches import Patch
+
+    out = [
         _proxy(
             s,
             _plan_label(result, i),
@@ -808,12 +837,20 @@ def _plan_handles(result, styles) -> list:
         )
         for i, s in styles.items()
     ]
+    out.append(Patch(fc="none", ec="0.25", lw=0.9, label="chosen cells (outlined)"))
+    out.append(Patch(fc="0.55", alpha=0.6, label="cells meeting an obstacle"))
+    return out
 
 
 def _plan_label(result, i: str) -> str:
     """An agent's legend entry, saying what its status means: a kept goal held from its
-    step on, a reach-only goal visited, a goal left."""
+    step on, a reach-only goal visited, a goal left (shorter beyond 6 agents)."""
     o = result.agents[i]
+    if len(result.agents) > 6 and o.status == "reached":
+        how = "kept" if o.keeps_goal else "visited"
+        return f"agent {i} (reached, {how} from step {o.reached_step})"
+    if len(result.agents) > 6 and o.left_goal:
+        return f"agent {i} ({o.status}, left goal at {o.left_goal[-1]})"
     if o.status == "reached":
         if o.keeps_goal:
             return f"agent {i} (reached: in its goal from step {o.reached_step} to the end)"
@@ -864,8 +901,17 @@ def _plan_space_time(ax, result, styles, traj) -> None:
                 goal = q == len(regs) - 1
                 bands(cells[:, 0], 0.0, T, face=styles[i].color, alpha=0.3 if goal else 0.15)
                 name = _region_name(result, i, q, goal)
-                y = lo + (cells[:, 0].mean() + 0.5) * h
-                ax.annotate(name, (T, y), fontsize=7, ha="right", va="center", zorder=8)
+                y = lo + (cells[:, 0].max() + 1) * h  # above the band, at its start
+                ax.annotate(
+                    name,
+                    (0.0, y),
+                    xytext=(3, 1),
+                    textcoords="offset points",
+                    fontsize=7,
+                    ha="left",
+                    va="bottom",
+                    zorder=8,
+                )
     for i in styles:
         marks = np.array([(s.k + 1, s.chosen[i][0]) for s in result.steps if i in s.chosen])
         if len(marks):
@@ -983,8 +1029,15 @@ def _movers(ax, ids, styles, cell) -> tuple[dict, dict, dict, dict]:
         c = styles[i].color
         dots[i] = ax.plot([], [], styles[i].glyph, color=c, ms=7, zorder=7)[0]
         trails[i] = ax.plot([], [], "-", color=c, lw=1, zorder=6)[0]
-        names[i] = ax.annotate(
-            i, (0, 0), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=9
+        names[i] = ax.annotate(  # below right: the goal labels sit above their regions
+            i,
+            (0, 0),
+            xytext=(5, -9),
+            textcoords="offset points",
+            fontsize=7,
+            zorder=9,
+            color=c,
+            fontweight="bold",
         )
         box = Rectangle((0, 0), *cell, fill=False, ec=c, lw=1.3, zorder=6, visible=False)
         boxes[i] = ax.add_patch(box)

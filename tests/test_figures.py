@@ -56,13 +56,18 @@ def _same(a, b) -> bool:
     return np.allclose(to_rgba(a)[:3], to_rgba(b)[:3])
 
 
-def _cells_of(ax, color) -> int:
-    """Cells drawn in ``color`` on ``ax``: filled (face colour) or as outlines (edges)."""
+def _cells_of(ax, color, chosen: bool = False) -> int:
+    """Cells drawn in ``color`` on ``ax``: filled (face colour) or as outlines (edges); the
+    chosen cells of ``run``'s figure (filled in the agent's colour, edged black) only with
+    ``chosen``."""
     total = 0
     for c in ax.collections:
         if not isinstance(c, PolyCollection) or not len(c.get_paths()):
             continue
         face, edge = c.get_facecolor(), c.get_edgecolor()
+        black = len(edge) and edge[0][3] > 0 and _same(edge[0], "k")
+        if black != chosen:
+            continue
         filled = len(face) and face[0][3] > 0 and _same(face[0], color)
         outlined = len(edge) and edge[0][3] > 0 and _same(edge[0], color)
         total += len(c.get_paths()) if filled or outlined else 0
@@ -71,6 +76,13 @@ def _cells_of(ax, color) -> int:
 
 def _legend(ax) -> list[str]:
     return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def _legend_outside(ax) -> None:
+    """The legend lies beside the axes (review: it covered data), not over them."""
+    r = ax.figure.canvas.get_renderer()
+    box, leg = ax.get_window_extent(r), ax.get_legend().get_window_extent(r)
+    assert leg.x0 >= box.x1, (leg, box)
 
 
 def _texts_inside(fig: Figure) -> None:
@@ -102,7 +114,11 @@ def test_section6_plane_every_agent_drawn_and_labelled(job2, tmp_path):
     for i, rr in reach.items():  # shared cells outlined, the others filled: each cell once
         assert _cells_of(ax, styles[i].color) == len(rr.union), i
     assert {len(rr.union) for rr in reach.values()} == {154, 208, 187}
-    assert _cells_of(ax, "red") == len({tuple(c) for c in r.plan_cells})
+    p = r.plan_agent  # review: agent 3's chosen cells were red while agent 3 is blue
+    assert _cells_of(ax, styles[p].color, chosen=True) == len({tuple(c) for c in r.plan_cells})
+    assert _cells_of(ax, "red", chosen=True) == 0
+    (patch,) = [h for h in ax.get_legend().legend_handles if h.get_label().endswith("chosen cells")]
+    assert _same(patch.get_facecolor(), styles[p].color)
     texts = _legend(ax)
     assert [t.split(":")[0] for t in texts[:4]] == ["agent 1", "agent 2", "agent 3", "agent 4"]
     assert "agent 2: exogenous, sampled positions" in texts and "agent 3: chosen cells" in texts
@@ -180,7 +196,7 @@ def test_control_one_panel_per_class_on_a_grid(job2):
     (ax,) = fig.axes  # Section 6: the four agents have the same bounds
     assert ax.get_title().startswith("agents 1, 2, 3 and 4: proved")
     assert ax.get_xlabel() == plot.TIME_LABEL and "spec units per time unit" in ax.get_ylabel()
-    assert "4 agents in 1 classes" in fig._suptitle.get_text()
+    assert "4 agents in 1 class of identical bounds" in fig._suptitle.get_text()  # singular
     _texts_inside(fig)
     m1 = _spec("paper_section6.toml", **{"m = 2": "m = 1", 'dt = "3/14"': "", 'dmax = "9/14"': ""})
     fig = plot.control_bounds_figure(verify(m1, falsify=False))
@@ -277,14 +293,63 @@ def test_plan_one_dimension_space_time(plan1, tmp_path):
     fig = plot.plan_figure(plan1, tmp_path / "plan.png")
     (ax,) = fig.axes
     assert ax.get_xlabel() == plot.TIME_LABEL and ax.get_ylabel() == "x_1 (spec units)"
-    assert _legend(ax) == [f"agent {i} ({plan1.agents[i].status})" for i in "1234"]
+    assert _legend(ax)[:4] == [plot._plan_label(plan1, i) for i in "1234"]
+    assert [t.split(" (")[0] for t in _legend(ax)[:4]] == [f"agent {i}" for i in "1234"]
     assert {t.get_text() for t in ax.texts} == {"goal 1", "goal 4"}
+    _legend_outside(ax)
+    _texts_inside(fig)
     traj = plan1.trajectories()
     lines = [ln for ln in ax.lines if ln.get_linestyle() in ("-", "--")]
     assert len(lines) == 4
     for ln, i in zip(lines, "1234", strict=True):
         assert np.allclose(ln.get_ydata(), traj[i][:, 0])
         assert ln.get_xdata()[-1] == pytest.approx(len(plan1.steps) * float(plan1.design.dt))
+
+
+FOUR_D = """
+[system]
+dimension = 4
+workspace = [[-1, 1], [-1, 1], [-1, 1], [-1, 1]]
+[parameters]
+rho = 1
+[agents]
+1 = { neighbors = [2], dynamics = "sat(x2 - x1, rho)" }
+2 = { neighbors = [],  dynamics = "0" }
+[bounds]
+M = 2
+L1 = 1
+L2 = 1
+vmax = 1
+[design]
+m = 1
+lambda_low = "2/5"
+lambda_high = "9/10"
+cbar = "1/2"
+[scenario]
+initial = { 1 = ["1/2", "1/2", "1/2", "1/2"], 2 = [0, 0, 0, 0] }
+horizon = 1
+exogenous = { 2 = [0, 0, 0, 0] }
+[tasks]
+[tasks.1]
+goal = { box = [[0, 1], [0, 1], [-1, 1], [-1, 1]] }
+"""
+
+
+def test_plan_four_dimensions_every_pair(tmp_path):
+    """n = 4: plan.png projects on all 6 pairs of axes (review: it showed the 3 with x_1)."""
+    from symabs.apps.planner import load_plan_spec, plan
+    from symabs.certify.verify import verify
+
+    path = tmp_path / "four.toml"
+    path.write_text(FOUR_D)
+    spec, tasks = load_plan_spec(path)
+    res = plan(verify(spec, falsify=False), tasks)
+    fig = plot.plan_figure(res)
+    shown = [ax for ax in fig.axes if ax.axison]
+    want = [f"projection on (x_{a}, x_{b})" for a in range(1, 5) for b in range(a + 1, 5)]
+    assert [ax.get_title() for ax in shown] == want
+    assert all({"goal 1"} <= {t.get_text() for t in ax.texts} for ax in shown)
+    _texts_inside(fig)
 
 
 def test_plan_animation_one_dimension_ids_step_and_target(plan1, tmp_path):
@@ -310,7 +375,10 @@ def test_plan_plane_zoomed_with_goals_labelled(tmp_path):
     assert {"goal 1", "goal 3", "goal 4", "waypoint 1 of 4"} <= {t.get_text() for t in ax.texts}
     lo, hi = ax.get_xlim()
     assert hi - lo < 20  # zoomed in from the workspace [-10, 10]
-    assert len(_legend(ax)) == 4 and ax.get_xlabel() == "x_1 (spec units)"
+    legend = _legend(ax)
+    assert len(legend) == 6 and ax.get_xlabel() == "x_1 (spec units)"
+    assert legend[4:] == ["chosen cells (outlined)", "cells meeting an obstacle"]
+    _legend_outside(ax)
 
 
 @pytest.mark.slow
@@ -399,8 +467,10 @@ def test_cli_plan_three_dimensions_shows_the_agents(tmp_path, monkeypatch):
     (fig,) = seen
     assert len(fig.axes) == 3
     for ax in fig.axes:
-        assert [t.split(" (")[0] for t in _legend(ax)] == [f"agent {i}" for i in "1234"]
+        assert [t.split(" (")[0] for t in _legend(ax)][:4] == [f"agent {i}" for i in "1234"]
         assert {"goal 1", "goal 4"} <= {t.get_text() for t in ax.texts}
+        _legend_outside(ax)
+    _texts_inside(fig)
 
 
 class _Inline:

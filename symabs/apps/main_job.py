@@ -87,7 +87,8 @@ class JobReport:
                     c.get("error")
                     or (
                         f"dt = {c['dt']}, d_max = {c['dmax']}, grid {c['grid']}, reachable cells "
-                        f"{c['reachable_cells']}, area {c['reachable_area']}"
+                        f"{c['reachable_cells']}, {_MEASURE.get(len(c['grid']), 'volume')} "
+                        f"{c['reachable_area']}"
                     )
                 )
             )
@@ -108,6 +109,9 @@ def default_scenario(spec: Spec) -> Spec:
         init[i] = tuple(p + c[2:])
     horizon = 4 * spec.design.dt if spec.design.dt else Fraction(1)
     return dataclasses.replace(spec, scenario=Scenario(init, horizon))
+
+
+_MEASURE = {1: "length", 2: "area"}  #: the word for cells x cell measure, by dimension
 
 
 def _areas(D: Design, result: ScenarioResult) -> dict[str, float]:
