@@ -484,3 +484,50 @@ class _Inline:
 
     def cancel(self):
         pass
+
+
+def _overlap(a, b) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+def test_plan_animation_ids_clear_of_goal_labels(tmp_path):
+    """leader3d (agents 1 and 4 end inside their goals): at the last frame of plan.gif no
+    agent id overlaps a goal label (review: "goal 4" collided with the id "4")."""
+    from symabs.apps.planner import load_plan_spec, plan
+    from symabs.certify.verify import verify
+
+    spec, tasks = load_plan_spec(EX / "leader3d.toml")
+    res = plan(verify(spec, falsify=False), tasks, cl_steps=16)
+    assert res.status == "reached"
+    fig = plot.plan_animation(res, None, frames_per_step=1)
+    (ax,) = fig.axes
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    goals = [t for t in ax.texts if t.get_text().startswith("goal")]
+    ids = [t for t in ax.texts if t.get_text() in res.initial]
+    assert len(goals) == 2 and len(ids) == 4
+    for g in goals:
+        for i in ids:
+            assert not _overlap(g.get_window_extent(r), i.get_window_extent(r)), (g, i)
+
+
+def test_formation20_goal_labels_do_not_collide():
+    """formation20's plan.png: 20 goal labels (the agent ids), none overlapping another
+    (review: "goal 7oal 6", goal 16 hidden), all inside the figure."""
+    from symabs.apps.planner import load_plan_spec, plan
+    from symabs.certify.verify import verify
+
+    spec, tasks = load_plan_spec(EX / "formation20.toml")
+    res = plan(verify(spec, falsify=False), tasks, cl_steps=8, horizon=3)
+    fig = plot.plan_figure(res)
+    (ax,) = fig.axes
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    labels = [t for t in ax.texts]
+    assert sorted(t.get_text() for t in labels) == sorted(tasks.agents)
+    boxes = [t.get_window_extent(r) for t in labels]
+    for k, a in enumerate(boxes):
+        assert all(not _overlap(a, b) for b in boxes[k + 1 :]), labels[k].get_text()
+    assert "goals labelled by agent id" in fig._suptitle.get_text()
+    _legend_outside(ax)
+    _texts_inside(fig)
