@@ -162,8 +162,10 @@ class AgentOutcome:
     end_in_goal: bool | None = None
 
     def to_json(self) -> dict[str, Any]:
-        keys = ("status", "reason", "proof", "reached_step", "regions", "keeps_goal")
-        keys += ("left_goal", "end_in_goal")
+        keys = (
+            *("status", "reason", "proof", "reached_step", "regions"),
+            *("keeps_goal", "left_goal", "end_in_goal"),
+        )
         return {
             **{k: getattr(self, k) for k in keys},
             "cost_to_go": self.mode,
