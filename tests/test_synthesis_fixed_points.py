@@ -18,8 +18,9 @@ from hypothesis import strategies as st
 from symabs.certify.obligations import exact_obligation
 from symabs.model.cells import Grid
 from symabs.spec.tasks import Region
+from symabs.synthesis.envelopes import Envelope, EnvelopeKind
 from symabs.synthesis.fixed_points import solve
-from symabs.synthesis.game import Envelope, EnvelopeKind, RobustGame, erode
+from symabs.synthesis.game import RobustGame, erode
 from symabs.synthesis.objectives import Acceptance, Proposition, TaskAutomaton
 
 LOSE = "lose"
@@ -115,10 +116,10 @@ def _buchi(edges, F, player):
         arena -= _attractor(edges, arena, rest, other)
 
 
-def oracle(game: RobustGame, delta, accepting, acceptance):
-    counts = np.array(game.grid.counts)
-    edges = _explicit(
-        counts,
+def _game_edges(game: RobustGame, delta):
+    """The explicit product edges of a game (:func:`_explicit` on its arrays)."""
+    return _explicit(
+        np.array(game.grid.counts),
         game.successors,
         [e.offsets for e in game.envelopes],
         [e.leaves_loses for e in game.envelopes],
@@ -126,6 +127,10 @@ def oracle(game: RobustGame, delta, accepting, acceptance):
         game.allowed,
         delta,
     )
+
+
+def oracle(game: RobustGame, delta, accepting, acceptance):
+    edges = _game_edges(game, delta)
     good = {
         v
         for v in edges
@@ -176,7 +181,7 @@ def games(draw):
     offs = draw(st.lists(st.sampled_from(grid_off), min_size=1, max_size=4, unique=True))
     leaves = draw(st.booleans())
     if not leaves and (0,) * n not in offs:
-        offs.append((0,) * n)  # a controlled member can always stay (game.Envelope)
+        offs.append((0,) * n)  # a controlled member can always stay (envelopes.Envelope)
     nprops = draw(st.integers(1, 2))
     labels = np.array([draw(st.integers(0, 2**nprops - 1)) for _ in range(S)], dtype=np.uint8)
     allowed = np.array([draw(st.booleans()) or draw(st.booleans()) for _ in range(S)])
@@ -263,16 +268,7 @@ def test_the_permissive_controller_never_gets_stuck(case):
 
     game, delta, accepting, acceptance = case
     sol = solve(game, game.labels, game.allowed, delta, accepting, acceptance)
-    counts = np.array(game.grid.counts)
-    edges = _explicit(
-        counts,
-        game.successors,
-        [e.offsets for e in game.envelopes],
-        [e.leaves_loses for e in game.envelopes],
-        game.labels,
-        game.allowed,
-        delta,
-    )
+    edges = _game_edges(game, delta)
     for q, s in zip(*np.nonzero(sol.win), strict=True):
         p = int(delta[q, game.labels[s]])
         moves = []
