@@ -262,7 +262,9 @@ def test_report_json(s6, s6_plan, tmp_path):
     assert (tmp_path / "plan.png").read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "plan.gif").read_bytes()[:4] == b"GIF8"
     legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]  # tests/test_figures.py
-    assert [x.split(" (")[0] for x in legend] == [f"agent {i}" for i in s6_plan.initial]
+    agents = [x.split(" (")[0] for x in legend][: len(s6_plan.initial)]
+    assert agents == [f"agent {i}" for i in s6_plan.initial]
+    assert "agent 4 (reached: goal visited at step 4, reach only)" in legend  # reach_only tasks
     assert {t.get_text() for t in anim.axes[0].texts} >= set(s6_plan.initial)
 
 
