@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent, agents_named
-from .output import Progress, budget_factor, json_text
+from .output import Progress, budget_factor, check_out_dir, json_text
 from .output import print_json as _print_json
 from .output import say as _say
 from .output import table as _table
@@ -573,26 +573,6 @@ def _export_table(
         "seconds": round(time.perf_counter() - t0, 3),
         "cpu_seconds": round(time.process_time() - c0, 3),
     }
-
-
-def check_out_dir(text: str) -> Path:
-    """``--out`` must be a directory or creatable as one; checked before any work."""
-    if not text.strip():
-        raise BadArgument("--out", text, "expected a directory path (use --out . for here)")
-    out = Path(text)
-    if out.exists() and not out.is_dir():
-        raise BadArgument("--out", text, "exists and is not a directory")
-    parent = out
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise BadArgument("--out", text, f"{str(parent)!r} is not a directory")
-    if not os.access(parent, os.W_OK):
-        raise BadArgument("--out", text, f"{str(parent)!r} is not writable")
-    for name in ("report.json", "figure.png", "control.png"):
-        if (out / name).exists() and not (out / name).is_file():
-            raise BadArgument("--out", text, f"{str(out / name)!r} exists and is not a file")
-    return out
 
 
 def _clip(text: str, width: int = 110) -> str:

@@ -7,7 +7,7 @@ import math
 import os
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ __all__ = [
     "replace_file",
     "write_file",
     "budget_factor",
+    "check_out_dir",
 ]
 
 
@@ -35,6 +36,71 @@ def budget_factor(text: str) -> float:
     if not 0 < v <= 1e6:
         raise argparse.ArgumentTypeError(f"must be in (0, 1e6]; got {text}")
     return v
+
+
+def check_out_dir(text: str, flag: str = "--out", files: Sequence[str] = ()) -> Path:
+    """The directory an output flag names (``--out`` of ``run``, ``plan``, ``synthesize``,
+    ``simulate``; ``table --export D --format scs``), checked before any work: a directory
+    or creatable as one, writable, and each name of ``files`` in it a file if it exists.
+
+    Every path component is looked at without following a final symlink: a symlink to
+    nothing (at the path or above it) is refused, as is a file on the way.  Writability is
+    tried, not only asked (``os.access`` says yes to root even in ``/proc``): a private
+    file is created in the directory (or a private directory in its nearest existing
+    ancestor) and removed at once.  Raises :class:`~symabs.core.errors.BadArgument` naming
+    ``flag``; nothing is left behind.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> d = Path(tempfile.mkdtemp())
+    >>> check_out_dir(str(d / "new" / "out")) == d / "new" / "out", os.listdir(d)
+    (True, [])
+    >>> os.symlink(d / "nowhere", d / "dangling")
+    >>> check_out_dir(str(d / "dangling"))
+    Traceback (most recent call last):
+    ...
+    symabs.core.errors.BadArgument: --out: is a symlink to nothing ...
+    """
+    from ..core.errors import BadArgument
+
+    if not text.strip():
+        raise BadArgument(flag, text, "expected a directory path (use . for here)")
+    out = Path(text)
+    if out.exists() and not out.is_dir():
+        raise BadArgument(flag, text, "exists and is not a directory")
+    above = out
+    while not os.path.lexists(above):
+        above = above.parent
+    if not above.exists():  # a symlink whose target is missing: mkdir would fail on it
+        where = "is" if above == out else f"lies under {str(above)!r}, which is"
+        raise BadArgument(flag, text, f"{where} a symlink to nothing ({os.readlink(above)!r})")
+    if not above.is_dir():
+        raise BadArgument(flag, text, f"{str(above)!r} is not a directory")
+    _try_writing(flag, text, above, exists=above == out)
+    for name in files:
+        if os.path.lexists(out / name) and not (out / name).is_file():
+            raise BadArgument(flag, text, f"{str(out / name)!r} exists and is not a file")
+    return out
+
+
+def _try_writing(flag: str, text: str, where: Path, *, exists: bool) -> None:
+    """A private file in the directory ``where`` (``exists``: it is the output directory),
+    else a private directory in it, created and removed: refused when that fails."""
+    from ..core.errors import BadArgument
+
+    if not os.access(where, os.W_OK | os.X_OK):
+        raise BadArgument(flag, text, f"{str(where)!r} is not writable")
+    try:
+        if exists:
+            fd, probe = tempfile.mkstemp(dir=where, prefix=".symabs-probe-")
+            os.close(fd)
+            os.unlink(probe)
+        else:
+            os.rmdir(tempfile.mkdtemp(dir=where, prefix=".symabs-probe-"))
+    except OSError as exc:
+        what = "a file cannot be created in it" if exists else "a directory cannot be created"
+        raise BadArgument(flag, text, f"{str(where)!r}: {what} ({exc.strerror or exc})") from None
 
 
 def replace_file(path: Path, write: Callable[[Path], Any]) -> None:

@@ -31,7 +31,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     (exit 4, :func:`symabs.cli.main.internal_error`), never a verdict."""
     from ..apps.planner import load_plan_spec, plan
     from ..certify.verify import verify
-    from .commands import check_out_dir
+    from .output import check_out_dir
 
     out = check_out_dir(args.out)
     for name in PLAN_FILES:

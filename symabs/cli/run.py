@@ -17,9 +17,8 @@ from .commands import (
     _check_integration,
     _grid_or_refusal,
     _limit,
-    check_out_dir,
 )
-from .output import json_text, write_file
+from .output import check_out_dir, json_text, write_file
 from .output import say as _say
 
 __all__ = ["cmd_run", "register"]
@@ -138,7 +137,7 @@ def _run(args: argparse.Namespace) -> int:
     from ..spec.parse import load_spec
 
     say = _quiet if args.quiet else _say
-    out = check_out_dir(args.out)
+    out = check_out_dir(args.out, files=("report.json", "figure.png", "control.png"))
     draw = getattr(args, "figures", "png") != "none"
     if draw and importlib.util.find_spec("matplotlib") is None:
         raise BadArgument(

@@ -47,7 +47,7 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
     from ..spec.tasks import SynthesisMode
     from ..synthesis.controller import save_controllers
     from ..synthesis.synthesize import synthesize
-    from .commands import check_out_dir
+    from .output import check_out_dir
 
     out = check_out_dir(args.out)
     if args.horizon is not None and args.horizon < 1:
@@ -142,7 +142,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     )
     js = res.to_json()
     if args.out is not None:
-        from .commands import check_out_dir
+        from .output import check_out_dir
 
         out = check_out_dir(args.out)
         out.mkdir(parents=True, exist_ok=True)
