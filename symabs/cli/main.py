@@ -6,7 +6,9 @@ refuted obligation (or a simulated violation), 3 some unknown and none refuted, 
 (nothing is written), 4 an internal error (any other exception: "internal error: please
 report", the traceback in a log file; :func:`internal_error`); the console script adds
 141 when the reader of its output leaves early (``symabs ... | head``) and 120 when its
-output cannot be flushed (:func:`entry`).
+output cannot be flushed (:func:`entry`), and 143 (128 + SIGTERM) when a SIGTERM ends
+a command: it is raised as :class:`Terminated` where the command is, so every ``finally``
+runs, the partial files of the atomic writers are removed, and children are ended.
 Every error is one line on stderr,
 ``symabs <cmd>: error: <field or flag>: <problem>; got <value>``; requests whose cost grows
 with an input are estimated first and refused over a budget (docs/spec.md "Limits and
@@ -19,6 +21,7 @@ import argparse
 import atexit
 import os
 import re
+import signal
 import sys
 import threading
 import warnings
@@ -35,12 +38,25 @@ from . import synthesis as synthesis_commands
 from .output import print_json as _print_json
 from .output import table as _table
 
-__all__ = ["main", "entry", "build_parser", "error_line", "internal_error"]
+__all__ = ["main", "entry", "build_parser", "error_line", "internal_error", "Terminated"]
 
 _MAX_MESSAGE = 600  # characters of an error line
 _MAX_VALUE = 120  # characters of the offending value in it
 _SIGPIPE_EXIT = 141  # 128 + SIGPIPE: the status a shell reports for a closed pipe
 _FLUSH_FAILED_EXIT = 120  # what Python exits with when flushing at shutdown fails
+
+
+class Terminated(BaseException):
+    """A SIGTERM, raised in the main thread where the command is (not an ``Exception``:
+    nothing that catches those swallows it); :func:`main` returns ``code`` (143)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"terminated by signal {signum}")
+        self.code = 128 + signum
+
+
+def _terminate(signum: int, frame: object) -> NoReturn:
+    raise Terminated(signum)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -271,10 +287,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # usage errors (one line, exit 2) and --help (exit 0)
         return int(exc.code or 0)
+    main_thread = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
     try:
         with warnings.catch_warnings():  # numpy's float warnings: non-finite values are
             warnings.simplefilter("ignore", RuntimeWarning)  # handled (unknown verdicts)
             return int(args.func(args))
+    except Terminated as exc:  # the ``finally`` blocks have run: no partial file is left
+        sys.stderr.write(f"symabs {args.command}: terminated (SIGTERM); partial files removed\n")
+        return exc.code
     except SymabsError as exc:
         sys.stderr.write(error_line(args.command, exc) + "\n")
         return int(ExitCode.BAD_INPUT)
@@ -285,6 +306,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # a defect of symabs: never a verdict (0-3)
         sys.stderr.write(internal_error(args.command, exc) + "\n")
         return int(ExitCode.INTERNAL)
+    finally:
+        if main_thread:  # a handler installed outside Python (None) is read as the default
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if old is None else old)
 
 
 def internal_error(command: str, exc: BaseException) -> str:

@@ -111,26 +111,10 @@ def _quiet(text: str) -> None:
     """``run --quiet``: no stage lines on stderr (errors and the summary stay)."""
 
 
-def _terminate(signum: int, frame: Any) -> None:
-    raise SystemExit(128 + signum)
-
-
 def cmd_run(args: argparse.Namespace) -> int:
-    """``symabs run``; a SIGTERM ends it as an exit (status 143), so that its children are
-    ended and its temporary figures removed (``finally`` blocks run)."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return _run(args)
-    old = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        return _run(args)
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
-def _run(args: argparse.Namespace) -> int:
+    """``symabs run``; a SIGTERM ends it with status 143 (:func:`symabs.cli.main.main` turns
+    it into an exception), so that its children are ended and its temporary figures removed
+    (``finally`` blocks run)."""
     import importlib.util
 
     from ..apps.main_job import run_job
