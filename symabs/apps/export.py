@@ -60,6 +60,8 @@ from .bulk_io import BLOCK, complete_files, decimal_lines
 
 __all__ = [
     "EXPORT_LIMIT",
+    "SCOTS_FILES",
+    "check_scots_size",
     "posts_many",
     "frozen_graph",
     "csr_min",
@@ -80,6 +82,8 @@ __all__ = [
 ]
 
 EXPORT_LIMIT = 2**30
+#: The files of the SCOTS export (:func:`write_scots`), by role, in its directory.
+SCOTS_FILES = {"grid": "grid.scs", "transitions": "tf.scs", "inputs": "inputs.json"}
 Source = AgentAbstraction | TransitionTable
 Progress = Callable[[float], None]
 
@@ -471,15 +475,40 @@ def scots_ids(counts: Sequence[int], cells: np.ndarray) -> np.ndarray:
     return np.asarray(cells, dtype=np.int64) @ nn
 
 
+def check_scots_size(ab: AgentAbstraction, limit_bytes: int = EXPORT_LIMIT) -> int:
+    """The bytes of the SCOTS export of every neighbour configuration (:func:`write_scots`
+    with ``inputs=None``), estimated from the counts alone (states x inputs x bytes per
+    state and input, a sample of 16 Post sizes: no table is built); raises
+    :class:`~symabs.core.errors.ResourceRefusal` with the estimate when over ``limit_bytes``.
+    ``symabs table --export D --format scs`` calls it before the build.
+
+    Examples
+    --------
+    >>> from symabs.theory.design import design
+    >>> from symabs.spec.parse import load_spec
+    >>> d = design(load_spec("examples/paper_section6.toml"))
+    >>> check_scots_size(AgentAbstraction(d, "1")) < 2**30
+    True
+    >>> check_scots_size(AgentAbstraction(d, "4"))
+    Traceback (most recent call last):
+    ...
+    symabs.core.errors.ResourceRefusal: refusing SCOTS export of agent 4: all 3,748,096
+    neighbour configurations: it needs about 571... GiB, above the limit of 1.00 GiB
+    """
+    M = ab.grid.n_cells ** (ab.n_members - 1)
+    need = _estimate(ab, M, 8, 24)
+    _check_size(
+        f"SCOTS export of agent {ab.agent}: all {M:,} neighbour configurations",
+        need,
+        limit_bytes,
+    )
+    return need
+
+
 def _all_inputs(ab: AgentAbstraction, limit_bytes: int) -> list[list[list[int]]]:
     """Every configuration of the other members (refused when the export would not fit)."""
     grid = ab.grid
-    M = grid.n_cells ** (ab.n_members - 1)
-    _check_size(
-        f"SCOTS export of agent {ab.agent}: all {M:,} neighbour configurations",
-        _estimate(ab, M, 8, 24),
-        limit_bytes,
-    )
+    check_scots_size(ab, limit_bytes)
     cells = grid.unravel(np.arange(grid.n_cells)).tolist()
     return [list(c) for c in itertools.product(cells, repeat=ab.n_members - 1)]
 
@@ -523,7 +552,7 @@ def write_scots(
     ptr = np.concatenate([[0], np.cumsum(no_pre)[:-1]])
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
-    names = {"grid": out / "grid.scs", "transitions": out / "tf.scs", "inputs": out / "inputs.json"}
+    names = {role: out / name for role, name in SCOTS_FILES.items()}
     with complete_files(*names.values()) as (g, tf, js):
         _write_grid(g, grid)
         head = ["#SCOTS:v0.2", "#TYPE:TRANSITIONFUNCTION"]

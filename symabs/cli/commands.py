@@ -441,14 +441,14 @@ def cmd_table(args: argparse.Namespace) -> int:
     for flag in ("workers", "scheduler"):
         if getattr(args, flag) is not None:
             raise BadArgument(f"--{flag}", getattr(args, flag), "needs --store DIR")
-    dot = check_out_file("--dot", args.dot)
-    export = check_out_file("--export", args.export)
-    _check_table_limit(args, (dot or export) is not None)
+    dot, export, fmt = _table_outputs(args)
     neighbours = _json_flag("--neighbours", args.neighbours)
     configs = [_parse_cells(c) for c in args.cells or []]
     ab = _spec_abstraction(args.spec, args.agent)
     for c in configs:  # before the build: nothing is computed for a bad configuration
         _check_cells(ab, c)
+    if fmt == "scs":
+        _check_scots_size(args, ab)
     progress = Progress(f"table of agent {args.agent}", quiet=args.quiet)
     t0 = time.perf_counter()
     from ..engine.pattern_table import TIME_LIMIT_S
@@ -462,12 +462,9 @@ def cmd_table(args: argparse.Namespace) -> int:
     if posts:
         info["post"] = [p.to_json() for p in posts]
     if dot is not None:
-        from ..apps.bulk_io import complete_files
-
-        with complete_files(dot) as (tmp,):
-            tmp.write_text(tab.to_dot(limit=args.limit) + "\n")
+        _write_dot(args, tab, dot)
     if export is not None:
-        _export_table(args, ab, tab, info, export, neighbours)
+        _export_table(args, ab, tab, info, export, fmt, neighbours)
     if args.json:
         _print_json(info)
     else:
@@ -487,6 +484,70 @@ def cmd_table(args: argparse.Namespace) -> int:
                 f"exported TS_{args.agent} as {ex['format']} to {ex['path']} in {ex['seconds']} s"
             )
     return 0
+
+
+def _export_format(args: argparse.Namespace) -> str | None:
+    """The format of ``--export`` (None without it): ``--format``, else from the suffix
+    (.scs -> scs, .gpickle -> networkx; .json with --neighbours -> networkx), else json."""
+    if args.export is None:
+        return None
+    if args.format is not None:
+        return str(args.format)
+    suffix = Path(args.export).suffix
+    if suffix == ".json" and args.neighbours:
+        return "networkx"
+    return {".scs": "scs", ".gpickle": "networkx"}.get(suffix, "json")
+
+
+def _table_outputs(args: argparse.Namespace) -> tuple[Path | None, Path | None, str | None]:
+    """``--dot``, ``--export`` and the export format, checked before any work: the scs
+    export is a directory (:func:`~symabs.cli.output.check_out_dir`), the others files;
+    ``--format`` needs ``--export``, and ``--limit`` a DOT or JSON export it bounds."""
+    if args.format is not None and args.export is None:
+        raise BadArgument("--format", args.format, "needs --export (the file or directory)")
+    fmt = _export_format(args)
+    if args.limit is not None and args.dot is None and fmt != "json":
+        why = "bounds only --dot and the JSON --export" if fmt else "needs --dot or --export"
+        raise BadArgument("--limit", args.limit, why)
+    dot = check_out_file("--dot", args.dot)
+    if fmt == "scs":  # SCOTS's three files go into a directory
+        from ..apps.export import SCOTS_FILES
+
+        export = check_out_dir(args.export, "--export", files=tuple(SCOTS_FILES.values()))
+    else:
+        export = check_out_file("--export", args.export)
+    _check_table_limit(args, (dot or export) is not None)
+    return dot, export, fmt
+
+
+def _check_scots_size(args: argparse.Namespace, ab: Any) -> None:
+    """``--format scs`` exports every neighbour configuration: refused from the counts
+    (:func:`symabs.apps.export.check_scots_size`), before the table is built."""
+    from ..apps.export import check_scots_size
+
+    try:
+        check_scots_size(ab)
+    except ResourceRefusal as exc:
+        msg = f"--export: {exc} (each configuration of the other members is an input); "
+        raise ResourceRefusal(
+            "", exc.needed_bytes, exc.limit_bytes, f"{msg}got {args.export!r}"
+        ) from exc
+
+
+def _write_dot(args: argparse.Namespace, tab: Any, path: Path) -> None:
+    """``--dot FILE``: the first ``--limit`` configurations; when that is not all of them a
+    DOT comment in the file and a line on the terminal say so (as the JSON export)."""
+    from ..apps.bulk_io import complete_files
+
+    text = tab.to_dot(limit=args.limit)
+    written = min(args.limit, tab.n_configurations)
+    if written < tab.n_configurations:
+        cut = f"the first {written:,} of {tab.n_configurations:,} configurations"
+        head, rest = text.split("\n", 1)
+        text = f"{head}\n  // truncated: {cut} (raise --limit for more)\n{rest}"
+        _say(f"{path}: {cut} (truncated: raise --limit for more)")
+    with complete_files(path) as (tmp,):
+        tmp.write_text(text + "\n")
 
 
 def _check_table_limit(args: argparse.Namespace, writes: bool) -> None:
@@ -527,7 +588,7 @@ def _json_flag(flag: str, text: str | None) -> Any:
 
 
 def _export_table(
-    args: argparse.Namespace, ab: Any, tab: Any, info: dict, path: Path, nb: Any = None
+    args: argparse.Namespace, ab: Any, tab: Any, info: dict, path: Path, fmt: str, nb: Any
 ) -> None:
     """``--export FILE [--format json|networkx|scs]`` (default from the suffix, else json).
 
@@ -536,9 +597,6 @@ def _export_table(
     Every file is written under a temporary name and renamed when complete."""
     from ..apps.bulk_io import complete_files
 
-    fmt = args.format or {".scs": "scs", ".gpickle": "networkx"}.get(path.suffix, "json")
-    if path.suffix == ".json" and args.format is None and args.neighbours:
-        fmt = "networkx"
     if fmt == "json":
         written = min(args.limit, tab.n_configurations)
         rows = [
