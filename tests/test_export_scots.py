@@ -239,3 +239,41 @@ def test_reverse_patterns_equal_the_sorted_listing(x0, x1, y0, y1, agent):
         fast = write_scots(Path(tmp) / "a", ab)["transitions"].read_bytes()
         listed = write_scots(Path(tmp) / "b", ab, _all(ab))["transitions"].read_bytes()
     assert fast == listed
+
+
+def test_inputs_json_states_its_input_order(tmp_path):
+    """Review 1, item 6: input ids run the LAST member and the LAST coordinate fastest,
+    state ids the FIRST coordinate fastest (SCOTS's NN); ``inputs.json`` says so
+    (``input_id``, ``state_id``) and its id -> configuration agrees with ``tf.scs``
+    (Definition 3.15, individual:ts).  Oracle: the decoding written out here."""
+    from symabs.apps.export import INPUT_ID_ORDER, read_scots_grid
+
+    ab = AgentAbstraction(_on("[[-1, 1], [-1, 1]]"), "4")
+    assert ab.grid.counts == (5, 5) and ab.n_members == 3
+    write_scots(tmp_path, ab)
+    js = json.loads((tmp_path / "inputs.json").read_text())
+    assert js["input_id"] == INPUT_ID_ORDER and "LAST member fastest" in js["input_id"]
+    assert "first coordinate fastest" in js["state_id"]
+    others = js["order"][1:]
+    for item in js["inputs"]:
+        j = item["id"]
+        flat = [j // 25, j % 25]  # the last member fastest
+        want = {a: [f // 5, f % 5] for a, f in zip(others, flat, strict=True)}  # last coord
+        assert item["configuration"] == want
+    assert js["inputs"][1]["configuration"][others[1]] == [0, 1]
+    grid = read_scots_grid(tmp_path / "grid.scs")
+    assert grid.cell(np.array([1])).tolist() == [[1, 0]]  # state 1: the first coordinate
+    t = read_scots_transitions(tmp_path / "tf.scs")
+    for j in (1, 5, 26, 624):
+        conf = [js["inputs"][j]["configuration"][a] for a in others]
+        posts = t.posts(j)
+        for s in (0, 7, 24):
+            cell = grid.cell(np.array([s])).tolist()[0]
+            succ = ab.post([cell, *conf]).successors
+            ids = sorted(int(x) for x in _scots_ids_of(succ))
+            assert posts[s] == ids
+
+
+def _scots_ids_of(cells):
+    """SCOTS ids of 5 x 5 cells, first coordinate fastest (written out: the oracle)."""
+    return [c[0] + 5 * c[1] for c in cells]

@@ -12,9 +12,12 @@
   (``#TYPE:TRANSITIONFUNCTION``; the neighbour configurations are SCOTS's inputs) and
   ``inputs.json`` (input id -> configuration).  SCOTS numbers a cell
   ``sum_k idx_k NN[k]`` with the first coordinate fastest (NN[0] = 1,
-  NN[k] = NN[k-1] counts[k-1]); ``NO_PRE[k M + j]`` and ``PRE_PTR[k M + j]`` index the pre
-  states of post state k under input j in ``PRE``, ``NO_POST[i M + j]`` counts the posts of
-  state i under input j (SCOTS's ``TransitionFunction``).
+  NN[k] = NN[k-1] counts[k-1]); the inputs of the default export (every configuration)
+  run the other way, the last member and within a cell the last coordinate fastest
+  (:data:`INPUT_ID_ORDER`, the ``input_id`` key of ``inputs.json``); ``NO_PRE[k M + j]``
+  and ``PRE_PTR[k M + j]`` index the pre states of post state k under input j in
+  ``PRE``, ``NO_POST[i M + j]`` counts the posts of state i under input j (SCOTS's
+  ``TransitionFunction``).
 
 Successors are the engine's (:meth:`symabs.engine.transys.AgentAbstraction.posts`, or
 :meth:`symabs.engine.transys.TransitionTable.successors` for a table): the cells inside the
@@ -61,6 +64,7 @@ from .bulk_io import BLOCK, complete_files, decimal_lines
 __all__ = [
     "EXPORT_LIMIT",
     "SCOTS_FILES",
+    "INPUT_ID_ORDER",
     "check_scots_size",
     "posts_many",
     "frozen_graph",
@@ -82,6 +86,16 @@ __all__ = [
 ]
 
 EXPORT_LIMIT = 2**30
+#: How ``inputs.json`` numbers the inputs of the default export (every configuration of
+#: the other members): NOT the SCOTS state order.  Written once, here; the file's
+#: ``input_id`` key and docs/planning.md quote it.
+INPUT_ID_ORDER = (
+    "with every configuration (the default): j = sum_r f(c_r) n^(A-2-r) over the other "
+    "members r = 0 .. A-2 in 'order' (after the agent), the LAST member fastest, where n is "
+    "the number of cells and f(c) = row-major flat index of cell c (the LAST coordinate "
+    "fastest: numpy's ravel_multi_index), the reverse of state_id's order; with given "
+    "inputs: their order; either way 'inputs' lists id -> configuration"
+)
 #: The files of the SCOTS export (:func:`write_scots`), by role, in its directory.
 SCOTS_FILES = {"grid": "grid.scs", "transitions": "tf.scs", "inputs": "inputs.json"}
 Source = AgentAbstraction | TransitionTable
@@ -597,6 +611,7 @@ def _inputs_json(ab: AgentAbstraction, confs: list[list[list[int]]], T: int) -> 
         "grid": ab.grid.to_json(),
         "state_id": "sum_k idx_k NN[k], NN[0] = 1, NN[k] = NN[k-1] * counts[k-1] "
         "(first coordinate fastest)",
+        "input_id": INPUT_ID_ORDER,
         "transitions": T,
         "successors": "Post_i by the engine's rule (planning:condition), cells inside the "
         "workspace; each exported transition is well posed",
