@@ -27,6 +27,7 @@ Examples
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -36,19 +37,17 @@ from ..core.status import ExitCode, Status, exit_code_for
 from ..spec.model import Spec
 from ..theory.design import AgentDesign, Design, design
 from ..theory.times import g_sign
+from .budget import Clock, not_checked
+from .by_class import lookup, reference_checks
 from .consistency import corollary_control, hm_obligation, optimal_control, theorem_control
 from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
 from .premises import bounds_obligations, class_bounds_obligations
-from .workspace import workspace_obligation
+from .workspace import workspace_obligation, workspace_rows
 
 __all__ = ["Certificate", "verify", "CLASS_AGENTS"]
 
 #: above this many agents (and always for a ``[network]`` spec) verify checks once per class
 CLASS_AGENTS = 1000
-#: by class: how many class representatives (largest classes first) the falsifier and the
-#: workspace check simulate, and the workspace check's configurations per representative
-SAMPLE_REPRESENTATIVES = 4
-SAMPLE_CONFIGURATIONS = 200
 
 
 @dataclass
@@ -58,7 +57,9 @@ class Certificate:
     design: Design
     obligations: list[Obligation] = field(default_factory=list)
     classes: Any = None  # symabs.model.agent_classes.AgentClasses
-    by_class: bool = False  # obligations checked once per class (representatives only)
+    by_class: bool = False  # obligations checked once per class (symabs.certify.by_class)
+    reference: Any = None  # symabs.certify.by_class.ReferenceClasses (by class)
+    time_budget: float | None = None  # the total budget in seconds (None: unbounded)
 
     @property
     def ok(self) -> bool:
@@ -71,8 +72,9 @@ class Certificate:
         return exit_code_for(o.status for o in self.obligations)
 
     def obligation(self, oid: str) -> Obligation:
-        """The obligation with id ``oid``."""
-        return next(o for o in self.obligations if o.id == oid)
+        """The obligation with id ``oid``; by class, the one that decides a per-agent id
+        such as ``agent.7.workspace`` (:func:`symabs.certify.by_class.lookup`)."""
+        return lookup(self, oid)
 
     def to_json(self) -> dict[str, Any]:
         """The report of ``symabs verify --json``."""
@@ -98,6 +100,8 @@ class Certificate:
             "agents": self._agents_json(),
             "mode": "classes" if self.by_class else "agents",
             "classes": self.classes.to_json() if self.classes is not None else None,
+            "reference_classes": self.reference.to_json() if self.reference is not None else None,
+            "time_budget_s": self.time_budget,
             "obligations": [o.to_json() for o in self.obligations],
             "summary": {s.value: sum(o.status is s for o in self.obligations) for s in Status},
         }
@@ -120,6 +124,9 @@ def verify(
     steps: int = 16,
     by_class: bool | None = None,
     derived: Design | None = None,
+    time_budget: float | None = None,
+    progress: Callable[[str], None] | None = None,
+    clock: Clock | None = None,
 ) -> Certificate:
     """Prove or refute every obligation behind the spec's parameter set.
 
@@ -129,106 +136,93 @@ def verify(
     width : enclosure width of t* and t_bar (time:tstar, time:tbar).
     falsify : run the adversarial simulation (conditionCC) per agent.
     seed, samples, steps : the falsifier's seed, configurations per agent and RK4 steps.
-    by_class : check the per-agent obligations once per equivalence class
-        (:mod:`symabs.model.agent_classes`) on its representative; the falsifier and the workspace
-        check run on the representatives only (a sample, reported as such).  Default: for
+    by_class : check the exact per-agent obligations once per class and the falsifier and
+        the workspace check once per reference IVP up to renaming
+        (:mod:`symabs.certify.by_class`; the same verdicts as per agent).  Default: for
         ``[network]`` specs and above :data:`CLASS_AGENTS` agents.
     derived : the design of ``spec`` when the caller has it already (same width).
+    time_budget : seconds for the whole run (None: unbounded); what is left when it is
+        spent is reported unknown with the budget (:mod:`symabs.certify.budget`).
+    progress : called with a line of progress after the first few seconds.
+    clock : a running :class:`~symabs.certify.budget.Clock` to use instead of
+        ``time_budget`` and ``progress`` (the CLI starts it before parsing the spec).
 
     Returns
     -------
     Certificate
         The design and its obligations, statuses resolved against their premises.
     """
+    clock = clock if clock is not None else Clock(time_budget, progress)
     D = derived if derived is not None and derived.spec is spec else design(spec, width)
     classes = D.classes()
     if by_class is None:
         by_class = spec.network is not None or len(spec.agents) > CLASS_AGENTS
+    sim = dict(seed=seed, samples=samples, steps=steps)
     if by_class:
-        sim = dict(seed=seed, samples=samples, steps=steps)
-        return _verify_by_class(D, classes, falsify, sim)
+        cert = _verify_by_class(D, classes, falsify, sim, clock)
+    else:
+        cert = _verify_per_agent(D, classes, falsify, sim, clock)
+    cert.time_budget = clock.seconds
+    return cert
+
+
+def _verify_per_agent(D: Design, classes: Any, falsify: bool, sim: dict, clock: Clock):
+    from .falsifier import falsify as run_falsifier
+
+    spec = D.spec
     out: list[Obligation] = []
-    out += bounds_obligations(D, seed=seed)
+    out += bounds_obligations(D, seed=sim["seed"], clock=clock)
     hyps = _hypotheses(D)
     out += hyps
     out += _timing(D)
     out += _intervals(D)
     premises = ("bounds", *(o.id for o in hyps))
     for i, a in D.agents.items():
+        if clock.expired():
+            out.append(not_checked(clock, f"agent.{i}.planning", "planning:condition", "", agent=i))
+            continue
+        clock.note(f"agent {i}")
         out += _agent_obligations(D, i, a, premises)
     dynamics = all(ag.dynamics is not None for ag in spec.agents.values())
-    if falsify and D.grid is not None and dynamics:
-        from .falsifier import falsify as run_falsifier
-
-        out += [run_falsifier(D, i, seed=seed, samples=samples, steps=steps) for i in D.agents]
-    if D.grid is not None and dynamics:
-        out += [workspace_obligation(D, i, seed=seed) for i in D.agents]
+    if D.grid is not None and dynamics:  # the exact workspace checks first, the smallest first
+        for i in sorted(D.agents, key=lambda i: workspace_rows(D, i)):
+            out.append(workspace_obligation(D, i, seed=sim["seed"], clock=clock))
+        for i in D.agents if falsify else ():
+            if clock.expired():
+                out.append(not_checked(clock, f"agent.{i}.falsifier", "conditionCC", "", agent=i))
+            else:
+                clock.note(f"falsifier of agent {i}")
+                out.append(run_falsifier(D, i, **sim))
     return Certificate(D, resolve(out), classes)
 
 
-def _verify_by_class(D: Design, classes: Any, falsify: bool, sim: dict) -> Certificate:
+def _verify_by_class(D: Design, classes: Any, falsify: bool, sim: dict, clock: Clock):
     """verify once per class of :mod:`symabs.model.agent_classes` (network scale).
 
     The exact obligations of a class's representative hold for every member: they read the
-    agent only through the class key.  The falsifier and the workspace check depend on the
-    whole m-neighbourhood, so they run on each representative's sub-network
-    (:func:`symabs.model.agent_classes.local_spec`, radius m + 1) as a sample; ``network.sample``
-    says so and is passed at best."""
-    out: list[Obligation] = class_bounds_obligations(D, classes, seed=sim["seed"])
+    agent only through the class key.  The falsifier and the workspace check read the whole
+    reference IVP: they run on every reference class (:mod:`symabs.certify.by_class`)."""
+    out: list[Obligation] = class_bounds_obligations(D, classes, seed=sim["seed"], clock=clock)
     hyps = _hypotheses(D)
     out += hyps + _timing(D) + _intervals(D)
     premises = ("bounds", *(o.id for o in hyps))
     for c in range(classes.n_classes):
         i = classes.representative(c)
+        if clock.expired():
+            out.append(not_checked(clock, f"agent.{i}.planning", "planning:condition", "", agent=i))
+            continue
         got = _agent_obligations(D, i, D.agents[i], premises)
         for o in got:
             o.detail += f" [checked once for class {c}: {classes.size(c):,} agents]"
         out += got
-    out += _sampled(D, classes, falsify, sim)
-    return Certificate(D, resolve(out), classes, by_class=True)
-
-
-def _sampled(D: Design, classes: Any, falsify: bool, sim: dict) -> list[Obligation]:
-    import dataclasses
-
-    from ..model.agent_classes import local_spec
-
-    if D.grid is None:
-        return []
-    by_size = sorted(range(classes.n_classes), key=lambda c: -classes.size(c))
-    reps = [classes.representative(c) for c in by_size]
-    out, t0, done = [], time.perf_counter(), 0
-    for i in reps[:SAMPLE_REPRESENTATIVES]:
-        done += 1
-        sub = local_spec(D.spec, i, D.spec.design.m + 1)
-        if any(a.dynamics is None for a in sub.agents.values()):
-            continue
-        Dl = dataclasses.replace(D, spec=sub)
-        if falsify:
-            from .falsifier import falsify as run_falsifier
-
-            out.append(run_falsifier(Dl, i, **sim))
-        out.append(workspace_obligation(Dl, i, seed=sim["seed"], samples=SAMPLE_CONFIGURATIONS))
-    n = len(D.agents)
-    covered = sum(classes.size(c) for c in by_size[:done])
-    out.append(
-        Obligation(
-            "network.sample",
-            "conditionCC",
-            f"the adversarial simulation and the workspace check ({SAMPLE_CONFIGURATIONS} "
-            f"configurations each), run on {done} of the {len(reps)} class representatives "
-            f"({done:,} of {n:,} agents; their classes hold {covered:,}), find no violation",
-            Status.PASSED,
-            "sample",
-            None,
-            "a sample: the other agents of each class share its exact obligations, not its "
-            "m-neighbourhood, and are not simulated",
-            premises=tuple(o.id for o in out),
-            budget=f"{SAMPLE_REPRESENTATIVES} representatives, largest classes first",
-        )
-    )
-    out[-1].seconds = time.perf_counter() - t0
-    return out
+    ref = None
+    spec = D.spec
+    if D.grid is not None and (
+        spec.network is not None or all(a.dynamics is not None for a in spec.agents.values())
+    ):
+        more, ref = reference_checks(D, classes, falsify=falsify, sim=sim, clock=clock)
+        out += more
+    return Certificate(D, resolve(out), classes, by_class=True, reference=ref)
 
 
 def _hypotheses(D: Design) -> list[Obligation]:
@@ -289,11 +283,11 @@ def _hypotheses(D: Design) -> list[Obligation]:
 def _reference_points(D: Design) -> Obligation:
     if D.grid is None:
         return Obligation(
-            "cells.reference_points",
-            "reference:points",
-            "reference points within d_max/2 of their cells",
-            Status.UNKNOWN,
-            "exact",
+            id="cells.reference_points",
+            label="reference:points",
+            claim="reference points within d_max/2 of their cells",
+            verdict=Status.UNKNOWN,
+            method="exact",
             detail=D.grid_note or "the spec has no [system] workspace, so there is no grid",
         )
     diam2 = D.grid.diameter_sq()
@@ -318,13 +312,13 @@ def _timing(D: Design) -> list[Obligation]:
     ok = tbar.lo > 0 and tbar.hi < ts.lo
     out = [
         Obligation(
-            "tbar.below_tstar",
-            "tbar:vs:tstar",
-            "0 < t_bar < t*",
-            Status.PROVED if ok else Status.UNKNOWN,
-            "interval",
-            dec_floor(ts.lo - tbar.hi, 17),
-            f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}",
+            id="tbar.below_tstar",
+            label="tbar:vs:tstar",
+            claim="0 < t_bar < t*",
+            verdict=Status.PROVED if ok else Status.UNKNOWN,
+            method="interval",
+            margin=dec_floor(ts.lo - tbar.hi, 17),
+            detail=f"t_bar in {tbar.to_json()}, t* in {ts.to_json()}",
             premises=("bounds",),
         )
     ]
@@ -333,14 +327,16 @@ def _timing(D: Design) -> list[Obligation]:
     st = {-1: Status.PROVED, 1: Status.REFUTED, None: Status.UNKNOWN}[sg]
     out.append(
         Obligation(
-            "dt.below_tbar",
-            "time:tbar",
-            "dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
-            st,
-            "interval",
-            dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
-            f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
-            None if sg != 1 else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
+            id="dt.below_tbar",
+            label="time:tbar",
+            claim="dt < t_bar, i.e. g(dt) < 0 (g convex, g(0) = 0)",
+            verdict=st,
+            method="interval",
+            margin=dec_floor(-frac_of_mpf(enc.b), 17) if sg == -1 else None,
+            detail=f"g(dt) in [{float(enc.a):.17g}, {float(enc.b):.17g}]",
+            counterexample=None
+            if sg != 1
+            else {"dt": fraction_str(D.dt), "g_dt_lower": str(float(enc.a))},
             seconds=time.perf_counter() - t0,
             premises=("bounds",),
         )
@@ -360,13 +356,13 @@ def _intervals(D: Design) -> list[Obligation]:
     if tb.dt_cap is None:
         out.append(
             Obligation(
-                "dt.interval",
-                label_dt,
-                "dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + lambda_low L2 v)",
-                Status.PROVED,
-                "exact",
-                None,
-                "the denominator is 0 (lambda_low = 0 and no coupling term): no bound on dt",
+                id="dt.interval",
+                label=label_dt,
+                claim="dt < (1-lambda_low) v / (L1 sqrt(N_max)(cM + lambda_high v) + lambda_low L2 v)",
+                verdict=Status.PROVED,
+                method="exact",
+                margin=None,
+                detail="the denominator is 0 (lambda_low = 0 and no coupling term): no bound on dt",
                 premises=("bounds",),
             )
         )
@@ -428,14 +424,14 @@ def _agent_obligations(
     )
     out.append(
         Obligation(
-            f"agent.{i}.planning",
-            "planning:condition",
-            f"agent {i}: every cell meeting B(chi_i(dt), r_i) with r_i in {a.radius_json()} is a "
+            id=f"agent.{i}.planning",
+            label="planning:condition",
+            claim=f"agent {i}: every cell meeting B(chi_i(dt), r_i) with r_i in {a.radius_json()} is a "
             "successor (well posed transition)",
-            Status.PROVED,
-            "exact",
-            None,
-            f"{how}; zeta rule '{a.zeta.rule}'; rests on this agent's obligations, the "
+            verdict=Status.PROVED,
+            method="exact",
+            margin=None,
+            detail=f"{how}; zeta rule '{a.zeta.rule}'; rests on this agent's obligations, the "
             "constants and the hypotheses (premises)",
             agent=i,
             premises=(*premises, *mine),
@@ -447,24 +443,24 @@ def _agent_obligations(
 def _alpha_obligation(D: Design, i: str, a: AgentDesign) -> Obligation:
     if a.zero_deviation:
         return Obligation(
-            f"agent.{i}.alpha",
-            "lemma:zero:deviation",
-            f"agent {i}: N_i^(m+1) and N_l^(m+1) empty for l in N_i, so alpha_i = 0 satisfies "
+            id=f"agent.{i}.alpha",
+            label="lemma:zero:deviation",
+            claim=f"agent {i}: N_i^(m+1) and N_l^(m+1) empty for l in N_i, so alpha_i = 0 satisfies "
             "(alpha:property)",
-            Status.PROVED,
-            "graph",
-            "0",
-            "graph check (Lemma 3.7)",
+            verdict=Status.PROVED,
+            method="graph",
+            margin="0",
+            detail="graph check (Lemma 3.7)",
             agent=i,
         )
     return Obligation(
-        f"agent.{i}.alpha",
-        "alpha:property",
-        f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate deviation",
-        Status.PROVED,
-        "exact",
-        None,
-        "by Proposition 3.10 (neighbor:rt:deviation) and (function:Hm:bound), given its premises",
+        id=f"agent.{i}.alpha",
+        label="alpha:property",
+        claim=f"agent {i}: alpha_i(t) = cbar^(m-1) M t bounds the estimate deviation",
+        verdict=Status.PROVED,
+        method="exact",
+        margin=None,
+        detail="by Proposition 3.10 (neighbor:rt:deviation) and (function:Hm:bound), given its premises",
         agent=i,
         premises=("bounds", "tbar.below_tstar", "dt.below_tbar", "Hm.bound"),
     )
@@ -528,13 +524,13 @@ def _endpoint_obligation(D: Design, i: str) -> Obligation:
         if z.kind != "zero":
             det = "Z_i(dt) >= int_0^dt xi_i > 0 (interval enclosure); Step 1 identity as above"
     return Obligation(
-        f"agent.{i}.endpoint",
-        "xi:in:finalcell",
-        f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt) (w_i = 0 if r_i = 0), "
+        id=f"agent.{i}.endpoint",
+        label="xi:in:finalcell",
+        claim=f"agent {i}: x_i(dt) = x_i' for w_i = (x_i' - chi_i(dt))/Z_i(dt) (w_i = 0 if r_i = 0), "
         "|w_i| <= v_max",
-        Status.PROVED,
-        "exact",
-        margin_str(zlow),
-        det,
+        verdict=Status.PROVED,
+        method="exact",
+        margin=margin_str(zlow),
+        detail=det,
         agent=i,
     )
