@@ -35,6 +35,7 @@ from . import network as network_commands
 from . import plan as plan_commands
 from . import run as run_commands
 from . import synthesis as synthesis_commands
+from . import table as table_commands
 from .output import print_json as _print_json
 from .output import table as _table
 
@@ -273,6 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_formulas(sub)
     commands.register(sub)
+    table_commands.register(sub)
     run_commands.register(sub)
     plan_commands.register(sub)
     network_commands.register(sub)

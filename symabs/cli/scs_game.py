@@ -1,5 +1,5 @@
 """``symabs table SPEC --agent i --export DIR --format scs-game`` (called by
-:func:`symabs.cli.commands.cmd_table`; thin over :mod:`symabs.synthesis.scs_game`)."""
+:func:`symabs.cli.table.cmd_table`; thin over :mod:`symabs.synthesis.scs_game`)."""
 
 from __future__ import annotations
 
