@@ -9,9 +9,12 @@ read; the one check is :func:`symabs.cli.output.check_out_dir`, used by ``run``,
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from symabs.cli.output import check_out_dir
 from symabs.core.errors import BadArgument
@@ -89,3 +92,49 @@ def test_file_where_a_listed_output_goes(tmp_path: Path) -> None:
     (tmp_path / "report.json").mkdir()
     with pytest.raises(BadArgument, match="report.json"):
         check_out_dir(str(tmp_path), files=("report.json",))
+
+
+def _snapshot(root: Path) -> list[str]:
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.sampled_from(["dir", "linkdir"]), max_size=3),
+    st.sampled_from(["dir", "linkdir", "file", "dangling", "none"]),
+    st.integers(min_value=0, max_value=2),
+)
+def test_accepted_iff_mkdir_succeeds(prefix: list[str], last: str, missing: int) -> None:
+    """Property: check_out_dir accepts a path exactly when ``mkdir -p`` of it succeeds
+    (the oracle: the real mkdir, run after the check), and its probe leaves nothing."""
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        (root / "targets").mkdir()
+        path = root / "work"
+        path.mkdir()
+        for k, kind in enumerate([*prefix, last]):
+            path = path / f"c{k}"
+            if kind == "dir":
+                path.mkdir()
+            elif kind == "linkdir":
+                (root / "targets" / f"t{k}").mkdir()
+                path.symlink_to(root / "targets" / f"t{k}")
+            elif kind == "file":
+                path.write_text("x")
+            elif kind == "dangling":
+                path.symlink_to(root / "targets" / "nowhere")
+        for k in range(missing):
+            path = path / f"m{k}"
+        before = _snapshot(root)
+        try:
+            check_out_dir(str(path))
+            accepted = True
+        except BadArgument:
+            accepted = False
+        assert _snapshot(root) == before  # nothing left behind
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+            made = True
+        except OSError:
+            made = False
+        assert accepted == made
