@@ -99,8 +99,10 @@ def _try_writing(flag: str, text: str, where: Path, *, exists: bool) -> None:
         else:
             os.rmdir(tempfile.mkdtemp(dir=where, prefix=".symabs-probe-"))
     except OSError as exc:
-        what = "a file cannot be created in it" if exists else "a directory cannot be created"
-        raise BadArgument(flag, text, f"{str(where)!r}: {what} ({exc.strerror or exc})") from None
+        what, why = "file" if exists else "directory", exc.strerror or str(exc)
+        raise BadArgument(
+            flag, text, f"a {what} cannot be created in {str(where)!r} ({why})"
+        ) from None
 
 
 def replace_file(path: Path, write: Callable[[Path], Any]) -> None:
