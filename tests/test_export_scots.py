@@ -183,6 +183,43 @@ def test_complete_files_renames_only_on_success(tmp_path):
     assert a.read_text() == "1" and sorted(tmp_path.iterdir()) == [a, b]
 
 
+class _Stop(BaseException):
+    pass
+
+
+def test_complete_files_a_signal_waits_for_the_last_rename(tmp_path, monkeypatch):
+    """Review 1, item 2: a SIGTERM during the renames is delivered after the last one,
+    so an export's files are all new or all old (never grid.scs new, tf.scs old)."""
+    import os
+    import signal
+
+    real = os.replace
+    calls = []
+
+    def replace(src, dst):
+        if not calls:
+            os.kill(os.getpid(), signal.SIGTERM)  # arrives between the renames
+        calls.append(dst)
+        real(src, dst)
+
+    def stop(signum, frame):
+        raise _Stop
+
+    paths = [tmp_path / "grid.scs", tmp_path / "tf.scs", tmp_path / "inputs.json"]
+    for p in paths:
+        p.write_text("old")
+    old = signal.signal(signal.SIGTERM, stop)
+    monkeypatch.setattr(bulk_io.os, "replace", replace)
+    try:
+        with pytest.raises(_Stop), complete_files(*paths) as tmp:
+            for t in tmp:
+                t.write_text("new")
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert [p.read_text() for p in paths] == ["new"] * 3
+    assert sorted(tmp_path.iterdir()) == sorted(paths)
+
+
 def test_cli_json_export_says_it_is_truncated(tmp_path):
     path = tmp_path / "ts.json"
     code, out, err = cli("table", str(SECTION6), "--agent", "1", "--export", str(path))

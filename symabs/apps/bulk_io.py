@@ -75,13 +75,39 @@ def _small_lines(a: np.ndarray, top: int, block: int) -> Iterator[bytes]:
 def complete_files(*paths: Path) -> Iterator[list[Path]]:
     """Temporary names (``.STEM.partial.SUFFIX`` beside each path, the suffix kept for
     writers that read it) to write to; all renamed onto their paths when the block ends
-    normally, all removed when it raises: an interrupted export never leaves a
-    half-written file under its name."""
+    normally (a SIGTERM or SIGINT then waits until the last rename), all removed when it
+    raises: an interrupted export never leaves a half-written file under its name, nor a
+    mix of new and old files.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> d = Path(tempfile.mkdtemp())
+    >>> with complete_files(d / "a.txt", d / "b.txt") as (a, b):
+    ...     _ = a.write_text("A"), b.write_text("B")
+    >>> sorted(p.name for p in d.iterdir())
+    ['a.txt', 'b.txt']
+    """
     tmp = [p.with_name(f".{p.stem}.partial{p.suffix}") for p in paths]
     try:
         yield tmp
-        for t, p in zip(tmp, paths, strict=True):
-            os.replace(t, p)
+        with _signals_held():  # all renamed or none: a SIGTERM/SIGINT waits for the renames
+            for t, p in zip(tmp, paths, strict=True):
+                os.replace(t, p)
     finally:
         for t in tmp:
             t.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGTERM and SIGINT held back in this thread for the block (delivered at its end),
+    so that a set of renames is not cut in the middle."""
+    import signal
+
+    held = {signal.SIGTERM, signal.SIGINT}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
