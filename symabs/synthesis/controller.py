@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,7 +36,13 @@ import numpy as np
 from ..core.errors import SpecError
 from .objectives import Acceptance
 
-__all__ = ["AgentController", "allowed_successors", "save_controllers", "load_controllers"]
+__all__ = [
+    "AgentController",
+    "allowed_successors",
+    "save_controllers",
+    "load_controllers",
+    "atomic_write",
+]
 
 _LOST = np.iinfo(np.int32).max
 
@@ -89,7 +95,9 @@ class AgentController:
         return None if self.rank is None else int(np.count_nonzero(self.rank >= 0))
 
 
-def _atomic(path: Path, write) -> None:
+def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
+    """``write(tmp)`` to a temporary name beside ``path``, then renamed onto it (removed
+    when ``write`` raises: no half-written file under the name)."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         write(tmp)
@@ -107,16 +115,16 @@ def save_controllers(
     text = json.dumps(head, indent=1, sort_keys=True)
     arrays: dict[str, np.ndarray] = {"header": np.frombuffer(text.encode(), dtype=np.uint8)}
     for a, c in ctrls.items():
-        if c.rank is not None:
+        if c.rank is not None and c.labels is not None:  # a robust controller has both
             arrays[f"rank_{a}"] = c.rank
             arrays[f"labels_{a}"] = c.labels
 
     def npz(tmp: Path) -> None:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+            np.savez_compressed(fh, allow_pickle=False, **arrays)
 
-    _atomic(out / "controller.npz", npz)
-    _atomic(out / "controller.json", lambda tmp: tmp.write_text(text + "\n"))
+    atomic_write(out / "controller.npz", npz)
+    atomic_write(out / "controller.json", lambda tmp: tmp.write_text(text + "\n"))
     return [out / "controller.npz", out / "controller.json"]
 
 
