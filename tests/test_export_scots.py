@@ -192,6 +192,7 @@ def test_complete_files_a_signal_waits_for_the_last_rename(tmp_path, monkeypatch
     so an export's files are all new or all old (never grid.scs new, tf.scs old)."""
     import os
     import signal
+    import threading
 
     real = os.replace
     calls = []
@@ -210,12 +211,17 @@ def test_complete_files_a_signal_waits_for_the_last_rename(tmp_path, monkeypatch
         p.write_text("old")
     old = signal.signal(signal.SIGTERM, stop)
     monkeypatch.setattr(bulk_io.os, "replace", replace)
+    done = threading.Event()  # another live thread: the signal may reach it, not this one
+    other = threading.Thread(target=done.wait)
+    other.start()
     try:
         with pytest.raises(_Stop), complete_files(*paths) as tmp:
             for t in tmp:
                 t.write_text("new")
     finally:
         signal.signal(signal.SIGTERM, old)
+        done.set()
+        other.join()
     assert [p.read_text() for p in paths] == ["new"] * 3
     assert sorted(tmp_path.iterdir()) == sorted(paths)
 

@@ -101,13 +101,25 @@ def complete_files(*paths: Path) -> Iterator[list[Path]]:
 
 @contextlib.contextmanager
 def _signals_held() -> Iterator[None]:
-    """SIGTERM and SIGINT held back in this thread for the block (delivered at its end),
-    so that a set of renames is not cut in the middle."""
+    """SIGTERM and SIGINT held back for the block and delivered at its end, so that a set
+    of renames is not cut in the middle.  Python runs signal handlers in the main thread
+    only (whichever thread the signal reaches), so there the handlers are swapped for a
+    recorder and the first signal recorded is raised again after the old ones are back; a
+    block in another thread cannot be interrupted by them and runs as it is."""
     import signal
+    import threading
 
-    held = {signal.SIGTERM, signal.SIGINT}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    old = {
+        s: signal.signal(s, lambda n, _f: got.append(n)) for s in (signal.SIGTERM, signal.SIGINT)
+    }
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s, handler in old.items():  # a handler installed outside Python reads as None
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+        if got:
+            signal.raise_signal(got[0])
