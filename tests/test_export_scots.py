@@ -183,6 +183,22 @@ def test_complete_files_renames_only_on_success(tmp_path):
     assert a.read_text() == "1" and sorted(tmp_path.iterdir()) == [a, b]
 
 
+def test_complete_files_removes_the_directories_it_made(tmp_path):
+    """A failed export leaves no directory behind; a finished one keeps them."""
+    a = tmp_path / "x" / "y" / "a.txt"
+    with pytest.raises(RuntimeError), complete_files(a, tmp_path / "x" / "b.txt") as (ta, tb):
+        ta.write_text("half")
+        raise RuntimeError
+    assert sorted(tmp_path.iterdir()) == []
+    (tmp_path / "keep").mkdir()
+    with pytest.raises(RuntimeError), complete_files(tmp_path / "keep" / "z" / "a.txt"):
+        raise RuntimeError
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["keep"]
+    with complete_files(a) as (ta,):
+        ta.write_text("1")
+    assert a.read_text() == "1"
+
+
 class _Stop(BaseException):
     pass
 

@@ -47,7 +47,7 @@ def test_sigterm_during_scots_export_leaves_no_partial_file(tmp_path: Path) -> N
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143, err
     assert "terminated" in err
-    assert sorted(os.listdir(out)) == []  # neither the partial files nor a half export
+    assert not out.exists()  # no partial file, no half export, not the directory it made
 
 
 def test_sigterm_in_process_is_an_exit_143(monkeypatch: pytest.MonkeyPatch, capsys) -> None:

@@ -74,10 +74,11 @@ def _small_lines(a: np.ndarray, top: int, block: int) -> Iterator[bytes]:
 @contextlib.contextmanager
 def complete_files(*paths: Path) -> Iterator[list[Path]]:
     """Temporary names (``.STEM.partial.SUFFIX`` beside each path, the suffix kept for
-    writers that read it) to write to; all renamed onto their paths when the block ends
-    normally (a SIGTERM or SIGINT then waits until the last rename), all removed when it
-    raises: an interrupted export never leaves a half-written file under its name, nor a
-    mix of new and old files.
+    writers that read it) to write to, in their directories (made when missing, removed
+    again when the block fails); all renamed onto their paths when the block ends normally
+    (a SIGTERM or SIGINT then waits until the last rename), all removed when it raises: an
+    interrupted export leaves no half-written file under its name, no mix of new and old
+    files, and no directory it made.
 
     Examples
     --------
@@ -89,14 +90,30 @@ def complete_files(*paths: Path) -> Iterator[list[Path]]:
     ['a.txt', 'b.txt']
     """
     tmp = [p.with_name(f".{p.stem}.partial{p.suffix}") for p in paths]
+    made = _make_parents(paths)
+    ok = False
     try:
         yield tmp
         with _signals_held():  # all renamed or none: a SIGTERM/SIGINT waits for the renames
             for t, p in zip(tmp, paths, strict=True):
                 os.replace(t, p)
+        ok = True
     finally:
         for t in tmp:
             t.unlink(missing_ok=True)
+        for d in [] if ok else reversed(made):  # the directories made here, if empty
+            with contextlib.suppress(OSError):
+                d.rmdir()
+
+
+def _make_parents(paths: tuple[Path, ...]) -> list[Path]:
+    """Create the missing directories above ``paths``; the ones created, outermost first."""
+    made: list[Path] = []
+    for parent in dict.fromkeys(p.parent for p in paths):
+        missing = [d for d in (parent, *parent.parents) if not os.path.lexists(d)]
+        parent.mkdir(parents=True, exist_ok=True)
+        made += [d for d in reversed(missing) if d not in made]
+    return made
 
 
 @contextlib.contextmanager

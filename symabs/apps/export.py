@@ -571,9 +571,7 @@ def write_scots(
         "PRE_PTR": [pre_pointers(no_pre)],
         "PRE": pre,
     }
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    names = {role: out / name for role, name in SCOTS_FILES.items()}
+    names = {role: Path(directory) / name for role, name in SCOTS_FILES.items()}
     with complete_files(*names.values()) as (g, tf, js):
         _write_grid(g, grid)
         done, total = 0, 3 * N * M + T
