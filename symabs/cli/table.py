@@ -31,7 +31,9 @@ __all__ = ["cmd_table", "register"]
 
 
 def cmd_table(args: argparse.Namespace) -> int:
-
+    """``symabs table SPEC --agent i``: build TS_i, then ``--cells`` (Post from the table),
+    ``--dot`` and ``--export``, every output and size checked first (exit 2, nothing
+    written); ``--store DIR`` and ``--format scs-game`` go to their own commands."""
     if args.format == "scs-game":  # the robust game of agent i's task (docs/synthesis.md)
         from .scs_game import table_scs_game
 
@@ -67,7 +69,7 @@ def cmd_table(args: argparse.Namespace) -> int:
         info["post"] = [p.to_json() for p in posts]
     if dot is not None:
         _write_dot(args, tab, dot)
-    if export is not None:
+    if export is not None and fmt is not None:
         _export_table(args, ab, tab, info, export, fmt, neighbours)
     if args.json:
         _print_json(info)
@@ -114,6 +116,7 @@ def _table_outputs(args: argparse.Namespace) -> tuple[Path | None, Path | None, 
         why = "bounds only --dot and the JSON --export" if fmt else "needs --dot or --export"
         raise BadArgument("--limit", args.limit, why)
     dot = check_out_file("--dot", args.dot)
+    export: Path | None
     if fmt == "scs":  # SCOTS's three files go into a directory
         from ..apps.export import SCOTS_FILES
 
