@@ -108,3 +108,12 @@ def test_complete_dot_has_no_truncation_note(tmp_path: Path) -> None:
     assert code == 0, err
     assert "truncated" not in dot.read_text() and "truncated" not in err
     assert len(_dot_edges_of_first(dot.read_text())) == 1936
+
+
+@pytest.mark.skipif(not Path("/proc/self").exists(), reason="needs /proc")
+@pytest.mark.parametrize("flag", ["--dot", "--export"])
+def test_output_file_where_none_can_be_made_is_refused_first(flag: str, no_build: None) -> None:
+    """A file in /proc: os.access says yes to root, the probe says no (before the build)."""
+    code, out, err = cli("table", SECTION6, "--agent", "1", flag, "/proc/symabs-x.json")
+    assert code == 2 and err.startswith(f"symabs table: error: {flag}:"), err
+    assert "cannot be created" in err or "not writable" in err

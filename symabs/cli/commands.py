@@ -18,7 +18,7 @@ from typing import Any
 
 from ..certify.budget import TIME_BUDGET_S
 from ..core.errors import BadArgument, SpecError, UnknownAgent, agents_named
-from .output import budget_factor, check_out_dir
+from .output import budget_factor, check_out_dir, try_writing
 from .output import print_json as _print_json
 from .output import say as _say
 from .output import table as _table
@@ -90,6 +90,7 @@ def check_out_file(flag: str, text: str | None, suffixes: tuple[str, ...] = ()) 
         raise BadArgument(flag, text, f"the directory {str(parent)!r} {problem}")
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise BadArgument(flag, text, "not writable")
+    try_writing(flag, text, parent)  # tried, not only asked: root in /proc is refused too
     return p
 
 

@@ -21,6 +21,7 @@ __all__ = [
     "write_file",
     "budget_factor",
     "check_out_dir",
+    "try_writing",
 ]
 
 
@@ -77,16 +78,17 @@ def check_out_dir(text: str, flag: str = "--out", files: Sequence[str] = ()) -> 
         raise BadArgument(flag, text, f"{where} a symlink to nothing ({os.readlink(above)!r})")
     if not above.is_dir():
         raise BadArgument(flag, text, f"{str(above)!r} is not a directory")
-    _try_writing(flag, text, above, exists=above == out)
+    try_writing(flag, text, above, exists=above == out)
     for name in files:
         if os.path.lexists(out / name) and not (out / name).is_file():
             raise BadArgument(flag, text, f"{str(out / name)!r} exists and is not a file")
     return out
 
 
-def _try_writing(flag: str, text: str, where: Path, *, exists: bool) -> None:
-    """A private file in the directory ``where`` (``exists``: it is the output directory),
-    else a private directory in it, created and removed: refused when that fails."""
+def try_writing(flag: str, text: str, where: Path, *, exists: bool = True) -> None:
+    """A private file in the directory ``where`` (``exists``: the output goes there), else
+    a private directory in it, created and removed at once: a
+    :class:`~symabs.core.errors.BadArgument` naming ``flag`` when that fails."""
     from ..core.errors import BadArgument
 
     if not os.access(where, os.W_OK | os.X_OK):
