@@ -73,7 +73,8 @@ __all__ = [
 
 #: The longest formula text accepted (characters).
 MAX_TEXT = 4000
-#: The deepest nesting of the grammar accepted (parentheses, prefix operators, right chains).
+#: The deepest nesting accepted: open parentheses, prefix operators and pending binary operators
+#: (an n-ary chain of ``&`` or ``|`` is one level), each one level.
 MAX_DEPTH = 100
 #: The most propositions of a DFA (its ``delta`` has ``2**k`` columns).
 MAX_PROPOSITIONS = 20
@@ -112,7 +113,11 @@ _TOKEN = re.compile(r"\s*(?:(<->|->|[!&|()])|([A-Za-z_][A-Za-z0-9_]*)|(\S))")
 
 @dataclass(frozen=True)
 class Node:
-    """A node of a formula's syntax tree: ``op``, its operands ``args``, a proposition's ``name``."""
+    """A node of a formula's syntax tree: ``op``, its operands ``args``, a proposition's ``name``.
+
+    ``&`` and ``|`` are n-ary and flat (``a & b & c`` and ``(a & b) & c`` are one node with
+    three operands, never an ``&`` directly under an ``&``); the parser's depth limit keeps
+    every tree shallow enough for recursion."""
 
     op: Op
     args: tuple[Node, ...] = ()
@@ -127,7 +132,7 @@ class Node:
             return f"!{self.args[0]}"
         if len(self.args) == 1:
             return f"{self.op.value} {self.args[0]}"
-        return f"({self.args[0]} {self.op.value} {self.args[1]})"
+        return "(" + f" {self.op.value} ".join(str(a) for a in self.args) + ")"
 
 
 @dataclass(frozen=True)
@@ -204,7 +209,17 @@ def _propositions(propositions: Collection[str]) -> tuple[str, ...]:
 
 
 class _Parser:
-    """Precedence climbing over the tokens of one formula (see the module's docstring)."""
+    """An operator-precedence (shunting-yard) parser over the tokens of one formula.
+
+    Iterative, so a long chain ``a & a & ... & a`` costs no recursion; chains of ``&`` and
+    of ``|`` become one flat n-ary node.  The depth counted against :data:`MAX_DEPTH` is the
+    nesting of the tree being built: each open parenthesis, each pending prefix operator and
+    each pending binary operator is one level (the operands of one n-ary chain share one).
+    """
+
+    #: (precedence, right associative) of the binary operators; higher binds tighter.
+    _PREC = {"<->": (0, True), "->": (1, True), "|": (2, False), "&": (3, False)}
+    _PREC.update({"U": (4, True), "R": (4, True)})
 
     def __init__(self, text: str, props: tuple[str, ...]) -> None:
         self.text, self.props, self.allowed = text, props, frozenset(props)
@@ -220,90 +235,108 @@ class _Parser:
             kind = "sym" if m.group(1) else "word"
             self.tokens.append((kind, m.group(1) or m.group(2), col))
             pos = m.end()
-        self.i, self.depth = 0, 0
+        self.i = 0
+        # pending operators: [token, column, operand count] ('(' and prefix ones count 0)
+        self.ops: list[list] = []
+        self.operands: list[Node] = []
 
     def fail(self, problem: str) -> None:
         raise SpecError("ltl", self.text, problem)
-
-    def peek(self) -> str | None:
-        return self.tokens[self.i][1] if self.i < len(self.tokens) else None
 
     def where(self) -> str:
         if self.i < len(self.tokens):
             return f"{self.tokens[self.i][1]!r} at column {self.tokens[self.i][2]}"
         return "the end of the formula"
 
-    def enter(self) -> None:
-        self.depth += 1
-        if self.depth > MAX_DEPTH:
+    def push(self, token: str, col: int, count: int = 0) -> None:
+        if len(self.ops) >= MAX_DEPTH:
             self.fail(f"the formula nests too deeply (more than {MAX_DEPTH} levels)")
+        self.ops.append([token, col, count])
+
+    def reduce(self) -> None:
+        """Pop the top pending operator and build its node."""
+        token, _, count = self.ops.pop()
+        if token in _UNARY:
+            self.operands.append(Node(_UNARY[token], (self.operands.pop(),)))
+            return
+        op, args = _BINARY[token], self.operands[-count:]
+        del self.operands[-count:]
+        if op in (Op.AND, Op.OR):  # associative: ``(a & b) & c`` is ``a & b & c``
+            args = [x for a in args for x in (a.args if a.op is op else (a,))]
+        self.operands.append(Node(op, tuple(args)))
+
+    def operand_done(self) -> None:
+        """An operand is complete: the prefix operators before it bind tightest."""
+        while self.ops and self.ops[-1][0] in _UNARY:
+            self.reduce()
 
     def parse(self) -> Node:
         if not self.tokens:
             self.fail("the formula is empty")
-        node = self.right_chain(0)
-        if self.i < len(self.tokens):
-            self.fail(f"expected an operator or the end, found {self.where()}")
-        return node
-
-    _LEVELS: tuple[tuple[str, ...], ...] = (("<->",), ("->",), ("|",), ("&",), ("U", "R"))
-    _RIGHT = (True, True, False, False, True)
-
-    def right_chain(self, level: int) -> Node:
-        """The binary operators of ``_LEVELS[level]`` and tighter."""
-        if level == len(self._LEVELS):
-            return self.unary()
-        self.enter()
-        left = self.right_chain(level + 1)
-        ops = self._LEVELS[level]
-        if self._RIGHT[level]:
-            if self.peek() in ops:
-                op = _BINARY[self.tokens[self.i][1]]
-                self.i += 1
-                left = Node(op, (left, self.right_chain(level)))
-        else:
-            while self.peek() in ops:
-                op = _BINARY[self.tokens[self.i][1]]
-                self.i += 1
-                left = Node(op, (left, self.right_chain(level + 1)))
-        self.depth -= 1
-        return left
-
-    def unary(self) -> Node:
-        token = self.peek()
-        if token in _UNARY:
-            self.enter()
+        expect_operand = True
+        while self.i < len(self.tokens):
+            kind, value, col = self.tokens[self.i]
+            if expect_operand:
+                expect_operand = self.operand(kind, value, col)
+            else:
+                self.operator(value)
+                expect_operand = value != ")"
             self.i += 1
-            node = Node(_UNARY[token], (self.unary(),))
-            self.depth -= 1
-            return node
-        return self.atom()
-
-    def atom(self) -> Node:
-        if self.i >= len(self.tokens):
+        if expect_operand:
             self.fail("the formula ends where an operand is expected")
-        kind, value, col = self.tokens[self.i]
-        self.i += 1
-        if value == "(":
-            node = self.right_chain(0)
-            if self.peek() != ")":
-                self.fail(f"expected ')' to close the '(' at column {col}, found {self.where()}")
-            self.i += 1
-            return node
+        while self.ops:
+            if self.ops[-1][0] == "(":
+                self.fail(
+                    f"expected ')' to close the '(' at column {self.ops[-1][1]}, found "
+                    "the end of the formula"
+                )
+            self.reduce()
+        return self.operands[0]
+
+    def operand(self, kind: str, value: str, col: int) -> bool:
+        """Read one token where an operand is expected; whether one is still expected."""
+        if value in _UNARY or value == "(":
+            self.push(value, col)
+            return True
         if value in ("true", "false"):
-            return Node(Op.TRUE if value == "true" else Op.FALSE)
-        if kind == "word" and value not in RESERVED:
+            self.operands.append(Node(Op.TRUE if value == "true" else Op.FALSE))
+        elif kind == "word" and value not in RESERVED:
             if value not in self.allowed:
                 self.fail(
                     f"unknown proposition {value!r} at column {col}; the propositions are "
                     f"{list(self.props)}" + _hint(value)
                 )
-            return Node(Op.PROP, name=value)
-        self.i -= 1
-        self.fail(
-            f"expected a proposition, true, false, a prefix operator or '(', found {self.where()}"
-        )
-        raise AssertionError  # pragma: no cover
+            self.operands.append(Node(Op.PROP, name=value))
+        else:
+            self.fail(
+                "expected a proposition, true, false, a prefix operator or '(', found "
+                + self.where()
+            )
+        self.operand_done()
+        return False
+
+    def operator(self, value: str) -> None:
+        """Read a binary operator or ')' after a complete operand."""
+        if value == ")":
+            while self.ops and self.ops[-1][0] != "(":
+                self.reduce()
+            if not self.ops:
+                self.fail(f"expected an operator or the end, found {self.where()}")
+            self.ops.pop()
+            self.operand_done()
+            return
+        if value not in self._PREC:
+            self.fail(f"expected an operator or the end, found {self.where()}")
+        prec, right = self._PREC[value]
+        while self.ops and self.ops[-1][0] in self._PREC:
+            top = self._PREC[self.ops[-1][0]][0]
+            if top < prec or (top == prec and right):
+                break
+            if self.ops[-1][0] == value and not right:  # one more operand of the chain
+                self.ops[-1][2] += 1
+                return
+            self.reduce()
+        self.push(value, self.tokens[self.i][2], 2)
 
 
 def _hint(word: str) -> str:
@@ -461,7 +494,7 @@ def _nnf(node: Node, positive: bool, table: NNF, bit: dict[str, int]) -> int:
 
     if op in (Op.AND, Op.OR):
         kind = Kind.AND if (op is Op.AND) == positive else Kind.OR
-        return table.junction(kind, [sub(0), sub(1)])
+        return table.junction(kind, [sub(i) for i in range(len(args))])
     if op is Op.IMPLIES:  # a -> b = !a | b
         kind = Kind.OR if positive else Kind.AND
         return table.junction(kind, [sub(0, not positive), sub(1)])
