@@ -89,15 +89,19 @@ def test_a_larger_envelope_wins_less():
 
 @pytest.mark.parametrize("target, avoid", [([[30]], [[20]]), ([[60], [61]], [[45], [46], [47]])])
 def test_ltl_reach_avoid_equals_the_hand_automaton(target, avoid):
-    """``ltl = "F t & G !a"`` (the LTLf translator of symabs.spec.temporal_logic) and
-    ``reach_avoid`` (the hand-built automaton) give the same winning configurations from the
-    initial automaton state (cell lists: inside and meeting are the same cells)."""
+    """``ltl = "!a U t"`` (the LTLf translator of symabs.spec.temporal_logic, a co-safe
+    formula: reach) and ``reach_avoid`` (the hand-built automaton) give the same winning
+    configurations from the initial automaton state (cell lists: inside and meeting are the
+    same cells); ``F t & G !a`` (neither co-safe nor safety: co-Buchi, a never met, also
+    after t) wins from a subset of them.
+    """
     from symabs.spec.tasks import parse_tasks
 
     spec, _ = load_plan_spec(EX / "synthesis_1d_safe.toml")
     D = design(spec)
     wins = []
-    for obj in ({"ltl": "F t & G !a"}, {"reach_avoid": {"reach": "t", "avoid": ["a"]}}):
+    objectives = ({"ltl": "!a U t"}, {"reach_avoid": {"reach": "t", "avoid": ["a"]}})
+    for obj in (*objectives, {"ltl": "F t & G !a"}):
         raw = {"regions": {"t": target, "a": avoid}, "1": obj}
         tasks = parse_tasks(raw, list(spec.agents), 1, spec.system.workspace)
         game = robust_game(D, tasks, "1")
@@ -107,3 +111,4 @@ def test_ltl_reach_avoid_equals_the_hand_automaton(target, avoid):
         )
         wins.append(sol.win[aut.initial])
     assert wins[0].any() and np.array_equal(wins[0], wins[1])
+    assert wins[2].any() and not (wins[2] & ~wins[1]).any()

@@ -114,7 +114,7 @@ class ObjectiveKind(StrEnum):
     REACH_AVOID = "reach_avoid"  # inside the target before meeting an avoided region
     REACH_AND_STAY = "reach_and_stay"  # eventually always inside (waypoints first)
     PATROL = "patrol"  # every region visited infinitely often (Buchi)
-    LTL = "ltl"  # a formula of LTL over finite traces (a co-safe task)
+    LTL = "ltl"  # an LTLf formula, scored by its language class (synthesis.objectives)
 
 
 class SynthesisMode(StrEnum):

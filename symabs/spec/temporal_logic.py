@@ -59,6 +59,7 @@ from ..core.errors import ResourceRefusal, SpecError
 from .automata import MAX_STATES, NNF, Kind, build, minimize
 
 __all__ = [
+    "Language",
     "Op",
     "Node",
     "Formula",
@@ -80,6 +81,28 @@ MAX_DEPTH = 100
 MAX_PROPOSITIONS = 20
 #: The most distinct propositions a formula may use (the translator enumerates their letters).
 MAX_USED_PROPOSITIONS = 12
+
+
+class Language(Enum):
+    """The class of a DFA's language of non-empty traces (:attr:`DFA.language`).
+
+    It decides what an infinite closed-loop run must do to meet an LTLf task (each finite
+    prefix of the run is a trace; the initial configuration is its first letter):
+
+    * ``CO_SAFE`` (extension closed: once a prefix satisfies the formula, every extension
+      does): some prefix satisfies it -- reach an accepting state;
+    * ``SAFETY`` (prefix closed: once a prefix fails, every extension fails -- a rejecting
+      trap): every prefix satisfies it -- stay in accepting states forever;
+    * ``BOTH`` (e.g. ``true``, ``false``, ``a``): both readings agree;
+    * ``NEITHER`` (e.g. ``F goal & G !wall``, ``G(req -> F grant)``): every prefix from some
+      step on satisfies it (co-Buchi on the accepting states).  This limit reading is the
+      one of the other two classes too, where it coincides with theirs.
+    """
+
+    CO_SAFE = "co-safe"
+    SAFETY = "safety"
+    BOTH = "co-safe and safety"
+    NEITHER = "neither co-safe nor safety"
 
 
 class Op(Enum):
@@ -469,6 +492,48 @@ class DFA:
         for true_props in trace:
             q = int(self.delta[q, self.letter(true_props)])
         return q in self.accepting
+
+    def __repr__(self) -> str:
+        props = list(self.propositions)
+        shown = repr(props) if len(repr(props)) <= 60 else repr(props[:4])[:-1] + ", ...]"
+        acc = sorted(self.accepting)
+        acc_text = repr(acc) if len(acc) <= 8 else repr(acc[:8])[:-1] + ", ...]"
+        return (
+            f"DFA(propositions={shown}, n_states={self.n_states}, initial={self.initial}, "
+            f"accepting={acc_text} ({len(acc)}), delta=<{self.delta.dtype} "
+            f"{self.delta.shape[0]}x{self.delta.shape[1]}>)"
+        )
+
+    @property
+    def language(self) -> Language:
+        """Whether the language is co-safe, a safety language, both or neither (:class:`Language`).
+
+        Decided on the states reachable by non-empty traces (the initial state rejects the
+        empty trace, which is no LTLf trace): co-safe iff no such accepting state has a
+        rejecting successor; safety iff no such rejecting state has an accepting successor.
+
+        Examples
+        --------
+        >>> [to_dfa(parse_ltl(t, ["a"])).language.name for t in ("F a", "G a", "a", "F G a")]
+        ['CO_SAFE', 'SAFETY', 'BOTH', 'NEITHER']
+        """
+        seen = np.zeros(self.n_states, dtype=bool)
+        frontier = np.unique(self.delta[self.initial])
+        seen[frontier] = True
+        while frontier.size:
+            nxt = np.unique(self.delta[frontier])
+            frontier = nxt[~seen[nxt]]
+            seen[frontier] = True
+        acc = np.zeros(self.n_states, dtype=bool)
+        acc[list(self.accepting)] = True
+        succ_acc = acc[self.delta]  # (n_states, letters): is the successor accepting
+        co_safe = not (seen & acc & ~succ_acc.all(axis=1)).any()
+        safety = not (seen & ~acc & succ_acc.any(axis=1)).any()
+        if co_safe and safety:
+            return Language.BOTH
+        if co_safe:
+            return Language.CO_SAFE
+        return Language.SAFETY if safety else Language.NEITHER
 
     @property
     def trap(self) -> int | None:

@@ -10,8 +10,15 @@ deterministic :class:`TaskAutomaton` over propositions on the agent's m-cell con
 * ``safe``: always inside: SAFE;
 * ``reach_avoid``: inside the target before any cell meeting an avoided region: REACH;
 * ``patrol``: each region visited infinitely often, a round counter: BUCHI;
-* ``ltl``: the DFA of an LTLf formula (:mod:`symabs.spec.temporal_logic`): REACH of an
-  accepting state (a co-safe task).
+* ``ltl``: the DFA of an LTLf formula (:mod:`symabs.spec.temporal_logic`), read on the
+  finite prefixes of the infinite run, by the class of its language
+  (:attr:`symabs.spec.temporal_logic.DFA.language`): co-safe (extension closed) -> REACH
+  (some prefix satisfies it); safety (prefix closed, a rejecting trap) -> SAFE (every
+  prefix does); neither -> CO_BUCHI (every prefix from some step on does: ``F goal & G
+  !wall`` is "reach goal and never meet wall", ``X G a`` is "a from the second
+  configuration on").  The co-Buchi reading is the one of all three classes (on the other
+  two it coincides with theirs), so no formula is scored by a weaker condition than it
+  states: ``G band`` is never "won" by an initial cell in band.
 
 The automaton reads the label of every configuration of the run, the initial one included:
 in the product state ``(l, q)`` the automaton has read the labels *before* ``l``; its state
@@ -47,6 +54,7 @@ __all__ = [
     "Proposition",
     "TaskAutomaton",
     "compile_objective",
+    "ltl_acceptance",
 ]
 
 
@@ -192,5 +200,24 @@ def _ltl(obj: Objective, names: Mapping[str, Region | Distance]) -> TaskAutomato
         delta,
         int(dfa.initial),
         frozenset(int(q) for q in dfa.accepting),
-        Acceptance.REACH,
+        ltl_acceptance(dfa.language),
     )
+
+
+def ltl_acceptance(language) -> Acceptance:
+    """The acceptance of an ``ltl`` task by the class of its DFA's language (module docstring).
+
+    Examples
+    --------
+    >>> from symabs.spec.temporal_logic import Language
+    >>> [ltl_acceptance(c).value for c in Language]
+    ['reach', 'safe', 'reach', 'co-buchi']
+    """
+    from ..spec.temporal_logic import Language
+
+    return {
+        Language.CO_SAFE: Acceptance.REACH,
+        Language.BOTH: Acceptance.REACH,
+        Language.SAFETY: Acceptance.SAFE,
+        Language.NEITHER: Acceptance.CO_BUCHI,
+    }[language]
