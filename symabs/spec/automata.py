@@ -39,6 +39,7 @@ Examples
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from enum import IntEnum
 
@@ -159,10 +160,20 @@ def _reduce(cubes: set[Cube]) -> DNF:
 
 
 def _or(x: DNF, y: DNF) -> DNF:
+    if not x or x == y:  # both reduced: nothing to absorb
+        return y
+    if not y:
+        return x
     return _reduce(set(x) | set(y))
 
 
 def _and(x: DNF, y: DNF) -> DNF:
+    if not x or not y:
+        return BOTTOM
+    if x == TOP:
+        return y
+    if y == TOP:
+        return x
     return _reduce({_cube(cx | cy) for cx in x for cy in y})
 
 
@@ -172,10 +183,37 @@ class _Progression:
     def __init__(self, table: NNF) -> None:
         self.table = table
         self._memo: dict[tuple[int, int], DNF] = {}
+        self._mentions: dict[int, int] = {}
+        self._state_mentions: dict[DNF, int] = {}
+
+    def mentions(self, n: int) -> int:
+        """The bitmask of the propositions that occur in node ``n`` (memoized)."""
+        found = self._mentions.get(n)
+        if found is None:
+            kind, args = self.table.nodes[n]
+            if kind is Kind.LITERAL:
+                found = 1 << args[0]
+            else:
+                found = 0
+                for c in args:
+                    found |= self.mentions(c)
+            self._mentions[n] = found
+        return found
+
+    def state_mentions(self, s: DNF) -> int:
+        """The propositions a state's obligations mention: the only bits its successor reads."""
+        found = self._state_mentions.get(s)
+        if found is None:
+            found = 0
+            for cube in s:
+                for leaf in cube:
+                    found |= self.mentions(leaf >> 1)
+            self._state_mentions[s] = found
+        return found
 
     def node(self, n: int, letter: int) -> DNF:
         """The obligations on the rest of the trace for node ``n`` to hold here, at ``letter``."""
-        key = (n, letter)
+        key = (n, letter & self.mentions(n))  # the other bits do not matter
         found = self._memo.get(key)
         if found is None:
             found = self._memo[key] = self._step(n, letter)
@@ -230,25 +268,37 @@ def _accepting(s: DNF) -> bool:
 
 
 def build(
-    table: NNF, root: int, n_props: int, *, max_states: int = MAX_STATES
+    table: NNF,
+    root: int,
+    n_props: int,
+    *,
+    max_states: int = MAX_STATES,
+    max_seconds: float | None = None,
 ) -> tuple[np.ndarray, frozenset[int], int]:
     """The reachable DFA of node ``root`` over letters ``0 .. 2**n_props - 1``.
 
     The initial state is ``X root`` (LTLf is evaluated on non-empty traces, so the empty trace
-    is rejected).  Returns ``(delta, accepting, initial)`` with ``delta[q, letter]``; raises
-    :class:`~symabs.core.errors.ResourceRefusal` past ``max_states`` states.
+    is rejected).  A state's successors are computed once per letter of the propositions its
+    obligations mention (the other bits cannot change them) and spread over the row.  Returns
+    ``(delta, accepting, initial)`` with ``delta[q, letter]``; raises
+    :class:`~symabs.core.errors.ResourceRefusal` past ``max_states`` states or, with the
+    estimate of the whole exploration, past ``max_seconds``.
     """
     prog = _Progression(table)
     n_letters = 1 << n_props
+    letters = np.arange(n_letters)
     start: DNF = frozenset({frozenset({2 * root + 1})})
     index: dict[DNF, int] = {start: 0}
     states: list[DNF] = [start]
-    rows: list[list[int]] = []
+    rows: list[np.ndarray] = []
+    t0 = time.perf_counter()
     while len(rows) < len(states):
         s = states[len(rows)]
-        row = []
-        for letter in range(n_letters):
-            t = prog.state(s, letter)
+        used = prog.state_mentions(s)
+        values = np.zeros(n_letters, dtype=np.int32)
+        sub = 0
+        while True:  # every submask of ``used``, in increasing order from 0
+            t = prog.state(s, sub)
             q = index.get(t)
             if q is None:
                 if len(states) >= max_states:
@@ -261,11 +311,28 @@ def build(
                     )
                 q = index[t] = len(states)
                 states.append(t)
-            row.append(q)
-        rows.append(row)
+            values[sub] = q
+            sub = (sub - used) & used
+            if sub == 0:
+                break
+        rows.append(values[letters & used])
+        if max_seconds is not None and len(rows) % 64 == 0:
+            _check_time(t0, max_seconds, len(rows), len(states))
     delta = np.array(rows, dtype=np.int32).reshape(len(states), n_letters)
     accepting = frozenset(q for q, s in enumerate(states) if _accepting(s))
     return delta, accepting, 0
+
+
+def _check_time(t0: float, max_seconds: float, done: int, found: int) -> None:
+    """Refuse once the exploration has used its budget; the estimate scales the time spent
+    by the states found over the states expanded (a lower bound: more may be found)."""
+    spent = time.perf_counter() - t0
+    if spent > max_seconds:
+        raise ResourceRefusal.time(
+            f"the automaton of this formula (at least {found:,} states, {done:,} expanded)",
+            spent * found / done,
+            max_seconds,
+        )
 
 
 def minimize(

@@ -48,6 +48,7 @@ ltl | unknown proposition 'wall' at column 13; the propositions are ['goal']
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
@@ -68,6 +69,7 @@ __all__ = [
     "to_dfa",
     "MAX_TEXT",
     "MAX_DEPTH",
+    "MAX_SECONDS",
     "MAX_PROPOSITIONS",
     "MAX_USED_PROPOSITIONS",
 ]
@@ -77,6 +79,8 @@ MAX_TEXT = 4000
 #: The deepest nesting accepted: open parentheses, prefix operators and pending binary operators
 #: (an n-ary chain of ``&`` or ``|`` is one level), each one level.
 MAX_DEPTH = 100
+#: The default time budget of one translation (seconds; ``to_dfa(max_seconds=None)``: none).
+MAX_SECONDS = 60.0
 #: The most propositions of a DFA (its ``delta`` has ``2**k`` columns).
 MAX_PROPOSITIONS = 20
 #: The most distinct propositions a formula may use (the translator enumerates their letters).
@@ -494,10 +498,9 @@ class DFA:
         return q in self.accepting
 
     def __repr__(self) -> str:
-        props = list(self.propositions)
-        shown = repr(props) if len(repr(props)) <= 60 else repr(props[:4])[:-1] + ", ...]"
+        shown = _clip(list(self.propositions), 70)
         acc = sorted(self.accepting)
-        acc_text = repr(acc) if len(acc) <= 8 else repr(acc[:8])[:-1] + ", ...]"
+        acc_text = _clip(acc, 30)
         return (
             f"DFA(propositions={shown}, n_states={self.n_states}, initial={self.initial}, "
             f"accepting={acc_text} ({len(acc)}), delta=<{self.delta.dtype} "
@@ -544,6 +547,16 @@ class DFA:
         return None
 
 
+def _clip(items: list, width: int) -> str:
+    """``repr(items)``, or its first items and how many there are, in at most ``width``."""
+    text = repr(items)
+    k = len(items)
+    while len(text) > width and k > 0:
+        k -= 1
+        text = repr(items[:k])[:-1] + (", " if k else "") + f"... {len(items)} in all]"
+    return text
+
+
 def _nnf(node: Node, positive: bool, table: NNF, bit: dict[str, int]) -> int:
     """The negation normal form of ``node`` (negated when not ``positive``) in ``table``."""
     op, args = node.op, node.args
@@ -581,19 +594,50 @@ def _nnf(node: Node, positive: bool, table: NNF, bit: dict[str, int]) -> int:
     return table.binary(kind, sub(0), sub(1))
 
 
-def to_dfa(formula: Formula, *, max_states: int = MAX_STATES) -> DFA:
+def _check_budgets(max_states: object, max_seconds: object) -> None:
+    """``max_states`` a positive int, ``max_seconds`` None or a positive finite number."""
+    if isinstance(max_states, bool) or not isinstance(max_states, int) or max_states < 1:
+        raise SpecError("max_states", max_states, "the state bound is a positive integer")
+    if max_seconds is None:
+        return
+    if (
+        not isinstance(max_seconds, int | float)
+        or isinstance(max_seconds, bool)
+        or not math.isfinite(max_seconds)
+        or max_seconds <= 0
+    ):
+        raise SpecError(
+            "max_seconds", max_seconds, "the time budget is a positive finite number of seconds"
+        )
+
+
+def to_dfa(
+    formula: Formula, *, max_states: int = MAX_STATES, max_seconds: float | None = MAX_SECONDS
+) -> DFA:
     """The minimal complete DFA of the finite traces that satisfy ``formula`` (LTLf).
 
     The construction progresses the formula through the letters of the propositions it uses
     (:mod:`symabs.spec.automata`), minimizes, and spreads the columns over every proposition
     of ``formula.propositions`` (the others do not change a transition).
 
+    Parameters
+    ----------
+    formula : Formula
+    max_states : int, optional
+        The most states explored before minimization (a positive integer).
+    max_seconds : float or None, optional
+        The time budget of the exploration (None: no budget).
+
     Raises
     ------
     ResourceRefusal
         If the automaton has more than ``max_states`` states before minimization, the
-        formula uses more than ``MAX_USED_PROPOSITIONS`` propositions, or the table would
-        exceed 1 GiB.
+        exploration exceeds ``max_seconds`` (with an estimate of the whole), the formula
+        uses more than ``MAX_USED_PROPOSITIONS`` propositions, or the table would exceed
+        1 GiB.
+    SpecError
+        If ``max_states`` is not a positive integer or ``max_seconds`` not a positive
+        finite number.
 
     Examples
     --------
@@ -601,6 +645,7 @@ def to_dfa(formula: Formula, *, max_states: int = MAX_STATES) -> DFA:
     >>> d.delta.tolist(), sorted(d.accepting), d.trap
     ([[1, 0, 2, 2], [1, 1, 1, 1], [2, 2, 2, 2]], [2], 1)
     """
+    _check_budgets(max_states, max_seconds)
     props = formula.propositions
     used = [p for p in props if p in formula.used]
     if len(used) > MAX_USED_PROPOSITIONS:
@@ -613,7 +658,9 @@ def to_dfa(formula: Formula, *, max_states: int = MAX_STATES) -> DFA:
         )
     table = NNF()
     root = _nnf(formula.node, True, table, {p: k for k, p in enumerate(used)})
-    delta, accepting, initial = build(table, root, len(used), max_states=max_states)
+    delta, accepting, initial = build(
+        table, root, len(used), max_states=max_states, max_seconds=max_seconds
+    )
     delta, accepting, initial = minimize(delta, accepting, initial)
     need = delta.shape[0] * (4 << len(props))
     if need > 1 << 30:
