@@ -969,50 +969,28 @@ def _line_axes(ax, result, styles, ids, pos) -> None:
 # This block is owned by the synthesis work; the figures above are not touched by it.
 
 
-def winning_figure(result, grid, path: str | Path) -> Path:
-    """``winning.png`` of :func:`symabs.synthesis.synthesize.synthesize`: one panel per
-    agent.  Robust agents, n = 2: the own cells coloured by the fraction of the other
-    members' configurations from which they win (initial automaton state); n = 1: the win
-    over (own cell, first member's cell); n = 3: the fraction projected on the first two
-    axes.  Cooperative agents: the planned cells over the grid.  Written to a temporary
+def winning_figure(result, grid, path: str | Path, *, tasks=None, initial=None) -> Path:
+    """``winning.png`` of :func:`symabs.synthesis.synthesize.synthesize`: one panel per agent,
+    in workspace units (``x_k (spec units)``).
+
+    Robust agents (initial automaton state): n = 2, the own cells coloured by the fraction
+    of the other members' configurations from which they win; n = 3, that fraction averaged
+    over the third axis; n = 1 with members, the win over (own position, first member's
+    position), averaged over the other members; n = 1 alone, the win along the line.  Every
+    panel has its colour bar (0 to 1) and says so when nothing wins.  Cooperative agents: the
+    planned cells.  With ``tasks`` (:class:`symabs.spec.tasks.Tasks`), the agent's target,
+    waypoint and avoided regions and the shared obstacles are outlined; with ``initial``
+    (agent id -> position), the initial configuration is marked.  Written to a temporary
     name, then renamed."""
     import os
 
     agents = list(result.agents)
-    fig, axes = new_figure(ncols=max(1, len(agents)), figsize=(4.2 * max(1, len(agents)), 4.0))
-    axes = np.atleast_1d(axes)
-    counts, n = tuple(grid.counts), grid.dimension
-    N = int(np.prod(counts))
-    for ax, a in zip(axes, agents, strict=False):
-        s, c = result.agents[a], result.controllers.get(a)
+    fig, axes = new_figure(ncols=max(1, len(agents)), figsize=(4.6 * max(1, len(agents)), 4.0))
+    for ax, a in zip(np.atleast_1d(axes), agents, strict=False):
+        s = result.agents[a]
         ax.set_title(f"agent {a}: {s.objective}, {s.mode}, {s.status.value}", fontsize=9)
-        if c is not None and c.rank is not None:
-            q0 = int(c.header["automaton"]["initial"])
-            win = c.rank[q0] >= 0
-            rest = max(1, win.size // N)
-            if n == 1 and rest > 1:
-                members = np.prod([counts[0]] * (len(c.header["order"]) - 2), dtype=np.int64)
-                img = win.reshape(N, counts[0], members).mean(axis=2)
-                ax.imshow(img.T, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
-                ax.set_xlabel(f"cell of agent {a}")
-                ax.set_ylabel(f"cell of agent {c.header['order'][1]}")
-                continue
-            frac = win.reshape(N, rest).mean(axis=1).reshape(counts)
-            if n == 1:
-                frac = frac[:, None]
-            elif n == 3:
-                frac = frac.mean(axis=2)
-            im = ax.imshow(frac.T, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
-            fig.colorbar(im, ax=ax, fraction=0.046, label="fraction winning")
-        elif s.plan and s.plan.get("cells"):
-            cells = np.array(s.plan["cells"])
-            x = cells[:, 0]
-            y = cells[:, 1] if n >= 2 else np.arange(len(cells))
-            ax.plot(x, y, "o-", ms=3)
-            ax.set_xlim(-0.5, counts[0] - 0.5)
-            ax.set_ylim(-0.5, (counts[1] if n >= 2 else len(cells)) - 0.5)
-            ax.set_ylabel("cell axis 2" if n >= 2 else "step")
-        ax.set_xlabel(ax.get_xlabel() or "cell axis 1")
+        _winning_panel(fig, ax, result, grid, a, initial or {})
+        _winning_regions(ax, grid, tasks, a)
     fig.tight_layout()
     out = Path(path)
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp.png")
@@ -1021,4 +999,180 @@ def winning_figure(result, grid, path: str | Path) -> Path:
     return out
 
 
-__all__ += ["winning_figure"]
+def _winning_panel(fig, ax, result, grid, a: str, initial) -> None:
+    """One agent's panel: the winning fraction (robust) or the planned cells (cooperative)."""
+    s, c = result.agents[a], result.controllers.get(a)
+    lo, hi = [float(v) for v in grid.lo], [float(v) for v in grid.hi]
+    counts, n = tuple(grid.counts), grid.dimension
+    order = list(c.header["order"]) if c is not None else [a]
+    if c is None or c.rank is None:
+        cells = np.array(s.plan["cells"]) if s.plan and s.plan.get("cells") else None
+        if cells is not None and len(cells):
+            h = [(b - x) / k for x, b, k in zip(lo, hi, counts, strict=True)]
+            pos = lo[0] + (cells[:, 0] + 0.5) * h[0]
+            y = lo[1] + (cells[:, 1] + 0.5) * h[1] if n >= 2 else np.arange(len(cells))
+            ax.plot(pos, y, "o-", ms=3, color="tab:blue", label="planned cells")
+        ax.set_ylabel(space_label(1) if n >= 2 else "step")
+        ax.set_xlim(lo[0], hi[0])
+        if n >= 2:
+            ax.set_ylim(lo[1], hi[1])
+        ax.set_xlabel(space_label(0))
+        _mark_initial(ax, initial, order, n, two_agents=False)
+        return
+    win = c.rank[int(c.header["automaton"]["initial"])] >= 0
+    N = int(np.prod(counts))
+    rest = max(1, win.size // N)
+    pair = n == 1 and rest > 1
+    if pair:  # (own position, first member's position), the other members averaged
+        img = win.reshape(N, counts[0], rest // counts[0]).mean(axis=2)
+        extent = (lo[0], hi[0], lo[0], hi[0])
+        ax.set_ylabel(f"agent {order[1]}: {space_label(0)}")
+    else:
+        img = win.reshape(N, rest).mean(axis=1).reshape(counts)
+        img = img[:, None] if n == 1 else (img.mean(axis=2) if n == 3 else img)
+        extent = (lo[0], hi[0], 0.0, 1.0) if n == 1 else (lo[0], hi[0], lo[1], hi[1])
+        ax.set_ylabel(space_label(1) if n >= 2 else "")
+        if n == 1:
+            ax.set_yticks([])
+    im = ax.imshow(
+        img.T, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis", extent=extent
+    )
+    alone = rest == 1 or (pair and rest == counts[0])
+    label = "winning (1) or not (0)" if alone else "fraction of the other members' cells winning"
+    fig.colorbar(im, ax=ax, fraction=0.046, label=label)
+    if not win.any():
+        ax.text(
+            0.5,
+            0.5,
+            "no winning configuration",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            color="white",
+            fontsize=10,
+            fontweight="bold",
+        )
+    ax.set_xlabel(f"agent {a}: {space_label(0)}" if pair else space_label(0))
+    _mark_initial(ax, initial, order, n, two_agents=pair)
+
+
+def _mark_initial(ax, initial, order: list, n: int, *, two_agents: bool) -> None:
+    """The initial configuration: own position (and the first member's, 1-D pair panel)."""
+    own = initial.get(order[0])
+    if own is None:
+        return
+    if two_agents and len(order) > 1 and order[1] in initial:
+        xy = (float(own[0]), float(initial[order[1]][0]))
+    elif n >= 2:
+        xy = (float(own[0]), float(own[1]))
+    else:
+        xy = (float(own[0]), 0.5)
+    ax.plot(*xy, marker="*", ms=13, color="red", mec="white", ls="none", label="initial", zorder=5)
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.7)
+
+
+_LTL_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:olive", "tab:cyan")
+
+
+def _winning_regions(ax, grid, tasks, a: str) -> None:
+    """Outline the agent's objective regions and the shared obstacles (cells they cover)."""
+    if tasks is None or a not in tasks.agents:
+        return
+    task = tasks.agents[a]
+    obj = task.objective
+    groups = [("target", "magenta", "inside", obj.targets if obj else ())]
+    groups.append(("waypoint", "gold", "inside", obj.waypoints if obj else ()))
+    groups.append(("avoid", "red", "meets", (obj.avoid if obj else ()) + tuple(task.obstacles)))
+    groups.append(("obstacle", "black", "meets", tuple(tasks.obstacles)))
+    if obj is not None and obj.ltl:  # the regions the formula names
+        import re
+
+        words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", obj.ltl))
+        for j, (name, r) in enumerate(sorted(tasks.regions.items())):
+            if name in words:
+                color = _LTL_COLORS[j % len(_LTL_COLORS)]
+                groups.append((f"ltl: {name}", color, "inside", (r,)))
+    lo, hi, counts = [float(v) for v in grid.lo], [float(v) for v in grid.hi], grid.counts
+    for name, color, mode, regions in groups:
+        for k, r in enumerate(regions):
+            mask = np.asarray(r.mask(grid, mode)).reshape(tuple(counts))
+            if not mask.any():
+                continue
+            label = name if k == 0 else None
+            if grid.dimension == 1:
+                h = (hi[0] - lo[0]) / counts[0]
+                for run in _runs(mask):
+                    ax.axvline(lo[0] + run[0] * h, color=color, lw=1.5, ls="--", label=label)
+                    ax.axvline(lo[0] + run[1] * h, color=color, lw=1.5, ls="--")
+                    label = None
+            else:
+                m2 = mask if grid.dimension == 2 else mask.any(axis=2)
+                ax.contour(
+                    m2.T.astype(float),
+                    levels=[0.5],
+                    colors=[color],
+                    linewidths=1.5,
+                    extent=(lo[0], hi[0], lo[1], hi[1]),
+                    origin="lower",
+                )
+                ax.plot([], [], color=color, label=label)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.7)
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The maximal runs ``[i, j)`` of True in a 1-D mask."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def closed_loop_figure(loop, grid, path: str | Path, *, initial=None) -> Path:
+    """``closed_loop.png`` (``synthesize --figures all``): the simulated run of the closed
+    loop (:class:`symabs.apps.synthesis_loop.SimulationResult`, a simulation, not a proof),
+    the centre of each agent's chosen cell per step, in workspace units: position against
+    step in 1-D, the path in the first two axes otherwise; ``initial`` marked with a star."""
+    import os
+
+    fig, axes = new_figure(figsize=(6.4, 4.2))
+    ax = np.atleast_1d(axes)[0]
+    lo, hi = [float(v) for v in grid.lo], [float(v) for v in grid.hi]
+    h = [(b - x) / k for x, b, k in zip(lo, hi, grid.counts, strict=True)]
+    ids = sorted({a for st in loop.steps for a in st.get("chosen", {})}, key=str)
+    for k, a in enumerate(ids):
+        cells = np.array([st["chosen"][a] for st in loop.steps if a in st.get("chosen", {})])
+        pos = np.asarray(lo) + (cells + 0.5) * np.asarray(h)
+        start = (initial or {}).get(a)
+        if grid.dimension == 1:
+            ax.plot(
+                np.arange(1, len(pos) + 1), pos[:, 0], "o-", ms=2, color=f"C{k}", label=f"agent {a}"
+            )
+            if start is not None:
+                ax.plot(0, float(start[0]), "*", ms=11, color=f"C{k}", mec="black")
+        else:
+            ax.plot(pos[:, 0], pos[:, 1], "o-", ms=2, color=f"C{k}", label=f"agent {a}")
+            if start is not None:
+                ax.plot(float(start[0]), float(start[1]), "*", ms=11, color=f"C{k}", mec="black")
+    if grid.dimension == 1:
+        ax.set_xlabel("step")
+        ax.set_ylabel(space_label(0))
+        ax.set_ylim(lo[0], hi[0])
+    else:
+        ax.set_xlabel(space_label(0))
+        ax.set_ylabel(space_label(1))
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+    ax.set_title(
+        f"closed loop (one simulated run): {loop.status.value}, {loop.violations} violations",
+        fontsize=9,
+    )
+    if ids:
+        ax.legend(loc="best", fontsize=7)
+    fig.tight_layout()
+    out = Path(path)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    os.replace(tmp, out)
+    return out
+
+
+__all__ += ["winning_figure", "closed_loop_figure"]

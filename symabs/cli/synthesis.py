@@ -78,11 +78,17 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
         loop = simulate(cert, tasks, res.header, res.controllers, progress=say)
         _write(out / "closed_loop.json", json_text(loop.to_json()) + "\n")
         wrote.append("closed_loop.json")
-    if not args.no_plot:
-        from ..plot import winning_figure
+    figures = "none" if args.no_plot else args.figures
+    if figures != "none":
+        from .. import plot
 
-        winning_figure(res, cert.design.grid, out / "winning.png")
+        initial = spec.scenario.initial if spec.scenario is not None else None
+        grid = cert.design.grid
+        plot.winning_figure(res, grid, out / "winning.png", tasks=tasks, initial=initial)
         wrote.append("winning.png")
+        if figures == "all" and loop is not None:
+            plot.closed_loop_figure(loop, grid, out / "closed_loop.png", initial=initial)
+            wrote.append("closed_loop.png")
     summary = {
         "status": js["status"],
         "exit_code": res.exit_code,
@@ -179,7 +185,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--horizon", type=int, help="steps of cooperative plans (default: the scenario's)"
     )
     q.add_argument("--json", action="store_true")
-    q.add_argument("--no-plot", action="store_true")
+    q.add_argument(
+        "--figures",
+        choices=("none", "png", "all"),
+        default="png",
+        help="none; png: winning.png (the default); all: also closed_loop.png (the simulated run)",
+    )
+    q.add_argument("--no-plot", action="store_true", help="the same as --figures none")
     q.add_argument("--no-simulate", action="store_true", help="no closed_loop.json")
     q.add_argument("--no-falsify", action="store_true")
     q.set_defaults(func=cmd_synthesize)
