@@ -12,8 +12,12 @@ test's comments, not by the library."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from symabs.spec.tasks import Objective, ObjectiveKind, Region
 from symabs.spec.temporal_logic import Language, parse_ltl, to_dfa
@@ -109,3 +113,49 @@ def test_next_always_is_co_buchi():
     # 3 -> 2 -> 1 ..; a = {1}: no run stays in one cell (the old scoring won from 0 and 2).
     assert winning_cells("X G a", 4, {"a": {1, 2}}) == {0, 1, 2, 3}
     assert winning_cells("X G a", 4, {"a": {1}}) == set()
+
+
+# -- the classification against a brute-force oracle over words ----------------------------
+_ATOMS = st.sampled_from(["a", "b", "true", "false", "!a"])
+
+
+def _formulas():
+    return st.recursive(
+        _ATOMS,
+        lambda sub: st.one_of(
+            st.builds(lambda op, f: f"{op}({f})", st.sampled_from(["F", "G", "X", "N", "!"]), sub),
+            st.builds(
+                lambda op, f, g: f"({f}) {op} ({g})",
+                st.sampled_from(["&", "|", "U", "R", "->"]),
+                sub,
+                sub,
+            ),
+        ),
+        max_leaves=4,
+    )
+
+
+@settings(max_examples=150, deadline=None)
+@given(_formulas())
+def test_the_classes_against_words(text):
+    """Co-safe: every one-letter extension of an accepted word is accepted; safety: every
+    one-letter extension of a rejected non-empty word is rejected.  Words up to the number
+    of states reach every reachable state, so checking them decides the class."""
+    d = to_dfa(parse_ltl(text, ["a", "b"]))
+    assume(d.n_states <= 5)
+    letters = [set(), {"a"}, {"b"}, {"a", "b"}]
+    co_safe = safety = True
+    for n in range(1, d.n_states + 1):
+        for word in itertools.product(letters, repeat=n):
+            here = d.accepts(list(word))
+            for x in letters:
+                there = d.accepts([*word, x])
+                co_safe &= not (here and not there)
+                safety &= not (not here and there)
+    want = {
+        (True, True): Language.BOTH,
+        (True, False): Language.CO_SAFE,
+        (False, True): Language.SAFETY,
+        (False, False): Language.NEITHER,
+    }[co_safe, safety]
+    assert d.language is want, text
