@@ -15,7 +15,8 @@ from symabs.spec.temporal_logic import MAX_DEPTH, Op, parse_ltl, to_dfa
 def test_a_900_term_disjunction_is_one_node_and_translates():
     f = parse_ltl("F(" + "|".join(["g"] * 900) + ")", ["g"])
     assert f.node.op is Op.EVENTUALLY and len(f.node.args[0].args) == 900
-    assert f == parse_ltl(str(f), ["g"]) and len(repr(f)) > 900 * 10
+    assert f == parse_ltl(str(f), ["g"]) and len(repr(f)) <= 200 and "\n" not in repr(f)
+    assert len(repr(f.node)) > 900 * 10  # the tree's repr is complete
     d = to_dfa(f)
     assert d == to_dfa(parse_ltl("F g", ["g"]))  # g | g | ... | g is g
 

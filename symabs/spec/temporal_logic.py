@@ -187,6 +187,11 @@ class Formula:
         text = str(self.node)
         return text[1:-1] if text.startswith("(") and _outer_pair(text) else text
 
+    def __repr__(self) -> str:
+        text = str(self)
+        text = text if len(text) <= 100 else text[:90] + f"... ({len(text)} chars)"
+        return f"Formula({text!r}, propositions={_clip(list(self.propositions), 70)})"
+
     @property
     def used(self) -> frozenset[str]:
         """The propositions that occur in the formula."""
