@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 from ..core.exact import fraction_str
 from ..core.status import Status
 from ..rigorous.calculus import certify_bounds, search_violations
+from .budget import Clock, not_checked
 from .obligations import Obligation, margin_str
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -34,19 +35,22 @@ LABELS = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2
 SEARCH_BUDGET_S = 0.5
 
 
-def bounds_obligations(D: Design, *, seed: int = 0) -> list[Obligation]:
-    """``bounds.<i>.{M,L1,L2}`` for every agent and their conjunction ``bounds``."""
+def bounds_obligations(D: Design, *, seed: int = 0, clock: Clock | None = None) -> list[Obligation]:
+    """``bounds.<i>.{M,L1,L2}`` for every agent and their conjunction ``bounds``; those the
+    ``clock``'s budget does not reach are unknown (:func:`symabs.certify.budget.not_checked`)."""
     spec = D.spec
     out: list[Obligation] = []
     for i, ag in spec.agents.items():
         if ag.dynamics is None:
             out += [_untrusted(i, k) for k in LABELS]
             continue
-        out += _agent_bounds(D, i, seed)
+        out += _agent_bounds(D, i, seed, clock)
     return out + [_conjunction(D, tuple(o.id for o in out))]
 
 
-def class_bounds_obligations(D: Design, classes: Any, *, seed: int = 0) -> list[Obligation]:
+def class_bounds_obligations(
+    D: Design, classes: Any, *, seed: int = 0, clock: Clock | None = None
+) -> list[Obligation]:
     """``bounds.<i>.{M,L1,L2}`` once per dynamics (up to renaming): for the representative
     ``i`` of the first class with that dynamics; the claim names how many agents it covers
     (:mod:`symabs.model.agent_classes`)."""
@@ -60,7 +64,7 @@ def class_bounds_obligations(D: Design, classes: Any, *, seed: int = 0) -> list[
         if D.spec.agents[i].dynamics is None:
             got = [_untrusted(i, k) for k in LABELS]
         else:
-            got = _agent_bounds(D, i, seed)
+            got = _agent_bounds(D, i, seed, clock)
         for o in got:
             o.claim += (
                 f" (and so for all {size:,} agents of class(es) {', '.join(map(str, cs))}: the "
@@ -73,32 +77,37 @@ def class_bounds_obligations(D: Design, classes: Any, *, seed: int = 0) -> list[
 def _conjunction(D: Design, ids: tuple[str, ...]) -> Obligation:
     src = D.constants.source
     return Obligation(
-        "bounds",
-        "dynamics:bound",
-        "every f_i satisfies (dynamics:bound), (dynamics:bound1), (dynamics:bound2) with "
+        id="bounds",
+        label="dynamics:bound",
+        claim="every f_i satisfies (dynamics:bound), (dynamics:bound1), (dynamics:bound2) with "
         f"M = {fraction_str(D.bounds.M)}, L1 = {fraction_str(D.bounds.L1)}, "
         f"L2 = {fraction_str(D.bounds.L2)}",
-        Status.PROVED,
-        "conjunction",
-        None,
-        "constants: " + ", ".join(f"{k} {v}" for k, v in src.items()),
+        verdict=Status.PROVED,
+        method="conjunction",
+        margin=None,
+        detail="constants: " + ", ".join(f"{k} {v}" for k, v in src.items()),
         premises=ids,
     )
 
 
 def _untrusted(i: str, key: str) -> Obligation:
     return Obligation(
-        f"bounds.{i}.{key}",
-        LABELS[key],
-        f"agent {i}: the constant {key} bounds f_i",
-        Status.UNKNOWN,
-        "none",
+        id=f"bounds.{i}.{key}",
+        label=LABELS[key],
+        claim=f"agent {i}: the constant {key} bounds f_i",
+        verdict=Status.UNKNOWN,
+        method="none",
         detail="the spec gives no dynamics for this agent: the constant is taken on trust",
         agent=i,
     )
 
 
-def _agent_bounds(D: Design, i: str, seed: int) -> list[Obligation]:
+def _agent_bounds(D: Design, i: str, seed: int, clock: Clock | None = None) -> list[Obligation]:
+    if clock is not None and clock.expired():
+        return [
+            not_checked(clock, f"bounds.{i}.{k}", LABELS[k], f"agent {i}: {_CLAIM[k]}", agent=i)
+            for k in LABELS
+        ]
     ag = D.spec.agents[i]
     t0 = time.perf_counter()
     cert = certify_bounds(ag.dynamics, i, ag.neighbors)
@@ -133,28 +142,28 @@ def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) ->
     oid, label = f"bounds.{i}.{key}", LABELS[key]
     if _at_most(cert, value):
         return Obligation(
-            oid,
-            label,
-            claim,
-            Status.PROVED,
-            "calculus",
-            margin_str(value - cert),
-            f"certified {key}_i = {margin_str(cert)} by the bound-and-Lipschitz calculus "
+            id=oid,
+            label=label,
+            claim=claim,
+            verdict=Status.PROVED,
+            method="calculus",
+            margin=margin_str(value - cert),
+            detail=f"certified {key}_i = {margin_str(cert)} by the bound-and-Lipschitz calculus "
             "(docs/bounds-calculus.md)",
             agent=i,
         )
     if cex is not None:
         return Obligation(
-            oid,
-            label,
-            claim,
-            Status.REFUTED,
-            "search+interval",
-            None,
-            "adversarial search; the violation is confirmed by interval evaluation"
+            id=oid,
+            label=label,
+            claim=claim,
+            verdict=Status.REFUTED,
+            method="search+interval",
+            margin=None,
+            detail="adversarial search; the violation is confirmed by interval evaluation"
             + ("" if cert is None else f"; certified {key}_i = {margin_str(cert)}"),
-            cex,
-            i,
+            counterexample=cex,
+            agent=i,
         )
     why = reason or (
         f"the calculus certifies only {key}_i <= {margin_str(cert)} > {fraction_str(value)}"
@@ -162,13 +171,13 @@ def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) ->
         else "the calculus cannot bound it"
     )
     return Obligation(
-        oid,
-        label,
-        claim,
-        Status.UNKNOWN,
-        "calculus",
-        None,
-        f"{why}; no violation found by the adversarial search",
+        id=oid,
+        label=label,
+        claim=claim,
+        verdict=Status.UNKNOWN,
+        method="calculus",
+        margin=None,
+        detail=f"{why}; no violation found by the adversarial search",
         agent=i,
     )
 

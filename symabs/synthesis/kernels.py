@@ -15,6 +15,8 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 __all__ = [
@@ -30,7 +32,7 @@ COMPILED_MIN_STATES = 100_000
 #: Fewer selected states than this take the numpy union.
 COMPILED_MIN_ROWS = 10_000
 
-_JIT: dict[str, object] = {}
+_JIT: dict[str, Callable[..., None]] = {}
 
 
 def compiled() -> bool:
@@ -40,9 +42,14 @@ def compiled() -> bool:
     return available()
 
 
-def _kernels() -> dict[str, object]:
-    if _JIT:
-        return _JIT
+def _kernels() -> dict[str, Callable[..., None]]:
+    if not _JIT:
+        _JIT["any"] = _any_successor_kernel()
+        _JIT["table"] = _table_kernel()
+    return _JIT
+
+
+def _any_successor_kernel() -> Callable[..., None]:
     import numba
 
     @numba.njit(nogil=True, cache=False)
@@ -56,6 +63,12 @@ def _kernels() -> dict[str, object]:
                     hit = True
                     break
             out[k] = hit
+
+    return any_succ
+
+
+def _table_kernel() -> Callable[..., None]:
+    import numba
 
     @numba.njit(nogil=True, cache=False)
     def table(counts, A, off, cnt, spans, shift, out):  # pragma: no cover - compiled
@@ -106,9 +119,7 @@ def _kernels() -> dict[str, object]:
                         t = flat * R + rest
                 out[s, q] = t
 
-    _JIT["any"] = any_succ
-    _JIT["table"] = table
-    return _JIT
+    return table
 
 
 def any_successor(ext: np.ndarray, succ: np.ndarray, idx: np.ndarray) -> np.ndarray:
