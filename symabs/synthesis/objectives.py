@@ -48,6 +48,7 @@ import numpy as np
 
 from ..core.errors import SpecError
 from ..spec.tasks import Distance, Objective, ObjectiveKind, Region
+from ..spec.temporal_logic import Language
 
 __all__ = [
     "Acceptance",
@@ -204,7 +205,7 @@ def _ltl(obj: Objective, names: Mapping[str, Region | Distance]) -> TaskAutomato
     )
 
 
-def ltl_acceptance(language) -> Acceptance:
+def ltl_acceptance(language: Language) -> Acceptance:
     """The acceptance of an ``ltl`` task by the class of its DFA's language (module docstring).
 
     Examples
@@ -213,8 +214,6 @@ def ltl_acceptance(language) -> Acceptance:
     >>> [ltl_acceptance(c).value for c in Language]
     ['reach', 'safe', 'reach', 'co-buchi']
     """
-    from ..spec.temporal_logic import Language
-
     return {
         Language.CO_SAFE: Acceptance.REACH,
         Language.BOTH: Acceptance.REACH,
