@@ -48,6 +48,7 @@ ltl | unknown proposition 'wall' at column 13; the propositions are ['goal']
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
@@ -59,6 +60,7 @@ from ..core.errors import ResourceRefusal, SpecError
 from .automata import MAX_STATES, NNF, Kind, build, minimize
 
 __all__ = [
+    "Language",
     "Op",
     "Node",
     "Formula",
@@ -67,18 +69,44 @@ __all__ = [
     "to_dfa",
     "MAX_TEXT",
     "MAX_DEPTH",
+    "MAX_SECONDS",
     "MAX_PROPOSITIONS",
     "MAX_USED_PROPOSITIONS",
 ]
 
 #: The longest formula text accepted (characters).
 MAX_TEXT = 4000
-#: The deepest nesting of the grammar accepted (parentheses, prefix operators, right chains).
+#: The deepest nesting accepted: open parentheses, prefix operators and pending binary operators
+#: (an n-ary chain of ``&`` or ``|`` is one level), each one level.
 MAX_DEPTH = 100
+#: The default time budget of one translation (seconds; ``to_dfa(max_seconds=None)``: none).
+MAX_SECONDS = 60.0
 #: The most propositions of a DFA (its ``delta`` has ``2**k`` columns).
 MAX_PROPOSITIONS = 20
 #: The most distinct propositions a formula may use (the translator enumerates their letters).
 MAX_USED_PROPOSITIONS = 12
+
+
+class Language(Enum):
+    """The class of a DFA's language of non-empty traces (:attr:`DFA.language`).
+
+    It decides what an infinite closed-loop run must do to meet an LTLf task (each finite
+    prefix of the run is a trace; the initial configuration is its first letter):
+
+    * ``CO_SAFE`` (extension closed: once a prefix satisfies the formula, every extension
+      does): some prefix satisfies it -- reach an accepting state;
+    * ``SAFETY`` (prefix closed: once a prefix fails, every extension fails -- a rejecting
+      trap): every prefix satisfies it -- stay in accepting states forever;
+    * ``BOTH`` (e.g. ``true``, ``false``, ``a``): both readings agree;
+    * ``NEITHER`` (e.g. ``F goal & G !wall``, ``G(req -> F grant)``): every prefix from some
+      step on satisfies it (co-Buchi on the accepting states).  This limit reading is the
+      one of the other two classes too, where it coincides with theirs.
+    """
+
+    CO_SAFE = "co-safe"
+    SAFETY = "safety"
+    BOTH = "co-safe and safety"
+    NEITHER = "neither co-safe nor safety"
 
 
 class Op(Enum):
@@ -112,7 +140,11 @@ _TOKEN = re.compile(r"\s*(?:(<->|->|[!&|()])|([A-Za-z_][A-Za-z0-9_]*)|(\S))")
 
 @dataclass(frozen=True)
 class Node:
-    """A node of a formula's syntax tree: ``op``, its operands ``args``, a proposition's ``name``."""
+    """A node of a formula's syntax tree: ``op``, its operands ``args``, a proposition's ``name``.
+
+    ``&`` and ``|`` are n-ary and flat (``a & b & c`` and ``(a & b) & c`` are one node with
+    three operands, never an ``&`` directly under an ``&``); the parser's depth limit keeps
+    every tree shallow enough for recursion."""
 
     op: Op
     args: tuple[Node, ...] = ()
@@ -127,7 +159,7 @@ class Node:
             return f"!{self.args[0]}"
         if len(self.args) == 1:
             return f"{self.op.value} {self.args[0]}"
-        return f"({self.args[0]} {self.op.value} {self.args[1]})"
+        return "(" + f" {self.op.value} ".join(str(a) for a in self.args) + ")"
 
 
 @dataclass(frozen=True)
@@ -154,6 +186,11 @@ class Formula:
     def __str__(self) -> str:
         text = str(self.node)
         return text[1:-1] if text.startswith("(") and _outer_pair(text) else text
+
+    def __repr__(self) -> str:
+        text = str(self)
+        text = text if len(text) <= 100 else text[:90] + f"... ({len(text)} chars)"
+        return f"Formula({text!r}, propositions={_clip(list(self.propositions), 70)})"
 
     @property
     def used(self) -> frozenset[str]:
@@ -204,7 +241,17 @@ def _propositions(propositions: Collection[str]) -> tuple[str, ...]:
 
 
 class _Parser:
-    """Precedence climbing over the tokens of one formula (see the module's docstring)."""
+    """An operator-precedence (shunting-yard) parser over the tokens of one formula.
+
+    Iterative, so a long chain ``a & a & ... & a`` costs no recursion; chains of ``&`` and
+    of ``|`` become one flat n-ary node.  The depth counted against :data:`MAX_DEPTH` is the
+    nesting of the tree being built: each open parenthesis, each pending prefix operator and
+    each pending binary operator is one level (the operands of one n-ary chain share one).
+    """
+
+    #: (precedence, right associative) of the binary operators; higher binds tighter.
+    _PREC = {"<->": (0, True), "->": (1, True), "|": (2, False), "&": (3, False)}
+    _PREC.update({"U": (4, True), "R": (4, True)})
 
     def __init__(self, text: str, props: tuple[str, ...]) -> None:
         self.text, self.props, self.allowed = text, props, frozenset(props)
@@ -220,90 +267,108 @@ class _Parser:
             kind = "sym" if m.group(1) else "word"
             self.tokens.append((kind, m.group(1) or m.group(2), col))
             pos = m.end()
-        self.i, self.depth = 0, 0
+        self.i = 0
+        # pending operators: [token, column, operand count] ('(' and prefix ones count 0)
+        self.ops: list[list] = []
+        self.operands: list[Node] = []
 
     def fail(self, problem: str) -> None:
         raise SpecError("ltl", self.text, problem)
-
-    def peek(self) -> str | None:
-        return self.tokens[self.i][1] if self.i < len(self.tokens) else None
 
     def where(self) -> str:
         if self.i < len(self.tokens):
             return f"{self.tokens[self.i][1]!r} at column {self.tokens[self.i][2]}"
         return "the end of the formula"
 
-    def enter(self) -> None:
-        self.depth += 1
-        if self.depth > MAX_DEPTH:
+    def push(self, token: str, col: int, count: int = 0) -> None:
+        if len(self.ops) >= MAX_DEPTH:
             self.fail(f"the formula nests too deeply (more than {MAX_DEPTH} levels)")
+        self.ops.append([token, col, count])
+
+    def reduce(self) -> None:
+        """Pop the top pending operator and build its node."""
+        token, _, count = self.ops.pop()
+        if token in _UNARY:
+            self.operands.append(Node(_UNARY[token], (self.operands.pop(),)))
+            return
+        op, args = _BINARY[token], self.operands[-count:]
+        del self.operands[-count:]
+        if op in (Op.AND, Op.OR):  # associative: ``(a & b) & c`` is ``a & b & c``
+            args = [x for a in args for x in (a.args if a.op is op else (a,))]
+        self.operands.append(Node(op, tuple(args)))
+
+    def operand_done(self) -> None:
+        """An operand is complete: the prefix operators before it bind tightest."""
+        while self.ops and self.ops[-1][0] in _UNARY:
+            self.reduce()
 
     def parse(self) -> Node:
         if not self.tokens:
             self.fail("the formula is empty")
-        node = self.right_chain(0)
-        if self.i < len(self.tokens):
-            self.fail(f"expected an operator or the end, found {self.where()}")
-        return node
-
-    _LEVELS: tuple[tuple[str, ...], ...] = (("<->",), ("->",), ("|",), ("&",), ("U", "R"))
-    _RIGHT = (True, True, False, False, True)
-
-    def right_chain(self, level: int) -> Node:
-        """The binary operators of ``_LEVELS[level]`` and tighter."""
-        if level == len(self._LEVELS):
-            return self.unary()
-        self.enter()
-        left = self.right_chain(level + 1)
-        ops = self._LEVELS[level]
-        if self._RIGHT[level]:
-            if self.peek() in ops:
-                op = _BINARY[self.tokens[self.i][1]]
-                self.i += 1
-                left = Node(op, (left, self.right_chain(level)))
-        else:
-            while self.peek() in ops:
-                op = _BINARY[self.tokens[self.i][1]]
-                self.i += 1
-                left = Node(op, (left, self.right_chain(level + 1)))
-        self.depth -= 1
-        return left
-
-    def unary(self) -> Node:
-        token = self.peek()
-        if token in _UNARY:
-            self.enter()
+        expect_operand = True
+        while self.i < len(self.tokens):
+            kind, value, col = self.tokens[self.i]
+            if expect_operand:
+                expect_operand = self.operand(kind, value, col)
+            else:
+                self.operator(value)
+                expect_operand = value != ")"
             self.i += 1
-            node = Node(_UNARY[token], (self.unary(),))
-            self.depth -= 1
-            return node
-        return self.atom()
-
-    def atom(self) -> Node:
-        if self.i >= len(self.tokens):
+        if expect_operand:
             self.fail("the formula ends where an operand is expected")
-        kind, value, col = self.tokens[self.i]
-        self.i += 1
-        if value == "(":
-            node = self.right_chain(0)
-            if self.peek() != ")":
-                self.fail(f"expected ')' to close the '(' at column {col}, found {self.where()}")
-            self.i += 1
-            return node
+        while self.ops:
+            if self.ops[-1][0] == "(":
+                self.fail(
+                    f"expected ')' to close the '(' at column {self.ops[-1][1]}, found "
+                    "the end of the formula"
+                )
+            self.reduce()
+        return self.operands[0]
+
+    def operand(self, kind: str, value: str, col: int) -> bool:
+        """Read one token where an operand is expected; whether one is still expected."""
+        if value in _UNARY or value == "(":
+            self.push(value, col)
+            return True
         if value in ("true", "false"):
-            return Node(Op.TRUE if value == "true" else Op.FALSE)
-        if kind == "word" and value not in RESERVED:
+            self.operands.append(Node(Op.TRUE if value == "true" else Op.FALSE))
+        elif kind == "word" and value not in RESERVED:
             if value not in self.allowed:
                 self.fail(
                     f"unknown proposition {value!r} at column {col}; the propositions are "
                     f"{list(self.props)}" + _hint(value)
                 )
-            return Node(Op.PROP, name=value)
-        self.i -= 1
-        self.fail(
-            f"expected a proposition, true, false, a prefix operator or '(', found {self.where()}"
-        )
-        raise AssertionError  # pragma: no cover
+            self.operands.append(Node(Op.PROP, name=value))
+        else:
+            self.fail(
+                "expected a proposition, true, false, a prefix operator or '(', found "
+                + self.where()
+            )
+        self.operand_done()
+        return False
+
+    def operator(self, value: str) -> None:
+        """Read a binary operator or ')' after a complete operand."""
+        if value == ")":
+            while self.ops and self.ops[-1][0] != "(":
+                self.reduce()
+            if not self.ops:
+                self.fail(f"expected an operator or the end, found {self.where()}")
+            self.ops.pop()
+            self.operand_done()
+            return
+        if value not in self._PREC:
+            self.fail(f"expected an operator or the end, found {self.where()}")
+        prec, right = self._PREC[value]
+        while self.ops and self.ops[-1][0] in self._PREC:
+            top = self._PREC[self.ops[-1][0]][0]
+            if top < prec or (top == prec and right):
+                break
+            if self.ops[-1][0] == value and not right:  # one more operand of the chain
+                self.ops[-1][2] += 1
+                return
+            self.reduce()
+        self.push(value, self.tokens[self.i][2], 2)
 
 
 def _hint(word: str) -> str:
@@ -437,6 +502,47 @@ class DFA:
             q = int(self.delta[q, self.letter(true_props)])
         return q in self.accepting
 
+    def __repr__(self) -> str:
+        shown = _clip(list(self.propositions), 70)
+        acc = sorted(self.accepting)
+        acc_text = _clip(acc, 30)
+        return (
+            f"DFA(propositions={shown}, n_states={self.n_states}, initial={self.initial}, "
+            f"accepting={acc_text} ({len(acc)}), delta=<{self.delta.dtype} "
+            f"{self.delta.shape[0]}x{self.delta.shape[1]}>)"
+        )
+
+    @property
+    def language(self) -> Language:
+        """Whether the language is co-safe, a safety language, both or neither (:class:`Language`).
+
+        Decided on the states reachable by non-empty traces (the initial state rejects the
+        empty trace, which is no LTLf trace): co-safe iff no such accepting state has a
+        rejecting successor; safety iff no such rejecting state has an accepting successor.
+
+        Examples
+        --------
+        >>> [to_dfa(parse_ltl(t, ["a"])).language.name for t in ("F a", "G a", "a", "F G a")]
+        ['CO_SAFE', 'SAFETY', 'BOTH', 'NEITHER']
+        """
+        seen = np.zeros(self.n_states, dtype=bool)
+        frontier = np.unique(self.delta[self.initial])
+        seen[frontier] = True
+        while frontier.size:
+            nxt = np.unique(self.delta[frontier])
+            frontier = nxt[~seen[nxt]]
+            seen[frontier] = True
+        acc = np.zeros(self.n_states, dtype=bool)
+        acc[list(self.accepting)] = True
+        succ_acc = acc[self.delta]  # (n_states, letters): is the successor accepting
+        co_safe = not (seen & acc & ~succ_acc.all(axis=1)).any()
+        safety = not (seen & ~acc & succ_acc.any(axis=1)).any()
+        if co_safe and safety:
+            return Language.BOTH
+        if co_safe:
+            return Language.CO_SAFE
+        return Language.SAFETY if safety else Language.NEITHER
+
     @property
     def trap(self) -> int | None:
         """The non-accepting sink (every letter loops), or None if it has none."""
@@ -444,6 +550,16 @@ class DFA:
             if q not in self.accepting and bool((self.delta[q] == q).all()):
                 return q
         return None
+
+
+def _clip(items: list, width: int) -> str:
+    """``repr(items)``, or its first items and how many there are, in at most ``width``."""
+    text = repr(items)
+    k = len(items)
+    while len(text) > width and k > 0:
+        k -= 1
+        text = repr(items[:k])[:-1] + (", " if k else "") + f"... {len(items)} in all]"
+    return text
 
 
 def _nnf(node: Node, positive: bool, table: NNF, bit: dict[str, int]) -> int:
@@ -461,7 +577,7 @@ def _nnf(node: Node, positive: bool, table: NNF, bit: dict[str, int]) -> int:
 
     if op in (Op.AND, Op.OR):
         kind = Kind.AND if (op is Op.AND) == positive else Kind.OR
-        return table.junction(kind, [sub(0), sub(1)])
+        return table.junction(kind, [sub(i) for i in range(len(args))])
     if op is Op.IMPLIES:  # a -> b = !a | b
         kind = Kind.OR if positive else Kind.AND
         return table.junction(kind, [sub(0, not positive), sub(1)])
@@ -483,19 +599,50 @@ def _nnf(node: Node, positive: bool, table: NNF, bit: dict[str, int]) -> int:
     return table.binary(kind, sub(0), sub(1))
 
 
-def to_dfa(formula: Formula, *, max_states: int = MAX_STATES) -> DFA:
+def _check_budgets(max_states: object, max_seconds: object) -> None:
+    """``max_states`` a positive int, ``max_seconds`` None or a positive finite number."""
+    if isinstance(max_states, bool) or not isinstance(max_states, int) or max_states < 1:
+        raise SpecError("max_states", max_states, "the state bound is a positive integer")
+    if max_seconds is None:
+        return
+    if (
+        not isinstance(max_seconds, int | float)
+        or isinstance(max_seconds, bool)
+        or not math.isfinite(max_seconds)
+        or max_seconds <= 0
+    ):
+        raise SpecError(
+            "max_seconds", max_seconds, "the time budget is a positive finite number of seconds"
+        )
+
+
+def to_dfa(
+    formula: Formula, *, max_states: int = MAX_STATES, max_seconds: float | None = MAX_SECONDS
+) -> DFA:
     """The minimal complete DFA of the finite traces that satisfy ``formula`` (LTLf).
 
     The construction progresses the formula through the letters of the propositions it uses
     (:mod:`symabs.spec.automata`), minimizes, and spreads the columns over every proposition
     of ``formula.propositions`` (the others do not change a transition).
 
+    Parameters
+    ----------
+    formula : Formula
+    max_states : int, optional
+        The most states explored before minimization (a positive integer).
+    max_seconds : float or None, optional
+        The time budget of the exploration (None: no budget).
+
     Raises
     ------
     ResourceRefusal
         If the automaton has more than ``max_states`` states before minimization, the
-        formula uses more than ``MAX_USED_PROPOSITIONS`` propositions, or the table would
-        exceed 1 GiB.
+        exploration exceeds ``max_seconds`` (with an estimate of the whole), the formula
+        uses more than ``MAX_USED_PROPOSITIONS`` propositions, or the table would exceed
+        1 GiB.
+    SpecError
+        If ``max_states`` is not a positive integer or ``max_seconds`` not a positive
+        finite number.
 
     Examples
     --------
@@ -503,6 +650,7 @@ def to_dfa(formula: Formula, *, max_states: int = MAX_STATES) -> DFA:
     >>> d.delta.tolist(), sorted(d.accepting), d.trap
     ([[1, 0, 2, 2], [1, 1, 1, 1], [2, 2, 2, 2]], [2], 1)
     """
+    _check_budgets(max_states, max_seconds)
     props = formula.propositions
     used = [p for p in props if p in formula.used]
     if len(used) > MAX_USED_PROPOSITIONS:
@@ -515,7 +663,9 @@ def to_dfa(formula: Formula, *, max_states: int = MAX_STATES) -> DFA:
         )
     table = NNF()
     root = _nnf(formula.node, True, table, {p: k for k, p in enumerate(used)})
-    delta, accepting, initial = build(table, root, len(used), max_states=max_states)
+    delta, accepting, initial = build(
+        table, root, len(used), max_states=max_states, max_seconds=max_seconds
+    )
     delta, accepting, initial = minimize(delta, accepting, initial)
     need = delta.shape[0] * (4 << len(props))
     if need > 1 << 30:
