@@ -531,3 +531,11 @@ def test_formation20_goal_labels_do_not_collide():
     assert "goals labelled by agent id" in fig._suptitle.get_text()
     _legend_outside(ax)
     _texts_inside(fig)
+
+
+def test_run_summary_names_the_measure_by_dimension(job1, job2, job3):
+    """The summary's reachable measure (cells x cell measure): length in 1-D, area in 2-D,
+    volume in 3-D (review: the 3-D summary said "area")."""
+    for job, word in ((job1, "length"), (job2, "area"), (job3, "volume")):
+        rows = [s for s in job.summary() if ", reachable cells {" in s]
+        assert rows and all(f", {word} {{" in s for s in rows), (word, rows)
