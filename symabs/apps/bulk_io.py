@@ -74,14 +74,69 @@ def _small_lines(a: np.ndarray, top: int, block: int) -> Iterator[bytes]:
 @contextlib.contextmanager
 def complete_files(*paths: Path) -> Iterator[list[Path]]:
     """Temporary names (``.STEM.partial.SUFFIX`` beside each path, the suffix kept for
-    writers that read it) to write to; all renamed onto their paths when the block ends
-    normally, all removed when it raises: an interrupted export never leaves a
-    half-written file under its name."""
+    writers that read it) to write to, in their directories (made when missing, removed
+    again when the block fails); all renamed onto their paths when the block ends normally
+    (a SIGTERM or SIGINT then waits until the last rename), all removed when it raises: an
+    interrupted export leaves no half-written file under its name, no mix of new and old
+    files, and no directory it made.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> d = Path(tempfile.mkdtemp())
+    >>> with complete_files(d / "a.txt", d / "b.txt") as (a, b):
+    ...     _ = a.write_text("A"), b.write_text("B")
+    >>> sorted(p.name for p in d.iterdir())
+    ['a.txt', 'b.txt']
+    """
     tmp = [p.with_name(f".{p.stem}.partial{p.suffix}") for p in paths]
+    made = _make_parents(paths)
+    ok = False
     try:
         yield tmp
-        for t, p in zip(tmp, paths, strict=True):
-            os.replace(t, p)
+        with _signals_held():  # all renamed or none: a SIGTERM/SIGINT waits for the renames
+            for t, p in zip(tmp, paths, strict=True):
+                os.replace(t, p)
+        ok = True
     finally:
         for t in tmp:
             t.unlink(missing_ok=True)
+        for d in [] if ok else reversed(made):  # the directories made here, if empty
+            with contextlib.suppress(OSError):
+                d.rmdir()
+
+
+def _make_parents(paths: tuple[Path, ...]) -> list[Path]:
+    """Create the missing directories above ``paths``; the ones created, outermost first."""
+    made: list[Path] = []
+    for parent in dict.fromkeys(p.parent for p in paths):
+        missing = [d for d in (parent, *parent.parents) if not os.path.lexists(d)]
+        parent.mkdir(parents=True, exist_ok=True)
+        made += [d for d in reversed(missing) if d not in made]
+    return made
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGTERM and SIGINT held back for the block and delivered at its end, so that a set
+    of renames is not cut in the middle.  Python runs signal handlers in the main thread
+    only (whichever thread the signal reaches), so there the handlers are swapped for a
+    recorder and the first signal recorded is raised again after the old ones are back; a
+    block in another thread cannot be interrupted by them and runs as it is."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    old = {
+        s: signal.signal(s, lambda n, _f: got.append(n)) for s in (signal.SIGTERM, signal.SIGINT)
+    }
+    try:
+        yield
+    finally:
+        for s, handler in old.items():  # a handler installed outside Python reads as None
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+        if got:
+            signal.raise_signal(got[0])

@@ -17,9 +17,8 @@ from .commands import (
     _check_integration,
     _grid_or_refusal,
     _limit,
-    check_out_dir,
 )
-from .output import json_text, write_file
+from .output import check_out_dir, json_text, write_file
 from .output import say as _say
 
 __all__ = ["cmd_run", "register"]
@@ -109,33 +108,17 @@ def _quiet(text: str) -> None:
     """``run --quiet``: no stage lines on stderr (errors and the summary stay)."""
 
 
-def _terminate(signum: int, frame: Any) -> None:
-    raise SystemExit(128 + signum)
-
-
 def cmd_run(args: argparse.Namespace) -> int:
-    """``symabs run``; a SIGTERM ends it as an exit (status 143), so that its children are
-    ended and its temporary figures removed (``finally`` blocks run)."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return _run(args)
-    old = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        return _run(args)
-    finally:
-        signal.signal(signal.SIGTERM, old)
-
-
-def _run(args: argparse.Namespace) -> int:
+    """``symabs run``; a SIGTERM ends it with status 143 (:func:`symabs.cli.main.main` turns
+    it into an exception), so that its children are ended and its temporary figures removed
+    (``finally`` blocks run)."""
     import importlib.util
 
     from ..apps.main_job import run_job
     from ..spec.parse import load_spec
 
     say = _quiet if args.quiet else _say
-    out = check_out_dir(args.out)
+    out = check_out_dir(args.out, files=("report.json", "figure.png", "control.png"))
     draw = getattr(args, "figures", "png") != "none"
     if draw and importlib.util.find_spec("matplotlib") is None:
         raise BadArgument(
