@@ -123,11 +123,16 @@ def test_line1d_reach_only_is_visited(line1d):
 
 
 @pytest.mark.slow
-def test_section6_kept_goals_tell_the_truth():
-    """examples/section6_plan.toml: agent 4 was "reached" at step 4 and ended 1.38 from its
-    goal centre (radius 1).  Now every agent's status agrees with its simulated end state,
-    and the plan is ``reached`` only if all of them end inside."""
-    spec, tasks = load_plan_spec(EX / "section6_plan.toml")
+def test_section6_kept_goals_tell_the_truth(tmp_path):
+    """examples/section6_plan.toml with kept goals (its ``reach_only`` lines removed): agent 4
+    was "reached" at step 4 and ended 1.38 from its goal centre (radius 1).  Now every agent's
+    status agrees with its simulated end state, and the plan is ``reached`` only if all of
+    them end inside."""
+    text = (EX / "section6_plan.toml").read_text(encoding="utf-8")
+    assert text.count("reach_only = true\n") == 3
+    kept = tmp_path / "section6_kept.toml"
+    kept.write_text(text.replace("reach_only = true\n", ""), encoding="utf-8")
+    spec, tasks = load_plan_spec(kept)
     cert = verify(spec, falsify=False)
     res = plan(cert, tasks)
     _check_truth(res, tasks)
