@@ -24,13 +24,16 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import re
+from decimal import Decimal
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
+from pathlib import Path
 from typing import Any
 
-from ..core.errors import HypothesisViolation, ResourceRefusal, SpecError
-from ..core.exact import fraction_str
-from .expressions import Expression
+from ..core.errors import ExpressionError, HypothesisViolation, ResourceRefusal, SpecError
+from ..core.exact import exact_box, fraction_str, to_fraction
+from .expressions import CONSTANTS, FUNCTIONS, Expression, parse_expression
 
 __all__ = [
     "Spec",
@@ -44,7 +47,14 @@ __all__ = [
     "approx",
     "MAX_SPEC_BYTES",
     "MAX_DIMENSION",
+    "from_raw",
 ]
+
+#: Input limits of a spec (docs/spec.md "Limits and budgets").
+MAX_SPEC_BYTES = 2**20  #: a spec file or text is at most 1 MiB
+MAX_DIMENSION = 4  #: system.dimension (the engine's work grows steeply with n; see docs)
+_ID = re.compile(r"^[A-Za-z0-9_]+$")
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 ZETA_RULES = ("theorem", "corollary", "corollary-paper", "optimal")
 
@@ -181,6 +191,43 @@ class Spec:
             elif getattr(self, p) is None:
                 raise SpecError(f"[{p}]", None, "this command needs this section")
 
+    @classmethod
+    def from_dict(cls, d: Any, *, source: str = "<dict>", base: str | Path | None = None) -> Spec:
+        """Validate a spec given in the TOML's shape, as Python values (docs/spec.md).
+
+        The same validation as a TOML file (:func:`from_raw`), after a plain copy: tuples are
+        lists, integer keys strings (``{1: {...}}`` is agent ``"1"``), numbers exact (ints,
+        Fractions, ``"p/q"`` strings; a float is read as its shortest decimal, 0.1 is 1/10), a
+        sympy expression becomes text of the restricted language
+        (:func:`symabs.spec.sympy_text.expression_text`, never ``sympify``).  ``base`` is the
+        directory of ``network.neighbors``.  :attr:`text` is :meth:`to_toml` of the result,
+        so stores and remote builds work as for a file.
+
+        Examples
+        --------
+        >>> s = Spec.from_dict({"agents": {1: {"neighbors": [2], "dynamics": "x2 - x1"},
+        ...                                2: {"dynamics": "0"}}, "bounds": {"vmax": 0.25}})
+        >>> s.ids, s.bounds.vmax, s.agents["1"].neighbors
+        (['1', '2'], Fraction(1, 4), ('2',))
+        """
+        raw = _plain(d, "spec", 0)
+        spec = from_raw(raw, source, base=None if base is None else Path(base))
+        return replace(spec, text=spec.to_toml())
+
+    def to_dict(self) -> dict[str, Any]:
+        """The spec in the TOML's shape (exact numbers as ints or ``"p/q"`` strings):
+        ``Spec.from_dict(s.to_dict())`` is ``s`` again (:func:`symabs.spec.write.spec_to_dict`)."""
+        from .write import spec_to_dict
+
+        return spec_to_dict(self)
+
+    def to_toml(self) -> str:
+        """The spec as TOML text that :func:`symabs.spec.parse.parse_spec` reads back equal
+        (:func:`symabs.spec.write.spec_to_toml`)."""
+        from .write import spec_to_toml
+
+        return spec_to_toml(self)
+
     def check_hypotheses(self) -> None:
         """Raise :class:`HypothesisViolation` if the design breaks a hypothesis.
 
@@ -223,11 +270,6 @@ class Spec:
                 )
 
 
-#: Input limits of a spec (docs/spec.md "Limits and budgets").
-MAX_SPEC_BYTES = 2**20  #: a spec file or text is at most 1 MiB
-MAX_DIMENSION = 4  #: system.dimension (the engine's work grows steeply with n; see docs)
-
-
 def approx(x: float | int | Fraction) -> str:
     """A short decimal of a possibly huge number (no float overflow, no 4300-digit limit)."""
     if isinstance(x, Fraction):
@@ -268,3 +310,348 @@ def budget_refusal(
     exc = ResourceRefusal(what, nbytes[0], nbytes[1], message=message)
     exc.field = field  # type: ignore[attr-defined]
     return exc
+
+
+def from_raw(
+    raw: Any,
+    source: str = "<dict>",
+    *,
+    text: str = "",
+    base: Path | None = None,
+    network_arrays: Any = None,
+) -> Spec:
+    """Validate a spec given as a table of the TOML's shape (what :func:`tomllib.loads` with
+    ``parse_float=Decimal`` returns): the one validation behind
+    :func:`symabs.spec.parse.parse_spec` and :meth:`Spec.from_dict`.  ``text`` is kept as
+    :attr:`Spec.text`; ``base`` and ``network_arrays`` are those of ``parse_spec``."""
+    if not isinstance(raw, dict):
+        raise SpecError("spec", type(raw).__name__, "expected a table (a dict of sections)")
+    known = {"system", "parameters", "agents", "network", "bounds", "design", "scenario", "tasks"}
+    for key in raw:
+        if key not in known:
+            raise SpecError(
+                key,
+                raw[key] if not isinstance(raw[key], dict) else key,
+                f"unknown section; expected one of {sorted(known)}",
+            )
+    system = _system(raw.get("system"))
+    dim = system.dimension if system else 1
+    params = _parameters(raw.get("parameters", {}))
+    net = None
+    if "network" in raw:
+        from .network import LazyAgents, parse_network
+
+        if "agents" in raw:
+            raise SpecError("network", "[agents]", "give either [agents] or [network], not both")
+        net = parse_network(raw["network"], dim, params, base, network_arrays)
+        agents: Any = LazyAgents(net, Agent)
+    else:
+        agents = _agents(raw.get("agents"), dim, params, has_system=system is not None)
+    bounds = _bounds(raw["bounds"]) if "bounds" in raw else None
+    design = _design(raw["design"], len(agents)) if "design" in raw else None
+    scenario = _scenario(raw["scenario"], agents, dim, system) if "scenario" in raw else None
+    tasks = None
+    if "tasks" in raw:
+        from .tasks import parse_tasks
+
+        ws = system.workspace if system is not None else None
+        tasks = parse_tasks(raw["tasks"], list(agents), dim, ws)
+    return Spec(
+        agents=agents,
+        system=system,
+        parameters=params,
+        bounds=bounds,
+        design=design,
+        source=source,
+        scenario=scenario,
+        tasks=tasks,
+        network=net,
+        text=text,
+    )
+
+
+def _vector(v: Any, dim: int, field_name: str) -> tuple[Fraction, ...]:
+    if not isinstance(v, list) or len(v) != dim:
+        raise SpecError(field_name, v, f"expected a list of {dim} numbers (dimension mismatch)")
+    return tuple(to_fraction(x, f"{field_name}[{k}]") for k, x in enumerate(v))
+
+
+_SCENARIO_FIELDS = ("initial", "horizon", "exogenous", "plan_agent", "plan_goal", "goal", "colors")
+_COLOR = re.compile(r"^(#[0-9A-Fa-f]{6}|[a-z]{3,20})$")
+
+
+def _colors(raw: Any, agents: dict[str, Agent]) -> dict[str, str]:
+    out = {}
+    for aid, col in _table(raw, "scenario.colors").items():
+        if aid not in agents:
+            raise SpecError(f"scenario.colors.{aid}", col, "unknown agent id")
+        if not isinstance(col, str) or not _COLOR.match(col):
+            raise SpecError(f"scenario.colors.{aid}", col, "expected a colour name or '#rrggbb'")
+        out[aid] = col
+    return out
+
+
+def _scenario(raw: Any, agents: dict[str, Agent], dim: int, system: System | None) -> Scenario:
+    raw = _table(raw, "scenario")
+    for key in raw:
+        if key not in _SCENARIO_FIELDS:
+            raise SpecError(f"scenario.{key}", raw[key], "unknown field")
+    init = _table(raw.get("initial", {}), "scenario.initial")
+    initial = {}
+    for aid in agents:
+        if aid not in init:
+            raise SpecError(f"scenario.initial.{aid}", None, "every agent needs an initial state")
+        initial[aid] = _vector(init[aid], dim, f"scenario.initial.{aid}")
+        if (
+            system is not None
+            and system.workspace is not None
+            and not all(
+                lo <= x <= hi for x, (lo, hi) in zip(initial[aid], system.workspace, strict=True)
+            )
+        ):
+            raise SpecError(
+                f"scenario.initial.{aid}",
+                init[aid],
+                "outside the workspace (system.workspace); cells are never clipped",
+            )
+    for aid in init:
+        if aid not in agents:
+            raise SpecError(f"scenario.initial.{aid}", init[aid], "unknown agent id")
+    horizon = to_fraction(raw.get("horizon", 1), "scenario.horizon")
+    if not horizon > 0:
+        raise SpecError("scenario.horizon", raw.get("horizon"), "expected a positive number")
+    exo_raw = _table(raw.get("exogenous", {}), "scenario.exogenous")
+    exo = {}
+    for aid, vel in exo_raw.items():
+        if aid not in agents:
+            raise SpecError(f"scenario.exogenous.{aid}", vel, "unknown agent id")
+        exo[aid] = _vector(vel, dim, f"scenario.exogenous.{aid}")
+    if agents and set(exo) >= set(agents):
+        raise SpecError(
+            "scenario.exogenous",
+            sorted(exo),
+            "every agent is exogenous, so there is nothing "
+            "to abstract or plan; leave at least one agent out of scenario.exogenous",
+        )
+    pa = raw.get("plan_agent")
+    if pa is not None and str(pa) not in agents:
+        raise SpecError("scenario.plan_agent", pa, "unknown agent id")
+    if pa is not None and str(pa) in exo:
+        raise SpecError(
+            "scenario.plan_agent",
+            pa,
+            "the plan agent is exogenous (it moves with a "
+            "prescribed velocity), so it has no discrete trajectory to choose",
+        )
+    goals = {
+        k: (_vector(raw[k], dim, f"scenario.{k}") if k in raw else None)
+        for k in ("plan_goal", "goal")
+    }
+    return Scenario(
+        initial,
+        horizon,
+        exo,
+        None if pa is None else str(pa),
+        goals["plan_goal"],
+        goals["goal"],
+        _colors(raw.get("colors", {}), agents),
+    )
+
+
+def _table(raw: Any, field_name: str) -> dict[str, Any]:
+    if not isinstance(raw, dict):
+        raise SpecError(field_name, raw, "expected a table")
+    return raw
+
+
+def _system(raw: Any) -> System | None:
+    if raw is None:
+        return None
+    raw = _table(raw, "system")
+    for key in raw:
+        if key not in ("dimension", "workspace"):
+            raise SpecError(f"system.{key}", raw[key], "unknown field")
+    dim = raw.get("dimension")
+    if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= MAX_DIMENSION:
+        raise SpecError(
+            "system.dimension",
+            dim,
+            f"expected an integer in [1, {MAX_DIMENSION}] (the "
+            "engine's work grows steeply with n: 2^n cell corners, (2 r/h)^(n-1) columns per "
+            "ball)",
+        )
+    ws = raw.get("workspace")
+    if ws is None:
+        return System(dim, None)
+    if not isinstance(ws, list) or len(ws) != dim:
+        raise SpecError(
+            "system.workspace",
+            ws,
+            f"expected {dim} pairs [lo, hi], one per coordinate (dimension mismatch)",
+        )
+    return System(dim, exact_box(ws, "system.workspace"))
+
+
+def _parameters(raw: Any) -> dict[str, Fraction]:
+    raw = _table(raw, "parameters")
+    out: dict[str, Fraction] = {}
+    for name, value in raw.items():
+        if not _NAME.match(name):
+            raise SpecError(f"parameters.{name}", name, "a parameter name must be an identifier")
+        if name.startswith("x") or name in CONSTANTS or name in FUNCTIONS:
+            raise SpecError(
+                f"parameters.{name}",
+                name,
+                "clashes with a reserved name (x<id>, pi, e or a function name of the "
+                f"expression language: {', '.join(sorted(FUNCTIONS))})",
+            )
+        out[name] = to_fraction(value, f"parameters.{name}")
+    return out
+
+
+def _agents(raw: Any, dim: int, params: dict[str, Fraction], has_system: bool) -> dict[str, Agent]:
+    if raw is None:
+        raise SpecError("agents", None, "the [agents] table is required")
+    raw = _table(raw, "agents")
+    if not raw:
+        raise SpecError("agents", raw, "at least one agent is required")
+    ids = list(raw)
+    for aid in ids:
+        if not _ID.match(aid):
+            raise SpecError(f"agents.{aid}", aid, "an agent id must be letters, digits or _")
+    idset = set(ids)
+    out: dict[str, Agent] = {}
+    for aid in ids:
+        entry = raw[aid]
+        if not isinstance(entry, dict):
+            raise SpecError(
+                f"agents.{aid}", entry, 'expected { neighbors = [...], dynamics = "..." }'
+            )
+        for key in entry:
+            if key not in ("neighbors", "dynamics", "order"):
+                raise SpecError(f"agents.{aid}.{key}", entry[key], "unknown field")
+        nb = entry.get("neighbors", [])
+        if not isinstance(nb, list):
+            raise SpecError(f"agents.{aid}.neighbors", nb, "expected a list of agent ids")
+        nbs: list[str] = []
+        for x in nb:
+            if isinstance(x, bool) or not isinstance(x, int | str):
+                raise SpecError(
+                    f"agents.{aid}.neighbors", x, "expected agent ids (ints or strings)"
+                )
+            s = str(x)
+            if s == aid:
+                raise SpecError(
+                    f"agents.{aid}.neighbors",
+                    x,
+                    "self-loop: N_i is a subset of N minus {i} (Section 2)",
+                )
+            if s not in idset:
+                raise SpecError(f"agents.{aid}.neighbors", x, "unknown neighbour id")
+            if s in nbs:
+                raise SpecError(f"agents.{aid}.neighbors", x, "duplicate neighbour id")
+            nbs.append(s)
+        order = entry.get("order", [])
+        if not isinstance(order, list) or any(str(o) not in idset for o in order):
+            raise SpecError(f"agents.{aid}.order", order, "expected a list of known agent ids")
+        dyn = entry.get("dynamics")
+        expr = None
+        if dyn is not None:
+            if not isinstance(dyn, str):
+                raise SpecError(f"agents.{aid}.dynamics", dyn, "expected an expression string")
+            try:
+                expr = parse_expression(dyn, dim, params, {aid, *nbs}, all_agents=idset)
+            except ExpressionError as exc:
+                raise SpecError(f"agents.{aid}.dynamics", dyn, str(exc)) from None
+        out[aid] = Agent(aid, tuple(nbs), expr, tuple(str(o) for o in order))
+    return out
+
+
+def _positive(raw: dict[str, Any], key: str, section: str) -> Fraction:
+    if key not in raw:
+        raise SpecError(f"{section}.{key}", None, "missing")
+    v = to_fraction(raw[key], f"{section}.{key}")
+    if not v > 0:
+        raise SpecError(f"{section}.{key}", raw[key], "expected a positive number")
+    return v
+
+
+def _bounds(raw: Any) -> Bounds:
+    raw = _table(raw, "bounds")
+    for key in raw:
+        if key not in ("M", "L1", "L2", "vmax"):
+            raise SpecError(f"bounds.{key}", raw[key], "unknown field")
+    opt = {k: (_positive(raw, k, "bounds") if k in raw else None) for k in ("M", "L1", "L2")}
+    return Bounds(**opt, vmax=_positive(raw, "vmax", "bounds"))
+
+
+def _design(raw: Any, n_agents: int) -> DesignParameters:
+    """``[design]``; ``m`` above the number of agents N is read as N (module note)."""
+    raw = _table(raw, "design")
+    allowed = ("m", "lambda_low", "lambda_high", "cbar", "dt", "dmax", "zeta")
+    for key in raw:
+        if key not in allowed:
+            raise SpecError(f"design.{key}", raw[key], "unknown field")
+    m = raw.get("m")
+    if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+        raise SpecError("design.m", m, "the degree of decentralization m must be an integer >= 1")
+    for key in ("lambda_low", "lambda_high"):
+        if key not in raw:
+            raise SpecError(f"design.{key}", None, "missing (zeta:and:lambdas)")
+    opt = {
+        k: (to_fraction(raw[k], f"design.{k}") if k in raw else None)
+        for k in ("cbar", "dt", "dmax")
+    }
+    for k, label in (("dt", "deltat:interval"), ("dmax", "dmax:interval")):
+        if opt[k] is not None and not opt[k] > 0:
+            raise SpecError(
+                f"design.{k}",
+                raw[k],
+                f"expected a positive number ({label} needs {k} > 0; "
+                "omit it to let the tool choose)",
+            )
+    zeta = raw.get("zeta", "theorem")
+    if zeta not in ZETA_RULES:
+        raise SpecError("design.zeta", zeta, f"expected one of {list(ZETA_RULES)}")
+    return DesignParameters(
+        m=min(m, max(n_agents, 1)),  # N_i^k is empty for k >= N: m > N is m = N
+        lambda_low=to_fraction(raw["lambda_low"], "design.lambda_low"),
+        lambda_high=to_fraction(raw["lambda_high"], "design.lambda_high"),
+        cbar=opt["cbar"],
+        dt=opt["dt"],
+        dmax=opt["dmax"],
+        zeta=zeta,
+    )
+
+
+_MAX_NESTING = 40  #: levels of a Python spec dict (TOML specs nest at most 5)
+
+
+def _plain(v: Any, where: str, depth: int) -> Any:
+    """A copy of Python input in the TOML's shape (see :meth:`Spec.from_dict`)."""
+    if depth > _MAX_NESTING:
+        raise SpecError(where, "...", f"nested more than {_MAX_NESTING} levels deep")
+    if isinstance(v, dict):
+        out: dict[str, Any] = {}
+        for k, x in v.items():
+            if isinstance(k, bool) or not isinstance(k, str | int):
+                raise SpecError(f"{where}.{k!r}", k, "a key must be a string (or an integer id)")
+            out[str(k)] = _plain(x, f"{where}.{k}", depth + 1)
+        return out
+    if isinstance(v, list | tuple):
+        return [_plain(x, f"{where}[{j}]", depth + 1) for j, x in enumerate(v)]
+    if isinstance(v, str | int | Fraction | float | Decimal) or v is None:
+        return v
+    from .sympy_text import expression_text, is_sympy
+
+    if is_sympy(v):
+        if getattr(v, "is_Rational", False):
+            return Fraction(int(v.p), int(v.q))
+        try:
+            return expression_text(v)
+        except ExpressionError as exc:
+            raise SpecError(where, str(v)[:80], str(exc)) from None
+    item = getattr(v, "item", None)  # a numpy scalar
+    if type(v).__module__ == "numpy" and callable(item):
+        return _plain(item(), where, depth)
+    raise SpecError(where, repr(v)[:80], f"not a value of a spec ({type(v).__name__})")
