@@ -118,9 +118,7 @@ def _dynamics_texts(dynamics: Any, nodes: list[Any], G: Any) -> dict[str, str]:
         template = DynamicsTemplate.parse(text)
     except ExpressionError as exc:
         raise SpecError("dynamics", text, str(exc)) from None
-    return {
-        str(v): template.expand(str(v), tuple(str(u) for u in G.neighbors(v))) for v in nodes
-    }
+    return {str(v): template.expand(str(v), tuple(str(u) for u in G.neighbors(v))) for v in nodes}
 
 
 def _text(dyn: Any, where: str) -> str:

@@ -210,7 +210,7 @@ class Spec:
         >>> s.ids, s.bounds.vmax, s.agents["1"].neighbors
         (['1', '2'], Fraction(1, 4), ('2',))
         """
-        raw = _plain(d, "spec", 0)
+        raw = _plain(d, "", 0)
         spec = from_raw(raw, source, base=None if base is None else Path(base))
         return replace(spec, text=spec.to_toml())
 
@@ -630,28 +630,31 @@ _MAX_NESTING = 40  #: levels of a Python spec dict (TOML specs nest at most 5)
 def _plain(v: Any, where: str, depth: int) -> Any:
     """A copy of Python input in the TOML's shape (see :meth:`Spec.from_dict`)."""
     if depth > _MAX_NESTING:
-        raise SpecError(where, "...", f"nested more than {_MAX_NESTING} levels deep")
+        raise SpecError(where or "spec", "...", f"nested more than {_MAX_NESTING} levels deep")
     if isinstance(v, dict):
         out: dict[str, Any] = {}
         for k, x in v.items():
+            at = f"{where}.{k}" if where else str(k)
             if isinstance(k, bool) or not isinstance(k, str | int):
-                raise SpecError(f"{where}.{k!r}", k, "a key must be a string (or an integer id)")
-            out[str(k)] = _plain(x, f"{where}.{k}", depth + 1)
+                raise SpecError(at, k, "a key must be a string (or an integer id)")
+            out[str(k)] = _plain(x, at, depth + 1)
         return out
+    from .sympy_text import expression_text, is_sympy
+
+    if where.endswith(".dynamics") and v is not None and not isinstance(v, str):
+        try:  # a sympy expression, or a list / Matrix of them (a vector)
+            return expression_text(v)
+        except ExpressionError as exc:
+            raise SpecError(where, str(v)[:80], str(exc)) from None
     if isinstance(v, list | tuple):
         return [_plain(x, f"{where}[{j}]", depth + 1) for j, x in enumerate(v)]
     if isinstance(v, str | int | Fraction | float | Decimal) or v is None:
         return v
-    from .sympy_text import expression_text, is_sympy
-
     if is_sympy(v):
         if getattr(v, "is_Rational", False):
             return Fraction(int(v.p), int(v.q))
-        try:
-            return expression_text(v)
-        except ExpressionError as exc:
-            raise SpecError(where, str(v)[:80], str(exc)) from None
+        raise SpecError(where, str(v)[:80], "a sympy value here must be a Rational")
     item = getattr(v, "item", None)  # a numpy scalar
     if type(v).__module__ == "numpy" and callable(item):
         return _plain(item(), where, depth)
-    raise SpecError(where, repr(v)[:80], f"not a value of a spec ({type(v).__name__})")
+    raise SpecError(where or "spec", repr(v)[:80], f"not a value of a spec ({type(v).__name__})")
