@@ -29,7 +29,15 @@ from typing import Any
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
 from ..core.status import Status, weakest
 
-__all__ = ["Obligation", "resolve", "exact_obligation", "margin_str", "enclosure_str", "Status"]
+__all__ = [
+    "Obligation",
+    "resolve",
+    "root_causes",
+    "exact_obligation",
+    "margin_str",
+    "enclosure_str",
+    "Status",
+]
 
 
 @dataclass
@@ -108,6 +116,40 @@ def resolve(obligations: Sequence[Obligation]) -> list[Obligation]:
     for o in obligations:
         status_of(o.id)
     return list(obligations)
+
+
+def root_causes(obligations: Sequence[Obligation]) -> dict[str, tuple[str, ...]]:
+    """The obligations refuted by their *own* check, each with the obligations it weakens.
+
+    A root cause is an obligation whose own verdict is refuted; it weakens every obligation
+    reported refuted whose own verdict is not, and that reaches it through its premises
+    (transitively).  Call after :func:`resolve`.  Returns ``{root id: (weakened ids...)}`` in
+    the obligations' order.
+
+    Examples
+    --------
+    >>> a = Obligation("bounds.1.L1", "dynamics:bound1", "L1", Status.REFUTED, "exact")
+    >>> b = Obligation("agent.1.tube", "xi:consistency:bounds", "tube", Status.PROVED, "exact",
+    ...                premises=("bounds.1.L1",))
+    >>> root_causes(resolve([a, b]))
+    {'bounds.1.L1': ('agent.1.tube',)}
+    """
+    by_id = {o.id: o for o in obligations}
+    roots = {o.id: [] for o in obligations if o.verdict is Status.REFUTED}
+    for o in obligations:
+        if o.status is not Status.REFUTED or o.verdict is Status.REFUTED:
+            continue
+        seen: set[str] = set()
+        todo = list(o.premises)
+        while todo:
+            p = todo.pop()
+            if p in seen or p not in by_id:
+                continue
+            seen.add(p)
+            if p in roots:
+                roots[p].append(o.id)
+            todo.extend(by_id[p].premises)
+    return {r: tuple(w) for r, w in roots.items()}
 
 
 def margin_str(x: Surd | Fraction | float | None, digits: int = 17) -> str | None:

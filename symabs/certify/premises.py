@@ -153,7 +153,7 @@ def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) ->
             None,
             "adversarial search; the violation is confirmed by interval evaluation"
             + ("" if cert is None else f"; certified {key}_i = {margin_str(cert)}"),
-            cex,
+            cex if cert is None else {**cex, "certified": margin_str(cert)},
             i,
         )
     why = reason or (

@@ -37,7 +37,14 @@ from ..spec.model import Spec
 from ..theory.design import AgentDesign, Design, design
 from ..theory.times import g_sign
 from .consistency import corollary_control, hm_obligation, optimal_control, theorem_control
-from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
+from .obligations import (
+    Obligation,
+    enclosure_str,
+    exact_obligation,
+    margin_str,
+    resolve,
+    root_causes,
+)
 from .premises import bounds_obligations, class_bounds_obligations
 from .workspace import workspace_obligation
 
@@ -99,6 +106,9 @@ class Certificate:
             "mode": "classes" if self.by_class else "agents",
             "classes": self.classes.to_json() if self.classes is not None else None,
             "obligations": [o.to_json() for o in self.obligations],
+            "root_causes": [
+                {"id": r, "weakens": list(w)} for r, w in root_causes(self.obligations).items()
+            ],
             "summary": {s.value: sum(o.status is s for o in self.obligations) for s in Status},
         }
 

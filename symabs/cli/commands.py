@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent, agents_named
-from .output import Progress, json_text
+from .output import Progress, json_text, obligation_table, root_cause_lines
 from .output import print_json as _print_json
 from .output import say as _say
 from .output import table as _table
@@ -101,14 +101,6 @@ def check_out_file(flag: str, text: str | None, suffixes: tuple[str, ...] = ()) 
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise BadArgument(flag, text, "not writable")
     return p
-
-
-def _obligation_table(obls: list[dict[str, Any]]) -> str:
-    rows = [
-        [o["status"], o["id"], o["label"], o["method"], str(o["margin"] or ""), (o["claim"][:70])]
-        for o in obls
-    ]
-    return _table(rows, ["status", "obligation", "label", "method", "margin", "claim"])
 
 
 def check_budget_m(m: int, factor: float) -> None:
@@ -281,11 +273,11 @@ def cmd_verify(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(js)
     else:
-        _print_verify(js)
+        _print_verify(js, wide=args.wide)
     return cert.exit_code
 
 
-def _print_verify(js: dict[str, Any]) -> None:
+def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
     print(
         f"Theorem {js['theorem']}: dt = {js['dt']} (sup in {js['dt_sup']}), "
         f"d_max = {js['dmax']} (sup in {js['dmax_sup']})"
@@ -309,9 +301,12 @@ def _print_verify(js: dict[str, Any]) -> None:
             for c in cl
         ]
         print(_table(rows, ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]))
-    print(_obligation_table(js["obligations"]))
+    for line in root_cause_lines(js, wide=wide):  # the causes first (issue 26 item 3)
+        print(line)
+    print(obligation_table(js["obligations"], wide=wide))
+    roots = {r["id"] for r in js.get("root_causes") or []}
     for o in js["obligations"]:
-        if o["counterexample"]:
+        if o["counterexample"] and (wide or o["id"] not in roots):
             print(f"counterexample for {o['id']}: {json.dumps(o['counterexample'])}")
     s = js["summary"]
     print(
@@ -669,6 +664,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--steps", type=_count(1), default=16, help="falsifier RK4 steps")
     q.add_argument("--seed", type=_seed, default=0, help=f"falsifier seed in [0, {MAX_SEED}]")
     q.add_argument("--no-falsify", action="store_true")
+    q.add_argument(
+        "--wide",
+        action="store_true",
+        help="print the full table and every root cause (default: cut to the terminal's width)",
+    )
     how = q.add_mutually_exclusive_group()
     how.add_argument(
         "--by-class",

@@ -7,7 +7,23 @@ import math
 import sys
 from typing import Any
 
-__all__ = ["print_json", "json_text", "table", "say", "Progress"]
+__all__ = [
+    "print_json",
+    "json_text",
+    "table",
+    "fit_table",
+    "clip",
+    "terminal_width",
+    "root_cause_lines",
+    "obligation_table",
+    "say",
+    "Progress",
+    "MARK",
+]
+
+MARK = "..."  #: the end of a cell or line cut to fit the terminal (``--wide``: never cut)
+_MIN_COLUMN = 8  #: a column is cut to no fewer characters (its marker included)
+_MAX_ROOTS = 20  #: root causes listed on the terminal (``--json`` has them all)
 
 
 def _clean(obj: Any) -> Any:
@@ -38,6 +54,142 @@ def table(rows: list[list[str]], header: list[str]) -> str:
     out = [line, "  ".join("-" * w for w in widths)]
     out += ["  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
     return "\n".join(out)
+
+
+def terminal_width() -> int:
+    """The terminal's columns (``shutil.get_terminal_size``: ``$COLUMNS``, the terminal, or
+    80 when output goes to a file or pipe)."""
+    import shutil
+
+    return max(40, shutil.get_terminal_size().columns)
+
+
+def clip(text: str, width: int) -> str:
+    """``text`` cut to ``width`` characters, ending with :data:`MARK` when cut.
+
+    Examples
+    --------
+    >>> clip("certified 1.41421", 12), clip("short", 12)
+    ('certified...', 'short')
+    """
+    return text if len(text) <= width else text[: max(0, width - len(MARK))] + MARK
+
+
+def fit_table(
+    rows: list[list[str]], header: list[str], *, width: int | None = None, wide: bool = False
+) -> str:
+    """:func:`table` cut to ``width`` columns (default: the terminal's): the widest columns
+    are narrowed first, every cut cell ends with :data:`MARK`; ``wide`` keeps the full table.
+
+    Examples
+    --------
+    >>> print(fit_table([["refuted", "a long claim about L1"]], ["status", "claim"], width=22))
+    status   claim
+    -------  -------------
+    refuted  a long cla...
+    """
+    if wide:
+        return table(rows, header)
+    width = terminal_width() if width is None else width
+    widths = [max(len(str(r[k])) for r in [header, *rows]) for k in range(len(header))]
+    spare = width - (sum(widths) + 2 * (len(widths) - 1))
+    while spare < 0:
+        k = max(range(len(widths)), key=lambda j: (widths[j], j))
+        if widths[k] <= _MIN_COLUMN:
+            break
+        cut = min(-spare, widths[k] - _MIN_COLUMN)
+        widths[k] -= cut
+        spare += cut
+    cut_rows = [[clip(str(c), w) for c, w in zip(r, widths, strict=True)] for r in rows]
+    return table(cut_rows, [clip(h, w) for h, w in zip(header, widths, strict=True)])
+
+
+def _floor6(text: str) -> str:
+    """A decimal lower bound rounded down to 6 significant digits (still a lower bound).
+
+    Examples
+    --------
+    >>> _floor6("2.9999999999999999999"), _floor6("-0.0012345678")
+    ('2.99999', '-0.00123457')
+    """
+    from decimal import ROUND_FLOOR, Context, Decimal, InvalidOperation
+
+    try:
+        d = Decimal(text)
+    except (InvalidOperation, TypeError, ValueError):
+        return str(text)
+    if not d.is_finite():
+        return str(text)
+    return str(Context(prec=6, rounding=ROUND_FLOOR).plus(d))
+
+
+def _cause(o: dict[str, Any]) -> str:
+    """What refuted an obligation by its own check: declared and certified values, the margin,
+    the counterexample (compact JSON)."""
+    cx = o.get("counterexample") or {}
+    parts = []
+    if "declared" in cx:
+        parts.append(f"declared {cx['declared']}")
+        if cx.get("certified") is not None:
+            parts.append(f"certified {cx['certified']}")
+        if cx.get("lower_bound") is not None:
+            parts.append(f"witnessed >= {_floor6(cx['lower_bound'])}")
+        cx = cx.get("points", cx)
+    elif o.get("margin") is not None:
+        parts.append(f"margin {o['margin']}")
+    if cx:
+        parts.append("counterexample " + json.dumps(cx, separators=(",", ":"), default=str))
+    elif o.get("detail"):
+        parts.append(o["detail"])
+    return ", ".join(parts)
+
+
+def root_cause_lines(
+    js: dict[str, Any], *, width: int | None = None, wide: bool = False
+) -> list[str]:
+    """The root causes of a refuted ``verify`` report, first: the obligations refuted by their
+    own check (``js["root_causes"]``, :func:`symabs.certify.obligations.root_causes`) with their
+    cause, then how many obligations they weaken.  Empty when nothing is refuted."""
+    roots = js.get("root_causes") or []
+    if not roots:
+        return []
+    width = terminal_width() if width is None else width
+    by_id = {o["id"]: o for o in js["obligations"]}
+    weakened = {w for r in roots for w in r["weakens"]}
+    out = [f"ROOT CAUSES: {len(roots)} obligation(s) refuted by their own check:"]
+    for r in roots[: len(roots) if wide else _MAX_ROOTS]:
+        o = by_id[r["id"]]
+        weakens = f"; weakens {len(r['weakens'])}" if r["weakens"] else ""
+        line = f"  {o['id']} ({o['label']}, {o['method']}{weakens}): {_cause(o)}"
+        out.append(line if wide else clip(line, width))
+    if not wide and len(roots) > _MAX_ROOTS:
+        out.append(f"  ... and {len(roots) - _MAX_ROOTS} more (--wide or --json lists them all)")
+    if weakened:
+        out.append(
+            f"They weaken {len(weakened)} obligation(s) whose own check is not refuted: reported "
+            "refuted because a premise is (column 'own' below)."
+        )
+    return out
+
+
+def obligation_table(
+    obls: list[dict[str, Any]], *, width: int | None = None, wide: bool = False
+) -> str:
+    """The obligations of a ``verify`` report: the reported status beside the own one."""
+    rows = [
+        [
+            o["status"],
+            o.get("own_status", o["status"]),
+            o["id"],
+            o["label"],
+            o["method"],
+            str(o["margin"] or ""),
+            o["claim"],
+        ]
+        for o in obls
+    ]
+    header = ["status", "own", "obligation", "label", "method", "margin", "claim"]
+    return fit_table(rows, header, width=width, wide=wide)
 
 
 def say(msg: str) -> None:
