@@ -56,11 +56,17 @@ def table(rows: list[list[str]], header: list[str]) -> str:
     return "\n".join(out)
 
 
-def terminal_width() -> int:
-    """The terminal's columns (``shutil.get_terminal_size``: ``$COLUMNS``, the terminal, or
-    80 when output goes to a file or pipe)."""
+def terminal_width() -> int | None:
+    """The columns output is cut to: ``$COLUMNS`` when set, else the terminal's
+    (``shutil.get_terminal_size``), at least 40; None (nothing is cut) when stdout is a file
+    or a pipe and ``$COLUMNS`` is not set, so logs and scripts get every character."""
+    import os
     import shutil
 
+    if not os.environ.get("COLUMNS", "").strip().isdigit():
+        isatty = getattr(sys.stdout, "isatty", None)
+        if not (callable(isatty) and isatty()):
+            return None
     return max(40, shutil.get_terminal_size().columns)
 
 
@@ -79,7 +85,8 @@ def fit_table(
     rows: list[list[str]], header: list[str], *, width: int | None = None, wide: bool = False
 ) -> str:
     """:func:`table` cut to ``width`` columns (default: the terminal's): the widest columns
-    are narrowed first, every cut cell ends with :data:`MARK`; ``wide`` keeps the full table.
+    are narrowed first (to no fewer than 8 characters), every cut cell ends with :data:`MARK`;
+    ``wide`` keeps the full table.
 
     Examples
     --------
@@ -88,18 +95,17 @@ def fit_table(
     -------  -------------
     refuted  a long cla...
     """
-    if wide:
-        return table(rows, header)
     width = terminal_width() if width is None else width
+    if wide or width is None:
+        return table(rows, header)
     widths = [max(len(str(r[k])) for r in [header, *rows]) for k in range(len(header))]
     spare = width - (sum(widths) + 2 * (len(widths) - 1))
-    while spare < 0:
+    while spare < 0:  # one character at a time off the widest (the rightmost of equals)
         k = max(range(len(widths)), key=lambda j: (widths[j], j))
         if widths[k] <= _MIN_COLUMN:
             break
-        cut = min(-spare, widths[k] - _MIN_COLUMN)
-        widths[k] -= cut
-        spare += cut
+        widths[k] -= 1
+        spare += 1
     cut_rows = [[clip(str(c), w) for c, w in zip(r, widths, strict=True)] for r in rows]
     return table(cut_rows, [clip(h, w) for h, w in zip(header, widths, strict=True)])
 
@@ -154,6 +160,7 @@ def root_cause_lines(
     if not roots:
         return []
     width = terminal_width() if width is None else width
+    wide = wide or width is None
     by_id = {o["id"]: o for o in js["obligations"]}
     weakened = {w for r in roots for w in r["weakens"]}
     out = [f"ROOT CAUSES: {len(roots)} obligation(s) refuted by their own check:"]
@@ -161,7 +168,7 @@ def root_cause_lines(
         o = by_id[r["id"]]
         weakens = f"; weakens {len(r['weakens'])}" if r["weakens"] else ""
         line = f"  {o['id']} ({o['label']}, {o['method']}{weakens}): {_cause(o)}"
-        out.append(line if wide else clip(line, width))
+        out.append(line if wide or width is None else clip(line, width))
     if not wide and len(roots) > _MAX_ROOTS:
         out.append(f"  ... and {len(roots) - _MAX_ROOTS} more (--wide or --json lists them all)")
     if weakened:
