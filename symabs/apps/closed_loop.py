@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import SpecError
 from ..engine.transys import AgentAbstraction
 from ..rigorous.integrate import rk4
@@ -59,6 +60,17 @@ class StepResult:
     max_v: dict[str, float]
     times: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     path: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
+
+    def __repr__(self) -> str:
+        v = max(self.max_v.values(), default=0.0)
+        return one_line(
+            "StepResult",
+            [
+                f"{len(self.landed)} agents",
+                f"{sum(self.landed.values())} landed",
+                f"max |v| {v:.6g}",
+            ],
+        )
 
     @property
     def ok(self) -> bool:

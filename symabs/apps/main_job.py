@@ -20,6 +20,7 @@ from fractions import Fraction
 from typing import Any
 
 from ..certify.verify import Certificate, verify
+from ..core.display import one_line
 from ..core.errors import SymabsError
 from ..core.scheduling import Background
 from ..core.status import ExitCode
@@ -39,6 +40,17 @@ class JobReport:
     certificate: Certificate
     panels: list[tuple[str, ScenarioResult]] = field(default_factory=list)
     exit_code: ExitCode = ExitCode.OK
+
+    def __repr__(self) -> str:
+        return one_line(
+            "JobReport",
+            [
+                "ok" if self.report.get("ok") else "NOT ok",
+                f"exit {int(self.exit_code)}",
+                f"{len(self.panels)} panels",
+                repr(self.certificate),
+            ],
+        )
 
     def summary(self) -> list[str]:
         """Plain sentences for people, each true of the numbers in the report."""

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..certify.verify import Certificate
+from ..core.display import html_summary, one_line
 from ..core.errors import HypothesisViolation, SpecError
 from ..core.exact import fraction_str
 from ..core.status import Status
@@ -111,6 +112,12 @@ class AgentOutcome:
     phase: int = 0
     regions: int = 0
 
+    def __repr__(self) -> str:
+        parts = [f"agent {self.agent}", self.status, f"cost-to-go {self.mode}"]
+        if self.reached_step is not None:
+            parts.append(f"reached at step {self.reached_step}")
+        return one_line("AgentOutcome", parts)
+
     def to_json(self) -> dict[str, Any]:
         keys = ("status", "reason", "proof", "reached_step", "regions")
         return {
@@ -170,6 +177,28 @@ class PlanResult:
     exogenous: dict[str, list[float]]
     masks: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
     seconds: dict[str, float] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        counts: dict[str, int] = {}
+        for a in self.agents.values():
+            counts[a.status] = counts.get(a.status, 0) + 1
+        return one_line(
+            "PlanResult",
+            [
+                self.status,
+                f"{len(self.agents)} agents: " + ", ".join(f"{n} {s}" for s, n in counts.items()),
+                f"{len(self.steps)} of {self.horizon} steps",
+                f"dt={fraction_str(self.design.dt)}",
+            ],
+        )
+
+    def _repr_html_(self) -> str:
+        rows = [
+            ("status", self.status),
+            ("steps", f"{len(self.steps)} of {self.horizon}"),
+            *((f"agent {i}", a.status) for i, a in list(self.agents.items())[:20]),
+        ]
+        return html_summary("Plan (symabs plan)", rows)
 
     @property
     def exit_code(self) -> int:

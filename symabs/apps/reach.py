@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import HypothesisViolation, SpecError
 from ..core.exact import fraction_str
 from ..engine.transys import AgentAbstraction
@@ -44,6 +45,12 @@ class Reach:
     agent: str
     steps: list[set[Cell]]
     dropped: int = 0
+
+    def __repr__(self) -> str:
+        return one_line(
+            "Reach",
+            [f"agent {self.agent}", f"{len(self.steps)} steps", f"{len(self.union):,} cells"],
+        )
 
     @property
     def union(self) -> set[Cell]:
@@ -149,6 +156,17 @@ class ScenarioResult:
     plan_steps: list[StepResult]
     dependent: dict[str, Reach]
     sample_plan: list[StepResult] = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        return one_line(
+            "ScenarioResult",
+            [
+                f"{self.steps} steps",
+                f"{len(self.reach)} agents abstracted",
+                f"plan agent {self.plan_agent}",
+                f"{len(self.dependent)} dependent",
+            ],
+        )
 
     def to_json(self) -> dict[str, Any]:
         allv: dict[str, float] = {}

@@ -35,6 +35,7 @@ from fractions import Fraction
 from typing import Any
 
 from ..certify.obligations import enclosure_str
+from ..core.display import flatten, html_summary, one_line, to_dataframe
 from ..core.errors import ResourceRefusal, SymabsError
 from ..core.exact import Surd, fraction_str
 from ..core.scheduling import Runner
@@ -53,6 +54,30 @@ class Study:
     """One row per degree m (see the module doc)."""
 
     rows: list[dict[str, Any]] = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        ms = ", ".join(str(r["m"]) for r in self.rows[:10]) + (
+            " ..." if len(self.rows) > 10 else ""
+        )
+        bad = sum("error" in r for r in self.rows)
+        parts = [f"{len(self.rows)} rows", f"m = {ms}"]
+        if bad:
+            parts.append(f"{bad} without a design")
+        return one_line("Study", parts)
+
+    def _repr_html_(self) -> str:
+        rows = [
+            (
+                f"m = {r['m']}",
+                r.get("error") or f"theorem {r['theorem']}, dt {r['dt']}, d_max {r['dmax']}",
+            )
+            for r in self.rows
+        ]
+        return html_summary("Study (symabs study)", rows)
+
+    def to_pandas(self) -> Any:
+        """One row per study row, nested keys flattened (``agents.1.build_s``)."""
+        return to_dataframe([flatten(r) for r in self.rows], "Study")
 
     def to_json(self) -> dict[str, Any]:
         return {"rows": self.rows}

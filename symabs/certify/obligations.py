@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
 
+from ..core.display import one_line
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
 from ..core.status import Status, weakest
 
@@ -67,6 +68,13 @@ class Obligation:
     budget: str | None = None
     status: Status = field(init=False)
     weakened_by: tuple[str, ...] = field(init=False, default=())
+
+    def __repr__(self) -> str:
+        own = "" if self.verdict is self.status else f" (own {self.verdict.value})"
+        parts = [self.id, f"{self.status.value}{own}", self.label, self.method]
+        if self.margin is not None:
+            parts.append(f"margin {self.margin}")
+        return one_line("Obligation", parts)
 
     def __post_init__(self) -> None:
         self.verdict = Status(self.verdict)

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
 
+from ..core.display import html_summary, one_line, to_dataframe
 from ..core.exact import Surd, dec_floor, frac_of_mpf, fraction_str
 from ..core.status import ExitCode, Status, exit_code_for
 from ..spec.model import Spec
@@ -66,6 +67,41 @@ class Certificate:
     obligations: list[Obligation] = field(default_factory=list)
     classes: Any = None  # symabs.model.agent_classes.AgentClasses
     by_class: bool = False  # obligations checked once per class (representatives only)
+
+    def __repr__(self) -> str:
+        """One line: theorem, dt, d_max, the counts per status and the first root causes."""
+        D, counts = self.design, self._counts()
+        roots = [o.id for o in self.obligations if o.verdict is Status.REFUTED]
+        parts = [
+            f"theorem {D.theorem}",
+            f"dt={fraction_str(D.dt)}",
+            f"dmax={fraction_str(D.dmax)}",
+            f"{len(self.obligations)} obligations: "
+            + ", ".join(f"{n} {s.value}" for s, n in counts.items() if n),
+        ]
+        if roots:
+            parts.append("root causes " + " ".join(roots[:3]) + (" ..." if len(roots) > 3 else ""))
+        return one_line("Certificate", parts)
+
+    def _repr_html_(self) -> str:
+        counts = self._counts()
+        roots = [o.id for o in self.obligations if o.verdict is Status.REFUTED]
+        rows = [
+            ("verdict", "ok" if self.ok else self.exit_code.name.lower()),
+            ("theorem", self.design.theorem),
+            ("dt", fraction_str(self.design.dt)),
+            ("d_max", fraction_str(self.design.dmax)),
+            *((s.value, n) for s, n in counts.items()),
+            ("root causes", ", ".join(roots[:20]) + (" ..." if len(roots) > 20 else "") or "none"),
+        ]
+        return html_summary("Certificate (symabs verify)", rows)
+
+    def to_pandas(self) -> Any:
+        """The obligations as a :class:`pandas.DataFrame` (the keys of ``to_json()``)."""
+        return to_dataframe([o.to_json() for o in self.obligations], "Certificate")
+
+    def _counts(self) -> dict[Status, int]:
+        return {s: sum(o.status is s for o in self.obligations) for s in Status}
 
     @property
     def ok(self) -> bool:

@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import agent_list, count_str, html_summary, one_line
 from ..core.errors import ResourceRefusal, SpecError, UnknownAgent
 from ..core.exact import fraction_str
 from ..model.cells import BallCells, Grid, ball_cells, ball_totals
@@ -105,6 +106,30 @@ class PostResult:
     eps: float
     dropped: int
 
+    def __repr__(self) -> str:
+        cfg = " ".join(str(tuple(c)) for c in self.cells)
+        return one_line(
+            "PostResult",
+            [
+                f"agent {self.agent}",
+                f"configuration {cfg}",
+                f"{len(self.successors):,} successors",
+                f"r={fraction_str(self.r_lower)}",
+                f"{self.dropped:,} dropped",
+            ],
+        )
+
+    def _repr_html_(self) -> str:
+        rows = [
+            ("agent", self.agent),
+            ("order", ", ".join(self.order)),
+            ("configuration", " ".join(str(tuple(c)) for c in self.cells)),
+            ("successors", f"{len(self.successors):,}"),
+            ("r_i", fraction_str(self.r_lower)),
+            ("well posed (remark:post:nonempty)", self.well_posed),
+        ]
+        return html_summary("Post_i (Definition 3.15)", rows)
+
     @property
     def well_posed(self) -> bool:
         """Remark 3.16 (remark:post:nonempty): Post_i is nonempty."""
@@ -142,6 +167,28 @@ class AgentAbstraction:
         (:mod:`symabs.model.symmetry`; default True; False integrates every pattern, e.g. to
         cross-check).
     """
+
+    def __repr__(self) -> str:
+        return one_line(
+            "AgentAbstraction",
+            [
+                f"agent {self.agent}",
+                f"order {agent_list(self.order)}",
+                "grid " + "x".join(map(str, self.grid.counts)),
+                f"{count_str(self.n_configurations())} configurations",
+                "offset patterns" if self.use_patterns else "general engine",
+            ],
+        )
+
+    def _repr_html_(self) -> str:
+        rows = [
+            ("agent", self.agent),
+            ("order (m-neighbour set)", agent_list(self.order)),
+            ("grid", "x".join(map(str, self.grid.counts))),
+            ("configurations", count_str(self.n_configurations())),
+            ("engine", "offset patterns" if self.use_patterns else "general"),
+        ]
+        return html_summary("TS_i (Definition 3.15)", rows)
 
     def __init__(
         self,
@@ -583,6 +630,28 @@ class TransitionTable:
     transitions: int
     dropped: int
     blocking: int = 0
+
+    def __repr__(self) -> str:
+        return one_line(
+            "TransitionTable",
+            [
+                f"agent {self.abstraction.agent}",
+                f"{count_str(self.n_configurations)} configurations",
+                f"{count_str(self.transitions)} transitions",
+                f"{count_str(self.blocking)} blocking",
+                "patterns" if self.patterns is not None else "stored centres",
+            ],
+        )
+
+    def _repr_html_(self) -> str:
+        rows = [
+            ("agent", self.abstraction.agent),
+            ("configurations", count_str(self.n_configurations)),
+            ("transitions", count_str(self.transitions)),
+            ("blocking configurations", count_str(self.blocking)),
+            ("dropped outside the workspace", count_str(self.dropped)),
+        ]
+        return html_summary("TS_i transition table", rows)
 
     @property
     def n_configurations(self) -> int:

@@ -31,6 +31,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
+from ..core.display import one_line
 from ..core.errors import ExpressionError, HypothesisViolation, ResourceRefusal, SpecError
 from ..core.exact import exact_box, fraction_str, to_fraction
 from .expressions import CONSTANTS, FUNCTIONS, Expression, parse_expression
@@ -171,6 +172,14 @@ class Spec:
     tasks: Any = None  # symabs.spec.tasks.Tasks: the optional [tasks] section (goals, obstacles)
     network: Any = None  # symabs.spec.network.Network: the optional [network] section
     text: str = ""  # the TOML text the spec was read from (stores and remote builds keep it)
+
+    def __repr__(self) -> str:
+        n = self.system.dimension if self.system is not None else 1
+        parts = [self.source, f"{len(self.agents):,} agents", f"n={n}"]
+        if self.design is not None:
+            parts.append(f"m={self.design.m}")
+        parts += [f"[{k}]" for k in ("bounds", "scenario", "tasks") if getattr(self, k) is not None]
+        return one_line("Spec", parts)
 
     @property
     def ids(self) -> list[str]:

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import agent_list, html_summary, one_line
 from ..core.errors import HypothesisViolation, ResourceRefusal
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
 from ..model.agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
@@ -143,6 +144,14 @@ class AgentDesign:
     A_right: Surd | None
     profiles: dict[str, Any]
 
+    def __repr__(self) -> str:
+        lo, hi = self.radius_json()
+        r = lo if lo == hi else f"[{lo[:10]}, {hi[:10]}]"
+        return one_line(
+            "AgentDesign",
+            [f"agent {self.agent}", f"zero deviation {self.zero_deviation}", f"r={r}"],
+        )
+
     def to_json(self) -> dict[str, Any]:
         return {
             "r": self.radius_json(),
@@ -182,6 +191,33 @@ class Design:
     constants: Constants
     grid_note: str = ""  # why there is no grid (e.g. it would not fit)
     zero_dev: Any = None  # per agent (spec order): Lemma 3.7's hypotheses hold
+
+    def __repr__(self) -> str:
+        grid = "x".join(map(str, self.grid.counts)) if self.grid is not None else "no grid"
+        return one_line(
+            "Design",
+            [
+                f"theorem {self.theorem}",
+                f"m={self.spec.design.m}",
+                f"{len(self.agents):,} agents",
+                f"dt={fraction_str(self.dt)}",
+                f"dmax={fraction_str(self.dmax)}",
+                f"grid {grid}",
+            ],
+        )
+
+    def _repr_html_(self) -> str:
+        grid = "x".join(map(str, self.grid.counts)) if self.grid is not None else self.grid_note
+        rows = [
+            ("theorem", self.theorem),
+            ("m", self.spec.design.m),
+            ("agents", agent_list(list(self.agents))),
+            ("dt", fraction_str(self.dt)),
+            ("d_max", fraction_str(self.dmax)),
+            ("grid", grid),
+            ("chosen by the tool", self.rule or "nothing (as declared)"),
+        ]
+        return html_summary("Design", rows)
 
     def classes(self) -> AgentClasses:
         """The equivalence classes of agents with identical obligations
