@@ -9,7 +9,6 @@ field: ``repr(certificate)`` was 33,706 characters); ``_repr_html_`` is an HTML 
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import pytest
 from hypothesis import given
@@ -23,7 +22,6 @@ from symabs.certify.verify import verify
 from symabs.core.display import MAX_REPR, count_str, one_line
 from symabs.engine.transys import AgentAbstraction
 from symabs.spec.parse import parse_spec
-
 
 LINE_TEXT = """# 4 agents on a line, tanh coupling, 1-D (the reproducer plan_1d_crash.toml)
 [system]
