@@ -11,6 +11,8 @@ import sys
 import types
 from typing import Any
 
+from .core.version import package_version as _package_version
+
 # Public names grouped by paper section; modules load lazily (PEP 562) so that
 # `symabs verify` does not pay for sympy or matplotlib it does not use.
 _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
@@ -107,7 +109,8 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
 }
 _WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
 
-__version__ = "0.1.0"
+
+__version__ = _package_version()
 __all__ = [name for group in _SECTIONS.values() for _, names in group for name in names]
 
 

@@ -654,8 +654,8 @@ def _budget_flag(q: argparse.ArgumentParser) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("verify", help="prove or refute every condition behind a parameter set")
-    q.add_argument("spec")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.add_argument("--plot", metavar="FILE", help="draw the worst-case control terms (PNG/SVG)")
     q.add_argument("--width", type=_width, default=1e-15, help="enclosure width of t*, t_bar")
     q.add_argument(
@@ -663,7 +663,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument("--steps", type=_count(1), default=16, help="falsifier RK4 steps")
     q.add_argument("--seed", type=_seed, default=0, help=f"falsifier seed in [0, {MAX_SEED}]")
-    q.add_argument("--no-falsify", action="store_true")
+    q.add_argument(
+        "--no-falsify",
+        action="store_true",
+        help="skip the falsifier (its obligations are not reported)",
+    )
     q.add_argument(
         "--wide",
         action="store_true",
@@ -681,13 +685,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.set_defaults(func=cmd_verify)
 
     q = sub.add_parser("prove", help="machine-check the claims of the paper (proofs/)")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.add_argument("--thorough", action="store_true", help="more random instances")
     q.set_defaults(func=cmd_prove)
 
     q = sub.add_parser("post", help="Post_i(l_i; configuration) of one agent (Definition 3.15)")
     q.add_argument("spec", nargs="?", help="the spec (optional with --store: the stored one)")
-    q.add_argument("--agent", required=True)
+    q.add_argument("--agent", required=True, help="the agent id i")
     q.add_argument("--store", metavar="DIR", help="answer from a store built by table --store")
     q.add_argument(
         "--cells",
@@ -695,11 +699,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         required=True,
         help="one multi-index per member of the m-neighbour set, e.g. 3,4 5,6",
     )
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.set_defaults(func=cmd_post)
 
     q = sub.add_parser("table", help="the full transition table TS_i of one agent, with exports")
-    q.add_argument("spec")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
     q.add_argument("--agent", help="the agent (required unless --store: then default all)")
     q.add_argument(
         "--store", metavar="DIR", help="build the tables into this zarr store (docs/cluster.md)"
@@ -708,7 +712,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument(
         "--scheduler", metavar="ADDRESS", help="with --store: a running distributed cluster"
     )
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.add_argument("--dot", metavar="FILE", help="DOT of the first --limit configurations")
     q.add_argument(
         "--export",

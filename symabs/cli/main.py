@@ -229,20 +229,28 @@ def _add_formulas(sub: argparse._SubParsersAction) -> None:
         help="multiply the default budget (formulas --m <= 60) by F",
     )
     g = q.add_mutually_exclusive_group()
-    g.add_argument("--latex", action="store_true")
-    g.add_argument("--json", action="store_true")
+    g.add_argument("--latex", action="store_true", help="print H_k(t) as LaTeX")
+    g.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.set_defaults(func=cmd_formulas)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from ..core.version import package_version
+
     p = _Parser(prog="symabs", description=__doc__.split("\n")[0])
+    p.add_argument(
+        "--version",
+        action="version",
+        version=f"symabs {package_version()}",
+        help="print the version (of the installed distribution) and exit",
+    )
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     q = sub.add_parser("neighbors", help="m-neighbour layers and order of one agent (Section 2)")
-    q.add_argument("spec")
-    q.add_argument("--agent", required=True)
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
+    q.add_argument("--agent", required=True, help="the agent id i")
     q.add_argument("--m", type=int, required=True, help="m > N (agents) is read as N")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.set_defaults(func=cmd_neighbors)
 
     _add_formulas(sub)

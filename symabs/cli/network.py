@@ -78,7 +78,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("generate", help="write a network spec (random geometric graph, ring)")
-    q.add_argument("kind", choices=["rgg", "ring"])
+    q.add_argument(
+        "kind", choices=["rgg", "ring"], help="rgg: random geometric graph; ring: a ring"
+    )
     q.add_argument("--agents", type=int, required=True, help="number of agents N")
     q.add_argument("--out", required=True, metavar="FILE.toml", help="the spec (and .npz)")
     q.add_argument("--m", type=int, help="degree of decentralization m (rgg: 2, ring: 1)")
@@ -86,7 +88,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--seed", type=int, default=0, help="rgg: random seed")
     q.add_argument("--homogeneous", action="store_true", help="ring: one rho for all agents")
     q.add_argument("--half-width", type=int, default=3, help="ring: workspace [-w, w]^2")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.set_defaults(func=cmd_generate)
 
 

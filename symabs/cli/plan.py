@@ -153,22 +153,22 @@ def _point(row: dict[str, Any]) -> str:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``plan`` and ``study`` to the CLI."""
     q = sub.add_parser("plan", help="goal-reaching plans on the abstractions, in closed loop")
-    q.add_argument("spec")
-    q.add_argument("--out", default="out")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
+    q.add_argument("--out", default="out", help="the output directory (default: out)")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.add_argument("--horizon", type=int, default=None, help="most steps (default: the tasks')")
     q.add_argument("--cl-steps", type=int, default=64, help="RK4 steps of the closed loop")
-    q.add_argument("--no-falsify", action="store_true")
+    q.add_argument("--no-falsify", action="store_true", help="verify without the falsifier")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
     q.set_defaults(func=cmd_plan)
 
     q = sub.add_parser("study", help="the degree-m trade-off: designs and sizes for each m")
-    q.add_argument("spec")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
     q.add_argument("--m", type=parse_ms, default=[1, 2, 3, 4], help="e.g. 1..4 or 1,2")
-    q.add_argument("--json", action="store_true")
-    q.add_argument("--plot", metavar="FILE")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    q.add_argument("--plot", metavar="FILE", help="draw the design and build costs per m")
     q.add_argument("--no-build", action="store_true", help="sizes only, no tables")
-    q.add_argument("--quiet", action="store_true")
+    q.add_argument("--quiet", action="store_true", help="no progress on stderr")
     from .commands import budget_factor
 
     q.add_argument(

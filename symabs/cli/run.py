@@ -188,8 +188,8 @@ def _run(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``run`` to the CLI."""
     q = sub.add_parser("run", help="the main job: verify, build, reach, closed loop, report")
-    q.add_argument("spec")
-    q.add_argument("--out", default="out")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
+    q.add_argument("--out", default="out", help="the output directory (default: out)")
     q.add_argument("--force", action="store_true", help="go on despite violated declared bounds")
     q.add_argument("--no-compare", action="store_true", help="skip the m = 1 / m comparison")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")

@@ -1,0 +1,65 @@
+"""The CLI explains itself (issue 26 item 2): ``--version`` and a help text on every flag.
+
+The test walks the whole argparse tree (every subcommand, every argument and positional) and
+fails on one without help, so a flag added later without help fails here.
+"""
+
+from __future__ import annotations
+
+import argparse
+from importlib.metadata import version
+
+import pytest
+from inprocess import cli
+
+import symabs
+from symabs.cli.main import build_parser
+
+
+def _walk(parser: argparse.ArgumentParser, path: tuple[str, ...]):
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            helped = {c.dest for c in action._choices_actions if c.help}
+            for name, subparser in action.choices.items():
+                yield (*path, name), "(the subcommand)", name in helped
+                yield from _walk(subparser, (*path, name))
+        elif not isinstance(action, argparse._HelpAction):
+            flag = "/".join(action.option_strings) or action.dest
+            ok = bool(action.help) and action.help != argparse.SUPPRESS
+            yield path, flag, ok
+
+
+ARGUMENTS = list(_walk(build_parser(), ("symabs",)))
+
+
+def test_the_tree_is_walked():
+    commands = {p[1] for p, _, _ in ARGUMENTS if len(p) > 1}
+    assert {"verify", "run", "plan", "table", "post", "study", "generate"} <= commands
+    assert len(ARGUMENTS) > 60
+
+
+@pytest.mark.parametrize(
+    "path, flag, ok", ARGUMENTS, ids=[" ".join(p) + " " + f for p, f, _ in ARGUMENTS]
+)
+def test_every_flag_has_help(path, flag, ok):
+    assert ok, f"{' '.join(path)} {flag} has no help text"
+
+
+def test_the_walker_sees_a_flag_without_help():
+    p = argparse.ArgumentParser()
+    sub = p.add_subparsers()
+    q = sub.add_parser("x", help="x")
+    q.add_argument("--bare")
+    assert (("x",), "(the subcommand)", True) in list(_walk(p, ()))
+    assert (("x",), "--bare", False) in list(_walk(p, ()))
+
+
+def test_version_is_the_installed_distributions():
+    code, out, _ = cli("--version")
+    assert code == 0
+    assert out.strip() == f"symabs {version('symabs')}" == f"symabs {symabs.__version__}"
+
+
+def test_help_exits_0_and_lists_version():
+    code, out, _ = cli("--help")
+    assert code == 0 and "--version" in out
