@@ -63,3 +63,36 @@ def test_version_is_the_installed_distributions():
 def test_help_exits_0_and_lists_version():
     code, out, _ = cli("--help")
     assert code == 0 and "--version" in out
+
+
+LINE = """[system]
+dimension = 1
+workspace = [[-5, 5]]
+[agents]
+1 = { neighbors = [2],    dynamics = "tanh(x2 - x1)" }
+2 = { neighbors = [1, 3], dynamics = "tanh(x1 - x2) + tanh(x3 - x2)" }
+3 = { neighbors = [2, 4], dynamics = "tanh(x2 - x3) + tanh(x4 - x3)" }
+4 = { neighbors = [3],    dynamics = "tanh(x3 - x4)" }
+[bounds]
+M = 2
+L1 = "3/2"
+L2 = 2
+vmax = 1
+[design]
+m = 1
+lambda_low = "2/5"
+lambda_high = "9/10"
+"""
+
+
+def test_study_table_fits_the_terminal_and_wide_does_not_cut(tmp_path, monkeypatch):
+    spec = tmp_path / "line.toml"
+    spec.write_text(LINE)
+    monkeypatch.setenv("COLUMNS", "90")
+    code, out, _ = cli("study", str(spec), "--m", "1,2", "--no-build", "--quiet")
+    assert code == 0
+    table = out.splitlines()[:4]  # header, rule, m = 1, m = 2
+    assert table[0].startswith("m ") and all(len(line) <= 90 for line in table)
+    _, wide, _ = cli("study", str(spec), "--m", "1,2", "--no-build", "--quiet", "--wide")
+    assert max(len(line) for line in wide.splitlines()) > 90
+    assert "..." not in wide.splitlines()[2]

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent, agents_named
-from .output import Progress, json_text, obligation_table, root_cause_lines
+from .output import Progress, fit_table, json_text, obligation_table, root_cause_lines
 from .output import print_json as _print_json
 from .output import say as _say
 from .output import table as _table
@@ -300,7 +300,8 @@ def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
             ]
             for c in cl
         ]
-        print(_table(rows, ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]))
+        header = ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]
+        print(fit_table(rows, header, wide=wide))
     for line in root_cause_lines(js, wide=wide):  # the causes first (issue 26 item 3)
         print(line)
     print(obligation_table(js["obligations"], wide=wide))
@@ -335,7 +336,8 @@ def cmd_prove(args: argparse.Namespace) -> int:
             ]
             for r in results
         ]
-        print(_table(rows, ["status", "claim", "label", "method", "", "statement"]))
+        header = ["status", "claim", "label", "method", "", "statement"]
+        print(fit_table(rows, header, wide=args.wide))
         n = {
             s: sum(r["status"] == s for r in results)
             for s in ("proved", "refuted", "unknown", "passed")
@@ -687,6 +689,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("prove", help="machine-check the claims of the paper (proofs/)")
     q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.add_argument("--thorough", action="store_true", help="more random instances")
+    q.add_argument(
+        "--wide",
+        action="store_true",
+        help="print the full table (default: cut to the terminal's width)",
+    )
     q.set_defaults(func=cmd_prove)
 
     q = sub.add_parser("post", help="Post_i(l_i; configuration) of one agent (Definition 3.15)")

@@ -8,7 +8,7 @@ import time
 from typing import Any
 
 from ..core.errors import BadArgument
-from .output import json_text, print_json, say, table
+from .output import fit_table, json_text, print_json, say
 
 __all__ = ["register", "cmd_plan", "cmd_study", "parse_ms"]
 
@@ -120,7 +120,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     if args.json:
         print_json(res.to_json())
     else:
-        print(table(res.table_rows(), HEADER))
+        print(fit_table(res.table_rows(), HEADER, wide=args.wide))
         for r in res.rows:
             if r.get("shared_pattern_tables"):
                 print(
@@ -169,6 +169,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--plot", metavar="FILE", help="draw the design and build costs per m")
     q.add_argument("--no-build", action="store_true", help="sizes only, no tables")
     q.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    q.add_argument(
+        "--wide",
+        action="store_true",
+        help="print the full table (default: cut to the terminal's width)",
+    )
     from .commands import budget_factor
 
     q.add_argument(
