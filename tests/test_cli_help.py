@@ -96,3 +96,15 @@ def test_study_table_fits_the_terminal_and_wide_does_not_cut(tmp_path, monkeypat
     _, wide, _ = cli("study", str(spec), "--m", "1,2", "--no-build", "--quiet", "--wide")
     assert max(len(line) for line in wide.splitlines()) > 90
     assert "..." not in wide.splitlines()[2]
+
+
+def test_run_without_a_scenario_says_what_it_chose(tmp_path):
+    spec = tmp_path / "line.toml"
+    spec.write_text(LINE)
+    code, out, _ = cli("run", str(spec), "--out", str(tmp_path / "out"), "--no-compare", "--quiet")
+    assert code == 0
+    first = out.splitlines()[0]
+    assert first.startswith("no [scenario] in the spec: run simulates")
+    assert "initial 1 = [" in first and "horizon" in first
+    report = (tmp_path / "out" / "report.json").read_text()
+    assert "scenario_chosen_by_the_tool" in report

@@ -115,6 +115,24 @@ def _terminate(signum: int, frame: Any) -> None:
     raise SystemExit(128 + signum)
 
 
+def _scenario_note(sc: Any) -> str:
+    """What ``run`` simulates when the spec has no ``[scenario]``
+    (:func:`symabs.apps.main_job.default_scenario`)."""
+    from ..core.exact import fraction_str
+
+    ids = list(sc.initial)
+    shown = ", ".join(
+        f"{i} = [{', '.join(f'{float(x):.4g}' for x in sc.initial[i])}]" for i in ids[:20]
+    )
+    more = f", ... ({len(ids):,} agents)" if len(ids) > 20 else ""
+    return (
+        "no [scenario] in the spec: run simulates the agents starting on a circle around the "
+        f"workspace centre (a third of its smallest side), horizon {fraction_str(sc.horizon)}, "
+        f"no exogenous agent, no plan agent; initial {shown}{more} (add a [scenario] section "
+        "to choose: docs/spec.md)"
+    )
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """``symabs run``; a SIGTERM ends it as an exit (status 143), so that its children are
     ended and its temporary figures removed (``finally`` blocks run)."""
@@ -148,6 +166,13 @@ def _run(args: argparse.Namespace) -> int:
     if spec.system is not None and spec.system.workspace is None:
         raise SpecError("system.workspace", None, "symabs run needs a workspace")
     spec.require("system", "bounds", "design", "dynamics")
+    chosen = None
+    if spec.scenario is None:  # run simulates a scenario of its own: say which
+        from ..apps.main_job import default_scenario
+
+        spec = default_scenario(spec)
+        chosen = _scenario_note(spec.scenario)
+        print(chosen)
     _check_agent_work(spec, args.budget)
     _check_falsifier(spec, 16, 16, args.budget)
     from ..theory.design import design
@@ -172,6 +197,8 @@ def _run(args: argparse.Namespace) -> int:
     )
     out.mkdir(parents=True, exist_ok=True)
     job.report["spec"] = args.spec
+    if chosen is not None:
+        job.report["scenario_chosen_by_the_tool"] = chosen
     if job.panels:
         _figures(job, out)
     else:  # a report of verify only: figures of an earlier run would not belong to it
