@@ -82,6 +82,7 @@ vmax = 1
 m = 1
 lambda_low = "2/5"
 lambda_high = "9/10"
+cbar = "1/2"
 """
 
 
