@@ -43,6 +43,8 @@ __all__ = [
     "Bounds",
     "DesignParameters",
     "ZETA_RULES",
+    "SECTIONS",
+    "FIELDS",
     "Scenario",
     "budget_refusal",
     "approx",
@@ -58,6 +60,19 @@ _ID = re.compile(r"^[A-Za-z0-9_]+$")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 ZETA_RULES = ("theorem", "corollary", "corollary-paper", "optimal")
+#: The sections of a spec, and the fields the validation accepts in each (``agents.ID``: one
+#: agent's entry; ``parameters`` takes any identifier; ``[network]`` and ``[tasks]``:
+#: :data:`symabs.spec.network.NETWORK_FIELDS`, :data:`symabs.spec.tasks.TASK_KEYS` and
+#: :data:`symabs.spec.tasks.AGENT_TASK_KEYS`).  docs/spec.md lists every one with its default
+#: (tests/test_docs_spec_complete.py).
+SECTIONS = ("system", "parameters", "agents", "network", "bounds", "design", "scenario", "tasks")
+FIELDS: dict[str, tuple[str, ...]] = {
+    "system": ("dimension", "workspace"),
+    "agents.ID": ("neighbors", "dynamics", "order"),
+    "bounds": ("M", "L1", "L2", "vmax"),
+    "design": ("m", "lambda_low", "lambda_high", "cbar", "dt", "dmax", "zeta"),
+    "scenario": ("initial", "horizon", "exogenous", "plan_agent", "plan_goal", "goal", "colors"),
+}
 
 
 @dataclass(frozen=True)
@@ -335,7 +350,7 @@ def from_raw(
     :attr:`Spec.text`; ``base`` and ``network_arrays`` are those of ``parse_spec``."""
     if not isinstance(raw, dict):
         raise SpecError("spec", type(raw).__name__, "expected a table (a dict of sections)")
-    known = {"system", "parameters", "agents", "network", "bounds", "design", "scenario", "tasks"}
+    known = set(SECTIONS)
     for key in raw:
         if key not in known:
             raise SpecError(
@@ -385,7 +400,6 @@ def _vector(v: Any, dim: int, field_name: str) -> tuple[Fraction, ...]:
     return tuple(to_fraction(x, f"{field_name}[{k}]") for k, x in enumerate(v))
 
 
-_SCENARIO_FIELDS = ("initial", "horizon", "exogenous", "plan_agent", "plan_goal", "goal", "colors")
 _COLOR = re.compile(r"^(#[0-9A-Fa-f]{6}|[a-z]{3,20})$")
 
 
@@ -403,7 +417,7 @@ def _colors(raw: Any, agents: dict[str, Agent]) -> dict[str, str]:
 def _scenario(raw: Any, agents: dict[str, Agent], dim: int, system: System | None) -> Scenario:
     raw = _table(raw, "scenario")
     for key in raw:
-        if key not in _SCENARIO_FIELDS:
+        if key not in FIELDS["scenario"]:
             raise SpecError(f"scenario.{key}", raw[key], "unknown field")
     init = _table(raw.get("initial", {}), "scenario.initial")
     initial = {}
@@ -478,7 +492,7 @@ def _system(raw: Any) -> System | None:
         return None
     raw = _table(raw, "system")
     for key in raw:
-        if key not in ("dimension", "workspace"):
+        if key not in FIELDS["system"]:
             raise SpecError(f"system.{key}", raw[key], "unknown field")
     dim = raw.get("dimension")
     if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= MAX_DIMENSION:
@@ -537,7 +551,7 @@ def _agents(raw: Any, dim: int, params: dict[str, Fraction], has_system: bool) -
                 f"agents.{aid}", entry, 'expected { neighbors = [...], dynamics = "..." }'
             )
         for key in entry:
-            if key not in ("neighbors", "dynamics", "order"):
+            if key not in FIELDS["agents.ID"]:
                 raise SpecError(f"agents.{aid}.{key}", entry[key], "unknown field")
         nb = entry.get("neighbors", [])
         if not isinstance(nb, list):
@@ -588,7 +602,7 @@ def _positive(raw: dict[str, Any], key: str, section: str) -> Fraction:
 def _bounds(raw: Any) -> Bounds:
     raw = _table(raw, "bounds")
     for key in raw:
-        if key not in ("M", "L1", "L2", "vmax"):
+        if key not in FIELDS["bounds"]:
             raise SpecError(f"bounds.{key}", raw[key], "unknown field")
     opt = {k: (_positive(raw, k, "bounds") if k in raw else None) for k in ("M", "L1", "L2")}
     return Bounds(**opt, vmax=_positive(raw, "vmax", "bounds"))
@@ -597,7 +611,7 @@ def _bounds(raw: Any) -> Bounds:
 def _design(raw: Any, n_agents: int) -> DesignParameters:
     """``[design]``; ``m`` above the number of agents N is read as N (module note)."""
     raw = _table(raw, "design")
-    allowed = ("m", "lambda_low", "lambda_high", "cbar", "dt", "dmax", "zeta")
+    allowed = FIELDS["design"]
     for key in raw:
         if key not in allowed:
             raise SpecError(f"design.{key}", raw[key], "unknown field")

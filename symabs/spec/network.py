@@ -43,11 +43,13 @@ __all__ = [
     "MAX_NETWORK_AGENTS",
     "MAX_EDGES_BYTES",
     "MAX_DEGREE",
+    "NETWORK_FIELDS",
 ]
 
 MAX_NETWORK_AGENTS = 10_000_000  #: network.agents
 MAX_EDGES_BYTES = 2**30  #: the neighbour file, and each of its arrays decompressed, <= 1 GiB
 MAX_DEGREE = 1000  #: neighbours of one agent of a [network] spec
+NETWORK_FIELDS = ("agents", "neighbors", "dynamics")  #: the fields of ``[network]``
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,7 +155,7 @@ def parse_network(
     if not isinstance(raw, dict):
         raise SpecError("network", raw, "expected a table")
     for key in raw:
-        if key not in ("agents", "neighbors", "dynamics"):
+        if key not in NETWORK_FIELDS:
             raise SpecError(f"network.{key}", raw[key], "unknown field")
     n = raw.get("agents")
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_NETWORK_AGENTS:

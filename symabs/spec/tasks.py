@@ -58,10 +58,20 @@ import numpy as np
 from ..core.errors import SpecError
 from ..core.exact import exact_box, fraction_str, to_fraction
 
-__all__ = ["Region", "AgentTask", "Tasks", "parse_tasks", "load_tasks", "split_tasks", "TASK_KEYS"]
+__all__ = [
+    "Region",
+    "AgentTask",
+    "Tasks",
+    "parse_tasks",
+    "load_tasks",
+    "split_tasks",
+    "TASK_KEYS",
+    "AGENT_TASK_KEYS",
+]
 
 TASK_KEYS = ("min_distance", "obstacles")
-_AGENT_KEYS = ("goal", "waypoints", "obstacles")
+AGENT_TASK_KEYS = ("goal", "waypoints", "obstacles")  #: the fields of ``[tasks.ID]``
+_AGENT_KEYS = AGENT_TASK_KEYS
 Box = tuple[tuple[Fraction, Fraction], ...]
 
 
