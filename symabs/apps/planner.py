@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..certify.verify import Certificate
-from ..core.display import html_summary, one_line
+from ..core.display import facts_html, facts_repr, one_line
 from ..core.errors import HypothesisViolation, SpecError
 from ..core.exact import fraction_str
 from ..core.status import Status
@@ -178,27 +178,23 @@ class PlanResult:
     masks: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
     seconds: dict[str, float] = field(default_factory=dict)
 
-    def __repr__(self) -> str:
+    def _facts(self) -> list[tuple[str, str]]:
         counts: dict[str, int] = {}
         for a in self.agents.values():
             counts[a.status] = counts.get(a.status, 0) + 1
-        return one_line(
-            "PlanResult",
-            [
-                self.status,
-                f"{len(self.agents)} agents: " + ", ".join(f"{n} {s}" for s, n in counts.items()),
-                f"{len(self.steps)} of {self.horizon} steps",
-                f"dt={fraction_str(self.design.dt)}",
-            ],
-        )
+        each = ", ".join(f"{n} {s}" for s, n in counts.items())
+        return [
+            ("status", self.status),
+            ("agents", f"{len(self.agents)} agents: {each}"),
+            ("steps", f"{len(self.steps)} of {self.horizon} steps"),
+            ("dt", f"dt={fraction_str(self.design.dt)}"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("PlanResult", self._facts())
 
     def _repr_html_(self) -> str:
-        rows = [
-            ("status", self.status),
-            ("steps", f"{len(self.steps)} of {self.horizon}"),
-            *((f"agent {i}", a.status) for i, a in list(self.agents.items())[:20]),
-        ]
-        return html_summary("Plan (symabs plan)", rows)
+        return facts_html("Plan (symabs plan)", self._facts())
 
     @property
     def exit_code(self) -> int:

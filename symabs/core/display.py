@@ -30,6 +30,8 @@ __all__ = [
     "agent_list",
     "count_str",
     "flatten",
+    "facts_repr",
+    "facts_html",
 ]
 
 MAX_REPR = 200  #: characters of a repr (issue 26: one line, <= 200)
@@ -94,6 +96,16 @@ def html_summary(title: str, rows: Iterable[tuple[str, Any]]) -> str:
         f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(str(v))}</td></tr>" for k, v in rows
     )
     return f"<table><caption>{html.escape(title)}</caption>{cells}</table>"
+
+
+def facts_repr(name: str, facts: Iterable[tuple[str, str]]) -> str:
+    """The one-line repr of an object's ``_facts()``: (label, text) pairs, the texts shown."""
+    return one_line(name, [text for _, text in facts])
+
+
+def facts_html(title: str, facts: Iterable[tuple[str, str]]) -> str:
+    """The HTML summary of an object's ``_facts()`` (label and text per row)."""
+    return html_summary(title, facts)
 
 
 def to_dataframe(records: list[dict[str, Any]], what: str) -> Any:

@@ -53,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.display import agent_list, count_str, html_summary, one_line
+from ..core.display import agent_list, count_str, facts_html, facts_repr
 from ..core.errors import ResourceRefusal, SpecError, UnknownAgent
 from ..core.exact import fraction_str
 from ..model.cells import BallCells, Grid, ball_cells, ball_totals
@@ -106,29 +106,21 @@ class PostResult:
     eps: float
     dropped: int
 
-    def __repr__(self) -> str:
+    def _facts(self) -> list[tuple[str, str]]:
         cfg = " ".join(str(tuple(c)) for c in self.cells)
-        return one_line(
-            "PostResult",
-            [
-                f"agent {self.agent}",
-                f"configuration {cfg}",
-                f"{len(self.successors):,} successors",
-                f"r={fraction_str(self.r_lower)}",
-                f"{self.dropped:,} dropped",
-            ],
-        )
+        return [
+            ("agent", f"agent {self.agent}"),
+            ("configuration", f"configuration {cfg}"),
+            ("successors", f"{len(self.successors):,} successors"),
+            ("r_i", f"r={fraction_str(self.r_lower)}"),
+            ("outside the workspace", f"{self.dropped:,} dropped"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("PostResult", self._facts())
 
     def _repr_html_(self) -> str:
-        rows = [
-            ("agent", self.agent),
-            ("order", ", ".join(self.order)),
-            ("configuration", " ".join(str(tuple(c)) for c in self.cells)),
-            ("successors", f"{len(self.successors):,}"),
-            ("r_i", fraction_str(self.r_lower)),
-            ("well posed (remark:post:nonempty)", self.well_posed),
-        ]
-        return html_summary("Post_i (Definition 3.15)", rows)
+        return facts_html("Post_i (Definition 3.15)", self._facts())
 
     @property
     def well_posed(self) -> bool:
@@ -168,27 +160,20 @@ class AgentAbstraction:
         cross-check).
     """
 
+    def _facts(self) -> list[tuple[str, str]]:
+        return [
+            ("agent", f"agent {self.agent}"),
+            ("m-neighbour set", f"order {agent_list(self.order)}"),
+            ("grid", "grid " + "x".join(map(str, self.grid.counts))),
+            ("configurations", f"{count_str(self.n_configurations())} configurations"),
+            ("engine", "offset patterns" if self.use_patterns else "general engine"),
+        ]
+
     def __repr__(self) -> str:
-        return one_line(
-            "AgentAbstraction",
-            [
-                f"agent {self.agent}",
-                f"order {agent_list(self.order)}",
-                "grid " + "x".join(map(str, self.grid.counts)),
-                f"{count_str(self.n_configurations())} configurations",
-                "offset patterns" if self.use_patterns else "general engine",
-            ],
-        )
+        return facts_repr("AgentAbstraction", self._facts())
 
     def _repr_html_(self) -> str:
-        rows = [
-            ("agent", self.agent),
-            ("order (m-neighbour set)", agent_list(self.order)),
-            ("grid", "x".join(map(str, self.grid.counts))),
-            ("configurations", count_str(self.n_configurations())),
-            ("engine", "offset patterns" if self.use_patterns else "general"),
-        ]
-        return html_summary("TS_i (Definition 3.15)", rows)
+        return facts_html("TS_i (Definition 3.15)", self._facts())
 
     def __init__(
         self,
@@ -631,27 +616,20 @@ class TransitionTable:
     dropped: int
     blocking: int = 0
 
+    def _facts(self) -> list[tuple[str, str]]:
+        return [
+            ("agent", f"agent {self.abstraction.agent}"),
+            ("configurations", f"{count_str(self.n_configurations)} configurations"),
+            ("transitions", f"{count_str(self.transitions)} transitions"),
+            ("blocking configurations", f"{count_str(self.blocking)} blocking"),
+            ("successors from", "patterns" if self.patterns is not None else "stored centres"),
+        ]
+
     def __repr__(self) -> str:
-        return one_line(
-            "TransitionTable",
-            [
-                f"agent {self.abstraction.agent}",
-                f"{count_str(self.n_configurations)} configurations",
-                f"{count_str(self.transitions)} transitions",
-                f"{count_str(self.blocking)} blocking",
-                "patterns" if self.patterns is not None else "stored centres",
-            ],
-        )
+        return facts_repr("TransitionTable", self._facts())
 
     def _repr_html_(self) -> str:
-        rows = [
-            ("agent", self.abstraction.agent),
-            ("configurations", count_str(self.n_configurations)),
-            ("transitions", count_str(self.transitions)),
-            ("blocking configurations", count_str(self.blocking)),
-            ("dropped outside the workspace", count_str(self.dropped)),
-        ]
-        return html_summary("TS_i transition table", rows)
+        return facts_html("TS_i transition table", self._facts())
 
     @property
     def n_configurations(self) -> int:

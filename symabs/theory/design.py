@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.display import agent_list, html_summary, one_line
+from ..core.display import facts_html, facts_repr, one_line
 from ..core.errors import HypothesisViolation, ResourceRefusal
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
 from ..model.agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
@@ -192,32 +192,22 @@ class Design:
     grid_note: str = ""  # why there is no grid (e.g. it would not fit)
     zero_dev: Any = None  # per agent (spec order): Lemma 3.7's hypotheses hold
 
-    def __repr__(self) -> str:
+    def _facts(self) -> list[tuple[str, str]]:
         grid = "x".join(map(str, self.grid.counts)) if self.grid is not None else "no grid"
-        return one_line(
-            "Design",
-            [
-                f"theorem {self.theorem}",
-                f"m={self.spec.design.m}",
-                f"{len(self.agents):,} agents",
-                f"dt={fraction_str(self.dt)}",
-                f"dmax={fraction_str(self.dmax)}",
-                f"grid {grid}",
-            ],
-        )
+        return [
+            ("theorem", f"theorem {self.theorem}"),
+            ("degree", f"m={self.spec.design.m}"),
+            ("agents", f"{len(self.agents):,} agents"),
+            ("dt", f"dt={fraction_str(self.dt)}"),
+            ("d_max", f"dmax={fraction_str(self.dmax)}"),
+            ("grid", f"grid {grid}"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("Design", self._facts())
 
     def _repr_html_(self) -> str:
-        grid = "x".join(map(str, self.grid.counts)) if self.grid is not None else self.grid_note
-        rows = [
-            ("theorem", self.theorem),
-            ("m", self.spec.design.m),
-            ("agents", agent_list(list(self.agents))),
-            ("dt", fraction_str(self.dt)),
-            ("d_max", fraction_str(self.dmax)),
-            ("grid", grid),
-            ("chosen by the tool", self.rule or "nothing (as declared)"),
-        ]
-        return html_summary("Design", rows)
+        return facts_html("Design", [*self._facts(), ("chosen by the tool", self.rule or "-")])
 
     def classes(self) -> AgentClasses:
         """The equivalence classes of agents with identical obligations
