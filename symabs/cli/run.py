@@ -171,8 +171,7 @@ def _run(args: argparse.Namespace) -> int:
         from ..apps.main_job import default_scenario
 
         spec = default_scenario(spec)
-        chosen = _scenario_note(spec.scenario)
-        print(chosen)
+        chosen = _scenario_note(spec.scenario)  # printed with the summary: not on a refusal
     _check_agent_work(spec, args.budget)
     _check_falsifier(spec, 16, 16, args.budget)
     from ..theory.design import design
@@ -208,7 +207,7 @@ def _run(args: argparse.Namespace) -> int:
     say(f"wrote {out / 'report.json'}" + (", figure.png and control.png" if job.panels else ""))
     if not job.panels:
         say("verification refuted an obligation: the report holds verify only")
-    print("\n".join(job.summary()))
+    print("\n".join(([chosen] if chosen else []) + job.summary()))
     return int(job.exit_code)
 
 

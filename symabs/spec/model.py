@@ -1,6 +1,10 @@
-"""The spec's dataclasses: System, Agent, Bounds, DesignParameters, Scenario, Spec.
+"""The spec's dataclasses (System, Agent, Bounds, DesignParameters, Scenario, Spec) and their
+validation (:func:`from_raw`: a table of the TOML's shape to a :class:`Spec`).
 
-The format is documented in ``docs/spec.md``.  Numbers are read exactly:
+The validation lives beside the dataclasses so that :meth:`Spec.from_dict` needs no import of
+:mod:`symabs.spec.parse` (which reads files and TOML text and imports this module); modules of
+one package import without cycles (``tests/test_architecture.py``).  The format is documented in
+``docs/spec.md``; :data:`FIELDS` is the table of the fields each section accepts.  Numbers are read exactly:
 TOML decimals through :class:`decimal.Decimal` (``0.4`` is 2/5), ints, and
 ``"p/q"`` strings.  Malformed input raises :class:`~symabs.core.errors.SpecError`
 naming the field and the value; the CLI exits 2 and writes nothing.
