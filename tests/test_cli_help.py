@@ -13,6 +13,7 @@ import pytest
 from inprocess import cli
 
 import symabs
+from symabs.cli import output
 from symabs.cli.main import build_parser
 
 
@@ -89,7 +90,7 @@ cbar = "1/2"
 def test_study_table_fits_the_terminal_and_wide_does_not_cut(tmp_path, monkeypatch):
     spec = tmp_path / "line.toml"
     spec.write_text(LINE)
-    monkeypatch.setenv("COLUMNS", "90")
+    monkeypatch.setattr(output, "terminal_width", lambda: 90)
     code, out, _ = cli("study", str(spec), "--m", "1,2", "--no-build", "--quiet")
     assert code == 0
     table = out.splitlines()[:4]  # header, rule, m = 1, m = 2
@@ -109,3 +110,9 @@ def test_run_without_a_scenario_says_what_it_chose(tmp_path):
     assert "initial 1 = [" in first and "horizon" in first
     report = (tmp_path / "out" / "report.json").read_text()
     assert "scenario_chosen_by_the_tool" in report
+
+
+def test_nothing_is_cut_when_stdout_is_not_a_terminal(capsys):
+    assert output.terminal_width() is None  # pytest captures stdout: not a terminal
+    rows = [["x" * 300]]
+    assert output.fit_table(rows, ["claim"]) == output.table(rows, ["claim"])

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from inprocess import cli
 
 from symabs.certify.obligations import Obligation, resolve, root_causes
+from symabs.cli import output
 from symabs.core.status import Status
 
 WRONG_L1 = """
@@ -46,7 +47,7 @@ def _spec(tmp_path):
 
 
 def test_verify_prints_the_root_causes_first(tmp_path, monkeypatch):
-    monkeypatch.setenv("COLUMNS", "100")
+    monkeypatch.setattr(output, "terminal_width", lambda: 100)
     code, out, _ = cli("verify", _spec(tmp_path))
     assert code == 1
     lines = out.splitlines()
@@ -83,7 +84,7 @@ def test_root_causes_in_the_json_match_own_statuses(tmp_path):
 
 
 def test_wide_keeps_every_cell(tmp_path, monkeypatch):
-    monkeypatch.setenv("COLUMNS", "80")
+    monkeypatch.setattr(output, "terminal_width", lambda: 80)
     _, narrow, _ = cli("verify", _spec(tmp_path))
     _, wide, _ = cli("verify", "--wide", _spec(tmp_path))
     table = narrow[narrow.index("\nstatus") :].splitlines()[1:-1]

@@ -57,16 +57,14 @@ def table(rows: list[list[str]], header: list[str]) -> str:
 
 
 def terminal_width() -> int | None:
-    """The columns output is cut to: ``$COLUMNS`` when set, else the terminal's
-    (``shutil.get_terminal_size``), at least 40; None (nothing is cut) when stdout is a file
-    or a pipe and ``$COLUMNS`` is not set, so logs and scripts get every character."""
-    import os
+    """The columns output is cut to when stdout is a terminal: its width
+    (``shutil.get_terminal_size``, which honours ``$COLUMNS``), at least 40.  None (nothing is
+    cut) when stdout is a file or a pipe, so logs and scripts get every character."""
     import shutil
 
-    if not os.environ.get("COLUMNS", "").strip().isdigit():
-        isatty = getattr(sys.stdout, "isatty", None)
-        if not (callable(isatty) and isatty()):
-            return None
+    isatty = getattr(sys.stdout, "isatty", None)
+    if not (callable(isatty) and isatty()):
+        return None
     return max(40, shutil.get_terminal_size().columns)
 
 
