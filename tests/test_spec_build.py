@@ -263,3 +263,49 @@ def test_round_trip_of_random_graph_specs(n, p, seed, vmax, lam, dim):
     assert _same(parse_spec(s.to_toml()), s)
     assert _same(Spec.from_dict(s.to_dict()), s)
     assert s.design.lambda_low == lo and s.bounds.vmax == vmax
+
+
+_LEAF = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=True),
+    st.text(max_size=8),
+    st.fractions(max_denominator=50),
+    st.sampled_from(["1/2", "x2 - x1", "0", "tanh(x1)", "theorem"]),
+)
+_VALUE = st.recursive(
+    _LEAF,
+    lambda c: st.one_of(
+        st.lists(c, max_size=3),
+        st.dictionaries(
+            st.sampled_from(["1", "2", "box", "center", "radius", "goal"]), c, max_size=3
+        ),
+    ),
+    max_leaves=10,
+)
+_FIELDS = {
+    "system": ["dimension", "workspace"],
+    "bounds": ["M", "L1", "L2", "vmax"],
+    "design": ["m", "lambda_low", "lambda_high", "cbar", "dt", "dmax", "zeta"],
+    "scenario": ["initial", "horizon", "exogenous", "plan_agent", "plan_goal", "goal", "colors"],
+    "tasks": ["1", "2", "min_distance", "obstacles"],
+    "agents": ["1", "2"],
+}
+_SECTION = st.sampled_from(sorted(_FIELDS)).flatmap(
+    lambda s: st.tuples(
+        st.just(s), st.dictionaries(st.sampled_from(_FIELDS[s]), _VALUE, max_size=4)
+    )
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_SECTION, max_size=4))
+def test_any_python_value_is_a_spec_or_a_spec_error(sections):
+    d = {"agents": {"1": {"neighbors": ["2"], "dynamics": "x2 - x1"}, "2": {"dynamics": "0"}}}
+    d.update(dict(sections))
+    try:
+        s = Spec.from_dict(d)
+    except SpecError:
+        return
+    assert _same(parse_spec(s.to_toml()), s)  # what is accepted round-trips
