@@ -143,7 +143,7 @@ def root_causes(obligations: Sequence[Obligation]) -> dict[str, tuple[str, ...]]
     {'bounds.1.L1': ('agent.1.tube',)}
     """
     by_id = {o.id: o for o in obligations}
-    roots = {o.id: [] for o in obligations if o.verdict is Status.REFUTED}
+    roots: dict[str, list[str]] = {o.id: [] for o in obligations if o.verdict is Status.REFUTED}
     for o in obligations:
         if o.status is not Status.REFUTED or o.verdict is Status.REFUTED:
             continue

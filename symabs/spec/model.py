@@ -630,7 +630,8 @@ def _design(raw: Any, n_agents: int) -> DesignParameters:
         for k in ("cbar", "dt", "dmax")
     }
     for k, label in (("dt", "deltat:interval"), ("dmax", "dmax:interval")):
-        if opt[k] is not None and not opt[k] > 0:
+        v = opt[k]
+        if v is not None and not v > 0:
             raise SpecError(
                 f"design.{k}",
                 raw[k],
