@@ -126,8 +126,8 @@ def test_reprs_say_what_matters(objects):
 
 @pytest.mark.parametrize(
     "name",
-    ["Certificate", "Design", "AgentAbstraction", "PostResult", "TransitionTable", "PlanResult"]
-    + ["Study"],
+    ["Spec", "Certificate", "Design", "AgentAbstraction", "PostResult", "TransitionTable"]
+    + ["PlanResult", "Study"],
 )
 def test_html_summaries(objects, name):
     h = objects[name]._repr_html_()

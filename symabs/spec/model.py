@@ -35,7 +35,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-from ..core.display import one_line
+from ..core.display import agent_list, html_summary, one_line
 from ..core.errors import ExpressionError, HypothesisViolation, ResourceRefusal, SpecError
 from ..core.exact import exact_box, fraction_str, to_fraction
 from .expressions import CONSTANTS, FUNCTIONS, Expression, parse_expression
@@ -199,6 +199,16 @@ class Spec:
             parts.append(f"m={self.design.m}")
         parts += [f"[{k}]" for k in ("bounds", "scenario", "tasks") if getattr(self, k) is not None]
         return one_line("Spec", parts)
+
+    def _repr_html_(self) -> str:
+        rows = [
+            ("source", self.source),
+            ("agents", agent_list(list(self.agents))),
+            ("dimension n", self.system.dimension if self.system is not None else 1),
+            ("degree m", self.design.m if self.design is not None else "-"),
+            ("sections", ", ".join(k for k in SECTIONS if getattr(self, k, None))),
+        ]
+        return html_summary("Spec", rows)
 
     @property
     def ids(self) -> list[str]:
