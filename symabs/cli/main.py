@@ -29,6 +29,7 @@ from . import commands
 from . import network as network_commands
 from . import plan as plan_commands
 from . import run as run_commands
+from .output import fit_table
 from .output import print_json as _print_json
 from .output import table as _table
 
@@ -143,7 +144,7 @@ def cmd_neighbors(args: argparse.Namespace) -> int:
         [f"N_{nb.agent}^{k}", ", ".join(layer) or "(empty)"] for k, layer in enumerate(nb.layers)
     ]
     rows.append([f"N_{nb.agent}^{nb.m + 1}", ", ".join(nb.next_layer) or "(empty)"])
-    print(_table(rows, ["layer", "agents"]))
+    print(fit_table(rows, ["layer", "agents"], wide=args.wide))
     print("order: " + " < ".join(nb.order))
     print(
         f"Definition 3.4 case ({nb.case})"
@@ -250,6 +251,11 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
     q.add_argument("--agent", required=True, help="the agent id i")
     q.add_argument("--m", type=int, required=True, help="m > N (agents) is read as N")
+    q.add_argument(
+        "--wide",
+        action="store_true",
+        help="print every agent of each layer (default: cut to the terminal's width)",
+    )
     q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.set_defaults(func=cmd_neighbors)
 
