@@ -7,7 +7,8 @@ admissible (dt, d_max) region of an example's design: the bounds of (deltat:inte
 (dmax:interval) of Theorems 5.1 and 5.5 (and Corollaries 5.3, 5.6 where they apply), derived
 by sympy (``symabs formulas --constraints SPEC --plot FILE``), with the design's point.
 
-Run it alone with ``python docs/gallery.py`` (about 15 s here).
+Run it alone with ``python docs/gallery.py`` (about 15 s here).  The plans of the 1-D and
+3-D examples are drawn too (:data:`PLANS`).
 """
 
 from __future__ import annotations
@@ -27,13 +28,19 @@ EXAMPLES = (
     ("section6_plan.toml", "Section 6 with tasks (symabs plan)"),
     ("example22_sat.toml", "The graph of Example 2.2 with saturated consensus"),
     ("formation20.toml", "A 20-agent ring (cyclic pursuit), m = 1"),
+    ("line1d.toml", "Four agents on a line, n = 1 (the tutorial's system)"),
+    ("leader3d.toml", "Section 6's leader and followers in R^3"),
 )
+#: the examples whose plan (``symabs plan``) is drawn too: n = 1 as a space-time plot, n = 3 as
+#: projections (a few seconds each)
+PLANS = ("line1d.toml", "leader3d.toml")
 
 
 def build(out: Path = OUT) -> list[Path]:
     """Draw every gallery figure into ``out``; returns their paths."""
     sys.path.insert(0, str(ROOT))
     import matplotlib
+    import matplotlib.pyplot
 
     matplotlib.use("Agg")
     from symabs.plot import plot_admissible_region
@@ -45,8 +52,23 @@ def build(out: Path = OUT) -> list[Path]:
     paths = []
     for name, _ in EXAMPLES:
         rep = constraints_report(None, spec=design(load_spec(ROOT / "examples" / name)))
-        paths.append(plot_admissible_region(rep, out / name.replace(".toml", ".png")))
-    return paths
+        paths.append(out / name.replace(".toml", ".png"))
+        matplotlib.pyplot.close(plot_admissible_region(rep, paths[-1]))
+    return paths + [_plan(ROOT / "examples" / name, out) for name in PLANS]
+
+
+def _plan(spec: Path, out: Path) -> Path:
+    """The plan figure of an example with tasks (the closed loop simulated, no GIF)."""
+    import matplotlib.pyplot as plt
+
+    from symabs.apps.planner import load_plan_spec, plan
+    from symabs.certify.verify import verify
+    from symabs.plot import plan_figure
+
+    s, tasks = load_plan_spec(spec)
+    path = out / spec.name.replace(".toml", "_plan.png")
+    plt.close(plan_figure(plan(verify(s, falsify=False), tasks), path))
+    return path
 
 
 if __name__ == "__main__":

@@ -61,14 +61,18 @@ def test_the_gallery_has_every_example_with_a_design():
     page = (DOCS / "gallery.md").read_text()
     for name in shown:
         assert f"_build/gallery/{name.replace('.toml', '.png')}" in page, name
+    for name in _gallery().PLANS:
+        assert f"_build/gallery/{name.replace('.toml', '_plan.png')}" in page, name
 
 
 def test_the_gallery_draws_its_figures(tmp_path):
     import matplotlib.image as mpimg
     import numpy as np
 
-    paths = _gallery().build(tmp_path)
-    assert [p.name for p in paths] == [n.replace(".toml", ".png") for n, _ in _gallery().EXAMPLES]
+    g = _gallery()
+    paths = g.build(tmp_path)
+    want = [n.replace(".toml", ".png") for n, _ in g.EXAMPLES]
+    assert [p.name for p in paths] == want + [n.replace(".toml", "_plan.png") for n in g.PLANS]
     for p in paths:
         img = mpimg.imread(p)
         assert img.shape[0] > 200 and img.shape[1] > 200
