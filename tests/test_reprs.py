@@ -20,6 +20,7 @@ from symabs.apps.reach import run_scenario
 from symabs.apps.study import study
 from symabs.certify.verify import verify
 from symabs.core.display import MAX_REPR, count_str, one_line
+from symabs.engine.store import StoreBuild
 from symabs.engine.transys import AgentAbstraction
 from symabs.spec.parse import parse_spec
 
@@ -83,6 +84,8 @@ def objects(tmp_path_factory):
         "Reach": next(iter({**sc.reach, **sc.dependent}.values())),
         "Study": study(spec, [1, 2], build=False),
         "JobReport": JobReport({"ok": cert.ok}, cert),
+        "PatternTable": tt.patterns,
+        "StoreBuild": StoreBuild("line.zarr", [{"agents": ["1", "4"]}], 1.5, "threads"),
     }
 
 
@@ -103,6 +106,8 @@ NAMES = [
     "Reach",
     "Study",
     "JobReport",
+    "PatternTable",
+    "StoreBuild",
 ]
 
 

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import ResourceRefusal
 from ..model.cells import (
     BallCells,
@@ -87,6 +88,11 @@ class PatternTable:
     #: seconds of the build's phases: "representatives", "integration", "unfolding" (empty
     #: for a table that was not built here)
     seconds: dict = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        agent = getattr(self.abstraction, "agent", "?")
+        parts = [f"agent {agent}", f"{len(self.eps):,} patterns", f"{self.integrated:,} integrated"]
+        return one_line("PatternTable", [*parts, f"{self.nbytes / 2**20:.3g} MiB"])
 
     @staticmethod
     def build(

@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import ResourceRefusal, SpecError, SymabsError
 from ..core.scheduling import Runner
 from ..model.agent_classes import local_spec
@@ -152,6 +153,11 @@ class StoreBuild:
     seconds: float
     scheduler: str
     refused: dict[str, str] = dataclasses.field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        agents = sum(len(t["agents"]) for t in self.tables)
+        parts = [self.path, f"{len(self.tables)} tables", f"{agents:,} agents"]
+        return one_line("StoreBuild", [*parts, f"{len(self.refused):,} refused"])
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -426,6 +432,9 @@ class _Rows:
 
 class Store:
     """A store opened for reading (:func:`open_store`)."""
+
+    def __repr__(self) -> str:
+        return one_line("Store", [self.path, f"{len(self.tables):,} agents", repr(self.spec)])
 
     def __init__(self, path: str) -> None:
         zarr = _zarr()
