@@ -55,6 +55,18 @@ goal = { box = [[3.5, 3.7]] }
 """
 
 
+def _network(where):
+    """A [network] spec of 2,000 agents (a random geometric graph by ``symabs generate``)."""
+    from inprocess import cli
+
+    from symabs.spec.parse import load_spec
+
+    out = where / "rgg.toml"
+    code, _, err = cli("generate", "rgg", "--agents", "2000", "--out", str(out))
+    assert code == 0, err
+    return load_spec(out).network
+
+
 @pytest.fixture(scope="module")
 def objects(tmp_path_factory):
     path = tmp_path_factory.mktemp("reprs") / "line.toml"
@@ -85,6 +97,17 @@ def objects(tmp_path_factory):
         "Study": study(spec, [1, 2], build=False),
         "JobReport": JobReport({"ok": cert.ok}, cert),
         "PatternTable": tt.patterns,
+        "Expression": spec.agents["2"].dynamics,
+        "Agent": spec.agents["2"],
+        "Scenario": spec.scenario,
+        "Tasks": tasks,
+        "AgentClasses": cert.design.classes(),
+        "ReferenceSystem": ab.ref,
+        "Dynamics": ab.ref.dyn,
+        "TheoremBounds": cert.design.bounds,
+        "Constants": cert.design.constants,
+        "Zeta": cert.design.agents["1"].zeta,
+        "Network": _network(tmp_path_factory.mktemp("net")),
         "StoreBuild": StoreBuild("line.zarr", [{"agents": ["1", "4"]}], 1.5, "threads"),
     }
 
@@ -108,6 +131,17 @@ NAMES = [
     "JobReport",
     "PatternTable",
     "StoreBuild",
+    "Expression",
+    "Agent",
+    "Scenario",
+    "Tasks",
+    "AgentClasses",
+    "ReferenceSystem",
+    "Dynamics",
+    "TheoremBounds",
+    "Constants",
+    "Zeta",
+    "Network",
 ]
 
 

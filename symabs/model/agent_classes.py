@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..spec.model import Spec
 from .neighbors import all_layers
 
@@ -84,6 +85,11 @@ class AgentClasses:
     labels: np.ndarray
     keys: list[dict[str, Any]]
     first: np.ndarray  # index of each class's first member
+
+    def __repr__(self) -> str:
+        return one_line(
+            "AgentClasses", [f"{len(self.ids):,} agents", f"{self.n_classes:,} classes"]
+        )
 
     @property
     def n_classes(self) -> int:

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..spec.model import Spec
 
 __all__ = ["Dynamics"]
@@ -29,6 +30,9 @@ class Dynamics:
     >>> dyn.f("1", {"1": np.array([9.0, 4.0]), "2": np.array([4.0, 4.0])}).tolist()
     [-5.0, 0.0]
     """
+
+    def __repr__(self) -> str:
+        return one_line("Dynamics", [f"{len(self.exprs):,} agents", f"n={self.dimension}"])
 
     def __init__(self, spec: Spec) -> None:
         spec.require("dynamics")

@@ -20,6 +20,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import HypothesisViolation
 from ..rigorous.integrate import (
     lipschitz_bound,
@@ -53,6 +54,10 @@ class ReferenceSystem:
     moving: np.ndarray
     nbr_index: dict[int, list[int]]
     nmax: int
+
+    def __repr__(self) -> str:
+        order = ", ".join(self.nb.order[:8]) + (" ..." if len(self.nb.order) > 8 else "")
+        return one_line("ReferenceSystem", [f"agent {self.agent}", f"m={self.m}", f"order {order}"])
 
     @staticmethod
     def build(spec: Spec, agent: str, m: int, dyn: Dynamics | None = None) -> ReferenceSystem:

@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import ExpressionError
 
 __all__ = [
@@ -142,6 +143,9 @@ class Expression:
     dimension: int
     agents: frozenset[str] = field(default_factory=frozenset)
     translation_invariant: bool = False
+
+    def __repr__(self) -> str:
+        return one_line("Expression", [repr(self.text), f"n={self.dimension}"])
 
     def evaluate(self, positions: dict[str, np.ndarray]) -> np.ndarray:
         """Evaluate on arrays ``positions[id]`` of shape ``(..., dimension)``.

@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field, replace
-from decimal import Decimal
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -39,6 +38,7 @@ from ..core.display import agent_list, html_summary, one_line
 from ..core.errors import ExpressionError, HypothesisViolation, ResourceRefusal, SpecError
 from ..core.exact import exact_box, fraction_str, to_fraction
 from .expressions import CONSTANTS, FUNCTIONS, Expression, parse_expression
+from .plain import plain_copy
 
 __all__ = [
     "Spec",
@@ -95,6 +95,10 @@ class Agent:
     neighbors: tuple[str, ...]
     dynamics: Expression | None
     order: tuple[str, ...] = ()
+
+    def __repr__(self) -> str:
+        f = "no dynamics" if self.dynamics is None else f"f = {self.dynamics.text}"
+        return one_line("Agent", [repr(self.id), f"N_i = {agent_list(self.neighbors)}", f])
 
 
 @dataclass(frozen=True)
@@ -176,6 +180,14 @@ class Scenario:
     goal: tuple[Fraction, ...] | None = None
     colors: dict[str, str] = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        parts = [f"{len(self.initial):,} agents", f"horizon {fraction_str(self.horizon)}"]
+        if self.exogenous:
+            parts.append(f"exogenous {agent_list(list(self.exogenous))}")
+        if self.plan_agent is not None:
+            parts.append(f"plan agent {self.plan_agent}")
+        return one_line("Scenario", parts)
+
 
 @dataclass(frozen=True)
 class Spec:
@@ -248,7 +260,7 @@ class Spec:
         >>> s.ids, s.bounds.vmax, s.agents["1"].neighbors
         (['1', '2'], Fraction(1, 4), ('2',))
         """
-        raw = _plain(d, "", 0)
+        raw = plain_copy(d)
         spec = from_raw(raw, source, base=None if base is None else Path(base))
         return replace(spec, text=spec.to_toml())
 
@@ -660,39 +672,3 @@ def _design(raw: Any, n_agents: int) -> DesignParameters:
         dmax=opt["dmax"],
         zeta=zeta,
     )
-
-
-_MAX_NESTING = 40  #: levels of a Python spec dict (TOML specs nest at most 5)
-
-
-def _plain(v: Any, where: str, depth: int) -> Any:
-    """A copy of Python input in the TOML's shape (see :meth:`Spec.from_dict`)."""
-    if depth > _MAX_NESTING:
-        raise SpecError(where or "spec", "...", f"nested more than {_MAX_NESTING} levels deep")
-    if isinstance(v, dict):
-        out: dict[str, Any] = {}
-        for k, x in v.items():
-            at = f"{where}.{k}" if where else str(k)
-            if isinstance(k, bool) or not isinstance(k, str | int):
-                raise SpecError(at, k, "a key must be a string (or an integer id)")
-            out[str(k)] = _plain(x, at, depth + 1)
-        return out
-    from .sympy_text import expression_text, is_sympy
-
-    if where.endswith(".dynamics") and v is not None and not isinstance(v, str):
-        try:  # a sympy expression, or a list / Matrix of them (a vector)
-            return expression_text(v)
-        except ExpressionError as exc:
-            raise SpecError(where, str(v)[:80], str(exc)) from None
-    if isinstance(v, list | tuple):
-        return [_plain(x, f"{where}[{j}]", depth + 1) for j, x in enumerate(v)]
-    if isinstance(v, str | int | Fraction | float | Decimal) or v is None:
-        return v
-    if is_sympy(v):
-        if getattr(v, "is_Rational", False):
-            return Fraction(int(v.p), int(v.q))
-        raise SpecError(where, str(v)[:80], "a sympy value here must be a Rational")
-    item = getattr(v, "item", None)  # a numpy scalar
-    if type(v).__module__ == "numpy" and callable(item):
-        return _plain(item(), where, depth)
-    raise SpecError(where or "spec", repr(v)[:80], f"not a value of a spec ({type(v).__name__})")

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import ExpressionError, SpecError
 from .expressions import parse_expression
 from .templates import PLACEHOLDER_SELF, DynamicsTemplate, placeholder_ids
@@ -63,6 +64,12 @@ class Network:
     path: str
     dimension: int
     parameters: dict[str, Fraction] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        return one_line(
+            "Network",
+            [f"{self.n:,} agents", f"{len(self.indices):,} edges", repr(self.template.text)],
+        )
 
     @property
     def degrees(self) -> np.ndarray:

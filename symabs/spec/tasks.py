@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import SpecError
 from ..core.exact import exact_box, fraction_str, to_fraction
 
@@ -188,6 +189,15 @@ class Tasks:
     agents: dict[str, AgentTask] = field(default_factory=dict)
     obstacles: tuple[Region, ...] = ()
     min_distance: Fraction | None = None
+
+    def __repr__(self) -> str:
+        parts = [
+            f"{len(self.agents):,} agents with a goal",
+            f"{len(self.obstacles)} shared obstacles",
+        ]
+        if self.min_distance is not None:
+            parts.append(f"min_distance={fraction_str(self.min_distance)}")
+        return one_line("Tasks", parts)
 
     def obstacles_for(self, agent: str) -> tuple[Region, ...]:
         """The shared obstacles and the agent's own."""

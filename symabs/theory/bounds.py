@@ -39,6 +39,7 @@ from functools import cache
 import numpy as np
 from mpmath import iv
 
+from ..core.display import one_line
 from ..core.exact import Surd, iv_frac, ivdps
 from .times import Enclosure, t_bar, t_star
 
@@ -284,6 +285,11 @@ class TheoremBounds:
     dt_cap: Surd | None
     tstar: Enclosure | None
     tbar: Enclosure | None
+
+    def __repr__(self) -> str:
+        cap = "none" if self.dt_cap is None else f"{float(self.dt_cap):.6g}"
+        parts = [f"theorem {self.theorem}", f"m={self.m}", f"N_max={self.nmax}", f"dt < {cap}"]
+        return one_line("TheoremBounds", parts)
 
     @staticmethod
     def build(

@@ -58,6 +58,13 @@ class Constants:
     source: dict[str, str]
     certified: dict[str, Any]
 
+    def __repr__(self) -> str:
+        shown = [
+            f"{k}={fraction_str(getattr(self, k))} ({self.source.get(k, '?')})"
+            for k in ("M", "vmax")
+        ]
+        return one_line("Constants", shown)
+
     def certified_max(self, key: str) -> Fraction | None:
         """The largest certified value of ``key`` over the agents (None if one is unknown)."""
         vals = [getattr(c, key) for c in self.certified.values()]

@@ -24,7 +24,8 @@ from fractions import Fraction
 import numpy as np
 from mpmath import iv
 
-from ..core.exact import Surd, iv_frac, ivdps
+from ..core.display import one_line
+from ..core.exact import Surd, fraction_str, iv_frac, ivdps
 
 __all__ = ["Zeta", "make_zeta", "OptimalZeta", "optimal_zeta"]
 
@@ -53,6 +54,12 @@ class Zeta:
     increasing: bool = True
     t_cross: Surd | None = None  # where phi meets cap (inside (0, dt)), else None
     cap_from_start: bool = False
+
+    def __repr__(self) -> str:
+        parts = [f"rule {self.rule}", self.kind, f"lambda_low={fraction_str(self.lam)}"]
+        return one_line(
+            "Zeta", [*parts, f"cap={fraction_str(self.cap)}", f"dt={fraction_str(self.dt)}"]
+        )
 
     # -- exact ------------------------------------------------------------
     def xi0(self) -> Surd:
