@@ -165,10 +165,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``synthesize`` and ``simulate`` to the CLI."""
     q = sub.add_parser("synthesize", help="per-agent controllers for the [tasks] objectives")
-    q.add_argument("spec")
-    q.add_argument("--out", default="out")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md) with a [tasks] table")
+    q.add_argument("--out", default="out", help="the output directory (default: out)")
     q.add_argument("--agent", action="append", metavar="ID", help="only these agents (repeatable)")
-    q.add_argument("--mode", choices=("auto", "robust", "cooperative"), default="auto")
+    q.add_argument(
+        "--mode",
+        choices=("auto", "robust", "cooperative"),
+        default="auto",
+        help='how each controller is synthesised (docs/synthesis.md "Modes"; default auto)',
+    )
     q.add_argument(
         "--exogenous",
         choices=("prescribed", "adversarial"),
@@ -178,19 +183,32 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument(
         "--horizon", type=int, help="steps of cooperative plans (default: the scenario's)"
     )
-    q.add_argument("--json", action="store_true")
-    q.add_argument("--no-plot", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    q.add_argument("--no-plot", action="store_true", help="no winning.png")
     q.add_argument("--no-simulate", action="store_true", help="no closed_loop.json")
-    q.add_argument("--no-falsify", action="store_true")
+    q.add_argument(
+        "--no-falsify", action="store_true", help="verify the design without the falsifier"
+    )
     q.set_defaults(func=cmd_synthesize)
 
     q = sub.add_parser("simulate", help="replay synthesised controllers in closed loop")
-    q.add_argument("spec")
-    q.add_argument("--controller", required=True, metavar="DIR")
-    q.add_argument("--neighbours", choices=("random", "adversarial", "planned"), default="planned")
-    q.add_argument("--steps", type=int)
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md) with a [tasks] table")
+    q.add_argument(
+        "--controller", required=True, metavar="DIR", help="the directory synthesize wrote"
+    )
+    q.add_argument(
+        "--neighbours",
+        choices=("random", "adversarial", "planned"),
+        default="planned",
+        help="how the agents without a controller move (default: planned)",
+    )
+    q.add_argument(
+        "--steps", type=int, help="steps to simulate, 1..10000 (default: the controller's horizon)"
+    )
+    q.add_argument("--seed", type=int, default=0, help="seed of the random neighbours (>= 0)")
     q.add_argument("--out", metavar="DIR", help="write simulation.json there")
-    q.add_argument("--json", action="store_true")
-    q.add_argument("--no-falsify", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    q.add_argument(
+        "--no-falsify", action="store_true", help="verify the design without the falsifier"
+    )
     q.set_defaults(func=cmd_simulate)

@@ -84,8 +84,8 @@ class PatternTable:
     seconds: dict = field(default_factory=dict)
 
     def __repr__(self) -> str:
-        agent = getattr(self.abstraction, "agent", "?")
-        parts = [f"agent {agent}", f"{len(self.eps):,} patterns", f"{self.integrated:,} integrated"]
+        spans = "x".join(map(str, self.spans))
+        parts = [f"{len(self.eps):,} patterns (spans {spans})", f"{self.integrated:,} integrated"]
         return one_line("PatternTable", [*parts, f"{self.nbytes / 2**20:.3g} MiB"])
 
     @staticmethod

@@ -35,6 +35,7 @@ from ..core.exact import fraction_str
 __all__ = ["spec_to_dict", "spec_to_toml", "exact_value", "toml_value"]
 
 _BARE = re.compile(r"^[A-Za-z0-9_-]+$")
+_INT = re.compile(r"^-?[0-9]+$")
 
 
 def exact_value(q: Fraction) -> int | str:
@@ -54,20 +55,63 @@ def _region(r: Any) -> Any:
     return {"center": _vec(r.center), "radius": exact_value(r.radius)}
 
 
+def _tidy(v: Any) -> Any:
+    """A region's JSON (exact numbers as ``"p/q"`` strings) with integral numbers as ints."""
+    if isinstance(v, dict):
+        return {k: _tidy(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_tidy(x) for x in v]
+    if isinstance(v, str) and _INT.match(v):
+        return int(v)
+    return v
+
+
 def _tasks(t: Any) -> dict[str, Any]:
+    """``[tasks]``: shared obstacles and separation, named regions and predicates, and each
+    agent's task as :meth:`symabs.spec.tasks.AgentTask.to_json` gives it (regions inline)."""
     out: dict[str, Any] = {}
     if t.min_distance is not None:
         out["min_distance"] = exact_value(t.min_distance)
     if t.obstacles:
         out["obstacles"] = [_region(o) for o in t.obstacles]
+    if t.regions:
+        out["regions"] = {k: _tidy(r.to_json()) for k, r in t.regions.items()}
+    if t.predicates:
+        out["predicates"] = {k: p.text() for k, p in t.predicates.items()}
+    names = {json.dumps(r.to_json(), sort_keys=True): k for k, r in t.regions.items()}
     for aid, task in t.agents.items():
-        entry: dict[str, Any] = {"goal": _region(task.goal)}
-        if task.waypoints:
-            entry["waypoints"] = [_region(w) for w in task.waypoints]
-        if task.obstacles:
-            entry["obstacles"] = [_region(o) for o in task.obstacles]
-        out[aid] = entry
+        entry = task.to_json()
+        out[aid] = {
+            k: (v if k in ("ltl", "keep", "mode") else _named(_tidy(v), names))
+            for k, v in entry.items()
+            if v != [] and v is not None
+        }
     return out
+
+
+_REGION_KEYS = {"box", "center", "radius", "cells"}
+
+
+def _named(v: Any, names: dict[str, str]) -> Any:
+    """A region of ``[tasks.regions]`` by its name (as the spec refers to it), others as given
+    (an inline region equal to a named one is written as the name too)."""
+    if isinstance(v, dict) and v and set(v) <= _REGION_KEYS:
+        key = json.dumps(_strings(v), sort_keys=True)
+        return names.get(key, v)
+    if isinstance(v, dict):
+        return {k: _named(x, names) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_named(x, names) for x in v]
+    return v
+
+
+def _strings(v: Any) -> Any:
+    """Undo :func:`_tidy` (ints back to the strings of ``Region.to_json``), cells excepted."""
+    if isinstance(v, dict):
+        return {k: (x if k == "cells" else _strings(x)) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_strings(x) for x in v]
+    return str(v) if isinstance(v, int) and not isinstance(v, bool) else v
 
 
 def _scenario(sc: Any) -> dict[str, Any]:
@@ -174,6 +218,6 @@ def spec_to_toml(spec: Any) -> str:
         shared = {k: v for k, v in body.items() if k in ("min_distance", "obstacles")}
         blocks.append(_table("tasks", shared))
         for aid, entry in body.items():
-            if aid not in shared:
+            if aid not in shared:  # an agent's task, or the regions / predicates tables
                 blocks.append(_table(f"tasks.{_key(aid)}", entry))
     return "\n\n".join("\n".join(b) for b in blocks) + "\n"
