@@ -30,6 +30,10 @@ EXAMPLES = (
     ("formation20.toml", "A 20-agent ring (cyclic pursuit), m = 1"),
     ("line1d.toml", "Four agents on a line, n = 1 (the tutorial's system)"),
     ("leader3d.toml", "Section 6's leader and followers in R^3"),
+    ("section6_synthesis.toml", "Section 6 with synthesis objectives"),
+    ("formation20_synthesis.toml", "The 20-agent ring with synthesis objectives"),
+    ("synthesis_1d_safe.toml", "A 1-D safe-forever task"),
+    ("synthesis_1d_unreachable.toml", "A 1-D goal proved unreachable"),
 )
 #: the examples whose plan (``symabs plan``) is drawn too: n = 1 as a space-time plot, n = 3 as
 #: projections (a few seconds each)

@@ -13,6 +13,8 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 
@@ -65,6 +67,7 @@ def test_the_gallery_has_every_example_with_a_design():
         assert f"_build/gallery/{name.replace('.toml', '_plan.png')}" in page, name
 
 
+@pytest.mark.slow
 def test_the_gallery_draws_its_figures(tmp_path):
     import matplotlib.image as mpimg
     import numpy as np
