@@ -9,6 +9,7 @@ field: ``repr(certificate)`` was 33,706 characters); ``_repr_html_`` is an HTML 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import pytest
 from hypothesis import given
@@ -23,6 +24,8 @@ from symabs.core.display import MAX_REPR, count_str, one_line
 from symabs.engine.store import StoreBuild
 from symabs.engine.transys import AgentAbstraction
 from symabs.spec.parse import parse_spec
+
+ROOT = Path(__file__).resolve().parent.parent
 
 LINE_TEXT = """# 4 agents on a line, tanh coupling, 1-D (the reproducer plan_1d_crash.toml)
 [system]
@@ -53,6 +56,15 @@ goal = [[70]]
 [tasks.4]
 goal = { box = [[3.5, 3.7]] }
 """
+
+
+def _synthesis():
+    """The synthesis of the 1-D safe-forever example (about a second)."""
+    import symabs
+
+    spec, tasks = load_plan_spec(ROOT / "examples" / "synthesis_1d_safe.toml")
+    res = symabs.synthesize(verify(spec, falsify=False), tasks)
+    return {"SynthesisResult": res, "AgentSynthesis": next(iter(res.agents.values()))}
 
 
 def _network(where):
@@ -108,6 +120,7 @@ def objects(tmp_path_factory):
         "Constants": cert.design.constants,
         "Zeta": cert.design.agents["1"].zeta,
         "Network": _network(tmp_path_factory.mktemp("net")),
+        **_synthesis(),
         "StoreBuild": StoreBuild("line.zarr", [{"agents": ["1", "4"]}], 1.5, "threads"),
     }
 
@@ -142,6 +155,8 @@ NAMES = [
     "Constants",
     "Zeta",
     "Network",
+    "SynthesisResult",
+    "AgentSynthesis",
 ]
 
 

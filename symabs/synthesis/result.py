@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..certify.obligations import Obligation
+from ..core.display import one_line
 from ..core.status import Status, weakest
 from .controller import AgentController
 
@@ -53,6 +54,12 @@ class AgentSynthesis:
     rests_on: tuple[str, ...] = ()
     envelopes: list[dict[str, Any]] = field(default_factory=list)
     plan: dict[str, Any] | None = None
+
+    def __repr__(self) -> str:
+        won = {True: "wins from the initial", False: "loses from the initial", None: "undecided"}
+        parts = [f"agent {self.agent}", self.mode, self.objective, self.status.value]
+        parts += [won[self.winning_initial], f"{self.states:,} states"]
+        return one_line("AgentSynthesis", parts)
 
     def to_json(self) -> dict[str, Any]:
         solve = self.seconds.get("solve", self.seconds.get("plan", 0.0))
