@@ -61,10 +61,20 @@ goal = { box = [[3.5, 3.7]] }
 def _synthesis():
     """The synthesis of the 1-D safe-forever example (about a second)."""
     import symabs
+    from symabs.apps.synthesis_loop import simulate
 
     spec, tasks = load_plan_spec(ROOT / "examples" / "synthesis_1d_safe.toml")
-    res = symabs.synthesize(verify(spec, falsify=False), tasks)
-    return {"SynthesisResult": res, "AgentSynthesis": next(iter(res.agents.values()))}
+    cert = verify(spec, falsify=False)
+    res = symabs.synthesize(cert, tasks)
+    formula = symabs.parse_ltl("F a & G !b & (a U c)", ["a", "b", "c"])
+    return {
+        "SynthesisResult": res,
+        "AgentSynthesis": next(iter(res.agents.values())),
+        "AgentController": next(iter(res.controllers.values())),
+        "SimulationResult": simulate(cert, tasks, res.header, res.controllers),
+        "Formula": formula,
+        "DFA": symabs.to_dfa(formula),
+    }
 
 
 def _network(where):
@@ -157,6 +167,10 @@ NAMES = [
     "Network",
     "SynthesisResult",
     "AgentSynthesis",
+    "AgentController",
+    "SimulationResult",
+    "Formula",
+    "DFA",
 ]
 
 

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..certify.verify import Certificate
+from ..core.display import one_line
 from ..core.errors import SpecError
 from ..core.status import Status
 from ..engine.transys import AgentAbstraction
@@ -62,6 +63,15 @@ class SimulationResult:
     steps: list[dict[str, Any]]
     violations: int
     stopped: str = ""
+
+    def __repr__(self) -> str:
+        met = sum(bool(a.get("met")) for a in self.agents.values())
+        parts = [
+            self.status.value,
+            f"{len(self.steps)} steps",
+            f"{met} of {len(self.agents)} tasks met",
+        ]
+        return one_line("SimulationResult", [*parts, f"{self.violations} violations"])
 
     @property
     def status(self) -> Status:

@@ -55,6 +55,7 @@ from enum import Enum
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import ResourceRefusal, SpecError
 from .automata import MAX_STATES, NNF, Kind, build, minimize
 
@@ -150,6 +151,11 @@ class Formula:
     node: Node
     propositions: tuple[str, ...]
     text: str = field(default="", compare=False)
+
+    def __repr__(self) -> str:
+        return one_line(
+            "Formula", [repr(self.text or str(self)), f"over {', '.join(self.propositions)}"]
+        )
 
     def __str__(self) -> str:
         text = str(self.node)
@@ -375,6 +381,12 @@ class DFA:
     initial: int
     accepting: frozenset[int]
     delta: np.ndarray
+
+    def __repr__(self) -> str:
+        acc = f"{len(self.accepting)} accepting"
+        return one_line(
+            "DFA", [f"{self.n_states} states", acc, f"over {', '.join(self.propositions)}"]
+        )
 
     def __post_init__(self) -> None:
         delta = np.array(self.delta, dtype=np.int32)

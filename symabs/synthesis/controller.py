@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import SpecError
 from .objectives import Acceptance
 
@@ -83,6 +84,13 @@ class AgentController:
     rank: np.ndarray | None = None
     labels: np.ndarray | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        won = self.winning_states
+        parts = [f"agent {self.agent}", self.mode]
+        if won is not None:
+            parts.append(f"{won:,} winning states")
+        return one_line("AgentController", parts)
 
     @property
     def winning_states(self) -> int | None:
