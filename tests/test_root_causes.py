@@ -95,8 +95,10 @@ def test_wide_keeps_every_cell(tmp_path, monkeypatch):
 
 
 def test_no_root_causes_when_nothing_is_refuted():
-    a = Obligation("a", "lab", "claim", Status.PROVED, "exact")
-    b = Obligation("b", "lab", "claim", Status.UNKNOWN, "exact", premises=("a",))
+    a = Obligation(id="a", label="lab", claim="claim", verdict=Status.PROVED, method="exact")
+    b = Obligation(
+        id="b", label="lab", claim="c", verdict=Status.UNKNOWN, method="exact", premises=("a",)
+    )
     assert root_causes(resolve([a, b])) == {}
 
 
@@ -112,7 +114,14 @@ def test_root_causes_agree_with_reachability(verdicts, edges):
     n = len(verdicts)
     prem = {k: sorted({b for a, b in edges if a == k and b < k and b < n}) for k in range(n)}
     obls = [
-        Obligation(f"o{k}", "lab", "c", v, "exact", premises=tuple(f"o{p}" for p in prem[k]))
+        Obligation(
+            id=f"o{k}",
+            label="lab",
+            claim="c",
+            verdict=v,
+            method="exact",
+            premises=tuple(f"o{p}" for p in prem[k]),
+        )
         for k, v in enumerate(verdicts)
     ]
     got = root_causes(resolve(obls))

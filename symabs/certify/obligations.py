@@ -137,9 +137,10 @@ def root_causes(obligations: Sequence[Obligation]) -> dict[str, tuple[str, ...]]
 
     Examples
     --------
-    >>> a = Obligation("bounds.1.L1", "dynamics:bound1", "L1", Status.REFUTED, "exact")
-    >>> b = Obligation("agent.1.tube", "xi:consistency:bounds", "tube", Status.PROVED, "exact",
-    ...                premises=("bounds.1.L1",))
+    >>> a = Obligation(id="bounds.1.L1", label="dynamics:bound1", claim="L1",
+    ...                verdict=Status.REFUTED, method="exact")
+    >>> b = Obligation(id="agent.1.tube", label="xi:consistency:bounds", claim="tube",
+    ...                verdict=Status.PROVED, method="exact", premises=("bounds.1.L1",))
     >>> root_causes(resolve([a, b]))
     {'bounds.1.L1': ('agent.1.tube',)}
     """
