@@ -12,9 +12,13 @@ import hashlib
 import os
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from ..core.errors import BadArgument, SpecError
 from .output import json_text, print_json, say
+
+if TYPE_CHECKING:  # the library loads when a command runs
+    from ..apps.synthesis_loop import SimulationResult
 
 __all__ = ["register", "cmd_synthesize", "cmd_simulate", "spec_digest"]
 
@@ -78,11 +82,17 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
         loop = simulate(cert, tasks, res.header, res.controllers, progress=say)
         _write(out / "closed_loop.json", json_text(loop.to_json()) + "\n")
         wrote.append("closed_loop.json")
-    if not args.no_plot:
-        from ..plot import winning_figure
+    figures = "none" if args.no_plot else args.figures
+    if figures != "none":
+        from .. import plot
 
-        winning_figure(res, cert.design.grid, out / "winning.png")
+        initial = spec.scenario.initial if spec.scenario is not None else None
+        grid = cert.design.grid
+        plot.winning_figure(res, grid, out / "winning.png", tasks=tasks, initial=initial)
         wrote.append("winning.png")
+        if figures == "all" and loop is not None:
+            plot.closed_loop_figure(loop, grid, out / "closed_loop.png", initial=initial)
+            wrote.append("closed_loop.png")
     summary = {
         "status": js["status"],
         "exit_code": res.exit_code,
@@ -100,22 +110,26 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
     else:
-        for a, s in js["agents"].items():
-            win = {True: "wins", False: "loses", None: "unknown"}[s["winning_from_initial"]]
-            print(
-                f"agent {a}: {s['objective']} ({s['mode']}): {win} from the initial configuration"
-                f" -> {s['status']}"
-                + (f"; {s['reason']}" if s["reason"] and not s["winning_from_initial"] else "")
-            )
-        if loop is not None:
-            print(
-                f"closed loop (one simulated run): {loop.status.value}, "
-                f"{loop.violations} violations"
-            )
-        print(
-            f"synthesize: {js['status']} (rests on synthesis.composition); wrote {out}/{', '.join(wrote)}"
-        )
+        _print_synthesis(js, loop, out, wrote)
     return int(res.exit_code)
+
+
+def _print_synthesis(
+    js: dict[str, Any], loop: SimulationResult | None, out: Path, wrote: list[str]
+) -> None:
+    """The text summary of ``synthesize``: per agent its verdict, the closed loop's."""
+    for a, s in js["agents"].items():
+        win = {True: "wins", False: "loses", None: "unknown"}[s["winning_from_initial"]]
+        print(
+            f"agent {a}: {s['objective']} ({s['mode']}): {win} from the initial configuration"
+            f" -> {s['status']}"
+            + (f"; {s['reason']}" if s["reason"] and not s["winning_from_initial"] else "")
+        )
+    if loop is not None:
+        print(f"closed loop (one simulated run): {loop.status.value}, {loop.violations} violations")
+    print(
+        f"synthesize: {js['status']} (rests on synthesis.composition); wrote {out}/{', '.join(wrote)}"
+    )
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -184,7 +198,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--horizon", type=int, help="steps of cooperative plans (default: the scenario's)"
     )
     q.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
-    q.add_argument("--no-plot", action="store_true", help="no winning.png")
+    q.add_argument(
+        "--figures",
+        choices=("none", "png", "all"),
+        default="png",
+        help="none; png: winning.png (the default); all: also closed_loop.png (the simulated run)",
+    )
+    q.add_argument("--no-plot", action="store_true", help="the same as --figures none")
     q.add_argument("--no-simulate", action="store_true", help="no closed_loop.json")
     q.add_argument(
         "--no-falsify", action="store_true", help="verify the design without the falsifier"
