@@ -12,9 +12,12 @@
   (``#TYPE:TRANSITIONFUNCTION``; the neighbour configurations are SCOTS's inputs) and
   ``inputs.json`` (input id -> configuration).  SCOTS numbers a cell
   ``sum_k idx_k NN[k]`` with the first coordinate fastest (NN[0] = 1,
-  NN[k] = NN[k-1] counts[k-1]); ``NO_PRE[k M + j]`` and ``PRE_PTR[k M + j]`` index the pre
-  states of post state k under input j in ``PRE``, ``NO_POST[i M + j]`` counts the posts of
-  state i under input j (SCOTS's ``TransitionFunction``).
+  NN[k] = NN[k-1] counts[k-1]); the inputs of the default export (every configuration)
+  run the other way, the last member and within a cell the last coordinate fastest
+  (:data:`INPUT_ID_ORDER`, the ``input_id`` key of ``inputs.json``); ``NO_PRE[k M + j]``
+  and ``PRE_PTR[k M + j]`` index the pre states of post state k under input j in
+  ``PRE``, ``NO_POST[i M + j]`` counts the posts of state i under input j (SCOTS's
+  ``TransitionFunction``).
 
 Successors are the engine's (:meth:`symabs.engine.transys.AgentAbstraction.posts`, or
 :meth:`symabs.engine.transys.TransitionTable.successors` for a table): the cells inside the
@@ -68,6 +71,9 @@ from .bulk_io import BLOCK, complete_files, decimal_lines
 
 __all__ = [
     "EXPORT_LIMIT",
+    "SCOTS_FILES",
+    "INPUT_ID_ORDER",
+    "check_scots_size",
     "posts_many",
     "frozen_graph",
     "csr_min",
@@ -88,6 +94,18 @@ __all__ = [
 ]
 
 EXPORT_LIMIT = 2**30
+#: How ``inputs.json`` numbers the inputs of the default export (every configuration of
+#: the other members): NOT the SCOTS state order.  Written once, here; the file's
+#: ``input_id`` key and docs/planning.md quote it.
+INPUT_ID_ORDER = (
+    "with every configuration (the default): j = sum_r f(c_r) n^(A-2-r) over the other "
+    "members r = 0 .. A-2 in 'order' (after the agent), the LAST member fastest, where n is "
+    "the number of cells and f(c) = row-major flat index of cell c (the LAST coordinate "
+    "fastest: numpy's ravel_multi_index), the reverse of state_id's order; with given "
+    "inputs: their order; either way 'inputs' lists id -> configuration"
+)
+#: The files of the SCOTS export (:func:`write_scots`), by role, in its directory.
+SCOTS_FILES = {"grid": "grid.scs", "transitions": "tf.scs", "inputs": "inputs.json"}
 Source = AgentAbstraction | TransitionTable
 Progress = Callable[[float], None]
 
@@ -477,15 +495,40 @@ def scots_ids(counts: Sequence[int], cells: np.ndarray) -> np.ndarray:
     return np.asarray(cells, dtype=np.int64) @ nn
 
 
+def check_scots_size(ab: AgentAbstraction, limit_bytes: int = EXPORT_LIMIT) -> int:
+    """The bytes of the SCOTS export of every neighbour configuration (:func:`write_scots`
+    with ``inputs=None``), estimated from the counts alone (states x inputs x bytes per
+    state and input, a sample of 16 Post sizes: no table is built); raises
+    :class:`~symabs.core.errors.ResourceRefusal` with the estimate when over ``limit_bytes``.
+    ``symabs table --export D --format scs`` calls it before the build.
+
+    Examples
+    --------
+    >>> from symabs.theory.design import design
+    >>> from symabs.spec.parse import load_spec
+    >>> d = design(load_spec("examples/paper_section6.toml"))
+    >>> check_scots_size(AgentAbstraction(d, "1")) < 2**30
+    True
+    >>> check_scots_size(AgentAbstraction(d, "4"))
+    Traceback (most recent call last):
+    ...
+    symabs.core.errors.ResourceRefusal: refusing SCOTS export of agent 4: all 3,748,096
+    neighbour configurations: it needs about 571... GiB, above the limit of 1.00 GiB
+    """
+    M = ab.grid.n_cells ** (ab.n_members - 1)
+    need = _estimate(ab, M, 8, 24)
+    _check_size(
+        f"SCOTS export of agent {ab.agent}: all {M:,} neighbour configurations",
+        need,
+        limit_bytes,
+    )
+    return need
+
+
 def _all_inputs(ab: AgentAbstraction, limit_bytes: int) -> list[list[list[int]]]:
     """Every configuration of the other members (refused when the export would not fit)."""
     grid = ab.grid
-    M = grid.n_cells ** (ab.n_members - 1)
-    _check_size(
-        f"SCOTS export of agent {ab.agent}: all {M:,} neighbour configurations",
-        _estimate(ab, M, 8, 24),
-        limit_bytes,
-    )
+    check_scots_size(ab, limit_bytes)
     cells = grid.unravel(np.arange(grid.n_cells)).tolist()
     return [list(c) for c in itertools.product(cells, repeat=ab.n_members - 1)]
 
@@ -528,9 +571,7 @@ def write_scots(
         "PRE_PTR": [pre_pointers(no_pre)],
         "PRE": pre,
     }
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    names = {"grid": out / "grid.scs", "transitions": out / "tf.scs", "inputs": out / "inputs.json"}
+    names = {role: Path(directory) / name for role, name in SCOTS_FILES.items()}
     with complete_files(*names.values()) as (g, tf, js):
         _write_grid(g, grid)
         done, total = 0, 3 * N * M + T
@@ -567,6 +608,7 @@ def _inputs_json(ab: AgentAbstraction, confs: list[list[list[int]]], T: int) -> 
         "grid": ab.grid.to_json(),
         "state_id": "sum_k idx_k NN[k], NN[0] = 1, NN[k] = NN[k-1] * counts[k-1] "
         "(first coordinate fastest)",
+        "input_id": INPUT_ID_ORDER,
         "transitions": T,
         "successors": "Post_i by the engine's rule (planning:condition), cells inside the "
         "workspace; each exported transition is well posed",
