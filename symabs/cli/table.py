@@ -243,7 +243,7 @@ def _export_table(
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``table`` to the CLI."""
     q = sub.add_parser("table", help="the full transition table TS_i of one agent, with exports")
-    q.add_argument("spec")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
     q.add_argument("--agent", help="the agent (required unless --store: then default all)")
     q.add_argument(
         "--store", metavar="DIR", help="build the tables into this zarr store (docs/cluster.md)"
@@ -252,7 +252,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument(
         "--scheduler", metavar="ADDRESS", help="with --store: a running distributed cluster"
     )
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.add_argument("--dot", metavar="FILE", help="DOT of the first --limit configurations")
     q.add_argument(
         "--export",
