@@ -189,7 +189,9 @@ def test_reprs_say_what_matters(objects):
     assert "149,769 configurations" in repr(objects["AgentAbstraction"])  # 387^2
     t = objects["TransitionTable"]
     assert f"{t.transitions:,} transitions" in repr(t)
-    assert repr(objects["PlanResult"]).startswith("PlanResult(reached, 4 agents")
+    pr = objects["PlanResult"]
+    assert repr(pr).startswith("PlanResult(") and "4 agents: " in repr(pr)
+    assert f"{len(pr.steps)} of {pr.horizon} steps" in repr(pr)
 
 
 @pytest.mark.parametrize(
