@@ -29,7 +29,7 @@ def test_the_tutorial_has_what_the_issue_asks():
     langs = [lang for lang, _ in blocks(text)]
     assert langs.count("toml") >= 1 and langs.count("python") >= 2
     commands = [line for lang, b in blocks(text) if lang == "console" for line in b.splitlines()]
-    for verb in ("verify", "run", "plan", "neighbors", "formulas"):
+    for verb in ("verify", "run", "plan", "synthesize", "simulate", "neighbors", "formulas"):
         assert any(c.startswith(f"$ symabs {verb} ") for c in commands), verb
     assert "dimension = 1" in text and "[-5, 5], [-2, 2]" in text  # 1-D and 2-D
     assert "tanh" in text
@@ -49,7 +49,7 @@ def test_every_command_of_the_tutorial_runs(tmp_path, monkeypatch):
             for line in body.splitlines():
                 if line.startswith("$ "):
                     _run(line[2:])
-    for figure in re.findall(r"`((?:out|plan)[12]d/[\w.]+\.(?:png|gif|json))`", text):
+    for figure in re.findall(r"`((?:out|plan|syn)[12]d/[\w.]+\.(?:png|gif|json|npz))`", text):
         assert Path(figure).is_file(), f"the tutorial names {figure}, which was not written"
     assert Path("region.png").is_file()
 
