@@ -7,10 +7,11 @@ Multi-Agent Systems*.  Public names grouped by paper section.
 from __future__ import annotations
 
 import importlib
-import importlib.metadata as _metadata
 import sys
 import types
 from typing import Any
+
+from .core.version import package_version as _package_version
 
 # Public names grouped by paper section; modules load lazily (PEP 562) so that
 # `symabs verify` does not pay for sympy or matplotlib it does not use.
@@ -42,6 +43,9 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
             ),
         ),
         ("spec.parse", ("load_spec", "parse_spec")),
+        ("spec.write", ("spec_to_dict", "spec_to_toml")),
+        ("spec.graph", ("spec_from_graph",)),
+        ("spec.sympy_text", ("expression_text",)),
         ("rigorous.calculus", ("CertifiedBounds", "certify_bounds", "search_violations")),
         ("spec.templates", ("DynamicsTemplate",)),
         ("spec.network", ("Network",)),
@@ -132,10 +136,8 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
 }
 _WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
 
-try:  # the one home of the version is pyproject.toml; the installed metadata carries it
-    __version__ = _metadata.version("symabs")
-except _metadata.PackageNotFoundError:  # pragma: no cover - run from a tree not installed
-    __version__ = "0+unknown"
+
+__version__ = _package_version()
 __all__ = [name for group in _SECTIONS.values() for _, names in group for name in names]
 
 

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..certify.verify import Certificate
+from ..core.display import facts_html, facts_repr, one_line
 from ..core.errors import HypothesisViolation, SpecError
 from ..core.exact import fraction_str
 from ..core.status import ExitCode, Status
@@ -161,6 +162,12 @@ class AgentOutcome:
     left_goal: list[int] = field(default_factory=list)
     end_in_goal: bool | None = None
 
+    def __repr__(self) -> str:
+        parts = [f"agent {self.agent}", self.status, f"cost-to-go {self.mode}"]
+        if self.reached_step is not None:
+            parts.append(f"reached at step {self.reached_step}")
+        return one_line("AgentOutcome", parts)
+
     def to_json(self) -> dict[str, Any]:
         keys = (
             *("status", "reason", "proof", "reached_step", "regions"),
@@ -238,6 +245,24 @@ class PlanResult:
     exogenous: dict[str, list[float]]
     masks: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
     seconds: dict[str, float] = field(default_factory=dict)
+
+    def _facts(self) -> list[tuple[str, str]]:
+        counts: dict[str, int] = {}
+        for a in self.agents.values():
+            counts[a.status] = counts.get(a.status, 0) + 1
+        each = ", ".join(f"{n} {s}" for s, n in counts.items())
+        return [
+            ("status", self.status),
+            ("agents", f"{len(self.agents)} agents: {each}"),
+            ("steps", f"{len(self.steps)} of {self.horizon} steps"),
+            ("dt", f"dt={fraction_str(self.design.dt)}"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("PlanResult", self._facts())
+
+    def _repr_html_(self) -> str:
+        return facts_html("Plan (symabs plan)", self._facts())
 
     @property
     def simulation_ok(self) -> bool:

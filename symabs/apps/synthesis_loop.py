@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..certify.verify import Certificate
+from ..core.display import one_line
 from ..core.errors import SpecError
 from ..core.status import Status
 from ..engine.transys import AgentAbstraction
@@ -66,6 +67,15 @@ class SimulationResult:
     #: violations of the controlled agents without a synthesised controller (their
     #: envelopes, which the robust games assume, then do not hold); counted in ``violations``
     neighbour_violations: list[str] = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        met = sum(bool(a.get("met")) for a in self.agents.values())
+        parts = [
+            self.status.value,
+            f"{len(self.steps)} steps",
+            f"{met} of {len(self.agents)} tasks met",
+        ]
+        return one_line("SimulationResult", [*parts, f"{self.violations} violations"])
 
     @property
     def status(self) -> Status:

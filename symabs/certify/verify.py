@@ -31,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..core.display import html_summary, one_line, to_dataframe
 from ..core.exact import Surd, dec_floor, frac_of_mpf, fraction_str
 from ..core.status import ExitCode, Status, exit_code_for
 from ..spec.hypotheses import HYPOTHESES
@@ -41,7 +42,14 @@ from ..theory.times import g_sign
 from .budget import Clock, not_checked
 from .by_class import lookup, reference_checks
 from .consistency import corollary_control, hm_obligation, optimal_control, theorem_control
-from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
+from .obligations import (
+    Obligation,
+    enclosure_str,
+    exact_obligation,
+    margin_str,
+    resolve,
+    root_causes,
+)
 from .premises import bounds_obligations, class_bounds_obligations
 from .workspace import workspace_obligation, workspace_rows
 
@@ -67,6 +75,41 @@ class Certificate:
     by_class: bool = False  # obligations checked once per class (symabs.certify.by_class)
     reference: Any = None  # symabs.certify.by_class.ReferenceClasses (by class)
     time_budget: float | None = None  # the total budget in seconds (None: unbounded)
+
+    def __repr__(self) -> str:
+        """One line: theorem, dt, d_max, the counts per status and the first root causes."""
+        D, counts = self.design, self._counts()
+        roots = [o.id for o in self.obligations if o.verdict is Status.REFUTED]
+        parts = [
+            f"theorem {D.theorem}",
+            f"dt={fraction_str(D.dt)}",
+            f"dmax={fraction_str(D.dmax)}",
+            f"{len(self.obligations)} obligations: "
+            + ", ".join(f"{n} {s.value}" for s, n in counts.items() if n),
+        ]
+        if roots:
+            parts.append("root causes " + " ".join(roots[:3]) + (" ..." if len(roots) > 3 else ""))
+        return one_line("Certificate", parts)
+
+    def _repr_html_(self) -> str:
+        counts = self._counts()
+        roots = [o.id for o in self.obligations if o.verdict is Status.REFUTED]
+        rows = [
+            ("verdict", "ok" if self.ok else self.exit_code.name.lower()),
+            ("theorem", self.design.theorem),
+            ("dt", fraction_str(self.design.dt)),
+            ("d_max", fraction_str(self.design.dmax)),
+            *((s.value, n) for s, n in counts.items()),
+            ("root causes", ", ".join(roots[:20]) + (" ..." if len(roots) > 20 else "") or "none"),
+        ]
+        return html_summary("Certificate (symabs verify)", rows)
+
+    def to_pandas(self) -> Any:
+        """The obligations as a :class:`pandas.DataFrame` (the keys of ``to_json()``)."""
+        return to_dataframe([o.to_json() for o in self.obligations], "Certificate")
+
+    def _counts(self) -> dict[Status, int]:
+        return {s: sum(o.status is s for o in self.obligations) for s in Status}
 
     @property
     def ok(self) -> bool:
@@ -110,6 +153,9 @@ class Certificate:
             "reference_classes": self.reference.to_json() if self.reference is not None else None,
             "time_budget_s": self.time_budget,
             "obligations": [o.to_json() for o in self.obligations],
+            "root_causes": [
+                {"id": r, "weakens": list(w)} for r, w in root_causes(self.obligations).items()
+            ],
             "summary": {s.value: sum(o.status is s for o in self.obligations) for s in Status},
         }
 

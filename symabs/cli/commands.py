@@ -18,7 +18,14 @@ from typing import Any
 
 from ..certify.budget import TIME_BUDGET_S
 from ..core.errors import BadArgument, SpecError, UnknownAgent, agents_named
-from .output import budget_factor, check_out_dir, try_writing
+from .output import (
+    budget_factor,
+    check_out_dir,
+    fit_table,
+    obligation_table,
+    root_cause_lines,
+    try_writing,
+)
 from .output import print_json as _print_json
 from .output import say as _say
 from .output import table as _table
@@ -92,14 +99,6 @@ def check_out_file(flag: str, text: str | None, suffixes: tuple[str, ...] = ()) 
         raise BadArgument(flag, text, "not writable")
     try_writing(flag, text, parent)  # tried, not only asked: root in /proc is refused too
     return p
-
-
-def _obligation_table(obls: list[dict[str, Any]]) -> str:
-    rows = [
-        [o["status"], o["id"], o["label"], o["method"], str(o["margin"] or ""), (o["claim"][:70])]
-        for o in obls
-    ]
-    return _table(rows, ["status", "obligation", "label", "method", "margin", "claim"])
 
 
 def check_budget_m(m: int, factor: float) -> None:
@@ -275,11 +274,11 @@ def cmd_verify(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(js)
     else:
-        _print_verify(js)
+        _print_verify(js, wide=args.wide)
     return cert.exit_code
 
 
-def _print_verify(js: dict[str, Any]) -> None:
+def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
     print(
         f"Theorem {js['theorem']}: dt = {js['dt']} (sup in {js['dt_sup']}), "
         f"d_max = {js['dmax']} (sup in {js['dmax_sup']})"
@@ -302,7 +301,8 @@ def _print_verify(js: dict[str, Any]) -> None:
             ]
             for c in cl
         ]
-        print(_table(rows, ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]))
+        header = ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]
+        print(fit_table(rows, header, wide=wide))
         ref = js.get("reference_classes")
         if ref:
             print(
@@ -314,9 +314,12 @@ def _print_verify(js: dict[str, Any]) -> None:
                     else ""
                 )
             )
-    print(_obligation_table(js["obligations"]))
+    for line in root_cause_lines(js, wide=wide):  # the causes first (issue 26 item 3)
+        print(line)
+    print(obligation_table(js["obligations"], wide=wide))
+    roots = {r["id"] for r in js.get("root_causes") or []}
     for o in js["obligations"]:
-        if o["counterexample"]:
+        if o["counterexample"] and (wide or o["id"] not in roots):
             print(f"counterexample for {o['id']}: {json.dumps(o['counterexample'])}")
     s = js["summary"]
     print(
@@ -345,7 +348,8 @@ def cmd_prove(args: argparse.Namespace) -> int:
             ]
             for r in results
         ]
-        print(_table(rows, ["status", "claim", "label", "method", "", "statement"]))
+        header = ["status", "claim", "label", "method", "", "statement"]
+        print(fit_table(rows, header, wide=args.wide))
         n = {
             s: sum(r["status"] == s for r in results)
             for s in ("proved", "refuted", "unknown", "passed")
@@ -549,8 +553,8 @@ def _budget_flag(q: argparse.ArgumentParser) -> None:
 
 def _register_verify(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("verify", help="prove or refute every condition behind a parameter set")
-    q.add_argument("spec")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.add_argument("--plot", metavar="FILE", help="draw the worst-case control terms (PNG/SVG)")
     q.add_argument("--width", type=_width, default=1e-15, help="enclosure width of t*, t_bar")
     q.add_argument(
@@ -558,7 +562,16 @@ def _register_verify(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument("--steps", type=_count(1), default=16, help="falsifier RK4 steps")
     q.add_argument("--seed", type=_seed, default=0, help=f"falsifier seed in [0, {MAX_SEED}]")
-    q.add_argument("--no-falsify", action="store_true")
+    q.add_argument(
+        "--no-falsify",
+        action="store_true",
+        help="skip the falsifier (its obligations are not reported)",
+    )
+    q.add_argument(
+        "--wide",
+        action="store_true",
+        help="print the full table and every root cause (default: cut to the terminal's width)",
+    )
     how = q.add_mutually_exclusive_group()
     how.add_argument(
         "--by-class",
@@ -584,13 +597,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     _register_verify(sub)
 
     q = sub.add_parser("prove", help="machine-check the claims of the paper (proofs/)")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.add_argument("--thorough", action="store_true", help="more random instances")
+    q.add_argument(
+        "--wide",
+        action="store_true",
+        help="print the full table (default: cut to the terminal's width)",
+    )
     q.set_defaults(func=cmd_prove)
 
     q = sub.add_parser("post", help="Post_i(l_i; configuration) of one agent (Definition 3.15)")
     q.add_argument("spec", nargs="?", help="the spec (optional with --store: the stored one)")
-    q.add_argument("--agent", required=True)
+    q.add_argument("--agent", required=True, help="the agent id i")
     q.add_argument("--store", metavar="DIR", help="answer from a store built by table --store")
     q.add_argument(
         "--cells",
@@ -598,5 +616,5 @@ def register(sub: argparse._SubParsersAction) -> None:
         required=True,
         help="one multi-index per member of the m-neighbour set, e.g. 3,4 5,6",
     )
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.set_defaults(func=cmd_post)

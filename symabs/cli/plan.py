@@ -13,7 +13,15 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import BadArgument, SpecError
-from .output import budget_factor, json_text, print_json, replace_file, say, table, write_file
+from .output import (
+    budget_factor,
+    fit_table,
+    json_text,
+    print_json,
+    replace_file,
+    say,
+    write_file,
+)
 
 __all__ = ["register", "cmd_plan", "cmd_study", "parse_ms"]
 
@@ -241,7 +249,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     if args.json:
         print_json(res.to_json())
     else:
-        print(table(res.table_rows(), HEADER))
+        print(fit_table(res.table_rows(), HEADER, wide=args.wide))
         for r in res.rows:
             if r.get("shared_pattern_tables"):
                 print(
@@ -303,12 +311,12 @@ def _point(row: dict[str, Any]) -> str:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``plan`` and ``study`` to the CLI."""
     q = sub.add_parser("plan", help="goal-reaching plans on the abstractions, in closed loop")
-    q.add_argument("spec")
-    q.add_argument("--out", default="out")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
+    q.add_argument("--out", default="out", help="the output directory (default: out)")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     q.add_argument("--horizon", type=int, default=None, help="most steps (default: the tasks')")
     q.add_argument("--cl-steps", type=int, default=64, help="RK4 steps of the closed loop")
-    q.add_argument("--no-falsify", action="store_true")
+    q.add_argument("--no-falsify", action="store_true", help="verify without the falsifier")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
     q.add_argument(
         "--budget",
@@ -327,12 +335,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.set_defaults(func=cmd_plan)
 
     q = sub.add_parser("study", help="the degree-m trade-off: designs and sizes for each m")
-    q.add_argument("spec")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
     q.add_argument("--m", type=parse_ms, default=[1, 2, 3, 4], help="e.g. 1..4 or 1,2")
-    q.add_argument("--json", action="store_true")
-    q.add_argument("--plot", metavar="FILE")
+    q.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    q.add_argument("--plot", metavar="FILE", help="draw the design and build costs per m")
     q.add_argument("--no-build", action="store_true", help="sizes only, no tables")
-    q.add_argument("--quiet", action="store_true")
+    q.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    q.add_argument(
+        "--wide",
+        action="store_true",
+        help="print the full table (default: cut to the terminal's width)",
+    )
 
     q.add_argument(
         "--budget",

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import ResourceRefusal
 from ..model.cells import (
     BallCells,
@@ -81,6 +82,11 @@ class PatternTable:
     #: seconds of the build's phases: "representatives", "integration", "unfolding" (empty
     #: for a table that was not built here)
     seconds: dict = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        spans = "x".join(map(str, self.spans))
+        parts = [f"{len(self.eps):,} patterns (spans {spans})", f"{self.integrated:,} integrated"]
+        return one_line("PatternTable", [*parts, f"{self.nbytes / 2**20:.3g} MiB"])
 
     @staticmethod
     def build(

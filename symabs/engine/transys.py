@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import agent_list, count_str, facts_html, facts_repr
 from ..core.errors import ResourceRefusal, SpecError, UnknownAgent
 from ..core.exact import fraction_str
 from ..model.cells import BallCells, Grid
@@ -95,6 +96,22 @@ class PostResult:
     eps: float  # bounds |center - chi_i(dt)| (composed)
     dropped: int
     rule_eps: float | None = None  # the margin the rule used (the pattern's, x_G exact)
+
+    def _facts(self) -> list[tuple[str, str]]:
+        cfg = " ".join(str(tuple(c)) for c in self.cells)
+        return [
+            ("agent", f"agent {self.agent}"),
+            ("configuration", f"configuration {cfg}"),
+            ("successors", f"{len(self.successors):,} successors"),
+            ("r_i", f"r={fraction_str(self.r_lower)}"),
+            ("outside the workspace", f"{self.dropped:,} dropped"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("PostResult", self._facts())
+
+    def _repr_html_(self) -> str:
+        return facts_html("Post_i (Definition 3.15)", self._facts())
 
     @property
     def well_posed(self) -> bool:
@@ -139,6 +156,21 @@ class AgentAbstraction:
         renaming built it: :func:`shared_groups`); its steps, tiers and symmetries are then
         the agent's.
     """
+
+    def _facts(self) -> list[tuple[str, str]]:
+        return [
+            ("agent", f"agent {self.agent}"),
+            ("m-neighbour set", f"order {agent_list(self.order)}"),
+            ("grid", "grid " + "x".join(map(str, self.grid.counts))),
+            ("configurations", f"{count_str(self.n_configurations())} configurations"),
+            ("engine", "offset patterns" if self.use_patterns else "general engine"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("AgentAbstraction", self._facts())
+
+    def _repr_html_(self) -> str:
+        return facts_html("TS_i (Definition 3.15)", self._facts())
 
     def __init__(
         self,
@@ -485,6 +517,21 @@ class TransitionTable:
     transitions: int
     dropped: int
     blocking: int = 0
+
+    def _facts(self) -> list[tuple[str, str]]:
+        return [
+            ("agent", f"agent {self.abstraction.agent}"),
+            ("configurations", f"{count_str(self.n_configurations)} configurations"),
+            ("transitions", f"{count_str(self.transitions)} transitions"),
+            ("blocking configurations", f"{count_str(self.blocking)} blocking"),
+            ("successors from", "patterns" if self.patterns is not None else "stored centres"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("TransitionTable", self._facts())
+
+    def _repr_html_(self) -> str:
+        return facts_html("TS_i transition table", self._facts())
 
     @property
     def n_configurations(self) -> int:

@@ -78,6 +78,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import SpecError
 from ..core.exact import exact_box, fraction_str, to_fraction
 
@@ -94,11 +95,14 @@ __all__ = [
     "split_tasks",
     "parse_distance",
     "TASK_KEYS",
+    "AGENT_TASK_KEYS",
 ]
 
 TASK_KEYS = ("min_distance", "obstacles", "regions", "predicates")
 _OBJECTIVE_KEYS = ("goal", "reach", "safe", "reach_avoid", "reach_and_stay", "patrol", "ltl")
-_AGENT_KEYS = (*_OBJECTIVE_KEYS, "waypoints", "obstacles", "reach_only", "keep", "mode")
+#: the fields of ``[tasks.ID]``
+AGENT_TASK_KEYS = (*_OBJECTIVE_KEYS, "waypoints", "obstacles", "reach_only", "keep", "mode")
+_AGENT_KEYS = AGENT_TASK_KEYS
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _DISTANCE = re.compile(
     r"^\s*distance\(\s*([A-Za-z0-9_\-]+)\s*,\s*([A-Za-z0-9_\-]+)\s*\)\s*(>=|<=)\s*"
@@ -343,6 +347,15 @@ class Tasks:
     min_distance: Fraction | None = None
     regions: dict[str, Region] = field(default_factory=dict)
     predicates: dict[str, Distance] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        parts = [
+            f"{len(self.agents):,} agents with a goal",
+            f"{len(self.obstacles)} shared obstacles",
+        ]
+        if self.min_distance is not None:
+            parts.append(f"min_distance={fraction_str(self.min_distance)}")
+        return one_line("Tasks", parts)
 
     def obstacles_for(self, agent: str) -> tuple[Region, ...]:
         """The shared obstacles and the agent's own."""

@@ -40,6 +40,7 @@ from typing import Any, overload
 import numpy as np
 from mpmath import iv
 
+from ..core.display import one_line
 from ..core.exact import Surd, fraction_str, iv_frac, ivdps
 from .times import Enclosure, t_bar, t_star
 
@@ -278,6 +279,13 @@ class Constants:
     source: dict[str, str]
     certified: dict[str, Any]
 
+    def __repr__(self) -> str:
+        shown = [
+            f"{k}={fraction_str(getattr(self, k))} ({self.source.get(k, '?')})"
+            for k in ("M", "vmax")
+        ]
+        return one_line("Constants", shown)
+
     @staticmethod
     def given(M: Fraction, L1: Fraction, L2: Fraction, vmax: Fraction) -> Constants:
         """Constants given as numbers (all declared, nothing certified)."""
@@ -360,6 +368,11 @@ class TheoremBounds:
     @property
     def vmax(self) -> Fraction:
         return self.constants.vmax
+
+    def __repr__(self) -> str:
+        cap = "none" if self.dt_cap is None else f"{float(self.dt_cap):.6g}"
+        parts = [f"theorem {self.theorem}", f"m={self.m}", f"N_max={self.nmax}", f"dt < {cap}"]
+        return one_line("TheoremBounds", parts)
 
     @staticmethod
     def build(

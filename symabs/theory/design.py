@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import facts_html, facts_repr, one_line
 from ..core.errors import HypothesisViolation, ResourceRefusal, SpecError
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
 from ..model.agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
@@ -99,6 +100,14 @@ class AgentDesign:
     A_right: Surd
     profiles: dict[str, Any]
 
+    def __repr__(self) -> str:
+        lo, hi = self.radius_json()
+        r = lo if lo == hi else f"[{lo[:10]}, {hi[:10]}]"
+        return one_line(
+            "AgentDesign",
+            [f"agent {self.agent}", f"zero deviation {self.zero_deviation}", f"r={r}"],
+        )
+
     def to_json(self) -> dict[str, Any]:
         return {
             "r": self.radius_json(),
@@ -147,6 +156,23 @@ class Design:
         if self.grid_note:
             raise ResourceRefusal("the grid", 0, 0, self.grid_note)
         raise SpecError("system.workspace", None, "this command needs the workspace (a grid)")
+
+    def _facts(self) -> list[tuple[str, str]]:
+        grid = "x".join(map(str, self.grid.counts)) if self.grid is not None else "no grid"
+        return [
+            ("theorem", f"theorem {self.theorem}"),
+            ("degree", f"m={self.parameters.m}"),
+            ("agents", f"{len(self.agents):,} agents"),
+            ("dt", f"dt={fraction_str(self.dt)}"),
+            ("d_max", f"dmax={fraction_str(self.dmax)}"),
+            ("grid", f"grid {grid}"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("Design", self._facts())
+
+    def _repr_html_(self) -> str:
+        return facts_html("Design", [*self._facts(), ("chosen by the tool", self.rule or "-")])
 
     def classes(self) -> AgentClasses:
         """The equivalence classes of agents with identical obligations

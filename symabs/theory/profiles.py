@@ -26,7 +26,8 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 import numpy as np
 from mpmath import iv
 
-from ..core.exact import Surd, frac_of_mpf, iv_frac, ivdps
+from ..core.display import one_line
+from ..core.exact import Surd, frac_of_mpf, fraction_str, iv_frac, ivdps
 
 if TYPE_CHECKING:
     from .control_bound import ControlBound
@@ -104,6 +105,12 @@ class _Profile:
     cap: Fraction
     vmax: Fraction
     dt: Fraction
+
+    def __repr__(self) -> str:
+        parts = [f"rule {self.rule}", type(self).__name__, f"lambda_low={fraction_str(self.lam)}"]
+        return one_line(
+            "Zeta", [*parts, f"cap={fraction_str(self.cap)}", f"dt={fraction_str(self.dt)}"]
+        )
 
     def Z_iv(self, t: Interval, dps: int = 30) -> Interval:  # pragma: no cover - abstract
         raise NotImplementedError
