@@ -74,9 +74,14 @@ def test_auto_picks_cooperative_when_dependencies_are_known(safe1d):
     spec, tasks, cert = safe1d
     res = synthesize(cert, tasks)  # agent 2 is exogenous: known cells
     assert res.agents["1"].mode == "robust"  # the task says mode = "robust"
-    free = _tasks(spec, {"regions": {"band": {"box": [[6, 14]]}}, "1": {"safe": "band"}})
-    res = synthesize(cert, free)
+    free = _tasks(spec, {"regions": {"goal": {"box": [[9, 10]]}}, "1": {"reach": "goal"}})
+    res = synthesize(cert, free, horizon=30)
     assert res.agents["1"].mode == "cooperative" and res.agents["1"].status is Status.PROVED
+    # a task that must hold forever is never proved by a finite plan: its robust game
+    safe = _tasks(spec, {"regions": {"band": {"box": [[6, 14]]}}, "1": {"safe": "band"}})
+    res = synthesize(cert, safe)
+    assert res.agents["1"].mode == "robust" and "forever" in res.agents["1"].why
+    assert res.agents["1"].status is Status.PROVED
 
 
 def test_refusal_over_the_memory_budget_is_unknown(safe1d):

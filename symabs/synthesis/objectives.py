@@ -92,6 +92,12 @@ class TaskAutomaton:
         """The state after reading one label (the names of the true propositions)."""
         return int(self.delta[q, self.mask(true_props)])
 
+    @property
+    def forever(self) -> bool:
+        """The task must hold forever (safe, co-Buchi, Buchi): no finite run proves it, so a
+        bounded (cooperative) plan of it is at most unknown (docs/synthesis.md "Modes")."""
+        return self.acceptance is not Acceptance.REACH
+
     def accepting_mask(self) -> np.ndarray:
         """Boolean (n_states,): accepting states."""
         out = np.zeros(self.n_states, dtype=bool)

@@ -27,7 +27,7 @@ from .envelopes import Envelope
 from .fixed_points import Solution
 from .game import RobustGame
 from .joint import JointPlan
-from .objectives import TaskAutomaton
+from .objectives import Acceptance, TaskAutomaton
 from .problem import automaton_json, objective_of
 from .result import AgentSynthesis
 
@@ -37,6 +37,7 @@ __all__ = [
     "robust_outcome",
     "cooperative_outcome",
     "joint_outcomes",
+    "bounded_verdict",
 ]
 
 
@@ -153,17 +154,18 @@ def cooperative_outcome(
 ) -> Outcome:
     """Agent i's cooperative plan within the horizon of K steps (found, proved infeasible on
     the layers, or refused on the budget); ``planned`` its controlled members."""
-    win0 = {"found": True, "infeasible": False}.get(plan.status)
+    win0, reason = bounded_verdict(aut, plan.status, plan.reason, K)
     verdict = Status.from_fuzzy(win0)
     claim = (
         f"agent {i}'s plan on TS_{i} satisfies its task within {K} steps, with the "
         f"planned cells of {list(planned) or 'no controlled agent'}"
+        + (" (a task that must hold forever: at most unknown)" if aut.forever else "")
     )
     premises = (
         f"agent.{i}.planning",
         *(f"synthesis.{j}" if j in task_agents else f"agent.{j}.planning" for j in planned),
     )
-    ob = _obligation(i, claim, verdict, plan.reason or f"found (value {plan.value})", premises)
+    ob = _obligation(i, claim, verdict, reason or f"found (value {plan.value})", premises)
     syn = AgentSynthesis(
         i,
         "cooperative",
@@ -172,7 +174,7 @@ def cooperative_outcome(
         aut.acceptance.value,
         verdict,
         win0,
-        plan.reason,
+        reason,
         sum(plan.layers) * aut.n_states,
         plan.edges * aut.n_states,
         None,
@@ -191,6 +193,45 @@ def cooperative_outcome(
     return Outcome([ob], syn, AgentController(i, "cooperative", header))
 
 
+def bounded_verdict(
+    aut: TaskAutomaton, status: str, reason: str, K: int
+) -> tuple[bool | None, str]:
+    """(won from the initial configuration, why) of a plan within K steps ("found",
+    "infeasible", else refused): a found plan proves a reach task (a bounded claim) but a
+    task that must hold forever only within the horizon (unknown); an exhausted search
+    refutes reach and safe (a run safe forever is safe through K) but not reach-and-stay or
+    patrol (they may be met after K).
+
+    Examples
+    --------
+    >>> from symabs.spec.tasks import Objective, ObjectiveKind, Region
+    >>> from symabs.synthesis.objectives import compile_objective
+    >>> band = Region("band", "cells", cells=((0,),))
+    >>> aut = compile_objective(Objective(ObjectiveKind.SAFE, "t", (band,)), {})
+    >>> won, why = bounded_verdict(aut, "found", "", 5)
+    >>> won, why[:45]
+    (None, 'held within the horizon K = 5 steps only: the')
+    >>> bounded_verdict(aut, "infeasible", "no path", 5)
+    (False, 'no path')
+    """
+    if status == "found":
+        if not aut.forever:
+            return True, reason
+        return None, (
+            f"held within the horizon K = {K} steps only: the {aut.acceptance.value} task "
+            'must hold forever and a bounded plan does not prove it (mode = "robust" solves '
+            "its game)"
+        )
+    if status == "infeasible":
+        if aut.acceptance in (Acceptance.REACH, Acceptance.SAFE):
+            return False, reason
+        return None, (
+            f"{reason}; the {aut.acceptance.value} task may still be met after the horizon "
+            f"K = {K} steps (not refuted)"
+        )
+    return None, reason
+
+
 def joint_outcomes(
     cycle: Sequence[str],
     automata: Mapping[str, TaskAutomaton],
@@ -201,16 +242,16 @@ def joint_outcomes(
     seconds: float,
 ) -> dict[str, Outcome]:
     """The outcome of every task agent of a joint plan of the dependency cycle ``cycle``."""
-    win0 = jp.status == "found"
-    verdict = Status.from_fuzzy(win0)
     out = {}
     for a, aut in automata.items():
+        win0, reason = bounded_verdict(aut, jp.status, jp.reason, K)
+        verdict = Status.from_fuzzy(win0)
         claim = (
             f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
             f"{a}'s task within {K} steps"
         )
         premises = tuple(f"agent.{b}.planning" for b in cycle)
-        ob = _obligation(a, claim, verdict, jp.reason or "found", premises)
+        ob = _obligation(a, claim, verdict, reason or "found", premises)
         plan = {
             "status": jp.status,
             "cells": jp.cells.get(a, []),
@@ -228,7 +269,7 @@ def joint_outcomes(
             aut.acceptance.value,
             verdict,
             win0,
-            jp.reason,
+            reason,
             sum(jp.layers),
             0,
             None,

@@ -43,6 +43,12 @@ from .result import COMPOSITION, AgentSynthesis, SynthesisResult
 
 __all__ = ["SynthesisRun"]
 
+#: Why AUTO solves a forever task's robust game (a finite plan cannot prove it).
+_FOREVER = (
+    "the task ({}) must hold forever: a plan within a finite horizon cannot prove it, so "
+    "its robust game (no horizon)"
+)
+
 
 @dataclasses.dataclass
 class SynthesisRun:
@@ -119,6 +125,9 @@ class SynthesisRun:
         aut = compile_objective(objective_of(task), self.names)
         keep = keep_predicates(task, self.tasks, ab.order)
         known: dict[str, CellTrack] | str = "requested"
+        if want is SynthesisMode.AUTO and aut.forever and cycle is None:
+            self.robust(i, task, aut, _FOREVER.format(aut.acceptance.value))
+            return
         if want is not SynthesisMode.ROBUST:
             if cycle is not None:
                 why = self.joint(cycle)

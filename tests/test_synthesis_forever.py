@@ -1,0 +1,102 @@
+"""Tasks that must hold forever (safe, reach_and_stay, patrol, the legacy goal, safety
+``ltl``) are never proved by a finite plan: AUTO solves their robust game, and a
+cooperative plan of one is at most unknown ("held within the horizon K only"), exit 3
+(docs/synthesis.md "Modes"; Definition 3.15 individual:ts).  The drifting agent of the 1-D
+example keeps the band [6, 14] within a short horizon but leaves it later: the robust game
+proves it lost (its Post moves it right at every step, exact), and an independent check here
+(the least cell reachable after k steps only grows) confirms it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from symabs.apps.planner import load_plan_spec
+from symabs.certify.verify import verify
+from symabs.core.status import Status
+from symabs.engine.transys import AgentAbstraction
+from symabs.spec.tasks import SynthesisMode, parse_tasks
+from symabs.synthesis.synthesize import synthesize
+
+EX = Path(__file__).resolve().parent.parent / "examples"
+
+
+@pytest.fixture(scope="module")
+def drift(tmp_path_factory):
+    """The drifting agent of synthesis_1d_unreachable.toml on the workspace [0, 40]."""
+    text = (EX / "synthesis_1d_unreachable.toml").read_text()
+    text = text.replace("workspace = [[0, 20]]", "workspace = [[0, 40]]")
+    path = tmp_path_factory.mktemp("drift") / "drift.toml"
+    path.write_text(text)
+    spec, _ = load_plan_spec(path)
+    return spec, verify(spec, falsify=False)
+
+
+def _tasks(spec, raw):
+    return parse_tasks(raw, list(spec.agents), 1, spec.system.workspace)
+
+
+BAND = {"band": {"box": [[6, 14]]}, "far": {"box": [[30, 40]]}, "ahead": {"box": [[12, 13]]}}
+FOREVER = [
+    {"safe": "band"},
+    {"reach_and_stay": "band"},
+    {"goal": "band"},
+    {"patrol": ["band", "far"]},
+]
+
+
+def test_the_band_is_left_on_ts1(drift):
+    """Independent: from cell c, every successor on TS_1 lies right of c (the drift beats
+    the control radius), so after enough steps every run leaves the band."""
+    spec, cert = drift
+    ab = AgentAbstraction(cert.design, "1")
+    g = cert.design.grid
+    beacon = int(g.cell_of([15])[0])
+    for c in range(g.n_cells - 1):
+        succ = [s[0] for s in ab.post([[c], [beacon]]).successors]
+        assert succ and min(succ) > c
+
+
+@pytest.mark.parametrize("raw", FOREVER)
+def test_auto_solves_forever_tasks_robustly(drift, raw):
+    spec, cert = drift
+    res = synthesize(cert, _tasks(spec, {"regions": BAND, "1": raw}))
+    a = res.agents["1"]
+    assert a.mode == "robust", a.why
+    assert "forever" in a.why
+    if "patrol" in raw:  # the far region is reached, the band never again: lost
+        assert a.status is Status.REFUTED
+    else:
+        assert a.status is Status.REFUTED and res.exit_code == 1
+
+
+@pytest.mark.parametrize("raw", FOREVER)
+def test_a_cooperative_plan_of_a_forever_task_is_unknown(drift, raw):
+    spec, cert = drift
+    res = synthesize(
+        cert, _tasks(spec, {"regions": BAND, "1": raw}), SynthesisMode.COOPERATIVE, horizon=2
+    )
+    a = res.agents["1"]
+    assert a.mode == "cooperative"
+    assert a.status is not Status.PROVED and res.exit_code in (1, 3)
+    if a.plan["status"] == "found":
+        assert a.status is Status.UNKNOWN and res.exit_code == 3
+        assert "within the horizon" in a.reason and "2 steps" in a.reason
+
+
+@pytest.mark.xfail(
+    strict=True, reason="an ltl task is scored by its language class once branch fix3 lands"
+)
+def test_safety_ltl_is_a_forever_task(drift):
+    spec, cert = drift
+    tasks = _tasks(spec, {"regions": BAND, "1": {"ltl": "G band"}})
+    res = synthesize(cert, tasks, SynthesisMode.COOPERATIVE, horizon=2)
+    assert res.agents["1"].status is not Status.PROVED
+
+
+def test_reach_stays_cooperative_and_proved(drift):
+    spec, cert = drift
+    res = synthesize(cert, _tasks(spec, {"regions": BAND, "1": {"reach": "ahead"}}), horizon=30)
+    a = res.agents["1"]
+    assert a.mode == "cooperative" and a.status is Status.PROVED and res.exit_code == 0
