@@ -1,7 +1,8 @@
 """The fixed points of symabs.synthesis.fixed_points on robust games against an independent
 oracle written here: the explicit game graph (player node (q, s) -> own successor -> every
 envelope move of the members) solved by the classic algorithms -- attractors with
-predecessor counting (reach), the opponent's attractor (safety), the iterated
+predecessor counting (reach into the safe region of the allowed states), the opponent's
+attractor (safety), the iterated
 attractor-removal algorithm for Buchi, and co-Buchi as the complement of the opponent's
 Buchi (determinacy).  Tiny random games (hypothesis) over 1-D and 2-D grids with 2 members
 and random automata."""
@@ -141,6 +142,10 @@ def oracle(game: RobustGame, delta, accepting, acceptance):
     }
     everything = set(edges)
     if acceptance is Acceptance.REACH:
+        # obstacles hold after the goal too: the goal counts inside the player's safety
+        # region of the allowed states (no constraint at all: every goal state counts)
+        if not game.allowed.all():
+            good &= everything - _attractor(edges, everything, {LOSE}, "e")
         win = _attractor(edges, everything, good, "p")
     elif acceptance is Acceptance.SAFE:
         bad = {v for v in everything if v == LOSE or (v[0] == "p" and v not in good)}

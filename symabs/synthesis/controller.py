@@ -59,14 +59,13 @@ def allowed_successors(
     are (own successor's state, the states of every envelope move, -1 losing); ``p`` the
     post automaton state; ``in_g`` the state is accepting (co-Buchi).  Returns
     (successor, worst rank) sorted by worst rank (a reach task at rank 0 is accomplished:
-    every successor, the winning ones first)."""
+    every successor that stays winning, i.e. keeps the obstacles and kept predicates)."""
     out = []
-    done = acceptance is Acceptance.REACH and r_now == 0  # accepted: the task is over
     for t, lands in moves:
         worst = max(
             (_LOST if s < 0 or rank[p, s] < 0 else int(rank[p, s]) for s in lands), default=_LOST
         )
-        if worst == _LOST and not done:
+        if worst == _LOST:
             continue
         if acceptance is Acceptance.SAFE:
             ok = True

@@ -7,8 +7,12 @@ successor is ``(p, s')``.  Hence the product's robust predecessor is
 (an erosion over the members' cell axes, a union over i's successors), computed once per
 automaton state p whose row changed.  With ``G[q, s] = allowed[s] and p accepting``:
 
-* reach: the least fixed point X = G | (allowed & Pre(X)), the attractor; ``rank`` is the
-  round a state joined it (0: accepting now);
+* reach: the least fixed point X = (G & S) | (allowed & Pre(X)), the attractor of the
+  accepting states inside the safe set S = nu Y. allowed & Pre(Y) (obstacles and kept
+  predicates hold at every step, after the goal too; a configuration without a successor
+  is not in S when some configuration is not allowed; S is everything when every
+  configuration is allowed); ``rank`` is the round a state joined it (0: accepting now,
+  and the run can stay in S);
 * safe: the greatest fixed point X = G & Pre(X) (rank 0 on it);
 * co-Buchi (reach and stay): mu X. nu Y. (G & Pre(Y)) | (allowed & Pre(X)); ``rank`` is the
   outer round (the level: it never increases along the controller's runs and stays
@@ -18,7 +22,9 @@ automaton state p whose row changed.  With ``G[q, s] = allowed[s] and p acceptin
 
 Losing states have rank -1.  The controller (:mod:`symabs.synthesis.controller`) allows, at a
 winning state of rank r, the successors whose worst envelope move has rank < r (reach, Buchi
-r > 0, co-Buchi), <= r inside G (co-Buchi), or is winning (safe, Buchi r = 0, reach r = 0).
+r > 0, co-Buchi), <= r inside G (co-Buchi), or is winning (safe, Buchi r = 0, reach r = 0:
+the accepting states of a reach automaton are closed under its transitions, so the run
+stays at rank 0 inside S).
 
 Examples
 --------
@@ -153,7 +159,10 @@ class _FixedPoints:
     def winning(self, acceptance: Acceptance) -> np.ndarray:
         pre, allowed, G = self.pre, self.allowed, self.G
         if acceptance is Acceptance.REACH:
-            return self.attractor(G)
+            if allowed.all():  # nothing to keep after the goal
+                return self.attractor(G)
+            safe = self.greatest(lambda Y: pre(Y, Y), allowed.copy())  # obstacles: forever
+            return self.attractor(G & safe)
         if acceptance is Acceptance.SAFE:
             win = self.greatest(lambda Y: pre(Y, Y), G.copy())
             self.rank[win] = 0
