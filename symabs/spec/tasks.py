@@ -215,7 +215,8 @@ def _box_range(a: Fraction, b: Fraction, g: Fraction, h: Fraction, n: int, mode:
 class Distance:
     """A relative predicate ``distance(a, b) >= bound`` (or ``<=``) on two agents' cells, at
     t = k dt: ``>=`` holds when the closed cells are at least ``bound`` apart (so are the
-    agents), ``<=`` when every two points of them are at most ``bound`` apart (exact)."""
+    agents), ``<=`` when every two points of them are at most ``bound`` apart (the largest
+    distance of the cells, exact)."""
 
     field: str
     a: str
@@ -223,11 +224,16 @@ class Distance:
     at_least: bool
     bound: Fraction
 
-    def holds(self, offset: Sequence[int], h: Sequence[Fraction]) -> bool:
-        """The predicate for cells at multi-index offset ``offset`` (b's cell minus a's)."""
+    def holds(self, offset: Sequence[int], h: Sequence[Fraction], some: bool = False) -> bool:
+        """The predicate for cells at multi-index offset ``offset`` (b's cell minus a's): for
+        every two points of the closed cells, or (``some``) for at least one pair (the
+        negation of a negated occurrence: no pair satisfies it).  ``>=`` compares the least
+        distance of the cells (``some``: the largest), ``<=`` the largest (``some``: the
+        least); per axis they are (|k| - 1) h clipped at 0 and (|k| + 1) h."""
         d2 = Fraction(0)
+        least = self.at_least != some
         for k, hk in zip(offset, h, strict=True):
-            gap = abs(int(k)) * hk - hk if self.at_least else abs(int(k)) * hk + hk
+            gap = abs(int(k)) * hk - hk if least else abs(int(k)) * hk + hk
             d2 += max(gap, Fraction(0)) ** 2
         return d2 >= self.bound**2 if self.at_least else d2 <= self.bound**2
 

@@ -357,16 +357,18 @@ def cell_labels(
             raise SpecError("tasks", a, f"agent {a} is not in the m-neighbour set {list(order)}")
         return np.broadcast_to(np.asarray(known[a][t]), own.shape)
 
-    def pred(p: Distance, t: int, own: np.ndarray) -> np.ndarray:
+    def pred(p: Distance, t: int, own: np.ndarray, some: bool = False) -> np.ndarray:
         ca, cb = cells_of(p.a, t, own), cells_of(p.b, t, own)
-        return np.array([p.holds(list(b - a), grid.h) for a, b in zip(ca, cb, strict=True)], bool)
+        return np.array(
+            [p.holds(list(b - a), grid.h, some) for a, b in zip(ca, cb, strict=True)], bool
+        )
 
     def labels_at(t: int, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         own = grid.unravel(flat).reshape(len(flat), grid.dimension)
         lab = np.zeros(len(flat), dtype=np.int64)
         for k, prop in enumerate(automaton.sources):
             src = prop.source
-            m = region_masks[k][flat] if isinstance(src, Region) else pred(src, t, own)
+            m = region_masks[k][flat] if isinstance(src, Region) else pred(src, t, own, prop.meets)
             lab |= m.astype(np.int64) << k
         ok = ~forbid[flat]
         for d in keep:

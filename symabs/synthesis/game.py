@@ -90,13 +90,14 @@ def _member_axes(shape_counts: Sequence[int], A: int) -> list[list[np.ndarray]]:
     return out
 
 
-def _pair_table(p: Distance, grid: Grid) -> np.ndarray:
-    """The predicate on every cell offset (b - a), indexed by offset + (count - 1)."""
+def _pair_table(p: Distance, grid: Grid, some: bool = False) -> np.ndarray:
+    """The predicate on every cell offset (b - a), indexed by offset + (count - 1) (``some``:
+    for some pair of points, :meth:`symabs.spec.tasks.Distance.holds`)."""
     spans = [2 * c - 1 for c in grid.counts]
     tab = np.zeros(spans, dtype=bool)
     for idx in itertools.product(*(range(s) for s in spans)):
         off = [k - (c - 1) for k, c in zip(idx, grid.counts, strict=True)]
-        tab[idx] = p.holds(off, grid.h)
+        tab[idx] = p.holds(off, grid.h, some)
     return tab
 
 
@@ -114,7 +115,7 @@ def _prop_mask(src, meets: bool, grid: Grid, order: Sequence[str], owner: str, a
                 "the predicate is not a function of its configuration",
             )
     a, b = order.index(src.a), order.index(src.b)
-    tab = _pair_table(src, grid)
+    tab = _pair_table(src, grid, meets)
     idx = tuple(axes[b][k] - axes[a][k] + (c - 1) for k, c in enumerate(grid.counts))
     return tab[idx]
 

@@ -47,7 +47,12 @@ __all__ = [
     "Proposition",
     "TaskAutomaton",
     "compile_objective",
+    "polarised",
+    "MEETS",
 ]
+
+#: The name of the proposition "the own cell meets R" (a negated occurrence of R).
+MEETS = "{}.meets"
 
 
 class Acceptance(StrEnum):
@@ -185,12 +190,16 @@ def _ltl(obj: Objective, names: Mapping[str, Region | Distance]) -> TaskAutomato
     words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text))
     used = [n for n in names if n in words]  # the DFA's letters: only the names it mentions
     try:
-        dfa = temporal_logic.to_dfa(temporal_logic.parse_ltl(text, used))
+        formula, meets = polarised(temporal_logic.parse_ltl(text, used))
+        dfa = temporal_logic.to_dfa(formula)
     except SpecError as exc:
         if exc.field == obj.field:
             raise
         raise SpecError(obj.field, obj.ltl, f"{exc.problem} (names: {sorted(names)[:20]})") from exc
-    props = tuple(Proposition(p, names[p]) for p in dfa.propositions)
+    props = tuple(
+        Proposition(p, names[meets[p]], meets=True) if p in meets else Proposition(p, names[p])
+        for p in dfa.propositions
+    )
     delta = np.asarray(dfa.delta, dtype=np.int64)
     return TaskAutomaton(
         tuple(dfa.propositions),
@@ -200,3 +209,66 @@ def _ltl(obj: Objective, names: Mapping[str, Region | Distance]) -> TaskAutomato
         frozenset(int(q) for q in dfa.accepting),
         Acceptance.REACH,
     )
+
+
+def polarised(formula):
+    """The formula with every negated occurrence of a proposition ``R`` (its polarity in the
+    negation normal form) renamed ``R.meets`` (:data:`MEETS`), and ``{R.meets: R}``.
+
+    A proposition is evaluated on cells, not points: a positive occurrence of a region means
+    "the cell lies inside R" and a negated one "the cell meets R" (so ``!R.meets``: the cell
+    misses R), a distance predicate positively "every pair of points satisfies it" and
+    negated "some pair does".  Each is then an under-approximation of the pointwise truth
+    at its polarity, so a run of cells accepted by the result satisfies the formula at every
+    point of its cells (docs/synthesis.md "Objectives").  ``->`` and ``<->`` are expanded
+    (``a <-> b`` is ``(a & b) | (!a & !b)``: both polarities).
+
+    Examples
+    --------
+    >>> from symabs.spec.temporal_logic import parse_ltl
+    >>> f, meets = polarised(parse_ltl("F goal & G !bad", ["goal", "bad"]))
+    >>> str(f), meets
+    ('F goal & G !bad.meets', {'bad.meets': 'bad'})
+    >>> f, meets = polarised(parse_ltl("a -> !(b U !a)", ["a", "b"]))
+    >>> str(f), sorted(f.propositions)
+    ('!a.meets | !(b.meets U !a)', ['a', 'a.meets', 'b.meets'])
+    """
+    from ..spec.temporal_logic import Formula, Node, Op
+
+    meets: dict[str, str] = {}
+
+    def join(op, parts):  # & and | flat (an operand with the same operator is spliced)
+        return Node(op, tuple(x for a in parts for x in (a.args if a.op is op else (a,))))
+
+    def walk(n, pos: bool):
+        if n.op is Op.PROP:
+            if pos:
+                return n
+            name = MEETS.format(n.name)
+            meets[name] = n.name
+            return Node(Op.PROP, (), name)
+        if n.op is Op.NOT:
+            return Node(Op.NOT, (walk(n.args[0], not pos),))
+        if n.op is Op.IMPLIES:
+            a, b = n.args
+            return join(Op.OR, [Node(Op.NOT, (walk(a, not pos),)), walk(b, pos)])
+        if n.op is Op.IFF:
+            a, b = n.args
+            both = join(Op.AND, [walk(a, pos), walk(b, pos)])
+            neither = join(
+                Op.AND, [Node(Op.NOT, (walk(a, not pos),)), Node(Op.NOT, (walk(b, not pos),))]
+            )
+            return join(Op.OR, [both, neither])
+        if n.op in (Op.AND, Op.OR):
+            return join(n.op, [walk(a, pos) for a in n.args])
+        return Node(n.op, tuple(walk(a, pos) for a in n.args), n.name)
+
+    node = walk(formula.node, True)
+    used, stack = set(), [node]
+    while stack:
+        m = stack.pop()
+        if m.op is Op.PROP:
+            used.add(m.name)
+        stack.extend(m.args)
+    props = tuple(q for p in formula.propositions for q in (p, MEETS.format(p)) if q in used)
+    return Formula(node, props, formula.text), meets
