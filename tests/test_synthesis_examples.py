@@ -120,16 +120,22 @@ def test_compiled_successor_table_equals_numpy(monkeypatch):
 @pytest.mark.slow
 def test_section6_synthesis_and_simulation(tmp_path):
     """Agent 1 robust reach-avoid against agent 2's envelope, agent 3 an LTL task and agent
-    4 a patrol, cooperative after agent 3: every task won; the closed loop replays them."""
+    4 a patrol, cooperative after agent 3: agents 1 and 3 win, agent 4's patrol (a task that
+    must hold forever) is held within the horizon only (unknown, exit 3); the closed loop
+    replays them."""
     code, out, stdout, err = _synth(tmp_path, "section6_synthesis", "--no-falsify")
-    assert code == 0, err
+    assert code == 3, err
     js = json.loads((out / "synthesis.json").read_text())
     modes = {a: (s["mode"], s["status"]) for a, s in js["agents"].items()}
+    # agent 3's formula is read as reach (co-safe) or, once scored by its language class,
+    # co-Buchi (a forever task: then at most unknown)
+    three = "proved" if js["agents"]["3"]["acceptance"] == "reach" else "unknown"
     assert modes == {
         "1": ("robust", "proved"),
-        "3": ("cooperative", "proved"),
-        "4": ("cooperative", "proved"),
+        "3": ("cooperative", three),
+        "4": ("cooperative", "unknown"),
     }
+    assert "within the horizon" in js["agents"]["4"]["reason"]
     assert js["agents"]["1"]["game_states"] == 3 * 1936**2
     code, stdout, err = cli(
         "simulate",

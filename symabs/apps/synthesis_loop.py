@@ -12,7 +12,16 @@ ranks (a heuristic opponent).  The joint step is integrated in closed loop
 lies in Post_i of the actual configuration, the agent landed in it, |v_i| <= v_max, and the
 task automaton's state is followed; the run meets a task when its automaton accepts as the
 objective says (reach: some step; safe: every step; reach and stay: the last step and, from
-its entry on, every step; patrol: at least one completed round).
+its entry on, every step; patrol: at least one completed round, every region visited in
+order; a finite run shows k rounds, never "infinitely often", and ``rounds`` reports k).
+Obstacles and kept predicates are checked at every step, after a reach goal too.
+
+Verdict (a simulation: at best *passed*): refuted (exit 1) on a violation or a task not met;
+unknown (exit 3) when the run stopped before the steps asked for (an exogenous agent left
+the workspace: ``stopped`` says so); else passed.  A robust agent outside its winning domain
+(e.g. neighbours moving outside the envelopes the game assumed) is a warning,
+``outside_winning``, not a violation, while its controller still has an allowed move; it
+follows Post_i's first cell then.
 """
 
 from __future__ import annotations
@@ -52,6 +61,7 @@ class _Track:
     next_q: int = 0
     accepted: list[bool] = field(default_factory=list)
     violations: list[str] = field(default_factory=list)
+    outside: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -66,15 +76,24 @@ class SimulationResult:
     #: violations of the controlled agents without a synthesised controller (their
     #: envelopes, which the robust games assume, then do not hold); counted in ``violations``
     neighbour_violations: list[str] = field(default_factory=list)
+    #: steps asked for (``stopped`` says why fewer were taken)
+    steps_asked: int = 0
 
     @property
     def status(self) -> Status:
-        ok = self.violations == 0 and all(a["met"] for a in self.agents.values())
-        return Status.PASSED if ok else Status.REFUTED
+        """refuted (a violation, a task not met), unknown (stopped early), else passed."""
+        if self.violations or not all(a["met"] for a in self.agents.values()):
+            return Status.REFUTED
+        return Status.UNKNOWN if self.stopped else Status.PASSED
 
     @property
     def exit_code(self) -> int:
-        return 0 if self.status is Status.PASSED else 1
+        return {Status.PASSED: 0, Status.REFUTED: 1}.get(self.status, 3)
+
+    @property
+    def outside_winning(self) -> int:
+        """Steps a robust agent spent outside its winning domain (warnings)."""
+        return sum(int(a.get("outside_winning", 0)) for a in self.agents.values())
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -82,7 +101,9 @@ class SimulationResult:
             "exit_code": self.exit_code,
             "method": "simulation",
             "steps_taken": len(self.steps),
+            "steps_asked": self.steps_asked,
             "violations": self.violations,
+            "outside_winning": self.outside_winning,
             "stopped": self.stopped,
             "neighbour_violations": self.neighbour_violations[:20],
             "agents": self.agents,
@@ -161,7 +182,9 @@ def simulate(
         if gone:
             stopped = f"exogenous agent(s) {gone} left the workspace after step {k}"
             break
-    return loop.result(out_steps, stopped)
+    res = loop.result(out_steps, stopped)
+    res.steps_asked = K
+    return res
 
 
 def _tracks(tasks: Tasks, controllers: Mapping[str, AgentController]) -> dict[str, _Track]:
@@ -197,9 +220,8 @@ class _Loop:
         for a, tr in self.tracks.items():
             lab, ok = _label(tr, self.tasks, self.D, self.abs_[a], cells)
             p = int(tr.aut.delta[tr.q, lab])
-            over = tr.aut.acceptance is Acceptance.REACH and any(tr.accepted)
             tr.accepted.append(bool(ok and p in tr.aut.accepting))
-            if not ok and not over:  # a reach task ends when it is accomplished
+            if not ok:  # at every step, after a reach goal too
                 tr.violations.append(f"step {k}: a forbidden cell or a kept predicate fails")
             tr.next_q = p
 
@@ -264,6 +286,9 @@ class _Loop:
                 "accepting_steps": [k for k, v in enumerate(tr.accepted) if v],
                 "violations": len(tr.violations),
                 "violation_list": tr.violations[:20],
+                "outside_winning": len(tr.outside),
+                "outside_winning_list": tr.outside[:20],
+                **({"rounds": sum(tr.accepted)} if tr.aut.acceptance is Acceptance.BUCHI else {}),
             }
             for a, tr in self.tracks.items()
         }
@@ -351,8 +376,8 @@ def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post, k: int) -> lis
     s = _state(tr, cells)
     r_now = int(rank[tr.q, s])
     p = int(tr.aut.delta[tr.q, int(labels[s])])
-    if r_now < 0:
-        tr.violations.append(f"step {k}: outside the winning domain")
+    if r_now < 0:  # a warning: the neighbours left the envelopes the game assumed
+        tr.outside.append(f"step {k}: outside the winning domain")
         return list(post[0])
     moves = []
     for c in post:

@@ -159,13 +159,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print_json({k: v for k, v in js.items() if k != "steps"})
     else:
         for a, s in js["agents"].items():
+            rounds = f", {s['rounds']} rounds" if "rounds" in s else ""
             print(
                 f"agent {a}: {s['objective']}: {'met' if s['met'] else 'NOT met'} in the run "
-                f"({s['violations']} violations)"
+                f"({s['violations']} violations{rounds}, {s['outside_winning']} steps outside "
+                "the winning domain)"
             )
         print(
-            f"simulate: {js['status']} over {js['steps_taken']} steps (a simulation; "
-            f"{js['violations']} violations)"
+            f"simulate: {js['status']} over {js['steps_taken']} of {js['steps_asked']} steps "
+            f"(a simulation; {js['violations']} violations, {js['outside_winning']} steps "
+            "outside a winning domain)" + (f"; stopped: {js['stopped']}" if js["stopped"] else "")
         )
     return int(res.exit_code)
 

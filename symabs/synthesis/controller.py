@@ -59,13 +59,17 @@ def allowed_successors(
     are (own successor's state, the states of every envelope move, -1 losing); ``p`` the
     post automaton state; ``in_g`` the state is accepting (co-Buchi).  Returns
     (successor, worst rank) sorted by worst rank (a reach task at rank 0 is accomplished:
-    every successor that stays winning, i.e. keeps the obstacles and kept predicates)."""
-    out = []
+    every successor that stays winning, i.e. keeps the obstacles and kept predicates; when
+    none does, e.g. an exogenous member is about to leave the workspace, there was nothing
+    to keep -- with obstacles the rank-0 states lie in their safe set, where some successor
+    always stays -- and every successor is allowed)."""
+    out, lost = [], []
     for t, lands in moves:
         worst = max(
             (_LOST if s < 0 or rank[p, s] < 0 else int(rank[p, s]) for s in lands), default=_LOST
         )
         if worst == _LOST:
+            lost.append((t, worst))
             continue
         if acceptance is Acceptance.SAFE:
             ok = True
@@ -75,6 +79,8 @@ def allowed_successors(
             ok = r_now == 0 or worst < r_now
         if ok:
             out.append((t, worst))
+    if not out and acceptance is Acceptance.REACH and r_now == 0:
+        out = lost
     return sorted(out, key=lambda x: (x[1], x[0]))
 
 
