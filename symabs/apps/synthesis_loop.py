@@ -152,6 +152,13 @@ def simulate(
     for a in ctrl_agents:
         abs_.setdefault(a, AgentAbstraction(D, a))
     K = int(steps if steps is not None else header.get("horizon_steps", 1))
+    for a, c in controllers.items():
+        if a in abs_ and list(c.header["order"]) != list(abs_[a].order):
+            raise SpecError(
+                "--controller",
+                f"agents.{a}.order",
+                f"expected agent {a}'s m-neighbour set {list(abs_[a].order)}",
+            )
     loop = _Loop(D, tasks, header, abs_, _tracks(tasks, controllers), ctrl_agents, neighbours)
     loop.rng = np.random.default_rng(seed)
     x = {a: np.array([float(v) for v in sc.initial[a]]) for a in D.spec.agents}
@@ -195,6 +202,13 @@ def _tracks(tasks: Tasks, controllers: Mapping[str, AgentController]) -> dict[st
         if a not in tasks.agents:
             raise SpecError("--controller", a, f"agent {a} has no task in this spec")
         aut = compile_objective(objective_of(tasks.agents[a]), names)
+        if c.rank is not None and c.rank.shape[0] != aut.n_states:
+            raise SpecError(
+                "--controller",
+                f"rank_{a}",
+                f"{c.rank.shape[0]} automaton states, the spec's task of agent {a} has "
+                f"{aut.n_states}: a controller for another task",
+            )
         tracks[a] = _Track(a, c, aut, None, aut.initial, aut.initial)
     return tracks
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..core.errors import BadArgument
+from ..core.errors import BadArgument, SpecError
 from .output import print_json
 
 __all__ = ["table_scs_game"]
@@ -28,7 +28,17 @@ def table_scs_game(args: argparse.Namespace) -> int:
     out = Path(args.export)
     if out.exists() and not out.is_dir():
         raise BadArgument("--export", args.export, "with --format scs-game: a directory")
-    spec, tasks = load_plan_spec(args.spec)
+    try:
+        spec, tasks = load_plan_spec(args.spec)
+    except SpecError as exc:
+        if exc.field != "[tasks]":
+            raise
+        raise SpecError(
+            "[tasks]",
+            None,
+            f"--format scs-game exports agent {args.agent}'s robust game for its task: the "
+            "spec has no [tasks] section (docs/synthesis.md)",
+        ) from None
     game = robust_game(design(spec), tasks, args.agent)
     files = write_scs_game(out, game)
     info = {

@@ -151,8 +151,52 @@ def load_controllers(directory: str | Path, spec_sha256: str | None = None):
             str(directory),
             "the controller was synthesised for another spec (sha256 differs)",
         )
-    ctrls = {
-        a: AgentController(a, h["mode"], h, arrays.get(f"rank_{a}"), arrays.get(f"labels_{a}"))
-        for a, h in head.get("agents", {}).items()
-    }
+    agents = _checked_header(path, head)
+    ctrls = {}
+    for a, h in agents.items():
+        rank, labels = arrays.get(f"rank_{a}"), arrays.get(f"labels_{a}")
+        if h["mode"] == "robust":
+            _check_robust(path, a, h, rank, labels)
+        ctrls[a] = AgentController(a, h["mode"], h, rank, labels)
     return head, ctrls
+
+
+def _bad(path: Path, key: str, problem: str) -> SpecError:
+    return SpecError("--controller", f"{path}: {key}", f"a tampered controller file: {problem}")
+
+
+def _checked_header(path: Path, head: Any) -> dict[str, dict[str, Any]]:
+    """The header's ``agents`` (a non-empty table of per-agent headers with a known mode)."""
+    if not isinstance(head, dict):
+        raise _bad(path, "header", "expected a JSON object")
+    agents = head.get("agents")
+    if not isinstance(agents, dict) or not agents:
+        raise _bad(path, "agents", "expected a non-empty table of the synthesised agents")
+    for a, h in agents.items():
+        if not isinstance(h, dict) or h.get("mode") not in ("robust", "cooperative"):
+            raise _bad(path, f"agents.{a}.mode", "expected 'robust' or 'cooperative'")
+        for key in ("order", "automaton"):
+            if key not in h:
+                raise _bad(path, f"agents.{a}.{key}", "missing")
+        if h["mode"] == "cooperative" and not isinstance(h.get("plan"), list):
+            raise _bad(path, f"agents.{a}.plan", "expected the planned cells (a list)")
+    return agents
+
+
+def _check_robust(path: Path, a: str, h: dict[str, Any], rank, labels) -> None:
+    """rank_<a> (n_q, S) int32 and labels_<a> (S,) integer, S from the header's counts and
+    order, n_q the header automaton's states."""
+    try:
+        counts = [int(c) for c in h["counts"]]
+        n_q = len(h["automaton"]["delta"])
+        S = int(np.prod(counts, dtype=np.int64)) ** len(h["order"])
+    except (KeyError, TypeError, ValueError):
+        raise _bad(
+            path, f"agents.{a}.counts", "expected the grid counts and the automaton"
+        ) from None
+    if rank is None or rank.dtype != np.int32 or rank.shape != (n_q, S):
+        got = None if rank is None else f"{rank.dtype} {rank.shape}"
+        raise _bad(path, f"rank_{a}", f"expected int32 of shape {(n_q, S)}, got {got}")
+    if labels is None or labels.dtype.kind not in "iu" or labels.shape != (S,):
+        got = None if labels is None else f"{labels.dtype} {labels.shape}"
+        raise _bad(path, f"labels_{a}", f"expected integers of shape {(S,)}, got {got}")
