@@ -90,6 +90,8 @@ def test_refusal_over_the_memory_budget_is_unknown(safe1d):
     a = res.agents["1"]
     assert a.status is Status.UNKNOWN and res.exit_code == 3
     assert "refused" in a.reason and "about" in a.reason
+    js = res.to_json()["agents"]["1"]
+    assert js["mode_why"] and "agent.1.planning" in js["rests_on"]
 
 
 def test_min_distance_between_unwatched_agents_is_not_guaranteed(safe1d):
@@ -228,3 +230,20 @@ def test_bounded_objectives_against_every_path(case):
     got, states = _score(acceptance, path, post, ok, acc, 0)
     assert len(path) == K + 1 and got == best  # the extracted path attains the optimum
     assert states[:-1] == qs
+
+
+def test_cli_json_summary_says_why_and_what_it_rests_on(tmp_path):
+    import json
+
+    code, stdout, err = cli(
+        "synthesize",
+        str(EX / "synthesis_1d_safe.toml"),
+        "--out",
+        str(tmp_path / "o"),
+        "--no-falsify",
+        "--no-simulate",
+        "--json",
+    )
+    assert code == 0, err
+    a = json.loads(stdout)["agents"]["1"]
+    assert a["mode_why"] == "requested" and "agent.1.planning" in a["rests_on"]

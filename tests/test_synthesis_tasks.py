@@ -149,3 +149,15 @@ def test_reach_avoid_and_stay_automata(trace):
     safe = compile_objective(Objective(ObjectiveKind.SAFE, "t", (CELL,)), {})
     s = _run(safe, [b & 1 for b in trace])
     assert s == list(np.cumprod([bool(b & 1) for b in trace]).astype(bool))
+
+
+def test_an_unknown_ltl_proposition_lists_the_names():
+    band = Region("band", "box", box=((Fraction(0), Fraction(1)),))
+    from symabs.spec.tasks import Objective
+
+    with pytest.raises(SpecError) as e:
+        compile_objective(
+            Objective(ObjectiveKind.LTL, "tasks.1.ltl", ltl="F nowhere"), {"band": band}
+        )
+    assert e.value.field == "tasks.1.ltl"
+    assert "'nowhere'" in e.value.problem and "['band']" in e.value.problem

@@ -91,12 +91,28 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
         "status": js["status"],
         "exit_code": res.exit_code,
         "agents": {
-            a: {k: s[k] for k in ("mode", "status", "winning_from_initial", "reason")}
+            a: {
+                k: s[k]
+                for k in (
+                    "mode",
+                    "mode_why",
+                    "status",
+                    "winning_from_initial",
+                    "reason",
+                    "rests_on",
+                )
+            }
             for a, s in js["agents"].items()
         },
         "closed_loop": None
         if loop is None
-        else {"status": loop.status.value, "violations": loop.violations, "method": "simulation"},
+        else {
+            "status": loop.status.value,
+            "violations": loop.violations,
+            "outside_winning": loop.outside_winning,
+            "stopped": loop.stopped,
+            "method": "simulation",
+        },
         "seconds": round(time.perf_counter() - t0, 2),
         "out": str(out),
         "wrote": wrote,

@@ -189,6 +189,14 @@ def _ltl(obj: Objective, names: Mapping[str, Region | Distance]) -> TaskAutomato
     text = obj.ltl or ""
     words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text))
     used = [n for n in names if n in words]  # the DFA's letters: only the names it mentions
+    unknown = sorted(words - set(names) - temporal_logic.RESERVED)
+    if unknown:
+        raise SpecError(
+            obj.field,
+            obj.ltl,
+            f"unknown proposition {unknown[0]!r}; the propositions are the names of "
+            f"[tasks.regions] and [tasks.predicates]: {sorted(names)[:20]}",
+        )
     try:
         formula, meets = polarised(temporal_logic.parse_ltl(text, used))
         dfa = temporal_logic.to_dfa(formula)

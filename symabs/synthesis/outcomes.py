@@ -68,8 +68,11 @@ def _obligation(
 def unknown_outcome(
     i: str, mode: str, why: str, task: AgentTask, aut: TaskAutomaton, reason: str = ""
 ) -> Outcome:
-    """An agent left undecided (refused, or its mode impossible): status unknown."""
-    ob = _obligation(i, f"agent {i} wins its task", Status.UNKNOWN, reason or why)
+    """An agent left undecided (refused, or its mode impossible): status unknown (resting on
+    its planning obligation, as a decided one would)."""
+    ob = _obligation(
+        i, f"agent {i} wins its task", Status.UNKNOWN, reason or why, (f"agent.{i}.planning",)
+    )
     kind = objective_of(task).kind.value
     syn = AgentSynthesis(
         i, mode, why, kind, aut.acceptance.value, Status.UNKNOWN, None, reason or why
