@@ -147,16 +147,19 @@ def _proxy(style: AgentStyle, label: str, ls: str = "-"):
 
 
 def _legend(ax, handles: list, n_agents: int) -> None:
-    if n_agents > 6:  # many agents: beside the panel, in columns
-        ax.legend(
-            handles=handles,
-            fontsize=6,
-            loc="upper left",
-            bbox_to_anchor=(1.01, 1.0),
-            ncol=1 + len(handles) // 22,
-        )
-    else:
-        ax.legend(handles=handles, fontsize=7, loc="lower left", framealpha=0.85)
+    """The legend beside the panel (outside the axes: it never covers data), in columns
+    when there are many entries; the callers leave room for it (:data:`LEGEND_ROOM`)."""
+    ax.legend(
+        handles=handles,
+        fontsize=6 if n_agents > 6 else 7,
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+        borderaxespad=0.0,
+        ncol=1 + len(handles) // 22,
+    )
+
+
+LEGEND_ROOM = 3.0  #: inches beside each panel for its legend (:func:`_legend`)
 
 
 # -- cells as rectangles ------------------------------------------------------------------------
@@ -266,13 +269,14 @@ def control_bounds_figure(cert: Certificate, path: str | Path | None = None):
     for ax in flat[len(classes) :]:
         ax.set_axis_off()
     flat[0].legend(fontsize=6, loc="lower right")
+    k = len(classes)
     fig.suptitle(
-        f"worst-case control over [0, dt], Theorem {D.bounds.theorem}, dt = {D.dt}, "
+        f"worst-case control over [0, dt], Theorem {D.bounds.theorem}\ndt = {D.dt}, "
         f"d_max = {D.dmax}, zeta = {D.spec.design.zeta}\n{len(D.agents)} agents in "
-        f"{len(classes)} classes of identical bounds",
+        f"{k} {'class' if k == 1 else 'classes'} of identical bounds",
         fontsize=10,
     )
-    _place(fig, ncols, left=0.8, right=0.15, bottom=0.55, top=0.95, gap=0.75)
+    _place(fig, ncols, left=0.8, right=0.15, bottom=0.55, top=1.1, gap=0.75)
     if nrows > 1:
         fig.subplots_adjust(hspace=0.6)
     _save(fig, path, 120)
@@ -299,8 +303,7 @@ def section6_figure(
     rows, cols = (len(results), len(pairs)) if n >= 3 else (1, len(results))
     wide = 6.2 if n == 2 else 7.5 if n == 1 else 5.0
     tall = 6.0 if n == 2 else 4.8
-    many = max(len(r.design.spec.agents) for _, r in results) > 6
-    extra = 3.0 if many else 0.0  # room for a legend beside each panel
+    extra = LEGEND_ROOM  # room for a legend beside each panel
     fig, axes = new_figure(
         nrows=rows, ncols=cols, figsize=((wide + extra) * cols, tall * rows), squeeze=False
     )
@@ -360,7 +363,12 @@ def _agent_roles(r: ScenarioResult, styles) -> list:
     if r.plan_cells:
         from matplotlib.patches import Patch
 
-        out.append(Patch(color="red", alpha=0.9, label=f"agent {r.plan_agent}: chosen cells"))
+        s = styles[r.plan_agent]
+        out.append(
+            Patch(
+                fc=s.color, ec="k", lw=1.0, alpha=0.9, label=f"agent {r.plan_agent}: chosen cells"
+            )
+        )
     return out
 
 
@@ -385,7 +393,9 @@ def _panel_2d(ax, r: ScenarioResult, styles, pair: tuple[int, int]) -> list:
         _boxes(
             ax,
             *box(np.array(sorted(_project(r.plan_cells, pair)))),
-            face="red",
+            face=styles[r.plan_agent].color,
+            edge="k",
+            lw=1.0,
             alpha=0.9,
             zorder=3,
         )
@@ -433,7 +443,9 @@ def _panel_1d(ax, r: ScenarioResult, styles) -> list:
     if r.plan_steps and r.plan_agent is not None:
         p = r.plan_agent
         chosen = [(k + 1, s.targets[p][0]) for k, s in enumerate(r.plan_steps)]
-        _boxes(ax, *box(np.array(chosen)), face="red", alpha=0.9, zorder=3)
+        _boxes(
+            ax, *box(np.array(chosen)), face=styles[p].color, edge="k", lw=1.0, alpha=0.9, zorder=3
+        )
     for a, pts in r.exo_positions.items():
         s = styles[a]
         ax.plot(
@@ -535,27 +547,41 @@ def study_figure(result, path: str | Path | None = None):
     dt (time units); d_max and the least planning radius r_i (spec units); the build cost:
     the size of the largest transition system (offset patterns or configurations, log
     scale) and the summed seconds of the distinct tables built (right axis).  Every
-    (quantity, swept value) is its own series (colour per swept value, marker and line
-    style per quantity); a design point whose tables were not built is marked "not built"
-    (a cross on the axis), never drawn as 0 seconds."""
+    (quantity, swept value) is its own series with its own colour, marker and line style.
+    Build seconds are drawn only where every table of the design point was built; a point
+    with tables not built is a hollow marker on the top edge (no value, never 0 s), and one
+    note below the axes says which agents were not built at which m."""
     from fractions import Fraction
 
-    fig, (ax, lx, bx) = new_figure(nrows=1, ncols=3, figsize=(14, 4.4))
+    fig, (ax, lx, bx) = new_figure(nrows=1, ncols=3, figsize=(14, 5.0))
     cx = bx.twinx()
     ms = sorted({r["m"] for r in result.rows if "error" not in r})
-    for k, (name, rows) in enumerate(_study_series(result.rows)):
-        x, tag, c = [r["m"] for r in rows], f", {name}" if name else "", f"C{k % 10}"
-        ax.plot(x, [float(Fraction(r["dt"])) for r in rows], "o-", color=c, label="dt" + tag)
-        for m, r in zip(x, rows, strict=True):
-            ax.annotate(f"Thm {r['theorem']}", (m, float(Fraction(r["dt"]))), fontsize=7)
-        lx.plot(x, [float(Fraction(r["dmax"])) for r in rows], "D--", color=c, label="d_max" + tag)
+    series = _study_series(result.rows)
+    notes: list[str] = []
+    for k, (name, rows) in enumerate(series):
+        x, tag = [r["m"] for r in rows], f", {name}" if name else ""
+        c = [f"C{(5 * k + q) % 10}" for q in range(5)]  # a colour per quantity and sweep
+        dts = [float(Fraction(r["dt"])) for r in rows]
+        ax.plot(x, dts, "o-", color=c[0], label="dt" + tag)
+        for m, r, y in zip(x, rows, dts, strict=True):
+            ax.annotate(
+                f"Thm {r['theorem']}",
+                (m, y),
+                textcoords="offset points",
+                xytext=(4, -10),
+                fontsize=7,
+                color=c[0],
+            )
+        lx.plot(
+            x, [float(Fraction(r["dmax"])) for r in rows], "D--", color=c[1], label="d_max" + tag
+        )
         rmin = [min(float(Fraction(a["r"][0])) for a in r["agents"].values()) for r in rows]
-        lx.plot(x, rmin, "s:", color=c, label="min r_i" + tag)
+        lx.plot(x, rmin, "s:", color=c[2], label="min r_i" + tag)
         size = [
             max((a["patterns"] or a["configurations"]) for a in r["agents"].values()) for r in rows
         ]
-        bx.semilogy(x, size, ":", marker="^", color=c, label="largest table" + tag)
-        _study_seconds(cx, x, rows, c, tag)
+        bx.semilogy(x, size, ":", marker="^", color=c[3], label="largest table" + tag)
+        notes += _study_seconds(cx, x, rows, c[4], tag, name)
     ax.set_ylabel("dt (time units of the spec)")
     lx.set_ylabel("d_max, min r_i (spec units)")
     bx.set_ylabel("largest table (patterns or configurations)")
@@ -565,48 +591,48 @@ def study_figure(result, path: str | Path | None = None):
         a.set_xlabel("degree of decentralization m")
         a.set_title(title, fontsize=9)
         a.set_xticks(ms)
-    ax.legend(fontsize=6, loc="best")
-    lx.legend(fontsize=6, loc="best")
+        a.margins(x=0.12)
+    below = {"loc": "upper center", "bbox_to_anchor": (0.5, -0.14), "fontsize": 7}
+    ax.legend(ncols=min(3, max(1, len(series))), **below)
+    lx.legend(ncols=2, **below)
     h1, l1 = bx.get_legend_handles_labels()
     h2, l2 = cx.get_legend_handles_labels()
-    bx.legend(h1 + h2, l1 + l2, fontsize=6, loc="upper left")
-    fig.tight_layout()
+    bx.legend(h1 + h2, l1 + l2, ncols=2, **below)
+    if notes:
+        fig.text(0.01, 0.01, "\n".join(notes), fontsize=7, ha="left", va="bottom")
+    fig.tight_layout(rect=(0, 0.03 * (len(notes) + 1), 1, 1))
     _save(fig, path, 110)
     return fig
 
 
-def _study_seconds(cx, x: list, rows: list, c: str, tag: str) -> None:
+def _study_seconds(cx, x: list, rows: list, c: str, tag: str, name: str) -> list[str]:
     """The build seconds of one series of :func:`study_figure`: a line through the points
-    built, a cross and "not built" where nothing was, the agents left out where some were."""
-    built = [_distinct_build_s(r) for r in rows]
-    xs = [m for m, b in zip(x, built, strict=True) if b is not None]
-    if xs:
-        ys = [b for b in built if b is not None]
-        cx.plot(xs, ys, "h-", color=c, alpha=0.7, label="build s" + tag)
-    for m, r, b in zip(x, rows, built, strict=True):
-        if b is not None and (left := _unbuilt(r)):
-            cx.annotate(f"not built: {_names(left, 3)}", (m, b), fontsize=6, color=c)
-    missing = [m for m, b in zip(x, built, strict=True) if b is None]
-    if missing:
-        cx.plot(
-            missing,
-            [0] * len(missing),
-            "x",
-            color=c,
-            ms=9,
-            mew=2,
-            clip_on=False,
-            label="not built" + tag,
-        )
-        for m in missing:
-            cx.annotate(
-                "not built",
-                (m, 0),
-                textcoords="offset points",
-                xytext=(4, 6),
-                fontsize=7,
-                color=c,
-            )
+    whose every table was built; a hollow marker on the top edge (axes coordinates, no
+    value) where some or all were not; returns the note lines naming those agents."""
+    from matplotlib.transforms import blended_transform_factory
+
+    full = [(m, _distinct_build_s(r)) for m, r in zip(x, rows, strict=True) if not _unbuilt(r)]
+    full = [(m, b) for m, b in full if b is not None]
+    if full:
+        cx.plot(*zip(*full, strict=True), "h-", color=c, alpha=0.8, label="build s" + tag)
+    missing = [(m, _unbuilt(r)) for m, r in zip(x, rows, strict=True) if _unbuilt(r)]
+    if not missing:
+        return []
+    edge = blended_transform_factory(cx.transData, cx.transAxes)
+    cx.plot(
+        [m for m, _ in missing],
+        [1.0] * len(missing),
+        "v",
+        color=c,
+        mfc="none",
+        ms=8,
+        mew=1.5,
+        transform=edge,
+        clip_on=False,
+        label="tables not built (note below)" + tag,
+    )
+    where = "; ".join(f"m = {m}: {_names(left, 4)}" for m, left in missing)
+    return [f"not built{' (' + name + ')' if name else ''}, build s not drawn: {where}"]
 
 
 def _study_series(rows: list) -> list[tuple[str, list]]:
@@ -656,14 +682,45 @@ def _plan_times(result) -> np.ndarray:
 
 
 def _masks(result, grid) -> tuple[np.ndarray, dict[str, list[np.ndarray]]]:
-    """Obstacle cells (multi-indices) and per agent its regions' cells (goal last)."""
+    """Obstacle cells (multi-indices) and per agent its regions' cells (goal last): the
+    usable ones (inside, outside obstacles), or, for a region without any (an infeasible
+    goal under an obstacle), the cells inside it, so that the figure still shows it."""
     obst = np.zeros(grid.n_cells, dtype=bool)
     for m in result.masks.values():
         obst |= m["obstacles"]
-    regions = {
-        i: [grid.unravel(np.flatnonzero(u)) for u in m["regions"]] for i, m in result.masks.items()
-    }
+    regions = {}
+    for i, m in result.masks.items():
+        task = result.tasks.agents.get(i)
+        regions[i] = [
+            grid.unravel(np.flatnonzero(u if u.any() else r.mask(grid, "inside")))
+            for u, r in zip(m["regions"], task.regions if task else (), strict=True)
+        ]
     return grid.unravel(np.flatnonzero(obst)), regions
+
+
+def _region_name(result, i: str, q: int, goal: bool, short: bool = False) -> str:
+    """A region's label (``short``: the agent's id, waypoints ``w1:id``); an infeasible
+    agent's goal says so."""
+    if short:
+        name = i if goal else f"w{q + 1}:{i}"
+    else:
+        name = f"goal {i}" if goal else f"waypoint {q + 1} of {i}"
+    return f"{name} (infeasible)" if goal and result.agents[i].status == "infeasible" else name
+
+
+def _plan_title(result, grid) -> str:
+    """The figure's title: the outcome, and a closed loop only when one was simulated."""
+    cells = " x ".join(map(str, grid.counts))
+    if not result.steps:
+        what = "proved on TS_i" if result.status == "infeasible" else "undecided"
+        return (
+            f"plan: {result.status} before any step ({what}), grid {cells}; "
+            "no closed loop simulated"
+        )
+    return (
+        f"plan: {result.status}, {len(result.steps)} steps of dt = {result.design.dt}, grid "
+        f"{cells}; closed loop simulated (Proposition 3.18)"
+    )
 
 
 def _plan_axes(ax, result, styles, pair: tuple[int, int] = (0, 1), traj=None) -> None:
@@ -699,11 +756,15 @@ def _plan_axes(ax, result, styles, pair: tuple[int, int] = (0, 1), traj=None) ->
             (goals if goal else ways).setdefault(i, set()).update(keys)
             lo, hi = box(np.array(sorted(keys)))
             seen += [lo, hi]
-            ax.annotate(
-                f"goal {i}" if goal else f"waypoint {q + 1} of {i}",
-                (lo.min(axis=0) + hi.max(axis=0)) / 2,
-                fontsize=7,
+            short = len(regions) > 6  # many agents: the id only, so that labels do not collide
+            ax.annotate(  # above the region: an agent holding in its goal does not hide it
+                _region_name(result, i, q, goal, short),
+                ((lo.min(axis=0)[0] + hi.max(axis=0)[0]) / 2, hi.max(axis=0)[1]),
+                xytext=(0, 1),
+                textcoords="offset points",
+                fontsize=6 if short else 7,
                 ha="center",
+                va="bottom",
                 zorder=8,
                 bbox={"boxstyle": "round,pad=0.15", "fc": "white", "alpha": 0.7, "lw": 0},
             )
@@ -737,40 +798,66 @@ def plan_figure(result, path: str | Path | None = None):
     colormap beyond 10 agents; zoomed to the agents and goals."""
     grid = result.design.grid
     n, styles = grid.dimension, _plan_styles(result)
-    pairs = list(itertools.combinations(range(n), 2))[:3] if n >= 3 else [(0, 1)]
-    extra = 2.8 if len(styles) > 6 else 0.0  # room for a legend beside each panel
+    pairs = list(itertools.combinations(range(n), 2)) if n >= 3 else [(0, 1)]
+    extra = LEGEND_ROOM + (1.6 if len(styles) > 6 else 0.6)  # beside each panel: its legend
+    ncols = min(3, len(pairs))
+    nrows = math.ceil(len(pairs) / ncols)
     fig, axes = new_figure(
-        nrows=1,
-        ncols=len(pairs),
-        figsize=((6.5 + extra) * len(pairs), 6.3 if n > 1 else 5),
+        nrows=nrows,
+        ncols=ncols,
+        figsize=((6.5 + extra) * ncols, (6.3 if n > 1 else 5) * nrows),
         squeeze=False,
     )
     traj = result.trajectories()
-    for ax, pair in zip(axes[0], pairs, strict=True):
+    for ax in list(axes.ravel())[len(pairs) :]:
+        ax.set_axis_off()
+    for ax, pair in zip(axes.ravel(), pairs, strict=False):
         if n == 1:
             _plan_space_time(ax, result, styles, traj)
         else:
             _plan_plane(ax, result, styles, traj, pair)
         _legend(ax, _plan_handles(result, styles), len(styles))
-    fig.suptitle(
-        f"plan: {result.status}, {len(result.steps)} steps of dt = {result.design.dt}, grid "
-        f"{' x '.join(map(str, grid.counts))}; closed loop simulated (Proposition 3.18)",
-        fontsize=9,
-    )
-    _place(fig, len(pairs), left=0.8, right=0.3 + extra, bottom=0.6, top=0.55, gap=0.9 + extra)
+    ids = "; goals labelled by agent id" if len(result.masks) > 6 else ""
+    fig.suptitle(_plan_title(result, grid) + ids, fontsize=9)
+    _place(fig, ncols, left=0.8, right=0.3 + extra, bottom=0.6, top=0.55, gap=0.9 + extra)
+    if nrows > 1:
+        fig.subplots_adjust(hspace=0.3)
     _save(fig, path, 110)
     return fig
 
 
 def _plan_handles(result, styles) -> list:
-    return [
+    from matplotlib.patches import Patch
+
+    out = [
         _proxy(
             s,
-            f"agent {i} ({result.agents[i].status})",
+            _plan_label(result, i),
             ls="--" if result.agents[i].status == "exogenous" else "-",
         )
         for i, s in styles.items()
     ]
+    out.append(Patch(fc="none", ec="0.25", lw=0.9, label="chosen cells (outlined)"))
+    out.append(Patch(fc="0.55", alpha=0.6, label="cells meeting an obstacle"))
+    return out
+
+
+def _plan_label(result, i: str) -> str:
+    """An agent's legend entry, saying what its status means: a kept goal held from its
+    step on, a reach-only goal visited, a goal left (shorter beyond 6 agents)."""
+    o = result.agents[i]
+    if len(result.agents) > 6 and o.status == "reached":
+        how = "kept" if o.keeps_goal else "visited"
+        return f"agent {i} (reached, {how} from step {o.reached_step})"
+    if len(result.agents) > 6 and o.left_goal:
+        return f"agent {i} ({o.status}, left goal at {o.left_goal[-1]})"
+    if o.status == "reached":
+        if o.keeps_goal:
+            return f"agent {i} (reached: in its goal from step {o.reached_step} to the end)"
+        return f"agent {i} (reached: goal visited at step {o.reached_step}, reach only)"
+    if o.left_goal:
+        return f"agent {i} ({o.status}: left its goal at step {', '.join(map(str, o.left_goal))})"
+    return f"agent {i} ({o.status})"
 
 
 def _plan_plane(ax, result, styles, traj, pair) -> None:
@@ -813,9 +900,18 @@ def _plan_space_time(ax, result, styles, traj) -> None:
             if len(cells):
                 goal = q == len(regs) - 1
                 bands(cells[:, 0], 0.0, T, face=styles[i].color, alpha=0.3 if goal else 0.15)
-                name = f"goal {i}" if goal else f"waypoint {q + 1} of {i}"
-                y = lo + (cells[:, 0].mean() + 0.5) * h
-                ax.annotate(name, (T, y), fontsize=7, ha="right", va="center", zorder=8)
+                name = _region_name(result, i, q, goal)
+                y = lo + (cells[:, 0].max() + 1) * h  # above the band, at its start
+                ax.annotate(
+                    name,
+                    (0.0, y),
+                    xytext=(3, 1),
+                    textcoords="offset points",
+                    fontsize=7,
+                    ha="left",
+                    va="bottom",
+                    zorder=8,
+                )
     for i in styles:
         marks = np.array([(s.k + 1, s.chosen[i][0]) for s in result.steps if i in s.chosen])
         if len(marks):
@@ -846,11 +942,11 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
     styles = _plan_styles(result)
     n = max(1, len(result.steps))
     per = max(1, (len(next(iter(traj.values()))) - 1) // n)
-    idx = sorted(
+    idx = sorted(  # no step (infeasible or gave up before one): the start only
         {0}
         | {
             round(k * per / frames_per_step) + s * per
-            for s in range(n)
+            for s in range(len(result.steps))
             for k in range(1, frames_per_step + 1)
         }
     )
@@ -883,6 +979,8 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
         title.set_text(
             f"step {s + 1} of {len(result.steps)}, t = {k / per * dt:.3f}; "
             "target cells outlined (simulated closed loop)"
+            if result.steps
+            else f"plan: {result.status} before any step; no closed loop simulated"
         )
         return [*dots.values(), *trails.values(), *names.values(), *boxes.values(), title]
 
@@ -931,8 +1029,15 @@ def _movers(ax, ids, styles, cell) -> tuple[dict, dict, dict, dict]:
         c = styles[i].color
         dots[i] = ax.plot([], [], styles[i].glyph, color=c, ms=7, zorder=7)[0]
         trails[i] = ax.plot([], [], "-", color=c, lw=1, zorder=6)[0]
-        names[i] = ax.annotate(
-            i, (0, 0), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=9
+        names[i] = ax.annotate(  # below right: the goal labels sit above their regions
+            i,
+            (0, 0),
+            xytext=(5, -9),
+            textcoords="offset points",
+            fontsize=7,
+            zorder=9,
+            color=c,
+            fontweight="bold",
         )
         box = Rectangle((0, 0), *cell, fill=False, ec=c, lw=1.3, zorder=6, visible=False)
         boxes[i] = ax.add_patch(box)
@@ -969,50 +1074,28 @@ def _line_axes(ax, result, styles, ids, pos) -> None:
 # This block is owned by the synthesis work; the figures above are not touched by it.
 
 
-def winning_figure(result, grid, path: str | Path) -> Path:
-    """``winning.png`` of :func:`symabs.synthesis.synthesize.synthesize`: one panel per
-    agent.  Robust agents, n = 2: the own cells coloured by the fraction of the other
-    members' configurations from which they win (initial automaton state); n = 1: the win
-    over (own cell, first member's cell); n = 3: the fraction projected on the first two
-    axes.  Cooperative agents: the planned cells over the grid.  Written to a temporary
+def winning_figure(result, grid, path: str | Path, *, tasks=None, initial=None) -> Path:
+    """``winning.png`` of :func:`symabs.synthesis.synthesize.synthesize`: one panel per agent,
+    in workspace units (``x_k (spec units)``).
+
+    Robust agents (initial automaton state): n = 2, the own cells coloured by the fraction
+    of the other members' configurations from which they win; n = 3, that fraction averaged
+    over the third axis; n = 1 with members, the win over (own position, first member's
+    position), averaged over the other members; n = 1 alone, the win along the line.  Every
+    panel has its colour bar (0 to 1) and says so when nothing wins.  Cooperative agents: the
+    planned cells.  With ``tasks`` (:class:`symabs.spec.tasks.Tasks`), the agent's target,
+    waypoint and avoided regions and the shared obstacles are outlined; with ``initial``
+    (agent id -> position), the initial configuration is marked.  Written to a temporary
     name, then renamed."""
     import os
 
     agents = list(result.agents)
-    fig, axes = new_figure(ncols=max(1, len(agents)), figsize=(4.2 * max(1, len(agents)), 4.0))
-    axes = np.atleast_1d(axes)
-    counts, n = tuple(grid.counts), grid.dimension
-    N = int(np.prod(counts))
-    for ax, a in zip(axes, agents, strict=False):
-        s, c = result.agents[a], result.controllers.get(a)
+    fig, axes = new_figure(ncols=max(1, len(agents)), figsize=(4.6 * max(1, len(agents)), 4.0))
+    for ax, a in zip(np.atleast_1d(axes), agents, strict=False):
+        s = result.agents[a]
         ax.set_title(f"agent {a}: {s.objective}, {s.mode}, {s.status.value}", fontsize=9)
-        if c is not None and c.rank is not None:
-            q0 = int(c.header["automaton"]["initial"])
-            win = c.rank[q0] >= 0
-            rest = max(1, win.size // N)
-            if n == 1 and rest > 1:
-                members = np.prod([counts[0]] * (len(c.header["order"]) - 2), dtype=np.int64)
-                img = win.reshape(N, counts[0], members).mean(axis=2)
-                ax.imshow(img.T, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
-                ax.set_xlabel(f"cell of agent {a}")
-                ax.set_ylabel(f"cell of agent {c.header['order'][1]}")
-                continue
-            frac = win.reshape(N, rest).mean(axis=1).reshape(counts)
-            if n == 1:
-                frac = frac[:, None]
-            elif n == 3:
-                frac = frac.mean(axis=2)
-            im = ax.imshow(frac.T, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis")
-            fig.colorbar(im, ax=ax, fraction=0.046, label="fraction winning")
-        elif s.plan and s.plan.get("cells"):
-            cells = np.array(s.plan["cells"])
-            x = cells[:, 0]
-            y = cells[:, 1] if n >= 2 else np.arange(len(cells))
-            ax.plot(x, y, "o-", ms=3)
-            ax.set_xlim(-0.5, counts[0] - 0.5)
-            ax.set_ylim(-0.5, (counts[1] if n >= 2 else len(cells)) - 0.5)
-            ax.set_ylabel("cell axis 2" if n >= 2 else "step")
-        ax.set_xlabel(ax.get_xlabel() or "cell axis 1")
+        _winning_panel(fig, ax, result, grid, a, initial or {})
+        _winning_regions(ax, grid, tasks, a)
     fig.tight_layout()
     out = Path(path)
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp.png")
@@ -1021,4 +1104,180 @@ def winning_figure(result, grid, path: str | Path) -> Path:
     return out
 
 
-__all__ += ["winning_figure"]
+def _winning_panel(fig, ax, result, grid, a: str, initial) -> None:
+    """One agent's panel: the winning fraction (robust) or the planned cells (cooperative)."""
+    s, c = result.agents[a], result.controllers.get(a)
+    lo, hi = [float(v) for v in grid.lo], [float(v) for v in grid.hi]
+    counts, n = tuple(grid.counts), grid.dimension
+    order = list(c.header["order"]) if c is not None else [a]
+    if c is None or c.rank is None:
+        cells = np.array(s.plan["cells"]) if s.plan and s.plan.get("cells") else None
+        if cells is not None and len(cells):
+            h = [(b - x) / k for x, b, k in zip(lo, hi, counts, strict=True)]
+            pos = lo[0] + (cells[:, 0] + 0.5) * h[0]
+            y = lo[1] + (cells[:, 1] + 0.5) * h[1] if n >= 2 else np.arange(len(cells))
+            ax.plot(pos, y, "o-", ms=3, color="tab:blue", label="planned cells")
+        ax.set_ylabel(space_label(1) if n >= 2 else "step")
+        ax.set_xlim(lo[0], hi[0])
+        if n >= 2:
+            ax.set_ylim(lo[1], hi[1])
+        ax.set_xlabel(space_label(0))
+        _mark_initial(ax, initial, order, n, two_agents=False)
+        return
+    win = c.rank[int(c.header["automaton"]["initial"])] >= 0
+    N = int(np.prod(counts))
+    rest = max(1, win.size // N)
+    pair = n == 1 and rest > 1
+    if pair:  # (own position, first member's position), the other members averaged
+        img = win.reshape(N, counts[0], rest // counts[0]).mean(axis=2)
+        extent = (lo[0], hi[0], lo[0], hi[0])
+        ax.set_ylabel(f"agent {order[1]}: {space_label(0)}")
+    else:
+        img = win.reshape(N, rest).mean(axis=1).reshape(counts)
+        img = img[:, None] if n == 1 else (img.mean(axis=2) if n == 3 else img)
+        extent = (lo[0], hi[0], 0.0, 1.0) if n == 1 else (lo[0], hi[0], lo[1], hi[1])
+        ax.set_ylabel(space_label(1) if n >= 2 else "")
+        if n == 1:
+            ax.set_yticks([])
+    im = ax.imshow(
+        img.T, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis", extent=extent
+    )
+    alone = rest == 1 or (pair and rest == counts[0])
+    label = "winning (1) or not (0)" if alone else "fraction of the other members' cells winning"
+    fig.colorbar(im, ax=ax, fraction=0.046, label=label)
+    if not win.any():
+        ax.text(
+            0.5,
+            0.5,
+            "no winning configuration",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            color="white",
+            fontsize=10,
+            fontweight="bold",
+        )
+    ax.set_xlabel(f"agent {a}: {space_label(0)}" if pair else space_label(0))
+    _mark_initial(ax, initial, order, n, two_agents=pair)
+
+
+def _mark_initial(ax, initial, order: list, n: int, *, two_agents: bool) -> None:
+    """The initial configuration: own position (and the first member's, 1-D pair panel)."""
+    own = initial.get(order[0])
+    if own is None:
+        return
+    if two_agents and len(order) > 1 and order[1] in initial:
+        xy = (float(own[0]), float(initial[order[1]][0]))
+    elif n >= 2:
+        xy = (float(own[0]), float(own[1]))
+    else:
+        xy = (float(own[0]), 0.5)
+    ax.plot(*xy, marker="*", ms=13, color="red", mec="white", ls="none", label="initial", zorder=5)
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.7)
+
+
+_LTL_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:olive", "tab:cyan")
+
+
+def _winning_regions(ax, grid, tasks, a: str) -> None:
+    """Outline the agent's objective regions and the shared obstacles (cells they cover)."""
+    if tasks is None or a not in tasks.agents:
+        return
+    task = tasks.agents[a]
+    obj = task.objective
+    groups = [("target", "magenta", "inside", obj.targets if obj else ())]
+    groups.append(("waypoint", "gold", "inside", obj.waypoints if obj else ()))
+    groups.append(("avoid", "red", "meets", (obj.avoid if obj else ()) + tuple(task.obstacles)))
+    groups.append(("obstacle", "black", "meets", tuple(tasks.obstacles)))
+    if obj is not None and obj.ltl:  # the regions the formula names
+        import re
+
+        words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", obj.ltl))
+        for j, (name, r) in enumerate(sorted(tasks.regions.items())):
+            if name in words:
+                color = _LTL_COLORS[j % len(_LTL_COLORS)]
+                groups.append((f"ltl: {name}", color, "inside", (r,)))
+    lo, hi, counts = [float(v) for v in grid.lo], [float(v) for v in grid.hi], grid.counts
+    for name, color, mode, regions in groups:
+        for k, r in enumerate(regions):
+            mask = np.asarray(r.mask(grid, mode)).reshape(tuple(counts))
+            if not mask.any():
+                continue
+            label = name if k == 0 else None
+            if grid.dimension == 1:
+                h = (hi[0] - lo[0]) / counts[0]
+                for run in _runs(mask):
+                    ax.axvline(lo[0] + run[0] * h, color=color, lw=1.5, ls="--", label=label)
+                    ax.axvline(lo[0] + run[1] * h, color=color, lw=1.5, ls="--")
+                    label = None
+            else:
+                m2 = mask if grid.dimension == 2 else mask.any(axis=2)
+                ax.contour(
+                    m2.T.astype(float),
+                    levels=[0.5],
+                    colors=[color],
+                    linewidths=1.5,
+                    extent=(lo[0], hi[0], lo[1], hi[1]),
+                    origin="lower",
+                )
+                ax.plot([], [], color=color, label=label)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper right", fontsize=7, framealpha=0.7)
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The maximal runs ``[i, j)`` of True in a 1-D mask."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def closed_loop_figure(loop, grid, path: str | Path, *, initial=None) -> Path:
+    """``closed_loop.png`` (``synthesize --figures all``): the simulated run of the closed
+    loop (:class:`symabs.apps.synthesis_loop.SimulationResult`, a simulation, not a proof),
+    the centre of each agent's chosen cell per step, in workspace units: position against
+    step in 1-D, the path in the first two axes otherwise; ``initial`` marked with a star."""
+    import os
+
+    fig, axes = new_figure(figsize=(6.4, 4.2))
+    ax = np.atleast_1d(axes)[0]
+    lo, hi = [float(v) for v in grid.lo], [float(v) for v in grid.hi]
+    h = [(b - x) / k for x, b, k in zip(lo, hi, grid.counts, strict=True)]
+    ids = sorted({a for st in loop.steps for a in st.get("chosen", {})}, key=str)
+    for k, a in enumerate(ids):
+        cells = np.array([st["chosen"][a] for st in loop.steps if a in st.get("chosen", {})])
+        pos = np.asarray(lo) + (cells + 0.5) * np.asarray(h)
+        start = (initial or {}).get(a)
+        if grid.dimension == 1:
+            ax.plot(
+                np.arange(1, len(pos) + 1), pos[:, 0], "o-", ms=2, color=f"C{k}", label=f"agent {a}"
+            )
+            if start is not None:
+                ax.plot(0, float(start[0]), "*", ms=11, color=f"C{k}", mec="black")
+        else:
+            ax.plot(pos[:, 0], pos[:, 1], "o-", ms=2, color=f"C{k}", label=f"agent {a}")
+            if start is not None:
+                ax.plot(float(start[0]), float(start[1]), "*", ms=11, color=f"C{k}", mec="black")
+    if grid.dimension == 1:
+        ax.set_xlabel("step")
+        ax.set_ylabel(space_label(0))
+        ax.set_ylim(lo[0], hi[0])
+    else:
+        ax.set_xlabel(space_label(0))
+        ax.set_ylabel(space_label(1))
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+    ax.set_title(
+        f"closed loop (one simulated run): {loop.status.value}, {loop.violations} violations",
+        fontsize=9,
+    )
+    if ids:
+        ax.legend(loc="best", fontsize=7)
+    fig.tight_layout()
+    out = Path(path)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    os.replace(tmp, out)
+    return out
+
+
+__all__ += ["winning_figure", "closed_loop_figure"]

@@ -127,12 +127,10 @@ def test_section6_synthesis_and_simulation(tmp_path):
     assert code == 3, err
     js = json.loads((out / "synthesis.json").read_text())
     modes = {a: (s["mode"], s["status"]) for a, s in js["agents"].items()}
-    # agent 3's formula is read as reach (co-safe) or, once scored by its language class,
-    # co-Buchi (a forever task: then at most unknown)
-    three = "proved" if js["agents"]["3"]["acceptance"] == "reach" else "unknown"
+    assert js["agents"]["3"]["acceptance"] == "reach"  # !north U goal3 is co-safe
     assert modes == {
         "1": ("robust", "proved"),
-        "3": ("cooperative", three),
+        "3": ("cooperative", "proved"),
         "4": ("cooperative", "unknown"),
     }
     assert "within the horizon" in js["agents"]["4"]["reason"]

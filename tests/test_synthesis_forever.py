@@ -85,14 +85,14 @@ def test_a_cooperative_plan_of_a_forever_task_is_unknown(drift, raw):
         assert "within the horizon" in a.reason and "2 steps" in a.reason
 
 
-@pytest.mark.xfail(
-    strict=True, reason="an ltl task is scored by its language class once branch fix3 lands"
-)
 def test_safety_ltl_is_a_forever_task(drift):
     spec, cert = drift
     tasks = _tasks(spec, {"regions": BAND, "1": {"ltl": "G band"}})
     res = synthesize(cert, tasks, SynthesisMode.COOPERATIVE, horizon=2)
-    assert res.agents["1"].status is not Status.PROVED
+    assert res.agents["1"].acceptance == "safe"
+    assert res.agents["1"].status is Status.UNKNOWN and res.exit_code == 3
+    res = synthesize(cert, tasks)  # AUTO: the robust game proves it lost
+    assert res.agents["1"].mode == "robust" and res.agents["1"].status is Status.REFUTED
 
 
 def test_reach_stays_cooperative_and_proved(drift):

@@ -1,5 +1,5 @@
-"""CLI commands ``verify``, ``prove``, ``post``, ``table``, ``run`` and ``formulas
---constraints`` (registered by :mod:`symabs.cli.main`).
+"""CLI commands ``verify``, ``prove``, ``post``, ``table`` (its body in
+:mod:`symabs.cli.table`) and ``formulas --constraints`` (registered by :mod:`symabs.cli.main`).
 
 Every path a command writes is checked before any work starts (:func:`check_out_file`,
 :func:`check_out_dir`), and every request whose cost grows with an input is estimated first
@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from ..certify.budget import TIME_BUDGET_S
-from ..core.errors import BadArgument, ResourceRefusal, SpecError, UnknownAgent, agents_named
-from .output import Progress, budget_factor, json_text
+from ..core.errors import BadArgument, SpecError, UnknownAgent, agents_named
+from .output import budget_factor, check_out_dir, try_writing
 from .output import print_json as _print_json
 from .output import say as _say
 from .output import table as _table
@@ -90,6 +90,7 @@ def check_out_file(flag: str, text: str | None, suffixes: tuple[str, ...] = ()) 
         raise BadArgument(flag, text, f"the directory {str(parent)!r} {problem}")
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise BadArgument(flag, text, "not writable")
+    try_writing(flag, text, parent)  # tried, not only asked: root in /proc is refused too
     return p
 
 
@@ -441,175 +442,6 @@ def _print_post(args: argparse.Namespace, res: Any) -> None:
             print(f"{res.dropped} cells outside the workspace dropped")
 
 
-def cmd_table(args: argparse.Namespace) -> int:
-
-    if args.format == "scs-game":  # the robust game of agent i's task (docs/synthesis.md)
-        from .scs_game import table_scs_game
-
-        return table_scs_game(args)
-    if args.store is not None:
-        from .network import table_into_store
-
-        return table_into_store(args)
-    if args.agent is None:
-        raise BadArgument("--agent", None, "required (or --store DIR to build every agent)")
-    for flag in ("workers", "scheduler"):
-        if getattr(args, flag) is not None:
-            raise BadArgument(f"--{flag}", getattr(args, flag), "needs --store DIR")
-    dot = check_out_file("--dot", args.dot)
-    export = check_out_file("--export", args.export)
-    _check_table_limit(args, (dot or export) is not None)
-    neighbours = _json_flag("--neighbours", args.neighbours)
-    configs = [_parse_cells(c) for c in args.cells or []]
-    ab = _spec_abstraction(args.spec, args.agent)
-    for c in configs:  # before the build: nothing is computed for a bad configuration
-        _check_cells(ab, c)
-    progress = Progress(f"table of agent {args.agent}", quiet=args.quiet)
-    t0 = time.perf_counter()
-    from ..engine.pattern_table import TIME_LIMIT_S
-
-    try:
-        tab = ab.table(progress=progress, time_limit_s=TIME_LIMIT_S * args.budget)
-    except ResourceRefusal as exc:
-        raise exc.for_budget("--budget", args.budget) from exc
-    info = {**tab.to_json(), "seconds": round(time.perf_counter() - t0, 3)}
-    posts = [ab.post(c) for c in configs]  # from the table just built
-    if posts:
-        info["post"] = [p.to_json() for p in posts]
-    if dot is not None:
-        from ..apps.bulk_io import complete_files
-
-        with complete_files(dot) as (tmp,):
-            tmp.write_text(tab.to_dot(limit=args.limit) + "\n")
-    if export is not None:
-        _export_table(args, ab, tab, info, export, neighbours)
-    if args.json:
-        _print_json(info)
-    else:
-        print(
-            f"TS_{args.agent}: {info['configurations']:,} configurations, "
-            f"{info['transitions']:,} transitions ({info['dropped_outside_workspace']:,} "
-            f"successors outside the workspace dropped, {info['blocking_configurations']:,} "
-            "configurations without a successor inside it), "
-            f"{info['bytes_per_configuration']:g} "
-            f"bytes/configuration, {info['seconds']} s"
-        )
-        for p in posts:
-            _print_post(args, p)
-        ex = info.get("export")
-        if ex is not None and "seconds" in ex:
-            print(
-                f"exported TS_{args.agent} as {ex['format']} to {ex['path']} in {ex['seconds']} s"
-            )
-    return 0
-
-
-def _check_table_limit(args: argparse.Namespace, writes: bool) -> None:
-    """``table --limit``: its default binds only the exports it serves (``writes``); a
-    value over the budget is refused before any work."""
-    given = args.limit is not None
-    args.limit = TABLE_LIMIT if args.limit is None else args.limit
-    if (given or writes) and args.limit > _limit("table_rows", args.budget):
-        from ..spec.model import budget_refusal
-
-        raise budget_refusal(
-            "--limit",
-            args.limit,
-            "writing the successors of the first --limit configurations",
-            args.limit,
-            _limit("table_rows", args.budget),
-            "configurations",
-            hint="raise it with --budget",
-        )
-
-
-def _check_cells(ab: Any, cells: list[list[int]]) -> None:
-    """``--cells``: one grid cell per member of the agent's m-neighbour set."""
-    try:
-        ab.check_configuration(cells)
-    except SpecError as exc:
-        raise BadArgument("--cells", cells, exc.problem) from exc
-
-
-def _json_flag(flag: str, text: str | None) -> Any:
-    """A flag whose value is JSON, parsed before any work."""
-    if text is None:
-        return None
-    try:
-        return json.loads(text)
-    except ValueError as exc:
-        raise BadArgument(flag, text, f"expected JSON ({exc})") from None
-
-
-def _export_table(
-    args: argparse.Namespace, ab: Any, tab: Any, info: dict, path: Path, nb: Any = None
-) -> None:
-    """``--export FILE [--format json|networkx|scs]`` (default from the suffix, else json).
-
-    The JSON export lists the first ``--limit`` configurations; when that is not all of
-    them it says so (``"truncated": true``, ``written``, ``of``) and so does the terminal.
-    Every file is written under a temporary name and renamed when complete."""
-    from ..apps.bulk_io import complete_files
-
-    fmt = args.format or {".scs": "scs", ".gpickle": "networkx"}.get(path.suffix, "json")
-    if path.suffix == ".json" and args.format is None and args.neighbours:
-        fmt = "networkx"
-    if fmt == "json":
-        written = min(args.limit, tab.n_configurations)
-        rows = [
-            {"configuration": tab.configuration(k), "successors": tab.successors(k)}
-            for k in range(written)
-        ]
-        cut = {"truncated": written < tab.n_configurations, "written": written}
-        cut["of"] = tab.n_configurations
-        with complete_files(path) as (tmp,):
-            tmp.write_text(json_text({**info, **cut, "explicit": rows}, indent=None) + "\n")
-        info["export"] = {"path": str(path), "format": fmt, **cut}
-        if cut["truncated"]:
-            _say(
-                f"{path}: the first {written:,} of {tab.n_configurations:,} configurations "
-                "(truncated: raise --limit for more)"
-            )
-        return
-    from ..apps.export import export
-
-    t0, c0 = time.perf_counter(), time.process_time()
-    progress = Progress(f"{fmt} export of agent {args.agent}", quiet=args.quiet)
-    try:
-        files = export(tab, path, fmt, neighbours=nb, progress=progress)
-    except SpecError as exc:
-        if exc.field in ("neighbours", "inputs", "format"):
-            raise BadArgument(f"--{exc.field}", exc.value, exc.problem) from exc
-        raise
-    info["export"] = {
-        "path": str(path),
-        "format": fmt,
-        "files": [str(f) for f in files],
-        "seconds": round(time.perf_counter() - t0, 3),
-        "cpu_seconds": round(time.process_time() - c0, 3),
-    }
-
-
-def check_out_dir(text: str) -> Path:
-    """``--out`` must be a directory or creatable as one; checked before any work."""
-    if not text.strip():
-        raise BadArgument("--out", text, "expected a directory path (use --out . for here)")
-    out = Path(text)
-    if out.exists() and not out.is_dir():
-        raise BadArgument("--out", text, "exists and is not a directory")
-    parent = out
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise BadArgument("--out", text, f"{str(parent)!r} is not a directory")
-    if not os.access(parent, os.W_OK):
-        raise BadArgument("--out", text, f"{str(parent)!r} is not writable")
-    for name in ("report.json", "figure.png", "control.png"):
-        if (out / name).exists() and not (out / name).is_file():
-            raise BadArgument("--out", text, f"{str(out / name)!r} exists and is not a file")
-    return out
-
-
 def _clip(text: str, width: int = 110) -> str:
     """A table cell of at most ``width`` characters, keeping both ends (the erratum pointer)."""
     return text if len(text) <= width else f"{text[: width - 50]} ... {text[-45:]}"
@@ -768,46 +600,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_post)
-
-    q = sub.add_parser("table", help="the full transition table TS_i of one agent, with exports")
-    q.add_argument("spec")
-    q.add_argument("--agent", help="the agent (required unless --store: then default all)")
-    q.add_argument(
-        "--store", metavar="DIR", help="build the tables into this zarr store (docs/cluster.md)"
-    )
-    q.add_argument("--workers", type=_count(1), help="with --store: Dask's local process pool")
-    q.add_argument(
-        "--scheduler", metavar="ADDRESS", help="with --store: a running distributed cluster"
-    )
-    q.add_argument("--json", action="store_true")
-    q.add_argument("--dot", metavar="FILE", help="DOT of the first --limit configurations")
-    q.add_argument(
-        "--export",
-        metavar="FILE",
-        help="JSON with explicit successors of the first --limit configurations, or a "
-        "networkx node-link graph / SCOTS v0.2 files (--format)",
-    )
-    q.add_argument(
-        "--format",
-        choices=["json", "networkx", "scs", "scs-game"],
-        default=None,
-        help="export format (default from the suffix: .scs -> scs, else json); scs-game: "
-        "the robust game of the agent's [tasks] objective, into the directory --export",
-    )
-    q.add_argument(
-        "--neighbours",
-        metavar="JSON",
-        help="the fixed neighbour cells of a networkx export, e.g. '{\"2\": [30, 30]}'",
-    )
-    q.add_argument("--limit", type=_count(0), default=None, help=f"(default {TABLE_LIMIT})")
-    q.add_argument(
-        "--cells",
-        nargs="+",
-        action="append",
-        metavar="CELLS",
-        help="after the build, Post of this configuration from the table (as post --cells: "
-        "one multi-index per member, e.g. 3,4 5,6); repeat for more configurations",
-    )
-    q.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    _budget_flag(q)
-    q.set_defaults(func=cmd_table)

@@ -31,7 +31,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     (exit 4, :func:`symabs.cli.main.internal_error`), never a verdict."""
     from ..apps.planner import load_plan_spec, plan
     from ..certify.verify import verify
-    from .commands import check_out_dir
+    from .output import check_out_dir
 
     out = check_out_dir(args.out)
     for name in PLAN_FILES:
@@ -74,9 +74,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.json:
         print_json(summary)
     else:
+        loop = "closed loop simulated" if res.steps else "before any step: no closed loop"
         print(
             f"plan: {summary['status']} in {summary['steps_taken']} steps "
-            f"(closed loop simulated; wrote {out}/{', '.join(written)})"
+            f"({loop}; wrote {out}/{', '.join(written)})"
         )
         if not res.simulation_ok:
             v = res.violations()
