@@ -136,5 +136,6 @@ def test_a_region_narrower_than_a_cell_is_avoided(tmp_path):
 
     ra = run({"reach_avoid": {"reach": "goal", "avoid": ["bad"]}})
     assert ra.status is Status.REFUTED  # the drift crosses the cell meeting bad
-    ltl = run({"ltl": "F goal & G !bad"})
-    assert ltl.status is Status.REFUTED, ltl.reason
+    ltl = run({"ltl": "!bad U goal"})  # co-safe: the reach-avoid task
+    assert ltl.acceptance == "reach" and ltl.status is Status.REFUTED, ltl.reason
+    assert run({"ltl": "F goal & G !bad"}).status is Status.REFUTED
