@@ -127,3 +127,30 @@ def test_scs_game_refuses_buchi(tmp_path):
     )
     assert code == 2 and "SCOTS solves reachability and invariance games only" in err
     assert not (tmp_path / "g").exists()
+
+
+def test_scs_game_reach_with_obstacles_matches_synthesize(tmp_path):
+    """The obstacles hold after the goal too: the target is the goal inside the safe set."""
+    text = (EX / "synthesis_1d_safe.toml").read_text()
+    text = text.replace('safe = "band"', 'reach = "goal"')
+    text = text.replace(
+        "[tasks.regions]",
+        "[tasks]\nobstacles = [{ box = [[0, 6]] }, { box = [[14, 20]] }]\n\n[tasks.regions]\n"
+        "goal = { box = [[9, 10]] }",
+    )
+    path = tmp_path / "reach_obstacles.toml"
+    path.write_text(text)
+    out = tmp_path / "g"
+    code, _, err = cli(
+        "table", str(path), "--agent", "1", "--export", str(out), "--format", "scs-game"
+    )
+    assert code == 0, err
+    tf = read_scots_transitions(out / "tf.scs")
+    meta = json.loads((out / "game.json").read_text())
+    win = _scots_reach(tf.no_states, _check_arrays(tf), meta["target"])
+    spec, tasks = load_plan_spec(path)
+    game = robust_game(design(spec), tasks, "1")
+    aut = game.automaton
+    sol = solve(game, game.labels, game.allowed, aut.delta, aut.accepting_mask(), aut.acceptance)
+    assert not game.allowed.all() and sol.win.any()
+    assert np.array_equal(win[:-1], sol.win.reshape(-1))

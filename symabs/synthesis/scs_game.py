@@ -8,7 +8,9 @@ plus one sink state ``n_q * S`` (a member left the workspace: no input, never wi
 inputs are agent i's successor offsets (``game.json`` lists them); the posts of (state,
 input) are the successor with every envelope move of the members, in the post automaton
 state.  A state whose configuration is not allowed (obstacles, kept predicates) has no
-input.  ``game.json`` holds the target set (reach: the accepting product states) or the
+input.  ``game.json`` holds the target set (reach: the accepting product states; with
+obstacles or kept predicates, those inside the safe set of the allowed states, computed here
+by the greatest fixed point, since they hold after the goal too) or the
 safe set (safe: ``solve_invariance_game``), the ids' meaning and the premises the game
 rests on.  So ``solve_reachability_game`` / ``solve_invariance_game`` on these files answer
 the question ``symabs synthesize`` answers for a reach / safe task.  Co-Buchi and Buchi
@@ -96,6 +98,16 @@ def game_edges(game: RobustGame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     return key[:, 0], key[:, 1], key[:, 2], offsets, nq * S + 1
 
 
+def _safe_set(game: RobustGame) -> np.ndarray:
+    """The product states from which agent i keeps the allowed configurations forever (the
+    greatest fixed point of :mod:`symabs.synthesis.fixed_points`, as a reach game uses)."""
+    from .fixed_points import solve
+
+    aut = game.automaton
+    every = np.ones(aut.n_states, dtype=bool)
+    return solve(game, game.labels, game.allowed, aut.delta, every, Acceptance.SAFE).win
+
+
 def write_scs_game(directory: str | Path, game: RobustGame, limit: int = SCS_GAME_LIMIT) -> dict:
     """Write ``tf.scs`` and ``game.json`` of the product game into ``directory`` (temporary
     names, renamed); refused over ``limit`` transitions (estimated first)."""
@@ -127,6 +139,8 @@ def write_scs_game(directory: str | Path, game: RobustGame, limit: int = SCS_GAM
     S = game.n_states
     post_q = aut.delta[:, game.labels.astype(np.int64)]
     good = game.allowed[None, :] & aut.accepting_mask()[post_q]
+    if aut.acceptance is Acceptance.REACH and not game.allowed.all():
+        good &= _safe_set(game)  # obstacles hold after the goal too
     meta: dict[str, Any] = {
         "agent": game.agent,
         "order": list(game.order),
