@@ -160,8 +160,9 @@ def cooperative_outcome(
     win0, reason = bounded_verdict(aut, plan.status, plan.reason, K)
     verdict = Status.from_fuzzy(win0)
     claim = (
-        f"agent {i}'s plan on TS_{i} satisfies its task within {K} steps, with the "
-        f"planned cells of {list(planned) or 'no controlled agent'}"
+        f"agent {i}'s plan on TS_{i} satisfies its task within {K} steps (obstacles and kept "
+        f"predicates through step {K}), with the planned cells of "
+        f"{list(planned) or 'no controlled agent'}"
         + (" (a task that must hold forever: at most unknown)" if aut.forever else "")
     )
     premises = (
@@ -251,7 +252,7 @@ def joint_outcomes(
         verdict = Status.from_fuzzy(win0)
         claim = (
             f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
-            f"{a}'s task within {K} steps"
+            f"{a}'s task within {K} steps (obstacles and kept predicates through step {K})"
         )
         premises = tuple(f"agent.{b}.planning" for b in cycle)
         ob = _obligation(a, claim, verdict, reason or "found", premises)
