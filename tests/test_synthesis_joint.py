@@ -117,3 +117,15 @@ def test_joint_plans_replay_in_closed_loop(pair):
     assert sim.violations == 0 and sim.agents["1"]["met"], sim.agents
     rnd = simulate(cert, tasks, res.header, res.controllers, neighbours="random", seed=2)
     assert len(rnd.steps) == 8  # agent 2 moves at random: reported, whatever it does
+
+
+def test_a_joint_plan_of_a_forever_task_is_unknown(pair):
+    """A safe task on a dependency cycle: AUTO plans the cycle jointly (it keeps the band
+    through K) but a finite plan does not prove "always": unknown, exit 3."""
+    spec, cert = pair
+    tasks = _tasks(spec, {"regions": {"band": {"box": [[6, 14]]}}, "1": {"safe": "band"}})
+    res = synthesize(cert, tasks, horizon=4)
+    a = res.agents["1"]
+    assert a.mode == "cooperative" and "cycle" in a.why and a.plan["status"] == "found"
+    assert a.status is Status.UNKNOWN and res.exit_code == 3
+    assert "within the horizon K = 4 steps" in a.reason
