@@ -1,7 +1,8 @@
 """One synthesis run (:func:`symabs.synthesis.synthesize.synthesize`): the agents taken in
 dependency order, each synthesised in its mode, and the result composed.
 
-An agent asking for COOPERATIVE or AUTO is planned cooperatively when the cells of every
+AUTO gives a task that must hold forever its robust game (off a dependency cycle).  An
+agent asking for COOPERATIVE or AUTO is planned cooperatively when the cells of every
 member of its m-neighbour set are known (exogenous, planned before it, or a controlled
 agent without a task given its free plan, :func:`symabs.synthesis.cooperative.free_plan`);
 an agent on a dependency cycle is planned jointly with its cycle
