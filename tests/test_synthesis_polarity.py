@@ -139,3 +139,32 @@ def test_a_region_narrower_than_a_cell_is_avoided(tmp_path):
     ltl = run({"ltl": "!bad U goal"})  # co-safe: the reach-avoid task
     assert ltl.acceptance == "reach" and ltl.status is Status.REFUTED, ltl.reason
     assert run({"ltl": "F goal & G !bad"}).status is Status.REFUTED
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.booleans(),
+    st.fractions(F(0), F(4)).map(lambda x: x.limit_denominator(8)),
+    st.integers(-4, 4),
+    st.integers(-4, 4),
+)
+def test_distance_readings_against_points(at_least, bound, k0, k1):
+    """Cells [k h, (k + 1) h] (h = 1/2) at offsets (k0, k1) in 2-D: the positive reading
+    holds only when every pair of points (a grid of 1/8) satisfies the predicate, and the
+    negated one (``not some``) only when no pair does."""
+    h = (F(1, 2), F(1, 2))
+    d = Distance("p", "1", "2", at_least, bound)
+    pts = [F(j, 8) for j in range(5)]  # the closed cell [0, 1/2] on a grid
+
+    def sat(p, q):
+        d2 = sum((b - a) ** 2 for a, b in zip(p, q, strict=True))
+        return d2 >= bound**2 if at_least else d2 <= bound**2
+
+    a_pts = [(x, y) for x in pts for y in pts]
+    b_pts = [(x + k0 * h[0], y + k1 * h[1]) for x, y in a_pts]
+    pairs = [sat(p, q) for p in a_pts for q in b_pts]
+    if d.holds([k0, k1], h):
+        assert all(pairs)
+    if not d.holds([k0, k1], h, some=True):
+        assert not any(pairs)
+    assert d.holds([k0, k1], h) <= d.holds([k0, k1], h, some=True)  # every pair => some pair
