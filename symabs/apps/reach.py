@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import HypothesisViolation, SpecError
 from ..engine.transys import AgentAbstraction
 from ..synthesis.cooperative import exogenous_positions
@@ -43,6 +44,12 @@ class Reach:
     agent: str
     steps: list[set[Cell]]
     dropped: int = 0
+
+    def __repr__(self) -> str:
+        return one_line(
+            "Reach",
+            [f"agent {self.agent}", f"{len(self.steps)} steps", f"{len(self.union):,} cells"],
+        )
 
     @property
     def union(self) -> set[Cell]:
@@ -148,6 +155,17 @@ class ScenarioResult:
     plan_steps: list[StepResult]
     dependent: dict[str, Reach]
     sample_plan: list[StepResult] = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        return one_line(
+            "ScenarioResult",
+            [
+                f"{self.steps} steps",
+                f"{len(self.reach)} agents abstracted",
+                f"plan agent {self.plan_agent}",
+                f"{len(self.dependent)} dependent",
+            ],
+        )
 
     def to_json(self) -> dict[str, Any]:
         allv: dict[str, float] = {}

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..certify.verify import Certificate
+from ..core.display import one_line
 from ..core.errors import SpecError
 from ..core.status import Status
 from ..engine.transys import AgentAbstraction
@@ -78,6 +79,15 @@ class SimulationResult:
     neighbour_violations: list[str] = field(default_factory=list)
     #: steps asked for (``stopped`` says why fewer were taken)
     steps_asked: int = 0
+
+    def __repr__(self) -> str:
+        met = sum(bool(a.get("met")) for a in self.agents.values())
+        parts = [
+            self.status.value,
+            f"{len(self.steps)} steps",
+            f"{met} of {len(self.agents)} tasks met",
+        ]
+        return one_line("SimulationResult", [*parts, f"{self.violations} violations"])
 
     @property
     def status(self) -> Status:

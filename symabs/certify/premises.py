@@ -162,7 +162,7 @@ def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) ->
             margin=None,
             detail="adversarial search; the violation is confirmed by interval evaluation"
             + ("" if cert is None else f"; certified {key}_i = {margin_str(cert)}"),
-            counterexample=cex,
+            counterexample=cex if cert is None else {**cex, "certified": margin_str(cert)},
             agent=i,
         )
     why = reason or (

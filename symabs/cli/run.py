@@ -111,6 +111,24 @@ def _quiet(text: str) -> None:
     """``run --quiet``: no stage lines on stderr (errors and the summary stay)."""
 
 
+def _scenario_note(sc: Any) -> str:
+    """What ``run`` simulates when the spec has no ``[scenario]``
+    (:func:`symabs.apps.main_job.default_scenario`)."""
+    from ..core.exact import fraction_str
+
+    ids = list(sc.initial)
+    shown = ", ".join(
+        f"{i} = [{', '.join(f'{float(x):.4g}' for x in sc.initial[i])}]" for i in ids[:20]
+    )
+    more = f", ... ({len(ids):,} agents)" if len(ids) > 20 else ""
+    return (
+        "no [scenario] in the spec: run simulates the agents starting on a circle around the "
+        f"workspace centre (a third of its smallest side), horizon {fraction_str(sc.horizon)}, "
+        f"no exogenous agent, no plan agent; initial {shown}{more} (add a [scenario] section "
+        "to choose: docs/spec.md)"
+    )
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """``symabs run``; a SIGTERM ends it with status 143 (:func:`symabs.cli.main.main` turns
     it into an exception), so that its children are ended and its temporary figures removed
@@ -134,6 +152,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     if spec.system is not None and spec.system.workspace is None:
         raise SpecError("system.workspace", None, "symabs run needs a workspace")
     spec.require("system", "bounds", "design", "dynamics")
+    chosen = None
+    if spec.scenario is None:  # run simulates a scenario of its own: say which
+        from ..apps.main_job import default_scenario
+
+        spec = default_scenario(spec)
+        chosen = _scenario_note(spec.scenario)  # printed with the summary: not on a refusal
     _check_agent_work(spec, args.budget)
     _check_falsifier(spec, 16, 16, args.budget)
     from ..theory.design import design
@@ -158,6 +182,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     out.mkdir(parents=True, exist_ok=True)
     job.report["spec"] = args.spec
+    if chosen is not None:
+        job.report["scenario_chosen_by_the_tool"] = chosen
     if job.panels and draw:
         _figures(job, out)
     else:  # no figures, or a report of verify only: earlier figures would not belong to it
@@ -168,15 +194,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     say(f"wrote {out / 'report.json'}{drawn}")
     if not job.panels:
         say("verification refuted an obligation: the report holds verify only")
-    print("\n".join(job.summary()))
+    print("\n".join(([chosen] if chosen else []) + job.summary()))
     return int(job.exit_code)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``run`` to the CLI."""
     q = sub.add_parser("run", help="the main job: verify, build, reach, closed loop, report")
-    q.add_argument("spec")
-    q.add_argument("--out", default="out")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md)")
+    q.add_argument("--out", default="out", help="the output directory (default: out)")
     q.add_argument("--force", action="store_true", help="go on despite violated declared bounds")
     q.add_argument("--no-compare", action="store_true", help="skip the m = 1 / m comparison")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import facts_html, facts_repr, one_line
 from ..core.errors import HypothesisViolation, ResourceRefusal
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, fraction_str
 from ..model.agent_classes import AgentClasses, agent_classes, csr_of, zero_deviation_vector
@@ -56,6 +57,13 @@ class Constants:
     vmax: Fraction
     source: dict[str, str]
     certified: dict[str, Any]
+
+    def __repr__(self) -> str:
+        shown = [
+            f"{k}={fraction_str(getattr(self, k))} ({self.source.get(k, '?')})"
+            for k in ("M", "vmax")
+        ]
+        return one_line("Constants", shown)
 
     def certified_max(self, key: str) -> Fraction | None:
         """The largest certified value of ``key`` over the agents (None if one is unknown)."""
@@ -143,6 +151,14 @@ class AgentDesign:
     A_right: Surd | None
     profiles: dict[str, Any]
 
+    def __repr__(self) -> str:
+        lo, hi = self.radius_json()
+        r = lo if lo == hi else f"[{lo[:10]}, {hi[:10]}]"
+        return one_line(
+            "AgentDesign",
+            [f"agent {self.agent}", f"zero deviation {self.zero_deviation}", f"r={r}"],
+        )
+
     def to_json(self) -> dict[str, Any]:
         return {
             "r": self.radius_json(),
@@ -182,6 +198,23 @@ class Design:
     constants: Constants
     grid_note: str = ""  # why there is no grid (e.g. it would not fit)
     zero_dev: Any = None  # per agent (spec order): Lemma 3.7's hypotheses hold
+
+    def _facts(self) -> list[tuple[str, str]]:
+        grid = "x".join(map(str, self.grid.counts)) if self.grid is not None else "no grid"
+        return [
+            ("theorem", f"theorem {self.theorem}"),
+            ("degree", f"m={self.spec.design.m}"),
+            ("agents", f"{len(self.agents):,} agents"),
+            ("dt", f"dt={fraction_str(self.dt)}"),
+            ("d_max", f"dmax={fraction_str(self.dmax)}"),
+            ("grid", f"grid {grid}"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("Design", self._facts())
+
+    def _repr_html_(self) -> str:
+        return facts_html("Design", [*self._facts(), ("chosen by the tool", self.rule or "-")])
 
     def classes(self) -> AgentClasses:
         """The equivalence classes of agents with identical obligations
