@@ -42,9 +42,8 @@ def winning_cells(text: str, n: int, regions: dict[str, set[int]]) -> set[int]:
         k: Region(k, "cells", cells=tuple((c,) for c in sorted(v))) for k, v in regions.items()
     }
     aut = compile_objective(Objective(ObjectiveKind.LTL, "tasks.1.ltl", ltl=text), names)
-    labels = np.array(
-        [sum(1 << k for k, p in enumerate(aut.propositions) if c in regions[p]) for c in range(n)]
-    )
+    src = [p.removesuffix(".meets") for p in aut.propositions]  # !R reads R.meets: same cells
+    labels = np.array([sum(1 << k for k, p in enumerate(src) if c in regions[p]) for c in range(n)])
     sol = solve(Chain(n), labels, np.ones(n, bool), aut.delta, aut.accepting_mask(), aut.acceptance)
     assert sol.complete
     return set(np.flatnonzero(sol.win[aut.initial]).tolist())
