@@ -120,19 +120,28 @@ def test_compiled_successor_table_equals_numpy(monkeypatch):
 @pytest.mark.slow
 def test_section6_synthesis_and_simulation(tmp_path):
     """Agent 1 robust reach-avoid against agent 2's envelope, agent 3 an LTL task and agent
-    4 a patrol, cooperative after agent 3: agents 1 and 3 win, agent 4's patrol (a task that
-    must hold forever) is held within the horizon only (unknown, exit 3); the closed loop
-    replays them."""
+    4 a patrol, cooperative after agent 3: agents 1 and 3 win their games, but agent 2 is
+    exogenous, so their input bound rests on an unknown premise (synthesis.exogenous.i.2,
+    docs/synthesis.md); agent 4's patrol (a task that must hold forever) is held within the
+    horizon only (unknown, exit 3); the closed loop replays them."""
     code, out, stdout, err = _synth(tmp_path, "section6_synthesis", "--no-falsify")
     assert code == 3, err
     js = json.loads((out / "synthesis.json").read_text())
     modes = {a: (s["mode"], s["status"]) for a, s in js["agents"].items()}
     assert js["agents"]["3"]["acceptance"] == "reach"  # !north U goal3 is co-safe
-    assert modes == {
-        "1": ("robust", "proved"),
-        "3": ("cooperative", "proved"),
+    assert modes == {  # 1 and 3 win, but rest on exogenous agent 2's unproved tube
+        "1": ("robust", "unknown"),
+        "3": ("cooperative", "unknown"),
         "4": ("cooperative", "unknown"),
     }
+    assert js["agents"]["1"]["winning_from_initial"] is True
+    assert js["agents"]["3"]["winning_from_initial"] is True
+    premise = {o["id"]: o for o in js["obligations"]}
+    for i in ("1", "3"):  # agent 2 is exogenous and a member of agents 1 and 3
+        assert f"synthesis.exogenous.{i}.2" in js["agents"][i]["rests_on"]
+        assert premise[f"synthesis.exogenous.{i}.2"]["status"] == "unknown"
+    assert "may leave the tube" in premise["synthesis.exogenous.1.2"]["detail"]
+    assert "synthesis.exogenous.1.2 unknown" in stdout
     assert "within the horizon" in js["agents"]["4"]["reason"]
     assert js["agents"]["1"]["game_states"] == 3 * 1936**2
     code, stdout, err = cli(

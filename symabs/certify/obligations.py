@@ -50,7 +50,8 @@ class Obligation:
     ----------
     id, label, claim : identifier, paper label, statement.
     verdict : the obligation's own verdict (before its premises are taken into account).
-    method : exact | z3 | interval | sympy | sampling | simulation | graph.
+    method : exact | z3 | interval | sympy | sampling | simulation | graph | assumption (an
+        undecided premise the argument needs, e.g. synthesis.exogenous.i.j).
     premises : ids of the obligations this one rests on.
     status : the reported status, set by :func:`resolve` (the verdict until then).
     """

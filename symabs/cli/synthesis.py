@@ -134,12 +134,19 @@ def _print_synthesis(
     js: dict[str, Any], loop: SimulationResult | None, out: Path, wrote: list[str]
 ) -> None:
     """The text summary of ``synthesize``: per agent its verdict, the closed loop's."""
+    status = {o["id"]: o["status"] for o in js["obligations"]}
     for a, s in js["agents"].items():
         win = {True: "wins", False: "loses", None: "unknown"}[s["winning_from_initial"]]
+        weak = [
+            f"{p} {status[p]}"
+            for p in s["rests_on"]
+            if p in status and p != f"synthesis.{a}" and status[p] not in ("proved", "passed")
+        ]
         print(
             f"agent {a}: {s['objective']} ({s['mode']}): {win} from the initial configuration"
             f" -> {s['status']}"
             + (f"; {s['reason']}" if s["reason"] and not s["winning_from_initial"] else "")
+            + (f" (rests on {', '.join(weak)})" if weak and s["winning_from_initial"] else "")
         )
     if loop is not None:
         print(f"closed loop (one simulated run): {loop.status.value}, {loop.violations} violations")

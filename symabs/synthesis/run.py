@@ -23,8 +23,10 @@ from ..certify.obligations import Obligation, exact_obligation, resolve
 from ..certify.verify import Certificate
 from ..core.errors import ResourceRefusal, SpecError
 from ..core.exact import fraction_str
+from ..core.status import Status
 from ..engine.transys import AgentAbstraction
 from ..spec.tasks import AgentTask, Distance, Region, SynthesisMode, Tasks
+from ..spec.tree import Op
 from ..theory.design import Design
 from .controller import AgentController
 from .cooperative import CellTrack, cell_labels, exogenous_cells, free_plan, plan_cooperative
@@ -281,13 +283,68 @@ class SynthesisRun:
             ),
         )
 
+    def exogenous_premises(self) -> list[Obligation]:
+        """The obligations with, for every agent i whose m-neighbour set holds an exogenous
+        agent j, a premise ``synthesis.exogenous.i.j`` of ``synthesis.i``.
+
+        Proposition 3.18 bounds |v_i| <= v_max for the disturbances that satisfy
+        (disturbance:bounds), |d_j(t) - chi_j^[i](t)| <= alpha_i(t) + beta(t): every member
+        that follows its own abstraction does; an exogenous agent's prescribed motion need
+        not (docs/errata.md, Section 6: agent 2's deviation can reach 1.20 > beta(dt)).  The
+        premise is proved, exactly, when f_j is the constant 0 (so chi_j^[i] stays at the
+        reference point x_{l_j,G}, within d_max/2 of x_j(0)) and d_max/2 + |v_j| t <= beta(t)
+        on [0, dt] (alpha_i >= 0; both sides affine in t by (beta:dfn), equal at t = 0, so
+        the check is at t = dt: |v_j| dt <= lambda_high v_max dt - d_max/2); otherwise it is
+        unknown, and so is agent i's verdict (a lost game stays lost: the motion is exact)."""
+        obs = list(self.obligations)
+        for k, o in enumerate(self.obligations):
+            i = o.agent
+            if i is None or o.id != f"synthesis.{i}" or i not in self.abs_:
+                continue
+            new = [self.exogenous_premise(i, j) for j in self.abs_[i].order[1:] if j in self.exo]
+            if new:
+                obs[k] = dataclasses.replace(o, premises=(*o.premises, *(n.id for n in new)))
+                obs += new
+        return obs
+
+    def exogenous_premise(self, i: str, j: str) -> Obligation:
+        """``synthesis.exogenous.i.j``: exogenous agent j's motion satisfies
+        (disturbance:bounds) for agent i (see :meth:`exogenous_premises`)."""
+        dyn = self.D.spec.agents[j].dynamics
+        dt, half = self.D.dt, self.D.dmax / 2
+        slack = Fraction(self.D.parameters.lambda_high) * self.D.constants.vmax * dt - half
+        speed2 = sum(x * x for x in self.exo[j]) * dt * dt  # |v_j dt|^2
+        zero = dyn is not None and dyn.root.op == Op.NUM and dyn.root.exact == (0, 0)
+        ok = zero and slack >= 0 and speed2 <= slack * slack
+        why = (
+            f"f_{j} = 0 and |v_{j}| dt = sqrt({fraction_str(speed2)}) <= lambda_high v_max dt"
+            f" - d_max/2 = {fraction_str(slack)}"
+            if ok
+            else f"f_{j} is not the constant 0"
+            if not zero
+            else f"|v_{j}| dt = sqrt({fraction_str(speed2)}) > lambda_high v_max dt - d_max/2 "
+            f"= {fraction_str(slack)}: agent {j} may leave the tube (docs/synthesis.md)"
+        )
+        return Obligation(
+            id=f"synthesis.exogenous.{i}.{j}",
+            label="disturbance:bounds",
+            claim=(
+                f"exogenous agent {j} keeps agent {i}'s disturbances within "
+                f"(disturbance:bounds), as agent.{i}.control assumes of every member"
+            ),
+            verdict=Status.PROVED if ok else Status.UNKNOWN,
+            method="exact" if ok else "assumption",
+            detail=why,
+            agent=i,
+        )
+
     def finish(
         self, certificate: Certificate, chosen: Sequence[str], sha: str | None
     ) -> SynthesisResult:
         """The result: the obligations resolved with the certificate's, per agent its
         status and what it rests on, the controllers and their header."""
         obs = [dataclasses.replace(o) for o in certificate.obligations]
-        obs += [*self.obligations, self.composition(chosen)]
+        obs += [*self.exogenous_premises(), self.composition(chosen)]
         resolve(obs)
         by = {o.id: o for o in obs}
         for i, a in self.out.items():
