@@ -28,6 +28,7 @@ from symabs.engine.store_files import MAX_STORE_FILE  # noqa: E402
 from symabs.spec.parse import load_spec  # noqa: E402
 
 SPECS = Path(__file__).parent / "specs" / "redteam3"
+ROOT = Path(__file__).resolve().parent.parent
 CELLS = ["--agent", "1", "--cells", "20,20", "30,30", "--json"]
 
 
@@ -294,3 +295,21 @@ def test_an_honest_forgery_passes_the_spot_check(built, tmp_path) -> None:
     _forge_spec(t, (SPECS / "section6.toml").read_text())
     code, out, err = cli("post", str(SPECS / "section6.toml"), "--store", str(t), *CELLS)
     assert code == 0 and json.loads(out)["successors"] == successors, err
+
+
+def test_a_store_with_unproven_patterns_reads_back(tmp_path) -> None:
+    """A table whose patterns include some without a proven ball (eps = +inf, written by the
+    build itself: agents 2 and 3 of examples/line1d.toml, three members each) is read back:
+    ``post --store`` answers as ``post`` on the fly (review of issue 24: the reader refused
+    its own store)."""
+    spec = str(ROOT / "examples" / "line1d.toml")
+    store = tmp_path / "line.zarr"
+    code, _, err = cli("table", spec, "--store", str(store))
+    assert code == 0, err
+    eps = zarr.open_group(str(store), mode="r")["tables/1/eps"][:]
+    assert np.isinf(eps).any() and not np.isnan(eps).any()
+    cells = ("--agent", "2", "--cells", "3", "4", "5", "--json")
+    on_the_fly = cli("post", spec, *cells)
+    from_store = cli("post", spec, "--store", str(store), *cells)
+    assert on_the_fly[0] == from_store[0] == 0, from_store[2]
+    assert json.loads(on_the_fly[1])["successors"] == json.loads(from_store[1])["successors"]

@@ -20,6 +20,7 @@ from symabs.core.status import Status
 from symabs.spec.parse import load_spec
 
 SPECS = Path(__file__).resolve().parent / "specs"
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def _spent() -> float:
@@ -83,3 +84,15 @@ def test_clock_and_not_checked() -> None:
     c = Clock(10, heard.append)
     c.note("early")  # within the first seconds: silent
     assert heard == []
+
+
+def test_the_text_summary_says_the_budget_was_spent() -> None:
+    """The table's last line names the spent budget and how to raise it (review of issue 24:
+    the unknown rows said only 'budget')."""
+    path = str(ROOT / "examples" / "line1d.toml")
+    code, out, _ = cli("verify", path, "--time-budget", "1e-9", "--quiet", "--no-falsify")
+    assert code == 3
+    last = out.strip().splitlines()[-1]
+    assert "not checked: the time budget of 1e-09 s was spent; raise --time-budget" in last
+    code, out, _ = cli("verify", path, "--time-budget", "0", "--quiet", "--no-falsify")
+    assert "time budget" not in out.strip().splitlines()[-1]

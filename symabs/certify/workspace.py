@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.exact import frac_of_mpf
+from ..core.exact import count_text, frac_of_mpf
 from ..core.status import Status
 from ..model.trajectories import ReferenceSystem
 from ..rigorous.lattice import lattice_error
@@ -379,7 +379,12 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
         opened += len(todo)
         done += len(part)
         chunk = _next_chunk(chunk, time.perf_counter() - t_chunk, 2_000)
-    bound = f"{total:,} rows > {EXACT_ROWS:,}" if total > EXACT_ROWS else "the time budget"
+    bound = (
+        f"{count_text(total)} rows > {EXACT_ROWS:,}"
+        + ("; then the time budget" if done < len(cfg) else "")
+        if total > EXACT_ROWS
+        else "the time budget"
+    )
     how = (
         f"sampled {done:,} of {len(cfg):,} configurations (own cells on the boundary layer "
         f"and anywhere; exhaustive check beyond its bound: {bound}); no blocking found"

@@ -322,9 +322,16 @@ def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
         if o["counterexample"] and (wide or o["id"] not in roots):
             print(f"counterexample for {o['id']}: {json.dumps(o['counterexample'])}")
     s = js["summary"]
+    spent = sum(o["method"] == "budget" for o in js["obligations"])
     print(
         f"{s['proved']} proved, {s['passed']} passed, {s['refuted']} refuted, "
         f"{s['unknown']} unknown"
+        + (
+            f" ({spent} not checked: the time budget of {js['time_budget_s']:g} s was spent; "
+            "raise --time-budget, or 0 for none)"
+            if spent and js.get("time_budget_s")
+            else ""
+        )
     )
 
 

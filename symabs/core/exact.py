@@ -18,6 +18,7 @@ import mpmath
 from mpmath import iv
 
 __all__ = [
+    "count_text",
     "exact_box",
     "to_fraction",
     "MAX_MAGNITUDE",
@@ -471,3 +472,18 @@ def exact_box(
             raise SpecError(f"{field}[{j}]", pair, need)
         box.append((lo, hi))
     return tuple(box)
+
+
+def count_text(n: int) -> str:
+    """A count as people read it: ``12,345``, or its order of magnitude when it has more than
+    30 digits (Python refuses to print integers beyond 4,300 digits).
+
+    Examples
+    --------
+    >>> count_text(7569), count_text(3**1000)
+    ('7,569', 'about 10^477')
+    """
+    if n < 10**30:
+        return f"{n:,}"
+    digits = len(str(n)) if n.bit_length() < 10_000 else int(n.bit_length() * math.log10(2)) + 1
+    return f"about 10^{digits - 1}"

@@ -475,7 +475,10 @@ class _Rows:
                     f"chunk {c} does not match its checksum (changed after the build, or "
                     "damaged): its values are not used",
                 )
-            if not np.isfinite(got).all() or (self.name == "eps" and (got < 0).any()):
+            # a build writes eps = +inf for a pattern without a proven ball (it blocks every
+            # configuration: engine/pattern_table.py); nothing else is ever infinite
+            bad = (got < 0).any() if self.name == "eps" else not np.isfinite(got).all()
+            if bad:
                 why = f"chunk {c} holds values no build writes (infinite, or a negative eps)"
                 raise SpecError("--store", self.where, why)
             self._cache[c] = got
