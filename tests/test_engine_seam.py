@@ -38,7 +38,9 @@ SECTION6 = ROOT / "examples" / "paper_section6.toml"
 
 # -- the AST scan ------------------------------------------------------------------------
 def _private(name: str) -> bool:
-    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+    dunder = name.startswith("__") and name.endswith("__")
+    display = name.startswith("_repr_") and name.endswith("_")  # IPython's display protocol
+    return name.startswith("_") and not (dunder or display)
 
 
 def _engine_privates() -> dict[str, set[str]]:
