@@ -46,7 +46,14 @@ from .workspace import workspace_obligation, workspace_rows
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
 
-__all__ = ["ReferenceClasses", "reference_checks", "lookup", "REFERENCE_KINDS"]
+__all__ = [
+    "ReferenceClasses",
+    "reference_checks",
+    "reference_key",
+    "shared_workspace",
+    "lookup",
+    "REFERENCE_KINDS",
+]
 
 #: the per-agent obligations keyed on the reference IVP (the others: on the class key)
 REFERENCE_KINDS = ("falsifier", "workspace")
@@ -123,6 +130,41 @@ def reference_checks(
     if ref.unchecked:
         out.append(_unchecked(clock, ref, n))
     return out, ref
+
+
+def reference_key(D: Design, classes: Any, i: str) -> tuple:
+    """What ``agent.i.workspace`` reads of agent i (remark:post:nonempty): its class
+    (:func:`symabs.model.agent_classes.agent_classes`), its reference IVP up to renaming
+    (:func:`symabs.model.agent_classes.reference_signature`, Definition 3.4) and its planning
+    radius r_i (distance:r) as exact rationals; the grid, dt and the field's Lipschitz
+    bound are the design's.  Equal keys, equal workspace checks.
+
+    Examples
+    --------
+    >>> from symabs.spec.parse import load_spec
+    >>> from symabs.theory.design import design
+    >>> D = design(load_spec("examples/paper_section6.toml"))
+    >>> reference_key(D, D.classes(), "1") == reference_key(D, D.classes(), "3")
+    True
+    >>> reference_key(D, D.classes(), "1") == reference_key(D, D.classes(), "4")
+    False
+    """
+    sig, _ = reference_signature(D.spec, i, D.spec.design.m)
+    z = D.agents[i].zeta
+    return int(classes.labels[classes.ids.index(i)]), sig, z.radius_lower(), z.radius_exact()
+
+
+def shared_workspace(o: Obligation, i: str) -> Obligation:
+    """Agent i's ``agent.<i>.workspace``: the verdict ``o`` of an agent with the same
+    :func:`reference_key` (its detail names that agent; no time spent here)."""
+    return dataclasses.replace(
+        o,
+        id=f"agent.{i}.workspace",
+        claim=o.claim.replace(f"agent {o.agent}:", f"agent {i}:", 1),
+        agent=i,
+        detail=f"{o.detail} [agent {o.agent}'s check: the same reference IVP up to renaming]",
+        seconds=0.0,
+    )
 
 
 def _check(subs, ref: ReferenceClasses, new: range, falsify: bool, sim: dict, clock: Clock):

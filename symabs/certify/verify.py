@@ -38,7 +38,7 @@ from ..spec.model import Spec
 from ..theory.design import AgentDesign, Design, design
 from ..theory.times import g_sign
 from .budget import Clock, not_checked
-from .by_class import lookup, reference_checks
+from .by_class import lookup, reference_checks, reference_key, shared_workspace
 from .consistency import corollary_control, hm_obligation, optimal_control, theorem_control
 from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
 from .premises import bounds_obligations, class_bounds_obligations
@@ -185,8 +185,7 @@ def _verify_per_agent(D: Design, classes: Any, falsify: bool, sim: dict, clock: 
         out += _agent_obligations(D, i, a, premises)
     dynamics = all(ag.dynamics is not None for ag in spec.agents.values())
     if D.grid is not None and dynamics:  # the exact workspace checks first, the smallest first
-        for i in sorted(D.agents, key=lambda i: workspace_rows(D, i)):
-            out.append(workspace_obligation(D, i, seed=sim["seed"], clock=clock))
+        out += _workspace_per_agent(D, classes, sim["seed"], clock)
         for i in D.agents if falsify else ():
             if clock.expired():
                 out.append(not_checked(clock, f"agent.{i}.falsifier", "conditionCC", "", agent=i))
@@ -194,6 +193,28 @@ def _verify_per_agent(D: Design, classes: Any, falsify: bool, sim: dict, clock: 
                 clock.note(f"falsifier of agent {i}")
                 out.append(run_falsifier(D, i, **sim))
     return Certificate(D, resolve(out), classes)
+
+
+def _workspace_per_agent(D: Design, classes: Any, seed: int, clock: Clock) -> list[Obligation]:
+    """``agent.i.workspace`` for every agent, the smallest first (issue 27 item 2): an agent
+    whose reference IVP (Definition 3.4, reference:trajectories) equals an earlier one's up
+    to renaming (:func:`symabs.certify.by_class.reference_key`: the same class, the same
+    signature, the same planning radius) takes its verdict when that one is *proved* or
+    *passed* without a counterexample -- the check reads the agent through nothing else
+    (remark:post:nonempty), so it would decide the same rows the same way."""
+    out: list[Obligation] = []
+    done: dict[tuple, Obligation] = {}
+    for i in sorted(D.agents, key=lambda i: workspace_rows(D, i)):
+        key = reference_key(D, classes, i)
+        got = done.get(key)
+        if got is not None:
+            out.append(shared_workspace(got, i))
+            continue
+        o = workspace_obligation(D, i, seed=seed, clock=clock)
+        if o.counterexample is None and o.verdict in (Status.PROVED, Status.PASSED):
+            done[key] = o
+        out.append(o)
+    return out
 
 
 def _verify_by_class(D: Design, classes: Any, falsify: bool, sim: dict, clock: Clock):
