@@ -66,7 +66,7 @@ COARSE_TOL = 1e-3
 FIRST_CHUNK = 32  # rows of the first chunk; later chunks grow while one takes < CHUNK_S
 CHUNK_S = 1.0
 CONFIRM = 64  # candidate rows per pass tested exactly, farthest from W first
-_GUARD = 1e-9  # relative guard of the float tests that clear a row (the exact test decides)
+_BAND = 1e-9  # rows the interval test leaves this close (relative) to r_i - eps: decided exactly
 _CLAIM = "agent {i}: every configuration inside the workspace has a successor cell inside it"
 
 
@@ -99,6 +99,9 @@ class _Check:
         self.r_hi = exact if exact is not None else frac_of_mpf(z.radius_iv(40).b)
         r = float(self.r_lo)
         self.r = r if Fraction(r) <= self.r_lo else math.nextafter(r, -math.inf)
+        self.pick = np.array(list(itertools.product(range(2), repeat=self.n)))  # (V, n)
+        self.h_iv = _enclose(self.grid.h)
+        self.lo_iv = _enclose(self.grid.lo)
 
     # -- integration ------------------------------------------------------------------
     def integrate(self, cfg_or_rel: np.ndarray, relative: bool, tol: float | None):
@@ -145,17 +148,69 @@ class _Check:
         return np.where(out > 0, out, -depth)
 
     def has_successor(self, rows: _Rows) -> np.ndarray:
-        """sd(c, W) <= r_i - eps at every own cell of the row: then for every chi_i within
+        """sd(c, W) < r_i - eps at every own cell of the row: then for every chi_i within
         eps of c, B(chi_i, r_i) meets W (sd is 1-Lipschitz; inside W at depth delta, the
         point c + delta u lies in W), so a cell of W is a successor (planning:condition).
-        Floats with a relative guard against rounding: a row in the band is not cleared."""
-        y = self.corners(rows)
-        sd = np.max(self.signed_distance(y), axis=1)
-        rho = np.nextafter(self.r - rows.eps, -np.inf)
-        g = _GUARD * (1.0 + np.max(np.abs(y), axis=(1, 2)) + float(np.max(self.N * self.h)))
-        ok = np.isfinite(rows.eps) & np.all(np.isfinite(rows.delta), axis=1)
+        Decided with outward-rounded float intervals (:meth:`sd_upper`); the rows the
+        intervals leave within :data:`_BAND` of the bound are decided in exact rationals
+        (:meth:`succeeds`), so no row is cleared by a float comparison."""
+        sd = np.max(self.sd_upper(rows), axis=1)
+        rho = _dn(self.r - rows.eps)  # <= r_lo - eps: r <= r_lo, one rounding
+        ok = np.isfinite(rows.eps) & np.all(np.isfinite(rows.delta), axis=1) & np.isfinite(sd)
         with np.errstate(invalid="ignore"):
-            return ok & (sd < rho - g)
+            clear = ok & (sd < rho)
+            band = ok & ~clear & (sd - rho <= _BAND * (1.0 + np.abs(rho)))
+        for k in np.flatnonzero(band):
+            clear[k] = self.succeeds(rows, int(k))
+        return clear
+
+    def sd_upper(self, rows: _Rows) -> np.ndarray:
+        """Upper bounds (R, V) of the signed distance to W at the corners of each own-cell
+        box (:meth:`corners`), every float operation rounded outward (one ulp of
+        :func:`numpy.nextafter` encloses a round-to-nearest result; the cell sides enter as
+        enclosures of the rationals h)."""
+        h_lo, h_hi = self.h_iv
+        L_lo = _dn(self.N * h_lo)
+        with np.errstate(all="ignore"):
+            if rows.relative:
+                ends = np.stack([rows.lo, rows.hi], axis=1)
+                cells = ends[:, self.pick, np.arange(self.n)] + 0.5  # exact: small integers
+                d = rows.delta[:, None, :]
+                y_lo, y_hi = _dn(_dn(cells * h_lo) + d), _up(_up(cells * h_hi) + d)
+            else:
+                lo_lo, lo_hi = self.lo_iv
+                y_lo = _dn(rows.delta - lo_hi)[:, None, :]
+                y_hi = _up(rows.delta - lo_lo)[:, None, :]
+            e = np.maximum(np.maximum(-y_lo, _up(y_hi - L_lo)), 0.0)
+            s = np.zeros(e.shape[:-1])
+            for a in range(self.n):
+                s = _up(s + _up(e[..., a] * e[..., a]))
+            out = np.where(np.any(e > 0, axis=-1), _up(np.sqrt(s)), 0.0)  # 0 is exact
+            depth = np.minimum(np.min(y_lo, axis=-1), np.min(_dn(L_lo - y_hi), axis=-1))
+            return np.where(out > 0, out, -depth)
+
+    def succeeds(self, rows: _Rows, k: int) -> bool:
+        """sd(c, W) < r_i - eps at every corner of row k's own-cell box, in exact rationals
+        (the fallback of :meth:`has_successor`; r_i is the exact lower bound r_lo)."""
+        rho = self.r_lo - Fraction(float(rows.eps[k]))
+        g = self.grid
+        for corner in self.pick:
+            e2, depth, outside = Fraction(0), None, False
+            for a in range(self.n):
+                L = int(self.N[a]) * Fraction(g.h[a])
+                d = Fraction(float(rows.delta[k, a]))
+                if rows.relative:
+                    cell = int((rows.lo, rows.hi)[int(corner[a])][k, a])
+                    y = (cell + Fraction(1, 2)) * Fraction(g.h[a]) + d
+                else:
+                    y = d - Fraction(g.lo[a])
+                e = max(-y, y - L, Fraction(0))
+                outside |= e > 0
+                e2 += e * e
+                depth = min(y, L - y) if depth is None else min(depth, y, L - y)
+            if (outside and not (rho > 0 and e2 < rho * rho)) or (not outside and -depth >= rho):
+                return False
+        return True
 
     def worst_cell(self, rows: _Rows, k: int) -> np.ndarray:
         """The own cell of row k farthest from W (the corner of largest signed distance)."""
@@ -203,6 +258,21 @@ class _Check:
             return rel[k].tolist() if rel is not None else []
         own = self.worst_cell(rows, k)
         return (own[None, :] + rel[k]).tolist()
+
+
+def _up(x):
+    return np.nextafter(x, np.inf)
+
+
+def _dn(x):
+    return np.nextafter(x, -np.inf)
+
+
+def _enclose(qs) -> tuple[np.ndarray, np.ndarray]:
+    """Float arrays lo <= q <= hi for the rationals ``qs`` (equal when q is a double)."""
+    f = np.array([float(q) for q in qs])
+    exact = np.array([Fraction(x) == q for x, q in zip(f, qs, strict=True)])
+    return np.where(exact, f, _dn(f)), np.where(exact, f, _up(f))
 
 
 def _patterns(N: np.ndarray, A: int, start: int, stop: int) -> np.ndarray:
