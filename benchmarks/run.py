@@ -468,8 +468,9 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
         exit_code=max(codes),
         exit_codes=codes,
         reachable_cells=rep.get("reachable_cells"),
-        target="<= 3 s wall including the m comparison, cells 154/208/187 (issue 9): "
-        + _met(min(walls) <= 3 and rep.get("reachable_cells") == {"1": 154, "3": 208, "4": 187}),
+        target="<= 1.5 s wall warm including the m comparison, cells 154/208/187 "
+        "(issue 27 item 3): "
+        + _met(min(walls) <= 1.5 and rep.get("reachable_cells") == {"1": 154, "3": 208, "4": 187}),
         note=f"symabs run examples/paper_section6.toml --out DIR, interpreter start included; "
         f"best and median of {runs} runs (this machine's speed varies by up to 50% between "
         "runs of the same work; --against DIR alternates with another checkout)",
@@ -541,6 +542,10 @@ def bench_verify(quick: bool) -> None:
         wall_s_runs=[round(x, 3) for x in runs],
         z3_max_ms=max(z3ms),
         z3_checks=len(z3ms),
+        summary=d["summary"],
+        target="<= 0.5 s wall, warm cache, interpreter start included (issue 27 item 2): "
+        + _met(min(runs) <= 0.5),
+        note="best of 3 runs of symabs verify examples/paper_section6.toml --json",
     )
 
 
@@ -570,7 +575,7 @@ def main() -> None:
         help="run: alternate with the checkout DIR (same-hour comparison)",
     )
     a = ap.parse_args()
-    if a.against is not None and not (a.against / "symabs" / "cli.py").is_file():
+    if a.against is not None and not (a.against / "symabs" / "cli" / "main.py").is_file():
         ap.error(
             f"--against: not a symabs checkout (no symabs/cli/main.py); got {str(a.against)!r}"
         )
