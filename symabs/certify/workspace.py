@@ -9,7 +9,9 @@ and every configuration is decided three ways (issue 24 items 2 and 4):
 * *has a successor*: the engine's one rule (:func:`symabs.model.cells.ball_cells`, radius
   rho = r_i - eps) selects a cell of W: for rho > 0 when dist(c, W) <= rho, for rho <= 0
   when a cell of W contains B(c, -rho); each such cell meets B(chi_i(dt), r_i) for every
-  chi_i within eps of c, so it is a successor by (planning:condition);
+  chi_i within eps of c, so it is a successor by (planning:condition); decided in
+  outward-rounded float intervals, and in exact rationals for the rows the intervals leave
+  within :data:`_BAND` of the bound (``tests/test_verify_speed_equivalence.py``);
 * *blocking*: dist(c, W) > r_i + eps in exact rational arithmetic, so no cell of W meets
   B(chi_i(dt), r_i) for any chi_i within eps of c -- a proof, never a float comparison;
 * *open* otherwise (the margin alone could empty Post): integrated again with a tighter
