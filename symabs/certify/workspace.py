@@ -65,6 +65,8 @@ SAMPLES = 3_000
 TIGHT_TOL = 1e-11
 #: the first pass's tolerance, relative to the smallest cell side (margins matter near W only)
 COARSE_TOL = 1e-3
+#: RK4 steps of the cheap pass that clears most rows before the 16-step one (issue 27)
+FAST_STEPS = 2
 FIRST_CHUNK = 32  # rows of the first chunk; later chunks grow while one takes < CHUNK_S
 CHUNK_S = 1.0
 CONFIRM = 64  # candidate rows per pass tested exactly, farthest from W first
@@ -101,12 +103,15 @@ class _Check:
         self.r_hi = exact if exact is not None else frac_of_mpf(z.radius_iv(40).b)
         r = float(self.r_lo)
         self.r = r if Fraction(r) <= self.r_lo else math.nextafter(r, -math.inf)
+        self.fast = True  # the cheap first pass (_first_pass) pays off
         self.pick = np.array(list(itertools.product(range(2), repeat=self.n)))  # (V, n)
         self.h_iv = _enclose(self.grid.h)
         self.lo_iv = _enclose(self.grid.lo)
 
     # -- integration ------------------------------------------------------------------
-    def integrate(self, cfg_or_rel: np.ndarray, relative: bool, tol: float | None):
+    def integrate(
+        self, cfg_or_rel: np.ndarray, relative: bool, tol: float | None, steps: int | None = None
+    ):
         X0 = (
             cfg_or_rel * self.h
             if relative
@@ -118,7 +123,7 @@ class _Check:
             else [a + h / 2 for a, h in zip(self.grid.lo, self.grid.h, strict=True)]
         )
         err = lattice_error(X0, off, self.grid.h, cfg_or_rel)
-        steps = 16 if tol is None else 64
+        steps = steps if steps is not None else 16 if tol is None else 64
         tol = COARSE_TOL * float(min(self.h)) if tol is None else tol
         with np.errstate(all="ignore"):
             X, eps, _ = self.ref.integrate_validated(
@@ -340,6 +345,24 @@ def workspace_rows(D: Design, i: str) -> int:
     return _rows(N, len(ref.order), ref.translation_invariant)
 
 
+def _first_pass(ck: _Check, rel: np.ndarray, lo: np.ndarray, hi: np.ndarray, ti: bool):
+    """Centres and margins of the first pass (issue 27 item 2): every row integrated with
+    :data:`FAST_STEPS` steps first; the rows it proves to have a successor keep that
+    validated enclosure (any valid margin proves it, :meth:`_Check.has_successor`), the
+    others are integrated as before (16 steps, :data:`COARSE_TOL`), so the rows left open,
+    the blocking candidates and every counterexample are those of the 16-step pass.  While
+    the fast pass clears under half of a chunk's rows it is skipped for the next chunk."""
+    if not ck.fast:
+        return ck.integrate(rel, ti, None)
+    d, e = ck.integrate(rel, ti, None, steps=FAST_STEPS)
+    ok = ck.has_successor(_Rows(lo, hi, d, e, ti))
+    ck.fast = 2 * int(np.count_nonzero(ok)) >= len(ok)
+    rest = np.flatnonzero(~ok)
+    if len(rest):
+        d[rest], e[rest] = ck.integrate(rel[rest], ti, None)
+    return d, e
+
+
 def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
     """(open rows, blocking rows, rows cleared) after a tight second pass over the rows the
     first does not clear (``redo(idx)`` integrates them again); the blocking rows are those
@@ -380,7 +403,7 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
             rel = ck.grid.unravel(members)
             lo = hi = rel[:, 0, :]
         if len(rel):
-            d, e = ck.integrate(rel, ti, None)
+            d, e = _first_pass(ck, rel, lo, hi, ti)
             rows = _Rows(lo, hi, d, e, ti)
             todo, block, ok = _decide(ck, rows, lambda k, r=rel: ck.integrate(r[k], ti, TIGHT_TOL))
             cleared += ok
@@ -438,7 +461,7 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
             break
         ck.clock.note(f"sampled workspace check of agent {ck.i}: {done:,} of {len(cfg):,}")
         part, t_chunk = cfg[done : done + chunk], time.perf_counter()
-        d, e = ck.integrate(part, False, None)
+        d, e = _first_pass(ck, part, part[:, 0, :], part[:, 0, :], False)
         rows = _Rows(part[:, 0, :], part[:, 0, :], d, e, False)
         todo, block, _ = _decide(ck, rows, lambda k, p=part: ck.integrate(p[k], False, TIGHT_TOL))
         if block:
