@@ -11,6 +11,8 @@ import sys
 import types
 from typing import Any
 
+from .core.version import package_version as _package_version
+
 # Public names grouped by paper section; modules load lazily (PEP 562) so that
 # `symabs verify` does not pay for sympy or matplotlib it does not use.
 _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
@@ -41,6 +43,9 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
             ),
         ),
         ("spec.parse", ("load_spec", "parse_spec")),
+        ("spec.write", ("spec_to_dict", "spec_to_toml")),
+        ("spec.graph", ("spec_from_graph",)),
+        ("spec.sympy_text", ("expression_text",)),
         ("rigorous.calculus", ("CertifiedBounds", "certify_bounds", "search_violations")),
         ("spec.templates", ("DynamicsTemplate",)),
         ("spec.network", ("Network",)),
@@ -87,13 +92,24 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ("theory.times", ("Enclosure", "t_star", "t_bar")),
         (
             "theory.bounds",
-            ("H_closed_form", "H_appendix", "H_float", "H_interval", "TheoremBounds"),
+            ("H_closed_form", "H_appendix", "H_float", "H_interval", "TheoremBounds", "Constants"),
         ),
         ("theory.formulas", ("formulas_report",)),
         ("theory.derivations", ("derive", "constraints_report")),
-        ("theory.profiles", ("Zeta", "OptimalZeta", "make_zeta", "optimal_zeta")),
+        (
+            "theory.profiles",
+            (
+                "Zeta",
+                "ConstantZeta",
+                "ZeroZeta",
+                "FractionZeta",
+                "OptimalZeta",
+                "make_zeta",
+                "optimal_zeta",
+            ),
+        ),
         ("theory.control_bound", ("ControlBound",)),
-        ("theory.design", ("Design", "AgentDesign", "Constants", "design")),
+        ("theory.design", ("Design", "AgentDesign", "design")),
     ),
     "certification (Definition 3.14, Theorems 5.1/5.5)": (
         ("certify.obligations", ("Obligation", "resolve")),
@@ -120,7 +136,8 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
 }
 _WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
 
-__version__ = "0.1.0"
+
+__version__ = _package_version()
 __all__ = [name for group in _SECTIONS.values() for _, names in group for name in names]
 
 

@@ -242,7 +242,7 @@ def control_bounds_figure(cert: Certificate, path: str | Path | None = None):
     of 20 agents: a few panels, not 20), the panels on a grid of at most four columns."""
     D = cert.design
     t = np.linspace(0, float(D.dt), 401)
-    v = float(D.spec.bounds.vmax)
+    v = float(D.constants.vmax)
     status = {o.id: o.status for o in cert.obligations}
     classes: dict[Any, tuple[list[str], dict[str, np.ndarray]]] = {}
     for i in D.agents:
@@ -257,7 +257,7 @@ def control_bounds_figure(cert: Certificate, path: str | Path | None = None):
     flat = list(axes.ravel())
     for ax, ((_, st), (ids, terms)) in zip(flat, classes.items(), strict=False):
         ax.stackplot(t, *terms.values(), labels=list(terms), alpha=0.8)
-        total = sum(terms.values())
+        total = np.sum(list(terms.values()), axis=0)
         ax.plot(t, np.full_like(t, v), "k--", label="v_max")
         over = total > v
         if over.any():
@@ -272,7 +272,7 @@ def control_bounds_figure(cert: Certificate, path: str | Path | None = None):
     k = len(classes)
     fig.suptitle(
         f"worst-case control over [0, dt], Theorem {D.bounds.theorem}\ndt = {D.dt}, "
-        f"d_max = {D.dmax}, zeta = {D.spec.design.zeta}\n{len(D.agents)} agents in "
+        f"d_max = {D.dmax}, zeta = {D.parameters.zeta}\n{len(D.agents)} agents in "
         f"{k} {'class' if k == 1 else 'classes'} of identical bounds",
         fontsize=10,
     )
@@ -298,7 +298,7 @@ def section6_figure(
     ``colors`` maps agent ids to their colour (default: the spec's ``[scenario] colors``,
     else :data:`SECTION6_COLORS`, the paper's blue / magenta / yellow for agents 3 / 1 / 4
     and green for agent 2); the other agents get colours of :func:`agent_styles`."""
-    n = results[0][1].design.grid.dimension
+    n = results[0][1].design.required_grid().dimension
     pairs = list(itertools.combinations(range(n), 2))[:6] if n >= 3 else [None]
     rows, cols = (len(results), len(pairs)) if n >= 3 else (1, len(results))
     wide = 6.2 if n == 2 else 7.5 if n == 1 else 5.0
@@ -336,7 +336,7 @@ def scenario_styles(r: ScenarioResult, colors: Mapping[str, Any] | None = None):
 
 
 def _s6_title(title: str, r: ScenarioResult, pair) -> str:
-    grid = r.design.grid
+    grid = r.design.required_grid()
     reach = {**r.reach, **r.dependent}
     counts = ", ".join(f"{i}: {len(rr.union)}" for i, rr in list(reach.items())[:6])
     more = f" and {len(reach) - 6} more" if len(reach) > 6 else ""
@@ -385,7 +385,7 @@ def _paths(r: ScenarioResult) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 def _panel_2d(ax, r: ScenarioResult, styles, pair: tuple[int, int]) -> list:
     """One plane (n = 2) or projection (n >= 3) of the Section 6 figure."""
-    grid = r.design.grid
+    grid = r.design.required_grid()
     box = _plane(grid, pair)
     reach = {**r.reach, **r.dependent}
     _regions(ax, {i: _project(rr.union, pair) for i, rr in reach.items()}, box, styles)
@@ -427,7 +427,7 @@ def _panel_2d(ax, r: ScenarioResult, styles, pair: tuple[int, int]) -> list:
 def _panel_1d(ax, r: ScenarioResult, styles) -> list:
     """The space-time plot of a 1-D scenario: x against t; the cells reachable at t = k dt
     as bands of width 0.6 dt around k dt; the sampled closed loop as lines."""
-    grid, dt = r.design.grid, float(r.design.dt)
+    grid, dt = r.design.required_grid(), float(r.design.dt)
     h, lo = float(grid.h[0]), float(grid.lo[0])
 
     def box(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -441,10 +441,10 @@ def _panel_1d(ax, r: ScenarioResult, styles) -> list:
     }
     _regions(ax, bands, box, styles)
     if r.plan_steps and r.plan_agent is not None:
-        p = r.plan_agent
-        chosen = [(k + 1, s.targets[p][0]) for k, s in enumerate(r.plan_steps)]
+        pa = r.plan_agent
+        chosen = [(k + 1, s.targets[pa][0]) for k, s in enumerate(r.plan_steps)]
         _boxes(
-            ax, *box(np.array(chosen)), face=styles[p].color, edge="k", lw=1.0, alpha=0.9, zorder=3
+            ax, *box(np.array(chosen)), face=styles[pa].color, edge="k", lw=1.0, alpha=0.9, zorder=3
         )
     for a, pts in r.exo_positions.items():
         s = styles[a]
@@ -729,7 +729,7 @@ def _plan_axes(ax, result, styles, pair: tuple[int, int] = (0, 1), traj=None) ->
     projection on ``pair`` for n >= 3)."""
     from matplotlib.patches import Circle, Rectangle
 
-    grid = result.design.grid
+    grid = result.design.required_grid()
     box = _plane(grid, pair)
     obst, regions = _masks(result, grid)
     if len(obst):
@@ -796,7 +796,7 @@ def plan_figure(result, path: str | Path | None = None):
     outlined, goal cells (waypoints lighter) in each agent's colour and labelled, the
     chosen cells outlined, the paths from a circle (start) to the agent's glyph (end); a
     colormap beyond 10 agents; zoomed to the agents and goals."""
-    grid = result.design.grid
+    grid = result.design.required_grid()
     n, styles = grid.dimension, _plan_styles(result)
     pairs = list(itertools.combinations(range(n), 2)) if n >= 3 else [(0, 1)]
     extra = LEGEND_ROOM + (1.6 if len(styles) > 6 else 0.6)  # beside each panel: its legend
@@ -861,7 +861,7 @@ def _plan_label(result, i: str) -> str:
 
 
 def _plan_plane(ax, result, styles, traj, pair) -> None:
-    grid = result.design.grid
+    grid = result.design.required_grid()
     _plan_axes(ax, result, styles, pair, traj)
     box = _plane(grid, pair)
     for i in styles:
@@ -882,7 +882,7 @@ def _plan_plane(ax, result, styles, traj, pair) -> None:
 def _plan_space_time(ax, result, styles, traj) -> None:
     """The 1-D plan: x against t; obstacles and goals as bands over all t (goals labelled),
     the chosen cells as outlined bands of 0.6 dt at t = k dt, the trajectories x(t)."""
-    grid, dt = result.design.grid, float(result.design.dt)
+    grid, dt = result.design.required_grid(), float(result.design.dt)
     h, lo = float(grid.h[0]), float(grid.lo[0])
     t = _plan_times(result)
     T = max(float(t[-1]), dt)
@@ -938,7 +938,7 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
     and t.  n = 2 in the plane, n >= 3 projected on (x_1, x_2), n = 1 on a line (each agent
     on its own row).  Returns the Figure (its last frame)."""
     traj = result.trajectories()
-    ids, grid = list(traj), result.design.grid
+    ids, grid = list(traj), result.design.required_grid()
     styles = _plan_styles(result)
     n = max(1, len(result.steps))
     per = max(1, (len(next(iter(traj.values()))) - 1) // n)
@@ -1047,7 +1047,7 @@ def _movers(ax, ids, styles, cell) -> tuple[dict, dict, dict, dict]:
 def _line_axes(ax, result, styles, ids, pos) -> None:
     """The frame of a 1-D animation: x horizontal, one row per agent; obstacle cells grey,
     each agent's goal cells on its row."""
-    grid = result.design.grid
+    grid = result.design.required_grid()
     h, lo = float(grid.h[0]), float(grid.lo[0])
     obst, regions = _masks(result, grid)
     for c in obst[:, 0]:

@@ -13,13 +13,9 @@ from hypothesis import strategies as st
 from strategies import exprs
 
 from symabs.core.errors import ExpressionError
-from symabs.spec.expressions import (
-    CONSTANT_ENCLOSURES,
-    MAX_EXPONENT,
-    Node,
-    evaluate_node,
-    parse_expression,
-)
+from symabs.spec.evaluation import evaluate_node
+from symabs.spec.expressions import CONSTANT_ENCLOSURES, MAX_EXPONENT, parse_expression
+from symabs.spec.tree import Node
 
 AGENTS = {"1", "2", "3", "4"}
 
@@ -396,6 +392,7 @@ def _outcome(fn, ex, pos, mode):
     return out.tobytes(), out.shape, out.dtype, out.flags.writeable, type(out), said
 
 
+@pytest.mark.slow
 @settings(max_examples=400)
 @given(_case())
 def test_compiled_evaluation_is_bit_for_bit_the_tree_walk(case):

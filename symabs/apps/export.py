@@ -301,6 +301,7 @@ def _table_posts(tab: TransitionTable, others: list[list[int]]):
     else:
         member = [own] + [np.full(N, int(grid.ravel(c))) for c in others]
         idx = np.ravel_multi_index(tuple(member), (N,) * ab.n_members)
+        assert tab.centers is not None and tab.eps is not None  # a table of stored pairs
         bc = ball_cells(grid, tab.centers[idx], ab.radius_for(tab.eps[idx]))
     rows, cells = bc.selected()
     return np.bincount(rows, minlength=N), grid.ravel(cells) if len(cells) else rows[:0]

@@ -22,7 +22,8 @@ from fractions import Fraction
 from typing import Any
 
 from ..certify.verify import Certificate, verify
-from ..core.errors import SymabsError
+from ..core.display import one_line
+from ..core.errors import SpecError, SymabsError
 from ..core.scheduling import Background
 from ..core.status import ExitCode
 from ..engine.transys import AgentAbstraction, shared_groups
@@ -30,7 +31,7 @@ from ..spec.model import Scenario, Spec
 from ..theory.design import Design, design
 from .reach import ScenarioResult, run_scenario
 
-__all__ = ["JobReport", "run_job", "default_scenario"]
+__all__ = ["JobReport", "run_job", "default_scenario", "comparison_specs", "comparison_results"]
 
 
 @dataclass
@@ -41,6 +42,17 @@ class JobReport:
     certificate: Certificate
     panels: list[tuple[str, ScenarioResult]] = field(default_factory=list)
     exit_code: ExitCode = ExitCode.OK
+
+    def __repr__(self) -> str:
+        return one_line(
+            "JobReport",
+            [
+                "ok" if self.report.get("ok") else "NOT ok",
+                f"exit {int(self.exit_code)}",
+                f"{len(self.panels)} panels",
+                repr(self.certificate),
+            ],
+        )
 
     def summary(self) -> list[str]:
         """Plain sentences for people, each true of the numbers in the report."""
@@ -97,7 +109,9 @@ class JobReport:
 
 def default_scenario(spec: Spec) -> Spec:
     """A scenario when the spec has none: agents on a circle around the workspace centre."""
-    ws = spec.system.workspace
+    ws = spec.required_system.workspace
+    if ws is None:
+        raise SpecError("system.workspace", None, "a default scenario needs the workspace")
     c = [(a + b) / 2 for a, b in ws]
     rad = min(b - a for a, b in ws) / 3
     init = {}
@@ -107,7 +121,8 @@ def default_scenario(spec: Spec) -> Spec:
         if len(ws) > 1:
             p.append(c[1] + rad * Fraction(math.sin(ang)).limit_denominator(100))
         init[i] = tuple(p + c[2:])
-    horizon = 4 * spec.design.dt if spec.design.dt else Fraction(1)
+    dt = spec.required_design.dt
+    horizon = 4 * dt if dt else Fraction(1)
     return dataclasses.replace(spec, scenario=Scenario(init, horizon))
 
 
@@ -116,7 +131,7 @@ _MEASURE = {1: "length", 2: "area"}  #: the word for cells x cell measure, by di
 
 def _areas(D: Design, result: ScenarioResult) -> dict[str, float]:
     """Reachable volume per agent: cells x cell volume (comparable across grids)."""
-    vol = float(math.prod(D.grid.h))
+    vol = float(math.prod(D.required_grid().h))
     return {i: round(c * vol, 4) for i, c in result.to_json()["reachable_cells"].items()}
 
 
@@ -126,7 +141,7 @@ def _row(name: str, D: Design, res: ScenarioResult) -> dict[str, Any]:
         "theorem": D.theorem,
         "dt": str(D.dt),
         "dmax": str(D.dmax),
-        "grid": list(D.grid.counts),
+        "grid": list(D.required_grid().counts),
         "reachable_cells": res.to_json()["reachable_cells"],
         "reachable_area": _areas(D, res),
     }
@@ -140,16 +155,24 @@ def _abstractions(D: Design) -> tuple[dict[str, AgentAbstraction], list[list[str
     return abs_, shared_groups(abs_)
 
 
+def comparison_specs(spec: Spec) -> list[tuple[int, Spec]]:
+    """The comparison designs of ``run``: the spec with tool-chosen dt and d_max (both
+    omitted) for m = 1 and for the spec's m, as ``(m, spec)`` (the one home of the list;
+    the CLI's step budget checks the same designs)."""
+    d = spec.required_design
+    return [
+        (m, dataclasses.replace(spec, design=dataclasses.replace(d, m=m, dt=None, dmax=None)))
+        for m in sorted({1, d.m})
+    ]
+
+
 def comparison_results(spec: Spec) -> list[tuple[str, ScenarioResult | None, dict[str, Any]]]:
     """The scenario again with tool-chosen dt and d_max for m = 1 and the spec's m:
     (panel title, result, report row) per design; a design the theorems cannot give has
     no result and an ``error`` row.  Plain data in and out (it runs in a child process
     beside the spec's own work, :class:`symabs.core.scheduling.Background`)."""
     out: list[tuple[str, ScenarioResult | None, dict[str, Any]]] = []
-    for m in sorted({1, spec.design.m}):
-        var = dataclasses.replace(
-            spec, design=dataclasses.replace(spec.design, m=m, dt=None, dmax=None)
-        )
+    for m, var in comparison_specs(spec):
         try:
             Dv = design(var)
         except SymabsError as exc:  # a design the theorems cannot give
@@ -172,7 +195,7 @@ def _comparison(pending: Background, say: Callable[[str], None], job: JobReport)
 
 
 def _simulation(spec: Spec, sj: dict[str, Any]) -> dict[str, Any]:
-    cl, v = sj["closed_loop"], spec.bounds.vmax
+    cl, v = sj["closed_loop"], spec.required_bounds.vmax
     return {
         "method": "simulation (RK4 of the closed loop; not a proof)",
         "max_abs_v": cl["max_abs_v"],
@@ -186,9 +209,9 @@ def _simulation(spec: Spec, sj: dict[str, Any]) -> dict[str, Any]:
 def _exogenous_notes(spec: Spec) -> list[str]:
     """An exogenous agent faster than lambda_high v_max leaves the tube of its neighbours'
     disturbances (disturbance:bounds, beta:dfn): Proposition 3.18 does not cover the run."""
-    lam_h, v = spec.design.lambda_high, spec.bounds.vmax
+    lam_h, v = spec.required_design.lambda_high, spec.required_bounds.vmax
     out = []
-    for a, vel in spec.scenario.exogenous.items():
+    for a, vel in spec.required_scenario.exogenous.items():
         speed2 = sum(x * x for x in vel)
         if speed2 > (lam_h * v) ** 2:
             out.append(
@@ -264,7 +287,7 @@ def _job(
         job.exit_code = ExitCode.REFUTED
         return job
     D = cert.design
-    say(f"building the per-agent abstractions on a {D.grid.counts} grid")
+    say(f"building the per-agent abstractions on a {D.required_grid().counts} grid")
     abstractions, groups = _abstractions(D)
     if store is not None:
         store.check_spec(spec)
@@ -276,7 +299,7 @@ def _job(
         say(f"agents sharing one pattern table: {shared}")
     say("reachability and closed loop (the [scenario], Section 6)")
     main = run_scenario(D, abstractions, progress=say)
-    job.panels.append((f"m = {spec.design.m} (spec)", main))
+    job.panels.append((f"m = {D.parameters.m} (spec)", main))
     job.report["abstractions"] = {
         i: {
             "order": list(ab.order),
@@ -290,7 +313,7 @@ def _job(
         for i, ab in abstractions.items()
     }
     job.report["shared_pattern_tables"] = shared
-    job.report["comparison"] = [_row(f"m = {spec.design.m} (spec)", D, main)]
+    job.report["comparison"] = [_row(f"m = {D.parameters.m} (spec)", D, main)]
     if pending is not None:
         _comparison(pending, say, job)
     sj = main.to_json()

@@ -35,6 +35,7 @@ from fractions import Fraction
 from typing import Any
 
 from ..certify.obligations import enclosure_str
+from ..core.display import flatten, html_summary, one_line, to_dataframe
 from ..core.errors import ResourceRefusal, SymabsError
 from ..core.exact import Surd, fraction_str
 from ..core.scheduling import Runner
@@ -53,6 +54,30 @@ class Study:
     """One row per degree m (see the module doc)."""
 
     rows: list[dict[str, Any]] = field(default_factory=list)
+
+    def __repr__(self) -> str:
+        ms = ", ".join(str(r["m"]) for r in self.rows[:10]) + (
+            " ..." if len(self.rows) > 10 else ""
+        )
+        bad = sum("error" in r for r in self.rows)
+        parts = [f"{len(self.rows)} rows", f"m = {ms}"]
+        if bad:
+            parts.append(f"{bad} without a design")
+        return one_line("Study", parts)
+
+    def _repr_html_(self) -> str:
+        rows = [
+            (
+                f"m = {r['m']}",
+                r.get("error") or f"theorem {r['theorem']}, dt {r['dt']}, d_max {r['dmax']}",
+            )
+            for r in self.rows
+        ]
+        return html_summary("Study (symabs study)", rows)
+
+    def to_pandas(self) -> Any:
+        """One row per study row, nested keys flattened (``agents.1.build_s``)."""
+        return to_dataframe([flatten(r) for r in self.rows], "Study")
 
     def to_json(self) -> dict[str, Any]:
         return {"rows": self.rows}
@@ -194,7 +219,7 @@ def _point_row(
     for k in ("lambda_low", "lambda_high"):
         if point.get(k) is not None:
             changes[k] = point[k]
-    var = dataclasses.replace(spec, design=dataclasses.replace(spec.design, **changes))
+    var = dataclasses.replace(spec, design=dataclasses.replace(spec.required_design, **changes))
     swept = {k: fraction_str(v) for k, v in point.items() if k != "m" and v is not None}
     head: dict[str, Any] = {"m": m, "swept": swept} if swept else {"m": m}
     try:
@@ -235,6 +260,11 @@ def study_task(job: dict[str, Any]) -> dict[str, Any]:
     return _point_row(spec, job["point"], job["build"], job.get("budget", 1.0))
 
 
+def _or_none(values: Sequence[Fraction] | None) -> Sequence[Fraction | None]:
+    """The swept values, or [None] (the spec's value, or a tool-chosen d_max)."""
+    return list(values) if values else [None]
+
+
 def sweep_points(
     ms: Sequence[int],
     lambda_low: Sequence[Fraction] | None = None,
@@ -245,7 +275,7 @@ def sweep_points(
     return [
         {"m": int(m), "lambda_low": a, "lambda_high": b, "dmax": d}
         for m, a, b, d in itertools.product(
-            ms, lambda_low or [None], lambda_high or [None], dmax or [None]
+            ms, _or_none(lambda_low), _or_none(lambda_high), _or_none(dmax)
         )
     ]
 

@@ -99,7 +99,7 @@ def reference_checks(
     """The falsifier and the workspace check once per reference class (module doc), the
     agents compared in batches of :data:`BATCH` as far as the budget reaches."""
     clock = clock if clock is not None else Clock(None)
-    ids, n, m = classes.ids, len(classes.ids), D.spec.design.m
+    ids, n, m = classes.ids, len(classes.ids), D.parameters.m
     ref = ReferenceClasses(np.full(n, -1, dtype=np.int64))
     seen: dict[tuple, int] = {}
     subs: list[Design] = []
@@ -125,6 +125,7 @@ def reference_checks(
             ref.sizes[c] += 1
         out += _check(subs, ref, range(first, ref.n_classes), falsify, sim, clock)
     for o in out:
+        assert o.agent is not None  # a per-agent obligation of a representative
         size = ref.sizes[ref.reps.index(o.agent)]
         o.detail += f" [checked once for the {size:,} agents with this reference IVP]"
     if ref.unchecked:

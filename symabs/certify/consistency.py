@@ -23,6 +23,7 @@ from ..core.exact import dec_ceil, dec_floor, frac_of_mpf, fraction_str, iv_frac
 from ..core.status import Status
 from ..rigorous.intervals import prove_nonpositive
 from ..theory.bounds import H_interval
+from ..theory.profiles import OptimalZeta
 from .obligations import Obligation, exact_obligation, margin_str
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -52,7 +53,7 @@ def _z3_control(D: Design, i: str) -> tuple[Status, dict[str, Any] | None, str]:
     """z3: is there t in [0, dt] where the (linear) control bound exceeds v_max?
 
     Written independently of :class:`~symabs.theory.control_bound.ControlBound` on purpose."""
-    b, d = D.spec.bounds, D.spec.design
+    b, d = D.constants, D.parameters
     a = D.agents[i]
     t, s = z3.Reals("t s")
     dt, dm, q = D.dt, D.dmax, _z3_q
@@ -75,7 +76,7 @@ def _z3_control(D: Design, i: str) -> tuple[Status, dict[str, Any] | None, str]:
 
 def theorem_control(D: Design, i: str) -> list[Obligation]:
     """agent.i.control (z3) and agent.i.control.endpoints (exact) for zeta_i = lambda_low."""
-    v, lam = D.spec.bounds.vmax, D.spec.design.lambda_low
+    v, lam = D.constants.vmax, D.parameters.lambda_low
     cb = D.control_bound(i)
     t0 = time.perf_counter()
     st, cex, det = _z3_control(D, i)
@@ -125,7 +126,7 @@ def _corollary_functions(D: Design, i: str, dps: int = 30):
     """Interval enclosures of D(t) = bound - v_max and D'(t), and the exact sign at points."""
     z = D.agents[i].zeta
     cb = D.control_bound(i)
-    lam = D.spec.design.lambda_low
+    lam = D.parameters.lambda_low
 
     def civ(x):
         return x.interval(dps) if hasattr(x, "interval") else iv_frac(x)
@@ -143,7 +144,7 @@ def _corollary_functions(D: Design, i: str, dps: int = 30):
     def exact_at(t: Fraction) -> int | None:
         if t == 0:
             return cb.excess(Fraction(0), z.xi0() + lam, Fraction(0)).sign()
-        if z.kind not in ("zero", "const"):
+        if not z.constant_xi:
             return None  # Z_i(t) has a logarithm or an exponential: no exact value
         zc = z.xi0() + lam
         return cb.excess(t, zc, zc * t).sign()
@@ -162,6 +163,7 @@ def corollary_control(D: Design, i: str) -> list[Obligation]:
     if res.status is Status.REFUTED:
         from .proofs_support import independent_corollary_value
 
+        assert res.witness is not None and res.witness_value is not None  # refuted: a point
         val = independent_corollary_value(D, i, res.witness)
         cex = {
             "t": fraction_str(res.witness),
@@ -208,18 +210,20 @@ def optimal_control(D: Design, i: str) -> list[Obligation]:
     checked at both ends when it is built)."""
     t0 = time.perf_counter()
     z = D.agents[i].zeta
+    assert isinstance(z, OptimalZeta)
     cb = D.control_bound(i)
     with ivdps(30):
-        tc = z._tc_iv()
+        tc = z.switch_time_iv()
         ends = [iv_frac(Fraction(0)), iv_frac(D.dt)]
         if tc is not None and tc.a < iv_frac(D.dt).b:
             ends.append(tc)
         worst = None
         for T in ends:
-            zeta_t, Z_t = z._zeta_Z(T)
+            zeta_t, Z_t = z.zeta_and_Z_iv(T)
             c = cb.convert(lambda x: x.interval(30) if hasattr(x, "interval") else iv_frac(x))
             e = c.excess(T, zeta_t, Z_t)
             worst = e if worst is None or e.b > worst.b else worst
+    assert worst is not None  # ends holds t = 0 and t = dt
     ok = worst.b < 0
     st = Status.PROVED if ok else (Status.REFUTED if worst.a > 0 else Status.UNKNOWN)
     return [
@@ -244,7 +248,7 @@ def optimal_control(D: Design, i: str) -> list[Obligation]:
 
 def hm_obligation(D: Design) -> Obligation:
     """(function:Hm:bound): H_m(t) <= cbar^(m-1) M t on [0, dt], by branch-and-bound."""
-    d = D.spec.design
+    d = D.parameters
     m = d.m
     prem = ("bounds", "tbar.below_tstar", "dt.below_tbar")
     if m == 1:
@@ -259,6 +263,7 @@ def hm_obligation(D: Design) -> Obligation:
             premises=prem,
         )
     t0 = time.perf_counter()
+    assert d.cbar is not None  # m > 1 under Theorem 5.1 needs cbar (design checks it)
     cm1 = d.cbar ** (m - 1)
     K, L2, M = D.bounds.K, D.bounds.L2, D.bounds.M
 

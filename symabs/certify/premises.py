@@ -20,18 +20,18 @@ import time
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any
 
-from ..core.exact import fraction_str
+from ..core.exact import Surd, fraction_str
 from ..core.status import Status
 from ..rigorous.calculus import certify_bounds, search_violations
+from ..spec.model import CONSTANT_LABELS
 from .budget import Clock, not_checked
 from .obligations import Obligation, margin_str
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
 
-__all__ = ["bounds_obligations", "class_bounds_obligations", "LABELS"]
+__all__ = ["bounds_obligations", "class_bounds_obligations"]
 
-LABELS = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2"}
 SEARCH_BUDGET_S = 0.5
 
 
@@ -42,7 +42,7 @@ def bounds_obligations(D: Design, *, seed: int = 0, clock: Clock | None = None) 
     out: list[Obligation] = []
     for i, ag in spec.agents.items():
         if ag.dynamics is None:
-            out += [_untrusted(i, k) for k in LABELS]
+            out += [_untrusted(i, k) for k in CONSTANT_LABELS]
             continue
         out += _agent_bounds(D, i, seed, clock)
     return out + [_conjunction(D, tuple(o.id for o in out))]
@@ -62,7 +62,7 @@ def class_bounds_obligations(
         i = classes.representative(cs[0])
         size = sum(classes.size(c) for c in cs)
         if D.spec.agents[i].dynamics is None:
-            got = [_untrusted(i, k) for k in LABELS]
+            got = [_untrusted(i, k) for k in CONSTANT_LABELS]
         else:
             got = _agent_bounds(D, i, seed, clock)
         for o in got:
@@ -93,7 +93,7 @@ def _conjunction(D: Design, ids: tuple[str, ...]) -> Obligation:
 def _untrusted(i: str, key: str) -> Obligation:
     return Obligation(
         id=f"bounds.{i}.{key}",
-        label=LABELS[key],
+        label=CONSTANT_LABELS[key],
         claim=f"agent {i}: the constant {key} bounds f_i",
         verdict=Status.UNKNOWN,
         method="none",
@@ -105,29 +105,34 @@ def _untrusted(i: str, key: str) -> Obligation:
 def _agent_bounds(D: Design, i: str, seed: int, clock: Clock | None = None) -> list[Obligation]:
     if clock is not None and clock.expired():
         return [
-            not_checked(clock, f"bounds.{i}.{k}", LABELS[k], f"agent {i}: {_CLAIM[k]}", agent=i)
-            for k in LABELS
+            not_checked(
+                clock, f"bounds.{i}.{k}", CONSTANT_LABELS[k], f"agent {i}: {_CLAIM[k]}", agent=i
+            )
+            for k in CONSTANT_LABELS
         ]
     ag = D.spec.agents[i]
+    assert ag.dynamics is not None  # an agent without dynamics takes its constants on trust
     t0 = time.perf_counter()
     cert = certify_bounds(ag.dynamics, i, ag.neighbors)
     values = {"M": D.bounds.M, "L1": D.bounds.L1, "L2": D.bounds.L2}
     certified = {"M": cert.M, "L1": cert.L1, "L2": cert.L2}
-    need_search = [k for k in LABELS if not _at_most(certified[k], values[k])]
+    need_search = [k for k in CONSTANT_LABELS if not _at_most(certified[k], values[k])]
     found: dict[str, dict[str, Any]] = {}
     if need_search:
         for c in search_violations(
             ag.dynamics,
             i,
             ag.neighbors,
-            **{k: values[k] for k in LABELS},
+            M=values["M"],
+            L1=values["L1"],
+            L2=values["L2"],
             seed=seed,
             budget_s=SEARCH_BUDGET_S,
         ):
             found.setdefault(c["bound"], c)
     dur = time.perf_counter() - t0
     out = []
-    for k in LABELS:
+    for k in CONSTANT_LABELS:
         out.append(_one(i, k, values[k], certified[k], cert.reasons.get(k, ""), found.get(k)))
         out[-1].seconds = dur / 3
     return out
@@ -137,10 +142,12 @@ def _at_most(c: Any, declared: Fraction) -> bool:
     return c is not None and c <= declared
 
 
-def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) -> Obligation:
+def _one(
+    i: str, key: str, value: Fraction, cert: Fraction | Surd | None, reason: str, cex: Any
+) -> Obligation:
     claim = f"agent {i}: {_CLAIM[key]} with {key} = {fraction_str(value)}"
-    oid, label = f"bounds.{i}.{key}", LABELS[key]
-    if _at_most(cert, value):
+    oid, label = f"bounds.{i}.{key}", CONSTANT_LABELS[key]
+    if cert is not None and _at_most(cert, value):
         return Obligation(
             id=oid,
             label=label,
@@ -162,7 +169,7 @@ def _one(i: str, key: str, value: Fraction, cert: Any, reason: str, cex: Any) ->
             margin=None,
             detail="adversarial search; the violation is confirmed by interval evaluation"
             + ("" if cert is None else f"; certified {key}_i = {margin_str(cert)}"),
-            counterexample=cex,
+            counterexample=cex if cert is None else {**cex, "certified": margin_str(cert)},
             agent=i,
         )
     why = reason or (

@@ -29,25 +29,40 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from fractions import Fraction
 from typing import Any
 
+from ..core.display import html_summary, one_line, to_dataframe
 from ..core.exact import Surd, dec_floor, frac_of_mpf, fraction_str
 from ..core.status import ExitCode, Status, exit_code_for
+from ..spec.hypotheses import HYPOTHESES
 from ..spec.model import Spec
 from ..theory.design import AgentDesign, Design, design
+from ..theory.profiles import OptimalZeta, ZeroZeta
 from ..theory.times import g_sign
 from .budget import Clock, not_checked
 from .by_class import lookup, reference_checks, reference_key, shared_workspace
 from .consistency import corollary_control, hm_obligation, optimal_control, theorem_control
-from .obligations import Obligation, enclosure_str, exact_obligation, margin_str, resolve
+from .obligations import (
+    Obligation,
+    enclosure_str,
+    exact_obligation,
+    margin_str,
+    resolve,
+    root_causes,
+)
 from .premises import bounds_obligations, class_bounds_obligations
 from .workspace import workspace_obligation, workspace_rows
 
-__all__ = ["Certificate", "verify", "CLASS_AGENTS"]
+__all__ = ["Certificate", "verify", "CLASS_AGENTS", "default_by_class"]
 
 #: above this many agents (and always for a ``[network]`` spec) verify checks once per class
 CLASS_AGENTS = 1000
+
+
+def default_by_class(spec: Spec) -> bool:
+    """Whether :func:`verify` checks once per class when not told: for a ``[network]`` spec
+    and above :data:`CLASS_AGENTS` agents (the one home of the default; the CLI uses it)."""
+    return spec.network is not None or len(spec.agents) > CLASS_AGENTS
 
 
 @dataclass
@@ -60,6 +75,41 @@ class Certificate:
     by_class: bool = False  # obligations checked once per class (symabs.certify.by_class)
     reference: Any = None  # symabs.certify.by_class.ReferenceClasses (by class)
     time_budget: float | None = None  # the total budget in seconds (None: unbounded)
+
+    def __repr__(self) -> str:
+        """One line: theorem, dt, d_max, the counts per status and the first root causes."""
+        D, counts = self.design, self._counts()
+        roots = [o.id for o in self.obligations if o.verdict is Status.REFUTED]
+        parts = [
+            f"theorem {D.theorem}",
+            f"dt={fraction_str(D.dt)}",
+            f"dmax={fraction_str(D.dmax)}",
+            f"{len(self.obligations)} obligations: "
+            + ", ".join(f"{n} {s.value}" for s, n in counts.items() if n),
+        ]
+        if roots:
+            parts.append("root causes " + " ".join(roots[:3]) + (" ..." if len(roots) > 3 else ""))
+        return one_line("Certificate", parts)
+
+    def _repr_html_(self) -> str:
+        counts = self._counts()
+        roots = [o.id for o in self.obligations if o.verdict is Status.REFUTED]
+        rows = [
+            ("verdict", "ok" if self.ok else self.exit_code.name.lower()),
+            ("theorem", self.design.theorem),
+            ("dt", fraction_str(self.design.dt)),
+            ("d_max", fraction_str(self.design.dmax)),
+            *((s.value, n) for s, n in counts.items()),
+            ("root causes", ", ".join(roots[:20]) + (" ..." if len(roots) > 20 else "") or "none"),
+        ]
+        return html_summary("Certificate (symabs verify)", rows)
+
+    def to_pandas(self) -> Any:
+        """The obligations as a :class:`pandas.DataFrame` (the keys of ``to_json()``)."""
+        return to_dataframe([o.to_json() for o in self.obligations], "Certificate")
+
+    def _counts(self) -> dict[Status, int]:
+        return {s: sum(o.status is s for o in self.obligations) for s in Status}
 
     @property
     def ok(self) -> bool:
@@ -94,7 +144,7 @@ class Certificate:
             "dmax": fraction_str(D.dmax),
             "dmax_sup": enclosure_str(tb.dmax_sup(D.dt)),
             "chosen": D.rule or None,
-            "zeta": D.spec.design.zeta,
+            "zeta": D.parameters.zeta,
             "constants": D.constants.to_json(),
             "grid": D.grid.to_json() if D.grid else None,
             "agents": self._agents_json(),
@@ -103,6 +153,9 @@ class Certificate:
             "reference_classes": self.reference.to_json() if self.reference is not None else None,
             "time_budget_s": self.time_budget,
             "obligations": [o.to_json() for o in self.obligations],
+            "root_causes": [
+                {"id": r, "weakens": list(w)} for r, w in root_causes(self.obligations).items()
+            ],
             "summary": {s.value: sum(o.status is s for o in self.obligations) for s in Status},
         }
 
@@ -156,7 +209,7 @@ def verify(
     D = derived if derived is not None and derived.spec is spec else design(spec, width)
     classes = D.classes()
     if by_class is None:
-        by_class = spec.network is not None or len(spec.agents) > CLASS_AGENTS
+        by_class = default_by_class(spec)
     sim = dict(seed=seed, samples=samples, steps=steps)
     if by_class:
         cert = _verify_by_class(D, classes, falsify, sim, clock)
@@ -247,48 +300,20 @@ def _verify_by_class(D: Design, classes: Any, falsify: bool, sim: dict, clock: C
 
 
 def _hypotheses(D: Design) -> list[Obligation]:
-    b, d = D.spec.bounds, D.spec.design
-    q = fraction_str
-    out = [
-        exact_obligation(
-            "hyp.vmax_lt_M",
-            "input:bound",
-            "v_max < M",
-            b.vmax < D.bounds.M,
-            D.bounds.M - b.vmax,
-            cex={"vmax": q(b.vmax), "M": q(D.bounds.M)},
-        ),
-        exact_obligation(
-            "hyp.lambdas",
-            "zeta:and:lambdas",
-            "0 <= lambda_low <= lambda_high < 1",
-            0 <= d.lambda_low <= d.lambda_high < 1,
-            1 - d.lambda_high,
-            cex={"lambda_low": q(d.lambda_low), "lambda_high": q(d.lambda_high)},
-        ),
-    ]
-    if d.cbar is not None:
-        out.append(
-            exact_obligation(
-                "hyp.cbar",
-                "time:tbar",
-                "0 < cbar < 1",
-                0 < d.cbar < 1,
-                min(d.cbar, 1 - d.cbar),
-                cex={"cbar": q(d.cbar)},
-            )
-        )
+    b, d = D.constants, D.parameters
+    # the design's numbers: M as used (declared or certified), dt and dmax as chosen
+    values = D.spec.hypothesis_values() | {"M": D.bounds.M, "dt": D.dt, "dmax": D.dmax}
+    out = []
+    for h in HYPOTHESES:  # the one list (symabs.spec.model), also checked on the spec
+        decided = h.decide(values)
+        if decided is None:  # e.g. no cbar under Theorem 5.5
+            continue
+        cex = {k: fraction_str(values[k]) for k in h.reads}
+        detail = ""
+        if h.id == "hyp.dt":
+            detail = D.rule if d.dt is None else "from the spec"
+        out.append(exact_obligation(h.id, h.label, h.statement, *decided, cex=cex, detail=detail))
     out += [
-        exact_obligation("hyp.m", "mneighbor:set:ordering", "m >= 1", d.m >= 1, Fraction(d.m)),
-        exact_obligation(
-            "hyp.dt",
-            "deltat:interval",
-            "dt > 0",
-            D.dt > 0,
-            D.dt,
-            detail=D.rule if d.dt is None else "from the spec",
-        ),
-        exact_obligation("hyp.dmax", "dmax:interval", "d_max > 0", D.dmax > 0, D.dmax),
         exact_obligation(
             "beta.property",
             "beta:property",
@@ -326,10 +351,11 @@ def _reference_points(D: Design) -> Obligation:
 
 def _timing(D: Design) -> list[Obligation]:
     """Theorem 5.1 only: 0 < t_bar < t*, dt < t_bar and (function:Hm:bound)."""
-    tb, d, b = D.bounds, D.spec.design, D.spec.bounds
+    tb, d, b = D.bounds, D.parameters, D.constants
     if tb.theorem != "5.1":
         return []
     ts, tbar = tb.tstar, tb.tbar
+    assert ts is not None and tbar is not None and d.cbar is not None  # Theorem 5.1
     ok = tbar.lo > 0 and tbar.hi < ts.lo
     out = [
         Obligation(
@@ -421,11 +447,11 @@ def _agent_obligations(
     """alpha, (corollary), control, tube, endpoint and planning obligations of agent i; the
     planning condition rests on all of them and on ``premises`` (constants, hypotheses)."""
     out = [_alpha_obligation(D, i, a)]
-    if D.spec.design.zeta.startswith("corollary"):
+    if D.parameters.zeta.startswith("corollary"):
         out.append(_corollary_applies(D, i, a))
-    if a.zeta.kind == "zero":
+    if isinstance(a.zeta, ZeroZeta):
         out += theorem_control(D, i)
-    elif a.zeta.kind == "optimal":
+    elif isinstance(a.zeta, OptimalZeta):
         out += optimal_control(D, i)
     else:
         out += corollary_control(D, i)
@@ -506,7 +532,7 @@ def _tube_obligation(D: Design, i: str, a: AgentDesign) -> Obligation:
     """(xi:consistency:bounds): by Step 1, |x_i(t) - chi_i(t)| < d (dt - t)/(2 dt) + v Z_i(t)
     for t < dt (x_i0 interior), and v Z_i(t) <= lambda_high v t iff sup zeta_i <= lambda_high;
     at t = dt the targets lie within r_i - eps < beta(dt) (or at chi_i(dt) when r_i = 0)."""
-    lam_h = D.spec.design.lambda_high
+    lam_h = D.parameters.lambda_high
     zsup = a.zeta.sup_exact()
     ok = zsup <= lam_h and lam_h > 0
     why = "strict at t = dt because successors are taken from B(chi_i(dt), r_i - eps), eps > 0"
@@ -542,7 +568,7 @@ def _endpoint_obligation(D: Design, i: str) -> Obligation:
             "Z_i(dt) = 0 and r_i = 0: B(chi_i(dt), 0) = {chi_i(dt)} is reached with w_i = 0 "
             "(k_3 = 0), so (vector:wi)'s division is not needed"
         )
-        if z.kind != "zero":
+        if not isinstance(z, ZeroZeta):
             det = "Z_i(dt) >= int_0^dt xi_i > 0 (interval enclosure); Step 1 identity as above"
     return Obligation(
         id=f"agent.{i}.endpoint",

@@ -91,8 +91,8 @@ class _Check:
 
     def __init__(self, D: Design, i: str, clock: Clock) -> None:
         self.D, self.i, self.clock = D, i, clock
-        self.grid = D.grid
-        self.ref = ReferenceSystem.build(D.spec, i, D.spec.design.m)
+        self.grid = D.required_grid()
+        self.ref = ReferenceSystem.build(D.spec, i, D.parameters.m)
         self.A, self.n = len(self.ref.order), self.grid.dimension
         self.N = np.array(self.grid.counts, dtype=np.int64)
         self.h = np.array([float(x) for x in self.grid.h])
@@ -264,6 +264,7 @@ class _Check:
         if not rows.relative:
             return rel[k].tolist() if rel is not None else []
         own = self.worst_cell(rows, k)
+        assert rel is not None  # relative rows come with their offset patterns
         return (own[None, :] + rel[k]).tolist()
 
 
@@ -340,8 +341,8 @@ def _rows(N: np.ndarray, A: int, ti: bool) -> int:
 def workspace_rows(D: Design, i: str) -> int:
     """The rows :func:`workspace_obligation` decides for agent i when they fit
     :data:`EXACT_ROWS` (verify runs the small checks first)."""
-    ref = ReferenceSystem.build(D.spec, i, D.spec.design.m)
-    N = np.array(D.grid.counts, dtype=np.int64)
+    ref = ReferenceSystem.build(D.spec, i, D.parameters.m)
+    N = np.array(D.required_grid().counts, dtype=np.int64)
     return _rows(N, len(ref.order), ref.translation_invariant)
 
 

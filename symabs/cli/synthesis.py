@@ -97,12 +97,28 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
         "status": js["status"],
         "exit_code": res.exit_code,
         "agents": {
-            a: {k: s[k] for k in ("mode", "status", "winning_from_initial", "reason")}
+            a: {
+                k: s[k]
+                for k in (
+                    "mode",
+                    "mode_why",
+                    "status",
+                    "winning_from_initial",
+                    "reason",
+                    "rests_on",
+                )
+            }
             for a, s in js["agents"].items()
         },
         "closed_loop": None
         if loop is None
-        else {"status": loop.status.value, "violations": loop.violations, "method": "simulation"},
+        else {
+            "status": loop.status.value,
+            "violations": loop.violations,
+            "outside_winning": loop.outside_winning,
+            "stopped": loop.stopped,
+            "method": "simulation",
+        },
         "seconds": round(time.perf_counter() - t0, 2),
         "out": str(out),
         "wrote": wrote,
@@ -165,13 +181,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print_json({k: v for k, v in js.items() if k != "steps"})
     else:
         for a, s in js["agents"].items():
+            rounds = f", {s['rounds']} rounds" if "rounds" in s else ""
             print(
                 f"agent {a}: {s['objective']}: {'met' if s['met'] else 'NOT met'} in the run "
-                f"({s['violations']} violations)"
+                f"({s['violations']} violations{rounds}, {s['outside_winning']} steps outside "
+                "the winning domain)"
             )
         print(
-            f"simulate: {js['status']} over {js['steps_taken']} steps (a simulation; "
-            f"{js['violations']} violations)"
+            f"simulate: {js['status']} over {js['steps_taken']} of {js['steps_asked']} steps "
+            f"(a simulation; {js['violations']} violations, {js['outside_winning']} steps "
+            "outside a winning domain)" + (f"; stopped: {js['stopped']}" if js["stopped"] else "")
         )
     return int(res.exit_code)
 
@@ -179,10 +198,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``synthesize`` and ``simulate`` to the CLI."""
     q = sub.add_parser("synthesize", help="per-agent controllers for the [tasks] objectives")
-    q.add_argument("spec")
-    q.add_argument("--out", default="out")
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md) with a [tasks] table")
+    q.add_argument("--out", default="out", help="the output directory (default: out)")
     q.add_argument("--agent", action="append", metavar="ID", help="only these agents (repeatable)")
-    q.add_argument("--mode", choices=("auto", "robust", "cooperative"), default="auto")
+    q.add_argument(
+        "--mode",
+        choices=("auto", "robust", "cooperative"),
+        default="auto",
+        help='how each controller is synthesised (docs/synthesis.md "Modes"; default auto)',
+    )
     q.add_argument(
         "--exogenous",
         choices=("prescribed", "adversarial"),
@@ -192,7 +216,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument(
         "--horizon", type=int, help="steps of cooperative plans (default: the scenario's)"
     )
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     q.add_argument(
         "--figures",
         choices=("none", "png", "all"),
@@ -201,16 +225,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument("--no-plot", action="store_true", help="the same as --figures none")
     q.add_argument("--no-simulate", action="store_true", help="no closed_loop.json")
-    q.add_argument("--no-falsify", action="store_true")
+    q.add_argument(
+        "--no-falsify", action="store_true", help="verify the design without the falsifier"
+    )
     q.set_defaults(func=cmd_synthesize)
 
     q = sub.add_parser("simulate", help="replay synthesised controllers in closed loop")
-    q.add_argument("spec")
-    q.add_argument("--controller", required=True, metavar="DIR")
-    q.add_argument("--neighbours", choices=("random", "adversarial", "planned"), default="planned")
-    q.add_argument("--steps", type=int)
-    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("spec", help="the spec file (TOML, docs/spec.md) with a [tasks] table")
+    q.add_argument(
+        "--controller", required=True, metavar="DIR", help="the directory synthesize wrote"
+    )
+    q.add_argument(
+        "--neighbours",
+        choices=("random", "adversarial", "planned"),
+        default="planned",
+        help="how the agents without a controller move (default: planned)",
+    )
+    q.add_argument(
+        "--steps", type=int, help="steps to simulate, 1..10000 (default: the controller's horizon)"
+    )
+    q.add_argument("--seed", type=int, default=0, help="seed of the random neighbours (>= 0)")
     q.add_argument("--out", metavar="DIR", help="write simulation.json there")
-    q.add_argument("--json", action="store_true")
-    q.add_argument("--no-falsify", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    q.add_argument(
+        "--no-falsify", action="store_true", help="verify the design without the falsifier"
+    )
     q.set_defaults(func=cmd_simulate)

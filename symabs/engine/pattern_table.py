@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import ResourceRefusal
 from ..model.cells import (
     BallCells,
@@ -71,7 +72,7 @@ class PatternTable:
     eps: np.ndarray  # (P,)
     spans: tuple[int, ...]
     shift: np.ndarray
-    _cells: BallCells | None = None
+    _cells: CompactCells | BallCells | None = None
     integrated: int = 0  # patterns integrated (one per orbit of the symmetries)
     #: (representative keys, orbit sizes) when the table was built one orbit at a time
     orbits: tuple[np.ndarray, np.ndarray] | None = None
@@ -81,6 +82,11 @@ class PatternTable:
     #: seconds of the build's phases: "representatives", "integration", "unfolding" (empty
     #: for a table that was not built here)
     seconds: dict = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        spans = "x".join(map(str, self.spans))
+        parts = [f"{len(self.eps):,} patterns (spans {spans})", f"{self.integrated:,} integrated"]
+        return one_line("PatternTable", [*parts, f"{self.nbytes / 2**20:.3g} MiB"])
 
     @staticmethod
     def build(
@@ -398,6 +404,7 @@ def _unfold(
         )
         ranges_in_threads(unfold_orbits, 0, len(own), args, 1 << 16)
         return sizes
+    assert rep is not None and which is not None  # the numpy path's orbits
     P = len(rep)
     for s in range(0, P, ORBIT_CHUNK):
         other = s + np.flatnonzero(which[s : s + ORBIT_CHUNK] > 0)

@@ -46,10 +46,11 @@ import time
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import ResourceRefusal, SpecError, SymabsError
 from ..core.scheduling import Runner
 from ..model.agent_classes import local_spec
@@ -125,7 +126,7 @@ def _load(text: str, arrays: Any) -> tuple[Spec, Design]:
 def local_abstraction(spec: Spec, D: Design, agent: str) -> AgentAbstraction:
     """TS_i of ``agent`` built on its sub-network (radius m + 1,
     :func:`symabs.model.agent_classes.local_spec`) with the whole network's design."""
-    sub = local_spec(spec, agent, spec.design.m + 1)
+    sub = local_spec(spec, agent, D.parameters.m + 1)
     return AgentAbstraction(dataclasses.replace(D, spec=sub), agent)
 
 
@@ -187,6 +188,11 @@ class StoreBuild:
     scheduler: str
     refused: dict[str, str] = dataclasses.field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        agents = sum(len(t["agents"]) for t in self.tables)
+        parts = [self.path, f"{len(self.tables)} tables", f"{agents:,} agents"]
+        return one_line("StoreBuild", [*parts, f"{len(self.refused):,} refused"])
+
     def to_json(self) -> dict[str, Any]:
         return {
             "store": self.path,
@@ -208,7 +214,8 @@ def _plan(
     whose table is refused (over the engine's limits, the time limit times ``budget``) when
     ``skip_refused``."""
     abs_ = {i: local_abstraction(spec, D, i) for i in agents}
-    out, refused = [], {}
+    out: list[dict[str, Any]] = []
+    refused: dict[str, str] = {}
     for group in shared_groups(abs_):
         ab = abs_[group[0]]
         n = ab.grid.dimension
@@ -254,8 +261,9 @@ def _refuse_early(
 def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any:
     zarr = _zarr()
     root = zarr.open_group(path, mode="w")
-    if spec.network is not None:
-        for name, a in zip(("indptr", "indices"), _arrays(spec), strict=True):
+    arrays = _arrays(spec)
+    if arrays is not None:
+        for name, a in zip(("indptr", "indices"), arrays, strict=True):
             root.create_array(f"network/{name}", data=np.asarray(a, dtype=np.int64))
     root.create_group("tables")
     for t in plan:  # a pattern table's task creates its own arrays (in parallel)
@@ -338,7 +346,7 @@ def build_store(
     if D.grid is None:
         raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
     every = agents is None
-    agents = list(spec.agents) if every else list(agents)
+    agents = list(spec.agents) if agents is None else list(agents)
     final = Path(path).resolve()  # workers resolve it too: absolute
     plan, refused = _plan(spec, D, agents, skip_refused=every, budget=budget)
     with build_lock(final):
@@ -391,8 +399,8 @@ def _design_json(D: Design) -> dict[str, Any]:
                 "theorem": D.theorem,
                 "dt": str(D.dt),
                 "dmax": str(D.dmax),
-                "m": D.spec.design.m,
-                "grid": D.grid.to_json(),
+                "m": D.parameters.m,
+                "grid": D.required_grid().to_json(),
             }
         )
     )
@@ -491,6 +499,9 @@ class _Rows:
 class Store:
     """A store opened for reading (:func:`open_store`)."""
 
+    def __repr__(self) -> str:
+        return one_line("Store", [self.path, f"{len(self.tables):,} agents", repr(self.spec)])
+
     def __init__(self, path: str) -> None:
         zarr = _zarr()
         self.path = path
@@ -553,7 +564,11 @@ class Store:
         spot_check(ab, t, rows[vname], rows["eps"], self.path)  # before the rows replace it
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
-            table = PatternTable(ab.integrator, ab.rule, rows["delta"], rows["eps"], spans, shift)
+            oi = ab.integrator
+            assert oi is not None  # a pattern table: translation-invariant dynamics
+            # rows read on demand: indexed like the in-memory arrays the table holds
+            delta, eps_ = cast(np.ndarray, rows["delta"]), cast(np.ndarray, rows["eps"])
+            table = PatternTable(oi, ab.rule, delta, eps_, spans, shift)
             ab.use_table(table)
         else:
             center, eps = rows["center"], rows["eps"]

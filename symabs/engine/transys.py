@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import agent_list, count_str, facts_html, facts_repr
 from ..core.errors import ResourceRefusal, SpecError, UnknownAgent
 from ..core.exact import fraction_str
 from ..model.cells import BallCells, Grid
@@ -95,6 +96,22 @@ class PostResult:
     eps: float  # bounds |center - chi_i(dt)| (composed)
     dropped: int
     rule_eps: float | None = None  # the margin the rule used (the pattern's, x_G exact)
+
+    def _facts(self) -> list[tuple[str, str]]:
+        cfg = " ".join(str(tuple(c)) for c in self.cells)
+        return [
+            ("agent", f"agent {self.agent}"),
+            ("configuration", f"configuration {cfg}"),
+            ("successors", f"{len(self.successors):,} successors"),
+            ("r_i", f"r={fraction_str(self.r_lower)}"),
+            ("outside the workspace", f"{self.dropped:,} dropped"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("PostResult", self._facts())
+
+    def _repr_html_(self) -> str:
+        return facts_html("Post_i (Definition 3.15)", self._facts())
 
     @property
     def well_posed(self) -> bool:
@@ -140,6 +157,21 @@ class AgentAbstraction:
         the agent's.
     """
 
+    def _facts(self) -> list[tuple[str, str]]:
+        return [
+            ("agent", f"agent {self.agent}"),
+            ("m-neighbour set", f"order {agent_list(self.order)}"),
+            ("grid", "grid " + "x".join(map(str, self.grid.counts))),
+            ("configurations", f"{count_str(self.n_configurations())} configurations"),
+            ("engine", "offset patterns" if self.use_patterns else "general engine"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("AgentAbstraction", self._facts())
+
+    def _repr_html_(self) -> str:
+        return facts_html("TS_i (Definition 3.15)", self._facts())
+
     def __init__(
         self,
         design: Design,
@@ -158,7 +190,7 @@ class AgentAbstraction:
         self.agent = agent
         self.grid: Grid = design.grid
         spec = design.spec
-        self.ref = ReferenceSystem.build(spec, agent, spec.design.m)
+        self.ref = ReferenceSystem.build(spec, agent, design.parameters.m)
         self.order = self.ref.order
         self.r_lower = design.agents[agent].zeta.radius_lower()
         self.rule = PostRule(self.grid, self.r_lower)
@@ -305,8 +337,8 @@ class AgentAbstraction:
         self.check_configuration(cells)
         cfg = np.array([cells], dtype=np.int64)
         ctr, eps = self.endpoints(cfg)
-        succ, dropped = self.posts(cfg)
-        succ, dropped = succ[0], int(dropped[0])
+        succs, drops = self.posts(cfg)
+        succ, dropped = succs[0], int(drops[0])
         rule_eps = eps
         if self.use_patterns:  # the rule's margin is the pattern's (x_G is exact there)
             ctr, eps, rule_eps = self._shown_pair(cfg, succ, dropped)
@@ -316,7 +348,7 @@ class AgentAbstraction:
             tuple(tuple(int(k) for k in c) for c in cells),
             succ,
             ctr[0].tolist(),
-            float(self.radius_for([rule_eps[0]])[0]),
+            float(self.radius_for(np.array([rule_eps[0]]))[0]),
             self.r_lower,
             float(eps[0]),
             dropped,
@@ -486,6 +518,21 @@ class TransitionTable:
     dropped: int
     blocking: int = 0
 
+    def _facts(self) -> list[tuple[str, str]]:
+        return [
+            ("agent", f"agent {self.abstraction.agent}"),
+            ("configurations", f"{count_str(self.n_configurations)} configurations"),
+            ("transitions", f"{count_str(self.transitions)} transitions"),
+            ("blocking configurations", f"{count_str(self.blocking)} blocking"),
+            ("successors from", "patterns" if self.patterns is not None else "stored centres"),
+        ]
+
+    def __repr__(self) -> str:
+        return facts_repr("TransitionTable", self._facts())
+
+    def _repr_html_(self) -> str:
+        return facts_html("TS_i transition table", self._facts())
+
     @property
     def n_configurations(self) -> int:
         return self.abstraction.n_configurations()
@@ -495,6 +542,7 @@ class TransitionTable:
         if self.patterns is not None:
             nbytes = self.patterns.nbytes
         else:
+            assert self.centers is not None and self.eps is not None  # stored pairs
             nbytes = self.centers.nbytes + self.eps.nbytes
         return nbytes / max(1, self.n_configurations)
 
@@ -506,6 +554,7 @@ class TransitionTable:
         ab = self.abstraction
         if self.patterns is not None:
             return self.patterns.successors(ab.configurations(np.array([index])))[0][0]
+        assert self.centers is not None and self.eps is not None  # stored pairs
         return ab.successors_at(self.centers[index], float(self.eps[index]))[0]
 
     def to_networkx(self, limit: int = 10_000):
@@ -539,7 +588,9 @@ class TransitionTable:
         pt = self.patterns
         eps_max = pt.eps_max if pt is not None else None
         if eps_max is None:
-            eps_max = float(np.max(self.eps if pt is None else pt.eps, initial=0.0))
+            eps = self.eps if pt is None else pt.eps
+            assert eps is not None
+            eps_max = float(np.max(eps, initial=0.0))
         return {
             "agent": ab.agent,
             "order": list(ab.order),

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..spec.model import Spec
 from .neighbors import all_layers
 
@@ -91,6 +92,11 @@ class AgentClasses:
     labels: np.ndarray
     keys: list[dict[str, Any]]
     first: np.ndarray  # index of each class's first member
+
+    def __repr__(self) -> str:
+        return one_line(
+            "AgentClasses", [f"{len(self.ids):,} agents", f"{self.n_classes:,} classes"]
+        )
 
     @property
     def n_classes(self) -> int:
@@ -171,15 +177,16 @@ def agent_classes(spec: Spec, zero_dev: np.ndarray | None = None) -> AgentClasse
     ids = list(spec.agents)
     seen: dict[tuple, int] = {}
     labels = np.empty(len(ids), dtype=np.int64)
-    keys, first = [], []
+    found: list[dict[str, Any]] = []
+    firsts: list[int] = []
     for k, a in enumerate(ids):
         key = (bool(zero_dev[k]), len(spec.agents[a].neighbors), _canonical_text(spec, a))
         if key not in seen:
-            seen[key] = len(keys)
-            keys.append({"zero_deviation": key[0], "neighbours": key[1], "dynamics": key[2]})
-            first.append(k)
+            seen[key] = len(found)
+            found.append({"zero_deviation": key[0], "neighbours": key[1], "dynamics": key[2]})
+            firsts.append(k)
         labels[k] = seen[key]
-    return AgentClasses(ids, labels, keys, np.array(first, dtype=np.int64))
+    return AgentClasses(ids, labels, found, np.array(firsts, dtype=np.int64))
 
 
 def local_spec(spec: Spec, agent: str, radius: int) -> Spec:

@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
+from ..spec.expressions import Expression
 from ..spec.model import Spec
 
 __all__ = ["Dynamics"]
@@ -30,15 +32,21 @@ class Dynamics:
     [-5.0, 0.0]
     """
 
+    def __repr__(self) -> str:
+        return one_line("Dynamics", [f"{len(self.exprs):,} agents", f"n={self.dimension}"])
+
     def __init__(self, spec: Spec) -> None:
         spec.require("dynamics")
         self.spec = spec
-        self.exprs = {i: a.dynamics for i, a in spec.agents.items()}
+        self.exprs: dict[str, Expression] = {}
+        for i, a in spec.agents.items():
+            assert a.dynamics is not None  # spec.require("dynamics")
+            self.exprs[i] = a.dynamics
         self.neighbors = {i: a.neighbors for i, a in spec.agents.items()}
         self.dimension = spec.system.dimension if spec.system else 1
 
     def f(self, i: str, positions: dict[str, np.ndarray]) -> np.ndarray:
-        return self.exprs[i].evaluate(positions)  # type: ignore[union-attr]
+        return self.exprs[i].evaluate(positions)
 
     def translation_invariant(self, agents: Any) -> bool:
         """True when every f_l (l in agents) depends on positions only through differences."""

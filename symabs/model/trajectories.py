@@ -20,6 +20,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import HypothesisViolation
 from ..rigorous.integrate import (
     lipschitz_bound,
@@ -53,6 +54,10 @@ class ReferenceSystem:
     moving: np.ndarray
     nbr_index: dict[int, list[int]]
     nmax: int
+
+    def __repr__(self) -> str:
+        order = ", ".join(self.nb.order[:8]) + (" ..." if len(self.nb.order) > 8 else "")
+        return one_line("ReferenceSystem", [f"agent {self.agent}", f"m={self.m}", f"order {order}"])
 
     @staticmethod
     def build(spec: Spec, agent: str, m: int, dyn: Dynamics | None = None) -> ReferenceSystem:
@@ -92,7 +97,7 @@ class ReferenceSystem:
         order = self.order
         for k, idx in self.nbr_index.items():
             a = order[k]
-            if self.dyn.exprs[a].is_zero:  # type: ignore[union-attr]
+            if self.dyn.exprs[a].is_zero:
                 continue
             pos = {a: X[:, k, :]}
             for j, x in zip(self.dyn.neighbors[a], idx, strict=True):
@@ -118,7 +123,7 @@ class ReferenceSystem:
         x0_err: float | np.ndarray = 0.0,
         nodes: bool = True,
         tol: float | None = None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """``(X(dt), eps, traj)`` from X0 (C, A, n) with a proven bound eps (C,) on
         max_a |X_num - X_exact| at dt (:func:`symabs.rigorous.integrate.reference_margin`, steps
         refined where needed).  With ``nodes`` the plain ``steps``-step RK4 is bounded instead
@@ -127,8 +132,10 @@ class ReferenceSystem:
         the Lipschitz premise (default: from the spec's constants); ``x0_err`` bounds
         |X0 - exact X0|."""
         if not nodes:
-            kw = {} if tol is None else {"tol": tol}
-            X, eps = reference_margin(self, X0, dt, steps, L_F, x0_err=x0_err, **kw)
+            if tol is None:
+                X, eps = reference_margin(self, X0, dt, steps, L_F, x0_err=x0_err)
+            else:
+                X, eps = reference_margin(self, X0, dt, steps, L_F, x0_err=x0_err, tol=tol)
             return X, np.asarray(eps, dtype=float), None
         L = lipschitz_bound(self) if L_F is None else L_F
         eps = validated_error(reference_field(self), X0, dt, steps, L, x0_err=x0_err)

@@ -56,7 +56,9 @@ from typing import Any
 import numpy as np
 
 from ..core.exact import Surd, dec_ceil, dec_floor, frac_of_mpf, ivdps, to_fraction
-from ..spec.expressions import CONSTANT_ENCLOSURES, Expression, Node
+from ..spec.expressions import CONSTANT_ENCLOSURES, Expression
+from ..spec.model import CONSTANT_LABELS
+from ..spec.tree import Node, Op
 from .rational_intervals import Undefined, _enclose, _ends, evaluate_interval
 from .upper_bounds import (
     _K,
@@ -83,10 +85,8 @@ __all__ = [
     "evaluate_interval",
     "search_violations",
     "Undefined",
-    "LABELS",
 ]
 
-LABELS = {"M": "dynamics:bound", "L1": "dynamics:bound1", "L2": "dynamics:bound2"}
 _GUARD = "the bound exceeds 2**4096 (size guard of the exact calculus)"
 _PI_HI = CONSTANT_ENCLOSURES["pi"][1]
 
@@ -204,16 +204,16 @@ class _Calc:
         x, y = node.args
         a, b = self.walk(x), self.walk(y)
         self.use(
-            node.op if node.op == "dot" else "constant-scaling" if x.const or y.const else "product"
+            "dot" if node.op == Op.DOT else "constant-scaling" if x.const or y.const else "product"
         )
         why = (
             f"{node.src}: a product with an unbounded factor is not known to be globally Lipschitz"
         )
         Lk = lambda La, Lb: _add(_mul(a.B, Lb), _mul(b.B, La))  # noqa: E731
-        out = self.combine(1 if node.op == "dot" else max(a.dim, b.dim), [a, b], _mul, Lk, why)
+        out = self.combine(1 if node.op == Op.DOT else max(a.dim, b.dim), [a, b], _mul, Lk, why)
         c, o = (a, b) if x.const else (b, a)
         if (
-            node.op == "dot"
+            node.op == Op.DOT
             or c.enc is None
             or len(c.enc) > 1
             or c.enc[0][0] != c.enc[0][1]
@@ -236,10 +236,10 @@ class _Calc:
         self.use("division-by-constant")
         inv = 1 / min(abs(lo), abs(hi))
         out = self.combine(a.dim, [a], lambda B: _mul(inv, B), lambda L: _mul(inv, L))
-        exact = a.lin is not None and lo == hi
+        lin = a.lin if lo == hi else None
         return self.affine(
-            node, out, {k: _scale(A, 1 / lo) for k, A in a.lin.items()} if exact else None
-        )  # type: ignore[union-attr]
+            node, out, None if lin is None else {k: _scale(A, 1 / lo) for k, A in lin.items()}
+        )
 
     def r_pow(self, node: Node) -> _Info:
         x, y = node.args
@@ -293,9 +293,9 @@ class _Calc:
 
     def r_norm(self, node: Node) -> _Info:
         a = self.walk(node.args[0])
-        self.use("norm" if node.op == "norm" else "component")
+        self.use("norm" if node.op == Op.NORM else "component")
         out = self.combine(1, [a], lambda B: B, lambda L: L)
-        if node.op == "norm" or a.lin is None:
+        if node.op == Op.NORM or a.lin is None:
             return out
         return self.affine(node, out, {k: (A[node.args[1]],) for k, A in a.lin.items()})
 
@@ -308,10 +308,9 @@ class _Calc:
         if any(p.lin is None for p in parts):
             return out
         zero = (tuple([_Z] * self.n),)
-        keys = dict.fromkeys(k for p in parts for k in p.lin)  # type: ignore[union-attr]
-        return self.affine(
-            node, out, {k: tuple(p.lin.get(k, zero)[0] for p in parts) for k in keys}
-        )  # type: ignore[union-attr]
+        lins = [p.lin for p in parts if p.lin is not None]
+        keys = dict.fromkeys(k for lin in lins for k in lin)
+        return self.affine(node, out, {k: tuple(lin.get(k, zero)[0] for lin in lins) for k in keys})
 
     def r_min(self, node: Node) -> _Info:
         a, b = (self.walk(x) for x in node.args)
@@ -354,7 +353,7 @@ class CertifiedBounds:
         for name, v in (("M", self.M), ("L1", self.L1), ("L2", self.L2)):
             out[name] = None if v is None else str(v)
             out[f"{name}_decimal_upper"] = None if v is None else dec_ceil(_up(v), 17)
-            out[f"{name}_label"] = LABELS[name]
+            out[f"{name}_label"] = CONSTANT_LABELS[name]
         return out
 
 
@@ -405,7 +404,9 @@ def certify_bounds(expr: Expression, agent: str, neighbors: Sequence[str]) -> Ce
         raise ValueError(f"{expr.text!r} reads x{extra}, neither agent {agent} nor a neighbour")
     if info.partial:
         why = f"f may be undefined (NaN) for some arguments: {info.partial}"
-        return CertifiedBounds(None, None, None, dict.fromkeys(LABELS, why), list(calc.rules))
+        return CertifiedBounds(
+            None, None, None, dict.fromkeys(CONSTANT_LABELS, why), list(calc.rules)
+        )
     B = info.B
     if info.dim < expr.dimension:
         calc.use("broadcast")
@@ -477,7 +478,8 @@ class _Problem:
         """Candidate witnesses, best first (a point where f is NaN first of all)."""
         t_mid = time.perf_counter() + 0.5 * (t_end - time.perf_counter())
         val = lambda X: np.nan_to_num(self.value(kind, X), nan=-np.inf)  # noqa: E731
-        pool, vals, bad = self.sample(kind, rng, 0, scale), np.empty(0), []
+        pool, vals = self.sample(kind, rng, 0, scale), np.empty(0)
+        bad: list[np.ndarray] = []
         while not vals.size or (time.perf_counter() < t_mid and not vals[0] > target * (1 + 1e-6)):
             X = self.sample(kind, rng, 256, scale)
             v = self.value(kind, X)
@@ -501,10 +503,14 @@ class _Problem:
         pts, qts = [_rat(z) for z in X[: self.nz]], [_rat(y) for y in Y]
         n, blocks = self.n, self.blocks
 
-        def named(P: list, i: int) -> dict[str, list]:
+        def named(P: list, i: int) -> dict[str, list[Any]]:
             return {k: [p[i] for p in P[j * n : (j + 1) * n]] for j, k in enumerate(blocks)}
 
-        cx: dict[str, Any] = {"bound": kind, "label": LABELS[kind], "declared": str(declared)}
+        cx: dict[str, Any] = {
+            "bound": kind,
+            "label": CONSTANT_LABELS[kind],
+            "declared": str(declared),
+        }
         cx["points"] = {"x": named(pts, 1)} | ({"y": named(qts, 1)} if kind != "M" else {})
         try:
             f0 = evaluate_interval(self.expr, named(pts, 0))

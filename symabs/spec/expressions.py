@@ -44,8 +44,6 @@ from __future__ import annotations
 
 import ast
 import math
-import operator
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from decimal import Decimal, InvalidOperation
 from fractions import Fraction
@@ -53,12 +51,13 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import ExpressionError
+from .evaluation import UNARY_FUNCTIONS, _compile, evaluate_node
+from .tree import Node, Op
 
 __all__ = [
-    "evaluate_node",
     "Expression",
-    "Node",
     "parse_expression",
     "FUNCTIONS",
     "CONSTANTS",
@@ -68,18 +67,7 @@ __all__ = [
     "MAX_EXPONENT",
 ]
 
-_UNARY_FUNCS = {
-    "sin": np.sin,
-    "cos": np.cos,
-    "tan": np.tan,
-    "exp": np.exp,
-    "log": np.log,
-    "sqrt": np.sqrt,
-    "tanh": np.tanh,
-    "atan": np.arctan,
-    "abs": np.abs,
-}
-FUNCTIONS = frozenset(_UNARY_FUNCS) | {"sat", "norm", "dot", "min", "max"}
+FUNCTIONS = frozenset(UNARY_FUNCTIONS) | {"sat", "norm", "dot", "min", "max"}
 CONSTANTS = {"pi": Fraction(math.pi), "e": Fraction(math.e)}
 #: Rational enclosures lo < c < hi of the named constants (35 digits).
 CONSTANT_ENCLOSURES = {
@@ -99,23 +87,6 @@ _MIN_CONSTANT = 1 / MAX_CONSTANT
 _MAX_BITS = 4096  # size guard of exact constant folding
 _MAX_LEN = 4000
 _MAX_DEPTH = 60
-
-
-@dataclass(frozen=True)
-class Node:
-    """A node of the expression tree.
-
-    ``exact`` is an exact rational enclosure ``(lo, hi)`` of the value of a
-    constant scalar node (``lo == hi`` for rationals), or None when unknown;
-    ``src`` is the source text of the node.  Neither takes part in equality.
-    """
-
-    op: str
-    args: tuple[Any, ...]
-    shape: str  # "s" scalar, "v" vector
-    const: bool = False
-    exact: tuple[Fraction, Fraction] | None = field(default=None, compare=False)
-    src: str = field(default="", compare=False)
 
 
 @dataclass
@@ -142,6 +113,9 @@ class Expression:
     dimension: int
     agents: frozenset[str] = field(default_factory=frozenset)
     translation_invariant: bool = False
+
+    def __repr__(self) -> str:
+        return one_line("Expression", [repr(self.text), f"n={self.dimension}"])
 
     def evaluate(self, positions: dict[str, np.ndarray]) -> np.ndarray:
         """Evaluate on arrays ``positions[id]`` of shape ``(..., dimension)``.
@@ -189,7 +163,7 @@ class Expression:
 
     @property
     def is_zero(self) -> bool:
-        return self.root.op == "num" and self.root.args[0] == 0
+        return self.root.op == Op.NUM and self.root.args[0] == 0
 
 
 def _err(text: str, msg: str) -> ExpressionError:
@@ -276,7 +250,14 @@ def parse_expression(
 
 
 class _Ctx:
-    def __init__(self, text, dimension, parameters, allowed, all_agents):
+    def __init__(
+        self,
+        text: str,
+        dimension: int,
+        parameters: dict[str, Fraction],
+        allowed: frozenset[str],
+        all_agents: set[str] | frozenset[str] | None,
+    ) -> None:
         self.text = text
         self.src_text = text.strip()
         plain = self.src_text.isascii() and not any(c in self.src_text for c in "\r\f\v")
@@ -320,7 +301,7 @@ class _Ctx:
         return q
 
     def number(self, q: Fraction, src: str) -> Node:
-        return Node("num", (float(q),), "s", True, exact=(q, q), src=src)
+        return Node(Op.NUM, (float(q),), "s", True, exact=(q, q), src=src)
 
     def literal(self, node: ast.Constant) -> Node:
         v = node.value
@@ -357,12 +338,12 @@ class _Ctx:
             return self.number(self.check_const(Fraction(p), f"{ident} = {p}"), ident)
         if ident in CONSTANTS:
             lo, hi = CONSTANT_ENCLOSURES[ident]
-            return Node("num", (float(CONSTANTS[ident]),), "s", True, exact=(lo, hi), src=ident)
+            return Node(Op.NUM, (float(CONSTANTS[ident]),), "s", True, exact=(lo, hi), src=ident)
         if ident.startswith("x") and len(ident) > 1:
             aid = ident[1:]
             if aid in self.allowed:
                 self.used.add(aid)
-                return Node("pos", (aid,), "v", src=ident)
+                return Node(Op.POS, (aid,), "v", src=ident)
             if self.all is not None and aid in self.all:
                 raise self.err(
                     f"reads x{aid}, but agent {aid} is not a neighbour; f_i may depend only "
@@ -372,7 +353,7 @@ class _Ctx:
             raise self.err(f"function {ident!r} used as a value")
         raise self.err(f"unknown name {ident!r}")
 
-    def mk(self, op: str, args: tuple[Any, ...], shape: str, const: bool, src: str) -> Node:
+    def mk(self, op: Op, args: tuple[Any, ...], shape: str, const: bool, src: str) -> Node:
         """Build a node; a constant one gets its exact enclosure and must be finite."""
         exact = _fold(op, args) if const and shape == "s" else None
         node = Node(op, args, shape, const, exact=exact, src=src)
@@ -396,12 +377,12 @@ class _Ctx:
                 a = self.walk(node.operand, d)
                 if isinstance(node.op, ast.UAdd):
                     return a
-                if a.op == "num":
+                if a.op == Op.NUM:
                     lo, hi = a.exact  # type: ignore[misc]
                     return Node(
-                        "num", (-a.args[0],), "s", True, exact=(-hi, -lo), src=self.seg(node)
+                        Op.NUM, (-a.args[0],), "s", True, exact=(-hi, -lo), src=self.seg(node)
                     )
-                return self.mk("neg", (a,), a.shape, a.const, self.seg(node))
+                return self.mk(Op.NEG, (a,), a.shape, a.const, self.seg(node))
             raise self.err("only unary + and - are allowed")
         if isinstance(node, ast.BinOp):
             return self.binop(node, d)
@@ -426,7 +407,7 @@ class _Ctx:
                 raise self.err(f"vector literal has {len(elts)} entries, dimension is {self.n}")
             if any(e.shape != "s" for e in elts):
                 raise self.err("vector literal entries must be scalars")
-            return self.mk("vec", tuple(elts), "v", all(e.const for e in elts), self.seg(node))
+            return self.mk(Op.VEC, tuple(elts), "v", all(e.const for e in elts), self.seg(node))
         if isinstance(node, ast.Attribute):
             raise self.err("attribute access is not allowed")
         raise self.err(f"construct {type(node).__name__} is not allowed")
@@ -442,7 +423,7 @@ class _Ctx:
             raise self.err("indexing a scalar")
         if not 0 <= idx.value < self.n:
             raise self.err(f"component {idx.value} out of range for dimension {self.n}")
-        return self.mk("comp", (base, idx.value), "s", base.const, self.seg(node))
+        return self.mk(Op.COMP, (base, idx.value), "s", base.const, self.seg(node))
 
     def binop(self, node: ast.BinOp, d: int) -> Node:
         a, b = self.walk(node.left, d), self.walk(node.right, d)
@@ -456,13 +437,13 @@ class _Ctx:
                 raise self.err("adding a scalar to a vector (dimension mismatch)")
             shape = "v" if "v" in (a.shape, b.shape) else "s"
             return self.mk(
-                "add" if isinstance(node.op, ast.Add) else "sub", (a, b), shape, const, src
+                Op.ADD if isinstance(node.op, ast.Add) else Op.SUB, (a, b), shape, const, src
             )
         if isinstance(node.op, ast.Mult):
             if a.shape == "v" and b.shape == "v":
                 raise self.err("vector * vector is not defined; use dot(u, v)")
             shape = "v" if "v" in (a.shape, b.shape) else "s"
-            return self.mk("mul", (a, b), shape, const, src)
+            return self.mk(Op.MUL, (a, b), shape, const, src)
         if isinstance(node.op, ast.Div):
             if b.shape == "v":
                 raise self.err("division by a vector")
@@ -471,7 +452,7 @@ class _Ctx:
                     zero = bool(np.any(evaluate_node(b, {}) == 0))
                 if b.exact == (0, 0) or zero:
                     raise self.err(f"division by the constant 0 (the divisor {b.src} equals 0)")
-            return self.mk("div", (a, b), a.shape, const, src)
+            return self.mk(Op.DIV, (a, b), a.shape, const, src)
         if isinstance(node.op, ast.Pow):
             if not (b.const and b.shape == "s"):
                 raise self.err("exponent must be a constant scalar")
@@ -480,7 +461,7 @@ class _Ctx:
                 raise self.err(
                     f"exponent {b.src} is outside the allowed range |p| <= {MAX_EXPONENT}"
                 )
-            return self.mk("pow", (a, b), a.shape, const, src)
+            return self.mk(Op.POW, (a, b), a.shape, const, src)
         raise self.err(f"operator {type(node.op).__name__} is not allowed")
 
     def call(self, fname: str, args: list[Node], const: bool, src: str) -> Node:
@@ -488,26 +469,26 @@ class _Ctx:
             if len(args) != k:
                 raise self.err(f"{fname} takes {k} argument(s), got {len(args)}")
 
-        if fname in _UNARY_FUNCS:
+        if fname in UNARY_FUNCTIONS:
             need(1)
-            return self.mk("f1", (fname, args[0]), args[0].shape, const, src)
+            return self.mk(Op.F1, (fname, args[0]), args[0].shape, const, src)
         if fname == "sat":
             need(2)
             if args[1].shape != "s":
                 raise self.err("sat(v, r) needs a scalar radius r")
-            return self.mk("sat", (args[0], args[1]), args[0].shape, const, src)
+            return self.mk(Op.SAT, (args[0], args[1]), args[0].shape, const, src)
         if fname == "norm":
             need(1)
-            return self.mk("norm", (args[0],), "s", const, src)
+            return self.mk(Op.NORM, (args[0],), "s", const, src)
         if fname == "dot":
             need(2)
             if args[0].shape != args[1].shape:
                 raise self.err("dot of a scalar and a vector")
-            return self.mk("dot", (args[0], args[1]), "s", const, src)
+            return self.mk(Op.DOT, (args[0], args[1]), "s", const, src)
         need(2)
         if "v" in (args[0].shape, args[1].shape):
             raise self.err(f"{fname} takes scalars")
-        return self.mk(fname, (args[0], args[1]), "s", const, src)
+        return self.mk(Op(fname), (args[0], args[1]), "s", const, src)
 
     # -- translation invariance (exact shift matrices) ----------------------
     def invariance(self, root: Node) -> bool:
@@ -531,7 +512,7 @@ def _points(node: Node) -> list[Fraction] | None:
     """The exact rational value(s) of a constant node, when known exactly."""
     if node.exact is not None and node.exact[0] == node.exact[1]:
         return [node.exact[0]]
-    if node.op == "vec":
+    if node.op == Op.VEC:
         vals = [_points(e) for e in node.args]
         return None if any(v is None for v in vals) else [v[0] for v in vals]  # type: ignore[index]
     return None
@@ -543,41 +524,41 @@ def _shift(node: Node, n: int) -> _Rows | None:
     op, a = node.op, node.args
     if node.const:
         return zero
-    if op == "pos":
+    if op == Op.POS:
         return tuple(tuple(Fraction(int(i == j)) for j in range(n)) for i in range(n))
-    if op == "neg":
+    if op == Op.NEG:
         S = _shift(a[0], n)
         return None if S is None else tuple(tuple(-x for x in r) for r in S)
-    if op in ("add", "sub"):
+    if op in (Op.ADD, Op.SUB):
         Sa, Sb = _shift(a[0], n), _shift(a[1], n)
         if Sa is None or Sb is None:
             return None
         if len(Sa) != len(Sb):  # a constant scalar broadcast to a vector
             Sa, Sb = (Sa, zero) if len(Sa) > len(Sb) else (zero, Sb)
-        sg = 1 if op == "add" else -1
+        sg = 1 if op == Op.ADD else -1
         return tuple(
             tuple(x + sg * y for x, y in zip(r, q, strict=True))
             for r, q in zip(Sa, Sb, strict=True)
         )
-    if op in ("mul", "div") and (a[1].const or (op == "mul" and a[0].const)):
-        c, o = (a[0], a[1]) if op == "mul" and a[0].const else (a[1], a[0])
+    if op in (Op.MUL, Op.DIV) and (a[1].const or (op == Op.MUL and a[0].const)):
+        c, o = (a[0], a[1]) if op == Op.MUL and a[0].const else (a[1], a[0])
         So = _shift(o, n)
         if So is None:
             return None
         if _is_zero(So):
             return zero
         k = _points(c)
-        if k is None or (op == "div" and k[0] == 0):
+        if k is None or (op == Op.DIV and k[0] == 0):
             return None
-        if op == "div":
+        if op == Op.DIV:
             return tuple(tuple(x / k[0] for x in r) for r in So)
         if len(k) == 1:
             return tuple(tuple(k[0] * x for x in r) for r in So)
         return tuple(tuple(ki * x for x in So[0]) for ki in k)
-    if op == "comp":
+    if op == Op.COMP:
         S = _shift(a[0], n)
         return None if S is None else (S[a[1]],)
-    if op == "vec":
+    if op == Op.VEC:
         parts = [_shift(e, n) for e in a]
         return None if any(p is None for p in parts) else tuple(p[0] for p in parts)  # type: ignore[index]
     # non-affine constructs: invariant iff every argument is
@@ -589,140 +570,41 @@ def _shift(node: Node, n: int) -> _Rows | None:
     return zero
 
 
-_FOLDABLE = frozenset({"neg", "add", "sub", "mul", "div", "pow", "min", "max"})
+_FOLDABLE = frozenset({Op.NEG, Op.ADD, Op.SUB, Op.MUL, Op.DIV, Op.POW, Op.MIN, Op.MAX})
 
 
-def _fold(op: str, args: tuple[Any, ...]) -> tuple[Fraction, Fraction] | None:
+def _fold(op: Op, args: tuple[Any, ...]) -> tuple[Fraction, Fraction] | None:
     """Exact rational interval arithmetic on constant scalar nodes (None: not rational)."""
-    if op == "f1":
+    if op == Op.F1:
         if args[0] != "abs" or args[1].exact is None:
             return None
         lo, hi = args[1].exact
         return (Fraction(0) if lo <= 0 <= hi else min(abs(lo), abs(hi)), max(abs(lo), abs(hi)))
-    es = [x.exact for x in args if isinstance(x, Node)]
-    if any(e is None for e in es) or op not in _FOLDABLE:
+    es = [x.exact for x in args if isinstance(x, Node) and x.exact is not None]
+    if len(es) != sum(isinstance(x, Node) for x in args) or op not in _FOLDABLE:
         return None
-    if op == "neg":
+    if op == Op.NEG:
         return (-es[0][1], -es[0][0])
     (a, b), (c, d) = es[0], es[1]
-    if op == "add":
+    if op == Op.ADD:
         out = (a + c, b + d)
-    elif op == "sub":
+    elif op == Op.SUB:
         out = (a - d, b - c)
-    elif op in ("min", "max"):
-        f = min if op == "min" else max
+    elif op in (Op.MIN, Op.MAX):
+        f = min if op == Op.MIN else max
         out = (f(a, c), f(b, d))
-    elif op == "mul" or (op == "div" and not c <= 0 <= d):
-        if op == "div":
+    elif op == Op.MUL or (op == Op.DIV and not c <= 0 <= d):
+        if op == Op.DIV:
             c, d = 1 / d, 1 / c
         ps = [a * c, a * d, b * c, b * d]
         out = (min(ps), max(ps))
-    elif op == "pow" and a == b and c == d and c.denominator == 1 and (a != 0 or c >= 0):
+    elif op == Op.POW and a == b and c == d and c.denominator == 1 and (a != 0 or c >= 0):
         if abs(c) * max(a.numerator.bit_length(), a.denominator.bit_length()) > _MAX_BITS:
             return None
-        out = (a**c.numerator, a**c.numerator)  # type: ignore[assignment]
+        p = Fraction(a**c.numerator)
+        out = (p, p)
     else:
         return None
     if any(max(q.numerator.bit_length(), q.denominator.bit_length()) > _MAX_BITS for q in out):
         return None
-    return out  # type: ignore[return-value]
-
-
-def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Sum over the last axis, keeping it (slices are much faster than np.sum for small n)."""
-    if u.shape != v.shape:
-        u, v = np.broadcast_arrays(u, v)
-    n = u.shape[-1]
-    if n <= 4:
-        out = u[..., 0:1] * v[..., 0:1]
-        for k in range(1, n):
-            out = out + u[..., k : k + 1] * v[..., k : k + 1]
-        return out
-    return np.einsum("...i,...i->...", u, v)[..., None]
-
-
-def evaluate_node(node: Node, pos: Mapping[str, np.ndarray]) -> np.ndarray:
-    """The value of ``node`` at the positions ``pos`` (every node computed, nothing cached)."""
-    return _compile(node, fold=False)(pos)
-
-
-# -- the compiled evaluator (Expression.evaluate) -------------------------------------------
-_Fn = Callable[[Mapping[str, np.ndarray]], np.ndarray]
-_BINARY: dict[str, Callable[..., Any]] = {
-    "add": operator.add,
-    "sub": operator.sub,
-    "mul": operator.mul,
-    "div": operator.truediv,
-    "pow": operator.pow,
-    "min": np.minimum,
-    "max": np.maximum,
-    "dot": _dot,
-}
-_UNARY: dict[str, Callable[..., Any]] = {"neg": operator.neg, "norm": lambda v: np.sqrt(_dot(v, v))}
-
-
-def _constant(node: Node) -> np.ndarray | None:
-    """The value of a constant node, computed once, when computing it raises no floating-point
-    flag at all (so folding it changes no value and no warning); else None."""
-    try:
-        with np.errstate(all="raise"):
-            val = np.asarray(evaluate_node(node, {}))
-    except FloatingPointError:
-        return None
-    val.flags.writeable = False
-    return val
-
-
-def _compile(node: Node, fold: bool = True) -> _Fn:
-    """The tree as a chain of closures ``fn(positions)``: per node the numpy operation of the
-    language on its operands' values, operands left to right (the tree walk's values bit for
-    bit) with no per-node dispatch at run time; with ``fold`` the constant subtrees are
-    computed once (:func:`_constant`)."""
-    op, a = node.op, node.args
-    val = _constant(node) if fold and node.const else None
-    if val is not None:
-        return lambda pos: val
-    if op == "num":
-        return lambda pos: np.array([a[0]])
-    if op == "pos":
-        return lambda pos: np.asarray(pos[a[0]], dtype=float)
-    if op in _BINARY:
-        f, fa, fb = _BINARY[op], _compile(a[0], fold), _compile(a[1], fold)
-        return lambda pos: f(fa(pos), fb(pos))
-    if op in _UNARY or op == "f1":
-        f, fa = _UNARY[op] if op in _UNARY else _UNARY_FUNCS[a[0]], _compile(a[-1], fold)
-        return lambda pos: f(fa(pos))
-    if op == "comp":
-        fa, k = _compile(a[0], fold), a[1]
-        return lambda pos: fa(pos)[..., k : k + 1]
-    if op == "vec":
-        fs = [_compile(e, fold) for e in a]
-        return lambda pos: np.concatenate(np.broadcast_arrays(*[f(pos) for f in fs]), axis=-1)
-    if op == "sat":
-        return _compile_sat(a[0], a[1], fold)
-    raise AssertionError(op)  # pragma: no cover
-
-
-def _compile_sat(v_node: Node, r_node: Node, fold: bool) -> _Fn:
-    """``sat(v, r) = v * where(nv < r, 1, r / where(nv == 0, 1, nv))``, ``nv = |v|``.  The
-    divisor is never 0, so ``r / divisor`` raises the invalid flag only for ``inf / inf``
-    and no divide flag: a constant (hence finite) radius needs no errstate.  A folded radius
-    of shape (1,) is used as a 0-d array (``nv`` has a last axis: the same shapes)."""
-    fv, fr = _compile(v_node, fold), _compile(r_node, fold)
-    r0 = _constant(r_node) if fold and r_node.const else None
-    if r0 is not None and r0.shape == (1,):
-        r0 = r0.reshape(())
-        fr = lambda pos: r0  # noqa: E731
-
-    def sat(pos: Mapping[str, np.ndarray]) -> np.ndarray:
-        v = fv(pos)
-        r = fr(pos)
-        nv = np.sqrt(_dot(v, v))
-        if r_node.const:
-            scale = np.where(nv < r, 1.0, r / np.where(nv == 0, 1.0, nv))
-        else:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                scale = np.where(nv < r, 1.0, r / np.where(nv == 0, 1.0, nv))
-        return v * scale
-
-    return sat
+    return out

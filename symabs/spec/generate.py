@@ -169,7 +169,7 @@ def write_network(out: Path, text: str, arrays: dict[str, np.ndarray] | None) ->
     if arrays is not None:
         npz = out.with_suffix(".npz")
         text = text.replace('neighbors = "network.npz"', f"neighbors = {toml_string(npz.name)}")
-        _replace(npz, lambda f: np.savez_compressed(f, **arrays))
+        _replace(npz, lambda f: np.savez_compressed(f, allow_pickle=False, **arrays))
         written.append(npz)
     body = text if text.endswith("\n") else text + "\n"
     _replace(out, lambda f: f.write(body.encode()))

@@ -78,6 +78,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.display import one_line
 from ..core.errors import SpecError
 from ..core.exact import exact_box, fraction_str, to_fraction
 
@@ -94,11 +95,14 @@ __all__ = [
     "split_tasks",
     "parse_distance",
     "TASK_KEYS",
+    "AGENT_TASK_KEYS",
 ]
 
 TASK_KEYS = ("min_distance", "obstacles", "regions", "predicates")
 _OBJECTIVE_KEYS = ("goal", "reach", "safe", "reach_avoid", "reach_and_stay", "patrol", "ltl")
-_AGENT_KEYS = (*_OBJECTIVE_KEYS, "waypoints", "obstacles", "reach_only", "keep", "mode")
+#: the fields of ``[tasks.ID]``
+AGENT_TASK_KEYS = (*_OBJECTIVE_KEYS, "waypoints", "obstacles", "reach_only", "keep", "mode")
+_AGENT_KEYS = AGENT_TASK_KEYS
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _DISTANCE = re.compile(
     r"^\s*distance\(\s*([A-Za-z0-9_\-]+)\s*,\s*([A-Za-z0-9_\-]+)\s*\)\s*(>=|<=)\s*"
@@ -215,7 +219,8 @@ def _box_range(a: Fraction, b: Fraction, g: Fraction, h: Fraction, n: int, mode:
 class Distance:
     """A relative predicate ``distance(a, b) >= bound`` (or ``<=``) on two agents' cells, at
     t = k dt: ``>=`` holds when the closed cells are at least ``bound`` apart (so are the
-    agents), ``<=`` when every two points of them are at most ``bound`` apart (exact)."""
+    agents), ``<=`` when every two points of them are at most ``bound`` apart (the largest
+    distance of the cells, exact)."""
 
     field: str
     a: str
@@ -223,11 +228,16 @@ class Distance:
     at_least: bool
     bound: Fraction
 
-    def holds(self, offset: Sequence[int], h: Sequence[Fraction]) -> bool:
-        """The predicate for cells at multi-index offset ``offset`` (b's cell minus a's)."""
+    def holds(self, offset: Sequence[int], h: Sequence[Fraction], some: bool = False) -> bool:
+        """The predicate for cells at multi-index offset ``offset`` (b's cell minus a's): for
+        every two points of the closed cells, or (``some``) for at least one pair (the
+        negation of a negated occurrence: no pair satisfies it).  ``>=`` compares the least
+        distance of the cells (``some``: the largest), ``<=`` the largest (``some``: the
+        least); per axis they are (|k| - 1) h clipped at 0 and (|k| + 1) h."""
         d2 = Fraction(0)
+        least = self.at_least != some
         for k, hk in zip(offset, h, strict=True):
-            gap = abs(int(k)) * hk - hk if self.at_least else abs(int(k)) * hk + hk
+            gap = abs(int(k)) * hk - hk if least else abs(int(k)) * hk + hk
             d2 += max(gap, Fraction(0)) ** 2
         return d2 >= self.bound**2 if self.at_least else d2 <= self.bound**2
 
@@ -343,6 +353,15 @@ class Tasks:
     min_distance: Fraction | None = None
     regions: dict[str, Region] = field(default_factory=dict)
     predicates: dict[str, Distance] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        parts = [
+            f"{len(self.agents):,} agents with a goal",
+            f"{len(self.obstacles)} shared obstacles",
+        ]
+        if self.min_distance is not None:
+            parts.append(f"min_distance={fraction_str(self.min_distance)}")
+        return one_line("Tasks", parts)
 
     def obstacles_for(self, agent: str) -> tuple[Region, ...]:
         """The shared obstacles and the agent's own."""

@@ -1,7 +1,8 @@
 """One synthesis run (:func:`symabs.synthesis.synthesize.synthesize`): the agents taken in
 dependency order, each synthesised in its mode, and the result composed.
 
-An agent asking for COOPERATIVE or AUTO is planned cooperatively when the cells of every
+AUTO gives a task that must hold forever its robust game (off a dependency cycle).  An
+agent asking for COOPERATIVE or AUTO is planned cooperatively when the cells of every
 member of its m-neighbour set are known (exogenous, planned before it, or a controlled
 agent without a task given its free plan, :func:`symabs.synthesis.cooperative.free_plan`);
 an agent on a dependency cycle is planned jointly with its cycle
@@ -42,6 +43,12 @@ from .problem import envelopes_of, keep_predicates, objective_of, robust_game
 from .result import COMPOSITION, AgentSynthesis, SynthesisResult
 
 __all__ = ["SynthesisRun"]
+
+#: Why AUTO solves a forever task's robust game (a finite plan cannot prove it).
+_FOREVER = (
+    "the task ({}) must hold forever: a plan within a finite horizon cannot prove it, so "
+    "its robust game (no horizon)"
+)
 
 
 @dataclasses.dataclass
@@ -119,6 +126,9 @@ class SynthesisRun:
         aut = compile_objective(objective_of(task), self.names)
         keep = keep_predicates(task, self.tasks, ab.order)
         known: dict[str, CellTrack] | str = "requested"
+        if want is SynthesisMode.AUTO and aut.forever and cycle is None:
+            self.robust(i, task, aut, _FOREVER.format(aut.acceptance.value))
+            return
         if want is not SynthesisMode.ROBUST:
             if cycle is not None:
                 why = self.joint(cycle)

@@ -35,11 +35,13 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cache
+from typing import Any, overload
 
 import numpy as np
 from mpmath import iv
 
-from ..core.exact import Surd, iv_frac, ivdps
+from ..core.display import one_line
+from ..core.exact import Surd, fraction_str, iv_frac, ivdps
 from .times import Enclosure, t_bar, t_star
 
 __all__ = [
@@ -52,6 +54,7 @@ __all__ = [
     "H_interval",
     "H_float",
     "TheoremBounds",
+    "Constants",
     "beta",
     "alpha_coefficient",
 ]
@@ -249,9 +252,75 @@ def alpha_coefficient(cbar: Fraction | None, m: int, M: Fraction, zero_dev: bool
     return Fraction(cbar) ** (m - 1) * M
 
 
-def beta(t: Fraction, dt: Fraction, dmax: Fraction, lam_high: Fraction, vmax: Fraction) -> Fraction:
-    """beta(t) = dmax (dt - t)/(2 dt) + lambda_high v_max t (beta:dfn), exact."""
+@overload
+def beta(
+    t: Fraction, dt: Fraction, dmax: Fraction, lam_high: Fraction, vmax: Fraction
+) -> Fraction: ...
+@overload
+def beta(t: np.ndarray, dt: float, dmax: float, lam_high: float, vmax: float) -> np.ndarray: ...
+def beta(t: Any, dt: Any, dmax: Any, lam_high: Any, vmax: Any) -> Any:
+    """beta(t) = dmax (dt - t)/(2 dt) + lambda_high v_max t (beta:dfn): exact on Fractions,
+    elementwise on floats and arrays (the falsifier's sampled times)."""
     return dmax * (dt - t) / (2 * dt) + lam_high * vmax * t
+
+
+@dataclass(frozen=True)
+class Constants:
+    """The constants M, L1, L2, v_max the design uses, with where each comes from.
+
+    ``source[k]`` is ``"declared"`` (from ``[bounds]``, checked by the ``bounds.*``
+    obligations) or ``"certified"`` (omitted in the spec and derived by the calculus of
+    :mod:`symabs.rigorous.calculus`); ``certified`` holds the calculus's per-agent results."""
+
+    M: Fraction
+    L1: Fraction
+    L2: Fraction
+    vmax: Fraction
+    source: dict[str, str]
+    certified: dict[str, Any]
+
+    def __repr__(self) -> str:
+        shown = [
+            f"{k}={fraction_str(getattr(self, k))} ({self.source.get(k, '?')})"
+            for k in ("M", "vmax")
+        ]
+        return one_line("Constants", shown)
+
+    @staticmethod
+    def given(M: Fraction, L1: Fraction, L2: Fraction, vmax: Fraction) -> Constants:
+        """Constants given as numbers (all declared, nothing certified)."""
+        src = {"M": "declared", "L1": "declared", "L2": "declared"}
+        return Constants(M, L1, L2, vmax, src, {})
+
+    def certified_max(self, key: str) -> Fraction | None:
+        """The largest certified value of ``key`` over the agents (None if one is unknown)."""
+        vals = [getattr(c, key) for c in self.certified.values()]
+        if not vals or any(v is None for v in vals):
+            return None
+        return max(_upper_rational(v) for v in vals)
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for k in ("M", "L1", "L2"):
+            c = self.certified_max(k)
+            out[k] = {
+                "value": fraction_str(getattr(self, k)),
+                "source": self.source[k],
+                "certified": None if c is None else fraction_str(c),
+            }
+        out["vmax"] = {"value": fraction_str(self.vmax), "source": "declared"}
+        return out
+
+
+def _upper_rational(v: Any) -> Fraction:
+    """A rational upper bound of a certified constant (Fraction or Surd), exactly checked."""
+    if isinstance(v, Fraction):
+        return v
+    if isinstance(v, Surd):
+        if v.is_rational():
+            return v.rational()
+        return -((-v).floor_rational(10**12))
+    return Fraction(v)
 
 
 @dataclass(frozen=True)
@@ -266,13 +335,12 @@ class TheoremBounds:
     Q : K (cM + lambda_high v) + lambda_low L2 v, the slope that limits dt
     dt_cap : (1 - lambda_low) v / Q, the second bound of (deltat:interval); None when Q = 0
     tstar, tbar : certified enclosures (tbar only for Theorem 5.1)
+    constants : the M, L1, L2, v_max the intervals are built from (:class:`Constants`, their
+        one holder; ``M``, ``L1``, ``L2``, ``vmax`` read them)
     """
 
     theorem: str
-    M: Fraction
-    L1: Fraction
-    L2: Fraction
-    vmax: Fraction
+    constants: Constants
     nmax: int
     m: int
     lam_low: Fraction
@@ -285,23 +353,62 @@ class TheoremBounds:
     tstar: Enclosure | None
     tbar: Enclosure | None
 
+    @property
+    def M(self) -> Fraction:
+        return self.constants.M
+
+    @property
+    def L1(self) -> Fraction:
+        return self.constants.L1
+
+    @property
+    def L2(self) -> Fraction:
+        return self.constants.L2
+
+    @property
+    def vmax(self) -> Fraction:
+        return self.constants.vmax
+
+    def __repr__(self) -> str:
+        cap = "none" if self.dt_cap is None else f"{float(self.dt_cap):.6g}"
+        parts = [f"theorem {self.theorem}", f"m={self.m}", f"N_max={self.nmax}", f"dt < {cap}"]
+        return one_line("TheoremBounds", parts)
+
     @staticmethod
     def build(
-        M,
-        L1,
-        L2,
-        vmax,
-        nmax,
-        m,
-        lam_low,
-        lam_high,
-        cbar,
+        M: Fraction,
+        L1: Fraction,
+        L2: Fraction,
+        vmax: Fraction,
+        nmax: int,
+        m: int,
+        lam_low: Fraction,
+        lam_high: Fraction,
+        cbar: Fraction | None,
         *,
         zero_dev: bool,
         width: float = 1e-15,
     ) -> TheoremBounds:
+        """:meth:`of` for constants given as numbers (taken as declared)."""
+        c = Constants.given(Fraction(M), Fraction(L1), Fraction(L2), Fraction(vmax))
+        return TheoremBounds.of(c, nmax, m, lam_low, lam_high, cbar, zero_dev=zero_dev, width=width)
+
+    @staticmethod
+    def of(
+        constants: Constants,
+        nmax: int,
+        m: int,
+        lam_low: Fraction,
+        lam_high: Fraction,
+        cbar: Fraction | None,
+        *,
+        zero_dev: bool,
+        width: float = 1e-15,
+    ) -> TheoremBounds:
+        """The intervals of Theorem 5.5 (``zero_dev``) or 5.1 for the design's constants."""
+        M, L1, L2, vmax = constants.M, constants.L1, constants.L2, constants.vmax
         n = max(nmax, 1)
-        K = Surd(0, Fraction(L1), n) if nmax >= 1 else Surd(0, 0, 1)
+        K = Surd(Fraction(0), Fraction(L1), n) if nmax >= 1 else Surd.of(0, 1)
         theorem = "5.5" if zero_dev else "5.1"
         cM = Fraction(0) if zero_dev else alpha_coefficient(cbar, m, M, False)
         Q = K * (cM + lam_high * vmax) + lam_low * L2 * vmax
@@ -310,13 +417,12 @@ class TheoremBounds:
         ts = t_star(L1, L2, nmax, width) if nmax >= 1 else None
         tb = None
         if not zero_dev and nmax >= 1:
+            if cbar is None:  # design() refuses this case with the hypothesis named
+                raise ValueError("Theorem 5.1 needs cbar (time:tbar)")
             tb = t_bar(L1, L2, nmax, cbar, width)
         return TheoremBounds(
             theorem,
-            Fraction(M),
-            Fraction(L1),
-            Fraction(L2),
-            Fraction(vmax),
+            constants,
             nmax,
             m,
             Fraction(lam_low),
@@ -381,33 +487,12 @@ class TheoremBounds:
         ((Fraction(3, 14), Fraction(5209, 8111)), True)
         """
 
-        def ifloor(y: Surd) -> int:
-            """floor(a + b sqrt(n)) in integers (isqrt), never through a float."""
-            q, r = y.a.denominator * y.b.denominator, y.b.numerator * y.a.denominator
-            s = math.isqrt(r * r * y.n)  # r^2 n is no square unless r = 0 (Surd folds it)
-            return (y.a.numerator * y.b.denominator + (s if r >= 0 else -s - 1)) // q
-
-        def floor_rational(x: Surd, D: int) -> Fraction:
-            """The largest p/q <= x with q <= D: the Stern-Brocot walk of
-            :meth:`Surd.floor_rational` with integer floors (fast for any magnitude)."""
-            a, b, c, d = ifloor(x), 1, ifloor(x) + 1, 1
-            while x * b != a:
-                k = min(ifloor((x * b - a) / (c - x * d)), (D - b) // d)
-                if k > 0:
-                    a, b = a + k * c, b + k * d
-                    continue
-                k2 = min(-ifloor(-(c - x * d) / (x * b - a)) - 1, (D - d) // b)
-                if k2 <= 0:
-                    break
-                c, d = c + k2 * a, d + k2 * b
-            return Fraction(a, b)
-
         def floor_positive(x: Surd, den: int, step: int) -> tuple[Fraction, int]:
-            """floor_rational(x, den) for the least den = den * step^k giving q > 0 (x > 0)."""
-            q = floor_rational(x, den)
+            """:meth:`Surd.floor_rational` for the least den = den * step^k giving q > 0."""
+            q = x.floor_rational(den)
             while q <= 0 and den < 10**1300:  # numbers are >= 1e-300: x is far above 1e-1300
                 den *= step
-                q = floor_rational(x, den)
+                q = x.floor_rational(den)
             return q, den
 
         rule = []
@@ -417,9 +502,11 @@ class TheoremBounds:
             if self.tbar is not None:
                 cap = Surd.of(self.tbar.lo * Fraction(999, 1000), n)
                 target = cap if target >= cap else target
-            dt, den = floor_positive(target, 1000, 1000) if target.sign() > 0 else (0, 0)
-            if dt <= 0:
-                dt = Fraction(1, 100)
+            chosen, den = (
+                floor_positive(target, 1000, 1000) if target.sign() > 0 else (Fraction(0), 0)
+            )
+            if chosen <= 0:
+                chosen = Fraction(1, 100)
                 rule.append(
                     "dt: (deltat:interval) admits no dt > 0; dt = 1/100 is taken so that the "
                     "obligations can say so"
@@ -431,6 +518,7 @@ class TheoremBounds:
                     "(dmax:interval) or the crossing of its two bounds), kept at or below "
                     "999/1000 of t_bar"
                 )
+            dt = chosen
         if dmax is None:
             sup = self.dmax_sup(dt)
             if sup.sign() <= 0:
