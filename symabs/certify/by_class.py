@@ -150,7 +150,7 @@ def reference_key(D: Design, classes: Any, i: str) -> tuple:
     >>> reference_key(D, D.classes(), "1") == reference_key(D, D.classes(), "4")
     False
     """
-    sig, _ = reference_signature(D.spec, i, D.spec.design.m)
+    sig, _ = reference_signature(D.spec, i, D.parameters.m)
     z = D.agents[i].zeta
     return int(classes.labels[classes.ids.index(i)]), sig, z.radius_lower(), z.radius_exact()
 

@@ -202,7 +202,8 @@ class _Check:
         rho = self.r_lo - Fraction(float(rows.eps[k]))
         g = self.grid
         for corner in self.pick:
-            e2, depth, outside = Fraction(0), None, False
+            e2, outside = Fraction(0), False
+            depth: Fraction | None = None
             for a in range(self.n):
                 L = int(self.N[a]) * Fraction(g.h[a])
                 d = Fraction(float(rows.delta[k, a]))
@@ -215,6 +216,7 @@ class _Check:
                 outside |= e > 0
                 e2 += e * e
                 depth = min(y, L - y) if depth is None else min(depth, y, L - y)
+            assert depth is not None  # n >= 1
             if (outside and not (rho > 0 and e2 < rho * rho)) or (not outside and -depth >= rho):
                 return False
         return True
