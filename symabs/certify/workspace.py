@@ -348,16 +348,19 @@ def workspace_rows(D: Design, i: str) -> int:
     return _rows(N, len(ref.order), ref.translation_invariant)
 
 
-def _first_pass(ck: _Check, rel: np.ndarray, lo: np.ndarray, hi: np.ndarray, ti: bool):
+def _first_pass(ck: _Check, rel: np.ndarray, lo: np.ndarray, hi: np.ndarray, ti: bool, pre=None):
     """Centres and margins of the first pass (issue 27 item 2): every row integrated with
     :data:`FAST_STEPS` steps first; the rows it proves to have a successor keep that
     validated enclosure (any valid margin proves it, :meth:`_Check.has_successor`), the
     others are integrated as before (16 steps, :data:`COARSE_TOL`), so the rows left open,
     the blocking candidates and every counterexample are those of the 16-step pass.  While
-    the fast pass clears under half of a chunk's rows it is skipped for the next chunk."""
+    the fast pass clears under half of a chunk's rows it is skipped for the next chunk.
+    ``pre``: the fast pass of these rows computed already (each row's values do not depend
+    on the rows integrated with it, :func:`symabs.rigorous.integrate.validated_rk4`)."""
     if not ck.fast:
         return ck.integrate(rel, ti, None)
-    d, e = ck.integrate(rel, ti, None, steps=FAST_STEPS)
+    d, e = pre if pre is not None else ck.integrate(rel, ti, None, steps=FAST_STEPS)
+    d, e = np.array(d), np.array(e)
     ok = ck.has_successor(_Rows(lo, hi, d, e, ti))
     ck.fast = 2 * int(np.count_nonzero(ok)) >= len(ok)
     rest = np.flatnonzero(~ok)
@@ -459,12 +462,20 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
     cfg = _sample_configurations(ck, rng, S)
     done, opened = 0, 0
     chunk = FIRST_CHUNK
+    pre: tuple[np.ndarray, np.ndarray] | None = None  # the fast pass of rows pre_at ..
+    pre_at = 0
     while done < len(cfg):
         if ck.clock.expired():
             break
         ck.clock.note(f"sampled workspace check of agent {ck.i}: {done:,} of {len(cfg):,}")
         part, t_chunk = cfg[done : done + chunk], time.perf_counter()
-        d, e = _first_pass(ck, part, part[:, 0, :], part[:, 0, :], False)
+        got = None
+        if pre is not None:
+            got = (
+                pre[0][done - pre_at : done - pre_at + len(part)],
+                pre[1][done - pre_at :][: len(part)],
+            )
+        d, e = _first_pass(ck, part, part[:, 0, :], part[:, 0, :], False, got)
         rows = _Rows(part[:, 0, :], part[:, 0, :], d, e, False)
         todo, block, _ = _decide(ck, rows, lambda k, p=part: ck.integrate(p[k], False, TIGHT_TOL))
         if block:
@@ -475,7 +486,10 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
             )
         opened += len(todo)
         done += len(part)
-        chunk = _next_chunk(chunk, time.perf_counter() - t_chunk, 2_000)
+        spent = time.perf_counter() - t_chunk
+        if pre is None and ck.fast and done < len(cfg) and spent / len(part) * len(cfg) <= CHUNK_S:
+            pre, pre_at = ck.integrate(cfg[done:], False, None, steps=FAST_STEPS), done
+        chunk = _next_chunk(chunk, spent, 2_000)
     bound = f"{total:,} rows > {EXACT_ROWS:,}" if total > EXACT_ROWS else "the time budget"
     how = (
         f"sampled {done:,} of {len(cfg):,} configurations (own cells on the boundary layer "
