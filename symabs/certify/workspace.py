@@ -387,29 +387,40 @@ def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
     return todo, block, int(np.count_nonzero(ok))
 
 
+def _rows_of(ck: _Check, ti: bool, start: int, stop: int):
+    """Rows start..stop: (patterns or configurations, own-cell boxes lo, hi), the patterns
+    no configuration has left out."""
+    if ti:
+        rel = _patterns(ck.N, ck.A, start, stop)
+        lo, hi = _own_boxes(rel, ck.N)
+        keep = np.all(lo <= hi, axis=1)  # patterns some configuration has
+        return rel[keep], lo[keep], hi[keep]
+    flat = np.arange(start, stop)
+    members = np.stack(np.unravel_index(flat, (ck.grid.n_cells,) * ck.A), axis=-1)
+    rel = ck.grid.unravel(members)
+    return rel, rel[:, 0, :], rel[:, 0, :]
+
+
 def _exhaustive(ck: _Check, ti: bool, total: int):
     """Every row, in growing chunks; None when the budget would not cover them all (then
     the sampled check runs in what is left)."""
     done = cleared = opened = 0
     chunk, t0 = FIRST_CHUNK, time.perf_counter()
     first_open = None
+    pre: tuple[np.ndarray, np.ndarray] | None = None  # the fast pass of the rows after ``at``
+    at = 0
     while done < total:
         if ck.clock.expired():
             return None
         ck.clock.note(f"workspace check of agent {ck.i}: {done:,} of {total:,} rows")
         stop, t_chunk = min(total, done + chunk), time.perf_counter()
-        if ti:
-            rel = _patterns(ck.N, ck.A, done, stop)
-            lo, hi = _own_boxes(rel, ck.N)
-            keep = np.all(lo <= hi, axis=1)  # patterns some configuration has
-            rel, lo, hi = rel[keep], lo[keep], hi[keep]
-        else:
-            flat = np.arange(done, stop)
-            members = np.stack(np.unravel_index(flat, (ck.grid.n_cells,) * ck.A), axis=-1)
-            rel = ck.grid.unravel(members)
-            lo = hi = rel[:, 0, :]
+        rel, lo, hi = _rows_of(ck, ti, done, stop)
         if len(rel):
-            d, e = _first_pass(ck, rel, lo, hi, ti)
+            got = None
+            if pre is not None:  # the chunk's kept rows follow each other in the prefetch
+                got = (pre[0][at : at + len(rel)], pre[1][at : at + len(rel)])
+                at += len(rel)
+            d, e = _first_pass(ck, rel, lo, hi, ti, got)
             rows = _Rows(lo, hi, d, e, ti)
             todo, block, ok = _decide(ck, rows, lambda k, r=rel: ck.integrate(r[k], ti, TIGHT_TOL))
             cleared += ok
@@ -425,7 +436,11 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
         rate = spent / done
         if spent > 0.5 and rate * (total - done) > ck.clock.remaining():
             return None  # the rest would outlast the budget: sample in what is left
-        chunk = _next_chunk(chunk, time.perf_counter() - t_chunk, 20_000)
+        took = time.perf_counter() - t_chunk
+        if pre is None and ck.fast and done < total and took / chunk * total <= CHUNK_S:
+            rest = _rows_of(ck, ti, done, total)[0]  # the fast pass of every row left, at once
+            pre, at = ck.integrate(rest, ti, None, steps=FAST_STEPS), 0
+        chunk = _next_chunk(chunk, took, 20_000)
     what = "offset patterns" if ti else "configurations"
     if opened:
         return (
