@@ -9,7 +9,9 @@ and every configuration is decided three ways (issue 24 items 2 and 4):
 * *has a successor*: the engine's one rule (:func:`symabs.model.cells.ball_cells`, radius
   rho = r_i - eps) selects a cell of W: for rho > 0 when dist(c, W) <= rho, for rho <= 0
   when a cell of W contains B(c, -rho); each such cell meets B(chi_i(dt), r_i) for every
-  chi_i within eps of c, so it is a successor by (planning:condition);
+  chi_i within eps of c, so it is a successor by (planning:condition); decided in
+  outward-rounded float intervals, and in exact rationals for the rows the intervals leave
+  within :data:`_BAND` of the bound (``tests/test_verify_speed_equivalence.py``);
 * *blocking*: dist(c, W) > r_i + eps in exact rational arithmetic, so no cell of W meets
   B(chi_i(dt), r_i) for any chi_i within eps of c -- a proof, never a float comparison;
 * *open* otherwise (the margin alone could empty Post): integrated again with a tighter
@@ -63,10 +65,12 @@ SAMPLES = 3_000
 TIGHT_TOL = 1e-11
 #: the first pass's tolerance, relative to the smallest cell side (margins matter near W only)
 COARSE_TOL = 1e-3
+#: RK4 steps of the cheap pass that clears most rows before the 16-step one (issue 27)
+FAST_STEPS = 2
 FIRST_CHUNK = 32  # rows of the first chunk; later chunks grow while one takes < CHUNK_S
 CHUNK_S = 1.0
 CONFIRM = 64  # candidate rows per pass tested exactly, farthest from W first
-_GUARD = 1e-9  # relative guard of the float tests that clear a row (the exact test decides)
+_BAND = 1e-9  # rows the interval test leaves this close (relative) to r_i - eps: decided exactly
 _CLAIM = "agent {i}: every configuration inside the workspace has a successor cell inside it"
 
 
@@ -99,9 +103,15 @@ class _Check:
         self.r_hi = exact if exact is not None else frac_of_mpf(z.radius_iv(40).b)
         r = float(self.r_lo)
         self.r = r if Fraction(r) <= self.r_lo else math.nextafter(r, -math.inf)
+        self.fast = True  # the cheap first pass (_first_pass) pays off
+        self.pick = np.array(list(itertools.product(range(2), repeat=self.n)))  # (V, n)
+        self.h_iv = _enclose(self.grid.h)
+        self.lo_iv = _enclose(self.grid.lo)
 
     # -- integration ------------------------------------------------------------------
-    def integrate(self, cfg_or_rel: np.ndarray, relative: bool, tol: float | None):
+    def integrate(
+        self, cfg_or_rel: np.ndarray, relative: bool, tol: float | None, steps: int | None = None
+    ):
         X0 = (
             cfg_or_rel * self.h
             if relative
@@ -113,7 +123,7 @@ class _Check:
             else [a + h / 2 for a, h in zip(self.grid.lo, self.grid.h, strict=True)]
         )
         err = lattice_error(X0, off, self.grid.h, cfg_or_rel)
-        steps = 16 if tol is None else 64
+        steps = steps if steps is not None else 16 if tol is None else 64
         tol = COARSE_TOL * float(min(self.h)) if tol is None else tol
         with np.errstate(all="ignore"):
             X, eps, _ = self.ref.integrate_validated(
@@ -145,17 +155,71 @@ class _Check:
         return np.where(out > 0, out, -depth)
 
     def has_successor(self, rows: _Rows) -> np.ndarray:
-        """sd(c, W) <= r_i - eps at every own cell of the row: then for every chi_i within
+        """sd(c, W) < r_i - eps at every own cell of the row: then for every chi_i within
         eps of c, B(chi_i, r_i) meets W (sd is 1-Lipschitz; inside W at depth delta, the
         point c + delta u lies in W), so a cell of W is a successor (planning:condition).
-        Floats with a relative guard against rounding: a row in the band is not cleared."""
-        y = self.corners(rows)
-        sd = np.max(self.signed_distance(y), axis=1)
-        rho = np.nextafter(self.r - rows.eps, -np.inf)
-        g = _GUARD * (1.0 + np.max(np.abs(y), axis=(1, 2)) + float(np.max(self.N * self.h)))
-        ok = np.isfinite(rows.eps) & np.all(np.isfinite(rows.delta), axis=1)
+        Decided with outward-rounded float intervals (:meth:`sd_upper`); the rows the
+        intervals leave within :data:`_BAND` of the bound are decided in exact rationals
+        (:meth:`succeeds`), so no row is cleared by a float comparison."""
+        sd = np.max(self.sd_upper(rows), axis=1)
+        rho = _dn(self.r - rows.eps)  # <= r_lo - eps: r <= r_lo, one rounding
+        ok = np.isfinite(rows.eps) & np.all(np.isfinite(rows.delta), axis=1) & np.isfinite(sd)
         with np.errstate(invalid="ignore"):
-            return ok & (sd < rho - g)
+            clear = ok & (sd < rho)
+            band = ok & ~clear & (sd - rho <= _BAND * (1.0 + np.abs(rho)))
+        for k in np.flatnonzero(band):
+            clear[k] = self.succeeds(rows, int(k))
+        return clear
+
+    def sd_upper(self, rows: _Rows) -> np.ndarray:
+        """Upper bounds (R, V) of the signed distance to W at the corners of each own-cell
+        box (:meth:`corners`), every float operation rounded outward (one ulp of
+        :func:`numpy.nextafter` encloses a round-to-nearest result; the cell sides enter as
+        enclosures of the rationals h)."""
+        h_lo, h_hi = self.h_iv
+        L_lo = _dn(self.N * h_lo)
+        with np.errstate(all="ignore"):
+            if rows.relative:
+                ends = np.stack([rows.lo, rows.hi], axis=1)
+                cells = ends[:, self.pick, np.arange(self.n)] + 0.5  # exact: small integers
+                d = rows.delta[:, None, :]
+                y_lo, y_hi = _dn(_dn(cells * h_lo) + d), _up(_up(cells * h_hi) + d)
+            else:
+                lo_lo, lo_hi = self.lo_iv
+                y_lo = _dn(rows.delta - lo_hi)[:, None, :]
+                y_hi = _up(rows.delta - lo_lo)[:, None, :]
+            e = np.maximum(np.maximum(-y_lo, _up(y_hi - L_lo)), 0.0)
+            s = np.zeros(e.shape[:-1])
+            for a in range(self.n):
+                s = _up(s + _up(e[..., a] * e[..., a]))
+            out = np.where(np.any(e > 0, axis=-1), _up(np.sqrt(s)), 0.0)  # 0 is exact
+            depth = np.minimum(np.min(y_lo, axis=-1), np.min(_dn(L_lo - y_hi), axis=-1))
+            return np.where(out > 0, out, -depth)
+
+    def succeeds(self, rows: _Rows, k: int) -> bool:
+        """sd(c, W) < r_i - eps at every corner of row k's own-cell box, in exact rationals
+        (the fallback of :meth:`has_successor`; r_i is the exact lower bound r_lo)."""
+        rho = self.r_lo - Fraction(float(rows.eps[k]))
+        g = self.grid
+        for corner in self.pick:
+            e2, outside = Fraction(0), False
+            depth: Fraction | None = None
+            for a in range(self.n):
+                L = int(self.N[a]) * Fraction(g.h[a])
+                d = Fraction(float(rows.delta[k, a]))
+                if rows.relative:
+                    cell = int((rows.lo, rows.hi)[int(corner[a])][k, a])
+                    y = (cell + Fraction(1, 2)) * Fraction(g.h[a]) + d
+                else:
+                    y = d - Fraction(g.lo[a])
+                e = max(-y, y - L, Fraction(0))
+                outside |= e > 0
+                e2 += e * e
+                depth = min(y, L - y) if depth is None else min(depth, y, L - y)
+            assert depth is not None  # n >= 1
+            if (outside and not (rho > 0 and e2 < rho * rho)) or (not outside and -depth >= rho):
+                return False
+        return True
 
     def worst_cell(self, rows: _Rows, k: int) -> np.ndarray:
         """The own cell of row k farthest from W (the corner of largest signed distance)."""
@@ -204,6 +268,21 @@ class _Check:
         own = self.worst_cell(rows, k)
         assert rel is not None  # relative rows come with their offset patterns
         return (own[None, :] + rel[k]).tolist()
+
+
+def _up(x):
+    return np.nextafter(x, np.inf)
+
+
+def _dn(x):
+    return np.nextafter(x, -np.inf)
+
+
+def _enclose(qs) -> tuple[np.ndarray, np.ndarray]:
+    """Float arrays lo <= q <= hi for the rationals ``qs`` (equal when q is a double)."""
+    f = np.array([float(q) for q in qs])
+    exact = np.array([Fraction(x) == q for x, q in zip(f, qs, strict=True)])
+    return np.where(exact, f, _dn(f)), np.where(exact, f, _up(f))
 
 
 def _patterns(N: np.ndarray, A: int, start: int, stop: int) -> np.ndarray:
@@ -269,6 +348,27 @@ def workspace_rows(D: Design, i: str) -> int:
     return _rows(N, len(ref.order), ref.translation_invariant)
 
 
+def _first_pass(ck: _Check, rel: np.ndarray, lo: np.ndarray, hi: np.ndarray, ti: bool, pre=None):
+    """Centres and margins of the first pass (issue 27 item 2): every row integrated with
+    :data:`FAST_STEPS` steps first; the rows it proves to have a successor keep that
+    validated enclosure (any valid margin proves it, :meth:`_Check.has_successor`), the
+    others are integrated as before (16 steps, :data:`COARSE_TOL`), so the rows left open,
+    the blocking candidates and every counterexample are those of the 16-step pass.  While
+    the fast pass clears under half of a chunk's rows it is skipped for the next chunk.
+    ``pre``: the fast pass of these rows computed already (each row's values do not depend
+    on the rows integrated with it, :func:`symabs.rigorous.integrate.validated_rk4`)."""
+    if not ck.fast:
+        return ck.integrate(rel, ti, None)
+    d, e = pre if pre is not None else ck.integrate(rel, ti, None, steps=FAST_STEPS)
+    d, e = np.array(d), np.array(e)
+    ok = ck.has_successor(_Rows(lo, hi, d, e, ti))
+    ck.fast = 2 * int(np.count_nonzero(ok)) >= len(ok)
+    rest = np.flatnonzero(~ok)
+    if len(rest):
+        d[rest], e[rest] = ck.integrate(rel[rest], ti, None)
+    return d, e
+
+
 def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
     """(open rows, blocking rows, rows cleared) after a tight second pass over the rows the
     first does not clear (``redo(idx)`` integrates them again); the blocking rows are those
@@ -287,29 +387,40 @@ def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
     return todo, block, int(np.count_nonzero(ok))
 
 
+def _rows_of(ck: _Check, ti: bool, start: int, stop: int):
+    """Rows start..stop: (patterns or configurations, own-cell boxes lo, hi), the patterns
+    no configuration has left out."""
+    if ti:
+        rel = _patterns(ck.N, ck.A, start, stop)
+        lo, hi = _own_boxes(rel, ck.N)
+        keep = np.all(lo <= hi, axis=1)  # patterns some configuration has
+        return rel[keep], lo[keep], hi[keep]
+    flat = np.arange(start, stop)
+    members = np.stack(np.unravel_index(flat, (ck.grid.n_cells,) * ck.A), axis=-1)
+    rel = ck.grid.unravel(members)
+    return rel, rel[:, 0, :], rel[:, 0, :]
+
+
 def _exhaustive(ck: _Check, ti: bool, total: int):
     """Every row, in growing chunks; None when the budget would not cover them all (then
     the sampled check runs in what is left)."""
     done = cleared = opened = 0
     chunk, t0 = FIRST_CHUNK, time.perf_counter()
     first_open = None
+    pre: tuple[np.ndarray, np.ndarray] | None = None  # the fast pass of the rows after ``at``
+    at = 0
     while done < total:
         if ck.clock.expired():
             return None
         ck.clock.note(f"workspace check of agent {ck.i}: {done:,} of {total:,} rows")
         stop, t_chunk = min(total, done + chunk), time.perf_counter()
-        if ti:
-            rel = _patterns(ck.N, ck.A, done, stop)
-            lo, hi = _own_boxes(rel, ck.N)
-            keep = np.all(lo <= hi, axis=1)  # patterns some configuration has
-            rel, lo, hi = rel[keep], lo[keep], hi[keep]
-        else:
-            flat = np.arange(done, stop)
-            members = np.stack(np.unravel_index(flat, (ck.grid.n_cells,) * ck.A), axis=-1)
-            rel = ck.grid.unravel(members)
-            lo = hi = rel[:, 0, :]
+        rel, lo, hi = _rows_of(ck, ti, done, stop)
         if len(rel):
-            d, e = ck.integrate(rel, ti, None)
+            got = None
+            if pre is not None:  # the chunk's kept rows follow each other in the prefetch
+                got = (pre[0][at : at + len(rel)], pre[1][at : at + len(rel)])
+                at += len(rel)
+            d, e = _first_pass(ck, rel, lo, hi, ti, got)
             rows = _Rows(lo, hi, d, e, ti)
             todo, block, ok = _decide(ck, rows, lambda k, r=rel: ck.integrate(r[k], ti, TIGHT_TOL))
             cleared += ok
@@ -325,7 +436,11 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
         rate = spent / done
         if spent > 0.5 and rate * (total - done) > ck.clock.remaining():
             return None  # the rest would outlast the budget: sample in what is left
-        chunk = _next_chunk(chunk, time.perf_counter() - t_chunk, 20_000)
+        took = time.perf_counter() - t_chunk
+        if pre is None and ck.fast and done < total and took / chunk * total <= CHUNK_S:
+            rest = _rows_of(ck, ti, done, total)[0]  # the fast pass of every row left, at once
+            pre, at = ck.integrate(rest, ti, None, steps=FAST_STEPS), 0
+        chunk = _next_chunk(chunk, took, 20_000)
     what = "offset patterns" if ti else "configurations"
     if opened:
         return (
@@ -362,12 +477,20 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
     cfg = _sample_configurations(ck, rng, S)
     done, opened = 0, 0
     chunk = FIRST_CHUNK
+    pre: tuple[np.ndarray, np.ndarray] | None = None  # the fast pass of rows pre_at ..
+    pre_at = 0
     while done < len(cfg):
         if ck.clock.expired():
             break
         ck.clock.note(f"sampled workspace check of agent {ck.i}: {done:,} of {len(cfg):,}")
         part, t_chunk = cfg[done : done + chunk], time.perf_counter()
-        d, e = ck.integrate(part, False, None)
+        got = None
+        if pre is not None:
+            got = (
+                pre[0][done - pre_at : done - pre_at + len(part)],
+                pre[1][done - pre_at :][: len(part)],
+            )
+        d, e = _first_pass(ck, part, part[:, 0, :], part[:, 0, :], False, got)
         rows = _Rows(part[:, 0, :], part[:, 0, :], d, e, False)
         todo, block, _ = _decide(ck, rows, lambda k, p=part: ck.integrate(p[k], False, TIGHT_TOL))
         if block:
@@ -378,7 +501,10 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
             )
         opened += len(todo)
         done += len(part)
-        chunk = _next_chunk(chunk, time.perf_counter() - t_chunk, 2_000)
+        spent = time.perf_counter() - t_chunk
+        if pre is None and ck.fast and done < len(cfg) and spent / len(part) * len(cfg) <= CHUNK_S:
+            pre, pre_at = ck.integrate(cfg[done:], False, None, steps=FAST_STEPS), done
+        chunk = _next_chunk(chunk, spent, 2_000)
     bound = (
         f"{count_text(total)} rows > {EXACT_ROWS:,}"
         + ("; then the time budget" if done < len(cfg) else "")
