@@ -31,6 +31,8 @@ def test_plan_exits_1_when_its_closed_loop_breaks_vmax(tmp_path) -> None:
     code, out, err = cli("plan", str(SPECS / "plan_vmax_reached.toml"), "--out", str(tmp_path))
     assert code == ExitCode.REFUTED, err
     assert "VIOLATED (simulation)" in out
+    first = out.splitlines()[0]  # the first line does not read as a success
+    assert first.startswith("plan: reached on the abstractions TS_i, but NOT in the closed loop")
     js = json.loads((tmp_path / "plan.json").read_text())
     assert js["status"] == "reached" and js["exit_code"] == 1
     assert js["ok"] is False and js["simulation_ok"] is False and js["all_within_vmax"] is False

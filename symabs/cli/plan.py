@@ -86,8 +86,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print_json(summary)
     else:
         loop = "closed loop simulated" if res.steps else "before any step: no closed loop"
+        on_ts = "" if res.simulation_ok else " on the abstractions TS_i, but NOT in the closed loop"
         print(
-            f"plan: {summary['status']} in {summary['steps_taken']} steps "
+            f"plan: {summary['status']}{on_ts} in {summary['steps_taken']} steps "
             f"({loop}; wrote {out}/{', '.join(written)})"
         )
         if not res.simulation_ok:
