@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 from importlib.metadata import version
+from pathlib import Path
 
 import pytest
 from inprocess import cli
@@ -66,25 +67,9 @@ def test_help_exits_0_and_lists_version():
     assert code == 0 and "--version" in out
 
 
-LINE = """[system]
-dimension = 1
-workspace = [[-5, 5]]
-[agents]
-1 = { neighbors = [2],    dynamics = "tanh(x2 - x1)" }
-2 = { neighbors = [1, 3], dynamics = "tanh(x1 - x2) + tanh(x3 - x2)" }
-3 = { neighbors = [2, 4], dynamics = "tanh(x2 - x3) + tanh(x4 - x3)" }
-4 = { neighbors = [3],    dynamics = "tanh(x3 - x4)" }
-[bounds]
-M = 2
-L1 = "3/2"
-L2 = 2
-vmax = 1
-[design]
-m = 1
-lambda_low = "2/5"
-lambda_high = "9/10"
-cbar = "1/2"
-"""
+# the 1-D tanh line of the reproducer, without its [scenario] (what `run` then chooses)
+LINE = (Path(__file__).resolve().parent / "specs" / "plan_1d_crash.toml").read_text()
+LINE = LINE.split("[scenario]")[0]
 
 
 def test_study_table_fits_the_terminal_and_wide_does_not_cut(tmp_path, monkeypatch):

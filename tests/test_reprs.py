@@ -27,35 +27,12 @@ from symabs.spec.parse import parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 
-LINE_TEXT = """# 4 agents on a line, tanh coupling, 1-D (the reproducer plan_1d_crash.toml)
-[system]
-dimension = 1
-workspace = [[-5, 5]]
-[agents]
-1 = { neighbors = [2],    dynamics = "tanh(x2 - x1)" }
-2 = { neighbors = [1, 3], dynamics = "tanh(x1 - x2) + tanh(x3 - x2)" }
-3 = { neighbors = [2, 4], dynamics = "tanh(x2 - x3) + tanh(x4 - x3)" }
-4 = { neighbors = [3],    dynamics = "tanh(x3 - x4)" }
-[bounds]
-M = 2
-L1 = "3/2"
-L2 = 2
-vmax = 1
-[design]
-m = 1
-lambda_low = "2/5"
-lambda_high = "9/10"
-cbar = "1/2"
-[scenario]
-initial = { 1 = [-4], 2 = [-1], 3 = [1], 4 = [4] }
-horizon = 1
-plan_agent = "2"
-[tasks]
-[tasks.1]
-goal = [[70]]
-[tasks.4]
-goal = { box = [[3.5, 3.7]] }
-"""
+# 4 agents on a line, tanh coupling, 1-D (the reproducer plan_1d_crash.toml), planned for agent 2
+LINE_TEXT = (
+    (Path(__file__).resolve().parent / "specs" / "plan_1d_crash.toml")
+    .read_text()
+    .replace("horizon = 1\n", 'horizon = 1\nplan_agent = "2"\n', 1)
+)
 
 
 def _synthesis():
