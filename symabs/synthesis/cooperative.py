@@ -42,7 +42,6 @@ from ..engine.transys import AgentAbstraction
 from ..model.cells import Grid
 from ..spec.tasks import Distance, Region
 from ..theory.design import Design
-from .envelopes import design_grid
 from .objectives import Acceptance, TaskAutomaton
 
 __all__ = [
@@ -86,7 +85,7 @@ def exact_cell(p: Sequence[Fraction], lo, h, counts) -> list[int]:
 def exogenous_positions(design: Design, K: int) -> dict[str, list[list[Fraction]]]:
     """Exact positions of the exogenous agents at t = k dt, k = 0..K; leaving the
     workspace within the horizon is bad input (cells are never clipped)."""
-    sc, grid = design.spec.scenario, design_grid(design)
+    sc, grid = design.spec.scenario, design.required_grid()
     out: dict[str, list[list[Fraction]]] = {}
     if sc is None:
         return out
@@ -108,7 +107,7 @@ def exogenous_positions(design: Design, K: int) -> dict[str, list[list[Fraction]
 def exogenous_cells(design: Design, K: int) -> dict[str, list[list[int]]]:
     """Exact cells of the exogenous agents at t = k dt, k = 0..K (of
     :func:`exogenous_positions`)."""
-    g = design_grid(design)
+    g = design.required_grid()
     return {
         a: [exact_cell(pos, g.lo, g.h, g.counts) for pos in track]
         for a, track in exogenous_positions(design, K).items()

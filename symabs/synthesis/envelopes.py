@@ -37,9 +37,7 @@ from typing import Any
 import numpy as np
 
 from ..certify.obligations import Obligation, exact_obligation
-from ..core.errors import SpecError
 from ..core.exact import fraction_str
-from ..model.cells import Grid
 from ..theory.design import Design
 
 __all__ = [
@@ -50,7 +48,6 @@ __all__ = [
     "speed_stencil",
     "abstraction_envelope",
     "exogenous_envelope",
-    "design_grid",
 ]
 
 
@@ -148,15 +145,6 @@ class Envelope:
         }
 
 
-def design_grid(design: Design) -> Grid:
-    """The design's grid of (dmax:dfn); SpecError naming the workspace (and why there is no
-    grid, e.g. it would not fit) when there is none: every game is played on it."""
-    if design.grid is None:
-        why = design.grid_note or "the spec has no workspace"
-        raise SpecError("system.workspace", None, f"synthesis needs the grid: {why}")
-    return design.grid
-
-
 def abstraction_envelope(design: Design, agent: str, owner: str) -> Envelope:
     """The envelope of a controlled member: the cells meeting B(x_{l_j,G}, M dt + r_j).
 
@@ -165,7 +153,7 @@ def abstraction_envelope(design: Design, agent: str, owner: str) -> Envelope:
     B(chi_j(dt), max(r_j, 0)), and |chi_j(dt) - x_{l_j,G}| <= M dt by (dynamics:bound)."""
     r = max(design.agents[agent].zeta.radius_lower(), Fraction(0))
     R = design.constants.M * design.dt + r
-    off = ball_stencil(design_grid(design).h, R)
+    off = ball_stencil(design.required_grid().h, R)
     ob = exact_obligation(
         f"synthesis.envelope.{owner}.{agent}",
         "individual:ts",
@@ -187,7 +175,7 @@ def exogenous_envelope(
     """The envelope of an exogenous member (constant velocity v): the cells of x + v dt for
     x in its cell (prescribed, :func:`prescribed_stencil`) or the cells meeting
     S_l + B(0, |v| dt) (adversarial)."""
-    h, dt = design_grid(design).h, design.dt
+    h, dt = design.required_grid().h, design.dt
     v = [Fraction(x) for x in velocity]
     if adversarial:
         reach2 = sum(x * x for x in v) * dt * dt

@@ -24,7 +24,7 @@ from ..engine.transys import AgentAbstraction
 from ..spec.tasks import AgentTask, Distance, Objective, Region, Tasks
 from ..theory.design import Design
 from .cooperative import exact_cell
-from .envelopes import Envelope, abstraction_envelope, design_grid, exogenous_envelope
+from .envelopes import Envelope, abstraction_envelope, exogenous_envelope
 from .game import GAME_MEMORY, RobustGame
 from .objectives import TaskAutomaton, compile_objective
 
@@ -42,7 +42,7 @@ __all__ = [
 
 def initial_cells(design: Design) -> dict[str, list[int]]:
     """The exact cell of every agent's initial point (faces go up)."""
-    g, sc = design_grid(design), design.spec.scenario
+    g, sc = design.required_grid(), design.spec.scenario
     if sc is None:
         raise SpecError("[scenario]", None, "synthesis needs [scenario] initial")
     return {a: exact_cell(list(p), g.lo, g.h, g.counts) for a, p in sc.initial.items()}

@@ -30,7 +30,6 @@ from ..spec.tree import Op
 from ..theory.design import Design
 from .controller import AgentController
 from .cooperative import CellTrack, cell_labels, exogenous_cells, free_plan, plan_cooperative
-from .envelopes import design_grid
 from .fixed_points import solve
 from .joint import Current, plan_joint
 from .objectives import TaskAutomaton, compile_objective
@@ -352,7 +351,7 @@ class SynthesisRun:
             a.status = mine.status
             a.rests_on = ("synthesis.composition", mine.id, *mine.premises)
         res_agents = {i: self.out[i] for i in chosen if i in self.out}
-        grid = design_grid(self.D)
+        grid = self.D.required_grid()
         header = {
             "spec_sha256": sha,
             "design": {
