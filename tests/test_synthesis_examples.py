@@ -155,3 +155,25 @@ def test_section6_synthesis_and_simulation(tmp_path):
     assert code == 0, err
     sim = json.loads(stdout)
     assert sim["violations"] == 0 and all(a["met"] for a in sim["agents"].values())
+
+
+def test_a_violation_in_the_simulated_closed_loop_is_exit_1(tmp_path, monkeypatch):
+    """synthesize's one closed-loop run is a simulation, but a violation it sees (here one
+    planted in the result of the real run) makes the exit code 1, never 0 (as ``run``)."""
+    import dataclasses
+
+    from symabs.apps import synthesis_loop
+
+    real = synthesis_loop.simulate
+
+    def one_violation(*args, **kwargs):
+        return dataclasses.replace(real(*args, **kwargs), violations=1)
+
+    monkeypatch.setattr(synthesis_loop, "simulate", one_violation)
+    code, out, stdout, err = _synth(tmp_path, "synthesis_1d_safe", "--no-falsify")
+    assert code == 1, err
+    assert "VIOLATED (simulation): exit 1" in stdout
+    assert json.loads((out / "synthesis.json").read_text())["status"] == "proved"  # the games
+    monkeypatch.setattr(synthesis_loop, "simulate", real)
+    code, _, stdout, err = _synth(tmp_path, "synthesis_1d_safe", "--no-falsify")
+    assert code == 0 and "VIOLATED" not in stdout, err

@@ -2,7 +2,8 @@
 over :mod:`symabs.synthesis.synthesize` and :mod:`symabs.apps.synthesis_loop`).
 
 Exit codes: 0 every task won from the initial configuration (simulate: no violation and
-every task met in the run), 1 proved lost (simulate: a violation or a task not met), 3
+every task met in the run), 1 proved lost or a violation in the simulated closed loop
+(simulate: a violation or a task not met), 3
 unknown (a budget stopped it), 2 bad input (nothing written)."""
 
 from __future__ import annotations
@@ -93,9 +94,12 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
         if figures == "all" and loop is not None:
             plot.closed_loop_figure(loop, grid, out / "closed_loop.png", initial=initial)
             wrote.append("closed_loop.png")
+    # the verdict counts every violation the run saw: a simulated v_max breach or a missed
+    # cell of the one closed-loop run makes it 1 whatever the games say (as `run` does)
+    code = 1 if loop is not None and loop.violations else int(res.exit_code)
     summary = {
         "status": js["status"],
-        "exit_code": res.exit_code,
+        "exit_code": code,
         "agents": {
             a: {
                 k: s[k]
@@ -127,7 +131,7 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
         print_json(summary)
     else:
         _print_synthesis(js, loop, out, wrote)
-    return int(res.exit_code)
+    return code
 
 
 def _print_synthesis(
@@ -149,7 +153,10 @@ def _print_synthesis(
             + (f" (rests on {', '.join(weak)})" if weak and s["winning_from_initial"] else "")
         )
     if loop is not None:
-        print(f"closed loop (one simulated run): {loop.status.value}, {loop.violations} violations")
+        print(
+            f"closed loop (one simulated run): {loop.status.value}, {loop.violations} violations"
+            + (" -> VIOLATED (simulation): exit 1" if loop.violations else "")
+        )
     print(
         f"synthesize: {js['status']} (rests on synthesis.composition); wrote {out}/{', '.join(wrote)}"
     )
