@@ -27,6 +27,7 @@ from ..core.status import Status
 from ..engine.transys import AgentAbstraction
 from ..spec.tasks import AgentTask, Distance, Region, SynthesisMode, Tasks
 from ..spec.tree import Op
+from ..theory.bounds import beta
 from ..theory.design import Design
 from .controller import AgentController
 from .cooperative import CellTrack, cell_labels, exogenous_cells, free_plan, plan_cooperative
@@ -311,7 +312,8 @@ class SynthesisRun:
         (disturbance:bounds) for agent i (see :meth:`exogenous_premises`)."""
         dyn = self.D.spec.agents[j].dynamics
         dt, half = self.D.dt, self.D.dmax / 2
-        slack = Fraction(self.D.parameters.lambda_high) * self.D.constants.vmax * dt - half
+        lam, vmax = Fraction(self.D.parameters.lambda_high), self.D.constants.vmax
+        slack = beta(dt, dt, self.D.dmax, lam, vmax) - half  # beta(dt) - d_max/2 (beta:dfn)
         speed2 = sum(x * x for x in self.exo[j]) * dt * dt  # |v_j dt|^2
         zero = dyn is not None and dyn.root.op == Op.NUM and dyn.root.exact == (0, 0)
         ok = zero and slack >= 0 and speed2 <= slack * slack
