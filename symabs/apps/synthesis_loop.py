@@ -403,6 +403,7 @@ def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post, k: int) -> lis
     if r_now < 0:  # a warning: the neighbours left the envelopes the game assumed
         tr.outside.append(f"step {k}: outside the winning domain")
         return list(post[0])
+    contracts = {a: set(c) for a, c in h.get("contracts", {}).items()}
     moves = []
     for c in post:
         lands = []
@@ -410,10 +411,12 @@ def _robust_choice(tr: _Track, ab: AgentAbstraction, cells, post, k: int) -> lis
         for env in h["envelopes"]:
             cur = np.array(cells[env["agent"]])
             opts = []
+            region = contracts.get(env["agent"])  # its contract: moves stay in R_j
             for o in env["offsets"]:
                 n = cur + np.array(o)
                 if np.all((n >= 0) & (n < np.array(counts))):
-                    opts.append(n.tolist())
+                    if region is None or int(np.ravel_multi_index(tuple(n), counts)) in region:
+                        opts.append(n.tolist())
                 elif env["leaves_loses"]:
                     opts.append(None)
             per.append(opts)

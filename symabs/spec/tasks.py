@@ -43,6 +43,7 @@ expression, never evaluated).  Exactly one objective per agent; a legacy ``goal`
     reach_avoid = { reach = "home", avoid = ["far"] }
     keep = ["apart"]                              # holds at every step t = k dt
     mode = "robust"                               # auto | robust | cooperative
+    contract = { corridor = 1 }                   # optional: stays within 1 cell of its plan
     [tasks.3]
     ltl = "F home & G !far"
 
@@ -81,6 +82,7 @@ import numpy as np
 from ..core.display import one_line
 from ..core.errors import SpecError
 from ..core.exact import exact_box, fraction_str, to_fraction
+from .contract import Contract, parse_contract
 
 __all__ = [
     "Region",
@@ -101,7 +103,15 @@ __all__ = [
 TASK_KEYS = ("min_distance", "obstacles", "regions", "predicates")
 _OBJECTIVE_KEYS = ("goal", "reach", "safe", "reach_avoid", "reach_and_stay", "patrol", "ltl")
 #: the fields of ``[tasks.ID]``
-AGENT_TASK_KEYS = (*_OBJECTIVE_KEYS, "waypoints", "obstacles", "reach_only", "keep", "mode")
+AGENT_TASK_KEYS = (
+    *_OBJECTIVE_KEYS,
+    "waypoints",
+    "obstacles",
+    "reach_only",
+    "keep",
+    "mode",
+    "contract",
+)
 _AGENT_KEYS = AGENT_TASK_KEYS
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _DISTANCE = re.compile(
@@ -298,7 +308,9 @@ class AgentTask:
     meeting one of ``obstacles`` (besides the shared ones).  ``objective`` is what synthesis
     guarantees (a goal: reach and stay, or reach with ``reach_only``); ``keep`` the relative
     predicates that hold at every step; ``mode`` the task's synthesis mode (None: the
-    command's).  Tasks given by a synthesis objective have no ``goal``."""
+    command's); ``contract`` the region the agent commits to stay in for ever
+    (:mod:`symabs.spec.contract`; None: derived when needed).  Tasks given by a synthesis
+    objective have no ``goal``."""
 
     agent: str
     goal: Region | None
@@ -307,6 +319,7 @@ class AgentTask:
     objective: Objective | None = None
     keep: tuple[Distance, ...] = ()
     mode: SynthesisMode | None = None
+    contract: Contract | None = None
 
     @property
     def regions(self) -> tuple[Region, ...]:
@@ -341,6 +354,8 @@ class AgentTask:
             out["keep"] = [k.text() for k in self.keep]
         if self.mode is not None:
             out["mode"] = self.mode.value
+        if self.contract is not None:
+            out["contract"] = self.contract.to_json()
         return out
 
 
@@ -551,7 +566,10 @@ def _agent_task(aid: str, v: Any, ctx: _Context) -> AgentTask:
             raise SpecError(
                 f"{name}.mode", v["mode"], f"expected one of {[m.value for m in SynthesisMode]}"
             ) from None
-    return AgentTask(aid, goal, way, obs, objective, keep, mode)
+    contract = (
+        parse_contract(v["contract"], f"{name}.contract", ctx.region) if "contract" in v else None
+    )
+    return AgentTask(aid, goal, way, obs, objective, keep, mode, contract)
 
 
 def _list(v: Any, name: str) -> list:

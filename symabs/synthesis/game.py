@@ -220,6 +220,10 @@ class RobustGame:
     labels: np.ndarray
     allowed: np.ndarray
     seconds: dict[str, float] = field(default_factory=dict)
+    #: contract regions per member of ``order`` (flat bool over the grid's cells, None: no
+    #: contract): the own one is guaranteed (folded into ``allowed``), the others' assumed
+    #: (their envelope moves restricted to E_j(l_j) ∩ R_j, docs/synthesis.md "Contracts")
+    regions: tuple[np.ndarray | None, ...] = ()
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -241,8 +245,21 @@ class RobustGame:
         E = W.reshape(self.shape)
         n = self.grid.dimension
         for m, env in enumerate(self.envelopes, start=1):
+            R = self.assumed(m)
+            if R is not None:  # a move of j outside R_j does not exist: reads as a win
+                E = E | ~R
             E = erode(E, m * n, env.offsets, not env.leaves_loses)
         return np.concatenate([E.reshape(-1), [False]])
+
+    def assumed(self, m: int) -> np.ndarray | None:
+        """Member m's contract region broadcast over the state array (None: no contract)."""
+        R = self.regions[m] if m < len(self.regions) else None
+        if R is None:
+            return None
+        n, A = self.grid.dimension, len(self.order)
+        shape = [1] * (A * n)
+        shape[m * n : (m + 1) * n] = self.grid.counts
+        return R.reshape(shape)
 
     def cpre(self, W: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """The robust predecessor of W (flat bool over the states): the states with a
@@ -272,7 +289,11 @@ class RobustGame:
         for m, env in enumerate(self.envelopes, start=1):
             cells = cfg[m] + env.offsets
             ins = np.all((cells >= 0) & (cells < counts), axis=1)
-            opts: list[tuple[int, ...] | None] = [tuple(c) for c in cells[ins].tolist()]
+            R = self.regions[m] if m < len(self.regions) else None
+            keep = ins.copy()
+            if R is not None:  # the contract: j stays in R_j
+                keep[ins] &= R[np.ravel_multi_index(tuple(cells[ins].T), self.grid.counts)]
+            opts: list[tuple[int, ...] | None] = [tuple(c) for c in cells[keep].tolist()]
             if env.leaves_loses and not ins.all():
                 opts.append(None)
             per.append(opts)
@@ -293,9 +314,11 @@ class RobustGame:
         forbidden: Sequence[Region],
         keep: Sequence[Distance],
         memory_limit: int = GAME_MEMORY,
+        regions: Sequence[np.ndarray | None] = (),
     ) -> RobustGame:
         """The game of ``ab``'s agent (translation-invariant agents: the successor offsets of
-        the pattern table), or a refusal with its estimate."""
+        the pattern table), or a refusal with its estimate; ``regions`` the contract regions
+        per member of the order (:attr:`regions`)."""
         import time
 
         grid, A = ab.grid, ab.n_members
@@ -325,9 +348,15 @@ class RobustGame:
         succ = _successor_table(ab, off, cnt)
         t2 = time.perf_counter()
         lab, ok = label_arrays(grid, ab.order, automaton, forbidden, keep)
+        regs = tuple(regions) + (None,) * (A - len(regions))
+        for m, R in enumerate(regs):  # own cell in R_i (guaranteed), members in R_j (assumed)
+            if R is not None:
+                shape = [1] * (A * grid.dimension)
+                shape[m * grid.dimension : (m + 1) * grid.dimension] = grid.counts
+                ok = (ok.reshape(tuple(grid.counts) * A) & R.reshape(shape)).reshape(-1)
         secs = {"patterns": t1 - t0, "successors": t2 - t1, "labels": time.perf_counter() - t2}
         return RobustGame(
-            ab.agent, ab.order, grid, succ, tuple(envelopes), automaton, lab, ok, secs
+            ab.agent, ab.order, grid, succ, tuple(envelopes), automaton, lab, ok, secs, regs
         )
 
 

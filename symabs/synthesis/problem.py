@@ -19,6 +19,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from ..core.errors import SpecError, UnknownAgent
 from ..engine.transys import AgentAbstraction
 from ..spec.tasks import AgentTask, Distance, Objective, Region, Tasks
@@ -92,9 +94,12 @@ def robust_game(
     adversarial: bool = False,
     abstraction: AgentAbstraction | None = None,
     memory_limit: int = GAME_MEMORY,
+    regions: Mapping[str, np.ndarray] | None = None,
 ) -> RobustGame:
     """Agent ``agent``'s robust game for its task (what ``synthesize`` solves and
-    ``table --format scs-game`` writes)."""
+    ``table --format scs-game`` writes); ``regions`` the contract regions by agent (flat
+    bool over the cells): its own is guaranteed, its members' assumed
+    (:mod:`symabs.synthesis.contracts`)."""
     if agent not in tasks.agents:
         raise UnknownAgent("--agent", agent, list(tasks.agents))
     ab = abstraction or AgentAbstraction(design, agent)
@@ -102,7 +107,8 @@ def robust_game(
     aut = compile_objective(objective_of(task), proposition_names(tasks))
     keep = keep_predicates(task, tasks, ab.order)
     envs = envelopes_of(design, ab, adversarial)
-    return RobustGame.build(ab, envs, aut, tasks.obstacles_for(agent), keep, memory_limit)
+    regs = [None if regions is None else regions.get(a) for a in ab.order]
+    return RobustGame.build(ab, envs, aut, tasks.obstacles_for(agent), keep, memory_limit, regs)
 
 
 def dependency_order(

@@ -54,6 +54,9 @@ class AgentSynthesis:
     rests_on: tuple[str, ...] = ()
     envelopes: list[dict[str, Any]] = field(default_factory=list)
     plan: dict[str, Any] | None = None
+    #: the contract round (:mod:`symabs.synthesis.contracts`): its region, what it assumes,
+    #: the rounds tried, whether a contract can exist (None: no contract concerns it)
+    contract: dict[str, Any] | None = None
 
     def __repr__(self) -> str:
         won = {True: "wins from the initial", False: "loses from the initial", None: "undecided"}
@@ -82,6 +85,7 @@ class AgentSynthesis:
             "rests_on": list(self.rests_on),
             "envelopes": self.envelopes,
             "plan": self.plan,
+            "contract": self.contract,
         }
 
 

@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from fractions import Fraction
+
+import numpy as np
 
 from ..certify.obligations import Obligation, exact_obligation, resolve
 from ..certify.verify import Certificate
@@ -29,8 +31,10 @@ from ..spec.tasks import AgentTask, Distance, Region, SynthesisMode, Tasks
 from ..spec.tree import Op
 from ..theory.bounds import beta
 from ..theory.design import Design
+from .contracts import apply_contracts
 from .controller import AgentController
 from .cooperative import CellTrack, cell_labels, exogenous_cells, free_plan, plan_cooperative
+from .envelopes import Envelope
 from .fixed_points import solve
 from .joint import Current, plan_joint
 from .objectives import TaskAutomaton, compile_objective
@@ -83,6 +87,16 @@ class SynthesisRun:
         self.out[i] = outcome.synthesis
         if outcome.controller is not None:
             self.ctrls[i] = outcome.controller
+
+    def replace(self, i: str, outcome: Outcome) -> None:
+        """Replace agent i's robust outcome (its game and envelope obligations) by another
+        one of the same agent (a contract round, :mod:`symabs.synthesis.contracts`)."""
+        mine = (f"synthesis.{i}", f"synthesis.envelope.{i}.")
+        self.obligations = [
+            o for o in self.obligations if o.id != mine[0] and not o.id.startswith(mine[1])
+        ]
+        self.ctrls.pop(i, None)
+        self.record(i, outcome)
 
     def known_cells(self, j: str) -> list[list[int]] | None:
         """Cells of agent j at t = 0..K when they are known (exogenous or planned), after
@@ -191,9 +205,25 @@ class SynthesisRun:
 
     def robust(self, i: str, task: AgentTask, aut: TaskAutomaton, why: str = "requested") -> None:
         """Agent i's robust game, solved (refused with the estimate over the budget)."""
+        self.record(i, self.robust_game_outcome(i, task, aut, why))
+
+    def robust_game_outcome(
+        self,
+        i: str,
+        task: AgentTask,
+        aut: TaskAutomaton,
+        why: str,
+        regions: Mapping[str, np.ndarray] | None = None,
+        envelopes: Sequence[Envelope] | None = None,
+    ) -> Outcome:
+        """The outcome of agent i's robust game (not recorded), with the contract
+        ``regions`` by agent (:mod:`symabs.synthesis.contracts`) and, when given, these
+        envelopes of its members instead of theirs."""
         ab = self.abs_[i]
         t0 = time.perf_counter()
-        envs = envelopes_of(self.D, ab, self.adversarial)
+        envs = (
+            list(envelopes) if envelopes is not None else envelopes_of(self.D, ab, self.adversarial)
+        )
         self.say(f"agent {i}: robust game over {ab.grid.n_cells:,}^{ab.n_members} configurations")
         try:
             game = robust_game(
@@ -203,24 +233,23 @@ class SynthesisRun:
                 adversarial=self.adversarial,
                 abstraction=ab,
                 memory_limit=self.memory_limit,
+                regions=regions,
             )
         except ResourceRefusal as exc:
-            self.record(i, unknown_outcome(i, "robust", why, task, aut, f"refused: {exc}"))
-            self.out[i].states = ab.grid.n_cells**ab.n_members
-            return
+            out = unknown_outcome(i, "robust", why, task, aut, f"refused: {exc}")
+            out.synthesis.states = ab.grid.n_cells**ab.n_members
+            return out
         except SpecError as exc:
             if exc.field != f"agents.{i}.dynamics":
                 raise  # bad input in the task (exit 2)
-            self.record(i, unknown_outcome(i, "robust", why, task, aut, exc.problem))
-            return
+            return unknown_outcome(i, "robust", why, task, aut, exc.problem)
+        if envelopes is not None:
+            game = dataclasses.replace(game, envelopes=tuple(envs))
         build = time.perf_counter() - t0
         sol = solve(
             game, game.labels, game.allowed, aut.delta, aut.accepting_mask(), aut.acceptance
         )
-        outcome = robust_outcome(
-            i, why, task, aut, ab, game, envs, sol, self.init, {"build": build}
-        )
-        self.record(i, outcome)
+        return robust_outcome(i, why, task, aut, ab, game, envs, sol, self.init, {"build": build})
 
     def cooperative(
         self,
@@ -343,7 +372,9 @@ class SynthesisRun:
         self, certificate: Certificate, chosen: Sequence[str], sha: str | None
     ) -> SynthesisResult:
         """The result: the obligations resolved with the certificate's, per agent its
-        status and what it rests on, the controllers and their header."""
+        status and what it rests on, the controllers and their header (after the contract
+        phase, :func:`symabs.synthesis.contracts.apply_contracts`)."""
+        apply_contracts(self, chosen)
         obs = [dataclasses.replace(o) for o in certificate.obligations]
         obs += [*self.exogenous_premises(), self.composition(chosen)]
         resolve(obs)
