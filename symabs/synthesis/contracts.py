@@ -53,6 +53,7 @@ from ..core.errors import SpecError
 from ..spec.contract import Contract, ContractKind
 from .cooperative import cell_labels, plan_cooperative
 from .envelopes import Envelope
+from .game import RobustGame
 from .objectives import TaskAutomaton, compile_objective
 from .outcomes import Outcome
 from .problem import envelopes_of, keep_predicates, objective_of
@@ -214,9 +215,42 @@ def _closure(run: SynthesisRun, lost: Sequence[str], eligible: set[str]) -> set[
     return out
 
 
-def _parked(run: SynthesisRun, i: str, eligible: set[str]) -> bool | None:
+@dataclass
+class _Parked:
     """Agent i's game with its contractable members held at their initial cells: won from
-    the initial configuration (None: undecided)."""
+    the initial configuration (None: undecided), and the own cells it can reach there."""
+
+    won: bool | None
+    reachable: list[list[int]]
+    in_target: int | None
+
+    def why(self) -> str:
+        cells = self.reachable[:12]
+        more = "" if len(self.reachable) <= 12 else f" and {len(self.reachable) - 12} more"
+        return (
+            "no contract can win it: it loses even when every contractable member stays at "
+            "its initial cell for ever (a move of every contract game, whatever the regions); "
+            f"then its reachable own cells are {cells}{more}"
+            + ("" if self.in_target is None else f", {self.in_target} of them inside its target")
+        )
+
+
+def _reachable(game: RobustGame, s0: int) -> list[int]:
+    """The states reachable from s0 by own successors (members where they are)."""
+    seen, todo = {s0}, [s0]
+    while todo:
+        s = todo.pop()
+        for t in game.successors[s]:
+            t = int(t)
+            if t < game.n_states and t not in seen:
+                seen.add(t)
+                todo.append(t)
+    return sorted(seen)
+
+
+def _parked(run: SynthesisRun, i: str, eligible: set[str]) -> _Parked | None:
+    """Agent i's game with its contractable members held at their initial cells (None: no
+    contractable member)."""
     ab = run.abs_[i]
     members = [j for j in ab.order[1:] if j in eligible]
     if not members:
@@ -227,8 +261,23 @@ def _parked(run: SynthesisRun, i: str, eligible: set[str]) -> bool | None:
     ]
     regions = {j: dilate([run.init[j]], 0, ab.grid.counts) for j in members}
     task = run.tasks.agents[i]
-    o = run.robust_game_outcome(i, task, _automaton(run, i), run.out[i].why, regions, envs)
-    return o.synthesis.winning_initial
+    aut = _automaton(run, i)
+    o = run.robust_game_outcome(i, task, aut, run.out[i].why, regions, envs)
+    game = run.last_game
+    if game is None:
+        return _Parked(o.synthesis.winning_initial, [], None)
+    cfg = np.concatenate([np.asarray(run.init[a]) for a in ab.order])
+    s0 = int(np.ravel_multi_index(tuple(cfg), game.shape))
+    states = _reachable(game, s0)
+    R = ab.grid.n_cells ** (ab.n_members - 1)
+    own = sorted({s // R for s in states})
+    target = [k for k, p in enumerate(aut.sources) if p.name in ("target", "safe")]
+    lab = game.labels[np.asarray(states)]
+    hit = {
+        s // R for s, b in zip(states, lab, strict=True) if any((int(b) >> k) & 1 for k in target)
+    }
+    cells = [ab.grid.unravel(np.asarray([c]))[0].tolist() for c in own]
+    return _Parked(o.synthesis.winning_initial, cells, len(hit) if target else None)
 
 
 def apply_contracts(run: SynthesisRun, chosen: Sequence[str]) -> None:
@@ -253,9 +302,10 @@ def apply_contracts(run: SynthesisRun, chosen: Sequence[str]) -> None:
         if adopted is not None
         else [i for i in robust if run.out[i].winning_initial is False]
     )
-    hopeless = {i: _parked(run, i, eligible | set(explicit)) for i in lost}
+    parked = {i: _parked(run, i, eligible | set(explicit)) for i in lost}
+    hopeless = {i: p for i, p in parked.items() if p is not None}
     derive = _closure(run, lost, eligible)
-    if lost and derive and not any(v is False for v in hopeless.values()):
+    if lost and derive and not any(p.won is False for p in hopeless.values()):
         for k in DERIVED_CORRIDORS:
             regions = {j: contract_region(run, j, None, k) for j in derive}
             rnd = _Round(f"derived corridor {k}", {**spec_regions, **regions})
@@ -340,7 +390,7 @@ def _report(
     robust: Sequence[str],
     adopted: _Round | None,
     tried: Sequence[_Round],
-    hopeless: Mapping[str, bool | None],
+    hopeless: Mapping[str, _Parked],
     explicit: Mapping[str, Contract],
 ) -> None:
     """Per robust agent, ``contract`` in synthesis.json: its region, what it assumes, the
@@ -356,12 +406,11 @@ def _report(
         }
         won = adopted is not None and i in adopted.outcomes and not adopted.lost
         info["contract_exists"] = True if won else None
-        if i in hopeless:
-            info["contract_exists"] = False if hopeless[i] is False else info["contract_exists"]
-            if hopeless[i] is False and run.out[i].winning_initial is False:
-                run.out[i].reason += (
-                    "; no contract can win it: it loses even when every contractable member "
-                    "stays at its initial cell for ever (a move of every contract game)"
-                )
+        p = hopeless.get(i)
+        if p is not None and p.won is False:
+            info["contract_exists"] = False
+            info["parked_reachable_cells"] = p.reachable[:200]
+            if run.out[i].winning_initial is False:
+                run.out[i].reason += "; " + p.why()
         if i in regs or members or i in hopeless or i in explicit:
             run.out[i].contract = info

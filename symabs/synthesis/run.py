@@ -36,6 +36,7 @@ from .controller import AgentController
 from .cooperative import CellTrack, cell_labels, exogenous_cells, free_plan, plan_cooperative
 from .envelopes import Envelope
 from .fixed_points import solve
+from .game import RobustGame
 from .joint import Current, plan_joint
 from .objectives import TaskAutomaton, compile_objective
 from .outcomes import (
@@ -80,6 +81,8 @@ class SynthesisRun:
     _exo_cells: dict[str, list[list[int]]] | None = None
     _joint: dict[tuple[str, ...], str | None] = dataclasses.field(default_factory=dict)
     _visiting: set[str] = dataclasses.field(default_factory=set)
+    #: the game :meth:`robust_game_outcome` solved last (None: refused)
+    last_game: RobustGame | None = None
 
     def record(self, i: str, outcome: Outcome) -> None:
         """Keep an agent's outcome (its obligations, result and controller)."""
@@ -224,6 +227,7 @@ class SynthesisRun:
         envs = (
             list(envelopes) if envelopes is not None else envelopes_of(self.D, ab, self.adversarial)
         )
+        self.last_game = None
         self.say(f"agent {i}: robust game over {ab.grid.n_cells:,}^{ab.n_members} configurations")
         try:
             game = robust_game(
@@ -245,6 +249,7 @@ class SynthesisRun:
             return unknown_outcome(i, "robust", why, task, aut, exc.problem)
         if envelopes is not None:
             game = dataclasses.replace(game, envelopes=tuple(envs))
+        self.last_game = game
         build = time.perf_counter() - t0
         sol = solve(
             game, game.labels, game.allowed, aut.delta, aut.accepting_mask(), aut.acceptance
