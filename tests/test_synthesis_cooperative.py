@@ -129,7 +129,8 @@ def test_cli_bad_input_writes_nothing(tmp_path):
 @pytest.mark.slow
 def test_formation20_robust_games(tmp_path):
     """The ring is a dependency cycle: every agent gets a robust game (21 x 21 cells, its
-    predecessor's envelope); the result is decided for each (proved or refuted)."""
+    predecessor's envelope); every game is lost and no contract can win it (exit 1,
+    tests/test_synthesis_contracts.py)."""
     code, stdout, err = cli(
         "synthesize",
         str(EX / "formation20_synthesis.toml"),
@@ -139,15 +140,12 @@ def test_formation20_robust_games(tmp_path):
         "--no-plot",
         "--json",
     )
-    assert code in (0, 1), err
+    assert code == 1, err
     import json
 
     js = json.loads((tmp_path / "synthesis.json").read_text())
     assert len(js["agents"]) == 20
-    assert all(
-        a["mode"] == "robust" and a["status"] in ("proved", "refuted")
-        for a in js["agents"].values()
-    )
+    assert all(a["mode"] == "robust" and a["status"] == "refuted" for a in js["agents"].values())
     assert all(a["game_states"] == 2 * 441**2 for a in js["agents"].values())
 
 

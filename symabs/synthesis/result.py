@@ -30,7 +30,9 @@ COMPOSITION = (
     "(discrete:transitions:result) gives feedback laws that realise it with |v_k| <= v_max; "
     "each member j of agent i's m-neighbour set then lands in E_j(l_j) (the envelope "
     "obligations synthesis.envelope.i.j) or in its planned cell (cooperative), a move of "
-    "i's game, so i's winning invariant and its rank argument carry over to the closed loop."
+    "i's game, so i's winning invariant and its rank argument carry over to the closed loop "
+    "(with contracts, a move in E_j(l_j) ∩ R_j: that every agent stays in its region R is "
+    "the induction synthesis.contracts)."
 )
 
 
