@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from inprocess import cli
 
 from symabs.apps.export import read_scots_transitions
@@ -154,3 +155,87 @@ def test_scs_game_reach_with_obstacles_matches_synthesize(tmp_path):
     sol = solve(game, game.labels, game.allowed, aut.delta, aut.accepting_mask(), aut.acceptance)
     assert not game.allowed.all() and sol.win.any()
     assert np.array_equal(win[:-1], sol.win.reshape(-1))
+
+
+def test_scs_game_blocks_give_the_transitions_of_the_game(tmp_path, monkeypatch):
+    """Written in many small blocks (two passes: counts, then each pre state placed in its
+    (post, input) group), the file holds exactly the game's transitions, enumerated here
+    from RobustGame.moves (another code path: per state, its own successors and every
+    envelope move), with SCOTS's invariants (PRE ascending within each group)."""
+    from symabs.synthesis import scs_game
+
+    monkeypatch.setattr(scs_game, "_BLOCK_ENTRIES", 64)
+    text = (
+        (EX / "synthesis_1d_safe.toml")
+        .read_text()
+        .replace("[[0, 20]]", "[[0, 6]]")
+        .replace("1 = [8], 2 = [10]", "1 = [2], 2 = [3]")
+        .replace("[[6, 14]]", "[[1, 5]]")
+    )
+    small, controlled = tmp_path / "small.toml", tmp_path / "controlled.toml"
+    small.write_text(text)
+    controlled.write_text(
+        text.replace("exogenous = { 2 = [0] }", "").replace(
+            '2 = { neighbors = [],  dynamics = "0" }', '2 = { neighbors = [1], dynamics = "0" }'
+        )
+    )
+    for p in (small, controlled):
+        spec, tasks = load_plan_spec(p)
+        game = robust_game(design(spec), tasks, "1")
+        assert len(scs_game._blocks(game)) > 4 * game.automaton.n_states  # many blocks per q
+        scs_game.write_scs_game(tmp_path / p.stem, game)
+        tf = read_scots_transitions(tmp_path / p.stem / "tf.scs")
+        meta = json.loads((tmp_path / p.stem / "game.json").read_text())
+        posts = _check_arrays(tf)
+        for k in range(tf.no_states):
+            for j in range(tf.no_inputs):
+                got = tf.pre(k, j)
+                assert list(got) == sorted(got)
+        S, aut = game.n_states, game.automaton
+        inputs = {tuple(o): j for j, o in enumerate(meta["inputs"])}
+        want: dict[tuple[int, int], list[int]] = {}
+        R = S // game.grid.n_cells
+        for s in range(S):
+            if not game.allowed[s]:
+                continue
+            own = game.grid.unravel(np.array([s // R]))[0]
+            for q in range(aut.n_states):
+                p_ = int(aut.delta[q, int(game.labels[s])])
+                for t, lands in game.moves(s):
+                    off = tuple((game.grid.unravel(np.array([t // R]))[0] - own).tolist())
+                    dest = {meta["sink"] if x < 0 else p_ * S + x for x in lands}
+                    want[(q * S + s, inputs[off])] = sorted(dest)
+        assert {k: sorted(v) for k, v in posts.items()} == want
+
+
+def test_scs_game_refused_with_its_estimate_only_when_it_does_not_fit(tmp_path):
+    """No fixed transition limit: the export's bytes and seconds are estimated from the
+    counts and compared with the games' memory budget and the tables' time budget."""
+    from symabs.core.errors import ResourceRefusal
+    from symabs.synthesis.scs_game import export_estimate, write_scs_game
+
+    spec, tasks = load_plan_spec(EX / "synthesis_1d_safe.toml")
+    game = robust_game(design(spec), tasks, "1")
+    est = export_estimate(game)
+    assert est.bytes > 0 and est.seconds > 0 and est.lines > est.transitions > 0
+    with pytest.raises(ResourceRefusal) as exc:
+        write_scs_game(tmp_path / "a", game, memory_limit=est.bytes - 1)
+    assert "needs about" in str(exc.value) and "bytes" in str(exc.value)
+    with pytest.raises(ResourceRefusal) as exc:
+        write_scs_game(tmp_path / "b", game, time_limit_s=est.seconds / 2)
+    assert "seconds" in str(exc.value)
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+    write_scs_game(tmp_path / "c", game, memory_limit=est.bytes)
+    code, _, err = cli(
+        "table",
+        str(EX / "synthesis_1d_safe.toml"),
+        "--agent",
+        "1",
+        "--export",
+        str(tmp_path / "d"),
+        "--format",
+        "scs-game",
+        "--budget",
+        "1e-9",
+    )
+    assert code == 2 and "scs-game export" in err and "needs about" in err

@@ -16,7 +16,10 @@ def table_scs_game(args: argparse.Namespace) -> int:
     """``symabs table SPEC --agent i --export DIR --format scs-game``: the robust game of
     agent i's task in SCOTS v0.2's files (tf.scs, game.json); the design is not verified
     here (the game's premises are listed in game.json)."""
+    from ..apps.bulk_io import decimal_lines
     from ..apps.planner import load_plan_spec
+    from ..engine.pattern_table import TIME_LIMIT_S
+    from ..synthesis.game import GAME_MEMORY
     from ..synthesis.problem import robust_game
     from ..synthesis.scs_game import write_scs_game
     from ..theory.design import design
@@ -40,7 +43,13 @@ def table_scs_game(args: argparse.Namespace) -> int:
             "spec has no [tasks] section (docs/synthesis.md)",
         ) from None
     game = robust_game(design(spec), tasks, args.agent)
-    files = write_scs_game(out, game)
+    files = write_scs_game(
+        out,
+        game,
+        memory_limit=int(GAME_MEMORY * args.budget),
+        time_limit_s=TIME_LIMIT_S * args.budget,
+        encode=decimal_lines,
+    )
     info = {
         "agent": args.agent,
         "configurations": game.n_states,
