@@ -36,12 +36,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from ..core.errors import SpecError
-
-if TYPE_CHECKING:  # tasks imports this module
-    from .tasks import Region
 
 __all__ = ["Contract", "ContractKind", "parse_contract", "MAX_CORRIDOR"]
 
@@ -59,11 +56,12 @@ class ContractKind(StrEnum):
 
 @dataclass(frozen=True)
 class Contract:
-    """An agent's contract as the spec gives it (``field`` names it for messages)."""
+    """An agent's contract as the spec gives it (``field`` names it for messages;
+    ``region`` a :class:`symabs.spec.tasks.Region`, which imports this module)."""
 
     kind: ContractKind
     field: str
-    region: Region | None = None
+    region: Any = None
     corridor: int | None = None
 
     def to_json(self) -> Any:
@@ -76,7 +74,7 @@ class Contract:
         return self.region.to_json()
 
 
-def parse_contract(v: Any, name: str, region: Callable[[Any, str], Region | None]) -> Contract:
+def parse_contract(v: Any, name: str, region: Callable[[Any, str], Any]) -> Contract:
     """The contract of ``[tasks.ID] contract`` (``region(v, name)`` parses a region: a name of
     ``[tasks.regions]`` or inline).  Bad input raises :class:`SpecError` naming the field."""
     if v is False:

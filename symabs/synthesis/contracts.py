@@ -44,22 +44,57 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from ..certify.obligations import Obligation, exact_obligation
 from ..core.errors import SpecError
+from ..engine.transys import AgentAbstraction
 from ..spec.contract import Contract, ContractKind
+from ..spec.tasks import AgentTask, Tasks
+from ..theory.design import Design
 from .cooperative import cell_labels, plan_cooperative
 from .envelopes import Envelope
 from .game import RobustGame
 from .objectives import TaskAutomaton, compile_objective
 from .outcomes import Outcome
 from .problem import envelopes_of, keep_predicates, objective_of
+from .result import AgentSynthesis
 
-if TYPE_CHECKING:  # run imports this module's caller
-    from .run import SynthesisRun
+
+class SynthesisRun(Protocol):
+    """What the contract phase reads and writes of :class:`symabs.synthesis.run.SynthesisRun`
+    (which imports this module)."""
+
+    D: Design
+    K: int
+    tasks: Tasks
+    abs_: dict[str, AgentAbstraction]
+    exo: dict[str, Any]
+    init: dict[str, list[int]]
+    names: dict[str, Any]
+    adversarial: bool
+    plans: dict[str, list[list[int]]]
+    out: dict[str, AgentSynthesis]
+    ctrls: dict[str, Any]
+    obligations: list[Obligation]
+    last_game: RobustGame | None
+
+    def known_cells(self, j: str) -> list[list[int]] | None: ...
+
+    def replace(self, i: str, outcome: Outcome) -> None: ...
+
+    def robust_game_outcome(
+        self,
+        i: str,
+        task: AgentTask,
+        aut: TaskAutomaton,
+        why: str,
+        regions: Mapping[str, np.ndarray] | None = None,
+        envelopes: Sequence[Envelope] | None = None,
+    ) -> Outcome: ...
+
 
 __all__ = [
     "ContractRegion",

@@ -50,13 +50,14 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from .objectives import Acceptance
 
-__all__ = ["Solution", "solve", "ProductPre", "MAX_ROUNDS"]
+__all__ = ["Solution", "solve", "ProductPre", "MAX_ROUNDS", "live_states"]
 
 #: Rounds of any one fixed-point loop before it stops as unknown (budget).
 MAX_ROUNDS = 100_000
@@ -93,10 +94,14 @@ class ProductPre:
     def __init__(self, game: _Game, labels: np.ndarray, delta: np.ndarray) -> None:
         from .kernels import any_successor
 
-        self.game, self._any = game, any_successor
-        self.post = delta[:, labels.astype(np.int64)]  # (n_q, S): p = delta[q, label(s)]
+        self.game, self._any, self.delta = game, any_successor, delta
+        lab = labels.astype(np.intp)
+        present = np.flatnonzero(np.bincount(lab))  # the labels that occur
+        small = np.int8 if delta.max(initial=0) < 127 else np.int64
+        self.post = cast("npt.NDArray[np.signedinteger[Any]]", delta.astype(small)[:, lab])
         self.groups = [
-            [(int(p), np.flatnonzero(row == p)) for p in np.unique(row)] for row in self.post
+            [(int(p), np.flatnonzero(row == p)) for p in np.unique(delta[q, present])]
+            for q, row in enumerate(self.post)
         ]
         self._eroded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.calls = 0
@@ -152,14 +157,19 @@ class _FixedPoints:
         self, pre: ProductPre, allowed: np.ndarray, accepting: np.ndarray, max_rounds: int
     ) -> None:
         self.pre, self.max_rounds, self.rounds = pre, max_rounds, 0
-        self.allowed = np.broadcast_to(allowed, pre.post.shape)
+        self.unconstrained = bool(np.all(allowed))  # nothing to keep after a reach goal
+        # a product state whose post-state cannot reach an accepting automaton state never
+        # wins (whatever the acceptance): left out of every round
+        self.allowed = (
+            np.broadcast_to(allowed, pre.post.shape) & live_states(pre.delta, accepting)[pre.post]
+        )
         self.G = self.allowed & accepting[pre.post]
         self.rank = np.full(self.G.shape, -1, dtype=np.int32)
 
     def winning(self, acceptance: Acceptance) -> np.ndarray:
         pre, allowed, G = self.pre, self.allowed, self.G
         if acceptance is Acceptance.REACH:
-            if allowed.all():  # nothing to keep after the goal
+            if self.unconstrained:  # nothing to keep after the goal
                 return self.attractor(G)
             safe = self.greatest(lambda Y: pre(Y, Y), allowed.copy())  # obstacles: forever
             return self.attractor(G & safe)
@@ -177,18 +187,41 @@ class _FixedPoints:
         return self.co_buchi()
 
     def attractor(self, base: np.ndarray) -> np.ndarray:
-        """Least fixed point of X = base | CPre(X) (allowed states), ``rank`` the round."""
+        """Least fixed point of X = base | CPre(X) (allowed states), ``rank`` the round.
+
+        Each round tests only the candidates left (allowed, not yet in X), kept per
+        (automaton state, post-state) group as index arrays that shrink as states join:
+        the work of a round is its candidates, not the product."""
         X = base.copy()
         self.rank[:] = np.where(X, 0, -1)
+        pre, succ = self.pre, self.pre.game.successors
+        left = self.allowed & ~X
+        cands = [
+            (q, p, idx[left[q, idx]]) for q, groups in enumerate(pre.groups) for p, idx in groups
+        ]
         r = 0
         while self.rounds < self.max_rounds:
-            new = self.pre(X, self.allowed & ~X)
             self.rounds += 1
-            if not new.any():
+            ext: dict[int, np.ndarray] = {}
+            joined = []
+            for k, (q, p, idx) in enumerate(cands):
+                if not len(idx):
+                    continue
+                if p not in ext:
+                    if not X[p].any():
+                        continue
+                    pre.calls += 1
+                    ext[p] = pre.game.eroded(X[p])
+                hit = pre._any(ext[p], succ, idx)
+                if hit.any():
+                    joined.append((q, idx[hit]))
+                    cands[k] = (q, p, idx[~hit])
+            if not joined:
                 return X
             r += 1
-            self.rank[new] = r
-            X |= new
+            for q, idx in joined:  # every state of the round joins from the X before it
+                X[q, idx] = True
+                self.rank[q, idx] = r
         raise _Budget
 
     def greatest(self, step: Callable[[np.ndarray], np.ndarray], start: np.ndarray) -> np.ndarray:
@@ -219,6 +252,22 @@ class _FixedPoints:
             self.rank[Y & ~X] = level
             level += 1
             X = Y
+
+
+def live_states(delta: np.ndarray, accepting: np.ndarray) -> np.ndarray:
+    """The automaton states from which an accepting state is reachable (bool per state).
+
+    Examples
+    --------
+    >>> live_states(np.array([[0, 1], [1, 1], [2, 2]]), np.array([False, True, False])).tolist()
+    [True, True, False]
+    """
+    live = np.asarray(accepting, dtype=bool).copy()
+    while True:
+        grown = live | live[delta].any(axis=1)
+        if np.array_equal(grown, live):
+            return live
+        live = grown
 
 
 class _Budget(Exception):
