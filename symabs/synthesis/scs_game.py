@@ -272,6 +272,31 @@ def _safe_set(game: RobustGame) -> np.ndarray:
     return solve(game, game.labels, game.allowed, aut.delta, every, Acceptance.SAFE).win
 
 
+def _check_budget(
+    game: RobustGame, est: ExportEstimate, memory_limit: int, time_limit_s: float
+) -> None:
+    """Refuse the export with its estimate when it does not fit the budgets."""
+    what = (
+        f"the scs-game export of agent {game.agent} ({est.states:,} states x {est.inputs} "
+        f"inputs, up to {est.transitions:,} transitions, {est.lines:,} lines)"
+    )
+    if est.bytes > memory_limit:
+        raise budget_refusal(
+            "--format", "scs-game", what, est.bytes, memory_limit, "bytes", bytes_per_unit=1
+        )
+    if est.seconds > time_limit_s:
+        raise budget_refusal(
+            "--format",
+            "scs-game",
+            what,
+            round(est.seconds),
+            round(time_limit_s),
+            "seconds",
+            bytes_per_unit=0,
+            hint="raise it with --budget",
+        )
+
+
 def write_scs_game(
     directory: str | Path,
     game: RobustGame,
@@ -296,25 +321,7 @@ def write_scs_game(
     offsets, ids = _offsets(game)
     M = max(1, len(offsets))
     est = export_estimate(game, M)
-    what = (
-        f"the scs-game export of agent {game.agent} ({est.states:,} states x {M} inputs, up "
-        f"to {est.transitions:,} transitions, {est.lines:,} lines)"
-    )
-    if est.bytes > memory_limit:
-        raise budget_refusal(
-            "--format", "scs-game", what, est.bytes, memory_limit, "bytes", bytes_per_unit=1
-        )
-    if est.seconds > time_limit_s:
-        raise budget_refusal(
-            "--format",
-            "scs-game",
-            what,
-            round(est.seconds),
-            round(time_limit_s),
-            "seconds",
-            bytes_per_unit=0,
-            hint="raise it with --budget",
-        )
+    _check_budget(game, est, memory_limit, time_limit_s)
     arrays, T = _transition_arrays(game, ids, M)
     N = est.states
     out = Path(directory)
