@@ -151,6 +151,7 @@ def _print_synthesis(
             f" -> {s['status']}"
             + (f"; {s['reason']}" if s["reason"] and not s["winning_from_initial"] else "")
             + (f" (rests on {', '.join(weak)})" if weak and s["winning_from_initial"] else "")
+            + _contract_note(s.get("contract"))
         )
     if loop is not None:
         print(
@@ -160,6 +161,15 @@ def _print_synthesis(
     print(
         f"synthesize: {js['status']} (rests on synthesis.composition); wrote {out}/{', '.join(wrote)}"
     )
+
+
+def _contract_note(c: dict[str, Any] | None) -> str:
+    """The contract round of an agent, as the summary line says it (docs/synthesis.md)."""
+    if not c or not c.get("round"):
+        return ""
+    reg = c.get("region")
+    keeps = f": keeps to {reg['cells']} cells ({reg['source']})" if reg else ""
+    return f" [contract round '{c['round']}'{keeps}; assumes {sorted(c['assumes'])}]"
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
