@@ -365,3 +365,32 @@ def test_oracle_joint_game_is_won_when_both_contract_games_are(params):
         res.controllers[i].header.setdefault("contracts", {})  # won without a contract
     won, why = joint_game_won(D, tasks, res, params)
     assert won, why
+
+
+def test_scs_game_export_keeps_the_spec_contracts(tmp_path):
+    """table --format scs-game applies contract = REGION of the spec (the members' moves
+    restricted, the own cell kept): the exported game is the one synthesize solves in its
+    'spec' round, and says that it rests on synthesis.contracts."""
+    from symabs.apps.export import read_scots_transitions
+
+    text = SPEC.read_text().replace('safe = "left"', 'reach = "left"\ncontract = "left"')
+    text = text.replace('safe = "right"', 'safe = "right"\ncontract = "right"')
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    out = tmp_path / "g"
+    code, _, err = cli(
+        "table", str(p), "--agent", "1", "--export", str(out), "--format", "scs-game"
+    )
+    assert code == 0, err
+    meta = json.loads((out / "game.json").read_text())
+    assert set(meta["contracts"]) == {"1", "2"} and "synthesis.contracts" in meta["rests_on"]
+    tf = read_scots_transitions(out / "tf.scs")
+    spec, tasks = load_plan_spec(p)
+    D = verify(spec, falsify=False).design
+    right = np.flatnonzero(tasks.regions["right"].mask(D.grid, "inside"))
+    N = D.grid.n_cells
+    S = N * N
+    for k in range(tf.no_states - 1):  # every post's member cell lies in R_2
+        for j in range(tf.no_inputs):
+            if len(tf.pre(k, j)):
+                assert (k % S) % N in set(right.tolist())

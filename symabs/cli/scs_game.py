@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..core.errors import BadArgument, SpecError
+from ..core.errors import BadArgument, SpecError, UnknownAgent
 from .output import print_json
 
 __all__ = ["table_scs_game"]
@@ -19,6 +19,8 @@ def table_scs_game(args: argparse.Namespace) -> int:
     from ..apps.bulk_io import decimal_lines
     from ..apps.planner import load_plan_spec
     from ..engine.pattern_table import TIME_LIMIT_S
+    from ..engine.transys import AgentAbstraction
+    from ..synthesis.contracts import spec_regions
     from ..synthesis.game import GAME_MEMORY
     from ..synthesis.problem import robust_game
     from ..synthesis.scs_game import write_scs_game
@@ -42,7 +44,11 @@ def table_scs_game(args: argparse.Namespace) -> int:
             f"--format scs-game exports agent {args.agent}'s robust game for its task: the "
             "spec has no [tasks] section (docs/synthesis.md)",
         ) from None
-    game = robust_game(design(spec), tasks, args.agent)
+    D = design(spec)
+    if args.agent not in tasks.agents:
+        raise UnknownAgent("--agent", args.agent, list(tasks.agents))
+    regions = spec_regions(tasks, AgentAbstraction(D, args.agent))  # contract = REGION
+    game = robust_game(D, tasks, args.agent, regions=regions)
     files = write_scs_game(
         out,
         game,

@@ -103,6 +103,7 @@ __all__ = [
     "nominal_plan",
     "contract_region",
     "parked_envelope",
+    "spec_regions",
     "apply_contracts",
     "CONTRACTS",
 ]
@@ -188,6 +189,19 @@ def contract_region(run: SynthesisRun, j: str, contract: Contract | None, k: int
     around = "its nominal plan" if plan is not None else "its initial cell (no nominal plan)"
     mask = dilate(cells, width, grid.counts)
     return ContractRegion(j, mask, f"{src}: the cells within {width} of {around}", width, plan)
+
+
+def spec_regions(tasks: Tasks, ab: AgentAbstraction) -> dict[str, np.ndarray]:
+    """The contract regions the spec gives as regions (``contract = REGION``) for the agents
+    of ``ab``'s m-neighbour set (a corridor needs a synthesis run's nominal plan: not here),
+    as the ``regions`` of :func:`symabs.synthesis.problem.robust_game`."""
+    out = {}
+    for a in ab.order:
+        t = tasks.agents.get(a)
+        c = t.contract if t is not None else None
+        if c is not None and c.kind is ContractKind.REGION:
+            out[a] = c.region.mask(ab.grid, "inside").reshape(-1)
+    return out
 
 
 def parked_envelope(env: Envelope) -> Envelope:

@@ -350,8 +350,17 @@ def write_scs_game(
         ).tolist(),
         "initial_automaton_state": aut.initial,
         "transitions": T,
-        "rests_on": [e.obligation.id for e in game.envelopes] + [f"agent.{game.agent}.planning"],
+        "rests_on": [e.obligation.id for e in game.envelopes]
+        + [f"agent.{game.agent}.planning"]
+        + (["synthesis.contracts"] if any(R is not None for R in game.regions) else []),
         "envelopes": [e.to_json() for e in game.envelopes],
+        # contract regions (docs/synthesis.md "Contracts"): the own one kept, the members'
+        # moves restricted to them; a game with contracts also rests on synthesis.contracts
+        "contracts": {
+            a: int(np.count_nonzero(R))
+            for a, R in zip(game.order, game.regions, strict=False)
+            if R is not None
+        },
     }
 
     def tf(tmp: Path) -> None:
