@@ -7,7 +7,9 @@ synth_agent1_section6       robust reach-avoid of agent 1 of examples/section6_s
 synth_section6_cooperative  every task of the Section 6 example planned cooperatively
                             (agent 2 exogenous: known cells) <= 2 s
 synth_formation20           the 20 robust games of examples/formation20_synthesis.toml
-                            (441^2 configurations x 2 each) <= 30 s
+                            (441^2 configurations x 2 each), every one lost, and the 20
+                            games with the predecessor parked that prove no contract
+                            exists (docs/synthesis.md "Contracts") <= 30 s
 
 The certificate (verify) is computed first and not timed.  ``edges_per_s`` is the game's
 edges (state, own successor, envelope move; times the automaton states) over the seconds
