@@ -335,6 +335,8 @@ def find_lasso(
     if not base[init]:
         return None
     comp, ncomp, nontrivial = strong_components(indptr, idx, core)
+    if not ncomp:
+        return None
     good = nontrivial.copy()
     for m in buchi:
         seen = np.zeros(ncomp, bool)
