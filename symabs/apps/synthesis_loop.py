@@ -42,6 +42,7 @@ from ..engine.transys import AgentAbstraction
 from ..spec.tasks import Tasks
 from ..synthesis.controller import AgentController, allowed_successors
 from ..synthesis.cooperative import Labeler, cell_labels
+from ..synthesis.lasso import Lasso
 from ..synthesis.objectives import Acceptance, TaskAutomaton, compile_objective
 from ..synthesis.problem import initial_cells, keep_predicates, objective_of, proposition_names
 from ..theory.design import Design
@@ -161,7 +162,7 @@ def simulate(
     abs_ = dict(abstractions or {})
     for a in ctrl_agents:
         abs_.setdefault(a, AgentAbstraction(D, a))
-    K = int(steps if steps is not None else header.get("horizon_steps", 1))
+    K = int(steps if steps is not None else _default_steps(header, controllers))
     for a, c in controllers.items():
         if a in abs_ and list(c.header["order"]) != list(abs_[a].order):
             raise SpecError(
@@ -202,6 +203,30 @@ def simulate(
     res = loop.result(out_steps, stopped)
     res.steps_asked = K
     return res
+
+
+def _lasso(header: Mapping[str, Any]) -> Lasso | None:
+    """The lasso of a cooperative controller's header (None: a plan within the horizon)."""
+    raw = header.get("lasso")
+    if raw is None:
+        return None
+    try:
+        return Lasso.from_json(raw)
+    except ValueError as exc:
+        raise SpecError("--controller", "lasso", f"a malformed lasso plan: {exc}") from None
+
+
+def _default_steps(header: Mapping[str, Any], controllers: Mapping[str, AgentController]) -> int:
+    """The scenario's horizon, or longer: every lasso's prefix and one full cycle."""
+    K = int(header.get("horizon_steps", 1))
+    raws = [c.header.get("lasso") for c in controllers.values()]
+    raws += list(header.get("free_lassos", {}).values())
+    for raw in raws:
+        if raw is not None:
+            x = _lasso({"lasso": raw})
+            if x is not None:
+                K = max(K, x.offset + x.period)
+    return K
 
 
 def _tracks(tasks: Tasks, controllers: Mapping[str, AgentController]) -> dict[str, _Track]:
@@ -262,6 +287,14 @@ class _Loop:
             free = (
                 self.header.get("free_plans", {}).get(a) if self.neighbours == "planned" else None
             )
+            periodic = (
+                _lasso({"lasso": self.header.get("free_lassos", {}).get(a)})
+                if self.neighbours == "planned" and a not in tracks
+                else None
+            )
+            if periodic is not None:
+                choice[a] = list(periodic[k + 1])  # the cells lasso plans rely on, for ever
+                continue
             if free is not None and k + 1 < len(free) and a not in tracks:
                 choice[a] = list(free[k + 1])  # the cells cooperative plans rely on
                 continue
@@ -358,6 +391,10 @@ def _choose(a, tr, post, cells, abs_, k, neighbours, rng, tracks):
     if not post:
         return cells[a]  # a blocking configuration: counted as a violation (not in Post)
     if tr is not None and tr.ctrl.mode == "cooperative":
+        if "lasso" not in tr.ctrl.extra:
+            tr.ctrl.extra["lasso"] = _lasso(tr.ctrl.header)
+        if tr.ctrl.extra["lasso"] is not None:
+            return list(tr.ctrl.extra["lasso"][k + 1])  # the lasso: any number of steps
         plan = tr.ctrl.header["plan"]
         return plan[k + 1] if k + 1 < len(plan) else list(post[0])
     if tr is not None:

@@ -9,9 +9,9 @@ never increases (reach and stay).  A cooperative controller is the planned cell 
 
 Files: ``controller.npz`` holds a JSON header (array ``header``: the spec's sha256, the
 design, per agent the mode, the automaton, the envelopes, the winning domain's size and the
-plan) and per robust agent ``rank_<agent>`` (n_q, S) int32 (-1: losing) and
-``labels_<agent>`` (S,); ``controller.json`` is the same header.  Both are written to a
-temporary name and renamed.
+plan; a lasso plan's ``lasso``: prefix and cycle, replayed for any number of steps) and per
+robust agent ``rank_<agent>`` (n_q, S) int32 (-1: losing) and ``labels_<agent>`` (S,);
+``controller.json`` is the same header.  Both are written to a temporary name and renamed.
 
 Examples
 --------
@@ -189,7 +189,24 @@ def _checked_header(path: Path, head: Any) -> dict[str, dict[str, Any]]:
                 raise _bad(path, f"agents.{a}.{key}", "missing")
         if h["mode"] == "cooperative" and not isinstance(h.get("plan"), list):
             raise _bad(path, f"agents.{a}.plan", "expected the planned cells (a list)")
+        if h["mode"] == "cooperative" and "lasso" in h:
+            _check_lasso(path, f"agents.{a}.lasso", h["lasso"])
+    lassos = head.get("free_lassos", {})
+    if not isinstance(lassos, dict):
+        raise _bad(path, "free_lassos", "expected a table of lassos by agent")
+    for a, raw in lassos.items():
+        _check_lasso(path, f"free_lassos.{a}", raw)
     return agents
+
+
+def _check_lasso(path: Path, key: str, raw: Any) -> None:
+    """A lasso plan: ``{"prefix": cells, "cycle": non-empty cells}``."""
+    from .lasso import Lasso
+
+    try:
+        Lasso.from_json(raw)
+    except ValueError as exc:
+        raise _bad(path, key, str(exc)) from None
 
 
 def _check_robust(path: Path, a: str, h: dict[str, Any], rank, labels) -> None:

@@ -27,6 +27,7 @@ from .envelopes import Envelope
 from .fixed_points import Solution
 from .game import RobustGame
 from .joint import JointPlan
+from .lasso_plan import LassoPlan
 from .objectives import Acceptance, TaskAutomaton
 from .problem import automaton_json, objective_of
 from .result import AgentSynthesis
@@ -36,6 +37,7 @@ __all__ = [
     "unknown_outcome",
     "robust_outcome",
     "cooperative_outcome",
+    "lasso_outcome",
     "joint_outcomes",
     "bounded_verdict",
 ]
@@ -154,10 +156,14 @@ def cooperative_outcome(
     task_agents: Sequence[str],
     K: int,
     seconds: float,
+    note: str = "",
 ) -> Outcome:
     """Agent i's cooperative plan within the horizon of K steps (found, proved infeasible on
-    the layers, or refused on the budget); ``planned`` its controlled members."""
+    the layers, or refused on the budget); ``planned`` its controlled members; ``note`` why
+    no lasso plan was made (a task that must hold forever)."""
     win0, reason = bounded_verdict(aut, plan.status, plan.reason, K)
+    if note and win0 is not True:
+        reason = f"{reason}; no lasso plan: {note}" if reason else f"no lasso plan: {note}"
     verdict = Status.from_fuzzy(win0)
     claim = (
         f"agent {i}'s plan on TS_{i} satisfies its task within {K} steps (obstacles and kept "
@@ -165,10 +171,7 @@ def cooperative_outcome(
         f"{list(planned) or 'no controlled agent'}"
         + (" (a task that must hold forever: at most unknown)" if aut.forever else "")
     )
-    premises = (
-        f"agent.{i}.planning",
-        *(f"synthesis.{j}" if j in task_agents else f"agent.{j}.planning" for j in planned),
-    )
+    premises = _dependency_premises(i, planned, task_agents)
     ob = _obligation(i, claim, verdict, reason or f"found (value {plan.value})", premises)
     syn = AgentSynthesis(
         i,
@@ -193,6 +196,74 @@ def cooperative_outcome(
         "plan": plan.cells,
         "automaton_states": plan.automaton_states,
         "horizon": K,
+    }
+    return Outcome([ob], syn, AgentController(i, "cooperative", header))
+
+
+def _dependency_premises(
+    i: str, planned: Sequence[str], task_agents: Sequence[str]
+) -> tuple[str, ...]:
+    return (
+        f"agent.{i}.planning",
+        *(f"synthesis.{j}" if j in task_agents else f"agent.{j}.planning" for j in planned),
+    )
+
+
+def lasso_outcome(
+    i: str,
+    why: str,
+    task: AgentTask,
+    aut: TaskAutomaton,
+    ab: AgentAbstraction,
+    plan: LassoPlan,
+    planned: Sequence[str],
+    task_agents: Sequence[str],
+    K: int,
+    seconds: float,
+) -> Outcome:
+    """Agent i's lasso plan (:mod:`symabs.synthesis.lasso_plan`): found (proved on the
+    abstraction for every step, no horizon), infeasible (the product exhausted: proved lost
+    with these plans of its dependencies) or refused on the budget (unknown)."""
+    win0 = {"found": True, "infeasible": False}.get(plan.status)
+    verdict = Status.from_fuzzy(win0)
+    lasso = plan.lasso
+    shape = (
+        f"a prefix of {lasso.offset} steps, then a cycle of {lasso.period} steps repeated forever"
+        if lasso is not None
+        else "a prefix and a cycle"
+    )
+    claim = (
+        f"agent {i}'s lasso plan ({shape}) on TS_{i} with the ultimately periodic cells of "
+        f"{list(ab.order[1:])} (phases: offset {plan.clock.offset}, period "
+        f"{plan.clock.period}) satisfies its {aut.acceptance.value} task at every step, "
+        f"obstacles and kept predicates included (no horizon)"
+    )
+    detail = plan.reason or f"found (value {plan.value}; {plan.nodes:,} product states)"
+    ob = _obligation(i, claim, verdict, detail, _dependency_premises(i, planned, task_agents))
+    syn = AgentSynthesis(
+        i,
+        "cooperative",
+        why,
+        objective_of(task).kind.value,
+        aut.acceptance.value,
+        verdict,
+        win0,
+        plan.reason,
+        plan.nodes,
+        plan.edges,
+        None,
+        0,
+        {"plan": seconds},
+        plan={**plan.to_json(), "cells": plan.cells(K)},
+    )
+    header = {
+        "mode": "cooperative",
+        "order": list(ab.order),
+        "automaton": automaton_json(aut),
+        "plan": plan.cells(K),
+        "automaton_states": plan.automaton_states,
+        "horizon": K,
+        **({"lasso": lasso.to_json()} if lasso is not None else {}),
     }
     return Outcome([ob], syn, AgentController(i, "cooperative", header))
 

@@ -1,13 +1,19 @@
 """One synthesis run (:func:`symabs.synthesis.synthesize.synthesize`): the agents taken in
 dependency order, each synthesised in its mode, and the result composed.
 
-AUTO gives a task that must hold forever its robust game (off a dependency cycle).  An
-agent asking for COOPERATIVE or AUTO is planned cooperatively when the cells of every
-member of its m-neighbour set are known (exogenous, planned before it, or a controlled
-agent without a task given its free plan, :func:`symabs.synthesis.cooperative.free_plan`);
-an agent on a dependency cycle is planned jointly with its cycle
-(:mod:`symabs.synthesis.joint`).  Otherwise AUTO falls back to its robust game and
-COOPERATIVE is left unknown.  :meth:`SynthesisRun.finish` adds ``synthesis.composition``
+A task that must hold forever (off a dependency cycle) is planned cooperatively as a
+**lasso** (:mod:`symabs.synthesis.lasso_plan`, no horizon) when every other member of its
+m-neighbour set moves ultimately periodically (:meth:`SynthesisRun.lasso_of`: an exogenous
+agent at rest, a lasso plan, a free agent whose dependencies are lassos); otherwise AUTO gives
+it its robust game and COOPERATIVE its plan within the horizon (at most unknown), both saying
+which dependency is not periodic and why.  A reach task is planned as a lasso too when its
+goal is reached within the horizon that way (so agents after it may rely on its cells for
+ever), else within the horizon.  An agent asking for COOPERATIVE or AUTO is planned
+cooperatively when the cells of every member of its m-neighbour set are known (exogenous,
+planned before it, or a controlled agent without a task given its free plan,
+:func:`symabs.synthesis.cooperative.free_plan`); an agent on a dependency cycle is planned
+jointly with its cycle (:mod:`symabs.synthesis.joint`).  Otherwise AUTO falls back to its
+robust game and COOPERATIVE is left unknown.  :meth:`SynthesisRun.finish` adds ``synthesis.composition``
 (:data:`symabs.synthesis.result.COMPOSITION`) and resolves every obligation with the
 certificate's.
 """
@@ -33,11 +39,14 @@ from .controller import AgentController
 from .cooperative import CellTrack, cell_labels, exogenous_cells, free_plan, plan_cooperative
 from .fixed_points import solve
 from .joint import Current, plan_joint
+from .lasso import Lasso
+from .lasso_plan import LassoPlan, exogenous_lasso, free_lasso, plan_lasso
 from .objectives import TaskAutomaton, compile_objective
 from .outcomes import (
     Outcome,
     cooperative_outcome,
     joint_outcomes,
+    lasso_outcome,
     robust_outcome,
     unknown_outcome,
 )
@@ -50,6 +59,11 @@ __all__ = ["SynthesisRun"]
 _FOREVER = (
     "the task ({}) must hold forever: a plan within a finite horizon cannot prove it, so "
     "its robust game (no horizon)"
+)
+#: Why AUTO plans a forever task as a lasso.
+_LASSO = (
+    "the task must hold forever and every agent it depends on moves ultimately "
+    "periodically: a lasso plan on the finite product (no horizon)"
 )
 
 
@@ -73,6 +87,9 @@ class SynthesisRun:
     out: dict[str, AgentSynthesis] = dataclasses.field(default_factory=dict)
     ctrls: dict[str, AgentController] = dataclasses.field(default_factory=dict)
     obligations: list[Obligation] = dataclasses.field(default_factory=list)
+    #: agents whose cells are ultimately periodic, and why the others' are not
+    lassos: dict[str, Lasso] = dataclasses.field(default_factory=dict)
+    no_lasso: dict[str, str] = dataclasses.field(default_factory=dict)
     _exo_cells: dict[str, list[list[int]]] | None = None
     _joint: dict[tuple[str, ...], str | None] = dataclasses.field(default_factory=dict)
     _visiting: set[str] = dataclasses.field(default_factory=set)
@@ -95,6 +112,10 @@ class SynthesisRun:
             return self.plans[j]
         if j in self.tasks.agents or j in self._visiting:
             return None  # a task of its own, not planned cooperatively (or a free cycle)
+        lasso = self.lasso_of(j)
+        if isinstance(lasso, Lasso):
+            self.plans[j] = lasso.unrolled(self.K)
+            return self.plans[j]
         ab = self.abs_[j]
         self._visiting.add(j)
         try:
@@ -116,6 +137,54 @@ class SynthesisRun:
             known[j] = c
         return known
 
+    def lasso_of(self, j: str) -> Lasso | str:
+        """Agent j's cells for every step as a lasso, or why they are not ultimately
+        periodic: an exogenous agent at rest keeps its cell (a constant non-zero velocity
+        leaves the workspace); a task agent's lasso plan, made before; a controlled agent
+        without a task its free run (:func:`symabs.synthesis.lasso_plan.free_lasso`) when
+        its own dependencies are lassos."""
+        if j in self.lassos:
+            return self.lassos[j]
+        if j in self.no_lasso:
+            return self.no_lasso[j]
+        if j in self.exo:
+            g = self.D.required_grid()
+            sc = self.D.spec.scenario
+            assert sc is not None  # synthesis checked [scenario]
+            got = exogenous_lasso(self.exo[j], self.init[j], sc.initial[j], self.D.dt, g.lo, g.hi)
+            why = f"exogenous agent {j}: {got}" if isinstance(got, str) else ""
+        elif j in self.tasks.agents or j in self._visiting:
+            got = why = f"agent {j} has no ultimately periodic plan (not planned as a lasso)"
+        else:
+            ab = self.abs_[j]
+            self._visiting.add(j)
+            try:
+                known = self.members_lassos(ab.order[1:])
+            finally:
+                self._visiting.discard(j)
+            got = free_lasso(ab, self.init[j], known) if not isinstance(known, str) else known
+            why = (
+                f"agent {j} (no task) follows agents {list(ab.order[1:])}: {got}"
+                if isinstance(got, str)
+                else ""
+            )
+        if isinstance(got, Lasso):
+            self.lassos[j] = got
+            return got
+        self.no_lasso[j] = why
+        return why
+
+    def members_lassos(self, members: Sequence[str]) -> dict[str, Lasso] | str:
+        """The lassos of every agent of ``members``, or why not (the first that is not
+        ultimately periodic)."""
+        out: dict[str, Lasso] = {}
+        for j in members:
+            got = self.lasso_of(j)
+            if isinstance(got, str):
+                return got
+            out[j] = got
+        return out
+
     def agent(
         self,
         i: str,
@@ -128,8 +197,19 @@ class SynthesisRun:
         aut = compile_objective(objective_of(task), self.names)
         keep = keep_predicates(task, self.tasks, ab.order)
         known: dict[str, CellTrack] | str = "requested"
+        note = ""
+        if aut.forever and want is not SynthesisMode.ROBUST and cycle is None:
+            lassos = self.members_lassos(ab.order[1:])
+            if not isinstance(lassos, str):
+                why = "requested" if want is SynthesisMode.COOPERATIVE else _LASSO
+                if self.lasso(i, task, aut, keep, lassos, why, want):
+                    return
+                note = self.no_lasso[i]
+            else:
+                note = lassos
         if want is SynthesisMode.AUTO and aut.forever and cycle is None:
-            self.robust(i, task, aut, _FOREVER.format(aut.acceptance.value))
+            why = _FOREVER.format(aut.acceptance.value)
+            self.robust(i, task, aut, f"{why}; no lasso plan: {note}")
             return
         if want is not SynthesisMode.ROBUST:
             if cycle is not None:
@@ -145,7 +225,7 @@ class SynthesisRun:
                 if want is SynthesisMode.COOPERATIVE
                 else "every agent it depends on is planned"
             )
-            self.cooperative(i, task, aut, keep, known, reason)
+            self.cooperative(i, task, aut, keep, known, reason, note)
         elif want is SynthesisMode.COOPERATIVE:
             self.record(i, unknown_outcome(i, "cooperative", known, task, aut))
         else:
@@ -230,9 +310,17 @@ class SynthesisRun:
         keep: Sequence[Distance],
         known: dict[str, CellTrack],
         why: str,
+        note: str = "",
     ) -> None:
-        """Agent i's cooperative plan on TS_i with its members' known cells."""
+        """Agent i's cooperative plan on TS_i with its members' known cells (a reach task:
+        as a lasso when its goal is reached within the horizon that way)."""
         ab = self.abs_[i]
+        if not aut.forever:
+            lassos = self.members_lassos(ab.order[1:])
+            if isinstance(lassos, str):
+                self.no_lasso[i] = f"agent {i}'s reach plan is bounded by the horizon: {lassos}"
+            elif self.lasso(i, task, aut, keep, lassos, why, SynthesisMode.AUTO, self.K):
+                return
         t0 = time.perf_counter()
         self.say(f"agent {i}: cooperative plan over {self.K} steps")
         obstacles = self.tasks.obstacles_for(i)
@@ -244,7 +332,53 @@ class SynthesisRun:
         seconds = time.perf_counter() - t0
         task_agents = list(self.tasks.agents)
         outcome = cooperative_outcome(
-            i, why, task, aut, ab, plan, planned, task_agents, self.K, seconds
+            i, why, task, aut, ab, plan, planned, task_agents, self.K, seconds, note
+        )
+        self.record(i, outcome)
+
+    def lasso(
+        self,
+        i: str,
+        task: AgentTask,
+        aut: TaskAutomaton,
+        keep: Sequence[Distance],
+        known: dict[str, Lasso],
+        why: str,
+        want: SynthesisMode,
+        reach_by: int | None = None,
+    ) -> bool:
+        """Agent i's lasso plan (:mod:`symabs.synthesis.lasso_plan`), recorded unless it is
+        refused on the budget under AUTO (or, ``reach_by``, a reach task whose lasso does
+        not reach its goal by that step); False then, with the reason in ``no_lasso``."""
+        ab = self.abs_[i]
+        t0 = time.perf_counter()
+        self.say(f"agent {i}: a lasso plan on the product with its dependencies' phases")
+        labels_at = cell_labels(aut, ab.grid, ab.order, self.tasks.obstacles_for(i), keep, known)
+        lp = plan_lasso(ab, aut, self.init[i], known, labels_at)
+        if reach_by is not None and not (lp.status == "found" and (lp.value or 0) <= reach_by):
+            self.no_lasso[i] = (
+                f"agent {i}'s reach plan is bounded by the horizon (no lasso reaches its goal "
+                f"within K = {reach_by} steps: {lp.reason or f'the least step is {lp.value}'})"
+            )
+            return False
+        if lp.status == "budget" and want is SynthesisMode.AUTO:
+            self.no_lasso[i] = f"agent {i}'s lasso plan was refused: {lp.reason}"
+            return False
+        self._record_lasso(i, task, aut, lp, why, time.perf_counter() - t0)
+        return True
+
+    def _record_lasso(
+        self, i: str, task: AgentTask, aut: TaskAutomaton, lp: LassoPlan, why: str, s: float
+    ) -> None:
+        ab = self.abs_[i]
+        if lp.lasso is not None:
+            self.lassos[i] = lp.lasso
+            self.plans[i] = lp.cells(self.K)
+        else:
+            self.no_lasso[i] = f"agent {i} has no lasso plan ({lp.status}: {lp.reason})"
+        planned = [j for j in ab.order[1:] if j not in self.exo]
+        outcome = lasso_outcome(
+            i, why, task, aut, ab, lp, planned, list(self.tasks.agents), self.K, s
         )
         self.record(i, outcome)
 
@@ -368,6 +502,12 @@ class SynthesisRun:
             # the cells planned for controlled agents without a task that cooperative plans
             # rely on (simulate replays them with --neighbours planned)
             "free_plans": {a: c for a, c in self.plans.items() if a not in self.tasks.agents and c},
+            # the same for every step when they are ultimately periodic (lasso plans rely on them)
+            "free_lassos": {
+                a: x.to_json()
+                for a, x in self.lassos.items()
+                if a in self.abs_ and a not in self.tasks.agents
+            },
         }
         ctrls = {i: c for i, c in self.ctrls.items() if i in res_agents}
         return SynthesisResult(res_agents, obs, ctrls, self.K, header)
