@@ -77,10 +77,13 @@ def test_auto_picks_cooperative_when_dependencies_are_known(safe1d):
     free = _tasks(spec, {"regions": {"goal": {"box": [[9, 10]]}}, "1": {"reach": "goal"}})
     res = synthesize(cert, free, horizon=30)
     assert res.agents["1"].mode == "cooperative" and res.agents["1"].status is Status.PROVED
-    # a task that must hold forever is never proved by a finite plan: its robust game
+    # a task that must hold forever, the beacon at rest (a lasso of period 1): a lasso plan
+    # (no horizon), proved as its robust game is
     safe = _tasks(spec, {"regions": {"band": {"box": [[6, 14]]}}, "1": {"safe": "band"}})
     res = synthesize(cert, safe)
-    assert res.agents["1"].mode == "robust" and "forever" in res.agents["1"].why
+    assert res.agents["1"].mode == "cooperative" and "lasso" in res.agents["1"].why
+    assert res.agents["1"].status is Status.PROVED and res.agents["1"].plan["lasso"]
+    res = synthesize(cert, safe, SynthesisMode.ROBUST)
     assert res.agents["1"].status is Status.PROVED
 
 

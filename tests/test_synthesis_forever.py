@@ -1,10 +1,12 @@
 """Tasks that must hold forever (safe, reach_and_stay, patrol, the legacy goal, safety
-``ltl``) are never proved by a finite plan: AUTO solves their robust game, and a
-cooperative plan of one is at most unknown ("held within the horizon K only"), exit 3
-(docs/synthesis.md "Modes"; Definition 3.15 individual:ts).  The drifting agent of the 1-D
-example keeps the band [6, 14] within a short horizon but leaves it later: the robust game
-proves it lost (its Post moves it right at every step, exact), and an independent check here
-(the least cell reachable after k steps only grows) confirms it."""
+``ltl``) are never proved by a finite plan.  With the beacon at rest (its cells a lasso of
+period 1) AUTO plans them as lassos on the finite product (no horizon; exact and exhaustive,
+docs/synthesis.md "Modes"); with a moving beacon (not periodic) AUTO solves their robust game
+and a cooperative plan of one is at most unknown ("held within the horizon K only"), exit 3,
+naming the beacon's motion (Definition 3.15 individual:ts).  The drifting agent of the 1-D
+example keeps the band [6, 14] within a short horizon but leaves it later: the lasso search
+and the robust game both prove it lost (its Post moves it right at every step, exact), and
+an independent check here (every successor lies right of its cell) confirms it."""
 
 from __future__ import annotations
 
@@ -28,6 +30,18 @@ def drift(tmp_path_factory):
     text = (EX / "synthesis_1d_unreachable.toml").read_text()
     text = text.replace("workspace = [[0, 20]]", "workspace = [[0, 40]]")
     path = tmp_path_factory.mktemp("drift") / "drift.toml"
+    path.write_text(text)
+    spec, _ = load_plan_spec(path)
+    return spec, verify(spec, falsify=False)
+
+
+@pytest.fixture(scope="module")
+def moving(tmp_path_factory):
+    """The same with the beacon moving right at 1/10 (its cells are not periodic)."""
+    text = (EX / "synthesis_1d_unreachable.toml").read_text()
+    text = text.replace("workspace = [[0, 20]]", "workspace = [[0, 40]]")
+    text = text.replace("exogenous = { 2 = [0] }", 'exogenous = { 2 = ["1/10"] }')
+    path = tmp_path_factory.mktemp("moving") / "moving.toml"
     path.write_text(text)
     spec, _ = load_plan_spec(path)
     return spec, verify(spec, falsify=False)
@@ -59,40 +73,50 @@ def test_the_band_is_left_on_ts1(drift):
 
 
 @pytest.mark.parametrize("raw", FOREVER)
-def test_auto_solves_forever_tasks_robustly(drift, raw):
+def test_auto_plans_forever_tasks_as_lassos_and_agrees_with_the_game(drift, raw):
+    """The beacon at rest: a lasso plan (no horizon), proved lost on the exhausted product;
+    the robust game says the same (the far region is reached, the band never again)."""
     spec, cert = drift
-    res = synthesize(cert, _tasks(spec, {"regions": BAND, "1": raw}))
+    tasks = _tasks(spec, {"regions": BAND, "1": raw})
+    res = synthesize(cert, tasks)
     a = res.agents["1"]
-    assert a.mode == "robust", a.why
-    assert "forever" in a.why
-    if "patrol" in raw:  # the far region is reached, the band never again: lost
-        assert a.status is Status.REFUTED
-    else:
-        assert a.status is Status.REFUTED and res.exit_code == 1
+    assert a.mode == "cooperative" and "lasso" in a.why, a.why
+    assert a.status is Status.REFUTED and res.exit_code == 1
+    assert "exhaustive" in a.reason and a.plan["product_states"] > 0
+    game = synthesize(cert, tasks, SynthesisMode.ROBUST).agents["1"]
+    assert game.status is Status.REFUTED
 
 
 @pytest.mark.parametrize("raw", FOREVER)
-def test_a_cooperative_plan_of_a_forever_task_is_unknown(drift, raw):
-    spec, cert = drift
-    res = synthesize(
-        cert, _tasks(spec, {"regions": BAND, "1": raw}), SynthesisMode.COOPERATIVE, horizon=2
-    )
+def test_a_bounded_plan_of_a_forever_task_is_unknown(moving, raw):
+    """The beacon moves (not periodic): no lasso, so a cooperative plan within the horizon
+    (at most unknown) and AUTO's robust game, both naming the beacon's motion."""
+    spec, cert = moving
+    tasks = _tasks(spec, {"regions": BAND, "1": raw})
+    res = synthesize(cert, tasks, SynthesisMode.COOPERATIVE, horizon=2)
     a = res.agents["1"]
     assert a.mode == "cooperative"
     assert a.status is not Status.PROVED and res.exit_code in (1, 3)
     if a.plan["status"] == "found":
         assert a.status is Status.UNKNOWN and res.exit_code == 3
         assert "within the horizon" in a.reason and "2 steps" in a.reason
+    assert "exogenous agent 2: its prescribed motion (1/10) is not periodic" in a.reason
+    auto = synthesize(cert, tasks).agents["1"]
+    assert auto.mode == "robust" and "forever" in auto.why and "(1/10)" in auto.why
 
 
-def test_safety_ltl_is_a_forever_task(drift):
-    spec, cert = drift
+def test_safety_ltl_is_a_forever_task(drift, moving):
+    spec, cert = moving
     tasks = _tasks(spec, {"regions": BAND, "1": {"ltl": "G band"}})
     res = synthesize(cert, tasks, SynthesisMode.COOPERATIVE, horizon=2)
     assert res.agents["1"].acceptance == "safe"
     assert res.agents["1"].status is Status.UNKNOWN and res.exit_code == 3
     res = synthesize(cert, tasks)  # AUTO: the robust game proves it lost
     assert res.agents["1"].mode == "robust" and res.agents["1"].status is Status.REFUTED
+    spec, cert = drift  # the beacon at rest: the lasso search proves it lost
+    tasks = _tasks(spec, {"regions": BAND, "1": {"ltl": "G band"}})
+    res = synthesize(cert, tasks, SynthesisMode.COOPERATIVE, horizon=2)
+    assert res.agents["1"].status is Status.REFUTED and res.agents["1"].plan["lasso"] is None
 
 
 def test_reach_stays_cooperative_and_proved(drift):

@@ -82,9 +82,11 @@ def test_patrol_reports_its_rounds(tmp_path, free_neighbour):
         "1": {"patrol": ["l", "r"]},
     }
     res, sim = _replay(tmp_path, spec, cert, raw, SynthesisMode.COOPERATIVE, steps=30)
-    assert res.agents["1"].status is Status.UNKNOWN  # a patrol: within the horizon only
+    # the free neighbour follows a lasso (its own dependency is at rest): a lasso plan,
+    # proved for every step; the run shows the rounds of its cycle
+    assert res.agents["1"].status is Status.PROVED and res.agents["1"].plan["lasso"]
     a = sim.agents["1"]
-    assert a["rounds"] == len(a["accepting_steps"]) == res.agents["1"].plan["value"] >= 2
+    assert a["rounds"] == len(a["accepting_steps"]) >= 2
     assert a["met"] and sim.exit_code == 0
 
 
