@@ -1,6 +1,8 @@
 """Joint cooperative plans of a dependency cycle (symabs.synthesis.joint) on a 1-D pair of
 agents that follow each other, against an independent breadth-first search over the
-product of their TS_i written here; the fallback to robust games for a patrol task."""
+product of their TS_i written here; joint lassos of tasks that must hold forever (patrol,
+safe, reach and stay) against a brute-force search of the joint product (an accepting node
+reachable and on a cycle), and the fallback to robust games when a lasso is refused."""
 
 from __future__ import annotations
 
@@ -88,8 +90,43 @@ def test_joint_plan_matches_the_product_search(pair, lo, hi, K):
         assert other
 
 
-def test_a_cycle_with_a_patrol_falls_back_to_robust(pair):
+def _joint_graph(D, step):
+    """The reachable joint product (x, y, q) from the initial cells: ``step(q, x) -> q'``
+    the automaton of agent 1's task after reading its cell x."""
+    a1, a2 = AgentAbstraction(D, "1"), AgentAbstraction(D, "2")
+    init = (int(D.grid.cell_of([8.0])[0]), int(D.grid.cell_of([12.0])[0]), 0)
+    succ, todo = {}, [init]
+    while todo:
+        n = todo.pop()
+        if n in succ:
+            continue
+        x, y, q = n
+        p = step(q, x)
+        succ[n] = [
+            (s[0], r[0], p)
+            for s in a1.post([[x], [y]]).successors
+            for r in a2.post([[y], [x]]).successors
+        ]
+        todo += succ[n]
+    return init, succ
+
+
+def _reach(succ, src, ok):
+    out, todo = set(), [s for s in succ[src] if ok(s)]
+    while todo:
+        n = todo.pop()
+        if n not in out:
+            out.add(n)
+            todo += [s for s in succ[n] if ok(s)]
+    return out
+
+
+def test_a_cycle_with_a_patrol_is_a_joint_lasso(pair):
+    """AUTO plans the cycle jointly as a lasso; found iff the brute-force oracle finds an
+    accepting joint node reachable from the start and on a cycle."""
     spec, cert = pair
+    D = cert.design
+    g, h = _cells(D, 9, 10), _cells(D, 11, 12)
     tasks = _tasks(
         spec,
         {
@@ -99,7 +136,38 @@ def test_a_cycle_with_a_patrol_falls_back_to_robust(pair):
     )
     res = synthesize(cert, tasks, horizon=4)
     a = res.agents["1"]
-    assert a.mode == "robust" and "joint plan refused" in a.why
+    assert a.mode == "cooperative" and "lasso" in a.why
+
+    def step(q, x):
+        q = 0 if q == 2 else q
+        return q + 1 if x in (g, h)[q] else q
+
+    init, succ = _joint_graph(D, step)
+    live = _reach(succ, init, lambda n: True) | {init}
+    want = any(step(n[2], n[0]) == 2 and n in _reach(succ, n, lambda m: True) for n in live)
+    assert a.winning_initial is want
+    assert a.status is (Status.PROVED if want else Status.REFUTED)
+    assert want  # agent 1 can swing between g and h while agent 2 follows
+    cyc = [c[0] for c in a.plan["lasso"]["cycle"]]
+    assert any(c in g for c in cyc) and any(c in h for c in cyc)
+
+
+def test_a_refused_joint_lasso_falls_back_to_robust(pair, monkeypatch):
+    from symabs.synthesis import joint
+
+    spec, cert = pair
+    tasks = _tasks(
+        spec,
+        {
+            "regions": {"g": {"box": [[9, 10]]}, "h": {"box": [[11, 12]]}},
+            "1": {"patrol": ["g", "h"]},
+        },
+    )
+    monkeypatch.setattr(joint, "JOINT_BUDGET", 10)
+    monkeypatch.setattr(joint.plan_joint_lasso, "__defaults__", (10,))
+    res = synthesize(cert, tasks, horizon=4)
+    a = res.agents["1"]
+    assert a.mode == "robust" and "joint plan refused" in a.why and "10 joint states" in a.why
     res = synthesize(cert, tasks, SynthesisMode.COOPERATIVE, horizon=4)
     assert res.agents["1"].status is Status.UNKNOWN
 
@@ -119,13 +187,27 @@ def test_joint_plans_replay_in_closed_loop(pair):
     assert len(rnd.steps) == 8  # agent 2 moves at random: reported, whatever it does
 
 
-def test_a_joint_plan_of_a_forever_task_is_unknown(pair):
-    """A safe task on a dependency cycle: AUTO plans the cycle jointly (it keeps the band
-    through K) but a finite plan does not prove "always": unknown, exit 3."""
+def test_a_joint_lasso_of_a_safe_task_is_proved(pair):
+    """A safe task on a dependency cycle: a joint lasso (no horizon) proved, as the oracle
+    says (a cycle inside the band reachable inside it); replayed for 60 steps."""
+    from symabs.apps.synthesis_loop import simulate
+
     spec, cert = pair
+    D = cert.design
+    band = _cells(D, 6, 14)
     tasks = _tasks(spec, {"regions": {"band": {"box": [[6, 14]]}}, "1": {"safe": "band"}})
     res = synthesize(cert, tasks, horizon=4)
     a = res.agents["1"]
     assert a.mode == "cooperative" and "cycle" in a.why and a.plan["status"] == "found"
-    assert a.status is Status.UNKNOWN and res.exit_code == 3
-    assert "within the horizon K = 4 steps" in a.reason
+    init, succ = _joint_graph(D, lambda q, x: 0)
+
+    def ok(n):
+        return n[0] in band
+
+    want = ok(init) and any(n in _reach(succ, n, ok) for n in _reach(succ, init, ok) | {init})
+    assert want and a.status is Status.PROVED and res.exit_code == 0
+    cells = [c[0] for c in a.plan["lasso"]["prefix"] + a.plan["lasso"]["cycle"]]
+    assert all(c in band for c in cells)
+    assert "2" in res.header["free_lassos"]  # agent 2's cells for ever, from the joint plan
+    sim = simulate(cert, tasks, res.header, res.controllers, steps=60)
+    assert sim.violations == 0 and sim.agents["1"]["met"] and len(sim.steps) == 60

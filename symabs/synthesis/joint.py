@@ -13,6 +13,17 @@ that no joint plan exists (on the abstraction, with the known cells); a layer ov
 is refused (unknown).  Reach and safe tasks only (reach, reach_avoid, safe, ltl); the
 others are refused (the component then falls back to robust games under AUTO).
 
+**Lassos** (:func:`plan_joint_lasso`): when a task of the component must hold forever and the
+agents outside it that its members see move ultimately periodically
+(:mod:`symabs.synthesis.lasso`), the joint states carry the phase of their clock instead of
+the step, the product is finite, and a lasso of it decides every task at once, exactly and
+with no horizon: the run allowed and its safe tasks accepting at every node, the cycle
+inside the accepting nodes of every reach-and-stay task and after every reach task is
+accomplished, and through an accepting node of every patrol task (a generalised Buchi
+condition, :func:`symabs.synthesis.lasso.find_lasso`).  Exhausting the product proves that
+no joint plan exists; above the budget (:data:`JOINT_BUDGET` joint states in all) it is
+refused.
+
 Examples
 --------
 >>> JOINT_ACCEPTANCE
@@ -30,9 +41,10 @@ import numpy as np
 from ..engine.transys import AgentAbstraction
 from ..model.cells import Grid
 from .cooperative import Known, Labeler
+from .lasso import Clock, Lasso, find_lasso
 from .objectives import Acceptance, TaskAutomaton
 
-__all__ = ["JointPlan", "plan_joint", "JOINT_ACCEPTANCE", "JOINT_BUDGET"]
+__all__ = ["JointPlan", "plan_joint", "plan_joint_lasso", "JOINT_ACCEPTANCE", "JOINT_BUDGET"]
 
 JOINT_ACCEPTANCE = (Acceptance.REACH, Acceptance.SAFE)
 #: Joint states of one layer above which the search is refused.
@@ -55,6 +67,10 @@ class JointPlan:
     automaton_states: dict[str, list[int]]
     layers: list[int]
     reason: str = ""
+    #: a lasso plan (:func:`plan_joint_lasso`): every member's cells for ever
+    lassos: dict[str, Lasso] | None = None
+    #: a lasso plan's joint product states and edges
+    product: tuple[int, int] = (0, 0)
 
 
 class Current:
@@ -209,3 +225,100 @@ def _successors(abs_, members, alive, known, t, grid):
         posts = ab.posts(cfg)[0] if len(states) else []
         per_agent.append([[int(grid.ravel(np.asarray(c))) for c in p] for p in posts])
     return {s: [per_agent[k][r] for k in range(len(members))] for r, s in enumerate(states)}
+
+
+def plan_joint_lasso(
+    abs_: Mapping[str, AgentAbstraction],
+    members: Sequence[str],
+    automata: Mapping[str, TaskAutomaton],
+    labelers: Mapping[str, Labeler],
+    current: dict[str, list[int]],
+    start: Mapping[str, Sequence[int]],
+    outside: Mapping[str, Lasso],
+    K: int,
+    budget: int = JOINT_BUDGET,
+) -> JointPlan:
+    """A joint lasso of the component ``members`` (module docstring); ``outside`` the lassos
+    of the agents outside it that its members see, ``labelers`` read them at the phase."""
+    clock = Clock.of(list(outside.values()))
+    grid = abs_[members[0]].grid
+    tasks = list(automata)
+    s0 = (
+        tuple(int(grid.ravel(np.asarray(start[a]))) for a in members),
+        tuple(automata[a].initial for a in tasks),
+        tuple(False for _ in tasks),
+    )
+    index: dict[tuple[int, JointState], int] = {(0, s0): 0}
+    posts: dict[int, _Post | None] = {}
+    succ: dict[int, list[int]] = {}
+    pending: dict[int, list[JointState]] = {0: [s0]}
+    while pending:
+        p = min(pending)
+        batch = pending.pop(p)
+        alive = {}
+        for state in batch:
+            got = _check(state, p, members, tasks, automata, labelers, current, grid)
+            posts[index[(p, state)]] = got
+            if got is not None:
+                alive[state] = (None, got)
+        nxt = _successors(abs_, members, alive, outside, p, grid)
+        q = clock.next(p)
+        for state, (_, (qs, done)) in alive.items():
+            out = []
+            for cells in itertools.product(*nxt[state]):
+                key = (q, (cells, qs, done))
+                if key not in index:
+                    index[key] = len(index)
+                    pending.setdefault(q, []).append(key[1])
+                    if len(index) > budget:
+                        bound = grid.n_cells ** len(members) * clock.n_phases
+                        why = (
+                            f"more than {budget:,} joint states (at most {bound:,} joint cells "
+                            f"x phases, times the automaton states)"
+                        )
+                        return JointPlan("budget", {}, {}, [len(index)], why)
+                out.append(index[key])
+            succ[index[(p, state)]] = out
+    return _joint_lasso(index, posts, succ, members, automata, grid, clock, K)
+
+
+def _joint_lasso(index, posts, succ, members, automata, grid, clock, K) -> JointPlan:
+    """The lasso search on the built joint product, and the members' cells from it."""
+    tasks = list(automata)
+    n = len(index)
+    nodes = [None] * n
+    for key, k in index.items():
+        nodes[k] = key
+    deg = np.array([len(succ.get(k, ())) for k in range(n)], dtype=np.int64)
+    indptr = np.concatenate([[0], np.cumsum(deg)]).astype(np.int64)
+    idx = np.array([w for k in range(n) for w in succ.get(k, ())], dtype=np.int64)
+    base = np.array([posts.get(k) is not None for k in range(n)], dtype=bool)
+    core = base.copy()
+    buchi = []
+    for j, a in enumerate(tasks):
+        aut = automata[a]
+        acc = np.zeros(n, dtype=bool)
+        for k in range(n):
+            got = posts.get(k)
+            if got is not None:
+                acc[k] = got[0][j] in aut.accepting
+        if aut.acceptance is Acceptance.CO_BUCHI:
+            core &= acc
+        elif aut.acceptance is Acceptance.REACH:
+            core &= np.array([bool(posts.get(k) and posts[k][1][j]) for k in range(n)])
+        elif aut.acceptance is Acceptance.BUCHI:
+            buchi.append(acc)
+    found = find_lasso(indptr, idx, base, core, buchi, 0)
+    if found is None:
+        why = f"no joint lasso satisfies every task on the product of {n:,} states (exhaustive)"
+        return JointPlan("infeasible", {}, {}, [n], why, None, (n, len(idx)))
+    prefix, cycle = found
+    run = [nodes[k] for k in prefix + cycle]
+    assert all(p == clock.phase(t) for t, (p, _) in enumerate(run))  # time-consistent
+    lassos = {}
+    for m, a in enumerate(members):
+        cells = [tuple(int(v) for v in grid.unravel(np.array(s[0][m]))) for _, s in run]
+        lassos[a] = Lasso(tuple(cells[: len(prefix)]), tuple(cells[len(prefix) :]))
+    planned = {a: x.unrolled(K) for a, x in lassos.items()}
+    states = {a: [s[1][j] for _, s in run] for j, a in enumerate(tasks)}
+    return JointPlan("found", planned, states, [n], "", lassos, (n, len(idx)))

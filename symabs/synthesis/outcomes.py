@@ -315,18 +315,32 @@ def joint_outcomes(
     jp: JointPlan,
     K: int,
     seconds: float,
+    note: str = "",
 ) -> dict[str, Outcome]:
-    """The outcome of every task agent of a joint plan of the dependency cycle ``cycle``."""
+    """The outcome of every task agent of a joint plan of the dependency cycle ``cycle``
+    (a joint lasso, :func:`symabs.synthesis.joint.plan_joint_lasso`: for every step; else
+    within K steps, and ``note`` why no lasso was planned)."""
     out = {}
+    lasso = jp.lassos is not None or jp.product != (0, 0)
     for a, aut in automata.items():
-        win0, reason = bounded_verdict(aut, jp.status, jp.reason, K)
+        if lasso:
+            win0, reason = {"found": True, "infeasible": False}.get(jp.status), jp.reason
+        else:
+            win0, reason = bounded_verdict(aut, jp.status, jp.reason, K)
+            if note and win0 is not True:
+                reason = f"{reason}; no lasso plan: {note}"
         verdict = Status.from_fuzzy(win0)
         claim = (
-            f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
+            f"the joint lasso plan of {list(cycle)} on the product of their TS_i (with the "
+            f"phases of the ultimately periodic agents they see) satisfies agent {a}'s task "
+            f"at every step, obstacles and kept predicates included (no horizon)"
+            if lasso
+            else f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
             f"{a}'s task within {K} steps (obstacles and kept predicates through step {K})"
         )
         premises = tuple(f"agent.{b}.planning" for b in cycle)
         ob = _obligation(a, claim, verdict, reason or "found", premises)
+        mine = (jp.lassos or {}).get(a)
         plan = {
             "status": jp.status,
             "cells": jp.cells.get(a, []),
@@ -334,21 +348,23 @@ def joint_outcomes(
             "automaton_states": jp.automaton_states.get(a, []),
             "joint_with": list(cycle),
             "value": None,
-            "reason": jp.reason,
+            "reason": reason,
+            "lasso": None if mine is None else mine.to_json(),
         }
         syn = AgentSynthesis(
             a,
             "cooperative",
-            f"planned jointly with its dependency cycle {list(cycle)}",
+            f"planned jointly with its dependency cycle {list(cycle)}"
+            + (" as a lasso (no horizon)" if lasso else ""),
             objective_of(tasks[a]).kind.value,
             aut.acceptance.value,
             verdict,
             win0,
             reason,
-            sum(jp.layers),
-            0,
+            jp.product[0] if lasso else sum(jp.layers),
+            jp.product[1],
             None,
-            K,
+            0 if lasso else K,
             {"plan": seconds},
             plan=plan,
         )
@@ -360,6 +376,7 @@ def joint_outcomes(
             "automaton_states": jp.automaton_states.get(a, []),
             "horizon": K,
             "joint_with": list(cycle),
+            **({"lasso": mine.to_json()} if mine is not None else {}),
         }
         out[a] = Outcome([ob], syn, AgentController(a, "cooperative", header))
     return out

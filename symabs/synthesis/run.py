@@ -38,7 +38,7 @@ from ..theory.design import Design
 from .controller import AgentController
 from .cooperative import CellTrack, cell_labels, exogenous_cells, free_plan, plan_cooperative
 from .fixed_points import solve
-from .joint import Current, plan_joint
+from .joint import Current, plan_joint, plan_joint_lasso
 from .lasso import Lasso
 from .lasso_plan import LassoPlan, exogenous_lasso, free_lasso, plan_lasso
 from .objectives import TaskAutomaton, compile_objective
@@ -238,12 +238,16 @@ class SynthesisRun:
             return self._joint[cycle]
         t0 = time.perf_counter()
         outside = sorted({j for a in cycle for j in self.abs_[a].order[1:] if j not in cycle})
-        known = self.members_known(outside)
+        tasks = {a: self.tasks.agents[a] for a in cycle if a in self.tasks.agents}
+        automata = {a: compile_objective(objective_of(t), self.names) for a, t in tasks.items()}
+        lassos = self.members_lassos(outside)
+        forever = any(aut.forever for aut in automata.values())
+        known: dict[str, CellTrack] | str = (
+            dict(lassos) if forever and not isinstance(lassos, str) else self.members_known(outside)
+        )
         if isinstance(known, str):
             self._joint[cycle] = f"the cycle {list(cycle)} {known}"
             return self._joint[cycle]
-        tasks = {a: self.tasks.agents[a] for a in cycle if a in self.tasks.agents}
-        automata = {a: compile_objective(objective_of(t), self.names) for a, t in tasks.items()}
         current: dict[str, list[int]] = {}
         labelers = {}
         for a in tasks:
@@ -252,20 +256,30 @@ class SynthesisRun:
             keep = keep_predicates(tasks[a], self.tasks, ab.order)
             obstacles = self.tasks.obstacles_for(a)
             labelers[a] = cell_labels(automata[a], ab.grid, ab.order, obstacles, keep, view)
-        self.say(f"agents {list(cycle)}: a joint cooperative plan over {self.K} steps")
-        jp = plan_joint(
-            self.abs_, list(cycle), automata, labelers, current, self.init, known, self.K
-        )
+        if forever and not isinstance(lassos, str):
+            self.say(f"agents {list(cycle)}: a joint lasso plan on their product")
+            jp = plan_joint_lasso(
+                self.abs_, list(cycle), automata, labelers, current, self.init, lassos, self.K
+            )
+        else:
+            self.say(f"agents {list(cycle)}: a joint cooperative plan over {self.K} steps")
+            jp = plan_joint(
+                self.abs_, list(cycle), automata, labelers, current, self.init, known, self.K
+            )
         if jp.status in ("unsupported", "budget"):
             self._joint[cycle] = (
                 f"on the dependency cycle {list(cycle)}; joint plan refused: {jp.reason}"
+                + (f" (no lasso plan: {lassos})" if forever and isinstance(lassos, str) else "")
             )
             return self._joint[cycle]
         self._joint[cycle] = None
         if jp.status == "found":
             self.plans.update({a: jp.cells[a] for a in cycle})
+        self.lassos.update(jp.lassos or {})
+        note = lassos if forever and isinstance(lassos, str) else ""
         seconds = time.perf_counter() - t0
-        for a, o in joint_outcomes(cycle, automata, tasks, self.abs_, jp, self.K, seconds).items():
+        outcomes = joint_outcomes(cycle, automata, tasks, self.abs_, jp, self.K, seconds, note)
+        for a, o in outcomes.items():
             self.record(a, o)
         return None
 
