@@ -34,6 +34,7 @@ EXAMPLES = (
     ("formation20_synthesis.toml", "The 20-agent ring with synthesis objectives"),
     ("synthesis_1d_safe.toml", "A 1-D safe-forever task"),
     ("synthesis_1d_unreachable.toml", "A 1-D goal proved unreachable"),
+    ("synthesis_patrol.toml", "A 1-D patrol and a reach-and-stay proved as lassos"),
 )
 #: the examples whose plan (``symabs plan``) is drawn too: n = 1 as a space-time plot, n = 3 as
 #: projections (a few seconds each)

@@ -123,7 +123,9 @@ def test_section6_synthesis_and_simulation(tmp_path):
     4 a patrol, cooperative after agent 3: agents 1 and 3 win their games, but agent 2 is
     exogenous, so their input bound rests on an unknown premise (synthesis.exogenous.i.2,
     docs/synthesis.md); agent 4's patrol (a task that must hold forever) is held within the
-    horizon only (unknown, exit 3); the closed loop replays them."""
+    horizon only (unknown, exit 3): no lasso plan, since agent 3's plan depends on agent 2,
+    whose prescribed motion (-1, -4) is not periodic (it leaves the workspace at step 17);
+    the closed loop replays them."""
     code, out, stdout, err = _synth(tmp_path, "section6_synthesis", "--no-falsify")
     assert code == 3, err
     js = json.loads((out / "synthesis.json").read_text())
@@ -143,6 +145,11 @@ def test_section6_synthesis_and_simulation(tmp_path):
     assert "may leave the tube" in premise["synthesis.exogenous.1.2"]["detail"]
     assert "synthesis.exogenous.1.2 unknown" in stdout
     assert "within the horizon" in js["agents"]["4"]["reason"]
+    assert (  # why no lasso: the exact exit step of agent 2 (4 - 4 t < -10 from t = 51/14)
+        "no lasso plan: agent 3's reach plan is bounded by the horizon: exogenous agent 2: its "
+        "prescribed motion (-1, -4) is not periodic: it leaves the workspace at t = 17 dt = "
+        "51/14" in js["agents"]["4"]["reason"]
+    )
     assert js["agents"]["1"]["game_states"] == 3 * 1936**2
     code, stdout, err = cli(
         "simulate",

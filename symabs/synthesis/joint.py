@@ -286,9 +286,7 @@ def _joint_lasso(index, posts, succ, members, automata, grid, clock, K) -> Joint
     """The lasso search on the built joint product, and the members' cells from it."""
     tasks = list(automata)
     n = len(index)
-    nodes = [None] * n
-    for key, k in index.items():
-        nodes[k] = key
+    nodes: list[tuple[int, JointState]] = list(index)  # in insertion order: node k at k
     deg = np.array([len(succ.get(k, ())) for k in range(n)], dtype=np.int64)
     indptr = np.concatenate([[0], np.cumsum(deg)]).astype(np.int64)
     idx = np.array([w for k in range(n) for w in succ.get(k, ())], dtype=np.int64)

@@ -201,15 +201,15 @@ class SynthesisRun:
         if aut.forever and want is not SynthesisMode.ROBUST and cycle is None:
             lassos = self.members_lassos(ab.order[1:])
             if not isinstance(lassos, str):
-                why = "requested" if want is SynthesisMode.COOPERATIVE else _LASSO
-                if self.lasso(i, task, aut, keep, lassos, why, want):
+                mode_why = "requested" if want is SynthesisMode.COOPERATIVE else _LASSO
+                if self.lasso(i, task, aut, keep, lassos, mode_why, want):
                     return
                 note = self.no_lasso[i]
             else:
                 note = lassos
         if want is SynthesisMode.AUTO and aut.forever and cycle is None:
-            why = _FOREVER.format(aut.acceptance.value)
-            self.robust(i, task, aut, f"{why}; no lasso plan: {note}")
+            forever = _FOREVER.format(aut.acceptance.value)
+            self.robust(i, task, aut, f"{forever}; no lasso plan: {note}")
             return
         if want is not SynthesisMode.ROBUST:
             if cycle is not None:
