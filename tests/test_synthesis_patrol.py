@@ -205,3 +205,33 @@ def test_random_patrols_against_the_oracle(patrol, w, e, width):
     )
     assert a.winning_initial is want
     assert a.status is (Status.PROVED if want else Status.REFUTED)
+
+
+def test_a_product_over_the_budget_is_refused_with_its_estimate(patrol, monkeypatch):
+    """AUTO falls back to the robust game and says why; COOPERATIVE is unknown (exit 3)."""
+    from symabs.synthesis import lasso_plan
+
+    spec, tasks, cert, abs_ = patrol
+    monkeypatch.setattr(lasso_plan.plan_lasso, "__defaults__", (50,))
+    res = synthesize(cert, tasks, abstractions=abs_, agents=["1"])
+    a = res.agents["1"]
+    assert a.mode == "robust" and "lasso plan was refused" in a.why
+    assert "cells x 1 phases x 3 automaton states = 1,104" in a.why  # 368 x 1 x 3
+    res = synthesize(cert, tasks, SynthesisMode.COOPERATIVE, abstractions=abs_, agents=["1"])
+    assert res.agents["1"].status is Status.UNKNOWN and res.exit_code == 3
+    assert "above the budget of 50" in res.agents["1"].reason
+
+
+def test_a_tampered_lasso_is_bad_input(tmp_path, patrol):
+    code, _, err = cli("synthesize", str(SPEC), "--out", str(tmp_path), "--no-falsify", "--no-plot")
+    assert code == 0, err
+    import numpy as np
+
+    with np.load(tmp_path / "controller.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    head = json.loads(bytes(arrays["header"]).decode())
+    head["agents"]["1"]["lasso"]["cycle"] = []
+    arrays["header"] = np.frombuffer(json.dumps(head).encode(), dtype=np.uint8)
+    np.savez(tmp_path / "controller.npz", **arrays)
+    code, _, err = cli("simulate", str(SPEC), "--controller", str(tmp_path), "--no-falsify")
+    assert code == 2 and "agents.1.lasso" in err and "cycle" in err

@@ -1,5 +1,8 @@
 """Cooperative synthesis: agent i planned on TS_i with the planned cells of the agents it
-depends on (Definition 3.15 individual:ts), within the horizon.
+depends on (Definition 3.15 individual:ts), within the horizon.  (When those cells are
+ultimately periodic, :mod:`symabs.synthesis.lasso_plan` plans a lasso instead, for every
+step; this module's bounded plans are for dependencies that are not periodic, and for reach
+tasks whose lasso would reach the goal after the horizon.)
 
 With the cells of every other member of i's m-neighbour set known at each step (exogenous
 agents: their exact prescribed cells; controlled ones: their plans, made first in the

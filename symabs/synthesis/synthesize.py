@@ -12,12 +12,14 @@ Modes (:class:`symabs.spec.tasks.SynthesisMode`; the command's ``--mode`` overri
   with the plans of those it depends on (:mod:`symabs.synthesis.cooperative`), within the
   horizon;
 * AUTO: a task that must hold forever (safe, reach and stay, patrol, a safety or co-Buchi
-  ``ltl``: :attr:`symabs.synthesis.objectives.TaskAutomaton.forever`) robust, since a plan
-  within a horizon cannot prove it (a cooperative plan of one is at most unknown: "held
-  within the horizon K only"), unless its agent is on a dependency cycle (its joint plan,
-  at most unknown); a reach task cooperative where every controlled agent i depends on is
-  planned (acyclic, or its dependency cycle planned jointly, :mod:`symabs.synthesis.joint`),
-  else robust where the game fits the budget, else refused with the estimate (unknown).
+  ``ltl``: :attr:`symabs.synthesis.objectives.TaskAutomaton.forever`) a cooperative **lasso
+  plan** (:mod:`symabs.synthesis.lasso_plan`, no horizon) when every agent it depends on
+  moves ultimately periodically, else robust, since a plan within a horizon cannot prove it
+  (a bounded cooperative plan of one is at most unknown: "held within the horizon K only");
+  an agent on a dependency cycle its joint plan (a joint lasso for a forever task); a reach
+  task cooperative where every controlled agent i depends on is planned (acyclic, or its
+  dependency cycle planned jointly, :mod:`symabs.synthesis.joint`), else robust where the
+  game fits the budget, else refused with the estimate (unknown).
 
 Every agent's verdict rests on ``synthesis.<i>``, its envelopes and the certificate's
 ``agent.<i>.planning``; the whole on ``synthesis.composition``
