@@ -8,6 +8,10 @@ synth_section6_cooperative  every task of the Section 6 example planned cooperat
                             (agent 2 exogenous: known cells) <= 2 s
 synth_formation20           the 20 robust games of examples/formation20_synthesis.toml
                             (441^2 configurations x 2 each) <= 30 s
+synth_patrol_lasso          the two cooperative lasso plans of examples/synthesis_patrol.toml
+                            (a patrol, then a reach-and-stay on its phases) <= 2 s
+synth_lasso_search          symabs.synthesis.lasso.find_lasso on a random graph of 10^6
+                            nodes and 4 x 10^6 edges (a Buchi mask): <= 10 s (linear)
 
 The certificate (verify) is computed first and not timed.  ``edges_per_s`` is the game's
 edges (state, own successor, envelope move; times the automaton states) over the seconds
@@ -120,11 +124,61 @@ def bench_formation() -> None:
     )
 
 
+def bench_patrol() -> None:
+    from symabs.synthesis.synthesize import synthesize
+
+    spec, tasks, cert = _load("synthesis_patrol.toml")
+    t0 = time.perf_counter()
+    res = synthesize(cert, tasks)
+    took = time.perf_counter() - t0
+    emit(
+        case="synth_patrol_lasso",
+        engine_s=round(took, 3),
+        status=res.status.value,
+        agents={i: a.status.value for i, a in res.agents.items()},
+        game_states=sum(a.states for a in res.agents.values()),
+        edges=sum(a.edges for a in res.agents.values()),
+        target=f"<= 2 s: {_met(took <= 2)}",
+    )
+
+
+def bench_lasso_search() -> None:
+    import numpy as np
+
+    from symabs.synthesis.lasso import find_lasso
+
+    rng = np.random.default_rng(0)
+    n, k = 1_000_000, 4
+    idx = rng.integers(0, n, n * k).astype(np.int64)
+    indptr = np.arange(0, n * k + 1, k, dtype=np.int64)
+    base = rng.random(n) < 0.95
+    core = base & (rng.random(n) < 0.9)
+    acc = rng.random(n) < 0.001
+    t0 = time.perf_counter()
+    find_lasso(indptr, idx, base, core, [acc])  # the first call compiles Tarjan's loop
+    cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    found = find_lasso(indptr, idx, base, core, [acc])
+    took = time.perf_counter() - t0
+    emit(
+        case="synth_lasso_search",
+        engine_s=round(took, 3),
+        first_call_s=round(cold, 3),
+        found=found is not None,
+        game_states=n,
+        edges=n * k,
+        edges_per_s=round(n * k / took) if took else None,
+        target=f"<= 10 s: {_met(took <= 10)}",
+    )
+
+
 def main(quick: bool = False, case: str | None = None) -> None:
     for name, fn in (
         ("agent1", bench_agent1),
         ("cooperative", bench_cooperative),
         ("formation", bench_formation),
+        ("patrol", bench_patrol),
+        ("lasso", bench_lasso_search),
     ):
         if case in (None, name):
             fn()

@@ -122,6 +122,16 @@ def test_compiled_and_python_components_agree(monkeypatch):
     assert a[1] == b[1] and (a[2] == b[2]).all()
     same = a[0][:, None] == a[0][None, :200]
     assert (same == (b[0][:, None] == b[0][None, :200])).all()
+    src = np.array([0, 5, 17])  # breadth-first distances and the reversed graph agree too
+    monkeypatch.setattr(lasso, "COMPILED_EDGES", 10**9)
+    d1 = lasso.bfs_parents(indptr, idx, src, active)[1]
+    r1 = lasso._reverse(indptr, idx)
+    monkeypatch.setattr(lasso, "COMPILED_EDGES", 0)
+    d2 = lasso.bfs_parents(indptr, idx, src, active)[1]
+    r2 = lasso._reverse(indptr, idx)
+    assert (d1 == d2).all() and (r1[0] == r2[0]).all()
+    for v in range(0, n, 97):  # the same in-neighbours of each node
+        assert sorted(r1[1][r1[0][v] : r1[0][v + 1]]) == sorted(r2[1][r2[0][v] : r2[0][v + 1]])
 
 
 def test_lasso_track_and_clock():

@@ -239,16 +239,58 @@ def strong_components(
     return comp, int(ncomp), nontrivial
 
 
-def _compiled_tarjan():
+def _bfs_queue(indptr, idx, sources, within, parent, dist):  # pragma: no cover - compiled
+    """Queue breadth-first search (the compiled twin of :func:`bfs_parents`)."""
+    n = indptr.shape[0] - 1
+    queue = np.empty(n, np.int64)
+    head, tail = 0, 0
+    for s in sources:
+        if parent[s] == -2:
+            parent[s] = -1
+            dist[s] = 0
+            queue[tail] = s
+            tail += 1
+    while head < tail:
+        v = queue[head]
+        head += 1
+        for e in range(indptr[v], indptr[v + 1]):
+            w = idx[e]
+            if within[w] and parent[w] == -2:
+                parent[w] = v
+                dist[w] = dist[v] + 1
+                queue[tail] = w
+                tail += 1
+
+
+def _reverse_kernel(indptr, idx, rindptr, ridx):  # pragma: no cover - compiled
+    """Counting sort of the edges by target: the reversed CSR (rindptr given)."""
+    n = indptr.shape[0] - 1
+    fill = rindptr[:-1].copy()
+    for v in range(n):
+        for e in range(indptr[v], indptr[v + 1]):
+            w = idx[e]
+            ridx[fill[w]] = v
+            fill[w] += 1
+
+
+def _jit(fn):
+    """``fn`` compiled with numba (once), or None when the kernels may not run."""
     from .kernels import compiled
 
     if not compiled():
-        return _tarjan
-    if not _COMPILED:
-        import numba
+        return None
+    for f, c in _COMPILED:
+        if f is fn:
+            return c
+    import numba
 
-        _COMPILED.append(numba.njit(nogil=True, cache=False)(_tarjan))
-    return _COMPILED[0]
+    c = numba.njit(nogil=True, cache=False)(fn)
+    _COMPILED.append((fn, c))
+    return c
+
+
+def _compiled_tarjan():
+    return _jit(_tarjan) or _tarjan
 
 
 def _edges_of(indptr: np.ndarray, idx: np.ndarray, nodes: np.ndarray):
@@ -270,6 +312,10 @@ def bfs_parents(
     n = len(indptr) - 1
     parent = np.full(n, -2, np.int64)
     dist = np.full(n, np.iinfo(np.int64).max, np.int64)
+    kernel = _jit(_bfs_queue) if len(idx) > COMPILED_EDGES else None
+    if kernel is not None:
+        kernel(indptr, idx, np.asarray(sources, np.int64), within, parent, dist)  # dups: once
+        return parent, dist
     frontier = np.unique(np.asarray(sources, np.int64))
     parent[frontier] = -1
     dist[frontier] = 0
@@ -296,10 +342,14 @@ def _path_to(parent: np.ndarray, node: int) -> list[int]:
 def _reverse(indptr: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The CSR of the reversed graph."""
     n = len(indptr) - 1
-    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
-    order = np.argsort(idx, kind="stable")
     rindptr = np.concatenate([[0], np.cumsum(np.bincount(idx, minlength=n))]).astype(np.int64)
-    return rindptr, src[order]
+    kernel = _jit(_reverse_kernel) if len(idx) > COMPILED_EDGES else None
+    if kernel is not None:
+        ridx = np.empty(len(idx), np.int64)
+        kernel(indptr, idx, rindptr, ridx)
+        return rindptr, ridx
+    src = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
+    return rindptr, src[np.argsort(idx, kind="stable")]
 
 
 def _segment(indptr, idx, src: int, targets: np.ndarray, within: np.ndarray, step: bool):
