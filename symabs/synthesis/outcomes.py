@@ -232,11 +232,16 @@ def lasso_outcome(
         if lasso is not None
         else "a prefix and a cycle"
     )
+    what = (
+        "reaches its goal, obstacles and kept predicates holding at every step"
+        if aut.acceptance is Acceptance.REACH
+        else f"satisfies its {aut.acceptance.value} task for ever, obstacles and kept "
+        "predicates holding at every step"
+    )
     claim = (
         f"agent {i}'s lasso plan ({shape}) on TS_{i} with the ultimately periodic cells of "
         f"{list(ab.order[1:])} (phases: offset {plan.clock.offset}, period "
-        f"{plan.clock.period}) satisfies its {aut.acceptance.value} task at every step, "
-        f"obstacles and kept predicates included (no horizon)"
+        f"{plan.clock.period}) {what} (no horizon)"
     )
     detail = plan.reason or f"found (value {plan.value}; {plan.nodes:,} product states)"
     ob = _obligation(i, claim, verdict, detail, _dependency_premises(i, planned, task_agents))
