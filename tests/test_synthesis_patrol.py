@@ -109,6 +109,16 @@ class Oracle:
         live = self.reach(succ, init, lambda n: True) | {init}
         return any(acc(a) and a in self.reach(succ, a, lambda n: True) for a in live)
 
+    def safe(self, start, box):
+        """Always inside ``box``: the start inside, a cycle inside reachable inside."""
+        init, succ = self.graph(start, lambda q, p, c: 0)
+
+        def good(n):
+            return self.inside(n[1], box)
+
+        live = self.reach(succ, init, good) | {init}
+        return good(init) and any(v in self.reach(succ, v, good) for v in live)
+
     def co_buchi(self, start, box):
         """Eventually always inside ``box``: a reachable node inside on a cycle inside."""
         init, succ = self.graph(start, lambda q, p, c: 0)
@@ -235,3 +245,44 @@ def test_a_tampered_lasso_is_bad_input(tmp_path, patrol):
     np.savez(tmp_path / "controller.npz", **arrays)
     code, _, err = cli("simulate", str(SPEC), "--controller", str(tmp_path), "--no-falsify")
     assert code == 2 and "agents.1.lasso" in err and "cycle" in err
+
+
+@settings(
+    max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(st.integers(140, 200), st.integers(1, 40), st.sampled_from(["safe", "reach_and_stay"]))
+@example(140, 40, "safe")  # from cell 147 into the beacon's cells: kept
+@example(150, 40, "safe")  # the start outside: lost at once
+@example(186, 3, "reach_and_stay")  # cells the agent can keep beside the beacon
+def test_random_bands_against_the_oracle(patrol, lo, width, kind):
+    spec, _, cert, abs_ = patrol
+    D = cert.design
+    band = _box(lo, width, D)
+    raw = {"regions": {"b": {"box": [list(band)]}}, "1": {kind: "b"}}
+    tasks = parse_tasks(raw, list(spec.agents), 1, spec.system.workspace)
+    a = synthesize(cert, tasks, SynthesisMode.COOPERATIVE, abstractions=abs_).agents["1"]
+    o = Oracle(D, abs_["1"], [lambda p: _cells(D, 10.0)], 1, 0)
+    want = (o.safe if kind == "safe" else o.co_buchi)(_cells(D, 8.0), band)
+    assert a.winning_initial is want, (band, kind, a.reason)
+    if want:
+        x = a.plan["lasso"]
+        cells = [c[0] for c in x["prefix"] + x["cycle"]]
+        inside = cells if kind == "safe" else [c[0] for c in x["cycle"]]
+        assert all(o.inside(c, band) for c in inside)
+
+
+def test_a_free_agents_lasso_is_its_free_plan(patrol):
+    """A controlled agent without a task follows the successor nearest to chi_i(dt): as a
+    lasso (its run on the finite (phase, cell) graph repeats) it unrolls to the free plan."""
+    from symabs.synthesis.cooperative import free_plan
+    from symabs.synthesis.lasso import Lasso
+    from symabs.synthesis.lasso_plan import free_lasso
+
+    spec, tasks, cert, abs_ = patrol
+    D = cert.design
+    known = {"2": Lasso.constant([_cells(D, 10.0)])}
+    for x0 in (2.0, 8.0, 15.0):
+        start = [_cells(D, x0)]
+        x = free_lasso(abs_["1"], start, known)
+        assert isinstance(x, Lasso)
+        assert x.unrolled(60) == free_plan(abs_["1"], start, known, 60)
