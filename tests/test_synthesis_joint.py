@@ -211,3 +211,62 @@ def test_a_joint_lasso_of_a_safe_task_is_proved(pair):
     assert "2" in res.header["free_lassos"]  # agent 2's cells for ever, from the joint plan
     sim = simulate(cert, tasks, res.header, res.controllers, steps=60)
     assert sim.violations == 0 and sim.agents["1"]["met"] and len(sim.steps) == 60
+
+
+TRIPLE = """
+[system]
+dimension = 1
+workspace = [[0, 20]]
+[agents]
+1 = { neighbors = [2, 3], dynamics = "tanh(x2 - x1) + tanh(x3 - x1)" }
+2 = { neighbors = [1], dynamics = "tanh(x1 - x2)" }
+3 = { neighbors = [], dynamics = "0" }
+[bounds]
+M = 2
+L1 = 2
+L2 = 2
+vmax = 1
+[design]
+m = 1
+lambda_low = "2/5"
+lambda_high = "9/10"
+cbar = "1/2"
+[scenario]
+initial = { 1 = [8], 2 = [12], 3 = [10] }
+horizon = 2
+exogenous = { 3 = [0] }
+"""
+
+
+def test_a_joint_lasso_with_two_forever_tasks_and_a_beacon():
+    """The cycle {1, 2} sees a beacon at rest (agent 3, outside the cycle): one joint lasso
+    decides agent 1's safe and agent 2's reach-and-stay at once; every step of it is a
+    transition of both TS_i (checked here with ``post``), and agent 1 rests on the beacon's
+    premise."""
+    spec = parse_spec(TRIPLE, "triple.toml")
+    cert = verify(spec, falsify=False)
+    D = cert.design
+    band = _cells(D, 6, 14)
+    raw = {
+        "regions": {"band": {"box": [[6, 14]]}},
+        "1": {"safe": "band"},
+        "2": {"reach_and_stay": "band"},
+    }
+    res = synthesize(cert, _tasks(spec, raw))
+    a1, a2 = res.agents["1"], res.agents["2"]
+    assert a1.status is Status.PROVED and a2.status is Status.PROVED and res.exit_code == 0
+    assert "lasso" in a1.why and "synthesis.exogenous.1.3" in a1.rests_on
+    runs = {}
+    for a, s in (("1", a1), ("2", a2)):
+        x = s.plan["lasso"]
+        runs[a] = [c[0] for c in x["prefix"] + x["cycle"]] + [x["cycle"][0][0]]
+        assert len(x["prefix"]) == len(a1.plan["lasso"]["prefix"])  # one joint lasso
+    beacon = int(D.grid.cell_of([10.0])[0])
+    ab1, ab2 = AgentAbstraction(D, "1"), AgentAbstraction(D, "2")
+    for t in range(len(runs["1"]) - 1):
+        x, y = runs["1"][t], runs["2"][t]
+        assert [runs["1"][t + 1]] in ab1.post([[x], [y], [beacon]]).successors
+        assert [runs["2"][t + 1]] in ab2.post([[y], [x]]).successors
+    assert all(c in band for c in runs["1"])
+    n = len(a2.plan["lasso"]["cycle"])
+    assert all(c in band for c in runs["2"][-n - 1 :])
