@@ -33,7 +33,7 @@ PACKAGES: dict[str, int] = {
     "engine": 6,  # pattern tables, transition systems, stores
     "synthesis": 7,  # objectives, robust games, fixed points, cooperative plans, controllers
     "apps": 8,  # closed loop, reach, main job, planner, study, export
-    "plot": 9,  # drawing only here
+    "plot": 9,  # drawing only here: a module per figure kind (plot/__init__ re-exports them)
     "cli": 10,  # the command line
     "__init__": 11,  # the lazy re-export table
     "__main__": 11,
@@ -123,9 +123,16 @@ def test_private_names_stay_inside_their_package(module):
     assert not bad, f"{module} imports private names of another package: {bad}"
 
 
+#: Subpackages whose ``__init__`` is their public face: ``symabs.plot`` (drawing only there,
+#: one import path: ``from symabs.plot import plan_figure``) re-exports its figure modules; it
+#: is the top of the library (only the CLI and ``symabs`` import it) and loads nothing the
+#: single ``plot.py`` it replaced did not.
+REEXPORTING_INITS = {PKG / "plot" / "__init__.py"}
+
+
 def test_subpackage_inits_are_empty():
     for p in PKG.rglob("__init__.py"):
-        if p.parent == PKG:
+        if p.parent == PKG or p in REEXPORTING_INITS:
             continue
         body = ast.parse(p.read_text()).body
         assert len(body) <= 1 and all(

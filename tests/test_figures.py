@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 
 from symabs import plot
 from symabs.apps.main_job import run_job
+from symabs.plot.plan import _plan_label
 from symabs.spec.parse import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -86,7 +87,7 @@ def _legend_outside(ax) -> None:
 
 
 def _texts_inside(fig: Figure) -> None:
-    """Everything drawn lies inside the canvas (the fixed margins of plot._place)."""
+    """Everything drawn lies inside the canvas (the fixed margins of plot.canvas.place_panels)."""
     tight = fig.get_tightbbox(fig.canvas.get_renderer())
     w, h = fig.get_size_inches()
     assert -0.01 <= tight.x0 and tight.x1 <= w + 0.01, (tight, w)
@@ -293,7 +294,7 @@ def test_plan_one_dimension_space_time(plan1, tmp_path):
     fig = plot.plan_figure(plan1, tmp_path / "plan.png")
     (ax,) = fig.axes
     assert ax.get_xlabel() == plot.TIME_LABEL and ax.get_ylabel() == "x_1 (spec units)"
-    assert _legend(ax)[:4] == [plot._plan_label(plan1, i) for i in "1234"]
+    assert _legend(ax)[:4] == [_plan_label(plan1, i) for i in "1234"]
     assert [t.split(" (")[0] for t in _legend(ax)[:4]] == [f"agent {i}" for i in "1234"]
     assert {t.get_text() for t in ax.texts} == {"goal 1", "goal 4"}
     _legend_outside(ax)

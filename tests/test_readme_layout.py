@@ -17,7 +17,7 @@ def _map_entries() -> list[str]:
 
 def _tree_entries() -> set[str]:
     pkg = ROOT / "symabs"
-    found = {"symabs/plot.py"}
+    found: set[str] = set()
     for init in pkg.glob("*/__init__.py"):
         found.add(f"symabs/{init.parent.name}/")
     return found

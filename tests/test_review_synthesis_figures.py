@@ -1,7 +1,8 @@
 """Review finding 4: ``winning.png`` in workspace units with labels, a colour bar in every
 panel (1-D too), the objective's regions and the initial configuration drawn, a visible
 note when nothing wins; ``synthesize --figures none|png|all`` (``--no-plot`` kept as the
-alias of ``none``).  The figures are captured by wrapping ``symabs.plot.new_figure``."""
+alias of ``none``).  The figures are captured by wrapping ``symabs.plot.canvas.new_figure``,
+where every figure is made."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from pathlib import Path
 import pytest
 from inprocess import cli
 
-import symabs.plot as plot
+import symabs.plot.canvas as canvas
 
 ROOT = Path(__file__).resolve().parent.parent
 EX = ROOT / "examples"
@@ -21,14 +22,14 @@ BAND = (EX / "synthesis_1d_safe.toml").read_text()
 @pytest.fixture
 def figures(monkeypatch):
     made = []
-    real = plot.new_figure
+    real = canvas.new_figure
 
     def capture(**kw):
         fig, axes = real(**kw)
         made.append(fig)
         return fig, axes
 
-    monkeypatch.setattr(plot, "new_figure", capture)
+    monkeypatch.setattr(canvas, "new_figure", capture)
     return made
 
 
