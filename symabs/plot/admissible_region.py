@@ -26,10 +26,6 @@ def plot_admissible_region(result, path: str | Path | None = None):
     Theorem 5.5 design the Theorem 5.1 region (the spec's cbar, else 1/2) is drawn too, so
     the gain of the zero-deviation case shows.  Floats only for drawing: membership of a
     point is decided exactly by :meth:`~symabs.theory.derivations.SpecRegion.contains`."""
-    import sympy as sp
-
-    from ..theory.derivations import SYMBOLS
-
     sc = getattr(result, "spec", result)
     if sc is None or not hasattr(sc, "regions"):
         raise ValueError("plot_admissible_region needs constraints_report(spec=design(spec))")
@@ -40,29 +36,10 @@ def plot_admissible_region(result, path: str | Path | None = None):
     top = float(sc.dmax)
     lines = []
     for name, r in sc.regions.items():
-        col = _REGION_STYLE.get(name, "tab:blue")
-        left, right = (
-            np.broadcast_to(sp.lambdify(SYMBOLS.dt, e, "numpy")(dt), dt.shape).astype(float)
-            for e in (r.dmax_left, r.dmax_right)
-        )
-        lim = np.inf if r.dt_sup is None else float(r.dt_sup)
-        if r.t_bar is not None:
-            lim = min(lim, float(r.t_bar.lo))
-            if float(r.t_bar.lo) <= hi:
-                ax.axvline(float(r.t_bar.lo), color=col, ls=(0, (1, 3)), label=f"{name}: t_bar")
-        low = np.minimum(left, right)
-        ok = (dt < lim) & (low > 0)
-        tag = f"Thm {name}" + (f" (cbar = {r.cbar}, {r.cbar_source})" if r.cbar else "")
-        ax.plot(dt, left, color=col, ls="--", lw=1, label=f"{tag}: d_max bound at t = 0")
-        ax.plot(dt, right, color=col, ls=":", lw=1.3, label=f"{tag}: d_max bound at t = dt")
-        ax.fill_between(dt, 0, low, where=ok, color=col, alpha=0.3, label=f"{tag}: admissible")
-        if r.dt_sup is not None:
-            ax.axvline(float(r.dt_sup), color=col, ls="-.", lw=1, label=f"{name}: dt < {r.dt_sup}")
-        if ok.any():
-            top = max(top, float(low[ok].max()))
-        sup = r.dmax_sup(sc.dt)
-        tb = "" if r.t_bar is None else f" and dt < t_bar = {float(r.t_bar):.6g}"
-        lines.append(f"Thm {name}: dt < {r.dt_sup}{tb}, d_max <= {sup} at dt = {sc.dt}")
+        line, most = _draw_theorem(ax, name, r, dt, hi, sc.dt)
+        lines.append(line)
+        if most is not None:
+            top = max(top, most)
     inside = "inside" if sc.in_region else "outside"
     ax.plot(
         [float(sc.dt)],
@@ -81,3 +58,38 @@ def plot_admissible_region(result, path: str | Path | None = None):
     fig.tight_layout()
     save_figure(fig, path, 120)
     return fig
+
+
+def _draw_theorem(
+    ax, name: str, r, dt: np.ndarray, hi: float, design_dt
+) -> tuple[str, float | None]:
+    """One theorem's curves of :func:`plot_admissible_region` on the samples ``dt``: the
+    d_max bounds at t = 0 and t = dt, the admissible band, the dt_sup and t_bar lines;
+    returns its title line and the highest admissible d_max drawn (None: none); ``hi`` is
+    the right end of the dt axis."""
+    import sympy as sp
+
+    from ..theory.derivations import SYMBOLS
+
+    col = _REGION_STYLE.get(name, "tab:blue")
+    left, right = (
+        np.broadcast_to(sp.lambdify(SYMBOLS.dt, e, "numpy")(dt), dt.shape).astype(float)
+        for e in (r.dmax_left, r.dmax_right)
+    )
+    lim = np.inf if r.dt_sup is None else float(r.dt_sup)
+    if r.t_bar is not None:
+        lim = min(lim, float(r.t_bar.lo))
+        if float(r.t_bar.lo) <= hi:
+            ax.axvline(float(r.t_bar.lo), color=col, ls=(0, (1, 3)), label=f"{name}: t_bar")
+    low = np.minimum(left, right)
+    ok = (dt < lim) & (low > 0)
+    tag = f"Thm {name}" + (f" (cbar = {r.cbar}, {r.cbar_source})" if r.cbar else "")
+    ax.plot(dt, left, color=col, ls="--", lw=1, label=f"{tag}: d_max bound at t = 0")
+    ax.plot(dt, right, color=col, ls=":", lw=1.3, label=f"{tag}: d_max bound at t = dt")
+    ax.fill_between(dt, 0, low, where=ok, color=col, alpha=0.3, label=f"{tag}: admissible")
+    if r.dt_sup is not None:
+        ax.axvline(float(r.dt_sup), color=col, ls="-.", lw=1, label=f"{name}: dt < {r.dt_sup}")
+    sup = r.dmax_sup(design_dt)
+    tb = "" if r.t_bar is None else f" and dt < t_bar = {float(r.t_bar):.6g}"
+    line = f"Thm {name}: dt < {r.dt_sup}{tb}, d_max <= {sup} at dt = {design_dt}"
+    return line, float(low[ok].max()) if ok.any() else None

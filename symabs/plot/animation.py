@@ -28,14 +28,7 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
     styles = plan_styles(result)
     n = max(1, len(result.steps))
     per = max(1, (len(next(iter(traj.values()))) - 1) // n)
-    idx = sorted(  # no step (infeasible or gave up before one): the start only
-        {0}
-        | {
-            round(k * per / frames_per_step) + s * per
-            for s in range(len(result.steps))
-            for k in range(1, frames_per_step + 1)
-        }
-    )
+    idx = _frame_samples(len(result.steps), per, frames_per_step)
     fig, ax = canvas.new_figure(
         figsize=(6, 6) if grid.dimension > 1 else (7, 1.2 + 0.45 * len(ids))
     )
@@ -78,6 +71,28 @@ def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames
         moving = [*dots.values(), *trails.values(), *names.values(), *boxes.values(), title]
         write_gif(fig, moving, draw, len(idx), Path(path), fps)
     return fig
+
+
+def _frame_samples(steps: int, per: int, frames_per_step: int) -> list[int]:
+    """The trajectory samples :func:`plan_animation` draws: the start, then
+    ``frames_per_step`` per step of ``per`` samples (no step, infeasible or given up before
+    one: the start only).
+
+    Examples
+    --------
+    >>> _frame_samples(2, 4, 2)
+    [0, 2, 4, 6, 8]
+    >>> _frame_samples(0, 4, 6)
+    [0]
+    """
+    return sorted(
+        {0}
+        | {
+            round(k * per / frames_per_step) + s * per
+            for s in range(steps)
+            for k in range(1, frames_per_step + 1)
+        }
+    )
 
 
 def write_gif(fig, moving: list, draw: Callable[[int], Any], frames: int, path: Path, fps: int):

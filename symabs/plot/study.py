@@ -54,6 +54,17 @@ def study_figure(result, path: str | Path | None = None):
         ]
         bx.semilogy(x, size, ":", marker="^", color=c[3], label="largest table" + tag)
         notes += _study_seconds(cx, x, rows, c[4], tag, name)
+    _study_axes(ax, lx, bx, cx, ms, len(series))
+    if notes:
+        fig.text(0.01, 0.01, "\n".join(notes), fontsize=7, ha="left", va="bottom")
+    fig.tight_layout(rect=(0, 0.03 * (len(notes) + 1), 1, 1))
+    save_figure(fig, path, 110)
+    return fig
+
+
+def _study_axes(ax, lx, bx, cx, ms: list, n_series: int) -> None:
+    """The labels, ticks (the degrees ``ms``) and legends below the three panels of
+    :func:`study_figure` (``cx``: the build seconds' right axis of ``bx``)."""
     ax.set_ylabel("dt (time units of the spec)")
     lx.set_ylabel("d_max, min r_i (spec units)")
     bx.set_ylabel("largest table (patterns or configurations)")
@@ -65,16 +76,11 @@ def study_figure(result, path: str | Path | None = None):
         a.set_xticks(ms)
         a.margins(x=0.12)
     below = {"loc": "upper center", "bbox_to_anchor": (0.5, -0.14), "fontsize": 7}
-    ax.legend(ncols=min(3, max(1, len(series))), **below)
+    ax.legend(ncols=min(3, max(1, n_series)), **below)
     lx.legend(ncols=2, **below)
     h1, l1 = bx.get_legend_handles_labels()
     h2, l2 = cx.get_legend_handles_labels()
     bx.legend(h1 + h2, l1 + l2, ncols=2, **below)
-    if notes:
-        fig.text(0.01, 0.01, "\n".join(notes), fontsize=7, ha="left", va="bottom")
-    fig.tight_layout(rect=(0, 0.03 * (len(notes) + 1), 1, 1))
-    save_figure(fig, path, 110)
-    return fig
 
 
 def _study_seconds(cx, x: list, rows: list, c: str, tag: str, name: str) -> list[str]:
