@@ -95,7 +95,8 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
             ("H_closed_form", "H_appendix", "H_float", "H_interval", "TheoremBounds", "Constants"),
         ),
         ("theory.formulas", ("formulas_report",)),
-        ("theory.derivations", ("derive", "constraints_report")),
+        ("theory.theorem_derivations", ("derive",)),
+        ("theory.derivations", ("constraints_report",)),
         (
             "theory.profiles",
             (

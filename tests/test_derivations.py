@@ -15,22 +15,11 @@ from hypothesis import strategies as st
 
 from symabs.spec.parse import load_spec, parse_spec
 from symabs.theory.bounds import TheoremBounds
-from symabs.theory.derivations import (
-    SYMBOLS,
-    TABLE_HEADER,
-    THEOREMS,
-    compare,
-    constraints_report,
-    derive,
-    derive_corollary,
-    derive_theorem,
-    formulas_markdown,
-    main,
-    printed_forms,
-    spec_constraints,
-    spec_region,
-)
+from symabs.theory.derivations import TABLE_HEADER, constraints_report, formulas_markdown, main
 from symabs.theory.design import design
+from symabs.theory.printed_equations import SYMBOLS, THEOREMS, compare, printed_forms
+from symabs.theory.spec_constraints import spec_constraints, spec_region
+from symabs.theory.theorem_derivations import derive, derive_corollary, derive_theorem
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"

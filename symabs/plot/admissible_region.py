@@ -25,7 +25,7 @@ def plot_admissible_region(result, path: str | Path | None = None):
     (deltat:interval) and, for Theorem 5.1, dt < t_bar (time:tbar); the design's point.  For a
     Theorem 5.5 design the Theorem 5.1 region (the spec's cbar, else 1/2) is drawn too, so
     the gain of the zero-deviation case shows.  Floats only for drawing: membership of a
-    point is decided exactly by :meth:`~symabs.theory.derivations.SpecRegion.contains`."""
+    point is decided exactly by :meth:`~symabs.theory.spec_constraints.SpecRegion.contains`."""
     sc = getattr(result, "spec", result)
     if sc is None or not hasattr(sc, "regions"):
         raise ValueError("plot_admissible_region needs constraints_report(spec=design(spec))")
@@ -69,7 +69,7 @@ def _draw_theorem(
     the right end of the dt axis."""
     import sympy as sp
 
-    from ..theory.derivations import SYMBOLS
+    from ..theory.printed_equations import SYMBOLS
 
     col = _REGION_STYLE.get(name, "tab:blue")
     left, right = (
