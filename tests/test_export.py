@@ -10,16 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from symabs.apps.export import (
-    export,
-    frozen_graph,
-    read_networkx,
-    read_scots_grid,
-    read_scots_transitions,
-    scots_ids,
-    write_networkx,
-    write_scots,
-)
+from symabs.apps.export import export, read_networkx, write_networkx
+from symabs.apps.frozen_posts import frozen_graph
+from symabs.apps.scots import read_scots_grid, read_scots_transitions, scots_ids, write_scots
 from symabs.core.errors import ResourceRefusal, SpecError
 from symabs.engine.transys import AgentAbstraction
 from symabs.spec.parse import load_spec, parse_spec

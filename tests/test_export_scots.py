@@ -1,4 +1,4 @@
-"""The SCOTS writer at full speed (symabs.apps.export, symabs.apps.bulk_io): the same bytes
+"""The SCOTS writer at full speed (symabs.apps.scots, symabs.apps.bulk_io): the same bytes
 as the former writer, whose algorithm is kept here as the independent oracle (the engine's
 Post_i of every configuration, a lexicographic sort, ``np.savetxt``); the bulk decimal text
 against Python's ``str``; files renamed only when complete; the JSON export says when it is
@@ -19,7 +19,7 @@ from inprocess import cli
 
 from symabs.apps import bulk_io
 from symabs.apps.bulk_io import complete_files, decimal_lines
-from symabs.apps.export import read_scots_transitions, write_scots
+from symabs.apps.scots import read_scots_transitions, write_scots
 from symabs.engine.transys import AgentAbstraction
 from symabs.spec.parse import load_spec, parse_spec
 from symabs.theory.design import design
@@ -163,7 +163,7 @@ def test_an_interrupted_export_leaves_no_file(tmp_path, monkeypatch):
             raise OSError("disk full")
         yield from decimal_lines(values, block)
 
-    monkeypatch.setattr("symabs.apps.export.decimal_lines", broken)
+    monkeypatch.setattr("symabs.apps.scots.decimal_lines", broken)
     with pytest.raises(OSError, match="disk full"):
         write_scots(out, ab, [[[1, 1]]])
     after = {p.name: p.read_bytes() for p in out.iterdir()}
@@ -305,7 +305,7 @@ def test_inputs_json_states_its_input_order(tmp_path):
     state ids the FIRST coordinate fastest (SCOTS's NN); ``inputs.json`` says so
     (``input_id``, ``state_id``) and its id -> configuration agrees with ``tf.scs``
     (Definition 3.15, individual:ts).  Oracle: the decoding written out here."""
-    from symabs.apps.export import INPUT_ID_ORDER, read_scots_grid
+    from symabs.apps.scots import INPUT_ID_ORDER, read_scots_grid
 
     ab = AgentAbstraction(_on("[[-1, 1], [-1, 1]]"), "4")
     assert ab.grid.counts == (5, 5) and ab.n_members == 3

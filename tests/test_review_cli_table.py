@@ -4,7 +4,7 @@
   (:func:`symabs.cli.output.check_out_dir`), so an existing file is refused up front.
 * ``--format scs`` exports every neighbour configuration of the agent's m-neighbour set
   (Definition 3.15, individual:ts): agent 4 of Section 6 (sec:example) has 1936^2 inputs,
-  about 571 GiB, refused from the counts (:func:`symabs.apps.export.check_scots_size`).
+  about 571 GiB, refused from the counts (:func:`symabs.apps.scots.check_scots_size`).
 * ``--dot`` says when ``--limit`` truncates it (a DOT comment and a terminal line), and
   ``--format`` / ``--limit`` without an output they serve are refused naming the flag.
 """

@@ -1,5 +1,5 @@
 """``symabs table --format scs-game``: the robust game in SCOTS v0.2's files.  The files are
-re-read with the project's SCOTS reader (symabs.apps.export), their arrays' invariants
+re-read with the project's SCOTS reader (symabs.apps.scots), their arrays' invariants
 checked, and the winning domain of SCOTS's games -- reachability and invariance, written
 here from the arrays as SCOTS's solve_reachability_game / solve_invariance_game compute
 them -- compared with symabs synthesize's fixed points."""
@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 from inprocess import cli
 
-from symabs.apps.export import read_scots_transitions
 from symabs.apps.planner import load_plan_spec
+from symabs.apps.scots import read_scots_transitions
 from symabs.synthesis.fixed_points import solve
 from symabs.synthesis.problem import robust_game
 from symabs.theory.design import design

@@ -50,7 +50,8 @@ from ..spec.tasks import AgentTask, ObjectiveKind, Region, Tasks, parse_tasks, s
 from ..synthesis.cooperative import exogenous_cells
 from ..theory.design import Design
 from .closed_loop import StepResult, closed_loop_step
-from .export import ball_reach, bfs_distances, csr_min, frozen_graph
+from .frozen_posts import frozen_graph
+from .grid_graphs import ball_reach, bfs_distances, csr_min
 
 __all__ = [
     "PLANNER_ASSUMPTION",
@@ -763,7 +764,7 @@ def _initial_verdict(run: _Run, x: dict[str, np.ndarray]) -> PlanOutcome | None:
 def _over_reach(run: _Run, a: _Agent, cell: int) -> str | None:
     """The first region (its field) not reachable in order from ``cell`` in the
     over-approximation of TS_i whose successors of a cell are the cells meeting
-    B(x_G, M dt + r_i) (:func:`symabs.apps.export.ball_reach`), avoiding obstacles; None: all are."""
+    B(x_G, M dt + r_i) (:func:`symabs.apps.grid_graphs.ball_reach`), avoiding obstacles; None: all are."""
     R = run.D.constants.M * run.D.dt + max(a.ab.r_lower, Fraction(0))
     miss = ball_reach(run.D.required_grid(), R, ~a.obs, cell, a.usable[a.phase :])
     if miss is None:

@@ -118,7 +118,7 @@ def _table_outputs(args: argparse.Namespace) -> tuple[Path | None, Path | None, 
     dot = check_out_file("--dot", args.dot)
     export: Path | None
     if fmt == "scs":  # SCOTS's three files go into a directory
-        from ..apps.export import SCOTS_FILES
+        from ..apps.scots import SCOTS_FILES
 
         export = check_out_dir(args.export, "--export", files=tuple(SCOTS_FILES.values()))
     else:
@@ -129,8 +129,8 @@ def _table_outputs(args: argparse.Namespace) -> tuple[Path | None, Path | None, 
 
 def _check_scots_size(args: argparse.Namespace, ab: Any) -> None:
     """``--format scs`` exports every neighbour configuration: refused from the counts
-    (:func:`symabs.apps.export.check_scots_size`), before the table is built."""
-    from ..apps.export import check_scots_size
+    (:func:`symabs.apps.scots.check_scots_size`), before the table is built."""
+    from ..apps.scots import check_scots_size
 
     try:
         check_scots_size(ab)
