@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from inprocess import cli
 
-from symabs.apps.planner import PlanOutcome
+from symabs.apps.plan_result import PlanOutcome
 from symabs.core.status import ExitCode
 
 SPECS = Path(__file__).parent / "specs" / "redteam3"
@@ -211,7 +211,7 @@ def test_the_exit_code_rule(outcome, steps) -> None:
     0 / 1 / 3; ``ok`` iff the exit code is 0; a step's ``ok`` is both checks."""
     from types import SimpleNamespace
 
-    from symabs.apps.planner import PlanResult, PlanStep
+    from symabs.apps.plan_result import PlanResult, PlanStep
 
     made = []
     for k, (agents,) in enumerate(steps):

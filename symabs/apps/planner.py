@@ -8,7 +8,8 @@ joint choice l' lies in Post_1 x ... x Post_N, so Proposition 3.18 gives feedbac
 (feedback:ki) realising it with |v_i| <= v_max; the joint step is then *simulated*
 (:func:`symabs.apps.closed_loop.closed_loop_step`) and reported as a simulation.  Every step rests on
 the obligations ``agent.i.planning`` (planning:condition) of the certificate passed in.  The
-exact assumption is :data:`PLANNER_ASSUMPTION` (also in every report).
+exact assumption is :data:`symabs.apps.plan_result.PLANNER_ASSUMPTION` (also in every report);
+the result objects are in :mod:`symabs.apps.plan_result`.
 
 Examples
 --------
@@ -22,7 +23,7 @@ Examples
 
 A plan's exit code counts every violation (as ``symabs run``): a simulated step that breaks
 v_max (input:bound) or misses its chosen cell makes it 1 whatever the outcome on TS_i
-(:attr:`PlanResult.exit_code`, :attr:`PlanStep.ok`).
+(:attr:`~symabs.apps.plan_result.PlanResult.exit_code`, :attr:`~symabs.apps.plan_result.PlanStep.ok`).
 """
 
 from __future__ import annotations
@@ -30,8 +31,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from enum import StrEnum
+from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -39,299 +39,23 @@ from typing import Any
 import numpy as np
 
 from ..certify.verify import Certificate
-from ..core.display import facts_html, facts_repr, one_line
 from ..core.errors import HypothesisViolation, SpecError
-from ..core.exact import fraction_str
-from ..core.status import ExitCode, Status
+from ..core.status import Status
 from ..engine.transys import AgentAbstraction
 from ..spec.model import Spec
 from ..spec.parse import load_spec, parse_spec
-from ..spec.tasks import AgentTask, ObjectiveKind, Region, Tasks, parse_tasks, split_tasks
+from ..spec.tasks import ObjectiveKind, Region, Tasks, parse_tasks, split_tasks
 from ..synthesis.cooperative import exogenous_cells
 from ..theory.design import Design
-from .closed_loop import StepResult, closed_loop_step
-from .frozen_posts import frozen_graph
-from .grid_graphs import ball_reach, bfs_distances, csr_min
+from .closed_loop import closed_loop_step
+from .cost_to_go import INF, PlanningAgent, candidate_keys, time_costs
+from .grid_graphs import ball_reach
+from .joint_choice import far_apart, joint_choice
+from .plan_result import AgentOutcome, AgentStatus, PlanOutcome, PlanResult, PlanStep
 
-__all__ = [
-    "PLANNER_ASSUMPTION",
-    "EXIT_CODES",
-    "PlanOutcome",
-    "AgentStatus",
-    "AgentOutcome",
-    "PlanStep",
-    "PlanResult",
-    "plan",
-    "load_plan_spec",
-    "certificate_status",
-]
-
-PLANNER_ASSUMPTION = (
-    "At step k each controlled agent i takes its candidates from Post_i(l_i; pr_i(l)) (the "
-    "engine's rule, the m-neighbours in their current cells) minus every cell meeting an "
-    "obstacle (exact, closed cell box). Regions (waypoints in order, then the goal) are the "
-    "cells inside them outside obstacles. Cost-to-go on i's own abstraction: "
-    "(a) 'time-expanded' when the other members of i's m-neighbour set are all exogenous "
-    "(their cells known over the horizon from the prescribed velocity) or none: the exact "
-    "least number of steps on TS_i to visit the remaining regions within the horizon "
-    "(dynamic programming over time on the reachable cells); "
-    "(b) 'neighbours frozen' otherwise: the BFS distance on the graph whose successors of a "
-    "cell c are Post_i(c; the other members frozen in their current cells), over the box "
-    "spanned by the agent's cell and the remaining regions widened by 4 cells plus the "
-    "longest jump, recomputed every step (a heuristic: the neighbours do move); "
-    "(c) 'distance' (grids above max_cells, and ties or infinite costs in (a), (b)): the "
-    "Euclidean distance between cell centres. Candidates are ranked by (regions left, cost, "
-    "distance); a finite cost (a) or (b) strictly decreases along the chosen successor "
-    "unless min_distance forces another one. "
-    "A goal is reached and kept unless the task says reach_only: an agent in its goal "
-    "(after its waypoints) takes a successor inside the goal while Post_i has one (the "
-    "joint choice first tries every such agent in its goal cells); an agent that leaves "
-    "its goal is no longer reached and plans for it again. The run stops, 'reached', at "
-    "the first step k at which every agent with a task is in its goal (reach_only: has "
-    "visited it); the simulated end states are checked inside the goal regions (exact). "
-    "min_distance: a priority "
-    "search (agents still planning first, backtracking) keeps the exact box-to-box distance "
-    "between the chosen cells, and to the exogenous agents' next cells, >= min_distance. "
-    "Obstacles and min_distance hold at t = k dt (cells), not along the continuous path "
-    "(that stays in the tube of xi:consistency:bounds, not checked against obstacles). "
-    "'infeasible' only with a proof on TS_i as the engine builds it: a region without a "
-    "cell inside it outside obstacles; a start cell meeting an obstacle; a region "
-    "unreachable in order in the over-approximation whose successors of a cell are the "
-    "cells meeting B(x_G, M dt + r_i) (dynamics:bound), avoiding obstacles; at step 0 no "
-    "successor outside obstacles or no joint successor keeping min_distance (exhaustive). "
-    "'gave_up': the horizon (also when (a) proves it too short) or a later dead end."
-)
+__all__ = ["plan", "load_plan_spec", "certificate_status"]
 
 
-class PlanOutcome(StrEnum):
-    """The outcome of a plan on the abstractions TS_i (a ``str``: JSON shows the word)."""
-
-    REACHED = "reached"
-    INFEASIBLE = "infeasible"  # proved on TS_i as the engine builds it
-    GAVE_UP = "gave_up"  # the horizon, or a later dead end
-
-    @property
-    def exit_code(self) -> ExitCode:
-        """0 reached, 1 infeasible (proved), 3 gave up (undecided)."""
-        return _OUTCOME_EXIT[self]
-
-
-_OUTCOME_EXIT = {
-    PlanOutcome.REACHED: ExitCode.OK,
-    PlanOutcome.INFEASIBLE: ExitCode.REFUTED,
-    PlanOutcome.GAVE_UP: ExitCode.UNKNOWN,
-}
-#: The exit code of each outcome, by its word (kept for callers of the earlier string tags).
-EXIT_CODES = {o.value: int(c) for o, c in _OUTCOME_EXIT.items()}
-
-
-class AgentStatus(StrEnum):
-    """One agent's outcome in a plan."""
-
-    REACHED = "reached"
-    INFEASIBLE = "infeasible"
-    GAVE_UP = "gave_up"
-    NOT_STARTED = "not_started"
-    PLANNING = "planning"  # while the plan runs
-    EXOGENOUS = "exogenous"  # prescribed velocity, not controlled
-    FREE = "free"  # controlled, no task
-
-
-WINDOW = 4
-INF = math.inf
-
-
-def _num(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
-@dataclass
-class AgentOutcome:
-    """Per agent: ``status`` reached | infeasible | gave_up | not_started | exogenous | free
-    (controlled, no task); ``mode`` the cost-to-go; ``proof`` what an infeasibility (or a
-    too-short horizon) rests on."""
-
-    agent: str
-    status: AgentStatus
-    mode: str
-    reason: str | None = None
-    proof: str | None = None
-    reached_step: int | None = None
-    phase: int = 0
-    regions: int = 0
-    keeps_goal: bool = False
-    left_goal: list[int] = field(default_factory=list)
-    end_in_goal: bool | None = None
-
-    def __repr__(self) -> str:
-        parts = [f"agent {self.agent}", self.status, f"cost-to-go {self.mode}"]
-        if self.reached_step is not None:
-            parts.append(f"reached at step {self.reached_step}")
-        return one_line("AgentOutcome", parts)
-
-    def to_json(self) -> dict[str, Any]:
-        keys = (
-            *("status", "reason", "proof", "reached_step", "regions"),
-            *("keeps_goal", "left_goal", "end_in_goal"),
-        )
-        return {
-            **{k: getattr(self, k) for k in keys},
-            "cost_to_go": self.mode,
-            "regions_visited": self.phase,
-        }
-
-
-@dataclass
-class PlanStep:
-    """One executed joint step: cells at t = k dt, chosen successors, cost-to-go (before,
-    after) and the simulated closed loop (Proposition 3.18)."""
-
-    k: int
-    cells: dict[str, list[int]]
-    chosen: dict[str, list[int]]
-    cost: dict[str, tuple[float, float]]
-    result: StepResult
-    rests_on: tuple[str, ...]
-    plan_seconds: float
-    loop_seconds: float
-    min_distance_ok: bool | None = None
-    vmax: float = INF
-
-    @property
-    def within_vmax(self) -> bool:
-        """Every simulated |v_i(t)| <= v_max (input:bound); NaN is never within."""
-        return all(v <= self.vmax for v in self.result.max_v.values())
-
-    @property
-    def ok(self) -> bool:
-        """The simulated step landed every agent in its chosen cell and kept |v_i| <= v_max
-        (a simulation: it can show a violation, never prove the step)."""
-        return self.result.ok and self.within_vmax
-
-    def to_json(self, dt: Fraction) -> dict[str, Any]:
-        r = self.result
-        return {
-            "ok": self.ok,
-            "within_vmax": self.within_vmax,
-            "step": self.k,
-            "t": fraction_str(self.k * dt),
-            "cells": self.cells,
-            "chosen": self.chosen,
-            "cost_to_go": {i: [_num(a), _num(b)] for i, (a, b) in self.cost.items()},
-            "states_start": r.start,
-            "states_end": r.end,
-            "max_abs_v": r.max_v,
-            "landed": r.landed,
-            "min_distance_ok": self.min_distance_ok,
-            "rests_on": list(self.rests_on),
-            "method": "simulation",
-            "plan_seconds": round(self.plan_seconds, 6),
-            "closed_loop_seconds": round(self.loop_seconds, 6),
-        }
-
-
-@dataclass
-class PlanResult:
-    """The outcome of :func:`plan`: ``status`` the outcome on TS_i (:class:`PlanOutcome`);
-    ``simulation_ok`` whether every simulated step landed and kept v_max."""
-
-    design: Design
-    tasks: Tasks
-    status: PlanOutcome
-    agents: dict[str, AgentOutcome]
-    steps: list[PlanStep]
-    certificate: dict[str, str]
-    horizon: int
-    initial: dict[str, list[float]]
-    exogenous: dict[str, list[float]]
-    masks: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
-    seconds: dict[str, float] = field(default_factory=dict)
-
-    def _facts(self) -> list[tuple[str, str]]:
-        counts: dict[str, int] = {}
-        for a in self.agents.values():
-            counts[a.status] = counts.get(a.status, 0) + 1
-        each = ", ".join(f"{n} {s}" for s, n in counts.items())
-        return [
-            ("status", self.status),
-            ("agents", f"{len(self.agents)} agents: {each}"),
-            ("steps", f"{len(self.steps)} of {self.horizon} steps"),
-            ("dt", f"dt={fraction_str(self.design.dt)}"),
-        ]
-
-    def __repr__(self) -> str:
-        return facts_repr("PlanResult", self._facts())
-
-    def _repr_html_(self) -> str:
-        return facts_html("Plan (symabs plan)", self._facts())
-
-    @property
-    def simulation_ok(self) -> bool:
-        """Every simulated step landed every agent in its cell and kept |v_i| <= v_max."""
-        return all(s.ok for s in self.steps)
-
-    @property
-    def exit_code(self) -> ExitCode:
-        """1 when a simulated step breaks v_max or misses its cell (as ``symabs run``),
-        else the outcome's: 0 reached, 1 infeasible, 3 gave up."""
-        return ExitCode.REFUTED if not self.simulation_ok else self.status.exit_code
-
-    def violations(self) -> dict[str, Any]:
-        """What the simulation broke: the agents over v_max (their largest |v_i|) and the
-        steps whose agents missed their cells."""
-        vmax = float(self.design.constants.vmax)
-        over: dict[str, float] = {}
-        for s in self.steps:
-            for i, v in s.result.max_v.items():
-                if not v <= vmax:
-                    over[i] = v if not over.get(i, 0.0) >= v else over[i]
-        missed = {s.k: [i for i, ok in s.result.landed.items() if not ok] for s in self.steps}
-        return {"over_vmax": over, "missed": {k: v for k, v in missed.items() if v}}
-
-    def to_json(self) -> dict[str, Any]:
-        D, n = self.design, max(1, len(self.steps))
-        sec = {k: round(v, 6) for k, v in self.seconds.items()}
-        sec["plan_per_step"] = round(self.seconds.get("plan", 0.0) / n, 6)
-        sec["closed_loop_per_step"] = round(self.seconds.get("closed_loop", 0.0) / n, 6)
-        return {
-            "status": self.status,
-            "exit_code": int(self.exit_code),
-            "ok": self.exit_code is ExitCode.OK,
-            "simulation_ok": self.simulation_ok,
-            "assumption": PLANNER_ASSUMPTION,
-            "method": {
-                "choice": "graph search on TS_i (the engine's Post rule)",
-                "closed_loop": "simulation",
-            },
-            "dt": fraction_str(D.dt),
-            "grid": list(D.required_grid().counts),
-            "horizon_steps": self.horizon,
-            "steps_taken": len(self.steps),
-            "certificate": {"rests_on": list(self.certificate), "status": self.certificate},
-            "tasks": self.tasks.to_json(),
-            "initial": self.initial,
-            "exogenous": self.exogenous,
-            "agents": {i: a.to_json() for i, a in self.agents.items()},
-            "all_landed": all(s.result.ok for s in self.steps),
-            "all_within_vmax": all(s.within_vmax for s in self.steps),
-            "max_abs_v": max(
-                (v for s in self.steps for v in s.result.max_v.values()), default=None
-            ),
-            "vmax": fraction_str(D.constants.vmax),
-            "seconds": sec,
-            "steps": [s.to_json(D.dt) for s in self.steps],
-        }
-
-    def trajectories(self) -> dict[str, np.ndarray]:
-        """The simulated closed-loop positions of every agent, (samples, n), for figures."""
-        out = {a: [np.array([x])] for a, x in self.initial.items()}
-        for s in self.steps:  # path: (samples, agents, n) in the spec's agent order
-            for k, a in enumerate(self.initial):
-                out[a].append(s.result.path[1:, k, :])
-        return {a: np.vstack(v) for a, v in out.items()}
-
-
-# -- spec and tasks -----------------------------------------------------------------------
 def load_plan_spec(path: str | Path) -> tuple[Spec, Tasks]:
     """The spec and its ``[tasks]`` table.  Until :func:`symabs.spec.model.parse_spec` accepts
     ``[tasks]`` (``Spec.tasks``), the spec is parsed without it
@@ -353,181 +77,12 @@ def load_plan_spec(path: str | Path) -> tuple[Spec, Tasks]:
     return spec, tasks
 
 
-# -- graphs on the grid (CSR over flat cells) ---------------------------------------------
-def _advance(usable: list[np.ndarray], N: int) -> np.ndarray:
-    """adv[p, s]: the phase after landing in cell s in phase p (regions in order; a cell in
-    several consecutive regions visits them all)."""
-    adv = np.full((len(usable) + 1, N), len(usable), dtype=np.int64)
-    for p in range(len(usable) - 1, -1, -1):
-        adv[p] = np.where(usable[p], adv[p + 1], p)
-    return adv
-
-
-# -- per agent ----------------------------------------------------------------------------
-@dataclass
-class _Agent:
-    """The planning state of one controlled agent."""
-
-    ab: AgentAbstraction
-    task: AgentTask | None
-    obs: np.ndarray  # cells meeting an obstacle
-    usable: list[np.ndarray]  # per region: cells inside it, outside obstacles
-    mode: str
-    phase: int = 0
-    V: np.ndarray | None = None  # time-expanded costs (K + 1, P + 1, N)
-    hopeless: bool = False
-    reached: int | None = None
-    stay: bool = True  # a goal is kept (reach and stay) unless the task is reach_only
-    left: list[int] = field(default_factory=list)  # steps at which it left its goal
-
-    def __post_init__(self) -> None:
-        grid = self.ab.grid
-        self.adv = _advance(self.usable, grid.n_cells)
-        self.centers = [grid.centers(grid.unravel(np.flatnonzero(u))) for u in self.usable]
-
-    @property
-    def P(self) -> int:
-        return len(self.usable)
-
-    @property
-    def done(self) -> bool:
-        return self.task is None or self.phase >= self.P
-
-    def distance(self, q: int, flat: np.ndarray) -> np.ndarray:
-        """Euclidean distance of cell centres to the nearest usable cell of region q."""
-        c, t = self.ab.grid.centers(self.ab.grid.unravel(flat)), self.centers[min(q, self.P - 1)]
-        if not len(t):
-            return np.full(len(flat), INF)
-        return np.sqrt(((c[:, None, :] - t[None]) ** 2).sum(-1)).min(axis=1)
-
-    def depth(self, flat: np.ndarray) -> np.ndarray:
-        """Euclidean distance of cell centres to the centroid of the goal's usable cells
-        (holding in the goal: the smaller, the deeper inside)."""
-        c, t = self.ab.grid.centers(self.ab.grid.unravel(flat)), self.centers[self.P - 1]
-        if not len(t):
-            return np.full(len(flat), INF)
-        return np.sqrt(((c - t.mean(axis=0)) ** 2).sum(-1))
-
-    def cells_of(self, cells: Mapping[str, Any]) -> list:
-        return [cells[a] for a in self.ab.order[1:]]
-
-
-def _time_costs(ag: _Agent, known: Mapping[str, list], K: int, k0: int, cell: int) -> np.ndarray:
-    """V[t, p, c], t = k0..K (earlier rows inf): the least number of steps to visit the
-    remaining regions from cell c in phase p at step t within the horizon, on TS_i with the
-    other members' known cells, over the cells reachable from ``cell`` at step k0."""
-    N, P = ag.ab.grid.n_cells, ag.P
-    graphs, reach = {}, np.array([cell])
-    for t in range(k0, K):  # forward: the cells reachable at each step
-        cur = {a: known[a][t] for a in ag.ab.order[1:]}
-        graphs[t] = frozen_graph(ag.ab, ag.cells_of(cur), reach, ag.obs)
-        reach = np.unique(graphs[t][1])
-    V = np.full((K + 1, P + 1, N), INF)
-    V[k0:, P, :] = 0.0
-    for t in range(K - 1, k0 - 1, -1):  # backward: dynamic programming
-        indptr, idx = graphs[t]
-        for p in range(P):
-            V[t, p] = 1.0 + csr_min(V[t + 1][ag.adv[p][idx], idx], indptr)
-    return V
-
-
-def _keys(ag: _Agent, k: int, cells: Mapping, cand: np.ndarray) -> tuple[list, list, float]:
-    """Sort keys of the candidate cells -- (cost, regions left, distance) for the exact
-    time-expanded cost, else (regions left, cost, distance) --, their costs, and the
-    cost-to-go of the agent's own cell."""
-    grid = ag.ab.grid
-    cur = int(grid.ravel(np.asarray(cells[ag.ab.agent])))
-    if ag.done:  # hold: goal cells first, the deepest (nearest the goal cells' centroid)
-        goal, dist = ag.usable[-1], ag.depth(cand)
-        cost = [float(not goal[s]) for s in cand]
-        return [(0, c, x) for c, x in zip(cost, dist, strict=True)], cost, float(not goal[cur])
-    ph = ag.adv[ag.phase][cand]
-    costs: np.ndarray
-    if ag.mode == "time-expanded":
-        assert ag.V is not None  # computed at set-up for this mode
-        costs, now = ag.V[k + 1][ph, cand], float(ag.V[k, ag.phase, cur])
-    elif ag.mode == "neighbours frozen":
-        indptr, idx = frozen_graph(ag.ab, ag.cells_of(cells), _window(ag, cur, cand), ag.obs)
-        d = {
-            q: bfs_distances(indptr, idx, ag.usable[q])
-            for q in {*map(int, ph), ag.phase}
-            if q < ag.P
-        }
-        costs = np.array([d[q][s] if q < ag.P else 0.0 for s, q in zip(cand, ph, strict=True)])
-        now = float(d[ag.phase][cur])
-    else:
-        costs, now = np.full(len(cand), INF), INF
-    h = [float(ag.distance(int(q), np.array([s]))[0]) for s, q in zip(cand, ph, strict=True)]
-    cost, left = [float(c) for c in costs], [ag.P - int(q) for q in ph]
-    if ag.mode == "time-expanded":
-        return list(zip(cost, left, h, strict=True)), cost, now
-    return list(zip(left, cost, h, strict=True)), cost, now
-
-
-def _window(ag: _Agent, cur: int, cand: np.ndarray) -> np.ndarray:
-    """The cells of the box spanned by the agent's cell and the remaining regions' cells,
-    widened by WINDOW cells plus the longest jump to a candidate."""
-    grid = ag.ab.grid
-    pts = np.concatenate(
-        [grid.unravel(np.array([cur]))]
-        + [grid.unravel(np.flatnonzero(u)) for u in ag.usable[ag.phase :]]
-    )
-    jump = int(np.abs(grid.unravel(cand) - pts[0]).max(initial=0))
-    lo = np.maximum(pts.min(axis=0) - WINDOW - jump, 0)
-    hi = np.minimum(pts.max(axis=0) + WINDOW + jump, np.array(grid.counts) - 1)
-    axes = np.meshgrid(*[np.arange(a, b + 1) for a, b in zip(lo, hi, strict=True)], indexing="ij")
-    return grid.ravel(np.stack([x.reshape(-1) for x in axes], axis=-1))
-
-
-# -- the joint choice ---------------------------------------------------------------------
-def _far(grid, dmin2: Fraction | None, a, b, cache: dict) -> bool:
-    """Exact: the closed cells a, b are at box-to-box distance >= min_distance."""
-    if dmin2 is None:
-        return True
-    key = tuple(abs(int(x) - int(y)) for x, y in zip(a, b, strict=True))
-    if key not in cache:
-        cache[key] = (
-            sum((max(0, g - 1) * h) ** 2 for g, h in zip(key, grid.h, strict=True)) >= dmin2
-        )
-    return cache[key]
-
-
-def _joint(grid, order, cands, fixed, dmin2, budget: int):
-    """Priority search with backtracking: one candidate per agent (in its preference order)
-    keeping min_distance to the agents chosen before and to the fixed (exogenous) cells.
-    Returns (choice or None, search exhausted within the budget, agents failing most)."""
-    cache: dict = {}
-    fails, count = dict.fromkeys(order, 0), [0]
-    chosen: dict[str, tuple[int, ...]] = {}
-
-    def go(k: int) -> bool:
-        if k == len(order):
-            return True
-        i = order[k]
-        for c in cands[i]:
-            count[0] += 1
-            if count[0] > budget:
-                return False
-            if all(_far(grid, dmin2, c, o, cache) for o in [*chosen.values(), *fixed.values()]):
-                chosen[i] = c
-                if go(k + 1):
-                    return True
-                del chosen[i]
-        fails[i] += 1
-        return False
-
-    found = go(0)
-    worst = max(fails.values(), default=0)
-    blocked = [i for i, v in fails.items() if v == worst and v > 0]
-    return (dict(chosen) if found else None), count[0] <= budget, blocked
-
-
 # -- the planner --------------------------------------------------------------------------
 @dataclass
 class _Run:
     D: Design
     abs_: dict[str, AgentAbstraction]
-    ag: dict[str, _Agent]
+    ag: dict[str, PlanningAgent]
     exo: dict[str, np.ndarray]
     known: dict[str, list]
     K: int
@@ -600,7 +155,7 @@ def plan(
     return _finish(run, certificate, tasks, status, steps, initial, seconds)
 
 
-def _horizon_reason(a: _Agent) -> str:
+def _horizon_reason(a: PlanningAgent) -> str:
     """Why an agent is not in its goal when the horizon ends."""
     if not a.left:
         return "horizon exhausted"
@@ -700,7 +255,7 @@ def _setup(cert, tasks, abstractions, horizon, cl_steps, max_cells, budget) -> _
         mode = _mode(ab, exo, D.grid.n_cells, K, task, max_cells)
         reach_only = task is not None and task.objective is not None
         reach_only = reach_only and task.objective.kind is ObjectiveKind.REACH
-        ag[i] = _Agent(ab, task, obs, usable, mode, stay=not reach_only)
+        ag[i] = PlanningAgent(ab, task, obs, usable, mode, stay=not reach_only)
         out[i] = AgentOutcome(
             i, AgentStatus.PLANNING if task else AgentStatus.FREE, mode, regions=len(usable)
         )
@@ -749,7 +304,7 @@ def _initial_verdict(run: _Run, x: dict[str, np.ndarray]) -> PlanOutcome | None:
         if o.proof is not None:
             o.status, verdict = AgentStatus.INFEASIBLE, PlanOutcome.INFEASIBLE
         elif a.mode == "time-expanded" and not a.done:
-            a.V = _time_costs(a, run.known, run.K, 0, cell)
+            a.V = time_costs(a, run.known, run.K, 0, cell)
             if not math.isfinite(a.V[0, a.phase, cell]):
                 o.reason = "horizon too short"
                 o.proof = (
@@ -761,7 +316,7 @@ def _initial_verdict(run: _Run, x: dict[str, np.ndarray]) -> PlanOutcome | None:
     return verdict
 
 
-def _over_reach(run: _Run, a: _Agent, cell: int) -> str | None:
+def _over_reach(run: _Run, a: PlanningAgent, cell: int) -> str | None:
     """The first region (its field) not reachable in order from ``cell`` in the
     over-approximation of TS_i whose successors of a cell are the cells meeting
     B(x_G, M dt + r_i) (:func:`symabs.apps.grid_graphs.ball_reach`), avoiding obstacles; None: all are."""
@@ -789,7 +344,7 @@ def _choose(run: _Run, k: int, cells: dict[str, list[int]]):
             d = np.linalg.norm(grid.centers(grid.unravel(flat)) - a.ab.endpoints(cfg)[0][0], axis=1)
             keys, cost, now[i] = [(0, 0.0, float(x)) for x in d], [INF] * len(d), INF
         else:
-            keys, cost, now[i] = _keys(a, k, cells, flat)
+            keys, cost, now[i] = candidate_keys(a, k, cells, flat)
         order = sorted(range(len(flat)), key=lambda j: (keys[j], int(flat[j])))
         cands[i] = [tuple(int(v) for v in grid.unravel(flat[j])) for j in order]
         after[i] = {cands[i][r]: cost[j] for r, j in enumerate(order)}
@@ -798,9 +353,9 @@ def _choose(run: _Run, k: int, cells: dict[str, list[int]]):
     fixed = {a: tuple(run.known[a][k + 1]) for a in run.exo}
     pri = sorted(run.ag, key=lambda i: run.ag[i].done)  # still planning first (stable)
     keep = _keep_goal(run, cands)  # agents in their goal: successors inside it first
-    choice, exhausted, blocked = _joint(grid, pri, keep, fixed, run.dmin2, run.budget)
+    choice, exhausted, blocked = joint_choice(grid, pri, keep, fixed, run.dmin2, run.budget)
     if choice is None and keep != cands:
-        choice, exhausted, blocked = _joint(grid, pri, cands, fixed, run.dmin2, run.budget)
+        choice, exhausted, blocked = joint_choice(grid, pri, cands, fixed, run.dmin2, run.budget)
     if choice is None:
         return None, {}, ("a neighbour blocks", blocked, exhausted)
     costs = {i: (now[i], after[i][c]) for i, c in choice.items()}
@@ -853,7 +408,7 @@ def _execute(run, k, x, cells, choice, cost, plan_s) -> PlanStep:
         end = [run.D.required_grid().cell_of(np.array(v)) for v in r.end.values()]
         cache: dict[Any, bool] = {}
         ok = all(
-            _far(run.D.required_grid(), run.dmin2, end[p], end[q], cache)
+            far_apart(run.D.required_grid(), run.dmin2, end[p], end[q], cache)
             for p in range(len(end))
             for q in range(p + 1, len(end))
         )
@@ -885,5 +440,4 @@ def _after_step(run: _Run, k: int, x: dict[str, np.ndarray]) -> None:
         assert a.V is not None  # the time-expanded costs exist in this mode
         stale = not math.isfinite(a.V[k, a.phase, cell])
         if moved or (stale and not a.hopeless):
-            a.V = _time_costs(a, run.known, run.K, k, cell)
-            a.hopeless = not math.isfinite(a.V[k, a.phase, cell])
+            a.V = time_costs(a, run.known, run.K, k, cell)

@@ -19,7 +19,7 @@ __all__ = ["plan_animation", "write_gif"]
 
 def plan_animation(result, path: str | Path | None = None, fps: int = 12, frames_per_step: int = 6):
     """A GIF (pillow, blitted frames: :func:`write_gif`) of the agents moving along the simulated
-    closed loop of a :class:`symabs.apps.planner.PlanResult`, with trails, each agent's id
+    closed loop of a :class:`symabs.apps.plan_result.PlanResult`, with trails, each agent's id
     beside it and the cell it targets in the current step outlined; the title gives the step
     and t.  n = 2 in the plane, n >= 3 projected on (x_1, x_2), n = 1 on a line (each agent
     on its own row).  Returns the Figure (its last frame)."""

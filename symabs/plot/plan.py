@@ -1,5 +1,5 @@
 """``plan``'s plan.png (:func:`plan_figure`): cells, obstacles, goals and the simulated
-closed-loop trajectories (Proposition 3.18) of a :class:`symabs.apps.planner.PlanResult`;
+closed-loop trajectories (Proposition 3.18) of a :class:`symabs.apps.plan_result.PlanResult`;
 the frame it draws (:func:`plan_frame`) is shared with :mod:`symabs.plot.animation`."""
 
 from __future__ import annotations
@@ -146,7 +146,7 @@ def _zoom(ax, grid, pair, pts: np.ndarray) -> None:
 
 def plan_figure(result, path: str | Path | None = None):
     """Cells, obstacles, goals and the simulated closed-loop trajectories of a
-    :class:`symabs.apps.planner.PlanResult`: n = 2 in the plane, n = 1 as a space-time plot
+    :class:`symabs.apps.plan_result.PlanResult`: n = 2 in the plane, n = 1 as a space-time plot
     (x against t; goals and obstacles as bands over all t, the chosen cells as outlined
     bands at t = k dt), n >= 3 as projections.  Obstacle cells grey with the shapes
     outlined, goal cells (waypoints lighter) in each agent's colour and labelled, the

@@ -298,8 +298,7 @@ def _corollary_rows(
     th: TheoremDerivation,
 ) -> list[Comparison]:
     """The comparisons of :func:`derive_corollary`: A^L and A^R_i (ALeft, ARight) with the
-    printed ones and at the theorem's d_max bounds (``th``), the trapezoid of
-    fig:remaining:control, and the xi_i bound against (xi:dfn) as printed and as corrected."""
+    printed ones and at the theorem's d_max bounds (``th``), then :func:`_slack_rows`."""
     s, five3, P = SYMBOLS, theorem == "5.3", printed_forms(theorem)
     trapezoid = (AL * (s.dt - s.t) + AR_top * s.t) / s.dt
     lbl, iv = ("ARight", "dmax:interval") if five3 else ("corollary:planning2", "dmax:interval2")
@@ -331,6 +330,18 @@ def _corollary_rows(
             note="A_R decreases in d_max, so A_R >= 0 follows from the right bound",
             against="the proof's claim A^R_i >= 0, with equality at the bound",
         ),
+    ]
+    return rows + _slack_rows(V, xi_top, trapezoid, P["xi (xi:dfn)"])
+
+
+def _slack_rows(
+    V: sp.Expr, xi_top: sp.Expr, trapezoid: sp.Expr, printed_xi: sp.Expr
+) -> list[Comparison]:
+    """The comparisons of :func:`derive_corollary` about the slack v_max - bound: the
+    trapezoid of fig:remaining:control, and the xi_i bound against (xi:dfn) as printed and
+    as corrected (docs/errata.md #4)."""
+    s = SYMBOLS
+    return [
         compare(
             "v_max - bound(t): the trapezoid of fig:remaining:control",
             "fig:remaining:control",
@@ -342,7 +353,7 @@ def _corollary_rows(
             "largest xi_i with bound(zeta = lambda_low + xi_i) <= v_max",
             "xi:dfn",
             xi_top,
-            P["xi (xi:dfn)"],
+            printed_xi,
             erratum=ERRATUM_XI,
             note=_XI_NOTE,
         ),
@@ -355,7 +366,6 @@ def _corollary_rows(
             against="the corrected (xi:dfn) of docs/errata.md #4",
         ),
     ]
-    return rows
 
 
 def derive(theorem: str) -> TheoremDerivation | CorollaryDerivation:
