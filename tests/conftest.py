@@ -41,3 +41,19 @@ def local_cluster():
         dashboard_address=None,
     ) as cluster:
         yield cluster
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """The matplotlib Figures saved while the test runs, in order (``Figure.savefig``
+    wrapped, still writing the file): what a command drew, checked by its artists."""
+    figure = pytest.importorskip("matplotlib.figure")
+    seen: list = []
+    original = figure.Figure.savefig
+
+    def spy(self, *a, **k):
+        seen.append(self)
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(figure.Figure, "savefig", spy)
+    return seen

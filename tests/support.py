@@ -8,10 +8,33 @@ import io
 import os
 import subprocess
 import sys
+from fractions import Fraction
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
+SPECS = ROOT / "tests" / "specs"
+
+
+def spec_text(name: str, **values: str) -> str:
+    """The text of ``tests/specs/NAME`` with every ``{key}`` of ``values`` filled in (a spec
+    template shared by several test modules instead of pasted into each)."""
+    text = (SPECS / name).read_text(encoding="utf-8")
+    for key, value in values.items():
+        token = "{" + key + "}"
+        assert token in text, f"{name} has no {token}"
+        text = text.replace(token, value)
+    return text
+
+
+def mpf(q: Fraction | int | str) -> Any:
+    """The exact rational ``q`` (a Fraction, an int or a string) as an mpmath number at the
+    current precision: the input of the tests' mpmath oracles."""
+    import mpmath
+
+    r = Fraction(q)
+    return mpmath.mpf(r.numerator) / r.denominator
 
 
 def run_cli(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:

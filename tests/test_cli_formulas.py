@@ -77,16 +77,8 @@ def test_exit_code_follows_the_comparisons():
     assert _constraints_exit(rep(("undecided", "docs/errata.md #4"))) == 0
 
 
-def test_plot_region(tmp_path, monkeypatch):
-    from matplotlib.figure import Figure
-
-    seen, original = [], Figure.savefig
-
-    def spy(self, *a, **k):
-        seen.append(self)
-        return original(self, *a, **k)
-
-    monkeypatch.setattr(Figure, "savefig", spy)
+def test_plot_region(tmp_path, saved_figures):
+    seen = saved_figures
     p = tmp_path / "region.png"
     code, out, err = cli(
         "formulas", "--constraints", "--theorem", "5.5", SECTION6, "--plot", str(p)

@@ -426,17 +426,10 @@ def test_figures_none_needs_no_matplotlib(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
-def test_cli_run_draws_one_and_three_dimensions(tmp_path, monkeypatch):
+def test_cli_run_draws_one_and_three_dimensions(tmp_path, monkeypatch, saved_figures):
     """``run`` on the 1-D and 3-D examples writes both figures, and they show the agents
     (the Figures drawn are caught as they are saved)."""
-    seen: list[Figure] = []
-    original = Figure.savefig
-
-    def spy(self, *a, **k):
-        seen.append(self)
-        return original(self, *a, **k)
-
-    monkeypatch.setattr(Figure, "savefig", spy)
+    seen: list[Figure] = saved_figures
     monkeypatch.setattr("symabs.core.scheduling.Background", _Inline)
     for name, panels in (("line1d.toml", 1), ("leader3d.toml", 3)):
         seen.clear()
@@ -450,17 +443,10 @@ def test_cli_run_draws_one_and_three_dimensions(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow
-def test_cli_plan_three_dimensions_shows_the_agents(tmp_path, monkeypatch):
+def test_cli_plan_three_dimensions_shows_the_agents(tmp_path, saved_figures):
     """``plan`` on the 3-D example: reached (exit 0), plan.png with one projection per pair
     of axes, each with a legend entry per agent and each goal labelled."""
-    seen: list[Figure] = []
-    original = Figure.savefig
-
-    def spy(self, *a, **k):
-        seen.append(self)
-        return original(self, *a, **k)
-
-    monkeypatch.setattr(Figure, "savefig", spy)
+    seen: list[Figure] = saved_figures
     out = tmp_path / "p3"
     code, stdout, err = cli("plan", str(EX / "leader3d.toml"), "--out", str(out), "--no-falsify")
     assert code == 0 and "plan: reached" in stdout, err

@@ -19,6 +19,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from inprocess import cli
+from support import mpf, spec_text
 
 from symabs.certify.workspace import workspace_obligation
 from symabs.core.status import Status
@@ -27,26 +28,7 @@ from symabs.spec.parse import load_spec, parse_spec
 from symabs.theory.design import design
 
 SPECS = Path(__file__).resolve().parent / "specs"
-
-_CONST = """\
-[system]
-dimension = 1
-workspace = [[-1, 1]]
-[agents]
-1 = {{ neighbors = [], dynamics = "{c}" }}
-[bounds]
-M = 2
-L1 = 1
-L2 = 1
-vmax = 1
-[design]
-m = 1
-lambda_low = "{lam}"
-lambda_high = "9/10"
-zeta = "theorem"
-dt = "1/4"
-dmax = "1/5"
-"""
+CONST = "constant_field_1d.toml"  # dx/dt = c on [-1, 1], the exact oracle
 
 
 def _centre(D, k: int) -> Fraction:
@@ -73,7 +55,7 @@ def test_static_agent_post_eps_bounds_the_centre(section6_design) -> None:
     st.integers(0, 9),
 )
 def test_constant_drift_post_eps_bounds_the_centre(c: Fraction, k: int) -> None:
-    D = design(parse_spec(_CONST.format(c=f"{c.numerator}/{c.denominator}", lam="1/2")))
+    D = design(parse_spec(spec_text(CONST, c=f"{c.numerator}/{c.denominator}", lam="1/2")))
     res = AgentAbstraction(D, "1").post([[k]])
     chi = _centre(D, k) + c * D.dt
     assert abs(Fraction(res.center[0]) - chi) <= Fraction(res.eps)
@@ -85,14 +67,9 @@ def test_moving_agent_post_eps_against_mpmath() -> None:
     for k1, k2 in ((100, 200), (384, 191), (0, 383)):
         res = AgentAbstraction(D, "1").post([[k1], [k2]])
         mpmath.mp.dps = 30
-        x1, x2 = (_mp(_centre(D, k)) for k in (k1, k2))
-        chi = mpmath.odefun(lambda t, y, x2=x2: mpmath.sin(x2 - y), 0, x1)(_mp(D.dt))
+        x1, x2 = (mpf(_centre(D, k)) for k in (k1, k2))
+        chi = mpmath.odefun(lambda t, y, x2=x2: mpmath.sin(x2 - y), 0, x1)(mpf(D.dt))
         assert abs(mpmath.mpf(res.center[0]) - chi) <= res.eps
-
-
-def _mp(q) -> mpmath.mpf:
-    q = Fraction(q)
-    return mpmath.mpf(q.numerator) / q.denominator
 
 
 def test_margin_alone_is_never_a_counterexample() -> None:
@@ -100,7 +77,7 @@ def test_margin_alone_is_never_a_counterexample() -> None:
     cell's on the workspace boundary.  The engine's rule (cells containing B(c, eps))
     lists nothing there and ``table`` counts blocking configurations, yet chi_1(dt) is in
     the workspace: the check is undecided (unknown), never refuted."""
-    D = design(parse_spec(_CONST.format(c="2/5", lam="0")))
+    D = design(parse_spec(spec_text(CONST, c="2/5", lam="0")))
     assert D.agents["1"].zeta.radius_exact() == 0 and D.dt * Fraction(2, 5) == D.grid.h[0] / 2
     assert AgentAbstraction(D, "1").table().blocking > 0
     o = workspace_obligation(D, "1")

@@ -16,6 +16,23 @@ SPECS = Path(__file__).parent / "specs" / "redteam3"
 S6 = str(SPECS / "section6.toml")
 
 
+def _networkx_export(out: Path, neighbours: str) -> tuple[int, str, str]:
+    """``symabs table S6 --agent 1 --export OUT --format networkx --neighbours JSON``."""
+    return cli(
+        "table",
+        S6,
+        "--agent",
+        "1",
+        "--export",
+        str(out),
+        "--format",
+        "networkx",
+        "--neighbours",
+        neighbours,
+        "--quiet",
+    )
+
+
 @pytest.mark.parametrize(
     ("value", "why"),
     [
@@ -28,38 +45,14 @@ S6 = str(SPECS / "section6.toml")
 )
 def test_neighbours_values_are_validated_never_rounded(tmp_path, value, why) -> None:
     out = tmp_path / "a.json"
-    code, _, err = cli(
-        "table",
-        S6,
-        "--agent",
-        "1",
-        "--export",
-        str(out),
-        "--format",
-        "networkx",
-        "--neighbours",
-        value,
-        "--quiet",
-    )
+    code, _, err = _networkx_export(out, value)
     assert code == 2 and err.startswith("symabs table: error: --neighbours: "), err
     assert why in err and not out.exists()
 
 
 def test_integer_neighbours_still_export(tmp_path) -> None:
     out = tmp_path / "b.json"
-    code, _, err = cli(
-        "table",
-        S6,
-        "--agent",
-        "1",
-        "--export",
-        str(out),
-        "--format",
-        "networkx",
-        "--neighbours",
-        '{"2": [3, 4]}',
-        "--quiet",
-    )
+    code, _, err = _networkx_export(out, '{"2": [3, 4]}')
     assert code == 0, err
     j = json.loads(out.read_text())
     assert (j.get("edges") or j.get("links"))[0]["configuration"] == {"2": [3, 4]}

@@ -15,6 +15,7 @@ import mpmath
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from support import mpf, spec_text
 
 from symabs.certify.verify import verify
 from symabs.certify.workspace import workspace_obligation
@@ -24,31 +25,7 @@ from symabs.spec.parse import load_spec, parse_spec
 from symabs.theory.design import design
 
 SPECS = Path(__file__).resolve().parent / "specs"
-
-_CONST = """\
-[system]
-dimension = 1
-workspace = [[-1, 1]]
-[agents]
-1 = {{ neighbors = [], dynamics = "{c}" }}
-[bounds]
-M = 2
-L1 = 1
-L2 = 1
-vmax = 1
-[design]
-m = 1
-lambda_low = "1/2"
-lambda_high = "9/10"
-zeta = "theorem"
-dt = "1/4"
-dmax = "1/5"
-"""
-
-
-def _mpf(q) -> mpmath.mpf:
-    q = Fraction(q)
-    return mpmath.mpf(q.numerator) / q.denominator
+CONST = "constant_field_1d.toml"  # dx/dt = c on [-1, 1], the exact oracle
 
 
 def _oracle_gap(D, c: Fraction) -> Fraction:
@@ -66,7 +43,7 @@ def _oracle_gap(D, c: Fraction) -> Fraction:
 
 @given(st.fractions(min_value=Fraction(-19, 10), max_value=Fraction(19, 10), max_denominator=50))
 def test_constant_drift_against_the_closed_form(c: Fraction) -> None:
-    D = design(parse_spec(_CONST.format(c=f"{c.numerator}/{c.denominator}")))
+    D = design(parse_spec(spec_text(CONST, c=f"{c.numerator}/{c.denominator}", lam="1/2")))
     o = workspace_obligation(D, "1")
     gap = _oracle_gap(D, c)
     expect = Status.REFUTED if gap > 0 else Status.PROVED
@@ -92,11 +69,11 @@ def test_sampler_miss_is_refuted_and_table_counts_112() -> None:
     (k1,), (k2,) = o.counterexample["configuration"]
     g = D.grid
     mpmath.mp.dps = 30
-    x1, x2 = (_mpf(g.lo[0] + (k + Fraction(1, 2)) * g.h[0]) for k in (k1, k2))
+    x1, x2 = (mpf(g.lo[0] + (k + Fraction(1, 2)) * g.h[0]) for k in (k1, k2))
     sol = mpmath.odefun(lambda t, y: mpmath.sin(x2 - y), 0, x1)
-    chi = sol(_mpf(D.dt))
+    chi = sol(mpf(D.dt))
     lo, hi = mpmath.mpf(-5), mpmath.mpf(5)
-    r = _mpf(D.agents["1"].zeta.radius_exact())
+    r = mpf(D.agents["1"].zeta.radius_exact())
     assert max(lo - chi, chi - hi) > r
 
 

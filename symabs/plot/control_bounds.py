@@ -13,9 +13,7 @@ import numpy as np
 from ..certify.verify import Certificate
 from . import canvas
 from .canvas import SPEED_UNIT, TIME_LABEL, place_panels, save_figure
-from .styles import (
-    agent_names,
-)
+from .styles import agent_names
 
 __all__ = ["control_terms", "control_bounds_figure"]
 

@@ -13,13 +13,7 @@ import numpy as np
 from . import canvas
 from .canvas import TIME_LABEL, place_panels, save_figure, space_label
 from .cells import draw_boxes, draw_regions, plane_corners, project_cells
-from .styles import (
-    LEGEND_ROOM,
-    AgentStyle,
-    agent_styles,
-    legend_entry,
-    side_legend,
-)
+from .styles import LEGEND_ROOM, AgentStyle, agent_styles, legend_entry, side_legend
 
 __all__ = ["plan_figure", "plan_styles", "plan_frame", "obstacle_and_region_cells"]
 

@@ -17,12 +17,7 @@ from ..apps.reach import ScenarioResult
 from . import canvas
 from .canvas import TIME_LABEL, place_panels, save_figure, space_label
 from .cells import draw_boxes, draw_regions, plane_corners, project_cells
-from .styles import (
-    LEGEND_ROOM,
-    agent_styles,
-    legend_entry,
-    side_legend,
-)
+from .styles import LEGEND_ROOM, AgentStyle, agent_styles, legend_entry, side_legend
 
 __all__ = ["SECTION6_COLORS", "section6_figure", "scenario_styles"]
 
@@ -142,17 +137,7 @@ def _panel_2d(ax, r: ScenarioResult, styles, pair: tuple[int, int]) -> list:
             zorder=3,
         )
     for a, pts in r.exo_positions.items():
-        s = styles[a]
-        ax.plot(
-            pts[:, pair[0]],
-            pts[:, pair[1]],
-            s.glyph,
-            mfc="none",
-            mec=s.color,
-            ms=8,
-            mew=2,
-            zorder=5,
-        )
+        _exogenous_marks(ax, styles[a], pts[:, pair[0]], pts[:, pair[1]])
     for a, (_, p) in _paths(r).items():
         ax.plot(p[:, pair[0]], p[:, pair[1]], "-", color=styles[a].color, lw=0.8, zorder=4)
         ax.plot(
@@ -189,17 +174,7 @@ def _panel_1d(ax, r: ScenarioResult, styles) -> list:
             ax, *box(np.array(chosen)), face=styles[pa].color, edge="k", lw=1.0, alpha=0.9, zorder=3
         )
     for a, pts in r.exo_positions.items():
-        s = styles[a]
-        ax.plot(
-            np.arange(len(pts)) * dt,
-            pts[:, 0],
-            s.glyph,
-            mfc="none",
-            mec=s.color,
-            ms=8,
-            mew=2,
-            zorder=5,
-        )
+        _exogenous_marks(ax, styles[a], np.arange(len(pts)) * dt, pts[:, 0])
     for a, (t, p) in _paths(r).items():
         ax.plot(t, p[:, 0], "-", color=styles[a].color, lw=0.9, zorder=4)
         ax.plot(t[-1], p[-1, 0], styles[a].glyph, color=styles[a].color, ms=5, zorder=6)
@@ -208,3 +183,8 @@ def _panel_1d(ax, r: ScenarioResult, styles) -> list:
     ax.set_xlabel(TIME_LABEL)
     ax.set_ylabel(space_label(0))
     return _agent_roles(r, styles)
+
+
+def _exogenous_marks(ax, style: AgentStyle, x: np.ndarray, y: np.ndarray) -> None:
+    """An exogenous agent's sampled positions: hollow glyphs in its colour."""
+    ax.plot(x, y, style.glyph, mfc="none", mec=style.color, ms=8, mew=2, zorder=5)

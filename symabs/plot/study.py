@@ -7,9 +7,7 @@ from pathlib import Path
 
 from . import canvas
 from .canvas import save_figure
-from .styles import (
-    agent_names,
-)
+from .styles import agent_names
 
 __all__ = ["study_figure"]
 

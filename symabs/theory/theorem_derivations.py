@@ -107,6 +107,16 @@ def _solve_cap(right: sp.Expr) -> sp.Expr:
     return sols[0]
 
 
+def _family_json(f: TheoremDerivation | CorollaryDerivation) -> dict[str, Any]:
+    """The JSON form of a derived family: its title and label in the paper, then its fields."""
+    return {
+        "title": TITLES[f.theorem][0],
+        "label": TITLES[f.theorem][1],
+        "derived_from": "symabs.theory.control_bound.ControlBound",
+        **fields_json(f),
+    }
+
+
 @dataclass(frozen=True)
 class TheoremDerivation:
     """The derived constraints of Theorem 5.1 or 5.5 (sympy expressions in :data:`SYMBOLS`).
@@ -130,12 +140,7 @@ class TheoremDerivation:
     comparisons: tuple[Comparison, ...]
 
     def to_json(self) -> dict[str, Any]:
-        return {
-            "title": TITLES[self.theorem][0],
-            "label": TITLES[self.theorem][1],
-            "derived_from": "symabs.theory.control_bound.ControlBound",
-            **fields_json(self),
-        }
+        return _family_json(self)
 
 
 @dataclass(frozen=True)
@@ -153,12 +158,7 @@ class CorollaryDerivation:
     comparisons: tuple[Comparison, ...]
 
     def to_json(self) -> dict[str, Any]:
-        return {
-            "title": TITLES[self.theorem][0],
-            "label": TITLES[self.theorem][1],
-            "derived_from": "symabs.theory.control_bound.ControlBound",
-            **fields_json(self),
-        }
+        return _family_json(self)
 
 
 _PAREN = (
