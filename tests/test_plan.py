@@ -38,11 +38,16 @@ def reach_only(tasks: Tasks, agents) -> Tasks:
     return out
 
 
-@pytest.fixture(scope="module")
-def s6():
-    spec, tasks = load_plan_spec(EX / "section6_plan.toml")
+def _reach_only_case(name: str):
+    """(spec, its tasks made reach-only, its certificate) of the example ``name``."""
+    spec, tasks = load_plan_spec(EX / name)
     cert = verify(spec, falsify=False)
     return spec, reach_only(tasks, spec.agents), cert
+
+
+@pytest.fixture(scope="module")
+def s6():
+    return _reach_only_case("section6_plan.toml")
 
 
 @pytest.fixture(scope="module")
@@ -52,9 +57,7 @@ def s6_plan(s6):
 
 @pytest.fixture(scope="module")
 def f20():
-    spec, tasks = load_plan_spec(EX / "formation20.toml")
-    cert = verify(spec, falsify=False)
-    return spec, reach_only(tasks, spec.agents), cert
+    return _reach_only_case("formation20.toml")
 
 
 @pytest.fixture(scope="module")
