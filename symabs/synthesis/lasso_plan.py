@@ -52,6 +52,8 @@ __all__ = ["LassoPlan", "plan_lasso", "free_lasso", "exogenous_lasso", "LASSO_BU
 
 #: Product states (phase, cell, automaton state, flag) above which a lasso plan is refused.
 LASSO_BUDGET = 20_000_000
+#: Product edges above which it is refused (about 40 bytes each while the product is built).
+LASSO_EDGES = 50_000_000
 #: Steps a free agent's deterministic run is followed before it is declared not periodic.
 FREE_STEPS = 100_000
 
@@ -120,16 +122,19 @@ def exogenous_lasso(
     )
 
 
-def _cell_graph(ab: AgentAbstraction, s0: int, known: Mapping[str, Lasso], clock: Clock, cap):
-    """The reachable (phase, own cell) pairs from (0, s0) and their successors: ``(keys
-    sorted (phase * n_cells + cell), CSR indptr, idx)``, or None above ``cap`` pairs."""
+def _cell_graph(
+    ab: AgentAbstraction, s0: int, known: Mapping[str, Lasso], clock: Clock, cap, edge_cap
+):
+    """The reachable (phase, own cell) pairs from (0, s0) and their successors: ``((keys
+    sorted (phase * n_cells + cell), CSR indptr, idx), pairs)``, or ``(None, pairs)`` above
+    ``cap`` pairs or ``edge_cap`` edges."""
     grid = ab.grid
     n = grid.n_cells
     seen: list[set[int]] = [set() for _ in range(clock.n_phases)]
     seen[0].add(s0)
     pending: dict[int, list[int]] = {0: [s0]}
     succ: dict[int, np.ndarray] = {}
-    total = 1
+    total, edges = 1, 0
     while pending:
         p = min(pending)
         cells = np.array(pending.pop(p), dtype=np.int64)
@@ -146,12 +151,13 @@ def _cell_graph(ab: AgentAbstraction, s0: int, known: Mapping[str, Lasso], clock
                 else np.zeros(0, np.int64)
             )
             succ[p * n + c] = np.sort(flat + q * n)
+            edges += len(flat)
             for w in flat.tolist():
                 if w not in seen[q]:
                     seen[q].add(w)
                     pending.setdefault(q, []).append(w)
                     total += 1
-        if total > cap:
+        if total > cap or edges > edge_cap:
             return None, total
     keys = np.array(sorted(succ), dtype=np.int64)
     deg = np.array([len(succ[k]) for k in keys.tolist()], dtype=np.int64)
@@ -175,13 +181,15 @@ def plan_lasso(
     grid = ab.grid
     deps = list(ab.order[1:])
     s0 = int(grid.ravel(np.asarray(start)))
-    graph, pairs = _cell_graph(ab, s0, known, clock, max(1, budget // (nq * nd)))
+    graph, pairs = _cell_graph(
+        ab, s0, known, clock, max(1, budget // (nq * nd)), LASSO_EDGES // (nq * nd)
+    )
     if graph is None:
         bound = grid.n_cells * clock.n_phases * nq * nd
         why = (
             f"the product has more than {pairs * nq * nd:,} states (at most {grid.n_cells:,} "
             f"cells x {clock.n_phases} phases x {nq * nd} automaton states = {bound:,}), "
-            f"above the budget of {budget:,}"
+            f"above the budget of {budget:,} states or {LASSO_EDGES:,} edges"
         )
         return LassoPlan(ab.agent, "budget", None, [], None, pairs * nq * nd, 0, clock, why)
     keys, cindptr, cidx = graph
