@@ -371,7 +371,7 @@ def test_scs_game_export_keeps_the_spec_contracts(tmp_path):
     """table --format scs-game applies contract = REGION of the spec (the members' moves
     restricted, the own cell kept): the exported game is the one synthesize solves in its
     'spec' round, and says that it rests on synthesis.contracts."""
-    from symabs.apps.export import read_scots_transitions
+    from symabs.apps.scots import read_scots_transitions
 
     text = SPEC.read_text().replace('safe = "left"', 'reach = "left"\ncontract = "left"')
     text = text.replace('safe = "right"', 'safe = "right"\ncontract = "right"')
