@@ -350,6 +350,7 @@ def test_oracle_on_the_example(example):
     assert res.exit_code == 0 and won, why
 
 
+@pytest.mark.slow
 @settings(max_examples=14, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(instances())
 def test_oracle_joint_game_is_won_when_both_contract_games_are(params):
