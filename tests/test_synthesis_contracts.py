@@ -188,6 +188,39 @@ def test_formation20_no_contract_exists(tmp_path):
     for a in js["agents"].values():
         assert a["status"] == "refuted" and a["contract"]["contract_exists"] is False
         assert "no contract can win it" in a["reason"]
+    # independently: with the predecessor held at its initial cell, every cell agent i can
+    # reach by its own successors (any choice) misses its goal ball (every corner of the
+    # cell within the radius, exact), so reach-and-stay is impossible whatever i does
+    from symabs.synthesis.problem import initial_cells
+
+    spec, tasks = load_plan_spec(EX / "formation20_synthesis.toml")
+    D = verify(spec, falsify=False).design
+    g, init = D.grid, initial_cells(D)
+    for i, t in tasks.agents.items():
+        game = robust_game(D, tasks, i)
+        j = game.order[1]
+        N = g.n_cells
+        s0 = int(g.ravel(np.asarray(init[i]))) * N + int(g.ravel(np.asarray(init[j])))
+        seen, todo = {s0}, [s0]
+        while todo:
+            for nxt in game.successors[todo.pop()]:
+                if nxt < game.n_states and int(nxt) not in seen:
+                    seen.add(int(nxt))
+                    todo.append(int(nxt))
+        ball = t.objective.targets[0]
+        cells = {s // N for s in seen}
+        assert len(cells) < 10, (i, len(cells))
+        for c in cells:
+            k = g.unravel(np.array([c]))[0]
+            corners = [
+                [g.lo[d] + (k[d] + e[d]) * g.h[d] for d in range(2)]
+                for e in ((0, 0), (0, 1), (1, 0), (1, 1))
+            ]
+            inside = all(
+                sum((x - y) ** 2 for x, y in zip(p, ball.center, strict=True)) <= ball.radius**2
+                for p in corners
+            )
+            assert not inside, (i, k.tolist())
 
 
 # -- the oracle: the joint game brute-forced ---------------------------------------------------------
