@@ -1,9 +1,15 @@
 """The total time budget of ``verify`` (issue 24 item 5): one clock for the whole run.
 
-Every procedure of :func:`symabs.certify.verify.verify` asks the :class:`Clock` before it starts
-(and the long ones between their chunks); once the budget is spent, what is left is reported
+Every procedure of :func:`symabs.certify.verify.verify` -- the derivation of the design
+(:func:`symabs.theory.design.design`) included -- asks the :class:`Clock` before it starts (and
+the long ones between their chunks); once the budget is spent, what is left is reported
 *unknown* with the budget stated (:func:`not_checked`), never skipped silently and never
 passed.  A progress callback hears what runs, after the first few seconds.
+
+The budget counts the **CPU time of this process** (:func:`time.process_time`: every thread,
+not the children), not the wall clock: a verdict must not depend on how busy the machine is
+(docs/spec.md "Time budget").  So that a starved process still ends, the clock also stops at
+:data:`WALL_FACTOR` times the budget in wall time.
 
 Examples
 --------
@@ -26,22 +32,24 @@ from collections.abc import Callable
 from ..core.status import Status
 from .obligations import Obligation
 
-__all__ = ["Clock", "not_checked", "TIME_BUDGET_S", "PROGRESS_AFTER_S"]
+__all__ = ["Clock", "not_checked", "TIME_BUDGET_S", "PROGRESS_AFTER_S", "WALL_FACTOR"]
 
-#: The default total budget of ``symabs verify`` in seconds (``--time-budget``).
+#: The default total budget of ``symabs verify`` in CPU seconds (``--time-budget``).
 TIME_BUDGET_S = 6.0
-#: Progress lines start after this many seconds, then follow at most once per this period.
+#: Progress lines start after this many (wall) seconds, then follow at most once per this period.
 PROGRESS_AFTER_S = 3.0
+#: The clock also stops once the wall time exceeds this many times the budget (a starved run).
+WALL_FACTOR = 10.0
 
 
 class Clock:
-    """A total budget of ``seconds`` (None: unbounded) started at construction.
+    """A total budget of ``seconds`` of CPU time (None: unbounded) started at construction.
 
     Parameters
     ----------
-    seconds : the budget, or None for no limit.
+    seconds : the budget in CPU seconds of this process, or None for no limit.
     progress : called with a short text (what runs, seconds used) after
-        :data:`PROGRESS_AFTER_S` seconds, at most once per that period.
+        :data:`PROGRESS_AFTER_S` seconds of wall time, at most once per that period.
     """
 
     def __init__(
@@ -49,16 +57,31 @@ class Clock:
     ) -> None:
         self.seconds = None if seconds is None else float(seconds)
         self.progress = progress
-        self.t0 = time.perf_counter()
+        self.t0 = time.process_time()
+        self.wall0 = time.perf_counter()
         self._said = 0.0
 
+    @staticmethod
+    def now() -> float:
+        """The clock's time: CPU seconds of this process (rates compare with
+        :meth:`remaining` only in this unit)."""
+        return time.process_time()
+
     def elapsed(self) -> float:
-        return time.perf_counter() - self.t0
+        """CPU seconds used since the start."""
+        return time.process_time() - self.t0
+
+    def wall(self) -> float:
+        """Wall seconds since the start."""
+        return time.perf_counter() - self.wall0
 
     def remaining(self) -> float:
-        """Seconds left (``inf`` without a budget, 0 once spent)."""
+        """CPU seconds left (``inf`` without a budget, 0 once spent, or once the wall time
+        exceeds :data:`WALL_FACTOR` times the budget)."""
         if self.seconds is None:
             return math.inf
+        if self.wall() > WALL_FACTOR * self.seconds:
+            return 0.0
         return max(0.0, self.seconds - self.elapsed())
 
     def expired(self) -> bool:
@@ -71,12 +94,12 @@ class Clock:
 
     def note(self, what: str) -> None:
         """Tell the progress callback what runs now (rate-limited, after a few seconds)."""
-        t = self.elapsed()
+        t = self.wall()
         if self.progress is None or t < PROGRESS_AFTER_S or t - self._said < PROGRESS_AFTER_S:
             return
         self._said = t
         left = "" if self.seconds is None else f" of {self.seconds:g} s"
-        self.progress(f"verify: {t:.0f} s{left}: {what}")
+        self.progress(f"verify: {self.elapsed():.0f} CPU s{left} ({t:.0f} s wall): {what}")
 
 
 def not_checked(

@@ -61,7 +61,9 @@ def class_bounds_obligations(
     for cs in reps.values():
         i = classes.representative(cs[0])
         size = sum(classes.size(c) for c in cs)
-        if D.spec.agents[i].dynamics is None:
+        if clock is not None and clock.expired():  # before the agent is parsed (a template)
+            got = _agent_bounds(D, i, seed, clock)
+        elif D.spec.agents[i].dynamics is None:
             got = [_untrusted(i, k) for k in CONSTANT_LABELS]
         else:
             got = _agent_bounds(D, i, seed, clock)
@@ -113,7 +115,7 @@ def _agent_bounds(D: Design, i: str, seed: int, clock: Clock | None = None) -> l
     ag = D.spec.agents[i]
     assert ag.dynamics is not None  # an agent without dynamics takes its constants on trust
     t0 = time.perf_counter()
-    cert = certify_bounds(ag.dynamics, i, ag.neighbors)
+    cert = _certificate(D, i, ag)
     values = {"M": D.bounds.M, "L1": D.bounds.L1, "L2": D.bounds.L2}
     certified = {"M": cert.M, "L1": cert.L1, "L2": cert.L2}
     need_search = [k for k in CONSTANT_LABELS if not _at_most(certified[k], values[k])]
@@ -136,6 +138,16 @@ def _agent_bounds(D: Design, i: str, seed: int, clock: Clock | None = None) -> l
         out.append(_one(i, k, values[k], certified[k], cert.reasons.get(k, ""), found.get(k)))
         out[-1].seconds = dur / 3
     return out
+
+
+def _certificate(D: Design, i: str, ag: Any) -> Any:
+    """The calculus's certificate of f_i: the one the design made
+    (:func:`symabs.theory.design.constants`: per agent, or per degree of a ``[network]``
+    template, the same expression up to renaming) when it made it, else made now."""
+    net = D.spec.network
+    key = i if net is None else f"degree {len(ag.neighbors)}"
+    got = D.constants.certified.get(key)
+    return got if got is not None else certify_bounds(ag.dynamics, i, ag.neighbors)
 
 
 def _at_most(c: Any, declared: Fraction) -> bool:

@@ -53,7 +53,7 @@ from .obligations import (
 from .premises import bounds_obligations, class_bounds_obligations
 from .workspace import workspace_obligation, workspace_rows
 
-__all__ = ["Certificate", "verify", "CLASS_AGENTS", "default_by_class"]
+__all__ = ["Certificate", "verify", "CLASS_AGENTS", "default_by_class", "agent_kinds"]
 
 #: above this many agents (and always for a ``[network]`` spec) verify checks once per class
 CLASS_AGENTS = 1000
@@ -206,7 +206,7 @@ def verify(
         The design and its obligations, statuses resolved against their premises.
     """
     clock = clock if clock is not None else Clock(time_budget, progress)
-    D = derived if derived is not None and derived.spec is spec else design(spec, width)
+    D = derived if derived is not None and derived.spec is spec else design(spec, width, clock)
     classes = D.classes()
     if by_class is None:
         by_class = default_by_class(spec)
@@ -232,7 +232,7 @@ def _verify_per_agent(D: Design, classes: Any, falsify: bool, sim: dict, clock: 
     premises = ("bounds", *(o.id for o in hyps))
     for i, a in D.agents.items():
         if clock.expired():
-            out.append(not_checked(clock, f"agent.{i}.planning", "planning:condition", "", agent=i))
+            out += _agent_not_checked(D, i, clock)
             continue
         clock.note(f"agent {i}")
         out += _agent_obligations(D, i, a, premises)
@@ -283,7 +283,7 @@ def _verify_by_class(D: Design, classes: Any, falsify: bool, sim: dict, clock: C
     for c in range(classes.n_classes):
         i = classes.representative(c)
         if clock.expired():
-            out.append(not_checked(clock, f"agent.{i}.planning", "planning:condition", "", agent=i))
+            out += _agent_not_checked(D, i, clock, f"class {c}: {classes.size(c):,} agents")
             continue
         got = _agent_obligations(D, i, D.agents[i], premises)
         for o in got:
@@ -439,6 +439,33 @@ def _intervals(D: Design) -> list[Obligation]:
         )
     )
     return out
+
+
+def agent_kinds(D: Design, i: str) -> list[tuple[str, str]]:
+    """The ``(id, paper label)`` of every obligation :func:`_agent_obligations` states for
+    agent i, in its order (the one list of them: a run whose budget ends first still lists
+    every id, unknown; tests/test_verify_budget_ids.py checks it against full runs)."""
+    a = D.agents[i]
+    out = [(f"agent.{i}.alpha", "lemma:zero:deviation" if a.zero_deviation else "alpha:property")]
+    if D.parameters.zeta.startswith("corollary"):
+        out.append((f"agent.{i}.corollary", "ALeft"))
+    out.append((f"agent.{i}.control", "controler:consistency"))
+    if isinstance(a.zeta, ZeroZeta):
+        out.append((f"agent.{i}.control.endpoints", "condition:dmax:vmax:plan"))
+    out += [
+        (f"agent.{i}.tube", "xi:consistency:bounds"),
+        (f"agent.{i}.endpoint", "xi:in:finalcell"),
+        (f"agent.{i}.planning", "planning:condition"),
+    ]
+    return out
+
+
+def _agent_not_checked(D: Design, i: str, clock: Clock, what: str = "") -> list[Obligation]:
+    """Every obligation of agent i (:func:`agent_kinds`), unknown: the budget was spent."""
+    return [
+        not_checked(clock, oid, label, f"agent {i}: ({label})", agent=i, what=what)
+        for oid, label in agent_kinds(D, i)
+    ]
 
 
 def _agent_obligations(

@@ -405,7 +405,7 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
     """Every row, in growing chunks; None when the budget would not cover them all (then
     the sampled check runs in what is left)."""
     done = cleared = opened = 0
-    chunk, t0 = FIRST_CHUNK, time.perf_counter()
+    chunk, c0 = FIRST_CHUNK, ck.clock.now()
     first_open = None
     pre: tuple[np.ndarray, np.ndarray] | None = None  # the fast pass of the rows after ``at``
     at = 0
@@ -432,7 +432,7 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
                 first_open = ck.configuration(rows, int(todo[0]), rel)
             opened += len(todo)
         done = stop
-        spent = time.perf_counter() - t0
+        spent = ck.clock.now() - c0  # in the budget's unit (CPU seconds)
         rate = spent / done
         if spent > 0.5 and rate * (total - done) > ck.clock.remaining():
             return None  # the rest would outlast the budget: sample in what is left

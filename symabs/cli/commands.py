@@ -18,11 +18,12 @@ from typing import Any
 
 from ..certify.budget import TIME_BUDGET_S
 from ..core.errors import BadArgument, SpecError, UnknownAgent, agents_named
+from ..core.status import ExitCode, Status
 from .output import (
     budget_factor,
     check_out_dir,
     fit_table,
-    obligation_table,
+    obligation_summary,
     root_cause_lines,
     try_writing,
 )
@@ -219,7 +220,7 @@ def _by_class(spec: Any, args: argparse.Namespace) -> bool:
     return default_by_class(spec)
 
 
-def _verify_spec(spec: Any, args: argparse.Namespace) -> tuple[Any, bool, Any]:
+def _verify_spec(spec: Any, args: argparse.Namespace, clock: Any = None) -> tuple[Any, bool, Any]:
     """The spec verify runs on and whether the falsifier runs, after the budgets: without a
     usable grid (no workspace, or L_F dt beyond the integrator) the grid-based obligations
     are skipped, with a note on stderr.  By class, the per-agent work is bounded by the
@@ -231,7 +232,7 @@ def _verify_spec(spec: Any, args: argparse.Namespace) -> tuple[Any, bool, Any]:
     if not by_class:
         _check_agent_work(spec, args.budget)
     if _has_grid(spec):
-        D = design(spec, args.width)
+        D = design(spec, args.width, clock)
         if not _lipschitz_dt(D) <= MAX_LIPSCHITZ_DT:
             return _without_grid(spec, D), False, None
         if not args.no_falsify and not by_class:
@@ -249,21 +250,25 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from ..certify.budget import Clock
     from ..certify.verify import verify
     from ..spec.parse import load_spec
+    from ..theory.design import DesignOutOfTime
 
     clock = Clock(args.time_budget, None if args.quiet else _say)  # the whole command
     plot = check_plot_file("--plot", args.plot)
-    spec, falsify, D = _verify_spec(load_spec(args.spec), args)
-    cert = verify(
-        spec,
-        width=args.width,
-        falsify=falsify,
-        seed=args.seed,
-        samples=args.samples,
-        steps=args.steps,
-        by_class=_by_class(spec, args),
-        derived=D,
-        clock=clock,
-    )
+    try:
+        spec, falsify, D = _verify_spec(load_spec(args.spec), args, clock)
+        cert = verify(
+            spec,
+            width=args.width,
+            falsify=falsify,
+            seed=args.seed,
+            samples=args.samples,
+            steps=args.steps,
+            by_class=_by_class(spec, args),
+            derived=D,
+            clock=clock,
+        )
+    except DesignOutOfTime as exc:  # no design: no obligation can be stated (exit 3)
+        return _out_of_time(exc, clock, args.json)
     if getattr(cert.design, "grid_note", ""):
         _say(f"no grid ({cert.design.grid_note}): the obligations that need it stay unknown")
     if plot is not None:
@@ -278,6 +283,34 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return cert.exit_code
 
 
+#: classes listed in verify's text report (the largest first; ``--wide``/``--json``: all)
+CLASS_ROWS = 20
+
+
+def _out_of_time(exc: Any, clock: Any, as_json: bool) -> int:
+    """``verify``'s report when the budget ends before the design is derived: one unknown
+    obligation, the omitted constant, naming the budget; exit 3."""
+    o = {
+        "id": exc.field,
+        "label": exc.label,
+        "status": Status.UNKNOWN.value,
+        "own_status": Status.UNKNOWN.value,
+        "method": "budget",
+        "detail": str(exc),
+        "budget": f"{clock.seconds:g} s total",
+    }
+    if as_json:
+        summary = {s.value: int(s is Status.UNKNOWN) for s in Status}
+        _print_json(
+            {"ok": False, "design": None, "time_budget_s": clock.seconds, "obligations": [o]}
+            | {"summary": summary}
+        )
+    else:
+        print(f"unknown  {exc.field} ({exc.label}): {exc}")
+        print("0 proved, 0 passed, 0 refuted, 1 unknown (no design: the time budget was spent)")
+    return int(ExitCode.UNKNOWN)
+
+
 def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
     print(
         f"Theorem {js['theorem']}: dt = {js['dt']} (sup in {js['dt_sup']}), "
@@ -289,7 +322,8 @@ def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
         print(f"t* in {js['t_star']}" + (f", t_bar in {js['t_bar']}" if js["t_bar"] else ""))
     if js["mode"] == "classes":
         cl = js["classes"]
-        print(f"{sum(c['size'] for c in cl):,} agents in {len(cl)} classes, each checked once:")
+        print(f"{sum(c['size'] for c in cl):,} agents in {len(cl):,} classes, each checked once:")
+        shown = cl if wide or len(cl) <= CLASS_ROWS else sorted(cl, key=lambda c: -c["size"])
         rows = [
             [
                 str(c["class"]),
@@ -299,10 +333,13 @@ def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
                 str(c["key"]["neighbours"]),
                 _clip(c["key"]["dynamics"], 60),
             ]
-            for c in cl
+            for c in shown[: len(cl) if wide else CLASS_ROWS]
         ]
         header = ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]
         print(fit_table(rows, header, wide=wide))
+        if len(rows) < len(cl):
+            rest = len(cl) - len(rows)
+            print(f"... and {rest:,} smaller classes (--wide or --json lists them all)")
         ref = js.get("reference_classes")
         if ref:
             print(
@@ -316,7 +353,7 @@ def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
             )
     for line in root_cause_lines(js, wide=wide):  # the causes first (issue 26 item 3)
         print(line)
-    print(obligation_table(js["obligations"], wide=wide))
+    print(obligation_summary(js["obligations"], wide=wide))
     roots = {r["id"] for r in js.get("root_causes") or []}
     for o in js["obligations"]:
         if o["counterexample"] and (wide or o["id"] not in roots):
@@ -461,8 +498,6 @@ def _clip(text: str, width: int = 110) -> str:
 def _constraints_exit(rep: Any) -> int:
     """0 when every comparison agrees or points to an erratum, 1 when one disagrees without
     an erratum pointer, else 3 when one stays undecided without one."""
-    from ..core.status import ExitCode
-
     open_ = [
         c.verdict
         for f in rep.families

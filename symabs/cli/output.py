@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import sys
 import tempfile
 from collections.abc import Callable, Sequence
@@ -20,6 +21,8 @@ __all__ = [
     "terminal_width",
     "root_cause_lines",
     "obligation_table",
+    "obligation_summary",
+    "SUMMARY_ROWS",
     "say",
     "Progress",
     "MARK",
@@ -33,6 +36,10 @@ __all__ = [
 MARK = "..."  #: the end of a cell or line cut to fit the terminal (``--wide``: never cut)
 _MIN_COLUMN = 8  #: a column is cut to no fewer characters (its marker included)
 _MAX_ROOTS = 20  #: root causes listed on the terminal (``--json`` has them all)
+#: above this many obligations verify's table groups the per-agent ones (``--wide``: every row)
+SUMMARY_ROWS = 60
+_PER_AGENT = re.compile(r"(agent|bounds)\.([^.]+)\.(.+)")
+_RANK = {"refuted": 0, "unknown": 1, "passed": 2, "proved": 3}
 
 
 def budget_factor(text: str) -> float:
@@ -319,6 +326,71 @@ def obligation_table(
     ]
     header = ["status", "own", "obligation", "label", "method", "margin", "claim"]
     return fit_table(rows, header, width=width, wide=wide)
+
+
+def _reason(o: dict[str, Any]) -> str:
+    """Why a grouped obligation has its status, the same for every member of its group."""
+    if o["method"] == "budget":
+        return f"time budget of {(o.get('budget') or '?').removesuffix(' total')} spent"
+    if o.get("weakened_by"):
+        return "a premise is " + o["status"]
+    return ""
+
+
+def obligation_summary(
+    obls: list[dict[str, Any]],
+    *,
+    width: int | None = None,
+    wide: bool = False,
+    examples: int = 3,
+) -> str:
+    """verify's obligations for people: every row (:func:`obligation_table`) up to
+    :data:`SUMMARY_ROWS` obligations or with ``wide``; beyond, the obligations that name no
+    agent one per row and the per-agent ones (``agent.<i>.*``, ``bounds.<i>.*``) one row per
+    kind, status, method and reason, with their count and the first few ids (``--json``
+    keeps every obligation).
+
+    Examples
+    --------
+    >>> o = lambda i, st: {"id": f"agent.{i}.tube", "label": "xi:consistency:bounds",
+    ...     "status": st, "own_status": st, "method": "budget" if st == "unknown" else "exact",
+    ...     "margin": None, "claim": "", "budget": "6 s total"}
+    >>> rows = [o(i, "proved" if i < 70 else "unknown") for i in range(100)]
+    >>> print(obligation_summary(rows, width=None, examples=1))
+    100 obligations, the per-agent ones grouped (--wide or --json lists each):
+    status   own      obligation      count  label                  method  reason / ids
+    -------  -------  --------------  -----  ---------------------  ------  ---------------...
+    unknown  unknown  agent.<i>.tube  30     xi:consistency:bounds  budget  time budget of 6 s spent: agent.70.tube, ...
+    proved   proved   agent.<i>.tube  70     xi:consistency:bounds  exact   agent.0.tube, ...
+    """
+    if wide or len(obls) <= SUMMARY_ROWS:
+        return obligation_table(obls, width=width, wide=wide)
+    single: list[dict[str, Any]] = []
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for o in obls:
+        mt = _PER_AGENT.fullmatch(o["id"])
+        if mt is None:
+            single.append(o)
+            continue
+        kind = f"{mt.group(1)}.<i>.{mt.group(3)}"
+        st, own = o["status"], o.get("own_status", o["status"])
+        groups.setdefault((st, own, kind, o["label"], o["method"], _reason(o)), []).append(o)
+    order = sorted(groups, key=lambda k: _RANK.get(k[0], 1))  # stable: first seen first
+    rows = [_row(o, "1", o["id"]) for o in single]
+    for key in order:
+        members = groups[key]
+        ids = ", ".join(m["id"] for m in members[:examples])
+        ids += ", ..." if len(members) > examples else ""
+        reason = f"{key[5]}: {ids}" if key[5] else ids
+        rows.append([key[0], key[1], key[2], f"{len(members):,}", key[3], key[4], reason])
+    header = ["status", "own", "obligation", "count", "label", "method", "reason / ids"]
+    head = f"{len(obls):,} obligations, the per-agent ones grouped (--wide or --json lists each):"
+    return head + "\n" + fit_table(rows, header, width=width, wide=wide)
+
+
+def _row(o: dict[str, Any], count: str, what: str) -> list[str]:
+    own = o.get("own_status", o["status"])
+    return [o["status"], own, o["id"], count, o["label"], o["method"], o["claim"] or what]
 
 
 def say(msg: str) -> None:

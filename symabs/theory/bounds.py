@@ -270,7 +270,9 @@ class Constants:
 
     ``source[k]`` is ``"declared"`` (from ``[bounds]``, checked by the ``bounds.*``
     obligations) or ``"certified"`` (omitted in the spec and derived by the calculus of
-    :mod:`symabs.rigorous.calculus`); ``certified`` holds the calculus's per-agent results."""
+    :mod:`symabs.rigorous.calculus`); ``certified`` holds the calculus's per-agent results;
+    ``unchecked`` counts the dynamics a time budget left without one (then no certified
+    maximum is reported)."""
 
     M: Fraction
     L1: Fraction
@@ -278,6 +280,7 @@ class Constants:
     vmax: Fraction
     source: dict[str, str]
     certified: dict[str, Any]
+    unchecked: int = 0
 
     def __repr__(self) -> str:
         shown = [
@@ -295,7 +298,7 @@ class Constants:
     def certified_max(self, key: str) -> Fraction | None:
         """The largest certified value of ``key`` over the agents (None if one is unknown)."""
         vals = [getattr(c, key) for c in self.certified.values()]
-        if not vals or any(v is None for v in vals):
+        if self.unchecked or not vals or any(v is None for v in vals):
             return None
         return max(_upper_rational(v) for v in vals)
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -42,27 +42,80 @@ from .bounds import Constants, TheoremBounds, alpha_coefficient
 from .control_bound import ControlBound
 from .profiles import Zeta, make_zeta, optimal_zeta
 
-__all__ = ["AgentDesign", "AgentDesigns", "Design", "design", "constants"]
+__all__ = [
+    "AgentDesign",
+    "AgentDesigns",
+    "Design",
+    "design",
+    "constants",
+    "Deadline",
+    "DesignOutOfTime",
+]
 
 
-def constants(spec: Spec) -> Constants:
-    """The constants of (dynamics:bound*) for a spec: declared ones as given, omitted ones
-    derived by the calculus (an omitted constant the calculus cannot bound is bad input)."""
-    spec.require("bounds")
-    b = spec.bounds
-    assert b is not None  # spec.require
+class Deadline(Protocol):
+    """What :func:`design` asks of a time budget (:class:`symabs.certify.budget.Clock`)."""
+
+    def expired(self) -> bool: ...
+
+    def note(self, what: str) -> None: ...
+
+    def describe(self) -> str: ...
+
+
+class DesignOutOfTime(Exception):
+    """The time budget was spent before an omitted constant could be certified: the design
+    (dt, d_max, the grid) cannot be derived, so no obligation can be stated (issue 24 item 5).
+    ``field`` names the constant, ``label`` its paper label, ``done``/``total`` the agents (or
+    degrees) certified before the budget ran out."""
+
+    def __init__(self, field: str, label: str, done: int, total: int, budget: str) -> None:
+        self.field, self.label, self.done, self.total = field, label, done, total
+        super().__init__(
+            f"{field} is omitted and {budget} was spent certifying it ({label}): "
+            f"{done:,} of {total:,} dynamics certified; raise --time-budget or declare {field}"
+        )
+
+
+def _certificates(spec: Spec, clock: Deadline | None) -> tuple[dict[str, Any], int]:
+    """The calculus's certificate per agent (per degree for a ``[network]`` template) and
+    how many dynamics the ``clock``'s budget left uncertified."""
     certified: dict[str, Any] = {}
     if spec.network is not None:  # one template: one certificate per number of neighbours
         from ..spec.templates import PLACEHOLDER_SELF, placeholder_ids
 
-        for deg in np.unique(spec.network.degrees).tolist():
+        degrees = np.unique(spec.network.degrees).tolist()
+        for n, deg in enumerate(degrees):
+            if clock is not None and clock.expired():
+                return certified, len(degrees) - n
+            if clock is not None:
+                clock.note(f"certifying the constants: degree {deg} ({n + 1} of {len(degrees)})")
             expr = spec.network.parse_canonical(int(deg))
             key = f"degree {deg}"
             certified[key] = certify_bounds(expr, PLACEHOLDER_SELF, placeholder_ids(int(deg)))
-    else:
-        for i, ag in spec.agents.items():
-            if ag.dynamics is not None:
-                certified[i] = certify_bounds(ag.dynamics, i, ag.neighbors)
+        return certified, 0
+    todo = [(i, ag) for i, ag in spec.agents.items() if ag.dynamics is not None]
+    for n, (i, ag) in enumerate(todo):
+        if clock is not None and clock.expired():
+            return certified, len(todo) - n
+        if clock is not None:
+            clock.note(f"certifying the constants: agent {i} ({n + 1} of {len(todo)})")
+        certified[i] = certify_bounds(ag.dynamics, i, ag.neighbors)
+    return certified, 0
+
+
+def constants(spec: Spec, clock: Deadline | None = None) -> Constants:
+    """The constants of (dynamics:bound*) for a spec: declared ones as given, omitted ones
+    derived by the calculus (an omitted constant the calculus cannot bound is bad input).
+
+    With a ``clock`` (a time budget), the certificates stop once it is spent: declared
+    constants keep their values (``Constants.unchecked`` counts the dynamics left, whose
+    ``bounds.*`` obligations verify reports unknown); an omitted one raises
+    :class:`DesignOutOfTime`."""
+    spec.require("bounds")
+    b = spec.bounds
+    assert b is not None  # spec.require
+    certified, unchecked = _certificates(spec, clock)
     complete = spec.network is not None or len(certified) == len(spec.agents)
     source: dict[str, str] = {}
     values: dict[str, Fraction] = {}
@@ -71,6 +124,12 @@ def constants(spec: Spec) -> Constants:
         if v is not None:
             source[k], values[k] = "declared", v
             continue
+        if unchecked:
+            assert clock is not None  # only a budget leaves dynamics uncertified
+            n = len(certified) + unchecked
+            raise DesignOutOfTime(
+                f"bounds.{k}", CONSTANT_LABELS[k], len(certified), n, clock.describe()
+            )
         certifier = Constants(Fraction(0), Fraction(0), Fraction(0), b.vmax, {}, certified)
         c = certifier.certified_max(k) if complete else None
         if c is None:
@@ -86,7 +145,7 @@ def constants(spec: Spec) -> Constants:
         if k == "M" and not c > b.vmax:
             c = b.vmax + Fraction(1, 10**6)  # v_max < M (input:bound); a larger M is sound
         source[k], values[k] = "certified", c
-    return Constants(values["M"], values["L1"], values["L2"], b.vmax, source, certified)
+    return Constants(values["M"], values["L1"], values["L2"], b.vmax, source, certified, unchecked)
 
 
 @dataclass(frozen=True)
@@ -226,12 +285,15 @@ def _profiles(
     return out
 
 
-def design(spec: Spec, width: float = 1e-15) -> Design:
-    """Derive the design of a spec (Sections 4-5)."""
+def design(spec: Spec, width: float = 1e-15, clock: Deadline | None = None) -> Design:
+    """Derive the design of a spec (Sections 4-5).
+
+    ``clock``: a time budget (:class:`symabs.certify.budget.Clock`) the certificates of the
+    constants stop at (:func:`constants`)."""
     spec.require("bounds", "design")
     d = spec.design
     assert d is not None  # spec.require
-    b = constants(spec)
+    b = constants(spec, clock)
     indptr, indices = csr_of(spec)
     nmax = int(np.diff(indptr).max(initial=0))  # (Nmax)
     zero_dev = zero_deviation_vector(indptr, indices, d.m)  # Lemma 3.7, vectorised
