@@ -352,16 +352,16 @@ def obligation_summary(
 
     Examples
     --------
-    >>> o = lambda i, st: {"id": f"agent.{i}.tube", "label": "xi:consistency:bounds",
+    >>> o = lambda i, st: {"id": f"agent.{i}.tube", "label": "tube",
     ...     "status": st, "own_status": st, "method": "budget" if st == "unknown" else "exact",
     ...     "margin": None, "claim": "", "budget": "6 s total"}
     >>> rows = [o(i, "proved" if i < 70 else "unknown") for i in range(100)]
     >>> print(obligation_summary(rows, width=None, examples=1))
     100 obligations, the per-agent ones grouped (--wide or --json lists each):
-    status   own      obligation      count  label                  method  reason / ids
-    -------  -------  --------------  -----  ---------------------  ------  ---------------...
-    unknown  unknown  agent.<i>.tube  30     xi:consistency:bounds  budget  time budget of 6 s spent: agent.70.tube, ...
-    proved   proved   agent.<i>.tube  70     xi:consistency:bounds  exact   agent.0.tube, ...
+    status   own      obligation      count  label  method  reason / ids
+    -------  -------  --------------  -----  -----  ------  ---------------...
+    unknown  unknown  agent.<i>.tube  30     tube   budget  time budget of 6 s spent: agent.70.tube, ...
+    proved   proved   agent.<i>.tube  70     tube   exact   agent.0.tube, ...
     """
     if wide or len(obls) <= SUMMARY_ROWS:
         return obligation_table(obls, width=width, wide=wide)
