@@ -39,7 +39,7 @@ TIME_BUDGET_S = 6.0
 #: Progress lines start after this many (wall) seconds, then follow at most once per this period.
 PROGRESS_AFTER_S = 3.0
 #: The clock also stops once the wall time exceeds this many times the budget (a starved run).
-WALL_FACTOR = 10.0
+WALL_FACTOR = 20.0
 
 
 class Clock:
