@@ -94,13 +94,15 @@ def _certificates(spec: Spec, clock: Deadline | None) -> tuple[dict[str, Any], i
             key = f"degree {deg}"
             certified[key] = certify_bounds(expr, PLACEHOLDER_SELF, placeholder_ids(int(deg)))
         return certified, 0
-    todo = [(i, ag) for i, ag in spec.agents.items() if ag.dynamics is not None]
-    for n, (i, ag) in enumerate(todo):
+    todo = [
+        (i, ag.dynamics, ag.neighbors) for i, ag in spec.agents.items() if ag.dynamics is not None
+    ]
+    for n, (i, expr, nbs) in enumerate(todo):
         if clock is not None and clock.expired():
             return certified, len(todo) - n
         if clock is not None:
             clock.note(f"certifying the constants: agent {i} ({n + 1} of {len(todo)})")
-        certified[i] = certify_bounds(ag.dynamics, i, ag.neighbors)
+        certified[i] = certify_bounds(expr, i, nbs)
     return certified, 0
 
 
