@@ -33,6 +33,8 @@ from symabs.theory.design import DesignOutOfTime, constants, design
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ["line1d.toml", "paper_section6.toml", "example22_sat.toml"]
+#: by class: two explicit examples and a [network] spec (refuted for agents 2, 7, 12, 17)
+BY_CLASS = [*EXAMPLES[:2], "../tests/specs/by_class/repulsion20_network.toml"]
 SPENT_RE = "time budget of"
 
 _FULL: dict[tuple[str, bool], dict[str, Status]] = {}
@@ -86,8 +88,8 @@ def test_a_budget_lists_every_obligation_per_agent(name: str, seconds: float) ->
 
 
 @pytest.mark.slow
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(name=st.sampled_from(EXAMPLES[:2]), seconds=st.one_of(st.just(1e-300), st.floats(1e-6, 0.3)))
+@settings(max_examples=9, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(name=st.sampled_from(BY_CLASS), seconds=st.one_of(st.just(1e-300), st.floats(1e-6, 0.3)))
 def test_a_budget_lists_every_obligation_by_class(name: str, seconds: float) -> None:
     """By class: every id of the full run is answered (its class's obligation, or
     ``network.unchecked`` for agents not compared in time), as strong or weaker."""
