@@ -627,8 +627,9 @@ def _register_verify(sub: argparse._SubParsersAction) -> None:
         type=_time_budget,
         default=TIME_BUDGET_S,
         metavar="SECONDS",
-        help=f"total seconds for the checks (default {TIME_BUDGET_S:g}; 0: no limit); what "
-        "is left when they are spent is reported unknown (exit 3) with the budget",
+        help=f"total CPU seconds of the command, parsing and the design included (default "
+        f"{TIME_BUDGET_S:g}; 0: no limit); what is left when they are spent is reported "
+        "unknown (exit 3) with the budget",
     )
     q.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _budget_flag(q)
