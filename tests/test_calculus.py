@@ -222,9 +222,9 @@ def test_search_does_not_refute_true_bounds_and_respects_budget():
         ("sat((x2 + x4)/2 - x1, rho)", ["2", "4"], (10, Surd(0, 1, 2) / 2, 1)),
         ("0", ["2"], (0, 0, 0)),
     ]:
-        t0 = time.perf_counter()
+        t0 = time.process_time()  # the budget's unit: CPU seconds (docs/spec.md "Time budget")
         found = search_violations(parse(text), "1", nbs, *decl, budget_s=0.6)
-        assert time.perf_counter() - t0 < 0.6 + 0.5
+        assert time.process_time() - t0 < 0.6 + 0.5
         assert found == [], (text, found)
 
 

@@ -476,11 +476,11 @@ class _Problem:
         self, kind: str, target: float, rng: np.random.Generator, t_end: float, scale: float
     ) -> list:
         """Candidate witnesses, best first (a point where f is NaN first of all)."""
-        t_mid = time.perf_counter() + 0.5 * (t_end - time.perf_counter())
+        t_mid = time.process_time() + 0.5 * (t_end - time.process_time())
         val = lambda X: np.nan_to_num(self.value(kind, X), nan=-np.inf)  # noqa: E731
         pool, vals = self.sample(kind, rng, 0, scale), np.empty(0)
         bad: list[np.ndarray] = []
-        while not vals.size or (time.perf_counter() < t_mid and not vals[0] > target * (1 + 1e-6)):
+        while not vals.size or (time.process_time() < t_mid and not vals[0] > target * (1 + 1e-6)):
             X = self.sample(kind, rng, 256, scale)
             v = self.value(kind, X)
             bad = bad or list(X[np.isnan(v)][:1])
@@ -544,7 +544,7 @@ def _nelder_mead(fun: Any, x0: np.ndarray, deadline: float, iters: int = 400) ->
     S = np.vstack([x0, x0 + np.diag(np.where(x0 != 0, 0.1 * np.abs(x0), 0.05))])
     h = g(S)
     for _ in range(iters):
-        if time.perf_counter() > deadline or not np.isfinite(S).all():
+        if time.process_time() > deadline or not np.isfinite(S).all():
             break
         o = np.argsort(h)
         S, h = S[o], h[o]
@@ -590,7 +590,8 @@ def search_violations(
     M, L1, L2 : number, optional
         The declared constants (None: not checked).
     seed, budget_s : int, float
-        Random seed; wall-clock budget in seconds (respected).
+        Random seed; budget in CPU seconds of this process (respected; a busy machine does
+        not shorten the search, docs/spec.md "Time budget").
     dimension : int, optional
         Must equal ``expr.dimension`` when given.
     scale : float
@@ -611,7 +612,7 @@ def search_violations(
     >>> sorted(c["bound"] for c in search_violations(ex, "1", ["2"], 10, 1, 1, budget_s=0.5))
     ['L1', 'L2', 'M']
     """
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     if dimension is not None and dimension != expr.dimension:
         raise ValueError(f"dimension {dimension} differs from the expression's {expr.dimension}")
     blocks = [agent] + [k for k in dict.fromkeys(neighbors) if k != agent]
@@ -622,10 +623,10 @@ def search_violations(
     rng, prob, found = np.random.default_rng(seed), _Problem(expr, blocks, expr.dimension), []
     for i, kind in enumerate(kinds):
         end = t0 + budget_s * (i + 1) / len(kinds)
-        t_search = time.perf_counter() + 0.75 * max(0.0, end - time.perf_counter())
+        t_search = time.process_time() + 0.75 * max(0.0, end - time.process_time())
         cands = prob.search(kind, float(_up(declared[kind])), rng, t_search, scale)
         for j, X in enumerate(cands):  # best first; the first confirmed one is reported
-            cx = None if j and time.perf_counter() > end else prob.confirm(kind, X, declared[kind])
+            cx = None if j and time.process_time() > end else prob.confirm(kind, X, declared[kind])
             if cx is not None:
                 found.append(cx)
                 break
