@@ -101,10 +101,13 @@ def test_a_budget_lists_every_obligation_by_class(name: str, seconds: float) -> 
         assert _weaker_or_equal(o.status, st_), (oid, o.status, st_)
 
 
-def test_the_spent_per_agent_ids_are_the_checked_ones() -> None:
-    """agent_kinds (the one list) names exactly what a checked agent states, in order."""
-    spec = load_spec(ROOT / "examples" / "paper_section6.toml")
-    cert = verify(spec, falsify=False, by_class=False)
+@pytest.mark.parametrize("zeta", ["theorem", "corollary", "corollary-paper", "optimal"])
+def test_the_spent_per_agent_ids_are_the_checked_ones(zeta: str) -> None:
+    """agent_kinds (the one list) names exactly what a checked agent states, in order, for
+    every planning profile (zeta:selection, zeta:selection:2, the optimal one)."""
+    text = (ROOT / "examples" / "paper_section6.toml").read_text()
+    text = text.replace('zeta = "theorem"', f'zeta = "{zeta}"', 1)
+    cert = verify(parse_spec(text), falsify=False, by_class=False)
     D = cert.design
     for i in D.agents:
         stated = [o.id for o in cert.obligations if o.agent == i and o.id.startswith("agent.")]
