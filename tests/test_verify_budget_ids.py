@@ -190,6 +190,20 @@ def test_a_spent_design_leaves_the_bounds_unknown() -> None:
         assert o.status is Status.UNKNOWN and o.method == "budget"
 
 
+def test_what_the_design_certified_is_used_after_the_budget() -> None:
+    """The design's certificates decide ``bounds.<i>.*`` for free, also once the budget is
+    spent; the agents it did not reach stay unknown."""
+    spec = parse_spec(_degrees_spec(8))
+    D = design(spec, clock=_After(4))  # agents 1..4 certified
+    cert = verify(spec, falsify=False, by_class=False, derived=D, clock=Clock(1e-300))
+    for i in ("1", "4"):
+        o = cert.obligation(f"bounds.{i}.L1")
+        assert o.status is Status.PROVED and o.method == "calculus", o
+    for i in ("5", "9"):
+        assert cert.obligation(f"bounds.{i}.L1").method == "budget"
+    assert cert.obligation("bounds").status is Status.UNKNOWN
+
+
 def test_an_omitted_constant_out_of_time_is_exit_3() -> None:
     text = _degrees_spec(6, declared=False)
     with pytest.raises(DesignOutOfTime) as err:

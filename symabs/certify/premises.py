@@ -61,9 +61,7 @@ def class_bounds_obligations(
     for cs in reps.values():
         i = classes.representative(cs[0])
         size = sum(classes.size(c) for c in cs)
-        if clock is not None and clock.expired():  # before the agent is parsed (a template)
-            got = _agent_bounds(D, i, seed, clock)
-        elif D.spec.agents[i].dynamics is None:
+        if D.spec.network is None and D.spec.agents[i].dynamics is None:  # (a template: never)
             got = [_untrusted(i, k) for k in CONSTANT_LABELS]
         else:
             got = _agent_bounds(D, i, seed, clock)
@@ -105,49 +103,57 @@ def _untrusted(i: str, key: str) -> Obligation:
 
 
 def _agent_bounds(D: Design, i: str, seed: int, clock: Clock | None = None) -> list[Obligation]:
-    if clock is not None and clock.expired():
+    """``bounds.<i>.{M,L1,L2}``: free when the design's certificate proves all three (also
+    once the budget is spent); else the calculus and, for what it cannot prove, the
+    adversarial search -- unknown (the budget named) when the clock has run out first."""
+    values = {"M": D.bounds.M, "L1": D.bounds.L1, "L2": D.bounds.L2}
+    cert = _made_certificate(D, i)
+    decided = cert is not None and all(_at_most(getattr(cert, k), values[k]) for k in values)
+    if clock is not None and clock.expired() and not decided:
         return [
             not_checked(
                 clock, f"bounds.{i}.{k}", CONSTANT_LABELS[k], f"agent {i}: {_CLAIM[k]}", agent=i
             )
             for k in CONSTANT_LABELS
         ]
-    ag = D.spec.agents[i]
-    assert ag.dynamics is not None  # an agent without dynamics takes its constants on trust
     t0 = time.perf_counter()
-    cert = _certificate(D, i, ag)
-    values = {"M": D.bounds.M, "L1": D.bounds.L1, "L2": D.bounds.L2}
-    certified = {"M": cert.M, "L1": cert.L1, "L2": cert.L2}
-    need_search = [k for k in CONSTANT_LABELS if not _at_most(certified[k], values[k])]
     found: dict[str, dict[str, Any]] = {}
-    if need_search:
-        for c in search_violations(
-            ag.dynamics,
-            i,
-            ag.neighbors,
-            M=values["M"],
-            L1=values["L1"],
-            L2=values["L2"],
-            seed=seed,
-            budget_s=SEARCH_BUDGET_S,
-        ):
-            found.setdefault(c["bound"], c)
+    if not decided:
+        ag = D.spec.agents[i]
+        assert ag.dynamics is not None  # an agent without dynamics takes its constants on trust
+        if cert is None:
+            cert = certify_bounds(ag.dynamics, i, ag.neighbors)
+        if not all(_at_most(getattr(cert, k), values[k]) for k in values):
+            for c in search_violations(
+                ag.dynamics,
+                i,
+                ag.neighbors,
+                M=values["M"],
+                L1=values["L1"],
+                L2=values["L2"],
+                seed=seed,
+                budget_s=SEARCH_BUDGET_S,
+            ):
+                found.setdefault(c["bound"], c)
+    assert cert is not None
     dur = time.perf_counter() - t0
     out = []
     for k in CONSTANT_LABELS:
-        out.append(_one(i, k, values[k], certified[k], cert.reasons.get(k, ""), found.get(k)))
+        out.append(_one(i, k, values[k], getattr(cert, k), cert.reasons.get(k, ""), found.get(k)))
         out[-1].seconds = dur / 3
     return out
 
 
-def _certificate(D: Design, i: str, ag: Any) -> Any:
-    """The calculus's certificate of f_i: the one the design made
+def _made_certificate(D: Design, i: str) -> Any:
+    """The calculus's certificate of f_i that the design made
     (:func:`symabs.theory.design.constants`: per agent, or per degree of a ``[network]``
-    template, the same expression up to renaming) when it made it, else made now."""
+    template -- the same expression up to renaming), None when it made none (its budget ran
+    out first).  A network agent is not parsed for it: its degree is in the neighbour file."""
     net = D.spec.network
-    key = i if net is None else f"degree {len(ag.neighbors)}"
-    got = D.constants.certified.get(key)
-    return got if got is not None else certify_bounds(ag.dynamics, i, ag.neighbors)
+    if net is None:
+        return D.constants.certified.get(i)
+    k = D.spec.agents.index(i)  # type: ignore[attr-defined]  # symabs.spec.network.LazyAgents
+    return None if k is None else D.constants.certified.get(f"degree {int(net.degrees[k])}")
 
 
 def _at_most(c: Any, declared: Fraction) -> bool:
