@@ -160,11 +160,25 @@ class Certificate:
         }
 
     def _agents_json(self) -> dict[str, Any]:
+        """Per agent (by class: per representative) its design's JSON, made once per
+        distinct design: :class:`~symabs.theory.design.AgentDesigns` shares one zeta_i and one
+        set of profiles among all agents of a case (zero deviation or not), and their
+        enclosures of r_i cost milliseconds each (10,000 classes: seconds)."""
         D = self.design
-        if not self.by_class:
-            return {i: a.to_json() for i, a in D.agents.items()}
-        reps = [self.classes.representative(c) for c in range(self.classes.n_classes)]
-        return {i: D.agents[i].to_json() for i in reps}
+        ids = (
+            list(D.agents)
+            if not self.by_class
+            else [self.classes.representative(c) for c in range(self.classes.n_classes)]
+        )
+        made: dict[tuple, dict[str, Any]] = {}
+        out = {}
+        for i in ids:
+            a = D.agents[i]
+            key = (a.zero_deviation, a.cM, id(a.zeta), id(a.profiles))  # a.to_json reads these
+            if key not in made:
+                made[key] = a.to_json()
+            out[i] = dict(made[key])
+        return out
 
 
 def verify(
