@@ -311,6 +311,41 @@ def _out_of_time(exc: Any, clock: Any, as_json: bool) -> int:
     return int(ExitCode.UNKNOWN)
 
 
+def _print_classes(js: dict[str, Any], *, wide: bool = False) -> None:
+    """By class: the classes (the :data:`CLASS_ROWS` largest unless ``wide``) and the
+    reference classes the falsifier and the workspace check ran on."""
+    cl = js["classes"]
+    print(f"{sum(c['size'] for c in cl):,} agents in {len(cl):,} classes, each checked once:")
+    shown = cl if wide or len(cl) <= CLASS_ROWS else sorted(cl, key=lambda c: -c["size"])
+    rows = [
+        [
+            str(c["class"]),
+            f"{c['size']:,}",
+            c["representative"],
+            "yes" if c["key"]["zero_deviation"] else "no",
+            str(c["key"]["neighbours"]),
+            _clip(c["key"]["dynamics"], 60),
+        ]
+        for c in shown[: len(cl) if wide else CLASS_ROWS]
+    ]
+    header = ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]
+    print(fit_table(rows, header, wide=wide))
+    if len(rows) < len(cl):
+        rest = len(cl) - len(rows)
+        print(f"... and {rest:,} smaller classes (--wide or --json lists them all)")
+    ref = js.get("reference_classes")
+    if ref:
+        print(
+            f"falsifier and workspace check once per reference IVP up to renaming: "
+            f"{ref['count']:,} classes over the {ref['agents_compared']:,} agents compared"
+            + (
+                f"; {ref['agents_unchecked']:,} not reached within the time budget"
+                if ref["agents_unchecked"]
+                else ""
+            )
+        )
+
+
 def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
     print(
         f"Theorem {js['theorem']}: dt = {js['dt']} (sup in {js['dt_sup']}), "
@@ -321,36 +356,7 @@ def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
     if js["t_star"]:
         print(f"t* in {js['t_star']}" + (f", t_bar in {js['t_bar']}" if js["t_bar"] else ""))
     if js["mode"] == "classes":
-        cl = js["classes"]
-        print(f"{sum(c['size'] for c in cl):,} agents in {len(cl):,} classes, each checked once:")
-        shown = cl if wide or len(cl) <= CLASS_ROWS else sorted(cl, key=lambda c: -c["size"])
-        rows = [
-            [
-                str(c["class"]),
-                f"{c['size']:,}",
-                c["representative"],
-                "yes" if c["key"]["zero_deviation"] else "no",
-                str(c["key"]["neighbours"]),
-                _clip(c["key"]["dynamics"], 60),
-            ]
-            for c in shown[: len(cl) if wide else CLASS_ROWS]
-        ]
-        header = ["class", "agents", "representative", "zero dev.", "|N_i|", "f"]
-        print(fit_table(rows, header, wide=wide))
-        if len(rows) < len(cl):
-            rest = len(cl) - len(rows)
-            print(f"... and {rest:,} smaller classes (--wide or --json lists them all)")
-        ref = js.get("reference_classes")
-        if ref:
-            print(
-                f"falsifier and workspace check once per reference IVP up to renaming: "
-                f"{ref['count']:,} classes over the {ref['agents_compared']:,} agents compared"
-                + (
-                    f"; {ref['agents_unchecked']:,} not reached within the time budget"
-                    if ref["agents_unchecked"]
-                    else ""
-                )
-            )
+        _print_classes(js, wide=wide)
     for line in root_cause_lines(js, wide=wide):  # the causes first (issue 26 item 3)
         print(line)
     print(obligation_summary(js["obligations"], wide=wide))
