@@ -247,12 +247,14 @@ horizon = 2
 [tasks.regions]
 a = {{ box = [[{a0}, {a1}]] }}
 b = {{ box = [[{b0}, {b1}]] }}
+ta = {{ box = [[{a0}, {ta1}]] }}
+tb = {{ box = [[{tb0}, {b1}]] }}
 [tasks.1]
-{k1} = "a"
+{k1} = "{r1}"
 keep = ["distance(1, 2) >= {d}"]
 mode = "robust"
 [tasks.2]
-{k2} = "b"
+{k2} = "{r2}"
 keep = ["distance(2, 1) >= {d}"]
 mode = "robust"
 """
@@ -280,8 +282,12 @@ def instances(draw):
         c1=draw(st.sampled_from([10, 20, 40])),
         c2=draw(st.sampled_from([10, 20, 40])),
         d=draw(st.sampled_from(["1/2", "1", "2"])),
-        k1=draw(st.sampled_from(["safe", "reach_and_stay"])),
-        k2=draw(st.sampled_from(["safe", "reach_and_stay"])),
+        k1=(k1 := draw(st.sampled_from(["safe", "reach_and_stay", "reach"]))),
+        k2=(k2 := draw(st.sampled_from(["safe", "reach_and_stay", "reach"]))),
+        r1="ta" if k1 == "reach" else "a",
+        r2="tb" if k2 == "reach" else "b",
+        ta1=a0 + 1,
+        tb0=b1 - 1,
     )
 
 
@@ -299,7 +305,8 @@ def _apart(grid, k1, k2, d):
 def joint_game_won(D, tasks, res, params) -> tuple[bool, str]:
     """The closed loop of both controllers, every choice each allows, explored to its fixed
     point: every reachable joint state keeps the distance and each agent's task (safe: its
-    cell inside its band at every step; reach and stay: no cycle through a cell outside)."""
+    cell inside its band at every step; reach and stay: no cycle through a cell outside;
+    reach: no cycle of states not yet inside, a flag per agent kept in the joint state)."""
     grid = D.grid
     games, ctrls = {}, {}
     for i in ("1", "2"):
@@ -309,16 +316,21 @@ def joint_game_won(D, tasks, res, params) -> tuple[bool, str]:
         }
         games[i] = robust_game(D, tasks, i, regions=regions)
         ctrls[i] = c
-    band = {"1": (params["a0"], params["a1"]), "2": (params["b0"], params["b1"])}
     kind = {"1": params["k1"], "2": params["k2"]}
+    band = {  # the task's region: a reach target is the outer end of the agent's band
+        "1": (params["a0"], params["a1"] if kind["1"] != "reach" else params["ta1"]),
+        "2": (params["b0"] if kind["2"] != "reach" else params["tb0"], params["b1"]),
+    }
     d = F(params["d"])
     N = grid.n_cells
     x0 = {a: int(grid.ravel(np.asarray(res.header_init[a]))) for a in ("1", "2")}
-    start = (x0["1"], x0["2"], games["1"].automaton.initial, games["2"].automaton.initial)
+    aut1, aut2 = games["1"].automaton, games["2"].automaton
+    f0 = tuple(_inside(grid, x0[a], band[a]) for a in ("1", "2"))
+    start = (x0["1"], x0["2"], aut1.initial, aut2.initial, *f0)
     seen, todo, edges = {start}, [start], []
     while todo:
         s = todo.pop()
-        l1, l2, q1, q2 = s
+        l1, l2, q1, q2, f1, f2 = s
         if not _apart(grid, l1, l2, d):
             return False, f"distance broken at {s}"
         for i, li in (("1", l1), ("2", l2)):
@@ -340,7 +352,8 @@ def joint_game_won(D, tasks, res, params) -> tuple[bool, str]:
             post_q[i] = p
         for a in nxt["1"]:
             for b in nxt["2"]:
-                t = (a, b, post_q["1"], post_q["2"])
+                f = (f1 or _inside(grid, a, band["1"]), f2 or _inside(grid, b, band["2"]))
+                t = (a, b, post_q["1"], post_q["2"], *f)
                 edges.append((s, t))
                 if t not in seen:
                     seen.add(t)
@@ -356,6 +369,8 @@ def joint_game_won(D, tasks, res, params) -> tuple[bool, str]:
                 not _inside(grid, v[pos], band[i]) for v in comp
             ):
                 return False, f"agent {i} cycles outside its band"
+            if kind[i] == "reach" and any(not v[4 + pos] for v in comp):
+                return False, f"agent {i} cycles without reaching its band"
     return True, f"{len(seen)} joint states"
 
 
@@ -387,7 +402,7 @@ def test_oracle_on_the_example(example):
 @settings(max_examples=14, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(instances())
 def test_oracle_joint_game_is_won_when_both_contract_games_are(params):
-    """Random bands, starts, couplings, distances and tasks (safe or reach and stay): when
+    """Random bands, starts, couplings, distances and tasks (safe, reach and stay, reach): when
     synthesis says both agents win (with the contracts it derived, or without any), the
     brute-forced joint game is won by the composed controllers.  (Dropping the guarantee
     "always in R_i" from the games makes this fail: the other agent then leaves the region
