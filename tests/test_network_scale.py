@@ -139,6 +139,48 @@ def test_zero_deviation_vector_against_networkx(n: int, seed: int, m: int) -> No
     assert got.tolist() == want
 
 
+@given(
+    st.integers(1, 70),
+    st.integers(0, 10**6),
+    st.integers(1, 5),
+    st.sampled_from(["directed", "mutual", "mixed"]),
+    st.integers(1, 4),
+)
+def test_zero_deviation_shortcut_against_the_search_from_every_agent(
+    n: int, seed: int, m: int, kind: str, blocks: int
+) -> None:
+    """The component shortcut of :func:`zero_deviation_vector` (issue 27 item 4) decides
+    Lemma 3.7's hypotheses (lemma:zero:deviation) as the breadth-first search from every
+    agent does (the oracle, written here on networkx), on sparse graphs of several
+    components (where the shortcut decides most agents) and with the exact search cut into
+    blocks of a few pairs."""
+    import symabs.model.agent_classes as ac
+
+    rng = np.random.default_rng(seed)
+    adj = (rng.random((n, n)) < rng.uniform(0.0, 4.0 / n)) & ~np.eye(n, dtype=bool)
+    if kind == "mutual":
+        adj |= adj.T
+    elif kind == "mixed":
+        adj |= adj.T & (rng.random((n, n)) < 0.5)
+    rows = [np.nonzero(adj[k])[0] for k in range(n)]
+    indptr = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
+    indices = np.concatenate(rows).astype(np.int64)
+    g = nx.DiGraph()
+    g.add_nodes_from(range(n))
+    g.add_edges_from((k, j) for k in range(n) for j in rows[k])
+    far = [
+        max(nx.single_source_shortest_path_length(g, k).values(), default=0) > m for k in range(n)
+    ]
+    want = [not (far[k] or any(far[j] for j in rows[k])) for k in range(n)]
+    old = ac.BLOCK_PAIRS
+    ac.BLOCK_PAIRS = [4_000_000, 50, 7, 1][blocks - 1]
+    try:
+        got = zero_deviation_vector(indptr, indices, m)
+    finally:
+        ac.BLOCK_PAIRS = old
+    assert got.tolist() == want
+
+
 @pytest.mark.parametrize("agent", ["1", "9", "33"])
 def test_local_spec_keeps_the_neighbourhood(tmp_path, agent: str) -> None:
     spec = load_spec(_write(tmp_path, 80, m=2, degree=5.0))

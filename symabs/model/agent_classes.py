@@ -37,7 +37,6 @@ import numpy as np
 
 from ..core.display import one_line
 from ..spec.model import Spec
-from .neighbors import all_layers
 
 __all__ = [
     "AgentClasses",
@@ -64,15 +63,139 @@ def csr_of(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
 
 def zero_deviation_vector(indptr: np.ndarray, indices: np.ndarray, m: int) -> np.ndarray:
     """Per agent, the hypotheses of Lemma 3.7 (lemma:zero:deviation): N_i^{m+1} empty and
-    N_l^{m+1} empty for every l in N_i.  Vectorised over all agents (one breadth-first
-    search from every source at once, :func:`symabs.model.neighbors.all_layers`)."""
+    N_l^{m+1} empty for every l in N_i.  Vectorised over all agents.
+
+    N_i^{m+1} is empty iff every agent i reaches along N lies within m hops.  Agent i
+    reaches at least its component in the graph of mutual edges
+    (:func:`_mutual_components`) and at most :func:`_ball_bound` agents lie within m hops,
+    so a component larger than the bound decides "nonempty" without a search; only the
+    agents it leaves undecided (small components, or a bound near N) are searched exactly
+    (:func:`_far_exact`, in blocks of bounded memory).  For a 1,000,000-agent random
+    geometric graph this is about a second, where the search from every agent took 20 s
+    and 3 GiB.
+
+    Examples
+    --------
+    A path 0 - 1 - 2 - 3 (mutual edges): at m = 1 every agent sees an agent 2 hops away
+    or has a neighbour that does; at m = 3 nobody does.
+
+    >>> indptr, indices = np.array([0, 1, 3, 5, 6]), np.array([1, 0, 2, 1, 3, 2])
+    >>> zero_deviation_vector(indptr, indices, 1).tolist()
+    [False, False, False, False]
+    >>> zero_deviation_vector(indptr, indices, 3).tolist()
+    [True, True, True, True]
+    """
+    indptr = np.asarray(indptr, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
     n = len(indptr) - 1
-    layers = all_layers(n, indptr, indices, m + 1)
-    far = layers.sizes()[:, m + 1] > 0
+    far = _far(indptr, indices, m)
     row = np.repeat(np.arange(n), np.diff(indptr))
     bad_nb = np.zeros(n, dtype=bool)
     np.logical_or.at(bad_nb, row, far[indices])
     return ~(far | bad_nb)
+
+
+#: (source, agent) pairs of one block of :func:`_far_exact` (about 48 bytes each at peak)
+BLOCK_PAIRS = 4_000_000
+
+
+def _far(indptr: np.ndarray, indices: np.ndarray, m: int) -> np.ndarray:
+    """Per agent, whether N_i^{m+1} is nonempty (see :func:`zero_deviation_vector`)."""
+    n = len(indptr) - 1
+    label = _mutual_components(n, indptr, indices)
+    reach = np.bincount(label, minlength=n)[label]  # agents i surely reaches (itself included)
+    far = reach > _ball_bound(indptr, indices, m)  # more than fit within m hops
+    open_ = np.flatnonzero(~far)
+    if len(open_):
+        far[open_] = _far_exact(indptr, indices, open_, m)
+    return far
+
+
+def _mutual_components(n: int, indptr: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Component label of every agent in the graph of *mutual* edges (j in N_i and
+    i in N_j).  Mutually linked agents reach each other, so agent i reaches every agent of
+    its label.  Min-label hooking with full pointer jumping, vectorised."""
+    row = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
+    fwd = row * n + indices  # the edges i -> j, as keys (sorted when each N_i is)
+    if len(fwd) > 1 and not bool((fwd[1:] >= fwd[:-1]).all()):
+        fwd = np.sort(fwd)
+    back = np.sort(indices * n + row)  # the reversed edges (sorted queries search fast)
+    if len(fwd):
+        pos = np.minimum(np.searchsorted(fwd, back), len(fwd) - 1)
+        both = back[fwd[pos] == back]
+    else:
+        both = fwd
+    u, v = both // n, both % n
+    keep = u < v  # each mutual pair once, no self loop
+    u, v = u[keep], v[keep]
+    label = np.arange(n, dtype=np.int64)
+    while len(u):
+        lu, lv = label[u], label[v]
+        differ = lu != lv
+        if not differ.any():
+            break
+        u, v, lu, lv = u[differ], v[differ], lu[differ], lv[differ]
+        np.minimum.at(label, np.maximum(lu, lv), np.minimum(lu, lv))  # hook a root lower
+        while True:  # full pointer jumping: every label is a root again
+            nxt = label[label]
+            if np.array_equal(nxt, label):
+                break
+            label = nxt
+    return label
+
+
+def _ball_bound(indptr: np.ndarray, indices: np.ndarray, m: int) -> np.ndarray:
+    """An upper bound of |{i} u N_i^1 u .. u N_i^m| per agent: B_0 = 1 and
+    B_k(i) = min(n, 1 + sum_{j in N_i} B_{k-1}(j)) (the ball of radius k lies in {i} and
+    the balls of radius k - 1 of the neighbours)."""
+    n = len(indptr) - 1
+    row = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
+    b = np.ones(n, dtype=np.int64)
+    for _ in range(m):
+        s = np.bincount(row, weights=b[indices].astype(np.float64), minlength=n)
+        b = np.minimum(1 + s, n).astype(np.int64)  # exact below 2^53 > n
+    return b
+
+
+def _far_exact(indptr: np.ndarray, indices: np.ndarray, sources: np.ndarray, m: int) -> np.ndarray:
+    """For each of ``sources``, whether its layer N^{m+1} is nonempty: one breadth-first
+    search on (source, agent) pairs from a block of sources at once, the blocks cut so
+    that a block's pairs (at most the ball bound of radius m + 1) stay near
+    :data:`BLOCK_PAIRS`."""
+    n = len(indptr) - 1
+    cost = np.cumsum(_ball_bound(indptr, indices, m + 1)[sources])
+    cuts = np.searchsorted(cost, np.arange(BLOCK_PAIRS, int(cost[-1]), BLOCK_PAIRS))
+    out = np.zeros(len(sources), dtype=bool)
+    for a, b in zip([0, *cuts.tolist()], [*cuts.tolist(), len(sources)], strict=True):
+        if b > a:
+            out[a:b] = _far_block(indptr, indices, sources[a:b], m, n)
+    return out
+
+
+def _far_block(
+    indptr: np.ndarray, indices: np.ndarray, sources: np.ndarray, m: int, n: int
+) -> np.ndarray:
+    s = len(sources)
+    deg = np.diff(indptr)
+    src = np.arange(s, dtype=np.int64)
+    node = np.asarray(sources, dtype=np.int64)
+    visited = np.sort(src * n + node)
+    for k in range(m + 1):
+        reps = deg[node]
+        total = int(reps.sum())
+        s2 = np.repeat(src, reps)
+        start = np.repeat(indptr[node], reps)
+        within = np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(reps) - reps, reps)
+        key = np.unique(s2 * n + indices[start + within])
+        pos = np.minimum(np.searchsorted(visited, key), max(len(visited) - 1, 0))
+        new = key[visited[pos] != key]
+        if k == m:  # layer m + 1: nonempty or not
+            out = np.zeros(s, dtype=bool)
+            out[new // n] = True
+            return out
+        visited = np.sort(np.concatenate([visited, new]))
+        src, node = new // n, new % n
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
 def _canonical_text(spec: Spec, agent: str) -> str:
