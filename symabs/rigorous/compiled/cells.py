@@ -10,11 +10,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .signed_cache import signed_jit
 
 __all__ = ["box_totals", "float_ranges"]
 
-_jit = njit(cache=True, error_model="numpy", nogil=True)
+_jit = signed_jit(error_model="numpy", nogil=True)  # njit(cache=True), content-checked
 
 _U = 2.0**-53
 

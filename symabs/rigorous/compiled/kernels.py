@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .signed_cache import signed_jit
 
 __all__ = ["validated_range"]
 
@@ -28,7 +29,7 @@ _INF = np.inf
 _IMAX = np.iinfo(np.int64).max
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
 
-_jit = njit(cache=True, error_model="numpy", nogil=True)
+_jit = signed_jit(error_model="numpy", nogil=True)  # njit(cache=True), content-checked
 
 
 @_jit

@@ -37,12 +37,13 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit
+
+from .signed_cache import signed_jit
 
 __all__ = ["group_arrays", "representative_range", "unfold_orbits"]
 
 
-_jit = njit(cache=True, error_model="numpy", nogil=True)
+_jit = signed_jit(error_model="numpy", nogil=True)  # njit(cache=True), content-checked
 
 
 def group_arrays(qs: list[Any], n: int) -> tuple[np.ndarray, np.ndarray]:
