@@ -125,7 +125,7 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ("apps.reach", ("Reach", "ScenarioResult", "reachable", "run_scenario")),
         ("apps.main_job", ("JobReport", "run_job")),
         ("apps.study", ("Study", "study")),
-        ("engine.store", ("Store", "StoreBuild", "build_store", "open_store")),
+        ("engine.store", ("Store", "StoreBuild", "build_store", "open_store", "trust_store")),
         ("core.scheduling", ("Runner",)),
     ),
     "synthesis on the abstractions (Definition 3.15, Proposition 3.18; docs/synthesis.md)": (

@@ -253,8 +253,9 @@ def test_two_builds_into_one_directory_cannot_interleave(tmp_path) -> None:
 
 
 def _forge_spec(d: Path, spec_text: str) -> None:
-    """A forger who knows the format: the stored spec swapped, its sha256, every chunk's
-    checksum (bound to the new sha256) and the attributes' digest recomputed."""
+    """A forger who knows the format but not the key: the stored spec swapped, its sha256,
+    every chunk's checksum (bound to the new sha256) and the attributes' digest recomputed,
+    the signature dropped."""
     import hashlib
 
     from symabs.engine.store_files import chunk_sha256, table_key
@@ -272,27 +273,41 @@ def _forge_spec(d: Path, spec_text: str) -> None:
                 chunk_sha256(key, name, c, arr[c * ch : (c + 1) * ch])
                 for c in range(len(t["sha256"][name]))
             ]
-    body = {k: a[k] for k in sorted(a) if k != "digest"}
+    a.pop("signature", None)  # without the builder's key it cannot be recomputed
+    body = {k: a[k] for k in sorted(a) if k not in ("digest", "signature")}
     a["digest"] = hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
     (d / "zarr.json").write_text(json.dumps(meta))
 
 
-def test_a_fully_forged_store_is_refused_by_the_spot_check(built, tmp_path) -> None:
-    """Checksums without a key do not stop a forger; recomputing 8 random rows from the
-    stored spec does (rho = 5 instead of 10 moves every centre at distance > 5)."""
+def test_a_fully_forged_store_is_refused_by_its_signature(built, tmp_path) -> None:
+    """Checksums without a key do not stop a forger: the signature does (the forger has no
+    key), naming zarr.json; trusted explicitly (``--trust-store``), the random rows
+    recomputed from the stored spec refute it (rho = 5 instead of 10 moves every centre at
+    distance > 5)."""
     d, _ = built
     t = _copy(d, tmp_path / "forged.zarr")
     _forge_spec(t, (SPECS / "section6_rho5.toml").read_text())
     code, out, err = cli("post", str(SPECS / "section6_rho5.toml"), "--store", str(t), *CELLS)
     assert code == 2 and out == "", err
+    assert "signature does not verify" in err and str(t / "zarr.json") in err
+    trusted = ("--store", str(t), "--trust-store", *CELLS)
+    code, out, err = cli("post", str(SPECS / "section6_rho5.toml"), *trusted)
+    assert code == 2 and out == "", err
     assert "recomputed from the stored spec" in err
 
 
-def test_an_honest_forgery_passes_the_spot_check(built, tmp_path) -> None:
-    """The oracle of the check itself: the same spec text re-signed is the same store."""
+def test_an_honest_forgery_is_trusted_only_explicitly(built, tmp_path) -> None:
+    """The oracle of the check itself: the same spec text re-hashed without the key is
+    refused until ``--trust-store`` checks it and signs it; then it is the same store."""
     d, successors = built
     t = _copy(d, tmp_path / "resigned.zarr")
     _forge_spec(t, (SPECS / "section6.toml").read_text())
+    code, out, err = cli("post", str(SPECS / "section6.toml"), "--store", str(t), *CELLS)
+    assert code == 2 and "signature does not verify" in err
+    trusted = ("--store", str(t), "--trust-store", *CELLS)
+    code, out, err = cli("post", str(SPECS / "section6.toml"), *trusted)
+    assert code == 0 and json.loads(out)["successors"] == successors, err
+    assert "rows recomputed from the stored spec" in err and "signed with this user's key" in err
     code, out, err = cli("post", str(SPECS / "section6.toml"), "--store", str(t), *CELLS)
     assert code == 0 and json.loads(out)["successors"] == successors, err
 

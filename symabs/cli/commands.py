@@ -18,6 +18,7 @@ from typing import Any
 
 from ..certify.budget import TIME_BUDGET_S
 from ..core.errors import BadArgument, SpecError, UnknownAgent, agents_named
+from .network import add_trust_store
 from .output import (
     budget_factor,
     check_out_dir,
@@ -617,6 +618,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("spec", nargs="?", help="the spec (optional with --store: the stored one)")
     q.add_argument("--agent", required=True, help="the agent id i")
     q.add_argument("--store", metavar="DIR", help="answer from a store built by table --store")
+    add_trust_store(q)
     q.add_argument(
         "--cells",
         nargs="+",

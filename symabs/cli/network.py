@@ -14,6 +14,8 @@ __all__ = [
     "cmd_generate",
     "table_into_store",
     "store_abstraction",
+    "add_trust_store",
+    "open_cli_store",
     "MAX_GENERATE_AGENTS",
     "MAX_GENERATE_EDGES",
 ]
@@ -206,13 +208,34 @@ def table_into_store(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_trust_store(q: argparse.ArgumentParser) -> None:
+    """The ``--trust-store`` flag of a command reading ``--store DIR``."""
+    q.add_argument(
+        "--trust-store",
+        action="store_true",
+        help="with --store: trust a store built by another user or machine (every chunk "
+        "read against its sha256, random rows recomputed) and sign it with your key",
+    )
+
+
+def open_cli_store(args: argparse.Namespace):
+    """``open_store(args.store)``; with ``--trust-store`` first :func:`trust_store`, whose
+    report goes to stderr."""
+    from ..engine.store import open_store, trust_store
+
+    if getattr(args, "trust_store", False):
+        if args.store is None:
+            raise BadArgument("--trust-store", True, "needs --store DIR")
+        say(f"store {args.store}: {trust_store(args.store).message()}")
+    return open_store(args.store)
+
+
 def store_abstraction(args: argparse.Namespace):
     """``symabs post [SPEC] --store DIR --agent i``: TS_i whose Post is read from the store
     (checked against SPEC when given)."""
-    from ..engine.store import open_store
     from ..spec.parse import load_spec
 
-    st = open_store(args.store)
+    st = open_cli_store(args)
     if args.spec is not None:
         st.check_spec(load_spec(args.spec))
     if args.agent not in st.tables:

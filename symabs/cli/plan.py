@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import BadArgument, SpecError
+from .network import add_trust_store, open_cli_store
 from .output import (
     budget_factor,
     fit_table,
@@ -61,9 +62,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     cert = verify(spec, falsify=not args.no_falsify)
     kw: dict[str, Any] = {"cl_steps": args.cl_steps, "progress": say, "horizon": steps}
     if getattr(args, "store", None) is not None:
-        from ..engine.store import open_store
-
-        st = open_store(args.store)
+        st = open_cli_store(args)
         st.check_spec(spec)
         kw["abstractions"] = st.abstractions()
     res = plan(cert, tasks, **kw)
@@ -319,6 +318,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--cl-steps", type=int, default=64, help="RK4 steps of the closed loop")
     q.add_argument("--no-falsify", action="store_true", help="verify without the falsifier")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
+    add_trust_store(q)
     q.add_argument(
         "--budget",
         type=budget_factor,

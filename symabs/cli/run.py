@@ -18,6 +18,7 @@ from .commands import (
     _grid_or_refusal,
     _limit,
 )
+from .network import add_trust_store, open_cli_store
 from .output import check_out_dir, json_text, write_file
 from .output import say as _say
 
@@ -165,9 +166,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_run_steps(spec, not args.no_compare, args.budget)
     store = None
     if args.store is not None:
-        from ..engine.store import open_store
-
-        store = open_store(args.store)
+        store = open_cli_store(args)
         store.check_spec(spec)
     job = run_job(
         spec,
@@ -203,6 +202,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--force", action="store_true", help="go on despite violated declared bounds")
     q.add_argument("--no-compare", action="store_true", help="skip the m = 1 / m comparison")
     q.add_argument("--store", metavar="DIR", help="read TS_i from a store (table --store)")
+    add_trust_store(q)
     q.add_argument("--quiet", action="store_true", help="no stage lines on stderr")
     q.add_argument(
         "--figures",

@@ -7,9 +7,16 @@ A store is trusted only as far as it is checked (issue 24, red team 3):
   its agents, the array and the chunk's index (:func:`table_key`), recorded in the store's
   attributes (themselves covered by their digest) and verified on every read: a changed
   value, byte order, fill value, chunk shape, or a chunk moved to another table is an
-  error, never data.  (Without a secret key a forger can recompute every checksum and the
-  digest; :func:`symabs.engine.store.spot_check` recomputes a few random rows from the
-  stored spec on opening, which refutes a forged spec but cannot prove a store honest.)
+  error, never data.
+* checksums beside the data prove nothing against whoever can write both, so each chunk's
+  sha256 is also *signed* (:func:`chunk_tag`: HMAC-SHA256 with this user's key,
+  :func:`symabs.core.signing.user_key`, over the spec's sha256, the table, its agents, the
+  array, the chunk's index and the chunk's sha256), and so is the attributes' digest
+  (:func:`attrs_tag`).  A store whose signatures do not verify is refused naming the file;
+  one built by another user or machine is trusted only explicitly (``--trust-store``:
+  :func:`symabs.engine.store.trust_store` reads every chunk against its sha256, recomputes
+  :data:`symabs.engine.store.TRUST_SPOT_CHECKS` random rows per table from the stored spec
+  and signs the store with this user's key; a sample can refute a store, never prove it).
 * a reader opens only real directories and regular files of bounded size
   (:func:`check_tree`): a symlink, FIFO or device is refused before zarr opens anything.
 * a build never deletes what it did not write: it builds into a new directory beside the
@@ -21,6 +28,7 @@ A store is trusted only as far as it is checked (issue 24, red team 3):
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import json
 import os
@@ -33,11 +41,18 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import SpecError
+from ..core.signing import key_id, sign
+from ..model.agent_classes import local_spec
+from ..spec.model import Spec
+from ..theory.design import Design
+from .transys import AgentAbstraction
 
 __all__ = [
     "FORMAT",
     "MAX_STORE_FILE",
     "chunk_sha256",
+    "chunk_tag",
+    "attrs_tag",
     "table_key",
     "is_store",
     "foreign_entries",
@@ -45,6 +60,8 @@ __all__ = [
     "check_tree",
     "swap_in",
     "build_lock",
+    "spec_digest",
+    "local_abstraction",
 ]
 
 FORMAT = "symabs-store/1"
@@ -63,6 +80,19 @@ def chunk_sha256(key: str, name: str, chunk: int, values: np.ndarray) -> str:
     h = hashlib.sha256(f"{key}|{name}|{chunk}|{values.shape}|".encode())
     h.update(np.ascontiguousarray(values, dtype="<f8").tobytes())
     return h.hexdigest()
+
+
+def chunk_tag(key: bytes, tkey: str, name: str, chunk: int, sha256: str) -> str:
+    """HMAC-SHA256 with ``key`` of one chunk: its table (:func:`table_key`: the spec's
+    sha256, the table, its agents, its kind), array, index and the sha256 of its values
+    (:func:`chunk_sha256`, which covers the chunk's bytes)."""
+    return sign(key, "symabs-store chunk", tkey, name, str(int(chunk)), sha256)
+
+
+def attrs_tag(key: bytes, digest: str) -> str:
+    """HMAC-SHA256 with ``key`` of a store's attributes (their sha256 ``digest``: the spec
+    text, the design, the tables, their counts, checksums and chunk tags)."""
+    return sign(key, "symabs-store attributes", digest)
 
 
 def is_store(path: str | Path) -> bool:
@@ -198,3 +228,64 @@ _KINDS = {
     stat.S_IFBLK: "block device",
     stat.S_IFSOCK: "socket",
 }
+
+
+# -- shared by the build (:mod:`symabs.engine.store`) and the reader (store_read) ---------
+def _zarr():
+    try:
+        import zarr
+    except ImportError as exc:  # pragma: no cover - zarr is in the test and dist extras
+        raise SpecError("--store", None, "the store needs zarr: pip install symabs[dist]") from exc
+    return zarr
+
+
+def spec_digest(text: str, arrays: Any = None) -> str:
+    """sha256 of the spec text (and of the CSR arrays of a [network] spec)."""
+    h = hashlib.sha256(text.encode())
+    for a in arrays or ():
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def _arrays(spec: Spec) -> tuple[np.ndarray, np.ndarray] | None:
+    return None if spec.network is None else (spec.network.indptr, spec.network.indices)
+
+
+def local_abstraction(spec: Spec, D: Design, agent: str) -> AgentAbstraction:
+    """TS_i of ``agent`` built on its sub-network (radius m + 1,
+    :func:`symabs.model.agent_classes.local_spec`) with the whole network's design."""
+    sub = local_spec(spec, agent, D.parameters.m + 1)
+    return AgentAbstraction(dataclasses.replace(D, spec=sub), agent)
+
+
+def _sign_into(root: Any, attrs: dict[str, Any], key: bytes) -> None:
+    """Sign every chunk of every table and the attributes with ``key``, and write them."""
+    for t in attrs["tables"]:
+        tkey = table_key(attrs["spec_sha256"], t)
+        t["hmac"] = {
+            n: [chunk_tag(key, tkey, n, c, sha) for c, sha in enumerate(shas)]
+            for n, shas in t["sha256"].items()
+        }
+    attrs = {**attrs, "key_id": key_id(key)}
+    digest = _digest(attrs)
+    root.attrs.update({**attrs, "digest": digest, "signature": attrs_tag(key, digest)})
+
+
+def _design_json(D: Design) -> dict[str, Any]:
+    return json.loads(
+        json.dumps(
+            {
+                "theorem": D.theorem,
+                "dt": str(D.dt),
+                "dmax": str(D.dmax),
+                "m": D.parameters.m,
+                "grid": D.required_grid().to_json(),
+            }
+        )
+    )
+
+
+def _digest(attrs: dict[str, Any]) -> str:
+    """sha256 of the attributes (a hand edit of any of them is detected on opening)."""
+    body = {k: attrs[k] for k in sorted(attrs) if k not in ("digest", "signature")}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()

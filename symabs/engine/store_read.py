@@ -1,0 +1,385 @@
+"""Reading a store (:mod:`symabs.engine.store`): :class:`Store` answers Post_i from the stored
+rows, a chunk at a time, every chunk checked against its sha256 and its signature
+(:mod:`symabs.engine.store_files`); :func:`trust_store` checks a store built by another
+user or machine and signs it with this user's key."""
+
+from __future__ import annotations
+
+import dataclasses
+import hmac
+import os
+from collections import OrderedDict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+
+from ..core.display import one_line
+from ..core.errors import SpecError, SymabsError
+from ..core.signing import key_id, user_key
+from ..spec.model import Spec
+from ..spec.parse import parse_spec
+from ..theory.design import design
+from .pattern_table import PatternTable
+from .store_files import (
+    FORMAT,
+    _arrays,
+    _design_json,
+    _digest,
+    _sign_into,
+    _zarr,
+    attrs_tag,
+    check_tree,
+    chunk_sha256,
+    chunk_tag,
+    local_abstraction,
+    spec_digest,
+    table_key,
+)
+from .transys import AgentAbstraction
+
+__all__ = ["Store", "open_store", "trust_store", "TrustReport", "spot_check", "TRUST_SPOT_CHECKS"]
+
+CACHED_CHUNKS = 8  #: chunks kept per stored array when reading (<= 8 MiB for n = 2)
+
+
+class _Rows:
+    """Rows of a zarr array read on demand, a chunk at a time, with the last
+    :data:`CACHED_CHUNKS` chunks kept (so that Post_i of one configuration after another is
+    a numpy lookup, not a read; memory stays bounded by the cache)."""
+
+    def __init__(
+        self,
+        arr: Any,
+        key: str,
+        name: str,
+        sums: Sequence[str],
+        store: str = "",
+        tags: tuple[bytes, Sequence[str]] | None = None,
+    ) -> None:
+        self.arr, self.key, self.name, self.sums = arr, key, name, list(sums)
+        self.tags = tags  # (this user's key, a tag per chunk), or None: sha256 only
+        self.where = f"{store}/{arr.path}" if store else str(arr.path)  # named in errors
+        self.shape = arr.shape
+        self.chunk = int(arr.chunks[0])
+        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
+        if len(self.sums) != -(-int(self.shape[0]) // self.chunk) or (
+            tags is not None and len(tags[1]) != len(self.sums)
+        ):
+            why = f"{len(self.sums)} checksums for {arr.nchunks} chunks"
+            raise SpecError("--store", self.where, f"damaged table ({why})")
+
+    def __len__(self) -> int:
+        return int(self.shape[0])
+
+    def _chunk(self, c: int) -> np.ndarray:
+        got = self._cache.get(c)
+        if got is None:
+            try:
+                got = np.asarray(self.arr[c * self.chunk : (c + 1) * self.chunk])
+            except Exception as exc:
+                where = self.where
+                raise SpecError("--store", where, f"damaged chunk {c} ({exc})") from None
+            if np.isnan(got).any():  # never written (NaN fill) or damaged: never data
+                raise SpecError("--store", self.where, f"chunk {c} is missing or incomplete")
+            sha = chunk_sha256(self.key, self.name, c, got)
+            if sha != self.sums[c]:
+                raise SpecError(
+                    "--store",
+                    self.where,
+                    f"chunk {c} does not match its checksum (changed after the build, or "
+                    "damaged): its values are not used",
+                )
+            if self.tags is not None:
+                tag = chunk_tag(self.tags[0], self.key, self.name, c, sha)
+                if not hmac.compare_digest(str(self.tags[1][c]), tag):
+                    raise SpecError(
+                        "--store",
+                        f"{self.where}/c/{c}",
+                        "the chunk's signature does not verify with this user's key "
+                        "(changed after the build): its values are not used",
+                    )
+            # a build writes eps = +inf for a pattern without a proven ball (it blocks every
+            # configuration: engine/pattern_table.py); nothing else is ever infinite
+            bad = (got < 0).any() if self.name == "eps" else not np.isfinite(got).all()
+            if bad:
+                why = f"chunk {c} holds values no build writes (infinite, or a negative eps)"
+                raise SpecError("--store", self.where, why)
+            self._cache[c] = got
+            if len(self._cache) > CACHED_CHUNKS:
+                self._cache.popitem(last=False)
+        else:
+            self._cache.move_to_end(c)
+        return got
+
+    def __getitem__(self, k: Any) -> np.ndarray:
+        k = np.asarray(k, dtype=np.int64)
+        flat = k.reshape(-1)
+        out = np.empty((len(flat),) + tuple(self.shape[1:]), dtype=self.arr.dtype)
+        cid = flat // self.chunk
+        for c in np.unique(cid).tolist():
+            sel = cid == c
+            out[sel] = self._chunk(c)[flat[sel] - c * self.chunk]
+        return out.reshape(k.shape + tuple(self.shape[1:]))
+
+
+class Store:
+    """A store opened for reading (:func:`open_store`)."""
+
+    def __repr__(self) -> str:
+        return one_line("Store", [self.path, f"{len(self.tables):,} agents", repr(self.spec)])
+
+    def __init__(self, path: str, trust: bool = False) -> None:
+        zarr = _zarr()
+        self.path = path
+        check_tree(Path(path))  # no symlink, FIFO or device is ever opened
+        self.root = zarr.open_group(path, mode="r")
+        attrs = dict(self.root.attrs)
+        if attrs.get("format") != FORMAT:
+            raise SpecError("--store", path, f"not a symabs store (format {FORMAT!r} expected)")
+        if attrs.get("digest") != _digest(attrs):
+            raise SpecError("--store", path, "its attributes were changed after the build")
+        key = user_key()
+        self.signed = hmac.compare_digest(
+            str(attrs.get("signature")), attrs_tag(key, attrs["digest"])
+        )
+        if not self.signed and not trust:
+            mine, theirs = key_id(key), attrs.get("key_id")
+            why = (
+                f"it was signed with another key ({theirs}; this user's is {mine}): built by "
+                "another user or on another machine, or re-signed by someone else"
+                if isinstance(theirs, str) and theirs != mine
+                else "changed after the build, or damaged"
+            )
+            raise SpecError(
+                "--store",
+                f"{path}/zarr.json",
+                f"its signature does not verify with this user's key: {why}; its data are "
+                "not used (a store built elsewhere: --trust-store checks it and signs it, "
+                "docs/cluster.md)",
+            )
+        self.key = key if self.signed else None  # None: trusted on sha256 and samples only
+        self.recomputed = 0  # rows recomputed by spot_check
+        self.attrs = attrs
+        arrays = None
+        if "network" in self.root:
+            arrays = tuple(np.asarray(self.root[f"network/{k}"][:]) for k in ("indptr", "indices"))
+        if spec_digest(attrs["spec_text"], arrays) != attrs["spec_sha256"]:
+            raise SpecError("--store", path, "the stored spec does not match its sha256")
+        self.spec = parse_spec(attrs["spec_text"], source=f"{path} (stored)", network_arrays=arrays)
+        self.design = design(self.spec)
+        if _design_json(self.design) != attrs["design"]:
+            raise SpecError("--store", path, "the stored design differs from the spec's design")
+        self.tables = {a: t for t in attrs["tables"] for a in t["agents"]}
+
+    def check_spec(self, spec: Spec) -> None:
+        """Refuse a store built from another spec."""
+        if spec_digest(spec.text, _arrays(spec)) != self.attrs["spec_sha256"]:
+            raise SpecError("--store", self.path, "the store was built from another spec")
+
+    def table_info(self, agent: str) -> dict[str, Any]:
+        if agent not in self.tables:
+            why = self.attrs.get("refused", {}).get(agent, "not built")
+            raise SpecError("--agent", agent, f"not in the store ({why})")
+        return self.tables[agent]
+
+    def abstraction(self, agent: str, spot: int = 0) -> AgentAbstraction:
+        """TS_i of ``agent`` whose endpoints and margins are read from the store (a store
+        not signed by this user, opened with ``trust``: ``spot`` rows recomputed first,
+        default :data:`TRUST_SPOT_CHECKS`)."""
+        spot = spot or TRUST_SPOT_CHECKS
+        t = self.table_info(agent)
+        if self.spec.network is None:  # the whole design: the closed loop reads every agent
+            ab = AgentAbstraction(self.design, agent)
+        else:
+            ab = local_abstraction(self.spec, self.design, agent)
+        try:
+            g = self.root[f"tables/{t['table']}"]
+            vec = g["delta" if t["kind"] == "patterns" else "center"]
+            ok = vec.shape == (t["rows"], ab.grid.dimension) and g["eps"].shape == (t["rows"],)
+            ok = ok and vec.dtype == np.float64 and g["eps"].dtype == np.float64
+        except Exception as exc:
+            why = f"table {t['table']} is damaged ({exc})"
+            raise SpecError("--store", self.path, why) from None
+        if not ok:
+            raise SpecError("--store", self.path, f"table {t['table']}: arrays of the wrong shape")
+        key, sums = table_key(self.attrs["spec_sha256"], t), t.get("sha256") or {}
+        tags = t.get("hmac") or {}
+        vname = "delta" if t["kind"] == "patterns" else "center"
+        if set(sums) != {vname, "eps"} or vec.chunks[0] != t.get("chunk"):
+            raise SpecError(
+                "--store",
+                self.path,
+                f"table {t['table']}: no chunk checksums (an older or edited store: rebuild it)",
+            )
+        if self.key is not None and set(tags) != set(sums):
+            raise SpecError("--store", self.path, f"table {t['table']}: no chunk signatures")
+        rows = {
+            n: _Rows(
+                g[n], key, n, sums[n], self.path, None if self.key is None else (self.key, tags[n])
+            )
+            for n in (vname, "eps")
+        }
+        if self.key is None:  # not signed by this user: recompute a sample first
+            self.recomputed += spot_check(ab, t, rows[vname], rows["eps"], self.path, spot)
+        if t["kind"] == "patterns":
+            spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
+            oi = ab.integrator
+            assert oi is not None  # a pattern table: translation-invariant dynamics
+            # rows read on demand: indexed like the in-memory arrays the table holds
+            delta, eps_ = cast(np.ndarray, rows["delta"]), cast(np.ndarray, rows["eps"])
+            table = PatternTable(oi, ab.rule, delta, eps_, spans, shift)
+            ab.use_table(table)
+        else:
+            center, eps = rows["center"], rows["eps"]
+            counts = (ab.grid.n_cells,) * ab.n_members
+
+            def endpoints(configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                flat = ab.grid.ravel(np.asarray(configs, dtype=np.int64))
+                idx = np.ravel_multi_index(tuple(flat.T), counts)
+                return center[idx], eps[idx]
+
+            ab.use_endpoints(endpoints)
+        return ab
+
+    def abstractions(self) -> dict[str, AgentAbstraction]:
+        return {a: self.abstraction(a) for a in self.tables}
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "store": self.path,
+            "format": FORMAT,
+            "spec_sha256": self.attrs["spec_sha256"],
+            "design": self.attrs["design"],
+            "tables": [
+                {k: v for k, v in t.items() if k not in ("spans", "shift")}
+                for t in self.attrs["tables"]
+            ],
+            "refused": self.attrs.get("refused", {}),
+        }
+
+
+TRUST_SPOT_CHECKS = 64  #: rows of a table recomputed from the stored spec to trust a store
+
+
+def spot_check(
+    ab: AgentAbstraction,
+    t: dict[str, Any],
+    vec: Any,
+    eps: Any,
+    path: str,
+    k: int = TRUST_SPOT_CHECKS,
+) -> int:
+    """Recompute ``k`` rows of a stored table, drawn at random (unpredictable to whoever
+    wrote the store), from the stored spec with ``ab`` (not yet reading the store), and
+    refuse the store when a stored row is farther from the fresh one than the sum of their
+    proven margins: both bound their distance to the exact chi_i(dt), so an honest pair is
+    within eps_stored + eps_fresh.  (A sample can refute a store, never prove it.)"""
+    from .offset_patterns import pattern_offsets, realizable
+
+    rng = np.random.default_rng(int.from_bytes(os.urandom(8), "little"))
+    rows = int(t["rows"])
+    if t["kind"] == "patterns":
+        keys = rng.integers(0, rows, size=16 * k)
+        spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
+        rel = pattern_offsets(keys, spans, shift, ab.n_members, ab.grid.dimension)
+        keep = np.flatnonzero(realizable(rel, ab.grid.counts))[:k]
+        if not len(keep):
+            return 0
+        keys = keys[keep]
+        fresh, fresh_eps = ab.offsets(rel[keep])
+    else:
+        keys = rng.integers(0, rows, size=k)
+        fresh, fresh_eps = ab.endpoints(ab.configurations(keys))
+    stored, stored_eps = vec[keys], eps[keys]
+    dist = np.linalg.norm(np.asarray(stored) - np.asarray(fresh), axis=-1)
+    allowed = (np.asarray(stored_eps) + np.asarray(fresh_eps)) * (1 + 1e-9) + 1e-300
+    bad = ~(dist <= allowed)  # NaN is never within
+    if bad.any():
+        j = int(np.flatnonzero(bad)[0])
+        raise SpecError(
+            "--store",
+            path,
+            f"table {t['table']} (agent {ab.agent}): row {int(keys[j])} is {dist[j]:.3g} from "
+            f"chi_i(dt) recomputed from the stored spec, beyond the margins "
+            f"{float(stored_eps[j]):.3g} + {float(fresh_eps[j]):.3g}: not this spec's table",
+        )
+    return len(keys)
+
+
+def open_store(path: str | Path, trust: bool = False) -> Store:
+    """Open a store written by :func:`build_store`; a damaged, hand-edited or foreign-signed
+    one is refused (:class:`~symabs.core.errors.SpecError` naming ``--store``).  With
+    ``trust``, a store not signed by this user is checked and signed (:func:`trust_store`)."""
+    p = Path(path)
+    if not (p / "zarr.json").is_file():
+        raise SpecError("--store", str(path), "no zarr store there (zarr.json missing)")
+    if trust:
+        trust_store(p)
+    try:
+        return Store(str(p))
+    except SymabsError:
+        raise
+    except Exception as exc:
+        why = f"damaged store ({type(exc).__name__}: {exc})"
+        raise SpecError("--store", str(path), why) from None
+
+
+@dataclasses.dataclass
+class TrustReport:
+    """What :func:`trust_store` checked: the store, whether its signature already verified,
+    the chunks read against their sha256, the rows recomputed, and whether it was signed."""
+
+    path: str
+    already_signed: bool
+    chunks: int
+    rows_recomputed: int
+    signed: bool
+
+    def __repr__(self) -> str:
+        return one_line("TrustReport", [self.path, self.message()])
+
+    def message(self) -> str:
+        if self.already_signed:
+            return "its signature verifies with this user's key; nothing to trust"
+        return (
+            f"trusted a store built elsewhere: {self.chunks:,} chunks read against their "
+            f"sha256 and {self.rows_recomputed:,} rows recomputed from the stored spec "
+            f"(a sample refutes a forged store, it cannot prove one honest); "
+            f"signed with this user's key"
+        )
+
+
+def trust_store(path: str | Path) -> TrustReport:
+    """Trust a store built by another user or machine: check what can be checked without its
+    builder's key and sign it with this user's (:mod:`symabs.engine.store_files`).
+
+    Every chunk of every table is read against its sha256 (and for finite values, eps >= 0),
+    :data:`TRUST_SPOT_CHECKS` random rows per table are recomputed from the stored spec and
+    must lie within the two proven margins, then every chunk and the attributes are signed
+    with this user's key (the store is written: it must be writable).  A store whose
+    signature already verifies is left as it is.
+    """
+    st = Store(str(path), trust=True)
+    if st.signed:
+        return TrustReport(str(path), True, 0, 0, True)
+    chunks = 0
+    for t in st.attrs["tables"]:
+        st.abstraction(t["agents"][0], TRUST_SPOT_CHECKS)  # recomputes the sample
+        key = table_key(st.attrs["spec_sha256"], t)
+        for name, shas in t["sha256"].items():
+            r = _Rows(st.root[f"tables/{t['table']}/{name}"], key, name, shas, st.path)
+            for c in range(len(shas)):
+                r._chunk(c)
+                r._cache.clear()
+            chunks += len(shas)
+    rows = st.recomputed
+    attrs = {k: v for k, v in st.attrs.items() if k not in ("digest", "signature", "key_id")}
+    try:
+        root = _zarr().open_group(str(path), mode="r+")
+        _sign_into(root, attrs, user_key())
+    except OSError as exc:
+        why = f"checked, but it cannot be signed here ({exc}): copy it to a directory of yours"
+        raise SpecError("--store", str(path), why) from None
+    return TrustReport(str(path), False, chunks, rows, True)
