@@ -18,7 +18,7 @@ from typing import Any
 
 from ..certify.budget import TIME_BUDGET_S
 from ..core.errors import BadArgument, SpecError, UnknownAgent, agents_named
-from .network import add_trust_store
+from .network import add_trust_store, check_trust_flag
 from .output import (
     budget_factor,
     check_out_dir,
@@ -422,6 +422,7 @@ def _spec_abstraction(path: str, agent: str):
 
 def cmd_post(args: argparse.Namespace) -> int:
 
+    check_trust_flag(args)
     if args.store is not None:
         from .network import store_abstraction
 

@@ -16,6 +16,7 @@ __all__ = [
     "store_abstraction",
     "add_trust_store",
     "open_cli_store",
+    "check_trust_flag",
     "MAX_GENERATE_AGENTS",
     "MAX_GENERATE_EDGES",
 ]
@@ -218,14 +219,19 @@ def add_trust_store(q: argparse.ArgumentParser) -> None:
     )
 
 
+def check_trust_flag(args: argparse.Namespace) -> None:
+    """``--trust-store`` only with ``--store DIR``."""
+    if getattr(args, "trust_store", False) and getattr(args, "store", None) is None:
+        raise BadArgument("--trust-store", True, "needs --store DIR")
+
+
 def open_cli_store(args: argparse.Namespace):
     """``open_store(args.store)``; with ``--trust-store`` first :func:`trust_store`, whose
     report goes to stderr."""
     from ..engine.store import open_store, trust_store
 
+    check_trust_flag(args)
     if getattr(args, "trust_store", False):
-        if args.store is None:
-            raise BadArgument("--trust-store", True, "needs --store DIR")
         say(f"store {args.store}: {trust_store(args.store).message()}")
     return open_store(args.store)
 

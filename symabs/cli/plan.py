@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.errors import BadArgument, SpecError
-from .network import add_trust_store, open_cli_store
+from .network import add_trust_store, check_trust_flag, open_cli_store
 from .output import (
     budget_factor,
     fit_table,
@@ -53,6 +53,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise BadArgument("--cl-steps", args.cl_steps, f"expected 1 <= N <= {MAX_CL_STEPS:,}")
     if args.horizon is not None and args.horizon < 1:
         raise BadArgument("--horizon", args.horizon, "expected a number of steps >= 1")
+    check_trust_flag(args)
     if args.figures != "none":
         _need_matplotlib()
     t0 = time.perf_counter()

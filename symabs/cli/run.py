@@ -18,7 +18,7 @@ from .commands import (
     _grid_or_refusal,
     _limit,
 )
-from .network import add_trust_store, open_cli_store
+from .network import add_trust_store, check_trust_flag, open_cli_store
 from .output import check_out_dir, json_text, write_file
 from .output import say as _say
 
@@ -165,6 +165,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_integration(D)
     _check_run_steps(spec, not args.no_compare, args.budget)
     store = None
+    check_trust_flag(args)
     if args.store is not None:
         store = open_cli_store(args)
         store.check_spec(spec)
