@@ -570,7 +570,9 @@ def _cache_dir() -> Path | None:
     there runs code in the next build.  So a directory is used only when it and its
     ``__pycache__`` are real directories (no symlink) owned by this user and writable by
     nobody else, and every file in them is this user's; the directories are created 0700.
-    Otherwise the build runs without unrolled tapes (same results, slower) and says why."""
+    Otherwise the build runs without unrolled tapes (same results, slower) and says why.
+    The content of numba's files is checked too (:mod:`symabs.rigorous.compiled.signed_cache`:
+    only files whose sha256 the signed index records are unpickled)."""
     root = os.environ.get("SYMABS_CACHE_DIR")
     base = Path(root) if root else None
     try:
@@ -637,7 +639,12 @@ def cached(prog: Any) -> bool:
     except (Unsupported, OSError):
         return False
     where = _cache_dir()
-    return where is not None and any((where / "__pycache__").glob(f"{name}.validated_range-*.nbi"))
+    if where is None:
+        return False
+    from .signed_cache import recorded  # numba loads only what the signed index records
+
+    found = (where / "__pycache__").glob(f"{name}.validated_range-*.nbi")
+    return any(recorded(f) is not None for f in found)
 
 
 def load(prog: Any) -> Any:
