@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import shutil
 import tempfile
 import time
@@ -74,7 +75,7 @@ from .store_files import (
     table_key,
 )
 from .store_read import Store, open_store, trust_store
-from .transys import shared_groups
+from .transys import _signature
 
 __all__ = [
     "build_store",
@@ -113,10 +114,7 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     key = job["key"]
     if job["kind"] == "patterns":
         pt = ab.patterns(time_limit_s=TIME_LIMIT_S * job.get("budget", 1.0))
-        _create_arrays(root, job["table"], "patterns", *job["shape"])
-        g = root[f"tables/{job['table']}"]
-        g["delta"][:] = pt.delta
-        g["eps"][:] = pt.eps
+        _create_arrays(root, job["table"], "patterns", *job["shape"], (pt.delta, pt.eps))
         tr, dr, bl = pt.count_transitions()
         eps_max = pt.eps_max
         ch = _chunk_rows(job["shape"][0])
@@ -141,6 +139,7 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
         c = s // CHUNK  # a job is one chunk (_jobs)
         sums = {n: {str(c): chunk_sha256(key, n, c, a)} for n, a in (("center", ctr), ("eps", eps))}
     return {
+        "files": _written(job["store"], job["table"], sums),
         "sha256": sums,
         "table": job["table"],
         "transitions": int(tr),
@@ -181,23 +180,20 @@ class StoreBuild:
         }
 
 
-def _plan(
-    spec: Spec, D: Design, agents: Sequence[str], skip_refused: bool, budget: float = 1.0
-) -> tuple[list[dict[str, Any]], dict[str, str]]:
-    """One entry per distinct table (its agents, members, kind and size), and the agents
-    whose table is refused (over the engine's limits, the time limit times ``budget``) when
-    ``skip_refused``."""
-    abs_ = {i: local_abstraction(spec, D, i) for i in agents}
-    out: list[dict[str, Any]] = []
-    refused: dict[str, str] = {}
-    for group in shared_groups(abs_):
-        ab = abs_[group[0]]
-        n = ab.grid.dimension
+PLAN_AGENTS = 64  #: agents per planning task
+
+
+def plan_task(job: dict[str, Any]) -> list[dict[str, Any]]:
+    """The table entries of ``job["agents"]`` (each agent's members, kind, size, the number
+    of its symmetries) and the signature of its reference IVP up to renaming
+    (:func:`symabs.engine.transys._signature`), on whichever worker runs it."""
+    spec, D = _load(job["spec_text"], job["arrays"])
+    out = []
+    for i in job["agents"]:
+        ab = local_abstraction(spec, D, i)
         entry: dict[str, Any] = {
-            "table": str(len(out)),
-            "agents": group,
             "members": list(ab.order),
-            "dimension": n,
+            "dimension": ab.grid.dimension,
             "kind": "patterns" if ab.use_patterns else "configurations",
         }
         if ab.use_patterns:
@@ -206,8 +202,42 @@ def _plan(
             entry["realizable"] = realizable_patterns(ab.grid.counts, ab.n_members)
         else:
             entry["rows"] = ab.n_configurations()
+        sig = _signature(ab)
+        out.append({"agent": i, "sig": sig, "symmetries": len(ab.symmetries), "entry": entry})
+    return out
+
+
+def _plan(
+    spec: Spec,
+    agents: Sequence[str],
+    skip_refused: bool,
+    budget: float = 1.0,
+    runner: Runner | None = None,
+) -> tuple[list[dict[str, Any]], dict[str, str]]:
+    """One entry per distinct table (its agents, members, kind and size), and the agents
+    whose table is refused (over the engine's limits, the time limit times ``budget``) when
+    ``skip_refused``.  The agents are planned in tasks of :data:`PLAN_AGENTS` (on the
+    runner's workers); agents with equal signatures share one table
+    (:func:`symabs.engine.transys.shared_groups`' rule)."""
+    base = {"spec_text": spec.text, "arrays": _arrays(spec)}
+    jobs = [
+        {**base, "agents": list(agents[k : k + PLAN_AGENTS])}
+        for k in range(0, len(agents), PLAN_AGENTS)
+    ]
+    found = [r for rs in (runner or Runner(None, None)).run(plan_task, jobs) for r in rs]
+    groups: dict[Any, list[dict[str, Any]]] = {}
+    for r in found:
+        groups.setdefault(r["sig"] if r["sig"] is not None else ("single", r["agent"]), []).append(
+            r
+        )
+    out: list[dict[str, Any]] = []
+    refused: dict[str, str] = {}
+    for rs in groups.values():
+        group = [r["agent"] for r in rs]
+        entry = {"table": str(len(out)), "agents": group, **rs[0]["entry"]}
+        entry = {k: entry[k] for k in ("table", "agents", *rs[0]["entry"])}
         try:
-            _refuse_early(entry, group, len(ab.symmetries), budget)
+            _refuse_early(entry, group, rs[0]["symmetries"], budget)
         except ResourceRefusal as exc:
             if not skip_refused:
                 raise
@@ -246,15 +276,35 @@ def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any
     return root
 
 
-def _create_arrays(root: Any, table: str, kind: str, rows: int, n: int) -> None:
-    """A table's arrays, NaN-filled: a chunk never written never reads as data."""
+def _create_arrays(
+    root: Any, table: str, kind: str, rows: int, n: int, data: tuple | None = None
+) -> None:
+    """A table's arrays, NaN-filled (a chunk never written never reads as data), written
+    at once when ``data`` = (vectors, eps) is given (one zarr call per array)."""
     vec = "delta" if kind == "patterns" else "center"
     ch = _chunk_rows(rows)
     name = f"tables/{table}"
-    root.create_array(
-        f"{name}/{vec}", shape=(rows, n), chunks=(ch, n), dtype="f8", fill_value=np.nan
-    )
-    root.create_array(f"{name}/eps", shape=(rows,), chunks=(ch,), dtype="f8", fill_value=np.nan)
+    if data is not None:
+        for arr, a, chunks in ((vec, data[0], (ch, n)), ("eps", data[1], (ch,))):
+            a = np.asarray(a, dtype="f8")
+            root.create_array(f"{name}/{arr}", data=a, chunks=chunks, fill_value=np.nan)
+        return
+    kw: dict[str, Any] = {"dtype": "f8", "fill_value": np.nan}
+    root.create_array(f"{name}/{vec}", shape=(rows, n), chunks=(ch, n), **kw)
+    root.create_array(f"{name}/eps", shape=(rows,), chunks=(ch,), **kw)
+
+
+def _written(store: str, table: str, sums: dict[str, dict[str, str]]) -> list[str]:
+    """The chunk files a task wrote (paths relative to the store), each checked to exist
+    on the task's side: the task's own completeness check."""
+    out = []
+    for name, by in sums.items():
+        for c in by:
+            rel = f"tables/{table}/{name}/c/{c}" + ("/0" if name != "eps" else "")
+            if not os.path.isfile(os.path.join(store, rel)):
+                raise SpecError("--store", store, f"{rel} was not written by its task")
+            out.append(rel)
+    return out
 
 
 def _chunk_rows(rows: int) -> int:
@@ -323,16 +373,16 @@ def build_store(
     every = agents is None
     agents = list(spec.agents) if agents is None else list(agents)
     final = Path(path).resolve()  # workers resolve it too: absolute
-    plan, refused = _plan(spec, D, agents, skip_refused=every, budget=budget)
     with build_lock(final):
         check_target(final)
         runner = Runner(workers, scheduler)  # an unreachable scheduler fails before any output
         tmp = None
         try:  # built into a new directory beside it, then swapped in whole
+            plan, refused = _plan(spec, agents, skip_refused=every, budget=budget, runner=runner)
             tmp = tempfile.mkdtemp(prefix=f".{final.name}.building-", dir=final.parent)
             root = _create(tmp, spec, D, plan)
             results = runner.run(build_task, _jobs(tmp, spec, plan, budget), progress)
-            _check_complete(root, plan, str(final))
+            _check_complete(tmp, plan, results, str(final))
             _finish_attrs(root, spec, D, plan, refused, results, key)
             swap_in(Path(tmp), final)
         finally:  # only what this build wrote is removed
@@ -371,28 +421,27 @@ def _finish_attrs(root, spec, D, plan, refused, results, key: bytes) -> None:
     )
 
 
-def _check_complete(root: Any, plan: list[dict[str, Any]], path: str) -> None:
-    """Every chunk the tasks wrote is visible here (a store that is not on a file system
-    shared with the workers has none of theirs)."""
-    for t in plan:
-        try:
-            group = root[f"tables/{t['table']}"]
-        except KeyError:
-            group = None
-        arrays = dict(group.arrays()) if group is not None else {}
-        if len(arrays) != 2:
-            raise SpecError(
-                "--store",
-                path,
-                f"table {t['table']} missing after the build; is the store on "
-                "a file system the workers share (docs/cluster.md)?",
-            )
-        for name, arr in arrays.items():
-            if arr.nchunks_initialized < arr.nchunks:
+def _check_complete(tmp: str, plan: list[dict[str, Any]], results: list, path: str) -> None:
+    """Every chunk file the tasks wrote (each task checked its own, :func:`_written`) is
+    visible here, and every chunk of every table was written: a store not on a file system
+    shared with the workers has none of theirs.  One ``stat`` per chunk file."""
+    files = {t["table"]: 0 for t in plan}
+    for r in results:
+        files[r["table"]] += len(r["files"])
+        for rel in r["files"]:
+            if not os.path.isfile(os.path.join(tmp, rel)):
                 raise SpecError(
                     "--store",
                     path,
-                    f"table {t['table']}/{name}: {arr.nchunks - arr.nchunks_initialized} of "
-                    f"{arr.nchunks} chunks missing after the build; is the store on a file "
-                    "system the workers share (docs/cluster.md)?",
+                    f"{rel} of table {r['table']} is missing after the build; is the store on "
+                    "a file system the workers share (docs/cluster.md)?",
                 )
+    for t in plan:
+        want = 2 * -(-int(t["rows"]) // _chunk_rows(t["rows"]))
+        if files[t["table"]] != want:
+            raise SpecError(
+                "--store",
+                path,
+                f"table {t['table']}: {want - files[t['table']]} of {want} chunks missing after "
+                "the build; is the store on a file system the workers share (docs/cluster.md)?",
+            )

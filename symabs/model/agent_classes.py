@@ -51,14 +51,27 @@ _POS = re.compile(r"\bx([A-Za-z0-9_]+)\b")
 
 
 def csr_of(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
-    """The neighbour lists (CSR, 0-based in the order of ``spec.agents``) of any spec."""
+    """The neighbour lists (CSR, 0-based in the order of ``spec.agents``) of any spec.
+
+    For an explicit spec the lists are built once per spec object and kept (read-only) for
+    the last few specs: a store build asks for them once per agent (1,000 agents: 15 s
+    of rebuilding them)."""
     if spec.network is not None:
         return spec.network.indptr, spec.network.indices
+    for held, csr in _CSR:
+        if held is spec:
+            return csr
     index = {a: k for k, a in enumerate(spec.agents)}
     rows = [[index[j] for j in ag.neighbors] for ag in spec.agents.values()]
     indptr = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
-    flat = [j for r in rows for j in r]
-    return indptr, np.array(flat, dtype=np.int64)
+    flat = np.array([j for r in rows for j in r], dtype=np.int64)
+    indptr.flags.writeable = flat.flags.writeable = False
+    _CSR.insert(0, (spec, (indptr, flat)))
+    del _CSR[4:]
+    return indptr, flat
+
+
+_CSR: list[tuple[Spec, tuple[np.ndarray, np.ndarray]]] = []  # csr_of's last specs
 
 
 def zero_deviation_vector(indptr: np.ndarray, indices: np.ndarray, m: int) -> np.ndarray:
