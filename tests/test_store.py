@@ -250,9 +250,13 @@ def test_chunks_missing_after_the_build_are_an_error(tmp_path, monkeypatch) -> N
 
 
 def _skip(job):
-    """A task that writes nothing where the client looks."""
+    """A task that writes nothing where the client looks (it reports the chunk files it
+    wrote on its own file system)."""
+    t = job["table"]
     return {
-        "table": job["table"],
+        "files": [f"tables/{t}/delta/c/0/0", f"tables/{t}/eps/c/0"],
+        "sha256": {},
+        "table": t,
         "transitions": 0,
         "dropped": 0,
         "blocking": 0,

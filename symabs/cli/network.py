@@ -228,7 +228,7 @@ def check_trust_flag(args: argparse.Namespace) -> None:
 def open_cli_store(args: argparse.Namespace):
     """``open_store(args.store)``; with ``--trust-store`` first :func:`trust_store`, whose
     report goes to stderr."""
-    from ..engine.store import open_store, trust_store
+    from ..engine.store_read import open_store, trust_store
 
     check_trust_flag(args)
     if getattr(args, "trust_store", False):

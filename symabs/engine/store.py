@@ -268,12 +268,18 @@ def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any
     arrays = _arrays(spec)
     if arrays is not None:
         for name, a in zip(("indptr", "indices"), arrays, strict=True):
-            root.create_array(f"network/{name}", data=np.asarray(a, dtype=np.int64))
+            a = np.asarray(a, dtype="<i8")
+            root.create_array(f"network/{name}", data=a, compressors=None)
     root.create_group("tables")
     for t in plan:  # a pattern table's task creates its own arrays (in parallel)
         if t["kind"] != "patterns":
             _create_arrays(root, t["table"], t["kind"], int(t["rows"]), t["dimension"])
     return root
+
+
+#: how arrays are stored: plain little-endian values, uncompressed (float64 barely
+#: compresses), read without zarr by :class:`symabs.engine.store_read.Store`
+_PLAIN: dict[str, Any] = {"fill_value": np.nan, "compressors": None}
 
 
 def _create_arrays(
@@ -286,10 +292,10 @@ def _create_arrays(
     name = f"tables/{table}"
     if data is not None:
         for arr, a, chunks in ((vec, data[0], (ch, n)), ("eps", data[1], (ch,))):
-            a = np.asarray(a, dtype="f8")
-            root.create_array(f"{name}/{arr}", data=a, chunks=chunks, fill_value=np.nan)
+            a = np.asarray(a, dtype="<f8")
+            root.create_array(f"{name}/{arr}", data=a, chunks=chunks, **_PLAIN)
         return
-    kw: dict[str, Any] = {"dtype": "f8", "fill_value": np.nan}
+    kw: dict[str, Any] = {"dtype": "<f8", **_PLAIN}
     root.create_array(f"{name}/{vec}", shape=(rows, n), chunks=(ch, n), **kw)
     root.create_array(f"{name}/eps", shape=(rows,), chunks=(ch,), **kw)
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import hmac
+import json
 import os
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -124,6 +125,83 @@ class _Rows:
         return out.reshape(k.shape + tuple(self.shape[1:]))
 
 
+_PLAIN_CODECS = [{"name": "bytes", "configuration": {"endian": "little"}}]
+_PLAIN_KEYS = {"name": "default", "configuration": {"separator": "/"}}
+_DTYPES = {"float64": ("<f8", "NaN"), "int64": ("<i8", 0)}
+
+
+def _plain(meta: dict[str, Any]) -> bool:
+    """A zarr v3 array stored plain: float64 (fill NaN) or int64 (fill 0), little-endian
+    bytes, no compression, regular chunks, default chunk keys.  Its chunk files are read
+    without zarr (:class:`_RawArray`); anything else goes through zarr."""
+    grid = meta.get("chunk_grid") or {}
+    dt = _DTYPES.get(str(meta.get("data_type")))
+    return (
+        meta.get("zarr_format") == 3
+        and meta.get("node_type") == "array"
+        and dt is not None
+        and meta.get("fill_value") == dt[1]
+        and meta.get("codecs") == _PLAIN_CODECS
+        and meta.get("chunk_key_encoding") == _PLAIN_KEYS
+        and not meta.get("storage_transformers")
+        and grid.get("name") == "regular"
+        and len(grid["configuration"]["chunk_shape"]) == len(meta["shape"]) in (1, 2)
+        and (len(meta["shape"]) == 1 or grid["configuration"]["chunk_shape"][1] == meta["shape"][1])
+    )
+
+
+def _root_attrs(path: str) -> dict[str, Any] | None:
+    """The attributes of the zarr v3 group at ``path`` read from its zarr.json, or None."""
+    try:
+        meta = json.loads((Path(path) / "zarr.json").read_text())
+    except (OSError, ValueError):
+        return None
+    ok = isinstance(meta, dict) and meta.get("zarr_format") == 3
+    ok = ok and meta.get("node_type") == "group" and isinstance(meta.get("attributes"), dict)
+    return dict(meta["attributes"]) if ok else None
+
+
+class _RawArray:
+    """A plain zarr v3 array (:func:`_plain`) read chunk by chunk with numpy: a chunk file is
+    exactly ``prod(chunk_shape)`` little-endian values (edge chunks padded); a missing one
+    reads as the fill value (NaN: never data), a file of another size is damaged."""
+
+    def __init__(self, base: str, rel: str, meta: dict[str, Any]) -> None:
+        self.path = rel
+        self.shape = tuple(int(x) for x in meta["shape"])
+        self.chunks = tuple(int(x) for x in meta["chunk_grid"]["configuration"]["chunk_shape"])
+        dt, fill = _DTYPES[meta["data_type"]]
+        self.dtype, self.fill = np.dtype(dt), (np.nan if fill == "NaN" else 0)
+        self._dir = os.path.join(base, rel, "c")
+        self.nchunks = -(-self.shape[0] // max(self.chunks[0], 1))
+
+    def _read(self, c: int) -> np.ndarray:
+        rel = [str(c)] + (["0"] if len(self.shape) == 2 else [])
+        f = os.path.join(self._dir, *rel)
+        want = int(np.prod(self.chunks)) * 8
+        try:
+            fd = os.open(f, os.O_RDONLY | os.O_NOFOLLOW)
+        except FileNotFoundError:
+            return np.full(self.chunks, self.fill, dtype=self.dtype)
+        with os.fdopen(fd, "rb") as fh:
+            data = fh.read(want + 1)
+        if len(data) != want:
+            raise ValueError(f"{f} has {len(data)} bytes, not {want}")
+        return np.frombuffer(data, dtype=self.dtype).reshape(self.chunks)
+
+    def __getitem__(self, k: slice) -> np.ndarray:
+        start, stop, step = k.indices(self.shape[0])
+        if step != 1:
+            raise ValueError("a step is not supported")
+        ch = self.chunks[0]
+        parts = [self._read(c) for c in range(start // ch, -(-stop // ch))]
+        if not parts:
+            return np.empty((0, *self.shape[1:]), dtype=self.dtype)
+        out = np.concatenate(parts)
+        off = (start // ch) * ch
+        return out[start - off : stop - off]
+
+
 class Store:
     """A store opened for reading (:func:`open_store`)."""
 
@@ -131,11 +209,12 @@ class Store:
         return one_line("Store", [self.path, f"{len(self.tables):,} agents", repr(self.spec)])
 
     def __init__(self, path: str, trust: bool = False) -> None:
-        zarr = _zarr()
         self.path = path
         check_tree(Path(path))  # no symlink, FIFO or device is ever opened
-        self.root = zarr.open_group(path, mode="r")
-        attrs = dict(self.root.attrs)
+        self._root: Any = None
+        attrs = _root_attrs(path)
+        if attrs is None:  # not a plain zarr v3 group: let zarr read it
+            attrs = dict(self.root.attrs)
         if attrs.get("format") != FORMAT:
             raise SpecError("--store", path, f"not a symabs store (format {FORMAT!r} expected)")
         if attrs.get("digest") != _digest(attrs):
@@ -163,8 +242,8 @@ class Store:
         self.recomputed = 0  # rows recomputed by spot_check
         self.attrs = attrs
         arrays = None
-        if "network" in self.root:
-            arrays = tuple(np.asarray(self.root[f"network/{k}"][:]) for k in ("indptr", "indices"))
+        if os.path.isdir(os.path.join(path, "network")):
+            arrays = tuple(np.asarray(self.array(f"network/{k}")[:]) for k in ("indptr", "indices"))
         if spec_digest(attrs["spec_text"], arrays) != attrs["spec_sha256"]:
             raise SpecError("--store", path, "the stored spec does not match its sha256")
         self.spec = parse_spec(attrs["spec_text"], source=f"{path} (stored)", network_arrays=arrays)
@@ -172,6 +251,24 @@ class Store:
         if _design_json(self.design) != attrs["design"]:
             raise SpecError("--store", path, "the stored design differs from the spec's design")
         self.tables = {a: t for t in attrs["tables"] for a in t["agents"]}
+
+    @property
+    def root(self) -> Any:
+        """The zarr group (opened on first use: reading a plain store needs no zarr)."""
+        if self._root is None:
+            self._root = _zarr().open_group(self.path, mode="r")
+        return self._root
+
+    def array(self, rel: str) -> Any:
+        """The array at ``rel``: read directly when it is stored plain (:func:`_plain`: what
+        :func:`symabs.engine.store.build_store` writes), else through zarr."""
+        try:
+            meta = json.loads((Path(self.path) / rel / "zarr.json").read_text())
+        except (OSError, ValueError):
+            meta = None
+        if isinstance(meta, dict) and _plain(meta):
+            return _RawArray(self.path, rel, meta)
+        return self.root[rel]
 
     def check_spec(self, spec: Spec) -> None:
         """Refuse a store built from another spec."""
@@ -195,7 +292,11 @@ class Store:
         else:
             ab = local_abstraction(self.spec, self.design, agent)
         try:
-            g = self.root[f"tables/{t['table']}"]
+            g = {
+                n: self.array(f"tables/{t['table']}/{n}")
+                for n in ("delta", "center", "eps")
+                if os.path.isdir(os.path.join(self.path, "tables", t["table"], n))
+            }
             vec = g["delta" if t["kind"] == "patterns" else "center"]
             ok = vec.shape == (t["rows"], ab.grid.dimension) and g["eps"].shape == (t["rows"],)
             ok = ok and vec.dtype == np.float64 and g["eps"].dtype == np.float64
@@ -369,7 +470,7 @@ def trust_store(path: str | Path) -> TrustReport:
         st.abstraction(t["agents"][0], TRUST_SPOT_CHECKS)  # recomputes the sample
         key = table_key(st.attrs["spec_sha256"], t)
         for name, shas in t["sha256"].items():
-            r = _Rows(st.root[f"tables/{t['table']}/{name}"], key, name, shas, st.path)
+            r = _Rows(st.array(f"tables/{t['table']}/{name}"), key, name, shas, st.path)
             for c in range(len(shas)):
                 r._chunk(c)
                 r._cache.clear()
