@@ -263,3 +263,31 @@ def _skip(job):
         "eps_max": 0.0,
         "seconds": 0.0,
     }
+
+
+def test_plain_and_compressed_layouts_read_the_same(tmp_path) -> None:
+    """A build stores its arrays plain (read with numpy, no zarr:
+    :class:`symabs.engine.store_read._RawArray`); the same values rewritten by zarr with a
+    compressor (another layout) are read through zarr and give the same Post."""
+    import shutil
+
+    from symabs.engine.store_read import _plain
+
+    spec = "examples/paper_section6.toml"
+    d = tmp_path / "s.zarr"
+    build_store(load_spec(spec), d, agents=["1"])
+    meta = json.loads((d / "tables" / "0" / "delta" / "zarr.json").read_text())
+    assert _plain(meta) and not (d / "tables" / "0" / "delta" / "c" / "0" / "0").stat().st_size % 8
+    cells = ("--agent", "1", "--cells", "20,20", "30,30", "--json")
+    code, plain, err = cli("post", spec, "--store", str(d), *cells)
+    assert code == 0, err
+    g = zarr.open_group(str(d), mode="r+")
+    for name in ("delta", "eps"):
+        a = g[f"tables/0/{name}"]
+        values, chunks = np.asarray(a[:]), a.chunks
+        shutil.rmtree(d / "tables" / "0" / name)
+        g.create_array(f"tables/0/{name}", data=values, chunks=chunks, fill_value=np.nan)
+    meta = json.loads((d / "tables" / "0" / "delta" / "zarr.json").read_text())
+    assert not _plain(meta)  # zstd: zarr's default compressor
+    code, compressed, err = cli("post", spec, "--store", str(d), *cells)
+    assert code == 0 and json.loads(compressed) == json.loads(plain), err
