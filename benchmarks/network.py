@@ -6,14 +6,24 @@ verify_100k_m2, verify_100k_m3   `symabs verify` on a 100,000-agent random geome
                     and peak resident memory of the command; baseline: the per-agent verify
                     (no falsifier, the workspace check per agent included) on a 40- or
                     150-agent graph, extrapolated linearly
+verify_1m_m2        `symabs generate rgg --agents 1000000 --m 2`, then `symabs verify` (issue 27
+                    item 4): wall time and peak memory of the verify command; target <= 30 s and
+                    <= 4 GiB with a verdict (exit 0 or 1; exit 3, unknown within the budget, is
+                    NOT met)
 store_build_1000    every agent's table of a 1,000-agent heterogeneous ring into the store, in
-                    process vs a distributed.LocalCluster with 2 worker processes
+                    process vs a distributed.LocalCluster with 2 worker processes; target ratio
+                    >= 1.8; with the CPU time of both (client and workers) and the load average,
+                    since on a loaded 2-core machine wall time does not measure the parallelism
 store_post          Post_i queries per second read from the store (one at a time, and batched)
+post_store_vs_fly   `symabs post SPEC --store DIR` (one query) against `symabs post SPEC` on the
+                    fly, Section 6 agent 1, wall time of the command (median of 5 each, the runs
+                    interleaved); target: the store at least as fast
 """
 
 from __future__ import annotations
 
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -84,6 +94,98 @@ def bench_verify_100k(quick: bool) -> None:
             )
 
 
+def _timed(
+    cmd: list[str], env: dict[str, str] | None = None
+) -> tuple[float, float, subprocess.CompletedProcess]:
+    """Wall seconds and peak resident MiB of one command (a fresh child each time)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
+    wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return wall, max(peak, before) / 1024, p
+
+
+def bench_verify_1m(quick: bool) -> None:
+    """verify_1m_m2 (issue 27 item 4); --quick: 200,000 agents."""
+    n = 200_000 if quick else 1_000_000
+    with tempfile.TemporaryDirectory() as d:
+        spec = Path(d) / "rgg.toml"
+        gen = [sys.executable, "-m", "symabs.cli.main", "generate", "rgg", "--agents", str(n)]
+        g_wall, _, g = _timed([*gen, "--m", "2", "--out", str(spec)])
+        if g.returncode != 0:
+            raise RuntimeError(g.stderr)
+        wall, peak, p = _timed(
+            [sys.executable, "-m", "symabs.cli.main", "verify", str(spec), "--json"]
+        )
+    js = json.loads(p.stdout) if p.stdout else {}
+    ok = wall <= 30 and peak <= 4 * 1024 and p.returncode in (0, 1)
+    emit(
+        case="verify_1m_m2" if not quick else "verify_200k_m2",
+        engine_s=round(wall, 2),
+        generate_s=round(g_wall, 2),
+        exit_code=p.returncode,
+        peak_MiB=round(peak, 1),
+        agents=n,
+        classes=len(js.get("classes") or []),
+        summary=js.get("summary"),
+        target=f"<= 30 s, <= 4 GiB and a verdict (exit 0/1): {_met(ok)}",
+        note="wall time and peak RSS of `symabs verify` (interpreter start included) on "
+        "`symabs generate rgg --m 2`; exit 3 is a verify that spent its time budget "
+        "(certify/budget.py) with obligations left unknown",
+    )
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
+def bench_post_store_vs_fly(quick: bool) -> None:
+    """post_store_vs_fly: one query through the CLI from the store and on the fly."""
+    spec = str(ROOT / "examples" / "paper_section6.toml")
+    cells = ["--agent", "1", "--cells", "20,20", "30,30", "--json"]
+    post = [sys.executable, "-m", "symabs.cli.main", "post", spec]
+    runs = 3 if quick else 5
+    with tempfile.TemporaryDirectory() as d:
+        store = str(Path(d) / "s6.zarr")
+        b = subprocess.run(
+            [sys.executable, "-m", "symabs.cli.main", "table", spec, "--agent", "1"]
+            + ["--store", store, "--quiet"],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+        )
+        if b.returncode != 0:
+            raise RuntimeError(b.stderr)
+        # as a user runs it: Python's bytecode cache on (this machine's environment sets
+        # PYTHONDONTWRITEBYTECODE, which makes every run compile every module it imports)
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        fly, stored, same = [], [], True
+        for k in range(runs + 1):  # interleaved: the machine's load hits both alike
+            w1, _, p1 = _timed([*post, *cells], env)
+            w2, _, p2 = _timed([*post, "--store", store, *cells], env)
+            if k == 0:
+                continue  # the first pair writes the bytecode cache
+
+            fly.append(w1)
+            stored.append(w2)
+            same = same and p1.returncode == p2.returncode == 0 and p1.stdout == p2.stdout
+    f, s_ = float(np.median(fly)), float(np.median(stored))
+    emit(
+        case="post_store_vs_fly",
+        baseline_s=round(f, 3),
+        engine_s=round(s_, 3),
+        ratio=round(f / s_, 2),
+        fly_s=[round(x, 3) for x in fly],
+        store_s=[round(x, 3) for x in stored],
+        same_output=same,
+        target=f"store <= on the fly (median of {runs}), same output: {_met(s_ <= f and same)}",
+        note="wall time of `symabs post` (interpreter start included), Section 6 agent 1, "
+        "one configuration, with Python's bytecode cache on (one warm-up pair first); "
+        "baseline = on the fly, engine = --store",
+    )
+
+
 def _ring_spec(n: int):
     from symabs.spec.generate import ring
     from symabs.spec.parse import parse_spec
@@ -92,16 +194,17 @@ def _ring_spec(n: int):
 
 
 def bench_store_build(quick: bool) -> None:
-    from distributed import LocalCluster
+    from distributed import Client, LocalCluster
 
     from symabs.engine.store import build_store
 
     n = 200 if quick else 1000
     spec = _ring_spec(n)
+    load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         a = build_store(spec, Path(d) / "in.zarr")
-        t_in = time.perf_counter() - t0
+        t_in, cpu_in = time.perf_counter() - t0, time.process_time() - c0
         with LocalCluster(
             n_workers=2,
             threads_per_worker=1,
@@ -109,9 +212,14 @@ def bench_store_build(quick: bool) -> None:
             host="127.0.0.1",
             dashboard_address=None,
         ) as cluster:
-            t0 = time.perf_counter()
+            with Client(cluster) as cl:
+                w0 = cl.run(time.process_time)
+            t0, c0 = time.perf_counter(), time.process_time()
             build_store(spec, Path(d) / "lc.zarr", scheduler=cluster.scheduler_address)
-            t_lc = time.perf_counter() - t0
+            t_lc, cpu_client = time.perf_counter() - t0, time.process_time() - c0
+            with Client(cluster) as cl:
+                w1 = cl.run(time.process_time)
+    cpu_workers = {k: round(w1[k] - w0[k], 2) for k in w0}
     tr = sum(t["transitions"] for t in a.tables)
     rows = sum(int(t["rows"]) for t in a.tables)  # offset patterns stored
     emit(
@@ -124,8 +232,15 @@ def bench_store_build(quick: bool) -> None:
         tables=len(a.tables),
         transitions=tr,
         stored_rows=rows,
+        cpu_in_process_s=round(cpu_in, 2),
+        cpu_cluster_client_s=round(cpu_client, 2),
+        cpu_cluster_workers_s=list(cpu_workers.values()),
+        load_average_1min=round(load0, 2),
+        target=f"ratio >= 1.8: {_met(t_in / t_lc >= 1.8)}",
         note="baseline = in process, engine = LocalCluster with 2 worker processes (this "
-        "2-core machine), both writing the same zarr store",
+        "2-core machine), both writing the same zarr store; the CPU times show the work "
+        "each side did (on an idle machine the cluster's wall time is about the client's "
+        "CPU plus the larger worker's)",
     )
 
 
@@ -165,11 +280,19 @@ def bench_store_post(quick: bool) -> None:
     )
 
 
-def main(quick: bool = False) -> None:
-    bench_verify_100k(quick)
-    bench_store_build(quick)
-    bench_store_post(quick)
+def main(quick: bool = False, only: str | None = None) -> None:
+    cases = {
+        "verify_100k": bench_verify_100k,
+        "verify_1m": bench_verify_1m,
+        "store_build": bench_store_build,
+        "store_post": bench_store_post,
+        "post_store_vs_fly": bench_post_store_vs_fly,
+    }
+    for name, fn in cases.items():
+        if only in (None, name):
+            fn(quick)
 
 
 if __name__ == "__main__":
-    main("--quick" in sys.argv)
+    picked = [a for a in sys.argv[1:] if not a.startswith("--")]
+    main("--quick" in sys.argv, picked[0] if picked else None)

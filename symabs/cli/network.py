@@ -239,11 +239,9 @@ def open_cli_store(args: argparse.Namespace):
 def store_abstraction(args: argparse.Namespace):
     """``symabs post [SPEC] --store DIR --agent i``: TS_i whose Post is read from the store
     (checked against SPEC when given)."""
-    from ..spec.parse import load_spec
-
     st = open_cli_store(args)
     if args.spec is not None:
-        st.check_spec(load_spec(args.spec))
+        st.check_spec_file(args.spec)
     if args.agent not in st.tables:
         named = agents_named(list(st.tables))
         raise BadArgument("--agent", args.agent, f"not in the store; it has agents {named}")

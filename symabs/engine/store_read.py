@@ -270,6 +270,21 @@ class Store:
             return _RawArray(self.path, rel, meta)
         return self.root[rel]
 
+    def check_spec_file(self, path: str | Path) -> None:
+        """Refuse a store built from another spec than the file ``path``: a file whose text
+        is the stored text (same sha256, a spec without network arrays) needs no parsing;
+        any other is parsed (:func:`symabs.spec.parse.load_spec`) and compared."""
+        from ..spec.parse import load_spec
+
+        try:
+            text = Path(path).read_bytes().decode("utf-8")
+        except (OSError, UnicodeDecodeError, ValueError):
+            text = None
+        if text is not None and spec_digest(text) == self.attrs["spec_sha256"]:
+            if self.spec.network is None:
+                return
+        self.check_spec(load_spec(path))
+
     def check_spec(self, spec: Spec) -> None:
         """Refuse a store built from another spec."""
         if spec_digest(spec.text, _arrays(spec)) != self.attrs["spec_sha256"]:
