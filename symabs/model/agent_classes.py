@@ -174,20 +174,38 @@ def _far_exact(indptr: np.ndarray, indices: np.ndarray, sources: np.ndarray, m: 
     """For each of ``sources``, whether its layer N^{m+1} is nonempty: one breadth-first
     search on (source, agent) pairs from a block of sources at once, the blocks cut so
     that a block's pairs (at most the ball bound of radius m + 1) stay near
-    :data:`BLOCK_PAIRS`."""
+    :data:`BLOCK_PAIRS`.  The pairs of the blocks done so far, extrapolated to all
+    sources, above :data:`symabs.model.neighbors.MAX_LAYER_BYTES` / 48 (the limit of the
+    search from every agent) is refused with that estimate."""
+    from ..core.errors import ResourceRefusal
+    from .neighbors import MAX_LAYER_BYTES
+
     n = len(indptr) - 1
     cost = np.cumsum(_ball_bound(indptr, indices, m + 1)[sources])
     cuts = np.searchsorted(cost, np.arange(BLOCK_PAIRS, int(cost[-1]), BLOCK_PAIRS))
     out = np.zeros(len(sources), dtype=bool)
+    pairs = 0
     for a, b in zip([0, *cuts.tolist()], [*cuts.tolist(), len(sources)], strict=True):
         if b > a:
-            out[a:b] = _far_block(indptr, indices, sources[a:b], m, n)
+            out[a:b], got = _far_block(indptr, indices, sources[a:b], m, n)
+            pairs += got
+            est = pairs * len(sources) // b
+            if est * 48 > MAX_LAYER_BYTES:
+                raise ResourceRefusal(
+                    f"the layers N^{m + 1} of {len(sources):,} of {n:,} agents (about "
+                    f"{est:,} (agent, agent) pairs, extrapolated from {b:,}; "
+                    f"breadth-first search to depth {m + 1})",
+                    est * 48,
+                    MAX_LAYER_BYTES,
+                )
     return out
 
 
 def _far_block(
     indptr: np.ndarray, indices: np.ndarray, sources: np.ndarray, m: int, n: int
-) -> np.ndarray:
+) -> tuple[np.ndarray, int]:
+    """Whether N^{m+1} of each of ``sources`` is nonempty, and the (source, agent) pairs
+    the search visited."""
     s = len(sources)
     deg = np.diff(indptr)
     src = np.arange(s, dtype=np.int64)
@@ -205,7 +223,7 @@ def _far_block(
         if k == m:  # layer m + 1: nonempty or not
             out = np.zeros(s, dtype=bool)
             out[new // n] = True
-            return out
+            return out, len(visited) + len(new)
         visited = np.sort(np.concatenate([visited, new]))
         src, node = new // n, new % n
     raise AssertionError("unreachable")  # pragma: no cover
