@@ -306,37 +306,8 @@ class Store:
             ab = AgentAbstraction(self.design, agent)
         else:
             ab = local_abstraction(self.spec, self.design, agent)
-        try:
-            g = {
-                n: self.array(f"tables/{t['table']}/{n}")
-                for n in ("delta", "center", "eps")
-                if os.path.isdir(os.path.join(self.path, "tables", t["table"], n))
-            }
-            vec = g["delta" if t["kind"] == "patterns" else "center"]
-            ok = vec.shape == (t["rows"], ab.grid.dimension) and g["eps"].shape == (t["rows"],)
-            ok = ok and vec.dtype == np.float64 and g["eps"].dtype == np.float64
-        except Exception as exc:
-            why = f"table {t['table']} is damaged ({exc})"
-            raise SpecError("--store", self.path, why) from None
-        if not ok:
-            raise SpecError("--store", self.path, f"table {t['table']}: arrays of the wrong shape")
-        key, sums = table_key(self.attrs["spec_sha256"], t), t.get("sha256") or {}
-        tags = t.get("hmac") or {}
+        rows = self._rows(t, ab.grid.dimension)
         vname = "delta" if t["kind"] == "patterns" else "center"
-        if set(sums) != {vname, "eps"} or vec.chunks[0] != t.get("chunk"):
-            raise SpecError(
-                "--store",
-                self.path,
-                f"table {t['table']}: no chunk checksums (an older or edited store: rebuild it)",
-            )
-        if self.key is not None and set(tags) != set(sums):
-            raise SpecError("--store", self.path, f"table {t['table']}: no chunk signatures")
-        rows = {
-            n: _Rows(
-                g[n], key, n, sums[n], self.path, None if self.key is None else (self.key, tags[n])
-            )
-            for n in (vname, "eps")
-        }
         if self.key is None:  # not signed by this user: recompute a sample first
             self.recomputed += spot_check(ab, t, rows[vname], rows["eps"], self.path, spot)
         if t["kind"] == "patterns":
@@ -358,6 +329,36 @@ class Store:
 
             ab.use_endpoints(endpoints)
         return ab
+
+    def _rows(self, t: dict[str, Any], n: int) -> dict[str, _Rows]:
+        """The checked readers of table ``t``'s two arrays (rows of dimension ``n``)."""
+        vname = "delta" if t["kind"] == "patterns" else "center"
+        try:
+            g = {
+                a: self.array(f"tables/{t['table']}/{a}")
+                for a in (vname, "eps")
+                if os.path.isdir(os.path.join(self.path, "tables", t["table"], a))
+            }
+            vec = g[vname]
+            ok = vec.shape == (t["rows"], n) and g["eps"].shape == (t["rows"],)
+            ok = ok and vec.dtype == np.float64 and g["eps"].dtype == np.float64
+        except Exception as exc:
+            why = f"table {t['table']} is damaged ({exc})"
+            raise SpecError("--store", self.path, why) from None
+        if not ok:
+            raise SpecError("--store", self.path, f"table {t['table']}: arrays of the wrong shape")
+        key, sums = table_key(self.attrs["spec_sha256"], t), t.get("sha256") or {}
+        tags = t.get("hmac") or {}
+        if set(sums) != {vname, "eps"} or vec.chunks[0] != t.get("chunk"):
+            raise SpecError(
+                "--store",
+                self.path,
+                f"table {t['table']}: no chunk checksums (an older or edited store: rebuild it)",
+            )
+        if self.key is not None and set(tags) != set(sums):
+            raise SpecError("--store", self.path, f"table {t['table']}: no chunk signatures")
+        signed = {a: None if self.key is None else (self.key, tags[a]) for a in (vname, "eps")}
+        return {a: _Rows(g[a], key, a, sums[a], self.path, signed[a]) for a in (vname, "eps")}
 
     def abstractions(self) -> dict[str, AgentAbstraction]:
         return {a: self.abstraction(a) for a in self.tables}
