@@ -36,6 +36,7 @@ and swaps it in, and refuses a ``DIR`` holding files it did not write.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import shutil
@@ -95,10 +96,31 @@ CHUNK = 65_536  #: rows per zarr chunk (and per task of the general engine)
 _WORKER: dict[str, tuple[Spec, Design]] = {}
 
 
-def _load(text: str, arrays: Any) -> tuple[Spec, Design]:
-    """Parse and design once per process (a worker keeps it for its later tasks)."""
-    key = spec_digest(text, arrays)
+SPEC_FILE = ".spec.toml"  #: the spec text beside a store being built (read by the tasks)
+
+
+def _load(job: dict[str, Any]) -> tuple[Spec, Design]:
+    """Parse and design once per process (a worker keeps it for its later tasks).  A job
+    names the spec by its sha256 and the build directory holding its text
+    (:data:`SPEC_FILE`) and network arrays, written once by the client (a job does not
+    carry the text: 1,000 jobs of a 1,000-agent spec were 100 MB to serialize)."""
+    key = job["spec_sha256"]
     if key not in _WORKER:
+        from .store_read import _plain, _RawArray
+
+        base = Path(job["build"])
+        text = (base / SPEC_FILE).read_text(encoding="utf-8")
+        arrays = None
+        if job["network"]:
+            got = []
+            for name in ("indptr", "indices"):
+                meta = json.loads((base / "network" / name / "zarr.json").read_text())
+                if not _plain(meta):
+                    raise SpecError("--store", str(base), f"network/{name} is not plain")
+                got.append(np.asarray(_RawArray(str(base), f"network/{name}", meta)[:]))
+            arrays = (got[0], got[1])
+        if spec_digest(text, arrays) != key:
+            raise SpecError("--store", str(base), "the spec beside the build changed")
         spec = parse_spec(text, source="<store>", network_arrays=arrays)
         _WORKER.clear()
         _WORKER[key] = (spec, design(spec))
@@ -108,7 +130,7 @@ def _load(text: str, arrays: Any) -> tuple[Spec, Design]:
 def build_task(job: dict[str, Any]) -> dict[str, Any]:
     """Build one table (or one chunk of configurations) and write it into the store."""
     t0 = time.perf_counter()
-    spec, D = _load(job["spec_text"], job["arrays"])
+    spec, D = _load(job)
     ab = local_abstraction(spec, D, job["agent"])
     root = _zarr().open_group(job["store"], mode="r+")
     key = job["key"]
@@ -187,7 +209,7 @@ def plan_task(job: dict[str, Any]) -> list[dict[str, Any]]:
     """The table entries of ``job["agents"]`` (each agent's members, kind, size, the number
     of its symmetries) and the signature of its reference IVP up to renaming
     (:func:`symabs.engine.transys._signature`), on whichever worker runs it."""
-    spec, D = _load(job["spec_text"], job["arrays"])
+    spec, D = _load(job)
     out = []
     for i in job["agents"]:
         ab = local_abstraction(spec, D, i)
@@ -208,7 +230,7 @@ def plan_task(job: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def _plan(
-    spec: Spec,
+    base: dict[str, Any],
     agents: Sequence[str],
     skip_refused: bool,
     budget: float = 1.0,
@@ -219,7 +241,6 @@ def _plan(
     ``skip_refused``.  The agents are planned in tasks of :data:`PLAN_AGENTS` (on the
     runner's workers); agents with equal signatures share one table
     (:func:`symabs.engine.transys.shared_groups`' rule)."""
-    base = {"spec_text": spec.text, "arrays": _arrays(spec)}
     jobs = [
         {**base, "agents": list(agents[k : k + PLAN_AGENTS])}
         for k in range(0, len(agents), PLAN_AGENTS)
@@ -262,7 +283,9 @@ def _refuse_early(
         raise ResourceRefusal.time(what, est, TIME_LIMIT_S * budget)
 
 
-def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any:
+def _create(path: str, spec: Spec) -> tuple[Any, dict[str, Any]]:
+    """The store's group, its network arrays and the spec text beside it (removed before
+    the swap), and what every job carries instead of the spec: its sha256 and this path."""
     zarr = _zarr()
     root = zarr.open_group(path, mode="w")
     arrays = _arrays(spec)
@@ -271,10 +294,16 @@ def _create(path: str, spec: Spec, D: Design, plan: list[dict[str, Any]]) -> Any
             a = np.asarray(a, dtype="<i8")
             root.create_array(f"network/{name}", data=a, compressors=None)
     root.create_group("tables")
+    (Path(path) / SPEC_FILE).write_text(spec.text, encoding="utf-8")
+    sha = spec_digest(spec.text, arrays)
+    return root, {"spec_sha256": sha, "build": path, "network": arrays is not None}
+
+
+def _create_tables(root: Any, plan: list[dict[str, Any]]) -> None:
+    """The arrays of the general engine's tables (written a chunk per task)."""
     for t in plan:  # a pattern table's task creates its own arrays (in parallel)
         if t["kind"] != "patterns":
             _create_arrays(root, t["table"], t["kind"], int(t["rows"]), t["dimension"])
-    return root
 
 
 #: how arrays are stored: plain little-endian values, uncompressed (float64 barely
@@ -319,10 +348,10 @@ def _chunk_rows(rows: int) -> int:
 
 
 def _jobs(
-    path: str, spec: Spec, plan: list[dict[str, Any]], budget: float = 1.0
+    path: str, ref: dict[str, Any], plan: list[dict[str, Any]], budget: float = 1.0
 ) -> list[dict[str, Any]]:
-    sha = spec_digest(spec.text, _arrays(spec))
-    base = {"spec_text": spec.text, "arrays": _arrays(spec), "store": path, "budget": budget}
+    sha = ref["spec_sha256"]
+    base = {**ref, "store": path, "budget": budget}
     jobs = []
     for t in plan:
         job = {
@@ -384,12 +413,14 @@ def build_store(
         runner = Runner(workers, scheduler)  # an unreachable scheduler fails before any output
         tmp = None
         try:  # built into a new directory beside it, then swapped in whole
-            plan, refused = _plan(spec, agents, skip_refused=every, budget=budget, runner=runner)
             tmp = tempfile.mkdtemp(prefix=f".{final.name}.building-", dir=final.parent)
-            root = _create(tmp, spec, D, plan)
-            results = runner.run(build_task, _jobs(tmp, spec, plan, budget), progress)
+            root, ref = _create(tmp, spec)
+            plan, refused = _plan(ref, agents, skip_refused=every, budget=budget, runner=runner)
+            _create_tables(root, plan)
+            results = runner.run(build_task, _jobs(tmp, ref, plan, budget), progress)
             _check_complete(tmp, plan, results, str(final))
             _finish_attrs(root, spec, D, plan, refused, results, key)
+            os.unlink(Path(tmp) / SPEC_FILE)  # not part of the store
             swap_in(Path(tmp), final)
         finally:  # only what this build wrote is removed
             runner.close()
