@@ -172,6 +172,30 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+BATCH_ROWS = 65_536  #: rows of the small pattern tables one task builds in a row
+
+
+def build_batch(batch: dict[str, Any]) -> list[dict[str, Any]]:
+    """Several small tables in one task (:func:`build_task` each): a 1,000-agent ring has
+    1,000 tables of about 1,000 rows, whose per-task overhead (scheduling, results) was
+    about as large as their work."""
+    return [build_task(job) for job in batch["jobs"]]
+
+
+def _batches(jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Consecutive jobs grouped up to :data:`BATCH_ROWS` rows (a larger job alone)."""
+    out: list[dict[str, Any]] = []
+    rows = BATCH_ROWS
+    for job in jobs:
+        n = job["shape"][0] if job["kind"] == "patterns" else job["rows"][1] - job["rows"][0]
+        if rows + n > BATCH_ROWS:
+            out.append({"jobs": []})
+            rows = 0
+        out[-1]["jobs"].append(job)
+        rows += n
+    return out
+
+
 # -- planning the build -------------------------------------------------------------------
 @dataclasses.dataclass
 class StoreBuild:
@@ -417,7 +441,8 @@ def build_store(
             root, ref = _create(tmp, spec)
             plan, refused = _plan(ref, agents, skip_refused=every, budget=budget, runner=runner)
             _create_tables(root, plan)
-            results = runner.run(build_task, _jobs(tmp, ref, plan, budget), progress)
+            batches = _batches(_jobs(tmp, ref, plan, budget))
+            results = [r for rs in runner.run(build_batch, batches, progress) for r in rs]
             _check_complete(tmp, plan, results, str(final))
             _finish_attrs(root, spec, D, plan, refused, results, key)
             os.unlink(Path(tmp) / SPEC_FILE)  # not part of the store
