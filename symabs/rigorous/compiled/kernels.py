@@ -28,7 +28,6 @@ _NAN = np.nan
 _INF = np.inf
 _IMAX = np.iinfo(np.int64).max
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
-
 _jit = signed_jit(error_model="numpy", nogil=True)  # njit(cache=True), content-checked
 
 
