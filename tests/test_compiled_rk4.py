@@ -210,7 +210,7 @@ def test_float_ranges_of_the_one_rule_bit_for_bit(n, seed, h):
     """compiled_cells.float_ranges against cells._float_ranges (the float part of the one
     Post rule, ball_cells): ranges and ambiguity flags equal, on centres snapped to cell
     boundaries and radii a few ulps from cell widths."""
-    from symabs.model.cells import _float_ranges
+    from symabs.model.ball_cells import _float_ranges
     from symabs.rigorous.compiled.cells import float_ranges
 
     rng = np.random.default_rng(seed)
