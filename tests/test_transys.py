@@ -215,10 +215,11 @@ def test_counts_with_blocking_configurations(lam):
 @pytest.mark.parametrize("bad", ["eps_nan", "delta_nan", "eps_inf"])
 def test_a_pattern_without_a_proven_ball_blocks_every_configuration(bad):
     """A pattern whose pair is not finite (NaN or inf margin, NaN offset) selects no cell
-    (the one rule, ball_cells), so each of its configurations is blocking; the blocking
+    (the one rule, ball_cells), so each of its configurations has an empty Post; it proves
+    nothing, so they are *undecided*, never blocking (issue 24 item 4); the blocking
     counts of the other patterns in its weight group are not lost (a NaN once made the
     edge layer of cells.blocking empty: found by a hostile review).  Oracle: the
-    successors of every configuration, one by one."""
+    successors of every configuration, one by one; the table without the edit."""
     from symabs.spec.parse import parse_spec
 
     ab = AgentAbstraction(
@@ -232,16 +233,23 @@ def test_a_pattern_without_a_proven_ball_blocks_every_configuration(bad):
         pt.delta[k] = np.nan
     else:
         pt.eps[k] = np.inf
+    before = AgentAbstraction(
+        design(parse_spec(BLOCKING_SPEC.replace("LAM", "2/5"))), "1", symmetry=False
+    ).table()
     assert not pt.materialized  # the counts apply the rule to the edited pairs
     tab = ab.table()
     sizes = [len(tab.successors(c)) for c in range(tab.n_configurations)]
-    assert tab.transitions == sum(sizes) and tab.blocking == sum(1 for s in sizes if s == 0)
+    empty = sum(1 for s in sizes if s == 0)
+    assert tab.transitions == sum(sizes) and tab.blocking + tab.undecided == empty
     mine = [
         c
         for c in range(tab.n_configurations)
         if [b - a for a, b in zip(*tab.configuration(c), strict=True)] == [1, 0]
     ]
     assert mine and all(sizes[c] == 0 for c in mine)
+    # the edited pattern's configurations are undecided now, none of them blocking
+    assert tab.undecided >= len(mine)
+    assert before.blocking - len(mine) <= tab.blocking <= before.blocking
 
 
 @pytest.mark.slow

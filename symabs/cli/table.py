@@ -78,7 +78,9 @@ def cmd_table(args: argparse.Namespace) -> int:
             f"TS_{args.agent}: {info['configurations']:,} configurations, "
             f"{info['transitions']:,} transitions ({info['dropped_outside_workspace']:,} "
             f"successors outside the workspace dropped, {info['blocking_configurations']:,} "
-            "configurations without a successor inside it), "
+            "configurations without a successor inside it, "
+            f"{info['undecided_configurations']:,} undecided: Post empty under the margin eps, "
+            "yet not provably outside it), "
             f"{info['bytes_per_configuration']:g} "
             f"bytes/configuration, {info['seconds']} s"
         )

@@ -23,8 +23,9 @@ from ..core.errors import ResourceRefusal
 from ..model.cells import (
     BallCells,
     CompactCells,
-    blocking,
+    EmptyPosts,
     box_counts,
+    empty_posts,
     never_blocking,
 )
 from .offset_patterns import (
@@ -241,7 +242,16 @@ class PatternTable:
         return bc.cells_per_row(), bc.totals()[1]
 
     def count_transitions(self, progress: Callable[[float], None] | None = None):
-        """Exact (transitions, dropped, blocking) over all configurations, per pattern and
+        """(transitions, dropped, empty) of :meth:`counts`, ``empty`` the configurations whose
+        Post has no cell inside the workspace (blocking or undecided)."""
+        tr, dr, e = self.counts(progress)
+        return tr, dr, e.empty
+
+    def counts(
+        self, progress: Callable[[float], None] | None = None
+    ) -> tuple[int, int, EmptyPosts]:
+        """Exact (transitions, dropped, :class:`~symabs.model.cells.EmptyPosts`) over all
+        configurations, per pattern and
         successor offset, without a loop over configurations: for a pattern with member
         offsets R and a successor offset o, the own cells c with every member and c + o
         inside the grid form a box, counted axis by axis (:func:`symabs.model.cells.box_counts`),
@@ -256,10 +266,12 @@ class PatternTable:
         ball, a set that Q maps to the set of the image ball); and Q acts on the own cells
         as a bijection of the index box (axes permuted, negated axes reflected, c -> N - 1
         - c) that maps the workspace onto itself, so it maps the configurations of p, their
-        successors inside the grid, those outside and the blocking ones to those of Q p."""
+        successors inside the grid, those outside and the empty and blocking ones (their
+        distances to W are equal) to those of Q p."""
         oi = self.integrator
         N = np.array(oi.grid.counts, dtype=np.int64)
-        transitions = total = blocking = 0
+        transitions = total = 0
+        empty = EmptyPosts()
         if self.orbits is not None:
             rows, weights = self.orbits
         else:
@@ -270,21 +282,21 @@ class PatternTable:
             lo_c, hi_c = own_cells(rel, N)  # (P, n): own cells with members inside
             w = np.ones(len(keys), dtype=np.int64) if weights is None else weights[s : s + CHUNK]
             ins, tot, nb = self._counts(keys, lo_c, hi_c, w)
-            transitions, total, blocking = transitions + ins, total + tot, blocking + nb
+            transitions, total, empty = transitions + ins, total + tot, empty + nb
             if progress:
                 progress(0.5 + 0.5 * min(1.0, (s + len(keys)) / len(rows)))
-        return transitions, total - transitions, blocking
+        return transitions, total - transitions, empty
 
-    def _counts(self, keys, lo_c, hi_c, w) -> tuple[int, int, int]:
-        """(inside, total, blocking) of the patterns ``keys`` (own-cell boxes lo_c .. hi_c),
+    def _counts(self, keys, lo_c, hi_c, w) -> tuple[int, int, EmptyPosts]:
+        """(inside, total, empty Posts) of the patterns ``keys`` (own-cell boxes lo_c .. hi_c),
         pattern p weighted by w[p].  Without stored cells and with the kernels loaded, the
         counts are taken per pattern compiled (:func:`symabs.model.cells.ball_box_counts`), and
         only the patterns with an ambiguous float decision get their cells listed; blocking
         lists the cells only of the patterns :func:`symabs.model.cells.never_blocking` does not
-        clear (:func:`symabs.model.cells.blocking`)."""
+        clear (:func:`symabs.model.cells.empty_posts`)."""
         rule = self.rule
         N = np.array(rule.grid.counts, dtype=np.int64)
-        delta, rho = self.delta[keys], rule.radius(self.eps[keys])
+        delta, rho, far = self.delta[keys], rule.radius(self.eps[keys]), rule.far(self.eps[keys])
         got = None
         if self._cells is None and len(keys):
             got = rule.box_counts(delta, rho, lo_c, hi_c)
@@ -297,7 +309,7 @@ class PatternTable:
             listed = np.flatnonzero(got[2])
         h = np.array([float(x) for x in rule.grid.h])
         open_ = ~never_blocking(lo_c, hi_c, h, N, delta, rho)
-        nb = 0
+        nb = EmptyPosts()
         for v in np.unique(w):
             count = listed[w[listed] == v]
             block = np.flatnonzero((w == v) & open_)
@@ -315,9 +327,10 @@ class PatternTable:
                 ins, tot = ins + int(v) * a, tot + int(v) * b
             if len(block):
                 sub = rows(block)
-                nb += int(v) * blocking(
-                    rule.grid, lo_c[block], hi_c[block], delta[block], rho[block], sub
+                got_e = empty_posts(
+                    rule.grid, lo_c[block], hi_c[block], delta[block], rho[block], far[block], sub
                 )
+                nb = nb + got_e.times(int(v))
         return ins, tot, nb
 
 

@@ -45,10 +45,22 @@ class PostRule:
     ----------
     grid : the workspace grid (Definition 3.1, dmax:dfn).
     r_lower : the exact lower bound of r_i (Definition 3.15 individual:ts).
+    r_upper : an exact upper bound of r_i (None: ``r_lower`` is r_i exactly); only
+        :meth:`far` reads it, to prove a configuration *blocking*.
     """
 
     grid: Grid
     r_lower: Fraction
+    r_upper: Fraction | None = None
+
+    def far(self, eps: np.ndarray) -> np.ndarray:
+        """r_i + eps rounded up: a configuration whose centre is farther than this from the
+        workspace blocks (no cell of W meets B(chi_i(dt), r_i) for any chi_i within eps,
+        :func:`symabs.model.cell_counts.empty_posts`); non-finite for a non-finite eps."""
+        top = self.r_lower if self.r_upper is None else self.r_upper
+        r = float(top)
+        r = r if Fraction(r) >= top else math.nextafter(r, math.inf)
+        return np.nextafter(r + np.asarray(eps, dtype=float), np.inf)
 
     def radius(self, eps: np.ndarray) -> np.ndarray:
         """rho = r_i - eps rounded down (the exact binary value is the rule's radius)."""

@@ -55,8 +55,8 @@ import numpy as np
 
 from ..core.display import agent_list, count_str, facts_html, facts_repr
 from ..core.errors import ResourceRefusal, SpecError, UnknownAgent
-from ..core.exact import fraction_str
-from ..model.cells import BallCells, Grid
+from ..core.exact import frac_of_mpf, fraction_str
+from ..model.cells import BallCells, Grid, beyond
 from ..model.symmetry import SignedPermutation
 from ..model.trajectories import ReferenceSystem
 from ..rigorous.lattice import lattice_error
@@ -192,8 +192,11 @@ class AgentAbstraction:
         spec = design.spec
         self.ref = ReferenceSystem.build(spec, agent, design.parameters.m)
         self.order = self.ref.order
-        self.r_lower = design.agents[agent].zeta.radius_lower()
-        self.rule = PostRule(self.grid, self.r_lower)
+        z = design.agents[agent].zeta
+        self.r_lower = z.radius_lower()
+        r_exact = z.radius_exact()
+        r_upper = r_exact if r_exact is not None else frac_of_mpf(z.radius_iv(40).b)
+        self.rule = PostRule(self.grid, self.r_lower, r_upper)
         self.eps = 0.0  # the largest margin this abstraction met so far (reports)
         self.use_patterns = self.ref.translation_invariant if patterns is None else bool(patterns)
         if self.use_patterns and not self.ref.translation_invariant:
@@ -418,7 +421,8 @@ class AgentAbstraction:
         """The full TS_i over all configurations (counts exact under the one rule)."""
         if self.use_patterns:
             pt = self.patterns(progress, memory_limit, time_limit_s)
-            return TransitionTable(self, pt, None, None, *pt.count_transitions(progress))
+            tr, dr, e = pt.counts(progress)
+            return TransitionTable(self, pt, None, None, tr, dr, e.blocking, e.undecided)
         C = self.n_configurations()
         need = C * (self.grid.dimension * 8 + 8)
         if need > memory_limit:
@@ -430,7 +434,7 @@ class AgentAbstraction:
             )
         centers = np.empty((C, self.grid.dimension))
         eps = np.empty(C)
-        transitions = dropped = blocking = 0
+        transitions = dropped = blocking = undecided = 0
         chunk = 200_000
         for s in range(0, C, chunk):
             multi = self.configurations(np.arange(s, min(C, s + chunk)))
@@ -438,10 +442,12 @@ class AgentAbstraction:
             centers[s : s + len(ctr)], eps[s : s + len(ctr)] = ctr, e
             ins, dr = self.rule.cells(ctr, e).totals()
             transitions, dropped = transitions + int(ins.sum()), dropped + int(dr.sum())
-            blocking += int(np.count_nonzero(ins == 0))
+            empty = np.flatnonzero(ins == 0)  # blocking only when dist(c, W) > r_i + eps
+            proved = int(np.count_nonzero(beyond(self.grid, ctr[empty], self.rule.far(e[empty]))))
+            blocking, undecided = blocking + proved, undecided + len(empty) - proved
             if progress:
                 progress(min(1.0, (s + len(ctr)) / C))
-        return TransitionTable(self, None, centers, eps, transitions, dropped, blocking)
+        return TransitionTable(self, None, centers, eps, transitions, dropped, blocking, undecided)
 
     def configurations(self, index: np.ndarray) -> np.ndarray:
         """Multi-index configurations (k, A, n) of configuration numbers (lexicographic in
@@ -516,7 +522,12 @@ class TransitionTable:
     eps: np.ndarray | None
     transitions: int
     dropped: int
+    #: configurations with no successor inside the workspace for any chi_i(dt) within the
+    #: margin: dist(c, W) > r_i + eps, proved (:func:`symabs.model.cells.empty_posts`)
     blocking: int = 0
+    #: configurations whose Post inside the workspace is empty under the margin, yet not
+    #: provably blocking (e.g. r_i = 0 and chi_i(dt) on a cell face): never counterexamples
+    undecided: int = 0
 
     def _facts(self) -> list[tuple[str, str]]:
         return [
@@ -524,6 +535,7 @@ class TransitionTable:
             ("configurations", f"{count_str(self.n_configurations)} configurations"),
             ("transitions", f"{count_str(self.transitions)} transitions"),
             ("blocking configurations", f"{count_str(self.blocking)} blocking"),
+            ("undecided configurations", f"{count_str(self.undecided)} undecided"),
             ("successors from", "patterns" if self.patterns is not None else "stored centres"),
         ]
 
@@ -604,6 +616,7 @@ class TransitionTable:
             "transitions": self.transitions,
             "dropped_outside_workspace": self.dropped,
             "blocking_configurations": self.blocking,
+            "undecided_configurations": self.undecided,
             "r": fraction_str(ab.r_lower),
             "eps_max": eps_max,
             "steps": ab.steps,

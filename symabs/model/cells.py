@@ -24,7 +24,7 @@ names (``from symabs.model.cells import Grid, ball_cells`` keeps working).
 from __future__ import annotations
 
 from .ball_cells import FAR_CELLS, BallCells, CompactCells, ball_box_counts, ball_cells, ball_totals
-from .cell_counts import blocking, box_counts, never_blocking
+from .cell_counts import EmptyPosts, beyond, box_counts, empty_posts, never_blocking
 from .grid import MAX_CELLS, Grid
 
 __all__ = [
@@ -34,7 +34,9 @@ __all__ = [
     "ball_box_counts",
     "ball_cells",
     "ball_totals",
-    "blocking",
+    "EmptyPosts",
+    "beyond",
+    "empty_posts",
     "box_counts",
     "never_blocking",
     "MAX_CELLS",
