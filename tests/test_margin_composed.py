@@ -98,13 +98,16 @@ def _mp(q) -> mpmath.mpf:
 def test_margin_alone_is_never_a_counterexample() -> None:
     """r_1 = 0 (lambda_low = 0) and c dt = h/2: chi_1(dt) lies on a cell face, the edge
     cell's on the workspace boundary.  The engine's rule (cells containing B(c, eps))
-    lists nothing there and ``table`` counts blocking configurations, yet chi_1(dt) is in
-    the workspace: the check is undecided (unknown), never refuted."""
+    lists nothing there, yet chi_1(dt) is in the workspace: ``table`` counts the 10
+    configurations undecided, none blocking, and the check says the same: unknown with
+    the count, never refuted (issue 24 item 4)."""
     D = design(parse_spec(_CONST.format(c="2/5", lam="0")))
     assert D.agents["1"].zeta.radius_exact() == 0 and D.dt * Fraction(2, 5) == D.grid.h[0] / 2
-    assert AgentAbstraction(D, "1").table().blocking > 0
+    tab = AgentAbstraction(D, "1").table()
+    assert (tab.blocking, tab.undecided, tab.transitions) == (0, 10, 0)
     o = workspace_obligation(D, "1")
-    assert o.verdict is Status.UNKNOWN and "undecided" in o.detail
+    assert o.verdict is Status.UNKNOWN and "10 configurations undecided" in o.detail
+    assert o.counterexample["undecided"] == 10
     assert o.counterexample["configuration"] == [[9]]  # the edge cell: chi on W's boundary
 
 

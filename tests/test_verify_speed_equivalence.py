@@ -1,8 +1,9 @@
 """The fast paths of verify (issue 27 item 2) decide exactly what the slow ones do.
 
 * The workspace check's interval test (:meth:`symabs.certify.workspace._Check.has_successor`,
-  outward-rounded floats with an exact-rational fallback near the bound) equals the exact
-  decision "sd(c, W) < r_i - eps at every own cell" (remark:post:nonempty) on random rows.
+  outward-rounded floats with an exact-rational fallback near the bound; the rule's cells
+  where r_i - eps <= 0) equals the exact decision "the engine's rule selects a cell of W at
+  every own cell" (remark:post:nonempty, issue 24 item 4) on random rows.
   The oracle here is independent: it visits *every* own cell of the box (not only the
   corners, so it does not rest on the convexity argument) and computes in Fractions.
 * Agents with the same reference IVP up to renaming (reference:trajectories) share
@@ -13,6 +14,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from fractions import Fraction
 
 import numpy as np
@@ -36,11 +38,16 @@ def check() -> _Check:
 
 
 def _exact_ok(ck: _Check, lo, hi, delta, eps: float, relative: bool) -> bool:
-    """Oracle: every own cell of the box (all of them), exact rationals."""
+    """Oracle: at every own cell of the box (all of them), the engine's rule with radius
+    rho (r_i - eps rounded down, PostRule.radius) selects a cell of W, in exact rationals:
+    rho > 0, a cell of W meets B(c, rho) iff dist(c, W) <= rho (the cells tile W); rho <= 0,
+    a cell of W contains B(c, -rho), per axis an index k in 0 .. N - 1 with
+    lo + k h <= c - s and c + s <= lo + (k + 1) h (issue 24 item 4: a ball inside W across
+    a cell face has no successor)."""
     g = ck.grid
     h = [Fraction(x) for x in g.h]
     L = [int(N) * hh for N, hh in zip(ck.N, h, strict=True)]
-    rho = ck.r_lo - Fraction(eps)
+    rho = Fraction(float(np.nextafter(ck.r - eps, -np.inf)))
     ranges = [range(int(a), int(b) + 1) for a, b in zip(lo, hi, strict=True)]
     for cell in itertools.product(*ranges):
         if relative:
@@ -50,13 +57,17 @@ def _exact_ok(ck: _Check, lo, hi, delta, eps: float, relative: bool) -> bool:
             ]
         else:
             y = [Fraction(float(d)) - Fraction(a) for d, a in zip(delta, g.lo, strict=True)]
-        out = [max(-v, v - top, Fraction(0)) for v, top in zip(y, L, strict=True)]
-        if any(e > 0 for e in out):
-            sd2 = sum(e * e for e in out)
-            if not (rho > 0 and sd2 < rho * rho):
+        if rho > 0:
+            out = [max(-v, v - top, Fraction(0)) for v, top in zip(y, L, strict=True)]
+            if sum(e * e for e in out) > rho * rho:
                 return False
-        elif -min(min(v, top - v) for v, top in zip(y, L, strict=True)) >= rho:
-            return False
+            continue
+        s = -rho
+        for v, hh, N in zip(y, h, ck.N, strict=True):
+            k_hi = math.floor((v - s) / hh)  # lo + k h <= c - s
+            k_lo = math.ceil((v + s) / hh) - 1  # c + s <= lo + (k + 1) h
+            if max(k_lo, 0) > min(k_hi, int(N) - 1):
+                return False
     return True
 
 

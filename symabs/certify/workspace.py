@@ -47,6 +47,8 @@ import numpy as np
 
 from ..core.exact import count_text, frac_of_mpf
 from ..core.status import Status
+from ..model.ball_cells import ball_cells, local_ball_cells
+from ..model.cell_counts import EmptyPosts, beyond, empty_posts, landing
 from ..model.trajectories import ReferenceSystem
 from ..rigorous.lattice import lattice_error
 from .budget import Clock
@@ -85,6 +87,10 @@ class _Rows:
     eps: np.ndarray
     relative: bool
 
+    def take(self, k: np.ndarray) -> _Rows:
+        """The rows ``k``."""
+        return _Rows(self.lo[k], self.hi[k], self.delta[k], self.eps[k], self.relative)
+
 
 class _Check:
     """One agent's rows and the three-way decision of the module docstring."""
@@ -101,6 +107,8 @@ class _Check:
         self.r_lo = z.radius_lower()
         exact = z.radius_exact()
         self.r_hi = exact if exact is not None else frac_of_mpf(z.radius_iv(40).b)
+        r_up = float(self.r_hi)
+        self.r_up = r_up if Fraction(r_up) >= self.r_hi else math.nextafter(r_up, math.inf)
         r = float(self.r_lo)
         self.r = r if Fraction(r) <= self.r_lo else math.nextafter(r, -math.inf)
         self.fast = True  # the cheap first pass (_first_pass) pays off
@@ -155,21 +163,65 @@ class _Check:
         return np.where(out > 0, out, -depth)
 
     def has_successor(self, rows: _Rows) -> np.ndarray:
-        """sd(c, W) < r_i - eps at every own cell of the row: then for every chi_i within
-        eps of c, B(chi_i, r_i) meets W (sd is 1-Lipschitz; inside W at depth delta, the
-        point c + delta u lies in W), so a cell of W is a successor (planning:condition).
-        Decided with outward-rounded float intervals (:meth:`sd_upper`); the rows the
-        intervals leave within :data:`_BAND` of the bound are decided in exact rationals
-        (:meth:`succeeds`), so no row is cleared by a float comparison."""
-        sd = np.max(self.sd_upper(rows), axis=1)
+        """The engine's one rule (radius rho = r_i - eps, :func:`symabs.model.cells.ball_cells`)
+        selects a cell of W at every own cell of the row; such a cell meets B(chi_i(dt), r_i)
+        for every chi_i within eps of c, so it is a successor (planning:condition).
+
+        * rho > 0 (cells meeting B(c, rho)): the cells tile W, so a cell of W is selected iff
+          dist(c, W) <= rho; decided with outward-rounded float intervals of the signed
+          distance at the corners of the own-cell box (:meth:`sd_upper`), the rows the
+          intervals leave within :data:`_BAND` of the bound in exact rationals
+          (:meth:`succeeds`), so no row is cleared by a float comparison.
+        * rho <= 0 (cells containing B(c, -rho)): the rule's cells themselves, exactly, in the
+          own cell's frame (:func:`symabs.model.ball_cells.local_ball_cells`, offsets landing
+          inside the grid for every own cell: :func:`symabs.model.cells.landing`) or in the
+          grid (absolute rows).  A ball in W across a cell face is *not* cleared: no single
+          cell is certain (issue 24 item 4)."""
         rho = _dn(self.r - rows.eps)  # <= r_lo - eps: r <= r_lo, one rounding
-        ok = np.isfinite(rows.eps) & np.all(np.isfinite(rows.delta), axis=1) & np.isfinite(sd)
-        with np.errstate(invalid="ignore"):
-            clear = ok & (sd < rho)
-            band = ok & ~clear & (sd - rho <= _BAND * (1.0 + np.abs(rho)))
-        for k in np.flatnonzero(band):
-            clear[k] = self.succeeds(rows, int(k))
+        ok = np.isfinite(rows.eps) & np.all(np.isfinite(rows.delta), axis=1)
+        clear = np.zeros(len(rows.eps), dtype=bool)
+        meet = np.flatnonzero(ok & (rho > 0))
+        if len(meet):
+            sub = rows.take(meet)
+            sd = np.max(self.sd_upper(sub), axis=1)
+            with np.errstate(invalid="ignore"):
+                got = np.isfinite(sd) & (sd <= rho[meet])
+                band = np.isfinite(sd) & ~got & (sd - rho[meet] <= _BAND * (1.0 + rho[meet]))
+            for k in np.flatnonzero(band):
+                got[k] = self.succeeds(sub, int(k))
+            clear[meet] = got
+        contain = np.flatnonzero(ok & (rho <= 0))
+        if len(contain):
+            clear[contain] = self.contained(rows.take(contain), rho[contain])
         return clear
+
+    def contained(self, rows: _Rows, rho: np.ndarray) -> np.ndarray:
+        """rho <= 0: does the rule select a cell of W at every own cell of each row?"""
+        if rows.relative:
+            rc = local_ball_cells(self.grid, rows.delta, rho, self.r_lo)
+            size = np.prod(np.maximum(rows.hi - rows.lo + 1, 0), axis=1)
+            return landing(rows.lo, rows.hi, rc, self.N) == size
+        return ball_cells(self.grid, rows.delta, rho).totals()[0] > 0
+
+    def empties(self, rows: _Rows) -> EmptyPosts:
+        """The configurations of ``rows`` whose Post inside W is empty under the rule, and of
+        those the blocking ones (:func:`symabs.model.cells.empty_posts`, the engine's
+        count), for rows not cleared by :meth:`has_successor`."""
+        if not rows.relative:
+            far = _up(self.r_up + rows.eps)
+            rho = _dn(self.r - rows.eps)
+            ins = np.zeros(len(rho), dtype=np.int64)
+            ok = np.flatnonzero(np.isfinite(rows.eps) & np.all(np.isfinite(rows.delta), axis=1))
+            if len(ok):
+                ins[ok] = ball_cells(self.grid, rows.delta[ok], rho[ok]).totals()[0]
+            empty = np.flatnonzero(ins == 0)
+            blocking = beyond(self.grid, rows.delta[empty], far[empty])
+            return EmptyPosts(len(empty), int(np.count_nonzero(blocking)))
+        rho = _dn(self.r - rows.eps)
+        far = _up(self.r_up + rows.eps)
+        with np.errstate(invalid="ignore"):
+            rc = local_ball_cells(self.grid, rows.delta, rho, self.r_lo)
+        return empty_posts(self.grid, rows.lo, rows.hi, rows.delta, rho, far, rc)
 
     def sd_upper(self, rows: _Rows) -> np.ndarray:
         """Upper bounds (R, V) of the signed distance to W at the corners of each own-cell
@@ -197,13 +249,15 @@ class _Check:
             return np.where(out > 0, out, -depth)
 
     def succeeds(self, rows: _Rows, k: int) -> bool:
-        """sd(c, W) < r_i - eps at every corner of row k's own-cell box, in exact rationals
-        (the fallback of :meth:`has_successor`; r_i is the exact lower bound r_lo)."""
-        rho = self.r_lo - Fraction(float(rows.eps[k]))
+        """rho = r_i - eps > 0 and dist(c, W) <= rho at every corner of row k's own-cell box,
+        in exact rationals (the fallback of :meth:`has_successor`; rho is the rule's radius,
+        :meth:`symabs.engine.post_rule.PostRule.radius`: r_lo - eps rounded down)."""
+        rho = Fraction(float(_dn(self.r - rows.eps[k])))
+        if rho <= 0:
+            return False
         g = self.grid
         for corner in self.pick:
-            e2, outside = Fraction(0), False
-            depth: Fraction | None = None
+            e2 = Fraction(0)
             for a in range(self.n):
                 L = int(self.N[a]) * Fraction(g.h[a])
                 d = Fraction(float(rows.delta[k, a]))
@@ -213,11 +267,8 @@ class _Check:
                 else:
                     y = d - Fraction(g.lo[a])
                 e = max(-y, y - L, Fraction(0))
-                outside |= e > 0
                 e2 += e * e
-                depth = min(y, L - y) if depth is None else min(depth, y, L - y)
-            assert depth is not None  # n >= 1
-            if (outside and not (rho > 0 and e2 < rho * rho)) or (not outside and -depth >= rho):
+            if e2 > rho * rho:
                 return False
         return True
 
@@ -387,6 +438,18 @@ def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
     return todo, block, int(np.count_nonzero(ok))
 
 
+def _open_rows(ck: _Check, rows: _Rows, todo: np.ndarray, block: list[int]):
+    """(undecided configurations, blocking rows) of the rows ``todo`` left open by
+    :func:`_decide`: counted as the engine counts them (:meth:`_Check.empties`); a row with
+    a blocking configuration that the candidates missed is found here, exactly."""
+    if block or not len(todo):
+        return 0, block
+    e = ck.empties(rows.take(todo))
+    if e.blocking:
+        block = [int(k) for k in todo if ck.blocks(rows, int(k))][:CONFIRM]
+    return e.undecided, block
+
+
 def _rows_of(ck: _Check, ti: bool, start: int, stop: int):
     """Rows start..stop: (patterns or configurations, own-cell boxes lo, hi), the patterns
     no configuration has left out."""
@@ -424,13 +487,14 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
             rows = _Rows(lo, hi, d, e, ti)
             todo, block, ok = _decide(ck, rows, lambda k, r=rel: ck.integrate(r[k], ti, TIGHT_TOL))
             cleared += ok
+            undecided, block = _open_rows(ck, rows, todo, block)
             if block:
                 cex = _cex(ck, rows, block, rel)
                 how = f"a blocking configuration after {done + len(rel):,} of {total:,} rows"
                 return Status.REFUTED, how, cex
-            if len(todo) and first_open is None:
+            if undecided and first_open is None:
                 first_open = ck.configuration(rows, int(todo[0]), rel)
-            opened += len(todo)
+            opened += undecided
         done = stop
         spent = time.perf_counter() - t0
         rate = spent / done
@@ -445,8 +509,9 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
     if opened:
         return (
             Status.UNKNOWN,
-            f"all {total:,} {what}: {opened:,} undecided (Post empty under the proven "
-            f"margin even at tol = {TIGHT_TOL:g}, yet not provably outside the workspace)",
+            f"all {total:,} {what}: {opened:,} configurations undecided (Post empty under "
+            f"the proven margin even at tol = {TIGHT_TOL:g}, yet not provably outside the "
+            "workspace: r_i - eps <= 0 near a cell face, or the ball near the edge of W)",
             {"configuration": first_open, "undecided": opened},
         )
     return Status.PROVED, f"all {total:,} {what}: every one has a successor inside W", None
@@ -493,13 +558,14 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
         d, e = _first_pass(ck, part, part[:, 0, :], part[:, 0, :], False, got)
         rows = _Rows(part[:, 0, :], part[:, 0, :], d, e, False)
         todo, block, _ = _decide(ck, rows, lambda k, p=part: ck.integrate(p[k], False, TIGHT_TOL))
+        undecided, block = _open_rows(ck, rows, todo, block)
         if block:
             return (
                 Status.REFUTED,
                 "a blocking configuration found by sampling",
                 _cex(ck, rows, block, part),
             )
-        opened += len(todo)
+        opened += undecided
         done += len(part)
         spent = time.perf_counter() - t_chunk
         if pre is None and ck.fast and done < len(cfg) and spent / len(part) * len(cfg) <= CHUNK_S:
@@ -516,7 +582,11 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
         f"and anywhere; exhaustive check beyond its bound: {bound}); no blocking found"
     )
     if opened or done == 0:
-        return Status.UNKNOWN, how + f"; {opened:,} undecided" if opened else how, None
+        return (
+            Status.UNKNOWN,
+            how + f"; {opened:,} configurations undecided" if opened else how,
+            None,
+        )
     return Status.PASSED, how, None
 
 

@@ -32,6 +32,7 @@ from typing import cast
 
 import numpy as np
 
+from ..model.ball_cells import local_ball_cells, local_grid, middle_cell
 from ..model.cells import BallCells, Grid, ball_box_counts, ball_cells, ball_totals
 
 __all__ = ["PostRule"]
@@ -81,11 +82,9 @@ class PostRule:
         return self.local_cells(delta, self.radius(eps))
 
     def local_cells(self, delta: np.ndarray, rho: np.ndarray) -> BallCells:
-        """:func:`ball_cells` with radii rho around offsets delta, in the own cell's frame."""
-        local = self.local_grid(delta, rho)
-        bc = ball_cells(local, delta, rho)
-        shift = self.middle(local)
-        return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
+        """:func:`ball_cells` with radii rho around offsets delta, in the own cell's frame
+        (:func:`symabs.model.ball_cells.local_ball_cells`)."""
+        return local_ball_cells(self.grid, delta, rho, self.r_lower)
 
     def at_cells(self, rc: BallCells, own: np.ndarray) -> BallCells:
         """Relative cells ``rc`` (one row per own cell) moved to the own cells (C, n) of the
@@ -97,23 +96,12 @@ class PostRule:
     @staticmethod
     def middle(local: Grid) -> np.ndarray:
         """The own cell's index per axis in a grid of :meth:`local_grid`: its middle cell."""
-        return np.array([(c - 1) // 2 for c in local.counts], dtype=np.int64)
+        return middle_cell(local)
 
     def local_grid(self, delta: np.ndarray, rho: np.ndarray) -> Grid:
-        """A grid of an odd number of cells per axis whose middle cell (:meth:`middle`) is
-        the own cell, holding every ball B(delta, |rho|) (and B(delta, r_lower)) with two
-        cells to spare."""
-        h = self.grid.h
-        d = np.abs(np.asarray(delta, dtype=float))
-        ext = np.where(np.isfinite(d), d, 0.0).max(axis=0, initial=0.0)
-        rho_f = np.abs(np.asarray(rho, dtype=float))
-        rad = max(float(self.r_lower), float(np.max(rho_f[np.isfinite(rho_f)], initial=0.0)))
-        K = [int(math.ceil((float(e) + rad) / float(hj))) + 2 for e, hj in zip(ext, h, strict=True)]
-        return Grid(
-            tuple(-hj / 2 - k * hj for hj, k in zip(h, K, strict=True)),
-            tuple(hj / 2 + k * hj for hj, k in zip(h, K, strict=True)),
-            tuple(2 * k + 1 for k in K),
-        )
+        """:func:`symabs.model.ball_cells.local_grid`: every ball B(delta, |rho|) and
+        B(delta, r_lower) with two cells to spare, the own cell in the middle."""
+        return local_grid(self.grid, delta, rho, self.r_lower)
 
     def box_counts(
         self, delta: np.ndarray, rho: np.ndarray, lo_c: np.ndarray, hi_c: np.ndarray

@@ -26,7 +26,17 @@ import numpy as np
 
 from .grid import Grid
 
-__all__ = ["BallCells", "CompactCells", "ball_box_counts", "ball_cells", "ball_totals", "FAR_CELLS"]
+__all__ = [
+    "BallCells",
+    "CompactCells",
+    "ball_box_counts",
+    "ball_cells",
+    "ball_totals",
+    "FAR_CELLS",
+    "local_ball_cells",
+    "local_grid",
+    "middle_cell",
+]
 
 _U = 2.0**-53
 #: Balls are decided only while |c_j| + |lo_j| + |rho| <= FAR_CELLS h_j: the float cell
@@ -349,6 +359,42 @@ def _sqrt_near(q: Fraction, h: Fraction) -> Fraction:
     h / 8): the exact range's ends are then found a step or two from where it starts."""
     B = max(0, 3 - (h.numerator.bit_length() - h.denominator.bit_length() - 1))
     return Fraction(math.isqrt((q.numerator << (2 * B)) // q.denominator), 1 << B)
+
+
+# -- the rule in the own cell's frame (translation-invariant agents) ---------------------
+def middle_cell(local: Grid) -> np.ndarray:
+    """The own cell's index per axis in a grid of :func:`local_grid`: its middle cell."""
+    return np.array([(c - 1) // 2 for c in local.counts], dtype=np.int64)
+
+
+def local_grid(grid: Grid, delta: np.ndarray, rho: np.ndarray, r_lower: Fraction) -> Grid:
+    """A grid with the cell sides of ``grid``, an odd number of cells per axis and the own
+    cell in the middle (:func:`middle_cell`), centred at 0, holding every ball
+    B(delta, |rho|) (and B(delta, r_lower)) with two cells to spare."""
+    h = grid.h
+    d = np.abs(np.asarray(delta, dtype=float))
+    ext = np.where(np.isfinite(d), d, 0.0).max(axis=0, initial=0.0)
+    rho_f = np.abs(np.asarray(rho, dtype=float))
+    rad = max(float(r_lower), float(np.max(rho_f[np.isfinite(rho_f)], initial=0.0)))
+    K = [int(math.ceil((float(e) + rad) / float(hj))) + 2 for e, hj in zip(ext, h, strict=True)]
+    return Grid(
+        tuple(-hj / 2 - k * hj for hj, k in zip(h, K, strict=True)),
+        tuple(hj / 2 + k * hj for hj, k in zip(h, K, strict=True)),
+        tuple(2 * k + 1 for k in K),
+    )
+
+
+def local_ball_cells(
+    grid: Grid, delta: np.ndarray, rho: np.ndarray, r_lower: Fraction = Fraction(0)
+) -> BallCells:
+    """:func:`ball_cells` for endpoint offsets ``delta`` (P, n) of chi_i(dt) from the own
+    cell's centre x_{l_i,G} and radii ``rho``, as offsets from the own cell: the centre
+    x_G + delta is exact in a grid whose own cell's centre is 0, so the rule is exactly
+    invariant under the lattice shifts of the own cell (no rounding of x_G + delta)."""
+    local = local_grid(grid, delta, rho, r_lower)
+    bc = ball_cells(local, delta, rho)
+    shift = middle_cell(local)
+    return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
 
 
 # -- compact successor offsets and counts over own-cell boxes (offset pattern tables) -------

@@ -34,7 +34,7 @@ import numpy as np
 from .ball_cells import BallCells
 from .grid import Grid
 
-__all__ = ["EmptyPosts", "box_counts", "never_blocking", "empty_posts", "beyond"]
+__all__ = ["EmptyPosts", "box_counts", "never_blocking", "empty_posts", "beyond", "landing"]
 
 
 @dataclass(frozen=True)
@@ -127,7 +127,7 @@ def empty_posts(grid: Grid, lo_c, hi_c, delta, rho, far, rc: BallCells) -> Empty
     contain = np.flatnonzero(fin & (rho <= 0))
     if len(contain):
         sub = BallCells(rc.cols[contain], rc.k0[contain], rc.k1[contain], rc.counts)
-        lands = _landing(lo_c[contain], hi_c[contain], sub, N)
+        lands = landing(lo_c[contain], hi_c[contain], sub, N)
         empty += int((size[contain] - lands).sum())
     with np.errstate(invalid="ignore"):
         meet = fin & (rho > 0) & ~never_blocking(lo_c, hi_c, h, N, delta, rho)
@@ -206,7 +206,7 @@ def _misses_workspace(grid: Grid, cell: np.ndarray, delta: np.ndarray, rho: floa
     return _dist2(grid, x) > Fraction(float(rho)) ** 2
 
 
-def _landing(lo_c, hi_c, rc: BallCells, N: np.ndarray) -> np.ndarray:
+def landing(lo_c, hi_c, rc: BallCells, N: np.ndarray) -> np.ndarray:
     """Per row (containment rule): the own cells x of the box lo_c .. hi_c with some
     selected offset o (rc, a product of intervals) and x + o inside the grid of N cells."""
     sel = rc.k1 >= rc.k0  # (P, Q) columns with cells
