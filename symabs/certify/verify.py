@@ -464,7 +464,9 @@ def _agent_obligations(
     r0 = a.zeta.radius_exact() == 0
     how = (
         "r_i = 0 (lambda_low = 0 with zeta_i = lambda_low): the only target is chi_i(dt), "
-        "reached with w_i = 0; the engine keeps the cells containing B(chi_i(dt), eps)"
+        "reached with w_i = 0 (docs/errata.md #13); the engine lists a cell only when it "
+        "contains B(c, eps), so a configuration whose ball crosses a face lists none "
+        f"(undecided, counted by agent.{i}.workspace)"
         if r0
         else "r_i = v_max Z_i(dt) (distance:r); |w_i| = |x - chi_i(dt)|/Z_i(dt) <= v_max, "
         "so w_i in W (set:W)"
