@@ -193,3 +193,23 @@ def test_table_with_r_zero_counts_every_configuration():
     assert (tab.blocking, tab.undecided) == (blocking, empty - blocking)
     o = workspace_obligation(D, "1")  # verify: refuted by a configuration that blocks
     assert o.verdict is Status.REFUTED and "r_i + eps (exact)" in o.counterexample["reason"]
+
+
+def test_workspace_orbits_count_as_the_engine_and_as_without_symmetry(monkeypatch):
+    """Without the drift, chi_1(dt) lands on a face whenever the pull is saturated along an
+    axis: verify's exhaustive check (one pattern per orbit of the 4 proved symmetries of the
+    6 x 4 grid,
+    weighted by the orbit's size) counts the undecided configurations as the engine's table
+    does, and as the check without symmetries does (every pattern integrated)."""
+    import symabs.certify.workspace as ws
+
+    D = design(parse_spec(_TWO_D.replace(' + [2, 0]"', '"')))
+    tab = AgentAbstraction(D, "1").table()
+    assert tab.blocking == 0 and tab.undecided > 0
+    o = workspace_obligation(D, "1")
+    assert "(24 orbits of 4 proved symmetries)" in o.detail
+    monkeypatch.setattr(ws._Check, "_group", lambda self: [])
+    plain = workspace_obligation(D, "1")
+    assert "orbits" not in plain.detail
+    for got in (o, plain):
+        assert got.verdict is Status.UNKNOWN and got.counterexample["undecided"] == tab.undecided

@@ -49,6 +49,7 @@ from ..core.exact import count_text, frac_of_mpf
 from ..core.status import Status
 from ..model.ball_cells import ball_cells, local_ball_cells
 from ..model.cell_counts import EmptyPosts, beyond, empty_posts, landing
+from ..model.symmetry import SignedPermutation, symmetry_group
 from ..model.trajectories import ReferenceSystem
 from ..rigorous.lattice import lattice_error
 from .budget import Clock
@@ -111,10 +112,46 @@ class _Check:
         self.r_up = r_up if Fraction(r_up) >= self.r_hi else math.nextafter(r_up, math.inf)
         r = float(self.r_lo)
         self.r = r if Fraction(r) <= self.r_lo else math.nextafter(r, -math.inf)
+        self.group = self._group() if self.ref.translation_invariant else []
         self.fast = True  # the cheap first pass (_first_pass) pays off
         self.pick = np.array(list(itertools.product(range(2), repeat=self.n)))  # (V, n)
         self.h_iv = _enclose(self.grid.h)
         self.lo_iv = _enclose(self.grid.lo)
+
+    def _group(self) -> list[SignedPermutation]:
+        """The proved coordinate symmetries of the reference IVP on this grid
+        (:func:`symabs.model.symmetry.symmetry_group`, identity first): each permutes only
+        axes of equal cell side and count, so it maps the grid, W and the own-cell boxes of
+        the patterns onto themselves (a negated axis reflects c -> N - 1 - c), and
+        chi(Q p) = Q chi(p): every decision of this check (exact) is the same on an orbit."""
+        dyn = self.ref.dyn
+        roots = [
+            dyn.exprs[a].root
+            for a, mv in zip(self.ref.order, self.ref.moving, strict=True)
+            if mv and dyn.exprs[a] is not None and not dyn.exprs[a].is_zero
+        ]
+        return symmetry_group(roots, self.n, self.grid.h, self.grid.counts)
+
+    def orbits(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(indices of the patterns of ``rel`` (P, A, n) that represent their orbit -- the
+        least key among the images Q p --, the orbit sizes of those): an orbit meets the
+        enumeration of all patterns once, at its representative."""
+        if len(self.group) <= 1 or self.A == 1 or not len(rel):
+            return np.arange(len(rel)), np.ones(len(rel), dtype=np.int64)
+        spans = tuple(np.tile(2 * self.N - 1, self.A - 1))
+        keys = np.stack(
+            [
+                np.ravel_multi_index(
+                    tuple((q.apply(rel)[:, 1:, :] + (self.N - 1)).reshape(len(rel), -1).T), spans
+                )
+                for q in self.group
+            ],
+            axis=1,
+        )
+        rep = np.flatnonzero(keys[:, 0] == keys.min(axis=1))
+        k = np.sort(keys[rep], axis=1)
+        sizes = 1 + np.count_nonzero(k[:, 1:] != k[:, :-1], axis=1)
+        return rep, sizes.astype(np.int64)
 
     # -- integration ------------------------------------------------------------------
     def integrate(
@@ -438,36 +475,42 @@ def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
     return todo, block, int(np.count_nonzero(ok))
 
 
-def _open_rows(ck: _Check, rows: _Rows, todo: np.ndarray, block: list[int]):
+def _open_rows(ck: _Check, rows: _Rows, todo: np.ndarray, block: list[int], w: np.ndarray):
     """(undecided configurations, blocking rows) of the rows ``todo`` left open by
-    :func:`_decide`: counted as the engine counts them (:meth:`_Check.empties`); a row with
-    a blocking configuration that the candidates missed is found here, exactly."""
+    :func:`_decide`: counted as the engine counts them (:meth:`_Check.empties`), row k
+    weighted by w[k] (its orbit's size); a row with a blocking configuration that the
+    candidates missed is found here, exactly."""
     if block or not len(todo):
         return 0, block
-    e = ck.empties(rows.take(todo))
-    if e.blocking:
+    undecided = blocking = 0
+    for v in np.unique(w[todo]):
+        e = ck.empties(rows.take(todo[w[todo] == v]))
+        undecided, blocking = undecided + int(v) * e.undecided, blocking + e.blocking
+    if blocking:
         block = [int(k) for k in todo if ck.blocks(rows, int(k))][:CONFIRM]
-    return e.undecided, block
+    return undecided, block
 
 
 def _rows_of(ck: _Check, ti: bool, start: int, stop: int):
-    """Rows start..stop: (patterns or configurations, own-cell boxes lo, hi), the patterns
-    no configuration has left out."""
+    """Rows start..stop: (patterns or configurations, own-cell boxes lo, hi, weights), the
+    patterns no configuration has left out; of the patterns, only the representative of each
+    orbit of the proved symmetries (:meth:`_Check.orbits`), weighted by the orbit's size."""
     if ti:
         rel = _patterns(ck.N, ck.A, start, stop)
         lo, hi = _own_boxes(rel, ck.N)
         keep = np.all(lo <= hi, axis=1)  # patterns some configuration has
-        return rel[keep], lo[keep], hi[keep]
+        rep, w = ck.orbits(rel[keep])
+        return rel[keep][rep], lo[keep][rep], hi[keep][rep], w
     flat = np.arange(start, stop)
     members = np.stack(np.unravel_index(flat, (ck.grid.n_cells,) * ck.A), axis=-1)
     rel = ck.grid.unravel(members)
-    return rel, rel[:, 0, :], rel[:, 0, :]
+    return rel, rel[:, 0, :], rel[:, 0, :], np.ones(len(rel), dtype=np.int64)
 
 
 def _exhaustive(ck: _Check, ti: bool, total: int):
     """Every row, in growing chunks; None when the budget would not cover them all (then
     the sampled check runs in what is left)."""
-    done = cleared = opened = 0
+    done = cleared = opened = integrated = 0
     chunk, t0 = FIRST_CHUNK, time.perf_counter()
     first_open = None
     pre: tuple[np.ndarray, np.ndarray] | None = None  # the fast pass of the rows after ``at``
@@ -477,7 +520,8 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
             return None
         ck.clock.note(f"workspace check of agent {ck.i}: {done:,} of {total:,} rows")
         stop, t_chunk = min(total, done + chunk), time.perf_counter()
-        rel, lo, hi = _rows_of(ck, ti, done, stop)
+        rel, lo, hi, w = _rows_of(ck, ti, done, stop)
+        integrated += len(rel)
         if len(rel):
             got = None
             if pre is not None:  # the chunk's kept rows follow each other in the prefetch
@@ -487,7 +531,7 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
             rows = _Rows(lo, hi, d, e, ti)
             todo, block, ok = _decide(ck, rows, lambda k, r=rel: ck.integrate(r[k], ti, TIGHT_TOL))
             cleared += ok
-            undecided, block = _open_rows(ck, rows, todo, block)
+            undecided, block = _open_rows(ck, rows, todo, block, w)
             if block:
                 cex = _cex(ck, rows, block, rel)
                 how = f"a blocking configuration after {done + len(rel):,} of {total:,} rows"
@@ -506,6 +550,8 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
             pre, at = ck.integrate(rest, ti, None, steps=FAST_STEPS), 0
         chunk = _next_chunk(chunk, took, 20_000)
     what = "offset patterns" if ti else "configurations"
+    if integrated < total and ti:
+        what += f" ({integrated:,} orbits of {len(ck.group)} proved symmetries)"
     if opened:
         return (
             Status.UNKNOWN,
@@ -558,7 +604,7 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
         d, e = _first_pass(ck, part, part[:, 0, :], part[:, 0, :], False, got)
         rows = _Rows(part[:, 0, :], part[:, 0, :], d, e, False)
         todo, block, _ = _decide(ck, rows, lambda k, p=part: ck.integrate(p[k], False, TIGHT_TOL))
-        undecided, block = _open_rows(ck, rows, todo, block)
+        undecided, block = _open_rows(ck, rows, todo, block, np.ones(len(part), np.int64))
         if block:
             return (
                 Status.REFUTED,
