@@ -162,15 +162,15 @@ def test_agents_with_one_reference_ivp_share_the_workspace_check():
     [("examples/synthesis_1d_unreachable.toml", "1"), ("examples/paper_section6.toml", "4")],
 )
 def test_fast_first_pass_changes_no_verdict_detail_or_counterexample(monkeypatch, path, agent):
-    """The 2-step pass only clears rows (any valid margin proves a successor): with it and
-    without it (FAST_STEPS = 16 is the 16-step pass alone) the refutation of
+    """The cheap tiers only clear rows (any valid margin proves a successor): with them and
+    without it (FAST_TIERS = ((16, 20),) is the 16-step pass alone) the refutation of
     synthesis_1d_unreachable (its blocking rows, eps, configuration) and agent 4's sampled
     pass are the same."""
     import symabs.certify.workspace as ws
 
     D = design(load_spec(path))
     fast = workspace_obligation(D, agent)
-    monkeypatch.setattr(ws, "FAST_STEPS", 16)
+    monkeypatch.setattr(ws, "FAST_TIERS", ((16, 20),))
     slow = workspace_obligation(D, agent)
     assert (fast.verdict, fast.detail, fast.counterexample) == (
         slow.verdict,

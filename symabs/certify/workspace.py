@@ -51,6 +51,7 @@ from ..model.ball_cells import ball_cells, local_ball_cells
 from ..model.cell_counts import EmptyPosts, beyond, empty_posts, landing
 from ..model.symmetry import SignedPermutation, symmetry_group
 from ..model.trajectories import ReferenceSystem
+from ..rigorous.integrate import reference_margin
 from ..rigorous.lattice import lattice_error
 from .budget import Clock
 from .obligations import Obligation
@@ -68,8 +69,9 @@ SAMPLES = 3_000
 TIGHT_TOL = 1e-11
 #: the first pass's tolerance, relative to the smallest cell side (margins matter near W only)
 COARSE_TOL = 1e-3
-#: RK4 steps of the cheap pass that clears most rows before the 16-step one (issue 27)
-FAST_STEPS = 2
+#: (RK4 steps, halvings) of the cheap tiers that clear most rows before the 16-step pass
+#: (issue 27 item 2; Section 6 agent 4: 2,853 of 3,000 sampled rows cleared by the first)
+FAST_TIERS = ((1, 0), (2, 0))
 FIRST_CHUNK = 32  # rows of the first chunk; later chunks grow while one takes < CHUNK_S
 CHUNK_S = 1.0
 CONFIRM = 64  # candidate rows per pass tested exactly, farthest from W first
@@ -155,8 +157,16 @@ class _Check:
 
     # -- integration ------------------------------------------------------------------
     def integrate(
-        self, cfg_or_rel: np.ndarray, relative: bool, tol: float | None, steps: int | None = None
+        self,
+        cfg_or_rel: np.ndarray,
+        relative: bool,
+        tol: float | None,
+        steps: int | None = None,
+        depth: int | None = None,
     ):
+        """``(delta, eps)``: the validated endpoint of each row (offsets from the own cell's
+        centre, or absolute centres) and its proven margin; ``depth`` caps the halvings of
+        :func:`symabs.rigorous.integrate.validated_rk4` (None: its default)."""
         X0 = (
             cfg_or_rel * self.h
             if relative
@@ -171,9 +181,14 @@ class _Check:
         steps = steps if steps is not None else 16 if tol is None else 64
         tol = COARSE_TOL * float(min(self.h)) if tol is None else tol
         with np.errstate(all="ignore"):
-            X, eps, _ = self.ref.integrate_validated(
-                X0, self.D.dt, steps, L_F=self.L_F, x0_err=err, nodes=False, tol=tol
-            )
+            if depth is None:
+                X, eps, _ = self.ref.integrate_validated(
+                    X0, self.D.dt, steps, L_F=self.L_F, x0_err=err, nodes=False, tol=tol
+                )
+            else:
+                X, eps = reference_margin(
+                    self.ref, X0, self.D.dt, steps, self.L_F, x0_err=err, tol=tol, max_depth=depth
+                )
         delta = X[:, 0, :] - X0[:, 0, :] if relative else X[:, 0, :]
         return delta, np.asarray(eps, dtype=float)
 
@@ -437,24 +452,45 @@ def workspace_rows(D: Design, i: str) -> int:
 
 
 def _first_pass(ck: _Check, rel: np.ndarray, lo: np.ndarray, hi: np.ndarray, ti: bool, pre=None):
-    """Centres and margins of the first pass (issue 27 item 2): every row integrated with
-    :data:`FAST_STEPS` steps first; the rows it proves to have a successor keep that
-    validated enclosure (any valid margin proves it, :meth:`_Check.has_successor`), the
-    others are integrated as before (16 steps, :data:`COARSE_TOL`), so the rows left open,
-    the blocking candidates and every counterexample are those of the 16-step pass.  While
-    the fast pass clears under half of a chunk's rows it is skipped for the next chunk.
-    ``pre``: the fast pass of these rows computed already (each row's values do not depend
-    on the rows integrated with it, :func:`symabs.rigorous.integrate.validated_rk4`)."""
+    """Centres and margins of the first pass (issue 27 item 2): the rows are integrated in
+    the cheap tiers :data:`FAST_TIERS` (a few RK4 steps without halving) first; the rows a
+    tier proves to have a successor keep that validated enclosure (any valid margin proves
+    it: the rule's cell meets B(chi_i(dt), r_i), :meth:`_Check.has_successor`), the others
+    go to the next tier and at last are integrated as before (16 steps, :data:`COARSE_TOL`),
+    so the rows left open, the blocking candidates and every counterexample are those of
+    the 16-step pass.  While the first tier clears under half of a chunk's rows the cheap
+    tiers are skipped for the next chunk.  ``pre``: the first tier of these rows computed
+    already (each row's values do not depend on the rows integrated with it,
+    :func:`symabs.rigorous.integrate.validated_rk4`)."""
     if not ck.fast:
         return ck.integrate(rel, ti, None)
-    d, e = pre if pre is not None else ck.integrate(rel, ti, None, steps=FAST_STEPS)
-    d, e = np.array(d), np.array(e)
-    ok = ck.has_successor(_Rows(lo, hi, d, e, ti))
-    ck.fast = 2 * int(np.count_nonzero(ok)) >= len(ok)
-    rest = np.flatnonzero(~ok)
-    if len(rest):
-        d[rest], e[rest] = ck.integrate(rel[rest], ti, None)
+    d = e = None
+    todo = np.arange(len(rel))
+    for t, (steps, depth) in enumerate(FAST_TIERS):
+        if t == 0 and pre is not None:
+            dt, et = pre
+        else:
+            dt, et = ck.integrate(rel[todo], ti, None, steps=steps, depth=depth)
+        if d is None or e is None:
+            d, e = np.array(dt), np.array(et)
+        else:
+            d[todo], e[todo] = dt, et
+        ok = ck.has_successor(_Rows(lo[todo], hi[todo], d[todo], e[todo], ti))
+        if t == 0:
+            ck.fast = 2 * int(np.count_nonzero(ok)) >= len(ok)
+        todo = todo[~ok]
+        if not len(todo):
+            break
+    assert d is not None and e is not None  # FAST_TIERS is not empty
+    if len(todo):
+        d[todo], e[todo] = ck.integrate(rel[todo], ti, None)
     return d, e
+
+
+def _tier0(ck: _Check, rel: np.ndarray, ti: bool):
+    """The first cheap tier of :func:`_first_pass` for rows ``rel`` (the prefetch)."""
+    steps, depth = FAST_TIERS[0]
+    return ck.integrate(rel, ti, None, steps=steps, depth=depth)
 
 
 def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
@@ -547,7 +583,7 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
         took = time.perf_counter() - t_chunk
         if pre is None and ck.fast and done < total and took / chunk * total <= CHUNK_S:
             rest = _rows_of(ck, ti, done, total)[0]  # the fast pass of every row left, at once
-            pre, at = ck.integrate(rest, ti, None, steps=FAST_STEPS), 0
+            pre, at = _tier0(ck, rest, ti), 0
         chunk = _next_chunk(chunk, took, 20_000)
     what = "offset patterns" if ti else "configurations"
     if integrated < total and ti:
@@ -615,7 +651,7 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
         done += len(part)
         spent = time.perf_counter() - t_chunk
         if pre is None and ck.fast and done < len(cfg) and spent / len(part) * len(cfg) <= CHUNK_S:
-            pre, pre_at = ck.integrate(cfg[done:], False, None, steps=FAST_STEPS), done
+            pre, pre_at = _tier0(ck, cfg[done:], False), done
         chunk = _next_chunk(chunk, spent, 2_000)
     bound = (
         f"{count_text(total)} rows > {EXACT_ROWS:,}"
