@@ -67,6 +67,10 @@ EXACT_ROWS = 200_000
 SAMPLES = 3_000
 #: the integration tolerance of the second pass over the open rows
 TIGHT_TOL = 1e-11
+#: (RK4 steps, halvings) of the tight passes: the halvings are capped, since refining a
+#: trajectory across a saturation kink to TIGHT_TOL can take minutes per row (issue 24
+#: item 5: a 5-member, m = 3 row took 85 s with 20 halvings and 5 s with 4)
+TIGHT_TIERS = ((64, 2), (64, 4))
 #: the first pass's tolerance, relative to the smallest cell side (margins matter near W only)
 COARSE_TOL = 1e-3
 #: (RK4 steps, halvings) of the cheap tiers that clear most rows before the 16-step pass
@@ -116,6 +120,7 @@ class _Check:
         self.r = r if Fraction(r) <= self.r_lo else math.nextafter(r, -math.inf)
         self.group = self._group() if self.ref.translation_invariant else []
         self.fast = True  # the cheap first pass (_first_pass) pays off
+        self.step_s = 0.0  # the slowest seconds per row and RK4 step integrated so far
         self.pick = np.array(list(itertools.product(range(2), repeat=self.n)))  # (V, n)
         self.h_iv = _enclose(self.grid.h)
         self.lo_iv = _enclose(self.grid.lo)
@@ -179,6 +184,7 @@ class _Check:
         )
         err = lattice_error(X0, off, self.grid.h, cfg_or_rel)
         steps = steps if steps is not None else 16 if tol is None else 64
+        t0 = time.perf_counter()
         tol = COARSE_TOL * float(min(self.h)) if tol is None else tol
         with np.errstate(all="ignore"):
             if depth is None:
@@ -190,7 +196,14 @@ class _Check:
                     self.ref, X0, self.D.dt, steps, self.L_F, x0_err=err, tol=tol, max_depth=depth
                 )
         delta = X[:, 0, :] - X0[:, 0, :] if relative else X[:, 0, :]
+        if len(X0):
+            self.step_s = max(self.step_s, (time.perf_counter() - t0) / (len(X0) * steps))
         return delta, np.asarray(eps, dtype=float)
+
+    def affords(self, rows: int, steps: int, depth: int) -> bool:
+        """Whether ``rows`` rows of ``steps`` RK4 steps with up to ``depth`` halvings fit in
+        the time left, at the slowest rate per row and step seen so far (:attr:`step_s`)."""
+        return rows * steps * (1 + depth) * self.step_s <= self.clock.remaining()
 
     # -- the three-way decision -----------------------------------------------------------
     def corners(self, rows: _Rows) -> np.ndarray:
@@ -487,6 +500,10 @@ def _first_pass(ck: _Check, rel: np.ndarray, lo: np.ndarray, hi: np.ndarray, ti:
     return d, e
 
 
+def _tight_text() -> str:
+    return ", then ".join(f"{s} steps, {d} halvings" for s, d in TIGHT_TIERS)
+
+
 def _tier0(ck: _Check, rel: np.ndarray, ti: bool):
     """The first cheap tier of :func:`_first_pass` for rows ``rel`` (the prefetch)."""
     steps, depth = FAST_TIERS[0]
@@ -494,17 +511,25 @@ def _tier0(ck: _Check, rel: np.ndarray, ti: bool):
 
 
 def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
-    """(open rows, blocking rows, rows cleared) after a tight second pass over the rows the
-    first does not clear (``redo(idx)`` integrates them again); the blocking rows are those
-    of the first pass that finds any, proved exactly (at most :data:`CONFIRM`)."""
+    """(open rows, blocking rows, rows cleared) after the tight passes :data:`TIGHT_TIERS`
+    over the rows the first does not clear (``redo(idx, steps, depth)`` integrates them
+    again; a row keeps the pair of smaller margin: each is proven); the blocking rows are
+    those of the first pass that finds any, proved exactly (at most :data:`CONFIRM`).  A
+    tight pass the budget cannot afford (:meth:`_Check.affords`) is skipped: the rows stay
+    open (undecided, never cleared)."""
     ok = ck.has_successor(rows)
     todo = np.flatnonzero(~ok)
-    for second in (False, True):
-        if second and len(todo):
-            d, e = redo(todo)
-            rows.delta[todo], rows.eps[todo] = d, e
-            ok = ck.has_successor(rows)
-            todo = todo[~ok[todo]]
+    for t in range(len(TIGHT_TIERS) + 1):
+        if t and len(todo):
+            if not ck.affords(len(todo), *TIGHT_TIERS[t - 1]):
+                break
+            d, e = redo(todo, *TIGHT_TIERS[t - 1])
+            with np.errstate(invalid="ignore"):
+                better = np.isfinite(e) & ~(e >= rows.eps[todo])
+            rows.delta[todo[better]], rows.eps[todo[better]] = d[better], e[better]
+            got = ck.has_successor(rows.take(todo))
+            ok[todo] = got
+            todo = todo[~got]
         block = [int(k) for k in ck.candidates(rows, todo)[:CONFIRM] if ck.blocks(rows, int(k))]
         if block or not len(todo):
             break
@@ -565,7 +590,9 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
                 at += len(rel)
             d, e = _first_pass(ck, rel, lo, hi, ti, got)
             rows = _Rows(lo, hi, d, e, ti)
-            todo, block, ok = _decide(ck, rows, lambda k, r=rel: ck.integrate(r[k], ti, TIGHT_TOL))
+            todo, block, ok = _decide(
+                ck, rows, lambda k, s, dp, r=rel: ck.integrate(r[k], ti, TIGHT_TOL, s, dp)
+            )
             cleared += ok
             undecided, block = _open_rows(ck, rows, todo, block, w)
             if block:
@@ -592,7 +619,8 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
         return (
             Status.UNKNOWN,
             f"all {total:,} {what}: {opened:,} configurations undecided (Post empty under "
-            f"the proven margin even at tol = {TIGHT_TOL:g}, yet not provably outside the "
+            f"the proven margin even at tol = {TIGHT_TOL:g} ({_tight_text()}), yet not "
+            "provably outside the "
             "workspace: r_i - eps <= 0 near a cell face, or the ball near the edge of W)",
             {"configuration": first_open, "undecided": opened},
         )
@@ -639,7 +667,9 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
             )
         d, e = _first_pass(ck, part, part[:, 0, :], part[:, 0, :], False, got)
         rows = _Rows(part[:, 0, :], part[:, 0, :], d, e, False)
-        todo, block, _ = _decide(ck, rows, lambda k, p=part: ck.integrate(p[k], False, TIGHT_TOL))
+        todo, block, _ = _decide(
+            ck, rows, lambda k, s, dp, p=part: ck.integrate(p[k], False, TIGHT_TOL, s, dp)
+        )
         undecided, block = _open_rows(ck, rows, todo, block, np.ones(len(part), np.int64))
         if block:
             return (
