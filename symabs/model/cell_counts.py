@@ -116,6 +116,7 @@ def empty_posts(grid: Grid, lo_c, hi_c, delta, rho, far, rc: BallCells) -> Empty
       x + o inside the grid form the box x_j in [-max O_j, N_j - 1 - min O_j]: counted axis
       by axis over the whole own-cell box, no loop over cells (issue 24 item 2).
     * blocking (either rule): dist(c, W) > far, tested like the first case with far.
+
     A row with a non-finite centre, radius or bound selects no cell and proves nothing: each
     of its configurations is empty and none is blocking."""
     N = np.array(grid.counts, dtype=np.int64)
