@@ -313,7 +313,7 @@ def test_ball_totals_recounts_exactly_the_ambiguous_rows(monkeypatch) -> None:
     1/4 whose cells are centred on 0) is not separated by the float rounding bound: that row,
     and only that row, is recounted by ball_cells (exact), and counts the 4 cells touching
     it plus its own; the other rows stay compiled."""
-    import symabs.model.cells as cells
+    import symabs.model.ball_cells as cells  # the rule's home (model.cells gathers its names)
 
     h = Fraction(1, 4)
     lo = (-h / 2 - 6 * h,) * 2
