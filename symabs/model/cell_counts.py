@@ -153,9 +153,21 @@ def empty_posts(grid: Grid, lo_c, hi_c, delta, rho, far, rc: BallCells) -> Empty
 
 
 def _layer(N: np.ndarray, reach: np.ndarray) -> np.ndarray:
-    """The own cells within ``reach + 2`` cells (per axis) of an edge of the grid."""
-    own = np.stack(np.unravel_index(np.arange(int(np.prod(N))), tuple(N)), axis=-1)
-    return own[np.any((own < reach + 2) | (own > N - 3 - reach), axis=1)]
+    """The own cells within ``reach + 2`` cells (per axis) of an edge of the grid, each once
+    (slab j: axis j in its edge band, the axes before it inside theirs), without listing the
+    interior."""
+    n = len(N)
+    K = np.minimum(np.asarray(reach, dtype=np.int64) + 2, N)  # band width per end and axis
+    edge = [np.unique(np.r_[0 : K[a], N[a] - K[a] : N[a]]) for a in range(n)]
+    inner = [np.arange(K[a], N[a] - K[a]) for a in range(n)]
+    full = [np.arange(N[a]) for a in range(n)]
+    slabs = []
+    for j in range(n):
+        axes = [*inner[:j], edge[j], *full[j + 1 :]]
+        if all(len(x) for x in axes):
+            mesh = np.meshgrid(*axes, indexing="ij")
+            slabs.append(np.stack([m.ravel() for m in mesh], axis=-1))
+    return np.concatenate(slabs) if slabs else np.zeros((0, n), dtype=np.int64)
 
 
 def _beyond_count(grid, layer, delta, R, d2, top, mask) -> int:
