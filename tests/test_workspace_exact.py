@@ -89,15 +89,29 @@ def test_sampler_miss_is_refuted_and_table_counts_112() -> None:
         ("drift.toml", "1"),
         ("by_class/same_class_neighbour_dyn.toml", "B"),
         ("by_class/same_class_neighbour_dyn.toml", "A"),
+        ("../../examples/section6_corollary.toml", "1"),
+        ("../../examples/synthesis_1d_safe.toml", "1"),
+        ("../../examples/synthesis_1d_unreachable.toml", "1"),
+        ("../../examples/synthesis_patrol.toml", "3"),
+        ("../../examples/line1d.toml", "4"),
+        ("../../examples/example22_sat.toml", "2"),
+        ("face_r0.toml", "1"),
     ],
 )
 def test_table_and_verify_agree(path: str, agent: str) -> None:
-    """Where the engine's table is built: no blocking configuration <=> proved, some <=>
-    refuted (no spec here has an empty Post caused by the margin alone)."""
+    """Where the engine's table is built, ``table`` and ``verify`` say the same (issue 24
+    items 2 and 4): a blocking configuration <=> refuted; else undecided ones <=> unknown
+    with their count (face_r0: r_1 = 0 and chi_1(dt) on a face); else proved."""
     D = design(load_spec(SPECS / path))
-    blocking = AgentAbstraction(D, agent).table().blocking
+    tab = AgentAbstraction(D, agent).table()
     o = workspace_obligation(D, agent)
-    assert o.verdict is (Status.REFUTED if blocking else Status.PROVED), (blocking, o.detail)
+    if tab.blocking:
+        assert o.verdict is Status.REFUTED, (tab, o.detail)
+    elif tab.undecided:
+        assert o.verdict is Status.UNKNOWN, (tab, o.detail)
+        assert o.counterexample["undecided"] == tab.undecided
+    else:
+        assert o.verdict is Status.PROVED, (tab, o.detail)
 
 
 def test_beyond_the_exact_bound_sampling_passes_at_best() -> None:
