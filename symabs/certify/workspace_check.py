@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import TYPE_CHECKING
@@ -75,7 +74,7 @@ class WorkspaceCheck:
         self.r = r if Fraction(r) <= self.r_lo else math.nextafter(r, -math.inf)
         self.group = self._group() if self.ref.translation_invariant else []
         self.fast = True  # the cheap first pass (_first_pass) pays off
-        self.step_s = 0.0  # the slowest seconds per row and RK4 step integrated so far
+        self.step_s = 0.0  # the slowest (CPU) seconds per row and RK4 step integrated so far
         self.pick = np.array(list(itertools.product(range(2), repeat=self.n)))  # (V, n)
         self.h_iv = _enclose(self.grid.h)
         self.lo_iv = _enclose(self.grid.lo)
@@ -139,7 +138,7 @@ class WorkspaceCheck:
         )
         err = lattice_error(X0, off, self.grid.h, cfg_or_rel)
         steps = steps if steps is not None else 16 if tol is None else 64
-        t0 = time.perf_counter()
+        t0 = self.clock.now()  # in the budget's unit (CPU seconds)
         tol = COARSE_TOL * float(min(self.h)) if tol is None else tol
         with np.errstate(all="ignore"):
             if depth is None:
@@ -152,7 +151,7 @@ class WorkspaceCheck:
                 )
         delta = X[:, 0, :] - X0[:, 0, :] if relative else X[:, 0, :]
         if len(X0):
-            self.step_s = max(self.step_s, (time.perf_counter() - t0) / (len(X0) * steps))
+            self.step_s = max(self.step_s, (self.clock.now() - t0) / (len(X0) * steps))
         return delta, np.asarray(eps, dtype=float)
 
     def affords(self, rows: int, steps: int, depth: int) -> bool:
