@@ -421,8 +421,10 @@ class AgentAbstraction:
         """The full TS_i over all configurations (counts exact under the one rule)."""
         if self.use_patterns:
             pt = self.patterns(progress, memory_limit, time_limit_s)
-            tr, dr, e = pt.counts(progress)
-            return TransitionTable(self, pt, None, None, tr, dr, e.blocking, e.undecided)
+            n_tr, n_dr, posts = pt.counts(progress)
+            return TransitionTable(
+                self, pt, None, None, n_tr, n_dr, posts.blocking, posts.undecided
+            )
         C = self.n_configurations()
         need = C * (self.grid.dimension * 8 + 8)
         if need > memory_limit:
