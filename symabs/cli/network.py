@@ -14,6 +14,9 @@ __all__ = [
     "cmd_generate",
     "table_into_store",
     "store_abstraction",
+    "add_trust_store",
+    "open_cli_store",
+    "check_trust_flag",
     "MAX_GENERATE_AGENTS",
     "MAX_GENERATE_EDGES",
 ]
@@ -206,15 +209,39 @@ def table_into_store(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_trust_store(q: argparse.ArgumentParser) -> None:
+    """The ``--trust-store`` flag of a command reading ``--store DIR``."""
+    q.add_argument(
+        "--trust-store",
+        action="store_true",
+        help="with --store: trust a store built by another user or machine (every chunk "
+        "read against its sha256, random rows recomputed) and sign it with your key",
+    )
+
+
+def check_trust_flag(args: argparse.Namespace) -> None:
+    """``--trust-store`` only with ``--store DIR``."""
+    if getattr(args, "trust_store", False) and getattr(args, "store", None) is None:
+        raise BadArgument("--trust-store", True, "needs --store DIR")
+
+
+def open_cli_store(args: argparse.Namespace):
+    """``open_store(args.store)``; with ``--trust-store`` first :func:`trust_store`, whose
+    report goes to stderr."""
+    from ..engine.store_read import open_store, trust_store
+
+    check_trust_flag(args)
+    if getattr(args, "trust_store", False):
+        say(f"store {args.store}: {trust_store(args.store).message()}")
+    return open_store(args.store)
+
+
 def store_abstraction(args: argparse.Namespace):
     """``symabs post [SPEC] --store DIR --agent i``: TS_i whose Post is read from the store
     (checked against SPEC when given)."""
-    from ..engine.store import open_store
-    from ..spec.parse import load_spec
-
-    st = open_store(args.store)
+    st = open_cli_store(args)
     if args.spec is not None:
-        st.check_spec(load_spec(args.spec))
+        st.check_spec_file(args.spec)
     if args.agent not in st.tables:
         named = agents_named(list(st.tables))
         raise BadArgument("--agent", args.agent, f"not in the store; it has agents {named}")
