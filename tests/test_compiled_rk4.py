@@ -210,7 +210,7 @@ def test_float_ranges_of_the_one_rule_bit_for_bit(n, seed, h):
     """compiled_cells.float_ranges against cells._float_ranges (the float part of the one
     Post rule, ball_cells): ranges and ambiguity flags equal, on centres snapped to cell
     boundaries and radii a few ulps from cell widths."""
-    from symabs.model.cells import _float_ranges
+    from symabs.model.ball_cells import _float_ranges
     from symabs.rigorous.compiled.cells import float_ranges
 
     rng = np.random.default_rng(seed)
@@ -313,7 +313,7 @@ def test_ball_totals_recounts_exactly_the_ambiguous_rows(monkeypatch) -> None:
     1/4 whose cells are centred on 0) is not separated by the float rounding bound: that row,
     and only that row, is recounted by ball_cells (exact), and counts the 4 cells touching
     it plus its own; the other rows stay compiled."""
-    import symabs.model.cells as cells
+    import symabs.model.ball_cells as cells  # the rule's home (model.cells gathers its names)
 
     h = Fraction(1, 4)
     lo = (-h / 2 - 6 * h,) * 2
