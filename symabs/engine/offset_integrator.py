@@ -119,7 +119,7 @@ class OffsetIntegrator:
         self.spans: tuple[int, ...] = tuple(spans)
         self.shift = np.array(shift, dtype=np.int64)
         self.symmetries: list[SignedPermutation] = self._symmetries() if symmetry else []
-        self._cache: dict[bytes, tuple[np.ndarray, float]] = {}
+        self._trajectories: dict[bytes, tuple[np.ndarray, float]] = {}
         self.table: Lookup | None = None
 
     def _symmetries(self) -> list[SignedPermutation]:
@@ -249,14 +249,14 @@ class OffsetIntegrator:
             return d, e, 0.0
         rep, which = self.canonical(rel)
         keys = [r.tobytes() for r in rep]
-        todo = list({key: k for k, key in enumerate(keys) if key not in self._cache}.values())
+        todo = list({key: k for k, key in enumerate(keys) if key not in self._trajectories}.values())
         fresh = 0.0
         if todo:
             d, e = self.integrate(rep[todo])
             fresh = float(np.max(e, initial=0.0))
             for k, dk, ek in zip(todo, d, e, strict=True):
-                self._cache[keys[k]] = (dk, ek)
-        got = [self._cache[key] for key in keys]
+                self._trajectories[keys[k]] = (dk, ek)
+        got = [self._trajectories[key] for key in keys]
         delta = np.array([g[0] for g in got]).reshape(len(rel), self.grid.dimension)
         return self.unfold(delta, which), np.array([g[1] for g in got], dtype=float), fresh
 
@@ -264,10 +264,10 @@ class OffsetIntegrator:
         """The patterns integrated so far outside a table, ``(rel (K, A, n), delta (K, n),
         eps (K,))`` (a table built later keeps their pairs)."""
         A, n = self.n_members, self.grid.dimension
-        if not self._cache:
+        if not self._trajectories:
             return np.zeros((0, A, n), dtype=np.int64), np.zeros((0, n)), np.zeros(0)
-        rel = np.stack([np.frombuffer(k, dtype=np.int64) for k in self._cache])
-        got = list(self._cache.values())
+        rel = np.stack([np.frombuffer(k, dtype=np.int64) for k in self._trajectories])
+        got = list(self._trajectories.values())
         return (
             rel.reshape(len(got), A, n),
             np.array([g[0] for g in got]),

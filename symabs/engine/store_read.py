@@ -64,7 +64,7 @@ class _Rows:
         self.where = f"{store}/{arr.path}" if store else str(arr.path)  # named in errors
         self.shape = arr.shape
         self.chunk = int(arr.chunks[0])
-        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._chunks: OrderedDict[int, np.ndarray] = OrderedDict()
         if len(self.sums) != -(-int(self.shape[0]) // self.chunk) or (
             tags is not None and len(tags[1]) != len(self.sums)
         ):
@@ -75,7 +75,7 @@ class _Rows:
         return int(self.shape[0])
 
     def _chunk(self, c: int) -> np.ndarray:
-        got = self._cache.get(c)
+        got = self._chunks.get(c)
         if got is None:
             try:
                 got = np.asarray(self.arr[c * self.chunk : (c + 1) * self.chunk])
@@ -107,12 +107,17 @@ class _Rows:
             if bad:
                 why = f"chunk {c} holds values no build writes (infinite, or a negative eps)"
                 raise SpecError("--store", self.where, why)
-            self._cache[c] = got
-            if len(self._cache) > CACHED_CHUNKS:
-                self._cache.popitem(last=False)
+            self._chunks[c] = got
+            if len(self._chunks) > CACHED_CHUNKS:
+                self._chunks.popitem(last=False)
         else:
-            self._cache.move_to_end(c)
+            self._chunks.move_to_end(c)
         return got
+
+    def check_chunk(self, c: int) -> None:
+        """Read chunk ``c`` against its checksum (and signature), keeping nothing cached."""
+        self._chunk(c)
+        self._chunks.pop(c, None)
 
     def __getitem__(self, k: Any) -> np.ndarray:
         k = np.asarray(k, dtype=np.int64)
@@ -488,8 +493,7 @@ def trust_store(path: str | Path) -> TrustReport:
         for name, shas in t["sha256"].items():
             r = _Rows(st.array(f"tables/{t['table']}/{name}"), key, name, shas, st.path)
             for c in range(len(shas)):
-                r._chunk(c)
-                r._cache.clear()
+                r.check_chunk(c)
             chunks += len(shas)
     rows = st.recomputed
     attrs = {k: v for k, v in st.attrs.items() if k not in ("digest", "signature", "key_id")}
