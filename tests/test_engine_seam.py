@@ -86,7 +86,9 @@ def _accesses(tree: ast.AST, private: set[str]) -> list[tuple[int, str, str | No
 def test_engine_scan_finds_what_it_looks_for() -> None:
     """The scan's oracle: it flags a planted access and passes self-access."""
     privates = _engine_privates()
-    assert "_tight" in privates["AgentAbstraction"] and "_trajectories" in privates["OffsetIntegrator"]
+    assert (
+        "_tight" in privates["AgentAbstraction"] and "_trajectories" in privates["OffsetIntegrator"]
+    )
     tree = ast.parse(
         "def f(ab):\n    return ab._tight, ab.post\nclass C:\n    def g(self):\n"
         "        return self._tight\n"

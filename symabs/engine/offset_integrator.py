@@ -249,7 +249,9 @@ class OffsetIntegrator:
             return d, e, 0.0
         rep, which = self.canonical(rel)
         keys = [r.tobytes() for r in rep]
-        todo = list({key: k for k, key in enumerate(keys) if key not in self._trajectories}.values())
+        todo = list(
+            {key: k for k, key in enumerate(keys) if key not in self._trajectories}.values()
+        )
         fresh = 0.0
         if todo:
             d, e = self.integrate(rep[todo])
