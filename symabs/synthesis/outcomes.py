@@ -6,13 +6,16 @@ agent.
 
 A robust verdict rests on the members' envelope obligations and ``agent.<i>.planning``; a
 cooperative one on ``agent.<i>.planning`` and, per controlled member, its own synthesis
-(a task agent) or its planning obligation (a free plan); a joint one on every cycle
-agent's planning obligation.
+(a task agent) or ``synthesis.plan.<j>`` (a task-less agent's recorded run, part of the
+controller: :func:`recorded_runs`); a joint one on every task agent's planning obligation
+of the cycle and ``synthesis.plan.<j>`` of its task-less agents and of the task-less agents
+outside the cycle it follows.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,7 +43,12 @@ __all__ = [
     "lasso_outcome",
     "joint_outcomes",
     "bounded_verdict",
+    "recorded_runs",
+    "PLAN_PREFIX",
 ]
+
+#: The obligation of a task-less agent j's recorded run: ``synthesis.plan.<j>``.
+PLAN_PREFIX = "synthesis.plan."
 
 
 @dataclass
@@ -205,7 +213,7 @@ def _dependency_premises(
 ) -> tuple[str, ...]:
     return (
         f"agent.{i}.planning",
-        *(f"synthesis.{j}" if j in task_agents else f"agent.{j}.planning" for j in planned),
+        *(f"synthesis.{j}" if j in task_agents else f"{PLAN_PREFIX}{j}" for j in planned),
     )
 
 
@@ -327,6 +335,12 @@ def joint_outcomes(
     within K steps, and ``note`` why no lasso was planned)."""
     out = {}
     lasso = jp.lassos is not None or jp.product != (0, 0)
+    # the agents outside the cycle that it follows (their runs are premises: a task agent's
+    # ``synthesis.plan.<j>`` is renamed ``synthesis.<j>`` by :func:`recorded_runs`, an
+    # exogenous agent's dropped there: its premise is ``synthesis.exogenous.<i>.<j>``)
+    outside = tuple(
+        sorted({f"{PLAN_PREFIX}{j}" for b in cycle for j in abs_[b].order[1:] if j not in cycle})
+    )
     for a, aut in automata.items():
         if lasso:
             win0, reason = {"found": True, "infeasible": False}.get(jp.status), jp.reason
@@ -343,7 +357,10 @@ def joint_outcomes(
             else f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
             f"{a}'s task within {K} steps (obstacles and kept predicates through step {K})"
         )
-        premises = tuple(f"agent.{b}.planning" for b in cycle)
+        premises = (
+            *(f"agent.{b}.planning" if b in tasks else f"{PLAN_PREFIX}{b}" for b in cycle),
+            *outside,
+        )
         ob = _obligation(a, claim, verdict, reason or "found", premises)
         mine = (jp.lassos or {}).get(a)
         plan = {
@@ -384,4 +401,69 @@ def joint_outcomes(
             **({"lasso": mine.to_json()} if mine is not None else {}),
         }
         out[a] = Outcome([ob], syn, AgentController(a, "cooperative", header))
+    return out
+
+
+def recorded_runs(
+    obligations: Sequence[Obligation],
+    task_agents: Sequence[str],
+    exogenous: Sequence[str],
+    recorded: Mapping[str, str],
+) -> list[Obligation]:
+    """The obligations with ``synthesis.plan.<j>`` for every task-less agent j a plan
+    depends on: that j follows its recorded run (``recorded[j]``: where the controller
+    keeps it, ``free_lassos`` for every step or ``free_plans`` within the horizon; it is
+    our plan for j and ``symabs simulate`` replays it).  A task agent's premise of that
+    name becomes ``synthesis.<j>`` and an exogenous agent's is dropped (its motion is the
+    premise ``synthesis.exogenous.<i>.<j>``).  A run that is not recorded leaves the
+    obligation unknown.  (docs/synthesis.md "Composition".)
+
+    Examples
+    --------
+    >>> o = _obligation("3", "wins", Status.PROVED, "", ("agent.3.planning", "synthesis.plan.1"))
+    >>> obs = recorded_runs([o], ["3"], [], {"1": "free_lassos.1"})
+    >>> [(x.id, x.verdict.value) for x in obs]
+    [('synthesis.3', 'proved'), ('synthesis.plan.1', 'proved')]
+    >>> obs[1].premises
+    ('agent.1.planning',)
+    """
+    tasks, exo = set(task_agents), set(exogenous)
+    out: list[Obligation] = []
+    needed: list[str] = []
+    for o in obligations:
+        prem = []
+        for p in o.premises:
+            j = p[len(PLAN_PREFIX) :] if p.startswith(PLAN_PREFIX) else None
+            if j is None:
+                prem.append(p)
+            elif j in tasks:
+                prem.append(f"synthesis.{j}")
+            elif j not in exo:
+                prem.append(p)
+                needed += [j] if j not in needed else []
+        out.append(o if tuple(prem) == o.premises else dataclasses.replace(o, premises=tuple(prem)))
+    for j in needed:
+        where = recorded.get(j)
+        out.append(
+            Obligation(
+                id=f"{PLAN_PREFIX}{j}",
+                label="individual:ts",
+                claim=(
+                    f"agent {j} (no task) follows its recorded run, part of the controller "
+                    f"({where or 'not recorded'}; symabs simulate replays it with --neighbours "
+                    f"planned): at each step a successor in Post_{j}(l_{j}; pr_{j}(l)) given the "
+                    f"recorded cells of the agents it follows; the plans resting on it hold "
+                    f"only while it does (another successor of its Post may break them)"
+                ),
+                verdict=Status.PROVED if where else Status.UNKNOWN,
+                method="graph",
+                detail=(
+                    f"the run is a path of TS_{j} (each step chosen in its Post)"
+                    if where
+                    else f"no run of agent {j} is recorded in the controller"
+                ),
+                agent=j,
+                premises=(f"agent.{j}.planning",),
+            )
+        )
     return out

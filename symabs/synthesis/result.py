@@ -25,7 +25,11 @@ __all__ = ["AgentSynthesis", "SynthesisResult", "COMPOSITION"]
 COMPOSITION = (
     "If every controlled agent wins its game from the initial configuration, the joint "
     "closed loop satisfies every task: at each step every agent k takes a successor in "
-    "Post_k(l_k; pr_k(l)) (its controller's, its plan's, or any for an agent without a task), "
+    "Post_k(l_k; pr_k(l)): a task agent its controller's or its plan's; an agent without a "
+    "task that a plan depends on its recorded run, which is part of the controller "
+    "(free_lassos / free_plans, the obligation synthesis.plan.k in the dependants' rests_on: "
+    "another successor of its Post may break their plans); any other agent without a task "
+    "any successor (robust games see it through its envelope), "
     "so the joint successor lies in Post_1 x ... x Post_N and Proposition 3.18 "
     "(discrete:transitions:result) gives feedback laws that realise it with |v_k| <= v_max; "
     "each member j of agent i's m-neighbour set then lands in E_j(l_j) (the envelope "

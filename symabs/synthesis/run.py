@@ -52,6 +52,7 @@ from .outcomes import (
     cooperative_outcome,
     joint_outcomes,
     lasso_outcome,
+    recorded_runs,
     robust_outcome,
     unknown_outcome,
 )
@@ -521,6 +522,13 @@ class SynthesisRun:
             agent=i,
         )
 
+    def recorded(self) -> dict[str, str]:
+        """Where the controller header keeps each task-less agent's run (``free_lassos``
+        for every step, else ``free_plans`` within the horizon): :func:`recorded_runs`."""
+        out = {a: f"free_plans.{a}" for a, c in self.plans.items() if c}
+        out.update({a: f"free_lassos.{a}" for a in self.lassos if a in self.abs_})
+        return {a: w for a, w in out.items() if a not in self.tasks.agents}
+
     def finish(
         self, certificate: Certificate, chosen: Sequence[str], sha: str | None
     ) -> SynthesisResult:
@@ -530,6 +538,7 @@ class SynthesisRun:
         apply_contracts(self, chosen)
         obs = [dataclasses.replace(o) for o in certificate.obligations]
         obs += [*self.exogenous_premises(), self.composition(chosen)]
+        obs = recorded_runs(obs, list(self.tasks.agents), list(self.exo), self.recorded())
         resolve(obs)
         by = {o.id: o for o in obs}
         for i, a in self.out.items():
