@@ -142,10 +142,10 @@ def oracle(game: RobustGame, delta, accepting, acceptance):
     }
     everything = set(edges)
     if acceptance is Acceptance.REACH:
-        # obstacles hold after the goal too: the goal counts inside the player's safety
-        # region of the allowed states (no constraint at all: every goal state counts)
-        if not game.allowed.all():
-            good &= everything - _attractor(edges, everything, {LOSE}, "e")
+        # obstacles hold after the goal too, and the run must go on: the goal counts inside
+        # the player's safety region of the allowed states, also when every state is
+        # allowed (a state without a successor is not in it; docs/synthesis.md)
+        good &= everything - _attractor(edges, everything, {LOSE}, "e")
         win = _attractor(edges, everything, good, "p")
     elif acceptance is Acceptance.SAFE:
         bad = {v for v in everything if v == LOSE or (v[0] == "p" and v not in good)}
@@ -292,3 +292,31 @@ def test_the_permissive_controller_never_gets_stuck(case):
                 assert all(x >= 0 and sol.rank[p, x] >= 0 for x in lands)
             if acceptance is Acceptance.REACH and r > 0 or acceptance is Acceptance.BUCHI and r > 0:
                 assert worst < r
+
+
+def test_a_dead_goal_state_is_not_winning_when_everything_is_allowed():
+    """Review finding 2 (fixed case): every configuration allowed, the goal cell 1 has no
+    successor; reaching it is not winning (Safe excludes a configuration without a
+    successor, docs/synthesis.md "Objectives"), so nothing wins."""
+    counts, N = (2,), 2
+    S = N * N
+    succ = np.full((S, 1), S, dtype=np.int64)
+    for s in range(S):
+        own, rest = divmod(s, N)
+        if own == 0:
+            succ[s, 0] = 1 * N + rest  # cell 0 -> cell 1; cell 1: no successor
+    labels = np.array([1 if s // N == 1 else 0 for s in range(S)], dtype=np.uint8)
+    delta = np.array([[0, 1], [1, 1]], dtype=np.int64)
+    accepting = np.array([False, True])
+    grid = Grid((Fraction(0),), (Fraction(2),), counts)
+    region = Region("r", "cells", cells=((1,),))
+    aut = TaskAutomaton(
+        ("p0",), (Proposition("p0", region),), delta, 0, frozenset({1}), Acceptance.REACH
+    )
+    allowed = np.ones(S, dtype=bool)
+    game = RobustGame(
+        "1", ("1", "2"), grid, succ, (_envelope([(0,)], False),), aut, labels, allowed
+    )
+    sol = solve(game, labels, allowed, delta, accepting, Acceptance.REACH)
+    assert sol.complete and not sol.win.any()
+    assert np.array_equal(oracle(game, delta, accepting, Acceptance.REACH), sol.win)

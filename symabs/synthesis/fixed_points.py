@@ -10,8 +10,7 @@ automaton state p whose row changed.  With ``G[q, s] = allowed[s] and p acceptin
 * reach: the least fixed point X = (G & S) | (allowed & Pre(X)), the attractor of the
   accepting states inside the safe set S = nu Y. allowed & Pre(Y) (obstacles and kept
   predicates hold at every step, after the goal too; a configuration without a successor
-  is not in S when some configuration is not allowed; S is everything when every
-  configuration is allowed); ``rank`` is the round a state joined it (0: accepting now,
+  for some envelope move is not in S, also when every configuration is allowed); ``rank`` is the round a state joined it (0: accepting now,
   and the run can stay in S);
 * safe: the greatest fixed point X = G & Pre(X) (rank 0 on it);
 * co-Buchi (reach and stay): mu X. nu Y. (G & Pre(Y)) | (allowed & Pre(X)); ``rank`` is the
@@ -157,7 +156,6 @@ class _FixedPoints:
         self, pre: ProductPre, allowed: np.ndarray, accepting: np.ndarray, max_rounds: int
     ) -> None:
         self.pre, self.max_rounds, self.rounds = pre, max_rounds, 0
-        self.unconstrained = bool(np.all(allowed))  # nothing to keep after a reach goal
         # a product state whose post-state cannot reach an accepting automaton state never
         # wins (whatever the acceptance): left out of every round
         self.allowed = (
@@ -169,9 +167,9 @@ class _FixedPoints:
     def winning(self, acceptance: Acceptance) -> np.ndarray:
         pre, allowed, G = self.pre, self.allowed, self.G
         if acceptance is Acceptance.REACH:
-            if self.unconstrained:  # nothing to keep after the goal
-                return self.attractor(G)
-            safe = self.greatest(lambda Y: pre(Y, Y), allowed.copy())  # obstacles: forever
+            # obstacles forever, and a successor at every step: computed also when every
+            # configuration is allowed (a dead configuration is not in Safe)
+            safe = self.greatest(lambda Y: pre(Y, Y), allowed.copy())
             return self.attractor(G & safe)
         if acceptance is Acceptance.SAFE:
             win = self.greatest(lambda Y: pre(Y, Y), G.copy())
