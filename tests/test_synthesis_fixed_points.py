@@ -25,6 +25,9 @@ from symabs.synthesis.game import RobustGame, erode
 from symabs.synthesis.objectives import Acceptance, Proposition, TaskAutomaton
 
 LOSE = "lose"
+#: an exogenous member left the workspace: the scenario ends (losing, except in the safe set
+#: after a reach goal, where nothing is left to keep)
+END = "end"
 
 
 # -- the oracle: an explicit two-player game ------------------------------------------------
@@ -66,13 +69,14 @@ def _explicit(counts, succ, stencils, leaves, labels, allowed, delta):
                 lands = []
                 for combo in itertools.product(*per):
                     if any(c is None for c in combo):
-                        lands.append(LOSE)
+                        lands.append(END)
                     else:
                         full = tuple(own) + tuple(x for c in combo for x in c)
                         lands.append(("p", p, int(np.ravel_multi_index(full, shape))))
                 edges[e] = lands or [LOSE]
             edges[node] = outs or [LOSE]
     edges[LOSE] = [LOSE]
+    edges[END] = [END]
     return edges
 
 
@@ -135,7 +139,7 @@ def oracle(game: RobustGame, delta, accepting, acceptance):
     good = {
         v
         for v in edges
-        if v != LOSE
+        if v not in (LOSE, END)
         and v[0] == "p"
         and game.allowed[v[2]]
         and accepting[delta[v[1], game.labels[v[2]]]]
@@ -144,21 +148,22 @@ def oracle(game: RobustGame, delta, accepting, acceptance):
     if acceptance is Acceptance.REACH:
         # obstacles hold after the goal too, and the run must go on: the goal counts inside
         # the player's safety region of the allowed states, also when every state is
-        # allowed (a state without a successor is not in it; docs/synthesis.md)
+        # allowed (a state without a successor is not in it; docs/synthesis.md); a member
+        # leaving the workspace ends the scenario (END: not a loss there)
         good &= everything - _attractor(edges, everything, {LOSE}, "e")
         win = _attractor(edges, everything, good, "p")
     elif acceptance is Acceptance.SAFE:
-        bad = {v for v in everything if v == LOSE or (v[0] == "p" and v not in good)}
+        bad = {v for v in everything if v in (LOSE, END) or (v[0] == "p" and v not in good)}
         win = everything - _attractor(edges, everything, bad, "e")
     elif acceptance is Acceptance.BUCHI:
         win = _buchi(edges, good, "p")
     else:
-        bad = {v for v in everything if v == LOSE or (v[0] == "p" and v not in good)}
+        bad = {v for v in everything if v in (LOSE, END) or (v[0] == "p" and v not in good)}
         win = everything - _buchi(edges, bad, "e")
     nq, S = delta.shape[0], game.n_states
     out = np.zeros((nq, S), dtype=bool)
     for v in win:
-        if v != LOSE and v[0] == "p":
+        if v not in (LOSE, END) and v[0] == "p":
             out[v[1], v[2]] = True
     return out
 
@@ -278,9 +283,9 @@ def test_the_permissive_controller_never_gets_stuck(case):
         p = int(delta[q, game.labels[s]])
         moves = []
         for e in edges[("p", int(q), int(s))]:
-            if e == LOSE:
+            if e in (LOSE, END):
                 continue
-            lands = [-1 if v == LOSE else v[2] for v in edges[e]]
+            lands = [-1 if v in (LOSE, END) else v[2] for v in edges[e]]
             moves.append((e[3], lands))
         r = int(sol.rank[q, s])
         ok = allowed_successors(acceptance, sol.rank, p, r, moves, bool(accepting[p]))

@@ -10,7 +10,9 @@ automaton state p whose row changed.  With ``G[q, s] = allowed[s] and p acceptin
 * reach: the least fixed point X = (G & S) | (allowed & Pre(X)), the attractor of the
   accepting states inside the safe set S = nu Y. allowed & Pre(Y) (obstacles and kept
   predicates hold at every step, after the goal too; a configuration without a successor
-  for some envelope move is not in S, also when every configuration is allowed); ``rank`` is the round a state joined it (0: accepting now,
+  for some envelope move is not in S, also when every configuration is allowed; a member's
+  move out of the workspace ends the scenario: it reads as a win in S, while before the goal
+  an exogenous member leaving loses); ``rank`` is the round a state joined it (0: accepting now,
   and the run can stay in S);
 * safe: the greatest fixed point X = G & Pre(X) (rank 0 on it);
 * co-Buchi (reach and stay): mu X. nu Y. (G & Pre(Y)) | (allowed & Pre(X)); ``rank`` is the
@@ -46,6 +48,7 @@ cell 3:
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -54,6 +57,7 @@ from typing import Any, Protocol, cast
 import numpy as np
 import numpy.typing as npt
 
+from .game import RobustGame, erode
 from .objectives import Acceptance
 
 __all__ = ["Solution", "solve", "ProductPre", "MAX_ROUNDS", "live_states"]
@@ -114,6 +118,16 @@ class ProductPre:
         self._eroded[p] = (W[p].copy(), ext)
         return ext
 
+    def leaving_ends(self) -> ProductPre:
+        """The same Pre where a member's move out of the workspace reads as a win (the
+        scenario ends there: the safe set after a reach goal); ``self`` for a game
+        without envelopes."""
+        if not hasattr(self.game, "envelopes"):
+            return self
+        other = copy.copy(self)
+        other.game, other._eroded = _LeavingEnds(cast("RobustGame", self.game)), {}
+        return other
+
     def __call__(self, W: np.ndarray, only: np.ndarray | None = None) -> np.ndarray:
         out = np.zeros_like(W)
         for q, groups in enumerate(self.groups):
@@ -124,6 +138,29 @@ class ProductPre:
                 if len(sel):
                     out[q, sel] = self._any(self._ext(W, p), self.game.successors, sel)
         return out
+
+
+class _LeavingEnds:
+    """A robust game whose members' moves out of the workspace read as wins (erosion with
+    ``outside = True``); moves outside a contract region do not exist, as in the game."""
+
+    def __init__(self, game: RobustGame) -> None:
+        self.game, self.successors = game, game.successors
+
+    @property
+    def n_states(self) -> int:
+        return self.game.n_states
+
+    def eroded(self, W: np.ndarray) -> np.ndarray:
+        g = self.game
+        E = W.reshape(g.shape)
+        n = g.grid.dimension
+        for m, env in enumerate(g.envelopes, start=1):
+            R = g.assumed(m)
+            if R is not None:
+                E = E | ~R
+            E = erode(E, m * n, env.offsets, True)
+        return np.concatenate([E.reshape(-1), [False]])
 
 
 def solve(
@@ -162,14 +199,18 @@ class _FixedPoints:
             np.broadcast_to(allowed, pre.post.shape) & live_states(pre.delta, accepting)[pre.post]
         )
         self.G = self.allowed & accepting[pre.post]
+        #: the configurations allowed, whatever the automaton state (the safe set of reach)
+        self.kept = np.broadcast_to(allowed, pre.post.shape)
         self.rank = np.full(self.G.shape, -1, dtype=np.int32)
 
     def winning(self, acceptance: Acceptance) -> np.ndarray:
         pre, allowed, G = self.pre, self.allowed, self.G
         if acceptance is Acceptance.REACH:
             # obstacles forever, and a successor at every step: computed also when every
-            # configuration is allowed (a dead configuration is not in Safe)
-            safe = self.greatest(lambda Y: pre(Y, Y), allowed.copy())
+            # configuration is allowed (a dead configuration is not in Safe); an exogenous
+            # member leaving the workspace ends the scenario there (no loss after the goal)
+            ends = pre.leaving_ends()
+            safe = self.greatest(lambda Y: ends(Y, Y), self.kept.copy())
             return self.attractor(G & safe)
         if acceptance is Acceptance.SAFE:
             win = self.greatest(lambda Y: pre(Y, Y), G.copy())
