@@ -170,10 +170,11 @@ def simulate(
                 f"agents.{a}.order",
                 f"expected agent {a}'s m-neighbour set {list(abs_[a].order)}",
             )
+    cells = initial_cells(D)
+    _check_starts(header, controllers, cells)
     loop = _Loop(D, tasks, header, abs_, _tracks(tasks, controllers), ctrl_agents, neighbours)
     loop.rng = np.random.default_rng(seed)
     x = {a: np.array([float(v) for v in sc.initial[a]]) for a in D.spec.agents}
-    cells = initial_cells(D)
     out_steps: list[dict[str, Any]] = []
     stopped = ""
     for k in range(K + 1):
@@ -181,6 +182,12 @@ def simulate(
         if k == K:
             break
         choice = loop.choices(k, cells)
+        if loop.blocked:  # a cell outside Post_i cannot be realised: a violation, the run ends
+            stopped = (
+                f"step {k}: agent(s) {loop.blocked} chose a cell not in their Post (a violation "
+                "counted above); the closed loop cannot realise it"
+            )
+            break
         say(f"step {k + 1}/{K}")
         x0 = {a: v.tolist() for a, v in x.items()}
         targets = {a: list(c) for a, c in choice.items()}
@@ -214,6 +221,34 @@ def _lasso(header: Mapping[str, Any]) -> Lasso | None:
         return Lasso.from_json(raw)
     except ValueError as exc:
         raise SpecError("--controller", "lasso", f"a malformed lasso plan: {exc}") from None
+
+
+def _check_starts(
+    header: Mapping[str, Any],
+    controllers: Mapping[str, AgentController],
+    cells: Mapping[str, list[int]],
+) -> None:
+    """Every lasso (and planned run) of the file starts in its agent's initial cell (the
+    spec's [scenario] initial): else bad input naming the key."""
+    runs: list[tuple[str, str, Any]] = []
+    for a, c in controllers.items():
+        if c.header.get("lasso") is not None:
+            runs.append((a, f"agents.{a}.lasso", _lasso(c.header)))
+        elif c.mode == "cooperative" and c.header.get("plan"):
+            runs.append((a, f"agents.{a}.plan", c.header["plan"]))
+    for a, raw in header.get("free_lassos", {}).items():
+        runs.append((a, f"free_lassos.{a}", _lasso({"lasso": raw})))
+    for a, plan in header.get("free_plans", {}).items():
+        if plan:
+            runs.append((a, f"free_plans.{a}", plan))
+    for a, key, run in runs:
+        if a in cells and run is not None and list(run[0]) != list(cells[a]):
+            raise SpecError(
+                "--controller",
+                key,
+                f"the run starts in cell {list(run[0])}, not in agent {a}'s initial cell "
+                f"{list(cells[a])} ([scenario] initial): a controller for another start",
+            )
 
 
 def _default_steps(header: Mapping[str, Any], controllers: Mapping[str, AgentController]) -> int:
@@ -263,6 +298,8 @@ class _Loop:
     neighbours: str
     rng: np.random.Generator = field(default_factory=np.random.default_rng)
     others: list[str] = field(default_factory=list)
+    #: the agents whose chosen cell at the last step is not in their Post (violations)
+    blocked: list[str] = field(default_factory=list)
 
     def read_automata(self, k: int, cells: Mapping[str, list[int]]) -> None:
         """Every task automaton reads the configuration at step k."""
@@ -300,9 +337,13 @@ class _Loop:
                 continue
             tr = tracks.get(a)
             choice[a] = _choose(a, tr, posts[a], cells, abs_, k, self.neighbours, self.rng, tracks)
+        self.blocked = []
         for a in self.ctrl_agents:
             if tuple(choice[a]) not in posts[a]:
-                self._violation(a, f"step {k}: the chosen cell is not in Post_{a}")
+                self._violation(
+                    a, f"step {k}: the chosen cell {list(choice[a])} is not in Post_{a}"
+                )
+                self.blocked.append(a)
         return choice
 
     def _violation(self, a: str, what: str) -> None:

@@ -146,6 +146,13 @@ def load_controllers(directory: str | Path, spec_sha256: str | None = None):
     """``(header, {agent: AgentController})`` of a controller directory; the spec's sha256
     must match when given (a controller is for one spec)."""
     path = Path(directory) / "controller.npz"
+    if not path.exists() and (Path(directory) / "controller.json").exists():
+        raise SpecError(
+            "--controller",
+            str(directory),
+            "controller.npz is required (controller.json is only a readable copy of its "
+            "header, without the robust agents' rank and labels)",
+        )
     try:
         with np.load(path, allow_pickle=False) as z:
             head = json.loads(bytes(z["header"]).decode())
@@ -160,6 +167,7 @@ def load_controllers(directory: str | Path, spec_sha256: str | None = None):
             str(directory),
             "the controller was synthesised for another spec (sha256 differs)",
         )
+    _check_json_copy(path, head)
     agents = _checked_header(path, head)
     ctrls = {}
     for a, h in agents.items():
@@ -168,6 +176,29 @@ def load_controllers(directory: str | Path, spec_sha256: str | None = None):
             _check_robust(path, a, h, rank, labels)
         ctrls[a] = AgentController(a, h["mode"], h, rank, labels)
     return head, ctrls
+
+
+def _check_json_copy(path: Path, head: Any) -> None:
+    """controller.json beside controller.npz is a copy of the npz header (informational):
+    when present it must be the same JSON, else bad input naming the first key that
+    differs (one of the two was edited)."""
+    copy = path.with_name("controller.json")
+    if not copy.exists():
+        return
+    try:
+        other = json.loads(copy.read_text())
+    except (OSError, ValueError) as exc:
+        raise _bad(copy, "header", f"cannot read the copy of the header ({exc})") from None
+    if other != head:
+        keys = sorted(set(other) | set(head)) if isinstance(other, dict) else ["header"]
+        if isinstance(head, dict) and isinstance(other, dict):
+            keys = [k for k in keys if other.get(k) != head.get(k)]
+        raise _bad(
+            copy,
+            str(keys[0]) if keys else "header",
+            "controller.json differs from the header of controller.npz (the file simulate "
+            "replays); one of them was edited",
+        )
 
 
 def _bad(path: Path, key: str, problem: str) -> SpecError:
@@ -181,6 +212,7 @@ def _checked_header(path: Path, head: Any) -> dict[str, dict[str, Any]]:
     agents = head.get("agents")
     if not isinstance(agents, dict) or not agents:
         raise _bad(path, "agents", "expected a non-empty table of the synthesised agents")
+    counts = _grid_counts(path, head)
     for a, h in agents.items():
         if not isinstance(h, dict) or h.get("mode") not in ("robust", "cooperative"):
             raise _bad(path, f"agents.{a}.mode", "expected 'robust' or 'cooperative'")
@@ -189,24 +221,48 @@ def _checked_header(path: Path, head: Any) -> dict[str, dict[str, Any]]:
                 raise _bad(path, f"agents.{a}.{key}", "missing")
         if h["mode"] == "cooperative" and not isinstance(h.get("plan"), list):
             raise _bad(path, f"agents.{a}.plan", "expected the planned cells (a list)")
+        if h["mode"] == "cooperative":
+            _check_cells(path, f"agents.{a}.plan", h["plan"], counts)
         if h["mode"] == "cooperative" and "lasso" in h:
-            _check_lasso(path, f"agents.{a}.lasso", h["lasso"])
+            _check_lasso(path, f"agents.{a}.lasso", h["lasso"], counts)
     lassos = head.get("free_lassos", {})
     if not isinstance(lassos, dict):
         raise _bad(path, "free_lassos", "expected a table of lassos by agent")
     for a, raw in lassos.items():
-        _check_lasso(path, f"free_lassos.{a}", raw)
+        _check_lasso(path, f"free_lassos.{a}", raw, counts)
     return agents
 
 
-def _check_lasso(path: Path, key: str, raw: Any) -> None:
-    """A lasso plan: ``{"prefix": cells, "cycle": non-empty cells}``."""
+def _grid_counts(path: Path, head: dict[str, Any]) -> tuple[int, ...] | None:
+    """The header's grid counts (``design.grid``), None when absent (the spec's check)."""
+    raw = head.get("design", {}).get("grid") if isinstance(head.get("design"), dict) else None
+    if raw is None:
+        return None
+    if not isinstance(raw, list) or not all(isinstance(c, int) and c > 0 for c in raw):
+        raise _bad(path, "design.grid", "expected the grid's cell counts (positive integers)")
+    return tuple(raw)
+
+
+def _check_cells(path: Path, key: str, cells: Any, counts: tuple[int, ...] | None) -> None:
+    """Every cell a list of len(counts) integers 0 <= c_k < counts[k]."""
+    if counts is None or cells is None:
+        return
+    for t, c in enumerate(cells):
+        ok = isinstance(c, list) and len(c) == len(counts)
+        if not (ok and all(isinstance(v, int) and 0 <= v < n for v, n in zip(c, counts))):
+            raise _bad(path, f"{key}[{t}]", f"expected a cell of the grid {list(counts)}, got {c}")
+
+
+def _check_lasso(path: Path, key: str, raw: Any, counts: tuple[int, ...] | None = None) -> None:
+    """A lasso plan: ``{"prefix": cells, "cycle": non-empty cells}``, cells of the grid."""
     from .lasso import Lasso
 
     try:
         Lasso.from_json(raw)
     except ValueError as exc:
         raise _bad(path, key, str(exc)) from None
+    _check_cells(path, f"{key}.prefix", raw.get("prefix"), counts)
+    _check_cells(path, f"{key}.cycle", raw.get("cycle"), counts)
 
 
 def _check_robust(path: Path, a: str, h: dict[str, Any], rank, labels) -> None:
@@ -226,3 +282,11 @@ def _check_robust(path: Path, a: str, h: dict[str, Any], rank, labels) -> None:
     if labels is None or labels.dtype.kind not in "iu" or labels.shape != (S,):
         got = None if labels is None else f"{labels.dtype} {labels.shape}"
         raise _bad(path, f"labels_{a}", f"expected integers of shape {(S,)}, got {got}")
+    n_labels = len(h["automaton"]["delta"][0]) if n_q else 0
+    if S and (int(labels.min()) < 0 or int(labels.max()) >= n_labels):
+        raise _bad(
+            path,
+            f"labels_{a}",
+            f"expected labels in [0, {n_labels}) (the automaton's letters), got "
+            f"[{int(labels.min())}, {int(labels.max())}]",
+        )
