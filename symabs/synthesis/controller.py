@@ -249,7 +249,9 @@ def _check_cells(path: Path, key: str, cells: Any, counts: tuple[int, ...] | Non
         return
     for t, c in enumerate(cells):
         ok = isinstance(c, list) and len(c) == len(counts)
-        if not (ok and all(isinstance(v, int) and 0 <= v < n for v, n in zip(c, counts))):
+        if not (
+            ok and all(isinstance(v, int) and 0 <= v < n for v, n in zip(c, counts, strict=True))
+        ):
             raise _bad(path, f"{key}[{t}]", f"expected a cell of the grid {list(counts)}, got {c}")
 
 
