@@ -104,3 +104,25 @@ def test_a_run_cut_short_by_an_exogenous_agent_is_unknown(tmp_path):
     )
     assert code == 3, err
     assert "of 40 steps" in stdout and "left the workspace" in stdout
+
+
+def test_a_short_run_of_a_won_reach_task_is_no_refutation():
+    """Review of issue 25, finding 5: agent 1 wins its robust reach game with rank 10 at the
+    initial configuration (the beacon at rest pulls it to the goal), more than the horizon.  A run of 2 steps ends before the goal is due: not yet reached, passed (never
+    refuted); the default run is long enough for the rank and meets the task."""
+    exo_spec, _ = load_plan_spec(EX / "synthesis_1d_safe.toml")
+    cert = verify(exo_spec, falsify=False)
+    raw = {"regions": {"g": {"box": [[10, 11]]}}, "1": {"reach": "g", "mode": "robust"}}
+    tasks = parse_tasks(raw, list(exo_spec.agents), 1, exo_spec.system.workspace)
+    res = synthesize(cert, tasks, SynthesisMode.ROBUST)
+    assert res.agents["1"].status is Status.PROVED
+    r0 = int(res.controllers["1"].rank.max(initial=0))
+    short = simulate(cert, tasks, res.header, res.controllers, steps=2)
+    a = short.agents["1"]
+    assert a["met"] is None and a["not_yet"].startswith("not yet reached (rank ")
+    assert short.status is Status.PASSED and short.exit_code == 0
+    full = simulate(cert, tasks, res.header, res.controllers)
+    due = int(a["not_yet"].split("rank ")[1].split(" ")[0])
+    # the horizon alone (the old default run) ends before the goal is due
+    assert res.horizon < due <= r0 and full.steps_asked >= due
+    assert full.agents["1"]["met"] is True and full.exit_code == 0

@@ -16,9 +16,14 @@ its entry on, every step; patrol: at least one completed round, every region vis
 order; a finite run shows k rounds, never "infinitely often", and ``rounds`` reports k).
 Obstacles and kept predicates are checked at every step, after a reach goal too.
 
-Verdict (a simulation: at best *passed*): refuted (exit 1) on a violation or a task not met;
-unknown (exit 3) when the run stopped before the steps asked for (an exogenous agent left
-the workspace: ``stopped`` says so); else passed.  A robust agent outside its winning domain
+Verdict (a simulation: at best *passed*): refuted (exit 1) on a violation or a task not met
+when due; unknown (exit 3) when the run stopped before the steps asked for (an exogenous
+agent left the workspace: ``stopped`` says so); else passed.  A reach task (a patrol's first
+round) not met in a run shorter than its due step -- a robust controller's rank at the
+initial configuration, a plan's first accepting step -- is ``met`` None with ``not_yet``
+("not yet reached (rank r > K steps)"): inconclusive, never a refutation.  The default
+number of steps is the scenario's horizon or, when longer, every lasso's prefix and one
+cycle and every due step.  A robust agent outside its winning domain
 (e.g. neighbours moving outside the envelopes the game assumed) is a warning,
 ``outside_winning``, not a violation, while its controller still has an allowed move; it
 follows Post_i's first cell then.
@@ -64,6 +69,8 @@ class _Track:
     accepted: list[bool] = field(default_factory=list)
     violations: list[str] = field(default_factory=list)
     outside: list[str] = field(default_factory=list)
+    #: the step by which a reach (or a patrol's first round) is due (:func:`_due`)
+    due: int | None = None
 
 
 @dataclass
@@ -92,8 +99,9 @@ class SimulationResult:
 
     @property
     def status(self) -> Status:
-        """refuted (a violation, a task not met), unknown (stopped early), else passed."""
-        if self.violations or not all(a["met"] for a in self.agents.values()):
+        """refuted (a violation, a task not met when due), unknown (stopped early), else
+        passed (a reach not yet due, ``met`` None, is no refutation: ``not_yet`` says so)."""
+        if self.violations or any(a["met"] is False for a in self.agents.values()):
             return Status.REFUTED
         return Status.UNKNOWN if self.stopped else Status.PASSED
 
@@ -120,6 +128,17 @@ class SimulationResult:
             "agents": self.agents,
             "steps": self.steps,
         }
+
+
+def _met_or_not_yet(tr: _Track, taken: int) -> dict[str, Any]:
+    """``met`` of a run of ``taken`` steps; None (inconclusive, not a refutation) with
+    ``not_yet`` when a reach (a patrol's first round) is not met and is due later (its
+    rank r > taken)."""
+    met = _met(tr.aut.acceptance, tr.accepted)
+    if not met and tr.due is not None and tr.due > taken:
+        what = "reached" if tr.aut.acceptance is Acceptance.REACH else "a first round"
+        return {"met": None, "not_yet": f"not yet {what} (rank {tr.due} > {taken} steps)"}
+    return {"met": met}
 
 
 def _met(acceptance: Acceptance, acc: list[bool]) -> bool:
@@ -162,7 +181,6 @@ def simulate(
     abs_ = dict(abstractions or {})
     for a in ctrl_agents:
         abs_.setdefault(a, AgentAbstraction(D, a))
-    K = int(steps if steps is not None else _default_steps(header, controllers))
     for a, c in controllers.items():
         if a in abs_ and list(c.header["order"]) != list(abs_[a].order):
             raise SpecError(
@@ -173,6 +191,9 @@ def simulate(
     cells = initial_cells(D)
     _check_starts(header, controllers, cells)
     loop = _Loop(D, tasks, header, abs_, _tracks(tasks, controllers), ctrl_agents, neighbours)
+    for tr in loop.tracks.values():
+        tr.due = _due(tr, cells)
+    K = int(steps if steps is not None else _default_steps(header, controllers, loop.tracks))
     loop.rng = np.random.default_rng(seed)
     x = {a: np.array([float(v) for v in sc.initial[a]]) for a in D.spec.agents}
     out_steps: list[dict[str, Any]] = []
@@ -251,9 +272,31 @@ def _check_starts(
             )
 
 
-def _default_steps(header: Mapping[str, Any], controllers: Mapping[str, AgentController]) -> int:
-    """The scenario's horizon, or longer: every lasso's prefix and one full cycle."""
+def _due(tr: _Track, cells: Mapping[str, list[int]]) -> int | None:
+    """The step by which a reach (or a patrol's first round) is due from the initial
+    configuration: a robust controller's rank there (the rank drops at every step of the
+    controller's runs), a plan's first accepting step; None when no bound is known."""
+    if tr.aut.acceptance not in (Acceptance.REACH, Acceptance.BUCHI):
+        return None
+    c = tr.ctrl
+    if c.mode == "robust" and c.rank is not None:
+        r = int(c.rank[tr.q, _state(tr, cells)])
+        return r if r >= 0 else None
+    states = c.header.get("automaton_states") or []
+    hits = [k for k, q in enumerate(states) if q in tr.aut.accepting]
+    return hits[0] if hits else None
+
+
+def _default_steps(
+    header: Mapping[str, Any],
+    controllers: Mapping[str, AgentController],
+    tracks: Mapping[str, _Track] | None = None,
+) -> int:
+    """The scenario's horizon, or longer: every lasso's prefix and one full cycle, and
+    every reach task's due step (:func:`_due`, at most 10,000)."""
     K = int(header.get("horizon_steps", 1))
+    dues = [t.due for t in (tracks or {}).values() if t.due is not None]
+    K = max(K, min(max(dues, default=0), 10_000))
     raws = [c.header.get("lasso") for c in controllers.values()]
     raws += list(header.get("free_lassos", {}).values())
     for raw in raws:
@@ -376,11 +419,12 @@ class _Loop:
         }
 
     def result(self, out_steps: list[dict[str, Any]], stopped: str) -> SimulationResult:
+        taken = len(out_steps)
         agents = {
             a: {
                 "objective": objective_of(self.tasks.agents[a]).kind.value,
                 "mode": tr.ctrl.mode,
-                "met": _met(tr.aut.acceptance, tr.accepted),
+                **_met_or_not_yet(tr, taken),
                 "accepting_steps": [k for k, v in enumerate(tr.accepted) if v],
                 "violations": len(tr.violations),
                 "violation_list": tr.violations[:20],
