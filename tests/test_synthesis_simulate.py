@@ -126,3 +126,21 @@ def test_a_short_run_of_a_won_reach_task_is_no_refutation():
     # the horizon alone (the old default run) ends before the goal is due
     assert res.horizon < due <= r0 and full.steps_asked >= due
     assert full.agents["1"]["met"] is True and full.exit_code == 0
+
+
+def test_a_short_run_of_a_lasso_patrol_is_no_refutation(tmp_path, free_neighbour):
+    """Finding 5 for plans: a patrol whose first round comes after the run ends is not
+    yet met (the plan's first accepting step), passed; the default run meets it."""
+    spec, _, cert = free_neighbour
+    raw = {
+        "regions": {"l": {"box": [[6, 10]]}, "r": {"box": [[10, 14]]}},
+        "1": {"patrol": ["l", "r"]},
+    }
+    res, sim = _replay(tmp_path, spec, cert, raw, SynthesisMode.COOPERATIVE, steps=1)
+    a = sim.agents["1"]
+    assert a["met"] is None and "not yet a first round (the plan's step" in a["not_yet"]
+    assert sim.status is Status.PASSED
+    head, ctrls = load_controllers(tmp_path)
+    tasks = parse_tasks(raw, list(spec.agents), 1, spec.system.workspace)
+    full = simulate(cert, tasks, head, ctrls)
+    assert full.agents["1"]["met"] is True and full.exit_code == 0

@@ -136,8 +136,11 @@ def _met_or_not_yet(tr: _Track, taken: int) -> dict[str, Any]:
     rank r > taken)."""
     met = _met(tr.aut.acceptance, tr.accepted)
     if not met and tr.due is not None and tr.due > taken:
-        what = "reached" if tr.aut.acceptance is Acceptance.REACH else "a first round"
-        return {"met": None, "not_yet": f"not yet {what} (rank {tr.due} > {taken} steps)"}
+        what = {Acceptance.REACH: "reached", Acceptance.BUCHI: "a first round"}.get(
+            tr.aut.acceptance, "entered the region it keeps"
+        )
+        by = "rank" if tr.ctrl.mode == "robust" else "the plan's step"
+        return {"met": None, "not_yet": f"not yet {what} ({by} {tr.due} > {taken} steps)"}
     return {"met": met}
 
 
@@ -273,12 +276,16 @@ def _check_starts(
 
 
 def _due(tr: _Track, cells: Mapping[str, list[int]]) -> int | None:
-    """The step by which a reach (or a patrol's first round) is due from the initial
-    configuration: a robust controller's rank there (the rank drops at every step of the
-    controller's runs), a plan's first accepting step; None when no bound is known."""
-    if tr.aut.acceptance not in (Acceptance.REACH, Acceptance.BUCHI):
+    """The step by which a reach (a patrol's first round, a plan's entry into the region
+    kept for ever) is due from the initial configuration: a robust controller's rank there
+    (the rank drops at every step of the controller's runs), a plan's first accepting
+    step; None when no bound is known (safe; a robust reach-and-stay, whose rank is a
+    level)."""
+    if tr.aut.acceptance is Acceptance.SAFE:
         return None
     c = tr.ctrl
+    if c.mode == "robust" and tr.aut.acceptance is Acceptance.CO_BUCHI:
+        return None  # its rank is a level, not a number of steps
     if c.mode == "robust" and c.rank is not None:
         r = int(c.rank[tr.q, _state(tr, cells)])
         return r if r >= 0 else None
