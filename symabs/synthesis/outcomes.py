@@ -44,8 +44,16 @@ __all__ = [
     "joint_outcomes",
     "bounded_verdict",
     "recorded_runs",
+    "budget_fallback",
     "PLAN_PREFIX",
+    "LOST_ROBUST",
 ]
+
+#: Why a lost robust game is no proof that the task is lost (review of issue 25, finding 4).
+LOST_ROBUST = (
+    "lost on the robust game (envelopes over-approximate the neighbours' moves); not a "
+    "proof that the task is lost under a cooperative plan"
+)
 
 #: The obligation of a task-less agent j's recorded run: ``synthesis.plan.<j>``.
 PLAN_PREFIX = "synthesis.plan."
@@ -111,7 +119,7 @@ def robust_outcome(
     detail = (
         "the initial configuration is in the winning domain"
         if win0
-        else "the initial configuration is outside the winning domain (proved on the game)"
+        else f"the initial configuration is outside the winning domain: {LOST_ROBUST}"
         if win0 is False
         else f"stopped after {sol.iterations} rounds (budget)"
     )
@@ -402,6 +410,30 @@ def joint_outcomes(
         }
         out[a] = Outcome([ob], syn, AgentController(a, "cooperative", header))
     return out
+
+
+def budget_fallback(out: Outcome, refused: str) -> Outcome:
+    """AUTO's robust fallback after a budget refused the cooperative (lasso or joint)
+    search: a lost game is then **unknown**, not refuted (the search a budget stopped could
+    have won); a won game stays won.  ``refused`` says what was refused.
+
+    Examples
+    --------
+    >>> ob = _obligation("1", "wins", Status.REFUTED, "lost")
+    >>> syn = AgentSynthesis("1", "robust", "", "reach", "reach", Status.REFUTED, False)
+    >>> got = budget_fallback(Outcome([ob], syn), "the lasso plan (budget)")
+    >>> got.synthesis.status.value, got.obligations[-1].verdict.value
+    ('unknown', 'unknown')
+    """
+    if out.synthesis.winning_initial is not False:
+        return out
+    why = (
+        f"{out.synthesis.reason}; unknown, not refuted: a budget refused {refused}, a "
+        "search that could have won"
+    )
+    last = dataclasses.replace(out.obligations[-1], verdict=Status.UNKNOWN, detail=why)
+    syn = dataclasses.replace(out.synthesis, status=Status.UNKNOWN, reason=why)
+    return Outcome([*out.obligations[:-1], last], syn, out.controller)
 
 
 def recorded_runs(

@@ -49,6 +49,7 @@ from .lasso_plan import LassoPlan, exogenous_lasso, free_lasso, plan_lasso
 from .objectives import TaskAutomaton, compile_objective
 from .outcomes import (
     Outcome,
+    budget_fallback,
     cooperative_outcome,
     joint_outcomes,
     lasso_outcome,
@@ -99,6 +100,8 @@ class SynthesisRun:
     _exo_cells: dict[str, list[list[int]]] | None = None
     _joint: dict[tuple[str, ...], str | None] = dataclasses.field(default_factory=dict)
     _visiting: set[str] = dataclasses.field(default_factory=set)
+    #: agents whose cooperative search (lasso, joint) a budget refused, and what it was
+    budget_refused: dict[str, str] = dataclasses.field(default_factory=dict)
     #: the game :meth:`robust_game_outcome` solved last (None: refused)
     last_game: RobustGame | None = None
 
@@ -227,7 +230,7 @@ class SynthesisRun:
                 note = lassos
         if want is SynthesisMode.AUTO and aut.forever and cycle is None:
             forever = _FOREVER.format(aut.acceptance.value)
-            self.robust(i, task, aut, f"{forever}; no lasso plan: {note}")
+            self.robust(i, task, aut, f"{forever}; no lasso plan: {note}", auto=True)
             return
         if want is not SynthesisMode.ROBUST:
             if cycle is not None:
@@ -247,7 +250,7 @@ class SynthesisRun:
         elif want is SynthesisMode.COOPERATIVE:
             self.record(i, unknown_outcome(i, "cooperative", known, task, aut))
         else:
-            self.robust(i, task, aut, known)
+            self.robust(i, task, aut, known, auto=want is SynthesisMode.AUTO)
 
     def joint(self, cycle: tuple[str, ...]) -> str | None:
         """Plan a dependency cycle jointly (:mod:`symabs.synthesis.joint`), once; None when
@@ -284,6 +287,8 @@ class SynthesisRun:
             jp = plan_joint(
                 self.abs_, list(cycle), automata, labelers, current, self.init, known, self.K
             )
+        if jp.status == "budget":
+            self.budget_refused.update({a: f"the joint plan of {list(cycle)}" for a in cycle})
         if jp.status in ("unsupported", "budget"):
             self._joint[cycle] = (
                 f"on the dependency cycle {list(cycle)}; joint plan refused: {jp.reason}"
@@ -301,9 +306,37 @@ class SynthesisRun:
             self.record(a, o)
         return None
 
-    def robust(self, i: str, task: AgentTask, aut: TaskAutomaton, why: str = "requested") -> None:
-        """Agent i's robust game, solved (refused with the estimate over the budget)."""
-        self.record(i, self.robust_game_outcome(i, task, aut, why))
+    def robust(
+        self,
+        i: str,
+        task: AgentTask,
+        aut: TaskAutomaton,
+        why: str = "requested",
+        auto: bool = False,
+    ) -> None:
+        """Agent i's robust game, solved (refused with the estimate over the budget); AUTO's
+        fallback lost after a budget refused its cooperative search (its own, or a
+        dependency's on which it waited): unknown (:func:`budget_fallback`)."""
+        out = self.robust_game_outcome(i, task, aut, why)
+        refused = self.budget_blocked(i) if auto else None
+        if refused is not None:
+            out = budget_fallback(out, refused)
+        self.record(i, out)
+
+    def budget_blocked(self, i: str) -> str | None:
+        """What a budget refused that agent i's cooperative search waited for (its own lasso
+        or joint plan, or one of an agent it depends on, through task-less agents), None
+        when nothing was."""
+        seen, todo = {i}, [i]
+        while todo:
+            a = todo.pop()
+            if a in self.budget_refused:
+                return self.budget_refused[a] + ("" if a == i else f" (agent {a})")
+            for j in self.abs_[a].order[1:] if a in self.abs_ else ():
+                if j not in seen and j not in self.exo:
+                    seen.add(j)
+                    todo.append(j)
+        return None
 
     def robust_game_outcome(
         self,
@@ -412,6 +445,7 @@ class SynthesisRun:
             return False
         if lp.status == "budget" and want is SynthesisMode.AUTO:
             self.no_lasso[i] = f"agent {i}'s lasso plan was refused: {lp.reason}"
+            self.budget_refused[i] = "its lasso plan"
             return False
         self._record_lasso(i, task, aut, lp, why, time.perf_counter() - t0)
         return True
