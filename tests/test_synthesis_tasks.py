@@ -161,3 +161,25 @@ def test_an_unknown_ltl_proposition_lists_the_names():
         )
     assert e.value.field == "tasks.1.ltl"
     assert "'nowhere'" in e.value.problem and "['band']" in e.value.problem
+
+
+def test_obstacles_may_name_regions_like_avoid():
+    """Review of issue 25, finding 7: ``obstacles = ["wall"]`` names a region of
+    [tasks.regions] (shared and per agent), the same region as inline; a named list of
+    cells is refused as inline cells are (obstacles are boxes or balls), naming the field."""
+    box = {"box": [[-1, 1], [-3, 3]]}
+    regions = {"wall": box, "spots": {"cells": [[0, 0]]}, "home": {"box": [[5, 6], [5, 6]]}}
+    named = _parse(
+        {"regions": regions, "obstacles": ["wall"], "1": {"reach": "home", "obstacles": ["wall"]}}
+    )
+    inline = _parse(
+        {"obstacles": [box], "1": {"reach": {"box": [[5, 6], [5, 6]]}, "obstacles": [box]}}
+    )
+    got = [r.box for r in named.obstacles_for("1")]
+    assert got == [r.box for r in inline.obstacles_for("1")] and len(got) == 2
+    with pytest.raises(SpecError) as e:
+        _parse({"regions": regions, "1": {"reach": "home", "obstacles": ["nowhere"]}})
+    assert e.value.field == "tasks.1.obstacles[0]" and "unknown region" in str(e.value)
+    with pytest.raises(SpecError) as e:
+        _parse({"regions": regions, "obstacles": ["spots"], "1": {"reach": "home"}})
+    assert e.value.field == "tasks.obstacles[0]" and "list of cells" in str(e.value)

@@ -25,6 +25,7 @@ cell and closed region intersect).  Malformed input raises
     goal = { center = [5, -2], radius = 1 }
     waypoints = [{ box = [[6, 8], [0, 2]] }]      # optional, in order
     obstacles = [{ center = [0, 0], radius = 1 }] # optional, this agent only
+                                                  # (or names of [tasks.regions], as avoid)
 
 Synthesis objectives (docs/synthesis.md) name regions of ``[tasks.regions]`` (or give them
 inline) and relative predicates of ``[tasks.predicates]`` (``"distance(i, j) >= d"`` or
@@ -458,12 +459,6 @@ def _meets_workspace(r: Region, ws: Box | None) -> bool:
     return d2 <= r.radius * r.radius
 
 
-def _region_list(v: Any, dim: int, name: str, solid: bool) -> tuple[Region, ...]:
-    if not isinstance(v, list):
-        raise SpecError(name, v, "expected a list of regions")
-    return tuple(_region(x, dim, f"{name}[{k}]", solid) for k, x in enumerate(v))
-
-
 class _Context:
     """What an agent's task refers to: the named regions and predicates, the spec's agents,
     the dimension and the workspace."""
@@ -489,6 +484,25 @@ class _Context:
         if not _meets_workspace(r, self.ws):
             raise SpecError(r.field, r.to_json(), "does not meet the workspace (system.workspace)")
         return r
+
+    def obstacles(self, v: Any, name: str) -> tuple[Region, ...]:
+        """A list of obstacles: boxes or balls, inline or by name (``[tasks.regions]``, as
+        in ``avoid``)."""
+        if not isinstance(v, list):
+            raise SpecError(name, v, "expected a list of regions")
+        out = []
+        for k, x in enumerate(v):
+            f = f"{name}[{k}]"
+            if not isinstance(x, str):
+                out.append(_region(x, self.dim, f, False))
+                continue
+            r = self.region(x, f)
+            if r.kind == "cells":
+                raise SpecError(
+                    f, x, "obstacles are boxes or balls; this region is a list of cells"
+                )
+            out.append(r)
+        return tuple(out)
 
     def regions_of(self, v: Any, name: str, nonempty: bool = True) -> tuple[Region, ...]:
         if not isinstance(v, list) or (nonempty and not v):
@@ -551,7 +565,7 @@ def _agent_task(aid: str, v: Any, ctx: _Context) -> AgentTask:
         ctx.region(x, f"{name}.waypoints[{k}]")
         for k, x in enumerate(_list(v.get("waypoints", []), f"{name}.waypoints"))
     )
-    obs = _region_list(v.get("obstacles", []), ctx.dim, f"{name}.obstacles", False)
+    obs = ctx.obstacles(v.get("obstacles", []), f"{name}.obstacles")
     objective = _objective(name, v, ctx, way)
     goal = objective.targets[0] if "goal" in v else None
     keep = tuple(
@@ -619,9 +633,9 @@ def parse_tasks(raw: Any, agent_ids: Sequence[str], dimension: int, workspace: B
         md = to_fraction(raw["min_distance"], "tasks.min_distance")
         if not md > 0:
             raise SpecError("tasks.min_distance", raw["min_distance"], "expected a positive number")
-    shared = _region_list(raw.get("obstacles", []), dimension, "tasks.obstacles", False)
     ctx = _Context({}, {}, ids, dimension, workspace)
     ctx.regions = _named(raw.get("regions"), "tasks.regions", ctx, ctx.region)
+    shared = ctx.obstacles(raw.get("obstacles", []), "tasks.obstacles")
     ctx.predicates = _named(
         raw.get("predicates"), "tasks.predicates", ctx, lambda v, f: parse_distance(v, f, ids)
     )
