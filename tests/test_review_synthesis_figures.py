@@ -84,6 +84,9 @@ def test_a_1d_panel_in_workspace_units_with_colour_bar_region_and_initial(tmp_pa
     (fig,) = figures
     panel, bar = fig.axes  # the agent's panel and its colour bar
     assert "spec units" in panel.get_xlabel() and "spec units" in panel.get_ylabel()
+    # one position per agent (issue 25 review, finding 7: not "agent 2: x_1")
+    assert panel.get_xlabel() == "agent 1: position (spec units)"
+    assert panel.get_ylabel() == "agent 2: position (spec units)"
     assert panel.get_xlim() == (0.0, 20.0)  # workspace [[0, 20]], not cell indices
     assert bar.get_ylabel().startswith("winning")
     labels = panel.get_legend_handles_labels()[1]

@@ -66,7 +66,7 @@ def _winning_panel(fig, ax, result, grid, a: str, initial) -> None:
     if pair:  # (own position, first member's position), the other members averaged
         img = win.reshape(N, counts[0], rest // counts[0]).mean(axis=2)
         extent = (lo[0], hi[0], lo[0], hi[0])
-        ax.set_ylabel(f"agent {order[1]}: {space_label(0)}")
+        ax.set_ylabel(_position_label(order[1]))
     else:
         img = win.reshape(N, rest).mean(axis=1).reshape(counts)
         img = img[:, None] if n == 1 else (img.mean(axis=2) if n == 3 else img)
@@ -92,8 +92,14 @@ def _winning_panel(fig, ax, result, grid, a: str, initial) -> None:
             fontsize=10,
             fontweight="bold",
         )
-    ax.set_xlabel(f"agent {a}: {space_label(0)}" if pair else space_label(0))
+    ax.set_xlabel(_position_label(a) if pair else space_label(0))
     _mark_initial(ax, initial, order, n, two_agents=pair)
+
+
+def _position_label(agent: str) -> str:
+    """The axis of one agent's position on a line (1-D): not ``x_1``, which in the paper's
+    notation is agent 1's state (review of issue 25, finding 7)."""
+    return f"agent {agent}: position (spec units)"
 
 
 def _mark_initial(ax, initial, order: list, n: int, *, two_agents: bool) -> None:
