@@ -42,8 +42,8 @@ cell 3:
 >>> delta = np.array([[0, 1], [1, 1]])
 >>> sol = solve(Chain(), np.array([0, 0, 0, 1]), np.ones(4, bool), delta, np.array([False, True]),
 ...             Acceptance.REACH)
->>> sol.rank[0].tolist(), sol.iterations
-([3, 2, 1, 0], 4)
+>>> sol.rank[0].tolist(), sol.iterations  # one round of Safe (every cell has a successor)
+([3, 2, 1, 0], 5)
 """
 
 from __future__ import annotations
