@@ -44,21 +44,24 @@ def test_1d_unreachable_goal_is_proved_lost(tmp_path):
         "winning.png",
     }
     # by hand: f_1 = 1 drifts right faster than r_1 lets it steer (every successor offset
-    # of every pattern is >= 0), so exactly the configurations whose own cell lies inside
-    # [0, 2] win (they are in the target already)
+    # of every pattern is >= 1), so every run reaches the right edge of the workspace in
+    # finitely many steps, where agent 1 has no successor: no configuration is in Safe
+    # (docs/synthesis.md; issue 25 review, finding 2), and none wins -- not even those in
+    # the target [0, 2] already (they used to: the dead configurations counted as winning)
     spec, tasks = load_plan_spec(EX / "synthesis_1d_unreachable.toml")
     D = verify(spec, falsify=False).design
     ab = AgentAbstraction(D, "1")
     off, cnt = own_successor_offsets(ab)
     live = np.arange(off.shape[1])[None, :] < cnt[:, None]
-    assert off[..., 0][live].min() >= 0
+    assert off[..., 0][live].min() >= 1
     with np.load(out / "controller.npz") as z:
         rank = z["rank_1"]
     N = D.grid.n_cells
     h = D.grid.h[0]
     inside = np.array([D.grid.lo[0] + (k + 1) * h <= 2 for k in range(N)])
+    assert inside.any()  # the target has cells
     win0 = (rank[0] >= 0).reshape(N, N)
-    assert np.array_equal(win0, np.repeat(inside[:, None], N, axis=1))
+    assert not win0.any()
 
 
 def test_1d_safe_holds_forever_and_in_simulation(tmp_path):

@@ -50,9 +50,14 @@ def test_reaching_the_goal_does_not_end_the_obstacle(tmp_path):
     }
     res = synthesize(cert, _tasks(spec, raw))
     assert res.agents["1"].status is Status.REFUTED and res.exit_code == 1
-    # without the obstacle the goal is reached (the drift takes it there)
+    # without the obstacle the drift takes it to the goal, but on to the workspace's edge,
+    # where it has no successor: that is lost too (Safe holds no dead configuration, issue
+    # 25 review finding 2); the obstacle makes it lost sooner: the game's winning domain
+    # is empty either way, and the reason is the same (outside the winning domain)
     del raw["obstacles"]
-    assert synthesize(cert, _tasks(spec, raw)).agents["1"].status is Status.PROVED
+    res2 = synthesize(cert, _tasks(spec, raw))
+    assert res2.agents["1"].status is Status.REFUTED
+    assert res2.agents["1"].winning_states == 0
 
 
 @pytest.mark.parametrize("where", ["shared", "task"])

@@ -60,7 +60,7 @@ import numpy.typing as npt
 from .game import RobustGame, erode
 from .objectives import Acceptance
 
-__all__ = ["Solution", "solve", "ProductPre", "MAX_ROUNDS", "live_states"]
+__all__ = ["Solution", "solve", "ProductPre", "MAX_ROUNDS", "live_states", "reach_safe_set"]
 
 #: Rounds of any one fixed-point loop before it stops as unknown (budget).
 MAX_ROUNDS = 100_000
@@ -206,12 +206,7 @@ class _FixedPoints:
     def winning(self, acceptance: Acceptance) -> np.ndarray:
         pre, allowed, G = self.pre, self.allowed, self.G
         if acceptance is Acceptance.REACH:
-            # obstacles forever, and a successor at every step: computed also when every
-            # configuration is allowed (a dead configuration is not in Safe); an exogenous
-            # member leaving the workspace ends the scenario there (no loss after the goal)
-            ends = pre.leaving_ends()
-            safe = self.greatest(lambda Y: ends(Y, Y), self.kept.copy())
-            return self.attractor(G & safe)
+            return self.attractor(G & self.safe())
         if acceptance is Acceptance.SAFE:
             win = self.greatest(lambda Y: pre(Y, Y), G.copy())
             self.rank[win] = 0
@@ -224,6 +219,14 @@ class _FixedPoints:
                     return win
                 Z = win
         return self.co_buchi()
+
+    def safe(self) -> np.ndarray:
+        """Safe of a reach task: obstacles and kept predicates forever and a successor at
+        every step, computed also when every configuration is allowed (a dead
+        configuration is not in it); an exogenous member leaving the workspace ends the
+        scenario there (no loss after the goal)."""
+        ends = self.pre.leaving_ends()
+        return self.greatest(lambda Y: ends(Y, Y), self.kept.copy())
 
     def attractor(self, base: np.ndarray) -> np.ndarray:
         """Least fixed point of X = base | CPre(X) (allowed states), ``rank`` the round.
@@ -291,6 +294,20 @@ class _FixedPoints:
             self.rank[Y & ~X] = level
             level += 1
             X = Y
+
+
+def reach_safe_set(
+    game: _Game, labels: np.ndarray, allowed: np.ndarray, delta: np.ndarray
+) -> np.ndarray:
+    """The safe set S (n_q, S) a reach game's goal is intersected with (module docstring):
+    what ``scs-game`` exports as the target's restriction, so SCOTS's reachability game
+    answers the same question."""
+    every = np.ones(delta.shape[0], dtype=bool)
+    fp = _FixedPoints(ProductPre(game, labels, delta), allowed, every, MAX_ROUNDS)
+    try:
+        return fp.safe()
+    except _Budget:
+        raise RuntimeError(f"the safe set did not converge in {MAX_ROUNDS} rounds") from None
 
 
 def live_states(delta: np.ndarray, accepting: np.ndarray) -> np.ndarray:

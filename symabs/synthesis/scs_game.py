@@ -263,13 +263,12 @@ def _transition_arrays(
 
 
 def _safe_set(game: RobustGame) -> np.ndarray:
-    """The product states from which agent i keeps the allowed configurations forever (the
-    greatest fixed point of :mod:`symabs.synthesis.fixed_points`, as a reach game uses)."""
-    from .fixed_points import solve
+    """The product states from which agent i keeps the allowed configurations forever with
+    a successor at every step (:func:`symabs.synthesis.fixed_points.reach_safe_set`, the
+    safe set a reach game uses)."""
+    from .fixed_points import reach_safe_set
 
-    aut = game.automaton
-    every = np.ones(aut.n_states, dtype=bool)
-    return solve(game, game.labels, game.allowed, aut.delta, every, Acceptance.SAFE).win
+    return reach_safe_set(game, game.labels, game.allowed, game.automaton.delta)
 
 
 def _check_budget(
@@ -329,8 +328,8 @@ def write_scs_game(
     S = game.n_states
     post_q = aut.delta[:, game.labels.astype(np.int64)]
     good = game.allowed[None, :] & aut.accepting_mask()[post_q]
-    if aut.acceptance is Acceptance.REACH and not game.allowed.all():
-        good &= _safe_set(game)  # obstacles hold after the goal too
+    if aut.acceptance is Acceptance.REACH:
+        good &= _safe_set(game)  # obstacles hold after the goal too, and the run goes on
     meta: dict[str, Any] = {
         "agent": game.agent,
         "order": list(game.order),
