@@ -244,7 +244,7 @@ def test_a_tampered_lasso_is_bad_input(tmp_path, patrol):
     arrays["header"] = np.frombuffer(json.dumps(head).encode(), dtype=np.uint8)
     np.savez(tmp_path / "controller.npz", **arrays)
     code, _, err = cli("simulate", str(SPEC), "--controller", str(tmp_path), "--no-falsify")
-    assert code == 2 and "agents.1.lasso" in err and "cycle" in err
+    assert code == 2 and "agents.1.lasso" in err and "cycle" in err, err
 
 
 @settings(

@@ -167,7 +167,6 @@ def load_controllers(directory: str | Path, spec_sha256: str | None = None):
             str(directory),
             "the controller was synthesised for another spec (sha256 differs)",
         )
-    _check_json_copy(path, head)
     agents = _checked_header(path, head)
     ctrls = {}
     for a, h in agents.items():
@@ -175,6 +174,7 @@ def load_controllers(directory: str | Path, spec_sha256: str | None = None):
         if h["mode"] == "robust":
             _check_robust(path, a, h, rank, labels)
         ctrls[a] = AgentController(a, h["mode"], h, rank, labels)
+    _check_json_copy(path, head)  # after the npz's own checks (they name the key)
     return head, ctrls
 
 
