@@ -172,7 +172,9 @@ def _without_contracts(tasks):
 @pytest.mark.slow
 def test_formation20_no_contract_exists(tmp_path):
     """Every agent of the ring loses even with its predecessor held at its initial cell
-    (a move of every contract game), so no contract wins it: exit 1, said per agent."""
+    (a move of every contract game), so no contract wins it, said per agent.  The verdict
+    is unknown (exit 3), not refuted: AUTO gave the ring its robust games because a budget
+    refused its joint plan, which could have won (issue 25 review, finding 4)."""
     code, stdout, err = cli(
         "synthesize",
         str(EX / "formation20_synthesis.toml"),
@@ -183,11 +185,13 @@ def test_formation20_no_contract_exists(tmp_path):
         "--no-simulate",
         "--json",
     )
-    assert code == 1, err
+    assert code == 3, err
     js = json.loads((tmp_path / "synthesis.json").read_text())
     for a in js["agents"].values():
-        assert a["status"] == "refuted" and a["contract"]["contract_exists"] is False
+        assert a["status"] == "unknown" and a["contract"]["contract_exists"] is False
+        assert a["winning_from_initial"] is False
         assert "no contract can win it" in a["reason"]
+        assert "a budget refused the joint plan" in a["reason"]
     # independently: with the predecessor held at its initial cell, every cell agent i can
     # reach by its own successors (any choice) misses its goal ball (every corner of the
     # cell within the radius, exact), so reach-and-stay is impossible whatever i does

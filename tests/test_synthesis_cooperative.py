@@ -132,8 +132,10 @@ def test_cli_bad_input_writes_nothing(tmp_path):
 @pytest.mark.slow
 def test_formation20_robust_games(tmp_path):
     """The ring is a dependency cycle: every agent gets a robust game (21 x 21 cells, its
-    predecessor's envelope); every game is lost and no contract can win it (exit 1,
-    tests/test_synthesis_contracts.py)."""
+    predecessor's envelope) after a budget refused the ring's joint plan; every game is
+    lost and no contract can win it (tests/test_synthesis_contracts.py): unknown (the
+    refused joint plan could have won; issue 25 review, finding 4).  The one simulated run
+    (outside the winning domains) violates kept predicates: exit 1 for those violations."""
     code, stdout, err = cli(
         "synthesize",
         str(EX / "formation20_synthesis.toml"),
@@ -147,8 +149,12 @@ def test_formation20_robust_games(tmp_path):
     import json
 
     js = json.loads((tmp_path / "synthesis.json").read_text())
+    assert js["status"] == "unknown" and js["exit_code"] == 3
+    run = json.loads((tmp_path / "closed_loop.json").read_text())
+    assert run["violations"] > 0
     assert len(js["agents"]) == 20
-    assert all(a["mode"] == "robust" and a["status"] == "refuted" for a in js["agents"].values())
+    assert all(a["mode"] == "robust" and a["status"] == "unknown" for a in js["agents"].values())
+    assert all(a["winning_from_initial"] is False for a in js["agents"].values())
     assert all(a["game_states"] == 2 * 441**2 for a in js["agents"].values())
 
 
