@@ -11,8 +11,6 @@ import sys
 import types
 from typing import Any
 
-from .core.version import package_version as _package_version
-
 # Public names grouped by paper section; modules load lazily (PEP 562) so that
 # `symabs verify` does not pay for sympy or matplotlib it does not use.
 _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
@@ -137,7 +135,6 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
 _WHERE = {name: mod for group in _SECTIONS.values() for mod, names in group for name in names}
 
 
-__version__ = _package_version()
 __all__ = [name for group in _SECTIONS.values() for _, names in group for name in names]
 
 
@@ -158,6 +155,11 @@ sys.modules[__name__].__class__ = _Package
 
 
 def __getattr__(name: str) -> Any:
+    if name == "__version__":  # read when asked: importlib.metadata costs 25-30 ms of a start
+        from .core.version import package_version
+
+        globals()[name] = value = package_version()
+        return value
     mod = _WHERE.get(name)
     if mod is None:
         raise AttributeError(f"module 'symabs' has no attribute {name!r}")

@@ -262,14 +262,25 @@ def _add_formulas(sub: argparse._SubParsersAction) -> None:
     q.set_defaults(func=cmd_formulas)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from ..core.version import package_version
+class _Version(argparse.Action):
+    """``--version``: the installed distribution's version, read only when asked
+    (importlib.metadata costs 25-30 ms of every start)."""
 
+    def __init__(self, option_strings: Sequence[str], dest: str, **kw: object) -> None:
+        super().__init__(option_strings, argparse.SUPPRESS, nargs=0, help=str(kw.get("help")))
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: object) -> NoReturn:
+        from ..core.version import package_version
+
+        sys.stdout.write(f"symabs {package_version()}\n")
+        parser.exit()
+
+
+def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="symabs", description=__doc__.split("\n")[0])
     p.add_argument(
         "--version",
-        action="version",
-        version=f"symabs {package_version()}",
+        action=_Version,
         help="print the version (of the installed distribution) and exit",
     )
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)

@@ -23,18 +23,23 @@ Example 2.2 of the paper:
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Iterable, Mapping, Sequence
+from collections.abc import Hashable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover - networkx loads when a graph is built (0.2 s)
+if TYPE_CHECKING:  # pragma: no cover - networkx loads only for Digraph.to_networkx (0.1-0.2 s)
+    from typing import TypeAlias
+
     import networkx as nx
+
+    Graph: TypeAlias = "Digraph | nx.DiGraph"  # what the functions below accept
 
 from ..core.errors import HypothesisViolation, SpecError, UnknownAgent
 
 __all__ = [
+    "Digraph",
     "network",
     "natural_key",
     "layers",
@@ -61,16 +66,88 @@ def natural_key(x: Hashable) -> tuple[int, int, str]:
     return (0, int(s), "") if s.isdigit() else (1, 0, s)
 
 
-def network(spec_or_map: Any) -> nx.DiGraph:
+class Digraph:
+    """The digraph G = (N, E) of Section 2 without networkx (whose import costs 0.1-0.2 s of
+    every ``symabs verify``): the part of :class:`networkx.DiGraph`'s interface the functions
+    of this module read (``predecessors``, ``successors``, ``in_degree``, ``nodes[i]``,
+    ``number_of_nodes``, ``i in g``, iteration in insertion order), so a networkx graph may be
+    passed to them as well; :meth:`to_networkx` converts.
+
+    Examples
+    --------
+    >>> g = Digraph()
+    >>> g.add_node("1", order=()); g.add_edge("2", "1")
+    >>> sorted(g), list(g.predecessors("1")), g.in_degree("1"), g.nodes["2"]
+    (['1', '2'], ['2'], 1, {})
+    >>> sorted(g.to_networkx().edges)
+    [('2', '1')]
+    """
+
+    def __init__(self) -> None:
+        self.nodes: dict[str, dict[str, Any]] = {}
+        self._pred: dict[str, dict[str, None]] = {}  # insertion-ordered sets
+        self._succ: dict[str, dict[str, None]] = {}
+
+    def add_node(self, i: str, **attrs: Any) -> None:
+        """Add ``i`` (or update its attributes)."""
+        if i not in self.nodes:
+            self.nodes[i], self._pred[i], self._succ[i] = {}, {}, {}
+        self.nodes[i].update(attrs)
+
+    def add_edge(self, u: str, v: str) -> None:
+        """Add the edge (u, v), adding the nodes not yet there."""
+        for x in (u, v):
+            if x not in self.nodes:
+                self.add_node(x)
+        self._succ[u][v] = None
+        self._pred[v][u] = None
+
+    def predecessors(self, i: str) -> Iterable[str]:
+        """The l with an edge (l, i): for ``network``, N_i."""
+        return iter(self._pred[i])
+
+    def successors(self, i: str) -> Iterable[str]:
+        """The j with an edge (i, j)."""
+        return iter(self._succ[i])
+
+    def in_degree(self, i: str) -> int:
+        return len(self._pred[i])
+
+    def number_of_nodes(self) -> int:
+        return len(self.nodes)
+
+    def __contains__(self, i: object) -> bool:
+        return i in self.nodes
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.nodes)
+
+    def __len__(self) -> int:
+        return len(self.nodes)
+
+    def __repr__(self) -> str:
+        edges = sum(len(p) for p in self._pred.values())
+        return f"Digraph({len(self.nodes):,} nodes, {edges:,} edges)"
+
+    def to_networkx(self) -> nx.DiGraph:
+        """The same graph as a :class:`networkx.DiGraph` (node attributes kept)."""
+        import networkx as nx
+
+        g = nx.DiGraph()
+        g.add_nodes_from(self.nodes.items())
+        g.add_edges_from((u, v) for v, p in self._pred.items() for u in p)
+        return g
+
+
+def network(spec_or_map: Any) -> Digraph:
     """The digraph G of Section 2: nodes are agent ids, edges (l, i) for l in N_i.
 
     Accepts a :class:`~symabs.spec.model.Spec` or a mapping ``id -> neighbours``.
     Each node carries ``neighbors`` (N_i in spec order) and ``order`` (the
-    spec's ordering preference, possibly empty).
+    spec's ordering preference, possibly empty).  The graph is a :class:`Digraph`
+    (``.to_networkx()`` for networkx's algorithms).
     """
-    import networkx as nx
-
-    g = nx.DiGraph()
+    g = Digraph()
     if hasattr(spec_or_map, "agents"):
         for aid, ag in spec_or_map.agents.items():
             g.add_node(aid, neighbors=tuple(ag.neighbors), order=tuple(ag.order))
@@ -90,7 +167,7 @@ def network(spec_or_map: Any) -> nx.DiGraph:
     return g
 
 
-def _neighbors_of(g: nx.DiGraph, i: str) -> Iterable[str]:
+def _neighbors_of(g: Graph, i: str) -> Iterable[str]:
     return g.predecessors(i)
 
 
@@ -98,14 +175,14 @@ def _neighbors_of(g: nx.DiGraph, i: str) -> Iterable[str]:
 MAX_EMPTY_LAYERS = 10_000
 
 
-def effective_m(g: nx.DiGraph, m: int) -> int:
+def effective_m(g: Graph, m: int) -> int:
     """``min(m, N)``: a shortest path visits each of the N agents at most once, so N_i^k is
     empty for k >= N and every m >= N gives the same m-neighbour sets and Definition 3.4
     case as m = N (``design.m`` and ``symabs neighbors --m`` are read this way)."""
     return min(m, max(g.number_of_nodes(), 1))
 
 
-def _bfs(g: nx.DiGraph, i: str, m: int) -> list[set[str]]:
+def _bfs(g: Graph, i: str, m: int) -> list[set[str]]:
     """N_i^0 .. N_i^k for k <= m, stopping after the first empty layer (the rest are empty)."""
     if i not in g:
         raise UnknownAgent("agent", i, sorted(map(str, g.nodes))[:20])
@@ -126,7 +203,7 @@ def _bfs(g: nx.DiGraph, i: str, m: int) -> list[set[str]]:
     return out
 
 
-def _raw_layers(g: nx.DiGraph, i: str, m: int) -> list[set[str]]:
+def _raw_layers(g: Graph, i: str, m: int) -> list[set[str]]:
     """N_i^0 .. N_i^m; refused when more than MAX_EMPTY_LAYERS of them would be empty."""
     out = _bfs(g, i, m)
     missing = m + 1 - len(out)
@@ -146,7 +223,7 @@ def _raw_layers(g: nx.DiGraph, i: str, m: int) -> list[set[str]]:
     return out + [set() for _ in range(missing)]
 
 
-def _layer(g: nx.DiGraph, i: str, k: int) -> set[str]:
+def _layer(g: Graph, i: str, k: int) -> set[str]:
     """N_i^k, without listing empty layers (k may exceed the number of agents)."""
     ls = _bfs(g, i, k)
     return ls[k] if k < len(ls) else set()
@@ -158,7 +235,7 @@ def _sort_layer(layer: Iterable[str], pref: Sequence[str]) -> tuple[str, ...]:
 
 
 def layers(
-    g: nx.DiGraph, i: str, m: int, preference: Sequence[str] | None = None
+    g: Graph, i: str, m: int, preference: Sequence[str] | None = None
 ) -> tuple[tuple[str, ...], ...]:
     """The layers N_i^0, ..., N_i^m, each ordered (Definition 2.1).
 
@@ -173,14 +250,12 @@ def layers(
     return tuple(_sort_layer(layer, pref) for layer in _raw_layers(g, i, m))
 
 
-def neighbor_set(g: nx.DiGraph, i: str, m: int) -> frozenset[str]:
+def neighbor_set(g: Graph, i: str, m: int) -> frozenset[str]:
     """The m-neighbour set, the union of N_i^0 .. N_i^m (Section 2)."""
     return frozenset().union(*_bfs(g, i, m))
 
 
-def ordering(
-    g: nx.DiGraph, i: str, m: int, preference: Sequence[str] | None = None
-) -> tuple[str, ...]:
+def ordering(g: Graph, i: str, m: int, preference: Sequence[str] | None = None) -> tuple[str, ...]:
     """A strict total order of the m-neighbour set satisfying Definition 2.1
     (mneighbor:set:ordering): agents of a lower layer come first."""
     return tuple(a for layer in layers(g, i, m, preference) for a in layer)
@@ -230,9 +305,7 @@ class Neighborhood:
         }
 
 
-def neighborhood(
-    g: nx.DiGraph, i: str, m: int, preference: Sequence[str] | None = None
-) -> Neighborhood:
+def neighborhood(g: Graph, i: str, m: int, preference: Sequence[str] | None = None) -> Neighborhood:
     """Layers, order and Definition 3.4 case of agent ``i`` for degree ``m``."""
     if m < 1:
         raise HypothesisViolation(
@@ -256,17 +329,17 @@ def consistent(li: Mapping[str, Any], ll: Mapping[str, Any]) -> bool:
     return all(li[k] == ll[k] for k in li.keys() & ll.keys())
 
 
-def reference_case(g: nx.DiGraph, i: str, m: int) -> str:
+def reference_case(g: Graph, i: str, m: int) -> str:
     """Case ``"i"`` or ``"ii"`` of Definition 3.4 (reference:trajectories)."""
     return neighborhood(g, i, m).case
 
 
-def theorem_5_5_applies(g: nx.DiGraph, m: int) -> bool:
+def theorem_5_5_applies(g: Graph, m: int) -> bool:
     """Theorem 5.5 (discretizations:for:planning:zero:dev) needs N_i^{m+1} empty for all i."""
     return all(not _layer(g, i, m + 1) for i in g)
 
 
-def zero_deviation_applies(g: nx.DiGraph, i: str, m: int) -> bool:
+def zero_deviation_applies(g: Graph, i: str, m: int) -> bool:
     """Hypotheses of Lemma 3.7 (lemma:zero:deviation) for i and all its neighbours:
     N_i^{m+1} and N_l^{m+1} empty for every l in N_i; then alpha_i = 0 may be used."""
     if _layer(g, i, m + 1):
@@ -274,7 +347,7 @@ def zero_deviation_applies(g: nx.DiGraph, i: str, m: int) -> bool:
     return all(not _layer(g, l, m + 1) for l in g.predecessors(i))
 
 
-def n_max(g: nx.DiGraph) -> int:
+def n_max(g: Graph) -> int:
     """N_max of (Nmax): the largest number of neighbours."""
     return max((g.in_degree(i) for i in g), default=0)
 
