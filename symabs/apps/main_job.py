@@ -242,6 +242,8 @@ def run_job(
     store: Any = None,
     parallel: bool = True,
     prepare: Callable[[], Any] | None = None,
+    derived: Design | None = None,
+    verified: Callable[[Certificate], Any] | None = None,
 ) -> JobReport:
     """Verify, build, reach and simulate a spec (the main job of ``symabs run``).
 
@@ -252,7 +254,10 @@ def run_job(
     from it (reachability and closed loop of the spec's design).  With ``parallel`` (and a
     second core) the comparison designs run in a forked child process meanwhile; the report
     is the same either way.  ``prepare`` is called once that child runs (the CLI imports its
-    plotting library then, while the child works).
+    plotting library then, while the child works).  ``derived`` is the design of ``spec``
+    when the caller has it (verify does not derive it again); ``verified`` is called with the
+    certificate as soon as verification lets the job go on (the CLI's figure process draws
+    control.png from it while the scenarios run).
     """
     t0 = time.perf_counter()
     say = progress or (lambda s: None)
@@ -265,7 +270,7 @@ def run_job(
     try:
         if prepare is not None:
             prepare()
-        return _job(spec, force, say, store, pending, t0)
+        return _job(spec, force, say, store, pending, t0, derived, verified)
     finally:  # every way out ends the child (a running one would keep the process alive)
         if pending is not None:
             pending.cancel()
@@ -278,14 +283,18 @@ def _job(
     store: Any,
     pending: Background | None,
     t0: float,
+    derived: Design | None = None,
+    verified: Callable[[Certificate], Any] | None = None,
 ) -> JobReport:
     say("verifying the design (symabs verify): constants, hypotheses, control bounds")
-    cert = verify(spec)
+    cert = verify(spec, derived=derived)  # derived is used only when derived.spec is spec
     job = JobReport({"verify": cert.to_json()}, cert)
     job.report.update({"ok": False, "verify_ok": cert.ok, "simulation_ok": None})
     if cert.exit_code is ExitCode.REFUTED and not force:
         job.exit_code = ExitCode.REFUTED
         return job
+    if verified is not None:
+        verified(cert)
     D = cert.design
     say(f"building the per-agent abstractions on a {D.required_grid().counts} grid")
     abstractions, groups = _abstractions(D)

@@ -69,9 +69,13 @@ def _load_matplotlib() -> None:
     try:
         new_figure()
     except ImportError as exc:  # installed but broken
-        raise BadArgument(
-            "--out", None, f"symabs run draws figures: matplotlib does not import ({exc})"
-        ) from None
+        raise _broken_matplotlib(str(exc)) from None
+
+
+def _broken_matplotlib(why: str) -> BadArgument:
+    return BadArgument(
+        "--out", None, f"symabs run draws figures: matplotlib does not import ({why})"
+    )
 
 
 def _control_figure(job: tuple) -> Path:
@@ -102,6 +106,138 @@ def _figures(job: Any, out: Path) -> None:
         second.cancel()
         for path in tmp.values():
             path.unlink(missing_ok=True)
+
+
+class _Drawer:
+    """figure.png and control.png of ``run`` drawn by a forked child that imports matplotlib
+    (about 0.3-0.5 s) while the job runs, so that the job's own process never loads it
+    (issue 27 item 3): the child gets the certificate as soon as verification lets the job go
+    on (:func:`symabs.apps.main_job.run_job`'s ``verified``) and draws control.png while the
+    scenarios run, then the panels (:meth:`finish`) for figure.png.  It draws into a private
+    temporary directory; both figures are complete before either replaces its file in the
+    output directory (:func:`~symabs.cli.output.replace_file`), so a failure leaves neither
+    and nothing is created before the job's end.  Where no child can be forked (one core, no
+    ``fork``, or a :class:`Background` that runs in process) :attr:`forked` is false and the
+    caller draws in process (:func:`_figures`)."""
+
+    def __init__(self, out: Path) -> None:
+        import multiprocessing
+        import tempfile
+
+        from ..core import scheduling
+
+        self.out, self.bg, self.send, self.dir = out, None, None, None
+        if "fork" not in multiprocessing.get_all_start_methods() or scheduling.cores() < 2:
+            return
+        self.dir = Path(tempfile.mkdtemp(prefix="symabs-run-figures-"))
+        recv, send = multiprocessing.get_context("fork").Pipe(duplex=False)
+        bg = scheduling.Background(_draw_when_sent, (recv, self.dir, os.getpid()))
+        recv.close()  # the child holds the reading end
+        if getattr(bg, "forked", False):
+            self.bg, self.send = bg, send
+        else:  # ran in process (it returned at once): nothing to send to
+            send.close()
+
+    @property
+    def forked(self) -> bool:
+        return self.bg is not None
+
+    def certificate(self, cert: Any) -> None:
+        """Send the certificate (control.png); a reader thread in the child takes it."""
+        assert self.send is not None
+        _send(self.send, cert)
+
+    def finish(self, panels: list) -> None:
+        """Send the panels and wait for both figures (an error is raised here: nothing is
+        written yet)."""
+        assert self.bg is not None and self.send is not None
+        _send(self.send, panels)
+        failed = self.bg.result()  # the child's answer, or the error it raised
+        if failed is not None:  # installed but broken
+            raise _broken_matplotlib(failed)
+
+    def place(self) -> None:
+        """Put the figures :meth:`finish` waited for into the output directory."""
+        from .output import replace_file
+
+        assert self.dir is not None
+        for name in _FIGURES:
+            replace_file(self.out / name, _copy_of(self.dir / name))
+
+    def close(self) -> None:
+        """End the child (if still running) and remove its directory."""
+        import shutil
+
+        if self.bg is not None:
+            self.bg.cancel()
+        if self.send is not None:
+            self.send.close()
+        if self.dir is not None:
+            shutil.rmtree(self.dir, ignore_errors=True)
+        self.bg = self.send = self.dir = None
+
+
+_FIGURES = ("control.png", "figure.png")  #: what :class:`_Drawer` draws, in this order
+
+
+def _send(conn: Any, obj: Any) -> None:
+    """Send ``obj`` to the figure process; a child that has ended (e.g. matplotlib did not
+    import) closed its end: its answer says why (:meth:`_Drawer.finish`)."""
+    try:
+        conn.send(obj)
+    except OSError:  # BrokenPipeError: the child is gone
+        pass
+
+
+def _copy_of(src: Path) -> Any:
+    """A writer for :func:`~symabs.cli.output.replace_file`: the bytes of ``src``."""
+
+    def write(p: Path) -> None:
+        p.write_bytes(src.read_bytes())
+
+    return write
+
+
+def _draw_when_sent(job: tuple) -> str | None:
+    """The body of :class:`_Drawer`'s child: import matplotlib, then draw control.png from
+    the first object received and figure.png from the second; returns None, or the error of
+    a matplotlib that does not import.  Run in process (a Background that does not fork) it
+    returns None at once: nothing will be sent."""
+    import queue
+    import threading
+
+    recv, where, parent = job
+    if os.getpid() == parent:
+        return None
+    got: queue.Queue = queue.Queue()
+    threading.Thread(target=_receive, args=(recv, got, len(_FIGURES)), daemon=True).start()
+    from ..plot import control_bounds_figure, new_figure, section6_figure
+
+    try:
+        new_figure()  # imports matplotlib
+    except ImportError as exc:  # installed but broken
+        return str(exc)
+
+    control_bounds_figure(_next(got), where / "control.png")
+    section6_figure(_next(got), where / "figure.png")
+    return None
+
+
+def _receive(conn: Any, into: Any, count: int) -> None:
+    """Read ``count`` objects from ``conn`` into the queue ``into`` (an EOF: None)."""
+    for _ in range(count):
+        try:
+            into.put(conn.recv())
+        except (EOFError, OSError):
+            into.put(None)
+            return
+
+
+def _next(got: Any) -> Any:
+    value = got.get()
+    if value is None:  # the parent went away
+        raise EOFError("symabs run: the job ended before its figures were sent")
+    return value
 
 
 def _quiet(text: str) -> None:
@@ -169,23 +305,35 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         store = open_store(args.store)
         store.check_spec(spec)
-    job = run_job(
-        spec,
-        compare=not args.no_compare,
-        force=args.force,
-        progress=say,
-        store=store,
-        prepare=_load_matplotlib if draw else None,
-    )
-    out.mkdir(parents=True, exist_ok=True)
-    job.report["spec"] = args.spec
-    if chosen is not None:
-        job.report["scenario_chosen_by_the_tool"] = chosen
-    if job.panels and draw:
-        _figures(job, out)
-    else:  # no figures, or a report of verify only: earlier figures would not belong to it
-        for name in ("figure.png", "control.png"):
-            (out / name).unlink(missing_ok=True)
+    drawer = _Drawer(out) if draw else None
+    try:
+        forked = drawer is not None and drawer.forked
+        job = run_job(
+            spec,
+            compare=not args.no_compare,
+            force=args.force,
+            progress=say,
+            store=store,
+            prepare=_load_matplotlib if draw and not forked else None,
+            derived=D,
+            verified=drawer.certificate if drawer is not None and forked else None,
+        )
+        if job.panels and drawer is not None and forked:
+            drawer.finish(job.panels)
+        out.mkdir(parents=True, exist_ok=True)
+        job.report["spec"] = args.spec
+        if chosen is not None:
+            job.report["scenario_chosen_by_the_tool"] = chosen
+        if job.panels and drawer is not None and forked:
+            drawer.place()
+        elif job.panels and draw:
+            _figures(job, out)
+        else:  # no figures, or a report of verify only: earlier figures would not belong to it
+            for name in ("figure.png", "control.png"):
+                (out / name).unlink(missing_ok=True)
+    finally:
+        if drawer is not None:
+            drawer.close()
     write_file(out / "report.json", json_text(job.report))  # never through a planted symlink
     drawn = ", figure.png and control.png" if job.panels and draw else ""
     say(f"wrote {out / 'report.json'}{drawn}")
