@@ -8,6 +8,33 @@ settings.register_profile("symabs", deadline=None, max_examples=25, derandomize=
 settings.load_profile("symabs")
 
 
+def _memoize_proof_modules() -> None:
+    """Each module of ``proofs/`` is checked once per session (issue 27 item 5): its test
+    (``run_module("lemma_3_8")``) and ``symabs prove`` (``run_all``) read the same claims.
+    The claims are deterministic (``quick`` mode; seeded sampling), so a second run could
+    only repeat them; every caller gets a fresh list of the same claims (assertions unchanged).
+    ``run_all`` and the tests' ``from proofs import run_module`` see the memoized function:
+    it replaces ``proofs.run_module`` before any test module is imported."""
+    import functools
+
+    import proofs
+
+    compute = proofs.run_module
+
+    @functools.cache
+    def claims(name: str, quick: bool) -> tuple:
+        return tuple(compute(name, quick))
+
+    @functools.wraps(compute)
+    def run_module(name: str, quick: bool = True) -> list:
+        return list(claims(name, quick))
+
+    proofs.run_module = run_module
+
+
+_memoize_proof_modules()
+
+
 @pytest.fixture(scope="session")
 def section6():
     from symabs.spec.parse import load_spec

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from support import run_cli
+from support import run_cli, run_main
 
 from symabs.certify.obligations import Obligation
 from symabs.certify.verify import Certificate
@@ -64,7 +64,7 @@ def test_bad_arguments_exit_2():
 
 @pytest.mark.slow
 def test_prove_json():
-    r = run_cli("prove", "--json")
+    r = run_main("prove", "--json")  # in process: the claims the proof modules' tests read
     assert r.returncode == 0, r.stdout[-2000:]
     d = json.loads(r.stdout)
     labels = {c["label"] for c in d["claims"]}
