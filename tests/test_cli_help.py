@@ -85,6 +85,7 @@ def test_study_table_fits_the_terminal_and_wide_does_not_cut(tmp_path, monkeypat
     assert "..." not in wide.splitlines()[2]
 
 
+@pytest.mark.slow  # issue 27 item 5: 4-5 s on the loaded 2-core machine
 def test_run_without_a_scenario_says_what_it_chose(tmp_path):
     spec = tmp_path / "line.toml"
     spec.write_text(LINE)

@@ -98,6 +98,7 @@ def _field(texts: list[str | None], n: int = 2):
     return expression_field(exs, reads)
 
 
+@pytest.mark.slow  # issue 27 item 5: 5-12 s on the loaded 2-core machine
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     e1=compiled_exprs(),
@@ -256,6 +257,7 @@ def _cells_selected(lo, h, c, r) -> int:
     return count
 
 
+@pytest.mark.slow  # issue 27 item 5: 5-12 s on the loaded 2-core machine
 @settings(max_examples=25, deadline=None)
 @given(
     n=st.integers(1, 3),

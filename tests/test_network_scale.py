@@ -179,6 +179,7 @@ def test_verify_by_class_agrees_with_per_agent(tmp_path) -> None:
     assert sorted(a for c in js["classes"] for a in c["members"]) == sorted(spec.agents)
 
 
+@pytest.mark.slow  # issue 27 item 5: 4-5 s on the loaded 2-core machine
 def test_wrong_constant_is_refuted_by_class(tmp_path) -> None:
     p = _write(tmp_path, 50, m=1, degree=4.0)
     text = p.read_text().replace('"sat(mean_j(x_j - x_i), rho)"', '"sat(sum_j(x_j - x_i), rho)"')

@@ -220,6 +220,7 @@ def test_section6_plan_reaches_every_goal_and_steps_satisfy_definition_3_14(s6, 
     assert s6_plan.agents["2"].status == "exogenous"
 
 
+@pytest.mark.slow  # issue 27 item 5: 5-12 s on the loaded 2-core machine
 def test_formation20_reaches_every_goal_and_steps_satisfy_definition_3_14(f20, f20_plan):
     spec, tasks, cert = f20
     assert cert.exit_code == 0 and len(spec.agents) == 20 and spec.design.m == 1

@@ -299,6 +299,7 @@ _SECTION = st.sampled_from(sorted(_FIELDS)).flatmap(
 )
 
 
+@pytest.mark.slow  # issue 27 item 5: 5-12 s on the loaded 2-core machine
 @settings(max_examples=300, deadline=None)
 @given(st.lists(_SECTION, max_size=4))
 def test_any_python_value_is_a_spec_or_a_spec_error(sections):

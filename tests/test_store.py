@@ -96,6 +96,7 @@ def _same_bits(a, b) -> None:
             assert np.array_equal(_bits(a, ta["table"], name), _bits(b, ta["table"], name))
 
 
+@pytest.mark.slow  # issue 27 item 5: 4-5 s on the loaded 2-core machine
 def test_local_cluster_build_is_bit_for_bit(tmp_path, local_cluster) -> None:
     spec = parse_spec(ring(6, half_width=2))
     build_store(spec, tmp_path / "in.zarr")
@@ -105,6 +106,7 @@ def test_local_cluster_build_is_bit_for_bit(tmp_path, local_cluster) -> None:
     _same_bits(tmp_path / "in.zarr", tmp_path / "lc.zarr")
 
 
+@pytest.mark.slow  # issue 27 item 5: 4-5 s on the loaded 2-core machine
 def test_dask_process_pool_is_bit_for_bit(tmp_path) -> None:
     pytest.importorskip("dask")
     spec = parse_spec(ring(3, half_width=2))
@@ -176,6 +178,7 @@ def test_cli_store_round_trip(tmp_path) -> None:
     assert code == 2 and "--store" in err
 
 
+@pytest.mark.slow  # issue 27 item 5: 5-12 s on the loaded 2-core machine
 def test_run_and_plan_read_the_store(section6_store, tmp_path) -> None:
     """Reachability and the closed loop from the store give the cells of the in-process job
     (Section 6: 154 / 208 / 187 over 9 steps)."""

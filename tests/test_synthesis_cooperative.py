@@ -214,6 +214,7 @@ def _score(acceptance, path, post, ok, acc, q0):
     return (sum(flags) if any(flags) else None), qs
 
 
+@pytest.mark.slow  # issue 27 item 5: 5-12 s on the loaded 2-core machine
 @settings(max_examples=600, deadline=None)
 @given(layered())
 def test_bounded_objectives_against_every_path(case):

@@ -61,6 +61,7 @@ def test_1d_unreachable_goal_is_proved_lost(tmp_path):
     assert np.array_equal(win0, np.repeat(inside[:, None], N, axis=1))
 
 
+@pytest.mark.slow  # issue 27 item 5: 5-12 s on the loaded 2-core machine
 def test_1d_safe_holds_forever_and_in_simulation(tmp_path):
     code, out, stdout, err = _synth(tmp_path, "synthesis_1d_safe", "--no-falsify")
     assert code == 0, err

@@ -70,7 +70,14 @@ def _joint_bfs(D, K, goal1):
     return any(d for _, _, d in layer)
 
 
-@pytest.mark.parametrize("lo, hi, K", [(9, 10, 8), (2, 3, 8), (2, 3, 3)])
+@pytest.mark.parametrize(
+    "lo, hi, K",
+    [  # the two K = 8 cases take 8-10 s each on the loaded 2-core machine (issue 27 item 5)
+        pytest.param(9, 10, 8, marks=pytest.mark.slow),
+        pytest.param(2, 3, 8, marks=pytest.mark.slow),
+        (2, 3, 3),
+    ],
+)
 def test_joint_plan_matches_the_product_search(pair, lo, hi, K):
     spec, cert = pair
     D = cert.design

@@ -55,6 +55,7 @@ def test_reaching_the_goal_does_not_end_the_obstacle(tmp_path):
     assert synthesize(cert, _tasks(spec, raw)).agents["1"].status is Status.PROVED
 
 
+@pytest.mark.slow  # issue 27 item 5: 4-5 s on the loaded 2-core machine
 @pytest.mark.parametrize("where", ["shared", "task"])
 def test_the_reach_winning_domain_is_closed_and_avoids_obstacles(tmp_path, where):
     spec, cert = _load(tmp_path, "synthesis_1d_safe")

@@ -12,6 +12,7 @@ from __future__ import annotations
 from fractions import Fraction as F
 from pathlib import Path
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -141,6 +142,7 @@ def test_a_region_narrower_than_a_cell_is_avoided(tmp_path):
     assert run({"ltl": "F goal & G !bad"}).status is Status.REFUTED
 
 
+@pytest.mark.slow  # issue 27 item 5: 4-5 s on the loaded 2-core machine
 @settings(max_examples=200, deadline=None)
 @given(
     st.booleans(),

@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from inprocess import cli
 
 from symabs.apps.export import read_scots_transitions
@@ -97,6 +98,7 @@ def _export(tmp_path, name):
     return tf, meta
 
 
+@pytest.mark.slow  # issue 27 item 5: 5-12 s on the loaded 2-core machine
 def test_scs_game_invariance_matches_synthesize(tmp_path):
     tf, meta = _export(tmp_path, "synthesis_1d_safe")
     posts = _check_arrays(tf)
