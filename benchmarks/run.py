@@ -402,6 +402,29 @@ def bench_table4_full(quick: bool) -> None:
     )
 
 
+#: The CLI cases time a warm start: Python's bytecode cache is written (a user's installation
+#: has it; a session with PYTHONDONTWRITEBYTECODE=1 would recompile every symabs module on
+#: every start, about 0.1 s), and one untimed run first fills it and the kernel caches.
+WARM = "warm: bytecode, numba and tape caches filled by an untimed first run"
+
+
+def _cli_env() -> dict[str, str]:
+    import os
+
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
+def _cli(args: list[str], cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    """``python -m symabs.cli.main ARGS`` in ``cwd`` with the bytecode cache on."""
+    return subprocess.run(
+        [sys.executable, "-m", "symabs.cli.main", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=_cli_env(),
+    )
+
+
 def _walls(
     args: list[str], runs: int = 1, cwd: Path = ROOT
 ) -> tuple[list[float], subprocess.CompletedProcess, list]:
@@ -411,12 +434,7 @@ def _walls(
     walls, codes, r = [], [], None
     for _ in range(runs):
         t0 = time.perf_counter()
-        r = subprocess.run(
-            [sys.executable, "-m", "symabs.cli.main", *args],
-            capture_output=True,
-            text=True,
-            cwd=cwd,
-        )
+        r = _cli(args, cwd)
         walls.append(time.perf_counter() - t0)
         codes.append(r.returncode)
     return walls, r, codes
@@ -443,6 +461,8 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
     cmd = ["run", "examples/paper_section6.toml", "--out"]
     walls, codes, other = [], [], []
     with tempfile.TemporaryDirectory() as out:
+        for where in (ROOT,) if against is None else (ROOT, against):
+            _cli([*cmd, out], where)  # untimed: fills the caches (WARM)
         for _ in range(runs):
             if against is not None:
                 other += _walls([*cmd, out], 1, against)[0]
@@ -474,6 +494,7 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
         note=f"symabs run examples/paper_section6.toml --out DIR, interpreter start included; "
         f"best and median of {runs} runs (this machine's speed varies by up to 50% between "
         "runs of the same work; --against DIR alternates with another checkout)",
+        cache=WARM,
         revision=_revision(ROOT),
     )
 
@@ -516,22 +537,12 @@ def bench_slow_corollary(quick: bool) -> None:
 
 
 def bench_verify(quick: bool) -> None:
+    args = ["verify", "examples/paper_section6.toml", "--json"]
+    _cli(args)  # untimed: fills the caches (WARM)
     runs = []
     for _ in range(3):
         t0 = time.perf_counter()
-        r = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "symabs.cli.main",
-                "verify",
-                "examples/paper_section6.toml",
-                "--json",
-            ],
-            capture_output=True,
-            text=True,
-            cwd=ROOT,
-        )
+        r = _cli(args)
         runs.append(time.perf_counter() - t0)
         assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
@@ -546,6 +557,7 @@ def bench_verify(quick: bool) -> None:
         target="<= 0.5 s wall, warm cache, interpreter start included (issue 27 item 2): "
         + _met(min(runs) <= 0.5),
         note="best of 3 runs of symabs verify examples/paper_section6.toml --json",
+        cache=WARM,
     )
 
 
