@@ -3,7 +3,8 @@
 ``symabs verify examples/paper_section6.toml`` needs numpy, mpmath and z3 (the control
 obligations, controler:consistency); it must not load networkx (the m-neighbour sets of
 Section 2 are computed on :class:`symabs.model.neighbors.Digraph`), sympy, numba, matplotlib
-or importlib.metadata (read only for ``--version``).  The Digraph is checked against
+or importlib.metadata (read only for ``--version``); ``import symabs.cli.main`` alone (``--help``,
+usage errors) loads none of numpy, mpmath and z3 either.  The Digraph is checked against
 networkx's BFS (an independent oracle: shortest-path lengths define the layers N_i^k of
 Definition 2.1, mneighbor:set:ordering).
 """
@@ -57,10 +58,12 @@ def test_verify_loads_only_what_it_uses():
     assert got == {"rc": 0, "loaded": []}
 
 
-def test_the_cli_module_alone_loads_no_version_metadata():
-    code = "import symabs.cli.main, sys; print('importlib.metadata' in sys.modules)"
+def test_the_cli_module_alone_loads_no_numerics():
+    """``symabs --help`` and a usage error load none of the numerical libraries."""
+    heavy = ("importlib.metadata", "mpmath", "numpy", "z3", *NOT_NEEDED)
+    code = f"import symabs.cli.main, sys; print([m for m in {heavy!r} if m in sys.modules])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
-    assert out.stdout.split() == ["False"], out.stderr
+    assert out.stdout.split() == ["[]"], out.stdout + out.stderr
 
 
 def test_version_is_read_when_asked():

@@ -13,9 +13,10 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from decimal import Decimal
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
-import mpmath
-from mpmath import iv
+if TYPE_CHECKING:  # pragma: no cover - mpmath loads where an interval is made (25 ms)
+    import mpmath
 
 __all__ = [
     "count_text",
@@ -169,6 +170,8 @@ def decimal_str(x: float | Fraction, digits: int = 17) -> str:
 @contextmanager
 def ivdps(dps: int) -> Iterator[None]:
     """Temporarily set the precision (decimal digits) of mpmath's interval context."""
+    from mpmath import iv
+
     old = iv.prec
     iv.dps = dps
     try:
@@ -179,6 +182,8 @@ def ivdps(dps: int) -> Iterator[None]:
 
 def iv_frac(q: Fraction):
     """A rigorous interval enclosing the rational ``q`` (at the current iv precision)."""
+    from mpmath import iv
+
     q = Fraction(q)
     return iv.mpf(q.numerator) / iv.mpf(q.denominator)
 
@@ -192,6 +197,8 @@ def frac_of_mpf(x: mpmath.mpf) -> Fraction:
     >>> frac_of_mpf(mpf(-3)), frac_of_mpf(mpf("0.5")), frac_of_mpf(mpf(0))
     (Fraction(-3, 1), Fraction(1, 2), Fraction(0, 1))
     """
+    import mpmath
+
     if hasattr(x, "_mpi_"):  # a thin mpmath interval (an endpoint)
         a, b = x._mpi_
         if a != b:
@@ -382,6 +389,8 @@ class Surd:
 
     def interval(self, dps: int = 30):
         """A rigorous mpmath interval enclosure."""
+        from mpmath import iv
+
         with ivdps(dps):
             x = iv.mpf(self.a.numerator) / self.a.denominator
             if self.b:
