@@ -85,3 +85,23 @@ def test_a_failed_drawing_leaves_no_file(tmp_path, monkeypatch):
     assert sorted(p.name for p in out.iterdir()) == ["figure.png"]  # untouched, no report
     assert (out / "figure.png").read_bytes() == b"an earlier figure"
     assert not list(tmp_path.glob("symabs-run-figures-*"))  # the child's directory is gone
+
+
+def _lost(job):
+    """A figure process that dies without a word (as if killed)."""
+    import os
+
+    if os.getpid() != job[2]:
+        os._exit(0)
+
+
+@TWO
+def test_a_lost_figure_process_is_redone_in_process(tmp_path, monkeypatch):
+    import symabs.cli.run
+
+    monkeypatch.setattr(symabs.cli.run, "_draw_when_sent", _lost)
+    out = tmp_path / "o"
+    code, _, err = cli("run", LINE, "--out", str(out), "--no-compare")
+    assert code == 0, err
+    assert sorted(p.name for p in out.iterdir()) == ["control.png", "figure.png", "report.json"]
+    assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG"

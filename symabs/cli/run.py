@@ -144,17 +144,20 @@ class _Drawer:
 
     def certificate(self, cert: Any) -> None:
         """Send the certificate (control.png); a reader thread in the child takes it."""
-        assert self.send is not None
-        _send(self.send, cert)
+        self._send(cert)
 
-    def finish(self, panels: list) -> None:
-        """Send the panels and wait for both figures (an error is raised here: nothing is
-        written yet)."""
-        assert self.bg is not None and self.send is not None
-        _send(self.send, panels)
+    def finish(self, panels: list) -> bool:
+        """Send the panels and wait for both figures: True when both are drawn, False when
+        the child was lost (the caller then draws in process); the error of a matplotlib
+        that does not import, or of the drawing, is raised here (nothing is written yet)."""
+        self._send(panels)
+        if self.bg is None:
+            return False
         failed = self.bg.result()  # the child's answer, or the error it raised
         if failed is not None:  # installed but broken
             raise _broken_matplotlib(failed)
+        assert self.dir is not None
+        return all((self.dir / name).is_file() for name in _FIGURES)  # else redone in process
 
     def place(self) -> None:
         """Put the figures :meth:`finish` waited for into the output directory."""
@@ -163,6 +166,20 @@ class _Drawer:
         assert self.dir is not None
         for name in _FIGURES:
             replace_file(self.out / name, _copy_of(self.dir / name))
+
+    def _send(self, obj: Any) -> None:
+        """Send ``obj`` to the child.  A child that has ended closed its end (e.g. matplotlib
+        did not import: its answer says why, read by :meth:`finish`); anything else that
+        stops the message (an object that does not pickle) ends the child, and the figures
+        are drawn in process."""
+        if self.send is None:
+            return
+        try:
+            self.send.send(obj)
+        except BrokenPipeError:  # the child is gone: its answer says why
+            pass
+        except Exception:  # the message did not go: the child would wait for it forever
+            self.close()
 
     def close(self) -> None:
         """End the child (if still running) and remove its directory."""
@@ -178,15 +195,6 @@ class _Drawer:
 
 
 _FIGURES = ("control.png", "figure.png")  #: what :class:`_Drawer` draws, in this order
-
-
-def _send(conn: Any, obj: Any) -> None:
-    """Send ``obj`` to the figure process; a child that has ended (e.g. matplotlib did not
-    import) closed its end: its answer says why (:meth:`_Drawer.finish`)."""
-    try:
-        conn.send(obj)
-    except OSError:  # BrokenPipeError: the child is gone
-        pass
 
 
 def _copy_of(src: Path) -> Any:
@@ -318,13 +326,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             derived=D,
             verified=drawer.certificate if drawer is not None and forked else None,
         )
-        if job.panels and drawer is not None and forked:
-            drawer.finish(job.panels)
+        in_child = bool(job.panels) and drawer is not None and forked and drawer.finish(job.panels)
         out.mkdir(parents=True, exist_ok=True)
         job.report["spec"] = args.spec
         if chosen is not None:
             job.report["scenario_chosen_by_the_tool"] = chosen
-        if job.panels and drawer is not None and forked:
+        if in_child and drawer is not None:
             drawer.place()
         elif job.panels and draw:
             _figures(job, out)
