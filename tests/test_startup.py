@@ -54,7 +54,9 @@ def _loaded(*args: str) -> dict:
 
 
 def test_verify_loads_only_what_it_uses():
-    got = _loaded("verify", "examples/paper_section6.toml", "--json", "--quiet")
+    got = _loaded(
+        "verify", "examples/paper_section6.toml", "--json", "--quiet", "--time-budget", "0"
+    )
     assert got == {"rc": 0, "loaded": []}
 
 
