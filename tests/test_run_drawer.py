@@ -50,6 +50,7 @@ def test_run_draws_both_figures_without_loading_matplotlib(tmp_path):
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow  # a whole run each (2-3 s quiet, 8-11 s at load 9)
 @TWO
 def test_a_matplotlib_that_does_not_import_is_bad_input(tmp_path, monkeypatch):
     import symabs.plot
@@ -65,6 +66,7 @@ def test_a_matplotlib_that_does_not_import_is_bad_input(tmp_path, monkeypatch):
     assert not out.exists()
 
 
+@pytest.mark.slow  # a whole run each (2-3 s quiet, 8-11 s at load 9)
 @TWO
 def test_a_failed_drawing_leaves_no_file(tmp_path, monkeypatch):
     import tempfile
@@ -95,6 +97,7 @@ def _lost(job):
         os._exit(0)
 
 
+@pytest.mark.slow  # a whole run each (2-3 s quiet, 8-11 s at load 9)
 @TWO
 def test_a_lost_figure_process_is_redone_in_process(tmp_path, monkeypatch):
     import symabs.cli.run
