@@ -1,4 +1,7 @@
-"""The CLI: formulas, verify exit codes and --plot, prove."""
+"""The CLI: formulas, verify exit codes and --plot, prove.  Commands whose result is tested run
+in process (``run_main``: the same exit code and output as the console script, without an
+interpreter start each); the console entry's own exit paths run in a fresh process
+(``run_cli``)."""
 
 from __future__ import annotations
 
@@ -12,21 +15,21 @@ from symabs.certify.verify import Certificate
 
 
 def test_formulas_m6_reproduces_appendix():
-    r = run_cli("formulas", "--m", "6", "--json")
+    r = run_main("formulas", "--m", "6", "--json")
     assert r.returncode == 0
     d = json.loads(r.stdout)
     assert d["ok"] and [f["agrees_with_appendix"] for f in d["formulas"]] == [True] * 6
-    assert run_cli("formulas", "--m", "3", "--latex").stdout.count("H_{") == 3
+    assert run_main("formulas", "--m", "3", "--latex").stdout.count("H_{") == 3
 
 
 def test_verify_plot(tmp_path):
     p = tmp_path / "c.png"
-    r = run_cli("verify", "examples/paper_section6.toml", "--plot", str(p), "--time-budget", "0")
+    r = run_main("verify", "examples/paper_section6.toml", "--plot", str(p), "--time-budget", "0")
     assert r.returncode == 0 and p.read_bytes()[:4] == b"\x89PNG"  # artists: test_figures.py
 
 
 def test_verify_refuted_exit_1():
-    r = run_cli("verify", "examples/errata/section6_corollary_paper.toml")
+    r = run_main("verify", "examples/errata/section6_corollary_paper.toml")
     assert r.returncode == 1 and "counterexample" in r.stdout
 
 
@@ -53,13 +56,13 @@ def test_exit_code_mapping(section6_design):
 
 def test_bad_arguments_exit_2():
     assert (
-        run_cli(
+        run_main(
             "neighbors", "examples/paper_example22.toml", "--agent", "99", "--m", "2"
         ).returncode
         == 2
     )
-    assert run_cli("verify", "does/not/exist.toml").returncode == 2
-    assert run_cli("formulas", "--m", "0").returncode == 2
+    assert run_main("verify", "does/not/exist.toml").returncode == 2
+    assert run_main("formulas", "--m", "0").returncode == 2
 
 
 @pytest.mark.slow
@@ -94,21 +97,21 @@ def test_numeric_flags_exit_2():
         (("verify", s, "--steps", "-3"), "--steps"),
         (("table", s, "--agent", "1", "--limit", "-1"), "--limit"),
     ):
-        r = run_cli(*args)
+        r = run_main(*args)
         assert r.returncode == 2 and flag in r.stderr, (args, r.stderr)
 
 
 def test_run_refuses_bad_out_and_exogenous_leaving(tmp_path):
     f = tmp_path / "file"
     f.write_text("x")
-    r = run_cli("run", "examples/paper_section6.toml", "--out", str(f))
+    r = run_main("run", "examples/paper_section6.toml", "--out", str(f))
     assert r.returncode == 2 and "--out" in r.stderr
     spec = tmp_path / "exo.toml"
     spec.write_text(
         open("examples/paper_section6.toml").read().replace("2 = [-1, -4]", "2 = [-1, -9]")
     )
     out = tmp_path / "out"
-    r = run_cli("run", str(spec), "--out", str(out), "--no-compare")
+    r = run_main("run", str(spec), "--out", str(out), "--no-compare")
     assert r.returncode == 2 and "scenario.exogenous.2" in r.stderr and not out.exists()
 
 
