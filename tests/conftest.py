@@ -56,6 +56,29 @@ def example22():
     return load_spec(EXAMPLES / "paper_example22.toml")
 
 
+@pytest.fixture(autouse=True)
+def _no_client_left_to_collect(request):
+    """After a test that connects to a ``--scheduler`` (symabs.core.scheduling.connect): wait
+    for the connecting threads, then collect in this thread the ``distributed.Client`` objects
+    a failed connection left (its error's context holds the half-made Client).  Left to the
+    garbage collector, such a Client's ``__del__`` can run inside the next Client's
+    construction, which holds its loop runner's lock, and take that lock again: the thread
+    deadlocks, and so does the interpreter's exit (distributed's atexit close); seen once at
+    the end of a not-slow run (issue 27 item 5)."""
+    yield
+    name = request.node.name
+    if request.node.module.__name__ != "test_redteam3_scheduler" and not (
+        "scheduler" in name or "cluster" in name
+    ):
+        return
+    import gc
+    import threading
+
+    for t in [t for t in threading.enumerate() if t.name == "symabs-connect"]:
+        t.join(15)
+    gc.collect()
+
+
 @pytest.fixture(scope="session")
 def local_cluster():
     """A distributed.LocalCluster on loopback with two worker processes (issue 11)."""
