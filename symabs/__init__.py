@@ -53,6 +53,7 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         (
             "model.neighbors",
             (
+                "Digraph",
                 "Neighborhood",
                 "network",
                 "neighborhood",
