@@ -94,7 +94,8 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
             ("H_closed_form", "H_appendix", "H_float", "H_interval", "TheoremBounds", "Constants"),
         ),
         ("theory.formulas", ("formulas_report",)),
-        ("theory.derivations", ("derive", "constraints_report")),
+        ("theory.theorem_derivations", ("derive",)),
+        ("theory.derivations", ("constraints_report",)),
         (
             "theory.profiles",
             (
@@ -124,7 +125,7 @@ _SECTIONS: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
         ("apps.reach", ("Reach", "ScenarioResult", "reachable", "run_scenario")),
         ("apps.main_job", ("JobReport", "run_job")),
         ("apps.study", ("Study", "study")),
-        ("engine.store", ("Store", "StoreBuild", "build_store", "open_store")),
+        ("engine.store", ("Store", "StoreBuild", "build_store", "open_store", "trust_store")),
         ("core.scheduling", ("Runner",)),
     ),
     "synthesis on the abstractions (Definition 3.15, Proposition 3.18; docs/synthesis.md)": (

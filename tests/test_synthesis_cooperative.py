@@ -77,10 +77,13 @@ def test_auto_picks_cooperative_when_dependencies_are_known(safe1d):
     free = _tasks(spec, {"regions": {"goal": {"box": [[9, 10]]}}, "1": {"reach": "goal"}})
     res = synthesize(cert, free, horizon=30)
     assert res.agents["1"].mode == "cooperative" and res.agents["1"].status is Status.PROVED
-    # a task that must hold forever is never proved by a finite plan: its robust game
+    # a task that must hold forever, the beacon at rest (a lasso of period 1): a lasso plan
+    # (no horizon), proved as its robust game is
     safe = _tasks(spec, {"regions": {"band": {"box": [[6, 14]]}}, "1": {"safe": "band"}})
     res = synthesize(cert, safe)
-    assert res.agents["1"].mode == "robust" and "forever" in res.agents["1"].why
+    assert res.agents["1"].mode == "cooperative" and "lasso" in res.agents["1"].why
+    assert res.agents["1"].status is Status.PROVED and res.agents["1"].plan["lasso"]
+    res = synthesize(cert, safe, SynthesisMode.ROBUST)
     assert res.agents["1"].status is Status.PROVED
 
 
@@ -129,7 +132,8 @@ def test_cli_bad_input_writes_nothing(tmp_path):
 @pytest.mark.slow
 def test_formation20_robust_games(tmp_path):
     """The ring is a dependency cycle: every agent gets a robust game (21 x 21 cells, its
-    predecessor's envelope); the result is decided for each (proved or refuted)."""
+    predecessor's envelope); every game is lost and no contract can win it (exit 1,
+    tests/test_synthesis_contracts.py)."""
     code, stdout, err = cli(
         "synthesize",
         str(EX / "formation20_synthesis.toml"),
@@ -139,15 +143,12 @@ def test_formation20_robust_games(tmp_path):
         "--no-plot",
         "--json",
     )
-    assert code in (0, 1), err
+    assert code == 1, err
     import json
 
     js = json.loads((tmp_path / "synthesis.json").read_text())
     assert len(js["agents"]) == 20
-    assert all(
-        a["mode"] == "robust" and a["status"] in ("proved", "refuted")
-        for a in js["agents"].values()
-    )
+    assert all(a["mode"] == "robust" and a["status"] == "refuted" for a in js["agents"].values())
     assert all(a["game_states"] == 2 * 441**2 for a in js["agents"].values())
 
 

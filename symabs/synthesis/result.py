@@ -30,7 +30,9 @@ COMPOSITION = (
     "(discrete:transitions:result) gives feedback laws that realise it with |v_k| <= v_max; "
     "each member j of agent i's m-neighbour set then lands in E_j(l_j) (the envelope "
     "obligations synthesis.envelope.i.j) or in its planned cell (cooperative), a move of "
-    "i's game, so i's winning invariant and its rank argument carry over to the closed loop."
+    "i's game, so i's winning invariant and its rank argument carry over to the closed loop "
+    "(with contracts, a move in E_j(l_j) ∩ R_j: that every agent stays in its region R is "
+    "the induction synthesis.contracts)."
 )
 
 
@@ -54,6 +56,9 @@ class AgentSynthesis:
     rests_on: tuple[str, ...] = ()
     envelopes: list[dict[str, Any]] = field(default_factory=list)
     plan: dict[str, Any] | None = None
+    #: the contract round (:mod:`symabs.synthesis.contracts`): its region, what it assumes,
+    #: the rounds tried, whether a contract can exist (None: no contract concerns it)
+    contract: dict[str, Any] | None = None
 
     def __repr__(self) -> str:
         won = {True: "wins from the initial", False: "loses from the initial", None: "undecided"}
@@ -82,6 +87,7 @@ class AgentSynthesis:
             "rests_on": list(self.rests_on),
             "envelopes": self.envelopes,
             "plan": self.plan,
+            "contract": self.contract,
         }
 
 
