@@ -3,7 +3,6 @@ dynamics:bound2) and the adversarial refutation of declared constants."""
 
 from __future__ import annotations
 
-import time
 from fractions import Fraction as F
 
 import mpmath
@@ -216,16 +215,43 @@ def test_search_reports_nan_dynamics_as_violations():
     assert "sqrt" in found[0]["reason"]
 
 
-def test_search_does_not_refute_true_bounds_and_respects_budget():
-    for text, nbs, decl in [
+class FakeClock:
+    """A deterministic clock: each reading advances it by ``step`` fake seconds."""
+
+    def __init__(self, step: float) -> None:
+        self.step, self.now, self.reads = step, 0.0, 0
+
+    def __call__(self) -> float:
+        self.now += self.step
+        self.reads += 1
+        return self.now
+
+
+@pytest.mark.parametrize(
+    "text,nbs,decl",
+    [
         ("sat(x2 - x1, rho)", ["2"], (10, 1, 1)),
         ("sat((x2 + x4)/2 - x1, rho)", ["2", "4"], (10, Surd(0, 1, 2) / 2, 1)),
         ("0", ["2"], (0, 0, 0)),
-    ]:
-        t0 = time.process_time()  # the budget's unit: CPU seconds (docs/spec.md "Time budget")
-        found = search_violations(parse(text), "1", nbs, *decl, budget_s=0.6)
-        assert time.process_time() - t0 < 0.6 + 0.5
-        assert found == [], (text, found)
+    ],
+)
+def test_search_does_not_refute_true_bounds_and_respects_budget(text, nbs, decl):
+    # the budget read from an injected clock (docs/spec.md "Time budget"): no measured time
+    clock = FakeClock(step=0.002)
+    found = search_violations(parse(text), "1", nbs, *decl, budget_s=0.6, clock=clock)
+    assert found == [], (text, found)
+    # the restarts run until half of each bound's share (no candidate beats a true bound) ...
+    assert clock.now >= 0.5 * 0.75 * 0.6
+    # ... and the search stops once the budget is spent: a few readings past it at most
+    assert clock.now <= 0.6 + 40 * clock.step, clock.now
+
+
+def test_search_stops_at_once_when_the_clock_jumps_past_the_budget():
+    clock = FakeClock(step=100.0)  # every reading: the budget is long spent
+    ex = parse("3*sat(x2 - x1, rho)")
+    found = search_violations(ex, "1", ["2"], 10, 1, 1, budget_s=1.0, clock=clock)
+    assert clock.reads <= 3 * 8, clock.reads  # per bound: deadlines and one ascent check each
+    assert all(c["exceeds"] for c in found)  # whatever was confirmed is a true violation
 
 
 def test_search_finds_near_misses_only_when_certified():

@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from decimal import Decimal
 from fractions import Fraction
@@ -439,8 +439,11 @@ def _norm_lo(vals: list) -> Fraction:
 class _Problem:
     """Variables: the stacked positions Z of agent and neighbours (and a step D for L1/L2)."""
 
-    def __init__(self, expr: Expression, blocks: list[str], n: int) -> None:
+    def __init__(
+        self, expr: Expression, blocks: list[str], n: int, clock: Callable[[], float]
+    ) -> None:
         self.expr, self.blocks, self.n, self.nz = expr, blocks, n, len(blocks) * n
+        self.clock = clock
         self.cols = {"M": slice(0, 0), "L2": slice(0, n), "L1": slice(n, self.nz)}
 
     def f(self, Z: np.ndarray) -> np.ndarray:
@@ -476,11 +479,12 @@ class _Problem:
         self, kind: str, target: float, rng: np.random.Generator, t_end: float, scale: float
     ) -> list:
         """Candidate witnesses, best first (a point where f is NaN first of all)."""
-        t_mid = time.process_time() + 0.5 * (t_end - time.process_time())
+        now = self.clock()
+        t_mid = now + 0.5 * (t_end - now)
         val = lambda X: np.nan_to_num(self.value(kind, X), nan=-np.inf)  # noqa: E731
         pool, vals = self.sample(kind, rng, 0, scale), np.empty(0)
         bad: list[np.ndarray] = []
-        while not vals.size or (time.process_time() < t_mid and not vals[0] > target * (1 + 1e-6)):
+        while not vals.size or (self.clock() < t_mid and not vals[0] > target * (1 + 1e-6)):
             X = self.sample(kind, rng, 256, scale)
             v = self.value(kind, X)
             bad = bad or list(X[np.isnan(v)][:1])
@@ -488,7 +492,7 @@ class _Problem:
             top = np.argsort(-vals)[:8]
             pool, vals = pool[top], vals[top]
         for x0 in list(pool[:4]):  # local ascent, then pairs at decreasing separations
-            x = _nelder_mead(lambda Y: self.value(kind, Y), x0, t_end)
+            x = _nelder_mead(lambda Y: self.value(kind, Y), x0, t_end, self.clock)
             Xs = np.repeat(x[None], 10 if kind != "M" else 1, 0)
             Xs[:, self.nz :] *= 10.0 ** -np.arange(len(Xs))[:, None]
             pool, vals = np.vstack([pool, Xs]), np.concatenate([vals, val(Xs)])
@@ -538,13 +542,16 @@ class _Problem:
         }
 
 
-def _nelder_mead(fun: Any, x0: np.ndarray, deadline: float, iters: int = 400) -> np.ndarray:
-    """Maximise ``fun`` (vectorised over rows; NaN counts as -inf) from ``x0``."""
+def _nelder_mead(
+    fun: Any, x0: np.ndarray, deadline: float, clock: Callable[[], float], iters: int = 400
+) -> np.ndarray:
+    """Maximise ``fun`` (vectorised over rows; NaN counts as -inf) from ``x0`` until
+    ``clock() > deadline``."""
     g = lambda X: -np.nan_to_num(fun(np.atleast_2d(X)), nan=-np.inf)  # noqa: E731
     S = np.vstack([x0, x0 + np.diag(np.where(x0 != 0, 0.1 * np.abs(x0), 0.05))])
     h = g(S)
     for _ in range(iters):
-        if time.process_time() > deadline or not np.isfinite(S).all():
+        if clock() > deadline or not np.isfinite(S).all():
             break
         o = np.argsort(h)
         S, h = S[o], h[o]
@@ -573,6 +580,7 @@ def search_violations(
     budget_s: float = 1.0,
     dimension: int | None = None,
     scale: float = 10.0,
+    clock: Callable[[], float] = time.process_time,
 ) -> list[dict[str, Any]]:
     """Adversarially refute declared constants of (dynamics:bound), (dynamics:bound1/2).
 
@@ -596,6 +604,9 @@ def search_violations(
         Must equal ``expr.dimension`` when given.
     scale : float
         The workspace scale.
+    clock : callable, optional
+        The clock the budget is read from (default :func:`time.process_time`); tests inject
+        a deterministic one.
 
     Returns
     -------
@@ -612,7 +623,7 @@ def search_violations(
     >>> sorted(c["bound"] for c in search_violations(ex, "1", ["2"], 10, 1, 1, budget_s=0.5))
     ['L1', 'L2', 'M']
     """
-    t0 = time.process_time()
+    t0 = clock()
     if dimension is not None and dimension != expr.dimension:
         raise ValueError(f"dimension {dimension} differs from the expression's {expr.dimension}")
     blocks = [agent] + [k for k in dict.fromkeys(neighbors) if k != agent]
@@ -620,13 +631,15 @@ def search_violations(
         raise ValueError(f"{expr.text!r} reads x{min(expr.agents - set(blocks))}, not a neighbour")
     declared = {k: _declared(v, k) for k, v in (("M", M), ("L1", L1), ("L2", L2)) if v is not None}
     kinds = [k for k in ("M", "L2", "L1") if k in declared and (k != "L1" or len(blocks) > 1)]
-    rng, prob, found = np.random.default_rng(seed), _Problem(expr, blocks, expr.dimension), []
+    rng, prob = np.random.default_rng(seed), _Problem(expr, blocks, expr.dimension, clock)
+    found: list[dict[str, Any]] = []
     for i, kind in enumerate(kinds):
         end = t0 + budget_s * (i + 1) / len(kinds)
-        t_search = time.process_time() + 0.75 * max(0.0, end - time.process_time())
+        now = clock()
+        t_search = now + 0.75 * max(0.0, end - now)
         cands = prob.search(kind, float(_up(declared[kind])), rng, t_search, scale)
         for j, X in enumerate(cands):  # best first; the first confirmed one is reported
-            cx = None if j and time.process_time() > end else prob.confirm(kind, X, declared[kind])
+            cx = None if j and clock() > end else prob.confirm(kind, X, declared[kind])
             if cx is not None:
                 found.append(cx)
                 break

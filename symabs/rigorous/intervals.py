@@ -52,19 +52,21 @@ def prove_nonpositive(
     max_boxes: int = 4000,
     dps: int = 30,
     budget_s: float | None = None,
+    clock: Callable[[], float] = time.process_time,
 ) -> SignResult:
     """Prove ``D(t) <= 0`` on ``[lo, hi]`` or find ``t`` with ``D(t) > 0``.
 
     ``D`` and ``dD`` take an mpmath interval and return an enclosure;
     ``exact_at(t)`` may return the exact sign of D at a rational point (or None).  The search
-    stops with ``unknown`` after ``max_boxes`` subintervals or ``budget_s`` CPU seconds; an
-    enclosure containing NaN never discharges a subinterval.
+    stops with ``unknown`` after ``max_boxes`` subintervals or ``budget_s`` seconds of
+    ``clock`` (default :func:`time.process_time`, CPU seconds; tests inject a deterministic
+    one); an enclosure containing NaN never discharges a subinterval.
     """
     with ivdps(dps):
         stack = [(Fraction(lo), Fraction(hi))]
         boxes = 0
         upper = None
-        start = time.process_time()
+        start = clock()
 
         def unknown(reason: str) -> SignResult:
             return SignResult(Status.UNKNOWN, upper, None, None, boxes, max_boxes, reason)
@@ -83,7 +85,7 @@ def prove_nonpositive(
             boxes += 1
             if boxes > max_boxes:
                 return unknown(f"more than {max_boxes} subintervals")
-            if budget_s is not None and time.process_time() - start > budget_s:
+            if budget_s is not None and clock() - start > budget_s:
                 return unknown(f"time budget of {budget_s} s")
             box = iv.mpf([iv_frac(a).a, iv_frac(b).b])
             E = D(box)
