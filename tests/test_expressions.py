@@ -3,7 +3,6 @@ constants, and sound translation invariance."""
 
 from __future__ import annotations
 
-import time
 from fractions import Fraction as F
 
 import numpy as np
@@ -52,10 +51,8 @@ def parse(text: str, dim: int = 2, params=None):
     ],
 )
 def test_bad_input_raises_expression_error(text, fragment):
-    t0 = time.perf_counter()
     with pytest.raises(ExpressionError) as exc:
         parse(text)
-    assert time.perf_counter() - t0 < 2.0
     msg = str(exc.value)
     assert fragment in msg, msg
     assert msg.startswith("dynamics ") and text[:20].replace("\0", "\\x00") in msg

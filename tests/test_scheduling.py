@@ -5,6 +5,7 @@ in process where a child is not allowed."""
 from __future__ import annotations
 
 import multiprocessing
+import signal
 import time
 from pathlib import Path
 
@@ -121,9 +122,10 @@ def test_an_answer_that_cannot_travel_is_computed_here(tmp_path: Path):
 @TWO
 def test_cancel_ends_a_running_child():
     bg = Background(_sleep, 30.0)
-    t0 = time.perf_counter()
+    child = bg.proc
+    assert child is not None and child.is_alive()
     bg.cancel()
-    assert time.perf_counter() - t0 < 10
+    assert child.exitcode == -signal.SIGKILL  # killed, not waited for: it would have exited 0
     bg.cancel()  # twice is harmless
 
 

@@ -16,7 +16,6 @@ No timed assertion: budgets here are spent (or not) by construction.
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import pytest
@@ -252,14 +251,33 @@ def test_the_text_report_groups_what_the_json_lists(tmp_path) -> None:
 # -- the clock: CPU time of this process, a wall-time stop for starved runs --------------------
 
 
-def test_the_clock_counts_cpu_time_not_sleep() -> None:
+class _FakeTime:
+    """Stands for :mod:`time` in symabs.certify.budget: CPU and wall seconds set by the test."""
+
+    def __init__(self) -> None:
+        self.cpu, self.wallclock = 0.0, 0.0
+
+    def process_time(self) -> float:
+        return self.cpu
+
+    def perf_counter(self) -> float:
+        return self.wallclock
+
+
+def test_the_clock_counts_cpu_time_not_sleep(monkeypatch) -> None:
+    fake = _FakeTime()
+    monkeypatch.setattr(budget, "time", fake)
     c = Clock(0.05)
-    time.sleep(0.15)  # no CPU spent: the budget is not
-    assert not c.expired() and c.wall() >= 0.15
+    fake.wallclock += 0.15  # a sleep: wall time passes, no CPU spent, so the budget is not
+    assert not c.expired() and c.wall() == 0.15 and c.elapsed() == 0.0
+    fake.cpu += 0.05
+    assert c.expired() and c.remaining() == 0.0
 
 
 def test_the_clock_stops_a_starved_run(monkeypatch) -> None:
+    fake = _FakeTime()
+    monkeypatch.setattr(budget, "time", fake)
     monkeypatch.setattr(budget, "WALL_FACTOR", 1.0)
     c = Clock(0.05)
-    time.sleep(0.1)
+    fake.wallclock += 0.1
     assert c.expired() and c.remaining() == 0.0
