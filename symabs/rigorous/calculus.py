@@ -146,13 +146,19 @@ class _Calc:
         out.partial = out.partial or (reason if partial else "")
         return out
 
-    def affine(self, node: Node, out: _Info, lin: dict[str, _Mat] | None) -> _Info:
-        """Tighten ``L_k`` by the exact linear part of an affine subexpression."""
+    def affine(
+        self, node: Node, out: _Info, lin: dict[str, _Mat] | None, only: set[str] | None = None
+    ) -> _Info:
+        """Tighten ``L_k`` by the exact linear part of an affine subexpression.
+
+        ``only``: the keys whose block changed (the others' ``L_k`` are already tight: a
+        sum recomputes only its shared agents, so a sum over d neighbours costs O(d)
+        operator norms, not O(d^2))."""
         if lin is None:
             return out
         self.use("affine")
         out.lin = lin
-        for k in out.L:
+        for k in out.L if only is None else [k for k in out.L if k in only]:
             A = lin.get(k)
             zero = A is None or all(x == 0 for r in A for x in r)
             out.L[k] = _Z if zero else _min(out.L[k], _opnorm(A))  # type: ignore[arg-type]
@@ -192,10 +198,12 @@ class _Calc:
         out = self.combine(dim, [a, b], _add, _add)
         if a.lin is None or b.lin is None:
             return out
-        lin = dict(a.lin)
+        # a block of one operand only is unchanged (or negated: the same norm), so its L_k,
+        # tightened below, stands; only an agent in both operands gets a new block
+        lin, shared = dict(a.lin), set(a.lin).intersection(b.lin)
         for k, A in b.lin.items():
-            lin[k] = _addm(lin[k], A, sign) if k in lin else _scale(A, sign)
-        return self.affine(node, out, lin)
+            lin[k] = _addm(lin[k], A, sign) if k in shared else _scale(A, sign)
+        return self.affine(node, out, lin, only=shared)
 
     def r_sub(self, node: Node) -> _Info:
         return self.r_add(node, -1)
