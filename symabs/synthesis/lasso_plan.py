@@ -34,6 +34,7 @@ Lasso(prefix=(), cycle=((3, 4),))
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -127,43 +128,62 @@ def _cell_graph(
 ):
     """The reachable (phase, own cell) pairs from (0, s0) and their successors: ``((keys
     sorted (phase * n_cells + cell), CSR indptr, idx), pairs)``, or ``(None, pairs)`` above
-    ``cap`` pairs or ``edge_cap`` edges."""
-    grid = ab.grid
-    n = grid.n_cells
-    seen: list[set[int]] = [set() for _ in range(clock.n_phases)]
-    seen[0].add(s0)
-    pending: dict[int, list[int]] = {0: [s0]}
-    succ: dict[int, np.ndarray] = {}
+    ``cap`` pairs or ``edge_cap`` edges.  Breadth first by phase, a whole frontier per step in
+    arrays: the seen cells of each phase a sorted array, the new ones by ``np.unique``."""
+    n = ab.grid.n_cells
+    none = np.zeros(0, np.int64)
+    seen: dict[int, np.ndarray] = {0: np.array([s0], np.int64)}
+    pending: dict[int, np.ndarray] = {0: np.array([s0], np.int64)}
+    keys, degs, targets = [], [], []
     total, edges = 1, 0
     while pending:
         p = min(pending)
-        cells = np.array(pending.pop(p), dtype=np.int64)
-        cfg = np.empty((len(cells), ab.n_members, grid.dimension), dtype=np.int64)
-        cfg[:, 0, :] = grid.unravel(cells)
-        for m, a in enumerate(ab.order[1:], start=1):
-            cfg[:, m, :] = known[a][p]
-        posts, _ = ab.posts(cfg)
+        cells = pending.pop(p)
+        deg, flat = _frontier_posts(ab, known, p, cells)
         q = clock.next(p)
-        for c, s in zip(cells.tolist(), posts, strict=True):
-            flat = (
-                grid.ravel(np.asarray(s, dtype=np.int64).reshape(-1, grid.dimension))
-                if len(s)
-                else np.zeros(0, np.int64)
-            )
-            succ[p * n + c] = np.sort(flat + q * n)
-            edges += len(flat)
-            for w in flat.tolist():
-                if w not in seen[q]:
-                    seen[q].add(w)
-                    pending.setdefault(q, []).append(w)
-                    total += 1
+        order = np.lexsort((flat, np.repeat(np.arange(len(cells)), deg)))  # sorted per cell
+        keys.append(p * n + cells)
+        degs.append(deg)
+        targets.append(flat[order] + q * n)
+        edges += len(flat)
+        have = seen.get(q, none)
+        cand = np.unique(flat)
+        at = np.minimum(np.searchsorted(have, cand), len(have) - 1)
+        new = cand[have[at] != cand] if len(have) else cand
+        if len(new):
+            seen[q] = np.insert(have, np.searchsorted(have, new), new)
+            pending[q] = np.concatenate([pending[q], new]) if q in pending else new
+            total += len(new)
         if total > cap or edges > edge_cap:
             return None, total
-    keys = np.array(sorted(succ), dtype=np.int64)
-    deg = np.array([len(succ[k]) for k in keys.tolist()], dtype=np.int64)
-    indptr = np.concatenate([[0], np.cumsum(deg)]).astype(np.int64)
-    flat = np.concatenate([succ[k] for k in keys.tolist()]) if len(keys) else np.zeros(0, int)
-    return (keys, indptr, np.searchsorted(keys, flat).astype(np.int64)), total
+    key, deg, flat = (np.concatenate(a) for a in (keys, degs, targets))
+    perm = np.argsort(key, kind="stable")
+    indptr = np.concatenate([[0], np.cumsum(deg[perm])]).astype(np.int64)
+    start = np.concatenate([[0], np.cumsum(deg)[:-1]]).astype(np.int64)
+    gather = np.repeat(start[perm] - indptr[:-1], deg[perm]) + np.arange(indptr[-1])
+    key = key[perm]
+    return (key, indptr, np.searchsorted(key, flat[gather]).astype(np.int64)), total
+
+
+def _frontier_posts(
+    ab: AgentAbstraction, known: Mapping[str, Lasso], p: int, cells: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Post_i of the own ``cells`` at phase ``p`` (the members' cells of their lassos there):
+    the number of successors per cell and the flat successor indices, cell after cell."""
+    grid = ab.grid
+    cfg = np.empty((len(cells), ab.n_members, grid.dimension), dtype=np.int64)
+    cfg[:, 0, :] = grid.unravel(cells)
+    for m, a in enumerate(ab.order[1:], start=1):
+        cfg[:, m, :] = known[a][p]
+    posts, _ = ab.posts(cfg)
+    deg = np.fromiter(map(len, posts), dtype=np.int64, count=len(posts))
+    succ = np.fromiter(
+        itertools.chain.from_iterable(itertools.chain.from_iterable(posts)),
+        dtype=np.int64,
+        count=int(deg.sum()) * grid.dimension,
+    )
+    flat = grid.ravel(succ.reshape(-1, grid.dimension)) if len(succ) else np.zeros(0, np.int64)
+    return deg, np.asarray(flat, dtype=np.int64)
 
 
 def plan_lasso(
