@@ -36,8 +36,6 @@ MODULE_ALLOWED: dict[str, tuple[int, str]] = {
 FUNCTION_ALLOWED: dict[str, tuple[int, str]] = {
     # in rigorous/integrate.py, which its owner is splitting now (MODULE_ALLOWED)
     "symabs/rigorous/integrate.py:validated_rk4": (96, "in a module its owner is splitting"),
-    # cli/ is edited this round by the synthesis engineers: a split here would conflict
-    "symabs/cli/synthesis.py:cmd_synthesize": (85, "cli/synthesis.py is being edited now"),
 }
 
 

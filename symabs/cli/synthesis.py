@@ -75,63 +75,78 @@ def cmd_synthesize(args: argparse.Namespace) -> int:
     save_controllers(out, res.header, res.controllers)
     _write(out / "synthesis.json", json_text(js) + "\n")
     wrote = ["controller.npz", "controller.json", "synthesis.json"]
-    loop = None
-    if res.controllers and not args.no_simulate:  # one run of the closed loop (a simulation)
-        from ..apps.synthesis_loop import simulate
-
-        say("simulating one run of the closed loop (the hybrid laws, neighbours planned)")
-        loop = simulate(cert, tasks, res.header, res.controllers, progress=say)
-        _write(out / "closed_loop.json", json_text(loop.to_json()) + "\n")
-        wrote.append("closed_loop.json")
-    figures = "none" if args.no_plot else args.figures
-    if figures != "none":
-        from .. import plot
-
-        initial = spec.scenario.initial if spec.scenario is not None else None
-        grid = cert.design.grid
-        plot.winning_figure(res, grid, out / "winning.png", tasks=tasks, initial=initial)
-        wrote.append("winning.png")
-        if figures == "all" and loop is not None:
-            plot.closed_loop_figure(loop, grid, out / "closed_loop.png", initial=initial)
-            wrote.append("closed_loop.png")
+    loop = _closed_loop(args, cert, tasks, res, out, wrote)
+    _figures(args, spec, cert, tasks, res, loop, out, wrote)
     # the verdict counts every violation the run saw: a simulated v_max breach or a missed
     # cell of the one closed-loop run makes it 1 whatever the games say (as `run` does)
     code = 1 if loop is not None and loop.violations else int(res.exit_code)
-    summary = {
-        "status": js["status"],
-        "exit_code": code,
-        "agents": {
-            a: {
-                k: s[k]
-                for k in (
-                    "mode",
-                    "mode_why",
-                    "status",
-                    "winning_from_initial",
-                    "reason",
-                    "rests_on",
-                )
-            }
-            for a, s in js["agents"].items()
-        },
-        "closed_loop": None
-        if loop is None
-        else {
+    if args.json:
+        print_json(_summary(js, loop, code, round(time.perf_counter() - t0, 2), out, wrote))
+    else:
+        _print_synthesis(js, loop, out, wrote)
+    return code
+
+
+def _closed_loop(args, cert, tasks, res, out: Path, wrote: list[str]) -> SimulationResult | None:
+    """One run of the closed loop (a simulation) into closed_loop.json, unless there is no
+    controller or ``--no-simulate``."""
+    if not res.controllers or args.no_simulate:
+        return None
+    from ..apps.synthesis_loop import simulate
+
+    say("simulating one run of the closed loop (the hybrid laws, neighbours planned)")
+    loop = simulate(cert, tasks, res.header, res.controllers, progress=say)
+    _write(out / "closed_loop.json", json_text(loop.to_json()) + "\n")
+    wrote.append("closed_loop.json")
+    return loop
+
+
+def _figures(args, spec, cert, tasks, res, loop, out: Path, wrote: list[str]) -> None:
+    """winning.png (``--figures`` not none), closed_loop.png (``--figures all``, a run)."""
+    figures = "none" if args.no_plot else args.figures
+    if figures == "none":
+        return
+    from .. import plot
+
+    initial = spec.scenario.initial if spec.scenario is not None else None
+    grid = cert.design.grid
+    plot.winning_figure(res, grid, out / "winning.png", tasks=tasks, initial=initial)
+    wrote.append("winning.png")
+    if figures == "all" and loop is not None:
+        plot.closed_loop_figure(loop, grid, out / "closed_loop.png", initial=initial)
+        wrote.append("closed_loop.png")
+
+
+_AGENT_KEYS = ("mode", "mode_why", "status", "winning_from_initial", "reason", "rests_on")
+
+
+def _summary(
+    js: dict[str, Any],
+    loop: SimulationResult | None,
+    code: int,
+    seconds: float,
+    out: Path,
+    wrote: list[str],
+) -> dict[str, Any]:
+    """The ``--json`` summary of ``synthesize``: verdicts per agent, the closed loop's."""
+    closed = None
+    if loop is not None:
+        closed = {
             "status": loop.status.value,
             "violations": loop.violations,
             "outside_winning": loop.outside_winning,
             "stopped": loop.stopped,
             "method": "simulation",
-        },
-        "seconds": round(time.perf_counter() - t0, 2),
+        }
+    return {
+        "status": js["status"],
+        "exit_code": code,
+        "agents": {a: {k: s[k] for k in _AGENT_KEYS} for a, s in js["agents"].items()},
+        "closed_loop": closed,
+        "seconds": seconds,
         "out": str(out),
         "wrote": wrote,
     }
-    if args.json:
-        print_json(summary)
-    else:
-        _print_synthesis(js, loop, out, wrote)
-    return code
 
 
 def _print_synthesis(
