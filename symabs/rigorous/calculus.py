@@ -202,7 +202,7 @@ class _Calc:
         # tightened below, stands; only an agent in both operands gets a new block
         lin, shared = dict(a.lin), set(a.lin).intersection(b.lin)
         for k, A in b.lin.items():
-            lin[k] = _addm(lin[k], A, sign) if k in shared else _scale(A, sign)
+            lin[k] = _addm(lin[k], A, sign) if k in shared else A if sign == 1 else _scale(A, -1)
         return self.affine(node, out, lin, only=shared)
 
     def r_sub(self, node: Node) -> _Info:
