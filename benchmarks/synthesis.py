@@ -7,7 +7,9 @@ synth_agent1_section6       robust reach-avoid of agent 1 of examples/section6_s
 synth_section6_cooperative  every task of the Section 6 example planned cooperatively
                             (agent 2 exogenous: known cells) <= 2 s
 synth_formation20           the 20 robust games of examples/formation20_synthesis.toml
-                            (441^2 configurations x 2 each) <= 30 s
+                            (441^2 configurations x 2 each), every one lost, and the 20
+                            games with the predecessor parked that prove no contract
+                            exists (docs/synthesis.md "Contracts") <= 30 s
 synth_patrol_lasso          the two cooperative lasso plans of examples/synthesis_patrol.toml
                             (a patrol, then a reach-and-stay on its phases) <= 2 s
 synth_lasso_search          symabs.synthesis.lasso.find_lasso on a random graph of 10^6
