@@ -282,7 +282,8 @@ def bench_table4(quick: bool) -> None:
         ab.integrator.integrate(rel[:16])
     tape_load_s = time.perf_counter() - tl
     t0 = time.perf_counter()
-    delta, eps = ab.integrator.integrate(rel)
+    stats: list = []
+    delta, eps = ab.integrator.integrate(rel, profile=stats)
     t1 = time.perf_counter()
     lo_c, hi_c = own_cells(rel, N)
     rc = ab.relative_cells(delta, eps)
@@ -319,6 +320,7 @@ def bench_table4(quick: bool) -> None:
         sample_never_blocking=cleared,
         eps_max=float(eps.max()),
         resident_estimate_gib=round(per_pattern * P / 2**30, 2),
+        tiers=_tier_profile(stats, S),
         symmetries=len(ab.symmetries),
         orbits=orbits,
         previous_engine_estimate_s=round(2.5e-4 * P),
@@ -331,6 +333,27 @@ def bench_table4(quick: bool) -> None:
         "counts take one representative per orbit times its size); baseline: solve_ivp + "
         "exact successor enumeration per configuration, extrapolated to all configurations",
     )
+
+
+def _tier_profile(stats: list, patterns: int) -> list[dict]:
+    """The profile of the tiered integration (OffsetIntegrator.integrate's TierStat records):
+    per tier, the patterns it integrated, the trial steps, the patterns it kept (decided),
+    its seconds, microseconds per trial step and per integrated pattern of the run, and its
+    decided test's seconds."""
+    return [
+        {
+            "tier": [st.steps, st.subintervals, st.depth],
+            "patterns": st.patterns,
+            "kept": st.kept,
+            "trials": st.trials,
+            "trials_per_pattern": round(st.trials / max(st.patterns, 1), 2),
+            "integrate_s": round(st.integrate_s, 3),
+            "us_per_trial": round(st.trial_us, 2),
+            "us_per_run_pattern": round(st.integrate_s / max(patterns, 1) * 1e6, 2),
+            "decide_s": round(st.decide_s, 3),
+        }
+        for st in stats
+    ]
 
 
 def bench_table4_full(quick: bool) -> None:
@@ -386,6 +409,7 @@ def bench_table4_full(quick: bool) -> None:
         patterns_s=round(t1 - t0, 1),
         count_s=round(eng - (t1 - t0), 1),
         phases_s={k: round(v, 1) for k, v in pt.seconds.items()},
+        tiers=_tier_profile(pt.tiers, pt.integrated),
         transitions=tab.transitions,
         dropped_outside_workspace=tab.dropped,
         blocking=tab.blocking,

@@ -34,7 +34,9 @@ True
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
@@ -58,6 +60,7 @@ if TYPE_CHECKING:
 __all__ = [
     "OffsetIntegrator",
     "Lookup",
+    "TierStat",
     "COARSE",
     "TIGHT_TOL",
     "TIGHT_SUBINTERVALS",
@@ -74,6 +77,30 @@ TIGHT_SUBINTERVALS = 2
 
 #: decided(delta, eps, tol) -> bool per pattern (:meth:`symabs.engine.post_rule.PostRule.decided`)
 Decided = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+
+
+@dataclass(frozen=True)
+class TierStat:
+    """What one tier of :meth:`OffsetIntegrator.integrate` did (its ``profile``): the tier
+    (RK4 steps, defect sub-intervals, halvings), the patterns it integrated, the trial steps
+    it made (accepted and rejected, :attr:`symabs.rigorous.integrate.Validated.trials`), how
+    many of its patterns the rule's decided test kept (the last, tight tier keeps all), and
+    the seconds of its integration and of its decided test.  A measurement (wall clock), not
+    a result: nothing is decided from it."""
+
+    steps: int
+    subintervals: int
+    depth: int
+    patterns: int
+    trials: int
+    kept: int
+    integrate_s: float
+    decide_s: float
+
+    @property
+    def trial_us(self) -> float:
+        """Microseconds of integration per trial step (wall clock; nan without trials)."""
+        return self.integrate_s / self.trials * 1e6 if self.trials else math.nan
 
 
 class Lookup(Protocol):
@@ -205,7 +232,7 @@ class OffsetIntegrator:
         return X0, lattice_error(X0, [0] * self.grid.dimension, self.grid.h, rel)
 
     def integrate(
-        self, rel: np.ndarray, tiers: tuple | None = None
+        self, rel: np.ndarray, tiers: tuple | None = None, profile: list | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Endpoint offsets and proven margins of offset patterns rel (P, A, n), in tiers.
 
@@ -215,12 +242,14 @@ class OffsetIntegrator:
         rule's set is exactly the set of cells meeting B(chi_i(dt), r_i) (planning:condition),
         which no tighter margin can enlarge.  The others go to the tight tier (``steps``
         coarse steps refined to ``tol``), whose pair is kept whatever it gives.  ``tiers``
-        overrides ``self.tiers`` (``()``: the tight tier only)."""
+        overrides ``self.tiers`` (``()``: the tight tier only).  ``profile``, a list, receives
+        one :class:`TierStat` per tier run (the values returned do not depend on it)."""
         X0, x0_err = self.start(rel)
         delta, eps = np.empty(X0.shape[::2]), np.empty(len(X0))
         todo = np.arange(len(X0))
         tiers = (*(self.tiers if tiers is None else tiers), (self.steps, TIGHT_SUBINTERVALS, 20))
         for t, (steps, m, depth) in enumerate(tiers):
+            t0 = time.perf_counter()
             r = validated_rk4(
                 self.field,
                 X0[todo],
@@ -233,9 +262,19 @@ class OffsetIntegrator:
                 subintervals=m,
             )
             delta[todo], eps[todo] = r.X[:, 0, :] - X0[todo, 0, :], r.eps
-            if t == len(tiers) - 1:
-                break
-            todo = todo[~self._decided(delta[todo], eps[todo], TIGHT_TOL)]
+            t1 = time.perf_counter()
+            last = t == len(tiers) - 1
+            done = (
+                np.ones(len(todo), dtype=bool)
+                if last
+                else self._decided(delta[todo], eps[todo], TIGHT_TOL)
+            )
+            if profile is not None:
+                t2 = time.perf_counter()
+                kept = int(done.sum())
+                stat = (int(steps), int(m), int(depth), len(todo), int(r.trials), kept)
+                profile.append(TierStat(*stat, t1 - t0, t2 - t1))
+            todo = todo[~done]
             if not len(todo):
                 break
         return delta, eps

@@ -82,6 +82,9 @@ class PatternTable:
     #: seconds of the build's phases: "representatives", "integration", "unfolding" (empty
     #: for a table that was not built here)
     seconds: dict = field(default_factory=dict)
+    #: per tier of the integration, summed over the build's chunks: a
+    #: :class:`symabs.engine.offset_integrator.TierStat` each (empty for a table not built here)
+    tiers: list = field(default_factory=list)
 
     def __repr__(self) -> str:
         spans = "x".join(map(str, self.spans))
@@ -141,9 +144,10 @@ class PatternTable:
 
             specialize_for(oi.program, est, getattr(progress, "note", None))
         delta, eps = np.zeros((P, oi.grid.dimension)), np.full(P, np.inf)
+        stats: list = []
         for s in range(0, len(own), PATTERN_CHUNK):
             k = own[s : s + PATTERN_CHUNK]
-            delta[k], eps[k] = oi.integrate(oi.patterns_of(k))
+            delta[k], eps[k] = oi.integrate(oi.patterns_of(k), profile=stats)
             if progress:
                 progress(0.05 + 0.4 * min(1.0, (s + len(k)) / len(own)))
         t2 = time.perf_counter()
@@ -163,6 +167,7 @@ class PatternTable:
         table._keep(rel, d_c, e_c)
         table.eps_max = max(top, float(np.max(e_c, initial=0.0)))
         table.seconds = took
+        table.tiers = _tier_totals(stats)
         if progress:
             progress(0.5)
         return table
@@ -319,6 +324,19 @@ class PatternTable:
                     rule.grid, lo_c[block], hi_c[block], delta[block], rho[block], sub
                 )
         return ins, tot, nb
+
+
+def _tier_totals(stats: list) -> list:
+    """The build's per-chunk :class:`symabs.engine.offset_integrator.TierStat` records summed
+    per tier (the tiers in their order)."""
+    from .offset_integrator import TierStat
+
+    out: dict[tuple, list] = {}
+    for st in stats:
+        acc = out.setdefault((st.steps, st.subintervals, st.depth), [0, 0, 0, 0.0, 0.0])
+        for j, v in enumerate((st.patterns, st.trials, st.kept, st.integrate_s, st.decide_s)):
+            acc[j] += v
+    return [TierStat(*key, *vals) for key, vals in out.items()]
 
 
 def _group(oi: OffsetIntegrator) -> list[Any]:
