@@ -29,6 +29,12 @@ _IMAX = np.iinfo(np.int64).max
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
 
 _jit = njit(cache=True, error_model="numpy", nogil=True)
+#: The functions of a trial step's inner loop are inlined into their caller (numba IR
+#: inlining: the same operations in the same order, so the same values): a call of a
+#: compiled function increments and decrements the reference count of every array it is
+#: passed (atomic operations, contended between threads on the tape's shared arrays), and
+#: those were about 40 % of a trial step of agent 4's table.
+_inline = njit(cache=True, error_model="numpy", nogil=True, inline="always")
 
 
 @_jit
@@ -368,7 +374,7 @@ def _jets(op, A_, B_, Kk, vargs, cj, cok, J, T, K, W, N, n, cur, top):
             K[i] = ok
 
 
-@_jit
+@_inline
 def _along(prog, J, T, K, W, cur, g, top):
     """integrate.expression_field.along: g (6, A, n) = G, G1, G2 (lo, hi) (G2 only for
     ``top = 4``); returns ``smooth``."""
@@ -388,7 +394,7 @@ def _along(prog, J, T, K, W, cur, g, top):
 
 
 # ----------------------------------------------------------------------------- floats
-@_jit
+@_inline
 def _field(prog, F, X, out):
     """ReferenceSystem.rhs / Expression.evaluate: F (rows, 4) scratch; out (A, n)."""
     op, A_, B_, Kk, vargs, cf, W, roots, rows, n = prog
@@ -468,6 +474,25 @@ def _agent_norm(lo, hi, A, n, diff):
     return best
 
 
+@_inline
+def _row_norm(Z, il, ih, A, n, diff):
+    """:func:`_agent_norm` of ``(Z[il], Z[ih])``, read in place: the same operations in the
+    same order, without the two array views (each view of a work array costs an atomic
+    reference-count increment and decrement, which were 40 % of a trial step)."""
+    best = -_INF
+    for a in range(A):
+        s = 0.0
+        for c in range(n):
+            lo, hi = Z[il, a, c], Z[ih, a, c]
+            x, y = (hi - lo, hi - lo) if diff else (lo, hi)
+            mm = _max(abs(x), abs(y))
+            sq = _hi(mm * mm)
+            s = sq if c == 0 else _hi(s + sq)
+        v = _hi(_sqrt(s))
+        best = _max(best, v) if a > 0 else v
+    return best
+
+
 @_jit
 def _ball(c1, x1, c2, x2, c3, x3, c4, x4):
     """integrate._ball of up to four terms (c4 = nan: three terms) as (lo, hi, mag)."""
@@ -484,10 +509,10 @@ def _ball(c1, x1, c2, x2, c3, x3, c4, x4):
     return mid, rad
 
 
-@_jit
-def _defect(prog, ws, Y0, S0, Y1, S1, hh, m, theta):
-    """integrate._defect_integral for one configuration: (integral bound, rounding part)."""
-    J, T, K, W, cur, box, g, gb, y3 = ws
+@_inline
+def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, m, theta):
+    """integrate._defect_integral for one configuration: (integral bound, rounding part).
+    The work arrays come one by one (not in a tuple unpacked per call: see :func:`_row_norm`)."""
     A, n = Y0.shape
     inv = 1.0 / hh
     inv2 = inv * inv
@@ -536,32 +561,44 @@ def _defect(prog, ws, Y0, S0, Y1, S1, hh, m, theta):
                 box[0, a, c], box[1, a, c] = _lo(tl - gb[3, a, c]), _hi(th - gb[2, a, c])
                 box[2, a, c] = _lo(y3[0, a, c] - gb[5, a, c])
                 box[3, a, c] = _hi(y3[1, a, c] - gb[4, a, c])
-        first = _hi(w * _agent_norm(cur[0], cur[1], A, n, False))
-        bb1 = _hi(w2 * _agent_norm(box[0], box[1], A, n, False))
+        first = _hi(w * _row_norm(cur, 0, 1, A, n, False))
+        bb1 = _hi(w2 * _row_norm(box, 0, 1, A, n, False))
         bb2 = _hi(
-            _hi(w2 * _agent_norm(cur[2], cur[3], A, n, False))
-            + _hi(w3 * _agent_norm(box[2], box[3], A, n, False))
+            _hi(w2 * _row_norm(cur, 2, 3, A, n, False))
+            + _hi(w3 * _row_norm(box, 2, 3, A, n, False))
         )
         if not smooth:
             bb2 = _INF
         best = _NAN if (bb1 != bb1 or bb2 != bb2) else _min(bb1, bb2)
         per = _hi(first + best)
-        rd = _hi(w * _agent_norm(cur[0], cur[1], A, n, True))
+        rd = _hi(w * _row_norm(cur, 0, 1, A, n, True))
         intg = per if j == 0 else _hi(intg + per)
         rnd = rd if j == 0 else _hi(rnd + rd)
     return intg, rnd
 
 
 # ----------------------------------------------------------------------------- driver
-@_jit
+@_inline
 def _finite(Y):
-    for v in Y.ravel():
-        if not math.isfinite(v):
-            return False
+    """Every entry of Y (A, n) is finite (read in place: no flattened view)."""
+    A, n = Y.shape
+    for a in range(A):
+        for q in range(n):
+            if not math.isfinite(Y[a, q]):
+                return False
     return True
 
 
-@_jit
+@_inline
+def _copy(dst, src):
+    """dst[:] = src for (A, n) arrays, element by element (no slice views)."""
+    A, n = src.shape
+    for a in range(A):
+        for q in range(n):
+            dst[a, q] = src[a, q]
+
+
+@_inline
 def _rk4_stage(Z, Y, c, k):
     """Z = Y + c k (integrate._rk4_step's stage states, c = 0.5 h or h)"""
     A, n = Y.shape
@@ -571,87 +608,73 @@ def _rk4_stage(Z, Y, c, k):
 
 
 @_jit
-def _one(pj, pf, ws, F, x0, e0, hf, hq1, eL, share, D, m, cap, total, theta, Y):
-    """integrate._run / _advance for one configuration (Y receives the state at dt);
-    returns (E, accepted steps, trial steps)."""
-    A, n = x0.shape
-    pjet = pj[:-1]
-    Y[:] = x0
-    S, k2, k3, k4, Z, Y1, S1 = ws[-7:]
-    _field(pf, F, Y, S)
-    E = e0
-    pos = lev = nacc = tries = 0
-    while pos < total:
-        tries += 1
-        d = lev
-        spent = tries >= cap
-        scale = math.ldexp(1.0, -d)
-        h = hf * scale
-        _rk4_stage(Z, Y, 0.5 * h, S)
-        _field(pf, F, Z, k2)
-        _rk4_stage(Z, Y, 0.5 * h, k2)
-        _field(pf, F, Z, k3)
-        _rk4_stage(Z, Y, h, k3)
-        _field(pf, F, Z, k4)
-        h6 = h / 6
-        for a in range(A):
-            for q in range(n):
-                Y1[a, q] = Y[a, q] + h6 * (S[a, q] + 2 * k2[a, q] + 2 * k3[a, q] + k4[a, q])
-        _field(pf, F, Y1, S1)
-        intg, rnd = _defect(pjet, ws[:9], Y, S, Y1, S1, hq1 * scale, m, theta)
-        budget = share * scale
-        ok = math.isfinite(intg) and _finite(Y1)
-        if ok and intg > budget and rnd <= 0.5 * intg and d < D and not spent:
-            lev += 1
-            continue
-        E = _hi(eL[d] * _hi(E + intg))
-        Y[:] = Y1
-        S[:] = S1
-        pos += 1 << (D - d)
-        nacc += 1
-        if not ok:
-            E = _INF
-            pos = _IMAX
-        elif d > 0 and (8 * intg < budget or spent) and pos % (1 << (D - d + 1)) == 0:
-            lev -= 1
-    return E, nacc, tries
-
-
-@_jit
 def _chunk(pj, pf, X0, e0, X, E, nacc, tries, lo, hi, hf, hq1, eL, share, D, m, cap, total, theta):
-    """Configurations lo..hi-1 with one set of work arrays."""
+    """integrate._run / _advance for the configurations lo..hi-1 (X receives their states
+    at dt, E their bounds, nacc and tries their accepted and trial steps).
+
+    One function with the loop over configurations inside, the work arrays made once here
+    and passed one by one: a call of a compiled function increments and decrements the
+    reference count of every array it is passed or unpacks from a tuple (atomic operations,
+    contended between threads on the tape's shared arrays), and per configuration and per
+    trial step those were about 40 % of the time of agent 4's table.  The functions of the
+    trial step are inlined (:data:`_inline`); the operations and their order are those of
+    the numpy path, so the values are the same."""
     A, n = X0.shape[1], X0.shape[2]
     rows = len(pj[0])
-    t = (
-        np.empty((6, A, n)),
-        np.empty((6, A, n)),
-        np.empty((6, A, n)),
-        np.empty((6, A, n)),
-        np.empty((3, A, n)),
-    )
-    v = (
-        np.empty((A, n)),
-        np.empty((A, n)),
-        np.empty((A, n)),
-        np.empty((A, n)),
-        np.empty((A, n)),
-        np.empty((A, n)),
-        np.empty((A, n)),
-    )
-    ws = (
-        np.zeros((rows, 6, 4)),
-        pj[-1].copy(),
-        np.ones(rows, dtype=np.bool_),
-        pf[6].copy(),
-        *t,
-        *v,
-    )
+    pjet = pj[:-1]
+    J, T, K, W = np.zeros((rows, 6, 4)), pj[-1].copy(), np.ones(rows, dtype=np.bool_), pf[6].copy()
+    cur, box, g, gb = (np.empty((6, A, n)), np.empty((6, A, n)), np.empty((6, A, n)),
+                       np.empty((6, A, n)))  # fmt: skip
+    y3 = np.empty((3, A, n))
+    S, k2, k3, k4 = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
+    Z, Y1, S1, Y = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
     F = np.zeros((rows, 4))
-    for c in range(lo, hi):
-        e, na, tr = _one(
-            pj, pf, ws, F, X0[c], e0[c], hf, hq1, eL, share, D, m, cap, total, theta, X[c]
-        )
-        E[c], nacc[c], tries[c] = e, na, tr
+    for cc in range(lo, hi):
+        for a in range(A):
+            for q in range(n):
+                Y[a, q] = X0[cc, a, q]
+        _field(pf, F, Y, S)
+        Ec = e0[cc]
+        pos = lev = nac = tri = 0
+        while pos < total:
+            tri += 1
+            d = lev
+            spent = tri >= cap
+            scale = math.ldexp(1.0, -d)
+            h = hf * scale
+            _rk4_stage(Z, Y, 0.5 * h, S)
+            _field(pf, F, Z, k2)
+            _rk4_stage(Z, Y, 0.5 * h, k2)
+            _field(pf, F, Z, k3)
+            _rk4_stage(Z, Y, h, k3)
+            _field(pf, F, Z, k4)
+            h6 = h / 6
+            for a in range(A):
+                for q in range(n):
+                    Y1[a, q] = Y[a, q] + h6 * (S[a, q] + 2 * k2[a, q] + 2 * k3[a, q] + k4[a, q])
+            _field(pf, F, Y1, S1)
+            intg, rnd = _defect(
+                pjet, J, T, K, W, cur, box, g, gb, y3, Y, S, Y1, S1, hq1 * scale, m, theta
+            )
+            budget = share * scale
+            ok = math.isfinite(intg) and _finite(Y1)
+            if ok and intg > budget and rnd <= 0.5 * intg and d < D and not spent:
+                lev += 1
+                continue
+            Ec = _hi(eL[d] * _hi(Ec + intg))
+            _copy(Y, Y1)
+            _copy(S, S1)
+            pos += 1 << (D - d)
+            nac += 1
+            if not ok:
+                Ec = _INF
+                pos = _IMAX
+            elif d > 0 and (8 * intg < budget or spent) and pos % (1 << (D - d + 1)) == 0:
+                lev -= 1
+        for a in range(A):
+            for q in range(n):
+                X[cc, a, q] = Y[a, q]
+        E[cc], nacc[cc], tries[cc] = Ec, nac, tri
 
 
 @_jit

@@ -22,7 +22,7 @@ same calls of the same scalar helpers (``_imul``, ``_idiv``, ``_lo``, ``_hi``, `
 facts (widths, tangent flags, the order ``top``) decided at generation.  A read of a ``J``
 entry the interpreter would not have written in this evaluation stops the generation
 (:class:`Unsupported`; the interpreter is used), so no stale value is ever replaced by
-another.  The driver (``_defect``, ``_one``, ``_chunk``, ``validated_range``) is the
+another.  The driver (``_defect``, ``_chunk``, ``validated_range``) is the
 source text of :mod:`symabs.rigorous.compiled.kernels`, compiled again beside the generated
 ``_along`` and ``_field`` (:func:`module_source`).  ``tests/test_compiled_tapes.py`` checks
 both the evaluations and whole validated runs bit for bit against the interpreter.
@@ -38,6 +38,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import inspect
+import math
 import os
 import sys
 import tempfile
@@ -55,7 +56,7 @@ __all__ = [
 ]
 
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
-_DRIVER = ("_defect", "_one", "_chunk", "validated_range")
+_DRIVER = ("_defect", "_chunk", "validated_range")
 _HELPERS = (
     "_lo",
     "_hi",
@@ -68,6 +69,9 @@ _HELPERS = (
     "_sqrt",
     "_ball",
     "_agent_norm",
+    "_row_norm",
+    "_inline",
+    "_copy",
     "_finite",
     "_rk4_stage",
     "_NAN",
@@ -392,7 +396,8 @@ class _Gen:
         o, a, b, kk = int(p.op[i]), int(p.a[i]), int(p.b[i]), int(p.k[i])
         if o == CONST:
             for c in range(W[i]):
-                self.J[(i, 0, c)], self.J[(i, 1, c)] = f"cj[{i}, 0, {c}]", f"cj[{i}, 1, {c}]"
+                self.J[(i, 0, c)] = _lit(p.cj[i, 0, c])
+                self.J[(i, 1, c)] = _lit(p.cj[i, 1, c])
             for c in range(4):  # never written: the zeros of the work array
                 for L in range(2, 6):
                     self.J[(i, L, c)] = "0.0"
@@ -461,6 +466,17 @@ class _Gen:
         return self.lines
 
 
+def _lit(x: float) -> str:
+    """Python source of the float ``x`` exactly (repr round-trips; -0.0 keeps its sign), so
+    a constant of the tape is compiled into the module instead of read from ``prog``."""
+    v = float(x)
+    if v != v:
+        return "_NAN"
+    if v in (math.inf, -math.inf):
+        return "_INF" if v > 0 else "(-_INF)"
+    return f"({v!r})"
+
+
 def _canon(i: int, L: int, c: int) -> str:
     return f"n{i}_{L}_{c}"
 
@@ -469,9 +485,8 @@ def along_source(prog: Any) -> str:
     """``_along(prog, J, T, K, W, cur, g, top)`` of :mod:`symabs.rigorous.compiled.kernels` unrolled
     for ``prog`` (``top`` 2 or 4; ``J, T, K, W`` are not used)."""
     lines = [
-        "@_jit",
+        "@_inline",
         "def _along(prog, J, T, K, W, cur, g, top):  # noqa",
-        "    cj = prog[5]",
         "    if top == 2:",
     ]
     two, four = _Gen(prog, 2), _Gen(prog, 4)
@@ -488,7 +503,7 @@ def field_source(prog: Any) -> str:
     (``F`` is not used)."""
     N, n = len(prog.op) - 6, int(prog.n)
     W = [int(w) for w in prog.width]
-    out = ["@_jit", "def _field(prog, F, X, out):  # noqa", "    cf = prog[5]"]
+    out = ["@_inline", "def _field(prog, F, X, out):  # noqa"]
 
     def f(i: int, c: int) -> str:
         return f"f{i}_{c}"
@@ -496,7 +511,7 @@ def field_source(prog: Any) -> str:
     for i in range(N):
         o, a, b, kk, w = int(prog.op[i]), int(prog.a[i]), int(prog.b[i]), int(prog.k[i]), W[i]
         if o == CONST:
-            out += [f"    {f(i, c)} = cf[{i}, {c}]" for c in range(w)]
+            out += [f"    {f(i, c)} = {_lit(prog.cf[i, c])}" for c in range(w)]
         elif o == POS:
             out += [f"    {f(i, c)} = X[{kk}, {c}]" for c in range(n)]
         elif o == NEG:
