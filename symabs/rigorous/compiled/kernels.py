@@ -509,74 +509,6 @@ def _ball(c1, x1, c2, x2, c3, x3, c4, x4):
     return mid, rad
 
 
-@_inline
-def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, m, theta):
-    """integrate._defect_integral for one configuration: (integral bound, rounding part).
-    The work arrays come one by one (not in a tuple unpacked per call: see :func:`_row_norm`)."""
-    A, n = Y0.shape
-    inv = 1.0 / hh
-    inv2 = inv * inv
-    w = hh / m
-    half, eighth, cube = 0.5 * w, 0.125 * w * w, w * w * w / 48.0
-    for a in range(A):
-        for c in range(n):
-            D = Y1[a, c] - Y0[a, c]
-            mid, rad = _ball(
-                -12.0 * (inv2 * inv), D, 6.0 * inv2, S0[a, c], 6.0 * inv2, S1[a, c], _NAN, 0.0
-            )
-            y3[0, a, c], y3[1, a, c] = _lo(mid - rad), _hi(mid + rad)
-            y3[2, a, c] = _hi(abs(mid) + rad)
-    w2 = _hi(_hi(w * w) * 0.25)
-    w3 = _hi(_hi(_hi(w * w) * w) / 24.0)
-    intg = rnd = 0.0
-    for j in range(m):
-        a0, b0, c0 = theta[0, j], theta[1, j], theta[2, j]
-        a1, b1, c1 = theta[3, j], theta[4, j], theta[5, j]
-        a2, b2, c2 = theta[6, j], theta[7, j], theta[8, j]
-        for a in range(A):
-            for c in range(n):
-                D = Y1[a, c] - Y0[a, c]
-                ym, yr = _ball(1.0, Y0[a, c], a0, D, hh * b0, S0[a, c], hh * c0, S1[a, c])
-                vm, vr = _ball(a1 * inv, D, b1, S0[a, c], c1, S1[a, c], _NAN, 0.0)
-                am, ar = _ball(a2 * inv2, D, b2 * inv, S0[a, c], c2 * inv, S1[a, c], _NAN, 0.0)
-                cur[0, a, c], cur[1, a, c] = _lo(ym - yr), _hi(ym + yr)
-                cur[2, a, c], cur[3, a, c] = _lo(vm - vr), _hi(vm + vr)
-                cur[4, a, c], cur[5, a, c] = _lo(am - ar), _hi(am + ar)
-                m_v, m_a, m_3 = _hi(abs(vm) + vr), _hi(abs(am) + ar), y3[2, a, c]
-                r = (((yr + half * m_v) + eighth * m_a) + cube * m_3) * _GROW + _FLOOR
-                box[0, a, c], box[1, a, c] = _lo(ym - r), _hi(ym + r)
-                r = ((vr + half * m_a) + eighth * m_3) * _GROW + _FLOOR
-                box[2, a, c], box[3, a, c] = _lo(vm - r), _hi(vm + r)
-                r = (ar + half * m_3) * _GROW + _FLOOR
-                box[4, a, c], box[5, a, c] = _lo(am - r), _hi(am + r)
-        _along(prog, J, T, K, W, cur, g, 2)
-        smooth = _along(prog, J, T, K, W, box, gb, 4)
-        # d0 = vs - G (in cur[0:2]), d1 = acs - G1 (cur[2:4]), aT - GT1, y3 - GT2 (box)
-        for a in range(A):
-            for c in range(n):
-                vl, vh, al, ah = cur[2, a, c], cur[3, a, c], cur[4, a, c], cur[5, a, c]
-                cur[0, a, c], cur[1, a, c] = _lo(vl - g[1, a, c]), _hi(vh - g[0, a, c])
-                cur[2, a, c], cur[3, a, c] = _lo(al - g[3, a, c]), _hi(ah - g[2, a, c])
-                tl, th = box[4, a, c], box[5, a, c]
-                box[0, a, c], box[1, a, c] = _lo(tl - gb[3, a, c]), _hi(th - gb[2, a, c])
-                box[2, a, c] = _lo(y3[0, a, c] - gb[5, a, c])
-                box[3, a, c] = _hi(y3[1, a, c] - gb[4, a, c])
-        first = _hi(w * _row_norm(cur, 0, 1, A, n, False))
-        bb1 = _hi(w2 * _row_norm(box, 0, 1, A, n, False))
-        bb2 = _hi(
-            _hi(w2 * _row_norm(cur, 2, 3, A, n, False))
-            + _hi(w3 * _row_norm(box, 2, 3, A, n, False))
-        )
-        if not smooth:
-            bb2 = _INF
-        best = _NAN if (bb1 != bb1 or bb2 != bb2) else _min(bb1, bb2)
-        per = _hi(first + best)
-        rd = _hi(w * _row_norm(cur, 0, 1, A, n, True))
-        intg = per if j == 0 else _hi(intg + per)
-        rnd = rd if j == 0 else _hi(rnd + rd)
-    return intg, rnd
-
-
 # ----------------------------------------------------------------------------- driver
 @_inline
 def _finite(Y):
@@ -653,9 +585,79 @@ def _chunk(pj, pf, X0, e0, X, E, nacc, tries, lo, hi, hf, hq1, eL, share, D, m, 
                 for q in range(n):
                     Y1[a, q] = Y[a, q] + h6 * (S[a, q] + 2 * k2[a, q] + 2 * k3[a, q] + k4[a, q])
             _field(pf, F, Y1, S1)
-            intg, rnd = _defect(
-                pjet, J, T, K, W, cur, box, g, gb, y3, Y, S, Y1, S1, hq1 * scale, m, theta
-            )
+            # the defect integral and its rounding part (integrate._defect_integral), here
+            # rather than in a function: binding its 13 work arrays per trial step as
+            # arguments cost 26 reference-count operations
+            hh = hq1 * scale
+            inv = 1.0 / hh
+            inv2 = inv * inv
+            w = hh / m
+            half, eighth, cube = 0.5 * w, 0.125 * w * w, w * w * w / 48.0
+            for a in range(A):
+                for c in range(n):
+                    Dd = Y1[a, c] - Y[a, c]
+                    mid, rad = _ball(
+                        -12.0 * (inv2 * inv),
+                        Dd,
+                        6.0 * inv2,
+                        S[a, c],
+                        6.0 * inv2,
+                        S1[a, c],
+                        _NAN,
+                        0.0,
+                    )
+                    y3[0, a, c], y3[1, a, c] = _lo(mid - rad), _hi(mid + rad)
+                    y3[2, a, c] = _hi(abs(mid) + rad)
+            w2 = _hi(_hi(w * w) * 0.25)
+            w3 = _hi(_hi(_hi(w * w) * w) / 24.0)
+            intg = rnd = 0.0
+            for j in range(m):
+                a0, b0, c0 = theta[0, j], theta[1, j], theta[2, j]
+                a1, b1, c1 = theta[3, j], theta[4, j], theta[5, j]
+                a2, b2, c2 = theta[6, j], theta[7, j], theta[8, j]
+                for a in range(A):
+                    for c in range(n):
+                        Dd = Y1[a, c] - Y[a, c]
+                        ym, yr = _ball(1.0, Y[a, c], a0, Dd, hh * b0, S[a, c], hh * c0, S1[a, c])
+                        vm, vr = _ball(a1 * inv, Dd, b1, S[a, c], c1, S1[a, c], _NAN, 0.0)
+                        am, ar = _ball(
+                            a2 * inv2, Dd, b2 * inv, S[a, c], c2 * inv, S1[a, c], _NAN, 0.0
+                        )
+                        cur[0, a, c], cur[1, a, c] = _lo(ym - yr), _hi(ym + yr)
+                        cur[2, a, c], cur[3, a, c] = _lo(vm - vr), _hi(vm + vr)
+                        cur[4, a, c], cur[5, a, c] = _lo(am - ar), _hi(am + ar)
+                        m_v, m_a, m_3 = _hi(abs(vm) + vr), _hi(abs(am) + ar), y3[2, a, c]
+                        r = (((yr + half * m_v) + eighth * m_a) + cube * m_3) * _GROW + _FLOOR
+                        box[0, a, c], box[1, a, c] = _lo(ym - r), _hi(ym + r)
+                        r = ((vr + half * m_a) + eighth * m_3) * _GROW + _FLOOR
+                        box[2, a, c], box[3, a, c] = _lo(vm - r), _hi(vm + r)
+                        r = (ar + half * m_3) * _GROW + _FLOOR
+                        box[4, a, c], box[5, a, c] = _lo(am - r), _hi(am + r)
+                _along(pjet, J, T, K, W, cur, g, 2)
+                smooth = _along(pjet, J, T, K, W, box, gb, 4)
+                # d0 = vs - G (in cur[0:2]), d1 = acs - G1 (cur[2:4]), aT - GT1, y3 - GT2 (box)
+                for a in range(A):
+                    for c in range(n):
+                        vl, vh, al, ah = cur[2, a, c], cur[3, a, c], cur[4, a, c], cur[5, a, c]
+                        cur[0, a, c], cur[1, a, c] = _lo(vl - g[1, a, c]), _hi(vh - g[0, a, c])
+                        cur[2, a, c], cur[3, a, c] = _lo(al - g[3, a, c]), _hi(ah - g[2, a, c])
+                        tl, th = box[4, a, c], box[5, a, c]
+                        box[0, a, c], box[1, a, c] = _lo(tl - gb[3, a, c]), _hi(th - gb[2, a, c])
+                        box[2, a, c] = _lo(y3[0, a, c] - gb[5, a, c])
+                        box[3, a, c] = _hi(y3[1, a, c] - gb[4, a, c])
+                first = _hi(w * _row_norm(cur, 0, 1, A, n, False))
+                bb1 = _hi(w2 * _row_norm(box, 0, 1, A, n, False))
+                bb2 = _hi(
+                    _hi(w2 * _row_norm(cur, 2, 3, A, n, False))
+                    + _hi(w3 * _row_norm(box, 2, 3, A, n, False))
+                )
+                if not smooth:
+                    bb2 = _INF
+                best = _NAN if (bb1 != bb1 or bb2 != bb2) else _min(bb1, bb2)
+                per = _hi(first + best)
+                rd = _hi(w * _row_norm(cur, 0, 1, A, n, True))
+                intg = per if j == 0 else _hi(intg + per)
+                rnd = rd if j == 0 else _hi(rnd + rd)
             budget = share * scale
             ok = math.isfinite(intg) and _finite(Y1)
             if ok and intg > budget and rnd <= 0.5 * intg and d < D and not spent:
