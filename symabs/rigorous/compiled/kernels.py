@@ -29,11 +29,9 @@ _IMAX = np.iinfo(np.int64).max
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
 
 _jit = njit(cache=True, error_model="numpy", nogil=True)
-#: The functions of a trial step's inner loop are inlined into their caller (numba IR
-#: inlining: the same operations in the same order, so the same values): a call of a
-#: compiled function increments and decrements the reference count of every array it is
-#: passed (atomic operations, contended between threads on the tape's shared arrays), and
-#: those were about 40 % of a trial step of agent 4's table.
+#: Inlined into the caller (numba IR inlining, the same operations in their order): a
+#: call increments and decrements the reference count of every array it is passed or
+#: unpacks (atomic, contended between threads), 40 % of a trial step of agent 4's table.
 _inline = njit(cache=True, error_model="numpy", nogil=True, inline="always")
 
 
@@ -458,27 +456,10 @@ def _field(prog, F, X, out):
 
 
 # ----------------------------------------------------------------------------- defect
-@_jit
-def _agent_norm(lo, hi, A, n, diff):
-    """integrate._agent_norm (of (hi - lo, hi - lo) when diff)"""
-    best = -_INF
-    for a in range(A):
-        s = 0.0
-        for c in range(n):
-            x, y = (hi[a, c] - lo[a, c], hi[a, c] - lo[a, c]) if diff else (lo[a, c], hi[a, c])
-            mm = _max(abs(x), abs(y))
-            sq = _hi(mm * mm)
-            s = sq if c == 0 else _hi(s + sq)
-        v = _hi(_sqrt(s))
-        best = _max(best, v) if a > 0 else v
-    return best
-
-
 @_inline
 def _row_norm(Z, il, ih, A, n, diff):
-    """:func:`_agent_norm` of ``(Z[il], Z[ih])``, read in place: the same operations in the
-    same order, without the two array views (each view of a work array costs an atomic
-    reference-count increment and decrement, which were 40 % of a trial step)."""
+    """integrate._agent_norm of ``(Z[il], Z[ih])`` (of (hi - lo, hi - lo) when diff), read in
+    place (a view of a work array costs a reference-count increment and decrement)."""
     best = -_INF
     for a in range(A):
         s = 0.0
@@ -507,6 +488,74 @@ def _ball(c1, x1, c2, x2, c3, x3, c4, x4):
         mid, mag = mid + t, mag + abs(t)
     rad = mag * _BALL_REL + _FLOOR
     return mid, rad
+
+
+@_inline
+def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, m, theta):
+    """integrate._defect_integral for one configuration: (integral bound, rounding part).
+    The work arrays come one by one (not in a tuple unpacked per call: see :func:`_row_norm`)."""
+    A, n = Y0.shape
+    inv = 1.0 / hh
+    inv2 = inv * inv
+    w = hh / m
+    half, eighth, cube = 0.5 * w, 0.125 * w * w, w * w * w / 48.0
+    for a in range(A):
+        for c in range(n):
+            D = Y1[a, c] - Y0[a, c]
+            mid, rad = _ball(
+                -12.0 * (inv2 * inv), D, 6.0 * inv2, S0[a, c], 6.0 * inv2, S1[a, c], _NAN, 0.0
+            )
+            y3[0, a, c], y3[1, a, c] = _lo(mid - rad), _hi(mid + rad)
+            y3[2, a, c] = _hi(abs(mid) + rad)
+    w2 = _hi(_hi(w * w) * 0.25)
+    w3 = _hi(_hi(_hi(w * w) * w) / 24.0)
+    intg = rnd = 0.0
+    for j in range(m):
+        a0, b0, c0 = theta[0, j], theta[1, j], theta[2, j]
+        a1, b1, c1 = theta[3, j], theta[4, j], theta[5, j]
+        a2, b2, c2 = theta[6, j], theta[7, j], theta[8, j]
+        for a in range(A):
+            for c in range(n):
+                D = Y1[a, c] - Y0[a, c]
+                ym, yr = _ball(1.0, Y0[a, c], a0, D, hh * b0, S0[a, c], hh * c0, S1[a, c])
+                vm, vr = _ball(a1 * inv, D, b1, S0[a, c], c1, S1[a, c], _NAN, 0.0)
+                am, ar = _ball(a2 * inv2, D, b2 * inv, S0[a, c], c2 * inv, S1[a, c], _NAN, 0.0)
+                cur[0, a, c], cur[1, a, c] = _lo(ym - yr), _hi(ym + yr)
+                cur[2, a, c], cur[3, a, c] = _lo(vm - vr), _hi(vm + vr)
+                cur[4, a, c], cur[5, a, c] = _lo(am - ar), _hi(am + ar)
+                m_v, m_a, m_3 = _hi(abs(vm) + vr), _hi(abs(am) + ar), y3[2, a, c]
+                r = (((yr + half * m_v) + eighth * m_a) + cube * m_3) * _GROW + _FLOOR
+                box[0, a, c], box[1, a, c] = _lo(ym - r), _hi(ym + r)
+                r = ((vr + half * m_a) + eighth * m_3) * _GROW + _FLOOR
+                box[2, a, c], box[3, a, c] = _lo(vm - r), _hi(vm + r)
+                r = (ar + half * m_3) * _GROW + _FLOOR
+                box[4, a, c], box[5, a, c] = _lo(am - r), _hi(am + r)
+        _along(prog, J, T, K, W, cur, g, 2)
+        smooth = _along(prog, J, T, K, W, box, gb, 4)
+        # d0 = vs - G (in cur[0:2]), d1 = acs - G1 (cur[2:4]), aT - GT1, y3 - GT2 (box)
+        for a in range(A):
+            for c in range(n):
+                vl, vh, al, ah = cur[2, a, c], cur[3, a, c], cur[4, a, c], cur[5, a, c]
+                cur[0, a, c], cur[1, a, c] = _lo(vl - g[1, a, c]), _hi(vh - g[0, a, c])
+                cur[2, a, c], cur[3, a, c] = _lo(al - g[3, a, c]), _hi(ah - g[2, a, c])
+                tl, th = box[4, a, c], box[5, a, c]
+                box[0, a, c], box[1, a, c] = _lo(tl - gb[3, a, c]), _hi(th - gb[2, a, c])
+                box[2, a, c] = _lo(y3[0, a, c] - gb[5, a, c])
+                box[3, a, c] = _hi(y3[1, a, c] - gb[4, a, c])
+        first = _hi(w * _row_norm(cur, 0, 1, A, n, False))
+        bb1 = _hi(w2 * _row_norm(box, 0, 1, A, n, False))
+        bb2 = _hi(
+            _hi(w2 * _row_norm(cur, 2, 3, A, n, False))
+            + _hi(w3 * _row_norm(box, 2, 3, A, n, False))
+        )
+        if not smooth:
+            bb2 = _INF
+        best = _NAN if (bb1 != bb1 or bb2 != bb2) else _min(bb1, bb2)
+        per = _hi(first + best)
+        rd = _hi(w * _row_norm(cur, 0, 1, A, n, True))
+        intg = per if j == 0 else _hi(intg + per)
+        rnd = rd if j == 0 else _hi(rnd + rd)
+    return intg, rnd
 
 
 # ----------------------------------------------------------------------------- driver
@@ -541,16 +590,9 @@ def _rk4_stage(Z, Y, c, k):
 
 @_jit
 def _chunk(pj, pf, X0, e0, X, E, nacc, tries, lo, hi, hf, hq1, eL, share, D, m, cap, total, theta):
-    """integrate._run / _advance for the configurations lo..hi-1 (X receives their states
-    at dt, E their bounds, nacc and tries their accepted and trial steps).
-
-    One function with the loop over configurations inside, the work arrays made once here
-    and passed one by one: a call of a compiled function increments and decrements the
-    reference count of every array it is passed or unpacks from a tuple (atomic operations,
-    contended between threads on the tape's shared arrays), and per configuration and per
-    trial step those were about 40 % of the time of agent 4's table.  The functions of the
-    trial step are inlined (:data:`_inline`); the operations and their order are those of
-    the numpy path, so the values are the same."""
+    """integrate._run / _advance for configurations lo..hi-1 (into X, E, nacc, tries): the
+    loop over them here, the work arrays made once and passed one by one, the trial step's
+    functions inlined (:data:`_inline`: no reference counts per configuration or step)."""
     A, n = X0.shape[1], X0.shape[2]
     rows = len(pj[0])
     pjet = pj[:-1]
@@ -585,79 +627,9 @@ def _chunk(pj, pf, X0, e0, X, E, nacc, tries, lo, hi, hf, hq1, eL, share, D, m, 
                 for q in range(n):
                     Y1[a, q] = Y[a, q] + h6 * (S[a, q] + 2 * k2[a, q] + 2 * k3[a, q] + k4[a, q])
             _field(pf, F, Y1, S1)
-            # the defect integral and its rounding part (integrate._defect_integral), here
-            # rather than in a function: binding its 13 work arrays per trial step as
-            # arguments cost 26 reference-count operations
-            hh = hq1 * scale
-            inv = 1.0 / hh
-            inv2 = inv * inv
-            w = hh / m
-            half, eighth, cube = 0.5 * w, 0.125 * w * w, w * w * w / 48.0
-            for a in range(A):
-                for c in range(n):
-                    Dd = Y1[a, c] - Y[a, c]
-                    mid, rad = _ball(
-                        -12.0 * (inv2 * inv),
-                        Dd,
-                        6.0 * inv2,
-                        S[a, c],
-                        6.0 * inv2,
-                        S1[a, c],
-                        _NAN,
-                        0.0,
-                    )
-                    y3[0, a, c], y3[1, a, c] = _lo(mid - rad), _hi(mid + rad)
-                    y3[2, a, c] = _hi(abs(mid) + rad)
-            w2 = _hi(_hi(w * w) * 0.25)
-            w3 = _hi(_hi(_hi(w * w) * w) / 24.0)
-            intg = rnd = 0.0
-            for j in range(m):
-                a0, b0, c0 = theta[0, j], theta[1, j], theta[2, j]
-                a1, b1, c1 = theta[3, j], theta[4, j], theta[5, j]
-                a2, b2, c2 = theta[6, j], theta[7, j], theta[8, j]
-                for a in range(A):
-                    for c in range(n):
-                        Dd = Y1[a, c] - Y[a, c]
-                        ym, yr = _ball(1.0, Y[a, c], a0, Dd, hh * b0, S[a, c], hh * c0, S1[a, c])
-                        vm, vr = _ball(a1 * inv, Dd, b1, S[a, c], c1, S1[a, c], _NAN, 0.0)
-                        am, ar = _ball(
-                            a2 * inv2, Dd, b2 * inv, S[a, c], c2 * inv, S1[a, c], _NAN, 0.0
-                        )
-                        cur[0, a, c], cur[1, a, c] = _lo(ym - yr), _hi(ym + yr)
-                        cur[2, a, c], cur[3, a, c] = _lo(vm - vr), _hi(vm + vr)
-                        cur[4, a, c], cur[5, a, c] = _lo(am - ar), _hi(am + ar)
-                        m_v, m_a, m_3 = _hi(abs(vm) + vr), _hi(abs(am) + ar), y3[2, a, c]
-                        r = (((yr + half * m_v) + eighth * m_a) + cube * m_3) * _GROW + _FLOOR
-                        box[0, a, c], box[1, a, c] = _lo(ym - r), _hi(ym + r)
-                        r = ((vr + half * m_a) + eighth * m_3) * _GROW + _FLOOR
-                        box[2, a, c], box[3, a, c] = _lo(vm - r), _hi(vm + r)
-                        r = (ar + half * m_3) * _GROW + _FLOOR
-                        box[4, a, c], box[5, a, c] = _lo(am - r), _hi(am + r)
-                _along(pjet, J, T, K, W, cur, g, 2)
-                smooth = _along(pjet, J, T, K, W, box, gb, 4)
-                # d0 = vs - G (in cur[0:2]), d1 = acs - G1 (cur[2:4]), aT - GT1, y3 - GT2 (box)
-                for a in range(A):
-                    for c in range(n):
-                        vl, vh, al, ah = cur[2, a, c], cur[3, a, c], cur[4, a, c], cur[5, a, c]
-                        cur[0, a, c], cur[1, a, c] = _lo(vl - g[1, a, c]), _hi(vh - g[0, a, c])
-                        cur[2, a, c], cur[3, a, c] = _lo(al - g[3, a, c]), _hi(ah - g[2, a, c])
-                        tl, th = box[4, a, c], box[5, a, c]
-                        box[0, a, c], box[1, a, c] = _lo(tl - gb[3, a, c]), _hi(th - gb[2, a, c])
-                        box[2, a, c] = _lo(y3[0, a, c] - gb[5, a, c])
-                        box[3, a, c] = _hi(y3[1, a, c] - gb[4, a, c])
-                first = _hi(w * _row_norm(cur, 0, 1, A, n, False))
-                bb1 = _hi(w2 * _row_norm(box, 0, 1, A, n, False))
-                bb2 = _hi(
-                    _hi(w2 * _row_norm(cur, 2, 3, A, n, False))
-                    + _hi(w3 * _row_norm(box, 2, 3, A, n, False))
-                )
-                if not smooth:
-                    bb2 = _INF
-                best = _NAN if (bb1 != bb1 or bb2 != bb2) else _min(bb1, bb2)
-                per = _hi(first + best)
-                rd = _hi(w * _row_norm(cur, 0, 1, A, n, True))
-                intg = per if j == 0 else _hi(intg + per)
-                rnd = rd if j == 0 else _hi(rnd + rd)
+            intg, rnd = _defect(
+                pjet, J, T, K, W, cur, box, g, gb, y3, Y, S, Y1, S1, hq1 * scale, m, theta
+            )
             budget = share * scale
             ok = math.isfinite(intg) and _finite(Y1)
             if ok and intg > budget and rnd <= 0.5 * intg and d < D and not spent:
@@ -783,7 +755,7 @@ def dense_rk4(op, a, b, k, width, vargs, cf, roots, rows, n, X0, h, zi, fi, law,
 def lattice_error(X0, k, olo, ohi, slo, shi, out):
     """integrate.lattice_error per configuration (out receives it), in its order."""
     C, A, n = X0.shape
-    dev = np.empty((A, n))
+    dev = np.empty((1, A, n))
     for i in range(C):
         for a in range(A):
             for q in range(n):
@@ -792,5 +764,5 @@ def lattice_error(X0, k, olo, ohi, slo, shi, out):
                 hi = _hi(_max(_max(p1, p2), _max(p1, p2)))
                 plo, phi = _lo(olo[q] + lo), _hi(ohi[q] + hi)
                 x = X0[i, a, q]
-                dev[a, q] = _max(_hi(abs(x - plo)), _hi(abs(phi - x)))
-        out[i] = _agent_norm(dev, dev, A, n, False)
+                dev[0, a, q] = _max(_hi(abs(x - plo)), _hi(abs(phi - x)))
+        out[i] = _row_norm(dev, 0, 0, A, n, False)

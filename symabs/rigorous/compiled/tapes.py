@@ -22,7 +22,7 @@ same calls of the same scalar helpers (``_imul``, ``_idiv``, ``_lo``, ``_hi``, `
 facts (widths, tangent flags, the order ``top``) decided at generation.  A read of a ``J``
 entry the interpreter would not have written in this evaluation stops the generation
 (:class:`Unsupported`; the interpreter is used), so no stale value is ever replaced by
-another.  The driver (``_chunk``, ``validated_range``) is the
+another.  The driver (``_defect``, ``_chunk``, ``validated_range``) is the
 source text of :mod:`symabs.rigorous.compiled.kernels`, compiled again beside the generated
 ``_along`` and ``_field`` (:func:`module_source`).  ``tests/test_compiled_tapes.py`` checks
 both the evaluations and whole validated runs bit for bit against the interpreter.
@@ -56,7 +56,7 @@ __all__ = [
 ]
 
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
-_DRIVER = ("_chunk", "validated_range")
+_DRIVER = ("_defect", "_chunk", "validated_range")
 _HELPERS = (
     "_lo",
     "_hi",
@@ -68,7 +68,6 @@ _HELPERS = (
     "_isqrt",
     "_sqrt",
     "_ball",
-    "_agent_norm",
     "_row_norm",
     "_inline",
     "_copy",
