@@ -19,6 +19,7 @@ from typing import Any
 from ..certify.budget import TIME_BUDGET_S
 from ..core.errors import BadArgument, SpecError, UnknownAgent, agents_named
 from ..core.status import ExitCode, Status
+from .network import add_trust_store, check_trust_flag
 from .output import (
     budget_factor,
     check_out_dir,
@@ -464,6 +465,7 @@ def _spec_abstraction(path: str, agent: str):
 
 def cmd_post(args: argparse.Namespace) -> int:
 
+    check_trust_flag(args)
     if args.store is not None:
         from .network import store_abstraction
 
@@ -659,6 +661,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("spec", nargs="?", help="the spec (optional with --store: the stored one)")
     q.add_argument("--agent", required=True, help="the agent id i")
     q.add_argument("--store", metavar="DIR", help="answer from a store built by table --store")
+    add_trust_store(q)
     q.add_argument(
         "--cells",
         nargs="+",

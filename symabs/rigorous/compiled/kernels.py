@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .signed_cache import signed_jit
 
 __all__ = ["validated_range"]
 
@@ -27,12 +28,11 @@ _NAN = np.nan
 _INF = np.inf
 _IMAX = np.iinfo(np.int64).max
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
-
-_jit = njit(cache=True, error_model="numpy", nogil=True)
+_jit = signed_jit(error_model="numpy", nogil=True)  # njit(cache=True), content-checked
 #: Inlined into the caller (numba IR inlining, the same operations in their order): a
 #: call increments and decrements the reference count of every array it is passed or
 #: unpacks (atomic, contended between threads), 40 % of a trial step of agent 4's table.
-_inline = njit(cache=True, error_model="numpy", nogil=True, inline="always")
+_inline = signed_jit(error_model="numpy", nogil=True, inline="always")
 
 
 @_jit
