@@ -28,8 +28,6 @@ MODULE_ALLOWED: dict[str, tuple[int, str]] = {
     "symabs/rigorous/compiled/kernels.py": (771, "being split by its owner (compiled kernels)"),
     # split right now by the engineer who owns the offset integrator
     "symabs/rigorous/integrate.py": (743, "being split by its owner (the offset integrator)"),
-    # split right now by the engineer who owns the Post margins (model/cells.py)
-    "symabs/model/cells.py": (722, "being split by its owner (Post margins)"),
 }
 
 #: Functions over FUNCTION_LINES: "path:qualified name" -> (the most lines allowed, why).

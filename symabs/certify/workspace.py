@@ -11,7 +11,8 @@ and every configuration is decided three ways (issue 24 items 2 and 4):
   when a cell of W contains B(c, -rho); each such cell meets B(chi_i(dt), r_i) for every
   chi_i within eps of c, so it is a successor by (planning:condition); decided in
   outward-rounded float intervals, and in exact rationals for the rows the intervals leave
-  within :data:`_BAND` of the bound (``tests/test_verify_speed_equivalence.py``);
+  within a relative band of the bound (:class:`symabs.certify.workspace_check.WorkspaceCheck`,
+  ``tests/test_verify_speed_equivalence.py``);
 * *blocking*: dist(c, W) > r_i + eps in exact rational arithmetic, so no cell of W meets
   B(chi_i(dt), r_i) for any chi_i within eps of c -- a proof, never a float comparison;
 * *open* otherwise (the margin alone could empty Post): integrated again with a tighter
@@ -36,21 +37,18 @@ Examples
 
 from __future__ import annotations
 
-import itertools
-import math
 import time
-from dataclasses import dataclass
-from fractions import Fraction
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.exact import count_text, frac_of_mpf
+from ..core.exact import count_text
 from ..core.status import Status
 from ..model.trajectories import ReferenceSystem
-from ..rigorous.lattice import lattice_error
 from .budget import Clock
 from .obligations import Obligation
+from .workspace_check import WorkspaceCheck as _Check
+from .workspace_check import WorkspaceRows as _Rows
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
@@ -63,226 +61,17 @@ EXACT_ROWS = 200_000
 SAMPLES = 3_000
 #: the integration tolerance of the second pass over the open rows
 TIGHT_TOL = 1e-11
-#: the first pass's tolerance, relative to the smallest cell side (margins matter near W only)
-COARSE_TOL = 1e-3
-#: RK4 steps of the cheap pass that clears most rows before the 16-step one (issue 27)
-FAST_STEPS = 2
+#: (RK4 steps, halvings) of the tight passes: the halvings are capped, since refining a
+#: trajectory across a saturation kink to TIGHT_TOL can take minutes per row (issue 24
+#: item 5: a 5-member, m = 3 row took 85 s with 20 halvings and 5 s with 4)
+TIGHT_TIERS = ((64, 2), (64, 4))
+#: (RK4 steps, halvings) of the cheap tiers that clear most rows before the 16-step pass
+#: (issue 27 item 2; Section 6 agent 4: 2,853 of 3,000 sampled rows cleared by the first)
+FAST_TIERS = ((1, 0), (2, 0))
 FIRST_CHUNK = 32  # rows of the first chunk; later chunks grow while one takes < CHUNK_S
 CHUNK_S = 1.0
 CONFIRM = 64  # candidate rows per pass tested exactly, farthest from W first
-_BAND = 1e-9  # rows the interval test leaves this close (relative) to r_i - eps: decided exactly
 _CLAIM = "agent {i}: every configuration inside the workspace has a successor cell inside it"
-
-
-@dataclass
-class _Rows:
-    """Own-cell boxes lo..hi (R, n) and centres: ``c = x_G + delta`` for the exact centre
-    x_G of each own cell (translation invariant), or ``c = delta`` absolute (then lo = hi)."""
-
-    lo: np.ndarray
-    hi: np.ndarray
-    delta: np.ndarray
-    eps: np.ndarray
-    relative: bool
-
-
-class _Check:
-    """One agent's rows and the three-way decision of the module docstring."""
-
-    def __init__(self, D: Design, i: str, clock: Clock) -> None:
-        self.D, self.i, self.clock = D, i, clock
-        self.grid = D.required_grid()
-        self.ref = ReferenceSystem.build(D.spec, i, D.parameters.m)
-        self.A, self.n = len(self.ref.order), self.grid.dimension
-        self.N = np.array(self.grid.counts, dtype=np.int64)
-        self.h = np.array([float(x) for x in self.grid.h])
-        self.L_F = D.field_lipschitz()
-        z = D.agents[i].zeta
-        self.r_lo = z.radius_lower()
-        exact = z.radius_exact()
-        self.r_hi = exact if exact is not None else frac_of_mpf(z.radius_iv(40).b)
-        r = float(self.r_lo)
-        self.r = r if Fraction(r) <= self.r_lo else math.nextafter(r, -math.inf)
-        self.fast = True  # the cheap first pass (_first_pass) pays off
-        self.pick = np.array(list(itertools.product(range(2), repeat=self.n)))  # (V, n)
-        self.h_iv = _enclose(self.grid.h)
-        self.lo_iv = _enclose(self.grid.lo)
-
-    # -- integration ------------------------------------------------------------------
-    def integrate(
-        self, cfg_or_rel: np.ndarray, relative: bool, tol: float | None, steps: int | None = None
-    ):
-        X0 = (
-            cfg_or_rel * self.h
-            if relative
-            else self.grid.centers(cfg_or_rel)  # absolute configurations
-        )
-        off = (
-            [0] * self.n
-            if relative
-            else [a + h / 2 for a, h in zip(self.grid.lo, self.grid.h, strict=True)]
-        )
-        err = lattice_error(X0, off, self.grid.h, cfg_or_rel)
-        steps = steps if steps is not None else 16 if tol is None else 64
-        tol = COARSE_TOL * float(min(self.h)) if tol is None else tol
-        with np.errstate(all="ignore"):
-            X, eps, _ = self.ref.integrate_validated(
-                X0, self.D.dt, steps, L_F=self.L_F, x0_err=err, nodes=False, tol=tol
-            )
-        delta = X[:, 0, :] - X0[:, 0, :] if relative else X[:, 0, :]
-        return delta, np.asarray(eps, dtype=float)
-
-    # -- the three-way decision -----------------------------------------------------------
-    def corners(self, rows: _Rows) -> np.ndarray:
-        """Centres relative to W's lower corner at the 2^n corners of each own-cell box
-        (R, V, n); the signed distance to W is convex, so its largest value over the box
-        is at a corner."""
-        if not rows.relative:
-            lo = np.array([float(x) for x in self.grid.lo])
-            return (rows.delta - lo)[:, None, :]
-        ends = np.stack([rows.lo, rows.hi], axis=1)  # (R, 2, n)
-        pick = np.array(list(itertools.product(range(2), repeat=self.n)))  # (V, n)
-        cells = ends[:, pick, np.arange(self.n)]  # (R, V, n)
-        return (cells + 0.5) * self.h + rows.delta[:, None, :]
-
-    def signed_distance(self, y: np.ndarray) -> np.ndarray:
-        """dist(y, W) outside W, minus the depth inside (..., n) -> (...)."""
-        L = self.N * self.h
-        with np.errstate(invalid="ignore"):
-            e = np.maximum(np.maximum(-y, y - L), 0.0)
-            out = np.sqrt(np.sum(e * e, axis=-1))
-            depth = np.min(np.minimum(y, L - y), axis=-1)
-        return np.where(out > 0, out, -depth)
-
-    def has_successor(self, rows: _Rows) -> np.ndarray:
-        """sd(c, W) < r_i - eps at every own cell of the row: then for every chi_i within
-        eps of c, B(chi_i, r_i) meets W (sd is 1-Lipschitz; inside W at depth delta, the
-        point c + delta u lies in W), so a cell of W is a successor (planning:condition).
-        Decided with outward-rounded float intervals (:meth:`sd_upper`); the rows the
-        intervals leave within :data:`_BAND` of the bound are decided in exact rationals
-        (:meth:`succeeds`), so no row is cleared by a float comparison."""
-        sd = np.max(self.sd_upper(rows), axis=1)
-        rho = _dn(self.r - rows.eps)  # <= r_lo - eps: r <= r_lo, one rounding
-        ok = np.isfinite(rows.eps) & np.all(np.isfinite(rows.delta), axis=1) & np.isfinite(sd)
-        with np.errstate(invalid="ignore"):
-            clear = ok & (sd < rho)
-            band = ok & ~clear & (sd - rho <= _BAND * (1.0 + np.abs(rho)))
-        for k in np.flatnonzero(band):
-            clear[k] = self.succeeds(rows, int(k))
-        return clear
-
-    def sd_upper(self, rows: _Rows) -> np.ndarray:
-        """Upper bounds (R, V) of the signed distance to W at the corners of each own-cell
-        box (:meth:`corners`), every float operation rounded outward (one ulp of
-        :func:`numpy.nextafter` encloses a round-to-nearest result; the cell sides enter as
-        enclosures of the rationals h)."""
-        h_lo, h_hi = self.h_iv
-        L_lo = _dn(self.N * h_lo)
-        with np.errstate(all="ignore"):
-            if rows.relative:
-                ends = np.stack([rows.lo, rows.hi], axis=1)
-                cells = ends[:, self.pick, np.arange(self.n)] + 0.5  # exact: small integers
-                d = rows.delta[:, None, :]
-                y_lo, y_hi = _dn(_dn(cells * h_lo) + d), _up(_up(cells * h_hi) + d)
-            else:
-                lo_lo, lo_hi = self.lo_iv
-                y_lo = _dn(rows.delta - lo_hi)[:, None, :]
-                y_hi = _up(rows.delta - lo_lo)[:, None, :]
-            e = np.maximum(np.maximum(-y_lo, _up(y_hi - L_lo)), 0.0)
-            s = np.zeros(e.shape[:-1])
-            for a in range(self.n):
-                s = _up(s + _up(e[..., a] * e[..., a]))
-            out = np.where(np.any(e > 0, axis=-1), _up(np.sqrt(s)), 0.0)  # 0 is exact
-            depth = np.minimum(np.min(y_lo, axis=-1), np.min(_dn(L_lo - y_hi), axis=-1))
-            return np.where(out > 0, out, -depth)
-
-    def succeeds(self, rows: _Rows, k: int) -> bool:
-        """sd(c, W) < r_i - eps at every corner of row k's own-cell box, in exact rationals
-        (the fallback of :meth:`has_successor`; r_i is the exact lower bound r_lo)."""
-        rho = self.r_lo - Fraction(float(rows.eps[k]))
-        g = self.grid
-        for corner in self.pick:
-            e2, outside = Fraction(0), False
-            depth: Fraction | None = None
-            for a in range(self.n):
-                L = int(self.N[a]) * Fraction(g.h[a])
-                d = Fraction(float(rows.delta[k, a]))
-                if rows.relative:
-                    cell = int((rows.lo, rows.hi)[int(corner[a])][k, a])
-                    y = (cell + Fraction(1, 2)) * Fraction(g.h[a]) + d
-                else:
-                    y = d - Fraction(g.lo[a])
-                e = max(-y, y - L, Fraction(0))
-                outside |= e > 0
-                e2 += e * e
-                depth = min(y, L - y) if depth is None else min(depth, y, L - y)
-            assert depth is not None  # n >= 1
-            if (outside and not (rho > 0 and e2 < rho * rho)) or (not outside and -depth >= rho):
-                return False
-        return True
-
-    def worst_cell(self, rows: _Rows, k: int) -> np.ndarray:
-        """The own cell of row k farthest from W (the corner of largest signed distance)."""
-        if not rows.relative:
-            return rows.lo[k]
-        sl = slice(k, k + 1)
-        one = _Rows(rows.lo[sl], rows.hi[sl], rows.delta[sl], rows.eps[sl], True)
-        sd = self.signed_distance(self.corners(one))[0]
-        pick = np.array(list(itertools.product(range(2), repeat=self.n)))[int(np.argmax(sd))]
-        return np.where(pick == 0, rows.lo[k], rows.hi[k])
-
-    def candidates(self, rows: _Rows, todo: np.ndarray) -> np.ndarray:
-        """Rows of ``todo`` whose float signed distance exceeds r_i + eps, farthest first
-        (the exact test :meth:`blocks` decides)."""
-        if not len(todo):
-            return todo
-        sub = _Rows(rows.lo[todo], rows.hi[todo], rows.delta[todo], rows.eps[todo], rows.relative)
-        sd = np.max(self.signed_distance(self.corners(sub)), axis=1)
-        with np.errstate(invalid="ignore"):
-            far = np.isfinite(sd) & (sd > float(self.r_hi) + sub.eps)
-        idx = np.flatnonzero(far)
-        return todo[idx[np.argsort(-sd[idx])]]
-
-    def blocks(self, rows: _Rows, k: int) -> bool:
-        """dist(c, W) > r_i + eps at the worst own cell of row k, in exact arithmetic."""
-        if not (np.isfinite(rows.eps[k]) and np.all(np.isfinite(rows.delta[k]))):
-            return False
-        cell = self.worst_cell(rows, k)
-        g = self.grid
-        d2 = Fraction(0)
-        for a in range(self.n):
-            lo, h = Fraction(g.lo[a]), Fraction(g.h[a])
-            if rows.relative:
-                y = (int(cell[a]) + Fraction(1, 2)) * h + Fraction(float(rows.delta[k, a]))
-            else:
-                y = Fraction(float(rows.delta[k, a])) - lo
-            top = int(self.N[a]) * h
-            e = max(-y, y - top, Fraction(0))
-            d2 += e * e
-        bound = self.r_hi + Fraction(float(rows.eps[k]))
-        return d2 > bound * bound
-
-    def configuration(self, rows: _Rows, k: int, rel: np.ndarray | None) -> list:
-        if not rows.relative:
-            return rel[k].tolist() if rel is not None else []
-        own = self.worst_cell(rows, k)
-        assert rel is not None  # relative rows come with their offset patterns
-        return (own[None, :] + rel[k]).tolist()
-
-
-def _up(x):
-    return np.nextafter(x, np.inf)
-
-
-def _dn(x):
-    return np.nextafter(x, -np.inf)
-
-
-def _enclose(qs) -> tuple[np.ndarray, np.ndarray]:
-    """Float arrays lo <= q <= hi for the rationals ``qs`` (equal when q is a double)."""
-    f = np.array([float(q) for q in qs])
-    exact = np.array([Fraction(x) == q for x, q in zip(f, qs, strict=True)])
-    return np.where(exact, f, _dn(f)), np.where(exact, f, _up(f))
 
 
 def _patterns(N: np.ndarray, A: int, start: int, stop: int) -> np.ndarray:
@@ -349,62 +138,113 @@ def workspace_rows(D: Design, i: str) -> int:
 
 
 def _first_pass(ck: _Check, rel: np.ndarray, lo: np.ndarray, hi: np.ndarray, ti: bool, pre=None):
-    """Centres and margins of the first pass (issue 27 item 2): every row integrated with
-    :data:`FAST_STEPS` steps first; the rows it proves to have a successor keep that
-    validated enclosure (any valid margin proves it, :meth:`_Check.has_successor`), the
-    others are integrated as before (16 steps, :data:`COARSE_TOL`), so the rows left open,
-    the blocking candidates and every counterexample are those of the 16-step pass.  While
-    the fast pass clears under half of a chunk's rows it is skipped for the next chunk.
-    ``pre``: the fast pass of these rows computed already (each row's values do not depend
-    on the rows integrated with it, :func:`symabs.rigorous.integrate.validated_rk4`)."""
+    """Centres and margins of the first pass (issue 27 item 2): the rows are integrated in
+    the cheap tiers :data:`FAST_TIERS` (a few RK4 steps without halving) first; the rows a
+    tier proves to have a successor keep that validated enclosure (any valid margin proves
+    it: the rule's cell meets B(chi_i(dt), r_i), :meth:`~.WorkspaceCheck.has_successor`), the others
+    go to the next tier and at last are integrated as before (16 steps, :data:`~.COARSE_TOL`),
+    so the rows left open, the blocking candidates and every counterexample are those of
+    the 16-step pass.  While the first tier clears under half of a chunk's rows the cheap
+    tiers are skipped for the next chunk.  ``pre``: the first tier of these rows computed
+    already (each row's values do not depend on the rows integrated with it,
+    :func:`symabs.rigorous.integrate.validated_rk4`)."""
     if not ck.fast:
         return ck.integrate(rel, ti, None)
-    d, e = pre if pre is not None else ck.integrate(rel, ti, None, steps=FAST_STEPS)
-    d, e = np.array(d), np.array(e)
-    ok = ck.has_successor(_Rows(lo, hi, d, e, ti))
-    ck.fast = 2 * int(np.count_nonzero(ok)) >= len(ok)
-    rest = np.flatnonzero(~ok)
-    if len(rest):
-        d[rest], e[rest] = ck.integrate(rel[rest], ti, None)
+    d = e = None
+    todo = np.arange(len(rel))
+    for t, (steps, depth) in enumerate(FAST_TIERS):
+        if t == 0 and pre is not None:
+            dt, et = pre
+        else:
+            dt, et = ck.integrate(rel[todo], ti, None, steps=steps, depth=depth)
+        if d is None or e is None:
+            d, e = np.array(dt), np.array(et)
+        else:
+            d[todo], e[todo] = dt, et
+        ok = ck.has_successor(_Rows(lo[todo], hi[todo], d[todo], e[todo], ti))
+        if t == 0:
+            ck.fast = 2 * int(np.count_nonzero(ok)) >= len(ok)
+        todo = todo[~ok]
+        if not len(todo):
+            break
+    assert d is not None and e is not None  # FAST_TIERS is not empty
+    if len(todo):
+        d[todo], e[todo] = ck.integrate(rel[todo], ti, None)
     return d, e
 
 
+def _tight_text() -> str:
+    return ", then ".join(f"{s} steps, {d} halvings" for s, d in TIGHT_TIERS)
+
+
+def _tier0(ck: _Check, rel: np.ndarray, ti: bool):
+    """The first cheap tier of :func:`_first_pass` for rows ``rel`` (the prefetch)."""
+    steps, depth = FAST_TIERS[0]
+    return ck.integrate(rel, ti, None, steps=steps, depth=depth)
+
+
 def _decide(ck: _Check, rows: _Rows, redo) -> tuple[np.ndarray, list[int], int]:
-    """(open rows, blocking rows, rows cleared) after a tight second pass over the rows the
-    first does not clear (``redo(idx)`` integrates them again); the blocking rows are those
-    of the first pass that finds any, proved exactly (at most :data:`CONFIRM`)."""
+    """(open rows, blocking rows, rows cleared) after the tight passes :data:`TIGHT_TIERS`
+    over the rows the first does not clear (``redo(idx, steps, depth)`` integrates them
+    again; a row keeps the pair of smaller margin: each is proven); the blocking rows are
+    those of the first pass that finds any, proved exactly (at most :data:`CONFIRM`).  A
+    tight pass the budget cannot afford (:meth:`~.WorkspaceCheck.affords`) is skipped: the rows stay
+    open (undecided, never cleared)."""
     ok = ck.has_successor(rows)
     todo = np.flatnonzero(~ok)
-    for second in (False, True):
-        if second and len(todo):
-            d, e = redo(todo)
-            rows.delta[todo], rows.eps[todo] = d, e
-            ok = ck.has_successor(rows)
-            todo = todo[~ok[todo]]
+    for t in range(len(TIGHT_TIERS) + 1):
+        if t and len(todo):
+            if not ck.affords(len(todo), *TIGHT_TIERS[t - 1]):
+                break
+            d, e = redo(todo, *TIGHT_TIERS[t - 1])
+            with np.errstate(invalid="ignore"):
+                better = np.isfinite(e) & ~(e >= rows.eps[todo])
+            rows.delta[todo[better]], rows.eps[todo[better]] = d[better], e[better]
+            got = ck.has_successor(rows.take(todo))
+            ok[todo] = got
+            todo = todo[~got]
         block = [int(k) for k in ck.candidates(rows, todo)[:CONFIRM] if ck.blocks(rows, int(k))]
         if block or not len(todo):
             break
     return todo, block, int(np.count_nonzero(ok))
 
 
+def _open_rows(ck: _Check, rows: _Rows, todo: np.ndarray, block: list[int], w: np.ndarray):
+    """(undecided configurations, blocking rows) of the rows ``todo`` left open by
+    :func:`_decide`: counted as the engine counts them (:meth:`~.WorkspaceCheck.empties`), row k
+    weighted by w[k] (its orbit's size); a row with a blocking configuration that the
+    candidates missed is found here, exactly."""
+    if block or not len(todo):
+        return 0, block
+    undecided = blocking = 0
+    for v in np.unique(w[todo]):
+        e = ck.empties(rows.take(todo[w[todo] == v]))
+        undecided, blocking = undecided + int(v) * e.undecided, blocking + e.blocking
+    if blocking:
+        block = [int(k) for k in todo if ck.blocks(rows, int(k))][:CONFIRM]
+    return undecided, block
+
+
 def _rows_of(ck: _Check, ti: bool, start: int, stop: int):
-    """Rows start..stop: (patterns or configurations, own-cell boxes lo, hi), the patterns
-    no configuration has left out."""
+    """Rows start..stop: (patterns or configurations, own-cell boxes lo, hi, weights), the
+    patterns no configuration has left out; of the patterns, only the representative of each
+    orbit of the proved symmetries (:meth:`~.WorkspaceCheck.orbits`), weighted by the orbit's size."""
     if ti:
         rel = _patterns(ck.N, ck.A, start, stop)
         lo, hi = _own_boxes(rel, ck.N)
         keep = np.all(lo <= hi, axis=1)  # patterns some configuration has
-        return rel[keep], lo[keep], hi[keep]
+        rep, w = ck.orbits(rel[keep])
+        return rel[keep][rep], lo[keep][rep], hi[keep][rep], w
     flat = np.arange(start, stop)
     members = np.stack(np.unravel_index(flat, (ck.grid.n_cells,) * ck.A), axis=-1)
     rel = ck.grid.unravel(members)
-    return rel, rel[:, 0, :], rel[:, 0, :]
+    return rel, rel[:, 0, :], rel[:, 0, :], np.ones(len(rel), dtype=np.int64)
 
 
 def _exhaustive(ck: _Check, ti: bool, total: int):
     """Every row, in growing chunks; None when the budget would not cover them all (then
     the sampled check runs in what is left)."""
-    done = cleared = opened = 0
+    done = cleared = opened = integrated = 0
     chunk, c0 = FIRST_CHUNK, ck.clock.now()
     first_open = None
     pre: tuple[np.ndarray, np.ndarray] | None = None  # the fast pass of the rows after ``at``
@@ -414,7 +254,8 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
             return None
         ck.clock.note(f"workspace check of agent {ck.i}: {done:,} of {total:,} rows")
         stop, t_chunk = min(total, done + chunk), time.perf_counter()
-        rel, lo, hi = _rows_of(ck, ti, done, stop)
+        rel, lo, hi, w = _rows_of(ck, ti, done, stop)
+        integrated += len(rel)
         if len(rel):
             got = None
             if pre is not None:  # the chunk's kept rows follow each other in the prefetch
@@ -422,15 +263,18 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
                 at += len(rel)
             d, e = _first_pass(ck, rel, lo, hi, ti, got)
             rows = _Rows(lo, hi, d, e, ti)
-            todo, block, ok = _decide(ck, rows, lambda k, r=rel: ck.integrate(r[k], ti, TIGHT_TOL))
+            todo, block, ok = _decide(
+                ck, rows, lambda k, s, dp, r=rel: ck.integrate(r[k], ti, TIGHT_TOL, s, dp)
+            )
             cleared += ok
+            undecided, block = _open_rows(ck, rows, todo, block, w)
             if block:
                 cex = _cex(ck, rows, block, rel)
                 how = f"a blocking configuration after {done + len(rel):,} of {total:,} rows"
                 return Status.REFUTED, how, cex
-            if len(todo) and first_open is None:
+            if undecided and first_open is None:
                 first_open = ck.configuration(rows, int(todo[0]), rel)
-            opened += len(todo)
+            opened += undecided
         done = stop
         spent = ck.clock.now() - c0  # in the budget's unit (CPU seconds)
         rate = spent / done
@@ -439,14 +283,18 @@ def _exhaustive(ck: _Check, ti: bool, total: int):
         took = time.perf_counter() - t_chunk
         if pre is None and ck.fast and done < total and took / chunk * total <= CHUNK_S:
             rest = _rows_of(ck, ti, done, total)[0]  # the fast pass of every row left, at once
-            pre, at = ck.integrate(rest, ti, None, steps=FAST_STEPS), 0
+            pre, at = _tier0(ck, rest, ti), 0
         chunk = _next_chunk(chunk, took, 20_000)
     what = "offset patterns" if ti else "configurations"
+    if integrated < total and ti:
+        what += f" ({integrated:,} orbits of {len(ck.group)} proved symmetries)"
     if opened:
         return (
             Status.UNKNOWN,
-            f"all {total:,} {what}: {opened:,} undecided (Post empty under the proven "
-            f"margin even at tol = {TIGHT_TOL:g}, yet not provably outside the workspace)",
+            f"all {total:,} {what}: {opened:,} configurations undecided (Post empty under "
+            f"the proven margin even at tol = {TIGHT_TOL:g} ({_tight_text()}), yet not "
+            "provably outside the "
+            "workspace: r_i - eps <= 0 near a cell face, or the ball near the edge of W)",
             {"configuration": first_open, "undecided": opened},
         )
     return Status.PROVED, f"all {total:,} {what}: every one has a successor inside W", None
@@ -492,18 +340,21 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
             )
         d, e = _first_pass(ck, part, part[:, 0, :], part[:, 0, :], False, got)
         rows = _Rows(part[:, 0, :], part[:, 0, :], d, e, False)
-        todo, block, _ = _decide(ck, rows, lambda k, p=part: ck.integrate(p[k], False, TIGHT_TOL))
+        todo, block, _ = _decide(
+            ck, rows, lambda k, s, dp, p=part: ck.integrate(p[k], False, TIGHT_TOL, s, dp)
+        )
+        undecided, block = _open_rows(ck, rows, todo, block, np.ones(len(part), np.int64))
         if block:
             return (
                 Status.REFUTED,
                 "a blocking configuration found by sampling",
                 _cex(ck, rows, block, part),
             )
-        opened += len(todo)
+        opened += undecided
         done += len(part)
         spent = time.perf_counter() - t_chunk
         if pre is None and ck.fast and done < len(cfg) and spent / len(part) * len(cfg) <= CHUNK_S:
-            pre, pre_at = ck.integrate(cfg[done:], False, None, steps=FAST_STEPS), done
+            pre, pre_at = _tier0(ck, cfg[done:], False), done
         chunk = _next_chunk(chunk, spent, 2_000)
     bound = (
         f"{count_text(total)} rows > {EXACT_ROWS:,}"
@@ -516,7 +367,11 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
         f"and anywhere; exhaustive check beyond its bound: {bound}); no blocking found"
     )
     if opened or done == 0:
-        return Status.UNKNOWN, how + f"; {opened:,} undecided" if opened else how, None
+        return (
+            Status.UNKNOWN,
+            how + f"; {opened:,} configurations undecided" if opened else how,
+            None,
+        )
     return Status.PASSED, how, None
 
 
