@@ -28,16 +28,12 @@ MODULE_ALLOWED: dict[str, tuple[int, str]] = {
     "symabs/rigorous/compiled/kernels.py": (771, "being split by its owner (compiled kernels)"),
     # split right now by the engineer who owns the offset integrator
     "symabs/rigorous/integrate.py": (743, "being split by its owner (the offset integrator)"),
-    # split right now by the engineer who owns the Post margins (model/cells.py)
-    "symabs/model/cells.py": (722, "being split by its owner (Post margins)"),
 }
 
 #: Functions over FUNCTION_LINES: "path:qualified name" -> (the most lines allowed, why).
 FUNCTION_ALLOWED: dict[str, tuple[int, str]] = {
     # in rigorous/integrate.py, which its owner is splitting now (MODULE_ALLOWED)
     "symabs/rigorous/integrate.py:validated_rk4": (96, "in a module its owner is splitting"),
-    # cli/ is edited this round by the synthesis engineers: a split here would conflict
-    "symabs/cli/synthesis.py:cmd_synthesize": (85, "cli/synthesis.py is being edited now"),
 }
 
 
