@@ -25,31 +25,42 @@ def connect(address: str, timeout: float = CONNECT_TIMEOUT_S) -> Any:
     a hard deadline: a peer that accepts and stays silent, or answers with anything but
     Dask's protocol, is a :class:`~symabs.core.errors.SpecError` naming ``--scheduler``
     (exit 2), never a hang or a traceback."""
+    import gc
     import threading
 
     from distributed import Client
 
     box: dict[str, Any] = {}
+    gave_up = threading.Event()
 
     def make() -> None:
         try:
-            box["client"] = Client(address, timeout=f"{timeout}s")
+            client = Client(address, timeout=f"{timeout}s")
         except BaseException as exc:  # any answer that is not Dask's
-            box["error"] = exc
+            box["error"] = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        else:
+            if gave_up.is_set():  # made after the deadline: nobody will close it
+                client.close()
+            else:
+                box["client"] = client
+            return
+        # the half-made Client of the failed constructor is finalized here, in this thread:
+        # finalized later by the collector inside the next Client's LoopRunner.start, it takes
+        # a lock that code already holds and the process hangs (seen in the test suite)
+        gc.collect()
 
     th = threading.Thread(target=make, daemon=True, name="symabs-connect")
     th.start()
     th.join(timeout + 2.0)
     if th.is_alive():
+        gave_up.set()
         raise SpecError(
             "--scheduler",
             address,
             f"no answer as a Dask scheduler within {timeout:g} s (is it one, and reachable?)",
         )
     if "error" in box:
-        exc = box["error"]
-        why = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
-        raise SpecError("--scheduler", address, f"cannot connect ({why})") from None
+        raise SpecError("--scheduler", address, f"cannot connect ({box['error']})") from None
     return box["client"]
 
 

@@ -136,7 +136,8 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     key = job["key"]
     if job["kind"] == "patterns":
         pt = ab.patterns(time_limit_s=TIME_LIMIT_S * job.get("budget", 1.0))
-        _create_arrays(root, job["table"], "patterns", *job["shape"], (pt.delta, pt.eps))
+        rows, n = (int(v) for v in job["shape"])
+        _create_arrays(root, job["table"], "patterns", rows, n, (pt.delta, pt.eps))
         tr, dr, bl = pt.count_transitions()
         eps_max = pt.eps_max
         ch = _chunk_rows(job["shape"][0])
