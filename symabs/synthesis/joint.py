@@ -24,6 +24,17 @@ condition, :func:`symabs.synthesis.lasso.find_lasso`).  Exhausting the product p
 no joint plan exists; above the budget (:data:`JOINT_BUDGET` joint states in all) it is
 refused.
 
+**Vectorised** (issue 25): the joint states are int64 arrays (the members' flat cells, the
+task agents' automaton states, the accomplished flags, the phase), handled a batch at a time
+(a layer of the bounded search, a phase's wave of the lasso's): one ``posts`` call per member
+and batch, the joint successors the product of the members' successor lists built with
+``np.repeat`` (itertools.product's order: the last member fastest), the labels of a batch at
+once and the new states found with ``np.unique`` on a packed key, in first-occurrence order --
+so the states, their numbering and the plans are those of the per-state search this replaced
+(kept as the oracle of tests/test_synthesis_joint_vectorized.py).  A search above the budget
+is refused as soon as its enumerated states (all reachable, so the refusal is certain)
+exceed it, with the estimate :func:`joint_estimate` (an upper bound) in the reason.
+
 Examples
 --------
 >>> JOINT_ACCEPTANCE
@@ -32,7 +43,7 @@ Examples
 
 from __future__ import annotations
 
-import itertools
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -44,17 +55,18 @@ from .cooperative import Known, Labeler
 from .lasso import Clock, Lasso, find_lasso
 from .objectives import Acceptance, TaskAutomaton
 
-__all__ = ["JointPlan", "plan_joint", "plan_joint_lasso", "JOINT_ACCEPTANCE", "JOINT_BUDGET"]
+__all__ = [
+    "JointPlan",
+    "plan_joint",
+    "plan_joint_lasso",
+    "joint_estimate",
+    "JOINT_ACCEPTANCE",
+    "JOINT_BUDGET",
+]
 
 JOINT_ACCEPTANCE = (Acceptance.REACH, Acceptance.SAFE)
-#: Joint states of one layer above which the search is refused.
+#: Joint states of one layer (bounded plans) or in all (lassos) above which it is refused.
 JOINT_BUDGET = 200_000
-
-#: A joint state: the members' flat cells, the task agents' automaton states and whether
-#: each task is accomplished.
-JointState = tuple[tuple[int, ...], tuple[int, ...], tuple[bool, ...]]
-#: A checked joint state's (post automaton states, accomplished flags).
-_Post = tuple[tuple[int, ...], tuple[bool, ...]]
 
 
 @dataclass
@@ -74,16 +86,176 @@ class JointPlan:
 
 
 class Current:
-    """``known[m][t]`` for the labels of a joint state: the component's agents read the
-    joint state's cells, the others their known cells at t."""
+    """``known[m][t]`` for the labels of a batch of joint states: the component's agents
+    read the batch's cells (an array (R, n), one row per joint state, set by the search),
+    the others their known cells at t (broadcast over the rows)."""
 
-    def __init__(self, member: str, inside: dict[str, list[int]], known: Known) -> None:
+    def __init__(self, member: str, inside: dict[str, np.ndarray], known: Known) -> None:
         self.member, self.inside, self.known = member, inside, known
 
-    def __getitem__(self, t: int) -> Sequence[int]:
+    def __getitem__(self, t: int) -> Sequence[int] | np.ndarray:
         if self.member in self.inside:
             return self.inside[self.member]
         return self.known[self.member][t]
+
+
+def joint_estimate(
+    grid: Grid, members: Sequence[str], automata: Mapping[str, TaskAutomaton], phases: int = 1
+) -> int:
+    """An upper bound on the joint states: cells^members x phases x the task automata's
+    states x 2 per reach task (its accomplished flag).
+
+    Examples
+    --------
+    >>> from symabs.model.cells import Grid
+    >>> joint_estimate(Grid([0], [1], [10]), ["1", "2"], {}, phases=3)
+    300
+    """
+    reach = sum(a.acceptance is Acceptance.REACH for a in automata.values())
+    q = math.prod(a.n_states for a in automata.values())
+    return grid.n_cells ** len(members) * phases * q * 2**reach
+
+
+@dataclass
+class _Space:
+    """What a batch of joint states is read with: the component, its tasks, their
+    labelers and the ``current`` cells the labelers read."""
+
+    abs_: Mapping[str, AgentAbstraction]
+    members: list[str]
+    automata: Mapping[str, TaskAutomaton]
+    labelers: Mapping[str, Labeler]
+    current: dict[str, np.ndarray]
+
+    def __post_init__(self) -> None:
+        self.grid = self.abs_[self.members[0]].grid
+        self.tasks = list(self.automata)
+        self.pos = {a: k for k, a in enumerate(self.members)}
+        self.acc = [
+            np.array(sorted(self.automata[a].accepting), dtype=np.int64) for a in self.tasks
+        ]
+
+    def start(self, start: Mapping[str, Sequence[int]]) -> tuple[np.ndarray, ...]:
+        """The initial joint state as rows (1, .): cells, automaton states, flags."""
+        cells = np.array(
+            [[int(self.grid.ravel(np.asarray(start[a]))) for a in self.members]], np.int64
+        )
+        qs = np.array([[self.automata[a].initial for a in self.tasks]], np.int64)
+        return cells, qs.reshape(1, len(self.tasks)), np.zeros((1, len(self.tasks)), bool)
+
+    def unravel(self, flat: np.ndarray) -> np.ndarray:
+        return self.grid.unravel(flat).reshape(len(flat), self.grid.dimension)
+
+    def check(self, t: int, cells: np.ndarray, qs: np.ndarray, done: np.ndarray):
+        """(allowed, post automaton states, accomplished flags) of a batch: not allowed when
+        a configuration is not (obstacles, kept predicates) or a safe task fails."""
+        R = len(cells)
+        ok = np.ones(R, dtype=bool)
+        pq, pd = np.empty_like(qs), done.copy()
+        if not R:
+            return ok, pq, pd
+        for m, a in enumerate(self.members):
+            self.current[a] = self.unravel(cells[:, m])
+        for j, a in enumerate(self.tasks):
+            lab, allowed = self.labelers[a](t, cells[:, self.pos[a]])
+            aut = self.automata[a]
+            p = np.asarray(aut.delta)[qs[:, j], np.asarray(lab, dtype=np.int64)]
+            acc = np.isin(p, self.acc[j])
+            ok &= np.asarray(allowed, dtype=bool)
+            if aut.acceptance is Acceptance.SAFE:
+                ok &= acc
+            pq[:, j], pd[:, j] = p, pd[:, j] | acc
+        return ok, pq, pd
+
+    def posts(self, cells: np.ndarray, known: Known, t: int):
+        """Per member, (counts (R,), starts (R,), flat successor cells) of a batch."""
+        R, n = len(cells), self.grid.dimension
+        out = []
+        for a in self.members:
+            ab = self.abs_[a]
+            cfg = np.empty((R, ab.n_members, n), dtype=np.int64)
+            for m, b in enumerate(ab.order):
+                k = self.pos.get(b)
+                cfg[:, m] = self.unravel(cells[:, k]) if k is not None else np.asarray(known[b][t])
+            posts = ab.posts(cfg)[0] if R else []
+            counts = np.array([len(p) for p in posts], dtype=np.int64)
+            rows = np.array([c for p in posts for c in p], dtype=np.int64).reshape(-1, n)
+            flat = np.asarray(self.grid.ravel(rows), dtype=np.int64).reshape(-1)
+            out.append((counts, np.cumsum(counts) - counts, flat))
+        return out
+
+    @staticmethod
+    def count(per) -> float:
+        """The number of joint successors of a batch (floats: no overflow)."""
+        return float(np.prod([c.astype(np.float64) for c, _, _ in per], axis=0).sum())
+
+    @staticmethod
+    def product(per) -> tuple[np.ndarray, np.ndarray]:
+        """(source row, successor cells (S, members)): each row's product of the members'
+        successor lists, in itertools.product's order (the last member fastest)."""
+        counts = np.prod([c for c, _, _ in per], axis=0)
+        R = len(counts)
+        src = np.repeat(np.arange(R, dtype=np.int64), counts)
+        j = np.arange(len(src), dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
+        out = np.empty((len(src), len(per)), dtype=np.int64)
+        stride = np.ones(R, dtype=np.int64)
+        for a in range(len(per) - 1, -1, -1):
+            c, s, flat = per[a]
+            ia = (j // stride[src]) % np.maximum(c[src], 1)
+            out[:, a] = flat[s[src] + ia] if len(src) else 0
+            stride = stride * c
+        return src, out
+
+
+class _Keys:
+    """Joint states as packed int64 keys (mixed radix; an exact byte key when the radix
+    does not fit), with their ids in first-seen order."""
+
+    def __init__(self, radix: Sequence[int]) -> None:
+        self.packed = math.prod(radix) < 2**62
+        w = [math.prod(radix[k + 1 :]) for k in range(len(radix))]
+        self.weights = np.array(w, dtype=np.int64) if self.packed else None
+        self.sorted = np.zeros(0, dtype=np.int64)
+        self.ids = np.zeros(0, dtype=np.int64)
+        self.table: dict[bytes, int] = {}
+        self.n = 0
+
+    def key(self, rows: np.ndarray) -> np.ndarray:
+        if self.weights is not None:
+            return rows @ self.weights
+        return np.array([r.tobytes() for r in np.ascontiguousarray(rows)], dtype=object)
+
+    def first(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(index of the first occurrence of each distinct row, in order; its inverse)."""
+        key = self.key(rows)
+        _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+        order = np.argsort(first, kind="stable")
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        return first[order], rank[inv.reshape(-1)]
+
+    def lookup(self, rows: np.ndarray) -> np.ndarray:
+        """The ids of rows already known, -1 for the new ones."""
+        key = self.key(rows)
+        if self.weights is None:
+            return np.array([self.table.get(k, -1) for k in key], dtype=np.int64)
+        pos = np.searchsorted(self.sorted, key)
+        pos = np.minimum(pos, max(len(self.sorted) - 1, 0))
+        hit = (self.sorted[pos] == key) if len(self.sorted) else np.zeros(len(key), bool)
+        return np.where(hit, self.ids[pos] if len(self.ids) else -1, -1)
+
+    def add(self, rows: np.ndarray) -> np.ndarray:
+        """Give new distinct rows the next ids (in order)."""
+        new = np.arange(self.n, self.n + len(rows), dtype=np.int64)
+        key = self.key(rows)
+        if self.weights is None:
+            self.table.update(zip(key.tolist(), new.tolist(), strict=True))
+        else:
+            keys, ids = np.concatenate([self.sorted, key]), np.concatenate([self.ids, new])
+            o = np.argsort(keys, kind="stable")
+            self.sorted, self.ids = keys[o], ids[o]
+        self.n += len(rows)
+        return new
 
 
 def plan_joint(
@@ -91,140 +263,77 @@ def plan_joint(
     members: Sequence[str],
     automata: Mapping[str, TaskAutomaton],
     labelers: Mapping[str, Labeler],
-    current: dict[str, list[int]],
+    current: dict[str, np.ndarray],
     start: Mapping[str, Sequence[int]],
     known: Known,
     K: int,
     budget: int = JOINT_BUDGET,
 ) -> JointPlan:
     """The joint plan of the component ``members`` (module docstring).  ``labelers[a](t,
-    flat own cell)`` gives (labels, allowed) of task agent a with its members' cells read
-    from ``current`` (which this function fills for each joint state)."""
+    flat own cells)`` gives (labels, allowed) of task agent a with its members' cells read
+    from ``current`` (which this function fills with each batch's cells)."""
     bad = [a for a, aut in automata.items() if aut.acceptance not in JOINT_ACCEPTANCE]
     if bad:
         return JointPlan(
             "unsupported", {}, {}, [], f"joint plans take reach and safe tasks only: {bad}"
         )
-    grid = abs_[members[0]].grid
-    tasks = list(automata)
-    s0 = (
-        tuple(int(grid.ravel(np.asarray(start[a]))) for a in members),
-        tuple(automata[a].initial for a in tasks),
-        tuple(False for _ in tasks),
-    )
-    frontier: dict[JointState, JointState | None] = {s0: None}  # state -> its parent
-    layers: list[dict[JointState, tuple[JointState | None, _Post]]] = []
+    sp = _Space(abs_, list(members), automata, labelers, current)
+    cells, qs, done = sp.start(start)
+    parent = np.full(1, -1, dtype=np.int64)
+    keys = _Keys([sp.grid.n_cells] * len(members) + _task_radix(sp))
+    layers: list[tuple[np.ndarray, ...]] = []  # per step: the allowed states and their posts
     for t in range(K + 1):
-        alive: dict[JointState, tuple[JointState | None, _Post]] = {}
-        for state, parent in frontier.items():
-            nxt = _check(state, t, members, tasks, automata, labelers, current, grid)
-            if nxt is not None:
-                alive[state] = (parent, nxt)
-        layers.append(alive)
+        ok, pq, pd = sp.check(t, cells, qs, done)
+        layers.append((cells[ok], qs[ok], done[ok], pq[ok], pd[ok], parent[ok]))
         if t == K:
             break
-        succ = _successors(abs_, members, alive, known, t, grid)
-        layer = _next_layer(alive, succ, t, budget, [len(x) for x in layers])
-        if isinstance(layer, JointPlan):
-            return layer  # refused on the budget
-        frontier = layer
-    return _extract(layers, K, members, automata, grid)
+        per = sp.posts(cells[ok], known, t)
+        count = sp.count(per)
+        if count > budget:
+            why = (
+                f"about {int(count):,} joint successors at step {t + 1}, above {budget:,} "
+                f"(at most {joint_estimate(sp.grid, members, automata):,} joint states)"
+            )
+            return JointPlan("budget", {}, {}, [len(x[0]) for x in layers], why)
+        src, nc = sp.product(per)
+        post_q, post_d = layers[-1][3], layers[-1][4]
+        rows = np.concatenate([nc, post_q[src], post_d[src]], axis=1)
+        first, _ = keys.first(rows)
+        cells, parent = nc[first], src[first]
+        qs, done = post_q[src[first]], post_d[src[first]]
+    return _extract(layers, K, sp)
 
 
-def _next_layer(
-    alive: Mapping[JointState, tuple[JointState | None, _Post]],
-    succ: Mapping[JointState, Sequence[Sequence[int]]],
-    t: int,
-    budget: int,
-    sizes: list[int],
-) -> dict[JointState, JointState | None] | JointPlan:
-    """The joint states of step t + 1 (each with its first parent), or the refusal when
-    the layer would exceed ``budget`` (its size estimated before the products are listed)."""
-    count = sum(int(np.prod([len(p) for p in per], dtype=np.float64)) for per in succ.values())
-    if count > budget:
-        why = f"about {count:,} joint successors at step {t + 1}, above {budget:,}"
-        return JointPlan("budget", {}, {}, sizes, why)
-    new: dict[JointState, JointState | None] = {}
-    for state, (_parent, (qs, done)) in alive.items():
-        for cells in itertools.product(*succ[state]):
-            new.setdefault((cells, qs, done), state)
-        if len(new) > budget:
-            why = f"a layer of more than {budget:,} joint states at step {t + 1}"
-            return JointPlan("budget", {}, {}, sizes, why)
-    return new
+def _task_radix(sp: _Space) -> list[int]:
+    return [sp.automata[a].n_states for a in sp.tasks] + [2] * len(sp.tasks)
 
 
-def _extract(
-    layers: Sequence[Mapping[JointState, tuple[JointState | None, _Post]]],
-    K: int,
-    members: Sequence[str],
-    automata: Mapping[str, TaskAutomaton],
-    grid: Grid,
-) -> JointPlan:
-    """The least accepting joint state of step K and its path back (found), or infeasible
-    when no joint state of step K accomplishes every reach task (exhaustive)."""
-    tasks = list(automata)
-    sizes = [len(x) for x in layers]
-    final = [
-        s
-        for s, (_, (_, done)) in layers[K].items()
-        if all(
-            d or automata[a].acceptance is Acceptance.SAFE for a, d in zip(tasks, done, strict=True)
-        )
-    ]
-    if len(layers) < K + 1 or not final:
+def _extract(layers: Sequence[tuple[np.ndarray, ...]], K: int, sp: _Space) -> JointPlan:
+    """The least accepting joint state of step K (lexicographic in (cells, automaton
+    states, flags)) and its path back (found), or infeasible when no joint state of step K
+    accomplishes every reach task (exhaustive)."""
+    sizes = [len(x[0]) for x in layers]
+    cells, qs, done, _pq, pd, _ = layers[K]
+    safe = np.array([sp.automata[a].acceptance is Acceptance.SAFE for a in sp.tasks], bool)
+    final = np.flatnonzero(np.all(pd | safe, axis=1)) if len(cells) else np.zeros(0, np.int64)
+    if not len(final):
         return JointPlan(
             "infeasible", {}, {}, sizes, "no joint path within the horizon (exhaustive)"
         )
-    path = [min(final)]
+    cols = np.concatenate([cells, qs, done.astype(np.int64)], axis=1)
+    best = int(final[np.lexsort(cols[final].T[::-1])[0]])
+    path = [best]
     for t in range(K, 0, -1):
-        parent = layers[t][path[-1]][0]
-        assert parent is not None  # only the initial state (t = 0) has none
-        path.append(parent)
+        path.append(int(layers[t][5][path[-1]]))
     path.reverse()
     planned = {
-        a: [grid.unravel(np.array(s[0][k])).tolist() for s in path] for k, a in enumerate(members)
+        a: [sp.unravel(layers[t][0][[r], m])[0].tolist() for t, r in enumerate(path)]
+        for m, a in enumerate(sp.members)
     }
-    states = {a: [s[1][k] for s in path] for k, a in enumerate(tasks)}
+    states = {
+        a: [int(layers[t][1][r, j]) for t, r in enumerate(path)] for j, a in enumerate(sp.tasks)
+    }
     return JointPlan("found", planned, states, sizes)
-
-
-def _check(state, t, members, tasks, automata, labelers, current, grid):
-    """(post automaton states, accomplished flags) of a joint state, or None when a
-    configuration is not allowed or a safe task fails."""
-    cells, qs, done = state
-    for k, a in enumerate(members):
-        current[a] = grid.unravel(np.array(cells[k])).tolist()
-    out_q, out_d = [], []
-    for k, a in enumerate(tasks):
-        own = cells[members.index(a)]
-        lab, ok = labelers[a](t, np.array([own]))
-        if not ok[0]:
-            return None
-        aut = automata[a]
-        p = int(aut.delta[qs[k], int(lab[0])])
-        acc = p in aut.accepting
-        if aut.acceptance is Acceptance.SAFE and not acc:
-            return None
-        out_q.append(p)
-        out_d.append(done[k] or acc)
-    return tuple(out_q), tuple(out_d)
-
-
-def _successors(abs_, members, alive, known, t, grid):
-    """Per joint state, each agent's next cells (the joint successors are their product)."""
-    states = list(alive)
-    per_agent = []
-    for a in members:
-        ab = abs_[a]
-        cfg = np.empty((len(states), ab.n_members, grid.dimension), dtype=np.int64)
-        for r, (cells, _, _) in enumerate(states):
-            for m, b in enumerate(ab.order):
-                flat = cells[members.index(b)] if b in members else None
-                cfg[r, m] = grid.unravel(np.array(flat)) if flat is not None else known[b][t]
-        posts = ab.posts(cfg)[0] if len(states) else []
-        per_agent.append([[int(grid.ravel(np.asarray(c))) for c in p] for p in posts])
-    return {s: [per_agent[k][r] for k in range(len(members))] for r, s in enumerate(states)}
 
 
 def plan_joint_lasso(
@@ -232,91 +341,98 @@ def plan_joint_lasso(
     members: Sequence[str],
     automata: Mapping[str, TaskAutomaton],
     labelers: Mapping[str, Labeler],
-    current: dict[str, list[int]],
+    current: dict[str, np.ndarray],
     start: Mapping[str, Sequence[int]],
     outside: Mapping[str, Lasso],
     K: int,
     budget: int = JOINT_BUDGET,
 ) -> JointPlan:
     """A joint lasso of the component ``members`` (module docstring); ``outside`` the lassos
-    of the agents outside it that its members see, ``labelers`` read them at the phase."""
+    of the agents outside it that its members see, ``labelers`` read them at the phase.
+    Nodes are numbered in the order they are first met, a phase's wave at a time."""
     clock = Clock.of(list(outside.values()))
-    grid = abs_[members[0]].grid
-    tasks = list(automata)
-    s0 = (
-        tuple(int(grid.ravel(np.asarray(start[a]))) for a in members),
-        tuple(automata[a].initial for a in tasks),
-        tuple(False for _ in tasks),
-    )
-    index: dict[tuple[int, JointState], int] = {(0, s0): 0}
-    posts: dict[int, _Post | None] = {}
-    succ: dict[int, list[int]] = {}
-    pending: dict[int, list[JointState]] = {0: [s0]}
+    sp = _Space(abs_, list(members), automata, labelers, current)
+    c0, q0, d0 = sp.start(start)
+    keys = _Keys([clock.n_phases] + [sp.grid.n_cells] * len(members) + _task_radix(sp))
+    nodes = [np.concatenate([[[0]], c0, q0, d0], axis=1).astype(np.int64)]
+    keys.add(nodes[0])
+    k, T = len(members), len(sp.tasks)
+    posts: list[tuple[np.ndarray, ...]] = []  # (ids, allowed, post q, post flags)
+    edges: list[tuple[np.ndarray, np.ndarray]] = []
+    pending: dict[int, list[np.ndarray]] = {0: [np.zeros(1, dtype=np.int64)]}
     while pending:
         p = min(pending)
-        batch = pending.pop(p)
-        alive = {}
-        for state in batch:
-            got = _check(state, p, members, tasks, automata, labelers, current, grid)
-            posts[index[(p, state)]] = got
-            if got is not None:
-                alive[state] = (None, got)
-        nxt = _successors(abs_, members, alive, outside, p, grid)
+        ids = np.concatenate(pending.pop(p))
+        rows = np.concatenate(nodes)[ids]
+        cells, qs, done = rows[:, 1 : 1 + k], rows[:, 1 + k : 1 + k + T], rows[:, 1 + k + T :]
+        ok, pq, pd = sp.check(p, cells, qs, done.astype(bool))
+        posts.append((ids, ok, pq, pd))
+        per = sp.posts(cells[ok], outside, p)
+        src, nc = sp.product(per)
         q = clock.next(p)
-        for state, (_, (qs, done)) in alive.items():
-            out = []
-            for cells in itertools.product(*nxt[state]):
-                key = (q, (cells, qs, done))
-                if key not in index:
-                    index[key] = len(index)
-                    pending.setdefault(q, []).append(key[1])
-                    if len(index) > budget:
-                        bound = grid.n_cells ** len(members) * clock.n_phases
-                        why = (
-                            f"more than {budget:,} joint states (at most {bound:,} joint cells "
-                            f"x phases, times the automaton states)"
-                        )
-                        return JointPlan("budget", {}, {}, [len(index)], why)
-                out.append(index[key])
-            succ[index[(p, state)]] = out
-    return _joint_lasso(index, posts, succ, members, automata, grid, clock, K)
+        cand = np.concatenate(
+            [np.full((len(src), 1), q, np.int64), nc, pq[ok][src], pd[ok][src]], axis=1
+        )
+        first, inv = keys.first(cand)
+        known = keys.lookup(cand[first])
+        fresh = known < 0
+        if keys.n + int(fresh.sum()) > budget:
+            return _refused(sp, clock, keys.n + int(fresh.sum()), budget)
+        known[fresh] = keys.add(cand[first][fresh])
+        nodes.append(cand[first][fresh])
+        if fresh.any():
+            pending.setdefault(q, []).append(known[fresh])
+        edges.append((ids[ok][src], known[inv]))
+    return _joint_lasso(np.concatenate(nodes), posts, edges, sp, clock, K)
 
 
-def _joint_lasso(index, posts, succ, members, automata, grid, clock, K) -> JointPlan:
+def _refused(sp: _Space, clock: Clock, seen: int, budget: int) -> JointPlan:
+    """The refusal of a joint lasso above the budget: certain (``seen`` reachable joint
+    states enumerated), with the upper bound :func:`joint_estimate`."""
+    bound = joint_estimate(sp.grid, sp.members, sp.automata, clock.n_phases)
+    why = (
+        f"more than {budget:,} joint states ({seen:,} reachable ones enumerated; at most "
+        f"{bound:,} = {sp.grid.n_cells:,}^{len(sp.members)} joint cells x {clock.n_phases} "
+        f"phases x the automaton states and flags)"
+    )
+    return JointPlan("budget", {}, {}, [seen], why)
+
+
+def _joint_lasso(nodes, posts, edges, sp: _Space, clock: Clock, K: int) -> JointPlan:
     """The lasso search on the built joint product, and the members' cells from it."""
-    tasks = list(automata)
-    n = len(index)
-    nodes: list[tuple[int, JointState]] = list(index)  # in insertion order: node k at k
-    deg = np.array([len(succ.get(k, ())) for k in range(n)], dtype=np.int64)
-    indptr = np.concatenate([[0], np.cumsum(deg)]).astype(np.int64)
-    idx = np.array([w for k in range(n) for w in succ.get(k, ())], dtype=np.int64)
-    base = np.array([posts.get(k) is not None for k in range(n)], dtype=bool)
+    n, k, T = len(nodes), len(sp.members), len(sp.tasks)
+    base = np.zeros(n, dtype=bool)
+    pq = np.zeros((n, T), dtype=np.int64)
+    pd = np.zeros((n, T), dtype=bool)
+    for ids, ok, q, d in posts:
+        base[ids], pq[ids], pd[ids] = ok, q, d
+    src = np.concatenate([e[0] for e in edges]) if edges else np.zeros(0, np.int64)
+    dst = np.concatenate([e[1] for e in edges]) if edges else np.zeros(0, np.int64)
+    order = np.argsort(src, kind="stable")
+    idx = dst[order].astype(np.int64)
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(src, minlength=n))]).astype(np.int64)
     core = base.copy()
     buchi = []
-    for j, a in enumerate(tasks):
-        aut = automata[a]
-        acc = np.zeros(n, dtype=bool)
-        for k in range(n):
-            got = posts.get(k)
-            if got is not None:
-                acc[k] = got[0][j] in aut.accepting
-        if aut.acceptance is Acceptance.CO_BUCHI:
+    for j, a in enumerate(sp.tasks):
+        acc = base & np.isin(pq[:, j], sp.acc[j])
+        kind = sp.automata[a].acceptance
+        if kind is Acceptance.CO_BUCHI:
             core &= acc
-        elif aut.acceptance is Acceptance.REACH:
-            core &= np.array([bool(posts.get(k) and posts[k][1][j]) for k in range(n)])
-        elif aut.acceptance is Acceptance.BUCHI:
+        elif kind is Acceptance.REACH:
+            core &= base & pd[:, j]
+        elif kind is Acceptance.BUCHI:
             buchi.append(acc)
     found = find_lasso(indptr, idx, base, core, buchi, 0)
     if found is None:
         why = f"no joint lasso satisfies every task on the product of {n:,} states (exhaustive)"
         return JointPlan("infeasible", {}, {}, [n], why, None, (n, len(idx)))
     prefix, cycle = found
-    run = [nodes[k] for k in prefix + cycle]
-    assert all(p == clock.phase(t) for t, (p, _) in enumerate(run))  # time-consistent
+    run = nodes[np.array(prefix + cycle, dtype=np.int64)]
+    assert all(int(r[0]) == clock.phase(t) for t, r in enumerate(run))  # time-consistent
     lassos = {}
-    for m, a in enumerate(members):
-        cells = [tuple(int(v) for v in grid.unravel(np.array(s[0][m]))) for _, s in run]
+    for m, a in enumerate(sp.members):
+        cells = [tuple(int(v) for v in c) for c in sp.unravel(run[:, 1 + m])]
         lassos[a] = Lasso(tuple(cells[: len(prefix)]), tuple(cells[len(prefix) :]))
     planned = {a: x.unrolled(K) for a, x in lassos.items()}
-    states = {a: [s[1][j] for _, s in run] for j, a in enumerate(tasks)}
+    states = {a: [int(v) for v in run[:, 1 + k + j]] for j, a in enumerate(sp.tasks)}
     return JointPlan("found", planned, states, [n], "", lassos, (n, len(idx)))

@@ -265,7 +265,7 @@ class SynthesisRun:
         if isinstance(known, str):
             self._joint[cycle] = f"the cycle {list(cycle)} {known}"
             return self._joint[cycle]
-        current: dict[str, list[int]] = {}
+        current: dict[str, np.ndarray] = {}
         labelers = {}
         for a in tasks:
             ab = self.abs_[a]
