@@ -306,13 +306,28 @@ class AgentAbstraction:
         configs = np.asarray(configs, dtype=np.int64)
         if not len(configs):
             return [], np.zeros(0, dtype=np.int64)
+        bc = self._post_cells(configs)
+        return bc.cells_per_row(), bc.totals()[1]
+
+    def posts_flat(self, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`posts` as arrays: the number of successor cells inside the workspace per
+        configuration (C,) and those cells (S, n), row after row in the order of
+        :meth:`posts` (no Python lists: for batches of many configurations)."""
+        configs = np.asarray(configs, dtype=np.int64)
+        n = self.grid.dimension
+        if not len(configs):
+            return np.zeros(0, dtype=np.int64), np.zeros((0, n), dtype=np.int64)
+        rows, cells = self._post_cells(configs).selected()
+        counts = np.bincount(rows, minlength=len(configs)).astype(np.int64)
+        return counts, np.asarray(cells, dtype=np.int64).reshape(-1, n)
+
+    def _post_cells(self, configs: np.ndarray) -> BallCells:
+        """The one rule's cells of many configurations (:meth:`posts`)."""
         if not self.use_patterns:
             ctr, eps = self.endpoints(configs)
-            bc = self.rule.cells(ctr, eps)
-            return bc.cells_per_row(), bc.totals()[1]
+            return self.rule.cells(ctr, eps)
         delta, eps = self.offsets(configs - configs[:, :1, :])
-        bc = self.rule.at_cells(self.rule.relative_cells(delta, eps), configs[:, 0, :])
-        return bc.cells_per_row(), bc.totals()[1]
+        return self.rule.at_cells(self.rule.relative_cells(delta, eps), configs[:, 0, :])
 
     def successors_at(self, center: np.ndarray, eps: float) -> tuple[list[list[int]], int]:
         """The engine's rule for one centre with margin eps: (cells, dropped outside)."""

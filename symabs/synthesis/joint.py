@@ -177,9 +177,7 @@ class _Space:
             for m, b in enumerate(ab.order):
                 k = self.pos.get(b)
                 cfg[:, m] = self.unravel(cells[:, k]) if k is not None else np.asarray(known[b][t])
-            posts = ab.posts(cfg)[0] if R else []
-            counts = np.array([len(p) for p in posts], dtype=np.int64)
-            rows = np.array([c for p in posts for c in p], dtype=np.int64).reshape(-1, n)
+            counts, rows = ab.posts_flat(cfg)
             flat = np.asarray(self.grid.ravel(rows), dtype=np.int64).reshape(-1)
             out.append((counts, np.cumsum(counts) - counts, flat))
         return out
@@ -190,20 +188,35 @@ class _Space:
         return float(np.prod([c.astype(np.float64) for c, _, _ in per], axis=0).sum())
 
     @staticmethod
-    def product(per) -> tuple[np.ndarray, np.ndarray]:
+    def chunks(per, size: int = 1 << 18) -> list[tuple[int, int]]:
+        """Consecutive row ranges of a batch with about ``size`` joint successors each."""
+        tot = np.cumsum(np.prod([c for c, _, _ in per], axis=0))
+        out, r0 = [], 0
+        while r0 < len(tot):
+            base = tot[r0 - 1] if r0 else 0
+            r1 = max(int(np.searchsorted(tot, base + size, side="right")), r0 + 1)
+            out.append((r0, r1))
+            r0 = r1
+        return out
+
+    @staticmethod
+    def product(per, rows: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(source row, successor cells (S, members)): each row's product of the members'
-        successor lists, in itertools.product's order (the last member fastest)."""
-        counts = np.prod([c for c, _, _ in per], axis=0)
-        R = len(counts)
-        src = np.repeat(np.arange(R, dtype=np.int64), counts)
-        j = np.arange(len(src), dtype=np.int64) - np.repeat(np.cumsum(counts) - counts, counts)
+        successor lists, in itertools.product's order (the last member fastest); the rows
+        ``rows`` = (r0, r1) of the batch only when given (source rows counted from r0)."""
+        if rows is not None:
+            per = [(c[rows[0] : rows[1]], s[rows[0] : rows[1]], f) for c, s, f in per]
+        R = len(per[0][0]) if per else 0
+        src = np.arange(R, dtype=np.int64)
+        pos = np.zeros((R, 0), dtype=np.int64)  # the successor list positions so far
+        for c, s, _ in per:  # the first member slowest: expand each row by the next list
+            cnt = c[src]
+            at = np.repeat(np.cumsum(cnt) - cnt, cnt)
+            src, pos = np.repeat(src, cnt), np.repeat(pos, cnt, axis=0)
+            pos = np.concatenate([pos, (np.arange(len(src)) - at + s[src])[:, None]], axis=1)
         out = np.empty((len(src), len(per)), dtype=np.int64)
-        stride = np.ones(R, dtype=np.int64)
-        for a in range(len(per) - 1, -1, -1):
-            c, s, flat = per[a]
-            ia = (j // stride[src]) % np.maximum(c[src], 1)
-            out[:, a] = flat[s[src] + ia] if len(src) else 0
-            stride = stride * c
+        for a, (_, _, flat) in enumerate(per):
+            out[:, a] = flat[pos[:, a]]
         return src, out
 
 
@@ -225,18 +238,35 @@ class _Keys:
             return rows @ self.weights
         return np.array([r.tobytes() for r in np.ascontiguousarray(rows)], dtype=object)
 
-    def first(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(index of the first occurrence of each distinct row, in order; its inverse)."""
-        key = self.key(rows)
+    def successors(
+        self, lead: np.ndarray, nc: np.ndarray, trail: np.ndarray, src: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The rows [lead[src], nc, trail[src]] of a batch's successors without building
+        them all: the keys of the distinct ones and their first occurrences (in order),
+        every row's rank among them, and the distinct rows."""
+        a = lead.shape[1]
+        if self.weights is not None:
+            w = self.weights
+            rest = np.concatenate([lead, trail], axis=1) @ np.concatenate(
+                [w[:a], w[a + nc.shape[1] :]]
+            )
+            key = rest[src] + nc @ w[a : a + nc.shape[1]]
+        else:
+            key = self.key(np.concatenate([lead[src], nc, trail[src]], axis=1))
+        first, inv = self.first(key)
+        f = src[first]
+        return key[first], first, inv, np.concatenate([lead[f], nc[first], trail[f]], axis=1)
+
+    def first(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(index of the first occurrence of each distinct key, in order; its inverse)."""
         _, first, inv = np.unique(key, return_index=True, return_inverse=True)
         order = np.argsort(first, kind="stable")
         rank = np.empty_like(order)
         rank[order] = np.arange(len(order))
         return first[order], rank[inv.reshape(-1)]
 
-    def lookup(self, rows: np.ndarray) -> np.ndarray:
-        """The ids of rows already known, -1 for the new ones."""
-        key = self.key(rows)
+    def lookup(self, key: np.ndarray) -> np.ndarray:
+        """The ids of keys already known, -1 for the new ones."""
         if self.weights is None:
             return np.array([self.table.get(k, -1) for k in key], dtype=np.int64)
         pos = np.searchsorted(self.sorted, key)
@@ -244,17 +274,16 @@ class _Keys:
         hit = (self.sorted[pos] == key) if len(self.sorted) else np.zeros(len(key), bool)
         return np.where(hit, self.ids[pos] if len(self.ids) else -1, -1)
 
-    def add(self, rows: np.ndarray) -> np.ndarray:
-        """Give new distinct rows the next ids (in order)."""
-        new = np.arange(self.n, self.n + len(rows), dtype=np.int64)
-        key = self.key(rows)
+    def add(self, key: np.ndarray) -> np.ndarray:
+        """Give new distinct keys the next ids (in order)."""
+        new = np.arange(self.n, self.n + len(key), dtype=np.int64)
         if self.weights is None:
             self.table.update(zip(key.tolist(), new.tolist(), strict=True))
         else:
             keys, ids = np.concatenate([self.sorted, key]), np.concatenate([self.ids, new])
             o = np.argsort(keys, kind="stable")
             self.sorted, self.ids = keys[o], ids[o]
-        self.n += len(rows)
+        self.n += len(key)
         return new
 
 
@@ -278,6 +307,7 @@ def plan_joint(
             "unsupported", {}, {}, [], f"joint plans take reach and safe tasks only: {bad}"
         )
     sp = _Space(abs_, list(members), automata, labelers, current)
+    k, T = len(members), len(sp.tasks)
     cells, qs, done = sp.start(start)
     parent = np.full(1, -1, dtype=np.int64)
     keys = _Keys([sp.grid.n_cells] * len(members) + _task_radix(sp))
@@ -296,11 +326,10 @@ def plan_joint(
             )
             return JointPlan("budget", {}, {}, [len(x[0]) for x in layers], why)
         src, nc = sp.product(per)
-        post_q, post_d = layers[-1][3], layers[-1][4]
-        rows = np.concatenate([nc, post_q[src], post_d[src]], axis=1)
-        first, _ = keys.first(rows)
-        cells, parent = nc[first], src[first]
-        qs, done = post_q[src[first]], post_d[src[first]]
+        trail = np.concatenate([layers[-1][3], layers[-1][4]], axis=1).astype(np.int64)
+        _, first, _, rows = keys.successors(np.zeros((len(trail), 0), np.int64), nc, trail, src)
+        cells, qs, done = rows[:, :k], rows[:, k : k + T], rows[:, k + T :].astype(bool)
+        parent = src[first]
     return _extract(layers, K, sp)
 
 
@@ -355,7 +384,7 @@ def plan_joint_lasso(
     c0, q0, d0 = sp.start(start)
     keys = _Keys([clock.n_phases] + [sp.grid.n_cells] * len(members) + _task_radix(sp))
     nodes = [np.concatenate([[[0]], c0, q0, d0], axis=1).astype(np.int64)]
-    keys.add(nodes[0])
+    keys.add(keys.key(nodes[0]))
     k, T = len(members), len(sp.tasks)
     posts: list[tuple[np.ndarray, ...]] = []  # (ids, allowed, post q, post flags)
     edges: list[tuple[np.ndarray, np.ndarray]] = []
@@ -363,26 +392,28 @@ def plan_joint_lasso(
     while pending:
         p = min(pending)
         ids = np.concatenate(pending.pop(p))
-        rows = np.concatenate(nodes)[ids]
+        nodes = [np.concatenate(nodes)]
+        rows = nodes[0][ids]
         cells, qs, done = rows[:, 1 : 1 + k], rows[:, 1 + k : 1 + k + T], rows[:, 1 + k + T :]
         ok, pq, pd = sp.check(p, cells, qs, done.astype(bool))
         posts.append((ids, ok, pq, pd))
         per = sp.posts(cells[ok], outside, p)
-        src, nc = sp.product(per)
-        q = clock.next(p)
-        cand = np.concatenate(
-            [np.full((len(src), 1), q, np.int64), nc, pq[ok][src], pd[ok][src]], axis=1
-        )
-        first, inv = keys.first(cand)
-        known = keys.lookup(cand[first])
-        fresh = known < 0
-        if keys.n + int(fresh.sum()) > budget:
-            return _refused(sp, clock, keys.n + int(fresh.sum()), budget)
-        known[fresh] = keys.add(cand[first][fresh])
-        nodes.append(cand[first][fresh])
-        if fresh.any():
-            pending.setdefault(q, []).append(known[fresh])
-        edges.append((ids[ok][src], known[inv]))
+        q, live = clock.next(p), ids[ok]
+        lead = np.full((len(live), 1), q, dtype=np.int64)
+        trail = np.concatenate([pq[ok], pd[ok]], axis=1).astype(np.int64)
+        for r0, r1 in sp.chunks(per):  # in order: the numbering of a whole wave
+            src, nc = sp.product(per, (r0, r1))
+            src += r0
+            key, _, inv, rows = keys.successors(lead, nc, trail, src)
+            known = keys.lookup(key)
+            fresh = known < 0
+            if keys.n + int(fresh.sum()) > budget:
+                return _refused(sp, clock, keys.n + int(fresh.sum()), budget)
+            known[fresh] = keys.add(key[fresh])
+            nodes.append(rows[fresh])
+            if fresh.any():
+                pending.setdefault(q, []).append(known[fresh])
+            edges.append((live[src], known[inv]))
     return _joint_lasso(np.concatenate(nodes), posts, edges, sp, clock, K)
 
 
