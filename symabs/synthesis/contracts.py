@@ -105,6 +105,7 @@ __all__ = [
     "parked_envelope",
     "spec_regions",
     "apply_contracts",
+    "ignored_note",
     "CONTRACTS",
 ]
 
@@ -366,6 +367,42 @@ def apply_contracts(run: SynthesisRun, chosen: Sequence[str]) -> None:
     if adopted is not None:
         _adopt(run, adopted)
     _report(run, robust, adopted, tried, hopeless, explicit)
+    _report_ignored(run, chosen, robust)
+
+
+def ignored_note(mode: str, solved: bool) -> str:
+    """What synthesis.json says of a contract that no robust game applies.
+
+    Examples
+    --------
+    >>> ignored_note("cooperative", False)
+    'contract ignored: cooperative mode'
+    >>> ignored_note("robust", False)
+    'contract ignored: robust mode, its game was not solved'
+    """
+    unsolved = ", its game was not solved" if mode == "robust" and not solved else ""
+    return f"contract ignored: {mode} mode{unsolved}"
+
+
+def _report_ignored(run: SynthesisRun, chosen: Sequence[str], robust: Sequence[str]) -> None:
+    """``contract`` in synthesis.json of every agent whose spec gives a contract that was
+    not applied (the agent is not solved by a robust game: cooperative, a lasso, a joint
+    plan, or a refused game): ``ignored`` says so and in which mode (COOPERATIVE forced is
+    refused before, :func:`symabs.synthesis.run.forced_contract`)."""
+    for i in chosen:
+        t = run.tasks.agents.get(i)
+        c = t.contract if t is not None else None
+        if c is None or c.kind is ContractKind.NONE or i in robust or i not in run.out:
+            continue
+        run.out[i].contract = {
+            "ignored": ignored_note(run.out[i].mode, i in run.ctrls),
+            "given": c.to_json(),
+            "round": None,
+            "region": None,
+            "assumes": {},
+            "rounds_tried": [],
+            "contract_exists": None,
+        }
 
 
 def _adopt(run: SynthesisRun, rnd: _Round) -> None:

@@ -33,6 +33,7 @@ from ..core.errors import ResourceRefusal, SpecError
 from ..core.exact import fraction_str
 from ..core.status import Status
 from ..engine.transys import AgentAbstraction
+from ..spec.contract import ContractKind
 from ..spec.tasks import AgentTask, Distance, Region, SynthesisMode, Tasks
 from ..spec.tree import Op
 from ..theory.bounds import beta
@@ -58,7 +59,7 @@ from .outcomes import (
 from .problem import envelopes_of, keep_predicates, objective_of, robust_game
 from .result import COMPOSITION, AgentSynthesis, SynthesisResult
 
-__all__ = ["SynthesisRun"]
+__all__ = ["SynthesisRun", "forced_contract"]
 
 #: Why AUTO solves a forever task's robust game (a finite plan cannot prove it).
 _FOREVER = (
@@ -70,6 +71,35 @@ _LASSO = (
     "the task must hold forever and every agent it depends on moves ultimately "
     "periodically: a lasso plan on the finite product (no horizon)"
 )
+
+
+def forced_contract(i: str, task: AgentTask, want: SynthesisMode) -> None:
+    """A contract (the region a robust game guarantees, docs/synthesis.md "Contracts") on
+    an agent forced to COOPERATIVE mode would never be applied: a
+    :class:`~symabs.core.errors.SpecError` naming ``tasks.i.contract``.
+
+    Examples
+    --------
+    >>> from symabs.spec.contract import Contract, ContractKind
+    >>> c = Contract(ContractKind.CORRIDOR, "tasks.1.contract", corridor=1)
+    >>> t = AgentTask("1", None, contract=c)
+    >>> forced_contract("1", t, SynthesisMode.AUTO)
+    >>> try:
+    ...     forced_contract("1", t, SynthesisMode.COOPERATIVE)
+    ... except SpecError as exc:
+    ...     print(exc.field)
+    tasks.1.contract
+    """
+    c = task.contract
+    if want is SynthesisMode.COOPERATIVE and c is not None and c.kind is not ContractKind.NONE:
+        raise SpecError(
+            f"tasks.{i}.contract",
+            c.to_json(),
+            f"a contract is what agent {i}'s robust game guarantees (docs/synthesis.md "
+            f'"Contracts"), but the agent is forced to cooperative mode (--mode cooperative '
+            f"or tasks.{i}.mode), where no contract is applied: drop the contract or use "
+            f"mode auto or robust",
+        )
 
 
 @dataclasses.dataclass
@@ -209,7 +239,9 @@ class SynthesisRun:
         want: SynthesisMode,
         cycle: tuple[str, ...] | None,
     ) -> None:
-        """Synthesise agent i in the mode it wants (module docstring)."""
+        """Synthesise agent i in the mode it wants (module docstring); a contract with
+        COOPERATIVE forced is bad input (:func:`forced_contract`)."""
+        forced_contract(i, task, want)
         ab = self.abs_[i]
         aut = compile_objective(objective_of(task), self.names)
         keep = keep_predicates(task, self.tasks, ab.order)
