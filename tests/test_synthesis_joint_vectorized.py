@@ -341,13 +341,21 @@ def _tasks(spec, raw):
         ),
     ],
 )
-def test_the_joint_tests_cases_agree_with_the_oracle(pair, twice, raw, K):
+@pytest.mark.parametrize("packed", [True, False])
+def test_the_joint_tests_cases_agree_with_the_oracle(pair, twice, monkeypatch, raw, K, packed):
+    """Packed int64 keys, and byte keys (the path of joint state spaces above 2^62)."""
+    if not packed:
+        monkeypatch.setattr(joint, "PACKED", 0)
     spec, cert = pair
     synthesize(cert, _tasks(spec, raw), horizon=K)
     assert twice  # the cycle {1, 2} was planned jointly
 
 
-def test_a_joint_lasso_with_a_beacon_agrees_with_the_oracle(twice):
+@pytest.mark.parametrize("packed", [True, False])
+def test_a_joint_lasso_with_a_beacon_agrees_with_the_oracle(twice, monkeypatch, packed):
+    """Also with byte keys (the path of joint state spaces above 2^62)."""
+    if not packed:
+        monkeypatch.setattr(joint, "PACKED", 0)
     spec = parse_spec(TRIPLE, "triple.toml")
     cert = verify(spec, falsify=False)
     raw = {

@@ -67,6 +67,8 @@ __all__ = [
 JOINT_ACCEPTANCE = (Acceptance.REACH, Acceptance.SAFE)
 #: Joint states of one layer (bounded plans) or in all (lassos) above which it is refused.
 JOINT_BUDGET = 200_000
+#: Joint state spaces up to this size get packed int64 keys (else exact byte keys).
+PACKED = 2**62
 
 
 @dataclass
@@ -225,9 +227,10 @@ class _Keys:
     does not fit), with their ids in first-seen order."""
 
     def __init__(self, radix: Sequence[int]) -> None:
-        self.packed = math.prod(radix) < 2**62
+        self.packed = math.prod(radix) < PACKED
         w = [math.prod(radix[k + 1 :]) for k in range(len(radix))]
         self.weights = np.array(w, dtype=np.int64) if self.packed else None
+        self.radix = np.array(radix, dtype=np.int64) if self.packed else None
         self.sorted = np.zeros(0, dtype=np.int64)
         self.ids = np.zeros(0, dtype=np.int64)
         self.table: dict[bytes, int] = {}
@@ -239,23 +242,44 @@ class _Keys:
         return np.array([r.tobytes() for r in np.ascontiguousarray(rows)], dtype=object)
 
     def successors(
-        self, lead: np.ndarray, nc: np.ndarray, trail: np.ndarray, src: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The rows [lead[src], nc, trail[src]] of a batch's successors without building
-        them all: the keys of the distinct ones and their first occurrences (in order),
-        every row's rank among them, and the distinct rows."""
-        a = lead.shape[1]
-        if self.weights is not None:
-            w = self.weights
-            rest = np.concatenate([lead, trail], axis=1) @ np.concatenate(
-                [w[:a], w[a + nc.shape[1] :]]
-            )
-            key = rest[src] + nc @ w[a : a + nc.shape[1]]
-        else:
+        self, per, rng: tuple[int, int] | None, lead: np.ndarray, trail: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
+        """The joint successors of a batch's rows (``rng`` of them; lead and trail the
+        columns before and after the cells, per source row) without building every row:
+        (source row of each successor, the keys of the distinct ones, their first
+        occurrences in order, every successor's rank among them, the distinct rows).
+        Packed keys are summed member by member as the product expands (the order of
+        :meth:`_Space.product`) and the distinct rows decoded from them."""
+        if rng is not None:
+            lead, trail = lead[rng[0] : rng[1]], trail[rng[0] : rng[1]]
+        k = len(per)
+        if self.weights is None:
+            src, nc = _Space.product(per, rng)
             key = self.key(np.concatenate([lead[src], nc, trail[src]], axis=1))
+        else:
+            w, a = self.weights, lead.shape[1]
+            rest = np.concatenate([lead, trail], axis=1) @ np.concatenate([w[:a], w[a + k :]])
+            src = np.arange(len(lead), dtype=np.int64)
+            key = rest
+            for m, (c, s, flat) in enumerate(per):
+                if rng is not None:
+                    c, s = c[rng[0] : rng[1]], s[rng[0] : rng[1]]
+                cnt = c[src]
+                at = np.arange(int(cnt.sum()), dtype=np.int64) - np.repeat(
+                    np.cumsum(cnt) - cnt, cnt
+                )
+                src = np.repeat(src, cnt)
+                key = np.repeat(key, cnt) + flat[at + s[src]] * w[a + m]
         first, inv = self.first(key)
-        f = src[first]
-        return key[first], first, inv, np.concatenate([lead[f], nc[first], trail[f]], axis=1)
+        return src, key[first], first, inv, self.rows(key[first], lead, trail, src[first], k)
+
+    def rows(self, key, lead, trail, src, k: int) -> np.ndarray:
+        """The rows of distinct keys: decoded (packed), else their bytes read back."""
+        if self.weights is None:
+            width = lead.shape[1] + k + trail.shape[1]
+            flat = b"".join(key.tolist())
+            return np.frombuffer(flat, dtype=np.int64).reshape(-1, width).copy()
+        return (key[:, None] // self.weights) % self.radix
 
     def first(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(index of the first occurrence of each distinct key, in order; its inverse)."""
@@ -325,9 +349,9 @@ def plan_joint(
                 f"(at most {joint_estimate(sp.grid, members, automata):,} joint states)"
             )
             return JointPlan("budget", {}, {}, [len(x[0]) for x in layers], why)
-        src, nc = sp.product(per)
         trail = np.concatenate([layers[-1][3], layers[-1][4]], axis=1).astype(np.int64)
-        _, first, _, rows = keys.successors(np.zeros((len(trail), 0), np.int64), nc, trail, src)
+        lead = np.zeros((len(trail), 0), np.int64)
+        src, _, first, _, rows = keys.successors(per, None, lead, trail)
         cells, qs, done = rows[:, :k], rows[:, k : k + T], rows[:, k + T :].astype(bool)
         parent = src[first]
     return _extract(layers, K, sp)
@@ -402,9 +426,8 @@ def plan_joint_lasso(
         lead = np.full((len(live), 1), q, dtype=np.int64)
         trail = np.concatenate([pq[ok], pd[ok]], axis=1).astype(np.int64)
         for r0, r1 in sp.chunks(per):  # in order: the numbering of a whole wave
-            src, nc = sp.product(per, (r0, r1))
+            src, key, _, inv, rows = keys.successors(per, (r0, r1), lead, trail)
             src += r0
-            key, _, inv, rows = keys.successors(lead, nc, trail, src)
             known = keys.lookup(key)
             fresh = known < 0
             if keys.n + int(fresh.sum()) > budget:
