@@ -33,6 +33,7 @@ verify_100k_m2, verify_100k_m3, store_build_1000, store_post   network scale and
 export_scs_agent1   the SCOTS export of agent 1 of Section 6 beside SCOTS's own writer
                     (benchmarks/export.py)
 synth_agent1_section6, synth_section6_cooperative, synth_formation20, synth_patrol_lasso,
+synth_line1d,
 synth_lasso_search  synthesis
                     (benchmarks/synthesis.py: its docstring describes them)
 """

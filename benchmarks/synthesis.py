@@ -12,6 +12,9 @@ synth_formation20           the 20 robust games of examples/formation20_synthesi
                             exists (docs/synthesis.md "Contracts") <= 30 s
 synth_patrol_lasso          the two cooperative lasso plans of examples/synthesis_patrol.toml
                             (a patrol, then a reach-and-stay on its phases) <= 2 s
+synth_line1d                symabs.synthesize on examples/line1d.toml (the 4-agent cycle: its
+                            joint lasso refused above 200,000 joint states, then agents 1 and
+                            4's robust games) <= 5 s; joint_s the joint search alone
 synth_lasso_search          symabs.synthesis.lasso.find_lasso on a random graph of 10^6
                             nodes and 4 x 10^6 edges (a Buchi mask): <= 10 s (linear)
 
@@ -144,6 +147,41 @@ def bench_patrol() -> None:
     )
 
 
+def bench_line1d() -> None:
+    from symabs.synthesis import joint, run
+    from symabs.synthesis.synthesize import synthesize
+
+    spec, tasks, cert = _load("line1d.toml")
+    spent: list[tuple[float, str, int]] = []
+    plan = run.plan_joint_lasso
+
+    def timed(*args, **kw):
+        t = time.perf_counter()
+        got = plan(*args, **kw)
+        spent.append((time.perf_counter() - t, got.status, got.layers[0] if got.layers else 0))
+        return got
+
+    run.plan_joint_lasso = timed
+    try:
+        t0 = time.perf_counter()
+        res = synthesize(cert, tasks)
+        took = time.perf_counter() - t0
+    finally:
+        run.plan_joint_lasso = plan
+    emit(
+        case="synth_line1d",
+        engine_s=round(took, 3),
+        joint_s=round(sum(s for s, _, _ in spent), 3),
+        joint=[{"status": st, "joint_states": n} for _, st, n in spent],
+        joint_budget=joint.JOINT_BUDGET,
+        status=res.status.value,
+        agents={i: f"{a.mode}: {a.status.value}" for i, a in res.agents.items()},
+        game_states=sum(a.states for a in res.agents.values()),
+        edges=sum(a.edges for a in res.agents.values()),
+        target=f"<= 5 s: {_met(took <= 5)}",
+    )
+
+
 def bench_lasso_search() -> None:
     import numpy as np
 
@@ -180,6 +218,7 @@ def main(quick: bool = False, case: str | None = None) -> None:
         ("cooperative", bench_cooperative),
         ("formation", bench_formation),
         ("patrol", bench_patrol),
+        ("line1d", bench_line1d),
         ("lasso", bench_lasso_search),
     ):
         if case in (None, name):
