@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -95,9 +96,9 @@ class Current:
     def __init__(self, member: str, inside: dict[str, np.ndarray], known: Known) -> None:
         self.member, self.inside, self.known = member, inside, known
 
-    def __getitem__(self, t: int) -> Sequence[int] | np.ndarray:
-        if self.member in self.inside:
-            return self.inside[self.member]
+    def __getitem__(self, t: int) -> Sequence[int]:
+        if self.member in self.inside:  # rows (R, n): the labelers broadcast them per row
+            return cast("Sequence[int]", self.inside[self.member])
         return self.known[self.member][t]
 
 
