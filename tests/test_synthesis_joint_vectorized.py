@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from symabs.certify.verify import verify
@@ -386,6 +386,14 @@ def _raw(kind: str, lo: int, w: int, lo2: int) -> dict:
 @settings(
     max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
+@example(kind="reach", lo=9, w=1, lo2=11, K=8, budget=200_000, mode=SynthesisMode.AUTO)  # found
+@example(
+    kind="reach", lo=2, w=1, lo2=11, K=3, budget=200_000, mode=SynthesisMode.AUTO
+)  # infeasible within K = 3
+@example(
+    kind="patrol", lo=9, w=1, lo2=11, K=4, budget=30, mode=SynthesisMode.AUTO
+)  # a lasso above the budget
+@example(kind="safe", lo=6, w=8, lo2=11, K=4, budget=30, mode=SynthesisMode.COOPERATIVE)
 @given(
     kind=st.sampled_from(KINDS),
     lo=st.integers(2, 15),
