@@ -476,3 +476,26 @@ def test_a_refused_joint_lasso_names_the_estimate(pair):
     n = cert.design.grid.n_cells
     assert "more than 10 joint states" in why and "reachable ones enumerated" in why
     assert f"{n**2 * 1 * 3:,}" in why or f"= {n:,}^2" in why
+
+
+def test_one_state_with_more_successors_than_the_budget_is_refused_before_any_product(
+    pair, monkeypatch
+):
+    """The successors of one joint state are distinct joint states, so a state with more of
+    them than the budget is a certain refusal, decided before a product array is built (the
+    20-agent formation's ring: 9^20 successors of its first state took 24 GB before)."""
+    spec, cert = pair
+    raw = _raw("patrol", 9, 1, 11)
+
+    def no_product(*a, **k):
+        raise AssertionError("a product array was built")
+
+    monkeypatch.setattr(joint._Keys, "successors", no_product)
+    old = joint.plan_joint_lasso.__defaults__
+    joint.plan_joint_lasso.__defaults__ = (1,)
+    try:
+        res = synthesize(cert, _tasks(spec, raw), horizon=4)
+    finally:
+        joint.plan_joint_lasso.__defaults__ = old
+    why = res.agents["1"].why
+    assert "more than 1 joint states" in why and "one state's successors alone" in why

@@ -191,6 +191,13 @@ class _Space:
         return float(np.prod([c.astype(np.float64) for c, _, _ in per], axis=0).sum())
 
     @staticmethod
+    def widest(per) -> float:
+        """The most joint successors of one row of a batch (floats: no overflow)."""
+        if not per or not len(per[0][0]):
+            return 0.0
+        return float(np.prod([c.astype(np.float64) for c, _, _ in per], axis=0).max())
+
+    @staticmethod
     def chunks(per, size: int = 1 << 18) -> list[tuple[int, int]]:
         """Consecutive row ranges of a batch with about ``size`` joint successors each."""
         tot = np.cumsum(np.prod([c for c, _, _ in per], axis=0))
@@ -423,6 +430,13 @@ def plan_joint_lasso(
         ok, pq, pd = sp.check(p, cells, qs, done.astype(bool))
         posts.append((ids, ok, pq, pd))
         per = sp.posts(cells[ok], outside, p)
+        # one state's successors are distinct joint states (distinct member cells, the same
+        # phase and automaton part), so a state with more of them than the budget leaves is
+        # a certain refusal -- decided in floats before any product array is built
+        widest = sp.widest(per)
+        if keys.n + widest > budget:
+            seen = int(min(keys.n + widest, 2**62))
+            return _refused(sp, clock, seen, budget, "reachable: one state's successors alone")
         q, live = clock.next(p), ids[ok]
         lead = np.full((len(live), 1), q, dtype=np.int64)
         trail = np.concatenate([pq[ok], pd[ok]], axis=1).astype(np.int64)
@@ -441,12 +455,14 @@ def plan_joint_lasso(
     return _joint_lasso(np.concatenate(nodes), posts, edges, sp, clock, K)
 
 
-def _refused(sp: _Space, clock: Clock, seen: int, budget: int) -> JointPlan:
+def _refused(
+    sp: _Space, clock: Clock, seen: int, budget: int, how: str = "reachable ones enumerated"
+) -> JointPlan:
     """The refusal of a joint lasso above the budget: certain (``seen`` reachable joint
     states enumerated), with the upper bound :func:`joint_estimate`."""
     bound = joint_estimate(sp.grid, sp.members, sp.automata, clock.n_phases)
     why = (
-        f"more than {budget:,} joint states ({seen:,} reachable ones enumerated; at most "
+        f"more than {budget:,} joint states ({seen:,} {how}; at most "
         f"{bound:,} = {sp.grid.n_cells:,}^{len(sp.members)} joint cells x {clock.n_phases} "
         f"phases x the automaton states and flags)"
     )
