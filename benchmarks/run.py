@@ -33,6 +33,7 @@ verify_100k_m2, verify_100k_m3, store_build_1000, store_post   network scale and
 export_scs_agent1   the SCOTS export of agent 1 of Section 6 beside SCOTS's own writer
                     (benchmarks/export.py)
 synth_agent1_section6, synth_section6_cooperative, synth_formation20, synth_patrol_lasso,
+synth_line1d,
 synth_lasso_search  synthesis
                     (benchmarks/synthesis.py: its docstring describes them)
 """
@@ -283,7 +284,8 @@ def bench_table4(quick: bool) -> None:
         ab.integrator.integrate(rel[:16])
     tape_load_s = time.perf_counter() - tl
     t0 = time.perf_counter()
-    delta, eps = ab.integrator.integrate(rel)
+    stats: list = []
+    delta, eps = ab.integrator.integrate(rel, profile=stats)
     t1 = time.perf_counter()
     lo_c, hi_c = own_cells(rel, N)
     rc = ab.relative_cells(delta, eps)
@@ -320,6 +322,7 @@ def bench_table4(quick: bool) -> None:
         sample_never_blocking=cleared,
         eps_max=float(eps.max()),
         resident_estimate_gib=round(per_pattern * P / 2**30, 2),
+        tiers=_tier_profile(stats, S),
         symmetries=len(ab.symmetries),
         orbits=orbits,
         previous_engine_estimate_s=round(2.5e-4 * P),
@@ -332,6 +335,27 @@ def bench_table4(quick: bool) -> None:
         "counts take one representative per orbit times its size); baseline: solve_ivp + "
         "exact successor enumeration per configuration, extrapolated to all configurations",
     )
+
+
+def _tier_profile(stats: list, patterns: int) -> list[dict]:
+    """The profile of the tiered integration (OffsetIntegrator.integrate's TierStat records):
+    per tier, the patterns it integrated, the trial steps, the patterns it kept (decided),
+    its seconds, microseconds per trial step and per integrated pattern of the run, and its
+    decided test's seconds."""
+    return [
+        {
+            "tier": [st.steps, st.subintervals, st.depth],
+            "patterns": st.patterns,
+            "kept": st.kept,
+            "trials": st.trials,
+            "trials_per_pattern": round(st.trials / max(st.patterns, 1), 2),
+            "integrate_s": round(st.integrate_s, 3),
+            "us_per_trial": round(st.trial_us, 2),
+            "us_per_run_pattern": round(st.integrate_s / max(patterns, 1) * 1e6, 2),
+            "decide_s": round(st.decide_s, 3),
+        }
+        for st in stats
+    ]
 
 
 def bench_table4_full(quick: bool) -> None:
@@ -387,6 +411,7 @@ def bench_table4_full(quick: bool) -> None:
         patterns_s=round(t1 - t0, 1),
         count_s=round(eng - (t1 - t0), 1),
         phases_s={k: round(v, 1) for k, v in pt.seconds.items()},
+        tiers=_tier_profile(pt.tiers, pt.integrated),
         transitions=tab.transitions,
         dropped_outside_workspace=tab.dropped,
         blocking=tab.blocking,
@@ -403,6 +428,29 @@ def bench_table4_full(quick: bool) -> None:
     )
 
 
+#: The CLI cases time a warm start: Python's bytecode cache is written (a user's installation
+#: has it; a session with PYTHONDONTWRITEBYTECODE=1 would recompile every symabs module on
+#: every start, about 0.1 s), and one untimed run first fills it and the kernel caches.
+WARM = "warm: bytecode, numba and tape caches filled by an untimed first run"
+
+
+def _cli_env() -> dict[str, str]:
+    import os
+
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
+def _cli(args: list[str], cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    """``python -m symabs.cli.main ARGS`` in ``cwd`` with the bytecode cache on."""
+    return subprocess.run(
+        [sys.executable, "-m", "symabs.cli.main", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=_cli_env(),
+    )
+
+
 def _walls(
     args: list[str], runs: int = 1, cwd: Path = ROOT
 ) -> tuple[list[float], subprocess.CompletedProcess, list]:
@@ -412,12 +460,7 @@ def _walls(
     walls, codes, r = [], [], None
     for _ in range(runs):
         t0 = time.perf_counter()
-        r = subprocess.run(
-            [sys.executable, "-m", "symabs.cli.main", *args],
-            capture_output=True,
-            text=True,
-            cwd=cwd,
-        )
+        r = _cli(args, cwd)
         walls.append(time.perf_counter() - t0)
         codes.append(r.returncode)
     return walls, r, codes
@@ -444,6 +487,8 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
     cmd = ["run", "examples/paper_section6.toml", "--out"]
     walls, codes, other = [], [], []
     with tempfile.TemporaryDirectory() as out:
+        for where in (ROOT,) if against is None else (ROOT, against):
+            _cli([*cmd, out], where)  # untimed: fills the caches (WARM)
         for _ in range(runs):
             if against is not None:
                 other += _walls([*cmd, out], 1, against)[0]
@@ -475,6 +520,7 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
         note=f"symabs run examples/paper_section6.toml --out DIR, interpreter start included; "
         f"best and median of {runs} runs (this machine's speed varies by up to 50% between "
         "runs of the same work; --against DIR alternates with another checkout)",
+        cache=WARM,
         revision=_revision(ROOT),
     )
 
@@ -517,22 +563,12 @@ def bench_slow_corollary(quick: bool) -> None:
 
 
 def bench_verify(quick: bool) -> None:
+    args = ["verify", "examples/paper_section6.toml", "--json"]
+    _cli(args)  # untimed: fills the caches (WARM)
     runs = []
     for _ in range(3):
         t0 = time.perf_counter()
-        r = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "symabs.cli.main",
-                "verify",
-                "examples/paper_section6.toml",
-                "--json",
-            ],
-            capture_output=True,
-            text=True,
-            cwd=ROOT,
-        )
+        r = _cli(args)
         runs.append(time.perf_counter() - t0)
         assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
@@ -547,6 +583,7 @@ def bench_verify(quick: bool) -> None:
         target="<= 0.5 s wall, warm cache, interpreter start included (issue 27 item 2): "
         + _met(min(runs) <= 0.5),
         note="best of 3 runs of symabs verify examples/paper_section6.toml --json",
+        cache=WARM,
     )
 
 

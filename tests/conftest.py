@@ -8,6 +8,33 @@ settings.register_profile("symabs", deadline=None, max_examples=25, derandomize=
 settings.load_profile("symabs")
 
 
+def _memoize_proof_modules() -> None:
+    """Each module of ``proofs/`` is checked once per session (issue 27 item 5): its test
+    (``run_module("lemma_3_8")``) and ``symabs prove`` (``run_all``) read the same claims.
+    The claims are deterministic (``quick`` mode; seeded sampling), so a second run could
+    only repeat them; every caller gets a fresh list of the same claims (assertions unchanged).
+    ``run_all`` and the tests' ``from proofs import run_module`` see the memoized function:
+    it replaces ``proofs.run_module`` before any test module is imported."""
+    import functools
+
+    import proofs
+
+    compute = proofs.run_module
+
+    @functools.cache
+    def claims(name: str, quick: bool) -> tuple:
+        return tuple(compute(name, quick))
+
+    @functools.wraps(compute)
+    def run_module(name: str, quick: bool = True) -> list:
+        return list(claims(name, quick))
+
+    proofs.run_module = run_module
+
+
+_memoize_proof_modules()
+
+
 @pytest.fixture(scope="session")
 def section6():
     from symabs.spec.parse import load_spec
@@ -27,6 +54,29 @@ def example22():
     from symabs.spec.parse import load_spec
 
     return load_spec(EXAMPLES / "paper_example22.toml")
+
+
+@pytest.fixture(autouse=True)
+def _no_client_left_to_collect(request):
+    """After a test that connects to a ``--scheduler`` (symabs.core.scheduling.connect): wait
+    for the connecting threads, then collect in this thread the ``distributed.Client`` objects
+    a failed connection left (its error's context holds the half-made Client).  Left to the
+    garbage collector, such a Client's ``__del__`` can run inside the next Client's
+    construction, which holds its loop runner's lock, and take that lock again: the thread
+    deadlocks, and so does the interpreter's exit (distributed's atexit close); seen once at
+    the end of a not-slow run (issue 27 item 5)."""
+    yield
+    name = request.node.name
+    if request.node.module.__name__ != "test_redteam3_scheduler" and not (
+        "scheduler" in name or "cluster" in name
+    ):
+        return
+    import gc
+    import threading
+
+    for t in [t for t in threading.enumerate() if t.name == "symabs-connect"]:
+        t.join(15)
+    gc.collect()
 
 
 @pytest.fixture(scope="session")
