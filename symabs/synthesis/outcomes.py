@@ -328,6 +328,33 @@ def bounded_verdict(
     return None, reason
 
 
+def _joint_claim(
+    a: str,
+    aut: TaskAutomaton,
+    cycle: Sequence[str],
+    jp: JointPlan,
+    K: int,
+    note: str,
+    lasso: bool,
+) -> tuple[bool | None, str, str]:
+    """(won from the start, reason, claim) of task agent ``a`` of a joint plan."""
+    if lasso:
+        win0, reason = {"found": True, "infeasible": False}.get(jp.status), jp.reason
+    else:
+        win0, reason = bounded_verdict(aut, jp.status, jp.reason, K)
+        if note and win0 is not True:
+            reason = f"{reason}; no lasso plan: {note}"
+    claim = (
+        f"the joint lasso plan of {list(cycle)} on the product of their TS_i (with the "
+        f"phases of the ultimately periodic agents they see) satisfies agent {a}'s task "
+        f"at every step, obstacles and kept predicates included (no horizon)"
+        if lasso
+        else f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
+        f"{a}'s task within {K} steps (obstacles and kept predicates through step {K})"
+    )
+    return win0, reason, claim
+
+
 def joint_outcomes(
     cycle: Sequence[str],
     automata: Mapping[str, TaskAutomaton],
@@ -350,21 +377,8 @@ def joint_outcomes(
         sorted({f"{PLAN_PREFIX}{j}" for b in cycle for j in abs_[b].order[1:] if j not in cycle})
     )
     for a, aut in automata.items():
-        if lasso:
-            win0, reason = {"found": True, "infeasible": False}.get(jp.status), jp.reason
-        else:
-            win0, reason = bounded_verdict(aut, jp.status, jp.reason, K)
-            if note and win0 is not True:
-                reason = f"{reason}; no lasso plan: {note}"
+        win0, reason, claim = _joint_claim(a, aut, cycle, jp, K, note, lasso)
         verdict = Status.from_fuzzy(win0)
-        claim = (
-            f"the joint lasso plan of {list(cycle)} on the product of their TS_i (with the "
-            f"phases of the ultimately periodic agents they see) satisfies agent {a}'s task "
-            f"at every step, obstacles and kept predicates included (no horizon)"
-            if lasso
-            else f"the joint plan of {list(cycle)} on the product of their TS_i satisfies agent "
-            f"{a}'s task within {K} steps (obstacles and kept predicates through step {K})"
-        )
         premises = (
             *(f"agent.{b}.planning" if b in tasks else f"{PLAN_PREFIX}{b}" for b in cycle),
             *outside,
