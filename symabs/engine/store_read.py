@@ -395,9 +395,12 @@ def spot_check(
 ) -> int:
     """Recompute ``k`` rows of a stored table, drawn at random (unpredictable to whoever
     wrote the store), from the stored spec with ``ab`` (not yet reading the store), and
-    refuse the store when a stored row is farther from the fresh one than the sum of their
-    proven margins: both bound their distance to the exact chi_i(dt), so an honest pair is
-    within eps_stored + eps_fresh.  (A sample can refute a store, never prove it.)"""
+    refuse the store unless every recomputed row equals the stored row bit for bit, centre
+    (or offset) and eps: a build is deterministic (every path runs the same floating-point
+    operations, docs/cluster.md), so an honest row is reproduced exactly, and then the stored
+    ball is the fresh proven one, which contains the exact chi_i(dt)
+    (``lemma:zero:deviation`` / Definition 3.4 of the paper's reference IVP).  A sample can
+    refute a forgery of the sampled rows only: rows not drawn are not checked."""
     from .offset_patterns import pattern_offsets, realizable
 
     rng = np.random.default_rng(int.from_bytes(os.urandom(8), "little"))
@@ -414,20 +417,30 @@ def spot_check(
     else:
         keys = rng.integers(0, rows, size=k)
         fresh, fresh_eps = ab.endpoints(ab.configurations(keys))
-    stored, stored_eps = vec[keys], eps[keys]
-    dist = np.linalg.norm(np.asarray(stored) - np.asarray(fresh), axis=-1)
-    allowed = (np.asarray(stored_eps) + np.asarray(fresh_eps)) * (1 + 1e-9) + 1e-300
-    bad = ~(dist <= allowed)  # NaN is never within
-    if bad.any():
-        j = int(np.flatnonzero(bad)[0])
+    bad = _unequal_rows(vec[keys], eps[keys], fresh, fresh_eps)
+    if len(bad):
+        j = int(bad[0])
         raise SpecError(
             "--store",
             path,
-            f"table {t['table']} (agent {ab.agent}): row {int(keys[j])} is {dist[j]:.3g} from "
-            f"chi_i(dt) recomputed from the stored spec, beyond the margins "
-            f"{float(stored_eps[j]):.3g} + {float(fresh_eps[j]):.3g}: not this spec's table",
+            f"table {t['table']} (agent {ab.agent}): row {int(keys[j])} differs from the row "
+            f"recomputed from the stored spec (stored eps {float(eps[keys][j])!r}, recomputed "
+            f"{float(fresh_eps[j])!r}; a build is deterministic, so an honest row is equal "
+            f"bit for bit): not this spec's table, refused (a sample of {len(keys)} rows can "
+            "refute a forgery of the sampled rows only)",
         )
     return len(keys)
+
+
+def _unequal_rows(stored: Any, stored_eps: Any, fresh: Any, fresh_eps: Any) -> np.ndarray:
+    """Indices of the rows whose stored (vector, eps) differ from the fresh ones in any bit
+    (a NaN never equals; -0.0 and 0.0 differ: bits, not values, are compared)."""
+    a = np.ascontiguousarray(stored, dtype="<f8").view("<u8")
+    b = np.ascontiguousarray(fresh, dtype="<f8").view("<u8")
+    ea = np.ascontiguousarray(stored_eps, dtype="<f8").view("<u8")
+    eb = np.ascontiguousarray(fresh_eps, dtype="<f8").view("<u8")
+    same = (a == b).reshape(len(ea), -1).all(axis=1) & (ea == eb)
+    return np.flatnonzero(~same)
 
 
 def open_store(path: str | Path, trust: bool = False) -> Store:
@@ -467,8 +480,9 @@ class TrustReport:
             return "its signature verifies with this user's key; nothing to trust"
         return (
             f"trusted a store built elsewhere: {self.chunks:,} chunks read against their "
-            f"sha256 and {self.rows_recomputed:,} rows recomputed from the stored spec "
-            f"(a sample refutes a forged store, it cannot prove one honest); "
+            f"sha256 and {self.rows_recomputed:,} rows recomputed from the stored spec, "
+            f"each equal bit for bit to the stored row (a sample can refute a forgery of "
+            f"the sampled rows only: the other rows are trusted on their checksums); "
             f"signed with this user's key"
         )
 
@@ -479,8 +493,8 @@ def trust_store(path: str | Path) -> TrustReport:
 
     Every chunk of every table is read against its sha256 (and for finite values, eps >= 0),
     :data:`TRUST_SPOT_CHECKS` random rows per table are recomputed from the stored spec and
-    must lie within the two proven margins, then every chunk and the attributes are signed
-    with this user's key (the store is written: it must be writable).  A store whose
+    must equal the stored rows bit for bit (:func:`spot_check`), then every chunk and the
+    attributes are signed with this user's key (the store is written: it must be writable).  A store whose
     signature already verifies is left as it is.
     """
     st = Store(str(path), trust=True)
