@@ -96,3 +96,20 @@ def test_an_honest_store_rehashed_without_the_key_is_trusted(built, tmp_path) ->
     code, out, err = cli("post", S6, "--store", str(f), "--trust-store", *CELLS)
     assert code == 0 and json.loads(out)["successors"] == successors, err
     assert "equal bit for bit" in err and "sampled rows only" in err
+
+
+@pytest.mark.parametrize("kind", ["missing", "empty directory", "plain file"])
+@pytest.mark.parametrize("trust", [True, False])
+def test_a_path_that_is_not_a_store_exits_2(tmp_path, monkeypatch, kind, trust) -> None:
+    """Missing path, empty directory, plain file: exit 2 naming ``--store``, with or without
+    ``--trust-store`` (the review: exit 4, an internal error, with the flag)."""
+    monkeypatch.setenv("SYMABS_CACHE_DIR", str(tmp_path / "cache"))
+    p = tmp_path / "s.zarr"
+    if kind == "empty directory":
+        p.mkdir()
+    elif kind == "plain file":
+        p.write_text("")
+    flag = ["--trust-store"] if trust else []
+    code, out, err = cli("post", S6, "--store", str(p), *flag, *CELLS)
+    assert code == 2 and out == "", err
+    assert err.startswith("symabs post: error: --store: no zarr store there"), err

@@ -448,12 +448,19 @@ def open_store(path: str | Path, trust: bool = False) -> Store:
     one is refused (:class:`~symabs.core.errors.SpecError` naming ``--store``).  With
     ``trust``, a store not signed by this user is checked and signed (:func:`trust_store`)."""
     p = Path(path)
-    if not (p / "zarr.json").is_file():
-        raise SpecError("--store", str(path), "no zarr store there (zarr.json missing)")
     if trust:
         trust_store(p)
+    return _opened(p, lambda: Store(str(p)))
+
+
+def _opened(path: Path, make: Any) -> Any:
+    """``make()`` on the store at ``path``: a path that is not a store (missing, an empty
+    directory, a plain file) or a damaged one is a :class:`SpecError` naming ``--store``
+    (exit 2), never an internal error."""
+    if not (path / "zarr.json").is_file():
+        raise SpecError("--store", str(path), "no zarr store there (zarr.json missing)")
     try:
-        return Store(str(p))
+        return make()
     except SymabsError:
         raise
     except Exception as exc:
@@ -497,7 +504,7 @@ def trust_store(path: str | Path) -> TrustReport:
     attributes are signed with this user's key (the store is written: it must be writable).  A store whose
     signature already verifies is left as it is.
     """
-    st = Store(str(path), trust=True)
+    st = _opened(Path(path), lambda: Store(str(path), trust=True))
     if st.signed:
         return TrustReport(str(path), True, 0, 0, True)
     chunks = 0
