@@ -38,6 +38,7 @@ __all__ = [
     "KEY_BYTES",
     "cache_base",
     "unsafe_reason",
+    "parent_reason",
     "key_reason",
     "user_key",
     "key_id",
@@ -79,6 +80,38 @@ def unsafe_reason(path: Path) -> str | None:
         return f"is owned by uid {st.st_uid}, not this user ({os.getuid()})"
     if st.st_mode & 0o022:
         return f"is writable by group or others (mode {oct(stat.S_IMODE(st.st_mode))})"
+    return parent_reason(path)
+
+
+def parent_reason(path: Path) -> str | None:
+    """Why a parent directory of ``path`` lets another user replace it, or None: every
+    directory above it (its real path) must be owned by root or this user and not
+    writable by others unless sticky (whoever can write a non-sticky parent can rename
+    ``path`` away and put a directory of theirs in its place).
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> top = tempfile.mkdtemp(); os.mkdir(os.path.join(top, "c"))
+    >>> parent_reason(Path(top) / "c") is None
+    True
+    >>> os.chmod(top, 0o777); "writable by others and not sticky" in parent_reason(Path(top) / "c")
+    True
+    >>> os.chmod(top, 0o1777); parent_reason(Path(top) / "c") is None  # sticky, as /tmp
+    True
+    >>> os.rmdir(os.path.join(top, "c")); os.rmdir(top)
+    """
+    here = Path(os.path.realpath(os.path.dirname(os.path.abspath(path))))
+    for d in (here, *here.parents):
+        st = os.stat(d)
+        mode = stat.S_IMODE(st.st_mode)
+        if st.st_uid not in (0, os.getuid()):
+            return f"its parent directory {d} is owned by uid {st.st_uid} (not root, not this user)"
+        if mode & stat.S_IWOTH and not mode & stat.S_ISVTX:
+            return (
+                f"its parent directory {d} is writable by others and not sticky (mode "
+                f"{oct(mode)}): another user could replace the directory"
+            )
     return None
 
 
@@ -124,10 +157,7 @@ def user_key() -> bytes:
             _create_key(base, path)
         why = why or key_reason(path)
         if why is None:
-            fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
-            with os.fdopen(fd, "rb") as f:
-                key = f.read(KEY_BYTES + 1)
-            why = None if len(key) == KEY_BYTES else f"{path} changed while read"
+            key, why = _read_key(path)
     except OSError as exc:
         why = f"is not usable ({exc})"
     if why is not None:
@@ -139,6 +169,23 @@ def user_key() -> bytes:
         )
     _KEYS[where] = key
     return key
+
+
+def _read_key(path: Path) -> tuple[bytes, str | None]:
+    """The key's bytes, read from a descriptor checked with ``fstat``: the file opened is
+    the one :func:`key_reason` checked (same device and inode as ``lstat``), a regular file
+    of this user's, mode 0600 or stricter, :data:`KEY_BYTES` long (opened non-blocking, so a
+    FIFO swapped in meanwhile does not hang)."""
+    before = os.lstat(path)
+    fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(fd)
+        if (st.st_dev, st.st_ino) != (before.st_dev, before.st_ino):
+            return b"", f"{path} was replaced while opened"
+        if not stat.S_ISREG(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o077:
+            return b"", f"{path} opened is not a private regular file of this user's"
+        key = f.read(KEY_BYTES + 1)
+    return key, None if len(key) == KEY_BYTES else f"{path} changed while read"
 
 
 def _create_key(base: Path, path: Path) -> None:
