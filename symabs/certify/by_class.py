@@ -181,7 +181,7 @@ def _check(subs, ref: ReferenceClasses, new: range, falsify: bool, sim: dict, cl
         if clock.expired():
             out.append(not_checked(clock, f"agent.{i}.falsifier", "conditionCC", "", agent=i))
         else:
-            out.append(run_falsifier(subs[c], i, **_falsifier_args(sim)))
+            out.append(run_falsifier(subs[c], i, **_falsifier_args(sim), clock=clock))
     return out
 
 

@@ -35,9 +35,11 @@ from ..rigorous.enclosures import enclose_expression
 from ..rigorous.interval_arithmetic import enclose_fraction, iadd, imul, isub
 from ..rigorous.lattice import lattice_error
 from ..theory.bounds import beta
+from .workspace_check import kernel_choice
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
+    from .budget import Clock
     from .obligations import Obligation
 
 __all__ = ["falsify"]
@@ -203,8 +205,25 @@ def _widen(p: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def falsify(D: Design, agent: str, seed: int = 0, samples: int = 16, steps: int = 16) -> Obligation:
-    """Search for a violation of (controler:consistency) for ``agent`` (module doc)."""
+def falsify(
+    D: Design,
+    agent: str,
+    seed: int = 0,
+    samples: int = 16,
+    steps: int = 16,
+    clock: Clock | None = None,
+) -> Obligation:
+    """Search for a violation of (controler:consistency) for ``agent`` (module doc); under
+    ``clock``'s finite budget on a cold numba cache, on the numpy path
+    (:func:`symabs.certify.workspace_check.kernel_choice`)."""
+    if clock is not None:
+        with kernel_choice(clock):
+            return _falsify(D, agent, seed, samples, steps)
+    return _falsify(D, agent, seed, samples, steps)
+
+
+def _falsify(D: Design, agent: str, seed: int, samples: int, steps: int) -> Obligation:
+    """:func:`falsify`."""
     from .obligations import Obligation
 
     t0 = time.perf_counter()

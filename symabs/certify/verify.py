@@ -258,7 +258,7 @@ def _verify_per_agent(D: Design, classes: Any, falsify: bool, sim: dict, clock: 
                 out.append(not_checked(clock, f"agent.{i}.falsifier", "conditionCC", "", agent=i))
             else:
                 clock.note(f"falsifier of agent {i}")
-                out.append(run_falsifier(D, i, **sim))
+                out.append(run_falsifier(D, i, **sim, clock=clock))
     return Certificate(D, resolve(out), classes)
 
 

@@ -49,6 +49,7 @@ from .budget import Clock
 from .obligations import Obligation
 from .workspace_check import WorkspaceCheck as _Check
 from .workspace_check import WorkspaceRows as _Rows
+from .workspace_check import kernel_choice
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
@@ -102,10 +103,11 @@ def workspace_obligation(
     ck = _Check(D, i, clock)
     ti = ck.ref.translation_invariant
     total = _rows(ck.N, ck.A, ti)
-    res = _exhaustive(ck, ti, total) if total <= EXACT_ROWS else None
-    exhaustive = res is not None
-    if res is None:
-        res = _sampled(ck, np.random.default_rng(seed), max(2, int(samples)), total)
+    with kernel_choice(clock):  # the numpy path when compiling would not fit the budget
+        res = _exhaustive(ck, ti, total) if total <= EXACT_ROWS else None
+        exhaustive = res is not None
+        if res is None:
+            res = _sampled(ck, np.random.default_rng(seed), max(2, int(samples)), total)
     status, how, cex = res
     return Obligation(
         id=f"agent.{i}.workspace",

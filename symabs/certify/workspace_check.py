@@ -10,8 +10,12 @@ the threshold (:meth:`WorkspaceCheck.sd_upper`), the rest is decided in rational
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
+import os
+import weakref
+from collections.abc import Iterator
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import TYPE_CHECKING
@@ -30,7 +34,13 @@ from .budget import Clock
 if TYPE_CHECKING:  # pragma: no cover
     from ..theory.design import Design
 
-__all__ = ["WorkspaceCheck", "WorkspaceRows", "COARSE_TOL"]
+__all__ = [
+    "WorkspaceCheck",
+    "WorkspaceRows",
+    "COARSE_TOL",
+    "kernel_choice",
+    "NUMPY_FOR_RUN",
+]
 
 #: the first pass's tolerance, relative to the smallest cell side (margins matter near W only)
 COARSE_TOL = 1e-3
@@ -355,3 +365,67 @@ def _enclose(qs) -> tuple[np.ndarray, np.ndarray]:
     f = np.array([float(q) for q in qs])
     exact = np.array([Fraction(x) == q for x, q in zip(f, qs, strict=True)])
     return np.where(exact, f, _dn(f)), np.where(exact, f, _up(f))
+
+
+#: The progress line of a run that uses the numpy path because the kernels are not cached.
+NUMPY_FOR_RUN = (
+    "numba kernels not compiled yet on this machine: using the numpy path (same results, "
+    "bit for bit); `symabs warmup` or any run without a budget compiles them"
+)
+_CHOICE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # clock -> numpy only?
+_SAID: set = set()  # the unsafe-cache reasons already printed by this process
+
+
+def _decide_kernels(clock: Clock) -> bool:
+    """Whether the run of ``clock`` uses the numpy path: the compiled kernels are installed
+    but their machine code is not cached (:func:`symabs.rigorous.compiled.signed_cache.is_cached`)
+    and the time left is below the compile-time estimate
+    (:data:`~symabs.rigorous.compiled.signed_cache.COMPILE_SECONDS`).  Says why once, on the
+    clock's progress callback: an unsafe ``SYMABS_CACHE_DIR`` (nothing is ever cached, so every
+    run compiles), or the numpy path, or a compilation about to start (no budget)."""
+    from ..rigorous.compiled.rk4 import available
+
+    if not available():
+        return False
+    from ..rigorous.compiled import signed_cache as sc
+
+    todo = sc.uncached()
+    if not todo:
+        return False
+    say = clock.progress or (lambda _text: None)
+    why = sc.unusable_reason()
+    short = clock.remaining() < sc.COMPILE_SECONDS
+    if why is not None and why not in _SAID:
+        _SAID.add(why)
+        then = "using the numpy path (same results, bit for bit)" if short else "compiling"
+        say(f"numba's cache is not used, so every run compiles the kernels again ({why}): {then}")
+        return short
+    if short:
+        say(NUMPY_FOR_RUN)
+        return True
+    say(
+        f"compiling the numba kernels ({', '.join(todo)}: about {sc.COMPILE_SECONDS:g} CPU s, "
+        "once per machine when the cache is usable)"
+    )
+    return False
+
+
+@contextlib.contextmanager
+def kernel_choice(clock: Clock) -> Iterator[bool]:
+    """Run the block on the numpy path when :func:`_decide_kernels` says so for ``clock``'s
+    run (decided once per clock): ``SYMABS_KERNEL=numpy`` for the block's duration, then
+    restored.  Yields whether the numpy path is used."""
+    if clock not in _CHOICE:
+        _CHOICE[clock] = _decide_kernels(clock)
+    if not _CHOICE[clock]:
+        yield False
+        return
+    old = os.environ.get("SYMABS_KERNEL")
+    os.environ["SYMABS_KERNEL"] = "numpy"
+    try:
+        yield True
+    finally:
+        if old is None:
+            os.environ.pop("SYMABS_KERNEL", None)
+        else:
+            os.environ["SYMABS_KERNEL"] = old

@@ -36,6 +36,7 @@ from . import plan as plan_commands
 from . import run as run_commands
 from . import synthesis as synthesis_commands
 from . import table as table_commands
+from . import warmup as warmup_commands
 from .output import fit_table
 from .output import print_json as _print_json
 from .output import table as _table
@@ -293,6 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan_commands.register(sub)
     network_commands.register(sub)
     synthesis_commands.register(sub)
+    warmup_commands.register(sub)
     return p
 
 

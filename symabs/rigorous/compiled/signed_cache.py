@@ -45,7 +45,25 @@ from numba.core.caching import (
 from ...core.errors import SpecError
 from ...core.signing import cache_base, sign, user_key, verify_tag
 
-__all__ = ["signed_jit", "index_path", "recorded", "SignedFunctionCache"]
+__all__ = [
+    "signed_jit",
+    "index_path",
+    "recorded",
+    "SignedFunctionCache",
+    "is_cached",
+    "uncached",
+    "unusable_reason",
+    "KERNELS",
+    "COMPILE_SECONDS",
+]
+
+#: The compiled entry point a verify calls (the validated RK4 of the workspace check and of
+#: the falsifier, :mod:`symabs.rigorous.compiled.kernels`): the kernels it calls compile with
+#: it; the closed loop's dense RK4 (``kernels.dense_rk4``) is not called by a verify.
+KERNELS = ("kernels.validated_range",)
+#: CPU seconds to compile :data:`KERNELS` on a cold cache (measured on the review's
+#: machine: 23.7 to 28.7 CPU s for ``review/specs/cold_compile_net9.toml``, 2 cores shared).
+COMPILE_SECONDS = 30.0
 
 INDEX = "numba-index.json"  #: the signed index, in the cache directory
 
@@ -234,3 +252,55 @@ def signed_jit(**options: Any) -> Any:
         return disp
 
     return wrap
+
+
+def unusable_reason() -> str | None:
+    """Why nothing can be cached (an unsafe ``SYMABS_CACHE_DIR``: every process compiles
+    the kernels again), or None when the cache is usable."""
+    try:
+        user_key()
+    except SpecError as exc:
+        return str(exc)
+    return None
+
+
+def _dispatcher(fn: Any) -> Any:
+    if isinstance(fn, str):
+        import importlib
+
+        module, _, name = fn.rpartition(".")
+        fn = getattr(importlib.import_module(f"{__package__}.{module}"), name)
+    return fn
+
+
+def is_cached(fn: Any) -> bool:
+    """True when the machine code of ``fn`` (a dispatcher of :func:`signed_jit`, or its
+    name in this package, e.g. ``"kernels.validated_range"``) is in this user's cache and
+    would be loaded, not compiled: its numba index file exists and the signed index records
+    the sha256 of its bytes (:func:`recorded`).  Importing the kernel's module compiles
+    nothing (the functions compile on their first call).
+
+    Examples
+    --------
+    >>> is_cached(signed_jit()(lambda x: x))  # a fresh function: never cached
+    False
+    """
+    disp = _dispatcher(fn)
+    cache = getattr(disp, "_cache", None)
+    if not isinstance(cache, SignedFunctionCache) or _key() is None:
+        return False
+    path = cache._cache_file._index_path
+    want = recorded(path)
+    if want is None:
+        return False
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+    except OSError:
+        return False
+    with os.fdopen(fd, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest() == want
+
+
+def uncached(names: tuple[str, ...] = KERNELS) -> list[str]:
+    """The kernels of ``names`` whose machine code is not cached (:func:`is_cached`)."""
+    return [n for n in names if not is_cached(n)]

@@ -1,0 +1,87 @@
+"""A cold numba cache under a finite verify budget (review of issue 24, review/cold_spec.sh:
+28.7 CPU s against the 6 s budget and no progress line, compiling inside the workspace check).
+Before calling a compiled kernel under a finite budget, the run asks the signed cache whether
+its machine code is cached (:func:`symabs.rigorous.compiled.signed_cache.is_cached`); if not,
+and the time left is below the compile-time estimate, the run uses the numpy path (the same
+values bit for bit) and says so in one progress line; an unsafe ``SYMABS_CACHE_DIR`` says why
+nothing is cached; ``symabs warmup`` compiles them."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+from inprocess import cli
+
+pytest.importorskip("numba")
+
+from symabs.certify import workspace_check as wc  # noqa: E402
+from symabs.certify.budget import Clock  # noqa: E402
+from symabs.certify.warmup import WARMUP_SPEC  # noqa: E402
+from symabs.core import signing  # noqa: E402
+from symabs.rigorous.compiled import signed_cache as sc  # noqa: E402
+
+
+@pytest.fixture
+def fresh(tmp_path, monkeypatch):
+    monkeypatch.setenv("SYMABS_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv("SYMABS_KERNEL", raising=False)
+    monkeypatch.setattr(signing, "_KEYS", {})
+    monkeypatch.setattr(wc, "_SAID", set())
+    return tmp_path
+
+
+def test_is_cached_reads_the_signed_index(fresh) -> None:
+    @sc.signed_jit()
+    def twice(x):
+        return 2 * x
+
+    assert not sc.is_cached(twice)
+    assert twice(3) == 6  # compiled, saved, recorded in the signed index
+    assert sc.is_cached(twice)
+    index = twice._cache._cache_file._index_path  # numba's index file of the function
+    with open(index, "ab") as f:
+        f.write(b"planted")  # changed after it was recorded: numba would not load it
+    assert not sc.is_cached(twice)
+
+
+def test_a_short_budget_on_a_cold_cache_uses_numpy(fresh, monkeypatch) -> None:
+    monkeypatch.setattr(sc, "uncached", lambda names=sc.KERNELS: list(names))
+    said: list[str] = []
+    clock = Clock(6.0, said.append)
+    with wc.kernel_choice(clock) as numpy_path:
+        assert numpy_path and os.environ["SYMABS_KERNEL"] == "numpy"
+    assert "SYMABS_KERNEL" not in os.environ  # restored after the block
+    with wc.kernel_choice(clock) as again:  # decided once per run, said once
+        assert again
+    assert said == [wc.NUMPY_FOR_RUN]
+    unbounded: list[str] = []
+    with wc.kernel_choice(Clock(None, unbounded.append)) as numpy_path:
+        assert not numpy_path and "SYMABS_KERNEL" not in os.environ
+    assert len(unbounded) == 1 and unbounded[0].startswith("compiling the numba kernels")
+
+
+def test_an_unsafe_cache_says_why(fresh, monkeypatch) -> None:
+    d = fresh / "open"
+    d.mkdir()
+    os.chmod(d, 0o777)
+    monkeypatch.setenv("SYMABS_CACHE_DIR", str(d))
+    said: list[str] = []
+    with wc.kernel_choice(Clock(6.0, said.append)) as numpy_path:
+        assert numpy_path
+    assert len(said) == 1 and "every run compiles the kernels again" in said[0]
+    assert "SYMABS_CACHE_DIR" in said[0] and "writable by group or others" in said[0]
+    code, _, err = cli("warmup")
+    assert code == 2 and err.startswith("symabs warmup: error: SYMABS_CACHE_DIR"), err
+
+
+def test_verify_on_a_cold_cache_fits_its_budget(fresh) -> None:
+    """The review's spec, a fresh cache, the default budget (6 CPU s): every obligation
+    decided (before: 11 unknown, the budget spent compiling), the numpy line on stderr."""
+    spec = fresh / "net9.toml"
+    spec.write_text(WARMUP_SPEC)
+    code, out, err = cli("verify", str(spec), "--by-class", "--json")
+    assert code == 1, err  # agent a6's workspace is refuted (as per agent)
+    assert json.loads(out)["summary"]["unknown"] == 0
+    assert wc.NUMPY_FOR_RUN in err
