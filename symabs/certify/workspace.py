@@ -358,15 +358,9 @@ def _sampled(ck: _Check, rng: np.random.Generator, S: int, total: int):
         if pre is None and ck.fast and done < len(cfg) and spent / len(part) * len(cfg) <= CHUNK_S:
             pre, pre_at = _tier0(ck, cfg[done:], False), done
         chunk = _next_chunk(chunk, spent, 2_000)
-    bound = (
-        f"{count_text(total)} rows > {EXACT_ROWS:,}"
-        + ("; then the time budget" if done < len(cfg) else "")
-        if total > EXACT_ROWS
-        else "the time budget"
-    )
     how = (
         f"sampled {done:,} of {len(cfg):,} configurations (own cells on the boundary layer "
-        f"and anywhere; exhaustive check beyond its bound: {bound}); no blocking found"
+        f"and anywhere), no blocking found; {_why_sampled(total, done < len(cfg))}"
     )
     if opened or done == 0:
         return (
@@ -390,3 +384,27 @@ def _sample_configurations(ck: _Check, rng: np.random.Generator, S: int) -> np.n
     cfg = np.where(pick, near, anywhere)
     cfg[:, 0, :] = own
     return cfg
+
+
+def _why_sampled(total: int, cut: bool) -> str:
+    """Why a workspace check sampled instead of counting every configuration, in words:
+    its rows are above :data:`EXACT_ROWS`, or the time budget ran out first (``cut``: the
+    sampling too stopped at the budget).
+
+    Examples
+    --------
+    >>> _why_sampled(10, False)
+    'not checked exhaustively: the time budget ran out before its 10 rows were all checked'
+    >>> _why_sampled(300_000, True)[:60]
+    'not checked exhaustively: its 300,000 rows are more than the'
+    """
+    if total > EXACT_ROWS:
+        return (
+            f"not checked exhaustively: its {count_text(total)} rows are more than the "
+            f"{EXACT_ROWS:,} an exhaustive check takes"
+            + ("; the sampling stopped at the time budget" if cut else "")
+        )
+    return (
+        "not checked exhaustively: the time budget ran out before its "
+        f"{count_text(total)} rows were all checked"
+    )

@@ -212,9 +212,10 @@ def _by_class(spec: Any, args: argparse.Namespace) -> bool:
     if args.per_agent and spec.network is not None:
         raise BadArgument(
             "--per-agent",
-            "",
-            f"a [network] spec ({len(spec.agents):,} agents) is verified "
-            "once per class of agents; --per-agent would parse and check every agent",
+            getattr(args, "spec", None),
+            f"not available for a [network] spec ({len(spec.agents):,} agents): it is "
+            "verified once per class of agents, with the same verdicts (docs/spec.md "
+            '"Verify by class"); drop --per-agent, or write the agents out under [agents]',
         )
     if args.by_class or args.per_agent:
         return bool(args.by_class)

@@ -63,6 +63,13 @@ __all__ = [
     "from_raw",
 ]
 
+#: What a missing section holds, for the message of :meth:`Spec.require`.
+_NEEDED = {
+    "bounds": " (the constants M of (dynamics:bound), L1 and L2 of (dynamics:bound1) and "
+    "(dynamics:bound2), and vmax of (input:bound))",
+    "design": " (m, lambda_low, lambda_high and zeta of the design, Section 5)",
+}
+
 #: Input limits of a spec (docs/spec.md "Limits and budgets").
 MAX_SPEC_BYTES = 2**20  #: a spec file or text is at most 1 MiB
 MAX_DIMENSION = 4  #: system.dimension (the engine's work grows steeply with n; see docs)
@@ -249,7 +256,11 @@ class Spec:
                         f"agents.{missing[0]}.dynamics", None, "this command needs the dynamics f_i"
                     )
             elif getattr(self, p) is None:
-                raise SpecError(f"[{p}]", None, "this command needs this section")
+                raise SpecError(
+                    f"[{p}]",
+                    self.source,
+                    f"the spec has no [{p}] section and this command needs it" + _NEEDED.get(p, ""),
+                )
 
     @property
     def required_bounds(self) -> Bounds:
