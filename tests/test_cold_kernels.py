@@ -1,7 +1,7 @@
 """A cold numba cache under a finite verify budget (review of issue 24, review/cold_spec.sh:
 28.7 CPU s against the 6 s budget and no progress line, compiling inside the workspace check).
 Before calling a compiled kernel under a finite budget, the run asks the signed cache whether
-its machine code is cached (:func:`symabs.rigorous.compiled.signed_cache.is_cached`); if not,
+its machine code is cached (:func:`symabs.rigorous.compiled.cache_index.name_cached`, read without importing numba); if not,
 and the time left is below the compile-time estimate, the run uses the numpy path (the same
 values bit for bit) and says so in one progress line; an unsafe ``SYMABS_CACHE_DIR`` says why
 nothing is cached; ``symabs warmup`` compiles them."""
@@ -20,6 +20,7 @@ from symabs.certify import workspace_check as wc  # noqa: E402
 from symabs.certify.budget import Clock  # noqa: E402
 from symabs.certify.warmup import WARMUP_SPEC  # noqa: E402
 from symabs.core import signing  # noqa: E402
+from symabs.rigorous.compiled import cache_index as ci  # noqa: E402
 from symabs.rigorous.compiled import signed_cache as sc  # noqa: E402
 
 
@@ -47,7 +48,7 @@ def test_is_cached_reads_the_signed_index(fresh) -> None:
 
 
 def test_a_short_budget_on_a_cold_cache_uses_numpy(fresh, monkeypatch) -> None:
-    monkeypatch.setattr(sc, "uncached", lambda names=sc.KERNELS: list(names))
+    monkeypatch.setattr(ci, "uncached", lambda names=ci.KERNELS: list(names))
     said: list[str] = []
     clock = Clock(6.0, said.append)
     with wc.kernel_choice(clock) as numpy_path:

@@ -40,7 +40,7 @@ cbar = "1/2"
 
 def compile_kernels(progress: Callable[[str], None] | None = None, tick: float = 5.0) -> list[str]:
     """Compile and cache the kernels a verify calls
-    (:data:`symabs.rigorous.compiled.signed_cache.KERNELS`) by verifying :data:`WARMUP_SPEC`
+    (:data:`symabs.rigorous.compiled.cache_index.KERNELS`) by verifying :data:`WARMUP_SPEC`
     without a budget; ``progress`` hears a line at the start and every ``tick`` seconds while
     it runs.  Returns the kernels still not cached (empty: done).
 
@@ -53,7 +53,7 @@ def compile_kernels(progress: Callable[[str], None] | None = None, tick: float =
     import time
 
     from ..core.signing import user_key
-    from ..rigorous.compiled import signed_cache as sc
+    from ..rigorous.compiled import cache_index as sc
     from ..rigorous.compiled.rk4 import available
     from ..spec.parse import parse_spec
     from .verify import verify

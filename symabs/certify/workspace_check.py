@@ -378,16 +378,16 @@ _SAID: set = set()  # the unsafe-cache reasons already printed by this process
 
 def _decide_kernels(clock: Clock) -> bool:
     """Whether the run of ``clock`` uses the numpy path: the compiled kernels are installed
-    but their machine code is not cached (:func:`symabs.rigorous.compiled.signed_cache.is_cached`)
+    but their machine code is not cached (:func:`symabs.rigorous.compiled.cache_index.name_cached`)
     and the time left is below the compile-time estimate
-    (:data:`~symabs.rigorous.compiled.signed_cache.COMPILE_SECONDS`).  Says why once, on the
+    (:data:`~symabs.rigorous.compiled.cache_index.COMPILE_SECONDS`).  Says why once, on the
     clock's progress callback: an unsafe ``SYMABS_CACHE_DIR`` (nothing is ever cached, so every
     run compiles), or the numpy path, or a compilation about to start (no budget)."""
     from ..rigorous.compiled.rk4 import available
 
     if not available():
         return False
-    from ..rigorous.compiled import signed_cache as sc
+    from ..rigorous.compiled import cache_index as sc
 
     todo = sc.uncached()
     if not todo:

@@ -43,7 +43,16 @@ from numba.core.caching import (
 )
 
 from ...core.errors import SpecError
-from ...core.signing import cache_base, sign, user_key, verify_tag
+from ...core.signing import cache_base, sign, user_key
+from .cache_index import (
+    COMPILE_SECONDS,
+    KERNELS,
+    index_path,
+    name_cached,
+    read_index,
+    uncached,
+    unusable_reason,
+)
 
 __all__ = [
     "signed_jit",
@@ -57,16 +66,6 @@ __all__ = [
     "COMPILE_SECONDS",
 ]
 
-#: The compiled entry point a verify calls (the validated RK4 of the workspace check and of
-#: the falsifier, :mod:`symabs.rigorous.compiled.kernels`): the kernels it calls compile with
-#: it; the closed loop's dense RK4 (``kernels.dense_rk4``) is not called by a verify.
-KERNELS = ("kernels.validated_range",)
-#: CPU seconds to compile :data:`KERNELS` on a cold cache (measured on the review's
-#: machine: 23.7 to 28.7 CPU s for ``review/specs/cold_compile_net9.toml``, 2 cores shared).
-COMPILE_SECONDS = 30.0
-
-INDEX = "numba-index.json"  #: the signed index, in the cache directory
-
 
 def _key() -> bytes | None:
     try:
@@ -75,26 +74,7 @@ def _key() -> bytes | None:
         return None
 
 
-def index_path() -> Path:
-    """The signed index of cache files (``numba-index.json`` of the cache directory)."""
-    return cache_base() / INDEX
-
-
 _SEEN: dict[str, str] = {}  # path -> sha256 recorded or verified by this process
-
-
-def _read_index(key: bytes) -> dict[str, str]:
-    """The index's entries, or {} when absent, unreadable or not signed with ``key``."""
-    try:
-        fd = os.open(index_path(), os.O_RDONLY | os.O_NOFOLLOW)
-        with os.fdopen(fd, "rb") as f:
-            js = json.loads(f.read(64 * 2**20))
-        files = js["files"]
-        body = json.dumps(files, sort_keys=True)
-        ok = isinstance(files, dict) and verify_tag(key, js["signature"], "numba-index", body)
-    except (OSError, ValueError, KeyError, TypeError):
-        return {}
-    return {str(k): str(v) for k, v in files.items()} if ok else {}
 
 
 def recorded(path: str | os.PathLike[str]) -> str | None:
@@ -103,7 +83,7 @@ def recorded(path: str | os.PathLike[str]) -> str | None:
     if key is None:
         return None
     p = os.path.abspath(path)
-    return _SEEN.get(p) or _read_index(key).get(p)
+    return _SEEN.get(p) or read_index(key).get(p)
 
 
 def _record(path: str, data: bytes) -> None:
@@ -119,7 +99,7 @@ def _record(path: str, data: bytes) -> None:
     fd = os.open(where.with_suffix(".lock"), os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o600)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
-        files = _read_index(key)
+        files = read_index(key)
         files[p] = digest
         files = {k: v for k, v in files.items() if os.path.lexists(k)}  # forget removed files
         body = json.dumps(files, sort_keys=True)
@@ -254,39 +234,21 @@ def signed_jit(**options: Any) -> Any:
     return wrap
 
 
-def unusable_reason() -> str | None:
-    """Why nothing can be cached (an unsafe ``SYMABS_CACHE_DIR``: every process compiles
-    the kernels again), or None when the cache is usable."""
-    try:
-        user_key()
-    except SpecError as exc:
-        return str(exc)
-    return None
-
-
-def _dispatcher(fn: Any) -> Any:
-    if isinstance(fn, str):
-        import importlib
-
-        module, _, name = fn.rpartition(".")
-        fn = getattr(importlib.import_module(f"{__package__}.{module}"), name)
-    return fn
-
-
 def is_cached(fn: Any) -> bool:
     """True when the machine code of ``fn`` (a dispatcher of :func:`signed_jit`, or its
-    name in this package, e.g. ``"kernels.validated_range"``) is in this user's cache and
-    would be loaded, not compiled: its numba index file exists and the signed index records
-    the sha256 of its bytes (:func:`recorded`).  Importing the kernel's module compiles
-    nothing (the functions compile on their first call).
+    name in this package, e.g. ``"kernels.validated_range"``:
+    :func:`symabs.rigorous.compiled.cache_index.name_cached`, without importing the kernel)
+    is in this user's cache and would be loaded, not compiled: its numba index file exists
+    and the signed index records the sha256 of its bytes (:func:`recorded`).
 
     Examples
     --------
     >>> is_cached(signed_jit()(lambda x: x))  # a fresh function: never cached
     False
     """
-    disp = _dispatcher(fn)
-    cache = getattr(disp, "_cache", None)
+    if isinstance(fn, str):
+        return name_cached(fn)
+    cache = getattr(fn, "_cache", None)
     if not isinstance(cache, SignedFunctionCache) or _key() is None:
         return False
     path = cache._cache_file._index_path
@@ -299,8 +261,3 @@ def is_cached(fn: Any) -> bool:
         return False
     with os.fdopen(fd, "rb") as f:
         return hashlib.sha256(f.read()).hexdigest() == want
-
-
-def uncached(names: tuple[str, ...] = KERNELS) -> list[str]:
-    """The kernels of ``names`` whose machine code is not cached (:func:`is_cached`)."""
-    return [n for n in names if not is_cached(n)]

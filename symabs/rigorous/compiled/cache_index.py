@@ -1,0 +1,115 @@
+"""Whether numba's machine code of a kernel is cached, read without importing numba: the
+signed index of :mod:`symabs.rigorous.compiled.signed_cache` (``numba-index.json``, signed
+with :func:`symabs.core.signing.user_key`) and numba's file names (``<module>.<function>-
+<line>.py<version>.nbi`` under ``numba/<dir>_<sha1 of dir>/`` of the cache directory, as
+numba's ``_CacheLocator.get_suitable_cache_subpath`` names them).  A verify asks this before
+it would compile a kernel inside its time budget (:func:`symabs.certify.workspace_check.kernel_choice`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from pathlib import Path
+
+from ...core.errors import SpecError
+from ...core.signing import cache_base, user_key, verify_tag
+
+__all__ = [
+    "INDEX",
+    "KERNELS",
+    "COMPILE_SECONDS",
+    "index_path",
+    "read_index",
+    "unusable_reason",
+    "name_cached",
+    "uncached",
+]
+
+INDEX = "numba-index.json"  #: the signed index, in the cache directory
+#: The compiled entry point a verify calls (the validated RK4 of the workspace check and of
+#: the falsifier, :mod:`symabs.rigorous.compiled.kernels`): the kernels it calls compile with
+#: it; the closed loop's dense RK4 (``kernels.dense_rk4``) is not called by a verify.
+KERNELS = ("kernels.validated_range",)
+#: CPU seconds to compile :data:`KERNELS` on a cold cache (measured on the review's
+#: machine: 23.1 to 28.7 CPU s for ``review/specs/cold_compile_net9.toml``, 2 cores shared).
+COMPILE_SECONDS = 30.0
+
+
+def index_path() -> Path:
+    """The signed index of cache files (``numba-index.json`` of the cache directory)."""
+    return cache_base() / INDEX
+
+
+def read_index(key: bytes) -> dict[str, str]:
+    """The index's entries (path -> sha256), or {} when absent, unreadable or not signed
+    with ``key``."""
+    try:
+        fd = os.open(index_path(), os.O_RDONLY | os.O_NOFOLLOW)
+        with os.fdopen(fd, "rb") as f:
+            js = json.loads(f.read(64 * 2**20))
+        files = js["files"]
+        body = json.dumps(files, sort_keys=True)
+        ok = isinstance(files, dict) and verify_tag(key, js["signature"], "numba-index", body)
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return {str(k): str(v) for k, v in files.items()} if ok else {}
+
+
+def unusable_reason() -> str | None:
+    """Why nothing can be cached (an unsafe ``SYMABS_CACHE_DIR``: every process compiles
+    the kernels again), or None when the cache is usable."""
+    try:
+        user_key()
+    except SpecError as exc:
+        return str(exc)
+    return None
+
+
+def name_cached(name: str) -> bool:
+    """True when the kernel ``name`` of this package (e.g. ``"kernels.validated_range"``)
+    has a numba index file in this user's cache that the signed index records with the
+    sha256 of its bytes and that is newer than the kernel's source (numba compiles again
+    after the source changes).
+
+    Examples
+    --------
+    >>> name_cached("kernels.no_such_kernel")
+    False
+    """
+    try:
+        key = user_key()
+    except SpecError:
+        return False
+    module, _, func = name.rpartition(".")
+    src = Path(__file__).resolve().parent / f"{module}.py"
+    where = str(src.parent)
+    sub = f"{os.path.basename(where)}_{hashlib.sha1(where.encode()).hexdigest()}"
+    folder = cache_base() / "numba" / sub
+    tag = f"py{sys.version_info[0]}{sys.version_info[1]}.nbi"
+    try:
+        mtime = src.stat().st_mtime
+        names = [f for f in os.listdir(folder) if f.startswith(f"{module}.{func}-")]
+    except OSError:
+        return False
+    files = read_index(key)
+    for f in names:
+        p = folder / f
+        if not f.endswith(tag) or str(p) not in files:
+            continue
+        try:
+            fd = os.open(p, os.O_RDONLY | os.O_NOFOLLOW)
+            with os.fdopen(fd, "rb") as fh:
+                st, data = os.fstat(fh.fileno()), fh.read()
+        except OSError:
+            continue
+        if st.st_mtime >= mtime and hashlib.sha256(data).hexdigest() == files[str(p)]:
+            return True
+    return False
+
+
+def uncached(names: tuple[str, ...] = KERNELS) -> list[str]:
+    """The kernels of ``names`` whose machine code is not cached (:func:`name_cached`)."""
+    return [n for n in names if not name_cached(n)]
