@@ -113,3 +113,25 @@ def test_a_path_that_is_not_a_store_exits_2(tmp_path, monkeypatch, kind, trust) 
     code, out, err = cli("post", S6, "--store", str(p), *flag, *CELLS)
     assert code == 2 and out == "", err
     assert err.startswith("symabs post: error: --store: no zarr store there"), err
+
+
+def test_rows_read_from_a_sampled_store_are_recomputed(built, tmp_path, monkeypatch) -> None:
+    """A forgery the sample missed (here: the sample is switched off, as if it drew only
+    honest rows) is trusted and signed, but every row a later read uses is recomputed
+    (``trusted`` in the signed attributes): ``post`` refuses the forged row it reads."""
+    from symabs.engine import store_read
+
+    d, successors = built
+    f = tmp_path / "forged.zarr"
+    _forge(d, f, 0.3)
+    monkeypatch.setattr(store_read, "spot_check", lambda *a, **k: 0)
+    code, _, err = cli("post", S6, "--store", str(f), "--trust-store", *CELLS)
+    assert code == 2, err
+    assert "read from a store trusted by sampling" in err and "table 0 (agent 1): row " in err
+    code, _, err = cli("post", S6, "--store", str(f), *CELLS)  # signed now; still refused
+    assert code == 2 and "trusted by sampling" in err, err
+    h = tmp_path / "honest.zarr"
+    _forge(d, h, 0.0)
+    code, out, err = cli("post", S6, "--store", str(h), "--trust-store", *CELLS)
+    assert code == 0 and json.loads(out)["successors"] == successors, err
+    assert json.loads((h / "zarr.json").read_text())["attributes"]["trusted"]["by"] == "sampling"

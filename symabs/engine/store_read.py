@@ -119,6 +119,8 @@ class _Rows:
         self._chunk(c)
         self._chunks.pop(c, None)
 
+    check: Any = None  #: called with the row indices read (a store trusted by sampling)
+
     def __getitem__(self, k: Any) -> np.ndarray:
         k = np.asarray(k, dtype=np.int64)
         flat = k.reshape(-1)
@@ -127,6 +129,8 @@ class _Rows:
         for c in np.unique(cid).tolist():
             sel = cid == c
             out[sel] = self._chunk(c)[flat[sel] - c * self.chunk]
+        if self.check is not None:
+            self.check(flat)
         return out.reshape(k.shape + tuple(self.shape[1:]))
 
 
@@ -315,6 +319,8 @@ class Store:
         vname = "delta" if t["kind"] == "patterns" else "center"
         if self.key is None:  # not signed by this user: recompute a sample first
             self.recomputed += spot_check(ab, t, rows[vname], rows["eps"], self.path, spot)
+        elif self.attrs.get("trusted"):  # trusted by sampling: the rows read are checked too
+            rows["eps"].check = _ReadCheck(self, agent, t, rows[vname], rows["eps"])
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
             oi = ab.integrator
@@ -443,6 +449,63 @@ def _unequal_rows(stored: Any, stored_eps: Any, fresh: Any, fresh_eps: Any) -> n
     return np.flatnonzero(~same)
 
 
+TRUST_READ_CHECKS = 4096  #: rows read from a store trusted by sampling recomputed, per table
+
+
+class _ReadCheck:
+    """For a store trusted by sampling (``--trust-store``: its ``trusted`` attribute): the
+    first :data:`TRUST_READ_CHECKS` distinct rows each table is read at are recomputed from the
+    stored spec with an abstraction that does not read the store, and must equal the stored
+    rows bit for bit (so the stored ball is the fresh proven one: chi_i(dt) in B(c_s, eps_s));
+    ``post`` reads a few rows, all of them checked.  Rows without a proven ball (eps = inf,
+    patterns no configuration has) are never read as data."""
+
+    def __init__(self, st: Store, agent: str, t: dict[str, Any], vec: Any, eps: Any) -> None:
+        self.st, self.agent, self.t, self.vec, self.eps = st, agent, t, vec, eps
+        self.seen: set[int] = set()
+        self._fresh: AgentAbstraction | None = None
+
+    def __call__(self, rows: np.ndarray) -> None:
+        room = TRUST_READ_CHECKS - len(self.seen)
+        new = [int(r) for r in np.unique(rows).tolist() if int(r) not in self.seen][: max(room, 0)]
+        if not new:
+            return
+        self.seen.update(new)
+        keys = np.array(new, dtype=np.int64)
+        if self._fresh is None:
+            spec, D = self.st.spec, self.st.design
+            net = spec.network is not None
+            self._fresh = (
+                local_abstraction(spec, D, self.agent) if net else AgentAbstraction(D, self.agent)
+            )
+        ab, t = self._fresh, self.t
+        check, self.eps.check = self.eps.check, None  # the reads below are not checked again
+        try:
+            stored, stored_eps = self.vec[keys], self.eps[keys]
+        finally:
+            self.eps.check = check
+        if t["kind"] == "patterns":
+            from .offset_patterns import pattern_offsets, realizable
+
+            spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
+            rel = pattern_offsets(keys, spans, shift, ab.n_members, ab.grid.dimension)
+            ok = np.flatnonzero(realizable(rel, ab.grid.counts))
+            keys, stored, stored_eps = keys[ok], stored[ok], stored_eps[ok]
+            fresh, fresh_eps = ab.offsets(rel[ok]) if len(ok) else (stored, stored_eps)
+        else:
+            fresh, fresh_eps = ab.endpoints(ab.configurations(keys))
+        bad = _unequal_rows(stored, stored_eps, fresh, fresh_eps)
+        if len(bad):
+            j = int(bad[0])
+            raise SpecError(
+                "--store",
+                self.st.path,
+                f"table {t['table']} (agent {self.agent}): row {int(keys[j])}, read from a "
+                "store trusted by sampling, differs from the row recomputed from the stored "
+                "spec: its values are not used (the store is forged or damaged; rebuild it)",
+            )
+
+
 def open_store(path: str | Path, trust: bool = False) -> Store:
     """Open a store written by :func:`build_store`; a damaged, hand-edited or foreign-signed
     one is refused (:class:`~symabs.core.errors.SpecError` naming ``--store``).  With
@@ -518,6 +581,11 @@ def trust_store(path: str | Path) -> TrustReport:
             chunks += len(shas)
     rows = st.recomputed
     attrs = {k: v for k, v in st.attrs.items() if k not in ("digest", "signature", "key_id")}
+    attrs["trusted"] = {
+        "by": "sampling",
+        "rows_recomputed": rows,
+        "builder": st.attrs.get("key_id"),
+    }
     try:
         root = _zarr().open_group(str(path), mode="r+")
         _sign_into(root, attrs, user_key())
