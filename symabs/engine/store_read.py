@@ -119,6 +119,8 @@ class _Rows:
         self._chunk(c)
         self._chunks.pop(c, None)
 
+    check: Any = None  #: called with the row indices read (a store trusted by sampling)
+
     def __getitem__(self, k: Any) -> np.ndarray:
         k = np.asarray(k, dtype=np.int64)
         flat = k.reshape(-1)
@@ -127,6 +129,8 @@ class _Rows:
         for c in np.unique(cid).tolist():
             sel = cid == c
             out[sel] = self._chunk(c)[flat[sel] - c * self.chunk]
+        if self.check is not None:
+            self.check(flat)
         return out.reshape(k.shape + tuple(self.shape[1:]))
 
 
@@ -315,6 +319,8 @@ class Store:
         vname = "delta" if t["kind"] == "patterns" else "center"
         if self.key is None:  # not signed by this user: recompute a sample first
             self.recomputed += spot_check(ab, t, rows[vname], rows["eps"], self.path, spot)
+        elif self.attrs.get("trusted"):  # trusted by sampling: the rows read are checked too
+            rows["eps"].check = _ReadCheck(self, agent, t, rows[vname], rows["eps"])
         if t["kind"] == "patterns":
             spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
             oi = ab.integrator
@@ -395,9 +401,12 @@ def spot_check(
 ) -> int:
     """Recompute ``k`` rows of a stored table, drawn at random (unpredictable to whoever
     wrote the store), from the stored spec with ``ab`` (not yet reading the store), and
-    refuse the store when a stored row is farther from the fresh one than the sum of their
-    proven margins: both bound their distance to the exact chi_i(dt), so an honest pair is
-    within eps_stored + eps_fresh.  (A sample can refute a store, never prove it.)"""
+    refuse the store unless every recomputed row equals the stored row bit for bit, centre
+    (or offset) and eps: a build is deterministic (every path runs the same floating-point
+    operations, docs/cluster.md), so an honest row is reproduced exactly, and then the stored
+    ball is the fresh proven one, which contains the exact chi_i(dt)
+    (``lemma:zero:deviation`` / Definition 3.4 of the paper's reference IVP).  A sample can
+    refute a forgery of the sampled rows only: rows not drawn are not checked."""
     from .offset_patterns import pattern_offsets, realizable
 
     rng = np.random.default_rng(int.from_bytes(os.urandom(8), "little"))
@@ -414,20 +423,87 @@ def spot_check(
     else:
         keys = rng.integers(0, rows, size=k)
         fresh, fresh_eps = ab.endpoints(ab.configurations(keys))
-    stored, stored_eps = vec[keys], eps[keys]
-    dist = np.linalg.norm(np.asarray(stored) - np.asarray(fresh), axis=-1)
-    allowed = (np.asarray(stored_eps) + np.asarray(fresh_eps)) * (1 + 1e-9) + 1e-300
-    bad = ~(dist <= allowed)  # NaN is never within
-    if bad.any():
-        j = int(np.flatnonzero(bad)[0])
+    bad = _unequal_rows(vec[keys], eps[keys], fresh, fresh_eps)
+    if len(bad):
+        j = int(bad[0])
         raise SpecError(
             "--store",
             path,
-            f"table {t['table']} (agent {ab.agent}): row {int(keys[j])} is {dist[j]:.3g} from "
-            f"chi_i(dt) recomputed from the stored spec, beyond the margins "
-            f"{float(stored_eps[j]):.3g} + {float(fresh_eps[j]):.3g}: not this spec's table",
+            f"table {t['table']} (agent {ab.agent}): row {int(keys[j])} differs from the row "
+            f"recomputed from the stored spec (stored eps {float(eps[keys][j])!r}, recomputed "
+            f"{float(fresh_eps[j])!r}; a build is deterministic, so an honest row is equal "
+            f"bit for bit): not this spec's table, refused (a sample of {len(keys)} rows can "
+            "refute a forgery of the sampled rows only)",
         )
     return len(keys)
+
+
+def _unequal_rows(stored: Any, stored_eps: Any, fresh: Any, fresh_eps: Any) -> np.ndarray:
+    """Indices of the rows whose stored (vector, eps) differ from the fresh ones in any bit
+    (a NaN never equals; -0.0 and 0.0 differ: bits, not values, are compared)."""
+    a = np.ascontiguousarray(stored, dtype="<f8").view("<u8")
+    b = np.ascontiguousarray(fresh, dtype="<f8").view("<u8")
+    ea = np.ascontiguousarray(stored_eps, dtype="<f8").view("<u8")
+    eb = np.ascontiguousarray(fresh_eps, dtype="<f8").view("<u8")
+    same = (a == b).reshape(len(ea), -1).all(axis=1) & (ea == eb)
+    return np.flatnonzero(~same)
+
+
+TRUST_READ_CHECKS = 4096  #: rows read from a store trusted by sampling recomputed, per table
+
+
+class _ReadCheck:
+    """For a store trusted by sampling (``--trust-store``: its ``trusted`` attribute): the
+    first :data:`TRUST_READ_CHECKS` distinct rows each table is read at are recomputed from the
+    stored spec with an abstraction that does not read the store, and must equal the stored
+    rows bit for bit (so the stored ball is the fresh proven one: chi_i(dt) in B(c_s, eps_s));
+    ``post`` reads a few rows, all of them checked.  Rows without a proven ball (eps = inf,
+    patterns no configuration has) are never read as data."""
+
+    def __init__(self, st: Store, agent: str, t: dict[str, Any], vec: Any, eps: Any) -> None:
+        self.st, self.agent, self.t, self.vec, self.eps = st, agent, t, vec, eps
+        self.seen: set[int] = set()
+        self._fresh: AgentAbstraction | None = None
+
+    def __call__(self, rows: np.ndarray) -> None:
+        room = TRUST_READ_CHECKS - len(self.seen)
+        new = [int(r) for r in np.unique(rows).tolist() if int(r) not in self.seen][: max(room, 0)]
+        if not new:
+            return
+        self.seen.update(new)
+        keys = np.array(new, dtype=np.int64)
+        if self._fresh is None:
+            spec, D = self.st.spec, self.st.design
+            net = spec.network is not None
+            self._fresh = (
+                local_abstraction(spec, D, self.agent) if net else AgentAbstraction(D, self.agent)
+            )
+        ab, t = self._fresh, self.t
+        check, self.eps.check = self.eps.check, None  # the reads below are not checked again
+        try:
+            stored, stored_eps = self.vec[keys], self.eps[keys]
+        finally:
+            self.eps.check = check
+        if t["kind"] == "patterns":
+            from .offset_patterns import pattern_offsets, realizable
+
+            spans, shift = tuple(t["spans"]), np.array(t["shift"], dtype=np.int64)
+            rel = pattern_offsets(keys, spans, shift, ab.n_members, ab.grid.dimension)
+            ok = np.flatnonzero(realizable(rel, ab.grid.counts))
+            keys, stored, stored_eps = keys[ok], stored[ok], stored_eps[ok]
+            fresh, fresh_eps = ab.offsets(rel[ok]) if len(ok) else (stored, stored_eps)
+        else:
+            fresh, fresh_eps = ab.endpoints(ab.configurations(keys))
+        bad = _unequal_rows(stored, stored_eps, fresh, fresh_eps)
+        if len(bad):
+            j = int(bad[0])
+            raise SpecError(
+                "--store",
+                self.st.path,
+                f"table {t['table']} (agent {self.agent}): row {int(keys[j])}, read from a "
+                "store trusted by sampling, differs from the row recomputed from the stored "
+                "spec: its values are not used (the store is forged or damaged; rebuild it)",
+            )
 
 
 def open_store(path: str | Path, trust: bool = False) -> Store:
@@ -435,12 +511,19 @@ def open_store(path: str | Path, trust: bool = False) -> Store:
     one is refused (:class:`~symabs.core.errors.SpecError` naming ``--store``).  With
     ``trust``, a store not signed by this user is checked and signed (:func:`trust_store`)."""
     p = Path(path)
-    if not (p / "zarr.json").is_file():
-        raise SpecError("--store", str(path), "no zarr store there (zarr.json missing)")
     if trust:
         trust_store(p)
+    return _opened(p, lambda: Store(str(p)))
+
+
+def _opened(path: Path, make: Any) -> Any:
+    """``make()`` on the store at ``path``: a path that is not a store (missing, an empty
+    directory, a plain file) or a damaged one is a :class:`SpecError` naming ``--store``
+    (exit 2), never an internal error."""
+    if not (path / "zarr.json").is_file():
+        raise SpecError("--store", str(path), "no zarr store there (zarr.json missing)")
     try:
-        return Store(str(p))
+        return make()
     except SymabsError:
         raise
     except Exception as exc:
@@ -467,8 +550,9 @@ class TrustReport:
             return "its signature verifies with this user's key; nothing to trust"
         return (
             f"trusted a store built elsewhere: {self.chunks:,} chunks read against their "
-            f"sha256 and {self.rows_recomputed:,} rows recomputed from the stored spec "
-            f"(a sample refutes a forged store, it cannot prove one honest); "
+            f"sha256 and {self.rows_recomputed:,} rows recomputed from the stored spec, "
+            f"each equal bit for bit to the stored row (a sample can refute a forgery of "
+            f"the sampled rows only: the other rows are trusted on their checksums); "
             f"signed with this user's key"
         )
 
@@ -479,11 +563,11 @@ def trust_store(path: str | Path) -> TrustReport:
 
     Every chunk of every table is read against its sha256 (and for finite values, eps >= 0),
     :data:`TRUST_SPOT_CHECKS` random rows per table are recomputed from the stored spec and
-    must lie within the two proven margins, then every chunk and the attributes are signed
-    with this user's key (the store is written: it must be writable).  A store whose
+    must equal the stored rows bit for bit (:func:`spot_check`), then every chunk and the
+    attributes are signed with this user's key (the store is written: it must be writable).  A store whose
     signature already verifies is left as it is.
     """
-    st = Store(str(path), trust=True)
+    st = _opened(Path(path), lambda: Store(str(path), trust=True))
     if st.signed:
         return TrustReport(str(path), True, 0, 0, True)
     chunks = 0
@@ -497,6 +581,11 @@ def trust_store(path: str | Path) -> TrustReport:
             chunks += len(shas)
     rows = st.recomputed
     attrs = {k: v for k, v in st.attrs.items() if k not in ("digest", "signature", "key_id")}
+    attrs["trusted"] = {
+        "by": "sampling",
+        "rows_recomputed": rows,
+        "builder": st.attrs.get("key_id"),
+    }
     try:
         root = _zarr().open_group(str(path), mode="r+")
         _sign_into(root, attrs, user_key())

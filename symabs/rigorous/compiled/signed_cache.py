@@ -43,11 +43,28 @@ from numba.core.caching import (
 )
 
 from ...core.errors import SpecError
-from ...core.signing import cache_base, sign, user_key, verify_tag
+from ...core.signing import cache_base, sign, user_key
+from .cache_index import (
+    COMPILE_SECONDS,
+    KERNELS,
+    index_path,
+    name_cached,
+    read_index,
+    uncached,
+    unusable_reason,
+)
 
-__all__ = ["signed_jit", "index_path", "recorded", "SignedFunctionCache"]
-
-INDEX = "numba-index.json"  #: the signed index, in the cache directory
+__all__ = [
+    "signed_jit",
+    "index_path",
+    "recorded",
+    "SignedFunctionCache",
+    "is_cached",
+    "uncached",
+    "unusable_reason",
+    "KERNELS",
+    "COMPILE_SECONDS",
+]
 
 
 def _key() -> bytes | None:
@@ -57,26 +74,7 @@ def _key() -> bytes | None:
         return None
 
 
-def index_path() -> Path:
-    """The signed index of cache files (``numba-index.json`` of the cache directory)."""
-    return cache_base() / INDEX
-
-
 _SEEN: dict[str, str] = {}  # path -> sha256 recorded or verified by this process
-
-
-def _read_index(key: bytes) -> dict[str, str]:
-    """The index's entries, or {} when absent, unreadable or not signed with ``key``."""
-    try:
-        fd = os.open(index_path(), os.O_RDONLY | os.O_NOFOLLOW)
-        with os.fdopen(fd, "rb") as f:
-            js = json.loads(f.read(64 * 2**20))
-        files = js["files"]
-        body = json.dumps(files, sort_keys=True)
-        ok = isinstance(files, dict) and verify_tag(key, js["signature"], "numba-index", body)
-    except (OSError, ValueError, KeyError, TypeError):
-        return {}
-    return {str(k): str(v) for k, v in files.items()} if ok else {}
 
 
 def recorded(path: str | os.PathLike[str]) -> str | None:
@@ -85,7 +83,7 @@ def recorded(path: str | os.PathLike[str]) -> str | None:
     if key is None:
         return None
     p = os.path.abspath(path)
-    return _SEEN.get(p) or _read_index(key).get(p)
+    return _SEEN.get(p) or read_index(key).get(p)
 
 
 def _record(path: str, data: bytes) -> None:
@@ -101,7 +99,7 @@ def _record(path: str, data: bytes) -> None:
     fd = os.open(where.with_suffix(".lock"), os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o600)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
-        files = _read_index(key)
+        files = read_index(key)
         files[p] = digest
         files = {k: v for k, v in files.items() if os.path.lexists(k)}  # forget removed files
         body = json.dumps(files, sort_keys=True)
@@ -234,3 +232,32 @@ def signed_jit(**options: Any) -> Any:
         return disp
 
     return wrap
+
+
+def is_cached(fn: Any) -> bool:
+    """True when the machine code of ``fn`` (a dispatcher of :func:`signed_jit`, or its
+    name in this package, e.g. ``"kernels.validated_range"``:
+    :func:`symabs.rigorous.compiled.cache_index.name_cached`, without importing the kernel)
+    is in this user's cache and would be loaded, not compiled: its numba index file exists
+    and the signed index records the sha256 of its bytes (:func:`recorded`).
+
+    Examples
+    --------
+    >>> is_cached(signed_jit()(lambda x: x))  # a fresh function: never cached
+    False
+    """
+    if isinstance(fn, str):
+        return name_cached(fn)
+    cache = getattr(fn, "_cache", None)
+    if not isinstance(cache, SignedFunctionCache) or _key() is None:
+        return False
+    path = cache._cache_file._index_path
+    want = recorded(path)
+    if want is None:
+        return False
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+    except OSError:
+        return False
+    with os.fdopen(fd, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest() == want
