@@ -91,3 +91,13 @@ def test_the_cli_exits_2_and_writes_nothing(tmp_path):
 def test_the_note_names_the_mode():
     assert ignored_note("cooperative", True) == "contract ignored: cooperative mode"
     assert ignored_note("robust", False).endswith("its game was not solved")
+
+
+def test_the_summary_line_says_a_contract_was_ignored():
+    """The CLI's summary line names an ignored contract (symabs.cli.synthesis)."""
+    from symabs.cli.synthesis import _contract_note
+
+    assert _contract_note({"ignored": "contract ignored: cooperative mode"}) == (
+        " [contract ignored: cooperative mode]"
+    )
+    assert _contract_note(None) == ""

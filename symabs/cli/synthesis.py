@@ -180,6 +180,8 @@ def _print_synthesis(
 
 def _contract_note(c: dict[str, Any] | None) -> str:
     """The contract round of an agent, as the summary line says it (docs/synthesis.md)."""
+    if c and c.get("ignored"):
+        return f" [{c['ignored']}]"
     if not c or not c.get("round"):
         return ""
     reg = c.get("region")
