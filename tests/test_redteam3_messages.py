@@ -95,3 +95,15 @@ def test_horizon_zero_names_the_flag(tmp_path) -> None:
         "plan", str(SPECS / "plan_section6.toml"), "--out", str(tmp_path), "--horizon", "0"
     )
     assert code == 2 and err.startswith("symabs plan: error: --horizon: ")
+
+
+def test_a_store_of_agents_with_200_neighbours_refuses_with_readable_estimates(tmp_path):
+    """`table --store` on the degrees 0..200 network: agents whose pattern counts exceed a
+    float's range are refused with an order of magnitude (it was an internal error, exit 4:
+    OverflowError in the estimate and in the GiB of the message)."""
+    from symabs.core.errors import ResourceRefusal, _gib
+    from symabs.engine.offset_patterns import pattern_seconds
+
+    assert pattern_seconds(10**400, 8, 2) == float("inf")
+    assert _gib(10**400) == "10^391 GiB"
+    assert "10^391 GiB" in str(ResourceRefusal("x", 10**400, 2**33))

@@ -77,6 +77,20 @@ class ExpressionError(SymabsError, ValueError):
     """A dynamics expression is outside the restricted expression language."""
 
 
+def _gib(n: float) -> str:
+    """Bytes in GiB; an order of magnitude beyond a float's range.
+
+    Examples
+    --------
+    >>> _gib(3 * 2**30), _gib(10**400)
+    ('3.00 GiB', '10^391 GiB')
+    """
+    try:
+        return f"{n / 2**30:.2f} GiB"
+    except OverflowError:
+        return f"10^{int((int(n).bit_length() - 31) * math.log10(2)) + 1} GiB"
+
+
 class ResourceRefusal(SymabsError, MemoryError):
     """A request was refused because it would not fit in memory (or in its time budget);
     the message carries the estimate and the limit."""
@@ -96,8 +110,8 @@ class ResourceRefusal(SymabsError, MemoryError):
         self.seconds, self.limit_s = seconds, limit_s  # a refusal over a time budget
         super().__init__(
             message
-            or f"refusing {what}: it needs about {needed_bytes / 2**30:.2f} GiB, "
-            f"above the limit of {limit_bytes / 2**30:.2f} GiB"
+            or f"refusing {what}: it needs about {_gib(needed_bytes)}, "
+            f"above the limit of {_gib(limit_bytes)}"
         )
 
     @classmethod

@@ -17,6 +17,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -65,13 +66,23 @@ def pattern_seconds(
     of Section 6) and scaled by (dimension / 2)^3 (a 3-D agent with 48 symmetries took 3.3
     and 4.7 times the 2-D constants, compiled and numpy)."""
     g = max(1, int(symmetries))
-    orbits = -(-int(rows if realizable is None else realizable) // g)
+    orbits = _seconds_float(-(-int(rows if realizable is None else realizable) // g))
     scale = (max(1, int(dimension)) / 2) ** 3
+    n = _seconds_float(int(rows) * g)  # a count beyond a float's range: inf seconds
     if _compiled():
-        keys = int(rows) * g * COMPILED_KEY_SECONDS if g > 1 else 0.0
+        keys = n * COMPILED_KEY_SECONDS if g > 1 else 0.0
         return orbits * COMPILED_PATTERN_SECONDS * scale + keys
-    keys = int(rows) * g * KEY_SECONDS if g > 1 else 0.0
+    keys = n * KEY_SECONDS if g > 1 else 0.0
     return orbits * (PATTERN_SECONDS + COUNT_SECONDS) * scale + keys
+
+
+def _seconds_float(count: int) -> float:
+    """``count`` as a float, +inf beyond the float range (an estimate, never compared for
+    a verdict: a request estimated at inf seconds is refused with its count)."""
+    try:
+        return float(count)
+    except OverflowError:
+        return math.inf
 
 
 def pattern_keys(rel: np.ndarray, spans: tuple[int, ...], shift: np.ndarray) -> np.ndarray:

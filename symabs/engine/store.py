@@ -50,6 +50,7 @@ import numpy as np
 
 from ..core.display import one_line
 from ..core.errors import ResourceRefusal, SpecError
+from ..core.exact import count_text
 from ..core.scheduling import Runner
 from ..core.signing import user_key
 from ..spec.model import Spec
@@ -300,7 +301,7 @@ def _refuse_early(
     ``budget`` at the estimate :func:`symabs.engine.offset_patterns.pattern_seconds`), checked before
     the store is created."""
     rows, n = int(entry["rows"]), entry["dimension"]
-    what = f"the table of agent {group[0]} ({rows:,} {entry['kind']})"
+    what = f"the table of agent {group[0]} ({count_text(rows)} {entry['kind']})"
     if rows * (n + 1) * 8 * 4 > MEMORY_LIMIT:
         raise ResourceRefusal(what, rows * (n + 1) * 8 * 4, MEMORY_LIMIT)
     est = pattern_seconds(rows, symmetries, n, entry.get("realizable"))
