@@ -13,7 +13,7 @@ from typing import Any
 from ..core.errors import HypothesisViolation
 from ..core.exact import fraction_str
 
-__all__ = ["HYPOTHESES", "Hypothesis", "hypothesis"]
+__all__ = ["HYPOTHESES", "SECTION_CONTENTS", "Hypothesis", "hypothesis"]
 
 
 @dataclass(frozen=True)
@@ -134,3 +134,12 @@ HYPOTHESES: tuple[Hypothesis, ...] = (
 def hypothesis(hid: str) -> Hypothesis:
     """The hypothesis of :data:`HYPOTHESES` with id ``hid`` (e.g. ``"hyp.cbar"``)."""
     return next(h for h in HYPOTHESES if h.id == hid)
+
+
+#: What a section holds, named by paper labels (the message of a missing section,
+#: :meth:`symabs.spec.model.Spec.require`).
+SECTION_CONTENTS = {
+    "bounds": " (the constants M of (dynamics:bound), L1 and L2 of (dynamics:bound1) and "
+    "(dynamics:bound2), and vmax of (input:bound))",
+    "design": " (m, lambda_low, lambda_high and zeta of the design, Section 5)",
+}

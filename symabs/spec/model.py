@@ -38,7 +38,7 @@ from ..core.display import agent_list, html_summary, one_line
 from ..core.errors import ExpressionError, ResourceRefusal, SpecError
 from ..core.exact import exact_box, fraction_str, to_fraction
 from .expressions import CONSTANTS, FUNCTIONS, Expression, parse_expression
-from .hypotheses import HYPOTHESES
+from .hypotheses import HYPOTHESES, SECTION_CONTENTS
 from .plain import plain_copy
 
 if TYPE_CHECKING:  # the optional sections, parsed by their own modules
@@ -62,13 +62,6 @@ __all__ = [
     "MAX_DIMENSION",
     "from_raw",
 ]
-
-#: What a missing section holds, for the message of :meth:`Spec.require`.
-_NEEDED = {
-    "bounds": " (the constants M of (dynamics:bound), L1 and L2 of (dynamics:bound1) and "
-    "(dynamics:bound2), and vmax of (input:bound))",
-    "design": " (m, lambda_low, lambda_high and zeta of the design, Section 5)",
-}
 
 #: Input limits of a spec (docs/spec.md "Limits and budgets").
 MAX_SPEC_BYTES = 2**20  #: a spec file or text is at most 1 MiB
@@ -256,11 +249,8 @@ class Spec:
                         f"agents.{missing[0]}.dynamics", None, "this command needs the dynamics f_i"
                     )
             elif getattr(self, p) is None:
-                raise SpecError(
-                    f"[{p}]",
-                    self.source,
-                    f"the spec has no [{p}] section and this command needs it" + _NEEDED.get(p, ""),
-                )
+                need = f"the spec has no [{p}] section and this command needs it"
+                raise SpecError(f"[{p}]", self.source, need + SECTION_CONTENTS.get(p, ""))
 
     @property
     def required_bounds(self) -> Bounds:
