@@ -65,6 +65,9 @@ def test_face_reproducer_verify_says_what_the_engine_says():
     assert (got["agent.1.workspace"], got["agent.2.workspace"]) == ("unknown", "proved")
     assert got["agent.1.planning"] == "proved"
     assert code == 3 and "refuted" not in got.values()
+    code, out, _ = cli("verify", str(SPEC), "--no-falsify", "--wide")
+    # an undecided configuration is shown as a witness, never as a counterexample
+    assert "witness for agent.1.workspace" in out and "counterexample for agent.1" not in out
 
 
 # -- the counts over own-cell boxes against brute force ----------------------------------

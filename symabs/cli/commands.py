@@ -365,7 +365,8 @@ def _print_verify(js: dict[str, Any], *, wide: bool = False) -> None:
     roots = {r["id"] for r in js.get("root_causes") or []}
     for o in js["obligations"]:
         if o["counterexample"] and (wide or o["id"] not in roots):
-            print(f"counterexample for {o['id']}: {json.dumps(o['counterexample'])}")
+            word = "counterexample" if o["status"] == "refuted" else "witness"
+            print(f"{word} for {o['id']}: {json.dumps(o['counterexample'])}")
     s = js["summary"]
     spent = sum(o["method"] == "budget" for o in js["obligations"])
     print(
