@@ -31,6 +31,7 @@ the module when that directory is writable, else in the user cache); when they c
 
 from __future__ import annotations
 
+import functools
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -133,6 +134,12 @@ def available() -> bool:
     not failed to load (checked without importing numba: see :func:`ready`)."""
     if _kernel_setting() == "numpy" or _BROKEN:
         return False
+    return _numba_installed()
+
+
+@functools.cache
+def _numba_installed() -> bool:
+    """numba is importable (looked up once per process: a store build asked 9,000 times, 0.9 s)."""
     import importlib.util
 
     return importlib.util.find_spec("numba") is not None
