@@ -38,7 +38,6 @@ infinity anywhere gives ``eps = inf``, never a finite margin.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -46,13 +45,21 @@ from fractions import Fraction
 from typing import Any
 
 import numpy as np
-from mpmath import iv
 
 from ..core.exact import Surd, frac_of_mpf
 from .enclosures import enclose_along
-from .interval_arithmetic import Pair, enclose_fraction, isub, outward, round_up
+from .events import MAX_EVENTS, branch_function, tables, try_events
+from .hermite import (  # noqa: F401  (RADIUS_FLOOR: documented as integrate.RADIUS_FLOOR)
+    RADIUS_FLOOR,
+    _defect_integral,
+    _exp_upper,
+    _rk4_node,
+    _rk4_step,
+    _up,
+    uniform_subdivision,
+)
+from .interval_arithmetic import Pair, enclose_fraction
 from .lattice import (  # the initial points' errors: importable from here too
-    _agent_norm,
     _upper,
     fraction_points,  # noqa: F401
     lattice_error,  # noqa: F401
@@ -76,17 +83,6 @@ _INF = np.inf
 
 
 # --------------------------------------------------------------------------- RK4
-def _rk4_step(rhs: Callable, t: Any, X: np.ndarray, h: Any, k1: np.ndarray | None = None):
-    """The four stages of one classical RK4 step (expression order fixed: results are
-    bit-identical wherever this helper is used)."""
-    if k1 is None:
-        k1 = rhs(t, X)
-    k2 = rhs(t + 0.5 * h, X + 0.5 * h * k1)
-    k3 = rhs(t + 0.5 * h, X + 0.5 * h * k2)
-    k4 = rhs(t + h, X + h * k3)
-    return k1, k2, k3, k4
-
-
 def rk4(
     rhs: Callable[[float, np.ndarray], np.ndarray],
     X0: np.ndarray,
@@ -165,11 +161,15 @@ class VectorField:
     program : Program or None
         The same field as a tape for the compiled run of :func:`validated_rk4`
         (:mod:`symabs.rigorous.compiled.rk4`: the same values bit for bit), or None.
+    branches : callable or None
+        ``branches(X) -> (C, B)`` bool, the branches of the non-smooth operations at float
+        states (:func:`symabs.rigorous.events.branch_function`), used only to locate events.
     """
 
     f: Callable[[np.ndarray], np.ndarray]
     along: Callable[[tuple[Pair, Pair, Pair], int], tuple[Pair, Any, Any, np.ndarray]]
     program: Any = None
+    branches: Any = None
 
 
 def expression_field(
@@ -240,7 +240,7 @@ def expression_field(
 
         dims = {ex.dimension for ex in exprs if ex is not None}
         prog = program(exprs, reads, dims.pop()) if len(dims) == 1 else None
-    return VectorField(f if f is not None else f_float, along, prog)
+    return VectorField(f if f is not None else f_float, along, prog, branch_function(exprs, reads))
 
 
 def reference_field(ref: Any) -> VectorField:
@@ -268,175 +268,6 @@ def reference_field(ref: Any) -> VectorField:
         exprs.append(ex)
         reads.append({a: k, **dict(zip(ref.dyn.neighbors[a], ref.nbr_index[k], strict=True))})
     return expression_field(exprs, reads, f=ref.rhs, same_values=True)
-
-
-# --------------------------------------------------------------------------- helpers
-def _up(x: Any) -> Any:
-    """An upper bound of the exact value of a correctly rounded result (see
-    :func:`symabs.rigorous.enclosures.outward`)."""
-    return round_up(x)
-
-
-def _exp_upper(x: float) -> float:
-    """A float >= exp(x), by mpmath's directed-rounding interval exponential."""
-    v = iv.exp(iv.mpf(x))  # outward rounded at whatever precision iv has
-    return math.nextafter(float(v.b), math.inf)
-
-
-def _sum_up(x: Any) -> Any:
-    acc = x[0]
-    for k in range(1, x.shape[0]):
-        acc = _up(acc + x[k])
-    return acc
-
-
-@functools.lru_cache(maxsize=16)
-def _theta_coefficients(m: int) -> np.ndarray:
-    """Exact Hermite basis coefficients at the sub-interval midpoints theta = (2j+1)/(2m),
-    shape (9, m, 1, 1, 1): for the value (a0, b0, c0), first (a1, b1, c1) and second
-    (a2, b2, c2) derivatives (see :func:`_hermite_balls`)."""
-    rows = []
-    for j in range(m):
-        t = Fraction(2 * j + 1, 2 * m)
-        cs = (
-            t * t * (3 - 2 * t),
-            t * (1 - t) ** 2,
-            -t * t * (1 - t),
-            6 * t * (1 - t),
-            (1 - t) * (1 - 3 * t),
-            t * (3 * t - 2),
-            6 - 12 * t,
-            6 * t - 4,
-            6 * t - 2,
-        )
-        fl = [float(c) for c in cs]
-        assert all(Fraction(f) == c for f, c in zip(fl, cs, strict=True))  # exact in binary
-        rows.append(fl)
-    return np.array(rows).T.reshape(9, m, 1, 1, 1)
-
-
-_BALL_REL = 2.0**-46  # 128 u: covers <= 17 roundings/ulps of h per term (see _ball)
-#: The absolute floor of every ball and box radius of the Hermite enclosures.  Any floor
-#: >= 2^-1022 covers underflow; 2^-400 (about 4e-121, far below any margin) keeps the
-#: enclosures of frozen agents and of zero velocities, and their squares in the norms, on
-#: normal floats: subnormal operands cost about 40 times a normal operation.
-RADIUS_FLOOR = 2.0**-400
-
-
-def _ball(*terms: tuple[Any, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Midpoint and radius enclosing ``sum c_i* x_i`` where the float coefficients c_i are
-    within relative 16 u of the exact c_i* and x_i are floats: the float sum has error
-    <= (gamma_k + 16 u (1 + gamma_k)) sum |c_i x_i| (Higham, eq. 3.5), k <= 4, and the
-    computed sum of |c_i x_i| is within gamma_k of the exact one; 128 u covers both."""
-    mid = mag = None
-    for c, x in terms:
-        t = c * x
-        mid = t if mid is None else mid + t
-        mag = np.abs(t) if mag is None else mag + np.abs(t)
-    return mid, mag * _BALL_REL + RADIUS_FLOOR  # type: ignore[operator, return-value]
-
-
-def _hermite_balls(Y0, S0, Y1, S1, h_hi, m: int):
-    """Balls (mid, rad) of Y, Y', Y'' at the m midpoints (leading axis) and of the
-    constant Y''' of the cubic Hermite piece with Y(0) = Y0, Y(h) = Y1, slopes S0, S1:
-    ``Y(th h) = Y0 + a0 D + h (b0 S0 + c0 S1)``, ``Y' = a1 D/h + b1 S0 + c1 S1``,
-    ``Y'' = a2 D/h^2 + (b2 S0 + c2 S1)/h``, ``Y''' = -12 D/h^3 + 6 (S0 + S1)/h^2``,
-    ``D = Y1 - Y0``.  The exact step h lies in [h_lo, h_hi], adjacent floats, so the
-    float coefficients built from ``h_hi`` are within 16 u of the exact ones."""
-    a0, b0, c0, a1, b1, c1, a2, b2, c2 = _theta_coefficients(m)
-    D = Y1 - Y0  # within u |D| of the exact difference (counted in _ball)
-    inv = 1.0 / h_hi
-    inv2 = inv * inv
-    y = _ball((1.0, Y0), (a0, D), (h_hi * b0, S0), (h_hi * c0, S1))
-    v = _ball((a1 * inv, D), (b1, S0), (c1, S1))
-    acc = _ball((a2 * inv2, D), (b2 * inv, S0), (c2 * inv, S1))
-    y3 = _ball((-12.0 * (inv2 * inv), D), (6.0 * inv2, S0), (6.0 * inv2, S1))
-    return y, v, acc, y3
-
-
-def _pair(ball: tuple[np.ndarray, np.ndarray]) -> Pair:
-    return outward(ball[0] - ball[1], ball[0] + ball[1])
-
-
-def _mag(ball: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """Upper bound of |x| over a ball (rounded up)."""
-    return round_up(np.abs(ball[0]) + ball[1])
-
-
-def _defect_integral(
-    field: VectorField,
-    Y0: np.ndarray,
-    S0: np.ndarray,
-    Y1: np.ndarray,
-    S1: np.ndarray,
-    h: Pair,
-    m: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Upper bound of int |Y' - F(Y)| over one Hermite step per configuration, and its
-    part due to rounding widths (which refinement cannot reduce).
-
-    On a sub-interval T of width w and midpoint s, with delta = Y' - F(Y):
-    ``int_T |delta| <= w |delta(s)| + (w^2/4) |delta'(T)|`` (delta Lipschitz, delta' in
-    the Clarke enclosure a.e.) and, where F is C^2 near Y(T),
-    ``<= w |delta(s)| + (w^2/4) |delta'(s)| + (w^3/24) |delta''(T)|`` (Taylor); the
-    smaller is used.  Y(T) = Y(s) + [-w/2, w/2] Y'(s) + [-w^2/8, w^2/8] Y''(s) +
-    [-w^3/48, w^3/48] Y''' (Taylor of the cubic), and likewise Y'(T), Y''(T).
-    """
-    if np.any(h[1] - h[0] > h[0] * 2.0**-51):
-        raise AssertionError("the step enclosure must be two adjacent floats")
-    hb = h[1][:, None, None]
-    yb, vb, ab, y3b = _hermite_balls(Y0, S0, Y1, S1, hb, m)
-    ys, vs, acs, y3 = _pair(yb), _pair(vb), _pair(ab), _pair(y3b)
-    w = h[1] / m  # exact: m is a power of two
-    wb = w[:, None, None]
-    half, eighth, cube = 0.5 * wb, 0.125 * wb * wb, wb * wb * wb / 48.0
-    grow = 1.0 + 2.0**-48  # covers the few roundings of each radius below
-
-    def box(mid: np.ndarray, *parts: Any) -> Pair:
-        rad = sum(parts) * grow + RADIUS_FLOOR
-        return outward(mid - rad, mid + rad)
-
-    m_v, m_a, m_3 = _mag(vb), _mag(ab), _mag(y3b)
-    yT = box(yb[0], yb[1], half * m_v, eighth * m_a, cube * m_3)
-    vT = box(vb[0], vb[1], half * m_a, eighth * m_3)
-    aT = box(ab[0], ab[1], half * m_3)
-    G, G1, GT1, GT2, smooth = _along_both(field, (ys, vs, acs), (yT, vT, aT))
-    d0, d1 = isub(vs, G), isub(acs, G1)
-    w2 = round_up(round_up(w * w) * 0.25)
-    w3 = round_up(round_up(round_up(w * w) * w) / 24.0)
-    first = round_up(w * _agent_norm(d0))
-    b1 = round_up(w2 * _agent_norm(isub(aT, GT1)))
-    b2 = round_up(round_up(w2 * _agent_norm(d1)) + round_up(w3 * _agent_norm(isub(y3, GT2))))
-    b2 = np.where(smooth, b2, np.inf)
-    per = round_up(first + np.where(np.isnan(b1) | np.isnan(b2), np.nan, np.minimum(b1, b2)))
-    rounding = _sum_up(round_up(w * _agent_norm((d0[1] - d0[0], d0[1] - d0[0]))))
-    return _sum_up(per), rounding
-
-
-_FUSE = 4096  # batches up to this size enclose midpoints and boxes in one call
-
-
-def _along_both(field: VectorField, mid: tuple, box: tuple) -> tuple:
-    """``field.along`` at the sub-interval midpoints (order 1: G, G1) and on the boxes
-    (order 2: GT1, GT2, smooth); small batches stacked in one call (the enclosures are
-    elementwise, so the values are the same; it saves the per-call cost)."""
-    if mid[0][0].size > _FUSE * 4:
-        G, G1, _, _ = field.along(mid, 1)
-        return (G, G1, *field.along(box, 2)[1:])
-    m = mid[0][0].shape[0]
-    cat = tuple(
-        tuple(np.concatenate(x) for x in zip(a, b, strict=True))
-        for a, b in zip(mid, box, strict=True)
-    )
-    g, g1, g2, ok = field.along(cat, 2)  # type: ignore[arg-type]
-    lo, hi = slice(0, m), slice(m, None)
-    return (
-        (g[0][lo], g[1][lo]),
-        (g1[0][lo], g1[1][lo]),
-        (g1[0][hi], g1[1][hi]),
-        (g2[0][hi], g2[1][hi]),
-        ok[hi],
-    )
 
 
 @dataclass(frozen=True)
@@ -478,6 +309,7 @@ def validated_rk4(
     max_depth: int = 20,
     subintervals: int = 1,
     chunk: int = 16384,
+    events: int = 0,
 ) -> Validated:
     """RK4 for ``X' = F(X)`` on ``[0, dt]`` with a proved error bound per configuration.
 
@@ -515,6 +347,11 @@ def validated_rk4(
         Sub-intervals per step for the defect enclosure (a power of two).
     chunk : int
         Configurations integrated together (bounds the memory; no effect on results).
+    events : int
+        Event location bits K (0: none, every result as before).  A trial step that is
+        not smooth on some defect sub-interval and over its budget may be replaced by two
+        steps meeting at a located switching time, to ``H / 2^K``
+        (:mod:`symabs.rigorous.events`; sound whatever the location).
 
     Returns
     -------
@@ -532,36 +369,47 @@ def validated_rk4(
     >>> bool(err <= r.eps[0] < 1e-6), int(r.steps[0]) > 8    # some steps were halved
     (True, True)
     """
-    m = int(subintervals)
-    if m < 1 or m & (m - 1):
-        raise ValueError(f"subintervals must be a power of two; got {subintervals}")
-    if steps < 1:
-        raise ValueError(f"steps must be >= 1; got {steps}")
-    X0 = np.array(X0, dtype=float)
-    C, D = X0.shape[0], int(max_depth)
-    e0 = np.array(np.broadcast_to(np.asarray(x0_err, dtype=float), (C,)))
-    if np.any(e0 < 0):
-        raise ValueError("x0_err must be >= 0")
-    hq = enclose_fraction(Fraction(dt) / steps)
-    if not hq[0] > 0 or hq[1] - hq[0] > hq[0] * 2.0**-51:
-        raise ValueError(f"dt / steps must be positive and a normal float; got dt = {dt}")
-    if int(steps) << int(max_depth) >= 2**62:
-        raise ValueError(f"steps * 2**max_depth must be below 2**62; got {steps}, {max_depth}")
-    L = _upper(L_F)
-    if not L >= 0:
-        raise ValueError(f"L_F must be >= 0; got {L_F}")
+    m, K, D = int(subintervals), int(events), int(max_depth)
+    X0, e0, hq, L = _checked(X0, x0_err, dt, steps, D, m, K, L_F)
     eL = np.array([_exp_upper(math.nextafter(L * hq[1], math.inf) * 2.0**-d) for d in range(D + 1)])
-    cfg = (float(dt) / steps, hq, eL, tol / steps, D, m, TRIALS_PER_STEP * steps, steps << D)
+    tb = tables(Fraction(dt), int(steps), D, K, L) if K else None
+    total = steps << (D + K)
+    cfg = (float(dt) / steps, hq, eL, tol / steps, D, m, TRIALS_PER_STEP * steps, total, K, tb)
     if _compiled(field, X0, steps):
         from .compiled.rk4 import run
 
-        return _validated(*run(field.program, X0, e0, cfg, _theta_coefficients(m)))
+        return _validated(*run(field.program, X0, e0, cfg, uniform_subdivision(m)))
+    C = len(X0)
     X, E, nacc, trials = np.empty_like(X0), np.empty(C), np.empty(C, np.int64), 0
     for s in range(0, C, chunk):
         st = _State(X0[s : s + chunk], field.f(X0[s : s + chunk]), e0[s : s + chunk])
         trials += _run(field, st, cfg)
         X[s : s + chunk], E[s : s + chunk], nacc[s : s + chunk] = st.Y, st.E, st.nacc
     return _validated(X, E, nacc, trials)
+
+
+def _checked(X0: Any, x0_err: Any, dt: Any, steps: int, D: int, m: int, K: int, L_F: Any):
+    """The argument checks of :func:`validated_rk4` (before the two paths split): ``(X0,
+    x0_err per configuration, the enclosure of dt / steps, a float upper bound of L_F)``."""
+    if m < 1 or m & (m - 1):
+        raise ValueError(f"subintervals must be a power of two; got {m}")
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1; got {steps}")
+    if not 0 <= K <= MAX_EVENTS:
+        raise ValueError(f"events must be in 0..{MAX_EVENTS}; got {K}")
+    X0 = np.array(X0, dtype=float)
+    e0 = np.array(np.broadcast_to(np.asarray(x0_err, dtype=float), (X0.shape[0],)))
+    if np.any(e0 < 0):
+        raise ValueError("x0_err must be >= 0")
+    hq = enclose_fraction(Fraction(dt) / steps)
+    if not hq[0] > 0 or hq[1] - hq[0] > hq[0] * 2.0**-51:
+        raise ValueError(f"dt / steps must be positive and a normal float; got dt = {dt}")
+    if int(steps) << (D + K) >= 2**62:
+        raise ValueError(f"steps * 2**(max_depth + events) must be below 2**62; got {steps}, {D}")
+    L = _upper(L_F)
+    if not L >= 0:
+        raise ValueError(f"L_F must be >= 0; got {L_F}")
+    return X0, e0, hq, L
 
 
 def _validated(X: np.ndarray, E: np.ndarray, nacc: np.ndarray, trials: int) -> Validated:
@@ -584,11 +432,10 @@ def _run(field: VectorField, st: _State, cfg: tuple) -> int:
     """Advance every configuration of ``st`` to ``dt``; returns the number of trial steps."""
     trials = 0
     while True:
-        act = np.flatnonzero(st.pos < cfg[-1])
+        act = np.flatnonzero(st.pos < cfg[7])
         if act.size == 0:
             return trials
-        trials += act.size
-        _advance(field, st, act, cfg)
+        trials += _advance(field, st, act, cfg)
 
 
 class _State:
@@ -604,35 +451,45 @@ class _State:
         self.tries = np.zeros(C, np.int64)
 
 
-def _advance(field: VectorField, st: _State, act: np.ndarray, cfg: tuple) -> None:
-    """One trial step for the configurations ``act``; accept, refine or coarsen."""
-    hf, hq, eL, share, D, m, cap, _ = cfg
+def _advance(field: VectorField, st: _State, act: np.ndarray, cfg: tuple) -> int:
+    """One trial step for the configurations ``act``; accept, refine or coarsen, or take the
+    two pieces of an event (:func:`symabs.rigorous.events.try_events`); returns the trial
+    steps made (the pieces included)."""
+    hf, hq, eL, share, D, m, cap, _, K, tb = cfg
     d = st.lev[act]
     st.tries[act] += 1
     spent = st.tries[act] >= cap  # the refinement budget of these configurations is spent
     scale = np.ldexp(1.0, -d)
     h = (hf * scale)[:, None, None]
     Y, S = st.Y[act], st.S[act]
-    k1, k2, k3, k4 = _rk4_step(lambda t, X: field.f(X), 0.0, Y, h, k1=S)
-    Y1 = Y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    S1 = field.f(Y1)
-    intg, rnd = _defect_integral(field, Y, S, Y1, S1, (hq[0] * scale, hq[1] * scale), m)
+    Y1, S1 = _rk4_node(field.f, Y, S, h)
+    sub = uniform_subdivision(m)
+    intg, rnd, rough = _defect_integral(field, Y, S, Y1, S1, (hq[0] * scale, hq[1] * scale), sub)
     budget = share * scale
     ok = np.isfinite(intg) & np.isfinite(Y1).reshape(len(act), -1).all(axis=1)
-    refine = ok & (intg > budget) & (rnd <= 0.5 * intg) & (d < D) & ~spent
+    refinable = (rnd <= 0.5 * intg) & (d < D) & ~spent
+    take, E2, pieces = np.zeros(len(act), dtype=bool), np.zeros(len(act)), 0
+    if tb is not None:
+        want = ok & rough & (intg > budget)
+        trial = (Y, S, Y1, S1, h, intg)
+        take, E2, tried = try_events(field, tb, trial, d, st.E[act], budget, want, refinable)
+        st.tries[act[tried]] += 2
+        pieces = 2 * int(tried.sum())
+    refine = ok & (intg > budget) & refinable
     acc = ~refine
     a, da = act[acc], d[acc]
-    st.E[a] = _up(eL[da] * _up(st.E[a] + intg[acc]))
+    st.E[a] = np.where(take[acc], E2[acc], _up(eL[da] * _up(st.E[a] + intg[acc])))
     st.Y[a], st.S[a] = Y1[acc], S1[acc]
-    st.pos[a] += np.left_shift(np.int64(1), D - da)
-    st.nacc[a] += 1
+    st.pos[a] += np.left_shift(np.int64(1), D + K - da)
+    st.nacc[a] += 1 + take[acc]
     dead = a[~ok[acc]]
     st.E[dead] = _INF
     st.pos[dead] = np.iinfo(np.int64).max  # no bound: stop integrating it
     grow = acc & ok & (d > 0) & ((8 * intg < budget) | spent)
-    grow &= st.pos[act] % np.left_shift(np.int64(1), D - d + 1) == 0
+    grow &= st.pos[act] % np.left_shift(np.int64(1), D + K - d + 1) == 0
     st.lev[act[grow]] -= 1
     st.lev[act[refine]] += 1
+    return len(act) + pieces
 
 
 def validated_error(

@@ -491,14 +491,13 @@ def _ball(c1, x1, c2, x2, c3, x3, c4, x4):
 
 
 @_inline
-def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, m, theta):
-    """integrate._defect_integral for one configuration: (integral bound, rounding part).
-    The work arrays come one by one (not in a tuple unpacked per call: see :func:`_row_norm`)."""
+def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, theta, wf):
+    """hermite._defect_integral for one configuration: (integral bound, rounding part, some
+    sub-interval not smooth); sub-interval j has width hh wf[j].  The work arrays come one by
+    one (not in a tuple unpacked per call: see :func:`_row_norm`)."""
     A, n = Y0.shape
     inv = 1.0 / hh
     inv2 = inv * inv
-    w = hh / m
-    half, eighth, cube = 0.5 * w, 0.125 * w * w, w * w * w / 48.0
     for a in range(A):
         for c in range(n):
             D = Y1[a, c] - Y0[a, c]
@@ -507,10 +506,12 @@ def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, m, theta)
             )
             y3[0, a, c], y3[1, a, c] = _lo(mid - rad), _hi(mid + rad)
             y3[2, a, c] = _hi(abs(mid) + rad)
-    w2 = _hi(_hi(w * w) * 0.25)
-    w3 = _hi(_hi(_hi(w * w) * w) / 24.0)
     intg = rnd = 0.0
-    for j in range(m):
+    rough = False
+    for j in range(len(wf)):
+        w = hh * wf[j]
+        half, eighth, cube = 0.5 * w, 0.125 * w * w, w * w * w / 48.0
+        w2, w3 = _hi(_hi(w * w) * 0.25), _hi(_hi(_hi(w * w) * w) / 24.0)
         a0, b0, c0 = theta[0, j], theta[1, j], theta[2, j]
         a1, b1, c1 = theta[3, j], theta[4, j], theta[5, j]
         a2, b2, c2 = theta[6, j], theta[7, j], theta[8, j]
@@ -549,13 +550,13 @@ def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, m, theta)
             + _hi(w3 * _row_norm(box, 2, 3, A, n, False))
         )
         if not smooth:
-            bb2 = _INF
+            bb2, rough = _INF, True
         best = _NAN if (bb1 != bb1 or bb2 != bb2) else _min(bb1, bb2)
         per = _hi(first + best)
         rd = _hi(w * _row_norm(cur, 0, 1, A, n, True))
         intg = per if j == 0 else _hi(intg + per)
         rnd = rd if j == 0 else _hi(rnd + rd)
-    return intg, rnd
+    return intg, rnd, rough
 
 
 # ----------------------------------------------------------------------------- driver
@@ -588,21 +589,113 @@ def _rk4_stage(Z, Y, c, k):
             Z[a, q] = Y[a, q] + c * k[a, q]
 
 
+@_inline
+def _rk4_node(pf, F, Z, Y, S, k2, k3, k4, Y1, S1, h):
+    """hermite._rk4_node: one RK4 step of h from (Y, S) into (Y1, S1 = F(Y1))"""
+    _rk4_stage(Z, Y, 0.5 * h, S)
+    _field(pf, F, Z, k2)
+    _rk4_stage(Z, Y, 0.5 * h, k2)
+    _field(pf, F, Z, k3)
+    _rk4_stage(Z, Y, h, k3)
+    _field(pf, F, Z, k4)
+    h6 = h / 6
+    A, n = Y.shape
+    for a in range(A):
+        for q in range(n):
+            Y1[a, q] = Y[a, q] + h6 * (S[a, q] + 2 * k2[a, q] + 2 * k3[a, q] + k4[a, q])
+    _field(pf, F, Y1, S1)
+
+
 @_jit
-def _chunk(pj, pf, X0, e0, X, E, nacc, tries, lo, hi, hf, hq1, eL, share, D, m, cap, total, theta):
-    """integrate._run / _advance for configurations lo..hi-1 (into X, E, nacc, tries): the
-    loop over them here, the work arrays made once and passed one by one, the trial step's
-    functions inlined (:data:`_inline`: no reference counts per configuration or step)."""
+def _branches(pf, F, X, out, M):
+    """events.branch_function: M[i] = (|v| < r) of every sat node i at X, from the float
+    values of the interpreted field (F); an estimate, compared for equality only."""
+    _field(pf, F, X, out)
+    op, A_, B_, W = pf[0], pf[1], pf[2], pf[6]
+    for i in range(len(op) - 6):
+        if op[i] == SAT:
+            a = A_[i]
+            s = F[a, 0] * F[a, 0]
+            for c in range(1, W[a]):
+                s = s + F[a, c] * F[a, c]
+            M[i] = math.sqrt(s) < F[B_[i], 0]
+
+
+@_jit
+def _locate(pf, F, Z, out, M0, M1, Y, S, Y1, S1, h, coef, K):
+    """events.locate for one configuration: j in 1 .. 2^K - 1, or 0 (the same branches at
+    both ends); Z, out, M0, M1 are scratch."""
+    _branches(pf, F, Y, out, M0)
+    _branches(pf, F, Y1, out, M1)
+    if not (M0 != M1).any():
+        return 0
+    lo, hi = 0, 1 << K
+    A, n = Y.shape
+    for _ in range(K):
+        mid = (lo + hi) // 2
+        a0, b0, c0 = coef[mid, 0], coef[mid, 1], coef[mid, 2]
+        for a in range(A):
+            for q in range(n):
+                D = Y1[a, q] - Y[a, q]
+                Z[a, q] = 1.0 * Y[a, q] + a0 * D + (h * b0) * S[a, q] + (h * c0) * S1[a, q]
+        _branches(pf, F, Z, out, M1)
+        if (M0 != M1).any():
+            hi = mid
+        else:
+            lo = mid
+    return min(hi, (1 << K) - 1)
+
+
+@_inline
+def _piece(pj, pf, J, T, K, W, cur, box, g, gb, y3, F, Z, k, Y, S, Y1, S1, h, hh, th, wf):
+    """One event piece: the RK4 step of h from (Y, S) into (Y1, S1) and its defect bound."""
+    _rk4_node(pf, F, Z, Y, S, k[0], k[1], k[2], Y1, S1, h)
+    return _defect(pj, J, T, K, W, cur, box, g, gb, y3, Y, S, Y1, S1, hh, th, wf)[0]
+
+
+@_inline
+def _pieces(pj, pf, J, T, K, W, cur, box, g, gb, y3, F, Z, k, Y, S, P, Ec, j, d, tb):
+    """events.event_pieces for one configuration: the steps of lengths j and 2^K - j (of
+    2^K) of a level-d step from (Y, S) with error bound Ec; the end node and slope into
+    P[2], P[3] (P[0], P[1]: the event node).  Returns (I = up(I1 + I2), the error bound at
+    the end); I = inf where not finite."""
+    coef, hev, eLev, thA, wfA, thB, wfB = tb
+    scale = math.ldexp(1.0, -d)
+    u, v = j, len(coef) - 1 - j
+    i1 = _piece(pj, pf, J, T, K, W, cur, box, g, gb, y3, F, Z, k, Y, S, P[0], P[1],
+                hev[0, u] * scale, hev[2, u] * scale, thA, wfA)  # fmt: skip
+    Ec = _hi(eLev[d, u] * _hi(Ec + i1))
+    i2 = _piece(pj, pf, J, T, K, W, cur, box, g, gb, y3, F, Z, k, P[0], P[1], P[2], P[3],
+                hev[0, v] * scale, hev[2, v] * scale, thB, wfB)  # fmt: skip
+    Ec = _hi(eLev[d, v] * _hi(Ec + i2))
+    total = _hi(i1 + i2)
+    return (total if math.isfinite(total) and _finite(P[2]) else _INF), Ec
+
+
+@_jit
+def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
+    """integrate._run / _advance for configurations lo..hi-1 (into out = X, E, nacc, tries):
+    the loop over them here, the work arrays made once and passed one by one, the trial
+    step's functions inlined (:data:`_inline`: no reference counts per configuration or
+    step); events (``kb`` bits, tables ``tb``) as events.try_events."""
+    X, E, nacc, tries = out
+    hf, hq1, share, D, cap, total, kb = sc
+    eL, theta, wf = tabs
     A, n = X0.shape[1], X0.shape[2]
     rows = len(pj[0])
     pjet = pj[:-1]
     J, T, K, W = np.zeros((rows, 6, 4)), pj[-1].copy(), np.ones(rows, dtype=np.bool_), pf[6].copy()
     cur, box, g, gb = (np.empty((6, A, n)), np.empty((6, A, n)), np.empty((6, A, n)),
                        np.empty((6, A, n)))  # fmt: skip
-    y3 = np.empty((3, A, n))
-    S, k2, k3, k4 = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
-    Z, Y1, S1, Y = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
-    F = np.zeros((rows, 4))
+    y3, k, P = np.empty((3, A, n)), np.empty((3, A, n)), np.empty((4, A, n))
+    S, Y1, S1, Y, Z = (
+        np.empty((A, n)),
+        np.empty((A, n)),
+        np.empty((A, n)),
+        np.empty((A, n)),
+        np.empty((A, n)),
+    )
+    F, M0, M1 = np.zeros((rows, 4)), np.zeros(rows, np.bool_), np.zeros(rows, np.bool_)
     for cc in range(lo, hi):
         for a in range(A):
             for q in range(n):
@@ -616,34 +709,37 @@ def _chunk(pj, pf, X0, e0, X, E, nacc, tries, lo, hi, hf, hq1, eL, share, D, m, 
             spent = tri >= cap
             scale = math.ldexp(1.0, -d)
             h = hf * scale
-            _rk4_stage(Z, Y, 0.5 * h, S)
-            _field(pf, F, Z, k2)
-            _rk4_stage(Z, Y, 0.5 * h, k2)
-            _field(pf, F, Z, k3)
-            _rk4_stage(Z, Y, h, k3)
-            _field(pf, F, Z, k4)
-            h6 = h / 6
-            for a in range(A):
-                for q in range(n):
-                    Y1[a, q] = Y[a, q] + h6 * (S[a, q] + 2 * k2[a, q] + 2 * k3[a, q] + k4[a, q])
-            _field(pf, F, Y1, S1)
-            intg, rnd = _defect(
-                pjet, J, T, K, W, cur, box, g, gb, y3, Y, S, Y1, S1, hq1 * scale, m, theta
+            _rk4_node(pf, F, Z, Y, S, k[0], k[1], k[2], Y1, S1, h)
+            intg, rnd, rough = _defect(
+                pjet, J, T, K, W, cur, box, g, gb, y3, Y, S, Y1, S1, hq1 * scale, theta, wf
             )
             budget = share * scale
             ok = math.isfinite(intg) and _finite(Y1)
-            if ok and intg > budget and rnd <= 0.5 * intg and d < D and not spent:
+            refinable = rnd <= 0.5 * intg and d < D and not spent
+            take, E2 = False, 0.0
+            if kb > 0 and ok and rough and intg > budget:
+                j = _locate(pf, F, Z, k[0], M0, M1, Y, S, Y1, S1, h, tb[0], kb)
+                if j > 0:
+                    tri += 2
+                    I2, E2 = _pieces(
+                        pjet, pf, J, T, K, W, cur, box, g, gb, y3, F, Z, k, Y, S, P, Ec, j, d, tb
+                    )
+                    if I2 < intg and (I2 <= budget or not refinable):
+                        take, intg = True, I2
+                        _copy(Y1, P[2])
+                        _copy(S1, P[3])
+            if ok and intg > budget and refinable:
                 lev += 1
                 continue
-            Ec = _hi(eL[d] * _hi(Ec + intg))
+            Ec = E2 if take else _hi(eL[d] * _hi(Ec + intg))
             _copy(Y, Y1)
             _copy(S, S1)
-            pos += 1 << (D - d)
-            nac += 1
+            pos += 1 << (D + kb - d)
+            nac += 2 if take else 1
             if not ok:
                 Ec = _INF
                 pos = _IMAX
-            elif d > 0 and (8 * intg < budget or spent) and pos % (1 << (D - d + 1)) == 0:
+            elif d > 0 and (8 * intg < budget or spent) and pos % (1 << (D + kb - d + 1)) == 0:
                 lev -= 1
         for a in range(A):
             for q in range(n):
@@ -652,43 +748,16 @@ def _chunk(pj, pf, X0, e0, X, E, nacc, tries, lo, hi, hf, hq1, eL, share, D, m, 
 
 
 @_jit
-def validated_range(
-    op,
-    a,
-    b,
-    k,
-    width,
-    has_t,
-    vargs,
-    cf,
-    cj,
-    cok,
-    roots,
-    rows,
-    X0,
-    e0,
-    X,
-    E,
-    nacc,
-    tries,
-    lo,
-    hi,
-    hf,
-    hq1,
-    eL,
-    share,
-    D,
-    m,
-    cap,
-    total,
-    theta,
-):
+def validated_range(tape, X0, e0, out, lo, hi, sc, tabs, tb):
     """compiled_rk4.run: the configurations lo..hi-1 of X0 (C, A, n); releases the GIL,
-    so threads run ranges in parallel."""
+    so threads run ranges in parallel.  ``tape``: the Program's arrays; ``out = (X, E,
+    nacc, tries)``; ``sc = (hf, hq1, share, D, cap, total, events)``; ``tabs = (eL, theta,
+    wf)``; ``tb``: the event tables (events.EventTables as arrays)."""
+    op, a, b, k, width, has_t, vargs, cf, cj, cok, roots, rows = tape
     n = X0.shape[2]
     pj = (op, a, b, k, vargs, cj, cok, roots, rows, n, has_t)
     pf = (op, a, b, k, vargs, cf, width, roots, rows, n)
-    _chunk(pj, pf, X0, e0, X, E, nacc, tries, lo, hi, hf, hq1, eL, share, D, m, cap, total, theta)
+    _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb)
 
 
 # ----------------------------------------------------------------------------- closed loop

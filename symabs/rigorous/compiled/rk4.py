@@ -216,8 +216,8 @@ def warm_up() -> float:
 def _one_plain_step(prog: Program, X0: np.ndarray) -> None:
     """:func:`run` of one plain step (no refinement) from X0: loads or compiles the kernel
     with the argument types of every later call."""
-    cfg = (0.5, (0.5, 0.5), np.ones(1), 1.0, 0, 1, 256, 1)
-    run(prog, X0, np.zeros(len(X0)), cfg, np.full((9, 1), 0.5))
+    cfg = (0.5, (0.5, 0.5), np.ones(1), 1.0, 0, 1, 256, 1, 0, None)
+    run(prog, X0, np.zeros(len(X0)), cfg, (np.full((9, 1), 0.5), np.ones(1)))
 
 
 class _Unsupported(Exception):
@@ -332,63 +332,61 @@ def _emit(node: Node, rd: dict[str, int], tape: dict, consts: list, vargs: list,
 
 
 def run(
-    prog: Program, X0: np.ndarray, e0: np.ndarray, cfg: tuple, theta: np.ndarray
+    prog: Program, X0: np.ndarray, e0: np.ndarray, cfg: tuple, sub: tuple
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """``(X, E, accepted steps, trials)`` of :func:`symabs.rigorous.integrate.validated_rk4` for
-    the configurations X0 (C, A, n) with initial errors e0; ``cfg`` and ``theta`` as
-    built there (``theta``: the exact Hermite coefficients, shape (9, m)).  Ranges of
-    configurations run in threads (the kernel releases the GIL); each configuration's
-    values do not depend on the split."""
+    the configurations X0 (C, A, n) with initial errors e0; ``cfg`` and ``sub`` as
+    built there (``sub = (theta, wf)``: the exact Hermite coefficients at the sub-interval
+    midpoints, shape (9, m), and the widths as fractions of the step; ``cfg[-1]``: the
+    event tables or None).  Ranges of configurations run in threads (the kernel releases the
+    GIL); each configuration's values do not depend on the split."""
     from . import kernels as K
 
     global _LOADED
     _LOADED = True
     K = _tape(prog) or K  # the straight-line module when specialized
-    hf, hq, eL, share, D, m, cap, total = cfg
+    hf, hq, eL, share, D, m, cap, total, kb, tb = cfg
     X0 = np.ascontiguousarray(X0, dtype=float)
     C = X0.shape[0]
     X, E = np.empty_like(X0), np.empty(C)
     nacc, tries = np.zeros(C, np.int64), np.zeros(C, np.int64)
-    args = (
-        prog.op,
-        prog.a,
-        prog.b,
-        prog.k,
-        prog.width,
-        prog.has_t,
-        prog.vargs,
-        prog.cf,
-        prog.cj,
-        prog.cok,
-        prog.roots,
-        prog.rows,
-        X0,
-        np.ascontiguousarray(e0, dtype=float),
-        X,
-        E,
-        nacc,
-        tries,
-    )
-    rest = (
-        float(hf),
-        float(hq[1]),
-        np.ascontiguousarray(eL, dtype=float),
-        float(share),
-        int(D),
-        int(m),
-        int(cap),
-        int(total),
-        np.ascontiguousarray(theta.reshape(9, m), dtype=float),
-    )
-    steps = C * max(1, total >> D)  # a lower bound of the trial steps
+    fields = ("op", "a", "b", "k", "width", "has_t", "vargs", "cf", "cj", "cok", "roots", "rows")
+    tape = tuple(getattr(prog, f) for f in fields)
+    e0 = np.ascontiguousarray(e0, dtype=float)
+    theta = np.ascontiguousarray(sub[0].reshape(9, m), dtype=float)
+    tabs = (np.ascontiguousarray(eL, dtype=float), theta, np.ascontiguousarray(sub[1], float))
+    sc = (float(hf), float(hq[1]), float(share), int(D), int(cap), int(total), int(kb))
+    ev = _event_arrays(tb)
+    steps = C * max(1, total >> (D + kb))  # a lower bound of the trial steps
     workers = max(1, min(_cores(), C, steps // 4096))  # >= 4096 steps each
+    out = (X, E, nacc, tries)
     if workers == 1:
-        K.validated_range(*args, 0, C, *rest)
+        K.validated_range(tape, X0, e0, out, 0, C, sc, tabs, ev)
     else:
         pieces = max(workers, min(workers * PIECES_PER_WORKER, C, steps // 4096))
         bounds = np.linspace(0, C, pieces + 1).astype(np.int64)
-        _in_pool(workers, lambda lo, hi: K.validated_range(*args, lo, hi, *rest), bounds)
+        go = lambda lo, hi: K.validated_range(tape, X0, e0, out, lo, hi, sc, tabs, ev)  # noqa: E731
+        _in_pool(workers, go, bounds)
     return X, E, nacc, int(tries.sum())
+
+
+def _event_arrays(tb: Any) -> tuple:
+    """The kernel's event tables of :class:`symabs.rigorous.events.EventTables` (coef,
+    (hmid, hlo, hhi), eL, the two graded subdivisions), or arrays of the same types when
+    there are no events (never read then)."""
+    if tb is None:
+        z9, z1 = np.zeros((9, 1)), np.zeros(1)
+        return (np.zeros((2, 3)), np.zeros((3, 2)), np.zeros((1, 2)), z9, z1, z9, z1)
+    g = len(tb.sub_a[1])
+    return (
+        np.ascontiguousarray(tb.coef),
+        np.ascontiguousarray(np.stack([tb.hmid, tb.hlo, tb.hhi])),
+        np.ascontiguousarray(tb.eL),
+        np.ascontiguousarray(tb.sub_a[0].reshape(9, g)),
+        np.ascontiguousarray(tb.sub_a[1]),
+        np.ascontiguousarray(tb.sub_b[0].reshape(9, g)),
+        np.ascontiguousarray(tb.sub_b[1]),
+    )
 
 
 #: Programs with a straight-line module (:func:`specialize`): id -> (program, module); the

@@ -58,7 +58,7 @@ __all__ = [
 ]
 
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
-_DRIVER = ("_defect", "_chunk", "validated_range")
+_DRIVER = ("_defect", "_rk4_node", "_piece", "_pieces", "_chunk", "validated_range")
 _HELPERS = (
     "_lo",
     "_hi",
@@ -75,6 +75,8 @@ _HELPERS = (
     "_copy",
     "_finite",
     "_rk4_stage",
+    "_branches",
+    "_locate",
     "_NAN",
     "_INF",
     "_IMAX",
