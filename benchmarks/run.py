@@ -344,7 +344,7 @@ def _tier_profile(stats: list, patterns: int) -> list[dict]:
     decided test's seconds."""
     return [
         {
-            "tier": [st.steps, st.subintervals, st.depth],
+            "tier": [st.steps, st.subintervals, st.depth, st.events],
             "patterns": st.patterns,
             "kept": st.kept,
             "trials": st.trials,

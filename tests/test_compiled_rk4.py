@@ -108,15 +108,34 @@ def _field(texts: list[str | None], n: int = 2):
     depth=st.sampled_from([0, 3]),
     m=st.sampled_from([1, 2, 4]),
     scale=st.sampled_from([0.1, 1.0, 30.0]),
+    events=st.sampled_from([0, 0, 3, 6]),
 )
-def test_random_fields_bit_for_bit(e1, e2, seed, steps, depth, m, scale):
+def test_random_fields_bit_for_bit(e1, e2, seed, steps, depth, m, scale, events):
     F = _field([e1, e2, None])
     assert F.program is not None, (e1, e2)
     X0 = np.random.default_rng(seed).normal(size=(7, 3, 2)) * scale
-    ref, got = _both(
-        F, X0, Fraction(1, 5), steps, 3, x0_err=1e-9, tol=1e-9, max_depth=depth, subintervals=m
-    )
+    kw = {"tol": 1e-9, "max_depth": depth, "subintervals": m, "events": events}
+    ref, got = _both(F, X0, Fraction(1, 5), steps, 3, x0_err=1e-9, **kw)
     _assert_same(ref, got)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    e1=compiled_exprs(depth=2),
+    seed=st.integers(0, 2**32 - 1),
+    steps=st.sampled_from([1, 2]),
+    depth=st.sampled_from([0, 2]),
+    events=st.sampled_from([2, 5]),
+)
+def test_random_saturated_fields_with_events_bit_for_bit(e1, seed, steps, depth, events):
+    """Events on (rigorous.events): fields whose saturations switch within the steps (states
+    near the kink |v| = r), so that events are located and their pieces taken."""
+    F = _field([f"sat(x2 - x1, 3) + 0.1*({e1})", "sat(x3 - x2, 2)", None])
+    X0 = np.random.default_rng(seed).normal(size=(40, 3, 2)) * 2.5
+    ref, got = _both(F, X0, Fraction(1, 2), steps, 3, tol=1e-9, max_depth=depth, events=events)
+    _assert_same(ref, got)
+    plain = validated_rk4(F, X0, Fraction(1, 2), steps, 3, tol=1e-9, max_depth=depth)
+    assert ref.trials > plain.trials  # events were located and computed
 
 
 @pytest.mark.parametrize("n", [1, 3, 4])
@@ -170,19 +189,16 @@ def test_section6_tiers_bit_for_bit(agent: str) -> None:
     rel = pattern_offsets(keys, spans, shift, A, 2)
     X0 = rel * np.array([float(h) for h in ab.grid.h])  # independent of OffsetIntegrator.start
     err = lattice_error(X0, [0, 0], ab.grid.h, rel)
-    for steps, m, depth in (*COARSE, (ab.steps, TIGHT_SUBINTERVALS, 20)):
-        ref, got = _both(
-            ab.integrator.field,
-            X0,
-            D.dt,
-            steps,
-            ab.L_F,
-            x0_err=err,
-            tol=TIGHT_TOL,
-            max_depth=depth,
-            subintervals=m,
-        )
+    tiers = [(*t, 0)[:4] for t in COARSE] + [(ab.steps, TIGHT_SUBINTERVALS, 20, 0)]
+    tiers += [(t[0], t[1], t[2], 6) for t in tiers if t[2] <= 3]  # the coarse ones with events
+    trials = {}
+    for steps, m, depth, events in tiers:
+        kw = {"tol": TIGHT_TOL, "max_depth": depth, "subintervals": m, "events": events}
+        ref, got = _both(ab.integrator.field, X0, D.dt, steps, ab.L_F, x0_err=err, **kw)
         _assert_same(ref, got)
+        trials[steps, m, depth, events] = got.trials
+    # some of agent 4's patterns cross the kink within a coarse step: events were computed
+    assert agent == "1" or trials[2, 1, 0, 6] > trials[2, 1, 0, 0]
 
 
 def test_threads_do_not_change_values() -> None:
@@ -461,13 +477,14 @@ def test_reads_outside_the_state_stay_on_numpy() -> None:
 
 def test_the_kernels_constants_are_the_numpy_paths() -> None:
     """compiled_kernels copies its floating-point constants (compile-time constants)."""
-    from symabs.rigorous import integrate, interval_arithmetic
+    from symabs.rigorous import hermite, integrate, interval_arithmetic
     from symabs.rigorous.compiled import kernels as K
 
-    assert K._FLOOR == integrate.RADIUS_FLOOR and K._BALL_REL == integrate._BALL_REL
+    assert K._FLOOR == integrate.RADIUS_FLOOR == hermite.RADIUS_FLOOR
+    assert K._BALL_REL == hermite._BALL_REL
     assert K._ETA == interval_arithmetic._ETA and K._C == interval_arithmetic._C
-    assert K._GROW == 1.0 + 2.0**-48  # integrate._defect_integral's grow
-    assert "grow = 1.0 + 2.0**-48" in open(integrate.__file__).read()
+    assert K._GROW == 1.0 + 2.0**-48  # hermite._defect_integral's grow
+    assert "grow = 1.0 + 2.0**-48" in open(hermite.__file__).read()
 
 
 def test_kernel_setting_typo_warns_once_and_keeps_the_default(monkeypatch) -> None:

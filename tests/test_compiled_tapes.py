@@ -137,7 +137,8 @@ def test_field_bit_for_bit(tapes, ends) -> None:
 
 def test_section6_agent4_tiers_bit_for_bit(monkeypatch) -> None:
     """Whole validated runs (the driver compiled beside the unrolled tape) of realizable
-    offset patterns of Section 6's agent 4, every tier: X, eps, steps and trials equal."""
+    offset patterns of Section 6's agent 4, every tier, with and without event location at
+    the kink (rigorous.events): X, eps, steps and trials equal."""
     from symabs.engine.offset_integrator import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL
     from symabs.engine.offset_patterns import realizable
     from symabs.engine.transys import AgentAbstraction
@@ -158,9 +159,11 @@ def test_section6_agent4_tiers_bit_for_bit(monkeypatch) -> None:
     calls = []
     real = mod.validated_range
     monkeypatch.setattr(mod, "validated_range", lambda *a: calls.append(1) or real(*a))
-    for steps, m, depth in (*COARSE, (ab.steps, TIGHT_SUBINTERVALS, 20)):
+    tiers = [(*t, 0)[:4] for t in COARSE] + [(ab.steps, TIGHT_SUBINTERVALS, 20, 0)]
+    tiers += [(2, 1, 0, 0), (2, 1, 0, 6), (4, 2, 0, 6), (16, 2, 3, 6)]  # events on and off
+    for steps, m, depth, events in tiers:
         args = (oi.field, X0, D.dt, steps, ab.L_F)
-        kw = dict(x0_err=err, tol=TIGHT_TOL, max_depth=depth, subintervals=m)
+        kw = dict(x0_err=err, tol=TIGHT_TOL, max_depth=depth, subintervals=m, events=events)
         monkeypatch.setattr(compiled_rk4, "_TAPES", {})
         ref = validated_rk4(*args, **kw)
         assert not calls and compiled_rk4.specialize(prog)

@@ -85,7 +85,8 @@ class TierStat:
     (RK4 steps, defect sub-intervals, halvings), the patterns it integrated, the trial steps
     it made (accepted and rejected, :attr:`symabs.rigorous.integrate.Validated.trials`), how
     many of its patterns the rule's decided test kept (the last, tight tier keeps all), and
-    the seconds of its integration and of its decided test.  A measurement (wall clock), not
+    the seconds of its integration and of its decided test, and its event location bits
+    (``validated_rk4(events=...)``).  A measurement (wall clock), not
     a result: nothing is decided from it."""
 
     steps: int
@@ -96,6 +97,7 @@ class TierStat:
     kept: int
     integrate_s: float
     decide_s: float
+    events: int = 0
 
     @property
     def trial_us(self) -> float:
@@ -248,7 +250,8 @@ class OffsetIntegrator:
         delta, eps = np.empty(X0.shape[::2]), np.empty(len(X0))
         todo = np.arange(len(X0))
         tiers = (*(self.tiers if tiers is None else tiers), (self.steps, TIGHT_SUBINTERVALS, 20))
-        for t, (steps, m, depth) in enumerate(tiers):
+        for t, tier in enumerate(tiers):
+            steps, m, depth, events = (*tier, 0)[:4]
             t0 = time.perf_counter()
             r = validated_rk4(
                 self.field,
@@ -260,6 +263,7 @@ class OffsetIntegrator:
                 tol=TIGHT_TOL,
                 max_depth=depth,
                 subintervals=m,
+                events=events,
             )
             delta[todo], eps[todo] = r.X[:, 0, :] - X0[todo, 0, :], r.eps
             t1 = time.perf_counter()
@@ -273,7 +277,7 @@ class OffsetIntegrator:
                 t2 = time.perf_counter()
                 kept = int(done.sum())
                 stat = (int(steps), int(m), int(depth), len(todo), int(r.trials), kept)
-                profile.append(TierStat(*stat, t1 - t0, t2 - t1))
+                profile.append(TierStat(*stat, t1 - t0, t2 - t1, int(events)))
             todo = todo[~done]
             if not len(todo):
                 break

@@ -346,10 +346,11 @@ def _tier_totals(stats: list) -> list:
 
     out: dict[tuple, list] = {}
     for st in stats:
-        acc = out.setdefault((st.steps, st.subintervals, st.depth), [0, 0, 0, 0.0, 0.0])
+        key = (st.steps, st.subintervals, st.depth, st.events)
+        acc = out.setdefault(key, [0, 0, 0, 0.0, 0.0])
         for j, v in enumerate((st.patterns, st.trials, st.kept, st.integrate_s, st.decide_s)):
             acc[j] += v
-    return [TierStat(*key, *vals) for key, vals in out.items()]
+    return [TierStat(*key[:3], *vals, key[3]) for key, vals in out.items()]
 
 
 def _group(oi: OffsetIntegrator) -> list[Any]:

@@ -606,7 +606,7 @@ def _rk4_node(pf, F, Z, Y, S, k2, k3, k4, Y1, S1, h):
     _field(pf, F, Y1, S1)
 
 
-@_jit
+@_inline
 def _branches(pf, F, X, out, M):
     """events.branch_function: M[i] = (|v| < r) of every sat node i at X, from the float
     values of the interpreted field (F); an estimate, compared for equality only."""

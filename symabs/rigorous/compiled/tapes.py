@@ -75,7 +75,6 @@ _HELPERS = (
     "_copy",
     "_finite",
     "_rk4_stage",
-    "_branches",
     "_locate",
     "_NAN",
     "_INF",
