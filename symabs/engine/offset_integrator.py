@@ -68,8 +68,11 @@ __all__ = [
 ]
 
 DEFAULT_STEPS = 16
-#: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings).
-COARSE = ((2, 1, 0), (4, 2, 0), (8, 2, 0), (16, 2, 3))  # measured: see docs/integration-margin.md
+#: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings,
+#: event location bits of :func:`symabs.rigorous.integrate.validated_rk4`; a missing fourth
+#: entry is 0).  Measured: see docs/integration-margin.md, "Event location"; before events
+#: they were ((2, 1, 0), (4, 2, 0), (8, 2, 0), (16, 2, 3)).
+COARSE = ((2, 1, 0, 6), (4, 2, 0, 6), (16, 2, 3))
 #: The tolerance of the tight tier (the integration part of eps, validated_rk4's ``tol``).
 TIGHT_TOL = 5e-7
 #: Defect sub-intervals of the tight tier (2 takes fewer trial steps than 1 on Section 6).
@@ -122,7 +125,8 @@ class OffsetIntegrator:
         invariant).
     decided : the Post rule's decided test, which lets a pattern stop at a coarse tier.
     steps : RK4 steps of the tight tier (refined where the proven margin needs).
-    tiers : the coarse tiers (default :data:`COARSE`; ``()``: the tight tier only).
+    tiers : the coarse tiers (default :data:`COARSE`; ``()``: the tight tier only), each
+        (steps, sub-intervals, halvings) or (steps, sub-intervals, halvings, events).
     symmetry : integrate one pattern per orbit of the proved coordinate symmetries.
     """
 

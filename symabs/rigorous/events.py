@@ -54,6 +54,9 @@ __all__ = [
     "try_events",
 ]
 
+#: The graded sub-intervals of a piece kept apart next to its event node, the others merged
+#: (:func:`symabs.rigorous.hermite.graded_subdivision`).
+KEEP = 2
 #: The most location bits: the Hermite coefficients at ``u / 2^K`` stay exact floats.
 MAX_EVENTS = 16
 
@@ -112,10 +115,9 @@ def tables(dt: Fraction, steps: int, D: int, K: int, L: float) -> EventTables:
         [[_exp_upper(math.nextafter(L * hhi[u], math.inf) * 2.0**-d) for u in range(n + 1)]
          for d in range(D + 1)]
     )  # fmt: skip
-    g = grade(K)
-    return EventTables(
-        K, g, coef, hmid, hlo, hhi, eL, graded_subdivision(g, True), graded_subdivision(g, False)
-    )
+    g, keep = grade(K), KEEP
+    a, b = graded_subdivision(g, True, keep), graded_subdivision(g, False, keep)
+    return EventTables(K, g, coef, hmid, hlo, hhi, eL, a, b)
 
 
 # --------------------------------------------------------------------------- branches

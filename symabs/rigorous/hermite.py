@@ -13,9 +13,11 @@ of two (exact).
 
 Examples
 --------
->>> theta, wf = graded_subdivision(3, True)
+>>> theta, wf = graded_subdivision(3, True, 4)
 >>> wf.tolist()                       # [0, 1/2], [1/2, 3/4], [3/4, 7/8], [7/8, 1]
 [0.5, 0.25, 0.125, 0.125]
+>>> graded_subdivision(3, False, 1)[1].tolist()   # [0, 1/8], [1/8, 1]
+[0.125, 0.875]
 >>> uniform_subdivision(2)[1].tolist()
 [0.5, 0.5]
 """
@@ -117,19 +119,24 @@ def uniform_subdivision(m: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=32)
-def graded_subdivision(g: int, toward_end: bool) -> tuple[np.ndarray, np.ndarray]:
-    """``(theta, wf)`` of the g + 1 dyadic sub-intervals graded toward the end of the step
-    (``[0, 1/2], [1/2, 3/4], ..., [1 - 2^-(g-1), 1 - 2^-g], [1 - 2^-g, 1]``) or, mirrored,
-    toward its start: next to an event node only the last (first) sub-interval, of width
-    2^-g of the step, may straddle the switching time.  Midpoints are dyadic (exact basis)."""
-    if g < 1:
-        raise ValueError(f"a graded subdivision needs g >= 1; got {g}")
+def graded_subdivision(g: int, toward_end: bool, keep: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """``(theta, wf)`` of sub-intervals graded toward the end of the step or, mirrored,
+    toward its start: the dyadic ``[0, 1/2], [1/2, 3/4], ..., [1 - 2^-(g-1), 1 - 2^-g],
+    [1 - 2^-g, 1]``, of which the ``keep`` next to the node are kept and the others merged
+    into one (``keep = g + 1``: all of them).  Next to an event node only the sub-interval
+    of width 2^-g may straddle the switching time.  Midpoints are dyadic (exact basis);
+    a merged width ``1 - 2^-k`` is not a power of two, so its product with the step is
+    rounded up (:func:`_defect_integral`)."""
+    if not (g >= 1 and 1 <= keep <= g + 1):
+        raise ValueError(f"a graded subdivision needs g >= 1 and 1 <= keep <= g + 1; got {g}, {keep}")
     widths = [Fraction(1, 2 ** (k + 1)) for k in range(g)] + [Fraction(1, 2**g)]
-    starts = [1 - 2 * w for w in widths[:-1]] + [1 - widths[-1]]
+    if keep < len(widths):
+        widths = [sum(widths[: len(widths) - keep])] + widths[len(widths) - keep :]
+    starts = [sum(widths[:k], Fraction(0)) for k in range(len(widths))]
     mids = [s + w / 2 for s, w in zip(starts, widths, strict=True)]
     if not toward_end:
         mids, widths = [1 - t for t in mids[::-1]], widths[::-1]
-    assert sum(widths) == 1
+    assert sum(widths) == 1 and all(Fraction(float(w)) == w for w in widths)
     return _exact_rows(mids), np.array([float(w) for w in widths])
 
 
@@ -218,7 +225,10 @@ def _defect_integral(
     theta, wf = sub
     yb, vb, ab, y3b = _hermite_balls(Y0, S0, Y1, S1, hb, theta)
     ys, vs, acs, y3 = _pair(yb), _pair(vb), _pair(ab), _pair(y3b)
-    w = h[1][None, :] * wf[:, None]  # exact: each wf is a power of two (h / m when uniform)
+    w = h[1][None, :] * wf[:, None]  # exact where wf is a power of two (h / m when uniform)
+    dyadic = np.frexp(wf)[0] == 0.5
+    if not dyadic.all():  # a merged graded width: an upper bound of the exact width
+        w = np.where(dyadic[:, None], w, round_up(w))
     wb = w[:, :, None, None]
     half, eighth, cube = 0.5 * wb, 0.125 * wb * wb, wb * wb * wb / 48.0
     grow = 1.0 + 2.0**-48  # covers the few roundings of each radius below

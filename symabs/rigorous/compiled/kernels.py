@@ -510,6 +510,8 @@ def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, theta, wf
     rough = False
     for j in range(len(wf)):
         w = hh * wf[j]
+        if math.frexp(wf[j])[0] != 0.5:  # a merged graded width: rounded up
+            w = _hi(w)
         half, eighth, cube = 0.5 * w, 0.125 * w * w, w * w * w / 48.0
         w2, w3 = _hi(_hi(w * w) * 0.25), _hi(_hi(_hi(w * w) * w) / 24.0)
         a0, b0, c0 = theta[0, j], theta[1, j], theta[2, j]
