@@ -189,8 +189,9 @@ def test_section6_tiers_bit_for_bit(agent: str) -> None:
     rel = pattern_offsets(keys, spans, shift, A, 2)
     X0 = rel * np.array([float(h) for h in ab.grid.h])  # independent of OffsetIntegrator.start
     err = lattice_error(X0, [0, 0], ab.grid.h, rel)
+    old = [(2, 1, 0, 0), (4, 2, 0, 0), (8, 2, 0, 0), (16, 2, 3, 0)]  # the tiers before events
     tiers = [(*t, 0)[:4] for t in COARSE] + [(ab.steps, TIGHT_SUBINTERVALS, 20, 0)]
-    tiers += [(t[0], t[1], t[2], 6) for t in tiers if t[2] <= 3]  # the coarse ones with events
+    tiers += [t for t in old + [(*t[:3], 6) for t in old] if t not in tiers]
     trials = {}
     for steps, m, depth, events in tiers:
         kw = {"tol": TIGHT_TOL, "max_depth": depth, "subintervals": m, "events": events}
