@@ -25,7 +25,7 @@ Examples
 --------
 >>> from fractions import Fraction
 >>> tb = tables(Fraction(3, 14), 2, 0, 3, 2.0)
->>> tb.hlo[4] <= 3 / 56 <= tb.hhi[4], tb.eL.shape   # u = 4 of 8: half of dt / 2
+>>> bool(tb.hlo[4] <= 3 / 56 <= tb.hhi[4]), tb.eL.shape   # u = 4 of 8: half of dt / 2
 (True, (1, 9))
 """
 

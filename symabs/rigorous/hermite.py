@@ -128,10 +128,10 @@ def graded_subdivision(g: int, toward_end: bool, keep: int = 1) -> tuple[np.ndar
     a merged width ``1 - 2^-k`` is not a power of two, so its product with the step is
     rounded up (:func:`_defect_integral`)."""
     if not (g >= 1 and 1 <= keep <= g + 1):
-        raise ValueError(f"a graded subdivision needs g >= 1 and 1 <= keep <= g + 1; got {g}, {keep}")
+        raise ValueError(f"a graded subdivision needs g >= 1, 1 <= keep <= g + 1; got {g}, {keep}")
     widths = [Fraction(1, 2 ** (k + 1)) for k in range(g)] + [Fraction(1, 2**g)]
     if keep < len(widths):
-        widths = [sum(widths[: len(widths) - keep])] + widths[len(widths) - keep :]
+        widths = [sum(widths[: len(widths) - keep], Fraction(0))] + widths[len(widths) - keep :]
     starts = [sum(widths[:k], Fraction(0)) for k in range(len(widths))]
     mids = [s + w / 2 for s, w in zip(starts, widths, strict=True)]
     if not toward_end:
@@ -269,7 +269,7 @@ def _along_both(field: Any, mid: tuple, box: tuple) -> tuple:
         tuple(np.concatenate(x) for x in zip(a, b, strict=True))
         for a, b in zip(mid, box, strict=True)
     )
-    g, g1, g2, ok = field.along(cat, 2)  # type: ignore[arg-type]
+    g, g1, g2, ok = field.along(cat, 2)
     lo, hi = slice(0, m), slice(m, None)
     return (
         (g[0][lo], g[1][lo]),
