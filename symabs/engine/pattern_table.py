@@ -350,7 +350,10 @@ def _tier_totals(stats: list) -> list:
         acc = out.setdefault(key, [0, 0, 0, 0.0, 0.0])
         for j, v in enumerate((st.patterns, st.trials, st.kept, st.integrate_s, st.decide_s)):
             acc[j] += v
-    return [TierStat(k[0], k[1], k[2], *v, events=k[3]) for k, v in out.items()]
+    return [
+        TierStat(k[0], k[1], k[2], int(v[0]), int(v[1]), int(v[2]), v[3], v[4], k[3])
+        for k, v in out.items()
+    ]
 
 
 def _group(oi: OffsetIntegrator) -> list[Any]:
