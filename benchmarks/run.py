@@ -25,6 +25,8 @@ ts_agent4_section6  (--case table4full, and by default) agent 4 of Section 6 (or
 ts_agent4_section6_estimate  (--case table4, and with --quick instead of the full table) the
                     engine on a random sample of 100,000 patterns (--quick: 20,000),
                     extrapolated to the full table
+table4tiers         (--case table4tiers only) agent 4's tiers with and without event location at
+                    the kink on 100,000 orbit representatives (benchmarks/tiers.py)
 run_section6        wall time of the main job `symabs run examples/paper_section6.toml`
 plan_section6, plan_formation20   the decentralized planner on the two planning examples:
                     success, steps, planning time per step, closed-loop time
@@ -597,6 +599,7 @@ def main() -> None:
             "table",
             "table4",
             "table4full",
+            "table4tiers",
             "verify",
             "run",
             "corollary",
@@ -625,6 +628,11 @@ def main() -> None:
         bench_table4_full(a.quick)
     if a.case == "table4" or (a.case is None and a.quick):  # a sampled estimate
         bench_table4(a.quick)
+    if a.case == "table4tiers":  # the tiers with and without events (benchmarks/tiers.py)
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import tiers
+
+        tiers.main(a.quick)
     if a.case in (None, "verify"):
         bench_verify(a.quick)
         sys.path.insert(0, str(Path(__file__).resolve().parent))
