@@ -22,9 +22,10 @@ same calls of the same scalar helpers (``_imul``, ``_idiv``, ``_lo``, ``_hi``, `
 facts (widths, tangent flags, the order ``top``) decided at generation.  A read of a ``J``
 entry the interpreter would not have written in this evaluation stops the generation
 (:class:`Unsupported`; the interpreter is used), so no stale value is ever replaced by
-another.  The driver (``_defect``, ``_chunk``, ``validated_range``) is the
-source text of :mod:`symabs.rigorous.compiled.kernels`, compiled again beside the generated
-``_along`` and ``_field`` (:func:`module_source`).  ``tests/test_compiled_tapes.py`` checks
+another.  The driver (``_defect``, ``_rk4_node``, ``_locate``, ``_piece``, ``_pieces``,
+``_chunk``, ``validated_range``) is the source text of :mod:`symabs.rigorous.compiled.kernels`,
+compiled again beside the generated ``_along``, ``_field`` and ``_branches`` (the field
+with the branch of every ``sat``, for event location; :func:`module_source`).  ``tests/test_compiled_tapes.py`` checks
 both the evaluations and whole validated runs bit for bit against the interpreter.
 
 Cost: compiling one tape's module takes about 30-60 s on the 2-core machine, more for a larger
@@ -58,7 +59,7 @@ __all__ = [
 ]
 
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
-_DRIVER = ("_defect", "_rk4_node", "_piece", "_pieces", "_chunk", "validated_range")
+_DRIVER = ("_defect", "_rk4_node", "_locate", "_piece", "_pieces", "_chunk", "validated_range")
 _HELPERS = (
     "_lo",
     "_hi",
@@ -75,7 +76,6 @@ _HELPERS = (
     "_copy",
     "_finite",
     "_rk4_stage",
-    "_locate",
     "_NAN",
     "_INF",
     "_IMAX",
@@ -500,12 +500,14 @@ def along_source(prog: Any) -> str:
     return "\n".join(lines) + "\n"
 
 
-def field_source(prog: Any) -> str:
+def field_source(prog: Any, branches: bool = False) -> str:
     """``_field(prog, F, X, out)`` of :mod:`symabs.rigorous.compiled.kernels` unrolled for ``prog``
-    (``F`` is not used)."""
+    (``F`` is not used); with ``branches``, ``_branches(prog, F, X, out, M)`` (the same
+    values, and ``M[i] = nv < r`` of every sat node i, as the kernels' ``_branches``)."""
     N, n = len(prog.op) - 6, int(prog.n)
     W = [int(w) for w in prog.width]
-    out = ["@_inline", "def _field(prog, F, X, out):  # noqa"]
+    head = "_branches(prog, F, X, out, M)" if branches else "_field(prog, F, X, out)"
+    out = ["@_inline", f"def {head}:  # noqa"]
 
     def f(i: int, c: int) -> str:
         return f"f{i}_{c}"
@@ -533,6 +535,8 @@ def field_source(prog: Any) -> str:
                     f"    rr{i} = {f(b, 0)}",
                     f"    sc{i} = 1.0 if nv{i} < rr{i} else rr{i} / (1.0 if nv{i} == 0 else nv{i})",
                 ]
+                if branches:
+                    out.append(f"    M[{i}] = nv{i} < rr{i}")
                 out += [f"    {f(i, c)} = {f(a, c)} * sc{i}" for c in range(w)]
         elif o in (ADD, SUB, MUL, DOT, DIV):
             sym = {ADD: "+", SUB: "-", MUL: "*", DOT: "*", DIV: "/"}[o]
@@ -572,6 +576,8 @@ def module_source(prog: Any) -> str:
         + along_source(prog)
         + "\n"
         + field_source(prog)
+        + "\n"
+        + field_source(prog, branches=True)
         + "\n"
         + "\n".join(driver)
     )
