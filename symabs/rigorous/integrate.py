@@ -25,7 +25,10 @@ Taylor's formula gives ``<= w |delta(s)| + (w^2/4) |delta'(s)| + (w^3/24)
 |delta''(T)|``, third order in ``w``.  The derivatives of ``F o Y`` come from
 :func:`symabs.rigorous.enclosures.enclose_along` (interval Taylor mode along the curve),
 everything in outward-rounded arithmetic.  Steps whose bound exceeds their share of
-``tol`` are halved (saturation kinks), so a few coarse steps suffice.  ``Y(dt)`` is
+``tol`` are halved (saturation kinks), so a few coarse steps suffice; with ``events`` a step
+over a kink may instead be split at a located switching time, with defect sub-intervals
+graded toward it (:mod:`symabs.rigorous.events`).  The Hermite balls and the defect bound
+live in :mod:`symabs.rigorous.hermite`.  ``Y(dt)`` is
 the returned float ``X``: ``eps`` bounds the error of exactly the value returned.
 
 The initial points' errors (:func:`lattice_error`, :func:`offset_endpoints`,
