@@ -133,6 +133,36 @@ def test_field_bit_for_bit(tapes, ends) -> None:
     K._field(pf, F, X, o1)
     mod._field(pf, F, X, o2)
     assert _same(o1, o2)
+    m1, m2 = np.zeros(len(prog.op), np.bool_), np.zeros(len(prog.op), np.bool_)
+    K._branches(pf, F, X, o1, m1)  # the branch of every sat (event location)
+    mod._branches(pf, F, X, o2, m2)
+    assert np.array_equal(m1, m2) and _same(o1, o2)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1), events=st.sampled_from([2, 6]), depth=st.sampled_from([0, 2])
+)
+def test_whole_runs_with_events_bit_for_bit(tapes, seed, events, depth) -> None:
+    """validated_rk4 with event location (rigorous.events) on the kitchen tape from random
+    states near its kinks: the interpreter and the unrolled module give X, eps, the steps and
+    the trials equal."""
+    from symabs.rigorous.integrate import validated_rk4
+
+    prog, mod = tapes
+    ids = {"1", "2", "3"}
+    exs = [parse_expression(t, 2, {}, ids) for t in KITCHEN]
+    F = expression_field(exs, [{"1": 0, "2": 1, "3": 2}] * 3)
+    X0 = np.random.default_rng(seed).normal(size=(300, 3, 2)) * 1.5
+    kw = dict(tol=1e-8, max_depth=depth, events=events)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(compiled_rk4, "_TAPES", {})
+        ref = validated_rk4(F, X0, Fraction(1, 2), 2, 4, **kw)
+        mp.setattr(compiled_rk4, "_TAPES", {id(F.program): (F.program, mod)})
+        got = validated_rk4(F, X0, Fraction(1, 2), 2, 4, **kw)
+    assert _same(ref.X, got.X) and _same(ref.eps, got.eps)
+    assert np.array_equal(ref.steps, got.steps) and ref.trials == got.trials
+    assert ref.trials > 600  # events were computed
 
 
 def test_section6_agent4_tiers_bit_for_bit(monkeypatch) -> None:
