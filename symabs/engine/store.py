@@ -75,6 +75,7 @@ from .store_files import (
     spec_digest,
     swap_in,
     table_key,
+    write_plain_array,
 )
 from .store_read import Store, open_store, trust_store
 from .transys import _signature
@@ -133,15 +134,14 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     spec, D = _load(job)
     ab = local_abstraction(spec, D, job["agent"])
-    root = _zarr().open_group(job["store"], mode="r+")
     key = job["key"]
     if job["kind"] == "patterns":
         pt = ab.patterns(time_limit_s=TIME_LIMIT_S * job.get("budget", 1.0))
-        rows, n = (int(v) for v in job["shape"])
-        _create_arrays(root, job["table"], "patterns", rows, n, (pt.delta, pt.eps))
+        ch = _chunk_rows(job["shape"][0])
+        for name, a in (("delta", pt.delta), ("eps", pt.eps)):  # zarr's files, not its overhead
+            write_plain_array(job["store"], f"tables/{job['table']}/{name}", a, ch)
         tr, dr, bl = pt.count_transitions()
         eps_max = pt.eps_max
-        ch = _chunk_rows(job["shape"][0])
         sums = {
             name: {
                 str(c): chunk_sha256(key, name, c, a[c * ch : (c + 1) * ch])
@@ -152,7 +152,7 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     else:
         from ..model.cells import ball_cells
 
-        g = root[f"tables/{job['table']}"]
+        g = _zarr().open_group(job["store"], mode="r+")[f"tables/{job['table']}"]
         s, e = job["rows"]
         ctr, eps = ab.endpoints(ab.configurations(np.arange(s, e)))
         g["center"][s:e] = ctr
@@ -337,19 +337,12 @@ def _create_tables(root: Any, plan: list[dict[str, Any]]) -> None:
 _PLAIN: dict[str, Any] = {"fill_value": np.nan, "compressors": None}
 
 
-def _create_arrays(
-    root: Any, table: str, kind: str, rows: int, n: int, data: tuple | None = None
-) -> None:
-    """A table's arrays, NaN-filled (a chunk never written never reads as data), written
-    at once when ``data`` = (vectors, eps) is given (one zarr call per array)."""
+def _create_arrays(root: Any, table: str, kind: str, rows: int, n: int) -> None:
+    """A general-engine table's arrays, NaN-filled (a chunk never written never reads as
+    data); its tasks write them a chunk each."""
     vec = "delta" if kind == "patterns" else "center"
     ch = _chunk_rows(rows)
     name = f"tables/{table}"
-    if data is not None:
-        for arr, a, chunks in ((vec, data[0], (ch, n)), ("eps", data[1], (ch,))):
-            a = np.asarray(a, dtype="<f8")
-            root.create_array(f"{name}/{arr}", data=a, chunks=chunks, **_PLAIN)
-        return
     kw: dict[str, Any] = {"dtype": "<f8", **_PLAIN}
     root.create_array(f"{name}/{vec}", shape=(rows, n), chunks=(ch, n), **kw)
     root.create_array(f"{name}/eps", shape=(rows,), chunks=(ch,), **kw)

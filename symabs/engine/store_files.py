@@ -62,6 +62,7 @@ __all__ = [
     "build_lock",
     "spec_digest",
     "local_abstraction",
+    "write_plain_array",
 ]
 
 FORMAT = "symabs-store/1"
@@ -237,6 +238,59 @@ def _zarr():
     except ImportError as exc:  # pragma: no cover - zarr is in the test and dist extras
         raise SpecError("--store", None, "the store needs zarr: pip install symabs[dist]") from exc
     return zarr
+
+
+_GROUP_META = {"attributes": {}, "zarr_format": 3, "node_type": "group"}
+
+
+def _plain_meta(shape: tuple[int, ...], chunks: tuple[int, ...]) -> dict[str, Any]:
+    """The zarr.json of a plain float64 array (what ``zarr`` 3 writes for
+    ``create_array(..., fill_value=nan, compressors=None)``; read back without zarr by
+    :class:`symabs.engine.store_read.Store`)."""
+    return {
+        "shape": list(shape),
+        "data_type": "float64",
+        "chunk_grid": {"name": "regular", "configuration": {"chunk_shape": list(chunks)}},
+        "chunk_key_encoding": {"name": "default", "configuration": {"separator": "/"}},
+        "fill_value": "NaN",
+        "codecs": [{"name": "bytes", "configuration": {"endian": "little"}}],
+        "attributes": {},
+        "zarr_format": 3,
+        "node_type": "array",
+        "storage_transformers": [],
+    }
+
+
+def write_plain_array(base: str | Path, rel: str, data: np.ndarray, rows_per_chunk: int) -> None:
+    """Write ``data`` (R,) or (R, n) float64 as the plain zarr v3 array ``rel`` of the group
+    at ``base`` (and the zarr.json of any group on the way that has none): its metadata and
+    one file per chunk of ``rows_per_chunk`` rows, the last padded with NaN, the fill value.
+    The same files ``zarr`` writes (zarr reads them, ``tests/test_store_files.py``), without
+    its per-array overhead (2 ms a call: 4 of a 1,000-table build's 12 s)."""
+    a = np.ascontiguousarray(data, dtype="<f8")
+    chunks = (int(rows_per_chunk), *a.shape[1:])
+    parts = rel.split("/")
+    here = Path(base)
+    for p in parts[:-1]:
+        here = here / p
+        here.mkdir(exist_ok=True)
+        meta = here / "zarr.json"
+        if not meta.exists():
+            meta.write_text(json.dumps(_GROUP_META, indent=2), encoding="utf-8")
+    arr = here / parts[-1]
+    (arr / "c").mkdir(parents=True)
+    (arr / "zarr.json").write_text(json.dumps(_plain_meta(a.shape, chunks), indent=2))
+    ch = chunks[0]
+    for c in range(-(-len(a) // ch) if len(a) else 0):
+        block = a[c * ch : (c + 1) * ch]
+        if len(block) < ch:
+            pad = np.full((ch - len(block), *a.shape[1:]), np.nan, dtype="<f8")
+            block = np.concatenate([block, pad])
+        f = arr / "c" / str(c)
+        if a.ndim == 2:
+            f.mkdir()
+            f = f / "0"
+        f.write_bytes(block.tobytes())
 
 
 def spec_digest(text: str, arrays: Any = None) -> str:
