@@ -11,6 +11,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from inprocess import cli
 
 from symabs.core.errors import ResourceRefusal, SpecError
@@ -294,3 +296,45 @@ def test_plain_and_compressed_layouts_read_the_same(tmp_path) -> None:
     assert not _plain(meta)  # zstd: zarr's default compressor
     code, compressed, err = cli("post", spec, "--store", str(d), *cells)
     assert code == 0 and json.loads(compressed) == json.loads(plain), err
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    sizes=st.lists(st.integers(1, 70_000), min_size=0, max_size=300),
+    workers=st.integers(1, 8),
+)
+def test_batches_keep_every_job_once_in_order(sizes, workers):
+    """The build's batches (store._batches): every job once, in order; a batch over the
+    batch size holds one job; with several workers each gets about BATCHES_PER_WORKER
+    batches when the rows allow it."""
+    from symabs.engine import store as S
+
+    jobs = [{"kind": "patterns", "shape": (n, 2), "id": k} for k, n in enumerate(sizes)]
+    out = S._batches(jobs, workers)
+    assert [j["id"] for b in out for j in b["jobs"]] == list(range(len(sizes)))
+    for b in out:
+        rows = sum(j["shape"][0] for j in b["jobs"])
+        assert b["jobs"] and (rows <= S.BATCH_ROWS or len(b["jobs"]) == 1)
+    small = sizes and max(sizes) <= S.MIN_BATCH_ROWS // 4
+    if (
+        workers > 1
+        and small
+        and sum(sizes) >= 4 * workers * S.BATCHES_PER_WORKER * S.MIN_BATCH_ROWS
+    ):
+        assert len(out) >= workers * S.BATCHES_PER_WORKER  # none idle for long at the end
+    if workers == 1:  # in process: the largest batches (fewest tasks)
+        assert all(
+            sum(j["shape"][0] for j in a["jobs"] + b["jobs"][:1]) > S.BATCH_ROWS
+            for a, b in zip(out, out[1:], strict=False)
+        )
+
+
+def test_batches_of_the_ring_benchmark():
+    """store_build_1000's tables (1,000 of 1,089 rows): 17 batches in process (the largest,
+    fewest tasks), and on 2 workers at least BATCHES_PER_WORKER each, so the last batch
+    leaves a worker idle for a twelfth of the build at most (17 left it idle for one)."""
+    from symabs.engine import store as S
+
+    jobs = [{"kind": "patterns", "shape": (1089, 2)} for _ in range(1000)]
+    assert len(S._batches(jobs, 1)) == -(-1000 // (S.BATCH_ROWS // 1089))
+    assert len(S._batches(jobs, 2)) >= 2 * S.BATCHES_PER_WORKER

@@ -91,6 +91,16 @@ class Runner:
             return f"dask processes x{self.workers}"
         return "in process"
 
+    def parallelism(self) -> int:
+        """Tasks that run at once: the cluster's worker threads, the local process pool's
+        processes, or 1 in process."""
+        if self.client is not None:
+            try:
+                return max(1, sum(self.client.nthreads().values()))
+            except Exception:  # noqa: BLE001 - a cluster that does not say: assume 2
+                return 2
+        return self.workers if self.workers is not None and self.workers > 1 else 1
+
     def run(self, fn: Callable[[Any], Any], jobs: list, progress=None) -> list:
         if self.client is not None:
             from distributed import as_completed

@@ -174,7 +174,9 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-BATCH_ROWS = 65_536  #: rows of the small pattern tables one task builds in a row
+BATCH_ROWS = 65_536  #: at most this many rows of small pattern tables in one task
+BATCHES_PER_WORKER = 12  #: at least this many batches per worker (when the rows allow)
+MIN_BATCH_ROWS = 4_096  #: no batch smaller than this (per-task overhead)
 
 
 def build_batch(batch: dict[str, Any]) -> list[dict[str, Any]]:
@@ -184,18 +186,29 @@ def build_batch(batch: dict[str, Any]) -> list[dict[str, Any]]:
     return [build_task(job) for job in batch["jobs"]]
 
 
-def _batches(jobs: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Consecutive jobs grouped up to :data:`BATCH_ROWS` rows (a larger job alone)."""
+def _batches(jobs: list[dict[str, Any]], workers: int = 1) -> list[dict[str, Any]]:
+    """Consecutive jobs grouped up to a batch size (a larger job alone): at most
+    :data:`BATCH_ROWS` rows, and small enough that each of ``workers`` gets about
+    :data:`BATCHES_PER_WORKER` batches, so the last ones leave no worker idle for long
+    (a 1,000-table ring in 17 batches kept one of two workers idle for its last batch)."""
+    total = sum(_job_rows(j) for j in jobs)
+    size = BATCH_ROWS
+    if workers > 1:
+        size = min(BATCH_ROWS, max(MIN_BATCH_ROWS, -(-total // (workers * BATCHES_PER_WORKER))))
     out: list[dict[str, Any]] = []
-    rows = BATCH_ROWS
+    rows = size
     for job in jobs:
-        n = job["shape"][0] if job["kind"] == "patterns" else job["rows"][1] - job["rows"][0]
-        if rows + n > BATCH_ROWS:
+        n = _job_rows(job)
+        if rows + n > size:
             out.append({"jobs": []})
             rows = 0
         out[-1]["jobs"].append(job)
         rows += n
     return out
+
+
+def _job_rows(job: dict[str, Any]) -> int:
+    return job["shape"][0] if job["kind"] == "patterns" else job["rows"][1] - job["rows"][0]
 
 
 # -- planning the build -------------------------------------------------------------------
@@ -436,7 +449,7 @@ def build_store(
             root, ref = _create(tmp, spec)
             plan, refused = _plan(ref, agents, skip_refused=every, budget=budget, runner=runner)
             _create_tables(root, plan)
-            batches = _batches(_jobs(tmp, ref, plan, budget))
+            batches = _batches(_jobs(tmp, ref, plan, budget), runner.parallelism())
             results = [r for rs in runner.run(build_batch, batches, progress) for r in rs]
             _check_complete(tmp, plan, results, str(final))
             _finish_attrs(root, spec, D, plan, refused, results, key)

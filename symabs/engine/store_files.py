@@ -322,7 +322,19 @@ def _sign_into(root: Any, attrs: dict[str, Any], key: bytes) -> None:
         }
     attrs = {**attrs, "key_id": key_id(key)}
     digest = _digest(attrs)
-    root.attrs.update({**attrs, "digest": digest, "signature": attrs_tag(key, digest)})
+    new = {**attrs, "digest": digest, "signature": attrs_tag(key, digest)}
+    base = getattr(root.store, "root", None)
+    if not isinstance(base, Path):  # not a local directory: let zarr write them
+        root.attrs.update(new)
+        return
+    # one write of the group's zarr.json as zarr writes it (zarr's update rewrote the file
+    # once per key: 0.4 s of a 1,000-table build)
+    meta_path = base / "zarr.json"
+    meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    meta["attributes"] = {**meta.get("attributes", {}), **new}
+    tmp = meta_path.with_name(".zarr.json.new")
+    tmp.write_text(json.dumps(meta, indent=2), encoding="utf-8")
+    os.replace(tmp, meta_path)
 
 
 def _design_json(D: Design) -> dict[str, Any]:
