@@ -86,3 +86,37 @@ def test_verify_on_a_cold_cache_fits_its_budget(fresh) -> None:
     assert code == 1, err  # agent a6's workspace is refuted (as per agent)
     assert json.loads(out)["summary"]["unknown"] == 0
     assert wc.NUMPY_FOR_RUN in err
+
+
+def test_warmup_compiles_what_run_calls(fresh, monkeypatch) -> None:
+    """``symabs warmup`` compiles a verify's kernels and the closed loop's dense RK4
+    (WARMUP_KERNELS; measured: a first ``symabs run`` after a warmup of the verify kernels
+    alone compiled dense_rk4 for 4 s more), and reports what is still not cached."""
+    from symabs.certify import verify as verify_mod
+    from symabs.certify.warmup import compile_kernels
+    from symabs.rigorous.compiled import rk4
+
+    assert "kernels.dense_rk4" in ci.WARMUP_KERNELS and set(ci.KERNELS) < set(ci.WARMUP_KERNELS)
+    calls: list[str] = []
+    cached: set[str] = set()
+    monkeypatch.setattr(
+        ci, "uncached", lambda names=ci.KERNELS: [n for n in names if n not in cached]
+    )
+
+    def fake_verify(*_a, **_k):
+        calls.append("verify")
+        cached.add("kernels.validated_range")
+
+    def fake_warm_up():
+        calls.append("warm_up")
+        cached.add("kernels.dense_rk4")
+        return 0.0
+
+    monkeypatch.setattr(verify_mod, "verify", fake_verify)
+    monkeypatch.setattr(rk4, "warm_up", fake_warm_up)
+    said: list[str] = []
+    assert compile_kernels(said.append) == []
+    assert calls == ["verify", "warm_up"]
+    assert "kernels.dense_rk4" in said[0] and said[-1].startswith("compiled and cached")
+    said.clear()
+    assert compile_kernels(said.append) == [] and said[0].startswith("already compiled")

@@ -1,5 +1,6 @@
 """``symabs warmup`` (:func:`compile_kernels`): compile and cache the numba kernels a verify
-calls, once per machine.  Until then a verify with a finite time budget runs on the numpy path
+calls and the closed loop's (what ``symabs run`` calls besides), once per machine.  Until
+then a verify with a finite time budget runs on the numpy path
 (:func:`symabs.certify.workspace_check.kernel_choice`: the same values bit for bit) rather
 than compile inside its budget (review of issue 24: 28.7 CPU s against a 6 s budget)."""
 
@@ -41,8 +42,11 @@ cbar = "1/2"
 def compile_kernels(progress: Callable[[str], None] | None = None, tick: float = 5.0) -> list[str]:
     """Compile and cache the kernels a verify calls
     (:data:`symabs.rigorous.compiled.cache_index.KERNELS`) by verifying :data:`WARMUP_SPEC`
-    without a budget; ``progress`` hears a line at the start and every ``tick`` seconds while
-    it runs.  Returns the kernels still not cached (empty: done).
+    without a budget, and the closed loop's dense RK4
+    (:func:`symabs.rigorous.compiled.rk4.warm_up`; together
+    :data:`~symabs.rigorous.compiled.cache_index.WARMUP_KERNELS`); ``progress`` hears a line
+    at the start and every ``tick`` seconds while it runs.
+    Returns the kernels still not cached (empty: done).
 
     Raises
     ------
@@ -54,7 +58,7 @@ def compile_kernels(progress: Callable[[str], None] | None = None, tick: float =
 
     from ..core.signing import user_key
     from ..rigorous.compiled import cache_index as sc
-    from ..rigorous.compiled.rk4 import available
+    from ..rigorous.compiled.rk4 import available, warm_up
     from ..spec.parse import parse_spec
     from .verify import verify
 
@@ -64,9 +68,9 @@ def compile_kernels(progress: Callable[[str], None] | None = None, tick: float =
         return []
     if sc.unusable_reason() is not None:
         user_key()  # raises its SpecError: SYMABS_CACHE_DIR and the rule it breaks
-    todo = sc.uncached()
+    todo = sc.uncached(sc.WARMUP_KERNELS)
     if not todo:
-        say(f"already compiled and cached: {', '.join(sc.KERNELS)}")
+        say(f"already compiled and cached: {', '.join(sc.WARMUP_KERNELS)}")
         return []
     say(f"compiling {', '.join(todo)} (about {sc.COMPILE_SECONDS:g} CPU s, once per machine)")
     done = threading.Event()
@@ -80,9 +84,10 @@ def compile_kernels(progress: Callable[[str], None] | None = None, tick: float =
     th.start()
     try:
         verify(parse_spec(WARMUP_SPEC, source="<warmup>"), time_budget=None, by_class=True)
+        warm_up()  # the closed loop's dense RK4 (and the validated RK4 again: loaded)
     finally:
         done.set()
         th.join()
-    left = sc.uncached()
+    left = sc.uncached(sc.WARMUP_KERNELS)
     say(f"compiled and cached in {time.perf_counter() - t0:.1f} s" if not left else "")
     return left

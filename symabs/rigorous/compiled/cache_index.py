@@ -20,6 +20,7 @@ from ...core.signing import cache_base, user_key, verify_tag
 __all__ = [
     "INDEX",
     "KERNELS",
+    "WARMUP_KERNELS",
     "COMPILE_SECONDS",
     "index_path",
     "read_index",
@@ -33,6 +34,10 @@ INDEX = "numba-index.json"  #: the signed index, in the cache directory
 #: the falsifier, :mod:`symabs.rigorous.compiled.kernels`): the kernels it calls compile with
 #: it; the closed loop's dense RK4 (``kernels.dense_rk4``) is not called by a verify.
 KERNELS = ("kernels.validated_range",)
+#: What ``symabs warmup`` compiles: a verify's kernels and the closed loop's dense RK4
+#: (``symabs run`` simulates the closed loops; without it a first run after warmup compiled
+#: for 4 s more: 5.5 s against 1.6 s warm).
+WARMUP_KERNELS = (*KERNELS, "kernels.dense_rk4")
 #: CPU seconds to compile :data:`KERNELS` on a cold cache (measured on the review's
 #: machine: 23.1 to 28.7 CPU s for ``review/specs/cold_compile_net9.toml``, 2 cores shared).
 COMPILE_SECONDS = 30.0
