@@ -22,6 +22,7 @@ Section 6: Theorem 5.5 applies (m = 2), dt = 3/14, d_max = 9/14 and a 44 x 44 gr
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
@@ -61,6 +62,13 @@ class Deadline(Protocol):
     def note(self, what: str) -> None: ...
 
     def describe(self) -> str: ...
+
+
+@functools.lru_cache(maxsize=64)
+def _lipschitz_upper(L1: Fraction, L2: Fraction, nmax: int) -> float:
+    """:func:`symabs.rigorous.integrate.lipschitz_upper`, remembered: every agent of a network
+    has the network's L1, L2 and N_max (a store build asked 2,000 times, 0.2 s)."""
+    return lipschitz_upper(L1, L2, nmax)
 
 
 class DesignOutOfTime(Exception):
@@ -252,7 +260,7 @@ class Design:
         reference IVP's field (max over agents of Euclidean norms), from the constants the
         design uses (a premise checked by the ``bounds.*`` obligations)."""
         c = self.constants
-        return lipschitz_upper(c.L1, c.L2, self.nmax)
+        return _lipschitz_upper(c.L1, c.L2, self.nmax)
 
     def control_bound(self, agent: str) -> ControlBound:
         """The exact worst-case control bound of (controler:consistency) for ``agent``."""
