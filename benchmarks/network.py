@@ -215,7 +215,7 @@ def bench_store_build(quick: bool) -> None:
             with Client(cluster) as cl:
                 w0 = cl.run(time.process_time)
             t0, c0 = time.perf_counter(), time.process_time()
-            build_store(spec, Path(d) / "lc.zarr", scheduler=cluster.scheduler_address)
+            b = build_store(spec, Path(d) / "lc.zarr", scheduler=cluster.scheduler_address)
             t_lc, cpu_client = time.perf_counter() - t0, time.process_time() - c0
             with Client(cluster) as cl:
                 w1 = cl.run(time.process_time)
@@ -236,11 +236,18 @@ def bench_store_build(quick: bool) -> None:
         cpu_cluster_client_s=round(cpu_client, 2),
         cpu_cluster_workers_s=list(cpu_workers.values()),
         load_average_1min=round(load0, 2),
+        table_ms_median_in_process=round(
+            1e3 * float(np.median([t["seconds"] for t in a.tables])), 3
+        ),
+        table_ms_median_cluster=round(1e3 * float(np.median([t["seconds"] for t in b.tables])), 3),
         target=f"ratio >= 1.8: {_met(t_in / t_lc >= 1.8)}",
         note="baseline = in process, engine = LocalCluster with 2 worker processes (this "
         "2-core machine), both writing the same zarr store; the CPU times show the work "
         "each side did (on an idle machine the cluster's wall time is about the client's "
-        "CPU plus the larger worker's)",
+        "CPU plus the larger worker's); table_ms_median_*: one table's task time on each side "
+        "(on a dask worker it is longer: 6.0 vs 5.4 ms measured on 2026-12-24; dask's nanny "
+        "sets MALLOC_TRIM_THRESHOLD_=65536, which costs about 5 % in process too), and that "
+        "ratio bounds the speed-up below 2 even with no serial work",
     )
 
 
