@@ -25,8 +25,9 @@ entry the interpreter would not have written in this evaluation stops the genera
 another.  The driver (``_defect``, ``_rk4_node``, ``_locate``, ``_piece``, ``_pieces``,
 ``_chunk``, ``validated_range``) is the source text of :mod:`symabs.rigorous.compiled.kernels`,
 compiled again beside the generated ``_along``, ``_field`` and ``_branches`` (the field
-with the branch of every ``sat``, for event location; :func:`module_source`).  ``tests/test_compiled_tapes.py`` checks
-both the evaluations and whole validated runs bit for bit against the interpreter.
+with the branch of every ``sat``, for event location; :func:`module_source`).
+``tests/test_compiled_tapes.py`` checks both the evaluations and whole validated runs bit
+for bit against the interpreter.
 
 Cost: compiling one tape's module takes about 30-60 s on the 2-core machine, more for a larger
 tape (numba caches it on disk; the module's name is the hash of its source, of
