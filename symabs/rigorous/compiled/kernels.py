@@ -649,55 +649,37 @@ def _locate(pf, F, Z, out, M0, M1, Y, S, Y1, S1, h, coef, K):
 
 
 @_inline
-def _piece(pj, pf, J, T, K, W, cur, box, g, gb, y3, F, Z, k, Y, S, Y1, S1, h, hh, th, wf):
-    """One event piece: the RK4 step of h from (Y, S) into (Y1, S1) and its defect bound."""
-    _rk4_node(pf, F, Z, Y, S, k[0], k[1], k[2], Y1, S1, h)
-    return _defect(pj, J, T, K, W, cur, box, g, gb, y3, Y, S, Y1, S1, hh, th, wf)[0]
-
-
-@_inline
-def _pieces(pj, pf, J, T, K, W, cur, box, g, gb, y3, F, Z, k, Y, S, P, Ec, j, d, tb):
-    """events.event_pieces for one configuration: the steps of lengths j and 2^K - j (of
-    2^K) of a level-d step from (Y, S) with error bound Ec; the end node and slope into
-    P[2], P[3] (P[0], P[1]: the event node).  Returns (I = up(I1 + I2), the error bound at
-    the end); I = inf where not finite."""
-    coef, hev, eLev, thA, wfA, thB, wfB = tb
-    scale = math.ldexp(1.0, -d)
-    u, v = j, len(coef) - 1 - j
-    i1 = _piece(pj, pf, J, T, K, W, cur, box, g, gb, y3, F, Z, k, Y, S, P[0], P[1],
-                hev[0, u] * scale, hev[2, u] * scale, thA, wfA)  # fmt: skip
-    Ec = _hi(eLev[d, u] * _hi(Ec + i1))
-    i2 = _piece(pj, pf, J, T, K, W, cur, box, g, gb, y3, F, Z, k, P[0], P[1], P[2], P[3],
-                hev[0, v] * scale, hev[2, v] * scale, thB, wfB)  # fmt: skip
-    Ec = _hi(eLev[d, v] * _hi(Ec + i2))
+def _event_end(Ec, i1, i2, j, d, tb, P2):
+    """events.event_pieces' end: (I = up(I1 + I2), inf where not finite; the error bound at
+    the end of the pieces of lengths j and 2^K - j of a level-d step from the bound Ec)."""
+    eLev = tb[2]
+    Ec = _hi(eLev[d, len(eLev[0]) - 1 - j] * _hi(_hi(eLev[d, j] * _hi(Ec + i1)) + i2))
     total = _hi(i1 + i2)
-    return (total if math.isfinite(total) and _finite(P[2]) else _INF), Ec
+    return (total if math.isfinite(total) and _finite(P2) else _INF), Ec
 
 
 @_jit
 def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
     """integrate._run / _advance for configurations lo..hi-1 (into out = X, E, nacc, tries):
-    the loop over them here, the work arrays made once and passed one by one, the trial
-    step's functions inlined (:data:`_inline`: no reference counts per configuration or
-    step); events (``kb`` bits, tables ``tb``) as events.try_events."""
+    the loop over them here, the work arrays made once and passed one by one, the step's
+    functions inlined (:data:`_inline`: no reference counts per configuration or step).
+    Events (``kb`` bits, tables ``tb``) as events.try_events: the trial step (stage 0) and the
+    two pieces (1, 2) share one RK4 node and defect bound (inlined thrice: 5x the compile)."""
     X, E, nacc, tries = out
     hf, hq1, share, D, cap, total, kb = sc
     eL, theta, wf = tabs
+    coef, hev, thA, wfA, thB, wfB = tb[0], tb[1], tb[3], tb[4], tb[5], tb[6]
     A, n = X0.shape[1], X0.shape[2]
     rows = len(pj[0])
     pjet = pj[:-1]
     J, T, K, W = np.zeros((rows, 6, 4)), pj[-1].copy(), np.ones(rows, dtype=np.bool_), pf[6].copy()
     cur, box, g, gb = (np.empty((6, A, n)), np.empty((6, A, n)), np.empty((6, A, n)),
                        np.empty((6, A, n)))  # fmt: skip
-    y3, k, P = np.empty((3, A, n)), np.empty((3, A, n)), np.empty((4, A, n))
-    S, Y1, S1, Y, Z = (
-        np.empty((A, n)),
-        np.empty((A, n)),
-        np.empty((A, n)),
-        np.empty((A, n)),
-        np.empty((A, n)),
-    )
-    F, M0, M1 = np.zeros((rows, 4)), np.zeros(rows, np.bool_), np.zeros(rows, np.bool_)
+    y3, F = np.empty((3, A, n)), np.zeros((rows, 4))
+    S, k2, k3, k4 = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
+    Z, Y1, S1, Y = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
+    P0, P1, P2, P3 = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
+    M0, M1 = np.zeros(rows, np.bool_), np.zeros(rows, np.bool_)
     for cc in range(lo, hi):
         for a in range(A):
             for q in range(n):
@@ -710,26 +692,36 @@ def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
             d = lev
             spent = tri >= cap
             scale = math.ldexp(1.0, -d)
-            h = hf * scale
-            _rk4_node(pf, F, Z, Y, S, k[0], k[1], k[2], Y1, S1, h)
-            intg, rnd, rough = _defect(
-                pjet, J, T, K, W, cur, box, g, gb, y3, Y, S, Y1, S1, hq1 * scale, theta, wf
-            )
-            budget = share * scale
-            ok = math.isfinite(intg) and _finite(Y1)
-            refinable = rnd <= 0.5 * intg and d < D and not spent
-            take, E2 = False, 0.0
-            if kb > 0 and ok and rough and intg > budget:
-                j = _locate(pf, F, Z, k[0], M0, M1, Y, S, Y1, S1, h, tb[0], kb)
-                if j > 0:
-                    tri += 2
-                    I2, E2 = _pieces(
-                        pjet, pf, J, T, K, W, cur, box, g, gb, y3, F, Z, k, Y, S, P, Ec, j, d, tb
-                    )
-                    if I2 < intg and (I2 <= budget or not refinable):
-                        take, intg = True, I2
-                        _copy(Y1, P[2])
-                        _copy(S1, P[3])
+            h, budget = hf * scale, share * scale
+            stage, j, take, i1, E2 = 0, 0, False, 0.0, 0.0
+            intg, rnd, rough, ok, refinable = 0.0, 0.0, False, False, False
+            while True:
+                Yi, Si, Yo, So = (Y, S, Y1, S1) if stage == 0 else (
+                    (Y, S, P0, P1) if stage == 1 else (P0, P1, P2, P3))  # fmt: skip
+                u = j if stage == 1 else len(coef) - 1 - j
+                hs, hh = (h, hq1 * scale) if stage == 0 else (hev[0, u] * scale, hev[2, u] * scale)
+                th, ws = (theta, wf) if stage == 0 else ((thA, wfA) if stage == 1 else (thB, wfB))
+                _rk4_node(pf, F, Z, Yi, Si, k2, k3, k4, Yo, So, hs)
+                got = _defect(pjet, J, T, K, W, cur, box, g, gb, y3, Yi, Si, Yo, So, hh, th, ws)
+                if stage == 0:
+                    intg, rnd, rough = got
+                    ok = math.isfinite(intg) and _finite(Y1)
+                    refinable = rnd <= 0.5 * intg and d < D and not spent
+                    if kb > 0 and ok and rough and intg > budget:
+                        j = _locate(pf, F, Z, k2, M0, M1, Y, S, Y1, S1, h, coef, kb)
+                    if j > 0:
+                        tri, stage = tri + 2, 1
+                        continue
+                    break
+                if stage == 1:
+                    i1, stage = got[0], 2
+                    continue
+                I2, E2 = _event_end(Ec, i1, got[0], j, d, tb, P2)
+                if I2 < intg and (I2 <= budget or not refinable):
+                    take, intg = True, I2
+                    _copy(Y1, P2)
+                    _copy(S1, P3)
+                break
             if ok and intg > budget and refinable:
                 lev += 1
                 continue

@@ -22,8 +22,8 @@ same calls of the same scalar helpers (``_imul``, ``_idiv``, ``_lo``, ``_hi``, `
 facts (widths, tangent flags, the order ``top``) decided at generation.  A read of a ``J``
 entry the interpreter would not have written in this evaluation stops the generation
 (:class:`Unsupported`; the interpreter is used), so no stale value is ever replaced by
-another.  The driver (``_defect``, ``_rk4_node``, ``_locate``, ``_piece``, ``_pieces``,
-``_chunk``, ``validated_range``) is the source text of :mod:`symabs.rigorous.compiled.kernels`,
+another.  The driver (``_defect``, ``_rk4_node``, ``_locate``, ``_event_end``, ``_chunk``,
+``validated_range``) is the source text of :mod:`symabs.rigorous.compiled.kernels`,
 compiled again beside the generated ``_along``, ``_field`` and ``_branches`` (the field
 with the branch of every ``sat``, for event location; :func:`module_source`).
 ``tests/test_compiled_tapes.py`` checks both the evaluations and whole validated runs bit
@@ -60,7 +60,7 @@ __all__ = [
 ]
 
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
-_DRIVER = ("_defect", "_rk4_node", "_locate", "_piece", "_pieces", "_chunk", "validated_range")
+_DRIVER = ("_defect", "_rk4_node", "_locate", "_event_end", "_chunk", "validated_range")
 _HELPERS = (
     "_lo",
     "_hi",
