@@ -226,7 +226,7 @@ def try_events(field: Any, tb: EventTables, trial: tuple, d, E, budget, want, re
     where they are finite, their integral is below the plain trial's and either within the
     budget or the plain step cannot be refined (``refinable``).  ``trial = (Y, S, Y1, S1, h,
     intg)``; where taken, ``Y1, S1, intg`` are overwritten in place by the pieces' end node,
-    slope and integral.  Returns ``(take, E2, pieces)``: the mask, the error bounds at the
+    slope and integral.  Returns ``(take, E2, tried)``: the mask, the error bounds at the
     end of the pieces (valid where taken) and where pieces were computed (two trial steps)."""
     Y, S, Y1, S1, h, intg = trial
     take, E2, tried = np.zeros(len(Y), dtype=bool), np.zeros(len(Y)), np.zeros(len(Y), dtype=bool)
