@@ -25,13 +25,13 @@ FUNCTION_LINES = 80
 #: Modules over MODULE_LINES: path -> (the most lines allowed, why it is over the limit).
 MODULE_ALLOWED: dict[str, tuple[int, str]] = {
     # split right now by the engineer who owns the compiled kernels
-    # grown 771 -> 839 by the event location of issue 27 item 1 (_rk4_node, _branches,
-    # _locate, _piece, _pieces in the driver): numba's cache invalidates a compiled function
+    # grown 771 -> 831 by the event location of issue 27 item 1 (_rk4_node, _branches,
+    # _locate, _event_end in the driver): numba's cache invalidates a compiled function
     # only when its own file changes, and the driver's inlined helpers must be compiled with
     # the driver (the straight-line tapes compile this file's source text again), so they
     # cannot move to another module; the numpy side went to rigorous/hermite.py and
     # rigorous/events.py (integrate.py: 743 -> 600 lines, off this list)
-    "symabs/rigorous/compiled/kernels.py": (839, "the numba driver must stay in one file"),
+    "symabs/rigorous/compiled/kernels.py": (831, "the numba driver must stay in one file"),
 }
 
 #: Functions over FUNCTION_LINES: "path:qualified name" -> (the most lines allowed, why).
