@@ -1,6 +1,6 @@
 """Event location at a saturation kink (symabs.rigorous.events, ``validated_rk4(events=K)``):
 the reference trajectories chi^[i] of Definition 3.4 (reference:trajectories) cross
-``|x_l - x_k| = rho`` of Section 6's saturated dynamics (sec:example) within a step.
+``|x_l - x_k| = rho`` of Section 6's saturated dynamics (label ``example``) within a step.
 
 Oracles written here, independent of the code under test:
 

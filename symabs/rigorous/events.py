@@ -1,7 +1,7 @@
 """Event location at a saturation kink for :func:`symabs.rigorous.integrate.validated_rk4`
 (``events=K``): the reference trajectories chi^[i] of Definition 3.4
 (reference:trajectories) are only C^1 where a member's ``sat`` switches
-(``|x_l - x_k| = rho``, dynamics of Section 6, sec:example); proof in
+(``|x_l - x_k| = rho``, dynamics of Section 6, label ``example``); proof in
 ``docs/integration-margin.md``, "Event location".
 
 On a step ``[t, t + H]`` that contains a switching time the cubic Hermite comparison
