@@ -184,3 +184,20 @@ def test_reduced_agent4_table_is_the_same_with_and_without_events() -> None:
     for k in range(len(cfg)):
         want = {tuple(x) for x in succ[2][k]}
         assert {tuple(x) for x in succ[0][k]} == want == {tuple(x) for x in succ[1][k]}
+
+
+def test_branch_function_reads_every_non_smooth_operation() -> None:
+    """sat (|v| < r), abs (>= 0), min and max (the first operand taken) at float states; a
+    field without them has none (the numpy path's branch test; nothing proven rests on it)."""
+    ids = {"1", "2"}
+    texts = [
+        "sat(x2 - x1, 1) + abs(x1[0])*[1, 0]",
+        "min(x1[0], x2[0])*[0, 1] + max(x1[0], x2[0])*[1, 1]",
+    ]
+    exs = [parse_expression(t, 2, {}, ids) for t in texts]
+    F = expression_field(exs, [{"1": 0, "2": 1}] * 2)
+    X = np.array([[[0.0, 0.0], [0.5, 0.0]], [[-1.0, 0.0], [3.0, 0.0]]])
+    got = F.branches(X)
+    # postorder: sat, abs (agent 1); min, max (agent 2)
+    assert got.tolist() == [[True, True, True, False], [False, False, True, False]]
+    assert expression_field([None, None], [{}, {}]).branches is None

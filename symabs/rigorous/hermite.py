@@ -36,7 +36,7 @@ from mpmath import iv
 from .interval_arithmetic import Pair, isub, outward, round_up
 from .lattice import _agent_norm
 
-__all__ = ["RADIUS_FLOOR", "uniform_subdivision", "graded_subdivision", "hermite_point"]
+__all__ = ["RADIUS_FLOOR", "uniform_subdivision", "graded_subdivision"]
 
 
 def _rk4_step(rhs: Callable, t: Any, X: np.ndarray, h: Any, k1: np.ndarray | None = None):
@@ -138,15 +138,6 @@ def graded_subdivision(g: int, toward_end: bool, keep: int = 1) -> tuple[np.ndar
         mids, widths = [1 - t for t in mids[::-1]], widths[::-1]
     assert sum(widths) == 1 and all(Fraction(float(w)) == w for w in widths)
     return _exact_rows(mids), np.array([float(w) for w in widths])
-
-
-def hermite_point(Y0: Any, S0: Any, Y1: Any, S1: Any, h: Any, theta: Fraction) -> Any:
-    """The float value of the Hermite cubic at ``theta h`` (an estimate, used only to *locate*
-    a switching time: :mod:`symabs.rigorous.events`), in the order of the midpoint of
-    :func:`_ball`: ``Y0 + a0 D + (h b0) S0 + (h c0) S1``, ``D = Y1 - Y0``."""
-    a0, b0, c0 = (float(c) for c in _basis(theta)[:3])
-    D = Y1 - Y0
-    return 1.0 * Y0 + a0 * D + (h * b0) * S0 + (h * c0) * S1
 
 
 _BALL_REL = 2.0**-46  # 128 u: covers <= 17 roundings/ulps of h per term (see _ball)
