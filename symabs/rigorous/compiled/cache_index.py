@@ -38,9 +38,10 @@ KERNELS = ("kernels.validated_range",)
 #: (``symabs run`` simulates the closed loops; without it a first run after warmup compiled
 #: for 4 s more: 5.5 s against 1.6 s warm).
 WARMUP_KERNELS = (*KERNELS, "kernels.dense_rk4")
-#: CPU seconds to compile :data:`KERNELS` on a cold cache (measured on the review's
-#: machine: 23.1 to 28.7 CPU s for ``review/specs/cold_compile_net9.toml``, 2 cores shared).
-COMPILE_SECONDS = 30.0
+#: CPU seconds to compile :data:`KERNELS` on a cold cache (measured on this 2-core machine
+#: with the event location of the driver, 2026-12-24: ``symabs warmup`` 32.9 CPU s, a cold
+#: ``symabs run`` of Section 6 33.6 CPU s; before it 23.1 to 28.7 CPU s).
+COMPILE_SECONDS = 40.0
 
 
 def index_path() -> Path:
