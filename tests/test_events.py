@@ -31,8 +31,13 @@ from symabs.spec.expressions import parse_expression
 DT = Fraction(1, 2)
 
 
+L_F = 2  #: the Lipschitz constant of _field's F (its docstring)
+
+
 def _field():
-    """Agent 1: x1' = sat(x2 - x1, 1); agent 2 frozen (row 1).  Lipschitz constant 1."""
+    """Agent 1: x1' = sat(x2 - x1, 1); agent 2 frozen (row 1).  Lipschitz constant L_F = 2
+    in the norm max_a |x_a| (|sat(u) - sat(v)| <= |x2 - y2| + |x1 - y1|; the review found
+    these tests passing L_F = 1, which held only because the frozen row is exact)."""
     ex = parse_expression("sat(x2 - x1, 1)", 1, {}, {"1", "2"})
     return expression_field([ex, None], [{"1": 0, "2": 1}, {}])
 
@@ -64,7 +69,7 @@ def test_events_keep_a_proven_bound_of_the_closed_form(v0, K, steps) -> None:
     """The switching time lies inside [0, dt]: with events on, the error bound covers the
     true error of the returned state (closed form), on both paths' code (numpy here)."""
     X0 = _states(np.array(v0))
-    r = validated_rk4(_field(), X0, DT, steps, 1, max_depth=0, events=K)
+    r = validated_rk4(_field(), X0, DT, steps, L_F, max_depth=0, events=K)
     for c, a in enumerate(v0):
         err = abs(float(r.X[c, 0, 0]) - _exact(0.0, a, DT))
         assert np.isfinite(r.eps[c]) and err <= r.eps[c], (a, err, r.eps[c])
@@ -75,8 +80,8 @@ def test_events_make_the_kink_bound_smaller() -> None:
     the bound shrinks by a large factor; the state stays within it."""
     v0 = np.linspace(1.02, 1.45, 40)
     X0 = _states(v0)
-    plain = validated_rk4(_field(), X0, DT, 2, 1, max_depth=0)
-    ev = validated_rk4(_field(), X0, DT, 2, 1, max_depth=0, events=6)
+    plain = validated_rk4(_field(), X0, DT, 2, L_F, max_depth=0)
+    ev = validated_rk4(_field(), X0, DT, 2, L_F, max_depth=0, events=6)
     assert (ev.steps == 3).mean() > 0.9 and (plain.steps == 2).all()
     assert np.median(ev.eps / plain.eps) < 0.3
     exact = np.array([_exact(0.0, a, DT) for a in v0])
@@ -86,8 +91,8 @@ def test_events_make_the_kink_bound_smaller() -> None:
 def test_no_kink_no_event() -> None:
     """Far from the kink (saturated or inside all along) nothing changes, bit for bit."""
     X0 = _states(np.array([5.0, 3.0, 0.3, -0.2]))
-    plain = validated_rk4(_field(), X0, DT, 2, 1, max_depth=0)
-    ev = validated_rk4(_field(), X0, DT, 2, 1, max_depth=0, events=6)
+    plain = validated_rk4(_field(), X0, DT, 2, L_F, max_depth=0)
+    ev = validated_rk4(_field(), X0, DT, 2, L_F, max_depth=0, events=6)
     assert np.array_equal(plain.X, ev.X) and np.array_equal(plain.eps, ev.eps)
     assert plain.trials == ev.trials
 
@@ -100,7 +105,7 @@ def test_a_wrong_crossing_estimate_costs_accuracy_never_soundness(monkeypatch, w
     fld = _field()
     v0 = np.linspace(1.05, 1.45, 25)
     X0 = _states(v0)
-    tb = events.tables(DT, 1, 0, 6, 1.0)
+    tb = events.tables(DT, 1, 0, 6, float(L_F))
     n = 1 << tb.K
     j = {"first": np.ones(len(v0), np.int64), "last": np.full(len(v0), n - 1)}.get(
         wrong, np.array([(int((a - 1) / float(DT) * n) + n // 3) % (n - 1) + 1 for a in v0])
@@ -116,7 +121,7 @@ def test_a_wrong_crossing_estimate_costs_accuracy_never_soundness(monkeypatch, w
         return np.where(got > 0, j[: len(got)], 0)
 
     monkeypatch.setattr(events, "locate", bad)
-    r = validated_rk4(fld, X0, DT, 1, 1, max_depth=0, events=6)
+    r = validated_rk4(fld, X0, DT, 1, L_F, max_depth=0, events=6)
     assert (np.abs(r.X[:, 0, 0] - exact) <= r.eps).all()
 
 
@@ -158,26 +163,51 @@ def test_tables_enclose_lengths_and_bound_the_gronwall_factor(dt, steps, K) -> N
 def test_events_argument_checks() -> None:
     X0 = _states(np.array([1.2]))
     with pytest.raises(ValueError, match="events"):
-        validated_rk4(_field(), X0, DT, 2, 1, events=17)
+        validated_rk4(_field(), X0, DT, 2, L_F, events=17)
+    for bad in (2.5, True, "3", events.MAX_EVENTS + 1):  # never coerced (the review: 2.5 ran as 2)
+        with pytest.raises(ValueError, match="events"):
+            validated_rk4(_field(), X0, DT, 2, L_F, events=bad)
     with pytest.raises(ValueError, match="events"):
-        validated_rk4(_field(), X0, DT, 2, 1, events=-1)
+        validated_rk4(_field(), X0, DT, 2, L_F, events=-1)
 
 
-@pytest.mark.slow  # two reduced agent-4 tables and the tight tier alone: 10-30 s
+#: the reduced Section 6 with rho = 2 (tests/test_agent4_reduced_table.py's workspace [-3, 3]^2):
+#: with rho = 10 no two members are farther apart than 6 sqrt 2 < rho, so no sat ever
+#: switches and events never fire (the review of the event location); rho = 2 makes them
+#: fire.  Counts of the tight tier alone (the oracle), measured once.
+REDUCED_RHO2 = (60_276_984, 1_338_976, 0)
+
+
+def _reduced_rho2():
+    from symabs.spec.parse import parse_spec
+    from symabs.theory.design import design
+
+    text = open("examples/paper_section6.toml").read().split("[scenario]")[0]
+    text = text.replace("workspace = [[-10, 10], [-10, 10]]", "workspace = [[-3, 3], [-3, 3]]")
+    assert "rho = 10" in text
+    return design(parse_spec(text.replace("rho = 10", "rho = 2")))
+
+
+@pytest.mark.slow  # three reduced agent-4 tables (one the tight tier alone): 10-30 s
 def test_reduced_agent4_table_is_the_same_with_and_without_events() -> None:
-    """Agent 4 of Section 6 on the 14 x 14 workspace of tests/test_agent4_reduced_table.py:
-    the tiers with events (offset_integrator.COARSE) and the tiers before events give the
-    same counts and the same successor sets, and so does the tight tier alone (the oracle)."""
+    """Agent 4 of Section 6 on [-3, 3]^2 with rho = 2, where the trajectories cross the kink:
+    the tiers with events (offset_integrator.COARSE) do locate events (their first tier
+    makes more trial steps than the same tier without them and keeps more patterns), and
+    they, the tiers before events and the tight tier alone (the oracle) give the same
+    counts and the same successor sets."""
     from symabs.engine.offset_integrator import COARSE
     from symabs.engine.transys import AgentAbstraction
-    from tests.test_agent4_reduced_table import REDUCED, _reduced
 
     assert any(len(t) > 3 and t[3] > 0 for t in COARSE)
-    D = _reduced()
+    D = _reduced_rho2()
     old = ((2, 1, 0), (4, 2, 0), (8, 2, 0), (16, 2, 3))
     tabs = [AgentAbstraction(D, "4", tiers=t) for t in (None, old, ())]
-    counts = [(t.transitions, t.dropped, t.blocking) for t in (ab.table() for ab in tabs)]
-    assert counts == [REDUCED] * 3
+    built = [ab.table() for ab in tabs]
+    counts = [(t.transitions, t.dropped, t.blocking) for t in built]
+    assert counts == [REDUCED_RHO2] * 3
+    first_new, first_old = tabs[0].patterns().tiers[0], tabs[1].patterns().tiers[0]
+    assert first_new.patterns == first_old.patterns
+    assert first_new.trials > first_old.trials and first_new.kept > first_old.kept
     rng = np.random.default_rng(11)
     cfg = np.stack([rng.integers(0, c, size=(4000, 3)) for c in D.grid.counts], axis=-1)
     succ = [ab.patterns().successors(cfg)[0] for ab in tabs]

@@ -338,3 +338,28 @@ def test_batches_of_the_ring_benchmark():
     jobs = [{"kind": "patterns", "shape": (1089, 2)} for _ in range(1000)]
     assert len(S._batches(jobs, 1)) == -(-1000 // (S.BATCH_ROWS // 1089))
     assert len(S._batches(jobs, 2)) >= 2 * S.BATCHES_PER_WORKER
+
+
+def test_a_store_of_another_integration_is_named_so(tmp_path, monkeypatch) -> None:
+    """A store built by a symabs that integrates otherwise (here: a one-step first tier, as
+    a store built before the event location had other tiers) is refused by ``--trust-store``
+    naming both integrations, never called forged (review of the event location: 966 of
+    4,000 agent-4 rows of an older store differ)."""
+    from symabs.engine import offset_integrator as oi
+    from symabs.engine.store import build_store
+    from symabs.engine.store_read import trust_store
+
+    spec = load_spec("examples/paper_section6.toml")
+    now = [list(t) for t in oi.COARSE]
+    with monkeypatch.context() as m:
+        m.setattr(oi, "COARSE", ((1, 1, 0),))
+        b = build_store(spec, tmp_path / "old.zarr", agents=["1"])
+    assert b.tables[0]["integration"]["tiers"] == [[1, 1, 0]]
+    signing = pytest.importorskip("symabs.core.signing")
+    monkeypatch.setattr(signing, "_KEYS", {})  # another user's key: the store is foreign
+    monkeypatch.setenv("SYMABS_CACHE_DIR", str(tmp_path / "other-user"))
+    with pytest.raises(SpecError) as e:
+        trust_store(tmp_path / "old.zarr")
+    msg = str(e.value)
+    assert "built with tiers [[1, 1, 0]]" in msg and str(now) in msg and "rebuild it" in msg
+    assert "forged" not in msg

@@ -70,6 +70,7 @@ from .store_files import (
     build_lock,
     check_target,
     chunk_sha256,
+    integration_record,
     is_store,
     local_abstraction,
     spec_digest,
@@ -263,6 +264,7 @@ def plan_task(job: dict[str, Any]) -> list[dict[str, Any]]:
             entry["realizable"] = realizable_patterns(ab.grid.counts, ab.n_members)
         else:
             entry["rows"] = ab.n_configurations()
+        entry["integration"] = integration_record(ab)
         sig = _signature(ab)
         out.append({"agent": i, "sig": sig, "symmetries": len(ab.symmetries), "entry": entry})
     return out

@@ -63,6 +63,8 @@ __all__ = [
     "spec_digest",
     "local_abstraction",
     "write_plain_array",
+    "integration_record",
+    "integration_mismatch",
 ]
 
 FORMAT = "symabs-store/1"
@@ -310,6 +312,34 @@ def local_abstraction(spec: Spec, D: Design, agent: str) -> AgentAbstraction:
     :func:`symabs.model.agent_classes.local_spec`) with the whole network's design."""
     sub = local_spec(spec, agent, D.parameters.m + 1)
     return AgentAbstraction(dataclasses.replace(D, spec=sub), agent)
+
+
+def integration_record(ab: AgentAbstraction) -> dict[str, Any]:
+    """How a table's rows were integrated (recorded per table in the store): the coarse
+    tiers (RK4 steps, defect sub-intervals, halvings, event bits) and the tight tier's
+    steps.  Rows recomputed by a symabs whose integration differs are not equal bit for bit
+    (the event location changed 966 of 4,000 agent-4 rows), and a reader says so instead of
+    calling the store forged."""
+    return {"tiers": [list(t) for t in ab.tiers], "steps": int(ab.steps)}
+
+
+def integration_mismatch(entry: dict[str, Any], ab: AgentAbstraction) -> str | None:
+    """Why a stored table's rows may differ from this symabs's honestly: its integration
+    record is another (or absent: a store built before it was recorded), else None."""
+    have = integration_record(ab)
+    got = entry.get("integration")
+    if got is None:
+        return (
+            "the store records no integration settings (built by an older symabs, whose rows "
+            f"this version does not reproduce); rebuild it (this version: tiers {have['tiers']})"
+        )
+    if got != have:
+        return (
+            f"the store was built with tiers {got.get('tiers')} and {got.get('steps')} tight "
+            f"steps, this symabs integrates with tiers {have['tiers']} and {have['steps']}; "
+            "rebuild it"
+        )
+    return None
 
 
 def _sign_into(root: Any, attrs: dict[str, Any], key: bytes) -> None:

@@ -34,6 +34,7 @@ from .store_files import (
     check_tree,
     chunk_sha256,
     chunk_tag,
+    integration_mismatch,
     local_abstraction,
     spec_digest,
     table_key,
@@ -424,6 +425,14 @@ def spot_check(
         keys = rng.integers(0, rows, size=k)
         fresh, fresh_eps = ab.endpoints(ab.configurations(keys))
     bad = _unequal_rows(vec[keys], eps[keys], fresh, fresh_eps)
+    if len(bad) and (why := integration_mismatch(t, ab)) is not None:
+        j = int(bad[0])
+        raise SpecError(
+            "--store",
+            path,
+            f"table {t['table']} (agent {ab.agent}): row {int(keys[j])} differs from the row "
+            f"recomputed from the stored spec, and {why}",
+        )
     if len(bad):
         j = int(bad[0])
         raise SpecError(
@@ -495,6 +504,13 @@ class _ReadCheck:
         else:
             fresh, fresh_eps = ab.endpoints(ab.configurations(keys))
         bad = _unequal_rows(stored, stored_eps, fresh, fresh_eps)
+        if len(bad) and (why := integration_mismatch(t, ab)) is not None:
+            raise SpecError(
+                "--store",
+                self.st.path,
+                f"table {t['table']} (agent {self.agent}): row {int(keys[int(bad[0])])} "
+                f"differs from the row recomputed from the stored spec, and {why}",
+            )
         if len(bad):
             j = int(bad[0])
             raise SpecError(

@@ -12,14 +12,16 @@ budget, :func:`locate` finds ``j`` in ``1 .. 2^K - 1`` by bisection on the branc
 field's non-smooth operations (:func:`branch_function`) at the float points
 ``Y(u H / 2^K)`` of that trial's cubic, and the step is replaced by the two steps
 ``[t, t + j H / 2^K]`` and ``[t + j H / 2^K, t + H]``, whose defect sub-intervals are graded
-toward the event node (:func:`symabs.rigorous.hermite.graded_subdivision`): only a
-sub-interval of width ``2^-g`` of a piece next to the node may straddle the kink.
+toward the event node (:func:`symabs.rigorous.hermite.graded_subdivision`), so that the
+sub-interval that straddles the kink is the small one next to the node (usually: nothing
+rests on it, every sub-interval gets the bound its box allows).
 
 Soundness does not rest on the location: the two pieces are RK4 steps of exact rational
 lengths ``u dt / (steps 2^(d+K))`` (enclosed in two adjacent floats, :func:`tables`), and
 their defect integrals and Gronwall factors ``e^{L_F h}`` (bounded above per length) are
 the proven bounds of any other step.  A wrong estimate of the crossing only makes the bound
-larger; the pieces are taken only when their bound is smaller than the plain step's.
+larger; the pieces are taken only when their defect integral is smaller than the plain
+step's (either choice gives a proven bound of the value it returns).
 
 Examples
 --------
@@ -57,8 +59,11 @@ __all__ = [
 #: The graded sub-intervals of a piece kept apart next to its event node, the others merged
 #: (:func:`symabs.rigorous.hermite.graded_subdivision`).
 KEEP = 2
-#: The most location bits: the Hermite coefficients at ``u / 2^K`` stay exact floats.
-MAX_EVENTS = 16
+#: The most location bits.  The Hermite coefficients at ``u / 2^K`` stay exact floats up to
+#: K = 16, but :func:`tables` bounds ``e^{L h}`` for each of the ``(D + 1)(2^K + 1)`` piece
+#: lengths with mpmath: 3.1 s at K = 10 with 20 halvings, 37 s at K = 16 without (measured by
+#: the review of the event location), so K is capped at 10 (the engine uses 6: 0.05 s).
+MAX_EVENTS = 10
 
 
 def grade(K: int) -> int:
@@ -109,7 +114,10 @@ def tables(dt: Fraction, steps: int, D: int, K: int, L: float) -> EventTables:
     enc = [enclose_fraction(x) for x in exact]
     hlo, hhi = np.array([e[0] for e in enc]), np.array([e[1] for e in enc])
     if not (hlo[1:] > 2.0**-1000).all() or np.any(hhi - hlo > hlo * 2.0**-51):
-        raise ValueError(f"event piece lengths of dt / steps = {dt}/{steps} must be normal floats")
+        raise ValueError(
+            f"event piece lengths (dt / steps / 2^{K}, dt = {float(dt):.6g}, steps = {steps}) "
+            "must be normal floats: use fewer events"
+        )
     hmid = np.array([float(x) for x in exact])
     eL = np.array(
         [[_exp_upper(math.nextafter(L * hhi[u], math.inf) * 2.0**-d) for u in range(n + 1)]

@@ -372,6 +372,8 @@ def validated_rk4(
     >>> bool(err <= r.eps[0] < 1e-6), int(r.steps[0]) > 8    # some steps were halved
     (True, True)
     """
+    if isinstance(events, bool) or not isinstance(events, (int, np.integer)):
+        raise ValueError(f"events must be an integer in 0..{MAX_EVENTS}; got {events!r}")
     m, K, D = int(subintervals), int(events), int(max_depth)
     X0, e0, hq, L = _checked(X0, x0_err, dt, steps, D, m, K, L_F)
     eL = np.array([_exp_upper(math.nextafter(L * hq[1], math.inf) * 2.0**-d) for d in range(D + 1)])
@@ -408,7 +410,10 @@ def _checked(X0: Any, x0_err: Any, dt: Any, steps: int, D: int, m: int, K: int, 
     if not hq[0] > 0 or hq[1] - hq[0] > hq[0] * 2.0**-51:
         raise ValueError(f"dt / steps must be positive and a normal float; got dt = {dt}")
     if int(steps) << (D + K) >= 2**62:
-        raise ValueError(f"steps * 2**(max_depth + events) must be below 2**62; got {steps}, {D}")
+        raise ValueError(
+            "steps * 2**(max_depth + events) must be below 2**62; "
+            f"got steps={steps}, max_depth={D}, events={K}"
+        )
     L = _upper(L_F)
     if not L >= 0:
         raise ValueError(f"L_F must be >= 0; got {L_F}")
