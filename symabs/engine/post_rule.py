@@ -32,8 +32,8 @@ from typing import cast
 
 import numpy as np
 
-from ..model.ball_cells import local_ball_cells, local_grid, middle_cell
-from ..model.cells import BallCells, Grid, ball_box_counts, ball_cells, ball_totals
+from ..model.ball_cells import local_ball_cells, local_grid, middle_cell, same_cells
+from ..model.cells import BallCells, Grid, ball_box_counts, ball_cells
 
 __all__ = ["PostRule"]
 
@@ -118,12 +118,20 @@ class PostRule:
         [r - 3 eps - 2 tol, r + eps] (the tiers of
         :meth:`symabs.engine.offset_integrator.OffsetIntegrator.integrate`); the sets are
         nested (the one rule is monotone in the radius for radii > 0), so equal counts mean
-        equal sets.  A non-finite margin or offset is never decided."""
+        equal sets.  A non-finite margin or offset is never decided, nor a pattern with
+        ``r - 3 eps - 2 tol <= 0``; their balls are not looked at (a huge finite margin
+        used to build a local grid of its size here, and be refused).  The two sets are
+        compared by :func:`symabs.model.ball_cells.same_cells` (one compiled pass per
+        pattern, exact where floats cannot tell); ``tests/test_decided.py`` keeps the
+        former two counts of :func:`symabs.model.cells.ball_totals` as its oracle."""
         r = float(self.r_lower)
         ok = np.isfinite(eps) & np.isfinite(delta).all(axis=1)
         e = np.where(ok, eps, 0.0)
         lo = np.nextafter(r - 3 * e - 2 * tol, -np.inf)
         hi = np.nextafter(r + e, np.inf)
         ok &= lo > 0
-        grid = self.local_grid(delta, hi)  # covers both balls: lo <= hi
-        return ok & (ball_totals(grid, delta, lo) == ball_totals(grid, delta, hi))
+        rows = np.flatnonzero(ok)
+        if len(rows):
+            d = delta[rows]
+            ok[rows] = same_cells(self.local_grid(d, hi[rows]), d, lo[rows], hi[rows])
+        return ok

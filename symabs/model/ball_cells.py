@@ -36,6 +36,7 @@ __all__ = [
     "local_ball_cells",
     "local_grid",
     "middle_cell",
+    "same_cells",
 ]
 
 _U = 2.0**-53
@@ -148,6 +149,61 @@ def ball_totals(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
         ins, out = ball_cells(grid, c[redo], rho_b[redo]).totals()
         tot[redo] = ins + out
     return tot
+
+
+def same_cells(grid: Grid, centers: np.ndarray, s_a: np.ndarray, s_b: np.ndarray) -> np.ndarray:
+    """Per centre, whether the one rule selects the same cells for the radii s_a and s_b:
+    ``ball_totals(grid, centers, s_a) == ball_totals(grid, centers, s_b)``, which for radii
+    > 0 (the meeting rule, monotone in the radius) says the two sets are equal.
+
+    Compiled when the kernels pay off (``symabs.rigorous.compiled.cells.same_cells``: one
+    pass per row over the columns that can meet the larger ball, both radii decided per
+    column with :func:`ball_cells`'s float decisions, stopped at the first column whose
+    decided ranges differ); a row whose float decisions are not separated from their
+    thresholds, or with a radius <= 0, or too far from the origin for the kernel, is
+    decided by :func:`ball_totals` (exact).  So the answer is the exact one either way.
+
+    Examples
+    --------
+    >>> from fractions import Fraction as F
+    >>> g = Grid.from_dmax(((F(0), F(4)),), F(1))
+    >>> same_cells(g, np.array([[2.25], [2.25]]), np.array([0.5, 0.2]), np.array([0.7, 0.3]))
+    array([ True, False])
+    """
+    c = np.ascontiguousarray(np.atleast_2d(np.asarray(centers, dtype=float)))
+    a = np.ascontiguousarray(np.broadcast_to(np.asarray(s_a, dtype=float), (len(c),)))
+    b = np.ascontiguousarray(np.broadcast_to(np.asarray(s_b, dtype=float), (len(c),)))
+    got = _same_compiled(grid, c, a, b)
+    if got is None:
+        return ball_totals(grid, c, a) == ball_totals(grid, c, b)
+    from ..rigorous.compiled.cells import SAME, UNSURE
+
+    same = got == SAME
+    redo = np.flatnonzero(got == UNSURE)
+    if len(redo):
+        same[redo] = ball_totals(grid, c[redo], a[redo]) == ball_totals(grid, c[redo], b[redo])
+    return same
+
+
+def _same_compiled(grid: Grid, c: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """:func:`same_cells`'s compiled pass (SAME, DIFFER or UNSURE per row; rows with a
+    non-finite value are UNSURE), in threads; None when the kernels do not pay off (about
+    1 us per row on the numpy path)."""
+    from ..rigorous.compiled.rk4 import pays_off, ranges_in_threads
+
+    if len(c) < 2048 or not pays_off(len(c) * 1e-6):
+        return None
+    from ..rigorous.compiled.cells import UNSURE
+    from ..rigorous.compiled.cells import same_cells as kernel
+
+    out = np.empty(len(c), dtype=np.int8)
+    lo, h = np.ascontiguousarray(grid.lo_float), np.ascontiguousarray(grid.h_float)
+    with np.errstate(invalid="ignore"):
+        finite = np.isfinite(c).all(axis=1) & np.isfinite(a) & np.isfinite(b)
+    cc = np.where(finite[:, None], c, 0.0) if not finite.all() else c
+    ranges_in_threads(kernel, 0, len(c), (cc, a, b, lo, h, out), 8192)
+    out[~finite] = UNSURE  # ball_totals decides it (such a ball selects nothing)
+    return out
 
 
 def ball_box_counts(

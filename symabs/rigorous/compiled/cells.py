@@ -13,7 +13,7 @@ import numpy as np
 
 from .signed_cache import signed_jit
 
-__all__ = ["box_totals", "float_ranges"]
+__all__ = ["box_totals", "float_ranges", "same_cells", "SAME", "DIFFER", "UNSURE"]
 
 _jit = signed_jit(error_model="numpy", nogil=True)  # njit(cache=True), content-checked
 
@@ -24,6 +24,23 @@ _U = 2.0**-53
 def _near(u, err):
     """cells._near"""
     return abs(u - np.rint(u)) <= err
+
+
+@_jit
+def _meet(cn, d2, s, S, tau, lo_n, h_n):
+    """The meeting rule's (k0, k1, amb) on the last axis of a column whose squared distance
+    from the centre over the first n - 1 axes is d2 (radius s > 0, row scale S, tau =
+    64 n u S^2): cells._float_ranges's operations, in its order."""
+    rem = s * s - d2
+    w = math.sqrt(max(rem, 0.0))
+    err_w = tau / math.sqrt(max(rem, tau)) + 2 * _U * w
+    u1 = (cn + w - lo_n) / h_n
+    u0 = (cn - w - lo_n) / h_n
+    err_u = (err_w + 16 * _U * S) / h_n + 4 * _U * (abs(u0) + abs(u1) + 1)
+    a0 = np.int64(math.ceil(u0) - 1)
+    a1 = np.int64(math.floor(u1)) if rem >= 0 else a0 - 1
+    amb = abs(rem) <= tau or (rem > tau and (_near(u0, err_u) or _near(u1, err_u)))
+    return a0, a1, amb
 
 
 @_jit
@@ -46,16 +63,7 @@ def _column(c, r, cols_iq, lo, h, S, tau, tol, err_v, v0, v1, i):
         ok = ok and (a <= cc - s) and (cc + s <= a + h[j])
         amb_c = amb_c or abs(a - (cc - s)) <= tol or abs(cc + s - a - h[j]) <= tol
     if r[i] > 0:
-        rem = s * s - d2
-        w = math.sqrt(max(rem, 0.0))
-        err_w = tau / math.sqrt(max(rem, tau)) + 2 * _U * w
-        u1 = (cn + w - lo_n) / h_n
-        u0 = (cn - w - lo_n) / h_n
-        err_u = (err_w + 16 * _U * S) / h_n + 4 * _U * (abs(u0) + abs(u1) + 1)
-        a0 = np.int64(math.ceil(u0) - 1)
-        a1 = np.int64(math.floor(u1)) if rem >= 0 else a0 - 1
-        amb = abs(rem) <= tau or (rem > tau and (_near(u0, err_u) or _near(u1, err_u)))
-        return a0, a1, amb
+        return _meet(cn, d2, s, S, tau, lo_n, h_n)
     a0 = np.int64(math.ceil(v0) - 1)
     a1 = np.int64(math.floor(v1)) if ok else a0 - 1
     return a0, a1, amb_c or _near(v0, err_v) or _near(v1, err_v)
@@ -149,3 +157,104 @@ def box_totals(c, r, base, scale, lo, h, shift, lo_c, hi_c, N, ins, tot, amb, fi
         ins[i] = got
         tot[i] = t
         amb[i] = a
+
+
+#: :func:`same_cells`'s answers per row.
+SAME, DIFFER, UNSURE = 1, 0, 2
+#: The float column bounds of :func:`same_cells` are within this many cells of the exact
+#: ones (rows within 2^40 cells of the origin: 5 roundings of at most u 2^41 cells each).
+_COLUMN_SLACK = 1.0 / 64
+_NEAR_CELLS = 2.0**40  # rows farther (in cells, centre, corner and radius) are UNSURE
+
+
+@_jit
+def _first_column(cj, R, lo_j, h_j):
+    """The least column index that can meet [cj - R, cj + R] on an axis: exactly, column k
+    meets it only if k >= (cj - R - lo_j) / h_j - 1 (its upper face at lo_j + (k + 1) h_j)."""
+    return np.int64(math.ceil((cj - R - lo_j) / h_j - 1 - _COLUMN_SLACK))
+
+
+@_jit
+def _last_column(cj, R, lo_j, h_j):
+    """The largest such index: k <= (cj + R - lo_j) / h_j (its lower face at lo_j + k h_j)."""
+    return np.int64(math.floor((cj + R - lo_j) / h_j + _COLUMN_SLACK))
+
+
+@_jit
+def _row_scale(c, i, r, lmax, hmax):
+    """ball_cells._balls's per-row magnitude bound, in its order of additions."""
+    cm = 0.0
+    for j in range(c.shape[1]):
+        cm = max(cm, abs(c[i, j]))
+    return cm + lmax + abs(r) + hmax + 1.0
+
+
+@_jit
+def _same_row(c, i, s_a, s_b, lo, h, lmax, hmax, col, first, last):
+    """:func:`same_cells` of row i: SAME, DIFFER or UNSURE."""
+    n = c.shape[1]
+    m = n - 1
+    S_a, S_b = _row_scale(c, i, s_a, lmax, hmax), _row_scale(c, i, s_b, lmax, hmax)
+    tau_a, tau_b = 64 * n * _U * S_a * S_a, 64 * n * _U * S_b * S_b
+    R = max(s_a, s_b)
+    for j in range(m):
+        first[j] = _first_column(c[i, j], R, lo[j], h[j])
+        last[j] = _last_column(c[i, j], R, lo[j], h[j])
+        if last[j] < first[j]:
+            return SAME  # no column meets the larger ball: both sets are empty
+        col[j] = first[j]
+    unsure = False
+    while True:
+        d2 = 0.0
+        for j in range(m):
+            a = lo[j] + col[j] * h[j]
+            cc = c[i, j]
+            e = max(max(a - cc, cc - (a + h[j])), 0.0)
+            d2 = e * e if j == 0 else d2 + e * e
+        k0a, k1a, amb_a = _meet(c[i, m], d2, s_a, S_a, tau_a, lo[m], h[m])
+        k0b, k1b, amb_b = _meet(c[i, m], d2, s_b, S_b, tau_b, lo[m], h[m])
+        if amb_a or amb_b:
+            unsure = True
+        elif (k1a >= k0a or k1b >= k0b) and (k0a != k0b or k1a != k1b):
+            return DIFFER  # decided in floats, so the exact ranges differ
+        j = m - 1  # the next column, like an odometer (itertools.product order)
+        while j >= 0 and col[j] == last[j]:
+            col[j] = first[j]
+            j -= 1
+        if j < 0:
+            return UNSURE if unsure else SAME
+        col[j] += 1
+
+
+@_jit
+def same_cells(c, s_a, s_b, lo, h, out, start, stop):
+    """Per row i, whether the one rule selects the same cells for the radii s_a[i] and
+    s_b[i] (both > 0, the meeting rule: the cells whose closed box meets the closed ball
+    B(c_i, s)), in the frame of a grid with float corner ``lo`` and cell widths ``h`` (the
+    exact binary values of ball_cells's inputs): ``out[i]`` is SAME, DIFFER, or UNSURE when a
+    column's float decision is not separated from its threshold (the caller decides the row
+    exactly).  Each column is decided by the float operations of cells._float_ranges (per
+    radius; its squared distance over the first n - 1 axes computed once); a column whose
+    decisions are both separated gives the exact ranges, so one differing column means the
+    exact sets differ.  Only the columns that can meet the larger ball are visited
+    (:func:`_first_column`, :func:`_last_column`: the exact bounds widened by
+    :data:`_COLUMN_SLACK`, which covers the float error of rows within 2^40 cells of the
+    origin; farther rows, and rows with a radius that is not > 0, are UNSURE); a column
+    outside meets neither ball exactly.  Rows start .. stop - 1."""
+    m = c.shape[1] - 1
+    lmax, hmax = 0.0, 0.0
+    for j in range(m + 1):
+        lmax = max(lmax, abs(lo[j]))
+        hmax = max(hmax, h[j])
+    col = np.empty(m, np.int64)
+    first = np.empty(m, np.int64)
+    last = np.empty(m, np.int64)
+    for i in range(start, stop):
+        a, b = s_a[i], s_b[i]
+        cells = 0.0
+        for j in range(m + 1):
+            cells = max(cells, (abs(c[i, j]) + abs(lo[j]) + max(a, b)) / h[j])
+        if not (a > 0 and b > 0 and cells < _NEAR_CELLS):  # NaN radii too
+            out[i] = UNSURE
+        else:
+            out[i] = _same_row(c, i, a, b, lo, h, lmax, hmax, col, first, last)
