@@ -98,7 +98,14 @@ def own_cells(rel: np.ndarray, counts: Any) -> tuple[np.ndarray, np.ndarray]:
     """Per offset pattern rel (P, A, n), the box ``lo .. hi`` (P, n) of own cells whose
     members all lie inside a grid of ``counts`` cells per axis (empty where lo > hi)."""
     N = np.asarray(counts, dtype=np.int64)
-    return np.maximum(0, -rel.min(axis=1)), np.minimum(N - 1, N - 1 - rel.max(axis=1))
+    low, high = rel[:, 0].copy(), rel[:, 0].copy()
+    for a in range(1, rel.shape[1]):  # member by member: a reduction over the short axis 1
+        np.minimum(low, rel[:, a], out=low)  # took 5 times as long (exact integers either way)
+        np.maximum(high, rel[:, a], out=high)
+    np.negative(low, out=low)
+    np.maximum(low, 0, out=low)
+    np.subtract(N - 1, high, out=high)
+    return low, np.minimum(N - 1, high, out=high)
 
 
 def realizable(rel: np.ndarray, counts: tuple[int, ...]) -> np.ndarray:

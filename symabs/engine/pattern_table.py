@@ -295,48 +295,55 @@ class PatternTable:
     def _counts(self, keys, lo_c, hi_c, w) -> tuple[int, int, EmptyPosts]:
         """(inside, total, empty Posts) of the patterns ``keys`` (own-cell boxes lo_c .. hi_c),
         pattern p weighted by w[p].  Without stored cells and with the kernels loaded, the
-        counts are taken per pattern compiled (:func:`symabs.model.cells.ball_box_counts`), and
-        only the patterns with an ambiguous float decision get their cells listed; blocking
-        lists the cells only of the patterns :func:`symabs.model.cells.never_blocking` does not
-        clear (:func:`symabs.model.cells.empty_posts`)."""
+        counts and the blocking test are taken per pattern in one compiled pass
+        (:meth:`PostRule.pattern_counts`: :func:`symabs.model.cells.ball_box_counts` and
+        :func:`symabs.model.cells.never_blocking`), and only the patterns with an ambiguous
+        float decision get their cells listed; blocking lists the cells only of the patterns
+        that :func:`symabs.model.cells.never_blocking` does not clear
+        (:func:`symabs.model.cells.empty_posts`)."""
         rule = self.rule
         N = np.array(rule.grid.counts, dtype=np.int64)
-        delta, rho, far = self.delta[keys], rule.radius(self.eps[keys]), rule.far(self.eps[keys])
+        delta, eps = self.delta[keys], self.eps[keys]
+        rho = rule.radius(eps)
         got = None
         if self._cells is None and len(keys):
-            got = rule.box_counts(delta, rho, lo_c, hi_c)
+            got = rule.pattern_counts(delta, rho, lo_c, hi_c)
         if got is None:
             ins = tot = 0
-            listed = np.arange(len(keys))  # every pattern's cells are listed and counted
+            count = np.ones(len(keys), dtype=bool)  # every pattern's cells listed and counted
+            h = np.array([float(x) for x in rule.grid.h])
+            open_ = ~never_blocking(lo_c, hi_c, h, N, delta, rho)
         else:
-            ok = ~got[2]
-            ins, tot = int(got[0][ok] @ w[ok]), int(got[1][ok] @ w[ok])
-            listed = np.flatnonzero(got[2])
-        h = np.array([float(x) for x in rule.grid.h])
-        open_ = ~never_blocking(lo_c, hi_c, h, N, delta, rho)
+            count, open_ = got[2], ~got[3]
+            ins, tot = int(np.where(count, 0, got[0]) @ w), int(np.where(count, 0, got[1]) @ w)
+        special = np.flatnonzero(count | open_)
         nb = EmptyPosts()
-        for v in np.unique(w):
-            count = listed[w[listed] == v]
-            block = np.flatnonzero((w == v) & open_)
-            part = np.union1d(count, block)  # sorted
-            if not len(part):
-                continue
+        for v in np.unique(w[special]):
+            part = special[w[special] == v]  # sorted
             rc = self.cells(keys[part])
-
-            def rows(r: np.ndarray, rc: BallCells = rc, part: np.ndarray = part) -> BallCells:
-                ix = np.searchsorted(part, r)
-                return BallCells(rc.cols[ix], rc.k0[ix], rc.k1[ix], rc.counts)
-
-            if len(count):
-                a, b = box_counts(lo_c[count], hi_c[count], rows(count), N)
+            counted, blocked = count[part], open_[part]
+            if counted.any():
+                sub = _rows_of(rc, counted)
+                a, b = box_counts(lo_c[part[counted]], hi_c[part[counted]], sub, N)
                 ins, tot = ins + int(v) * a, tot + int(v) * b
-            if len(block):
-                sub = rows(block)
+            if blocked.any():
+                block = part[blocked]
                 got_e = empty_posts(
-                    rule.grid, lo_c[block], hi_c[block], delta[block], rho[block], far[block], sub
+                    rule.grid,
+                    lo_c[block],
+                    hi_c[block],
+                    delta[block],
+                    rho[block],
+                    rule.far(eps[block]),
+                    _rows_of(rc, blocked),
                 )
                 nb = nb + got_e.times(int(v))
         return ins, tot, nb
+
+
+def _rows_of(rc: BallCells, sel: np.ndarray) -> BallCells:
+    """The rows ``sel`` (a mask) of ``rc``."""
+    return BallCells(rc.cols[sel], rc.k0[sel], rc.k1[sel], rc.counts)
 
 
 def _tier_totals(stats: list) -> list:

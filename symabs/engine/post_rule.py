@@ -32,7 +32,13 @@ from typing import cast
 
 import numpy as np
 
-from ..model.ball_cells import local_ball_cells, local_grid, middle_cell, same_cells
+from ..model.ball_cells import (
+    local_ball_cells,
+    local_grid,
+    middle_cell,
+    pattern_box_counts,
+    same_cells,
+)
 from ..model.cells import BallCells, Grid, ball_box_counts, ball_cells
 
 __all__ = ["PostRule"]
@@ -112,6 +118,18 @@ class PostRule:
         N = np.array(self.grid.counts, dtype=np.int64)
         own = cast("Sequence[int]", self.middle(local))
         return ball_box_counts(local, delta, rho, own, lo_c, hi_c, N)
+
+    def pattern_counts(
+        self, delta: np.ndarray, rho: np.ndarray, lo_c: np.ndarray, hi_c: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """:meth:`box_counts` and, per row, whether the ball meets the workspace from every
+        own cell of its box (:func:`symabs.model.cells.never_blocking`), in one compiled
+        pass (:func:`symabs.model.ball_cells.pattern_box_counts`; None without the
+        kernels)."""
+        local = self.local_grid(delta, rho)
+        N = np.array(self.grid.counts, dtype=np.int64)
+        own = cast("Sequence[int]", self.middle(local))
+        return pattern_box_counts(local, delta, rho, own, lo_c, hi_c, N, self.grid.h_float)
 
     def decided(self, delta: np.ndarray, eps: np.ndarray, tol: float) -> np.ndarray:
         """Patterns whose successor set is the same for every radius in

@@ -36,6 +36,7 @@ __all__ = [
     "local_ball_cells",
     "local_grid",
     "middle_cell",
+    "pattern_box_counts",
     "same_cells",
 ]
 
@@ -252,6 +253,74 @@ def ball_box_counts(
     return ins, tot, amb
 
 
+def pattern_box_counts(
+    grid: Grid,
+    centers: np.ndarray,
+    rho: np.ndarray,
+    own: Sequence[int],
+    lo_c: np.ndarray,
+    hi_c: np.ndarray,
+    N: np.ndarray,
+    h: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`ball_box_counts` (the same ``inside, total, ambiguous`` per row, from the same
+    float decisions) and :func:`symabs.model.cell_counts.never_blocking` (``cleared``: the
+    ball meets the workspace of N cells of widths h from every own cell of the box) in one
+    compiled pass per row (``symabs.rigorous.compiled.cells.pattern_counts``), in threads.
+    A row too far from the grid's origin for exact decisions is ``ambiguous`` (listing its
+    cells refuses it, as :func:`ball_box_counts` does).  None when the kernels do not pay
+    off."""
+    from ..rigorous.compiled.rk4 import pays_off, ranges_in_threads
+
+    c = np.ascontiguousarray(np.atleast_2d(np.asarray(centers, dtype=float)))
+    r = np.ascontiguousarray(np.broadcast_to(np.asarray(rho, dtype=float), (len(c),)))
+    n = grid.dimension
+    hf = grid.h_float
+    bad = ~(np.isfinite(c).all(axis=1) & np.isfinite(r))  # as in _balls: radius -1
+    top = np.where(bad, 1.0, np.abs(r)).max(initial=0.0)
+    R = int(np.ceil(2 * (top / hf[: n - 1] + 2).max())) + 1 if n > 1 and len(c) else 1
+    _column_budget(len(c), R, n, np.array([top]))
+    size = len(c) * R ** (n - 1)
+    if size < 4096 or not pays_off(size * 4e-7):
+        return None
+    from ..rigorous.compiled.cells import pattern_counts
+
+    C = len(c)
+    ins, tot = np.empty(C, np.int64), np.empty(C, np.int64)
+    amb, clear = np.empty(C, dtype=bool), np.empty(C, dtype=bool)
+    i64 = np.int64
+    args = (
+        c,
+        r,
+        np.ascontiguousarray(grid.lo_float),
+        np.ascontiguousarray(hf),
+        np.asarray(own, dtype=i64),
+        np.ascontiguousarray(lo_c, dtype=i64),
+        np.ascontiguousarray(hi_c, dtype=i64),
+        np.asarray(N, dtype=i64),
+        np.ascontiguousarray(h, dtype=float),
+        FAR_CELLS,
+        ins,
+        tot,
+        amb,
+        clear,
+    )
+    ranges_in_threads(pattern_counts, 0, C, args, 8192)
+    return ins, tot, amb, clear
+
+
+def _column_budget(rows: int, R: int, n: int, r: np.ndarray) -> None:
+    """Refuse (:class:`~symabs.core.errors.ResourceRefusal`) past 5e7 columns of balls."""
+    if rows * R ** (n - 1) > 50_000_000:
+        from ..core.errors import ResourceRefusal
+
+        raise ResourceRefusal(
+            f"{rows:,} balls of radius up to {np.abs(r).max():.3g} on this grid",
+            rows * R ** (n - 1) * 64,
+            50_000_000 * 64,
+        )
+
+
 def _balls(grid: Grid, centers: np.ndarray, rho: np.ndarray):
     """:func:`ball_cells`'s inputs: centres c and radii r (a ball that is not proven, with a
     non-finite value, selects nothing: row ``bad``), the grid's float corners and widths,
@@ -285,14 +354,7 @@ def _balls(grid: Grid, centers: np.ndarray, rho: np.ndarray):
     span = np.abs(r)[:, None] / h + 2
     R = int(np.ceil(2 * span[:, : n - 1].max())) + 1 if n > 1 and len(c) else 1
     base = np.floor((c[:, : n - 1] - lo[: n - 1]) / h[: n - 1] - span[:, : n - 1]).astype(np.int64)
-    if len(c) * R ** (n - 1) > 50_000_000:
-        from ..core.errors import ResourceRefusal
-
-        raise ResourceRefusal(
-            f"{len(c):,} balls of radius up to {np.abs(r).max():.3g} on this grid",
-            len(c) * R ** (n - 1) * 64,
-            50_000_000 * 64,
-        )
+    _column_budget(len(c), R, n, r)
     return c, r, bad, lo, h, scale, R, base
 
 

@@ -13,7 +13,15 @@ import numpy as np
 
 from .signed_cache import signed_jit
 
-__all__ = ["box_totals", "float_ranges", "same_cells", "SAME", "DIFFER", "UNSURE"]
+__all__ = [
+    "box_totals",
+    "float_ranges",
+    "pattern_counts",
+    "same_cells",
+    "SAME",
+    "DIFFER",
+    "UNSURE",
+]
 
 _jit = signed_jit(error_model="numpy", nogil=True)  # njit(cache=True), content-checked
 
@@ -70,12 +78,12 @@ def _column(c, r, cols_iq, lo, h, S, tau, tol, err_v, v0, v1, i):
 
 
 @_jit
-def _row_constants(c, r, lo, h, scale, i):
-    """Row i's S, tau, tol, err_v, v0, v1 (cells._float_ranges's per-row values)."""
+def _row_constants(c, r, lo, h, S, i):
+    """Row i's S, tau, tol, err_v, v0, v1 (cells._float_ranges's per-row values; S its
+    scale)."""
     n = c.shape[1]
     m = n - 1
     s = abs(r[i])
-    S = scale[i]
     cn = c[i, m]
     tau = 64 * n * _U * S * S
     tol = 16 * _U * S
@@ -90,7 +98,7 @@ def float_ranges(c, r, cols, lo, h, scale, k0, k1, amb):
     """cells._float_ranges, element by element in its order (k0, k1, amb are outputs)."""
     C, Q = cols.shape[0], cols.shape[1]
     for i in range(C):
-        S, tau, tol, err_v, v0, v1 = _row_constants(c, r, lo, h, scale, i)
+        S, tau, tol, err_v, v0, v1 = _row_constants(c, r, lo, h, scale[i], i)
         for q in range(Q):
             k0[i, q], k1[i, q], amb[i, q] = _column(
                 c, r, cols[i, q], lo, h, S, tau, tol, err_v, v0, v1, i
@@ -107,11 +115,11 @@ def _own_columns(r, h, i, m):
 
 
 @_jit
-def _column_of(base, i, q, R, col):
-    """The q-th column base[i] + offset of row i, offsets in itertools.product order."""
+def _column_of(base, b, q, R, col):
+    """The q-th column base[b] + offset, offsets in itertools.product order."""
     rest = q
     for j in range(len(col) - 1, -1, -1):
-        col[j] = base[i, j] + rest % R
+        col[j] = base[b, j] + rest % R
         rest //= R
 
 
@@ -130,33 +138,105 @@ def box_totals(c, r, base, scale, lo, h, shift, lo_c, hi_c, N, ins, tot, amb, fi
     m = base.shape[1]
     col = np.empty(m, dtype=np.int64)
     for i in range(first, stop):
-        S, tau, tol, err_v, v0, v1 = _row_constants(c, r, lo, h, scale, i)
-        R = _own_columns(r, h, i, m)
-        valid = 1
-        for j in range(m + 1):
-            valid *= max(hi_c[i, j] - lo_c[i, j] + 1, 0)
-        t = 0
-        got = 0
-        a = False
-        for q in range(R**m):
-            _column_of(base, i, q, R, col)
-            k0, k1, amb_q = _column(c, r, col, lo, h, S, tau, tol, err_v, v0, v1, i)
-            a = a or amb_q
-            if k1 < k0:
-                continue
-            t += (k1 - k0 + 1) * valid
-            f = 1
-            for j in range(m):
-                o = col[j] - shift[j]
-                f *= max(min(hi_c[i, j], N[j] - 1 - o) - max(lo_c[i, j], -o) + 1, 0)
-            if f == 0:
-                continue
-            for k in range(k0, k1 + 1):
-                o = k - shift[m]
-                got += f * max(min(hi_c[i, m], N[m] - 1 - o) - max(lo_c[i, m], -o) + 1, 0)
-        ins[i] = got
-        tot[i] = t
-        amb[i] = a
+        ins[i], tot[i], amb[i] = _box_row(
+            c, r, i, base, i, scale[i], lo, h, shift, lo_c, hi_c, N, col
+        )
+
+
+@_jit
+def _box_row(c, r, i, base, b, S, lo, h, shift, lo_c, hi_c, N, col):
+    """:func:`box_totals` of row i (its columns from base[b], its scale S): (inside, total,
+    ambiguous)."""
+    m = base.shape[1]
+    S, tau, tol, err_v, v0, v1 = _row_constants(c, r, lo, h, S, i)
+    R = _own_columns(r, h, i, m)
+    valid = 1
+    for j in range(m + 1):
+        valid *= max(hi_c[i, j] - lo_c[i, j] + 1, 0)
+    t = 0
+    got = 0
+    a = False
+    for q in range(R**m):
+        _column_of(base, b, q, R, col)
+        k0, k1, amb_q = _column(c, r, col, lo, h, S, tau, tol, err_v, v0, v1, i)
+        a = a or amb_q
+        if k1 < k0:
+            continue
+        t += (k1 - k0 + 1) * valid
+        f = 1
+        for j in range(m):
+            o = col[j] - shift[j]
+            f *= max(min(hi_c[i, j], N[j] - 1 - o) - max(lo_c[i, j], -o) + 1, 0)
+        if f == 0:
+            continue
+        for k in range(k0, k1 + 1):
+            o = k - shift[m]
+            got += f * max(min(hi_c[i, m], N[m] - 1 - o) - max(lo_c[i, m], -o) + 1, 0)
+    return got, t, a
+
+
+@_jit
+def _nmax(a, b):
+    """np.maximum of two floats (a NaN operand gives NaN)."""
+    return a if (a >= b or a != a) else b
+
+
+@_jit
+def _never_blocking_row(c, r, lo_c, hi_c, hw, N, i):
+    """cell_counts.never_blocking of row i (centre offset c[i], radius r[i], own-cell box
+    lo_c[i] .. hi_c[i], workspace cells hw wide, N per axis): its operations in its order."""
+    d2 = 0.0
+    top = 0.0
+    empty = False
+    for j in range(c.shape[1]):
+        Nh = N[j] * hw[j]
+        y0 = (lo_c[i, j] + 0.5) * hw[j] + c[i, j]
+        y1 = (hi_c[i, j] + 0.5) * hw[j] + c[i, j]
+        e0 = _nmax(_nmax(-y0, y0 - Nh), 0.0)
+        e1 = _nmax(_nmax(-y1, y1 - Nh), 0.0)
+        q = _nmax(e0 * e0, e1 * e1)
+        d2 = q if j == 0 else d2 + q
+        top = _nmax(top, _nmax(abs(y0) + Nh, abs(y1) + Nh))
+        empty = empty or hi_c[i, j] < lo_c[i, j]
+    r2 = r[i] * r[i]
+    tol = 1e-12 * (1.0 + r2 + top * top)
+    return empty or (r[i] > 0 and np.isfinite(d2) and d2 < r2 - tol)
+
+
+@_jit
+def pattern_counts(c, r, lo, h, shift, lo_c, hi_c, N, hw, far, ins, tot, amb, clear, first, stop):
+    """:func:`box_totals` and cell_counts.never_blocking in one pass per row, with
+    cells._balls's per-row inputs computed here (its scale and base column, in its order):
+    ``clear[i]`` that row i's ball meets the workspace from every own cell of its box.  A
+    row with a non-finite value counts 0 (cells._balls: it selects nothing); a row ``far``
+    or more cells from the grid's origin counts 0 and is ``amb`` (the caller lists its
+    cells, and cells._balls refuses it).  Rows first .. stop - 1."""
+    n = c.shape[1]
+    m = n - 1
+    lmax, hmax = 0.0, 0.0
+    for j in range(n):
+        lmax = max(lmax, abs(lo[j]))
+        hmax = max(hmax, h[j])
+    col = np.empty(m, np.int64)
+    base = np.empty((1, m), np.int64)
+    for i in range(first, stop):
+        clear[i] = _never_blocking_row(c, r, lo_c, hi_c, hw, N, i)
+        ins[i], tot[i], amb[i] = 0, 0, False
+        finite = np.isfinite(r[i])
+        cells = 0.0
+        for j in range(n):
+            finite = finite and np.isfinite(c[i, j])
+            cells = max(cells, (abs(c[i, j]) + abs(lo[j]) + abs(r[i])) / h[j])
+        if not finite:
+            continue
+        if cells >= far:
+            amb[i] = True
+            continue
+        for j in range(m):
+            span = abs(r[i]) / h[j] + 2
+            base[0, j] = np.int64(math.floor((c[i, j] - lo[j]) / h[j] - span))
+        S = _row_scale(c, i, r[i], lmax, hmax)
+        ins[i], tot[i], amb[i] = _box_row(c, r, i, base, 0, S, lo, h, shift, lo_c, hi_c, N, col)
 
 
 #: :func:`same_cells`'s answers per row.
