@@ -2,8 +2,10 @@
 (planning:condition)) in one compiled pass per pattern (issue 27 item 1):
 :func:`symabs.model.ball_cells.pattern_box_counts` gives, per row, exactly what
 :func:`symabs.model.cells.ball_box_counts` and :func:`symabs.model.cells.never_blocking`
-gave (the oracles: the same counts, the same ambiguity flags, the same blocking test, bit
-for bit), and :meth:`symabs.engine.pattern_table.PatternTable.counts` gives the same
+gave (the oracles: the same counts where neither is ambiguous, never more ambiguous rows,
+the same blocking test bit for bit; and the cells listed exactly by
+:func:`symabs.model.cells.ball_cells` and counted by :func:`symabs.model.cells.box_counts`),
+and :meth:`symabs.engine.pattern_table.PatternTable.counts` gives the same
 (transitions, dropped, empty) with the pass as without it (every pattern's cells listed).
 """
 
@@ -19,7 +21,14 @@ from hypothesis import strategies as st
 from symabs.core.errors import ResourceRefusal
 from symabs.engine.offset_patterns import own_cells
 from symabs.model.ball_cells import local_grid, middle_cell, pattern_box_counts
-from symabs.model.cells import Grid, ball_box_counts, never_blocking
+from symabs.model.cells import (
+    BallCells,
+    Grid,
+    ball_box_counts,
+    ball_cells,
+    box_counts,
+    never_blocking,
+)
 from symabs.rigorous.compiled import rk4 as compiled_rk4
 
 
@@ -69,9 +78,15 @@ def test_one_pass_is_box_counts_and_never_blocking(n, seed, h) -> None:
         got = pattern_box_counts(local, c, rho, own, lo_c, hi_c, N, grid.h_float)
         want = ball_box_counts(local, c, rho, own, lo_c, hi_c, N)
     assert got is not None and want is not None
-    for g, w in zip(got[:3], want, strict=True):
-        assert np.array_equal(g, w)
-    assert np.array_equal(got[3], never_blocking(lo_c, hi_c, grid.h_float, N, c, rho))
+    ins, tot, amb, clear = got
+    assert not (amb & ~want[2]).any()  # fewer columns visited: never more ambiguous
+    both = ~amb & ~want[2]
+    assert np.array_equal(ins[both], want[0][both]) and np.array_equal(tot[both], want[1][both])
+    assert np.array_equal(clear, never_blocking(lo_c, hi_c, grid.h_float, N, c, rho))
+    for i in np.flatnonzero(~amb[:64]):  # the exact oracle: the listed cells, counted
+        bc = ball_cells(local, c[i : i + 1], rho[i : i + 1])
+        rel = BallCells(bc.cols - own[:-1], bc.k0 - own[-1], bc.k1 - own[-1], bc.counts)
+        assert box_counts(lo_c[i : i + 1], hi_c[i : i + 1], rel, N) == (ins[i], tot[i])
 
 
 def test_far_rows_are_ambiguous_and_listing_refuses() -> None:

@@ -160,19 +160,71 @@ def _box_row(c, r, i, base, b, S, lo, h, shift, lo_c, hi_c, N, col):
         _column_of(base, b, q, R, col)
         k0, k1, amb_q = _column(c, r, col, lo, h, S, tau, tol, err_v, v0, v1, i)
         a = a or amb_q
-        if k1 < k0:
-            continue
-        t += (k1 - k0 + 1) * valid
-        f = 1
-        for j in range(m):
-            o = col[j] - shift[j]
-            f *= max(min(hi_c[i, j], N[j] - 1 - o) - max(lo_c[i, j], -o) + 1, 0)
-        if f == 0:
-            continue
+        dt, dg = _column_count(col, k0, k1, valid, shift, lo_c, hi_c, N, i)
+        t += dt
+        got += dg
+    return got, t, a
+
+
+@_jit
+def _column_count(col, k0, k1, valid, shift, lo_c, hi_c, N, i):
+    """(total, inside) of one column's selected cells k0 .. k1 over row i's own cells
+    (``valid`` of them): the pairs (own cell, offset), and those landing in the grid."""
+    m = len(col)
+    if k1 < k0:
+        return 0, 0
+    f = 1
+    for j in range(m):
+        o = col[j] - shift[j]
+        f *= max(min(hi_c[i, j], N[j] - 1 - o) - max(lo_c[i, j], -o) + 1, 0)
+    got = 0
+    if f != 0:
         for k in range(k0, k1 + 1):
             o = k - shift[m]
             got += f * max(min(hi_c[i, m], N[m] - 1 - o) - max(lo_c[i, m], -o) + 1, 0)
-    return got, t, a
+    return (k1 - k0 + 1) * valid, got
+
+
+@_jit
+def _meet_box_row(c, r, i, S, lo, h, shift, lo_c, hi_c, N, col, first, last):
+    """:func:`_box_row` of a row with r[i] > 0 within 2^40 cells of the origin, over the
+    columns that can meet its ball only (:func:`_first_column`, :func:`_last_column`; a
+    column outside selects no cell exactly); each column's range from cells._float_ranges's
+    operations (the meeting rule's, as :func:`_column` does them), so the counts are
+    :func:`_box_row`'s where neither is ambiguous (and fewer columns can be ambiguous)."""
+    n = c.shape[1]
+    m = n - 1
+    s = abs(r[i])
+    tau = 64 * n * _U * S * S
+    valid = 1
+    for j in range(n):
+        valid *= max(hi_c[i, j] - lo_c[i, j] + 1, 0)
+    for j in range(m):
+        first[j] = _first_column(c[i, j], s, lo[j], h[j])
+        last[j] = _last_column(c[i, j], s, lo[j], h[j])
+        if last[j] < first[j]:
+            return 0, 0, False
+        col[j] = first[j]
+    t, got, a = 0, 0, False
+    while True:
+        d2 = 0.0
+        for j in range(m):
+            aj = lo[j] + col[j] * h[j]
+            cc = c[i, j]
+            e = max(max(aj - cc, cc - (aj + h[j])), 0.0)
+            d2 = e * e if j == 0 else d2 + e * e
+        k0, k1, amb_q = _meet(c[i, m], d2, s, S, tau, lo[m], h[m])
+        a = a or amb_q
+        dt, dg = _column_count(col, k0, k1, valid, shift, lo_c, hi_c, N, i)
+        t += dt
+        got += dg
+        j = m - 1  # the next column, like an odometer
+        while j >= 0 and col[j] == last[j]:
+            col[j] = first[j]
+            j -= 1
+        if j < 0:
+            return got, t, a
+        col[j] += 1
 
 
 @_jit
@@ -204,13 +256,16 @@ def _never_blocking_row(c, r, lo_c, hi_c, hw, N, i):
 
 
 @_jit
-def pattern_counts(c, r, lo, h, shift, lo_c, hi_c, N, hw, far, ins, tot, amb, clear, first, stop):
+def pattern_counts(c, r, lo, h, shift, lo_c, hi_c, N, hw, far, ins, tot, amb, clear, start, stop):
     """:func:`box_totals` and cell_counts.never_blocking in one pass per row, with
     cells._balls's per-row inputs computed here (its scale and base column, in its order):
     ``clear[i]`` that row i's ball meets the workspace from every own cell of its box.  A
     row with a non-finite value counts 0 (cells._balls: it selects nothing); a row ``far``
     or more cells from the grid's origin counts 0 and is ``amb`` (the caller lists its
-    cells, and cells._balls refuses it).  Rows first .. stop - 1."""
+    cells, and cells._balls refuses it).  A row with a radius > 0 within 2^40 cells is
+    counted over the columns that can meet its ball (:func:`_meet_box_row`: 2 to 3 columns
+    per row in Section 6, against box_totals's 7), the others as box_totals counts them.
+    Rows start .. stop - 1."""
     n = c.shape[1]
     m = n - 1
     lmax, hmax = 0.0, 0.0
@@ -218,8 +273,10 @@ def pattern_counts(c, r, lo, h, shift, lo_c, hi_c, N, hw, far, ins, tot, amb, cl
         lmax = max(lmax, abs(lo[j]))
         hmax = max(hmax, h[j])
     col = np.empty(m, np.int64)
+    lo_col = np.empty(m, np.int64)
+    hi_col = np.empty(m, np.int64)
     base = np.empty((1, m), np.int64)
-    for i in range(first, stop):
+    for i in range(start, stop):
         clear[i] = _never_blocking_row(c, r, lo_c, hi_c, hw, N, i)
         ins[i], tot[i], amb[i] = 0, 0, False
         finite = np.isfinite(r[i])
@@ -232,10 +289,15 @@ def pattern_counts(c, r, lo, h, shift, lo_c, hi_c, N, hw, far, ins, tot, amb, cl
         if cells >= far:
             amb[i] = True
             continue
+        S = _row_scale(c, i, r[i], lmax, hmax)
+        if r[i] > 0 and cells < _NEAR_CELLS:
+            ins[i], tot[i], amb[i] = _meet_box_row(
+                c, r, i, S, lo, h, shift, lo_c, hi_c, N, col, lo_col, hi_col
+            )
+            continue
         for j in range(m):
             span = abs(r[i]) / h[j] + 2
             base[0, j] = np.int64(math.floor((c[i, j] - lo[j]) / h[j] - span))
-        S = _row_scale(c, i, r[i], lmax, hmax)
         ins[i], tot[i], amb[i] = _box_row(c, r, i, base, 0, S, lo, h, shift, lo_c, hi_c, N, col)
 
 
