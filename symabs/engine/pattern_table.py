@@ -55,6 +55,9 @@ TIME_LIMIT_S = 600.0  # a table estimated longer is refused (``table --budget F`
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
 PATTERN_CHUNK = 100_000  # patterns per chunk of the integration
 ORBIT_CHUNK = 4_000_000  # patterns per chunk of the compiled orbit representatives
+#: Chunks of the integration in flight at once (:func:`_integrate_chunks`; 1: one after
+#: another, for a profile whose per-tier seconds do not overlap).
+DRIVERS = 2
 #: Tables of at most this many patterns keep every pattern's successor offsets (compact);
 #: larger ones apply the one rule to the patterns asked for (the same cells, O(1) each).
 MATERIALIZE = 4_000_000
@@ -145,12 +148,7 @@ class PatternTable:
 
             specialize_for(oi.program, est, getattr(progress, "note", None))
         delta, eps = np.zeros((P, oi.grid.dimension)), np.full(P, np.inf)
-        stats: list = []
-        for s in range(0, len(own), PATTERN_CHUNK):
-            k = own[s : s + PATTERN_CHUNK]
-            delta[k], eps[k] = oi.integrate(oi.patterns_of(k), profile=stats)
-            if progress:
-                progress(0.05 + 0.4 * min(1.0, (s + len(k)) / len(own)))
+        stats = _integrate_chunks(oi, own, delta, eps, progress)
         t2 = time.perf_counter()
         sizes = _unfold(oi, own, rep, which, delta, eps)
         del rep, which
@@ -344,6 +342,50 @@ class PatternTable:
 def _rows_of(rc: BallCells, sel: np.ndarray) -> BallCells:
     """The rows ``sel`` (a mask) of ``rc``."""
     return BallCells(rc.cols[sel], rc.k0[sel], rc.k1[sel], rc.counts)
+
+
+def _integrate_chunks(
+    oi: OffsetIntegrator,
+    own: np.ndarray,
+    delta: np.ndarray,
+    eps: np.ndarray,
+    progress: Callable[[float], None] | None,
+) -> list:
+    """``delta[own], eps[own]`` integrated (:meth:`OffsetIntegrator.integrate`) in chunks of
+    :data:`PATTERN_CHUNK` patterns, :data:`DRIVERS` chunks at a time: while one chunk's
+    driver runs Python (its decided tests, its initial errors, the tiers' bookkeeping), the
+    other's kernels keep both cores busy.  Each pattern's pair depends on its own chunk
+    only (the chunks and their tiers are the same, and ``integrate`` keeps no state
+    between calls), so the values do not depend on the overlap; the chunks' profiles are
+    returned in chunk order (their seconds are wall clock and overlap when DRIVERS > 1).
+    ``progress`` is called from this thread only."""
+    chunks = [own[s : s + PATTERN_CHUNK] for s in range(0, len(own), PATTERN_CHUNK)]
+
+    def one(k: np.ndarray) -> list:
+        stats: list = []
+        delta[k], eps[k] = oi.integrate(oi.patterns_of(k), profile=stats)
+        return stats
+
+    out: list = []
+    drivers = min(DRIVERS, len(chunks))
+    if drivers <= 1:
+        for j, k in enumerate(chunks):
+            out += one(k)
+            if progress:
+                progress(0.05 + 0.4 * (j + 1) / len(chunks))
+        return out
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(drivers, thread_name_prefix="symabs-chunk")
+    try:
+        jobs = [pool.submit(one, k) for k in chunks]
+        for j, job in enumerate(jobs):
+            out += job.result()
+            if progress:
+                progress(0.05 + 0.4 * (j + 1) / len(chunks))
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)  # an error: the rest is not started
+    return out
 
 
 def _tier_totals(stats: list) -> list:

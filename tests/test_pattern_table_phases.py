@@ -1,0 +1,73 @@
+"""The phases of a pattern table's build (Definition 3.15 individual:ts; issue 27 item 1):
+the integration runs its chunks two at a time (:data:`symabs.engine.pattern_table.DRIVERS`),
+and the table is the same bit for bit as one chunk after another -- every pattern's
+endpoint offset and margin, the tiers' patterns, trial steps and kept counts, the
+largest margin -- with progress reported in order from the calling thread."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+import symabs.engine.pattern_table as pattern_table
+from symabs.engine.transys import AgentAbstraction
+from symabs.rigorous.compiled import rk4 as compiled_rk4
+from symabs.spec.parse import parse_spec
+from symabs.theory.design import design
+
+
+def _design():
+    text = open("examples/paper_section6.toml").read().split("[scenario]")[0]
+    text = text.replace("workspace = [[-10, 10], [-10, 10]]", "workspace = [[-2, 2], [-2, 2]]")
+    return design(parse_spec(text))
+
+
+def _build(monkeypatch, drivers: int):
+    monkeypatch.setattr(pattern_table, "DRIVERS", drivers)
+    monkeypatch.setattr(pattern_table, "PATTERN_CHUNK", 499)  # 5,995 orbits: 13 chunks
+    seen: list = []
+
+    def progress(x: float) -> None:
+        seen.append((x, threading.current_thread() is threading.main_thread()))
+
+    ab = AgentAbstraction(_design(), "4")
+    return ab.patterns(progress), seen
+
+
+def test_two_drivers_build_the_same_table(monkeypatch) -> None:
+    compiled_rk4.warm_up()
+    one, _ = _build(monkeypatch, 1)
+    two, seen = _build(monkeypatch, 2)
+    assert one.orbits is not None and two.orbits is not None
+    assert len(one.orbits[0]) > 12 * 499
+    assert np.array_equal(one.delta, two.delta) and np.array_equal(one.eps, two.eps)
+    assert np.array_equal(one.orbits[0], two.orbits[0])
+    assert np.array_equal(one.orbits[1], two.orbits[1])
+    assert one.eps_max == two.eps_max
+    key = [(t.steps, t.subintervals, t.depth, t.patterns, t.trials, t.kept) for t in one.tiers]
+    assert key == [
+        (t.steps, t.subintervals, t.depth, t.patterns, t.trials, t.kept) for t in two.tiers
+    ]
+    xs = [x for x, _ in seen]
+    assert all(main for _, main in seen) and xs == sorted(xs) and xs[-1] == 0.5
+
+
+def test_an_error_in_a_chunk_is_raised(monkeypatch) -> None:
+    """A chunk that fails raises its error from the build; the chunks not started are not
+    run."""
+    from symabs.engine.offset_integrator import OffsetIntegrator
+
+    real, calls = OffsetIntegrator.integrate, []
+
+    def failing(self, rel, *a, **k):
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("chunk 3")
+        return real(self, rel, *a, **k)
+
+    monkeypatch.setattr(OffsetIntegrator, "integrate", failing)
+    with pytest.raises(RuntimeError, match="chunk 3"):
+        _build(monkeypatch, 2)
+    assert len(calls) < 13
