@@ -71,3 +71,17 @@ def test_an_error_in_a_chunk_is_raised(monkeypatch) -> None:
     with pytest.raises(RuntimeError, match="chunk 3"):
         _build(monkeypatch, 2)
     assert len(calls) < 13
+
+
+def test_counts_in_two_drivers_are_the_same(monkeypatch) -> None:
+    """The counts, chunk by chunk in two threads, are those of one chunk after another
+    (small chunks: 13 of them)."""
+    compiled_rk4.warm_up()
+    pt, _ = _build(monkeypatch, 1)
+    monkeypatch.setattr(pattern_table, "CHUNK", 461)
+    one = pt.counts()
+    monkeypatch.setattr(pattern_table, "DRIVERS", 2)
+    seen: list = []
+    two = pt.counts(lambda x: seen.append(x))
+    assert one[:2] == two[:2] and one[2] == two[2] and one[0] > 0
+    assert seen == sorted(seen) and seen[-1] == 1.0 and len(seen) == -(-len(pt.orbits[0]) // 461)

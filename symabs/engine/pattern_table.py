@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -270,7 +270,8 @@ class PatternTable:
         as a bijection of the index box (axes permuted, negated axes reflected, c -> N - 1
         - c) that maps the workspace onto itself, so it maps the configurations of p, their
         successors inside the grid, those outside and the empty and blocking ones (their
-        distances to W are equal) to those of Q p."""
+        distances to W are equal) to those of Q p.  The chunks are counted :data:`DRIVERS`
+        at a time (integer sums: the order does not matter, and they are taken in order)."""
         oi = self.integrator
         N = np.array(oi.grid.counts, dtype=np.int64)
         transitions = total = 0
@@ -279,15 +280,19 @@ class PatternTable:
             rows, weights = self.orbits
         else:
             rows, weights = np.arange(len(self.eps)), None
-        for s in range(0, len(rows), CHUNK):
+
+        def one(s: int) -> tuple[int, int, EmptyPosts]:
             keys = rows[s : s + CHUNK]
             rel = pattern_offsets(keys, self.spans, self.shift, oi.n_members, oi.grid.dimension)
             lo_c, hi_c = own_cells(rel, N)  # (P, n): own cells with members inside
             w = np.ones(len(keys), dtype=np.int64) if weights is None else weights[s : s + CHUNK]
-            ins, tot, nb = self._counts(keys, lo_c, hi_c, w)
+            return self._counts(keys, lo_c, hi_c, w)
+
+        starts = list(range(0, len(rows), CHUNK))
+        for j, (ins, tot, nb) in enumerate(_in_drivers(one, starts)):
             transitions, total, empty = transitions + ins, total + tot, empty + nb
             if progress:
-                progress(0.5 + 0.5 * min(1.0, (s + len(keys)) / len(rows)))
+                progress(0.5 + 0.5 * (j + 1) / len(starts))
         return transitions, total - transitions, empty
 
     def _counts(self, keys, lo_c, hi_c, w) -> tuple[int, int, EmptyPosts]:
@@ -367,25 +372,31 @@ def _integrate_chunks(
         return stats
 
     out: list = []
-    drivers = min(DRIVERS, len(chunks))
+    for j, stats in enumerate(_in_drivers(one, chunks)):
+        out += stats
+        if progress:
+            progress(0.05 + 0.4 * (j + 1) / len(chunks))
+    return out
+
+
+def _in_drivers(fn: Callable[[Any], Any], items: list) -> Iterator[Any]:
+    """``fn(item)`` of every item, in their order, computed :data:`DRIVERS` at a time in
+    threads (in this thread when one is enough): ``fn`` must be safe to run concurrently
+    and write only what its item owns.  A failure is raised here after the running calls
+    end; the calls not started are cancelled."""
+    drivers = min(DRIVERS, len(items))
     if drivers <= 1:
-        for j, k in enumerate(chunks):
-            out += one(k)
-            if progress:
-                progress(0.05 + 0.4 * (j + 1) / len(chunks))
-        return out
+        yield from map(fn, items)
+        return
     from concurrent.futures import ThreadPoolExecutor
 
     pool = ThreadPoolExecutor(drivers, thread_name_prefix="symabs-chunk")
     try:
-        jobs = [pool.submit(one, k) for k in chunks]
-        for j, job in enumerate(jobs):
-            out += job.result()
-            if progress:
-                progress(0.05 + 0.4 * (j + 1) / len(chunks))
+        jobs = [pool.submit(fn, item) for item in items]
+        for job in jobs:
+            yield job.result()
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)  # an error: the rest is not started
-    return out
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _tier_totals(stats: list) -> list:
