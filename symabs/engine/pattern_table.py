@@ -84,7 +84,8 @@ class PatternTable:
     #: when unknown (a table read from a store, whose attributes hold it)
     eps_max: float | None = None
     #: seconds of the build's phases: "representatives", "integration", "unfolding" (empty
-    #: for a table that was not built here)
+    #: for a table that was not built here); "unfolding_in_chunks": the seconds the compiled
+    #: build's chunks spent unfolding, inside "integration" (overlapping the other chunk's)
     seconds: dict = field(default_factory=dict)
     #: per tier of the integration, summed over the build's chunks: a
     #: :class:`symabs.engine.offset_integrator.TierStat` each (empty for a table not built here)
@@ -148,17 +149,19 @@ class PatternTable:
 
             specialize_for(oi.program, est, getattr(progress, "note", None))
         delta, eps = np.zeros((P, oi.grid.dimension)), np.full(P, np.inf)
-        stats = _integrate_chunks(oi, own, delta, eps, progress)
+        unfold, sizes = _unfolder(oi, own, delta, eps) if rep is None else (None, None)
+        stats, top, in_chunks = _integrate_chunks(oi, own, delta, eps, progress, unfold)
         t2 = time.perf_counter()
-        sizes = _unfold(oi, own, rep, which, delta, eps)
+        if sizes is None:  # the numpy path's orbits
+            sizes = _unfold(oi, own, rep, which, delta, eps)
         del rep, which
         took = {
             "representatives": t1 - t0,
             "integration": t2 - t1,
             "unfolding": time.perf_counter() - t2,
+            "unfolding_in_chunks": in_chunks,
         }
         orbits = (own, sizes) if len(own) < P else None
-        top = float(np.max(eps[own], initial=0.0))  # of every orbit, before _keep
         table = PatternTable(
             oi, rule, delta, eps, oi.spans, oi.shift, integrated=len(own), orbits=orbits
         )
@@ -355,28 +358,38 @@ def _integrate_chunks(
     delta: np.ndarray,
     eps: np.ndarray,
     progress: Callable[[float], None] | None,
-) -> list:
+    unfold: Callable[[int, int], None] | None = None,
+) -> tuple[list, float, float]:
     """``delta[own], eps[own]`` integrated (:meth:`OffsetIntegrator.integrate`) in chunks of
     :data:`PATTERN_CHUNK` patterns, :data:`DRIVERS` chunks at a time: while one chunk's
-    driver runs Python (its decided tests, its initial errors, the tiers' bookkeeping), the
-    other's kernels keep both cores busy.  Each pattern's pair depends on its own chunk
-    only (the chunks and their tiers are the same, and ``integrate`` keeps no state
-    between calls), so the values do not depend on the overlap; the chunks' profiles are
-    returned in chunk order (their seconds are wall clock and overlap when DRIVERS > 1).
-    ``progress`` is called from this thread only."""
-    chunks = [own[s : s + PATTERN_CHUNK] for s in range(0, len(own), PATTERN_CHUNK)]
+    driver runs Python (its decided tests, its initial errors, the tiers' bookkeeping) or
+    unfolds its orbits (``unfold(lo, hi)`` of own[lo:hi], memory bound), the other's kernels
+    keep both cores busy.  Each pattern's pair depends on its own chunk only (the chunks
+    and their tiers are the same, ``integrate`` keeps no state between calls, and orbits
+    are disjoint), so the values do not depend on the overlap.  Returns the chunks'
+    profiles in chunk order (their seconds are wall clock, overlapping when DRIVERS > 1),
+    the largest margin integrated (NaN propagated as np.max does) and the seconds spent
+    unfolding.  ``progress`` is called from this thread only."""
+    starts = list(range(0, len(own), PATTERN_CHUNK))
 
-    def one(k: np.ndarray) -> list:
+    def one(s: int) -> tuple[list, float, float]:
+        k = own[s : s + PATTERN_CHUNK]
         stats: list = []
         delta[k], eps[k] = oi.integrate(oi.patterns_of(k), profile=stats)
-        return stats
+        t = time.perf_counter()
+        if unfold is not None:
+            unfold(s, s + len(k))
+        return stats, float(np.max(eps[k], initial=0.0)), time.perf_counter() - t
 
     out: list = []
-    for j, stats in enumerate(_in_drivers(one, chunks)):
+    tops, took = [0.0], 0.0
+    for j, (stats, top, t) in enumerate(_in_drivers(one, starts)):
         out += stats
+        tops.append(top)
+        took += t
         if progress:
-            progress(0.05 + 0.4 * (j + 1) / len(chunks))
-    return out
+            progress(0.05 + 0.4 * (j + 1) / len(starts))
+    return out, float(np.max(tops)), took
 
 
 def _in_drivers(fn: Callable[[Any], Any], items: list) -> Iterator[Any]:
@@ -472,36 +485,36 @@ def _unfold(
     """Give every other pattern p of a representative's orbit its pair, unfolded:
     delta(p) = Q^T delta(Q p), eps(p) = eps(Q p), Q the first symmetry taking p to the
     representative; returns the orbits' sizes.  From the numpy path's ``rep`` and ``which``
-    (:meth:`OffsetIntegrator.unfold`), or compiled from the representatives
-    (:func:`symabs.rigorous.compiled.orbits.unfold_orbits`, rep None): the same float operations."""
-    if rep is None:
-        from ..rigorous.compiled.orbits import group_arrays, unfold_orbits
+    (:meth:`OffsetIntegrator.unfold`), or compiled from the representatives (rep None:
+    :func:`_unfolder` over all of them, in threads; the build unfolds chunk by chunk
+    instead): the same float operations."""
+    if rep is None or which is None:
         from ..rigorous.compiled.rk4 import ranges_in_threads
 
-        n = oi.grid.dimension
-        perms, signs = group_arrays(_group(oi), n)
-        sizes = np.empty(len(own), dtype=np.int64)
-        args = (
-            own,
-            *oi.digits(),
-            perms,
-            signs,
-            signs.astype(float),
-            oi.n_members - 1,
-            n,
-            delta,
-            eps,
-            sizes,
-        )
-        ranges_in_threads(unfold_orbits, 0, len(own), args, 1 << 16)
+        unfold, sizes = _unfolder(oi, own, delta, eps)
+        ranges_in_threads(lambda lo, hi: unfold(lo, hi), 0, len(own), (), 1 << 16)
         return sizes
-    assert rep is not None and which is not None  # the numpy path's orbits
     P = len(rep)
     for s in range(0, P, ORBIT_CHUNK):
         other = s + np.flatnonzero(which[s : s + ORBIT_CHUNK] > 0)
         delta[other] = oi.unfold(delta[rep[other]], which[other])
         eps[other] = eps[rep[other]]
     return np.bincount(rep[rep >= 0], minlength=P)[own]
+
+
+def _unfolder(
+    oi: OffsetIntegrator, own: np.ndarray, delta: np.ndarray, eps: np.ndarray
+) -> tuple[Callable[[int, int], None], np.ndarray]:
+    """``(unfold, sizes)``: ``unfold(lo, hi)`` gives the other patterns of the orbits of the
+    representatives own[lo:hi] their pairs (:func:`symabs.rigorous.compiled.orbits.unfold_orbits`,
+    in the calling thread) and their orbits' sizes in ``sizes[lo:hi]``."""
+    from ..rigorous.compiled.orbits import group_arrays, unfold_orbits
+
+    n = oi.grid.dimension
+    perms, signs = group_arrays(_group(oi), n)
+    sizes = np.empty(len(own), dtype=np.int64)
+    args = (own, *oi.digits(), perms, signs, signs.astype(float), oi.n_members - 1, n)
+    return (lambda lo, hi: unfold_orbits(*args, delta, eps, sizes, lo, hi)), sizes
 
 
 def _orbit_build(rows: int) -> bool:
