@@ -83,9 +83,11 @@ class PatternTable:
     #: the largest margin of the integrated patterns (``inf`` when one has no bound); None
     #: when unknown (a table read from a store, whose attributes hold it)
     eps_max: float | None = None
-    #: seconds of the build's phases: "representatives", "integration", "unfolding" (empty
-    #: for a table that was not built here); "unfolding_in_chunks": the seconds the compiled
-    #: build's chunks spent unfolding, inside "integration" (overlapping the other chunk's)
+    #: seconds of the build's phases: "representatives", "integration", "unfolding" (wall
+    #: clock; empty for a table that was not built here); "unfolding_in_chunks": the seconds
+    #: the compiled build's chunks spent unfolding, inside "integration" (overlapping the
+    #: other chunk's); "<phase>_cpu": the process's CPU seconds in the phase (all threads:
+    #: about twice the wall seconds when both cores work, as much when one does)
     seconds: dict = field(default_factory=dict)
     #: per tier of the integration, summed over the build's chunks: a
     #: :class:`symabs.engine.offset_integrator.TierStat` each (empty for a table not built here)
@@ -141,9 +143,9 @@ class PatternTable:
         in 44 cells per axis)."""
         P = math.prod(oi.spans)
         compiled = _orbit_build(P)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         own, rep, which = _representatives(oi, P, compiled, progress)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         if compiled:  # a long build (estimate est) runs with the tape's straight-line module
             from ..rigorous.compiled.rk4 import specialize_for
 
@@ -151,15 +153,19 @@ class PatternTable:
         delta, eps = np.zeros((P, oi.grid.dimension)), np.full(P, np.inf)
         unfold, sizes = _unfolder(oi, own, delta, eps) if rep is None else (None, None)
         stats, top, in_chunks = _integrate_chunks(oi, own, delta, eps, progress, unfold)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         if sizes is None:  # the numpy path's orbits
             sizes = _unfold(oi, own, rep, which, delta, eps)
         del rep, which
+        t3, c3 = time.perf_counter(), time.process_time()
         took = {
             "representatives": t1 - t0,
             "integration": t2 - t1,
-            "unfolding": time.perf_counter() - t2,
+            "unfolding": t3 - t2,
             "unfolding_in_chunks": in_chunks,
+            "representatives_cpu": c1 - c0,
+            "integration_cpu": c2 - c1,
+            "unfolding_cpu": c3 - c2,
         }
         orbits = (own, sizes) if len(own) < P else None
         table = PatternTable(
