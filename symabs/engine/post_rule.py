@@ -33,6 +33,7 @@ from typing import cast
 import numpy as np
 
 from ..model.ball_cells import (
+    finite_rows,
     local_ball_cells,
     local_grid,
     middle_cell,
@@ -143,7 +144,7 @@ class PostRule:
         pattern, exact where floats cannot tell); ``tests/test_decided.py`` keeps the
         former two counts of :func:`symabs.model.cells.ball_totals` as its oracle."""
         r = float(self.r_lower)
-        ok = np.isfinite(eps) & np.isfinite(delta).all(axis=1)
+        ok = np.isfinite(eps) & finite_rows(delta)
         e = np.where(ok, eps, 0.0)
         lo = np.nextafter(r - 3 * e - 2 * tol, -np.inf)
         hi = np.nextafter(r + e, np.inf)

@@ -33,6 +33,7 @@ __all__ = [
     "ball_cells",
     "ball_totals",
     "FAR_CELLS",
+    "finite_rows",
     "local_ball_cells",
     "local_grid",
     "middle_cell",
@@ -199,8 +200,7 @@ def _same_compiled(grid: Grid, c: np.ndarray, a: np.ndarray, b: np.ndarray) -> n
 
     out = np.empty(len(c), dtype=np.int8)
     lo, h = np.ascontiguousarray(grid.lo_float), np.ascontiguousarray(grid.h_float)
-    with np.errstate(invalid="ignore"):
-        finite = np.isfinite(c).all(axis=1) & np.isfinite(a) & np.isfinite(b)
+    finite = finite_rows(c) & np.isfinite(a) & np.isfinite(b)
     cc = np.where(finite[:, None], c, 0.0) if not finite.all() else c
     ranges_in_threads(kernel, 0, len(c), (cc, a, b, lo, h, out), 8192)
     out[~finite] = UNSURE  # ball_totals decides it (such a ball selects nothing)
@@ -276,7 +276,7 @@ def pattern_box_counts(
     r = np.ascontiguousarray(np.broadcast_to(np.asarray(rho, dtype=float), (len(c),)))
     n = grid.dimension
     hf = grid.h_float
-    bad = ~(np.isfinite(c).all(axis=1) & np.isfinite(r))  # as in _balls: radius -1
+    bad = ~(finite_rows(c) & np.isfinite(r))  # as in _balls: radius -1
     top = np.where(bad, 1.0, np.abs(r)).max(initial=0.0)
     R = int(np.ceil(2 * (top / hf[: n - 1] + 2).max())) + 1 if n > 1 and len(c) else 1
     _column_budget(len(c), R, n, np.array([top]))
@@ -490,8 +490,8 @@ def local_grid(grid: Grid, delta: np.ndarray, rho: np.ndarray, r_lower: Fraction
     cell in the middle (:func:`middle_cell`), centred at 0, holding every ball
     B(delta, |rho|) (and B(delta, r_lower)) with two cells to spare."""
     h = grid.h
-    d = np.abs(np.asarray(delta, dtype=float))
-    ext = np.where(np.isfinite(d), d, 0.0).max(axis=0, initial=0.0)
+    d = np.abs(np.asarray(delta, dtype=float)).reshape(-1, len(h))
+    ext = [float(np.where(np.isfinite(col), col, 0.0).max(initial=0.0)) for col in d.T]
     rho_f = np.abs(np.asarray(rho, dtype=float))
     rad = max(float(r_lower), float(np.max(rho_f[np.isfinite(rho_f)], initial=0.0)))
     K = [int(math.ceil((float(e) + rad) / float(hj))) + 2 for e, hj in zip(ext, h, strict=True)]
@@ -513,6 +513,22 @@ def local_ball_cells(
     bc = ball_cells(local, delta, rho)
     shift = middle_cell(local)
     return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
+
+
+def finite_rows(x: np.ndarray) -> np.ndarray:
+    """``np.isfinite(x).all(axis=1)`` for x (C, n), column by column (numpy's reduction over
+    a short last axis took 30 times as long).
+
+    Examples
+    --------
+    >>> finite_rows(np.array([[0.0, 1.0], [np.nan, 2.0], [3.0, np.inf]])).tolist()
+    [True, False, False]
+    """
+    x = np.asarray(x)
+    ok = np.ones(len(x), dtype=bool)
+    for j in range(x.shape[1]):
+        ok &= np.isfinite(x[:, j])
+    return ok
 
 
 # -- compact successor offsets and counts over own-cell boxes (offset pattern tables) -------
