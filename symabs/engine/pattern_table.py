@@ -298,7 +298,8 @@ class PatternTable:
             return self._counts(keys, lo_c, hi_c, w)
 
         starts = list(range(0, len(rows), CHUNK))
-        for j, (ins, tot, nb) in enumerate(_in_drivers(one, starts)):
+        compiled = _kernels_loaded()
+        for j, (ins, tot, nb) in enumerate(_in_drivers(one, starts, compiled)):
             transitions, total, empty = transitions + ins, total + tot, empty + nb
             if progress:
                 progress(0.5 + 0.5 * (j + 1) / len(starts))
@@ -389,7 +390,7 @@ def _integrate_chunks(
 
     out: list = []
     tops, took = [0.0], 0.0
-    for j, (stats, top, t) in enumerate(_in_drivers(one, starts)):
+    for j, (stats, top, t) in enumerate(_in_drivers(one, starts, unfold is not None)):
         out += stats
         tops.append(top)
         took += t
@@ -398,12 +399,13 @@ def _integrate_chunks(
     return out, float(np.max(tops)), took
 
 
-def _in_drivers(fn: Callable[[Any], Any], items: list) -> Iterator[Any]:
+def _in_drivers(fn: Callable[[Any], Any], items: list, compiled: bool) -> Iterator[Any]:
     """``fn(item)`` of every item, in their order, computed :data:`DRIVERS` at a time in
-    threads (in this thread when one is enough): ``fn`` must be safe to run concurrently
-    and write only what its item owns.  A failure is raised here after the running calls
-    end; the calls not started are cancelled."""
-    drivers = min(DRIVERS, len(items))
+    threads when ``compiled`` (the kernels do the work; on the numpy path one at a time, as
+    its temporaries are large), else in this thread: ``fn`` must be safe to run
+    concurrently and write only what its item owns.  A failure is raised here after the
+    running calls end; the calls not started are cancelled."""
+    drivers = min(DRIVERS, len(items)) if compiled else 1
     if drivers <= 1:
         yield from map(fn, items)
         return
@@ -521,6 +523,13 @@ def _unfolder(
     sizes = np.empty(len(own), dtype=np.int64)
     args = (own, *oi.digits(), perms, signs, signs.astype(float), oi.n_members - 1, n)
     return (lambda lo, hi: unfold_orbits(*args, delta, eps, sizes, lo, hi)), sizes
+
+
+def _kernels_loaded() -> bool:
+    """The compiled kernels run in this process (:func:`symabs.rigorous.compiled.rk4.loaded`)."""
+    from ..rigorous.compiled import rk4 as compiled_rk4
+
+    return compiled_rk4.loaded()
 
 
 def _orbit_build(rows: int) -> bool:
