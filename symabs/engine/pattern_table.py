@@ -378,13 +378,18 @@ def _integrate_chunks(
     the largest margin integrated (NaN propagated as np.max does) and the seconds spent
     unfolding.  ``progress`` is called from this thread only."""
     starts = list(range(0, len(own), PATTERN_CHUNK))
+    alone = DRIVERS <= 1 or len(starts) <= 1  # then the chunk's unfolding takes both cores
 
     def one(s: int) -> tuple[list, float, float]:
         k = own[s : s + PATTERN_CHUNK]
         stats: list = []
         delta[k], eps[k] = oi.integrate(oi.patterns_of(k), profile=stats)
         t = time.perf_counter()
-        if unfold is not None:
+        if unfold is not None and alone:
+            from ..rigorous.compiled.rk4 import ranges_in_threads
+
+            ranges_in_threads(lambda lo, hi: unfold(lo, hi), s, s + len(k), (), 1 << 15)
+        elif unfold is not None:
             unfold(s, s + len(k))
         return stats, float(np.max(eps[k], initial=0.0)), time.perf_counter() - t
 
