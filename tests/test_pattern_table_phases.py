@@ -10,6 +10,8 @@ import threading
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import symabs.engine.pattern_table as pattern_table
 from symabs.engine.transys import AgentAbstraction
@@ -85,3 +87,29 @@ def test_counts_in_two_drivers_are_the_same(monkeypatch) -> None:
     two = pt.counts(lambda x: seen.append(x))
     assert one[:2] == two[:2] and one[2] == two[2] and one[0] > 0
     assert seen == sorted(seen) and seen[-1] == 1.0 and len(seen) == -(-len(pt.orbits[0]) // 461)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    counts=st.lists(st.integers(1, 9), min_size=1, max_size=3),
+    members=st.integers(1, 4),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_pattern_offsets_are_the_mixed_radix_digits(counts, members, seed) -> None:
+    """pattern_offsets (digits by divmod) against numpy's unravel_index (the oracle) and
+    pattern_keys (its inverse); keys outside the radix are refused as unravel_index refuses
+    them."""
+    from symabs.engine.offset_patterns import offset_spans, pattern_keys, pattern_offsets
+
+    spans, shift = offset_spans(tuple(counts), members)
+    n, P = len(counts), int(np.prod(spans)) if spans else 1
+    keys = np.random.default_rng(seed).integers(0, P, 50)
+    got = pattern_offsets(keys, tuple(spans), np.array(shift), members, n)
+    assert got.shape == (50, members, n) and not got[:, 0].any()
+    if members > 1:
+        want = np.stack(np.unravel_index(keys, spans), axis=1) - shift
+        assert np.array_equal(got[:, 1:].reshape(50, -1), want)
+        assert np.array_equal(pattern_keys(got, tuple(spans), np.array(shift)), keys)
+        for bad in (-1, P):
+            with pytest.raises(ValueError, match="out of bounds"):
+                pattern_offsets(np.array([bad]), tuple(spans), np.array(shift), members, n)

@@ -145,8 +145,15 @@ def offset_spans(counts: tuple[int, ...], members: int) -> tuple[list[int], list
 
 def pattern_offsets(keys: np.ndarray, spans, shift, A: int, n: int) -> np.ndarray:
     """Offset patterns (k, A, n) of pattern keys: agent i at 0, the others relative to it."""
-    zero = np.zeros((len(keys), 1, n), dtype=np.int64)
     if A == 1:
-        return zero
-    rel = np.stack(np.unravel_index(keys, spans), axis=1) - shift
-    return np.concatenate([zero, rel.reshape(len(keys), A - 1, n)], axis=1)
+        return np.zeros((len(keys), 1, n), dtype=np.int64)
+    rem = np.array(keys, dtype=np.int64).reshape(-1)
+    size = math.prod(int(x) for x in spans)
+    if len(rem) and (rem.min() < 0 or rem.max() >= size):
+        bad = int(rem.min() if rem.min() < 0 else rem.max())
+        raise ValueError(f"index {bad} is out of bounds for array with size {size}")
+    out = np.zeros((len(rem), A * n), dtype=np.int64)  # agent i's own offsets stay 0
+    for d in range(len(spans) - 1, -1, -1):  # the mixed-radix digits, least significant first
+        rem, digit = np.divmod(rem, int(spans[d]))
+        np.subtract(digit, shift[d], out=out[:, n + d])
+    return out.reshape(len(rem), A, n)
