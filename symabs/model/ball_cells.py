@@ -263,9 +263,11 @@ def pattern_box_counts(
     N: np.ndarray,
     h: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """:func:`ball_box_counts` (the same ``inside, total, ambiguous`` per row, from the same
-    float decisions) and :func:`symabs.model.cell_counts.never_blocking` (``cleared``: the
-    ball meets the workspace of N cells of widths h from every own cell of the box) in one
+    """:func:`ball_box_counts` (``inside, total, ambiguous`` per row: the same counts where
+    neither is ambiguous, from the same float decisions per column, and never more
+    ambiguous rows, as a row of radius > 0 visits only the columns that can meet its ball)
+    and :func:`symabs.model.cell_counts.never_blocking` (``cleared``: the ball meets the
+    workspace of N cells of widths h from every own cell of the box, bit for bit) in one
     compiled pass per row (``symabs.rigorous.compiled.cells.pattern_counts``), in threads.
     A row too far from the grid's origin for exact decisions is ``ambiguous`` (listing its
     cells refuses it, as :func:`ball_box_counts` does).  None when the kernels do not pay
