@@ -68,8 +68,11 @@ __all__ = [
 ]
 
 DEFAULT_STEPS = 16
-#: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings).
-COARSE = ((2, 1, 0), (4, 2, 0), (8, 2, 0), (16, 2, 3))  # measured: see docs/integration-margin.md
+#: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings,
+#: event location bits of :func:`symabs.rigorous.integrate.validated_rk4`; a missing fourth
+#: entry is 0).  Measured: see docs/integration-margin.md, "Event location"; before events
+#: they were ((2, 1, 0), (4, 2, 0), (8, 2, 0), (16, 2, 3)).
+COARSE = ((2, 1, 0, 6), (4, 2, 0, 6), (16, 2, 3))
 #: The tolerance of the tight tier (the integration part of eps, validated_rk4's ``tol``).
 TIGHT_TOL = 5e-7
 #: Defect sub-intervals of the tight tier (2 takes fewer trial steps than 1 on Section 6).
@@ -85,7 +88,8 @@ class TierStat:
     (RK4 steps, defect sub-intervals, halvings), the patterns it integrated, the trial steps
     it made (accepted and rejected, :attr:`symabs.rigorous.integrate.Validated.trials`), how
     many of its patterns the rule's decided test kept (the last, tight tier keeps all), and
-    the seconds of its integration and of its decided test.  A measurement (wall clock), not
+    the seconds of its integration and of its decided test, and its event location bits
+    (``validated_rk4(events=...)``).  A measurement (wall clock), not
     a result: nothing is decided from it."""
 
     steps: int
@@ -96,6 +100,7 @@ class TierStat:
     kept: int
     integrate_s: float
     decide_s: float
+    events: int = 0
 
     @property
     def trial_us(self) -> float:
@@ -120,7 +125,8 @@ class OffsetIntegrator:
         invariant).
     decided : the Post rule's decided test, which lets a pattern stop at a coarse tier.
     steps : RK4 steps of the tight tier (refined where the proven margin needs).
-    tiers : the coarse tiers (default :data:`COARSE`; ``()``: the tight tier only).
+    tiers : the coarse tiers (default :data:`COARSE`; ``()``: the tight tier only), each
+        (steps, sub-intervals, halvings) or (steps, sub-intervals, halvings, events).
     symmetry : integrate one pattern per orbit of the proved coordinate symmetries.
     """
 
@@ -248,7 +254,8 @@ class OffsetIntegrator:
         delta, eps = np.empty(X0.shape[::2]), np.empty(len(X0))
         todo = np.arange(len(X0))
         tiers = (*(self.tiers if tiers is None else tiers), (self.steps, TIGHT_SUBINTERVALS, 20))
-        for t, (steps, m, depth) in enumerate(tiers):
+        for t, tier in enumerate(tiers):
+            steps, m, depth, events = (*tier, 0)[:4]
             t0 = time.perf_counter()
             r = validated_rk4(
                 self.field,
@@ -260,6 +267,7 @@ class OffsetIntegrator:
                 tol=TIGHT_TOL,
                 max_depth=depth,
                 subintervals=m,
+                events=events,
             )
             delta[todo], eps[todo] = r.X[:, 0, :] - X0[todo, 0, :], r.eps
             t1 = time.perf_counter()
@@ -273,7 +281,7 @@ class OffsetIntegrator:
                 t2 = time.perf_counter()
                 kept = int(done.sum())
                 stat = (int(steps), int(m), int(depth), len(todo), int(r.trials), kept)
-                profile.append(TierStat(*stat, t1 - t0, t2 - t1))
+                profile.append(TierStat(*stat, t1 - t0, t2 - t1, int(events)))
             todo = todo[~done]
             if not len(todo):
                 break

@@ -432,10 +432,14 @@ def _tier_totals(stats: list) -> list:
 
     out: dict[tuple, list] = {}
     for st in stats:
-        acc = out.setdefault((st.steps, st.subintervals, st.depth), [0, 0, 0, 0.0, 0.0])
+        key = (st.steps, st.subintervals, st.depth, st.events)
+        acc = out.setdefault(key, [0, 0, 0, 0.0, 0.0])
         for j, v in enumerate((st.patterns, st.trials, st.kept, st.integrate_s, st.decide_s)):
             acc[j] += v
-    return [TierStat(*key, *vals) for key, vals in out.items()]
+    return [
+        TierStat(k[0], k[1], k[2], int(v[0]), int(v[1]), int(v[2]), v[3], v[4], k[3])
+        for k, v in out.items()
+    ]
 
 
 def _group(oi: OffsetIntegrator) -> list[Any]:
