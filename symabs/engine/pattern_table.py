@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -55,6 +55,9 @@ TIME_LIMIT_S = 600.0  # a table estimated longer is refused (``table --budget F`
 CHUNK = 200_000  # patterns per chunk of the counts (bounds their memory)
 PATTERN_CHUNK = 100_000  # patterns per chunk of the integration
 ORBIT_CHUNK = 4_000_000  # patterns per chunk of the compiled orbit representatives
+#: Chunks of the integration in flight at once (:func:`_integrate_chunks`; 1: one after
+#: another, for a profile whose per-tier seconds do not overlap).
+DRIVERS = 2
 #: Tables of at most this many patterns keep every pattern's successor offsets (compact);
 #: larger ones apply the one rule to the patterns asked for (the same cells, O(1) each).
 MATERIALIZE = 4_000_000
@@ -80,8 +83,11 @@ class PatternTable:
     #: the largest margin of the integrated patterns (``inf`` when one has no bound); None
     #: when unknown (a table read from a store, whose attributes hold it)
     eps_max: float | None = None
-    #: seconds of the build's phases: "representatives", "integration", "unfolding" (empty
-    #: for a table that was not built here)
+    #: seconds of the build's phases: "representatives", "integration", "unfolding" (wall
+    #: clock; empty for a table that was not built here); "unfolding_in_chunks": the seconds
+    #: the compiled build's chunks spent unfolding, inside "integration" (overlapping the
+    #: other chunk's); "<phase>_cpu": the process's CPU seconds in the phase (all threads:
+    #: about twice the wall seconds when both cores work, as much when one does)
     seconds: dict = field(default_factory=dict)
     #: per tier of the integration, summed over the build's chunks: a
     #: :class:`symabs.engine.offset_integrator.TierStat` each (empty for a table not built here)
@@ -137,30 +143,31 @@ class PatternTable:
         in 44 cells per axis)."""
         P = math.prod(oi.spans)
         compiled = _orbit_build(P)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         own, rep, which = _representatives(oi, P, compiled, progress)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         if compiled:  # a long build (estimate est) runs with the tape's straight-line module
             from ..rigorous.compiled.rk4 import specialize_for
 
             specialize_for(oi.program, est, getattr(progress, "note", None))
         delta, eps = np.zeros((P, oi.grid.dimension)), np.full(P, np.inf)
-        stats: list = []
-        for s in range(0, len(own), PATTERN_CHUNK):
-            k = own[s : s + PATTERN_CHUNK]
-            delta[k], eps[k] = oi.integrate(oi.patterns_of(k), profile=stats)
-            if progress:
-                progress(0.05 + 0.4 * min(1.0, (s + len(k)) / len(own)))
-        t2 = time.perf_counter()
-        sizes = _unfold(oi, own, rep, which, delta, eps)
+        unfold, sizes = _unfolder(oi, own, delta, eps) if rep is None else (None, None)
+        stats, top, in_chunks = _integrate_chunks(oi, own, delta, eps, progress, unfold)
+        t2, c2 = time.perf_counter(), time.process_time()
+        if sizes is None:  # the numpy path's orbits
+            sizes = _unfold(oi, own, rep, which, delta, eps)
         del rep, which
+        t3, c3 = time.perf_counter(), time.process_time()
         took = {
             "representatives": t1 - t0,
             "integration": t2 - t1,
-            "unfolding": time.perf_counter() - t2,
+            "unfolding": t3 - t2,
+            "unfolding_in_chunks": in_chunks,
+            "representatives_cpu": c1 - c0,
+            "integration_cpu": c2 - c1,
+            "unfolding_cpu": c3 - c2,
         }
         orbits = (own, sizes) if len(own) < P else None
-        top = float(np.max(eps[own], initial=0.0))  # of every orbit, before _keep
         table = PatternTable(
             oi, rule, delta, eps, oi.spans, oi.shift, integrated=len(own), orbits=orbits
         )
@@ -272,7 +279,8 @@ class PatternTable:
         as a bijection of the index box (axes permuted, negated axes reflected, c -> N - 1
         - c) that maps the workspace onto itself, so it maps the configurations of p, their
         successors inside the grid, those outside and the empty and blocking ones (their
-        distances to W are equal) to those of Q p."""
+        distances to W are equal) to those of Q p.  The chunks are counted :data:`DRIVERS`
+        at a time (integer sums: the order does not matter, and they are taken in order)."""
         oi = self.integrator
         N = np.array(oi.grid.counts, dtype=np.int64)
         transitions = total = 0
@@ -281,62 +289,140 @@ class PatternTable:
             rows, weights = self.orbits
         else:
             rows, weights = np.arange(len(self.eps)), None
-        for s in range(0, len(rows), CHUNK):
+
+        def one(s: int) -> tuple[int, int, EmptyPosts]:
             keys = rows[s : s + CHUNK]
             rel = pattern_offsets(keys, self.spans, self.shift, oi.n_members, oi.grid.dimension)
             lo_c, hi_c = own_cells(rel, N)  # (P, n): own cells with members inside
             w = np.ones(len(keys), dtype=np.int64) if weights is None else weights[s : s + CHUNK]
-            ins, tot, nb = self._counts(keys, lo_c, hi_c, w)
+            return self._counts(keys, lo_c, hi_c, w)
+
+        starts = list(range(0, len(rows), CHUNK))
+        compiled = _kernels_loaded()
+        for j, (ins, tot, nb) in enumerate(_in_drivers(one, starts, compiled)):
             transitions, total, empty = transitions + ins, total + tot, empty + nb
             if progress:
-                progress(0.5 + 0.5 * min(1.0, (s + len(keys)) / len(rows)))
+                progress(0.5 + 0.5 * (j + 1) / len(starts))
         return transitions, total - transitions, empty
 
     def _counts(self, keys, lo_c, hi_c, w) -> tuple[int, int, EmptyPosts]:
         """(inside, total, empty Posts) of the patterns ``keys`` (own-cell boxes lo_c .. hi_c),
         pattern p weighted by w[p].  Without stored cells and with the kernels loaded, the
-        counts are taken per pattern compiled (:func:`symabs.model.cells.ball_box_counts`), and
-        only the patterns with an ambiguous float decision get their cells listed; blocking
-        lists the cells only of the patterns :func:`symabs.model.cells.never_blocking` does not
-        clear (:func:`symabs.model.cells.empty_posts`)."""
+        counts and the blocking test are taken per pattern in one compiled pass
+        (:meth:`PostRule.pattern_counts`: :func:`symabs.model.cells.ball_box_counts` and
+        :func:`symabs.model.cells.never_blocking`), and only the patterns with an ambiguous
+        float decision get their cells listed; blocking lists the cells only of the patterns
+        that :func:`symabs.model.cells.never_blocking` does not clear
+        (:func:`symabs.model.cells.empty_posts`)."""
         rule = self.rule
         N = np.array(rule.grid.counts, dtype=np.int64)
-        delta, rho, far = self.delta[keys], rule.radius(self.eps[keys]), rule.far(self.eps[keys])
+        delta, eps = self.delta[keys], self.eps[keys]
+        rho = rule.radius(eps)
         got = None
         if self._cells is None and len(keys):
-            got = rule.box_counts(delta, rho, lo_c, hi_c)
+            got = rule.pattern_counts(delta, rho, lo_c, hi_c)
         if got is None:
             ins = tot = 0
-            listed = np.arange(len(keys))  # every pattern's cells are listed and counted
+            count = np.ones(len(keys), dtype=bool)  # every pattern's cells listed and counted
+            h = np.array([float(x) for x in rule.grid.h])
+            open_ = ~never_blocking(lo_c, hi_c, h, N, delta, rho)
         else:
-            ok = ~got[2]
-            ins, tot = int(got[0][ok] @ w[ok]), int(got[1][ok] @ w[ok])
-            listed = np.flatnonzero(got[2])
-        h = np.array([float(x) for x in rule.grid.h])
-        open_ = ~never_blocking(lo_c, hi_c, h, N, delta, rho)
+            count, open_ = got[2], ~got[3]
+            ins, tot = int(np.where(count, 0, got[0]) @ w), int(np.where(count, 0, got[1]) @ w)
+        special = np.flatnonzero(count | open_)
         nb = EmptyPosts()
-        for v in np.unique(w):
-            count = listed[w[listed] == v]
-            block = np.flatnonzero((w == v) & open_)
-            part = np.union1d(count, block)  # sorted
-            if not len(part):
-                continue
+        for v in np.unique(w[special]):
+            part = special[w[special] == v]  # sorted
             rc = self.cells(keys[part])
-
-            def rows(r: np.ndarray, rc: BallCells = rc, part: np.ndarray = part) -> BallCells:
-                ix = np.searchsorted(part, r)
-                return BallCells(rc.cols[ix], rc.k0[ix], rc.k1[ix], rc.counts)
-
-            if len(count):
-                a, b = box_counts(lo_c[count], hi_c[count], rows(count), N)
+            counted, blocked = count[part], open_[part]
+            if counted.any():
+                sub = _rows_of(rc, counted)
+                a, b = box_counts(lo_c[part[counted]], hi_c[part[counted]], sub, N)
                 ins, tot = ins + int(v) * a, tot + int(v) * b
-            if len(block):
-                sub = rows(block)
+            if blocked.any():
+                block = part[blocked]
                 got_e = empty_posts(
-                    rule.grid, lo_c[block], hi_c[block], delta[block], rho[block], far[block], sub
+                    rule.grid,
+                    lo_c[block],
+                    hi_c[block],
+                    delta[block],
+                    rho[block],
+                    rule.far(eps[block]),
+                    _rows_of(rc, blocked),
                 )
                 nb = nb + got_e.times(int(v))
         return ins, tot, nb
+
+
+def _rows_of(rc: BallCells, sel: np.ndarray) -> BallCells:
+    """The rows ``sel`` (a mask) of ``rc``."""
+    return BallCells(rc.cols[sel], rc.k0[sel], rc.k1[sel], rc.counts)
+
+
+def _integrate_chunks(
+    oi: OffsetIntegrator,
+    own: np.ndarray,
+    delta: np.ndarray,
+    eps: np.ndarray,
+    progress: Callable[[float], None] | None,
+    unfold: Callable[[int, int], None] | None = None,
+) -> tuple[list, float, float]:
+    """``delta[own], eps[own]`` integrated (:meth:`OffsetIntegrator.integrate`) in chunks of
+    :data:`PATTERN_CHUNK` patterns, :data:`DRIVERS` chunks at a time: while one chunk's
+    driver runs Python (its decided tests, its initial errors, the tiers' bookkeeping) or
+    unfolds its orbits (``unfold(lo, hi)`` of own[lo:hi], memory bound), the other's kernels
+    keep both cores busy.  Each pattern's pair depends on its own chunk only (the chunks
+    and their tiers are the same, ``integrate`` keeps no state between calls, and orbits
+    are disjoint), so the values do not depend on the overlap.  Returns the chunks'
+    profiles in chunk order (their seconds are wall clock, overlapping when DRIVERS > 1),
+    the largest margin integrated (NaN propagated as np.max does) and the seconds spent
+    unfolding.  ``progress`` is called from this thread only."""
+    starts = list(range(0, len(own), PATTERN_CHUNK))
+    alone = DRIVERS <= 1 or len(starts) <= 1  # then the chunk's unfolding takes both cores
+
+    def one(s: int) -> tuple[list, float, float]:
+        k = own[s : s + PATTERN_CHUNK]
+        stats: list = []
+        delta[k], eps[k] = oi.integrate(oi.patterns_of(k), profile=stats)
+        t = time.perf_counter()
+        if unfold is not None and alone:
+            from ..rigorous.compiled.rk4 import ranges_in_threads
+
+            ranges_in_threads(lambda lo, hi: unfold(lo, hi), s, s + len(k), (), 1 << 15)
+        elif unfold is not None:
+            unfold(s, s + len(k))
+        return stats, float(np.max(eps[k], initial=0.0)), time.perf_counter() - t
+
+    out: list = []
+    tops, took = [0.0], 0.0
+    for j, (stats, top, t) in enumerate(_in_drivers(one, starts, unfold is not None)):
+        out += stats
+        tops.append(top)
+        took += t
+        if progress:
+            progress(0.05 + 0.4 * (j + 1) / len(starts))
+    return out, float(np.max(tops)), took
+
+
+def _in_drivers(fn: Callable[[Any], Any], items: list, compiled: bool) -> Iterator[Any]:
+    """``fn(item)`` of every item, in their order, computed :data:`DRIVERS` at a time in
+    threads when ``compiled`` (the kernels do the work; on the numpy path one at a time, as
+    its temporaries are large), else in this thread: ``fn`` must be safe to run
+    concurrently and write only what its item owns.  A failure is raised here after the
+    running calls end; the calls not started are cancelled."""
+    drivers = min(DRIVERS, len(items)) if compiled else 1
+    if drivers <= 1:
+        yield from map(fn, items)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    pool = ThreadPoolExecutor(drivers, thread_name_prefix="symabs-chunk")
+    try:
+        jobs = [pool.submit(fn, item) for item in items]
+        for job in jobs:
+            yield job.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _tier_totals(stats: list) -> list:
@@ -416,36 +502,43 @@ def _unfold(
     """Give every other pattern p of a representative's orbit its pair, unfolded:
     delta(p) = Q^T delta(Q p), eps(p) = eps(Q p), Q the first symmetry taking p to the
     representative; returns the orbits' sizes.  From the numpy path's ``rep`` and ``which``
-    (:meth:`OffsetIntegrator.unfold`), or compiled from the representatives
-    (:func:`symabs.rigorous.compiled.orbits.unfold_orbits`, rep None): the same float operations."""
-    if rep is None:
-        from ..rigorous.compiled.orbits import group_arrays, unfold_orbits
+    (:meth:`OffsetIntegrator.unfold`), or compiled from the representatives (rep None:
+    :func:`_unfolder` over all of them, in threads; the build unfolds chunk by chunk
+    instead): the same float operations."""
+    if rep is None or which is None:
         from ..rigorous.compiled.rk4 import ranges_in_threads
 
-        n = oi.grid.dimension
-        perms, signs = group_arrays(_group(oi), n)
-        sizes = np.empty(len(own), dtype=np.int64)
-        args = (
-            own,
-            *oi.digits(),
-            perms,
-            signs,
-            signs.astype(float),
-            oi.n_members - 1,
-            n,
-            delta,
-            eps,
-            sizes,
-        )
-        ranges_in_threads(unfold_orbits, 0, len(own), args, 1 << 16)
+        unfold, sizes = _unfolder(oi, own, delta, eps)
+        ranges_in_threads(lambda lo, hi: unfold(lo, hi), 0, len(own), (), 1 << 16)
         return sizes
-    assert rep is not None and which is not None  # the numpy path's orbits
     P = len(rep)
     for s in range(0, P, ORBIT_CHUNK):
         other = s + np.flatnonzero(which[s : s + ORBIT_CHUNK] > 0)
         delta[other] = oi.unfold(delta[rep[other]], which[other])
         eps[other] = eps[rep[other]]
     return np.bincount(rep[rep >= 0], minlength=P)[own]
+
+
+def _unfolder(
+    oi: OffsetIntegrator, own: np.ndarray, delta: np.ndarray, eps: np.ndarray
+) -> tuple[Callable[[int, int], None], np.ndarray]:
+    """``(unfold, sizes)``: ``unfold(lo, hi)`` gives the other patterns of the orbits of the
+    representatives own[lo:hi] their pairs (:func:`symabs.rigorous.compiled.orbits.unfold_orbits`,
+    in the calling thread) and their orbits' sizes in ``sizes[lo:hi]``."""
+    from ..rigorous.compiled.orbits import group_arrays, unfold_orbits
+
+    n = oi.grid.dimension
+    perms, signs = group_arrays(_group(oi), n)
+    sizes = np.empty(len(own), dtype=np.int64)
+    args = (own, *oi.digits(), perms, signs, signs.astype(float), oi.n_members - 1, n)
+    return (lambda lo, hi: unfold_orbits(*args, delta, eps, sizes, lo, hi)), sizes
+
+
+def _kernels_loaded() -> bool:
+    """The compiled kernels run in this process (:func:`symabs.rigorous.compiled.rk4.loaded`)."""
+    from ..rigorous.compiled import rk4 as compiled_rk4
+
+    return compiled_rk4.loaded()
 
 
 def _orbit_build(rows: int) -> bool:

@@ -33,9 +33,12 @@ __all__ = [
     "ball_cells",
     "ball_totals",
     "FAR_CELLS",
+    "finite_rows",
     "local_ball_cells",
     "local_grid",
     "middle_cell",
+    "pattern_box_counts",
+    "same_cells",
 ]
 
 _U = 2.0**-53
@@ -150,6 +153,60 @@ def ball_totals(grid: Grid, centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
     return tot
 
 
+def same_cells(grid: Grid, centers: np.ndarray, s_a: np.ndarray, s_b: np.ndarray) -> np.ndarray:
+    """Per centre, whether the one rule selects the same cells for the radii s_a and s_b:
+    ``ball_totals(grid, centers, s_a) == ball_totals(grid, centers, s_b)``, which for radii
+    > 0 (the meeting rule, monotone in the radius) says the two sets are equal.
+
+    Compiled when the kernels pay off (``symabs.rigorous.compiled.cells.same_cells``: one
+    pass per row over the columns that can meet the larger ball, both radii decided per
+    column with :func:`ball_cells`'s float decisions, stopped at the first column whose
+    decided ranges differ); a row whose float decisions are not separated from their
+    thresholds, or with a radius <= 0, or too far from the origin for the kernel, is
+    decided by :func:`ball_totals` (exact).  So the answer is the exact one either way.
+
+    Examples
+    --------
+    >>> from fractions import Fraction as F
+    >>> g = Grid.from_dmax(((F(0), F(4)),), F(1))
+    >>> same_cells(g, np.array([[2.25], [2.25]]), np.array([0.5, 0.2]), np.array([0.7, 0.3]))
+    array([ True, False])
+    """
+    c = np.ascontiguousarray(np.atleast_2d(np.asarray(centers, dtype=float)))
+    a = np.ascontiguousarray(np.broadcast_to(np.asarray(s_a, dtype=float), (len(c),)))
+    b = np.ascontiguousarray(np.broadcast_to(np.asarray(s_b, dtype=float), (len(c),)))
+    got = _same_compiled(grid, c, a, b)
+    if got is None:
+        return ball_totals(grid, c, a) == ball_totals(grid, c, b)
+    from ..rigorous.compiled.cells import SAME, UNSURE
+
+    same = got == SAME
+    redo = np.flatnonzero(got == UNSURE)
+    if len(redo):
+        same[redo] = ball_totals(grid, c[redo], a[redo]) == ball_totals(grid, c[redo], b[redo])
+    return same
+
+
+def _same_compiled(grid: Grid, c: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """:func:`same_cells`'s compiled pass (SAME, DIFFER or UNSURE per row; rows with a
+    non-finite value are UNSURE), in threads; None when the kernels do not pay off (about
+    1 us per row on the numpy path)."""
+    from ..rigorous.compiled.rk4 import pays_off, ranges_in_threads
+
+    if len(c) < 2048 or not pays_off(len(c) * 1e-6):
+        return None
+    from ..rigorous.compiled.cells import UNSURE
+    from ..rigorous.compiled.cells import same_cells as kernel
+
+    out = np.empty(len(c), dtype=np.int8)
+    lo, h = np.ascontiguousarray(grid.lo_float), np.ascontiguousarray(grid.h_float)
+    finite = finite_rows(c) & np.isfinite(a) & np.isfinite(b)
+    cc = np.where(finite[:, None], c, 0.0) if not finite.all() else c
+    ranges_in_threads(kernel, 0, len(c), (cc, a, b, lo, h, out), 8192)
+    out[~finite] = UNSURE  # ball_totals decides it (such a ball selects nothing)
+    return out
+
+
 def ball_box_counts(
     grid: Grid,
     centers: np.ndarray,
@@ -196,6 +253,76 @@ def ball_box_counts(
     return ins, tot, amb
 
 
+def pattern_box_counts(
+    grid: Grid,
+    centers: np.ndarray,
+    rho: np.ndarray,
+    own: Sequence[int],
+    lo_c: np.ndarray,
+    hi_c: np.ndarray,
+    N: np.ndarray,
+    h: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`ball_box_counts` (``inside, total, ambiguous`` per row: the same counts where
+    neither is ambiguous, from the same float decisions per column, and never more
+    ambiguous rows, as a row of radius > 0 visits only the columns that can meet its ball)
+    and :func:`symabs.model.cell_counts.never_blocking` (``cleared``: the ball meets the
+    workspace of N cells of widths h from every own cell of the box, bit for bit) in one
+    compiled pass per row (``symabs.rigorous.compiled.cells.pattern_counts``), in threads.
+    A row too far from the grid's origin for exact decisions is ``ambiguous`` (listing its
+    cells refuses it, as :func:`ball_box_counts` does).  None when the kernels do not pay
+    off."""
+    from ..rigorous.compiled.rk4 import pays_off, ranges_in_threads
+
+    c = np.ascontiguousarray(np.atleast_2d(np.asarray(centers, dtype=float)))
+    r = np.ascontiguousarray(np.broadcast_to(np.asarray(rho, dtype=float), (len(c),)))
+    n = grid.dimension
+    hf = grid.h_float
+    bad = ~(finite_rows(c) & np.isfinite(r))  # as in _balls: radius -1
+    top = np.where(bad, 1.0, np.abs(r)).max(initial=0.0)
+    R = int(np.ceil(2 * (top / hf[: n - 1] + 2).max())) + 1 if n > 1 and len(c) else 1
+    _column_budget(len(c), R, n, np.array([top]))
+    size = len(c) * R ** (n - 1)
+    if size < 4096 or not pays_off(size * 4e-7):
+        return None
+    from ..rigorous.compiled.cells import pattern_counts
+
+    C = len(c)
+    ins, tot = np.empty(C, np.int64), np.empty(C, np.int64)
+    amb, clear = np.empty(C, dtype=bool), np.empty(C, dtype=bool)
+    i64 = np.int64
+    args = (
+        c,
+        r,
+        np.ascontiguousarray(grid.lo_float),
+        np.ascontiguousarray(hf),
+        np.asarray(own, dtype=i64),
+        np.ascontiguousarray(lo_c, dtype=i64),
+        np.ascontiguousarray(hi_c, dtype=i64),
+        np.asarray(N, dtype=i64),
+        np.ascontiguousarray(h, dtype=float),
+        FAR_CELLS,
+        ins,
+        tot,
+        amb,
+        clear,
+    )
+    ranges_in_threads(pattern_counts, 0, C, args, 8192)
+    return ins, tot, amb, clear
+
+
+def _column_budget(rows: int, R: int, n: int, r: np.ndarray) -> None:
+    """Refuse (:class:`~symabs.core.errors.ResourceRefusal`) past 5e7 columns of balls."""
+    if rows * R ** (n - 1) > 50_000_000:
+        from ..core.errors import ResourceRefusal
+
+        raise ResourceRefusal(
+            f"{rows:,} balls of radius up to {np.abs(r).max():.3g} on this grid",
+            rows * R ** (n - 1) * 64,
+            50_000_000 * 64,
+        )
+
+
 def _balls(grid: Grid, centers: np.ndarray, rho: np.ndarray):
     """:func:`ball_cells`'s inputs: centres c and radii r (a ball that is not proven, with a
     non-finite value, selects nothing: row ``bad``), the grid's float corners and widths,
@@ -229,14 +356,7 @@ def _balls(grid: Grid, centers: np.ndarray, rho: np.ndarray):
     span = np.abs(r)[:, None] / h + 2
     R = int(np.ceil(2 * span[:, : n - 1].max())) + 1 if n > 1 and len(c) else 1
     base = np.floor((c[:, : n - 1] - lo[: n - 1]) / h[: n - 1] - span[:, : n - 1]).astype(np.int64)
-    if len(c) * R ** (n - 1) > 50_000_000:
-        from ..core.errors import ResourceRefusal
-
-        raise ResourceRefusal(
-            f"{len(c):,} balls of radius up to {np.abs(r).max():.3g} on this grid",
-            len(c) * R ** (n - 1) * 64,
-            50_000_000 * 64,
-        )
+    _column_budget(len(c), R, n, r)
     return c, r, bad, lo, h, scale, R, base
 
 
@@ -372,8 +492,8 @@ def local_grid(grid: Grid, delta: np.ndarray, rho: np.ndarray, r_lower: Fraction
     cell in the middle (:func:`middle_cell`), centred at 0, holding every ball
     B(delta, |rho|) (and B(delta, r_lower)) with two cells to spare."""
     h = grid.h
-    d = np.abs(np.asarray(delta, dtype=float))
-    ext = np.where(np.isfinite(d), d, 0.0).max(axis=0, initial=0.0)
+    d = np.abs(np.asarray(delta, dtype=float)).reshape(-1, len(h))
+    ext = [float(np.where(np.isfinite(col), col, 0.0).max(initial=0.0)) for col in d.T]
     rho_f = np.abs(np.asarray(rho, dtype=float))
     rad = max(float(r_lower), float(np.max(rho_f[np.isfinite(rho_f)], initial=0.0)))
     K = [int(math.ceil((float(e) + rad) / float(hj))) + 2 for e, hj in zip(ext, h, strict=True)]
@@ -395,6 +515,22 @@ def local_ball_cells(
     bc = ball_cells(local, delta, rho)
     shift = middle_cell(local)
     return BallCells(bc.cols - shift[:-1], bc.k0 - shift[-1], bc.k1 - shift[-1], bc.counts)
+
+
+def finite_rows(x: np.ndarray) -> np.ndarray:
+    """``np.isfinite(x).all(axis=1)`` for x (C, n), column by column (numpy's reduction over
+    a short last axis took 30 times as long).
+
+    Examples
+    --------
+    >>> finite_rows(np.array([[0.0, 1.0], [np.nan, 2.0], [3.0, np.inf]])).tolist()
+    [True, False, False]
+    """
+    x = np.asarray(x)
+    ok = np.ones(len(x), dtype=bool)
+    for j in range(x.shape[1]):
+        ok &= np.isfinite(x[:, j])
+    return ok
 
 
 # -- compact successor offsets and counts over own-cell boxes (offset pattern tables) -------
