@@ -372,9 +372,7 @@ def validated_rk4(
     >>> bool(err <= r.eps[0] < 1e-6), int(r.steps[0]) > 8    # some steps were halved
     (True, True)
     """
-    if isinstance(events, bool) or not isinstance(events, (int, np.integer)):
-        raise ValueError(f"events must be an integer in 0..{MAX_EVENTS}; got {events!r}")
-    m, K, D = int(subintervals), int(events), int(max_depth)
+    m, K, D = int(subintervals), _event_bits(events), int(max_depth)
     X0, e0, hq, L = _checked(X0, x0_err, dt, steps, D, m, K, L_F)
     eL = np.array([_exp_upper(math.nextafter(L * hq[1], math.inf) * 2.0**-d) for d in range(D + 1)])
     tb = tables(Fraction(dt), int(steps), D, K, L) if K else None
@@ -391,6 +389,13 @@ def validated_rk4(
         trials += _run(field, st, cfg)
         X[s : s + chunk], E[s : s + chunk], nacc[s : s + chunk] = st.Y, st.E, st.nacc
     return _validated(X, E, nacc, trials)
+
+
+def _event_bits(events: Any) -> int:
+    """``events`` as an int, never coerced (2.5, True or "3" are refused)."""
+    if isinstance(events, bool) or not isinstance(events, (int, np.integer)):
+        raise ValueError(f"events must be an integer in 0..{MAX_EVENTS}; got {events!r}")
+    return int(events)
 
 
 def _checked(X0: Any, x0_err: Any, dt: Any, steps: int, D: int, m: int, K: int, L_F: Any):
