@@ -186,6 +186,20 @@ def _column_count(col, k0, k1, valid, shift, lo_c, hi_c, N, i):
 
 
 @_jit
+def _column_distance2(c, i, col, lo, h, m):
+    """Squared distance from centre ``c[i]`` to column ``col`` (its first m axes), summed in
+    axis order: the operations of cells._float_ranges's column distance, written once for
+    :func:`_meet_box_row` and :func:`same_cells`."""
+    d2 = 0.0
+    for j in range(m):
+        a = lo[j] + col[j] * h[j]
+        cc = c[i, j]
+        e = max(max(a - cc, cc - (a + h[j])), 0.0)
+        d2 = e * e if j == 0 else d2 + e * e
+    return d2
+
+
+@_jit
 def _meet_box_row(c, r, i, S, lo, h, shift, lo_c, hi_c, N, col, first, last):
     """:func:`_box_row` of a row with r[i] > 0 within 2^40 cells of the origin, over the
     columns that can meet its ball only (:func:`_first_column`, :func:`_last_column`; a
@@ -207,12 +221,7 @@ def _meet_box_row(c, r, i, S, lo, h, shift, lo_c, hi_c, N, col, first, last):
         col[j] = first[j]
     t, got, a = 0, 0, False
     while True:
-        d2 = 0.0
-        for j in range(m):
-            aj = lo[j] + col[j] * h[j]
-            cc = c[i, j]
-            e = max(max(aj - cc, cc - (aj + h[j])), 0.0)
-            d2 = e * e if j == 0 else d2 + e * e
+        d2 = _column_distance2(c, i, col, lo, h, m)
         k0, k1, amb_q = _meet(c[i, m], d2, s, S, tau, lo[m], h[m])
         a = a or amb_q
         dt, dg = _column_count(col, k0, k1, valid, shift, lo_c, hi_c, N, i)
@@ -347,12 +356,7 @@ def _same_row(c, i, s_a, s_b, lo, h, lmax, hmax, col, first, last):
         col[j] = first[j]
     unsure = False
     while True:
-        d2 = 0.0
-        for j in range(m):
-            a = lo[j] + col[j] * h[j]
-            cc = c[i, j]
-            e = max(max(a - cc, cc - (a + h[j])), 0.0)
-            d2 = e * e if j == 0 else d2 + e * e
+        d2 = _column_distance2(c, i, col, lo, h, m)
         k0a, k1a, amb_a = _meet(c[i, m], d2, s_a, S_a, tau_a, lo[m], h[m])
         k0b, k1b, amb_b = _meet(c[i, m], d2, s_b, S_b, tau_b, lo[m], h[m])
         if amb_a or amb_b:
