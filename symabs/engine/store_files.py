@@ -243,6 +243,11 @@ def _zarr():
 
 
 _GROUP_META = {"attributes": {}, "zarr_format": 3, "node_type": "group"}
+#: A plain array's codecs and chunk keys (zarr v3 defaults without compression): what
+#: :func:`write_plain_array` writes and :class:`symabs.engine.store_read.Store` reads
+#: without zarr.
+_PLAIN_CODECS = [{"name": "bytes", "configuration": {"endian": "little"}}]
+_PLAIN_KEYS = {"name": "default", "configuration": {"separator": "/"}}
 
 
 def _plain_meta(shape: tuple[int, ...], chunks: tuple[int, ...]) -> dict[str, Any]:
@@ -253,9 +258,9 @@ def _plain_meta(shape: tuple[int, ...], chunks: tuple[int, ...]) -> dict[str, An
         "shape": list(shape),
         "data_type": "float64",
         "chunk_grid": {"name": "regular", "configuration": {"chunk_shape": list(chunks)}},
-        "chunk_key_encoding": {"name": "default", "configuration": {"separator": "/"}},
+        "chunk_key_encoding": _PLAIN_KEYS,
         "fill_value": "NaN",
-        "codecs": [{"name": "bytes", "configuration": {"endian": "little"}}],
+        "codecs": _PLAIN_CODECS,
         "attributes": {},
         "zarr_format": 3,
         "node_type": "array",

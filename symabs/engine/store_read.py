@@ -24,6 +24,8 @@ from ..spec.parse import parse_spec
 from ..theory.design import design
 from .pattern_table import PatternTable
 from .store_files import (
+    _PLAIN_CODECS,
+    _PLAIN_KEYS,
     FORMAT,
     _arrays,
     _design_json,
@@ -135,8 +137,6 @@ class _Rows:
         return out.reshape(k.shape + tuple(self.shape[1:]))
 
 
-_PLAIN_CODECS = [{"name": "bytes", "configuration": {"endian": "little"}}]
-_PLAIN_KEYS = {"name": "default", "configuration": {"separator": "/"}}
 _DTYPES = {"float64": ("<f8", "NaN"), "int64": ("<i8", 0)}
 
 
