@@ -305,23 +305,21 @@ def test_plain_and_compressed_layouts_read_the_same(tmp_path) -> None:
 )
 def test_batches_keep_every_job_once_in_order(sizes, workers):
     """The build's batches (store._batches): every job once, in order; a batch over the
-    batch size holds one job; with several workers each gets about BATCHES_PER_WORKER
-    batches when the rows allow it."""
+    batch size holds one job; in process the largest batches (fewest tasks); with several
+    workers a batch of more than one job takes at most a 1/(SHARE workers) share of the
+    rows left (rounded up to MIN_BATCH_ROWS), so the batches shrink towards the end."""
     from symabs.engine import store as S
 
     jobs = [{"kind": "patterns", "shape": (n, 2), "id": k} for k, n in enumerate(sizes)]
     out = S._batches(jobs, workers)
     assert [j["id"] for b in out for j in b["jobs"]] == list(range(len(sizes)))
+    left = sum(sizes)
     for b in out:
         rows = sum(j["shape"][0] for j in b["jobs"])
         assert b["jobs"] and (rows <= S.BATCH_ROWS or len(b["jobs"]) == 1)
-    small = sizes and max(sizes) <= S.MIN_BATCH_ROWS // 4
-    if (
-        workers > 1
-        and small
-        and sum(sizes) >= 4 * workers * S.BATCHES_PER_WORKER * S.MIN_BATCH_ROWS
-    ):
-        assert len(out) >= workers * S.BATCHES_PER_WORKER  # none idle for long at the end
+        share = max(S.MIN_BATCH_ROWS, -(-left // (S.SHARE * workers)))
+        assert workers == 1 or rows <= share or len(b["jobs"]) == 1
+        left -= rows
     if workers == 1:  # in process: the largest batches (fewest tasks)
         assert all(
             sum(j["shape"][0] for j in a["jobs"] + b["jobs"][:1]) > S.BATCH_ROWS
@@ -331,13 +329,16 @@ def test_batches_keep_every_job_once_in_order(sizes, workers):
 
 def test_batches_of_the_ring_benchmark():
     """store_build_1000's tables (1,000 of 1,089 rows): 17 batches in process (the largest,
-    fewest tasks), and on 2 workers at least BATCHES_PER_WORKER each, so the last batch
-    leaves a worker idle for a twelfth of the build at most (17 left it idle for one)."""
+    fewest tasks); on 2 workers 28 batches, 60 tables each down to 2 (guided: the last
+    ones leave a worker idle for about 3 tables, 0.02 s, at most; equal batches of 42
+    tables left one idle for up to 0.25 s)."""
     from symabs.engine import store as S
 
     jobs = [{"kind": "patterns", "shape": (1089, 2)} for _ in range(1000)]
     assert len(S._batches(jobs, 1)) == -(-1000 // (S.BATCH_ROWS // 1089))
-    assert len(S._batches(jobs, 2)) >= 2 * S.BATCHES_PER_WORKER
+    sizes = [len(b["jobs"]) for b in S._batches(jobs, 2)]
+    assert len(sizes) == 28 and sizes[0] == 60 and max(sizes[-5:]) <= 3, sizes
+    assert sizes == sorted(sizes, reverse=True)
 
 
 def test_a_store_of_another_integration_is_named_so(tmp_path, monkeypatch) -> None:

@@ -79,6 +79,7 @@ from .store_files import (
     write_plain_array,
 )
 from .store_read import Store, open_store, trust_store
+from .store_worker import task_environment
 from .transys import _signature
 
 __all__ = [
@@ -176,35 +177,40 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
 
 
 BATCH_ROWS = 65_536  #: at most this many rows of small pattern tables in one task
-BATCHES_PER_WORKER = 12  #: at least this many batches per worker (when the rows allow)
+SHARE = 2  #: with w workers, a batch takes at most 1/(SHARE w) of the rows left
 MIN_BATCH_ROWS = 4_096  #: no batch smaller than this (per-task overhead)
 
 
 def build_batch(batch: dict[str, Any]) -> list[dict[str, Any]]:
     """Several small tables in one task (:func:`build_task` each): a 1,000-agent ring has
     1,000 tables of about 1,000 rows, whose per-task overhead (scheduling, results) was
-    about as large as their work."""
-    return [build_task(job) for job in batch["jobs"]]
+    about as large as their work.  On a Dask worker it runs as in a plain process
+    (:func:`symabs.engine.store_worker.task_environment`)."""
+    with task_environment():
+        return [build_task(job) for job in batch["jobs"]]
 
 
 def _batches(jobs: list[dict[str, Any]], workers: int = 1) -> list[dict[str, Any]]:
     """Consecutive jobs grouped up to a batch size (a larger job alone): at most
-    :data:`BATCH_ROWS` rows, and small enough that each of ``workers`` gets about
-    :data:`BATCHES_PER_WORKER` batches, so the last ones leave no worker idle for long
-    (a 1,000-table ring in 17 batches kept one of two workers idle for its last batch)."""
-    total = sum(_job_rows(j) for j in jobs)
-    size = BATCH_ROWS
-    if workers > 1:
-        size = min(BATCH_ROWS, max(MIN_BATCH_ROWS, -(-total // (workers * BATCHES_PER_WORKER))))
+    :data:`BATCH_ROWS` rows; with several ``workers`` at most a 1/(:data:`SHARE` workers)
+    share of the rows not yet batched (and at least :data:`MIN_BATCH_ROWS`), so that the
+    batches shrink towards the end and the last ones leave no worker idle for long
+    (guided self-scheduling: a 1,000-table ring is 28 batches of 60 tables down to 2; in
+    equal batches of 42 tables a worker waited up to one batch, about 0.25 s)."""
+    left = sum(_job_rows(j) for j in jobs)
     out: list[dict[str, Any]] = []
-    rows = size
+    rows = size = 0
     for job in jobs:
         n = _job_rows(job)
-        if rows + n > size:
+        if not out or rows + n > size:
+            size = BATCH_ROWS
+            if workers > 1:
+                size = min(size, max(MIN_BATCH_ROWS, -(-left // (SHARE * workers))))
             out.append({"jobs": []})
             rows = 0
         out[-1]["jobs"].append(job)
         rows += n
+        left -= n
     return out
 
 
@@ -249,6 +255,11 @@ def plan_task(job: dict[str, Any]) -> list[dict[str, Any]]:
     """The table entries of ``job["agents"]`` (each agent's members, kind, size, the number
     of its symmetries) and the signature of its reference IVP up to renaming
     (:func:`symabs.engine.transys._signature`), on whichever worker runs it."""
+    with task_environment():
+        return _plan_entries(job)
+
+
+def _plan_entries(job: dict[str, Any]) -> list[dict[str, Any]]:
     spec, D = _load(job)
     out = []
     for i in job["agents"]:
@@ -270,23 +281,21 @@ def plan_task(job: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-def _plan(
-    base: dict[str, Any],
-    agents: Sequence[str],
-    skip_refused: bool,
-    budget: float = 1.0,
-    runner: Runner | None = None,
-) -> tuple[list[dict[str, Any]], dict[str, str]]:
-    """One entry per distinct table (its agents, members, kind and size), and the agents
-    whose table is refused (over the engine's limits, the time limit times ``budget``) when
-    ``skip_refused``.  The agents are planned in tasks of :data:`PLAN_AGENTS` (on the
-    runner's workers); agents with equal signatures share one table
-    (:func:`symabs.engine.transys.shared_groups`' rule)."""
-    jobs = [
-        {**base, "agents": list(agents[k : k + PLAN_AGENTS])}
+def _plan_jobs(ref: dict[str, Any], agents: Sequence[str]) -> list[dict[str, Any]]:
+    """The planning tasks' jobs: :data:`PLAN_AGENTS` agents each."""
+    return [
+        {**ref, "agents": list(agents[k : k + PLAN_AGENTS])}
         for k in range(0, len(agents), PLAN_AGENTS)
     ]
-    found = [r for rs in (runner or Runner(None, None)).run(plan_task, jobs) for r in rs]
+
+
+def _group(
+    found: list[dict[str, Any]], skip_refused: bool, budget: float = 1.0
+) -> tuple[list[dict[str, Any]], dict[str, str]]:
+    """One entry per distinct table (its agents, members, kind and size) from the planning
+    tasks' entries ``found``, and the agents whose table is refused (over the engine's
+    limits, the time limit times ``budget``) when ``skip_refused``.  Agents with equal
+    signatures share one table (:func:`symabs.engine.transys.shared_groups`' rule)."""
     groups: dict[Any, list[dict[str, Any]]] = {}
     for r in found:
         groups.setdefault(r["sig"] if r["sig"] is not None else ("single", r["agent"]), []).append(
@@ -307,6 +316,86 @@ def _plan(
             continue
         out.append(entry)
     return out, refused
+
+
+def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, Any]:
+    """The build's plan from the planning tasks' results ``found`` (:func:`_group`), the
+    general engine's arrays created in the store (:func:`_create_tables`), and the build's
+    batches (:func:`_batches` for ``job["workers"]``).  ``job`` is a planning job's
+    reference (the spec's sha256, the build directory) with the store, ``budget``,
+    ``skip_refused`` and ``workers``; on a cluster this task runs on a worker and the
+    first batches wait for it there (:func:`_pipelined`)."""
+    plan, refused = _group([r for rs in found for r in rs], job["skip_refused"], job["budget"])
+    if any(t["kind"] != "patterns" for t in plan):
+        _create_tables(_zarr().open_group(job["store"], mode="r+"), plan)
+    ref = {k: job[k] for k in ("spec_sha256", "build", "network")}
+    jobs = _jobs(job["store"], ref, plan, job["budget"])
+    return {"plan": plan, "refused": refused, "batches": _batches(jobs, job["workers"])}
+
+
+def batch_task(k: int, grouped: dict[str, Any]) -> list[dict[str, Any]]:
+    """Batch ``k`` of the build's batches (:func:`group_task`'s), none when there are
+    fewer (:func:`_pipelined` submits its first batches before their number is known)."""
+    batches = grouped["batches"]
+    return build_batch(batches[k]) if k < len(batches) else []
+
+
+#: batches per worker thread submitted with the plan, before the client has it
+AHEAD_PER_THREAD = 2
+
+
+def _submit(
+    runner: Runner, plan_jobs: list[dict[str, Any]], group: dict[str, Any]
+) -> tuple[Any, list[Any]] | None:
+    """On a cluster: the planning tasks, :func:`group_task` (depending on them) and the
+    first :data:`AHEAD_PER_THREAD` batches per worker thread (:func:`batch_task`,
+    depending on it, each bound to its worker: a task depending on one result would run
+    where that result is) submitted at once, so that no worker waits between the plan and
+    the build for the client's round trip (0.2-0.3 s of a build of 1,000 tables when the
+    client grouped the plan itself), and the workers start (import symabs, parse the spec)
+    while the client derives the design.  Elsewhere None: :func:`_collect` runs the rounds
+    one after the other, the same tasks."""
+    client = runner.client
+    if client is None:
+        return None
+    plans = client.map(plan_task, plan_jobs, pure=False)
+    grouped_f = client.submit(group_task, group, *plans, pure=False)
+    slots = [w for w, n in client.nthreads().items() for _ in range(n)] * AHEAD_PER_THREAD
+    first = [
+        client.submit(batch_task, k, grouped_f, workers=[w], allow_other_workers=True, pure=False)
+        for k, w in enumerate(slots)
+    ]
+    return grouped_f, first
+
+
+def _collect(
+    runner: Runner,
+    submitted: tuple[Any, list[Any]] | None,
+    plan_jobs: list[dict[str, Any]],
+    group: dict[str, Any],
+    progress: Callable[[float], None] | None,
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """:func:`group_task`'s result and the tables' results, each batch's chunk files
+    checked as it arrives (:func:`_check_files`).  On a cluster the later batches are
+    submitted as soon as the client has the plan, while the first ones run."""
+    if submitted is None:
+        grouped = group_task(group, *runner.run(plan_task, plan_jobs))
+        done = runner.run(build_batch, grouped["batches"], progress)
+        for rs in done:
+            _check_files(group["store"], rs, group["final"])
+        return grouped, [r for rs in done for r in rs]
+    from distributed import as_completed
+
+    client, (grouped_f, first) = runner.client, submitted
+    grouped = grouped_f.result()  # a planning task's error, or a refusal, is raised here
+    futures = first + client.map(build_batch, grouped["batches"][len(first) :], pure=False)
+    results: list[dict[str, Any]] = []
+    for k, (_, rs) in enumerate(as_completed(futures, with_results=True), 1):
+        _check_files(group["store"], rs, group["final"])
+        results += rs
+        if progress:
+            progress(k / len(futures))
+    return grouped, results
 
 
 def _refuse_early(
@@ -436,9 +525,6 @@ def build_store(
     t0 = time.perf_counter()
     key = user_key()  # the store is signed: no key, no build (before any work)
     spec.require("bounds", "design")
-    D = design(spec)
-    if D.grid is None:
-        raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
     every = agents is None
     agents = list(spec.agents) if agents is None else list(agents)
     final = Path(path).resolve()  # workers resolve it too: absolute
@@ -449,11 +535,16 @@ def build_store(
         try:  # built into a new directory beside it, then swapped in whole
             tmp = tempfile.mkdtemp(prefix=f".{final.name}.building-", dir=final.parent)
             root, ref = _create(tmp, spec)
-            plan, refused = _plan(ref, agents, skip_refused=every, budget=budget, runner=runner)
-            _create_tables(root, plan)
-            batches = _batches(_jobs(tmp, ref, plan, budget), runner.parallelism())
-            results = [r for rs in runner.run(build_batch, batches, progress) for r in rs]
-            _check_complete(tmp, plan, results, str(final))
+            group = {**ref, "store": tmp, "final": str(final), "budget": budget}
+            group.update(skip_refused=every, workers=runner.parallelism())
+            plan_jobs = _plan_jobs(ref, agents)
+            submitted = _submit(runner, plan_jobs, group)  # a cluster starts planning
+            D = design(spec)  # meanwhile
+            if D.grid is None:
+                raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
+            grouped, results = _collect(runner, submitted, plan_jobs, group, progress)
+            plan, refused = grouped["plan"], grouped["refused"]
+            _check_counts(plan, results, str(final))
             _finish_attrs(root, spec, D, plan, refused, results, key)
             os.unlink(Path(tmp) / SPEC_FILE)  # not part of the store
             swap_in(Path(tmp), final)
@@ -467,8 +558,11 @@ def build_store(
 def _finish_attrs(root, spec, D, plan, refused, results, key: bytes) -> None:
     """The tables' counts, chunk checksums and chunk tags, then the attributes, their digest
     and its signature (:mod:`symabs.engine.store_files`)."""
+    by_table: dict[str, list[dict[str, Any]]] = {t["table"]: [] for t in plan}
+    for r in results:
+        by_table[r["table"]].append(r)
     for t in plan:
-        mine = [r for r in results if r["table"] == t["table"]]
+        mine = by_table[t["table"]]
         for k in ("transitions", "dropped", "blocking"):
             t[k] = sum(r[k] for r in mine)
         t["eps_max"] = max(r["eps_max"] for r in mine)
@@ -493,13 +587,11 @@ def _finish_attrs(root, spec, D, plan, refused, results, key: bytes) -> None:
     )
 
 
-def _check_complete(tmp: str, plan: list[dict[str, Any]], results: list, path: str) -> None:
-    """Every chunk file the tasks wrote (each task checked its own, :func:`_written`) is
-    visible here, and every chunk of every table was written: a store not on a file system
-    shared with the workers has none of theirs.  One ``stat`` per chunk file."""
-    files = {t["table"]: 0 for t in plan}
+def _check_files(tmp: str, results: list[dict[str, Any]], path: str) -> None:
+    """Every chunk file the tasks of ``results`` wrote (each task checked its own,
+    :func:`_written`) is visible here: a store not on a file system shared with the workers
+    has none of theirs.  One ``stat`` per chunk file."""
     for r in results:
-        files[r["table"]] += len(r["files"])
         for rel in r["files"]:
             if not os.path.isfile(os.path.join(tmp, rel)):
                 raise SpecError(
@@ -508,6 +600,13 @@ def _check_complete(tmp: str, plan: list[dict[str, Any]], results: list, path: s
                     f"{rel} of table {r['table']} is missing after the build; is the store on "
                     "a file system the workers share (docs/cluster.md)?",
                 )
+
+
+def _check_counts(plan: list[dict[str, Any]], results: list, path: str) -> None:
+    """Every chunk of every table was written (and checked, :func:`_check_files`)."""
+    files = {t["table"]: 0 for t in plan}
+    for r in results:
+        files[r["table"]] += len(r["files"])
     for t in plan:
         want = 2 * -(-int(t["rows"]) // _chunk_rows(t["rows"]))
         if files[t["table"]] != want:

@@ -368,7 +368,7 @@ def _sign_into(root: Any, attrs: dict[str, Any], key: bytes) -> None:
     meta = json.loads(meta_path.read_text(encoding="utf-8"))
     meta["attributes"] = {**meta.get("attributes", {}), **new}
     tmp = meta_path.with_name(".zarr.json.new")
-    tmp.write_text(json.dumps(meta, indent=2), encoding="utf-8")
+    tmp.write_text(json.dumps(meta), encoding="utf-8")  # the C encoder: indent=2 took 0.1 s
     os.replace(tmp, meta_path)
 
 

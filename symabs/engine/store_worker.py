@@ -1,0 +1,135 @@
+"""What a store build's task sets up on a Dask worker (:mod:`symabs.engine.store`), so that
+a table costs there what it costs in process (docs/cluster.md, "How fast").
+
+Two things a ``distributed`` worker has and a plain process has not made a table's task
+about 8 % slower there (the 1,000-table ring: 5.7-6.2 ms a table on a worker, 5.3-5.45 ms
+in process; both removed: 5.3-5.5 ms):
+
+* the worker's statistical profiler (``distributed.worker.profile``), which takes the GIL
+  every 10 ms in the worker's event loop to walk the task thread's stack;
+* the nanny's malloc setting: it starts each worker with ``MALLOC_TRIM_THRESHOLD_=65536``
+  (``distributed.nanny.pre-spawn-environ``), and a glibc with any threshold set keeps its
+  mmap threshold fixed at 128 KiB, so every larger numpy temporary is a fresh ``mmap``
+  whose pages fault in and a ``munmap`` when freed; a plain process raises the threshold as
+  it frees such blocks (glibc's dynamic threshold, up to 32 MiB) and reuses its heap.
+
+:func:`task_environment` pauses the first and gives malloc a plain process's thresholds
+while a symabs task runs on the worker, and restores both when the last such task of the
+process ends (and returns the freed memory to the system, as the nanny's setting would
+have).  Nothing else of the worker is changed; in any other process it does nothing.  The
+arithmetic is untouched (the stored arrays are the same bit for bit:
+``tests/test_store.py``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import functools
+import os
+import sys
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+__all__ = ["task_environment", "PLAIN_MMAP_THRESHOLD"]
+
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (glibc malloc.h)
+#: the mmap threshold while a task runs: where glibc's dynamic threshold stops growing
+#: (DEFAULT_MMAP_THRESHOLD_MAX, 64-bit), the trim threshold twice it (glibc's own rule)
+PLAIN_MMAP_THRESHOLD = 32 * 2**20
+_GLIBC_MMAP_THRESHOLD = 128 * 1024  # glibc's default, kept fixed once a threshold is set
+
+_LOCK = threading.Lock()
+_STATE: dict[str, Any] = {"tasks": 0, "paused": None, "malloc": None}
+
+
+@contextlib.contextmanager
+def task_environment() -> Iterator[None]:
+    """Run the body as in a plain process when it runs on a Dask worker (the module's
+    docstring); elsewhere do nothing.
+
+    Examples
+    --------
+    >>> with task_environment():  # not on a worker: nothing changes
+    ...     1 + 1
+    2
+    """
+    worker = _current_worker()
+    if worker is None:
+        yield
+        return
+    with _LOCK:
+        _STATE["tasks"] += 1
+        if _STATE["tasks"] == 1:
+            _enter(worker)
+    try:
+        yield
+    finally:
+        with _LOCK:
+            _STATE["tasks"] -= 1
+            if _STATE["tasks"] == 0:
+                _leave(worker)
+
+
+def _current_worker() -> Any:
+    """The ``distributed`` worker running this task, or None."""
+    if "distributed" not in sys.modules:  # Dask's process pool, or in process
+        return None
+    from distributed import get_worker
+
+    try:
+        return get_worker()
+    except ValueError:  # not inside a worker's task
+        return None
+
+
+def _enter(worker: Any) -> None:
+    pc = getattr(worker, "periodic_callbacks", {}).get("profile")
+    if pc is not None and pc.is_running():
+        worker.loop.add_callback(pc.stop)  # thread-safe: the loop stops it
+        _STATE["paused"] = pc
+    nanny = _nanny_malloc()
+    libc = _libc() if nanny is not None else None
+    if libc is not None:
+        libc.mallopt(_M_MMAP_THRESHOLD, PLAIN_MMAP_THRESHOLD)
+        libc.mallopt(_M_TRIM_THRESHOLD, 2 * PLAIN_MMAP_THRESHOLD)
+        _STATE["malloc"] = (libc, nanny)
+
+
+def _leave(worker: Any) -> None:
+    pc, _STATE["paused"] = _STATE["paused"], None
+    if pc is not None:
+        worker.loop.add_callback(pc.start)
+    saved, _STATE["malloc"] = _STATE["malloc"], None
+    if saved is not None:
+        libc, (trim, mmap) = saved
+        libc.mallopt(_M_MMAP_THRESHOLD, mmap)
+        libc.mallopt(_M_TRIM_THRESHOLD, trim)
+        libc.malloc_trim(0)
+
+
+def _nanny_malloc() -> tuple[int, int] | None:
+    """The worker's fixed malloc thresholds (trim, mmap) when its environment sets them
+    (the nanny's ``MALLOC_TRIM_THRESHOLD_``), else None: a process without them has glibc's
+    dynamic thresholds, which a ``mallopt`` call would switch off."""
+    try:
+        trim = int(os.environ["MALLOC_TRIM_THRESHOLD_"])
+        mmap = int(os.environ.get("MALLOC_MMAP_THRESHOLD_", _GLIBC_MMAP_THRESHOLD))
+    except (KeyError, ValueError):
+        return None
+    return trim, mmap
+
+
+@functools.cache
+def _libc() -> Any:
+    """glibc (its ``mallopt`` and ``malloc_trim``), or None on another C library."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+        libc.malloc_trim.argtypes = [ctypes.c_size_t]
+    except (OSError, AttributeError):  # not glibc
+        return None
+    return libc
