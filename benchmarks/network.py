@@ -22,6 +22,7 @@ post_store_vs_fly   `symabs post SPEC --store DIR` (one query) against `symabs p
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import resource
@@ -193,6 +194,33 @@ def _ring_spec(n: int):
     return parse_spec(ring(n, half_width=2))
 
 
+@contextlib.contextmanager
+def _user_bytecode(d: str):
+    """Child processes (the cluster's workers) with Python's bytecode cache on, as a user
+    runs them: this machine's environment sets PYTHONDONTWRITEBYTECODE, so each fresh
+    worker compiled every symabs module it imported in the build's first task (0.06 s
+    quiet, 0.2-0.3 s loaded, against 0.035 s from the cache).  The cache goes to ``d``
+    (PYTHONPYCACHEPREFIX, not the source tree) and is written first by a child that
+    imports what a build's tasks import (a 3-agent store built in process)."""
+    saved = dict(os.environ)
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+    os.environ["PYTHONPYCACHEPREFIX"] = str(Path(d) / "pycache")
+    warm = (
+        "import sys, distributed.nanny, distributed.worker; "
+        "from symabs.engine.store import build_store; "
+        "from symabs.spec.generate import ring; from symabs.spec.parse import parse_spec; "
+        "build_store(parse_spec(ring(3, half_width=2)), sys.argv[1])"
+    )
+    try:
+        subprocess.run(
+            [sys.executable, "-c", warm, str(Path(d) / "warm.zarr")], check=True, cwd=ROOT
+        )
+        yield
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+
+
 def bench_store_build(quick: bool) -> None:
     from distributed import Client, LocalCluster
 
@@ -205,13 +233,16 @@ def bench_store_build(quick: bool) -> None:
         t0, c0 = time.perf_counter(), time.process_time()
         a = build_store(spec, Path(d) / "in.zarr")
         t_in, cpu_in = time.perf_counter() - t0, time.process_time() - c0
-        with LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        ) as cluster:
+        with (
+            _user_bytecode(d),
+            LocalCluster(
+                n_workers=2,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            ) as cluster,
+        ):
             with Client(cluster) as cl:
                 w0 = cl.run(time.process_time)
             t0, c0 = time.perf_counter(), time.process_time()

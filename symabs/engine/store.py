@@ -281,12 +281,16 @@ def _plan_entries(job: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-def _plan_jobs(ref: dict[str, Any], agents: Sequence[str]) -> list[dict[str, Any]]:
-    """The planning tasks' jobs: :data:`PLAN_AGENTS` agents each."""
-    return [
-        {**ref, "agents": list(agents[k : k + PLAN_AGENTS])}
-        for k in range(0, len(agents), PLAN_AGENTS)
-    ]
+def _plan_jobs(
+    ref: dict[str, Any], agents: Sequence[str], workers: int = 1
+) -> list[dict[str, Any]]:
+    """The planning tasks' jobs: :data:`PLAN_AGENTS` agents each, fewer when that leaves a
+    worker without two of them (a worker's first task imports symabs and parses the spec:
+    a worker given none had its first batch wait for that)."""
+    size = (
+        min(PLAN_AGENTS, max(1, -(-len(agents) // (2 * workers)))) if workers > 1 else PLAN_AGENTS
+    )
+    return [{**ref, "agents": list(agents[k : k + size])} for k in range(0, len(agents), size)]
 
 
 def _group(
@@ -346,7 +350,7 @@ AHEAD_PER_THREAD = 2
 
 def _submit(
     runner: Runner, plan_jobs: list[dict[str, Any]], group: dict[str, Any]
-) -> tuple[Any, list[Any]] | None:
+) -> tuple[Any, Any, list[Any]] | None:
     """On a cluster: the planning tasks, :func:`group_task` (depending on them) and the
     first :data:`AHEAD_PER_THREAD` batches per worker thread (:func:`batch_task`,
     depending on it, each bound to its worker: a task depending on one result would run
@@ -365,12 +369,12 @@ def _submit(
         client.submit(batch_task, k, grouped_f, workers=[w], allow_other_workers=True, pure=False)
         for k, w in enumerate(slots)
     ]
-    return grouped_f, first
+    return client, grouped_f, first
 
 
 def _collect(
     runner: Runner,
-    submitted: tuple[Any, list[Any]] | None,
+    submitted: tuple[Any, Any, list[Any]] | None,
     plan_jobs: list[dict[str, Any]],
     group: dict[str, Any],
     progress: Callable[[float], None] | None,
@@ -386,7 +390,7 @@ def _collect(
         return grouped, [r for rs in done for r in rs]
     from distributed import as_completed
 
-    client, (grouped_f, first) = runner.client, submitted
+    client, grouped_f, first = submitted
     grouped = grouped_f.result()  # a planning task's error, or a refusal, is raised here
     futures = first + client.map(build_batch, grouped["batches"][len(first) :], pure=False)
     results: list[dict[str, Any]] = []
@@ -537,7 +541,7 @@ def build_store(
             root, ref = _create(tmp, spec)
             group = {**ref, "store": tmp, "final": str(final), "budget": budget}
             group.update(skip_refused=every, workers=runner.parallelism())
-            plan_jobs = _plan_jobs(ref, agents)
+            plan_jobs = _plan_jobs(ref, agents, group["workers"])
             submitted = _submit(runner, plan_jobs, group)  # a cluster starts planning
             D = design(spec)  # meanwhile
             if D.grid is None:

@@ -15,10 +15,10 @@ in process; both removed: 5.3-5.5 ms):
 
 :func:`task_environment` pauses the first and gives malloc a plain process's thresholds
 while a symabs task runs on the worker, and restores both when the last such task of the
-process ends (and returns the freed memory to the system, as the nanny's setting would
-have).  Nothing else of the worker is changed; in any other process it does nothing.  The
-arithmetic is untouched (the stored arrays are the same bit for bit:
-``tests/test_store.py``).
+process ends (the next ``free`` then returns the heap's top to the system, as under the
+nanny's setting; a ``malloc_trim`` cost 2-3 ms a batch).  Nothing else of the worker is
+changed; in any other process it does nothing.  The arithmetic is untouched (the stored
+arrays are the same bit for bit: ``tests/test_store_cluster.py``).
 """
 
 from __future__ import annotations
@@ -105,8 +105,7 @@ def _leave(worker: Any) -> None:
     if saved is not None:
         libc, (trim, mmap) = saved
         libc.mallopt(_M_MMAP_THRESHOLD, mmap)
-        libc.mallopt(_M_TRIM_THRESHOLD, trim)
-        libc.malloc_trim(0)
+        libc.mallopt(_M_TRIM_THRESHOLD, trim)  # the next free() trims the heap's top again
 
 
 def _nanny_malloc() -> tuple[int, int] | None:
@@ -123,13 +122,12 @@ def _nanny_malloc() -> tuple[int, int] | None:
 
 @functools.cache
 def _libc() -> Any:
-    """glibc (its ``mallopt`` and ``malloc_trim``), or None on another C library."""
+    """glibc (its ``mallopt``), or None on another C library."""
     if not sys.platform.startswith("linux"):
         return None
     try:
         libc = ctypes.CDLL("libc.so.6")
         libc.mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
-        libc.malloc_trim.argtypes = [ctypes.c_size_t]
     except (OSError, AttributeError):  # not glibc
         return None
     return libc

@@ -1,0 +1,134 @@
+"""The store build on a ``distributed`` cluster (issue 27 item 4, docs/cluster.md): the
+plan, the grouping and the build's batches submitted as one graph
+(:func:`symabs.engine.store._submit`), and a task that runs on a worker as in a plain
+process (:func:`symabs.engine.store_worker.task_environment`).
+
+The oracle is the in-process build (the same tasks run one after the other): every path
+writes the same arrays bit for bit (Definitions 3.4 and 3.16: TS_i of each agent over its
+m-neighbour set; agents with the same reference IVP up to renaming share one table).
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from test_store import NON_INVARIANT, _same_bits
+
+from symabs.core.errors import ResourceRefusal, SpecError
+from symabs.engine import store as S
+from symabs.engine.store import build_store, open_store
+from symabs.spec.generate import ring
+from symabs.spec.parse import load_spec, parse_spec
+
+pytest.importorskip("zarr")
+pytest.importorskip("distributed")
+
+
+def test_shared_tables_on_a_cluster_are_bit_for_bit(tmp_path, local_cluster) -> None:
+    """A homogeneous ring: every agent has the same reference IVP up to renaming, so the
+    grouping task (run on a worker) gives one table of all 8 agents, as in process."""
+    spec = parse_spec(ring(8, heterogeneous=False, half_width=2))
+    a = build_store(spec, tmp_path / "in.zarr")
+    b = build_store(spec, tmp_path / "lc.zarr", scheduler=local_cluster.scheduler_address)
+    assert [t["agents"] for t in b.tables] == [[str(k) for k in range(1, 9)]]
+    assert b.tables == [{**t, "seconds": b.tables[0]["seconds"]} for t in a.tables]
+    _same_bits(tmp_path / "in.zarr", tmp_path / "lc.zarr")
+
+
+def test_more_batches_than_submitted_ahead(tmp_path, local_cluster) -> None:
+    """40 tables of 1,089 rows are 10 guided batches on 2 workers, more than the 4
+    submitted with the plan (AHEAD_PER_THREAD per worker thread): the rest are submitted
+    once the client has the plan, and every table is written once, bit for bit."""
+    spec = parse_spec(ring(40, half_width=2))
+    jobs = [{"kind": "patterns", "shape": (1089, 2)}] * 40
+    assert len(S._batches(jobs, 2)) > 2 * S.AHEAD_PER_THREAD
+    build_store(spec, tmp_path / "in.zarr")
+    b = build_store(spec, tmp_path / "lc.zarr", scheduler=local_cluster.scheduler_address)
+    assert sorted(int(t["table"]) for t in b.tables) == list(range(40))
+    _same_bits(tmp_path / "in.zarr", tmp_path / "lc.zarr")
+
+
+def test_general_engine_tables_on_a_cluster(tmp_path, local_cluster) -> None:
+    """A non-translation-invariant agent (the general engine): the grouping task creates
+    its arrays in the store on a worker, a batch writes its chunk, and the counts and the
+    arrays are the in-process build's."""
+    spec = parse_spec(NON_INVARIANT)
+    a = build_store(spec, tmp_path / "in.zarr")
+    b = build_store(spec, tmp_path / "lc.zarr", scheduler=local_cluster.scheduler_address)
+    assert b.tables[0]["kind"] == "configurations"
+    for k in ("transitions", "dropped", "blocking", "eps_max"):
+        assert a.tables[0][k] == b.tables[0][k], k
+    _same_bits(tmp_path / "in.zarr", tmp_path / "lc.zarr")
+
+
+def test_a_refusal_on_a_cluster_writes_nothing(tmp_path, local_cluster) -> None:
+    """Section 6's agent 4 asked for alone with a tenth of the time budget: the grouping
+    task (on a worker) refuses it with the estimate and the --budget that would allow it,
+    the client raises that refusal, and nothing is written."""
+    spec = load_spec("examples/paper_section6.toml")
+    addr = local_cluster.scheduler_address
+    with pytest.raises(ResourceRefusal, match="57,289,761"):
+        build_store(spec, tmp_path / "x.zarr", agents=["4"], scheduler=addr, budget=0.1)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".x.zarr.lock"]
+    b = build_store(spec, tmp_path / "y.zarr", scheduler=addr, budget=0.1)  # every agent
+    assert set(b.refused) == {"4"} and "--budget" in b.refused["4"]
+    assert open_store(tmp_path / "y.zarr").tables["1"]["rows"] == 87 * 87
+
+
+def test_a_spec_without_a_grid_is_refused_on_a_cluster(tmp_path, local_cluster) -> None:
+    """The client derives the design while the workers plan; a spec without a workspace
+    grid is still refused naming system.workspace, and nothing is written."""
+    text = NON_INVARIANT.replace("workspace = [[-2, 2], [-2, 2]]\n", "")
+    spec = parse_spec(text)
+    addr = local_cluster.scheduler_address
+    for kw in ({}, {"scheduler": addr}):
+        with pytest.raises(SpecError, match="system.workspace.*workspace grid"):
+            build_store(spec, tmp_path / "g.zarr", **kw)
+        assert sorted(p.name for p in tmp_path.iterdir()) == [".g.zarr.lock"]
+
+
+def _inside_and_after(pause: float) -> dict[str, object]:
+    """On a worker: the profiler and malloc state inside a task_environment and after."""
+    from distributed import get_worker
+
+    from symabs.engine import store_worker as W
+
+    pc = get_worker().periodic_callbacks["profile"]
+    before = pc.is_running()
+    with W.task_environment():
+        time.sleep(pause)  # the loop stops the profiler
+        inside = (pc.is_running(), W._STATE["malloc"] is not None, W._STATE["tasks"])
+    time.sleep(pause)
+    return {"before": before, "inside": inside, "after": (pc.is_running(), W._STATE["tasks"])}
+
+
+def test_a_task_runs_on_a_worker_as_in_a_plain_process(local_cluster) -> None:
+    """Inside a symabs task the worker's statistical profiler is paused and malloc has a
+    plain process's thresholds (the nanny starts workers with MALLOC_TRIM_THRESHOLD_);
+    both are restored when the task ends; in process nothing changes."""
+    from distributed import Client
+
+    from symabs.engine import store_worker as W
+
+    with Client(local_cluster.scheduler_address) as c:
+        got = c.submit(_inside_and_after, 0.1, pure=False).result()
+    assert got == {"before": True, "inside": (False, True, 1), "after": (True, 0)}, got
+    with W.task_environment():  # not on a worker
+        assert W._STATE == {"tasks": 0, "paused": None, "malloc": None}
+
+
+def test_nanny_malloc_settings_are_read_not_guessed(monkeypatch) -> None:
+    """The thresholds restored after a task are the worker's own (its environment's), and
+    without MALLOC_TRIM_THRESHOLD_ nothing is set (glibc's dynamic thresholds stay on)."""
+    from symabs.engine import store_worker as W
+
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    monkeypatch.delenv("MALLOC_MMAP_THRESHOLD_", raising=False)
+    assert W._nanny_malloc() is None
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")
+    assert W._nanny_malloc() == (65536, 128 * 1024)
+    monkeypatch.setenv("MALLOC_MMAP_THRESHOLD_", "262144")
+    assert W._nanny_malloc() == (65536, 262144)
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "lots")
+    assert W._nanny_malloc() is None
