@@ -272,13 +272,14 @@ def bench_store_build(quick: bool) -> None:
         ),
         table_ms_median_cluster=round(1e3 * float(np.median([t["seconds"] for t in b.tables])), 3),
         target=f"ratio >= 1.8: {_met(t_in / t_lc >= 1.8)}",
-        note="baseline = in process, engine = LocalCluster with 2 worker processes (this "
-        "2-core machine), both writing the same zarr store; the CPU times show the work "
-        "each side did (on an idle machine the cluster's wall time is about the client's "
-        "CPU plus the larger worker's); table_ms_median_*: one table's task time on each side "
-        "(on a dask worker it is longer: 6.0 vs 5.4 ms measured on 2026-12-24; dask's nanny "
-        "sets MALLOC_TRIM_THRESHOLD_=65536, which costs about 5 % in process too), and that "
-        "ratio bounds the speed-up below 2 even with no serial work",
+        note="baseline = in process, engine = a plain LocalCluster with 2 worker processes "
+        "of 1 thread (this 2-core machine; the workers with Python's bytecode cache, as a "
+        "user's: _user_bytecode), both writing the same zarr store; the CPU times show the "
+        "work each side did (on an idle machine the cluster's wall time is about the "
+        "client's CPU plus the larger worker's; a run during which another job holds a core "
+        "gives a ratio near 1 and table_ms_median_cluster near 11 ms); table_ms_median_*: "
+        "one table's task time on each side (equal since symabs tasks run on a worker as in "
+        "a plain process: store_worker.task_environment)",
     )
 
 
