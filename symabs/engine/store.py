@@ -20,7 +20,9 @@ arrays into the store itself: no closure or parsed expression is pickled.  The s
 the caller's choice: in process (default), Dask's local process pool (``workers=N``), or a
 running ``distributed`` cluster (``scheduler=ADDRESS``; the store must be on a file system
 the workers share).  Every path computes the same floating-point operations, so the stored
-arrays are equal bit for bit (tested with a ``distributed.LocalCluster``).
+arrays are equal bit for bit (tested with a ``distributed.LocalCluster``).  On a cluster the
+planning tasks, the grouping and the first batches are one task graph (:func:`_submit`), and
+a task runs on a worker as in a plain process (:mod:`symabs.engine.store_worker`).
 
 :class:`Store` answers Post_i of any configuration from the store
 (:meth:`Store.abstraction` is a :class:`~symabs.engine.transys.AgentAbstraction` whose endpoints
@@ -328,7 +330,7 @@ def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, A
     batches (:func:`_batches` for ``job["workers"]``).  ``job`` is a planning job's
     reference (the spec's sha256, the build directory) with the store, ``budget``,
     ``skip_refused`` and ``workers``; on a cluster this task runs on a worker and the
-    first batches wait for it there (:func:`_pipelined`)."""
+    first batches wait for it there (:func:`_submit`)."""
     plan, refused = _group([r for rs in found for r in rs], job["skip_refused"], job["budget"])
     if any(t["kind"] != "patterns" for t in plan):
         _create_tables(_zarr().open_group(job["store"], mode="r+"), plan)
@@ -339,7 +341,7 @@ def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, A
 
 def batch_task(k: int, grouped: dict[str, Any]) -> list[dict[str, Any]]:
     """Batch ``k`` of the build's batches (:func:`group_task`'s), none when there are
-    fewer (:func:`_pipelined` submits its first batches before their number is known)."""
+    fewer (:func:`_submit` submits the first batches before their number is known)."""
     batches = grouped["batches"]
     return build_batch(batches[k]) if k < len(batches) else []
 
