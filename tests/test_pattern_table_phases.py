@@ -56,6 +56,39 @@ def test_two_drivers_build_the_same_table(monkeypatch) -> None:
     assert all(main for _, main in seen) and xs == sorted(xs) and xs[-1] == 0.5
 
 
+def test_unrealizable_patterns_have_no_bound(monkeypatch) -> None:
+    """The margins are filled with inf in a background thread (pattern_table._Fill) while
+    the first chunks integrate: every pattern that no configuration has keeps eps = inf and
+    delta = 0, every realizable one a finite margin (the oracle: offset_patterns.realizable,
+    exact integers)."""
+    from symabs.engine.offset_patterns import realizable
+
+    compiled_rk4.warm_up()
+    monkeypatch.setattr(pattern_table._Fill, "BLOCK", 1000)  # many blocks, slow to finish
+    pt, _ = _build(monkeypatch, 2)
+    oi = pt.integrator
+    live = realizable(oi.patterns_of(np.arange(len(pt.eps))), oi.grid.counts)
+    assert 0 < live.sum() < len(live)
+    assert np.isinf(pt.eps[~live]).all() and not pt.delta[~live].any()
+    assert np.isfinite(pt.eps[live]).all()
+
+
+@settings(max_examples=30, deadline=None)
+@given(size=st.integers(0, 5000), block=st.integers(1, 700), value=st.floats(allow_nan=False))
+def test_fill_writes_every_entry(size, block, value) -> None:
+    """_Fill writes value into every entry, whatever the block size; wait() may be called
+    again; an error of the fill (a read-only array) is raised by wait()."""
+    out = np.full(size, np.nan)
+    fill = pattern_table._Fill(out, value, block)
+    fill.wait()
+    fill.wait()
+    assert (out == value).all()
+    ro = np.zeros(size + 1)
+    ro.flags.writeable = False
+    with pytest.raises(ValueError, match="read-only"):
+        pattern_table._Fill(ro, value).wait()
+
+
 def test_an_error_in_a_chunk_is_raised(monkeypatch) -> None:
     """A chunk that fails raises its error from the build; the chunks not started are not
     run."""

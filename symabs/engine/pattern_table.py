@@ -150,9 +150,15 @@ class PatternTable:
             from ..rigorous.compiled.rk4 import specialize_for
 
             specialize_for(oi.program, est, getattr(progress, "note", None))
-        delta, eps = np.zeros((P, oi.grid.dimension)), np.full(P, np.inf)
+        delta, eps = np.zeros((P, oi.grid.dimension)), np.empty(P)
+        filled = _Fill(eps, np.inf)  # no bound until integrated, in the chunks' shadow
         unfold, sizes = _unfolder(oi, own, delta, eps) if rep is None else (None, None)
-        stats, top, in_chunks = _integrate_chunks(oi, own, delta, eps, progress, unfold)
+        try:
+            stats, top, in_chunks = _integrate_chunks(
+                oi, own, delta, eps, progress, unfold, filled.wait
+            )
+        finally:
+            filled.wait()
         t2, c2 = time.perf_counter(), time.process_time()
         if sizes is None:  # the numpy path's orbits
             sizes = _unfold(oi, own, rep, which, delta, eps)
@@ -366,6 +372,7 @@ def _integrate_chunks(
     eps: np.ndarray,
     progress: Callable[[float], None] | None,
     unfold: Callable[[int, int], None] | None = None,
+    ready: Callable[[], None] | None = None,
 ) -> tuple[list, float, float]:
     """``delta[own], eps[own]`` integrated (:meth:`OffsetIntegrator.integrate`) in chunks of
     :data:`PATTERN_CHUNK` patterns, :data:`DRIVERS` chunks at a time: while one chunk's
@@ -376,14 +383,19 @@ def _integrate_chunks(
     are disjoint), so the values do not depend on the overlap.  Returns the chunks'
     profiles in chunk order (their seconds are wall clock, overlapping when DRIVERS > 1),
     the largest margin integrated (NaN propagated as np.max does) and the seconds spent
-    unfolding.  ``progress`` is called from this thread only."""
+    unfolding.  ``progress`` is called from this thread only; ``ready()`` (if given) is called
+    before a chunk writes into ``delta`` and ``eps`` (:class:`_Fill`: their initial values
+    are written meanwhile)."""
     starts = list(range(0, len(own), PATTERN_CHUNK))
     alone = DRIVERS <= 1 or len(starts) <= 1  # then the chunk's unfolding takes both cores
 
     def one(s: int) -> tuple[list, float, float]:
         k = own[s : s + PATTERN_CHUNK]
         stats: list = []
-        delta[k], eps[k] = oi.integrate(oi.patterns_of(k), profile=stats)
+        got = oi.integrate(oi.patterns_of(k), profile=stats)
+        if ready is not None:
+            ready()
+        delta[k], eps[k] = got
         t = time.perf_counter()
         if unfold is not None and alone:
             from ..rigorous.compiled.rk4 import ranges_in_threads
@@ -402,6 +414,40 @@ def _integrate_chunks(
         if progress:
             progress(0.05 + 0.4 * (j + 1) / len(starts))
     return out, float(np.max(tops)), took
+
+
+class _Fill:
+    """``out[:] = value``, written in a background thread (numpy's fill releases the GIL):
+    the first touch of a table's margins (458 MB for agent 4 of Section 6: 0.04-1 s of page
+    faults on this machine, by the kernel's supply of huge pages) overlaps the first chunks'
+    integration instead of running before it on one core.  :meth:`wait` returns when every
+    entry is written (and raises what the fill raised); the build calls it before any
+    write of its own into ``out``, so every value is the one a serial fill gives."""
+
+    BLOCK = 1 << 22
+
+    def __init__(self, out: np.ndarray, value: float, block: int | None = None) -> None:
+        import threading
+
+        self._error: BaseException | None = None
+        step = self.BLOCK if block is None else block
+        self._thread = threading.Thread(
+            target=self._run, args=(out, value, step), name="symabs-fill", daemon=True
+        )
+        self._thread.start()
+
+    def _run(self, out: np.ndarray, value: float, step: int) -> None:
+        try:
+            for s in range(0, len(out), step):
+                out[s : s + step] = value
+        except BaseException as exc:  # re-raised by wait(), in the build's thread
+            self._error = exc
+
+    def wait(self) -> None:
+        """Block until the fill is written; raise its error, if any."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
 
 
 def _in_drivers(fn: Callable[[Any], Any], items: list, compiled: bool) -> Iterator[Any]:
