@@ -43,7 +43,7 @@ import numpy as np
 
 from ..model.symmetry import SignedPermutation, symmetry_group
 from ..rigorous.integrate import reference_field, validated_rk4
-from ..rigorous.lattice import lattice_error, offset_endpoints
+from ..rigorous.lattice import offset_endpoints, scaled_points
 from .offset_patterns import (
     offset_spans,
     pattern_keys,
@@ -70,9 +70,10 @@ __all__ = [
 DEFAULT_STEPS = 16
 #: The coarse tiers of the pattern integration: (RK4 steps, defect sub-intervals, halvings,
 #: event location bits of :func:`symabs.rigorous.integrate.validated_rk4`; a missing fourth
-#: entry is 0).  Measured: see docs/integration-margin.md, "Event location"; before events
-#: they were ((2, 1, 0), (4, 2, 0), (8, 2, 0), (16, 2, 3)).
-COARSE = ((2, 1, 0, 6), (4, 2, 0, 6), (16, 2, 3))
+#: entry is 0).  Measured: see docs/integration-margin.md, "Event location" and "The tiers
+#: after the first" (issue 27); before events they were ((2, 1, 0), (4, 2, 0), (8, 2, 0),
+#: (16, 2, 3)), with events first ((2, 1, 0, 6), (4, 2, 0, 6), (16, 2, 3)).
+COARSE = ((2, 1, 0, 6), (3, 2, 0, 6), (8, 2, 0, 6), (16, 2, 3))
 #: The tolerance of the tight tier (the integration part of eps, validated_rk4's ``tol``).
 TIGHT_TOL = 5e-7
 #: Defect sub-intervals of the tight tier (2 takes fewer trial steps than 1 on Section 6).
@@ -147,7 +148,6 @@ class OffsetIntegrator:
         self.L_F = design.field_lipschitz()
         self.field = reference_field(ref)
         self._decided = decided
-        self._h = np.array([float(x) for x in self.grid.h])
         spans, shift = offset_spans(self.grid.counts, self.n_members)
         self.spans: tuple[int, ...] = tuple(spans)
         self.shift = np.array(shift, dtype=np.int64)
@@ -233,9 +233,9 @@ class OffsetIntegrator:
     def start(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(X0, x0_err)``: the float initial states rel * h (P, A, n) of offset patterns
         (agent i's cell centre at 0) and a proven bound of their distance to the exact ones
-        (:func:`symabs.rigorous.lattice.lattice_error`)."""
-        X0 = rel * self._h
-        return X0, lattice_error(X0, [0] * self.grid.dimension, self.grid.h, rel)
+        (:func:`symabs.rigorous.lattice.lattice_error`, tabulated per member:
+        :func:`symabs.rigorous.lattice.scaled_points`)."""
+        return scaled_points(self.grid.h, rel)
 
     def integrate(
         self, rel: np.ndarray, tiers: tuple | None = None, profile: list | None = None

@@ -14,6 +14,7 @@ operations.
 
 from __future__ import annotations
 
+import functools
 from fractions import Fraction
 from typing import Any
 
@@ -21,7 +22,11 @@ import numpy as np
 
 from .interval_arithmetic import Pair, enclose_fraction, iadd, imul, norm_upper, round_up
 
-__all__ = ["lattice_error", "offset_endpoints", "fraction_points"]
+__all__ = ["lattice_error", "scaled_points", "offset_endpoints", "fraction_points"]
+
+#: The most index combinations of one member that :func:`scaled_points` tabulates (else it
+#: calls :func:`lattice_error` on the points).
+TABLE_ROWS = 1 << 20
 
 
 def _upper(x: Fraction | float | int) -> float:
@@ -82,6 +87,60 @@ def lattice_error(X0: np.ndarray, offset: Any, step: Any, idx: np.ndarray) -> np
     plo, phi = iadd((olo, ohi), imul((k, k), (slo, shi)))
     dev = np.maximum(round_up(np.abs(X0 - plo)), round_up(np.abs(phi - X0)))
     return _agent_norm((dev, dev))
+
+
+def scaled_points(step: Any, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(X0, err)``: the float points ``X0 = idx * float(step)`` of the exact lattice points
+    ``idx * step`` (integer ``idx`` (C, A, n), rational ``step`` per axis; the offset
+    patterns of Definition 3.15 (individual:ts) from agent i's cell centre), and
+    ``err = lattice_error(X0, 0, step, idx)``, the same floats.
+
+    A member's term of :func:`lattice_error` (the norm bound of its row's deviations)
+    depends only on its row of ``idx``, since its row of ``X0`` is a function of it; so
+    the terms are computed once per index combination of the range that occurs (a table of
+    at most :data:`TABLE_ROWS` rows, by :func:`lattice_error` itself; else it is called on
+    the points) and each configuration takes
+    the largest of its members' terms, which is what :func:`lattice_error` takes (a
+    maximum of the same floats is exact).
+
+    Examples
+    --------
+    >>> idx = np.array([[[0, 0], [3, -2], [43, 1]]])
+    >>> X0, err = scaled_points((Fraction(5, 11), Fraction(5, 11)), idx)
+    >>> bool(err[0] == lattice_error(X0, [0, 0], [Fraction(5, 11)] * 2, idx)[0] > 0)
+    True
+    """
+    idx = np.asarray(idx, dtype=np.int64)
+    steps = tuple(Fraction(x) for x in step)
+    X0 = idx * np.array([float(x) for x in steps])
+    if idx.ndim != 3 or not idx.size or idx.shape[2] != len(steps):
+        return X0, lattice_error(X0, [0] * len(steps), steps, idx)
+    lo, hi = int(idx.min()), int(idx.max())  # one range for every axis (numpy's reductions
+    span = hi - lo + 1  # over the short member axes are ten times slower than these)
+    n = idx.shape[2]
+    if float(span) ** n > TABLE_ROWS or max(-lo, hi) >= 2**53:
+        return X0, lattice_error(X0, [0] * len(steps), steps, idx)
+    table = _member_terms(steps, lo, span)
+    flat = idx[..., 0] - lo
+    for q in range(1, n):
+        flat = flat * span + (idx[..., q] - lo)
+    terms = table[flat]
+    err = terms[:, 0]
+    for a in range(1, idx.shape[1]):
+        err = np.maximum(err, terms[:, a])
+    return X0, err
+
+
+@functools.lru_cache(maxsize=16)
+def _member_terms(steps: tuple, lo: int, span: int) -> np.ndarray:
+    """:func:`lattice_error` of one member at every index combination in ``lo .. lo + span
+    - 1`` per axis (row-major), its point ``idx * float(step)``."""
+    grids = np.meshgrid(*[np.arange(lo, lo + span)] * len(steps), indexing="ij")
+    rows = np.stack([g.reshape(-1) for g in grids], axis=-1)[:, None, :]
+    X0 = rows * np.array([float(x) for x in steps])
+    out = lattice_error(X0, [0] * len(steps), steps, rows)
+    out.flags.writeable = False
+    return out
 
 
 def fraction_points(X_exact: Any) -> tuple[np.ndarray, np.ndarray]:
