@@ -56,9 +56,16 @@ __all__ = [
     "try_events",
 ]
 
-#: The graded sub-intervals of a piece kept apart next to its event node, the others merged
-#: (:func:`symabs.rigorous.hermite.graded_subdivision`).
+#: The graded sub-intervals of the first piece kept apart next to its event node, the others
+#: merged (:func:`symabs.rigorous.hermite.graded_subdivision`).
 KEEP = 2
+#: The second piece's: it starts after the located crossing (which lies in the first piece's
+#: last ``2^-K`` of the step), so only its first sub-interval's box may straddle the kink;
+#: it is graded one level less (``grade(K) - 1``) with one sub-interval kept apart (two in
+#: all).  Measured on agent 4 of Section 6, 100,000 orbit representatives, every tier, one
+#: thread, three rounds alternated: 5.52 -> 5.43 us per representative
+#: (docs/integration-margin.md, "Event location").
+KEEP_AFTER = 1
 #: The most location bits.  The Hermite coefficients at ``u / 2^K`` stay exact floats up to
 #: K = 16, but :func:`tables` bounds ``e^{L h}`` for each of the ``(D + 1)(2^K + 1)`` piece
 #: lengths with mpmath: 3.1 s at K = 10 with 20 halvings, 37 s at K = 16 without (measured by
@@ -82,8 +89,8 @@ class EventTables:
     ``hmid, hlo, hhi`` (2^K + 1,): the float nearest to, and two adjacent floats enclosing,
     the exact length ``u dt / (steps 2^K)`` of a level-0 piece (level d: times 2^-d, exact);
     ``eL[d, u]``: an upper bound of ``e^{L_F u dt / (steps 2^(d+K))}``; ``sub_a``,
-    ``sub_b``: the graded sub-intervals of the first piece (toward its end) and of the
-    second (toward its start)."""
+    ``sub_b``: the graded sub-intervals of the first piece (toward its end: :data:`KEEP`)
+    and of the second (toward its start, graded one level less: :data:`KEEP_AFTER`)."""
 
     K: int
     g: int
@@ -123,8 +130,8 @@ def tables(dt: Fraction, steps: int, D: int, K: int, L: float) -> EventTables:
         [[_exp_upper(math.nextafter(L * hhi[u], math.inf) * 2.0**-d) for u in range(n + 1)]
          for d in range(D + 1)]
     )  # fmt: skip
-    g, keep = grade(K), KEEP
-    a, b = graded_subdivision(g, True, keep), graded_subdivision(g, False, keep)
+    g = grade(K)
+    a, b = graded_subdivision(g, True, KEEP), graded_subdivision(max(1, g - 1), False, KEEP_AFTER)
     return EventTables(K, g, coef, hmid, hlo, hhi, eL, a, b)
 
 

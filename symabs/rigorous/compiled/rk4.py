@@ -384,7 +384,7 @@ def _event_arrays(tb: Any) -> tuple:
         np.ascontiguousarray(tb.eL),
         np.ascontiguousarray(tb.sub_a[0].reshape(9, g)),
         np.ascontiguousarray(tb.sub_a[1]),
-        np.ascontiguousarray(tb.sub_b[0].reshape(9, g)),
+        np.ascontiguousarray(tb.sub_b[0].reshape(9, len(tb.sub_b[1]))),
         np.ascontiguousarray(tb.sub_b[1]),
     )
 
