@@ -31,10 +31,7 @@ MODULE_ALLOWED: dict[str, tuple[int, str]] = {
     # the driver (the straight-line tapes compile this file's source text again), so they
     # cannot move to another module; the numpy side went to rigorous/hermite.py and
     # rigorous/events.py (integrate.py: 743 -> 600 lines, off this list)
-    # grown 831 -> 856 by issue 27 item 1's pieces-first event rule (_differ, _masks, _move;
-    # the branches of every node's own field evaluation; the trial's defect bound as stage 3
-    # of _chunk), for the same reason: the driver's inlined helpers are compiled with it
-    "symabs/rigorous/compiled/kernels.py": (856, "the numba driver must stay in one file"),
+    "symabs/rigorous/compiled/kernels.py": (831, "the numba driver must stay in one file"),
 }
 
 #: Functions over FUNCTION_LINES: "path:qualified name" -> (the most lines allowed, why).

@@ -53,7 +53,7 @@ __all__ = [
     "branch_function",
     "locate",
     "event_pieces",
-    "pieces_first",
+    "try_events",
 ]
 
 #: The graded sub-intervals of the first piece kept apart next to its event node, the others
@@ -234,28 +234,28 @@ def event_pieces(field: Any, tb: EventTables, Y, S, j, d, E):
     return Y, S, E2, np.where(bad, np.inf, total)
 
 
-def pieces_first(field: Any, tb: EventTables, trial: tuple, d, E, want) -> tuple:
-    """The event pieces of one trial step of :func:`validated_rk4` (both paths), located and
-    computed *before* the trial's defect bound, for the configurations ``want`` (a finite
-    trial end): ``(j, Y2, S2, E2, I2)``, j = 0 where no event is located (:func:`locate`)
-    and there ``I2 = inf``; elsewhere the pieces' end node and slope, the error bound at
-    their end and their integral (:func:`event_pieces`).  ``trial = (Y, S, Y1, S1, h)``.
-    :func:`symabs.rigorous.integrate._advance` takes them at once where ``I2`` is finite and
-    within the budget or the step cannot be refined; only the other configurations get the
-    trial's defect bound (a step whose ends are on different branches straddles the kink, so
-    its bound is first order, and in the coarse tiers it is the one the pieces replace)."""
-    Y, S, Y1, S1, h = trial
-    C = len(Y)
-    j, E2, I2 = np.zeros(C, np.int64), np.zeros(C), np.full(C, np.inf)
-    Y2, S2 = Y1.copy(), S1.copy()
+def try_events(field: Any, tb: EventTables, trial: tuple, d, E, budget, want, refinable) -> tuple:
+    """The event rule of one trial step of :func:`validated_rk4` (both paths): for the
+    configurations ``want`` (finite, some sub-interval not smooth, over ``budget``), locate
+    an event (:func:`locate`) and compute its two pieces (:func:`event_pieces`); take them
+    where they are finite, their integral is below the plain trial's and either within the
+    budget or the plain step cannot be refined (``refinable``).  ``trial = (Y, S, Y1, S1, h,
+    intg)``; where taken, ``Y1, S1, intg`` are overwritten in place by the pieces' end node,
+    slope and integral.  Returns ``(take, E2, tried)``: the mask, the error bounds at the
+    end of the pieces (valid where taken) and where pieces were computed (two trial steps)."""
+    Y, S, Y1, S1, h, intg = trial
+    take, E2, tried = np.zeros(len(Y), dtype=bool), np.zeros(len(Y)), np.zeros(len(Y), dtype=bool)
     idx = np.flatnonzero(want)
     if field.branches is None or not idx.size:
-        return j, Y2, S2, E2, I2
-    got = locate(field.branches, tb, Y[idx], S[idx], Y1[idx], S1[idx], h[idx])
-    idx, got = idx[got > 0], got[got > 0]
-    if idx.size:
-        j[idx] = got
-        Y2[idx], S2[idx], E2[idx], I2[idx] = event_pieces(
-            field, tb, Y[idx], S[idx], got, d[idx], E[idx]
-        )
-    return j, Y2, S2, E2, I2
+        return take, E2, tried
+    j = locate(field.branches, tb, Y[idx], S[idx], Y1[idx], S1[idx], h[idx])
+    idx, j = idx[j > 0], j[j > 0]
+    if not idx.size:
+        return take, E2, tried
+    tried[idx] = True
+    Y2, S2, E2[idx], I2 = event_pieces(field, tb, Y[idx], S[idx], j, d[idx], E[idx])
+    got = (I2 < intg[idx]) & ((I2 <= budget[idx]) | ~refinable[idx])
+    sel = idx[got]
+    take[sel] = True
+    Y1[sel], S1[sel], intg[sel] = Y2[got], S2[got], I2[got]
+    return take, E2, tried

@@ -51,7 +51,7 @@ import numpy as np
 
 from ..core.exact import Surd, frac_of_mpf
 from .enclosures import enclose_along
-from .events import MAX_EVENTS, branch_function, pieces_first, tables
+from .events import MAX_EVENTS, branch_function, tables, try_events
 from .hermite import (  # noqa: F401  (RADIUS_FLOOR: documented as integrate.RADIUS_FLOOR)
     RADIUS_FLOOR,
     _defect_integral,
@@ -466,9 +466,8 @@ class _State:
 
 def _advance(field: VectorField, st: _State, act: np.ndarray, cfg: tuple) -> int:
     """One trial step for the configurations ``act``; accept, refine or coarsen, or take the
-    two pieces of an event (located and computed first, :func:`symabs.rigorous.events.pieces_first`:
-    taken at once where finite and within the budget or final, else only where the trial's
-    bound is over its budget, not smooth and larger); returns the trial steps made."""
+    two pieces of an event (:func:`symabs.rigorous.events.try_events`); returns the trial
+    steps made (the pieces included)."""
     hf, hq, eL, share, D, m, cap, _, K, tb = cfg
     d = st.lev[act]
     st.tries[act] += 1
@@ -477,28 +476,18 @@ def _advance(field: VectorField, st: _State, act: np.ndarray, cfg: tuple) -> int
     h = (hf * scale)[:, None, None]
     Y, S = st.Y[act], st.S[act]
     Y1, S1 = _rk4_node(field.f, Y, S, h)
-    budget, C = share * scale, len(act)
-    fin = np.isfinite(Y1).reshape(C, -1).all(axis=1)
-    j, E2, I2, fast = np.zeros(C, np.int64), np.zeros(C), np.full(C, _INF), np.zeros(C, bool)
-    Y2, S2 = Y1, S1
+    sub = uniform_subdivision(m)
+    intg, rnd, rough = _defect_integral(field, Y, S, Y1, S1, (hq[0] * scale, hq[1] * scale), sub)
+    budget = share * scale
+    ok = np.isfinite(intg) & np.isfinite(Y1).reshape(len(act), -1).all(axis=1)
+    refinable = (rnd <= 0.5 * intg) & (d < D) & ~spent
+    take, E2, pieces = np.zeros(len(act), dtype=bool), np.zeros(len(act)), 0
     if tb is not None:
-        j, Y2, S2, E2, I2 = pieces_first(field, tb, (Y, S, Y1, S1, h), d, st.E[act], fin)
-        fast = (I2 < _INF) & ((I2 <= budget) | ~((d < D) & ~spent))
-    intg, rnd, rough = I2.copy(), np.zeros(C), np.zeros(C, bool)
-    slow = np.flatnonzero(~fast)
-    if slow.size:
-        hh = (hq[0] * scale[slow], hq[1] * scale[slow])
-        got = _defect_integral(
-            field, Y[slow], S[slow], Y1[slow], S1[slow], hh, uniform_subdivision(m)
-        )
-        intg[slow], rnd[slow], rough[slow] = got
-    ok = np.isfinite(intg) & fin
-    refinable = (rnd <= 0.5 * intg) & (d < D) & ~spent & ~fast
-    take = fast | ((j > 0) & ok & rough & (intg > budget) & (I2 < intg))
-    take &= fast | (I2 <= budget) | ~refinable
-    if take.any():
-        intg[take], Y1[take], S1[take] = I2[take], Y2[take], S2[take]
-    st.tries[act[j > 0]] += 2
+        want = ok & rough & (intg > budget)
+        trial = (Y, S, Y1, S1, h, intg)
+        take, E2, tried = try_events(field, tb, trial, d, st.E[act], budget, want, refinable)
+        st.tries[act[tried]] += 2
+        pieces = 2 * int(tried.sum())
     refine = ok & (intg > budget) & refinable
     acc = ~refine
     a, da = act[acc], d[acc]
@@ -513,7 +502,7 @@ def _advance(field: VectorField, st: _State, act: np.ndarray, cfg: tuple) -> int
     grow &= st.pos[act] % np.left_shift(np.int64(1), D + K - d + 1) == 0
     st.lev[act[grow]] -= 1
     st.lev[act[refine]] += 1
-    return C + 2 * int((j > 0).sum())
+    return len(act) + pieces
 
 
 def validated_error(

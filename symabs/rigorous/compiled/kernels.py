@@ -592,9 +592,8 @@ def _rk4_stage(Z, Y, c, k):
 
 
 @_inline
-def _rk4_node(pf, F, Z, Y, S, k2, k3, k4, Y1, S1, h, M):
-    """hermite._rk4_node: one RK4 step of h from (Y, S) into (Y1, S1 = F(Y1)), and the
-    branches M at Y1 of that evaluation (:func:`_branches`; the events' estimate)"""
+def _rk4_node(pf, F, Z, Y, S, k2, k3, k4, Y1, S1, h):
+    """hermite._rk4_node: one RK4 step of h from (Y, S) into (Y1, S1 = F(Y1))"""
     _rk4_stage(Z, Y, 0.5 * h, S)
     _field(pf, F, Z, k2)
     _rk4_stage(Z, Y, 0.5 * h, k2)
@@ -606,7 +605,7 @@ def _rk4_node(pf, F, Z, Y, S, k2, k3, k4, Y1, S1, h, M):
     for a in range(A):
         for q in range(n):
             Y1[a, q] = Y[a, q] + h6 * (S[a, q] + 2 * k2[a, q] + 2 * k3[a, q] + k4[a, q])
-    _branches(pf, F, Y1, S1, M)
+    _field(pf, F, Y1, S1)
 
 
 @_inline
@@ -624,21 +623,13 @@ def _branches(pf, F, X, out, M):
             M[i] = math.sqrt(s) < F[B_[i], 0]
 
 
-@_inline
-def _differ(M0, M1):
-    """(M0 != M1).any() of two branch vectors, without a temporary array"""
-    for i in range(len(M0)):
-        if M0[i] != M1[i]:
-            return True
-    return False
-
-
 @_jit
-def _locate(pf, F, Z, out, M0, M1, Mt, Y, S, Y1, S1, h, coef, K):
-    """events.locate for one configuration, from the branches M0 at Y and M1 at Y1 (those
-    of the nodes' own field evaluations): j in 1 .. 2^K - 1, or 0 (the same branches at
-    both ends); Z, out, Mt are scratch."""
-    if not _differ(M0, M1):
+def _locate(pf, F, Z, out, M0, M1, Y, S, Y1, S1, h, coef, K):
+    """events.locate for one configuration: j in 1 .. 2^K - 1, or 0 (the same branches at
+    both ends); Z, out, M0, M1 are scratch."""
+    _branches(pf, F, Y, out, M0)
+    _branches(pf, F, Y1, out, M1)
+    if not (M0 != M1).any():
         return 0
     lo, hi = 0, 1 << K
     A, n = Y.shape
@@ -649,28 +640,12 @@ def _locate(pf, F, Z, out, M0, M1, Mt, Y, S, Y1, S1, h, coef, K):
             for q in range(n):
                 D = Y1[a, q] - Y[a, q]
                 Z[a, q] = 1.0 * Y[a, q] + a0 * D + (h * b0) * S[a, q] + (h * c0) * S1[a, q]
-        _branches(pf, F, Z, out, Mt)
-        if _differ(M0, Mt):
+        _branches(pf, F, Z, out, M1)
+        if (M0 != M1).any():
             hi = mid
         else:
             lo = mid
     return min(hi, (1 << K) - 1)
-
-
-@_inline
-def _masks(rows):
-    """Four branch vectors (:func:`_branches`) of a tape of ``rows`` nodes"""
-    z = np.zeros
-    return z(rows, np.bool_), z(rows, np.bool_), z(rows, np.bool_), z(rows, np.bool_)
-
-
-@_inline
-def _move(Y, S, M, Y1, S1, M1):
-    """(Y, S, M) = (Y1, S1, M1), element by element (no slice views)"""
-    _copy(Y, Y1)
-    _copy(S, S1)
-    for i in range(len(M)):
-        M[i] = M1[i]
 
 
 @_inline
@@ -685,9 +660,11 @@ def _event_end(Ec, i1, i2, j, d, tb, P2):
 
 @_jit
 def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
-    """integrate._run / _advance for configurations lo..hi-1 (into out = X, E, nacc, tries),
-    the work arrays made once, the step's functions inlined (no reference counts per step);
-    the trial's node (stage 0), the event pieces (1, 2) and the trial's bound (3) share one."""
+    """integrate._run / _advance for configurations lo..hi-1 (into out = X, E, nacc, tries):
+    the loop over them here, the work arrays made once and passed one by one, the step's
+    functions inlined (:data:`_inline`: no reference counts per configuration or step).
+    Events (``kb`` bits, tables ``tb``) as events.try_events: the trial step (stage 0) and the
+    two pieces (1, 2) share one RK4 node and defect bound (inlined thrice: 5x the compile)."""
     X, E, nacc, tries = out
     hf, hq1, share, D, cap, total, kb = sc
     eL, theta, wf = tabs
@@ -702,10 +679,12 @@ def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
     S, k2, k3, k4 = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
     Z, Y1, S1, Y = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
     P0, P1, P2, P3 = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
-    M0, M1, M2, Mt = _masks(rows)  # the branches at Y, Y1, P2; scratch
+    M0, M1 = np.zeros(rows, np.bool_), np.zeros(rows, np.bool_)
     for cc in range(lo, hi):
-        _copy(Y, X0[cc])
-        _branches(pf, F, Y, S, M0)
+        for a in range(A):
+            for q in range(n):
+                Y[a, q] = X0[cc, a, q]
+        _field(pf, F, Y, S)
         Ec = e0[cc]
         pos = lev = nac = tri = 0
         while pos < total:
@@ -714,47 +693,41 @@ def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
             spent = tri >= cap
             scale = math.ldexp(1.0, -d)
             h, budget = hf * scale, share * scale
-            stage, j, take, i1, E2, I2 = 0, 0, False, 0.0, 0.0, _INF
+            stage, j, take, i1, E2 = 0, 0, False, 0.0, 0.0
             intg, rnd, rough, ok, refinable = 0.0, 0.0, False, False, False
             while True:
-                tr = stage % 3 == 0  # the trial step's node (0) or defect bound (3)
-                Yi, Si, Yo, So, Mo = (Y, S, Y1, S1, M1) if tr else (
-                    (Y, S, P0, P1, Mt) if stage == 1 else (P0, P1, P2, P3, M2))  # fmt: skip
+                Yi, Si, Yo, So = (Y, S, Y1, S1) if stage == 0 else (
+                    (Y, S, P0, P1) if stage == 1 else (P0, P1, P2, P3))  # fmt: skip
                 u = j if stage == 1 else len(coef) - 1 - j
-                hs, hh = (h, hq1 * scale) if tr else (hev[0, u] * scale, hev[2, u] * scale)
-                th, ws = (theta, wf) if tr else ((thA, wfA) if stage == 1 else (thB, wfB))
-                if stage < 3:
-                    _rk4_node(pf, F, Z, Yi, Si, k2, k3, k4, Yo, So, hs, Mo)
-                if stage == 0:
-                    if kb > 0 and _finite(Y1):
-                        j = _locate(pf, F, Z, k2, M0, M1, Mt, Y, S, Y1, S1, h, coef, kb)
-                    tri, stage = (tri + 2, 1) if j > 0 else (tri, 3)
-                    continue
+                hs, hh = (h, hq1 * scale) if stage == 0 else (hev[0, u] * scale, hev[2, u] * scale)
+                th, ws = (theta, wf) if stage == 0 else ((thA, wfA) if stage == 1 else (thB, wfB))
+                _rk4_node(pf, F, Z, Yi, Si, k2, k3, k4, Yo, So, hs)
                 got = _defect(pjet, J, T, K, W, cur, box, g, gb, y3, Yi, Si, Yo, So, hh, th, ws)
+                if stage == 0:
+                    intg, rnd, rough = got
+                    ok = math.isfinite(intg) and _finite(Y1)
+                    refinable = rnd <= 0.5 * intg and d < D and not spent
+                    if kb > 0 and ok and rough and intg > budget:
+                        j = _locate(pf, F, Z, k2, M0, M1, Y, S, Y1, S1, h, coef, kb)
+                    if j > 0:
+                        tri, stage = tri + 2, 1
+                        continue
+                    break
                 if stage == 1:
                     i1, stage = got[0], 2
                     continue
-                if stage == 2:  # the pieces at once: finite, and within budget or final
-                    I2, E2 = _event_end(Ec, i1, got[0], j, d, tb, P2)
-                    ok = take = I2 < _INF and (I2 <= budget or not (d < D and not spent))
-                    stage = 3
-                    if take:
-                        break
-                    continue
-                intg, rnd, rough = got
-                ok = math.isfinite(intg) and _finite(Y1)
-                refinable = rnd <= 0.5 * intg and d < D and not spent
-                take = j > 0 and ok and rough and intg > budget and I2 < intg
-                take = take and (I2 <= budget or not refinable)
+                I2, E2 = _event_end(Ec, i1, got[0], j, d, tb, P2)
+                if I2 < intg and (I2 <= budget or not refinable):
+                    take, intg = True, I2
+                    _copy(Y1, P2)
+                    _copy(S1, P3)
                 break
-            if take:
-                intg = I2
-                _move(Y1, S1, M1, P2, P3, M2)
             if ok and intg > budget and refinable:
                 lev += 1
                 continue
             Ec = E2 if take else _hi(eL[d] * _hi(Ec + intg))
-            _move(Y, S, M0, Y1, S1, M1)
+            _copy(Y, Y1)
+            _copy(S, S1)
             pos += 1 << (D + kb - d)
             nac += 2 if take else 1
             if not ok:
@@ -762,7 +735,9 @@ def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
                 pos = _IMAX
             elif d > 0 and (8 * intg < budget or spent) and pos % (1 << (D + kb - d + 1)) == 0:
                 lev -= 1
-        _copy(X[cc], Y)
+        for a in range(A):
+            for q in range(n):
+                X[cc, a, q] = Y[a, q]
         E[cc], nacc[cc], tries[cc] = Ec, nac, tri
 
 

@@ -61,9 +61,27 @@ __all__ = [
 
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
 _DRIVER = ("_defect", "_rk4_node", "_locate", "_event_end", "_chunk", "validated_range")
-_HELPERS = tuple(
-    "_lo _hi _min _max _imul _idiv _isqr _isqrt _sqrt _ball _row_norm _inline"
-    " _copy _finite _rk4_stage _differ _move _masks _NAN _INF _IMAX _GROW _FLOOR".split()
+_HELPERS = (
+    "_lo",
+    "_hi",
+    "_min",
+    "_max",
+    "_imul",
+    "_idiv",
+    "_isqr",
+    "_isqrt",
+    "_sqrt",
+    "_ball",
+    "_row_norm",
+    "_inline",
+    "_copy",
+    "_finite",
+    "_rk4_stage",
+    "_NAN",
+    "_INF",
+    "_IMAX",
+    "_GROW",
+    "_FLOOR",
 )
 
 
