@@ -202,7 +202,8 @@ def _check_json_copy(path: Path, head: Any) -> None:
 
 
 def _bad(path: Path, key: str, problem: str) -> SpecError:
-    return SpecError("--controller", f"{path}: {key}", f"a tampered controller file: {problem}")
+    """The key first: a long path is shortened in the message, the key never is."""
+    return SpecError("--controller", f"{key} of {path}", f"a tampered controller file: {problem}")
 
 
 def _checked_header(path: Path, head: Any) -> dict[str, dict[str, Any]]:
