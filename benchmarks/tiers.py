@@ -3,11 +3,12 @@
 per tier sequence and round (``python benchmarks/run.py --case table4tiers``).
 
 A random sample of realizable orbit representatives (100,000; ``--quick``: 20,000) is
-integrated through every tier (and the tight tier) by ``OffsetIntegrator.integrate``, the
-two sequences alternated in one process (the machine's speed varies between minutes), with
+integrated through every tier (and the tight tier) by ``OffsetIntegrator.integrate`` (the
+tiers before events, ``BEFORE``; event location's first round, ``ROUND5``; ``COARSE``), the
+sequences alternated in one process (the machine's speed varies between minutes), with
 the straight-line tape as the full build uses it.  Per sequence: microseconds per pattern
 (wall and process CPU), and per tier the patterns in and left undecided and the seconds of
-its integration and decided test.  The last line compares the two (target: the events tiers
+its integration and decided test.  The last line compares them (target: the events tiers
 take less time per pattern than the tiers before, in every round).
 """
 
@@ -20,6 +21,9 @@ from run import ROOT, _kernel, _met, emit
 
 #: The coarse tiers before event location (issue 27 item 1).
 BEFORE = ((2, 1, 0), (4, 2, 0), (8, 2, 0), (16, 2, 3))
+#: The tiers of event location's first round (round 5), before round 6's tiers after the
+#: first (docs/integration-margin.md, "Round 6").
+ROUND5 = ((2, 1, 0, 6), (4, 2, 0, 6), (16, 2, 3))
 
 
 def representatives(oi, counts, n: int, seed: int = 7) -> np.ndarray:
@@ -47,9 +51,9 @@ def main(quick: bool) -> None:
     unrolled = compiled_rk4.specialize(oi.program)
     rep = representatives(oi, D.grid.counts, 20_000 if quick else 100_000)
     oi.integrate(rep[:64])  # loads the tape's module outside the timing
-    took: dict[str, list[float]] = {"before": [], "events": []}
+    took: dict[str, list[float]] = {"before": [], "round5": [], "events": []}
     for rnd in range(2):
-        for name, seq in (("before", BEFORE), ("events", COARSE)):
+        for name, seq in (("before", BEFORE), ("round5", ROUND5), ("events", COARSE)):
             stats: list = []
             c0, t0 = time.process_time(), time.perf_counter()
             oi.integrate(rep, tiers=seq, profile=stats)
@@ -82,8 +86,10 @@ def main(quick: bool) -> None:
         case="table4tiers",
         patterns=len(rep),
         before_us=[round(x, 2) for x in took["before"]],
+        round5_us=[round(x, 2) for x in took["round5"]],
         events_us=[round(x, 2) for x in took["events"]],
         ratio=round(sum(took["before"]) / sum(took["events"]), 3),
+        ratio_round5=round(sum(took["round5"]) / sum(took["events"]), 3),
         target="the tiers with events take less time per pattern than the tiers before, "
         "in every round: " + _met(ok),
     )
