@@ -146,6 +146,22 @@ def test_graded_subdivisions_are_exact(g) -> None:
                 assert [Fraction(float(theta[q, k, 0, 0, 0])) for q in range(3)] == list(want)
 
 
+@pytest.mark.parametrize("K", [1, 2, 5, 6, 9])
+def test_tables_grade_the_pieces(K) -> None:
+    """The first piece is graded toward its end (grade(K) levels, KEEP kept apart), the
+    second, which starts after the located crossing, toward its start one level less
+    (KEEP_AFTER kept apart; at least one level): the widths of graded_subdivision."""
+    tb = events.tables(Fraction(3, 14), 2, 0, K, 2.0)
+    g = events.grade(K)
+    want_a = graded_subdivision(g, True, events.KEEP)
+    want_b = graded_subdivision(max(1, g - 1), False, events.KEEP_AFTER)
+    for got, want in ((tb.sub_a, want_a), (tb.sub_b, want_b)):
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+        assert sum(Fraction(w) for w in got[1]) == 1
+    if K == 6:  # the engine's tiers: 3 and 2 sub-intervals, [0, 1/4], [1/4, 1] second
+        assert len(tb.sub_a[1]) == 3 and tb.sub_b[1].tolist() == [0.25, 0.75]
+
+
 @pytest.mark.parametrize("dt,steps,K", [(Fraction(3, 14), 2, 6), (Fraction(1, 3), 4, 3)])
 def test_tables_enclose_lengths_and_bound_the_gronwall_factor(dt, steps, K) -> None:
     tb = events.tables(dt, steps, 2, K, 2.0)
