@@ -9,8 +9,10 @@ decoupled subsystem of agents 4, 3, 2) has 27^4 = 531,441 offset patterns and 7,
 configurations.  Three checks, each against something computed another way:
 
 * fixed counts: the numbers of today's engine (recorded on 2026-12-24, before any change
-  of this round), so a change of the tiers, the kernels or the event handling that moves a
-  single transition fails here;
+  of this round), so a change of the tiers or the kernels that moves a single transition
+  fails here (no trajectory here reaches the saturation kink, |x3 - x4| <= 7.88 < rho, so
+  the event location at the kink is tested by tests/test_events.py's reduced tables: rho =
+  2 on this workspace, and rho = 10 on [-5, 5]^2);
 * the tight tier alone (no coarse tier at all) gives the same counts: a pattern a coarse
   tier keeps is *decided* (its set is the exact set of cells meeting B(chi_4(dt), r_4)),
   so no route through the tiers may change a count;

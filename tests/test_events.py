@@ -232,6 +232,33 @@ def test_reduced_agent4_table_is_the_same_with_and_without_events() -> None:
         assert {tuple(x) for x in succ[0][k]} == want == {tuple(x) for x in succ[1][k]}
 
 
+#: Section 6 (rho = 10) on [-5, 5]^2: 22 x 22 cells of the full table's h = 5/11, offsets
+#: up to 21 cells, so |x3 - x4| reaches 13.5 > rho and trajectories cross the kink (the
+#: review of round 6, review/kink_reduced_table.py on branch rspeed).  Counts of the tight
+#: tier alone (the oracle), measured once.
+REDUCED_KINK = (853_628_020, 3_532_660, 0)
+
+
+@pytest.mark.slow  # two reduced agent-4 tables of 1.9 M patterns (one the tight tier alone)
+def test_kink_reaching_agent4_table_is_the_tight_tiers() -> None:
+    """Agent 4 of Section 6 itself (rho = 10) on a workspace where its patterns reach the
+    kink: the tiers (with events, which fire: the first tier makes more trial steps than
+    its two plain ones per pattern) give the counts of the tight tier alone."""
+    from symabs.engine.transys import AgentAbstraction
+    from symabs.spec.parse import parse_spec
+    from symabs.theory.design import design
+
+    text = open("examples/paper_section6.toml").read().split("[scenario]")[0]
+    D = design(parse_spec(text.replace("[[-10, 10], [-10, 10]]", "[[-5, 5], [-5, 5]]")))
+    assert D.grid.counts == (22, 22)
+    tiered, tight = AgentAbstraction(D, "4"), AgentAbstraction(D, "4", tiers=())
+    for ab in (tiered, tight):
+        t = ab.table()
+        assert (t.transitions, t.dropped, t.blocking) == REDUCED_KINK
+    first = tiered.patterns().tiers[0]
+    assert first.events > 0 and first.trials > first.steps * first.patterns
+
+
 def test_branch_function_reads_every_non_smooth_operation() -> None:
     """sat (|v| < r), abs (>= 0), min and max (the first operand taken) at float states; a
     field without them has none (the numpy path's branch test; nothing proven rests on it)."""

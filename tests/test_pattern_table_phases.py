@@ -64,6 +64,7 @@ def test_unrealizable_patterns_have_no_bound(monkeypatch) -> None:
     from symabs.engine.offset_patterns import realizable
 
     compiled_rk4.warm_up()
+    monkeypatch.setattr(pattern_table._Fill, "INLINE", 0)  # in the background thread
     monkeypatch.setattr(pattern_table._Fill, "BLOCK", 1000)  # many blocks, slow to finish
     pt, _ = _build(monkeypatch, 2)
     oi = pt.integrator
@@ -73,20 +74,64 @@ def test_unrealizable_patterns_have_no_bound(monkeypatch) -> None:
     assert np.isfinite(pt.eps[live]).all()
 
 
+def test_a_late_fill_is_waited_for(monkeypatch) -> None:
+    """A fill that ends after the chunks have integrated (delayed on purpose) gives the
+    table of an inline fill bit for bit: every chunk waits for it before it writes."""
+    compiled_rk4.warm_up()
+    inline, _ = _build(monkeypatch, 2)
+    real = pattern_table._Fill._run
+
+    def late(self, out, value, step):
+        threading.Event().wait(0.5)
+        real(self, out, value, step)
+
+    monkeypatch.setattr(pattern_table._Fill, "INLINE", 0)
+    monkeypatch.setattr(pattern_table._Fill, "_run", late)
+    late_pt, _ = _build(monkeypatch, 2)
+    assert np.array_equal(inline.eps, late_pt.eps) and np.array_equal(inline.delta, late_pt.delta)
+
+
+def test_the_build_error_is_raised_when_the_fill_fails_too(monkeypatch) -> None:
+    """A chunk's error, not the fill's, is what the build raises when both fail."""
+    from symabs.engine.offset_integrator import OffsetIntegrator
+
+    def broken_fill(self, out, value, step):
+        threading.Event().wait(0.2)
+        self._error = MemoryError("the fill")
+
+    def failing(self, rel, *a, **k):
+        raise RuntimeError("the chunk")
+
+    monkeypatch.setattr(pattern_table._Fill, "INLINE", 0)
+    monkeypatch.setattr(pattern_table._Fill, "_run", broken_fill)
+    monkeypatch.setattr(OffsetIntegrator, "integrate", failing)
+    with pytest.raises(RuntimeError, match="the chunk"):
+        _build(monkeypatch, 2)
+
+
 @settings(max_examples=30, deadline=None)
-@given(size=st.integers(0, 5000), block=st.integers(1, 700), value=st.floats(allow_nan=False))
-def test_fill_writes_every_entry(size, block, value) -> None:
-    """_Fill writes value into every entry, whatever the block size; wait() may be called
-    again; an error of the fill (a read-only array) is raised by wait()."""
-    out = np.full(size, np.nan)
-    fill = pattern_table._Fill(out, value, block)
-    fill.wait()
-    fill.wait()
-    assert (out == value).all()
-    ro = np.zeros(size + 1)
-    ro.flags.writeable = False
-    with pytest.raises(ValueError, match="read-only"):
-        pattern_table._Fill(ro, value).wait()
+@given(
+    size=st.integers(0, 5000),
+    block=st.integers(1, 700),
+    value=st.floats(allow_nan=False),
+    inline=st.sampled_from([0, 2500, 1 << 20]),
+)
+def test_fill_writes_every_entry(size, block, value, inline) -> None:
+    """_Fill writes value into every entry, whatever the block size, in the background
+    or inline (fewer than INLINE entries); wait() may be called again; an error of the
+    fill (a read-only array) is raised by wait(), not by the constructor."""
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(pattern_table._Fill, "INLINE", inline)
+        out = np.full(size, np.nan)
+        fill = pattern_table._Fill(out, value, block)
+        fill.wait()
+        fill.wait()
+        assert (out == value).all()
+        ro = np.zeros(size + 1)
+        ro.flags.writeable = False
+        bad = pattern_table._Fill(ro, value)
+        with pytest.raises(ValueError, match="read-only"):
+            bad.wait()
 
 
 def test_an_error_in_a_chunk_is_raised(monkeypatch) -> None:

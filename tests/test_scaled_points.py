@@ -65,3 +65,26 @@ def test_huge_indices_are_refused() -> None:
     """Indices of 2**53 or more in magnitude are refused, as lattice_error refuses them."""
     with pytest.raises(ValueError, match="2\\*\\*53"):
         scaled_points([Fraction(1, 3)], np.array([[[2**53]]]))
+
+
+def test_section6_offsets_equal_the_compiled_lattice_error() -> None:
+    """The engine's own path: the compiled lattice_error kernel (what lattice_error runs
+    on large batches) gives the same floats as the table of scaled_points."""
+    from symabs.rigorous.compiled import rk4 as compiled_rk4
+    from symabs.rigorous.interval_arithmetic import enclose_fraction
+
+    if not compiled_rk4.ready():
+        pytest.skip("the compiled kernels do not load here")
+    from symabs.rigorous.compiled.kernels import lattice_error as kernel
+
+    rng = np.random.default_rng(5)
+    idx = rng.integers(-43, 44, size=(20000, 3, 2))
+    idx[:, 0] = 0
+    h = [Fraction(5, 11)] * 2
+    X0, err = scaled_points(h, idx)
+    s = [enclose_fraction(x) for x in h]
+    zero = np.zeros(2)
+    slo, shi = np.array([p[0] for p in s]), np.array([p[1] for p in s])
+    out = np.empty(len(X0))
+    kernel(np.ascontiguousarray(X0), idx.astype(float), zero, zero, slo, shi, out)
+    assert np.array_equal(err, out)

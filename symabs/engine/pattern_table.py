@@ -157,8 +157,10 @@ class PatternTable:
             stats, top, in_chunks = _integrate_chunks(
                 oi, own, delta, eps, progress, unfold, filled.wait
             )
-        finally:
-            filled.wait()
+        except BaseException:
+            filled.join()  # the build's own error is the one raised
+            raise
+        filled.wait()
         t2, c2 = time.perf_counter(), time.process_time()
         if sizes is None:  # the numpy path's orbits
             sizes = _unfold(oi, own, rep, which, delta, eps)
@@ -422,15 +424,22 @@ class _Fill:
     faults on this machine, by the kernel's supply of huge pages) overlaps the first chunks'
     integration instead of running before it on one core.  :meth:`wait` returns when every
     entry is written (and raises what the fill raised); the build calls it before any
-    write of its own into ``out``, so every value is the one a serial fill gives."""
+    write of its own into ``out``, so every value is the one a serial fill gives.  Arrays
+    of fewer than :attr:`INLINE` entries are filled at once in this thread (a thread's
+    start costs more than their fill: the store's small tables)."""
 
     BLOCK = 1 << 22
+    INLINE = 1 << 20
 
     def __init__(self, out: np.ndarray, value: float, block: int | None = None) -> None:
         import threading
 
         self._error: BaseException | None = None
         step = self.BLOCK if block is None else block
+        self._thread: threading.Thread | None = None
+        if len(out) < self.INLINE:
+            self._run(out, value, step)
+            return
         self._thread = threading.Thread(
             target=self._run, args=(out, value, step), name="symabs-fill", daemon=True
         )
@@ -443,9 +452,14 @@ class _Fill:
         except BaseException as exc:  # re-raised by wait(), in the build's thread
             self._error = exc
 
+    def join(self) -> None:
+        """Block until the fill has ended (written, or failed: its error is kept)."""
+        if self._thread is not None:
+            self._thread.join()
+
     def wait(self) -> None:
         """Block until the fill is written; raise its error, if any."""
-        self._thread.join()
+        self.join()
         if self._error is not None:
             raise self._error
 

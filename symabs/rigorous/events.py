@@ -59,11 +59,13 @@ __all__ = [
 #: The graded sub-intervals of the first piece kept apart next to its event node, the others
 #: merged (:func:`symabs.rigorous.hermite.graded_subdivision`).
 KEEP = 2
-#: The second piece's: it starts after the located crossing (which lies in the first piece's
-#: last ``2^-K`` of the step), so only its first sub-interval's box may straddle the kink;
-#: it is graded one level less (``grade(K) - 1``) with one sub-interval kept apart (two in
-#: all).  Measured on agent 4 of Section 6, 100,000 orbit representatives, every tier, one
-#: thread, three rounds alternated: 5.52 -> 5.43 us per representative
+#: The second piece's: it starts at the located node, after the crossing when the location
+#: is right (not guaranteed: a node clamped to ``2^K - 1``, or a second kink, puts a crossing
+#: inside it; any sub-interval then gets the first-order bound), so mostly only its first
+#: sub-interval's box straddles the kink; it is graded one level less (``grade(K) - 1``)
+#: with one sub-interval kept apart (two in all).  Measured on agent 4 of Section 6,
+#: 100,000 orbit representatives, every tier, one thread, three rounds alternated: 5.52 ->
+#: 5.43 us per representative
 #: (docs/integration-margin.md, "Event location").
 KEEP_AFTER = 1
 #: The most location bits.  The Hermite coefficients at ``u / 2^K`` stay exact floats up to

@@ -91,7 +91,8 @@ def lattice_error(X0: np.ndarray, offset: Any, step: Any, idx: np.ndarray) -> np
 
 def scaled_points(step: Any, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(X0, err)``: the float points ``X0 = idx * float(step)`` of the exact lattice points
-    ``idx * step`` (integer ``idx`` (C, A, n), rational ``step`` per axis; the offset
+    ``idx * step`` (signed integer ``idx`` (C, A, n); any other index, by
+    :func:`lattice_error` on the points; rational ``step`` per axis; the offset
     patterns of Definition 3.15 (individual:ts) from agent i's cell centre), and
     ``err = lattice_error(X0, 0, step, idx)``, the same floats.
 
@@ -110,11 +111,14 @@ def scaled_points(step: Any, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     >>> bool(err[0] == lattice_error(X0, [0, 0], [Fraction(5, 11)] * 2, idx)[0] > 0)
     True
     """
-    idx = np.asarray(idx, dtype=np.int64)
+    idx = np.asarray(idx)
     steps = tuple(Fraction(x) for x in step)
     X0 = idx * np.array([float(x) for x in steps])
-    if idx.ndim != 3 or not idx.size or idx.shape[2] != len(steps):
+    if idx.dtype.kind != "i" or idx.ndim != 3 or not idx.size or idx.shape[2] != len(steps):
+        # not signed integers (floats, unsigned: a cast would truncate or wrap them), or
+        # another shape: lattice_error itself bounds or refuses them
         return X0, lattice_error(X0, [0] * len(steps), steps, idx)
+    idx = idx.astype(np.int64, copy=False)
     lo, hi = int(idx.min()), int(idx.max())  # one range for every axis (numpy's reductions
     span = hi - lo + 1  # over the short member axes are ten times slower than these)
     n = idx.shape[2]
