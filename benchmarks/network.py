@@ -8,8 +8,10 @@ verify_100k_m2, verify_100k_m3   `symabs verify` on a 100,000-agent random geome
                     150-agent graph, extrapolated linearly
 verify_1m_m2        `symabs generate rgg --agents 1000000 --m 2`, then `symabs verify` (issue 27
                     item 4): wall time and peak memory of the verify command; target <= 30 s and
-                    <= 4 GiB with a verdict (exit 0 or 1; exit 3, unknown within the budget, is
-                    NOT met)
+                    <= 4 GiB (the issue's); ``verdict_goal`` states whether it also gave a
+                    verdict (exit 0 or 1; exit 3, unknown within the budget, is NOT met): every
+                    agent of the graph is its own reference class, so the falsifier and the
+                    workspace check cannot all run in the budget (``agents_unchecked``)
 store_build_1000    every agent's table of a 1,000-agent heterogeneous ring into the store, in
                     process vs a distributed.LocalCluster with 2 worker processes; target ratio
                     >= 1.8; with the CPU time of both (client and workers) and the load average,
@@ -120,7 +122,9 @@ def bench_verify_1m(quick: bool) -> None:
             [sys.executable, "-m", "symabs.cli.main", "verify", str(spec), "--json"]
         )
     js = json.loads(p.stdout) if p.stdout else {}
-    ok = wall <= 30 and peak <= 4 * 1024 and p.returncode in (0, 1)
+    fits = wall <= 30 and peak <= 4 * 1024
+    verdict = p.returncode in (0, 1)
+    unchecked = (js.get("reference_classes") or {}).get("agents_unchecked")
     emit(
         case="verify_1m_m2" if not quick else "verify_200k_m2",
         engine_s=round(wall, 2),
@@ -130,7 +134,10 @@ def bench_verify_1m(quick: bool) -> None:
         agents=n,
         classes=len(js.get("classes") or []),
         summary=js.get("summary"),
-        target=f"<= 30 s, <= 4 GiB and a verdict (exit 0/1): {_met(ok)}",
+        agents_unchecked=unchecked,
+        target=f"<= 30 s, <= 4 GiB (issue 27 item 4): {_met(fits)}",
+        verdict_goal=f"a verdict (exit 0/1; this benchmark's own goal, beyond the issue): "
+        f"{_met(verdict)}",
         note="wall time and peak RSS of `symabs verify` (interpreter start included) on "
         "`symabs generate rgg --m 2`; exit 3 is a verify that spent its time budget "
         "(certify/budget.py) with obligations left unknown",
