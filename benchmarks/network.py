@@ -237,6 +237,10 @@ def bench_store_build(quick: bool) -> None:
     spec = _ring_spec(n)
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as d:
+        # the in-process side warmed as the cluster side's client is (its imports and first
+        # calls happen in the in-process build, before; the workers' own imports stay
+        # inside the cluster's time): a 3-agent store first
+        build_store(_ring_spec(3), Path(d) / "warm.zarr")
         t0, c0 = time.perf_counter(), time.process_time()
         a = build_store(spec, Path(d) / "in.zarr")
         t_in, cpu_in = time.perf_counter() - t0, time.process_time() - c0

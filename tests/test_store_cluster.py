@@ -132,3 +132,46 @@ def test_nanny_malloc_settings_are_read_not_guessed(monkeypatch) -> None:
     assert W._nanny_malloc() == (65536, 262144)
     monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "lots")
     assert W._nanny_malloc() is None
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", str(2**31))  # no C int: not touched
+    assert W._nanny_malloc() is None
+
+
+def test_a_worker_of_two_threads_is_left_as_it_is() -> None:
+    """On a worker of two threads another task may run beside a symabs task, and the
+    profiler and malloc belong to the whole process: nothing is changed there (the task
+    is still counted, active_tasks)."""
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(
+            n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None
+        ) as lc,
+        Client(lc) as c,
+    ):
+        got = c.submit(_inside_and_after, 0.1, pure=False).result()
+    assert got == {"before": True, "inside": (True, False, 1), "after": (True, 0)}, got
+
+
+def test_a_failed_cluster_build_leaves_nothing_behind(tmp_path, monkeypatch) -> None:
+    """A table's task that fails mid-build on a cluster: the build raises its error, and
+    once it has, nothing of the build is left beside the lock (the batches still running
+    when it failed were waited for: store_worker.active_tasks), so nothing partial is
+    written (threaded workers share this process's patched build_task)."""
+    from distributed import LocalCluster
+
+    real = S.build_task
+
+    def fail_table_30(job):
+        if job["table"] == "30":
+            time.sleep(0.05)
+            raise RuntimeError("injected: the task of table 30 failed")
+        return real(job)
+
+    monkeypatch.setattr(S, "build_task", fail_table_30)
+    spec = parse_spec(ring(200, half_width=2))
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as lc:
+        with pytest.raises(RuntimeError, match="table 30"):
+            build_store(spec, tmp_path / "x.zarr", scheduler=lc.scheduler_address)
+        assert sorted(p.name for p in tmp_path.iterdir()) == [".x.zarr.lock"]

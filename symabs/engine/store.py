@@ -37,6 +37,7 @@ and swaps it in, and refuses a ``DIR`` holding files it did not write.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -81,7 +82,7 @@ from .store_files import (
     write_plain_array,
 )
 from .store_read import Store, open_store, trust_store
-from .store_worker import task_environment
+from .store_worker import active_tasks, task_environment
 from .transys import _signature
 
 __all__ = [
@@ -396,12 +397,27 @@ def _collect(
     grouped = grouped_f.result()  # a planning task's error, or a refusal, is raised here
     futures = first + client.map(build_batch, grouped["batches"][len(first) :], pure=False)
     results: list[dict[str, Any]] = []
-    for k, (_, rs) in enumerate(as_completed(futures, with_results=True), 1):
-        _check_files(group["store"], rs, group["final"])
-        results += rs
-        if progress:
-            progress(k / len(futures))
+    try:
+        for k, (_, rs) in enumerate(as_completed(futures, with_results=True), 1):
+            _check_files(group["store"], rs, group["final"])
+            results += rs
+            if progress:
+                progress(k / len(futures))
+    except BaseException:
+        _stop(client, futures)  # no batch writes into the build directory once it is removed
+        raise
     return grouped, results
+
+
+def _stop(client: Any, futures: list[Any], timeout_s: float = 120.0) -> None:
+    """Cancel the build's futures and wait until no worker runs a symabs task any more
+    (:func:`symabs.engine.store_worker.active_tasks`: a cancelled task that already runs
+    finishes its batch), at most ``timeout_s``."""
+    with contextlib.suppress(Exception):
+        client.cancel(futures)
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end and any(client.run(active_tasks).values()):
+            time.sleep(0.05)
 
 
 def _refuse_early(
@@ -610,15 +626,15 @@ def _check_files(tmp: str, results: list[dict[str, Any]], path: str) -> None:
 
 def _check_counts(plan: list[dict[str, Any]], results: list, path: str) -> None:
     """Every chunk of every table was written (and checked, :func:`_check_files`)."""
-    files = {t["table"]: 0 for t in plan}
-    for r in results:
-        files[r["table"]] += len(r["files"])
+    files: dict[Any, set[str]] = {t["table"]: set() for t in plan}
+    for r in results:  # distinct files: a chunk built twice instead of another is missing
+        files[r["table"]].update(r["files"])
     for t in plan:
         want = 2 * -(-int(t["rows"]) // _chunk_rows(t["rows"]))
-        if files[t["table"]] != want:
+        if len(files[t["table"]]) != want:
             raise SpecError(
                 "--store",
                 path,
-                f"table {t['table']}: {want - files[t['table']]} of {want} chunks missing after "
+                f"table {t['table']}: {want - len(files[t['table']])} of {want} chunks missing after "
                 "the build; is the store on a file system the workers share (docs/cluster.md)?",
             )

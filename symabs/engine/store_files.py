@@ -285,7 +285,8 @@ def write_plain_array(base: str | Path, rel: str, data: np.ndarray, rows_per_chu
         if not meta.exists():
             meta.write_text(json.dumps(_GROUP_META, indent=2), encoding="utf-8")
     arr = here / parts[-1]
-    (arr / "c").mkdir(parents=True)
+    arr.mkdir(exist_ok=True)  # not parents: a removed build directory is not made again
+    (arr / "c").mkdir(exist_ok=True)  # a batch run again (a retry) writes the same files
     (arr / "zarr.json").write_text(json.dumps(_plain_meta(a.shape, chunks), indent=2))
     ch = chunks[0]
     for c in range(-(-len(a) // ch) if len(a) else 0):
@@ -295,7 +296,7 @@ def write_plain_array(base: str | Path, rel: str, data: np.ndarray, rows_per_chu
             block = np.concatenate([block, pad])
         f = arr / "c" / str(c)
         if a.ndim == 2:
-            f.mkdir()
+            f.mkdir(exist_ok=True)
             f = f / "0"
         f.write_bytes(block.tobytes())
 

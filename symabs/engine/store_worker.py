@@ -16,8 +16,13 @@ in process; both removed: 5.3-5.5 ms):
 :func:`task_environment` pauses the first and gives malloc a plain process's thresholds
 while a symabs task runs on the worker, and restores both when the last such task of the
 process ends (the next ``free`` then returns the heap's top to the system, as under the
-nanny's setting; a ``malloc_trim`` cost 2-3 ms a batch).  Nothing else of the worker is
-changed; in any other process it does nothing.  The arithmetic is untouched (the stored
+nanny's setting; a ``malloc_trim`` cost 2-3 ms a batch).  Both belong to the whole worker
+process, so they are changed only on a worker of one thread in a process of its own (the
+nanny's: a child process), where no other task runs beside the symabs task; a worker of
+several threads, or one in the client's process, runs symabs tasks as they are.  Nothing
+else of the worker is changed; in any other process it does nothing.
+:func:`active_tasks` counts the symabs tasks a worker process runs (a failed build waits
+for it to reach 0 before it removes its build directory).  The arithmetic is untouched (the stored
 arrays are the same bit for bit: ``tests/test_store_cluster.py``).
 """
 
@@ -32,7 +37,7 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
-__all__ = ["task_environment", "PLAIN_MMAP_THRESHOLD"]
+__all__ = ["task_environment", "active_tasks", "PLAIN_MMAP_THRESHOLD"]
 
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (glibc malloc.h)
 #: the mmap threshold while a task runs: where glibc's dynamic threshold stops growing
@@ -59,9 +64,10 @@ def task_environment() -> Iterator[None]:
     if worker is None:
         yield
         return
+    alone = _alone(worker)
     with _LOCK:
         _STATE["tasks"] += 1
-        if _STATE["tasks"] == 1:
+        if _STATE["tasks"] == 1 and alone:
             _enter(worker)
     try:
         yield
@@ -70,6 +76,22 @@ def task_environment() -> Iterator[None]:
             _STATE["tasks"] -= 1
             if _STATE["tasks"] == 0:
                 _leave(worker)
+
+
+def active_tasks() -> int:
+    """The symabs tasks (:func:`task_environment` bodies) running in this process now."""
+    with _LOCK:
+        return int(_STATE["tasks"])
+
+
+def _alone(worker: Any) -> bool:
+    """One thread, in a process of its own (a child: the nanny's), so nothing but this
+    task sees what :func:`_enter` changes."""
+    import multiprocessing
+
+    state = getattr(worker, "state", None)
+    threads = getattr(state, "nthreads", getattr(worker, "nthreads", 0))
+    return threads == 1 and multiprocessing.parent_process() is not None
 
 
 def _current_worker() -> Any:
@@ -116,6 +138,8 @@ def _nanny_malloc() -> tuple[int, int] | None:
         trim = int(os.environ["MALLOC_TRIM_THRESHOLD_"])
         mmap = int(os.environ.get("MALLOC_MMAP_THRESHOLD_", _GLIBC_MMAP_THRESHOLD))
     except (KeyError, ValueError):
+        return None
+    if not (0 <= trim < 2**31 and 0 <= mmap < 2**31):  # mallopt takes a C int
         return None
     return trim, mmap
 
