@@ -79,14 +79,14 @@ def test_a_late_fill_is_waited_for(monkeypatch) -> None:
     table of an inline fill bit for bit: every chunk waits for it before it writes."""
     compiled_rk4.warm_up()
     inline, _ = _build(monkeypatch, 2)
-    real = pattern_table._Fill._run
+    real = pattern_table._Fill.run
 
     def late(self, out, value, step):
         threading.Event().wait(0.5)
         real(self, out, value, step)
 
     monkeypatch.setattr(pattern_table._Fill, "INLINE", 0)
-    monkeypatch.setattr(pattern_table._Fill, "_run", late)
+    monkeypatch.setattr(pattern_table._Fill, "run", late)
     late_pt, _ = _build(monkeypatch, 2)
     assert np.array_equal(inline.eps, late_pt.eps) and np.array_equal(inline.delta, late_pt.delta)
 
@@ -103,7 +103,7 @@ def test_the_build_error_is_raised_when_the_fill_fails_too(monkeypatch) -> None:
         raise RuntimeError("the chunk")
 
     monkeypatch.setattr(pattern_table._Fill, "INLINE", 0)
-    monkeypatch.setattr(pattern_table._Fill, "_run", broken_fill)
+    monkeypatch.setattr(pattern_table._Fill, "run", broken_fill)
     monkeypatch.setattr(OffsetIntegrator, "integrate", failing)
     with pytest.raises(RuntimeError, match="the chunk"):
         _build(monkeypatch, 2)

@@ -438,14 +438,15 @@ class _Fill:
         step = self.BLOCK if block is None else block
         self._thread: threading.Thread | None = None
         if len(out) < self.INLINE:
-            self._run(out, value, step)
+            self.run(out, value, step)
             return
         self._thread = threading.Thread(
-            target=self._run, args=(out, value, step), name="symabs-fill", daemon=True
+            target=self.run, args=(out, value, step), name="symabs-fill", daemon=True
         )
         self._thread.start()
 
-    def _run(self, out: np.ndarray, value: float, step: int) -> None:
+    def run(self, out: np.ndarray, value: float, step: int) -> None:
+        """The fill itself (in the background thread, or inline); an error is kept."""
         try:
             for s in range(0, len(out), step):
                 out[s : s + step] = value
