@@ -393,11 +393,11 @@ def _collect(
         return grouped, [r for rs in done for r in rs]
     from distributed import as_completed
 
-    client, grouped_f, first = submitted
-    grouped = grouped_f.result()  # a planning task's error, or a refusal, is raised here
-    futures = first + client.map(build_batch, grouped["batches"][len(first) :], pure=False)
+    client, grouped_f, futures = submitted
     results: list[dict[str, Any]] = []
     try:
+        grouped = grouped_f.result()  # a planning task's error, or a refusal, is raised here
+        futures = futures + client.map(build_batch, grouped["batches"][len(futures) :], pure=False)
         for k, (_, rs) in enumerate(as_completed(futures, with_results=True), 1):
             _check_files(group["store"], rs, group["final"])
             results += rs
@@ -561,9 +561,16 @@ def build_store(
             group.update(skip_refused=every, workers=runner.parallelism())
             plan_jobs = _plan_jobs(ref, agents, group["workers"])
             submitted = _submit(runner, plan_jobs, group)  # a cluster starts planning
-            D = design(spec)  # meanwhile
-            if D.grid is None:
-                raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
+            try:
+                D = design(spec)  # meanwhile
+                if D.grid is None:
+                    raise SpecError(
+                        "system.workspace", None, "a store of TS_i needs a workspace grid"
+                    )
+            except BaseException:
+                if submitted is not None:
+                    _stop(submitted[0], [submitted[1], *submitted[2]])
+                raise
             grouped, results = _collect(runner, submitted, plan_jobs, group, progress)
             plan, refused = grouped["plan"], grouped["refused"]
             _check_counts(plan, results, str(final))
