@@ -91,8 +91,8 @@ def test_grid_refusal_is_a_resource_refusal_with_estimate_and_limit(tmp_path):
 
 
 def test_dt_above_sup_with_dmax_omitted_refutes_dt_interval():
-    code, out, err = cli(
-        "verify", "--json", "--no-falsify", str(SPECS / "tb_dt_above_sup_auto_dmax.toml")
+    code, out, err = cli(  # --quiet: a cold numba cache's progress line is not a diagnostic
+        "verify", "--json", "--quiet", "--no-falsify", str(SPECS / "tb_dt_above_sup_auto_dmax.toml")
     )
     assert code == 1 and err == ""
     js = json.loads(out)
@@ -158,6 +158,7 @@ def test_reproducer_subprocess(name):
             "symabs.cli.main",
             "verify",
             "--json",
+            "--quiet",  # no progress lines (a cold numba cache says so on stderr)
             "--no-falsify",
             str(SPECS / name),
         ],
