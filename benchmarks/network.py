@@ -14,8 +14,10 @@ verify_1m_m2        `symabs generate rgg --agents 1000000 --m 2`, then `symabs v
                     workspace check cannot all run in the budget (``agents_unchecked``)
 store_build_1000    every agent's table of a 1,000-agent heterogeneous ring into the store, in
                     process vs a distributed.LocalCluster with 2 worker processes; target ratio
-                    >= 1.8; with the CPU time of both (client and workers) and the load average,
-                    since on a loaded 2-core machine wall time does not measure the parallelism
+                    >= 1.8; each side timed after the same warm-up (a 3-agent store built on
+                    it, timed apart); with the CPU time of both (client and workers) and the
+                    load average, since on a loaded 2-core machine wall time does not measure
+                    the parallelism
 store_post          Post_i queries per second read from the store (one at a time, and batched)
 post_store_vs_fly   `symabs post SPEC --store DIR` (one query) against `symabs post SPEC` on the
                     fly, Section 6 agent 1, wall time of the command (median of 5 each, the runs
@@ -237,10 +239,12 @@ def bench_store_build(quick: bool) -> None:
     spec = _ring_spec(n)
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as d:
-        # the in-process side warmed as the cluster side's client is (its imports and first
-        # calls happen in the in-process build, before; the workers' own imports stay
-        # inside the cluster's time): a 3-agent store first
+        # both sides warmed the same way, by one 3-agent store built first (its imports and
+        # first calls: the client's and the in-process side's happen here, each worker's in
+        # the cluster's own warm-up build below); both warm-ups are timed and reported
+        t0 = time.perf_counter()
         build_store(_ring_spec(3), Path(d) / "warm.zarr")
+        warm_in = time.perf_counter() - t0
         t0, c0 = time.perf_counter(), time.process_time()
         a = build_store(spec, Path(d) / "in.zarr")
         t_in, cpu_in = time.perf_counter() - t0, time.process_time() - c0
@@ -254,6 +258,11 @@ def bench_store_build(quick: bool) -> None:
                 dashboard_address=None,
             ) as cluster,
         ):
+            t0 = time.perf_counter()
+            build_store(
+                _ring_spec(3), Path(d) / "warm_lc.zarr", scheduler=cluster.scheduler_address
+            )
+            warm_lc = time.perf_counter() - t0
             with Client(cluster) as cl:
                 w0 = cl.run(time.process_time)
             t0, c0 = time.perf_counter(), time.process_time()
@@ -274,6 +283,8 @@ def bench_store_build(quick: bool) -> None:
         tables=len(a.tables),
         transitions=tr,
         stored_rows=rows,
+        warmup_in_process_s=round(warm_in, 2),
+        warmup_cluster_s=round(warm_lc, 2),
         cpu_in_process_s=round(cpu_in, 2),
         cpu_cluster_client_s=round(cpu_client, 2),
         cpu_cluster_workers_s=list(cpu_workers.values()),
@@ -285,7 +296,9 @@ def bench_store_build(quick: bool) -> None:
         target=f"ratio >= 1.8: {_met(t_in / t_lc >= 1.8)}",
         note="baseline = in process, engine = a plain LocalCluster with 2 worker processes "
         "of 1 thread (this 2-core machine; the workers with Python's bytecode cache, as a "
-        "user's: _user_bytecode), both writing the same zarr store; the CPU times show the "
+        "user's: _user_bytecode), both writing the same zarr store, each side timed after "
+        "the same warm-up, a 3-agent store built on it (warmup_*_s: the in-process side's "
+        "first imports and calls, the fresh workers' imports); the CPU times show the "
         "work each side did (on an idle machine the cluster's wall time is about the "
         "client's CPU plus the larger worker's; a run during which another job holds a core "
         "gives a ratio near 1 and table_ms_median_cluster near 11 ms); table_ms_median_*: "

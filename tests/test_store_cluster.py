@@ -77,13 +77,26 @@ def test_a_refusal_on_a_cluster_writes_nothing(tmp_path, local_cluster) -> None:
 
 
 def test_a_spec_without_a_grid_is_refused_on_a_cluster(tmp_path, local_cluster) -> None:
-    """The client derives the design while the workers plan; a spec without a workspace
-    grid is still refused naming system.workspace, and nothing is written."""
+    """The design is the workers' (it comes back with the plan); a spec without a workspace
+    grid is refused by the client first, naming system.workspace, before anything (the
+    build's lock file included) is written."""
     text = NON_INVARIANT.replace("workspace = [[-2, 2], [-2, 2]]\n", "")
     spec = parse_spec(text)
     addr = local_cluster.scheduler_address
     for kw in ({}, {"scheduler": addr}):
         with pytest.raises(SpecError, match="system.workspace.*workspace grid"):
+            build_store(spec, tmp_path / "g.zarr", **kw)
+        assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_a_grid_that_would_not_fit_is_refused_saying_why(tmp_path, local_cluster) -> None:
+    """The workers derive the design: a grid over the limit is refused by the planning tasks
+    with the design's reason (its size and the limit), in process and on a cluster, and only
+    the lock file is left."""
+    big = "workspace = [[-1e12, 1e12], [-1e12, 1e12]]"
+    spec = parse_spec(NON_INVARIANT.replace("workspace = [[-2, 2], [-2, 2]]", big))
+    for kw in ({}, {"scheduler": local_cluster.scheduler_address}):
+        with pytest.raises(ResourceRefusal, match=r"design.dmax: .*above the limit of 1.00e\+12"):
             build_store(spec, tmp_path / "g.zarr", **kw)
         assert sorted(p.name for p in tmp_path.iterdir()) == [".g.zarr.lock"]
 

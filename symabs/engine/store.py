@@ -264,6 +264,7 @@ def plan_task(job: dict[str, Any]) -> list[dict[str, Any]]:
 
 def _plan_entries(job: dict[str, Any]) -> list[dict[str, Any]]:
     spec, D = _load(job)
+    D.required_grid()  # no grid (it would not fit): why, before any agent
     out = []
     for i in job["agents"]:
         ab = local_abstraction(spec, D, i)
@@ -337,7 +338,9 @@ def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, A
         _create_tables(_zarr().open_group(job["store"], mode="r+"), plan)
     ref = {k: job[k] for k in ("spec_sha256", "build", "network")}
     jobs = _jobs(job["store"], ref, plan, job["budget"])
-    return {"plan": plan, "refused": refused, "batches": _batches(jobs, job["workers"])}
+    design_json = _design_json(_load(job)[1])  # the design the tasks use
+    batches = _batches(jobs, job["workers"])
+    return {"plan": plan, "refused": refused, "batches": batches, "design": design_json}
 
 
 def batch_task(k: int, grouped: dict[str, Any]) -> list[dict[str, Any]]:
@@ -359,9 +362,10 @@ def _submit(
     depending on it, each bound to its worker: a task depending on one result would run
     where that result is) submitted at once, so that no worker waits between the plan and
     the build for the client's round trip (0.2-0.3 s of a build of 1,000 tables when the
-    client grouped the plan itself), and the workers start (import symabs, parse the spec)
-    while the client derives the design.  Elsewhere None: :func:`_collect` runs the rounds
-    one after the other, the same tasks."""
+    client grouped the plan itself).  The client derives no design: the workers' (parsed
+    from the spec text the store keeps) comes back with the plan, so a build derives it
+    once per process that plans, not once more in the client.  Elsewhere None:
+    :func:`_collect` runs the rounds one after the other, the same tasks."""
     client = runner.client
     if client is None:
         return None
@@ -547,6 +551,8 @@ def build_store(
     t0 = time.perf_counter()
     key = user_key()  # the store is signed: no key, no build (before any work)
     spec.require("bounds", "design")
+    if spec.system.workspace is None:
+        raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
     every = agents is None
     agents = list(spec.agents) if agents is None else list(agents)
     final = Path(path).resolve()  # workers resolve it too: absolute
@@ -561,20 +567,10 @@ def build_store(
             group.update(skip_refused=every, workers=runner.parallelism())
             plan_jobs = _plan_jobs(ref, agents, group["workers"])
             submitted = _submit(runner, plan_jobs, group)  # a cluster starts planning
-            try:
-                D = design(spec)  # meanwhile
-                if D.grid is None:
-                    raise SpecError(
-                        "system.workspace", None, "a store of TS_i needs a workspace grid"
-                    )
-            except BaseException:
-                if submitted is not None:
-                    _stop(submitted[0], [submitted[1], *submitted[2]])
-                raise
             grouped, results = _collect(runner, submitted, plan_jobs, group, progress)
             plan, refused = grouped["plan"], grouped["refused"]
             _check_counts(plan, results, str(final))
-            _finish_attrs(root, spec, D, plan, refused, results, key)
+            _finish_attrs(root, spec, grouped["design"], plan, refused, results, key)
             os.unlink(Path(tmp) / SPEC_FILE)  # not part of the store
             swap_in(Path(tmp), final)
         finally:  # only what this build wrote is removed
@@ -584,9 +580,10 @@ def build_store(
     return StoreBuild(str(final), plan, time.perf_counter() - t0, runner.name, refused)
 
 
-def _finish_attrs(root, spec, D, plan, refused, results, key: bytes) -> None:
+def _finish_attrs(root, spec, design_json, plan, refused, results, key: bytes) -> None:
     """The tables' counts, chunk checksums and chunk tags, then the attributes, their digest
-    and its signature (:mod:`symabs.engine.store_files`)."""
+    and its signature (:mod:`symabs.engine.store_files`).  ``design_json`` is the design the
+    tasks derived from the spec text (:func:`group_task`), the one a reader derives again."""
     by_table: dict[str, list[dict[str, Any]]] = {t["table"]: [] for t in plan}
     for r in results:
         by_table[r["table"]].append(r)
@@ -608,7 +605,7 @@ def _finish_attrs(root, spec, D, plan, refused, results, key: bytes) -> None:
             "format": FORMAT,
             "spec_text": spec.text,
             "spec_sha256": spec_digest(spec.text, _arrays(spec)),
-            "design": _design_json(D),
+            "design": design_json,
             "tables": plan,
             "refused": refused,
         },
