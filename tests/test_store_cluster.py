@@ -101,6 +101,21 @@ def test_a_grid_that_would_not_fit_is_refused_saying_why(tmp_path, local_cluster
         assert sorted(p.name for p in tmp_path.iterdir()) == [".g.zarr.lock"]
 
 
+def test_a_design_error_of_the_workers_reaches_the_client_whole(tmp_path, local_cluster) -> None:
+    """The design is derived only in the tasks: a spec whose design breaks a hypothesis
+    (Theorem 5.1 applies and cbar is missing, time:tbar) raises the same error, its label
+    and field intact, in process and on a cluster, and only the lock file is left."""
+    from symabs.core.errors import HypothesisViolation
+
+    text = "\n".join(ln for ln in ring(6, half_width=2).splitlines() if not ln.startswith("cbar"))
+    spec = parse_spec(text)
+    for kw in ({}, {"scheduler": local_cluster.scheduler_address}):
+        with pytest.raises(HypothesisViolation, match=r"cbar.*\(time:tbar\)") as got:
+            build_store(spec, tmp_path / "g.zarr", **kw)
+        assert (got.value.label, got.value.field) == ("time:tbar", "design.cbar")
+        assert sorted(p.name for p in tmp_path.iterdir()) == [".g.zarr.lock"]
+
+
 def _inside_and_after(pause: float) -> dict[str, object]:
     """On a worker: the profiler and malloc state inside a task_environment and after."""
     from distributed import get_worker
