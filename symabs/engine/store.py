@@ -551,7 +551,7 @@ def build_store(
     t0 = time.perf_counter()
     key = user_key()  # the store is signed: no key, no build (before any work)
     spec.require("bounds", "design")
-    if spec.system.workspace is None:
+    if spec.system is None or spec.system.workspace is None:
         raise SpecError("system.workspace", None, "a store of TS_i needs a workspace grid")
     every = agents is None
     agents = list(spec.agents) if agents is None else list(agents)
