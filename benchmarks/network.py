@@ -15,9 +15,10 @@ verify_1m_m2        `symabs generate rgg --agents 1000000 --m 2`, then `symabs v
 store_build_1000    every agent's table of a 1,000-agent heterogeneous ring into the store, in
                     process vs a distributed.LocalCluster with 2 worker processes; target ratio
                     >= 1.8; each side timed after the same warm-up (a 3-agent store built on
-                    it, timed apart); with the CPU time of both (client and workers) and the
-                    load average, since on a loaded 2-core machine wall time does not measure
-                    the parallelism
+                    it, timed apart), and the cluster's first build on fresh workers and its
+                    start reported apart (ratio_first_build*); with the CPU time of both
+                    (client and workers) and the load average, since on a loaded 2-core
+                    machine wall time does not measure the parallelism
 store_post          Post_i queries per second read from the store (one at a time, and batched)
 post_store_vs_fly   `symabs post SPEC --store DIR` (one query) against `symabs post SPEC` on the
                     fly, Section 6 agent 1, wall time of the command (median of 5 each, the runs
@@ -248,16 +249,21 @@ def bench_store_build(quick: bool) -> None:
         t0, c0 = time.perf_counter(), time.process_time()
         a = build_store(spec, Path(d) / "in.zarr")
         t_in, cpu_in = time.perf_counter() - t0, time.process_time() - c0
-        with (
-            _user_bytecode(d),
-            LocalCluster(
+        with _user_bytecode(d):
+            t0 = time.perf_counter()
+            cluster = LocalCluster(
                 n_workers=2,
                 threads_per_worker=1,
                 processes=True,
                 host="127.0.0.1",
                 dashboard_address=None,
-            ) as cluster,
-        ):
+            )
+            start = time.perf_counter() - t0
+        with _user_bytecode(d), cluster:
+            # a user's first build on fresh workers (their imports inside), reported apart
+            t0 = time.perf_counter()
+            build_store(spec, Path(d) / "first.zarr", scheduler=cluster.scheduler_address)
+            t_first = time.perf_counter() - t0
             t0 = time.perf_counter()
             build_store(
                 _ring_spec(3), Path(d) / "warm_lc.zarr", scheduler=cluster.scheduler_address
@@ -285,6 +291,10 @@ def bench_store_build(quick: bool) -> None:
         stored_rows=rows,
         warmup_in_process_s=round(warm_in, 2),
         warmup_cluster_s=round(warm_lc, 2),
+        engine_first_build_s=round(t_first, 2),
+        ratio_first_build=round(t_in / t_first, 2),
+        cluster_start_s=round(start, 2),
+        ratio_first_build_with_start=round(t_in / (t_first + start), 2),
         cpu_in_process_s=round(cpu_in, 2),
         cpu_cluster_client_s=round(cpu_client, 2),
         cpu_cluster_workers_s=list(cpu_workers.values()),
@@ -297,8 +307,11 @@ def bench_store_build(quick: bool) -> None:
         note="baseline = in process, engine = a plain LocalCluster with 2 worker processes "
         "of 1 thread (this 2-core machine; the workers with Python's bytecode cache, as a "
         "user's: _user_bytecode), both writing the same zarr store, each side timed after "
-        "the same warm-up, a 3-agent store built on it (warmup_*_s: the in-process side's "
-        "first imports and calls, the fresh workers' imports); the CPU times show the "
+        "the same warm-up, a 3-agent store built on it (warmup_*_s); the target is this "
+        "steady state, a cluster that stays up between builds; a user who starts a cluster "
+        "for one build pays its start (cluster_start_s) and the first build on fresh "
+        "workers, whose imports it includes (engine_first_build_s, ratio_first_build*, "
+        "measured before the warm-up on the same cluster); the CPU times show the "
         "work each side did (on an idle machine the cluster's wall time is about the "
         "client's CPU plus the larger worker's; a run during which another job holds a core "
         "gives a ratio near 1 and table_ms_median_cluster near 11 ms); table_ms_median_*: "

@@ -116,6 +116,19 @@ def test_a_design_error_of_the_workers_reaches_the_client_whole(tmp_path, local_
         assert sorted(p.name for p in tmp_path.iterdir()) == [".g.zarr.lock"]
 
 
+def test_a_spec_object_that_is_not_its_text_is_refused_on_a_cluster(tmp_path, local_cluster):
+    """The tasks parse the text the store keeps and compare its sections with the client's
+    Spec object (tests/test_store_spec_text.py in process): refused, naming the section."""
+    import dataclasses
+    from fractions import Fraction
+
+    spec = parse_spec(ring(6, half_width=2))
+    odd = dataclasses.replace(spec, design=dataclasses.replace(spec.design, dt=Fraction(1, 20)))
+    with pytest.raises(SpecError, match=r"^design: .*\[design\] differs"):
+        build_store(odd, tmp_path / "g.zarr", scheduler=local_cluster.scheduler_address)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".g.zarr.lock"]
+
+
 def _inside_and_after(pause: float) -> dict[str, object]:
     """On a worker: the profiler and malloc state inside a task_environment and after."""
     from distributed import get_worker

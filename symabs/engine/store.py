@@ -3,9 +3,10 @@ or as Dask tasks (Definitions 3.4 and 3.16: per-agent abstractions over m-neighb
 
 Layout of a store ``DIR`` (a zarr v3 group; every array chunked, read a chunk at a time)::
 
-    DIR/                       attrs: format, symabs version, the spec text and its sha256,
+    DIR/                       attrs: format, the spec text and its sha256,
                                the design (theorem, dt, d_max, grid), per table its agents,
-                               members, spans, counts (transitions, dropped, blocking), eps_max
+                               members, spans, counts (transitions, dropped, blocking), eps_max,
+                               the agents refused, the attributes' digest, its signature, key_id
       network/indptr, indices  the neighbour lists of a [network] spec (CSR, int64)
       tables/<k>/delta, eps    translation-invariant agents: chi_i(dt) - x_{l_i,G} (P, n) and
                                its proven margin (P,) per offset pattern (mixed-radix key)
@@ -77,6 +78,7 @@ from .store_files import (
     is_store,
     local_abstraction,
     spec_digest,
+    spec_sections,
     swap_in,
     table_key,
     write_plain_array,
@@ -129,6 +131,8 @@ def _load(job: dict[str, Any]) -> tuple[Spec, Design]:
         if spec_digest(text, arrays) != key:
             raise SpecError("--store", str(base), "the spec beside the build changed")
         spec = parse_spec(text, source="<store>", network_arrays=arrays)
+        if "sections" in job:  # the planning tasks' jobs: the client's Spec is its text's
+            _same_sections(job["sections"], spec)
         _WORKER.clear()
         _WORKER[key] = (spec, design(spec))
     return _WORKER[key]
@@ -326,6 +330,25 @@ def _group(
     return out, refused
 
 
+def _same_sections(want: dict[str, str], spec: Spec) -> None:
+    """Refuse (SpecError naming the section) a build whose Spec object says something its
+    text does not (:func:`~symabs.engine.store_files.spec_sections`: the client sends its
+    object's, the tasks compare them with the spec they parsed from the text; e.g.
+    ``dataclasses.replace(spec, design=...)``): the store keeps the text,
+    and every table, the design and a reader's checks follow it."""
+    got = spec_sections(spec)
+    differ = sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
+    if differ:
+        raise SpecError(
+            differ[0],
+            "a Spec object whose sections differ from its text",
+            f"a store is built from the spec's text (Spec.text), and this Spec's "
+            f"[{'], ['.join(differ)}] {'differs' if len(differ) == 1 else 'differ'} from "
+            "what its text says; build from a Spec whose text describes it (parse_spec(text) "
+            "or Spec.from_dict(d))",
+        )
+
+
 def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, Any]:
     """The build's plan from the planning tasks' results ``found`` (:func:`_group`), the
     general engine's arrays created in the store (:func:`_create_tables`), and the build's
@@ -333,12 +356,14 @@ def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, A
     reference (the spec's sha256, the build directory) with the store, ``budget``,
     ``skip_refused`` and ``workers``; on a cluster this task runs on a worker and the
     first batches wait for it there (:func:`_submit`)."""
+    spec, D = _load(job)
+    _same_sections(job["sections"], spec)  # also where no planning task ran first
     plan, refused = _group([r for rs in found for r in rs], job["skip_refused"], job["budget"])
     if any(t["kind"] != "patterns" for t in plan):
         _create_tables(_zarr().open_group(job["store"], mode="r+"), plan)
     ref = {k: job[k] for k in ("spec_sha256", "build", "network")}
     jobs = _jobs(job["store"], ref, plan, job["budget"])
-    design_json = _design_json(_load(job)[1])  # the design the tasks use
+    design_json = _design_json(D)  # the design the tasks use
     batches = _batches(jobs, job["workers"])
     return {"plan": plan, "refused": refused, "batches": batches, "design": design_json}
 
@@ -563,6 +588,7 @@ def build_store(
         try:  # built into a new directory beside it, then swapped in whole
             tmp = tempfile.mkdtemp(prefix=f".{final.name}.building-", dir=final.parent)
             root, ref = _create(tmp, spec)
+            ref["sections"] = spec_sections(spec)  # checked against the text's by the tasks
             group = {**ref, "store": tmp, "final": str(final), "budget": budget}
             group.update(skip_refused=every, workers=runner.parallelism())
             plan_jobs = _plan_jobs(ref, agents, group["workers"])

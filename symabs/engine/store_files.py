@@ -61,6 +61,7 @@ __all__ = [
     "swap_in",
     "build_lock",
     "spec_digest",
+    "spec_sections",
     "local_abstraction",
     "write_plain_array",
     "integration_record",
@@ -299,6 +300,17 @@ def write_plain_array(base: str | Path, rel: str, data: np.ndarray, rows_per_chu
             f.mkdir(exist_ok=True)
             f = f / "0"
         f.write_bytes(block.tobytes())
+
+
+def spec_sections(spec: Spec) -> dict[str, str]:
+    """sha256 of each section of :meth:`~symabs.spec.model.Spec.to_dict`: what the spec
+    says, not how its text is written.  A store keeps the text; a Spec object whose sections
+    differ from its text's is refused by a build (:func:`symabs.engine.store.build_store`)
+    and by :meth:`~symabs.engine.store_read.Store.check_spec`."""
+    return {
+        k: hashlib.sha256(json.dumps(v, sort_keys=True, default=str).encode()).hexdigest()
+        for k, v in spec.to_dict().items()
+    }
 
 
 def spec_digest(text: str, arrays: Any = None) -> str:

@@ -39,6 +39,7 @@ from .store_files import (
     integration_mismatch,
     local_abstraction,
     spec_digest,
+    spec_sections,
     table_key,
 )
 from .transys import AgentAbstraction
@@ -296,9 +297,16 @@ class Store:
         self.check_spec(load_spec(path))
 
     def check_spec(self, spec: Spec) -> None:
-        """Refuse a store built from another spec."""
+        """Refuse a store built from another spec (another text, or a Spec object whose
+        sections are not what its text says: :func:`~symabs.engine.store_files.spec_sections`)."""
         if spec_digest(spec.text, _arrays(spec)) != self.attrs["spec_sha256"]:
             raise SpecError("--store", self.path, "the store was built from another spec")
+        if spec_sections(spec) != spec_sections(self.spec):
+            raise SpecError(
+                "--store",
+                self.path,
+                "the given Spec's sections are not what its text (the stored text) says",
+            )
 
     def table_info(self, agent: str) -> dict[str, Any]:
         if agent not in self.tables:
