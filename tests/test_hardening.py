@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 from inprocess import cli
 
+from symabs.certify.workspace_check import NUMPY_FOR_RUN
 from symabs.core.errors import ResourceRefusal, SpecError
 from symabs.core.exact import to_fraction
 from symabs.spec.parse import parse_spec
@@ -38,6 +39,14 @@ def assert_one_line_error(code: int, out: str, err: str, cmd: str, name: str) ->
     assert lines[0].startswith(f"symabs {cmd}: error: {name}: "), lines[0]
     assert "; got " in lines[0], lines[0]
     return lines[0]
+
+
+def diagnostics(err: str) -> list[str]:
+    """stderr's lines but the one progress line a cold numba cache gives under verify's
+    budget (the kernels not compiled yet: the numpy path, same results); CI's fresh clone
+    runs some of these tests before any kernel is compiled."""
+    cold = f"[symabs] {NUMPY_FOR_RUN}"
+    return [line for line in err.splitlines() if line != cold]
 
 
 def statuses(stdout: str) -> dict[str, str]:
@@ -91,10 +100,10 @@ def test_grid_refusal_is_a_resource_refusal_with_estimate_and_limit(tmp_path):
 
 
 def test_dt_above_sup_with_dmax_omitted_refutes_dt_interval():
-    code, out, err = cli(  # --quiet: a cold numba cache's progress line is not a diagnostic
-        "verify", "--json", "--quiet", "--no-falsify", str(SPECS / "tb_dt_above_sup_auto_dmax.toml")
+    code, out, err = cli(
+        "verify", "--json", "--no-falsify", str(SPECS / "tb_dt_above_sup_auto_dmax.toml")
     )
-    assert code == 1 and err == ""
+    assert code == 1 and diagnostics(err) == []
     js = json.loads(out)
     assert js["dmax"] == "1/100" and "admits no d_max > 0" in js["chosen"]
     assert statuses(out)["dt.interval"] == "refuted"
@@ -158,7 +167,6 @@ def test_reproducer_subprocess(name):
             "symabs.cli.main",
             "verify",
             "--json",
-            "--quiet",  # no progress lines (a cold numba cache says so on stderr)
             "--no-falsify",
             str(SPECS / name),
         ],
@@ -169,7 +177,7 @@ def test_reproducer_subprocess(name):
     )
     assert "Traceback" not in r.stderr
     assert r.returncode in (0, 2), r.stderr
-    assert len(r.stderr.splitlines()) == (0 if r.returncode == 0 else 1)
+    assert len(diagnostics(r.stderr)) == (0 if r.returncode == 0 else 1)
 
 
 # -- numbers --------------------------------------------------------------------------------
