@@ -58,6 +58,10 @@ ORBIT_CHUNK = 4_000_000  # patterns per chunk of the compiled orbit representati
 #: Chunks of the integration in flight at once (:func:`_integrate_chunks`; 1: one after
 #: another, for a profile whose per-tier seconds do not overlap).
 DRIVERS = 2
+#: A table of at least PILOT_MIN integrated patterns first times PILOT of them, spread over
+#: the table (:func:`_pilot`): the estimate of :func:`symabs.engine.offset_patterns.pattern_seconds`
+#: assumes Section 6's cost per pattern, which a long dt or a stiff field multiplies.
+PILOT, PILOT_MIN = 2_048, 50_000
 #: Tables of at most this many patterns keep every pattern's successor offsets (compact);
 #: larger ones apply the one rule to the patterns asked for (the same cells, O(1) each).
 MATERIALIZE = 4_000_000
@@ -119,7 +123,7 @@ class PatternTable:
         est = pattern_seconds(P, len(oi.symmetries), n, realizable_patterns(oi.grid.counts, A))
         if est > time_limit_s:
             raise ResourceRefusal.time(what, est, time_limit_s)
-        return PatternTable._build_orbits(oi, rule, progress, est)
+        return PatternTable._build_orbits(oi, rule, progress, est, (what, time_limit_s))
 
     @staticmethod
     def _build_orbits(
@@ -127,6 +131,7 @@ class PatternTable:
         rule: PostRule,
         progress: Callable[[float], None] | None,
         est: float,
+        limit: tuple[str, float] = ("the pattern table", math.inf),
     ) -> PatternTable:
         """:meth:`build`: the orbit representative of every pattern, computed once
         (:func:`_representatives`); one integration per representative that some
@@ -151,6 +156,7 @@ class PatternTable:
 
             specialize_for(oi.program, est, getattr(progress, "note", None))
         delta, eps = np.zeros((P, oi.grid.dimension)), np.empty(P)
+        _pilot(oi, own, est, limit, progress)  # the estimate measured, before the build
         filled = _Fill(eps, np.inf)  # no bound until integrated, in the chunks' shadow
         unfold, sizes = _unfolder(oi, own, delta, eps) if rep is None else (None, None)
         try:
@@ -416,6 +422,40 @@ def _integrate_chunks(
         if progress:
             progress(0.05 + 0.4 * (j + 1) / len(starts))
     return out, float(np.max(tops)), took
+
+
+def _pilot(
+    oi: OffsetIntegrator,
+    own: np.ndarray,
+    est: float,
+    limit: tuple[str, float],
+    progress: Callable[[float], None] | None,
+) -> None:
+    """Time :data:`PILOT` of the ``own`` patterns to integrate (spread over them; after a
+    warm-up call, so that a compilation is not timed) when there are at least
+    :data:`PILOT_MIN`, and project the integration from them: refused
+    (:class:`~symabs.core.errors.ResourceRefusal`, with the measured estimate) when the
+    projection is more than twice the time limit ``limit = (what, seconds)`` (twice: a busy
+    machine does not refuse a table the estimate admitted), said on ``progress.note`` when
+    it is more than four times the estimate ``est``.  The values of the table do not depend
+    on it (each pattern's pair is its own, :func:`_integrate_chunks`)."""
+    if len(own) < PILOT_MIN:
+        return
+    pick = own[np.linspace(0, len(own) - 1, PILOT + 16).astype(np.int64)]
+    oi.integrate(oi.patterns_of(pick[:16]))
+    t0 = time.perf_counter()
+    oi.integrate(oi.patterns_of(pick[16:]))
+    measured = (time.perf_counter() - t0) / PILOT * len(own)
+    what, limit_s = limit
+    if measured > 2 * limit_s:
+        why = f"{what}, measured on {PILOT:,} of its {len(own):,} integrations"
+        raise ResourceRefusal.time(why, measured, limit_s)
+    note = getattr(progress, "note", None)
+    if note is not None and measured > 4 * est:
+        note(
+            f"{what}: about {measured:.3g} s by {PILOT:,} of its integrations "
+            f"(the estimate was {est:.3g} s)"
+        )
 
 
 class _Fill:

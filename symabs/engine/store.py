@@ -145,7 +145,14 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     ab = local_abstraction(spec, D, job["agent"])
     key = job["key"]
     if job["kind"] == "patterns":
-        pt = ab.patterns(time_limit_s=TIME_LIMIT_S * job.get("budget", 1.0))
+        budget = job.get("budget", 1.0)
+        try:  # the table's pilot may measure it over the budget (pattern_table._pilot)
+            pt = ab.patterns(time_limit_s=TIME_LIMIT_S * budget)
+        except ResourceRefusal as exc:
+            if not job.get("skip_refused"):
+                raise
+            why = str(exc.for_budget("--budget", budget))
+            return {"table": job["table"], "refused": why, "files": [], "sha256": {}}
         ch = _chunk_rows(job["shape"][0])
         for name, a in (("delta", pt.delta), ("eps", pt.eps)):  # zarr's files, not its overhead
             write_plain_array(job["store"], f"tables/{job['table']}/{name}", a, ch)
@@ -362,7 +369,7 @@ def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, A
     if any(t["kind"] != "patterns" for t in plan):
         _create_tables(_zarr().open_group(job["store"], mode="r+"), plan)
     ref = {k: job[k] for k in ("spec_sha256", "build", "network")}
-    jobs = _jobs(job["store"], ref, plan, job["budget"])
+    jobs = _jobs(job["store"], {**ref, "skip_refused": job["skip_refused"]}, plan, job["budget"])
     design_json = _design_json(D)  # the design the tasks use
     batches = _batches(jobs, job["workers"])
     return {"plan": plan, "refused": refused, "batches": batches, "design": design_json}
@@ -594,7 +601,7 @@ def build_store(
             plan_jobs = _plan_jobs(ref, agents, group["workers"])
             submitted = _submit(runner, plan_jobs, group)  # a cluster starts planning
             grouped, results = _collect(runner, submitted, plan_jobs, group, progress)
-            plan, refused = grouped["plan"], grouped["refused"]
+            plan, refused, results = _measured_refusals(grouped, results)
             _check_counts(plan, results, str(final))
             _finish_attrs(root, spec, grouped["design"], plan, refused, results, key)
             os.unlink(Path(tmp) / SPEC_FILE)  # not part of the store
@@ -604,6 +611,21 @@ def build_store(
             if tmp is not None:
                 shutil.rmtree(tmp, ignore_errors=True)
     return StoreBuild(str(final), plan, time.perf_counter() - t0, runner.name, refused)
+
+
+def _measured_refusals(
+    grouped: dict[str, Any], results: list[dict[str, Any]]
+) -> tuple[list[dict[str, Any]], dict[str, str], list[dict[str, Any]]]:
+    """The plan, the refused agents and the results without the tables a task refused when
+    it measured them over the budget (agents not asked for: left out, listed as refused with
+    the measured estimate, as the plan's refusals are; the other tables keep their names)."""
+    out = {r["table"]: r["refused"] for r in results if "refused" in r}
+    refused = dict(grouped["refused"])
+    for t in grouped["plan"]:
+        if t["table"] in out:
+            refused.update({a: out[t["table"]] for a in t["agents"]})
+    plan = [t for t in grouped["plan"] if t["table"] not in out]
+    return plan, refused, [r for r in results if r["table"] not in out]
 
 
 def _finish_attrs(root, spec, design_json, plan, refused, results, key: bytes) -> None:
