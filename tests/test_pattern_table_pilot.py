@@ -30,13 +30,24 @@ def _estimate(ab: AgentAbstraction) -> float:
     return pattern_seconds(P, len(oi.symmetries), oi.grid.dimension, R)
 
 
+WIDE = ROOT / "tests/specs/slow_dt10_ring6_wide.toml"
+
+
 def test_a_table_far_slower_than_its_estimate_is_refused_with_the_measurement(monkeypatch):
     monkeypatch.setattr(pattern_table, "PILOT", 256)
-    ab = AgentAbstraction(design(load_spec(ROOT / "tests/specs/slow_dt10_ring6.toml")), "1")
+    ab = AgentAbstraction(design(load_spec(WIDE)), "1")
     est = _estimate(ab)
-    limit = 1.5 * est  # the estimate admits the table; its integrations cost about 30x it
-    with pytest.raises(ResourceRefusal, match=r"measured on 256 of its 160,461 integrations"):
+    limit = 1.5 * est  # the estimate admits the table; its integrations cost about 40x it
+    with pytest.raises(ResourceRefusal, match=r"measured on 256 of its 50,403 integrations"):
         ab.patterns(time_limit_s=limit)
+
+
+def test_counts_over_the_column_budget_are_refused_before_the_integration():
+    """dt = 10 on a 566 x 566 grid: balls of radius r_i = 20 (2,830 cells) for 159,896 orbits
+    a chunk; the counts would refuse them after 162 s of integration."""
+    ab = AgentAbstraction(design(load_spec(ROOT / "tests/specs/slow_dt10_ring6.toml")), "1")
+    with pytest.raises(ResourceRefusal, match=r"counting 159,896 balls of radius about 20 \(r_i\)"):
+        ab.patterns(time_limit_s=1e9)
 
 
 def test_the_pilot_says_so_and_leaves_the_values_as_they_are(monkeypatch):
@@ -72,8 +83,8 @@ def test_a_store_of_every_agent_lists_the_tables_its_tasks_measured_over_the_bud
     from symabs.engine.store import build_store, open_store
 
     monkeypatch.setattr(pattern_table, "PILOT", 256)
-    spec = load_spec(ROOT / "tests/specs/slow_dt10_ring6.toml")
-    budget = 0.01  # 6 s: the estimate (about 5 s) admits each table
+    spec = load_spec(WIDE)
+    budget = 0.005  # 3 s: the estimate (about 1.6 s) admits each table
     b = build_store(spec, tmp_path / "s.zarr", agents=None, budget=budget)
     assert b.tables == [] and sorted(b.refused) == ["1", "2", "3", "4", "5", "6"]
     assert all("measured on 256 of its" in why and "--budget" in why for why in b.refused.values())

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..core.display import one_line
 from ..core.errors import ResourceRefusal
+from ..model.ball_cells import COLUMN_LIMIT, ball_columns
 from ..model.cells import (
     BallCells,
     CompactCells,
@@ -123,6 +124,7 @@ class PatternTable:
         est = pattern_seconds(P, len(oi.symmetries), n, realizable_patterns(oi.grid.counts, A))
         if est > time_limit_s:
             raise ResourceRefusal.time(what, est, time_limit_s)
+        _refuse_counts(oi, rule, what)
         return PatternTable._build_orbits(oi, rule, progress, est, (what, time_limit_s))
 
     @staticmethod
@@ -422,6 +424,24 @@ def _integrate_chunks(
         if progress:
             progress(0.05 + 0.4 * (j + 1) / len(starts))
     return out, float(np.max(tops)), took
+
+
+def _refuse_counts(oi: OffsetIntegrator, rule: PostRule, what: str) -> None:
+    """The counts' balls (radius r_i - eps: about r_i) over the rule's column budget
+    (:data:`symabs.model.ball_cells.COLUMN_LIMIT` for one chunk of :data:`CHUNK` orbits)
+    refused before the integration, not after it.  Reckoned at half of r_i and at the
+    fewest orbits the realizable patterns can make, so that no table whose counts pass
+    is refused."""
+    A, n = oi.n_members, oi.grid.dimension
+    orbits = -(-realizable_patterns(oi.grid.counts, A) // max(1, len(oi.symmetries)))
+    rows, R = min(CHUNK, orbits), ball_columns(float(rule.r_lower) / 2, oi.grid.h_float)
+    if rows * R ** (n - 1) > COLUMN_LIMIT:
+        raise ResourceRefusal(
+            f"{what}: counting {rows:,} balls of radius about {float(rule.r_lower):.3g} "
+            "(r_i) a chunk",
+            rows * R ** (n - 1) * 64,
+            COLUMN_LIMIT * 64,
+        )
 
 
 def _pilot(

@@ -38,6 +38,8 @@ __all__ = [
     "local_grid",
     "middle_cell",
     "pattern_box_counts",
+    "ball_columns",
+    "COLUMN_LIMIT",
     "same_cells",
 ]
 
@@ -280,7 +282,7 @@ def pattern_box_counts(
     hf = grid.h_float
     bad = ~(finite_rows(c) & np.isfinite(r))  # as in _balls: radius -1
     top = np.where(bad, 1.0, np.abs(r)).max(initial=0.0)
-    R = int(np.ceil(2 * (top / hf[: n - 1] + 2).max())) + 1 if n > 1 and len(c) else 1
+    R = ball_columns(top, hf) if len(c) else 1
     _column_budget(len(c), R, n, np.array([top]))
     size = len(c) * R ** (n - 1)
     if size < 4096 or not pays_off(size * 4e-7):
@@ -311,15 +313,28 @@ def pattern_box_counts(
     return ins, tot, amb, clear
 
 
+def ball_columns(radius: float, h: np.ndarray) -> int:
+    """The columns R per axis that a ball of radius ``radius`` can select on a grid of cell
+    widths ``h`` (its span and a margin of 2 cells, :func:`pattern_box_counts`): R^(n-1)
+    columns a ball, at most :data:`COLUMN_LIMIT` for the balls of one call."""
+    n = len(h)
+    return int(np.ceil(2 * (radius / np.asarray(h)[: n - 1] + 2).max())) + 1 if n > 1 else 1
+
+
+#: The columns of the balls of one call of the rule's counts, at most (64 bytes each).
+COLUMN_LIMIT = 50_000_000
+
+
 def _column_budget(rows: int, R: int, n: int, r: np.ndarray) -> None:
-    """Refuse (:class:`~symabs.core.errors.ResourceRefusal`) past 5e7 columns of balls."""
-    if rows * R ** (n - 1) > 50_000_000:
+    """Refuse (:class:`~symabs.core.errors.ResourceRefusal`) past :data:`COLUMN_LIMIT`
+    columns of balls."""
+    if rows * R ** (n - 1) > COLUMN_LIMIT:
         from ..core.errors import ResourceRefusal
 
         raise ResourceRefusal(
             f"{rows:,} balls of radius up to {np.abs(r).max():.3g} on this grid",
             rows * R ** (n - 1) * 64,
-            50_000_000 * 64,
+            COLUMN_LIMIT * 64,
         )
 
 
