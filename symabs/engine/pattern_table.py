@@ -59,10 +59,6 @@ ORBIT_CHUNK = 4_000_000  # patterns per chunk of the compiled orbit representati
 #: Chunks of the integration in flight at once (:func:`_integrate_chunks`; 1: one after
 #: another, for a profile whose per-tier seconds do not overlap).
 DRIVERS = 2
-#: A table of at least PILOT_MIN integrated patterns first times PILOT of them, spread over
-#: the table (:func:`_pilot`): the estimate of :func:`symabs.engine.offset_patterns.pattern_seconds`
-#: assumes Section 6's cost per pattern, which a long dt or a stiff field multiplies.
-PILOT, PILOT_MIN = 2_048, 50_000
 #: Tables of at most this many patterns keep every pattern's successor offsets (compact);
 #: larger ones apply the one rule to the patterns asked for (the same cells, O(1) each).
 MATERIALIZE = 4_000_000
@@ -125,7 +121,7 @@ class PatternTable:
         if est > time_limit_s:
             raise ResourceRefusal.time(what, est, time_limit_s)
         _refuse_counts(oi, rule, what)
-        return PatternTable._build_orbits(oi, rule, progress, est, (what, time_limit_s))
+        return PatternTable._build_orbits(oi, rule, progress, est)
 
     @staticmethod
     def _build_orbits(
@@ -133,7 +129,6 @@ class PatternTable:
         rule: PostRule,
         progress: Callable[[float], None] | None,
         est: float,
-        limit: tuple[str, float] = ("the pattern table", math.inf),
     ) -> PatternTable:
         """:meth:`build`: the orbit representative of every pattern, computed once
         (:func:`_representatives`); one integration per representative that some
@@ -158,7 +153,6 @@ class PatternTable:
 
             specialize_for(oi.program, est, getattr(progress, "note", None))
         delta, eps = np.zeros((P, oi.grid.dimension)), np.empty(P)
-        _pilot(oi, own, est, limit, progress)  # the estimate measured, before the build
         filled = _Fill(eps, np.inf)  # no bound until integrated, in the chunks' shadow
         unfold, sizes = _unfolder(oi, own, delta, eps) if rep is None else (None, None)
         try:
@@ -434,47 +428,17 @@ def _refuse_counts(oi: OffsetIntegrator, rule: PostRule, what: str) -> None:
     is refused."""
     A, n = oi.n_members, oi.grid.dimension
     orbits = -(-realizable_patterns(oi.grid.counts, A) // max(1, len(oi.symmetries)))
-    rows, R = min(CHUNK, orbits), ball_columns(float(rule.r_lower) / 2, oi.grid.h_float)
-    if rows * R ** (n - 1) > COLUMN_LIMIT:
+    r = abs(float(rule.r_lower))
+    rows, R = min(CHUNK, orbits), ball_columns(r / 2, oi.grid.h_float)
+    cols = rows * R ** (n - 1)
+    if cols > COLUMN_LIMIT:
         raise ResourceRefusal(
-            f"{what}: counting {rows:,} balls of radius about {float(rule.r_lower):.3g} "
-            "(r_i) a chunk",
-            rows * R ** (n - 1) * 64,
+            what,
+            cols * 64,
             COLUMN_LIMIT * 64,
-        )
-
-
-def _pilot(
-    oi: OffsetIntegrator,
-    own: np.ndarray,
-    est: float,
-    limit: tuple[str, float],
-    progress: Callable[[float], None] | None,
-) -> None:
-    """Time :data:`PILOT` of the ``own`` patterns to integrate (spread over them; after a
-    warm-up call, so that a compilation is not timed) when there are at least
-    :data:`PILOT_MIN`, and project the integration from them: refused
-    (:class:`~symabs.core.errors.ResourceRefusal`, with the measured estimate) when the
-    projection is more than twice the time limit ``limit = (what, seconds)`` (twice: a busy
-    machine does not refuse a table the estimate admitted), said on ``progress.note`` when
-    it is more than four times the estimate ``est``.  The values of the table do not depend
-    on it (each pattern's pair is its own, :func:`_integrate_chunks`)."""
-    if len(own) < PILOT_MIN:
-        return
-    pick = own[np.linspace(0, len(own) - 1, PILOT + 16).astype(np.int64)]
-    oi.integrate(oi.patterns_of(pick[:16]))
-    t0 = time.perf_counter()
-    oi.integrate(oi.patterns_of(pick[16:]))
-    measured = (time.perf_counter() - t0) / PILOT * len(own)
-    what, limit_s = limit
-    if measured > 2 * limit_s:
-        why = f"{what}, measured on {PILOT:,} of its {len(own):,} integrations"
-        raise ResourceRefusal.time(why, measured, limit_s)
-    note = getattr(progress, "note", None)
-    if note is not None and measured > 4 * est:
-        note(
-            f"{what}: about {measured:.3g} s by {PILOT:,} of its integrations "
-            f"(the estimate was {est:.3g} s)"
+            f"refusing {what}: counting {rows:,} balls of radius about {r:.3g} (r_i) a chunk "
+            f"needs at least {cols:,} columns (reckoned at half that radius), above the "
+            f"rule's limit of {COLUMN_LIMIT:,} (symabs.model.ball_cells.COLUMN_LIMIT)",
         )
 
 

@@ -146,7 +146,7 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     key = job["key"]
     if job["kind"] == "patterns":
         budget = job.get("budget", 1.0)
-        try:  # the table's pilot may measure it over the budget (pattern_table._pilot)
+        try:  # refused when it starts (e.g. its counts' columns, pattern_table._refuse_counts)
             pt = ab.patterns(time_limit_s=TIME_LIMIT_S * budget)
         except ResourceRefusal as exc:
             if not job.get("skip_refused"):
@@ -617,8 +617,8 @@ def _measured_refusals(
     grouped: dict[str, Any], results: list[dict[str, Any]]
 ) -> tuple[list[dict[str, Any]], dict[str, str], list[dict[str, Any]]]:
     """The plan, the refused agents and the results without the tables a task refused when
-    it measured them over the budget (agents not asked for: left out, listed as refused with
-    the measured estimate, as the plan's refusals are; the other tables keep their names)."""
+    it started them (agents not asked for: left out, listed as refused with the reason, as
+    the plan's refusals are; the other tables keep their names)."""
     out = {r["table"]: r["refused"] for r in results if "refused" in r}
     refused = dict(grouped["refused"])
     for t in grouped["plan"]:
