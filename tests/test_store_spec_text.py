@@ -74,3 +74,13 @@ def st_built_from_dict(spec: Spec) -> bool:
 
     with tempfile.TemporaryDirectory() as d:
         return len(build_store(spec, Path(d) / "d.zarr", agents=["1"]).tables) == 1
+
+
+def test_a_process_that_has_the_text_cached_still_compares_the_object(tmp_path) -> None:
+    """The tasks keep the parsed text per process: a second build of the same text from an
+    object with one agent more is still refused naming [agents] (it was a ValueError)."""
+    spec = parse_spec(TEXT)
+    build_store(spec, tmp_path / "a.zarr", agents=["1"])  # the text's spec now cached here
+    more = dataclasses.replace(spec, agents={**spec.agents, "7": spec.agents["1"]})
+    with pytest.raises(SpecError, match=r"^agents: "):
+        build_store(more, tmp_path / "b.zarr")

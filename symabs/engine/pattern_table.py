@@ -117,10 +117,11 @@ class PatternTable:
         what = f"the pattern table of agent {name} ({P:,} offset patterns)"
         if need > memory_limit:
             raise ResourceRefusal(what, need, memory_limit)
-        est = pattern_seconds(P, len(oi.symmetries), n, realizable_patterns(oi.grid.counts, A))
+        had = realizable_patterns(oi.grid.counts, A)
+        est = pattern_seconds(P, len(oi.symmetries), n, had)
         if est > time_limit_s:
             raise ResourceRefusal.time(what, est, time_limit_s)
-        _refuse_counts(oi, rule, what)
+        _refuse_counts(oi, rule, what, -(-had // max(1, len(oi.symmetries))))
         return PatternTable._build_orbits(oi, rule, progress, est)
 
     @staticmethod
@@ -420,14 +421,13 @@ def _integrate_chunks(
     return out, float(np.max(tops)), took
 
 
-def _refuse_counts(oi: OffsetIntegrator, rule: PostRule, what: str) -> None:
+def _refuse_counts(oi: OffsetIntegrator, rule: PostRule, what: str, orbits: int) -> None:
     """The counts' balls (radius r_i - eps: about r_i) over the rule's column budget
     (:data:`symabs.model.ball_cells.COLUMN_LIMIT` for one chunk of :data:`CHUNK` orbits)
     refused before the integration, not after it.  Reckoned at half of r_i and at the
-    fewest orbits the realizable patterns can make, so that no table whose counts pass
+    fewest ``orbits`` the realizable patterns can make, so that no table whose counts pass
     is refused."""
-    A, n = oi.n_members, oi.grid.dimension
-    orbits = -(-realizable_patterns(oi.grid.counts, A) // max(1, len(oi.symmetries)))
+    n = oi.grid.dimension
     r = abs(float(rule.r_lower))
     rows, R = min(CHUNK, orbits), ball_columns(r / 2, oi.grid.h_float)
     cols = rows * R ** (n - 1)

@@ -103,6 +103,7 @@ CHUNK = 65_536  #: rows per zarr chunk (and per task of the general engine)
 
 # -- the work of one task (runs in process or on any Dask worker) -------------------------
 _WORKER: dict[str, tuple[Spec, Design]] = {}
+_CHECKED: set[tuple] = set()  # (spec sha256, a client's sections) found equal here
 
 
 SPEC_FILE = ".spec.toml"  #: the spec text beside a store being built (read by the tasks)
@@ -131,10 +132,14 @@ def _load(job: dict[str, Any]) -> tuple[Spec, Design]:
         if spec_digest(text, arrays) != key:
             raise SpecError("--store", str(base), "the spec beside the build changed")
         spec = parse_spec(text, source="<store>", network_arrays=arrays)
-        if "sections" in job:  # the planning tasks' jobs: the client's Spec is its text's
-            _same_sections(job["sections"], spec)
         _WORKER.clear()
+        _CHECKED.clear()
         _WORKER[key] = (spec, design(spec))
+    if "sections" in job:  # planning and grouping: the client's Spec is its text's (once)
+        seen = (key, tuple(sorted(job["sections"].items())))
+        if seen not in _CHECKED:
+            _same_sections(job["sections"], _WORKER[key][0])
+            _CHECKED.add(seen)
     return _WORKER[key]
 
 
@@ -363,8 +368,7 @@ def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, A
     reference (the spec's sha256, the build directory) with the store, ``budget``,
     ``skip_refused`` and ``workers``; on a cluster this task runs on a worker and the
     first batches wait for it there (:func:`_submit`)."""
-    spec, D = _load(job)
-    _same_sections(job["sections"], spec)  # also where no planning task ran first
+    D = _load(job)[1]  # its sections checked too: a worker may have the text's spec cached
     plan, refused = _group([r for rs in found for r in rs], job["skip_refused"], job["budget"])
     if any(t["kind"] != "patterns" for t in plan):
         _create_tables(_zarr().open_group(job["store"], mode="r+"), plan)
@@ -601,7 +605,7 @@ def build_store(
             plan_jobs = _plan_jobs(ref, agents, group["workers"])
             submitted = _submit(runner, plan_jobs, group)  # a cluster starts planning
             grouped, results = _collect(runner, submitted, plan_jobs, group, progress)
-            plan, refused, results = _measured_refusals(grouped, results)
+            plan, refused, results = _task_refusals(grouped, results)
             _check_counts(plan, results, str(final))
             _finish_attrs(root, spec, grouped["design"], plan, refused, results, key)
             os.unlink(Path(tmp) / SPEC_FILE)  # not part of the store
@@ -613,7 +617,7 @@ def build_store(
     return StoreBuild(str(final), plan, time.perf_counter() - t0, runner.name, refused)
 
 
-def _measured_refusals(
+def _task_refusals(
     grouped: dict[str, Any], results: list[dict[str, Any]]
 ) -> tuple[list[dict[str, Any]], dict[str, str], list[dict[str, Any]]]:
     """The plan, the refused agents and the results without the tables a task refused when
