@@ -37,6 +37,7 @@ from .offset_patterns import (
     realizable,
     realizable_patterns,
 )
+from .table_estimate import estimate_table
 
 if TYPE_CHECKING:
     from .offset_integrator import OffsetIntegrator
@@ -93,6 +94,9 @@ class PatternTable:
     #: per tier of the integration, summed over the build's chunks: a
     #: :class:`symabs.engine.offset_integrator.TierStat` each (empty for a table not built here)
     tiers: list = field(default_factory=list)
+    #: the successor offsets of every pattern were too many to hold (over the rule's column
+    #: budget): :meth:`cells` computes those asked for, as for a table over MATERIALIZE
+    _unheld: bool = False
 
     def __repr__(self) -> str:
         spans = "x".join(map(str, self.spans))
@@ -121,8 +125,12 @@ class PatternTable:
         est = pattern_seconds(P, len(oi.symmetries), n, had)
         if est > time_limit_s:
             raise ResourceRefusal.time(what, est, time_limit_s)
-        _refuse_counts(oi, rule, what, -(-had // max(1, len(oi.symmetries))))
-        return PatternTable._build_orbits(oi, rule, progress, est)
+        orbits = -(-had // max(1, len(oi.symmetries)))
+        _refuse_counts(oi, rule, what, orbits)
+        measured = estimate_table(oi, orbits, est)  # a sample's trial steps (long dt)
+        if measured.seconds > time_limit_s:
+            raise ResourceRefusal.time(f"{what}; {measured.note()}", measured.seconds, time_limit_s)
+        return PatternTable._build_orbits(oi, rule, progress, measured.work_s)
 
     @staticmethod
     def _build_orbits(
@@ -149,10 +157,11 @@ class PatternTable:
         t0, c0 = time.perf_counter(), time.process_time()
         own, rep, which = _representatives(oi, P, compiled, progress)
         t1, c1 = time.perf_counter(), time.process_time()
-        if compiled:  # a long build (estimate est) runs with the tape's straight-line module
-            from ..rigorous.compiled.rk4 import specialize_for
+        # a long build (estimate est) runs with the tape's straight-line module, whether
+        # its representatives are compiled or not (a table of under 1,000,000 patterns)
+        from ..rigorous.compiled.rk4 import specialize_for
 
-            specialize_for(oi.program, est, getattr(progress, "note", None))
+        specialize_for(oi.program, est, getattr(progress, "note", None))
         delta, eps = np.zeros((P, oi.grid.dimension)), np.empty(P)
         filled = _Fill(eps, np.inf)  # no bound until integrated, in the chunks' shadow
         unfold, sizes = _unfolder(oi, own, delta, eps) if rep is None else (None, None)
@@ -215,12 +224,20 @@ class PatternTable:
 
     def cells(self, k: np.ndarray | None = None) -> BallCells:
         """The successor offsets of every pattern (the one rule in the own cell's frame), or
-        of the patterns ``k``; stored compactly (:class:`symabs.model.cells.CompactCells`)."""
-        if self._cells is None and len(self.eps) > MATERIALIZE:
+        of the patterns ``k``; stored compactly (:class:`symabs.model.cells.CompactCells`)
+        for a table of at most :data:`MATERIALIZE` patterns whose cells fit the rule's
+        column budget, else computed for the patterns asked for (the same cells)."""
+        if self._cells is None and (self._unheld or len(self.eps) > MATERIALIZE):
             kk = np.arange(len(self.eps)) if k is None else k
             return self.rule.relative_cells(self.delta[kk], self.eps[kk])
         if self._cells is None:
-            self._cells = self._compact_cells()
+            try:
+                self._cells = self._compact_cells()
+            except ResourceRefusal:  # the same cells, computed for the rows asked for
+                if k is None:
+                    raise
+                self._unheld = True
+                return self.cells(k)
         c = self._cells
         if isinstance(c, BallCells):
             return c if k is None else BallCells(c.cols[k], c.k0[k], c.k1[k], c.counts)

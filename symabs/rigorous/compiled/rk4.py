@@ -53,6 +53,7 @@ __all__ = [
     "warm_up",
     "run",
     "ranges_in_threads",
+    "cores",
     "dense_rk4",
     "no_law",
     "specialize",
@@ -517,6 +518,11 @@ def _forget_pool() -> None:
 
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_pool)
+
+
+def cores() -> int:
+    """The cores this process may run on (the threads of :func:`ranges_in_threads`)."""
+    return _cores()
 
 
 def _cores() -> int:
