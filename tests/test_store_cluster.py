@@ -216,3 +216,40 @@ def test_a_failed_cluster_build_leaves_nothing_behind(tmp_path, monkeypatch) -> 
         with pytest.raises(RuntimeError, match="table 30"):
             build_store(spec, tmp_path / "x.zarr", scheduler=lc.scheduler_address)
         assert sorted(p.name for p in tmp_path.iterdir()) == [".x.zarr.lock"]
+
+
+def _other_code() -> None:
+    """Make this worker's process look like another installation of symabs."""
+    from symabs.core import version
+
+    version.code_fingerprint()
+    version._FINGERPRINT[:] = ["0.0-other+sha256:0000000000000000"]
+
+
+def _own_code() -> None:
+    from symabs.core import version
+
+    version._FINGERPRINT.clear()
+
+
+def test_workers_of_another_symabs_are_refused(tmp_path, local_cluster) -> None:
+    """A worker whose symabs is not the client's (another version, or an editable install
+    with other sources: ``core.version.code_fingerprint``) would write tables of other code
+    under the client's signature; the build is refused naming both, and nothing is left."""
+    from distributed import Client
+
+    from symabs.core.errors import BadArgument
+    from symabs.core.version import code_fingerprint
+
+    spec = parse_spec(ring(4, half_width=2))
+    with Client(local_cluster.scheduler_address) as client:
+        client.run(_other_code)
+        try:
+            with pytest.raises(BadArgument, match="0.0-other") as e:
+                build_store(spec, tmp_path / "s.zarr", scheduler=local_cluster.scheduler_address)
+        finally:
+            client.run(_own_code)
+    assert code_fingerprint() in str(e.value) and "--scheduler" in str(e.value)
+    assert not (tmp_path / "s.zarr").exists()
+    b = build_store(spec, tmp_path / "t.zarr", scheduler=local_cluster.scheduler_address)
+    assert b.tables  # the workers restored: the same cluster builds

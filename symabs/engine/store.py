@@ -53,10 +53,11 @@ from typing import Any
 import numpy as np
 
 from ..core.display import one_line
-from ..core.errors import ResourceRefusal, SpecError
+from ..core.errors import BadArgument, ResourceRefusal, SpecError
 from ..core.exact import count_text
 from ..core.scheduling import Runner
 from ..core.signing import user_key
+from ..core.version import code_fingerprint
 from ..spec.model import Spec
 from ..spec.parse import parse_spec
 from ..theory.design import Design, design
@@ -115,6 +116,13 @@ def _load(job: dict[str, Any]) -> tuple[Spec, Design]:
     (:data:`SPEC_FILE`) and network arrays, written once by the client (a job does not
     carry the text: 1,000 jobs of a 1,000-agent spec were 100 MB to serialize)."""
     key = job["spec_sha256"]
+    if job["code"] != code_fingerprint():  # a table is the code's as much as the spec's
+        raise BadArgument(
+            "--scheduler",
+            job["code"],
+            f"a worker runs symabs {code_fingerprint()}, not the client's: every worker "
+            "needs the client's installation (its version and sources)",
+        )
     if key not in _WORKER:
         from .store_read import _plain, _RawArray
 
@@ -372,7 +380,7 @@ def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, A
     plan, refused = _group([r for rs in found for r in rs], job["skip_refused"], job["budget"])
     if any(t["kind"] != "patterns" for t in plan):
         _create_tables(_zarr().open_group(job["store"], mode="r+"), plan)
-    ref = {k: job[k] for k in ("spec_sha256", "build", "network")}
+    ref = {k: job[k] for k in ("spec_sha256", "build", "network", "code")}
     jobs = _jobs(job["store"], {**ref, "skip_refused": job["skip_refused"]}, plan, job["budget"])
     design_json = _design_json(D)  # the design the tasks use
     batches = _batches(jobs, job["workers"])
@@ -488,7 +496,8 @@ def _create(path: str, spec: Spec) -> tuple[Any, dict[str, Any]]:
     root.create_group("tables")
     (Path(path) / SPEC_FILE).write_text(spec.text, encoding="utf-8")
     sha = spec_digest(spec.text, arrays)
-    return root, {"spec_sha256": sha, "build": path, "network": arrays is not None}
+    ref = {"spec_sha256": sha, "build": path, "network": arrays is not None}
+    return root, {**ref, "code": code_fingerprint()}
 
 
 def _create_tables(root: Any, plan: list[dict[str, Any]]) -> None:
