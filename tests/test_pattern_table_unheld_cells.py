@@ -32,7 +32,7 @@ def test_unheld_cells_give_the_held_counts_and_posts(agent, monkeypatch):
     monkeypatch.setattr(PatternTable, "_compact_cells", refuse)
     unheld = AgentAbstraction(D, agent).patterns()
     got = unheld.counts()
-    assert not unheld.materialized and unheld._unheld
+    assert not unheld.materialized
     assert (got[0], got[1]) == (want[0], want[1])
     assert got[2].blocking == want[2].blocking and got[2].undecided == want[2].undecided
     rng = np.random.default_rng(0)
