@@ -31,7 +31,7 @@ MODULE_ALLOWED: dict[str, tuple[int, str]] = {
     # the driver (the straight-line tapes compile this file's source text again), so they
     # cannot move to another module; the numpy side went to rigorous/hermite.py and
     # rigorous/events.py (integrate.py: 743 -> 600 lines, off this list)
-    "symabs/rigorous/compiled/kernels.py": (831, "the numba driver must stay in one file"),
+    "symabs/rigorous/compiled/kernels.py": (832, "the numba driver must stay in one file"),
 }
 
 #: Functions over FUNCTION_LINES: "path:qualified name" -> (the most lines allowed, why).

@@ -59,7 +59,29 @@ class Terminated(BaseException):
 
 
 def _terminate(signum: int, frame: object) -> NoReturn:
+    _stop_kernels()
     raise Terminated(signum)
+
+
+def _interrupt(signum: int, frame: object) -> NoReturn:
+    """SIGINT (Ctrl-C): Python's KeyboardInterrupt, after the kernels are told to stop."""
+    _stop_kernels()
+    raise KeyboardInterrupt
+
+
+def _clear_stop() -> None:
+    kernels = sys.modules.get("symabs.rigorous.compiled.rk4")  # not imported: none ran
+    if kernels is not None:
+        kernels.clear_stop()
+
+
+def _stop_kernels() -> None:
+    """Tell the running validated RK4 kernels to stop (they release the GIL and see no
+    signal: a chunk of a long table ran for minutes after a SIGTERM before the handler's
+    exception could end the command); their calls raise ``Stopped`` in their threads."""
+    kernels = sys.modules.get("symabs.rigorous.compiled.rk4")  # not imported: none run
+    if kernels is not None:
+        kernels.request_stop()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -310,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    _clear_stop()  # a command starts with the kernels free to run (and ends so)
     parser = build_parser()
     _WORDS[:] = list(sys.argv[1:] if argv is None else argv)  # for the usage messages
     try:
@@ -318,6 +341,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(exc.code or 0)
     main_thread = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
+    old_int = signal.signal(signal.SIGINT, _interrupt) if main_thread else None
     try:
         with warnings.catch_warnings():  # numpy's float warnings: non-finite values are
             warnings.simplefilter("ignore", RuntimeWarning)  # handled (unknown verdicts)
@@ -338,6 +362,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if main_thread:  # a handler installed outside Python (None) is read as the default
             signal.signal(signal.SIGTERM, signal.SIG_DFL if old is None else old)
+            signal.signal(signal.SIGINT, signal.default_int_handler if old_int is None else old_int)
+            _clear_stop()
 
 
 def internal_error(command: str, exc: BaseException) -> str:

@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from ..core.display import one_line
-from ..core.errors import BadArgument, ResourceRefusal, SpecError
+from ..core.errors import ResourceRefusal, SpecError
 from ..core.exact import count_text
 from ..core.scheduling import Runner
 from ..core.signing import user_key
@@ -85,7 +85,7 @@ from .store_files import (
     write_plain_array,
 )
 from .store_read import Store, open_store, trust_store
-from .store_worker import active_tasks, task_environment
+from .store_worker import active_tasks, same_code, task_environment
 from .transys import _signature
 
 __all__ = [
@@ -116,13 +116,7 @@ def _load(job: dict[str, Any]) -> tuple[Spec, Design]:
     (:data:`SPEC_FILE`) and network arrays, written once by the client (a job does not
     carry the text: 1,000 jobs of a 1,000-agent spec were 100 MB to serialize)."""
     key = job["spec_sha256"]
-    if job["code"] != code_fingerprint():  # a table is the code's as much as the spec's
-        raise BadArgument(
-            "--scheduler",
-            job["code"],
-            f"a worker runs symabs {code_fingerprint()}, not the client's: every worker "
-            "needs the client's installation (its version and sources)",
-        )
+    same_code(job["code"])  # a worker of another symabs refuses
     if key not in _WORKER:
         from .store_read import _plain, _RawArray
 

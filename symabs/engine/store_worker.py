@@ -37,7 +37,10 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
-__all__ = ["task_environment", "active_tasks", "PLAIN_MMAP_THRESHOLD"]
+from ..core.errors import BadArgument
+from ..core.version import code_fingerprint
+
+__all__ = ["task_environment", "active_tasks", "same_code", "PLAIN_MMAP_THRESHOLD"]
 
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (glibc malloc.h)
 #: the mmap threshold while a task runs: where glibc's dynamic threshold stops growing
@@ -155,3 +158,16 @@ def _libc() -> Any:
     except (OSError, AttributeError):  # not glibc
         return None
     return libc
+
+
+def same_code(client: str) -> None:
+    """Refuse a job whose client runs another symabs than this process
+    (:func:`symabs.core.version.code_fingerprint`: the version and the sources): a table
+    is the code's as much as the spec's, and the store is signed by the client."""
+    if client != code_fingerprint():
+        raise BadArgument(
+            "--scheduler",
+            client,
+            f"a worker runs symabs {code_fingerprint()}, not the client's: every worker "
+            "needs the client's installation (its version and sources)",
+        )

@@ -667,11 +667,9 @@ def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
     two pieces (1, 2) share one RK4 node and defect bound (inlined thrice: 5x the compile)."""
     X, E, nacc, tries = out
     hf, hq1, share, D, cap, total, kb = sc
-    eL, theta, wf = tabs
+    eL, theta, wf, stop = tabs
     coef, hev, thA, wfA, thB, wfB = tb[0], tb[1], tb[3], tb[4], tb[5], tb[6]
-    A, n = X0.shape[1], X0.shape[2]
-    rows = len(pj[0])
-    pjet = pj[:-1]
+    A, n, rows, pjet = X0.shape[1], X0.shape[2], len(pj[0]), pj[:-1]
     J, T, K, W = np.zeros((rows, 6, 4)), pj[-1].copy(), np.ones(rows, dtype=np.bool_), pf[6].copy()
     cur, box, g, gb = (np.empty((6, A, n)), np.empty((6, A, n)), np.empty((6, A, n)),
                        np.empty((6, A, n)))  # fmt: skip
@@ -681,6 +679,8 @@ def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
     P0, P1, P2, P3 = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
     M0, M1 = np.zeros(rows, np.bool_), np.zeros(rows, np.bool_)
     for cc in range(lo, hi):
+        if stop[0] != 0:  # rk4.request_stop (a SIGTERM or SIGINT): rows from cc on not made
+            break
         for a in range(A):
             for q in range(n):
                 Y[a, q] = X0[cc, a, q]
@@ -746,7 +746,8 @@ def validated_range(tape, X0, e0, out, lo, hi, sc, tabs, tb):
     """compiled_rk4.run: the configurations lo..hi-1 of X0 (C, A, n); releases the GIL,
     so threads run ranges in parallel.  ``tape``: the Program's arrays; ``out = (X, E,
     nacc, tries)``; ``sc = (hf, hq1, share, D, cap, total, events)``; ``tabs = (eL, theta,
-    wf)``; ``tb``: the event tables (events.EventTables as arrays)."""
+    wf, stop)`` (``stop[0] != 0`` ends the loop before its next configuration); ``tb``: the
+    event tables (events.EventTables as arrays)."""
     op, a, b, k, width, has_t, vargs, cf, cj, cok, roots, rows = tape
     n = X0.shape[2]
     pj = (op, a, b, k, vargs, cj, cok, roots, rows, n, has_t)

@@ -54,6 +54,10 @@ __all__ = [
     "run",
     "ranges_in_threads",
     "cores",
+    "request_stop",
+    "clear_stop",
+    "stop_requested",
+    "Stopped",
     "dense_rk4",
     "no_law",
     "specialize",
@@ -355,7 +359,8 @@ def run(
     tape = tuple(getattr(prog, f) for f in fields)
     e0 = np.ascontiguousarray(e0, dtype=float)
     theta = np.ascontiguousarray(sub[0].reshape(9, m), dtype=float)
-    tabs = (np.ascontiguousarray(eL, dtype=float), theta, np.ascontiguousarray(sub[1], float))
+    wf = np.ascontiguousarray(sub[1], float)
+    tabs = (np.ascontiguousarray(eL, dtype=float), theta, wf, _STOP)
     sc = (float(hf), float(hq[1]), float(share), int(D), int(cap), int(total), int(kb))
     ev = _event_arrays(tb)
     steps = C * max(1, total >> (D + kb))  # a lower bound of the trial steps
@@ -368,7 +373,45 @@ def run(
         bounds = np.linspace(0, C, pieces + 1).astype(np.int64)
         go = lambda lo, hi: K.validated_range(tape, X0, e0, out, lo, hi, sc, tabs, ev)  # noqa: E731
         _in_pool(workers, go, bounds)
+    if _STOP[0]:  # some rows were not made: nothing of this call is returned
+        raise Stopped("the validated RK4 kernels were asked to stop (request_stop)")
     return X, E, nacc, int(tries.sum())
+
+
+#: Read by the validated RK4 kernel before each configuration (:func:`request_stop`).
+_STOP = np.zeros(1, dtype=np.int64)
+
+
+class Stopped(BaseException):
+    """Raised by :func:`run` when :func:`request_stop` ended its kernels early (a
+    ``BaseException``, like the SIGTERM or SIGINT that asked for it: no ``except
+    Exception`` turns it into a result)."""
+
+
+def request_stop() -> None:
+    """Ask every running validated RK4 kernel to stop before its next configuration (the
+    CLI's SIGTERM and SIGINT handlers: the kernels release the GIL and see no signal, so a
+    long chunk ran on for minutes after one); :func:`run` then raises :class:`Stopped`.
+    Until :func:`clear_stop`, every call stops at once.
+
+    Examples
+    --------
+    >>> request_stop(); stop_requested()
+    True
+    >>> clear_stop(); stop_requested()
+    False
+    """
+    _STOP[0] = 1
+
+
+def clear_stop() -> None:
+    """Let the kernels run again (after :func:`request_stop`)."""
+    _STOP[0] = 0
+
+
+def stop_requested() -> bool:
+    """:func:`request_stop` was called and not cleared since."""
+    return bool(_STOP[0])
 
 
 def _event_arrays(tb: Any) -> tuple:

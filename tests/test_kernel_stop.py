@@ -1,0 +1,95 @@
+"""The validated RK4 kernels stop when asked (``rigorous.compiled.rk4.request_stop``, called
+by the CLI's SIGTERM and SIGINT handlers): they release the GIL and see no signal, so before
+this a SIGTERM during one long chunk of a pattern table (Definition 3.15 ``individual:ts``,
+the integration of Definition 3.4 ``reference:system``) acted only once the chunk ended, minutes
+later for the ring of ``tests/specs/slow_dt10_ring6_wide.toml``.  A stopped call returns
+nothing (:class:`Stopped`); cleared, the kernels give the same values bit for bit."""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from symabs.engine.transys import AgentAbstraction
+from symabs.rigorous.compiled import rk4
+from symabs.rigorous.integrate import validated_rk4
+from symabs.spec.parse import load_spec
+from symabs.theory.design import design
+
+pytest.importorskip("numba")
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def agent4():
+    oi = AgentAbstraction(design(load_spec(ROOT / "examples/paper_section6.toml")), "4").integrator
+    rng = np.random.default_rng(3)
+    rel = np.zeros((30_000, 3, 2), dtype=np.int64)
+    rel[:, 1:] = rng.integers(-30, 31, size=(30_000, 2, 2))
+    return oi, *oi.start(rel)
+
+
+def _tight(oi, X0, e0):
+    """The tight tier (16 steps refined to 5e-7: thousands of trial steps, the kernels)."""
+    return validated_rk4(oi.field, X0, oi.dt, 16, oi.L_F, x0_err=e0, tol=5e-7, max_depth=20)
+
+
+def test_a_stop_asked_before_the_call_makes_nothing(agent4):
+    oi, X0, e0 = agent4
+    want = _tight(oi, X0[:4000], e0[:4000])
+    rk4.request_stop()
+    try:
+        with pytest.raises(rk4.Stopped):
+            _tight(oi, X0[:4000], e0[:4000])
+    finally:
+        rk4.clear_stop()
+    got = _tight(oi, X0[:4000], e0[:4000])
+    assert np.array_equal(got.X, want.X) and np.array_equal(got.eps, want.eps)
+    assert got.trials == want.trials
+
+
+def test_a_stop_asked_during_the_call_ends_it_early(agent4):
+    """The call runs in a thread (as a table's chunks do); asked to stop while its kernels
+    run (a call of about a second: 30,000 patterns of agent 4 in the tight tier), it raises
+    Stopped instead of returning."""
+    oi, X0, e0 = agent4
+    seen: list = []
+
+    def call():
+        try:
+            seen.append(_tight(oi, X0, e0))
+        except BaseException as exc:  # Stopped is a BaseException
+            seen.append(exc)
+
+    t = threading.Thread(target=call)
+    try:
+        t.start()
+        time.sleep(0.05)
+        rk4.request_stop()
+        t.join()
+    finally:
+        rk4.clear_stop()
+    assert len(seen) == 1 and isinstance(seen[0], rk4.Stopped), seen
+    assert _tight(oi, X0[:100], e0[:100]).trials > 0  # cleared: the kernels run again
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_the_cli_handlers_ask_the_kernels_to_stop(signum):
+    """The handlers of ``symabs`` (``cli.main``) set the flag before they raise, in the main
+    thread, while the chunks' threads still run their kernels; ``main`` clears it after."""
+    from symabs.cli import main as cli
+
+    handler = cli._terminate if signum == signal.SIGTERM else cli._interrupt
+    try:
+        with pytest.raises((cli.Terminated, KeyboardInterrupt)):
+            handler(signum, None)
+        assert rk4.stop_requested()
+    finally:
+        rk4.clear_stop()
+    rk4.request_stop()
+    assert cli.main(["formulas", "--help"]) == 0 and not rk4.stop_requested()
