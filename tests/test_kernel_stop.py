@@ -81,7 +81,8 @@ def test_a_stop_asked_during_the_call_ends_it_early(agent4):
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_the_cli_handlers_ask_the_kernels_to_stop(signum):
     """The handlers of ``symabs`` (``cli.main``) set the flag before they raise, in the main
-    thread, while the chunks' threads still run their kernels; ``main`` clears it after."""
+    thread, while the chunks' threads still run their kernels; the next ``main`` clears it
+    (not the one that was stopped: its kernels' calls queued behind it must still stop)."""
     from symabs.cli import main as cli
 
     handler = cli._terminate if signum == signal.SIGTERM else cli._interrupt

@@ -332,7 +332,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    _clear_stop()  # a command starts with the kernels free to run (and ends so)
+    _clear_stop()  # a command starts with the kernels free to run; a stop asked for stays
+    # set after it (the kernels' calls queued behind a SIGTERM must still see it)
     parser = build_parser()
     _WORDS[:] = list(sys.argv[1:] if argv is None else argv)  # for the usage messages
     try:
@@ -363,7 +364,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if main_thread:  # a handler installed outside Python (None) is read as the default
             signal.signal(signal.SIGTERM, signal.SIG_DFL if old is None else old)
             signal.signal(signal.SIGINT, signal.default_int_handler if old_int is None else old_int)
-            _clear_stop()
 
 
 def internal_error(command: str, exc: BaseException) -> str:
