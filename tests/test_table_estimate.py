@@ -32,6 +32,8 @@ from symabs.engine.offset_patterns import (
     realizable_patterns,
 )
 from symabs.engine.table_estimate import (
+    PROBE_FROM_S,
+    PROBE_STEPS,
     SAMPLE_FROM_S,
     SAMPLE_SIZES,
     SAMPLE_TRIALS,
@@ -40,12 +42,13 @@ from symabs.engine.table_estimate import (
     sample_patterns,
 )
 from symabs.engine.transys import AgentAbstraction
-from symabs.spec.parse import load_spec
+from symabs.spec.parse import load_spec, parse_spec
 from symabs.theory.design import design
 
 ROOT = Path(__file__).resolve().parent.parent
 SECTION6 = ROOT / "examples/paper_section6.toml"
 WIDE = ROOT / "tests/specs/slow_dt10_ring6_wide.toml"
+MID = ROOT / "tests/specs/slow_dt10_ring6_mid.toml"
 AGENT4_TRIALS, AGENT4_ORBITS = 13_924_901, 4_031_380
 
 
@@ -78,7 +81,7 @@ def test_a_long_dt_is_seen_by_the_sample(wide):
     assert formula < 5  # the formula's blind spot: dt does not enter it
     assert est.trials_per_pattern > 100  # Section 6 takes 3.45
     assert est.sampled_s > 10 * formula and est.seconds == est.sampled_s
-    assert est.sampled == SAMPLE_SIZES[0]  # the sample's step budget stopped it
+    assert est.sampled < sum(SAMPLE_SIZES)  # the sample's step budget stopped it
     assert est.sampled * est.trials_per_pattern >= SAMPLE_TRIALS
 
 
@@ -87,19 +90,59 @@ def test_refused_with_the_sample_before_the_integration(wide, monkeypatch):
         raise AssertionError("integrated although its estimate is over the budget")
 
     monkeypatch.setattr(pattern_table.PatternTable, "_build_orbits", staticmethod(never))
-    with pytest.raises(ResourceRefusal, match=r"32 sampled patterns took [0-9,.]+ validated") as e:
+    with pytest.raises(
+        ResourceRefusal, match=r"[0-9]+ sampled patterns took [0-9,.]+ validated"
+    ) as e:
         wide.patterns(time_limit_s=10)
     assert e.value.seconds > 10 and e.value.limit_s == 10
+
+
+def test_a_table_the_formula_puts_under_a_second_is_probed(monkeypatch):
+    """Review r8: the ring with dt = 10 on [-20, 20]^2 is 0.6 s by the formula and ran 60 s.
+    Its probe of 8 patterns takes far more than Section 6's steps, so it gets the whole
+    sample; a table of Section 6's dynamics in that range gets the probe alone."""
+    ab = AgentAbstraction(design(load_spec(MID)), "1")
+    oi = ab.integrator
+    orbits = -(-realizable_patterns(oi.grid.counts, 2) // len(oi.symmetries))
+    formula = pattern_seconds(math.prod(oi.spans), len(oi.symmetries), 2)
+    assert PROBE_FROM_S <= formula < SAMPLE_FROM_S
+    est = estimate_table(oi, orbits, formula)
+    assert est.sampled > SAMPLE_SIZES[0] and est.trials_per_pattern > 100 * PROBE_STEPS / 7
+    assert est.seconds > 10 * formula
+    text = SECTION6.read_text().replace('dmax = "9/14"', 'dmax = "9/28"')
+    fine = AgentAbstraction(design(parse_spec(text)), "1").integrator
+    f2 = pattern_seconds(math.prod(fine.spans), len(fine.symmetries), 2)
+    assert PROBE_FROM_S <= f2 < SAMPLE_FROM_S
+    probe = estimate_table(fine, 4_000, f2)
+    assert probe.sampled == SAMPLE_SIZES[0] and probe.trials_per_pattern <= PROBE_STEPS
+    assert probe.seconds == f2  # the formula's, larger than the probe's
+
+
+def test_the_estimate_reads_no_cache_and_follows_the_tapes_setting(wide, monkeypatch):
+    """Review r8: the unrolled-or-interpreted choice read the numba cache, so a refusal
+    depended on it; and SYMABS_TAPES=0 was not read."""
+    from symabs.rigorous.compiled import tapes
+
+    def no(*a, **k):
+        raise AssertionError("the estimate read the numba cache")
+
+    monkeypatch.setattr(tapes, "cached", no)
+    oi = wide.integrator
+    est = estimate_table(oi, 50_086, 1.55)
+    assert est.sampled_s < est.interpreted_s  # long: the build unrolls its tape
+    monkeypatch.setenv("SYMABS_TAPES", "0")
+    off = estimate_table(oi, 50_086, 1.55)
+    assert off.sampled_s == off.interpreted_s == est.interpreted_s
 
 
 def test_small_tables_are_not_sampled(monkeypatch):
     ab = AgentAbstraction(design(load_spec(SECTION6)), "1")
 
     def never(*a, **k):
-        raise AssertionError("sampled a table the formula estimates under SAMPLE_FROM_S")
+        raise AssertionError("sampled a table the formula estimates under PROBE_FROM_S")
 
     monkeypatch.setattr(table_estimate, "sample_patterns", never)
-    assert estimate_table(ab.integrator, 990, SAMPLE_FROM_S / 2) == TableEstimate(SAMPLE_FROM_S / 2)
+    assert estimate_table(ab.integrator, 990, PROBE_FROM_S / 2) == TableEstimate(PROBE_FROM_S / 2)
     assert estimate_table(ab.integrator, 990, math.nan).sampled == 0
     assert ab.patterns().integrated > 0  # agent 1's whole table: under a second, unsampled
 
@@ -109,6 +152,7 @@ def test_the_sample_does_not_change_the_table(monkeypatch):
     built without it, bit for bit (``integrate`` keeps no state)."""
     D = design(load_spec(SECTION6))
     plain = AgentAbstraction(D, "1").patterns()
+    monkeypatch.setattr(table_estimate, "PROBE_FROM_S", 0.0)
     monkeypatch.setattr(table_estimate, "SAMPLE_FROM_S", 0.0)
     seen: list = []
     real = table_estimate.sample_patterns
@@ -179,3 +223,19 @@ def test_cli_refuses_with_the_sample_and_the_budget_flag():
     assert out.stdout == ""
     lines = [ln for ln in out.stderr.splitlines() if "NUMPY_FOR_RUN" not in ln]
     assert len(lines) == 1 and "sampled patterns took" in lines[0] and "--budget" in lines[0]
+
+
+def test_the_fingerprint_skips_what_is_never_imported(tmp_path):
+    """Review r8: an editor's lock file (a dangling ``.#store.py`` link) made
+    ``code_fingerprint`` raise FileNotFoundError (exit 4 of a store build)."""
+    from symabs.core.version import source_fingerprint
+
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "a.py").write_text("x = 1\n")
+    before = source_fingerprint(tmp_path)
+    (tmp_path / "pkg" / ".#a.py").symlink_to(tmp_path / "nowhere")
+    (tmp_path / ".hidden").mkdir()
+    (tmp_path / ".hidden" / "b.py").write_text("y = 2\n")
+    assert source_fingerprint(tmp_path) == before
+    (tmp_path / "pkg" / "a.py").write_text("x = 2\n")
+    assert source_fingerprint(tmp_path) != before

@@ -9,7 +9,9 @@ True
 
 from __future__ import annotations
 
-__all__ = ["package_version", "code_fingerprint"]
+from typing import Any
+
+__all__ = ["package_version", "code_fingerprint", "source_fingerprint"]
 
 
 def package_version() -> str:
@@ -26,10 +28,11 @@ _FINGERPRINT: list[str] = []
 
 
 def code_fingerprint() -> str:
-    """The installed package's version and a sha256 of its Python sources (their paths and
-    bytes, in sorted order), computed once per process: two processes with the same
-    fingerprint run the same symabs, an editable install's edits included (a store build
-    compares its workers' with the client's, :mod:`symabs.engine.store`).
+    """The installed package's version and a sha256 of its Python sources
+    (:func:`source_fingerprint` of the package's directory), read from disk once per
+    process, when first asked: two processes with the same fingerprint run the same symabs,
+    an editable install's edits included (a store build compares its workers' with the
+    client's, :mod:`symabs.engine.store`).
 
     Examples
     --------
@@ -37,13 +40,27 @@ def code_fingerprint() -> str:
     True
     """
     if not _FINGERPRINT:
-        import hashlib
         from pathlib import Path
 
-        root = Path(__file__).resolve().parent.parent
-        h = hashlib.sha256()
-        for path in sorted(root.rglob("*.py")):
-            h.update(path.relative_to(root).as_posix().encode() + b"\0")
-            h.update(path.read_bytes() + b"\0")
-        _FINGERPRINT.append(f"{package_version()}+sha256:{h.hexdigest()[:16]}")
+        digest = source_fingerprint(Path(__file__).resolve().parent.parent)
+        _FINGERPRINT.append(f"{package_version()}+sha256:{digest}")
     return _FINGERPRINT[0]
+
+
+def source_fingerprint(root: Any) -> str:
+    """The first 16 hex digits of a sha256 of the ``*.py`` files under ``root`` (each path
+    relative to ``root`` and its bytes, in sorted order); hidden names (an editor's
+    ``.#store.py`` lock) and what is not a regular file (a dangling link) are skipped: they
+    are never imported."""
+    import hashlib
+    from pathlib import Path
+
+    root = Path(root)
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root)
+        if any(part.startswith(".") for part in rel.parts) or not path.is_file():
+            continue
+        h.update(rel.as_posix().encode() + b"\0")
+        h.update(path.read_bytes() + b"\0")
+    return h.hexdigest()[:16]

@@ -169,5 +169,6 @@ def same_code(client: str) -> None:
             "--scheduler",
             client,
             f"a worker runs symabs {code_fingerprint()}, not the client's: every worker "
-            "needs the client's installation (its version and sources)",
+            "needs the client's installation (its version and sources; or a source file "
+            "changed since the build started)",
         )

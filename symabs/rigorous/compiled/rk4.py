@@ -57,6 +57,7 @@ __all__ = [
     "request_stop",
     "clear_stop",
     "stop_requested",
+    "tapes_enabled",
     "Stopped",
     "dense_rk4",
     "no_law",
@@ -442,6 +443,11 @@ def _tape(prog: Program) -> Any:
     """The straight-line module :func:`specialize` registered for ``prog``, or None."""
     got = _TAPES.get(id(prog))
     return got[1] if got is not None and got[0] is prog else None
+
+
+def tapes_enabled() -> bool:
+    """Long builds may run with a tape's unrolled module (not ``SYMABS_TAPES=0``)."""
+    return not _tapes_off()
 
 
 def _tapes_off() -> bool:
