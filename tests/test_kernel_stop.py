@@ -81,8 +81,8 @@ def test_a_stop_asked_during_the_call_ends_it_early(agent4):
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_the_cli_handlers_ask_the_kernels_to_stop(signum):
     """The handlers of ``symabs`` (``cli.main``) set the flag before they raise, in the main
-    thread, while the chunks' threads still run their kernels; the next ``main`` clears it
-    (not the one that was stopped: its kernels' calls queued behind it must still stop)."""
+    thread, while the chunks' threads still run their kernels; ``main`` clears it when the
+    ranges queued behind it have ended (a later call in the process runs)."""
     from symabs.cli import main as cli
 
     handler = cli._terminate if signum == signal.SIGTERM else cli._interrupt
@@ -94,3 +94,25 @@ def test_the_cli_handlers_ask_the_kernels_to_stop(signum):
         rk4.clear_stop()
     rk4.request_stop()
     assert cli.main(["formulas", "--help"]) == 0 and not rk4.stop_requested()
+
+
+def test_a_command_ended_by_sigterm_leaves_the_kernels_free(agent4, monkeypatch, capsys):
+    """In process (a notebook, the test suite): a command ended by a SIGTERM asks the
+    kernels to stop, and ``main`` lifts the stop once the ranges queued behind it have ended,
+    so the process's later calls run (it stayed set: the next test's kernels raised
+    Stopped)."""
+    import os
+
+    from symabs.cli import main as cli
+
+    def command(args: object) -> int:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises before this ends
+        return 0
+
+    monkeypatch.setattr(cli, "cmd_neighbors", command)
+    spec = str(ROOT / "examples/line1d.toml")
+    assert cli.main(["neighbors", spec, "--agent", "1", "--m", "1"]) == 143
+    assert not rk4.stop_requested()
+    oi, X0, e0 = agent4
+    assert _tight(oi, X0[:100], e0[:100]).trials > 0

@@ -23,16 +23,18 @@ def test_unheld_cells_give_the_held_counts_and_posts(agent, monkeypatch):
     D = design(load_spec("examples/paper_section6.toml"))
     held = AgentAbstraction(D, agent).patterns()
     assert len(held.eps) <= MATERIALIZE
-    want = held.counts()
+    held.cells(np.arange(3))  # asked for some rows, a small table holds every pattern's
     assert held.materialized
+    want = held.counts()
 
     def refuse(self):
         raise ResourceRefusal("every pattern's cells", 10**12, 10**9)
 
     monkeypatch.setattr(PatternTable, "_compact_cells", refuse)
     unheld = AgentAbstraction(D, agent).patterns()
-    got = unheld.counts()
+    unheld.cells(np.arange(3))  # they would not fit: the rows asked for are computed
     assert not unheld.materialized
+    got = unheld.counts()
     assert (got[0], got[1]) == (want[0], want[1])
     assert got[2].blocking == want[2].blocking and got[2].undecided == want[2].undecided
     rng = np.random.default_rng(0)

@@ -70,6 +70,8 @@ def _interrupt(signum: int, frame: object) -> NoReturn:
 
 
 def _clear_stop() -> None:
+    """The kernels' stop lifted, after the ranges queued behind it have ended
+    (``rk4.clear_stop``: the library's later calls in this process run)."""
     kernels = sys.modules.get("symabs.rigorous.compiled.rk4")  # not imported: none ran
     if kernels is not None:
         kernels.clear_stop()
@@ -332,8 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    _clear_stop()  # a command starts with the kernels free to run; a stop asked for stays
-    # set after it (the kernels' calls queued behind a SIGTERM must still see it)
+    _clear_stop()  # a command starts with the kernels free to run
     parser = build_parser()
     _WORDS[:] = list(sys.argv[1:] if argv is None else argv)  # for the usage messages
     try:
@@ -364,6 +365,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if main_thread:  # a handler installed outside Python (None) is read as the default
             signal.signal(signal.SIGTERM, signal.SIG_DFL if old is None else old)
             signal.signal(signal.SIGINT, signal.default_int_handler if old_int is None else old_int)
+            _clear_stop()  # once the kernel ranges queued behind a signal have stopped
 
 
 def internal_error(command: str, exc: BaseException) -> str:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import functools
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
@@ -405,8 +406,14 @@ def request_stop() -> None:
     _STOP[0] = 1
 
 
-def clear_stop() -> None:
-    """Let the kernels run again (after :func:`request_stop`)."""
+def clear_stop(timeout: float = 60.0) -> None:
+    """Let the kernels run again (after :func:`request_stop`), once the ranges already queued
+    on the pool have ended (they end at their next configuration while the stop holds; a
+    caller that left them, as a command ended by a SIGTERM does, would otherwise let them
+    run whole), or after ``timeout`` seconds."""
+    if _STOP[0]:
+        with _IDLE:
+            _IDLE.wait_for(lambda: _PENDING[0] <= 0, timeout=timeout)
     _STOP[0] = 0
 
 
@@ -553,11 +560,26 @@ def _in_pool(workers: int, run: Any, bounds: np.ndarray) -> None:
     if not _POOL:
         _POOL.append(ThreadPoolExecutor(_cores(), thread_name_prefix="symabs-kernel"))
     pool = _POOL[0]
-    jobs = [
-        pool.submit(run, int(lo), int(hi)) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)
-    ]
+
+    def piece(lo: int, hi: int) -> None:
+        try:
+            run(lo, hi)
+        finally:
+            with _IDLE:
+                _PENDING[0] -= 1
+                _IDLE.notify_all()
+
+    ranges = list(zip(bounds[:-1], bounds[1:], strict=True))
+    with _IDLE:
+        _PENDING[0] += len(ranges)
+    jobs = [pool.submit(piece, int(lo), int(hi)) for lo, hi in ranges]
     for j in jobs:
         j.result()
+
+
+#: The pool's ranges submitted and not yet ended (:func:`clear_stop` waits for none).
+_PENDING = [0]
+_IDLE = threading.Condition()
 
 
 def _forget_pool() -> None:
