@@ -116,3 +116,53 @@ def test_a_command_ended_by_sigterm_leaves_the_kernels_free(agent4, monkeypatch,
     assert not rk4.stop_requested()
     oi, X0, e0 = agent4
     assert _tight(oi, X0[:100], e0[:100]).trials > 0
+
+
+def test_a_call_overlapping_a_stop_never_returns_unwritten_rows(agent4):
+    """Review r8b (critical): ``run`` read the global flag after its kernels returned, and
+    ``clear_stop`` may lift it first; a call cut short then returned rows of ``np.empty``
+    (8 of 10 trials, 58,681-59,874 of 60,000 rows unlike the whole call).  Now a row not
+    made keeps ``tries = -1`` and the call raises Stopped; the oracle is the whole call's
+    rows, bit for bit."""
+    oi, X0, e0 = agent4
+    want = _tight(oi, X0, e0)
+    for delay in (0.05, 0.15, 0.25):
+        seen: list = []
+
+        def call(seen: list = seen) -> None:
+            try:
+                seen.append(_tight(oi, X0, e0))
+            except BaseException as exc:  # Stopped is a BaseException
+                seen.append(exc)
+
+        t = threading.Thread(target=call)
+        t.start()
+        time.sleep(delay)
+        rk4.request_stop()
+        rk4.clear_stop()  # lifted as soon as the queued ranges have ended
+        t.join()
+        rk4.clear_stop()
+        got = seen[0]
+        assert isinstance(got, rk4.Stopped) or (
+            np.array_equal(got.X, want.X, equal_nan=True)
+            and np.array_equal(got.eps, want.eps, equal_nan=True)
+        ), f"delay {delay}: a stopped call returned rows its kernels never wrote"
+
+
+def test_a_forked_child_starts_with_no_range_pending_and_no_stop():
+    """Review r8b: a child forked while ranges were queued inherited ``_PENDING`` (and the
+    stop) but not the threads that lower it: its ``clear_stop`` waited the whole timeout.
+    The parent here looks as if 8 ranges were queued and a stop asked for."""
+    import os
+
+    rk4.request_stop()
+    rk4._PENDING[0] += 8
+    try:
+        pid = os.fork()
+        if pid == 0:  # the child
+            os._exit(0 if rk4._PENDING[0] == 0 and not rk4.stop_requested() else 1)
+        _, status = os.waitpid(pid, 0)
+    finally:
+        rk4._PENDING[0] -= 8
+        rk4.clear_stop()
+    assert os.waitstatus_to_exitcode(status) == 0

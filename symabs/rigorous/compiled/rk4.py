@@ -356,7 +356,7 @@ def run(
     X0 = np.ascontiguousarray(X0, dtype=float)
     C = X0.shape[0]
     X, E = np.empty_like(X0), np.empty(C)
-    nacc, tries = np.zeros(C, np.int64), np.zeros(C, np.int64)
+    nacc, tries = np.zeros(C, np.int64), np.full(C, -1, np.int64)  # -1: a row not made
     fields = ("op", "a", "b", "k", "width", "has_t", "vargs", "cf", "cj", "cok", "roots", "rows")
     tape = tuple(getattr(prog, f) for f in fields)
     e0 = np.ascontiguousarray(e0, dtype=float)
@@ -375,7 +375,7 @@ def run(
         bounds = np.linspace(0, C, pieces + 1).astype(np.int64)
         go = lambda lo, hi: K.validated_range(tape, X0, e0, out, lo, hi, sc, tabs, ev)  # noqa: E731
         _in_pool(workers, go, bounds)
-    if _STOP[0]:  # some rows were not made: nothing of this call is returned
+    if _STOP[0] or (tries < 0).any():  # a row not made (the stop may be lifted already)
         raise Stopped("the validated RK4 kernels were asked to stop (request_stop)")
     return X, E, nacc, int(tries.sum())
 
@@ -569,10 +569,17 @@ def _in_pool(workers: int, run: Any, bounds: np.ndarray) -> None:
                 _PENDING[0] -= 1
                 _IDLE.notify_all()
 
-    ranges = list(zip(bounds[:-1], bounds[1:], strict=True))
-    with _IDLE:
-        _PENDING[0] += len(ranges)
-    jobs = [pool.submit(piece, int(lo), int(hi)) for lo, hi in ranges]
+    jobs = []
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        with _IDLE:
+            _PENDING[0] += 1
+        try:
+            jobs.append(pool.submit(piece, int(lo), int(hi)))
+        except BaseException:  # not submitted: not pending
+            with _IDLE:
+                _PENDING[0] -= 1
+                _IDLE.notify_all()
+            raise
     for j in jobs:
         j.result()
 
@@ -583,8 +590,13 @@ _IDLE = threading.Condition()
 
 
 def _forget_pool() -> None:
-    """A forked child has none of its parent's threads: it makes its own pool."""
+    """A forked child has none of its parent's threads: it makes its own pool, with no
+    range pending, its own condition (the parent's lock may have been held) and no stop."""
+    global _IDLE
     _POOL.clear()
+    _PENDING[0] = 0
+    _IDLE = threading.Condition()
+    _STOP[0] = 0
 
 
 if hasattr(os, "register_at_fork"):
