@@ -60,6 +60,7 @@ __all__ = [
     "SAMPLE_FROM_S",
     "PROBE_FROM_S",
     "PROBE_STEPS",
+    "LOAD_FROM_S",
     "SAMPLE_SIZES",
     "SAMPLE_TRIALS",
     "COMPILED_TRIAL_SECONDS",
@@ -76,6 +77,9 @@ PROBE_FROM_S = 0.1
 SAMPLE_FROM_S = 1.0
 #: Twice Section 6's steps per pattern (about 3.5).
 PROBE_STEPS = 7.0
+#: A table whose probe says it takes this long loads the compiled kernels for the rest of
+#: its sample (loading them costs about 0.6 s; the build would load them anyway).
+LOAD_FROM_S = 5.0
 #: The sample's batches (cumulative 256 patterns), integrated one after another; the first
 #: is the probe ...
 SAMPLE_SIZES = (8, 24, 64, 160)
@@ -159,10 +163,24 @@ def estimate_table(oi: OffsetIntegrator, orbits: int, formula_s: float) -> Table
         probe_only = b == 0 and formula_s < SAMPLE_FROM_S and trials <= PROBE_STEPS * patterns
         if trials >= SAMPLE_TRIALS or probe_only:
             break
+        if b == 0 and trials > PROBE_STEPS * patterns:
+            _compile_for(oi, orbits, formula_s, patterns, trials / patterns)
     if not patterns:
         return TableEstimate(formula_s)
     per = trials / patterns
     return _timed(oi, orbits, formula_s, patterns, per)
+
+
+def _compile_for(oi: OffsetIntegrator, orbits: int, formula_s: float, k: int, per: float) -> None:
+    """Dear patterns (the probe's): when the table will take at least :data:`LOAD_FROM_S`,
+    load the compiled kernels now (the build loads them anyway), so that the rest of the
+    sample runs compiled; its small batches ran on the numpy path, about 180 us a step
+    (review r8b: 5.7 s of sample for the ring on [-20, 20]^2).  The steps, and so the
+    estimate, are the same on either path."""
+    from ..rigorous.compiled import rk4 as compiled
+
+    if compiled.available() and _timed(oi, orbits, formula_s, k, per).seconds >= LOAD_FROM_S:
+        compiled.warm_up()
 
 
 def _timed(oi: OffsetIntegrator, orbits: int, formula_s: float, k: int, per: float):
