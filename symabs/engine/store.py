@@ -38,7 +38,6 @@ and swaps it in, and refuses a ``DIR`` holding files it did not write.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
@@ -85,7 +84,7 @@ from .store_files import (
     write_plain_array,
 )
 from .store_read import Store, open_store, trust_store
-from .store_worker import active_tasks, same_code, task_environment
+from .store_worker import same_code, stop_build, task_environment
 from .transys import _signature
 
 __all__ = [
@@ -446,20 +445,9 @@ def _collect(
             if progress:
                 progress(k / len(futures))
     except BaseException:
-        _stop(client, futures)  # no batch writes into the build directory once it is removed
+        stop_build(client, futures)  # no batch writes into the build directory once it is removed
         raise
     return grouped, results
-
-
-def _stop(client: Any, futures: list[Any], timeout_s: float = 120.0) -> None:
-    """Cancel the build's futures and wait until no worker runs a symabs task any more
-    (:func:`symabs.engine.store_worker.active_tasks`: a cancelled task that already runs
-    finishes its batch), at most ``timeout_s``."""
-    with contextlib.suppress(Exception):
-        client.cancel(futures)
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end and any(client.run(active_tasks).values()):
-            time.sleep(0.05)
 
 
 def _refuse_early(

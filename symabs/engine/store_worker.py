@@ -40,7 +40,15 @@ from typing import Any
 from ..core.errors import BadArgument
 from ..core.version import code_fingerprint
 
-__all__ = ["task_environment", "active_tasks", "same_code", "PLAIN_MMAP_THRESHOLD"]
+__all__ = [
+    "task_environment",
+    "active_tasks",
+    "same_code",
+    "stop_kernels",
+    "free_kernels",
+    "stop_build",
+    "PLAIN_MMAP_THRESHOLD",
+]
 
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (glibc malloc.h)
 #: the mmap threshold while a task runs: where glibc's dynamic threshold stops growing
@@ -74,11 +82,34 @@ def task_environment() -> Iterator[None]:
             _enter(worker)
     try:
         yield
+    except BaseException as exc:  # the kernels stopped by the client (stop_kernels)
+        from ..rigorous.compiled.rk4 import Stopped
+
+        if isinstance(exc, Stopped):  # an Exception for Dask: a BaseException is not one
+            raise RuntimeError("the client stopped this build (a SIGTERM or SIGINT)") from exc
+        raise
     finally:
         with _LOCK:
             _STATE["tasks"] -= 1
             if _STATE["tasks"] == 0:
                 _leave(worker)
+
+
+def stop_kernels() -> None:
+    """On a worker, what the client's SIGTERM or SIGINT does in its own process: the
+    validated RK4 kernels stop before their next configuration (``Client.run`` of this while
+    the build is cancelled; a cancelled task that runs would otherwise finish its batch)."""
+    from ..rigorous.compiled.rk4 import request_stop
+
+    request_stop()
+
+
+def free_kernels() -> None:
+    """Lift :func:`stop_kernels` once the ranges queued on this worker have ended (a worker
+    of a lasting cluster runs the next build)."""
+    from ..rigorous.compiled.rk4 import clear_stop
+
+    clear_stop()
 
 
 def active_tasks() -> int:
@@ -172,3 +203,19 @@ def same_code(client: str) -> None:
             "needs the client's installation (its version and sources; or a source file "
             "changed since the build started)",
         )
+
+
+def stop_build(client: Any, futures: list[Any], timeout_s: float = 120.0) -> None:
+    """Cancel a build's futures, stop the workers' kernels (:func:`stop_kernels`), and wait
+    until no worker runs a symabs task any more (:func:`active_tasks`: a cancelled task that
+    already runs ends its batch, now at its kernels' next configuration), at most
+    ``timeout_s``; then lift the stop (:func:`free_kernels`)."""
+    import time
+
+    with contextlib.suppress(Exception):
+        client.cancel(futures)
+        client.run(stop_kernels)
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end and any(client.run(active_tasks).values()):
+            time.sleep(0.05)
+        client.run(free_kernels)
