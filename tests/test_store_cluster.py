@@ -253,3 +253,34 @@ def test_workers_of_another_symabs_are_refused(tmp_path, local_cluster) -> None:
     assert not (tmp_path / "s.zarr").exists()
     b = build_store(spec, tmp_path / "t.zarr", scheduler=local_cluster.scheduler_address)
     assert b.tables  # the workers restored: the same cluster builds
+
+
+def _stopped_task() -> None:
+    from symabs.engine.store_worker import task_environment
+    from symabs.rigorous.compiled.rk4 import Stopped
+
+    with task_environment():
+        raise Stopped("the kernels were asked to stop")
+
+
+def _kernels_stopped() -> bool:
+    from symabs.rigorous.compiled import rk4
+
+    return rk4.stop_requested()
+
+
+def test_a_stopped_task_reaches_dask_as_an_exception_and_the_workers_run_again(local_cluster):
+    """Review r8b: the client's SIGTERM now stops its workers' kernels too
+    (``store_worker.stop_build``); a task's ``Stopped`` (a BaseException) reaches Dask as a
+    RuntimeError, and ``free_kernels`` lifts the stop on every worker of a lasting cluster."""
+    from distributed import Client
+
+    from symabs.engine.store_worker import free_kernels, stop_kernels
+
+    with Client(local_cluster.scheduler_address) as client:
+        with pytest.raises(RuntimeError, match="the client stopped this build"):
+            client.submit(_stopped_task, pure=False).result()
+        client.run(stop_kernels)
+        assert all(client.run(_kernels_stopped).values())
+        client.run(free_kernels)
+        assert not any(client.run(_kernels_stopped).values())
