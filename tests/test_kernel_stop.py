@@ -166,3 +166,23 @@ def test_a_forked_child_starts_with_no_range_pending_and_no_stop():
         rk4._PENDING[0] -= 8
         rk4.clear_stop()
     assert os.waitstatus_to_exitcode(status) == 0
+
+
+def test_a_sigint_says_so_in_one_line(monkeypatch, capsys):
+    """Review r8b: SIGINT ended a command with 130 and nothing on stderr (a SIGTERM says one
+    line); now it says one line too, after the same cleanups."""
+    import os
+
+    from symabs.cli import main as cli
+
+    def command(args: object) -> int:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(5)  # the handler raises before this ends
+        return 0
+
+    monkeypatch.setattr(cli, "cmd_neighbors", command)
+    spec = str(ROOT / "examples/line1d.toml")
+    assert cli.main(["neighbors", spec, "--agent", "1", "--m", "1"]) == 130
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["symabs neighbors: interrupted (SIGINT); partial files removed"]
+    assert not rk4.stop_requested()

@@ -354,7 +354,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SymabsError as exc:
         sys.stderr.write(error_line(args.command, exc) + "\n")
         return int(ExitCode.BAD_INPUT)
-    except KeyboardInterrupt:  # pragma: no cover
+    except KeyboardInterrupt:  # SIGINT (Ctrl-C): the ``finally`` blocks have run, as for SIGTERM
+        sys.stderr.write(f"symabs {args.command}: interrupted (SIGINT); partial files removed\n")
         return 130
     except BrokenPipeError:  # the reader left (``symabs ... | head``): entry's status 141
         raise
