@@ -96,23 +96,28 @@ def test_the_cli_handlers_ask_the_kernels_to_stop(signum):
     assert cli.main(["formulas", "--help"]) == 0 and not rk4.stop_requested()
 
 
-def test_a_command_ended_by_sigterm_leaves_the_kernels_free(agent4, monkeypatch, capsys):
-    """In process (a notebook, the test suite): a command ended by a SIGTERM asks the
-    kernels to stop, and ``main`` lifts the stop once the ranges queued behind it have ended,
-    so the process's later calls run (it stayed set: the next test's kernels raised
-    Stopped)."""
+def _signalled_command(monkeypatch, signum: int) -> int:
+    """``main`` of a command that gets ``signum`` from its own process while it runs, in
+    process (the handlers of ``cli.main`` installed); its exit status."""
     import os
 
     from symabs.cli import main as cli
 
     def command(args: object) -> int:
-        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signum)
         time.sleep(5)  # the handler raises before this ends
         return 0
 
     monkeypatch.setattr(cli, "cmd_neighbors", command)
-    spec = str(ROOT / "examples/line1d.toml")
-    assert cli.main(["neighbors", spec, "--agent", "1", "--m", "1"]) == 143
+    return cli.main(["neighbors", str(ROOT / "examples/line1d.toml"), "--agent", "1", "--m", "1"])
+
+
+def test_a_command_ended_by_sigterm_leaves_the_kernels_free(agent4, monkeypatch, capsys):
+    """In process (a notebook, the test suite): a command ended by a SIGTERM asks the
+    kernels to stop, and ``main`` lifts the stop once the ranges queued behind it have ended,
+    so the process's later calls run (it stayed set: the next test's kernels raised
+    Stopped)."""
+    assert _signalled_command(monkeypatch, signal.SIGTERM) == 143
     assert not rk4.stop_requested()
     oi, X0, e0 = agent4
     assert _tight(oi, X0[:100], e0[:100]).trials > 0
@@ -171,18 +176,7 @@ def test_a_forked_child_starts_with_no_range_pending_and_no_stop():
 def test_a_sigint_says_so_in_one_line(monkeypatch, capsys):
     """Review r8b: SIGINT ended a command with 130 and nothing on stderr (a SIGTERM says one
     line); now it says one line too, after the same cleanups."""
-    import os
-
-    from symabs.cli import main as cli
-
-    def command(args: object) -> int:
-        os.kill(os.getpid(), signal.SIGINT)
-        time.sleep(5)  # the handler raises before this ends
-        return 0
-
-    monkeypatch.setattr(cli, "cmd_neighbors", command)
-    spec = str(ROOT / "examples/line1d.toml")
-    assert cli.main(["neighbors", spec, "--agent", "1", "--m", "1"]) == 130
+    assert _signalled_command(monkeypatch, signal.SIGINT) == 130
     err = capsys.readouterr().err.splitlines()
     assert err == ["symabs neighbors: interrupted (SIGINT); partial files removed"]
     assert not rk4.stop_requested()

@@ -272,15 +272,24 @@ def _kernels_stopped() -> bool:
 def test_a_stopped_task_reaches_dask_as_an_exception_and_the_workers_run_again(local_cluster):
     """Review r8b: the client's SIGTERM now stops its workers' kernels too
     (``store_worker.stop_build``); a task's ``Stopped`` (a BaseException) reaches Dask as a
-    RuntimeError, and ``free_kernels`` lifts the stop on every worker of a lasting cluster."""
+    RuntimeError, and ``stop_build`` sets the workers' stop, then lifts it (a lasting cluster)."""
     from distributed import Client
 
-    from symabs.engine.store_worker import free_kernels, stop_kernels
+    from symabs.engine.store_worker import stop_build
 
     with Client(local_cluster.scheduler_address) as client:
         with pytest.raises(RuntimeError, match="the client stopped this build"):
             client.submit(_stopped_task, pure=False).result()
-        client.run(stop_kernels)
-        assert all(client.run(_kernels_stopped).values())
-        client.run(free_kernels)
+        seen: list = []
+        real_run = client.run
+
+        def run(fn, *a, **k):  # what stop_build asks of the workers, and their state then
+            got = real_run(fn, *a, **k)
+            seen.append((fn.__name__, all(real_run(_kernels_stopped).values())))
+            return got
+
+        client.run = run
+        stop_build(client, [])
+        client.run = real_run
+        assert ("request_stop", True) in seen and seen[-1] == ("clear_stop", False)
         assert not any(client.run(_kernels_stopped).values())

@@ -26,7 +26,7 @@ import sys
 import threading
 import warnings
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from ..core.errors import BadArgument, SpecError, SymabsError
 from ..core.status import ExitCode
@@ -72,8 +72,7 @@ def _interrupt(signum: int, frame: object) -> NoReturn:
 def _clear_stop() -> None:
     """The kernels' stop lifted, after the ranges queued behind it have ended
     (``rk4.clear_stop``: the library's later calls in this process run)."""
-    kernels = sys.modules.get("symabs.rigorous.compiled.rk4")  # not imported: none ran
-    if kernels is not None:
+    if (kernels := _kernels()) is not None:
         kernels.clear_stop()
 
 
@@ -81,9 +80,13 @@ def _stop_kernels() -> None:
     """Tell the running validated RK4 kernels to stop (they release the GIL and see no
     signal: a chunk of a long table ran for minutes after a SIGTERM before the handler's
     exception could end the command); their calls raise ``Stopped`` in their threads."""
-    kernels = sys.modules.get("symabs.rigorous.compiled.rk4")  # not imported: none run
-    if kernels is not None:
+    if (kernels := _kernels()) is not None:
         kernels.request_stop()
+
+
+def _kernels() -> Any:
+    """The validated RK4 kernels' module if imported (if not, none has run)."""
+    return sys.modules.get("symabs.rigorous.compiled.rk4")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -26,6 +26,7 @@ __all__ = [
     "offset_spans",
     "pattern_keys",
     "pattern_offsets",
+    "digit_offsets",
     "own_cells",
     "realizable",
     "realizable_patterns",
@@ -152,8 +153,16 @@ def pattern_offsets(keys: np.ndarray, spans, shift, A: int, n: int) -> np.ndarra
     if len(rem) and (rem.min() < 0 or rem.max() >= size):
         bad = int(rem.min() if rem.min() < 0 else rem.max())
         raise ValueError(f"index {bad} is out of bounds for array with size {size}")
-    out = np.zeros((len(rem), A * n), dtype=np.int64)  # agent i's own offsets stay 0
+    digits = np.empty((len(rem), len(spans)), dtype=np.int64)
     for d in range(len(spans) - 1, -1, -1):  # the mixed-radix digits, least significant first
-        rem, digit = np.divmod(rem, int(spans[d]))
-        np.subtract(digit, shift[d], out=out[:, n + d])
-    return out.reshape(len(rem), A, n)
+        rem, digits[:, d] = np.divmod(rem, int(spans[d]))
+    return digit_offsets(digits, shift, A, n)
+
+
+def digit_offsets(digits: np.ndarray, shift, A: int, n: int) -> np.ndarray:
+    """Offset patterns (k, A, n) of the mixed-radix digits (k, (A - 1) n) of their keys
+    (:func:`pattern_keys`'s layout: the other members' offsets plus ``shift``, member by
+    member); agent i's own offsets are 0."""
+    out = np.zeros((len(digits), A * n), dtype=np.int64)
+    np.subtract(digits, np.asarray(shift, dtype=np.int64), out=out[:, n:])
+    return out.reshape(len(digits), A, n)

@@ -44,8 +44,6 @@ __all__ = [
     "task_environment",
     "active_tasks",
     "same_code",
-    "stop_kernels",
-    "free_kernels",
     "stop_build",
     "PLAIN_MMAP_THRESHOLD",
 ]
@@ -82,7 +80,7 @@ def task_environment() -> Iterator[None]:
             _enter(worker)
     try:
         yield
-    except BaseException as exc:  # the kernels stopped by the client (stop_kernels)
+    except BaseException as exc:  # the kernels stopped by the client (stop_build)
         from ..rigorous.compiled.rk4 import Stopped
 
         if isinstance(exc, Stopped):  # an Exception for Dask: a BaseException is not one
@@ -93,23 +91,6 @@ def task_environment() -> Iterator[None]:
             _STATE["tasks"] -= 1
             if _STATE["tasks"] == 0:
                 _leave(worker)
-
-
-def stop_kernels() -> None:
-    """On a worker, what the client's SIGTERM or SIGINT does in its own process: the
-    validated RK4 kernels stop before their next configuration (``Client.run`` of this while
-    the build is cancelled; a cancelled task that runs would otherwise finish its batch)."""
-    from ..rigorous.compiled.rk4 import request_stop
-
-    request_stop()
-
-
-def free_kernels() -> None:
-    """Lift :func:`stop_kernels` once the ranges queued on this worker have ended (a worker
-    of a lasting cluster runs the next build)."""
-    from ..rigorous.compiled.rk4 import clear_stop
-
-    clear_stop()
 
 
 def active_tasks() -> int:
@@ -206,16 +187,19 @@ def same_code(client: str) -> None:
 
 
 def stop_build(client: Any, futures: list[Any], timeout_s: float = 120.0) -> None:
-    """Cancel a build's futures, stop the workers' kernels (:func:`stop_kernels`), and wait
-    until no worker runs a symabs task any more (:func:`active_tasks`: a cancelled task that
-    already runs ends its batch, now at its kernels' next configuration), at most
-    ``timeout_s``; then lift the stop (:func:`free_kernels`)."""
+    """Cancel a build's futures, stop the workers' kernels (what the client's SIGTERM or
+    SIGINT does in its own process: ``rk4.request_stop``), and wait until no worker runs a
+    symabs task any more (:func:`active_tasks`: a cancelled task that already runs ends its
+    batch, now at its kernels' next configuration), at most ``timeout_s``; then lift the
+    stop (``rk4.clear_stop``: a worker of a lasting cluster runs the next build)."""
     import time
+
+    from ..rigorous.compiled.rk4 import clear_stop, request_stop
 
     with contextlib.suppress(Exception):
         client.cancel(futures)
-        client.run(stop_kernels)
+        client.run(request_stop)
         end = time.monotonic() + timeout_s
         while time.monotonic() < end and any(client.run(active_tasks).values()):
             time.sleep(0.05)
-        client.run(free_kernels)
+        client.run(clear_stop)

@@ -48,7 +48,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .offset_patterns import realizable
+from .offset_patterns import digit_offsets, realizable
 
 if TYPE_CHECKING:
     from .offset_integrator import OffsetIntegrator
@@ -227,18 +227,15 @@ def sample_patterns(oi: OffsetIntegrator, k: int, rng: np.random.Generator) -> n
     ``rng``; patterns may repeat.  Uniform over patterns, not orbits (the build integrates
     one per orbit; most orbits have the group's size)."""
     A, n = oi.n_members, oi.grid.dimension
+    if A < 2:  # one member: its one pattern
+        return np.zeros((min(k, 1), A, n), dtype=np.int64)
     spans = np.asarray(oi.spans, dtype=np.int64)
     got: list[np.ndarray] = []
     have = 0
     for _ in range(64):
-        if have >= k or A < 2:
+        if have >= k:
             break
-        digits = rng.integers(0, spans, size=(4 * k, len(spans)))
-        rel = np.zeros((4 * k, A, n), dtype=np.int64)
-        rel[:, 1:, :] = (digits - oi.shift).reshape(4 * k, A - 1, n)
-        rel = rel[realizable(rel, oi.grid.counts)]
-        got.append(rel[: k - have])
+        rel = digit_offsets(rng.integers(0, spans, size=(4 * k, len(spans))), oi.shift, A, n)
+        got.append(rel[realizable(rel, oi.grid.counts)][: k - have])
         have += len(got[-1])
-    if A < 2:  # one member: its one pattern
-        return np.zeros((min(k, 1), A, n), dtype=np.int64)
     return np.concatenate(got) if got else np.zeros((0, A, n), dtype=np.int64)
