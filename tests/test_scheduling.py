@@ -223,3 +223,41 @@ def test_the_child_takes_the_default_sigterm():
         assert Background(_sigterm_is_default, None).result() is True
     finally:
         signal.signal(signal.SIGTERM, old)
+
+
+def test_an_interrupted_process_pool_kills_its_workers_before_it_returns():
+    """``Runner(workers=2)`` (``--workers 2``): a SIGTERM or SIGINT during the tasks -- here
+    an exception raised in the waiting thread, as the CLI's handlers raise -- ends the
+    workers' running tasks instead of waiting for them (Dask's own pool waited: a table build
+    into a store took 230 s to exit after a SIGTERM), and none is alive when ``run`` raises,
+    so the caller's cleanup removes a build directory nobody writes into.  Without the kill
+    the script below waits an hour for its two tasks; ``communicate``'s limit is that case."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("dask")
+    code = (
+        "import os, signal, time\n"
+        "from pathlib import Path\n"
+        "from symabs.core.scheduling import Runner\n"
+        "def stop(signum, frame):\n"
+        "    raise KeyboardInterrupt\n"
+        "signal.signal(signal.SIGALRM, stop)\n"
+        "signal.alarm(4)\n"
+        "try:\n"
+        "    Runner(2, None).run(time.sleep, [3600.0, 3600.0])\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted', flush=True)\n"
+        "me = str(os.getpid())\n"
+        "for p in Path('/proc').iterdir():\n"
+        "    try:\n"
+        "        stat = (p / 'stat').read_text().rsplit(')', 1)[1].split()\n"
+        "        cmd = (p / 'cmdline').read_bytes()\n"
+        "    except OSError:\n"
+        "        continue\n"
+        "    if stat[1] == me and stat[0] != 'Z' and b'spawn_main' in cmd:\n"
+        "        print('alive', p.name, flush=True)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines() == ["interrupted"], proc.stdout

@@ -112,10 +112,7 @@ class Runner:
                     progress(k / len(jobs))
             return [f.result() for f in futures]
         if self.workers is not None and self.workers > 1:
-            import dask
-
-            tasks = [dask.delayed(fn, pure=False)(j) for j in jobs]
-            return list(dask.compute(*tasks, scheduler="processes", num_workers=self.workers))
+            return self._in_pool(fn, jobs)
         out = []
         for k, j in enumerate(jobs, 1):
             out.append(fn(j))
@@ -123,9 +120,50 @@ class Runner:
                 progress(k / len(jobs))
         return out
 
+    def _in_pool(self, fn: Callable[[Any], Any], jobs: list) -> list:
+        """The jobs on Dask's local process pool, on a pool of our own (Dask's, made as
+        ``dask.multiprocessing.get`` makes it), so that an exception here -- the command's
+        SIGTERM or SIGINT, or a task's error -- kills its processes before it leaves: Dask's
+        own pool waits for every running task (a table build of minutes after a SIGTERM),
+        and the caller removes the build's directory only once nothing writes into it."""
+        import os
+        from concurrent.futures import ProcessPoolExecutor
+        from functools import partial
+
+        import dask
+        from dask.multiprocessing import get_context, initialize_worker_process
+
+        if os.environ.get("PYTHONHASHSEED") in (None, "0"):  # as dask.multiprocessing.get
+            os.environ["PYTHONHASHSEED"] = "6640"
+        init = partial(initialize_worker_process, user_initializer=None)
+        pool = ProcessPoolExecutor(self.workers, mp_context=get_context(), initializer=init)
+        tasks = [dask.delayed(fn, pure=False)(j) for j in jobs]
+        try:
+            return list(dask.compute(*tasks, scheduler="processes", pool=pool))
+        except BaseException:
+            _kill_pool(pool)
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
     def close(self) -> None:
         if self.client is not None:
             self.client.close()
+
+
+def _kill_pool(pool: Any) -> None:
+    """Terminate a ProcessPoolExecutor's processes and wait for them (Python 3.14's
+    ``terminate_workers``; before it, the processes the executor keeps)."""
+    stop = getattr(pool, "terminate_workers", None)
+    if stop is not None:
+        stop()
+        return
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(10.0)
 
 
 def cores() -> int:
