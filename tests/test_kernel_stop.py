@@ -180,3 +180,37 @@ def test_a_sigint_says_so_in_one_line(monkeypatch, capsys):
     err = capsys.readouterr().err.splitlines()
     assert err == ["symabs neighbors: interrupted (SIGINT); partial files removed"]
     assert not rk4.stop_requested()
+
+
+def test_a_second_signal_does_not_cut_the_cleanup_short(monkeypatch, capsys):
+    """Ctrl-C, then a SIGTERM while the command's ``finally`` blocks remove its partial files
+    (a user pressing twice, a supervisor following up): the second signal is noted and
+    ignored, the cleanup runs to its end, the status is the first signal's, and ``main``
+    gives the caller its handlers back (before, the second raised inside the cleanup and cut
+    it short: a partial file could stay)."""
+    import os
+
+    from symabs.cli import main as cli
+
+    cleaned: list[str] = []
+
+    def command(args: object) -> int:
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)  # the handler raises before this ends
+            return 0
+        finally:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)  # the second handler runs here
+            cleaned.append("removed")
+
+    monkeypatch.setattr(cli, "cmd_neighbors", command)
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    code = cli.main(["neighbors", str(ROOT / "examples/line1d.toml"), "--agent", "1", "--m", "1"])
+    assert code == 130 and cleaned == ["removed"]
+    assert capsys.readouterr().err.splitlines() == [
+        f"symabs: signal {int(signal.SIGTERM)} ignored while the partial files are removed",
+        "symabs neighbors: interrupted (SIGINT); partial files removed",
+    ]
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+    assert not rk4.stop_requested()

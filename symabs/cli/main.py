@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import atexit
+import contextlib
 import os
 import re
 import signal
@@ -60,13 +61,29 @@ class Terminated(BaseException):
 
 def _terminate(signum: int, frame: object) -> NoReturn:
     _stop_kernels()
+    _later_signals()
     raise Terminated(signum)
 
 
 def _interrupt(signum: int, frame: object) -> NoReturn:
     """SIGINT (Ctrl-C): Python's KeyboardInterrupt, after the kernels are told to stop."""
     _stop_kernels()
+    _later_signals()
     raise KeyboardInterrupt
+
+
+def _later_signals() -> None:
+    """After the first SIGTERM or SIGINT the command is ending and its ``finally`` blocks
+    remove its partial files: a second signal (Ctrl-C pressed twice) is noted on stderr and
+    otherwise ignored, so that it cannot cut that cleanup short and leave a partial file
+    (a SIGKILL still ends the process).  :func:`main` restores the caller's handlers."""
+    signal.signal(signal.SIGTERM, _during_cleanup)
+    signal.signal(signal.SIGINT, _during_cleanup)
+
+
+def _during_cleanup(signum: int, frame: object) -> None:
+    with contextlib.suppress(OSError, ValueError, RuntimeError):  # RuntimeError: reentrant
+        sys.stderr.write(f"symabs: signal {signum} ignored while the partial files are removed\n")
 
 
 def _clear_stop() -> None:
