@@ -221,7 +221,7 @@ def test_a_failed_cluster_build_leaves_nothing_behind(tmp_path, monkeypatch) -> 
 def test_a_task_still_writing_when_the_build_is_removed_leaves_nothing(tmp_path) -> None:
     """The race behind a flaky ``test_a_failed_cluster_build_leaves_nothing_behind`` under
     load: a task that a cluster started as the client stopped the build writes its arrays
-    while the client removes the build directory.  ``_remove_build`` renames it first, so the
+    while the client removes the build directory.  ``store_files.remove_build`` renames it first, so the
     task finds no directory (its writes make no missing parent) and stops, and the renamed
     one is removed once its last file is written: nothing is left (a plain ``rmtree`` that
     ignored its errors left the directory with the task's files)."""
@@ -229,7 +229,7 @@ def test_a_task_still_writing_when_the_build_is_removed_leaves_nothing(tmp_path)
 
     import numpy as np
 
-    from symabs.engine.store_files import write_plain_array
+    from symabs.engine.store_files import remove_build, write_plain_array
 
     build = tmp_path / ".x.zarr.building-test"
     build.mkdir()
@@ -247,7 +247,7 @@ def test_a_task_still_writing_when_the_build_is_removed_leaves_nothing(tmp_path)
     th = threading.Thread(target=late_task)
     th.start()
     assert started.wait(30)
-    S._remove_build(build)
+    remove_build(build)
     th.join(60)
     assert stopped and not th.is_alive()
     assert list(tmp_path.iterdir()) == []

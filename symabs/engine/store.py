@@ -42,7 +42,6 @@ import dataclasses
 import json
 import math
 import os
-import shutil
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -77,6 +76,7 @@ from .store_files import (
     integration_record,
     is_store,
     local_abstraction,
+    remove_build,
     spec_digest,
     spec_sections,
     swap_in,
@@ -604,32 +604,8 @@ def build_store(
         finally:  # only what this build wrote is removed
             runner.close()
             if tmp is not None:
-                _remove_build(Path(tmp))
+                remove_build(Path(tmp))
     return StoreBuild(str(final), plan, time.perf_counter() - t0, runner.name, refused)
-
-
-def _remove_build(tmp: Path, tries: int = 40) -> None:
-    """Remove a failed or stopped build's directory, renamed first (``.removing-``): a task
-    of the build that a cluster started just as the client stopped it
-    (:func:`symabs.engine.store_worker.stop_build` saw it not yet running) then finds no
-    directory to write into, and since its writes never make a missing parent
-    (:func:`symabs.engine.store_files.write_plain_array`), it cannot make the build's
-    directory again; a file it was writing at the rename lands in the renamed directory,
-    removed again until it is gone (``tries`` times, 25 ms more each time: under load a
-    directory was left, with the files of such a task, beside an ``rmtree`` that ignored
-    the errors of the files it no longer found)."""
-    if not os.path.lexists(tmp):
-        return
-    trash = tmp.with_name(tmp.name.replace(".building-", ".removing-", 1))
-    try:
-        os.rename(tmp, trash)
-    except OSError:  # e.g. the name is taken: remove it where it is
-        trash = tmp
-    for k in range(tries):
-        shutil.rmtree(trash, ignore_errors=True)
-        if not os.path.lexists(trash):
-            return
-        time.sleep(0.025 * (k + 1))
 
 
 def _task_refusals(

@@ -35,6 +35,7 @@ import os
 import shutil
 import stat
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +60,7 @@ __all__ = [
     "check_target",
     "check_tree",
     "swap_in",
+    "remove_build",
     "build_lock",
     "spec_digest",
     "spec_sections",
@@ -403,3 +405,27 @@ def _digest(attrs: dict[str, Any]) -> str:
     """sha256 of the attributes (a hand edit of any of them is detected on opening)."""
     body = {k: attrs[k] for k in sorted(attrs) if k not in ("digest", "signature")}
     return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def remove_build(tmp: Path, tries: int = 40) -> None:
+    """Remove a failed or stopped build's directory, renamed first (``.removing-``): a task
+    of the build that a cluster started just as the client stopped it
+    (:func:`symabs.engine.store_worker.stop_build` saw it not yet running) then finds no
+    directory to write into, and since its writes never make a missing parent
+    (:func:`symabs.engine.store_files.write_plain_array`), it cannot make the build's
+    directory again; a file it was writing at the rename lands in the renamed directory,
+    removed again until it is gone (``tries`` times, 25 ms more each time: under load a
+    directory was left, with the files of such a task, beside an ``rmtree`` that ignored
+    the errors of the files it no longer found)."""
+    if not os.path.lexists(tmp):
+        return
+    trash = tmp.with_name(tmp.name.replace(".building-", ".removing-", 1))
+    try:
+        os.rename(tmp, trash)
+    except OSError:  # e.g. the name is taken: remove it where it is
+        trash = tmp
+    for k in range(tries):
+        shutil.rmtree(trash, ignore_errors=True)
+        if not os.path.lexists(trash):
+            return
+        time.sleep(0.025 * (k + 1))
