@@ -209,8 +209,43 @@ def test_a_second_signal_does_not_cut_the_cleanup_short(monkeypatch, capsys):
     code = cli.main(["neighbors", str(ROOT / "examples/line1d.toml"), "--agent", "1", "--m", "1"])
     assert code == 130 and cleaned == ["removed"]
     assert capsys.readouterr().err.splitlines() == [
-        f"symabs: signal {int(signal.SIGTERM)} ignored while the partial files are removed",
+        "symabs: SIGTERM ignored while the command ends and removes its partial files",
         "symabs neighbors: interrupted (SIGINT); partial files removed",
     ]
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
     assert not rk4.stop_requested()
+
+
+def test_a_third_signal_ends_a_cleanup_that_hangs():
+    """Review r9 (critical): a cleanup that hangs (a frozen cluster worker) could not be left
+    once the second signal was ignored.  A third ends the process at once, with the first
+    one's status and a line saying partial files may remain."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, signal, sys, time\n"
+        "from symabs.cli import main as cli\n"
+        "def command(args):\n"
+        "    try:\n"
+        "        os.kill(os.getpid(), signal.SIGTERM)\n"
+        "        time.sleep(5)\n"
+        "    finally:\n"
+        "        os.kill(os.getpid(), signal.SIGINT)\n"
+        "        time.sleep(0.05)\n"
+        "        os.kill(os.getpid(), signal.SIGINT)\n"
+        "        time.sleep(600)\n"  # a cleanup that hangs
+        "cli.cmd_neighbors = command\n"
+        "cli.entry(['neighbors', sys.argv[1], '--agent', '1', '--m', '1'])\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(ROOT / "examples/line1d.toml")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 143
+    assert proc.stderr.splitlines() == [
+        "symabs: SIGINT ignored while the command ends and removes its partial files",
+        "symabs: SIGINT again: ending now, without the cleanup (partial files may remain)",
+    ]

@@ -261,3 +261,22 @@ def test_an_interrupted_process_pool_kills_its_workers_before_it_returns():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.splitlines() == ["interrupted"], proc.stdout
+
+
+def _pid_after(seconds: float) -> int:
+    time.sleep(seconds)
+    import os
+
+    return os.getpid()
+
+
+@TWO
+def test_two_jobs_on_two_workers_run_in_two_processes():
+    """Review r9: Dask's process scheduler sends tasks in batches of 6, so ``--workers 2``
+    ran 2 to 6 jobs in one process, one after the other (``study --workers`` with few design
+    points); the pool now takes one task at a time."""
+    pytest.importorskip("dask")
+    from symabs.core.scheduling import Runner
+
+    pids = Runner(2, None).run(_pid_after, [1.0, 1.0])
+    assert len(set(pids)) == 2

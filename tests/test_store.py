@@ -364,3 +364,33 @@ def test_a_store_of_another_integration_is_named_so(tmp_path, monkeypatch) -> No
     msg = str(e.value)
     assert "built with tiers [[1, 1, 0]]" in msg and str(now) in msg and "rebuild it" in msg
     assert "forged" not in msg
+
+
+def test_a_signal_between_the_two_renames_of_swap_in_waits_for_the_second(tmp_path, monkeypatch):
+    """Review r9: a SIGINT after the old store was renamed aside and before the new one took
+    its place left no store at DIR (the old one hidden, the new one then deleted).  Now both
+    renames happen, then the signal is delivered."""
+    import os
+    import signal
+
+    from symabs.engine import store_files
+
+    final, new = tmp_path / "s.zarr", tmp_path / ".s.zarr.building-x"
+    final.mkdir()
+    (final / "old").write_text("old")
+    new.mkdir()
+    (new / "new").write_text("new")
+    real = os.rename
+    calls: list[int] = []
+
+    def rename_then_signal(a, b):
+        real(a, b)
+        calls.append(1)
+        if len(calls) == 1:  # the old store is aside: the worst moment for a Ctrl-C
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(store_files.os, "rename", rename_then_signal)
+    with pytest.raises(KeyboardInterrupt):
+        store_files.swap_in(new, final)
+    assert sorted(p.name for p in final.iterdir()) == ["new"]
+    assert len(calls) == 2

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.signals import signals_held
+
 __all__ = ["BLOCK", "decimal_lines", "complete_files"]
 
 _QUAD = np.frombuffer("".join(f"{k:04d}" for k in range(10_000)).encode(), dtype=np.uint32)
@@ -94,7 +96,7 @@ def complete_files(*paths: Path) -> Iterator[list[Path]]:
     ok = False
     try:
         yield tmp
-        with _signals_held():  # all renamed or none: a SIGTERM/SIGINT waits for the renames
+        with signals_held():  # all renamed or none: a SIGTERM/SIGINT waits for the renames
             for t, p in zip(tmp, paths, strict=True):
                 os.replace(t, p)
         ok = True
@@ -114,29 +116,3 @@ def _make_parents(paths: tuple[Path, ...]) -> list[Path]:
         parent.mkdir(parents=True, exist_ok=True)
         made += [d for d in reversed(missing) if d not in made]
     return made
-
-
-@contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
-    """SIGTERM and SIGINT held back for the block and delivered at its end, so that a set
-    of renames is not cut in the middle.  Python runs signal handlers in the main thread
-    only (whichever thread the signal reaches), so there the handlers are swapped for a
-    recorder and the first signal recorded is raised again after the old ones are back; a
-    block in another thread cannot be interrupted by them and runs as it is."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    got: list[int] = []
-    old = {
-        s: signal.signal(s, lambda n, _f: got.append(n)) for s in (signal.SIGTERM, signal.SIGINT)
-    }
-    try:
-        yield
-    finally:
-        for s, handler in old.items():  # a handler installed outside Python reads as None
-            signal.signal(s, signal.SIG_DFL if handler is None else handler)
-        if got:
-            signal.raise_signal(got[0])

@@ -61,6 +61,7 @@ class Terminated(BaseException):
 
 def _terminate(signum: int, frame: object) -> NoReturn:
     _stop_kernels()
+    _FIRST[:] = [128 + signum]
     _later_signals()
     raise Terminated(signum)
 
@@ -68,6 +69,7 @@ def _terminate(signum: int, frame: object) -> NoReturn:
 def _interrupt(signum: int, frame: object) -> NoReturn:
     """SIGINT (Ctrl-C): Python's KeyboardInterrupt, after the kernels are told to stop."""
     _stop_kernels()
+    _FIRST[:] = [130]
     _later_signals()
     raise KeyboardInterrupt
 
@@ -75,15 +77,50 @@ def _interrupt(signum: int, frame: object) -> NoReturn:
 def _later_signals() -> None:
     """After the first SIGTERM or SIGINT the command is ending and its ``finally`` blocks
     remove its partial files: a second signal (Ctrl-C pressed twice) is noted on stderr and
-    otherwise ignored, so that it cannot cut that cleanup short and leave a partial file
-    (a SIGKILL still ends the process).  :func:`main` restores the caller's handlers."""
+    otherwise ignored, so that it cannot cut that cleanup short and leave a partial file; a
+    third ends the process at once with the first one's status (a cleanup that hangs, e.g.
+    on a frozen cluster worker, can still be left; its partial files may then remain).
+    :func:`main` restores the caller's handlers; :func:`entry` keeps these until the exit
+    (:func:`_ignore_signals` for its last part)."""
+    _SIGNALS.clear()
     signal.signal(signal.SIGTERM, _during_cleanup)
     signal.signal(signal.SIGINT, _during_cleanup)
+    if _ENTRY:  # the interpreter's teardown puts the default handlers back: ignore from there
+        atexit.register(_ignore_signals)
+
+
+def _ignore_signals() -> None:
+    """At the exit of a command ended by a signal (an ``atexit`` function: after the wait for
+    the other threads, before the interpreter's teardown resets Python's handlers to the
+    default; SIG_IGN it keeps): a second signal then ends the process with its own status
+    rather than the first one's (review r9: 3 of 5 double signals did)."""
+    with contextlib.suppress(ValueError, OSError):
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+#: The signals seen since the first of a command (:func:`_during_cleanup`), the first one's
+#: status, and whether :func:`main` runs under :func:`entry` (the console script).
+_SIGNALS: list[int] = []
+_FIRST: list[int] = []
+_ENTRY: list[bool] = []
 
 
 def _during_cleanup(signum: int, frame: object) -> None:
-    with contextlib.suppress(OSError, ValueError, RuntimeError):  # RuntimeError: reentrant
-        sys.stderr.write(f"symabs: signal {signum} ignored while the partial files are removed\n")
+    _SIGNALS.append(signum)
+    name = signal.Signals(signum).name
+    if len(_SIGNALS) >= 2:
+        _say(f"symabs: {name} again: ending now, without the cleanup (partial files may remain)")
+        os._exit(_FIRST[0] if _FIRST else 128 + signum)
+    _say(f"symabs: {name} ignored while the command ends and removes its partial files")
+
+
+def _say(line: str) -> None:
+    """A line on stderr from a signal handler: dropped, never raised, when stderr is closed
+    or the handler interrupted another write to it."""
+    with contextlib.suppress(OSError, ValueError, RuntimeError, AttributeError):
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
 
 
 def _clear_stop() -> None:
@@ -362,9 +399,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # usage errors (one line, exit 2) and --help (exit 0)
         return int(exc.code or 0)
     main_thread = threading.current_thread() is threading.main_thread()
-    old = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
-    old_int = signal.signal(signal.SIGINT, _interrupt) if main_thread else None
+    old = signal.getsignal(signal.SIGTERM) if main_thread else None
+    old_int = signal.getsignal(signal.SIGINT) if main_thread else None
+    _FIRST.clear()
     try:
+        if main_thread:  # inside the ``try``: a signal at once still gets the handlers back
+            signal.signal(signal.SIGTERM, _terminate)
+            signal.signal(signal.SIGINT, _interrupt)
         with warnings.catch_warnings():  # numpy's float warnings: non-finite values are
             warnings.simplefilter("ignore", RuntimeWarning)  # handled (unknown verdicts)
             return int(args.func(args))
@@ -383,9 +424,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.write(internal_error(args.command, exc) + "\n")
         return int(ExitCode.INTERNAL)
     finally:
-        if main_thread:  # a handler installed outside Python (None) is read as the default
+        if main_thread and not (_FIRST and _ENTRY):  # entry keeps _during_cleanup to the exit
+            # a handler installed outside Python (None) is read as the default
             signal.signal(signal.SIGTERM, signal.SIG_DFL if old is None else old)
             signal.signal(signal.SIGINT, signal.default_int_handler if old_int is None else old_int)
+        if main_thread:
             _clear_stop()  # once the kernel ranges queued behind a signal have stopped
 
 
@@ -419,6 +462,7 @@ def entry(argv: Sequence[str] | None = None) -> NoReturn:
     it exits the ordinary way, which waits for them.  A reader that closes the pipe early
     (``symabs verify ... | head``) ends it with status 141, as SIGPIPE would, and no
     traceback."""
+    _ENTRY[:] = [True]  # a command ended by a signal keeps ignoring the next one to the exit
     try:
         code = main(argv)
         if sys.stdout is not None:

@@ -125,7 +125,10 @@ class Runner:
         ``dask.multiprocessing.get`` makes it), so that an exception here -- the command's
         SIGTERM or SIGINT, or a task's error -- kills its processes before it leaves: Dask's
         own pool waits for every running task (a table build of minutes after a SIGTERM),
-        and the caller removes the build's directory only once nothing writes into it."""
+        and the caller removes the build's directory only once nothing writes into it.  Its
+        processes die with this one (``PR_SET_PDEATHSIG``: a SIGKILL of the command left a
+        worker building), take one task at a time, and read Dask's ``pool``,
+        ``num_workers`` and ``multiprocessing.initializer`` settings no more."""
         import os
         from concurrent.futures import ProcessPoolExecutor
         from functools import partial
@@ -135,11 +138,11 @@ class Runner:
 
         if os.environ.get("PYTHONHASHSEED") in (None, "0"):  # as dask.multiprocessing.get
             os.environ["PYTHONHASHSEED"] = "6640"
-        init = partial(initialize_worker_process, user_initializer=None)
+        init = partial(initialize_worker_process, user_initializer=_die_with_parent)
         pool = ProcessPoolExecutor(self.workers, mp_context=get_context(), initializer=init)
         tasks = [dask.delayed(fn, pure=False)(j) for j in jobs]
-        try:
-            return list(dask.compute(*tasks, scheduler="processes", pool=pool))
+        try:  # one task at a time: Dask's batches of 6 ran 2 to 6 jobs in one process
+            return list(dask.compute(*tasks, scheduler="processes", pool=pool, chunksize=1))
         except BaseException:
             _kill_pool(pool)
             raise

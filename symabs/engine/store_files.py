@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from ..core.errors import SpecError
+from ..core.signals import signals_held
 from ..core.signing import key_id, sign
 from ..model.agent_classes import local_spec
 from ..spec.model import Spec
@@ -164,15 +165,18 @@ def check_target(path: Path) -> None:
 
 def swap_in(new: Path, final: Path) -> None:
     """Put the complete store ``new`` at ``final``: the old store (checked by
-    :func:`check_target`) is renamed aside and removed only after the rename."""
+    :func:`check_target`) is renamed aside and removed only after the rename; a SIGTERM or
+    SIGINT between the two renames waits for the second (review r9: it left no store at
+    ``final`` and deleted the new one)."""
     if os.path.lexists(final):
         old = Path(tempfile.mkdtemp(prefix=f".{final.name}.old-", dir=final.parent))
-        os.rename(final, old / "store")
-        try:
-            os.rename(new, final)
-        except OSError:
-            os.rename(old / "store", final)  # put it back
-            raise
+        with signals_held():  # both renames or neither: a SIGTERM/SIGINT waits for them
+            os.rename(final, old / "store")
+            try:
+                os.rename(new, final)
+            except BaseException:
+                os.rename(old / "store", final)  # put it back
+                raise
         shutil.rmtree(old, ignore_errors=True)
     else:
         os.rename(new, final)

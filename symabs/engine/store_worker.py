@@ -186,20 +186,29 @@ def same_code(client: str) -> None:
         )
 
 
-def stop_build(client: Any, futures: list[Any], timeout_s: float = 120.0) -> None:
+def stop_build(client: Any, futures: list[Any], timeout_s: float = 30.0) -> None:
     """Cancel a build's futures, stop the workers' kernels (what the client's SIGTERM or
     SIGINT does in its own process: ``rk4.request_stop``), and wait until no worker runs a
     symabs task any more (:func:`active_tasks`: a cancelled task that already runs ends its
-    batch, now at its kernels' next configuration), at most ``timeout_s``; then lift the
-    stop (``rk4.clear_stop``: a worker of a lasting cluster runs the next build)."""
+    batch, now at its kernels' next configuration); then lift the stop (``rk4.clear_stop``:
+    a worker of a lasting cluster runs the next build).  All of it within ``timeout_s``, in
+    a thread of its own: a ``Client.run`` on a frozen worker never returns (review r9: a
+    SIGSTOPped worker held the command's cleanup forever); the caller's removal of the build
+    directory then proceeds (:func:`symabs.engine.store_files.remove_build`)."""
+    import threading
     import time
 
     from ..rigorous.compiled.rk4 import clear_stop, request_stop
 
-    with contextlib.suppress(Exception):
-        client.cancel(futures)
-        client.run(request_stop)
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end and any(client.run(active_tasks).values()):
-            time.sleep(0.05)
-        client.run(clear_stop)
+    def stop() -> None:
+        with contextlib.suppress(Exception):
+            client.cancel(futures)
+            client.run(request_stop)
+            end = time.monotonic() + timeout_s
+            while time.monotonic() < end and any(client.run(active_tasks).values()):
+                time.sleep(0.05)
+            client.run(clear_stop)
+
+    th = threading.Thread(target=stop, daemon=True, name="symabs-stop-build")
+    th.start()
+    th.join(timeout_s)
