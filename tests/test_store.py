@@ -394,3 +394,25 @@ def test_a_signal_between_the_two_renames_of_swap_in_waits_for_the_second(tmp_pa
         store_files.swap_in(new, final)
     assert sorted(p.name for p in final.iterdir()) == ["new"]
     assert len(calls) == 2
+
+
+def test_a_killed_builds_directories_are_removed_by_the_next_build(tmp_path):
+    """A build ended by SIGKILL leaves its ``.<name>.building-*`` directory (no cleanup
+    runs); the next build into the same store, holding the lock, removes it and any
+    ``.removing-*`` one, and leaves an ``.old-*`` one (it may hold the only copy of a
+    store) and other names alone."""
+    from symabs.engine.store_files import remove_stale_builds
+
+    final = tmp_path / "s.zarr"
+    for name in (
+        ".s.zarr.building-abc",
+        ".s.zarr.removing-def",
+        ".s.zarr.old-ghi",
+        ".t.zarr.building-x",
+    ):
+        (tmp_path / name / "tables").mkdir(parents=True)
+        (tmp_path / name / "tables" / "f").write_text("x")
+    (tmp_path / ".s.zarr.building-file").write_text("not a directory")
+    assert remove_stale_builds(final) == [".s.zarr.building-abc", ".s.zarr.removing-def"]
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == [".s.zarr.building-file", ".s.zarr.old-ghi", ".t.zarr.building-x"]

@@ -77,6 +77,7 @@ from .store_files import (
     is_store,
     local_abstraction,
     remove_build,
+    remove_stale_builds,
     spec_digest,
     spec_sections,
     swap_in,
@@ -585,6 +586,7 @@ def build_store(
     final = Path(path).resolve()  # workers resolve it too: absolute
     with build_lock(final):
         check_target(final)
+        remove_stale_builds(final)  # a killed build's directory: no build uses it (the lock)
         runner = Runner(workers, scheduler)  # an unreachable scheduler fails before any output
         tmp = None
         try:  # built into a new directory beside it, then swapped in whole

@@ -62,6 +62,7 @@ __all__ = [
     "check_tree",
     "swap_in",
     "remove_build",
+    "remove_stale_builds",
     "build_lock",
     "spec_digest",
     "spec_sections",
@@ -433,3 +434,24 @@ def remove_build(tmp: Path, tries: int = 40) -> None:
         if not os.path.lexists(trash):
             return
         time.sleep(0.025 * (k + 1))
+
+
+def remove_stale_builds(final: Path) -> list[str]:
+    """Remove what builds into ``final`` that ended without their cleanup left beside it (a
+    SIGKILL, the out-of-memory killer, a power cut): the directories ``.<name>.building-*``
+    and ``.<name>.removing-*`` (:func:`remove_build`).  Called with the build's lock held
+    (:func:`build_lock`: no other build into ``final`` runs), so none of them is in use.
+    Only real directories of this user are touched; ``.<name>.old-*`` (the old store during
+    :func:`swap_in`) is left: after a kill between its two renames it holds the only copy of
+    the store.  Returns the names removed."""
+    gone: list[str] = []
+    prefixes = (f".{final.name}.building-", f".{final.name}.removing-")
+    for entry in sorted(final.parent.iterdir()) if final.parent.is_dir() else []:
+        if not entry.name.startswith(prefixes):
+            continue
+        st = os.lstat(entry)
+        if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid():
+            continue
+        remove_build(entry)
+        gone.append(entry.name)
+    return gone
