@@ -69,7 +69,7 @@ def _terminate(signum: int, frame: object) -> NoReturn:
 def _interrupt(signum: int, frame: object) -> NoReturn:
     """SIGINT (Ctrl-C): Python's KeyboardInterrupt, after the kernels are told to stop."""
     _stop_kernels()
-    _FIRST[:] = [130]
+    _FIRST[:] = [128 + signum]
     _later_signals()
     raise KeyboardInterrupt
 

@@ -417,7 +417,7 @@ def remove_build(tmp: Path, tries: int = 40) -> None:
     of the build that a cluster started just as the client stopped it
     (:func:`symabs.engine.store_worker.stop_build` saw it not yet running) then finds no
     directory to write into, and since its writes never make a missing parent
-    (:func:`symabs.engine.store_files.write_plain_array`), it cannot make the build's
+    (:func:`write_plain_array`), it cannot make the build's
     directory again; a file it was writing at the rename lands in the renamed directory,
     removed again until it is gone (``tries`` times, 25 ms more each time: under load a
     directory was left, with the files of such a task, beside an ``rmtree`` that ignored
