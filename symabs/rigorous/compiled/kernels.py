@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from .signed_cache import signed_jit
 
@@ -33,6 +35,39 @@ _jit = signed_jit(error_model="numpy", nogil=True)  # njit(cache=True), content-
 #: call increments and decrements the reference count of every array it is passed or
 #: unpacks (atomic, contended between threads), 40 % of a trial step of agent 4's table.
 _inline = signed_jit(error_model="numpy", nogil=True, inline="always")
+
+
+@intrinsic
+def _borrow(typingctx, x):
+    """``x`` (an array or a tuple) with its arrays' meminfo and parent NULL: their reference counts
+    are then null tests, not atomic (19 % of agent 4's trial step); the caller keeps x alive."""
+
+    def strip(context, builder, ty, v):
+        if isinstance(ty, types.Array):
+            ary = context.make_array(ty)(context, builder, value=v)
+            ary.meminfo = ary.parent = cgutils.get_null_value(ary.meminfo.type)  # both i8*
+            return ary._getvalue()
+        for k, t in enumerate(ty) if isinstance(ty, types.BaseTuple) else ():
+            v = builder.insert_value(v, strip(context, builder, t, builder.extract_value(v, k)), k)
+        return v
+
+    return x(x), lambda context, builder, sig, args: strip(context, builder, sig.args[0], args[0])
+
+
+@_jit
+def _merged(wf):
+    """hermite's test of a merged graded width, per entry of wf: frexp's mantissa is not 1/2
+    (once per chunk; a libm call per sub-interval and trial step before)."""
+    mg = np.empty(len(wf), dtype=np.bool_)
+    for j in range(len(wf)):
+        mg[j] = math.frexp(wf[j])[0] != 0.5
+    return mg
+
+
+@_jit
+def _keep(x):
+    """Nothing: a use of ``x`` that keeps it alive to here (see :func:`_borrow`)."""
+    return None
 
 
 @_jit
@@ -131,19 +166,8 @@ def _jadd(J, T, K, W, x, y, i, sign, top):
         else:
             J[i, 0, c], J[i, 1, c] = _lo(J[x, 0, cx] - J[y, 1, cy]), _hi(J[x, 1, cx] - J[y, 0, cy])
         for L in range(2, top + 1, 2):
-            _comb(
-                J,
-                i,
-                c,
-                L,
-                T[x],
-                J[x, L, cx],
-                J[x, L + 1, cx],
-                T[y],
-                J[y, L, cy],
-                J[y, L + 1, cy],
-                sign,
-            )
+            xl, xh, yl, yh = J[x, L, cx], J[x, L + 1, cx], J[y, L, cy], J[y, L + 1, cy]
+            _comb(J, i, c, L, T[x], xl, xh, T[y], yl, yh, sign)
     W[i], T[i], K[i] = w, T[x] or T[y], K[x] and K[y]
 
 
@@ -491,10 +515,10 @@ def _ball(c1, x1, c2, x2, c3, x3, c4, x4):
 
 
 @_inline
-def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, theta, wf):
+def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, theta, wf, mg):
     """hermite._defect_integral for one configuration: (integral bound, rounding part, some
-    sub-interval not smooth); sub-interval j has width hh wf[j].  The work arrays come one by
-    one (not in a tuple unpacked per call: see :func:`_row_norm`)."""
+    sub-interval not smooth); sub-interval j has width hh wf[j], rounded up where mg[j].  The
+    work arrays come one by one (not in a tuple unpacked per call: see :func:`_row_norm`)."""
     A, n = Y0.shape
     inv = 1.0 / hh
     inv2 = inv * inv
@@ -510,7 +534,7 @@ def _defect(prog, J, T, K, W, cur, box, g, gb, y3, Y0, S0, Y1, S1, hh, theta, wf
     rough = False
     for j in range(len(wf)):
         w = hh * wf[j]
-        if math.frexp(wf[j])[0] != 0.5:  # a merged graded width: rounded up
+        if mg[j]:  # a merged graded width (_merged): rounded up
             w = _hi(w)
         half, eighth, cube = 0.5 * w, 0.125 * w * w, w * w * w / 48.0
         w2, w3 = _hi(_hi(w * w) * 0.25), _hi(_hi(_hi(w * w) * w) / 24.0)
@@ -658,26 +682,35 @@ def _event_end(Ec, i1, i2, j, d, tb, P2):
     return (total if math.isfinite(total) and _finite(P2) else _INF), Ec
 
 
+@_inline
+def _work(pj, pf, A, n, rows, wf, tb):
+    """The work arrays of :func:`_chunk` (made in it: inlined) and the _merged flags of the
+    step's and the event pieces' sub-interval widths."""
+    return (np.zeros((rows, 6, 4)), pj[-1].copy(), np.ones(rows, dtype=np.bool_), pf[6].copy(),
+            np.empty((6, A, n)), np.empty((6, A, n)), np.empty((6, A, n)), np.empty((6, A, n)),
+            np.empty((3, A, n)), np.zeros((rows, 4)), np.zeros(rows, np.bool_),
+            np.zeros(rows, np.bool_), np.empty((A, n)), np.empty((A, n)), np.empty((A, n)),
+            np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n)),
+            np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n)),
+            np.empty((A, n)), _merged(wf), _merged(tb[4]), _merged(tb[6]))  # fmt: skip
+
+
 @_jit
 def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
     """integrate._run / _advance for configurations lo..hi-1 (into out = X, E, nacc, tries):
-    the loop over them here, the work arrays made once and passed one by one, the step's
-    functions inlined (:data:`_inline`: no reference counts per configuration or step).
+    the loop over them here, the work arrays made once, the step's functions
+    inlined (:data:`_inline`), every array :func:`_borrow`-ed (no reference counts in the loop).
     Events (``kb`` bits, tables ``tb``) as events.try_events: the trial step (stage 0) and the
     two pieces (1, 2) share one RK4 node and defect bound (inlined thrice: 5x the compile)."""
-    X, E, nacc, tries = out
+    X, E, nacc, tries = _borrow(out)  # _borrow: no reference counts in the loops below
     hf, hq1, share, D, cap, total, kb = sc
-    eL, theta, wf, stop = tabs
+    eL, theta, wf, stop = _borrow(tabs)
+    tb, pf, X0, e0, pjet = _borrow(tb), _borrow(pf), _borrow(X0), _borrow(e0), _borrow(pj[:-1])
     coef, hev, thA, wfA, thB, wfB = tb[0], tb[1], tb[3], tb[4], tb[5], tb[6]
-    A, n, rows, pjet = X0.shape[1], X0.shape[2], len(pj[0]), pj[:-1]
-    J, T, K, W = np.zeros((rows, 6, 4)), pj[-1].copy(), np.ones(rows, dtype=np.bool_), pf[6].copy()
-    cur, box, g, gb = (np.empty((6, A, n)), np.empty((6, A, n)), np.empty((6, A, n)),
-                       np.empty((6, A, n)))  # fmt: skip
-    y3, F = np.empty((3, A, n)), np.zeros((rows, 4))
-    S, k2, k3, k4 = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
-    Z, Y1, S1, Y = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
-    P0, P1, P2, P3 = np.empty((A, n)), np.empty((A, n)), np.empty((A, n)), np.empty((A, n))
-    M0, M1 = np.zeros(rows, np.bool_), np.zeros(rows, np.bool_)
+    A, n, rows = X0.shape[1], X0.shape[2], len(pj[0])
+    own = _work(pj, pf, A, n, rows, wf, tb)  # owned here, borrowed below
+    J, T, K, W, cur, box, g, gb, y3, F, M0, M1, S, k2, k3, k4, Z, Y1, S1, Y = _borrow(own[:20])
+    P0, P1, P2, P3, mg0, mgA, mgB = _borrow(own[20:])
     for cc in range(lo, hi):
         if stop[0] != 0:  # rk4.request_stop (a SIGTERM or SIGINT): rows from cc on not made
             break
@@ -691,7 +724,7 @@ def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
             tri += 1
             d = lev
             spent = tri >= cap
-            scale = math.ldexp(1.0, -d)
+            scale = 1.0 / (1 << d)  # 2^-d exactly (d < 62), as math.ldexp(1.0, -d)
             h, budget = hf * scale, share * scale
             stage, j, take, i1, E2 = 0, 0, False, 0.0, 0.0
             intg, rnd, rough, ok, refinable = 0.0, 0.0, False, False, False
@@ -700,9 +733,10 @@ def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
                     (Y, S, P0, P1) if stage == 1 else (P0, P1, P2, P3))  # fmt: skip
                 u = j if stage == 1 else len(coef) - 1 - j
                 hs, hh = (h, hq1 * scale) if stage == 0 else (hev[0, u] * scale, hev[2, u] * scale)
-                th, ws = (theta, wf) if stage == 0 else ((thA, wfA) if stage == 1 else (thB, wfB))
+                th, ws, mg = (theta, wf, mg0) if stage == 0 else (
+                    (thA, wfA, mgA) if stage == 1 else (thB, wfB, mgB))  # fmt: skip
                 _rk4_node(pf, F, Z, Yi, Si, k2, k3, k4, Yo, So, hs)
-                got = _defect(pjet, J, T, K, W, cur, box, g, gb, y3, Yi, Si, Yo, So, hh, th, ws)
+                got = _defect(pjet, J, T, K, W, cur, box, g, gb, y3, Yi, Si, Yo, So, hh, th, ws, mg)
                 if stage == 0:
                     intg, rnd, rough = got
                     ok = math.isfinite(intg) and _finite(Y1)
@@ -739,6 +773,7 @@ def _chunk(pj, pf, X0, e0, out, lo, hi, sc, tabs, tb):
             for q in range(n):
                 X[cc, a, q] = Y[a, q]
         E[cc], nacc[cc], tries[cc] = Ec, nac, tri
+    _keep(own)  # own, the arrays borrowed above, lives to here
 
 
 @_jit
@@ -789,13 +824,8 @@ def dense_rk4(op, a, b, k, width, vargs, cf, roots, rows, n, X0, h, zi, fi, law,
     pf = (op, a, b, k, vargs, cf, width, roots, rows, n)
     R = X0.shape[0]
     F = np.zeros((len(op), 4))
-    k1, k2, k3, k4, Z = (
-        np.empty((R, n)),
-        np.empty((R, n)),
-        np.empty((R, n)),
-        np.empty((R, n)),
-        np.empty((R, n)),
-    )
+    k1, k2, k3 = np.empty((R, n)), np.empty((R, n)), np.empty((R, n))
+    k4, Z = np.empty((R, n)), np.empty((R, n))
     X[:] = X0
     path[0] = X0
     half, h6 = 0.5 * h, h / 6

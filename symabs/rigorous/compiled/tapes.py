@@ -61,27 +61,11 @@ __all__ = [
 
 CONST, POS, ADD, SUB, NEG, MUL, DIV, DOT, NORM, SAT, COMP, VEC = range(12)
 _DRIVER = ("_defect", "_rk4_node", "_locate", "_event_end", "_chunk", "validated_range")
-_HELPERS = (
-    "_lo",
-    "_hi",
-    "_min",
-    "_max",
-    "_imul",
-    "_idiv",
-    "_isqr",
-    "_isqrt",
-    "_sqrt",
-    "_ball",
-    "_row_norm",
-    "_inline",
-    "_copy",
-    "_finite",
-    "_rk4_stage",
-    "_NAN",
-    "_INF",
-    "_IMAX",
-    "_GROW",
-    "_FLOOR",
+_HELPERS = (  # imported by the generated module from kernels
+    *("_lo", "_hi", "_min", "_max", "_imul", "_idiv", "_isqr", "_isqrt", "_sqrt", "_ball"),
+    *("_row_norm", "_inline", "_copy", "_finite", "_rk4_stage", "_borrow", "_keep"),
+    *("_merged", "_work"),
+    *("_NAN", "_INF", "_IMAX", "_GROW", "_FLOOR"),
 )
 
 
@@ -454,9 +438,9 @@ class _Gen:
 
     def body(self) -> list[str]:
         p, top = self.p, self.top
+        self.emit("g[:] = 0.0")  # first: fewer live values across the memset (g is not cur)
         for i in range(self.N):
             self.node(i)
-        self.emit("g[:] = 0.0")
         ok = "True"
         for rt, row in zip(p.roots.tolist(), p.rows.tolist(), strict=True):
             for c in range(int(p.n)):
@@ -508,7 +492,7 @@ def field_source(prog: Any, branches: bool = False) -> str:
     N, n = len(prog.op) - 6, int(prog.n)
     W = [int(w) for w in prog.width]
     head = "_branches(prog, F, X, out, M)" if branches else "_field(prog, F, X, out)"
-    out = ["@_inline", f"def {head}:  # noqa"]
+    out = ["@_inline", f"def {head}:  # noqa", "    out[:] = 0.0"]  # first: out is not X
 
     def f(i: int, c: int) -> str:
         return f"f{i}_{c}"
@@ -550,7 +534,6 @@ def field_source(prog: Any, branches: bool = False) -> str:
                 out += [f"    {f(i, 0)} = {f(i, 0)} + {f(i, c)}" for c in range(1, wab)]
         else:
             raise Unsupported(f"opcode {o}")
-    out.append("    out[:] = 0.0")
     for rt, row in zip(prog.roots.tolist(), prog.rows.tolist(), strict=True):
         out += [f"    out[{row}, {c}] = {f(rt, c if W[rt] > 1 else 0)}" for c in range(n)]
     return "\n".join(out) + "\n"
