@@ -146,7 +146,6 @@ def bench_neighbors(quick: bool) -> None:
 def bench_table(quick: bool) -> None:
     from scipy.integrate import solve_ivp
 
-    from symabs.engine.offset_integrator import TIGHT_TOL
     from symabs.engine.transys import AgentAbstraction
     from symabs.spec.parse import load_spec
     from symabs.theory.design import design
@@ -187,7 +186,8 @@ def bench_table(quick: bool) -> None:
         total += len(succ)
     per = (time.perf_counter() - t0) / sample
     base = per * tab.n_configurations
-    decided = ab.rule.decided(pt.delta, pt.eps, TIGHT_TOL)
+    # the build's window, with x0_err = 0 (the lattice errors are about 1e-14 here)
+    decided = ab.rule.decided(pt.delta, pt.eps, ab.integrator.tight_margin(0.0))
     emit(
         **kern,
         case="ts_agent1_section6",

@@ -1,11 +1,13 @@
 """The decided test of the tiered pattern integration (Definition 3.15 individual:ts,
 (planning:condition); :meth:`symabs.engine.post_rule.PostRule.decided`): a pattern is kept
 from a coarse tier when the one rule selects the same cells for every radius in
-[r - 3 eps - 2 tol, r + eps].  Issue 27 item 1 replaced its two exact counts
+[r - eps - 2 T, r + eps], T a bound of the tight tier's margin (the window was
+[r - 3 eps - 2 tol, r + eps] before round 10 of issue 27).  Issue 27 item 1 replaced its two exact counts
 (:func:`symabs.model.cells.ball_totals` at both radii) by one compiled pass per pattern
 (:func:`symabs.model.ball_cells.same_cells`).
 
-The oracle is the former implementation, copied here unchanged (:func:`_two_counts`): the
+The oracle is the former implementation, copied here with only the window's lower end
+changed (:func:`_two_counts`): the
 new test must return exactly what it returned, on every input it answered -- centres on
 cell faces and corners, radii a few ulps from the distances to faces (where the float
 decisions are ambiguous and rows are recounted exactly), negative, NaN and infinite margins
@@ -28,7 +30,7 @@ from symabs.engine.post_rule import PostRule
 from symabs.model.cells import Grid, ball_totals
 from symabs.rigorous.compiled import rk4 as compiled_rk4
 
-TOL = 5e-7  # offset_integrator.TIGHT_TOL, the tol the tiers pass
+TOL = 5e-7  # about offset_integrator.OffsetIntegrator.tight_margin: the T the tiers pass
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -37,11 +39,12 @@ def _kernel() -> None:
 
 
 def _two_counts(rule: PostRule, delta: np.ndarray, eps: np.ndarray, tol: float) -> np.ndarray:
-    """The oracle: PostRule.decided before issue 27 (two exact counts per pattern)."""
+    """The oracle: PostRule.decided before issue 27 (two exact counts per pattern), with the
+    window's lower end r - eps - 2 T of round 10 (T = ``tol``)."""
     r = float(rule.r_lower)
     ok = np.isfinite(eps) & np.isfinite(delta).all(axis=1)
     e = np.where(ok, eps, 0.0)
-    lo = np.nextafter(r - 3 * e - 2 * tol, -np.inf)
+    lo = np.nextafter(r - e - 2 * tol, -np.inf)
     hi = np.nextafter(r + e, np.inf)
     ok &= lo > 0
     grid = rule.local_grid(delta, hi)  # covers both balls: lo <= hi
@@ -78,8 +81,8 @@ def _hard_rows(rng, hs, r: float, U: int) -> tuple[np.ndarray, np.ndarray]:
             eps[i] = 0.0
         elif pick == 1:  # r + eps at a face distance (the larger ball touches a face)
             eps[i] = dist - r
-        elif pick == 2:  # r - 3 eps - 2 tol at a face distance (the smaller ball touches)
-            eps[i] = (r - 2 * TOL - dist) / 3
+        elif pick == 2:  # r - eps - 2 T at a face distance (the smaller ball touches)
+            eps[i] = r - 2 * TOL - dist
         elif pick == 3:
             eps[i] = -rng.uniform(0, 2 * r)  # negative margins (the containing rule at hi)
         eps[i] *= rng.choice([1.0, 1 + 2**-52, 1 - 2**-53, 1 + 2**-50])
@@ -184,7 +187,7 @@ def test_far_centres_and_huge_margins() -> None:
     """A centre 2^45 cells from the own cell (beyond the compiled pass's 2^40) is decided
     exactly, as the two counts decide it; a huge finite margin (1e10, 1e300) is not
     decided and not looked at, where the two counts refused (a local grid of 1e10 cells);
-    a huge negative margin (r - 3 eps > 0, r + eps < 0: never produced by an integration)
+    a huge negative margin (r - eps - 2 T > 0, r + eps < 0: never produced by an integration)
     is refused by both."""
     rule = _rule([Fraction(1, 4), Fraction(1, 3)], Fraction(3, 7))
     rng = np.random.default_rng(0)
@@ -206,3 +209,62 @@ def test_far_centres_and_huge_margins() -> None:
     for f in (rule.decided, lambda d, e, t: _two_counts(rule, d, e, t)):
         with pytest.raises(ResourceRefusal):
             f(c, neg, TOL)
+
+
+def _exact_set(grid: Grid, centre, radius: Fraction) -> tuple[list, int]:
+    """The oracle: Grid.cells_meeting_ball (exact rationals, its own loops)."""
+    return grid.cells_meeting_ball(tuple(Fraction(x) for x in centre), radius)
+
+
+def _within(rng, centre, radius: Fraction) -> tuple[Fraction, ...]:
+    """A rational point within ``radius`` of ``centre`` (its L1 distance <= radius, so its
+    Euclidean one is too), often on the sphere itself."""
+    a = [Fraction(int(v)) for v in rng.integers(-1000, 1001, len(centre))]
+    norm1 = sum(abs(x) for x in a) or Fraction(1)
+    scale = radius * (
+        Fraction(1) if rng.random() < 0.5 else Fraction(int(rng.integers(0, 1000)), 1000)
+    )
+    return tuple(Fraction(c) + scale * x / norm1 for c, x in zip(centre, a, strict=True))
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), r=st.sampled_from([Fraction(3, 7), Fraction(9, 10)]))
+def test_a_decided_set_is_the_exact_set_and_a_tight_pairs_set(seed, r) -> None:
+    """The window's two claims (post_rule.PostRule.decided, docs/integration-margin.md "The
+    decided window"), on exact rational oracles: for a decided pattern (c, eps) and T, (1)
+    for any chi within eps of c, the rule's set at r - eps is the set of cells meeting
+    B(chi, r) (Definition 3.15 individual:ts, planning:condition); (2) for any tight pair
+    (c_t, eps_t) with eps_t <= T and chi within eps_t of c_t, the tight pair's set at
+    r - eps_t is the same set.  Half the rows put r - eps - 2 T just above or below a face
+    of the cell lattice, and their tight pair at the worst place: eps + T away from c,
+    straight away from that face (its ball then reaches only r - eps - 2 T towards it)."""
+    rng = np.random.default_rng(seed)
+    h = Fraction(9, 14)
+    lo = (-h / 2 - 8 * h,) * 2
+    grid = Grid(lo, tuple(-x for x in lo), (17, 17))
+    rule = PostRule(grid, r)
+    c = rng.uniform(-1.0, 1.0, (64, 2))
+    eps = 10.0 ** rng.uniform(-6, -2, 64)
+    T = 10.0 ** rng.uniform(-7, -4, 64)
+    away = np.zeros((64, 2))
+    for i in range(32):  # r - eps - 2 T just above (even i) or below (odd) a face distance
+        k, side = int(rng.integers(0, 2)), float(rng.choice([-0.5, 0.5]))
+        face = (math.floor(c[i, k] / float(h) + 0.5) + side) * float(h)
+        e = float(r) - 2 * T[i] - abs(c[i, k] - face) + (2.0**-30 if i % 2 else -(2.0**-30))
+        if 0 < e < 1e-2:
+            eps[i], away[i, k] = e, math.copysign(1.0, c[i, k] - face)
+    got = rule.decided(c, eps, T)
+    assert got.any() and not got[1:32:2][away[1:32:2].any(axis=1)].any()
+    for i in np.flatnonzero(got):
+        want = _exact_set(grid, c[i], Fraction(float(rule.radius(eps[i : i + 1])[0])))
+        if away[i].any():
+            v = [Fraction(x) for x in away[i]]
+            e, eps_t = Fraction(float(eps[i])), Fraction(float(T[i]))
+            chi = tuple(Fraction(x) + e * y for x, y in zip(c[i], v, strict=True))
+            c_t = tuple(x + eps_t * y for x, y in zip(chi, v, strict=True))
+        else:
+            chi = _within(rng, c[i], Fraction(float(eps[i])))
+            eps_t = Fraction(float(T[i])) * Fraction(int(rng.integers(0, 101)), 100)
+            c_t = _within(rng, chi, eps_t)
+        assert _exact_set(grid, chi, r) == want  # (1)
+        assert _exact_set(grid, c_t, r - eps_t) == want  # (2)

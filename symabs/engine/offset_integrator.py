@@ -13,8 +13,9 @@ IVP up to renaming share one integrator (:func:`symabs.engine.transys.shared_gro
 Offset patterns are integrated in tiers (:meth:`OffsetIntegrator.integrate`): a few plain
 validated RK4 steps first, kept where the successor set is *decided* (the rule's
 :meth:`symabs.engine.post_rule.PostRule.decided`: the same for every radius in
-[r_i - 3 eps - 2 tol, r_i + eps], hence exactly the cells meeting B(chi_i(dt), r_i), which no
-smaller margin could enlarge); the tight tier (refined to tol = 5e-7) for the rest.  Every
+[r_i - eps - 2 T, r_i + eps], T the tight tier's margin (:meth:`OffsetIntegrator.tight_margin`),
+hence exactly the cells meeting B(chi_i(dt), r_i), which no smaller margin could enlarge, and
+the cells the tight tier would select); the tight tier (refined to tol = 5e-7) for the rest.  Every
 stored margin is proven.
 
 Examples
@@ -37,9 +38,11 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+from mpmath import iv
 
 from ..model.symmetry import SignedPermutation, symmetry_group
 from ..rigorous.integrate import reference_field, validated_rk4
@@ -79,7 +82,7 @@ TIGHT_TOL = 5e-7
 #: Defect sub-intervals of the tight tier (2 takes fewer trial steps than 1 on Section 6).
 TIGHT_SUBINTERVALS = 2
 
-#: decided(delta, eps, tol) -> bool per pattern (:meth:`symabs.engine.post_rule.PostRule.decided`)
+#: decided(delta, eps, tight) -> bool per pattern (:meth:`symabs.engine.post_rule.PostRule.decided`)
 Decided = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
 
 
@@ -148,6 +151,7 @@ class OffsetIntegrator:
         self.L_F = design.field_lipschitz()
         self.field = reference_field(ref)
         self._decided = decided
+        self._tight_factor = _exp_upper(self.L_F, self.dt)
         spans, shift = offset_spans(self.grid.counts, self.n_members)
         self.spans: tuple[int, ...] = tuple(spans)
         self.shift = np.array(shift, dtype=np.int64)
@@ -275,7 +279,7 @@ class OffsetIntegrator:
             done = (
                 np.ones(len(todo), dtype=bool)
                 if last
-                else self._decided(delta[todo], eps[todo], TIGHT_TOL)
+                else self._decided(delta[todo], eps[todo], self.tight_margin(x0_err[todo]))
             )
             if profile is not None:
                 t2 = time.perf_counter()
@@ -286,6 +290,29 @@ class OffsetIntegrator:
             if not len(todo):
                 break
         return delta, eps
+
+    def tight_margin(self, x0_err: Any) -> np.ndarray:
+        """The margin the tight tier reaches where its refinement succeeds: an upper bound
+        of ``e^{L_F dt} (x0_err + tol)`` (``tol`` = :data:`TIGHT_TOL`), per pattern.  The
+        tight tier halves each step whose defect integral exceeds ``tol h / dt``, so its
+        Gronwall sum (docs/integration-margin.md, "Method and proof", step 2) is at most
+        ``e^{L_F dt} (x0_err + tol)``; the decided test's window ``[r - eps - 2 T, r + eps]``
+        (:meth:`symabs.engine.post_rule.PostRule.decided`) uses it so that a pattern kept
+        by a coarse tier has the cells its tight pair would select.  Not a premise of any
+        margin: every stored eps is proven by its own integration.
+
+        Examples
+        --------
+        >>> from symabs.theory.design import design
+        >>> from symabs.spec.parse import load_spec
+        >>> from symabs.engine.transys import AgentAbstraction
+        >>> oi = AgentAbstraction(design(load_spec("examples/paper_section6.toml")), "4").integrator
+        >>> T = float(oi.tight_margin(0.0))   # e^{2 * 3/14} * 5e-7 = 7.675e-07
+        >>> 7.675e-07 < T < 7.676e-07
+        True
+        """
+        x = np.asarray(x0_err, dtype=float) + TIGHT_TOL
+        return np.nextafter(self._tight_factor * np.nextafter(x, np.inf), np.inf) * (1 + 2.0**-30)
 
     def offsets(self, rel: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """``(delta, eps, fresh)`` of offset patterns rel (P, A, n): read from the pattern
@@ -327,3 +354,11 @@ class OffsetIntegrator:
         """Answer :meth:`offsets` from ``table`` from now on (built here, or read from a
         store): every agent sharing this integrator reads the same table."""
         self.table = table
+
+
+def _exp_upper(L: Any, dt: Any) -> float:
+    """A float upper bound of e^{L dt} (mpmath's outward-rounded interval exponential of the
+    exact product; L and dt exact rationals or floats)."""
+    q = Fraction(L) * Fraction(dt)
+    hi = iv.exp(iv.mpf(q.numerator) / q.denominator).b
+    return math.nextafter(float(hi), math.inf)

@@ -7,7 +7,7 @@ containing B(c, -rho), each of which contains chi_i(dt)).  :class:`PostRule` is 
 in the workspace grid and in the own cell's frame (the *relative cells* of a
 translation-invariant agent), with the *decided* test of the tiered integration
 (:class:`symabs.engine.offset_integrator.OffsetIntegrator`): a pattern whose successor set is the
-same for every radius in [r_i - 3 eps - 2 tol, r_i + eps].
+same for every radius in [r_i - eps - 2 T, r_i + eps], T a bound of the tight tier's margin.
 
 Examples
 --------
@@ -28,7 +28,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 
@@ -132,21 +132,29 @@ class PostRule:
         own = cast("Sequence[int]", self.middle(local))
         return pattern_box_counts(local, delta, rho, own, lo_c, hi_c, N, self.grid.h_float)
 
-    def decided(self, delta: np.ndarray, eps: np.ndarray, tol: float) -> np.ndarray:
+    def decided(self, delta: np.ndarray, eps: np.ndarray, tight: Any) -> np.ndarray:
         """Patterns whose successor set is the same for every radius in
-        [r - 3 eps - 2 tol, r + eps] (the tiers of
-        :meth:`symabs.engine.offset_integrator.OffsetIntegrator.integrate`); the sets are
-        nested (the one rule is monotone in the radius for radii > 0), so equal counts mean
-        equal sets.  A non-finite margin or offset is never decided, nor a pattern with
-        ``r - 3 eps - 2 tol <= 0``; their balls are not looked at (a huge finite margin
-        used to build a local grid of its size here, and be refused).  The two sets are
-        compared by :func:`symabs.model.ball_cells.same_cells` (one compiled pass per
-        pattern, exact where floats cannot tell); ``tests/test_decided.py`` keeps the
-        former two counts of :func:`symabs.model.cells.ball_totals` as its oracle."""
+        [r - eps - 2 T, r + eps], T = ``tight`` (a float or one per pattern: a bound of the
+        margin a tight integration of the pattern gives, :meth:`symabs.engine.
+        offset_integrator.OffsetIntegrator.tight_margin`).  The sets are nested (the one rule
+        is monotone in the radius for radii > 0), so equal counts mean equal sets.  Such a
+        pattern's set at ``r - eps`` is exactly the set of cells meeting B(chi_i(dt), r_i)
+        (the window holds [r - eps, r + eps]: B(c, r - eps) lies in B(chi, r), which lies in
+        B(c, r + eps)), and it is the set a tight pair (c_t, eps_t <= T) selects, since
+        |c - c_t| <= eps + eps_t puts B(c, r - eps - 2 T) inside B(c_t, r - eps_t), which
+        lies in B(c, r + eps) (docs/integration-margin.md, "The decided window").  A
+        non-finite margin or offset is never decided, nor a pattern with
+        ``r - eps - 2 T <= 0``; their balls are not looked at (a huge finite margin used to
+        build a local grid of its size here, and be refused).  The two sets are compared by
+        :func:`symabs.model.ball_cells.same_cells` (one compiled pass per pattern, exact where
+        floats cannot tell); ``tests/test_decided.py`` keeps the former two counts of
+        :func:`symabs.model.cells.ball_totals` as its oracle."""
         r = float(self.r_lower)
         ok = np.isfinite(eps) & finite_rows(delta)
-        e = np.where(ok, eps, 0.0)
-        lo = np.nextafter(r - 3 * e - 2 * tol, -np.inf)
+        T = np.broadcast_to(np.asarray(tight, dtype=float), np.shape(eps))
+        ok &= np.isfinite(T) & (T >= 0)
+        e, T = np.where(ok, eps, 0.0), np.where(ok, T, 0.0)
+        lo = np.nextafter(r - e - 2 * T, -np.inf)
         hi = np.nextafter(r + e, np.inf)
         ok &= lo > 0
         rows = np.flatnonzero(ok)

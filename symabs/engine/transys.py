@@ -34,8 +34,9 @@ Examples
 Offset patterns are integrated in tiers
 (:meth:`symabs.engine.offset_integrator.OffsetIntegrator.integrate`): a few plain validated
 RK4 steps first, kept where the successor set is *decided* (the same for every radius in
-[r_i - 3 eps - 2 tol, r_i + eps], hence exactly the cells meeting B(chi_i(dt), r_i), which
-no smaller margin could enlarge); the tight tier (refined to tol = 5e-7) for the rest.
+[r_i - eps - 2 T, r_i + eps], T a bound of the tight tier's margin, hence exactly the cells
+meeting B(chi_i(dt), r_i), which no smaller margin could enlarge); the tight tier (refined
+to tol = 5e-7) for the rest.
 Every stored margin is proven; a decided pattern's margin is the coarse one (about 1e-4
 here), the tight tier's stays below 1e-6 on Section 6.
 :meth:`AgentAbstraction.post` (one configuration) integrates its pattern with the tight
