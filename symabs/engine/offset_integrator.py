@@ -83,7 +83,7 @@ TIGHT_TOL = 5e-7
 TIGHT_SUBINTERVALS = 2
 
 #: decided(delta, eps, tight) -> bool per pattern (:meth:`symabs.engine.post_rule.PostRule.decided`)
-Decided = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+Decided = Callable[[np.ndarray, np.ndarray, Any], np.ndarray]
 
 
 @dataclass(frozen=True)
