@@ -38,6 +38,8 @@ synth_agent1_section6, synth_section6_cooperative, synth_formation20, synth_patr
 synth_line1d,
 synth_lasso_search  synthesis
                     (benchmarks/synthesis.py: its docstring describes them)
+tests_not_slow, tests_full  (--case suite only) the test suite's wall time, targets 3 and 6
+                    minutes (benchmarks/suite.py)
 """
 
 from __future__ import annotations
@@ -607,6 +609,7 @@ def main() -> None:
             "network",
             "export",
             "synthesis",
+            "suite",
         ],
     )
     ap.add_argument(
@@ -655,6 +658,11 @@ def main() -> None:
         import export
 
         export.main(a.quick)
+    if a.case == "suite":  # the test suite's wall time (issue 27 item 5; minutes, explicit only)
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import suite
+
+        suite.main(a.quick)
     if a.case in (None, "synthesis"):
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         import synthesis
