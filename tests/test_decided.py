@@ -40,12 +40,15 @@ def _kernel() -> None:
 
 def _two_counts(rule: PostRule, delta: np.ndarray, eps: np.ndarray, tol: float) -> np.ndarray:
     """The oracle: PostRule.decided before issue 27 (two exact counts per pattern), with the
-    window's lower end r - eps - 2 T of round 10 (T = ``tol``)."""
-    r = float(rule.r_lower)
+    window of round 10 (T = ``tol``): from the rule's radius at eps (rounded down) less 2 T,
+    to r_i rounded up plus eps (both rounded outward).  Not independent of the window's
+    formula: the exact-oracle tests below are."""
+    r_up = float(rule.r_lower)
+    r_up = r_up if Fraction(r_up) >= rule.r_lower else math.nextafter(r_up, math.inf)
     ok = np.isfinite(eps) & np.isfinite(delta).all(axis=1)
     e = np.where(ok, eps, 0.0)
-    lo = np.nextafter(r - e - 2 * tol, -np.inf)
-    hi = np.nextafter(r + e, np.inf)
+    lo = np.nextafter(rule.radius(e) - 2 * tol - 4 * np.spacing(r_up), -np.inf)
+    hi = np.nextafter(r_up + e, np.inf)
     ok &= lo > 0
     grid = rule.local_grid(delta, hi)  # covers both balls: lo <= hi
     return ok & (ball_totals(grid, delta, lo) == ball_totals(grid, delta, hi))
@@ -268,3 +271,97 @@ def test_a_decided_set_is_the_exact_set_and_a_tight_pairs_set(seed, r) -> None:
             c_t = _within(rng, chi, eps_t)
         assert _exact_set(grid, chi, r) == want  # (1)
         assert _exact_set(grid, c_t, r - eps_t) == want  # (2)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), r=st.sampled_from([Fraction(3, 7), Fraction(9, 10)]))
+def test_a_decided_set_is_exact_with_chi_at_the_worst_place_beyond_r(seed, r) -> None:
+    """Claim 1 at the window's high end (review rwin, M2): a lattice face at a distance d
+    from c with r < d < r + eps, and chi = c + eps u towards it.  chi is within eps of c
+    and the cell beyond the face meets B(chi, r) (Definition 3.15 individual:ts,
+    planning:condition), while the rule's set at r - eps does not hold it: such a pattern
+    is never decided.  Oracle: Grid.cells_meeting_ball (exact rationals).  The mutant
+    ``hi = r + eps / 2`` passes the test above and fails this one."""
+    rng = np.random.default_rng(seed)
+    h = Fraction(9, 14)
+    lo = (-h / 2 - 8 * h,) * 2
+    grid = Grid(lo, tuple(-x for x in lo), (17, 17))
+    rule = PostRule(grid, r)
+    c = rng.uniform(-1.0, 1.0, (64, 2))
+    eps = 10.0 ** rng.uniform(-6, -2, 64)
+    T = 10.0 ** rng.uniform(-7, -4, 64)
+    toward = np.zeros((64, 2))
+    for i in range(64):  # a face at distance d = r + (1 - s) eps, s in (0, 1/2)
+        k, sign = int(rng.integers(0, 2)), float(rng.choice([-1.0, 1.0]))
+        face = (int(rng.integers(-2, 3)) + Fraction(1, 2)) * h  # exact
+        s = rng.uniform(0.01, 0.49)
+        c[i, k] = float(face) - sign * (float(r) + (1 - s) * eps[i])
+        d = abs(face - Fraction(c[i, k]))
+        e = float((d - r) / Fraction(1 - s))
+        if r < d < r + Fraction(e):
+            eps[i], toward[i, k] = e, sign
+    got = rule.decided(c, eps, T)
+    assert toward.any(axis=1).sum() > 16 and not got[toward.any(axis=1)].any()
+    for i in np.flatnonzero(got):
+        want = _exact_set(grid, c[i], Fraction(float(rule.radius(eps[i : i + 1])[0])))
+        chi = _within(rng, c[i], Fraction(float(eps[i])))
+        assert _exact_set(grid, chi, r) == want
+
+
+def test_claim_1_holds_for_T_zero_where_r_rounds_up() -> None:
+    """Review rwin, L1: float(9/10) rounds up, the rule's radius rounds r_i down; with
+    T = 0 and eps = 0 a face at distance fl(9/10)^- from c is outside the rule's ball but
+    inside B(c, 9/10), so the pattern must not be decided (the window used to start at
+    fl(r) - eps and said it was)."""
+    r = Fraction(9, 10)
+    r_down = math.nextafter(float(r), -math.inf)
+    grid = Grid((Fraction(-17, 8),) * 2, (Fraction(17, 8),) * 2, (17, 17))
+    rule = PostRule(grid, r)
+    c = np.array([[0.375 - r_down, 0.0]])  # exact: the face x = 3/8 at distance r_down
+    rho = Fraction(float(rule.radius(np.zeros(1))[0]))
+    assert _exact_set(grid, c[0], rho) != _exact_set(grid, c[0], r)
+    for T in (0.0, 2.0**-60, 1e-17, 5e-7):
+        assert not rule.decided(c, np.zeros(1), T)[0]
+
+
+@pytest.mark.parametrize("bad", ["1e-6", None, np.zeros(3), np.zeros((2, 1)), [1e-6, 2e-6]])
+def test_tight_is_a_real_number_or_one_per_pattern(bad) -> None:
+    """Review rwin, L2: a string, None or another shape is refused, never read as a bound
+    or as "undecided"; NaN, inf and negative bounds are never decided."""
+    rule = _rule([Fraction(1, 4), Fraction(1, 3)], Fraction(3, 7))
+    c, eps = np.zeros((4, 2)) + 0.01, np.full(4, 1e-4)
+    with pytest.raises(ValueError, match="tight must be a real number or one per pattern"):
+        rule.decided(c, eps, bad)
+    assert rule.decided(c, eps, np.full(4, 1e-6)).all()
+    assert not rule.decided(c, eps, np.array([np.nan, np.inf, -1e-6, 1e300])).any()
+
+
+def test_claim_2_holds_where_its_condition_does_on_a_rounding_dominated_field() -> None:
+    """Claim 2 needs eps_t <= T, which a rounding-dominated field breaks (review rwin, M1):
+    tests/specs/fp.toml with 1e13 inside the saturation and the workspace [-25, 25]^2,
+    agent 1.  The tight tier cannot refine there (rounding dominates its steps) and its
+    margin exceeds T by about 10^3.  Built in tiers and by the tight tier alone, the two
+    tables are sound, the tight-only sets lie inside the tiered ones (a decided set is
+    the exact one, claim 1), and they differ only on patterns whose tight margin exceeds
+    T."""
+    from symabs.engine.transys import AgentAbstraction
+    from symabs.spec.parse import parse_spec
+    from symabs.theory.design import design
+
+    text = open("tests/specs/fp.toml").read().split("[scenario]")[0].replace("1e15", "1e13")
+    text = text.replace("workspace = [[-10, 10], [-10, 10]]", "workspace = [[-25, 25], [-25, 25]]")
+    D = design(parse_spec(text))
+    tiered, tight = AgentAbstraction(D, "1"), AgentAbstraction(D, "1", tiers=())
+    a, b = tiered.patterns(), tight.patterns()
+    fin = np.flatnonzero(np.isfinite(a.eps) & np.isfinite(b.eps))
+    rule = tiered.rule
+    ra = rule.relative_cells(a.delta[fin], a.eps[fin]).cells_per_row()
+    rb = rule.relative_cells(b.delta[fin], b.eps[fin]).cells_per_row()
+    T = float(tiered.integrator.tight_margin(0.0)) * (1 + 2.0**-20)  # x0_err ~ 1e-14 here
+    differ = []
+    for j, (x, y) in enumerate(zip(ra, rb, strict=True)):
+        sx, sy = {tuple(v) for v in x}, {tuple(v) for v in y}
+        assert sy <= sx
+        if sx != sy:
+            differ.append(fin[j])
+    assert differ and (b.eps[differ] > T).all()  # 4 patterns, eps_t about 1171 T

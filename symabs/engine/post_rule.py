@@ -142,23 +142,47 @@ class PostRule:
         (the window holds [r - eps, r + eps]: B(c, r - eps) lies in B(chi, r), which lies in
         B(c, r + eps)), and it is the set a tight pair (c_t, eps_t <= T) selects, since
         |c - c_t| <= eps + eps_t puts B(c, r - eps - 2 T) inside B(c_t, r - eps_t), which
-        lies in B(c, r + eps) (docs/integration-margin.md, "The decided window").  A
+        lies in B(c, r + eps) (docs/integration-margin.md, "The decided window"; both ends
+        are rounded outward, ``lo`` from the rule's own radius at eps, less 4 ulps of r for
+        the rounding of the tight pair's radius, so the first claim holds for every
+        T >= 0).  A
         non-finite margin or offset is never decided, nor a pattern with
         ``r - eps - 2 T <= 0``; their balls are not looked at (a huge finite margin used to
         build a local grid of its size here, and be refused).  The two sets are compared by
         :func:`symabs.model.ball_cells.same_cells` (one compiled pass per pattern, exact where
         floats cannot tell); ``tests/test_decided.py`` keeps the former two counts of
         :func:`symabs.model.cells.ball_totals` as its oracle."""
-        r = float(self.r_lower)
-        ok = np.isfinite(eps) & finite_rows(delta)
-        T = np.broadcast_to(np.asarray(tight, dtype=float), np.shape(eps))
-        ok &= np.isfinite(T) & (T >= 0)
+        eps = np.asarray(eps, dtype=float)
+        T = _tight(tight, eps.shape)
+        ok = np.isfinite(eps) & finite_rows(delta) & np.isfinite(T) & (T >= 0)
         e, T = np.where(ok, eps, 0.0), np.where(ok, T, 0.0)
-        lo = np.nextafter(r - e - 2 * T, -np.inf)
-        hi = np.nextafter(r + e, np.inf)
+        r_up = _float_up(self.r_lower)
+        # lo <= the rule's radius at eps, and <= r_i - eps - 2 T less 4 ulps of r_i (the
+        # rounding of a tight pair's own radius, radius(eps_t) >= r_i - eps_t - 3 ulp)
+        lo = np.nextafter(self.radius(e) - 2 * T - 4 * np.spacing(r_up), -np.inf)
+        hi = np.nextafter(r_up + e, np.inf)  # >= r_i + eps exactly
         ok &= lo > 0
         rows = np.flatnonzero(ok)
         if len(rows):
             d = delta[rows]
             ok[rows] = same_cells(self.local_grid(d, hi[rows]), d, lo[rows], hi[rows])
         return ok
+
+
+def _float_up(q: Fraction) -> float:
+    """The least float >= q."""
+    r = float(q)
+    return r if Fraction(r) >= q else math.nextafter(r, math.inf)
+
+
+def _tight(tight: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """:meth:`PostRule.decided`'s ``tight`` as floats of ``shape``: a real number or one per
+    pattern (not a string, None or another shape: those are refused, never read as
+    "undecided")."""
+    a = np.asarray(tight)
+    if a.dtype.kind not in "fiu" or a.shape not in ((), shape):
+        raise ValueError(
+            "decided: tight must be a real number or one per pattern (shape "
+            f"{shape}); got {tight!r}"
+        )
+    return np.broadcast_to(a.astype(float), shape)
