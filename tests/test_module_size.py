@@ -31,12 +31,12 @@ MODULE_ALLOWED: dict[str, tuple[int, str]] = {
     # the driver (the straight-line tapes compile this file's source text again), so they
     # cannot move to another module; the numpy side went to rigorous/hermite.py and
     # rigorous/events.py (integrate.py: 743 -> 600 lines, off this list)
-    # grown 832 -> 862 by issue 27 item 1 (the trial step's reference counts and libm calls:
-    # _borrow, _keep, _merged and _work, the work arrays made once in _chunk): _borrow is an
-    # intrinsic whose code numba writes into each caller, and _keep, _merged and _work are called by
-    # _chunk, so they change with the driver and must be in its file (numba invalidates a
-    # cached function only when its own file changes)
-    "symabs/rigorous/compiled/kernels.py": (862, "the numba driver must stay in one file"),
+    # grown 832 -> 873 by issue 27 item 1 (the trial step's reference counts, libm calls and
+    # NaN tests: _borrow, _keep, _merged, _work, _hull4): _borrow is an intrinsic whose code
+    # numba writes into each caller, and _keep, _merged, _work (called by _chunk) and _hull4
+    # (by _imul and _idiv) change with the driver, so they must be in its file (numba
+    # invalidates a cached function only when its own file changes)
+    "symabs/rigorous/compiled/kernels.py": (873, "the numba driver must stay in one file"),
 }
 
 #: Functions over FUNCTION_LINES: "path:qualified name" -> (the most lines allowed, why).

@@ -102,10 +102,21 @@ def _sqrt(x):
 
 
 @_jit
+def _hull4(a, b, c, d):
+    """(_min(_min(a, b), _min(c, d)), _max(_max(a, b), _max(c, d))) with one NaN test of the
+    four (the nested tests repeat it on the pairs' results): the same values, ties included."""
+    if a != a or b != b or c != c or d != d:
+        return _NAN, _NAN
+    ab, cd = (a if a <= b else b), (c if c <= d else d)
+    AB, CD = (a if a >= b else b), (c if c >= d else d)
+    return (ab if ab <= cd else cd), (AB if AB >= CD else CD)
+
+
+@_jit
 def _imul(al, ah, bl, bh):
     """interval_eval.imul"""
-    p1, p2, p3, p4 = al * bl, al * bh, ah * bl, ah * bh
-    return _lo(_min(_min(p1, p2), _min(p3, p4))), _hi(_max(_max(p1, p2), _max(p3, p4)))
+    lo, hi = _hull4(al * bl, al * bh, ah * bl, ah * bh)
+    return _lo(lo), _hi(hi)
 
 
 @_jit
@@ -113,8 +124,8 @@ def _idiv(al, ah, bl, bh):
     """interval_eval.idiv"""
     if bl <= 0 and bh >= 0:
         return -_INF, _INF
-    q1, q2, q3, q4 = al / bl, al / bh, ah / bl, ah / bh
-    return _lo(_min(_min(q1, q2), _min(q3, q4))), _hi(_max(_max(q1, q2), _max(q3, q4)))
+    lo, hi = _hull4(al / bl, al / bh, ah / bl, ah / bh)
+    return _lo(lo), _hi(hi)
 
 
 @_jit
