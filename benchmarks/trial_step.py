@@ -152,6 +152,7 @@ def main() -> None:
         )
 
     acc = {"cpu": 0.0, "wall": 0.0, "trials": 0}
+    per: dict[str, list[float]] = {rev: [] for rev in revs}
     real_run = crk4.run
 
     def timed(*args, **kw):
@@ -170,6 +171,7 @@ def main() -> None:
                 acc.update(cpu=0.0, wall=0.0, trials=0)
                 oi.integrate(rep, tiers=((2, 1, 0, 6),))
                 loop = machine_speed()
+                per[rev].append(acc["cpu"] / acc["trials"] * 1e6)
                 print(
                     json.dumps(
                         {
@@ -188,6 +190,16 @@ def main() -> None:
                 )
     finally:
         crk4.run = real_run
+    if a.rounds and len(revs) > 1:
+        first, last = per[revs[0]], per["HEAD"]
+        ok = all(h <= 0.95 * f for f, h in zip(first, last, strict=True))
+        print(json.dumps({
+            "case": "trial_step", "against": revs[0], "rounds": a.rounds,
+            "cpu_us_per_trial": {rev: [round(x, 4) for x in v] for rev, v in per.items()},
+            "ratio": round(sum(last) / sum(first), 3),
+            "target": f"HEAD at least 5 % less CPU per trial step than {revs[0]} in every "
+            "round: " + ("met" if ok else "NOT met"),
+        }), flush=True)  # fmt: skip
     if a.compare:
         compare(oi, rep, mods, revs, COARSE, prog, crk4)
 
