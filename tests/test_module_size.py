@@ -35,8 +35,9 @@ MODULE_ALLOWED: dict[str, tuple[int, str]] = {
     # NaN tests: _borrow, _keep, _merged, _work, _hull4): _borrow is an intrinsic whose code
     # numba writes into each caller, and _keep, _merged, _work (called by _chunk) and _hull4
     # (by _imul and _idiv) change with the driver, so they must be in its file (numba
-    # invalidates a cached function only when its own file changes)
-    "symabs/rigorous/compiled/kernels.py": (873, "the numba driver must stay in one file"),
+    # invalidates a cached function only when its own file changes); 875: _borrow's rule
+    # in its docstring (review rasm)
+    "symabs/rigorous/compiled/kernels.py": (875, "the numba driver must stay in one file"),
 }
 
 #: Functions over FUNCTION_LINES: "path:qualified name" -> (the most lines allowed, why).

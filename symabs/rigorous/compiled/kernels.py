@@ -39,8 +39,10 @@ _inline = signed_jit(error_model="numpy", nogil=True, inline="always")
 
 @intrinsic
 def _borrow(typingctx, x):
-    """``x`` (an array or a tuple) with its arrays' meminfo and parent NULL: their reference counts
-    are then null tests, not atomic (19 % of agent 4's trial step); the caller keeps x alive."""
+    """``x`` (an array or a tuple) with its arrays' meminfo and parent NULL: no atomic reference
+    counts (19 % of agent 4's trial step).  numba frees a variable after its last use, which
+    may be this call: borrow only parameters, or what ``_keep`` uses last; return nothing
+    borrowed (tests/test_compiled_borrow_rule.py checks the source)."""
 
     def strip(context, builder, ty, v):
         if isinstance(ty, types.Array):
