@@ -14,11 +14,13 @@ verify_1m_m2        `symabs generate rgg --agents 1000000 --m 2`, then `symabs v
                     workspace check cannot all run in the budget (``agents_unchecked``)
 store_build_1000    every agent's table of a 1,000-agent heterogeneous ring into the store, in
                     process vs a distributed.LocalCluster with 2 worker processes; target ratio
-                    >= 1.8; each side timed after the same warm-up (a 3-agent store built on
-                    it, timed apart), and the cluster's first build on fresh workers and its
-                    start reported apart (ratio_first_build*); with the CPU time of both
-                    (client and workers) and the load average, since on a loaded 2-core
-                    machine wall time does not measure the parallelism
+                    >= 1.8 (of the medians of REPEATS interleaved pairs); each build timed
+                    after the same warm-up (a 3-agent store built on that side), and the
+                    cluster's first build on fresh workers and its start reported apart
+                    (ratio_first_build*); with the CPU time of both (client and workers), the
+                    CPU the rest of the machine spent during each build, and the load
+                    average, since on a loaded 2-core machine wall time does not measure the
+                    parallelism
 store_post          Post_i queries per second read from the store (one at a time, and batched)
 post_store_vs_fly   `symabs post SPEC --store DIR` (one query) against `symabs post SPEC` on the
                     fly, Section 6 agent 1, wall time of the command (median of 5 each, the runs
@@ -28,6 +30,7 @@ post_store_vs_fly   `symabs post SPEC --store DIR` (one query) against `symabs p
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import resource
@@ -231,6 +234,35 @@ def _user_bytecode(d: str):
         os.environ.update(saved)
 
 
+REPEATS = 3  #: timed builds of store_build on each side (the medians are compared)
+
+
+def _busy_cpu_s() -> float | None:
+    """CPU seconds the whole machine has spent busy since boot (/proc/stat), or None."""
+    try:
+        with open("/proc/stat") as f:
+            v = [int(x) for x in f.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return None
+    return (sum(v) - v[3] - v[4]) / os.sysconf("SC_CLK_TCK")  # less idle and iowait
+
+
+def _timed_build(build, workers_cpu) -> dict[str, float | None]:
+    """Wall and CPU seconds of one ``build()``: this process's CPU (in process: the build;
+    on the cluster: the client, the scheduler and the nannies, which LocalCluster runs in
+    this process), the workers' (``workers_cpu()``, a list, or None), and the CPU the rest
+    of the machine spent meanwhile (``foreign``: other users' jobs, which take a core from
+    a build of two processes on a 2-core machine)."""
+    w0 = workers_cpu()
+    u0, t0, c0 = _busy_cpu_s(), time.perf_counter(), time.process_time()
+    out = build()
+    t, c = time.perf_counter() - t0, time.process_time() - c0
+    u1 = _busy_cpu_s()
+    w = [b - a for a, b in zip(w0, workers_cpu(), strict=True)] if w0 is not None else []
+    foreign = None if u0 is None or u1 is None else max(0.0, u1 - u0 - c - sum(w))
+    return {"wall": t, "cpu": c, "workers": w, "foreign": foreign, "result": out}
+
+
 def bench_store_build(quick: bool) -> None:
     from distributed import Client, LocalCluster
 
@@ -240,15 +272,19 @@ def bench_store_build(quick: bool) -> None:
     spec = _ring_spec(n)
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as d:
-        # both sides warmed the same way, by one 3-agent store built first (its imports and
-        # first calls: the client's and the in-process side's happen here, each worker's in
-        # the cluster's own warm-up build below); both warm-ups are timed and reported
+        # in process first, before the cluster exists (its scheduler and nannies run in this
+        # process's event loop thread, which would take the GIL from an in-process build);
+        # each timed build after the same warm-up, a 3-agent store built on that side (its
+        # imports and first calls; a process keeps the last spec it parsed, so the warm-up
+        # also makes every timed build parse the ring's spec, on both sides)
         t0 = time.perf_counter()
         build_store(_ring_spec(3), Path(d) / "warm.zarr")
         warm_in = time.perf_counter() - t0
-        t0, c0 = time.perf_counter(), time.process_time()
-        a = build_store(spec, Path(d) / "in.zarr")
-        t_in, cpu_in = time.perf_counter() - t0, time.process_time() - c0
+        ins = []
+        for k in range(REPEATS):
+            build_store(_ring_spec(3), Path(d) / f"warm{k}.zarr")
+            build = functools.partial(build_store, spec, Path(d) / f"in{k}.zarr")
+            ins.append(_timed_build(build, lambda: None))
         with _user_bytecode(d):
             t0 = time.perf_counter()
             cluster = LocalCluster(
@@ -259,26 +295,43 @@ def bench_store_build(quick: bool) -> None:
                 dashboard_address=None,
             )
             start = time.perf_counter() - t0
-        with _user_bytecode(d), cluster:
+        with _user_bytecode(d), cluster, Client(cluster) as cl:
+            address = cluster.scheduler_address
+
+            def workers_cpu() -> list[float]:
+                return list(cl.run(time.process_time).values())
+
             # a user's first build on fresh workers (their imports inside), reported apart
             t0 = time.perf_counter()
-            build_store(spec, Path(d) / "first.zarr", scheduler=cluster.scheduler_address)
+            build_store(spec, Path(d) / "first.zarr", scheduler=address)
             t_first = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            build_store(
-                _ring_spec(3), Path(d) / "warm_lc.zarr", scheduler=cluster.scheduler_address
-            )
-            warm_lc = time.perf_counter() - t0
-            with Client(cluster) as cl:
-                w0 = cl.run(time.process_time)
-            t0, c0 = time.perf_counter(), time.process_time()
-            b = build_store(spec, Path(d) / "lc.zarr", scheduler=cluster.scheduler_address)
-            t_lc, cpu_client = time.perf_counter() - t0, time.process_time() - c0
-            with Client(cluster) as cl:
-                w1 = cl.run(time.process_time)
-    cpu_workers = {k: round(w1[k] - w0[k], 2) for k in w0}
+            lcs, warm_lc = [], []
+            for k in range(REPEATS):
+                t0 = time.perf_counter()
+                build_store(_ring_spec(3), Path(d) / f"warm_lc{k}.zarr", scheduler=address)
+                warm_lc.append(time.perf_counter() - t0)
+                build = functools.partial(
+                    build_store, spec, Path(d) / f"lc{k}.zarr", scheduler=address
+                )
+                lcs.append(_timed_build(build, workers_cpu))
+        pairs = list(zip(ins, lcs, strict=True))
+    _emit_store_build(n, pairs, load0, warm_in, warm_lc[0], t_first, start)
+
+
+def _emit_store_build(n, pairs, load0, warm_in, warm_lc, t_first, start) -> None:
+    ins = [p[0]["wall"] for p in pairs]
+    lcs = [p[1]["wall"] for p in pairs]
+    t_in, t_lc = float(np.median(ins)), float(np.median(lcs))
+    a, b = pairs[0][0]["result"], pairs[0][1]["result"]
     tr = sum(t["transitions"] for t in a.tables)
     rows = sum(int(t["rows"]) for t in a.tables)  # offset patterns stored
+
+    def r2(xs):
+        return [round(x, 2) if x is not None else None for x in xs]
+
+    def table_ms(build) -> float:
+        return round(1e3 * float(np.median([t["seconds"] for t in build.tables])), 3)
+
     emit(
         case=f"store_build_{n}",
         baseline_s=round(t_in, 2),
@@ -289,34 +342,41 @@ def bench_store_build(quick: bool) -> None:
         tables=len(a.tables),
         transitions=tr,
         stored_rows=rows,
+        in_process_s=r2(ins),
+        cluster_s=r2(lcs),
+        ratio_pairs=[round(x / y, 2) for x, y in zip(ins, lcs, strict=True)],
         warmup_in_process_s=round(warm_in, 2),
         warmup_cluster_s=round(warm_lc, 2),
         engine_first_build_s=round(t_first, 2),
         ratio_first_build=round(t_in / t_first, 2),
         cluster_start_s=round(start, 2),
         ratio_first_build_with_start=round(t_in / (t_first + start), 2),
-        cpu_in_process_s=round(cpu_in, 2),
-        cpu_cluster_client_s=round(cpu_client, 2),
-        cpu_cluster_workers_s=list(cpu_workers.values()),
-        load_average_1min=round(load0, 2),
-        table_ms_median_in_process=round(
-            1e3 * float(np.median([t["seconds"] for t in a.tables])), 3
-        ),
-        table_ms_median_cluster=round(1e3 * float(np.median([t["seconds"] for t in b.tables])), 3),
+        cpu_in_process_s=r2(p[0]["cpu"] for p in pairs),
+        cpu_cluster_client_s=r2(p[1]["cpu"] for p in pairs),
+        cpu_cluster_workers_s=[r2(p[1]["workers"]) for p in pairs],
+        foreign_cpu_in_process_s=r2(p[0]["foreign"] for p in pairs),
+        foreign_cpu_cluster_s=r2(p[1]["foreign"] for p in pairs),
+        load_average_1min=[round(load0, 2), round(os.getloadavg()[0], 2)],
+        table_ms_median_in_process=table_ms(a),
+        table_ms_median_cluster=table_ms(b),
         target=f"ratio >= 1.8: {_met(t_in / t_lc >= 1.8)}",
-        note="baseline = in process, engine = a plain LocalCluster with 2 worker processes "
-        "of 1 thread (this 2-core machine; the workers with Python's bytecode cache, as a "
-        "user's: _user_bytecode), both writing the same zarr store, each side timed after "
-        "the same warm-up, a 3-agent store built on it (warmup_*_s); the target is this "
-        "steady state, a cluster that stays up between builds; a user who starts a cluster "
-        "for one build pays its start (cluster_start_s) and the first build on fresh "
-        "workers, whose imports it includes (engine_first_build_s, ratio_first_build*, "
-        "measured before the warm-up on the same cluster); the CPU times show the "
-        "work each side did (on an idle machine the cluster's wall time is about the "
-        "client's CPU plus the larger worker's; a run during which another job holds a core "
-        "gives a ratio near 1 and table_ms_median_cluster near 11 ms); table_ms_median_*: "
-        "one table's task time on each side (equal since symabs tasks run on a worker as in "
-        "a plain process: store_worker.task_environment)",
+        note="baseline = in process, engine = a plain LocalCluster with 2 worker processes of 1 "
+        "thread (this 2-core machine; the workers with Python's bytecode cache, as a user's: "
+        f"_user_bytecode), both writing the same zarr store; {REPEATS} timed builds on each "
+        "side (in process first, before the cluster starts), each after the same warm-up, a "
+        "3-agent store built on that side (warmup_*_s: the first ones), so that each parses "
+        "the ring's spec; baseline_s, engine_s and ratio are the medians, ratio_pairs the "
+        "k-th build's of each side; the target is this steady state, a cluster that stays up "
+        "between builds; a user who starts a cluster for one build pays its start "
+        "(cluster_start_s) and the first build on fresh workers, whose imports it includes "
+        "(engine_first_build_s, ratio_first_build* against the median in process, measured "
+        "before the warm-ups on the same cluster); cpu_*: the CPU each side spent (the "
+        "cluster's client process runs the scheduler and the nannies too); foreign_cpu_*: "
+        "what the rest of the machine spent during each build (another user's job: 1 s of it "
+        "a second takes a core from the cluster's two processes, and a pair with it is not a "
+        "measurement of the build); table_ms_median_*: one table's task time on each side, "
+        "first pair (equal since symabs tasks run on a worker as in a plain process: "
+        "store_worker.task_environment)",
     )
 
 

@@ -383,9 +383,20 @@ def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, A
 
 def batch_task(k: int, grouped: dict[str, Any]) -> list[dict[str, Any]]:
     """Batch ``k`` of the build's batches (:func:`group_task`'s), none when there are
-    fewer (:func:`_submit` submits the first batches before their number is known)."""
+    fewer (:func:`_submit` submits the first batches before their number is known).  On a
+    cluster every batch is this task, given the grouping's future: a worker holds the
+    grouping already, so a batch's task carries two numbers, not its jobs."""
     batches = grouped["batches"]
     return build_batch(batches[k]) if k < len(batches) else []
+
+
+def summary_task(grouped: dict[str, Any]) -> dict[str, Any]:
+    """What the client needs of :func:`group_task`'s result: the plan, the refusals, the
+    design and the number of batches (not the batches' jobs: the workers have them)."""
+    return {
+        **{k: grouped[k] for k in ("plan", "refused", "design")},
+        "batches": len(grouped["batches"]),
+    }
 
 
 #: batches per worker thread submitted with the plan, before the client has it
@@ -394,7 +405,7 @@ AHEAD_PER_THREAD = 2
 
 def _submit(
     runner: Runner, plan_jobs: list[dict[str, Any]], group: dict[str, Any]
-) -> tuple[Any, Any, list[Any]] | None:
+) -> tuple[Any, Any, Any, list[Any]] | None:
     """On a cluster: the planning tasks, :func:`group_task` (depending on them) and the
     first :data:`AHEAD_PER_THREAD` batches per worker thread (:func:`batch_task`,
     depending on it, each bound to its worker: a task depending on one result would run
@@ -414,12 +425,12 @@ def _submit(
         client.submit(batch_task, k, grouped_f, workers=[w], allow_other_workers=True, pure=False)
         for k, w in enumerate(slots)
     ]
-    return client, grouped_f, first
+    return client, grouped_f, client.submit(summary_task, grouped_f, pure=False), first
 
 
 def _collect(
     runner: Runner,
-    submitted: tuple[Any, Any, list[Any]] | None,
+    submitted: tuple[Any, Any, Any, list[Any]] | None,
     plan_jobs: list[dict[str, Any]],
     group: dict[str, Any],
     progress: Callable[[float], None] | None,
@@ -435,11 +446,14 @@ def _collect(
         return grouped, [r for rs in done for r in rs]
     from distributed import as_completed
 
-    client, grouped_f, futures = submitted
+    client, grouped_f, summary_f, futures = submitted
     results: list[dict[str, Any]] = []
-    try:
-        grouped = grouped_f.result()  # a planning task's error, or a refusal, is raised here
-        futures = futures + client.map(build_batch, grouped["batches"][len(futures) :], pure=False)
+    try:  # a planning task's error, or a refusal, is raised here
+        grouped = summary_f.result()
+        futures = futures + [
+            client.submit(batch_task, k, grouped_f, pure=False)
+            for k in range(len(futures), grouped["batches"])
+        ]
         for k, (_, rs) in enumerate(as_completed(futures, with_results=True), 1):
             _check_files(group["store"], rs, group["final"])
             results += rs
