@@ -68,7 +68,6 @@ from .store_files import (
     FORMAT,
     _arrays,
     _design_json,
-    _sign_into,
     _zarr,
     build_lock,
     check_target,
@@ -84,6 +83,7 @@ from .store_files import (
     table_key,
     write_plain_array,
 )
+from .store_finish import check_counts, finish_attrs, take_batch, task_refusals
 from .store_read import Store, open_store, trust_store
 from .store_worker import same_code, stop_build, task_environment
 from .transys import _signature
@@ -434,15 +434,23 @@ def _collect(
     plan_jobs: list[dict[str, Any]],
     group: dict[str, Any],
     progress: Callable[[float], None] | None,
+    key: bytes,
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """:func:`group_task`'s result and the tables' results, each batch's chunk files
-    checked as it arrives (:func:`_check_files`).  On a cluster the later batches are
-    submitted as soon as the client has the plan, while the first ones run."""
+    """:func:`group_task`'s result (on a cluster :func:`summary_task`'s) and the tables'
+    results, each batch's chunk files checked and its chunks signed with ``key`` as it
+    arrives (:func:`symabs.engine.store_finish.take_batch`).  On a cluster the later
+    batches are submitted as soon as the client has the plan, while the first ones run."""
+
+    def take(grouped: dict[str, Any]) -> Callable[[list[dict[str, Any]]], None]:
+        tables = {t["table"]: t for t in grouped["plan"]}
+        sha, tmp, final = group["spec_sha256"], group["store"], group["final"]
+        return lambda rs: take_batch(rs, tables, sha, key, tmp, final)
+
     if submitted is None:
         grouped = group_task(group, *runner.run(plan_task, plan_jobs))
-        done = runner.run(build_batch, grouped["batches"], progress)
+        done, taken = runner.run(build_batch, grouped["batches"], progress), take(grouped)
         for rs in done:
-            _check_files(group["store"], rs, group["final"])
+            taken(rs)
         return grouped, [r for rs in done for r in rs]
     from distributed import as_completed
 
@@ -454,8 +462,9 @@ def _collect(
             client.submit(batch_task, k, grouped_f, pure=False)
             for k in range(len(futures), grouped["batches"])
         ]
+        taken = take(grouped)
         for k, (_, rs) in enumerate(as_completed(futures, with_results=True), 1):
-            _check_files(group["store"], rs, group["final"])
+            taken(rs)
             results += rs
             if progress:
                 progress(k / len(futures))
@@ -611,10 +620,10 @@ def build_store(
             group.update(skip_refused=every, workers=runner.parallelism())
             plan_jobs = _plan_jobs(ref, agents, group["workers"])
             submitted = _submit(runner, plan_jobs, group)  # a cluster starts planning
-            grouped, results = _collect(runner, submitted, plan_jobs, group, progress)
-            plan, refused, results = _task_refusals(grouped, results)
-            _check_counts(plan, results, str(final))
-            _finish_attrs(root, spec, grouped["design"], plan, refused, results, key)
+            grouped, results = _collect(runner, submitted, plan_jobs, group, progress, key)
+            plan, refused, results = task_refusals(grouped, results)
+            check_counts(plan, results, str(final), _chunk_rows)
+            finish_attrs(root, spec, grouped["design"], plan, refused, results, key, _chunk_rows)
             os.unlink(Path(tmp) / SPEC_FILE)  # not part of the store
             swap_in(Path(tmp), final)
         finally:  # only what this build wrote is removed
@@ -622,82 +631,3 @@ def build_store(
             if tmp is not None:
                 remove_build(Path(tmp))
     return StoreBuild(str(final), plan, time.perf_counter() - t0, runner.name, refused)
-
-
-def _task_refusals(
-    grouped: dict[str, Any], results: list[dict[str, Any]]
-) -> tuple[list[dict[str, Any]], dict[str, str], list[dict[str, Any]]]:
-    """The plan, the refused agents and the results without the tables a task refused when
-    it started them (agents not asked for: left out, listed as refused with the reason, as
-    the plan's refusals are; the other tables keep their names)."""
-    out = {r["table"]: r["refused"] for r in results if "refused" in r}
-    refused = dict(grouped["refused"])
-    for t in grouped["plan"]:
-        if t["table"] in out:
-            refused.update({a: out[t["table"]] for a in t["agents"]})
-    plan = [t for t in grouped["plan"] if t["table"] not in out]
-    return plan, refused, [r for r in results if r["table"] not in out]
-
-
-def _finish_attrs(root, spec, design_json, plan, refused, results, key: bytes) -> None:
-    """The tables' counts, chunk checksums and chunk tags, then the attributes, their digest
-    and its signature (:mod:`symabs.engine.store_files`).  ``design_json`` is the design the
-    tasks derived from the spec text (:func:`group_task`), the one a reader derives again."""
-    by_table: dict[str, list[dict[str, Any]]] = {t["table"]: [] for t in plan}
-    for r in results:
-        by_table[r["table"]].append(r)
-    for t in plan:
-        mine = by_table[t["table"]]
-        for k in ("transitions", "dropped", "blocking"):
-            t[k] = sum(r[k] for r in mine)
-        t["eps_max"] = max(r["eps_max"] for r in mine)
-        t["seconds"] = round(sum(r["seconds"] for r in mine), 4)
-        t["chunk"] = _chunk_rows(t["rows"])
-        sums: dict[str, dict[str, str]] = {}
-        for r in mine:
-            for name, by in r["sha256"].items():
-                sums.setdefault(name, {}).update(by)
-        t["sha256"] = {n: [by[str(c)] for c in range(len(by))] for n, by in sums.items()}
-    _sign_into(
-        root,
-        {
-            "format": FORMAT,
-            "spec_text": spec.text,
-            "spec_sha256": spec_digest(spec.text, _arrays(spec)),
-            "design": design_json,
-            "tables": plan,
-            "refused": refused,
-        },
-        key,
-    )
-
-
-def _check_files(tmp: str, results: list[dict[str, Any]], path: str) -> None:
-    """Every chunk file the tasks of ``results`` wrote (each task checked its own,
-    :func:`_written`) is visible here: a store not on a file system shared with the workers
-    has none of theirs.  One ``stat`` per chunk file."""
-    for r in results:
-        for rel in r["files"]:
-            if not os.path.isfile(os.path.join(tmp, rel)):
-                raise SpecError(
-                    "--store",
-                    path,
-                    f"{rel} of table {r['table']} is missing after the build; is the store on "
-                    "a file system the workers share (docs/cluster.md)?",
-                )
-
-
-def _check_counts(plan: list[dict[str, Any]], results: list, path: str) -> None:
-    """Every chunk of every table was written (and checked, :func:`_check_files`)."""
-    files: dict[Any, set[str]] = {t["table"]: set() for t in plan}
-    for r in results:  # distinct files: a chunk built twice instead of another is missing
-        files[r["table"]].update(r["files"])
-    for t in plan:
-        want = 2 * -(-int(t["rows"]) // _chunk_rows(t["rows"]))
-        if len(files[t["table"]]) != want:
-            raise SpecError(
-                "--store",
-                path,
-                f"table {t['table']}: {want - len(files[t['table']])} of {want} chunks missing after "
-                "the build; is the store on a file system the workers share (docs/cluster.md)?",
-            )

@@ -367,9 +367,14 @@ def integration_mismatch(entry: dict[str, Any], ab: AgentAbstraction) -> str | N
     return None
 
 
-def _sign_into(root: Any, attrs: dict[str, Any], key: bytes) -> None:
-    """Sign every chunk of every table and the attributes with ``key``, and write them."""
+def _sign_into(root: Any, attrs: dict[str, Any], key: bytes, keep_tags: bool = False) -> None:
+    """Sign every chunk of every table and the attributes with ``key``, and write them.
+    With ``keep_tags`` a table's chunk tags already there (``hmac``: a build's, computed
+    with this ``key`` as its batches arrived, :func:`symabs.engine.store_finish.take_batch`)
+    are kept; otherwise (a store re-signed by ``trust_store``) every tag is computed."""
     for t in attrs["tables"]:
+        if keep_tags and "hmac" in t:
+            continue
         tkey = table_key(attrs["spec_sha256"], t)
         t["hmac"] = {
             n: [chunk_tag(key, tkey, n, c, sha) for c, sha in enumerate(shas)]
