@@ -130,7 +130,10 @@ def test_a_spec_object_that_is_not_its_text_is_refused_on_a_cluster(tmp_path, lo
 
 
 def _inside_and_after(pause: float) -> dict[str, object]:
-    """On a worker: the profiler and malloc state inside a task_environment and after."""
+    """On a worker: the profiler, malloc and garbage collector state inside a
+    task_environment and after (the frozen objects: gc.get_freeze_count)."""
+    import gc
+
     from distributed import get_worker
 
     from symabs.engine import store_worker as W
@@ -140,21 +143,46 @@ def _inside_and_after(pause: float) -> dict[str, object]:
     with W.task_environment():
         time.sleep(pause)  # the loop stops the profiler
         inside = (pc.is_running(), W._STATE["malloc"] is not None, W._STATE["tasks"])
+        frozen = gc.get_freeze_count() > 0
     time.sleep(pause)
-    return {"before": before, "inside": inside, "after": (pc.is_running(), W._STATE["tasks"])}
+    after = (pc.is_running(), W._STATE["tasks"], gc.get_freeze_count())
+    return {"before": before, "inside": inside, "frozen": frozen, "after": after}
+
+
+def _with_objects_frozen_before() -> tuple[int, int, int]:
+    """On a worker whose objects someone else froze: the frozen count before, inside and
+    after a task_environment (none thawed by it, none added), thawed here."""
+    import gc
+
+    from symabs.engine import store_worker as W
+
+    gc.freeze()
+    try:
+        before = gc.get_freeze_count()
+        with W.task_environment():
+            inside = gc.get_freeze_count()
+        return before, inside, gc.get_freeze_count()
+    finally:
+        gc.unfreeze()
 
 
 def test_a_task_runs_on_a_worker_as_in_a_plain_process(local_cluster) -> None:
-    """Inside a symabs task the worker's statistical profiler is paused and malloc has a
-    plain process's thresholds (the nanny starts workers with MALLOC_TRIM_THRESHOLD_);
-    both are restored when the task ends; in process nothing changes."""
+    """Inside a symabs task the worker's statistical profiler is paused, malloc has a
+    plain process's thresholds (the nanny starts workers with MALLOC_TRIM_THRESHOLD_) and
+    the objects the worker had before are frozen (gc.freeze: a full collection during the
+    task does not walk the worker's own objects again); all three are restored when the
+    task ends; in process nothing changes.  Objects someone else froze stay frozen."""
     from distributed import Client
 
     from symabs.engine import store_worker as W
 
     with Client(local_cluster.scheduler_address) as c:
         got = c.submit(_inside_and_after, 0.1, pure=False).result()
-    assert got == {"before": True, "inside": (False, True, 1), "after": (True, 0)}, got
+        theirs = c.submit(_with_objects_frozen_before, pure=False).result()
+    want = {"before": True, "inside": (False, True, 1), "frozen": True, "after": (True, 0, 0)}
+    assert got == want, got
+    before, inside, after = theirs  # none thawed, none added (a frozen object can be freed)
+    assert before > 0 and before >= inside >= after > before // 2, theirs
     with W.task_environment():  # not on a worker
         assert W._STATE == {"tasks": 0, "paused": None, "malloc": None}
 
@@ -190,7 +218,8 @@ def test_a_worker_of_two_threads_is_left_as_it_is() -> None:
         Client(lc) as c,
     ):
         got = c.submit(_inside_and_after, 0.1, pure=False).result()
-    assert got == {"before": True, "inside": (True, False, 1), "after": (True, 0)}, got
+    want = {"before": True, "inside": (True, False, 1), "frozen": False, "after": (True, 0, 0)}
+    assert got == want, got
 
 
 def test_a_failed_cluster_build_leaves_nothing_behind(tmp_path, monkeypatch) -> None:

@@ -13,17 +13,26 @@ in process; both removed: 5.3-5.5 ms):
   whose pages fault in and a ``munmap`` when freed; a plain process raises the threshold as
   it frees such blocks (glibc's dynamic threshold, up to 32 MiB) and reuses its heap.
 
-:func:`task_environment` pauses the first and gives malloc a plain process's thresholds
-while a symabs task runs on the worker, and restores both when the last such task of the
-process ends (the next ``free`` then returns the heap's top to the system, as under the
-nanny's setting; a ``malloc_trim`` cost 2-3 ms a batch).  Both belong to the whole worker
-process, so they are changed only on a worker of one thread in a process of its own (the
-nanny's: a child process), where no other task runs beside the symabs task; a worker of
-several threads, or one in the client's process, runs symabs tasks as they are.  Nothing
-else of the worker is changed; in any other process it does nothing.
-:func:`active_tasks` counts the symabs tasks a worker process runs (a failed build waits
-for it to reach 0 before it removes its build directory).  The arithmetic is untouched (the stored
-arrays are the same bit for bit: ``tests/test_store_cluster.py``).
+A third is the worker's heap of its own objects (about 110,000 that the garbage collector
+tracks: distributed's state, its modules): a full collection walks them all, and a build of
+the 1,000-table ring made 1-2 of them on each worker (0.045-0.07 s of CPU each, measured
+with ``gc.callbacks``; in process one).  While a symabs task runs, the objects the worker
+had before it are frozen (``gc.freeze``: the collector leaves them alone, and the task's own
+objects are collected as usual; no full collection during the tasks of that build), and
+thawed when it ends (``gc.unfreeze``: back in the oldest generation, collected as before);
+objects someone else froze are left as they are.
+
+:func:`task_environment` pauses the profiler, gives malloc a plain process's thresholds and
+freezes the worker's objects while a symabs task runs on the worker, and restores all three
+when the last such task of the process ends (the next ``free`` then returns the heap's top
+to the system, as under the nanny's setting; a ``malloc_trim`` cost 2-3 ms a batch).  All
+belong to the whole worker process, so they are changed only on a worker of one thread in
+a process of its own (the nanny's: a child process), where no other task runs beside the
+symabs task; a worker of several threads, or one in the client's process, runs symabs
+tasks as they are.  Nothing else of the worker is changed; in any other process it does
+nothing.  :func:`active_tasks` counts the symabs tasks a worker process runs (a failed
+build waits for it to reach 0 before it removes its build directory).  The arithmetic is
+untouched (the stored arrays are the same bit for bit: ``tests/test_store_cluster.py``).
 """
 
 from __future__ import annotations
@@ -31,6 +40,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import functools
+import gc
 import os
 import sys
 import threading
@@ -132,9 +142,14 @@ def _enter(worker: Any) -> None:
         libc.mallopt(_M_MMAP_THRESHOLD, PLAIN_MMAP_THRESHOLD)
         libc.mallopt(_M_TRIM_THRESHOLD, 2 * PLAIN_MMAP_THRESHOLD)
         _STATE["malloc"] = (libc, nanny)
+    if gc.get_freeze_count() == 0:  # nobody else froze objects: ours to thaw
+        gc.freeze()
+        _STATE["frozen"] = True
 
 
 def _leave(worker: Any) -> None:
+    if _STATE.pop("frozen", False):
+        gc.unfreeze()  # back to the oldest generation: collected as before
     pc, _STATE["paused"] = _STATE["paused"], None
     if pc is not None:
         worker.loop.add_callback(pc.start)
