@@ -103,3 +103,22 @@ def test_cluster_batches_carry_an_index_not_their_jobs(tmp_path, local_cluster, 
     assert not [fn for fn, _ in submitted if fn is S.build_batch]
     build_store(spec, tmp_path / "in.zarr")
     _same_bits(tmp_path / "in.zarr", tmp_path / "lc.zarr")
+
+
+def test_the_summary_runs_before_the_batches_of_its_worker(tmp_path, local_cluster):
+    """The client's summary of the grouping runs on the grouping's worker before any batch
+    there (priority): queued behind that worker's first two batches, the client learnt
+    the number of batches late and the other worker ran out of them for 0.12-0.15 s."""
+    from distributed import Client, get_task_stream
+
+    spec = parse_spec(ring(40, half_width=2))
+    with Client(local_cluster.scheduler_address) as c, get_task_stream(c) as ts:
+        build_store(spec, tmp_path / "lc.zarr", scheduler=local_cluster.scheduler_address)
+    by_key = [(str(t["key"]), t["worker"], t["startstops"]) for t in ts.data]
+
+    def start(steps) -> float:
+        return min(s["start"] for s in steps if s["action"] == "compute")
+
+    (where, at) = next((w, start(ss)) for k, w, ss in by_key if "summary_task" in k)
+    batches = [start(ss) for k, w, ss in by_key if "batch_task" in k and w == where]
+    assert batches and at < min(batches), (at, sorted(batches))

@@ -425,7 +425,11 @@ def _submit(
         client.submit(batch_task, k, grouped_f, workers=[w], allow_other_workers=True, pure=False)
         for k, w in enumerate(slots)
     ]
-    return client, grouped_f, client.submit(summary_task, grouped_f, pure=False), first
+    # first on its worker: queued behind that worker's batches, the summary (and with it
+    # the client's submission of the later batches) waited for two of them (0.7-1.5 s),
+    # and the other worker ran out of batches for 0.12-0.15 s
+    summary_f = client.submit(summary_task, grouped_f, pure=False, priority=1)
+    return client, grouped_f, summary_f, first
 
 
 def _collect(
