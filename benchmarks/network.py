@@ -295,11 +295,16 @@ def bench_store_build(quick: bool) -> None:
                 dashboard_address=None,
             )
             start = time.perf_counter() - t0
-        with _user_bytecode(d), cluster, Client(cluster) as cl:
+        with _user_bytecode(d), cluster:
             address = cluster.scheduler_address
 
             def workers_cpu() -> list[float]:
-                return list(cl.run(time.process_time).values())
+                # a Client of its own, closed before the build: a second Client open in this
+                # process during a build hung it about once in 20-30 builds (a tornado
+                # stream written from two threads: an AssertionError in
+                # Client._update_scheduler_info, then as_completed waited for ever)
+                with Client(address) as cl:
+                    return list(cl.run(time.process_time).values())
 
             # a user's first build on fresh workers (their imports inside), reported apart
             t0 = time.perf_counter()

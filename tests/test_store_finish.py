@@ -109,12 +109,17 @@ def test_the_summary_runs_before_the_batches_of_its_worker(tmp_path, local_clust
     """The client's summary of the grouping runs on the grouping's worker before any batch
     there (priority): queued behind that worker's first two batches, the client learnt
     the number of batches late and the other worker ran out of them for 0.12-0.15 s."""
-    from distributed import Client, get_task_stream
+    from distributed.diagnostics.task_stream import TaskStreamPlugin
 
     spec = parse_spec(ring(40, half_width=2))
-    with Client(local_cluster.scheduler_address) as c, get_task_stream(c) as ts:
+    sched = local_cluster.scheduler  # its task stream, read here: no second Client open
+    plugin = TaskStreamPlugin(sched)  # during the build (one hung a build in 20-30)
+    sched.add_plugin(plugin, name="symabs-test-stream")
+    try:
         build_store(spec, tmp_path / "lc.zarr", scheduler=local_cluster.scheduler_address)
-    by_key = [(str(t["key"]), t["worker"], t["startstops"]) for t in ts.data]
+    finally:
+        sched.remove_plugin(name="symabs-test-stream")
+    by_key = [(str(t["key"]), t["worker"], t["startstops"]) for t in plugin.buffer]
 
     def start(steps) -> float:
         return min(s["start"] for s in steps if s["action"] == "compute")
