@@ -14,13 +14,13 @@ verify_1m_m2        `symabs generate rgg --agents 1000000 --m 2`, then `symabs v
                     workspace check cannot all run in the budget (``agents_unchecked``)
 store_build_1000    every agent's table of a 1,000-agent heterogeneous ring into the store, in
                     process vs a distributed.LocalCluster with 2 worker processes; target ratio
-                    >= 1.8 (of the medians of REPEATS interleaved pairs); each build timed
-                    after the same warm-up (a 3-agent store built on that side), and the
-                    cluster's first build on fresh workers and its start reported apart
-                    (ratio_first_build*); with the CPU time of both (client and workers), the
-                    CPU the rest of the machine spent during each build, and the load
-                    average, since on a loaded 2-core machine wall time does not measure the
-                    parallelism
+                    >= 1.8 (the median of REPEATS interleaved pairs' ratios, each on a fresh
+                    cluster in its steady state); each build timed after the same warm-up
+                    (a 3-agent store built on that side), and the cluster's first build on
+                    fresh workers and its start reported apart (ratio_first_build*); with the
+                    CPU time of both (client and workers), the CPU the rest of the machine
+                    spent during each build, and the load average, since on a loaded 2-core
+                    machine wall time does not measure the parallelism
 store_post          Post_i queries per second read from the store (one at a time, and batched)
 post_store_vs_fly   `symabs post SPEC --store DIR` (one query) against `symabs post SPEC` on the
                     fly, Section 6 agent 1, wall time of the command (median of 5 each, the runs
@@ -34,11 +34,13 @@ import functools
 import json
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -234,7 +236,7 @@ def _user_bytecode(d: str):
         os.environ.update(saved)
 
 
-REPEATS = 3  #: timed builds of store_build on each side (the medians are compared)
+REPEATS = 3  #: store_build's pairs of timed builds (in process, on a fresh cluster)
 
 
 def _busy_cpu_s() -> float | None:
@@ -264,69 +266,80 @@ def _timed_build(build, workers_cpu) -> dict[str, float | None]:
 
 
 def bench_store_build(quick: bool) -> None:
-    from distributed import Client, LocalCluster
-
     from symabs.engine.store import build_store
 
     n = 200 if quick else 1000
     spec = _ring_spec(n)
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as d:
-        # in process first, before the cluster exists (its scheduler and nannies run in this
-        # process's event loop thread, which would take the GIL from an in-process build);
-        # each timed build after the same warm-up, a 3-agent store built on that side (its
-        # imports and first calls; a process keeps the last spec it parsed, so the warm-up
-        # also makes every timed build parse the ring's spec, on both sides)
         t0 = time.perf_counter()
         build_store(_ring_spec(3), Path(d) / "warm.zarr")
         warm_in = time.perf_counter() - t0
-        ins = []
-        for k in range(REPEATS):
+        pairs, clusters = [], []
+        for k in range(REPEATS):  # interleaved: a slow hour of the machine hits both sides
+            # in process while no cluster exists (its scheduler and nannies run in this
+            # process's event loop thread, which would take the GIL from the build); each
+            # timed build after the same warm-up, a 3-agent store built on that side (its
+            # imports and first calls; a process keeps the last spec it parsed, so the
+            # warm-up also makes every timed build parse the ring's spec, on both sides)
             build_store(_ring_spec(3), Path(d) / f"warm{k}.zarr")
             build = functools.partial(build_store, spec, Path(d) / f"in{k}.zarr")
-            ins.append(_timed_build(build, lambda: None))
-        with _user_bytecode(d):
-            t0 = time.perf_counter()
-            cluster = LocalCluster(
-                n_workers=2,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-            )
-            start = time.perf_counter() - t0
-        with _user_bytecode(d), cluster:
-            address = cluster.scheduler_address
-
-            def workers_cpu() -> list[float]:
-                # a Client of its own, closed before the build: a second Client open in this
-                # process during a build hung it about once in 20-30 builds (a tornado
-                # stream written from two threads: an AssertionError in
-                # Client._update_scheduler_info, then as_completed waited for ever)
-                with Client(address) as cl:
-                    return list(cl.run(time.process_time).values())
-
-            # a user's first build on fresh workers (their imports inside), reported apart
-            t0 = time.perf_counter()
-            build_store(spec, Path(d) / "first.zarr", scheduler=address)
-            t_first = time.perf_counter() - t0
-            lcs, warm_lc = [], []
-            for k in range(REPEATS):
-                t0 = time.perf_counter()
-                build_store(_ring_spec(3), Path(d) / f"warm_lc{k}.zarr", scheduler=address)
-                warm_lc.append(time.perf_counter() - t0)
-                build = functools.partial(
-                    build_store, spec, Path(d) / f"lc{k}.zarr", scheduler=address
-                )
-                lcs.append(_timed_build(build, workers_cpu))
-        pairs = list(zip(ins, lcs, strict=True))
-    _emit_store_build(n, pairs, load0, warm_in, warm_lc[0], t_first, start)
+            timed_in = _timed_build(build, lambda: None)
+            timed_lc, extra = _on_a_cluster(d, k, spec)
+            pairs.append((timed_in, timed_lc))
+            clusters.append(extra)
+            for name in (f"in{k}", f"lc{k}", f"first{k}"):  # 26 MB each
+                shutil.rmtree(Path(d) / f"{name}.zarr", ignore_errors=True)
+    _emit_store_build(n, pairs, clusters, load0, warm_in)
 
 
-def _emit_store_build(n, pairs, load0, warm_in, warm_lc, t_first, start) -> None:
+def _on_a_cluster(d: str, k: int, spec) -> tuple[dict[str, Any], dict[str, float]]:
+    """One timed build on a fresh LocalCluster of 2 worker processes, in its steady state:
+    after the first build on the fresh workers (a user's, their imports inside: timed and
+    reported apart) and the same 3-agent warm-up as in process."""
+    from distributed import Client, LocalCluster
+
+    from symabs.engine.store import build_store
+
+    with _user_bytecode(d):
+        t0 = time.perf_counter()
+        cluster = LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+        start = time.perf_counter() - t0
+    with _user_bytecode(d), cluster:
+        address = cluster.scheduler_address
+
+        def workers_cpu() -> list[float]:
+            # a Client of its own, closed before the build: a second Client open in this
+            # process during a build hung it about once in 20-30 builds (a tornado stream
+            # written from two threads: an AssertionError in Client._update_scheduler_info,
+            # then as_completed waited for ever)
+            with Client(address) as cl:
+                return list(cl.run(time.process_time).values())
+
+        t0 = time.perf_counter()
+        build_store(spec, Path(d) / f"first{k}.zarr", scheduler=address)
+        first = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        build_store(_ring_spec(3), Path(d) / f"warm_lc{k}.zarr", scheduler=address)
+        warm = time.perf_counter() - t0
+        build = functools.partial(build_store, spec, Path(d) / f"lc{k}.zarr", scheduler=address)
+        timed = _timed_build(build, workers_cpu)
+    return timed, {"start": start, "first": first, "warm": warm}
+
+
+def _emit_store_build(n, pairs, clusters, load0, warm_in) -> None:
     ins = [p[0]["wall"] for p in pairs]
     lcs = [p[1]["wall"] for p in pairs]
     t_in, t_lc = float(np.median(ins)), float(np.median(lcs))
+    ratio = float(np.median([x / y for x, y in zip(ins, lcs, strict=True)]))
+    t_first = float(np.median([c["first"] for c in clusters]))
+    start = float(np.median([c["start"] for c in clusters]))
     a, b = pairs[0][0]["result"], pairs[0][1]["result"]
     tr = sum(t["transitions"] for t in a.tables)
     rows = sum(int(t["rows"]) for t in a.tables)  # offset patterns stored
@@ -341,7 +354,7 @@ def _emit_store_build(n, pairs, load0, warm_in, warm_lc, t_first, start) -> None
         case=f"store_build_{n}",
         baseline_s=round(t_in, 2),
         engine_s=round(t_lc, 2),
-        ratio=round(t_in / t_lc, 2),
+        ratio=round(ratio, 2),
         transitions_per_s=round(tr / t_lc),
         agents=n,
         tables=len(a.tables),
@@ -351,10 +364,10 @@ def _emit_store_build(n, pairs, load0, warm_in, warm_lc, t_first, start) -> None
         cluster_s=r2(lcs),
         ratio_pairs=[round(x / y, 2) for x, y in zip(ins, lcs, strict=True)],
         warmup_in_process_s=round(warm_in, 2),
-        warmup_cluster_s=round(warm_lc, 2),
-        engine_first_build_s=round(t_first, 2),
+        warmup_cluster_s=r2(c["warm"] for c in clusters),
+        engine_first_build_s=r2(c["first"] for c in clusters),
         ratio_first_build=round(t_in / t_first, 2),
-        cluster_start_s=round(start, 2),
+        cluster_start_s=r2(c["start"] for c in clusters),
         ratio_first_build_with_start=round(t_in / (t_first + start), 2),
         cpu_in_process_s=r2(p[0]["cpu"] for p in pairs),
         cpu_cluster_client_s=r2(p[1]["cpu"] for p in pairs),
@@ -364,24 +377,24 @@ def _emit_store_build(n, pairs, load0, warm_in, warm_lc, t_first, start) -> None
         load_average_1min=[round(load0, 2), round(os.getloadavg()[0], 2)],
         table_ms_median_in_process=table_ms(a),
         table_ms_median_cluster=table_ms(b),
-        target=f"ratio >= 1.8: {_met(t_in / t_lc >= 1.8)}",
+        target=f"ratio >= 1.8: {_met(ratio >= 1.8)}",
         note="baseline = in process, engine = a plain LocalCluster with 2 worker processes of 1 "
         "thread (this 2-core machine; the workers with Python's bytecode cache, as a user's: "
-        f"_user_bytecode), both writing the same zarr store; {REPEATS} timed builds on each "
-        "side (in process first, before the cluster starts), each after the same warm-up, a "
-        "3-agent store built on that side (warmup_*_s: the first ones), so that each parses "
-        "the ring's spec; baseline_s, engine_s and ratio are the medians, ratio_pairs the "
-        "k-th build's of each side; the target is this steady state, a cluster that stays up "
-        "between builds; a user who starts a cluster for one build pays its start "
-        "(cluster_start_s) and the first build on fresh workers, whose imports it includes "
-        "(engine_first_build_s, ratio_first_build* against the median in process, measured "
-        "before the warm-ups on the same cluster); cpu_*: the CPU each side spent (the "
-        "cluster's client process runs the scheduler and the nannies too); foreign_cpu_*: "
-        "what the rest of the machine spent during each build (another user's job: 1 s of it "
-        "a second takes a core from the cluster's two processes, and a pair with it is not a "
-        "measurement of the build); table_ms_median_*: one table's task time on each side, "
-        "first pair (equal since symabs tasks run on a worker as in a plain process: "
-        "store_worker.task_environment)",
+        f"_user_bytecode), both writing the same zarr store; {REPEATS} pairs, interleaved: a "
+        "build in process (while no cluster exists: its scheduler and nannies run in this "
+        "process's event loop thread), then a fresh cluster started (cluster_start_s), its "
+        "first build on the fresh workers, whose imports it includes (engine_first_build_s), "
+        "and its timed build; each timed build after the same warm-up, a 3-agent store built "
+        "on that side (warmup_*_s), so that each parses the ring's spec; ratio is the median "
+        "of the pairs' ratios (ratio_pairs), baseline_s and engine_s the medians; the target "
+        "is this steady state, a cluster that stays up between builds; a user who starts a "
+        "cluster for one build pays its start and the first build (ratio_first_build*, "
+        "medians); cpu_*: the CPU each side spent (the cluster's client process runs the "
+        "scheduler and the nannies too); foreign_cpu_*: what the rest of the machine spent "
+        "during each build (another user's job: 1 s of it a second takes a core from the "
+        "cluster's two processes, and a pair with it is not a measurement of the build); "
+        "table_ms_median_*: one table's task time on each side, first pair (equal since "
+        "symabs tasks run on a worker as in a plain process: store_worker.task_environment)",
     )
 
 
