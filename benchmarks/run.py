@@ -38,6 +38,8 @@ synth_agent1_section6, synth_section6_cooperative, synth_formation20, synth_patr
 synth_line1d,
 synth_lasso_search  synthesis
                     (benchmarks/synthesis.py: its docstring describes them)
+tests_not_slow, tests_full  (--case suite only) the test suite's wall time, targets 3 and 6
+                    minutes (benchmarks/suite.py)
 """
 
 from __future__ import annotations
@@ -146,7 +148,6 @@ def bench_neighbors(quick: bool) -> None:
 def bench_table(quick: bool) -> None:
     from scipy.integrate import solve_ivp
 
-    from symabs.engine.offset_integrator import TIGHT_TOL
     from symabs.engine.transys import AgentAbstraction
     from symabs.spec.parse import load_spec
     from symabs.theory.design import design
@@ -187,7 +188,8 @@ def bench_table(quick: bool) -> None:
         total += len(succ)
     per = (time.perf_counter() - t0) / sample
     base = per * tab.n_configurations
-    decided = ab.rule.decided(pt.delta, pt.eps, TIGHT_TOL)
+    # the build's window, with x0_err = 0 (the lattice errors are about 1e-14 here)
+    decided = ab.rule.decided(pt.delta, pt.eps, ab.integrator.tight_margin(0.0))
     emit(
         **kern,
         case="ts_agent1_section6",
@@ -607,6 +609,7 @@ def main() -> None:
             "network",
             "export",
             "synthesis",
+            "suite",
         ],
     )
     ap.add_argument(
@@ -655,6 +658,11 @@ def main() -> None:
         import export
 
         export.main(a.quick)
+    if a.case == "suite":  # the test suite's wall time (issue 27 item 5; minutes, explicit only)
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import suite
+
+        suite.main(a.quick)
     if a.case in (None, "synthesis"):
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         import synthesis

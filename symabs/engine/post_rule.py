@@ -7,7 +7,7 @@ containing B(c, -rho), each of which contains chi_i(dt)).  :class:`PostRule` is 
 in the workspace grid and in the own cell's frame (the *relative cells* of a
 translation-invariant agent), with the *decided* test of the tiered integration
 (:class:`symabs.engine.offset_integrator.OffsetIntegrator`): a pattern whose successor set is the
-same for every radius in [r_i - 3 eps - 2 tol, r_i + eps].
+same for every radius in [r_i - eps - 2 T, r_i + eps], T a bound of the tight tier's margin.
 
 Examples
 --------
@@ -28,7 +28,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 
@@ -132,25 +132,57 @@ class PostRule:
         own = cast("Sequence[int]", self.middle(local))
         return pattern_box_counts(local, delta, rho, own, lo_c, hi_c, N, self.grid.h_float)
 
-    def decided(self, delta: np.ndarray, eps: np.ndarray, tol: float) -> np.ndarray:
+    def decided(self, delta: np.ndarray, eps: np.ndarray, tight: Any) -> np.ndarray:
         """Patterns whose successor set is the same for every radius in
-        [r - 3 eps - 2 tol, r + eps] (the tiers of
-        :meth:`symabs.engine.offset_integrator.OffsetIntegrator.integrate`); the sets are
-        nested (the one rule is monotone in the radius for radii > 0), so equal counts mean
-        equal sets.  A non-finite margin or offset is never decided, nor a pattern with
-        ``r - 3 eps - 2 tol <= 0``; their balls are not looked at (a huge finite margin
-        used to build a local grid of its size here, and be refused).  The two sets are
-        compared by :func:`symabs.model.ball_cells.same_cells` (one compiled pass per
-        pattern, exact where floats cannot tell); ``tests/test_decided.py`` keeps the
-        former two counts of :func:`symabs.model.cells.ball_totals` as its oracle."""
-        r = float(self.r_lower)
-        ok = np.isfinite(eps) & finite_rows(delta)
-        e = np.where(ok, eps, 0.0)
-        lo = np.nextafter(r - 3 * e - 2 * tol, -np.inf)
-        hi = np.nextafter(r + e, np.inf)
+        [r - eps - 2 T, r + eps], T = ``tight`` (a float or one per pattern: a bound of the
+        margin a tight integration of the pattern gives, :meth:`symabs.engine.
+        offset_integrator.OffsetIntegrator.tight_margin`).  The sets are nested (the one rule
+        is monotone in the radius for radii > 0), so equal counts mean equal sets.  Such a
+        pattern's set at ``r - eps`` is exactly the set of cells meeting B(chi_i(dt), r_i)
+        (the window holds [r - eps, r + eps]: B(c, r - eps) lies in B(chi, r), which lies in
+        B(c, r + eps)), and it is the set a tight pair (c_t, eps_t <= T) selects, since
+        |c - c_t| <= eps + eps_t puts B(c, r - eps - 2 T) inside B(c_t, r - eps_t), which
+        lies in B(c, r + eps) (docs/integration-margin.md, "The decided window"; both ends
+        are rounded outward, ``lo`` from the rule's own radius at eps, less 4 ulps of r for
+        the rounding of the tight pair's radius, so the first claim holds for every
+        T >= 0).  A
+        non-finite margin or offset is never decided, nor a pattern with
+        ``r - eps - 2 T <= 0``; their balls are not looked at (a huge finite margin used to
+        build a local grid of its size here, and be refused).  The two sets are compared by
+        :func:`symabs.model.ball_cells.same_cells` (one compiled pass per pattern, exact where
+        floats cannot tell); ``tests/test_decided.py`` keeps the former two counts of
+        :func:`symabs.model.cells.ball_totals` as its oracle."""
+        eps = np.asarray(eps, dtype=float)
+        T = _tight(tight, eps.shape)
+        ok = np.isfinite(eps) & finite_rows(delta) & np.isfinite(T) & (T >= 0)
+        e, T = np.where(ok, eps, 0.0), np.where(ok, T, 0.0)
+        r_up = _float_up(self.r_lower)
+        # lo <= the rule's radius at eps, and <= r_i - eps - 2 T less 4 ulps of r_i (the
+        # rounding of a tight pair's own radius, radius(eps_t) >= r_i - eps_t - 3 ulp)
+        lo = np.nextafter(self.radius(e) - 2 * T - 4 * np.spacing(r_up), -np.inf)
+        hi = np.nextafter(r_up + e, np.inf)  # >= r_i + eps exactly
         ok &= lo > 0
         rows = np.flatnonzero(ok)
         if len(rows):
             d = delta[rows]
             ok[rows] = same_cells(self.local_grid(d, hi[rows]), d, lo[rows], hi[rows])
         return ok
+
+
+def _float_up(q: Fraction) -> float:
+    """The least float >= q."""
+    r = float(q)
+    return r if Fraction(r) >= q else math.nextafter(r, math.inf)
+
+
+def _tight(tight: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """:meth:`PostRule.decided`'s ``tight`` as floats of ``shape``: a real number or one per
+    pattern (not a string, None or another shape: those are refused, never read as
+    "undecided")."""
+    a = np.asarray(tight)
+    if a.dtype.kind not in "fiu" or a.shape not in ((), shape):
+        raise ValueError(
+            "decided: tight must be a real number or one per pattern (shape "
+            f"{shape}); got {tight!r}"
+        )
+    return np.broadcast_to(a.astype(float), shape)
