@@ -230,6 +230,18 @@ def _within(rng, centre, radius: Fraction) -> tuple[Fraction, ...]:
     return tuple(Fraction(c) + scale * x / norm1 for c, x in zip(centre, a, strict=True))
 
 
+def _window_case(rng, r: Fraction) -> tuple:
+    """The property tests' setting: cells of width 9/14 around the own cell, the rule at r,
+    64 random centres, margins in [1e-6, 1e-2] and tight bounds T in [1e-7, 1e-4]."""
+    h = Fraction(9, 14)
+    lo = (-h / 2 - 8 * h,) * 2
+    grid = Grid(lo, tuple(-x for x in lo), (17, 17))
+    c = rng.uniform(-1.0, 1.0, (64, 2))
+    eps = 10.0 ** rng.uniform(-6, -2, 64)
+    T = 10.0 ** rng.uniform(-7, -4, 64)
+    return h, grid, PostRule(grid, r), c, eps, T
+
+
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), r=st.sampled_from([Fraction(3, 7), Fraction(9, 10)]))
 def test_a_decided_set_is_the_exact_set_and_a_tight_pairs_set(seed, r) -> None:
@@ -242,13 +254,7 @@ def test_a_decided_set_is_the_exact_set_and_a_tight_pairs_set(seed, r) -> None:
     of the cell lattice, and their tight pair at the worst place: eps + T away from c,
     straight away from that face (its ball then reaches only r - eps - 2 T towards it)."""
     rng = np.random.default_rng(seed)
-    h = Fraction(9, 14)
-    lo = (-h / 2 - 8 * h,) * 2
-    grid = Grid(lo, tuple(-x for x in lo), (17, 17))
-    rule = PostRule(grid, r)
-    c = rng.uniform(-1.0, 1.0, (64, 2))
-    eps = 10.0 ** rng.uniform(-6, -2, 64)
-    T = 10.0 ** rng.uniform(-7, -4, 64)
+    h, grid, rule, c, eps, T = _window_case(rng, r)
     away = np.zeros((64, 2))
     for i in range(32):  # r - eps - 2 T just above (even i) or below (odd) a face distance
         k, side = int(rng.integers(0, 2)), float(rng.choice([-0.5, 0.5]))
@@ -283,13 +289,7 @@ def test_a_decided_set_is_exact_with_chi_at_the_worst_place_beyond_r(seed, r) ->
     is never decided.  Oracle: Grid.cells_meeting_ball (exact rationals).  The mutant
     ``hi = r + eps / 2`` passes the test above and fails this one."""
     rng = np.random.default_rng(seed)
-    h = Fraction(9, 14)
-    lo = (-h / 2 - 8 * h,) * 2
-    grid = Grid(lo, tuple(-x for x in lo), (17, 17))
-    rule = PostRule(grid, r)
-    c = rng.uniform(-1.0, 1.0, (64, 2))
-    eps = 10.0 ** rng.uniform(-6, -2, 64)
-    T = 10.0 ** rng.uniform(-7, -4, 64)
+    h, grid, rule, c, eps, T = _window_case(rng, r)
     toward = np.zeros((64, 2))
     for i in range(64):  # a face at distance d = r + (1 - s) eps, s in (0, 1/2)
         k, sign = int(rng.integers(0, 2)), float(rng.choice([-1.0, 1.0]))
