@@ -357,3 +357,50 @@ def test_a_stopped_task_reaches_dask_as_an_exception_and_the_workers_run_again(l
         client.run = real_run
         assert ("request_stop", True) in seen and seen[-1] == ("clear_stop", False)
         assert not any(client.run(_kernels_stopped).values())
+
+
+def _cpu_seconds() -> float:
+    return time.process_time()
+
+
+def test_a_build_finishes_while_another_client_of_the_process_comes_and_goes(
+    tmp_path, local_cluster
+) -> None:
+    """Review rsb (high): a user's own ``distributed.Client``, opened and closed in another
+    thread of the process during a build, took the build's completion notices with its
+    loop (``as_completed`` without ``loop=`` follows the newest Client) and the build waited
+    for ever, on its first build in both of the review's runs.  The build now waits on its
+    own client's loop, and its client is not made the process's default."""
+    import threading
+
+    from distributed import Client
+
+    spec = parse_spec(ring(60, half_width=2))
+    stop, churns = threading.Event(), [0]
+
+    def churn() -> None:
+        while not stop.is_set():
+            with Client(local_cluster.scheduler_address) as other:
+                other.run(_cpu_seconds)
+            churns[0] += 1
+
+    th = threading.Thread(target=churn, daemon=True)
+    th.start()
+    try:
+        for k in range(3):
+            box: dict = {}
+
+            def build(k: int = k, box: dict = box) -> None:
+                box["b"] = build_store(
+                    spec, tmp_path / f"s{k}.zarr", scheduler=local_cluster.scheduler_address
+                )
+
+            b = threading.Thread(target=build, daemon=True)
+            b.start()
+            b.join(120)
+            assert not b.is_alive(), f"build {k} hung while other clients came and went"
+            assert box["b"].tables
+    finally:
+        stop.set()
+        th.join(30)
+    assert churns[0] > 0

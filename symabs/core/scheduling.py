@@ -35,7 +35,7 @@ def connect(address: str, timeout: float = CONNECT_TIMEOUT_S) -> Any:
 
     def make() -> None:
         try:
-            client = Client(address, timeout=f"{timeout}s")
+            client = Client(address, timeout=f"{timeout}s", set_as_default=False)
         except BaseException as exc:  # any answer that is not Dask's
             box["error"] = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
         else:
@@ -106,7 +106,7 @@ class Runner:
             from distributed import as_completed
 
             futures = self.client.map(fn, jobs, pure=False)
-            for k, fut in enumerate(as_completed(futures), 1):
+            for k, fut in enumerate(as_completed(futures, loop=self.client.loop), 1):
                 fut.result()  # raises the task's error here
                 if progress:
                     progress(k / len(jobs))

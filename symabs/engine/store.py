@@ -467,7 +467,11 @@ def _collect(
             for k in range(len(futures), grouped["batches"])
         ]
         taken = take(grouped)
-        for k, (_, rs) in enumerate(as_completed(futures, with_results=True), 1):
+        # the build's own client's loop: by default as_completed takes the loop of the
+        # process's newest Client, and a user's Client closed meanwhile lost its notices
+        # (the build waited for ever: review rsb)
+        done = as_completed(futures, loop=client.loop, with_results=True)
+        for k, (_, rs) in enumerate(done, 1):
             taken(rs)
             results += rs
             if progress:
