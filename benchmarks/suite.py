@@ -33,12 +33,15 @@ def _counts(tail: str) -> dict[str, int]:
 
 def main(quick: bool) -> None:
     for case, sel, target in SELECTIONS[:1] if quick else SELECTIONS:
-        cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *sel]
+        cmd = [sys.executable, "-m", "pytest", "-q", "-rf", "-p", "no:cacheprovider", *sel]
         t0 = time.perf_counter()
         done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
         wall = time.perf_counter() - t0
         tail = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
         counts = _counts(tail)
+        failed = [
+            ln.split(" - ")[0][7:] for ln in done.stdout.splitlines() if ln.startswith("FAILED ")
+        ]
         ok = done.returncode == 0 and counts.get("passed", 0) > 0
         emit(
             case=case,
@@ -46,6 +49,7 @@ def main(quick: bool) -> None:
             command=" ".join(["python", *cmd[1:]]),
             exit_status=done.returncode,
             counts=counts,
+            failed=failed,
             summary=tail,
             target=f"<= {target:.0f} s with every test passing (issue 27 item 5): "
             + _met(ok and wall <= target),
