@@ -390,8 +390,14 @@ def test_a_signal_between_the_two_renames_of_swap_in_waits_for_the_second(tmp_pa
             os.kill(os.getpid(), signal.SIGINT)
 
     monkeypatch.setattr(store_files.os, "rename", rename_then_signal)
-    with pytest.raises(KeyboardInterrupt):
-        store_files.swap_in(new, final)
+    # Python's own SIGINT handler for the test, whatever an earlier test of this process
+    # left installed (an ignored SIGINT made this test fail once in a full run)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            store_files.swap_in(new, final)
+    finally:
+        signal.signal(signal.SIGINT, before)
     assert sorted(p.name for p in final.iterdir()) == ["new"]
     assert len(calls) == 2
 
