@@ -470,8 +470,8 @@ def _collect(
         # the build's own client's loop: by default as_completed takes the loop of the
         # process's newest Client, and a user's Client closed meanwhile lost its notices
         # (the build waited for ever: review rsb)
-        done = as_completed(futures, loop=client.loop, with_results=True)
-        for k, (_, rs) in enumerate(done, 1):
+        arriving = as_completed(futures, loop=client.loop, with_results=True)
+        for k, (_, rs) in enumerate(arriving, 1):
             taken(rs)
             results += rs
             if progress:
