@@ -42,10 +42,11 @@ from fractions import Fraction
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-from mpmath import iv
 
 from ..model.symmetry import SignedPermutation, symmetry_group
+from ..rigorous.hermite import exp_upper
 from ..rigorous.integrate import reference_field, validated_rk4
+from ..rigorous.interval_arithmetic import enclose_fraction
 from ..rigorous.lattice import offset_endpoints, scaled_points
 from .offset_patterns import (
     offset_spans,
@@ -151,7 +152,8 @@ class OffsetIntegrator:
         self.L_F = design.field_lipschitz()
         self.field = reference_field(ref)
         self._decided = decided
-        self._tight_factor = _exp_upper(self.L_F, self.dt)
+        # e^{L_F dt} bounded above: the exact product enclosed, then exp rounded up
+        self._tight_factor = exp_upper(enclose_fraction(Fraction(self.L_F) * Fraction(self.dt))[1])
         spans, shift = offset_spans(self.grid.counts, self.n_members)
         self.spans: tuple[int, ...] = tuple(spans)
         self.shift = np.array(shift, dtype=np.int64)
@@ -354,11 +356,3 @@ class OffsetIntegrator:
         """Answer :meth:`offsets` from ``table`` from now on (built here, or read from a
         store): every agent sharing this integrator reads the same table."""
         self.table = table
-
-
-def _exp_upper(L: Any, dt: Any) -> float:
-    """A float upper bound of e^{L dt} (mpmath's outward-rounded interval exponential of the
-    exact product; L and dt exact rationals or floats)."""
-    q = Fraction(L) * Fraction(dt)
-    hi = iv.exp(iv.mpf(q.numerator) / q.denominator).b
-    return math.nextafter(float(hi), math.inf)

@@ -43,7 +43,7 @@ import numpy as np
 
 from ..spec.evaluation import evaluate_node
 from ..spec.tree import Node, Op
-from .hermite import _basis, _defect_integral, _exp_upper, _rk4_node, _up, graded_subdivision
+from .hermite import _basis, _defect_integral, _rk4_node, _up, exp_upper, graded_subdivision
 from .interval_arithmetic import enclose_fraction
 
 __all__ = [
@@ -129,7 +129,7 @@ def tables(dt: Fraction, steps: int, D: int, K: int, L: float) -> EventTables:
         )
     hmid = np.array([float(x) for x in exact])
     eL = np.array(
-        [[_exp_upper(math.nextafter(L * hhi[u], math.inf) * 2.0**-d) for u in range(n + 1)]
+        [[exp_upper(math.nextafter(L * hhi[u], math.inf) * 2.0**-d) for u in range(n + 1)]
          for d in range(D + 1)]
     )  # fmt: skip
     g = grade(K)

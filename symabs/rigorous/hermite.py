@@ -36,7 +36,7 @@ from mpmath import iv
 from .interval_arithmetic import Pair, isub, outward, round_up
 from .lattice import _agent_norm
 
-__all__ = ["RADIUS_FLOOR", "uniform_subdivision", "graded_subdivision"]
+__all__ = ["RADIUS_FLOOR", "uniform_subdivision", "graded_subdivision", "exp_upper"]
 
 
 def _rk4_step(rhs: Callable, t: Any, X: np.ndarray, h: Any, k1: np.ndarray | None = None):
@@ -63,7 +63,7 @@ def _up(x: Any) -> Any:
     return round_up(x)
 
 
-def _exp_upper(x: float) -> float:
+def exp_upper(x: float) -> float:
     """A float >= exp(x), by mpmath's directed-rounding interval exponential."""
     v = iv.exp(iv.mpf(x))  # outward rounded at whatever precision iv has
     return math.nextafter(float(v.b), math.inf)

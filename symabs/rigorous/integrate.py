@@ -55,10 +55,10 @@ from .events import MAX_EVENTS, branch_function, tables, try_events
 from .hermite import (  # noqa: F401  (RADIUS_FLOOR: documented as integrate.RADIUS_FLOOR)
     RADIUS_FLOOR,
     _defect_integral,
-    _exp_upper,
     _rk4_node,
     _rk4_step,
     _up,
+    exp_upper,
     uniform_subdivision,
 )
 from .interval_arithmetic import Pair, enclose_fraction
@@ -374,7 +374,7 @@ def validated_rk4(
     """
     m, K, D = int(subintervals), _event_bits(events), int(max_depth)
     X0, e0, hq, L = _checked(X0, x0_err, dt, steps, D, m, K, L_F)
-    eL = np.array([_exp_upper(math.nextafter(L * hq[1], math.inf) * 2.0**-d) for d in range(D + 1)])
+    eL = np.array([exp_upper(math.nextafter(L * hq[1], math.inf) * 2.0**-d) for d in range(D + 1)])
     tb = tables(Fraction(dt), int(steps), D, K, L) if K else None
     total = steps << (D + K)
     cfg = (float(dt) / steps, hq, eL, tol / steps, D, m, TRIALS_PER_STEP * steps, total, K, tb)
