@@ -66,9 +66,7 @@ class PostRule:
         workspace blocks (no cell of W meets B(chi_i(dt), r_i) for any chi_i within eps,
         :func:`symabs.model.cell_counts.empty_posts`); non-finite for a non-finite eps."""
         top = self.r_lower if self.r_upper is None else self.r_upper
-        r = float(top)
-        r = r if Fraction(r) >= top else math.nextafter(r, math.inf)
-        return np.nextafter(r + np.asarray(eps, dtype=float), np.inf)
+        return np.nextafter(_float_up(top) + np.asarray(eps, dtype=float), np.inf)
 
     def radius(self, eps: np.ndarray) -> np.ndarray:
         """rho = r_i - eps rounded down (the exact binary value is the rule's radius)."""
