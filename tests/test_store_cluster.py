@@ -222,6 +222,40 @@ def test_a_worker_of_two_threads_is_left_as_it_is() -> None:
     assert got == want, got
 
 
+def _in_process_workers_of_a_child(q) -> None:
+    """In a spawned child: a LocalCluster(processes=False) of two one-thread workers, and
+    what a symabs task sees on one of them."""
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+        ) as lc,
+        Client(lc) as c,
+    ):
+        q.put(c.submit(_inside_and_after, 0.1, pure=False).result())
+
+
+@pytest.mark.slow  # a spawned child that starts a cluster: 5-10 s on the loaded machine
+def test_two_workers_in_the_process_of_a_multiprocessing_child_are_left_as_they_are() -> None:
+    """A client that is itself a multiprocessing child (a job runner's) with two one-thread
+    workers in its own process: a symabs task there freezes nothing and pauses no profiler
+    (they belong to the whole process: the client and the other worker; review rsb, low),
+    since its worker has no nanny.  Before, the parent-process test alone let it."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    q = ctx.Queue()
+    p = ctx.Process(target=_in_process_workers_of_a_child, args=(q,))
+    p.start()
+    try:
+        got = q.get(timeout=240)
+    finally:
+        p.join(60)
+    want = {"before": True, "inside": (True, False, 1), "frozen": False, "after": (True, 0, 0)}
+    assert got == want, got
+
+
 def test_a_failed_cluster_build_leaves_nothing_behind(tmp_path, monkeypatch) -> None:
     """A table's task that fails mid-build on a cluster: the build raises its error, and
     once it has, nothing of the build is left beside the lock (the batches still running

@@ -14,10 +14,77 @@ from typing import Any
 
 from .errors import ResourceRefusal, SpecError
 
-__all__ = ["Runner", "Background", "cores", "connect", "CONNECT_TIMEOUT_S"]
+__all__ = [
+    "Runner",
+    "Background",
+    "WorkersLost",
+    "cores",
+    "connect",
+    "lost_cluster",
+    "CONNECT_TIMEOUT_S",
+]
 
 
 CONNECT_TIMEOUT_S = 10.0  #: seconds a --scheduler has to answer as a Dask scheduler
+
+
+class WorkersLost(SpecError):
+    """The workers of ``--scheduler ADDRESS`` (or ``--workers N``) went away while they ran a
+    command's tasks: the connection to the scheduler was lost (it stopped or restarted, or
+    the network failed), Dask gave up a task whose workers kept dying (``KilledWorker``), or
+    a process of the local pool died (killed: out of memory?).
+
+    Neither bad input nor a defect of symabs, and no verdict: it is reported as the code
+    reports the other resources that go missing -- a scheduler that does not answer at the
+    start (:func:`connect`, a :class:`~symabs.core.errors.SpecError` naming ``--scheduler``)
+    and a background child killed by SIGKILL (:class:`Background`, a
+    :class:`~symabs.core.errors.ResourceRefusal`): a :class:`~symabs.core.errors.SymabsError`
+    naming the flag and its value, so the CLI exits 2 with one line, after the command's
+    ``finally`` blocks removed its partial files.  Exit 4 is a defect of symabs, and 3 an
+    unknown verdict: a lost cluster is neither (docs/cluster.md, "When the cluster goes
+    away").
+
+    Examples
+    --------
+    >>> e = WorkersLost("--scheduler", "tcp://127.0.0.1:8786", "the scheduler went away")
+    >>> e.field, e.value, isinstance(e, SpecError)
+    ('--scheduler', 'tcp://127.0.0.1:8786', True)
+    """
+
+
+#: a future cancelled for this reason: the client lost its scheduler (distributed's words)
+_CONNECTION_LOST = "scheduler-connection-lost"
+
+
+def lost_cluster(client: Any, address: object, exc: BaseException) -> WorkersLost | None:
+    """The :class:`WorkersLost` that ``exc``, raised while ``client`` waited for the tasks of
+    a cluster at ``address``, means, or None when it means something else (a task's own
+    error, a signal): a future cancelled because the client lost its scheduler, a closed
+    comm (``CommClosedError``), any error once the client is no longer connected, or
+    ``KilledWorker``.  A task's own ``OSError`` on a connected client is the task's."""
+    if not isinstance(exc, Exception) or client is None:
+        return None
+    from distributed import KilledWorker
+    from distributed.comm.core import CommClosedError
+
+    if isinstance(exc, KilledWorker):
+        n = exc.allowed_failures + 1
+        why = (
+            f"{n} worker{'s' if n > 1 else ''} died running task {exc.task!r}, and Dask gave "
+            f"it up (distributed.scheduler.allowed-failures = {exc.allowed_failures}): "
+            "killed, or out of memory?"
+        )
+        return WorkersLost("--scheduler", address, f"{why}; nothing of the build is kept")
+    gone = getattr(exc, "reason", None) == _CONNECTION_LOST or isinstance(exc, CommClosedError)
+    if not gone and getattr(client, "status", "running") in ("running", "newly-created"):
+        return None
+    return WorkersLost(
+        "--scheduler",
+        address,
+        "the connection to the scheduler was lost while it ran the tasks (it stopped or "
+        "restarted, or the network failed); nothing of the work is kept: run the command "
+        "again once the cluster is up",
+    )
 
 
 def connect(address: str, timeout: float = CONNECT_TIMEOUT_S) -> Any:
@@ -103,14 +170,12 @@ class Runner:
 
     def run(self, fn: Callable[[Any], Any], jobs: list, progress=None) -> list:
         if self.client is not None:
-            from distributed import as_completed
-
-            futures = self.client.map(fn, jobs, pure=False)
-            for k, fut in enumerate(as_completed(futures, loop=self.client.loop), 1):
-                fut.result()  # raises the task's error here
-                if progress:
-                    progress(k / len(jobs))
-            return [f.result() for f in futures]
+            try:
+                return self._on_cluster(fn, jobs, progress)
+            except Exception as exc:
+                if (lost := self.lost(exc)) is not None:
+                    raise lost from exc
+                raise
         if self.workers is not None and self.workers > 1:
             return self._in_pool(fn, jobs)
         out = []
@@ -119,6 +184,21 @@ class Runner:
             if progress:
                 progress(k / len(jobs))
         return out
+
+    def lost(self, exc: BaseException) -> WorkersLost | None:
+        """What ``exc``, raised while this runner's cluster ran tasks, says when it means
+        the cluster went away (:func:`lost_cluster`), else None."""
+        return lost_cluster(self.client, self.scheduler, exc)
+
+    def _on_cluster(self, fn: Callable[[Any], Any], jobs: list, progress=None) -> list:
+        from distributed import as_completed
+
+        futures = self.client.map(fn, jobs, pure=False)
+        for k, fut in enumerate(as_completed(futures, loop=self.client.loop), 1):
+            fut.result()  # raises the task's error here
+            if progress:
+                progress(k / len(jobs))
+        return [f.result() for f in futures]
 
     def _in_pool(self, fn: Callable[[Any], Any], jobs: list) -> list:
         """The jobs on Dask's local process pool, on a pool of our own (Dask's, made as
@@ -131,6 +211,7 @@ class Runner:
         ``num_workers`` and ``multiprocessing.initializer`` settings no more."""
         import os
         from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures.process import BrokenProcessPool
         from functools import partial
 
         import dask
@@ -143,6 +224,14 @@ class Runner:
         tasks = [dask.delayed(fn, pure=False)(j) for j in jobs]
         try:  # one task at a time: Dask's batches of 6 ran 2 to 6 jobs in one process
             return list(dask.compute(*tasks, scheduler="processes", pool=pool, chunksize=1))
+        except BrokenProcessPool as exc:  # a process died (SIGKILL: out of memory?)
+            _kill_pool(pool)
+            raise WorkersLost(
+                "--workers",
+                self.workers,
+                "a process of the local pool died while it ran a task (killed: out of "
+                "memory?); nothing of the work is kept",
+            ) from exc
         except BaseException:
             _kill_pool(pool)
             raise
@@ -150,8 +239,27 @@ class Runner:
             pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
-        if self.client is not None:
+        """Close the cluster's client.  One that lost its scheduler is closed at once and
+        quietly: its reconnection, cancelled by the close, is not logged as a traceback
+        beneath the command's one-line error (:class:`WorkersLost`)."""
+        if self.client is None:
+            return
+        if self.client.status == "running":
             self.client.close()
+            return
+        import contextlib
+        import logging
+
+        names = ("distributed.client", "distributed.utils")
+        levels = {n: logging.getLogger(n).level for n in names}
+        try:  # nothing it raises replaces the command's error (it runs in a ``finally``)
+            for n in names:
+                logging.getLogger(n).setLevel(logging.CRITICAL)
+            with contextlib.suppress(Exception):
+                self.client.close(timeout=2)
+        finally:
+            for n, level in levels.items():
+                logging.getLogger(n).setLevel(level)
 
 
 def _kill_pool(pool: Any) -> None:

@@ -72,6 +72,7 @@ from .store_files import (
     build_lock,
     check_target,
     chunk_sha256,
+    create_plain_array,
     integration_record,
     is_store,
     local_abstraction,
@@ -82,6 +83,7 @@ from .store_files import (
     swap_in,
     table_key,
     write_plain_array,
+    write_plain_chunk,
 )
 from .store_finish import check_counts, finish_attrs, take_batch, task_refusals
 from .store_read import Store, open_store, trust_store
@@ -175,11 +177,11 @@ def build_task(job: dict[str, Any]) -> dict[str, Any]:
     else:
         from ..model.cells import ball_cells
 
-        g = _zarr().open_group(job["store"], mode="r+")[f"tables/{job['table']}"]
         s, e = job["rows"]
         ctr, eps = ab.endpoints(ab.configurations(np.arange(s, e)))
-        g["center"][s:e] = ctr
-        g["eps"][s:e] = eps
+        base, ch = Path(job["store"]) / "tables" / job["table"], _chunk_rows(job["shape"][0])
+        write_plain_chunk(base / "center", s // ch, ctr, ch)  # the same bytes if run again
+        write_plain_chunk(base / "eps", s // ch, eps, ch)
         ins, out = ball_cells(ab.grid, ctr, ab.radius_for(eps)).totals()
         tr, dr, bl = int(ins.sum()), int(out.sum()), int(np.count_nonzero(ins == 0))
         eps_max = float(np.max(eps, initial=0.0))
@@ -372,8 +374,7 @@ def group_task(job: dict[str, Any], *found: list[dict[str, Any]]) -> dict[str, A
     first batches wait for it there (:func:`_submit`)."""
     D = _load(job)[1]  # its sections checked too: a worker may have the text's spec cached
     plan, refused = _group([r for rs in found for r in rs], job["skip_refused"], job["budget"])
-    if any(t["kind"] != "patterns" for t in plan):
-        _create_tables(_zarr().open_group(job["store"], mode="r+"), plan)
+    _create_tables(job["store"], plan)
     ref = {k: job[k] for k in ("spec_sha256", "build", "network", "code")}
     jobs = _jobs(job["store"], {**ref, "skip_refused": job["skip_refused"]}, plan, job["budget"])
     design_json = _design_json(D)  # the design the tasks use
@@ -472,14 +473,36 @@ def _collect(
         # (the build waited for ever: review rsb)
         arriving = as_completed(futures, loop=client.loop, with_results=True)
         for k, (_, rs) in enumerate(arriving, 1):
+            if isinstance(rs, BaseException):  # a cancelled future's error, as its result
+                raise rs
             taken(rs)
             results += rs
             if progress:
                 progress(k / len(futures))
     except BaseException:
-        stop_build(client, futures)  # no batch writes into the build directory once it is removed
+        if client.status == "running":  # else no scheduler reaches the workers any more
+            stop_build(client, futures)  # no batch writes into the build directory once removed
         raise
     return grouped, results
+
+
+def _rounds(
+    runner: Runner,
+    plan_jobs: list[dict[str, Any]],
+    group: dict[str, Any],
+    progress: Callable[[float], None] | None,
+    key: bytes,
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The build's tasks (:func:`_submit`, :func:`_collect`); a cluster that went away
+    meanwhile (its scheduler lost, or a task whose workers kept dying) is a
+    :class:`~symabs.core.scheduling.WorkersLost` naming ``--scheduler`` (exit 2), not the
+    ``distributed`` error it arrived as (docs/cluster.md, "When the cluster goes away")."""
+    try:
+        return _collect(runner, _submit(runner, plan_jobs, group), plan_jobs, group, progress, key)
+    except Exception as exc:
+        if (lost := runner.lost(exc)) is not None:
+            raise lost from exc
+        raise
 
 
 def _refuse_early(
@@ -514,27 +537,18 @@ def _create(path: str, spec: Spec) -> tuple[Any, dict[str, Any]]:
     return root, {**ref, "code": code_fingerprint()}
 
 
-def _create_tables(root: Any, plan: list[dict[str, Any]]) -> None:
-    """The arrays of the general engine's tables (written a chunk per task)."""
+def _create_tables(store: str, plan: list[dict[str, Any]]) -> None:
+    """The arrays of the general engine's tables, plain little-endian float64 with NaN as
+    the fill value (a chunk never written never reads as data), written a chunk per task
+    (:func:`build_task`).  Made again by a :func:`group_task` that Dask runs again after
+    its worker died, they are the same files, and the chunks the first batches wrote stay
+    (:func:`symabs.engine.store_files.create_plain_array`)."""
     for t in plan:  # a pattern table's task creates its own arrays (in parallel)
         if t["kind"] != "patterns":
-            _create_arrays(root, t["table"], t["kind"], int(t["rows"]), t["dimension"])
-
-
-#: how arrays are stored: plain little-endian values, uncompressed (float64 barely
-#: compresses), read without zarr by :class:`symabs.engine.store_read.Store`
-_PLAIN: dict[str, Any] = {"fill_value": np.nan, "compressors": None}
-
-
-def _create_arrays(root: Any, table: str, kind: str, rows: int, n: int) -> None:
-    """A general-engine table's arrays, NaN-filled (a chunk never written never reads as
-    data); its tasks write them a chunk each."""
-    vec = "delta" if kind == "patterns" else "center"
-    ch = _chunk_rows(rows)
-    name = f"tables/{table}"
-    kw: dict[str, Any] = {"dtype": "<f8", **_PLAIN}
-    root.create_array(f"{name}/{vec}", shape=(rows, n), chunks=(ch, n), **kw)
-    root.create_array(f"{name}/eps", shape=(rows,), chunks=(ch,), **kw)
+            rows, ch = int(t["rows"]), _chunk_rows(int(t["rows"]))
+            name = f"tables/{t['table']}"
+            create_plain_array(store, f"{name}/center", (rows, t["dimension"]), ch)
+            create_plain_array(store, f"{name}/eps", (rows,), ch)
 
 
 def _written(store: str, table: str, sums: dict[str, dict[str, str]]) -> list[str]:
@@ -627,8 +641,7 @@ def build_store(
             group = {**ref, "store": tmp, "final": str(final), "budget": budget}
             group.update(skip_refused=every, workers=runner.parallelism())
             plan_jobs = _plan_jobs(ref, agents, group["workers"])
-            submitted = _submit(runner, plan_jobs, group)  # a cluster starts planning
-            grouped, results = _collect(runner, submitted, plan_jobs, group, progress, key)
+            grouped, results = _rounds(runner, plan_jobs, group, progress, key)
             plan, refused, results = task_refusals(grouped, results)
             check_counts(plan, results, str(final), _chunk_rows)
             finish_attrs(root, spec, grouped["design"], plan, refused, results, key, _chunk_rows)

@@ -68,6 +68,8 @@ __all__ = [
     "spec_sections",
     "local_abstraction",
     "write_plain_array",
+    "create_plain_array",
+    "write_plain_chunk",
     "integration_record",
     "integration_mismatch",
 ]
@@ -278,35 +280,55 @@ def _plain_meta(shape: tuple[int, ...], chunks: tuple[int, ...]) -> dict[str, An
 
 def write_plain_array(base: str | Path, rel: str, data: np.ndarray, rows_per_chunk: int) -> None:
     """Write ``data`` (R,) or (R, n) float64 as the plain zarr v3 array ``rel`` of the group
-    at ``base`` (and the zarr.json of any group on the way that has none): its metadata and
-    one file per chunk of ``rows_per_chunk`` rows, the last padded with NaN, the fill value.
-    The same files ``zarr`` writes (zarr reads them, ``tests/test_store_files.py``), without
-    its per-array overhead (2 ms a call: 4 of a 1,000-table build's 12 s)."""
+    at ``base`` (:func:`create_plain_array`, then :func:`write_plain_chunk` for each chunk
+    of ``rows_per_chunk`` rows, the last padded with NaN, the fill value).  The same files
+    ``zarr`` writes (zarr reads them, ``tests/test_store_files.py``), without its per-array
+    overhead (2 ms a call: 4 of a 1,000-table build's 12 s)."""
     a = np.ascontiguousarray(data, dtype="<f8")
-    chunks = (int(rows_per_chunk), *a.shape[1:])
+    arr = create_plain_array(base, rel, a.shape, rows_per_chunk)
+    ch = int(rows_per_chunk)
+    for c in range(-(-len(a) // ch) if len(a) else 0):
+        write_plain_chunk(arr, c, a[c * ch : (c + 1) * ch], ch)
+
+
+def create_plain_array(
+    base: str | Path, rel: str, shape: tuple[int, ...], rows_per_chunk: int
+) -> Path:
+    """The directories and metadata of the plain float64 array ``rel`` of shape ``shape``
+    in the group at ``base`` (and the zarr.json of any group on the way that has none); its
+    directory.  Idempotent: made again (a task that Dask runs again after its worker died,
+    or a second copy of it) it writes the same bytes, and it never refuses an array that
+    exists (zarr's ``create_array`` did: ``ContainsArrayError``, review rsb)."""
+    chunks = (int(rows_per_chunk), *(int(k) for k in shape[1:]))
     parts = rel.split("/")
     here = Path(base)
     for p in parts[:-1]:
         here = here / p
-        here.mkdir(exist_ok=True)
+        here.mkdir(exist_ok=True)  # not parents: a removed build directory is not made again
         meta = here / "zarr.json"
         if not meta.exists():
             meta.write_text(json.dumps(_GROUP_META, indent=2), encoding="utf-8")
     arr = here / parts[-1]
-    arr.mkdir(exist_ok=True)  # not parents: a removed build directory is not made again
-    (arr / "c").mkdir(exist_ok=True)  # a batch run again (a retry) writes the same files
-    (arr / "zarr.json").write_text(json.dumps(_plain_meta(a.shape, chunks), indent=2))
-    ch = chunks[0]
-    for c in range(-(-len(a) // ch) if len(a) else 0):
-        block = a[c * ch : (c + 1) * ch]
-        if len(block) < ch:
-            pad = np.full((ch - len(block), *a.shape[1:]), np.nan, dtype="<f8")
-            block = np.concatenate([block, pad])
-        f = arr / "c" / str(c)
-        if a.ndim == 2:
-            f.mkdir(exist_ok=True)
-            f = f / "0"
-        f.write_bytes(block.tobytes())
+    arr.mkdir(exist_ok=True)
+    (arr / "c").mkdir(exist_ok=True)
+    meta_text = json.dumps(_plain_meta(tuple(int(k) for k in shape), chunks), indent=2)
+    (arr / "zarr.json").write_text(meta_text, encoding="utf-8")
+    return arr
+
+
+def write_plain_chunk(arr: Path, c: int, block: np.ndarray, rows_per_chunk: int) -> None:
+    """Chunk ``c`` of the plain array whose directory is ``arr`` (:func:`create_plain_array`):
+    ``block``'s rows as little-endian float64, padded with NaN to ``rows_per_chunk`` rows.
+    Written again (a task run again) it is the same bytes."""
+    block = np.ascontiguousarray(block, dtype="<f8")
+    if len(block) < rows_per_chunk:
+        pad = np.full((rows_per_chunk - len(block), *block.shape[1:]), np.nan, dtype="<f8")
+        block = np.concatenate([block, pad])
+    f = arr / "c" / str(c)
+    if block.ndim == 2:
+        f.mkdir(exist_ok=True)
+        f = f / "0"
+    f.write_bytes(block.tobytes())
 
 
 def spec_sections(spec: Spec) -> dict[str, str]:

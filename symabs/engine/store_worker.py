@@ -110,13 +110,17 @@ def active_tasks() -> int:
 
 
 def _alone(worker: Any) -> bool:
-    """One thread, in a process of its own (a child: the nanny's), so nothing but this
-    task sees what :func:`_enter` changes."""
+    """One thread, in a process of its own -- the nanny's child, which runs one worker and
+    nothing else (``worker.nanny`` is its nanny's address) -- so nothing but this task sees
+    what :func:`_enter` changes.  A process that is some other multiprocessing child (a job
+    runner's, a pool's) may hold several workers of one thread and the client
+    (``LocalCluster(processes=False)`` there: review rsb), and is left as it is."""
     import multiprocessing
 
     state = getattr(worker, "state", None)
     threads = getattr(state, "nthreads", getattr(worker, "nthreads", 0))
-    return threads == 1 and multiprocessing.parent_process() is not None
+    nanny = getattr(worker, "nanny", None)
+    return threads == 1 and bool(nanny) and multiprocessing.parent_process() is not None
 
 
 def _current_worker() -> Any:

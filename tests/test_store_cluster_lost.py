@@ -1,0 +1,344 @@
+"""A store build whose cluster goes away, and a task that Dask runs again (issue 27 item 4,
+review rsb's findings; docs/cluster.md, "When the cluster goes away").
+
+* A scheduler killed mid-build -- while the tasks plan, or once batches arrive -- is a
+  :class:`~symabs.core.scheduling.WorkersLost` naming ``--scheduler`` and its value (exit 2
+  with one line from the CLI), never ``CommClosedError`` or a ``TypeError`` from
+  ``take_batch`` (exit 4), and nothing of the build is left.
+* Every task of a build can run again (a worker that dies after a task makes Dask run it
+  again): the store is the same, file for file and byte for byte, as a build where nothing
+  ran twice (Definitions 3.4 and 3.16: TS_i's tables are functions of the spec text).
+
+The oracle of "the same store" is written here: every file of the two stores read as bytes
+(the root's attributes apart from each table's ``seconds`` and what depends on them: the
+digest and its signature).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from symabs.core.scheduling import WorkersLost
+from symabs.engine import store as S
+from symabs.engine.store import build_store, open_store
+from symabs.spec.generate import ring
+from symabs.spec.parse import parse_spec
+
+pytest.importorskip("zarr")
+pytest.importorskip("distributed")
+
+from distributed import WorkerPlugin  # noqa: E402
+
+#: 24 agents of the general engine (not translation invariant: sat(-a x_i, 1) depends on
+#: where x_i is), each its own table (no two have the same reference IVP)
+GENERAL = (
+    "[system]\ndimension = 2\nworkspace = [[-2, 2], [-2, 2]]\n[agents]\n"
+    + "\n".join(
+        f'{k} = {{ neighbors = [], dynamics = "sat(-{100 + k}/100 * x{k}, 1)" }}'
+        for k in range(1, 25)
+    )
+    + '\n[bounds]\nM = 2\nL1 = 2\nL2 = 1\nvmax = 1\n[design]\nm = 1\nlambda_low = "2/5"\n'
+    'lambda_high = "9/10"\ncbar = "1/2"\n'
+)
+
+
+def store_files(path: Path) -> dict[str, bytes]:
+    """Every file of a store as bytes; the root zarr.json as its attributes without the
+    tables' build times, the digest and the signature (which cover those times)."""
+    out = {}
+    for f in sorted(path.rglob("*")):
+        if f.is_file():
+            out[str(f.relative_to(path))] = f.read_bytes()
+    attrs = json.loads(out.pop("zarr.json"))["attributes"]
+    for k in ("digest", "signature"):
+        assert attrs.pop(k)
+    for t in attrs["tables"]:
+        assert t.pop("seconds") >= 0
+    out["zarr.json"] = json.dumps(attrs, sort_keys=True).encode()
+    return out
+
+
+def test_store_files_oracle_sees_one_changed_byte(tmp_path) -> None:
+    """The oracle itself: a store and its copy are equal; one byte of a chunk changed, or a
+    chunk removed, is seen."""
+    import shutil
+
+    spec = parse_spec(ring(3, half_width=2))
+    build_store(spec, tmp_path / "a.zarr")
+    shutil.copytree(tmp_path / "a.zarr", tmp_path / "b.zarr")
+    assert store_files(tmp_path / "a.zarr") == store_files(tmp_path / "b.zarr")
+    chunk = tmp_path / "b.zarr" / "tables" / "1" / "eps" / "c" / "0"
+    data = bytearray(chunk.read_bytes())
+    data[3] ^= 1
+    chunk.write_bytes(bytes(data))
+    assert store_files(tmp_path / "a.zarr") != store_files(tmp_path / "b.zarr")
+    chunk.unlink()
+    assert store_files(tmp_path / "a.zarr").keys() != store_files(tmp_path / "b.zarr").keys()
+
+
+@pytest.mark.parametrize("text", [ring(12, half_width=2), GENERAL], ids=["patterns", "general"])
+def test_every_task_run_again_gives_the_same_store(tmp_path, monkeypatch, text) -> None:
+    """In process, each task run twice, and the grouping run again after the first batch
+    has written its chunks (what Dask does when the worker holding the grouping dies):
+    the store is the one of a build where every task ran once, byte for byte.  Before,
+    the general engine's arrays were made by zarr's create_array, which refused the second
+    time (ContainsArrayError)."""
+    spec = parse_spec(text)
+    build_store(spec, tmp_path / "once.zarr")
+    real_group, real_batch, real_plan = S.group_task, S.build_batch, S.plan_task
+    seen: dict[str, object] = {}
+
+    def group_twice(job, *found):
+        seen["group"] = (job, found)
+        real_group(job, *found)
+        return real_group(job, *found)
+
+    def batch_twice(batch):
+        real_batch(batch)
+        out = real_batch(batch)
+        job, found = seen["group"]
+        real_group(job, *found)  # the grouping again, after chunks were written
+        return out
+
+    monkeypatch.setattr(S, "group_task", group_twice)
+    monkeypatch.setattr(S, "build_batch", batch_twice)
+    monkeypatch.setattr(S, "plan_task", lambda job: (real_plan(job), real_plan(job))[1])
+    build_store(spec, tmp_path / "twice.zarr")
+    assert store_files(tmp_path / "once.zarr") == store_files(tmp_path / "twice.zarr")
+    assert open_store(tmp_path / "twice.zarr").tables.keys() == spec.agents.keys()
+
+
+# -- a scheduler and two workers of their own (processes of dask's CLI) ---------------------
+def _dask(what: str) -> list[str]:
+    return [sys.executable, "-m", f"distributed.cli.dask_{what}"]
+
+
+@pytest.fixture
+def cli_cluster(tmp_path):
+    """``dask scheduler`` and two ``dask worker --nthreads 1`` processes on loopback (the
+    scheduler killable on its own); the address and the scheduler's process."""
+    from distributed import Client
+
+    file = tmp_path / "scheduler.json"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
+    common = ["--no-dashboard"]
+    sched = subprocess.Popen(
+        [
+            *_dask("scheduler"),
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--scheduler-file",
+            str(file),
+            *common,
+        ],
+        **quiet,
+    )
+    procs = [sched]
+    try:
+        for _ in range(400):
+            if file.exists() and file.stat().st_size:
+                break
+            time.sleep(0.05)
+        procs += [
+            subprocess.Popen(
+                [*_dask("worker"), "--scheduler-file", str(file), "--nthreads", "1", *common],
+                **quiet,
+            )
+            for _ in range(2)
+        ]
+        address = json.loads(file.read_text())["address"]
+        with Client(address, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=90)
+        yield address, sched
+    finally:
+        for p in procs:
+            p.kill()
+        for p in procs:
+            p.wait(30)
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(30)
+
+
+def _only_the_lock(d: Path, name: str) -> None:
+    time.sleep(1.0)  # a batch still running on a worker ends (it finds no build directory)
+    left = sorted(p.name for p in d.iterdir() if name in p.name)
+    assert left == [f".{name}.lock"], left
+
+
+@pytest.mark.slow  # a cluster of 3 processes: 8-15 s on the loaded 2-core machine
+def test_a_scheduler_killed_while_the_tasks_plan(tmp_path, monkeypatch, cli_cluster) -> None:
+    """The scheduler killed right after the build submitted its graph: the error names
+    --scheduler, its value and what happened."""
+    address, sched = cli_cluster
+    real = S._submit
+
+    def submit_then_kill(runner, plan_jobs, group):
+        out = real(runner, plan_jobs, group)
+        _kill(sched)
+        return out
+
+    monkeypatch.setattr(S, "_submit", submit_then_kill)
+    t0 = time.monotonic()
+    with pytest.raises(WorkersLost) as info:
+        build_store(parse_spec(ring(200, half_width=2)), tmp_path / "s.zarr", scheduler=address)
+    assert info.value.field == "--scheduler" and info.value.value == address
+    assert "connection to the scheduler was lost" in str(info.value)
+    assert time.monotonic() - t0 < 60
+    _only_the_lock(tmp_path, "s.zarr")
+
+
+@pytest.mark.slow  # a cluster of 3 processes: 8-15 s on the loaded 2-core machine
+def test_a_scheduler_killed_between_batches_is_exit_2_naming_it(
+    tmp_path, monkeypatch, capsys, cli_cluster
+) -> None:
+    """``symabs table SPEC --store DIR --scheduler ADDR`` whose scheduler is killed when the
+    first batch has arrived: exit 2 and one line naming --scheduler (before: exit 4, a
+    FutureCancelledError passed to take_batch as a batch's results)."""
+    from symabs.cli.main import main
+
+    address, sched = cli_cluster
+    spec = tmp_path / "ring.toml"
+    spec.write_text(ring(200, half_width=2))
+    real, calls = S.take_batch, []
+
+    def take_then_kill(*a, **k):
+        calls.append(1)
+        if len(calls) == 1:
+            _kill(sched)
+        return real(*a, **k)
+
+    monkeypatch.setattr(S, "take_batch", take_then_kill)
+    code = main(
+        ["table", str(spec), "--store", str(tmp_path / "s.zarr"), "--scheduler", address, "--quiet"]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2, err
+    assert err[-1].startswith("symabs table: error: --scheduler: the connection to the sched")
+    assert err[-1].endswith(f"got {address!r}") and len(err) == 1, err
+    _only_the_lock(tmp_path, "s.zarr")
+
+
+class _DieAfter(WorkerPlugin):
+    """A worker plugin: the first worker to finish a task whose key starts with ``prefix``
+    SIGKILLs itself at once (its nanny starts another), once per ``marker`` file."""
+
+    name = "symabs-test-die-after"
+
+    def __init__(self, prefix: str, marker: str) -> None:
+        self.prefix, self.marker = prefix, marker
+
+    def transition(self, key, start, finish, **kwargs) -> None:
+        if finish == "memory" and str(key).startswith(self.prefix):
+            try:
+                os.close(os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            except FileExistsError:
+                return
+            os.kill(os.getpid(), signal.SIGKILL)
+
+
+@pytest.mark.slow  # a cluster of 2 nanny-managed workers, one killed: 10-20 s
+def test_a_worker_killed_right_after_the_grouping_gives_the_same_store(tmp_path) -> None:
+    """The worker that ran group_task SIGKILLed as the task finishes (a worker plugin):
+    Dask runs the grouping again on a worker, which makes the general engine's arrays
+    again (ContainsArrayError before), and the store is the in-process one, byte for byte."""
+    import cloudpickle
+    from distributed import Client, LocalCluster
+
+    spec = parse_spec(GENERAL)
+    build_store(spec, tmp_path / "in.zarr")
+    marker = tmp_path / "killed"
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    try:
+        with (
+            LocalCluster(
+                n_workers=2,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            ) as lc,
+            Client(lc) as c,
+        ):
+            c.register_plugin(_DieAfter("group_task", str(marker)))
+            build_store(spec, tmp_path / "lc.zarr", scheduler=lc.scheduler_address)
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert marker.exists()  # a worker died after the grouping
+    assert store_files(tmp_path / "in.zarr") == store_files(tmp_path / "lc.zarr")
+
+
+class _DieRunning(WorkerPlugin):
+    """A worker plugin: a worker SIGKILLs itself whenever it starts a task whose key starts
+    with ``prefix``."""
+
+    name = "symabs-test-die-running"
+
+    def __init__(self, prefix: str) -> None:
+        self.prefix = prefix
+
+    def transition(self, key, start, finish, **kwargs) -> None:
+        if finish == "executing" and str(key).startswith(self.prefix):
+            os.kill(os.getpid(), signal.SIGKILL)
+
+
+@pytest.mark.slow  # a cluster of 2 nanny-managed workers, one killed: 8-15 s
+def test_a_task_whose_worker_dies_every_time_is_workers_lost(tmp_path) -> None:
+    """Every worker that starts a batch dies (SIGKILL); with Dask's allowed-failures at 0 the
+    scheduler gives the batch up (KilledWorker, exit 4 before): the error names --scheduler,
+    says what happened, and nothing of the build is left."""
+    import cloudpickle
+    import dask
+    from distributed import Client, LocalCluster
+
+    spec = parse_spec(ring(20, half_width=2))
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    try:
+        with (
+            dask.config.set({"distributed.scheduler.allowed-failures": 0}),
+            LocalCluster(
+                n_workers=2,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            ) as lc,
+            Client(lc) as c,
+        ):
+            c.register_plugin(_DieRunning("batch_task"))
+            with pytest.raises(WorkersLost) as info:
+                build_store(spec, tmp_path / "k.zarr", scheduler=lc.scheduler_address)
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert info.value.field == "--scheduler" and info.value.value == lc.scheduler_address
+    assert "1 worker died running task" in str(info.value), info.value
+    _only_the_lock(tmp_path, "k.zarr")
+
+
+def _die(_job: object) -> None:
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def test_a_process_of_the_local_pool_killed_is_workers_lost() -> None:
+    """``--workers N``: a pool process killed (SIGKILL: the out-of-memory killer) is
+    WorkersLost naming --workers (a BrokenProcessPool traceback, exit 4, before)."""
+    pytest.importorskip("dask")
+    from symabs.core.scheduling import Runner
+
+    with pytest.raises(WorkersLost) as info:
+        Runner(2, None).run(_die, [1, 2])
+    assert info.value.field == "--workers" and info.value.value == 2
+    assert "died" in str(info.value)
