@@ -422,3 +422,25 @@ def test_a_killed_builds_directories_are_removed_by_the_next_build(tmp_path):
     assert remove_stale_builds(final) == [".s.zarr.building-abc", ".s.zarr.removing-def"]
     left = sorted(p.name for p in tmp_path.iterdir())
     assert left == [".s.zarr.building-file", ".s.zarr.old-ghi", ".t.zarr.building-x"]
+
+
+def test_trusting_a_store_already_signed_reads_every_chunk(tmp_path) -> None:
+    """``trust_store`` of a store this user signed (review rsb, low): nothing to re-sign and
+    no row recomputed, but every chunk is read against its sha256 and its signature, so a
+    chunk changed after the build is refused at once, naming it (before: reported as
+    trusted without a chunk read; the change was caught only by the read meeting it)."""
+    from symabs.engine.store_read import trust_store
+
+    build_store(parse_spec(ring(3, half_width=2)), tmp_path / "s.zarr")
+    rep = trust_store(tmp_path / "s.zarr")
+    assert rep.already_signed and rep.rows_recomputed == 0
+    assert rep.chunks == 3 * 2  # 3 tables of 1 chunk, delta and eps
+    assert "6 chunks were read against their sha256 and signatures" in rep.message()
+    chunk = tmp_path / "s.zarr" / "tables" / "2" / "delta" / "c" / "0" / "0"
+    data = bytearray(chunk.read_bytes())
+    data[-1] ^= 0x40
+    chunk.write_bytes(bytes(data))
+    with pytest.raises(
+        SpecError, match=r"chunk 0 does not match its checksum.*s.zarr/tables/2/delta"
+    ):
+        trust_store(tmp_path / "s.zarr")

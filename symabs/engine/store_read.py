@@ -571,7 +571,10 @@ class TrustReport:
 
     def message(self) -> str:
         if self.already_signed:
-            return "its signature verifies with this user's key; nothing to trust"
+            return (
+                f"its signature verifies with this user's key, and its {self.chunks:,} "
+                "chunks were read against their sha256 and signatures; nothing to trust"
+            )
         return (
             f"trusted a store built elsewhere: {self.chunks:,} chunks read against their "
             f"sha256 and {self.rows_recomputed:,} rows recomputed from the stored spec, "
@@ -588,21 +591,21 @@ def trust_store(path: str | Path) -> TrustReport:
     Every chunk of every table is read against its sha256 (and for finite values, eps >= 0),
     :data:`TRUST_SPOT_CHECKS` random rows per table are recomputed from the stored spec and
     must equal the stored rows bit for bit (:func:`spot_check`), then every chunk and the
-    attributes are signed with this user's key (the store is written: it must be writable).  A store whose
-    signature already verifies is left as it is.
+    attributes are signed with this user's key (the store is written: it must be writable).
+
+    A store whose signature already verifies is left as it is, and every chunk is read
+    against its sha256 and its signature: a chunk changed, truncated or removed since the
+    build is refused now, not at the read that would meet it.  It costs one read of the
+    store (the same reads as a foreign store's, without its recomputed rows: the
+    signatures are this user's, so the rows are the build's); checking the signatures
+    alone would read nothing, since the tags sign the checksums the attributes hold.
     """
     st = _opened(Path(path), lambda: Store(str(path), trust=True))
     if st.signed:
-        return TrustReport(str(path), True, 0, 0, True)
-    chunks = 0
+        return TrustReport(str(path), True, _read_every_chunk(st), 0, True)
     for t in st.attrs["tables"]:
         st.abstraction(t["agents"][0], TRUST_SPOT_CHECKS)  # recomputes the sample
-        key = table_key(st.attrs["spec_sha256"], t)
-        for name, shas in t["sha256"].items():
-            r = _Rows(st.array(f"tables/{t['table']}/{name}"), key, name, shas, st.path)
-            for c in range(len(shas)):
-                r.check_chunk(c)
-            chunks += len(shas)
+    chunks = _read_every_chunk(st)
     rows = st.recomputed
     attrs = {k: v for k, v in st.attrs.items() if k not in ("digest", "signature", "key_id")}
     attrs["trusted"] = {
@@ -617,3 +620,15 @@ def trust_store(path: str | Path) -> TrustReport:
         why = f"checked, but it cannot be signed here ({exc}): copy it to a directory of yours"
         raise SpecError("--store", str(path), why) from None
     return TrustReport(str(path), False, chunks, rows, True)
+
+
+def _read_every_chunk(st: Store) -> int:
+    """Every chunk of every table of ``st`` read against its sha256 (and, when ``st`` is
+    signed by this user, its signature; :class:`_Rows`), nothing kept; their number."""
+    chunks = 0
+    for t in st.attrs["tables"]:
+        for r in st._rows(t, int(t["dimension"])).values():
+            for c in range(len(r.sums)):
+                r.check_chunk(c)
+            chunks += len(r.sums)
+    return chunks
