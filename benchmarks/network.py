@@ -333,6 +333,29 @@ def _on_a_cluster(d: str, k: int, spec) -> tuple[dict[str, Any], dict[str, float
     return timed, {"start": start, "first": first, "warm": warm}
 
 
+#: a build during which the rest of the machine spent more CPU than this share of its wall
+#: time shared its cores with another job (review rsb: such pairs were not flagged)
+BUSY_SHARE = 0.25
+
+
+def _busy_pairs(pairs) -> dict[str, Any]:
+    """Which pairs ran on a busy machine (either build's foreign CPU above
+    :data:`BUSY_SHARE` of its wall time), and the median ratio of the others (None when
+    none was quiet).  Reported beside the target, which stays the median of every pair:
+    a quiet run is one with ``busy_pairs`` empty."""
+
+    def loud(t: dict[str, Any]) -> bool:
+        return t["foreign"] is None or t["foreign"] > BUSY_SHARE * t["wall"]
+
+    busy = [k for k, (a, b) in enumerate(pairs) if loud(a) or loud(b)]
+    quiet = [a["wall"] / b["wall"] for k, (a, b) in enumerate(pairs) if k not in busy]
+    return {
+        "busy_pairs": busy,
+        "ratio_quiet_pairs_median": round(float(np.median(quiet)), 2) if quiet else None,
+        "machine_busy": bool(busy),
+    }
+
+
 def _emit_store_build(n, pairs, clusters, load0, warm_in) -> None:
     ins = [p[0]["wall"] for p in pairs]
     lcs = [p[1]["wall"] for p in pairs]
@@ -377,6 +400,7 @@ def _emit_store_build(n, pairs, clusters, load0, warm_in) -> None:
         load_average_1min=[round(load0, 2), round(os.getloadavg()[0], 2)],
         table_ms_median_in_process=table_ms(a),
         table_ms_median_cluster=table_ms(b),
+        **_busy_pairs(pairs),
         target=f"ratio >= 1.8: {_met(ratio >= 1.8)}",
         note="baseline = in process, engine = a plain LocalCluster with 2 worker processes of 1 "
         "thread (this 2-core machine; the workers with Python's bytecode cache, as a user's: "
@@ -392,7 +416,10 @@ def _emit_store_build(n, pairs, clusters, load0, warm_in) -> None:
         "medians); cpu_*: the CPU each side spent (the cluster's client process runs the "
         "scheduler and the nannies too); foreign_cpu_*: what the rest of the machine spent "
         "during each build (another user's job: 1 s of it a second takes a core from the "
-        "cluster's two processes, and a pair with it is not a measurement of the build); "
+        "cluster's two processes, and a pair with it is not a measurement of the build: "
+        f"busy_pairs lists the pairs where either build's foreign CPU exceeded {BUSY_SHARE:g} "
+        "of its wall time, ratio_quiet_pairs_median the median ratio of the others, "
+        "machine_busy whether any pair was busy; the target is the median of every pair); "
         "table_ms_median_*: one table's task time on each side, first pair (equal since "
         "symabs tasks run on a worker as in a plain process: store_worker.task_environment)",
     )
