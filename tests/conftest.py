@@ -107,3 +107,27 @@ def saved_figures(monkeypatch):
 
     monkeypatch.setattr(figure.Figure, "savefig", spy)
     return seen
+
+
+@pytest.fixture(autouse=True)
+def _signal_handlers_kept():
+    """No test leaves the process's SIGINT or SIGTERM handler changed: a test that does
+    fails here, by name, and the handler is put back for the tests after it (round 10: the
+    swap_in signal test once failed in a full run because an earlier test of its process had
+    left SIGINT ignored; which one was not found)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    changed = {s: h for s, h in before.items() if signal.getsignal(s) != h}
+    for s, h in changed.items():
+        signal.signal(s, signal.SIG_DFL if h is None else h)
+    assert not changed, (
+        "the test left "
+        + ", ".join(f"{signal.Signals(s).name}'s handler changed" for s in changed)
+        + " (restored now)"
+    )
