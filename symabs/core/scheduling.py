@@ -193,8 +193,10 @@ class Runner:
     def _on_cluster(self, fn: Callable[[Any], Any], jobs: list, progress=None) -> list:
         from distributed import as_completed
 
-        futures = self.client.map(fn, jobs, pure=False)
-        for k, fut in enumerate(as_completed(futures, loop=self.client.loop), 1):
+        client = self.client
+        assert client is not None  # run: only with a cluster
+        futures = client.map(fn, jobs, pure=False)
+        for k, fut in enumerate(as_completed(futures, loop=client.loop), 1):
             fut.result()  # raises the task's error here
             if progress:
                 progress(k / len(jobs))
