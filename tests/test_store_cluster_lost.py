@@ -342,3 +342,31 @@ def test_a_process_of_the_local_pool_killed_is_workers_lost() -> None:
         Runner(2, None).run(_die, [1, 2])
     assert info.value.field == "--workers" and info.value.value == 2
     assert "died" in str(info.value)
+
+
+def _slow_square(x: int) -> int:
+    time.sleep(0.5)
+    return x * x
+
+
+@pytest.mark.slow  # a cluster of 3 processes: 8-15 s on the loaded 2-core machine
+def test_the_runner_of_a_sweep_whose_scheduler_is_killed_is_workers_lost(cli_cluster) -> None:
+    """``symabs study --scheduler`` runs its points through Runner.run: a scheduler killed
+    while they run is WorkersLost naming --scheduler (a FutureCancelledError, exit 4,
+    before), and a connected runner's results come back in job order."""
+    import threading
+
+    from symabs.core.scheduling import Runner
+
+    address, sched = cli_cluster
+    runner = Runner(None, address)
+    try:
+        assert runner.run(_slow_square, [3, 1, 2]) == [9, 1, 4]
+        killer = threading.Timer(0.7, _kill, (sched,))
+        killer.start()
+        with pytest.raises(WorkersLost) as info:
+            runner.run(_slow_square, list(range(40)))
+        killer.join()
+    finally:
+        runner.close()
+    assert info.value.field == "--scheduler" and info.value.value == address
