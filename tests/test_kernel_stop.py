@@ -86,12 +86,18 @@ def test_the_cli_handlers_ask_the_kernels_to_stop(signum):
     from symabs.cli import main as cli
 
     handler = cli._terminate if signum == signal.SIGTERM else cli._interrupt
+    # called outside ``main``, the handler's ``_later_signals`` installs ``_during_cleanup``
+    # and no ``main`` puts the process's handlers back: this test does (it left SIGINT
+    # ignored for every later test of its process, which made the swap_in signal test fail)
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with pytest.raises((cli.Terminated, KeyboardInterrupt)):
             handler(signum, None)
         assert rk4.stop_requested()
     finally:
         rk4.clear_stop()
+        for s, h in saved.items():
+            signal.signal(s, h)
     rk4.request_stop()
     assert cli.main(["formulas", "--help"]) == 0 and not rk4.stop_requested()
 
