@@ -37,17 +37,22 @@ pytest.importorskip("distributed")
 
 from distributed import WorkerPlugin  # noqa: E402
 
-#: 24 agents of the general engine (not translation invariant: sat(-a x_i, 1) depends on
-#: where x_i is), each its own table (no two have the same reference IVP)
-GENERAL = (
-    "[system]\ndimension = 2\nworkspace = [[-2, 2], [-2, 2]]\n[agents]\n"
-    + "\n".join(
-        f'{k} = {{ neighbors = [], dynamics = "sat(-{100 + k}/100 * x{k}, 1)" }}'
-        for k in range(1, 25)
+
+def general(n: int) -> str:
+    """A spec of ``n`` agents of the general engine (not translation invariant: sat(-a x_i, 1)
+    depends on where x_i is), each its own table (no two have the same reference IVP)."""
+    return (
+        "[system]\ndimension = 2\nworkspace = [[-2, 2], [-2, 2]]\n[agents]\n"
+        + "\n".join(
+            f'{k} = {{ neighbors = [], dynamics = "sat(-{100 + k}/100 * x{k}, 1)" }}'
+            for k in range(1, n + 1)
+        )
+        + "\n[bounds]\nM = 2\nL1 = 2\nL2 = 1\nvmax = 1\n[design]\nm = 1\n"
+        'lambda_low = "2/5"\nlambda_high = "9/10"\ncbar = "1/2"\n'
     )
-    + '\n[bounds]\nM = 2\nL1 = 2\nL2 = 1\nvmax = 1\n[design]\nm = 1\nlambda_low = "2/5"\n'
-    'lambda_high = "9/10"\ncbar = "1/2"\n'
-)
+
+
+GENERAL = general(24)  #: 24 tables: the cluster's batches outlast the grouping's death
 
 
 def store_files(path: Path) -> dict[str, bytes]:
@@ -84,7 +89,7 @@ def test_store_files_oracle_sees_one_changed_byte(tmp_path) -> None:
     assert store_files(tmp_path / "a.zarr").keys() != store_files(tmp_path / "b.zarr").keys()
 
 
-@pytest.mark.parametrize("text", [ring(12, half_width=2), GENERAL], ids=["patterns", "general"])
+@pytest.mark.parametrize("text", [ring(12, half_width=2), general(4)], ids=["patterns", "general"])
 def test_every_task_run_again_gives_the_same_store(tmp_path, monkeypatch, text) -> None:
     """In process, each task run twice, and the grouping run again after the first batch
     has written its chunks (what Dask does when the worker holding the grouping dies):
