@@ -49,19 +49,39 @@ def index_path() -> Path:
     return cache_base() / INDEX
 
 
+#: The last index this process verified: (key, the opened file's identity), its entries.
+_VERIFIED: list[tuple[tuple[bytes, tuple[int, ...]], dict[str, str]]] = []
+
+
 def read_index(key: bytes) -> dict[str, str]:
     """The index's entries (path -> sha256), or {} when absent, unreadable or not signed
-    with ``key``."""
+    with ``key``.
+
+    A fresh dict each call.  The entries of the last index verified in this process are
+    kept with the identity of the file they were read from (device, inode, size, mtime in
+    ns, taken with ``fstat`` of the opened file): an open file with the same identity and
+    key gives them again without parsing and verifying 1 MB again (a ``symabs run`` read it
+    6-7 times, 20-70 ms each, round 11).  The index is only ever replaced (``os.replace`` of
+    a new file: a new inode), so a changed index is read and verified again; an entry
+    returned from the memo is one that was verified under ``key``."""
     try:
         fd = os.open(index_path(), os.O_RDONLY | os.O_NOFOLLOW)
         with os.fdopen(fd, "rb") as f:
+            st = os.fstat(f.fileno())
+            ident = (key, (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns))
+            if _VERIFIED and _VERIFIED[0][0] == ident:
+                return dict(_VERIFIED[0][1])
             js = json.loads(f.read(64 * 2**20))
         files = js["files"]
         body = json.dumps(files, sort_keys=True)
         ok = isinstance(files, dict) and verify_tag(key, js["signature"], "numba-index", body)
     except (OSError, ValueError, KeyError, TypeError):
         return {}
-    return {str(k): str(v) for k, v in files.items()} if ok else {}
+    if not ok:
+        return {}
+    entries = {str(k): str(v) for k, v in files.items()}
+    _VERIFIED[:] = [(ident, entries)]
+    return dict(entries)
 
 
 def unusable_reason() -> str | None:
