@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
@@ -166,13 +166,18 @@ def comparison_specs(spec: Spec) -> list[tuple[int, Spec]]:
     ]
 
 
-def comparison_results(spec: Spec) -> list[tuple[str, ScenarioResult | None, dict[str, Any]]]:
+def comparison_results(
+    spec: Spec, which: Sequence[int] | None = None
+) -> list[tuple[str, ScenarioResult | None, dict[str, Any]]]:
     """The scenario again with tool-chosen dt and d_max for m = 1 and the spec's m:
     (panel title, result, report row) per design; a design the theorems cannot give has
-    no result and an ``error`` row.  Plain data in and out (it runs in a child process
-    beside the spec's own work, :class:`symabs.core.scheduling.Background`)."""
+    no result and an ``error`` row.  ``which``: only the designs of these m (in the order of
+    :func:`comparison_specs`).  Plain data in and out (it runs in a child process beside
+    the spec's own work, :class:`symabs.core.scheduling.Background`)."""
     out: list[tuple[str, ScenarioResult | None, dict[str, Any]]] = []
     for m, var in comparison_specs(spec):
+        if which is not None and m not in which:
+            continue
         try:
             Dv = design(var)
         except SymabsError as exc:  # a design the theorems cannot give
@@ -183,8 +188,36 @@ def comparison_results(spec: Spec) -> list[tuple[str, ScenarioResult | None, dic
     return out
 
 
-def _comparison(pending: Background, say: Callable[[str], None], job: JobReport) -> None:
-    for title, rv, row in pending.result():
+def _in_child(job: tuple[Spec, tuple[int, ...]]) -> list[tuple[str, ScenarioResult | None, dict]]:
+    """:func:`comparison_results` of ``job = (spec, which)`` (the Background's one argument)."""
+    return comparison_results(*job)
+
+
+class _Comparison:
+    """The comparison designs of :func:`run_job`, split between two cores: the first (m = 1,
+    the smallest dt, so the most steps) in a forked child from the start, the others in
+    process once the spec's own scenario is done (the parent would wait idle for the child
+    otherwise: issue 27 item 3).  :meth:`results` lists them in :func:`comparison_specs`'
+    order, the same rows and panels as :func:`comparison_results` in process."""
+
+    def __init__(self, spec: Spec, parallel: bool) -> None:
+        ms = [m for m, _ in comparison_specs(spec)]
+        self.spec, self.first, self.rest = spec, tuple(ms[:1]), tuple(ms[1:])
+        self.pending = Background(_in_child, (spec, self.first), parallel)
+        if not self.pending.forked:  # one core: everything in process, in the list's order
+            self.first, self.rest = (), tuple(ms)
+
+    def results(self) -> list[tuple[str, ScenarioResult | None, dict[str, Any]]]:
+        here = comparison_results(self.spec, self.rest) if self.rest else []
+        there = self.pending.result() if self.first else []
+        return there + here
+
+    def cancel(self) -> None:
+        self.pending.cancel()
+
+
+def _comparison(pending: _Comparison, say: Callable[[str], None], job: JobReport) -> None:
+    for title, rv, row in pending.results():
         if rv is not None:
             say(
                 f"comparison: {title.split(' (')[0]}, tool-chosen dt = {rv.design.dt}, "
@@ -266,7 +299,7 @@ def run_job(
         spec = default_scenario(spec)
     if compare:
         _load_kernels_before_fork()
-    pending = Background(comparison_results, spec, parallel) if compare else None
+    pending = _Comparison(spec, parallel) if compare else None
     try:
         if prepare is not None:
             prepare()
@@ -281,7 +314,7 @@ def _job(
     force: bool,
     say: Callable[[str], None],
     store: Any,
-    pending: Background | None,
+    pending: _Comparison | None,
     t0: float,
     derived: Design | None = None,
     verified: Callable[[Certificate], Any] | None = None,

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import atexit
 import contextlib
+import gc
 import os
 import re
 import signal
@@ -390,6 +391,32 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: The cyclic garbage collector's first threshold during a command (Python's default: 700).
+#: A command allocates many short-lived containers (Fractions' tuples, numpy views, the
+#: engine's lists), and each collection of the youngest generation walks them: with the
+#: default, ``symabs run`` on Section 6 made about 500 collections per process, 0.2-0.4 s
+#: of CPU per process on the 2-core machine (issue 27 item 3).  Garbage without cycles is
+#: freed by reference counting either way; cycles are still collected, only later.
+_GC_THRESHOLD = 50_000
+
+
+@contextlib.contextmanager
+def _collector() -> Any:
+    """A command's garbage collection: the objects alive when it starts (the modules and
+    their tables) are frozen (``gc.freeze``: never walked again, nor copied into a forked
+    child's memory by the walk), and the youngest generation is collected every
+    :data:`_GC_THRESHOLD` allocations; both are undone when the command ends (the caller
+    may be a long-lived process, e.g. a test session)."""
+    old = gc.get_threshold()
+    gc.freeze()
+    gc.set_threshold(max(old[0], _GC_THRESHOLD), *old[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*old)
+        gc.unfreeze()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     _clear_stop()  # a command starts with the kernels free to run
     parser = build_parser()
@@ -406,8 +433,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if main_thread:  # inside the ``try``: a signal at once still gets the handlers back
             signal.signal(signal.SIGTERM, _terminate)
             signal.signal(signal.SIGINT, _interrupt)
-        with warnings.catch_warnings():  # numpy's float warnings: non-finite values are
-            warnings.simplefilter("ignore", RuntimeWarning)  # handled (unknown verdicts)
+        with warnings.catch_warnings(), _collector():  # numpy's float warnings: non-finite
+            warnings.simplefilter("ignore", RuntimeWarning)  # values are handled (unknown verdicts)
             return int(args.func(args))
     except Terminated as exc:  # the ``finally`` blocks have run: no partial file is left
         sys.stderr.write(f"symabs {args.command}: terminated (SIGTERM); partial files removed\n")
