@@ -172,52 +172,90 @@ def comparison_results(
     """The scenario again with tool-chosen dt and d_max for m = 1 and the spec's m:
     (panel title, result, report row) per design; a design the theorems cannot give has
     no result and an ``error`` row.  ``which``: only the designs of these m (in the order of
-    :func:`comparison_specs`).  Plain data in and out (it runs in a child process beside
-    the spec's own work, :class:`symabs.core.scheduling.Background`)."""
-    out: list[tuple[str, ScenarioResult | None, dict[str, Any]]] = []
+    :func:`comparison_specs`)."""
+    return [_result(m, d) for m, d in _designs(spec) if which is None or m in which]
+
+
+def _designs(spec: Spec) -> list[tuple[int, Design | SymabsError]]:
+    """The comparison designs (:func:`comparison_specs`), or the error of a design the
+    theorems cannot give."""
+    out: list[tuple[int, Design | SymabsError]] = []
     for m, var in comparison_specs(spec):
-        if which is not None and m not in which:
-            continue
         try:
-            Dv = design(var)
+            out.append((m, design(var)))
         except SymabsError as exc:  # a design the theorems cannot give
-            out.append(("", None, {"design": f"m = {m} (chosen)", "error": str(exc)}))
-            continue
-        rv = run_scenario(Dv, _abstractions(Dv)[0])
-        out.append((f"m = {m} (tool-chosen dt, d_max)", rv, _row(f"m = {m} (chosen)", Dv, rv)))
+            out.append((m, exc))
     return out
 
 
-def _in_child(job: tuple[Spec, tuple[int, ...]]) -> list[tuple[str, ScenarioResult | None, dict]]:
-    """:func:`comparison_results` of ``job = (spec, which)`` (the Background's one argument)."""
-    return comparison_results(*job)
+_Row = tuple[str, ScenarioResult | None, dict[str, Any]]  #: (panel title, result, report row)
+
+
+def _result(m: int, Dv: Design | SymabsError) -> _Row:
+    """:func:`comparison_results`' entry of the design ``Dv`` of m (or its error)."""
+    if isinstance(Dv, SymabsError):
+        return ("", None, {"design": f"m = {m} (chosen)", "error": str(Dv)})
+    rv = run_scenario(Dv, _abstractions(Dv)[0])
+    return (f"m = {m} (tool-chosen dt, d_max)", rv, _row(f"m = {m} (chosen)", Dv, rv))
+
+
+def _in_child(designs: list[tuple[int, Design | SymabsError]]) -> list[_Row]:
+    """The entries of ``designs`` (the Background's one argument, given by the fork)."""
+    return [_result(m, d) for m, d in designs]
+
+
+#: ``run_job``'s ``panel``: (index, count, title, result) of a panel of the figure
+PanelReady = Callable[[int, int, str, ScenarioResult], Any]
 
 
 class _Comparison:
-    """The comparison designs of :func:`run_job`, split between two cores: the first (m = 1,
-    the smallest dt, so the most steps) in a forked child from the start, the others in
-    process once the spec's own scenario is done (the parent would wait idle for the child
-    otherwise: issue 27 item 3).  :meth:`results` lists them in :func:`comparison_specs`'
-    order, the same rows and panels as :func:`comparison_results` in process."""
+    """The comparison designs of :func:`run_job`, derived in process at once (so the
+    figure's panel count is known), their scenarios split between two cores: the first
+    design's (m = 1, the smallest dt, so the most steps) in a forked child from the start,
+    the others' in process once the spec's own scenario is done (the parent would wait idle
+    for the child otherwise: issue 27 item 3).  :meth:`results` lists them in
+    :func:`comparison_specs`' order, the same rows and panels as :func:`comparison_results`
+    in process."""
 
     def __init__(self, spec: Spec, parallel: bool) -> None:
-        ms = [m for m, _ in comparison_specs(spec)]
-        self.spec, self.first, self.rest = spec, tuple(ms[:1]), tuple(ms[1:])
-        self.pending = Background(_in_child, (spec, self.first), parallel)
+        self.designs = _designs(spec)
+        self.first, self.rest = self.designs[:1], self.designs[1:]
+        self.pending = Background(_in_child, self.first, parallel)
         if not self.pending.forked:  # one core: everything in process, in the list's order
-            self.first, self.rest = (), tuple(ms)
+            self.first, self.rest = [], self.designs
+        #: the figure's panel of each design with a result (the spec's own is panel 0)
+        self.index = {}
+        for m, d in self.designs:
+            if not isinstance(d, SymabsError):
+                self.index[m] = 1 + len(self.index)
 
-    def results(self) -> list[tuple[str, ScenarioResult | None, dict[str, Any]]]:
-        here = comparison_results(self.spec, self.rest) if self.rest else []
-        there = self.pending.result() if self.first else []
-        return there + here
+    def results(self, ready: Callable[[int, str, ScenarioResult], Any]) -> list[_Row]:
+        """Every entry; ``ready(index, title, result)`` as each panel's result is known."""
+        got: dict[int, _Row] = {}
+        try:
+            for m, d in self.rest:
+                got[m] = row = _result(m, d)
+                if row[1] is not None:
+                    ready(self.index[m], row[0], row[1])
+        except Exception:  # the first design's error comes first, as in process
+            if self.first:
+                self.pending.result()
+            raise
+        if self.first:
+            for (m, _), row in zip(self.first, self.pending.result(), strict=True):
+                got[m] = row
+                if row[1] is not None:
+                    ready(self.index[m], row[0], row[1])
+        return [got[m] for m, _ in self.designs]
 
     def cancel(self) -> None:
         self.pending.cancel()
 
 
-def _comparison(pending: _Comparison, say: Callable[[str], None], job: JobReport) -> None:
-    for title, rv, row in pending.results():
+def _comparison(
+    pending: _Comparison, say: Callable[[str], None], job: JobReport, ready: Callable
+) -> None:
+    for title, rv, row in pending.results(ready):
         if rv is not None:
             say(
                 f"comparison: {title.split(' (')[0]}, tool-chosen dt = {rv.design.dt}, "
@@ -261,9 +299,17 @@ def _load_kernels_before_fork() -> None:
     is forked: the child inherits them, instead of loading them itself (numba's start-up,
     about as long as the load), and both processes use them: verification's workspace
     samples and every scenario's closed loops."""
+    import numpy as np
+
     from ..rigorous.compiled import rk4 as compiled_rk4
+    from ..rigorous.lattice import lattice_error
 
     compiled_rk4.warm_up()  # nothing when numba is unavailable or turned off
+    if compiled_rk4.loaded():  # and the kernel of the lattice error of 4,096 values and more,
+        # which every scenario's Post_i calls: loaded once here, not in both processes
+        # (0.06-0.07 s each on the 2-core machine, issue 27 item 3); the same values
+        idx = np.zeros((1024, 2, 2), dtype=np.int64)
+        lattice_error(np.zeros(idx.shape), (0, 0), (1, 1), idx)
 
 
 def run_job(
@@ -277,6 +323,7 @@ def run_job(
     prepare: Callable[[], Any] | None = None,
     derived: Design | None = None,
     verified: Callable[[Certificate], Any] | None = None,
+    panel: PanelReady | None = None,
 ) -> JobReport:
     """Verify, build, reach and simulate a spec (the main job of ``symabs run``).
 
@@ -290,7 +337,10 @@ def run_job(
     plotting library then, while the child works).  ``derived`` is the design of ``spec``
     when the caller has it (verify does not derive it again); ``verified`` is called with the
     certificate as soon as verification lets the job go on (the CLI's figure process draws
-    control.png from it while the scenarios run).
+    control.png from it while the scenarios run); ``panel`` is called with ``(index, count,
+    title, result)`` as each panel of the figure is known, the spec's own first (the CLI's
+    figure process draws each while the next is computed; ``JobReport.panels`` holds them
+    all in order at the end).
     """
     t0 = time.perf_counter()
     say = progress or (lambda s: None)
@@ -303,10 +353,28 @@ def run_job(
     try:
         if prepare is not None:
             prepare()
-        return _job(spec, force, say, store, pending, t0, derived, verified)
+        return _job(spec, force, say, store, pending, t0, derived, verified, panel)
     finally:  # every way out ends the child (a running one would keep the process alive)
         if pending is not None:
             pending.cancel()
+
+
+def _abstractions_report(
+    abstractions: dict[str, AgentAbstraction], shared: list[list[str]]
+) -> dict[str, dict[str, Any]]:
+    """The report's ``abstractions``: per agent, its TS_i's order, size, r, eps and steps."""
+    return {
+        i: {
+            "order": list(ab.order),
+            "configurations": ab.n_configurations(),
+            "r": str(ab.r_lower),
+            "eps_max": ab.eps,
+            "rk4_steps": ab.steps,
+            "translation_invariant": ab.translation_invariant,
+            "shares_pattern_table_with": next((g for g in shared if i in g), None),
+        }
+        for i, ab in abstractions.items()
+    }
 
 
 def _job(
@@ -318,6 +386,7 @@ def _job(
     t0: float,
     derived: Design | None = None,
     verified: Callable[[Certificate], Any] | None = None,
+    panel: PanelReady | None = None,
 ) -> JobReport:
     say("verifying the design (symabs verify): constants, hypotheses, control bounds")
     cert = verify(spec, derived=derived)  # derived is used only when derived.spec is spec
@@ -342,22 +411,14 @@ def _job(
     say("reachability and closed loop (the [scenario], Section 6)")
     main = run_scenario(D, abstractions, progress=say)
     job.panels.append((f"m = {D.parameters.m} (spec)", main))
-    job.report["abstractions"] = {
-        i: {
-            "order": list(ab.order),
-            "configurations": ab.n_configurations(),
-            "r": str(ab.r_lower),
-            "eps_max": ab.eps,
-            "rk4_steps": ab.steps,
-            "translation_invariant": ab.translation_invariant,
-            "shares_pattern_table_with": next((g for g in shared if i in g), None),
-        }
-        for i, ab in abstractions.items()
-    }
+    count = 1 + (len(pending.index) if pending is not None else 0)
+    ready = (lambda k, t, r: panel(k, count, t, r)) if panel is not None else (lambda *_: None)
+    ready(0, *job.panels[0])
+    job.report["abstractions"] = _abstractions_report(abstractions, shared)
     job.report["shared_pattern_tables"] = shared
     job.report["comparison"] = [_row(f"m = {D.parameters.m} (spec)", D, main)]
     if pending is not None:
-        _comparison(pending, say, job)
+        _comparison(pending, say, job, ready)
     sj = main.to_json()
     sim = _simulation(spec, sj)
     job.report.update(

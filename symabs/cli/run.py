@@ -114,7 +114,9 @@ class _Drawer:
     (about 0.3-0.5 s) while the job runs, so that the job's own process never loads it
     (issue 27 item 3): the child gets the certificate as soon as verification lets the job go
     on (:func:`symabs.apps.main_job.run_job`'s ``verified``) and draws control.png while the
-    scenarios run, then the panels (:meth:`finish`) for figure.png.  It draws into a private
+    scenarios run, then each panel of figure.png as the job has it (:meth:`panel`: drawn
+    while the next design is computed), and saves figure.png once the last one arrives
+    (:meth:`finish` waits for both figures).  It draws into a private
     temporary directory; both figures are complete before either replaces its file in the
     output directory (:func:`~symabs.cli.output.replace_file`), so a failure leaves neither
     and nothing is created before the job's end.  Where no child can be forked (one core, no
@@ -147,11 +149,17 @@ class _Drawer:
         """Send the certificate (control.png); a reader thread in the child takes it."""
         self._send(cert)
 
-    def finish(self, panels: list) -> bool:
-        """Send the panels and wait for both figures: True when both are drawn, False when
-        the child was lost (the caller then draws in process); the error of a matplotlib
-        that does not import, or of the drawing, is raised here (nothing is written yet)."""
-        self._send(panels)
+    def panel(self, k: int, count: int, title: str, result: Any) -> None:
+        """Send panel ``k`` of ``count`` of figure.png as soon as the job has it
+        (:func:`symabs.apps.main_job.run_job`'s ``panel``): the child draws it while the
+        next design is computed."""
+        self._send((k, count, title, result))
+
+    def finish(self) -> bool:
+        """Wait for both figures (every panel was sent by :meth:`panel`): True when both
+        are drawn, False when the child was lost (the caller then draws in process); the
+        error of a matplotlib that does not import, or of the drawing, is raised here
+        (nothing is written yet)."""
         if self.bg is None:
             return False
         failed = self.bg.result()  # the child's answer, or the error it raised
@@ -209,9 +217,10 @@ def _copy_of(src: Path) -> Any:
 
 def _draw_when_sent(job: tuple) -> str | None:
     """The body of :class:`_Drawer`'s child: import matplotlib, then draw control.png from
-    the first object received and figure.png from the second; returns None, or the error of
-    a matplotlib that does not import.  Run in process (a Background that does not fork) it
-    returns None at once: nothing will be sent."""
+    the first object received (the certificate) and figure.png panel by panel from the
+    next ones (``(k, count, title, result)``, :class:`symabs.plot.section6.Section6Figure`);
+    returns None, or the error of a matplotlib that does not import.  Run in process (a
+    Background that does not fork) it returns None at once: nothing will be sent."""
     import queue
     import threading
 
@@ -219,8 +228,9 @@ def _draw_when_sent(job: tuple) -> str | None:
     if os.getpid() == parent:
         return None
     got: queue.Queue = queue.Queue()
-    threading.Thread(target=_receive, args=(recv, got, len(_FIGURES)), daemon=True).start()
-    from ..plot import control_bounds_figure, new_figure, section6_figure
+    threading.Thread(target=_receive, args=(recv, got), daemon=True).start()
+    from ..plot import control_bounds_figure, new_figure
+    from ..plot.section6 import Section6Figure
 
     try:
         new_figure()  # imports matplotlib
@@ -228,13 +238,20 @@ def _draw_when_sent(job: tuple) -> str | None:
         return str(exc)
 
     control_bounds_figure(_next(got), where / "control.png")
-    section6_figure(_next(got), where / "figure.png")
+    k, count, title, r = _next(got)
+    fig = Section6Figure(count, r.design.required_grid().dimension)
+    for _ in range(count):
+        fig.panel(k, title, r)
+        if len(fig.drawn) < count:
+            k, _, title, r = _next(got)
+    fig.save(where / "figure.png")
     return None
 
 
-def _receive(conn: Any, into: Any, count: int) -> None:
-    """Read ``count`` objects from ``conn`` into the queue ``into`` (an EOF: None)."""
-    for _ in range(count):
+def _receive(conn: Any, into: Any) -> None:
+    """Read objects from ``conn`` into the queue ``into`` until the parent closes it (an
+    EOF: None)."""
+    while True:
         try:
             into.put(conn.recv())
         except (EOFError, OSError):
@@ -325,8 +342,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             prepare=_load_matplotlib if draw and not forked else None,
             derived=D,
             verified=drawer.certificate if drawer is not None and forked else None,
+            panel=drawer.panel if drawer is not None and forked else None,
         )
-        in_child = bool(job.panels) and drawer is not None and forked and drawer.finish(job.panels)
+        in_child = bool(job.panels) and drawer is not None and forked and drawer.finish()
         out.mkdir(parents=True, exist_ok=True)
         job.report["spec"] = args.spec
         if chosen is not None:

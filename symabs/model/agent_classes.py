@@ -201,6 +201,22 @@ def _far_exact(indptr: np.ndarray, indices: np.ndarray, sources: np.ndarray, m: 
     return out
 
 
+def _sorted_unique(a: np.ndarray) -> np.ndarray:
+    """``np.unique`` of a 1-D integer array (sorted, each value once), without numpy 2's
+    masked-array check, whose first use imports ``numpy.ma`` (17 ms of ``symabs verify``'s
+    0.5 s; issue 27 item 2).
+
+    Examples
+    --------
+    >>> _sorted_unique(np.array([3, 1, 3, 2, 1])).tolist()
+    [1, 2, 3]
+    >>> _sorted_unique(np.array([], dtype=np.int64)).tolist()
+    []
+    """
+    a = np.sort(a)
+    return a[np.concatenate(([True], a[1:] != a[:-1]))] if len(a) else a
+
+
 def _far_block(
     indptr: np.ndarray, indices: np.ndarray, sources: np.ndarray, m: int, n: int
 ) -> tuple[np.ndarray, int]:
@@ -217,7 +233,7 @@ def _far_block(
         s2 = np.repeat(src, reps)
         start = np.repeat(indptr[node], reps)
         within = np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(reps) - reps, reps)
-        key = np.unique(s2 * n + indices[start + within])
+        key = _sorted_unique(s2 * n + indices[start + within])
         pos = np.minimum(np.searchsorted(visited, key), max(len(visited) - 1, 0))
         new = key[visited[pos] != key]
         if k == m:  # layer m + 1: nonempty or not

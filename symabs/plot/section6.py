@@ -19,7 +19,7 @@ from .canvas import TIME_LABEL, place_panels, save_figure, space_label
 from .cells import draw_boxes, draw_regions, plane_corners, project_cells
 from .styles import LEGEND_ROOM, AgentStyle, agent_styles, legend_entry, side_legend
 
-__all__ = ["SECTION6_COLORS", "section6_figure", "scenario_styles"]
+__all__ = ["SECTION6_COLORS", "section6_figure", "Section6Figure", "scenario_styles"]
 
 SECTION6_COLORS = {"3": "blue", "1": "magenta", "4": "gold", "2": "green"}
 
@@ -34,31 +34,64 @@ def section6_figure(
 
     ``colors`` maps agent ids to their colour (default: the spec's ``[scenario] colors``,
     else :data:`SECTION6_COLORS`, the paper's blue / magenta / yellow for agents 3 / 1 / 4
-    and green for agent 2); the other agents get colours of :func:`agent_styles`."""
+    and green for agent 2); the other agents get colours of :func:`agent_styles`.  Drawn
+    by :class:`Section6Figure`, panel by panel."""
     n = results[0][1].design.required_grid().dimension
-    pairs = list(itertools.combinations(range(n), 2))[:6] if n >= 3 else [None]
-    rows, cols = (len(results), len(pairs)) if n >= 3 else (1, len(results))
-    wide = 6.2 if n == 2 else 7.5 if n == 1 else 5.0
-    tall = 6.0 if n == 2 else 4.8
-    extra = LEGEND_ROOM  # room for a legend beside each panel
-    fig, axes = canvas.new_figure(
-        nrows=rows, ncols=cols, figsize=((wide + extra) * cols, tall * rows), squeeze=False
-    )
+    fig = Section6Figure(len(results), n, colors)
     for k, (title, r) in enumerate(results):
-        styles = scenario_styles(r, colors)
-        for q, pair in enumerate(pairs):
-            ax = axes[k][q] if n >= 3 else axes[0][k]
-            if n == 1:
+        fig.panel(k, title, r)
+    return fig.save(path)
+
+
+class Section6Figure:
+    """:func:`section6_figure` drawn as its panels arrive (``symabs run``'s figure child
+    draws a design's panel while the next design is computed: issue 27 item 3): the
+    figure of ``count`` panels of dimension ``n``, :meth:`panel` for panel ``k`` in any
+    order (each panel draws only in its own axes, which exist from the start, so the
+    order does not change the picture), then :meth:`save` once every panel is drawn."""
+
+    def __init__(self, count: int, n: int, colors: dict[str, str] | None = None) -> None:
+        self.n, self.colors, self.count = n, colors, count
+        self.pairs = list(itertools.combinations(range(n), 2))[:6] if n >= 3 else [None]
+        self.rows, self.cols = (count, len(self.pairs)) if n >= 3 else (1, count)
+        wide = 6.2 if n == 2 else 7.5 if n == 1 else 5.0
+        tall = 6.0 if n == 2 else 4.8
+        self.fig, self.axes = canvas.new_figure(
+            nrows=self.rows,
+            ncols=self.cols,
+            figsize=((wide + LEGEND_ROOM) * self.cols, tall * self.rows),  # a legend beside
+            squeeze=False,
+        )
+        self.drawn: set[int] = set()
+
+    def panel(self, k: int, title: str, r: ScenarioResult) -> None:
+        """Draw panel ``k`` (0 <= k < count) of the design result ``r``, titled ``title``."""
+        if not 0 <= k < self.count or k in self.drawn:
+            raise ValueError(f"panel {k} of {self.count}: out of range or drawn already")
+        self.drawn.add(k)
+        styles = scenario_styles(r, self.colors)
+        for q, pair in enumerate(self.pairs):
+            ax = self.axes[k][q] if self.n >= 3 else self.axes[0][k]
+            if self.n == 1:
                 handles = _panel_1d(ax, r, styles)
             else:
                 handles = _panel_2d(ax, r, styles, pair or (0, 1))
             side_legend(ax, handles, len(styles))
             ax.set_title(_s6_title(title, r, pair), fontsize=9)
-    if rows > 1:
-        fig.subplots_adjust(hspace=0.45)
-    place_panels(fig, cols, left=0.8, right=0.25 + extra, bottom=0.55, top=0.8, gap=0.8 + extra)
-    save_figure(fig, path, 110)
-    return fig
+
+    def save(self, path: str | Path | None = None):
+        """Lay the panels out and save the figure to ``path`` (nothing when None); returns
+        the :class:`~matplotlib.figure.Figure`."""
+        if len(self.drawn) != self.count:
+            raise ValueError(f"{self.count - len(self.drawn)} of {self.count} panels not drawn")
+        if self.rows > 1:
+            self.fig.subplots_adjust(hspace=0.45)
+        extra = LEGEND_ROOM
+        place_panels(
+            self.fig, self.cols, left=0.8, right=0.25 + extra, bottom=0.55, top=0.8, gap=0.8 + extra
+        )
+        save_figure(self.fig, path, 110)
+        return self.fig
 
 
 def scenario_styles(r: ScenarioResult, colors: Mapping[str, Any] | None = None):
