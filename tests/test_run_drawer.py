@@ -71,13 +71,13 @@ def test_a_matplotlib_that_does_not_import_is_bad_input(tmp_path, monkeypatch):
 def test_a_failed_drawing_leaves_no_file(tmp_path, monkeypatch):
     import tempfile
 
-    import symabs.plot
+    from symabs.plot.section6 import Section6Figure
 
-    def broken(panels, path):
+    def broken(self, path=None):  # figure.png's last step, in the child and in process
         Path(path).write_bytes(b"half a png")
         raise OSError("disk full")
 
-    monkeypatch.setattr(symabs.plot, "section6_figure", broken)
+    monkeypatch.setattr(Section6Figure, "save", broken)
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # the child's directory goes here
     out = tmp_path / "o"
     out.mkdir()
