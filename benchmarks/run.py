@@ -445,14 +445,27 @@ def _cli_env() -> dict[str, str]:
 
 
 def _cli(args: list[str], cwd: Path = ROOT) -> subprocess.CompletedProcess:
-    """``python -m symabs.cli.main ARGS`` in ``cwd`` with the bytecode cache on."""
-    return subprocess.run(
+    """``python -m symabs.cli.main ARGS`` in ``cwd`` with the bytecode cache on; the CPU
+    seconds it and its children took (user + system) are added to :data:`CPU`."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    r = subprocess.run(
         [sys.executable, "-m", "symabs.cli.main", *args],
         capture_output=True,
         text=True,
         cwd=cwd,
         env=_cli_env(),
     )
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    CPU.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return r
+
+
+#: CPU seconds (user + system, the process and the children it waited for) of each
+#: :func:`_cli` call, in order: on this shared 2-core machine a run's wall time follows the
+#: other users' load, its CPU time much less, so the verify and run cases report both.
+CPU: list[float] = []
 
 
 def _walls(
@@ -493,12 +506,15 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
     with tempfile.TemporaryDirectory() as out:
         for where in (ROOT,) if against is None else (ROOT, against):
             _cli([*cmd, out], where)  # untimed: fills the caches (WARM)
+        cpus, other_cpus = [], []
         for _ in range(runs):
             if against is not None:
                 other += _walls([*cmd, out], 1, against)[0]
+                other_cpus.append(CPU[-1])
             w, r, c = _walls([*cmd, out], 1)
             walls += w
             codes += c
+            cpus.append(CPU[-1])
         rep = json.loads((Path(out) / "report.json").read_text())
     extra = {}
     if against is not None:
@@ -508,6 +524,7 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
             "against_best_s": round(min(other), 2),
             "against_median_s": round(float(np.median(other)), 2),
             "against_walls_s": [round(w, 2) for w in other],
+            "against_cpu_s": [round(x, 2) for x in other_cpus],
         }
     emit(
         **extra,
@@ -515,6 +532,7 @@ def bench_run(quick: bool, against: Path | None = None) -> None:
         engine_s=round(min(walls), 2),
         median_s=round(float(np.median(walls)), 2),
         walls_s=[round(w, 2) for w in walls],
+        cpu_s=[round(x, 2) for x in cpus],
         exit_code=max(codes),
         exit_codes=codes,
         reachable_cells=rep.get("reachable_cells"),
@@ -569,11 +587,12 @@ def bench_slow_corollary(quick: bool) -> None:
 def bench_verify(quick: bool) -> None:
     args = ["verify", "examples/paper_section6.toml", "--json"]
     _cli(args)  # untimed: fills the caches (WARM)
-    runs = []
+    runs, cpus = [], []
     for _ in range(3):
         t0 = time.perf_counter()
         r = _cli(args)
         runs.append(time.perf_counter() - t0)
+        cpus.append(CPU[-1])
         assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     z3ms = [o["ms"] for o in d["obligations"] if o["method"] == "z3"]
@@ -581,6 +600,7 @@ def bench_verify(quick: bool) -> None:
         case="verify_section6",
         engine_s=round(min(runs), 3),
         wall_s_runs=[round(x, 3) for x in runs],
+        cpu_s_runs=[round(x, 3) for x in cpus],
         z3_max_ms=max(z3ms),
         z3_checks=len(z3ms),
         summary=d["summary"],
