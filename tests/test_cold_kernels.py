@@ -63,6 +63,24 @@ def test_a_short_budget_on_a_cold_cache_uses_numpy(fresh, monkeypatch) -> None:
     assert len(unbounded) == 1 and unbounded[0].startswith("compiling the numba kernels")
 
 
+def test_without_a_budget_or_a_listener_the_index_is_not_read(fresh, monkeypatch) -> None:
+    """``run``'s verify (no budget, no progress line): the decision is the compiled path and
+    nothing is said, on a cold cache as on a warm one, so the signed index is not read (a
+    1.1 MB index took 20-30 ms per read on the project's machine: issue 27 item 3)."""
+    asked: list[tuple] = []
+    monkeypatch.setattr(ci, "uncached", lambda names=ci.KERNELS: asked.append(names) or [*names])
+    with wc.kernel_choice(Clock(None)) as numpy_path:
+        assert not numpy_path and "SYMABS_KERNEL" not in os.environ
+    assert asked == []
+    said: list[str] = []  # with a listener the same cold cache is read, and said
+    with wc.kernel_choice(Clock(None, said.append)) as numpy_path:
+        assert not numpy_path
+    assert len(asked) == 1 and said[0].startswith("compiling the numba kernels")
+    with wc.kernel_choice(Clock(6.0)) as numpy_path:  # a short budget: read, and numpy
+        assert numpy_path
+    assert len(asked) == 2
+
+
 def test_an_unsafe_cache_says_why(fresh, monkeypatch) -> None:
     d = fresh / "open"
     d.mkdir()

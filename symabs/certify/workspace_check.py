@@ -389,6 +389,9 @@ def _decide_kernels(clock: Clock) -> bool:
         return False
     from ..rigorous.compiled import cache_index as sc
 
+    if clock.progress is None and not clock.remaining() < sc.COMPILE_SECONDS:
+        return False  # what follows would decide False and say nothing (e.g. run's verify):
+        # the signed index it reads is 1.1 MB on a machine of many checkouts (20-30 ms)
     todo = sc.uncached()
     if not todo:
         return False
