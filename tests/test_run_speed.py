@@ -146,3 +146,23 @@ def test_sorted_unique_is_numpy_unique(values):
     a = np.array(values, dtype=np.int64)
     got, want = _sorted_unique(a), np.unique(a)  # numpy's own: the independent version
     assert got.dtype == want.dtype and got.tolist() == want.tolist()
+
+
+@pytest.mark.parametrize(
+    ("horizon", "named"),
+    [("50", "the tool-chosen design of m = 1 (dt = 1/11)"), ("100", "the spec's design")],
+)
+def test_the_step_budget_reads_the_designs_derived_once(tmp_path, horizon, named):
+    """``run``'s step budget (floor(horizon / dt) <= 400 per design) on the comparison
+    designs the job then runs (``comparison_designs``, derived once): refused before any
+    work, exit 2, nothing written; 50 / (3/14) = 233 steps pass, 50 / (1/11) = 550 do not."""
+    from inprocess import cli
+
+    text = (EX / "paper_section6.toml").read_text().replace("horizon = 2", f"horizon = {horizon}")
+    assert f"horizon = {horizon}" in text
+    spec = tmp_path / "long.toml"
+    spec.write_text(text)
+    out = tmp_path / "out"
+    code, _, err = cli("run", str(spec), "--out", str(out))
+    assert code == 2 and "scenario.horizon" in err and named in err, err
+    assert not out.exists()

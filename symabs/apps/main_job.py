@@ -31,7 +31,14 @@ from ..spec.model import Scenario, Spec
 from ..theory.design import Design, design
 from .reach import ScenarioResult, run_scenario
 
-__all__ = ["JobReport", "run_job", "default_scenario", "comparison_specs", "comparison_results"]
+__all__ = [
+    "JobReport",
+    "run_job",
+    "default_scenario",
+    "comparison_specs",
+    "comparison_designs",
+    "comparison_results",
+]
 
 
 @dataclass
@@ -173,12 +180,13 @@ def comparison_results(
     (panel title, result, report row) per design; a design the theorems cannot give has
     no result and an ``error`` row.  ``which``: only the designs of these m (in the order of
     :func:`comparison_specs`)."""
-    return [_result(m, d) for m, d in _designs(spec) if which is None or m in which]
+    return [_result(m, d) for m, d in comparison_designs(spec) if which is None or m in which]
 
 
-def _designs(spec: Spec) -> list[tuple[int, Design | SymabsError]]:
-    """The comparison designs (:func:`comparison_specs`), or the error of a design the
-    theorems cannot give."""
+def comparison_designs(spec: Spec) -> list[tuple[int, Design | SymabsError]]:
+    """The comparison designs (:func:`comparison_specs`) as ``(m, design)``, the design
+    replaced by its error where the theorems cannot give it (the CLI's step budget reads
+    their dt, and hands them to :func:`run_job`: derived once)."""
     out: list[tuple[int, Design | SymabsError]] = []
     for m, var in comparison_specs(spec):
         try:
@@ -217,8 +225,8 @@ class _Comparison:
     :func:`comparison_specs`' order, the same rows and panels as :func:`comparison_results`
     in process."""
 
-    def __init__(self, spec: Spec, parallel: bool) -> None:
-        self.designs = _designs(spec)
+    def __init__(self, spec: Spec, parallel: bool, designs: list | None = None) -> None:
+        self.designs = comparison_designs(spec) if designs is None else designs
         self.first, self.rest = self.designs[:1], self.designs[1:]
         self.pending = Background(_in_child, self.first, parallel)
         if not self.pending.forked:  # one core: everything in process, in the list's order
@@ -324,6 +332,7 @@ def run_job(
     derived: Design | None = None,
     verified: Callable[[Certificate], Any] | None = None,
     panel: PanelReady | None = None,
+    compared: list[tuple[int, Design | SymabsError]] | None = None,
 ) -> JobReport:
     """Verify, build, reach and simulate a spec (the main job of ``symabs run``).
 
@@ -340,7 +349,8 @@ def run_job(
     control.png from it while the scenarios run); ``panel`` is called with ``(index, count,
     title, result)`` as each panel of the figure is known, the spec's own first (the CLI's
     figure process draws each while the next is computed; ``JobReport.panels`` holds them
-    all in order at the end).
+    all in order at the end); ``compared`` is :func:`comparison_designs` of ``spec`` when
+    the caller has it.
     """
     t0 = time.perf_counter()
     say = progress or (lambda s: None)
@@ -349,7 +359,7 @@ def run_job(
         spec = default_scenario(spec)
     if compare:
         _load_kernels_before_fork()
-    pending = _Comparison(spec, parallel) if compare else None
+    pending = _Comparison(spec, parallel, compared) if compare else None
     try:
         if prepare is not None:
             prepare()

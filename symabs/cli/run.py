@@ -25,36 +25,32 @@ from .output import say as _say
 __all__ = ["cmd_run", "register"]
 
 
-def _check_run_steps(spec: Any, compare: bool, factor: float) -> None:
-    """floor(horizon / dt) steps for the spec's design and, with the comparison, for the
-    tool-chosen designs of m = 1 and the spec's m (as :func:`symabs.apps.main_job.run_job`)."""
+def _check_run_steps(spec: Any, D: Any, compared: list | None, factor: float) -> None:
+    """floor(horizon / dt) steps for the spec's design ``D`` and, with the comparison, for
+    the tool-chosen designs of m = 1 and the spec's m (``compared``,
+    :func:`symabs.apps.main_job.comparison_designs`; one the theorems cannot give is
+    reported by run, not checked here)."""
 
     from ..core.errors import SymabsError
     from ..core.exact import fraction_str
     from ..spec.model import budget_refusal
-    from ..theory.design import design
 
     if spec.scenario is None:  # the default scenario runs 4 steps
         return
-    from ..apps.main_job import comparison_specs
-
-    designs = [("the spec's design", spec)]
-    if compare:
-        designs += [(f"the tool-chosen design of m = {m}", s) for m, s in comparison_specs(spec)]
+    designs = [("the spec's design", D)]
+    designs += [
+        (f"the tool-chosen design of m = {m}", d)
+        for m, d in compared or ()
+        if not isinstance(d, SymabsError)
+    ]
     limit, h = _limit("run_steps", factor), spec.scenario.horizon
-    for name, s in designs:
-        try:
-            dt = design(s).dt
-        except SymabsError:
-            if s is spec:
-                raise
-            continue  # run reports a design the theorems cannot give
-        steps = math.floor(h / dt)
+    for name, d in designs:
+        steps = math.floor(h / d.dt)
         if steps > limit:
             raise budget_refusal(
                 "scenario.horizon",
                 fraction_str(h),
-                f"simulating floor(horizon / dt) steps of {name} (dt = {fraction_str(dt)})",
+                f"simulating floor(horizon / dt) steps of {name} (dt = {fraction_str(d.dt)})",
                 steps,
                 limit,
                 "steps",
@@ -324,7 +320,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     D = design(spec)
     _grid_or_refusal(D)
     _check_integration(D)
-    _check_run_steps(spec, not args.no_compare, args.budget)
+    from ..apps.main_job import comparison_designs
+
+    compared = None if args.no_compare else comparison_designs(spec)
+    _check_run_steps(spec, D, compared, args.budget)
     store = None
     check_trust_flag(args)
     if args.store is not None:
@@ -343,6 +342,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             derived=D,
             verified=drawer.certificate if drawer is not None and forked else None,
             panel=drawer.panel if drawer is not None and forked else None,
+            compared=compared,
         )
         in_child = bool(job.panels) and drawer is not None and forked and drawer.finish()
         out.mkdir(parents=True, exist_ok=True)
