@@ -232,7 +232,7 @@ class _Comparison:
         if not self.pending.forked:  # one core: everything in process, in the list's order
             self.first, self.rest = [], self.designs
         #: the figure's panel of each design with a result (the spec's own is panel 0)
-        self.index = {}
+        self.index: dict[int, int] = {}
         for m, d in self.designs:
             if not isinstance(d, SymabsError):
                 self.index[m] = 1 + len(self.index)
