@@ -284,6 +284,24 @@ def _scenario_note(sc: Any) -> str:
     )
 
 
+def _designs_within_budget(spec: Any, args: argparse.Namespace) -> tuple[Any, list | None]:
+    """The spec's design and, unless ``--no-compare``, the comparison designs
+    (:func:`symabs.apps.main_job.comparison_designs`, derived once: the job runs them), after
+    every budget of ``run`` (agents' work, the falsifier, the grid, the integration, the
+    simulated steps): a refusal before any work."""
+    from ..apps.main_job import comparison_designs
+    from ..theory.design import design
+
+    _check_agent_work(spec, args.budget)
+    _check_falsifier(spec, 16, 16, args.budget)
+    D = design(spec)
+    _grid_or_refusal(D)
+    _check_integration(D)
+    compared = None if args.no_compare else comparison_designs(spec)
+    _check_run_steps(spec, D, compared, args.budget)
+    return D, compared
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """``symabs run``; a SIGTERM ends it with status 143 (:func:`symabs.cli.main.main` turns
     it into an exception), so that its children are ended and its temporary figures removed
@@ -313,17 +331,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         spec = default_scenario(spec)
         chosen = _scenario_note(spec.scenario)  # printed with the summary: not on a refusal
-    _check_agent_work(spec, args.budget)
-    _check_falsifier(spec, 16, 16, args.budget)
-    from ..theory.design import design
-
-    D = design(spec)
-    _grid_or_refusal(D)
-    _check_integration(D)
-    from ..apps.main_job import comparison_designs
-
-    compared = None if args.no_compare else comparison_designs(spec)
-    _check_run_steps(spec, D, compared, args.budget)
+    D, compared = _designs_within_budget(spec, args)
     store = None
     check_trust_flag(args)
     if args.store is not None:
