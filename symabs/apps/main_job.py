@@ -310,12 +310,16 @@ def _load_kernels_before_fork() -> None:
     import numpy as np
 
     from ..rigorous.compiled import rk4 as compiled_rk4
+    from ..rigorous.compiled.cache_index import name_cached
     from ..rigorous.lattice import lattice_error
 
     compiled_rk4.warm_up()  # nothing when numba is unavailable or turned off
-    if compiled_rk4.loaded():  # and the kernel of the lattice error of 4,096 values and more,
-        # which every scenario's Post_i calls: loaded once here, not in both processes
-        # (0.06-0.07 s each on the 2-core machine, issue 27 item 3); the same values
+    if compiled_rk4.loaded() and name_cached("kernels.lattice_error"):
+        # and the kernel of the lattice error of 4,096 values and more, which Post_i calls
+        # in the scenarios of Section 6: loaded once here, not in both processes (0.06-0.07 s
+        # each on the 2-core machine, issue 27 item 3); the same values.  Only when cached:
+        # it is not among `symabs warmup`'s kernels, and a spec that never calls it would
+        # compile it for nothing
         idx = np.zeros((1024, 2, 2), dtype=np.int64)
         lattice_error(np.zeros(idx.shape), (0, 0), (1, 1), idx)
 
