@@ -25,36 +25,32 @@ from .output import say as _say
 __all__ = ["cmd_run", "register"]
 
 
-def _check_run_steps(spec: Any, compare: bool, factor: float) -> None:
-    """floor(horizon / dt) steps for the spec's design and, with the comparison, for the
-    tool-chosen designs of m = 1 and the spec's m (as :func:`symabs.apps.main_job.run_job`)."""
+def _check_run_steps(spec: Any, D: Any, compared: list | None, factor: float) -> None:
+    """floor(horizon / dt) steps for the spec's design ``D`` and, with the comparison, for
+    the tool-chosen designs of m = 1 and the spec's m (``compared``,
+    :func:`symabs.apps.main_job.comparison_designs`; one the theorems cannot give is
+    reported by run, not checked here)."""
 
     from ..core.errors import SymabsError
     from ..core.exact import fraction_str
     from ..spec.model import budget_refusal
-    from ..theory.design import design
 
     if spec.scenario is None:  # the default scenario runs 4 steps
         return
-    from ..apps.main_job import comparison_specs
-
-    designs = [("the spec's design", spec)]
-    if compare:
-        designs += [(f"the tool-chosen design of m = {m}", s) for m, s in comparison_specs(spec)]
+    designs = [("the spec's design", D)]
+    designs += [
+        (f"the tool-chosen design of m = {m}", d)
+        for m, d in compared or ()
+        if not isinstance(d, SymabsError)
+    ]
     limit, h = _limit("run_steps", factor), spec.scenario.horizon
-    for name, s in designs:
-        try:
-            dt = design(s).dt
-        except SymabsError:
-            if s is spec:
-                raise
-            continue  # run reports a design the theorems cannot give
-        steps = math.floor(h / dt)
+    for name, d in designs:
+        steps = math.floor(h / d.dt)
         if steps > limit:
             raise budget_refusal(
                 "scenario.horizon",
                 fraction_str(h),
-                f"simulating floor(horizon / dt) steps of {name} (dt = {fraction_str(dt)})",
+                f"simulating floor(horizon / dt) steps of {name} (dt = {fraction_str(d.dt)})",
                 steps,
                 limit,
                 "steps",
@@ -114,7 +110,9 @@ class _Drawer:
     (about 0.3-0.5 s) while the job runs, so that the job's own process never loads it
     (issue 27 item 3): the child gets the certificate as soon as verification lets the job go
     on (:func:`symabs.apps.main_job.run_job`'s ``verified``) and draws control.png while the
-    scenarios run, then the panels (:meth:`finish`) for figure.png.  It draws into a private
+    scenarios run, then each panel of figure.png as the job has it (:meth:`panel`: drawn
+    while the next design is computed), and saves figure.png once the last one arrives
+    (:meth:`finish` waits for both figures).  It draws into a private
     temporary directory; both figures are complete before either replaces its file in the
     output directory (:func:`~symabs.cli.output.replace_file`), so a failure leaves neither
     and nothing is created before the job's end.  Where no child can be forked (one core, no
@@ -147,11 +145,17 @@ class _Drawer:
         """Send the certificate (control.png); a reader thread in the child takes it."""
         self._send(cert)
 
-    def finish(self, panels: list) -> bool:
-        """Send the panels and wait for both figures: True when both are drawn, False when
-        the child was lost (the caller then draws in process); the error of a matplotlib
-        that does not import, or of the drawing, is raised here (nothing is written yet)."""
-        self._send(panels)
+    def panel(self, k: int, count: int, title: str, result: Any) -> None:
+        """Send panel ``k`` of ``count`` of figure.png as soon as the job has it
+        (:func:`symabs.apps.main_job.run_job`'s ``panel``): the child draws it while the
+        next design is computed."""
+        self._send((k, count, title, result))
+
+    def finish(self) -> bool:
+        """Wait for both figures (every panel was sent by :meth:`panel`): True when both
+        are drawn, False when the child was lost (the caller then draws in process); the
+        error of a matplotlib that does not import, or of the drawing, is raised here
+        (nothing is written yet)."""
         if self.bg is None:
             return False
         failed = self.bg.result()  # the child's answer, or the error it raised
@@ -209,9 +213,10 @@ def _copy_of(src: Path) -> Any:
 
 def _draw_when_sent(job: tuple) -> str | None:
     """The body of :class:`_Drawer`'s child: import matplotlib, then draw control.png from
-    the first object received and figure.png from the second; returns None, or the error of
-    a matplotlib that does not import.  Run in process (a Background that does not fork) it
-    returns None at once: nothing will be sent."""
+    the first object received (the certificate) and figure.png panel by panel from the
+    next ones (``(k, count, title, result)``, :class:`symabs.plot.section6.Section6Figure`);
+    returns None, or the error of a matplotlib that does not import.  Run in process (a
+    Background that does not fork) it returns None at once: nothing will be sent."""
     import queue
     import threading
 
@@ -219,8 +224,9 @@ def _draw_when_sent(job: tuple) -> str | None:
     if os.getpid() == parent:
         return None
     got: queue.Queue = queue.Queue()
-    threading.Thread(target=_receive, args=(recv, got, len(_FIGURES)), daemon=True).start()
-    from ..plot import control_bounds_figure, new_figure, section6_figure
+    threading.Thread(target=_receive, args=(recv, got), daemon=True).start()
+    from ..plot import control_bounds_figure, new_figure
+    from ..plot.section6 import Section6Figure
 
     try:
         new_figure()  # imports matplotlib
@@ -228,13 +234,20 @@ def _draw_when_sent(job: tuple) -> str | None:
         return str(exc)
 
     control_bounds_figure(_next(got), where / "control.png")
-    section6_figure(_next(got), where / "figure.png")
+    k, count, title, r = _next(got)
+    fig = Section6Figure(count, r.design.required_grid().dimension)
+    for _ in range(count):
+        fig.panel(k, title, r)
+        if len(fig.drawn) < count:
+            k, _, title, r = _next(got)
+    fig.save(where / "figure.png")
     return None
 
 
-def _receive(conn: Any, into: Any, count: int) -> None:
-    """Read ``count`` objects from ``conn`` into the queue ``into`` (an EOF: None)."""
-    for _ in range(count):
+def _receive(conn: Any, into: Any) -> None:
+    """Read objects from ``conn`` into the queue ``into`` until the parent closes it (an
+    EOF: None)."""
+    while True:
         try:
             into.put(conn.recv())
         except (EOFError, OSError):
@@ -271,6 +284,24 @@ def _scenario_note(sc: Any) -> str:
     )
 
 
+def _designs_within_budget(spec: Any, args: argparse.Namespace) -> tuple[Any, list | None]:
+    """The spec's design and, unless ``--no-compare``, the comparison designs
+    (:func:`symabs.apps.main_job.comparison_designs`, derived once: the job runs them), after
+    every budget of ``run`` (agents' work, the falsifier, the grid, the integration, the
+    simulated steps): a refusal before any work."""
+    from ..apps.main_job import comparison_designs
+    from ..theory.design import design
+
+    _check_agent_work(spec, args.budget)
+    _check_falsifier(spec, 16, 16, args.budget)
+    D = design(spec)
+    _grid_or_refusal(D)
+    _check_integration(D)
+    compared = None if args.no_compare else comparison_designs(spec)
+    _check_run_steps(spec, D, compared, args.budget)
+    return D, compared
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """``symabs run``; a SIGTERM ends it with status 143 (:func:`symabs.cli.main.main` turns
     it into an exception), so that its children are ended and its temporary figures removed
@@ -300,14 +331,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         spec = default_scenario(spec)
         chosen = _scenario_note(spec.scenario)  # printed with the summary: not on a refusal
-    _check_agent_work(spec, args.budget)
-    _check_falsifier(spec, 16, 16, args.budget)
-    from ..theory.design import design
-
-    D = design(spec)
-    _grid_or_refusal(D)
-    _check_integration(D)
-    _check_run_steps(spec, not args.no_compare, args.budget)
+    D, compared = _designs_within_budget(spec, args)
     store = None
     check_trust_flag(args)
     if args.store is not None:
@@ -325,8 +349,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             prepare=_load_matplotlib if draw and not forked else None,
             derived=D,
             verified=drawer.certificate if drawer is not None and forked else None,
+            panel=drawer.panel if drawer is not None and forked else None,
+            compared=compared,
         )
-        in_child = bool(job.panels) and drawer is not None and forked and drawer.finish(job.panels)
+        in_child = bool(job.panels) and drawer is not None and forked and drawer.finish()
         out.mkdir(parents=True, exist_ok=True)
         job.report["spec"] = args.spec
         if chosen is not None:
