@@ -402,62 +402,40 @@ def summary_task(grouped: dict[str, Any]) -> dict[str, Any]:
 
 #: batches per worker thread submitted with the plan, before the client has it
 AHEAD_PER_THREAD = 2
-#: at most this many workers run the grouping (each a copy of its own)
-GROUPINGS = 2
 
 
 def _submit(
     runner: Runner, plan_jobs: list[dict[str, Any]], group: dict[str, Any]
-) -> tuple[Any, list[Any], Any, list[Any]] | None:
+) -> tuple[Any, Any, Any, list[Any]] | None:
     """On a cluster: the planning tasks, :func:`group_task` (depending on them) and the
     first :data:`AHEAD_PER_THREAD` batches per worker thread (:func:`batch_task`,
     depending on it, each bound to its worker: a task depending on one result would run
     where that result is) submitted at once, so that no worker waits between the plan and
     the build for the client's round trip (0.2-0.3 s of a build of 1,000 tables when the
-    client grouped the plan itself).  The grouping runs on each of up to
-    :data:`GROUPINGS` workers, bound to it (the same deterministic task: the same plan,
-    so the same batches; :func:`_create_tables` makes the same files), and a worker's
-    batches depend on its own copy: with one grouping, the other worker waited for the
-    last planning result to reach the grouping's worker, the grouping, and its 330 KB of
-    batches to come back (0.05-0.1 s idle on a 1,000-table ring); now each waits for the
-    other's planning results only.  The client derives no design: the workers' (parsed
+    client grouped the plan itself).  The client derives no design: the workers' (parsed
     from the spec text the store keeps) comes back with the plan, so a build derives it
     once per process that plans, not once more in the client.  Elsewhere None:
     :func:`_collect` runs the rounds one after the other, the same tasks."""
     client = runner.client
     if client is None:
         return None
-    threads = client.nthreads()
     plans = client.map(plan_task, plan_jobs, pure=False)
-    on = list(threads)[:GROUPINGS]
-    groups = {
-        w: client.submit(
-            group_task, group, *plans, workers=[w], allow_other_workers=True, pure=False
-        )
-        for w in on
-    }
-    slots = [w for w, n in threads.items() for _ in range(n)] * AHEAD_PER_THREAD
+    grouped_f = client.submit(group_task, group, *plans, pure=False)
+    slots = [w for w, n in client.nthreads().items() for _ in range(n)] * AHEAD_PER_THREAD
     first = [
-        client.submit(
-            batch_task,
-            k,
-            groups[w] if w in groups else groups[on[k % len(on)]],
-            workers=[w],
-            allow_other_workers=True,
-            pure=False,
-        )
+        client.submit(batch_task, k, grouped_f, workers=[w], allow_other_workers=True, pure=False)
         for k, w in enumerate(slots)
     ]
     # first on its worker: queued behind that worker's batches, the summary (and with it
     # the client's submission of the later batches) waited for two of them (0.7-1.5 s),
     # and the other worker ran out of batches for 0.12-0.15 s
-    summary_f = client.submit(summary_task, groups[on[0]], pure=False, priority=1)
-    return client, list(groups.values()), summary_f, first
+    summary_f = client.submit(summary_task, grouped_f, pure=False, priority=1)
+    return client, grouped_f, summary_f, first
 
 
 def _collect(
     runner: Runner,
-    submitted: tuple[Any, list[Any], Any, list[Any]] | None,
+    submitted: tuple[Any, Any, Any, list[Any]] | None,
     plan_jobs: list[dict[str, Any]],
     group: dict[str, Any],
     progress: Callable[[float], None] | None,
@@ -481,12 +459,12 @@ def _collect(
         return grouped, [r for rs in done for r in rs]
     from distributed import as_completed
 
-    client, groups, summary_f, futures = submitted
+    client, grouped_f, summary_f, futures = submitted
     results: list[dict[str, Any]] = []
     try:  # a planning task's error, or a refusal, is raised here
         grouped = summary_f.result()
-        futures = futures + [  # the copies of the grouping in turn: Dask runs each batch
-            client.submit(batch_task, k, groups[k % len(groups)], pure=False)  # where it is
+        futures = futures + [
+            client.submit(batch_task, k, grouped_f, pure=False)
             for k in range(len(futures), grouped["batches"])
         ]
         taken = take(grouped)
