@@ -16,6 +16,7 @@ digest and its signature).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -260,12 +261,23 @@ def test_a_worker_killed_right_after_the_grouping_gives_the_same_store(tmp_path)
     """The worker that ran group_task SIGKILLed as the task finishes (a worker plugin):
     Dask runs the grouping again on a worker, which makes the general engine's arrays
     again (ContainsArrayError before), and the store is the in-process one, byte for byte."""
-    import cloudpickle
-    from distributed import Client, LocalCluster
 
     spec = parse_spec(GENERAL)
     build_store(spec, tmp_path / "in.zarr")
     marker = tmp_path / "killed"
+    with _two_workers_with(_DieAfter("group_task", str(marker))) as lc:
+        build_store(spec, tmp_path / "lc.zarr", scheduler=lc.scheduler_address)
+    assert marker.exists()  # a worker died after the grouping
+    assert store_files(tmp_path / "in.zarr") == store_files(tmp_path / "lc.zarr")
+
+
+@contextlib.contextmanager
+def _two_workers_with(plugin):
+    """A LocalCluster of two nanny-managed one-thread worker processes with the worker
+    plugin ``plugin`` registered (this module pickled by value, so the workers have it)."""
+    import cloudpickle
+    from distributed import Client, LocalCluster
+
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
     try:
         with (
@@ -278,12 +290,10 @@ def test_a_worker_killed_right_after_the_grouping_gives_the_same_store(tmp_path)
             ) as lc,
             Client(lc) as c,
         ):
-            c.register_plugin(_DieAfter("group_task", str(marker)))
-            build_store(spec, tmp_path / "lc.zarr", scheduler=lc.scheduler_address)
+            c.register_plugin(plugin)
+            yield lc
     finally:
         cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
-    assert marker.exists()  # a worker died after the grouping
-    assert store_files(tmp_path / "in.zarr") == store_files(tmp_path / "lc.zarr")
 
 
 class _DieRunning(WorkerPlugin):
@@ -305,29 +315,15 @@ def test_a_task_whose_worker_dies_every_time_is_workers_lost(tmp_path) -> None:
     """Every worker that starts a batch dies (SIGKILL); with Dask's allowed-failures at 0 the
     scheduler gives the batch up (KilledWorker, exit 4 before): the error names --scheduler,
     says what happened, and nothing of the build is left."""
-    import cloudpickle
     import dask
-    from distributed import Client, LocalCluster
 
     spec = parse_spec(ring(20, half_width=2))
-    cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    try:
-        with (
-            dask.config.set({"distributed.scheduler.allowed-failures": 0}),
-            LocalCluster(
-                n_workers=2,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-            ) as lc,
-            Client(lc) as c,
-        ):
-            c.register_plugin(_DieRunning("batch_task"))
-            with pytest.raises(WorkersLost) as info:
-                build_store(spec, tmp_path / "k.zarr", scheduler=lc.scheduler_address)
-    finally:
-        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    with (
+        dask.config.set({"distributed.scheduler.allowed-failures": 0}),
+        _two_workers_with(_DieRunning("batch_task")) as lc,
+        pytest.raises(WorkersLost) as info,
+    ):
+        build_store(spec, tmp_path / "k.zarr", scheduler=lc.scheduler_address)
     assert info.value.field == "--scheduler" and info.value.value == lc.scheduler_address
     assert "1 worker died running task" in str(info.value), info.value
     _only_the_lock(tmp_path, "k.zarr")
