@@ -1,7 +1,9 @@
 """The signed numba index read once per process (``cache_index.read_index``'s memo, issue 27
 items 2 and 3: ``symabs run`` read and verified the 1 MB index 6-7 times): the memo gives
-only what was verified under the same key from the same file, a replaced or rewritten index
-is read and verified again, and a caller's changes to the returned dict do not reach it."""
+only what was verified under the same key from the same bytes (their sha256), a replaced or
+rewritten index is parsed and verified again even when its size, inode and mtime are the old
+ones (review rvr: ext4 reuses inode numbers across ``os.replace``), and a caller's changes to
+the returned dict do not reach it."""
 
 from __future__ import annotations
 
@@ -53,8 +55,8 @@ def test_a_replaced_index_is_read_again(cache, tmp_path) -> None:
 
 
 def test_an_index_rewritten_in_place_is_verified_again(cache, tmp_path) -> None:
-    """Rewritten in place (same inode) without a valid signature: its size or mtime
-    changes, so it is parsed and verified again, and refused."""
+    """Rewritten in place (same inode, the old mtime put back) without a valid signature:
+    other bytes, so it is parsed and verified again, and refused."""
     key = user_key()
     a, b = _files(tmp_path, 2)
     signed_cache._record(a, b"\x00")
@@ -65,7 +67,8 @@ def test_an_index_rewritten_in_place_is_verified_again(cache, tmp_path) -> None:
     st = os.stat(where)
     with open(where, "w") as f:  # the same inode
         f.write(json.dumps(js))
-    assert os.stat(where).st_ino == st.st_ino
+    os.utime(where, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert os.stat(where).st_ino == st.st_ino and os.stat(where).st_mtime_ns == st.st_mtime_ns
     assert cache_index.read_index(key) == {}
 
 

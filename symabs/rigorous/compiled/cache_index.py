@@ -49,8 +49,8 @@ def index_path() -> Path:
     return cache_base() / INDEX
 
 
-#: The last index this process verified: (key, the opened file's identity), its entries.
-_VERIFIED: list[tuple[tuple[bytes, tuple[int, ...]], dict[str, str]]] = []
+#: The last index this process verified: (key, the sha256 of its bytes), its entries.
+_VERIFIED: list[tuple[tuple[bytes, bytes], dict[str, str]]] = []
 
 
 def read_index(key: bytes) -> dict[str, str]:
@@ -58,20 +58,19 @@ def read_index(key: bytes) -> dict[str, str]:
     with ``key``.
 
     A fresh dict each call.  The entries of the last index verified in this process are
-    kept with the identity of the file they were read from (device, inode, size, mtime in
-    ns, taken with ``fstat`` of the opened file): an open file with the same identity and
-    key gives them again without parsing and verifying 1 MB again (a ``symabs run`` read it
-    6-7 times, 20-70 ms each, round 11).  The index is only ever replaced (``os.replace`` of
-    a new file: a new inode), so a changed index is read and verified again; an entry
-    returned from the memo is one that was verified under ``key``."""
+    kept with the key and the sha256 of the bytes they were parsed from: the same bytes
+    under the same key give them again without parsing the JSON and verifying its
+    signature again (a ``symabs run`` read the 1 MB index 6-7 times, 20-70 ms each, round
+    11; the hash of the bytes is about 2 ms).  Any other bytes are parsed and verified:
+    the memo's entries are always those of the file as read, verified under ``key``."""
     try:
         fd = os.open(index_path(), os.O_RDONLY | os.O_NOFOLLOW)
         with os.fdopen(fd, "rb") as f:
-            st = os.fstat(f.fileno())
-            ident = (key, (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns))
-            if _VERIFIED and _VERIFIED[0][0] == ident:
-                return dict(_VERIFIED[0][1])
-            js = json.loads(f.read(64 * 2**20))
+            data = f.read(64 * 2**20)
+        ident = (key, hashlib.sha256(data).digest())
+        if _VERIFIED and _VERIFIED[0][0] == ident:
+            return dict(_VERIFIED[0][1])
+        js = json.loads(data)
         files = js["files"]
         body = json.dumps(files, sort_keys=True)
         ok = isinstance(files, dict) and verify_tag(key, js["signature"], "numba-index", body)
