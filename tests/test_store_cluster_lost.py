@@ -371,3 +371,57 @@ def test_the_runner_of_a_sweep_whose_scheduler_is_killed_is_workers_lost(cli_clu
     finally:
         runner.close()
     assert info.value.field == "--scheduler" and info.value.value == address
+
+
+@contextlib.contextmanager
+def _no_workers():
+    """A scheduler (in this process) with no worker."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=0, processes=True, host="127.0.0.1", dashboard_address=None) as lc:
+        yield lc.scheduler_address
+
+
+@pytest.mark.slow  # a scheduler and a wait of the patience: 4-8 s
+def test_a_scheduler_without_workers_is_workers_lost_not_a_hang(tmp_path, monkeypatch) -> None:
+    """A scheduler whose workers are all gone (or never joined) while the scheduler stays:
+    the build and a sweep's runner waited for ever and said nothing (review rsbf,
+    critical). After ``SYMABS_NO_WORKERS_S`` seconds without a worker they are WorkersLost
+    naming --scheduler, and nothing of the build is left but its lock."""
+    from symabs.core.scheduling import Runner
+
+    monkeypatch.setenv("SYMABS_NO_WORKERS_S", "1.5")
+    with _no_workers() as address:
+        t = time.monotonic()
+        with pytest.raises(WorkersLost) as info:
+            build_store(parse_spec(ring(6, half_width=2)), tmp_path / "n.zarr", scheduler=address)
+        assert time.monotonic() - t < 60
+        assert info.value.field == "--scheduler" and info.value.value == address
+        assert "no worker for 1.5 s" in str(info.value)
+        _only_the_lock(tmp_path, "n.zarr")
+        runner = Runner(None, address)
+        try:
+            with pytest.raises(WorkersLost, match="no worker for 1.5 s"):
+                runner.run(_slow_square, [1, 2])
+        finally:
+            runner.close()
+
+
+@pytest.mark.parametrize("text", ["0", "-3", "nan", "inf", "5 minutes", "__import__('os')"])
+def test_a_bad_no_workers_patience_is_refused_naming_it(monkeypatch, text) -> None:
+    from symabs.core.errors import SpecError
+    from symabs.core.scheduling import no_workers_patience
+
+    monkeypatch.setenv("SYMABS_NO_WORKERS_S", text)
+    with pytest.raises(SpecError) as info:
+        no_workers_patience()
+    assert info.value.field == "SYMABS_NO_WORKERS_S" and info.value.value == text
+
+
+def test_the_no_workers_patience_is_read_from_the_environment(monkeypatch) -> None:
+    from symabs.core.scheduling import NO_WORKERS_S, no_workers_patience
+
+    monkeypatch.delenv("SYMABS_NO_WORKERS_S", raising=False)
+    assert no_workers_patience() == NO_WORKERS_S == 300.0
+    monkeypatch.setenv("SYMABS_NO_WORKERS_S", "2.5")
+    assert no_workers_patience() == 2.5

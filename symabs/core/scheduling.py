@@ -21,11 +21,17 @@ __all__ = [
     "cores",
     "connect",
     "lost_cluster",
+    "no_workers_patience",
     "CONNECT_TIMEOUT_S",
+    "NO_WORKERS_S",
 ]
 
 
 CONNECT_TIMEOUT_S = 10.0  #: seconds a --scheduler has to answer as a Dask scheduler
+#: Seconds a command waits on a ``--scheduler`` that has no worker (all gone, or none joined
+#: yet) before it gives up (:class:`WorkersLost`); ``SYMABS_NO_WORKERS_S`` sets another
+#: (workers queued by a batch system may take longer to join).
+NO_WORKERS_S = 300.0
 
 
 class WorkersLost(SpecError):
@@ -72,7 +78,7 @@ def lost_cluster(client: Any, address: object, exc: BaseException) -> WorkersLos
         why = (
             f"{n} worker{'s' if n > 1 else ''} died running task {exc.task!r}, and Dask gave "
             f"it up (distributed.scheduler.allowed-failures = {exc.allowed_failures}): "
-            "killed, or out of memory?"
+            "killed, out of memory, or crashed (then a defect: please report it)?"
         )
         return WorkersLost("--scheduler", address, f"{why}; nothing of the build is kept")
     gone = getattr(exc, "reason", None) == _CONNECTION_LOST or isinstance(exc, CommClosedError)
@@ -131,6 +137,81 @@ def connect(address: str, timeout: float = CONNECT_TIMEOUT_S) -> Any:
     return box["client"]
 
 
+def no_workers_patience() -> float:
+    """:data:`NO_WORKERS_S`, or ``SYMABS_NO_WORKERS_S`` when set: a number of seconds > 0
+    (else a :class:`~symabs.core.errors.SpecError` naming the variable; never ``eval``).
+
+    Examples
+    --------
+    >>> no_workers_patience() > 0
+    True
+    """
+    import math
+    import os
+
+    text = os.environ.get("SYMABS_NO_WORKERS_S")
+    if text is None:
+        return NO_WORKERS_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise SpecError("SYMABS_NO_WORKERS_S", text, "must be a number of seconds > 0")
+    return value
+
+
+class _NoWorkersWatch:
+    """While a command waits on the futures ``futures()`` of ``runner``'s cluster: a daemon
+    thread asks the scheduler for its workers every ``poll`` s, and after ``patience`` s
+    with none (all gone, or none ever joined) it records a :class:`WorkersLost` on the
+    runner (:meth:`Runner.lost` gives it) and cancels the futures, so that the wait ends
+    (review rsbf, critical: the command waited for ever and said nothing).  A failed
+    question is left to :func:`lost_cluster` (the connection itself is lost)."""
+
+    def __init__(self, runner: Runner, futures: Callable[[], list], poll: float = 1.0) -> None:
+        import threading
+
+        self.runner, self.futures, self.poll = runner, futures, poll
+        self.patience = no_workers_patience()
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self.watch, daemon=True, name="symabs-no-workers")
+
+    def __enter__(self) -> _NoWorkersWatch:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.done.set()
+        self.thread.join(5.0)
+
+    def watch(self) -> None:
+        import time
+
+        client, since = self.runner.client, None
+        assert client is not None  # a watch: only on a cluster
+        while not self.done.wait(self.poll):
+            try:
+                threads = sum(client.nthreads().values())
+            except Exception:  # noqa: BLE001 - no answer: the connection's loss, not ours
+                return
+            now = time.monotonic()
+            since = None if threads else (now if since is None else since)
+            if since is not None and now - since >= self.patience:
+                self.runner.starved = WorkersLost(
+                    "--scheduler",
+                    self.runner.scheduler,
+                    f"the scheduler has had no worker for {self.patience:g} s (all gone, or "
+                    "none joined; SYMABS_NO_WORKERS_S sets how long to wait); nothing of the "
+                    "work is kept: run the command again once the cluster has workers",
+                )
+                try:
+                    client.cancel(self.futures())
+                except Exception:  # noqa: BLE001 - the wait ends with the connection then
+                    pass
+                return
+
+
 def _need(module: str, value: object) -> None:
     import importlib.util
 
@@ -145,6 +226,7 @@ class Runner:
 
     def __init__(self, workers: int | None, scheduler: str | None) -> None:
         self.workers, self.scheduler, self.client = workers, scheduler, None
+        self.starved: WorkersLost | None = None  # set by a watch (:meth:`watching`)
         if scheduler is not None or (workers is not None and workers > 1):
             _need("distributed" if scheduler is not None else "dask", scheduler or workers)
         if scheduler is not None:
@@ -187,8 +269,17 @@ class Runner:
 
     def lost(self, exc: BaseException) -> WorkersLost | None:
         """What ``exc``, raised while this runner's cluster ran tasks, says when it means
-        the cluster went away (:func:`lost_cluster`), else None."""
+        the cluster went away: its workers all gone for too long (:meth:`watching`), or
+        :func:`lost_cluster`; else None."""
+        if self.starved is not None and isinstance(exc, Exception):
+            return self.starved
         return lost_cluster(self.client, self.scheduler, exc)
+
+    def watching(self, futures: Callable[[], list]) -> Any:
+        """A context in which a cluster without any worker for :func:`no_workers_patience`
+        seconds ends the wait on ``futures()`` (cancelled), and :meth:`lost` then gives the
+        :class:`WorkersLost` that says so."""
+        return _NoWorkersWatch(self, futures)
 
     def _on_cluster(self, fn: Callable[[Any], Any], jobs: list, progress=None) -> list:
         from distributed import as_completed
@@ -196,11 +287,12 @@ class Runner:
         client = self.client
         assert client is not None  # run: only with a cluster
         futures = client.map(fn, jobs, pure=False)
-        for k, fut in enumerate(as_completed(futures, loop=client.loop), 1):
-            fut.result()  # raises the task's error here
-            if progress:
-                progress(k / len(jobs))
-        return [f.result() for f in futures]
+        with self.watching(lambda: futures):
+            for k, fut in enumerate(as_completed(futures, loop=client.loop), 1):
+                fut.result()  # raises the task's error here
+                if progress:
+                    progress(k / len(jobs))
+            return [f.result() for f in futures]
 
     def _in_pool(self, fn: Callable[[Any], Any], jobs: list) -> list:
         """The jobs on Dask's local process pool, on a pool of our own (Dask's, made as
@@ -232,7 +324,8 @@ class Runner:
                 "--workers",
                 self.workers,
                 "a process of the local pool died while it ran a task (killed: out of "
-                "memory?); nothing of the work is kept",
+                "memory? or crashed: then a defect, please report it); nothing of the work "
+                "is kept",
             ) from exc
         except BaseException:
             _kill_pool(pool)

@@ -461,28 +461,29 @@ def _collect(
 
     client, grouped_f, summary_f, futures = submitted
     results: list[dict[str, Any]] = []
-    try:  # a planning task's error, or a refusal, is raised here
-        grouped = summary_f.result()
-        futures = futures + [
-            client.submit(batch_task, k, grouped_f, pure=False)
-            for k in range(len(futures), grouped["batches"])
-        ]
-        taken = take(grouped)
-        # the build's own client's loop: by default as_completed takes the loop of the
-        # process's newest Client, and a user's Client closed meanwhile lost its notices
-        # (the build waited for ever: review rsb)
-        arriving = as_completed(futures, loop=client.loop, with_results=True)
-        for k, (_, rs) in enumerate(arriving, 1):
-            if isinstance(rs, BaseException):  # a cancelled future's error, as its result
-                raise rs
-            taken(rs)
-            results += rs
-            if progress:
-                progress(k / len(futures))
-    except BaseException:
-        if client.status == "running":  # else no scheduler reaches the workers any more
-            stop_build(client, futures)  # no batch writes into the build directory once removed
-        raise
+    with runner.watching(lambda: [grouped_f, summary_f, *futures]):  # no worker: no hang
+        try:  # a planning task's error, or a refusal, is raised here
+            grouped = summary_f.result()
+            futures = futures + [
+                client.submit(batch_task, k, grouped_f, pure=False)
+                for k in range(len(futures), grouped["batches"])
+            ]
+            taken = take(grouped)
+            # the build's own client's loop: by default as_completed takes the loop of the
+            # process's newest Client, and a user's Client closed meanwhile lost its notices
+            # (the build waited for ever: review rsb)
+            arriving = as_completed(futures, loop=client.loop, with_results=True)
+            for k, (_, rs) in enumerate(arriving, 1):
+                if isinstance(rs, BaseException):  # a cancelled future's error, as its result
+                    raise rs
+                taken(rs)
+                results += rs
+                if progress:
+                    progress(k / len(futures))
+        except BaseException:
+            if client.status == "running":  # else no scheduler reaches the workers any more
+                stop_build(client, futures)  # no batch writes into the build directory once removed
+            raise
     return grouped, results
 
 
