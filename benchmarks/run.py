@@ -27,6 +27,8 @@ ts_agent4_section6_estimate  (--case table4, and with --quick instead of the ful
                     extrapolated to the full table
 table4tiers         (--case table4tiers only) agent 4's tiers with and without event location at
                     the kink on 100,000 orbit representatives (benchmarks/tiers.py)
+table4cascade       (--case table4cascade only) round 11's estimate of a cascade first tier for agent 4
+                    (benchmarks/tiers.py: cascade_estimate)
 run_section6        wall time of the main job `symabs run examples/paper_section6.toml`
 plan_section6, plan_formation20   the decentralized planner on the two planning examples:
                     success, steps, planning time per step, closed-loop time
@@ -344,8 +346,9 @@ def bench_table4(quick: bool) -> None:
 def _tier_profile(stats: list, patterns: int) -> list[dict]:
     """The profile of the tiered integration (OffsetIntegrator.integrate's TierStat records):
     per tier, the patterns it integrated, the trial steps, the patterns it kept (decided),
-    its seconds, microseconds per trial step and per integrated pattern of the run, and its
-    decided test's seconds."""
+    its seconds, microseconds per trial step and per integrated pattern of the run, its
+    decided test's seconds, and the process CPU seconds of its integration (all threads;
+    overlapping between tiers when two drivers run)."""
     return [
         {
             "tier": [st.steps, st.subintervals, st.depth, st.events],
@@ -357,6 +360,7 @@ def _tier_profile(stats: list, patterns: int) -> list[dict]:
             "us_per_trial": round(st.trial_us, 2),
             "us_per_run_pattern": round(st.integrate_s / max(patterns, 1) * 1e6, 2),
             "decide_s": round(st.decide_s, 3),
+            "integrate_cpu_s": round(st.integrate_cpu_s, 3),
         }
         for st in stats
     ]
@@ -602,6 +606,7 @@ def main() -> None:
             "table4",
             "table4full",
             "table4tiers",
+            "table4cascade",
             "verify",
             "run",
             "corollary",
@@ -636,6 +641,11 @@ def main() -> None:
         import tiers
 
         tiers.main(a.quick)
+    if a.case == "table4cascade":  # round 11's estimate of the cascade tier (benchmarks/tiers.py)
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import tiers
+
+        tiers.cascade_estimate(a.quick)
     if a.case in (None, "verify"):
         bench_verify(a.quick)
         sys.path.insert(0, str(Path(__file__).resolve().parent))

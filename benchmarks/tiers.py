@@ -93,3 +93,124 @@ def main(quick: bool) -> None:
         target="the tiers with events take less time per pattern than the tiers before, "
         "in every round: " + _met(ok),
     )
+
+
+#: The first tier of round 8's cascade design (2 uniform RK4 steps, 1 sub-interval, no
+#: halving, no events) on the joint system, and the cascade tier itself (numpy,
+#: ``symabs.rigorous.cascade.cascade_rk4``, agent 3's curve of 64 steps).
+CASCADE_TIER = (2, 1, 0)
+CASCADE_NUMPY = (2, 1, 0, 0, 64)
+
+
+def _trial_cpu(oi, X0: np.ndarray, e0: np.ndarray, tier: tuple) -> tuple[float, int]:
+    """Process CPU seconds and trial steps of one ``validated_rk4`` run of ``tier``."""
+    from symabs.rigorous.integrate import validated_rk4
+
+    steps, m, depth, events = (*tier, 0)[:4]
+    c0 = time.process_time()
+    r = validated_rk4(
+        oi.field, X0, oi.dt, steps, oi.L_F, x0_err=e0, max_depth=depth, subintervals=m,
+        events=events,
+    )  # fmt: skip
+    return time.process_time() - c0, int(r.trials)
+
+
+def _member_ratio(D, oi4, rep4: np.ndarray, rounds: int) -> tuple[float, dict]:
+    """CPU per trial step of agent 3's reference system (members 3, 2: one moving member
+    reading one other row, the work a cascade tier does per pattern for agent 4) over agent
+    4's (members 4, 3, 2), tier :data:`CASCADE_TIER`, alternated ``rounds`` times."""
+    from symabs.engine.offset_patterns import realizable
+    from symabs.engine.transys import AgentAbstraction
+    from symabs.rigorous.compiled import rk4 as compiled_rk4
+
+    oi3 = AgentAbstraction(D, "3").integrator
+    compiled_rk4.specialize(oi3.program)  # the unrolled tape, as agent 4's
+    rel3 = oi3.patterns_of(np.arange(int(np.prod(oi3.spans))))
+    rel3 = rel3[realizable(rel3, D.grid.counts)]
+    rel3 = np.tile(rel3, (len(rep4) // len(rel3) + 1, 1, 1))[: len(rep4)]
+    starts = {"3": (oi3, *oi3.start(rel3)), "4": (oi4, *oi4.start(rep4))}
+    for oi, X0, e0 in starts.values():
+        _trial_cpu(oi, X0[:64], e0[:64], CASCADE_TIER)  # loads the modules, untimed
+    per: dict[str, list[float]] = {"3": [], "4": []}
+    for _ in range(rounds):
+        for a, (oi, X0, e0) in starts.items():
+            cpu, trials = _trial_cpu(oi, X0, e0, CASCADE_TIER)
+            per[a].append(cpu / trials * 1e6)
+    med = {a: float(np.median(v)) for a, v in per.items()}
+    return med["3"] / med["4"], {a: [round(x, 3) for x in v] for a, v in per.items()}
+
+
+def cascade_estimate(quick: bool) -> None:
+    """Round 11's estimate of round 8's cascade first tier (docs/integration-margin.md,
+    "Round 11"), before building it: (1) the tiers now and :data:`CASCADE_TIER` followed by
+    them, alternated on the same representatives, per tier the patterns kept and the process
+    CPU of the integration (one driver: the tiers' CPU adds up); (2) the CPU of a trial step of
+    agent 3's system against agent 4's (``member_ratio``, the share a cascade step keeps);
+    (3) the model: a compiled cascade tier costs ``member_ratio`` times the joint (2, 1, 0)
+    tier and the patterns it leaves (measured with the numpy cascade tier,
+    :data:`CASCADE_NUMPY`) go on to today's tiers.  One JSON line per round and an estimate
+    line (target: the modelled cascade sequence needs at most 2/3 of today's tier CPU)."""
+    from symabs.engine.offset_integrator import COARSE
+    from symabs.engine.transys import AgentAbstraction
+    from symabs.rigorous.compiled import rk4 as compiled_rk4
+    from symabs.spec.parse import load_spec
+    from symabs.theory.design import design
+
+    kern = _kernel()
+    D = design(load_spec(ROOT / "examples" / "paper_section6.toml"))
+    oi = AgentAbstraction(D, "4").integrator
+    unrolled = compiled_rk4.specialize(oi.program)
+    rep = representatives(oi, D.grid.counts, 20_000 if quick else 100_000)
+    oi.integrate(rep[:64], tiers=(CASCADE_TIER, *COARSE))  # loads the modules, untimed
+    seqs = {
+        "today": COARSE,
+        "joint_210": (CASCADE_TIER, *COARSE),
+        "cascade_numpy": (CASCADE_NUMPY, *COARSE),
+    }
+    cpu: dict[str, list[list[float]]] = {k: [] for k in seqs}
+    kept: dict[str, list[int]] = {}
+    for rnd in range(3):
+        for name, seq in seqs.items():
+            stats: list = []
+            oi.integrate(rep, tiers=seq, profile=stats)
+            cpu[name].append([st.integrate_cpu_s / len(rep) * 1e6 for st in stats])
+            kept[name] = [st.kept for st in stats]
+            emit(
+                **kern,
+                case=f"table4cascade_{name}",
+                round=rnd,
+                patterns=len(rep),
+                tape_unrolled=unrolled,
+                tiers=[[st.steps, st.subintervals, st.depth, st.events] for st in stats],
+                tier_patterns=[st.patterns for st in stats],
+                tier_kept=kept[name],
+                tier_trials=[st.trials for st in stats],
+                tier_cpu_us_per_pattern=[round(x, 3) for x in cpu[name][-1]],
+            )
+    ratio, per_trial = _member_ratio(D, oi, rep, 3)
+
+    def med(name: str, part: slice) -> float:
+        return float(np.median([sum(r[part]) for r in cpu[name]]))
+
+    today, first = med("today", slice(None)), med("joint_210", slice(0, 1))
+    models = {  # the compiled cascade tier modelled as member_ratio times the joint tier
+        "joint_210": ratio * first + med("joint_210", slice(1, None)),
+        "cascade": ratio * first + med("cascade_numpy", slice(1, None)),
+    }
+    emit(
+        **kern,
+        case="table4cascade",
+        patterns=len(rep),
+        first_tier_keeps={k: round(v[0] / len(rep), 4) for k, v in kept.items()},
+        member_ratio=round(ratio, 3),
+        cpu_us_per_trial=per_trial,
+        today_cpu_us=round(today, 3),
+        joint_210_cpu_us=round(first, 3),
+        cascade_numpy_cpu_us=round(med("cascade_numpy", slice(0, 1)), 3),
+        after_cascade_cpu_us=round(med("cascade_numpy", slice(1, None)), 3),
+        model_cpu_us={k: round(v, 3) for k, v in models.items()},
+        model_over_today={k: round(v / today, 3) for k, v in models.items()},
+        free_cascade_over_today=round(med("cascade_numpy", slice(1, None)) / today, 3),
+        target="the modelled cascade sequence needs at most 2/3 of today's tier CPU: "
+        + _met(models["cascade"] <= 2 / 3 * today),
+    )

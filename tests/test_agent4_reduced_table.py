@@ -126,3 +126,4 @@ def test_tier_profile_accounts_for_every_pattern(reduced) -> None:
         assert b.patterns == a.patterns - a.kept and a.trials >= a.patterns * a.steps
     assert sum(t.kept for t in tiers) == pt.integrated
     assert all(t.integrate_s >= 0 and t.decide_s >= 0 for t in tiers)
+    assert all(t.integrate_cpu_s >= 0 for t in tiers)  # summed over the chunks, never nan

@@ -44,8 +44,9 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from ..model.symmetry import SignedPermutation, symmetry_group
+from ..rigorous.cascade import Cascade, cascade_of, cascade_rk4
 from ..rigorous.hermite import exp_upper
-from ..rigorous.integrate import reference_field, validated_rk4
+from ..rigorous.integrate import member_expressions, reference_field, validated_rk4
 from ..rigorous.interval_arithmetic import enclose_fraction
 from ..rigorous.lattice import offset_endpoints, scaled_points
 from .offset_patterns import (
@@ -93,9 +94,11 @@ class TierStat:
     (RK4 steps, defect sub-intervals, halvings), the patterns it integrated, the trial steps
     it made (accepted and rejected, :attr:`symabs.rigorous.integrate.Validated.trials`), how
     many of its patterns the rule's decided test kept (the last, tight tier keeps all), and
-    the seconds of its integration and of its decided test, and its event location bits
-    (``validated_rk4(events=...)``).  A measurement (wall clock), not
-    a result: nothing is decided from it."""
+    the seconds of its integration and of its decided test, its event location bits
+    (``validated_rk4(events=...)``), and the process CPU seconds of its integration (every
+    thread of the process: a tier's own only when one driver runs, ``pattern_table.DRIVERS =
+    1``), and for a cascade tier its shared members' fine steps (0: not a cascade).  A
+    measurement (wall clock), not a result: nothing is decided from it."""
 
     steps: int
     subintervals: int
@@ -106,6 +109,8 @@ class TierStat:
     integrate_s: float
     decide_s: float
     events: int = 0
+    integrate_cpu_s: float = math.nan
+    fine: int = 0
 
     @property
     def trial_us(self) -> float:
@@ -131,7 +136,12 @@ class OffsetIntegrator:
     decided : the Post rule's decided test, which lets a pattern stop at a coarse tier.
     steps : RK4 steps of the tight tier (refined where the proven margin needs).
     tiers : the coarse tiers (default :data:`COARSE`; ``()``: the tight tier only), each
-        (steps, sub-intervals, halvings) or (steps, sub-intervals, halvings, events).
+        (steps, sub-intervals, halvings) or (steps, sub-intervals, halvings, events); a
+        fifth entry ``fine > 0`` makes it a *cascade* tier
+        (:func:`symabs.rigorous.cascade.cascade_rk4`: ``steps`` uniform steps, 1
+        sub-interval, no halving, no events, the shared members' curve of ``fine`` steps
+        once per distinct offset), which runs as the joint tier of the same steps where
+        no member is shared (:attr:`cascade` is None).  No default tier is a cascade.
     symmetry : integrate one pattern per orbit of the proved coordinate symmetries.
     """
 
@@ -160,6 +170,7 @@ class OffsetIntegrator:
         self.symmetries: list[SignedPermutation] = self._symmetries() if symmetry else []
         self._trajectories: dict[bytes, tuple[np.ndarray, float]] = {}
         self.table: Lookup | None = None
+        self._cascade: list[Cascade | None] = []
 
     def _symmetries(self) -> list[SignedPermutation]:
         """The proved coordinate symmetries of the reference IVP on this grid
@@ -184,6 +195,15 @@ class OffsetIntegrator:
     @property
     def n_members(self) -> int:
         return len(self.ref.order)
+
+    @property
+    def cascade(self) -> Cascade | None:
+        """The split of the members into lead and shared ones
+        (:func:`symabs.rigorous.cascade.cascade_of`, decided from the expressions), or
+        None where no member is shared (then a cascade tier runs as the joint one)."""
+        if not self._cascade:
+            self._cascade.append(cascade_of(*member_expressions(self.ref)))
+        return self._cascade[0]
 
     @property
     def program(self) -> Any:
@@ -261,22 +281,11 @@ class OffsetIntegrator:
         todo = np.arange(len(X0))
         tiers = (*(self.tiers if tiers is None else tiers), (self.steps, TIGHT_SUBINTERVALS, 20))
         for t, tier in enumerate(tiers):
-            steps, m, depth, events = (*tier, 0)[:4]
-            t0 = time.perf_counter()
-            r = validated_rk4(
-                self.field,
-                X0[todo],
-                self.dt,
-                steps,
-                self.L_F,
-                x0_err=x0_err[todo],
-                tol=TIGHT_TOL,
-                max_depth=depth,
-                subintervals=m,
-                events=events,
-            )
+            steps, m, depth, events, fine = (*tier, 0, 0)[:5]
+            c0, t0 = time.process_time(), time.perf_counter()
+            r = self._tier(rel, X0, x0_err, todo, (steps, m, depth, events, fine))
             delta[todo], eps[todo] = r.X[:, 0, :] - X0[todo, 0, :], r.eps
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             last = t == len(tiers) - 1
             done = (
                 np.ones(len(todo), dtype=bool)
@@ -287,11 +296,37 @@ class OffsetIntegrator:
                 t2 = time.perf_counter()
                 kept = int(done.sum())
                 stat = (int(steps), int(m), int(depth), len(todo), int(r.trials), kept)
-                profile.append(TierStat(*stat, t1 - t0, t2 - t1, int(events)))
+                cpu = c1 - c0
+                profile.append(TierStat(*stat, t1 - t0, t2 - t1, int(events), cpu, int(fine)))
             todo = todo[~done]
             if not len(todo):
                 break
         return delta, eps
+
+    def _tier(self, rel: np.ndarray, X0: np.ndarray, x0_err: np.ndarray, todo, tier: tuple):
+        """One tier's validated integration of the patterns ``todo``: the joint
+        :func:`symabs.rigorous.integrate.validated_rk4`, or the cascade tier
+        (``fine > 0``, where :attr:`cascade` applies)."""
+        steps, m, depth, events, fine = tier
+        if fine and self.cascade is not None:
+            if (m, depth, events) != (1, 0, 0):
+                raise ValueError(
+                    f"a cascade tier has 1 sub-interval, no halving and no events; got {tier}"
+                )
+            rel = np.asarray(rel, dtype=np.int64)[todo]
+            return cascade_rk4(self.cascade, rel, self.grid.h, self.dt, steps, self.L_F, fine=fine)
+        return validated_rk4(
+            self.field,
+            X0[todo],
+            self.dt,
+            steps,
+            self.L_F,
+            x0_err=x0_err[todo],
+            tol=TIGHT_TOL,
+            max_depth=depth,
+            subintervals=m,
+            events=events,
+        )
 
     def tight_margin(self, x0_err: Any) -> np.ndarray:
         """The margin the tight tier reaches where its refinement succeeds: an upper bound

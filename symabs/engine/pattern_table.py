@@ -534,12 +534,13 @@ def _tier_totals(stats: list) -> list:
 
     out: dict[tuple, list] = {}
     for st in stats:
-        key = (st.steps, st.subintervals, st.depth, st.events)
-        acc = out.setdefault(key, [0, 0, 0, 0.0, 0.0])
-        for j, v in enumerate((st.patterns, st.trials, st.kept, st.integrate_s, st.decide_s)):
+        key = (st.steps, st.subintervals, st.depth, st.events, st.fine)
+        acc = out.setdefault(key, [0, 0, 0, 0.0, 0.0, 0.0])
+        tot = (st.patterns, st.trials, st.kept, st.integrate_s, st.decide_s, st.integrate_cpu_s)
+        for j, v in enumerate(tot):
             acc[j] += v
     return [
-        TierStat(k[0], k[1], k[2], int(v[0]), int(v[1]), int(v[2]), v[3], v[4], k[3])
+        TierStat(k[0], k[1], k[2], int(v[0]), int(v[1]), int(v[2]), v[3], v[4], k[3], v[5], k[4])
         for k, v in out.items()
     ]
 

@@ -210,6 +210,18 @@ def _defect_integral(
     smaller is used.  Y(T) = Y(s) + [-w/2, w/2] Y'(s) + [-w^2/8, w^2/8] Y''(s) +
     [-w^3/48, w^3/48] Y''' (Taylor of the cubic), and likewise Y'(T), Y''(T).
     """
+    enc = _curve_enclosures(Y0, S0, Y1, S1, h, sub)
+    ys, vs, acs, y3, yT, vT, aT, w = enc
+    G, G1, GT1, GT2, smooth = _along_both(field, (ys, vs, acs), (yT, vT, aT))
+    return _defect_bound(enc, G, G1, GT1, GT2, smooth)
+
+
+def _curve_enclosures(Y0, S0, Y1, S1, h: Pair, sub: tuple[np.ndarray, np.ndarray]) -> tuple:
+    """The enclosures :func:`_defect_integral` reads of one Hermite step (sub-intervals on
+    the leading axis): ``(ys, vs, acs, y3, yT, vT, aT, w)``, the pairs of Y, Y', Y'' at the
+    midpoints s, of the constant third derivative, of Y, Y', Y'' over the sub-intervals T,
+    and the widths w (upper bounds of the exact ones).  Each row (member) of the state
+    comes from its own nodes and slopes only (:mod:`symabs.rigorous.cascade` uses that)."""
     if np.any(h[1] - h[0] > h[0] * 2.0**-51):
         raise AssertionError("the step enclosure must be two adjacent floats")
     hb = h[1][:, None, None]
@@ -232,7 +244,16 @@ def _defect_integral(
     yT = box(yb[0], yb[1], half * m_v, eighth * m_a, cube * m_3)
     vT = box(vb[0], vb[1], half * m_a, eighth * m_3)
     aT = box(ab[0], ab[1], half * m_3)
-    G, G1, GT1, GT2, smooth = _along_both(field, (ys, vs, acs), (yT, vT, aT))
+    return ys, vs, acs, y3, yT, vT, aT, w
+
+
+def _defect_bound(enc: tuple, G: Pair, G1: Pair, GT1: Pair, GT2: Pair, smooth: np.ndarray):
+    """The bound of :func:`_defect_integral` from the curve's enclosures ``enc``
+    (:func:`_curve_enclosures`) and the field's along it (``G, G1`` at the midpoints; ``GT1,
+    GT2, smooth`` on the boxes): ``(integral bound, rounding part, some sub-interval not
+    smooth)``.  Every norm is :func:`symabs.rigorous.lattice._agent_norm`, a maximum over
+    the rows given."""
+    ys, vs, acs, y3, yT, vT, aT, w = enc
     d0, d1 = isub(vs, G), isub(acs, G1)
     w2 = round_up(round_up(w * w) * 0.25)
     w3 = round_up(round_up(round_up(w * w) * w) / 24.0)

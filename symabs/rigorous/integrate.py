@@ -74,6 +74,7 @@ __all__ = [
     "VectorField",
     "expression_field",
     "reference_field",
+    "member_expressions",
     "Validated",
     "validated_rk4",
     "validated_error",
@@ -246,6 +247,24 @@ def expression_field(
     return VectorField(f if f is not None else f_float, along, prog, branch_function(exprs, reads))
 
 
+def member_expressions(ref: Any) -> tuple[list[Any], list[dict[str, int]]]:
+    """``(exprs, reads)`` of the reference IVP of a
+    :class:`~symabs.model.trajectories.ReferenceSystem`, as :func:`expression_field` takes
+    them: one expression per member (None for a frozen member or zero dynamics) and the
+    state rows it reads."""
+    exprs: list[Any] = []
+    reads: list[dict[str, int]] = []
+    for k, a in enumerate(ref.order):
+        ex = ref.dyn.exprs[a]
+        if k not in ref.nbr_index or ex is None or ex.is_zero:
+            exprs.append(None)
+            reads.append({})
+            continue
+        exprs.append(ex)
+        reads.append({a: k, **dict(zip(ref.dyn.neighbors[a], ref.nbr_index[k], strict=True))})
+    return exprs, reads
+
+
 def reference_field(ref: Any) -> VectorField:
     """The field of the reference IVP of Definition 3.4 for a
     :class:`~symabs.model.trajectories.ReferenceSystem` (frozen agents have zero velocity);
@@ -260,16 +279,7 @@ def reference_field(ref: Any) -> VectorField:
     >>> F.f(np.array([[[9.0, 4.0], [4.0, 4.0]]])).tolist()
     [[[-5.0, 0.0], [0.0, 0.0]]]
     """
-    exprs: list[Any] = []
-    reads: list[dict[str, int]] = []
-    for k, a in enumerate(ref.order):
-        ex = ref.dyn.exprs[a]
-        if k not in ref.nbr_index or ex is None or ex.is_zero:
-            exprs.append(None)
-            reads.append({})
-            continue
-        exprs.append(ex)
-        reads.append({a: k, **dict(zip(ref.dyn.neighbors[a], ref.nbr_index[k], strict=True))})
+    exprs, reads = member_expressions(ref)
     return expression_field(exprs, reads, f=ref.rhs, same_values=True)
 
 

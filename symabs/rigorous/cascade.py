@@ -1,0 +1,325 @@
+"""The cascade tier of an offset integration: the shared members' trajectory computed once per
+distinct offset, the lead members' per pattern (issue 27 item 1, round 11; the proof is in
+``docs/integration-margin.md``, "Round 11 ... the decoupled cascade").
+
+In Case (i)/(ii) of Definition 3.4 (``reference:trajectories``) a member whose field reads
+member 0 neither directly nor through other members (:func:`shared_members`) has a trajectory
+that does not depend on member 0's: for agent 4 of Section 6 (members 4, 3, 2) agent 3 reads
+agent 2 only and agent 2 does not move, so agent 3's trajectory depends on the 7,569 offsets
+of agent 2 from agent 3, not on agent 4's.  The reference IVP is translation invariant (the
+integrator decides it), so in agent 3's own frame that trajectory is the same for every
+pattern with the same offset.
+
+The comparison function of :func:`cascade_rk4` (argument 1 of "Method and proof") is
+``Y = (Y_L, c + Y_S)``: the lead rows' Hermite curve of ``steps`` uniform RK4 steps, and the
+shared rows' own-frame Hermite curve ``Y_S`` of ``fine`` uniform steps, translated by the
+float ``c``, the anchor member's initial float state.  With ``delta = Y' - F(Y)``,
+``|delta| = max(|delta_L|, |delta_S|) <= |delta_L| + |delta_S|``, and
+``delta_S`` is exactly the own-frame system's defect (translation invariance), so
+``J = int_0^dt |delta_S|`` is bounded once per distinct offset; the lead's Gronwall recursion
+``E_{k+1} = e^{L_F h} (E_k + I_k)`` started from ``E_0 = x0_err + J`` bounds
+``|X(dt) - Y(dt)|`` (the remaining part of ``J`` is carried in ``E_k``: proof in the doc).
+Only the lead's defect integrals ``I_k`` are per pattern; they read the shared rows' curve
+through enclosures of ``c + Y_S``, ``Y_S'``, ``Y_S''`` over the lead's sub-intervals (hulls of
+the fine pieces' boxes).  A numpy reference (vectorised over patterns), not compiled: the
+oracle of a compiled version, and the measurement of what such a tier decides.
+
+Examples
+--------
+>>> from symabs.spec.parse import load_spec
+>>> from symabs.model.trajectories import ReferenceSystem
+>>> from symabs.rigorous.integrate import member_expressions
+>>> ref = ReferenceSystem.build(load_spec("examples/paper_section6.toml"), "4", 2)
+>>> [ref.order[k] for k in shared_members(*member_expressions(ref))]
+['3', '2']
+>>> shared_members(*member_expressions(ReferenceSystem.build(
+...     load_spec("examples/paper_section6.toml"), "1", 2)))   # agent 2 alone: nothing moves
+()
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+
+from .hermite import _along_both, _curve_enclosures, _defect_bound, _up, exp_upper
+from .hermite import uniform_subdivision as _uniform
+from .integrate import Validated, VectorField, expression_field
+from .interval_arithmetic import Pair, enclose_fraction, outward
+from .lattice import _upper, scaled_points
+
+__all__ = ["shared_members", "Cascade", "cascade_of", "SharedPart", "shared_part", "cascade_rk4"]
+
+
+def shared_members(exprs: list[Any], reads: list[dict[str, int]]) -> tuple[int, ...]:
+    """The members (state rows) whose field reads member 0 neither directly nor through
+    other members, when one of them moves; else ``()`` (round 9's, branch ``cascade``).
+
+    Examples
+    --------
+    >>> shared_members(["f4", "f3", None], [{"4": 0, "3": 1}, {"3": 1, "2": 2}, {}])
+    (1, 2)
+    >>> shared_members(["f1", None], [{"1": 0, "2": 1}, {}])   # a frozen member only
+    ()
+    >>> shared_members(["f1", "f2"], [{"2": 1}, {"1": 0}])     # 2 reads 1: nothing shared
+    ()
+    """
+    A = len(exprs)
+    reach = {0}
+    changed = True
+    while changed:  # the members whose field reads member 0, directly or not
+        changed = False
+        for a in range(1, A):
+            if a not in reach and any(b in reach for b in reads[a].values() if b != a):
+                reach.add(a)
+                changed = True
+    rest = tuple(a for a in range(1, A) if a not in reach)
+    return rest if any(exprs[a] is not None for a in rest) else ()
+
+
+@dataclass(frozen=True)
+class Cascade:
+    """The split of a reference IVP's members for :func:`cascade_rk4`.
+
+    Attributes
+    ----------
+    lead, shared : tuple of int
+        The rows reading member 0 (member 0 first) and the others (:func:`shared_members`).
+    anchor : int
+        The shared row whose frame the shared part is computed in (the first moving one).
+    lead_field : VectorField
+        The field of the lead rows' expressions on the whole state (the shared rows'
+        velocity 0 there: their curve is supplied, never taken from it).
+    shared_field : VectorField
+        The shared members' own field, on their rows only (in ``shared`` order).
+    """
+
+    lead: tuple[int, ...]
+    shared: tuple[int, ...]
+    anchor: int
+    lead_field: VectorField
+    shared_field: VectorField
+
+
+def cascade_of(exprs: list[Any], reads: list[dict[str, int]]) -> Cascade | None:
+    """The :class:`Cascade` of a field's expressions, or None where no member is shared.
+
+    Examples
+    --------
+    >>> from symabs.spec.expressions import parse_expression
+    >>> ids = {"2", "3", "4"}
+    >>> e4 = parse_expression("x3 - x4", 1, {}, ids)
+    >>> e3 = parse_expression("x2 - x3", 1, {}, ids)
+    >>> c = cascade_of([e4, e3, None], [{"4": 0, "3": 1}, {"3": 1, "2": 2}, {}])
+    >>> c.lead, c.shared, c.anchor
+    ((0,), (1, 2), 1)
+    """
+    shared = shared_members(exprs, reads)
+    if not shared:
+        return None
+    lead = tuple(a for a in range(len(exprs)) if a not in shared)
+    anchor = next(a for a in shared if exprs[a] is not None)
+    lead_exprs = [ex if a in lead else None for a, ex in enumerate(exprs)]
+    lead_reads = [rd if a in lead else {} for a, rd in enumerate(reads)]
+    pos = {b: k for k, b in enumerate(shared)}
+    sh_exprs = [exprs[a] for a in shared]
+    sh_reads = [{i: pos[b] for i, b in reads[a].items()} for a in shared]
+    return Cascade(
+        lead,
+        shared,
+        anchor,
+        expression_field(lead_exprs, lead_reads),
+        expression_field(sh_exprs, sh_reads),
+    )
+
+
+@dataclass(frozen=True)
+class SharedPart:
+    """The shared members' own-frame curves, one per distinct offset (:func:`shared_part`).
+
+    Attributes
+    ----------
+    nodes, slopes : ndarray (fine + 1, U, S, n)
+        The float RK4 nodes at ``k dt / fine`` and their slopes (the Hermite data).
+    boxes : tuple of three pairs, each of arrays (fine, U, S, n)
+        Enclosures of ``Y_S``, ``Y_S'``, ``Y_S''`` over each fine step.
+    J : ndarray (U,)
+        Upper bounds of ``int_0^dt |Y_S' - F_S(Y_S)|`` (inf where not finite).
+    x0_err : ndarray (U,)
+        Bounds of the own-frame initial points' errors (:func:`scaled_points`).
+    """
+
+    nodes: np.ndarray
+    slopes: np.ndarray
+    boxes: tuple
+    J: np.ndarray
+    x0_err: np.ndarray
+
+
+def shared_part(cas: Cascade, own: np.ndarray, h: Any, dt: Fraction, fine: int) -> SharedPart:
+    """The shared rows' curves for own-frame offsets ``own`` (U, S, n) (the anchor row 0):
+    ``fine`` uniform RK4 steps of the shared field, the enclosures of each step
+    (:func:`symabs.rigorous.hermite._curve_enclosures`, one sub-interval) and its defect
+    bound (:func:`symabs.rigorous.hermite._defect_bound`), summed rounded up."""
+    X0, e0 = scaled_points(h, own)
+    f = cas.shared_field.f
+    U = len(X0)
+    hq = enclose_fraction(Fraction(dt) / fine)
+    hf, hP = float(Fraction(dt) / fine), (np.full(U, hq[0]), np.full(U, hq[1]))
+    sub = _uniform(1)
+    Y, S = X0, f(X0)
+    nodes, slopes, boxes = [Y], [S], ([], [], [])
+    J = np.zeros(U)
+    for _ in range(fine):
+        Y1, S1 = _rk4(f, Y, S, hf)
+        enc = _curve_enclosures(Y, S, Y1, S1, hP, sub)
+        G, G1, GT1, GT2, smooth = _along_both(cas.shared_field, enc[:3], enc[4:7])
+        J = _up(J + _defect_bound(enc, G, G1, GT1, GT2, smooth)[0])
+        for k in range(3):
+            boxes[k].append(enc[4 + k])
+        Y, S = Y1, S1
+        nodes.append(Y)
+        slopes.append(S)
+    J = np.where(np.isfinite(J), J, np.inf)
+    stacked = tuple(
+        (np.concatenate([b[0] for b in bk]), np.concatenate([b[1] for b in bk])) for bk in boxes
+    )
+    return SharedPart(np.stack(nodes), np.stack(slopes), stacked, J, e0)
+
+
+def _rk4(f: Any, Y: np.ndarray, S: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """One RK4 step of an autonomous field (:func:`symabs.rigorous.hermite._rk4_node`)."""
+    from .hermite import _rk4_node
+
+    return _rk4_node(f, Y, S, h)
+
+
+def _hull(p: Pair, a: int, b: int) -> Pair:
+    """The hull of the fine steps ``a .. b - 1`` of the boxes ``p`` (fine, U, S, n)."""
+    return np.min(p[0][a:b], axis=0), np.max(p[1][a:b], axis=0)
+
+
+def cascade_rk4(
+    cas: Cascade,
+    rel: np.ndarray,
+    h: Any,
+    dt: Fraction,
+    steps: int,
+    L_F: Any,
+    *,
+    fine: int = 64,
+) -> Validated:
+    """The cascade tier: ``steps`` uniform RK4 steps of the lead rows (one defect
+    sub-interval each, no halving, no events) against the shared rows' curve of ``fine``
+    steps computed once per distinct own-frame offset; offset patterns ``rel`` (P, A, n)
+    with member 0 at the origin, grid step ``h`` (rational per axis), as
+    :meth:`symabs.engine.offset_integrator.OffsetIntegrator.start` makes them.
+
+    Returns a :class:`symabs.rigorous.integrate.Validated` whose ``eps[p]`` bounds
+    ``max_a |X[p, a] - X_exact[p, a](dt)|`` for the lead rows' ``X`` (the shared rows of
+    ``X`` are their translated fine nodes), ``inf`` where any value is not finite.
+    ``fine`` must be a multiple of ``2 steps``, so that the lead's stage times are fine
+    nodes.
+
+    Examples
+    --------
+    >>> from symabs.theory.design import design
+    >>> from symabs.spec.parse import load_spec
+    >>> from symabs.engine.transys import AgentAbstraction
+    >>> from symabs.rigorous.integrate import member_expressions
+    >>> D = design(load_spec("examples/paper_section6.toml"))
+    >>> oi = AgentAbstraction(D, "4").integrator
+    >>> cas = cascade_of(*member_expressions(oi.ref))
+    >>> r = cascade_rk4(cas, np.array([[[0, 0], [3, -2], [40, 1]]]), D.grid.h, D.dt, 2, oi.L_F)
+    >>> 0 < float(r.eps[0]) < 1e-2
+    True
+    """
+    if steps < 1 or fine < 2 * steps or fine % (2 * steps):
+        raise ValueError(f"fine must be a positive multiple of 2 steps; got {fine}, {steps}")
+    rel = np.asarray(rel, dtype=np.int64)
+    P = len(rel)
+    sh, ld = list(cas.shared), list(cas.lead)
+    X0, x0_err = scaled_points(h, rel)
+    own = rel[:, sh] - rel[:, [cas.anchor]]
+    uniq, inv = np.unique(own.reshape(P, -1), axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    part = shared_part(cas, uniq.reshape(len(uniq), len(sh), -1), h, dt, fine)
+    c = X0[:, [cas.anchor]]  # (P, 1, n): the translation of the shared rows' curve
+    # the comparison function's initial error: the lead rows' X0 and c are today's floats;
+    # a shared row's start c + Y_S(0) is off by at most err(c) + its own-frame error
+    E = _up(_up(x0_err + part.x0_err[inv]) + part.J[inv])
+    hq = enclose_fraction(Fraction(dt) / steps)
+    L = _upper(L_F)
+    eL = exp_upper(math.nextafter(L * hq[1], math.inf))
+    hf, hP, q = float(Fraction(dt) / steps), (np.full(P, hq[0]), np.full(P, hq[1])), fine // steps
+
+    def state(lead_rows: np.ndarray, i: int) -> np.ndarray:
+        Z = np.empty_like(X0)
+        Z[:, ld] = lead_rows
+        Z[:, sh] = c + part.nodes[i][inv]
+        return Z
+
+    def fl(lead_rows: np.ndarray, i: int) -> np.ndarray:
+        return cas.lead_field.f(state(lead_rows, i))[:, ld]
+
+    Y = X0[:, ld]
+    S = fl(Y, 0)
+    for k in range(steps):
+        i0, im, i1 = k * q, k * q + q // 2, (k + 1) * q
+        k2 = fl(Y + 0.5 * hf * S, im)
+        k3 = fl(Y + 0.5 * hf * k2, im)
+        k4 = fl(Y + hf * k3, i1)
+        Y1 = Y + hf / 6 * (S + 2 * k2 + 2 * k3 + k4)
+        S1 = fl(Y1, i1)
+        I = _lead_defect(cas, part, inv, c, (Y, S, Y1, S1), hP, (i0, im, i1))
+        E = _up(eL * _up(E + I))
+        Y, S = Y1, S1
+    X = state(Y, fine)
+    bad = ~(np.isfinite(E) & np.isfinite(X).all(axis=(1, 2)))
+    return Validated(X, np.where(bad, np.inf, E), np.full(P, steps, np.int64), P * steps)
+
+
+def _lead_defect(cas: Cascade, part: SharedPart, inv, c, nodes: tuple, hP: Pair, at: tuple):
+    """The lead rows' defect integral bound over one step (one sub-interval): their
+    enclosures from their own nodes, the shared rows' from the fine curve (at the midpoint,
+    the fine node ``im``: value and slope exact points, the second derivative the hull of
+    the two fine pieces' boxes there; over the step, the hull of its fine pieces' boxes),
+    translated by ``c``, and the norms over the lead rows only."""
+    i0, im, i1 = at
+    sh, ld = list(cas.shared), list(cas.lead)
+    enc = _curve_enclosures(*nodes, hP, _uniform(1))
+    yb, vb, ab = part.boxes
+    y_mid = c + part.nodes[im][inv]
+    v_mid = part.slopes[im][inv]
+    yT = _hull(yb, i0, i1)
+    shared_mid = (outward(y_mid, y_mid), (v_mid, v_mid), _pick(_hull(ab, im - 1, im + 1), inv))
+    shared_box = (
+        outward(c + yT[0][inv], c + yT[1][inv]),
+        _pick(_hull(vb, i0, i1), inv),
+        _pick(_hull(ab, i0, i1), inv),
+    )
+    mid = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[:3], shared_mid, strict=True))
+    box = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[4:7], shared_box, strict=True))
+    G, G1, GT1, GT2, smooth = _along_both(cas.lead_field, mid, box)
+    sel = tuple((g[0][:, :, ld], g[1][:, :, ld]) for g in (G, G1, GT1, GT2))
+    return _defect_bound(enc, *sel, smooth)[0]
+
+
+def _pick(p: Pair, inv: np.ndarray) -> Pair:
+    return p[0][inv], p[1][inv]
+
+
+def _rows(lead: Pair, shared: Pair, ld: list, sh: list) -> Pair:
+    """The whole state's pair (1, P, A, n) from the lead rows' (1, P, L, n) and the shared
+    rows' (P, S, n)."""
+    out = []
+    for e in (0, 1):
+        Z = np.empty((1, lead[e].shape[1], len(ld) + len(sh), lead[e].shape[3]))
+        Z[:, :, ld] = lead[e]
+        Z[0][:, sh] = shared[e]
+        out.append(Z)
+    return out[0], out[1]

@@ -1,0 +1,245 @@
+"""The cascade tier (symabs.rigorous.cascade; issue 27 item 1, round 11): agent 4 of Section 6
+(members 4, 3, 2; Case (i) of Definition 3.4, ``reference:trajectories``) with agent 3's
+trajectory computed once per offset of agent 2 from agent 3.
+
+Checks, each against something computed another way:
+
+* the split of the members, decided from the expressions (agent 4: lead (4), shared (3, 2);
+  agents 1 and 3: nothing shared);
+* an independent oracle written here: the exact initial states (Fractions), the true
+  trajectory by an mpmath RK4 of 2,000 steps at 30 digits (checked against 1,000 steps),
+  on patterns whose trajectories cross the saturation kinks (rho = 2) and on Section 6's:
+  the cascade's eps encloses the true distance;
+* a hypothesis property: the cascade's enclosure and the tight tier's (both proven) meet;
+* no bound is never a number: a NaN in the shared or the lead member gives eps = inf;
+* the counts: the reduced tables of agent 4 (tests/test_agent4_reduced_table.py, and
+  tests/test_events.py's rho = 2 one, where the kinks are crossed) with the cascade tier
+  first have today's counts.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import mpmath
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from symabs.engine.offset_integrator import COARSE, TIGHT_SUBINTERVALS, TIGHT_TOL
+from symabs.engine.transys import AgentAbstraction
+from symabs.rigorous.cascade import cascade_of, cascade_rk4, shared_members
+from symabs.rigorous.integrate import validated_rk4
+from symabs.spec.expressions import parse_expression
+from symabs.spec.parse import load_spec, parse_spec
+from symabs.theory.design import design
+
+SECTION6 = "examples/paper_section6.toml"
+
+
+def _design(rho: int = 10, workspace: str | None = None):
+    text = open(SECTION6).read().split("[scenario]")[0]
+    if workspace:
+        text = text.replace("[[-10, 10], [-10, 10]]", workspace)
+    return design(parse_spec(text.replace("rho = 10", f"rho = {rho}")))
+
+
+@pytest.fixture(scope="module")
+def sec6():
+    D = design(load_spec(SECTION6))
+    return D, AgentAbstraction(D, "4").integrator
+
+
+@pytest.fixture(scope="module")
+def rho2():
+    D = _design(2)
+    return D, AgentAbstraction(D, "4").integrator
+
+
+def test_the_split_is_decided_from_the_expressions(sec6) -> None:
+    D, oi = sec6
+    cas = oi.cascade
+    assert oi.ref.order == ("4", "3", "2")
+    assert (cas.lead, cas.shared, cas.anchor) == ((0,), (1, 2), 1)
+    for agent in ("1", "3"):  # members (1, 2) and (3, 2): the other member does not move
+        assert AgentAbstraction(D, agent).integrator.cascade is None
+    ids = {"1", "2", "3"}
+    e = [parse_expression(t, 1, {}, ids) for t in ("x2 - x1", "x3 - x2", "x1 - x3")]
+    ring = [{"1": 0, "2": 1}, {"2": 1, "3": 2}, {"3": 2, "1": 0}]
+    assert shared_members(e, ring) == ()  # 3 reads 1: every member reaches member 0
+    assert cascade_of(e, ring) is None
+
+
+# --------------------------------------------------------------------- the oracle
+def _sat(v: list, r: mpmath.mpf) -> list:
+    nv = mpmath.sqrt(v[0] ** 2 + v[1] ** 2)
+    return v if nv < r else [x * r / nv for x in v]
+
+
+def _true_endpoint(x0: list, rho: int, dt: Fraction, steps: int) -> list:
+    """Agent 4's chi(dt) of the chain x2' = 0, x3' = sat(x2 - x3), x4' = sat(x3 - x4) from
+    the exact x0 = [x4, x3, x2], by a plain mpmath RK4 (written here, not the package's)."""
+    r, h = mpmath.mpf(rho), mpmath.mpf(dt.numerator) / dt.denominator / steps
+
+    def f(x: list) -> list:
+        d34 = [x[1][c] - x[0][c] for c in range(2)]
+        d23 = [x[2][c] - x[1][c] for c in range(2)]
+        return [_sat(d34, r), _sat(d23, r), [mpmath.mpf(0)] * 2]
+
+    def add(x: list, k: list, s: mpmath.mpf) -> list:
+        return [[x[a][c] + s * k[a][c] for c in range(2)] for a in range(3)]
+
+    x = x0
+    for _ in range(steps):
+        k1 = f(x)
+        k2 = f(add(x, k1, h / 2))
+        k3 = f(add(x, k2, h / 2))
+        k4 = f(add(x, k3, h))
+        x = [
+            [
+                x[a][c] + h / 6 * (k1[a][c] + 2 * k2[a][c] + 2 * k3[a][c] + k4[a][c])
+                for c in range(2)
+            ]
+            for a in range(3)
+        ]
+    return x[0]
+
+
+PATTERNS = [
+    [[0, 0], [3, -2], [40, 1]],
+    [[0, 0], [-4, 1], [-4, 7]],  # agent 3 starts 6 cells from agent 2
+    [[0, 0], [5, 0], [9, 0]],  # along an axis
+    [[0, 0], [1, 1], [-2, 3]],
+]
+
+
+@pytest.mark.parametrize("rho", [2, 10])
+def test_the_margin_encloses_the_true_endpoint(rho: int) -> None:
+    D = _design(rho) if rho != 10 else design(load_spec(SECTION6))
+    oi = AgentAbstraction(D, "4").integrator
+    rel = np.array(PATTERNS)
+    crossing = 0
+    with mpmath.workdps(30):
+        for fine in (16, 64):
+            r = cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=fine)
+            for p, pat in enumerate(PATTERNS):
+                x0 = [[mpmath.mpf(v * hh.numerator) / hh.denominator for v, hh in
+                       zip(row, D.grid.h, strict=True)] for row in pat]  # fmt: skip
+                fine_end = _true_endpoint(x0, rho, Fraction(D.dt), 2000)
+                coarse_end = _true_endpoint(x0, rho, Fraction(D.dt), 1000)
+                oracle_err = max(abs(a - b) for a, b in zip(fine_end, coarse_end, strict=True))
+                assert oracle_err < 1e-9
+                dist = mpmath.sqrt(sum((mpmath.mpf(r.X[p, 0, c]) - fine_end[c]) ** 2
+                                       for c in range(2)))  # fmt: skip
+                assert np.isfinite(r.eps[p]) and dist + 2 * oracle_err <= r.eps[p], (pat, fine)
+                d34 = np.hypot(*(np.array(pat[1]) - pat[0]) * float(D.grid.h[0]))
+                crossing += rho == 2 and d34 > rho
+    assert rho == 10 or crossing > 0  # rho = 2: some trajectory starts beyond the kink
+
+
+# --------------------------------------------------------------------- the property
+_offset = st.lists(st.integers(-20, 20), min_size=2, max_size=2)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(_offset, _offset), min_size=1, max_size=6), st.sampled_from([8, 32]))
+def test_the_cascade_and_the_tight_tier_enclose_the_same_point(pats, fine) -> None:
+    """Both margins are proven, so the two balls must meet (on Section 6 with rho = 2,
+    where the kinks are crossed)."""
+    D = _design(2)
+    oi = AgentAbstraction(D, "4").integrator
+    rel = np.array([[[0, 0], a, b] for a, b in pats], dtype=np.int64)
+    r = cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=fine)
+    X0, e0 = oi.start(rel)
+    t = validated_rk4(
+        oi.field, X0, oi.dt, 16, oi.L_F, x0_err=e0, tol=TIGHT_TOL, max_depth=20,
+        subintervals=TIGHT_SUBINTERVALS,
+    )  # fmt: skip
+    gap = np.linalg.norm(r.X[:, 0] - t.X[:, 0], axis=1)
+    assert np.all(np.isfinite(r.eps)) and np.all(r.eps > 0)
+    assert np.all(gap <= r.eps + t.eps)
+
+
+def test_a_nan_gives_no_bound() -> None:
+    ids = {"1", "2", "3"}
+    reads = [{"1": 0, "2": 1}, {"2": 1, "3": 2}, {}]
+    for lead, shared in (("x2 - x1", "(x3 - x2) / (x3[0] - x3[0])"),
+                         ("(x2 - x1) / (x1[0] - x1[0])", "x3 - x2")):  # fmt: skip
+        exprs = [parse_expression(lead, 2, {}, ids), parse_expression(shared, 2, {}, ids), None]
+        cas = cascade_of(exprs, reads)
+        assert cas is not None and cas.shared == (1, 2)
+        rel = np.array([[[0, 0], [1, 2], [3, 1]], [[0, 0], [0, 0], [0, 0]]])
+        h = (Fraction(1, 4), Fraction(1, 4))
+        r = cascade_rk4(cas, rel, h, Fraction(1, 5), 2, 2, fine=8)
+        assert np.all(np.isinf(r.eps)), (lead, shared, r.eps)
+
+
+def test_refused_arguments(sec6) -> None:
+    D, oi = sec6
+    rel = np.array([PATTERNS[0]])
+    for fine in (0, 2, 6):  # not a positive multiple of 2 steps
+        with pytest.raises(ValueError, match="fine"):
+            cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=fine)
+    with pytest.raises(ValueError, match="cascade tier"):
+        oi.integrate(rel, tiers=((2, 1, 0, 6, 64),))
+    one = AgentAbstraction(D, "1").integrator  # nothing shared: the joint tier of 2 steps
+    r1 = [[[0, 0], [3, -2]]]
+    assert np.array_equal(one.integrate(r1, tiers=((2, 1, 0, 0, 64),))[1],
+                          one.integrate(r1, tiers=((2, 1, 0),))[1])  # fmt: skip
+
+
+def test_the_cascade_tier_keeps_patterns_the_joint_one_does(sec6) -> None:
+    """On 3,000 random patterns of Section 6: the tier decides at least as many as the
+    joint (2, 1, 0) tier (agent 3's two coarse steps' defect is no longer in its margin),
+    the members split as the doc says, and its stored pairs are its own."""
+    D, oi = sec6
+    rng = np.random.default_rng(5)
+    rel = np.zeros((3000, 3, 2), dtype=np.int64)
+    rel[:, 1:] = rng.integers(-25, 26, size=(3000, 2, 2))
+    casc, joint = [], []
+    for tiers, out in ((((2, 1, 0, 0, 32),), casc), (((2, 1, 0),), joint)):
+        prof: list = []
+        oi.integrate(rel, tiers=(*tiers, (2, 1, 0)), profile=prof)
+        out.append(prof[0])
+    assert casc[0].fine == 32 and joint[0].fine == 0
+    assert casc[0].kept >= joint[0].kept > 0
+
+
+@pytest.mark.slow  # two reduced agent-4 tables, numpy cascade tier: 15-30 s
+def test_reduced_tables_keep_their_counts_with_the_cascade_tier_first() -> None:
+    import test_agent4_reduced_table as plain
+    import test_events as kink
+
+    cases = ((_design(10, "[[-3, 3], [-3, 3]]"), plain.REDUCED),
+             (kink._reduced_rho2(), kink.REDUCED_RHO2))  # fmt: skip
+    for D, want in cases:
+        ab = AgentAbstraction(D, "4", tiers=((2, 1, 0, 0, 64), *COARSE))
+        t = ab.table()
+        assert (t.transitions, t.dropped, t.blocking) == want
+        first = ab.patterns().tiers[0]
+        assert first.fine == 64 and first.kept > 0
+
+
+def test_a_linear_cascade_against_its_closed_form() -> None:
+    """x1' = x2 - x1 (lead), x2' = x3 - x2 (shared), x3 frozen, dt = 1: with u = x2(0) - x3,
+    x1(t) = x3 + e^{-t} (x1(0) - x3 + u t) (the closed form, in mpmath); coarse steps (2 lead
+    steps, 4 and 8 shared ones), so the shared curve's defect J is a large part of eps."""
+    ids = {"1", "2", "3"}
+    exprs = [parse_expression(t, 1, {}, ids) for t in ("x2 - x1", "x3 - x2")] + [None]
+    cas = cascade_of(exprs, [{"1": 0, "2": 1}, {"2": 1, "3": 2}, {}])
+    h = (Fraction(1, 3),)
+    rel = np.array([[[0], [3], [-5]], [[0], [-7], [2]], [[0], [1], [1]]])
+    eps = []
+    for fine in (4, 8):
+        r = cascade_rk4(cas, rel, h, Fraction(1), 2, 1, fine=fine)
+        eps.append(r.eps)
+        with mpmath.workdps(30):
+            for p, (x1, x2, x3) in enumerate(rel[:, :, 0].tolist()):
+                x1, x2, x3 = (mpmath.mpf(v) / 3 for v in (x1, x2, x3))
+                true = x3 + mpmath.exp(-1) * (x1 - x3 + (x2 - x3))
+                err = abs(mpmath.mpf(r.X[p, 0, 0]) - true)
+                assert err <= r.eps[p] < 0.2, (p, fine, float(err), r.eps[p])
+                assert err > 0 or x2 == x3  # the RK4 value is not the exact one
+    moving = rel[:, 1, 0] != rel[:, 2, 0]
+    assert np.all(eps[1][moving] < eps[0][moving])  # J shrinks with the shared steps
