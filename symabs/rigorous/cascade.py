@@ -1,6 +1,6 @@
 """The cascade tier of an offset integration: the shared members' trajectory computed once per
 distinct offset, the lead members' per pattern (issue 27 item 1, round 11; the proof is in
-``docs/integration-margin.md``, "Round 11 ... the decoupled cascade").
+``docs/integration-margin.md``, "Round 11", "The decoupled cascade").
 
 In Case (i)/(ii) of Definition 3.4 (``reference:trajectories``) a member whose field reads
 member 0 neither directly nor through other members (:func:`shared_members`) has a trajectory
@@ -172,7 +172,8 @@ def shared_part(cas: Cascade, own: np.ndarray, h: Any, dt: Fraction, fine: int) 
     hf, hP = float(Fraction(dt) / fine), (np.full(U, hq[0]), np.full(U, hq[1]))
     sub = _uniform(1)
     Y, S = X0, f(X0)
-    nodes, slopes, boxes = [Y], [S], ([], [], [])
+    nodes, slopes = [Y], [S]
+    boxes: tuple[list[Pair], list[Pair], list[Pair]] = ([], [], [])
     J = np.zeros(U)
     for _ in range(fine):
         Y1, S1 = _rk4(f, Y, S, hf)
@@ -291,7 +292,8 @@ def _lead_defect(cas: Cascade, part: SharedPart, inv, c, nodes: tuple, hP: Pair,
     translated by ``c``, and the norms over the lead rows only."""
     i0, im, i1 = at
     sh, ld = list(cas.shared), list(cas.lead)
-    enc = _curve_enclosures(*nodes, hP, _uniform(1))
+    Y0, S0, Y1, S1 = nodes
+    enc = _curve_enclosures(Y0, S0, Y1, S1, hP, _uniform(1))
     yb, vb, ab = part.boxes
     y_mid = c + part.nodes[im][inv]
     v_mid = part.slopes[im][inv]
@@ -305,8 +307,8 @@ def _lead_defect(cas: Cascade, part: SharedPart, inv, c, nodes: tuple, hP: Pair,
     mid = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[:3], shared_mid, strict=True))
     box = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[4:7], shared_box, strict=True))
     G, G1, GT1, GT2, smooth = _along_both(cas.lead_field, mid, box)
-    sel = tuple((g[0][:, :, ld], g[1][:, :, ld]) for g in (G, G1, GT1, GT2))
-    return _defect_bound(enc, *sel, smooth)[0]
+    G, G1, GT1, GT2 = ((g[0][:, :, ld], g[1][:, :, ld]) for g in (G, G1, GT1, GT2))
+    return _defect_bound(enc, G, G1, GT1, GT2, smooth)[0]
 
 
 def _pick(p: Pair, inv: np.ndarray) -> Pair:
