@@ -100,6 +100,8 @@ def main(quick: bool) -> None:
 #: ``symabs.rigorous.cascade.cascade_rk4``, agent 3's curve of 64 steps).
 CASCADE_TIER = (2, 1, 0)
 CASCADE_NUMPY = (2, 1, 0, 0, 64)
+#: The cascade tier with event location in agent 4 (6 bits), in place of today's first tier.
+CASCADE_EVENTS = (2, 1, 0, 6, 64)
 
 
 def _trial_cpu(oi, X0: np.ndarray, e0: np.ndarray, tier: tuple) -> tuple[float, int]:
@@ -148,7 +150,9 @@ def cascade_estimate(quick: bool) -> None:
     agent 3's system against agent 4's (``member_ratio``, the share a cascade step keeps);
     (3) the model: a compiled cascade tier costs ``member_ratio`` times the joint (2, 1, 0)
     tier and the patterns it leaves (measured with the numpy cascade tier,
-    :data:`CASCADE_NUMPY`) go on to today's tiers.  One JSON line per round and an estimate
+    :data:`CASCADE_NUMPY`) go on to today's tiers; with events (:data:`CASCADE_EVENTS` in place
+    of today's first tier), ``member_ratio`` times today's first tier per trial step, times
+    the cascade tier's trial steps.  One JSON line per round and an estimate
     line (target: the modelled cascade sequence needs at most 2/3 of today's tier CPU)."""
     from symabs.engine.offset_integrator import COARSE
     from symabs.engine.transys import AgentAbstraction
@@ -166,15 +170,18 @@ def cascade_estimate(quick: bool) -> None:
         "today": COARSE,
         "joint_210": (CASCADE_TIER, *COARSE),
         "cascade_numpy": (CASCADE_NUMPY, *COARSE),
+        "cascade_events_numpy": (CASCADE_EVENTS, *COARSE[1:]),
     }
     cpu: dict[str, list[list[float]]] = {k: [] for k in seqs}
     kept: dict[str, list[int]] = {}
+    trials: dict[str, list[int]] = {}
     for rnd in range(3):
         for name, seq in seqs.items():
             stats: list = []
             oi.integrate(rep, tiers=seq, profile=stats)
             cpu[name].append([st.integrate_cpu_s / len(rep) * 1e6 for st in stats])
             kept[name] = [st.kept for st in stats]
+            trials[name] = [st.trials for st in stats]
             emit(
                 **kern,
                 case=f"table4cascade_{name}",
@@ -193,9 +200,13 @@ def cascade_estimate(quick: bool) -> None:
         return float(np.median([sum(r[part]) for r in cpu[name]]))
 
     today, first = med("today", slice(None)), med("joint_210", slice(0, 1))
+    # with events: member_ratio times today's first tier per trial step, times its trials
+    per_trial_today = med("today", slice(0, 1)) / trials["today"][0]
     models = {  # the compiled cascade tier modelled as member_ratio times the joint tier
         "joint_210": ratio * first + med("joint_210", slice(1, None)),
         "cascade": ratio * first + med("cascade_numpy", slice(1, None)),
+        "cascade_events": ratio * per_trial_today * trials["cascade_events_numpy"][0]
+        + med("cascade_events_numpy", slice(1, None)),
     }
     emit(
         **kern,
@@ -208,9 +219,11 @@ def cascade_estimate(quick: bool) -> None:
         joint_210_cpu_us=round(first, 3),
         cascade_numpy_cpu_us=round(med("cascade_numpy", slice(0, 1)), 3),
         after_cascade_cpu_us=round(med("cascade_numpy", slice(1, None)), 3),
+        after_cascade_events_cpu_us=round(med("cascade_events_numpy", slice(1, None)), 3),
+        first_tier_trials={k: v[0] for k, v in trials.items()},
         model_cpu_us={k: round(v, 3) for k, v in models.items()},
         model_over_today={k: round(v / today, 3) for k, v in models.items()},
         free_cascade_over_today=round(med("cascade_numpy", slice(1, None)) / today, 3),
-        target="the modelled cascade sequence needs at most 2/3 of today's tier CPU: "
-        + _met(models["cascade"] <= 2 / 3 * today),
+        target="a modelled cascade sequence needs at most 2/3 of today's tier CPU: "
+        + _met(min(models["cascade"], models["cascade_events"]) <= 2 / 3 * today),
     )

@@ -7,14 +7,17 @@ Checks, each against something computed another way:
 * the split of the members, decided from the expressions (agent 4: lead (4), shared (3, 2);
   agents 1 and 3: nothing shared);
 * an independent oracle written here: the exact initial states (Fractions), the true
-  trajectory by an mpmath RK4 of 2,000 steps at 30 digits (checked against 1,000 steps),
-  on patterns whose trajectories cross the saturation kinks (rho = 2) and on Section 6's:
-  the cascade's eps encloses the true distance;
+  trajectory by an mpmath RK4 of 2,000 steps at 30 digits (within 1e-7 of 1,000 steps,
+  twice that difference allowed for), on patterns whose trajectories cross the saturation
+  kinks (rho = 2, and one of Section 6's): the cascade's eps, with and without event
+  location, encloses the true distance;
+* a linear cascade against its closed form (the shared curve's defect a large part of eps);
 * a hypothesis property: the cascade's enclosure and the tight tier's (both proven) meet;
 * no bound is never a number: a NaN in the shared or the lead member gives eps = inf;
 * the counts: the reduced tables of agent 4 (tests/test_agent4_reduced_table.py, and
   tests/test_events.py's rho = 2 one, where the kinks are crossed) with the cascade tier
-  first have today's counts.
+  first (before today's tiers, or with events in place of today's first tier) have
+  today's counts.
 """
 
 from __future__ import annotations
@@ -107,6 +110,7 @@ def _true_endpoint(x0: list, rho: int, dt: Fraction, steps: int) -> list:
 
 
 PATTERNS = [
+    [[0, 0], [-24, -2], [-8, 12]],  # |x3 - x4| crosses rho = 10 within dt (events fire)
     [[0, 0], [3, -2], [40, 1]],
     [[0, 0], [-4, 1], [-4, 7]],  # agent 3 starts 6 cells from agent 2
     [[0, 0], [5, 0], [9, 0]],  # along an axis
@@ -121,15 +125,15 @@ def test_the_margin_encloses_the_true_endpoint(rho: int) -> None:
     rel = np.array(PATTERNS)
     crossing = 0
     with mpmath.workdps(30):
-        for fine in (16, 64):
-            r = cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=fine)
+        for fine, events in ((16, 0), (64, 0), (64, 6), (16, 4)):
+            r = cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=fine, events=events)
             for p, pat in enumerate(PATTERNS):
                 x0 = [[mpmath.mpf(v * hh.numerator) / hh.denominator for v, hh in
                        zip(row, D.grid.h, strict=True)] for row in pat]  # fmt: skip
                 fine_end = _true_endpoint(x0, rho, Fraction(D.dt), 2000)
                 coarse_end = _true_endpoint(x0, rho, Fraction(D.dt), 1000)
                 oracle_err = max(abs(a - b) for a, b in zip(fine_end, coarse_end, strict=True))
-                assert oracle_err < 1e-9
+                assert oracle_err < 1e-7  # second order where a kink is crossed
                 dist = mpmath.sqrt(sum((mpmath.mpf(r.X[p, 0, c]) - fine_end[c]) ** 2
                                        for c in range(2)))  # fmt: skip
                 assert np.isfinite(r.eps[p]) and dist + 2 * oracle_err <= r.eps[p], (pat, fine)
@@ -143,14 +147,18 @@ _offset = st.lists(st.integers(-20, 20), min_size=2, max_size=2)
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.tuples(_offset, _offset), min_size=1, max_size=6), st.sampled_from([8, 32]))
-def test_the_cascade_and_the_tight_tier_enclose_the_same_point(pats, fine) -> None:
+@given(
+    st.lists(st.tuples(_offset, _offset), min_size=1, max_size=6),
+    st.sampled_from([8, 32]),
+    st.sampled_from([0, 3, 6]),
+)
+def test_the_cascade_and_the_tight_tier_enclose_the_same_point(pats, fine, events) -> None:
     """Both margins are proven, so the two balls must meet (on Section 6 with rho = 2,
     where the kinks are crossed)."""
     D = _design(2)
     oi = AgentAbstraction(D, "4").integrator
     rel = np.array([[[0, 0], a, b] for a, b in pats], dtype=np.int64)
-    r = cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=fine)
+    r = cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=fine, events=events)
     X0, e0 = oi.start(rel)
     t = validated_rk4(
         oi.field, X0, oi.dt, 16, oi.L_F, x0_err=e0, tol=TIGHT_TOL, max_depth=20,
@@ -182,7 +190,9 @@ def test_refused_arguments(sec6) -> None:
         with pytest.raises(ValueError, match="fine"):
             cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=fine)
     with pytest.raises(ValueError, match="cascade tier"):
-        oi.integrate(rel, tiers=((2, 1, 0, 6, 64),))
+        oi.integrate(rel, tiers=((2, 1, 2, 6, 64),))  # halvings
+    with pytest.raises(ValueError, match="events"):
+        cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, events=11)
     one = AgentAbstraction(D, "1").integrator  # nothing shared: the joint tier of 2 steps
     r1 = [[[0, 0], [3, -2]]]
     assert np.array_equal(one.integrate(r1, tiers=((2, 1, 0, 0, 64),))[1],
@@ -206,7 +216,7 @@ def test_the_cascade_tier_keeps_patterns_the_joint_one_does(sec6) -> None:
     assert casc[0].kept >= joint[0].kept > 0
 
 
-@pytest.mark.slow  # two reduced agent-4 tables, numpy cascade tier: 15-30 s
+@pytest.mark.slow  # four reduced agent-4 tables, numpy cascade tier: 30-60 s
 def test_reduced_tables_keep_their_counts_with_the_cascade_tier_first() -> None:
     import test_agent4_reduced_table as plain
     import test_events as kink
@@ -214,11 +224,12 @@ def test_reduced_tables_keep_their_counts_with_the_cascade_tier_first() -> None:
     cases = ((_design(10, "[[-3, 3], [-3, 3]]"), plain.REDUCED),
              (kink._reduced_rho2(), kink.REDUCED_RHO2))  # fmt: skip
     for D, want in cases:
-        ab = AgentAbstraction(D, "4", tiers=((2, 1, 0, 0, 64), *COARSE))
-        t = ab.table()
-        assert (t.transitions, t.dropped, t.blocking) == want
-        first = ab.patterns().tiers[0]
-        assert first.fine == 64 and first.kept > 0
+        for tiers in (((2, 1, 0, 0, 64), *COARSE), ((2, 1, 0, 6, 64), *COARSE[1:])):
+            ab = AgentAbstraction(D, "4", tiers=tiers)
+            t = ab.table()
+            assert (t.transitions, t.dropped, t.blocking) == want, tiers
+            first = ab.patterns().tiers[0]
+            assert first.fine == 64 and first.kept > 0
 
 
 def test_a_linear_cascade_against_its_closed_form() -> None:

@@ -139,9 +139,10 @@ class OffsetIntegrator:
         (steps, sub-intervals, halvings) or (steps, sub-intervals, halvings, events); a
         fifth entry ``fine > 0`` makes it a *cascade* tier
         (:func:`symabs.rigorous.cascade.cascade_rk4`: ``steps`` uniform steps, 1
-        sub-interval, no halving, no events, the shared members' curve of ``fine`` steps
-        once per distinct offset), which runs as the joint tier of the same steps where
-        no member is shared (:attr:`cascade` is None).  No default tier is a cascade.
+        sub-interval, no halving, event location in the lead members with the tier's
+        bits, the shared members' curve of ``fine`` steps once per distinct offset), which
+        runs as the joint tier of the same steps where no member is shared
+        (:attr:`cascade` is None).  No default tier is a cascade.
     symmetry : integrate one pattern per orbit of the proved coordinate symmetries.
     """
 
@@ -309,12 +310,12 @@ class OffsetIntegrator:
         (``fine > 0``, where :attr:`cascade` applies)."""
         steps, m, depth, events, fine = tier
         if fine and self.cascade is not None:
-            if (m, depth, events) != (1, 0, 0):
-                raise ValueError(
-                    f"a cascade tier has 1 sub-interval, no halving and no events; got {tier}"
-                )
+            if (m, depth) != (1, 0):
+                raise ValueError(f"a cascade tier has 1 sub-interval and no halving; got {tier}")
             rel = np.asarray(rel, dtype=np.int64)[todo]
-            return cascade_rk4(self.cascade, rel, self.grid.h, self.dt, steps, self.L_F, fine=fine)
+            h, cas = self.grid.h, self.cascade
+            kw = {"fine": fine, "events": events, "tol": TIGHT_TOL}
+            return cascade_rk4(cas, rel, h, self.dt, steps, self.L_F, **kw)
         return validated_rk4(
             self.field,
             X0[todo],

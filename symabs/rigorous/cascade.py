@@ -46,7 +46,17 @@ from typing import Any
 
 import numpy as np
 
-from .hermite import _along_both, _curve_enclosures, _defect_bound, _up, exp_upper
+from .events import MAX_EVENTS
+from .hermite import (
+    _along_both,
+    _curve_enclosures,
+    _defect_bound,
+    _exact_rows,
+    _hermite_balls,
+    _pair,
+    _up,
+    exp_upper,
+)
 from .hermite import uniform_subdivision as _uniform
 from .integrate import Validated, VectorField, expression_field
 from .interval_arithmetic import Pair, enclose_fraction, outward
@@ -151,6 +161,8 @@ class SharedPart:
         Upper bounds of ``int_0^dt |Y_S' - F_S(Y_S)|`` (inf where not finite).
     x0_err : ndarray (U,)
         Bounds of the own-frame initial points' errors (:func:`scaled_points`).
+    hq : (float, float)
+        Two adjacent floats enclosing the exact fine step ``dt / fine``.
     """
 
     nodes: np.ndarray
@@ -158,6 +170,7 @@ class SharedPart:
     boxes: tuple
     J: np.ndarray
     x0_err: np.ndarray
+    hq: tuple[float, float]
 
 
 def shared_part(cas: Cascade, own: np.ndarray, h: Any, dt: Fraction, fine: int) -> SharedPart:
@@ -189,7 +202,7 @@ def shared_part(cas: Cascade, own: np.ndarray, h: Any, dt: Fraction, fine: int) 
     stacked = tuple(
         (np.concatenate([b[0] for b in bk]), np.concatenate([b[1] for b in bk])) for bk in boxes
     )
-    return SharedPart(np.stack(nodes), np.stack(slopes), stacked, J, e0)
+    return SharedPart(np.stack(nodes), np.stack(slopes), stacked, J, e0, hq)
 
 
 def _rk4(f: Any, Y: np.ndarray, S: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -213,9 +226,13 @@ def cascade_rk4(
     L_F: Any,
     *,
     fine: int = 64,
+    events: int = 0,
+    tol: float = 5e-7,
 ) -> Validated:
     """The cascade tier: ``steps`` uniform RK4 steps of the lead rows (one defect
-    sub-interval each, no halving, no events) against the shared rows' curve of ``fine``
+    sub-interval each, no halving; with ``events = K`` a rough step over its share of ``tol``
+    may be split at a located node, :mod:`symabs.rigorous.cascade_events`) against the
+    shared rows' curve of ``fine``
     steps computed once per distinct own-frame offset; offset patterns ``rel`` (P, A, n)
     with member 0 at the origin, grid step ``h`` (rational per axis), as
     :meth:`symabs.engine.offset_integrator.OffsetIntegrator.start` makes them.
@@ -241,6 +258,8 @@ def cascade_rk4(
     """
     if steps < 1 or fine < 2 * steps or fine % (2 * steps):
         raise ValueError(f"fine must be a positive multiple of 2 steps; got {fine}, {steps}")
+    if isinstance(events, bool) or not isinstance(events, int) or not 0 <= events <= MAX_EVENTS:
+        raise ValueError(f"events must be an integer in 0..{MAX_EVENTS}; got {events!r}")
     rel = np.asarray(rel, dtype=np.int64)
     P = len(rel)
     sh, ld = list(cas.shared), list(cas.lead)
@@ -258,70 +277,124 @@ def cascade_rk4(
     eL = exp_upper(math.nextafter(L * hq[1], math.inf))
     hf, hP, q = float(Fraction(dt) / steps), (np.full(P, hq[0]), np.full(P, hq[1])), fine // steps
 
-    def state(lead_rows: np.ndarray, i: int) -> np.ndarray:
-        Z = np.empty_like(X0)
-        Z[:, ld] = lead_rows
-        Z[:, sh] = c + part.nodes[i][inv]
-        return Z
-
-    def fl(lead_rows: np.ndarray, i: int) -> np.ndarray:
-        return cas.lead_field.f(state(lead_rows, i))[:, ld]
-
     Y = X0[:, ld]
-    S = fl(Y, 0)
+    S = _lead_slope(cas, part, inv, c, Y, Fraction(0))
+    sub, trials = _uniform(1), P * steps
     for k in range(steps):
-        i0, im, i1 = k * q, k * q + q // 2, (k + 1) * q
-        k2 = fl(Y + 0.5 * hf * S, im)
-        k3 = fl(Y + 0.5 * hf * k2, im)
-        k4 = fl(Y + hf * k3, i1)
-        Y1 = Y + hf / 6 * (S + 2 * k2 + 2 * k3 + k4)
-        S1 = fl(Y1, i1)
-        I = _lead_defect(cas, part, inv, c, (Y, S, Y1, S1), hP, (i0, im, i1))
-        E = _up(eL * _up(E + I))
-        Y, S = Y1, S1
-    X = state(Y, fine)
+        t0, tH = Fraction(k * q), Fraction(q)
+        Y1, S1 = _lead_rk4(cas, part, inv, c, (Y, S), hf, t0, tH)
+        I, rough = _lead_defect(cas, part, inv, c, (Y, S, Y1, S1), hP, (t0, tH, sub))
+        E1 = _up(eL * _up(E + I))
+        if events:
+            from .cascade_events import event_step
+
+            trial = (Y, S, Y1, S1, I, rough, E, E1)
+            cfg = (dt, steps, events, L, k, q, tol / steps)
+            Y1, S1, E1, tried = event_step(cas, part, inv, c, trial, cfg)
+            trials += 2 * tried
+        E, Y, S = E1, Y1, S1
+    X = np.empty_like(X0)
+    X[:, ld], X[:, sh] = Y, c + part.nodes[fine][inv]
     bad = ~(np.isfinite(E) & np.isfinite(X).all(axis=(1, 2)))
-    return Validated(X, np.where(bad, np.inf, E), np.full(P, steps, np.int64), P * steps)
+    return Validated(X, np.where(bad, np.inf, E), np.full(P, steps, np.int64), trials)
 
 
-def _lead_defect(cas: Cascade, part: SharedPart, inv, c, nodes: tuple, hP: Pair, at: tuple):
-    """The lead rows' defect integral bound over one step (one sub-interval): their
-    enclosures from their own nodes, the shared rows' from the fine curve (at the midpoint,
-    the fine node ``im``: value and slope exact points, the second derivative the hull of
-    the two fine pieces' boxes there; over the step, the hull of its fine pieces' boxes),
-    translated by ``c``, and the norms over the lead rows only."""
-    i0, im, i1 = at
+def _shared_at(part: SharedPart, inv: np.ndarray, c: np.ndarray, t: Fraction) -> tuple:
+    """The shared rows' curve ``c + Y_S`` at the fine time ``t`` (in fine steps): ``(value,
+    Y, Y', Y'')``, the float value (for the lead's RK4 stages: any value is sound) and
+    enclosures (P, S, n).  At a fine node the value is the node (the curve passes through
+    it exactly), the slope its slope, and Y'' the hull of the two pieces' boxes there;
+    inside a fine piece the Hermite balls at the exact dyadic ``theta``."""
+    F = len(part.nodes) - 1
+    if t.denominator == 1:
+        i = int(t)
+        y = c + part.nodes[i][inv]
+        v = part.slopes[i][inv]
+        acc = _pick(_hull(part.boxes[2], max(i - 1, 0), min(i + 1, F)), inv)
+        return y, outward(y, y), (v, v), acc
+    i = int(t)  # floor: t > 0
+    theta = _exact_rows([t - i])
+    hb = np.full((len(part.J), 1, 1), part.hq[1])
+    Y0, S0, Y1, S1 = part.nodes[i], part.slopes[i], part.nodes[i + 1], part.slopes[i + 1]
+    yb, vb, ab, _ = _hermite_balls(Y0, S0, Y1, S1, hb, theta)
+    y_lo, y_hi = _pair(yb)
+    value = c + yb[0][0][inv]
+    return (
+        value,
+        outward(c + y_lo[0][inv], c + y_hi[0][inv]),
+        _pick(_pair(vb), inv, 0),
+        _pick(_pair(ab), inv, 0),
+    )
+
+
+def _lead_slope(cas: Cascade, part: SharedPart, inv, c, Y_lead: np.ndarray, t: Fraction):
+    """The lead rows' float velocity at their state ``Y_lead`` and the fine time ``t``."""
+    sh, ld = list(cas.shared), list(cas.lead)
+    Z = np.empty((len(Y_lead), len(ld) + len(sh), Y_lead.shape[2]))
+    Z[:, ld], Z[:, sh] = Y_lead, _shared_at(part, inv, c, t)[0]
+    return cas.lead_field.f(Z)[:, ld]
+
+
+def _lead_rk4(cas: Cascade, part: SharedPart, inv, c, YS: tuple, hf: float, t0, tH):
+    """One RK4 step of the lead rows of float length ``hf`` (``tH`` fine steps) from ``t0``,
+    reading the shared rows' curve at the stage times: the node and its slope."""
+    Y, S = YS
+    tm, t1 = t0 + tH / 2, t0 + tH
+    k2 = _lead_slope(cas, part, inv, c, Y + 0.5 * hf * S, tm)
+    k3 = _lead_slope(cas, part, inv, c, Y + 0.5 * hf * k2, tm)
+    k4 = _lead_slope(cas, part, inv, c, Y + hf * k3, t1)
+    Y1 = Y + hf / 6 * (S + 2 * k2 + 2 * k3 + k4)
+    return Y1, _lead_slope(cas, part, inv, c, Y1, t1)
+
+
+def _lead_defect(cas: Cascade, part: SharedPart, inv, c, nodes: tuple, hP: Pair, piece: tuple):
+    """The lead rows' defect integral bound over one step or piece of ``tH`` fine steps from
+    the fine time ``t0``, with the sub-intervals ``sub`` (``piece = (t0, tH, sub)``), and
+    whether some sub-interval was not smooth: the lead rows' enclosures from their own
+    nodes, the shared rows' from the fine curve (at each midpoint :func:`_shared_at`; over
+    each sub-interval the hull of the boxes of the fine pieces it meets), and the norms over
+    the lead rows only."""
+    t0, tH, sub = piece
     sh, ld = list(cas.shared), list(cas.lead)
     Y0, S0, Y1, S1 = nodes
-    enc = _curve_enclosures(Y0, S0, Y1, S1, hP, _uniform(1))
+    enc = _curve_enclosures(Y0, S0, Y1, S1, hP, sub)
     yb, vb, ab = part.boxes
-    y_mid = c + part.nodes[im][inv]
-    v_mid = part.slopes[im][inv]
-    yT = _hull(yb, i0, i1)
-    shared_mid = (outward(y_mid, y_mid), (v_mid, v_mid), _pick(_hull(ab, im - 1, im + 1), inv))
-    shared_box = (
-        outward(c + yT[0][inv], c + yT[1][inv]),
-        _pick(_hull(vb, i0, i1), inv),
-        _pick(_hull(ab, i0, i1), inv),
-    )
-    mid = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[:3], shared_mid, strict=True))
-    box = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[4:7], shared_box, strict=True))
+    mids: list[list[Pair]] = [[], [], []]
+    boxes: list[list[Pair]] = [[], [], []]
+    start = Fraction(0)
+    for wf in sub[1].tolist():
+        a, b = t0 + start * tH, t0 + (start + Fraction(wf)) * tH
+        got = _shared_at(part, inv, c, (a + b) / 2)[1:]
+        lo, hi = math.floor(a), max(math.ceil(b), math.floor(a) + 1)
+        yT = _hull(yb, lo, hi)
+        box = (outward(c + yT[0][inv], c + yT[1][inv]), _pick(_hull(vb, lo, hi), inv))
+        for k, pair in enumerate((*box, _pick(_hull(ab, lo, hi), inv))):
+            boxes[k].append(pair)
+            mids[k].append(got[k])
+        start += Fraction(wf)
+    mid = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[:3], mids, strict=True))
+    box = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[4:7], boxes, strict=True))
     G, G1, GT1, GT2, smooth = _along_both(cas.lead_field, mid, box)
     G, G1, GT1, GT2 = ((g[0][:, :, ld], g[1][:, :, ld]) for g in (G, G1, GT1, GT2))
-    return _defect_bound(enc, G, G1, GT1, GT2, smooth)[0]
+    I, _, rough = _defect_bound(enc, G, G1, GT1, GT2, smooth)
+    return I, rough
 
 
-def _pick(p: Pair, inv: np.ndarray) -> Pair:
+def _pick(p: Pair, inv: np.ndarray, first: int | None = None) -> Pair:
+    """The pair's rows of ``inv`` (of its ``first`` leading entry when given)."""
+    if first is not None:
+        return p[0][first][inv], p[1][first][inv]
     return p[0][inv], p[1][inv]
 
 
-def _rows(lead: Pair, shared: Pair, ld: list, sh: list) -> Pair:
-    """The whole state's pair (1, P, A, n) from the lead rows' (1, P, L, n) and the shared
-    rows' (P, S, n)."""
+def _rows(lead: Pair, shared: list[Pair], ld: list, sh: list) -> Pair:
+    """The whole state's pair (m, P, A, n) from the lead rows' (m, P, L, n) and the shared
+    rows' (P, S, n) of each of the m sub-intervals."""
     out = []
     for e in (0, 1):
-        Z = np.empty((1, lead[e].shape[1], len(ld) + len(sh), lead[e].shape[3]))
+        Z = np.empty((lead[e].shape[0], lead[e].shape[1], len(ld) + len(sh), lead[e].shape[3]))
         Z[:, :, ld] = lead[e]
-        Z[0][:, sh] = shared[e]
+        for j, pair in enumerate(shared):
+            Z[j][:, sh] = pair[e]
         out.append(Z)
     return out[0], out[1]
