@@ -118,28 +118,31 @@ PATTERNS = [
 ]
 
 
+@pytest.mark.slow  # the mpmath oracle: 3,000 RK4 steps at 30 digits per pattern, 3-8 s
 @pytest.mark.parametrize("rho", [2, 10])
 def test_the_margin_encloses_the_true_endpoint(rho: int) -> None:
     D = _design(rho) if rho != 10 else design(load_spec(SECTION6))
     oi = AgentAbstraction(D, "4").integrator
     rel = np.array(PATTERNS)
-    crossing = 0
     with mpmath.workdps(30):
+        true, slack = [], []
+        for pat in PATTERNS:
+            x0 = [[mpmath.mpf(v * hh.numerator) / hh.denominator for v, hh in
+                   zip(row, D.grid.h, strict=True)] for row in pat]  # fmt: skip
+            fine_end = _true_endpoint(x0, rho, Fraction(D.dt), 2000)
+            coarse_end = _true_endpoint(x0, rho, Fraction(D.dt), 1000)
+            oracle_err = max(abs(a - b) for a, b in zip(fine_end, coarse_end, strict=True))
+            assert oracle_err < 1e-7  # second order where a kink is crossed
+            true.append(fine_end)
+            slack.append(2 * oracle_err)
         for fine, events in ((16, 0), (64, 0), (64, 6), (16, 4)):
             r = cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=fine, events=events)
             for p, pat in enumerate(PATTERNS):
-                x0 = [[mpmath.mpf(v * hh.numerator) / hh.denominator for v, hh in
-                       zip(row, D.grid.h, strict=True)] for row in pat]  # fmt: skip
-                fine_end = _true_endpoint(x0, rho, Fraction(D.dt), 2000)
-                coarse_end = _true_endpoint(x0, rho, Fraction(D.dt), 1000)
-                oracle_err = max(abs(a - b) for a, b in zip(fine_end, coarse_end, strict=True))
-                assert oracle_err < 1e-7  # second order where a kink is crossed
-                dist = mpmath.sqrt(sum((mpmath.mpf(r.X[p, 0, c]) - fine_end[c]) ** 2
+                dist = mpmath.sqrt(sum((mpmath.mpf(r.X[p, 0, c]) - true[p][c]) ** 2
                                        for c in range(2)))  # fmt: skip
-                assert np.isfinite(r.eps[p]) and dist + 2 * oracle_err <= r.eps[p], (pat, fine)
-                d34 = np.hypot(*(np.array(pat[1]) - pat[0]) * float(D.grid.h[0]))
-                crossing += rho == 2 and d34 > rho
-    assert rho == 10 or crossing > 0  # rho = 2: some trajectory starts beyond the kink
+                assert np.isfinite(r.eps[p]) and dist + slack[p] <= r.eps[p], (pat, fine, events)
+    d34 = [np.hypot(*(np.array(p[1]) - p[0]) * float(D.grid.h[0])) for p in PATTERNS]
+    assert max(d34) > rho  # some trajectory starts beyond agent 4's kink
 
 
 # --------------------------------------------------------------------- the property
