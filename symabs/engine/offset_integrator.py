@@ -44,7 +44,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from ..model.symmetry import SignedPermutation, symmetry_group
-from ..rigorous.cascade import Cascade, cascade_of, cascade_rk4
+from ..rigorous.cascade import cascade_of, cascade_rk4
+from ..rigorous.cascade_lead import Cascade
 from ..rigorous.hermite import exp_upper
 from ..rigorous.integrate import member_expressions, reference_field, validated_rk4
 from ..rigorous.interval_arithmetic import enclose_fraction

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .cascade import Cascade, SharedPart, _lead_defect, _lead_rk4
+from .cascade_lead import Cascade, SharedPart, _lead_defect, _lead_rk4
 from .events import tables
 from .hermite import _up
 
