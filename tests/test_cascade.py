@@ -72,6 +72,10 @@ def test_the_split_is_decided_from_the_expressions(sec6) -> None:
     ring = [{"1": 0, "2": 1}, {"2": 1, "3": 2}, {"3": 2, "1": 0}]
     assert shared_members(e, ring) == ()  # 3 reads 1: every member reaches member 0
     assert cascade_of(e, ring) is None
+    chain = [{"1": 0, "2": 1}, {"2": 1, "3": 2}, {}]
+    fixed = [e[0], parse_expression("x3 - 2 * x2", 1, {}, ids), None]  # not invariant
+    assert not fixed[1].translation_invariant and shared_members(fixed, chain) == (1, 2)
+    assert cascade_of(fixed, chain) is None
 
 
 # --------------------------------------------------------------------- the oracle

@@ -91,7 +91,10 @@ def shared_members(exprs: list[Any], reads: list[dict[str, int]]) -> tuple[int, 
 
 
 def cascade_of(exprs: list[Any], reads: list[dict[str, int]]) -> Cascade | None:
-    """The :class:`Cascade` of a field's expressions, or None where no member is shared.
+    """The :class:`symabs.rigorous.cascade_lead.Cascade` of a field's expressions, or None
+    where no member is shared or a shared member's field is not translation invariant
+    (``Expression.translation_invariant``: the shared curve is computed in the anchor's
+    frame).
 
     Examples
     --------
@@ -104,7 +107,9 @@ def cascade_of(exprs: list[Any], reads: list[dict[str, int]]) -> Cascade | None:
     ((0,), (1, 2), 1)
     """
     shared = shared_members(exprs, reads)
-    if not shared:
+    # the shared curve is computed in the anchor's frame and translated: only where every
+    # shared member's field is translation invariant (decided from its expression)
+    if not shared or not all(exprs[a] is None or exprs[a].translation_invariant for a in shared):
         return None
     lead = tuple(a for a in range(len(exprs)) if a not in shared)
     anchor = next(a for a in shared if exprs[a] is not None)
