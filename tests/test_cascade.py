@@ -22,6 +22,7 @@ Checks, each against something computed another way:
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
 import mpmath
@@ -261,3 +262,103 @@ def test_a_linear_cascade_against_its_closed_form() -> None:
                 assert err > 0 or x2 == x3  # the RK4 value is not the exact one
     moving = rel[:, 1, 0] != rel[:, 2, 0]
     assert np.all(eps[1][moving] < eps[0][moving])  # J shrinks with the shared steps
+
+
+def test_the_margin_starts_from_the_shared_defect(sec6) -> None:
+    """The decoupled Gronwall start E_0 = x0_err + J (docs/integration-margin.md, "Round
+    11"): every margin is at least the shared curve's defect bound J of its offset, which is
+    positive and shrinks with the fine steps (the oracles above cannot see J: there the
+    lead's own defect dominates the margin)."""
+    from symabs.rigorous.cascade import shared_part
+
+    D, oi = sec6
+    rel = np.array(PATTERNS)
+    own = rel[:, 1:] - rel[:, [1]]
+    Js = []
+    for fine in (8, 32):
+        r = cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=fine)
+        J = shared_part(oi.cascade, own, D.grid.h, D.dt, fine).J
+        assert np.all(J > 0) and np.all(r.eps >= J)
+        Js.append(J)
+    moving = np.any(own[:, 1] != 0, axis=1)
+    assert np.all(Js[1][moving] < Js[0][moving])
+
+
+def test_the_margin_bounds_the_shared_rows_too() -> None:
+    """eps bounds the whole state at dt (the joint comparison function), the shared rows
+    included: a frozen lead (its own defect 0) beside a coarse shared curve (4 and 8 fine
+    steps of x2' = x3 - x2 over dt = 1), against the closed form x2(1) = x3 + e^{-1}
+    (x2(0) - x3); the shared curve's error is then all of it, so this fails without J."""
+    ids = {"1", "2", "3"}
+    exprs = [None, parse_expression("x3 - x2", 1, {}, ids), None]
+    cas = cascade_of(exprs, [{}, {"2": 1, "3": 2}, {}])
+    assert cas is not None and cas.shared == (1, 2)
+    h = (Fraction(1, 3),)
+    rel = np.array([[[0], [3], [-5]], [[0], [-7], [2]], [[0], [30], [-30]]])
+    for fine in (4, 8):
+        r = cascade_rk4(cas, rel, h, Fraction(1), 2, 1, fine=fine)
+        with mpmath.workdps(30):
+            for p, (_, x2, x3) in enumerate(rel[:, :, 0].tolist()):
+                x2, x3 = mpmath.mpf(x2) / 3, mpmath.mpf(x3) / 3
+                err = abs(mpmath.mpf(r.X[p, 1, 0]) - (x3 + mpmath.exp(-1) * (x2 - x3)))
+                ulp = abs(np.spacing(r.X[p, 1, 0]))  # the float sum c + Y_S(dt)
+                assert 0 < err <= r.eps[p] + ulp, (p, fine, float(err), r.eps[p])
+
+
+def _hermite_exact(Y0, S0, Y1, S1, h: Fraction, t: Fraction) -> tuple:
+    """The cubic Hermite piece with Y(0) = Y0, Y(h) = Y1, slopes S0, S1 (exact Fractions),
+    and its first two derivatives at t h (0 <= t <= 1): written here, not the package's."""
+    D = Y1 - Y0
+    y = Y0 + t * t * (3 - 2 * t) * D + h * (t * (1 - t) ** 2 * S0 - t * t * (1 - t) * S1)
+    v = 6 * t * (1 - t) * D / h + (1 - t) * (1 - 3 * t) * S0 + t * (3 * t - 2) * S1
+    a = (6 - 12 * t) * D / h**2 + ((6 * t - 4) * S0 + (6 * t - 2) * S1) / h
+    return y, v, a
+
+
+@pytest.mark.parametrize("j", [1, 21, 40, 63])
+def test_the_shared_enclosures_contain_the_shared_curve(sec6, j: int) -> None:
+    """Over each sub-interval of a lead step and of both event pieces (split at j / 64), the
+    boxes :func:`symabs.rigorous.cascade_lead._shared_enclosures` gives contain ``c + Y_S``,
+    ``Y_S'`` and ``Y_S''`` at the ends, the midpoint and two inner times, the exact Hermite
+    pieces of the float nodes computed here in Fractions; the midpoint enclosures contain
+    the values at the midpoint."""
+    from symabs.rigorous.cascade import shared_part
+    from symabs.rigorous.cascade_lead import _shared_enclosures
+    from symabs.rigorous.events import tables
+    from symabs.rigorous.hermite import uniform_subdivision
+
+    D, oi = sec6
+    fine, steps = 16, 2
+    rel = np.array(PATTERNS)
+    own = rel[:, 1:] - rel[:, [1]]
+    part = shared_part(oi.cascade, own, D.grid.h, D.dt, fine)
+    c = oi.start(rel)[0][:, [1]]
+    inv = np.arange(len(rel))
+    q, hf = fine // steps, Fraction(D.dt) / fine
+    tb = tables(Fraction(D.dt), steps, 0, 6, 1.0)
+    split = Fraction(q * j, 64)
+    pieces = [(Fraction(q), Fraction(q), uniform_subdivision(1)),
+              (Fraction(0), split, tb.sub_a), (split, q - split, tb.sub_b)]  # fmt: skip
+    for t0, tH, sub in pieces:
+        mids, boxes = _shared_enclosures(part, inv, c, (t0, tH, sub))
+        start = Fraction(0)
+        for m, wf in enumerate(sub[1].tolist()):
+            a, b = t0 + start * tH, t0 + (start + Fraction(wf)) * tH
+            start += Fraction(wf)
+            times = [a, a + (b - a) / 3, (a + b) / 2, b - (b - a) / 5, b]
+            for t in times:
+                i = max(min(int(t), math.ceil(b) - 1), int(a))  # the fine piece of t in [a, b]
+                for p in range(len(rel)):
+                    for r in range(2):
+                        for x in range(2):
+                            args = [Fraction(float(arr[k][p, r, x])) for k in (i, i + 1)
+                                    for arr in (part.nodes, part.slopes)]  # fmt: skip
+                            Y0, S0, Y1, S1 = args
+                            exact = _hermite_exact(Y0, S0, Y1, S1, hf, t - i)
+                            shift = (Fraction(float(c[p, 0, x])), 0, 0)
+                            for k in range(3):
+                                lo, hi = boxes[k][m][0][p, r, x], boxes[k][m][1][p, r, x]
+                                assert Fraction(lo) <= exact[k] + shift[k] <= Fraction(hi)
+                                if t == (a + b) / 2 and (k < 2 or t != int(t)):
+                                    lo, hi = mids[k][m][0][p, r, x], mids[k][m][1][p, r, x]
+                                    assert Fraction(lo) <= exact[k] + shift[k] <= Fraction(hi)

@@ -148,6 +148,22 @@ def _lead_defect(cas: Cascade, part: SharedPart, inv, c, nodes: tuple, hP: Pair,
     sh, ld = list(cas.shared), list(cas.lead)
     Y0, S0, Y1, S1 = nodes
     enc = _curve_enclosures(Y0, S0, Y1, S1, hP, sub)
+    mids, boxes = _shared_enclosures(part, inv, c, piece)
+    mid = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[:3], mids, strict=True))
+    box = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[4:7], boxes, strict=True))
+    G, G1, GT1, GT2, smooth = _along_both(cas.lead_field, mid, box)
+    G, G1, GT1, GT2 = ((g[0][:, :, ld], g[1][:, :, ld]) for g in (G, G1, GT1, GT2))
+    I, _, rough = _defect_bound(enc, G, G1, GT1, GT2, smooth)
+    return I, rough
+
+
+def _shared_enclosures(part: SharedPart, inv, c, piece: tuple) -> tuple[list, list]:
+    """The shared rows' enclosures of :func:`_lead_defect` on the sub-intervals ``sub`` of
+    ``tH`` fine steps from the fine time ``t0`` (``piece = (t0, tH, sub)``): per sub-interval
+    the pairs of ``c + Y_S``, ``Y_S'``, ``Y_S''`` at its midpoint (:func:`_shared_at`) and over
+    it (the hull of the boxes of the fine pieces it meets), as ``(mids, boxes)``, each three
+    lists (value, first, second derivative) of one pair (P, S, n) per sub-interval."""
+    t0, tH, sub = piece
     yb, vb, ab = part.boxes
     mids: list[list[Pair]] = [[], [], []]
     boxes: list[list[Pair]] = [[], [], []]
@@ -162,12 +178,7 @@ def _lead_defect(cas: Cascade, part: SharedPart, inv, c, nodes: tuple, hP: Pair,
             boxes[k].append(pair)
             mids[k].append(got[k])
         start += Fraction(wf)
-    mid = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[:3], mids, strict=True))
-    box = tuple(_rows(lp, sp, ld, sh) for lp, sp in zip(enc[4:7], boxes, strict=True))
-    G, G1, GT1, GT2, smooth = _along_both(cas.lead_field, mid, box)
-    G, G1, GT1, GT2 = ((g[0][:, :, ld], g[1][:, :, ld]) for g in (G, G1, GT1, GT2))
-    I, _, rough = _defect_bound(enc, G, G1, GT1, GT2, smooth)
-    return I, rough
+    return mids, boxes
 
 
 def _pick(p: Pair, inv: np.ndarray, first: int | None = None) -> Pair:
