@@ -351,7 +351,7 @@ def _tier_profile(stats: list, patterns: int) -> list[dict]:
     overlapping between tiers when two drivers run)."""
     return [
         {
-            "tier": [st.steps, st.subintervals, st.depth, st.events],
+            "tier": list(st.tier),
             "patterns": st.patterns,
             "kept": st.kept,
             "trials": st.trials,

@@ -70,7 +70,7 @@ def main(quick: bool) -> None:
                 cpu_us_per_pattern=round(cpu / len(rep) * 1e6, 2),
                 profile=[
                     {
-                        "tier": [st.steps, st.subintervals, st.depth, st.events],
+                        "tier": list(st.tier),
                         "patterns": st.patterns,
                         "left": st.patterns - st.kept,
                         "trials": st.trials,
@@ -188,7 +188,7 @@ def cascade_estimate(quick: bool) -> None:
                 round=rnd,
                 patterns=len(rep),
                 tape_unrolled=unrolled,
-                tiers=[[st.steps, st.subintervals, st.depth, st.events] for st in stats],
+                tiers=[list(st.tier) for st in stats],
                 tier_patterns=[st.patterns for st in stats],
                 tier_kept=kept[name],
                 tier_trials=[st.trials for st in stats],

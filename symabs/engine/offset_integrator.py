@@ -114,6 +114,22 @@ class TierStat:
     fine: int = 0
 
     @property
+    def tier(self) -> tuple[int, ...]:
+        """The tier as :meth:`OffsetIntegrator.integrate` takes it: ``(steps, subintervals,
+        depth, events)``, and a cascade tier's fifth entry ``fine`` (so that it never looks
+        like the joint tier of its first four).
+
+        Examples
+        --------
+        >>> TierStat(2, 1, 0, 10, 10, 5, 0.0, 0.0, 6).tier
+        (2, 1, 0, 6)
+        >>> TierStat(2, 1, 0, 10, 10, 5, 0.0, 0.0, 6, fine=64).tier
+        (2, 1, 0, 6, 64)
+        """
+        head = (self.steps, self.subintervals, self.depth, self.events)
+        return (*head, self.fine) if self.fine else head
+
+    @property
     def trial_us(self) -> float:
         """Microseconds of integration per trial step (wall clock; nan without trials)."""
         return self.integrate_s / self.trials * 1e6 if self.trials else math.nan

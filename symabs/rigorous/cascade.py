@@ -159,6 +159,45 @@ def shared_part(cas: Cascade, own: np.ndarray, h: Any, dt: Fraction, fine: int) 
     return SharedPart(np.stack(nodes), np.stack(slopes), stacked, J, e0, hq)
 
 
+def _checked_args(dt: Any, steps: int, L_F: Any, fine: int, events: int) -> float:
+    """The argument checks of :func:`cascade_rk4`, those of
+    :func:`symabs.rigorous.integrate.validated_rk4` where they are the same hypotheses: a
+    float upper bound of ``L_F``.  The proof's Gronwall factor ``e^{L_F h} >= 1`` needs a
+    finite ``L_F >= 0`` (a Lipschitz constant of the field), the steps a positive ``dt``.
+
+    Examples
+    --------
+    >>> _checked_args(Fraction(3, 14), 2, -5, 64, 0)
+    Traceback (most recent call last):
+    ...
+    ValueError: L_F must be a finite number >= 0 (the field's Lipschitz constant ...); got -5
+    >>> _checked_args(Fraction(0), 2, 2.0, 64, 0)
+    Traceback (most recent call last):
+    ...
+    ValueError: dt / steps must be positive and a normal float; got dt = Fraction(0, 1)
+    """
+    if steps < 1 or fine < 2 * steps or fine % (2 * steps):
+        raise ValueError(f"fine must be a positive multiple of 2 steps; got {fine}, {steps}")
+    if isinstance(events, bool) or not isinstance(events, int) or not 0 <= events <= MAX_EVENTS:
+        raise ValueError(f"events must be an integer in 0..{MAX_EVENTS}; got {events!r}")
+    try:
+        L = _upper(L_F)
+    except (ValueError, OverflowError, TypeError):  # NaN, inf, not a number
+        L = math.nan
+    if not L >= 0 or not math.isfinite(L):
+        raise ValueError(
+            "L_F must be a finite number >= 0 (the field's Lipschitz constant in Gronwall's "
+            f"bound); got {L_F!r}"
+        )
+    try:
+        hq = enclose_fraction(Fraction(dt) / steps)
+    except (ValueError, OverflowError, TypeError, ZeroDivisionError):
+        hq = (math.nan, math.nan)
+    if not hq[0] > 0 or hq[1] - hq[0] > hq[0] * 2.0**-51:
+        raise ValueError(f"dt / steps must be positive and a normal float; got dt = {dt!r}")
+    return L
+
+
 def _rk4(f: Any, Y: np.ndarray, S: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """One RK4 step of an autonomous field (:func:`symabs.rigorous.hermite._rk4_node`)."""
     from .hermite import _rk4_node
@@ -205,10 +244,7 @@ def cascade_rk4(
     >>> 0 < float(r.eps[0]) < 1e-2
     True
     """
-    if steps < 1 or fine < 2 * steps or fine % (2 * steps):
-        raise ValueError(f"fine must be a positive multiple of 2 steps; got {fine}, {steps}")
-    if isinstance(events, bool) or not isinstance(events, int) or not 0 <= events <= MAX_EVENTS:
-        raise ValueError(f"events must be an integer in 0..{MAX_EVENTS}; got {events!r}")
+    L = _checked_args(dt, steps, L_F, fine, events)
     rel = np.asarray(rel, dtype=np.int64)
     P = len(rel)
     sh, ld = list(cas.shared), list(cas.lead)
@@ -222,7 +258,6 @@ def cascade_rk4(
     # a shared row's start c + Y_S(0) is off by at most err(c) + its own-frame error
     E = _up(_up(x0_err + part.x0_err[inv]) + part.J[inv])
     hq = enclose_fraction(Fraction(dt) / steps)
-    L = _upper(L_F)
     eL = exp_upper(math.nextafter(L * hq[1], math.inf))
     hf, hP, q = float(Fraction(dt) / steps), (np.full(P, hq[0]), np.full(P, hq[1])), fine // steps
 
