@@ -345,7 +345,8 @@ def bench_table4(quick: bool) -> None:
 
 def _tier_profile(stats: list, patterns: int) -> list[dict]:
     """The profile of the tiered integration (OffsetIntegrator.integrate's TierStat records):
-    per tier, the patterns it integrated, the trial steps, the patterns it kept (decided),
+    per tier, the tier (``TierStat.tier``: a cascade tier with its fifth entry ``fine``), the
+    patterns it integrated, the trial steps, the patterns it kept (decided),
     its seconds, microseconds per trial step and per integrated pattern of the run, its
     decided test's seconds, and the process CPU seconds of its integration (all threads;
     overlapping between tiers when two drivers run)."""
