@@ -25,6 +25,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from symabs.core.scheduling import WorkersLost
@@ -425,3 +426,32 @@ def test_the_no_workers_patience_is_read_from_the_environment(monkeypatch) -> No
     assert no_workers_patience() == NO_WORKERS_S == 300.0
     monkeypatch.setenv("SYMABS_NO_WORKERS_S", "2.5")
     assert no_workers_patience() == 2.5
+
+
+def test_a_chunk_written_again_is_replaced_whole(tmp_path, monkeypatch) -> None:
+    """``write_plain_chunk`` writes a temporary file and renames it over the chunk (review
+    rsbf M1): written twice it is the same bytes and no temporary file is left; a second
+    copy that dies while writing (here: its write raises half-way) leaves the finished
+    chunk as it was, where the in-place rewrite left it empty."""
+    from symabs.engine.store_files import write_plain_chunk
+
+    arr = tmp_path / "a"
+    (arr / "c").mkdir(parents=True)
+    block = np.arange(12.0).reshape(6, 2)
+    write_plain_chunk(arr, 0, block, 8)
+    chunk = arr / "c" / "0" / "0"
+    first = chunk.read_bytes()
+    assert len(first) == 8 * 2 * 8
+    write_plain_chunk(arr, 0, block, 8)
+    assert chunk.read_bytes() == first
+    assert sorted(p.name for p in (arr / "c" / "0").iterdir()) == ["0"]
+
+    def dies(self, data):
+        with open(self, "wb") as f:
+            f.write(data[: len(data) // 2])
+        raise KeyboardInterrupt  # the worker killed mid-write
+
+    monkeypatch.setattr(Path, "write_bytes", dies)
+    with pytest.raises(KeyboardInterrupt):
+        write_plain_chunk(arr, 0, block, 8)
+    assert chunk.read_bytes() == first

@@ -35,6 +35,7 @@ import os
 import shutil
 import stat
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -319,7 +320,11 @@ def create_plain_array(
 def write_plain_chunk(arr: Path, c: int, block: np.ndarray, rows_per_chunk: int) -> None:
     """Chunk ``c`` of the plain array whose directory is ``arr`` (:func:`create_plain_array`):
     ``block``'s rows as little-endian float64, padded with NaN to ``rows_per_chunk`` rows.
-    Written again (a task run again) it is the same bytes."""
+    Written again (a task run again) it is the same bytes.  Written to a temporary name of
+    this process and thread, then renamed over the chunk (``os.replace``): a reader, or a
+    second copy of the same task that Dask runs at once after presuming a worker dead,
+    sees the whole chunk or none, and a copy killed while it writes leaves the chunk as it
+    was (review rsbf M1: an in-place rewrite emptied a finished chunk, 9 kills in 10)."""
     block = np.ascontiguousarray(block, dtype="<f8")
     if len(block) < rows_per_chunk:
         pad = np.full((rows_per_chunk - len(block), *block.shape[1:]), np.nan, dtype="<f8")
@@ -328,7 +333,9 @@ def write_plain_chunk(arr: Path, c: int, block: np.ndarray, rows_per_chunk: int)
     if block.ndim == 2:
         f.mkdir(exist_ok=True)
         f = f / "0"
-    f.write_bytes(block.tobytes())
+    tmp = f.with_name(f".{f.name}.tmp-{os.getpid()}-{threading.get_ident()}")
+    tmp.write_bytes(block.tobytes())
+    os.replace(tmp, f)
 
 
 def spec_sections(spec: Spec) -> dict[str, str]:
