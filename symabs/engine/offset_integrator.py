@@ -249,8 +249,7 @@ class OffsetIntegrator:
         qs = self.symmetries
         if len(qs) <= 1 or self.n_members == 1:
             return rel, np.zeros(len(rel), dtype=np.int64)
-        keys = np.stack([self.keys(q.apply(rel)) for q in qs], axis=1)
-        which = np.argmin(keys, axis=1)
+        which = _least_image(rel, qs, self.spans, self.shift)
         rep = rel.copy()
         for j, q in enumerate(qs[1:], start=1):
             sel = which == j
@@ -409,3 +408,25 @@ class OffsetIntegrator:
         """Answer :meth:`offsets` from ``table`` from now on (built here, or read from a
         store): every agent sharing this integrator reads the same table."""
         self.table = table
+
+
+def _least_image(
+    rel: np.ndarray, qs: list, spans: tuple[int, ...], shift: np.ndarray
+) -> np.ndarray:
+    """Per pattern of ``rel`` (P, A, n), the index of the first symmetry of ``qs`` whose
+    image has the least mixed-radix key (:func:`symabs.engine.offset_patterns.pattern_keys`).
+    The key's first digit is its most significant one, so the least key is the image whose
+    other members' offsets are lexicographically least: that order is used when the keys
+    do not fit in int64 (an agent of many members, agent 6 of: ``symabs run
+    examples/example22_sat.toml`` ended in an internal error, review rvr), and gives the
+    same index where they do (ties: the first, as ``np.argmin``)."""
+    if math.prod(spans) < 2**63:
+        return np.argmin(
+            np.stack([pattern_keys(q.apply(rel), spans, shift) for q in qs], axis=1), axis=1
+        )
+    images = np.stack([q.apply(rel)[:, 1:, :].reshape(len(rel), -1) for q in qs], axis=1)
+    least = np.ones(images.shape[:2], dtype=bool)
+    for c in range(images.shape[2]):
+        col = np.where(least, images[:, :, c], np.iinfo(np.int64).max)
+        least &= col == col.min(axis=1, keepdims=True)
+    return np.argmax(least, axis=1)
