@@ -140,6 +140,41 @@ def test_a_command_leaves_the_collector_as_it_found_it():
     assert (gc.get_threshold(), gc.get_freeze_count()) == before
 
 
+def test_a_callers_own_collector_settings_are_left_alone():
+    """A caller that froze objects itself, or turned automatic collection off, or runs the
+    command outside the main thread (two at once could restore each other's settings):
+    the command changes nothing of the collector (review rvr, lows)."""
+    import threading
+
+    from symabs.cli.main import _collector
+
+    before = gc.get_threshold(), gc.get_freeze_count()
+    gc.freeze()
+    try:
+        frozen = gc.get_freeze_count()
+        with _collector():
+            assert gc.get_threshold() == before[0] and gc.get_freeze_count() == frozen
+        assert gc.get_freeze_count() == frozen  # the caller's freeze is kept
+    finally:
+        gc.unfreeze()
+    gc.disable()
+    try:
+        with _collector():
+            assert not gc.isenabled() and gc.get_threshold() == before[0]
+    finally:
+        gc.enable()
+    seen = []
+
+    def other() -> None:
+        with _collector():
+            seen.append((gc.get_threshold(), gc.get_freeze_count()))
+
+    t = threading.Thread(target=other)
+    t.start()
+    t.join()
+    assert seen == [before] and (gc.get_threshold(), gc.get_freeze_count()) == before
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.integers(-(2**62), 2**62), max_size=60))
 def test_sorted_unique_is_numpy_unique(values):

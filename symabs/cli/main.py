@@ -406,8 +406,15 @@ def _collector() -> Any:
     their tables) are frozen (``gc.freeze``: never walked again, nor copied into a forked
     child's memory by the walk), and the youngest generation is collected every
     :data:`_GC_THRESHOLD` allocations; both are undone when the command ends (the caller
-    may be a long-lived process, e.g. a test session)."""
+    may be a long-lived process, e.g. a test session).  Only in the main thread, and only
+    when the caller collects automatically and froze nothing itself: a caller's own
+    ``gc.freeze`` or disabled collection is left as it is, and two commands in threads at
+    once cannot restore each other's settings (review rvr, lows)."""
     old = gc.get_threshold()
+    mine = threading.current_thread() is threading.main_thread()
+    if not (mine and gc.isenabled() and old[0] > 0 and gc.get_freeze_count() == 0):
+        yield
+        return
     gc.freeze()
     gc.set_threshold(max(old[0], _GC_THRESHOLD), *old[1:])
     try:
