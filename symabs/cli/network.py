@@ -215,7 +215,9 @@ def add_trust_store(q: argparse.ArgumentParser) -> None:
         "--trust-store",
         action="store_true",
         help="with --store: trust a store built by another user or machine (every chunk "
-        "read against its sha256, random rows recomputed) and sign it with your key",
+        "read against its sha256, random rows recomputed) and sign it with your key; a "
+        "store you signed already is read whole against its signatures each time (about "
+        "1 s per 1,000-agent ring on a 2-core machine): give it once, not on every command",
     )
 
 
