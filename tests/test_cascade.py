@@ -56,6 +56,12 @@ def sec6():
 
 
 @pytest.fixture(scope="module")
+def sec6_rule():
+    """Agent 4's Post rule (its ``decided``: the test the integrator's tiers use)."""
+    return AgentAbstraction(design(load_spec(SECTION6)), "4").rule
+
+
+@pytest.fixture(scope="module")
 def rho2():
     D = _design(2)
     return D, AgentAbstraction(D, "4").integrator
@@ -207,7 +213,7 @@ def test_refused_arguments(sec6) -> None:
                           one.integrate(r1, tiers=((2, 1, 0),))[1])  # fmt: skip
 
 
-def test_the_cascade_tier_keeps_patterns_the_joint_one_does(sec6) -> None:
+def test_the_cascade_tier_keeps_patterns_the_joint_one_does(sec6, sec6_rule) -> None:
     """On 3,000 random patterns of Section 6, pattern by pattern (the integrator's own decided
     test on each tier's ball): the cascade tier keeps every pattern the joint (2, 1, 0) tier
     keeps there, and more (agent 3's two coarse steps' defect is no longer in its margin);
@@ -223,8 +229,8 @@ def test_the_cascade_tier_keeps_patterns_the_joint_one_does(sec6) -> None:
     tm = oi.tight_margin(e0)
     c = cascade_rk4(oi.cascade, rel, D.grid.h, D.dt, 2, oi.L_F, fine=32, tol=TIGHT_TOL)
     j = validated_rk4(oi.field, X0, oi.dt, 2, oi.L_F, x0_err=e0, tol=TIGHT_TOL, max_depth=0)
-    kc = oi._decided(c.X[:, 0] - X0[:, 0], c.eps, tm)
-    kj = oi._decided(j.X[:, 0] - X0[:, 0], j.eps, tm)
+    kc = sec6_rule.decided(c.X[:, 0] - X0[:, 0], c.eps, tm)
+    kj = sec6_rule.decided(j.X[:, 0] - X0[:, 0], j.eps, tm)
     assert np.all(kc[:-1] | ~kj[:-1]) and kc[:-1].sum() > kj[:-1].sum() > 0
     assert kj[-1] and not kc[-1] and c.eps[-1] > j.eps[-1]  # the joint tier's only one
     casc, joint = [], []

@@ -128,9 +128,10 @@ def test_a_command_leaves_the_collector_as_it_found_it():
 
     before = gc.get_threshold(), gc.get_freeze_count()
     with _collector():
-        assert gc.get_threshold()[0] == max(before[0][0], _GC_THRESHOLD)
+        if before[1] == 0 and gc.isenabled():  # else a caller's own settings: left alone
+            assert gc.get_threshold()[0] == max(before[0][0], _GC_THRESHOLD)
+            assert gc.get_freeze_count() > before[1]  # what was alive at the start is frozen
         assert gc.get_threshold()[1:] == before[0][1:]
-        assert gc.get_freeze_count() > before[1]  # what was alive at the start is frozen
     assert (gc.get_threshold(), gc.get_freeze_count()) == before
     with contextlib.redirect_stdout(io.StringIO()):
         assert main(["formulas", "--m", "2"]) == 0  # a whole command
@@ -140,39 +141,49 @@ def test_a_command_leaves_the_collector_as_it_found_it():
     assert (gc.get_threshold(), gc.get_freeze_count()) == before
 
 
+_CALLER = """
+import gc, threading
+from symabs.cli.main import _collector
+
+before = gc.get_threshold(), gc.get_freeze_count()
+assert before[1] == 0, before
+gc.freeze()
+frozen = gc.get_freeze_count()
+with _collector():
+    assert gc.get_threshold() == before[0] and gc.get_freeze_count() == frozen
+assert gc.get_freeze_count() == frozen  # the caller's freeze is kept
+gc.unfreeze()
+gc.disable()
+with _collector():
+    assert not gc.isenabled() and gc.get_threshold() == before[0]
+gc.enable()
+seen = []
+
+def other():
+    with _collector():
+        seen.append((gc.get_threshold(), gc.get_freeze_count()))
+
+t = threading.Thread(target=other)
+t.start()
+t.join()
+assert seen == [before] and (gc.get_threshold(), gc.get_freeze_count()) == before, seen
+with _collector():  # and the main thread of a plain caller: frozen and raised
+    assert gc.get_freeze_count() > 0 and gc.get_threshold()[0] > before[0][0]
+assert (gc.get_threshold(), gc.get_freeze_count()) == before
+print("ok")
+"""
+
+
 def test_a_callers_own_collector_settings_are_left_alone():
     """A caller that froze objects itself, or turned automatic collection off, or runs the
     command outside the main thread (two at once could restore each other's settings):
-    the command changes nothing of the collector (review rvr, lows)."""
-    import threading
+    the command changes nothing of the collector (review rvr, lows).  In a fresh
+    interpreter: this test process may hold objects frozen by others."""
+    import subprocess
+    import sys
 
-    from symabs.cli.main import _collector
-
-    before = gc.get_threshold(), gc.get_freeze_count()
-    gc.freeze()
-    try:
-        frozen = gc.get_freeze_count()
-        with _collector():
-            assert gc.get_threshold() == before[0] and gc.get_freeze_count() == frozen
-        assert gc.get_freeze_count() == frozen  # the caller's freeze is kept
-    finally:
-        gc.unfreeze()
-    gc.disable()
-    try:
-        with _collector():
-            assert not gc.isenabled() and gc.get_threshold() == before[0]
-    finally:
-        gc.enable()
-    seen = []
-
-    def other() -> None:
-        with _collector():
-            seen.append((gc.get_threshold(), gc.get_freeze_count()))
-
-    t = threading.Thread(target=other)
-    t.start()
-    t.join()
-    assert seen == [before] and (gc.get_threshold(), gc.get_freeze_count()) == before
+    r = subprocess.run([sys.executable, "-c", _CALLER], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
 
 
 @settings(max_examples=200, deadline=None)

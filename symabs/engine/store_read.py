@@ -350,6 +350,18 @@ class Store:
             ab.use_endpoints(endpoints)
         return ab
 
+    def check_every_chunk(self) -> int:
+        """Every chunk of every table read against its sha256 (and, when the store is
+        signed by this user, its signature; :class:`_Rows`), nothing kept; their number
+        (:func:`trust_store`)."""
+        chunks = 0
+        for t in self.attrs["tables"]:
+            for r in self._rows(t, int(t["dimension"])).values():
+                for c in range(len(r.sums)):
+                    r.check_chunk(c)
+                chunks += len(r.sums)
+        return chunks
+
     def _rows(self, t: dict[str, Any], n: int) -> dict[str, _Rows]:
         """The checked readers of table ``t``'s two arrays (rows of dimension ``n``)."""
         vname = "delta" if t["kind"] == "patterns" else "center"
@@ -602,10 +614,10 @@ def trust_store(path: str | Path) -> TrustReport:
     """
     st = _opened(Path(path), lambda: Store(str(path), trust=True))
     if st.signed:
-        return TrustReport(str(path), True, _read_every_chunk(st), 0, True)
+        return TrustReport(str(path), True, st.check_every_chunk(), 0, True)
     for t in st.attrs["tables"]:
         st.abstraction(t["agents"][0], TRUST_SPOT_CHECKS)  # recomputes the sample
-    chunks = _read_every_chunk(st)
+    chunks = st.check_every_chunk()
     rows = st.recomputed
     attrs = {k: v for k, v in st.attrs.items() if k not in ("digest", "signature", "key_id")}
     attrs["trusted"] = {
@@ -620,15 +632,3 @@ def trust_store(path: str | Path) -> TrustReport:
         why = f"checked, but it cannot be signed here ({exc}): copy it to a directory of yours"
         raise SpecError("--store", str(path), why) from None
     return TrustReport(str(path), False, chunks, rows, True)
-
-
-def _read_every_chunk(st: Store) -> int:
-    """Every chunk of every table of ``st`` read against its sha256 (and, when ``st`` is
-    signed by this user, its signature; :class:`_Rows`), nothing kept; their number."""
-    chunks = 0
-    for t in st.attrs["tables"]:
-        for r in st._rows(t, int(t["dimension"])).values():
-            for c in range(len(r.sums)):
-                r.check_chunk(c)
-            chunks += len(r.sums)
-    return chunks
