@@ -446,12 +446,99 @@ def test_a_chunk_written_again_is_replaced_whole(tmp_path, monkeypatch) -> None:
     assert chunk.read_bytes() == first
     assert sorted(p.name for p in (arr / "c" / "0").iterdir()) == ["0"]
 
-    def dies(self, data):
-        with open(self, "wb") as f:
-            f.write(data[: len(data) // 2])
-        raise KeyboardInterrupt  # the worker killed mid-write
+    import symabs.engine.store_files as F
 
-    monkeypatch.setattr(Path, "write_bytes", dies)
+    real_fdopen, real_replace = os.fdopen, os.replace
+
+    class _Half:  # a file whose write stops half-way: the worker killed mid-write
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *a):
+            self.f.close()
+
+        def write(self, data):
+            self.f.write(data[: len(data) // 2])
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(F.os, "fdopen", lambda fd, mode: _Half(real_fdopen(fd, mode)))
     with pytest.raises(KeyboardInterrupt):
         write_plain_chunk(arr, 0, block, 8)
     assert chunk.read_bytes() == first
+    monkeypatch.setattr(F.os, "fdopen", real_fdopen)
+
+    def killed(*a):
+        raise KeyboardInterrupt  # killed after the write, before the rename
+
+    monkeypatch.setattr(F.os, "replace", killed)
+    with pytest.raises(KeyboardInterrupt):
+        write_plain_chunk(arr, 0, block * 2, 8)
+    monkeypatch.setattr(F.os, "replace", real_replace)
+    assert chunk.read_bytes() == first
+    assert sorted(p.name for p in (arr / "c" / "0").iterdir()) == ["0"]  # no temporary left
+    mode = chunk.stat().st_mode & 0o777
+    umask = os.umask(0)
+    os.umask(umask)
+    assert mode == 0o666 & ~umask  # the mode a plain write gives, not mkstemp's 0600
+
+
+class _FakeClient:
+    """A client whose scheduler answers ``nthreads`` from ``answers`` (an exception is
+    raised), then with no worker; ``delay`` seconds per question."""
+
+    def __init__(self, answers, delay: float = 0.0) -> None:
+        self.answers, self.delay, self.cancelled = list(answers), delay, []
+
+    def nthreads(self):
+        time.sleep(self.delay)
+        a = self.answers.pop(0) if self.answers else {}
+        if isinstance(a, BaseException):
+            raise a
+        return a
+
+    def cancel(self, futures) -> None:
+        self.cancelled.append(list(futures))
+
+
+def _fake_runner(client):
+    from symabs.core.scheduling import Runner
+
+    runner = Runner(None, None)
+    runner.client, runner.scheduler = client, "tcp://127.0.0.1:1"
+    return runner
+
+
+def test_a_failed_question_does_not_end_the_watch(monkeypatch) -> None:
+    """One question the scheduler did not answer (a timeout) is asked again: the watch
+    still finds the workers gone (review rlead M1: it ended the watch, and the wait hung)."""
+    from symabs.core.scheduling import _NoWorkersWatch
+
+    monkeypatch.setenv("SYMABS_NO_WORKERS_S", "0.2")
+    client = _FakeClient([TimeoutError("slow"), {"w": 1}, TimeoutError("slow")])
+    runner = _fake_runner(client)
+    with _NoWorkersWatch(runner, lambda: ["f"], poll=0.02) as w:
+        w.thread.join(10)
+    assert client.cancelled == [["f"]]
+    assert runner.lost(RuntimeError("x")) is runner.starved is not None
+    assert "no worker for 0.2 s" in str(runner.starved)
+
+
+def test_a_watch_ended_during_its_question_finds_nothing(monkeypatch) -> None:
+    """The wait ended while the watch's question ran: nothing is cancelled or recorded
+    afterwards, and a next watch starts with no former finding (review rlead M2)."""
+    from symabs.core.scheduling import _NoWorkersWatch
+
+    monkeypatch.setenv("SYMABS_NO_WORKERS_S", "0.01")
+    client = _FakeClient([], delay=0.3)
+    runner = _fake_runner(client)
+    with _NoWorkersWatch(runner, lambda: ["done"], poll=0.01) as w:
+        time.sleep(0.05)  # the first question is under way
+    w.thread.join(10)
+    assert client.cancelled == [] and runner.starved is None
+    runner.starved = WorkersLost("--scheduler", "x", "an old finding")
+    with _NoWorkersWatch(runner, lambda: [], poll=5.0):
+        assert runner.starved is None
+    assert runner.lost(RuntimeError("a task's own error")) is None

@@ -415,9 +415,9 @@ def _collector() -> Any:
     if not (mine and gc.isenabled() and old[0] > 0 and gc.get_freeze_count() == 0):
         yield
         return
-    gc.freeze()
-    gc.set_threshold(max(old[0], _GC_THRESHOLD), *old[1:])
-    try:
+    try:  # a signal's exception at any point still restores (review rlead L1): nothing
+        gc.freeze()  # was frozen before, so a thaw without this freeze thaws nothing
+        gc.set_threshold(max(old[0], _GC_THRESHOLD), *old[1:])
         yield
     finally:
         gc.set_threshold(*old)

@@ -157,7 +157,7 @@ def no_workers_patience() -> float:
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
-        raise SpecError("SYMABS_NO_WORKERS_S", text, "must be a number of seconds > 0")
+        raise SpecError("SYMABS_NO_WORKERS_S", text, "must be a finite number of seconds > 0")
     return value
 
 
@@ -178,6 +178,7 @@ class _NoWorkersWatch:
         self.thread = threading.Thread(target=self.watch, daemon=True, name="symabs-no-workers")
 
     def __enter__(self) -> _NoWorkersWatch:
+        self.runner.starved = None  # a former watch's finding is not this wait's
         self.thread.start()
         return self
 
@@ -192,11 +193,14 @@ class _NoWorkersWatch:
         assert client is not None  # a watch: only on a cluster
         while not self.done.wait(self.poll):
             try:
-                threads = sum(client.nthreads().values())
-            except Exception:  # noqa: BLE001 - no answer: the connection's loss, not ours
+                threads: int | None = sum(client.nthreads().values())
+            except Exception:  # noqa: BLE001 - no answer this time: asked again (review
+                threads = None  # rlead M1: one failed question ended the watch for good)
+            if self.done.is_set():  # the wait ended while the question ran (rlead M2)
                 return
             now = time.monotonic()
-            since = None if threads else (now if since is None else since)
+            if threads is not None:
+                since = None if threads else (now if since is None else since)
             if since is not None and now - since >= self.patience:
                 self.runner.starved = WorkersLost(
                     "--scheduler",

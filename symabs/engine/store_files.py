@@ -35,8 +35,8 @@ import os
 import shutil
 import stat
 import tempfile
-import threading
 import time
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -320,11 +320,12 @@ def create_plain_array(
 def write_plain_chunk(arr: Path, c: int, block: np.ndarray, rows_per_chunk: int) -> None:
     """Chunk ``c`` of the plain array whose directory is ``arr`` (:func:`create_plain_array`):
     ``block``'s rows as little-endian float64, padded with NaN to ``rows_per_chunk`` rows.
-    Written again (a task run again) it is the same bytes.  Written to a temporary name of
-    this process and thread, then renamed over the chunk (``os.replace``): a reader, or a
-    second copy of the same task that Dask runs at once after presuming a worker dead,
-    sees the whole chunk or none, and a copy killed while it writes leaves the chunk as it
-    was (review rsbf M1: an in-place rewrite emptied a finished chunk, 9 kills in 10)."""
+    Written again (a task run again) it is the same bytes.  Written to a random temporary
+    name (its mode as the umask gives, not mkstemp's 0600), then renamed over the chunk
+    (``os.replace``): a reader, or a second copy of the same task that Dask runs at once
+    after presuming a worker dead, sees the whole chunk or none, and a copy killed while it
+    writes leaves the chunk as it was and, unless SIGKILLed, no temporary file (review
+    rsbf M1: an in-place rewrite emptied a finished chunk, 9 kills in 10)."""
     block = np.ascontiguousarray(block, dtype="<f8")
     if len(block) < rows_per_chunk:
         pad = np.full((rows_per_chunk - len(block), *block.shape[1:]), np.nan, dtype="<f8")
@@ -333,9 +334,16 @@ def write_plain_chunk(arr: Path, c: int, block: np.ndarray, rows_per_chunk: int)
     if block.ndim == 2:
         f.mkdir(exist_ok=True)
         f = f / "0"
-    tmp = f.with_name(f".{f.name}.tmp-{os.getpid()}-{threading.get_ident()}")
-    tmp.write_bytes(block.tobytes())
-    os.replace(tmp, f)
+    tmp = f.with_name(f".{f.name}.tmp-{uuid.uuid4().hex}")  # not mkstemp: its mode is 0600
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o666)  # umask's
+    try:
+        with os.fdopen(fd, "wb") as out:
+            out.write(block.tobytes())
+        os.replace(tmp, f)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)  # a write cut short (an error, a signal) leaves no temporary file
+        raise
 
 
 def spec_sections(spec: Spec) -> dict[str, str]:

@@ -68,8 +68,9 @@ def read_index(key: bytes) -> dict[str, str]:
         with os.fdopen(fd, "rb") as f:
             data = f.read(64 * 2**20)
         ident = (key, hashlib.sha256(data).digest())
-        if _VERIFIED and _VERIFIED[0][0] == ident:
-            return dict(_VERIFIED[0][1])
+        memo = _VERIFIED[0] if _VERIFIED else None  # read once: another thread may store
+        if memo is not None and memo[0] == ident:
+            return dict(memo[1])
         js = json.loads(data)
         files = js["files"]
         body = json.dumps(files, sort_keys=True)
