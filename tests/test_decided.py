@@ -186,6 +186,7 @@ def test_ambiguous_rows_are_decided_exactly(monkeypatch) -> None:
     assert np.array_equal(got[:40], want)
 
 
+@pytest.mark.slow  # 14.7 s on this 2-core machine (issue 27 item 5: the not-slow suite)
 def test_far_centres_and_huge_margins() -> None:
     """A centre 2^45 cells from the own cell (beyond the compiled pass's 2^40) is decided
     exactly, as the two counts decide it; a huge finite margin (1e10, 1e300) is not

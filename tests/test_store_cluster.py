@@ -36,6 +36,7 @@ def test_shared_tables_on_a_cluster_are_bit_for_bit(tmp_path, local_cluster) -> 
     _same_bits(tmp_path / "in.zarr", tmp_path / "lc.zarr")
 
 
+@pytest.mark.slow  # 7.4 s on this 2-core machine (issue 27 item 5: the not-slow suite)
 def test_more_batches_than_submitted_ahead(tmp_path, local_cluster) -> None:
     """40 tables of 1,089 rows are 10 guided batches on 2 workers, more than the 4
     submitted with the plan (AHEAD_PER_THREAD per worker thread): the rest are submitted

@@ -78,6 +78,7 @@ def test_summary_task_leaves_the_jobs_on_the_workers():
     assert S.summary_task(grouped) == {"plan": [1], "refused": {}, "design": {"m": 2}, "batches": 3}
 
 
+@pytest.mark.slow  # 8.1 s with the cluster's start on this 2-core machine (issue 27 item 5: the not-slow suite)
 def test_cluster_batches_carry_an_index_not_their_jobs(tmp_path, local_cluster, monkeypatch):
     """40 tables are 9 guided batches on 2 workers, 4 of them submitted with the plan:
     every batch task the client submits is batch_task(k, the grouping's future), k = 0..8

@@ -128,6 +128,7 @@ def _reach(succ, src, ok):
     return out
 
 
+@pytest.mark.slow  # 6.0 s on this 2-core machine (issue 27 item 5: the not-slow suite)
 def test_a_cycle_with_a_patrol_is_a_joint_lasso(pair):
     """AUTO plans the cycle jointly as a lasso; found iff the brute-force oracle finds an
     accepting joint node reachable from the start and on a cycle."""

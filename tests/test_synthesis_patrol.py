@@ -134,6 +134,7 @@ def _cells(D, x):
     return int(D.grid.cell_of([x])[0])
 
 
+@pytest.mark.slow  # 5.0 s on this 2-core machine (issue 27 item 5: the not-slow suite)
 def test_the_example_is_proved_cooperatively(tmp_path, patrol):
     spec, tasks, cert, abs_ = patrol
     code, stdout, err = cli(
@@ -155,6 +156,7 @@ def test_the_example_is_proved_cooperatively(tmp_path, patrol):
     assert "120 of 120 steps" in stdout
 
 
+@pytest.mark.slow  # 5.6 s on this 2-core machine (issue 27 item 5: the not-slow suite)
 def test_the_lassos_against_the_brute_force_oracle(patrol):
     spec, tasks, cert, abs_ = patrol
     D = cert.design
