@@ -542,3 +542,15 @@ def test_a_watch_ended_during_its_question_finds_nothing(monkeypatch) -> None:
     with _NoWorkersWatch(runner, lambda: [], poll=5.0):
         assert runner.starved is None
     assert runner.lost(RuntimeError("a task's own error")) is None
+
+
+def test_a_bad_no_workers_patience_is_refused_before_connecting(monkeypatch) -> None:
+    """``SYMABS_NO_WORKERS_S`` is checked when the runner is made, before the connection and
+    before any task is submitted (review rlead L4: it was read when a wait started)."""
+    from symabs.core.errors import SpecError
+    from symabs.core.scheduling import Runner
+
+    monkeypatch.setenv("SYMABS_NO_WORKERS_S", "abc")
+    with pytest.raises(SpecError) as info:
+        Runner(None, "tcp://127.0.0.1:1")  # never reached: no connection is tried
+    assert info.value.field == "SYMABS_NO_WORKERS_S"

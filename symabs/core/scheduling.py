@@ -166,8 +166,9 @@ class _NoWorkersWatch:
     thread asks the scheduler for its workers every ``poll`` s, and after ``patience`` s
     with none (all gone, or none ever joined) it records a :class:`WorkersLost` on the
     runner (:meth:`Runner.lost` gives it) and cancels the futures, so that the wait ends
-    (review rsbf, critical: the command waited for ever and said nothing).  A failed
-    question is left to :func:`lost_cluster` (the connection itself is lost)."""
+    (review rsbf, critical: the command waited for ever and said nothing).  A question
+    the scheduler does not answer is asked again at the next poll (a connection lost for
+    good ends the wait itself: :func:`lost_cluster`)."""
 
     def __init__(self, runner: Runner, futures: Callable[[], list], poll: float = 1.0) -> None:
         import threading
@@ -234,6 +235,7 @@ class Runner:
         if scheduler is not None or (workers is not None and workers > 1):
             _need("distributed" if scheduler is not None else "dask", scheduler or workers)
         if scheduler is not None:
+            no_workers_patience()  # a bad SYMABS_NO_WORKERS_S is refused before anything runs
             self.client = connect(scheduler)
 
     @property
